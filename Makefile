@@ -1,0 +1,20 @@
+# The README's two set-up commands: `make run` and `make test`.
+SHELL := /bin/bash
+ENV := source scripts/env.sh &&
+
+.PHONY: run test build bench bootstrap clean-cache
+
+bootstrap:
+	@scripts/bootstrap.sh
+
+run: bootstrap
+	@$(ENV) cargo run --quiet --bin orthotact -- $(ARGS)
+
+test: bootstrap
+	@$(ENV) cargo test --workspace
+
+build: bootstrap
+	@$(ENV) cargo build --release --bin orthotact
+
+bench: bootstrap
+	@$(ENV) cargo bench --bench session_writer

@@ -1,0 +1,209 @@
+//! Home screen: pick subject, protocol and device profile; see recent sessions; answer the
+//! crash-recovery question.
+
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{
+    Block, BorderType, Borders, Cell, Clear, List, ListState, Padding, Paragraph, Row, Table,
+    TableState,
+};
+
+use crate::layout::{centered, rows, wrap};
+use crate::{HomeFocus, HomeView, ListItem, help_bar, theme};
+
+/// Widest the recovery popup gets, so its lines stay short enough to read at a glance.
+const POPUP_WIDTH: u16 = 64;
+/// Shares of the top row's width; protocols get the rest for their descriptions.
+const SUBJECTS_PERCENT: u16 = 20;
+const DEVICES_PERCENT: u16 = 30;
+
+pub fn draw(frame: &mut Frame, area: Rect, view: &HomeView) {
+    let area = area.intersection(frame.area());
+    let [title, panels, message, help] = Layout::vertical([
+        Constraint::Length(1),
+        Constraint::Min(0),
+        Constraint::Length(1),
+        Constraint::Length(1),
+    ])
+    .areas(area);
+
+    draw_title(frame, title, view);
+    draw_panels(frame, panels, view);
+    if let Some(text) = &view.message {
+        frame.render_widget(Paragraph::new(format!(" {text}")), message);
+    }
+    help_bar::draw(frame, help, &view.help);
+    if let Some(prompt) = &view.recovery_prompt {
+        draw_popup(frame, area, prompt);
+    }
+}
+
+fn draw_title(frame: &mut Frame, area: Rect, view: &HomeView) {
+    let line = Line::from(vec![
+        Span::styled(" orthotact", theme::TITLE),
+        Span::raw(" · operator console · "),
+        Span::styled("data: ", theme::DIM),
+        Span::raw(view.data_dir.as_str()),
+    ]);
+    frame.render_widget(Paragraph::new(line), area);
+}
+
+/// Subjects, protocols and device profiles side by side, in `HomeFocus` order; recent
+/// sessions below at full width, since their table needs the columns.
+fn draw_panels(frame: &mut Frame, area: Rect, view: &HomeView) {
+    let [top, sessions] = Layout::vertical([Constraint::Fill(1); 2]).areas(area);
+    let [subjects, protocols, devices] = Layout::horizontal([
+        Constraint::Percentage(SUBJECTS_PERCENT),
+        Constraint::Fill(1),
+        Constraint::Percentage(DEVICES_PERCENT),
+    ])
+    .areas(top);
+
+    let focused = |panel| view.focus == panel;
+    let picks = [
+        Pick {
+            title: "Subjects",
+            items: view
+                .subjects
+                .iter()
+                .map(|s| Line::raw(s.as_str()))
+                .collect(),
+            selected: view.selected_subject,
+            focused: focused(HomeFocus::Subject),
+        },
+        Pick {
+            title: "Protocols",
+            items: described(&view.protocols),
+            selected: view.selected_protocol,
+            focused: focused(HomeFocus::Protocol),
+        },
+        Pick {
+            title: "Device profiles",
+            items: described(&view.devices),
+            selected: view.selected_device,
+            focused: focused(HomeFocus::Devices),
+        },
+    ];
+    for (pick, area) in picks.into_iter().zip([subjects, protocols, devices]) {
+        draw_list(frame, area, pick);
+    }
+    draw_sessions(frame, sessions, view, focused(HomeFocus::Sessions));
+}
+
+/// One of the pick lists.
+struct Pick<'a> {
+    title: &'static str,
+    items: Vec<Line<'a>>,
+    selected: usize,
+    focused: bool,
+}
+
+/// `name  description`, the description dimmed so the names line up as the thing to read.
+fn described(items: &[ListItem]) -> Vec<Line<'_>> {
+    items
+        .iter()
+        .map(|item| {
+            Line::from(vec![
+                Span::raw(item.name.as_str()),
+                Span::raw("  "),
+                Span::styled(item.description.as_str(), theme::DIM),
+            ])
+        })
+        .collect()
+}
+
+/// A titled panel; the focused one gets a thick, coloured border (thick so it also shows in
+/// plain-text snapshots and on monochrome terminals).
+fn panel(title: &str, focused: bool) -> Block<'_> {
+    let border_type = if focused {
+        BorderType::Thick
+    } else {
+        BorderType::Plain
+    };
+    Block::new()
+        .borders(Borders::ALL)
+        .border_type(border_type)
+        .border_style(theme::border(focused))
+        .title(Span::styled(format!(" {title} "), theme::TITLE))
+}
+
+/// The selected row clamped to the list, `None` for an empty list.
+fn selection(selected: usize, len: usize) -> Option<usize> {
+    (len > 0).then(|| selected.min(len - 1))
+}
+
+fn draw_list(frame: &mut Frame, area: Rect, pick: Pick) {
+    let block = panel(pick.title, pick.focused);
+    if pick.items.is_empty() {
+        frame.render_widget(placeholder().block(block), area);
+        return;
+    }
+    let mut state = ListState::default().with_selected(selection(pick.selected, pick.items.len()));
+    let list = List::new(pick.items)
+        .block(block)
+        .highlight_symbol("> ")
+        .highlight_style(theme::selected(pick.focused));
+    frame.render_stateful_widget(list, area, &mut state);
+}
+
+fn draw_sessions(frame: &mut Frame, area: Rect, view: &HomeView, focused: bool) {
+    let sessions = &view.recent_sessions;
+    let block = panel("Recent sessions", focused);
+    if sessions.is_empty() {
+        frame.render_widget(placeholder().block(block), area);
+        return;
+    }
+    let header = Row::new(["id", "protocol", "status", "started", "recordings"]).style(theme::DIM);
+    let body = sessions.iter().map(|s| {
+        let status = Span::styled(s.status.as_str(), theme::session_status(&s.status));
+        Row::new([
+            Cell::from(s.id.as_str()),
+            Cell::from(s.protocol.as_str()),
+            Cell::from(status),
+            Cell::from(s.started.as_str()),
+            Cell::from(Line::from(s.recordings.to_string()).right_aligned()),
+        ])
+    });
+    // Ids are what the operator types to resume or inspect a session, so they are never cut;
+    // the protocol name takes whatever is left.
+    let id_width = sessions
+        .iter()
+        .map(|s| Span::raw(s.id.as_str()).width())
+        .max()
+        .unwrap_or(0);
+    let widths = [
+        Constraint::Length(rows(id_width.max(2))),
+        Constraint::Fill(1),
+        Constraint::Length(11),
+        Constraint::Length(16),
+        Constraint::Length(10),
+    ];
+    let table = Table::new(body, widths)
+        .header(header)
+        .block(block)
+        .highlight_symbol("> ")
+        .row_highlight_style(theme::selected(focused));
+    let selected = selection(view.selected_session, sessions.len());
+    let mut state = TableState::default().with_selected(selected);
+    frame.render_stateful_widget(table, area, &mut state);
+}
+
+fn placeholder() -> Paragraph<'static> {
+    Paragraph::new(Span::styled(" (none)", theme::DIM))
+}
+
+/// The recovery question over everything else, so it cannot be missed at start-up.
+fn draw_popup(frame: &mut Frame, area: Rect, prompt: &str) {
+    let width = POPUP_WIDTH.min(area.width);
+    // Two columns of border and two of padding.
+    let text = wrap(prompt, width.saturating_sub(4));
+    let popup = centered(area, width, rows(text.len()).saturating_add(2));
+    let block = Block::bordered()
+        .border_style(theme::paused())
+        .title(Span::styled(" Recovery ", theme::paused()))
+        .padding(Padding::horizontal(1));
+    let lines: Vec<Line> = text.into_iter().map(Line::from).collect();
+    frame.render_widget(Clear, popup);
+    frame.render_widget(Paragraph::new(lines).block(block), popup);
+}

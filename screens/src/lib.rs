@@ -1,0 +1,160 @@
+//! Pure ratatui render functions of plain view-model structs.
+//!
+//! This crate never imports the engine: `orthotact::app` builds these views from engine state and
+//! each screen is drawn by a free function `draw(frame, area, &view)`. The same view always draws
+//! the same buffer, so screens are tested with insta snapshots of a `TestBackend`.
+
+pub mod big_text;
+pub mod collect;
+pub mod help_bar;
+pub mod home;
+mod layout;
+pub mod theme;
+
+/// One key the operator can press now, shown in the help bar ("p pause").
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KeyHint {
+    pub key: String,
+    pub label: String,
+}
+
+impl KeyHint {
+    pub fn new(key: impl Into<String>, label: impl Into<String>) -> Self {
+        Self {
+            key: key.into(),
+            label: label.into(),
+        }
+    }
+}
+
+/// Intent as the screens colour it (the lab's convention: open green, close red, relax neutral).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntentKind {
+    Relax,
+    Open,
+    Close,
+}
+
+/// Home screen: choose subject, protocol and device profile; recent sessions; crash-recovery offer.
+#[derive(Debug, Clone, Default)]
+pub struct HomeView {
+    pub subjects: Vec<String>,
+    pub protocols: Vec<ListItem>,
+    pub devices: Vec<ListItem>,
+    pub recent_sessions: Vec<SessionItem>,
+    /// Selected row in each of the lists above, in the same order.
+    pub selected_subject: usize,
+    pub selected_protocol: usize,
+    pub selected_device: usize,
+    pub selected_session: usize,
+    pub focus: HomeFocus,
+    pub data_dir: String,
+    /// Set when interrupted sessions were found at start-up: the question shown in a popup.
+    pub recovery_prompt: Option<String>,
+    /// A one-line message (result of the last action, or an error).
+    pub message: Option<String>,
+    pub help: Vec<KeyHint>,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum HomeFocus {
+    #[default]
+    Subject,
+    Protocol,
+    Devices,
+    Sessions,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ListItem {
+    pub name: String,
+    pub description: String,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct SessionItem {
+    /// e.g. `S1/2026-12-13_2`
+    pub id: String,
+    pub protocol: String,
+    /// `running`, `completed`, `aborted`, `interrupted`, `recovered`
+    pub status: String,
+    pub started: String,
+    pub recordings: usize,
+}
+
+/// Collection screen: what the OT reads aloud and watches during a `collect` stage (also breaks,
+/// prompts and the end of the session).
+#[derive(Debug, Clone, Default)]
+pub struct CollectView {
+    pub subject: String,
+    pub protocol: String,
+    /// e.g. `stage 1/2 · collect · four conditions`
+    pub stage: String,
+    pub phase: CollectPhase,
+    /// The cue to read aloud, e.g. `OPEN`; `None` between recordings.
+    pub cue: Option<CueDisplay>,
+    /// Seconds left in the current cue (or break).
+    pub countdown_s: f64,
+    /// Fraction of the current cue elapsed, 0..=1.
+    pub cue_fraction: f64,
+    /// e.g. `relax` (the next cue), or `arm-off-table/motor-on · recording 1` at the end of a recording.
+    pub up_next: Option<String>,
+    pub progress: CollectProgress,
+    /// Last few seconds of EMG per channel, values on the 0–1000 scale, oldest first.
+    pub emg: Vec<Vec<u64>>,
+    pub orthosis: OrthosisView,
+    /// Session clock, `HH:MM:SS`.
+    pub clock: String,
+    /// Faults and safety alarms, most recent first; shown in red.
+    pub alarms: Vec<String>,
+    /// Last operator-visible event ("note saved", "recording 3 redone").
+    pub message: Option<String>,
+    /// Text being typed for a note; `Some` while the note prompt is open.
+    pub note_input: Option<String>,
+    pub help: Vec<KeyHint>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum CollectPhase {
+    #[default]
+    Recording,
+    Paused,
+    /// Waiting for the operator to confirm, with the question, e.g. "Place the arm off the table".
+    Prompt(String),
+    /// A break stage, with what it is for.
+    Break(String),
+    Finished {
+        aborted: bool,
+        summary: String,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct CueDisplay {
+    pub label: String,
+    pub intent: IntentKind,
+}
+
+/// `(index, total)` pairs are 1-based for display.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CollectProgress {
+    pub condition_name: String,
+    pub condition: (usize, usize),
+    pub recording: (usize, usize),
+    pub round: (usize, usize),
+    pub cue: (usize, usize),
+    /// Recordings done over the whole session.
+    pub session: (usize, usize),
+}
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OrthosisView {
+    /// e.g. `released`, `opening`, `open`, `releasing`, `holding`, `stopped`
+    pub tendon: String,
+    /// 0 = released, 1 = fully open.
+    pub position: f64,
+    pub motor_enabled: bool,
+    pub emergency_stop: bool,
+    /// Last motor command and when, e.g. `open @ 00:01:06`.
+    pub last_command: Option<String>,
+}

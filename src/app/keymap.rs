@@ -1,0 +1,190 @@
+//! Keys become typed actions through a keymap that is data: built-in TOML, overridable key by key.
+
+use super::Action;
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+use std::collections::HashMap;
+
+/// Which keys mean what depends on what the screen shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mode {
+    Home,
+    Recovery,
+    Collect,
+    Confirm,
+    Finished,
+}
+
+impl Mode {
+    fn section(self) -> &'static str {
+        match self {
+            Mode::Home => "home",
+            Mode::Recovery => "recovery",
+            Mode::Collect => "collect",
+            Mode::Confirm => "confirm",
+            Mode::Finished => "finished",
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Keymap {
+    sections: HashMap<String, Vec<(String, Action)>>,
+}
+
+impl Keymap {
+    /// The built-in keymap with `user` (a keymap.toml text) applied on top.
+    pub fn load(user: Option<(&str, &str)>) -> anyhow::Result<Keymap> {
+        let mut map = Keymap {
+            sections: HashMap::new(),
+        };
+        map.merge("built-in keymap", crate::config::builtin_keymap())?;
+        if let Some((file, text)) = user {
+            map.merge(file, text)?;
+        }
+        Ok(map)
+    }
+
+    fn merge(&mut self, file: &str, text: &str) -> anyhow::Result<()> {
+        let table: HashMap<String, HashMap<String, String>> = toml::from_str(text)
+            .map_err(|e| crate::config::ConfigError::from_toml(file, text, &e, &[]))?;
+        for (section, keys) in table {
+            if ![
+                "global", "home", "recovery", "collect", "confirm", "finished",
+            ]
+            .contains(&section.as_str())
+            {
+                anyhow::bail!("{file}: unknown keymap section `[{section}]`");
+            }
+            let entries = self.sections.entry(section).or_default();
+            for (key, name) in keys {
+                parse_key(&key)
+                    .ok_or_else(|| anyhow::anyhow!("{file}: `{key}` is not a key name"))?;
+                let action = Action::from_name(&name).ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "{file}: `{name}` is not an action; valid: {}",
+                        Action::NAMES.join(", ")
+                    )
+                })?;
+                entries.retain(|(k, _)| *k != key);
+                entries.push((key, action));
+            }
+        }
+        Ok(())
+    }
+
+    pub fn action(&self, mode: Mode, key: KeyEvent) -> Option<Action> {
+        for section in [mode.section(), "global"] {
+            if let Some(entries) = self.sections.get(section)
+                && let Some((_, a)) = entries
+                    .iter()
+                    .find(|(k, _)| parse_key(k).is_some_and(|pk| matches(pk, key)))
+            {
+                return Some(a.clone());
+            }
+        }
+        None
+    }
+
+    /// The key bound to `action` in `mode`, for the help bar.
+    pub fn key_for(&self, mode: Mode, action: &Action) -> Option<String> {
+        self.sections
+            .get(mode.section())?
+            .iter()
+            .find(|(_, a)| a == action)
+            .map(|(k, _)| k.clone())
+    }
+}
+
+fn matches((code, mods): (KeyCode, KeyModifiers), key: KeyEvent) -> bool {
+    let relevant = key.modifiers & (KeyModifiers::CONTROL | KeyModifiers::ALT);
+    code == key.code && mods == relevant
+        || matches!((code, key.code), (KeyCode::BackTab, KeyCode::BackTab))
+}
+
+pub fn parse_key(name: &str) -> Option<(KeyCode, KeyModifiers)> {
+    let (mods, base) = match name.strip_prefix("ctrl-") {
+        Some(rest) => (KeyModifiers::CONTROL, rest),
+        None => match name.strip_prefix("alt-") {
+            Some(rest) => (KeyModifiers::ALT, rest),
+            None => (KeyModifiers::NONE, name),
+        },
+    };
+    let code = match base {
+        "enter" => KeyCode::Enter,
+        "space" => KeyCode::Char(' '),
+        "tab" => KeyCode::Tab,
+        "backtab" => KeyCode::BackTab,
+        "esc" => KeyCode::Esc,
+        "up" => KeyCode::Up,
+        "down" => KeyCode::Down,
+        "left" => KeyCode::Left,
+        "right" => KeyCode::Right,
+        "backspace" => KeyCode::Backspace,
+        f if f.starts_with('f') && f.len() > 1 => KeyCode::F(f[1..].parse().ok()?),
+        c if c.chars().count() == 1 => KeyCode::Char(c.chars().next()?),
+        _ => return None,
+    };
+    Some((code, mods))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::EngineAction;
+    use crate::protocol::OperatorAction;
+
+    fn key(c: KeyCode) -> KeyEvent {
+        KeyEvent::new(c, KeyModifiers::NONE)
+    }
+
+    #[test]
+    fn emergency_stop_is_one_key_in_the_collection_screen() {
+        let km = Keymap::load(None).unwrap();
+        assert_eq!(
+            km.action(Mode::Collect, key(KeyCode::Char(' '))),
+            Some(Action::Engine(EngineAction::EmergencyStop))
+        );
+        assert_eq!(
+            km.action(Mode::Collect, key(KeyCode::Char('p'))),
+            Some(Action::TogglePause)
+        );
+        assert_eq!(
+            km.action(Mode::Collect, key(KeyCode::Char('r'))),
+            Some(Action::Engine(EngineAction::Protocol(OperatorAction::Redo)))
+        );
+        assert_eq!(
+            km.action(
+                Mode::Home,
+                KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)
+            ),
+            Some(Action::Quit)
+        );
+    }
+
+    #[test]
+    fn a_user_keymap_overrides_key_by_key() {
+        let km = Keymap::load(Some((
+            "mine.toml",
+            "[collect]\nx = \"emergency-stop\"\np = \"note\"\n",
+        )))
+        .unwrap();
+        assert_eq!(
+            km.action(Mode::Collect, key(KeyCode::Char('x'))),
+            Some(Action::Engine(EngineAction::EmergencyStop))
+        );
+        assert_eq!(
+            km.action(Mode::Collect, key(KeyCode::Char('p'))),
+            Some(Action::OpenNote)
+        );
+        // untouched keys keep their defaults
+        assert_eq!(
+            km.action(Mode::Collect, key(KeyCode::Char(' '))),
+            Some(Action::Engine(EngineAction::EmergencyStop))
+        );
+        let err = Keymap::load(Some(("mine.toml", "[collect]\nx = \"explode\"\n"))).unwrap_err();
+        assert!(
+            err.to_string().contains("`explode` is not an action"),
+            "{err}"
+        );
+    }
+}

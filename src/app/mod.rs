@@ -1,0 +1,432 @@
+//! The console: typed actions from a data keymap, `update()` on the app state, and screens drawn
+//! from view models built out of engine snapshots. The engine runs on its own thread so the
+//! screen never waits on it.
+
+mod keymap;
+mod runner;
+mod views;
+
+pub use keymap::{Keymap, Mode};
+pub use runner::EngineThread;
+
+use crate::config::Library;
+use crate::engine::{EngineAction, EngineConfig};
+use crate::headless::Speed;
+use crate::protocol::OperatorAction;
+use crate::session::{SessionInfo, SessionStore, SyncPolicy, recover};
+use anyhow::Result;
+use crossterm::event::{self, Event, KeyCode, KeyEvent, KeyEventKind};
+use ratatui::Frame;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Everything an operator can ask of the console.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    Quit,
+    Up,
+    Down,
+    NextPanel,
+    PreviousPanel,
+    StartSession,
+    Refresh,
+    Recover,
+    Dismiss,
+    Confirm,
+    Back,
+    OpenNote,
+    AskAbort,
+    /// `p`: pause when running, resume when paused.
+    TogglePause,
+    Engine(EngineAction),
+}
+
+impl Action {
+    pub const NAMES: &'static [&'static str] = &[
+        "quit",
+        "up",
+        "down",
+        "next-panel",
+        "previous-panel",
+        "start-session",
+        "refresh",
+        "recover",
+        "dismiss",
+        "confirm",
+        "back",
+        "note",
+        "abort",
+        "pause",
+        "continue",
+        "redo",
+        "skip",
+        "emergency-stop",
+        "release-emergency-stop",
+    ];
+
+    pub fn from_name(name: &str) -> Option<Action> {
+        use OperatorAction as O;
+        Some(match name {
+            "quit" => Action::Quit,
+            "up" => Action::Up,
+            "down" => Action::Down,
+            "next-panel" => Action::NextPanel,
+            "previous-panel" => Action::PreviousPanel,
+            "start-session" => Action::StartSession,
+            "refresh" => Action::Refresh,
+            "recover" => Action::Recover,
+            "dismiss" => Action::Dismiss,
+            "confirm" => Action::Confirm,
+            "back" => Action::Back,
+            "note" => Action::OpenNote,
+            "abort" => Action::AskAbort,
+            "pause" => Action::TogglePause,
+            "continue" => Action::Engine(EngineAction::Protocol(O::Continue)),
+            "redo" => Action::Engine(EngineAction::Protocol(O::Redo)),
+            "skip" => Action::Engine(EngineAction::Protocol(O::Skip)),
+            "emergency-stop" => Action::Engine(EngineAction::EmergencyStop),
+            "release-emergency-stop" => Action::Engine(EngineAction::ReleaseEmergencyStop),
+            _ => return None,
+        })
+    }
+}
+
+pub struct ConsoleOptions {
+    pub library: Library,
+    pub data_dir: PathBuf,
+    pub config_dir: Option<PathBuf>,
+    pub subject: Option<String>,
+    pub protocol: Option<String>,
+    pub devices: Option<String>,
+    pub seed: u64,
+    pub speed: Speed,
+}
+
+/// The home screen's selection state.
+#[derive(Debug, Default)]
+pub struct Home {
+    pub focus: orthotact_screens::HomeFocus,
+    pub subject: usize,
+    pub protocol: usize,
+    pub device: usize,
+    pub session: usize,
+    pub sessions: Vec<SessionInfo>,
+    pub crashed: Vec<SessionInfo>,
+    pub show_recovery: bool,
+    pub message: Option<String>,
+}
+
+pub enum Screen {
+    Home,
+    Session {
+        engine: EngineThread,
+        note: Option<String>,
+        confirm_abort: bool,
+    },
+}
+
+pub struct App {
+    pub opts: ConsoleOptions,
+    pub keymap: Keymap,
+    pub home: Home,
+    pub screen: Screen,
+    pub quit: bool,
+}
+
+impl App {
+    pub fn new(opts: ConsoleOptions) -> Result<App> {
+        let user_keymap = opts
+            .config_dir
+            .as_ref()
+            .map(|d| d.join("keymap.toml"))
+            .filter(|p| p.exists());
+        let text = user_keymap
+            .as_ref()
+            .map(std::fs::read_to_string)
+            .transpose()?;
+        let name = user_keymap
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default();
+        let keymap = Keymap::load(text.as_deref().map(|t| (name.as_str(), t)))?;
+        let mut home = Home::default();
+        let pick = |list: Vec<&str>, want: &Option<String>, fallback: &str| {
+            let want = want.as_deref().unwrap_or(fallback);
+            list.iter().position(|n| *n == want).unwrap_or(0)
+        };
+        let lib = &opts.library;
+        home.subject = pick(
+            lib.subjects.iter().map(|e| e.name.as_str()).collect(),
+            &opts.subject,
+            "S1",
+        );
+        home.protocol = pick(
+            lib.protocols.iter().map(|e| e.name.as_str()).collect(),
+            &opts.protocol,
+            "four-conditions",
+        );
+        home.device = pick(
+            lib.devices.iter().map(|e| e.name.as_str()).collect(),
+            &opts.devices,
+            "sim",
+        );
+        let mut app = App {
+            opts,
+            keymap,
+            home,
+            screen: Screen::Home,
+            quit: false,
+        };
+        app.refresh_sessions();
+        app.home.show_recovery = !app.home.crashed.is_empty();
+        Ok(app)
+    }
+
+    fn refresh_sessions(&mut self) {
+        match SessionStore::open(&self.opts.data_dir).and_then(|s| s.list()) {
+            Ok(list) => {
+                self.home.crashed = list.iter().filter(|s| s.crashed).cloned().collect();
+                self.home.sessions = list;
+            }
+            Err(e) => self.home.message = Some(format!("cannot read sessions: {e:#}")),
+        }
+    }
+
+    pub fn mode(&self) -> Mode {
+        match &self.screen {
+            Screen::Home if self.home.show_recovery => Mode::Recovery,
+            Screen::Home => Mode::Home,
+            Screen::Session {
+                confirm_abort: true,
+                ..
+            } => Mode::Confirm,
+            Screen::Session { engine, .. } if engine.is_done() => Mode::Finished,
+            Screen::Session { .. } => Mode::Collect,
+        }
+    }
+
+    /// Maps a key to actions; while a note is being typed, keys are text.
+    pub fn on_key(&mut self, key: KeyEvent) -> Vec<Action> {
+        if key.kind == KeyEventKind::Release {
+            return vec![];
+        }
+        if let Screen::Session {
+            note: Some(text),
+            engine,
+            ..
+        } = &mut self.screen
+        {
+            match key.code {
+                KeyCode::Enter => {
+                    let t = std::mem::take(text);
+                    engine.send(EngineAction::Protocol(OperatorAction::Note(t)));
+                    self.close_note();
+                }
+                KeyCode::Esc => self.close_note(),
+                KeyCode::Backspace => {
+                    text.pop();
+                }
+                // The emergency stop works even while typing a note.
+                KeyCode::Char(' ') if text.is_empty() => {
+                    return vec![Action::Engine(EngineAction::EmergencyStop)];
+                }
+                KeyCode::Char(c) => text.push(c),
+                _ => {}
+            }
+            return vec![];
+        }
+        self.keymap.action(self.mode(), key).into_iter().collect()
+    }
+
+    fn close_note(&mut self) {
+        if let Screen::Session { note, .. } = &mut self.screen {
+            *note = None;
+        }
+    }
+
+    pub fn update(&mut self, action: Action) {
+        match (&mut self.screen, action) {
+            (_, Action::Quit) => {
+                if let Screen::Session { engine, .. } = &mut self.screen
+                    && !engine.is_done()
+                {
+                    // Quitting mid-session aborts it with everything saved.
+                    engine.send(EngineAction::Protocol(OperatorAction::Abort));
+                    engine.wait();
+                }
+                self.quit = true;
+            }
+            (Screen::Home, action) => self.update_home(action),
+            (
+                Screen::Session {
+                    engine,
+                    note,
+                    confirm_abort,
+                },
+                action,
+            ) => match action {
+                Action::OpenNote => *note = Some(String::new()),
+                Action::AskAbort => *confirm_abort = true,
+                Action::Confirm if *confirm_abort => {
+                    *confirm_abort = false;
+                    engine.send(EngineAction::Protocol(OperatorAction::Abort));
+                }
+                Action::Dismiss => *confirm_abort = false,
+                Action::TogglePause => {
+                    let paused = matches!(
+                        engine.snapshot().map(|s| s.runner.phase),
+                        Some(crate::protocol::Phase::Paused { .. })
+                    );
+                    engine.send(EngineAction::Protocol(if paused {
+                        OperatorAction::Resume
+                    } else {
+                        OperatorAction::Pause
+                    }));
+                }
+                Action::Engine(a) => engine.send(a),
+                Action::Back if engine.is_done() => {
+                    let msg = engine.outcome_message();
+                    self.screen = Screen::Home;
+                    self.home.message = Some(msg);
+                    self.refresh_sessions();
+                }
+                _ => {}
+            },
+        }
+    }
+
+    fn update_home(&mut self, action: Action) {
+        use orthotact_screens::HomeFocus as F;
+        let lib = &self.opts.library;
+        let h = &mut self.home;
+        let lens = [
+            lib.subjects.len(),
+            lib.protocols.len(),
+            lib.devices.len(),
+            h.sessions.len(),
+        ];
+        let (sel, len) = match h.focus {
+            F::Subject => (&mut h.subject, lens[0]),
+            F::Protocol => (&mut h.protocol, lens[1]),
+            F::Devices => (&mut h.device, lens[2]),
+            F::Sessions => (&mut h.session, lens[3]),
+        };
+        match action {
+            Action::Up => *sel = sel.saturating_sub(1),
+            Action::Down => *sel = (*sel + 1).min(len.saturating_sub(1)),
+            Action::NextPanel | Action::PreviousPanel => {
+                let order = [F::Subject, F::Protocol, F::Devices, F::Sessions];
+                let i = order.iter().position(|f| *f == h.focus).unwrap_or(0);
+                let step = if action == Action::NextPanel {
+                    1
+                } else {
+                    order.len() - 1
+                };
+                h.focus = order[(i + step) % order.len()];
+            }
+            Action::Refresh => self.refresh_sessions(),
+            Action::Dismiss => {
+                h.show_recovery = false;
+                h.message = Some("interrupted sessions left as they are: `orthotact sessions recover PATH` recovers them later".into());
+            }
+            Action::Recover => {
+                let mut lines = Vec::new();
+                for s in std::mem::take(&mut h.crashed) {
+                    match recover(&s.dir) {
+                        Ok(r) => {
+                            lines.push(format!("{}: {} samples kept", s.meta.id, r.samples_kept))
+                        }
+                        Err(e) => lines.push(format!("{}: {e:#}", s.meta.id)),
+                    }
+                }
+                h.show_recovery = false;
+                h.message = Some(format!("recovered {}", lines.join("; ")));
+                self.refresh_sessions();
+            }
+            Action::StartSession => self.start_session(),
+            _ => {}
+        }
+    }
+
+    fn start_session(&mut self) {
+        let lib = &self.opts.library;
+        let (Some(subject), Some(protocol), Some(devices)) = (
+            lib.subjects.get(self.home.subject),
+            lib.protocols.get(self.home.protocol),
+            lib.devices.get(self.home.device),
+        ) else {
+            self.home.message =
+                Some("choose a subject, a protocol and a device profile first".into());
+            return;
+        };
+        let clock: crate::clock::SharedClock = match self.opts.speed {
+            Speed::Max => Arc::new(crate::clock::WallClock::with_speed(50.0)),
+            Speed::Wall(f) => Arc::new(crate::clock::WallClock::with_speed(f)),
+        };
+        let cfg = EngineConfig {
+            protocol_name: protocol.name.clone(),
+            protocol: protocol.value.clone(),
+            subject: subject.value.clone(),
+            devices_name: devices.name.clone(),
+            devices: devices.value.clone(),
+            seed: self.opts.seed,
+            operator: "operator".into(),
+            data_dir: self.opts.data_dir.clone(),
+            clock,
+            sync: SyncPolicy::default(),
+        };
+        match EngineThread::spawn(cfg) {
+            Ok(engine) => {
+                self.screen = Screen::Session {
+                    engine,
+                    note: None,
+                    confirm_abort: false,
+                }
+            }
+            Err(e) => self.home.message = Some(format!("cannot start the session: {e:#}")),
+        }
+    }
+
+    pub fn draw(&self, frame: &mut Frame) {
+        let area = frame.area();
+        match &self.screen {
+            Screen::Home => orthotact_screens::home::draw(frame, area, &views::home(self)),
+            Screen::Session {
+                engine,
+                note,
+                confirm_abort,
+            } => {
+                let view = views::collect(self, engine, note.as_deref(), *confirm_abort);
+                orthotact_screens::collect::draw(frame, area, &view)
+            }
+        }
+    }
+}
+
+/// Runs the console until the operator quits. The terminal is restored on exit, on error and on
+/// panic.
+pub fn run(opts: ConsoleOptions) -> Result<()> {
+    let mut app = App::new(opts)?;
+    let previous_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        ratatui::restore();
+        previous_hook(info);
+    }));
+    let mut terminal = ratatui::init();
+    let result = (|| -> Result<()> {
+        while !app.quit {
+            terminal.draw(|f| app.draw(f))?;
+            if event::poll(Duration::from_millis(50))?
+                && let Event::Key(key) = event::read()?
+            {
+                for action in app.on_key(key) {
+                    app.update(action);
+                }
+            }
+        }
+        Ok(())
+    })();
+    ratatui::restore();
+    result
+}

@@ -1,0 +1,253 @@
+//! Engine state → the plain view models that `orthotact-screens` draws.
+
+use super::{Action, App, EngineThread, Mode};
+use crate::clock::hms;
+use crate::engine::{EngineAction, EngineSnapshot};
+use crate::intent::Intent;
+use crate::protocol::{OperatorAction, Phase};
+use orthotact_screens::{
+    CollectPhase, CollectProgress, CollectView, CueDisplay, HomeView, IntentKind, KeyHint,
+    ListItem, OrthosisView, SessionItem,
+};
+
+fn hint(app: &App, mode: Mode, action: Action, label: &str) -> Option<KeyHint> {
+    app.keymap
+        .key_for(mode, &action)
+        .map(|k| KeyHint::new(if k == "space" { "SPACE".into() } else { k }, label))
+}
+
+pub fn home(app: &App) -> HomeView {
+    let lib = &app.opts.library;
+    let h = &app.home;
+    let mode = app.mode();
+    let help = match mode {
+        Mode::Recovery => vec![
+            hint(app, mode, Action::Recover, "recover now"),
+            hint(app, mode, Action::Dismiss, "later"),
+        ],
+        _ => vec![
+            hint(app, mode, Action::StartSession, "start session"),
+            hint(app, mode, Action::NextPanel, "next panel"),
+            hint(app, mode, Action::Up, "up"),
+            hint(app, mode, Action::Down, "down"),
+            hint(app, mode, Action::Refresh, "refresh"),
+            hint(app, mode, Action::Quit, "quit"),
+        ],
+    };
+    HomeView {
+        subjects: lib.subjects.iter().map(|s| format!("{} — {}", s.name, s.value.description)).collect(),
+        protocols: lib.protocols.iter().map(|p| ListItem { name: p.name.clone(), description: p.value.description.clone() }).collect(),
+        devices: lib.devices.iter().map(|d| ListItem { name: d.name.clone(), description: d.value.description.clone() }).collect(),
+        recent_sessions: h
+            .sessions
+            .iter()
+            .take(50)
+            .map(|s| SessionItem {
+                id: s.meta.id.clone(),
+                protocol: s.meta.protocol_name.clone(),
+                status: if s.crashed { "interrupted".into() } else { s.meta.status.name().into() },
+                started: s.meta.started_at.replace('T', " ").chars().take(19).collect(),
+                recordings: s.meta.recordings.iter().filter(|r| r.outcome == crate::session::EntryOutcome::Completed).count(),
+            })
+            .collect(),
+        selected_subject: h.subject,
+        selected_protocol: h.protocol,
+        selected_device: h.device,
+        selected_session: h.session,
+        focus: h.focus,
+        data_dir: app.opts.data_dir.display().to_string(),
+        recovery_prompt: h.show_recovery.then(|| {
+            let ids: Vec<&str> = h.crashed.iter().map(|s| s.meta.id.as_str()).collect();
+            format!(
+                "{} session(s) were interrupted (the program stopped mid-recording): {}.\n\nRecover now? Every sample up to the last flush is kept and the session is marked interrupted.",
+                ids.len(),
+                ids.join(", ")
+            )
+        }),
+        message: h.message.clone(),
+        help: help.into_iter().flatten().collect(),
+    }
+}
+
+fn intent_kind(i: Intent) -> IntentKind {
+    match i {
+        Intent::Relax => IntentKind::Relax,
+        Intent::Open => IntentKind::Open,
+        Intent::Close => IntentKind::Close,
+    }
+}
+
+pub fn collect(
+    app: &App,
+    engine: &EngineThread,
+    note: Option<&str>,
+    confirm_abort: bool,
+) -> CollectView {
+    let Some(snap) = engine.snapshot() else {
+        return CollectView {
+            message: Some("starting devices…".into()),
+            ..Default::default()
+        };
+    };
+    let mode = app.mode();
+    let mut view = collect_view(&snap);
+    if let Some(outcome) = engine.outcome() {
+        let (aborted, summary) = match outcome {
+            Ok(meta) => (
+                meta.status == crate::session::SessionStatus::Aborted,
+                format!(
+                    "{} — {} recordings saved in {}",
+                    meta.id,
+                    meta.recordings.len(),
+                    snap.session_dir.display()
+                ),
+            ),
+            Err(e) => (true, format!("stopped by an error: {e}")),
+        };
+        view.phase = CollectPhase::Finished { aborted, summary };
+        view.cue = None;
+    }
+    view.note_input = note.map(str::to_owned);
+    if confirm_abort {
+        view.phase = CollectPhase::Prompt(
+            "Abort the session? Everything recorded so far is saved. (y = abort, n = go on)".into(),
+        );
+    }
+    let op = |o| Action::Engine(EngineAction::Protocol(o));
+    let mut help = vec![hint(
+        app,
+        Mode::Collect,
+        Action::Engine(EngineAction::EmergencyStop),
+        "E-STOP",
+    )];
+    if mode == Mode::Collect {
+        if snap.emergency_stop {
+            help.push(hint(
+                app,
+                mode,
+                Action::Engine(EngineAction::ReleaseEmergencyStop),
+                "release E-STOP",
+            ));
+        }
+        for a in &snap.actions {
+            help.push(match *a {
+                "continue" => hint(app, mode, op(OperatorAction::Continue), "continue"),
+                "pause" => hint(app, mode, Action::TogglePause, "pause"),
+                "resume" => hint(app, mode, Action::TogglePause, "resume"),
+                "redo" => hint(app, mode, op(OperatorAction::Redo), "redo"),
+                "skip" => hint(app, mode, op(OperatorAction::Skip), "skip"),
+                "note" => hint(app, mode, Action::OpenNote, "note"),
+                "abort" => hint(app, mode, Action::AskAbort, "abort"),
+                _ => None,
+            });
+        }
+    } else if mode == Mode::Confirm {
+        help = vec![
+            hint(app, mode, Action::Confirm, "abort session"),
+            hint(app, mode, Action::Dismiss, "go on"),
+        ];
+    } else if mode == Mode::Finished {
+        help = vec![hint(app, mode, Action::Back, "back to home")];
+    }
+    if note.is_some() {
+        help = vec![
+            Some(KeyHint::new("enter", "save note")),
+            Some(KeyHint::new("esc", "cancel")),
+        ];
+    }
+    view.help = help.into_iter().flatten().collect();
+    view
+}
+
+/// The part of the collection view that depends only on an engine snapshot.
+pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
+    let r = &snap.runner;
+    let phase = match &r.phase {
+        Phase::Paused { .. } => CollectPhase::Paused,
+        Phase::Prompt { question } => CollectPhase::Prompt(question.clone()),
+        Phase::Break { .. } => CollectPhase::Break(
+            r.break_message
+                .clone()
+                .unwrap_or_else(|| r.stage_title.clone()),
+        ),
+        Phase::Rest { .. } => CollectPhase::Break("rest before the next recording".into()),
+        Phase::Finished { aborted } => CollectPhase::Finished {
+            aborted: *aborted,
+            summary: "saving…".into(),
+        },
+        Phase::Recording { .. } | Phase::NotStarted => CollectPhase::Recording,
+    };
+    let condition = r
+        .recording
+        .map(|id| id.condition.name().to_owned())
+        .unwrap_or_default();
+    CollectView {
+        subject: snap.subject.clone(),
+        protocol: snap.protocol.clone(),
+        stage: format!(
+            "stage {}/{} · {} · {}",
+            (r.stage_index + 1).min(r.stage_count),
+            r.stage_count,
+            r.stage_kind,
+            r.stage_title
+        ),
+        phase,
+        cue: r.cue.map(|i| CueDisplay {
+            label: i.name().to_uppercase(),
+            intent: intent_kind(i),
+        }),
+        countdown_s: r.remaining_s,
+        cue_fraction: if r.span_s > 0.0 {
+            (1.0 - r.remaining_s / r.span_s).clamp(0.0, 1.0)
+        } else {
+            0.0
+        },
+        up_next: match (r.next_cue, r.cue) {
+            (Some(next), _) => Some(next.name().to_owned()),
+            (None, Some(_)) => Some("end of recording".into()),
+            _ => r
+                .recording
+                .map(|id| format!("{} · recording {}", id.condition, id.k)),
+        },
+        progress: CollectProgress {
+            condition_name: condition,
+            condition: (r.condition_index + 1, r.condition_count),
+            recording: (
+                r.recording.map(|id| id.k as usize).unwrap_or(0),
+                r.recordings_per_condition as usize,
+            ),
+            round: (r.round as usize, r.rounds as usize),
+            cue: (
+                if r.cue.is_some() { r.cue_index + 1 } else { 0 },
+                r.cue_count,
+            ),
+            session: (r.recordings_done, r.recordings_total),
+        },
+        emg: snap
+            .emg
+            .iter()
+            .map(|ch| ch.iter().map(|v| v.max(0.0) as u64).collect())
+            .collect(),
+        orthosis: OrthosisView {
+            tendon: snap.orthosis.tendon.name().into(),
+            position: snap.orthosis.motor_position as f64,
+            motor_enabled: snap.orthosis.motor_enabled,
+            emergency_stop: snap.emergency_stop,
+            last_command: snap.last_motor.map(|(c, t)| {
+                format!(
+                    "{} @ {}",
+                    serde_json::to_value(c)
+                        .ok()
+                        .and_then(|v| v.as_str().map(str::to_owned))
+                        .unwrap_or_default(),
+                    hms(t)
+                )
+            }),
+        },
+        clock: hms(snap.now),
+        alarms: snap.alarms.clone(),
+        message: snap.message.clone(),
+        note_input: None,
+        help: Vec::new(),
+    }
+}

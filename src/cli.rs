@@ -1,0 +1,472 @@
+//! Command line: `orthotact [console]`, `headless`, `protocols`, `profiles`, `sessions`.
+
+use crate::config::{Definition, Library, Origin, default_user_dir, parse_file};
+use crate::headless::{HeadlessOptions, ReportFormat, Script, Speed};
+use crate::protocol::{Protocol, Stage};
+use crate::session::{SessionStore, default_data_dir, recover};
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "orthotact",
+    version,
+    about = "Operator console for EMG-driven orthosis sessions and tactile robot trials"
+)]
+pub struct Cli {
+    /// Session store root [default: $ORTHOTACT_DATA or ~/.local/share/orthotact/sessions]
+    #[arg(long, global = true, value_name = "DIR")]
+    pub data_dir: Option<PathBuf>,
+    /// Folder whose protocols/ and profiles/ override the built-in ones by name
+    /// [default: $ORTHOTACT_CONFIG or ~/.config/orthotact]
+    #[arg(long, global = true, value_name = "DIR")]
+    pub config_dir: Option<PathBuf>,
+    /// Log file [default: <data-dir>/orthotact.log]; logs never go to the screen
+    #[arg(long, global = true, value_name = "FILE")]
+    pub log_file: Option<PathBuf>,
+    #[command(subcommand)]
+    pub command: Option<Cmd>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Cmd {
+    /// Open the console (the default)
+    Console(ConsoleArgs),
+    /// Run a protocol without a terminal, on the virtual clock, and print a report
+    Headless(HeadlessArgs),
+    /// List, show and validate protocols
+    #[command(subcommand)]
+    Protocols(ProtocolsCmd),
+    /// List and show subject, device and robot profiles
+    #[command(subcommand)]
+    Profiles(ProfilesCmd),
+    /// List, show and recover sessions
+    #[command(subcommand)]
+    Sessions(SessionsCmd),
+}
+
+#[derive(clap::Args, Debug, Default)]
+pub struct ConsoleArgs {
+    /// Preselect a subject
+    #[arg(long)]
+    pub subject: Option<String>,
+    /// Preselect a protocol
+    #[arg(long)]
+    pub protocol: Option<String>,
+    /// Preselect a device profile
+    #[arg(long)]
+    pub devices: Option<String>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Clock speed of the session: realtime, or a factor such as 10x for rehearsals
+    #[arg(long, default_value = "realtime")]
+    pub speed: String,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct HeadlessArgs {
+    #[arg(long)]
+    pub protocol: String,
+    #[arg(long)]
+    pub subject: String,
+    #[arg(long, default_value = "sim")]
+    pub devices: String,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Operator actions at given points (TOML; see `headless::script`)
+    #[arg(long, value_name = "FILE")]
+    pub script: Option<PathBuf>,
+    /// max (virtual clock), realtime, or a factor such as 10x (wall clock)
+    #[arg(long, default_value = "max")]
+    pub speed: String,
+    #[arg(long, value_enum, default_value = "text")]
+    pub report: ReportFormat,
+    /// Operator pseudonym written to session.json
+    #[arg(long, default_value = "operator")]
+    pub operator: String,
+    /// Print progress (recordings, syncs) to stderr
+    #[arg(long)]
+    pub progress: bool,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum ProtocolsCmd {
+    List,
+    Show {
+        name: String,
+    },
+    /// Check a protocol file; errors name the file, line, column and field
+    Validate {
+        file: PathBuf,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub enum ProfilesCmd {
+    List,
+    /// Show a profile by name (subjects, devices and robots are searched in that order)
+    Show {
+        name: String,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub enum SessionsCmd {
+    List,
+    Show {
+        path: PathBuf,
+    },
+    /// Recover a session whose process died: keeps every sample up to the last flush
+    Recover {
+        path: PathBuf,
+    },
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<ExitCode> {
+    let data_dir = cli.data_dir.clone().unwrap_or_else(default_data_dir);
+    let config_dir = cli.config_dir.clone().or_else(default_user_dir);
+    let load = || Library::load(config_dir.as_deref()).map_err(anyhow::Error::from);
+    match cli.command.unwrap_or(Cmd::Console(ConsoleArgs::default())) {
+        Cmd::Console(args) => {
+            init_logging(cli.log_file.as_deref(), &data_dir)?;
+            let lib = load()?;
+            let speed: Speed = args.speed.parse().map_err(anyhow::Error::msg)?;
+            crate::app::run(crate::app::ConsoleOptions {
+                library: lib,
+                data_dir,
+                config_dir,
+                subject: args.subject,
+                protocol: args.protocol,
+                devices: args.devices,
+                seed: args.seed,
+                speed,
+            })?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Headless(args) => {
+            init_logging(cli.log_file.as_deref(), &data_dir)?;
+            let lib = load()?;
+            let script = args
+                .script
+                .as_deref()
+                .map(parse_file::<Script>)
+                .transpose()?;
+            let speed = args.speed.parse().map_err(anyhow::Error::msg)?;
+            let report = crate::headless::run(
+                &lib,
+                HeadlessOptions {
+                    protocol: args.protocol,
+                    subject: args.subject,
+                    devices: args.devices,
+                    seed: args.seed,
+                    script,
+                    data_dir,
+                    speed,
+                    operator: args.operator,
+                    progress: args.progress,
+                },
+            )?;
+            print!("{}", report.render(args.report));
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Protocols(cmd) => protocols(cmd, &load()?),
+        Cmd::Profiles(cmd) => profiles(cmd, &load()?),
+        Cmd::Sessions(cmd) => sessions(cmd, &data_dir),
+    }
+}
+
+fn init_logging(file: Option<&Path>, data_dir: &Path) -> Result<()> {
+    let path = file
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| data_dir.join("orthotact.log"));
+    if let Some(parent) = path.parent() {
+        crate::session::fsutil::create_private_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let f = crate::session::fsutil::append_private_file(&path)
+        .with_context(|| format!("opening log file {}", path.display()))?;
+    let filter = tracing_subscriber::EnvFilter::try_from_env("ORTHOTACT_LOG")
+        .unwrap_or_else(|_| "info".into());
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_ansi(false)
+        .with_writer(std::sync::Mutex::new(f))
+        .try_init();
+    Ok(())
+}
+
+fn origin(o: &Origin) -> String {
+    match o {
+        Origin::Builtin(_) => "built-in".into(),
+        Origin::User(p) => p.display().to_string(),
+    }
+}
+
+fn protocols(cmd: ProtocolsCmd, lib: &Library) -> Result<ExitCode> {
+    match cmd {
+        ProtocolsCmd::List => {
+            println!(
+                "{:<18} {:>7} {:>6}  {:<10} description",
+                "name", "minutes", "recs", "origin"
+            );
+            for p in &lib.protocols {
+                println!(
+                    "{:<18} {:>7.1} {:>6}  {:<10} {}",
+                    p.name,
+                    p.value.planned_seconds() / 60.0,
+                    p.value.recording_count(),
+                    origin(&p.origin),
+                    p.value.description
+                );
+            }
+        }
+        ProtocolsCmd::Show { name } => {
+            let p = lib.protocol(&name)?;
+            println!("# {} ({}) — {}", p.name, p.origin, p.value.description);
+            println!(
+                "# {} stages, {} recordings, about {:.0} min without prompts",
+                p.value.stages.len(),
+                p.value.recording_count(),
+                p.value.planned_seconds() / 60.0
+            );
+            for (i, s) in p.value.stages.iter().enumerate() {
+                match s {
+                    Stage::Collect(c) => println!(
+                        "#  {}. collect `{}`: {} conditions × {} recordings × {} rounds, {} cues of {} s",
+                        i + 1,
+                        s.title(),
+                        c.conditions.len(),
+                        c.recordings_per_condition,
+                        c.rounds,
+                        c.cues().len(),
+                        c.cue_seconds
+                    ),
+                    Stage::Break(b) => {
+                        println!("#  {}. break `{}`: {} s", i + 1, s.title(), b.seconds)
+                    }
+                }
+            }
+            println!();
+            print!("{}", p.text);
+        }
+        ProtocolsCmd::Validate { file } => {
+            let text = std::fs::read_to_string(&file)
+                .with_context(|| format!("{}: cannot read", file.display()))?;
+            match Protocol::parse(&file.display().to_string(), &text) {
+                Ok(p) => println!(
+                    "{}: ok — {} stages, {} recordings, about {:.0} min",
+                    file.display(),
+                    p.stages.len(),
+                    p.recording_count(),
+                    p.planned_seconds() / 60.0
+                ),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return Ok(ExitCode::from(2));
+                }
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn profiles(cmd: ProfilesCmd, lib: &Library) -> Result<ExitCode> {
+    match cmd {
+        ProfilesCmd::List => {
+            println!("{:<9} {:<14} {:<10} description", "kind", "name", "origin");
+            for s in &lib.subjects {
+                println!(
+                    "{:<9} {:<14} {:<10} {}",
+                    "subject",
+                    s.name,
+                    origin(&s.origin),
+                    s.value.description
+                );
+            }
+            for d in &lib.devices {
+                println!(
+                    "{:<9} {:<14} {:<10} {}",
+                    "devices",
+                    d.name,
+                    origin(&d.origin),
+                    d.value.description
+                );
+            }
+            for r in &lib.robots {
+                println!(
+                    "{:<9} {:<14} {:<10} {}",
+                    "robot",
+                    r.name,
+                    origin(&r.origin),
+                    r.value.description
+                );
+            }
+        }
+        ProfilesCmd::Show { name } => {
+            let found = lib
+                .subjects
+                .iter()
+                .find(|e| e.name == name)
+                .map(|e| (&e.origin, &e.text))
+                .or_else(|| {
+                    lib.devices
+                        .iter()
+                        .find(|e| e.name == name)
+                        .map(|e| (&e.origin, &e.text))
+                })
+                .or_else(|| {
+                    lib.robots
+                        .iter()
+                        .find(|e| e.name == name)
+                        .map(|e| (&e.origin, &e.text))
+                });
+            match found {
+                Some((o, text)) => {
+                    println!("# {name} ({o})");
+                    print!("{text}");
+                }
+                None => {
+                    let all: Vec<&str> = lib
+                        .subjects
+                        .iter()
+                        .map(|e| e.name.as_str())
+                        .chain(lib.devices.iter().map(|e| e.name.as_str()))
+                        .chain(lib.robots.iter().map(|e| e.name.as_str()))
+                        .collect();
+                    let hint = crate::config::closest(&name, all.iter().copied())
+                        .map(|s| format!(" (did you mean `{s}`?)"))
+                        .unwrap_or_default();
+                    anyhow::bail!(
+                        "no profile named `{name}`{hint}; available: {}",
+                        all.join(", ")
+                    );
+                }
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
+    match cmd {
+        SessionsCmd::List => {
+            let store = SessionStore::open(data_dir)?;
+            let list = store.list()?;
+            if list.is_empty() {
+                println!("no sessions in {}", data_dir.display());
+            } else {
+                println!(
+                    "{:<22} {:<16} {:<28} {:<21} {:>5}",
+                    "session", "protocol", "status", "started", "recs"
+                );
+            }
+            for s in &list {
+                let done = s
+                    .meta
+                    .recordings
+                    .iter()
+                    .filter(|r| r.outcome == crate::session::EntryOutcome::Completed)
+                    .count();
+                println!(
+                    "{:<22} {:<16} {:<28} {:<21} {:>5}",
+                    s.meta.id,
+                    s.meta.protocol_name,
+                    s.status_name(),
+                    s.meta.started_at,
+                    done
+                );
+            }
+            let crashed = list.iter().filter(|s| s.crashed).count();
+            if crashed > 0 {
+                println!(
+                    "\n{crashed} interrupted session(s): run `orthotact sessions recover PATH` to keep their samples"
+                );
+            }
+        }
+        SessionsCmd::Show { path } => {
+            let dir = resolve_session(data_dir, &path);
+            let s = SessionStore::load(&dir)?;
+            let m = &s.meta;
+            println!("session   {}  ({})", m.id, s.status_name());
+            println!("folder    {}", dir.display());
+            println!(
+                "subject   {}   operator {}   seed {}",
+                m.subject, m.operator, m.seed
+            );
+            println!(
+                "protocol  {}   devices {}   clock {}",
+                m.protocol_name, m.devices_name, m.clock
+            );
+            println!(
+                "started   {}   ended {}",
+                m.started_at,
+                m.ended_at.as_deref().unwrap_or("-")
+            );
+            println!("software  {} {}", m.software.name, m.software.version);
+            println!(
+                "\n{:<44} {:<10} {:>8} {:>7} {:>7} {:>7}",
+                "recording", "outcome", "samples", "relax", "open", "close"
+            );
+            for r in &m.recordings {
+                let outcome = serde_json::to_value(r.outcome)?
+                    .as_str()
+                    .unwrap_or("")
+                    .to_owned();
+                let [a, b, c] = r.samples_per_label;
+                println!(
+                    "{:<44} {:<10} {:>8} {:>7} {:>7} {:>7}",
+                    r.file, outcome, r.samples, a, b, c
+                );
+            }
+            if let Some(rec) = &m.recovery {
+                println!(
+                    "\nrecovered {} — kept {} samples, dropped {} bytes of half-written rows",
+                    rec.recovered_at, rec.samples_kept, rec.bytes_dropped
+                );
+            }
+            if s.crashed {
+                println!(
+                    "\nthis session was interrupted: run `orthotact sessions recover {}`",
+                    dir.display()
+                );
+            }
+        }
+        SessionsCmd::Recover { path } => {
+            let dir = resolve_session(data_dir, &path);
+            let report = recover(&dir)?;
+            println!(
+                "recovered {}: {} recording(s), {} samples kept, {} bytes of half-written rows dropped",
+                dir.display(),
+                report.recordings.len(),
+                report.samples_kept,
+                report.bytes_dropped
+            );
+            for r in &report.recordings {
+                println!("  {} — {} samples", r.file, r.samples);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A session may be named by its folder or by its id (`S1/2026-12-13_1`) under the data root.
+fn resolve_session(data_dir: &Path, path: &Path) -> PathBuf {
+    if path.join("session.json").exists() {
+        path.to_path_buf()
+    } else {
+        data_dir.join(path)
+    }
+}

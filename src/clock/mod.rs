@@ -1,0 +1,164 @@
+//! Time is injected: every engine part reads it from a [`Clock`]. The wall clock serves live
+//! sessions; the virtual clock lets a 90-minute protocol run in seconds, deterministically.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// Nanoseconds since the clock started (monotonic, session time).
+pub type Nanos = u64;
+
+pub const NANOS_PER_SEC: u64 = 1_000_000_000;
+
+pub fn secs(s: f64) -> Nanos {
+    (s * NANOS_PER_SEC as f64).round() as Nanos
+}
+
+pub fn as_secs(t: Nanos) -> f64 {
+    t as f64 / NANOS_PER_SEC as f64
+}
+
+pub trait Clock: Send + Sync {
+    /// Session time: nanoseconds since this clock started.
+    fn now(&self) -> Nanos;
+    /// Unix time in nanoseconds at `now()` (for `current_time` columns and metadata).
+    fn unix_nanos(&self) -> i128;
+    /// Waits until session time `t`. The wall clock sleeps; the virtual clock jumps.
+    fn wait_until(&self, t: Nanos);
+    /// True when time advances only when told to (headless `--speed max`, tests).
+    fn is_virtual(&self) -> bool;
+}
+
+pub type SharedClock = Arc<dyn Clock>;
+
+/// Real time, optionally sped up (`speed` × real time) for rehearsals and crash tests.
+pub struct WallClock {
+    start: Instant,
+    start_unix: i128,
+    speed: f64,
+}
+
+impl WallClock {
+    pub fn new() -> Self {
+        Self::with_speed(1.0)
+    }
+
+    pub fn with_speed(speed: f64) -> Self {
+        assert!(speed > 0.0, "clock speed must be positive");
+        Self {
+            start: Instant::now(),
+            start_unix: unix_now(),
+            speed,
+        }
+    }
+}
+
+impl Default for WallClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Clock for WallClock {
+    fn now(&self) -> Nanos {
+        (self.start.elapsed().as_nanos() as f64 * self.speed) as Nanos
+    }
+    fn unix_nanos(&self) -> i128 {
+        self.start_unix + self.now() as i128
+    }
+    fn wait_until(&self, t: Nanos) {
+        let now = self.now();
+        if t > now {
+            std::thread::sleep(Duration::from_nanos(((t - now) as f64 / self.speed) as u64));
+        }
+    }
+    fn is_virtual(&self) -> bool {
+        false
+    }
+}
+
+/// Time that moves only when advanced. Its unix epoch is fixed at creation so that a run is
+/// reproducible apart from the folder date.
+pub struct VirtualClock {
+    now: AtomicU64,
+    start_unix: i128,
+}
+
+impl VirtualClock {
+    pub fn new() -> Self {
+        Self::starting_at(unix_now())
+    }
+
+    pub fn starting_at(start_unix_nanos: i128) -> Self {
+        Self {
+            now: AtomicU64::new(0),
+            start_unix: start_unix_nanos,
+        }
+    }
+
+    pub fn advance(&self, d: Nanos) {
+        self.now.fetch_add(d, Ordering::SeqCst);
+    }
+
+    pub fn set(&self, t: Nanos) {
+        self.now.fetch_max(t, Ordering::SeqCst);
+    }
+}
+
+impl Default for VirtualClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Clock for VirtualClock {
+    fn now(&self) -> Nanos {
+        self.now.load(Ordering::SeqCst)
+    }
+    fn unix_nanos(&self) -> i128 {
+        self.start_unix + self.now() as i128
+    }
+    fn wait_until(&self, t: Nanos) {
+        self.set(t);
+    }
+    fn is_virtual(&self) -> bool {
+        true
+    }
+}
+
+pub fn unix_now() -> i128 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i128)
+        .unwrap_or(0)
+}
+
+/// `HH:MM:SS` of a session time.
+pub fn hms(t: Nanos) -> String {
+    let s = t / NANOS_PER_SEC;
+    format!("{:02}:{:02}:{:02}", s / 3600, (s / 60) % 60, s % 60)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn virtual_clock_moves_only_when_told() {
+        let c = VirtualClock::starting_at(1_000);
+        assert_eq!(c.now(), 0);
+        c.advance(secs(1.5));
+        assert_eq!(c.now(), 1_500_000_000);
+        c.wait_until(secs(1.0)); // never goes back
+        assert_eq!(c.now(), secs(1.5));
+        c.wait_until(secs(90.0 * 60.0));
+        assert_eq!(c.now(), secs(5400.0));
+        assert_eq!(c.unix_nanos(), 1_000 + secs(5400.0) as i128);
+        assert!(c.is_virtual());
+    }
+
+    #[test]
+    fn hms_formats_session_time() {
+        assert_eq!(hms(secs(3723.9)), "01:02:03");
+    }
+}

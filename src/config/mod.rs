@@ -1,0 +1,311 @@
+//! Protocols and profiles: embedded defaults (compiled from `protocols/` and `profiles/`) and a
+//! user folder whose files override the defaults by name.
+
+mod error;
+pub mod profile;
+
+use error::locate_in_array_table;
+pub use error::{ConfigError, closest, line_col};
+
+/// Offset of `key` in the `index`-th `[[step]]` of a headless script.
+pub fn locate_step(text: &str, index: usize, key: &str) -> usize {
+    locate_in_array_table(text, "step", index, key)
+}
+
+use crate::protocol::Protocol;
+use profile::{DeviceProfile, RobotProfile, SubjectProfile};
+use serde::de::DeserializeOwned;
+use std::path::{Path, PathBuf};
+
+mod embedded {
+    include!(concat!(env!("OUT_DIR"), "/embedded.rs"));
+}
+
+/// Where a definition came from: built in, or a file in the user's folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Origin {
+    Builtin(String),
+    User(PathBuf),
+}
+
+impl std::fmt::Display for Origin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Origin::Builtin(p) => write!(f, "built-in {p}"),
+            Origin::User(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Entry<T> {
+    pub name: String,
+    pub origin: Origin,
+    pub text: String,
+    pub value: T,
+}
+
+/// Everything the engine can be configured with, loaded and validated once.
+#[derive(Debug, Clone, Default)]
+pub struct Library {
+    pub protocols: Vec<Entry<Protocol>>,
+    pub subjects: Vec<Entry<SubjectProfile>>,
+    pub devices: Vec<Entry<DeviceProfile>>,
+    pub robots: Vec<Entry<RobotProfile>>,
+}
+
+/// A kind of definition the library holds: how to parse and check one file.
+pub trait Definition: DeserializeOwned + Sized {
+    /// Top-level fields, for "did you mean" hints.
+    const FIELDS: &'static [&'static str];
+    fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))
+    }
+}
+
+impl Definition for Protocol {
+    const FIELDS: &'static [&'static str] = &[
+        "description",
+        "version",
+        "stages",
+        "type",
+        "name",
+        "conditions",
+        "recordings_per_condition",
+        "rounds",
+        "cue_seconds",
+        "cue_order",
+        "final_relax",
+        "motor_delay_seconds",
+        "training_recordings",
+        "prompt",
+        "rest_seconds",
+        "seconds",
+        "message",
+    ];
+    fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
+        let protocol: Protocol = toml::from_str(text)
+            .map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))?;
+        protocol.check().map_err(|(stage, field, message)| {
+            let offset = stage
+                .map(|i| locate_in_array_table(text, "stages", i, field))
+                .unwrap_or(0);
+            let message = match stage {
+                Some(i) => format!("stage {} ({}): {message}", i + 1, protocol.stages[i].kind()),
+                None => message,
+            };
+            ConfigError::at(file, text, offset, Some(field.to_owned()), message)
+        })?;
+        Ok(protocol)
+    }
+}
+
+impl Library {
+    /// The built-in defaults, then `user_dir` (if any) overriding by name.
+    pub fn load(user_dir: Option<&Path>) -> Result<Library, ConfigError> {
+        let mut lib = Library::default();
+        load_kind(
+            &mut lib.protocols,
+            embedded::PROTOCOLS,
+            user_dir.map(|d| d.join("protocols")),
+        )?;
+        load_kind(
+            &mut lib.subjects,
+            embedded::SUBJECTS,
+            user_dir.map(|d| d.join("profiles/subjects")),
+        )?;
+        load_kind(
+            &mut lib.devices,
+            embedded::DEVICES,
+            user_dir.map(|d| d.join("profiles/devices")),
+        )?;
+        load_kind(
+            &mut lib.robots,
+            embedded::ROBOTS,
+            user_dir.map(|d| d.join("profiles/robots")),
+        )?;
+        Ok(lib)
+    }
+
+    pub fn protocol(&self, name: &str) -> Result<&Entry<Protocol>, LookupError> {
+        find(&self.protocols, "protocol", name)
+    }
+    pub fn subject(&self, name: &str) -> Result<&Entry<SubjectProfile>, LookupError> {
+        find(&self.subjects, "subject", name)
+    }
+    pub fn device(&self, name: &str) -> Result<&Entry<DeviceProfile>, LookupError> {
+        find(&self.devices, "device profile", name)
+    }
+}
+
+/// The built-in keymap text (`src/app/keymap.toml`).
+pub fn builtin_keymap() -> &'static str {
+    embedded::KEYMAPS
+        .iter()
+        .find(|(n, _, _)| *n == "keymap")
+        .map(|(_, _, t)| *t)
+        .unwrap_or("")
+}
+
+/// Parses one file of the given kind, as `protocols validate FILE` does.
+pub fn parse_file<T: Definition>(path: &Path) -> Result<T, anyhow::Error> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+    Ok(T::parse(&path.display().to_string(), &text)?)
+}
+
+fn load_kind<T: Definition>(
+    out: &mut Vec<Entry<T>>,
+    builtin: &[(&str, &str, &str)],
+    user_dir: Option<PathBuf>,
+) -> Result<(), ConfigError> {
+    for (name, rel, text) in builtin {
+        let value = T::parse(rel, text)?;
+        out.push(Entry {
+            name: (*name).to_owned(),
+            origin: Origin::Builtin((*rel).to_owned()),
+            text: (*text).to_owned(),
+            value,
+        });
+    }
+    let Some(dir) = user_dir else { return Ok(()) };
+    let Ok(read) = std::fs::read_dir(&dir) else {
+        return Ok(());
+    };
+    let mut paths: Vec<PathBuf> = read.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    paths.retain(|p| p.extension().is_some_and(|e| e == "toml"));
+    paths.sort();
+    for path in paths {
+        let name = path
+            .file_stem()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(&path).map_err(|e| ConfigError {
+            file: file.clone(),
+            line: 0,
+            column: 0,
+            field: None,
+            message: format!("cannot read: {e}"),
+            source_line: None,
+            hint: None,
+        })?;
+        let value = T::parse(&file, &text)?;
+        let entry = Entry {
+            name: name.clone(),
+            origin: Origin::User(path),
+            text,
+            value,
+        };
+        match out.iter_mut().find(|e| e.name == name) {
+            Some(existing) => *existing = entry,
+            None => out.push(entry),
+        }
+    }
+    Ok(())
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("no {kind} named `{name}`{}; available: {}", .suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default(), .available.join(", "))]
+pub struct LookupError {
+    pub kind: &'static str,
+    pub name: String,
+    pub suggestion: Option<String>,
+    pub available: Vec<String>,
+}
+
+fn find<'a, T>(
+    entries: &'a [Entry<T>],
+    kind: &'static str,
+    name: &str,
+) -> Result<&'a Entry<T>, LookupError> {
+    entries
+        .iter()
+        .find(|e| e.name == name)
+        .ok_or_else(|| LookupError {
+            kind,
+            name: name.to_owned(),
+            suggestion: closest(name, entries.iter().map(|e| e.name.as_str())).map(str::to_owned),
+            available: entries.iter().map(|e| e.name.clone()).collect(),
+        })
+}
+
+/// The default user folder for overrides: `$ORTHOTACT_CONFIG`, else `$XDG_CONFIG_HOME/orthotact`.
+pub fn default_user_dir() -> Option<PathBuf> {
+    if let Some(dir) = std::env::var_os("ORTHOTACT_CONFIG") {
+        return Some(PathBuf::from(dir));
+    }
+    let base = std::env::var_os("XDG_CONFIG_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))?;
+    Some(base.join("orthotact"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_library_loads_and_has_the_shipped_protocols() {
+        let lib = Library::load(None).expect("built-in definitions are valid");
+        for name in ["four-conditions", "abbreviated", "complete"] {
+            assert!(lib.protocol(name).is_ok(), "missing protocol {name}");
+        }
+        assert!(lib.subject("S1").is_ok());
+        assert!(lib.device("sim").is_ok());
+    }
+
+    #[test]
+    fn a_typo_in_a_stage_field_names_file_line_and_field() {
+        let text = "description = \"x\"\n\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-table/motor-off\"]\ncue_secnds = 5\n";
+        let err = Protocol::parse("mine.toml", text).unwrap_err();
+        assert_eq!(
+            (err.file.as_str(), err.line, err.field.as_deref()),
+            ("mine.toml", 6, Some("cue_secnds"))
+        );
+        assert_eq!(err.hint.as_deref(), Some("did you mean `cue_seconds`?"));
+        assert!(
+            err.to_string()
+                .starts_with("mine.toml:6:1: field `cue_secnds`: unknown field"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn an_unknown_condition_lists_the_valid_ones() {
+        let text = "description = \"x\"\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-tabel/motor-off\"]\n";
+        let err = Protocol::parse("p.toml", text).unwrap_err();
+        assert_eq!(err.line, 4, "{err}");
+        assert!(err.message.contains("arm-on-table/motor-off"), "{err}");
+    }
+
+    #[test]
+    fn a_semantic_error_points_at_its_field() {
+        let text = "description = \"x\"\n[[stages]]\ntype = \"break\"\nseconds = 1\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-table/motor-off\"]\nrecordings_per_condition = 2\ntraining_recordings = [3]\n";
+        let err = Protocol::parse("p.toml", text).unwrap_err();
+        assert_eq!(
+            (err.line, err.field.as_deref()),
+            (9, Some("training_recordings")),
+            "{err}"
+        );
+        assert!(err.message.contains("stage 2 (collect)"), "{err}");
+    }
+
+    #[test]
+    fn user_files_override_builtins_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("protocols")).unwrap();
+        std::fs::write(
+            dir.path().join("protocols/abbreviated.toml"),
+            "description = \"mine\"\n[[stages]]\ntype = \"break\"\nseconds = 3\n",
+        )
+        .unwrap();
+        let lib = Library::load(Some(dir.path())).unwrap();
+        let p = lib.protocol("abbreviated").unwrap();
+        assert_eq!(p.value.description, "mine");
+        assert!(matches!(p.origin, Origin::User(_)));
+        let missing = lib.protocol("abreviated").unwrap_err();
+        assert_eq!(missing.suggestion.as_deref(), Some("abbreviated"));
+    }
+}

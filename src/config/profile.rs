@@ -1,0 +1,254 @@
+//! Subject, device and robot profiles (`profiles/*/NAME.toml`).
+
+use super::{ConfigError, Definition};
+use serde::{Deserialize, Serialize};
+
+/// A pseudonymous subject. No names or birth dates: `id` is the pseudonym (`S1`…).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SubjectProfile {
+    pub id: String,
+    pub description: String,
+    pub clinical: Clinical,
+    /// Parameters of the simulated subject; ignored with real devices.
+    #[serde(default)]
+    pub sim: SimSubjectParams,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Clinical {
+    /// Fugl-Meyer upper-extremity score (0–66); absent for healthy subjects.
+    pub fm_ue: Option<u32>,
+    /// Modified Ashworth scale of the finger flexors (0–4, 1+ written 1.5).
+    pub mas: Option<f64>,
+    pub handedness: Side,
+    /// The side wearing the orthosis.
+    pub affected_side: Side,
+    pub active_finger_extension: bool,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Side {
+    Left,
+    Right,
+}
+
+/// The minimal simulator's knobs; the realistic simulator extends this table.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSubjectParams {
+    /// Seconds from a cue to the start of the muscle response.
+    pub reaction_delay_s: f64,
+    /// Time constant of the activation ramp, seconds.
+    pub ramp_s: f64,
+    /// EMG level at rest, 0–1000 scale.
+    pub rest_level: f64,
+    /// Extra level per channel at full open / close effort, 0–1000 scale.
+    pub open_pattern: [f64; 8],
+    pub close_pattern: [f64; 8],
+    /// Relative noise (standard deviation as a fraction of the level).
+    pub noise: f64,
+}
+
+impl Default for SimSubjectParams {
+    fn default() -> Self {
+        Self {
+            reaction_delay_s: 0.5,
+            ramp_s: 0.3,
+            rest_level: 30.0,
+            open_pattern: [60.0, 140.0, 220.0, 160.0, 60.0, 30.0, 30.0, 40.0],
+            close_pattern: [30.0, 30.0, 40.0, 60.0, 120.0, 200.0, 150.0, 70.0],
+            noise: 0.2,
+        }
+    }
+}
+
+impl Definition for SubjectProfile {
+    const FIELDS: &'static [&'static str] = &[
+        "id",
+        "description",
+        "clinical",
+        "sim",
+        "fm_ue",
+        "mas",
+        "handedness",
+        "affected_side",
+        "active_finger_extension",
+        "reaction_delay_s",
+        "ramp_s",
+        "rest_level",
+        "open_pattern",
+        "close_pattern",
+        "noise",
+    ];
+    fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
+        let p: SubjectProfile = toml::from_str(text)
+            .map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))?;
+        let err = |field: &str, message: String| {
+            let offset = text
+                .find(&format!("{field} ="))
+                .or_else(|| text.find(field))
+                .unwrap_or(0);
+            Err(ConfigError::at(
+                file,
+                text,
+                offset,
+                Some(field.to_owned()),
+                message,
+            ))
+        };
+        if !crate::session::is_valid_pseudonym(&p.id) {
+            return err(
+                "id",
+                format!(
+                    "`{}` is not a pseudonym: use letters, digits, - or _ (at most 32), e.g. S1",
+                    p.id
+                ),
+            );
+        }
+        if p.clinical.fm_ue.is_some_and(|s| s > 66) {
+            return err(
+                "fm_ue",
+                "the Fugl-Meyer upper-extremity score is 0–66".into(),
+            );
+        }
+        if p.clinical.mas.is_some_and(|m| !(0.0..=4.0).contains(&m)) {
+            return err("mas", "the Modified Ashworth scale is 0–4".into());
+        }
+        if !(0.0..=3.0).contains(&p.sim.reaction_delay_s) {
+            return err("reaction_delay_s", "must be within 0–3 s".into());
+        }
+        if p.sim.ramp_s <= 0.0 {
+            return err("ramp_s", "must be > 0".into());
+        }
+        Ok(p)
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DeviceProfile {
+    pub description: String,
+    pub armband: ArmbandProfile,
+    pub orthosis: OrthosisProfile,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ArmbandProfile {
+    pub kind: ArmbandKind,
+    #[serde(default)]
+    pub mode: EmgMode,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ArmbandKind {
+    Sim,
+}
+
+/// The armband's stream: what the Myo calls its EMG modes.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum EmgMode {
+    /// 50 Hz filtered and rectified (reciprocal learning).
+    Rectified50hz,
+    /// 100 Hz, non-negative on a 0–1000 scale (the lab's 2022–2024 files).
+    #[default]
+    Scaled100hz,
+    /// 200 Hz raw signed int8 (the lab's 2025 files).
+    Raw200hz,
+}
+
+impl EmgMode {
+    pub fn rate_hz(self) -> u32 {
+        match self {
+            EmgMode::Rectified50hz => 50,
+            EmgMode::Scaled100hz => 100,
+            EmgMode::Raw200hz => 200,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OrthosisProfile {
+    pub kind: OrthosisKind,
+    /// Seconds for the tendon to travel from released to fully open.
+    #[serde(default = "travel")]
+    pub travel_seconds: f64,
+    /// Motor stops when no heartbeat/status arrives for this long.
+    #[serde(default = "heartbeat")]
+    pub heartbeat_timeout_ms: u64,
+}
+
+fn travel() -> f64 {
+    1.5
+}
+fn heartbeat() -> u64 {
+    500
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum OrthosisKind {
+    Sim,
+}
+
+impl Definition for DeviceProfile {
+    const FIELDS: &'static [&'static str] = &[
+        "description",
+        "armband",
+        "orthosis",
+        "kind",
+        "mode",
+        "travel_seconds",
+        "heartbeat_timeout_ms",
+    ];
+    fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
+        let p: DeviceProfile = toml::from_str(text)
+            .map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))?;
+        if p.orthosis.travel_seconds <= 0.0 {
+            let offset = text.find("travel_seconds").unwrap_or(0);
+            return Err(ConfigError::at(
+                file,
+                text,
+                offset,
+                Some("travel_seconds".into()),
+                "must be > 0".into(),
+            ));
+        }
+        Ok(p)
+    }
+}
+
+/// A tactile robot set-up (used by the tactile trials).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RobotProfile {
+    pub description: String,
+    pub kind: RobotKind,
+    pub task: String,
+    pub workspace_cm: f64,
+    pub step_mm: f64,
+    pub finger_diameter_mm: f64,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum RobotKind {
+    Sim,
+}
+
+impl Definition for RobotProfile {
+    const FIELDS: &'static [&'static str] = &[
+        "description",
+        "kind",
+        "task",
+        "workspace_cm",
+        "step_mm",
+        "finger_diameter_mm",
+    ];
+}

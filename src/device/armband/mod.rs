@@ -1,0 +1,36 @@
+//! Armbands: anything that streams 8-channel EMG samples.
+
+pub mod sim;
+
+use super::DeviceError;
+use crate::clock::Nanos;
+use crate::config::profile::EmgMode;
+
+pub const CHANNELS: usize = 8;
+
+/// One 8-channel sample, timestamped on arrival (the Myo has no sequence numbers).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmgSample {
+    pub t: Nanos,
+    pub emg: [f32; CHANNELS],
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmbandInfo {
+    pub name: String,
+    pub mode: EmgMode,
+    pub rate_hz: u32,
+}
+
+pub trait Armband: Send {
+    fn info(&self) -> ArmbandInfo;
+    /// Starts streaming at session time `now`.
+    fn start(&mut self, now: Nanos) -> Result<(), DeviceError>;
+    /// Appends every sample that arrived before `now`, oldest first.
+    fn poll(&mut self, now: Nanos, out: &mut Vec<EmgSample>) -> Result<(), DeviceError>;
+    fn stop(&mut self) -> Result<(), DeviceError>;
+    /// A short vibration at cue onset, where the armband has a motor (haptic cue).
+    fn haptic_cue(&mut self) -> Result<(), DeviceError> {
+        Ok(())
+    }
+}

@@ -1,0 +1,74 @@
+//! Devices behind traits: the armband that streams EMG and the orthosis that moves the hand.
+//! Simulated devices are first-class and deterministic for a seed.
+
+pub mod armband;
+pub mod orthosis;
+
+use crate::clock::Nanos;
+use crate::config::profile::{ArmbandKind, DeviceProfile, OrthosisKind, SubjectProfile};
+use crate::intent::Intent;
+use std::sync::{Arc, Mutex};
+
+#[derive(Debug, thiserror::Error)]
+pub enum DeviceError {
+    #[error("{device} disconnected: {detail}")]
+    Disconnected {
+        device: &'static str,
+        detail: String,
+    },
+    #[error("{device}: {detail}")]
+    Io {
+        device: &'static str,
+        detail: String,
+    },
+}
+
+/// Something that hears the cues the OT reads aloud. For a real subject that is the person in the
+/// chair (nothing to do); a simulated subject changes its muscle activity.
+pub trait CueListener: Send {
+    fn on_cue(&mut self, intent: Intent, at: Nanos);
+}
+
+/// The devices of one session, built from a device profile.
+pub struct Rig {
+    pub armband: Box<dyn armband::Armband>,
+    pub orthosis: Box<dyn orthosis::Orthosis>,
+    /// The simulated subject, when the armband is simulated.
+    pub subject: Option<Arc<Mutex<dyn CueListener>>>,
+    pub heartbeat_timeout_ms: u64,
+}
+
+impl Rig {
+    pub fn from_profile(devices: &DeviceProfile, subject: &SubjectProfile, seed: u64) -> Rig {
+        let (armband, listener): (
+            Box<dyn armband::Armband>,
+            Option<Arc<Mutex<dyn CueListener>>>,
+        ) = match devices.armband.kind {
+            ArmbandKind::Sim => {
+                let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(
+                    &subject.sim,
+                    seed,
+                )));
+                let band = armband::sim::SimArmband::new(sim_subject.clone(), devices.armband.mode);
+                (Box::new(band), Some(sim_subject))
+            }
+        };
+        let orthosis: Box<dyn orthosis::Orthosis> = match devices.orthosis.kind {
+            OrthosisKind::Sim => Box::new(orthosis::sim::SimOrthosis::new(
+                devices.orthosis.travel_seconds,
+            )),
+        };
+        Rig {
+            armband,
+            orthosis,
+            subject: listener,
+            heartbeat_timeout_ms: devices.orthosis.heartbeat_timeout_ms,
+        }
+    }
+
+    pub fn cue(&mut self, intent: Intent, at: Nanos) {
+        if let Some(s) = &self.subject {
+            s.lock().expect("subject lock").on_cue(intent, at);
+        }
+    }
+}

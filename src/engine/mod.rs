@@ -1,0 +1,455 @@
+//! The session engine: connects the protocol runner, the devices and the session writer on one
+//! clock. It knows nothing of terminals: the console and headless mode drive it with the same
+//! actions and read the same snapshots.
+
+use crate::clock::{Nanos, SharedClock, as_secs, hms};
+use crate::config::profile::{DeviceProfile, SubjectProfile};
+use crate::device::Rig;
+use crate::device::armband::{CHANNELS, EmgSample};
+use crate::device::orthosis::{MotorCommand, OrthosisStatus, TendonState};
+use crate::protocol::{Command, Event, OperatorAction, Phase, Protocol, Runner, RunnerView};
+use crate::session::{
+    SampleRow, SessionMeta, SessionStatus, SessionStore, SessionWriter, Software, SyncPolicy,
+    rfc3339,
+};
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use std::collections::VecDeque;
+use std::path::PathBuf;
+
+/// Seconds of EMG kept for the live display.
+const HISTORY_SECONDS: usize = 5;
+
+/// Everything the engine accepts from an operator, a script or a test.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EngineAction {
+    Protocol(OperatorAction),
+    /// Cuts the motor at once and pauses the protocol.
+    EmergencyStop,
+    /// Re-enables the motor after an emergency stop (the protocol stays paused until resumed).
+    ReleaseEmergencyStop,
+}
+
+pub struct EngineConfig {
+    pub protocol_name: String,
+    pub protocol: Protocol,
+    pub subject: SubjectProfile,
+    pub devices_name: String,
+    pub devices: DeviceProfile,
+    pub seed: u64,
+    pub operator: String,
+    pub data_dir: PathBuf,
+    pub clock: SharedClock,
+    pub sync: SyncPolicy,
+}
+
+/// What screens and reports see of the engine at one instant.
+#[derive(Debug, Clone)]
+pub struct EngineSnapshot {
+    pub session_id: String,
+    pub session_dir: PathBuf,
+    pub subject: String,
+    pub protocol: String,
+    pub now: Nanos,
+    pub runner: RunnerView,
+    pub orthosis: OrthosisStatus,
+    pub emergency_stop: bool,
+    pub last_motor: Option<(MotorCommand, Nanos)>,
+    /// Recent EMG per channel, oldest first.
+    pub emg: Vec<Vec<f32>>,
+    pub alarms: Vec<String>,
+    pub message: Option<String>,
+    pub actions: Vec<&'static str>,
+    pub synced_rows: u64,
+}
+
+pub struct Engine {
+    clock: SharedClock,
+    runner: Runner,
+    rig: Rig,
+    writer: Option<SessionWriter>,
+    protocol_name: String,
+    subject: String,
+    orthosis: OrthosisStatus,
+    emergency_stop: bool,
+    last_motor: Option<(MotorCommand, Nanos)>,
+    history: VecDeque<[f32; CHANNELS]>,
+    history_len: usize,
+    alarms: Vec<String>,
+    message: Option<String>,
+    samples: Vec<EmgSample>,
+    events: u64,
+    motor_commands: u64,
+    synced_rows: u64,
+    session_dir: PathBuf,
+    session_id: String,
+}
+
+impl Engine {
+    /// Creates the session folder and starts the devices and the protocol.
+    pub fn start(cfg: EngineConfig) -> Result<Engine> {
+        let store = SessionStore::open(&cfg.data_dir)?;
+        let unix = cfg.clock.unix_nanos();
+        let started_at = rfc3339(unix);
+        let meta = SessionMeta {
+            format: crate::session::meta::FORMAT,
+            id: String::new(),
+            subject: cfg.subject.id.clone(),
+            operator: cfg.operator.clone(),
+            protocol_name: cfg.protocol_name.clone(),
+            protocol: cfg.protocol.clone(),
+            devices_name: cfg.devices_name.clone(),
+            devices: cfg.devices.clone(),
+            software: Software::current(),
+            seed: cfg.seed,
+            clock: if cfg.clock.is_virtual() {
+                "virtual".into()
+            } else {
+                "wall".into()
+            },
+            started_at: started_at.clone(),
+            ended_at: None,
+            status: SessionStatus::Running,
+            recordings: Vec::new(),
+            recovery: None,
+        };
+        let writer = store.create(meta, &started_at[..10.min(started_at.len())], cfg.sync)?;
+        let mut rig = Rig::from_profile(&cfg.devices, &cfg.subject, cfg.seed);
+        let now = cfg.clock.now();
+        rig.armband.start(now).context("starting the armband")?;
+        let orthosis = rig.orthosis.poll(now).context("reading the orthosis")?;
+        let rate = rig.armband.info().rate_hz as usize;
+        let mut engine = Engine {
+            clock: cfg.clock,
+            runner: Runner::new(cfg.protocol),
+            rig,
+            protocol_name: cfg.protocol_name,
+            subject: cfg.subject.id,
+            orthosis,
+            emergency_stop: false,
+            last_motor: None,
+            history: VecDeque::new(),
+            history_len: rate * HISTORY_SECONDS,
+            alarms: Vec::new(),
+            message: None,
+            samples: Vec::new(),
+            events: 0,
+            motor_commands: 0,
+            synced_rows: 0,
+            session_dir: writer.dir().to_path_buf(),
+            session_id: writer.meta().id.clone(),
+            writer: Some(writer),
+        };
+        tracing::info!(session = %engine.session_id, "session started");
+        engine.log(
+            now,
+            "session-started",
+            json!({"seed": cfg.seed, "protocol": engine.protocol_name}),
+        )?;
+        let cmds = engine.runner.start(now);
+        engine.apply(cmds, now)?;
+        Ok(engine)
+    }
+
+    pub fn clock(&self) -> &SharedClock {
+        &self.clock
+    }
+
+    pub fn session_dir(&self) -> &std::path::Path {
+        &self.session_dir
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.runner.is_finished()
+    }
+
+    pub fn phase(&self) -> &Phase {
+        self.runner.phase()
+    }
+
+    pub fn events_logged(&self) -> u64 {
+        self.events
+    }
+
+    pub fn motor_commands(&self) -> u64 {
+        self.motor_commands
+    }
+
+    pub fn alarms(&self) -> &[String] {
+        &self.alarms
+    }
+
+    /// Rows of the open recording on disk after the last sync.
+    pub fn synced_rows(&self) -> u64 {
+        self.synced_rows
+    }
+
+    fn writer(&mut self) -> &mut SessionWriter {
+        self.writer
+            .as_mut()
+            .expect("the writer lives until finish()")
+    }
+
+    fn log(&mut self, t: Nanos, kind: &str, fields: serde_json::Value) -> Result<()> {
+        let unix = self.clock.unix_nanos() - self.clock.now() as i128 + t as i128;
+        self.events += 1;
+        self.writer().log(t, unix, kind, fields)
+    }
+
+    /// Brings everything up to the clock's `now`: samples are labelled and written in time order,
+    /// with the runner stepped to each sample's time so cue boundaries fall between the right rows.
+    pub fn tick(&mut self) -> Result<()> {
+        let now = self.clock.now();
+        let mut samples = std::mem::take(&mut self.samples);
+        samples.clear();
+        if let Err(e) = self.rig.armband.poll(now, &mut samples) {
+            self.fault(now, format!("armband: {e}"))?;
+        }
+        for s in &samples {
+            let cmds = self.runner.step(Event::Tick, s.t);
+            self.apply(cmds, s.t)?;
+            self.orthosis = self.rig.orthosis.poll(s.t)?;
+            if let Some(cue) = self.runner.current_cue()
+                && self.writer().is_recording()
+            {
+                let unix = self.clock.unix_nanos() - now as i128 + s.t as i128;
+                let row = SampleRow {
+                    label: cue.label(),
+                    task: cue.name(),
+                    t: s.t,
+                    unix_nanos: unix,
+                    motor_position: self.orthosis.motor_position,
+                    emg: s.emg,
+                };
+                self.writer().write_sample(&row)?;
+            }
+            if self.history.len() == self.history_len {
+                self.history.pop_front();
+            }
+            self.history.push_back(s.emg);
+        }
+        self.samples = samples;
+        let cmds = self.runner.step(Event::Tick, now);
+        self.apply(cmds, now)?;
+        self.orthosis = self.rig.orthosis.poll(now)?;
+        if let Some(rows) = self.writer().sync_if_due()? {
+            self.synced_rows = rows;
+        }
+        Ok(())
+    }
+
+    pub fn handle(&mut self, action: EngineAction) -> Result<()> {
+        let now = self.clock.now();
+        match action {
+            EngineAction::EmergencyStop => {
+                // The motor first, then the bookkeeping: nothing may delay the stop.
+                let stopped = self.rig.orthosis.command(MotorCommand::Stop, now);
+                self.emergency_stop = true;
+                self.alarms
+                    .insert(0, format!("EMERGENCY STOP at {}", hms(now)));
+                self.log(now, "emergency-stop", json!({"ok": stopped.is_ok()}))?;
+                stopped.context("stopping the orthosis")?;
+                self.last_motor = Some((MotorCommand::Stop, now));
+                if matches!(
+                    self.runner.phase(),
+                    Phase::Recording { .. } | Phase::Rest { .. } | Phase::Break { .. }
+                ) {
+                    let cmds = self
+                        .runner
+                        .step(Event::Operator(OperatorAction::Pause), now);
+                    self.apply(cmds, now)?;
+                }
+            }
+            EngineAction::ReleaseEmergencyStop => {
+                if self.emergency_stop {
+                    self.rig.orthosis.set_motor_enabled(true, now)?;
+                    self.emergency_stop = false;
+                    self.message = Some("motor enabled again; resume when ready".into());
+                    self.log(now, "emergency-stop-released", json!({}))?;
+                }
+            }
+            EngineAction::Protocol(op) => {
+                self.log(now, "operator", json!({"action": op}))?;
+                let cmds = self.runner.step(Event::Operator(op), now);
+                self.apply(cmds, now)?;
+            }
+        }
+        self.orthosis = self.rig.orthosis.poll(now)?;
+        Ok(())
+    }
+
+    fn fault(&mut self, t: Nanos, what: String) -> Result<()> {
+        tracing::warn!(%what, "fault");
+        // Stale or missing data must never leave the motor moving.
+        let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
+        self.alarms.insert(0, what.clone());
+        self.log(t, "fault", json!({"what": what}))
+    }
+
+    fn apply(&mut self, cmds: Vec<Command>, t: Nanos) -> Result<()> {
+        for cmd in cmds {
+            match cmd {
+                Command::StageStarted { index, kind, title } => self.log(
+                    t,
+                    "stage-started",
+                    json!({"stage": index + 1, "kind": kind, "title": title}),
+                )?,
+                Command::StageFinished { index } => {
+                    self.log(t, "stage-finished", json!({"stage": index + 1}))?
+                }
+                Command::Prompt { question } => {
+                    self.log(t, "prompt", json!({"question": question}))?;
+                }
+                Command::StartRecording {
+                    id,
+                    attempt,
+                    training,
+                    motor_commanded,
+                } => {
+                    self.writer().begin_recording(id, attempt, training, t)?;
+                    self.synced_rows = 0;
+                    self.log(
+                        t,
+                        "recording-started",
+                        json!({"recording": id.file_stem(), "condition": id.condition, "k": id.k, "attempt": attempt,
+                               "training": training, "motor_commanded": motor_commanded}),
+                    )?;
+                }
+                Command::Cue {
+                    id,
+                    index,
+                    intent,
+                    round,
+                    seconds,
+                } => {
+                    self.rig.cue(intent, t);
+                    let _ = self.rig.armband.haptic_cue();
+                    self.log(
+                        t,
+                        "cue",
+                        json!({"recording": id.file_stem(), "index": index + 1, "intent": intent, "label": intent.label(),
+                               "round": round, "seconds": seconds}),
+                    )?;
+                }
+                Command::Motor(cmd) => {
+                    if self.emergency_stop {
+                        self.log(
+                            t,
+                            "motor-suppressed",
+                            json!({"command": cmd, "reason": "emergency stop"}),
+                        )?;
+                    } else {
+                        self.rig.orthosis.command(cmd, t)?;
+                        self.last_motor = Some((cmd, t));
+                        self.motor_commands += 1;
+                        self.log(t, "motor", json!({"command": cmd}))?;
+                    }
+                }
+                Command::EndRecording {
+                    id,
+                    attempt,
+                    outcome,
+                } => {
+                    let entry = self.writer().end_recording(outcome, t)?;
+                    let (file, samples) = entry.map(|e| (e.file, e.samples)).unwrap_or_default();
+                    self.message = Some(format!(
+                        "{} {}",
+                        id.file_stem(),
+                        serde_json::to_value(outcome)?.as_str().unwrap_or("")
+                    ));
+                    self.log(
+                        t,
+                        "recording-ended",
+                        json!({"recording": id.file_stem(), "attempt": attempt, "outcome": outcome, "file": file, "samples": samples}),
+                    )?;
+                    // The tendon is left where it is between recordings; a moving one is held.
+                    if self.orthosis.tendon.is_moving() && !self.emergency_stop {
+                        self.rig.orthosis.command(MotorCommand::Hold, t)?;
+                    }
+                }
+                Command::BreakStarted { seconds, message } => self.log(
+                    t,
+                    "break-started",
+                    json!({"seconds": seconds, "message": message}),
+                )?,
+                Command::Paused => self.log(t, "paused", json!({}))?,
+                Command::Resumed => self.log(t, "resumed", json!({}))?,
+                Command::Note(text) => {
+                    self.message = Some("note saved".into());
+                    self.log(t, "note", json!({"text": text}))?
+                }
+                Command::Finished { aborted } => {
+                    self.log(t, "session-finished", json!({"aborted": aborted}))?
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Where the protocol is, without the EMG history (cheap enough to call every tick).
+    pub fn runner_view(&self) -> RunnerView {
+        self.runner.view(self.clock.now())
+    }
+
+    pub fn snapshot(&self) -> EngineSnapshot {
+        let now = self.clock.now();
+        let mut emg = vec![Vec::with_capacity(self.history.len()); CHANNELS];
+        for s in &self.history {
+            for (ch, v) in s.iter().enumerate() {
+                emg[ch].push(*v);
+            }
+        }
+        EngineSnapshot {
+            session_id: self.session_id.clone(),
+            session_dir: self.session_dir.clone(),
+            subject: self.subject.clone(),
+            protocol: self.protocol_name.clone(),
+            now,
+            runner: self.runner.view(now),
+            orthosis: self.orthosis,
+            emergency_stop: self.emergency_stop,
+            last_motor: self.last_motor,
+            emg,
+            alarms: self.alarms.clone(),
+            message: self.message.clone(),
+            actions: self.runner.available_actions(),
+            synced_rows: self.synced_rows,
+        }
+    }
+
+    /// Ends the session, saving everything. Safe to call before the protocol finished (the
+    /// session is then recorded as aborted).
+    pub fn finish(mut self) -> Result<SessionMeta> {
+        let now = self.clock.now();
+        if !self.runner.is_finished() {
+            let cmds = self
+                .runner
+                .step(Event::Operator(OperatorAction::Abort), now);
+            self.apply(cmds, now)?;
+        }
+        let _ = self.rig.armband.stop();
+        if self.orthosis.tendon.is_moving() {
+            let _ = self.rig.orthosis.command(MotorCommand::Hold, now);
+        }
+        let aborted = matches!(self.runner.phase(), Phase::Finished { aborted: true });
+        let status = if aborted {
+            SessionStatus::Aborted
+        } else {
+            SessionStatus::Completed
+        };
+        let ended = rfc3339(self.clock.unix_nanos());
+        let writer = self.writer.take().expect("finish runs once");
+        tracing::info!(session = %self.session_id, status = status.name(), "session finished");
+        writer.close(status, now, ended)
+    }
+
+    pub fn tendon(&self) -> TendonState {
+        self.orthosis.tendon
+    }
+
+    pub fn elapsed_s(&self) -> f64 {
+        as_secs(self.clock.now())
+    }
+}

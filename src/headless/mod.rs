@@ -1,0 +1,174 @@
+//! Headless mode: the same engine, driven by a script instead of a keyboard, reporting to a
+//! JSON or text sink instead of a terminal.
+
+mod report;
+mod script;
+
+pub use report::{RecordingReport, Report, ReportFormat};
+pub use script::{Script, ScriptAction, ScriptStep};
+
+use crate::clock::{NANOS_PER_SEC, SharedClock, VirtualClock, WallClock};
+use crate::config::Library;
+use crate::engine::{Engine, EngineAction, EngineConfig};
+use crate::protocol::{OperatorAction, Phase};
+use crate::session::SyncPolicy;
+use anyhow::Result;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// How fast time runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Speed {
+    /// Virtual clock, as fast as the machine goes.
+    Max,
+    /// Wall clock, `factor` × real time (1 = real time).
+    Wall(f64),
+}
+
+impl std::str::FromStr for Speed {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "max" => Ok(Speed::Max),
+            "realtime" => Ok(Speed::Wall(1.0)),
+            other => other
+                .trim_end_matches('x')
+                .parse::<f64>()
+                .ok()
+                .filter(|f| *f > 0.0)
+                .map(Speed::Wall)
+                .ok_or_else(|| {
+                    format!("`{other}` is not a speed: use max, realtime, or a factor such as 10x")
+                }),
+        }
+    }
+}
+
+pub struct HeadlessOptions {
+    pub protocol: String,
+    pub subject: String,
+    pub devices: String,
+    pub seed: u64,
+    pub script: Option<Script>,
+    pub data_dir: PathBuf,
+    pub speed: Speed,
+    pub operator: String,
+    /// Print a line per recording and per sync to stderr (used by crash tests and long runs).
+    pub progress: bool,
+}
+
+/// Control loop period: 10 ms, one sample at 100 Hz.
+const TICK: u64 = NANOS_PER_SEC / 100;
+
+pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
+    let protocol = lib.protocol(&opts.protocol)?;
+    let subject = lib.subject(&opts.subject)?;
+    let devices = lib.device(&opts.devices)?;
+    let clock: SharedClock = match opts.speed {
+        Speed::Max => Arc::new(VirtualClock::new()),
+        Speed::Wall(f) => Arc::new(WallClock::with_speed(f)),
+    };
+    let wall_start = std::time::Instant::now();
+    let mut engine = Engine::start(EngineConfig {
+        protocol_name: protocol.name.clone(),
+        protocol: protocol.value.clone(),
+        subject: subject.value.clone(),
+        devices_name: devices.name.clone(),
+        devices: devices.value.clone(),
+        seed: opts.seed,
+        operator: opts.operator.clone(),
+        data_dir: opts.data_dir.clone(),
+        clock: clock.clone(),
+        sync: SyncPolicy::default(),
+    })?;
+    if opts.progress {
+        eprintln!("session {}", engine.session_dir().display());
+    }
+    let script = opts.script.unwrap_or_default();
+    let mut steps = script.steps.iter().peekable();
+    let mut started_recordings = 0usize;
+    let mut last_synced = 0;
+    let mut next_tick = clock.now();
+    while !engine.is_finished() {
+        // Script steps fire in order, each once, as soon as its trigger holds.
+        while let Some(step) = steps.peek() {
+            if !step.triggered(
+                &engine.runner_view(),
+                engine.clock().now(),
+                started_recordings,
+            ) {
+                break;
+            }
+            for action in step.actions() {
+                engine.handle(action)?;
+            }
+            steps.next();
+        }
+        if script.auto_continue
+            && matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted)
+        {
+            engine.handle(EngineAction::Protocol(OperatorAction::Continue))?;
+        }
+        next_tick += TICK;
+        clock.wait_until(next_tick);
+        let before = engine.runner_view().recordings_done;
+        engine.tick()?;
+        let view = engine.runner_view();
+        started_recordings = count_started(&view, started_recordings);
+        if opts.progress {
+            if engine.synced_rows() != last_synced {
+                last_synced = engine.synced_rows();
+                eprintln!(
+                    "synced {} rows of {}",
+                    last_synced,
+                    view.recording.map(|r| r.file_stem()).unwrap_or_default()
+                );
+                let _ = std::io::stderr().flush();
+            }
+            if view.recordings_done != before {
+                eprintln!(
+                    "recordings done: {}/{}",
+                    view.recordings_done, view.recordings_total
+                );
+            }
+        }
+        if engine.is_finished() {
+            break;
+        }
+        // A paused session with nothing left in the script would wait forever: end it, saved.
+        if steps.peek().is_none() && matches!(engine.phase(), Phase::Paused { .. }) {
+            engine.handle(EngineAction::Protocol(OperatorAction::Note(
+                "script ended while paused".into(),
+            )))?;
+            engine.handle(EngineAction::Protocol(OperatorAction::Abort))?;
+        }
+        if !script.auto_continue
+            && steps.peek().is_none()
+            && matches!(engine.phase(), Phase::Prompt { .. })
+        {
+            engine.handle(EngineAction::Protocol(OperatorAction::Abort))?;
+        }
+    }
+    let events = engine.events_logged() + 1; // + the session-finished line written by finish
+    let motor_commands = engine.motor_commands();
+    let alarms = engine.alarms().to_vec();
+    let virtual_s = engine.elapsed_s();
+    let dir = engine.session_dir().to_path_buf();
+    let meta = engine.finish()?;
+    Ok(Report::new(
+        dir,
+        &meta,
+        events,
+        motor_commands,
+        alarms,
+        virtual_s,
+        wall_start.elapsed().as_secs_f64(),
+    ))
+}
+
+/// Recordings started so far: done ones plus the open one.
+fn count_started(view: &crate::protocol::RunnerView, previous: usize) -> usize {
+    let open = usize::from(matches!(view.phase, Phase::Recording { .. }));
+    previous.max(view.recordings_done + open)
+}

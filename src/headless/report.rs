@@ -1,0 +1,152 @@
+//! The headless report: JSON for machines, text for people.
+
+use crate::session::{EntryOutcome, SessionMeta};
+use serde::Serialize;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReportFormat {
+    Json,
+    Text,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub session: PathBuf,
+    pub session_id: String,
+    pub status: String,
+    pub protocol: String,
+    pub subject: String,
+    pub seed: u64,
+    /// Session time covered, seconds.
+    pub session_seconds: f64,
+    pub wall_seconds: f64,
+    pub recordings: Vec<RecordingReport>,
+    /// Recordings that were redone, skipped or aborted (kept on disk).
+    pub other_attempts: Vec<RecordingReport>,
+    pub events: u64,
+    pub motor_commands: u64,
+    pub faults: Vec<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RecordingReport {
+    pub file: String,
+    pub condition: String,
+    pub k: u32,
+    pub training: bool,
+    pub outcome: EntryOutcome,
+    pub samples: u64,
+    pub samples_per_label: LabelCounts,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LabelCounts {
+    pub relax: u64,
+    pub open: u64,
+    pub close: u64,
+}
+
+impl Report {
+    pub fn new(
+        session: PathBuf,
+        meta: &SessionMeta,
+        events: u64,
+        motor_commands: u64,
+        faults: Vec<String>,
+        session_seconds: f64,
+        wall_seconds: f64,
+    ) -> Self {
+        let to_report = |r: &crate::session::RecordingEntry| RecordingReport {
+            file: r.file.clone(),
+            condition: r.condition.name().to_owned(),
+            k: r.k,
+            training: r.training,
+            outcome: r.outcome,
+            samples: r.samples,
+            samples_per_label: LabelCounts {
+                relax: r.samples_per_label[0],
+                open: r.samples_per_label[1],
+                close: r.samples_per_label[2],
+            },
+        };
+        let (done, other): (Vec<_>, Vec<_>) = meta
+            .recordings
+            .iter()
+            .partition(|r| r.outcome == EntryOutcome::Completed);
+        Report {
+            session,
+            session_id: meta.id.clone(),
+            status: meta.status.name().to_owned(),
+            protocol: meta.protocol_name.clone(),
+            subject: meta.subject.clone(),
+            seed: meta.seed,
+            session_seconds,
+            wall_seconds,
+            recordings: done.into_iter().map(to_report).collect(),
+            other_attempts: other.into_iter().map(to_report).collect(),
+            events,
+            motor_commands,
+            faults,
+        }
+    }
+
+    pub fn render(&self, format: ReportFormat) -> String {
+        match format {
+            ReportFormat::Json => {
+                serde_json::to_string_pretty(self).expect("report serialises") + "\n"
+            }
+            ReportFormat::Text => self.text(),
+        }
+    }
+
+    fn text(&self) -> String {
+        use std::fmt::Write;
+        let mut s = String::new();
+        let _ = writeln!(s, "session   {} ({})", self.session_id, self.status);
+        let _ = writeln!(s, "folder    {}", self.session.display());
+        let _ = writeln!(
+            s,
+            "protocol  {}   subject {}   seed {}",
+            self.protocol, self.subject, self.seed
+        );
+        let _ = writeln!(
+            s,
+            "time      {:.1} s of session in {:.2} s wall",
+            self.session_seconds, self.wall_seconds
+        );
+        let _ = writeln!(
+            s,
+            "\n{:<44} {:>5} {:>8} {:>7} {:>7} {:>7}",
+            "recording", "train", "samples", "relax", "open", "close"
+        );
+        for r in self.recordings.iter().chain(&self.other_attempts) {
+            let name = if r.outcome == EntryOutcome::Completed {
+                r.file.clone()
+            } else {
+                format!("{} ({:?})", r.file, r.outcome).to_lowercase()
+            };
+            let _ = writeln!(
+                s,
+                "{:<44} {:>5} {:>8} {:>7} {:>7} {:>7}",
+                name,
+                if r.training { "yes" } else { "no" },
+                r.samples,
+                r.samples_per_label.relax,
+                r.samples_per_label.open,
+                r.samples_per_label.close
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nevents {}   motor commands {}   faults {}",
+            self.events,
+            self.motor_commands,
+            self.faults.len()
+        );
+        for f in &self.faults {
+            let _ = writeln!(s, "  fault: {f}");
+        }
+        s
+    }
+}

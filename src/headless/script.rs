@@ -1,0 +1,131 @@
+//! Headless scripts: operator actions at given points of a session.
+//!
+//! ```toml
+//! auto_continue = true         # answer every prompt with "continue" (default)
+//! [[step]]
+//! recording = 2                # when the 2nd recording of the session …
+//! cue = 5                      # … reaches its 5th cue
+//! action = "redo"
+//! [[step]]
+//! at = 400.0                   # session seconds
+//! action = "note"
+//! note = "subject reports fatigue"
+//! ```
+
+use crate::clock::{Nanos, as_secs};
+use crate::config::{ConfigError, Definition};
+use crate::engine::EngineAction;
+use crate::protocol::{OperatorAction, Phase, RunnerView};
+use serde::Deserialize;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Script {
+    #[serde(default = "yes")]
+    pub auto_continue: bool,
+    #[serde(default, rename = "step")]
+    pub steps: Vec<ScriptStep>,
+}
+
+impl Default for Script {
+    fn default() -> Self {
+        Script {
+            auto_continue: true,
+            steps: Vec::new(),
+        }
+    }
+}
+
+fn yes() -> bool {
+    true
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScriptStep {
+    /// Session time in seconds at or after which the step fires.
+    pub at: Option<f64>,
+    /// 1-based stage index that must be running.
+    pub stage: Option<usize>,
+    /// 1-based ordinal of the recording (in the whole session) that must be running.
+    pub recording: Option<usize>,
+    /// 1-based cue index within that recording that must have been reached.
+    pub cue: Option<usize>,
+    pub action: ScriptAction,
+    /// Text of a `note` action.
+    pub note: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ScriptAction {
+    Continue,
+    Pause,
+    Resume,
+    Redo,
+    Skip,
+    Note,
+    Abort,
+    EmergencyStop,
+    ReleaseEmergencyStop,
+}
+
+impl ScriptStep {
+    pub fn triggered(&self, r: &RunnerView, now: Nanos, started_recordings: usize) -> bool {
+        let recording_now = matches!(r.phase, Phase::Recording { .. });
+        self.at.is_none_or(|at| as_secs(now) >= at)
+            && self.stage.is_none_or(|s| r.stage_index + 1 == s)
+            && self
+                .recording
+                .is_none_or(|n| recording_now && started_recordings.max(r.recordings_done + 1) == n)
+            && self
+                .cue
+                .is_none_or(|c| recording_now && r.cue_index + 1 >= c)
+    }
+
+    pub fn actions(&self) -> Vec<EngineAction> {
+        use OperatorAction as O;
+        let op = |o| vec![EngineAction::Protocol(o)];
+        match self.action {
+            ScriptAction::Continue => op(O::Continue),
+            ScriptAction::Pause => op(O::Pause),
+            ScriptAction::Resume => op(O::Resume),
+            ScriptAction::Redo => op(O::Redo),
+            ScriptAction::Skip => op(O::Skip),
+            ScriptAction::Note => op(O::Note(self.note.clone().unwrap_or_default())),
+            ScriptAction::Abort => op(O::Abort),
+            ScriptAction::EmergencyStop => vec![EngineAction::EmergencyStop],
+            ScriptAction::ReleaseEmergencyStop => vec![EngineAction::ReleaseEmergencyStop],
+        }
+    }
+}
+
+impl Definition for Script {
+    const FIELDS: &'static [&'static str] = &[
+        "auto_continue",
+        "step",
+        "at",
+        "stage",
+        "recording",
+        "cue",
+        "action",
+        "note",
+    ];
+    fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
+        let s: Script = toml::from_str(text)
+            .map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))?;
+        for (i, step) in s.steps.iter().enumerate() {
+            if step.action == ScriptAction::Note && step.note.is_none() {
+                let offset = crate::config::locate_step(text, i, "action");
+                return Err(ConfigError::at(
+                    file,
+                    text,
+                    offset,
+                    Some("note".into()),
+                    format!("step {}: a note action needs `note = \"…\"`", i + 1),
+                ));
+            }
+        }
+        Ok(s)
+    }
+}

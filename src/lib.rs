@@ -1,0 +1,16 @@
+//! orthotact: a terminal operator console for robot-learning labs.
+//!
+//! The engine (everything but `app`) knows nothing of the terminal; `app` maps it to the
+//! `orthotact-screens` view models. See `DESIGN.md` in the lab's shared folder for the layout.
+
+pub mod app;
+pub mod cli;
+pub mod clock;
+pub mod config;
+pub mod device;
+pub mod engine;
+pub mod headless;
+pub mod intent;
+pub mod learn;
+pub mod protocol;
+pub mod session;

@@ -1,0 +1,114 @@
+//! `session.json`: what a session was (subject, protocol and device snapshots, software) and
+//! what came of it (status, recordings).
+
+use crate::config::profile::DeviceProfile;
+use crate::protocol::{Condition, Protocol, RecordingOutcome};
+use serde::{Deserialize, Serialize};
+
+pub const FORMAT: u32 = 1;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SessionStatus {
+    Running,
+    Completed,
+    Aborted,
+    /// The process died mid-session; `recovery` tells what was kept.
+    Interrupted,
+}
+
+impl SessionStatus {
+    pub fn name(self) -> &'static str {
+        match self {
+            SessionStatus::Running => "running",
+            SessionStatus::Completed => "completed",
+            SessionStatus::Aborted => "aborted",
+            SessionStatus::Interrupted => "interrupted",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct SessionMeta {
+    pub format: u32,
+    /// `<subject>/<YYYY-MM-DD>_<n>`
+    pub id: String,
+    pub subject: String,
+    pub operator: String,
+    pub protocol_name: String,
+    pub protocol: Protocol,
+    pub devices_name: String,
+    pub devices: DeviceProfile,
+    pub software: Software,
+    pub seed: u64,
+    /// `virtual` or `wall`
+    pub clock: String,
+    pub started_at: String,
+    pub ended_at: Option<String>,
+    pub status: SessionStatus,
+    pub recordings: Vec<RecordingEntry>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recovery: Option<RecoveryInfo>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Software {
+    pub name: String,
+    pub version: String,
+}
+
+impl Software {
+    pub fn current() -> Self {
+        Software {
+            name: env!("CARGO_PKG_NAME").into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EntryOutcome {
+    Completed,
+    Discarded,
+    Skipped,
+    Aborted,
+    /// Found as a `.partial` after a crash and kept up to its last complete row.
+    Recovered,
+}
+
+impl From<RecordingOutcome> for EntryOutcome {
+    fn from(o: RecordingOutcome) -> Self {
+        match o {
+            RecordingOutcome::Completed => EntryOutcome::Completed,
+            RecordingOutcome::Discarded => EntryOutcome::Discarded,
+            RecordingOutcome::Skipped => EntryOutcome::Skipped,
+            RecordingOutcome::Aborted => EntryOutcome::Aborted,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RecordingEntry {
+    /// Path relative to the session folder.
+    pub file: String,
+    pub condition: Condition,
+    pub k: u32,
+    pub attempt: u32,
+    pub training: bool,
+    pub outcome: EntryOutcome,
+    pub samples: u64,
+    /// Samples per label: relax, open, close.
+    pub samples_per_label: [u64; 3],
+    pub started_s: f64,
+    pub ended_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RecoveryInfo {
+    pub recovered_at: String,
+    pub recordings: Vec<String>,
+    pub samples_kept: u64,
+    /// Bytes of a half-written last row that were dropped.
+    pub bytes_dropped: u64,
+}

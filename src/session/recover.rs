@@ -1,0 +1,154 @@
+//! Recovery of a session whose process died: every `.partial` keeps its rows up to the last
+//! complete one (what the last fsync put on disk), is renamed to `.csv`, and the session is
+//! marked interrupted.
+
+use super::fsutil::{rename_no_clobber, sync_dir, write_atomic};
+use super::meta::{EntryOutcome, RecordingEntry, RecoveryInfo, SessionStatus};
+use super::store::{SessionStore, rfc3339};
+use super::writer::{CSV_COLUMNS, append_event};
+use crate::protocol::Condition;
+use anyhow::{Context, Result, bail};
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecoveryReport {
+    pub recordings: Vec<RecordingEntry>,
+    pub samples_kept: u64,
+    pub bytes_dropped: u64,
+}
+
+pub fn recover(dir: &Path) -> Result<RecoveryReport> {
+    let info = SessionStore::load(dir)?;
+    if !info.crashed {
+        match info.meta.status {
+            SessionStatus::Running => bail!(
+                "{} is still being recorded by a live process",
+                dir.display()
+            ),
+            s => bail!("{} needs no recovery: it is {}", dir.display(), s.name()),
+        }
+    }
+    let mut meta = info.meta;
+    let mut report = RecoveryReport {
+        recordings: Vec::new(),
+        samples_kept: 0,
+        bytes_dropped: 0,
+    };
+    let recordings = dir.join("recordings");
+    let mut partials: Vec<_> = std::fs::read_dir(&recordings)
+        .with_context(|| format!("reading {}", recordings.display()))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.to_string_lossy().ends_with(".csv.partial"))
+        .collect();
+    partials.sort();
+    for partial in partials {
+        let bytes = std::fs::read(&partial)?;
+        let (kept, per_label, last_t) = complete_rows(&bytes);
+        let dropped = bytes.len() - kept;
+        if dropped > 0 {
+            let f = std::fs::OpenOptions::new().write(true).open(&partial)?;
+            f.set_len(kept as u64)?;
+            f.sync_all()?;
+        }
+        let name = partial
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .trim_end_matches(".partial")
+            .to_owned();
+        let target = rename_no_clobber(&partial, &recordings.join(&name))?;
+        let stem = name.trim_end_matches(".csv");
+        let (slug, k) = stem.rsplit_once('_').unwrap_or((stem, "0"));
+        let samples = per_label.iter().sum();
+        let entry = RecordingEntry {
+            file: target
+                .strip_prefix(dir)
+                .unwrap_or(&target)
+                .display()
+                .to_string(),
+            condition: Condition::from_slug(slug).unwrap_or(Condition::ArmOnTableMotorOff),
+            k: k.parse().unwrap_or(0),
+            attempt: 0,
+            training: false,
+            outcome: EntryOutcome::Recovered,
+            samples,
+            samples_per_label: per_label,
+            started_s: 0.0,
+            ended_s: last_t,
+        };
+        report.samples_kept += samples;
+        report.bytes_dropped += dropped as u64;
+        report.recordings.push(entry);
+    }
+    sync_dir(&recordings)?;
+    // A half-written last event line is dropped the same way.
+    let events = dir.join("events.jsonl");
+    if let Ok(bytes) = std::fs::read(&events) {
+        let keep = bytes
+            .iter()
+            .rposition(|b| *b == b'\n')
+            .map(|i| i + 1)
+            .unwrap_or(0);
+        if keep < bytes.len() {
+            std::fs::OpenOptions::new()
+                .write(true)
+                .open(&events)?
+                .set_len(keep as u64)?;
+            report.bytes_dropped += (bytes.len() - keep) as u64;
+        }
+    }
+    let now = rfc3339(crate::clock::unix_now());
+    meta.recordings.extend(report.recordings.iter().cloned());
+    meta.status = SessionStatus::Interrupted;
+    meta.ended_at.get_or_insert_with(|| now.clone());
+    meta.recovery = Some(RecoveryInfo {
+        recovered_at: now,
+        recordings: report.recordings.iter().map(|r| r.file.clone()).collect(),
+        samples_kept: report.samples_kept,
+        bytes_dropped: report.bytes_dropped,
+    });
+    write_atomic(
+        &dir.join("session.json"),
+        &serde_json::to_vec_pretty(&meta)?,
+    )?;
+    append_event(
+        dir,
+        "recovered",
+        serde_json::json!({"samples_kept": report.samples_kept, "bytes_dropped": report.bytes_dropped}),
+    )?;
+    Ok(report)
+}
+
+/// Length of the prefix made of the header and complete, well-formed rows; samples per label;
+/// and the `time_elapsed` of the last kept row.
+fn complete_rows(bytes: &[u8]) -> (usize, [u64; 3], f64) {
+    let mut kept = 0;
+    let mut per_label = [0u64; 3];
+    let mut last_t = 0.0;
+    let mut first = true;
+    for line in bytes.split_inclusive(|b| *b == b'\n') {
+        if !line.ends_with(b"\n") {
+            break; // half a row: the crash happened while it was being written
+        }
+        let text = String::from_utf8_lossy(line);
+        let fields: Vec<&str> = text.trim_end().split(',').collect();
+        if first {
+            first = false;
+            kept += line.len();
+            continue;
+        }
+        if fields.len() != CSV_COLUMNS {
+            break;
+        }
+        let Ok(label) = fields[0].parse::<usize>() else {
+            break;
+        };
+        if let Some(n) = per_label.get_mut(label) {
+            *n += 1;
+        }
+        last_t = fields[1].parse().unwrap_or(last_t);
+        kept += line.len();
+    }
+    (kept, per_label, last_t)
+}

@@ -1,0 +1,331 @@
+//! The one session writer: `events.jsonl`, recording CSVs and `session.json`, crash-safe.
+//!
+//! Rows are appended to `recordings/<stem>.csv.partial` through a buffer that is flushed and
+//! fsynced at least once per `SyncPolicy::interval` of wall time; on completion the file is
+//! renamed to `<stem>.csv`. A crash loses at most the rows written since the last sync.
+
+use super::fsutil::{
+    append_private_file, create_private_dir, create_private_file, rename_no_clobber, sync_dir,
+    write_atomic,
+};
+use super::meta::{EntryOutcome, RecordingEntry, SessionMeta, SessionStatus};
+use crate::clock::{Nanos, as_secs};
+use crate::device::armband::CHANNELS;
+use crate::protocol::{RecordingId, RecordingOutcome};
+use anyhow::{Context, Result};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// The lab's column layout, plus `seq` and `emg_timer_stamp`.
+pub const CSV_HEADER: &str = "gt,time_elapsed,current_time,current_task,motor_position,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7,seq,emg_timer_stamp";
+pub const CSV_COLUMNS: usize = 15;
+
+#[derive(Debug, Clone, Copy)]
+pub struct SyncPolicy {
+    /// Longest wall time between two fsyncs.
+    pub interval: Duration,
+}
+
+impl Default for SyncPolicy {
+    fn default() -> Self {
+        SyncPolicy {
+            interval: Duration::from_secs(1),
+        }
+    }
+}
+
+/// One row of a recording.
+#[derive(Debug, Clone, Copy)]
+pub struct SampleRow {
+    pub label: u8,
+    pub task: &'static str,
+    /// Arrival time of the sample, session clock.
+    pub t: Nanos,
+    pub unix_nanos: i128,
+    pub motor_position: f32,
+    pub emg: [f32; CHANNELS],
+}
+
+struct RecordingWriter {
+    id: RecordingId,
+    attempt: u32,
+    training: bool,
+    partial: PathBuf,
+    out: BufWriter<File>,
+    started: Nanos,
+    last_t: Nanos,
+    seq: u64,
+    per_label: [u64; 3],
+}
+
+pub struct SessionWriter {
+    dir: PathBuf,
+    meta: SessionMeta,
+    events: BufWriter<File>,
+    recording: Option<RecordingWriter>,
+    policy: SyncPolicy,
+    last_sync: Instant,
+    /// Rows of the current recording known to be on disk.
+    synced_rows: u64,
+    _lock: File,
+}
+
+impl SessionWriter {
+    /// Creates the session's files in `dir` (which the store has just created, empty).
+    pub(super) fn create(
+        dir: PathBuf,
+        meta: SessionMeta,
+        lock: File,
+        policy: SyncPolicy,
+    ) -> Result<Self> {
+        create_private_dir(&dir.join("recordings"))?;
+        create_private_dir(&dir.join("models"))?;
+        create_private_dir(&dir.join("reports"))?;
+        let events = BufWriter::new(create_private_file(&dir.join("events.jsonl"))?);
+        let writer = SessionWriter {
+            dir,
+            meta,
+            events,
+            recording: None,
+            policy,
+            last_sync: Instant::now(),
+            synced_rows: 0,
+            _lock: lock,
+        };
+        writer.save_meta()?;
+        sync_dir(&writer.dir)?;
+        Ok(writer)
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn meta(&self) -> &SessionMeta {
+        &self.meta
+    }
+
+    fn save_meta(&self) -> Result<()> {
+        let json = serde_json::to_vec_pretty(&self.meta)?;
+        write_atomic(&self.dir.join("session.json"), &json).context("writing session.json")
+    }
+
+    /// Appends one event: `{"t": seconds, "unix_ns": …, "event": kind, …fields}`.
+    pub fn log(
+        &mut self,
+        t: Nanos,
+        unix_nanos: i128,
+        kind: &str,
+        fields: serde_json::Value,
+    ) -> Result<()> {
+        let mut obj = serde_json::Map::new();
+        obj.insert("t".into(), serde_json::json!(as_secs(t)));
+        obj.insert("unix_ns".into(), serde_json::json!(unix_nanos as i64));
+        obj.insert("event".into(), serde_json::json!(kind));
+        if let serde_json::Value::Object(extra) = fields {
+            obj.extend(extra);
+        }
+        serde_json::to_writer(&mut self.events, &serde_json::Value::Object(obj))?;
+        self.events.write_all(b"\n")?;
+        Ok(())
+    }
+
+    pub fn begin_recording(
+        &mut self,
+        id: RecordingId,
+        attempt: u32,
+        training: bool,
+        t: Nanos,
+    ) -> Result<()> {
+        if self.recording.is_some() {
+            anyhow::bail!("a recording is already open");
+        }
+        let partial = self
+            .dir
+            .join("recordings")
+            .join(format!("{}.csv.partial", id.file_stem()));
+        let mut out = BufWriter::with_capacity(
+            64 * 1024,
+            create_private_file(&partial)
+                .with_context(|| format!("creating {}", partial.display()))?,
+        );
+        writeln!(out, "{CSV_HEADER}")?;
+        self.recording = Some(RecordingWriter {
+            id,
+            attempt,
+            training,
+            partial,
+            out,
+            started: t,
+            last_t: t,
+            seq: 0,
+            per_label: [0; 3],
+        });
+        self.synced_rows = 0;
+        self.sync()?; // the header and the new file's directory entry are durable from the start
+        Ok(())
+    }
+
+    pub fn is_recording(&self) -> bool {
+        self.recording.is_some()
+    }
+
+    pub fn write_sample(&mut self, row: &SampleRow) -> Result<()> {
+        let Some(rec) = self.recording.as_mut() else {
+            anyhow::bail!("no recording is open")
+        };
+        let elapsed = as_secs(row.t.saturating_sub(rec.started));
+        let w = &mut rec.out;
+        write!(
+            w,
+            "{},{:.9},{},{},{:.4}",
+            row.label,
+            elapsed,
+            lab_timestamp(row.unix_nanos),
+            row.task,
+            row.motor_position
+        )?;
+        for v in row.emg {
+            write!(w, ",{v}")?;
+        }
+        writeln!(w, ",{},{}", rec.seq, row.t)?;
+        rec.seq += 1;
+        rec.last_t = row.t;
+        if let Some(n) = rec.per_label.get_mut(row.label as usize) {
+            *n += 1;
+        }
+        Ok(())
+    }
+
+    /// Closes the open recording: completed ones become `<stem>.csv`, other attempts are kept
+    /// under `recordings/discarded/`.
+    pub fn end_recording(
+        &mut self,
+        outcome: RecordingOutcome,
+        t: Nanos,
+    ) -> Result<Option<RecordingEntry>> {
+        let Some(mut rec) = self.recording.take() else {
+            return Ok(None);
+        };
+        rec.out.flush()?;
+        rec.out.get_ref().sync_all()?;
+        let recordings = self.dir.join("recordings");
+        let target = match outcome {
+            RecordingOutcome::Completed => recordings.join(format!("{}.csv", rec.id.file_stem())),
+            _ => {
+                let discarded = recordings.join("discarded");
+                if !discarded.exists() {
+                    create_private_dir(&discarded)?;
+                }
+                discarded.join(format!("{}_attempt{}.csv", rec.id.file_stem(), rec.attempt))
+            }
+        };
+        let target = rename_no_clobber(&rec.partial, &target)?;
+        sync_dir(target.parent().unwrap_or(&recordings))?;
+        let entry = RecordingEntry {
+            file: target
+                .strip_prefix(&self.dir)
+                .unwrap_or(&target)
+                .display()
+                .to_string(),
+            condition: rec.id.condition,
+            k: rec.id.k,
+            attempt: rec.attempt,
+            training: rec.training,
+            outcome: EntryOutcome::from(outcome),
+            samples: rec.seq,
+            samples_per_label: rec.per_label,
+            started_s: as_secs(rec.started),
+            ended_s: as_secs(t.max(rec.last_t)),
+        };
+        self.meta.recordings.push(entry.clone());
+        self.save_meta()?;
+        self.synced_rows = 0;
+        Ok(Some(entry))
+    }
+
+    /// Flushes and fsyncs when the policy's interval has passed. Returns the rows of the open
+    /// recording now on disk when it synced.
+    pub fn sync_if_due(&mut self) -> Result<Option<u64>> {
+        if self.last_sync.elapsed() < self.policy.interval {
+            return Ok(None);
+        }
+        self.sync()?;
+        Ok(Some(self.synced_rows))
+    }
+
+    pub fn sync(&mut self) -> Result<()> {
+        self.events.flush()?;
+        self.events.get_ref().sync_data()?;
+        if let Some(rec) = self.recording.as_mut() {
+            rec.out.flush()?;
+            rec.out.get_ref().sync_data()?;
+            self.synced_rows = rec.seq;
+        }
+        self.last_sync = Instant::now();
+        Ok(())
+    }
+
+    /// Ends the session: closes an open recording as aborted and writes the final status.
+    pub fn close(
+        mut self,
+        status: SessionStatus,
+        t: Nanos,
+        ended_at: String,
+    ) -> Result<SessionMeta> {
+        if self.recording.is_some() {
+            self.end_recording(RecordingOutcome::Aborted, t)?;
+        }
+        self.meta.status = status;
+        self.meta.ended_at = Some(ended_at);
+        self.events.flush()?;
+        self.events.get_ref().sync_all()?;
+        self.save_meta()?;
+        Ok(self.meta.clone())
+    }
+}
+
+/// `YYYYMMDDHHMMSSmmm` in UTC, the lab's `current_time` format.
+pub fn lab_timestamp(unix_nanos: i128) -> String {
+    let Ok(t) = time::OffsetDateTime::from_unix_timestamp_nanos(unix_nanos) else {
+        return "0".into();
+    };
+    format!(
+        "{:04}{:02}{:02}{:02}{:02}{:02}{:03}",
+        t.year(),
+        t.month() as u8,
+        t.day(),
+        t.hour(),
+        t.minute(),
+        t.second(),
+        t.millisecond()
+    )
+}
+
+/// Opens `events.jsonl` of an existing session for appending (recovery notes).
+pub(super) fn append_event(dir: &Path, kind: &str, fields: serde_json::Value) -> Result<()> {
+    let mut f = append_private_file(&dir.join("events.jsonl"))?;
+    let mut obj = serde_json::Map::new();
+    obj.insert("event".into(), serde_json::json!(kind));
+    if let serde_json::Value::Object(extra) = fields {
+        obj.extend(extra);
+    }
+    serde_json::to_writer(&mut f, &serde_json::Value::Object(obj))?;
+    f.write_all(b"\n")?;
+    f.sync_all()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lab_timestamp_matches_the_lab_format() {
+        // 2022-12-14 19:56:20.219 UTC
+        let ns = 1_671_047_780_219_000_000i128;
+        assert_eq!(lab_timestamp(ns), "20221214195620219");
+    }
+}
