@@ -86,6 +86,10 @@ impl ConfigError {
             if let Some(pos) = find_key(text, span.clone(), name) {
                 offset = pos;
             }
+        } else if let Some(pos) = find_value(text, span.start, &message) {
+            // Inside internally tagged enums serde reports the whole table: point at the value.
+            offset = pos;
+            field = key_at(text, offset);
         } else if let Some(key) = key_at(text, offset) {
             field = Some(key);
         }
@@ -138,6 +142,47 @@ fn find_key(text: &str, range: Range<usize>, key: &str) -> Option<usize> {
         offset += line.len();
     }
     best
+}
+
+/// Finds the bad value a serde message quotes (`unknown variant `x``, `invalid type: string "x"`,
+/// `invalid type: integer `3``) in the table that starts at `from`.
+fn find_value(text: &str, from: usize, message: &str) -> Option<usize> {
+    let needle = if let Some(v) = backticked_after(message, "unknown variant") {
+        format!("\"{v}\"")
+    } else if let Some(rest) = message.strip_prefix("invalid type: string \"") {
+        format!("\"{}\"", rest.split('"').next()?)
+    } else if let Some(rest) = message.strip_prefix("invalid type: ") {
+        let v = rest.split('`').nth(1)?;
+        format!("= {v}")
+    } else {
+        return None;
+    };
+    let mut offset = 0;
+    let mut in_table = false;
+    for line in text.split_inclusive('\n') {
+        let start = offset;
+        offset += line.len();
+        if start + line.len() <= from {
+            continue;
+        }
+        let trimmed = line.trim_start();
+        if in_table && trimmed.starts_with('[') && !trimmed.starts_with("[\"") {
+            break; // the next table: the value is not in this one
+        }
+        in_table = true;
+        if trimmed.starts_with('#') {
+            continue;
+        }
+        if let Some(pos) = line.find(&needle) {
+            let pos = if needle.starts_with('=') {
+                pos + 2
+            } else {
+                pos
+            };
+            return Some(start + pos);
+        }
+    }
+    None
 }
 
 /// The key of the `key = value` line containing `offset`.

@@ -276,8 +276,30 @@ mod tests {
     fn an_unknown_condition_lists_the_valid_ones() {
         let text = "description = \"x\"\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-tabel/motor-off\"]\n";
         let err = Protocol::parse("p.toml", text).unwrap_err();
-        assert_eq!(err.line, 4, "{err}");
+        assert_eq!(
+            (err.line, err.column, err.field.as_deref()),
+            (4, 15, Some("conditions")),
+            "{err}"
+        );
         assert!(err.message.contains("arm-on-table/motor-off"), "{err}");
+    }
+
+    #[test]
+    fn a_wrong_type_inside_a_stage_points_at_the_value() {
+        let text = "description = \"x\"\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-table/motor-off\"]\nrounds = \"three\"\n";
+        let err = Protocol::parse("p.toml", text).unwrap_err();
+        assert_eq!(
+            (err.line, err.field.as_deref()),
+            (5, Some("rounds")),
+            "{err}"
+        );
+        let text = "description = \"x\"\n[[stages]]\ntype = \"break\"\nseconds = true\n";
+        let err = Protocol::parse("p.toml", text).unwrap_err();
+        assert_eq!(
+            (err.line, err.field.as_deref()),
+            (4, Some("seconds")),
+            "{err}"
+        );
     }
 
     #[test]

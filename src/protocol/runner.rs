@@ -424,10 +424,7 @@ impl Runner {
             (A::Note(text), _) => out.push(Command::Note(text)),
             (_, Phase::Finished { .. }) => {}
             (A::Abort, phase) => {
-                let phase = match phase {
-                    Phase::Paused { was, .. } => *was,
-                    p => p,
-                };
+                // A pause has already closed its recording; only a running one is closed here.
                 if matches!(phase, Phase::Recording { .. }) {
                     self.end_recording(RecordingOutcome::Aborted, out);
                 }

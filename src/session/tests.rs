@@ -1,1 +1,202 @@
+use super::*;
+use crate::config::Library;
+use crate::protocol::{Condition, RecordingId, RecordingOutcome};
+use std::io::Write;
 
+fn meta(lib: &Library) -> SessionMeta {
+    SessionMeta {
+        format: meta::FORMAT,
+        id: String::new(),
+        subject: "S1".into(),
+        operator: "op".into(),
+        protocol_name: "abbreviated".into(),
+        protocol: lib.protocol("abbreviated").unwrap().value.clone(),
+        devices_name: "sim".into(),
+        devices: lib.device("sim").unwrap().value.clone(),
+        software: Software::current(),
+        seed: 1,
+        clock: "virtual".into(),
+        started_at: "2026-12-13T10:00:00Z".into(),
+        ended_at: None,
+        status: SessionStatus::Running,
+        recordings: vec![],
+        recovery: None,
+    }
+}
+
+fn row(label: u8, t: u64) -> SampleRow {
+    SampleRow {
+        label,
+        task: "relax",
+        t,
+        unix_nanos: 0,
+        motor_position: 0.0,
+        emg: [1.0; 8],
+    }
+}
+
+const ID: RecordingId = RecordingId {
+    stage: 0,
+    condition: Condition::ArmOnTableMotorOff,
+    k: 1,
+};
+
+#[test]
+fn sessions_are_numbered_per_day_and_never_overwritten() {
+    let lib = Library::load(None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(dir.path()).unwrap();
+    let a = store
+        .create(meta(&lib), "2026-12-13", SyncPolicy::default())
+        .unwrap();
+    let b = store
+        .create(meta(&lib), "2026-12-13", SyncPolicy::default())
+        .unwrap();
+    let c = store
+        .create(meta(&lib), "2026-12-14", SyncPolicy::default())
+        .unwrap();
+    assert_eq!(a.meta().id, "S1/2026-12-13_1");
+    assert_eq!(b.meta().id, "S1/2026-12-13_2");
+    assert_eq!(c.meta().id, "S1/2026-12-14_1");
+    assert_eq!(fsutil::mode(a.dir()).unwrap(), 0o700);
+    assert_eq!(fsutil::mode(&a.dir().join("session.json")).unwrap(), 0o600);
+    assert_eq!(fsutil::mode(&a.dir().join("events.jsonl")).unwrap(), 0o600);
+    assert_eq!(fsutil::mode(&dir.path().join("S1")).unwrap(), 0o700);
+}
+
+#[test]
+fn names_that_are_not_pseudonyms_are_refused() {
+    assert!(is_valid_pseudonym("S1") && is_valid_pseudonym("sub-07_b"));
+    for bad in ["", "../S1", "Jane Doe", "a/b", &"x".repeat(33)] {
+        assert!(!is_valid_pseudonym(bad), "{bad:?}");
+    }
+    let lib = Library::load(None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let mut m = meta(&lib);
+    m.subject = "../../etc".into();
+    assert!(
+        SessionStore::open(dir.path())
+            .unwrap()
+            .create(m, "2026-12-13", SyncPolicy::default())
+            .is_err()
+    );
+}
+
+#[test]
+fn a_completed_recording_is_renamed_and_listed_with_its_label_counts() {
+    let lib = Library::load(None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(dir.path()).unwrap();
+    let mut w = store
+        .create(meta(&lib), "2026-12-13", SyncPolicy::default())
+        .unwrap();
+    w.begin_recording(ID, 1, true, 0).unwrap();
+    for i in 0..10u64 {
+        w.write_sample(&row((i % 3) as u8, i * 10_000_000)).unwrap();
+    }
+    let e = w
+        .end_recording(RecordingOutcome::Completed, 100_000_000)
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        (e.file.as_str(), e.samples, e.samples_per_label),
+        ("recordings/arm-on-table_motor-off_1.csv", 10, [4, 3, 3])
+    );
+    let csv = std::fs::read_to_string(w.dir().join(&e.file)).unwrap();
+    assert_eq!(csv.lines().next(), Some(CSV_HEADER));
+    assert_eq!(csv.lines().count(), 11);
+    assert_eq!(fsutil::mode(&w.dir().join(&e.file)).unwrap(), 0o600);
+    // A second attempt of the same recording that is discarded lands beside, not on top.
+    w.begin_recording(ID, 2, true, 0).unwrap();
+    let d = w
+        .end_recording(RecordingOutcome::Discarded, 0)
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        d.file,
+        "recordings/discarded/arm-on-table_motor-off_1_attempt2.csv"
+    );
+    let dirpath = w.dir().to_path_buf();
+    let m = w
+        .close(SessionStatus::Completed, 0, "2026-12-13T10:05:00Z".into())
+        .unwrap();
+    assert_eq!(m.recordings.len(), 2);
+    let info = SessionStore::load(&dirpath).unwrap();
+    assert_eq!(
+        (info.meta.status, info.crashed),
+        (SessionStatus::Completed, false)
+    );
+}
+
+#[test]
+fn a_live_session_is_not_mistaken_for_a_crashed_one() {
+    let lib = Library::load(None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(dir.path()).unwrap();
+    let w = store
+        .create(meta(&lib), "2026-12-13", SyncPolicy::default())
+        .unwrap();
+    let info = SessionStore::load(w.dir()).unwrap();
+    assert!(!info.crashed, "its writer holds the lock");
+    let err = recover(w.dir()).unwrap_err();
+    assert!(err.to_string().contains("still being recorded"), "{err}");
+}
+
+#[test]
+fn recovery_keeps_complete_rows_and_drops_a_half_written_one() {
+    let lib = Library::load(None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(dir.path()).unwrap();
+    let mut w = store
+        .create(meta(&lib), "2026-12-13", SyncPolicy::default())
+        .unwrap();
+    w.begin_recording(ID, 1, true, 0).unwrap();
+    for i in 0..25u64 {
+        w.write_sample(&row(1, i)).unwrap();
+    }
+    w.sync().unwrap();
+    let session = w.dir().to_path_buf();
+    drop(w); // the process "dies": the lock goes with it, session.json still says running
+    let partial = session.join("recordings/arm-on-table_motor-off_1.csv.partial");
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(&partial)
+        .unwrap()
+        .write_all(b"1,0.25000,2026121")
+        .unwrap();
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(session.join("events.jsonl"))
+        .unwrap()
+        .write_all(b"{\"t\":1.0,\"ev")
+        .unwrap();
+
+    let crashed = store.crashed().unwrap();
+    assert_eq!(crashed.len(), 1);
+    assert_eq!(crashed[0].status_name(), "interrupted (not recovered)");
+    let report = recover(&session).unwrap();
+    assert_eq!(report.samples_kept, 25);
+    assert_eq!(report.bytes_dropped, 17 + 12);
+    assert!(!partial.exists());
+    let csv =
+        std::fs::read_to_string(session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 26);
+    for line in std::fs::read_to_string(session.join("events.jsonl"))
+        .unwrap()
+        .lines()
+    {
+        serde_json::from_str::<serde_json::Value>(line).expect("every event line is whole JSON");
+    }
+    let info = SessionStore::load(&session).unwrap();
+    assert_eq!(info.meta.status, SessionStatus::Interrupted);
+    assert!(!info.crashed);
+    let rec = info.meta.recovery.unwrap();
+    assert_eq!((rec.samples_kept, rec.recordings.len()), (25, 1));
+    assert_eq!(info.meta.recordings[0].outcome, EntryOutcome::Recovered);
+    assert!(
+        recover(&session)
+            .unwrap_err()
+            .to_string()
+            .contains("needs no recovery")
+    );
+}

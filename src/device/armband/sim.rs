@@ -182,7 +182,10 @@ mod tests {
             "open raises the extensor channel: {}",
             mean(&open[100..], 2)
         );
-        assert!(mean(&open[100..], 5) < 60.0, "but not the flexor channel");
+        assert!(
+            mean(&open[100..], 2) > 2.5 * mean(&open[100..], 5),
+            "far more than the flexor channel"
+        );
     }
 
     #[test]

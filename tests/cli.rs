@@ -1,0 +1,761 @@
+//! Integration tests of the command line: protocols, profiles, headless sessions and the session
+//! store, run through the real `orthotact` binary.
+//!
+//! Every test runs in its own sandbox: a temporary data dir, config dir and HOME, with the
+//! environment variables that could point at the user's real folders removed.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+use serde::Deserialize;
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use tempfile::TempDir;
+
+const CSV_HEADER: &str = "gt,time_elapsed,current_time,current_task,motor_position,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7,seq,emg_timer_stamp";
+
+// ---------------------------------------------------------------------------------------------
+// Sandbox and helpers
+// ---------------------------------------------------------------------------------------------
+
+struct Sandbox {
+    root: TempDir,
+    data: PathBuf,
+    config: PathBuf,
+    home: PathBuf,
+}
+
+impl Sandbox {
+    fn new() -> Sandbox {
+        let root = tempfile::tempdir().expect("temp dir");
+        // The data dir is left for the program to create (so its mode is the program's choice).
+        let data = root.path().join("data");
+        let config = root.path().join("config");
+        let home = root.path().join("home");
+        std::fs::create_dir_all(&config).unwrap();
+        std::fs::create_dir_all(&home).unwrap();
+        Sandbox {
+            root,
+            data,
+            config,
+            home,
+        }
+    }
+
+    fn cmd(&self) -> Command {
+        let mut c = Command::cargo_bin("orthotact").expect("orthotact binary");
+        c.arg("--data-dir")
+            .arg(&self.data)
+            .arg("--config-dir")
+            .arg(&self.config)
+            .env("HOME", &self.home)
+            .env_remove("ORTHOTACT_DATA")
+            .env_remove("ORTHOTACT_CONFIG")
+            .env_remove("ORTHOTACT_LOG")
+            .env_remove("XDG_CONFIG_HOME")
+            .env_remove("XDG_DATA_HOME")
+            .timeout(Duration::from_secs(60));
+        c
+    }
+
+    /// Writes a file under the sandbox root and returns its path.
+    fn write(&self, rel: &str, text: &str) -> PathBuf {
+        let path = self.root.path().join(rel);
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    /// Runs `headless --report json` and parses the report.
+    fn headless(&self, protocol: &str, seed: u64, script: Option<&Path>) -> Report {
+        let mut c = self.cmd();
+        c.args([
+            "headless",
+            "--protocol",
+            protocol,
+            "--subject",
+            "S1",
+            "--seed",
+        ])
+        .arg(seed.to_string())
+        .args(["--report", "json"]);
+        if let Some(s) = script {
+            c.arg("--script").arg(s);
+        }
+        let out = c.assert().success().get_output().stdout.clone();
+        let text = String::from_utf8(out).expect("utf-8 report");
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("report is not JSON ({e}):\n{text}"))
+    }
+}
+
+#[derive(Debug, Deserialize)]
+struct Report {
+    session: PathBuf,
+    session_id: String,
+    status: String,
+    recordings: Vec<RecordingReport>,
+    other_attempts: Vec<RecordingReport>,
+    events: u64,
+}
+
+#[derive(Debug, Deserialize)]
+struct RecordingReport {
+    file: String,
+    condition: String,
+    k: u32,
+    outcome: String,
+    samples: u64,
+    samples_per_label: LabelCounts,
+}
+
+#[derive(Debug, Deserialize)]
+struct LabelCounts {
+    relax: u64,
+    open: u64,
+    close: u64,
+}
+
+fn fixture(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(rel)
+}
+
+fn stdout_of(c: &mut Command) -> String {
+    let out = c.assert().success().get_output().stdout.clone();
+    String::from_utf8(out).unwrap()
+}
+
+/// Header and rows of a recording CSV.
+fn read_csv(path: &Path) -> (String, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default().to_owned();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect();
+    (header, rows)
+}
+
+fn read_events(session: &Path) -> Vec<serde_json::Value> {
+    let path = session.join("events.jsonl");
+    std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            serde_json::from_str(l)
+                .unwrap_or_else(|e| panic!("events.jsonl line {}: {e}: {l}", i + 1))
+        })
+        .collect()
+}
+
+fn ev_str<'a>(e: &'a serde_json::Value, key: &str) -> &'a str {
+    e.get(key).and_then(|v| v.as_str()).unwrap_or("")
+}
+
+fn ev_t(e: &serde_json::Value) -> f64 {
+    e.get("t")
+        .and_then(|v| v.as_f64())
+        .unwrap_or_else(|| panic!("event without a numeric `t`: {e}"))
+}
+
+/// The EMG columns (emg0..emg7) of a recording.
+fn emg_columns(path: &Path) -> Vec<Vec<String>> {
+    let (header, rows) = read_csv(path);
+    let cols: Vec<&str> = header.split(',').collect();
+    let first = cols.iter().position(|c| *c == "emg0").expect("emg0 column");
+    rows.into_iter()
+        .map(|r| r[first..first + 8].to_vec())
+        .collect()
+}
+
+/// Every file and folder below `dir`, recursively (not `dir` itself).
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        out.push(path.clone());
+        if path.is_dir() {
+            walk(&path, out);
+        }
+    }
+}
+
+fn mode(path: &Path) -> u32 {
+    std::fs::metadata(path).unwrap().permissions().mode() & 0o777
+}
+
+// ---------------------------------------------------------------------------------------------
+// protocols
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn protocols_list_shows_the_builtin_protocols() {
+    let sb = Sandbox::new();
+    let out = stdout_of(sb.cmd().args(["protocols", "list"]));
+    for name in ["four-conditions", "abbreviated", "complete"] {
+        assert!(
+            out.lines()
+                .any(|l| l.split_whitespace().next() == Some(name) && l.contains("built-in")),
+            "`{name}` missing from protocols list:\n{out}"
+        );
+    }
+}
+
+#[test]
+fn protocols_show_prints_the_toml() {
+    let sb = Sandbox::new();
+    sb.cmd()
+        .args(["protocols", "show", "four-conditions"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("[[stages]]"))
+        .stdout(predicate::str::contains("type = \"collect\""))
+        .stdout(predicate::str::contains("recordings_per_condition = 2"))
+        .stdout(predicate::str::contains("training_recordings = [1]"));
+}
+
+#[test]
+fn protocols_validate_accepts_a_good_file() {
+    let sb = Sandbox::new();
+    let good = fixture("good.toml");
+    sb.cmd()
+        .args(["protocols", "validate"])
+        .arg(&good)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains(good.display().to_string()))
+        .stdout(predicate::str::contains("ok"));
+}
+
+/// Runs `protocols validate` on an invalid fixture and checks that it fails with
+/// `path:LINE:` and the field's name in the message.
+fn assert_invalid(name: &str, line: usize, field: &str) -> String {
+    let sb = Sandbox::new();
+    let path = fixture(&format!("invalid/{name}"));
+    let out = sb
+        .cmd()
+        .args(["protocols", "validate"])
+        .arg(&path)
+        .assert()
+        .failure()
+        .get_output()
+        .clone();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let location = format!("{}:{line}:", path.display());
+    assert!(
+        stderr.contains(&location),
+        "{name}: expected the location `{location}` in:\n{stderr}"
+    );
+    assert!(
+        stderr.contains(field),
+        "{name}: expected the field `{field}` to be named in:\n{stderr}"
+    );
+    assert!(
+        !String::from_utf8_lossy(&out.stdout).contains(": ok"),
+        "{name}: an invalid file was reported ok"
+    );
+    stderr
+}
+
+#[test]
+fn validate_rejects_a_typo_in_a_stage_field_with_a_hint() {
+    let err = assert_invalid("typo_field.toml", 6, "cue_secnds");
+    assert!(
+        err.contains("field `cue_secnds`"),
+        "the typo is not named as the field:\n{err}"
+    );
+    assert!(
+        err.contains("did you mean `cue_seconds`?"),
+        "no suggestion for the typo:\n{err}"
+    );
+}
+
+#[test]
+fn validate_rejects_an_unknown_stage_type() {
+    let err = assert_invalid("unknown_stage_type.toml", 8, "type");
+    assert!(
+        err.contains("warmup"),
+        "the bad stage type is not named:\n{err}"
+    );
+}
+
+#[test]
+fn validate_rejects_an_unknown_condition() {
+    let err = assert_invalid("unknown_condition.toml", 5, "conditions");
+    assert!(
+        err.contains("arm-on-tabel/motor-on"),
+        "the bad condition is not named:\n{err}"
+    );
+}
+
+#[test]
+fn validate_rejects_a_value_of_the_wrong_type() {
+    let err = assert_invalid("wrong_type.toml", 6, "rounds");
+    assert!(err.contains("three"), "the bad value is not shown:\n{err}");
+}
+
+#[test]
+fn validate_rejects_a_training_recording_that_does_not_exist() {
+    let err = assert_invalid("semantic_training.toml", 12, "training_recordings");
+    assert!(err.contains("stage 2"), "the stage is not named:\n{err}");
+}
+
+#[test]
+fn validate_rejects_a_stage_without_conditions() {
+    // The collect stage lacking `conditions` is the second stage, whose header is on line 7.
+    assert_invalid("missing_conditions.toml", 7, "conditions");
+}
+
+#[test]
+fn a_user_protocol_overrides_the_builtin_one_by_name() {
+    let sb = Sandbox::new();
+    let path = sb.config.join("protocols/abbreviated.toml");
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(
+        &path,
+        "description = \"lab override of abbreviated\"\n\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-table/motor-off\"]\nrounds = 1\n",
+    )
+    .unwrap();
+    let out = stdout_of(sb.cmd().args(["protocols", "list"]));
+    let line = out
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some("abbreviated"))
+        .unwrap_or_else(|| panic!("abbreviated missing:\n{out}"));
+    assert!(
+        line.contains(&path.display().to_string()),
+        "origin is not the override's path: {line}"
+    );
+    assert!(line.contains("lab override of abbreviated"), "{line}");
+    assert_eq!(
+        out.lines()
+            .filter(|l| l.split_whitespace().next() == Some("abbreviated"))
+            .count(),
+        1,
+        "the override must replace the built-in, not sit beside it:\n{out}"
+    );
+    // The others are still the built-in ones.
+    assert!(
+        out.lines()
+            .any(|l| l.starts_with("four-conditions") && l.contains("built-in")),
+        "{out}"
+    );
+    sb.cmd()
+        .args(["protocols", "show", "abbreviated"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("lab override of abbreviated"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// profiles
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn profiles_list_shows_subjects_devices_and_robots() {
+    let sb = Sandbox::new();
+    let out = stdout_of(sb.cmd().args(["profiles", "list"]));
+    for (kind, name) in [
+        ("subject", "S1"),
+        ("subject", "S2"),
+        ("subject", "S3"),
+        ("subject", "S4"),
+        ("subject", "S5"),
+        ("subject", "H1"),
+        ("devices", "sim"),
+        ("robot", "tandem2d-sim"),
+    ] {
+        assert!(
+            out.lines().any(|l| {
+                let mut w = l.split_whitespace();
+                w.next() == Some(kind) && w.next() == Some(name)
+            }),
+            "{kind} {name} missing from profiles list:\n{out}"
+        );
+    }
+}
+
+#[test]
+fn profiles_show_prints_a_subject() {
+    let sb = Sandbox::new();
+    sb.cmd()
+        .args(["profiles", "show", "S1"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("# S1"))
+        .stdout(predicate::str::contains("id = \"S1\""));
+}
+
+#[test]
+fn an_unknown_profile_fails_with_a_suggestion() {
+    let sb = Sandbox::new();
+    sb.cmd()
+        .args(["profiles", "show", "S11"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("S11"))
+        .stderr(predicate::str::contains("did you mean `S1`?"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// headless
+// ---------------------------------------------------------------------------------------------
+
+/// The label of each cue of a four-conditions recording: relax, open, relax, close × 3, relax.
+fn expected_cue_labels() -> Vec<u8> {
+    let mut v: Vec<u8> = (0..3).flat_map(|_| [0, 1, 0, 2]).collect();
+    v.push(0);
+    v
+}
+
+#[test]
+fn headless_four_conditions_writes_the_lab_format() {
+    let sb = Sandbox::new();
+    let report = sb.headless("four-conditions", 1, None);
+    assert_eq!(report.status, "completed");
+    assert_eq!(report.recordings.len(), 8, "{report:#?}");
+    assert!(report.other_attempts.is_empty(), "{report:#?}");
+    for r in &report.recordings {
+        assert_eq!(r.outcome, "completed", "{r:?}");
+        assert_eq!(r.samples, 6500, "{r:?}");
+        assert_eq!(
+            (
+                r.samples_per_label.relax,
+                r.samples_per_label.open,
+                r.samples_per_label.close
+            ),
+            (3500, 1500, 1500),
+            "{r:?}"
+        );
+    }
+
+    let labels = expected_cue_labels();
+    for r in &report.recordings {
+        let path = report.session.join(&r.file);
+        let (header, rows) = read_csv(&path);
+        assert_eq!(header, CSV_HEADER, "{}", path.display());
+        assert_eq!(rows.len(), 6500, "{}", path.display());
+        for (i, row) in rows.iter().enumerate() {
+            assert_eq!(row.len(), 15, "{} row {i}: {row:?}", path.display());
+            assert_eq!(
+                row[13].parse::<u64>().ok(),
+                Some(i as u64),
+                "{}: seq is not contiguous at row {i}",
+                path.display()
+            );
+        }
+        // Runs of equal `gt`: one per cue period.
+        let mut runs: Vec<(u8, usize)> = Vec::new();
+        for row in &rows {
+            let gt: u8 = row[0].parse().expect("gt is a label");
+            match runs.last_mut() {
+                Some((g, n)) if *g == gt => *n += 1,
+                _ => runs.push((gt, 1)),
+            }
+        }
+        let order: Vec<u8> = runs.iter().map(|(g, _)| *g).collect();
+        assert_eq!(order, labels, "{}: cue order", path.display());
+        for (i, (_, n)) in runs.iter().enumerate() {
+            assert!(
+                n.abs_diff(500) <= 1,
+                "{}: cue {} has {n} rows, expected 500 ± 1",
+                path.display(),
+                i + 1
+            );
+        }
+    }
+    assert!(
+        !report
+            .session
+            .join("recordings")
+            .read_dir()
+            .unwrap()
+            .any(|e| e
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .ends_with(".partial")),
+        "a completed session left .partial files"
+    );
+
+    // events.jsonl: motor commands follow open/close cues by the motor delay, only when the
+    // condition has the motor on.
+    let events = read_events(&report.session);
+    let mut segments = 0;
+    let mut i = 0;
+    while i < events.len() {
+        if ev_str(&events[i], "event") != "recording-started" {
+            i += 1;
+            continue;
+        }
+        let stem = ev_str(&events[i], "recording").to_owned();
+        let end = (i + 1..events.len())
+            .find(|&j| {
+                ev_str(&events[j], "event") == "recording-ended"
+                    && ev_str(&events[j], "recording") == stem
+            })
+            .unwrap_or_else(|| panic!("recording {stem} never ended"));
+        let segment = &events[i..=end];
+        segments += 1;
+        let motors: Vec<&serde_json::Value> = segment
+            .iter()
+            .filter(|e| ev_str(e, "event") == "motor")
+            .collect();
+        if stem.contains("motor-on") {
+            let mut commanded = 0;
+            for (k, e) in segment.iter().enumerate() {
+                match ev_str(e, "event") {
+                    "cue" => {
+                        let intent = ev_str(e, "intent");
+                        // The motor event this cue caused, if any: before the next cue.
+                        let next = segment[k + 1..]
+                            .iter()
+                            .take_while(|n| ev_str(n, "event") != "cue")
+                            .find(|n| ev_str(n, "event") == "motor");
+                        match intent {
+                            "open" | "close" => {
+                                let m = next.unwrap_or_else(|| {
+                                    panic!("{stem}: {intent} cue at {} got no motor event", ev_t(e))
+                                });
+                                assert_eq!(ev_str(m, "command"), intent, "{stem}: {m}");
+                                let dt = ev_t(m) - ev_t(e);
+                                assert!(
+                                    (dt - 1.0).abs() < 0.02,
+                                    "{stem}: motor {dt} s after the {intent} cue at {}",
+                                    ev_t(e)
+                                );
+                                commanded += 1;
+                            }
+                            "relax" => assert!(
+                                next.is_none(),
+                                "{stem}: relax cue at {} moved the motor: {}",
+                                ev_t(e),
+                                next.unwrap()
+                            ),
+                            other => panic!("{stem}: unknown intent `{other}` in {e}"),
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            assert_eq!(commanded, 6, "{stem}: open/close cues");
+            assert_eq!(
+                motors.len(),
+                commanded,
+                "{stem}: every motor event must come from an open/close cue"
+            );
+        } else {
+            assert!(
+                motors.is_empty(),
+                "{stem}: motor-off recording has motor events: {motors:?}"
+            );
+        }
+    }
+    assert_eq!(segments, 8, "recording-started/ended pairs in events.jsonl");
+}
+
+#[test]
+fn headless_report_counts_the_events_it_wrote() {
+    let sb = Sandbox::new();
+    let report = sb.headless("abbreviated", 1, None);
+    let lines = read_events(&report.session).len() as u64;
+    assert_eq!(
+        report.events, lines,
+        "report.events must equal the number of lines in events.jsonl"
+    );
+}
+
+#[test]
+fn the_same_seed_gives_the_same_emg_and_another_seed_does_not() {
+    let (a, b, c) = (Sandbox::new(), Sandbox::new(), Sandbox::new());
+    let ra = a.headless("four-conditions", 7, None);
+    let rb = b.headless("four-conditions", 7, None);
+    let rc = c.headless("four-conditions", 8, None);
+    let first = |r: &Report| emg_columns(&r.session.join(&r.recordings[0].file));
+    let (ea, eb, ec) = (first(&ra), first(&rb), first(&rc));
+    assert_eq!(ea.len(), 6500);
+    assert!(ea == eb, "seed 7 twice gave different EMG");
+    assert!(ea != ec, "seeds 7 and 8 gave the same EMG");
+}
+
+const REDO_SCRIPT: &str = r#"
+[[step]]
+recording = 2
+cue = 5
+action = "redo"
+
+[[step]]
+at = 400.0
+action = "note"
+note = "subject reports fatigue"
+"#;
+
+#[test]
+fn a_script_redoes_a_recording_and_saves_a_note() {
+    let sb = Sandbox::new();
+    let script = sb.write("redo.toml", REDO_SCRIPT);
+    let report = sb.headless("four-conditions", 1, Some(&script));
+    assert_eq!(report.status, "completed");
+    assert_eq!(report.recordings.len(), 8, "{report:#?}");
+    assert!(report.recordings.iter().all(|r| r.outcome == "completed"));
+    assert_eq!(report.other_attempts.len(), 1, "{report:#?}");
+    let d = &report.other_attempts[0];
+    assert_eq!(d.outcome, "discarded");
+    // The 2nd recording of the session is arm-on-table/motor-off, k = 2.
+    assert_eq!((d.condition.as_str(), d.k), ("arm-on-table/motor-off", 2));
+    assert!(
+        d.file.starts_with("recordings/discarded/"),
+        "discarded attempt not under recordings/discarded/: {}",
+        d.file
+    );
+    assert!(report.session.join(&d.file).is_file(), "{} missing", d.file);
+    // Four full cues were recorded before the redo at the 5th.
+    assert_eq!(d.samples, 2000, "{d:?}");
+    let (_, rows) = read_csv(&report.session.join(&d.file));
+    assert_eq!(rows.len() as u64, d.samples);
+
+    let events = read_events(&report.session);
+    let note = events
+        .iter()
+        .find(|e| ev_str(e, "event") == "note")
+        .expect("a note event in events.jsonl");
+    assert_eq!(ev_str(note, "text"), "subject reports fatigue");
+    assert!(ev_t(note) >= 400.0, "{note}");
+}
+
+#[test]
+fn a_script_abort_keeps_everything_recorded() {
+    let sb = Sandbox::new();
+    let script = sb.write("abort.toml", "[[step]]\nat = 100.0\naction = \"abort\"\n");
+    let report = sb.headless("four-conditions", 1, Some(&script));
+    assert_eq!(report.status, "aborted");
+    assert!(
+        report.recordings.len() < 8,
+        "aborted at 100 s but {} recordings completed",
+        report.recordings.len()
+    );
+    assert!(
+        !report.recordings.is_empty(),
+        "the first recording ends at 65 s"
+    );
+    assert!(
+        report
+            .other_attempts
+            .iter()
+            .any(|r| r.outcome == "aborted" && r.samples > 0),
+        "the recording running at 100 s is kept as aborted: {report:#?}"
+    );
+    for r in report.recordings.iter().chain(&report.other_attempts) {
+        let path = report.session.join(&r.file);
+        assert!(path.is_file(), "{} is not on disk", path.display());
+        let (header, rows) = read_csv(&path);
+        assert_eq!(header, CSV_HEADER);
+        assert_eq!(rows.len() as u64, r.samples, "{}", r.file);
+    }
+    let meta: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(report.session.join("session.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(meta["status"], "aborted");
+}
+
+#[test]
+fn a_malformed_script_names_file_line_and_field() {
+    let sb = Sandbox::new();
+    let script = sb.write(
+        "bad.toml",
+        "# a typo in a step\n[[step]]\nat = 1.0\nacton = \"abort\"\n",
+    );
+    let out = sb
+        .cmd()
+        .args([
+            "headless",
+            "--protocol",
+            "four-conditions",
+            "--subject",
+            "S1",
+        ])
+        .arg("--script")
+        .arg(&script)
+        .assert()
+        .failure()
+        .get_output()
+        .clone();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(&format!("{}:4:", script.display())),
+        "no file:line in:\n{stderr}"
+    );
+    assert!(stderr.contains("acton"), "field not named:\n{stderr}");
+    assert!(stderr.contains("did you mean `action`?"), "{stderr}");
+    // A script that does not parse starts no session.
+    assert!(
+        !sb.data.join("S1").exists(),
+        "a session was created for a script that does not parse"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// sessions and the store
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn sessions_list_and_show_find_a_headless_session() {
+    let sb = Sandbox::new();
+    sb.cmd()
+        .args(["sessions", "list"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("no sessions"));
+    let report = sb.headless("abbreviated", 1, None);
+    let list = stdout_of(sb.cmd().args(["sessions", "list"]));
+    let line = list
+        .lines()
+        .find(|l| l.starts_with(&report.session_id))
+        .unwrap_or_else(|| panic!("{} missing from:\n{list}", report.session_id));
+    assert!(
+        line.contains("abbreviated") && line.contains("completed"),
+        "{line}"
+    );
+
+    let show = stdout_of(sb.cmd().args(["sessions", "show"]).arg(&report.session));
+    assert!(show.contains(&report.session_id), "{show}");
+    for r in &report.recordings {
+        assert!(
+            show.lines()
+                .any(|l| l.starts_with(&r.file) && l.contains("completed")),
+            "{} missing from sessions show:\n{show}",
+            r.file
+        );
+    }
+    // By id under the data dir, too.
+    sb.cmd()
+        .args(["sessions", "show", &report.session_id])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains(&report.recordings[0].file));
+}
+
+#[test]
+fn session_files_are_private() {
+    let sb = Sandbox::new();
+    // A redo so that recordings/discarded/ exists too.
+    let script = sb.write(
+        "redo.toml",
+        "[[step]]\nrecording = 1\ncue = 3\naction = \"redo\"\n",
+    );
+    let report = sb.headless("abbreviated", 1, Some(&script));
+    assert!(report.session.join("recordings/discarded").is_dir());
+    let mut all = vec![sb.data.clone()];
+    walk(&sb.data, &mut all);
+    assert!(all.len() > 8, "{all:?}");
+    for path in &all {
+        let m = mode(path);
+        if path.is_dir() {
+            assert_eq!(m, 0o700, "folder {} has mode {m:o}", path.display());
+        } else {
+            assert_eq!(m, 0o600, "file {} has mode {m:o}", path.display());
+        }
+    }
+}

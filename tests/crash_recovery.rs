@@ -1,0 +1,138 @@
+//! Kill the real binary with SIGKILL mid-recording, recover the session, and count samples:
+//! every sample up to the last reported flush must survive.
+
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+fn orthotact() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_orthotact"))
+}
+
+#[test]
+fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
+    let data = tempfile::tempdir().unwrap();
+    let cfg = tempfile::tempdir().unwrap();
+    // 20× real time: the wall-clock sync policy (1 s) flushes about every 2000 samples.
+    let mut child = orthotact()
+        .args([
+            "--data-dir",
+            data.path().to_str().unwrap(),
+            "--config-dir",
+            cfg.path().to_str().unwrap(),
+        ])
+        .args([
+            "headless",
+            "--protocol",
+            "abbreviated",
+            "--subject",
+            "S1",
+            "--speed",
+            "20x",
+            "--progress",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = mpsc::channel();
+    let stderr = child.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let mut session: Option<PathBuf> = None;
+    let mut last_synced = 0u64;
+    let mut syncs = 0;
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while syncs < 3 {
+        let line = rx
+            .recv_timeout(deadline.saturating_duration_since(std::time::Instant::now()))
+            .expect("the child reports its syncs");
+        if let Some(dir) = line.strip_prefix("session ") {
+            session = Some(PathBuf::from(dir));
+        }
+        if let Some(rest) = line.strip_prefix("synced ")
+            && rest.ends_with("arm-on-table_motor-off_1")
+        {
+            last_synced = rest.split(' ').next().unwrap().parse().unwrap();
+            syncs += 1;
+        }
+    }
+    child.kill().unwrap(); // SIGKILL: no destructor, no flush
+    child.wait().unwrap();
+    // Lines the child printed before it died still count: a flush it reported is a flush it made.
+    while let Ok(line) = rx.try_recv() {
+        if let Some(rest) = line.strip_prefix("synced ")
+            && rest.ends_with("arm-on-table_motor-off_1")
+        {
+            last_synced = last_synced.max(rest.split(' ').next().unwrap().parse().unwrap());
+        }
+    }
+    let session = session.expect("the child names its session folder");
+    assert!(last_synced > 0);
+    assert!(
+        session
+            .join("recordings/arm-on-table_motor-off_1.csv.partial")
+            .exists()
+    );
+
+    let list = orthotact()
+        .args([
+            "--data-dir",
+            data.path().to_str().unwrap(),
+            "sessions",
+            "list",
+        ])
+        .output()
+        .unwrap();
+    let list = String::from_utf8(list.stdout).unwrap();
+    assert!(list.contains("interrupted (not recovered)"), "{list}");
+
+    let out = orthotact()
+        .args([
+            "--data-dir",
+            data.path().to_str().unwrap(),
+            "sessions",
+            "recover",
+            session.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let csv =
+        std::fs::read_to_string(session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert!(
+        rows.len() as u64 >= last_synced,
+        "kept {} rows, but {last_synced} had been flushed before the kill",
+        rows.len()
+    );
+    for (i, row) in rows.iter().enumerate() {
+        let seq: usize = row.split(',').nth(13).unwrap().parse().unwrap();
+        assert_eq!(seq, i, "seq is contiguous from 0");
+    }
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap())
+            .unwrap();
+    assert_eq!(meta["status"], "interrupted");
+    assert_eq!(
+        meta["recovery"]["samples_kept"].as_u64().unwrap(),
+        rows.len() as u64
+    );
+    assert!(
+        !session
+            .join("recordings/arm-on-table_motor-off_1.csv.partial")
+            .exists()
+    );
+}

@@ -1,0 +1,199 @@
+//! The engine on the virtual clock: emergency stop, relax never moves the motor, motor commands
+//! follow cues only in motor-on conditions.
+
+use orthotact::clock::{NANOS_PER_SEC, SharedClock, VirtualClock, secs};
+use orthotact::config::Library;
+use orthotact::device::orthosis::{MotorCommand, TendonState};
+use orthotact::engine::{Engine, EngineAction, EngineConfig};
+use orthotact::protocol::{OperatorAction, Phase};
+use orthotact::session::SyncPolicy;
+use std::sync::Arc;
+
+const TICK: u64 = NANOS_PER_SEC / 100;
+
+fn engine(protocol: &str, data: &std::path::Path) -> (Engine, Arc<VirtualClock>) {
+    let lib = Library::load(None).unwrap();
+    let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
+    let shared: SharedClock = clock.clone();
+    let e = Engine::start(EngineConfig {
+        protocol_name: protocol.into(),
+        protocol: lib.protocol(protocol).unwrap().value.clone(),
+        subject: lib.subject("S1").unwrap().value.clone(),
+        devices_name: "sim".into(),
+        devices: lib.device("sim").unwrap().value.clone(),
+        seed: 1,
+        operator: "op".into(),
+        data_dir: data.to_path_buf(),
+        clock: shared,
+        sync: SyncPolicy::default(),
+    })
+    .unwrap();
+    (e, clock)
+}
+
+fn run_until(e: &mut Engine, clock: &VirtualClock, t: u64) {
+    while clock.now_ns() < t {
+        clock.advance(TICK);
+        e.tick().unwrap();
+    }
+}
+
+trait Now {
+    fn now_ns(&self) -> u64;
+}
+impl Now for VirtualClock {
+    fn now_ns(&self) -> u64 {
+        orthotact::clock::Clock::now(self)
+    }
+}
+
+/// Skips the two motor-off recordings and starts `arm-on-table/motor-on` recording 1.
+fn skip_to_motor_on(e: &mut Engine) {
+    e.handle(EngineAction::Protocol(OperatorAction::Continue))
+        .unwrap();
+    for _ in 0..5 {
+        if let Phase::Prompt { question } = e.phase()
+            && question.contains("arm-on-table/motor-on")
+        {
+            e.handle(EngineAction::Protocol(OperatorAction::Continue))
+                .unwrap();
+            assert!(
+                e.snapshot()
+                    .runner
+                    .recording
+                    .is_some_and(|r| r.condition.motor_on())
+            );
+            return;
+        }
+        e.handle(EngineAction::Protocol(OperatorAction::Skip))
+            .unwrap();
+    }
+    panic!("never reached the motor-on condition: {:?}", e.phase());
+}
+
+#[test]
+fn emergency_stop_cuts_the_motor_at_once_and_nothing_moves_it_afterwards() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut e, clock) = engine("four-conditions", data.path());
+    skip_to_motor_on(&mut e);
+    let t0 = clock.now_ns();
+    run_until(&mut e, &clock, t0 + secs(6.5)); // open cue at +5 s, motor commanded at +6 s
+    assert_eq!(
+        e.snapshot().last_motor.map(|m| m.0),
+        Some(MotorCommand::Open)
+    );
+    assert_eq!(e.tendon(), TendonState::Opening);
+
+    e.handle(EngineAction::EmergencyStop).unwrap();
+    // Within the same control tick: the motor is cut, the protocol paused, an alarm raised.
+    let snap = e.snapshot();
+    assert_eq!(snap.orthosis.tendon, TendonState::Stopped);
+    assert!(!snap.orthosis.motor_enabled && snap.emergency_stop);
+    assert!(matches!(snap.runner.phase, Phase::Paused { .. }));
+    assert!(snap.alarms[0].contains("EMERGENCY STOP"));
+    let position = snap.orthosis.motor_position;
+
+    // Resuming the protocol while the stop is engaged records again, but the motor stays cut.
+    e.handle(EngineAction::Protocol(OperatorAction::Resume))
+        .unwrap();
+    run_until(&mut e, &clock, clock.now_ns() + secs(30.0));
+    let snap = e.snapshot();
+    assert_eq!(snap.orthosis.tendon, TendonState::Stopped);
+    assert_eq!(
+        snap.orthosis.motor_position, position,
+        "the tendon did not move"
+    );
+    e.handle(EngineAction::ReleaseEmergencyStop).unwrap();
+    run_until(&mut e, &clock, clock.now_ns() + secs(10.0));
+    assert!(e.snapshot().orthosis.motor_enabled);
+    let dir = e.session_dir().to_path_buf();
+    e.finish().unwrap();
+    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    assert!(events.contains("\"event\":\"emergency-stop\""));
+    assert!(
+        events.contains("\"event\":\"motor-suppressed\""),
+        "cues during the stop were logged, not sent"
+    );
+}
+
+#[test]
+fn relax_cues_never_move_the_orthosis() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut e, clock) = engine("four-conditions", data.path());
+    skip_to_motor_on(&mut e);
+    let t0 = clock.now_ns();
+    // First relax cue (0–5 s): the tendon rests released.
+    run_until(&mut e, &clock, t0 + secs(4.9));
+    assert_eq!(
+        (e.tendon(), e.snapshot().orthosis.motor_position),
+        (TendonState::Released, 0.0)
+    );
+    // Open (5–10 s) moves it; the relax that follows (10–15 s) leaves it where it is.
+    run_until(&mut e, &clock, t0 + secs(10.0));
+    let opened = e.snapshot().orthosis.motor_position;
+    assert!(opened > 0.9, "opened to {opened}");
+    run_until(&mut e, &clock, t0 + secs(14.9));
+    let snap = e.snapshot();
+    assert_eq!(
+        snap.last_motor.map(|m| m.0),
+        Some(MotorCommand::Open),
+        "no command during relax"
+    );
+    assert_eq!(
+        snap.orthosis.motor_position,
+        opened.max(snap.orthosis.motor_position)
+    );
+    assert!(matches!(
+        snap.orthosis.tendon,
+        TendonState::Open | TendonState::Opening
+    ));
+    e.finish().unwrap();
+}
+
+#[test]
+fn a_ninety_minute_protocol_runs_in_virtual_time() {
+    use orthotact::config::Definition;
+    // 4 conditions × 20 recordings × 65 s + rests ≈ 93 minutes of session time.
+    let text = r#"
+description = "long"
+[[stages]]
+type = "collect"
+conditions = ["arm-on-table/motor-off", "arm-on-table/motor-on", "arm-off-table/motor-off", "arm-off-table/motor-on"]
+recordings_per_condition = 20
+"#;
+    let protocol = orthotact::protocol::Protocol::parse("long.toml", text).unwrap();
+    assert!(protocol.planned_seconds() >= 90.0 * 60.0);
+    let lib = Library::load(None).unwrap();
+    let data = tempfile::tempdir().unwrap();
+    let clock = Arc::new(VirtualClock::new());
+    let mut e = Engine::start(EngineConfig {
+        protocol_name: "long".into(),
+        protocol,
+        subject: lib.subject("S4").unwrap().value.clone(),
+        devices_name: "sim".into(),
+        devices: lib.device("sim").unwrap().value.clone(),
+        seed: 2,
+        operator: "op".into(),
+        data_dir: data.path().to_path_buf(),
+        clock: clock.clone(),
+        sync: SyncPolicy::default(),
+    })
+    .unwrap();
+    while !e.is_finished() {
+        if matches!(e.phase(), Phase::Prompt { .. }) {
+            e.handle(EngineAction::Protocol(OperatorAction::Continue))
+                .unwrap();
+        }
+        clock.advance(TICK);
+        e.tick().unwrap();
+    }
+    let session_s = clock.now_ns() as f64 / 1e9;
+    let meta = e.finish().unwrap();
+    assert_eq!(meta.recordings.len(), 80);
+    assert!(
+        meta.recordings
+            .iter()
+            .all(|r| r.samples == 6500 && r.samples_per_label == [3500, 1500, 1500])
+    );
+    assert!(session_s >= 90.0 * 60.0, "{session_s} s of session time");
+}
