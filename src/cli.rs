@@ -159,11 +159,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Headless(args) => {
             init_logging(cli.log_file.as_deref(), &data_dir)?;
             let lib = load()?;
-            let script = args
-                .script
-                .as_deref()
-                .map(parse_file::<Script>)
-                .transpose()?;
+            let script = args.script.as_deref().map(parse_file::<Script>).transpose()?;
             let speed = args.speed.parse().map_err(anyhow::Error::msg)?;
             let report = crate::headless::run(
                 &lib,
@@ -189,17 +185,14 @@ fn run(cli: Cli) -> Result<ExitCode> {
 }
 
 fn init_logging(file: Option<&Path>, data_dir: &Path) -> Result<()> {
-    let path = file
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| data_dir.join("orthotact.log"));
+    let path = file.map(Path::to_path_buf).unwrap_or_else(|| data_dir.join("orthotact.log"));
     if let Some(parent) = path.parent() {
         crate::session::fsutil::create_private_dir_all(parent)
             .with_context(|| format!("creating {}", parent.display()))?;
     }
     let f = crate::session::fsutil::append_private_file(&path)
         .with_context(|| format!("opening log file {}", path.display()))?;
-    let filter = tracing_subscriber::EnvFilter::try_from_env("ORTHOTACT_LOG")
-        .unwrap_or_else(|_| "info".into());
+    let filter = tracing_subscriber::EnvFilter::try_from_env("ORTHOTACT_LOG").unwrap_or_else(|_| "info".into());
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_ansi(false)
@@ -218,10 +211,7 @@ fn origin(o: &Origin) -> String {
 fn protocols(cmd: ProtocolsCmd, lib: &Library) -> Result<ExitCode> {
     match cmd {
         ProtocolsCmd::List => {
-            println!(
-                "{:<18} {:>7} {:>6}  {:<10} description",
-                "name", "minutes", "recs", "origin"
-            );
+            println!("{:<18} {:>7} {:>6}  {:<10} description", "name", "minutes", "recs", "origin");
             for p in &lib.protocols {
                 println!(
                     "{:<18} {:>7.1} {:>6}  {:<10} {}",
@@ -263,8 +253,7 @@ fn protocols(cmd: ProtocolsCmd, lib: &Library) -> Result<ExitCode> {
             print!("{}", p.text);
         }
         ProtocolsCmd::Validate { file } => {
-            let text = std::fs::read_to_string(&file)
-                .with_context(|| format!("{}: cannot read", file.display()))?;
+            let text = std::fs::read_to_string(&file).with_context(|| format!("{}: cannot read", file.display()))?;
             match Protocol::parse(&file.display().to_string(), &text) {
                 Ok(p) => println!(
                     "{}: ok — {} stages, {} recordings, about {:.0} min",
@@ -288,31 +277,13 @@ fn profiles(cmd: ProfilesCmd, lib: &Library) -> Result<ExitCode> {
         ProfilesCmd::List => {
             println!("{:<9} {:<14} {:<10} description", "kind", "name", "origin");
             for s in &lib.subjects {
-                println!(
-                    "{:<9} {:<14} {:<10} {}",
-                    "subject",
-                    s.name,
-                    origin(&s.origin),
-                    s.value.description
-                );
+                println!("{:<9} {:<14} {:<10} {}", "subject", s.name, origin(&s.origin), s.value.description);
             }
             for d in &lib.devices {
-                println!(
-                    "{:<9} {:<14} {:<10} {}",
-                    "devices",
-                    d.name,
-                    origin(&d.origin),
-                    d.value.description
-                );
+                println!("{:<9} {:<14} {:<10} {}", "devices", d.name, origin(&d.origin), d.value.description);
             }
             for r in &lib.robots {
-                println!(
-                    "{:<9} {:<14} {:<10} {}",
-                    "robot",
-                    r.name,
-                    origin(&r.origin),
-                    r.value.description
-                );
+                println!("{:<9} {:<14} {:<10} {}", "robot", r.name, origin(&r.origin), r.value.description);
             }
         }
         ProfilesCmd::Show { name } => {
@@ -321,18 +292,8 @@ fn profiles(cmd: ProfilesCmd, lib: &Library) -> Result<ExitCode> {
                 .iter()
                 .find(|e| e.name == name)
                 .map(|e| (&e.origin, &e.text))
-                .or_else(|| {
-                    lib.devices
-                        .iter()
-                        .find(|e| e.name == name)
-                        .map(|e| (&e.origin, &e.text))
-                })
-                .or_else(|| {
-                    lib.robots
-                        .iter()
-                        .find(|e| e.name == name)
-                        .map(|e| (&e.origin, &e.text))
-                });
+                .or_else(|| lib.devices.iter().find(|e| e.name == name).map(|e| (&e.origin, &e.text)))
+                .or_else(|| lib.robots.iter().find(|e| e.name == name).map(|e| (&e.origin, &e.text)));
             match found {
                 Some((o, text)) => {
                     println!("# {name} ({o})");
@@ -349,10 +310,7 @@ fn profiles(cmd: ProfilesCmd, lib: &Library) -> Result<ExitCode> {
                     let hint = crate::config::closest(&name, all.iter().copied())
                         .map(|s| format!(" (did you mean `{s}`?)"))
                         .unwrap_or_default();
-                    anyhow::bail!(
-                        "no profile named `{name}`{hint}; available: {}",
-                        all.join(", ")
-                    );
+                    anyhow::bail!("no profile named `{name}`{hint}; available: {}", all.join(", "));
                 }
             }
         }
@@ -368,18 +326,11 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             if list.is_empty() {
                 println!("no sessions in {}", data_dir.display());
             } else {
-                println!(
-                    "{:<22} {:<16} {:<28} {:<21} {:>5}",
-                    "session", "protocol", "status", "started", "recs"
-                );
+                println!("{:<22} {:<16} {:<28} {:<21} {:>5}", "session", "protocol", "status", "started", "recs");
             }
             for s in &list {
-                let done = s
-                    .meta
-                    .recordings
-                    .iter()
-                    .filter(|r| r.outcome == crate::session::EntryOutcome::Completed)
-                    .count();
+                let done =
+                    s.meta.recordings.iter().filter(|r| r.outcome == crate::session::EntryOutcome::Completed).count();
                 println!(
                     "{:<22} {:<16} {:<28} {:<21} {:>5}",
                     s.meta.id,
@@ -402,34 +353,18 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             let m = &s.meta;
             println!("session   {}  ({})", m.id, s.status_name());
             println!("folder    {}", dir.display());
-            println!(
-                "subject   {}   operator {}   seed {}",
-                m.subject, m.operator, m.seed
-            );
-            println!(
-                "protocol  {}   devices {}   clock {}",
-                m.protocol_name, m.devices_name, m.clock
-            );
-            println!(
-                "started   {}   ended {}",
-                m.started_at,
-                m.ended_at.as_deref().unwrap_or("-")
-            );
+            println!("subject   {}   operator {}   seed {}", m.subject, m.operator, m.seed);
+            println!("protocol  {}   devices {}   clock {}", m.protocol_name, m.devices_name, m.clock);
+            println!("started   {}   ended {}", m.started_at, m.ended_at.as_deref().unwrap_or("-"));
             println!("software  {} {}", m.software.name, m.software.version);
             println!(
                 "\n{:<44} {:<10} {:>8} {:>7} {:>7} {:>7}",
                 "recording", "outcome", "samples", "relax", "open", "close"
             );
             for r in &m.recordings {
-                let outcome = serde_json::to_value(r.outcome)?
-                    .as_str()
-                    .unwrap_or("")
-                    .to_owned();
+                let outcome = serde_json::to_value(r.outcome)?.as_str().unwrap_or("").to_owned();
                 let [a, b, c] = r.samples_per_label;
-                println!(
-                    "{:<44} {:<10} {:>8} {:>7} {:>7} {:>7}",
-                    r.file, outcome, r.samples, a, b, c
-                );
+                println!("{:<44} {:<10} {:>8} {:>7} {:>7} {:>7}", r.file, outcome, r.samples, a, b, c);
             }
             if let Some(rec) = &m.recovery {
                 println!(
@@ -438,10 +373,7 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
                 );
             }
             if s.crashed {
-                println!(
-                    "\nthis session was interrupted: run `orthotact sessions recover {}`",
-                    dir.display()
-                );
+                println!("\nthis session was interrupted: run `orthotact sessions recover {}`", dir.display());
             }
         }
         SessionsCmd::Recover { path } => {
@@ -464,9 +396,5 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
 
 /// A session may be named by its folder or by its id (`S1/2026-12-13_1`) under the data root.
 fn resolve_session(data_dir: &Path, path: &Path) -> PathBuf {
-    if path.join("session.json").exists() {
-        path.to_path_buf()
-    } else {
-        data_dir.join(path)
-    }
+    if path.join("session.json").exists() { path.to_path_buf() } else { data_dir.join(path) }
 }

@@ -17,22 +17,8 @@ fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
     let cfg = tempfile::tempdir().unwrap();
     // 20× real time: the wall-clock sync policy (1 s) flushes about every 2000 samples.
     let mut child = orthotact()
-        .args([
-            "--data-dir",
-            data.path().to_str().unwrap(),
-            "--config-dir",
-            cfg.path().to_str().unwrap(),
-        ])
-        .args([
-            "headless",
-            "--protocol",
-            "abbreviated",
-            "--subject",
-            "S1",
-            "--speed",
-            "20x",
-            "--progress",
-        ])
+        .args(["--data-dir", data.path().to_str().unwrap(), "--config-dir", cfg.path().to_str().unwrap()])
+        .args(["headless", "--protocol", "abbreviated", "--subject", "S1", "--speed", "20x", "--progress"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -76,42 +62,19 @@ fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
     }
     let session = session.expect("the child names its session folder");
     assert!(last_synced > 0);
-    assert!(
-        session
-            .join("recordings/arm-on-table_motor-off_1.csv.partial")
-            .exists()
-    );
+    assert!(session.join("recordings/arm-on-table_motor-off_1.csv.partial").exists());
 
-    let list = orthotact()
-        .args([
-            "--data-dir",
-            data.path().to_str().unwrap(),
-            "sessions",
-            "list",
-        ])
-        .output()
-        .unwrap();
+    let list = orthotact().args(["--data-dir", data.path().to_str().unwrap(), "sessions", "list"]).output().unwrap();
     let list = String::from_utf8(list.stdout).unwrap();
     assert!(list.contains("interrupted (not recovered)"), "{list}");
 
     let out = orthotact()
-        .args([
-            "--data-dir",
-            data.path().to_str().unwrap(),
-            "sessions",
-            "recover",
-            session.to_str().unwrap(),
-        ])
+        .args(["--data-dir", data.path().to_str().unwrap(), "sessions", "recover", session.to_str().unwrap()])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 
-    let csv =
-        std::fs::read_to_string(session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
+    let csv = std::fs::read_to_string(session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert!(
         rows.len() as u64 >= last_synced,
@@ -123,16 +86,8 @@ fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
         assert_eq!(seq, i, "seq is contiguous from 0");
     }
     let meta: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap()).unwrap();
     assert_eq!(meta["status"], "interrupted");
-    assert_eq!(
-        meta["recovery"]["samples_kept"].as_u64().unwrap(),
-        rows.len() as u64
-    );
-    assert!(
-        !session
-            .join("recordings/arm-on-table_motor-off_1.csv.partial")
-            .exists()
-    );
+    assert_eq!(meta["recovery"]["samples_kept"].as_u64().unwrap(), rows.len() as u64);
+    assert!(!session.join("recordings/arm-on-table_motor-off_1.csv.partial").exists());
 }

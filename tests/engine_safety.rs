@@ -49,24 +49,16 @@ impl Now for VirtualClock {
 
 /// Skips the two motor-off recordings and starts `arm-on-table/motor-on` recording 1.
 fn skip_to_motor_on(e: &mut Engine) {
-    e.handle(EngineAction::Protocol(OperatorAction::Continue))
-        .unwrap();
+    e.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap();
     for _ in 0..5 {
         if let Phase::Prompt { question } = e.phase()
             && question.contains("arm-on-table/motor-on")
         {
-            e.handle(EngineAction::Protocol(OperatorAction::Continue))
-                .unwrap();
-            assert!(
-                e.snapshot()
-                    .runner
-                    .recording
-                    .is_some_and(|r| r.condition.motor_on())
-            );
+            e.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap();
+            assert!(e.snapshot().runner.recording.is_some_and(|r| r.condition.motor_on()));
             return;
         }
-        e.handle(EngineAction::Protocol(OperatorAction::Skip))
-            .unwrap();
+        e.handle(EngineAction::Protocol(OperatorAction::Skip)).unwrap();
     }
     panic!("never reached the motor-on condition: {:?}", e.phase());
 }
@@ -78,10 +70,7 @@ fn emergency_stop_cuts_the_motor_at_once_and_nothing_moves_it_afterwards() {
     skip_to_motor_on(&mut e);
     let t0 = clock.now_ns();
     run_until(&mut e, &clock, t0 + secs(6.5)); // open cue at +5 s, motor commanded at +6 s
-    assert_eq!(
-        e.snapshot().last_motor.map(|m| m.0),
-        Some(MotorCommand::Open)
-    );
+    assert_eq!(e.snapshot().last_motor.map(|m| m.0), Some(MotorCommand::Open));
     assert_eq!(e.tendon(), TendonState::Opening);
 
     e.handle(EngineAction::EmergencyStop).unwrap();
@@ -94,15 +83,11 @@ fn emergency_stop_cuts_the_motor_at_once_and_nothing_moves_it_afterwards() {
     let position = snap.orthosis.motor_position;
 
     // Resuming the protocol while the stop is engaged records again, but the motor stays cut.
-    e.handle(EngineAction::Protocol(OperatorAction::Resume))
-        .unwrap();
+    e.handle(EngineAction::Protocol(OperatorAction::Resume)).unwrap();
     run_until(&mut e, &clock, clock.now_ns() + secs(30.0));
     let snap = e.snapshot();
     assert_eq!(snap.orthosis.tendon, TendonState::Stopped);
-    assert_eq!(
-        snap.orthosis.motor_position, position,
-        "the tendon did not move"
-    );
+    assert_eq!(snap.orthosis.motor_position, position, "the tendon did not move");
     e.handle(EngineAction::ReleaseEmergencyStop).unwrap();
     run_until(&mut e, &clock, clock.now_ns() + secs(10.0));
     assert!(e.snapshot().orthosis.motor_enabled);
@@ -110,10 +95,7 @@ fn emergency_stop_cuts_the_motor_at_once_and_nothing_moves_it_afterwards() {
     e.finish().unwrap();
     let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
     assert!(events.contains("\"event\":\"emergency-stop\""));
-    assert!(
-        events.contains("\"event\":\"motor-suppressed\""),
-        "cues during the stop were logged, not sent"
-    );
+    assert!(events.contains("\"event\":\"motor-suppressed\""), "cues during the stop were logged, not sent");
 }
 
 #[test]
@@ -124,29 +106,16 @@ fn relax_cues_never_move_the_orthosis() {
     let t0 = clock.now_ns();
     // First relax cue (0–5 s): the tendon rests released.
     run_until(&mut e, &clock, t0 + secs(4.9));
-    assert_eq!(
-        (e.tendon(), e.snapshot().orthosis.motor_position),
-        (TendonState::Released, 0.0)
-    );
+    assert_eq!((e.tendon(), e.snapshot().orthosis.motor_position), (TendonState::Released, 0.0));
     // Open (5–10 s) moves it; the relax that follows (10–15 s) leaves it where it is.
     run_until(&mut e, &clock, t0 + secs(10.0));
     let opened = e.snapshot().orthosis.motor_position;
     assert!(opened > 0.9, "opened to {opened}");
     run_until(&mut e, &clock, t0 + secs(14.9));
     let snap = e.snapshot();
-    assert_eq!(
-        snap.last_motor.map(|m| m.0),
-        Some(MotorCommand::Open),
-        "no command during relax"
-    );
-    assert_eq!(
-        snap.orthosis.motor_position,
-        opened.max(snap.orthosis.motor_position)
-    );
-    assert!(matches!(
-        snap.orthosis.tendon,
-        TendonState::Open | TendonState::Opening
-    ));
+    assert_eq!(snap.last_motor.map(|m| m.0), Some(MotorCommand::Open), "no command during relax");
+    assert_eq!(snap.orthosis.motor_position, opened.max(snap.orthosis.motor_position));
+    assert!(matches!(snap.orthosis.tendon, TendonState::Open | TendonState::Opening));
     e.finish().unwrap();
 }
 
@@ -181,8 +150,7 @@ recordings_per_condition = 20
     .unwrap();
     while !e.is_finished() {
         if matches!(e.phase(), Phase::Prompt { .. }) {
-            e.handle(EngineAction::Protocol(OperatorAction::Continue))
-                .unwrap();
+            e.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap();
         }
         clock.advance(TICK);
         e.tick().unwrap();
@@ -190,10 +158,6 @@ recordings_per_condition = 20
     let session_s = clock.now_ns() as f64 / 1e9;
     let meta = e.finish().unwrap();
     assert_eq!(meta.recordings.len(), 80);
-    assert!(
-        meta.recordings
-            .iter()
-            .all(|r| r.samples == 6500 && r.samples_per_label == [3500, 1500, 1500])
-    );
+    assert!(meta.recordings.iter().all(|r| r.samples == 6500 && r.samples_per_label == [3500, 1500, 1500]));
     assert!(session_s >= 90.0 * 60.0, "{session_s} s of session time");
 }

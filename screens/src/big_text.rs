@@ -75,9 +75,7 @@ pub fn lines(text: &str) -> Vec<String> {
     (0..HEIGHT as usize)
         .map(|row| {
             let pieces: Vec<&str> = text.chars().map(|c| glyph(c)[row]).collect();
-            pieces
-                .join(&" ".repeat(GAP))
-                .replace('#', &FILL.to_string())
+            pieces.join(&" ".repeat(GAP)).replace('#', &FILL.to_string())
         })
         .collect()
 }
@@ -103,10 +101,7 @@ pub struct BigText<'a> {
 
 impl<'a> BigText<'a> {
     pub fn new(text: &'a str) -> Self {
-        Self {
-            text,
-            style: Style::new(),
-        }
+        Self { text, style: Style::new() }
     }
 
     pub fn style(mut self, style: impl Into<Style>) -> Self {
@@ -118,29 +113,19 @@ impl<'a> BigText<'a> {
 impl Widget for BigText<'_> {
     fn render(self, area: Rect, buf: &mut Buffer) {
         let (rows, height): (Vec<Line>, u16) = if fits(self.text, area) {
-            (
-                lines(self.text).into_iter().map(Line::from).collect(),
-                HEIGHT,
-            )
+            (lines(self.text).into_iter().map(Line::from).collect(), HEIGHT)
         } else {
             let style = self.style.add_modifier(Modifier::BOLD);
             (vec![Line::styled(self.text.to_uppercase(), style)], 1)
         };
-        Paragraph::new(rows)
-            .style(self.style)
-            .alignment(Alignment::Center)
-            .render(vertical_middle(area, height), buf);
+        Paragraph::new(rows).style(self.style).alignment(Alignment::Center).render(vertical_middle(area, height), buf);
     }
 }
 
 /// The `height` rows in the middle of `area` (all of it when it is shorter).
 fn vertical_middle(area: Rect, height: u16) -> Rect {
     let height = height.min(area.height);
-    Rect {
-        y: area.y + (area.height - height) / 2,
-        height,
-        ..area
-    }
+    Rect { y: area.y + (area.height - height) / 2, height, ..area }
 }
 
 #[cfg(test)]
@@ -155,10 +140,7 @@ mod tests {
             assert!(g.iter().all(|row| row.len() == g[0].len()), "glyph {c:?}");
         }
         let rows = lines(all);
-        assert!(
-            rows.iter()
-                .all(|r| r.chars().count() == usize::from(width(all)))
-        );
+        assert!(rows.iter().all(|r| r.chars().count() == usize::from(width(all))));
     }
 
     #[test]

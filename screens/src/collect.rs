@@ -29,8 +29,9 @@ const SIDE_WIDTH: u16 = 30;
 const SIDE_MIN_WIDTH: u16 = 70;
 /// Channels always drawn, even before the first sample arrives, so the panel does not jump.
 const EMG_CHANNELS: usize = 8;
-/// Full scale of the EMG values.
+/// Full scale of the EMG values, and the smallest scale the traces zoom to (rest is ~30).
 const EMG_MAX: u64 = 1000;
+const EMG_MIN_SCALE: u64 = 100;
 /// Rows of the orthosis panel when it sits above the EMG on a narrow terminal.
 const ORTHOSIS_HEIGHT: u16 = 6;
 const ESTOP_BANNER_HEIGHT: u16 = 3;
@@ -52,13 +53,8 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &CollectView) {
         stack(area, [header, cue, body, alarms, message, note, help]);
 
     draw_header(frame, header, view);
-    let side = if area.width >= SIDE_MIN_WIDTH {
-        SIDE_WIDTH
-    } else {
-        0
-    };
-    let [cue, progress] =
-        Layout::horizontal([Constraint::Fill(1), Constraint::Length(side)]).areas(cue);
+    let side = if area.width >= SIDE_MIN_WIDTH { SIDE_WIDTH } else { 0 };
+    let [cue, progress] = Layout::horizontal([Constraint::Fill(1), Constraint::Length(side)]).areas(cue);
     draw_cue(frame, cue, view);
     draw_progress(frame, progress, &view.progress);
     draw_body(frame, body, view, side);
@@ -87,8 +83,7 @@ fn draw_header(frame: &mut Frame, area: Rect, view: &CollectView) {
     right.push(Span::styled(format!("{} ", view.clock), theme::TITLE));
     let right = Line::from(right);
     let [left_area, right_area] =
-        Layout::horizontal([Constraint::Fill(1), Constraint::Length(rows(right.width()))])
-            .areas(area);
+        Layout::horizontal([Constraint::Fill(1), Constraint::Length(rows(right.width()))]).areas(area);
     frame.render_widget(Paragraph::new(left), left_area);
     frame.render_widget(Paragraph::new(right), right_area);
 }
@@ -108,13 +103,8 @@ fn cue_content(view: &CollectView, width: u16) -> CueContent {
     let up_next = || view.up_next.as_deref().map(up_next_line);
     match &view.phase {
         CollectPhase::Recording => {
-            let banner = view
-                .cue
-                .as_ref()
-                .map(|cue| (cue.label.clone(), theme::intent(cue.intent)));
-            let waiting = banner
-                .is_none()
-                .then(|| Line::styled("between recordings", theme::DIM));
+            let banner = view.cue.as_ref().map(|cue| (cue.label.clone(), theme::intent(cue.intent)));
+            let waiting = banner.is_none().then(|| Line::styled("between recordings", theme::DIM));
             CueContent {
                 title: " Cue ",
                 border: Style::new(),
@@ -131,39 +121,26 @@ fn cue_content(view: &CollectView, width: u16) -> CueContent {
             info: up_next().into_iter().collect(),
         },
         CollectPhase::Prompt(question) => {
-            let mut info: Vec<Line> = wrap(question, width)
-                .into_iter()
-                .map(|l| Line::styled(l, theme::paused()))
-                .collect();
+            let mut info: Vec<Line> =
+                wrap(question, width).into_iter().map(|l| Line::styled(l, theme::paused())).collect();
             info.push(Line::raw(""));
             info.push(Line::from(vec![
                 Span::raw("press "),
                 Span::styled("Enter", theme::KEY),
                 Span::raw(" to continue"),
             ]));
-            CueContent {
-                title: " Prompt ",
-                border: theme::paused(),
-                banner: None,
-                timer: false,
-                info,
-            }
+            CueContent { title: " Prompt ", border: theme::paused(), banner: None, timer: false, info }
         }
         CollectPhase::Break(what) => CueContent {
             title: " Break ",
             border: Style::new(),
             banner: Some(("BREAK".into(), theme::banner(theme::BREAK))),
             timer: true,
-            info: std::iter::once(Line::raw(what.clone()))
-                .chain(up_next())
-                .collect(),
+            info: std::iter::once(Line::raw(what.clone())).chain(up_next()).collect(),
         },
         CollectPhase::Finished { aborted, summary } => {
-            let (label, style) = if *aborted {
-                ("ABORTED", theme::ALARM)
-            } else {
-                ("DONE", theme::banner(theme::OPEN))
-            };
+            let (label, style) =
+                if *aborted { ("ABORTED", theme::ALARM) } else { ("DONE", theme::banner(theme::OPEN)) };
             CueContent {
                 title: " Finished ",
                 border: Style::new(),
@@ -176,25 +153,16 @@ fn cue_content(view: &CollectView, width: u16) -> CueContent {
 }
 
 fn up_next_line(next: &str) -> Line<'static> {
-    Line::from(vec![
-        Span::styled("up next: ", theme::DIM),
-        Span::styled(next.to_string(), theme::TITLE),
-    ])
+    Line::from(vec![Span::styled("up next: ", theme::DIM), Span::styled(next.to_string(), theme::TITLE)])
 }
 
 fn draw_cue(frame: &mut Frame, area: Rect, view: &CollectView) {
     // Borders only when they leave room for content; a tiny terminal gets the bare cue.
     let bordered = area.height >= 3 && area.width >= 10;
-    let inner = if bordered {
-        Block::bordered().inner(area)
-    } else {
-        area
-    };
+    let inner = if bordered { Block::bordered().inner(area) } else { area };
     let content = cue_content(view, inner.width);
     if bordered {
-        let block = Block::bordered()
-            .border_style(content.border)
-            .title(Span::styled(content.title, theme::TITLE));
+        let block = Block::bordered().border_style(content.border).title(Span::styled(content.title, theme::TITLE));
         frame.render_widget(block, area);
     }
 
@@ -216,17 +184,11 @@ fn draw_cue(frame: &mut Frame, area: Rect, view: &CollectView) {
     if let Some((text, style)) = &content.banner {
         frame.render_widget(BigText::new(text).style(*style), banner);
     }
-    let timer_style = content
-        .banner
-        .as_ref()
-        .map_or(theme::TITLE, |(_, style)| *style);
+    let timer_style = content.banner.as_ref().map_or(theme::TITLE, |(_, style)| *style);
     if content.timer {
         let text = Line::styled(seconds(view.countdown_s), theme::TITLE).centered();
         frame.render_widget(Paragraph::new(text), countdown);
-        frame.render_widget(
-            Paragraph::new(bar(view.cue_fraction, gauge.width, timer_style)),
-            gauge,
-        );
+        frame.render_widget(Paragraph::new(bar(view.cue_fraction, gauge.width, timer_style)), gauge);
     }
     let info_lines: Vec<Line> = content.info.into_iter().map(Line::centered).collect();
     frame.render_widget(Paragraph::new(info_lines), info);
@@ -261,19 +223,12 @@ fn percent(fraction: f64) -> String {
 
 /// A fraction clamped to 0..=1 (NaN and infinities as 0), so odd engine values cannot break a bar.
 fn unit(fraction: f64) -> f64 {
-    if fraction.is_finite() {
-        fraction.clamp(0.0, 1.0)
-    } else {
-        0.0
-    }
+    if fraction.is_finite() { fraction.clamp(0.0, 1.0) } else { 0.0 }
 }
 
 fn draw_progress(frame: &mut Frame, area: Rect, progress: &CollectProgress) {
     let pair = |label: &str, (i, n): (usize, usize)| {
-        Line::from(vec![
-            Span::styled(format!("{label:<11}"), theme::DIM),
-            Span::raw(format!("{i}/{n}")),
-        ])
+        Line::from(vec![Span::styled(format!("{label:<11}"), theme::DIM), Span::raw(format!("{i}/{n}"))])
     };
     let lines = vec![
         Line::styled(progress.condition_name.clone(), theme::TITLE),
@@ -291,16 +246,11 @@ fn draw_progress(frame: &mut Frame, area: Rect, progress: &CollectProgress) {
 /// its state matters more than the traces.
 fn draw_body(frame: &mut Frame, area: Rect, view: &CollectView, side: u16) {
     if side > 0 {
-        let [emg, orthosis] =
-            Layout::horizontal([Constraint::Fill(1), Constraint::Length(side)]).areas(area);
+        let [emg, orthosis] = Layout::horizontal([Constraint::Fill(1), Constraint::Length(side)]).areas(area);
         draw_emg(frame, emg, &view.emg);
         draw_orthosis(frame, orthosis, &view.orthosis);
     } else {
-        let extra = if view.orthosis.emergency_stop {
-            ESTOP_BANNER_HEIGHT
-        } else {
-            0
-        };
+        let extra = if view.orthosis.emergency_stop { ESTOP_BANNER_HEIGHT } else { 0 };
         let mut budget = Budget::new(area.height);
         let orthosis = budget.take(ORTHOSIS_HEIGHT + extra);
         let [orthosis, emg] = stack(area, [orthosis, budget.rest()]);
@@ -318,73 +268,47 @@ fn draw_emg(frame: &mut Frame, area: Rect, emg: &[Vec<u64>]) {
     // Equal heights for every channel keep the traces comparable; spare rows stay blank.
     let per = (inner.height / rows(channels)).max(1);
     let shown = usize::from(inner.height / per).min(channels);
+    let scale = emg_scale(emg, inner.width);
     for channel in 0..shown {
-        let row = Rect {
-            y: inner.y + rows(channel) * per,
-            height: per,
-            ..inner
-        };
+        let row = Rect { y: inner.y + rows(channel) * per, height: per, ..inner };
         let samples = emg.get(channel).map_or(&[][..], Vec::as_slice);
-        draw_channel(frame, row, channel, samples);
+        draw_channel(frame, row, channel, samples, scale);
     }
 }
 
+/// One scale for all channels (so they compare), fitted to what is on screen: rest-level EMG
+/// on the 0–1000 scale would otherwise draw as an empty line. Rounded up to a multiple of 100.
+fn emg_scale(emg: &[Vec<u64>], width: u16) -> u64 {
+    let visible = usize::from(width);
+    let peak = emg.iter().flat_map(|ch| ch[ch.len().saturating_sub(visible)..].iter()).copied().max().unwrap_or(0);
+    peak.div_ceil(EMG_MIN_SCALE).max(1).saturating_mul(EMG_MIN_SCALE).clamp(EMG_MIN_SCALE, EMG_MAX)
+}
+
 /// `emgN  ▂▃▅▇…  512`: the trace scrolls in from the right, the latest value is printed.
-fn draw_channel(frame: &mut Frame, area: Rect, channel: usize, samples: &[u64]) {
-    let [label, trace, value] = Layout::horizontal([
-        Constraint::Length(6),
-        Constraint::Fill(1),
-        Constraint::Length(6),
-    ])
-    .areas(area);
-    frame.render_widget(
-        Paragraph::new(Span::styled(format!("emg{channel}"), theme::DIM)),
-        label,
-    );
+fn draw_channel(frame: &mut Frame, area: Rect, channel: usize, samples: &[u64], scale: u64) {
+    let [label, trace, value] =
+        Layout::horizontal([Constraint::Length(6), Constraint::Fill(1), Constraint::Length(6)]).areas(area);
+    frame.render_widget(Paragraph::new(Span::styled(format!("emg{channel}"), theme::DIM)), label);
     // Sparkline draws from the first sample, so keep only the newest that fit.
     let newest = &samples[samples.len().saturating_sub(usize::from(trace.width))..];
-    let sparkline = Sparkline::default()
-        .data(newest)
-        .max(EMG_MAX)
-        .style(theme::GAUGE);
+    let sparkline = Sparkline::default().data(newest).max(scale).style(theme::GAUGE);
     frame.render_widget(sparkline, trace);
     if let Some(last) = samples.last() {
-        frame.render_widget(
-            Paragraph::new(Line::raw(last.to_string()).right_aligned()),
-            value,
-        );
+        frame.render_widget(Paragraph::new(Line::raw(last.to_string()).right_aligned()), value);
     }
 }
 
 fn draw_orthosis(frame: &mut Frame, area: Rect, orthosis: &OrthosisView) {
-    let border = if orthosis.emergency_stop {
-        theme::ALARM
-    } else {
-        Style::new()
-    };
-    let block = Block::bordered()
-        .border_style(border)
-        .title(Span::styled(" Orthosis ", theme::TITLE));
+    let border = if orthosis.emergency_stop { theme::ALARM } else { Style::new() };
+    let block = Block::bordered().border_style(border).title(Span::styled(" Orthosis ", theme::TITLE));
     let inner = block.inner(area);
     frame.render_widget(block, area);
 
     // The stop banner comes first so it is the last thing a short panel loses.
     let mut budget = Budget::new(inner.height);
-    let estop = budget.take(if orthosis.emergency_stop {
-        ESTOP_BANNER_HEIGHT
-    } else {
-        0
-    });
-    let [estop, tendon, position, motor, last] = stack(
-        inner,
-        [
-            estop,
-            budget.take(1),
-            budget.take(1),
-            budget.take(1),
-            budget.take(1),
-        ],
-    );
+    let estop = budget.take(if orthosis.emergency_stop { ESTOP_BANNER_HEIGHT } else { 0 });
+    let [estop, tendon, position, motor, last] =
+        stack(inner, [estop, budget.take(1), budget.take(1), budget.take(1), budget.take(1)]);
 
     if orthosis.emergency_stop {
         // The middle row of the red block carries the words; a one-row block is just the words.
@@ -392,26 +316,13 @@ fn draw_orthosis(frame: &mut Frame, area: Rect, orthosis: &OrthosisView) {
             .into_iter()
             .chain([Line::raw("EMERGENCY STOP")])
             .collect::<Vec<_>>();
-        frame.render_widget(
-            Paragraph::new(banner).style(theme::EMERGENCY).centered(),
-            estop,
-        );
+        frame.render_widget(Paragraph::new(banner).style(theme::EMERGENCY).centered(), estop);
     }
-    frame.render_widget(
-        Paragraph::new(field("tendon", Span::raw(orthosis.tendon.clone()))),
-        tendon,
-    );
-    let [label, gauge, value] = Layout::horizontal([
-        Constraint::Length(10),
-        Constraint::Fill(1),
-        Constraint::Length(5),
-    ])
-    .areas(position);
+    frame.render_widget(Paragraph::new(field("tendon", Span::raw(orthosis.tendon.clone()))), tendon);
+    let [label, gauge, value] =
+        Layout::horizontal([Constraint::Length(10), Constraint::Fill(1), Constraint::Length(5)]).areas(position);
     frame.render_widget(Paragraph::new(Span::styled("position", theme::DIM)), label);
-    frame.render_widget(
-        Paragraph::new(bar(orthosis.position, gauge.width, theme::GAUGE)),
-        gauge,
-    );
+    frame.render_widget(Paragraph::new(bar(orthosis.position, gauge.width, theme::GAUGE)), gauge);
     let value_text = Line::raw(percent(orthosis.position)).right_aligned();
     frame.render_widget(Paragraph::new(value_text), value);
     let motor_state = if orthosis.motor_enabled {
@@ -426,10 +337,7 @@ fn draw_orthosis(frame: &mut Frame, area: Rect, orthosis: &OrthosisView) {
 
 /// `label     value`, labels dimmed and padded to one column.
 fn field(label: &str, value: Span<'static>) -> Line<'static> {
-    Line::from(vec![
-        Span::styled(format!("{label:<10}"), theme::DIM),
-        value,
-    ])
+    Line::from(vec![Span::styled(format!("{label:<10}"), theme::DIM), value])
 }
 
 fn draw_alarms(frame: &mut Frame, area: Rect, alarms: &[String]) {
@@ -439,11 +347,7 @@ fn draw_alarms(frame: &mut Frame, area: Rect, alarms: &[String]) {
         .iter()
         .enumerate()
         .map(|(i, alarm)| {
-            let more = if i + 1 == shown && hidden > 0 {
-                format!("  (+{hidden} more)")
-            } else {
-                String::new()
-            };
+            let more = if i + 1 == shown && hidden > 0 { format!("  (+{hidden} more)") } else { String::new() };
             Line::styled(format!(" ! {alarm}{more}"), theme::ALARM)
         })
         .collect();
@@ -451,16 +355,22 @@ fn draw_alarms(frame: &mut Frame, area: Rect, alarms: &[String]) {
 }
 
 fn draw_note(frame: &mut Frame, area: Rect, text: &str) {
-    let line = Line::from(vec![
-        Span::styled(" note: ", theme::paused()),
-        Span::raw(format!("{text}_")),
-    ]);
+    let line = Line::from(vec![Span::styled(" note: ", theme::paused()), Span::raw(format!("{text}_"))]);
     frame.render_widget(Paragraph::new(line), area);
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn emg_traces_zoom_to_what_is_on_screen() {
+        assert_eq!(emg_scale(&[vec![25, 31, 40]], 80), 100, "rest-level EMG still fills the trace");
+        assert_eq!(emg_scale(&[vec![30], vec![20, 240]], 80), 300, "one scale for all channels");
+        assert_eq!(emg_scale(&[vec![900, 10, 10]], 2), 100, "only the visible samples count");
+        assert_eq!(emg_scale(&[vec![5000]], 80), EMG_MAX);
+        assert_eq!(emg_scale(&[], 80), 100);
+    }
 
     fn text(line: &Line) -> String {
         line.spans.iter().map(|s| s.content.as_ref()).collect()

@@ -5,8 +5,7 @@ use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{
-    Block, BorderType, Borders, Cell, Clear, List, ListState, Padding, Paragraph, Row, Table,
-    TableState,
+    Block, BorderType, Borders, Cell, Clear, List, ListState, Padding, Paragraph, Row, Table, TableState,
 };
 
 use crate::layout::{centered, rows, wrap};
@@ -20,13 +19,9 @@ const DEVICES_PERCENT: u16 = 30;
 
 pub fn draw(frame: &mut Frame, area: Rect, view: &HomeView) {
     let area = area.intersection(frame.area());
-    let [title, panels, message, help] = Layout::vertical([
-        Constraint::Length(1),
-        Constraint::Min(0),
-        Constraint::Length(1),
-        Constraint::Length(1),
-    ])
-    .areas(area);
+    let [title, panels, message, help] =
+        Layout::vertical([Constraint::Length(1), Constraint::Min(0), Constraint::Length(1), Constraint::Length(1)])
+            .areas(area);
 
     draw_title(frame, title, view);
     draw_panels(frame, panels, view);
@@ -64,11 +59,7 @@ fn draw_panels(frame: &mut Frame, area: Rect, view: &HomeView) {
     let picks = [
         Pick {
             title: "Subjects",
-            items: view
-                .subjects
-                .iter()
-                .map(|s| Line::raw(s.as_str()))
-                .collect(),
+            items: view.subjects.iter().map(|s| Line::raw(s.as_str())).collect(),
             selected: view.selected_subject,
             focused: focused(HomeFocus::Subject),
         },
@@ -116,11 +107,7 @@ fn described(items: &[ListItem]) -> Vec<Line<'_>> {
 /// A titled panel; the focused one gets a thick, coloured border (thick so it also shows in
 /// plain-text snapshots and on monochrome terminals).
 fn panel(title: &str, focused: bool) -> Block<'_> {
-    let border_type = if focused {
-        BorderType::Thick
-    } else {
-        BorderType::Plain
-    };
+    let border_type = if focused { BorderType::Thick } else { BorderType::Plain };
     Block::new()
         .borders(Borders::ALL)
         .border_type(border_type)
@@ -140,10 +127,7 @@ fn draw_list(frame: &mut Frame, area: Rect, pick: Pick) {
         return;
     }
     let mut state = ListState::default().with_selected(selection(pick.selected, pick.items.len()));
-    let list = List::new(pick.items)
-        .block(block)
-        .highlight_symbol("> ")
-        .highlight_style(theme::selected(pick.focused));
+    let list = List::new(pick.items).block(block).highlight_symbol("> ").highlight_style(theme::selected(pick.focused));
     frame.render_stateful_widget(list, area, &mut state);
 }
 
@@ -167,11 +151,7 @@ fn draw_sessions(frame: &mut Frame, area: Rect, view: &HomeView, focused: bool) 
     });
     // Ids are what the operator types to resume or inspect a session, so they are never cut;
     // the protocol name takes whatever is left.
-    let id_width = sessions
-        .iter()
-        .map(|s| Span::raw(s.id.as_str()).width())
-        .max()
-        .unwrap_or(0);
+    let id_width = sessions.iter().map(|s| Span::raw(s.id.as_str()).width()).max().unwrap_or(0);
     let widths = [
         Constraint::Length(rows(id_width.max(2))),
         Constraint::Fill(1),

@@ -42,12 +42,7 @@ fn cols(s: &str) -> usize {
 pub(crate) fn centered(area: Rect, width: u16, height: u16) -> Rect {
     let width = width.min(area.width);
     let height = height.min(area.height);
-    Rect::new(
-        area.x + (area.width - width) / 2,
-        area.y + (area.height - height) / 2,
-        width,
-        height,
-    )
+    Rect::new(area.x + (area.width - width) / 2, area.y + (area.height - height) / 2, width, height)
 }
 
 /// Rows handed out in priority order: what the operator must see gets its rows first, and
@@ -95,10 +90,7 @@ mod tests {
 
     #[test]
     fn wraps_on_words_and_cuts_long_ones() {
-        assert_eq!(
-            wrap("place the arm off the table", 10),
-            ["place the", "arm off", "the table"]
-        );
+        assert_eq!(wrap("place the arm off the table", 10), ["place the", "arm off", "the table"]);
         assert_eq!(wrap("abcdefghijkl", 5), ["abcde", "fghij", "kl"]);
         assert_eq!(wrap("", 5), Vec::<String>::new());
     }
@@ -106,35 +98,17 @@ mod tests {
     #[test]
     fn budget_grants_in_order_until_empty() {
         let mut budget = Budget::new(5);
-        assert_eq!(
-            [
-                budget.take(1),
-                budget.take(3),
-                budget.take(3),
-                budget.rest()
-            ],
-            [1, 3, 1, 0]
-        );
+        assert_eq!([budget.take(1), budget.take(3), budget.take(3), budget.rest()], [1, 3, 1, 0]);
     }
 
     #[test]
     fn stacks_top_down() {
         let area = Rect::new(1, 2, 4, 10);
-        assert_eq!(
-            stack(area, [1, 0, 3]),
-            [
-                Rect::new(1, 2, 4, 1),
-                Rect::new(1, 3, 4, 0),
-                Rect::new(1, 3, 4, 3)
-            ]
-        );
+        assert_eq!(stack(area, [1, 0, 3]), [Rect::new(1, 2, 4, 1), Rect::new(1, 3, 4, 0), Rect::new(1, 3, 4, 3)]);
     }
 
     #[test]
     fn centred_rect_is_clipped() {
-        assert_eq!(
-            centered(Rect::new(2, 2, 10, 4), 20, 2),
-            Rect::new(2, 3, 10, 2)
-        );
+        assert_eq!(centered(Rect::new(2, 2, 10, 4), 20, 2), Rect::new(2, 3, 10, 2));
     }
 }

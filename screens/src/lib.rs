@@ -20,10 +20,7 @@ pub struct KeyHint {
 
 impl KeyHint {
     pub fn new(key: impl Into<String>, label: impl Into<String>) -> Self {
-        Self {
-            key: key.into(),
-            label: label.into(),
-        }
+        Self { key: key.into(), label: label.into() }
     }
 }
 

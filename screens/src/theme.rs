@@ -17,19 +17,13 @@ pub const BREAK: Color = Color::Cyan;
 /// Faults and safety alarms.
 pub const ALARM: Style = Style::new().fg(Color::Red).add_modifier(Modifier::BOLD);
 /// The emergency-stop banner: inverted so it reads as a solid red block from a distance.
-pub const EMERGENCY: Style = Style::new()
-    .fg(Color::White)
-    .bg(Color::Red)
-    .add_modifier(Modifier::BOLD);
+pub const EMERGENCY: Style = Style::new().fg(Color::White).bg(Color::Red).add_modifier(Modifier::BOLD);
 /// Titles and the header line.
 pub const TITLE: Style = Style::new().add_modifier(Modifier::BOLD);
 /// Secondary text: descriptions, labels in front of values, placeholders.
 pub const DIM: Style = Style::new().fg(Color::DarkGray);
 /// The key of a help-bar hint.
-pub const KEY: Style = Style::new()
-    .fg(Color::Black)
-    .bg(Color::Cyan)
-    .add_modifier(Modifier::BOLD);
+pub const KEY: Style = Style::new().fg(Color::Black).bg(Color::Cyan).add_modifier(Modifier::BOLD);
 /// Gauges and sparklines.
 pub const GAUGE: Style = Style::new().fg(Color::Cyan);
 
@@ -53,11 +47,7 @@ pub const fn paused() -> Style {
 
 /// Border of a panel; the focused one is highlighted so the operator knows where the arrow keys go.
 pub const fn border(focused: bool) -> Style {
-    if focused {
-        Style::new().fg(Color::Cyan).add_modifier(Modifier::BOLD)
-    } else {
-        Style::new()
-    }
+    if focused { Style::new().fg(Color::Cyan).add_modifier(Modifier::BOLD) } else { Style::new() }
 }
 
 /// Selected row of a list: inverted in the focused panel, only bold elsewhere.

@@ -4,8 +4,8 @@
 //! hand below.
 
 use orthotact_screens::{
-    CollectPhase, CollectProgress, CollectView, CueDisplay, HomeFocus, HomeView, IntentKind,
-    KeyHint, ListItem, OrthosisView, SessionItem, big_text, collect, home,
+    CollectPhase, CollectProgress, CollectView, CueDisplay, HomeFocus, HomeView, IntentKind, KeyHint, ListItem,
+    OrthosisView, SessionItem, big_text, collect, home,
 };
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
@@ -23,70 +23,29 @@ fn render_home(width: u16, height: u16, view: &HomeView) -> Terminal<TestBackend
 }
 
 fn render_collect(width: u16, height: u16, view: &CollectView) -> Terminal<TestBackend> {
-    render(width, height, |frame| {
-        collect::draw(frame, frame.area(), view)
-    })
+    render(width, height, |frame| collect::draw(frame, frame.area(), view))
 }
 
 fn item(name: &str, description: &str) -> ListItem {
-    ListItem {
-        name: name.into(),
-        description: description.into(),
-    }
+    ListItem { name: name.into(), description: description.into() }
 }
 
-fn session(
-    id: &str,
-    protocol: &str,
-    status: &str,
-    started: &str,
-    recordings: usize,
-) -> SessionItem {
-    SessionItem {
-        id: id.into(),
-        protocol: protocol.into(),
-        status: status.into(),
-        started: started.into(),
-        recordings,
-    }
+fn session(id: &str, protocol: &str, status: &str, started: &str, recordings: usize) -> SessionItem {
+    SessionItem { id: id.into(), protocol: protocol.into(), status: status.into(), started: started.into(), recordings }
 }
 
 fn home_view() -> HomeView {
     HomeView {
         subjects: vec!["S1".into(), "S2".into(), "S3-pilot".into()],
         protocols: vec![
-            item(
-                "four-conditions",
-                "arm on/off table × motor on/off, 3 recordings each",
-            ),
+            item("four-conditions", "arm on/off table × motor on/off, 3 recordings each"),
             item("quick-check", "one recording of open/close/relax"),
         ],
-        devices: vec![
-            item("myo-armband", "8-channel EMG, 200 Hz"),
-            item("simulated", "synthetic EMG and orthosis"),
-        ],
+        devices: vec![item("myo-armband", "8-channel EMG, 200 Hz"), item("simulated", "synthetic EMG and orthosis")],
         recent_sessions: vec![
-            session(
-                "S1/2026-12-13_2",
-                "four-conditions",
-                "interrupted",
-                "2026-12-13 10:41",
-                5,
-            ),
-            session(
-                "S1/2026-12-13_1",
-                "quick-check",
-                "completed",
-                "2026-12-13 09:58",
-                1,
-            ),
-            session(
-                "S2/2026-12-12_1",
-                "four-conditions",
-                "aborted",
-                "2026-12-12 15:20",
-                7,
-            ),
+            session("S1/2026-12-13_2", "four-conditions", "interrupted", "2026-12-13 10:41", 5),
+            session("S1/2026-12-13_1", "quick-check", "completed", "2026-12-13 09:58", 1),
+            session("S2/2026-12-12_1", "four-conditions", "aborted", "2026-12-12 15:20", 7),
         ],
         selected_subject: 0,
         selected_protocol: 0,
@@ -117,13 +76,7 @@ fn with_recovery(mut view: HomeView) -> HomeView {
 
 /// Deterministic EMG-like traces: a different slow ramp per channel.
 fn emg() -> Vec<Vec<u64>> {
-    (0..8u64)
-        .map(|ch| {
-            (0..120u64)
-                .map(|t| (t * (ch + 3) * 37 + ch * 101) % 1000)
-                .collect()
-        })
-        .collect()
+    (0..8u64).map(|ch| (0..120u64).map(|t| (t * (ch + 3) * 37 + ch * 101) % 1000).collect()).collect()
 }
 
 fn collect_keys() -> Vec<KeyHint> {
@@ -143,10 +96,7 @@ fn recording_view() -> CollectView {
         protocol: "four-conditions".into(),
         stage: "stage 1/2 · collect · four conditions".into(),
         phase: CollectPhase::Recording,
-        cue: Some(CueDisplay {
-            label: "OPEN".into(),
-            intent: IntentKind::Open,
-        }),
+        cue: Some(CueDisplay { label: "OPEN".into(), intent: IntentKind::Open }),
         countdown_s: 3.2,
         cue_fraction: 0.36,
         up_next: Some("relax".into()),
@@ -178,11 +128,7 @@ fn paused_view() -> CollectView {
     CollectView {
         phase: CollectPhase::Paused,
         message: Some("paused by operator".into()),
-        help: vec![
-            KeyHint::new("p", "resume"),
-            KeyHint::new("a", "abort"),
-            KeyHint::new("SPACE", "E-STOP"),
-        ],
+        help: vec![KeyHint::new("p", "resume"), KeyHint::new("a", "abort"), KeyHint::new("SPACE", "E-STOP")],
         ..recording_view()
     }
 }
@@ -195,11 +141,7 @@ fn prompt_view() -> CollectView {
         countdown_s: 0.0,
         cue_fraction: 0.0,
         message: None,
-        help: vec![
-            KeyHint::new("enter", "continue"),
-            KeyHint::new("a", "abort"),
-            KeyHint::new("SPACE", "E-STOP"),
-        ],
+        help: vec![KeyHint::new("enter", "continue"), KeyHint::new("a", "abort"), KeyHint::new("SPACE", "E-STOP")],
         ..recording_view()
     }
 }
@@ -212,11 +154,7 @@ fn break_view() -> CollectView {
         countdown_s: 42.0,
         cue_fraction: 0.3,
         up_next: Some("arm-on-table/motor-off · recording 1".into()),
-        orthosis: OrthosisView {
-            tendon: "released".into(),
-            position: 0.0,
-            ..recording_view().orthosis
-        },
+        orthosis: OrthosisView { tendon: "released".into(), position: 0.0, ..recording_view().orthosis },
         message: None,
         help: vec![KeyHint::new("s", "skip break"), KeyHint::new("a", "abort")],
         ..recording_view()
@@ -227,8 +165,7 @@ fn finished_view(aborted: bool) -> CollectView {
     CollectView {
         phase: CollectPhase::Finished {
             aborted,
-            summary: "24 recordings in 4 conditions, 2 redone, 1 note. Saved to S1/2026-12-13_3."
-                .into(),
+            summary: "24 recordings in 4 conditions, 2 redone, 1 note. Saved to S1/2026-12-13_3.".into(),
         },
         cue: None,
         up_next: None,
@@ -243,10 +180,7 @@ fn finished_view(aborted: bool) -> CollectView {
 
 fn estop_view() -> CollectView {
     CollectView {
-        cue: Some(CueDisplay {
-            label: "CLOSE".into(),
-            intent: IntentKind::Close,
-        }),
+        cue: Some(CueDisplay { label: "CLOSE".into(), intent: IntentKind::Close }),
         countdown_s: 1.4,
         cue_fraction: 0.72,
         orthosis: OrthosisView {
@@ -256,10 +190,7 @@ fn estop_view() -> CollectView {
             emergency_stop: true,
             last_command: Some("stop @ 00:01:07".into()),
         },
-        alarms: vec![
-            "emergency stop pressed at 00:01:07".into(),
-            "motor current over limit (2.3 A)".into(),
-        ],
+        alarms: vec!["emergency stop pressed at 00:01:07".into(), "motor current over limit (2.3 A)".into()],
         message: Some("motor disabled".into()),
         note_input: Some("subject said the strap is too tight".into()),
         ..recording_view()
@@ -288,10 +219,7 @@ fn home_with_recovery_popup_80x24() {
 
 #[test]
 fn home_empty_lists_100x30() {
-    let view = HomeView {
-        data_dir: "/tmp/fresh".into(),
-        ..HomeView::default()
-    };
+    let view = HomeView { data_dir: "/tmp/fresh".into(), ..HomeView::default() };
     insta::assert_snapshot!(render_home(100, 30, &view).backend());
 }
 
@@ -353,11 +281,7 @@ fn collect_tiny_20x3() {
 /// Foreground colour of the first block-letter cell, scanning rows top-down.
 fn big_text_colour(buffer: &Buffer) -> Option<Color> {
     let fill = big_text::FILL.to_string();
-    buffer
-        .content
-        .iter()
-        .find(|cell| cell.symbol() == fill)
-        .map(|cell| cell.fg)
+    buffer.content.iter().find(|cell| cell.symbol() == fill).map(|cell| cell.fg)
 }
 
 #[test]
@@ -365,41 +289,26 @@ fn open_cue_is_green_and_close_cue_is_red() {
     let open = render_collect(100, 30, &recording_view());
     assert_eq!(big_text_colour(open.backend().buffer()), Some(Color::Green));
 
-    let close = CollectView {
-        cue: Some(CueDisplay {
-            label: "CLOSE".into(),
-            intent: IntentKind::Close,
-        }),
-        ..recording_view()
-    };
+    let close =
+        CollectView { cue: Some(CueDisplay { label: "CLOSE".into(), intent: IntentKind::Close }), ..recording_view() };
     let close = render_collect(100, 30, &close);
     assert_eq!(big_text_colour(close.backend().buffer()), Some(Color::Red));
 
     let paused = render_collect(100, 30, &paused_view());
-    assert_eq!(
-        big_text_colour(paused.backend().buffer()),
-        Some(Color::Yellow)
-    );
+    assert_eq!(big_text_colour(paused.backend().buffer()), Some(Color::Yellow));
 }
 
 #[test]
 fn emergency_stop_banner_is_red() {
     let terminal = render_collect(100, 30, &estop_view());
     let buffer = terminal.backend().buffer();
-    let row = (0..buffer.area.height)
-        .find(|&y| row_text(buffer, y).contains("EMERGENCY STOP"))
-        .expect("banner drawn");
-    let x = row_text(buffer, row)
-        .chars()
-        .position(|c| c == 'E')
-        .unwrap() as u16;
+    let row = (0..buffer.area.height).find(|&y| row_text(buffer, y).contains("EMERGENCY STOP")).expect("banner drawn");
+    let x = row_text(buffer, row).chars().position(|c| c == 'E').unwrap() as u16;
     assert_eq!(buffer[(x, row)].bg, Color::Red);
 }
 
 fn row_text(buffer: &Buffer, y: u16) -> String {
-    (0..buffer.area.width)
-        .map(|x| buffer[(x, y)].symbol())
-        .collect()
+    (0..buffer.area.width).map(|x| buffer[(x, y)].symbol()).collect()
 }
 
 fn screen_text(terminal: &Terminal<TestBackend>) -> String {
@@ -411,26 +320,16 @@ fn small_terminal_keeps_cue_countdown_and_help() {
     // 60 columns is too narrow for the side panels but wide enough for the big letters.
     for (width, height) in [(80, 24), (60, 16), (40, 8)] {
         let text = screen_text(&render_collect(width, height, &estop_view()));
-        assert!(
-            text.contains("1.4 s"),
-            "countdown at {width}x{height}:\n{text}"
-        );
-        assert!(
-            text.contains("p pause"),
-            "help bar at {width}x{height}:\n{text}"
-        );
-        let cue_shown =
-            text.contains(big_text::lines("CLOSE")[0].trim_end()) || text.contains("CLOSE");
+        assert!(text.contains("1.4 s"), "countdown at {width}x{height}:\n{text}");
+        assert!(text.contains("p pause"), "help bar at {width}x{height}:\n{text}");
+        let cue_shown = text.contains(big_text::lines("CLOSE")[0].trim_end()) || text.contains("CLOSE");
         assert!(cue_shown, "cue at {width}x{height}:\n{text}");
     }
     let text = screen_text(&render_collect(80, 24, &estop_view()));
     assert!(text.contains("EMERGENCY STOP"), "{text}");
     // Even three rows show the cue in plain letters above the help bar.
     let text = screen_text(&render_collect(20, 3, &estop_view()));
-    assert!(
-        text.contains("CLOSE") && text.contains("1.4 s") && text.contains("p pause"),
-        "{text}"
-    );
+    assert!(text.contains("CLOSE") && text.contains("1.4 s") && text.contains("p pause"), "{text}");
 }
 
 #[test]
@@ -438,11 +337,7 @@ fn no_panic_on_tiny_or_odd_areas() {
     let odd = CollectView {
         countdown_s: f64::NAN,
         cue_fraction: f64::INFINITY,
-        orthosis: OrthosisView {
-            position: -3.0,
-            emergency_stop: true,
-            ..OrthosisView::default()
-        },
+        orthosis: OrthosisView { position: -3.0, emergency_stop: true, ..OrthosisView::default() },
         emg: vec![vec![5000; 3]; 12],
         alarms: vec!["a".into(); 9],
         note_input: Some(String::new()),
@@ -459,19 +354,7 @@ fn no_panic_on_tiny_or_odd_areas() {
         CollectView::default(),
     ];
     let home_views = [home_view(), with_recovery(home_view()), HomeView::default()];
-    let sizes = [
-        (0, 0),
-        (1, 1),
-        (0, 5),
-        (5, 0),
-        (10, 3),
-        (3, 10),
-        (20, 5),
-        (40, 10),
-        (69, 12),
-        (70, 12),
-        (200, 60),
-    ];
+    let sizes = [(0, 0), (1, 1), (0, 5), (5, 0), (10, 3), (3, 10), (20, 5), (40, 10), (69, 12), (70, 12), (200, 60)];
     for (width, height) in sizes {
         for view in &collect_views {
             render_collect(width, height, view);
@@ -485,18 +368,12 @@ fn no_panic_on_tiny_or_odd_areas() {
 #[test]
 fn draws_inside_a_sub_area_only() {
     let area = ratatui::layout::Rect::new(5, 3, 60, 18);
-    let terminal = render(80, 24, |frame| {
-        collect::draw(frame, area, &recording_view())
-    });
+    let terminal = render(80, 24, |frame| collect::draw(frame, area, &recording_view()));
     let buffer = terminal.backend().buffer();
     for y in 0..24 {
         for x in 0..80 {
             if !area.contains((x, y).into()) {
-                assert_eq!(
-                    buffer[(x, y)].symbol(),
-                    " ",
-                    "drew outside the area at ({x}, {y})"
-                );
+                assert_eq!(buffer[(x, y)].symbol(), " ", "drew outside the area at ({x}, {y})");
             }
         }
     }

@@ -34,9 +34,7 @@ pub struct Keymap {
 impl Keymap {
     /// The built-in keymap with `user` (a keymap.toml text) applied on top.
     pub fn load(user: Option<(&str, &str)>) -> anyhow::Result<Keymap> {
-        let mut map = Keymap {
-            sections: HashMap::new(),
-        };
+        let mut map = Keymap { sections: HashMap::new() };
         map.merge("built-in keymap", crate::config::builtin_keymap())?;
         if let Some((file, text)) = user {
             map.merge(file, text)?;
@@ -45,25 +43,17 @@ impl Keymap {
     }
 
     fn merge(&mut self, file: &str, text: &str) -> anyhow::Result<()> {
-        let table: HashMap<String, HashMap<String, String>> = toml::from_str(text)
-            .map_err(|e| crate::config::ConfigError::from_toml(file, text, &e, &[]))?;
+        let table: HashMap<String, HashMap<String, String>> =
+            toml::from_str(text).map_err(|e| crate::config::ConfigError::from_toml(file, text, &e, &[]))?;
         for (section, keys) in table {
-            if ![
-                "global", "home", "recovery", "collect", "confirm", "finished",
-            ]
-            .contains(&section.as_str())
-            {
+            if !["global", "home", "recovery", "collect", "confirm", "finished"].contains(&section.as_str()) {
                 anyhow::bail!("{file}: unknown keymap section `[{section}]`");
             }
             let entries = self.sections.entry(section).or_default();
             for (key, name) in keys {
-                parse_key(&key)
-                    .ok_or_else(|| anyhow::anyhow!("{file}: `{key}` is not a key name"))?;
+                parse_key(&key).ok_or_else(|| anyhow::anyhow!("{file}: `{key}` is not a key name"))?;
                 let action = Action::from_name(&name).ok_or_else(|| {
-                    anyhow::anyhow!(
-                        "{file}: `{name}` is not an action; valid: {}",
-                        Action::NAMES.join(", ")
-                    )
+                    anyhow::anyhow!("{file}: `{name}` is not an action; valid: {}", Action::NAMES.join(", "))
                 })?;
                 entries.retain(|(k, _)| *k != key);
                 entries.push((key, action));
@@ -75,9 +65,7 @@ impl Keymap {
     pub fn action(&self, mode: Mode, key: KeyEvent) -> Option<Action> {
         for section in [mode.section(), "global"] {
             if let Some(entries) = self.sections.get(section)
-                && let Some((_, a)) = entries
-                    .iter()
-                    .find(|(k, _)| parse_key(k).is_some_and(|pk| matches(pk, key)))
+                && let Some((_, a)) = entries.iter().find(|(k, _)| parse_key(k).is_some_and(|pk| matches(pk, key)))
             {
                 return Some(a.clone());
             }
@@ -87,18 +75,13 @@ impl Keymap {
 
     /// The key bound to `action` in `mode`, for the help bar.
     pub fn key_for(&self, mode: Mode, action: &Action) -> Option<String> {
-        self.sections
-            .get(mode.section())?
-            .iter()
-            .find(|(_, a)| a == action)
-            .map(|(k, _)| k.clone())
+        self.sections.get(mode.section())?.iter().find(|(_, a)| a == action).map(|(k, _)| k.clone())
     }
 }
 
 fn matches((code, mods): (KeyCode, KeyModifiers), key: KeyEvent) -> bool {
     let relevant = key.modifiers & (KeyModifiers::CONTROL | KeyModifiers::ALT);
-    code == key.code && mods == relevant
-        || matches!((code, key.code), (KeyCode::BackTab, KeyCode::BackTab))
+    code == key.code && mods == relevant || matches!((code, key.code), (KeyCode::BackTab, KeyCode::BackTab))
 }
 
 pub fn parse_key(name: &str) -> Option<(KeyCode, KeyModifiers)> {
@@ -144,47 +127,28 @@ mod tests {
             km.action(Mode::Collect, key(KeyCode::Char(' '))),
             Some(Action::Engine(EngineAction::EmergencyStop))
         );
-        assert_eq!(
-            km.action(Mode::Collect, key(KeyCode::Char('p'))),
-            Some(Action::TogglePause)
-        );
+        assert_eq!(km.action(Mode::Collect, key(KeyCode::Char('p'))), Some(Action::TogglePause));
         assert_eq!(
             km.action(Mode::Collect, key(KeyCode::Char('r'))),
             Some(Action::Engine(EngineAction::Protocol(OperatorAction::Redo)))
         );
-        assert_eq!(
-            km.action(
-                Mode::Home,
-                KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)
-            ),
-            Some(Action::Quit)
-        );
+        assert_eq!(km.action(Mode::Home, KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)), Some(Action::Quit));
     }
 
     #[test]
     fn a_user_keymap_overrides_key_by_key() {
-        let km = Keymap::load(Some((
-            "mine.toml",
-            "[collect]\nx = \"emergency-stop\"\np = \"note\"\n",
-        )))
-        .unwrap();
+        let km = Keymap::load(Some(("mine.toml", "[collect]\nx = \"emergency-stop\"\np = \"note\"\n"))).unwrap();
         assert_eq!(
             km.action(Mode::Collect, key(KeyCode::Char('x'))),
             Some(Action::Engine(EngineAction::EmergencyStop))
         );
-        assert_eq!(
-            km.action(Mode::Collect, key(KeyCode::Char('p'))),
-            Some(Action::OpenNote)
-        );
+        assert_eq!(km.action(Mode::Collect, key(KeyCode::Char('p'))), Some(Action::OpenNote));
         // untouched keys keep their defaults
         assert_eq!(
             km.action(Mode::Collect, key(KeyCode::Char(' '))),
             Some(Action::Engine(EngineAction::EmergencyStop))
         );
         let err = Keymap::load(Some(("mine.toml", "[collect]\nx = \"explode\"\n"))).unwrap_err();
-        assert!(
-            err.to_string().contains("`explode` is not an action"),
-            "{err}"
-        );
+        assert!(err.to_string().contains("`explode` is not an action"), "{err}");
     }
 }

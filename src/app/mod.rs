@@ -119,11 +119,7 @@ pub struct Home {
 
 pub enum Screen {
     Home,
-    Session {
-        engine: EngineThread,
-        note: Option<String>,
-        confirm_abort: bool,
-    },
+    Session { engine: EngineThread, note: Option<String>, confirm_abort: bool },
 }
 
 pub struct App {
@@ -136,19 +132,9 @@ pub struct App {
 
 impl App {
     pub fn new(opts: ConsoleOptions) -> Result<App> {
-        let user_keymap = opts
-            .config_dir
-            .as_ref()
-            .map(|d| d.join("keymap.toml"))
-            .filter(|p| p.exists());
-        let text = user_keymap
-            .as_ref()
-            .map(std::fs::read_to_string)
-            .transpose()?;
-        let name = user_keymap
-            .as_ref()
-            .map(|p| p.display().to_string())
-            .unwrap_or_default();
+        let user_keymap = opts.config_dir.as_ref().map(|d| d.join("keymap.toml")).filter(|p| p.exists());
+        let text = user_keymap.as_ref().map(std::fs::read_to_string).transpose()?;
+        let name = user_keymap.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
         let keymap = Keymap::load(text.as_deref().map(|t| (name.as_str(), t)))?;
         let mut home = Home::default();
         let pick = |list: Vec<&str>, want: &Option<String>, fallback: &str| {
@@ -156,28 +142,11 @@ impl App {
             list.iter().position(|n| *n == want).unwrap_or(0)
         };
         let lib = &opts.library;
-        home.subject = pick(
-            lib.subjects.iter().map(|e| e.name.as_str()).collect(),
-            &opts.subject,
-            "S1",
-        );
-        home.protocol = pick(
-            lib.protocols.iter().map(|e| e.name.as_str()).collect(),
-            &opts.protocol,
-            "four-conditions",
-        );
-        home.device = pick(
-            lib.devices.iter().map(|e| e.name.as_str()).collect(),
-            &opts.devices,
-            "sim",
-        );
-        let mut app = App {
-            opts,
-            keymap,
-            home,
-            screen: Screen::Home,
-            quit: false,
-        };
+        home.subject = pick(lib.subjects.iter().map(|e| e.name.as_str()).collect(), &opts.subject, "S1");
+        home.protocol =
+            pick(lib.protocols.iter().map(|e| e.name.as_str()).collect(), &opts.protocol, "four-conditions");
+        home.device = pick(lib.devices.iter().map(|e| e.name.as_str()).collect(), &opts.devices, "sim");
+        let mut app = App { opts, keymap, home, screen: Screen::Home, quit: false };
         app.refresh_sessions();
         app.home.show_recovery = !app.home.crashed.is_empty();
         Ok(app)
@@ -197,10 +166,7 @@ impl App {
         match &self.screen {
             Screen::Home if self.home.show_recovery => Mode::Recovery,
             Screen::Home => Mode::Home,
-            Screen::Session {
-                confirm_abort: true,
-                ..
-            } => Mode::Confirm,
+            Screen::Session { confirm_abort: true, .. } => Mode::Confirm,
             Screen::Session { engine, .. } if engine.is_done() => Mode::Finished,
             Screen::Session { .. } => Mode::Collect,
         }
@@ -211,12 +177,7 @@ impl App {
         if key.kind == KeyEventKind::Release {
             return vec![];
         }
-        if let Screen::Session {
-            note: Some(text),
-            engine,
-            ..
-        } = &mut self.screen
-        {
+        if let Screen::Session { note: Some(text), engine, .. } = &mut self.screen {
             match key.code {
                 KeyCode::Enter => {
                     let t = std::mem::take(text);
@@ -258,14 +219,7 @@ impl App {
                 self.quit = true;
             }
             (Screen::Home, action) => self.update_home(action),
-            (
-                Screen::Session {
-                    engine,
-                    note,
-                    confirm_abort,
-                },
-                action,
-            ) => match action {
+            (Screen::Session { engine, note, confirm_abort }, action) => match action {
                 Action::OpenNote => *note = Some(String::new()),
                 Action::AskAbort => *confirm_abort = true,
                 Action::Confirm if *confirm_abort => {
@@ -300,12 +254,7 @@ impl App {
         use orthotact_screens::HomeFocus as F;
         let lib = &self.opts.library;
         let h = &mut self.home;
-        let lens = [
-            lib.subjects.len(),
-            lib.protocols.len(),
-            lib.devices.len(),
-            h.sessions.len(),
-        ];
+        let lens = [lib.subjects.len(), lib.protocols.len(), lib.devices.len(), h.sessions.len()];
         let (sel, len) = match h.focus {
             F::Subject => (&mut h.subject, lens[0]),
             F::Protocol => (&mut h.protocol, lens[1]),
@@ -318,25 +267,22 @@ impl App {
             Action::NextPanel | Action::PreviousPanel => {
                 let order = [F::Subject, F::Protocol, F::Devices, F::Sessions];
                 let i = order.iter().position(|f| *f == h.focus).unwrap_or(0);
-                let step = if action == Action::NextPanel {
-                    1
-                } else {
-                    order.len() - 1
-                };
+                let step = if action == Action::NextPanel { 1 } else { order.len() - 1 };
                 h.focus = order[(i + step) % order.len()];
             }
             Action::Refresh => self.refresh_sessions(),
             Action::Dismiss => {
                 h.show_recovery = false;
-                h.message = Some("interrupted sessions left as they are: `orthotact sessions recover PATH` recovers them later".into());
+                h.message = Some(
+                    "interrupted sessions left as they are: `orthotact sessions recover PATH` recovers them later"
+                        .into(),
+                );
             }
             Action::Recover => {
                 let mut lines = Vec::new();
                 for s in std::mem::take(&mut h.crashed) {
                     match recover(&s.dir) {
-                        Ok(r) => {
-                            lines.push(format!("{}: {} samples kept", s.meta.id, r.samples_kept))
-                        }
+                        Ok(r) => lines.push(format!("{}: {} samples kept", s.meta.id, r.samples_kept)),
                         Err(e) => lines.push(format!("{}: {e:#}", s.meta.id)),
                     }
                 }
@@ -356,8 +302,7 @@ impl App {
             lib.protocols.get(self.home.protocol),
             lib.devices.get(self.home.device),
         ) else {
-            self.home.message =
-                Some("choose a subject, a protocol and a device profile first".into());
+            self.home.message = Some("choose a subject, a protocol and a device profile first".into());
             return;
         };
         let clock: crate::clock::SharedClock = match self.opts.speed {
@@ -377,13 +322,7 @@ impl App {
             sync: SyncPolicy::default(),
         };
         match EngineThread::spawn(cfg) {
-            Ok(engine) => {
-                self.screen = Screen::Session {
-                    engine,
-                    note: None,
-                    confirm_abort: false,
-                }
-            }
+            Ok(engine) => self.screen = Screen::Session { engine, note: None, confirm_abort: false },
             Err(e) => self.home.message = Some(format!("cannot start the session: {e:#}")),
         }
     }
@@ -392,11 +331,7 @@ impl App {
         let area = frame.area();
         match &self.screen {
             Screen::Home => orthotact_screens::home::draw(frame, area, &views::home(self)),
-            Screen::Session {
-                engine,
-                note,
-                confirm_abort,
-            } => {
+            Screen::Session { engine, note, confirm_abort } => {
                 let view = views::collect(self, engine, note.as_deref(), *confirm_abort);
                 orthotact_screens::collect::draw(frame, area, &view)
             }

@@ -29,25 +29,17 @@ impl EngineThread {
         let shared = Arc::new(Mutex::new(Shared::default()));
         let (ready_tx, ready_rx) = mpsc::channel();
         let s = shared.clone();
-        let handle = std::thread::Builder::new()
-            .name("engine".into())
-            .spawn(move || match Engine::start(cfg) {
-                Ok(engine) => {
-                    let _ = ready_tx.send(Ok(()));
-                    drive(engine, rx, s);
-                }
-                Err(e) => {
-                    let _ = ready_tx.send(Err(e));
-                }
-            })?;
-        ready_rx
-            .recv()
-            .map_err(|_| anyhow::anyhow!("the engine thread ended during start-up"))??;
-        Ok(EngineThread {
-            tx,
-            shared,
-            handle: Some(handle),
-        })
+        let handle = std::thread::Builder::new().name("engine".into()).spawn(move || match Engine::start(cfg) {
+            Ok(engine) => {
+                let _ = ready_tx.send(Ok(()));
+                drive(engine, rx, s);
+            }
+            Err(e) => {
+                let _ = ready_tx.send(Err(e));
+            }
+        })?;
+        ready_rx.recv().map_err(|_| anyhow::anyhow!("the engine thread ended during start-up"))??;
+        Ok(EngineThread { tx, shared, handle: Some(handle) })
     }
 
     pub fn send(&self, action: EngineAction) {
@@ -59,20 +51,14 @@ impl EngineThread {
     }
 
     pub fn is_done(&self) -> bool {
-        self.shared
-            .lock()
-            .map(|s| s.outcome.is_some())
-            .unwrap_or(true)
+        self.shared.lock().map(|s| s.outcome.is_some()).unwrap_or(true)
     }
 
     pub fn outcome_message(&self) -> String {
         match self.shared.lock().ok().and_then(|s| s.outcome.clone()) {
-            Some(Ok(meta)) => format!(
-                "session {} {} — {} recordings saved",
-                meta.id,
-                meta.status.name(),
-                meta.recordings.len()
-            ),
+            Some(Ok(meta)) => {
+                format!("session {} {} — {} recordings saved", meta.id, meta.status.name(), meta.recordings.len())
+            }
             Some(Err(e)) => format!("session ended with an error: {e}"),
             None => "session still running".into(),
         }
@@ -115,10 +101,7 @@ fn drive(mut engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Share
         Err(e) => {
             tracing::error!("engine error: {e:#}");
             let msg = format!("{e:#}");
-            engine
-                .finish()
-                .map_err(|e2| format!("{msg}; then {e2:#}"))
-                .and(Err(msg))
+            engine.finish().map_err(|e2| format!("{msg}; then {e2:#}")).and(Err(msg))
         }
     };
     if let Ok(mut s) = shared.lock() {

@@ -6,14 +6,12 @@ use crate::engine::{EngineAction, EngineSnapshot};
 use crate::intent::Intent;
 use crate::protocol::{OperatorAction, Phase};
 use orthotact_screens::{
-    CollectPhase, CollectProgress, CollectView, CueDisplay, HomeView, IntentKind, KeyHint,
-    ListItem, OrthosisView, SessionItem,
+    CollectPhase, CollectProgress, CollectView, CueDisplay, HomeView, IntentKind, KeyHint, ListItem, OrthosisView,
+    SessionItem,
 };
 
 fn hint(app: &App, mode: Mode, action: Action, label: &str) -> Option<KeyHint> {
-    app.keymap
-        .key_for(mode, &action)
-        .map(|k| KeyHint::new(if k == "space" { "SPACE".into() } else { k }, label))
+    app.keymap.key_for(mode, &action).map(|k| KeyHint::new(if k == "space" { "SPACE".into() } else { k }, label))
 }
 
 pub fn home(app: &App) -> HomeView {
@@ -21,10 +19,9 @@ pub fn home(app: &App) -> HomeView {
     let h = &app.home;
     let mode = app.mode();
     let help = match mode {
-        Mode::Recovery => vec![
-            hint(app, mode, Action::Recover, "recover now"),
-            hint(app, mode, Action::Dismiss, "later"),
-        ],
+        Mode::Recovery => {
+            vec![hint(app, mode, Action::Recover, "recover now"), hint(app, mode, Action::Dismiss, "later")]
+        }
         _ => vec![
             hint(app, mode, Action::StartSession, "start session"),
             hint(app, mode, Action::NextPanel, "next panel"),
@@ -35,7 +32,14 @@ pub fn home(app: &App) -> HomeView {
         ],
     };
     HomeView {
-        subjects: lib.subjects.iter().map(|s| format!("{} — {}", s.name, s.value.description)).collect(),
+        subjects: lib
+            .subjects
+            .iter()
+            .map(|s| match s.value.clinical.fm_ue {
+                Some(fm) => format!("{} · FM-UE {fm}", s.name),
+                None => format!("{} · healthy", s.name),
+            })
+            .collect(),
         protocols: lib.protocols.iter().map(|p| ListItem { name: p.name.clone(), description: p.value.description.clone() }).collect(),
         devices: lib.devices.iter().map(|d| ListItem { name: d.name.clone(), description: d.value.description.clone() }).collect(),
         recent_sessions: h
@@ -77,17 +81,9 @@ fn intent_kind(i: Intent) -> IntentKind {
     }
 }
 
-pub fn collect(
-    app: &App,
-    engine: &EngineThread,
-    note: Option<&str>,
-    confirm_abort: bool,
-) -> CollectView {
+pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abort: bool) -> CollectView {
     let Some(snap) = engine.snapshot() else {
-        return CollectView {
-            message: Some("starting devices…".into()),
-            ..Default::default()
-        };
+        return CollectView { message: Some("starting devices…".into()), ..Default::default() };
     };
     let mode = app.mode();
     let mut view = collect_view(&snap);
@@ -95,12 +91,7 @@ pub fn collect(
         let (aborted, summary) = match outcome {
             Ok(meta) => (
                 meta.status == crate::session::SessionStatus::Aborted,
-                format!(
-                    "{} — {} recordings saved in {}",
-                    meta.id,
-                    meta.recordings.len(),
-                    snap.session_dir.display()
-                ),
+                format!("{} — {} recordings saved in {}", meta.id, meta.recordings.len(), snap.session_dir.display()),
             ),
             Err(e) => (true, format!("stopped by an error: {e}")),
         };
@@ -114,20 +105,10 @@ pub fn collect(
         );
     }
     let op = |o| Action::Engine(EngineAction::Protocol(o));
-    let mut help = vec![hint(
-        app,
-        Mode::Collect,
-        Action::Engine(EngineAction::EmergencyStop),
-        "E-STOP",
-    )];
+    let mut help = vec![hint(app, Mode::Collect, Action::Engine(EngineAction::EmergencyStop), "E-STOP")];
     if mode == Mode::Collect {
         if snap.emergency_stop {
-            help.push(hint(
-                app,
-                mode,
-                Action::Engine(EngineAction::ReleaseEmergencyStop),
-                "release E-STOP",
-            ));
+            help.push(hint(app, mode, Action::Engine(EngineAction::ReleaseEmergencyStop), "release E-STOP"));
         }
         for a in &snap.actions {
             help.push(match *a {
@@ -142,18 +123,12 @@ pub fn collect(
             });
         }
     } else if mode == Mode::Confirm {
-        help = vec![
-            hint(app, mode, Action::Confirm, "abort session"),
-            hint(app, mode, Action::Dismiss, "go on"),
-        ];
+        help = vec![hint(app, mode, Action::Confirm, "abort session"), hint(app, mode, Action::Dismiss, "go on")];
     } else if mode == Mode::Finished {
         help = vec![hint(app, mode, Action::Back, "back to home")];
     }
     if note.is_some() {
-        help = vec![
-            Some(KeyHint::new("enter", "save note")),
-            Some(KeyHint::new("esc", "cancel")),
-        ];
+        help = vec![Some(KeyHint::new("enter", "save note")), Some(KeyHint::new("esc", "cancel"))];
     }
     view.help = help.into_iter().flatten().collect();
     view
@@ -165,22 +140,12 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
     let phase = match &r.phase {
         Phase::Paused { .. } => CollectPhase::Paused,
         Phase::Prompt { question } => CollectPhase::Prompt(question.clone()),
-        Phase::Break { .. } => CollectPhase::Break(
-            r.break_message
-                .clone()
-                .unwrap_or_else(|| r.stage_title.clone()),
-        ),
+        Phase::Break { .. } => CollectPhase::Break(r.break_message.clone().unwrap_or_else(|| r.stage_title.clone())),
         Phase::Rest { .. } => CollectPhase::Break("rest before the next recording".into()),
-        Phase::Finished { aborted } => CollectPhase::Finished {
-            aborted: *aborted,
-            summary: "saving…".into(),
-        },
+        Phase::Finished { aborted } => CollectPhase::Finished { aborted: *aborted, summary: "saving…".into() },
         Phase::Recording { .. } | Phase::NotStarted => CollectPhase::Recording,
     };
-    let condition = r
-        .recording
-        .map(|id| id.condition.name().to_owned())
-        .unwrap_or_default();
+    let condition = r.recording.map(|id| id.condition.name().to_owned()).unwrap_or_default();
     CollectView {
         subject: snap.subject.clone(),
         protocol: snap.protocol.clone(),
@@ -192,42 +157,23 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
             r.stage_title
         ),
         phase,
-        cue: r.cue.map(|i| CueDisplay {
-            label: i.name().to_uppercase(),
-            intent: intent_kind(i),
-        }),
+        cue: r.cue.map(|i| CueDisplay { label: i.name().to_uppercase(), intent: intent_kind(i) }),
         countdown_s: r.remaining_s,
-        cue_fraction: if r.span_s > 0.0 {
-            (1.0 - r.remaining_s / r.span_s).clamp(0.0, 1.0)
-        } else {
-            0.0
-        },
+        cue_fraction: if r.span_s > 0.0 { (1.0 - r.remaining_s / r.span_s).clamp(0.0, 1.0) } else { 0.0 },
         up_next: match (r.next_cue, r.cue) {
             (Some(next), _) => Some(next.name().to_owned()),
             (None, Some(_)) => Some("end of recording".into()),
-            _ => r
-                .recording
-                .map(|id| format!("{} · recording {}", id.condition, id.k)),
+            _ => r.recording.map(|id| format!("{} · recording {}", id.condition, id.k)),
         },
         progress: CollectProgress {
             condition_name: condition,
             condition: (r.condition_index + 1, r.condition_count),
-            recording: (
-                r.recording.map(|id| id.k as usize).unwrap_or(0),
-                r.recordings_per_condition as usize,
-            ),
+            recording: (r.recording.map(|id| id.k as usize).unwrap_or(0), r.recordings_per_condition as usize),
             round: (r.round as usize, r.rounds as usize),
-            cue: (
-                if r.cue.is_some() { r.cue_index + 1 } else { 0 },
-                r.cue_count,
-            ),
+            cue: (if r.cue.is_some() { r.cue_index + 1 } else { 0 }, r.cue_count),
             session: (r.recordings_done, r.recordings_total),
         },
-        emg: snap
-            .emg
-            .iter()
-            .map(|ch| ch.iter().map(|v| v.max(0.0) as u64).collect())
-            .collect(),
+        emg: snap.emg.iter().map(|ch| ch.iter().map(|v| v.max(0.0) as u64).collect()).collect(),
         orthosis: OrthosisView {
             tendon: snap.orthosis.tendon.name().into(),
             position: snap.orthosis.motor_position as f64,
@@ -236,10 +182,7 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
             last_command: snap.last_motor.map(|(c, t)| {
                 format!(
                     "{} @ {}",
-                    serde_json::to_value(c)
-                        .ok()
-                        .and_then(|v| v.as_str().map(str::to_owned))
-                        .unwrap_or_default(),
+                    serde_json::to_value(c).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default(),
                     hms(t)
                 )
             }),

@@ -45,11 +45,7 @@ impl WallClock {
 
     pub fn with_speed(speed: f64) -> Self {
         assert!(speed > 0.0, "clock speed must be positive");
-        Self {
-            start: Instant::now(),
-            start_unix: unix_now(),
-            speed,
-        }
+        Self { start: Instant::now(), start_unix: unix_now(), speed }
     }
 }
 
@@ -90,10 +86,7 @@ impl VirtualClock {
     }
 
     pub fn starting_at(start_unix_nanos: i128) -> Self {
-        Self {
-            now: AtomicU64::new(0),
-            start_unix: start_unix_nanos,
-        }
+        Self { now: AtomicU64::new(0), start_unix: start_unix_nanos }
     }
 
     pub fn advance(&self, d: Nanos) {
@@ -127,10 +120,7 @@ impl Clock for VirtualClock {
 }
 
 pub fn unix_now() -> i128 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos() as i128)
-        .unwrap_or(0)
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as i128).unwrap_or(0)
 }
 
 /// `HH:MM:SS` of a session time.

@@ -40,34 +40,21 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let offset = offset.min(text.len());
     let before = &text[..offset];
     let line = before.matches('\n').count() + 1;
-    let col = before
-        .rsplit('\n')
-        .next()
-        .map(|l| l.chars().count())
-        .unwrap_or(0)
-        + 1;
+    let col = before.rsplit('\n').next().map(|l| l.chars().count()).unwrap_or(0) + 1;
     (line, col)
 }
 
 impl ConfigError {
-    pub fn at(
-        file: &str,
-        text: &str,
-        offset: usize,
-        field: Option<String>,
-        message: String,
-    ) -> Self {
+    pub fn at(file: &str, text: &str, offset: usize, field: Option<String>, message: String) -> Self {
         let (line, column) = line_col(text, offset);
         let source_line = text.lines().nth(line - 1).map(str::to_owned);
-        ConfigError {
-            file: file.to_owned(),
-            line,
-            column,
-            field,
-            message,
-            source_line,
-            hint: None,
-        }
+        ConfigError { file: file.to_owned(), line, column, field, message, source_line, hint: None }
+    }
+
+    /// An error about `field` (a key at the start of a line, as in `field = …`) found after parsing.
+    pub fn at_field(file: &str, text: &str, field: &str, message: String) -> Self {
+        let offset = find_key(text, 0..text.len(), field).unwrap_or(0);
+        ConfigError::at(file, text, offset, Some(field.to_owned()), message)
     }
 
     /// Turns a toml/serde error into one that names the field, even when serde only gave the
@@ -110,11 +97,7 @@ fn candidates<'a>(message: &'a str, known: &'a [&'a str]) -> Vec<&'a str> {
         .split_once("expected")
         .map(|(_, rest)| rest.split('`').skip(1).step_by(2).collect())
         .unwrap_or_default();
-    if listed.is_empty() {
-        known.to_vec()
-    } else {
-        listed
-    }
+    if listed.is_empty() { known.to_vec() } else { listed }
 }
 
 fn backticked_after(message: &str, prefix: &str) -> Option<String> {
@@ -130,9 +113,7 @@ fn find_key(text: &str, range: Range<usize>, key: &str) -> Option<usize> {
     for line in text.split_inclusive('\n') {
         let trimmed = line.trim_start();
         let indent = line.len() - trimmed.len();
-        let is_key = trimmed
-            .strip_prefix(key)
-            .is_some_and(|r| r.trim_start().starts_with('=') || r.starts_with('.'));
+        let is_key = trimmed.strip_prefix(key).is_some_and(|r| r.trim_start().starts_with('=') || r.starts_with('.'));
         if is_key && offset + line.len() > range.start {
             if offset < range.end.max(range.start + 1) {
                 return Some(offset + indent);
@@ -174,11 +155,7 @@ fn find_value(text: &str, from: usize, message: &str) -> Option<usize> {
             continue;
         }
         if let Some(pos) = line.find(&needle) {
-            let pos = if needle.starts_with('=') {
-                pos + 2
-            } else {
-                pos
-            };
+            let pos = if needle.starts_with('=') { pos + 2 } else { pos };
             return Some(start + pos);
         }
     }
@@ -234,9 +211,7 @@ pub fn locate_in_array_table(text: &str, table: &str, index: usize, key: &str) -
         return 0;
     };
     let end = starts.get(index + 1).copied().unwrap_or(text.len());
-    find_key(text, start..end, key)
-        .filter(|p| *p < end)
-        .unwrap_or(start)
+    find_key(text, start..end, key).filter(|p| *p < end).unwrap_or(start)
 }
 
 #[cfg(test)]
@@ -253,10 +228,7 @@ mod tests {
 
     #[test]
     fn typos_get_a_suggestion() {
-        assert_eq!(
-            closest("cue_secnds", ["rounds", "cue_seconds", "cue_order"]),
-            Some("cue_seconds")
-        );
+        assert_eq!(closest("cue_secnds", ["rounds", "cue_seconds", "cue_order"]), Some("cue_seconds"));
         assert_eq!(closest("zzzzzz", ["rounds"]), None);
     }
 

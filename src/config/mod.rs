@@ -56,10 +56,18 @@ pub struct Library {
 
 /// A kind of definition the library holds: how to parse and check one file.
 pub trait Definition: DeserializeOwned + Sized {
-    /// Top-level fields, for "did you mean" hints.
+    /// Every field name of the schema, for "did you mean" hints.
     const FIELDS: &'static [&'static str];
+
+    /// What serde cannot check (ranges, cross-field rules), as an error pointing into `text`.
+    fn check(&self, _file: &str, _text: &str) -> Result<(), ConfigError> {
+        Ok(())
+    }
+
     fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))
+        let value: Self = toml::from_str(text).map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))?;
+        value.check(file, text)?;
+        Ok(value)
     }
 }
 
@@ -83,20 +91,15 @@ impl Definition for Protocol {
         "seconds",
         "message",
     ];
-    fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
-        let protocol: Protocol = toml::from_str(text)
-            .map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))?;
-        protocol.check().map_err(|(stage, field, message)| {
-            let offset = stage
-                .map(|i| locate_in_array_table(text, "stages", i, field))
-                .unwrap_or(0);
+    fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
+        Protocol::check(self).map_err(|(stage, field, message)| {
+            let offset = stage.map(|i| locate_in_array_table(text, "stages", i, field)).unwrap_or(0);
             let message = match stage {
-                Some(i) => format!("stage {} ({}): {message}", i + 1, protocol.stages[i].kind()),
+                Some(i) => format!("stage {} ({}): {message}", i + 1, self.stages[i].kind()),
                 None => message,
             };
             ConfigError::at(file, text, offset, Some(field.to_owned()), message)
-        })?;
-        Ok(protocol)
+        })
     }
 }
 
@@ -104,26 +107,10 @@ impl Library {
     /// The built-in defaults, then `user_dir` (if any) overriding by name.
     pub fn load(user_dir: Option<&Path>) -> Result<Library, ConfigError> {
         let mut lib = Library::default();
-        load_kind(
-            &mut lib.protocols,
-            embedded::PROTOCOLS,
-            user_dir.map(|d| d.join("protocols")),
-        )?;
-        load_kind(
-            &mut lib.subjects,
-            embedded::SUBJECTS,
-            user_dir.map(|d| d.join("profiles/subjects")),
-        )?;
-        load_kind(
-            &mut lib.devices,
-            embedded::DEVICES,
-            user_dir.map(|d| d.join("profiles/devices")),
-        )?;
-        load_kind(
-            &mut lib.robots,
-            embedded::ROBOTS,
-            user_dir.map(|d| d.join("profiles/robots")),
-        )?;
+        load_kind(&mut lib.protocols, embedded::PROTOCOLS, user_dir.map(|d| d.join("protocols")))?;
+        load_kind(&mut lib.subjects, embedded::SUBJECTS, user_dir.map(|d| d.join("profiles/subjects")))?;
+        load_kind(&mut lib.devices, embedded::DEVICES, user_dir.map(|d| d.join("profiles/devices")))?;
+        load_kind(&mut lib.robots, embedded::ROBOTS, user_dir.map(|d| d.join("profiles/robots")))?;
         Ok(lib)
     }
 
@@ -140,17 +127,12 @@ impl Library {
 
 /// The built-in keymap text (`src/app/keymap.toml`).
 pub fn builtin_keymap() -> &'static str {
-    embedded::KEYMAPS
-        .iter()
-        .find(|(n, _, _)| *n == "keymap")
-        .map(|(_, _, t)| *t)
-        .unwrap_or("")
+    embedded::KEYMAPS.iter().find(|(n, _, _)| *n == "keymap").map(|(_, _, t)| *t).unwrap_or("")
 }
 
 /// Parses one file of the given kind, as `protocols validate FILE` does.
 pub fn parse_file<T: Definition>(path: &Path) -> Result<T, anyhow::Error> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
     Ok(T::parse(&path.display().to_string(), &text)?)
 }
 
@@ -176,11 +158,7 @@ fn load_kind<T: Definition>(
     paths.retain(|p| p.extension().is_some_and(|e| e == "toml"));
     paths.sort();
     for path in paths {
-        let name = path
-            .file_stem()
-            .unwrap_or_default()
-            .to_string_lossy()
-            .into_owned();
+        let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
         let file = path.display().to_string();
         let text = std::fs::read_to_string(&path).map_err(|e| ConfigError {
             file: file.clone(),
@@ -192,12 +170,7 @@ fn load_kind<T: Definition>(
             hint: None,
         })?;
         let value = T::parse(&file, &text)?;
-        let entry = Entry {
-            name: name.clone(),
-            origin: Origin::User(path),
-            text,
-            value,
-        };
+        let entry = Entry { name: name.clone(), origin: Origin::User(path), text, value };
         match out.iter_mut().find(|e| e.name == name) {
             Some(existing) => *existing = entry,
             None => out.push(entry),
@@ -215,20 +188,13 @@ pub struct LookupError {
     pub available: Vec<String>,
 }
 
-fn find<'a, T>(
-    entries: &'a [Entry<T>],
-    kind: &'static str,
-    name: &str,
-) -> Result<&'a Entry<T>, LookupError> {
-    entries
-        .iter()
-        .find(|e| e.name == name)
-        .ok_or_else(|| LookupError {
-            kind,
-            name: name.to_owned(),
-            suggestion: closest(name, entries.iter().map(|e| e.name.as_str())).map(str::to_owned),
-            available: entries.iter().map(|e| e.name.clone()).collect(),
-        })
+fn find<'a, T>(entries: &'a [Entry<T>], kind: &'static str, name: &str) -> Result<&'a Entry<T>, LookupError> {
+    entries.iter().find(|e| e.name == name).ok_or_else(|| LookupError {
+        kind,
+        name: name.to_owned(),
+        suggestion: closest(name, entries.iter().map(|e| e.name.as_str())).map(str::to_owned),
+        available: entries.iter().map(|e| e.name.clone()).collect(),
+    })
 }
 
 /// The default user folder for overrides: `$ORTHOTACT_CONFIG`, else `$XDG_CONFIG_HOME/orthotact`.
@@ -260,27 +226,16 @@ mod tests {
     fn a_typo_in_a_stage_field_names_file_line_and_field() {
         let text = "description = \"x\"\n\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-table/motor-off\"]\ncue_secnds = 5\n";
         let err = Protocol::parse("mine.toml", text).unwrap_err();
-        assert_eq!(
-            (err.file.as_str(), err.line, err.field.as_deref()),
-            ("mine.toml", 6, Some("cue_secnds"))
-        );
+        assert_eq!((err.file.as_str(), err.line, err.field.as_deref()), ("mine.toml", 6, Some("cue_secnds")));
         assert_eq!(err.hint.as_deref(), Some("did you mean `cue_seconds`?"));
-        assert!(
-            err.to_string()
-                .starts_with("mine.toml:6:1: field `cue_secnds`: unknown field"),
-            "{err}"
-        );
+        assert!(err.to_string().starts_with("mine.toml:6:1: field `cue_secnds`: unknown field"), "{err}");
     }
 
     #[test]
     fn an_unknown_condition_lists_the_valid_ones() {
         let text = "description = \"x\"\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-tabel/motor-off\"]\n";
         let err = Protocol::parse("p.toml", text).unwrap_err();
-        assert_eq!(
-            (err.line, err.column, err.field.as_deref()),
-            (4, 15, Some("conditions")),
-            "{err}"
-        );
+        assert_eq!((err.line, err.column, err.field.as_deref()), (4, 15, Some("conditions")), "{err}");
         assert!(err.message.contains("arm-on-table/motor-off"), "{err}");
     }
 
@@ -288,29 +243,17 @@ mod tests {
     fn a_wrong_type_inside_a_stage_points_at_the_value() {
         let text = "description = \"x\"\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-table/motor-off\"]\nrounds = \"three\"\n";
         let err = Protocol::parse("p.toml", text).unwrap_err();
-        assert_eq!(
-            (err.line, err.field.as_deref()),
-            (5, Some("rounds")),
-            "{err}"
-        );
+        assert_eq!((err.line, err.field.as_deref()), (5, Some("rounds")), "{err}");
         let text = "description = \"x\"\n[[stages]]\ntype = \"break\"\nseconds = true\n";
         let err = Protocol::parse("p.toml", text).unwrap_err();
-        assert_eq!(
-            (err.line, err.field.as_deref()),
-            (4, Some("seconds")),
-            "{err}"
-        );
+        assert_eq!((err.line, err.field.as_deref()), (4, Some("seconds")), "{err}");
     }
 
     #[test]
     fn a_semantic_error_points_at_its_field() {
         let text = "description = \"x\"\n[[stages]]\ntype = \"break\"\nseconds = 1\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-table/motor-off\"]\nrecordings_per_condition = 2\ntraining_recordings = [3]\n";
         let err = Protocol::parse("p.toml", text).unwrap_err();
-        assert_eq!(
-            (err.line, err.field.as_deref()),
-            (9, Some("training_recordings")),
-            "{err}"
-        );
+        assert_eq!((err.line, err.field.as_deref()), (9, Some("training_recordings")), "{err}");
         assert!(err.message.contains("stage 2 (collect)"), "{err}");
     }
 

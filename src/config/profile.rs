@@ -83,47 +83,27 @@ impl Definition for SubjectProfile {
         "close_pattern",
         "noise",
     ];
-    fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
-        let p: SubjectProfile = toml::from_str(text)
-            .map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))?;
-        let err = |field: &str, message: String| {
-            let offset = text
-                .find(&format!("{field} ="))
-                .or_else(|| text.find(field))
-                .unwrap_or(0);
-            Err(ConfigError::at(
-                file,
-                text,
-                offset,
-                Some(field.to_owned()),
-                message,
-            ))
-        };
-        if !crate::session::is_valid_pseudonym(&p.id) {
+    fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
+        let err = |field: &str, message: String| Err(ConfigError::at_field(file, text, field, message));
+        if !crate::session::is_valid_pseudonym(&self.id) {
             return err(
                 "id",
-                format!(
-                    "`{}` is not a pseudonym: use letters, digits, - or _ (at most 32), e.g. S1",
-                    p.id
-                ),
+                format!("`{}` is not a pseudonym: use letters, digits, - or _ (at most 32), e.g. S1", self.id),
             );
         }
-        if p.clinical.fm_ue.is_some_and(|s| s > 66) {
-            return err(
-                "fm_ue",
-                "the Fugl-Meyer upper-extremity score is 0–66".into(),
-            );
+        if self.clinical.fm_ue.is_some_and(|s| s > 66) {
+            return err("fm_ue", "the Fugl-Meyer upper-extremity score is 0–66".into());
         }
-        if p.clinical.mas.is_some_and(|m| !(0.0..=4.0).contains(&m)) {
+        if self.clinical.mas.is_some_and(|m| !(0.0..=4.0).contains(&m)) {
             return err("mas", "the Modified Ashworth scale is 0–4".into());
         }
-        if !(0.0..=3.0).contains(&p.sim.reaction_delay_s) {
+        if !(0.0..=3.0).contains(&self.sim.reaction_delay_s) {
             return err("reaction_delay_s", "must be within 0–3 s".into());
         }
-        if p.sim.ramp_s <= 0.0 {
+        if self.sim.ramp_s <= 0.0 {
             return err("ramp_s", "must be > 0".into());
         }
-        Ok(p)
+        Ok(())
     }
 }
 
@@ -198,29 +178,13 @@ pub enum OrthosisKind {
 }
 
 impl Definition for DeviceProfile {
-    const FIELDS: &'static [&'static str] = &[
-        "description",
-        "armband",
-        "orthosis",
-        "kind",
-        "mode",
-        "travel_seconds",
-        "heartbeat_timeout_ms",
-    ];
-    fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
-        let p: DeviceProfile = toml::from_str(text)
-            .map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))?;
-        if p.orthosis.travel_seconds <= 0.0 {
-            let offset = text.find("travel_seconds").unwrap_or(0);
-            return Err(ConfigError::at(
-                file,
-                text,
-                offset,
-                Some("travel_seconds".into()),
-                "must be > 0".into(),
-            ));
+    const FIELDS: &'static [&'static str] =
+        &["description", "armband", "orthosis", "kind", "mode", "travel_seconds", "heartbeat_timeout_ms"];
+    fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
+        if self.orthosis.travel_seconds <= 0.0 {
+            return Err(ConfigError::at_field(file, text, "travel_seconds", "must be > 0".into()));
         }
-        Ok(p)
+        Ok(())
     }
 }
 
@@ -243,12 +207,6 @@ pub enum RobotKind {
 }
 
 impl Definition for RobotProfile {
-    const FIELDS: &'static [&'static str] = &[
-        "description",
-        "kind",
-        "task",
-        "workspace_cm",
-        "step_mm",
-        "finger_diameter_mm",
-    ];
+    const FIELDS: &'static [&'static str] =
+        &["description", "kind", "task", "workspace_cm", "step_mm", "finger_diameter_mm"];
 }

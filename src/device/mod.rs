@@ -12,15 +12,9 @@ use std::sync::{Arc, Mutex};
 #[derive(Debug, thiserror::Error)]
 pub enum DeviceError {
     #[error("{device} disconnected: {detail}")]
-    Disconnected {
-        device: &'static str,
-        detail: String,
-    },
+    Disconnected { device: &'static str, detail: String },
     #[error("{device}: {detail}")]
-    Io {
-        device: &'static str,
-        detail: String,
-    },
+    Io { device: &'static str, detail: String },
 }
 
 /// Something that hears the cues the OT reads aloud. For a real subject that is the person in the
@@ -40,30 +34,18 @@ pub struct Rig {
 
 impl Rig {
     pub fn from_profile(devices: &DeviceProfile, subject: &SubjectProfile, seed: u64) -> Rig {
-        let (armband, listener): (
-            Box<dyn armband::Armband>,
-            Option<Arc<Mutex<dyn CueListener>>>,
-        ) = match devices.armband.kind {
-            ArmbandKind::Sim => {
-                let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(
-                    &subject.sim,
-                    seed,
-                )));
-                let band = armband::sim::SimArmband::new(sim_subject.clone(), devices.armband.mode);
-                (Box::new(band), Some(sim_subject))
-            }
-        };
+        let (armband, listener): (Box<dyn armband::Armband>, Option<Arc<Mutex<dyn CueListener>>>) =
+            match devices.armband.kind {
+                ArmbandKind::Sim => {
+                    let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(&subject.sim, seed)));
+                    let band = armband::sim::SimArmband::new(sim_subject.clone(), devices.armband.mode);
+                    (Box::new(band), Some(sim_subject))
+                }
+            };
         let orthosis: Box<dyn orthosis::Orthosis> = match devices.orthosis.kind {
-            OrthosisKind::Sim => Box::new(orthosis::sim::SimOrthosis::new(
-                devices.orthosis.travel_seconds,
-            )),
+            OrthosisKind::Sim => Box::new(orthosis::sim::SimOrthosis::new(devices.orthosis.travel_seconds)),
         };
-        Rig {
-            armband,
-            orthosis,
-            subject: listener,
-            heartbeat_timeout_ms: devices.orthosis.heartbeat_timeout_ms,
-        }
+        Rig { armband, orthosis, subject: listener, heartbeat_timeout_ms: devices.orthosis.heartbeat_timeout_ms }
     }
 
     pub fn cue(&mut self, intent: Intent, at: Nanos) {

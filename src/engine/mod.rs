@@ -9,8 +9,7 @@ use crate::device::armband::{CHANNELS, EmgSample};
 use crate::device::orthosis::{MotorCommand, OrthosisStatus, TendonState};
 use crate::protocol::{Command, Event, OperatorAction, Phase, Protocol, Runner, RunnerView};
 use crate::session::{
-    SampleRow, SessionMeta, SessionStatus, SessionStore, SessionWriter, Software, SyncPolicy,
-    rfc3339,
+    SampleRow, SessionMeta, SessionStatus, SessionStore, SessionWriter, Software, SyncPolicy, rfc3339,
 };
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
@@ -104,11 +103,7 @@ impl Engine {
             devices: cfg.devices.clone(),
             software: Software::current(),
             seed: cfg.seed,
-            clock: if cfg.clock.is_virtual() {
-                "virtual".into()
-            } else {
-                "wall".into()
-            },
+            clock: if cfg.clock.is_virtual() { "virtual".into() } else { "wall".into() },
             started_at: started_at.clone(),
             ended_at: None,
             status: SessionStatus::Running,
@@ -143,11 +138,7 @@ impl Engine {
             writer: Some(writer),
         };
         tracing::info!(session = %engine.session_id, "session started");
-        engine.log(
-            now,
-            "session-started",
-            json!({"seed": cfg.seed, "protocol": engine.protocol_name}),
-        )?;
+        engine.log(now, "session-started", json!({"seed": cfg.seed, "protocol": engine.protocol_name}))?;
         let cmds = engine.runner.start(now);
         engine.apply(cmds, now)?;
         Ok(engine)
@@ -187,9 +178,7 @@ impl Engine {
     }
 
     fn writer(&mut self) -> &mut SessionWriter {
-        self.writer
-            .as_mut()
-            .expect("the writer lives until finish()")
+        self.writer.as_mut().expect("the writer lives until finish()")
     }
 
     fn log(&mut self, t: Nanos, kind: &str, fields: serde_json::Value) -> Result<()> {
@@ -247,18 +236,12 @@ impl Engine {
                 // The motor first, then the bookkeeping: nothing may delay the stop.
                 let stopped = self.rig.orthosis.command(MotorCommand::Stop, now);
                 self.emergency_stop = true;
-                self.alarms
-                    .insert(0, format!("EMERGENCY STOP at {}", hms(now)));
+                self.alarms.insert(0, format!("EMERGENCY STOP at {}", hms(now)));
                 self.log(now, "emergency-stop", json!({"ok": stopped.is_ok()}))?;
                 stopped.context("stopping the orthosis")?;
                 self.last_motor = Some((MotorCommand::Stop, now));
-                if matches!(
-                    self.runner.phase(),
-                    Phase::Recording { .. } | Phase::Rest { .. } | Phase::Break { .. }
-                ) {
-                    let cmds = self
-                        .runner
-                        .step(Event::Operator(OperatorAction::Pause), now);
+                if matches!(self.runner.phase(), Phase::Recording { .. } | Phase::Rest { .. } | Phase::Break { .. }) {
+                    let cmds = self.runner.step(Event::Operator(OperatorAction::Pause), now);
                     self.apply(cmds, now)?;
                 }
             }
@@ -291,23 +274,14 @@ impl Engine {
     fn apply(&mut self, cmds: Vec<Command>, t: Nanos) -> Result<()> {
         for cmd in cmds {
             match cmd {
-                Command::StageStarted { index, kind, title } => self.log(
-                    t,
-                    "stage-started",
-                    json!({"stage": index + 1, "kind": kind, "title": title}),
-                )?,
-                Command::StageFinished { index } => {
-                    self.log(t, "stage-finished", json!({"stage": index + 1}))?
+                Command::StageStarted { index, kind, title } => {
+                    self.log(t, "stage-started", json!({"stage": index + 1, "kind": kind, "title": title}))?
                 }
+                Command::StageFinished { index } => self.log(t, "stage-finished", json!({"stage": index + 1}))?,
                 Command::Prompt { question } => {
                     self.log(t, "prompt", json!({"question": question}))?;
                 }
-                Command::StartRecording {
-                    id,
-                    attempt,
-                    training,
-                    motor_commanded,
-                } => {
+                Command::StartRecording { id, attempt, training, motor_commanded } => {
                     self.writer().begin_recording(id, attempt, training, t)?;
                     self.synced_rows = 0;
                     self.log(
@@ -317,13 +291,7 @@ impl Engine {
                                "training": training, "motor_commanded": motor_commanded}),
                     )?;
                 }
-                Command::Cue {
-                    id,
-                    index,
-                    intent,
-                    round,
-                    seconds,
-                } => {
+                Command::Cue { id, index, intent, round, seconds } => {
                     self.rig.cue(intent, t);
                     let _ = self.rig.armband.haptic_cue();
                     self.log(
@@ -335,11 +303,7 @@ impl Engine {
                 }
                 Command::Motor(cmd) => {
                     if self.emergency_stop {
-                        self.log(
-                            t,
-                            "motor-suppressed",
-                            json!({"command": cmd, "reason": "emergency stop"}),
-                        )?;
+                        self.log(t, "motor-suppressed", json!({"command": cmd, "reason": "emergency stop"}))?;
                     } else {
                         self.rig.orthosis.command(cmd, t)?;
                         self.last_motor = Some((cmd, t));
@@ -347,18 +311,11 @@ impl Engine {
                         self.log(t, "motor", json!({"command": cmd}))?;
                     }
                 }
-                Command::EndRecording {
-                    id,
-                    attempt,
-                    outcome,
-                } => {
+                Command::EndRecording { id, attempt, outcome } => {
                     let entry = self.writer().end_recording(outcome, t)?;
                     let (file, samples) = entry.map(|e| (e.file, e.samples)).unwrap_or_default();
-                    self.message = Some(format!(
-                        "{} {}",
-                        id.file_stem(),
-                        serde_json::to_value(outcome)?.as_str().unwrap_or("")
-                    ));
+                    self.message =
+                        Some(format!("{} {}", id.file_stem(), serde_json::to_value(outcome)?.as_str().unwrap_or("")));
                     self.log(
                         t,
                         "recording-ended",
@@ -369,20 +326,16 @@ impl Engine {
                         self.rig.orthosis.command(MotorCommand::Hold, t)?;
                     }
                 }
-                Command::BreakStarted { seconds, message } => self.log(
-                    t,
-                    "break-started",
-                    json!({"seconds": seconds, "message": message}),
-                )?,
+                Command::BreakStarted { seconds, message } => {
+                    self.log(t, "break-started", json!({"seconds": seconds, "message": message}))?
+                }
                 Command::Paused => self.log(t, "paused", json!({}))?,
                 Command::Resumed => self.log(t, "resumed", json!({}))?,
                 Command::Note(text) => {
                     self.message = Some("note saved".into());
                     self.log(t, "note", json!({"text": text}))?
                 }
-                Command::Finished { aborted } => {
-                    self.log(t, "session-finished", json!({"aborted": aborted}))?
-                }
+                Command::Finished { aborted } => self.log(t, "session-finished", json!({"aborted": aborted}))?,
             }
         }
         Ok(())
@@ -424,9 +377,7 @@ impl Engine {
     pub fn finish(mut self) -> Result<SessionMeta> {
         let now = self.clock.now();
         if !self.runner.is_finished() {
-            let cmds = self
-                .runner
-                .step(Event::Operator(OperatorAction::Abort), now);
+            let cmds = self.runner.step(Event::Operator(OperatorAction::Abort), now);
             self.apply(cmds, now)?;
         }
         let _ = self.rig.armband.stop();
@@ -434,11 +385,7 @@ impl Engine {
             let _ = self.rig.orthosis.command(MotorCommand::Hold, now);
         }
         let aborted = matches!(self.runner.phase(), Phase::Finished { aborted: true });
-        let status = if aborted {
-            SessionStatus::Aborted
-        } else {
-            SessionStatus::Completed
-        };
+        let status = if aborted { SessionStatus::Aborted } else { SessionStatus::Completed };
         let ended = rfc3339(self.clock.unix_nanos());
         let writer = self.writer.take().expect("finish runs once");
         tracing::info!(session = %self.session_id, status = status.name(), "session finished");

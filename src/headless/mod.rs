@@ -38,9 +38,7 @@ impl std::str::FromStr for Speed {
                 .ok()
                 .filter(|f| *f > 0.0)
                 .map(Speed::Wall)
-                .ok_or_else(|| {
-                    format!("`{other}` is not a speed: use max, realtime, or a factor such as 10x")
-                }),
+                .ok_or_else(|| format!("`{other}` is not a speed: use max, realtime, or a factor such as 10x")),
         }
     }
 }
@@ -93,11 +91,7 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
     while !engine.is_finished() {
         // Script steps fire in order, each once, as soon as its trigger holds.
         while let Some(step) = steps.peek() {
-            if !step.triggered(
-                &engine.runner_view(),
-                engine.clock().now(),
-                started_recordings,
-            ) {
+            if !step.triggered(&engine.runner_view(), engine.clock().now(), started_recordings) {
                 break;
             }
             for action in step.actions() {
@@ -105,9 +99,7 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
             }
             steps.next();
         }
-        if script.auto_continue
-            && matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted)
-        {
+        if script.auto_continue && matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted) {
             engine.handle(EngineAction::Protocol(OperatorAction::Continue))?;
         }
         next_tick += TICK;
@@ -127,10 +119,7 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
                 let _ = std::io::stderr().flush();
             }
             if view.recordings_done != before {
-                eprintln!(
-                    "recordings done: {}/{}",
-                    view.recordings_done, view.recordings_total
-                );
+                eprintln!("recordings done: {}/{}", view.recordings_done, view.recordings_total);
             }
         }
         if engine.is_finished() {
@@ -138,15 +127,10 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
         }
         // A paused session with nothing left in the script would wait forever: end it, saved.
         if steps.peek().is_none() && matches!(engine.phase(), Phase::Paused { .. }) {
-            engine.handle(EngineAction::Protocol(OperatorAction::Note(
-                "script ended while paused".into(),
-            )))?;
+            engine.handle(EngineAction::Protocol(OperatorAction::Note("script ended while paused".into())))?;
             engine.handle(EngineAction::Protocol(OperatorAction::Abort))?;
         }
-        if !script.auto_continue
-            && steps.peek().is_none()
-            && matches!(engine.phase(), Phase::Prompt { .. })
-        {
+        if !script.auto_continue && steps.peek().is_none() && matches!(engine.phase(), Phase::Prompt { .. }) {
             engine.handle(EngineAction::Protocol(OperatorAction::Abort))?;
         }
     }
@@ -156,15 +140,7 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
     let virtual_s = engine.elapsed_s();
     let dir = engine.session_dir().to_path_buf();
     let meta = engine.finish()?;
-    Ok(Report::new(
-        dir,
-        &meta,
-        events,
-        motor_commands,
-        alarms,
-        virtual_s,
-        wall_start.elapsed().as_secs_f64(),
-    ))
+    Ok(Report::new(dir, &meta, events, motor_commands, alarms, virtual_s, wall_start.elapsed().as_secs_f64()))
 }
 
 /// Recordings started so far: done ones plus the open one.

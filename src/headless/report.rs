@@ -70,10 +70,8 @@ impl Report {
                 close: r.samples_per_label[2],
             },
         };
-        let (done, other): (Vec<_>, Vec<_>) = meta
-            .recordings
-            .iter()
-            .partition(|r| r.outcome == EntryOutcome::Completed);
+        let (done, other): (Vec<_>, Vec<_>) =
+            meta.recordings.iter().partition(|r| r.outcome == EntryOutcome::Completed);
         Report {
             session,
             session_id: meta.id.clone(),
@@ -93,9 +91,7 @@ impl Report {
 
     pub fn render(&self, format: ReportFormat) -> String {
         match format {
-            ReportFormat::Json => {
-                serde_json::to_string_pretty(self).expect("report serialises") + "\n"
-            }
+            ReportFormat::Json => serde_json::to_string_pretty(self).expect("report serialises") + "\n",
             ReportFormat::Text => self.text(),
         }
     }
@@ -105,16 +101,8 @@ impl Report {
         let mut s = String::new();
         let _ = writeln!(s, "session   {} ({})", self.session_id, self.status);
         let _ = writeln!(s, "folder    {}", self.session.display());
-        let _ = writeln!(
-            s,
-            "protocol  {}   subject {}   seed {}",
-            self.protocol, self.subject, self.seed
-        );
-        let _ = writeln!(
-            s,
-            "time      {:.1} s of session in {:.2} s wall",
-            self.session_seconds, self.wall_seconds
-        );
+        let _ = writeln!(s, "protocol  {}   subject {}   seed {}", self.protocol, self.subject, self.seed);
+        let _ = writeln!(s, "time      {:.1} s of session in {:.2} s wall", self.session_seconds, self.wall_seconds);
         let _ = writeln!(
             s,
             "\n{:<44} {:>5} {:>8} {:>7} {:>7} {:>7}",

@@ -29,10 +29,7 @@ pub struct Script {
 
 impl Default for Script {
     fn default() -> Self {
-        Script {
-            auto_continue: true,
-            steps: Vec::new(),
-        }
+        Script { auto_continue: true, steps: Vec::new() }
     }
 }
 
@@ -75,12 +72,8 @@ impl ScriptStep {
         let recording_now = matches!(r.phase, Phase::Recording { .. });
         self.at.is_none_or(|at| as_secs(now) >= at)
             && self.stage.is_none_or(|s| r.stage_index + 1 == s)
-            && self
-                .recording
-                .is_none_or(|n| recording_now && started_recordings.max(r.recordings_done + 1) == n)
-            && self
-                .cue
-                .is_none_or(|c| recording_now && r.cue_index + 1 >= c)
+            && self.recording.is_none_or(|n| recording_now && started_recordings.max(r.recordings_done + 1) == n)
+            && self.cue.is_none_or(|c| recording_now && r.cue_index + 1 >= c)
     }
 
     pub fn actions(&self) -> Vec<EngineAction> {
@@ -101,31 +94,16 @@ impl ScriptStep {
 }
 
 impl Definition for Script {
-    const FIELDS: &'static [&'static str] = &[
-        "auto_continue",
-        "step",
-        "at",
-        "stage",
-        "recording",
-        "cue",
-        "action",
-        "note",
-    ];
-    fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
-        let s: Script = toml::from_str(text)
-            .map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))?;
-        for (i, step) in s.steps.iter().enumerate() {
+    const FIELDS: &'static [&'static str] =
+        &["auto_continue", "step", "at", "stage", "recording", "cue", "action", "note"];
+    fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
+        for (i, step) in self.steps.iter().enumerate() {
             if step.action == ScriptAction::Note && step.note.is_none() {
                 let offset = crate::config::locate_step(text, i, "action");
-                return Err(ConfigError::at(
-                    file,
-                    text,
-                    offset,
-                    Some("note".into()),
-                    format!("step {}: a note action needs `note = \"…\"`", i + 1),
-                ));
+                let message = format!("step {}: a note action needs `note = \"…\"`", i + 1);
+                return Err(ConfigError::at(file, text, offset, Some("note".into()), message));
             }
         }
-        Ok(s)
+        Ok(())
     }
 }

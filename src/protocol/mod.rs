@@ -3,7 +3,5 @@
 mod runner;
 mod schema;
 
-pub use runner::{
-    Command, Event, OperatorAction, Phase, RecordingId, RecordingOutcome, Runner, RunnerView,
-};
+pub use runner::{Command, Event, OperatorAction, Phase, RecordingId, RecordingOutcome, Runner, RunnerView};
 pub use schema::{BreakStage, CollectStage, Condition, PromptPolicy, Protocol, Stage};

@@ -249,11 +249,7 @@ impl Runner {
             out.push(Command::Finished { aborted: false });
             return;
         };
-        out.push(Command::StageStarted {
-            index,
-            kind: stage.kind(),
-            title: stage.title(),
-        });
+        out.push(Command::StageStarted { index, kind: stage.kind(), title: stage.title() });
         match stage {
             Stage::Collect(c) => {
                 self.cues = c.cues();
@@ -263,13 +259,8 @@ impl Runner {
             }
             Stage::Break(b) => {
                 self.plan.clear();
-                out.push(Command::BreakStarted {
-                    seconds: b.seconds,
-                    message: b.message.clone(),
-                });
-                self.phase = Phase::Break {
-                    until: now + secs(b.seconds),
-                };
+                out.push(Command::BreakStarted { seconds: b.seconds, message: b.message.clone() });
+                self.phase = Phase::Break { until: now + secs(b.seconds) };
             }
         }
     }
@@ -288,12 +279,8 @@ impl Runner {
         self.attempt = 0;
         match &planned.prompt {
             Some(q) => {
-                out.push(Command::Prompt {
-                    question: q.clone(),
-                });
-                self.phase = Phase::Prompt {
-                    question: q.clone(),
-                };
+                out.push(Command::Prompt { question: q.clone() });
+                self.phase = Phase::Prompt { question: q.clone() };
             }
             None => self.start_recording(now, out),
         }
@@ -309,21 +296,14 @@ impl Runner {
             training: planned.training,
             motor_commanded: planned.id.condition.motor_on(),
         });
-        self.phase = Phase::Recording {
-            cue: 0,
-            cue_started: now,
-        };
+        self.phase = Phase::Recording { cue: 0, cue_started: now };
         self.emit_cue(0, now, out);
     }
 
     fn emit_cue(&mut self, index: usize, now: Nanos, out: &mut Vec<Command>) {
         let c = self.collect().expect("cues only exist in collect stages");
-        let (per_round, rounds, cue_seconds, motor_delay) = (
-            c.cue_order.len(),
-            c.rounds,
-            c.cue_seconds,
-            c.motor_delay_seconds,
-        );
+        let (per_round, rounds, cue_seconds, motor_delay) =
+            (c.cue_order.len(), c.rounds, c.cue_seconds, c.motor_delay_seconds);
         let id = self.plan[self.current].id;
         let intent = self.cues[index];
         out.push(Command::Cue {
@@ -344,15 +324,8 @@ impl Runner {
     fn end_recording(&mut self, outcome: RecordingOutcome, out: &mut Vec<Command>) {
         let id = self.plan[self.current].id;
         self.pending_motor = None;
-        out.push(Command::EndRecording {
-            id,
-            attempt: self.attempt,
-            outcome,
-        });
-        if matches!(
-            outcome,
-            RecordingOutcome::Completed | RecordingOutcome::Skipped
-        ) {
+        out.push(Command::EndRecording { id, attempt: self.attempt, outcome });
+        if matches!(outcome, RecordingOutcome::Completed | RecordingOutcome::Skipped) {
             self.recordings_done += 1;
         }
     }
@@ -374,10 +347,7 @@ impl Runner {
                         return;
                     }
                     if cue + 1 < self.cues.len() {
-                        self.phase = Phase::Recording {
-                            cue: cue + 1,
-                            cue_started: end,
-                        };
+                        self.phase = Phase::Recording { cue: cue + 1, cue_started: end };
                         self.emit_cue(cue + 1, end, out);
                     } else {
                         self.end_recording(RecordingOutcome::Completed, out);
@@ -396,10 +366,7 @@ impl Runner {
                     }
                     self.finish_stage(until, out);
                 }
-                Phase::NotStarted
-                | Phase::Prompt { .. }
-                | Phase::Paused { .. }
-                | Phase::Finished { .. } => return,
+                Phase::NotStarted | Phase::Prompt { .. } | Phase::Paused { .. } | Phase::Finished { .. } => return,
             }
         }
     }
@@ -409,11 +376,7 @@ impl Runner {
         self.current += 1;
         let rest = self.collect().map(|c| c.rest_seconds).unwrap_or(0.0);
         match self.plan.get(self.current) {
-            Some(next) if next.prompt.is_none() && rest > 0.0 => {
-                self.phase = Phase::Rest {
-                    until: at + secs(rest),
-                }
-            }
+            Some(next) if next.prompt.is_none() && rest > 0.0 => self.phase = Phase::Rest { until: at + secs(rest) },
             _ => self.begin_recording_or_prompt(at, out),
         }
     }
@@ -440,35 +403,21 @@ impl Runner {
             }
             (A::Continue | A::Skip, Phase::Break { .. }) => self.finish_stage(now, out),
             (A::Continue | A::Skip, Phase::Rest { .. }) => self.begin_recording_or_prompt(now, out),
-            (
-                A::Pause,
-                phase @ (Phase::Recording { .. } | Phase::Break { .. } | Phase::Rest { .. }),
-            ) => {
+            (A::Pause, phase @ (Phase::Recording { .. } | Phase::Break { .. } | Phase::Rest { .. })) => {
                 // A recording must be continuous: pausing discards the attempt (kept on disk), and
                 // resuming takes the recording again from its first cue.
                 if matches!(phase, Phase::Recording { .. }) {
                     self.end_recording(RecordingOutcome::Discarded, out);
                 }
-                self.phase = Phase::Paused {
-                    was: Box::new(phase),
-                    since: now,
-                };
+                self.phase = Phase::Paused { was: Box::new(phase), since: now };
                 out.push(Command::Paused);
             }
             (A::Resume | A::Continue, Phase::Paused { was, since }) => {
                 out.push(Command::Resumed);
                 match *was {
                     Phase::Recording { .. } => self.start_recording(now, out),
-                    Phase::Break { until } => {
-                        self.phase = Phase::Break {
-                            until: until + (now - since),
-                        }
-                    }
-                    Phase::Rest { until } => {
-                        self.phase = Phase::Rest {
-                            until: until + (now - since),
-                        }
-                    }
+                    Phase::Break { until } => self.phase = Phase::Break { until: until + (now - since) },
+                    Phase::Rest { until } => self.phase = Phase::Rest { until: until + (now - since) },
                     other => self.phase = other,
                 }
             }
@@ -484,22 +433,14 @@ impl Runner {
                 // Skipping at a prompt skips the recording it announced.
                 self.recordings_done += 1;
                 let id = self.plan[self.current].id;
-                out.push(Command::EndRecording {
-                    id,
-                    attempt: 0,
-                    outcome: RecordingOutcome::Skipped,
-                });
+                out.push(Command::EndRecording { id, attempt: 0, outcome: RecordingOutcome::Skipped });
                 self.next_recording(now, out);
             }
             (A::Skip, Phase::Paused { was, .. }) if matches!(*was, Phase::Recording { .. }) => {
                 out.push(Command::Resumed);
                 self.recordings_done += 1;
                 let id = self.plan[self.current].id;
-                out.push(Command::EndRecording {
-                    id,
-                    attempt: self.attempt,
-                    outcome: RecordingOutcome::Skipped,
-                });
+                out.push(Command::EndRecording { id, attempt: self.attempt, outcome: RecordingOutcome::Skipped });
                 self.next_recording(now, out);
             }
             // Anything else has no meaning in this phase (e.g. redo during a break): ignored.
@@ -536,17 +477,9 @@ impl Runner {
         let (cue_index, cue, remaining, span) = match shown_phase {
             Phase::Recording { cue, cue_started } => {
                 let len = self.cue_len();
-                let elapsed = if matches!(self.phase, Phase::Paused { .. }) {
-                    0
-                } else {
-                    now.saturating_sub(*cue_started)
-                };
-                (
-                    *cue,
-                    Some(cues[*cue]),
-                    crate::clock::as_secs(len.saturating_sub(elapsed)),
-                    crate::clock::as_secs(len),
-                )
+                let elapsed =
+                    if matches!(self.phase, Phase::Paused { .. }) { 0 } else { now.saturating_sub(*cue_started) };
+                (*cue, Some(cues[*cue]), crate::clock::as_secs(len.saturating_sub(elapsed)), crate::clock::as_secs(len))
             }
             Phase::Rest { until } | Phase::Break { until } => {
                 let left = match &self.phase {
@@ -563,9 +496,7 @@ impl Runner {
         };
         let planned = self.plan.get(self.current);
         let conditions = collect.map(|c| c.conditions.clone()).unwrap_or_default();
-        let condition_index = planned
-            .and_then(|p| conditions.iter().position(|c| *c == p.id.condition))
-            .unwrap_or(0);
+        let condition_index = planned.and_then(|p| conditions.iter().position(|c| *c == p.id.condition)).unwrap_or(0);
         let per_round = collect.map(|c| c.cue_order.len()).unwrap_or(1).max(1);
         let rounds = collect.map(|c| c.rounds).unwrap_or(0);
         RunnerView {
@@ -614,11 +545,7 @@ fn plan_recordings(stage: usize, c: &CollectStage) -> Vec<PlannedRecording> {
                 _ => None,
             };
             plan.push(PlannedRecording {
-                id: RecordingId {
-                    stage,
-                    condition: *condition,
-                    k,
-                },
+                id: RecordingId { stage, condition: *condition, k },
                 training: c.is_training(k),
                 prompt,
             });

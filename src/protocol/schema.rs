@@ -80,17 +80,11 @@ impl Condition {
     }
 
     pub fn motor_on(self) -> bool {
-        matches!(
-            self,
-            Condition::ArmOnTableMotorOn | Condition::ArmOffTableMotorOn
-        )
+        matches!(self, Condition::ArmOnTableMotorOn | Condition::ArmOffTableMotorOn)
     }
 
     pub fn arm_raised(self) -> bool {
-        matches!(
-            self,
-            Condition::ArmOffTableMotorOff | Condition::ArmOffTableMotorOn
-        )
+        matches!(self, Condition::ArmOffTableMotorOff | Condition::ArmOffTableMotorOn)
     }
 }
 
@@ -150,9 +144,7 @@ impl CollectStage {
 
     /// The cues of one recording, in order.
     pub fn cues(&self) -> Vec<Intent> {
-        let mut cues: Vec<Intent> = (0..self.rounds)
-            .flat_map(|_| self.cue_order.iter().copied())
-            .collect();
+        let mut cues: Vec<Intent> = (0..self.rounds).flat_map(|_| self.cue_order.iter().copied()).collect();
         if self.final_relax {
             cues.push(Intent::Relax);
         }
@@ -209,21 +201,13 @@ impl Protocol {
                         return Err((Some(i), "conditions", "list at least one condition".into()));
                     }
                     if c.recordings_per_condition == 0 {
-                        return Err((
-                            Some(i),
-                            "recordings_per_condition",
-                            "must be at least 1".into(),
-                        ));
+                        return Err((Some(i), "recordings_per_condition", "must be at least 1".into()));
                     }
                     if c.rounds == 0 {
                         return Err((Some(i), "rounds", "must be at least 1".into()));
                     }
                     if !(c.cue_seconds > 0.0 && c.cue_seconds <= 60.0) {
-                        return Err((
-                            Some(i),
-                            "cue_seconds",
-                            format!("{} is outside 0 < s ≤ 60", c.cue_seconds),
-                        ));
+                        return Err((Some(i), "cue_seconds", format!("{} is outside 0 < s ≤ 60", c.cue_seconds)));
                     }
                     if c.cue_order.is_empty() {
                         return Err((Some(i), "cue_order", "list at least one cue".into()));
@@ -238,10 +222,7 @@ impl Protocol {
                             ),
                         ));
                     }
-                    if let Some(k) = c
-                        .training_recordings
-                        .iter()
-                        .find(|k| **k == 0 || **k > c.recordings_per_condition)
+                    if let Some(k) = c.training_recordings.iter().find(|k| **k == 0 || **k > c.recordings_per_condition)
                     {
                         return Err((
                             Some(i),
@@ -274,9 +255,7 @@ impl Protocol {
                 Stage::Collect(c) => {
                     let n = c.recording_count() as f64;
                     n * c.recording_seconds()
-                        + (c.conditions.len() as f64)
-                            * (c.recordings_per_condition as f64 - 1.0)
-                            * c.rest_seconds
+                        + (c.conditions.len() as f64) * (c.recordings_per_condition as f64 - 1.0) * c.rest_seconds
                 }
                 Stage::Break(b) => b.seconds,
             })
@@ -284,15 +263,6 @@ impl Protocol {
     }
 
     pub fn recording_count(&self) -> usize {
-        self.stages
-            .iter()
-            .map(|s| {
-                if let Stage::Collect(c) = s {
-                    c.recording_count()
-                } else {
-                    0
-                }
-            })
-            .sum()
+        self.stages.iter().map(|s| if let Stage::Collect(c) = s { c.recording_count() } else { 0 }).sum()
     }
 }

@@ -12,28 +12,17 @@ pub fn create_private_dir(path: &Path) -> io::Result<()> {
 
 /// Creates `path` and missing parents, each new folder 0700.
 pub fn create_private_dir_all(path: &Path) -> io::Result<()> {
-    fs::DirBuilder::new()
-        .recursive(true)
-        .mode(0o700)
-        .create(path)
+    fs::DirBuilder::new().recursive(true).mode(0o700).create(path)
 }
 
 /// A new file, mode 0600; fails if it exists.
 pub fn create_private_file(path: &Path) -> io::Result<File> {
-    OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .mode(0o600)
-        .open(path)
+    OpenOptions::new().write(true).create_new(true).mode(0o600).open(path)
 }
 
 /// Opens for appending, creating it 0600 if needed.
 pub fn append_private_file(path: &Path) -> io::Result<File> {
-    OpenOptions::new()
-        .append(true)
-        .create(true)
-        .mode(0o600)
-        .open(path)
+    OpenOptions::new().append(true).create(true).mode(0o600).open(path)
 }
 
 /// Replaces `path` atomically: a reader sees the old or the new content, never half of one.
@@ -58,10 +47,7 @@ pub fn rename_no_clobber(from: &Path, to: &Path) -> io::Result<std::path::PathBu
     let mut n = 1;
     while target.exists() {
         let stem = to.file_stem().unwrap_or_default().to_string_lossy();
-        let ext = to
-            .extension()
-            .map(|e| format!(".{}", e.to_string_lossy()))
-            .unwrap_or_default();
+        let ext = to.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
         target = to.with_file_name(format!("{stem}.{n}{ext}"));
         n += 1;
     }

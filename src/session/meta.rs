@@ -59,10 +59,7 @@ pub struct Software {
 
 impl Software {
     pub fn current() -> Self {
-        Software {
-            name: env!("CARGO_PKG_NAME").into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-        }
+        Software { name: env!("CARGO_PKG_NAME").into(), version: env!("CARGO_PKG_VERSION").into() }
     }
 }
 

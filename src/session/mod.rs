@@ -15,11 +15,7 @@ pub use writer::{CSV_COLUMNS, CSV_HEADER, SampleRow, SessionWriter, SyncPolicy, 
 /// Subjects are pseudonyms: letters, digits, `-` and `_`, at most 32 characters. This also keeps
 /// subject ids safe to use as folder names.
 pub fn is_valid_pseudonym(id: &str) -> bool {
-    !id.is_empty()
-        && id.len() <= 32
-        && id
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    !id.is_empty() && id.len() <= 32 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
 #[cfg(test)]

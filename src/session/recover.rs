@@ -21,19 +21,12 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     let info = SessionStore::load(dir)?;
     if !info.crashed {
         match info.meta.status {
-            SessionStatus::Running => bail!(
-                "{} is still being recorded by a live process",
-                dir.display()
-            ),
+            SessionStatus::Running => bail!("{} is still being recorded by a live process", dir.display()),
             s => bail!("{} needs no recovery: it is {}", dir.display(), s.name()),
         }
     }
     let mut meta = info.meta;
-    let mut report = RecoveryReport {
-        recordings: Vec::new(),
-        samples_kept: 0,
-        bytes_dropped: 0,
-    };
+    let mut report = RecoveryReport { recordings: Vec::new(), samples_kept: 0, bytes_dropped: 0 };
     let recordings = dir.join("recordings");
     let mut partials: Vec<_> = std::fs::read_dir(&recordings)
         .with_context(|| format!("reading {}", recordings.display()))?
@@ -51,22 +44,13 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
             f.set_len(kept as u64)?;
             f.sync_all()?;
         }
-        let name = partial
-            .file_name()
-            .unwrap()
-            .to_string_lossy()
-            .trim_end_matches(".partial")
-            .to_owned();
+        let name = partial.file_name().unwrap().to_string_lossy().trim_end_matches(".partial").to_owned();
         let target = rename_no_clobber(&partial, &recordings.join(&name))?;
         let stem = name.trim_end_matches(".csv");
         let (slug, k) = stem.rsplit_once('_').unwrap_or((stem, "0"));
         let samples = per_label.iter().sum();
         let entry = RecordingEntry {
-            file: target
-                .strip_prefix(dir)
-                .unwrap_or(&target)
-                .display()
-                .to_string(),
+            file: target.strip_prefix(dir).unwrap_or(&target).display().to_string(),
             condition: Condition::from_slug(slug).unwrap_or(Condition::ArmOnTableMotorOff),
             k: k.parse().unwrap_or(0),
             attempt: 0,
@@ -85,16 +69,9 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     // A half-written last event line is dropped the same way.
     let events = dir.join("events.jsonl");
     if let Ok(bytes) = std::fs::read(&events) {
-        let keep = bytes
-            .iter()
-            .rposition(|b| *b == b'\n')
-            .map(|i| i + 1)
-            .unwrap_or(0);
+        let keep = bytes.iter().rposition(|b| *b == b'\n').map(|i| i + 1).unwrap_or(0);
         if keep < bytes.len() {
-            std::fs::OpenOptions::new()
-                .write(true)
-                .open(&events)?
-                .set_len(keep as u64)?;
+            std::fs::OpenOptions::new().write(true).open(&events)?.set_len(keep as u64)?;
             report.bytes_dropped += (bytes.len() - keep) as u64;
         }
     }
@@ -108,10 +85,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         samples_kept: report.samples_kept,
         bytes_dropped: report.bytes_dropped,
     });
-    write_atomic(
-        &dir.join("session.json"),
-        &serde_json::to_vec_pretty(&meta)?,
-    )?;
+    write_atomic(&dir.join("session.json"), &serde_json::to_vec_pretty(&meta)?)?;
     append_event(
         dir,
         "recovered",

@@ -20,19 +20,14 @@ pub struct SessionInfo {
 
 impl SessionInfo {
     pub fn status_name(&self) -> &'static str {
-        if self.crashed {
-            "interrupted (not recovered)"
-        } else {
-            self.meta.status.name()
-        }
+        if self.crashed { "interrupted (not recovered)" } else { self.meta.status.name() }
     }
 }
 
 impl SessionStore {
     pub fn open(root: impl Into<PathBuf>) -> Result<Self> {
         let root = root.into();
-        create_private_dir_all(&root)
-            .with_context(|| format!("creating data folder {}", root.display()))?;
+        create_private_dir_all(&root).with_context(|| format!("creating data folder {}", root.display()))?;
         Ok(SessionStore { root })
     }
 
@@ -41,17 +36,9 @@ impl SessionStore {
     }
 
     /// Creates `<root>/<subject>/<date>_<n>` with the next free `n` and opens its writer.
-    pub fn create(
-        &self,
-        mut meta: SessionMeta,
-        date: &str,
-        policy: SyncPolicy,
-    ) -> Result<SessionWriter> {
+    pub fn create(&self, mut meta: SessionMeta, date: &str, policy: SyncPolicy) -> Result<SessionWriter> {
         if !super::is_valid_pseudonym(&meta.subject) {
-            bail!(
-                "subject `{}` is not a pseudonym (letters, digits, - or _)",
-                meta.subject
-            );
+            bail!("subject `{}` is not a pseudonym (letters, digits, - or _)", meta.subject);
         }
         let subject_dir = self.root.join(&meta.subject);
         if !subject_dir.exists() {
@@ -63,8 +50,7 @@ impl SessionStore {
             match create_private_dir(&dir) {
                 Ok(()) => {
                     let lock = create_private_file(&dir.join("session.lock"))?;
-                    lock.try_lock()
-                        .map_err(|e| anyhow::anyhow!("locking {}: {e:?}", dir.display()))?;
+                    lock.try_lock().map_err(|e| anyhow::anyhow!("locking {}: {e:?}", dir.display()))?;
                     meta.id = format!("{}/{date}_{n}", meta.subject);
                     meta.status = SessionStatus::Running;
                     return SessionWriter::create(dir, meta, lock, policy);
@@ -94,12 +80,7 @@ impl SessionStore {
                 }
             }
         }
-        out.sort_by(|a, b| {
-            b.meta
-                .started_at
-                .cmp(&a.meta.started_at)
-                .then(b.meta.id.cmp(&a.meta.id))
-        });
+        out.sort_by(|a, b| b.meta.started_at.cmp(&a.meta.started_at).then(b.meta.id.cmp(&a.meta.id)));
         Ok(out)
     }
 
@@ -110,16 +91,11 @@ impl SessionStore {
 
     pub fn load(dir: &Path) -> Result<SessionInfo> {
         let path = dir.join("session.json");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("reading {}", path.display()))?;
-        let meta: SessionMeta = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not a valid session file", path.display()))?;
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let meta: SessionMeta =
+            serde_json::from_str(&text).with_context(|| format!("{} is not a valid session file", path.display()))?;
         let crashed = meta.status == SessionStatus::Running && !is_locked(dir);
-        Ok(SessionInfo {
-            dir: dir.to_path_buf(),
-            meta,
-            crashed,
-        })
+        Ok(SessionInfo { dir: dir.to_path_buf(), meta, crashed })
     }
 }
 
@@ -139,10 +115,7 @@ fn next_index(subject_dir: &Path, date: &str) -> u32 {
         .map(|rd| {
             rd.flatten()
                 .filter_map(|e| {
-                    e.file_name()
-                        .to_str()
-                        .and_then(|n| n.strip_prefix(&prefix))
-                        .and_then(|n| n.parse::<u32>().ok())
+                    e.file_name().to_str().and_then(|n| n.strip_prefix(&prefix)).and_then(|n| n.parse::<u32>().ok())
                 })
                 .max()
                 .unwrap_or(0)
@@ -167,9 +140,6 @@ pub fn default_data_dir() -> PathBuf {
 pub fn rfc3339(unix_nanos: i128) -> String {
     time::OffsetDateTime::from_unix_timestamp_nanos(unix_nanos)
         .ok()
-        .and_then(|t| {
-            t.format(&time::format_description::well_known::Rfc3339)
-                .ok()
-        })
+        .and_then(|t| t.format(&time::format_description::well_known::Rfc3339).ok())
         .unwrap_or_default()
 }

@@ -25,36 +25,19 @@ fn meta(lib: &Library) -> SessionMeta {
 }
 
 fn row(label: u8, t: u64) -> SampleRow {
-    SampleRow {
-        label,
-        task: "relax",
-        t,
-        unix_nanos: 0,
-        motor_position: 0.0,
-        emg: [1.0; 8],
-    }
+    SampleRow { label, task: "relax", t, unix_nanos: 0, motor_position: 0.0, emg: [1.0; 8] }
 }
 
-const ID: RecordingId = RecordingId {
-    stage: 0,
-    condition: Condition::ArmOnTableMotorOff,
-    k: 1,
-};
+const ID: RecordingId = RecordingId { stage: 0, condition: Condition::ArmOnTableMotorOff, k: 1 };
 
 #[test]
 fn sessions_are_numbered_per_day_and_never_overwritten() {
     let lib = Library::load(None).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let store = SessionStore::open(dir.path()).unwrap();
-    let a = store
-        .create(meta(&lib), "2026-12-13", SyncPolicy::default())
-        .unwrap();
-    let b = store
-        .create(meta(&lib), "2026-12-13", SyncPolicy::default())
-        .unwrap();
-    let c = store
-        .create(meta(&lib), "2026-12-14", SyncPolicy::default())
-        .unwrap();
+    let a = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
+    let b = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
+    let c = store.create(meta(&lib), "2026-12-14", SyncPolicy::default()).unwrap();
     assert_eq!(a.meta().id, "S1/2026-12-13_1");
     assert_eq!(b.meta().id, "S1/2026-12-13_2");
     assert_eq!(c.meta().id, "S1/2026-12-14_1");
@@ -74,12 +57,7 @@ fn names_that_are_not_pseudonyms_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let mut m = meta(&lib);
     m.subject = "../../etc".into();
-    assert!(
-        SessionStore::open(dir.path())
-            .unwrap()
-            .create(m, "2026-12-13", SyncPolicy::default())
-            .is_err()
-    );
+    assert!(SessionStore::open(dir.path()).unwrap().create(m, "2026-12-13", SyncPolicy::default()).is_err());
 }
 
 #[test]
@@ -87,17 +65,12 @@ fn a_completed_recording_is_renamed_and_listed_with_its_label_counts() {
     let lib = Library::load(None).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let store = SessionStore::open(dir.path()).unwrap();
-    let mut w = store
-        .create(meta(&lib), "2026-12-13", SyncPolicy::default())
-        .unwrap();
+    let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
     w.begin_recording(ID, 1, true, 0).unwrap();
     for i in 0..10u64 {
         w.write_sample(&row((i % 3) as u8, i * 10_000_000)).unwrap();
     }
-    let e = w
-        .end_recording(RecordingOutcome::Completed, 100_000_000)
-        .unwrap()
-        .unwrap();
+    let e = w.end_recording(RecordingOutcome::Completed, 100_000_000).unwrap().unwrap();
     assert_eq!(
         (e.file.as_str(), e.samples, e.samples_per_label),
         ("recordings/arm-on-table_motor-off_1.csv", 10, [4, 3, 3])
@@ -108,24 +81,13 @@ fn a_completed_recording_is_renamed_and_listed_with_its_label_counts() {
     assert_eq!(fsutil::mode(&w.dir().join(&e.file)).unwrap(), 0o600);
     // A second attempt of the same recording that is discarded lands beside, not on top.
     w.begin_recording(ID, 2, true, 0).unwrap();
-    let d = w
-        .end_recording(RecordingOutcome::Discarded, 0)
-        .unwrap()
-        .unwrap();
-    assert_eq!(
-        d.file,
-        "recordings/discarded/arm-on-table_motor-off_1_attempt2.csv"
-    );
+    let d = w.end_recording(RecordingOutcome::Discarded, 0).unwrap().unwrap();
+    assert_eq!(d.file, "recordings/discarded/arm-on-table_motor-off_1_attempt2.csv");
     let dirpath = w.dir().to_path_buf();
-    let m = w
-        .close(SessionStatus::Completed, 0, "2026-12-13T10:05:00Z".into())
-        .unwrap();
+    let m = w.close(SessionStatus::Completed, 0, "2026-12-13T10:05:00Z".into()).unwrap();
     assert_eq!(m.recordings.len(), 2);
     let info = SessionStore::load(&dirpath).unwrap();
-    assert_eq!(
-        (info.meta.status, info.crashed),
-        (SessionStatus::Completed, false)
-    );
+    assert_eq!((info.meta.status, info.crashed), (SessionStatus::Completed, false));
 }
 
 #[test]
@@ -133,9 +95,7 @@ fn a_live_session_is_not_mistaken_for_a_crashed_one() {
     let lib = Library::load(None).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let store = SessionStore::open(dir.path()).unwrap();
-    let w = store
-        .create(meta(&lib), "2026-12-13", SyncPolicy::default())
-        .unwrap();
+    let w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
     let info = SessionStore::load(w.dir()).unwrap();
     assert!(!info.crashed, "its writer holds the lock");
     let err = recover(w.dir()).unwrap_err();
@@ -147,9 +107,7 @@ fn recovery_keeps_complete_rows_and_drops_a_half_written_one() {
     let lib = Library::load(None).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let store = SessionStore::open(dir.path()).unwrap();
-    let mut w = store
-        .create(meta(&lib), "2026-12-13", SyncPolicy::default())
-        .unwrap();
+    let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
     w.begin_recording(ID, 1, true, 0).unwrap();
     for i in 0..25u64 {
         w.write_sample(&row(1, i)).unwrap();
@@ -158,12 +116,7 @@ fn recovery_keeps_complete_rows_and_drops_a_half_written_one() {
     let session = w.dir().to_path_buf();
     drop(w); // the process "dies": the lock goes with it, session.json still says running
     let partial = session.join("recordings/arm-on-table_motor-off_1.csv.partial");
-    std::fs::OpenOptions::new()
-        .append(true)
-        .open(&partial)
-        .unwrap()
-        .write_all(b"1,0.25000,2026121")
-        .unwrap();
+    std::fs::OpenOptions::new().append(true).open(&partial).unwrap().write_all(b"1,0.25000,2026121").unwrap();
     std::fs::OpenOptions::new()
         .append(true)
         .open(session.join("events.jsonl"))
@@ -178,13 +131,9 @@ fn recovery_keeps_complete_rows_and_drops_a_half_written_one() {
     assert_eq!(report.samples_kept, 25);
     assert_eq!(report.bytes_dropped, 17 + 12);
     assert!(!partial.exists());
-    let csv =
-        std::fs::read_to_string(session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
+    let csv = std::fs::read_to_string(session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
     assert_eq!(csv.lines().count(), 26);
-    for line in std::fs::read_to_string(session.join("events.jsonl"))
-        .unwrap()
-        .lines()
-    {
+    for line in std::fs::read_to_string(session.join("events.jsonl")).unwrap().lines() {
         serde_json::from_str::<serde_json::Value>(line).expect("every event line is whole JSON");
     }
     let info = SessionStore::load(&session).unwrap();
@@ -193,10 +142,5 @@ fn recovery_keeps_complete_rows_and_drops_a_half_written_one() {
     let rec = info.meta.recovery.unwrap();
     assert_eq!((rec.samples_kept, rec.recordings.len()), (25, 1));
     assert_eq!(info.meta.recordings[0].outcome, EntryOutcome::Recovered);
-    assert!(
-        recover(&session)
-            .unwrap_err()
-            .to_string()
-            .contains("needs no recovery")
-    );
+    assert!(recover(&session).unwrap_err().to_string().contains("needs no recovery"));
 }

@@ -5,8 +5,7 @@
 //! renamed to `<stem>.csv`. A crash loses at most the rows written since the last sync.
 
 use super::fsutil::{
-    append_private_file, create_private_dir, create_private_file, rename_no_clobber, sync_dir,
-    write_atomic,
+    append_private_file, create_private_dir, create_private_file, rename_no_clobber, sync_dir, write_atomic,
 };
 use super::meta::{EntryOutcome, RecordingEntry, SessionMeta, SessionStatus};
 use crate::clock::{Nanos, as_secs};
@@ -30,9 +29,7 @@ pub struct SyncPolicy {
 
 impl Default for SyncPolicy {
     fn default() -> Self {
-        SyncPolicy {
-            interval: Duration::from_secs(1),
-        }
+        SyncPolicy { interval: Duration::from_secs(1) }
     }
 }
 
@@ -74,12 +71,7 @@ pub struct SessionWriter {
 
 impl SessionWriter {
     /// Creates the session's files in `dir` (which the store has just created, empty).
-    pub(super) fn create(
-        dir: PathBuf,
-        meta: SessionMeta,
-        lock: File,
-        policy: SyncPolicy,
-    ) -> Result<Self> {
+    pub(super) fn create(dir: PathBuf, meta: SessionMeta, lock: File, policy: SyncPolicy) -> Result<Self> {
         create_private_dir(&dir.join("recordings"))?;
         create_private_dir(&dir.join("models"))?;
         create_private_dir(&dir.join("reports"))?;
@@ -113,13 +105,7 @@ impl SessionWriter {
     }
 
     /// Appends one event: `{"t": seconds, "unix_ns": …, "event": kind, …fields}`.
-    pub fn log(
-        &mut self,
-        t: Nanos,
-        unix_nanos: i128,
-        kind: &str,
-        fields: serde_json::Value,
-    ) -> Result<()> {
+    pub fn log(&mut self, t: Nanos, unix_nanos: i128, kind: &str, fields: serde_json::Value) -> Result<()> {
         let mut obj = serde_json::Map::new();
         obj.insert("t".into(), serde_json::json!(as_secs(t)));
         obj.insert("unix_ns".into(), serde_json::json!(unix_nanos as i64));
@@ -132,24 +118,14 @@ impl SessionWriter {
         Ok(())
     }
 
-    pub fn begin_recording(
-        &mut self,
-        id: RecordingId,
-        attempt: u32,
-        training: bool,
-        t: Nanos,
-    ) -> Result<()> {
+    pub fn begin_recording(&mut self, id: RecordingId, attempt: u32, training: bool, t: Nanos) -> Result<()> {
         if self.recording.is_some() {
             anyhow::bail!("a recording is already open");
         }
-        let partial = self
-            .dir
-            .join("recordings")
-            .join(format!("{}.csv.partial", id.file_stem()));
+        let partial = self.dir.join("recordings").join(format!("{}.csv.partial", id.file_stem()));
         let mut out = BufWriter::with_capacity(
             64 * 1024,
-            create_private_file(&partial)
-                .with_context(|| format!("creating {}", partial.display()))?,
+            create_private_file(&partial).with_context(|| format!("creating {}", partial.display()))?,
         );
         writeln!(out, "{CSV_HEADER}")?;
         self.recording = Some(RecordingWriter {
@@ -173,9 +149,7 @@ impl SessionWriter {
     }
 
     pub fn write_sample(&mut self, row: &SampleRow) -> Result<()> {
-        let Some(rec) = self.recording.as_mut() else {
-            anyhow::bail!("no recording is open")
-        };
+        let Some(rec) = self.recording.as_mut() else { anyhow::bail!("no recording is open") };
         let elapsed = as_secs(row.t.saturating_sub(rec.started));
         let w = &mut rec.out;
         write!(
@@ -201,11 +175,7 @@ impl SessionWriter {
 
     /// Closes the open recording: completed ones become `<stem>.csv`, other attempts are kept
     /// under `recordings/discarded/`.
-    pub fn end_recording(
-        &mut self,
-        outcome: RecordingOutcome,
-        t: Nanos,
-    ) -> Result<Option<RecordingEntry>> {
+    pub fn end_recording(&mut self, outcome: RecordingOutcome, t: Nanos) -> Result<Option<RecordingEntry>> {
         let Some(mut rec) = self.recording.take() else {
             return Ok(None);
         };
@@ -225,11 +195,7 @@ impl SessionWriter {
         let target = rename_no_clobber(&rec.partial, &target)?;
         sync_dir(target.parent().unwrap_or(&recordings))?;
         let entry = RecordingEntry {
-            file: target
-                .strip_prefix(&self.dir)
-                .unwrap_or(&target)
-                .display()
-                .to_string(),
+            file: target.strip_prefix(&self.dir).unwrap_or(&target).display().to_string(),
             condition: rec.id.condition,
             k: rec.id.k,
             attempt: rec.attempt,
@@ -269,12 +235,7 @@ impl SessionWriter {
     }
 
     /// Ends the session: closes an open recording as aborted and writes the final status.
-    pub fn close(
-        mut self,
-        status: SessionStatus,
-        t: Nanos,
-        ended_at: String,
-    ) -> Result<SessionMeta> {
+    pub fn close(mut self, status: SessionStatus, t: Nanos, ended_at: String) -> Result<SessionMeta> {
         if self.recording.is_some() {
             self.end_recording(RecordingOutcome::Aborted, t)?;
         }

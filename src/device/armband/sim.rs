@@ -38,11 +38,7 @@ impl SimSubject {
     pub fn sample(&mut self, t: Nanos) -> [f32; CHANNELS] {
         let dt = as_secs(t.saturating_sub(self.last_t));
         self.last_t = t;
-        let intent = if t >= self.target.1 {
-            self.target.0
-        } else {
-            self.previous
-        };
+        let intent = if t >= self.target.1 { self.target.0 } else { self.previous };
         let goal = match intent {
             Intent::Relax => [0.0, 0.0],
             Intent::Open => [1.0, 0.0],
@@ -66,11 +62,7 @@ impl SimSubject {
 
 impl CueListener for SimSubject {
     fn on_cue(&mut self, intent: Intent, at: Nanos) {
-        self.previous = if self.last_t >= self.target.1 {
-            self.target.0
-        } else {
-            self.previous
-        };
+        self.previous = if self.last_t >= self.target.1 { self.target.0 } else { self.previous };
         self.target = (intent, at + secs(self.params.reaction_delay_s));
     }
 }
@@ -85,22 +77,13 @@ pub struct SimArmband {
 impl SimArmband {
     pub fn new(subject: Arc<Mutex<SimSubject>>, mode: EmgMode) -> Self {
         let period = NANOS_PER_SEC / mode.rate_hz() as u64;
-        SimArmband {
-            subject,
-            mode,
-            next: None,
-            period,
-        }
+        SimArmband { subject, mode, next: None, period }
     }
 }
 
 impl Armband for SimArmband {
     fn info(&self) -> ArmbandInfo {
-        ArmbandInfo {
-            name: "simulated armband".into(),
-            mode: self.mode,
-            rate_hz: self.mode.rate_hz(),
-        }
+        ArmbandInfo { name: "simulated armband".into(), mode: self.mode, rate_hz: self.mode.rate_hz() }
     }
 
     fn start(&mut self, now: Nanos) -> Result<(), DeviceError> {
@@ -121,11 +104,7 @@ impl Armband for SimArmband {
                 EmgMode::Scaled100hz | EmgMode::Rectified50hz => scaled,
                 // Raw int8: a zero-mean signal whose envelope follows the scaled level.
                 EmgMode::Raw200hz => scaled.map(|v| {
-                    let sign = if (t / self.period) % 2 == 0 {
-                        1.0
-                    } else {
-                        -1.0
-                    };
+                    let sign = if (t / self.period) % 2 == 0 { 1.0 } else { -1.0 };
                     (sign * v * 0.127).clamp(-128.0, 127.0).round()
                 }),
             };
@@ -147,10 +126,7 @@ mod tests {
     use super::*;
 
     fn band(seed: u64) -> (Arc<Mutex<SimSubject>>, SimArmband) {
-        let s = Arc::new(Mutex::new(SimSubject::new(
-            &SimSubjectParams::default(),
-            seed,
-        )));
+        let s = Arc::new(Mutex::new(SimSubject::new(&SimSubjectParams::default(), seed)));
         let b = SimArmband::new(s.clone(), EmgMode::Scaled100hz);
         (s, b)
     }
@@ -172,20 +148,9 @@ mod tests {
         let mut open = Vec::new();
         band.poll(secs(5.0), &mut open).unwrap();
         // Channel 2 carries the open pattern (220 above rest).
-        assert!(
-            mean(&early, 2) < 45.0,
-            "no response before the delay: {}",
-            mean(&early, 2)
-        );
-        assert!(
-            mean(&open[100..], 2) > 200.0,
-            "open raises the extensor channel: {}",
-            mean(&open[100..], 2)
-        );
-        assert!(
-            mean(&open[100..], 2) > 2.5 * mean(&open[100..], 5),
-            "far more than the flexor channel"
-        );
+        assert!(mean(&early, 2) < 45.0, "no response before the delay: {}", mean(&early, 2));
+        assert!(mean(&open[100..], 2) > 200.0, "open raises the extensor channel: {}", mean(&open[100..], 2));
+        assert!(mean(&open[100..], 2) > 2.5 * mean(&open[100..], 5), "far more than the flexor channel");
     }
 
     #[test]

@@ -79,11 +79,7 @@ impl Orthosis for SimOrthosis {
     fn set_motor_enabled(&mut self, enabled: bool, now: Nanos) -> Result<(), DeviceError> {
         self.integrate(now);
         self.enabled = enabled;
-        self.tendon = if enabled {
-            TendonState::Holding
-        } else {
-            TendonState::Stopped
-        };
+        self.tendon = if enabled { TendonState::Holding } else { TendonState::Stopped };
         Ok(())
     }
 
@@ -127,10 +123,7 @@ mod tests {
         o.command(MotorCommand::Open, secs(0.6)).unwrap();
         let s = o.poll(secs(2.0)).unwrap();
         assert_eq!((s.tendon, s.motor_enabled), (TendonState::Stopped, false));
-        assert!(
-            (s.motor_position - 0.5).abs() < 1e-6,
-            "does not move after stop"
-        );
+        assert!((s.motor_position - 0.5).abs() < 1e-6, "does not move after stop");
         o.set_motor_enabled(true, secs(2.0)).unwrap();
         o.command(MotorCommand::Open, secs(2.0)).unwrap();
         assert_eq!(o.poll(secs(3.0)).unwrap().tendon, TendonState::Open);

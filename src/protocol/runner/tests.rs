@@ -3,12 +3,7 @@ use crate::protocol::schema::BreakStage;
 
 const S: Nanos = crate::clock::NANOS_PER_SEC;
 
-fn collect(
-    conditions: Vec<Condition>,
-    recordings: u32,
-    prompt: PromptPolicy,
-    rest: f64,
-) -> CollectStage {
+fn collect(conditions: Vec<Condition>, recordings: u32, prompt: PromptPolicy, rest: f64) -> CollectStage {
     CollectStage {
         name: None,
         conditions,
@@ -25,20 +20,16 @@ fn collect(
 }
 
 fn protocol(stages: Vec<Stage>) -> Protocol {
-    Protocol {
-        description: "test".into(),
-        version: 1,
-        stages,
-    }
+    Protocol { description: "test".into(), version: 1, stages }
+}
+
+/// A runner over one collect stage.
+fn collecting(conditions: &[Condition], recordings: u32, prompt: PromptPolicy, rest: f64) -> Runner {
+    Runner::new(protocol(vec![Stage::Collect(collect(conditions.to_vec(), recordings, prompt, rest))]))
 }
 
 fn one_recording(condition: Condition) -> Runner {
-    Runner::new(protocol(vec![Stage::Collect(collect(
-        vec![condition],
-        1,
-        PromptPolicy::Never,
-        0.0,
-    ))]))
+    Runner::new(protocol(vec![Stage::Collect(collect(vec![condition], 1, PromptPolicy::Never, 0.0))]))
 }
 
 /// Steps the runner every 10 ms from `from` to `to`, collecting commands with their times.
@@ -54,13 +45,7 @@ fn run(r: &mut Runner, from: Nanos, to: Nanos) -> Vec<(Nanos, Command)> {
 
 fn cues(cmds: &[(Nanos, Command)]) -> Vec<(Nanos, Intent)> {
     cmds.iter()
-        .filter_map(|(t, c)| {
-            if let Command::Cue { intent, .. } = c {
-                Some((*t, *intent))
-            } else {
-                None
-            }
-        })
+        .filter_map(|(t, c)| if let Command::Cue { intent, .. } = c { Some((*t, *intent)) } else { None })
         .collect()
 }
 
@@ -75,29 +60,15 @@ fn a_recording_is_thirteen_cues_of_five_seconds_in_the_lab_order() {
     all.extend(run(&mut r, 0, 70 * S));
     let c = cues(&all);
     use Intent::*;
-    let expected = [
-        Relax, Open, Relax, Close, Relax, Open, Relax, Close, Relax, Open, Relax, Close, Relax,
-    ];
+    let expected = [Relax, Open, Relax, Close, Relax, Open, Relax, Close, Relax, Open, Relax, Close, Relax];
     assert_eq!(c.iter().map(|(_, i)| *i).collect::<Vec<_>>(), expected);
     for (k, (t, _)) in c.iter().enumerate() {
         assert_eq!(*t, k as u64 * 5 * S, "cue {k} starts on its 5 s boundary");
     }
-    let end = all
-        .iter()
-        .find(|(_, c)| matches!(c, Command::EndRecording { .. }))
-        .unwrap();
+    let end = all.iter().find(|(_, c)| matches!(c, Command::EndRecording { .. })).unwrap();
     assert_eq!(end.0, 65 * S);
-    assert!(matches!(
-        end.1,
-        Command::EndRecording {
-            outcome: RecordingOutcome::Completed,
-            ..
-        }
-    ));
-    assert!(matches!(
-        all.last().unwrap().1,
-        Command::Finished { aborted: false }
-    ));
+    assert!(matches!(end.1, Command::EndRecording { outcome: RecordingOutcome::Completed, .. }));
+    assert!(matches!(all.last().unwrap().1, Command::Finished { aborted: false }));
     assert!(r.is_finished());
 }
 
@@ -118,23 +89,12 @@ fn motor_on_commands_the_orthosis_one_second_after_open_and_close_never_on_relax
     let mut r = one_recording(Condition::ArmOnTableMotorOn);
     r.start(0);
     let all = run(&mut r, 0, 66 * S);
-    let motor: Vec<(Nanos, MotorCommand)> = all
-        .iter()
-        .filter_map(|(t, c)| {
-            if let Command::Motor(m) = c {
-                Some((*t, *m))
-            } else {
-                None
-            }
-        })
-        .collect();
+    let motor: Vec<(Nanos, MotorCommand)> =
+        all.iter().filter_map(|(t, c)| if let Command::Motor(m) = c { Some((*t, *m)) } else { None }).collect();
     assert_eq!(motor.len(), 6, "three opens and three closes: {motor:?}");
     for (t, m) in &motor {
         let cue_start = t - S;
-        let intent = cues(&all)
-            .into_iter()
-            .find(|(ct, _)| *ct == cue_start)
-            .map(|(_, i)| i);
+        let intent = cues(&all).into_iter().find(|(ct, _)| *ct == cue_start).map(|(_, i)| i);
         match m {
             MotorCommand::Open => assert_eq!(intent, Some(Intent::Open)),
             MotorCommand::Close => assert_eq!(intent, Some(Intent::Close)),
@@ -147,11 +107,7 @@ fn motor_on_commands_the_orthosis_one_second_after_open_and_close_never_on_relax
 fn motor_off_conditions_never_move_the_orthosis() {
     let mut r = one_recording(Condition::ArmOffTableMotorOff);
     r.start(0);
-    assert!(
-        !run(&mut r, 0, 70 * S)
-            .iter()
-            .any(|(_, c)| matches!(c, Command::Motor(_)))
-    );
+    assert!(!run(&mut r, 0, 70 * S).iter().any(|(_, c)| matches!(c, Command::Motor(_))));
 }
 
 #[test]
@@ -160,18 +116,8 @@ fn a_pending_motor_command_is_dropped_when_the_recording_is_redone() {
     r.start(0);
     run(&mut r, 0, 5 * S + S / 2); // open cue at 5 s; motor due at 6 s
     let redo = op(&mut r, OperatorAction::Redo, 5 * S + S / 2);
-    assert!(matches!(
-        redo[0],
-        Command::EndRecording {
-            outcome: RecordingOutcome::Discarded,
-            attempt: 1,
-            ..
-        }
-    ));
-    assert!(matches!(
-        redo[1],
-        Command::StartRecording { attempt: 2, .. }
-    ));
+    assert!(matches!(redo[0], Command::EndRecording { outcome: RecordingOutcome::Discarded, attempt: 1, .. }));
+    assert!(matches!(redo[1], Command::StartRecording { attempt: 2, .. }));
     let after = run(&mut r, 5 * S + S / 2, 7 * S);
     assert!(
         !after.iter().any(|(_, c)| matches!(c, Command::Motor(_))),
@@ -181,63 +127,32 @@ fn a_pending_motor_command_is_dropped_when_the_recording_is_redone() {
 
 #[test]
 fn prompts_wait_for_the_operator() {
-    let p = protocol(vec![Stage::Collect(collect(
-        vec![Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn],
-        1,
-        PromptPolicy::Condition,
-        0.0,
-    ))]);
-    let mut r = Runner::new(p);
+    let mut r =
+        collecting(&[Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn], 1, PromptPolicy::Condition, 0.0);
     let start = r.start(0);
     assert!(matches!(start.last(), Some(Command::Prompt { .. })));
-    assert!(
-        run(&mut r, 0, 100 * S).is_empty(),
-        "nothing happens until the operator continues"
-    );
+    assert!(run(&mut r, 0, 100 * S).is_empty(), "nothing happens until the operator continues");
     let go = op(&mut r, OperatorAction::Continue, 100 * S);
-    assert!(matches!(
-        go[0],
-        Command::StartRecording {
-            attempt: 1,
-            training: true,
-            ..
-        }
-    ));
+    assert!(matches!(go[0], Command::StartRecording { attempt: 1, training: true, .. }));
     let rest = run(&mut r, 100 * S, 166 * S);
-    assert!(rest.iter().any(|(t, c)| *t == 165 * S
-        && matches!(c, Command::Prompt { question } if question.contains("Condition 2/2"))));
+    assert!(
+        rest.iter()
+            .any(|(t, c)| *t == 165 * S
+                && matches!(c, Command::Prompt { question } if question.contains("Condition 2/2")))
+    );
 }
 
 #[test]
 fn recordings_of_one_condition_are_separated_by_the_rest() {
-    let p = protocol(vec![Stage::Collect(collect(
-        vec![Condition::ArmOnTableMotorOff],
-        2,
-        PromptPolicy::Never,
-        5.0,
-    ))]);
-    let mut r = Runner::new(p);
+    let mut r = collecting(&[Condition::ArmOnTableMotorOff], 2, PromptPolicy::Never, 5.0);
     r.start(0);
     let all = run(&mut r, 0, 140 * S);
-    let starts: Vec<Nanos> = all
-        .iter()
-        .filter(|(_, c)| matches!(c, Command::StartRecording { .. }))
-        .map(|(t, _)| *t)
-        .collect();
-    assert_eq!(
-        starts,
-        vec![70 * S],
-        "second recording starts after 65 s + 5 s rest (first started at 0)"
-    );
+    let starts: Vec<Nanos> =
+        all.iter().filter(|(_, c)| matches!(c, Command::StartRecording { .. })).map(|(t, _)| *t).collect();
+    assert_eq!(starts, vec![70 * S], "second recording starts after 65 s + 5 s rest (first started at 0)");
     let trainings: Vec<bool> = all
         .iter()
-        .filter_map(|(_, c)| {
-            if let Command::StartRecording { training, .. } = c {
-                Some(*training)
-            } else {
-                None
-            }
-        })
+        .filter_map(|(_, c)| if let Command::StartRecording { training, .. } = c { Some(*training) } else { None })
         .collect();
     assert_eq!(trainings, vec![false], "recording 2 is held out");
     assert!(r.is_finished());
@@ -252,61 +167,26 @@ fn pause_discards_the_attempt_and_resume_takes_the_recording_again() {
     assert_eq!(
         paused,
         vec![
-            Command::EndRecording {
-                id: r.plan[0].id,
-                attempt: 1,
-                outcome: RecordingOutcome::Discarded
-            },
+            Command::EndRecording { id: r.plan[0].id, attempt: 1, outcome: RecordingOutcome::Discarded },
             Command::Paused
         ]
     );
-    assert_eq!(
-        r.active_recording(),
-        None,
-        "no samples belong to a recording while paused"
-    );
-    assert!(
-        run(&mut r, 12 * S, 600 * S).is_empty(),
-        "a pause holds indefinitely"
-    );
+    assert_eq!(r.active_recording(), None, "no samples belong to a recording while paused");
+    assert!(run(&mut r, 12 * S, 600 * S).is_empty(), "a pause holds indefinitely");
     let resumed = op(&mut r, OperatorAction::Resume, 600 * S);
     assert!(matches!(resumed[0], Command::Resumed));
-    assert!(matches!(
-        resumed[1],
-        Command::StartRecording { attempt: 2, .. }
-    ));
-    assert!(matches!(
-        resumed[2],
-        Command::Cue {
-            index: 0,
-            intent: Intent::Relax,
-            ..
-        }
-    ));
+    assert!(matches!(resumed[1], Command::StartRecording { attempt: 2, .. }));
+    assert!(matches!(resumed[2], Command::Cue { index: 0, intent: Intent::Relax, .. }));
     let rest = run(&mut r, 600 * S, 666 * S);
     assert!(rest.iter().any(|(t, c)| *t == 665 * S
-        && matches!(
-            c,
-            Command::EndRecording {
-                outcome: RecordingOutcome::Completed,
-                attempt: 2,
-                ..
-            }
-        )));
+        && matches!(c, Command::EndRecording { outcome: RecordingOutcome::Completed, attempt: 2, .. })));
 }
 
 #[test]
 fn pausing_a_break_freezes_its_countdown() {
-    let p = protocol(vec![Stage::Break(BreakStage {
-        name: None,
-        seconds: 60.0,
-        message: Some("water".into()),
-    })]);
+    let p = protocol(vec![Stage::Break(BreakStage { name: None, seconds: 60.0, message: Some("water".into()) })]);
     let mut r = Runner::new(p);
-    assert!(matches!(
-        r.start(0)[1],
-        Command::BreakStarted { seconds: 60.0, .. }
-    ));
+    assert!(matches!(r.start(0)[1], Command::BreakStarted { seconds: 60.0, .. }));
     run(&mut r, 0, 20 * S);
     op(&mut r, OperatorAction::Pause, 20 * S);
     assert_eq!(r.view(30 * S).remaining_s, 40.0);
@@ -314,91 +194,42 @@ fn pausing_a_break_freezes_its_countdown() {
     assert!(!r.is_finished());
     assert!(run(&mut r, 100 * S, 139 * S).is_empty());
     let end = run(&mut r, 139 * S, 141 * S);
-    assert!(
-        end.iter()
-            .any(|(t, c)| *t == 140 * S && matches!(c, Command::Finished { aborted: false }))
-    );
+    assert!(end.iter().any(|(t, c)| *t == 140 * S && matches!(c, Command::Finished { aborted: false })));
 }
 
 #[test]
 fn continue_and_skip_end_a_break_early() {
     for action in [OperatorAction::Continue, OperatorAction::Skip] {
-        let p = protocol(vec![Stage::Break(BreakStage {
-            name: None,
-            seconds: 60.0,
-            message: None,
-        })]);
+        let p = protocol(vec![Stage::Break(BreakStage { name: None, seconds: 60.0, message: None })]);
         let mut r = Runner::new(p);
         r.start(0);
         let out = op(&mut r, action, 3 * S);
-        assert!(matches!(
-            out[..],
-            [
-                Command::StageFinished { index: 0 },
-                Command::Finished { aborted: false }
-            ]
-        ));
+        assert!(matches!(out[..], [Command::StageFinished { index: 0 }, Command::Finished { aborted: false }]));
     }
 }
 
 #[test]
 fn skip_moves_to_the_next_recording_and_counts_it_done() {
-    let p = protocol(vec![Stage::Collect(collect(
-        vec![Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn],
-        1,
-        PromptPolicy::Never,
-        0.0,
-    ))]);
-    let mut r = Runner::new(p);
+    let mut r = collecting(&[Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn], 1, PromptPolicy::Never, 0.0);
     r.start(0);
     let out = op(&mut r, OperatorAction::Skip, 7 * S);
     // The open cue at 5 s comes first: the action catches up with time before it applies.
-    assert!(matches!(
-        out[0],
-        Command::Cue {
-            intent: Intent::Open,
-            ..
-        }
-    ));
-    assert!(matches!(
-        out[1],
-        Command::EndRecording {
-            outcome: RecordingOutcome::Skipped,
-            ..
-        }
-    ));
+    assert!(matches!(out[0], Command::Cue { intent: Intent::Open, .. }));
+    assert!(matches!(out[1], Command::EndRecording { outcome: RecordingOutcome::Skipped, .. }));
     assert!(matches!(
         out[2],
-        Command::StartRecording {
-            id: RecordingId {
-                condition: Condition::ArmOnTableMotorOn,
-                ..
-            },
-            ..
-        }
+        Command::StartRecording { id: RecordingId { condition: Condition::ArmOnTableMotorOn, .. }, .. }
     ));
     assert_eq!(r.view(7 * S).recordings_done, 1);
 }
 
 #[test]
 fn skip_at_a_prompt_skips_the_announced_recording() {
-    let p = protocol(vec![Stage::Collect(collect(
-        vec![Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn],
-        1,
-        PromptPolicy::Recording,
-        0.0,
-    ))]);
-    let mut r = Runner::new(p);
+    let mut r =
+        collecting(&[Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn], 1, PromptPolicy::Recording, 0.0);
     r.start(0);
     let out = op(&mut r, OperatorAction::Skip, S);
-    assert!(matches!(
-        out[0],
-        Command::EndRecording {
-            attempt: 0,
-            outcome: RecordingOutcome::Skipped,
-            ..
-        }
-    ));
+    assert!(matches!(out[0], Command::EndRecording { attempt: 0, outcome: RecordingOutcome::Skipped, .. }));
     assert!(matches!(&out[1], Command::Prompt { question } if question.contains("Condition 2/2")));
 }
 
@@ -410,19 +241,10 @@ fn abort_ends_the_session_from_any_phase() {
     let out = op(&mut r, OperatorAction::Abort, 3 * S);
     assert!(matches!(
         out[..],
-        [
-            Command::EndRecording {
-                outcome: RecordingOutcome::Aborted,
-                ..
-            },
-            Command::Finished { aborted: true }
-        ]
+        [Command::EndRecording { outcome: RecordingOutcome::Aborted, .. }, Command::Finished { aborted: true }]
     ));
     assert!(r.is_finished());
-    assert!(
-        op(&mut r, OperatorAction::Continue, 4 * S).is_empty(),
-        "nothing restarts a finished session"
-    );
+    assert!(op(&mut r, OperatorAction::Continue, 4 * S).is_empty(), "nothing restarts a finished session");
     // Paused mid-recording: the attempt was already closed by the pause.
     let mut r = one_recording(Condition::ArmOnTableMotorOff);
     r.start(0);
@@ -430,63 +252,32 @@ fn abort_ends_the_session_from_any_phase() {
     let out = op(&mut r, OperatorAction::Abort, 4 * S);
     assert_eq!(out, vec![Command::Finished { aborted: true }]);
     // Prompt
-    let p = protocol(vec![Stage::Collect(collect(
-        vec![Condition::ArmOnTableMotorOff],
-        1,
-        PromptPolicy::Condition,
-        0.0,
-    ))]);
-    let mut r = Runner::new(p);
+    let mut r = collecting(&[Condition::ArmOnTableMotorOff], 1, PromptPolicy::Condition, 0.0);
     r.start(0);
-    assert_eq!(
-        op(&mut r, OperatorAction::Abort, S),
-        vec![Command::Finished { aborted: true }]
-    );
+    assert_eq!(op(&mut r, OperatorAction::Abort, S), vec![Command::Finished { aborted: true }]);
 }
 
 #[test]
 fn notes_are_accepted_in_every_phase() {
     let mut r = one_recording(Condition::ArmOnTableMotorOff);
-    assert_eq!(
-        op(&mut r, OperatorAction::Note("before".into()), 0),
-        vec![Command::Note("before".into())]
-    );
+    assert_eq!(op(&mut r, OperatorAction::Note("before".into()), 0), vec![Command::Note("before".into())]);
     r.start(0);
     let out = op(&mut r, OperatorAction::Note("tired".into()), 2 * S);
     assert_eq!(out, vec![Command::Note("tired".into())]);
-    assert_eq!(
-        r.active_recording().map(|id| id.k),
-        Some(1),
-        "a note does not disturb the recording"
-    );
+    assert_eq!(r.active_recording().map(|id| id.k), Some(1), "a note does not disturb the recording");
     op(&mut r, OperatorAction::Abort, 3 * S);
-    assert_eq!(
-        op(&mut r, OperatorAction::Note("after".into()), 4 * S),
-        vec![Command::Note("after".into())]
-    );
+    assert_eq!(op(&mut r, OperatorAction::Note("after".into()), 4 * S), vec![Command::Note("after".into())]);
 }
 
 #[test]
 fn actions_without_meaning_in_a_phase_are_ignored() {
     let mut r = one_recording(Condition::ArmOnTableMotorOff);
     r.start(0);
-    assert!(
-        op(&mut r, OperatorAction::Resume, S).is_empty(),
-        "resume while recording"
-    );
-    assert!(
-        op(&mut r, OperatorAction::Continue, S).is_empty(),
-        "continue while recording"
-    );
+    assert!(op(&mut r, OperatorAction::Resume, S).is_empty(), "resume while recording");
+    assert!(op(&mut r, OperatorAction::Continue, S).is_empty(), "continue while recording");
     op(&mut r, OperatorAction::Pause, 2 * S);
-    assert!(
-        op(&mut r, OperatorAction::Redo, 3 * S).is_empty(),
-        "redo while paused"
-    );
-    assert!(
-        op(&mut r, OperatorAction::Pause, 3 * S).is_empty(),
-        "pause while paused"
-    );
+    assert!(op(&mut r, OperatorAction::Redo, 3 * S).is_empty(), "redo while paused");
+    assert!(op(&mut r, OperatorAction::Pause, 3 * S).is_empty(), "pause while paused");
 }
 
 #[test]
@@ -500,29 +291,14 @@ fn an_operator_action_first_catches_up_with_time() {
         3,
         "cues 2 and 3, then cue 1 of the new attempt"
     );
-    assert!(out.iter().any(|c| matches!(
-        c,
-        Command::EndRecording {
-            outcome: RecordingOutcome::Discarded,
-            ..
-        }
-    )));
+    assert!(out.iter().any(|c| matches!(c, Command::EndRecording { outcome: RecordingOutcome::Discarded, .. })));
 }
 
 #[test]
 fn stages_run_in_order() {
     let p = protocol(vec![
-        Stage::Break(BreakStage {
-            name: Some("settle".into()),
-            seconds: 10.0,
-            message: None,
-        }),
-        Stage::Collect(collect(
-            vec![Condition::ArmOnTableMotorOff],
-            1,
-            PromptPolicy::Never,
-            0.0,
-        )),
+        Stage::Break(BreakStage { name: Some("settle".into()), seconds: 10.0, message: None }),
+        Stage::Collect(collect(vec![Condition::ArmOnTableMotorOff], 1, PromptPolicy::Never, 0.0)),
     ]);
     let mut r = Runner::new(p);
     r.start(0);
@@ -536,46 +312,19 @@ fn stages_run_in_order() {
             _ => None,
         })
         .collect();
-    assert_eq!(
-        kinds,
-        [
-            "end 0 @10",
-            "start collect @10",
-            "end 1 @75",
-            "finished @75"
-        ]
-    );
+    assert_eq!(kinds, ["end 0 @10", "start collect @10", "end 1 @75", "finished @75"]);
 }
 
 #[test]
 fn the_view_tells_where_the_session_is() {
-    let p = protocol(vec![Stage::Collect(collect(
-        vec![Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn],
-        2,
-        PromptPolicy::Never,
-        0.0,
-    ))]);
-    let mut r = Runner::new(p);
+    let mut r = collecting(&[Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn], 2, PromptPolicy::Never, 0.0);
     r.start(0);
     run(&mut r, 0, 65 * S + 22 * S);
     let v = r.view(65 * S + 22 * S);
-    assert_eq!(
-        (
-            v.recording.map(|id| id.k),
-            v.condition_index,
-            v.condition_count
-        ),
-        (Some(2), 0, 2)
-    );
-    assert_eq!(
-        (v.cue_index, v.cue, v.next_cue),
-        (4, Some(Intent::Relax), Some(Intent::Open))
-    );
+    assert_eq!((v.recording.map(|id| id.k), v.condition_index, v.condition_count), (Some(2), 0, 2));
+    assert_eq!((v.cue_index, v.cue, v.next_cue), (4, Some(Intent::Relax), Some(Intent::Open)));
     assert_eq!((v.round, v.rounds), (2, 3));
     assert!((v.remaining_s - 3.0).abs() < 1e-9);
     assert_eq!((v.recordings_done, v.recordings_total), (1, 4));
-    assert_eq!(
-        r.available_actions(),
-        vec!["pause", "redo", "skip", "abort", "note"]
-    );
+    assert_eq!(r.available_actions(), vec!["pause", "redo", "skip", "abort", "note"]);
 }
