@@ -23,18 +23,15 @@ fn main() {
 /// Writes `pub static NAME: &[(&str, &str, &str)]` = (name, path relative to the crate, text).
 fn embed(out: &mut String, name: &str, dir: &Path) {
     println!("cargo:rerun-if-changed={}", dir.display());
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect())
-        .unwrap_or_default();
+    let mut files: Vec<PathBuf> =
+        std::fs::read_dir(dir).map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect()).unwrap_or_default();
     files.retain(|p| p.extension().is_some_and(|e| e == "toml"));
     files.sort();
     writeln!(out, "pub static {name}: &[(&str, &str, &str)] = &[").unwrap();
     for path in files {
         println!("cargo:rerun-if-changed={}", path.display());
         let stem = path.file_stem().unwrap().to_string_lossy();
-        let rel = path
-            .strip_prefix(std::env::var("CARGO_MANIFEST_DIR").unwrap())
-            .unwrap();
+        let rel = path.strip_prefix(std::env::var("CARGO_MANIFEST_DIR").unwrap()).unwrap();
         writeln!(
             out,
             "    ({stem:?}, {:?}, include_str!({:?})),",
