@@ -144,6 +144,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
             init_logging(cli.log_file.as_deref(), &data_dir)?;
             let lib = load()?;
             let speed: Speed = args.speed.parse().map_err(anyhow::Error::msg)?;
+            if speed == Speed::Max {
+                anyhow::bail!("the console runs on the wall clock: use --speed realtime or a factor such as 10x");
+            }
             crate::app::run(crate::app::ConsoleOptions {
                 library: lib,
                 data_dir,

@@ -34,12 +34,7 @@ impl Sandbox {
         let home = root.path().join("home");
         std::fs::create_dir_all(&config).unwrap();
         std::fs::create_dir_all(&home).unwrap();
-        Sandbox {
-            root,
-            data,
-            config,
-            home,
-        }
+        Sandbox { root, data, config, home }
     }
 
     fn cmd(&self) -> Command {
@@ -69,16 +64,9 @@ impl Sandbox {
     /// Runs `headless --report json` and parses the report.
     fn headless(&self, protocol: &str, seed: u64, script: Option<&Path>) -> Report {
         let mut c = self.cmd();
-        c.args([
-            "headless",
-            "--protocol",
-            protocol,
-            "--subject",
-            "S1",
-            "--seed",
-        ])
-        .arg(seed.to_string())
-        .args(["--report", "json"]);
+        c.args(["headless", "--protocol", protocol, "--subject", "S1", "--seed"])
+            .arg(seed.to_string())
+            .args(["--report", "json"]);
         if let Some(s) = script {
             c.arg("--script").arg(s);
         }
@@ -116,9 +104,7 @@ struct LabelCounts {
 }
 
 fn fixture(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures")
-        .join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(rel)
 }
 
 fn stdout_of(c: &mut Command) -> String {
@@ -128,13 +114,10 @@ fn stdout_of(c: &mut Command) -> String {
 
 /// Header and rows of a recording CSV.
 fn read_csv(path: &Path) -> (String, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path)
-        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     let mut lines = text.lines();
     let header = lines.next().unwrap_or_default().to_owned();
-    let rows = lines
-        .map(|l| l.split(',').map(str::to_owned).collect())
-        .collect();
+    let rows = lines.map(|l| l.split(',').map(str::to_owned).collect()).collect();
     (header, rows)
 }
 
@@ -144,10 +127,7 @@ fn read_events(session: &Path) -> Vec<serde_json::Value> {
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
         .lines()
         .enumerate()
-        .map(|(i, l)| {
-            serde_json::from_str(l)
-                .unwrap_or_else(|e| panic!("events.jsonl line {}: {e}: {l}", i + 1))
-        })
+        .map(|(i, l)| serde_json::from_str(l).unwrap_or_else(|e| panic!("events.jsonl line {}: {e}: {l}", i + 1)))
         .collect()
 }
 
@@ -156,9 +136,7 @@ fn ev_str<'a>(e: &'a serde_json::Value, key: &str) -> &'a str {
 }
 
 fn ev_t(e: &serde_json::Value) -> f64 {
-    e.get("t")
-        .and_then(|v| v.as_f64())
-        .unwrap_or_else(|| panic!("event without a numeric `t`: {e}"))
+    e.get("t").and_then(|v| v.as_f64()).unwrap_or_else(|| panic!("event without a numeric `t`: {e}"))
 }
 
 /// The EMG columns (emg0..emg7) of a recording.
@@ -166,9 +144,7 @@ fn emg_columns(path: &Path) -> Vec<Vec<String>> {
     let (header, rows) = read_csv(path);
     let cols: Vec<&str> = header.split(',').collect();
     let first = cols.iter().position(|c| *c == "emg0").expect("emg0 column");
-    rows.into_iter()
-        .map(|r| r[first..first + 8].to_vec())
-        .collect()
+    rows.into_iter().map(|r| r[first..first + 8].to_vec()).collect()
 }
 
 /// Every file and folder below `dir`, recursively (not `dir` itself).
@@ -196,8 +172,7 @@ fn protocols_list_shows_the_builtin_protocols() {
     let out = stdout_of(sb.cmd().args(["protocols", "list"]));
     for name in ["four-conditions", "abbreviated", "complete"] {
         assert!(
-            out.lines()
-                .any(|l| l.split_whitespace().next() == Some(name) && l.contains("built-in")),
+            out.lines().any(|l| l.split_whitespace().next() == Some(name) && l.contains("built-in")),
             "`{name}` missing from protocols list:\n{out}"
         );
     }
@@ -234,60 +209,32 @@ fn protocols_validate_accepts_a_good_file() {
 fn assert_invalid(name: &str, line: usize, field: &str) -> String {
     let sb = Sandbox::new();
     let path = fixture(&format!("invalid/{name}"));
-    let out = sb
-        .cmd()
-        .args(["protocols", "validate"])
-        .arg(&path)
-        .assert()
-        .failure()
-        .get_output()
-        .clone();
+    let out = sb.cmd().args(["protocols", "validate"]).arg(&path).assert().failure().get_output().clone();
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     let location = format!("{}:{line}:", path.display());
-    assert!(
-        stderr.contains(&location),
-        "{name}: expected the location `{location}` in:\n{stderr}"
-    );
-    assert!(
-        stderr.contains(field),
-        "{name}: expected the field `{field}` to be named in:\n{stderr}"
-    );
-    assert!(
-        !String::from_utf8_lossy(&out.stdout).contains(": ok"),
-        "{name}: an invalid file was reported ok"
-    );
+    assert!(stderr.contains(&location), "{name}: expected the location `{location}` in:\n{stderr}");
+    assert!(stderr.contains(field), "{name}: expected the field `{field}` to be named in:\n{stderr}");
+    assert!(!String::from_utf8_lossy(&out.stdout).contains(": ok"), "{name}: an invalid file was reported ok");
     stderr
 }
 
 #[test]
 fn validate_rejects_a_typo_in_a_stage_field_with_a_hint() {
     let err = assert_invalid("typo_field.toml", 6, "cue_secnds");
-    assert!(
-        err.contains("field `cue_secnds`"),
-        "the typo is not named as the field:\n{err}"
-    );
-    assert!(
-        err.contains("did you mean `cue_seconds`?"),
-        "no suggestion for the typo:\n{err}"
-    );
+    assert!(err.contains("field `cue_secnds`"), "the typo is not named as the field:\n{err}");
+    assert!(err.contains("did you mean `cue_seconds`?"), "no suggestion for the typo:\n{err}");
 }
 
 #[test]
 fn validate_rejects_an_unknown_stage_type() {
     let err = assert_invalid("unknown_stage_type.toml", 8, "type");
-    assert!(
-        err.contains("warmup"),
-        "the bad stage type is not named:\n{err}"
-    );
+    assert!(err.contains("warmup"), "the bad stage type is not named:\n{err}");
 }
 
 #[test]
 fn validate_rejects_an_unknown_condition() {
     let err = assert_invalid("unknown_condition.toml", 5, "conditions");
-    assert!(
-        err.contains("arm-on-tabel/motor-on"),
-        "the bad condition is not named:\n{err}"
-    );
+    assert!(err.contains("arm-on-tabel/motor-on"), "the bad condition is not named:\n{err}");
 }
 
 #[test]
@@ -323,24 +270,15 @@ fn a_user_protocol_overrides_the_builtin_one_by_name() {
         .lines()
         .find(|l| l.split_whitespace().next() == Some("abbreviated"))
         .unwrap_or_else(|| panic!("abbreviated missing:\n{out}"));
-    assert!(
-        line.contains(&path.display().to_string()),
-        "origin is not the override's path: {line}"
-    );
+    assert!(line.contains(&path.display().to_string()), "origin is not the override's path: {line}");
     assert!(line.contains("lab override of abbreviated"), "{line}");
     assert_eq!(
-        out.lines()
-            .filter(|l| l.split_whitespace().next() == Some("abbreviated"))
-            .count(),
+        out.lines().filter(|l| l.split_whitespace().next() == Some("abbreviated")).count(),
         1,
         "the override must replace the built-in, not sit beside it:\n{out}"
     );
     // The others are still the built-in ones.
-    assert!(
-        out.lines()
-            .any(|l| l.starts_with("four-conditions") && l.contains("built-in")),
-        "{out}"
-    );
+    assert!(out.lines().any(|l| l.starts_with("four-conditions") && l.contains("built-in")), "{out}");
     sb.cmd()
         .args(["protocols", "show", "abbreviated"])
         .assert()
@@ -420,11 +358,7 @@ fn headless_four_conditions_writes_the_lab_format() {
         assert_eq!(r.outcome, "completed", "{r:?}");
         assert_eq!(r.samples, 6500, "{r:?}");
         assert_eq!(
-            (
-                r.samples_per_label.relax,
-                r.samples_per_label.open,
-                r.samples_per_label.close
-            ),
+            (r.samples_per_label.relax, r.samples_per_label.open, r.samples_per_label.close),
             (3500, 1500, 1500),
             "{r:?}"
         );
@@ -457,25 +391,15 @@ fn headless_four_conditions_writes_the_lab_format() {
         let order: Vec<u8> = runs.iter().map(|(g, _)| *g).collect();
         assert_eq!(order, labels, "{}: cue order", path.display());
         for (i, (_, n)) in runs.iter().enumerate() {
-            assert!(
-                n.abs_diff(500) <= 1,
-                "{}: cue {} has {n} rows, expected 500 ± 1",
-                path.display(),
-                i + 1
-            );
+            assert!(n.abs_diff(500) <= 1, "{}: cue {} has {n} rows, expected 500 ± 1", path.display(), i + 1);
         }
     }
     assert!(
-        !report
-            .session
-            .join("recordings")
-            .read_dir()
+        !report.session.join("recordings").read_dir().unwrap().any(|e| e
             .unwrap()
-            .any(|e| e
-                .unwrap()
-                .file_name()
-                .to_string_lossy()
-                .ends_with(".partial")),
+            .file_name()
+            .to_string_lossy()
+            .ends_with(".partial")),
         "a completed session left .partial files"
     );
 
@@ -491,17 +415,12 @@ fn headless_four_conditions_writes_the_lab_format() {
         }
         let stem = ev_str(&events[i], "recording").to_owned();
         let end = (i + 1..events.len())
-            .find(|&j| {
-                ev_str(&events[j], "event") == "recording-ended"
-                    && ev_str(&events[j], "recording") == stem
-            })
+            .find(|&j| ev_str(&events[j], "event") == "recording-ended" && ev_str(&events[j], "recording") == stem)
             .unwrap_or_else(|| panic!("recording {stem} never ended"));
         let segment = &events[i..=end];
+        i = end + 1;
         segments += 1;
-        let motors: Vec<&serde_json::Value> = segment
-            .iter()
-            .filter(|e| ev_str(e, "event") == "motor")
-            .collect();
+        let motors: Vec<&serde_json::Value> = segment.iter().filter(|e| ev_str(e, "event") == "motor").collect();
         if stem.contains("motor-on") {
             let mut commanded = 0;
             for (k, e) in segment.iter().enumerate() {
@@ -540,16 +459,9 @@ fn headless_four_conditions_writes_the_lab_format() {
                 }
             }
             assert_eq!(commanded, 6, "{stem}: open/close cues");
-            assert_eq!(
-                motors.len(),
-                commanded,
-                "{stem}: every motor event must come from an open/close cue"
-            );
+            assert_eq!(motors.len(), commanded, "{stem}: every motor event must come from an open/close cue");
         } else {
-            assert!(
-                motors.is_empty(),
-                "{stem}: motor-off recording has motor events: {motors:?}"
-            );
+            assert!(motors.is_empty(), "{stem}: motor-off recording has motor events: {motors:?}");
         }
     }
     assert_eq!(segments, 8, "recording-started/ended pairs in events.jsonl");
@@ -560,10 +472,7 @@ fn headless_report_counts_the_events_it_wrote() {
     let sb = Sandbox::new();
     let report = sb.headless("abbreviated", 1, None);
     let lines = read_events(&report.session).len() as u64;
-    assert_eq!(
-        report.events, lines,
-        "report.events must equal the number of lines in events.jsonl"
-    );
+    assert_eq!(report.events, lines, "report.events must equal the number of lines in events.jsonl");
 }
 
 #[test]
@@ -616,10 +525,7 @@ fn a_script_redoes_a_recording_and_saves_a_note() {
     assert_eq!(rows.len() as u64, d.samples);
 
     let events = read_events(&report.session);
-    let note = events
-        .iter()
-        .find(|e| ev_str(e, "event") == "note")
-        .expect("a note event in events.jsonl");
+    let note = events.iter().find(|e| ev_str(e, "event") == "note").expect("a note event in events.jsonl");
     assert_eq!(ev_str(note, "text"), "subject reports fatigue");
     assert!(ev_t(note) >= 400.0, "{note}");
 }
@@ -630,20 +536,10 @@ fn a_script_abort_keeps_everything_recorded() {
     let script = sb.write("abort.toml", "[[step]]\nat = 100.0\naction = \"abort\"\n");
     let report = sb.headless("four-conditions", 1, Some(&script));
     assert_eq!(report.status, "aborted");
+    assert!(report.recordings.len() < 8, "aborted at 100 s but {} recordings completed", report.recordings.len());
+    assert!(!report.recordings.is_empty(), "the first recording ends at 65 s");
     assert!(
-        report.recordings.len() < 8,
-        "aborted at 100 s but {} recordings completed",
-        report.recordings.len()
-    );
-    assert!(
-        !report.recordings.is_empty(),
-        "the first recording ends at 65 s"
-    );
-    assert!(
-        report
-            .other_attempts
-            .iter()
-            .any(|r| r.outcome == "aborted" && r.samples > 0),
+        report.other_attempts.iter().any(|r| r.outcome == "aborted" && r.samples > 0),
         "the recording running at 100 s is kept as aborted: {report:#?}"
     );
     for r in report.recordings.iter().chain(&report.other_attempts) {
@@ -653,29 +549,18 @@ fn a_script_abort_keeps_everything_recorded() {
         assert_eq!(header, CSV_HEADER);
         assert_eq!(rows.len() as u64, r.samples, "{}", r.file);
     }
-    let meta: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(report.session.join("session.json")).unwrap(),
-    )
-    .unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.session.join("session.json")).unwrap()).unwrap();
     assert_eq!(meta["status"], "aborted");
 }
 
 #[test]
 fn a_malformed_script_names_file_line_and_field() {
     let sb = Sandbox::new();
-    let script = sb.write(
-        "bad.toml",
-        "# a typo in a step\n[[step]]\nat = 1.0\nacton = \"abort\"\n",
-    );
+    let script = sb.write("bad.toml", "# a typo in a step\n[[step]]\nat = 1.0\nacton = \"abort\"\n");
     let out = sb
         .cmd()
-        .args([
-            "headless",
-            "--protocol",
-            "four-conditions",
-            "--subject",
-            "S1",
-        ])
+        .args(["headless", "--protocol", "four-conditions", "--subject", "S1"])
         .arg("--script")
         .arg(&script)
         .assert()
@@ -683,17 +568,11 @@ fn a_malformed_script_names_file_line_and_field() {
         .get_output()
         .clone();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        stderr.contains(&format!("{}:4:", script.display())),
-        "no file:line in:\n{stderr}"
-    );
+    assert!(stderr.contains(&format!("{}:4:", script.display())), "no file:line in:\n{stderr}");
     assert!(stderr.contains("acton"), "field not named:\n{stderr}");
     assert!(stderr.contains("did you mean `action`?"), "{stderr}");
     // A script that does not parse starts no session.
-    assert!(
-        !sb.data.join("S1").exists(),
-        "a session was created for a script that does not parse"
-    );
+    assert!(!sb.data.join("S1").exists(), "a session was created for a script that does not parse");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -703,28 +582,20 @@ fn a_malformed_script_names_file_line_and_field() {
 #[test]
 fn sessions_list_and_show_find_a_headless_session() {
     let sb = Sandbox::new();
-    sb.cmd()
-        .args(["sessions", "list"])
-        .assert()
-        .success()
-        .stdout(predicate::str::contains("no sessions"));
+    sb.cmd().args(["sessions", "list"]).assert().success().stdout(predicate::str::contains("no sessions"));
     let report = sb.headless("abbreviated", 1, None);
     let list = stdout_of(sb.cmd().args(["sessions", "list"]));
     let line = list
         .lines()
         .find(|l| l.starts_with(&report.session_id))
         .unwrap_or_else(|| panic!("{} missing from:\n{list}", report.session_id));
-    assert!(
-        line.contains("abbreviated") && line.contains("completed"),
-        "{line}"
-    );
+    assert!(line.contains("abbreviated") && line.contains("completed"), "{line}");
 
     let show = stdout_of(sb.cmd().args(["sessions", "show"]).arg(&report.session));
     assert!(show.contains(&report.session_id), "{show}");
     for r in &report.recordings {
         assert!(
-            show.lines()
-                .any(|l| l.starts_with(&r.file) && l.contains("completed")),
+            show.lines().any(|l| l.starts_with(&r.file) && l.contains("completed")),
             "{} missing from sessions show:\n{show}",
             r.file
         );
@@ -741,10 +612,7 @@ fn sessions_list_and_show_find_a_headless_session() {
 fn session_files_are_private() {
     let sb = Sandbox::new();
     // A redo so that recordings/discarded/ exists too.
-    let script = sb.write(
-        "redo.toml",
-        "[[step]]\nrecording = 1\ncue = 3\naction = \"redo\"\n",
-    );
+    let script = sb.write("redo.toml", "[[step]]\nrecording = 1\ncue = 3\naction = \"redo\"\n");
     let report = sb.headless("abbreviated", 1, Some(&script));
     assert!(report.session.join("recordings/discarded").is_dir());
     let mut all = vec![sb.data.clone()];

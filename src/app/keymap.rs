@@ -73,9 +73,12 @@ impl Keymap {
         None
     }
 
-    /// The key bound to `action` in `mode`, for the help bar.
+    /// The key bound to `action` in `mode` (or globally), for the help bar.
     pub fn key_for(&self, mode: Mode, action: &Action) -> Option<String> {
-        self.sections.get(mode.section())?.iter().find(|(_, a)| a == action).map(|(k, _)| k.clone())
+        [mode.section(), "global"]
+            .iter()
+            .filter_map(|s| self.sections.get(*s))
+            .find_map(|entries| entries.iter().find(|(_, a)| a == action).map(|(k, _)| k.clone()))
     }
 }
 
@@ -133,6 +136,13 @@ mod tests {
             Some(Action::Engine(EngineAction::Protocol(OperatorAction::Redo)))
         );
         assert_eq!(km.action(Mode::Home, KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)), Some(Action::Quit));
+        for mode in [Mode::Collect, Mode::Confirm, Mode::Finished] {
+            assert_eq!(
+                km.action(mode, key(KeyCode::Char(' '))),
+                Some(Action::Engine(EngineAction::EmergencyStop)),
+                "{mode:?}"
+            );
+        }
     }
 
     #[test]

@@ -305,10 +305,12 @@ impl App {
             self.home.message = Some("choose a subject, a protocol and a device profile first".into());
             return;
         };
-        let clock: crate::clock::SharedClock = match self.opts.speed {
-            Speed::Max => Arc::new(crate::clock::WallClock::with_speed(50.0)),
-            Speed::Wall(f) => Arc::new(crate::clock::WallClock::with_speed(f)),
+        // The console needs time to pass by itself; the CLI refuses `max` before getting here.
+        let factor = match self.opts.speed {
+            Speed::Wall(f) => f,
+            Speed::Max => 1.0,
         };
+        let clock: crate::clock::SharedClock = Arc::new(crate::clock::WallClock::with_speed(factor));
         let cfg = EngineConfig {
             protocol_name: protocol.name.clone(),
             protocol: protocol.value.clone(),

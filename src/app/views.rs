@@ -105,7 +105,8 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
         );
     }
     let op = |o| Action::Engine(EngineAction::Protocol(o));
-    let mut help = vec![hint(app, Mode::Collect, Action::Engine(EngineAction::EmergencyStop), "E-STOP")];
+    let estop = hint(app, mode, Action::Engine(EngineAction::EmergencyStop), "E-STOP");
+    let mut help = vec![estop.clone()];
     if mode == Mode::Collect {
         if snap.emergency_stop {
             help.push(hint(app, mode, Action::Engine(EngineAction::ReleaseEmergencyStop), "release E-STOP"));
@@ -123,9 +124,10 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
             });
         }
     } else if mode == Mode::Confirm {
-        help = vec![hint(app, mode, Action::Confirm, "abort session"), hint(app, mode, Action::Dismiss, "go on")];
+        help =
+            vec![estop, hint(app, mode, Action::Confirm, "abort session"), hint(app, mode, Action::Dismiss, "go on")];
     } else if mode == Mode::Finished {
-        help = vec![hint(app, mode, Action::Back, "back to home")];
+        help = vec![hint(app, mode, Action::Back, "back to home"), estop];
     }
     if note.is_some() {
         help = vec![Some(KeyHint::new("enter", "save note")), Some(KeyHint::new("esc", "cancel"))];

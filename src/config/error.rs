@@ -18,7 +18,9 @@ pub struct ConfigError {
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}:{}:{}: ", self.file, self.line, self.column)?;
-        if let Some(field) = &self.field {
+        if let Some(field) = &self.field
+            && !self.message.contains(&format!("`{field}`"))
+        {
             write!(f, "field `{field}`: ")?;
         }
         write!(f, "{}", self.message)?;
@@ -60,8 +62,21 @@ impl ConfigError {
     /// Turns a toml/serde error into one that names the field, even when serde only gave the
     /// span of the enclosing table (as it does inside internally tagged enums).
     pub fn from_toml(file: &str, text: &str, err: &toml::de::Error, known_fields: &[&str]) -> Self {
+        Self::from_toml_in(file, text, err, known_fields, None)
+    }
+
+    /// As [`from_toml`](Self::from_toml), when the caller knows which table (`region`, a byte
+    /// range of `text`) the error is in: serde reports errors inside internally tagged enums with
+    /// the span of the whole array, so the caller finds the failing element itself.
+    pub fn from_toml_in(
+        file: &str,
+        text: &str,
+        err: &toml::de::Error,
+        known_fields: &[&str],
+        region: Option<Range<usize>>,
+    ) -> Self {
         let message = err.message().trim().to_owned();
-        let span = err.span().unwrap_or(0..0);
+        let span = region.unwrap_or_else(|| err.span().unwrap_or(0..0));
         let named = backticked_after(&message, "unknown field")
             .or_else(|| backticked_after(&message, "missing field"))
             .or_else(|| backticked_after(&message, "duplicate key"));
@@ -73,7 +88,7 @@ impl ConfigError {
             if let Some(pos) = find_key(text, span.clone(), name) {
                 offset = pos;
             }
-        } else if let Some(pos) = find_value(text, span.start, &message) {
+        } else if let Some(pos) = find_value(text, span.clone(), &message) {
             // Inside internally tagged enums serde reports the whole table: point at the value.
             offset = pos;
             field = key_at(text, offset);
@@ -127,7 +142,8 @@ fn find_key(text: &str, range: Range<usize>, key: &str) -> Option<usize> {
 
 /// Finds the bad value a serde message quotes (`unknown variant `x``, `invalid type: string "x"`,
 /// `invalid type: integer `3``) in the table that starts at `from`.
-fn find_value(text: &str, from: usize, message: &str) -> Option<usize> {
+fn find_value(text: &str, region: Range<usize>, message: &str) -> Option<usize> {
+    let from = region.start;
     let needle = if let Some(v) = backticked_after(message, "unknown variant") {
         format!("\"{v}\"")
     } else if let Some(rest) = message.strip_prefix("invalid type: string \"") {
@@ -145,6 +161,9 @@ fn find_value(text: &str, from: usize, message: &str) -> Option<usize> {
         offset += line.len();
         if start + line.len() <= from {
             continue;
+        }
+        if start >= region.end.max(from + 1) {
+            break;
         }
         let trimmed = line.trim_start();
         if in_table && trimmed.starts_with('[') && !trimmed.starts_with("[\"") {
@@ -195,23 +214,32 @@ fn edit_distance(a: &str, b: &str) -> usize {
     prev[b.len()]
 }
 
-/// Byte offset of the `index`-th `[[table]]` header and of `key` inside it, for errors found
-/// after parsing (semantic checks).
-pub fn locate_in_array_table(text: &str, table: &str, index: usize, key: &str) -> usize {
+/// Byte range of the `index`-th `[[table]]`: from its header to the next table header.
+pub fn array_table_region(text: &str, table: &str, index: usize) -> Option<Range<usize>> {
     let header = format!("[[{table}]]");
     let mut starts = Vec::new();
+    let mut any_header = Vec::new();
     let mut offset = 0;
     for line in text.split_inclusive('\n') {
-        if line.trim_start().starts_with(&header) {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with(&header) {
             starts.push(offset);
+        }
+        if trimmed.starts_with('[') {
+            any_header.push(offset);
         }
         offset += line.len();
     }
-    let Some(&start) = starts.get(index) else {
-        return 0;
-    };
-    let end = starts.get(index + 1).copied().unwrap_or(text.len());
-    find_key(text, start..end, key).filter(|p| *p < end).unwrap_or(start)
+    let start = *starts.get(index)?;
+    let end = any_header.into_iter().find(|h| *h > start).unwrap_or(text.len());
+    Some(start..end)
+}
+
+/// Byte offset of `key` inside the `index`-th `[[table]]` (or of its header), for errors found
+/// after parsing (semantic checks).
+pub fn locate_in_array_table(text: &str, table: &str, index: usize, key: &str) -> usize {
+    let Some(region) = array_table_region(text, table, index) else { return 0 };
+    find_key(text, region.clone(), key).filter(|p| *p < region.end).unwrap_or(region.start)
 }
 
 #[cfg(test)]

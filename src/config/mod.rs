@@ -4,8 +4,8 @@
 mod error;
 pub mod profile;
 
-use error::locate_in_array_table;
 pub use error::{ConfigError, closest, line_col};
+use error::{array_table_region, locate_in_array_table};
 
 /// Offset of `key` in the `index`-th `[[step]]` of a headless script.
 pub fn locate_step(text: &str, index: usize, key: &str) -> usize {
@@ -91,8 +91,23 @@ impl Definition for Protocol {
         "seconds",
         "message",
     ];
+    fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
+        let protocol: Protocol = toml::from_str(text).map_err(|e| match failing_stage(text) {
+            // Errors inside a stage are reported at that stage, and say which one it is.
+            Some((i, kind)) => {
+                let region = array_table_region(text, "stages", i);
+                let mut err = ConfigError::from_toml_in(file, text, &e, Self::FIELDS, region);
+                err.message = format!("stage {} ({kind}): {}", i + 1, err.message);
+                err
+            }
+            None => ConfigError::from_toml(file, text, &e, Self::FIELDS),
+        })?;
+        protocol.check(file, text)?;
+        Ok(protocol)
+    }
+
     fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
-        Protocol::check(self).map_err(|(stage, field, message)| {
+        self.validate().map_err(|(stage, field, message)| {
             let offset = stage.map(|i| locate_in_array_table(text, "stages", i, field)).unwrap_or(0);
             let message = match stage {
                 Some(i) => format!("stage {} ({}): {message}", i + 1, self.stages[i].kind()),
@@ -101,6 +116,16 @@ impl Definition for Protocol {
             ConfigError::at(file, text, offset, Some(field.to_owned()), message)
         })
     }
+}
+
+/// The first `[[stages]]` entry that does not deserialise on its own, with its `type`.
+fn failing_stage(text: &str) -> Option<(usize, String)> {
+    let table: toml::Table = toml::from_str(text).ok()?;
+    let stages = table.get("stages")?.as_array()?;
+    stages.iter().enumerate().find_map(|(i, stage)| {
+        let kind = stage.get("type").and_then(|t| t.as_str()).unwrap_or("?").to_owned();
+        stage.clone().try_into::<crate::protocol::Stage>().is_err().then_some((i, kind))
+    })
 }
 
 impl Library {
@@ -228,7 +253,7 @@ mod tests {
         let err = Protocol::parse("mine.toml", text).unwrap_err();
         assert_eq!((err.file.as_str(), err.line, err.field.as_deref()), ("mine.toml", 6, Some("cue_secnds")));
         assert_eq!(err.hint.as_deref(), Some("did you mean `cue_seconds`?"));
-        assert!(err.to_string().starts_with("mine.toml:6:1: field `cue_secnds`: unknown field"), "{err}");
+        assert!(err.to_string().starts_with("mine.toml:6:1: stage 1 (collect): unknown field `cue_secnds`"), "{err}");
     }
 
     #[test]
@@ -247,6 +272,22 @@ mod tests {
         let text = "description = \"x\"\n[[stages]]\ntype = \"break\"\nseconds = true\n";
         let err = Protocol::parse("p.toml", text).unwrap_err();
         assert_eq!((err.line, err.field.as_deref()), (4, Some("seconds")), "{err}");
+    }
+
+    #[test]
+    fn an_error_in_a_later_stage_points_into_that_stage() {
+        let head = "description = \"x\"\n[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-table/motor-off\"]\nrounds = 2\n";
+        // A missing field: the header of the stage that lacks it.
+        let err =
+            Protocol::parse("p.toml", &format!("{head}[[stages]]\ntype = \"collect\"\nrounds = 3\n")).unwrap_err();
+        assert_eq!((err.line, err.field.as_deref()), (6, Some("conditions")), "{err}");
+        assert!(err.message.starts_with("stage 2 (collect): missing field"), "{err}");
+        // A bad value that also appears, valid, in an earlier stage.
+        let text = format!(
+            "{head}[[stages]]\ntype = \"collect\"\nconditions = [\"arm-on-table/motor-off\"]\nrounds = \"2\"\n"
+        );
+        let err = Protocol::parse("p.toml", &text).unwrap_err();
+        assert_eq!((err.line, err.field.as_deref()), (9, Some("rounds")), "{err}");
     }
 
     #[test]

@@ -134,7 +134,7 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
             engine.handle(EngineAction::Protocol(OperatorAction::Abort))?;
         }
     }
-    let events = engine.events_logged() + 1; // + the session-finished line written by finish
+    let events = engine.events_logged();
     let motor_commands = engine.motor_commands();
     let alarms = engine.alarms().to_vec();
     let virtual_s = engine.elapsed_s();

@@ -190,7 +190,7 @@ fn standard_round() -> Vec<Intent> {
 
 impl Protocol {
     /// Checks what serde cannot: returns `(stage index, field, message)` for the first problem.
-    pub fn check(&self) -> Result<(), (Option<usize>, &'static str, String)> {
+    pub fn validate(&self) -> Result<(), (Option<usize>, &'static str, String)> {
         if self.stages.is_empty() {
             return Err((None, "stages", "a protocol needs at least one stage".into()));
         }

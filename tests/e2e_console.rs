@@ -1,0 +1,220 @@
+//! End to end: the real console under a pseudo-terminal, driven by keys, read back through a
+//! terminal emulator (vt100). Starts a session with the default selections, waits for the first
+//! cue, aborts, goes home and quits.
+
+use portable_pty::{CommandBuilder, PtySize, native_pty_system};
+use std::io::{Read, Write};
+use std::num::NonZeroU16;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::time::{Duration, Instant};
+
+const ROWS: u16 = 30;
+const COLS: u16 = 100;
+/// Longest wait for any one screen.
+const STEP_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// The child's terminal as an emulator sees it.
+struct Screen {
+    parser: vt100::Parser,
+    rx: Receiver<Vec<u8>>,
+    /// The child closed its side of the terminal (it exited).
+    closed: bool,
+    /// Every key sent so far, for failure messages.
+    keys: Vec<String>,
+}
+
+impl Screen {
+    fn contents(&self) -> String {
+        self.parser.screen().contents()
+    }
+
+    /// Feeds what arrived until `deadline`; false on timeout. Never sleeps: blocks on the
+    /// channel, so it wakes as soon as the child writes.
+    fn pump(&mut self, deadline: Instant) -> bool {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match self.rx.recv_timeout(left) {
+            Ok(bytes) => {
+                self.parser.process(&bytes);
+                // Take whatever else is already queued before looking at the screen again.
+                while let Ok(more) = self.rx.try_recv() {
+                    self.parser.process(&more);
+                }
+                true
+            }
+            Err(RecvTimeoutError::Timeout) => false,
+            Err(RecvTimeoutError::Disconnected) => {
+                self.closed = true;
+                false
+            }
+        }
+    }
+
+    /// Waits until `done(contents)` holds; panics with the screen on timeout or exit.
+    fn wait_for(&mut self, what: &str, done: impl Fn(&str) -> bool) -> String {
+        let deadline = Instant::now() + STEP_TIMEOUT;
+        loop {
+            let text = self.contents();
+            if done(&text) {
+                return text;
+            }
+            if self.closed {
+                self.fail(&format!("the console exited while waiting for {what}"));
+            }
+            if !self.pump(deadline) && !self.closed {
+                self.fail(&format!("timed out after {STEP_TIMEOUT:?} waiting for {what}"));
+            }
+        }
+    }
+
+    fn fail(&self, why: &str) -> ! {
+        panic!(
+            "{why}\nkeys sent so far: {:?}\n--- screen ({COLS}x{ROWS}) ---\n{}\n--- end of screen ---",
+            self.keys,
+            self.contents()
+        );
+    }
+}
+
+/// The `N` of the progress panel's `cue  N/M` line, if the panel is on screen.
+fn cue_number(screen: &str) -> Option<usize> {
+    screen.lines().find_map(|line| {
+        let rest = line.split("cue ").nth(1)?;
+        let (n, m) = rest.trim_start().split_whitespace().next()?.split_once('/')?;
+        let m: usize = m.trim_end_matches(|c: char| !c.is_ascii_digit()).parse().ok()?;
+        (m > 0).then_some(())?;
+        n.parse().ok()
+    })
+}
+
+fn files_below(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(read) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in read.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            files_below(&p, out);
+        } else {
+            out.push(p);
+        }
+    }
+}
+
+#[test]
+fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let config = tmp.path().join("config");
+    let home = tmp.path().join("home");
+    std::fs::create_dir_all(&config).unwrap();
+    std::fs::create_dir_all(&home).unwrap();
+
+    let pty = native_pty_system();
+    let pair = pty.openpty(PtySize { rows: ROWS, cols: COLS, pixel_width: 0, pixel_height: 0 }).expect("open a pty");
+    let mut cmd = CommandBuilder::new(env!("CARGO_BIN_EXE_orthotact"));
+    cmd.arg("--data-dir");
+    cmd.arg(&data);
+    cmd.arg("--config-dir");
+    cmd.arg(&config);
+    cmd.args(["console", "--speed", "20x"]);
+    cmd.cwd(tmp.path());
+    cmd.env("TERM", "xterm-256color");
+    cmd.env("HOME", &home);
+    for var in ["ORTHOTACT_DATA", "ORTHOTACT_CONFIG", "ORTHOTACT_LOG", "XDG_CONFIG_HOME", "XDG_DATA_HOME"] {
+        cmd.env_remove(var);
+    }
+    let mut child = pair.slave.spawn_command(cmd).expect("spawn the console");
+    // Only the child holds the slave now, so the reader sees EOF when it exits.
+    drop(pair.slave);
+
+    let mut reader = pair.master.try_clone_reader().unwrap();
+    let mut writer = pair.master.take_writer().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let mut buf = [0u8; 16 * 1024];
+        loop {
+            match reader.read(&mut buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => {
+                    if tx.send(buf[..n].to_vec()).is_err() {
+                        break;
+                    }
+                }
+            }
+        }
+    });
+    let mut screen = Screen {
+        parser: vt100::Parser::new(NonZeroU16::new(ROWS).unwrap(), NonZeroU16::new(COLS).unwrap(), 0),
+        rx,
+        closed: false,
+        keys: Vec::new(),
+    };
+    let mut press = |screen: &mut Screen, key: &str| {
+        screen.keys.push(key.escape_debug().to_string());
+        writer.write_all(key.as_bytes()).unwrap();
+        writer.flush().unwrap();
+    };
+
+    // Home: the default selections are S1, four-conditions, sim.
+    screen
+        .wait_for("the home screen", |s| s.contains("Subjects") && s.contains("four-conditions") && s.contains("sim"));
+    press(&mut screen, "\r");
+
+    // The first condition's prompt.
+    screen.wait_for("the prompt of the first condition", |s| s.contains("Condition 1/4"));
+    press(&mut screen, "\r");
+
+    // The first cue: RELAX is drawn in block letters; the progress panel and "up next" are text.
+    let shown = screen.wait_for("the first cue", |s| cue_number(s).is_some_and(|n| n >= 1) && s.contains("up next:"));
+    // The default selections: subject S1, four-conditions, whose first condition is this one.
+    assert!(shown.contains("S1") && shown.contains("four-conditions"), "{shown}");
+    assert!(shown.contains("arm-on-table/motor-off"), "{shown}");
+
+    press(&mut screen, "a");
+    screen.wait_for("the abort confirmation", |s| s.contains("Abort the session?"));
+    press(&mut screen, "y");
+    screen.wait_for("the finished summary", |s| s.contains("ABORTED") || s.contains("recordings saved"));
+
+    press(&mut screen, "q");
+    screen.wait_for("the home screen after the session", |s| s.contains("Subjects") && s.contains("aborted"));
+    press(&mut screen, "q");
+
+    // Wait for the child to close the terminal, then for its exit status.
+    let deadline = Instant::now() + STEP_TIMEOUT;
+    while !screen.closed {
+        if !screen.pump(deadline) && !screen.closed {
+            let _ = child.kill();
+            screen.fail("the console did not exit after `q`");
+        }
+    }
+    let status = child.wait().expect("wait for the console");
+    assert!(status.success(), "the console exited with {status:?}\n{}", screen.contents());
+
+    // The session is on disk with what was recorded before the abort.
+    let subject = data.join("S1");
+    let sessions: Vec<PathBuf> = std::fs::read_dir(&subject)
+        .unwrap_or_else(|e| panic!("no {}: {e}", subject.display()))
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.join("session.json").is_file())
+        .collect();
+    assert_eq!(sessions.len(), 1, "{sessions:?}");
+    let session = &sessions[0];
+    let recordings = session.join("recordings");
+    assert!(recordings.is_dir(), "{} missing", recordings.display());
+    let mut files = Vec::new();
+    files_below(&recordings, &mut files);
+    assert!(
+        files.iter().any(|f| f.extension().is_some_and(|e| e == "csv")),
+        "no recording file under {}: {files:?}",
+        recordings.display()
+    );
+    assert!(
+        !files.iter().any(|f| f.to_string_lossy().ends_with(".partial")),
+        "a .partial file was left behind: {files:?}"
+    );
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap()).unwrap();
+    assert_eq!(meta["status"], "aborted", "{meta}");
+}
