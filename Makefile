@@ -10,8 +10,10 @@ bootstrap:
 run: bootstrap
 	@$(ENV) cargo run --quiet --bin orthotact -- $(ARGS)
 
+# --all-targets also runs each benchmark once (criterion's test mode) so they cannot rot.
 test: bootstrap
-	@$(ENV) cargo test --workspace
+	@$(ENV) cargo test --workspace --all-targets
+	@$(ENV) cargo test --workspace --doc
 
 build: bootstrap
 	@$(ENV) cargo build --release --bin orthotact
