@@ -89,5 +89,11 @@ fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
         serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap()).unwrap();
     assert_eq!(meta["status"], "interrupted");
     assert_eq!(meta["recovery"]["samples_kept"].as_u64().unwrap(), rows.len() as u64);
+    // What the recording was is taken from its recording-started event.
+    let entry = &meta["recordings"][0];
+    assert_eq!(
+        (entry["outcome"].as_str(), entry["training"].as_bool(), entry["attempt"].as_u64()),
+        (Some("recovered"), Some(true), Some(1))
+    );
     assert!(!session.join("recordings/arm-on-table_motor-off_1.csv.partial").exists());
 }

@@ -29,7 +29,6 @@ pub struct Rig {
     pub orthosis: Box<dyn orthosis::Orthosis>,
     /// The simulated subject, when the armband is simulated.
     pub subject: Option<Arc<Mutex<dyn CueListener>>>,
-    pub heartbeat_timeout_ms: u64,
 }
 
 impl Rig {
@@ -45,7 +44,7 @@ impl Rig {
         let orthosis: Box<dyn orthosis::Orthosis> = match devices.orthosis.kind {
             OrthosisKind::Sim => Box::new(orthosis::sim::SimOrthosis::new(devices.orthosis.travel_seconds)),
         };
-        Rig { armband, orthosis, subject: listener, heartbeat_timeout_ms: devices.orthosis.heartbeat_timeout_ms }
+        Rig { armband, orthosis, subject: listener }
     }
 
     pub fn cue(&mut self, intent: Intent, at: Nanos) {

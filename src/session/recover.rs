@@ -49,17 +49,19 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         let stem = name.trim_end_matches(".csv");
         let (slug, k) = stem.rsplit_once('_').unwrap_or((stem, "0"));
         let samples = per_label.iter().sum();
+        let started = last_start(dir, stem);
+        let started_s = started.as_ref().map(|s| s.t).unwrap_or(0.0);
         let entry = RecordingEntry {
             file: target.strip_prefix(dir).unwrap_or(&target).display().to_string(),
             condition: Condition::from_slug(slug).unwrap_or(Condition::ArmOnTableMotorOff),
             k: k.parse().unwrap_or(0),
-            attempt: 0,
-            training: false,
+            attempt: started.as_ref().map(|s| s.attempt).unwrap_or(0),
+            training: started.as_ref().is_some_and(|s| s.training),
             outcome: EntryOutcome::Recovered,
             samples,
             samples_per_label: per_label,
-            started_s: 0.0,
-            ended_s: last_t,
+            started_s,
+            ended_s: started_s + last_t,
         };
         report.samples_kept += samples;
         report.bytes_dropped += dropped as u64;
@@ -92,6 +94,23 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         serde_json::json!({"samples_kept": report.samples_kept, "bytes_dropped": report.bytes_dropped}),
     )?;
     Ok(report)
+}
+
+/// What the `recording-started` event of the last attempt of `stem` said.
+#[derive(serde::Deserialize)]
+struct Started {
+    t: f64,
+    attempt: u32,
+    training: bool,
+}
+
+fn last_start(dir: &Path, stem: &str) -> Option<Started> {
+    let text = std::fs::read_to_string(dir.join("events.jsonl")).ok()?;
+    text.lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["event"] == "recording-started" && v["recording"] == stem)
+        .last()
+        .and_then(|v| serde_json::from_value(v).ok())
 }
 
 /// Length of the prefix made of the header and complete, well-formed rows; samples per label;
