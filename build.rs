@@ -8,6 +8,8 @@ fn main() {
     // (it declares `links = "tch"`), which is why orthotact lists torch-sys itself.
     if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
         println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
+        // `learn` loads the CUDA backend from here at run time (see learn::default_device).
+        println!("cargo:rustc-env=ORTHOTACT_LIBTORCH_LIB={lib}");
     }
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
     let mut out = String::new();

@@ -2,7 +2,46 @@
 
 pub mod mlp;
 
+use std::path::Path;
+use std::sync::OnceLock;
+
 /// The device models train on: CUDA when available, CPU otherwise.
 pub fn default_device() -> tch::Device {
+    load_cuda_backend();
     tch::Device::cuda_if_available()
+}
+
+/// libtorch's CUDA backend (`libtorch_cuda.so`) is a library nothing references by symbol, so the
+/// linker's `--as-needed` drops it and CUDA would always look absent. It is loaded on first use
+/// instead of at start-up, so commands that train nothing do not map gigabytes of CUDA libraries.
+/// Returns whether the backend is loaded (false with a CPU-only libtorch).
+pub fn load_cuda_backend() -> bool {
+    static LOADED: OnceLock<bool> = OnceLock::new();
+    *LOADED.get_or_init(|| {
+        let path = Path::new(env!("ORTHOTACT_LIBTORCH_LIB")).join("libtorch_cuda.so");
+        if !path.exists() {
+            return false;
+        }
+        let Ok(c_path) = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()) else { return false };
+        // SAFETY: a valid NUL-terminated path; the handle is kept for the life of the process.
+        let handle = unsafe { libc::dlopen(c_path.as_ptr(), libc::RTLD_NOW | libc::RTLD_GLOBAL) };
+        if handle.is_null() {
+            tracing::warn!(path = %path.display(), "cannot load libtorch's CUDA backend; training runs on the CPU");
+        }
+        !handle.is_null()
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_cuda_backend_is_loaded_when_libtorch_has_one() {
+        let has_backend = std::path::Path::new(env!("ORTHOTACT_LIBTORCH_LIB")).join("libtorch_cuda.so").exists();
+        assert_eq!(super::load_cuda_backend(), has_backend);
+        let maps = std::fs::read_to_string("/proc/self/maps").unwrap();
+        assert_eq!(maps.contains("libtorch_cuda.so"), has_backend);
+        // Without a GPU (as in CI) the choice falls back to the CPU.
+        let device = super::default_device();
+        assert_eq!(device.is_cuda(), tch::Cuda::is_available());
+    }
 }
