@@ -7,31 +7,24 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use orthotact::config::Library;
 use orthotact::protocol::{Condition, RecordingId, RecordingOutcome};
-use orthotact::session::{SampleRow, SessionMeta, SessionStatus, SessionStore, Software, SyncPolicy};
+use orthotact::session::{NewSession, SampleRow, SessionMeta, SessionStatus, SessionStore, SyncPolicy};
 use std::time::Duration;
 
 const RATE_HZ: u64 = 200;
 const ROWS: u64 = 200 * 60; // one minute of 200 Hz data per iteration
 
 fn meta(lib: &Library) -> SessionMeta {
-    SessionMeta {
-        format: 1,
-        id: String::new(),
+    SessionMeta::new(NewSession {
         subject: "B1".into(),
         operator: "bench".into(),
         protocol_name: "abbreviated".into(),
         protocol: lib.protocol("abbreviated").unwrap().value.clone(),
         devices_name: "sim".into(),
         devices: lib.device("sim").unwrap().value.clone(),
-        software: Software::current(),
-        seed: 0,
-        clock: "virtual".into(),
-        started_at: "2026-12-13T00:00:00Z".into(),
-        ended_at: None,
-        status: SessionStatus::Running,
-        recordings: vec![],
-        recovery: None,
-    }
+        seed: 1,
+        virtual_clock: true,
+        started_at: "2026-12-13T10:00:00Z".into(),
+    })
 }
 
 fn bench(c: &mut Criterion) {

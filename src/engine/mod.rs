@@ -9,7 +9,7 @@ use crate::device::armband::{CHANNELS, EmgSample};
 use crate::device::orthosis::{MotorCommand, OrthosisStatus, TendonState};
 use crate::protocol::{Command, Event, OperatorAction, Phase, Protocol, Runner, RunnerView};
 use crate::session::{
-    SampleRow, SessionMeta, SessionStatus, SessionStore, SessionWriter, Software, SyncPolicy, rfc3339,
+    NewSession, SampleRow, SessionMeta, SessionStatus, SessionStore, SessionWriter, SyncPolicy, rfc3339,
 };
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
@@ -92,24 +92,17 @@ impl Engine {
         let store = SessionStore::open(&cfg.data_dir)?;
         let unix = cfg.clock.unix_nanos();
         let started_at = rfc3339(unix);
-        let meta = SessionMeta {
-            format: crate::session::meta::FORMAT,
-            id: String::new(),
+        let meta = SessionMeta::new(NewSession {
             subject: cfg.subject.id.clone(),
             operator: cfg.operator.clone(),
             protocol_name: cfg.protocol_name.clone(),
             protocol: cfg.protocol.clone(),
             devices_name: cfg.devices_name.clone(),
             devices: cfg.devices.clone(),
-            software: Software::current(),
             seed: cfg.seed,
-            clock: if cfg.clock.is_virtual() { "virtual".into() } else { "wall".into() },
+            virtual_clock: cfg.clock.is_virtual(),
             started_at: started_at.clone(),
-            ended_at: None,
-            status: SessionStatus::Running,
-            recordings: Vec::new(),
-            recovery: None,
-        };
+        });
         let writer = store.create(meta, &started_at[..10.min(started_at.len())], cfg.sync)?;
         let mut rig = Rig::from_profile(&cfg.devices, &cfg.subject, cfg.seed);
         let now = cfg.clock.now();

@@ -51,6 +51,44 @@ pub struct SessionMeta {
     pub recovery: Option<RecoveryInfo>,
 }
 
+/// What a session is started with; everything else in [`SessionMeta`] is filled in as it runs.
+pub struct NewSession {
+    pub subject: String,
+    pub operator: String,
+    pub protocol_name: String,
+    pub protocol: Protocol,
+    pub devices_name: String,
+    pub devices: DeviceProfile,
+    pub seed: u64,
+    pub virtual_clock: bool,
+    /// RFC 3339.
+    pub started_at: String,
+}
+
+impl SessionMeta {
+    /// A running session with no recordings yet (the store assigns `id`).
+    pub fn new(s: NewSession) -> Self {
+        SessionMeta {
+            format: FORMAT,
+            id: String::new(),
+            subject: s.subject,
+            operator: s.operator,
+            protocol_name: s.protocol_name,
+            protocol: s.protocol,
+            devices_name: s.devices_name,
+            devices: s.devices,
+            software: Software::current(),
+            seed: s.seed,
+            clock: if s.virtual_clock { "virtual".into() } else { "wall".into() },
+            started_at: s.started_at,
+            ended_at: None,
+            status: SessionStatus::Running,
+            recordings: Vec::new(),
+            recovery: None,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Software {
     pub name: String,

@@ -4,24 +4,17 @@ use crate::protocol::{Condition, RecordingId, RecordingOutcome};
 use std::io::Write;
 
 fn meta(lib: &Library) -> SessionMeta {
-    SessionMeta {
-        format: meta::FORMAT,
-        id: String::new(),
+    SessionMeta::new(NewSession {
         subject: "S1".into(),
         operator: "op".into(),
         protocol_name: "abbreviated".into(),
         protocol: lib.protocol("abbreviated").unwrap().value.clone(),
         devices_name: "sim".into(),
         devices: lib.device("sim").unwrap().value.clone(),
-        software: Software::current(),
         seed: 1,
-        clock: "virtual".into(),
+        virtual_clock: true,
         started_at: "2026-12-13T10:00:00Z".into(),
-        ended_at: None,
-        status: SessionStatus::Running,
-        recordings: vec![],
-        recovery: None,
-    }
+    })
 }
 
 fn row(label: u8, t: u64) -> SampleRow {
