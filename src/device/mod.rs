@@ -23,10 +23,14 @@ pub trait CueListener: Send {
     fn on_cue(&mut self, intent: Intent, at: Nanos);
 }
 
+/// Motor decisions per second (the thesis's live pipeline decides at 5 Hz).
+pub const DECISION_RATE_HZ: f64 = 5.0;
+
 /// The devices of one session, built from a device profile.
 pub struct Rig {
     pub armband: Box<dyn armband::Armband>,
-    pub orthosis: Box<dyn orthosis::Orthosis>,
+    /// The orthosis, reachable only through the safety layer.
+    pub orthosis: orthosis::safety::SafetyGuard,
     /// The simulated subject, when the armband is simulated.
     pub subject: Option<Arc<Mutex<dyn CueListener>>>,
 }
@@ -44,7 +48,8 @@ impl Rig {
         let orthosis: Box<dyn orthosis::Orthosis> = match devices.orthosis.kind {
             OrthosisKind::Sim => Box::new(orthosis::sim::SimOrthosis::new(devices.orthosis.travel_seconds)),
         };
-        Rig { armband, orthosis, subject: listener }
+        let safety = orthosis::safety::SafetyConfig::new(devices.orthosis.heartbeat_timeout_ms, DECISION_RATE_HZ);
+        Rig { armband, orthosis: orthosis::safety::SafetyGuard::new(orthosis, safety), subject: listener }
     }
 
     pub fn cue(&mut self, intent: Intent, at: Nanos) {

@@ -6,6 +6,7 @@ use crate::clock::{Nanos, SharedClock, as_secs, hms};
 use crate::config::profile::{DeviceProfile, SubjectProfile};
 use crate::device::Rig;
 use crate::device::armband::{CHANNELS, EmgSample};
+use crate::device::orthosis::safety::Verdict;
 use crate::device::orthosis::{MotorCommand, OrthosisStatus, TendonState};
 use crate::protocol::{Command, Event, OperatorAction, Phase, Protocol, Runner, RunnerView};
 use crate::session::{
@@ -72,7 +73,6 @@ pub struct Engine {
     protocol_name: String,
     subject: String,
     orthosis: OrthosisStatus,
-    emergency_stop: bool,
     last_motor: Option<(MotorCommand, Nanos)>,
     history: VecDeque<[f32; CHANNELS]>,
     history_len: usize,
@@ -116,7 +116,6 @@ impl Engine {
             protocol_name: cfg.protocol_name,
             subject: cfg.subject.id,
             orthosis,
-            emergency_stop: false,
             last_motor: None,
             history: VecDeque::new(),
             history_len: rate * HISTORY_SECONDS,
@@ -192,6 +191,7 @@ impl Engine {
         for s in &samples {
             let cmds = self.runner.step(Event::Tick, s.t);
             self.apply(cmds, s.t)?;
+            self.rig.orthosis.armband_alive(s.t);
             self.orthosis = self.rig.orthosis.poll(s.t)?;
             if let Some(cue) = self.runner.current_cue()
                 && self.writer().is_recording()
@@ -215,7 +215,15 @@ impl Engine {
         self.samples = samples;
         let cmds = self.runner.step(Event::Tick, now);
         self.apply(cmds, now)?;
-        self.orthosis = self.rig.orthosis.poll(now)?;
+        let (status, alarms) = self.rig.orthosis.tick(now);
+        if let Some(status) = status {
+            self.orthosis = status;
+        }
+        for change in alarms {
+            let text = change.hazard.describe();
+            self.alarms.insert(0, format!("{} {}{}", hms(now), text, if change.raised { "" } else { " — cleared" }));
+            self.log(now, if change.raised { "alarm" } else { "alarm-cleared" }, json!({"hazard": change.hazard}))?;
+        }
         if let Some(rows) = self.writer().sync_if_due()? {
             self.synced_rows = rows;
         }
@@ -227,8 +235,7 @@ impl Engine {
         match action {
             EngineAction::EmergencyStop => {
                 // The motor first, then the bookkeeping: nothing may delay the stop.
-                let stopped = self.rig.orthosis.command(MotorCommand::Stop, now);
-                self.emergency_stop = true;
+                let stopped = self.rig.orthosis.emergency_stop(now);
                 self.alarms.insert(0, format!("EMERGENCY STOP at {}", hms(now)));
                 self.log(now, "emergency-stop", json!({"ok": stopped.is_ok()}))?;
                 stopped.context("stopping the orthosis")?;
@@ -239,9 +246,7 @@ impl Engine {
                 }
             }
             EngineAction::ReleaseEmergencyStop => {
-                if self.emergency_stop {
-                    self.rig.orthosis.set_motor_enabled(true, now)?;
-                    self.emergency_stop = false;
+                if self.rig.orthosis.release(now)? {
                     self.message = Some("motor enabled again; resume when ready".into());
                     self.log(now, "emergency-stop-released", json!({}))?;
                 }
@@ -258,7 +263,7 @@ impl Engine {
 
     fn fault(&mut self, t: Nanos, what: String) -> Result<()> {
         tracing::warn!(%what, "fault");
-        // Stale or missing data must never leave the motor moving.
+        // Missing data must never leave the motor moving (the watchdog would hold it too, later).
         let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
         self.alarms.insert(0, what.clone());
         self.log(t, "fault", json!({"what": what}))
@@ -294,16 +299,14 @@ impl Engine {
                                "round": round, "seconds": seconds}),
                     )?;
                 }
-                Command::Motor(cmd) => {
-                    if self.emergency_stop {
-                        self.log(t, "motor-suppressed", json!({"command": cmd, "reason": "emergency stop"}))?;
-                    } else {
-                        self.rig.orthosis.command(cmd, t)?;
-                        self.last_motor = Some((cmd, t));
+                Command::Motor(cmd) => match self.rig.orthosis.command(cmd, t)? {
+                    Verdict::Sent { command } => {
+                        self.last_motor = Some((command, t));
                         self.motor_commands += 1;
-                        self.log(t, "motor", json!({"command": cmd}))?;
+                        self.log(t, "motor", json!({"command": command}))?;
                     }
-                }
+                    verdict => self.log(t, "motor-suppressed", json!({"command": cmd, "verdict": verdict}))?,
+                },
                 Command::EndRecording { id, attempt, outcome } => {
                     let entry = self.writer().end_recording(outcome, t)?;
                     let (file, samples) = entry.map(|e| (e.file, e.samples)).unwrap_or_default();
@@ -315,7 +318,7 @@ impl Engine {
                         json!({"recording": id.file_stem(), "attempt": attempt, "outcome": outcome, "file": file, "samples": samples}),
                     )?;
                     // The tendon is left where it is between recordings; a moving one is held.
-                    if self.orthosis.tendon.is_moving() && !self.emergency_stop {
+                    if self.orthosis.tendon.is_moving() {
                         self.rig.orthosis.command(MotorCommand::Hold, t)?;
                     }
                 }
@@ -355,7 +358,7 @@ impl Engine {
             now,
             runner: self.runner.view(now),
             orthosis: self.orthosis,
-            emergency_stop: self.emergency_stop,
+            emergency_stop: self.rig.orthosis.emergency_stopped(),
             last_motor: self.last_motor,
             emg,
             alarms: self.alarms.clone(),

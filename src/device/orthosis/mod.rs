@@ -1,5 +1,6 @@
 //! The powered hand orthosis: a tendon that opens the hand and releases it.
 
+pub mod safety;
 pub mod sim;
 
 use super::DeviceError;

@@ -1,0 +1,292 @@
+//! The safety layer between every source of motor commands (the protocol runner, the live
+//! classifier, the operator) and any orthosis backend. Rules, each tested on the virtual clock:
+//!
+//! - the emergency stop cuts the motor at once and latches until the operator releases it;
+//! - relax never moves the motor: it produces no command at all;
+//! - commands are rate-limited to the decision rate (5 Hz); an opposing intent may countermand a
+//!   motion in progress, a repeat of the same one is dropped;
+//! - stale armband data, stale classifier decisions or a missed orthosis heartbeat hold the motor
+//!   and raise an alarm, once per episode; fresh data clears the alarm but never restarts motion.
+
+use super::{MotorCommand, Orthosis, OrthosisStatus};
+use crate::clock::{Nanos, secs};
+use crate::device::DeviceError;
+use crate::intent::Intent;
+use serde::Serialize;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyConfig {
+    /// Longest silence of the armband stream before the motor is held.
+    pub armband_timeout: Nanos,
+    /// Longest gap between classifier decisions, while the classifier drives the orthosis.
+    pub decision_timeout: Nanos,
+    /// Longest silence of the orthosis (status/heartbeat) before the motor is held.
+    pub heartbeat_timeout: Nanos,
+    /// Shortest interval between two motor commands (5 Hz decisions → 200 ms).
+    pub min_command_interval: Nanos,
+}
+
+impl SafetyConfig {
+    pub fn new(heartbeat_timeout_ms: u64, decision_rate_hz: f64) -> Self {
+        SafetyConfig {
+            armband_timeout: secs(0.5),
+            decision_timeout: secs(0.5).max(secs(2.5 / decision_rate_hz)),
+            heartbeat_timeout: heartbeat_timeout_ms * 1_000_000,
+            min_command_interval: secs(1.0 / decision_rate_hz),
+        }
+    }
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        SafetyConfig::new(500, 5.0)
+    }
+}
+
+/// Why the motor was held or stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Hazard {
+    EmergencyStop,
+    ArmbandStale,
+    DecisionsStale,
+    HeartbeatLost,
+    DeviceError,
+}
+
+impl Hazard {
+    pub fn describe(self) -> &'static str {
+        match self {
+            Hazard::EmergencyStop => "EMERGENCY STOP",
+            Hazard::ArmbandStale => "armband stream silent: motor held",
+            Hazard::DecisionsStale => "classifier decisions stale: motor held",
+            Hazard::HeartbeatLost => "orthosis heartbeat lost: motor held",
+            Hazard::DeviceError => "orthosis error: motor held",
+        }
+    }
+}
+
+/// What the guard did with a request, for the event log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case", tag = "outcome")]
+pub enum Verdict {
+    Sent {
+        command: MotorCommand,
+    },
+    /// Relax, or the same intent again: nothing to send.
+    NoChange,
+    RateLimited,
+    Blocked {
+        hazard: Hazard,
+    },
+}
+
+/// A change of the alarm state, reported once when it happens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct AlarmChange {
+    pub hazard: Hazard,
+    pub raised: bool,
+}
+
+pub struct SafetyGuard {
+    orthosis: Box<dyn Orthosis>,
+    cfg: SafetyConfig,
+    estop: bool,
+    active: Vec<Hazard>,
+    last_armband: Option<Nanos>,
+    /// Set while the classifier drives the orthosis; its decisions must then keep coming.
+    closed_loop_since: Option<Nanos>,
+    last_decision: Option<Nanos>,
+    last_command: Option<(MotorCommand, Nanos)>,
+    status: Option<OrthosisStatus>,
+}
+
+impl SafetyGuard {
+    pub fn new(orthosis: Box<dyn Orthosis>, cfg: SafetyConfig) -> Self {
+        SafetyGuard {
+            orthosis,
+            cfg,
+            estop: false,
+            active: Vec::new(),
+            last_armband: None,
+            closed_loop_since: None,
+            last_decision: None,
+            last_command: None,
+            status: None,
+        }
+    }
+
+    pub fn config(&self) -> &SafetyConfig {
+        &self.cfg
+    }
+
+    pub fn emergency_stopped(&self) -> bool {
+        self.estop
+    }
+
+    /// Hazards in force now.
+    pub fn hazards(&self) -> &[Hazard] {
+        &self.active
+    }
+
+    pub fn last_command(&self) -> Option<(MotorCommand, Nanos)> {
+        self.last_command
+    }
+
+    /// Cuts the motor now. Latches until [`release`](Self::release).
+    pub fn emergency_stop(&mut self, now: Nanos) -> Result<(), DeviceError> {
+        self.estop = true;
+        self.raise(Hazard::EmergencyStop);
+        self.last_command = Some((MotorCommand::Stop, now));
+        self.orthosis.command(MotorCommand::Stop, now)
+    }
+
+    /// Re-enables the motor after an emergency stop. The motor stays where it is.
+    pub fn release(&mut self, now: Nanos) -> Result<bool, DeviceError> {
+        if !self.estop {
+            return Ok(false);
+        }
+        self.orthosis.set_motor_enabled(true, now)?;
+        self.estop = false;
+        self.active.retain(|h| *h != Hazard::EmergencyStop);
+        Ok(true)
+    }
+
+    /// An armband sample arrived at `t`.
+    pub fn armband_alive(&mut self, t: Nanos) {
+        self.last_armband = Some(self.last_armband.map_or(t, |l| l.max(t)));
+    }
+
+    /// Starts or stops watching classifier decisions (while the classifier drives the orthosis).
+    pub fn set_closed_loop(&mut self, on: bool, now: Nanos) {
+        self.closed_loop_since = on.then_some(now);
+        if !on {
+            self.active.retain(|h| *h != Hazard::DecisionsStale);
+        }
+    }
+
+    /// A motor command from the protocol (motor-on conditions, operator-timed).
+    pub fn command(&mut self, cmd: MotorCommand, now: Nanos) -> Result<Verdict, DeviceError> {
+        if cmd == MotorCommand::Stop {
+            self.emergency_stop(now)?;
+            return Ok(Verdict::Sent { command: cmd });
+        }
+        if let Some(h) = self.blocking_hazard() {
+            return Ok(Verdict::Blocked { hazard: h });
+        }
+        self.send(cmd, now)
+    }
+
+    /// A decision of the live classifier.
+    pub fn decide(&mut self, intent: Intent, now: Nanos) -> Result<Verdict, DeviceError> {
+        self.last_decision = Some(now);
+        self.active.retain(|h| *h != Hazard::DecisionsStale);
+        let cmd = match intent {
+            // Relax changes nothing: the hand stays where it is.
+            Intent::Relax => return Ok(Verdict::NoChange),
+            Intent::Open => MotorCommand::Open,
+            Intent::Close => MotorCommand::Close,
+        };
+        if let Some(h) = self.blocking_hazard() {
+            return Ok(Verdict::Blocked { hazard: h });
+        }
+        if self.last_command.is_some_and(|(c, _)| c == cmd) {
+            return Ok(Verdict::NoChange);
+        }
+        if self.last_command.is_some_and(|(_, t)| now < t + self.cfg.min_command_interval) {
+            return Ok(Verdict::RateLimited);
+        }
+        self.send(cmd, now)
+    }
+
+    fn send(&mut self, cmd: MotorCommand, now: Nanos) -> Result<Verdict, DeviceError> {
+        match self.orthosis.command(cmd, now) {
+            Ok(()) => {
+                self.last_command = Some((cmd, now));
+                Ok(Verdict::Sent { command: cmd })
+            }
+            Err(e) => {
+                self.raise(Hazard::DeviceError);
+                Err(e)
+            }
+        }
+    }
+
+    fn blocking_hazard(&self) -> Option<Hazard> {
+        if self.estop { Some(Hazard::EmergencyStop) } else { self.active.first().copied() }
+    }
+
+    fn raise(&mut self, h: Hazard) -> bool {
+        if self.active.contains(&h) {
+            return false;
+        }
+        self.active.push(h);
+        true
+    }
+
+    pub fn set_feedback(&mut self, open: f32, close: f32, now: Nanos) -> Result<(), DeviceError> {
+        self.orthosis.set_feedback(open, close, now)
+    }
+
+    /// Reads the orthosis and checks every watchdog. Returns the alarms raised or cleared now.
+    pub fn tick(&mut self, now: Nanos) -> (Option<OrthosisStatus>, Vec<AlarmChange>) {
+        let mut changes = Vec::new();
+        let before: Vec<Hazard> = self.active.clone();
+        match self.orthosis.poll(now) {
+            Ok(s) => {
+                self.status = Some(s);
+                self.active.retain(|h| *h != Hazard::DeviceError);
+            }
+            Err(_) => {
+                self.raise(Hazard::DeviceError);
+            }
+        }
+        let heard = self.status.map(|s| s.last_report).unwrap_or(0);
+        self.watch(Hazard::HeartbeatLost, now.saturating_sub(heard) > self.cfg.heartbeat_timeout);
+        let band = self.last_armband.unwrap_or(0);
+        self.watch(
+            Hazard::ArmbandStale,
+            self.last_armband.is_some() && now.saturating_sub(band) > self.cfg.armband_timeout,
+        );
+        if let Some(since) = self.closed_loop_since {
+            let last = self.last_decision.unwrap_or(since).max(since);
+            self.watch(Hazard::DecisionsStale, now.saturating_sub(last) > self.cfg.decision_timeout);
+        }
+        let newly: Vec<Hazard> = self.active.iter().filter(|h| !before.contains(h)).copied().collect();
+        if newly.iter().any(|h| *h != Hazard::EmergencyStop) {
+            // Hold wherever the tendon is; a stale link must never leave the motor moving.
+            let _ = self.orthosis.command(MotorCommand::Hold, now);
+            self.last_command = Some((MotorCommand::Hold, now));
+            if let Ok(s) = self.orthosis.poll(now) {
+                self.status = Some(s);
+            }
+        }
+        changes.extend(newly.into_iter().map(|hazard| AlarmChange { hazard, raised: true }));
+        changes.extend(
+            before.into_iter().filter(|h| !self.active.contains(h)).map(|hazard| AlarmChange { hazard, raised: false }),
+        );
+        (self.status, changes)
+    }
+
+    fn watch(&mut self, h: Hazard, stale: bool) {
+        if stale {
+            self.raise(h);
+        } else {
+            self.active.retain(|x| *x != h);
+        }
+    }
+
+    pub fn status(&self) -> Option<OrthosisStatus> {
+        self.status
+    }
+
+    /// Reads the backend directly (for per-sample motor positions in recordings).
+    pub fn poll(&mut self, now: Nanos) -> Result<OrthosisStatus, DeviceError> {
+        let s = self.orthosis.poll(now)?;
+        self.status = Some(s);
+        Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests;

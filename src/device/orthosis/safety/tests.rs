@@ -1,0 +1,175 @@
+use super::*;
+use crate::device::orthosis::TendonState;
+use crate::device::orthosis::sim::SimOrthosis;
+use std::sync::{Arc, Mutex};
+
+const MS: Nanos = 1_000_000;
+
+/// Wraps the simulated tendon and records every command; can fall silent or fail.
+#[derive(Clone, Default)]
+struct Probe {
+    commands: Arc<Mutex<Vec<(MotorCommand, Nanos)>>>,
+    silent_from: Arc<Mutex<Option<Nanos>>>,
+    failing: Arc<Mutex<bool>>,
+}
+
+struct Probed {
+    inner: SimOrthosis,
+    probe: Probe,
+}
+
+impl Orthosis for Probed {
+    fn name(&self) -> String {
+        "probe".into()
+    }
+    fn command(&mut self, cmd: MotorCommand, now: Nanos) -> Result<(), DeviceError> {
+        if *self.probe.failing.lock().unwrap() {
+            return Err(DeviceError::Disconnected { device: "orthosis", detail: "unplugged".into() });
+        }
+        self.probe.commands.lock().unwrap().push((cmd, now));
+        self.inner.command(cmd, now)
+    }
+    fn set_motor_enabled(&mut self, enabled: bool, now: Nanos) -> Result<(), DeviceError> {
+        self.inner.set_motor_enabled(enabled, now)
+    }
+    fn set_feedback(&mut self, open: f32, close: f32, now: Nanos) -> Result<(), DeviceError> {
+        self.inner.set_feedback(open, close, now)
+    }
+    fn poll(&mut self, now: Nanos) -> Result<OrthosisStatus, DeviceError> {
+        if *self.probe.failing.lock().unwrap() {
+            return Err(DeviceError::Disconnected { device: "orthosis", detail: "unplugged".into() });
+        }
+        let mut s = self.inner.poll(now)?;
+        if let Some(t) = *self.probe.silent_from.lock().unwrap() {
+            s.last_report = t.min(now); // the device stopped reporting at t
+        }
+        Ok(s)
+    }
+}
+
+fn guard() -> (SafetyGuard, Probe) {
+    let probe = Probe::default();
+    let o = Probed { inner: SimOrthosis::new(1.0), probe: probe.clone() };
+    (SafetyGuard::new(Box::new(o), SafetyConfig::default()), probe)
+}
+
+fn sent(p: &Probe) -> Vec<MotorCommand> {
+    p.commands.lock().unwrap().iter().map(|(c, _)| *c).collect()
+}
+
+#[test]
+fn relax_never_moves_the_motor() {
+    let (mut g, p) = guard();
+    for i in 0..50 {
+        assert_eq!(g.decide(Intent::Relax, i * 200 * MS).unwrap(), Verdict::NoChange);
+    }
+    assert!(sent(&p).is_empty());
+    g.decide(Intent::Open, 10_000 * MS).unwrap();
+    g.decide(Intent::Relax, 10_200 * MS).unwrap();
+    assert_eq!(sent(&p), vec![MotorCommand::Open], "relax after open sends nothing");
+}
+
+#[test]
+fn emergency_stop_cuts_the_motor_at_once_and_latches() {
+    let (mut g, p) = guard();
+    g.decide(Intent::Open, 0).unwrap();
+    g.emergency_stop(100 * MS).unwrap();
+    assert_eq!(sent(&p).last(), Some(&MotorCommand::Stop));
+    let (status, _) = g.tick(100 * MS);
+    assert_eq!(status.unwrap().tendon, TendonState::Stopped);
+    // Nothing gets through while latched: neither decisions nor protocol commands.
+    assert_eq!(g.decide(Intent::Close, 1000 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::EmergencyStop });
+    assert_eq!(g.command(MotorCommand::Open, 1000 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::EmergencyStop });
+    assert_eq!(sent(&p), vec![MotorCommand::Open, MotorCommand::Stop]);
+    assert!(g.release(2000 * MS).unwrap());
+    assert_eq!(g.decide(Intent::Close, 2200 * MS).unwrap(), Verdict::Sent { command: MotorCommand::Close });
+}
+
+#[test]
+fn commands_are_rate_limited_and_an_opposing_intent_countermands() {
+    let (mut g, p) = guard();
+    assert_eq!(g.decide(Intent::Open, 0).unwrap(), Verdict::Sent { command: MotorCommand::Open });
+    assert_eq!(g.decide(Intent::Open, 200 * MS).unwrap(), Verdict::NoChange, "the same intent again is not re-sent");
+    assert_eq!(g.decide(Intent::Close, 100 * MS).unwrap(), Verdict::RateLimited, "faster than 5 Hz");
+    assert_eq!(g.decide(Intent::Close, 200 * MS).unwrap(), Verdict::Sent { command: MotorCommand::Close });
+    let (status, _) = g.tick(300 * MS);
+    assert_eq!(status.unwrap().tendon, TendonState::Releasing, "the close countermanded the opening mid-way");
+    assert_eq!(sent(&p), vec![MotorCommand::Open, MotorCommand::Close]);
+}
+
+#[test]
+fn a_silent_armband_holds_the_motor_and_raises_one_alarm() {
+    let (mut g, p) = guard();
+    g.armband_alive(0);
+    g.decide(Intent::Open, 0).unwrap();
+    let mut raised = Vec::new();
+    for t in (10..1000).step_by(10) {
+        if t < 400 {
+            g.armband_alive(t * MS);
+        }
+        raised.extend(g.tick(t * MS).1);
+    }
+    assert_eq!(raised, vec![AlarmChange { hazard: Hazard::ArmbandStale, raised: true }], "raised once");
+    let held_at = p.commands.lock().unwrap().iter().find(|(c, _)| *c == MotorCommand::Hold).map(|(_, t)| *t).unwrap();
+    assert!(held_at <= 400 * MS + 500 * MS + 10 * MS, "held within a tick of the 500 ms timeout: {held_at}");
+    let (status, _) = g.tick(1000 * MS);
+    assert_eq!(status.unwrap().tendon, TendonState::Holding);
+    assert_eq!(g.decide(Intent::Close, 1000 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::ArmbandStale });
+    // Fresh data clears the alarm but does not restart any motion by itself.
+    g.armband_alive(1010 * MS);
+    let (_, changes) = g.tick(1010 * MS);
+    assert_eq!(changes, vec![AlarmChange { hazard: Hazard::ArmbandStale, raised: false }]);
+    assert_eq!(sent(&p).last(), Some(&MotorCommand::Hold));
+    assert_eq!(g.decide(Intent::Close, 1200 * MS).unwrap(), Verdict::Sent { command: MotorCommand::Close });
+}
+
+#[test]
+fn stale_decisions_hold_the_motor_only_in_closed_loop() {
+    let (mut g, p) = guard();
+    for t in (0..3000).step_by(10) {
+        g.armband_alive(t * MS);
+        g.tick(t * MS);
+    }
+    assert!(g.hazards().is_empty(), "without closed loop no decisions are expected");
+    g.set_closed_loop(true, 3000 * MS);
+    g.decide(Intent::Open, 3000 * MS).unwrap();
+    let mut changes = Vec::new();
+    for t in (3010..4000).step_by(10) {
+        g.armband_alive(t * MS);
+        changes.extend(g.tick(t * MS).1);
+    }
+    assert_eq!(changes, vec![AlarmChange { hazard: Hazard::DecisionsStale, raised: true }]);
+    assert_eq!(sent(&p), vec![MotorCommand::Open, MotorCommand::Hold]);
+    g.set_closed_loop(false, 4000 * MS);
+    assert!(g.hazards().is_empty());
+}
+
+#[test]
+fn a_missed_heartbeat_holds_the_motor() {
+    let (mut g, p) = guard();
+    g.decide(Intent::Open, 0).unwrap();
+    *p.silent_from.lock().unwrap() = Some(100 * MS);
+    let mut changes = Vec::new();
+    for t in (10..700).step_by(10) {
+        changes.extend(g.tick(t * MS).1);
+    }
+    assert_eq!(changes, vec![AlarmChange { hazard: Hazard::HeartbeatLost, raised: true }]);
+    let hold = p.commands.lock().unwrap().iter().find(|(c, _)| *c == MotorCommand::Hold).map(|(_, t)| *t);
+    assert_eq!(hold, Some(610 * MS), "the first tick after 500 ms of silence");
+}
+
+#[test]
+fn a_device_error_is_an_alarm_and_blocks_commands() {
+    let (mut g, p) = guard();
+    *p.failing.lock().unwrap() = true;
+    assert!(g.decide(Intent::Open, 0).is_err());
+    let (_, changes) = g.tick(10 * MS);
+    assert!(
+        changes.contains(&AlarmChange { hazard: Hazard::DeviceError, raised: true })
+            || g.hazards().contains(&Hazard::DeviceError)
+    );
+    assert_eq!(g.command(MotorCommand::Open, 20 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::DeviceError });
+    *p.failing.lock().unwrap() = false;
+    g.tick(30 * MS);
+    assert!(!g.hazards().contains(&Hazard::DeviceError), "reconnected");
+}
