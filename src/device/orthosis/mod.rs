@@ -1,6 +1,9 @@
 //! The powered hand orthosis: a tendon that opens the hand and releases it.
 
+pub mod firmware;
+pub mod protocol;
 pub mod safety;
+pub mod serial;
 pub mod sim;
 
 use super::DeviceError;

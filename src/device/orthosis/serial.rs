@@ -1,0 +1,186 @@
+//! The host side of the orthosis serial protocol over any byte port (a `serialport` TTY, a
+//! pseudo-terminal in tests). Non-blocking: `poll` reads what has arrived and sends the heartbeat.
+
+use super::protocol::{DeviceMessage, HostCommand, HostMessage, LineReader, VERSION, frame};
+use super::{MotorCommand, Orthosis, OrthosisStatus, TendonState};
+use crate::clock::Nanos;
+use crate::device::DeviceError;
+use std::io::{ErrorKind, Read, Write};
+
+/// The host sends at least one line this often (protocol v1: 100 ms).
+const HEARTBEAT: Nanos = 100_000_000;
+
+pub struct SerialOrthosis<P: Read + Write + Send> {
+    port: P,
+    name: String,
+    reader: LineReader,
+    seq: u16,
+    status: OrthosisStatus,
+    last_sent: Nanos,
+    leds: Option<(u8, u8)>,
+    firmware: Option<String>,
+    /// Refusals and faults the device reported, oldest first (drained by `take_reports`).
+    reports: Vec<String>,
+}
+
+impl<P: Read + Write + Send> SerialOrthosis<P> {
+    /// Opens the link: sends `HELLO`. The device's answer arrives with the next polls.
+    pub fn connect(port: P, name: impl Into<String>, now: Nanos) -> Result<Self, DeviceError> {
+        let mut o = SerialOrthosis {
+            port,
+            name: name.into(),
+            reader: LineReader::default(),
+            seq: 0,
+            status: OrthosisStatus {
+                tendon: TendonState::Stopped,
+                motor_position: 0.0,
+                motor_enabled: false,
+                last_report: now,
+            },
+            last_sent: now,
+            leds: None,
+            firmware: None,
+            reports: Vec::new(),
+        };
+        o.send(HostCommand::Hello { version: VERSION }, now)?;
+        Ok(o)
+    }
+
+    pub fn firmware(&self) -> Option<&str> {
+        self.firmware.as_deref()
+    }
+
+    /// Damaged lines dropped so far.
+    pub fn bad_lines(&self) -> u64 {
+        self.reader.bad
+    }
+
+    pub fn take_reports(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.reports)
+    }
+
+    fn send(&mut self, command: HostCommand, now: Nanos) -> Result<(), DeviceError> {
+        self.seq = self.seq.wrapping_add(1);
+        let line = frame(&HostMessage { seq: self.seq, command }.body());
+        self.port.write_all(line.as_bytes()).and_then(|_| self.port.flush()).map_err(|e| io_error(&self.name, e))?;
+        self.last_sent = now;
+        Ok(())
+    }
+
+    fn read_available(&mut self, now: Nanos) -> Result<(), DeviceError> {
+        let mut buf = [0u8; 512];
+        loop {
+            match self.port.read(&mut buf) {
+                Ok(0) => {
+                    return Err(DeviceError::Disconnected {
+                        device: "orthosis",
+                        detail: format!("{}: end of stream", self.name),
+                    });
+                }
+                Ok(n) => {
+                    for body in self.reader.push(&buf[..n]) {
+                        self.handle(&body, now)?;
+                    }
+                    if n < buf.len() {
+                        return Ok(());
+                    }
+                }
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {
+                    return Ok(());
+                }
+                Err(e) => return Err(io_error(&self.name, e)),
+            }
+        }
+    }
+
+    fn handle(&mut self, body: &str, now: Nanos) -> Result<(), DeviceError> {
+        match DeviceMessage::parse(body) {
+            Ok(DeviceMessage::Status { tendon, position_permille, enabled, fault }) => {
+                self.status = OrthosisStatus {
+                    tendon,
+                    motor_position: position_permille as f32 / 1000.0,
+                    motor_enabled: enabled,
+                    last_report: now,
+                };
+                if fault as u32 != 0 {
+                    self.reports.push(format!("device fault {}", fault as u32));
+                }
+            }
+            Ok(DeviceMessage::Hello { version, firmware }) => {
+                if version != VERSION {
+                    return Err(DeviceError::Io {
+                        device: "orthosis",
+                        detail: format!("device speaks protocol {version}, orthotact {VERSION}"),
+                    });
+                }
+                self.firmware = Some(firmware);
+            }
+            Ok(DeviceMessage::Nak { seq, reason }) if reason == "version" => {
+                return Err(DeviceError::Io {
+                    device: "orthosis",
+                    detail: format!("device refused protocol {VERSION} (command {seq})"),
+                });
+            }
+            Ok(DeviceMessage::Nak { seq, reason }) => self.reports.push(format!("command {seq} refused: {reason}")),
+            Ok(DeviceMessage::Fault { code, text }) => {
+                self.reports.push(format!("device fault {}: {text}", code as u32))
+            }
+            Ok(DeviceMessage::Ack { .. }) => {}
+            // A well-framed line we do not understand is counted like a damaged one.
+            Err(_) => self.reader.bad += 1,
+        }
+        Ok(())
+    }
+}
+
+fn io_error(name: &str, e: std::io::Error) -> DeviceError {
+    match e.kind() {
+        ErrorKind::BrokenPipe | ErrorKind::NotConnected | ErrorKind::UnexpectedEof => {
+            DeviceError::Disconnected { device: "orthosis", detail: format!("{name}: {e}") }
+        }
+        _ => DeviceError::Io { device: "orthosis", detail: format!("{name}: {e}") },
+    }
+}
+
+impl<P: Read + Write + Send> Orthosis for SerialOrthosis<P> {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn command(&mut self, cmd: MotorCommand, now: Nanos) -> Result<(), DeviceError> {
+        let c = match cmd {
+            MotorCommand::Open => HostCommand::Open,
+            MotorCommand::Close => HostCommand::Close,
+            MotorCommand::Hold => HostCommand::Hold,
+            MotorCommand::Stop => HostCommand::Stop,
+        };
+        self.send(c, now)
+    }
+
+    fn set_motor_enabled(&mut self, enabled: bool, now: Nanos) -> Result<(), DeviceError> {
+        self.send(HostCommand::Enable(enabled), now)
+    }
+
+    fn set_feedback(&mut self, open: f32, close: f32, now: Nanos) -> Result<(), DeviceError> {
+        let pct = |v: f32| (v.clamp(0.0, 1.0) * 100.0).round() as u8;
+        let leds = (pct(open), pct(close));
+        if self.leds != Some(leds) {
+            self.leds = Some(leds);
+            self.send(HostCommand::Led { open: leds.0, close: leds.1 }, now)?;
+        }
+        Ok(())
+    }
+
+    /// The status is as fresh as the last `ST` line: `last_report` tells the safety layer when
+    /// that was.
+    fn poll(&mut self, now: Nanos) -> Result<OrthosisStatus, DeviceError> {
+        self.read_available(now)?;
+        if now.saturating_sub(self.last_sent) >= HEARTBEAT {
+            self.send(HostCommand::Heartbeat, now)?;
+        }
+        Ok(self.status)
+    }
+}
+
+#[cfg(test)]
+mod tests;
