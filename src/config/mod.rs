@@ -299,6 +299,14 @@ mod tests {
     }
 
     #[test]
+    fn a_replay_armband_without_a_file_is_refused() {
+        let text = "description = \"x\"\n[armband]\nkind = \"replay\"\n[orthosis]\nkind = \"sim\"\n";
+        let err = DeviceProfile::parse("d.toml", text).unwrap_err();
+        assert_eq!((err.line, err.field.as_deref()), (3, Some("kind")), "{err}");
+        assert!(err.message.contains("needs `file"), "{err}");
+    }
+
+    #[test]
     fn user_files_override_builtins_by_name() {
         let dir = tempfile::tempdir().unwrap();
         std::fs::create_dir_all(dir.path().join("protocols")).unwrap();

@@ -121,12 +121,18 @@ pub struct ArmbandProfile {
     pub kind: ArmbandKind,
     #[serde(default)]
     pub mode: EmgMode,
+    /// `replay`: the recording to play (relative paths are relative to the working folder).
+    pub file: Option<std::path::PathBuf>,
+    /// `replay`: start over at the end instead of falling silent.
+    #[serde(default, rename = "loop")]
+    pub looped: bool,
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
 pub enum ArmbandKind {
     Sim,
+    Replay,
 }
 
 /// The armband's stream: what the Myo calls its EMG modes.
@@ -178,9 +184,26 @@ pub enum OrthosisKind {
 }
 
 impl Definition for DeviceProfile {
-    const FIELDS: &'static [&'static str] =
-        &["description", "armband", "orthosis", "kind", "mode", "travel_seconds", "heartbeat_timeout_ms"];
+    const FIELDS: &'static [&'static str] = &[
+        "description",
+        "armband",
+        "orthosis",
+        "kind",
+        "mode",
+        "file",
+        "loop",
+        "travel_seconds",
+        "heartbeat_timeout_ms",
+    ];
     fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
+        if self.armband.kind == ArmbandKind::Replay && self.armband.file.is_none() {
+            return Err(ConfigError::at_field(
+                file,
+                text,
+                "kind",
+                "a replay armband needs `file = \"path/to/recording.csv\"`".into(),
+            ));
+        }
         if self.orthosis.travel_seconds <= 0.0 {
             return Err(ConfigError::at_field(file, text, "travel_seconds", "must be > 0".into()));
         }

@@ -36,7 +36,7 @@ pub struct Rig {
 }
 
 impl Rig {
-    pub fn from_profile(devices: &DeviceProfile, subject: &SubjectProfile, seed: u64) -> Rig {
+    pub fn from_profile(devices: &DeviceProfile, subject: &SubjectProfile, seed: u64) -> anyhow::Result<Rig> {
         let (armband, listener): (Box<dyn armband::Armband>, Option<Arc<Mutex<dyn CueListener>>>) =
             match devices.armband.kind {
                 ArmbandKind::Sim => {
@@ -44,12 +44,18 @@ impl Rig {
                     let band = armband::sim::SimArmband::new(sim_subject.clone(), devices.armband.mode);
                     (Box::new(band), Some(sim_subject))
                 }
+                ArmbandKind::Replay => {
+                    let path = devices.armband.file.as_deref().expect("checked when the profile was loaded");
+                    let recording = crate::session::Recording::read(path)?;
+                    let name = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+                    (Box::new(armband::replay::ReplayArmband::new(recording, name, devices.armband.looped)), None)
+                }
             };
         let orthosis: Box<dyn orthosis::Orthosis> = match devices.orthosis.kind {
             OrthosisKind::Sim => Box::new(orthosis::sim::SimOrthosis::new(devices.orthosis.travel_seconds)),
         };
         let safety = orthosis::safety::SafetyConfig::new(devices.orthosis.heartbeat_timeout_ms, DECISION_RATE_HZ);
-        Rig { armband, orthosis: orthosis::safety::SafetyGuard::new(orthosis, safety), subject: listener }
+        Ok(Rig { armband, orthosis: orthosis::safety::SafetyGuard::new(orthosis, safety), subject: listener })
     }
 
     pub fn cue(&mut self, intent: Intent, at: Nanos) {

@@ -104,7 +104,7 @@ impl Engine {
             started_at: started_at.clone(),
         });
         let writer = store.create(meta, &started_at[..10.min(started_at.len())], cfg.sync)?;
-        let mut rig = Rig::from_profile(&cfg.devices, &cfg.subject, cfg.seed);
+        let mut rig = Rig::from_profile(&cfg.devices, &cfg.subject, cfg.seed).context("setting up the devices")?;
         let now = cfg.clock.now();
         rig.armband.start(now).context("starting the armband")?;
         let orthosis = rig.orthosis.poll(now).context("reading the orthosis")?;

@@ -1,0 +1,119 @@
+//! Reading recordings back: orthotact's own CSVs and the lab's older layouts (pandas files with
+//! an unnamed index column, extra multimodal columns). Columns are found by name, so any file
+//! with `gt`, `time_elapsed` and `emg0..emg7` reads. Bad rows are reported by line number.
+
+use crate::device::armband::CHANNELS;
+use anyhow::{Context, Result, bail};
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedSample {
+    /// Label: 0 relax, 1 open, 2 close.
+    pub gt: u8,
+    /// Seconds since the recording started.
+    pub t: f64,
+    pub emg: [f32; CHANNELS],
+    pub motor_position: Option<f32>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Recording {
+    pub samples: Vec<RecordedSample>,
+    /// Estimated from the median interval between samples.
+    pub rate_hz: f64,
+    /// Rows skipped as malformed, with their 1-based line numbers and why.
+    pub bad_rows: Vec<(usize, String)>,
+}
+
+impl Recording {
+    pub fn read(path: &Path) -> Result<Recording> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        Recording::parse(&text).with_context(|| path.display().to_string())
+    }
+
+    pub fn parse(text: &str) -> Result<Recording> {
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().context("empty file")?.split(',').map(str::trim).collect();
+        let col = |name: &str| header.iter().position(|h| *h == name);
+        let gt = col("gt").context("line 1: no `gt` column")?;
+        let t = col("time_elapsed").context("line 1: no `time_elapsed` column")?;
+        let emg: Vec<usize> = (0..CHANNELS)
+            .map(|i| col(&format!("emg{i}")).with_context(|| format!("line 1: no `emg{i}` column")))
+            .collect::<Result<_>>()?;
+        let motor = col("motor_position");
+        let mut samples = Vec::new();
+        let mut bad_rows = Vec::new();
+        for (i, line) in lines.enumerate() {
+            let lineno = i + 2;
+            if line.trim().is_empty() {
+                continue;
+            }
+            let f: Vec<&str> = line.split(',').collect();
+            let field = |c: usize, name: &str| -> std::result::Result<f64, String> {
+                let v = f.get(c).ok_or_else(|| format!("missing `{name}`"))?;
+                v.trim().parse::<f64>().map_err(|_| format!("`{name}` is not a number: {v:?}"))
+            };
+            let row = (|| -> std::result::Result<RecordedSample, String> {
+                let label = field(gt, "gt")?;
+                if !(label == 0.0 || label == 1.0 || label == 2.0) {
+                    return Err(format!("`gt` must be 0, 1 or 2, not {label}"));
+                }
+                let mut values = [0f32; CHANNELS];
+                for (ch, c) in emg.iter().enumerate() {
+                    values[ch] = field(*c, &format!("emg{ch}"))? as f32;
+                }
+                Ok(RecordedSample {
+                    gt: label as u8,
+                    t: field(t, "time_elapsed")?,
+                    emg: values,
+                    motor_position: motor.and_then(|c| field(c, "motor_position").ok()).map(|v| v as f32),
+                })
+            })();
+            match row {
+                Ok(r) => samples.push(r),
+                Err(why) => bad_rows.push((lineno, why)),
+            }
+        }
+        if samples.is_empty() {
+            bail!("no valid rows{}", bad_rows.first().map(|(l, w)| format!(" (line {l}: {w})")).unwrap_or_default());
+        }
+        let start = samples[0].t;
+        for s in &mut samples {
+            s.t -= start;
+        }
+        let mut dts: Vec<f64> = samples.windows(2).map(|w| w[1].t - w[0].t).filter(|d| *d > 0.0).collect();
+        dts.sort_by(f64::total_cmp);
+        // The lower median: gaps (dropped rows) are rarer than regular intervals.
+        let rate_hz = dts.get(dts.len().saturating_sub(1) / 2).map(|d| 1.0 / d).unwrap_or(100.0);
+        Ok(Recording { samples, rate_hz, bad_rows })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_the_lab_layout_with_an_index_column_and_reports_bad_rows() {
+        let text = ",gt,time_elapsed,current_time,current_task,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n\
+                    0,0,2.00,20221214195620219,None,21,27,25,51,39,24,23,26\n\
+                    1,1,2.01,20221214195620229,None,22,27,25,51,39,24,23,26\n\
+                    2,x,2.02,20221214195620239,None,22,27,25,51,39,24,23,26\n\
+                    3,2,2.03,20221214195620249,None,22,27,25,51,39,24,23\n\
+                    4,2,2.04,20221214195620259,None,23,27,25,51,39,24,23,99\n";
+        let r = Recording::parse(text).unwrap();
+        assert_eq!(r.samples.len(), 3);
+        assert_eq!(r.samples[2].emg[7], 99.0);
+        assert!((r.samples[2].t - 0.04).abs() < 1e-9, "times start at 0");
+        assert!((r.rate_hz - 100.0).abs() < 1e-6);
+        assert_eq!(r.bad_rows.iter().map(|(l, _)| *l).collect::<Vec<_>>(), vec![4, 5]);
+        assert!(r.bad_rows[0].1.contains("`gt` is not a number"), "{:?}", r.bad_rows);
+        assert!(r.bad_rows[1].1.contains("missing `emg7`"), "{:?}", r.bad_rows);
+    }
+
+    #[test]
+    fn a_file_without_emg_columns_is_refused_clearly() {
+        let err = Recording::parse("gt,time_elapsed\n0,0\n").unwrap_err();
+        assert_eq!(err.to_string(), "line 1: no `emg0` column");
+    }
+}

@@ -1,0 +1,38 @@
+//! A headless session whose armband replays a real lab recording (a rehearsal without a subject).
+
+use assert_cmd::Command;
+
+#[test]
+fn a_headless_session_can_replay_a_real_recording() {
+    let real =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/myhand/2023/2023_03_28_p7/p7_131.csv");
+    if !real.exists() {
+        eprintln!("skipped: {} is absent (the lab's shared data folder)", real.display());
+        return;
+    }
+    let data = tempfile::tempdir().unwrap();
+    let cfg = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(cfg.path().join("profiles/devices")).unwrap();
+    let profile = format!(
+        "description = \"rehearsal on p7_131\"\n[armband]\nkind = \"replay\"\nfile = {:?}\nloop = true\n[orthosis]\nkind = \"sim\"\n",
+        real.display().to_string()
+    );
+    std::fs::write(cfg.path().join("profiles/devices/rehearse.toml"), profile).unwrap();
+    let out = Command::cargo_bin("orthotact")
+        .unwrap()
+        .args(["--data-dir", data.path().to_str().unwrap(), "--config-dir", cfg.path().to_str().unwrap()])
+        .args(["headless", "--protocol", "abbreviated", "--subject", "S4", "--devices", "rehearse", "--report", "json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["recordings"].as_array().unwrap().len(), 2);
+    // The recorded EMG is the real file's, sample for sample (rows 1.. of both files).
+    let session = std::path::PathBuf::from(report["session"].as_str().unwrap());
+    let ours = std::fs::read_to_string(session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
+    let theirs = std::fs::read_to_string(&real).unwrap();
+    let emg = |line: &str, skip: usize| line.split(',').skip(skip).take(8).map(str::to_owned).collect::<Vec<_>>();
+    let first_ours = emg(ours.lines().nth(1).unwrap(), 5);
+    let first_theirs = emg(theirs.lines().nth(1).unwrap(), 5);
+    assert_eq!(first_ours, first_theirs);
+}
