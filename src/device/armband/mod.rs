@@ -1,5 +1,6 @@
 //! Armbands: anything that streams 8-channel EMG samples.
 
+pub mod bgapi;
 pub mod replay;
 pub mod sim;
 
