@@ -22,6 +22,7 @@ fn meta(lib: &Library) -> SessionMeta {
         devices_name: "sim".into(),
         devices: lib.device("sim").unwrap().value.clone(),
         seed: 1,
+        day: 1,
         virtual_clock: true,
         started_at: "2026-12-13T10:00:00Z".into(),
     })

@@ -60,6 +60,9 @@ pub struct ConsoleArgs {
     pub devices: Option<String>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// The subject's session index (1 = first visit); places the simulated armband
+    #[arg(long, default_value_t = 1)]
+    pub day: u32,
     /// Clock speed of the session: realtime, or a factor such as 10x for rehearsals
     #[arg(long, default_value = "realtime")]
     pub speed: String,
@@ -75,6 +78,9 @@ pub struct HeadlessArgs {
     pub devices: String,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// The subject's session index (1 = first visit); places the simulated armband
+    #[arg(long, default_value_t = 1)]
+    pub day: u32,
     /// Operator actions at given points (TOML; see `headless::script`)
     #[arg(long, value_name = "FILE")]
     pub script: Option<PathBuf>,
@@ -155,6 +161,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 protocol: args.protocol,
                 devices: args.devices,
                 seed: args.seed,
+                day: args.day,
                 speed,
             })?;
             Ok(ExitCode::SUCCESS)
@@ -171,6 +178,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     subject: args.subject,
                     devices: args.devices,
                     seed: args.seed,
+                    day: args.day,
                     script,
                     data_dir,
                     speed,

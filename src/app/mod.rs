@@ -100,6 +100,7 @@ pub struct ConsoleOptions {
     pub protocol: Option<String>,
     pub devices: Option<String>,
     pub seed: u64,
+    pub day: u32,
     pub speed: Speed,
 }
 
@@ -318,6 +319,7 @@ impl App {
             devices_name: devices.name.clone(),
             devices: devices.value.clone(),
             seed: self.opts.seed,
+            day: self.opts.day,
             operator: "operator".into(),
             data_dir: self.opts.data_dir.clone(),
             clock,

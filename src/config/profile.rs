@@ -35,21 +35,27 @@ pub enum Side {
     Right,
 }
 
-/// The minimal simulator's knobs; the realistic simulator extends this table.
+/// Knobs of the simulated subject. Everything not set here is derived from the clinical
+/// descriptors (FM-UE, MAS, active finger extension) and the subject id; see `docs/simulator.md`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimSubjectParams {
-    /// Seconds from a cue to the start of the muscle response.
+    /// Seconds from a cue to the start of the muscle response (jittered ±0.15 s per cue).
     pub reaction_delay_s: f64,
     /// Time constant of the activation ramp, seconds.
     pub ramp_s: f64,
-    /// EMG level at rest, 0–1000 scale.
+    /// Mean EMG level at rest, 0–1000 scale.
     pub rest_level: f64,
-    /// Extra level per channel at full open / close effort, 0–1000 scale.
-    pub open_pattern: [f64; 8],
-    pub close_pattern: [f64; 8],
-    /// Relative noise (standard deviation as a fraction of the level).
+    /// Extra level of the most active channel at full effort, 0–1000 scale.
+    pub peak_level: f64,
+    /// Relative noise: standard deviation as a fraction of the level.
     pub noise: f64,
+    /// Fraction of the flexor pattern that fires when trying to open (abnormal coactivation);
+    /// unset: grows as FM-UE falls.
+    pub coactivation: Option<f64>,
+    /// How fast practice with feedback makes patterns more separable (per second of practice);
+    /// unset: a small default. S1 and S4 learn, S2, S3 and S5 barely.
+    pub learning_rate: Option<f64>,
 }
 
 impl Default for SimSubjectParams {
@@ -57,10 +63,11 @@ impl Default for SimSubjectParams {
         Self {
             reaction_delay_s: 0.5,
             ramp_s: 0.3,
-            rest_level: 30.0,
-            open_pattern: [60.0, 140.0, 220.0, 160.0, 60.0, 30.0, 30.0, 40.0],
-            close_pattern: [30.0, 30.0, 40.0, 60.0, 120.0, 200.0, 150.0, 70.0],
-            noise: 0.2,
+            rest_level: 45.0,
+            peak_level: 380.0,
+            noise: 0.12,
+            coactivation: None,
+            learning_rate: None,
         }
     }
 }
@@ -102,6 +109,12 @@ impl Definition for SubjectProfile {
         }
         if self.sim.ramp_s <= 0.0 {
             return err("ramp_s", "must be > 0".into());
+        }
+        if self.sim.coactivation.is_some_and(|c| !(0.0..=1.0).contains(&c)) {
+            return err("coactivation", "must be within 0–1".into());
+        }
+        if self.sim.noise < 0.0 || self.sim.peak_level <= 0.0 || self.sim.rest_level < 0.0 {
+            return err("noise", "noise, rest_level and peak_level must be positive".into());
         }
         Ok(())
     }

@@ -7,6 +7,7 @@ pub mod orthosis;
 use crate::clock::Nanos;
 use crate::config::profile::{ArmbandKind, DeviceProfile, OrthosisKind, SubjectProfile};
 use crate::intent::Intent;
+use crate::protocol::Condition;
 use std::sync::{Arc, Mutex};
 
 #[derive(Debug, thiserror::Error)]
@@ -17,10 +18,15 @@ pub enum DeviceError {
     Io { device: &'static str, detail: String },
 }
 
-/// Something that hears the cues the OT reads aloud. For a real subject that is the person in the
-/// chair (nothing to do); a simulated subject changes its muscle activity.
-pub trait CueListener: Send {
+/// What the session does to the person in the chair: the cues the OT reads aloud, the condition,
+/// the orthosis moving the hand, the feedback bars. A real subject needs nothing from orthotact
+/// here; a simulated one changes its muscle activity.
+pub trait SubjectLink: Send {
     fn on_cue(&mut self, intent: Intent, at: Nanos);
+    fn on_condition(&mut self, _condition: Condition) {}
+    fn on_tendon(&mut self, _status: &orthosis::OrthosisStatus, _at: Nanos) {}
+    /// The probability bars shown during practice (each 0..=1).
+    fn on_feedback(&mut self, _open: f32, _close: f32, _at: Nanos) {}
 }
 
 /// Motor decisions per second (the thesis's live pipeline decides at 5 Hz).
@@ -32,15 +38,16 @@ pub struct Rig {
     /// The orthosis, reachable only through the safety layer.
     pub orthosis: orthosis::safety::SafetyGuard,
     /// The simulated subject, when the armband is simulated.
-    pub subject: Option<Arc<Mutex<dyn CueListener>>>,
+    pub subject: Option<Arc<Mutex<dyn SubjectLink>>>,
 }
 
 impl Rig {
-    pub fn from_profile(devices: &DeviceProfile, subject: &SubjectProfile, seed: u64) -> anyhow::Result<Rig> {
-        let (armband, listener): (Box<dyn armband::Armband>, Option<Arc<Mutex<dyn CueListener>>>) =
+    /// `day` is the subject's session index (1 = first visit), which places the simulated band.
+    pub fn from_profile(devices: &DeviceProfile, subject: &SubjectProfile, day: u32, seed: u64) -> anyhow::Result<Rig> {
+        let (armband, listener): (Box<dyn armband::Armband>, Option<Arc<Mutex<dyn SubjectLink>>>) =
             match devices.armband.kind {
                 ArmbandKind::Sim => {
-                    let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(&subject.sim, seed)));
+                    let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(subject, day, seed)));
                     let band = armband::sim::SimArmband::new(sim_subject.clone(), devices.armband.mode);
                     (Box::new(band), Some(sim_subject))
                 }
@@ -58,9 +65,10 @@ impl Rig {
         Ok(Rig { armband, orthosis: orthosis::safety::SafetyGuard::new(orthosis, safety), subject: listener })
     }
 
-    pub fn cue(&mut self, intent: Intent, at: Nanos) {
+    /// Tells the subject (when simulated) what the session does to them.
+    pub fn subject(&self, f: impl FnOnce(&mut dyn SubjectLink)) {
         if let Some(s) = &self.subject {
-            s.lock().expect("subject lock").on_cue(intent, at);
+            f(&mut *s.lock().expect("subject lock"));
         }
     }
 }

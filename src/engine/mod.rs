@@ -39,6 +39,8 @@ pub struct EngineConfig {
     pub devices_name: String,
     pub devices: DeviceProfile,
     pub seed: u64,
+    /// The subject's session index (1 = first visit): where the simulated band sits.
+    pub day: u32,
     pub operator: String,
     pub data_dir: PathBuf,
     pub clock: SharedClock,
@@ -100,11 +102,13 @@ impl Engine {
             devices_name: cfg.devices_name.clone(),
             devices: cfg.devices.clone(),
             seed: cfg.seed,
+            day: cfg.day,
             virtual_clock: cfg.clock.is_virtual(),
             started_at: started_at.clone(),
         });
         let writer = store.create(meta, &started_at[..10.min(started_at.len())], cfg.sync)?;
-        let mut rig = Rig::from_profile(&cfg.devices, &cfg.subject, cfg.seed).context("setting up the devices")?;
+        let mut rig =
+            Rig::from_profile(&cfg.devices, &cfg.subject, cfg.day, cfg.seed).context("setting up the devices")?;
         let now = cfg.clock.now();
         rig.armband.start(now).context("starting the armband")?;
         let orthosis = rig.orthosis.poll(now).context("reading the orthosis")?;
@@ -193,6 +197,8 @@ impl Engine {
             self.apply(cmds, s.t)?;
             self.rig.orthosis.armband_alive(s.t);
             self.orthosis = self.rig.orthosis.poll(s.t)?;
+            let status = self.orthosis;
+            self.rig.subject(|subject| subject.on_tendon(&status, s.t));
             if let Some(cue) = self.runner.current_cue()
                 && self.writer().is_recording()
             {
@@ -281,6 +287,7 @@ impl Engine {
                 }
                 Command::StartRecording { id, attempt, training, motor_commanded } => {
                     self.writer().begin_recording(id, attempt, training, t)?;
+                    self.rig.subject(|s| s.on_condition(id.condition));
                     self.synced_rows = 0;
                     self.log(
                         t,
@@ -290,7 +297,7 @@ impl Engine {
                     )?;
                 }
                 Command::Cue { id, index, intent, round, seconds } => {
-                    self.rig.cue(intent, t);
+                    self.rig.subject(|s| s.on_cue(intent, t));
                     let _ = self.rig.armband.haptic_cue();
                     self.log(
                         t,

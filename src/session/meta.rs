@@ -7,6 +7,10 @@ use serde::{Deserialize, Serialize};
 
 pub const FORMAT: u32 = 1;
 
+fn first_day() -> u32 {
+    1
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SessionStatus {
@@ -41,6 +45,9 @@ pub struct SessionMeta {
     pub devices: DeviceProfile,
     pub software: Software,
     pub seed: u64,
+    /// The subject's session index (1 = first visit), which places a simulated armband.
+    #[serde(default = "first_day")]
+    pub day: u32,
     /// `virtual` or `wall`
     pub clock: String,
     pub started_at: String,
@@ -60,6 +67,7 @@ pub struct NewSession {
     pub devices_name: String,
     pub devices: DeviceProfile,
     pub seed: u64,
+    pub day: u32,
     pub virtual_clock: bool,
     /// RFC 3339.
     pub started_at: String,
@@ -79,6 +87,7 @@ impl SessionMeta {
             devices: s.devices,
             software: Software::current(),
             seed: s.seed,
+            day: s.day,
             clock: if s.virtual_clock { "virtual".into() } else { "wall".into() },
             started_at: s.started_at,
             ended_at: None,

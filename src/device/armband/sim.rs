@@ -1,69 +1,279 @@
-//! Minimal simulated subject and armband: per-intent amplitude patterns over 8 channels, reached
-//! after a reaction delay through a first-order ramp, with multiplicative noise. Deterministic for
-//! a seed. (The realistic simulator replaces the subject model, not this interface.)
+//! The simulated subject and armband, deterministic for a seed.
+//!
+//! Three sources of variation are kept apart, as in real data:
+//! - who the subject is (electrode patterns, rest levels, impairment): from the subject id, the
+//!   same every day;
+//! - the session (`day`): band rotation by a fraction of an electrode and per-channel gains;
+//! - the moment (`seed`): noise, per-cue effort, reaction-time jitter.
+//!
+//! Output is the 100 Hz envelope on the lab's 0–1000 scale (smooth: lag-1 autocorrelation near
+//! 0.99 as in the lab's files), subsampled for 50 Hz, or raw int8 noise under that envelope at 200 Hz.
+//! `docs/simulator.md` compares its statistics with the real recordings.
 
 use super::{Armband, ArmbandInfo, CHANNELS, EmgSample};
 use crate::clock::{NANOS_PER_SEC, Nanos, as_secs, secs};
-use crate::config::profile::{EmgMode, SimSubjectParams};
-use crate::device::{CueListener, DeviceError};
+use crate::config::profile::{EmgMode, SubjectProfile};
+use crate::device::orthosis::OrthosisStatus;
+use crate::device::{DeviceError, SubjectLink};
 use crate::intent::Intent;
+use crate::protocol::Condition;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::f64::consts::TAU;
 use std::sync::{Arc, Mutex};
 
+const N: usize = CHANNELS;
+
+/// Who the subject is: fixed by the profile and the subject id.
+#[derive(Debug, Clone)]
+struct Identity {
+    /// Centre (in electrodes, circular) and width of the extensor (open) and flexor (close) groups.
+    extensor: (f64, f64),
+    flexor: (f64, f64),
+    extensor_peak: f64,
+    flexor_peak: f64,
+    rest: [f64; N],
+    /// Where the arm-raised tonic activity shows, and how strong it is.
+    arm: (f64, f64),
+    coactivation: f64,
+    /// Stretch reflex gain of the flexors (from MAS) per unit of tendon speed.
+    spasticity: f64,
+    /// Most separable the subject can become through practice, 0..1.
+    skill_max: f64,
+    learning_rate: f64,
+    delay_s: f64,
+    ramp_s: f64,
+    noise: f64,
+}
+
+/// What differs between two sessions of the same subject.
+#[derive(Debug, Clone)]
+struct Placement {
+    rotation: f64,
+    gain: [f64; N],
+    /// Slow migration of the band during the session, electrodes per hour.
+    migration_per_hour: f64,
+}
+
 pub struct SimSubject {
-    params: SimSubjectParams,
+    id: Identity,
+    place: Placement,
     rng: ChaCha8Rng,
-    /// (intent, time the muscles start responding)
-    target: (Intent, Nanos),
-    previous: Intent,
-    /// Activation of open / close at the last sample, 0..1.
+    /// Intent being attempted, from when, and with which effort.
+    target: (Intent, Nanos, f64),
+    previous: (Intent, f64),
     activation: [f64; 2],
+    ar: [f64; N],
     last_t: Nanos,
+    condition: Condition,
+    /// Tendon speed (position per second, > 0 while opening).
+    tendon_speed: f64,
+    last_tendon: Option<(f32, Nanos)>,
+    skill: f64,
+    last_feedback: Option<Nanos>,
+    /// Seconds of effort so far (fatigue).
+    effort_s: f64,
+}
+
+fn fnv(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf29ce484222325u64, |h, b| (h ^ *b as u64).wrapping_mul(0x100000001b3))
+}
+
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    // Box–Muller; `1 - u` keeps the logarithm finite.
+    let u: f64 = rng.random();
+    let v: f64 = rng.random();
+    (-2.0 * (1.0 - u).ln()).sqrt() * (TAU * v).cos()
+}
+
+/// A bump of activity centred on electrode `c` (circular over the 8 electrodes).
+fn bump(ch: f64, (c, width): (f64, f64)) -> f64 {
+    let d = (ch - c).rem_euclid(N as f64);
+    let d = d.min(N as f64 - d);
+    (-d * d / (2.0 * width * width)).exp()
+}
+
+impl Identity {
+    fn new(p: &SubjectProfile) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(fnv(p.id.as_bytes()));
+        let sim = &p.sim;
+        let impairment = p.clinical.fm_ue.map(|fm| (66.0 - fm as f64) / 66.0).unwrap_or(0.0);
+        let mas = p.clinical.mas.unwrap_or(0.0);
+        let ext_c = rng.random_range(0.0..N as f64);
+        let flex_c = ext_c + 4.0 + rng.random_range(-0.7..0.7);
+        let mut rest = [0.0; N];
+        for (ch, r) in rest.iter_mut().enumerate() {
+            // Tonic flexor activity grows with spasticity, as in the stroke recording p7_131.
+            *r = sim.rest_level * rng.random_range(0.6..1.6)
+                + sim.rest_level * 1.5 * mas * bump(ch as f64, (flex_c, 1.0));
+        }
+        let extension = if p.clinical.active_finger_extension { 1.0 } else { 0.35 };
+        Identity {
+            extensor: (ext_c, rng.random_range(0.9..1.4)),
+            flexor: (flex_c, rng.random_range(0.9..1.4)),
+            extensor_peak: sim.peak_level * extension * rng.random_range(0.8..1.2),
+            flexor_peak: sim.peak_level * rng.random_range(0.9..1.3),
+            rest,
+            arm: (ext_c + 2.0 + rng.random_range(-0.5..0.5), sim.rest_level * (0.8 + impairment)),
+            coactivation: sim.coactivation.unwrap_or(if p.clinical.fm_ue.is_some() {
+                (0.85 * impairment).min(0.8)
+            } else {
+                0.05
+            }),
+            spasticity: 0.3 * mas,
+            skill_max: (1.0 - impairment).clamp(0.2, 1.0),
+            learning_rate: sim.learning_rate.unwrap_or(0.0005),
+            delay_s: sim.reaction_delay_s,
+            ramp_s: sim.ramp_s,
+            noise: sim.noise,
+        }
+    }
+}
+
+impl Placement {
+    fn new(p: &SubjectProfile, day: u32) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(fnv(p.id.as_bytes()) ^ (day as u64).wrapping_mul(0x9e3779b97f4a7c15));
+        let first = day <= 1;
+        let mut gain = [1.0; N];
+        if !first {
+            for g in &mut gain {
+                *g = (0.15 * normal(&mut rng)).exp();
+            }
+        }
+        Placement {
+            // Day 1 is the reference placement; later donnings land a fraction of an electrode off.
+            rotation: if first { 0.0 } else { 0.5 * normal(&mut rng) },
+            gain,
+            migration_per_hour: 0.25 * normal(&mut rng),
+        }
+    }
 }
 
 impl SimSubject {
-    pub fn new(params: &SimSubjectParams, seed: u64) -> Self {
+    /// `day` is the session index of this subject (1 = first visit); `seed` drives the noise.
+    pub fn new(profile: &SubjectProfile, day: u32, seed: u64) -> Self {
         SimSubject {
-            params: params.clone(),
+            id: Identity::new(profile),
+            place: Placement::new(profile, day),
             rng: ChaCha8Rng::seed_from_u64(seed),
-            target: (Intent::Relax, 0),
-            previous: Intent::Relax,
+            target: (Intent::Relax, 0, 1.0),
+            previous: (Intent::Relax, 1.0),
             activation: [0.0; 2],
+            ar: [0.0; N],
             last_t: 0,
+            condition: Condition::ArmOnTableMotorOff,
+            tendon_speed: 0.0,
+            last_tendon: None,
+            skill: 0.0,
+            last_feedback: None,
+            effort_s: 0.0,
         }
     }
 
-    /// EMG on the 0–1000 scale at time `t` (called with increasing `t`).
-    pub fn sample(&mut self, t: Nanos) -> [f32; CHANNELS] {
-        let dt = as_secs(t.saturating_sub(self.last_t));
-        self.last_t = t;
-        let intent = if t >= self.target.1 { self.target.0 } else { self.previous };
-        let goal = match intent {
+    /// How far practice has moved the subject towards separable patterns, 0..1.
+    pub fn skill(&self) -> f64 {
+        self.skill
+    }
+
+    /// Expected level per channel for full effort of `intent`, without noise (for tests and docs).
+    pub fn expected(&self, intent: Intent, t: Nanos) -> [f64; N] {
+        let a = match intent {
             Intent::Relax => [0.0, 0.0],
             Intent::Open => [1.0, 0.0],
             Intent::Close => [0.0, 1.0],
         };
-        let k = 1.0 - (-dt / self.params.ramp_s).exp();
-        for (a, g) in self.activation.iter_mut().zip(goal) {
-            *a += (g - *a) * k;
-        }
-        let mut out = [0.0f32; CHANNELS];
+        self.level(a, t)
+    }
+
+    fn level(&self, a: [f64; 2], t: Nanos) -> [f64; N] {
+        let hours = as_secs(t) / 3600.0;
+        let shift = self.place.rotation + self.place.migration_per_hour * hours;
+        let fatigue = 1.0 - 0.15 * (self.effort_s / 1800.0).min(1.0);
+        let coact = self.id.coactivation * (1.0 - self.skill);
+        let open_gain = 1.0 + 0.5 * self.skill;
+        let stretch = if self.condition.motor_on() { self.id.spasticity * self.tendon_speed.max(0.0) } else { 0.0 };
+        let flex_drive = a[1] + coact * a[0] + stretch;
+        let mut out = [0.0; N];
         for (ch, v) in out.iter_mut().enumerate() {
-            let level = self.params.rest_level
-                + self.activation[0] * self.params.open_pattern[ch]
-                + self.activation[1] * self.params.close_pattern[ch];
-            let noisy = level * (1.0 + self.params.noise * self.rng.random_range(-1.0..1.0));
-            *v = noisy.clamp(0.0, 1000.0).round() as f32;
+            // The band turned by `shift` electrodes: electrode `ch` now sits where `ch - shift` was.
+            let x = ch as f64 - shift;
+            let i = x.floor().rem_euclid(N as f64) as usize;
+            let frac = x - x.floor();
+            let rest = self.id.rest[i] * (1.0 - frac) + self.id.rest[(i + 1) % N] * frac;
+            let arm = if self.condition.arm_raised() { self.id.arm.1 * bump(x, (self.id.arm.0, 1.2)) } else { 0.0 };
+            let drive = fatigue
+                * (a[0] * open_gain * self.id.extensor_peak * bump(x, self.id.extensor)
+                    + flex_drive * self.id.flexor_peak * bump(x, self.id.flexor));
+            *v = (rest + arm + drive) * self.place.gain[ch];
         }
         out
     }
+
+    /// EMG on the 0–1000 scale at time `t` (called with increasing `t`).
+    pub fn sample(&mut self, t: Nanos) -> [f32; N] {
+        let dt = as_secs(t.saturating_sub(self.last_t));
+        self.last_t = t;
+        let (intent, effort) = if t >= self.target.1 { (self.target.0, self.target.2) } else { self.previous };
+        let goal = match intent {
+            Intent::Relax => [0.0, 0.0],
+            Intent::Open => [effort, 0.0],
+            Intent::Close => [0.0, effort],
+        };
+        let k = 1.0 - (-dt / self.id.ramp_s).exp();
+        for (a, g) in self.activation.iter_mut().zip(goal) {
+            *a += (g - *a) * k;
+        }
+        if self.activation[0].max(self.activation[1]) > 0.5 {
+            self.effort_s += dt;
+        }
+        let level = self.level(self.activation, t);
+        // Smooth multiplicative noise: AR(1) at φ = 0.97 per 10 ms.
+        let phi = 0.97f64.powf((dt * 100.0).max(0.0));
+        let mut out = [0.0f32; N];
+        for ch in 0..N {
+            self.ar[ch] = phi * self.ar[ch] + (1.0 - phi * phi).sqrt() * normal(&mut self.rng);
+            let v = level[ch] * (1.0 + self.id.noise * self.ar[ch]) + 2.0 * normal(&mut self.rng);
+            out[ch] = v.clamp(0.0, 1000.0).round() as f32;
+        }
+        out
+    }
+
+    /// Raw int8 sample under the envelope (200 Hz mode).
+    fn raw(&mut self, envelope: [f32; N]) -> [f32; N] {
+        envelope.map(|e| (normal(&mut self.rng) * e as f64 * 0.1).clamp(-128.0, 127.0).round() as f32)
+    }
 }
 
-impl CueListener for SimSubject {
+impl SubjectLink for SimSubject {
     fn on_cue(&mut self, intent: Intent, at: Nanos) {
-        self.previous = if self.last_t >= self.target.1 { self.target.0 } else { self.previous };
-        self.target = (intent, at + secs(self.params.reaction_delay_s));
+        self.previous = if self.last_t >= self.target.1 { (self.target.0, self.target.2) } else { self.previous };
+        let jitter = self.rng.random_range(-0.15..0.15);
+        let spread = 0.18 * (1.0 - 0.5 * self.skill);
+        let effort = (1.0 + spread * normal(&mut self.rng)).clamp(0.5, 1.5);
+        self.target = (intent, at + secs((self.id.delay_s + jitter).max(0.05)), effort);
+    }
+
+    fn on_condition(&mut self, condition: Condition) {
+        self.condition = condition;
+    }
+
+    fn on_tendon(&mut self, status: &OrthosisStatus, t: Nanos) {
+        if let Some((p, t0)) = self.last_tendon
+            && t > t0
+        {
+            self.tendon_speed = (status.motor_position - p) as f64 / as_secs(t - t0);
+        }
+        self.last_tendon = Some((status.motor_position, t));
+    }
+
+    fn on_feedback(&mut self, _open: f32, _close: f32, t: Nanos) {
+        // Practising with the bars moves the subject towards separable patterns, up to what the
+        // impairment allows, at the subject's own rate.
+        if let Some(last) = self.last_feedback {
+            let dt = as_secs(t.saturating_sub(last)).min(1.0);
+            self.skill += self.id.learning_rate * dt * (self.id.skill_max - self.skill).max(0.0);
+        }
+        self.last_feedback = Some(t);
     }
 }
 
@@ -92,21 +302,15 @@ impl Armband for SimArmband {
     }
 
     fn poll(&mut self, now: Nanos, out: &mut Vec<EmgSample>) -> Result<(), DeviceError> {
-        let Some(mut t) = self.next else {
-            return Ok(());
-        };
+        let Some(mut t) = self.next else { return Ok(()) };
         let mut subject = self.subject.lock().expect("subject lock");
         // A sample due exactly at `now` is left for the next poll, after whatever the engine does
         // at `now` (a recording that starts at `now` then includes it).
         while t < now {
-            let scaled = subject.sample(t);
+            let envelope = subject.sample(t);
             let emg = match self.mode {
-                EmgMode::Scaled100hz | EmgMode::Rectified50hz => scaled,
-                // Raw int8: a zero-mean signal whose envelope follows the scaled level.
-                EmgMode::Raw200hz => scaled.map(|v| {
-                    let sign = if (t / self.period) % 2 == 0 { 1.0 } else { -1.0 };
-                    (sign * v * 0.127).clamp(-128.0, 127.0).round()
-                }),
+                EmgMode::Scaled100hz | EmgMode::Rectified50hz => envelope,
+                EmgMode::Raw200hz => subject.raw(envelope),
             };
             out.push(EmgSample { t, emg });
             t += self.period;
@@ -122,47 +326,4 @@ impl Armband for SimArmband {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn band(seed: u64) -> (Arc<Mutex<SimSubject>>, SimArmband) {
-        let s = Arc::new(Mutex::new(SimSubject::new(&SimSubjectParams::default(), seed)));
-        let b = SimArmband::new(s.clone(), EmgMode::Scaled100hz);
-        (s, b)
-    }
-
-    fn mean(samples: &[EmgSample], ch: usize) -> f32 {
-        samples.iter().map(|s| s.emg[ch]).sum::<f32>() / samples.len() as f32
-    }
-
-    #[test]
-    fn streams_100hz_and_responds_to_cues_after_the_reaction_delay() {
-        let (subject, mut band) = band(7);
-        band.start(0).unwrap();
-        let mut rest = Vec::new();
-        band.poll(secs(2.0), &mut rest).unwrap();
-        assert_eq!(rest.len(), 200);
-        subject.lock().unwrap().on_cue(Intent::Open, secs(2.0));
-        let mut early = Vec::new();
-        band.poll(secs(2.4), &mut early).unwrap(); // within the 0.5 s delay
-        let mut open = Vec::new();
-        band.poll(secs(5.0), &mut open).unwrap();
-        // Channel 2 carries the open pattern (220 above rest).
-        assert!(mean(&early, 2) < 45.0, "no response before the delay: {}", mean(&early, 2));
-        assert!(mean(&open[100..], 2) > 200.0, "open raises the extensor channel: {}", mean(&open[100..], 2));
-        assert!(mean(&open[100..], 2) > 2.5 * mean(&open[100..], 5), "far more than the flexor channel");
-    }
-
-    #[test]
-    fn is_deterministic_for_a_seed() {
-        let run = |seed| {
-            let (_, mut b) = band(seed);
-            b.start(0).unwrap();
-            let mut v = Vec::new();
-            b.poll(secs(1.0), &mut v).unwrap();
-            v
-        };
-        assert_eq!(run(3), run(3));
-        assert_ne!(run(3), run(4));
-    }
-}
+mod tests;

@@ -1,0 +1,196 @@
+use super::*;
+use crate::config::Library;
+use crate::device::orthosis::TendonState;
+
+fn profile(id: &str) -> SubjectProfile {
+    Library::load(None).unwrap().subject(id).unwrap().value.clone()
+}
+
+const S: Nanos = NANOS_PER_SEC;
+const TICK: Nanos = S / 100;
+
+/// Samples from `from` to `to` at 100 Hz.
+fn stream(s: &mut SimSubject, from: Nanos, to: Nanos) -> Vec<[f32; N]> {
+    (0..).map(|i| from + i * TICK).take_while(|t| *t < to).map(|t| s.sample(t)).collect()
+}
+
+fn mean(rows: &[[f32; N]], ch: usize) -> f64 {
+    rows.iter().map(|r| r[ch] as f64).sum::<f64>() / rows.len() as f64
+}
+
+fn argmax(v: &[f64; N]) -> usize {
+    (0..N).max_by(|a, b| v[*a].total_cmp(&v[*b])).unwrap()
+}
+
+fn corr(a: &[f64; N], b: &[f64; N]) -> f64 {
+    let (ma, mb) = (a.iter().sum::<f64>() / N as f64, b.iter().sum::<f64>() / N as f64);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt()
+}
+
+/// Activity above rest for full effort of `intent`.
+fn drive(s: &SimSubject, intent: Intent) -> [f64; N] {
+    let (a, r) = (s.expected(intent, 0), s.expected(Intent::Relax, 0));
+    std::array::from_fn(|ch| a[ch] - r[ch])
+}
+
+#[test]
+fn is_deterministic_for_a_seed_and_the_subject_is_the_same_person_across_seeds() {
+    let p = profile("S1");
+    let run = |seed| {
+        let mut s = SimSubject::new(&p, 1, seed);
+        s.on_cue(Intent::Open, S);
+        stream(&mut s, 0, 3 * S)
+    };
+    assert_eq!(run(3), run(3));
+    assert_ne!(run(3), run(4));
+    // Identity comes from the subject id, not the seed.
+    assert_eq!(
+        SimSubject::new(&p, 1, 3).expected(Intent::Open, 0),
+        SimSubject::new(&p, 1, 99).expected(Intent::Open, 0)
+    );
+}
+
+#[test]
+fn responds_to_a_cue_after_the_reaction_delay_with_a_ramp() {
+    let p = profile("S4"); // reaction delay 0.5 s ± 0.15
+    let mut s = SimSubject::new(&p, 1, 7);
+    let ext = argmax(&drive(&s, Intent::Open));
+    let rest = stream(&mut s, 0, 2 * S);
+    s.on_cue(Intent::Open, 2 * S);
+    let early = stream(&mut s, 2 * S, 2 * S + S / 3);
+    let open = stream(&mut s, 2 * S + S / 3, 5 * S);
+    assert!((mean(&early, ext) - mean(&rest, ext)).abs() < 0.2 * mean(&rest, ext) + 10.0, "nothing before the delay");
+    assert!(
+        mean(&open[150..], ext) > 2.0 * mean(&rest, ext),
+        "the extensors fire: {} vs {}",
+        mean(&open[150..], ext),
+        mean(&rest, ext)
+    );
+    let first = open[..20].iter().map(|r| r[ext] as f64).sum::<f64>() / 20.0;
+    assert!(first < mean(&open[150..], ext), "it ramps up");
+}
+
+#[test]
+fn the_stream_is_as_smooth_as_the_labs_recordings() {
+    let mut s = SimSubject::new(&profile("S2"), 1, 1);
+    let mut rows = Vec::new();
+    for (k, intent) in [Intent::Relax, Intent::Open, Intent::Relax, Intent::Close].into_iter().enumerate() {
+        s.on_cue(intent, k as u64 * 5 * S);
+        rows.extend(stream(&mut s, k as u64 * 5 * S, (k as u64 + 1) * 5 * S));
+    }
+    for ch in 0..N {
+        let v: Vec<f64> = rows.iter().map(|r| r[ch] as f64).collect();
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let num: f64 = v.windows(2).map(|w| (w[0] - m) * (w[1] - m)).sum();
+        let den: f64 = v.iter().map(|x| (x - m).powi(2)).sum();
+        assert!(num / den > 0.9, "channel {ch}: lag-1 autocorrelation {:.3} (real files: 0.99)", num / den);
+    }
+}
+
+#[test]
+fn stroke_coactivation_grows_with_impairment() {
+    // Trying to open, an impaired subject also fires the flexors: open and close look alike.
+    let similarity = |id: &str| {
+        let s = SimSubject::new(&profile(id), 1, 1);
+        corr(&drive(&s, Intent::Open), &drive(&s, Intent::Close))
+    };
+    let (s1, s4, h1) = (similarity("S1"), similarity("S4"), similarity("H1"));
+    assert!(s1 > s4 && s4 > h1, "S1 (FM-UE 27) {s1:.2} > S4 (FM-UE 50) {s4:.2} > healthy {h1:.2}");
+    // Without active finger extension the extensors are weak.
+    let peak = |id: &str, i| drive(&SimSubject::new(&profile(id), 1, 1), i).into_iter().fold(0.0, f64::max);
+    assert!(
+        peak("S1", Intent::Open) / peak("S1", Intent::Close) < peak("H1", Intent::Open) / peak("H1", Intent::Close)
+    );
+}
+
+#[test]
+fn a_later_session_moves_the_band_but_keeps_the_person() {
+    let p = profile("S4");
+    let day1 = drive(&SimSubject::new(&p, 1, 1), Intent::Open);
+    let day2 = drive(&SimSubject::new(&p, 2, 1), Intent::Open);
+    let other = drive(&SimSubject::new(&profile("S5"), 1, 1), Intent::Open);
+    assert_ne!(day1, day2);
+    assert!(corr(&day1, &day2) > corr(&day1, &other), "day 2 of S4 resembles day 1 of S4 more than S5");
+    assert!(corr(&day1, &day2) < 0.999, "but it is not the same placement");
+}
+
+#[test]
+fn raising_the_arm_adds_tonic_activity() {
+    let p = profile("S2");
+    let mut s = SimSubject::new(&p, 1, 1);
+    let on_table: f64 = s.expected(Intent::Relax, 0).iter().sum();
+    s.on_condition(Condition::ArmOffTableMotorOff);
+    let raised: f64 = s.expected(Intent::Relax, 0).iter().sum();
+    assert!(raised > on_table * 1.1, "{raised:.0} vs {on_table:.0}");
+}
+
+#[test]
+fn an_opening_tendon_stretches_spastic_flexors_in_motor_on_conditions() {
+    let p = profile("S2"); // MAS 2
+    let mut s = SimSubject::new(&p, 1, 1);
+    let flex = argmax(&drive(&s, Intent::Close));
+    s.on_condition(Condition::ArmOnTableMotorOn);
+    let still = s.expected(Intent::Relax, S / 10)[flex];
+    let status = |pos: f32| OrthosisStatus {
+        tendon: TendonState::Opening,
+        motor_position: pos,
+        motor_enabled: true,
+        last_report: 0,
+    };
+    s.on_tendon(&status(0.0), 0);
+    s.on_tendon(&status(0.1), S / 10); // opening at 1 travel per second
+    let moving = s.expected(Intent::Relax, S / 10)[flex];
+    assert!(moving > still * 1.3, "velocity-dependent burst: {moving:.0} vs {still:.0}");
+    s.on_condition(Condition::ArmOnTableMotorOff);
+    assert!((s.expected(Intent::Relax, S / 10)[flex] - still).abs() < 1e-9, "no motor, no stretch");
+}
+
+#[test]
+fn practice_with_feedback_makes_learners_more_separable() {
+    let practise = |id: &str| {
+        let mut s = SimSubject::new(&profile(id), 1, 1);
+        let before = corr(&drive(&s, Intent::Open), &drive(&s, Intent::Close));
+        for i in 0..(600 * 5) {
+            s.on_feedback(0.5, 0.5, i * S / 5); // ten minutes of bars at 5 Hz
+        }
+        let after = corr(&drive(&s, Intent::Open), &drive(&s, Intent::Close));
+        (s.skill(), before - after)
+    };
+    let (s1_skill, s1_gain) = practise("S1");
+    let (s2_skill, s2_gain) = practise("S2");
+    assert!(s1_skill > 3.0 * s2_skill, "S1 learns ({s1_skill:.2}), S2 barely ({s2_skill:.2})");
+    assert!(
+        s1_gain > 0.1 && s1_gain > 3.0 * s2_gain,
+        "open and close drift apart for S1: {s1_gain:.2} vs {s2_gain:.2}"
+    );
+    assert!(s1_skill < 1.0 - (66.0 - 27.0) / 66.0 + 1e-9, "bounded by the impairment");
+}
+
+#[test]
+fn sustained_effort_fatigues_the_muscles() {
+    let mut s = SimSubject::new(&profile("H1"), 1, 1);
+    let fresh: f64 = drive(&s, Intent::Close).iter().sum();
+    s.on_cue(Intent::Close, 0);
+    stream(&mut s, 0, 1800 * S);
+    let tired: f64 = drive(&s, Intent::Close).iter().sum();
+    assert!(tired < 0.9 * fresh, "{tired:.0} vs {fresh:.0}");
+}
+
+#[test]
+fn the_armband_streams_at_the_mode_rate() {
+    let subject = Arc::new(Mutex::new(SimSubject::new(&profile("S1"), 1, 1)));
+    for (mode, n) in [(EmgMode::Rectified50hz, 50), (EmgMode::Scaled100hz, 100), (EmgMode::Raw200hz, 200)] {
+        let mut band = SimArmband::new(subject.clone(), mode);
+        band.start(0).unwrap();
+        let mut out = Vec::new();
+        band.poll(S, &mut out).unwrap();
+        assert_eq!(out.len(), n, "{mode:?}");
+        if mode == EmgMode::Raw200hz {
+            assert!(out.iter().all(|s| s.emg.iter().all(|v| (-128.0..=127.0).contains(v))));
+            assert!(out.iter().any(|s| s.emg.iter().any(|v| *v < 0.0)), "raw EMG is signed");
+        }
+    }
+}
