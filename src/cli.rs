@@ -45,6 +45,20 @@ pub enum Cmd {
     /// List, show and recover sessions
     #[command(subcommand)]
     Sessions(SessionsCmd),
+    /// Inspect recording files (orthotact's or the lab's CSVs)
+    #[command(subcommand)]
+    Recordings(RecordingsCmd),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum RecordingsCmd {
+    /// Rest level, contrast, open/close similarity and smoothness of each file
+    Stats {
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(clap::Args, Debug, Default)]
@@ -192,7 +206,48 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Protocols(cmd) => protocols(cmd, &load()?),
         Cmd::Profiles(cmd) => profiles(cmd, &load()?),
         Cmd::Sessions(cmd) => sessions(cmd, &data_dir),
+        Cmd::Recordings(RecordingsCmd::Stats { files, json }) => recording_stats(&files, json),
     }
+}
+
+fn recording_stats(files: &[PathBuf], json: bool) -> Result<ExitCode> {
+    if !json {
+        println!(
+            "{:<28} {:>6} {:>5} {:>6} {:>6} {:>6} {:>6} {:>6} {:>5}",
+            "file", "rows", "Hz", "rest", "restsd", "open×", "close×", "o~c", "ac1"
+        );
+    }
+    for f in files {
+        let rec = crate::session::Recording::read(f)?;
+        let s = rec.stats();
+        let name = f.file_name().unwrap_or_default().to_string_lossy();
+        if json {
+            println!("{}", serde_json::json!({"file": f, "stats": s, "bad_rows": rec.bad_rows.len()}));
+        } else {
+            println!(
+                "{:<28} {:>6} {:>5.0} {:>6.1} {:>6.1} {:>6.2} {:>6.2} {:>6.2} {:>5.2}",
+                name,
+                s.rows,
+                s.rate_hz,
+                s.rest_level,
+                s.rest_sd,
+                s.open_contrast,
+                s.close_contrast,
+                s.open_close_similarity,
+                s.lag1_autocorrelation
+            );
+        }
+        if !rec.bad_rows.is_empty() {
+            eprintln!(
+                "{}: {} bad rows, first at line {}: {}",
+                f.display(),
+                rec.bad_rows.len(),
+                rec.bad_rows[0].0,
+                rec.bad_rows[0].1
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn init_logging(file: Option<&Path>, data_dir: &Path) -> Result<()> {

@@ -9,7 +9,7 @@ mod store;
 mod writer;
 
 pub use meta::{EntryOutcome, NewSession, RecordingEntry, RecoveryInfo, SessionMeta, SessionStatus, Software};
-pub use recording::{RecordedSample, Recording};
+pub use recording::{RecordedSample, Recording, RecordingStats};
 pub use recover::{RecoveryReport, recover};
 pub use store::{SessionInfo, SessionStore, default_data_dir, rfc3339};
 pub use writer::{CSV_COLUMNS, CSV_HEADER, SampleRow, SessionWriter, SyncPolicy, lab_timestamp};

@@ -117,3 +117,96 @@ mod tests {
         assert_eq!(err.to_string(), "line 1: no `emg0` column");
     }
 }
+
+/// Summary statistics of a recording, for comparing simulated and real data and for checking a
+/// recording by eye (`orthotact recordings stats`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RecordingStats {
+    pub rows: usize,
+    pub rate_hz: f64,
+    /// Mean over channels of the mean level at rest.
+    pub rest_level: f64,
+    /// Mean over channels of the standard deviation at rest.
+    pub rest_sd: f64,
+    /// Largest per-channel ratio of the open (close) mean to the rest mean.
+    pub open_contrast: f64,
+    pub close_contrast: f64,
+    /// Correlation across channels of the open and close activity above rest (1 = the same
+    /// pattern, as with strong coactivation).
+    pub open_close_similarity: f64,
+    /// Mean over channels of the lag-1 autocorrelation.
+    pub lag1_autocorrelation: f64,
+}
+
+impl Recording {
+    pub fn stats(&self) -> RecordingStats {
+        let per_label = |label: u8| -> Vec<&RecordedSample> { self.samples.iter().filter(|s| s.gt == label).collect() };
+        let mean = |rows: &[&RecordedSample], ch: usize| {
+            if rows.is_empty() { 0.0 } else { rows.iter().map(|s| s.emg[ch] as f64).sum::<f64>() / rows.len() as f64 }
+        };
+        let (rest, open, close) = (per_label(0), per_label(1), per_label(2));
+        let m = |rows: &[&RecordedSample]| -> [f64; CHANNELS] { std::array::from_fn(|ch| mean(rows, ch)) };
+        let (mr, mo, mc) = (m(&rest), m(&open), m(&close));
+        let sd: f64 = (0..CHANNELS)
+            .map(|ch| {
+                let v: f64 =
+                    rest.iter().map(|s| (s.emg[ch] as f64 - mr[ch]).powi(2)).sum::<f64>() / rest.len().max(1) as f64;
+                v.sqrt()
+            })
+            .sum::<f64>()
+            / CHANNELS as f64;
+        let contrast = |a: &[f64; CHANNELS]| (0..CHANNELS).map(|ch| a[ch] / mr[ch].max(1.0)).fold(0.0, f64::max);
+        let above = |a: &[f64; CHANNELS]| -> [f64; CHANNELS] { std::array::from_fn(|ch| a[ch] - mr[ch]) };
+        let ac1: f64 = (0..CHANNELS)
+            .map(|ch| {
+                let v: Vec<f64> = self.samples.iter().map(|s| s.emg[ch] as f64).collect();
+                let mu = v.iter().sum::<f64>() / v.len() as f64;
+                let num: f64 = v.windows(2).map(|w| (w[0] - mu) * (w[1] - mu)).sum();
+                let den: f64 = v.iter().map(|x| (x - mu).powi(2)).sum();
+                if den > 0.0 { num / den } else { 0.0 }
+            })
+            .sum::<f64>()
+            / CHANNELS as f64;
+        RecordingStats {
+            rows: self.samples.len(),
+            rate_hz: self.rate_hz,
+            rest_level: mr.iter().sum::<f64>() / CHANNELS as f64,
+            rest_sd: sd,
+            open_contrast: contrast(&mo),
+            close_contrast: contrast(&mc),
+            open_close_similarity: correlation(&above(&mo), &above(&mc)),
+            lag1_autocorrelation: ac1,
+        }
+    }
+}
+
+fn correlation(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    if va > 0.0 && vb > 0.0 { cov / (va * vb).sqrt() } else { 0.0 }
+}
+
+#[cfg(test)]
+mod stats_tests {
+    use super::*;
+
+    #[test]
+    fn statistics_of_a_small_known_recording() {
+        let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
+        for i in 0..30 {
+            let (gt, row) = match i / 10 {
+                0 => (0, "10,10,10,10,10,10,10,10"),
+                1 => (1, "40,10,10,10,10,10,10,10"),
+                _ => (2, "10,10,10,10,50,10,10,10"),
+            };
+            text += &format!("{gt},{},{row}\n", i as f64 * 0.01);
+        }
+        let s = Recording::parse(&text).unwrap().stats();
+        assert_eq!((s.rows, s.rest_level, s.rest_sd), (30, 10.0, 0.0));
+        assert_eq!((s.open_contrast, s.close_contrast), (4.0, 5.0));
+        assert!(s.open_close_similarity < 0.0, "different channels: {}", s.open_close_similarity);
+    }
+}

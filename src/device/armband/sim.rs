@@ -107,7 +107,14 @@ impl Identity {
             *r = sim.rest_level * rng.random_range(0.6..1.6)
                 + sim.rest_level * 1.5 * mas * bump(ch as f64, (flex_c, 1.0));
         }
-        let extension = if p.clinical.active_finger_extension { 1.0 } else { 0.35 };
+        // Stroke weakens the extensors, most where no active finger extension is left
+        // (calibrated on p7_131, S4 of the thesis: open and close contrast both near 3).
+        let stroke = p.clinical.fm_ue.is_some();
+        let extension = match (stroke, p.clinical.active_finger_extension) {
+            (false, _) => 1.0,
+            (true, true) => 0.7,
+            (true, false) => 0.35,
+        };
         Identity {
             extensor: (ext_c, rng.random_range(0.9..1.4)),
             flexor: (flex_c, rng.random_range(0.9..1.4)),
@@ -115,11 +122,8 @@ impl Identity {
             flexor_peak: sim.peak_level * rng.random_range(0.9..1.3),
             rest,
             arm: (ext_c + 2.0 + rng.random_range(-0.5..0.5), sim.rest_level * (0.8 + impairment)),
-            coactivation: sim.coactivation.unwrap_or(if p.clinical.fm_ue.is_some() {
-                (0.85 * impairment).min(0.8)
-            } else {
-                0.05
-            }),
+            // Even mild stroke coactivates (p7_131: open/close similarity 0.33).
+            coactivation: sim.coactivation.unwrap_or(if stroke { (0.35 + 0.45 * impairment).min(0.85) } else { 0.05 }),
             spasticity: 0.3 * mas,
             skill_max: (1.0 - impairment).clamp(0.2, 1.0),
             learning_rate: sim.learning_rate.unwrap_or(0.0005),
