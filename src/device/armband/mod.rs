@@ -1,6 +1,8 @@
 //! Armbands: anything that streams 8-channel EMG samples.
 
 pub mod bgapi;
+pub mod dongle;
+pub mod myo;
 pub mod replay;
 pub mod sim;
 

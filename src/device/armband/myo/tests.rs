@@ -1,0 +1,196 @@
+use super::*;
+use crate::device::armband::dongle::{SIM_MYO, SimDongle};
+use std::sync::{Arc, Mutex};
+
+const MS: Nanos = 1_000_000;
+
+#[derive(Clone, Default)]
+struct Wire(Arc<Mutex<VecDeque<u8>>>);
+
+/// The host's end of an in-memory serial line to the dongle.
+struct Port {
+    from_dongle: Wire,
+    to_dongle: Wire,
+}
+
+impl Read for Port {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let mut q = self.from_dongle.0.lock().unwrap();
+        if q.is_empty() {
+            return Err(ErrorKind::WouldBlock.into());
+        }
+        let n = buf.len().min(q.len());
+        for b in buf.iter_mut().take(n) {
+            *b = q.pop_front().unwrap();
+        }
+        Ok(n)
+    }
+}
+
+impl Write for Port {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.to_dongle.0.lock().unwrap().extend(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+struct Rig {
+    dongle: SimDongle,
+    from_dongle: Wire,
+    to_dongle: Wire,
+    band: MyoArmband<Port>,
+}
+
+fn rig(mode: EmgMode) -> Rig {
+    let (from_dongle, to_dongle) = (Wire::default(), Wire::default());
+    let port = Port { from_dongle: from_dongle.clone(), to_dongle: to_dongle.clone() };
+    // A recognisable ramp: channel c of sample n is (n + c) mod 100.
+    let mut n = 0i64;
+    let source = Box::new(move |_t| {
+        n += 1;
+        std::array::from_fn(|c| ((n + c as i64) % 100) as i8)
+    });
+    Rig {
+        dongle: SimDongle::new(source),
+        from_dongle,
+        to_dongle,
+        band: MyoArmband::new(port, "sim-dongle", mode, None),
+    }
+}
+
+impl Rig {
+    /// Runs dongle and driver every 5 ms over `[from, to)`; returns the samples and errors.
+    fn run(&mut self, from: Nanos, to: Nanos) -> (Vec<EmgSample>, Vec<DeviceError>) {
+        let (mut samples, mut errors) = (Vec::new(), Vec::new());
+        let mut t = from;
+        while t < to {
+            let incoming: Vec<u8> = self.to_dongle.0.lock().unwrap().drain(..).collect();
+            let mut out = self.dongle.receive(&incoming, t);
+            out.extend(self.dongle.tick(t));
+            self.from_dongle.0.lock().unwrap().extend(out);
+            if let Err(e) = self.band.poll(t, &mut samples) {
+                errors.push(e);
+            }
+            t += 5 * MS;
+        }
+        (samples, errors)
+    }
+}
+
+fn kind(c: &Command) -> String {
+    match c {
+        Command::GapEndProcedure => "end".into(),
+        Command::GapDiscover { .. } => "discover".into(),
+        Command::GapConnectDirect { addr, .. } => format!("connect {addr}"),
+        Command::ConnectionDisconnect { connection } => format!("disconnect {connection}"),
+        Command::AttReadByHandle { handle, .. } => format!("read {handle:#04x}"),
+        Command::AttWrite { handle, data, .. } => format!("write {handle:#04x} {data:02x?}"),
+    }
+}
+
+#[test]
+fn starts_up_in_the_documented_order_one_write_at_a_time() {
+    let mut r = rig(EmgMode::Raw200hz);
+    r.band.start(0).unwrap();
+    let (_, errors) = r.run(0, 500 * MS);
+    assert!(errors.is_empty(), "{errors:?}");
+    assert_eq!(r.band.state(), MyoState::Streaming);
+    let log: Vec<String> = r.dongle.log.iter().map(kind).collect();
+    assert_eq!(
+        log,
+        [
+            "end",
+            "disconnect 0",
+            "disconnect 1",
+            "disconnect 2",
+            "discover",
+            "end",
+            "connect 66:55:44:33:22:11",
+            "read 0x17",
+            "read 0x11",
+            "write 0x2c [01, 00]",
+            "write 0x2f [01, 00]",
+            "write 0x32 [01, 00]",
+            "write 0x35 [01, 00]",
+            "write 0x19 [01, 03, 03, 00, 00]",
+            "write 0x19 [09, 01, 01]",
+        ]
+    );
+    assert_eq!(r.dongle.overlapping_writes, 0, "each write waited for its completion event");
+    assert_eq!(r.band.address(), Some(SIM_MYO), "the other BLE device in range was ignored");
+    assert_eq!(r.band.battery(), Some(87));
+    let fw = r.band.firmware().unwrap();
+    assert_eq!((fw.major, fw.minor, fw.patch, fw.hardware), (1, 5, 1970, 2));
+}
+
+#[test]
+fn raw_samples_arrive_at_200_hz_with_arrival_timestamps() {
+    let mut r = rig(EmgMode::Raw200hz);
+    r.band.start(0).unwrap();
+    r.run(0, 500 * MS);
+    let (samples, errors) = r.run(500 * MS, 1500 * MS);
+    assert!(errors.is_empty());
+    assert!((198..=202).contains(&samples.len()), "{} samples in one second", samples.len());
+    assert!(samples.windows(2).all(|w| w[1].t >= w[0].t), "in arrival order");
+    // The ramp of the source survives the trip: consecutive samples differ by one.
+    assert!(samples.windows(2).all(|w| (w[1].emg[0] - w[0].emg[0]).rem_euclid(100.0) == 1.0));
+    let stats = r.band.stats();
+    assert!(stats.lost <= 2, "{stats:?}");
+    assert_eq!(stats.parser.bytes_dropped, 0);
+}
+
+#[test]
+fn the_scaled_mode_gives_100_hz_on_the_0_1000_scale() {
+    let mut r = rig(EmgMode::Scaled100hz);
+    r.band.start(0).unwrap();
+    r.run(0, 500 * MS);
+    let (samples, _) = r.run(500 * MS, 1500 * MS);
+    assert!((98..=102).contains(&samples.len()), "{}", samples.len());
+    assert!(samples.iter().all(|s| s.emg.iter().all(|v| (0.0..=1000.0).contains(v))));
+    assert!(
+        r.dongle.log.iter().any(|c| matches!(c, Command::AttWrite { data, .. } if data[..] == [1, 3, 2, 0, 0])),
+        "filtered mode"
+    );
+}
+
+#[test]
+fn a_dropped_link_is_reported_once_and_the_driver_reconnects() {
+    let mut r = rig(EmgMode::Raw200hz);
+    r.band.start(0).unwrap();
+    r.run(0, 1000 * MS);
+    r.dongle.drop_link();
+    let (during, errors) = r.run(1000 * MS, 1100 * MS);
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(matches!(&errors[0], DeviceError::Disconnected { detail, .. } if detail.contains("link lost")));
+    assert!(during.is_empty());
+    let (after, errors) = r.run(1100 * MS, 2500 * MS);
+    assert!(errors.is_empty());
+    assert_eq!(r.band.state(), MyoState::Streaming);
+    assert!(after.len() > 150, "streaming again: {}", after.len());
+    assert_eq!(r.band.stats().reconnects, 1);
+}
+
+#[test]
+fn garbage_on_the_line_is_counted_and_skipped() {
+    let mut r = rig(EmgMode::Raw200hz);
+    r.band.start(0).unwrap();
+    r.run(0, 500 * MS);
+    r.from_dongle.0.lock().unwrap().extend([0x13, 0x37, 0xde, 0xad, 0xbe, 0xef]);
+    let (samples, errors) = r.run(500 * MS, 1000 * MS);
+    assert!(errors.is_empty());
+    assert!(samples.len() > 90);
+    assert!(r.band.stats().parser.bytes_dropped >= 6);
+}
+
+#[test]
+fn a_haptic_cue_vibrates_the_armband() {
+    let mut r = rig(EmgMode::Raw200hz);
+    r.band.start(0).unwrap();
+    r.run(0, 500 * MS);
+    r.band.haptic_cue().unwrap();
+    r.run(500 * MS, 600 * MS);
+    assert!(matches!(r.dongle.log.last(), Some(Command::AttWrite { handle: 0x19, data, .. }) if data[..] == [3, 1, 1]));
+}
