@@ -29,6 +29,10 @@ fn engine(protocol: &str, data: &std::path::Path) -> (Engine, Arc<VirtualClock>)
         sync: SyncPolicy::default(),
     })
     .unwrap();
+    let mut e = e;
+    // The protocol starts with the armband's first sample.
+    clock.advance(TICK);
+    e.tick().unwrap();
     (e, clock)
 }
 

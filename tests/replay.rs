@@ -27,12 +27,15 @@ fn a_headless_session_can_replay_a_real_recording() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(report["recordings"].as_array().unwrap().len(), 2);
-    // The recorded EMG is the real file's, sample for sample (rows 1.. of both files).
+    // The recorded EMG is the real file's, row after row: ours is a run of consecutive rows of
+    // theirs (the recording starts when the prompt is answered, a tick after the first sample).
     let session = std::path::PathBuf::from(report["session"].as_str().unwrap());
     let ours = std::fs::read_to_string(session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
     let theirs = std::fs::read_to_string(&real).unwrap();
     let emg = |line: &str, skip: usize| line.split(',').skip(skip).take(8).map(str::to_owned).collect::<Vec<_>>();
-    let first_ours = emg(ours.lines().nth(1).unwrap(), 5);
-    let first_theirs = emg(theirs.lines().nth(1).unwrap(), 5);
-    assert_eq!(first_ours, first_theirs);
+    let ours: Vec<Vec<String>> = ours.lines().skip(1).take(100).map(|l| emg(l, 5)).collect();
+    let theirs: Vec<Vec<String>> = theirs.lines().skip(1).map(|l| emg(l, 5)).collect();
+    let start = theirs.iter().position(|row| *row == ours[0]).expect("our first row is one of theirs");
+    assert!(start < 5, "the replay starts at the beginning of the file, not row {start}");
+    assert_eq!(ours[..], theirs[start..start + ours.len()]);
 }

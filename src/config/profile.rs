@@ -139,6 +139,10 @@ pub struct ArmbandProfile {
     /// `replay`: start over at the end instead of falling silent.
     #[serde(default, rename = "loop")]
     pub looped: bool,
+    /// `myo`: the dongle's serial port; unset: found by its USB id (2458:0001).
+    pub port: Option<std::path::PathBuf>,
+    /// `myo`: connect only to this armband, e.g. "66:55:44:33:22:11"; unset: the first Myo heard.
+    pub address: Option<String>,
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
@@ -146,6 +150,10 @@ pub struct ArmbandProfile {
 pub enum ArmbandKind {
     Sim,
     Replay,
+    /// A Myo through a BLED112 dongle.
+    Myo,
+    /// The real Myo driver against a simulated dongle on a pseudo-terminal.
+    MyoSim,
 }
 
 /// The armband's stream: what the Myo calls its EMG modes.
@@ -175,6 +183,10 @@ impl EmgMode {
 #[serde(deny_unknown_fields)]
 pub struct OrthosisProfile {
     pub kind: OrthosisKind,
+    /// `serial`: the controller's port (protocol v1, docs/orthosis-protocol.md).
+    pub port: Option<std::path::PathBuf>,
+    #[serde(default = "baud")]
+    pub baud: u32,
     /// Seconds for the tendon to travel from released to fully open.
     #[serde(default = "travel")]
     pub travel_seconds: f64,
@@ -189,11 +201,15 @@ fn travel() -> f64 {
 fn heartbeat() -> u64 {
     500
 }
+fn baud() -> u32 {
+    115_200
+}
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
 pub enum OrthosisKind {
     Sim,
+    Serial,
 }
 
 impl Definition for DeviceProfile {
@@ -205,10 +221,27 @@ impl Definition for DeviceProfile {
         "mode",
         "file",
         "loop",
+        "port",
+        "address",
+        "baud",
         "travel_seconds",
         "heartbeat_timeout_ms",
     ];
     fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
+        if self.orthosis.kind == OrthosisKind::Serial && self.orthosis.port.is_none() {
+            return Err(ConfigError::at_field(
+                file,
+                text,
+                "kind",
+                "a serial orthosis needs `port = \"/dev/ttyUSB0\"`".into(),
+            ));
+        }
+        if let Some(a) = &self.armband.address
+            && crate::device::armband::bgapi::BdAddr::parse(a).is_none()
+        {
+            let message = format!("`{a}` is not a Bluetooth address like 66:55:44:33:22:11");
+            return Err(ConfigError::at_field(file, text, "address", message));
+        }
         if self.armband.kind == ArmbandKind::Replay && self.armband.file.is_none() {
             return Err(ConfigError::at_field(
                 file,

@@ -10,6 +10,14 @@ use crate::intent::Intent;
 use crate::protocol::Condition;
 use std::sync::{Arc, Mutex};
 
+/// Opens a serial port for non-blocking use (reads return at once when nothing waits).
+fn open_port(path: &std::path::Path, baud: u32) -> anyhow::Result<serialport::TTYPort> {
+    serialport::new(path.to_string_lossy(), baud)
+        .timeout(std::time::Duration::ZERO)
+        .open_native()
+        .map_err(|e| anyhow::anyhow!("opening {}: {e}", path.display()))
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum DeviceError {
     #[error("{device} disconnected: {detail}")]
@@ -39,30 +47,66 @@ pub struct Rig {
     pub orthosis: orthosis::safety::SafetyGuard,
     /// The simulated subject, when the armband is simulated.
     pub subject: Option<Arc<Mutex<dyn SubjectLink>>>,
+    /// A simulated dongle the engine steps before each armband poll (`myo-sim`).
+    pub dongle: Option<armband::dongle::pty::DonglePump>,
 }
+
+type Subject = Option<Arc<Mutex<dyn SubjectLink>>>;
 
 impl Rig {
     /// `day` is the subject's session index (1 = first visit), which places the simulated band.
     pub fn from_profile(devices: &DeviceProfile, subject: &SubjectProfile, day: u32, seed: u64) -> anyhow::Result<Rig> {
-        let (armband, listener): (Box<dyn armband::Armband>, Option<Arc<Mutex<dyn SubjectLink>>>) =
-            match devices.armband.kind {
-                ArmbandKind::Sim => {
-                    let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(subject, day, seed)));
-                    let band = armband::sim::SimArmband::new(sim_subject.clone(), devices.armband.mode);
-                    (Box::new(band), Some(sim_subject))
-                }
-                ArmbandKind::Replay => {
-                    let path = devices.armband.file.as_deref().expect("checked when the profile was loaded");
-                    let recording = crate::session::Recording::read(path)?;
-                    let name = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
-                    (Box::new(armband::replay::ReplayArmband::new(recording, name, devices.armband.looped)), None)
-                }
-            };
-        let orthosis: Box<dyn orthosis::Orthosis> = match devices.orthosis.kind {
-            OrthosisKind::Sim => Box::new(orthosis::sim::SimOrthosis::new(devices.orthosis.travel_seconds)),
+        let a = &devices.armband;
+        let mut dongle = None;
+        let (armband, listener): (Box<dyn armband::Armband>, Subject) = match a.kind {
+            ArmbandKind::Sim => {
+                let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(subject, day, seed)));
+                (Box::new(armband::sim::SimArmband::new(sim_subject.clone(), a.mode)), Some(sim_subject))
+            }
+            ArmbandKind::Replay => {
+                let path = a.file.as_deref().expect("checked when the profile was loaded");
+                let recording = crate::session::Recording::read(path)?;
+                let name = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+                (Box::new(armband::replay::ReplayArmband::new(recording, name, a.looped)), None)
+            }
+            ArmbandKind::MyoSim => {
+                let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(subject, day, seed)));
+                let s = sim_subject.clone();
+                let source = Box::new(move |t| s.lock().expect("subject lock").raw_for_dongle(t));
+                let (port, pump) = armband::dongle::pty::pair(armband::dongle::SimDongle::new(source))
+                    .map_err(|e| anyhow::anyhow!("opening a pseudo-terminal for the simulated dongle: {e}"))?;
+                dongle = Some(pump);
+                (Box::new(armband::myo::MyoArmband::new(port, "simulated BLED112", a.mode, None)), Some(sim_subject))
+            }
+            ArmbandKind::Myo => {
+                let path = match &a.port {
+                    Some(p) => p.clone(),
+                    None => armband::myo::find_dongle()?,
+                };
+                let port = open_port(&path, 115_200)?;
+                let want = a.address.as_deref().and_then(armband::bgapi::BdAddr::parse);
+                (Box::new(armband::myo::MyoArmband::new(port, path.display().to_string(), a.mode, want)), None)
+            }
         };
-        let safety = orthosis::safety::SafetyConfig::new(devices.orthosis.heartbeat_timeout_ms, DECISION_RATE_HZ);
-        Ok(Rig { armband, orthosis: orthosis::safety::SafetyGuard::new(orthosis, safety), subject: listener })
+        let o = &devices.orthosis;
+        let orthosis: Box<dyn orthosis::Orthosis> = match o.kind {
+            OrthosisKind::Sim => Box::new(orthosis::sim::SimOrthosis::new(o.travel_seconds)),
+            OrthosisKind::Serial => {
+                let path = o.port.as_deref().expect("checked when the profile was loaded");
+                let port = open_port(path, o.baud)?;
+                Box::new(orthosis::serial::SerialOrthosis::connect(port, path.display().to_string(), 0)?)
+            }
+        };
+        let safety = orthosis::safety::SafetyConfig::new(o.heartbeat_timeout_ms, DECISION_RATE_HZ);
+        Ok(Rig { armband, orthosis: orthosis::safety::SafetyGuard::new(orthosis, safety), subject: listener, dongle })
+    }
+
+    /// Steps a simulated dongle (if any) so its bytes are waiting when the driver reads.
+    pub fn pump(&mut self, now: Nanos) -> Result<(), DeviceError> {
+        match &mut self.dongle {
+            Some(d) => d.pump(now).map_err(|e| DeviceError::Io { device: "simulated dongle", detail: e.to_string() }),
+            None => Ok(()),
+        }
     }
 
     /// Tells the subject (when simulated) what the session does to them.

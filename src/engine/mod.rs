@@ -18,6 +18,9 @@ use serde_json::json;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 
+/// How long the armband may stay silent at start before an alarm.
+const ARMBAND_START_TIMEOUT: Nanos = 10 * crate::clock::NANOS_PER_SEC;
+
 /// Seconds of EMG kept for the live display.
 const HISTORY_SECONDS: usize = 5;
 
@@ -30,6 +33,8 @@ pub enum EngineAction {
     EmergencyStop,
     /// Re-enables the motor after an emergency stop (the protocol stays paused until resumed).
     ReleaseEmergencyStop,
+    /// Fault drill with simulated devices: the armband's radio link drops (refused with real ones).
+    SimulateArmbandLinkLost,
 }
 
 pub struct EngineConfig {
@@ -84,6 +89,11 @@ pub struct Engine {
     events: u64,
     motor_commands: u64,
     synced_rows: u64,
+    /// When the engine started waiting for the armband's first sample; `None` once it arrived.
+    waiting_since: Option<Nanos>,
+    silent_alarm: bool,
+    /// When the armband stream was lost, until it resumes.
+    lost_since: Option<Nanos>,
     session_dir: PathBuf,
     session_id: String,
 }
@@ -129,14 +139,16 @@ impl Engine {
             events: 0,
             motor_commands: 0,
             synced_rows: 0,
+            waiting_since: Some(now),
+            silent_alarm: false,
+            lost_since: None,
             session_dir: writer.dir().to_path_buf(),
             session_id: writer.meta().id.clone(),
             writer: Some(writer),
         };
         tracing::info!(session = %engine.session_id, "session started");
         engine.log(now, "session-started", json!({"seed": cfg.seed, "protocol": engine.protocol_name}))?;
-        let cmds = engine.runner.start(now);
-        engine.apply(cmds, now)?;
+        // The protocol starts with the armband's first sample: no cue is given to a silent stream.
         Ok(engine)
     }
 
@@ -189,8 +201,45 @@ impl Engine {
         let now = self.clock.now();
         let mut samples = std::mem::take(&mut self.samples);
         samples.clear();
+        if let Err(e) = self.rig.pump(now) {
+            self.fault(now, e.to_string())?;
+        }
         if let Err(e) = self.rig.armband.poll(now, &mut samples) {
+            self.lost_since.get_or_insert(now);
             self.fault(now, format!("armband: {e}"))?;
+        }
+        if let (Some(lost), Some(first)) = (self.lost_since, samples.first()) {
+            // The recording goes on; the gap is in the log and in emg_timer_stamp.
+            self.lost_since = None;
+            let gap = as_secs(first.t.saturating_sub(lost));
+            self.alarms.insert(0, format!("{} armband streaming again after {gap:.1} s", hms(first.t)));
+            self.log(first.t, "armband-resumed", json!({"gap_s": gap}))?;
+        }
+        if let Some(since) = self.waiting_since {
+            match samples.first() {
+                Some(first) => {
+                    let t = first.t.max(since);
+                    self.waiting_since = None;
+                    self.message = None;
+                    self.log(
+                        t,
+                        "armband-streaming",
+                        json!({"armband": self.rig.armband.info().name, "after_s": as_secs(t - since)}),
+                    )?;
+                    let cmds = self.runner.start(t);
+                    self.apply(cmds, t)?;
+                }
+                None if now.saturating_sub(since) > ARMBAND_START_TIMEOUT && !self.silent_alarm => {
+                    self.silent_alarm = true;
+                    let what = format!(
+                        "no data from the {} after {:.0} s: check it is on and in range",
+                        self.rig.armband.info().name,
+                        as_secs(ARMBAND_START_TIMEOUT)
+                    );
+                    self.fault(now, what)?;
+                }
+                None => self.message = Some("waiting for the armband…".into()),
+            }
         }
         for s in &samples {
             let cmds = self.runner.step(Event::Tick, s.t);
@@ -256,6 +305,17 @@ impl Engine {
                     self.message = Some("motor enabled again; resume when ready".into());
                     self.log(now, "emergency-stop-released", json!({}))?;
                 }
+            }
+            EngineAction::SimulateArmbandLinkLost => match &mut self.rig.dongle {
+                Some(pump) => {
+                    pump.dongle.drop_link();
+                    self.log(now, "drill", json!({"fault": "armband-link-lost"}))?;
+                }
+                None => self.message = Some("fault drills need simulated devices (e.g. --devices myo-sim)".into()),
+            },
+            EngineAction::Protocol(OperatorAction::Continue) if self.waiting_since.is_some() => {
+                self.message =
+                    Some("the armband is not streaming yet: the session starts with its first sample".into());
             }
             EngineAction::Protocol(op) => {
                 self.log(now, "operator", json!({"action": op}))?;

@@ -65,6 +65,8 @@ pub enum ScriptAction {
     Abort,
     EmergencyStop,
     ReleaseEmergencyStop,
+    /// Fault drill (simulated devices only): the armband's link drops.
+    SimulateArmbandLinkLost,
 }
 
 impl ScriptStep {
@@ -89,6 +91,7 @@ impl ScriptStep {
             ScriptAction::Abort => op(O::Abort),
             ScriptAction::EmergencyStop => vec![EngineAction::EmergencyStop],
             ScriptAction::ReleaseEmergencyStop => vec![EngineAction::ReleaseEmergencyStop],
+            ScriptAction::SimulateArmbandLinkLost => vec![EngineAction::SimulateArmbandLinkLost],
         }
     }
 }

@@ -331,6 +331,16 @@ impl Parser {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub struct BdAddr(pub [u8; 6]);
 
+impl BdAddr {
+    /// Parses the displayed form, most significant byte first: `66:55:44:33:22:11`.
+    pub fn parse(text: &str) -> Option<BdAddr> {
+        let bytes: Vec<u8> = text.split(':').map(|h| u8::from_str_radix(h, 16).ok()).collect::<Option<_>>()?;
+        let mut addr: [u8; 6] = bytes.try_into().ok()?;
+        addr.reverse();
+        Some(BdAddr(addr))
+    }
+}
+
 impl fmt::Display for BdAddr {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let [a, b, c, d, e, g] = self.0;

@@ -350,5 +350,25 @@ impl<P: Read + Write + Send> Armband for MyoArmband<P> {
     }
 }
 
+/// The BLED112's USB id.
+pub const DONGLE_USB: (u16, u16) = (0x2458, 0x0001);
+
+/// The serial port of the first BLED112 plugged in.
+pub fn find_dongle() -> anyhow::Result<std::path::PathBuf> {
+    if !std::path::Path::new("/sys/class/tty").exists() {
+        anyhow::bail!("cannot list serial ports here: set `port` in the device profile");
+    }
+    let ports = serialport::available_ports().map_err(|e| anyhow::anyhow!("listing serial ports: {e}"))?;
+    ports
+        .into_iter()
+        .find(|p| matches!(&p.port_type, serialport::SerialPortType::UsbPort(u) if (u.vid, u.pid) == DONGLE_USB))
+        .map(|p| std::path::PathBuf::from(p.port_name))
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "no BLED112 dongle (USB 2458:0001) is plugged in: plug it in, or set `port` in the device profile"
+            )
+        })
+}
+
 #[cfg(test)]
 mod tests;

@@ -242,6 +242,14 @@ impl SimSubject {
         out
     }
 
+    /// A 200 Hz raw sample for the simulated dongle whose rectified, pair-averaged and scaled
+    /// form (what the Myo driver's 100 Hz mode computes) is the envelope again.
+    pub fn raw_for_dongle(&mut self, t: Nanos) -> [i8; N] {
+        let envelope = self.sample(t);
+        let sign = if (t / (NANOS_PER_SEC / 200)) % 2 == 0 { 1.0 } else { -1.0 };
+        envelope.map(|e| (sign * e * 0.128).clamp(-128.0, 127.0).round() as i8)
+    }
+
     /// Raw int8 sample under the envelope (200 Hz mode).
     fn raw(&mut self, envelope: [f32; N]) -> [f32; N] {
         envelope.map(|e| (normal(&mut self.rng) * e as f64 * 0.1).clamp(-128.0, 127.0).round() as f32)
