@@ -14,3 +14,4 @@ pub mod intent;
 pub mod learn;
 pub mod protocol;
 pub mod session;
+pub mod signal;

@@ -1,5 +1,7 @@
 //! Intents and (in later issues) the classifiers that infer them.
 
+pub mod lda;
+
 use serde::{Deserialize, Serialize};
 
 /// The lab's label convention, kept in every file format: `0 relax, 1 open, 2 close`.

@@ -44,6 +44,8 @@ struct Identity {
     delay_s: f64,
     ramp_s: f64,
     noise: f64,
+    /// 0 for a healthy subject, 1 for the most impaired (from FM-UE): less reproducible effort.
+    impairment: f64,
 }
 
 /// What differs between two sessions of the same subject.
@@ -51,6 +53,8 @@ struct Identity {
 struct Placement {
     rotation: f64,
     gain: [f64; N],
+    /// Electrode contact: how the rest floor of each channel changed from day 1.
+    contact: [f64; N],
     /// Slow migration of the band during the session, electrodes per hour.
     migration_per_hour: f64,
 }
@@ -129,7 +133,9 @@ impl Identity {
             learning_rate: sim.learning_rate.unwrap_or(0.0005),
             delay_s: sim.reaction_delay_s,
             ramp_s: sim.ramp_s,
-            noise: sim.noise,
+            // Impaired subjects are noisier and less reproducible from one cue to the next.
+            noise: sim.noise * (1.0 + 1.5 * impairment),
+            impairment,
         }
     }
 }
@@ -138,16 +144,19 @@ impl Placement {
     fn new(p: &SubjectProfile, day: u32) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(fnv(p.id.as_bytes()) ^ (day as u64).wrapping_mul(0x9e3779b97f4a7c15));
         let first = day <= 1;
-        let mut gain = [1.0; N];
+        let (mut gain, mut contact) = ([1.0; N], [1.0; N]);
         if !first {
-            for g in &mut gain {
-                *g = (0.15 * normal(&mut rng)).exp();
+            for (g, c) in gain.iter_mut().zip(&mut contact) {
+                *g = (0.25 * normal(&mut rng)).exp();
+                *c = (0.3 * normal(&mut rng)).exp();
             }
         }
         Placement {
             // Day 1 is the reference placement; later donnings land a fraction of an electrode off.
-            rotation: if first { 0.0 } else { 0.5 * normal(&mut rng) },
+            // As between the lab's jx_00, jx_30 and jx_60: one or two electrodes off is common.
+            rotation: if first { 0.0 } else { normal(&mut rng).clamp(-2.0, 2.0) },
             gain,
+            contact,
             migration_per_hour: 0.25 * normal(&mut rng),
         }
     }
@@ -203,7 +212,7 @@ impl SimSubject {
             let x = ch as f64 - shift;
             let i = x.floor().rem_euclid(N as f64) as usize;
             let frac = x - x.floor();
-            let rest = self.id.rest[i] * (1.0 - frac) + self.id.rest[(i + 1) % N] * frac;
+            let rest = (self.id.rest[i] * (1.0 - frac) + self.id.rest[(i + 1) % N] * frac) * self.place.contact[ch];
             let arm = if self.condition.arm_raised() { self.id.arm.1 * bump(x, (self.id.arm.0, 1.2)) } else { 0.0 };
             let drive = fatigue
                 * (a[0] * open_gain * self.id.extensor_peak * bump(x, self.id.extensor)
@@ -259,9 +268,15 @@ impl SimSubject {
 impl SubjectLink for SimSubject {
     fn on_cue(&mut self, intent: Intent, at: Nanos) {
         self.previous = if self.last_t >= self.target.1 { (self.target.0, self.target.2) } else { self.previous };
-        let jitter = self.rng.random_range(-0.15..0.15);
-        let spread = 0.18 * (1.0 - 0.5 * self.skill);
-        let effort = (1.0 + spread * normal(&mut self.rng)).clamp(0.5, 1.5);
+        let imp = self.id.impairment;
+        let jitter_s = 0.15 + 0.3 * imp;
+        let jitter = self.rng.random_range(-jitter_s..jitter_s);
+        let spread = (0.18 + 0.35 * imp) * (1.0 - 0.5 * self.skill);
+        let mut effort = (1.0 + spread * normal(&mut self.rng)).clamp(0.3, 1.6);
+        // Now and then an impaired subject barely manages the movement at all.
+        if intent != Intent::Relax && self.rng.random_bool((0.25 * imp * (1.0 - self.skill)).clamp(0.0, 1.0)) {
+            effort = 0.3;
+        }
         self.target = (intent, at + secs((self.id.delay_s + jitter).max(0.05)), effort);
     }
 

@@ -1,0 +1,164 @@
+//! Linear discriminant analysis, as scikit-learn's `LinearDiscriminantAnalysis(solver="lsqr")`:
+//! class means, the prior-weighted within-class covariance (optionally shrunk), `coef = Σ⁻¹ μ`,
+//! `intercept = −½ μᵀ Σ⁻¹ μ + log prior`, probabilities by softmax. Verified against
+//! scikit-learn on `tests/fixtures/lda_sklearn.json` (made by `scripts/make_lda_fixture.py`).
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Shrinkage {
+    #[default]
+    None,
+    /// `(1 − α) Σ + α · tr(Σ)/p · I`
+    Fixed(f64),
+    /// Ledoit–Wolf on standardised features (scikit-learn's `shrinkage="auto"`).
+    Auto,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Lda {
+    pub classes: usize,
+    pub features: usize,
+    pub priors: Vec<f64>,
+    /// `classes × features`, row-major.
+    pub means: Vec<f64>,
+    /// `classes × features`, row-major.
+    pub coef: Vec<f64>,
+    pub intercept: Vec<f64>,
+    pub shrinkage: Shrinkage,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum LdaError {
+    #[error("no samples to train on")]
+    Empty,
+    #[error("class {0} has no samples: every class needs at least one")]
+    MissingClass(usize),
+    #[error("sample {row} has {got} features, expected {want}")]
+    Ragged { row: usize, got: usize, want: usize },
+    #[error("label {0} is outside 0..{1}")]
+    Label(usize, usize),
+}
+
+/// Biased (divide by n) covariance of the rows of `x`.
+fn empirical_covariance(x: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = x.nrows() as f64;
+    let mean = x.row_mean();
+    let centred = DMatrix::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)] - mean[j]);
+    (centred.transpose() * &centred) / n
+}
+
+fn shrunk(cov: &DMatrix<f64>, alpha: f64) -> DMatrix<f64> {
+    let p = cov.nrows();
+    let mu = cov.trace() / p as f64;
+    cov * (1.0 - alpha) + DMatrix::identity(p, p) * (alpha * mu)
+}
+
+/// scikit-learn's `ledoit_wolf_shrinkage` (not assuming centred data).
+fn ledoit_wolf_shrinkage(x: &DMatrix<f64>) -> f64 {
+    let (n, p) = (x.nrows() as f64, x.ncols());
+    let mean = x.row_mean();
+    let xc = DMatrix::from_fn(x.nrows(), p, |i, j| x[(i, j)] - mean[j]);
+    let x2 = xc.map(|v| v * v);
+    let emp_cov_trace: Vec<f64> = (0..p).map(|j| x2.column(j).sum() / n).collect();
+    let mu = emp_cov_trace.iter().sum::<f64>() / p as f64;
+    let beta_: f64 = (x2.transpose() * &x2).sum();
+    let delta_: f64 = (xc.transpose() * &xc).map(|v| v * v).sum() / (n * n);
+    let beta = (beta_ / n - delta_) / (p as f64 * n);
+    let delta = (delta_ - 2.0 * mu * emp_cov_trace.iter().sum::<f64>() + p as f64 * mu * mu) / p as f64;
+    let beta = beta.min(delta);
+    if beta == 0.0 { 0.0 } else { beta / delta }
+}
+
+fn class_covariance(x: &DMatrix<f64>, shrinkage: Shrinkage) -> DMatrix<f64> {
+    match shrinkage {
+        Shrinkage::None => empirical_covariance(x),
+        Shrinkage::Fixed(a) => shrunk(&empirical_covariance(x), a),
+        Shrinkage::Auto => {
+            // Standardise, shrink, scale back (features with zero spread keep scale 1).
+            let cov = empirical_covariance(x);
+            let scale: Vec<f64> =
+                (0..x.ncols()).map(|j| cov[(j, j)].sqrt()).map(|s| if s == 0.0 { 1.0 } else { s }).collect();
+            let mean = x.row_mean();
+            let z = DMatrix::from_fn(x.nrows(), x.ncols(), |i, j| (x[(i, j)] - mean[j]) / scale[j]);
+            let s = shrunk(&empirical_covariance(&z), ledoit_wolf_shrinkage(&z));
+            DMatrix::from_fn(x.ncols(), x.ncols(), |i, j| scale[i] * s[(i, j)] * scale[j])
+        }
+    }
+}
+
+impl Lda {
+    /// Trains on rows of `x` (each `features` long) with labels in `0..classes`.
+    pub fn fit(x: &[Vec<f64>], y: &[usize], classes: usize, shrinkage: Shrinkage) -> Result<Lda, LdaError> {
+        let features = x.first().ok_or(LdaError::Empty)?.len();
+        for (row, r) in x.iter().enumerate() {
+            if r.len() != features {
+                return Err(LdaError::Ragged { row, got: r.len(), want: features });
+            }
+        }
+        if let Some(bad) = y.iter().find(|l| **l >= classes) {
+            return Err(LdaError::Label(*bad, classes));
+        }
+        let n = x.len() as f64;
+        let mut means = DMatrix::zeros(classes, features);
+        let mut covariance = DMatrix::zeros(features, features);
+        let mut priors = vec![0.0; classes];
+        for k in 0..classes {
+            let rows: Vec<&Vec<f64>> = x.iter().zip(y).filter(|(_, l)| **l == k).map(|(r, _)| r).collect();
+            if rows.is_empty() {
+                return Err(LdaError::MissingClass(k));
+            }
+            let xk = DMatrix::from_fn(rows.len(), features, |i, j| rows[i][j]);
+            priors[k] = rows.len() as f64 / n;
+            means.set_row(k, &xk.row_mean());
+            covariance += class_covariance(&xk, shrinkage) * priors[k];
+        }
+        // Least squares (minimum norm), as scipy's lstsq: a singular covariance still trains.
+        let coef = covariance.svd(true, true).solve(&means.transpose(), 1e-12).expect("SVD with U and V").transpose();
+        let intercept: Vec<f64> =
+            (0..classes).map(|k| -0.5 * means.row(k).dot(&coef.row(k)) + priors[k].ln()).collect();
+        Ok(Lda {
+            classes,
+            features,
+            priors,
+            means: means.transpose().as_slice().to_vec(),
+            coef: coef.transpose().as_slice().to_vec(),
+            intercept,
+            shrinkage,
+        })
+    }
+
+    /// Row `k` of the coefficients: the weight of each feature for class `k`.
+    pub fn weights(&self, k: usize) -> &[f64] {
+        &self.coef[k * self.features..(k + 1) * self.features]
+    }
+
+    pub fn decision(&self, x: &[f64]) -> Vec<f64> {
+        let v = DVector::from_column_slice(x);
+        (0..self.classes).map(|k| DVector::from_column_slice(self.weights(k)).dot(&v) + self.intercept[k]).collect()
+    }
+
+    pub fn predict_proba(&self, x: &[f64]) -> Vec<f64> {
+        let d = self.decision(x);
+        let max = d.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let e: Vec<f64> = d.iter().map(|v| (v - max).exp()).collect();
+        let s: f64 = e.iter().sum();
+        e.into_iter().map(|v| v / s).collect()
+    }
+
+    pub fn predict(&self, x: &[f64]) -> usize {
+        let d = self.decision(x);
+        (0..self.classes).max_by(|a, b| d[*a].total_cmp(&d[*b])).unwrap_or(0)
+    }
+
+    /// Fraction of rows predicted as their label.
+    pub fn accuracy(&self, x: &[Vec<f64>], y: &[usize]) -> f64 {
+        let right = x.iter().zip(y).filter(|(r, l)| self.predict(r) == **l).count();
+        right as f64 / x.len().max(1) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests;
