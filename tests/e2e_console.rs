@@ -160,6 +160,11 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     screen
         .wait_for("the home screen", |s| s.contains("Subjects") && s.contains("four-conditions") && s.contains("sim"));
     press(&mut screen, "\r");
+    // The device check comes first: the session starts once every stream is alive.
+    screen.wait_for("the device check with live streams", |s| {
+        s.contains("Device check") && s.contains("every stream is alive")
+    });
+    press(&mut screen, "\r");
 
     // The first condition's prompt.
     screen.wait_for("the prompt of the first condition", |s| s.contains("Condition 1/4"));

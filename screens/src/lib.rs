@@ -6,6 +6,7 @@
 
 pub mod big_text;
 pub mod collect;
+pub mod device_check;
 pub mod help_bar;
 pub mod home;
 mod layout;
@@ -154,4 +155,28 @@ pub struct OrthosisView {
     pub emergency_stop: bool,
     /// Last motor command and when, e.g. `open @ 00:01:06`.
     pub last_command: Option<String>,
+}
+
+/// Device check: every stream alive? Does the orthosis respond? (Before a session starts.)
+#[derive(Debug, Clone, Default)]
+pub struct DeviceCheckView {
+    /// e.g. `sim · S1 · four-conditions`
+    pub title: String,
+    pub armband: String,
+    pub expected_rate: u32,
+    pub measured_rate: f64,
+    /// Mean level per channel over the last second, on the stream's own scale.
+    pub levels: Vec<f64>,
+    /// Bars are drawn against at least this level (e.g. 1000 for the 0–1000 scale, 128 raw).
+    pub full_scale: f64,
+    pub battery_percent: Option<u8>,
+    pub firmware: Option<String>,
+    pub state: Option<String>,
+    pub lost_samples: u64,
+    pub orthosis_name: String,
+    pub orthosis: OrthosisView,
+    pub last_test: Option<String>,
+    /// Why a session cannot start now; empty when it can.
+    pub problems: Vec<String>,
+    pub help: Vec<KeyHint>,
 }

@@ -378,3 +378,66 @@ fn draws_inside_a_sub_area_only() {
         }
     }
 }
+
+mod device_check {
+    use orthotact_screens::{DeviceCheckView, KeyHint, OrthosisView, device_check};
+    use ratatui::{Terminal, backend::TestBackend};
+
+    fn view(problems: Vec<String>) -> DeviceCheckView {
+        DeviceCheckView {
+            title: "myo-sim · S1 · four-conditions".into(),
+            armband: "Myo 66:55:44:33:22:11 on simulated BLED112".into(),
+            expected_rate: 100,
+            measured_rate: 99.0,
+            levels: vec![52.0, 60.0, 140.0, 95.0, 48.0, 31.0, 0.0, 77.0],
+            full_scale: 200.0,
+            battery_percent: Some(87),
+            firmware: Some("1.5.1970 (hw 2)".into()),
+            state: Some("streaming".into()),
+            lost_samples: 2,
+            orthosis_name: "simulated orthosis".into(),
+            orthosis: OrthosisView { tendon: "open".into(), position: 1.0, motor_enabled: true, ..Default::default() },
+            last_test: Some("open: sent".into()),
+            problems,
+            help: vec![
+                KeyHint::new("SPACE", "E-STOP"),
+                KeyHint::new("enter", "start session"),
+                KeyHint::new("o", "test open"),
+                KeyHint::new("c", "test close"),
+                KeyHint::new("esc", "back"),
+            ],
+        }
+    }
+
+    fn render(w: u16, h: u16, v: &DeviceCheckView) -> Terminal<TestBackend> {
+        let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
+        t.draw(|f| device_check::draw(f, f.area(), v)).unwrap();
+        t
+    }
+
+    #[test]
+    fn ready_100x24() {
+        insta::assert_snapshot!(render(100, 24, &view(vec![])).backend());
+    }
+
+    #[test]
+    fn a_silent_stream_is_shown_in_red_and_blocks_the_start() {
+        let t = render(
+            100,
+            24,
+            &view(vec!["no data from the simulated armband yet: check it is on, charged and in range".into()]),
+        );
+        insta::assert_snapshot!(t.backend());
+        let buf = t.backend().buffer();
+        let row =
+            (0..24).find(|y| (0..100).map(|x| buf[(x, *y)].symbol()).collect::<String>().contains("no data")).unwrap();
+        assert_eq!(buf[(1, row)].fg, ratatui::style::Color::Red);
+    }
+
+    #[test]
+    fn tiny_terminals_do_not_panic() {
+        for (w, h) in [(0, 0), (5, 2), (20, 5), (40, 10)] {
+            render(w, h, &view(vec!["x".into()]));
+        }
+    }
+}

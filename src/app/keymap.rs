@@ -9,6 +9,7 @@ use std::collections::HashMap;
 pub enum Mode {
     Home,
     Recovery,
+    Check,
     Collect,
     Confirm,
     Finished,
@@ -19,6 +20,7 @@ impl Mode {
         match self {
             Mode::Home => "home",
             Mode::Recovery => "recovery",
+            Mode::Check => "check",
             Mode::Collect => "collect",
             Mode::Confirm => "confirm",
             Mode::Finished => "finished",
@@ -46,7 +48,7 @@ impl Keymap {
         let table: HashMap<String, HashMap<String, String>> =
             toml::from_str(text).map_err(|e| crate::config::ConfigError::from_toml(file, text, &e, &[]))?;
         for (section, keys) in table {
-            if !["global", "home", "recovery", "collect", "confirm", "finished"].contains(&section.as_str()) {
+            if !["global", "home", "recovery", "check", "collect", "confirm", "finished"].contains(&section.as_str()) {
                 anyhow::bail!("{file}: unknown keymap section `[{section}]`");
             }
             let entries = self.sections.entry(section).or_default();

@@ -37,6 +37,9 @@ pub enum Action {
     Back,
     OpenNote,
     AskAbort,
+    /// Device check: move the orthosis to see it respond.
+    TestOpen,
+    TestClose,
     /// `p`: pause when running, resume when paused.
     TogglePause,
     Engine(EngineAction),
@@ -58,6 +61,8 @@ impl Action {
         "note",
         "abort",
         "pause",
+        "test-open",
+        "test-close",
         "continue",
         "redo",
         "skip",
@@ -82,6 +87,8 @@ impl Action {
             "note" => Action::OpenNote,
             "abort" => Action::AskAbort,
             "pause" => Action::TogglePause,
+            "test-open" => Action::TestOpen,
+            "test-close" => Action::TestClose,
             "continue" => Action::Engine(EngineAction::Protocol(O::Continue)),
             "redo" => Action::Engine(EngineAction::Protocol(O::Redo)),
             "skip" => Action::Engine(EngineAction::Protocol(O::Skip)),
@@ -120,7 +127,13 @@ pub struct Home {
 
 pub enum Screen {
     Home,
-    Session { engine: EngineThread, note: Option<String>, confirm_abort: bool },
+    /// The devices running before a session; the session starts only when they all are alive.
+    Check(Box<crate::device::check::DeviceCheck>),
+    Session {
+        engine: EngineThread,
+        note: Option<String>,
+        confirm_abort: bool,
+    },
 }
 
 pub struct App {
@@ -167,6 +180,7 @@ impl App {
         match &self.screen {
             Screen::Home if self.home.show_recovery => Mode::Recovery,
             Screen::Home => Mode::Home,
+            Screen::Check(_) => Mode::Check,
             Screen::Session { confirm_abort: true, .. } => Mode::Confirm,
             Screen::Session { engine, .. } if engine.is_done() => Mode::Finished,
             Screen::Session { .. } => Mode::Collect,
@@ -220,6 +234,27 @@ impl App {
                 self.quit = true;
             }
             (Screen::Home, action) => self.update_home(action),
+            (Screen::Check(check), action) => {
+                use crate::device::orthosis::MotorCommand;
+                match action {
+                    Action::TestOpen => check.test(MotorCommand::Open),
+                    Action::TestClose => check.test(MotorCommand::Close),
+                    Action::Engine(EngineAction::EmergencyStop) => check.test(MotorCommand::Stop),
+                    Action::Engine(EngineAction::ReleaseEmergencyStop) => check.release(),
+                    Action::StartSession if check.snapshot().problems.is_empty() => {
+                        if let Screen::Check(check) = std::mem::replace(&mut self.screen, Screen::Home) {
+                            check.finish();
+                        }
+                        self.start_session();
+                    }
+                    Action::Back => {
+                        if let Screen::Check(check) = std::mem::replace(&mut self.screen, Screen::Home) {
+                            check.finish();
+                        }
+                    }
+                    _ => {}
+                }
+            }
             (Screen::Session { engine, note, confirm_abort }, action) => match action {
                 Action::OpenNote => *note = Some(String::new()),
                 Action::AskAbort => *confirm_abort = true,
@@ -291,8 +326,40 @@ impl App {
                 h.message = Some(format!("recovered {}", lines.join("; ")));
                 self.refresh_sessions();
             }
-            Action::StartSession => self.start_session(),
+            Action::StartSession => self.open_check(),
             _ => {}
+        }
+    }
+
+    fn clock(&self) -> crate::clock::SharedClock {
+        // The console needs time to pass by itself; the CLI refuses `max` before getting here.
+        let factor = match self.opts.speed {
+            Speed::Wall(f) => f,
+            Speed::Max => 1.0,
+        };
+        Arc::new(crate::clock::WallClock::with_speed(factor))
+    }
+
+    /// Starts the selected devices for the check screen.
+    fn open_check(&mut self) {
+        let lib = &self.opts.library;
+        let (Some(subject), Some(devices)) = (lib.subjects.get(self.home.subject), lib.devices.get(self.home.device))
+        else {
+            self.home.message = Some("choose a subject and a device profile first".into());
+            return;
+        };
+        let opened = crate::device::Rig::from_profile(&devices.value, &subject.value, self.opts.day, self.opts.seed)
+            .and_then(|rig| crate::device::check::DeviceCheck::start(rig, self.clock()));
+        match opened {
+            Ok(check) => self.screen = Screen::Check(Box::new(check)),
+            Err(e) => self.home.message = Some(format!("cannot start the devices: {e:#}")),
+        }
+    }
+
+    /// Background work between frames: the device check polls its devices.
+    pub fn tick(&mut self) {
+        if let Screen::Check(check) = &mut self.screen {
+            check.tick();
         }
     }
 
@@ -306,12 +373,7 @@ impl App {
             self.home.message = Some("choose a subject, a protocol and a device profile first".into());
             return;
         };
-        // The console needs time to pass by itself; the CLI refuses `max` before getting here.
-        let factor = match self.opts.speed {
-            Speed::Wall(f) => f,
-            Speed::Max => 1.0,
-        };
-        let clock: crate::clock::SharedClock = Arc::new(crate::clock::WallClock::with_speed(factor));
+        let clock = self.clock();
         let cfg = EngineConfig {
             protocol_name: protocol.name.clone(),
             protocol: protocol.value.clone(),
@@ -335,6 +397,9 @@ impl App {
         let area = frame.area();
         match &self.screen {
             Screen::Home => orthotact_screens::home::draw(frame, area, &views::home(self)),
+            Screen::Check(check) => {
+                orthotact_screens::device_check::draw(frame, area, &views::device_check(self, check))
+            }
             Screen::Session { engine, note, confirm_abort } => {
                 let view = views::collect(self, engine, note.as_deref(), *confirm_abort);
                 orthotact_screens::collect::draw(frame, area, &view)
@@ -355,6 +420,7 @@ pub fn run(opts: ConsoleOptions) -> Result<()> {
     let mut terminal = ratatui::init();
     let result = (|| -> Result<()> {
         while !app.quit {
+            app.tick();
             terminal.draw(|f| app.draw(f))?;
             if event::poll(Duration::from_millis(50))?
                 && let Event::Key(key) = event::read()?

@@ -196,3 +196,52 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
         help: Vec::new(),
     }
 }
+
+pub fn device_check(app: &App, check: &crate::device::check::DeviceCheck) -> orthotact_screens::DeviceCheckView {
+    let s = check.snapshot();
+    let lib = &app.opts.library;
+    let name = |i: usize, names: Vec<&str>| names.get(i).map(|n| (*n).to_owned()).unwrap_or_default();
+    let title = format!(
+        "{} · {} · {}",
+        name(app.home.device, lib.devices.iter().map(|e| e.name.as_str()).collect()),
+        name(app.home.subject, lib.subjects.iter().map(|e| e.name.as_str()).collect()),
+        name(app.home.protocol, lib.protocols.iter().map(|e| e.name.as_str()).collect()),
+    );
+    let mode = Mode::Check;
+    let mut help = vec![hint(app, mode, Action::Engine(EngineAction::EmergencyStop), "E-STOP")];
+    if s.problems.is_empty() {
+        help.push(hint(app, mode, Action::StartSession, "start session"));
+    }
+    help.extend([hint(app, mode, Action::TestOpen, "test open"), hint(app, mode, Action::TestClose, "test close")]);
+    if s.orthosis.is_some_and(|o| !o.motor_enabled) {
+        help.push(hint(app, mode, Action::Engine(EngineAction::ReleaseEmergencyStop), "enable motor"));
+    }
+    help.push(hint(app, mode, Action::Back, "back"));
+    let raw = s.armband.mode == crate::config::profile::EmgMode::Raw200hz;
+    orthotact_screens::DeviceCheckView {
+        title,
+        armband: s.armband.name.clone(),
+        expected_rate: s.armband.rate_hz,
+        measured_rate: s.measured_rate,
+        levels: s.levels.iter().map(|v| *v as f64).collect(),
+        full_scale: if raw { 128.0 } else { 200.0 },
+        battery_percent: s.health.battery_percent,
+        firmware: s.health.firmware.clone(),
+        state: s.health.state.clone(),
+        lost_samples: s.health.lost_samples,
+        orthosis_name: s.orthosis_name.clone(),
+        orthosis: s
+            .orthosis
+            .map(|o| OrthosisView {
+                tendon: o.tendon.name().into(),
+                position: o.motor_position as f64,
+                motor_enabled: o.motor_enabled,
+                emergency_stop: !o.motor_enabled,
+                last_command: None,
+            })
+            .unwrap_or_default(),
+        last_test: s.last_test.clone(),
+        problems: s.problems.clone(),
+        help: help.into_iter().flatten().collect(),
+    }
+}

@@ -2,6 +2,7 @@
 //! Simulated devices are first-class and deterministic for a seed.
 
 pub mod armband;
+pub mod check;
 pub mod orthosis;
 
 use crate::clock::Nanos;

@@ -19,6 +19,16 @@ pub struct EmgSample {
     pub emg: [f32; CHANNELS],
 }
 
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ArmbandHealth {
+    pub battery_percent: Option<u8>,
+    pub firmware: Option<String>,
+    /// Samples the rate says were lost since streaming started.
+    pub lost_samples: u64,
+    /// Where the driver is, e.g. "scanning", "streaming".
+    pub state: Option<String>,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmbandInfo {
     pub name: String,
@@ -33,6 +43,10 @@ pub trait Armband: Send {
     /// Appends every sample that arrived before `now`, oldest first.
     fn poll(&mut self, now: Nanos, out: &mut Vec<EmgSample>) -> Result<(), DeviceError>;
     fn stop(&mut self) -> Result<(), DeviceError>;
+    /// What the armband knows of itself beyond the samples (for the device check).
+    fn health(&self) -> ArmbandHealth {
+        ArmbandHealth::default()
+    }
     /// A short vibration at cue onset, where the armband has a motor (haptic cue).
     fn haptic_cue(&mut self) -> Result<(), DeviceError> {
         Ok(())

@@ -338,6 +338,15 @@ impl<P: Read + Write + Send> Armband for MyoArmband<P> {
         Ok(())
     }
 
+    fn health(&self) -> super::ArmbandHealth {
+        super::ArmbandHealth {
+            battery_percent: self.battery,
+            firmware: self.firmware.map(|f| f.to_string()),
+            lost_samples: self.stats.lost,
+            state: Some(format!("{:?}", self.state).to_lowercase()),
+        }
+    }
+
     fn haptic_cue(&mut self) -> Result<(), DeviceError> {
         if let (MyoState::Streaming, Some(connection)) = (self.state, self.connection) {
             let data = bgapi::vibrate(Vibration::Short).to_vec();

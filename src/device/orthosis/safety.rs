@@ -116,6 +116,11 @@ impl SafetyGuard {
         }
     }
 
+    /// The backend's name, e.g. "simulated orthosis" or the serial port.
+    pub fn name(&self) -> String {
+        self.orthosis.name()
+    }
+
     pub fn config(&self) -> &SafetyConfig {
         &self.cfg
     }
