@@ -8,66 +8,33 @@ use orthotact::device::armband::bgapi::{ATT_TYPE_NOTIFY, Event, handle};
 use orthotact::device::armband::dongle::SimDongle;
 use orthotact::device::armband::myo::{MyoArmband, MyoState};
 use orthotact::device::armband::{Armband, EmgSample};
-use std::collections::VecDeque;
+use orthotact::device::loopback::{self, Port};
 use std::hint::black_box;
-use std::io::{ErrorKind, Read, Write};
-use std::sync::{Arc, Mutex};
+use std::io::Write;
 use std::time::{Duration, Instant};
 
 const NOTIFICATIONS: usize = 20_000; // 100 s of 200 Hz EMG
 const MS: u64 = 1_000_000;
 
-#[derive(Clone, Default)]
-struct Wire(Arc<Mutex<VecDeque<u8>>>);
-
-struct Port {
-    rx: Wire,
-    tx: Wire,
-}
-
-impl Read for Port {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let mut q = self.rx.0.lock().unwrap();
-        if q.is_empty() {
-            return Err(ErrorKind::WouldBlock.into());
-        }
-        let n = buf.len().min(q.len());
-        for (b, v) in buf.iter_mut().zip(q.drain(..n)) {
-            *b = v;
-        }
-        Ok(n)
-    }
-}
-
-impl Write for Port {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.tx.0.lock().unwrap().extend(buf);
-        Ok(buf.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
-
 /// A driver that has gone through the real start-up and is streaming.
-fn streaming_driver() -> (MyoArmband<Port>, Wire) {
-    let (rx, tx) = (Wire::default(), Wire::default());
-    let mut band = MyoArmband::new(Port { rx: rx.clone(), tx: tx.clone() }, "bench", EmgMode::Raw200hz, None);
+fn streaming_driver() -> (MyoArmband<Port>, Port) {
+    let (host, mut line) = loopback::pair();
+    let mut band = MyoArmband::new(host, "bench", EmgMode::Raw200hz, None);
     let mut dongle = SimDongle::new(Box::new(|_| [0; 8]));
     band.start(0).unwrap();
     let mut out = Vec::new();
     let mut t = 0;
     while band.state() != MyoState::Streaming {
-        let incoming: Vec<u8> = tx.0.lock().unwrap().drain(..).collect();
+        let incoming = line.drain();
         let mut bytes = dongle.receive(&incoming, t);
         bytes.extend(dongle.tick(t));
-        rx.0.lock().unwrap().extend(bytes);
+        line.write_all(&bytes).unwrap();
         band.poll(t, &mut out).unwrap();
         t += 5 * MS;
         assert!(t < 10_000 * MS, "start-up did not finish");
     }
-    rx.0.lock().unwrap().clear();
-    (band, rx)
+    band.poll(t, &mut out).unwrap(); // take what the dongle sent last, so timing starts on an empty line
+    (band, line)
 }
 
 fn stream() -> Vec<Vec<u8>> {
@@ -82,10 +49,10 @@ fn stream() -> Vec<Vec<u8>> {
         .collect()
 }
 
-fn run(band: &mut MyoArmband<Port>, rx: &Wire, stream: &[Vec<u8>], out: &mut Vec<EmgSample>) -> usize {
+fn run(band: &mut MyoArmband<Port>, line: &mut Port, stream: &[Vec<u8>], out: &mut Vec<EmgSample>) -> usize {
     let mut n = 0;
     for (i, bytes) in stream.iter().enumerate() {
-        rx.0.lock().unwrap().extend(bytes);
+        line.write_all(bytes).unwrap();
         out.clear();
         band.poll(10_000 * MS + i as u64 * 10 * MS, out).unwrap();
         n += out.len();
@@ -99,9 +66,9 @@ fn bench(c: &mut Criterion) {
     group.throughput(Throughput::Elements(2 * NOTIFICATIONS as u64));
     group.sample_size(10).measurement_time(Duration::from_secs(5));
     group.bench_function("emg_samples_through_the_driver", |b| {
-        b.iter_with_setup(streaming_driver, |(mut band, rx)| {
+        b.iter_with_setup(streaming_driver, |(mut band, mut line)| {
             let mut out = Vec::new();
-            assert_eq!(run(&mut band, &rx, black_box(&s), &mut out), 2 * NOTIFICATIONS);
+            assert_eq!(run(&mut band, &mut line, black_box(&s), &mut out), 2 * NOTIFICATIONS);
         })
     });
     group.finish();
@@ -109,10 +76,10 @@ fn bench(c: &mut Criterion) {
 
 fn real_time_summary() {
     let s = stream();
-    let (mut band, rx) = streaming_driver();
+    let (mut band, mut line) = streaming_driver();
     let mut out = Vec::new();
     let start = Instant::now();
-    let n = run(&mut band, &rx, &s, &mut out);
+    let n = run(&mut band, &mut line, &s, &mut out);
     let per_s = n as f64 / start.elapsed().as_secs_f64();
     println!("myo driver: {per_s:.0} samples/s = {:.0}× the armband's 200 Hz", per_s / 200.0);
 }

@@ -3,6 +3,7 @@
 
 pub mod armband;
 pub mod check;
+pub mod loopback;
 pub mod orthosis;
 
 use crate::clock::Nanos;

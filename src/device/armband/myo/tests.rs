@@ -1,64 +1,26 @@
 use super::*;
 use crate::device::armband::dongle::{SIM_MYO, SimDongle};
-use std::sync::{Arc, Mutex};
 
 const MS: Nanos = 1_000_000;
 
-#[derive(Clone, Default)]
-struct Wire(Arc<Mutex<VecDeque<u8>>>);
-
-/// The host's end of an in-memory serial line to the dongle.
-struct Port {
-    from_dongle: Wire,
-    to_dongle: Wire,
-}
-
-impl Read for Port {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let mut q = self.from_dongle.0.lock().unwrap();
-        if q.is_empty() {
-            return Err(ErrorKind::WouldBlock.into());
-        }
-        let n = buf.len().min(q.len());
-        for b in buf.iter_mut().take(n) {
-            *b = q.pop_front().unwrap();
-        }
-        Ok(n)
-    }
-}
-
-impl Write for Port {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.to_dongle.0.lock().unwrap().extend(buf);
-        Ok(buf.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
+use crate::device::loopback::{self, Port};
 
 struct Rig {
     dongle: SimDongle,
-    from_dongle: Wire,
-    to_dongle: Wire,
+    /// The dongle's end of the line.
+    line: Port,
     band: MyoArmband<Port>,
 }
 
 fn rig(mode: EmgMode) -> Rig {
-    let (from_dongle, to_dongle) = (Wire::default(), Wire::default());
-    let port = Port { from_dongle: from_dongle.clone(), to_dongle: to_dongle.clone() };
+    let (host, line) = loopback::pair();
     // A recognisable ramp: channel c of sample n is (n + c) mod 100.
     let mut n = 0i64;
     let source = Box::new(move |_t| {
         n += 1;
         std::array::from_fn(|c| ((n + c as i64) % 100) as i8)
     });
-    Rig {
-        dongle: SimDongle::new(source),
-        from_dongle,
-        to_dongle,
-        band: MyoArmband::new(port, "sim-dongle", mode, None),
-    }
+    Rig { dongle: SimDongle::new(source), line, band: MyoArmband::new(host, "sim-dongle", mode, None) }
 }
 
 impl Rig {
@@ -67,10 +29,10 @@ impl Rig {
         let (mut samples, mut errors) = (Vec::new(), Vec::new());
         let mut t = from;
         while t < to {
-            let incoming: Vec<u8> = self.to_dongle.0.lock().unwrap().drain(..).collect();
+            let incoming = self.line.drain();
             let mut out = self.dongle.receive(&incoming, t);
             out.extend(self.dongle.tick(t));
-            self.from_dongle.0.lock().unwrap().extend(out);
+            self.line.write_all(&out).unwrap();
             if let Err(e) = self.band.poll(t, &mut samples) {
                 errors.push(e);
             }
@@ -178,7 +140,7 @@ fn garbage_on_the_line_is_counted_and_skipped() {
     let mut r = rig(EmgMode::Raw200hz);
     r.band.start(0).unwrap();
     r.run(0, 500 * MS);
-    r.from_dongle.0.lock().unwrap().extend([0x13, 0x37, 0xde, 0xad, 0xbe, 0xef]);
+    r.line.write_all(&[0x13, 0x37, 0xde, 0xad, 0xbe, 0xef]).unwrap();
     let (samples, errors) = r.run(500 * MS, 1000 * MS);
     assert!(errors.is_empty());
     assert!(samples.len() > 90);

@@ -1,67 +1,23 @@
 use super::*;
 use crate::device::orthosis::firmware::{FIRMWARE, Firmware};
 use crate::device::orthosis::safety::{AlarmChange, Hazard, SafetyConfig, SafetyGuard};
-use std::collections::VecDeque;
-use std::sync::{Arc, Mutex};
 
 const MS: Nanos = 1_000_000;
 
-/// One direction of an in-memory serial line.
-#[derive(Clone, Default)]
-struct Wire(Arc<Mutex<VecDeque<u8>>>);
-
-/// The host's end: reads what the device wrote, writes what the device reads.
-struct HostEnd {
-    from_device: Wire,
-    to_device: Wire,
-    unplugged: Arc<Mutex<bool>>,
-}
-
-impl Read for HostEnd {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        if *self.unplugged.lock().unwrap() {
-            return Ok(0);
-        }
-        let mut q = self.from_device.0.lock().unwrap();
-        if q.is_empty() {
-            return Err(ErrorKind::WouldBlock.into());
-        }
-        let n = buf.len().min(q.len());
-        for b in buf.iter_mut().take(n) {
-            *b = q.pop_front().unwrap();
-        }
-        Ok(n)
-    }
-}
-
-impl Write for HostEnd {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        if *self.unplugged.lock().unwrap() {
-            return Err(ErrorKind::BrokenPipe.into());
-        }
-        self.to_device.0.lock().unwrap().extend(buf);
-        Ok(buf.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
+use crate::device::loopback::{self, Port};
 
 struct Bench {
     firmware: Firmware,
-    from_device: Wire,
-    to_device: Wire,
-    unplugged: Arc<Mutex<bool>>,
+    /// The device's end of the line.
+    line: Port,
     /// The device stops reading and writing (cable cut on its side, firmware hung).
     device_silent: bool,
 }
 
 impl Bench {
-    fn new() -> (Bench, HostEnd) {
-        let (from_device, to_device, unplugged) = (Wire::default(), Wire::default(), Arc::new(Mutex::new(false)));
-        let host =
-            HostEnd { from_device: from_device.clone(), to_device: to_device.clone(), unplugged: unplugged.clone() };
-        (Bench { firmware: Firmware::new(1.0), from_device, to_device, unplugged, device_silent: false }, host)
+    fn new() -> (Bench, Port) {
+        let (host, line) = loopback::pair();
+        (Bench { firmware: Firmware::new(1.0), line, device_silent: false }, host)
     }
 
     /// Runs the device side up to `now`.
@@ -69,14 +25,15 @@ impl Bench {
         if self.device_silent {
             return;
         }
-        let incoming: Vec<u8> = self.to_device.0.lock().unwrap().drain(..).collect();
+        let incoming = self.line.drain();
         let mut out = self.firmware.receive(&incoming, now);
         out.extend(self.firmware.tick(now));
-        self.from_device.0.lock().unwrap().extend(out);
+        self.line.write_all(&out).unwrap();
     }
 
-    fn inject(&self, bytes: &[u8]) {
-        self.from_device.0.lock().unwrap().extend(bytes);
+    /// Bytes towards the host that the firmware did not send (noise, damaged lines).
+    fn inject(&mut self, bytes: &[u8]) {
+        self.line.write_all(bytes).unwrap();
     }
 }
 
@@ -197,7 +154,7 @@ fn an_unplugged_port_is_a_disconnection_and_an_alarm() {
     let mut guard = SafetyGuard::new(Box::new(host), SafetyConfig::default());
     bench.device(0);
     guard.tick(0);
-    *bench.unplugged.lock().unwrap() = true;
+    bench.line.unplug();
     let (_, changes) = guard.tick(10 * MS);
     assert!(changes.contains(&AlarmChange { hazard: Hazard::DeviceError, raised: true }), "{changes:?}");
     assert!(
