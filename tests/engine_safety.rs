@@ -87,20 +87,28 @@ fn emergency_stop_cuts_the_motor_at_once_and_nothing_moves_it_afterwards() {
     assert!(snap.alarms[0].contains("EMERGENCY STOP"));
     let position = snap.orthosis.motor_position;
 
-    // Resuming the protocol while the stop is engaged records again, but the motor stays cut.
+    // While the stop is engaged the protocol cannot go on: resume is refused, nothing moves.
     e.handle(EngineAction::Protocol(OperatorAction::Resume)).unwrap();
     run_until(&mut e, &clock, clock.now_ns() + secs(30.0));
     let snap = e.snapshot();
+    assert!(matches!(snap.runner.phase, Phase::Paused { .. }), "still paused");
+    assert!(snap.message.as_deref().is_some_and(|m| m.contains("release it")), "{:?}", snap.message);
     assert_eq!(snap.orthosis.tendon, TendonState::Stopped);
     assert_eq!(snap.orthosis.motor_position, position, "the tendon did not move");
+    // Released, the recording is taken again from its first cue and the motor obeys the cues.
     e.handle(EngineAction::ReleaseEmergencyStop).unwrap();
-    run_until(&mut e, &clock, clock.now_ns() + secs(10.0));
-    assert!(e.snapshot().orthosis.motor_enabled);
+    e.handle(EngineAction::Protocol(OperatorAction::Resume)).unwrap();
+    let t1 = clock.now_ns();
+    run_until(&mut e, &clock, t1 + secs(7.0)); // open cue at +5 s, motor at +6 s
+    let snap = e.snapshot();
+    assert!(snap.orthosis.motor_enabled);
+    assert!(matches!(snap.runner.phase, Phase::Recording { .. }));
+    assert_eq!(snap.last_motor.map(|m| m.0), Some(MotorCommand::Open));
     let dir = e.session_dir().to_path_buf();
     e.finish().unwrap();
     let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
     assert!(events.contains("\"event\":\"emergency-stop\""));
-    assert!(events.contains("\"event\":\"motor-suppressed\""), "cues during the stop were logged, not sent");
+    assert!(events.contains("\"outcome\":\"discarded\""), "the interrupted attempt is kept as discarded");
 }
 
 #[test]

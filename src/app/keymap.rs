@@ -40,6 +40,16 @@ impl Keymap {
         map.merge("built-in keymap", crate::config::builtin_keymap())?;
         if let Some((file, text)) = user {
             map.merge(file, text)?;
+            // However a user remaps keys, every screen keeps an emergency stop.
+            let stop = Action::Engine(crate::engine::EngineAction::EmergencyStop);
+            for mode in [Mode::Home, Mode::Recovery, Mode::Check, Mode::Collect, Mode::Confirm, Mode::Finished] {
+                let hidden = map.key_for(mode, &stop).is_none_or(|k| {
+                    parse_key(&k).is_some_and(|pk| map.action(mode, KeyEvent::new(pk.0, pk.1)) != Some(stop.clone()))
+                });
+                if hidden {
+                    anyhow::bail!("{file}: the `{}` screen would have no key for emergency-stop", mode.section());
+                }
+            }
         }
         Ok(map)
     }
@@ -47,7 +57,12 @@ impl Keymap {
     fn merge(&mut self, file: &str, text: &str) -> anyhow::Result<()> {
         let table: HashMap<String, HashMap<String, String>> =
             toml::from_str(text).map_err(|e| crate::config::ConfigError::from_toml(file, text, &e, &[]))?;
+        let mut table: Vec<(String, HashMap<String, String>)> = table.into_iter().collect();
+        table.sort_by(|a, b| a.0.cmp(&b.0));
         for (section, keys) in table {
+            // A fixed order (function keys last) so help bars show the same key every run.
+            let mut keys: Vec<(String, String)> = keys.into_iter().collect();
+            keys.sort_by_key(|(k, _)| (is_function_key(k), k.clone()));
             if !["global", "home", "recovery", "check", "collect", "confirm", "finished"].contains(&section.as_str()) {
                 anyhow::bail!("{file}: unknown keymap section `[{section}]`");
             }
@@ -82,6 +97,10 @@ impl Keymap {
             .filter_map(|s| self.sections.get(*s))
             .find_map(|entries| entries.iter().find(|(_, a)| a == action).map(|(k, _)| k.clone()))
     }
+}
+
+fn is_function_key(name: &str) -> bool {
+    name.len() > 1 && name.starts_with('f') && name[1..].chars().all(|c| c.is_ascii_digit())
 }
 
 fn matches((code, mods): (KeyCode, KeyModifiers), key: KeyEvent) -> bool {
@@ -162,5 +181,25 @@ mod tests {
         );
         let err = Keymap::load(Some(("mine.toml", "[collect]\nx = \"explode\"\n"))).unwrap_err();
         assert!(err.to_string().contains("`explode` is not an action"), "{err}");
+    }
+
+    #[test]
+    fn a_user_keymap_cannot_take_the_emergency_stop_away() {
+        let text = "[global]\nspace = \"quit\"\nf1 = \"quit\"\n";
+        let err = Keymap::load(Some(("mine.toml", text))).unwrap_err();
+        assert!(err.to_string().contains("no key for emergency-stop"), "{err}");
+        // Moving it to another key is fine.
+        let km = Keymap::load(Some(("mine.toml", "[global]\nspace = \"quit\"\n"))).unwrap();
+        assert_eq!(
+            km.action(Mode::Collect, KeyEvent::new(KeyCode::F(1), KeyModifiers::NONE)),
+            Some(Action::Engine(EngineAction::EmergencyStop))
+        );
+        assert_eq!(km.key_for(Mode::Collect, &Action::Engine(EngineAction::EmergencyStop)).as_deref(), Some("f1"));
+    }
+
+    #[test]
+    fn help_bars_name_the_same_key_every_run() {
+        let km = Keymap::load(None).unwrap();
+        assert_eq!(km.key_for(Mode::Collect, &Action::Engine(EngineAction::EmergencyStop)).as_deref(), Some("space"));
     }
 }

@@ -192,6 +192,18 @@ impl App {
         if key.kind == KeyEventKind::Release {
             return vec![];
         }
+        // While a note is typed, letters are text; any other key (F1, ctrl-…) keeps its meaning,
+        // so the emergency stop and quit stay one key away.
+        let is_text =
+            matches!(key.code, KeyCode::Char(_)) && !key.modifiers.contains(crossterm::event::KeyModifiers::CONTROL);
+        let typing = matches!(&self.screen, Screen::Session { note: Some(_), .. });
+        if typing
+            && !is_text
+            && let Some(action @ (Action::Quit | Action::Engine(EngineAction::EmergencyStop))) =
+                self.keymap.action(Mode::Collect, key)
+        {
+            return vec![action];
+        }
         if let Screen::Session { note: Some(text), engine, .. } = &mut self.screen {
             match key.code {
                 KeyCode::Enter => {
@@ -203,7 +215,7 @@ impl App {
                 KeyCode::Backspace => {
                     text.pop();
                 }
-                // The emergency stop works even while typing a note.
+                // Space on an empty note is still the emergency stop (F1 always is).
                 KeyCode::Char(' ') if text.is_empty() => {
                     return vec![Action::Engine(EngineAction::EmergencyStop)];
                 }
@@ -434,4 +446,50 @@ pub fn run(opts: ConsoleOptions) -> Result<()> {
     })();
     ratatui::restore();
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crossterm::event::KeyModifiers;
+
+    fn app(data: &std::path::Path) -> App {
+        App::new(ConsoleOptions {
+            library: Library::load(None).unwrap(),
+            data_dir: data.to_path_buf(),
+            config_dir: None,
+            subject: None,
+            protocol: None,
+            devices: None,
+            seed: 1,
+            day: 1,
+            speed: Speed::Wall(20.0),
+        })
+        .unwrap()
+    }
+
+    fn key(code: KeyCode) -> KeyEvent {
+        KeyEvent::new(code, KeyModifiers::NONE)
+    }
+
+    #[test]
+    fn the_emergency_stop_and_quit_work_while_a_note_is_typed() {
+        let data = tempfile::tempdir().unwrap();
+        let mut app = app(data.path());
+        app.update(Action::StartSession);
+        assert!(matches!(app.screen, Screen::Check(_)), "home leads to the device check");
+        app.update(Action::Back);
+        app.start_session();
+        app.update(Action::OpenNote);
+        assert!(app.on_key(key(KeyCode::Char('s'))).is_empty());
+        assert!(app.on_key(key(KeyCode::Char(' '))).is_empty(), "a space inside a note is text");
+        assert_eq!(app.on_key(key(KeyCode::F(1))), vec![Action::Engine(EngineAction::EmergencyStop)]);
+        assert_eq!(app.on_key(KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)), vec![Action::Quit]);
+        assert!(matches!(&app.screen, Screen::Session { note: Some(t), .. } if t == "s "), "the note is kept");
+        // Quitting mid-session aborts it, saves everything and returns (the engine thread ends).
+        app.update(Action::Quit);
+        assert!(app.quit);
+        let sessions = SessionStore::open(data.path()).unwrap().list().unwrap();
+        assert_eq!(sessions[0].meta.status, crate::session::SessionStatus::Aborted);
+    }
 }

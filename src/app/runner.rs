@@ -12,7 +12,8 @@ use std::thread::JoinHandle;
 const TICK: std::time::Duration = std::time::Duration::from_millis(10);
 
 pub struct EngineThread {
-    tx: Sender<EngineAction>,
+    /// `None` once the console let go of the engine (its thread then ends).
+    tx: Option<Sender<EngineAction>>,
     shared: Arc<Mutex<Shared>>,
     handle: Option<JoinHandle<()>>,
 }
@@ -39,11 +40,13 @@ impl EngineThread {
             }
         })?;
         ready_rx.recv().map_err(|_| anyhow::anyhow!("the engine thread ended during start-up"))??;
-        Ok(EngineThread { tx, shared, handle: Some(handle) })
+        Ok(EngineThread { tx: Some(tx), shared, handle: Some(handle) })
     }
 
     pub fn send(&self, action: EngineAction) {
-        let _ = self.tx.send(action);
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(action);
+        }
     }
 
     pub fn snapshot(&self) -> Option<EngineSnapshot> {
@@ -70,6 +73,8 @@ impl EngineThread {
 
     /// Waits for the engine thread to finish (after an abort).
     pub fn wait(&mut self) {
+        // Closing the channel ends the thread once it has handled what was sent.
+        self.tx = None;
         if let Some(h) = self.handle.take() {
             let _ = h.join();
         }
@@ -96,15 +101,53 @@ fn drive(mut engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Share
         Ok(())
     })();
     publish(&engine);
-    let outcome = match result {
-        Ok(()) => engine.finish().map_err(|e| format!("{e:#}")),
-        Err(e) => {
+    let clock = engine.clock().clone();
+    let (closed, mut rig) = engine.finish_keeping_devices();
+    let outcome = match (result, closed) {
+        (Ok(()), closed) => closed.map_err(|e| format!("{e:#}")),
+        (Err(e), closed) => {
             tracing::error!("engine error: {e:#}");
             let msg = format!("{e:#}");
-            engine.finish().map_err(|e2| format!("{msg}; then {e2:#}")).and(Err(msg))
+            closed.map_err(|e2| format!("{msg}; then {e2:#}")).and(Err(msg))
         }
     };
     if let Ok(mut s) = shared.lock() {
         s.outcome = Some(outcome);
     }
+    // The finished screen keeps the emergency stop one key away: the devices stay up, held by
+    // their watchdogs, until the console leaves the screen (and drops the channel).
+    loop {
+        match rx.recv_timeout(TICK * 5) {
+            Ok(EngineAction::EmergencyStop) => {
+                let now = clock.now();
+                let stopped = rig.orthosis.emergency_stop(now);
+                if let Ok(mut s) = shared.lock()
+                    && let Some(snap) = s.snapshot.as_mut()
+                {
+                    snap.emergency_stop = true;
+                    snap.alarms.insert(
+                        0,
+                        match stopped {
+                            Ok(()) => format!("EMERGENCY STOP at {}", crate::clock::hms(now)),
+                            Err(e) => format!("the stop did not reach the orthosis ({e}): use its hardware stop"),
+                        },
+                    );
+                }
+            }
+            Ok(EngineAction::ReleaseEmergencyStop) => {
+                let _ = rig.orthosis.release(clock.now());
+            }
+            Ok(_) | Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                let (status, _) = rig.orthosis.tick(clock.now());
+                if let (Some(status), Ok(mut s)) = (status, shared.lock())
+                    && let Some(snap) = s.snapshot.as_mut()
+                {
+                    snap.orthosis = status;
+                    snap.emergency_stop = rig.orthosis.emergency_stopped();
+                }
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    let _ = rig.armband.stop();
 }

@@ -130,7 +130,11 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
         help = vec![hint(app, mode, Action::Back, "back to home"), estop];
     }
     if note.is_some() {
-        help = vec![Some(KeyHint::new("enter", "save note")), Some(KeyHint::new("esc", "cancel"))];
+        help = vec![
+            Some(KeyHint::new("F1", "E-STOP")),
+            Some(KeyHint::new("enter", "save note")),
+            Some(KeyHint::new("esc", "cancel")),
+        ];
     }
     view.help = help.into_iter().flatten().collect();
     view

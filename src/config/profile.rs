@@ -143,6 +143,9 @@ pub struct ArmbandProfile {
     pub port: Option<std::path::PathBuf>,
     /// `myo`: connect only to this armband, e.g. "66:55:44:33:22:11"; unset: the first Myo heard.
     pub address: Option<String>,
+    /// Vibrate the armband at each cue onset (a haptic cue beside the spoken one).
+    #[serde(default)]
+    pub haptic_cues: bool,
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
@@ -223,6 +226,7 @@ impl Definition for DeviceProfile {
         "loop",
         "port",
         "address",
+        "haptic_cues",
         "baud",
         "travel_seconds",
         "heartbeat_timeout_ms",

@@ -51,6 +51,8 @@ pub struct Rig {
     pub subject: Option<Arc<Mutex<dyn SubjectLink>>>,
     /// A simulated dongle the engine steps before each armband poll (`myo-sim`).
     pub dongle: Option<armband::dongle::pty::DonglePump>,
+    /// Vibrate the armband at each cue onset.
+    pub haptic_cues: bool,
 }
 
 type Subject = Option<Arc<Mutex<dyn SubjectLink>>>;
@@ -100,7 +102,13 @@ impl Rig {
             }
         };
         let safety = orthosis::safety::SafetyConfig::new(o.heartbeat_timeout_ms, DECISION_RATE_HZ);
-        Ok(Rig { armband, orthosis: orthosis::safety::SafetyGuard::new(orthosis, safety), subject: listener, dongle })
+        Ok(Rig {
+            armband,
+            orthosis: orthosis::safety::SafetyGuard::new(orthosis, safety),
+            subject: listener,
+            dongle,
+            haptic_cues: a.haptic_cues,
+        })
     }
 
     /// Steps a simulated dongle (if any) so its bytes are waiting when the driver reads.

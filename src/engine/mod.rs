@@ -21,6 +21,9 @@ use std::path::PathBuf;
 /// How long the armband may stay silent at start before an alarm.
 const ARMBAND_START_TIMEOUT: Nanos = 10 * crate::clock::NANOS_PER_SEC;
 
+/// Alarms kept for the screen.
+const MAX_ALARMS: usize = 50;
+
 /// Seconds of EMG kept for the live display.
 const HISTORY_SECONDS: usize = 5;
 
@@ -101,6 +104,12 @@ pub struct Engine {
 impl Engine {
     /// Creates the session folder and starts the devices and the protocol.
     pub fn start(cfg: EngineConfig) -> Result<Engine> {
+        // Devices first: a port that fails to open must not leave an empty "crashed" session.
+        let mut rig =
+            Rig::from_profile(&cfg.devices, &cfg.subject, cfg.day, cfg.seed).context("setting up the devices")?;
+        let now = cfg.clock.now();
+        rig.armband.start(now).context("starting the armband")?;
+        let orthosis = rig.orthosis.poll(now).context("reading the orthosis")?;
         let store = SessionStore::open(&cfg.data_dir)?;
         let unix = cfg.clock.unix_nanos();
         let started_at = rfc3339(unix);
@@ -117,11 +126,6 @@ impl Engine {
             started_at: started_at.clone(),
         });
         let writer = store.create(meta, &started_at[..10.min(started_at.len())], cfg.sync)?;
-        let mut rig =
-            Rig::from_profile(&cfg.devices, &cfg.subject, cfg.day, cfg.seed).context("setting up the devices")?;
-        let now = cfg.clock.now();
-        rig.armband.start(now).context("starting the armband")?;
-        let orthosis = rig.orthosis.poll(now).context("reading the orthosis")?;
         let rate = rig.armband.info().rate_hz as usize;
         let mut engine = Engine {
             clock: cfg.clock,
@@ -205,14 +209,17 @@ impl Engine {
             self.fault(now, e.to_string())?;
         }
         if let Err(e) = self.rig.armband.poll(now, &mut samples) {
-            self.lost_since.get_or_insert(now);
-            self.fault(now, format!("armband: {e}"))?;
+            // Once per episode: a driver that fails every poll must not flood the log.
+            if self.lost_since.is_none() {
+                self.lost_since = Some(now);
+                self.fault(now, format!("armband: {e}"))?;
+            }
         }
         if let (Some(lost), Some(first)) = (self.lost_since, samples.first()) {
             // The recording goes on; the gap is in the log and in emg_timer_stamp.
             self.lost_since = None;
             let gap = as_secs(first.t.saturating_sub(lost));
-            self.alarms.insert(0, format!("{} armband streaming again after {gap:.1} s", hms(first.t)));
+            self.alarm(first.t, format!("{} armband streaming again after {gap:.1} s", hms(first.t)));
             self.log(first.t, "armband-resumed", json!({"gap_s": gap}))?;
         }
         if let Some(since) = self.waiting_since {
@@ -245,7 +252,9 @@ impl Engine {
             let cmds = self.runner.step(Event::Tick, s.t);
             self.apply(cmds, s.t)?;
             self.rig.orthosis.armband_alive(s.t);
-            self.orthosis = self.rig.orthosis.poll(s.t)?;
+            if let Ok(status) = self.rig.orthosis.poll(s.t) {
+                self.orthosis = status; // an error shows as the guard's device-error alarm
+            }
             let status = self.orthosis;
             self.rig.subject(|subject| subject.on_tendon(&status, s.t));
             if let Some(cue) = self.runner.current_cue()
@@ -274,9 +283,13 @@ impl Engine {
         if let Some(status) = status {
             self.orthosis = status;
         }
+        for report in self.rig.orthosis.take_reports() {
+            self.alarm(now, format!("{} orthosis: {report}", hms(now)));
+            self.log(now, "orthosis-report", json!({"report": report}))?;
+        }
         for change in alarms {
             let text = change.hazard.describe();
-            self.alarms.insert(0, format!("{} {}{}", hms(now), text, if change.raised { "" } else { " — cleared" }));
+            self.alarm(now, format!("{} {}{}", hms(now), text, if change.raised { "" } else { " — cleared" }));
             self.log(now, if change.raised { "alarm" } else { "alarm-cleared" }, json!({"hazard": change.hazard}))?;
         }
         if let Some(rows) = self.writer().sync_if_due()? {
@@ -291,21 +304,26 @@ impl Engine {
             EngineAction::EmergencyStop => {
                 // The motor first, then the bookkeeping: nothing may delay the stop.
                 let stopped = self.rig.orthosis.emergency_stop(now);
-                self.alarms.insert(0, format!("EMERGENCY STOP at {}", hms(now)));
+                self.alarm(now, format!("EMERGENCY STOP at {}", hms(now)));
+                if let Err(e) = &stopped {
+                    // The guard stays latched and keeps resending; the OT must know it did not land.
+                    self.alarm(now, format!("the stop did not reach the orthosis ({e}): use its hardware stop"));
+                }
                 self.log(now, "emergency-stop", json!({"ok": stopped.is_ok()}))?;
-                stopped.context("stopping the orthosis")?;
                 self.last_motor = Some((MotorCommand::Stop, now));
                 if matches!(self.runner.phase(), Phase::Recording { .. } | Phase::Rest { .. } | Phase::Break { .. }) {
                     let cmds = self.runner.step(Event::Operator(OperatorAction::Pause), now);
                     self.apply(cmds, now)?;
                 }
             }
-            EngineAction::ReleaseEmergencyStop => {
-                if self.rig.orthosis.release(now)? {
+            EngineAction::ReleaseEmergencyStop => match self.rig.orthosis.release(now) {
+                Ok(true) => {
                     self.message = Some("motor enabled again; resume when ready".into());
                     self.log(now, "emergency-stop-released", json!({}))?;
                 }
-            }
+                Ok(false) => {}
+                Err(e) => self.message = Some(format!("cannot enable the motor: {e}")),
+            },
             EngineAction::SimulateArmbandLinkLost => match &mut self.rig.dongle {
                 Some(pump) => {
                     pump.dongle.drop_link();
@@ -313,6 +331,11 @@ impl Engine {
                 }
                 None => self.message = Some("fault drills need simulated devices (e.g. --devices myo-sim)".into()),
             },
+            EngineAction::Protocol(OperatorAction::Resume | OperatorAction::Continue)
+                if self.rig.orthosis.emergency_stopped() =>
+            {
+                self.message = Some("the emergency stop is engaged: release it (e) before going on".into());
+            }
             EngineAction::Protocol(OperatorAction::Continue) if self.waiting_since.is_some() => {
                 self.message =
                     Some("the armband is not streaming yet: the session starts with its first sample".into());
@@ -323,15 +346,23 @@ impl Engine {
                 self.apply(cmds, now)?;
             }
         }
-        self.orthosis = self.rig.orthosis.poll(now)?;
+        if let Ok(status) = self.rig.orthosis.poll(now) {
+            self.orthosis = status;
+        }
         Ok(())
+    }
+
+    /// Newest first, at most [`MAX_ALARMS`] kept for the screen (all are in events.jsonl).
+    fn alarm(&mut self, _t: Nanos, text: String) {
+        self.alarms.insert(0, text);
+        self.alarms.truncate(MAX_ALARMS);
     }
 
     fn fault(&mut self, t: Nanos, what: String) -> Result<()> {
         tracing::warn!(%what, "fault");
         // Missing data must never leave the motor moving (the watchdog would hold it too, later).
         let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
-        self.alarms.insert(0, what.clone());
+        self.alarm(t, what.clone());
         self.log(t, "fault", json!({"what": what}))
     }
 
@@ -358,7 +389,9 @@ impl Engine {
                 }
                 Command::Cue { id, index, intent, round, seconds } => {
                     self.rig.subject(|s| s.on_cue(intent, t));
-                    let _ = self.rig.armband.haptic_cue();
+                    if self.rig.haptic_cues {
+                        let _ = self.rig.armband.haptic_cue();
+                    }
                     self.log(
                         t,
                         "cue",
@@ -366,13 +399,14 @@ impl Engine {
                                "round": round, "seconds": seconds}),
                     )?;
                 }
-                Command::Motor(cmd) => match self.rig.orthosis.command(cmd, t)? {
-                    Verdict::Sent { command } => {
+                Command::Motor(cmd) => match self.rig.orthosis.command(cmd, t) {
+                    Err(e) => self.fault(t, format!("orthosis: {e}"))?,
+                    Ok(Verdict::Sent { command }) => {
                         self.last_motor = Some((command, t));
                         self.motor_commands += 1;
                         self.log(t, "motor", json!({"command": command}))?;
                     }
-                    verdict => self.log(t, "motor-suppressed", json!({"command": cmd, "verdict": verdict}))?,
+                    Ok(verdict) => self.log(t, "motor-suppressed", json!({"command": cmd, "verdict": verdict}))?,
                 },
                 Command::EndRecording { id, attempt, outcome } => {
                     let entry = self.writer().end_recording(outcome, t)?;
@@ -386,7 +420,7 @@ impl Engine {
                     )?;
                     // The tendon is left where it is between recordings; a moving one is held.
                     if self.orthosis.tendon.is_moving() {
-                        self.rig.orthosis.command(MotorCommand::Hold, t)?;
+                        let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
                     }
                 }
                 Command::BreakStarted { seconds, message } => {
@@ -437,11 +471,24 @@ impl Engine {
 
     /// Ends the session, saving everything. Safe to call before the protocol finished (the
     /// session is then recorded as aborted).
-    pub fn finish(mut self) -> Result<SessionMeta> {
+    pub fn finish(self) -> Result<SessionMeta> {
+        self.finish_keeping_devices().0
+    }
+
+    /// As [`finish`](Self::finish), handing back the devices so the console can keep serving the
+    /// emergency stop on its finished screen. The session is closed even when a device failed.
+    pub fn finish_keeping_devices(mut self) -> (Result<SessionMeta>, Rig) {
+        let result = self.close();
+        (result, self.rig)
+    }
+
+    fn close(&mut self) -> Result<SessionMeta> {
         let now = self.clock.now();
         if !self.runner.is_finished() {
             let cmds = self.runner.step(Event::Operator(OperatorAction::Abort), now);
-            self.apply(cmds, now)?;
+            if let Err(e) = self.apply(cmds, now) {
+                tracing::error!("while aborting at finish: {e:#}");
+            }
         }
         let _ = self.rig.armband.stop();
         if self.orthosis.tendon.is_moving() {

@@ -429,11 +429,20 @@ impl Runner {
                 self.end_recording(RecordingOutcome::Skipped, out);
                 self.next_recording(now, out);
             }
-            (A::Skip, Phase::Prompt { .. }) => {
-                // Skipping at a prompt skips the recording it announced.
+            (A::Skip, Phase::Prompt { question }) => {
+                // Skipping at a prompt skips the recording it announced. Nothing then starts
+                // unconfirmed: the next recording of the same condition inherits the prompt, since
+                // the set-up it asked for (arm position, motor) may not be done.
                 self.recordings_done += 1;
                 let id = self.plan[self.current].id;
                 out.push(Command::EndRecording { id, attempt: 0, outcome: RecordingOutcome::Skipped });
+                if let Some(next) = self.plan.get_mut(self.current + 1)
+                    && next.prompt.is_none()
+                    && next.id.condition == id.condition
+                {
+                    next.prompt =
+                        Some(question.replace(&format!("recording {}/", id.k), &format!("recording {}/", next.id.k)));
+                }
                 self.next_recording(now, out);
             }
             (A::Skip, Phase::Paused { was, .. }) if matches!(*was, Phase::Recording { .. }) => {

@@ -67,6 +67,44 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         report.bytes_dropped += dropped as u64;
         report.recordings.push(entry);
     }
+    // A crash between a recording's rename and the manifest update leaves a complete file that
+    // session.json does not list: it is adopted too, never left unaccounted for.
+    let listed: Vec<String> = meta
+        .recordings
+        .iter()
+        .map(|r| r.file.clone())
+        .chain(report.recordings.iter().map(|r| r.file.clone()))
+        .collect();
+    for folder in [recordings.clone(), recordings.join("discarded")] {
+        let Ok(entries) = std::fs::read_dir(&folder) else { continue };
+        let mut files: Vec<_> =
+            entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|e| e == "csv")).collect();
+        files.sort();
+        for path in files {
+            let rel = path.strip_prefix(dir).unwrap_or(&path).display().to_string();
+            if listed.contains(&rel) {
+                continue;
+            }
+            let (_, per_label, last_t) = complete_rows(&std::fs::read(&path)?);
+            let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+            let stem = name.split("_attempt").next().unwrap_or(&name).to_owned();
+            let (slug, k) = stem.rsplit_once('_').unwrap_or((&stem, "0"));
+            let samples: u64 = per_label.iter().sum();
+            report.samples_kept += samples;
+            report.recordings.push(RecordingEntry {
+                file: rel,
+                condition: Condition::from_slug(slug).unwrap_or(Condition::ArmOnTableMotorOff),
+                k: k.parse().unwrap_or(0),
+                attempt: 0,
+                training: false,
+                outcome: EntryOutcome::Recovered,
+                samples,
+                samples_per_label: per_label,
+                started_s: 0.0,
+                ended_s: last_t,
+            });
+        }
+    }
     sync_dir(&recordings)?;
     // A half-written last event line is dropped the same way.
     let events = dir.join("events.jsonl");

@@ -138,3 +138,25 @@ fn recovery_keeps_complete_rows_and_drops_a_half_written_one() {
     assert_eq!(info.meta.recordings[0].outcome, EntryOutcome::Recovered);
     assert!(recover(&session).unwrap_err().to_string().contains("needs no recovery"));
 }
+
+#[test]
+fn recovery_adopts_a_finished_recording_the_manifest_missed() {
+    let lib = Library::load(None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(dir.path()).unwrap();
+    let w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
+    let session = w.dir().to_path_buf();
+    drop(w);
+    // The crash came after the rename, before session.json was rewritten.
+    let csv =
+        format!("{CSV_HEADER}\n0,0.0,0,relax,0.0,1,1,1,1,1,1,1,1,0,0\n1,0.01,0,open,0.0,1,1,1,1,1,1,1,1,1,10000000\n");
+    std::fs::write(session.join("recordings/arm-on-table_motor-on_2.csv"), csv).unwrap();
+    let report = recover(&session).unwrap();
+    assert_eq!(report.samples_kept, 2);
+    let info = SessionStore::load(&session).unwrap();
+    let entry = &info.meta.recordings[0];
+    assert_eq!(
+        (entry.file.as_str(), entry.condition, entry.k),
+        ("recordings/arm-on-table_motor-on_2.csv", Condition::ArmOnTableMotorOn, 2)
+    );
+}

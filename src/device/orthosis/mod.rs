@@ -69,4 +69,8 @@ pub trait Orthosis: Send {
     fn set_feedback(&mut self, open: f32, close: f32, now: Nanos) -> Result<(), DeviceError>;
     /// Brings the status up to `now` (moves the simulated tendon, reads the serial link).
     fn poll(&mut self, now: Nanos) -> Result<OrthosisStatus, DeviceError>;
+    /// Refusals and faults the device reported since the last call, for the alarm list.
+    fn take_reports(&mut self) -> Vec<String> {
+        Vec::new()
+    }
 }

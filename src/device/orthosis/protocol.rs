@@ -206,7 +206,8 @@ impl DeviceMessage {
             ["NAK", _, reason] => {
                 DeviceMessage::Nak { seq: n(1)?.try_into().map_err(|_| bad())?, reason: (*reason).to_owned() }
             }
-            ["ST", tendon, _, _, _] => DeviceMessage::Status {
+            // Fields added at the end by a newer firmware keep the version: they are ignored.
+            ["ST", tendon, _, _, _, ..] => DeviceMessage::Status {
                 tendon: tendon_from(tendon).ok_or_else(bad)?,
                 position_permille: n(2)?.min(1000) as u16,
                 enabled: match n(3)? {
@@ -286,6 +287,7 @@ mod tests {
         for body in ["", "ST", "ST flying 1 1 0", "ST open 1 7 0", "ACK", "ACK 99999", "FAULT 9 x"] {
             assert!(DeviceMessage::parse(body).is_err(), "{body:?}");
         }
+        assert!(DeviceMessage::parse("ST open 1000 1 0 42 extra").is_ok(), "newer firmware's extra fields are ignored");
     }
 
     #[test]

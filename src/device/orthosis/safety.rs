@@ -52,6 +52,8 @@ pub enum Hazard {
     DecisionsStale,
     HeartbeatLost,
     DeviceError,
+    /// The device reports its motor disabled (after a stop from another session, or at power-on).
+    MotorDisabled,
 }
 
 impl Hazard {
@@ -62,6 +64,7 @@ impl Hazard {
             Hazard::DecisionsStale => "classifier decisions stale: motor held",
             Hazard::HeartbeatLost => "orthosis heartbeat lost: motor held",
             Hazard::DeviceError => "orthosis error: motor held",
+            Hazard::MotorDisabled => "orthosis motor disabled: enable it (e) before it can move",
         }
     }
 }
@@ -99,6 +102,9 @@ pub struct SafetyGuard {
     last_decision: Option<Nanos>,
     last_command: Option<(MotorCommand, Nanos)>,
     status: Option<OrthosisStatus>,
+    /// When Stop was last (re)sent while the emergency stop is latched.
+    last_stop: Nanos,
+    reports: Vec<String>,
 }
 
 impl SafetyGuard {
@@ -113,6 +119,8 @@ impl SafetyGuard {
             last_decision: None,
             last_command: None,
             status: None,
+            last_stop: 0,
+            reports: Vec::new(),
         }
     }
 
@@ -143,18 +151,25 @@ impl SafetyGuard {
         self.estop = true;
         self.raise(Hazard::EmergencyStop);
         self.last_command = Some((MotorCommand::Stop, now));
+        self.last_stop = now;
         self.orthosis.command(MotorCommand::Stop, now)
     }
 
-    /// Re-enables the motor after an emergency stop. The motor stays where it is.
+    /// Re-enables the motor after an emergency stop (or when the device reports it disabled).
+    /// The motor stays where it is.
     pub fn release(&mut self, now: Nanos) -> Result<bool, DeviceError> {
-        if !self.estop {
+        if !self.estop && !self.active.contains(&Hazard::MotorDisabled) {
             return Ok(false);
         }
         self.orthosis.set_motor_enabled(true, now)?;
         self.estop = false;
-        self.active.retain(|h| *h != Hazard::EmergencyStop);
+        self.active.retain(|h| !matches!(h, Hazard::EmergencyStop | Hazard::MotorDisabled));
         Ok(true)
+    }
+
+    /// Refusals and faults the device reported, drained.
+    pub fn take_reports(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.reports)
     }
 
     /// An armband sample arrived at `t`.
@@ -246,6 +261,14 @@ impl SafetyGuard {
                 self.raise(Hazard::DeviceError);
             }
         }
+        self.reports.extend(self.orthosis.take_reports());
+        // A stop that did not take (a lost line, a busy device) is sent again until it shows.
+        if self.estop && self.status.is_some_and(|s| s.motor_enabled) && now >= self.last_stop + 100_000_000 {
+            self.last_stop = now;
+            let _ = self.orthosis.command(MotorCommand::Stop, now);
+        }
+        let disabled = !self.estop && self.status.is_some_and(|s| !s.motor_enabled);
+        self.watch(Hazard::MotorDisabled, disabled);
         let heard = self.status.map(|s| s.last_report).unwrap_or(0);
         self.watch(Hazard::HeartbeatLost, now.saturating_sub(heard) > self.cfg.heartbeat_timeout);
         let band = self.last_armband.unwrap_or(0);
@@ -258,7 +281,7 @@ impl SafetyGuard {
             self.watch(Hazard::DecisionsStale, now.saturating_sub(last) > self.cfg.decision_timeout);
         }
         let newly: Vec<Hazard> = self.active.iter().filter(|h| !before.contains(h)).copied().collect();
-        if newly.iter().any(|h| *h != Hazard::EmergencyStop) {
+        if newly.iter().any(|h| !matches!(h, Hazard::EmergencyStop | Hazard::MotorDisabled)) {
             // Hold wherever the tendon is; a stale link must never leave the motor moving.
             let _ = self.orthosis.command(MotorCommand::Hold, now);
             self.last_command = Some((MotorCommand::Hold, now));

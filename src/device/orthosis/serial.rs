@@ -21,6 +21,8 @@ pub struct SerialOrthosis<P: Read + Write + Send> {
     firmware: Option<String>,
     /// Refusals and faults the device reported, oldest first (drained by `take_reports`).
     reports: Vec<String>,
+    /// The fault code of the last status line (reported once when it changes).
+    fault: u32,
 }
 
 impl<P: Read + Write + Send> SerialOrthosis<P> {
@@ -41,6 +43,7 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
             leds: None,
             firmware: None,
             reports: Vec::new(),
+            fault: 0,
         };
         o.send(HostCommand::Hello { version: VERSION }, now)?;
         Ok(o)
@@ -53,10 +56,6 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
     /// Damaged lines dropped so far.
     pub fn bad_lines(&self) -> u64 {
         self.reader.bad
-    }
-
-    pub fn take_reports(&mut self) -> Vec<String> {
-        std::mem::take(&mut self.reports)
     }
 
     fn send(&mut self, command: HostCommand, now: Nanos) -> Result<(), DeviceError> {
@@ -102,8 +101,11 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
                     motor_enabled: enabled,
                     last_report: now,
                 };
-                if fault as u32 != 0 {
-                    self.reports.push(format!("device fault {}", fault as u32));
+                if fault as u32 != self.fault {
+                    self.fault = fault as u32;
+                    if self.fault != 0 {
+                        self.reports.push(format!("device fault {}", self.fault));
+                    }
                 }
             }
             Ok(DeviceMessage::Hello { version, firmware }) => {
@@ -169,6 +171,10 @@ impl<P: Read + Write + Send> Orthosis for SerialOrthosis<P> {
             self.send(HostCommand::Led { open: leds.0, close: leds.1 }, now)?;
         }
         Ok(())
+    }
+
+    fn take_reports(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.reports)
     }
 
     /// The status is as fresh as the last `ST` line: `last_report` tells the safety layer when

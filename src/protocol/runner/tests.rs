@@ -224,6 +224,20 @@ fn skip_moves_to_the_next_recording_and_counts_it_done() {
 }
 
 #[test]
+fn skipping_at_a_condition_prompt_never_starts_the_next_recording_unconfirmed() {
+    // four-conditions style: one prompt per condition, a rest between its recordings.
+    let mut r = collecting(&[Condition::ArmOnTableMotorOn], 2, PromptPolicy::Condition, 5.0);
+    r.start(0);
+    let out = op(&mut r, OperatorAction::Skip, S);
+    assert!(matches!(out[0], Command::EndRecording { outcome: RecordingOutcome::Skipped, .. }));
+    assert!(
+        matches!(&out[1], Command::Prompt { question } if question.contains("recording 2/2")),
+        "recording 2 asks first: {out:?}"
+    );
+    assert!(run(&mut r, S, 60 * S).is_empty(), "and waits for the operator, motor still");
+}
+
+#[test]
 fn skip_at_a_prompt_skips_the_announced_recording() {
     let mut r =
         collecting(&[Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn], 1, PromptPolicy::Recording, 0.0);

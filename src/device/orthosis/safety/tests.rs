@@ -11,6 +11,8 @@ struct Probe {
     commands: Arc<Mutex<Vec<(MotorCommand, Nanos)>>>,
     silent_from: Arc<Mutex<Option<Nanos>>>,
     failing: Arc<Mutex<bool>>,
+    /// The device misses stop commands (a lost line, a busy controller).
+    deaf_to_stop: Arc<Mutex<bool>>,
 }
 
 struct Probed {
@@ -27,6 +29,9 @@ impl Orthosis for Probed {
             return Err(DeviceError::Disconnected { device: "orthosis", detail: "unplugged".into() });
         }
         self.probe.commands.lock().unwrap().push((cmd, now));
+        if cmd == MotorCommand::Stop && *self.probe.deaf_to_stop.lock().unwrap() {
+            return Ok(());
+        }
         self.inner.command(cmd, now)
     }
     fn set_motor_enabled(&mut self, enabled: bool, now: Nanos) -> Result<(), DeviceError> {
@@ -172,4 +177,38 @@ fn a_device_error_is_an_alarm_and_blocks_commands() {
     *p.failing.lock().unwrap() = false;
     g.tick(30 * MS);
     assert!(!g.hazards().contains(&Hazard::DeviceError), "reconnected");
+}
+
+#[test]
+fn a_stop_the_device_missed_is_sent_again_until_the_motor_is_off() {
+    let (mut g, p) = guard();
+    g.decide(Intent::Open, 0).unwrap();
+    *p.deaf_to_stop.lock().unwrap() = true;
+    g.emergency_stop(10 * MS).unwrap();
+    for t in (20..500).step_by(10) {
+        g.tick(t * MS);
+    }
+    let stops = sent(&p).iter().filter(|c| **c == MotorCommand::Stop).count();
+    assert!(stops >= 4, "resent about every 100 ms while the device still reports the motor on: {stops}");
+    *p.deaf_to_stop.lock().unwrap() = false;
+    for t in (500..1000).step_by(10) {
+        g.tick(t * MS);
+    }
+    let after = sent(&p).iter().filter(|c| **c == MotorCommand::Stop).count();
+    assert!(after <= stops + 1, "no more once it took");
+    assert!(!g.status().unwrap().motor_enabled);
+}
+
+#[test]
+fn a_motor_found_disabled_blocks_commands_until_enabled() {
+    // As after a stop in another session: the device is latched, this guard never stopped it.
+    let mut inner = SimOrthosis::new(1.0);
+    inner.set_motor_enabled(false, 0).unwrap();
+    let mut g = SafetyGuard::new(Box::new(Probed { inner, probe: Probe::default() }), SafetyConfig::default());
+    let (_, changes) = g.tick(10 * MS);
+    assert_eq!(changes, vec![AlarmChange { hazard: Hazard::MotorDisabled, raised: true }]);
+    assert_eq!(g.decide(Intent::Open, 20 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::MotorDisabled });
+    assert!(g.release(30 * MS).unwrap(), "enable clears it");
+    g.tick(40 * MS);
+    assert_eq!(g.decide(Intent::Open, 50 * MS).unwrap(), Verdict::Sent { command: MotorCommand::Open });
 }
