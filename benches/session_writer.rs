@@ -43,7 +43,7 @@ fn bench(c: &mut Criterion) {
                     let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
                     let id = RecordingId { stage: 0, condition: Condition::ArmOnTableMotorOff, k: 1 };
                     let start = std::time::Instant::now();
-                    w.begin_recording(id, 1, true, 0).unwrap();
+                    w.begin_recording(id, 1, true, 0, false).unwrap();
                     for i in 0..ROWS {
                         let t = i * 1_000_000_000 / RATE_HZ;
                         let emg = [(i % 127) as f32, -3.0, 17.0, 42.0, -88.0, 5.0, 0.0, 101.0];
@@ -54,6 +54,7 @@ fn bench(c: &mut Criterion) {
                             unix_nanos: 1_797_000_000_000_000_000 + t as i128,
                             motor_position: 0.5,
                             emg,
+                            ipsilateral: None,
                         };
                         w.write_sample(&row).unwrap();
                         match every {

@@ -39,3 +39,39 @@ fn a_headless_session_can_replay_a_real_recording() {
     assert!(start < 5, "the replay starts at the beginning of the file, not row {start}");
     assert_eq!(ours[..], theirs[start..start + ours.len()]);
 }
+
+#[test]
+fn a_multimodal_session_writes_reads_and_recovers_the_sensor_columns() {
+    let data = tempfile::tempdir().unwrap();
+    let out = Command::cargo_bin("orthotact")
+        .unwrap()
+        .args(["--data-dir", data.path().to_str().unwrap(), "--config-dir", data.path().join("none").to_str().unwrap()])
+        .args([
+            "headless",
+            "--protocol",
+            "abbreviated",
+            "--subject",
+            "S2",
+            "--devices",
+            "sim-multimodal",
+            "--report",
+            "json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let file = std::path::PathBuf::from(report["session"].as_str().unwrap())
+        .join(report["recordings"][0]["file"].as_str().unwrap());
+    let text = std::fs::read_to_string(&file).unwrap();
+    assert!(text.lines().next().unwrap().ends_with("emg_timer_stamp,pressure0,pressure1,imu_roll,shoulder_tension"));
+    let rec = orthotact::session::Recording::read(&file).unwrap();
+    assert!(rec.bad_rows.is_empty());
+    assert_eq!(rec.samples.len(), 6500);
+    let mean_pressure = |label: u8| {
+        let v: Vec<f32> =
+            rec.samples.iter().filter(|s| s.gt == label).map(|s| s.ipsilateral.unwrap().pressure[0]).collect();
+        v.iter().sum::<f32>() / v.len() as f32
+    };
+    assert!(mean_pressure(2) > mean_pressure(0) + 100.0, "fingertip pressure rises on close");
+}

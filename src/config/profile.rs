@@ -146,6 +146,9 @@ pub struct ArmbandProfile {
     /// Vibrate the armband at each cue onset (a haptic cue beside the spoken one).
     #[serde(default)]
     pub haptic_cues: bool,
+    /// `sim`: also simulate the ipsilateral sensors (finger pressure, IMU roll, shoulder tension).
+    #[serde(default)]
+    pub ipsilateral: bool,
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
@@ -227,6 +230,7 @@ impl Definition for DeviceProfile {
         "port",
         "address",
         "haptic_cues",
+        "ipsilateral",
         "baud",
         "travel_seconds",
         "heartbeat_timeout_ms",

@@ -65,7 +65,8 @@ impl Rig {
         let (armband, listener): (Box<dyn armband::Armband>, Subject) = match a.kind {
             ArmbandKind::Sim => {
                 let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(subject, day, seed)));
-                (Box::new(armband::sim::SimArmband::new(sim_subject.clone(), a.mode)), Some(sim_subject))
+                let band = armband::sim::SimArmband::new(sim_subject.clone(), a.mode).with_ipsilateral(a.ipsilateral);
+                (Box::new(band), Some(sim_subject))
             }
             ArmbandKind::Replay => {
                 let path = a.file.as_deref().expect("checked when the profile was loaded");

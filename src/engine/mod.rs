@@ -268,6 +268,7 @@ impl Engine {
                     unix_nanos: unix,
                     motor_position: self.orthosis.motor_position,
                     emg: s.emg,
+                    ipsilateral: s.ipsilateral,
                 };
                 self.writer().write_sample(&row)?;
             }
@@ -377,7 +378,8 @@ impl Engine {
                     self.log(t, "prompt", json!({"question": question}))?;
                 }
                 Command::StartRecording { id, attempt, training, motor_commanded } => {
-                    self.writer().begin_recording(id, attempt, training, t)?;
+                    let sensors = self.rig.armband.info().ipsilateral;
+                    self.writer().begin_recording(id, attempt, training, t, sensors)?;
                     self.rig.subject(|s| s.on_condition(id.condition));
                     self.synced_rows = 0;
                     self.log(

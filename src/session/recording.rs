@@ -2,7 +2,7 @@
 //! an unnamed index column, extra multimodal columns). Columns are found by name, so any file
 //! with `gt`, `time_elapsed` and `emg0..emg7` reads. Bad rows are reported by line number.
 
-use crate::device::armband::CHANNELS;
+use crate::device::armband::{CHANNELS, Ipsilateral};
 use anyhow::{Context, Result, bail};
 use std::path::Path;
 
@@ -14,6 +14,8 @@ pub struct RecordedSample {
     pub t: f64,
     pub emg: [f32; CHANNELS],
     pub motor_position: Option<f32>,
+    /// Present when the file has the ipsilateral sensor columns.
+    pub ipsilateral: Option<Ipsilateral>,
 }
 
 #[derive(Debug, Clone)]
@@ -41,6 +43,7 @@ impl Recording {
             .map(|i| col(&format!("emg{i}")).with_context(|| format!("line 1: no `emg{i}` column")))
             .collect::<Result<_>>()?;
         let motor = col("motor_position");
+        let sensors: Option<Vec<usize>> = Ipsilateral::COLUMNS.iter().map(|c| col(c)).collect();
         let mut samples = Vec::new();
         let mut bad_rows = Vec::new();
         for (i, line) in lines.enumerate() {
@@ -67,6 +70,17 @@ impl Recording {
                     t: field(t, "time_elapsed")?,
                     emg: values,
                     motor_position: motor.and_then(|c| field(c, "motor_position").ok()).map(|v| v as f32),
+                    ipsilateral: match &sensors {
+                        Some(c) => {
+                            let v: Vec<f32> = c
+                                .iter()
+                                .zip(Ipsilateral::COLUMNS)
+                                .map(|(i, n)| field(*i, n).map(|v| v as f32))
+                                .collect::<Result<_, _>>()?;
+                            Some(Ipsilateral { pressure: [v[0], v[1]], imu_roll: v[2], shoulder_tension: v[3] })
+                        }
+                        None => None,
+                    },
                 })
             })();
             match row {

@@ -158,6 +158,7 @@ fn complete_rows(bytes: &[u8]) -> (usize, [u64; 3], f64) {
     let mut per_label = [0u64; 3];
     let mut last_t = 0.0;
     let mut first = true;
+    let mut columns = CSV_COLUMNS;
     for line in bytes.split_inclusive(|b| *b == b'\n') {
         if !line.ends_with(b"\n") {
             break; // half a row: the crash happened while it was being written
@@ -165,11 +166,13 @@ fn complete_rows(bytes: &[u8]) -> (usize, [u64; 3], f64) {
         let text = String::from_utf8_lossy(line);
         let fields: Vec<&str> = text.trim_end().split(',').collect();
         if first {
+            // The header says how many columns a row has (sensor columns are optional).
             first = false;
+            columns = fields.len().max(CSV_COLUMNS);
             kept += line.len();
             continue;
         }
-        if fields.len() != CSV_COLUMNS {
+        if fields.len() != columns {
             break;
         }
         let Ok(label) = fields[0].parse::<usize>() else {

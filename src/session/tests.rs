@@ -19,7 +19,7 @@ fn meta(lib: &Library) -> SessionMeta {
 }
 
 fn row(label: u8, t: u64) -> SampleRow {
-    SampleRow { label, task: "relax", t, unix_nanos: 0, motor_position: 0.0, emg: [1.0; 8] }
+    SampleRow { label, task: "relax", t, unix_nanos: 0, motor_position: 0.0, emg: [1.0; 8], ipsilateral: None }
 }
 
 const ID: RecordingId = RecordingId { stage: 0, condition: Condition::ArmOnTableMotorOff, k: 1 };
@@ -60,7 +60,7 @@ fn a_completed_recording_is_renamed_and_listed_with_its_label_counts() {
     let dir = tempfile::tempdir().unwrap();
     let store = SessionStore::open(dir.path()).unwrap();
     let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
-    w.begin_recording(ID, 1, true, 0).unwrap();
+    w.begin_recording(ID, 1, true, 0, false).unwrap();
     for i in 0..10u64 {
         w.write_sample(&row((i % 3) as u8, i * 10_000_000)).unwrap();
     }
@@ -74,7 +74,7 @@ fn a_completed_recording_is_renamed_and_listed_with_its_label_counts() {
     assert_eq!(csv.lines().count(), 11);
     assert_eq!(fsutil::mode(&w.dir().join(&e.file)).unwrap(), 0o600);
     // A second attempt of the same recording that is discarded lands beside, not on top.
-    w.begin_recording(ID, 2, true, 0).unwrap();
+    w.begin_recording(ID, 2, true, 0, false).unwrap();
     let d = w.end_recording(RecordingOutcome::Discarded, 0).unwrap().unwrap();
     assert_eq!(d.file, "recordings/discarded/arm-on-table_motor-off_1_attempt2.csv");
     let dirpath = w.dir().to_path_buf();
@@ -102,7 +102,7 @@ fn recovery_keeps_complete_rows_and_drops_a_half_written_one() {
     let dir = tempfile::tempdir().unwrap();
     let store = SessionStore::open(dir.path()).unwrap();
     let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
-    w.begin_recording(ID, 1, true, 0).unwrap();
+    w.begin_recording(ID, 1, true, 0, false).unwrap();
     for i in 0..25u64 {
         w.write_sample(&row(1, i)).unwrap();
     }
@@ -159,4 +159,26 @@ fn recovery_adopts_a_finished_recording_the_manifest_missed() {
         (entry.file.as_str(), entry.condition, entry.k),
         ("recordings/arm-on-table_motor-on_2.csv", Condition::ArmOnTableMotorOn, 2)
     );
+}
+
+#[test]
+fn recovery_counts_the_columns_of_a_recording_with_sensors() {
+    let lib = Library::load(None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(dir.path()).unwrap();
+    let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
+    w.begin_recording(ID, 1, true, 0, true).unwrap();
+    let sensors =
+        crate::device::armband::Ipsilateral { pressure: [100.0, 80.0], imu_roll: -3.5, shoulder_tension: 12.0 };
+    for i in 0..10u64 {
+        w.write_sample(&SampleRow { ipsilateral: Some(sensors), ..row(2, i) }).unwrap();
+    }
+    w.sync().unwrap();
+    let session = w.dir().to_path_buf();
+    drop(w);
+    let partial = session.join("recordings/arm-on-table_motor-off_1.csv.partial");
+    std::fs::OpenOptions::new().append(true).open(&partial).unwrap().write_all(b"2,0.1,0,close,0.0,1,1").unwrap();
+    assert_eq!(recover(&session).unwrap().samples_kept, 10, "19-column rows are whole rows");
+    let rec = Recording::read(&session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
+    assert_eq!(rec.samples[9].ipsilateral, Some(sensors));
 }

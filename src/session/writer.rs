@@ -9,7 +9,7 @@ use super::fsutil::{
 };
 use super::meta::{EntryOutcome, RecordingEntry, SessionMeta, SessionStatus};
 use crate::clock::{Nanos, as_secs};
-use crate::device::armband::CHANNELS;
+use crate::device::armband::{CHANNELS, Ipsilateral};
 use crate::protocol::{RecordingId, RecordingOutcome};
 use anyhow::{Context, Result};
 use std::fs::File;
@@ -43,6 +43,8 @@ pub struct SampleRow {
     pub unix_nanos: i128,
     pub motor_position: f32,
     pub emg: [f32; CHANNELS],
+    /// Written as extra columns when the recording was opened with sensors.
+    pub ipsilateral: Option<Ipsilateral>,
 }
 
 struct RecordingWriter {
@@ -55,6 +57,7 @@ struct RecordingWriter {
     last_t: Nanos,
     seq: u64,
     per_label: [u64; 3],
+    ipsilateral: bool,
 }
 
 pub struct SessionWriter {
@@ -118,7 +121,15 @@ impl SessionWriter {
         Ok(())
     }
 
-    pub fn begin_recording(&mut self, id: RecordingId, attempt: u32, training: bool, t: Nanos) -> Result<()> {
+    /// Opens a recording; with `ipsilateral` its rows also carry the sensor columns.
+    pub fn begin_recording(
+        &mut self,
+        id: RecordingId,
+        attempt: u32,
+        training: bool,
+        t: Nanos,
+        ipsilateral: bool,
+    ) -> Result<()> {
         if self.recording.is_some() {
             anyhow::bail!("a recording is already open");
         }
@@ -127,8 +138,13 @@ impl SessionWriter {
             64 * 1024,
             create_private_file(&partial).with_context(|| format!("creating {}", partial.display()))?,
         );
-        writeln!(out, "{CSV_HEADER}")?;
+        if ipsilateral {
+            writeln!(out, "{CSV_HEADER},{}", Ipsilateral::COLUMNS.join(","))?;
+        } else {
+            writeln!(out, "{CSV_HEADER}")?;
+        }
         self.recording = Some(RecordingWriter {
+            ipsilateral,
             id,
             attempt,
             training,
@@ -164,7 +180,15 @@ impl SessionWriter {
         for v in row.emg {
             write!(w, ",{v}")?;
         }
-        writeln!(w, ",{},{}", rec.seq, row.t)?;
+        write!(w, ",{},{}", rec.seq, row.t)?;
+        if rec.ipsilateral {
+            // A sample without a reading keeps the row's shape: empty cells, not missing ones.
+            match row.ipsilateral {
+                Some(s) => s.values().iter().try_for_each(|v| write!(w, ",{v:.2}"))?,
+                None => write!(w, ",,,,")?,
+            }
+        }
+        writeln!(w)?;
         rec.seq += 1;
         rec.last_t = row.t;
         if let Some(n) = rec.per_label.get_mut(row.label as usize) {

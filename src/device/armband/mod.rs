@@ -17,6 +17,33 @@ pub const CHANNELS: usize = 8;
 pub struct EmgSample {
     pub t: Nanos,
     pub emg: [f32; CHANNELS],
+    /// The ipsilateral sensing suite, read with the sample where the rig has one.
+    pub ipsilateral: Option<Ipsilateral>,
+}
+
+impl EmgSample {
+    pub fn new(t: Nanos, emg: [f32; CHANNELS]) -> Self {
+        EmgSample { t, emg, ipsilateral: None }
+    }
+}
+
+/// The lab's ipsilateral sensors (the `pressure0/1`, `imu_roll`, `shoulder_tension` columns of its
+/// 2022 files): fingertip pressure on the 0–1000 scale, forearm roll in degrees, shoulder
+/// tension in percent of maximum.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Ipsilateral {
+    pub pressure: [f32; 2],
+    pub imu_roll: f32,
+    pub shoulder_tension: f32,
+}
+
+impl Ipsilateral {
+    /// Their columns, appended to a recording's when present.
+    pub const COLUMNS: [&'static str; 4] = ["pressure0", "pressure1", "imu_roll", "shoulder_tension"];
+
+    pub fn values(&self) -> [f32; 4] {
+        [self.pressure[0], self.pressure[1], self.imu_roll, self.shoulder_tension]
+    }
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -34,6 +61,8 @@ pub struct ArmbandInfo {
     pub name: String,
     pub mode: EmgMode,
     pub rate_hz: u32,
+    /// Samples carry ipsilateral sensor readings.
+    pub ipsilateral: bool,
 }
 
 pub trait Armband: Send {

@@ -245,14 +245,14 @@ impl<P: Read + Write + Send> MyoArmband<P> {
         match self.mode {
             EmgMode::Rectified50hz if h == handle::EMG50 => {
                 if let Some(v) = bgapi::decode_emg50(value) {
-                    out.push(EmgSample { t: now, emg: v.map(|x| x as f32) });
+                    out.push(EmgSample::new(now, v.map(|x| x as f32)));
                     self.stats.samples += 4; // one 50 Hz value stands for four 200 Hz samples
                 }
             }
             EmgMode::Raw200hz if bgapi::is_emg_handle(h) => {
                 if let Some([a, b]) = bgapi::decode_emg(value) {
-                    out.push(EmgSample { t: now.saturating_sub(HALF), emg: a.map(|x| x as f32) });
-                    out.push(EmgSample { t: now, emg: b.map(|x| x as f32) });
+                    out.push(EmgSample::new(now.saturating_sub(HALF), a.map(|x| x as f32)));
+                    out.push(EmgSample::new(now, b.map(|x| x as f32)));
                     self.stats.samples += 2;
                 }
             }
@@ -263,7 +263,7 @@ impl<P: Read + Write + Send> MyoArmband<P> {
                     let scaled: [f32; CHANNELS] = std::array::from_fn(|ch| {
                         ((a[ch] as f32).abs() + (b[ch] as f32).abs()) / 2.0 * (1000.0 / 128.0)
                     });
-                    out.push(EmgSample { t: now, emg: scaled.map(f32::round) });
+                    out.push(EmgSample::new(now, scaled.map(f32::round)));
                 }
             }
             _ => {}
@@ -278,7 +278,12 @@ impl<P: Read + Write + Send> MyoArmband<P> {
 impl<P: Read + Write + Send> Armband for MyoArmband<P> {
     fn info(&self) -> ArmbandInfo {
         let address = self.address.map(|a| format!(" {a}")).unwrap_or_default();
-        ArmbandInfo { name: format!("Myo{address} on {}", self.name), mode: self.mode, rate_hz: self.mode.rate_hz() }
+        ArmbandInfo {
+            name: format!("Myo{address} on {}", self.name),
+            mode: self.mode,
+            rate_hz: self.mode.rate_hz(),
+            ipsilateral: false,
+        }
     }
 
     fn start(&mut self, now: Nanos) -> Result<(), DeviceError> {

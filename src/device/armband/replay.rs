@@ -39,7 +39,8 @@ impl Armband for ReplayArmband {
             r if r <= 150 => EmgMode::Scaled100hz,
             _ => EmgMode::Raw200hz,
         };
-        ArmbandInfo { name: format!("replay of {}", self.name), mode, rate_hz }
+        let ipsilateral = self.recording.samples.first().is_some_and(|s| s.ipsilateral.is_some());
+        ArmbandInfo { name: format!("replay of {}", self.name), mode, rate_hz, ipsilateral }
     }
 
     fn start(&mut self, now: Nanos) -> Result<(), DeviceError> {
@@ -64,7 +65,7 @@ impl Armband for ReplayArmband {
             if t >= now {
                 return Ok(()); // as the simulator: a sample due exactly at `now` comes next poll
             }
-            out.push(EmgSample { t, emg: s.emg });
+            out.push(EmgSample { t, emg: s.emg, ipsilateral: s.ipsilateral });
             self.next += 1;
         }
     }

@@ -10,7 +10,7 @@
 //! 0.99 as in the lab's files), subsampled for 50 Hz, or raw int8 noise under that envelope at 200 Hz.
 //! `docs/simulator.md` compares its statistics with the real recordings.
 
-use super::{Armband, ArmbandInfo, CHANNELS, EmgSample};
+use super::{Armband, ArmbandInfo, CHANNELS, EmgSample, Ipsilateral};
 use crate::clock::{NANOS_PER_SEC, Nanos, as_secs, secs};
 use crate::config::profile::{EmgMode, SubjectProfile};
 use crate::device::orthosis::OrthosisStatus;
@@ -259,6 +259,29 @@ impl SimSubject {
         envelope.map(|e| (sign * e * 0.128).clamp(-128.0, 127.0).round() as i8)
     }
 
+    /// The ipsilateral sensors at the last sample: fingertip pressure follows flexion (including
+    /// the flexion of coactivation when trying to open), the forearm rolls when the arm is raised
+    /// and, in impaired subjects, with effort; the shoulder tenses to hold a raised arm and to
+    /// compensate for weak hand muscles.
+    pub fn ipsilateral(&mut self) -> Ipsilateral {
+        let imp = self.id.impairment;
+        let coact = self.id.coactivation * (1.0 - self.skill);
+        let flexion = (self.activation[1] + coact * self.activation[0]).min(1.5);
+        let raised = self.condition.arm_raised();
+        let mut n = || normal(&mut self.rng);
+        let pressure = [30.0 + 600.0 * flexion + 8.0 * n(), 25.0 + 420.0 * flexion + 8.0 * n()];
+        let roll = if raised { -25.0 } else { 0.0 }
+            + 6.0 * (1.0 + imp) * (self.activation[0] - self.activation[1])
+            + 0.5 * n();
+        let effort = self.activation[0].max(self.activation[1]);
+        let shoulder = 5.0 + if raised { 25.0 } else { 0.0 } + 30.0 * imp * effort + n();
+        Ipsilateral {
+            pressure: pressure.map(|p| p.clamp(0.0, 1000.0) as f32),
+            imu_roll: roll as f32,
+            shoulder_tension: shoulder.clamp(0.0, 100.0) as f32,
+        }
+    }
+
     /// Raw int8 sample under the envelope (200 Hz mode).
     fn raw(&mut self, envelope: [f32; N]) -> [f32; N] {
         envelope.map(|e| (normal(&mut self.rng) * e as f64 * 0.1).clamp(-128.0, 127.0).round() as f32)
@@ -307,6 +330,7 @@ impl SubjectLink for SimSubject {
 pub struct SimArmband {
     subject: Arc<Mutex<SimSubject>>,
     mode: EmgMode,
+    ipsilateral: bool,
     next: Option<Nanos>,
     period: Nanos,
 }
@@ -314,13 +338,24 @@ pub struct SimArmband {
 impl SimArmband {
     pub fn new(subject: Arc<Mutex<SimSubject>>, mode: EmgMode) -> Self {
         let period = NANOS_PER_SEC / mode.rate_hz() as u64;
-        SimArmband { subject, mode, next: None, period }
+        SimArmband { subject, mode, ipsilateral: false, next: None, period }
+    }
+
+    /// Also read the simulated ipsilateral sensors with every sample.
+    pub fn with_ipsilateral(mut self, on: bool) -> Self {
+        self.ipsilateral = on;
+        self
     }
 }
 
 impl Armband for SimArmband {
     fn info(&self) -> ArmbandInfo {
-        ArmbandInfo { name: "simulated armband".into(), mode: self.mode, rate_hz: self.mode.rate_hz() }
+        ArmbandInfo {
+            name: "simulated armband".into(),
+            mode: self.mode,
+            rate_hz: self.mode.rate_hz(),
+            ipsilateral: self.ipsilateral,
+        }
     }
 
     fn start(&mut self, now: Nanos) -> Result<(), DeviceError> {
@@ -339,7 +374,8 @@ impl Armband for SimArmband {
                 EmgMode::Scaled100hz | EmgMode::Rectified50hz => envelope,
                 EmgMode::Raw200hz => subject.raw(envelope),
             };
-            out.push(EmgSample { t, emg });
+            let ipsilateral = self.ipsilateral.then(|| subject.ipsilateral());
+            out.push(EmgSample { t, emg, ipsilateral });
             t += self.period;
         }
         self.next = Some(t);

@@ -194,3 +194,39 @@ fn the_armband_streams_at_the_mode_rate() {
         }
     }
 }
+
+#[test]
+fn the_ipsilateral_sensors_follow_grasp_posture_and_compensation() {
+    let mut s = SimSubject::new(&profile("S1"), 1, 1);
+    let read = |s: &mut SimSubject, from: Nanos, to: Nanos| {
+        let mut last = Ipsilateral::default();
+        for t in (from..to).step_by(TICK as usize) {
+            s.sample(t);
+            last = s.ipsilateral();
+        }
+        last
+    };
+    let rest = read(&mut s, 0, 3 * S);
+    s.on_cue(Intent::Close, 3 * S);
+    let grasp = read(&mut s, 3 * S, 6 * S);
+    assert!(grasp.pressure[0] > rest.pressure[0] + 200.0, "closing presses the fingertips: {rest:?} → {grasp:?}");
+    s.on_cue(Intent::Relax, 6 * S);
+    s.on_condition(Condition::ArmOffTableMotorOff);
+    let raised = read(&mut s, 6 * S, 10 * S);
+    assert!(raised.imu_roll < rest.imu_roll - 15.0, "the raised forearm rolls: {raised:?}");
+    assert!(raised.shoulder_tension > rest.shoulder_tension + 15.0, "the shoulder holds the arm up: {raised:?}");
+}
+
+#[test]
+fn the_armband_reads_the_sensors_only_when_asked() {
+    let subject = Arc::new(Mutex::new(SimSubject::new(&profile("S2"), 1, 1)));
+    let mut plain = SimArmband::new(subject.clone(), EmgMode::Scaled100hz);
+    let mut multi = SimArmband::new(subject, EmgMode::Scaled100hz).with_ipsilateral(true);
+    assert!(!plain.info().ipsilateral && multi.info().ipsilateral);
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    plain.start(0).unwrap();
+    multi.start(0).unwrap();
+    plain.poll(S / 10, &mut a).unwrap();
+    multi.poll(S / 10, &mut b).unwrap();
+    assert!(a.iter().all(|s| s.ipsilateral.is_none()) && b.iter().all(|s| s.ipsilateral.is_some()));
+}
