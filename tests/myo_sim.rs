@@ -79,6 +79,7 @@ fn a_lost_armband_link_raises_the_alarm_holds_the_motor_and_the_recording_resume
     let find = |name: &str| events.iter().find(|e| e["event"] == name).unwrap_or_else(|| panic!("no {name} event"));
     let (drill, fault, resumed) = (find("drill"), find("fault"), find("armband-resumed"));
     assert!(fault["t"].as_f64() >= drill["t"].as_f64());
+    assert_eq!(fault["motor"], "held", "the lost link held the motor: {fault}");
     assert!(resumed["gap_s"].as_f64().unwrap() > 0.0, "{resumed}");
     // The recording is still one recording, with the gap in its timestamps.
     let csv = std::fs::read_to_string(first_recording(&report)).unwrap();
@@ -86,4 +87,64 @@ fn a_lost_armband_link_raises_the_alarm_holds_the_motor_and_the_recording_resume
     let largest_gap = stamps.windows(2).map(|w| w[1] - w[0]).max().unwrap();
     assert!(largest_gap > 100_000_000, "a gap of more than 100 ms: {largest_gap} ns");
     assert_eq!(report["recordings"][0]["outcome"], "completed");
+}
+
+#[test]
+fn the_driver_starts_up_in_order_and_streams_200_hz_through_a_kernel_pty() {
+    use orthotact::config::profile::EmgMode;
+    use orthotact::device::armband::Armband;
+    use orthotact::device::armband::bgapi::Command as Bg;
+    use orthotact::device::armband::dongle::{SimDongle, pty};
+    use orthotact::device::armband::myo::{MyoArmband, MyoState};
+    let (port, mut pump) = pty::pair(SimDongle::new(Box::new(|t| [(t / 5_000_000 % 100) as i8; 8]))).unwrap();
+    let mut band = MyoArmband::new(port, "pty", EmgMode::Raw200hz, None);
+    band.start(0).unwrap();
+    let ms = 1_000_000u64;
+    let mut samples = Vec::new();
+    let mut t = 0;
+    while t < 2000 * ms {
+        pump.pump(t).unwrap();
+        let mut out = Vec::new();
+        band.poll(t, &mut out).unwrap();
+        if t >= 1000 * ms {
+            samples.extend(out); // the second second, well after the start-up
+        }
+        t += 10 * ms;
+    }
+    assert_eq!(band.state(), MyoState::Streaming);
+    let order: Vec<&str> = pump
+        .dongle
+        .log
+        .iter()
+        .map(|c| match c {
+            Bg::GapEndProcedure => "end",
+            Bg::ConnectionDisconnect { .. } => "disconnect",
+            Bg::GapDiscover { .. } => "discover",
+            Bg::GapConnectDirect { .. } => "connect",
+            Bg::AttReadByHandle { .. } => "read",
+            Bg::AttWrite { .. } => "write",
+        })
+        .collect();
+    assert_eq!(
+        order,
+        [
+            "end",
+            "disconnect",
+            "disconnect",
+            "disconnect",
+            "discover",
+            "end",
+            "connect",
+            "read",
+            "read",
+            "write",
+            "write",
+            "write",
+            "write",
+            "write",
+            "write"
+        ]
+    );
+    assert_eq!(pump.dongle.overlapping_writes, 0);
+    assert!((198..=202).contains(&samples.len()), "{} samples in one second", samples.len());
 }

@@ -362,9 +362,14 @@ impl Engine {
     fn fault(&mut self, t: Nanos, what: String) -> Result<()> {
         tracing::warn!(%what, "fault");
         // Missing data must never leave the motor moving (the watchdog would hold it too, later).
-        let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
+        let held = self.rig.orthosis.command(MotorCommand::Hold, t);
         self.alarm(t, what.clone());
-        self.log(t, "fault", json!({"what": what}))
+        let motor = match held {
+            Ok(Verdict::Sent { .. }) => "held".to_owned(),
+            Ok(verdict) => serde_json::to_value(verdict)?["outcome"].as_str().unwrap_or("").to_owned(),
+            Err(e) => format!("hold failed: {e}"),
+        };
+        self.log(t, "fault", json!({"what": what, "motor": motor}))
     }
 
     fn apply(&mut self, cmds: Vec<Command>, t: Nanos) -> Result<()> {
