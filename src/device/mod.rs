@@ -99,7 +99,12 @@ impl Rig {
             OrthosisKind::Serial => {
                 let path = o.port.as_deref().expect("checked when the profile was loaded");
                 let port = open_port(path, o.baud)?;
-                Box::new(orthosis::serial::SerialOrthosis::connect(port, path.display().to_string(), 0)?)
+                let (again, baud) = (path.to_path_buf(), o.baud);
+                let reopen: orthosis::serial::Reopen<serialport::TTYPort> =
+                    Box::new(move || open_port(&again, baud).map_err(std::io::Error::other));
+                Box::new(
+                    orthosis::serial::SerialOrthosis::connect(port, path.display().to_string(), 0)?.with_reopen(reopen),
+                )
             }
         };
         let safety = orthosis::safety::SafetyConfig::new(o.heartbeat_timeout_ms, DECISION_RATE_HZ);

@@ -64,6 +64,12 @@ pub struct LineReader {
 }
 
 impl LineReader {
+    /// Forgets a half line (the link was lost mid-line); the counts stay.
+    pub fn restart(&mut self) {
+        self.buf.clear();
+        self.skipping = false;
+    }
+
     /// Feeds bytes; returns the bodies of the complete, valid lines among them.
     pub fn push(&mut self, bytes: &[u8]) -> Vec<String> {
         let mut out = Vec::new();

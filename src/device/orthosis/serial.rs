@@ -7,11 +7,20 @@ use crate::clock::Nanos;
 use crate::device::DeviceError;
 use std::io::{ErrorKind, Read, Write};
 
+/// How often a lost port is reopened.
+const REOPEN_EVERY: Nanos = 1_000_000_000;
+
+/// Opens the port again after an unplug (the same device path).
+pub type Reopen<P> = Box<dyn FnMut() -> std::io::Result<P> + Send>;
+
 /// The host sends at least one line this often (protocol v1: 100 ms).
 const HEARTBEAT: Nanos = 100_000_000;
 
 pub struct SerialOrthosis<P: Read + Write + Send> {
-    port: P,
+    /// `None` while the link is down.
+    port: Option<P>,
+    reopen: Option<Reopen<P>>,
+    next_reopen: Nanos,
     name: String,
     reader: LineReader,
     seq: u16,
@@ -29,7 +38,9 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
     /// Opens the link: sends `HELLO`. The device's answer arrives with the next polls.
     pub fn connect(port: P, name: impl Into<String>, now: Nanos) -> Result<Self, DeviceError> {
         let mut o = SerialOrthosis {
-            port,
+            port: Some(port),
+            reopen: None,
+            next_reopen: 0,
             name: name.into(),
             reader: LineReader::default(),
             seq: 0,
@@ -49,6 +60,13 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
         Ok(o)
     }
 
+    /// After an unplug, `reopen` is tried once a second until the port is back; the link then
+    /// starts over with `HELLO` (the motor moves again only on a new command).
+    pub fn with_reopen(mut self, reopen: Reopen<P>) -> Self {
+        self.reopen = Some(reopen);
+        self
+    }
+
     pub fn firmware(&self) -> Option<&str> {
         self.firmware.as_deref()
     }
@@ -58,23 +76,61 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
         self.reader.bad
     }
 
+    fn down(&self) -> DeviceError {
+        let retry = if self.reopen.is_some() { " (reconnecting)" } else { "" };
+        DeviceError::Disconnected { device: "orthosis", detail: format!("{}: link down{retry}", self.name) }
+    }
+
+    /// Drops a failed port so the next polls reconnect.
+    fn lose(&mut self, e: DeviceError, now: Nanos) -> DeviceError {
+        self.port = None;
+        self.next_reopen = now + REOPEN_EVERY;
+        e
+    }
+
     fn send(&mut self, command: HostCommand, now: Nanos) -> Result<(), DeviceError> {
         self.seq = self.seq.wrapping_add(1);
         let line = frame(&HostMessage { seq: self.seq, command }.body());
-        self.port.write_all(line.as_bytes()).and_then(|_| self.port.flush()).map_err(|e| io_error(&self.name, e))?;
+        let Some(port) = self.port.as_mut() else { return Err(self.down()) };
+        if let Err(e) = port.write_all(line.as_bytes()).and_then(|_| port.flush()) {
+            let e = io_error(&self.name, e);
+            return Err(self.lose(e, now));
+        }
         self.last_sent = now;
         Ok(())
     }
 
+    fn reconnect(&mut self, now: Nanos) -> Result<(), DeviceError> {
+        if now < self.next_reopen {
+            return Err(self.down());
+        }
+        self.next_reopen = now + REOPEN_EVERY;
+        let Some(reopen) = self.reopen.as_mut() else { return Err(self.down()) };
+        match reopen() {
+            Ok(port) => {
+                self.port = Some(port);
+                self.reader.restart();
+                self.reports.push("link back: reconnected".into());
+                self.send(HostCommand::Hello { version: VERSION }, now)
+            }
+            Err(_) => Err(self.down()),
+        }
+    }
+
     fn read_available(&mut self, now: Nanos) -> Result<(), DeviceError> {
+        if self.port.is_none() {
+            self.reconnect(now)?;
+        }
         let mut buf = [0u8; 512];
         loop {
-            match self.port.read(&mut buf) {
+            let Some(port) = self.port.as_mut() else { return Err(self.down()) };
+            match port.read(&mut buf) {
                 Ok(0) => {
-                    return Err(DeviceError::Disconnected {
+                    let e = DeviceError::Disconnected {
                         device: "orthosis",
                         detail: format!("{}: end of stream", self.name),
-                    });
+                    };
+                    return Err(self.lose(e, now));
                 }
                 Ok(n) => {
                     for body in self.reader.push(&buf[..n]) {
@@ -87,7 +143,10 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
                 Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {
                     return Ok(());
                 }
-                Err(e) => return Err(io_error(&self.name, e)),
+                Err(e) => {
+                    let e = io_error(&self.name, e);
+                    return Err(self.lose(e, now));
+                }
             }
         }
     }

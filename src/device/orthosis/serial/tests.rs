@@ -5,6 +5,7 @@ use crate::device::orthosis::safety::{AlarmChange, Hazard, SafetyConfig, SafetyG
 const MS: Nanos = 1_000_000;
 
 use crate::device::loopback::{self, Port};
+use std::sync::{Arc, Mutex};
 
 struct Bench {
     firmware: Firmware,
@@ -28,7 +29,7 @@ impl Bench {
         let incoming = self.line.drain();
         let mut out = self.firmware.receive(&incoming, now);
         out.extend(self.firmware.tick(now));
-        self.line.write_all(&out).unwrap();
+        let _ = self.line.write_all(&out); // with the cable out, the device's bytes are lost
     }
 
     /// Bytes towards the host that the firmware did not send (noise, damaged lines).
@@ -161,5 +162,49 @@ fn an_unplugged_port_is_a_disconnection_and_an_alarm() {
         guard
             .command(MotorCommand::Open, 20 * MS)
             .is_ok_and(|v| v != crate::device::orthosis::safety::Verdict::Sent { command: MotorCommand::Open })
+    );
+}
+
+#[test]
+fn after_an_unplug_the_link_comes_back_and_motion_waits_for_a_new_command() {
+    let (mut bench, port) = Bench::new();
+    // Replugging gives a new line; the device end goes to the bench.
+    let replugged: Arc<Mutex<Option<Port>>> = Arc::default();
+    let slot = replugged.clone();
+    let reopen: Reopen<Port> = Box::new(move || {
+        let (host, device) = loopback::pair();
+        *slot.lock().unwrap() = Some(device);
+        Ok(host)
+    });
+    let host = SerialOrthosis::connect(port, "pipe", 0).unwrap().with_reopen(reopen);
+    let mut guard = SafetyGuard::new(Box::new(host), SafetyConfig::default());
+    let mut changes = Vec::new();
+    let mut t = 0;
+    while t < 4000 * MS {
+        if t == 100 * MS {
+            guard.command(MotorCommand::Open, t).unwrap();
+        }
+        if t == 500 * MS {
+            bench.line.unplug();
+        }
+        if let Some(device) = replugged.lock().unwrap().take() {
+            bench.line = device;
+        }
+        bench.device(t);
+        changes.extend(guard.tick(t).1);
+        t += 10 * MS;
+    }
+    assert_eq!(changes.first(), Some(&AlarmChange { hazard: Hazard::DeviceError, raised: true }), "{changes:?}");
+    assert!(
+        changes.contains(&AlarmChange { hazard: Hazard::DeviceError, raised: false }),
+        "cleared once reconnected: {changes:?}"
+    );
+    assert!(guard.take_reports().iter().any(|r| r.contains("reconnected")));
+    assert!(guard.hazards().is_empty(), "{:?}", guard.hazards());
+    // The device held the motor while the host was gone; nothing moved it again by itself.
+    assert_ne!(guard.status().unwrap().tendon, TendonState::Opening);
+    assert_eq!(
+        guard.command(MotorCommand::Open, t).unwrap(),
+        crate::device::orthosis::safety::Verdict::Sent { command: MotorCommand::Open }
     );
 }
