@@ -94,8 +94,9 @@ fn the_driver_starts_up_in_order_and_streams_200_hz_through_a_kernel_pty() {
     use orthotact::config::profile::EmgMode;
     use orthotact::device::armband::Armband;
     use orthotact::device::armband::bgapi::Command as Bg;
-    use orthotact::device::armband::dongle::{SimDongle, pty};
+    use orthotact::device::armband::dongle::SimDongle;
     use orthotact::device::armband::myo::{MyoArmband, MyoState};
+    use orthotact::device::pty;
     let (port, mut pump) = pty::pair(SimDongle::new(Box::new(|t| [(t / 5_000_000 % 100) as i8; 8]))).unwrap();
     let mut band = MyoArmband::new(port, "pty", EmgMode::Raw200hz, None);
     band.start(0).unwrap();
@@ -113,7 +114,7 @@ fn the_driver_starts_up_in_order_and_streams_200_hz_through_a_kernel_pty() {
     }
     assert_eq!(band.state(), MyoState::Streaming);
     let order: Vec<&str> = pump
-        .dongle
+        .device
         .log
         .iter()
         .map(|c| match c {
@@ -145,6 +146,40 @@ fn the_driver_starts_up_in_order_and_streams_200_hz_through_a_kernel_pty() {
             "write"
         ]
     );
-    assert_eq!(pump.dongle.overlapping_writes, 0);
+    assert_eq!(pump.device.overlapping_writes, 0);
     assert!((198..=202).contains(&samples.len()), "{} samples in one second", samples.len());
+}
+
+#[test]
+fn both_real_drivers_run_a_motor_on_session_through_ptys() {
+    let data = tempfile::tempdir().unwrap();
+    let out = Command::cargo_bin("orthotact")
+        .unwrap()
+        .args(["--data-dir", data.path().to_str().unwrap(), "--config-dir", data.path().join("none").to_str().unwrap()])
+        .args([
+            "headless",
+            "--protocol",
+            "four-conditions",
+            "--subject",
+            "S4",
+            "--devices",
+            "myo-sim",
+            "--report",
+            "json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["status"], "completed");
+    assert_eq!(report["recordings"].as_array().unwrap().len(), 8);
+    assert_eq!(report["motor_commands"], 24, "three opens and three closes in each of four motor-on recordings");
+    assert!(report["faults"].as_array().unwrap().is_empty(), "{}", report["faults"]);
+    let session = PathBuf::from(report["session"].as_str().unwrap());
+    let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
+    assert!(!events.contains("\"event\":\"alarm\""), "no watchdog tripped over the serial link");
+    // The positions in the recording come back from the simulated controller over the pty.
+    let csv = std::fs::read_to_string(session.join("recordings/arm-on-table_motor-on_1.csv")).unwrap();
+    let peak = csv.lines().skip(1).map(|l| l.split(',').nth(4).unwrap().parse::<f64>().unwrap()).fold(0.0, f64::max);
+    assert!(peak > 0.99, "the hand opened fully: {peak}");
 }

@@ -216,6 +216,8 @@ fn baud() -> u32 {
 pub enum OrthosisKind {
     Sim,
     Serial,
+    /// The real serial driver against the simulated controller on a pseudo-terminal.
+    SimSerial,
 }
 
 impl Definition for DeviceProfile {

@@ -5,6 +5,7 @@ pub mod armband;
 pub mod check;
 pub mod loopback;
 pub mod orthosis;
+pub mod pty;
 
 use crate::clock::Nanos;
 use crate::config::profile::{ArmbandKind, DeviceProfile, OrthosisKind, SubjectProfile};
@@ -50,7 +51,9 @@ pub struct Rig {
     /// The simulated subject, when the armband is simulated.
     pub subject: Option<Arc<Mutex<dyn SubjectLink>>>,
     /// A simulated dongle the engine steps before each armband poll (`myo-sim`).
-    pub dongle: Option<armband::dongle::pty::DonglePump>,
+    pub dongle: Option<pty::Pump<armband::dongle::SimDongle>>,
+    /// A simulated orthosis controller behind a pty (`sim-serial`).
+    pub controller: Option<pty::Pump<orthosis::firmware::Firmware>>,
     /// Vibrate the armband at each cue onset.
     pub haptic_cues: bool,
 }
@@ -61,7 +64,7 @@ impl Rig {
     /// `day` is the subject's session index (1 = first visit), which places the simulated band.
     pub fn from_profile(devices: &DeviceProfile, subject: &SubjectProfile, day: u32, seed: u64) -> anyhow::Result<Rig> {
         let a = &devices.armband;
-        let mut dongle = None;
+        let (mut dongle, mut controller) = (None, None);
         let (armband, listener): (Box<dyn armband::Armband>, Subject) = match a.kind {
             ArmbandKind::Sim => {
                 let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(subject, day, seed)));
@@ -78,7 +81,7 @@ impl Rig {
                 let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(subject, day, seed)));
                 let s = sim_subject.clone();
                 let source = Box::new(move |t| s.lock().expect("subject lock").raw_for_dongle(t));
-                let (port, pump) = armband::dongle::pty::pair(armband::dongle::SimDongle::new(source))
+                let (port, pump) = pty::pair(armband::dongle::SimDongle::new(source))
                     .map_err(|e| anyhow::anyhow!("opening a pseudo-terminal for the simulated dongle: {e}"))?;
                 dongle = Some(pump);
                 (Box::new(armband::myo::MyoArmband::new(port, "simulated BLED112", a.mode, None)), Some(sim_subject))
@@ -96,6 +99,12 @@ impl Rig {
         let o = &devices.orthosis;
         let orthosis: Box<dyn orthosis::Orthosis> = match o.kind {
             OrthosisKind::Sim => Box::new(orthosis::sim::SimOrthosis::new(o.travel_seconds)),
+            OrthosisKind::SimSerial => {
+                let (port, pump) = pty::pair(orthosis::firmware::Firmware::new(o.travel_seconds))
+                    .map_err(|e| anyhow::anyhow!("opening a pseudo-terminal for the simulated controller: {e}"))?;
+                controller = Some(pump);
+                Box::new(orthosis::serial::SerialOrthosis::connect(port, "simulated controller (pty)", 0)?)
+            }
             OrthosisKind::Serial => {
                 let path = o.port.as_deref().expect("checked when the profile was loaded");
                 let port = open_port(path, o.baud)?;
@@ -113,16 +122,20 @@ impl Rig {
             orthosis: orthosis::safety::SafetyGuard::new(orthosis, safety),
             subject: listener,
             dongle,
+            controller,
             haptic_cues: a.haptic_cues,
         })
     }
 
-    /// Steps a simulated dongle (if any) so its bytes are waiting when the driver reads.
+    /// Steps the simulated serial devices (if any) so their bytes are waiting when the drivers read.
     pub fn pump(&mut self, now: Nanos) -> Result<(), DeviceError> {
-        match &mut self.dongle {
-            Some(d) => d.pump(now).map_err(|e| DeviceError::Io { device: "simulated dongle", detail: e.to_string() }),
-            None => Ok(()),
+        if let Some(d) = &mut self.dongle {
+            d.pump(now).map_err(|e| DeviceError::Io { device: "simulated dongle", detail: e.to_string() })?;
         }
+        if let Some(c) = &mut self.controller {
+            c.pump(now).map_err(|e| DeviceError::Io { device: "simulated controller", detail: e.to_string() })?;
+        }
+        Ok(())
     }
 
     /// Tells the subject (when simulated) what the session does to them.

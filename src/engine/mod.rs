@@ -327,7 +327,7 @@ impl Engine {
             },
             EngineAction::SimulateArmbandLinkLost => match &mut self.rig.dongle {
                 Some(pump) => {
-                    pump.dongle.drop_link();
+                    pump.device.drop_link();
                     self.log(now, "drill", json!({"fault": "armband-link-lost"}))?;
                 }
                 None => self.message = Some("fault drills need simulated devices (e.g. --devices myo-sim)".into()),

@@ -132,6 +132,15 @@ impl Firmware {
     }
 }
 
+impl crate::device::pty::SerialSim for Firmware {
+    fn receive(&mut self, bytes: &[u8], now: Nanos) -> Vec<u8> {
+        Firmware::receive(self, bytes, now)
+    }
+    fn tick(&mut self, now: Nanos) -> Vec<u8> {
+        Firmware::tick(self, now)
+    }
+}
+
 /// Runs the simulated controller on the device end of a serial port (a pseudo-terminal) until
 /// `stop` is set, on `clock`. The port's read timeout paces the loop.
 pub fn serve<P: std::io::Read + std::io::Write>(

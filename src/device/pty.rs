@@ -1,0 +1,136 @@
+//! Simulated serial devices behind a kernel pseudo-terminal, pumped by the engine on its own
+//! clock, so the real drivers run against them byte for byte (`myo-sim`, `sim-serial`).
+//!
+//! Bytes through a pty arrive asynchronously, which would make virtual-time runs depend on the
+//! kernel's timing. Both ends therefore count what they wrote, and each side waits (on the file
+//! descriptor, briefly) until what its peer wrote has arrived before reading.
+
+use crate::clock::Nanos;
+use std::io::{ErrorKind, Read, Write};
+use std::os::fd::{AsRawFd, RawFd};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Longest wait for bytes known to be in flight.
+const SETTLE_MS: i32 = 200;
+
+#[derive(Default)]
+struct Counters {
+    host_wrote: AtomicU64,
+    dongle_wrote: AtomicU64,
+}
+
+/// A simulated serial device: bytes from the host in, bytes to the host out, time passed in.
+pub trait SerialSim: Send {
+    fn receive(&mut self, bytes: &[u8], now: Nanos) -> Vec<u8>;
+    /// Periodic work up to `now` (status lines, notifications).
+    fn tick(&mut self, now: Nanos) -> Vec<u8>;
+}
+
+/// The driver's end of the pty.
+pub struct HostPort {
+    port: serialport::TTYPort,
+    counters: Arc<Counters>,
+    read: u64,
+}
+
+/// The simulated device on the other end, stepped by [`pump`](Self::pump).
+pub struct Pump<D: SerialSim> {
+    port: serialport::TTYPort,
+    pub device: D,
+    counters: Arc<Counters>,
+    read: u64,
+}
+
+pub fn pair<D: SerialSim>(device: D) -> std::io::Result<(HostPort, Pump<D>)> {
+    let (host, dev_end) = serialport::TTYPort::pair().map_err(std::io::Error::other)?;
+    let counters = Arc::new(Counters::default());
+    Ok((
+        HostPort { port: host, counters: counters.clone(), read: 0 },
+        Pump { port: dev_end, device, counters, read: 0 },
+    ))
+}
+
+/// Waits until `fd` has at least `n` bytes to read, or the settle time passed.
+fn settle(fd: RawFd, n: u64) {
+    if n == 0 {
+        return;
+    }
+    let deadline = std::time::Instant::now() + std::time::Duration::from_millis(SETTLE_MS as u64);
+    loop {
+        let mut pending: libc::c_int = 0;
+        // SAFETY: FIONREAD writes one c_int for a valid descriptor we own.
+        if unsafe { libc::ioctl(fd, libc::FIONREAD, &mut pending) } != 0 || pending as u64 >= n {
+            return;
+        }
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        if left.is_zero() {
+            return;
+        }
+        let mut pfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+        // SAFETY: one valid pollfd. Waiting on the descriptor, not sleeping: returns on arrival.
+        unsafe { libc::poll(&mut pfd, 1, (left.as_millis() as i32).clamp(1, 5)) };
+    }
+}
+
+fn read_nonblocking(port: &mut serialport::TTYPort, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut pending: libc::c_int = 0;
+    // SAFETY: as above.
+    unsafe { libc::ioctl(port.as_raw_fd(), libc::FIONREAD, &mut pending) };
+    if pending <= 0 {
+        return Err(ErrorKind::WouldBlock.into());
+    }
+    let n = buf.len().min(pending as usize);
+    port.read(&mut buf[..n])
+}
+
+impl Read for HostPort {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let expected = self.counters.dongle_wrote.load(Ordering::SeqCst).saturating_sub(self.read);
+        settle(self.port.as_raw_fd(), expected.min(buf.len() as u64));
+        let n = read_nonblocking(&mut self.port, buf)?;
+        self.read += n as u64;
+        Ok(n)
+    }
+}
+
+impl Write for HostPort {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.port.write(buf)?;
+        self.counters.host_wrote.fetch_add(n as u64, Ordering::SeqCst);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.port.flush()
+    }
+}
+
+impl<D: SerialSim> Pump<D> {
+    /// Reads what the driver sent, runs the device up to `now`, and sends its answers.
+    pub fn pump(&mut self, now: Nanos) -> std::io::Result<()> {
+        let mut incoming = Vec::new();
+        let mut buf = [0u8; 1024];
+        loop {
+            let expected = self.counters.host_wrote.load(Ordering::SeqCst).saturating_sub(self.read);
+            if expected == 0 {
+                break;
+            }
+            settle(self.port.as_raw_fd(), expected.min(buf.len() as u64));
+            match read_nonblocking(&mut self.port, &mut buf) {
+                Ok(n) => {
+                    self.read += n as u64;
+                    incoming.extend_from_slice(&buf[..n]);
+                }
+                Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+                Err(e) => return Err(e),
+            }
+        }
+        let mut out = self.device.receive(&incoming, now);
+        out.extend(self.device.tick(now));
+        if !out.is_empty() {
+            self.port.write_all(&out)?;
+            self.counters.dongle_wrote.fetch_add(out.len() as u64, Ordering::SeqCst);
+        }
+        Ok(())
+    }
+}
