@@ -248,10 +248,27 @@ impl Engine {
                 None => self.message = Some("waiting for the armband…".into()),
             }
         }
+        // The watchdogs first, with this tick's samples counted: a motor command of this tick
+        // then meets a guard that already knows whether the stream went stale.
+        if let Some(last) = samples.last() {
+            self.rig.orthosis.armband_alive(last.t);
+        }
+        let (status, alarms) = self.rig.orthosis.tick(now);
+        if let Some(status) = status {
+            self.orthosis = status;
+        }
+        for report in self.rig.orthosis.take_reports() {
+            self.alarm(now, format!("{} orthosis: {report}", hms(now)));
+            self.log(now, "orthosis-report", json!({"report": report}))?;
+        }
+        for change in alarms {
+            let text = change.hazard.describe();
+            self.alarm(now, format!("{} {}{}", hms(now), text, if change.raised { "" } else { " — cleared" }));
+            self.log(now, if change.raised { "alarm" } else { "alarm-cleared" }, json!({"hazard": change.hazard}))?;
+        }
         for s in &samples {
             let cmds = self.runner.step(Event::Tick, s.t);
             self.apply(cmds, s.t)?;
-            self.rig.orthosis.armband_alive(s.t);
             if let Ok(status) = self.rig.orthosis.poll(s.t) {
                 self.orthosis = status; // an error shows as the guard's device-error alarm
             }
@@ -280,19 +297,6 @@ impl Engine {
         self.samples = samples;
         let cmds = self.runner.step(Event::Tick, now);
         self.apply(cmds, now)?;
-        let (status, alarms) = self.rig.orthosis.tick(now);
-        if let Some(status) = status {
-            self.orthosis = status;
-        }
-        for report in self.rig.orthosis.take_reports() {
-            self.alarm(now, format!("{} orthosis: {report}", hms(now)));
-            self.log(now, "orthosis-report", json!({"report": report}))?;
-        }
-        for change in alarms {
-            let text = change.hazard.describe();
-            self.alarm(now, format!("{} {}{}", hms(now), text, if change.raised { "" } else { " — cleared" }));
-            self.log(now, if change.raised { "alarm" } else { "alarm-cleared" }, json!({"hazard": change.hazard}))?;
-        }
         if let Some(rows) = self.writer().sync_if_due()? {
             self.synced_rows = rows;
         }
