@@ -1,5 +1,8 @@
 //! Signal processing. The thesis's preprocessing lives here so every model uses the same one.
 
+pub mod features;
+pub mod window;
+
 /// The lab's 0–1000 EMG scale, clipped and mapped to [−1, 1] (thesis preprocessing for LDA and
 /// MetaEMG).
 pub fn clip_scale(value: f32) -> f32 {
