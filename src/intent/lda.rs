@@ -28,6 +28,11 @@ pub struct Lda {
     pub coef: Vec<f64>,
     pub intercept: Vec<f64>,
     pub shrinkage: Shrinkage,
+    /// Samples seen per class (for incremental updates).
+    pub counts: Vec<u64>,
+    /// The pooled within-class covariance before shrinkage, `features × features` (for
+    /// incremental updates).
+    pub covariance: Vec<f64>,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -40,6 +45,8 @@ pub enum LdaError {
     Ragged { row: usize, got: usize, want: usize },
     #[error("label {0} is outside 0..{1}")]
     Label(usize, usize),
+    #[error("incremental updates need no or a fixed shrinkage (Ledoit–Wolf depends on all the data)")]
+    NotIncremental,
 }
 
 /// Biased (divide by n) covariance of the rows of `x`.
@@ -104,7 +111,9 @@ impl Lda {
         let n = x.len() as f64;
         let mut means = DMatrix::zeros(classes, features);
         let mut covariance = DMatrix::zeros(features, features);
+        let mut raw = DMatrix::zeros(features, features);
         let mut priors = vec![0.0; classes];
+        let mut counts = vec![0u64; classes];
         for k in 0..classes {
             let rows: Vec<&Vec<f64>> = x.iter().zip(y).filter(|(_, l)| **l == k).map(|(r, _)| r).collect();
             if rows.is_empty() {
@@ -112,22 +121,76 @@ impl Lda {
             }
             let xk = DMatrix::from_fn(rows.len(), features, |i, j| rows[i][j]);
             priors[k] = rows.len() as f64 / n;
+            counts[k] = rows.len() as u64;
             means.set_row(k, &xk.row_mean());
             covariance += class_covariance(&xk, shrinkage) * priors[k];
+            raw += empirical_covariance(&xk) * priors[k];
         }
-        // Least squares (minimum norm), as scipy's lstsq: a singular covariance still trains.
-        let coef = covariance.svd(true, true).solve(&means.transpose(), 1e-12).expect("SVD with U and V").transpose();
-        let intercept: Vec<f64> =
-            (0..classes).map(|k| -0.5 * means.row(k).dot(&coef.row(k)) + priors[k].ln()).collect();
-        Ok(Lda {
+        let mut lda = Lda {
             classes,
             features,
             priors,
             means: means.transpose().as_slice().to_vec(),
-            coef: coef.transpose().as_slice().to_vec(),
-            intercept,
+            coef: Vec::new(),
+            intercept: Vec::new(),
             shrinkage,
-        })
+            counts,
+            covariance: raw.as_slice().to_vec(),
+        };
+        lda.solve(&covariance);
+        Ok(lda)
+    }
+
+    /// `coef = Σ⁻¹ μ` and the intercepts, from the means, priors and (shrunk) covariance.
+    fn solve(&mut self, covariance: &DMatrix<f64>) {
+        let means = DMatrix::from_row_slice(self.classes, self.features, &self.means);
+        // Least squares (minimum norm), as scipy's lstsq: a singular covariance still trains.
+        let coef =
+            covariance.clone().svd(true, true).solve(&means.transpose(), 1e-12).expect("SVD with U and V").transpose();
+        self.intercept =
+            (0..self.classes).map(|k| -0.5 * means.row(k).dot(&coef.row(k)) + self.priors[k].ln()).collect();
+        self.coef = coef.transpose().as_slice().to_vec();
+    }
+
+    /// Adds one labelled sample, SemiEMG's incremental LDA (METHODS.md): with `n_k` the class
+    /// count and `N` the total, `μ_k ← (n_k μ_k + z)/(n_k + 1)` and
+    /// `Σ ← N/(N+1) Σ + 1/(N+1) · n_k/(n_k+1) · (z − μ_k)(z − μ_k)ᵀ` (μ_k before the update);
+    /// priors follow the counts. Exactly a refit on all the samples.
+    pub fn update(&mut self, z: &[f64], k: usize) -> Result<(), LdaError> {
+        if z.len() != self.features {
+            return Err(LdaError::Ragged { row: 0, got: z.len(), want: self.features });
+        }
+        if k >= self.classes {
+            return Err(LdaError::Label(k, self.classes));
+        }
+        if self.shrinkage == Shrinkage::Auto {
+            return Err(LdaError::NotIncremental);
+        }
+        let p = self.features;
+        let n_total: f64 = self.counts.iter().sum::<u64>() as f64;
+        let n_k = self.counts[k] as f64;
+        let mean = &mut self.means[k * p..(k + 1) * p];
+        let d: Vec<f64> = z.iter().zip(mean.iter()).map(|(z, m)| z - m).collect();
+        for (m, z) in mean.iter_mut().zip(z) {
+            *m = (n_k * *m + z) / (n_k + 1.0);
+        }
+        let w = n_k / (n_k + 1.0) / (n_total + 1.0);
+        for i in 0..p {
+            for j in 0..p {
+                let c = &mut self.covariance[i + j * p];
+                *c = n_total / (n_total + 1.0) * *c + w * d[i] * d[j];
+            }
+        }
+        self.counts[k] += 1;
+        let total = n_total + 1.0;
+        self.priors = self.counts.iter().map(|c| *c as f64 / total).collect();
+        let raw = DMatrix::from_column_slice(p, p, &self.covariance);
+        let shrunk_cov = match self.shrinkage {
+            Shrinkage::Fixed(a) => shrunk(&raw, a),
+            _ => raw,
+        };
+        self.solve(&shrunk_cov);
+        Ok(())
     }
 
     /// Row `k` of the coefficients: the weight of each feature for class `k`.

@@ -72,3 +72,28 @@ fn a_constant_feature_does_not_break_training() {
     assert!(lda.accuracy(&x, &y) > 0.95);
     assert!(lda.predict_proba(&x[0]).iter().all(|p| p.is_finite()));
 }
+
+#[test]
+fn an_incremental_update_equals_a_refit_on_all_the_samples() {
+    let text = include_str!("../../../tests/fixtures/lda_sklearn.json");
+    let f: Fixture = serde_json::from_str(text).unwrap();
+    // Fit on the even rows (every class is there), then add the odd rows one at a time.
+    let (even, odd): (Vec<usize>, Vec<usize>) = (0..f.x.len()).partition(|i| i % 2 == 0);
+    let pick = |idx: &[usize]| -> (Vec<Vec<f64>>, Vec<usize>) { idx.iter().map(|&i| (f.x[i].clone(), f.y[i])).unzip() };
+    let (x0, y0) = pick(&even);
+    for shrinkage in [Shrinkage::None, Shrinkage::Fixed(0.3)] {
+        let mut lda = Lda::fit(&x0, &y0, 3, shrinkage).unwrap();
+        for &i in &odd {
+            lda.update(&f.x[i], f.y[i]).unwrap();
+        }
+        let refit = Lda::fit(&f.x, &f.y, 3, shrinkage).unwrap();
+        let label = format!("{shrinkage:?}");
+        assert!(close(&lda.means, &refit.means, &label) < 1e-9, "{label} means");
+        assert!(close(&lda.priors, &refit.priors, &label) < 1e-12, "{label} priors");
+        assert!(close(&lda.covariance, &refit.covariance, &label) < 1e-9, "{label} covariance");
+        assert!(close(&lda.coef, &refit.coef, &label) < 1e-7, "{label} coef");
+        assert!(close(&lda.intercept, &refit.intercept, &label) < 1e-7, "{label} intercept");
+    }
+    let mut auto = Lda::fit(&f.x, &f.y, 3, Shrinkage::Auto).unwrap();
+    assert_eq!(auto.update(&f.x_test[0], 0), Err(LdaError::NotIncremental));
+}
