@@ -15,10 +15,11 @@ fn orthotact() -> Command {
 fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
     let data = tempfile::tempdir().unwrap();
     let cfg = tempfile::tempdir().unwrap();
-    // 20× real time: the wall-clock sync policy (1 s) flushes about every 2000 samples.
+    // 10× real time: the wall-clock sync policy (1 s) flushes about every 1000 samples, several
+    // times in each 6.5 s (wall) recording, even on a loaded machine.
     let mut child = orthotact()
         .args(["--data-dir", data.path().to_str().unwrap(), "--config-dir", cfg.path().to_str().unwrap()])
-        .args(["headless", "--protocol", "abbreviated", "--subject", "S1", "--speed", "20x", "--progress"])
+        .args(["headless", "--protocol", "abbreviated", "--subject", "S1", "--speed", "10x", "--progress"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -32,37 +33,42 @@ fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
             }
         }
     });
+    // "synced N rows of RECORDING": the rows of the open recording known to be on disk.
+    let synced = |line: &str| -> Option<(String, u64)> {
+        let (n, name) = line.strip_prefix("synced ")?.split_once(" rows of ")?;
+        let n: u64 = n.parse().ok()?;
+        (n > 0 && !name.is_empty()).then(|| (name.to_owned(), n))
+    };
     let mut session: Option<PathBuf> = None;
-    let mut last_synced = 0u64;
+    let mut current: Option<(String, u64)> = None;
     let mut syncs = 0;
     let deadline = std::time::Instant::now() + Duration::from_secs(60);
-    while syncs < 3 {
+    while syncs < 2 {
         let line = rx
             .recv_timeout(deadline.saturating_duration_since(std::time::Instant::now()))
             .expect("the child reports its syncs");
         if let Some(dir) = line.strip_prefix("session ") {
             session = Some(PathBuf::from(dir));
         }
-        if let Some(rest) = line.strip_prefix("synced ")
-            && rest.ends_with("arm-on-table_motor-off_1")
-        {
-            last_synced = rest.split(' ').next().unwrap().parse().unwrap();
-            syncs += 1;
+        if let Some((name, n)) = synced(&line) {
+            syncs = if current.as_ref().is_some_and(|(c, _)| *c == name) { syncs + 1 } else { 1 };
+            current = Some((name, n));
         }
     }
     child.kill().unwrap(); // SIGKILL: no destructor, no flush
     child.wait().unwrap();
+    let (recording, mut last_synced) = current.unwrap();
     // Lines the child printed before it died still count: a flush it reported is a flush it made.
     while let Ok(line) = rx.try_recv() {
-        if let Some(rest) = line.strip_prefix("synced ")
-            && rest.ends_with("arm-on-table_motor-off_1")
+        if let Some((name, n)) = synced(&line)
+            && name == recording
         {
-            last_synced = last_synced.max(rest.split(' ').next().unwrap().parse().unwrap());
+            last_synced = last_synced.max(n);
         }
     }
     let session = session.expect("the child names its session folder");
-    assert!(last_synced > 0);
-    assert!(session.join("recordings/arm-on-table_motor-off_1.csv.partial").exists());
+    let partial = session.join(format!("recordings/{recording}.csv.partial"));
+    assert!(partial.exists(), "{} was being written", partial.display());
 
     let list = orthotact().args(["--data-dir", data.path().to_str().unwrap(), "sessions", "list"]).output().unwrap();
     let list = String::from_utf8(list.stdout).unwrap();
@@ -74,7 +80,7 @@ fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 
-    let csv = std::fs::read_to_string(session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
+    let csv = std::fs::read_to_string(session.join(format!("recordings/{recording}.csv"))).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert!(
         rows.len() as u64 >= last_synced,
@@ -90,10 +96,10 @@ fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
     assert_eq!(meta["status"], "interrupted");
     assert_eq!(meta["recovery"]["samples_kept"].as_u64().unwrap(), rows.len() as u64);
     // What the recording was is taken from its recording-started event.
-    let entry = &meta["recordings"][0];
+    let entry = meta["recordings"].as_array().unwrap().iter().find(|r| r["outcome"] == "recovered").unwrap();
     assert_eq!(
         (entry["outcome"].as_str(), entry["training"].as_bool(), entry["attempt"].as_u64()),
         (Some("recovered"), Some(true), Some(1))
     );
-    assert!(!session.join("recordings/arm-on-table_motor-off_1.csv.partial").exists());
+    assert!(!partial.exists());
 }
