@@ -99,7 +99,8 @@ fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
     let entry = meta["recordings"].as_array().unwrap().iter().find(|r| r["outcome"] == "recovered").unwrap();
     assert_eq!(
         (entry["outcome"].as_str(), entry["training"].as_bool(), entry["attempt"].as_u64()),
-        (Some("recovered"), Some(true), Some(1))
+        // The abbreviated protocol trains on recording 1 and holds recording 2 out.
+        (Some("recovered"), Some(recording.ends_with("_1")), Some(1))
     );
     assert!(!partial.exists());
 }
