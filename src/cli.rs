@@ -61,7 +61,7 @@ pub enum RecordingsCmd {
     },
 }
 
-#[derive(clap::Args, Debug, Default)]
+#[derive(clap::Args, Debug)]
 pub struct ConsoleArgs {
     /// Preselect a subject
     #[arg(long)]
@@ -159,7 +159,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
     let data_dir = cli.data_dir.clone().unwrap_or_else(default_data_dir);
     let config_dir = cli.config_dir.clone().or_else(default_user_dir);
     let load = || Library::load(config_dir.as_deref()).map_err(anyhow::Error::from);
-    match cli.command.unwrap_or(Cmd::Console(ConsoleArgs::default())) {
+    match cli.command.unwrap_or_else(default_command) {
         Cmd::Console(args) => {
             init_logging(cli.log_file.as_deref(), &data_dir)?;
             let lib = load()?;
@@ -248,6 +248,11 @@ fn recording_stats(files: &[PathBuf], json: bool) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `orthotact` alone opens the console, with exactly the defaults `orthotact console` has.
+fn default_command() -> Cmd {
+    Cli::parse_from(["orthotact", "console"]).command.expect("the console subcommand parses")
 }
 
 fn init_logging(file: Option<&Path>, data_dir: &Path) -> Result<()> {
@@ -463,4 +468,17 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
 /// A session may be named by its folder or by its id (`S1/2026-12-13_1`) under the data root.
 fn resolve_session(data_dir: &Path, path: &Path) -> PathBuf {
     if path.join("session.json").exists() { path.to_path_buf() } else { data_dir.join(path) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orthotact_alone_opens_the_console_with_its_defaults() {
+        // `make run` starts the binary without arguments.
+        let Cmd::Console(args) = default_command() else { panic!("not the console") };
+        assert_eq!((args.speed.as_str(), args.seed, args.day), ("realtime", 1, 1));
+        assert_eq!(args.speed.parse::<Speed>(), Ok(Speed::Wall(1.0)));
+    }
 }

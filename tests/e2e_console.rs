@@ -117,7 +117,8 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     cmd.arg(&data);
     cmd.arg("--config-dir");
     cmd.arg(&config);
-    cmd.args(["console", "--speed", "20x"]);
+    // No subcommand, as `make run` starts it: the console with its defaults (real time).
+    // The first cue shows as soon as the recording starts, so real time costs the test nothing.
     cmd.cwd(tmp.path());
     cmd.env("TERM", "xterm-256color");
     cmd.env("HOME", &home);
