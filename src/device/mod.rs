@@ -93,7 +93,12 @@ impl Rig {
                 };
                 let port = open_port(&path, 115_200)?;
                 let want = a.address.as_deref().and_then(armband::bgapi::BdAddr::parse);
-                (Box::new(armband::myo::MyoArmband::new(port, path.display().to_string(), a.mode, want)), None)
+                let again = path.clone();
+                let reopen: armband::myo::Reopen<serialport::TTYPort> =
+                    Box::new(move || open_port(&again, 115_200).map_err(std::io::Error::other));
+                let band =
+                    armband::myo::MyoArmband::new(port, path.display().to_string(), a.mode, want).with_reopen(reopen);
+                (Box::new(band), None)
             }
         };
         let o = &devices.orthosis;

@@ -15,6 +15,12 @@ use std::io::{ErrorKind, Read, Write};
 
 /// Samples per second the Myo streams in its 200 Hz modes.
 const RATE_200: u64 = 200;
+/// How often a pulled-out dongle's port is reopened.
+const REOPEN_EVERY: Nanos = NANOS_PER_SEC;
+
+/// Opens the dongle's port again after it was pulled out (the same device path).
+pub type Reopen<P> = Box<dyn FnMut() -> std::io::Result<P> + Send>;
+
 /// Give up waiting for one response after this long and start over.
 const RESPONSE_TIMEOUT: Nanos = 2 * NANOS_PER_SEC;
 
@@ -49,7 +55,10 @@ pub struct MyoStats {
 }
 
 pub struct MyoArmband<P: Read + Write + Send> {
-    port: P,
+    /// `None` while the dongle is pulled out.
+    port: Option<P>,
+    reopen: Option<Reopen<P>>,
+    next_reopen: Nanos,
     name: String,
     parser: Parser,
     mode: EmgMode,
@@ -72,7 +81,9 @@ pub struct MyoArmband<P: Read + Write + Send> {
 impl<P: Read + Write + Send> MyoArmband<P> {
     pub fn new(port: P, name: impl Into<String>, mode: EmgMode, want: Option<BdAddr>) -> Self {
         MyoArmband {
-            port,
+            port: Some(port),
+            reopen: None,
+            next_reopen: 0,
             name: name.into(),
             parser: Parser::new(),
             mode,
@@ -88,6 +99,21 @@ impl<P: Read + Write + Send> MyoArmband<P> {
             stats: MyoStats::default(),
             lost_link: None,
         }
+    }
+
+    /// After the dongle is pulled out, `reopen` is tried once a second; the start-up then runs
+    /// again and streaming resumes (the engine logs the gap).
+    pub fn with_reopen(mut self, reopen: Reopen<P>) -> Self {
+        self.reopen = Some(reopen);
+        self
+    }
+
+    /// Drops a failed port so the next polls reopen it.
+    fn lose(&mut self, e: std::io::Error, now: Nanos) -> DeviceError {
+        self.port = None;
+        self.next_reopen = now + REOPEN_EVERY;
+        self.state = MyoState::Idle;
+        self.io_error(e)
     }
 
     pub fn state(&self) -> MyoState {
@@ -163,7 +189,10 @@ impl<P: Read + Write + Send> MyoArmband<P> {
             }
             return Ok(());
         };
-        self.port.write_all(&cmd.to_frame().encode()).and_then(|_| self.port.flush()).map_err(|e| self.io_error(e))?;
+        let Some(port) = self.port.as_mut() else { return Ok(()) };
+        if let Err(e) = port.write_all(&cmd.to_frame().encode()).and_then(|_| port.flush()) {
+            return Err(self.lose(e, now));
+        }
         self.inflight = Some((cmd, wait, now));
         Ok(())
     }
@@ -292,14 +321,37 @@ impl<P: Read + Write + Send> Armband for MyoArmband<P> {
     }
 
     fn poll(&mut self, now: Nanos, out: &mut Vec<EmgSample>) -> Result<(), DeviceError> {
-        let mut buf = [0u8; 4096];
-        loop {
-            match self.port.read(&mut buf) {
-                Ok(0) => {
+        if self.port.is_none() {
+            if self.reopen.is_none() || now < self.next_reopen {
+                return Err(DeviceError::Disconnected {
+                    device: "armband",
+                    detail: format!("{}: dongle unplugged", self.name),
+                });
+            }
+            self.next_reopen = now + REOPEN_EVERY;
+            let reopened = self.reopen.as_mut().map(|r| r());
+            match reopened {
+                Some(Ok(port)) => {
+                    self.port = Some(port);
+                    self.parser = Parser::new();
+                    self.stats.reconnects += 1;
+                    self.begin();
+                }
+                _ => {
                     return Err(DeviceError::Disconnected {
                         device: "armband",
-                        detail: format!("{}: dongle unplugged", self.name),
+                        detail: format!("{}: dongle unplugged (retrying)", self.name),
                     });
+                }
+            }
+        }
+        let mut buf = [0u8; 4096];
+        loop {
+            let Some(port) = self.port.as_mut() else { break };
+            match port.read(&mut buf) {
+                Ok(0) => {
+                    let e = std::io::Error::new(ErrorKind::UnexpectedEof, "dongle unplugged");
+                    return Err(self.lose(e, now));
                 }
                 Ok(n) => {
                     self.parser.push(&buf[..n], now);
@@ -311,7 +363,7 @@ impl<P: Read + Write + Send> Armband for MyoArmband<P> {
                     self.parser.expire(now); // a half frame must not wait forever on a quiet line
                     break;
                 }
-                Err(e) => return Err(self.io_error(e)),
+                Err(e) => return Err(self.lose(e, now)),
             }
         }
         let frames: Vec<_> = self.parser.frames().collect();
@@ -337,7 +389,9 @@ impl<P: Read + Write + Send> Armband for MyoArmband<P> {
     fn stop(&mut self) -> Result<(), DeviceError> {
         if let Some(connection) = self.connection.take() {
             let frame = Command::ConnectionDisconnect { connection }.to_frame().encode();
-            let _ = self.port.write_all(&frame);
+            if let Some(port) = self.port.as_mut() {
+                let _ = port.write_all(&frame);
+            }
         }
         self.state = MyoState::Idle;
         Ok(())

@@ -32,7 +32,7 @@ impl Rig {
             let incoming = self.line.drain();
             let mut out = self.dongle.receive(&incoming, t);
             out.extend(self.dongle.tick(t));
-            self.line.write_all(&out).unwrap();
+            let _ = self.line.write_all(&out); // with the dongle pulled out, its bytes are lost
             if let Err(e) = self.band.poll(t, &mut samples) {
                 errors.push(e);
             }
@@ -155,4 +155,39 @@ fn a_haptic_cue_vibrates_the_armband() {
     r.band.haptic_cue().unwrap();
     r.run(500 * MS, 600 * MS);
     assert!(matches!(r.dongle.log.last(), Some(Command::AttWrite { handle: 0x19, data, .. }) if data[..] == [3, 1, 1]));
+}
+
+#[test]
+fn a_pulled_out_dongle_is_reopened_and_streaming_resumes() {
+    let mut r = rig(EmgMode::Raw200hz);
+    let replugged: std::sync::Arc<std::sync::Mutex<Option<Port>>> = Default::default();
+    let slot = replugged.clone();
+    let (host, line) = loopback::pair();
+    r.line = line;
+    r.band = MyoArmband::new(host, "sim-dongle", EmgMode::Raw200hz, None).with_reopen(Box::new(move || {
+        let (host, dongle_end) = loopback::pair();
+        *slot.lock().unwrap() = Some(dongle_end);
+        Ok(host)
+    }));
+    r.band.start(0).unwrap();
+    r.run(0, 500 * MS);
+    assert_eq!(r.band.state(), MyoState::Streaming);
+    r.line.unplug();
+    r.dongle.drop_link(); // the dongle lost power with the cable: its link to the armband is gone
+    let (_, errors) = r.run(500 * MS, 600 * MS);
+    assert!(!errors.is_empty() && errors.iter().all(|e| matches!(e, DeviceError::Disconnected { .. })), "{errors:?}");
+    // Plugged back in: the next reopen finds it, the start-up runs again, samples flow.
+    let mut t = 600 * MS;
+    let mut after = Vec::new();
+    while t < 3000 * MS {
+        if let Some(line) = replugged.lock().unwrap().take() {
+            r.line = line;
+        }
+        let (samples, _) = r.run(t, t + 5 * MS);
+        after.extend(samples);
+        t += 5 * MS;
+    }
+    assert_eq!(r.band.state(), MyoState::Streaming);
+    assert!(after.len() > 150, "streaming again: {}", after.len());
+    assert!(r.band.stats().reconnects >= 1);
 }
