@@ -145,33 +145,33 @@ recordings_per_condition = 20
 "#;
     let protocol = orthotact::protocol::Protocol::parse("long.toml", text).unwrap();
     assert!(protocol.planned_seconds() >= 90.0 * 60.0);
-    let lib = Library::load(None).unwrap();
+    let mut lib = Library::load(None).unwrap();
+    lib.protocols.push(orthotact::config::Entry {
+        name: "long".into(),
+        origin: orthotact::config::Origin::User("long.toml".into()),
+        text: text.into(),
+        value: protocol,
+    });
     let data = tempfile::tempdir().unwrap();
-    let clock = Arc::new(VirtualClock::new());
-    let mut e = Engine::start(EngineConfig {
-        protocol_name: "long".into(),
-        protocol,
-        subject: lib.subject("S4").unwrap().value.clone(),
-        devices_name: "sim".into(),
-        devices: lib.device("sim").unwrap().value.clone(),
-        seed: 2,
-        day: 1,
-        operator: "op".into(),
-        data_dir: data.path().to_path_buf(),
-        clock: clock.clone(),
-        sync: SyncPolicy::default(),
-    })
+    let report = orthotact::headless::run(
+        &lib,
+        orthotact::headless::HeadlessOptions {
+            protocol: "long".into(),
+            subject: "S4".into(),
+            devices: "sim".into(),
+            seed: 2,
+            day: 1,
+            script: None,
+            data_dir: data.path().to_path_buf(),
+            speed: orthotact::headless::Speed::Max,
+            operator: "op".into(),
+            progress: false,
+        },
+    )
     .unwrap();
-    while !e.is_finished() {
-        if matches!(e.phase(), Phase::Prompt { .. }) {
-            e.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap();
-        }
-        clock.advance(TICK);
-        e.tick().unwrap();
-    }
-    let session_s = clock.now_ns() as f64 / 1e9;
-    let meta = e.finish().unwrap();
-    assert_eq!(meta.recordings.len(), 80);
-    assert!(meta.recordings.iter().all(|r| r.samples == 6500 && r.samples_per_label == [3500, 1500, 1500]));
+    let session_s = report.session_seconds;
+    assert_eq!(report.recordings.len(), 80);
+    assert!(report.recordings.iter().all(|r| r.samples == 6500
+        && (r.samples_per_label.relax, r.samples_per_label.open, r.samples_per_label.close) == (3500, 1500, 1500)));
     assert!(session_s >= 90.0 * 60.0, "{session_s} s of session time");
 }

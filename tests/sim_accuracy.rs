@@ -2,43 +2,32 @@
 //! simulated recording and tested on another reaches the accuracies the thesis reports (roughly
 //! 0.6–0.9, S1–S3 below S4–S5), and a day-1 model does clearly worse on day 2.
 
-use orthotact::clock::{NANOS_PER_SEC, VirtualClock};
 use orthotact::config::Library;
-use orthotact::engine::{Engine, EngineAction, EngineConfig};
+use orthotact::headless::{HeadlessOptions, Speed};
 use orthotact::intent::lda::{Lda, Shrinkage};
-use orthotact::protocol::{OperatorAction, Phase};
-use orthotact::session::{Recording, SyncPolicy};
+use orthotact::session::Recording;
 use orthotact::signal::clip_scale;
 use std::path::Path;
-use std::sync::Arc;
 
 /// Runs the abbreviated protocol (two recordings) for `subject` on `day`; returns them.
 fn session(lib: &Library, data: &Path, subject: &str, day: u32, seed: u64) -> Vec<Recording> {
-    let clock = Arc::new(VirtualClock::new());
-    let mut e = Engine::start(EngineConfig {
-        protocol_name: "abbreviated".into(),
-        protocol: lib.protocol("abbreviated").unwrap().value.clone(),
-        subject: lib.subject(subject).unwrap().value.clone(),
-        devices_name: "sim".into(),
-        devices: lib.device("sim").unwrap().value.clone(),
-        seed,
-        day,
-        operator: "test".into(),
-        data_dir: data.to_path_buf(),
-        clock: clock.clone(),
-        sync: SyncPolicy::default(),
-    })
+    let report = orthotact::headless::run(
+        lib,
+        HeadlessOptions {
+            protocol: "abbreviated".into(),
+            subject: subject.into(),
+            devices: "sim".into(),
+            seed,
+            day,
+            script: None,
+            data_dir: data.to_path_buf(),
+            speed: Speed::Max,
+            operator: "test".into(),
+            progress: false,
+        },
+    )
     .unwrap();
-    while !e.is_finished() {
-        if matches!(e.phase(), Phase::Prompt { .. }) {
-            e.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap();
-        }
-        clock.advance(NANOS_PER_SEC / 100);
-        e.tick().unwrap();
-    }
-    let dir = e.session_dir().to_path_buf();
-    let meta = e.finish().unwrap();
-    meta.recordings.iter().map(|r| Recording::read(&dir.join(&r.file)).unwrap()).collect()
+    report.recordings.iter().map(|r| Recording::read(&report.session.join(&r.file)).unwrap()).collect()
 }
 
 /// Single time steps, thesis preprocessing (clip to 0–1000, scale to [−1, 1]).
