@@ -106,22 +106,26 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
         }
         next_tick += TICK;
         clock.wait_until(next_tick);
-        let before = engine.runner_view().recordings_done;
+        // The runner's view is built only for whoever reads it: pending script steps or progress.
+        let watching = opts.progress || steps.peek().is_some();
+        let before = watching.then(|| engine.runner_view().recordings_done);
         engine.tick()?;
-        let view = engine.runner_view();
-        started_recordings = count_started(&view, started_recordings);
-        if opts.progress {
-            if engine.synced_rows() != last_synced {
-                last_synced = engine.synced_rows();
-                eprintln!(
-                    "synced {} rows of {}",
-                    last_synced,
-                    view.recording.map(|r| r.file_stem()).unwrap_or_default()
-                );
-                let _ = std::io::stderr().flush();
-            }
-            if view.recordings_done != before {
-                eprintln!("recordings done: {}/{}", view.recordings_done, view.recordings_total);
+        if let Some(before) = before {
+            let view = engine.runner_view();
+            started_recordings = count_started(&view, started_recordings);
+            if opts.progress {
+                if engine.synced_rows() != last_synced {
+                    last_synced = engine.synced_rows();
+                    eprintln!(
+                        "synced {} rows of {}",
+                        last_synced,
+                        view.recording.map(|r| r.file_stem()).unwrap_or_default()
+                    );
+                    let _ = std::io::stderr().flush();
+                }
+                if view.recordings_done != before {
+                    eprintln!("recordings done: {}/{}", view.recordings_done, view.recordings_total);
+                }
             }
         }
         if engine.is_finished() {
