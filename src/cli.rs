@@ -48,6 +48,8 @@ pub enum Cmd {
     /// Inspect recording files (orthotact's or the lab's CSVs)
     #[command(subcommand)]
     Recordings(RecordingsCmd),
+    /// Turn the lab's recordings into a session of the store
+    Import(ImportArgs),
 }
 
 #[derive(Subcommand, Debug)]
@@ -109,6 +111,9 @@ pub struct HeadlessArgs {
     /// Print progress (recordings, syncs) to stderr
     #[arg(long)]
     pub progress: bool,
+    /// Samples per intent in the report's t-SNE figure (0: no t-SNE)
+    #[arg(long, default_value_t = 1000)]
+    pub tsne_samples: usize,
 }
 
 #[derive(Subcommand, Debug)]
@@ -142,6 +147,46 @@ pub enum SessionsCmd {
     Recover {
         path: PathBuf,
     },
+    /// Export a session's completed recordings for other tools
+    Export(ExportArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ExportArgs {
+    /// Session folder, or its id under the data dir (`S1/2026-12-13_1`)
+    pub path: PathBuf,
+    #[arg(long, value_enum)]
+    pub format: crate::session::export::ExportFormat,
+    /// Output folder (created 0700; must be empty unless --force)
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Pseudonymize the subject; drop the operator, wall-clock times and notes
+    #[arg(long)]
+    pub anonymize: bool,
+    /// Write into a folder that already holds files
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ImportArgs {
+    #[arg(long, value_enum)]
+    pub format: ImportFormat,
+    /// The lab's CSV files (100 Hz or 200 Hz layouts)
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Pseudonym of the subject the session belongs to
+    #[arg(long)]
+    pub subject: String,
+    /// Condition the recordings were taken in (the lab's file codes are kept as they are)
+    #[arg(long, default_value = "arm-on-table/motor-off")]
+    pub condition: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ImportFormat {
+    /// The lab's MyHand CSVs
+    Myhand,
 }
 
 pub fn main() -> ExitCode {
@@ -198,6 +243,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     speed,
                     operator: args.operator,
                     progress: args.progress,
+                    tsne_per_intent: args.tsne_samples,
                 },
             )?;
             print!("{}", report.render(args.report));
@@ -206,6 +252,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Protocols(cmd) => protocols(cmd, &load()?),
         Cmd::Profiles(cmd) => profiles(cmd, &load()?),
         Cmd::Sessions(cmd) => sessions(cmd, &data_dir),
+        Cmd::Import(args) => import_recordings(args, &data_dir),
         Cmd::Recordings(RecordingsCmd::Stats { files, json }) => recording_stats(&files, json),
     }
 }
@@ -318,6 +365,15 @@ fn protocols(cmd: ProtocolsCmd, lib: &Library) -> Result<ExitCode> {
                     Stage::Break(b) => {
                         println!("#  {}. break `{}`: {} s", i + 1, s.title(), b.seconds)
                     }
+                    Stage::Iterate(it) => println!(
+                        "#  {}. iterate `{}` × {}: first {}, then {}",
+                        i + 1,
+                        s.title(),
+                        it.iterations,
+                        it.first.iter().map(|s| s.kind()).collect::<Vec<_>>().join(" → "),
+                        if it.then.is_empty() { "the same".into() } else { it.then.iter().map(|s| s.kind()).collect::<Vec<_>>().join(" → ") }
+                    ),
+                    other => println!("#  {}. {} `{}`", i + 1, other.kind(), other.title()),
                 }
             }
             println!();
@@ -447,6 +503,7 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
                 println!("\nthis session was interrupted: run `orthotact sessions recover {}`", dir.display());
             }
         }
+        SessionsCmd::Export(args) => return export_session(args, data_dir),
         SessionsCmd::Recover { path } => {
             let dir = resolve_session(data_dir, &path);
             let report = recover(&dir)?;
@@ -460,6 +517,52 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             for r in &report.recordings {
                 println!("  {} — {} samples", r.file, r.samples);
             }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `sessions export`: one line per file written.
+fn export_session(args: ExportArgs, data_dir: &Path) -> Result<ExitCode> {
+    use crate::session::export::{ExportOptions, export_session};
+    let dir = resolve_session(data_dir, &args.path);
+    let opts = ExportOptions { format: args.format, out: args.out, anonymize: args.anonymize, force: args.force };
+    let report = export_session(&dir, &opts)?;
+    for f in &report.files {
+        println!("{}", f.summary);
+    }
+    if !report.foreign.is_empty() {
+        eprintln!(
+            "warning: {} file(s) in {} were there before this export and are not part of it",
+            report.foreign.len(),
+            opts.out.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `import`: a summary per file; skipped rows go to stderr as `file:line: why`.
+fn import_recordings(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
+    use crate::session::import::{ImportOptions, import_myhand};
+    let ImportFormat::Myhand = args.format;
+    let condition: crate::protocol::Condition = serde_json::from_value(serde_json::json!(args.condition))
+        .map_err(|_| anyhow::anyhow!("--condition `{}` is not one of the four conditions", args.condition))?;
+    let store = SessionStore::open(data_dir)?;
+    let report = import_myhand(&store, &args.files, &ImportOptions { subject: args.subject, condition })?;
+    println!("imported {} file(s) into {} ({})", report.recordings.len(), report.session_id, report.session_dir.display());
+    for r in &report.recordings {
+        let [relax, open, close] = r.entry.samples_per_label;
+        println!(
+            "  {} -> {}: {} samples at {:.0} Hz (relax {relax}, open {open}, close {close}), code {}, {} bad row(s) skipped",
+            r.source.display(),
+            r.entry.file,
+            r.entry.samples,
+            r.rate_hz,
+            r.code.as_deref().unwrap_or("-"),
+            r.bad_rows.len()
+        );
+        for (line, why) in &r.bad_rows {
+            eprintln!("{}:{line}: skipped: {why}", r.source.display());
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -166,6 +166,7 @@ recordings_per_condition = 20
             speed: orthotact::headless::Speed::Max,
             operator: "op".into(),
             progress: false,
+            tsne_per_intent: 0,
         },
     )
     .unwrap();

@@ -24,6 +24,7 @@ fn session(lib: &Library, data: &Path, subject: &str, day: u32, seed: u64) -> Ve
             speed: Speed::Max,
             operator: "test".into(),
             progress: false,
+            tsne_per_intent: 0,
         },
     )
     .unwrap();

@@ -149,7 +149,11 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
         Phase::Break { .. } => CollectPhase::Break(r.break_message.clone().unwrap_or_else(|| r.stage_title.clone())),
         Phase::Rest { .. } => CollectPhase::Break("rest before the next recording".into()),
         Phase::Finished { aborted } => CollectPhase::Finished { aborted: *aborted, summary: "saving…".into() },
-        Phase::Recording { .. } | Phase::NotStarted => CollectPhase::Recording,
+        Phase::Job { .. } => {
+            CollectPhase::Break(snap.job.as_ref().map(|j| format!("{}: {}", j.0, j.2)).unwrap_or_default())
+        }
+        Phase::Review { .. } => CollectPhase::Break("training finished: review".into()),
+        Phase::Recording { .. } | Phase::NotStarted | Phase::Live { .. } => CollectPhase::Recording,
     };
     let condition = r.recording.map(|id| id.condition.name().to_owned()).unwrap_or_default();
     CollectView {

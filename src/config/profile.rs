@@ -56,6 +56,9 @@ pub struct SimSubjectParams {
     /// How fast practice with feedback makes patterns more separable (per second of practice);
     /// unset: a small default. S1 and S4 learn, S2, S3 and S5 barely.
     pub learning_rate: Option<f64>,
+    /// The most practice can achieve, 0..1; unset: bounded by impairment. The thesis's learners
+    /// (S1, S4) improved far beyond what their FM-UE would suggest.
+    pub skill_max: Option<f64>,
 }
 
 impl Default for SimSubjectParams {
@@ -68,6 +71,7 @@ impl Default for SimSubjectParams {
             noise: 0.12,
             coactivation: None,
             learning_rate: None,
+            skill_max: None,
         }
     }
 }

@@ -2,17 +2,24 @@
 //! clock. It knows nothing of terminals: the console and headless mode drive it with the same
 //! actions and read the same snapshots.
 
+pub mod iteration;
+
 use crate::clock::{Nanos, SharedClock, as_secs, hms};
 use crate::config::profile::{DeviceProfile, SubjectProfile};
 use crate::device::Rig;
 use crate::device::armband::{CHANNELS, EmgSample};
 use crate::device::orthosis::safety::Verdict;
 use crate::device::orthosis::{MotorCommand, OrthosisStatus, TendonState};
-use crate::protocol::{Command, Event, OperatorAction, Phase, Protocol, Runner, RunnerView};
+use crate::intent::Intent;
+use crate::intent::live::{LatencySummary, LivePipeline};
+use crate::intent::model::{self as model_store, IntentModel};
+use crate::jobs::Job;
+use crate::protocol::{Command, Control, Event, OperatorAction, Phase, Protocol, Runner, RunnerView};
 use crate::session::{
     NewSession, SampleRow, SessionMeta, SessionStatus, SessionStore, SessionWriter, SyncPolicy, rfc3339,
 };
 use anyhow::{Context, Result};
+use iteration::{IterationMetrics, Trained, TrainingReview};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::collections::VecDeque;
@@ -73,6 +80,47 @@ pub struct EngineSnapshot {
     pub message: Option<String>,
     pub actions: Vec<&'static str>,
     pub synced_rows: u64,
+    pub live: Option<LiveView>,
+    /// The last training's results, while the operator reviews them.
+    pub review: Option<TrainingReview>,
+    /// Why the last training failed.
+    pub review_error: Option<String>,
+    /// A running job: name, fraction done, what it is doing.
+    pub job: Option<(String, f64, String)>,
+    /// The classifier in use.
+    pub model: Option<String>,
+    /// Per-timestep test accuracy of each evaluated iteration.
+    pub accuracies: Vec<(u32, f64)>,
+}
+
+/// The classifier's live output, for the practice screen.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiveView {
+    pub kind: &'static str,
+    /// Filtered probabilities of relax, open, close.
+    pub probs: [f64; 3],
+    /// Recent decisions, oldest first.
+    pub history: Vec<Intent>,
+    pub latency: LatencySummary,
+    pub decisions: u64,
+    pub feedback: bool,
+    pub motor: bool,
+    /// The cue the OT is giving (practice), if any.
+    pub cue: Option<Intent>,
+}
+
+/// The live classifier while it runs.
+struct Live {
+    kind: &'static str,
+    pipeline: LivePipeline,
+    feedback: bool,
+    motor: bool,
+    cue: Option<Intent>,
+}
+
+enum RunningJob {
+    Train(Job<Trained>),
+    Evaluate(Job<IterationMetrics>),
 }
 
 pub struct Engine {
@@ -99,6 +147,15 @@ pub struct Engine {
     lost_since: Option<Nanos>,
     session_dir: PathBuf,
     session_id: String,
+    seed: u64,
+    model: Option<Box<dyn IntentModel>>,
+    live: Option<Live>,
+    job: Option<RunningJob>,
+    review: Option<TrainingReview>,
+    review_error: Option<String>,
+    accuracies: Vec<(u32, f64)>,
+    /// The live stage a pause interrupted: kind, feedback, motor, cue.
+    paused_live: Option<(&'static str, bool, bool, Option<Intent>)>,
 }
 
 impl Engine {
@@ -149,6 +206,14 @@ impl Engine {
             session_dir: writer.dir().to_path_buf(),
             session_id: writer.meta().id.clone(),
             writer: Some(writer),
+            seed: cfg.seed,
+            model: None,
+            live: None,
+            job: None,
+            review: None,
+            review_error: None,
+            accuracies: Vec::new(),
+            paused_live: None,
         };
         tracing::info!(session = %engine.session_id, "session started");
         engine.log(now, "session-started", json!({"seed": cfg.seed, "protocol": engine.protocol_name}))?;
@@ -203,6 +268,7 @@ impl Engine {
     /// with the runner stepped to each sample's time so cue boundaries fall between the right rows.
     pub fn tick(&mut self) -> Result<()> {
         let now = self.clock.now();
+        self.poll_job(now)?;
         let mut samples = std::mem::take(&mut self.samples);
         samples.clear();
         if let Err(e) = self.rig.pump(now) {
@@ -274,6 +340,9 @@ impl Engine {
             }
             let status = self.orthosis;
             self.rig.subject(|subject| subject.on_tendon(&status, s.t));
+            if self.live.is_some() {
+                self.live_sample(s)?;
+            }
             if let Some(cue) = self.runner.current_cue()
                 && self.writer().is_recording()
             {
@@ -341,6 +410,11 @@ impl Engine {
             {
                 self.message = Some("the emergency stop is engaged: release it (e) before going on".into());
             }
+            EngineAction::Protocol(OperatorAction::Continue)
+                if matches!(self.runner.phase(), Phase::Review { ok: false }) =>
+            {
+                self.message = Some("training failed: retrain (r) or go back and record again (b)".into());
+            }
             EngineAction::Protocol(OperatorAction::Continue) if self.waiting_since.is_some() => {
                 self.message =
                     Some("the armband is not streaming yet: the session starts with its first sample".into());
@@ -386,7 +460,7 @@ impl Engine {
                 Command::Prompt { question } => {
                     self.log(t, "prompt", json!({"question": question}))?;
                 }
-                Command::StartRecording { id, attempt, training, motor_commanded } => {
+                Command::StartRecording { id, attempt, training, motor_commanded, control, feedback } => {
                     let sensors = self.rig.armband.info().ipsilateral;
                     self.writer().begin_recording(id, attempt, training, t, sensors)?;
                     self.rig.subject(|s| s.on_condition(id.condition));
@@ -395,8 +469,61 @@ impl Engine {
                         t,
                         "recording-started",
                         json!({"recording": id.file_stem(), "condition": id.condition, "k": id.k, "attempt": attempt,
-                               "training": training, "motor_commanded": motor_commanded}),
+                               "training": training, "motor_commanded": motor_commanded, "iteration": id.iteration,
+                               "control": control, "feedback": feedback}),
                     )?;
+                    if control == Control::Classifier {
+                        self.start_live("collect", feedback, id.condition.motor_on(), t)?;
+                    }
+                }
+                Command::Train { iteration, model, data } => {
+                    self.review = None;
+                    self.review_error = None;
+                    let request = iteration::TrainRequest {
+                        dir: self.session_dir.clone(),
+                        entries: self.writer().meta().recordings.clone(),
+                        config: model,
+                        data,
+                        iteration,
+                        seed: self.seed,
+                    };
+                    self.log(t, "training-started", json!({"iteration": iteration}))?;
+                    let inline = self.clock.is_virtual();
+                    self.job =
+                        Some(RunningJob::Train(Job::start("training", inline, move |p| iteration::train(request, p))));
+                }
+                Command::Evaluate { iteration } => {
+                    let Some(model) = self.model.as_ref().map(|m| m.boxed_clone()) else {
+                        self.alarm(t, format!("{} nothing to evaluate: no classifier is trained", hms(t)));
+                        let cmds = self.runner.step(Event::JobDone { ok: false }, t);
+                        return self.apply(cmds, t);
+                    };
+                    let dir = self.session_dir.clone();
+                    let entries = self.writer().meta().recordings.clone();
+                    let inline = self.clock.is_virtual();
+                    self.job = Some(RunningJob::Evaluate(Job::start("evaluation", inline, move |p| {
+                        iteration::evaluate(&dir, &entries, model.as_ref(), iteration, p)
+                    })));
+                }
+                Command::LiveStarted { kind, seconds, feedback, motor, instructions } => {
+                    self.log(
+                        t,
+                        "live-started",
+                        json!({"kind": kind, "seconds": seconds, "feedback": feedback, "motor": motor,
+                               "instructions": instructions}),
+                    )?;
+                    self.start_live(kind, feedback, motor, t)?;
+                }
+                Command::LiveCue { intent, index } => {
+                    self.rig.subject(|s| s.on_cue(intent, t));
+                    if let Some(live) = &mut self.live {
+                        live.cue = Some(intent);
+                    }
+                    self.log(t, "live-cue", json!({"index": index + 1, "intent": intent}))?;
+                }
+                Command::LiveEnded => {
+                    self.stop_live(t)?;
+                    self.log(t, "live-ended", json!({}))?;
                 }
                 Command::Cue { id, index, intent, round, seconds } => {
                     self.rig.subject(|s| s.on_cue(intent, t));
@@ -420,6 +547,7 @@ impl Engine {
                     Ok(verdict) => self.log(t, "motor-suppressed", json!({"command": cmd, "verdict": verdict}))?,
                 },
                 Command::EndRecording { id, attempt, outcome } => {
+                    self.stop_live(t)?;
                     let entry = self.writer().end_recording(outcome, t)?;
                     let (file, samples) = entry.map(|e| (e.file, e.samples)).unwrap_or_default();
                     self.message =
@@ -437,16 +565,208 @@ impl Engine {
                 Command::BreakStarted { seconds, message } => {
                     self.log(t, "break-started", json!({"seconds": seconds, "message": message}))?
                 }
-                Command::Paused => self.log(t, "paused", json!({}))?,
-                Command::Resumed => self.log(t, "resumed", json!({}))?,
+                Command::Paused => {
+                    // A paused session never leaves the classifier driving the hand.
+                    if let Some(live) = &self.live {
+                        self.paused_live = Some((live.kind, live.feedback, live.motor, live.cue));
+                    }
+                    self.stop_live(t)?;
+                    self.log(t, "paused", json!({}))?
+                }
+                Command::Resumed => {
+                    self.log(t, "resumed", json!({}))?;
+                    if let Some((kind, feedback, motor, cue)) = self.paused_live.take()
+                        && matches!(self.runner.phase(), Phase::Live { .. })
+                    {
+                        self.start_live(kind, feedback, motor, t)?;
+                        if let Some(live) = &mut self.live {
+                            live.cue = cue;
+                        }
+                    }
+                }
                 Command::Note(text) => {
                     self.message = Some("note saved".into());
                     self.log(t, "note", json!({"text": text}))?
                 }
-                Command::Finished { aborted } => self.log(t, "session-finished", json!({"aborted": aborted}))?,
+                Command::Finished { aborted } => {
+                    self.stop_live(t)?;
+                    self.paused_live = None;
+                    self.log(t, "session-finished", json!({"aborted": aborted}))?
+                }
             }
         }
         Ok(())
+    }
+
+    /// Hands the classifier to the live pipeline (it comes back in [`stop_live`](Self::stop_live)).
+    fn start_live(&mut self, kind: &'static str, feedback: bool, motor: bool, t: Nanos) -> Result<()> {
+        self.stop_live(t)?;
+        let Some(model) = self.model.take() else {
+            self.alarm(t, format!("{} no classifier is trained: the orthosis stays still", hms(t)));
+            return self.log(t, "live-refused", json!({"reason": "no classifier"}));
+        };
+        if motor {
+            self.rig.orthosis.set_closed_loop(true, t);
+        }
+        let pipeline = LivePipeline::new(model, crate::device::DECISION_RATE_HZ);
+        self.live = Some(Live { kind, pipeline, feedback, motor, cue: None });
+        Ok(())
+    }
+
+    fn stop_live(&mut self, t: Nanos) -> Result<()> {
+        let Some(live) = self.live.take() else { return Ok(()) };
+        if live.motor {
+            self.rig.orthosis.set_closed_loop(false, t);
+            if self.orthosis.tendon.is_moving() {
+                let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
+            }
+        }
+        if live.feedback {
+            let _ = self.rig.orthosis.set_feedback(0.0, 0.0, t);
+            self.rig.subject(|s| s.on_feedback(0.0, 0.0, t));
+        }
+        let latency = live.pipeline.latency();
+        self.log(
+            t,
+            "live-summary",
+            json!({"decisions": live.pipeline.decisions(), "latency_p50_us": latency.p50_us,
+                   "latency_p99_us": latency.p99_us, "latency_max_us": latency.max_us}),
+        )?;
+        // An adapting model (SemiEMG) keeps what it learned live.
+        self.model = Some(live.pipeline.into_model());
+        Ok(())
+    }
+
+    /// One sample through the live classifier: bars, LED feedback, and a decision at 5 Hz.
+    fn live_sample(&mut self, s: &EmgSample) -> Result<()> {
+        let Some(live) = self.live.as_mut() else { return Ok(()) };
+        let step = match live.pipeline.push(s.t, &s.emg, s.ipsilateral.as_ref()) {
+            Ok(step) => step,
+            Err(e) => {
+                let what = format!("classifier: {e}");
+                self.stop_live(s.t)?;
+                return self.fault(s.t, what);
+            }
+        };
+        let (feedback, motor) = (live.feedback, live.motor);
+        let (open, close) = (step.probs[1] as f32, step.probs[2] as f32);
+        if feedback {
+            self.rig.subject(|subject| subject.on_feedback(open, close, s.t));
+        }
+        let Some(decision) = step.decision else { return Ok(()) };
+        if feedback && let Err(e) = self.rig.orthosis.set_feedback(open, close, s.t) {
+            tracing::debug!("LED bars: {e}");
+        }
+        let outcome = if motor {
+            match self.rig.orthosis.decide(decision.intent, s.t) {
+                Ok(Verdict::Sent { command }) => {
+                    self.last_motor = Some((command, s.t));
+                    self.motor_commands += 1;
+                    "sent".to_owned()
+                }
+                Ok(v) => serde_json::to_value(v)?["outcome"].as_str().unwrap_or("").to_owned(),
+                Err(e) => {
+                    self.fault(s.t, format!("orthosis: {e}"))?;
+                    "failed".to_owned()
+                }
+            }
+        } else {
+            "display".to_owned()
+        };
+        let p = decision.probs;
+        self.log(
+            s.t,
+            "decision",
+            json!({"intent": decision.intent, "p": [round3(p[0]), round3(p[1]), round3(p[2])], "motor": outcome,
+                   "latency_us": (decision.latency_us * 10.0).round() / 10.0}),
+        )
+    }
+
+    /// Collects a finished job and tells the runner.
+    fn poll_job(&mut self, now: Nanos) -> Result<()> {
+        let ok = match &mut self.job {
+            None => return Ok(()),
+            Some(RunningJob::Train(job)) => match job.poll() {
+                None => return Ok(()),
+                Some(result) => {
+                    self.job = None;
+                    self.trained(result, now)?
+                }
+            },
+            Some(RunningJob::Evaluate(job)) => match job.poll() {
+                None => return Ok(()),
+                Some(result) => {
+                    self.job = None;
+                    self.evaluated(result, now)?
+                }
+            },
+        };
+        let cmds = self.runner.step(Event::JobDone { ok }, now);
+        self.apply(cmds, now)
+    }
+
+    fn trained(&mut self, result: Result<Trained>, t: Nanos) -> Result<bool> {
+        let trained = match result {
+            Ok(trained) => trained,
+            Err(e) => {
+                let why = format!("{e:#}");
+                self.alarm(t, format!("{} training failed: {why}", hms(t)));
+                self.review_error = Some(why.clone());
+                self.log(t, "training-failed", json!({"error": why}))?;
+                return Ok(false);
+            }
+        };
+        let iteration = trained.review.iteration;
+        let models = self.session_dir.join("models");
+        let mut path = models.join(format!("iteration-{iteration}.json"));
+        let mut n = 2;
+        while path.exists() {
+            path = models.join(format!("iteration-{iteration}-{n}.json"));
+            n += 1;
+        }
+        model_store::save(trained.model.as_ref(), trained.provenance, &path)?;
+        let review_path = self.session_dir.join("reports").join(format!("training-iteration-{iteration}.json"));
+        crate::session::fsutil::write_atomic(&review_path, &serde_json::to_vec_pretty(&trained.review)?)?;
+        let file = path.strip_prefix(&self.session_dir).unwrap_or(&path).display().to_string();
+        self.log(
+            t,
+            "model-trained",
+            json!({"iteration": iteration, "file": file, "model": trained.review.model,
+                   "train_accuracy": trained.review.train_accuracy, "test_accuracy": trained.review.test_accuracy}),
+        )?;
+        self.message = Some(format!("classifier trained: {}", trained.review.model));
+        self.model = Some(trained.model);
+        self.review = Some(trained.review);
+        Ok(true)
+    }
+
+    fn evaluated(&mut self, result: Result<IterationMetrics>, t: Nanos) -> Result<bool> {
+        let metrics = match result {
+            Ok(m) => m,
+            Err(e) => {
+                let why = format!("{e:#}");
+                self.alarm(t, format!("{} evaluation failed: {why}", hms(t)));
+                self.log(t, "evaluation-failed", json!({"error": why}))?;
+                return Ok(false);
+            }
+        };
+        let path = self.session_dir.join("reports").join(format!("iteration-{}.json", metrics.iteration));
+        crate::session::fsutil::write_atomic(&path, &serde_json::to_vec_pretty(&metrics)?)?;
+        self.accuracies.retain(|(i, _)| *i != metrics.iteration);
+        self.accuracies.push((metrics.iteration, metrics.metrics.accuracy));
+        self.log(
+            t,
+            "evaluated",
+            json!({"iteration": metrics.iteration, "accuracy": metrics.metrics.accuracy,
+                   "motor_command_accuracy": metrics.metrics.motor_command_accuracy,
+                   "open_weight_variance": metrics.separability.open_weight_variance}),
+        )?;
+        // Without t-SNE: it takes seconds; the session's final report has it.
+        let opts = crate::report::ReportOptions { tsne_per_intent: 0, seed: self.seed };
+        if let Err(e) = crate::report::write_session_report_with(&self.session_dir, &opts) {
+            self.alarm(t, format!("{} the report could not be written: {e:#}", hms(t)));
+        }
+        Ok(true)
     }
 
     /// Where the protocol is, without the EMG history (cheap enough to call every tick).
@@ -477,6 +797,28 @@ impl Engine {
             message: self.message.clone(),
             actions: self.runner.available_actions(),
             synced_rows: self.synced_rows,
+            live: self.live.as_ref().map(|l| LiveView {
+                kind: l.kind,
+                probs: l.pipeline.probs(),
+                history: l.pipeline.history().map(|d| d.intent).collect(),
+                latency: l.pipeline.latency(),
+                decisions: l.pipeline.decisions(),
+                feedback: l.feedback,
+                motor: l.motor,
+                cue: l.cue,
+            }),
+            review: self.review.clone(),
+            review_error: self.review_error.clone(),
+            job: self.job.as_ref().map(|j| match j {
+                RunningJob::Train(j) => (j.name.clone(), j.progress().0, j.progress().1.to_owned()),
+                RunningJob::Evaluate(j) => (j.name.clone(), j.progress().0, j.progress().1.to_owned()),
+            }),
+            model: self
+                .model
+                .as_ref()
+                .map(|m| m.describe())
+                .or_else(|| self.live.as_ref().map(|l| l.pipeline.model().describe())),
+            accuracies: self.accuracies.clone(),
         }
     }
 
@@ -520,4 +862,8 @@ impl Engine {
     pub fn elapsed_s(&self) -> f64 {
         as_secs(self.clock.now())
     }
+}
+
+fn round3(v: f64) -> f64 {
+    (v * 1000.0).round() / 1000.0
 }

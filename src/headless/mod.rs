@@ -11,6 +11,7 @@ use crate::clock::{NANOS_PER_SEC, SharedClock, VirtualClock, WallClock};
 use crate::config::Library;
 use crate::engine::{Engine, EngineAction, EngineConfig};
 use crate::protocol::{OperatorAction, Phase};
+use crate::report::{ReportOptions, write_session_report_with};
 use crate::session::SyncPolicy;
 use anyhow::Result;
 use std::io::Write;
@@ -55,6 +56,8 @@ pub struct HeadlessOptions {
     pub operator: String,
     /// Print a line per recording and per sync to stderr (used by crash tests and long runs).
     pub progress: bool,
+    /// Samples per intent in the final report's t-SNE figure (0: none).
+    pub tsne_per_intent: usize,
 }
 
 /// Control loop period: 10 ms, one sample at 100 Hz.
@@ -101,7 +104,9 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
             }
             steps.next();
         }
-        if script.auto_continue && matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted) {
+        if script.auto_continue
+            && matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted | Phase::Review { ok: true })
+        {
             engine.handle(EngineAction::Protocol(OperatorAction::Continue))?;
         }
         next_tick += TICK;
@@ -136,7 +141,10 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
             engine.handle(EngineAction::Protocol(OperatorAction::Note("script ended while paused".into())))?;
             engine.handle(EngineAction::Protocol(OperatorAction::Abort))?;
         }
-        if !script.auto_continue && steps.peek().is_none() && matches!(engine.phase(), Phase::Prompt { .. }) {
+        // Nobody is left to answer a prompt or a failed training: end the session, saved.
+        if (!script.auto_continue && steps.peek().is_none() && matches!(engine.phase(), Phase::Prompt { .. }))
+            || (steps.peek().is_none() && matches!(engine.phase(), Phase::Review { ok: false }))
+        {
             engine.handle(EngineAction::Protocol(OperatorAction::Abort))?;
         }
     }
@@ -146,7 +154,42 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
     let virtual_s = engine.elapsed_s();
     let dir = engine.session_dir().to_path_buf();
     let meta = engine.finish()?;
-    Ok(Report::new(dir, &meta, events, motor_commands, alarms, virtual_s, wall_start.elapsed().as_secs_f64()))
+    let mut report = Report::new(dir.clone(), &meta, events, motor_commands, alarms, virtual_s, 0.0);
+    if meta.recordings.iter().any(|r| r.iteration > 0) || dir.join("reports/training-iteration-0.json").exists() {
+        let opts = ReportOptions { tsne_per_intent: opts.tsne_per_intent, seed: opts.seed };
+        report.report_files = write_session_report_with(&dir, &opts)?
+            .iter()
+            .map(|p| p.strip_prefix(&dir).unwrap_or(p).display().to_string())
+            .collect();
+        report.iterations = iteration_reports(&dir)?;
+    }
+    report.wall_seconds = wall_start.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+/// The evaluated iterations, from `reports/`.
+fn iteration_reports(dir: &std::path::Path) -> Result<Vec<report::IterationReport>> {
+    use crate::engine::iteration::{IterationMetrics, TrainingReview};
+    let mut out = Vec::new();
+    for n in 0..=99u32 {
+        let path = dir.join(format!("reports/iteration-{n}.json"));
+        if !path.exists() {
+            continue;
+        }
+        let m: IterationMetrics = serde_json::from_slice(&std::fs::read(&path)?)?;
+        let training = dir.join(format!("reports/training-iteration-{n}.json"));
+        let t: Option<TrainingReview> = std::fs::read(&training).ok().and_then(|b| serde_json::from_slice(&b).ok());
+        out.push(report::IterationReport {
+            iteration: n,
+            model: m.model,
+            train_accuracy: t.map(|t| t.train_accuracy),
+            test_accuracy: m.metrics.accuracy,
+            motor_command_accuracy: m.metrics.motor_command_accuracy,
+            open_weight_variance: m.separability.open_weight_variance,
+            fisher_ratio: m.separability.fisher_ratio,
+        });
+    }
+    Ok(out)
 }
 
 /// Recordings started so far: done ones plus the open one.

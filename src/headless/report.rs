@@ -27,6 +27,23 @@ pub struct Report {
     pub events: u64,
     pub motor_commands: u64,
     pub faults: Vec<String>,
+    /// Reciprocal learning: one entry per evaluated iteration.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub iterations: Vec<IterationReport>,
+    /// Files written into `reports/`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub report_files: Vec<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct IterationReport {
+    pub iteration: u32,
+    pub model: String,
+    pub train_accuracy: Option<f64>,
+    pub test_accuracy: f64,
+    pub motor_command_accuracy: f64,
+    pub open_weight_variance: Option<f64>,
+    pub fisher_ratio: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -86,6 +103,8 @@ impl Report {
             events,
             motor_commands,
             faults,
+            iterations: Vec::new(),
+            report_files: Vec::new(),
         }
     }
 
@@ -134,6 +153,29 @@ impl Report {
         );
         for f in &self.faults {
             let _ = writeln!(s, "  fault: {f}");
+        }
+        if !self.iterations.is_empty() {
+            let _ = writeln!(
+                s,
+                "\n{:<10} {:>9} {:>9} {:>9} {:>13} {:>8}  model",
+                "iteration", "train", "test", "motor", "open-w. var", "Fisher"
+            );
+            for it in &self.iterations {
+                let _ = writeln!(
+                    s,
+                    "{:<10} {:>9} {:>9.3} {:>9.3} {:>13} {:>8.3}  {}",
+                    it.iteration,
+                    it.train_accuracy.map(|v| format!("{v:.3}")).unwrap_or("—".into()),
+                    it.test_accuracy,
+                    it.motor_command_accuracy,
+                    it.open_weight_variance.map(|v| format!("{v:.4}")).unwrap_or("—".into()),
+                    it.fisher_ratio,
+                    it.model
+                );
+            }
+        }
+        for f in &self.report_files {
+            let _ = writeln!(s, "report    {f}");
         }
         s
     }

@@ -1,6 +1,13 @@
-//! Intents and (in later issues) the classifiers that infer them.
+//! Intents and the classifiers that infer them, behind one [`model::IntentModel`] trait.
 
+pub mod input;
 pub mod lda;
+pub mod live;
+pub mod metrics;
+pub mod model;
+pub mod semiemg;
+pub mod stats;
+pub mod tsne;
 
 use serde::{Deserialize, Serialize};
 

@@ -3,5 +3,8 @@
 mod runner;
 mod schema;
 
-pub use runner::{Command, Event, OperatorAction, Phase, RecordingId, RecordingOutcome, Runner, RunnerView};
-pub use schema::{BreakStage, CollectStage, Condition, PromptPolicy, Protocol, Stage};
+pub use runner::{Command, Event, JobKind, OperatorAction, Phase, RecordingId, RecordingOutcome, Runner, RunnerView};
+pub use schema::{
+    BreakStage, CollectStage, Condition, Control, EvaluateStage, FlatStage, IterateStage, LiveStage, PromptPolicy,
+    Protocol, Stage, TrainData, TrainStage,
+};

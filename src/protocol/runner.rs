@@ -2,10 +2,11 @@
 //! must carry out (start a recording, show a cue, move the motor, …). It never reads a clock,
 //! touches a device or a file, so every transition is testable on its own.
 
-use super::schema::{CollectStage, Condition, PromptPolicy, Protocol, Stage};
+use super::schema::{CollectStage, Condition, Control, FlatStage, LiveStage, PromptPolicy, Protocol, Stage, TrainData};
 use crate::clock::{Nanos, secs};
 use crate::device::orthosis::MotorCommand;
 use crate::intent::Intent;
+use crate::intent::model::ModelConfig;
 use serde::{Deserialize, Serialize};
 
 /// What an operator can do to the protocol (from a key, a headless script or a test).
@@ -23,6 +24,8 @@ pub enum OperatorAction {
     Note(String),
     /// Stops the session; everything recorded so far is saved.
     Abort,
+    /// At a training review: collect the iteration's recordings again.
+    Back,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -30,6 +33,10 @@ pub enum Event {
     /// Time has moved to `now`.
     Tick,
     Operator(OperatorAction),
+    /// A background job the runner asked for (training, evaluation) has ended.
+    JobDone {
+        ok: bool,
+    },
 }
 
 /// One planned recording: `k` is 1-based within its condition.
@@ -38,13 +45,38 @@ pub struct RecordingId {
     pub stage: usize,
     pub condition: Condition,
     pub k: u32,
+    /// 1-based iteration of reciprocal learning; 0 outside an `iterate` stage.
+    #[serde(default)]
+    pub iteration: u32,
 }
 
 impl RecordingId {
-    /// `arm-on-table_motor-off_1`
+    /// `arm-on-table_motor-off_1`, or `it2_arm-on-table_motor-on_1` inside iteration 2.
     pub fn file_stem(&self) -> String {
-        format!("{}_{}", self.condition.slug(), self.k)
+        match self.iteration {
+            0 => format!("{}_{}", self.condition.slug(), self.k),
+            n => format!("it{n}_{}_{}", self.condition.slug(), self.k),
+        }
     }
+
+    /// Reads a file stem back: `(iteration, condition, k)`; the condition is `None` for a stem
+    /// orthotact did not write.
+    pub fn parse_stem(stem: &str) -> (u32, Option<Condition>, u32) {
+        let (iteration, rest) = match stem.strip_prefix("it").and_then(|r| r.split_once('_')) {
+            Some((n, rest)) if n.parse::<u32>().is_ok() => (n.parse().unwrap_or(0), rest),
+            _ => (0, stem),
+        };
+        let (slug, k) = rest.rsplit_once('_').unwrap_or((rest, "0"));
+        (iteration, Condition::from_slug(slug), k.parse().unwrap_or(0))
+    }
+}
+
+/// What the runner is waiting for the engine to compute.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum JobKind {
+    Train,
+    Evaluate,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -76,7 +108,34 @@ pub enum Command {
         attempt: u32,
         training: bool,
         motor_commanded: bool,
+        control: Control,
+        feedback: bool,
     },
+    /// Train a classifier; answer with `Event::JobDone`.
+    Train {
+        iteration: u32,
+        model: ModelConfig,
+        data: TrainData,
+    },
+    /// Evaluate the current classifier on the iteration's held-out recordings; answer with
+    /// `Event::JobDone`.
+    Evaluate {
+        iteration: u32,
+    },
+    /// The classifier takes over (practice, functional task).
+    LiveStarted {
+        kind: &'static str,
+        seconds: f64,
+        feedback: bool,
+        motor: bool,
+        instructions: Option<String>,
+    },
+    /// A cue the OT gives during a live stage (nothing is recorded).
+    LiveCue {
+        intent: Intent,
+        index: usize,
+    },
+    LiveEnded,
     Cue {
         id: RecordingId,
         index: usize,
@@ -106,12 +165,40 @@ pub enum Command {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Phase {
     NotStarted,
-    Prompt { question: String },
-    Recording { cue: usize, cue_started: Nanos },
-    Rest { until: Nanos },
-    Break { until: Nanos },
-    Paused { was: Box<Phase>, since: Nanos },
-    Finished { aborted: bool },
+    Prompt {
+        question: String,
+    },
+    Recording {
+        cue: usize,
+        cue_started: Nanos,
+    },
+    /// Waiting for a training or evaluation job.
+    Job {
+        kind: JobKind,
+    },
+    /// The operator looks at the trained classifier: continue, retrain (redo) or go back.
+    Review {
+        ok: bool,
+    },
+    /// Practice or functional task until `until`.
+    Live {
+        until: Nanos,
+        cue: usize,
+        cue_started: Nanos,
+    },
+    Rest {
+        until: Nanos,
+    },
+    Break {
+        until: Nanos,
+    },
+    Paused {
+        was: Box<Phase>,
+        since: Nanos,
+    },
+    Finished {
+        aborted: bool,
+    },
 }
 
 #[derive(Debug, Clone)]
@@ -148,10 +235,17 @@ pub struct RunnerView {
     pub recordings_done: usize,
     pub recordings_total: usize,
     pub break_message: Option<String>,
+    /// 1-based reciprocal-learning iteration (0 outside one) and how many are planned.
+    pub iteration: u32,
+    pub iterations: u32,
+    /// Seconds left in a practice or functional-task stage.
+    pub live_remaining_s: Option<f64>,
 }
 
 pub struct Runner {
     protocol: Protocol,
+    /// The stages in running order (iterate blocks unrolled).
+    flat: Vec<FlatStage>,
     stage: usize,
     /// Recordings of the current collect stage and which one is next/current.
     plan: Vec<PlannedRecording>,
@@ -163,11 +257,14 @@ pub struct Runner {
     recording_started: Nanos,
     /// Cues of one recording of the current collect stage (looked up for every sample).
     cues: Vec<Intent>,
+    /// Recordings added by going back to collect again.
+    extra_recordings: usize,
 }
 
 impl Runner {
     pub fn new(protocol: Protocol) -> Self {
         Runner {
+            flat: protocol.flatten(),
             protocol,
             stage: 0,
             plan: Vec::new(),
@@ -178,6 +275,7 @@ impl Runner {
             recordings_done: 0,
             recording_started: 0,
             cues: Vec::new(),
+            extra_recordings: 0,
         }
     }
 
@@ -227,13 +325,42 @@ impl Runner {
                 self.advance(now, &mut out);
                 self.operator(action, now, &mut out);
             }
+            Event::JobDone { ok } => {
+                self.advance(now, &mut out);
+                self.job_done(ok, now, &mut out);
+            }
         }
         out
     }
 
+    fn job_done(&mut self, ok: bool, now: Nanos, out: &mut Vec<Command>) {
+        let Phase::Job { kind } = self.phase else { return };
+        let review = matches!(self.stage_def(), Some(Stage::Train(t)) if t.review);
+        match kind {
+            // A failed training always stops for the operator: nothing can run on no model.
+            JobKind::Train if review || !ok => self.phase = Phase::Review { ok },
+            _ => self.finish_stage(now, out),
+        }
+    }
+
+    fn stage_def(&self) -> Option<&Stage> {
+        self.flat.get(self.stage).map(|f| &f.stage)
+    }
+
+    fn iteration(&self) -> u32 {
+        self.flat.get(self.stage).map(|f| f.iteration).unwrap_or(0)
+    }
+
     fn collect(&self) -> Option<&CollectStage> {
-        match self.protocol.stages.get(self.stage) {
+        match self.stage_def() {
             Some(Stage::Collect(c)) => Some(c),
+            _ => None,
+        }
+    }
+
+    fn live(&self) -> Option<&LiveStage> {
+        match self.stage_def() {
+            Some(Stage::Practice(l) | Stage::FunctionalTask(l)) => Some(l),
             _ => None,
         }
     }
@@ -244,7 +371,8 @@ impl Runner {
 
     fn enter_stage(&mut self, index: usize, now: Nanos, out: &mut Vec<Command>) {
         self.stage = index;
-        let Some(stage) = self.protocol.stages.get(index).cloned() else {
+        let iteration = self.iteration();
+        let Some(stage) = self.stage_def().cloned() else {
             self.phase = Phase::Finished { aborted: false };
             out.push(Command::Finished { aborted: false });
             return;
@@ -253,7 +381,7 @@ impl Runner {
         match stage {
             Stage::Collect(c) => {
                 self.cues = c.cues();
-                self.plan = plan_recordings(index, &c);
+                self.plan = plan_recordings(index, iteration, &c);
                 self.current = 0;
                 self.begin_recording_or_prompt(now, out);
             }
@@ -262,6 +390,52 @@ impl Runner {
                 out.push(Command::BreakStarted { seconds: b.seconds, message: b.message.clone() });
                 self.phase = Phase::Break { until: now + secs(b.seconds) };
             }
+            Stage::Train(t) => {
+                self.plan.clear();
+                out.push(Command::Train { iteration, model: t.model.clone(), data: t.data });
+                self.phase = Phase::Job { kind: JobKind::Train };
+            }
+            Stage::Evaluate(_) => {
+                self.plan.clear();
+                out.push(Command::Evaluate { iteration });
+                self.phase = Phase::Job { kind: JobKind::Evaluate };
+            }
+            Stage::Practice(ref l) | Stage::FunctionalTask(ref l) => {
+                self.plan.clear();
+                self.cues = l.cue_order.clone();
+                out.push(Command::LiveStarted {
+                    kind: stage.kind(),
+                    seconds: l.seconds,
+                    feedback: l.feedback,
+                    motor: l.motor,
+                    instructions: l.instructions.clone(),
+                });
+                self.phase = Phase::Live { until: now + secs(l.seconds), cue: 0, cue_started: now };
+                if let Some(intent) = self.cues.first() {
+                    out.push(Command::LiveCue { intent: *intent, index: 0 });
+                }
+            }
+            Stage::Iterate(_) => unreachable!("the runner's stages are flattened"),
+        }
+    }
+
+    fn end_live(&mut self, now: Nanos, out: &mut Vec<Command>) {
+        out.push(Command::LiveEnded);
+        self.finish_stage(now, out);
+    }
+
+    /// Back to the latest collect stage of this iteration, to record it again.
+    fn go_back(&mut self, now: Nanos, out: &mut Vec<Command>) {
+        let iteration = self.iteration();
+        let target = (0..self.stage)
+            .rev()
+            .find(|i| self.flat[*i].iteration == iteration && matches!(self.flat[*i].stage, Stage::Collect(_)));
+        if let Some(i) = target {
+            if let Stage::Collect(c) = &self.flat[i].stage {
+                self.extra_recordings += c.recording_count();
+            }
+            out.push(Command::StageFinished { index: self.stage });
+            self.enter_stage(i, now, out);
         }
     }
 
@@ -290,11 +464,14 @@ impl Runner {
         let planned = self.plan[self.current].clone();
         self.attempt += 1;
         self.recording_started = now;
+        let (control, feedback) = self.collect().map(|c| (c.control, c.feedback)).unwrap_or_default();
         out.push(Command::StartRecording {
             id: planned.id,
             attempt: self.attempt,
             training: planned.training,
-            motor_commanded: planned.id.condition.motor_on(),
+            motor_commanded: planned.id.condition.motor_on() && control == Control::Operator,
+            control,
+            feedback,
         });
         self.phase = Phase::Recording { cue: 0, cue_started: now };
         self.emit_cue(0, now, out);
@@ -304,6 +481,7 @@ impl Runner {
         let c = self.collect().expect("cues only exist in collect stages");
         let (per_round, rounds, cue_seconds, motor_delay) =
             (c.cue_order.len(), c.rounds, c.cue_seconds, c.motor_delay_seconds);
+        let operator_moves = c.control == Control::Operator;
         let id = self.plan[self.current].id;
         let intent = self.cues[index];
         out.push(Command::Cue {
@@ -314,7 +492,7 @@ impl Runner {
             seconds: cue_seconds,
         });
         // Relax never moves the orthosis; open/close are commanded after the subject's delay.
-        self.pending_motor = match (id.condition.motor_on(), intent) {
+        self.pending_motor = match (id.condition.motor_on() && operator_moves, intent) {
             (true, Intent::Open) => Some((now + secs(motor_delay), MotorCommand::Open)),
             (true, Intent::Close) => Some((now + secs(motor_delay), MotorCommand::Close)),
             _ => None,
@@ -366,7 +544,26 @@ impl Runner {
                     }
                     self.finish_stage(until, out);
                 }
-                Phase::NotStarted | Phase::Prompt { .. } | Phase::Paused { .. } | Phase::Finished { .. } => return,
+                Phase::Live { until, cue, cue_started } => {
+                    let cue_len = self.live().map(|l| secs(l.cue_seconds)).unwrap_or(Nanos::MAX);
+                    let next = cue_started.saturating_add(cue_len);
+                    if !self.cues.is_empty() && next < until && next <= now {
+                        let index = cue + 1;
+                        self.phase = Phase::Live { until, cue: index, cue_started: next };
+                        out.push(Command::LiveCue { intent: self.cues[index % self.cues.len()], index });
+                        continue;
+                    }
+                    if now < until {
+                        return;
+                    }
+                    self.end_live(until, out);
+                }
+                Phase::NotStarted
+                | Phase::Prompt { .. }
+                | Phase::Paused { .. }
+                | Phase::Finished { .. }
+                | Phase::Job { .. }
+                | Phase::Review { .. } => return,
             }
         }
     }
@@ -402,8 +599,20 @@ impl Runner {
                 }
             }
             (A::Continue | A::Skip, Phase::Break { .. }) => self.finish_stage(now, out),
+            (A::Continue | A::Skip, Phase::Live { .. }) => self.end_live(now, out),
+            (A::Continue | A::Skip, Phase::Review { ok: true }) => self.finish_stage(now, out),
+            (A::Redo, Phase::Review { .. }) => {
+                if let Some(Stage::Train(t)) = self.stage_def().cloned() {
+                    out.push(Command::Train { iteration: self.iteration(), model: t.model, data: t.data });
+                    self.phase = Phase::Job { kind: JobKind::Train };
+                }
+            }
+            (A::Back, Phase::Review { .. }) => self.go_back(now, out),
             (A::Continue | A::Skip, Phase::Rest { .. }) => self.begin_recording_or_prompt(now, out),
-            (A::Pause, phase @ (Phase::Recording { .. } | Phase::Break { .. } | Phase::Rest { .. })) => {
+            (
+                A::Pause,
+                phase @ (Phase::Recording { .. } | Phase::Break { .. } | Phase::Rest { .. } | Phase::Live { .. }),
+            ) => {
                 // A recording must be continuous: pausing discards the attempt (kept on disk), and
                 // resuming takes the recording again from its first cue.
                 if matches!(phase, Phase::Recording { .. }) {
@@ -418,6 +627,10 @@ impl Runner {
                     Phase::Recording { .. } => self.start_recording(now, out),
                     Phase::Break { until } => self.phase = Phase::Break { until: until + (now - since) },
                     Phase::Rest { until } => self.phase = Phase::Rest { until: until + (now - since) },
+                    Phase::Live { until, cue, cue_started } => {
+                        let d = now - since;
+                        self.phase = Phase::Live { until: until + d, cue, cue_started: cue_started + d }
+                    }
                     other => self.phase = other,
                 }
             }
@@ -463,7 +676,10 @@ impl Runner {
             Phase::NotStarted => vec!["continue", "abort", "note"],
             Phase::Prompt { .. } => vec!["continue", "skip", "abort", "note"],
             Phase::Recording { .. } => vec!["pause", "redo", "skip", "abort", "note"],
-            Phase::Rest { .. } | Phase::Break { .. } => vec!["continue", "pause", "abort", "note"],
+            Phase::Rest { .. } | Phase::Break { .. } | Phase::Live { .. } => vec!["continue", "pause", "abort", "note"],
+            Phase::Job { .. } => vec!["abort", "note"],
+            Phase::Review { ok: true } => vec!["continue", "redo", "back", "abort", "note"],
+            Phase::Review { ok: false } => vec!["redo", "back", "abort", "note"],
             Phase::Paused { was, .. } => {
                 let mut v = vec!["resume", "abort", "note"];
                 if matches!(**was, Phase::Recording { .. }) {
@@ -476,7 +692,7 @@ impl Runner {
     }
 
     pub fn view(&self, now: Nanos) -> RunnerView {
-        let stage = self.protocol.stages.get(self.stage);
+        let stage = self.stage_def();
         let collect = self.collect();
         let cues = &self.cues;
         let shown_phase = match &self.phase {
@@ -489,6 +705,14 @@ impl Runner {
                 let elapsed =
                     if matches!(self.phase, Phase::Paused { .. }) { 0 } else { now.saturating_sub(*cue_started) };
                 (*cue, Some(cues[*cue]), crate::clock::as_secs(len.saturating_sub(elapsed)), crate::clock::as_secs(len))
+            }
+            Phase::Live { cue, cue_started, until } => {
+                let len = self.live().map(|l| secs(l.cue_seconds)).unwrap_or(0);
+                let elapsed =
+                    if matches!(self.phase, Phase::Paused { .. }) { 0 } else { now.saturating_sub(*cue_started) };
+                let left = until.saturating_sub(*cue_started).min(len).saturating_sub(elapsed);
+                let intent = (!cues.is_empty()).then(|| cues[*cue % cues.len()]);
+                (*cue, intent, crate::clock::as_secs(left), crate::clock::as_secs(len))
             }
             Phase::Rest { until } | Phase::Break { until } => {
                 let left = match &self.phase {
@@ -510,7 +734,7 @@ impl Runner {
         let rounds = collect.map(|c| c.rounds).unwrap_or(0);
         RunnerView {
             stage_index: self.stage,
-            stage_count: self.protocol.stages.len(),
+            stage_count: self.flat.len(),
             stage_kind: stage.map(|s| s.kind()).unwrap_or("done"),
             stage_title: stage.map(|s| s.title()).unwrap_or_default(),
             phase: self.phase.clone(),
@@ -528,21 +752,38 @@ impl Runner {
             remaining_s: remaining,
             span_s: span,
             recordings_done: self.recordings_done,
-            recordings_total: self.protocol.recording_count(),
+            recordings_total: self.protocol.recording_count() + self.extra_recordings,
             break_message: match stage {
                 Some(Stage::Break(b)) => b.message.clone(),
+                Some(Stage::Practice(l) | Stage::FunctionalTask(l)) => l.instructions.clone(),
+                _ => None,
+            },
+            iteration: self.iteration(),
+            iterations: self
+                .protocol
+                .stages
+                .iter()
+                .map(|s| if let Stage::Iterate(i) = s { i.iterations } else { 0 })
+                .max()
+                .unwrap_or(0),
+            live_remaining_s: match shown_phase {
+                Phase::Live { until, .. } => {
+                    let at = if let Phase::Paused { since, .. } = &self.phase { *since } else { now };
+                    Some(crate::clock::as_secs(until.saturating_sub(at)))
+                }
                 _ => None,
             },
         }
     }
 }
 
-fn plan_recordings(stage: usize, c: &CollectStage) -> Vec<PlannedRecording> {
+fn plan_recordings(stage: usize, iteration: u32, c: &CollectStage) -> Vec<PlannedRecording> {
     let mut plan = Vec::new();
     for (ci, condition) in c.conditions.iter().enumerate() {
         for k in 1..=c.recordings_per_condition {
             let question = format!(
-                "Condition {}/{}: {} — set up the arm and motor, then start recording {k}/{}",
+                "{}Condition {}/{}: {} — set up the arm and motor, then start recording {k}/{}",
+                if iteration > 0 { format!("Iteration {iteration} — ") } else { String::new() },
                 ci + 1,
                 c.conditions.len(),
                 condition,
@@ -554,7 +795,7 @@ fn plan_recordings(stage: usize, c: &CollectStage) -> Vec<PlannedRecording> {
                 _ => None,
             };
             plan.push(PlannedRecording {
-                id: RecordingId { stage, condition: *condition, k },
+                id: RecordingId { stage, condition: *condition, k, iteration },
                 training: c.is_training(k),
                 prompt,
             });

@@ -1,10 +1,10 @@
 //! Protocol files (`protocols/*.toml`): a list of typed stages.
 //!
-//! Stages are an internally tagged enum (`type = "collect"`), so later stage kinds (`train`,
-//! `evaluate`, `practice`, `generate`, `functional-task`, `iterate`) are added as new variants
-//! without touching the existing ones.
+//! Stages are an internally tagged enum (`type = "collect"`). An `iterate` stage repeats a block
+//! (reciprocal learning: collect → train → evaluate → practice); the runner flattens it.
 
 use crate::intent::Intent;
+use crate::intent::model::ModelConfig;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -22,6 +22,11 @@ pub struct Protocol {
 pub enum Stage {
     Collect(CollectStage),
     Break(BreakStage),
+    Train(TrainStage),
+    Evaluate(EvaluateStage),
+    Practice(LiveStage),
+    FunctionalTask(LiveStage),
+    Iterate(IterateStage),
 }
 
 impl Stage {
@@ -29,14 +34,106 @@ impl Stage {
         match self {
             Stage::Collect(_) => "collect",
             Stage::Break(_) => "break",
+            Stage::Train(_) => "train",
+            Stage::Evaluate(_) => "evaluate",
+            Stage::Practice(_) => "practice",
+            Stage::FunctionalTask(_) => "functional-task",
+            Stage::Iterate(_) => "iterate",
         }
     }
 
     pub fn title(&self) -> String {
-        match self {
-            Stage::Collect(c) => c.name.clone().unwrap_or_else(|| "data collection".into()),
-            Stage::Break(b) => b.name.clone().unwrap_or_else(|| "break".into()),
-        }
+        let (name, default) = match self {
+            Stage::Collect(c) => (&c.name, "data collection"),
+            Stage::Break(b) => (&b.name, "break"),
+            Stage::Train(t) => (&t.name, "classifier training"),
+            Stage::Evaluate(e) => (&e.name, "evaluation"),
+            Stage::Practice(p) => (&p.name, "practice with feedback"),
+            Stage::FunctionalTask(p) => (&p.name, "functional task"),
+            Stage::Iterate(i) => (&i.name, "iterations"),
+        };
+        name.clone().unwrap_or_else(|| default.into())
+    }
+}
+
+/// Who moves the orthosis during a recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Control {
+    /// The protocol commands it about 1 s after each cue in motor-on conditions (iteration 1).
+    #[default]
+    Operator,
+    /// The live classifier drives it at 5 Hz (reciprocal learning, iterations ≥ 2).
+    Classifier,
+}
+
+/// Which recordings a train stage learns from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrainData {
+    /// The training recordings of the current iteration (or of the whole session outside one).
+    #[default]
+    Iteration,
+    /// Every training recording of the session so far.
+    Session,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TrainStage {
+    pub name: Option<String>,
+    #[serde(default)]
+    pub model: ModelConfig,
+    #[serde(default)]
+    pub data: TrainData,
+    /// Wait for the operator to look at the accuracies before going on.
+    #[serde(default = "yes")]
+    pub review: bool,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EvaluateStage {
+    pub name: Option<String>,
+}
+
+/// A stage under live classifier control: practice with the bars, or the functional task.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LiveStage {
+    pub name: Option<String>,
+    #[serde(default = "two_minutes")]
+    pub seconds: f64,
+    /// Cues the OT gives while practising; none for a free task.
+    #[serde(default = "practice_round")]
+    pub cue_order: Vec<Intent>,
+    #[serde(default = "five")]
+    pub cue_seconds: f64,
+    /// Show the probability bars (and the orthosis LED bars).
+    #[serde(default = "yes")]
+    pub feedback: bool,
+    /// Let the classifier drive the orthosis.
+    #[serde(default = "yes")]
+    pub motor: bool,
+    /// What the OT tells the subject.
+    pub instructions: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct IterateStage {
+    pub name: Option<String>,
+    pub iterations: u32,
+    /// The stages of iteration 1.
+    pub first: Vec<Stage>,
+    /// The stages of iterations ≥ 2 (the first block again when empty).
+    #[serde(default)]
+    pub then: Vec<Stage>,
+}
+
+impl IterateStage {
+    pub fn block(&self, iteration: u32) -> &[Stage] {
+        if iteration <= 1 || self.then.is_empty() { &self.first } else { &self.then }
     }
 }
 
@@ -135,6 +232,11 @@ pub struct CollectStage {
     /// Rest between two recordings of the same condition (no prompt).
     #[serde(default = "five")]
     pub rest_seconds: f64,
+    #[serde(default)]
+    pub control: Control,
+    /// Show the live probability bars while recording (classifier control only).
+    #[serde(default)]
+    pub feedback: bool,
 }
 
 impl CollectStage {
@@ -184,85 +286,160 @@ fn one_f() -> f64 {
 fn yes() -> bool {
     true
 }
+fn two_minutes() -> f64 {
+    120.0
+}
+fn practice_round() -> Vec<Intent> {
+    vec![Intent::Open, Intent::Relax, Intent::Close, Intent::Relax]
+}
 fn standard_round() -> Vec<Intent> {
     vec![Intent::Relax, Intent::Open, Intent::Relax, Intent::Close]
 }
 
+/// One stage of the flattened protocol: iterate blocks unrolled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlatStage {
+    pub stage: Stage,
+    /// 1-based iteration inside an `iterate` stage; 0 outside one.
+    pub iteration: u32,
+    /// Index of the top-level stage it comes from (error messages point there).
+    pub top: usize,
+}
+
+type Invalid = (Option<usize>, &'static str, String);
+
+fn check_collect(i: usize, c: &CollectStage, trained: bool) -> Result<(), Invalid> {
+    if c.conditions.is_empty() {
+        return Err((Some(i), "conditions", "list at least one condition".into()));
+    }
+    if c.recordings_per_condition == 0 {
+        return Err((Some(i), "recordings_per_condition", "must be at least 1".into()));
+    }
+    if c.rounds == 0 {
+        return Err((Some(i), "rounds", "must be at least 1".into()));
+    }
+    if !(c.cue_seconds > 0.0 && c.cue_seconds <= 60.0) {
+        return Err((Some(i), "cue_seconds", format!("{} is outside 0 < s ≤ 60", c.cue_seconds)));
+    }
+    if c.cue_order.is_empty() {
+        return Err((Some(i), "cue_order", "list at least one cue".into()));
+    }
+    if !(0.0..c.cue_seconds).contains(&c.motor_delay_seconds) {
+        return Err((
+            Some(i),
+            "motor_delay_seconds",
+            format!("{} must be ≥ 0 and shorter than cue_seconds ({})", c.motor_delay_seconds, c.cue_seconds),
+        ));
+    }
+    if let Some(k) = c.training_recordings.iter().find(|k| **k == 0 || **k > c.recordings_per_condition) {
+        return Err((
+            Some(i),
+            "training_recordings",
+            format!("recording {k} does not exist: valid values are 1..={}", c.recordings_per_condition),
+        ));
+    }
+    if c.rest_seconds < 0.0 {
+        return Err((Some(i), "rest_seconds", "must be ≥ 0".into()));
+    }
+    if c.control == Control::Classifier && !trained {
+        return Err((Some(i), "control", "classifier control needs a train stage before this one".into()));
+    }
+    if c.feedback && c.control != Control::Classifier {
+        return Err((Some(i), "feedback", "feedback shows the classifier: set control = \"classifier\"".into()));
+    }
+    Ok(())
+}
+
+fn check_live(i: usize, l: &LiveStage, trained: bool) -> Result<(), Invalid> {
+    if !(l.seconds > 0.0 && l.seconds <= 3600.0) {
+        return Err((Some(i), "seconds", format!("{} is outside 0 < s ≤ 3600", l.seconds)));
+    }
+    if !l.cue_order.is_empty() && !(l.cue_seconds > 0.0 && l.cue_seconds <= 60.0) {
+        return Err((Some(i), "cue_seconds", format!("{} is outside 0 < s ≤ 60", l.cue_seconds)));
+    }
+    if !trained {
+        return Err((Some(i), "type", "a live stage needs a train stage before it".into()));
+    }
+    Ok(())
+}
+
 impl Protocol {
+    /// The stages in the order they run, iterate blocks unrolled.
+    pub fn flatten(&self) -> Vec<FlatStage> {
+        let mut out = Vec::new();
+        for (top, stage) in self.stages.iter().enumerate() {
+            match stage {
+                Stage::Iterate(it) => {
+                    for n in 1..=it.iterations {
+                        for s in it.block(n) {
+                            out.push(FlatStage { stage: s.clone(), iteration: n, top });
+                        }
+                    }
+                }
+                s => out.push(FlatStage { stage: s.clone(), iteration: 0, top }),
+            }
+        }
+        out
+    }
+
     /// Checks what serde cannot: returns `(stage index, field, message)` for the first problem.
-    pub fn validate(&self) -> Result<(), (Option<usize>, &'static str, String)> {
+    pub fn validate(&self) -> Result<(), Invalid> {
         if self.stages.is_empty() {
             return Err((None, "stages", "a protocol needs at least one stage".into()));
         }
         for (i, stage) in self.stages.iter().enumerate() {
-            match stage {
-                Stage::Collect(c) => {
-                    if c.conditions.is_empty() {
-                        return Err((Some(i), "conditions", "list at least one condition".into()));
-                    }
-                    if c.recordings_per_condition == 0 {
-                        return Err((Some(i), "recordings_per_condition", "must be at least 1".into()));
-                    }
-                    if c.rounds == 0 {
-                        return Err((Some(i), "rounds", "must be at least 1".into()));
-                    }
-                    if !(c.cue_seconds > 0.0 && c.cue_seconds <= 60.0) {
-                        return Err((Some(i), "cue_seconds", format!("{} is outside 0 < s ≤ 60", c.cue_seconds)));
-                    }
-                    if c.cue_order.is_empty() {
-                        return Err((Some(i), "cue_order", "list at least one cue".into()));
-                    }
-                    if !(0.0..c.cue_seconds).contains(&c.motor_delay_seconds) {
-                        return Err((
-                            Some(i),
-                            "motor_delay_seconds",
-                            format!(
-                                "{} must be ≥ 0 and shorter than cue_seconds ({})",
-                                c.motor_delay_seconds, c.cue_seconds
-                            ),
-                        ));
-                    }
-                    if let Some(k) = c.training_recordings.iter().find(|k| **k == 0 || **k > c.recordings_per_condition)
-                    {
-                        return Err((
-                            Some(i),
-                            "training_recordings",
-                            format!(
-                                "recording {k} does not exist: valid values are 1..={}",
-                                c.recordings_per_condition
-                            ),
-                        ));
-                    }
-                    if c.rest_seconds < 0.0 {
-                        return Err((Some(i), "rest_seconds", "must be ≥ 0".into()));
-                    }
+            if let Stage::Iterate(it) = stage {
+                if it.iterations == 0 {
+                    return Err((Some(i), "iterations", "must be at least 1".into()));
                 }
+                if it.first.is_empty() {
+                    return Err((Some(i), "first", "list the stages of the first iteration".into()));
+                }
+                if it.first.iter().chain(&it.then).any(|s| matches!(s, Stage::Iterate(_))) {
+                    return Err((Some(i), "first", "iterate stages cannot be nested".into()));
+                }
+            }
+        }
+        let mut trained = false;
+        for f in self.flatten() {
+            let i = f.top;
+            match &f.stage {
+                Stage::Collect(c) => check_collect(i, c, trained)?,
                 Stage::Break(b) => {
                     if !(b.seconds >= 0.0) {
                         return Err((Some(i), "seconds", "must be ≥ 0".into()));
                     }
                 }
+                Stage::Train(_) => trained = true,
+                Stage::Evaluate(_) if !trained => {
+                    return Err((Some(i), "type", "an evaluate stage needs a train stage before it".into()));
+                }
+                Stage::Evaluate(_) => {}
+                Stage::Practice(l) | Stage::FunctionalTask(l) => check_live(i, l, trained)?,
+                Stage::Iterate(_) => unreachable!("flattened"),
             }
         }
         Ok(())
     }
 
-    /// Total planned duration in seconds, without prompts (for "about N minutes" displays).
+    /// Total planned duration in seconds, without prompts or training (for "about N minutes").
     pub fn planned_seconds(&self) -> f64 {
-        self.stages
+        self.flatten()
             .iter()
-            .map(|s| match s {
+            .map(|f| match &f.stage {
                 Stage::Collect(c) => {
                     let n = c.recording_count() as f64;
                     n * c.recording_seconds()
                         + (c.conditions.len() as f64) * (c.recordings_per_condition as f64 - 1.0) * c.rest_seconds
                 }
                 Stage::Break(b) => b.seconds,
+                Stage::Practice(l) | Stage::FunctionalTask(l) => l.seconds,
+                _ => 0.0,
             })
             .sum()
     }
 
     pub fn recording_count(&self) -> usize {
-        self.stages.iter().map(|s| if let Stage::Collect(c) = s { c.recording_count() } else { 0 }).sum()
+        self.flatten().iter().map(|f| if let Stage::Collect(c) = &f.stage { c.recording_count() } else { 0 }).sum()
     }
 }

@@ -138,6 +138,9 @@ pub struct RecordingEntry {
     pub file: String,
     pub condition: Condition,
     pub k: u32,
+    /// Reciprocal-learning iteration (0 outside one).
+    #[serde(default)]
+    pub iteration: u32,
     pub attempt: u32,
     pub training: bool,
     pub outcome: EntryOutcome,

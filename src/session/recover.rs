@@ -6,7 +6,7 @@ use super::fsutil::{rename_no_clobber, sync_dir, write_atomic};
 use super::meta::{EntryOutcome, RecordingEntry, RecoveryInfo, SessionStatus};
 use super::store::{SessionStore, rfc3339};
 use super::writer::{CSV_COLUMNS, append_event};
-use crate::protocol::Condition;
+use crate::protocol::{Condition, RecordingId};
 use anyhow::{Context, Result, bail};
 use std::path::Path;
 
@@ -47,14 +47,15 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         let name = partial.file_name().unwrap().to_string_lossy().trim_end_matches(".partial").to_owned();
         let target = rename_no_clobber(&partial, &recordings.join(&name))?;
         let stem = name.trim_end_matches(".csv");
-        let (slug, k) = stem.rsplit_once('_').unwrap_or((stem, "0"));
+        let (iteration, condition, k) = RecordingId::parse_stem(stem);
         let samples = per_label.iter().sum();
         let started = last_start(dir, stem);
         let started_s = started.as_ref().map(|s| s.t).unwrap_or(0.0);
         let entry = RecordingEntry {
             file: target.strip_prefix(dir).unwrap_or(&target).display().to_string(),
-            condition: Condition::from_slug(slug).unwrap_or(Condition::ArmOnTableMotorOff),
-            k: k.parse().unwrap_or(0),
+            condition: condition.unwrap_or(Condition::ArmOnTableMotorOff),
+            k,
+            iteration,
             attempt: started.as_ref().map(|s| s.attempt).unwrap_or(0),
             training: started.as_ref().is_some_and(|s| s.training),
             outcome: EntryOutcome::Recovered,
@@ -88,13 +89,14 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
             let (_, per_label, last_t) = complete_rows(&std::fs::read(&path)?);
             let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
             let stem = name.split("_attempt").next().unwrap_or(&name).to_owned();
-            let (slug, k) = stem.rsplit_once('_').unwrap_or((&stem, "0"));
+            let (iteration, condition, k) = RecordingId::parse_stem(&stem);
             let samples: u64 = per_label.iter().sum();
             report.samples_kept += samples;
             report.recordings.push(RecordingEntry {
                 file: rel,
-                condition: Condition::from_slug(slug).unwrap_or(Condition::ArmOnTableMotorOff),
-                k: k.parse().unwrap_or(0),
+                condition: condition.unwrap_or(Condition::ArmOnTableMotorOff),
+                k,
+                iteration,
                 attempt: 0,
                 training: false,
                 outcome: EntryOutcome::Recovered,

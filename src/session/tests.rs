@@ -22,7 +22,7 @@ fn row(label: u8, t: u64) -> SampleRow {
     SampleRow { label, task: "relax", t, unix_nanos: 0, motor_position: 0.0, emg: [1.0; 8], ipsilateral: None }
 }
 
-const ID: RecordingId = RecordingId { stage: 0, condition: Condition::ArmOnTableMotorOff, k: 1 };
+const ID: RecordingId = RecordingId { stage: 0, condition: Condition::ArmOnTableMotorOff, k: 1, iteration: 0 };
 
 #[test]
 fn sessions_are_numbered_per_day_and_never_overwritten() {

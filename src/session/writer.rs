@@ -222,6 +222,7 @@ impl SessionWriter {
             file: target.strip_prefix(&self.dir).unwrap_or(&target).display().to_string(),
             condition: rec.id.condition,
             k: rec.id.k,
+            iteration: rec.id.iteration,
             attempt: rec.attempt,
             training: rec.training,
             outcome: EntryOutcome::from(outcome),

@@ -1,6 +1,7 @@
 //! Signal processing. The thesis's preprocessing lives here so every model uses the same one.
 
 pub mod features;
+pub mod filter;
 pub mod window;
 
 /// The lab's 0–1000 EMG scale, clipped and mapped to [−1, 1] (thesis preprocessing for LDA and

@@ -129,7 +129,7 @@ impl Identity {
             // Even mild stroke coactivates (p7_131: open/close similarity 0.33).
             coactivation: sim.coactivation.unwrap_or(if stroke { (0.35 + 0.45 * impairment).min(0.85) } else { 0.05 }),
             spasticity: 0.3 * mas,
-            skill_max: (1.0 - impairment).clamp(0.2, 1.0),
+            skill_max: sim.skill_max.unwrap_or(1.0 - impairment).clamp(0.0, 1.0).max(0.2),
             learning_rate: sim.learning_rate.unwrap_or(0.0005),
             delay_s: sim.reaction_delay_s,
             ramp_s: sim.ramp_s,
@@ -245,7 +245,9 @@ impl SimSubject {
         let mut out = [0.0f32; N];
         for ch in 0..N {
             self.ar[ch] = phi * self.ar[ch] + (1.0 - phi * phi).sqrt() * normal(&mut self.rng);
-            let v = level[ch] * (1.0 + self.id.noise * self.ar[ch]) + 2.0 * normal(&mut self.rng);
+            // Practice makes the patterns more reproducible too.
+            let noise = self.id.noise * (1.0 - 0.5 * self.skill);
+            let v = level[ch] * (1.0 + noise * self.ar[ch]) + 2.0 * normal(&mut self.rng);
             out[ch] = v.clamp(0.0, 1000.0).round() as f32;
         }
         out
@@ -292,7 +294,9 @@ impl SubjectLink for SimSubject {
     fn on_cue(&mut self, intent: Intent, at: Nanos) {
         self.previous = if self.last_t >= self.target.1 { (self.target.0, self.target.2) } else { self.previous };
         let imp = self.id.impairment;
-        let jitter_s = 0.15 + 0.3 * imp;
+        // Practice also makes the response to a cue quicker and steadier.
+        let practised = 1.0 - 0.5 * self.skill;
+        let jitter_s = (0.15 + 0.3 * imp) * practised;
         let jitter = self.rng.random_range(-jitter_s..jitter_s);
         let spread = (0.18 + 0.35 * imp) * (1.0 - 0.5 * self.skill);
         let mut effort = (1.0 + spread * normal(&mut self.rng)).clamp(0.3, 1.6);
@@ -300,7 +304,7 @@ impl SubjectLink for SimSubject {
         if intent != Intent::Relax && self.rng.random_bool((0.25 * imp * (1.0 - self.skill)).clamp(0.0, 1.0)) {
             effort = 0.3;
         }
-        self.target = (intent, at + secs((self.id.delay_s + jitter).max(0.05)), effort);
+        self.target = (intent, at + secs((self.id.delay_s * practised + jitter).max(0.05)), effort);
     }
 
     fn on_condition(&mut self, condition: Condition) {

@@ -1,5 +1,5 @@
 use super::*;
-use crate::protocol::schema::BreakStage;
+use crate::protocol::schema::{BreakStage, EvaluateStage, IterateStage, LiveStage, TrainStage};
 
 const S: Nanos = crate::clock::NANOS_PER_SEC;
 
@@ -16,6 +16,8 @@ fn collect(conditions: Vec<Condition>, recordings: u32, prompt: PromptPolicy, re
         training_recordings: vec![1],
         prompt,
         rest_seconds: rest,
+        control: Control::Operator,
+        feedback: false,
     }
 }
 
@@ -341,4 +343,183 @@ fn the_view_tells_where_the_session_is() {
     assert!((v.remaining_s - 3.0).abs() < 1e-9);
     assert_eq!((v.recordings_done, v.recordings_total), (1, 4));
     assert_eq!(r.available_actions(), vec!["pause", "redo", "skip", "abort", "note"]);
+}
+
+fn train() -> Stage {
+    Stage::Train(TrainStage { name: None, model: Default::default(), data: TrainData::Iteration, review: true })
+}
+
+fn practice(seconds: f64) -> Stage {
+    Stage::Practice(LiveStage {
+        name: None,
+        seconds,
+        cue_order: vec![Intent::Open, Intent::Relax],
+        cue_seconds: 5.0,
+        feedback: true,
+        motor: true,
+        instructions: None,
+    })
+}
+
+/// Two iterations: operator-moved collection, then classifier control with feedback.
+fn reciprocal() -> Protocol {
+    let first = collect(vec![Condition::ArmOnTableMotorOn], 2, PromptPolicy::Never, 0.0);
+    let mut then = collect(vec![Condition::ArmOnTableMotorOn], 2, PromptPolicy::Never, 0.0);
+    then.control = Control::Classifier;
+    then.feedback = true;
+    protocol(vec![Stage::Iterate(IterateStage {
+        name: None,
+        iterations: 2,
+        first: vec![Stage::Collect(first), train(), Stage::Evaluate(EvaluateStage { name: None }), practice(12.0)],
+        then: vec![Stage::Collect(then), train()],
+    })])
+}
+
+/// Runs until the runner waits for a job or the operator.
+fn until_waiting(r: &mut Runner, from: Nanos) -> (Nanos, Vec<Command>) {
+    let mut t = from;
+    let mut out = Vec::new();
+    loop {
+        out.extend(r.step(Event::Tick, t));
+        if matches!(r.phase(), Phase::Job { .. } | Phase::Review { .. } | Phase::Prompt { .. } | Phase::Finished { .. })
+        {
+            return (t, out);
+        }
+        t += S / 100;
+    }
+}
+
+#[test]
+fn iterate_unrolls_into_numbered_iterations_with_their_own_recordings() {
+    let p = reciprocal();
+    let flat = p.flatten();
+    assert_eq!(flat.len(), 6);
+    assert_eq!(flat.iter().map(|f| f.iteration).collect::<Vec<_>>(), [1, 1, 1, 1, 2, 2]);
+    assert_eq!(p.recording_count(), 4);
+    assert!(p.validate().is_ok());
+    let mut r = Runner::new(p);
+    let mut cmds = r.start(0);
+    let (t, more) = until_waiting(&mut r, 0);
+    cmds.extend(more);
+    let starts: Vec<(RecordingId, bool, Control)> = cmds
+        .iter()
+        .filter_map(|c| match c {
+            Command::StartRecording { id, motor_commanded, control, .. } => Some((*id, *motor_commanded, *control)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(starts.len(), 2);
+    assert_eq!(starts[0].0.file_stem(), "it1_arm-on-table_motor-on_1");
+    assert!(starts.iter().all(|(_, motor, control)| *motor && *control == Control::Operator));
+    assert!(cmds.iter().any(|c| matches!(c, Command::Motor(MotorCommand::Open))));
+    assert!(matches!(cmds.last(), Some(Command::Train { iteration: 1, .. })));
+    assert_eq!(r.phase(), &Phase::Job { kind: JobKind::Train });
+    // Nothing moves on while the job runs.
+    assert!(r.step(Event::Tick, t + 60 * S).is_empty());
+    assert!(op(&mut r, OperatorAction::Continue, t + 60 * S).is_empty());
+    let _ = r;
+}
+
+#[test]
+fn training_waits_for_review_then_retrain_back_or_continue() {
+    let mut r = Runner::new(reciprocal());
+    r.start(0);
+    let (t, _) = until_waiting(&mut r, 0);
+    assert!(r.step(Event::JobDone { ok: true }, t).is_empty());
+    assert_eq!(r.phase(), &Phase::Review { ok: true });
+    assert_eq!(r.available_actions(), vec!["continue", "redo", "back", "abort", "note"]);
+    // Redo retrains.
+    let again = op(&mut r, OperatorAction::Redo, t);
+    assert!(matches!(again.as_slice(), [Command::Train { iteration: 1, .. }]));
+    r.step(Event::JobDone { ok: true }, t);
+    // Back records the iteration again, as new recordings.
+    let back = op(&mut r, OperatorAction::Back, t);
+    assert!(back.iter().any(|c| matches!(c, Command::StageStarted { index: 0, kind: "collect", .. })));
+    assert_eq!(r.view(t).recordings_total, 6);
+    let (t, _) = until_waiting(&mut r, t);
+    r.step(Event::JobDone { ok: true }, t);
+    // Continue goes on to the evaluation, which continues by itself.
+    let cmds = op(&mut r, OperatorAction::Continue, t);
+    assert!(matches!(cmds.last(), Some(Command::Evaluate { iteration: 1 })));
+    let cmds = r.step(Event::JobDone { ok: true }, t);
+    assert!(
+        cmds.iter().any(|c| matches!(c, Command::LiveStarted { kind: "practice", feedback: true, motor: true, .. }))
+    );
+    assert!(matches!(r.phase(), Phase::Live { .. }));
+}
+
+#[test]
+fn a_failed_training_cannot_be_continued_past() {
+    let mut r = Runner::new(reciprocal());
+    r.start(0);
+    let (t, _) = until_waiting(&mut r, 0);
+    r.step(Event::JobDone { ok: false }, t);
+    assert_eq!(r.phase(), &Phase::Review { ok: false });
+    assert!(op(&mut r, OperatorAction::Continue, t).is_empty());
+    assert!(op(&mut r, OperatorAction::Skip, t).is_empty());
+    assert_eq!(r.phase(), &Phase::Review { ok: false });
+    assert!(!r.available_actions().contains(&"continue"));
+}
+
+#[test]
+fn practice_cycles_its_cues_then_hands_over_to_classifier_controlled_collection() {
+    let mut r = Runner::new(reciprocal());
+    r.start(0);
+    let (t, _) = until_waiting(&mut r, 0);
+    r.step(Event::JobDone { ok: true }, t);
+    op(&mut r, OperatorAction::Continue, t);
+    let start = r.step(Event::JobDone { ok: true }, t);
+    assert!(start.iter().any(|c| matches!(c, Command::LiveCue { intent: Intent::Open, index: 0 })));
+    let cmds = run(&mut r, t + S / 100, t + 13 * S);
+    let live_cues: Vec<Intent> = cmds
+        .iter()
+        .filter_map(|(_, c)| if let Command::LiveCue { intent, .. } = c { Some(*intent) } else { None })
+        .collect();
+    assert_eq!(live_cues, [Intent::Relax, Intent::Open], "cues at 5 s and 10 s of a 12 s practice");
+    let ended = cmds.iter().position(|(_, c)| *c == Command::LiveEnded).expect("practice ends");
+    assert_eq!(cmds[ended].0, t + 12 * S);
+    let started = cmds
+        .iter()
+        .find_map(|(_, c)| match c {
+            Command::StartRecording { id, motor_commanded, control, feedback, .. } => {
+                Some((*id, *motor_commanded, *control, *feedback))
+            }
+            _ => None,
+        })
+        .expect("iteration 2 starts recording");
+    assert_eq!(started.0.iteration, 2);
+    assert_eq!(started.0.file_stem(), "it2_arm-on-table_motor-on_1");
+    assert!(!started.1, "the protocol does not move the motor under classifier control");
+    assert_eq!((started.2, started.3), (Control::Classifier, true));
+    assert!(!cmds.iter().any(|(t2, c)| *t2 > cmds[ended].0 && matches!(c, Command::Motor(_))));
+}
+
+#[test]
+fn pausing_practice_stops_its_clock() {
+    let mut r = Runner::new(reciprocal());
+    r.start(0);
+    let (t, _) = until_waiting(&mut r, 0);
+    r.step(Event::JobDone { ok: true }, t);
+    op(&mut r, OperatorAction::Continue, t);
+    r.step(Event::JobDone { ok: true }, t);
+    run(&mut r, t, t + 4 * S);
+    op(&mut r, OperatorAction::Pause, t + 4 * S);
+    assert_eq!(r.view(t + 100 * S).live_remaining_s, Some(8.0));
+    op(&mut r, OperatorAction::Resume, t + 100 * S);
+    let cmds = run(&mut r, t + 100 * S, t + 109 * S);
+    let ended = cmds.iter().find(|(_, c)| *c == Command::LiveEnded).map(|(t, _)| *t);
+    assert_eq!(ended, Some(t + 108 * S));
+}
+
+#[test]
+fn classifier_control_needs_a_trained_classifier_first() {
+    let mut c = collect(vec![Condition::ArmOnTableMotorOn], 1, PromptPolicy::Never, 0.0);
+    c.control = Control::Classifier;
+    let err = protocol(vec![Stage::Collect(c)]).validate().unwrap_err();
+    assert_eq!((err.0, err.1), (Some(0), "control"));
+    let err = protocol(vec![practice(10.0)]).validate().unwrap_err();
+    assert_eq!(err.1, "type");
+    let mut c = collect(vec![Condition::ArmOnTableMotorOn], 1, PromptPolicy::Never, 0.0);
+    c.feedback = true;
+    assert_eq!(protocol(vec![Stage::Collect(c)]).validate().unwrap_err().1, "feedback");
 }

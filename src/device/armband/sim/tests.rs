@@ -166,7 +166,8 @@ fn practice_with_feedback_makes_learners_more_separable() {
         s1_gain > 0.1 && s1_gain > 3.0 * s2_gain,
         "open and close drift apart for S1: {s1_gain:.2} vs {s2_gain:.2}"
     );
-    assert!(s1_skill < 1.0 - (66.0 - 27.0) / 66.0 + 1e-9, "bounded by the impairment");
+    assert!(s1_skill <= 0.9 + 1e-9, "bounded by the profile's skill_max");
+    assert!(s2_skill < 1.0 - (66.0 - 26.0) / 66.0 + 1e-9, "unset, bounded by the impairment");
 }
 
 #[test]

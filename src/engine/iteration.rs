@@ -1,0 +1,193 @@
+//! The engine's background work between recordings: training a classifier on the session's
+//! recordings and evaluating it on the held-out ones. Both read only finished CSVs, so they can run
+//! on a job thread while the armband keeps streaming.
+
+use crate::intent::Intent;
+use crate::intent::input::Rows;
+use crate::intent::live::filtered_predictions;
+use crate::intent::metrics::{Confusion, Metrics, fisher_ratio, weight_variance};
+use crate::intent::model::{CLASSES, IntentModel, ModelConfig, Provenance};
+use crate::jobs::Progress;
+use crate::protocol::TrainData;
+use crate::session::{EntryOutcome, Recording, RecordingEntry};
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// What the operator sees before going on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingReview {
+    pub iteration: u32,
+    pub model: String,
+    pub train_samples: u64,
+    pub test_samples: u64,
+    /// Per-timestep accuracy after the live median filter.
+    pub train_accuracy: f64,
+    pub test_accuracy: Option<f64>,
+    /// On the held-out recordings (the training ones when there are none).
+    pub confusion: Confusion,
+    pub per_class: Vec<Option<f64>>,
+}
+
+pub struct Trained {
+    pub model: Box<dyn IntentModel>,
+    pub review: TrainingReview,
+    pub provenance: Provenance,
+}
+
+/// Which finished recordings belong to an iteration's training or held-out set.
+pub fn select(entries: &[RecordingEntry], iteration: u32, data: TrainData, training: bool) -> Vec<RecordingEntry> {
+    entries
+        .iter()
+        .filter(|e| matches!(e.outcome, EntryOutcome::Completed | EntryOutcome::Recovered))
+        .filter(|e| e.training == training)
+        .filter(|e| iteration == 0 || data == TrainData::Session || e.iteration == iteration)
+        .filter(|e| data != TrainData::Session || e.iteration <= iteration || iteration == 0)
+        .cloned()
+        .collect()
+}
+
+fn rows_of(dir: &Path, entries: &[RecordingEntry], model: &ModelConfig) -> Result<(Rows, f64)> {
+    let mut rows = Rows::default();
+    let mut rate = 0.0;
+    for e in entries {
+        let path = dir.join(&e.file);
+        let rec = Recording::read(&path)?;
+        rate = rec.rate_hz;
+        rows.extend(Rows::from_recording(&rec, model.input()).with_context(|| path.display().to_string())?);
+    }
+    Ok((rows, rate))
+}
+
+pub struct TrainRequest {
+    pub dir: PathBuf,
+    pub entries: Vec<RecordingEntry>,
+    pub config: ModelConfig,
+    pub data: TrainData,
+    pub iteration: u32,
+    pub seed: u64,
+}
+
+pub fn train(req: TrainRequest, progress: &Progress<Trained>) -> Result<Trained> {
+    let train_set = select(&req.entries, req.iteration, req.data, true);
+    let test_set = select(&req.entries, req.iteration, TrainData::Iteration, false);
+    if train_set.is_empty() {
+        bail!("no finished training recordings in iteration {}: record them first (back)", req.iteration);
+    }
+    progress.report(0.05, format!("reading {} training recordings", train_set.len()));
+    let (train_rows, _) = rows_of(&req.dir, &train_set, &req.config)?;
+    for intent in Intent::ALL {
+        if !train_rows.y.contains(&(intent.label() as usize)) {
+            bail!("the training recordings hold no `{intent}` samples");
+        }
+    }
+    progress.report(0.3, format!("fitting {} samples", crate::intent::model::group(train_rows.len() as u64)));
+    let model = req.config.fit(&train_rows)?;
+    progress.report(0.6, "scoring the training recordings");
+    let train_pred = filtered_predictions(model.boxed_clone().as_mut(), &train_rows);
+    let train_accuracy = crate::intent::metrics::accuracy(&train_pred, &train_rows.labels_u8());
+    progress.report(0.75, format!("scoring {} held-out recordings", test_set.len()));
+    let (test_rows, _) = rows_of(&req.dir, &test_set, &req.config)?;
+    let (confusion, test_accuracy) = if test_rows.is_empty() {
+        (Confusion::new(&train_pred, &train_rows.labels_u8(), CLASSES), None)
+    } else {
+        let pred = filtered_predictions(model.boxed_clone().as_mut(), &test_rows);
+        let c = Confusion::new(&pred, &test_rows.labels_u8(), CLASSES);
+        let acc = c.accuracy();
+        (c, Some(acc))
+    };
+    let review = TrainingReview {
+        iteration: req.iteration,
+        model: model.describe(),
+        train_samples: train_rows.len() as u64,
+        test_samples: test_rows.len() as u64,
+        train_accuracy,
+        test_accuracy,
+        per_class: confusion.per_class_accuracy(),
+        confusion,
+    };
+    let provenance = Provenance {
+        recordings: train_set.iter().map(|e| e.file.clone()).collect(),
+        samples: train_rows.len() as u64,
+        iteration: Some(req.iteration),
+        seed: Some(req.seed),
+        software: crate::session::Software::current().version,
+        train_accuracy: Some(train_accuracy),
+        test_accuracy,
+    };
+    progress.report(1.0, "trained");
+    Ok(Trained { model, review, provenance })
+}
+
+/// Separability of the intents in an iteration's training data (thesis: the open-intent weight
+/// variance rose for every subject).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Separability {
+    /// Intent × feature weights of the linear model.
+    pub weights: Option<Vec<Vec<f64>>>,
+    pub open_weight_variance: Option<f64>,
+    pub fisher_ratio: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IterationMetrics {
+    pub iteration: u32,
+    pub model: String,
+    pub test_recordings: Vec<String>,
+    pub rate_hz: f64,
+    pub metrics: Metrics,
+    /// Per-timestep accuracy of each held-out recording.
+    pub per_recording: Vec<(String, f64)>,
+    pub separability: Separability,
+}
+
+pub fn evaluate(
+    dir: &Path,
+    entries: &[RecordingEntry],
+    model: &dyn IntentModel,
+    iteration: u32,
+    progress: &Progress<IterationMetrics>,
+) -> Result<IterationMetrics> {
+    let config = model.config();
+    let test_set = select(entries, iteration, TrainData::Iteration, false);
+    let train_set = select(entries, iteration, TrainData::Iteration, true);
+    if test_set.is_empty() {
+        bail!("no finished held-out recordings in iteration {iteration} to evaluate on");
+    }
+    let mut all_pred = Vec::new();
+    let mut all_truth = Vec::new();
+    let mut per_recording = Vec::new();
+    let mut rate = 0.0;
+    for (i, e) in test_set.iter().enumerate() {
+        progress.report(i as f64 / (test_set.len() + 1) as f64, format!("evaluating {}", e.file));
+        let (rows, r) = rows_of(dir, std::slice::from_ref(e), &config)?;
+        rate = r;
+        // Each recording starts with fresh filters, as live.
+        let pred = filtered_predictions(model.boxed_clone().as_mut(), &rows);
+        let truth = rows.labels_u8();
+        per_recording.push((e.file.clone(), crate::intent::metrics::accuracy(&pred, &truth)));
+        all_pred.extend(pred);
+        all_truth.extend(truth);
+    }
+    progress.report(0.9, "separability");
+    let (train_rows, _) = rows_of(dir, &train_set, &config)?;
+    let weights = model.weights();
+    let separability = Separability {
+        open_weight_variance: weights.as_ref().map(|w| weight_variance(&w[Intent::Open.label() as usize])),
+        weights,
+        fisher_ratio: if train_rows.is_empty() {
+            0.0
+        } else {
+            fisher_ratio(&train_rows.x, &train_rows.labels_u8(), CLASSES)
+        },
+    };
+    Ok(IterationMetrics {
+        iteration,
+        model: model.describe(),
+        test_recordings: test_set.iter().map(|e| e.file.clone()).collect(),
+        rate_hz: rate,
+        metrics: Metrics::compute(&all_pred, &all_truth, rate),
+        per_recording,
+        separability,
+    })
+}

@@ -1,0 +1,147 @@
+//! What a model sees of one time step. Training (from recordings) and the live pipeline (from the
+//! armband) both build their rows here, so a model never meets an input it was not trained on.
+
+use crate::device::armband::{CHANNELS, Ipsilateral};
+use crate::session::Recording;
+use crate::signal::clip_scale;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum InputSpec {
+    /// The 8 EMG channels of one time step, clipped to [0, 1000] and scaled to [−1, 1] (thesis).
+    #[default]
+    Emg,
+    /// EMG plus the ipsilateral suite (SemiEMG): finger pressure ×2, IMU roll, its derivative
+    /// (per second), shoulder tension.
+    Multimodal,
+}
+
+impl InputSpec {
+    pub fn width(self) -> usize {
+        match self {
+            InputSpec::Emg => CHANNELS,
+            InputSpec::Multimodal => CHANNELS + 5,
+        }
+    }
+
+    /// Feature names, in row order (for reports and weight tables).
+    pub fn names(self) -> Vec<String> {
+        let mut names: Vec<String> = (0..CHANNELS).map(|i| format!("e{}", i + 1)).collect();
+        if self == InputSpec::Multimodal {
+            names.extend(["pressure0", "pressure1", "imu_roll", "imu_roll_rate", "shoulder_tension"].map(String::from));
+        }
+        names
+    }
+
+    /// The EMG features' positions in a row (the multimodal rows start with them too).
+    pub fn emg_features(self) -> std::ops::Range<usize> {
+        0..CHANNELS
+    }
+}
+
+/// Builds rows one time step at a time; keeps the previous roll for its derivative.
+#[derive(Debug, Clone)]
+pub struct InputBuilder {
+    spec: InputSpec,
+    last_roll: Option<(f64, f64)>,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum InputError {
+    #[error("the model needs the ipsilateral sensors (multimodal input), but the recording or armband has none")]
+    NoIpsilateral,
+}
+
+impl InputBuilder {
+    pub fn new(spec: InputSpec) -> Self {
+        InputBuilder { spec, last_roll: None }
+    }
+
+    pub fn spec(&self) -> InputSpec {
+        self.spec
+    }
+
+    /// The row for a sample taken at `t_s` seconds.
+    pub fn row(
+        &mut self,
+        t_s: f64,
+        emg: &[f32; CHANNELS],
+        ipsilateral: Option<&Ipsilateral>,
+    ) -> Result<Vec<f64>, InputError> {
+        let mut row = Vec::with_capacity(self.spec.width());
+        row.extend(emg.iter().map(|v| clip_scale(*v) as f64));
+        if self.spec == InputSpec::Multimodal {
+            let s = ipsilateral.ok_or(InputError::NoIpsilateral)?;
+            let roll = s.imu_roll as f64;
+            let rate = match self.last_roll {
+                Some((t0, r0)) if t_s > t0 => (roll - r0) / (t_s - t0),
+                _ => 0.0,
+            };
+            self.last_roll = Some((t_s, roll));
+            row.extend([s.pressure[0] as f64, s.pressure[1] as f64, roll, rate, s.shoulder_tension as f64]);
+        }
+        Ok(row)
+    }
+}
+
+/// Labelled rows of a whole recording.
+#[derive(Debug, Clone, Default)]
+pub struct Rows {
+    pub x: Vec<Vec<f64>>,
+    pub y: Vec<usize>,
+}
+
+impl Rows {
+    pub fn from_recording(rec: &Recording, spec: InputSpec) -> Result<Rows, InputError> {
+        let mut b = InputBuilder::new(spec);
+        let mut rows = Rows::default();
+        for s in &rec.samples {
+            rows.x.push(b.row(s.t, &s.emg, s.ipsilateral.as_ref())?);
+            rows.y.push(s.gt as usize);
+        }
+        Ok(rows)
+    }
+
+    pub fn extend(&mut self, other: Rows) {
+        self.x.extend(other.x);
+        self.y.extend(other.y);
+    }
+
+    pub fn len(&self) -> usize {
+        self.y.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.y.is_empty()
+    }
+
+    pub fn labels_u8(&self) -> Vec<u8> {
+        self.y.iter().map(|l| *l as u8).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn emg_rows_use_the_thesis_scaling() {
+        let mut b = InputBuilder::new(InputSpec::Emg);
+        let row = b.row(0.0, &[0.0, 250.0, 500.0, 750.0, 1000.0, 1500.0, -3.0, 500.0], None).unwrap();
+        assert_eq!(row, vec![-1.0, -0.5, 0.0, 0.5, 1.0, 1.0, -1.0, 0.0]);
+    }
+
+    #[test]
+    fn multimodal_rows_add_the_roll_rate_and_need_the_sensors() {
+        let mut b = InputBuilder::new(InputSpec::Multimodal);
+        let s = |roll| Ipsilateral { pressure: [1.0, 2.0], imu_roll: roll, shoulder_tension: 7.0 };
+        let first = b.row(0.0, &[500.0; 8], Some(&s(10.0))).unwrap();
+        let second = b.row(0.5, &[500.0; 8], Some(&s(12.0))).unwrap();
+        assert_eq!(first.len(), InputSpec::Multimodal.width());
+        assert_eq!(&first[8..], &[1.0, 2.0, 10.0, 0.0, 7.0]);
+        assert_eq!(second[11], 4.0, "2 degrees in 0.5 s");
+        assert_eq!(b.row(1.0, &[0.0; 8], None), Err(InputError::NoIpsilateral));
+        assert_eq!(InputSpec::Multimodal.names().len(), InputSpec::Multimodal.width());
+    }
+}

@@ -1,0 +1,10 @@
+//! Session reports: the figures and the markdown summary written into a session's `reports/` folder.
+//!
+//! Figures are standalone SVG documents built as plain strings by [`svg`], so a report opens in any browser
+//! and diffs as text, with no plotting crate and no renderer in the build. Each figure function is pure: plain data
+//! in, one complete document out; the caller decides the file name and writes it.
+
+pub mod summary;
+pub mod svg;
+
+pub use summary::{ReportOptions, write_session_report, write_session_report_with};

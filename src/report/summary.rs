@@ -1,0 +1,300 @@
+//! A session's `reports/`: `summary.md` and the SVG figures, rebuilt from what the session folder
+//! holds (metrics JSON written after each evaluation, the models, the recordings). The engine
+//! calls it after every evaluation and at the end; `orthotact sessions report PATH` calls it again.
+
+use super::svg::{self, Figure, ScatterGroup, Series};
+use crate::engine::iteration::{IterationMetrics, TrainingReview};
+use crate::intent::Intent;
+use crate::intent::input::{InputSpec, Rows};
+use crate::intent::tsne::Tsne;
+use crate::session::{EntryOutcome, Recording, SessionStore, fsutil};
+use anyhow::{Context, Result};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone)]
+pub struct ReportOptions {
+    /// Samples per intent in each t-SNE figure (0 = no t-SNE figure).
+    pub tsne_per_intent: usize,
+    pub seed: u64,
+}
+
+impl Default for ReportOptions {
+    fn default() -> Self {
+        ReportOptions { tsne_per_intent: 1000, seed: 0 }
+    }
+}
+
+/// The thesis's reciprocal-learning accuracies, iteration 1 → 2 (METHODS.md).
+pub fn paper_reciprocal(subject: &str) -> Option<(f64, f64)> {
+    match subject {
+        "S1" => Some((0.61, 0.88)),
+        "S2" => Some((0.69, 0.71)),
+        "S3" => Some((0.70, 0.68)),
+        "S4" => Some((0.86, 0.94)),
+        "S5" => Some((0.82, 0.80)),
+        _ => None,
+    }
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: unexpected content", path.display()))
+}
+
+/// `reports/<prefix><n>.json`, sorted by n.
+fn numbered<T: serde::de::DeserializeOwned>(reports: &Path, prefix: &str) -> Result<Vec<(u32, T)>> {
+    let mut out = Vec::new();
+    let Ok(rd) = std::fs::read_dir(reports) else { return Ok(out) };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if let Some(n) = name.strip_prefix(prefix).and_then(|r| r.strip_suffix(".json")).and_then(|n| n.parse().ok()) {
+            out.push((n, read_json(&e.path())?));
+        }
+    }
+    out.sort_by_key(|(n, _)| *n);
+    Ok(out)
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    fsutil::write_atomic(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
+}
+
+fn pct(v: Option<f64>) -> String {
+    v.map(|v| format!("{:.1} %", v * 100.0)).unwrap_or_else(|| "—".into())
+}
+
+/// Writes `reports/summary.md` and the figures; returns the files written.
+pub fn write_session_report(dir: &Path) -> Result<Vec<PathBuf>> {
+    write_session_report_with(dir, &ReportOptions::default())
+}
+
+pub fn write_session_report_with(dir: &Path, opts: &ReportOptions) -> Result<Vec<PathBuf>> {
+    let info = SessionStore::load(dir)?;
+    let meta = &info.meta;
+    let reports = dir.join("reports");
+    if !reports.exists() {
+        fsutil::create_private_dir(&reports)?;
+    }
+    let evaluations: Vec<(u32, IterationMetrics)> = numbered(&reports, "iteration-")?;
+    let trainings: Vec<(u32, TrainingReview)> = numbered(&reports, "training-iteration-")?;
+    let mut files = Vec::new();
+    let mut md = String::new();
+    writeln!(md, "# Session {}\n", meta.id)?;
+    writeln!(md, "| | |\n|---|---|")?;
+    writeln!(md, "| subject | {} |", meta.subject)?;
+    writeln!(md, "| protocol | {} |", meta.protocol_name)?;
+    writeln!(md, "| devices | {} |", meta.devices_name)?;
+    writeln!(md, "| status | {} |", info.status_name())?;
+    writeln!(md, "| visit (day) | {} |", meta.day)?;
+    writeln!(md, "| seed | {} |", meta.seed)?;
+    let done = meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed).count();
+    writeln!(md, "| recordings completed | {done} |")?;
+    writeln!(md, "| software | {} {} |\n", meta.software.name, meta.software.version)?;
+
+    if !trainings.is_empty() {
+        writeln!(md, "## Training\n")?;
+        writeln!(md, "| iteration | model | train samples | train accuracy | test accuracy |")?;
+        writeln!(md, "|---|---|---|---|---|")?;
+        for (n, t) in &trainings {
+            writeln!(
+                md,
+                "| {n} | {} | {} | {} | {} |",
+                t.model,
+                t.train_samples,
+                pct(Some(t.train_accuracy)),
+                pct(t.test_accuracy)
+            )?;
+        }
+        writeln!(md)?;
+    }
+    if !evaluations.is_empty() {
+        writeln!(md, "## Evaluation on the held-out recordings\n")?;
+        writeln!(md, "Predictions pass the live median filter of 20; motor commands are the 5 Hz decisions.\n")?;
+        writeln!(
+            md,
+            "| iteration | per-timestep | motor-command | transition (±0.5 s) | CA | AER | INS | relax / open / close | open-weight variance | Fisher ratio |"
+        )?;
+        writeln!(md, "|---|---|---|---|---|---|---|---|---|---|")?;
+        for (n, e) in &evaluations {
+            let m = &e.metrics;
+            let per_class: Vec<String> = m
+                .confusion
+                .per_class_accuracy()
+                .iter()
+                .map(|v| v.map(|v| format!("{:.2}", v)).unwrap_or("—".into()))
+                .collect();
+            writeln!(
+                md,
+                "| {n} | {} | {} | {} | {} | {} | {:.3} | {} | {} | {:.3} |",
+                pct(Some(m.accuracy)),
+                pct(Some(m.motor_command_accuracy)),
+                pct(m.transition_accuracy),
+                pct(Some(m.ca)),
+                pct(m.aer),
+                m.ins,
+                per_class.join(" / "),
+                e.separability.open_weight_variance.map(|v| format!("{v:.4}")).unwrap_or("—".into()),
+                e.separability.fisher_ratio,
+            )?;
+        }
+        writeln!(md)?;
+        if let Some((p1, p2)) = paper_reciprocal(&meta.subject) {
+            writeln!(
+                md,
+                "Thesis, stroke subject {}: iteration 1 → 2 accuracy {:.2} → {:.2}. This session: {}.\n",
+                meta.subject,
+                p1,
+                p2,
+                evaluations
+                    .iter()
+                    .map(|(n, e)| format!("iteration {n} {:.2}", e.metrics.accuracy))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )?;
+        }
+        // Accuracy per iteration.
+        let series = vec![
+            Series::new("per-timestep", evaluations.iter().map(|(n, e)| (*n as f64, e.metrics.accuracy)).collect()),
+            Series::new(
+                "motor-command",
+                evaluations.iter().map(|(n, e)| (*n as f64, e.metrics.motor_command_accuracy)).collect(),
+            ),
+        ];
+        let path = reports.join("accuracy.svg");
+        write(
+            &path,
+            &svg::line_chart(
+                &Figure::new(format!("{}: test accuracy per iteration", meta.subject)),
+                "iteration",
+                "accuracy",
+                &series,
+                Some((0.0, 1.0)),
+            ),
+        )?;
+        files.push(path);
+        // LDA weights per electrode and intent.
+        let names: Vec<String> = Intent::ALL.iter().map(|i| i.name().to_owned()).collect();
+        let heat: Vec<String> = evaluations
+            .iter()
+            .filter_map(|(n, e)| {
+                let w = e.separability.weights.as_ref()?;
+                let cols = InputSpec::Emg.names();
+                let values: Vec<Vec<f64>> = w.iter().map(|r| r.iter().take(cols.len()).copied().collect()).collect();
+                Some(svg::heat_map(&Figure::new(format!("iteration {n}")).with_size(480, 260), &names, &cols, &values))
+            })
+            .collect();
+        if !heat.is_empty() {
+            let path = reports.join("lda-weights.svg");
+            write(&path, &svg::panels("LDA weights per electrode and intent", &heat, heat.len().min(3)))?;
+            files.push(path);
+        }
+        let confusions: Vec<String> = evaluations
+            .iter()
+            .map(|(n, e)| {
+                svg::confusion_matrix(
+                    &Figure::new(format!("iteration {n}")).with_size(360, 300),
+                    &names,
+                    &e.metrics.confusion.counts,
+                )
+            })
+            .collect();
+        let path = reports.join("confusion.svg");
+        write(&path, &svg::panels("Confusion on the held-out recordings", &confusions, confusions.len().min(3)))?;
+        files.push(path);
+        writeln!(md, "## Figures\n")?;
+        writeln!(md, "- [accuracy per iteration](accuracy.svg)")?;
+        writeln!(md, "- [LDA weights per electrode and intent](lda-weights.svg)")?;
+        writeln!(md, "- [confusion matrices](confusion.svg)")?;
+    } else {
+        writeln!(md, "## Figures\n")?;
+    }
+
+    // t-SNE of the training data of the first and the last iteration.
+    if opts.tsne_per_intent > 0 {
+        let mut its: Vec<u32> = meta.recordings.iter().filter(|r| r.training).map(|r| r.iteration).collect();
+        its.sort_unstable();
+        its.dedup();
+        let picks: Vec<u32> = match (its.first(), its.last()) {
+            (Some(a), Some(b)) if a != b => vec![*a, *b],
+            (Some(a), _) => vec![*a],
+            _ => vec![],
+        };
+        let mut panels = Vec::new();
+        for it in &picks {
+            let rows = training_rows(dir, meta, *it)?;
+            if let Some(fig) = tsne_figure(&rows, *it, opts)? {
+                panels.push(fig);
+            }
+        }
+        if !panels.is_empty() {
+            let path = reports.join("tsne.svg");
+            let title = if panels.len() == 2 { "t-SNE of the EMG, before and after" } else { "t-SNE of the EMG" };
+            write(&path, &svg::panels(title, &panels, 2))?;
+            files.push(path);
+            writeln!(md, "- [t-SNE before/after](tsne.svg)")?;
+        }
+    }
+    // EMG with cue shading: the last completed recording.
+    if let Some(entry) = meta.recordings.iter().rev().find(|r| r.outcome == EntryOutcome::Completed) {
+        let rec = Recording::read(&dir.join(&entry.file))?;
+        let channels: Vec<Vec<f32>> =
+            (0..crate::device::armband::CHANNELS).map(|c| rec.samples.iter().map(|s| s.emg[c]).collect()).collect();
+        let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
+        let names: Vec<String> = InputSpec::Emg.names();
+        let path = reports.join("emg.svg");
+        write(
+            &path,
+            &svg::signal_traces(
+                &Figure::new(format!("EMG of {}", entry.file)).with_size(900, 520),
+                rec.rate_hz,
+                &channels,
+                &labels,
+                &names,
+            ),
+        )?;
+        files.push(path);
+        writeln!(md, "- [EMG with cue shading ({})](emg.svg)", entry.file)?;
+    }
+    let path = reports.join("summary.md");
+    write(&path, &md)?;
+    files.push(path);
+    Ok(files)
+}
+
+fn training_rows(dir: &Path, meta: &crate::session::SessionMeta, iteration: u32) -> Result<Rows> {
+    let mut rows = Rows::default();
+    for e in meta.recordings.iter().filter(|r| {
+        r.training && r.iteration == iteration && matches!(r.outcome, EntryOutcome::Completed | EntryOutcome::Recovered)
+    }) {
+        let rec = Recording::read(&dir.join(&e.file))?;
+        rows.extend(Rows::from_recording(&rec, InputSpec::Emg)?);
+    }
+    Ok(rows)
+}
+
+fn tsne_figure(rows: &Rows, iteration: u32, opts: &ReportOptions) -> Result<Option<String>> {
+    let mut x = Vec::new();
+    let mut groups: Vec<Vec<usize>> = vec![Vec::new(); 3];
+    for intent in Intent::ALL {
+        let idx: Vec<usize> = (0..rows.len()).filter(|i| rows.y[*i] == intent.label() as usize).collect();
+        // Evenly spaced, so the figure covers the whole recording rather than its start.
+        let step = (idx.len() / opts.tsne_per_intent.max(1)).max(1);
+        for i in idx.into_iter().step_by(step).take(opts.tsne_per_intent) {
+            groups[intent.label() as usize].push(x.len());
+            x.push(rows.x[i].clone());
+        }
+    }
+    if x.len() < 10 {
+        return Ok(None);
+    }
+    let perplexity = 30f64.min((x.len() as f64 - 1.0) / 3.0 - 1.0).max(2.0);
+    let tsne = Tsne { perplexity, seed: opts.seed, ..Tsne::default() };
+    let y = tsne.embed(&x).map_err(|e| anyhow::anyhow!("t-SNE: {e}"))?;
+    let groups: Vec<ScatterGroup> = Intent::ALL
+        .iter()
+        .map(|intent| ScatterGroup::new(intent.name(), groups[intent.label() as usize].iter().map(|i| y[*i]).collect()))
+        .collect();
+    let title = if iteration == 0 { "session".to_owned() } else { format!("iteration {iteration}") };
+    Ok(Some(svg::scatter(&Figure::new(title).with_size(480, 400), &groups)))
+}

@@ -1,0 +1,448 @@
+//! Exports of a session for other tools: the lab's MyHand CSVs, LibEMG's offline folder layout,
+//! XDF (LSL's file format) and JSON lines.
+//!
+//! Only the completed recordings listed in `session.json` are exported, in session order. Every
+//! format reads the same [`Source`]: the recordings as samples on the session clock, the events,
+//! and the metadata, anonymized once here so no writer can leak what it was not given.
+
+mod jsonl;
+mod libemg;
+mod myhand;
+mod xdf;
+
+use super::fsutil::{create_private_dir_all, create_private_file};
+use super::meta::{EntryOutcome, RecordingEntry};
+use super::recording::{RecordedSample, Recording};
+use super::store::{SessionInfo, SessionStore};
+use crate::clock::NANOS_PER_SEC;
+use anyhow::{Context, Result, bail};
+use serde_json::Value;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExportFormat {
+    /// The lab's CSV layout (its 2022 multimodal files), one file per recording
+    Myhand,
+    /// LibEMG's offline layout: `C_<class>_R_<rep>_emg.csv` per cue segment + collection_details.json
+    Libemg,
+    /// XDF 1.0 with an EMG and a Markers stream
+    Xdf,
+    /// One JSON object per sample, the session metadata first
+    Jsonl,
+}
+
+#[derive(Debug, Clone)]
+pub struct ExportOptions {
+    pub format: ExportFormat,
+    pub out: PathBuf,
+    /// Pseudonymize the subject; drop the operator, wall-clock times and notes.
+    pub anonymize: bool,
+    /// Write into a folder that already holds files.
+    pub force: bool,
+}
+
+/// One file written, with a one-line description for the operator.
+#[derive(Debug, Clone)]
+pub struct ExportedFile {
+    pub path: PathBuf,
+    pub summary: String,
+}
+
+/// What an export wrote, and files that were in the folder before (with `--force`).
+#[derive(Debug, Clone)]
+pub struct ExportReport {
+    pub files: Vec<ExportedFile>,
+    pub foreign: Vec<PathBuf>,
+}
+
+pub fn export_session(session_dir: &Path, opts: &ExportOptions) -> Result<ExportReport> {
+    let info = SessionStore::load(session_dir)?;
+    if info.crashed {
+        bail!(
+            "{} was interrupted and not recovered: run `orthotact sessions recover {}` first",
+            session_dir.display(),
+            session_dir.display()
+        );
+    }
+    let src = Source::load(info, opts.anonymize)?;
+    if src.recordings.is_empty() {
+        bail!("{} has no completed recordings to export", session_dir.display());
+    }
+    let out = OutDir::prepare(&opts.out, opts.force)?;
+    let files = match opts.format {
+        ExportFormat::Myhand => myhand::write(&src, &out)?,
+        ExportFormat::Libemg => libemg::write(&src, &out)?,
+        ExportFormat::Xdf => xdf::write(&src, &out)?,
+        ExportFormat::Jsonl => jsonl::write(&src, &out)?,
+    };
+    let written: Vec<&Path> = files.iter().map(|f| f.path.as_path()).collect();
+    let foreign = out.before.into_iter().filter(|p| !written.contains(&p.as_path())).collect();
+    Ok(ExportReport { files, foreign })
+}
+
+/// A stable pseudonym for a subject id: `anon-` and 8 hex digits of its FNV-1a hash.
+///
+/// Stable across runs and machines (unlike std's hasher), so two exports of one subject agree.
+/// Subject ids are already pseudonyms; this one unlinks an export from the lab's key list, but
+/// anyone holding that short list can hash it: it is not a cryptographic protection.
+pub fn pseudonym(subject: &str) -> String {
+    format!("anon-{}", short_hash(subject))
+}
+
+fn short_hash(text: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{:08x}", (h ^ (h >> 32)) as u32)
+}
+
+/// A completed recording, its samples on the session clock.
+pub(crate) struct SourceRecording {
+    pub entry: RecordingEntry,
+    /// `recordings/<stem>.csv` without folder and extension.
+    pub stem: String,
+    pub samples: Vec<RecordedSample>,
+    /// Session time of the first sample, in microseconds.
+    pub first_us: i64,
+    pub rate_hz: f64,
+    pub has_sensors: bool,
+    /// Each sample's `current_time` as unix nanoseconds (empty when anonymized).
+    pub unix_ns: Vec<Option<i128>>,
+    /// The lab's condition code, for recordings imported from its files.
+    pub code: Option<String>,
+}
+
+impl SourceRecording {
+    /// Session time of sample `i` in microseconds (whole microseconds, so sums of decimal
+    /// seconds do not turn 0.01 into 0.009999).
+    pub fn t_us(&self, i: usize) -> i64 {
+        self.first_us + (self.samples[i].t * 1e6).round() as i64
+    }
+
+    pub fn t_secs(&self, i: usize) -> f64 {
+        self.t_us(i) as f64 / 1e6
+    }
+
+    /// Seconds since the recording started (the lab's `time_elapsed`).
+    pub fn elapsed_secs(&self, i: usize) -> f64 {
+        (self.t_us(i) - (self.entry.started_s * 1e6).round() as i64) as f64 / 1e6
+    }
+
+    /// Contiguous runs of one label: `(label, first index, end index)`.
+    pub fn segments(&self) -> Vec<(u8, usize, usize)> {
+        let mut out: Vec<(u8, usize, usize)> = Vec::new();
+        for (i, s) in self.samples.iter().enumerate() {
+            match out.last_mut() {
+                Some((label, _, end)) if *label == s.gt => *end = i + 1,
+                _ => out.push((s.gt, i, i + 1)),
+            }
+        }
+        out
+    }
+}
+
+/// Everything a format writer may use. With `anonymize`, identifying fields are already gone.
+pub(crate) struct Source {
+    /// `<subject>/<date>_<n>`, or `anon-…/s-…` when anonymized.
+    pub id: String,
+    pub subject: String,
+    /// Unix time of session time 0 (absent when anonymized or unknown).
+    pub unix_start_ns: Option<i128>,
+    /// RFC 3339 start (absent when anonymized).
+    pub started_at: Option<String>,
+    pub protocol_name: String,
+    pub recordings: Vec<SourceRecording>,
+    /// Events of the session; anonymized, only the protocol's own, without unix stamps.
+    pub events: Vec<Value>,
+    /// `session.json` as JSON, anonymized when asked.
+    pub meta: Value,
+}
+
+impl Source {
+    fn load(info: SessionInfo, anonymize: bool) -> Result<Source> {
+        let dir = &info.dir;
+        let events = read_events(dir)?;
+        let codes: Vec<(String, String)> = events
+            .iter()
+            .filter(|e| e["event"] == "recording-imported")
+            .filter_map(|e| Some((e["recording"].as_str()?.to_owned(), e["code"].as_str()?.to_owned())))
+            .collect();
+        let mut recordings = Vec::new();
+        for entry in info.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed) {
+            let path = dir.join(&entry.file);
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+            let rec = Recording::parse(&text).with_context(|| path.display().to_string())?;
+            let stem = Path::new(&entry.file).file_stem().unwrap_or_default().to_string_lossy().into_owned();
+            let first_elapsed = first_time_elapsed(&text).unwrap_or(0.0);
+            let unix_ns = if anonymize { Vec::new() } else { super::import::kept_lab_times(&text, &rec) };
+            recordings.push(SourceRecording {
+                code: codes.iter().find(|(s, _)| *s == stem).map(|(_, c)| c.clone()),
+                stem,
+                first_us: ((entry.started_s + first_elapsed) * 1e6).round() as i64,
+                rate_hz: rec.rate_hz,
+                has_sensors: rec.samples.first().is_some_and(|s| s.ipsilateral.is_some()),
+                unix_ns,
+                samples: rec.samples,
+                entry: entry.clone(),
+            });
+        }
+        let unix_start_ns = events.iter().find_map(|e| {
+            let unix = e["unix_ns"].as_i64()? as i128;
+            let t = e["t"].as_f64()?;
+            Some(unix - (t * NANOS_PER_SEC as f64).round() as i128)
+        });
+        let mut meta = serde_json::to_value(&info.meta)?;
+        let m = &info.meta;
+        if !anonymize {
+            return Ok(Source {
+                id: m.id.clone(),
+                subject: m.subject.clone(),
+                unix_start_ns,
+                started_at: Some(m.started_at.clone()),
+                protocol_name: m.protocol_name.clone(),
+                recordings,
+                events,
+                meta,
+            });
+        }
+        let subject = pseudonym(&m.subject);
+        let id = format!("{subject}/s-{}", short_hash(&m.id));
+        let duration_s = events.iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
+        let obj = meta.as_object_mut().context("session.json is not an object")?;
+        obj.insert("id".into(), id.clone().into());
+        obj.insert("subject".into(), subject.clone().into());
+        for key in ["operator", "started_at", "ended_at"] {
+            obj.remove(key);
+        }
+        obj.insert("duration_s".into(), duration_s.into());
+        if let Some(rec) = obj.get_mut("recovery").and_then(Value::as_object_mut) {
+            rec.remove("recovered_at");
+        }
+        // A replay profile's path may name a person's home folder; an armband's address ties the
+        // export to one lab's device.
+        if let Some(a) = obj.get_mut("devices").and_then(|d| d.get_mut("armband")).and_then(Value::as_object_mut) {
+            a.insert("file".into(), Value::Null);
+            a.insert("address".into(), Value::Null);
+        }
+        obj.insert("anonymized".into(), true.into());
+        // Only the protocol's own events: notes, and operator actions that may carry one, go.
+        let events = events
+            .into_iter()
+            .filter(|e| e["event"].as_str().is_some_and(|k| PROTOCOL_EVENTS.contains(&k)))
+            .map(|mut e| {
+                if let Some(o) = e.as_object_mut() {
+                    o.remove("unix_ns");
+                    o.remove("source"); // an imported file's name carries the lab's initials
+                }
+                e
+            })
+            .collect();
+        Ok(Source {
+            id,
+            subject,
+            unix_start_ns: None,
+            started_at: None,
+            protocol_name: m.protocol_name.clone(),
+            recordings,
+            events,
+            meta,
+        })
+    }
+
+    /// The session's id as a file-name stem: `S1_2026-12-13_1`.
+    pub fn file_stem(&self) -> String {
+        self.id.replace('/', "_")
+    }
+
+    /// The median sampling rate of the recordings, rounded to 0.1 Hz.
+    pub fn rate_hz(&self) -> f64 {
+        let mut rates: Vec<f64> = self.recordings.iter().map(|r| r.rate_hz).collect();
+        rates.sort_by(f64::total_cmp);
+        rates.get(rates.len().saturating_sub(1) / 2).map(|r| (r * 10.0).round() / 10.0).unwrap_or(100.0)
+    }
+
+    /// Events logged while an exported recording's attempt was open (between its
+    /// `recording-started` and `recording-ended`), in log order. A redo ends one attempt and
+    /// starts the next at the same instant, so times alone cannot tell them apart.
+    pub fn events_in_recordings(&self) -> Vec<&Value> {
+        let mut out = Vec::new();
+        let mut open = false;
+        for e in &self.events {
+            match e["event"].as_str() {
+                Some("recording-started") => {
+                    open = self.recordings.iter().any(|r| {
+                        e["recording"].as_str() == Some(r.stem.as_str())
+                            && e["attempt"].as_u64().is_none_or(|a| a == r.entry.attempt as u64)
+                    });
+                }
+                Some("recording-ended") => open = false,
+                _ if open => out.push(e),
+                _ => {}
+            }
+        }
+        out
+    }
+
+    /// Unix time of sample `i` of `rec`: the file's own `current_time` where it has one, else
+    /// the session clock's; anonymized, an offset from the epoch standing for the session start.
+    pub fn unix_ns(&self, rec: &SourceRecording, i: usize) -> i128 {
+        rec.unix_ns.get(i).copied().flatten().unwrap_or(self.unix_start_ns.unwrap_or(0) + rec.t_us(i) as i128 * 1000)
+    }
+}
+
+/// Events an anonymized export keeps.
+const PROTOCOL_EVENTS: [&str; 9] = [
+    "session-started",
+    "stage-started",
+    "recording-started",
+    "recording-imported",
+    "cue",
+    "motor",
+    "recording-ended",
+    "stage-finished",
+    "session-finished",
+];
+
+fn read_events(dir: &Path) -> Result<Vec<Value>> {
+    let path = dir.join("events.jsonl");
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Vec::new()) };
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let v: Value =
+            serde_json::from_str(line).with_context(|| format!("{}:{}: not a JSON event", path.display(), i + 1))?;
+        out.push(v);
+    }
+    Ok(out)
+}
+
+/// `time_elapsed` of the first row that has one: [`Recording`] starts its times at 0.
+fn first_time_elapsed(text: &str) -> Option<f64> {
+    let mut lines = text.lines();
+    let col = lines.next()?.split(',').position(|h| h.trim() == "time_elapsed")?;
+    lines.find_map(|l| l.split(',').nth(col)?.trim().parse().ok())
+}
+
+/// The output folder: created 0700, refused when it holds files unless forced.
+pub(crate) struct OutDir {
+    dir: PathBuf,
+    /// Files there before this export.
+    before: Vec<PathBuf>,
+}
+
+impl OutDir {
+    fn prepare(dir: &Path, force: bool) -> Result<OutDir> {
+        let mut before = Vec::new();
+        if dir.exists() {
+            if !dir.is_dir() {
+                bail!("{} exists and is not a folder", dir.display());
+            }
+            walk_files(dir, &mut before)?;
+            let any = std::fs::read_dir(dir)?.next().is_some();
+            if any && !force {
+                bail!("{} is not empty: choose an empty folder or pass --force", dir.display());
+            }
+        } else {
+            create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        Ok(OutDir { dir: dir.to_path_buf(), before })
+    }
+
+    /// Writes `name` (0600) through a temporary file renamed into place when `fill` succeeds.
+    pub fn write(&self, name: &str, fill: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<PathBuf> {
+        let path = self.dir.join(name);
+        let tmp = self.dir.join(format!(".{name}.partial"));
+        let _ = std::fs::remove_file(&tmp);
+        let file = create_private_file(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let mut w = BufWriter::with_capacity(256 * 1024, file);
+        let filled = fill(&mut w).and_then(|()| {
+            w.flush()?;
+            w.get_ref().sync_all()?;
+            Ok(())
+        });
+        if let Err(e) = filled {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e.context(format!("writing {}", path.display())));
+        }
+        std::fs::rename(&tmp, &path).with_context(|| format!("renaming to {}", path.display()))?;
+        Ok(path)
+    }
+}
+
+fn walk_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+    for e in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+        let p = e?.path();
+        if p.is_dir() { walk_files(&p, out)? } else { out.push(p) }
+    }
+    Ok(())
+}
+
+/// Escapes text for XML element content and attributes.
+pub(crate) fn xml_escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pseudonyms_are_stable_and_differ_between_subjects() {
+        assert_eq!(pseudonym("S1"), pseudonym("S1"));
+        assert_ne!(pseudonym("S1"), pseudonym("S2"));
+        let p = pseudonym("S1");
+        assert!(p.starts_with("anon-") && p.len() == 13, "{p}");
+        assert!(p[5..].bytes().all(|b| b.is_ascii_hexdigit()), "{p}");
+        // FNV-1a is fixed by its definition: this value must never change between versions.
+        assert_eq!(short_hash(""), format!("{:08x}", (0xcbf2_9ce4_8422_2325u64 ^ 0xcbf2_9ce4) as u32));
+    }
+
+    #[test]
+    fn segments_are_runs_of_one_label() {
+        let s = |gt| RecordedSample { gt, t: 0.0, emg: [0.0; 8], motor_position: None, ipsilateral: None };
+        let rec = SourceRecording {
+            entry: RecordingEntry {
+                file: "recordings/x_1.csv".into(),
+                condition: crate::protocol::Condition::ArmOnTableMotorOff,
+                k: 1,
+                iteration: 0,
+                attempt: 1,
+                training: true,
+                outcome: EntryOutcome::Completed,
+                samples: 6,
+                samples_per_label: [3, 2, 1],
+                started_s: 0.0,
+                ended_s: 1.0,
+            },
+            stem: "x_1".into(),
+            samples: [0, 0, 1, 1, 0, 2].into_iter().map(s).collect(),
+            first_us: 0,
+            rate_hz: 100.0,
+            has_sensors: false,
+            unix_ns: Vec::new(),
+            code: None,
+        };
+        assert_eq!(rec.segments(), vec![(0, 0, 2), (1, 2, 4), (0, 4, 5), (2, 5, 6)]);
+    }
+
+    #[test]
+    fn xml_text_is_escaped() {
+        assert_eq!(xml_escape("a<b & \"c\""), "a&lt;b &amp; &quot;c&quot;");
+    }
+}

@@ -1,0 +1,279 @@
+//! Import of the lab's MyHand CSVs (the 2022–2024 100 Hz files on a 0–1000 scale, the 2025
+//! 200 Hz int8 ones) into a session of the store, written by the one [`SessionWriter`] so the
+//! files are orthotact's own CSVs and `session.json` lists them like recorded ones.
+//!
+//! Files are read with [`Recording::parse`] (columns by name; bad rows skipped with their line
+//! numbers). All files are read before anything is written: a file that cannot be imported
+//! creates no half session. The lab's condition code in a file name (`p7_131.csv` → `131`) is kept
+//! in the `recording-imported` event beside the source file name; exports read it from there.
+//!
+//! Time: one session clock, as in a live session. Files are placed at their real start times
+//! (`current_time` of their first row, read as UTC like orthotact writes it) when those are known
+//! and do not overlap; otherwise each starts [`GAP_SECONDS`] after the previous one ends. Every
+//! row keeps its own `current_time`.
+
+use super::meta::{NewSession, RecordingEntry, SessionMeta, SessionStatus};
+use super::recording::Recording;
+use super::store::{SessionStore, rfc3339};
+use super::writer::{SampleRow, SyncPolicy};
+use crate::clock::{Nanos, secs};
+use crate::config::profile::{DeviceProfile, EmgMode};
+use crate::intent::Intent;
+use crate::protocol::{Condition, Protocol, RecordingId, RecordingOutcome};
+use anyhow::{Context, Result, bail};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+/// Rest placed between two files whose real times are unknown or overlap.
+pub const GAP_SECONDS: f64 = 5.0;
+
+pub struct ImportOptions {
+    /// The subject's pseudonym (the lab's files carry initials, which are not used).
+    pub subject: String,
+    /// The condition the recordings were taken in (the lab's codes are kept, not interpreted).
+    pub condition: Condition,
+}
+
+#[derive(Debug, Clone)]
+pub struct ImportedRecording {
+    pub source: PathBuf,
+    pub entry: RecordingEntry,
+    pub code: Option<String>,
+    pub rate_hz: f64,
+    /// Skipped rows: 1-based line number in the source file, and why.
+    pub bad_rows: Vec<(usize, String)>,
+}
+
+#[derive(Debug, Clone)]
+pub struct ImportReport {
+    pub session_dir: PathBuf,
+    pub session_id: String,
+    pub recordings: Vec<ImportedRecording>,
+}
+
+/// The lab's condition code of a file name: the first part after the subject's initials that
+/// is 2 or 3 digits (`p7_131.csv` → `131`; the 2022 files use 2: `jx_02_short.csv` → `02`).
+pub fn lab_code(file_name: &str) -> Option<String> {
+    let stem = file_name.rsplit('/').next()?.trim_end_matches(".csv");
+    stem.split('_')
+        .skip(1)
+        .find(|p| (2..=3).contains(&p.len()) && p.bytes().all(|b| b.is_ascii_digit()))
+        .map(str::to_owned)
+}
+
+/// `YYYYMMDDHHMMSSmmm` (the lab's `current_time`, UTC) as unix nanoseconds.
+pub fn parse_lab_timestamp(s: &str) -> Option<i128> {
+    let s = s.trim();
+    if s.len() != 17 || !s.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    let n = |a: usize, b: usize| s[a..b].parse::<u32>().ok();
+    let month = time::Month::try_from(n(4, 6)? as u8).ok()?;
+    let date = time::Date::from_calendar_date(n(0, 4)? as i32, month, n(6, 8)? as u8).ok()?;
+    let t = date.with_hms_milli(n(8, 10)? as u8, n(10, 12)? as u8, n(12, 14)? as u8, n(14, 17)? as u16).ok()?;
+    Some(t.assume_utc().unix_timestamp_nanos())
+}
+
+/// The `current_time` of every row [`Recording::parse`] kept, in sample order, as unix ns.
+pub(crate) fn kept_lab_times(text: &str, rec: &Recording) -> Vec<Option<i128>> {
+    let mut lines = text.lines();
+    let Some(col) = lines.next().and_then(|h| h.split(',').position(|c| c.trim() == "current_time")) else {
+        return Vec::new();
+    };
+    let bad: std::collections::HashSet<usize> = rec.bad_rows.iter().map(|(l, _)| *l).collect();
+    lines
+        .enumerate()
+        .filter(|(i, l)| !l.trim().is_empty() && !bad.contains(&(i + 2)))
+        .map(|(_, l)| l.split(',').nth(col).and_then(parse_lab_timestamp))
+        .collect()
+}
+
+struct Source {
+    path: PathBuf,
+    recording: Recording,
+    /// Each kept row's `current_time`, kept as it is in the written rows.
+    unix: Vec<Option<i128>>,
+    /// Unix time of the first kept row.
+    start_unix: Option<i128>,
+}
+
+pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptions) -> Result<ImportReport> {
+    if !super::is_valid_pseudonym(&opts.subject) {
+        bail!("subject `{}` is not a pseudonym (letters, digits, - or _, at most 32 characters)", opts.subject);
+    }
+    if files.is_empty() {
+        bail!("no files to import");
+    }
+    let mut sources = files.iter().map(|p| read_source(p)).collect::<Result<Vec<_>>>()?;
+    if sources.iter().all(|s| s.start_unix.is_some()) {
+        sources.sort_by_key(|s| s.start_unix);
+    }
+    let unix0 = sources[0].start_unix.unwrap_or_else(crate::clock::unix_now);
+    let rate = median(sources.iter().map(|s| s.recording.rate_hz).collect());
+    let meta = SessionMeta::new(NewSession {
+        subject: opts.subject.clone(),
+        operator: "import".into(),
+        protocol_name: "myhand-import".into(),
+        protocol: protocol(opts.condition, sources.len())?,
+        devices_name: "myhand-import".into(),
+        devices: devices(rate)?,
+        seed: 0,
+        day: 1,
+        virtual_clock: false,
+        started_at: rfc3339(unix0),
+    });
+    let mut w = store.create(meta, &utc_date(unix0), SyncPolicy::default())?;
+    let session_dir = w.dir().to_path_buf();
+    let session_id = w.meta().id.clone();
+    let unix = |t: Nanos| unix0 + t as i128;
+    w.log(0, unix(0), "session-started", json!({"protocol": "myhand-import", "files": sources.len()}))?;
+    let mut cursor: Nanos = 0;
+    let mut report = Vec::new();
+    for (n, src) in sources.into_iter().enumerate() {
+        let rec = &src.recording;
+        let period = secs(1.0 / rec.rate_hz.max(1.0));
+        let known = src.start_unix.map(|u| u - unix0).filter(|d| *d >= cursor as i128).map(|d| d as Nanos);
+        let start = known.unwrap_or(if n == 0 { 0 } else { cursor + secs(GAP_SECONDS) });
+        let id = RecordingId { stage: 0, condition: opts.condition, k: n as u32 + 1, iteration: 0 };
+        let stem = id.file_stem();
+        let name = src.path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+        let code = lab_code(&name);
+        let sensors = rec.samples[0].ipsilateral.is_some();
+        w.begin_recording(id, 1, true, start, sensors)?;
+        w.log(
+            start,
+            unix(start),
+            "recording-started",
+            json!({"recording": stem, "condition": opts.condition, "k": id.k, "attempt": 1, "training": true,
+                   "motor_commanded": false}),
+        )?;
+        w.log(
+            start,
+            unix(start),
+            "recording-imported",
+            json!({"recording": stem, "source": name, "code": code, "rows": rec.samples.len(),
+                   "bad_rows": rec.bad_rows.len(), "rate_hz": rec.rate_hz}),
+        )?;
+        let mut cues = 0;
+        for (i, s) in rec.samples.iter().enumerate() {
+            let t = start + secs(s.t);
+            let intent = Intent::from_label(s.gt).unwrap_or(Intent::Relax);
+            if i == 0 || rec.samples[i - 1].gt != s.gt {
+                cues += 1;
+                let until = rec.samples[i..]
+                    .iter()
+                    .find(|x| x.gt != s.gt)
+                    .map(|x| x.t)
+                    .unwrap_or(rec.samples.last().unwrap().t);
+                w.log(
+                    t,
+                    unix(t),
+                    "cue",
+                    json!({"recording": stem, "index": cues, "intent": intent, "label": s.gt,
+                           "seconds": ((until - s.t) * 1000.0).round() / 1000.0}),
+                )?;
+            }
+            w.write_sample(&SampleRow {
+                label: s.gt,
+                task: intent.name(),
+                t,
+                unix_nanos: src.unix.get(i).copied().flatten().unwrap_or(unix(t)),
+                motor_position: s.motor_position.unwrap_or(0.0),
+                emg: s.emg,
+                ipsilateral: s.ipsilateral,
+            })?;
+        }
+        let end = start + secs(rec.samples.last().map(|s| s.t).unwrap_or(0.0)) + period;
+        let entry = w.end_recording(RecordingOutcome::Completed, end)?.context("the recording was not open")?;
+        w.log(
+            end,
+            unix(end),
+            "recording-ended",
+            json!({"recording": stem, "attempt": 1, "outcome": "completed", "file": entry.file, "samples": entry.samples}),
+        )?;
+        cursor = end;
+        report.push(ImportedRecording {
+            source: src.path.clone(),
+            entry,
+            code,
+            rate_hz: rec.rate_hz,
+            bad_rows: src.recording.bad_rows.clone(),
+        });
+    }
+    w.log(cursor, unix(cursor), "session-finished", json!({"aborted": false}))?;
+    w.close(SessionStatus::Completed, cursor, rfc3339(unix(cursor)))?;
+    Ok(ImportReport { session_dir, session_id, recordings: report })
+}
+
+fn read_source(path: &Path) -> Result<Source> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let recording = Recording::parse(&text).with_context(|| path.display().to_string())?;
+    let unix = kept_lab_times(&text, &recording);
+    Ok(Source { path: path.to_path_buf(), start_unix: unix.first().copied().flatten(), unix, recording })
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len().saturating_sub(1) / 2).copied().unwrap_or(100.0)
+}
+
+fn utc_date(unix_ns: i128) -> String {
+    let t = time::OffsetDateTime::from_unix_timestamp_nanos(unix_ns).unwrap_or(time::OffsetDateTime::UNIX_EPOCH);
+    format!("{:04}-{:02}-{:02}", t.year(), t.month() as u8, t.day())
+}
+
+/// A one-stage protocol that says what the session was: recordings brought in, cue timing the
+/// lab operator's.
+fn protocol(condition: Condition, recordings: usize) -> Result<Protocol> {
+    Ok(serde_json::from_value(json!({
+        "description": "imported from the lab's MyHand CSVs (cues were timed by the lab's operator)",
+        "version": 1,
+        "stages": [{"type": "collect", "name": "imported recordings", "conditions": [condition],
+                    "recordings_per_condition": recordings, "prompt": "never"}],
+    }))?)
+}
+
+/// A replay armband in the mode the files' rate says (50, 100 or 200 Hz).
+fn devices(rate_hz: f64) -> Result<DeviceProfile> {
+    let mode = [EmgMode::Rectified50hz, EmgMode::Scaled100hz, EmgMode::Raw200hz]
+        .into_iter()
+        .min_by(|a, b| {
+            let d = |m: &EmgMode| (rate_hz / m.rate_hz() as f64).ln().abs();
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap_or_default();
+    Ok(serde_json::from_value(json!({
+        "description": "the lab's MyHand recordings (imported)",
+        "armband": {"kind": "replay", "mode": mode},
+        "orthosis": {"kind": "sim"},
+    }))?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lab_codes_come_from_the_file_name() {
+        assert_eq!(lab_code("p7_131.csv").as_deref(), Some("131"));
+        assert_eq!(lab_code("data/2022_12_14/jx_02_short.csv").as_deref(), Some("02"));
+        assert_eq!(lab_code("dm_12.csv").as_deref(), Some("12"));
+        assert_eq!(lab_code("recording.csv"), None);
+        assert_eq!(lab_code("p7_1311.csv"), None);
+    }
+
+    #[test]
+    fn lab_timestamps_read_back_what_the_writer_wrote() {
+        let ns = 1_671_047_780_219_000_000i128;
+        assert_eq!(parse_lab_timestamp(&crate::session::lab_timestamp(ns)), Some(ns));
+        assert_eq!(parse_lab_timestamp("20221314195620219"), None, "month 13");
+        assert_eq!(parse_lab_timestamp("2022121419562021"), None, "16 digits");
+    }
+
+    #[test]
+    fn the_armband_mode_follows_the_rate() {
+        assert_eq!(devices(99.7).unwrap().armband.mode, EmgMode::Scaled100hz);
+        assert_eq!(devices(201.0).unwrap().armband.mode, EmgMode::Raw200hz);
+        assert_eq!(devices(50.0).unwrap().armband.mode, EmgMode::Rectified50hz);
+    }
+}
