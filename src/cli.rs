@@ -50,6 +50,32 @@ pub enum Cmd {
     Recordings(RecordingsCmd),
     /// Turn the lab's recordings into a session of the store
     Import(ImportArgs),
+    /// Rerun a thesis comparison on the simulated cohort and print it beside the paper's table
+    #[command(subcommand)]
+    Experiment(ExperimentCmd),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum ExperimentCmd {
+    /// SE-full, SE-partial, SM-partial and DSSM-partial: motor-command accuracy, Wilcoxon p-values
+    Semiemg {
+        #[arg(long, default_value = "sim")]
+        cohort: String,
+        /// Seeds to repeat the cohort with (comma separated)
+        #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
+        seeds: Vec<u64>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Two reciprocal-learning iterations per subject: accuracy and open-weight variance
+    Reciprocal {
+        #[arg(long, default_value = "sim")]
+        cohort: String,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Subcommand, Debug)]
@@ -146,6 +172,13 @@ pub enum SessionsCmd {
     /// Recover a session whose process died: keeps every sample up to the last flush
     Recover {
         path: PathBuf,
+    },
+    /// Write reports/summary.md and the SVG figures of a session again
+    Report {
+        path: PathBuf,
+        /// Samples per intent in the t-SNE figure (0: none)
+        #[arg(long, default_value_t = 1000)]
+        tsne_samples: usize,
     },
     /// Export a session's completed recordings for other tools
     Export(ExportArgs),
@@ -253,6 +286,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Profiles(cmd) => profiles(cmd, &load()?),
         Cmd::Sessions(cmd) => sessions(cmd, &data_dir),
         Cmd::Import(args) => import_recordings(args, &data_dir),
+        Cmd::Experiment(cmd) => experiment(cmd, &load()?, &data_dir),
         Cmd::Recordings(RecordingsCmd::Stats { files, json }) => recording_stats(&files, json),
     }
 }
@@ -371,7 +405,11 @@ fn protocols(cmd: ProtocolsCmd, lib: &Library) -> Result<ExitCode> {
                         s.title(),
                         it.iterations,
                         it.first.iter().map(|s| s.kind()).collect::<Vec<_>>().join(" → "),
-                        if it.then.is_empty() { "the same".into() } else { it.then.iter().map(|s| s.kind()).collect::<Vec<_>>().join(" → ") }
+                        if it.then.is_empty() {
+                            "the same".into()
+                        } else {
+                            it.then.iter().map(|s| s.kind()).collect::<Vec<_>>().join(" → ")
+                        }
                     ),
                     other => println!("#  {}. {} `{}`", i + 1, other.kind(), other.title()),
                 }
@@ -504,6 +542,14 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             }
         }
         SessionsCmd::Export(args) => return export_session(args, data_dir),
+        SessionsCmd::Report { path, tsne_samples } => {
+            let dir = resolve_session(data_dir, &path);
+            let seed = SessionStore::load(&dir)?.meta.seed;
+            let opts = crate::report::ReportOptions { tsne_per_intent: tsne_samples, seed };
+            for f in crate::report::write_session_report_with(&dir, &opts)? {
+                println!("wrote {}", f.display());
+            }
+        }
         SessionsCmd::Recover { path } => {
             let dir = resolve_session(data_dir, &path);
             let report = recover(&dir)?;
@@ -516,6 +562,36 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             );
             for r in &report.recordings {
                 println!("  {} — {} samples", r.file, r.samples);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<ExitCode> {
+    let progress = |what: &str| {
+        eprintln!("{what}");
+    };
+    // Experiment sessions go into their own folder of the store, apart from patients' sessions.
+    let data = data_dir.join("experiments");
+    match cmd {
+        ExperimentCmd::Semiemg { cohort, seeds, json } => {
+            let subjects = crate::experiment::cohort(&cohort)?;
+            let scratch = data.join("semiemg");
+            let outcome = crate::experiment::semiemg::run(lib, &subjects, &seeds, &scratch, progress)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&outcome)?);
+            } else {
+                print!("{}", crate::experiment::semiemg::render(&outcome));
+            }
+        }
+        ExperimentCmd::Reciprocal { cohort, seed, json } => {
+            let subjects = crate::experiment::cohort(&cohort)?;
+            let rows = crate::experiment::reciprocal::run(lib, &subjects, seed, &data.join("reciprocal"), progress)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                print!("{}", crate::experiment::reciprocal::render(&rows));
             }
         }
     }
@@ -549,7 +625,12 @@ fn import_recordings(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
         .map_err(|_| anyhow::anyhow!("--condition `{}` is not one of the four conditions", args.condition))?;
     let store = SessionStore::open(data_dir)?;
     let report = import_myhand(&store, &args.files, &ImportOptions { subject: args.subject, condition })?;
-    println!("imported {} file(s) into {} ({})", report.recordings.len(), report.session_id, report.session_dir.display());
+    println!(
+        "imported {} file(s) into {} ({})",
+        report.recordings.len(),
+        report.session_id,
+        report.session_dir.display()
+    );
     for r in &report.recordings {
         let [relax, open, close] = r.entry.samples_per_label;
         println!(

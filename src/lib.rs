@@ -9,6 +9,7 @@ pub mod clock;
 pub mod config;
 pub mod device;
 pub mod engine;
+pub mod experiment;
 pub mod headless;
 pub mod intent;
 pub mod jobs;

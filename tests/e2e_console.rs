@@ -101,101 +101,131 @@ fn files_below(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-#[test]
-fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
-    let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("data");
-    let config = tmp.path().join("config");
-    let home = tmp.path().join("home");
-    std::fs::create_dir_all(&config).unwrap();
-    std::fs::create_dir_all(&home).unwrap();
+/// The console running under a pty, with its data and config folders.
+struct Console {
+    _tmp: tempfile::TempDir,
+    data: PathBuf,
+    screen: Screen,
+    writer: Box<dyn Write + Send>,
+    child: Box<dyn portable_pty::Child + Send + Sync>,
+}
 
-    let pty = native_pty_system();
-    let pair = pty.openpty(PtySize { rows: ROWS, cols: COLS, pixel_width: 0, pixel_height: 0 }).expect("open a pty");
-    let mut cmd = CommandBuilder::new(env!("CARGO_BIN_EXE_orthotact"));
-    cmd.arg("--data-dir");
-    cmd.arg(&data);
-    cmd.arg("--config-dir");
-    cmd.arg(&config);
-    // No subcommand, as `make run` starts it: the console with its defaults (real time).
-    // The first cue shows as soon as the recording starts, so real time costs the test nothing.
-    cmd.cwd(tmp.path());
-    cmd.env("TERM", "xterm-256color");
-    cmd.env("HOME", &home);
-    for var in ["ORTHOTACT_DATA", "ORTHOTACT_CONFIG", "ORTHOTACT_LOG", "XDG_CONFIG_HOME", "XDG_DATA_HOME"] {
-        cmd.env_remove(var);
-    }
-    let mut child = pair.slave.spawn_command(cmd).expect("spawn the console");
-    // Only the child holds the slave now, so the reader sees EOF when it exits.
-    drop(pair.slave);
-
-    let mut reader = pair.master.try_clone_reader().unwrap();
-    let mut writer = pair.master.take_writer().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        let mut buf = [0u8; 16 * 1024];
-        loop {
-            match reader.read(&mut buf) {
-                Ok(0) | Err(_) => break,
-                Ok(n) => {
-                    if tx.send(buf[..n].to_vec()).is_err() {
-                        break;
+impl Console {
+    /// Starts the binary with `args` after the global folders (none: as `make run` starts it).
+    fn start(args: &[&str]) -> Console {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = tmp.path().join("data");
+        let config = tmp.path().join("config");
+        let home = tmp.path().join("home");
+        std::fs::create_dir_all(&config).unwrap();
+        std::fs::create_dir_all(&home).unwrap();
+        let pty = native_pty_system();
+        let pair =
+            pty.openpty(PtySize { rows: ROWS, cols: COLS, pixel_width: 0, pixel_height: 0 }).expect("open a pty");
+        let mut cmd = CommandBuilder::new(env!("CARGO_BIN_EXE_orthotact"));
+        cmd.arg("--data-dir");
+        cmd.arg(&data);
+        cmd.arg("--config-dir");
+        cmd.arg(&config);
+        for a in args {
+            cmd.arg(a);
+        }
+        cmd.cwd(tmp.path());
+        cmd.env("TERM", "xterm-256color");
+        cmd.env("HOME", &home);
+        for var in ["ORTHOTACT_DATA", "ORTHOTACT_CONFIG", "ORTHOTACT_LOG", "XDG_CONFIG_HOME", "XDG_DATA_HOME"] {
+            cmd.env_remove(var);
+        }
+        let child = pair.slave.spawn_command(cmd).expect("spawn the console");
+        // Only the child holds the slave now, so the reader sees EOF when it exits.
+        drop(pair.slave);
+        let mut reader = pair.master.try_clone_reader().unwrap();
+        let writer = pair.master.take_writer().unwrap();
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 16 * 1024];
+            loop {
+                match reader.read(&mut buf) {
+                    Ok(0) | Err(_) => break,
+                    Ok(n) => {
+                        if tx.send(buf[..n].to_vec()).is_err() {
+                            break;
+                        }
                     }
                 }
             }
+        });
+        let screen = Screen {
+            parser: vt100::Parser::new(NonZeroU16::new(ROWS).unwrap(), NonZeroU16::new(COLS).unwrap(), 0),
+            rx,
+            closed: false,
+            keys: Vec::new(),
+        };
+        Console { _tmp: tmp, data, screen, writer, child }
+    }
+
+    fn press(&mut self, key: &str) {
+        self.screen.keys.push(key.escape_debug().to_string());
+        self.writer.write_all(key.as_bytes()).unwrap();
+        self.writer.flush().unwrap();
+    }
+
+    fn wait_for(&mut self, what: &str, done: impl Fn(&str) -> bool) -> String {
+        self.screen.wait_for(what, done)
+    }
+
+    /// Waits for the child to close the terminal and exit successfully; the folder lives as
+    /// long as the returned guard.
+    fn wait_exit(mut self) -> (tempfile::TempDir, PathBuf) {
+        let deadline = Instant::now() + STEP_TIMEOUT;
+        while !self.screen.closed {
+            if !self.screen.pump(deadline) && !self.screen.closed {
+                let _ = self.child.kill();
+                self.screen.fail("the console did not exit after `q`");
+            }
         }
-    });
-    let mut screen = Screen {
-        parser: vt100::Parser::new(NonZeroU16::new(ROWS).unwrap(), NonZeroU16::new(COLS).unwrap(), 0),
-        rx,
-        closed: false,
-        keys: Vec::new(),
-    };
-    let mut press = |screen: &mut Screen, key: &str| {
-        screen.keys.push(key.escape_debug().to_string());
-        writer.write_all(key.as_bytes()).unwrap();
-        writer.flush().unwrap();
-    };
+        let status = self.child.wait().expect("wait for the console");
+        assert!(status.success(), "the console exited with {status:?}\n{}", self.screen.contents());
+        (self._tmp, self.data)
+    }
+}
+
+#[test]
+fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
+    // No subcommand, as `make run` starts it: the console with its defaults (real time).
+    // The first cue shows as soon as the recording starts, so real time costs the test nothing.
+    let mut console = Console::start(&[]);
 
     // Home: the default selections are S1, four-conditions, sim.
-    screen
+    console
         .wait_for("the home screen", |s| s.contains("Subjects") && s.contains("four-conditions") && s.contains("sim"));
-    press(&mut screen, "\r");
+    console.press("\r");
     // The device check comes first: the session starts once every stream is alive.
-    screen.wait_for("the device check with live streams", |s| {
+    console.wait_for("the device check with live streams", |s| {
         s.contains("Device check") && s.contains("every stream is alive")
     });
-    press(&mut screen, "\r");
+    console.press("\r");
 
     // The first condition's prompt.
-    screen.wait_for("the prompt of the first condition", |s| s.contains("Condition 1/4"));
-    press(&mut screen, "\r");
+    console.wait_for("the prompt of the first condition", |s| s.contains("Condition 1/4"));
+    console.press("\r");
 
     // The first cue: RELAX is drawn in block letters; the progress panel and "up next" are text.
-    let shown = screen.wait_for("the first cue", |s| cue_number(s).is_some_and(|n| n >= 1) && s.contains("up next:"));
+    let shown = console.wait_for("the first cue", |s| cue_number(s).is_some_and(|n| n >= 1) && s.contains("up next:"));
     // The default selections: subject S1, four-conditions, whose first condition is this one.
     assert!(shown.contains("S1") && shown.contains("four-conditions"), "{shown}");
     assert!(shown.contains("arm-on-table/motor-off"), "{shown}");
 
-    press(&mut screen, "a");
-    screen.wait_for("the abort confirmation", |s| s.contains("Abort the session?"));
-    press(&mut screen, "y");
-    screen.wait_for("the finished summary", |s| s.contains("ABORTED") || s.contains("recordings saved"));
+    console.press("a");
+    console.wait_for("the abort confirmation", |s| s.contains("Abort the session?"));
+    console.press("y");
+    console.wait_for("the finished summary", |s| s.contains("ABORTED") || s.contains("recordings saved"));
 
-    press(&mut screen, "q");
-    screen.wait_for("the home screen after the session", |s| s.contains("Subjects") && s.contains("aborted"));
-    press(&mut screen, "q");
+    console.press("q");
+    console.wait_for("the home screen after the session", |s| s.contains("Subjects") && s.contains("aborted"));
+    console.press("q");
 
-    // Wait for the child to close the terminal, then for its exit status.
-    let deadline = Instant::now() + STEP_TIMEOUT;
-    while !screen.closed {
-        if !screen.pump(deadline) && !screen.closed {
-            let _ = child.kill();
-            screen.fail("the console did not exit after `q`");
-        }
-    }
-    let status = child.wait().expect("wait for the console");
-    assert!(status.success(), "the console exited with {status:?}\n{}", screen.contents());
+    let (_tmp, data) = console.wait_exit();
 
     // The session is on disk with what was recorded before the abort.
     let subject = data.join("S1");
@@ -223,4 +253,52 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap()).unwrap();
     assert_eq!(meta["status"], "aborted", "{meta}");
+}
+
+#[test]
+fn a_therapist_gets_from_home_to_a_classifier_driving_the_orthosis_with_live_bars() {
+    // Two short recordings at 20× speed, then training, the review and practice.
+    let mut console = Console::start(&["console", "--protocol", "quick-practice", "--speed", "20x"]);
+    console.wait_for("the home screen", |s| s.contains("Subjects") && s.contains("quick-practice"));
+    console.press("\r");
+    console.wait_for("the device check", |s| s.contains("every stream is alive"));
+    console.press("\r");
+    console.wait_for("the prompt", |s| s.contains("Condition 1/1"));
+    console.press("\r");
+    // Frames arrive in pieces: wait for everything the review shows rather than assert on a
+    // half-drawn one.
+    console.wait_for("the training review", |s| {
+        s.contains("per class")
+            && s.contains("LDA on 8 features")
+            && s.contains("held-out samples")
+            && s.contains("retrain")
+            && s.contains("record again")
+    });
+    console.press("\r");
+    let practice = console.wait_for("the practice screen with decisions", |s| {
+        s.contains("practice with feedback")
+            && s.contains("OPEN")
+            && s.contains("CLOSE")
+            && s.contains("motor classifier")
+            && s.contains("p99")
+            && s.contains("decisions (5 Hz)")
+    });
+    assert!(practice.contains("relax"), "{practice}");
+    // The classifier moves the hand: an open or close decision reaches the orthosis.
+    console.wait_for("the classifier moving the orthosis", |s| s.contains("last  open") || s.contains("last  close"));
+    // The emergency stop is one key away on this screen too.
+    console.press(" ");
+    console.wait_for("the emergency stop", |s| s.contains("E-STOP") && s.contains("EMERGENCY STOP"));
+    console.press("a");
+    console.wait_for("the abort confirmation", |s| s.contains("Abort the session?"));
+    console.press("y");
+    console.wait_for("the finished summary", |s| s.contains("ABORTED") || s.contains("recordings saved"));
+    console.press("q");
+    console.wait_for("the home screen after the session", |s| s.contains("Subjects"));
+    console.press("q");
+    let (_tmp, data) = console.wait_exit();
+    let session = std::fs::read_dir(data.join("S1")).unwrap().flatten().next().unwrap().path();
+    assert!(session.join("models/iteration-0.json").is_file(), "the model is saved");
+    let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
+    assert!(events.contains(r#""event":"decision""#) && events.contains(r#""event":"emergency-stop""#));
 }

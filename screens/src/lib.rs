@@ -10,7 +10,9 @@ pub mod device_check;
 pub mod help_bar;
 pub mod home;
 mod layout;
+pub mod practice;
 pub mod theme;
+pub mod training;
 
 /// One key the operator can press now, shown in the help bar ("p pause").
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -179,4 +181,76 @@ pub struct DeviceCheckView {
     /// Why a session cannot start now; empty when it can.
     pub problems: Vec<String>,
     pub help: Vec<KeyHint>,
+}
+
+/// Practice screen: what the classifier thinks, live — big open (green) and close (red) bars, a
+/// relax indicator and the decision history — while it drives the orthosis (practice, the
+/// functional task, and recordings under classifier control).
+#[derive(Debug, Clone, Default)]
+pub struct PracticeView {
+    pub subject: String,
+    pub protocol: String,
+    /// e.g. `stage 4/8 · practice · iteration 1`
+    pub stage: String,
+    /// `practice`, `functional task`, or `recording under classifier control`.
+    pub title: String,
+    pub clock: String,
+    /// The cue the OT gives, if any.
+    pub cue: Option<CueDisplay>,
+    /// Seconds left in the cue, and in the whole stage.
+    pub cue_remaining_s: f64,
+    pub stage_remaining_s: Option<f64>,
+    /// Filtered probabilities: relax, open, close (0..=1).
+    pub probs: [f64; 3],
+    /// Whether the subject sees the bars (and the orthosis LED bars light up).
+    pub feedback: bool,
+    /// Whether the decisions move the orthosis.
+    pub motor: bool,
+    /// Decisions at 5 Hz, oldest first.
+    pub history: Vec<IntentKind>,
+    /// e.g. `LDA on 8 features, 26,000 samples`
+    pub model: String,
+    /// e.g. `p50 4 µs · p99 9 µs`
+    pub latency: String,
+    pub instructions: Option<String>,
+    pub orthosis: OrthosisView,
+    pub paused: bool,
+    pub alarms: Vec<String>,
+    pub message: Option<String>,
+    pub help: Vec<KeyHint>,
+}
+
+/// Training screen: a job's progress, then the trained classifier's results for the operator to
+/// accept, retrain or record again.
+#[derive(Debug, Clone, Default)]
+pub struct TrainingView {
+    pub subject: String,
+    pub protocol: String,
+    pub stage: String,
+    pub clock: String,
+    /// A running job: what, fraction done, doing now.
+    pub job: Option<(String, f64, String)>,
+    pub review: Option<ReviewView>,
+    /// Why training failed.
+    pub error: Option<String>,
+    /// Test accuracy of the iterations evaluated so far.
+    pub accuracies: Vec<(u32, f64)>,
+    pub alarms: Vec<String>,
+    pub message: Option<String>,
+    pub help: Vec<KeyHint>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReviewView {
+    pub iteration: u32,
+    pub model: String,
+    pub train_samples: u64,
+    pub test_samples: u64,
+    pub train_accuracy: f64,
+    pub test_accuracy: Option<f64>,
+    /// Class names, in the confusion matrix's order.
+    pub labels: Vec<String>,
+    /// `[truth][prediction]`
+    pub confusion: Vec<Vec<u64>>,
+    pub per_class: Vec<Option<f64>>,
 }

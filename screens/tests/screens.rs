@@ -441,3 +441,98 @@ mod device_check {
         }
     }
 }
+
+fn practice_view() -> orthotact_screens::PracticeView {
+    orthotact_screens::PracticeView {
+        subject: "S4".into(),
+        protocol: "reciprocal".into(),
+        stage: "stage 4/8 · practice · practice with the bars · iteration 1/2".into(),
+        title: "practice with feedback".into(),
+        clock: "00:14:05".into(),
+        cue: Some(CueDisplay { label: "OPEN".into(), intent: IntentKind::Open }),
+        cue_remaining_s: 3.2,
+        stage_remaining_s: Some(75.0),
+        probs: [0.15, 0.7, 0.15],
+        feedback: true,
+        motor: true,
+        history: [IntentKind::Relax; 6]
+            .into_iter()
+            .chain([IntentKind::Open; 5])
+            .chain([IntentKind::Relax, IntentKind::Close, IntentKind::Close])
+            .collect(),
+        model: "LDA on 8 features, 26,000 samples".into(),
+        latency: "p50 4 µs · p99 9 µs".into(),
+        instructions: Some("Make the bar of the cue as tall as you can.".into()),
+        orthosis: OrthosisView {
+            tendon: "opening".into(),
+            position: 0.4,
+            motor_enabled: true,
+            emergency_stop: false,
+            last_command: Some("open @ 00:14:03".into()),
+        },
+        paused: false,
+        alarms: vec![],
+        message: None,
+        help: vec![KeyHint::new("SPACE", "E-STOP"), KeyHint::new("enter", "continue"), KeyHint::new("p", "pause")],
+    }
+}
+
+#[test]
+fn practice_screen_shows_the_bars_the_lamp_and_the_decisions() {
+    let view = practice_view();
+    let t = render(100, 30, |frame| orthotact_screens::practice::draw(frame, frame.area(), &view));
+    insta::assert_snapshot!(t.backend());
+    let buf = t.backend().buffer();
+    // The open bar is green and the close bar red, whatever the snapshot sees.
+    let colours: Vec<Color> = (0..buf.area.height)
+        .flat_map(|y| (0..buf.area.width).map(move |x| (x, y)))
+        .filter(|(x, y)| buf[(*x, *y)].symbol() == "█")
+        .map(|(x, y)| buf[(x, y)].fg)
+        .collect();
+    assert!(colours.contains(&Color::Green) && colours.contains(&Color::Red));
+    let text = format!("{:?}", t.backend());
+    assert!(text.contains("70 %") && text.contains("OPEN") && text.contains("CLOSE") && text.contains("p99 9 µs"));
+}
+
+#[test]
+fn practice_screen_says_when_the_subject_sees_no_bars() {
+    let mut view = practice_view();
+    view.feedback = false;
+    view.orthosis.emergency_stop = true;
+    let t = render(100, 30, |frame| orthotact_screens::practice::draw(frame, frame.area(), &view));
+    let text = format!("{:?}", t.backend());
+    assert!(text.contains("Feedback is off"));
+    assert!(text.contains("E-STOP"));
+}
+
+#[test]
+fn training_screen_shows_progress_then_the_review() {
+    let mut view = orthotact_screens::TrainingView {
+        subject: "S4".into(),
+        protocol: "reciprocal".into(),
+        stage: "stage 2/8 · train · classifier training · iteration 1/2".into(),
+        clock: "00:09:10".into(),
+        job: Some(("training".into(), 0.3, "fitting 26,000 samples".into())),
+        help: vec![KeyHint::new("SPACE", "E-STOP")],
+        ..Default::default()
+    };
+    let t = render(90, 24, |frame| orthotact_screens::training::draw(frame, frame.area(), &view));
+    let text = format!("{:?}", t.backend());
+    assert!(text.contains("30 %") && text.contains("fitting 26,000 samples"));
+    view.job = None;
+    view.review = Some(orthotact_screens::ReviewView {
+        iteration: 1,
+        model: "LDA on 8 features, 26,000 samples".into(),
+        train_samples: 26000,
+        test_samples: 26000,
+        train_accuracy: 0.825,
+        test_accuracy: Some(0.832),
+        labels: vec!["relax".into(), "open".into(), "close".into()],
+        confusion: vec![vec![12172, 867, 961], vec![1484, 4516, 0], vec![1056, 0, 4944]],
+        per_class: vec![Some(0.87), Some(0.75), Some(0.82)],
+    });
+    view.help =
+        vec![KeyHint::new("enter", "continue"), KeyHint::new("r", "retrain"), KeyHint::new("b", "record again")];
+    let t = render(90, 24, |frame| orthotact_screens::training::draw(frame, frame.area(), &view));
+    insta::assert_snapshot!(t.backend());
+}

@@ -66,6 +66,7 @@ impl Action {
         "continue",
         "redo",
         "skip",
+        "record-again",
         "emergency-stop",
         "release-emergency-stop",
     ];
@@ -92,6 +93,7 @@ impl Action {
             "continue" => Action::Engine(EngineAction::Protocol(O::Continue)),
             "redo" => Action::Engine(EngineAction::Protocol(O::Redo)),
             "skip" => Action::Engine(EngineAction::Protocol(O::Skip)),
+            "record-again" => Action::Engine(EngineAction::Protocol(O::Back)),
             "emergency-stop" => Action::Engine(EngineAction::EmergencyStop),
             "release-emergency-stop" => Action::Engine(EngineAction::ReleaseEmergencyStop),
             _ => return None,
@@ -414,7 +416,23 @@ impl App {
             }
             Screen::Session { engine, note, confirm_abort } => {
                 let view = views::collect(self, engine, note.as_deref(), *confirm_abort);
-                orthotact_screens::collect::draw(frame, area, &view)
+                // Dialogs (note, abort) and the end of the session keep the collection screen.
+                let plain = note.is_none() && !*confirm_abort && !engine.is_done();
+                match engine.snapshot() {
+                    Some(snap) if plain && snap.live.is_some() => {
+                        orthotact_screens::practice::draw(frame, area, &views::practice(&snap, view))
+                    }
+                    Some(snap)
+                        if plain
+                            && matches!(
+                                snap.runner.phase,
+                                crate::protocol::Phase::Job { .. } | crate::protocol::Phase::Review { .. }
+                            ) =>
+                    {
+                        orthotact_screens::training::draw(frame, area, &views::training(&snap, view))
+                    }
+                    _ => orthotact_screens::collect::draw(frame, area, &view),
+                }
             }
         }
     }

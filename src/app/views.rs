@@ -116,7 +116,11 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
                 "continue" => hint(app, mode, op(OperatorAction::Continue), "continue"),
                 "pause" => hint(app, mode, Action::TogglePause, "pause"),
                 "resume" => hint(app, mode, Action::TogglePause, "resume"),
+                "redo" if matches!(snap.runner.phase, Phase::Review { .. }) => {
+                    hint(app, mode, op(OperatorAction::Redo), "retrain")
+                }
                 "redo" => hint(app, mode, op(OperatorAction::Redo), "redo"),
+                "back" => hint(app, mode, op(OperatorAction::Back), "record again"),
                 "skip" => hint(app, mode, op(OperatorAction::Skip), "skip"),
                 "note" => hint(app, mode, Action::OpenNote, "note"),
                 "abort" => hint(app, mode, Action::AskAbort, "abort"),
@@ -160,11 +164,12 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
         subject: snap.subject.clone(),
         protocol: snap.protocol.clone(),
         stage: format!(
-            "stage {}/{} · {} · {}",
+            "stage {}/{} · {} · {}{}",
             (r.stage_index + 1).min(r.stage_count),
             r.stage_count,
             r.stage_kind,
-            r.stage_title
+            r.stage_title,
+            if r.iteration > 0 { format!(" · iteration {}/{}", r.iteration, r.iterations) } else { String::new() }
         ),
         phase,
         cue: r.cue.map(|i| CueDisplay { label: i.name().to_uppercase(), intent: intent_kind(i) }),
@@ -202,6 +207,72 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
         message: snap.message.clone(),
         note_input: None,
         help: Vec::new(),
+    }
+}
+
+/// The practice screen, from the same snapshot (and the help and header the collection view has).
+pub fn practice(snap: &EngineSnapshot, base: CollectView) -> orthotact_screens::PracticeView {
+    let live = snap.live.as_ref().expect("practice is drawn while the classifier runs");
+    let r = &snap.runner;
+    let title = match live.kind {
+        "practice" => "practice with feedback".to_owned(),
+        "functional-task" => "functional task".to_owned(),
+        _ => {
+            format!("recording under classifier control · {}", r.recording.map(|id| id.file_stem()).unwrap_or_default())
+        }
+    };
+    orthotact_screens::PracticeView {
+        subject: base.subject,
+        protocol: base.protocol,
+        stage: base.stage,
+        title,
+        clock: base.clock,
+        cue: base.cue,
+        cue_remaining_s: r.remaining_s,
+        stage_remaining_s: r.live_remaining_s,
+        probs: live.probs,
+        feedback: live.feedback,
+        motor: live.motor,
+        history: live.history.iter().map(|i| intent_kind(*i)).collect(),
+        model: snap.model.clone().unwrap_or_default(),
+        latency: if live.latency.count == 0 {
+            "—".into()
+        } else {
+            format!("p50 {:.0} µs · p99 {:.0} µs", live.latency.p50_us, live.latency.p99_us)
+        },
+        instructions: r.break_message.clone(),
+        orthosis: base.orthosis,
+        paused: matches!(r.phase, Phase::Paused { .. }),
+        alarms: base.alarms,
+        message: base.message,
+        help: base.help,
+    }
+}
+
+/// The training screen: the job's progress, then the review.
+pub fn training(snap: &EngineSnapshot, base: CollectView) -> orthotact_screens::TrainingView {
+    orthotact_screens::TrainingView {
+        subject: base.subject,
+        protocol: base.protocol,
+        stage: base.stage,
+        clock: base.clock,
+        job: snap.job.clone(),
+        review: snap.review.as_ref().map(|r| orthotact_screens::ReviewView {
+            iteration: r.iteration,
+            model: r.model.clone(),
+            train_samples: r.train_samples,
+            test_samples: r.test_samples,
+            train_accuracy: r.train_accuracy,
+            test_accuracy: r.test_accuracy,
+            labels: Intent::ALL.iter().map(|i| i.name().to_owned()).collect(),
+            confusion: r.confusion.counts.clone(),
+            per_class: r.per_class.clone(),
+        }),
+        error: snap.review_error.clone(),
+        accuracies: snap.accuracies.clone(),
+        alarms: base.alarms,
+        message: base.message,
+        help: base.help,
     }
 }
 

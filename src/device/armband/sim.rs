@@ -272,7 +272,7 @@ impl SimSubject {
         let raised = self.condition.arm_raised();
         let mut n = || normal(&mut self.rng);
         let pressure = [30.0 + 600.0 * flexion + 8.0 * n(), 25.0 + 420.0 * flexion + 8.0 * n()];
-        let roll = if raised { -25.0 } else { 0.0 }
+        let roll = if raised { -6.0 } else { 0.0 }
             + 6.0 * (1.0 + imp) * (self.activation[0] - self.activation[1])
             + 0.5 * n();
         let effort = self.activation[0].max(self.activation[1]);

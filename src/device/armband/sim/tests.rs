@@ -214,7 +214,7 @@ fn the_ipsilateral_sensors_follow_grasp_posture_and_compensation() {
     s.on_cue(Intent::Relax, 6 * S);
     s.on_condition(Condition::ArmOffTableMotorOff);
     let raised = read(&mut s, 6 * S, 10 * S);
-    assert!(raised.imu_roll < rest.imu_roll - 15.0, "the raised forearm rolls: {raised:?}");
+    assert!(raised.imu_roll < rest.imu_roll - 4.0, "the raised forearm rolls: {raised:?}");
     assert!(raised.shoulder_tension > rest.shoulder_tension + 15.0, "the shoulder holds the arm up: {raised:?}");
 }
 

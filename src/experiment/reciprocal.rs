@@ -1,0 +1,74 @@
+//! Reciprocal learning on the simulated cohort: two iterations per subject, test accuracy and
+//! open-intent weight variance per iteration beside the thesis's table.
+
+use crate::config::Library;
+use crate::report::summary::paper_reciprocal;
+use anyhow::{Result, bail};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub subject: String,
+    pub seed: u64,
+    /// Per iteration: test accuracy, open-intent weight variance.
+    pub accuracy: Vec<f64>,
+    pub open_weight_variance: Vec<Option<f64>>,
+    pub session: String,
+}
+
+pub fn run(
+    lib: &Library,
+    subjects: &[String],
+    seed: u64,
+    data: &Path,
+    mut progress: impl FnMut(&str),
+) -> Result<Vec<Row>> {
+    let mut out = Vec::new();
+    for s in subjects {
+        progress(&format!("{s}: reciprocal learning, two iterations"));
+        let r = super::session(lib, "reciprocal", s, "sim", seed, data)?;
+        if r.iterations.len() < 2 {
+            bail!("{s}: the session evaluated {} iteration(s), not 2 ({})", r.iterations.len(), r.session.display());
+        }
+        out.push(Row {
+            subject: s.clone(),
+            seed,
+            accuracy: r.iterations.iter().map(|i| i.test_accuracy).collect(),
+            open_weight_variance: r.iterations.iter().map(|i| i.open_weight_variance).collect(),
+            session: r.session.display().to_string(),
+        });
+    }
+    Ok(out)
+}
+
+pub fn render(rows: &[Row]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "Reciprocal learning on the simulated cohort — per-timestep test accuracy, iteration 1 → 2\n");
+    let _ = writeln!(
+        s,
+        "{:<8} {:>8} {:>8} {:>8}   {:>8} {:>8}   {:>14} {:>14}",
+        "subject", "it. 1", "it. 2", "change", "paper 1", "paper 2", "open-w. var 1", "open-w. var 2"
+    );
+    for r in rows {
+        let (p1, p2) = paper_reciprocal(&r.subject).unwrap_or((f64::NAN, f64::NAN));
+        let var = |i: usize| {
+            r.open_weight_variance.get(i).copied().flatten().map(|v| format!("{v:.1}")).unwrap_or("—".into())
+        };
+        let _ = writeln!(
+            s,
+            "{:<8} {:>8.3} {:>8.3} {:>+8.3}   {:>8.2} {:>8.2}   {:>14} {:>14}",
+            r.subject,
+            r.accuracy[0],
+            r.accuracy[1],
+            r.accuracy[1] - r.accuracy[0],
+            p1,
+            p2,
+            var(0),
+            var(1)
+        );
+    }
+    let _ = writeln!(s, "\nSessions are kept; `orthotact sessions report PATH` redraws their figures.");
+    s
+}

@@ -1,0 +1,168 @@
+//! SemiEMG on the simulated cohort (METHODS.md): one `complete` session per subject and seed with
+//! the ipsilateral sensors; its held-out recordings (one per condition) are the test. SE-full
+//! trains an EMG-only LDA on all its training recordings; the three partial methods train on what
+//! the abbreviated protocol collects (arm on table, motor off, recording 1): SE-partial an EMG-only
+//! LDA, SM-partial the multimodal ensemble frozen, DSSM-partial the same ensemble adapting on the
+//! unlabelled test stream. Metric: motor-command accuracy (5 Hz decisions after the median filter).
+
+use super::{mean, sd};
+use crate::config::Library;
+use crate::intent::input::{InputSpec, Rows};
+use crate::intent::live::filtered_predictions;
+use crate::intent::metrics::motor_command_accuracy;
+use crate::intent::model::{IntentModel, ModelConfig};
+use crate::intent::semiemg::SemiEmgConfig;
+use crate::intent::stats::rank_sum_greater;
+use crate::protocol::Condition;
+use crate::session::{EntryOutcome, Recording, SessionStore};
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+pub const METHODS: [&str; 4] = ["SE-full", "SE-partial", "SM-partial", "DSSM-partial"];
+/// Paper, 5 stroke subjects, mean motor-command accuracy (%).
+pub const PAPER: [f64; 4] = [73.0, 71.5, 73.2, 79.3];
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub subject: String,
+    pub seed: u64,
+    /// Motor-command accuracy per method, in [`METHODS`] order.
+    pub accuracy: [f64; 4],
+    /// Ensemble updates DSSM made on the test stream.
+    pub dssm_updates: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Outcome {
+    pub rows: Vec<Row>,
+    pub mean: [f64; 4],
+    pub sd: [f64; 4],
+    /// One-sided rank-sum p-values, DSSM-partial greater than each other method.
+    pub p_dssm_greater: [(String, Option<f64>); 3],
+}
+
+fn rows(dir: &Path, files: &[String], spec: InputSpec) -> Result<Vec<(Rows, f64)>> {
+    files
+        .iter()
+        .map(|f| {
+            let rec = Recording::read(&dir.join(f))?;
+            let rate = rec.rate_hz;
+            Ok((Rows::from_recording(&rec, spec).with_context(|| f.clone())?, rate))
+        })
+        .collect()
+}
+
+fn merged(parts: &[(Rows, f64)]) -> Rows {
+    let mut all = Rows::default();
+    for (r, _) in parts {
+        all.extend(r.clone());
+    }
+    all
+}
+
+/// Motor-command accuracy over the test recordings, in session order; an adapting model carries
+/// what it learned from one recording to the next.
+fn score(model: &mut dyn IntentModel, test: &[(Rows, f64)]) -> f64 {
+    let mut pred = Vec::new();
+    let mut truth = Vec::new();
+    let mut rate = 100.0;
+    for (rows, r) in test {
+        rate = *r;
+        // Each recording's decisions are taken on its own clock; concatenating the filtered
+        // predictions keeps them aligned with the labels.
+        pred.extend(filtered_predictions(model, rows));
+        truth.extend(rows.labels_u8());
+    }
+    motor_command_accuracy(&pred, &truth, rate, 5.0)
+}
+
+pub fn run_one(lib: &Library, subject: &str, seed: u64, data: &Path) -> Result<Row> {
+    let report = super::session(lib, "complete", subject, "sim-multimodal", seed, data)?;
+    let info = SessionStore::load(&report.session)?;
+    let done: Vec<_> = info.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed).collect();
+    let full: Vec<String> = done.iter().filter(|r| r.training).map(|r| r.file.clone()).collect();
+    let partial: Vec<String> = done
+        .iter()
+        .filter(|r| r.training && r.condition == Condition::ArmOnTableMotorOff && r.k == 1)
+        .map(|r| r.file.clone())
+        .collect();
+    let test: Vec<String> = done.iter().filter(|r| !r.training).map(|r| r.file.clone()).collect();
+    let dir = &report.session;
+    let emg_test = rows(dir, &test, InputSpec::Emg)?;
+    let mm_test = rows(dir, &test, InputSpec::Multimodal)?;
+    let lda = ModelConfig::Lda { shrinkage: Default::default(), input: InputSpec::Emg };
+    let mut se_full = lda.fit(&merged(&rows(dir, &full, InputSpec::Emg)?))?;
+    let mut se_partial = lda.fit(&merged(&rows(dir, &partial, InputSpec::Emg)?))?;
+    let mm_train = merged(&rows(dir, &partial, InputSpec::Multimodal)?);
+    let ensemble = |adapt| ModelConfig::Semiemg(SemiEmgConfig { adapt, seed, ..Default::default() });
+    let mut sm = ensemble(false).fit(&mm_train)?;
+    let mut dssm = ensemble(true).fit(&mm_train)?;
+    let accuracy = [
+        score(se_full.as_mut(), &emg_test),
+        score(se_partial.as_mut(), &emg_test),
+        score(sm.as_mut(), &mm_test),
+        score(dssm.as_mut(), &mm_test),
+    ];
+    let dssm_updates = dssm.describe().split('(').nth(1).and_then(|s| s.split(' ').next()?.parse().ok()).unwrap_or(0);
+    // The sessions were only a means: nothing of them is kept.
+    let _ = std::fs::remove_dir_all(dir);
+    Ok(Row { subject: subject.into(), seed, accuracy, dssm_updates })
+}
+
+pub fn run(
+    lib: &Library,
+    subjects: &[String],
+    seeds: &[u64],
+    data: &Path,
+    mut progress: impl FnMut(&str),
+) -> Result<Outcome> {
+    let mut out = Vec::new();
+    for seed in seeds {
+        for s in subjects {
+            progress(&format!("{s} seed {seed}: complete session, 4 methods"));
+            out.push(run_one(lib, s, *seed, data)?);
+        }
+    }
+    let column = |m: usize| out.iter().map(|r| r.accuracy[m]).collect::<Vec<f64>>();
+    let mean_ = [0, 1, 2, 3].map(|m| mean(&column(m)));
+    let sd_ = [0, 1, 2, 3].map(|m| sd(&column(m)));
+    let p = |m: usize| (METHODS[m].to_owned(), rank_sum_greater(&column(3), &column(m)).map(|r| r.p));
+    Ok(Outcome { p_dssm_greater: [p(0), p(1), p(2)], rows: out, mean: mean_, sd: sd_ })
+}
+
+pub fn render(o: &Outcome) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "SemiEMG on the simulated cohort — motor-command accuracy (%), 5 Hz decisions\n");
+    let _ = writeln!(
+        s,
+        "{:<8} {:>5} {:>9} {:>11} {:>11} {:>13} {:>8}",
+        "subject", "seed", METHODS[0], METHODS[1], METHODS[2], METHODS[3], "updates"
+    );
+    for r in &o.rows {
+        let _ = writeln!(
+            s,
+            "{:<8} {:>5} {:>9.1} {:>11.1} {:>11.1} {:>13.1} {:>8}",
+            r.subject,
+            r.seed,
+            r.accuracy[0] * 100.0,
+            r.accuracy[1] * 100.0,
+            r.accuracy[2] * 100.0,
+            r.accuracy[3] * 100.0,
+            r.dssm_updates
+        );
+    }
+    let cell = |m: usize| format!("{:.1} ± {:.1}", o.mean[m] * 100.0, o.sd[m] * 100.0);
+    let _ = writeln!(s, "{:<14} {:>9} {:>11} {:>11} {:>13}", "mean ± sd", cell(0), cell(1), cell(2), cell(3));
+    let _ = writeln!(
+        s,
+        "{:<14} {:>9.1} {:>11.1} {:>11.1} {:>13.1}",
+        "paper (5 pts)", PAPER[0], PAPER[1], PAPER[2], PAPER[3]
+    );
+    let _ = writeln!(s, "\nOne-sided Wilcoxon rank-sum, DSSM-partial > method (n = {} each):", o.rows.len());
+    for (name, p) in &o.p_dssm_greater {
+        let _ = writeln!(s, "  vs {name:<11} p = {}", p.map(|p| format!("{p:.4}")).unwrap_or_else(|| "—".into()));
+    }
+    s
+}
