@@ -176,3 +176,50 @@ recordings_per_condition = 20
         && (r.samples_per_label.relax, r.samples_per_label.open, r.samples_per_label.close) == (3500, 1500, 1500)));
     assert!(session_s >= 90.0 * 60.0, "{session_s} s of session time");
 }
+
+/// Under classifier control the stop still wins: after an emergency stop in practice no decision
+/// reaches the motor, and relax decisions never move it.
+#[test]
+fn the_emergency_stop_ends_classifier_control_and_relax_never_moves_the_motor() {
+    let script: orthotact::headless::Script = toml::from_str(
+        r#"
+[[step]]
+stage = 4
+at = 100.0
+action = "emergency-stop"
+"#,
+    )
+    .unwrap();
+    let data = tempfile::tempdir().unwrap();
+    let report = orthotact::headless::run(
+        &Library::load(None).unwrap(),
+        orthotact::headless::HeadlessOptions {
+            protocol: "quick-practice".into(),
+            subject: "S4".into(),
+            devices: "sim".into(),
+            seed: 3,
+            day: 1,
+            script: Some(script),
+            data_dir: data.path().to_path_buf(),
+            speed: orthotact::headless::Speed::Max,
+            operator: "op".into(),
+            progress: false,
+            tsne_per_intent: 0,
+        },
+    )
+    .unwrap();
+    let events: Vec<serde_json::Value> = std::fs::read_to_string(report.session.join("events.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let stop = events.iter().position(|e| e["event"] == "emergency-stop").expect("the stop is logged");
+    let decisions: Vec<&serde_json::Value> = events.iter().filter(|e| e["event"] == "decision").collect();
+    assert!(decisions.iter().any(|d| d["motor"] == "sent"), "the classifier drove the orthosis before the stop");
+    assert!(decisions.iter().filter(|d| d["intent"] == "relax").all(|d| d["motor"] == "no-change"));
+    assert!(
+        !events[stop..].iter().any(|e| e["event"] == "decision" || e["event"] == "motor"),
+        "nothing moves the motor after the stop"
+    );
+    assert!(events[stop..].iter().any(|e| e["event"] == "live-summary"), "the live classifier is stopped");
+}

@@ -385,7 +385,10 @@ impl Engine {
                 }
                 self.log(now, "emergency-stop", json!({"ok": stopped.is_ok()}))?;
                 self.last_motor = Some((MotorCommand::Stop, now));
-                if matches!(self.runner.phase(), Phase::Recording { .. } | Phase::Rest { .. } | Phase::Break { .. }) {
+                if matches!(
+                    self.runner.phase(),
+                    Phase::Recording { .. } | Phase::Rest { .. } | Phase::Break { .. } | Phase::Live { .. }
+                ) {
                     let cmds = self.runner.step(Event::Operator(OperatorAction::Pause), now);
                     self.apply(cmds, now)?;
                 }
