@@ -8,7 +8,6 @@
 use super::{mean, sd};
 use crate::config::Library;
 use crate::intent::input::{InputSpec, Rows};
-use crate::intent::live::filtered_predictions;
 use crate::intent::metrics::motor_command_accuracy;
 use crate::intent::model::{IntentModel, ModelConfig};
 use crate::intent::semiemg::SemiEmgConfig;
@@ -62,20 +61,24 @@ fn merged(parts: &[(Rows, f64)]) -> Rows {
     all
 }
 
-/// Motor-command accuracy over the test recordings, in session order; an adapting model carries
-/// what it learned from one recording to the next.
+/// Every method sees the 5 Hz decision stream: means over 200 ms blocks. (The ensemble's 200
+/// pooled samples are then 40 s of decisions, as on the device, not 2 s of raw samples.)
+fn decisions(parts: Vec<(Rows, f64)>) -> Vec<(Rows, f64)> {
+    parts.into_iter().map(|(r, rate)| (r.block_means((rate / DECISION_HZ).round() as usize), DECISION_HZ)).collect()
+}
+
+const DECISION_HZ: f64 = 5.0;
+
+/// Motor-command accuracy over the test recordings, in session order: one decision per 200 ms
+/// block; an adapting model carries what it learned from one recording to the next.
 fn score(model: &mut dyn IntentModel, test: &[(Rows, f64)]) -> f64 {
     let mut pred = Vec::new();
     let mut truth = Vec::new();
-    let mut rate = 100.0;
-    for (rows, r) in test {
-        rate = *r;
-        // Each recording's decisions are taken on its own clock; concatenating the filtered
-        // predictions keeps them aligned with the labels.
-        pred.extend(filtered_predictions(model, rows));
+    for (rows, _) in test {
+        pred.extend(rows.x.iter().map(|x| crate::intent::model::argmax(&model.observe(x)) as u8));
         truth.extend(rows.labels_u8());
     }
-    motor_command_accuracy(&pred, &truth, rate, 5.0)
+    motor_command_accuracy(&pred, &truth, DECISION_HZ, DECISION_HZ)
 }
 
 pub fn run_one(lib: &Library, subject: &str, seed: u64, data: &Path) -> Result<Row> {
@@ -90,12 +93,12 @@ pub fn run_one(lib: &Library, subject: &str, seed: u64, data: &Path) -> Result<R
         .collect();
     let test: Vec<String> = done.iter().filter(|r| !r.training).map(|r| r.file.clone()).collect();
     let dir = &report.session;
-    let emg_test = rows(dir, &test, InputSpec::Emg)?;
-    let mm_test = rows(dir, &test, InputSpec::Multimodal)?;
+    let emg_test = decisions(rows(dir, &test, InputSpec::Emg)?);
+    let mm_test = decisions(rows(dir, &test, InputSpec::Multimodal)?);
     let lda = ModelConfig::Lda { shrinkage: Default::default(), input: InputSpec::Emg };
-    let mut se_full = lda.fit(&merged(&rows(dir, &full, InputSpec::Emg)?))?;
-    let mut se_partial = lda.fit(&merged(&rows(dir, &partial, InputSpec::Emg)?))?;
-    let mm_train = merged(&rows(dir, &partial, InputSpec::Multimodal)?);
+    let mut se_full = lda.fit(&merged(&decisions(rows(dir, &full, InputSpec::Emg)?)))?;
+    let mut se_partial = lda.fit(&merged(&decisions(rows(dir, &partial, InputSpec::Emg)?)))?;
+    let mm_train = merged(&decisions(rows(dir, &partial, InputSpec::Multimodal)?));
     let ensemble = |adapt| ModelConfig::Semiemg(SemiEmgConfig { adapt, seed, ..Default::default() });
     let mut sm = ensemble(false).fit(&mm_train)?;
     let mut dssm = ensemble(true).fit(&mm_train)?;

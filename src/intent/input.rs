@@ -116,6 +116,20 @@ impl Rows {
         self.y.is_empty()
     }
 
+    /// Means over consecutive blocks of `block` rows, labelled with each block's last label: a
+    /// 100 Hz stream in 200 ms blocks is the 5 Hz decision stream. A short tail is dropped.
+    pub fn block_means(&self, block: usize) -> Rows {
+        let block = block.max(1);
+        let mut out = Rows::default();
+        for (xs, ys) in self.x.chunks_exact(block).zip(self.y.chunks_exact(block)) {
+            let width = xs[0].len();
+            let mean = (0..width).map(|j| xs.iter().map(|r| r[j]).sum::<f64>() / block as f64).collect();
+            out.x.push(mean);
+            out.y.push(ys[block - 1]);
+        }
+        out
+    }
+
     pub fn labels_u8(&self) -> Vec<u8> {
         self.y.iter().map(|l| *l as u8).collect()
     }
@@ -130,6 +144,14 @@ mod tests {
         let mut b = InputBuilder::new(InputSpec::Emg);
         let row = b.row(0.0, &[0.0, 250.0, 500.0, 750.0, 1000.0, 1500.0, -3.0, 500.0], None).unwrap();
         assert_eq!(row, vec![-1.0, -0.5, 0.0, 0.5, 1.0, 1.0, -1.0, 0.0]);
+    }
+
+    #[test]
+    fn block_means_make_the_decision_stream() {
+        let rows = Rows { x: (0..7).map(|i| vec![i as f64, 10.0]).collect(), y: vec![0, 0, 1, 1, 1, 2, 2] };
+        let blocks = rows.block_means(3);
+        assert_eq!(blocks.x, vec![vec![1.0, 10.0], vec![4.0, 10.0]], "the short tail is dropped");
+        assert_eq!(blocks.y, vec![1, 2], "each block takes its last label");
     }
 
     #[test]
