@@ -67,6 +67,23 @@ pub enum ExperimentCmd {
         #[arg(long)]
         json: bool,
     },
+    /// MetaEMG against the 3-epoch and converged baselines: session or subject adaptation
+    Metaemg {
+        #[arg(long, value_enum, default_value = "session")]
+        scenario: crate::experiment::metaemg::Scenario,
+        #[arg(long, default_value = "sim")]
+        cohort: String,
+        /// small (CPU) or paper
+        #[arg(long, default_value = "small")]
+        config: String,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Use only this fraction of each support set (ablation, 0.25–1.0)
+        #[arg(long, default_value_t = 1.0)]
+        support_fraction: f64,
+        #[arg(long)]
+        json: bool,
+    },
     /// Two reciprocal-learning iterations per subject: accuracy and open-weight variance
     Reciprocal {
         #[arg(long, default_value = "sim")]
@@ -583,6 +600,29 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
                 println!("{}", serde_json::to_string_pretty(&outcome)?);
             } else {
                 print!("{}", crate::experiment::semiemg::render(&outcome));
+            }
+        }
+        ExperimentCmd::Metaemg { scenario, cohort, config, seed, support_fraction, json } => {
+            use crate::experiment::metaemg;
+            let subjects = crate::experiment::cohort(&cohort)?;
+            let mut opts = match config.as_str() {
+                "small" => metaemg::Options::small(scenario),
+                "paper" => metaemg::Options::paper(scenario),
+                other => anyhow::bail!("--config {other}: use small or paper"),
+            };
+            if !(0.0 < support_fraction && support_fraction <= 1.0) {
+                anyhow::bail!("--support-fraction {support_fraction}: must be in (0, 1]");
+            }
+            opts.support_fraction = support_fraction;
+            // The corpus is kept and reused: the same seed gives the same sessions.
+            let corpus = data.join("metaemg").join(format!("corpus-seed{seed}"));
+            progress(&format!("corpus in {}", corpus.display()));
+            let refs = metaemg::sim_corpus(lib, "four-conditions", &subjects, seed, &corpus)?;
+            let outcome = metaemg::run(&refs, &subjects, &opts, seed as i64, progress)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&outcome)?);
+            } else {
+                print!("{}", metaemg::render(&outcome));
             }
         }
         ExperimentCmd::Reciprocal { cohort, seed, json } => {

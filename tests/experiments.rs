@@ -31,3 +31,29 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
     }
     out
 }
+
+#[test]
+fn metaemg_runs_both_scenarios_on_a_small_corpus() {
+    use orthotact::experiment::metaemg::{self, Options, Scenario};
+    let data = tempfile::tempdir().unwrap();
+    let lib = Library::load(None).unwrap();
+    let subjects = vec!["S4".to_owned(), "S5".to_owned()];
+    let refs = metaemg::sim_corpus(&lib, "abbreviated", &subjects, 1, data.path()).unwrap();
+    assert_eq!(refs.len(), 8, "two recordings × two visits × two subjects");
+    // Made once: a second call reuses the sessions.
+    assert_eq!(metaemg::sim_corpus(&lib, "abbreviated", &subjects, 1, data.path()).unwrap(), refs);
+    for scenario in [Scenario::Session, Scenario::Subject] {
+        let mut opts = Options::small(scenario);
+        opts.model.window = 50;
+        opts.model.hidden = [16, 8];
+        opts.spec.window = 50;
+        opts.spec.stride = 25;
+        opts.maml.epochs = 3;
+        opts.converged_epochs = 5;
+        opts.pretrain_epochs = 3;
+        let row = metaemg::run_subject(&refs, "S4", &opts, 1).unwrap();
+        assert_eq!(row.tasks, 2);
+        assert!(row.accuracy.iter().all(|a| (0.0..=1.0).contains(a)), "{row:?}");
+        assert!(row.accuracy[3] > 0.4, "pretrained and fine-tuned beats chance: {row:?}");
+    }
+}

@@ -1,6 +1,7 @@
 //! Experiments as commands: each reruns a thesis comparison on the simulated cohort through the
 //! same headless engine, and prints its table beside the paper's numbers.
 
+pub mod metaemg;
 pub mod reciprocal;
 pub mod semiemg;
 
@@ -23,24 +24,25 @@ pub fn cohort(name: &str) -> Result<Vec<String>> {
     }
 }
 
-/// One headless session under the virtual clock, in `data`.
+/// A headless session under the virtual clock, in `data`, on the subject's first visit.
+pub fn options(protocol: &str, subject: &str, devices: &str, seed: u64, data: &Path) -> HeadlessOptions {
+    HeadlessOptions {
+        protocol: protocol.into(),
+        subject: subject.into(),
+        devices: devices.into(),
+        seed,
+        day: 1,
+        script: None,
+        data_dir: data.to_path_buf(),
+        speed: Speed::Max,
+        operator: "experiment".into(),
+        progress: false,
+        tsne_per_intent: 0,
+    }
+}
+
 pub fn session(lib: &Library, protocol: &str, subject: &str, devices: &str, seed: u64, data: &Path) -> Result<Report> {
-    crate::headless::run(
-        lib,
-        HeadlessOptions {
-            protocol: protocol.into(),
-            subject: subject.into(),
-            devices: devices.into(),
-            seed,
-            day: 1,
-            script: None,
-            data_dir: data.to_path_buf(),
-            speed: Speed::Max,
-            operator: "experiment".into(),
-            progress: false,
-            tsne_per_intent: 0,
-        },
-    )
+    crate::headless::run(lib, options(protocol, subject, devices, seed, data))
 }
 
 pub fn mean(v: &[f64]) -> f64 {

@@ -1,5 +1,7 @@
 //! Neural models on tch (libtorch). CPU by default, the GPU when one is present.
 
+pub mod corpus;
+pub mod maml;
 pub mod mlp;
 
 use std::path::Path;

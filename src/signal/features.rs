@@ -424,21 +424,47 @@ fn td_psd_log_feature(feature: Feature, x: &[f64]) -> f64 {
 
 /// LibEMG's one-sided power spectrum: `P = |FFT(x, nfft) / N|²` for bins `0..nfft/2`, where `nfft`
 /// is the next power of two at or above `N` (zero-padded), bin `k` at `k·fs/nfft` (the MATLAB
-/// reference spreads the bins over `linspace(0, fs/2, nfft/2)` instead, 0.8 % higher). A direct
-/// DFT: windows are a few hundred samples.
+/// reference spreads the bins over `linspace(0, fs/2, nfft/2)` instead, 0.8 % higher).
 fn half_power_spectrum(x: &[f64]) -> Vec<f64> {
     let nfft = x.len().next_power_of_two();
     let n = x.len() as f64;
-    (0..nfft / 2)
-        .map(|k| {
-            let (re, im) = x.iter().enumerate().fold((0.0, 0.0), |(re, im), (t, v)| {
-                // `(k·t) mod nfft` keeps the angle small, so the phase stays exact.
-                let angle = -2.0 * PI * ((k * t) % nfft) as f64 / nfft as f64;
-                (re + v * angle.cos(), im + v * angle.sin())
-            });
-            (re * re + im * im) / (n * n)
-        })
-        .collect()
+    let mut re: Vec<f64> = x.iter().copied().chain(std::iter::repeat(0.0)).take(nfft).collect();
+    let mut im = vec![0.0; nfft];
+    fft(&mut re, &mut im);
+    (0..nfft / 2).map(|k| (re[k] * re[k] + im[k] * im[k]) / (n * n)).collect()
+}
+
+/// In-place iterative radix-2 FFT (`e^{−2πi kt/n}`), `n` a power of two. Twiddles are computed
+/// from `(k·t) mod n` directly rather than by repeated multiplication, so the phase stays exact.
+fn fft(re: &mut [f64], im: &mut [f64]) {
+    let n = re.len();
+    debug_assert!(n.is_power_of_two() && im.len() == n);
+    let bits = n.trailing_zeros();
+    for i in 0..n {
+        let j = if bits == 0 { 0 } else { i.reverse_bits() >> (usize::BITS - bits) };
+        if j > i {
+            re.swap(i, j);
+            im.swap(i, j);
+        }
+    }
+    let mut len = 2;
+    while len <= n {
+        let half = len / 2;
+        for k in 0..half {
+            let angle = -2.0 * PI * (k * (n / len)) as f64 / n as f64;
+            let (w_im, w_re) = angle.sin_cos();
+            for start in (0..n).step_by(len) {
+                let (a, b) = (start + k, start + k + half);
+                let t_re = re[b] * w_re - im[b] * w_im;
+                let t_im = re[b] * w_im + im[b] * w_re;
+                re[b] = re[a] - t_re;
+                im[b] = im[a] - t_im;
+                re[a] += t_re;
+                im[a] += t_im;
+            }
+        }
+        len *= 2;
+    }
 }
 
 fn spectral(feature: Feature, x: &[f64], fs: f64) -> f64 {
@@ -568,6 +594,26 @@ mod tests {
         let c = cepstrum_from_ar(&a);
         for (got, want) in c.iter().zip([-0.075645, 0.10961, 0.10301, 0.14304]) {
             assert!((got - want).abs() < 2e-5, "{c:?}");
+        }
+    }
+
+    #[test]
+    fn the_fft_matches_a_direct_dft() {
+        let x: Vec<f64> = (0..200).map(|t| ((t * 37 % 101) as f64 - 50.0) * 0.7 + (t as f64 * 0.3).sin()).collect();
+        let nfft = 256;
+        let direct: Vec<f64> = (0..nfft / 2)
+            .map(|k| {
+                let (re, im) = x.iter().enumerate().fold((0.0, 0.0), |(re, im), (t, v)| {
+                    let angle = -2.0 * PI * ((k * t) % nfft) as f64 / nfft as f64;
+                    (re + v * angle.cos(), im + v * angle.sin())
+                });
+                (re * re + im * im) / (200.0 * 200.0)
+            })
+            .collect();
+        let fast = half_power_spectrum(&x);
+        assert_eq!(fast.len(), direct.len());
+        for (a, b) in fast.iter().zip(&direct) {
+            assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-9), "{a} vs {b}");
         }
     }
 

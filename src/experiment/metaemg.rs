@@ -1,0 +1,227 @@
+//! MetaEMG on the simulated cohort (METHODS.md): four-condition sessions of S1–S5 on two visits.
+//! Session adaptation meta-trains on a subject's first visit and tests on the second; subject
+//! adaptation leaves one subject out. Every test recording is a task: fine-tune on its first
+//! round, score the rest. Baselines: no pretraining, and conventional pretraining on the pooled
+//! tasks, each fine-tuned 3 epochs or to convergence.
+
+use super::{mean, sd};
+use crate::config::Library;
+use crate::learn::corpus::{self, RecordingRef, Task, WindowSet, WindowSpec};
+use crate::learn::maml::{FunctionalMlp, MamlConfig, adapt, forward, meta_train};
+use crate::learn::mlp::MlpConfig;
+use anyhow::{Result, bail};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+use tch::Device;
+
+pub const METHODS: [&str; 5] =
+    ["no-pretraining 3 ep", "no-pretraining conv.", "pretraining 3 ep", "pretraining conv.", "MetaEMG"];
+pub const PAPER_SESSION: [f64; 5] = [52.1, 69.9, 70.6, 72.2, 74.4];
+pub const PAPER_SUBJECT: [f64; 5] = [54.1, 67.9, 68.7, 70.6, 71.5];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scenario {
+    Session,
+    Subject,
+}
+
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub scenario: Scenario,
+    pub model: MlpConfig,
+    pub maml: MamlConfig,
+    pub spec: WindowSpec,
+    /// Epochs that count as "converged" for the baselines' fine-tuning.
+    pub converged_epochs: usize,
+    /// Epochs of conventional pretraining on the pooled tasks.
+    pub pretrain_epochs: usize,
+    /// Fraction of each support set used (the support-size ablation).
+    pub support_fraction: f64,
+    pub device: Device,
+}
+
+impl Options {
+    /// The CPU configuration: the paper's 2 s windows every 100 ms, a narrower network.
+    pub fn small(scenario: Scenario) -> Self {
+        Options {
+            scenario,
+            model: MlpConfig { channels: 8, window: 200, hidden: [64, 32], classes: 3 },
+            maml: MamlConfig::small(),
+            spec: WindowSpec { window: 200, stride: 10 },
+            converged_epochs: 20,
+            pretrain_epochs: 10,
+            support_fraction: 1.0,
+            device: Device::Cpu,
+        }
+    }
+
+    pub fn paper(scenario: Scenario) -> Self {
+        Options {
+            scenario,
+            model: MlpConfig::paper(),
+            maml: MamlConfig::paper(),
+            spec: WindowSpec::paper(),
+            converged_epochs: 40,
+            pretrain_epochs: 10,
+            support_fraction: 1.0,
+            device: crate::learn::default_device(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub subject: String,
+    /// Mean query accuracy over the subject's test tasks, per method in [`METHODS`] order.
+    pub accuracy: [f64; 5],
+    pub tasks: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Outcome {
+    pub scenario: Scenario,
+    pub rows: Vec<Row>,
+    pub mean: [f64; 5],
+    pub sd: [f64; 5],
+}
+
+/// The simulated corpus: a `protocol` session (four-conditions in the paper) per subject and
+/// visit, made once in `data` and reused.
+pub fn sim_corpus(
+    lib: &Library,
+    protocol: &str,
+    subjects: &[String],
+    seed: u64,
+    data: &Path,
+) -> Result<Vec<RecordingRef>> {
+    let existing = if data.exists() { corpus::recordings(data)? } else { Vec::new() };
+    for s in subjects {
+        for day in [1, 2] {
+            if existing.iter().any(|r| &r.subject == s && r.day == day) {
+                continue;
+            }
+            let mut opts = super::options(protocol, s, "sim", seed + day as u64, data);
+            opts.day = day;
+            crate::headless::run(lib, opts)?;
+        }
+    }
+    corpus::recordings(data)
+}
+
+fn tasks(refs: &[RecordingRef], opts: &Options, keep: impl Fn(&RecordingRef) -> bool) -> Result<Vec<Task>> {
+    refs.iter().filter(|r| keep(r)).map(|r| corpus::task(r.clone(), opts.spec)).collect::<Result<Vec<_>>>().map(|ts| {
+        ts.into_iter()
+            .map(|t| Task {
+                support: t.support.head(opts.support_fraction).to(opts.device),
+                query: t.query.to(opts.device),
+                recording: t.recording,
+            })
+            .collect()
+    })
+}
+
+/// Query accuracy after fine-tuning a copy of `base` on the support set.
+fn score(base: &FunctionalMlp, t: &Task, epochs: usize, opts: &Options, seed: i64) -> Result<f64> {
+    let mut m = base.duplicate();
+    m.fit(&t.support, epochs, opts.maml.finetune_lr, opts.maml.batch, seed)?;
+    Ok(m.accuracy(&t.query))
+}
+
+/// MetaEMG adapts at test time exactly as it learned to: the inner loop's steps on the support
+/// set (one full-batch step per fine-tuning epoch).
+fn meta_score(meta: &FunctionalMlp, t: &Task, opts: &Options) -> f64 {
+    let fast = adapt(&meta.params, &t.support, opts.maml.finetune_epochs, opts.maml.inner_lr, false);
+    tch::no_grad(|| forward(&fast, &t.query.x).accuracy_for_logits(&t.query.y).double_value(&[]))
+}
+
+pub fn run_subject(refs: &[RecordingRef], subject: &str, opts: &Options, seed: i64) -> Result<Row> {
+    let (train, test) = match opts.scenario {
+        Scenario::Session => (
+            tasks(refs, opts, |r| r.subject == subject && r.day == 1)?,
+            tasks(refs, opts, |r| r.subject == subject && r.day == 2)?,
+        ),
+        Scenario::Subject => (
+            tasks(refs, opts, |r| r.subject != subject && r.day == 1)?,
+            tasks(refs, opts, |r| r.subject == subject && r.day == 1)?,
+        ),
+    };
+    if train.is_empty() || test.is_empty() {
+        bail!("{subject}: {} training and {} test recordings: the corpus is incomplete", train.len(), test.len());
+    }
+    let fresh = FunctionalMlp::new(opts.model, seed, opts.device);
+    let mut pretrained = FunctionalMlp::new(opts.model, seed, opts.device);
+    let pooled: Vec<&WindowSet> = train.iter().flat_map(|t| [&t.support, &t.query]).collect();
+    pretrained.fit(&WindowSet::cat(&pooled), opts.pretrain_epochs, opts.maml.finetune_lr, opts.maml.batch, seed)?;
+    let mut meta = FunctionalMlp::new(opts.model, seed, opts.device);
+    meta_train(&mut meta, &train, &MamlConfig { seed, ..opts.maml.clone() }, None)?;
+    let ft = opts.maml.finetune_epochs;
+    let mut acc = [0.0; 5];
+    for t in &test {
+        let scores = [
+            score(&fresh, t, ft, opts, seed)?,
+            score(&fresh, t, opts.converged_epochs, opts, seed)?,
+            score(&pretrained, t, ft, opts, seed)?,
+            score(&pretrained, t, opts.converged_epochs, opts, seed)?,
+            meta_score(&meta, t, opts),
+        ];
+        for (a, s) in acc.iter_mut().zip(scores) {
+            *a += s / test.len() as f64;
+        }
+    }
+    Ok(Row { subject: subject.into(), accuracy: acc, tasks: test.len() })
+}
+
+pub fn run(
+    refs: &[RecordingRef],
+    subjects: &[String],
+    opts: &Options,
+    seed: i64,
+    mut progress: impl FnMut(&str),
+) -> Result<Outcome> {
+    let mut rows = Vec::new();
+    for s in subjects {
+        progress(&format!("{s}: {:?} adaptation, 5 methods", opts.scenario));
+        rows.push(run_subject(refs, s, opts, seed)?);
+    }
+    let column = |m: usize| rows.iter().map(|r| r.accuracy[m]).collect::<Vec<f64>>();
+    Ok(Outcome {
+        scenario: opts.scenario,
+        mean: [0, 1, 2, 3, 4].map(|m| mean(&column(m))),
+        sd: [0, 1, 2, 3, 4].map(|m| sd(&column(m))),
+        rows,
+    })
+}
+
+pub fn render(o: &Outcome) -> String {
+    let mut s = String::new();
+    let paper = match o.scenario {
+        Scenario::Session => PAPER_SESSION,
+        Scenario::Subject => PAPER_SUBJECT,
+    };
+    let _ = writeln!(s, "MetaEMG, {:?} adaptation on the simulated cohort — query accuracy (%)\n", o.scenario);
+    let _ = write!(s, "{:<8}", "subject");
+    for m in METHODS {
+        let _ = write!(s, " {m:>20}");
+    }
+    let _ = writeln!(s);
+    for r in &o.rows {
+        let _ = write!(s, "{:<8}", r.subject);
+        for a in r.accuracy {
+            let _ = write!(s, " {:>20.1}", a * 100.0);
+        }
+        let _ = writeln!(s);
+    }
+    let _ = write!(s, "{:<8}", "mean±sd");
+    for m in 0..5 {
+        let _ = write!(s, " {:>20}", format!("{:.1} ± {:.1}", o.mean[m] * 100.0, o.sd[m] * 100.0));
+    }
+    let _ = writeln!(s);
+    let _ = write!(s, "{:<8}", "paper");
+    for p in paper {
+        let _ = write!(s, " {p:>20.1}");
+    }
+    let _ = writeln!(s);
+    s
+}

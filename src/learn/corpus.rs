@@ -1,0 +1,177 @@
+//! The offline corpus: recordings of the session store cut into tasks for the neural models.
+//! A task is one recording; its support set is the windows ending in the first round, its query
+//! set the rest (METHODS.md). Windows are `window` samples × 8 channels, clipped to [0, 1000] and
+//! scaled to [−1, 1], labelled with the cue of their last sample.
+
+use crate::device::armband::CHANNELS;
+use crate::protocol::Condition;
+use crate::session::{EntryOutcome, Recording, SessionStore};
+use crate::signal::clip_scale;
+use crate::signal::window::windows;
+use anyhow::{Result, bail};
+use std::path::{Path, PathBuf};
+use tch::{Device, Kind, Tensor};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowSpec {
+    /// Samples per window (200 = 2 s at 100 Hz).
+    pub window: usize,
+    /// Samples between window starts (1 = the paper's 10 ms at 100 Hz).
+    pub stride: usize,
+}
+
+impl WindowSpec {
+    pub fn paper() -> Self {
+        WindowSpec { window: 200, stride: 1 }
+    }
+}
+
+/// One finished recording of the store.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingRef {
+    pub subject: String,
+    /// The subject's visit (session index).
+    pub day: u32,
+    pub condition: Condition,
+    pub path: PathBuf,
+}
+
+/// Every completed recording under `data`, ordered by subject, day and file.
+pub fn recordings(data: &Path) -> Result<Vec<RecordingRef>> {
+    let store = SessionStore::open(data)?;
+    let mut out = Vec::new();
+    for s in store.list()? {
+        for r in s.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed) {
+            out.push(RecordingRef {
+                subject: s.meta.subject.clone(),
+                day: s.meta.day,
+                condition: r.condition,
+                path: s.dir.join(&r.file),
+            });
+        }
+    }
+    out.sort_by(|a, b| (&a.subject, a.day, &a.path).cmp(&(&b.subject, b.day, &b.path)));
+    Ok(out)
+}
+
+/// Windows and labels as tensors: `x` is `[n, window, 8]` (float), `y` is `[n]` (int64).
+#[derive(Debug)]
+pub struct WindowSet {
+    pub x: Tensor,
+    pub y: Tensor,
+}
+
+impl WindowSet {
+    pub fn len(&self) -> i64 {
+        self.y.size()[0]
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn to(&self, device: Device) -> WindowSet {
+        WindowSet { x: self.x.to_device(device), y: self.y.to_device(device) }
+    }
+
+    /// Concatenates sets (pooled pretraining).
+    pub fn cat(sets: &[&WindowSet]) -> WindowSet {
+        let xs: Vec<&Tensor> = sets.iter().map(|s| &s.x).collect();
+        let ys: Vec<&Tensor> = sets.iter().map(|s| &s.y).collect();
+        WindowSet { x: Tensor::cat(&xs, 0), y: Tensor::cat(&ys, 0) }
+    }
+
+    /// The first `fraction` of the windows (support-size ablation).
+    pub fn head(&self, fraction: f64) -> WindowSet {
+        let n = ((self.len() as f64 * fraction).round() as i64).clamp(1, self.len().max(1));
+        WindowSet { x: self.x.narrow(0, 0, n), y: self.y.narrow(0, 0, n) }
+    }
+}
+
+#[derive(Debug)]
+pub struct Task {
+    pub recording: RecordingRef,
+    pub support: WindowSet,
+    pub query: WindowSet,
+}
+
+fn window_set(scaled: &[[f32; CHANNELS]], labels: &[u8], ranges: &[std::ops::Range<usize>]) -> WindowSet {
+    let window = ranges.first().map(|r| r.len()).unwrap_or(0);
+    let mut flat = Vec::with_capacity(ranges.len() * window * CHANNELS);
+    let mut y = Vec::with_capacity(ranges.len());
+    for r in ranges {
+        for s in &scaled[r.clone()] {
+            flat.extend_from_slice(s);
+        }
+        y.push(labels[r.end - 1] as i64);
+    }
+    WindowSet {
+        x: Tensor::from_slice(&flat).reshape([ranges.len() as i64, window as i64, CHANNELS as i64]),
+        y: Tensor::from_slice(&y).to_kind(Kind::Int64),
+    }
+}
+
+/// Where the first round ends: after the first relax → open → relax → close, i.e. at the start of
+/// the fifth cue segment (the whole recording when it has fewer).
+pub fn first_round_end(labels: &[u8]) -> usize {
+    let mut segments = 1;
+    for i in 1..labels.len() {
+        if labels[i] != labels[i - 1] {
+            segments += 1;
+            if segments == 5 {
+                return i;
+            }
+        }
+    }
+    labels.len()
+}
+
+pub fn task(recording: RecordingRef, spec: WindowSpec) -> Result<Task> {
+    let rec = Recording::read(&recording.path)?;
+    let scaled: Vec<[f32; CHANNELS]> = rec.samples.iter().map(|s| s.emg.map(clip_scale)).collect();
+    let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
+    let split = first_round_end(&labels);
+    let all: Vec<_> = windows(scaled.len(), spec.window, spec.stride).collect();
+    let (support, query): (Vec<_>, Vec<_>) = all.into_iter().partition(|r| r.end <= split);
+    if support.is_empty() || query.is_empty() {
+        bail!(
+            "{}: too short for a support and a query set of {}-sample windows",
+            recording.path.display(),
+            spec.window
+        );
+    }
+    Ok(Task { support: window_set(&scaled, &labels, &support), query: window_set(&scaled, &labels, &query), recording })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_first_round_ends_at_the_fifth_cue() {
+        let labels = [0, 0, 1, 1, 0, 0, 2, 2, 0, 0, 1];
+        assert_eq!(first_round_end(&labels), 8);
+        assert_eq!(first_round_end(&[0, 1, 0]), 3);
+    }
+
+    #[test]
+    fn a_recording_becomes_support_and_query_windows() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut csv = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
+        // Cues of 10 samples: relax open relax close relax open.
+        for i in 0..60 {
+            let label = [0, 1, 0, 2, 0, 1][i / 10];
+            csv.push_str(&format!("{label},{},{}\n", i as f64 * 0.01, vec![(i * 10).to_string(); 8].join(",")));
+        }
+        let path = dir.path().join("r.csv");
+        std::fs::write(&path, csv).unwrap();
+        let r = RecordingRef { subject: "S1".into(), day: 1, condition: Condition::ArmOnTableMotorOff, path };
+        let t = task(r, WindowSpec { window: 5, stride: 5 }).unwrap();
+        assert_eq!(t.support.x.size(), [8, 5, 8], "windows ending by sample 40");
+        assert_eq!(t.query.len(), 4);
+        assert_eq!(Vec::<i64>::try_from(&t.support.y).unwrap(), [0, 0, 1, 1, 0, 0, 2, 2]);
+        // Scaled: sample 0 is 0 → −1, sample 4 is 40 → −0.92.
+        let first: Vec<f32> = Vec::try_from(t.support.x.get(0).select(1, 0)).unwrap();
+        assert!((first[0] + 1.0).abs() < 1e-6 && (first[4] + 0.92).abs() < 1e-6, "{first:?}");
+    }
+}

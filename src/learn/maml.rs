@@ -1,0 +1,352 @@
+//! MetaEMG: MAML over the fully connected intent classifier (METHODS.md). The network is written
+//! functionally — its weights are a list of tensors — so the inner loop's adapted weights stay in
+//! the autograd graph and the outer loss differentiates through them: true second-order MAML
+//! (`Tensor::run_backward` with `create_graph`), or first-order MAML when asked.
+
+use super::corpus::{Task, WindowSet};
+use super::mlp::MlpConfig;
+use crate::jobs::Progress;
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use tch::nn::{self, OptimizerConfig};
+use tch::{Device, Kind, Tensor};
+
+/// The classifier as weights in a var store: `w1, b1, w2, b2, w3, b3`.
+pub struct FunctionalMlp {
+    pub config: MlpConfig,
+    pub vs: nn::VarStore,
+    pub params: Vec<Tensor>,
+}
+
+impl FunctionalMlp {
+    pub fn new(config: MlpConfig, seed: i64, device: Device) -> Self {
+        tch::manual_seed(seed);
+        let vs = nn::VarStore::new(device);
+        let root = vs.root();
+        let dims = [config.channels * config.window, config.hidden[0], config.hidden[1], config.classes];
+        let mut params = Vec::new();
+        for (i, pair) in dims.windows(2).enumerate() {
+            let (fan_in, fan_out) = (pair[0], pair[1]);
+            // As torch.nn.Linear: uniform(±1/√fan_in) for weights and biases.
+            let bound = 1.0 / (fan_in as f64).sqrt();
+            params.push(root.var(
+                &format!("w{}", i + 1),
+                &[fan_in, fan_out],
+                nn::Init::Uniform { lo: -bound, up: bound },
+            ));
+            params.push(root.var(&format!("b{}", i + 1), &[fan_out], nn::Init::Uniform { lo: -bound, up: bound }));
+        }
+        FunctionalMlp { config, vs, params }
+    }
+
+    /// An independent copy (a fine-tuned model must not change the meta-learned one).
+    pub fn duplicate(&self) -> FunctionalMlp {
+        let mut copy = FunctionalMlp::new(self.config, 0, self.vs.device());
+        copy.vs.copy(&self.vs).expect("same architecture");
+        copy
+    }
+
+    pub fn save(&self, path: &Path) -> Result<()> {
+        self.vs.save(path).with_context(|| format!("writing {}", path.display()))
+    }
+
+    pub fn load(config: MlpConfig, path: &Path, device: Device) -> Result<FunctionalMlp> {
+        let mut m = FunctionalMlp::new(config, 0, device);
+        m.vs.load(path).with_context(|| format!("reading {}", path.display()))?;
+        Ok(m)
+    }
+
+    pub fn accuracy(&self, set: &WindowSet) -> f64 {
+        tch::no_grad(|| forward(&self.params, &set.x).accuracy_for_logits(&set.y).double_value(&[]))
+    }
+
+    pub fn loss(&self, set: &WindowSet) -> f64 {
+        tch::no_grad(|| loss(&self.params, set).double_value(&[]))
+    }
+
+    /// Supervised training with Adam in minibatches: the fine-tuning of MetaEMG and the baselines.
+    pub fn fit(&mut self, set: &WindowSet, epochs: usize, lr: f64, batch: i64, seed: i64) -> Result<Vec<f64>> {
+        let mut opt = nn::Adam::default().build(&self.vs, lr)?;
+        let n = set.len();
+        let mut losses = Vec::with_capacity(epochs);
+        tch::manual_seed(seed);
+        for _ in 0..epochs {
+            let order = Tensor::randperm(n, (Kind::Int64, set.x.device()));
+            let mut total = 0.0;
+            let mut start = 0;
+            while start < n {
+                let len = batch.min(n - start);
+                let idx = order.narrow(0, start, len);
+                let part = WindowSet { x: set.x.index_select(0, &idx), y: set.y.index_select(0, &idx) };
+                let l = loss(&self.params, &part);
+                opt.backward_step(&l);
+                total += l.double_value(&[]) * len as f64;
+                start += len;
+            }
+            losses.push(total / n as f64);
+        }
+        Ok(losses)
+    }
+}
+
+/// Logits for windows `[n, window, channels]` under the given weights.
+pub fn forward(params: &[Tensor], x: &Tensor) -> Tensor {
+    let mut h = x.flatten(1, -1);
+    for (i, pair) in params.chunks(2).enumerate() {
+        h = h.matmul(&pair[0]) + &pair[1];
+        if i + 1 < params.len() / 2 {
+            h = h.relu();
+        }
+    }
+    h
+}
+
+/// Cross-entropy in the weights' own precision (tch's `cross_entropy_for_logits` computes in
+/// float32, which a finite-difference check in float64 would see).
+pub fn loss(params: &[Tensor], set: &WindowSet) -> Tensor {
+    let logits = forward(params, &set.x);
+    let kind = logits.kind();
+    logits.log_softmax(-1, kind).nll_loss(&set.y)
+}
+
+/// The inner loop: `steps` gradient steps on the support set from `params`. With `second_order`
+/// the steps stay differentiable (the outer gradient sees the Hessian terms).
+pub fn adapt(params: &[Tensor], support: &WindowSet, steps: usize, lr: f64, second_order: bool) -> Vec<Tensor> {
+    let mut fast: Vec<Tensor> = params.iter().map(|p| p.shallow_clone()).collect();
+    for _ in 0..steps {
+        let l = loss(&fast, support);
+        let grads = Tensor::run_backward(&[&l], &fast, true, second_order);
+        fast =
+            fast.iter().zip(grads).map(|(w, g)| if second_order { w - g * lr } else { w - g.detach() * lr }).collect();
+    }
+    fast
+}
+
+/// The meta-objective of a batch of tasks: mean query loss after adapting on each support set.
+pub fn meta_loss(params: &[Tensor], tasks: &[&Task], cfg: &MamlConfig) -> Tensor {
+    let losses: Vec<Tensor> = tasks
+        .iter()
+        .map(|t| loss(&adapt(params, &t.support, cfg.inner_steps, cfg.inner_lr, cfg.second_order), &t.query))
+        .collect();
+    Tensor::stack(&losses, 0).mean(Kind::Float)
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MamlConfig {
+    pub epochs: usize,
+    pub tasks_per_step: usize,
+    pub inner_steps: usize,
+    pub inner_lr: f64,
+    pub outer_lr: f64,
+    /// The outer learning rate is multiplied by `decay` every `decay_every` epochs.
+    pub decay: f64,
+    pub decay_every: usize,
+    pub second_order: bool,
+    /// Fine-tuning at test time (and the 3-epoch baselines).
+    pub finetune_epochs: usize,
+    pub finetune_lr: f64,
+    pub batch: i64,
+    pub seed: i64,
+}
+
+impl MamlConfig {
+    /// The paper: Adam outer lr 5e-4, 50 epochs, ×0.9 every 10; fine-tune 3 epochs.
+    pub fn paper() -> Self {
+        MamlConfig {
+            epochs: 50,
+            tasks_per_step: 4,
+            inner_steps: 3,
+            inner_lr: 1e-4,
+            outer_lr: 5e-4,
+            decay: 0.9,
+            decay_every: 10,
+            second_order: true,
+            finetune_epochs: 3,
+            finetune_lr: 1e-4,
+            batch: 32,
+            seed: 0,
+        }
+    }
+
+    /// A CPU configuration: larger steps for the small model, two tasks per outer step. (The
+    /// inner rate was picked from 0.005–0.1 on the session scenario, seed 1.)
+    pub fn small() -> Self {
+        MamlConfig {
+            epochs: 40,
+            tasks_per_step: 2,
+            inner_lr: 0.01,
+            outer_lr: 1e-3,
+            finetune_lr: 2e-3,
+            ..MamlConfig::paper()
+        }
+    }
+}
+
+/// Meta-trains `model` on `tasks`; returns the mean meta-loss of each epoch.
+pub fn meta_train(
+    model: &mut FunctionalMlp,
+    tasks: &[Task],
+    cfg: &MamlConfig,
+    progress: Option<&Progress<()>>,
+) -> Result<Vec<f64>> {
+    let mut opt = nn::Adam::default().build(&model.vs, cfg.outer_lr)?;
+    let mut rng_order: Vec<usize> = (0..tasks.len()).collect();
+    let mut curve = Vec::with_capacity(cfg.epochs);
+    let mut lr = cfg.outer_lr;
+    for epoch in 0..cfg.epochs {
+        if epoch > 0 && cfg.decay_every > 0 && epoch % cfg.decay_every == 0 {
+            lr *= cfg.decay;
+            opt.set_lr(lr);
+        }
+        // A fixed, seeded shuffle per epoch keeps runs reproducible.
+        let shift = (cfg.seed as usize).wrapping_add(epoch * 7919);
+        rng_order.sort_by_key(|i| (i.wrapping_mul(2654435761).wrapping_add(shift)) % 1_000_003);
+        let mut total = 0.0;
+        let mut batches = 0;
+        for chunk in rng_order.chunks(cfg.tasks_per_step.max(1)) {
+            let batch: Vec<&Task> = chunk.iter().map(|i| &tasks[*i]).collect();
+            let l = meta_loss(&model.params, &batch, cfg);
+            opt.backward_step(&l);
+            total += l.double_value(&[]);
+            batches += 1;
+        }
+        curve.push(total / batches.max(1) as f64);
+        if let Some(p) = progress {
+            p.report(
+                (epoch + 1) as f64 / cfg.epochs as f64,
+                format!("epoch {}: meta-loss {:.4}", epoch + 1, curve[epoch]),
+            );
+            if p.cancelled() {
+                break;
+            }
+        }
+    }
+    Ok(curve)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> MlpConfig {
+        MlpConfig { channels: 2, window: 3, hidden: [4, 3], classes: 3 }
+    }
+
+    /// Random windows whose class shows in their mean level.
+    fn set(n: i64, seed: i64, shift: f64) -> WindowSet {
+        tch::manual_seed(seed);
+        let y = Tensor::arange(n, (Kind::Int64, Device::Cpu)).remainder(3);
+        let x = Tensor::randn([n, 3, 2], (Kind::Double, Device::Cpu)) * 0.3
+            + (y.to_kind(Kind::Double) - 1.0 + shift).view([n, 1, 1]);
+        WindowSet { x, y }
+    }
+
+    fn double_model() -> FunctionalMlp {
+        let mut m = FunctionalMlp::new(tiny(), 3, Device::Cpu);
+        m.vs.double();
+        m.params = ["w1", "b1", "w2", "b2", "w3", "b3"].iter().map(|n| m.vs.variables()[*n].shallow_clone()).collect();
+        m
+    }
+
+    #[test]
+    fn the_second_order_meta_gradient_matches_finite_differences() {
+        let m = double_model();
+        let support = set(12, 1, 0.2);
+        let query = set(12, 2, 0.2);
+        let cfg = MamlConfig { inner_steps: 2, inner_lr: 0.5, second_order: true, ..MamlConfig::small() };
+        let objective = |params: &[Tensor]| {
+            let fast = adapt(params, &support, cfg.inner_steps, cfg.inner_lr, true);
+            loss(&fast, &query)
+        };
+        let l = objective(&m.params);
+        let grads = Tensor::run_backward(&[&l], &m.params, false, false);
+        let first_order = {
+            let fast = adapt(&m.params, &support, cfg.inner_steps, cfg.inner_lr, false);
+            Tensor::run_backward(&[&loss(&fast, &query)], &m.params, false, false)
+        };
+        let eps = 1e-6;
+        let mut max_rel = 0.0f64;
+        let mut fo_differs = false;
+        for (p, (g, g_fo)) in m.params.iter().zip(grads.iter().zip(&first_order)) {
+            let n = p.numel() as i64;
+            for i in 0..n.min(6) {
+                let base = p.detach().copy();
+                let bump = |d: f64| {
+                    let shifted: Vec<Tensor> = m
+                        .params
+                        .iter()
+                        .map(|q| {
+                            if q.data_ptr() == p.data_ptr() {
+                                let t = base.copy().view(-1);
+                                let _ = t.get(i).g_add_scalar_(d);
+                                t.view_as(&base).set_requires_grad(true)
+                            } else {
+                                q.detach().copy().set_requires_grad(true)
+                            }
+                        })
+                        .collect();
+                    objective(&shifted).double_value(&[])
+                };
+                let fd = (bump(eps) - bump(-eps)) / (2.0 * eps);
+                let auto = g.view(-1).double_value(&[i]);
+                let rel = (fd - auto).abs() / fd.abs().max(1e-6);
+                max_rel = max_rel.max(rel);
+                if (g_fo.view(-1).double_value(&[i]) - fd).abs() > 1e-4 * fd.abs().max(1e-3) {
+                    fo_differs = true;
+                }
+            }
+        }
+        assert!(max_rel < 1e-5, "autograd vs finite differences: max relative difference {max_rel:e}");
+        assert!(fo_differs, "the first-order gradient drops the Hessian terms, so it must differ");
+    }
+
+    #[test]
+    fn a_meta_step_lowers_the_query_loss() {
+        let mut m =
+            FunctionalMlp::new(MlpConfig { channels: 2, window: 3, hidden: [16, 8], classes: 3 }, 5, Device::Cpu);
+        let tasks: Vec<Task> = (0..6)
+            .map(|i| Task {
+                recording: super::super::corpus::RecordingRef {
+                    subject: format!("S{i}"),
+                    day: 1,
+                    condition: crate::protocol::Condition::ArmOnTableMotorOff,
+                    path: Default::default(),
+                },
+                support: to_float(set(15, 10 + i, 0.1 * i as f64)),
+                query: to_float(set(30, 20 + i, 0.1 * i as f64)),
+            })
+            .collect();
+        let refs: Vec<&Task> = tasks.iter().collect();
+        let cfg = MamlConfig {
+            epochs: 1,
+            tasks_per_step: 6,
+            inner_steps: 1,
+            inner_lr: 0.1,
+            outer_lr: 0.01,
+            ..MamlConfig::small()
+        };
+        let before = meta_loss(&m.params, &refs, &cfg).double_value(&[]);
+        meta_train(&mut m, &tasks, &cfg, None).unwrap();
+        let after = meta_loss(&m.params, &refs, &cfg).double_value(&[]);
+        assert!(after < before, "meta-loss {before} → {after}");
+    }
+
+    fn to_float(s: WindowSet) -> WindowSet {
+        WindowSet { x: s.x.to_kind(Kind::Float), y: s.y }
+    }
+
+    #[test]
+    fn a_model_round_trips_through_safetensors_bit_for_bit() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = FunctionalMlp::new(tiny(), 9, Device::Cpu);
+        let path = dir.path().join("m.safetensors");
+        m.save(&path).unwrap();
+        let back = FunctionalMlp::load(tiny(), &path, Device::Cpu).unwrap();
+        for (a, b) in m.params.iter().zip(&back.params) {
+            assert!(a.equal(b));
+        }
+        let x = to_float(set(4, 1, 0.0));
+        assert!(forward(&m.params, &x.x).equal(&forward(&back.params, &x.x)));
+    }
+}
