@@ -40,6 +40,12 @@ pub struct SemiEmgConfig {
     pub shrinkage: f64,
     #[serde(default)]
     pub seed: u64,
+    /// Features per learner, drawn uniformly from this range (inclusive); by default half the
+    /// input to all but one feature. (Smaller subsets, 2 to half, made more learners unsure and
+    /// DSSM adapt more, but on the simulated cohort its wrong pseudo-labels then sank whole
+    /// seeds: docs/results.md.)
+    #[serde(default)]
+    pub features_per_learner: Option<(usize, usize)>,
 }
 
 fn multimodal() -> InputSpec {
@@ -76,6 +82,7 @@ impl Default for SemiEmgConfig {
             adapt: true,
             shrinkage: shrink(),
             seed: 0,
+            features_per_learner: None,
         }
     }
 }
@@ -203,7 +210,9 @@ impl IntentModel for SemiEmg {
         for _ in 0..eta {
             let mut all: Vec<usize> = (0..width).collect();
             all.shuffle(&mut rng);
-            let size = rng.random_range(width.div_ceil(2)..width.max(2));
+            let (lo, hi) = self.config.features_per_learner.unwrap_or((width.div_ceil(2), width.saturating_sub(1).max(1)));
+            let (lo, hi) = (lo.clamp(1, width), hi.clamp(1, width));
+            let size = rng.random_range(lo.min(hi)..=hi);
             let mut features: Vec<usize> = all.into_iter().take(size.max(1)).collect();
             features.sort_unstable();
             let x: Vec<Vec<f64>> = rows.x.iter().map(|r| features.iter().map(|i| r[*i]).collect()).collect();
@@ -288,7 +297,7 @@ mod tests {
             let mut m = SemiEmg::new(SemiEmgConfig { seed, ..config() });
             m.fit(&r).unwrap();
             assert!((5..=10).contains(&m.learners.len()));
-            assert!(m.learners.iter().all(|l| l.features.len() >= 7 && l.features.len() < 13));
+            assert!(m.learners.iter().all(|l| (7..=12).contains(&l.features.len())));
             assert!(m.learners.windows(2).any(|w| w[0].features != w[1].features));
         }
     }
