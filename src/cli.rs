@@ -53,6 +53,26 @@ pub enum Cmd {
     /// Rerun a thesis comparison on the simulated cohort and print it beside the paper's table
     #[command(subcommand)]
     Experiment(ExperimentCmd),
+    /// The offline corpus of the neural models: the store's recordings as tasks
+    #[command(subcommand)]
+    Corpus(CorpusCmd),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum CorpusCmd {
+    /// Subjects, visits and conditions with their recordings
+    List,
+    /// Support and query windows per intent
+    Stats {
+        /// Samples per window
+        #[arg(long, default_value_t = 200)]
+        window: usize,
+        /// Samples between window starts
+        #[arg(long, default_value_t = 10)]
+        stride: usize,
+        #[arg(long)]
+        subject: Option<String>,
+    },
 }
 
 #[derive(Subcommand, Debug)]
@@ -254,7 +274,16 @@ fn run(cli: Cli) -> Result<ExitCode> {
     let data_dir = cli.data_dir.clone().unwrap_or_else(default_data_dir);
     let config_dir = cli.config_dir.clone().or_else(default_user_dir);
     let load = || Library::load(config_dir.as_deref()).map_err(anyhow::Error::from);
-    match cli.command.unwrap_or_else(default_command) {
+    let command = cli.command.unwrap_or_else(default_command);
+    if !matches!(command, Cmd::Console(_)) {
+        // Listing commands end quietly when their reader does (`… | head`) instead of panicking
+        // on a broken pipe. The console keeps Rust's default: nothing there writes to a pipe.
+        // SAFETY: restoring a signal's default disposition at start-up, before any thread exists.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
+    match command {
         Cmd::Console(args) => {
             init_logging(cli.log_file.as_deref(), &data_dir)?;
             let lib = load()?;
@@ -304,6 +333,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Sessions(cmd) => sessions(cmd, &data_dir),
         Cmd::Import(args) => import_recordings(args, &data_dir),
         Cmd::Experiment(cmd) => experiment(cmd, &load()?, &data_dir),
+        Cmd::Corpus(cmd) => corpus(cmd, &data_dir),
         Cmd::Recordings(RecordingsCmd::Stats { files, json }) => recording_stats(&files, json),
     }
 }
@@ -579,6 +609,71 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             );
             for r in &report.recordings {
                 println!("  {} — {} samples", r.file, r.samples);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn corpus(cmd: CorpusCmd, data_dir: &Path) -> Result<ExitCode> {
+    use crate::learn::corpus;
+    let refs = corpus::recordings(data_dir)?;
+    if refs.is_empty() {
+        println!("no completed recordings in {}", data_dir.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    match cmd {
+        CorpusCmd::List => {
+            println!("{:<10} {:>5} {:<26} {:>10}", "subject", "visit", "condition", "recordings");
+            let mut groups: Vec<(String, u32, String, usize)> = Vec::new();
+            for r in &refs {
+                let key = (r.subject.clone(), r.day, r.condition.name().to_owned());
+                match groups.last_mut() {
+                    Some(g) if (g.0.as_str(), g.1, g.2.as_str()) == (key.0.as_str(), key.1, key.2.as_str()) => g.3 += 1,
+                    _ => groups.push((key.0, key.1, key.2, 1)),
+                }
+            }
+            for (s, d, c, n) in groups {
+                println!("{s:<10} {d:>5} {c:<26} {n:>10}");
+            }
+            println!("{} recordings of {} subjects", refs.len(), {
+                let mut s: Vec<&str> = refs.iter().map(|r| r.subject.as_str()).collect();
+                s.dedup();
+                s.len()
+            });
+        }
+        CorpusCmd::Stats { window, stride, subject } => {
+            if window == 0 || stride == 0 {
+                anyhow::bail!("--window and --stride must be at least 1");
+            }
+            let spec = corpus::WindowSpec { window, stride };
+            println!(
+                "{:<58} {:>7} {:>6} {:>6} {:>6}   {:>7} {:>6} {:>6} {:>6}",
+                "recording", "support", "relax", "open", "close", "query", "relax", "open", "close"
+            );
+            for r in refs.iter().filter(|r| subject.as_ref().is_none_or(|s| &r.subject == s)) {
+                let name = r.path.strip_prefix(data_dir).unwrap_or(&r.path).display().to_string();
+                match corpus::task(r.clone(), spec) {
+                    Ok(t) => {
+                        let counts = |y: &tch::Tensor| -> [i64; 3] {
+                            let v: Vec<i64> = Vec::try_from(y).unwrap_or_default();
+                            [0, 1, 2].map(|k| v.iter().filter(|l| **l == k).count() as i64)
+                        };
+                        let (s, q) = (counts(&t.support.y), counts(&t.query.y));
+                        println!(
+                            "{name:<58} {:>7} {:>6} {:>6} {:>6}   {:>7} {:>6} {:>6} {:>6}",
+                            t.support.len(),
+                            s[0],
+                            s[1],
+                            s[2],
+                            t.query.len(),
+                            q[0],
+                            q[1],
+                            q[2]
+                        );
+                    }
+                    Err(e) => println!("{name:<58} skipped: {e:#}"),
+                }
             }
         }
     }

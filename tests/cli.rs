@@ -627,3 +627,25 @@ fn session_files_are_private() {
         }
     }
 }
+
+#[test]
+fn corpus_lists_the_stores_recordings_and_their_support_and_query_windows() {
+    let sb = Sandbox::new();
+    let empty = stdout_of(sb.cmd().args(["corpus", "list"]));
+    assert!(empty.contains("no completed recordings"), "{empty}");
+    sb.headless("abbreviated", 1, None);
+    let list = stdout_of(sb.cmd().args(["corpus", "list"]));
+    assert!(
+        list.lines().any(|l| l.starts_with("S1") && l.contains("arm-on-table/motor-off") && l.ends_with(" 2")),
+        "{list}"
+    );
+    assert!(list.contains("2 recordings of 1 subjects"), "{list}");
+    let stats = stdout_of(sb.cmd().args(["corpus", "stats", "--window", "200", "--stride", "10"]));
+    // 65 s at 100 Hz: the first round (20 s) ends at sample 2000, so windows ending there are the
+    // support set: (2000 − 200)/10 + 1 = 181.
+    let row = stats.lines().find(|l| l.contains("arm-on-table_motor-off_1.csv")).expect(&stats);
+    let numbers: Vec<u64> = row.split_whitespace().skip(1).map(|v| v.parse().unwrap()).collect();
+    assert_eq!(numbers[0], 181, "{row}");
+    assert_eq!(numbers[1] + numbers[2] + numbers[3], numbers[0]);
+    sb.cmd().args(["corpus", "stats", "--stride", "0"]).assert().failure();
+}
