@@ -3,6 +3,7 @@
 pub mod corpus;
 pub mod maml;
 pub mod mlp;
+pub mod tokens;
 
 use std::path::Path;
 use std::sync::OnceLock;
