@@ -101,6 +101,9 @@ pub enum ExperimentCmd {
         /// Use only this fraction of each support set (ablation, 0.25–1.0)
         #[arg(long, default_value_t = 1.0)]
         support_fraction: f64,
+        /// auto (a GPU when present), cpu or cuda
+        #[arg(long, default_value = "auto")]
+        device: String,
         #[arg(long)]
         json: bool,
     },
@@ -697,7 +700,7 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
                 print!("{}", crate::experiment::semiemg::render(&outcome));
             }
         }
-        ExperimentCmd::Metaemg { scenario, cohort, config, seed, support_fraction, json } => {
+        ExperimentCmd::Metaemg { scenario, cohort, config, seed, support_fraction, device, json } => {
             use crate::experiment::metaemg;
             let subjects = crate::experiment::cohort(&cohort)?;
             let mut opts = match config.as_str() {
@@ -709,6 +712,14 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
                 anyhow::bail!("--support-fraction {support_fraction}: must be in (0, 1]");
             }
             opts.support_fraction = support_fraction;
+            opts.device = match device.as_str() {
+                "auto" => crate::learn::default_device(),
+                "cpu" => tch::Device::Cpu,
+                "cuda" if crate::learn::default_device().is_cuda() => tch::Device::Cuda(0),
+                "cuda" => anyhow::bail!("--device cuda: no GPU is visible to libtorch here"),
+                other => anyhow::bail!("--device {other}: use auto, cpu or cuda"),
+            };
+            progress(&format!("training on {:?}", opts.device));
             // The corpus is kept and reused: the same seed gives the same sessions.
             let corpus = data.join("metaemg").join(format!("corpus-seed{seed}"));
             progress(&format!("corpus in {}", corpus.display()));

@@ -90,6 +90,62 @@ impl FunctionalMlp {
     }
 }
 
+/// A neural model on disk: `<name>.safetensors` with the weights and `<name>.json` beside it with
+/// the architecture, the training configuration and where it came from.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct NeuralModelFile {
+    pub format: String,
+    pub version: u32,
+    pub architecture: String,
+    pub config: MlpConfig,
+    pub maml: Option<MamlConfig>,
+    pub provenance: crate::intent::model::Provenance,
+    /// The weights' file, relative to the JSON file's folder.
+    pub weights: String,
+}
+
+const NEURAL_FORMAT: &str = "orthotact-neural-model";
+
+/// Saves `model` as `dir/<name>.safetensors` + `dir/<name>.json`, both 0600; returns the JSON path.
+pub fn save_model(
+    model: &FunctionalMlp,
+    maml: Option<&MamlConfig>,
+    provenance: crate::intent::model::Provenance,
+    dir: &Path,
+    name: &str,
+) -> Result<std::path::PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    let weights = dir.join(format!("{name}.safetensors"));
+    model.save(&weights)?;
+    std::fs::set_permissions(&weights, std::fs::Permissions::from_mode(0o600))
+        .with_context(|| format!("making {} private", weights.display()))?;
+    let file = NeuralModelFile {
+        format: NEURAL_FORMAT.into(),
+        version: 1,
+        architecture: "metaemg-mlp".into(),
+        config: model.config,
+        maml: maml.cloned(),
+        provenance,
+        weights: format!("{name}.safetensors"),
+    };
+    let json = dir.join(format!("{name}.json"));
+    crate::session::fsutil::write_atomic(&json, &serde_json::to_vec_pretty(&file)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    Ok(json)
+}
+
+/// Loads what [`save_model`] wrote, from its JSON file.
+pub fn load_model(json: &Path, device: Device) -> Result<(FunctionalMlp, NeuralModelFile)> {
+    let text = std::fs::read_to_string(json).with_context(|| format!("reading {}", json.display()))?;
+    let file: NeuralModelFile =
+        serde_json::from_str(&text).with_context(|| format!("{}: not a neural model file", json.display()))?;
+    if file.format != NEURAL_FORMAT {
+        anyhow::bail!("{}: format `{}` is not {NEURAL_FORMAT}", json.display(), file.format);
+    }
+    let weights = json.parent().unwrap_or(Path::new(".")).join(&file.weights);
+    Ok((FunctionalMlp::load(file.config, &weights, device)?, file))
+}
+
 /// Logits for windows `[n, window, channels]` under the given weights.
 pub fn forward(params: &[Tensor], x: &Tensor) -> Tensor {
     let mut h = x.flatten(1, -1);
@@ -334,6 +390,27 @@ mod tests {
 
     fn to_float(s: WindowSet) -> WindowSet {
         WindowSet { x: s.x.to_kind(Kind::Float), y: s.y }
+    }
+
+    #[test]
+    fn a_saved_model_keeps_its_config_and_provenance_beside_the_weights() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = FunctionalMlp::new(tiny(), 4, Device::Cpu);
+        let provenance = crate::intent::model::Provenance {
+            recordings: vec!["recordings/it1_arm-on-table_motor-off_1.csv".into()],
+            samples: 181,
+            seed: Some(4),
+            ..Default::default()
+        };
+        let json = save_model(&m, Some(&MamlConfig::small()), provenance.clone(), dir.path(), "metaemg").unwrap();
+        for f in ["metaemg.json", "metaemg.safetensors"] {
+            assert_eq!(crate::session::fsutil::mode(&dir.path().join(f)).unwrap() & 0o777, 0o600, "{f}");
+        }
+        let (back, file) = load_model(&json, Device::Cpu).unwrap();
+        assert_eq!(file.config, tiny());
+        assert_eq!(file.maml, Some(MamlConfig::small()));
+        assert_eq!(file.provenance, provenance);
+        assert!(m.params.iter().zip(&back.params).all(|(a, b)| a.equal(b)));
     }
 
     #[test]
