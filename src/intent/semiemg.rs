@@ -210,7 +210,8 @@ impl IntentModel for SemiEmg {
         for _ in 0..eta {
             let mut all: Vec<usize> = (0..width).collect();
             all.shuffle(&mut rng);
-            let (lo, hi) = self.config.features_per_learner.unwrap_or((width.div_ceil(2), width.saturating_sub(1).max(1)));
+            let (lo, hi) =
+                self.config.features_per_learner.unwrap_or((width.div_ceil(2), width.saturating_sub(1).max(1)));
             let (lo, hi) = (lo.clamp(1, width), hi.clamp(1, width));
             let size = rng.random_range(lo.min(hi)..=hi);
             let mut features: Vec<usize> = all.into_iter().take(size.max(1)).collect();
@@ -367,7 +368,7 @@ mod tests {
     fn adapting_on_a_drifting_stream_updates_the_learners_and_keeps_accuracy() {
         let train = sparse(600, 0.0, 5);
         let drifted = sparse(6000, -0.6, 6);
-        let mut score = |adapt| {
+        let score = |adapt| {
             let mut m = SemiEmg::new(SemiEmgConfig { adapt, learners: Some(7), ..config() });
             m.fit(&train).unwrap();
             let right = drifted

@@ -1,5 +1,6 @@
 //! Neural models on tch (libtorch). CPU by default, the GPU when one is present.
 
+pub mod chatemg;
 pub mod corpus;
 pub mod maml;
 pub mod mlp;
