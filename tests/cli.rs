@@ -649,3 +649,39 @@ fn corpus_lists_the_stores_recordings_and_their_support_and_query_windows() {
     assert_eq!(numbers[1] + numbers[2] + numbers[3], numbers[0]);
     sb.cmd().args(["corpus", "stats", "--stride", "0"]).assert().failure();
 }
+
+#[test]
+fn chatemg_trains_evaluates_and_generates_from_the_store() {
+    let sb = Sandbox::new();
+    sb.headless("abbreviated", 1, None);
+    let models = sb.root.path().join("models");
+    let out =
+        stdout_of(sb.cmd().args(["chatemg", "train", "--intent", "open", "--iterations", "3", "--out"]).arg(&models));
+    assert!(out.contains("open.json"), "{out}");
+    for f in ["open.json", "open.safetensors"] {
+        assert_eq!(mode(&models.join(f)) & 0o777, 0o600, "{f}");
+    }
+    let model: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(models.join("open.json")).unwrap()).unwrap();
+    assert_eq!(model["intent"], "open");
+    assert_eq!(model["report"]["losses"].as_array().unwrap().len(), 3);
+    let eval =
+        stdout_of(sb.cmd().args(["chatemg", "evaluate", "--prompt", "200", "--model"]).arg(models.join("open.json")));
+    assert!(eval.starts_with("NRMSE of ") && eval.contains("continuations"), "{eval}");
+    let prompts = sb.headless("abbreviated", 2, None).session.join("recordings/arm-on-table_motor-off_1.csv");
+    let synthetic = sb.root.path().join("synthetic.csv");
+    sb.cmd()
+        .args(["chatemg", "generate", "--count", "2", "--prompt", "200", "--model"])
+        .arg(models.join("open.json"))
+        .arg("--prompts-from")
+        .arg(&prompts)
+        .arg("--out")
+        .arg(&synthetic)
+        .assert()
+        .success();
+    let (header, rows) = read_csv(&synthetic);
+    assert!(header.starts_with("gt,time_elapsed,emg0"));
+    assert_eq!(rows.len(), 2 * 256);
+    assert!(rows.iter().all(|r| r[0] == "1"), "every synthetic frame is labelled open");
+    sb.cmd().args(["chatemg", "train", "--intent", "open", "--subject", "S9", "--out"]).arg(&models).assert().failure();
+}

@@ -12,7 +12,7 @@ pub mod tsne;
 use serde::{Deserialize, Serialize};
 
 /// The lab's label convention, kept in every file format: `0 relax, 1 open, 2 close`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Intent {
     Relax,

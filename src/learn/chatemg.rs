@@ -232,51 +232,117 @@ impl ChatEmg {
 
     /// Continues `prompt` to `len` frames. With `cache` each step feeds only the newest frame.
     pub fn generate(&self, prompt: &[Frame], len: usize, sampling: Sampling, cache: bool) -> Result<Vec<Frame>> {
-        if prompt.is_empty() {
-            bail!("a prompt needs at least one frame");
+        Ok(self.generate_batch(&[prompt.to_vec()], len, sampling, cache)?.remove(0))
+    }
+
+    /// Continues several prompts of one length at once (one batch of 8 rotations per prompt).
+    pub fn generate_batch(
+        &self,
+        prompts: &[Vec<Frame>],
+        len: usize,
+        sampling: Sampling,
+        cache: bool,
+    ) -> Result<Vec<Vec<Frame>>> {
+        let Some(first) = prompts.first() else { return Ok(Vec::new()) };
+        if first.is_empty() || prompts.iter().any(|p| p.len() != first.len()) {
+            bail!("prompts need at least one frame, and all the same number");
         }
         if len as i64 > self.config.context {
             bail!("{len} frames exceed the model's {} positions", self.config.context);
         }
         let device = self.vs.device();
-        let mut frames: Vec<Frame> = prompt.to_vec();
+        let mut seqs: Vec<Vec<Frame>> = prompts.to_vec();
         let mut kv = KvCache::default();
         // Draws come from our own generator, not libtorch's global one, so a generation is
         // reproducible for its seed whatever else runs in the process.
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(sampling.seed as u64);
+        let k = sampling.top_k.clamp(1, self.config.vocab);
         tch::no_grad(|| -> Result<()> {
-            while frames.len() < len {
-                let fed: &[Frame] = if cache && kv.len > 0 { &frames[frames.len() - 1..] } else { &frames };
-                let batch = rotations(fed, device);
+            while seqs[0].len() < len {
+                let now = seqs[0].len();
+                let from = if cache && kv.len > 0 { now - 1 } else { 0 };
+                let parts: Vec<Tensor> = seqs.iter().map(|s| rotations(&s[from..], device)).collect();
+                let batch = Tensor::cat(&parts, 0);
                 let logits = self.logits(&batch, cache.then_some(&mut kv), false);
                 let last = logits.select(1, logits.size()[1] - 1) / sampling.temperature.max(1e-6);
-                let k = sampling.top_k.clamp(1, self.config.vocab);
                 let (values, indices) = last.topk(k, -1, true, true);
-                let probs: Vec<f64> = Vec::try_from(values.softmax(-1, Kind::Double).view([-1]))?;
+                let probs: Vec<f64> = Vec::try_from(values.to_kind(Kind::Double).softmax(-1, Kind::Double).view([-1]))?;
                 let indices: Vec<i64> = Vec::try_from(indices.view([-1]))?;
                 let k = k as usize;
-                let tokens: Vec<i64> = (0..CHANNELS)
-                    .map(|c| {
+                for (b, seq) in seqs.iter_mut().enumerate() {
+                    let frame: Frame = std::array::from_fn(|c| {
+                        let row = (b * CHANNELS + c) * k;
                         let u: f64 = rand::RngExt::random(&mut rng);
-                        let row = &probs[c * k..(c + 1) * k];
                         let mut acc = 0.0;
-                        let pick = row.iter().position(|p| {
+                        let pick = probs[row..row + k].iter().position(|p| {
                             acc += p;
                             u < acc
                         });
-                        indices[c * k + pick.unwrap_or(k - 1)]
-                    })
-                    .collect();
-                frames.push(std::array::from_fn(|c| tokens[c] as u16));
+                        indices[row + pick.unwrap_or(k - 1)] as u16
+                    });
+                    seq.push(frame);
+                }
             }
             Ok(())
         })?;
-        Ok(frames)
+        Ok(seqs)
     }
 
     pub fn save(&self, path: &std::path::Path) -> Result<()> {
         Ok(self.vs.save(path)?)
     }
+}
+
+/// A ChatEMG model on disk: `<name>.safetensors` and `<name>.json` (configuration, training,
+/// provenance), both 0600.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ChatEmgFile {
+    pub format: String,
+    pub version: u32,
+    pub config: ChatEmgConfig,
+    /// The intent it generates (`relax`, `open`, `close`).
+    pub intent: crate::intent::Intent,
+    pub training: TrainConfig,
+    pub report: Option<TrainReport>,
+    pub provenance: crate::intent::model::Provenance,
+    pub weights: String,
+}
+
+const FORMAT: &str = "orthotact-chatemg";
+
+pub fn save_model(
+    model: &ChatEmg,
+    file: &ChatEmgFile,
+    dir: &std::path::Path,
+    name: &str,
+) -> Result<std::path::PathBuf> {
+    use anyhow::Context;
+    use std::os::unix::fs::PermissionsExt;
+    let weights = dir.join(format!("{name}.safetensors"));
+    model.save(&weights)?;
+    std::fs::set_permissions(&weights, std::fs::Permissions::from_mode(0o600))
+        .with_context(|| format!("making {} private", weights.display()))?;
+    let mut file = file.clone();
+    file.format = FORMAT.into();
+    file.weights = format!("{name}.safetensors");
+    let json = dir.join(format!("{name}.json"));
+    crate::session::fsutil::write_atomic(&json, &serde_json::to_vec_pretty(&file)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    Ok(json)
+}
+
+pub fn load_model(json: &std::path::Path, device: Device) -> Result<(ChatEmg, ChatEmgFile)> {
+    use anyhow::Context;
+    let text = std::fs::read_to_string(json).with_context(|| format!("reading {}", json.display()))?;
+    let file: ChatEmgFile =
+        serde_json::from_str(&text).with_context(|| format!("{}: not a ChatEMG model file", json.display()))?;
+    if file.format != FORMAT {
+        bail!("{}: format `{}` is not {FORMAT}", json.display(), file.format);
+    }
+    let mut model = ChatEmg::new(file.config, 0, device);
+    let weights = json.parent().unwrap_or(std::path::Path::new(".")).join(&file.weights);
+    model.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
+    Ok((model, file))
 }
 
 /// The eight rotations of a frame sequence as one batch `[8, T, 8]`: element `c` has channel `c`
@@ -484,6 +550,42 @@ mod tests {
         let report = m.train(&train, &[other], &cfg, None).unwrap();
         assert!(report.stopped_early, "{:?}", report.validation);
         assert!(report.losses.len() < 400);
+    }
+
+    #[test]
+    fn a_batch_generates_each_prompt_as_alone_would_in_distribution() {
+        let m = ChatEmg::new(tiny(), 5, Device::Cpu);
+        let prompts = vec![pattern(8), pattern(9)[1..].to_vec(), pattern(10)[2..].to_vec()];
+        let out = m.generate_batch(&prompts, 20, Sampling { seed: 3, ..Sampling::default() }, true).unwrap();
+        assert_eq!(out.len(), 3);
+        for (o, p) in out.iter().zip(&prompts) {
+            assert_eq!(o.len(), 20);
+            assert_eq!(&o[..8], &p[..]);
+            assert!(o.iter().all(|f| f.iter().all(|v| *v < 1000)));
+        }
+        assert!(m.generate_batch(&[pattern(3), pattern(4)], 10, Sampling::default(), true).is_err());
+    }
+
+    #[test]
+    fn a_saved_model_generates_the_same_tokens_after_loading() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = ChatEmg::new(tiny(), 6, Device::Cpu);
+        let file = ChatEmgFile {
+            format: String::new(),
+            version: 1,
+            config: tiny(),
+            intent: crate::intent::Intent::Open,
+            training: quick(1),
+            report: None,
+            provenance: Default::default(),
+            weights: String::new(),
+        };
+        let json = save_model(&m, &file, dir.path(), "open").unwrap();
+        assert_eq!(crate::session::fsutil::mode(&dir.path().join("open.safetensors")).unwrap() & 0o777, 0o600);
+        let (back, f) = load_model(&json, Device::Cpu).unwrap();
+        assert_eq!(f.intent, crate::intent::Intent::Open);
+        let s = Sampling { seed: 2, ..Sampling::default() };
+        assert_eq!(m.generate(&pattern(5), 12, s, true).unwrap(), back.generate(&pattern(5), 12, s, true).unwrap());
     }
 
     #[test]

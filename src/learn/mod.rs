@@ -4,6 +4,7 @@ pub mod chatemg;
 pub mod corpus;
 pub mod maml;
 pub mod mlp;
+pub mod onboard;
 pub mod tokens;
 
 use std::path::Path;

@@ -56,6 +56,28 @@ pub fn sequences(frames: &[Frame], len: usize, stride: usize) -> Vec<&[Frame]> {
     crate::signal::window::windows(frames.len(), len, stride).map(|r| &frames[r]).collect()
 }
 
+/// Training sequences of one intent: `len` frames every `stride` inside each of the recording's
+/// cue segments of that label (so a sequence never spans two cues).
+pub fn intent_sequences(
+    emg: &[[f32; CHANNELS]],
+    labels: &[u8],
+    label: u8,
+    len: usize,
+    stride: usize,
+) -> Vec<Vec<Frame>> {
+    let tokens = tokenize(emg);
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < labels.len() {
+        let end = (start..labels.len()).find(|i| labels[*i] != labels[start]).unwrap_or(labels.len());
+        if labels[start] == label {
+            out.extend(sequences(&tokens[start..end], len, stride).into_iter().map(|s| s.to_vec()));
+        }
+        start = end;
+    }
+    out
+}
+
 /// Normalised RMSE between a real and a synthetic continuation: RMSE over the real signal's
 /// range (0 when identical), as the thesis's 3–6 %.
 pub fn nrmse(real: &[f32], synthetic: &[f32]) -> Option<f64> {
@@ -115,6 +137,17 @@ mod tests {
         assert_eq!(s.len(), 4, "starts 0, 100, 200, 300");
         assert!(s.iter().all(|q| q.len() == SEQUENCE));
         assert_eq!(s[1][0], f[100]);
+    }
+
+    #[test]
+    fn intent_sequences_stay_inside_their_cues() {
+        let emg: Vec<[f32; CHANNELS]> = (0..100).map(|t| [t as f32; CHANNELS]).collect();
+        let labels: Vec<u8> = (0..100).map(|t| if (30..70).contains(&t) { 1 } else { 0 }).collect();
+        let open = intent_sequences(&emg, &labels, 1, 16, 8);
+        assert_eq!(open.len(), 4, "starts 30, 38, 46, 54 within 30..70");
+        let relax = intent_sequences(&emg, &labels, 0, 16, 8);
+        assert_eq!(relax.len(), 3 + 3, "0..30 and 70..100");
+        assert!(intent_sequences(&emg, &labels, 2, 16, 8).is_empty());
     }
 
     #[test]
