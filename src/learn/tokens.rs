@@ -146,7 +146,7 @@ mod tests {
         let open = intent_sequences(&emg, &labels, 1, 16, 8);
         assert_eq!(open.len(), 4, "starts 30, 38, 46, 54 within 30..70");
         let relax = intent_sequences(&emg, &labels, 0, 16, 8);
-        assert_eq!(relax.len(), 3 + 3, "0..30 and 70..100");
+        assert_eq!(relax.len(), 2 + 2, "starts 0 and 8 in 0..30, 70 and 78 in 70..100");
         assert!(intent_sequences(&emg, &labels, 2, 16, 8).is_empty());
     }
 
