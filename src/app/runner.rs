@@ -102,6 +102,7 @@ fn drive(mut engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Share
     })();
     publish(&engine);
     let clock = engine.clock().clone();
+    let engine_dir = engine.session_dir().to_path_buf();
     let (closed, mut rig) = engine.finish_keeping_devices();
     let outcome = match (result, closed) {
         (Ok(()), closed) => closed.map_err(|e| format!("{e:#}")),
@@ -111,6 +112,20 @@ fn drive(mut engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Share
             closed.map_err(|e2| format!("{msg}; then {e2:#}")).and(Err(msg))
         }
     };
+    if let Ok(meta) = &outcome
+        && crate::report::has_results(&engine_dir, meta)
+    {
+        // The full report (its t-SNE takes seconds) on a thread of its own: this one keeps
+        // serving the emergency stop.
+        let dir = engine_dir.clone();
+        let seed = meta.seed;
+        let _ = std::thread::Builder::new().name("report".into()).spawn(move || {
+            let opts = crate::report::ReportOptions { tsne_per_intent: 1000, seed };
+            if let Err(e) = crate::report::write_session_report_with(&dir, &opts) {
+                tracing::warn!("the session report could not be written: {e:#}");
+            }
+        });
+    }
     if let Ok(mut s) = shared.lock() {
         s.outcome = Some(outcome);
     }

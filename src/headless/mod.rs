@@ -155,7 +155,7 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
     let dir = engine.session_dir().to_path_buf();
     let meta = engine.finish()?;
     let mut report = Report::new(dir.clone(), &meta, events, motor_commands, alarms, virtual_s, 0.0);
-    if meta.recordings.iter().any(|r| r.iteration > 0) || dir.join("reports/training-iteration-0.json").exists() {
+    if crate::report::has_results(&dir, &meta) {
         let opts = ReportOptions { tsne_per_intent: opts.tsne_per_intent, seed: opts.seed };
         report.report_files = write_session_report_with(&dir, &opts)?
             .iter()

@@ -7,4 +7,4 @@
 pub mod summary;
 pub mod svg;
 
-pub use summary::{ReportOptions, write_session_report, write_session_report_with};
+pub use summary::{ReportOptions, has_results, write_session_report, write_session_report_with};

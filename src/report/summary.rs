@@ -64,6 +64,11 @@ fn pct(v: Option<f64>) -> String {
     v.map(|v| format!("{:.1} %", v * 100.0)).unwrap_or_else(|| "—".into())
 }
 
+/// Whether a session trained anything, so that a report has more than its recordings to show.
+pub fn has_results(dir: &Path, meta: &crate::session::SessionMeta) -> bool {
+    meta.recordings.iter().any(|r| r.iteration > 0) || dir.join("reports/training-iteration-0.json").exists()
+}
+
 /// Writes `reports/summary.md` and the figures; returns the files written.
 pub fn write_session_report(dir: &Path) -> Result<Vec<PathBuf>> {
     write_session_report_with(dir, &ReportOptions::default())
