@@ -1,8 +1,11 @@
-//! ChatEMG generation throughput on this CPU: the small configuration (cached and not) and the
-//! paper's, extrapolated to the onboarding budget of 1000 synthetic sequences per intent.
+//! The neural models on this CPU: ChatEMG generation throughput (the small configuration, cached
+//! and not, and the paper's, extrapolated to the onboarding budget of 1000 synthetic sequences per
+//! intent) and MetaEMG's fine-tuning (3 epochs on one support set, the paper's network).
 //!
 //! `cargo bench --bench chatemg` prints the table and runs the criterion benches; without
-//! `--bench` (`cargo test --benches`) everything is shrunk to a smoke run.
+//! `--bench` (`cargo test --benches`) everything is shrunk to a smoke run. With
+//! `ORTHOTACT_BENCH_OUT=DIR` the timings go to `DIR/rust_neural.json` for
+//! `scripts/bench_torch.sh`, which runs the same models in PyTorch beside them.
 
 use criterion::{Criterion, criterion_group};
 use orthotact::learn::chatemg::{ChatEmg, ChatEmgConfig, Sampling};
@@ -30,6 +33,24 @@ fn measure(model: &ChatEmg, batch: usize, prompt: usize, len: usize, cache: bool
     (s, (batch * (len - prompt)) as f64 / s)
 }
 
+/// MetaEMG's test-time fine-tuning: 3 epochs of Adam in batches of 32 on one support set (the
+/// first round at the paper's 10 ms stride: 1,801 windows of 200 × 8).
+fn finetune_seconds(test_mode: bool) -> f64 {
+    use orthotact::learn::corpus::WindowSet;
+    use orthotact::learn::maml::FunctionalMlp;
+    use orthotact::learn::mlp::MlpConfig;
+    let n = if test_mode { 64 } else { 1801 };
+    tch::manual_seed(0);
+    let set = WindowSet {
+        x: tch::Tensor::rand([n, 200, 8], (tch::Kind::Float, Device::Cpu)) * 2.0 - 1.0,
+        y: tch::Tensor::randint(3, [n], (tch::Kind::Int64, Device::Cpu)),
+    };
+    let mut m = FunctionalMlp::new(MlpConfig::paper(), 0, Device::Cpu);
+    let start = Instant::now();
+    m.fit(&set, 3, 1e-4, 32, 0).expect("fine-tuning");
+    start.elapsed().as_secs_f64()
+}
+
 fn report(test_mode: bool) {
     tch::set_num_threads(1);
     let (prompt, len, batch) = if test_mode { (8, 12, 2) } else { (PROMPT, LEN, 16) };
@@ -51,6 +72,21 @@ fn report(test_mode: bool) {
         t_paper / steps as f64,
         1000.0 / batch as f64 * per_sequence_batch / 60.0
     );
+    let finetune = finetune_seconds(test_mode);
+    println!("metaemg fine-tuning, paper network, 3 epochs on one support set: {finetune:.2} s");
+    if let Some(dir) = std::env::var_os("ORTHOTACT_BENCH_OUT") {
+        let dir = std::path::PathBuf::from(dir);
+        std::fs::create_dir_all(&dir).expect("bench output folder");
+        let json = serde_json::json!({
+            "threads": 1,
+            "chatemg_small": {"prompts": batch, "prompt": prompt, "len": len,
+                              "cached_s": t_cached, "uncached_s": t_plain},
+            "chatemg_paper": {"prompts": batch, "prompt": prompt, "steps": steps, "cached_s": t_paper},
+            "metaemg_finetune_s": finetune,
+            "metaemg_support_windows": if test_mode { 64 } else { 1801 },
+        });
+        std::fs::write(dir.join("rust_neural.json"), serde_json::to_vec_pretty(&json).unwrap()).expect("write");
+    }
 }
 
 fn bench_steps(c: &mut Criterion) {
