@@ -6,6 +6,7 @@ pub mod maml;
 pub mod mlp;
 pub mod onboard;
 pub mod tokens;
+pub mod zoo;
 
 use std::path::Path;
 use std::sync::OnceLock;
