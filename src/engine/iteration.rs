@@ -191,3 +191,93 @@ pub fn evaluate(
         separability,
     })
 }
+
+/// ChatEMG synthetic data for an iteration: each intent's model continues prompts cut from the
+/// iteration's training recordings; the sequences go to `recordings/synthetic_it<N>_<intent>.csv`
+/// and become training data.
+pub struct GenerateRequest {
+    pub dir: PathBuf,
+    pub entries: Vec<RecordingEntry>,
+    pub iteration: u32,
+    pub models: PathBuf,
+    pub per_intent: u32,
+    pub prompt: u32,
+    pub seed: u64,
+}
+
+pub fn generate(req: GenerateRequest, progress: &Progress<Vec<RecordingEntry>>) -> Result<Vec<RecordingEntry>> {
+    use crate::learn::{chatemg, onboard, tokens};
+    use std::io::Write;
+    let sources = select(&req.entries, req.iteration, TrainData::Iteration, true);
+    let sources: Vec<&RecordingEntry> = sources.iter().filter(|e| !e.synthetic).collect();
+    if sources.is_empty() {
+        bail!("no training recordings in iteration {} to prompt ChatEMG with", req.iteration);
+    }
+    let mut recs = Vec::new();
+    for e in &sources {
+        recs.push(Recording::read(&req.dir.join(&e.file))?);
+    }
+    let mut out = Vec::new();
+    for (n, intent) in Intent::ALL.into_iter().enumerate() {
+        let path = req.models.join(format!("{}.json", intent.name()));
+        let (model, _) = chatemg::load_model(&path, crate::learn::default_device()).with_context(|| {
+            format!("the `{intent}` model (train it with `orthotact chatemg train --intent {intent}`)")
+        })?;
+        let len = onboard::sequence_len(&model.config);
+        let prompt = (req.prompt as usize).min(len - 1);
+        let prompts: Vec<Vec<tokens::Frame>> = recs
+            .iter()
+            .flat_map(|r| {
+                let emg: Vec<_> = r.samples.iter().map(|s| s.emg).collect();
+                let labels: Vec<u8> = r.samples.iter().map(|s| s.gt).collect();
+                tokens::intent_sequences(&emg, &labels, intent.label(), prompt, prompt)
+            })
+            .collect();
+        if prompts.is_empty() {
+            bail!("no `{intent}` stretch of {prompt} frames in the training recordings to prompt with");
+        }
+        let file = format!("recordings/synthetic_it{}_{}.csv", req.iteration, intent.name());
+        let mut csv = std::io::BufWriter::new(crate::session::fsutil::create_private_file(&req.dir.join(&file))?);
+        writeln!(csv, "gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7")?;
+        let (mut written, mut rows) = (0usize, 0u64);
+        while written < req.per_intent as usize {
+            if progress.cancelled() {
+                bail!("cancelled");
+            }
+            let batch: Vec<Vec<tokens::Frame>> = (0..16.min(req.per_intent as usize - written))
+                .map(|i| prompts[(written + i) % prompts.len()].clone())
+                .collect();
+            let sampling = chatemg::Sampling { seed: req.seed as i64 + written as i64, ..Default::default() };
+            for seq in model.generate_batch(&batch, len, sampling, true)? {
+                for f in &seq {
+                    let values: Vec<String> = f.iter().map(|v| v.to_string()).collect();
+                    writeln!(csv, "{},{:.2},{}", intent.label(), rows as f64 / 100.0, values.join(","))?;
+                    rows += 1;
+                }
+                written += 1;
+            }
+            progress.report(
+                (n as f64 + written as f64 / req.per_intent as f64) / 3.0,
+                format!("{intent}: {written}/{} synthetic sequences", req.per_intent),
+            );
+        }
+        csv.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?.sync_all()?;
+        let mut per_label = [0; 3];
+        per_label[intent.label() as usize] = rows;
+        out.push(RecordingEntry {
+            file,
+            condition: sources[0].condition,
+            k: 0,
+            iteration: req.iteration,
+            synthetic: true,
+            attempt: 1,
+            training: true,
+            outcome: EntryOutcome::Completed,
+            samples: rows,
+            samples_per_label: per_label,
+            started_s: 0.0,
+            ended_s: rows as f64 / 100.0,
+        });
+    }
+    Ok(out)
+}

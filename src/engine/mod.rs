@@ -121,6 +121,7 @@ struct Live {
 enum RunningJob {
     Train(Job<Trained>),
     Evaluate(Job<IterationMetrics>),
+    Generate(Job<Vec<crate::session::RecordingEntry>>),
 }
 
 pub struct Engine {
@@ -147,6 +148,8 @@ pub struct Engine {
     lost_since: Option<Nanos>,
     session_dir: PathBuf,
     session_id: String,
+    /// The store's root (models named by relative path live under its `models/`).
+    data_dir: PathBuf,
     seed: u64,
     model: Option<Box<dyn IntentModel>>,
     live: Option<Live>,
@@ -207,6 +210,7 @@ impl Engine {
             session_id: writer.meta().id.clone(),
             writer: Some(writer),
             seed: cfg.seed,
+            data_dir: cfg.data_dir.clone(),
             model: None,
             live: None,
             job: None,
@@ -508,6 +512,33 @@ impl Engine {
                         iteration::evaluate(&dir, &entries, model.as_ref(), iteration, p)
                     })));
                 }
+                Command::Generate { iteration, models, per_intent, prompt } => {
+                    let models = if std::path::Path::new(&models).is_absolute() {
+                        PathBuf::from(&models)
+                    } else {
+                        self.data_dir.join("models").join(&models)
+                    };
+                    self.log(t, "generation-started", json!({"iteration": iteration, "per_intent": per_intent}))?;
+                    let request = iteration::GenerateRequest {
+                        dir: self.session_dir.clone(),
+                        entries: self.writer().meta().recordings.clone(),
+                        iteration,
+                        models,
+                        per_intent,
+                        prompt,
+                        seed: self.seed,
+                    };
+                    let inline = self.clock.is_virtual();
+                    self.job = Some(RunningJob::Generate(Job::start("synthetic data", inline, move |p| {
+                        iteration::generate(request, p)
+                    })));
+                }
+                Command::CancelJob => {
+                    if let Some(RunningJob::Generate(job)) = self.job.take() {
+                        job.cancel();
+                        self.log(t, "generation-cancelled", json!({}))?;
+                    }
+                }
                 Command::LiveStarted { kind, seconds, feedback, motor, instructions } => {
                     self.log(
                         t,
@@ -703,6 +734,13 @@ impl Engine {
                     self.evaluated(result, now)?
                 }
             },
+            Some(RunningJob::Generate(job)) => match job.poll() {
+                None => return Ok(()),
+                Some(result) => {
+                    self.job = None;
+                    self.generated(result, now)?
+                }
+            },
         };
         let cmds = self.runner.step(Event::JobDone { ok }, now);
         self.apply(cmds, now)
@@ -741,6 +779,28 @@ impl Engine {
         self.model = Some(trained.model);
         self.review = Some(trained.review);
         Ok(true)
+    }
+
+    fn generated(&mut self, result: Result<Vec<crate::session::RecordingEntry>>, t: Nanos) -> Result<bool> {
+        match result {
+            Ok(entries) => {
+                let files: Vec<String> = entries.iter().map(|e| e.file.clone()).collect();
+                let samples: u64 = entries.iter().map(|e| e.samples).sum();
+                for e in entries {
+                    self.writer().add_entry(e)?;
+                }
+                self.message = Some(format!("synthetic data: {samples} samples in {} files", files.len()));
+                self.log(t, "synthetic-generated", json!({"files": files, "samples": samples}))?;
+                Ok(true)
+            }
+            Err(e) => {
+                // Onboarding goes on with the real recordings only.
+                let why = format!("{e:#}");
+                self.alarm(t, format!("{} no synthetic data: {why}", hms(t)));
+                self.log(t, "generation-failed", json!({"error": why}))?;
+                Ok(false)
+            }
+        }
     }
 
     fn evaluated(&mut self, result: Result<IterationMetrics>, t: Nanos) -> Result<bool> {
@@ -815,6 +875,7 @@ impl Engine {
             job: self.job.as_ref().map(|j| match j {
                 RunningJob::Train(j) => (j.name.clone(), j.progress().0, j.progress().1.to_owned()),
                 RunningJob::Evaluate(j) => (j.name.clone(), j.progress().0, j.progress().1.to_owned()),
+                RunningJob::Generate(j) => (j.name.clone(), j.progress().0, j.progress().1.to_owned()),
             }),
             model: self
                 .model

@@ -77,6 +77,7 @@ impl RecordingId {
 pub enum JobKind {
     Train,
     Evaluate,
+    Generate,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -122,6 +123,15 @@ pub enum Command {
     Evaluate {
         iteration: u32,
     },
+    /// Generate synthetic data with ChatEMG; answer with `Event::JobDone`.
+    Generate {
+        iteration: u32,
+        models: String,
+        per_intent: u32,
+        prompt: u32,
+    },
+    /// Stop the running job (the operator skipped it).
+    CancelJob,
     /// The classifier takes over (practice, functional task).
     LiveStarted {
         kind: &'static str,
@@ -400,6 +410,16 @@ impl Runner {
                 out.push(Command::Evaluate { iteration });
                 self.phase = Phase::Job { kind: JobKind::Evaluate };
             }
+            Stage::Generate(g) => {
+                self.plan.clear();
+                out.push(Command::Generate {
+                    iteration,
+                    models: g.models.clone(),
+                    per_intent: g.per_intent,
+                    prompt: g.prompt,
+                });
+                self.phase = Phase::Job { kind: JobKind::Generate };
+            }
             Stage::Practice(ref l) | Stage::FunctionalTask(ref l) => {
                 self.plan.clear();
                 self.cues = l.cue_order.clone();
@@ -608,6 +628,11 @@ impl Runner {
                 }
             }
             (A::Back, Phase::Review { .. }) => self.go_back(now, out),
+            // Generation can be given up: the session goes on with the real recordings only.
+            (A::Skip, Phase::Job { kind: JobKind::Generate }) => {
+                out.push(Command::CancelJob);
+                self.finish_stage(now, out);
+            }
             (A::Continue | A::Skip, Phase::Rest { .. }) => self.begin_recording_or_prompt(now, out),
             (
                 A::Pause,
@@ -677,6 +702,7 @@ impl Runner {
             Phase::Prompt { .. } => vec!["continue", "skip", "abort", "note"],
             Phase::Recording { .. } => vec!["pause", "redo", "skip", "abort", "note"],
             Phase::Rest { .. } | Phase::Break { .. } | Phase::Live { .. } => vec!["continue", "pause", "abort", "note"],
+            Phase::Job { kind: JobKind::Generate } => vec!["skip", "abort", "note"],
             Phase::Job { .. } => vec!["abort", "note"],
             Phase::Review { ok: true } => vec!["continue", "redo", "back", "abort", "note"],
             Phase::Review { ok: false } => vec!["redo", "back", "abort", "note"],

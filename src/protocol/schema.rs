@@ -26,6 +26,7 @@ pub enum Stage {
     Evaluate(EvaluateStage),
     Practice(LiveStage),
     FunctionalTask(LiveStage),
+    Generate(GenerateStage),
     Iterate(IterateStage),
 }
 
@@ -38,6 +39,7 @@ impl Stage {
             Stage::Evaluate(_) => "evaluate",
             Stage::Practice(_) => "practice",
             Stage::FunctionalTask(_) => "functional-task",
+            Stage::Generate(_) => "generate",
             Stage::Iterate(_) => "iterate",
         }
     }
@@ -50,6 +52,7 @@ impl Stage {
             Stage::Evaluate(e) => (&e.name, "evaluation"),
             Stage::Practice(p) => (&p.name, "practice with feedback"),
             Stage::FunctionalTask(p) => (&p.name, "functional task"),
+            Stage::Generate(g) => (&g.name, "synthetic data"),
             Stage::Iterate(i) => (&i.name, "iterations"),
         };
         name.clone().unwrap_or_else(|| default.into())
@@ -117,6 +120,33 @@ pub struct LiveStage {
     pub motor: bool,
     /// What the OT tells the subject.
     pub instructions: Option<String>,
+}
+
+/// ChatEMG: synthetic sequences of every intent, prompted from the recordings just made, added to
+/// the training data of the next `train` stage.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateStage {
+    pub name: Option<String>,
+    /// Folder with `relax.json`, `open.json`, `close.json` (`orthotact chatemg train`); relative
+    /// paths are under `<data-dir>/models/`.
+    #[serde(default = "chatemg_models")]
+    pub models: String,
+    #[serde(default = "thousand")]
+    pub per_intent: u32,
+    /// Prompt frames (1.5 s at 100 Hz).
+    #[serde(default = "prompt_frames")]
+    pub prompt: u32,
+}
+
+fn chatemg_models() -> String {
+    "chatemg".into()
+}
+fn thousand() -> u32 {
+    1000
+}
+fn prompt_frames() -> u32 {
+    150
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -416,6 +446,14 @@ impl Protocol {
                 }
                 Stage::Evaluate(_) => {}
                 Stage::Practice(l) | Stage::FunctionalTask(l) => check_live(i, l, trained)?,
+                Stage::Generate(g) => {
+                    if !(1..=100_000).contains(&g.per_intent) {
+                        return Err((Some(i), "per_intent", format!("{} is outside 1..=100000", g.per_intent)));
+                    }
+                    if !(1..=255).contains(&g.prompt) {
+                        return Err((Some(i), "prompt", format!("{} frames: use 1..=255", g.prompt)));
+                    }
+                }
                 Stage::Iterate(_) => unreachable!("flattened"),
             }
         }

@@ -422,6 +422,7 @@ mod tests {
                 condition: crate::protocol::Condition::ArmOnTableMotorOff,
                 k: 1,
                 iteration: 0,
+                synthetic: false,
                 attempt: 1,
                 training: true,
                 outcome: EntryOutcome::Completed,

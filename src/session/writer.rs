@@ -223,6 +223,7 @@ impl SessionWriter {
             condition: rec.id.condition,
             k: rec.id.k,
             iteration: rec.id.iteration,
+            synthetic: false,
             attempt: rec.attempt,
             training: rec.training,
             outcome: EntryOutcome::from(outcome),
@@ -235,6 +236,13 @@ impl SessionWriter {
         self.save_meta()?;
         self.synced_rows = 0;
         Ok(Some(entry))
+    }
+
+    /// Lists a file written into `recordings/` by something else than a recording (synthetic
+    /// data); `session.json` is saved at once.
+    pub fn add_entry(&mut self, entry: RecordingEntry) -> Result<()> {
+        self.meta.recordings.push(entry);
+        self.save_meta()
     }
 
     /// Flushes and fsyncs when the policy's interval has passed. Returns the rows of the open

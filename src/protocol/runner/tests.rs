@@ -523,3 +523,26 @@ fn classifier_control_needs_a_trained_classifier_first() {
     c.feedback = true;
     assert_eq!(protocol(vec![Stage::Collect(c)]).validate().unwrap_err().1, "feedback");
 }
+
+#[test]
+fn generation_runs_as_a_job_and_skipping_it_cancels_it() {
+    use crate::protocol::schema::GenerateStage;
+    let generate = Stage::Generate(GenerateStage { name: None, models: "chatemg".into(), per_intent: 10, prompt: 150 });
+    let mut r = Runner::new(protocol(vec![
+        Stage::Collect(collect(vec![Condition::ArmOnTableMotorOff], 1, PromptPolicy::Never, 0.0)),
+        generate.clone(),
+        generate,
+        train(),
+    ]));
+    r.start(0);
+    let (t, cmds) = until_waiting(&mut r, 0);
+    assert!(matches!(cmds.last(), Some(Command::Generate { per_intent: 10, .. })));
+    assert_eq!(r.phase(), &Phase::Job { kind: JobKind::Generate });
+    assert!(r.available_actions().contains(&"skip"));
+    let skipped = op(&mut r, OperatorAction::Skip, t);
+    assert_eq!(skipped.first(), Some(&Command::CancelJob));
+    assert!(matches!(skipped.last(), Some(Command::Generate { .. })), "the next stage starts: {skipped:?}");
+    // A finished (or failed) generation moves on by itself.
+    let next = r.step(Event::JobDone { ok: false }, t);
+    assert!(matches!(next.last(), Some(Command::Train { .. })));
+}

@@ -1,0 +1,97 @@
+//! New-subject onboarding: one round per condition, ChatEMG synthetic data, a classifier on real
+//! + synthetic data, then practice — headless, with small untrained ChatEMG models (generation is
+//! what is tested here, not its quality).
+
+use orthotact::config::{Definition, Entry, Library, Origin};
+use orthotact::headless::{HeadlessOptions, Speed, run};
+use orthotact::learn::chatemg::{ChatEmg, ChatEmgConfig, ChatEmgFile, TrainConfig, save_model};
+
+fn library(models: &std::path::Path, per_intent: u32) -> Library {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/protocols/onboarding.toml"))
+        .unwrap()
+        .replace("models = \"chatemg\"", &format!("models = {:?}", models.display().to_string()))
+        .replace("per_intent = 1000", &format!("per_intent = {per_intent}"))
+        .replace("prompt = 150", "prompt = 40")
+        .replace("seconds = 120", "seconds = 10");
+    let protocol = orthotact::protocol::Protocol::parse("onboarding.toml", &text).unwrap();
+    let mut lib = Library::load(None).unwrap();
+    lib.protocols.push(Entry {
+        name: "onboarding-test".into(),
+        origin: Origin::User("t".into()),
+        text,
+        value: protocol,
+    });
+    lib
+}
+
+fn options(data: &std::path::Path) -> HeadlessOptions {
+    HeadlessOptions {
+        protocol: "onboarding-test".into(),
+        subject: "H1".into(),
+        devices: "sim".into(),
+        seed: 1,
+        day: 1,
+        script: None,
+        data_dir: data.to_path_buf(),
+        speed: Speed::Max,
+        operator: "test".into(),
+        progress: false,
+        tsne_per_intent: 0,
+    }
+}
+
+fn models(dir: &std::path::Path) {
+    let config = ChatEmgConfig { context: 64, width: 16, heads: 2, blocks: 1, ..ChatEmgConfig::small() };
+    for intent in orthotact::intent::Intent::ALL {
+        let m = ChatEmg::new(config, intent.label() as i64, tch::Device::Cpu);
+        let file = ChatEmgFile {
+            format: String::new(),
+            version: 1,
+            config,
+            intent,
+            training: TrainConfig::paper(),
+            report: None,
+            provenance: Default::default(),
+            weights: String::new(),
+        };
+        save_model(&m, &file, dir, intent.name()).unwrap();
+    }
+}
+
+#[test]
+fn onboarding_trains_on_real_and_synthetic_data_and_practises() {
+    let tmp = tempfile::tempdir().unwrap();
+    let models_dir = tmp.path().join("chatemg");
+    std::fs::create_dir_all(&models_dir).unwrap();
+    models(&models_dir);
+    let report = run(&library(&models_dir, 5), options(&tmp.path().join("data"))).unwrap();
+    assert_eq!(report.status, "completed");
+    let s = &report.session;
+    for intent in ["relax", "open", "close"] {
+        let csv = std::fs::read_to_string(s.join(format!("recordings/synthetic_it0_{intent}.csv"))).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 5 * 64, "{intent}: 5 sequences of 64 frames");
+    }
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s.join("session.json")).unwrap()).unwrap();
+    let synthetic = meta["recordings"].as_array().unwrap().iter().filter(|r| r["synthetic"] == true).count();
+    assert_eq!(synthetic, 3);
+    // The classifier learned from the four real recordings and the three synthetic files.
+    let (_, file) = orthotact::intent::model::load(&s.join("models/iteration-0.json")).unwrap();
+    assert_eq!(file.provenance.recordings.len(), 7, "{:?}", file.provenance.recordings);
+    let events = std::fs::read_to_string(s.join("events.jsonl")).unwrap();
+    assert!(events.contains(r#""event":"synthetic-generated""#) && events.contains(r#""kind":"practice""#));
+}
+
+#[test]
+fn without_chatemg_models_onboarding_goes_on_with_the_real_recordings() {
+    let tmp = tempfile::tempdir().unwrap();
+    let report = run(&library(&tmp.path().join("missing"), 5), options(&tmp.path().join("data"))).unwrap();
+    assert_eq!(report.status, "completed");
+    assert!(
+        report.faults.iter().any(|f| f.contains("no synthetic data") && f.contains("chatemg train")),
+        "{:?}",
+        report.faults
+    );
+    let (_, file) = orthotact::intent::model::load(&report.session.join("models/iteration-0.json")).unwrap();
+    assert_eq!(file.provenance.recordings.len(), 4);
+}
