@@ -80,6 +80,23 @@ fn onboarding_trains_on_real_and_synthetic_data_and_practises() {
     assert_eq!(file.provenance.recordings.len(), 7, "{:?}", file.provenance.recordings);
     let events = std::fs::read_to_string(s.join("events.jsonl")).unwrap();
     assert!(events.contains(r#""event":"synthetic-generated""#) && events.contains(r#""kind":"practice""#));
+    // Exports and reports carry only what was recorded.
+    use orthotact::session::export::{ExportFormat, ExportOptions, export_session};
+    let out = tmp.path().join("export");
+    export_session(s, &ExportOptions { format: ExportFormat::Jsonl, out: out.clone(), anonymize: false, force: false })
+        .unwrap();
+    let exported: String = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .map(|e| std::fs::read_to_string(e.path()).unwrap_or_default())
+        .collect();
+    // The first line is the session's metadata (which lists the synthetic files, flagged); no
+    // sample line comes from them.
+    let samples: Vec<&str> = exported.lines().skip(1).collect();
+    assert!(!samples.is_empty());
+    assert!(!samples.iter().any(|l| l.contains("synthetic")), "synthetic files are not exported as recordings");
+    let summary = std::fs::read_to_string(s.join("reports/summary.md")).unwrap();
+    assert!(summary.contains("| recordings completed | 4 |"), "{summary}");
 }
 
 #[test]

@@ -41,7 +41,7 @@ pub fn recordings(data: &Path) -> Result<Vec<RecordingRef>> {
     let store = SessionStore::open(data)?;
     let mut out = Vec::new();
     for s in store.list()? {
-        for r in s.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed) {
+        for r in s.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed && !r.synthetic) {
             out.push(RecordingRef {
                 subject: s.meta.subject.clone(),
                 day: s.meta.day,

@@ -171,7 +171,7 @@ impl Source {
             .filter_map(|e| Some((e["recording"].as_str()?.to_owned(), e["code"].as_str()?.to_owned())))
             .collect();
         let mut recordings = Vec::new();
-        for entry in info.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed) {
+        for entry in info.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed && !r.synthetic) {
             let path = dir.join(&entry.file);
             let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
             let rec = Recording::parse(&text).with_context(|| path.display().to_string())?;
