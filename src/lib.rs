@@ -18,3 +18,4 @@ pub mod protocol;
 pub mod report;
 pub mod session;
 pub mod signal;
+pub mod tactile;

@@ -1,0 +1,3 @@
+//! Tactile robot trials: environments the explorers and discriminators act in.
+
+pub mod tandem2d;

@@ -1,0 +1,424 @@
+//! TANDEM's 2D tactile identification world (METHODS.md): a 30 × 30 cm workspace seen as a 60 × 60
+//! occupancy grid of 5 mm cells, a round finger tip of 37.5 mm moving one cell per action, and
+//! one of the polygons lying at an unknown rotation and a jitter of ±0.5 cm. Contact is exact:
+//! a polygon is its triangles (the bottom cap of the OBJ prism, so concave ones stay concave) and
+//! the finger touches when its centre is inside one or within its radius of one (parry2d).
+//! Sensor noise flips a reading with probability p, from a sequence drawn per episode, so every
+//! method sees the same noise on the same episode.
+
+use anyhow::{Context, Result, bail};
+use parry2d::math::Vector;
+use parry2d::query::PointQuery;
+use parry2d::shape::Triangle;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+pub const GRID: usize = 60;
+pub const CELL_M: f64 = 0.005;
+pub const WORKSPACE_M: f64 = GRID as f64 * CELL_M;
+pub const FINGER_RADIUS_M: f64 = 0.0375 / 2.0;
+pub const JITTER_M: f64 = 0.005;
+pub const MAX_ACTIONS: usize = 2000;
+
+/// A polygon in its own frame (metres), as triangles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Shape {
+    pub name: String,
+    pub triangles: Vec<[[f64; 2]; 3]>,
+}
+
+impl Shape {
+    /// Reads an extruded polygon (trimesh's OBJ export): the faces whose three vertices lie at the
+    /// lowest z are the polygon's exact triangulation.
+    pub fn from_obj(path: &Path) -> Result<Shape> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut vertices: Vec<[f64; 3]> = Vec::new();
+        let mut faces: Vec<[usize; 3]> = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            let mut parts = line.split_whitespace();
+            let what = || format!("{}:{}", path.display(), i + 1);
+            match parts.next() {
+                Some("v") => {
+                    let v: Vec<f64> = parts.map(|p| p.parse::<f64>()).collect::<Result<_, _>>().with_context(what)?;
+                    if v.len() < 3 {
+                        bail!("{}: a vertex needs x y z", what());
+                    }
+                    vertices.push([v[0], v[1], v[2]]);
+                }
+                Some("f") => {
+                    // `f a b c`, or `a/t/n` forms: the vertex index is the first number.
+                    let idx: Vec<usize> = parts
+                        .map(|p| p.split('/').next().unwrap_or("").parse::<usize>())
+                        .collect::<Result<_, _>>()
+                        .with_context(what)?;
+                    if idx.len() != 3 || idx.iter().any(|i| *i == 0) {
+                        bail!("{}: faces must be triangles of 1-based vertex indices", what());
+                    }
+                    faces.push([idx[0] - 1, idx[1] - 1, idx[2] - 1]);
+                }
+                _ => {}
+            }
+        }
+        if let Some(bad) = faces.iter().flatten().find(|i| **i >= vertices.len()) {
+            bail!("{}: face vertex {} does not exist ({} vertices)", path.display(), bad + 1, vertices.len());
+        }
+        let z0 = vertices.iter().map(|v| v[2]).fold(f64::INFINITY, f64::min);
+        let triangles: Vec<[[f64; 2]; 3]> = faces
+            .iter()
+            .filter(|f| f.iter().all(|i| (vertices[*i][2] - z0).abs() < 1e-9))
+            .map(|f| f.map(|i| [vertices[i][0], vertices[i][1]]))
+            .collect();
+        if triangles.is_empty() {
+            bail!("{}: no triangles on the bottom cap: not an extruded polygon", path.display());
+        }
+        let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+        Ok(Shape { name, triangles })
+    }
+
+    /// `0.obj`, `1.obj`, … in numeric order.
+    pub fn load_dir(dir: &Path) -> Result<Vec<Shape>> {
+        let mut paths: Vec<_> = std::fs::read_dir(dir)
+            .with_context(|| format!("reading {}", dir.display()))?
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|e| e == "obj"))
+            .collect();
+        paths.sort_by_key(|p| {
+            let stem = p.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+            (stem.parse::<u64>().unwrap_or(u64::MAX), stem)
+        });
+        paths.iter().map(|p| Shape::from_obj(p)).collect()
+    }
+
+    pub fn area(&self) -> f64 {
+        self.triangles
+            .iter()
+            .map(|[a, b, c]| ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs() / 2.0)
+            .sum()
+    }
+}
+
+/// A shape placed in the workspace (workspace centre = origin).
+pub struct Placed {
+    triangles: Vec<Triangle>,
+}
+
+impl Placed {
+    pub fn new(shape: &Shape, angle: f64, offset: [f64; 2]) -> Placed {
+        let (s, c) = angle.sin_cos();
+        let place = |p: [f64; 2]| {
+            Vector::new((c * p[0] - s * p[1] + offset[0]) as f32, (s * p[0] + c * p[1] + offset[1]) as f32)
+        };
+        Placed {
+            triangles: shape.triangles.iter().map(|t| Triangle::new(place(t[0]), place(t[1]), place(t[2]))).collect(),
+        }
+    }
+
+    /// Whether a finger of `radius` centred at `centre` touches (or overlaps) the shape.
+    pub fn touches(&self, centre: [f64; 2], radius: f64) -> bool {
+        let p = Vector::new(centre[0] as f32, centre[1] as f32);
+        let r2 = (radius * radius) as f32;
+        self.triangles.iter().any(|t| {
+            let proj = t.project_local_point(p, true);
+            proj.is_inside || (p - proj.point).length_squared() <= r2
+        })
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cell {
+    Unexplored,
+    Free,
+    Contact,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    Up,
+    Right,
+    Down,
+    Left,
+}
+
+impl Action {
+    pub const ALL: [Action; 4] = [Action::Up, Action::Right, Action::Down, Action::Left];
+
+    fn delta(self) -> (i64, i64) {
+        match self {
+            Action::Up => (0, 1),
+            Action::Right => (1, 0),
+            Action::Down => (0, -1),
+            Action::Left => (-1, 0),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepOutcome {
+    pub moved: bool,
+    pub contact: bool,
+    /// The target cell was unexplored before.
+    pub revealed: bool,
+}
+
+/// The centre of cell `(i, j)` (i along x, j along y), metres from the workspace centre.
+pub fn cell_centre(i: usize, j: usize) -> [f64; 2] {
+    [-WORKSPACE_M / 2.0 + (i as f64 + 0.5) * CELL_M, -WORKSPACE_M / 2.0 + (j as f64 + 0.5) * CELL_M]
+}
+
+pub struct Episode {
+    pub object: usize,
+    placed: Placed,
+    grid: Vec<Cell>,
+    finger: (usize, usize),
+    noise: f64,
+    noise_rng: ChaCha8Rng,
+    pub actions: usize,
+}
+
+impl Episode {
+    /// Places object `object` of `shapes` for episode `seed` and brings the finger from a random
+    /// border cell towards the centre until its first contact reading (those moves are free).
+    pub fn new(shapes: &[Shape], object: usize, seed: u64, noise: f64) -> Result<Episode> {
+        let shape = shapes.get(object).with_context(|| format!("object {object} of {}", shapes.len()))?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let angle = rng.random_range(0.0..std::f64::consts::TAU);
+        let offset = [rng.random_range(-JITTER_M..=JITTER_M), rng.random_range(-JITTER_M..=JITTER_M)];
+        let side = rng.random_range(0..4);
+        let along = rng.random_range(0..GRID);
+        let start = match side {
+            0 => (along, 0),
+            1 => (GRID - 1, along),
+            2 => (along, GRID - 1),
+            _ => (0, along),
+        };
+        // The noise sequence has its own stream, so placement draws never shift it.
+        let noise_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_6500_0000);
+        let mut e = Episode {
+            object,
+            placed: Placed::new(shape, angle, offset),
+            grid: vec![Cell::Unexplored; GRID * GRID],
+            finger: start,
+            noise,
+            noise_rng,
+            actions: 0,
+        };
+        e.grid[start.0 + start.1 * GRID] = Cell::Free;
+        e.approach();
+        Ok(e)
+    }
+
+    /// Straight towards the centre, one cell at a time, until a contact is read.
+    fn approach(&mut self) {
+        let centre = GRID / 2;
+        for _ in 0..2 * GRID {
+            let (i, j) = self.finger;
+            let di = (centre as i64 - i as i64).signum();
+            let dj = (centre as i64 - j as i64).signum();
+            let action = if (centre as i64 - i as i64).abs() >= (centre as i64 - j as i64).abs() {
+                if di > 0 { Action::Right } else { Action::Left }
+            } else if dj > 0 {
+                Action::Up
+            } else {
+                Action::Down
+            };
+            if di == 0 && dj == 0 {
+                return;
+            }
+            let out = self.act(action);
+            if out.contact {
+                return;
+            }
+        }
+    }
+
+    fn sense(&mut self, cell: (usize, usize)) -> bool {
+        let truth = self.placed.touches(cell_centre(cell.0, cell.1), FINGER_RADIUS_M);
+        let flip = self.noise > 0.0 && self.noise_rng.random_bool(self.noise.min(1.0));
+        truth ^ flip
+    }
+
+    fn act(&mut self, action: Action) -> StepOutcome {
+        let (di, dj) = action.delta();
+        let (i, j) = (self.finger.0 as i64 + di, self.finger.1 as i64 + dj);
+        if !(0..GRID as i64).contains(&i) || !(0..GRID as i64).contains(&j) {
+            return StepOutcome { moved: false, contact: false, revealed: false };
+        }
+        let target = (i as usize, j as usize);
+        let contact = self.sense(target);
+        let cell = &mut self.grid[target.0 + target.1 * GRID];
+        let revealed = *cell == Cell::Unexplored;
+        *cell = if contact { Cell::Contact } else { Cell::Free };
+        if !contact {
+            self.finger = target;
+        }
+        StepOutcome { moved: !contact, contact, revealed }
+    }
+
+    /// One explorer action (counted).
+    pub fn step(&mut self, action: Action) -> StepOutcome {
+        self.actions += 1;
+        self.act(action)
+    }
+
+    pub fn finished(&self) -> bool {
+        self.actions >= MAX_ACTIONS
+    }
+
+    pub fn finger(&self) -> (usize, usize) {
+        self.finger
+    }
+
+    pub fn cell(&self, i: usize, j: usize) -> Cell {
+        self.grid[i + j * GRID]
+    }
+
+    /// The grid as three planes of `GRID × GRID` (free, contact, finger), row-major in `j`, then
+    /// `i`. The discriminator gets it without the finger plane's marker.
+    pub fn encode(&self, with_finger: bool) -> Vec<f32> {
+        let mut out = vec![0.0; 3 * GRID * GRID];
+        for j in 0..GRID {
+            for i in 0..GRID {
+                match self.cell(i, j) {
+                    Cell::Free => out[j * GRID + i] = 1.0,
+                    Cell::Contact => out[GRID * GRID + j * GRID + i] = 1.0,
+                    Cell::Unexplored => {}
+                }
+            }
+        }
+        if with_finger {
+            out[2 * GRID * GRID + self.finger.1 * GRID + self.finger.0] = 1.0;
+        }
+        out
+    }
+
+    pub fn explored(&self) -> usize {
+        self.grid.iter().filter(|c| **c != Cell::Unexplored).count()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 4 cm square centred on the origin, as two triangles.
+    fn square() -> Shape {
+        let (a, b, c, d) = ([-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0.02]);
+        Shape { name: "square".into(), triangles: vec![[a, b, c], [a, c, d]] }
+    }
+
+    /// An L: a 6 × 2 cm bar along x and a 2 × 6 cm bar along y sharing the corner at (−3, −3) cm.
+    fn ell() -> Shape {
+        let t = |x0: f64, y0: f64, w: f64, h: f64| {
+            let (a, b, c, d) = ([x0, y0], [x0 + w, y0], [x0 + w, y0 + h], [x0, y0 + h]);
+            [[a, b, c], [a, c, d]]
+        };
+        let mut triangles = t(-0.03, -0.03, 0.06, 0.02).to_vec();
+        triangles.extend(t(-0.03, -0.01, 0.02, 0.04));
+        Shape { name: "ell".into(), triangles }
+    }
+
+    #[test]
+    fn contact_against_a_side_and_a_corner_is_exact() {
+        let p = Placed::new(&square(), 0.0, [0.0, 0.0]);
+        let r = FINGER_RADIUS_M;
+        assert!(p.touches([0.02 + r - 1e-4, 0.0], r), "just inside the radius of the right side");
+        assert!(!p.touches([0.02 + r + 1e-4, 0.0], r), "just outside");
+        // Off the corner along the diagonal: contact only within r of the corner itself.
+        let d = (r - 1e-4) / 2f64.sqrt();
+        assert!(p.touches([0.02 + d, 0.02 + d], r));
+        let d = (r + 1e-4) / 2f64.sqrt();
+        assert!(!p.touches([0.02 + d, 0.02 + d], r), "the corner is round for a ball, not square");
+        assert!(p.touches([0.0, 0.0], r), "inside");
+        // Rotation by 90° and an offset move the square with it.
+        let moved = Placed::new(&square(), std::f64::consts::FRAC_PI_2, [0.05, 0.0]);
+        assert!(moved.touches([0.05 + 0.02 + r - 1e-4, 0.0], r));
+        assert!(!moved.touches([0.0, 0.0], r - 0.02));
+    }
+
+    #[test]
+    fn a_concave_notch_is_not_filled_in() {
+        let p = Placed::new(&ell(), 0.0, [0.0, 0.0]);
+        // In the notch, inside the convex hull (x + y < 2 cm): 1.5 cm from both arms.
+        assert!(!p.touches([0.005, 0.005], 0.0149), "the notch is empty");
+        assert!(p.touches([0.005, 0.005], 0.0151), "and bounded by the arms");
+        assert!((ell().area() - 0.002).abs() < 1e-12, "6×2 + 2×4 cm²");
+    }
+
+    #[test]
+    fn the_papers_polygons_load_from_their_obj_files() {
+        let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/tandem-polygons"));
+        let Ok(shapes) = Shape::load_dir(dir) else { return };
+        assert_eq!(shapes.len(), 10);
+        assert_eq!(
+            shapes.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
+            ["0", "1", "2", "3", "4", "5", "6", "7", "8", "9"]
+        );
+        for s in &shapes {
+            // Radius ≤ 10 cm: at most π·0.1² of area, and no vertex farther than that.
+            assert!(s.area() > 1e-4 && s.area() < std::f64::consts::PI * 0.01, "{}: {}", s.name, s.area());
+            assert!(s.triangles.iter().flatten().all(|v| v[0].hypot(v[1]) <= 0.1 + 1e-9), "{}", s.name);
+        }
+    }
+
+    #[test]
+    fn a_broken_obj_names_its_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.obj");
+        std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv x 1 0\nf 1 2 3\n").unwrap();
+        assert!(Shape::from_obj(&path).unwrap_err().to_string().contains("bad.obj:3"));
+        std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n").unwrap();
+        assert!(Shape::from_obj(&path).unwrap_err().to_string().contains("face vertex 9"));
+    }
+
+    #[test]
+    fn an_episode_starts_at_the_first_contact_and_counts_only_explorer_actions() {
+        let shapes = vec![square()];
+        let e = Episode::new(&shapes, 0, 3, 0.0).unwrap();
+        assert_eq!(e.actions, 0);
+        let contacts = (0..GRID)
+            .flat_map(|i| (0..GRID).map(move |j| (i, j)))
+            .filter(|(i, j)| e.cell(*i, *j) == Cell::Contact)
+            .count();
+        assert_eq!(contacts, 1, "the approach stops at its first contact");
+        let (i, j) = e.finger();
+        assert!(!Placed::new(&square(), 0.0, [0.0, 0.0]).touches(cell_centre(i, j), FINGER_RADIUS_M - 0.01));
+        let enc = e.encode(true);
+        assert_eq!(enc.len(), 3 * GRID * GRID);
+        assert_eq!(enc[2 * GRID * GRID..].iter().sum::<f32>(), 1.0);
+        assert_eq!(e.encode(false)[2 * GRID * GRID..].iter().sum::<f32>(), 0.0);
+    }
+
+    #[test]
+    fn walls_stop_the_finger_and_revisits_reveal_nothing() {
+        // An object outside the workspace: nothing is ever touched, the approach ends at the centre.
+        let far = Shape { name: "far".into(), triangles: vec![[[0.5, 0.5], [0.501, 0.5], [0.5, 0.501]]] };
+        let mut e = Episode::new(&[far], 0, 1, 0.0).unwrap();
+        while e.finger().0 > 0 {
+            e.step(Action::Left);
+        }
+        let before = e.finger();
+        let out = e.step(Action::Left);
+        assert!(!out.moved && !out.revealed);
+        assert_eq!(e.finger(), before);
+        let there = e.step(Action::Right);
+        let back = e.step(Action::Left);
+        assert!(there.moved && back.moved && !back.revealed, "{there:?} {back:?}");
+    }
+
+    #[test]
+    fn noise_flips_readings_from_a_sequence_fixed_per_episode() {
+        let shapes = vec![square()];
+        let readings = |seed: u64, noise: f64| {
+            let mut e = Episode::new(&shapes, 0, seed, noise).unwrap();
+            (0..200).map(|k| e.sense((k % GRID, 0))).collect::<Vec<bool>>()
+        };
+        assert!(readings(5, 0.0).iter().all(|c| !c), "no false contacts on a far row without noise");
+        assert!(readings(5, 1.0).iter().all(|c| *c), "p = 1 flips every reading");
+        assert_eq!(readings(5, 0.3), readings(5, 0.3), "the same episode sees the same noise");
+        assert_ne!(readings(5, 0.3), readings(6, 0.3));
+        let rate = readings(7, 0.3).iter().filter(|c| **c).count() as f64 / 200.0;
+        assert!((0.2..0.4).contains(&rate), "{rate}");
+    }
+}
