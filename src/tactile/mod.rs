@@ -1,3 +1,4 @@
 //! Tactile robot trials: environments the explorers and discriminators act in.
 
+pub mod explorers;
 pub mod tandem2d;
