@@ -753,29 +753,11 @@ fn chatemg(cmd: ChatemgCmd, data_dir: &Path) -> Result<ExitCode> {
                     file.intent
                 );
             }
-            let mut csv = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
-            let mut written = 0;
-            let mut t = 0usize;
-            while written < count {
-                let batch: Vec<Vec<tokens::Frame>> =
-                    (0..16.min(count - written)).map(|i| prompts[(written + i) % prompts.len()].clone()).collect();
-                let sampling = chatemg::Sampling { seed: seed + written as i64, ..Default::default() };
-                for seq in m.generate_batch(&batch, len, sampling, true)? {
-                    for f in &seq {
-                        let values: Vec<String> = f.iter().map(|v| v.to_string()).collect();
-                        csv.push_str(&format!(
-                            "{},{:.2},{}\n",
-                            file.intent.label(),
-                            t as f64 / 100.0,
-                            values.join(",")
-                        ));
-                        t += 1;
-                    }
-                    written += 1;
-                }
-                eprintln!("{written}/{count} sequences");
-            }
-            crate::session::fsutil::write_atomic(&out, csv.as_bytes())?;
+            let sequences = onboard::synthesize(&m, &prompts, count, seed, |done| {
+                eprintln!("{done}/{count} sequences");
+                true
+            })?;
+            onboard::write_csv(&out, file.intent, &sequences)?;
             println!("wrote {count} synthetic `{}` sequences of {len} frames to {}", file.intent, out.display());
         }
     }

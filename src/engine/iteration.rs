@@ -207,7 +207,6 @@ pub struct GenerateRequest {
 
 pub fn generate(req: GenerateRequest, progress: &Progress<Vec<RecordingEntry>>) -> Result<Vec<RecordingEntry>> {
     use crate::learn::{chatemg, onboard, tokens};
-    use std::io::Write;
     let sources = select(&req.entries, req.iteration, TrainData::Iteration, true);
     let sources: Vec<&RecordingEntry> = sources.iter().filter(|e| !e.synthetic).collect();
     if sources.is_empty() {
@@ -237,31 +236,16 @@ pub fn generate(req: GenerateRequest, progress: &Progress<Vec<RecordingEntry>>) 
             bail!("no `{intent}` stretch of {prompt} frames in the training recordings to prompt with");
         }
         let file = format!("recordings/synthetic_it{}_{}.csv", req.iteration, intent.name());
-        let mut csv = std::io::BufWriter::new(crate::session::fsutil::create_private_file(&req.dir.join(&file))?);
-        writeln!(csv, "gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7")?;
-        let (mut written, mut rows) = (0usize, 0u64);
-        while written < req.per_intent as usize {
-            if progress.cancelled() {
-                bail!("cancelled");
-            }
-            let batch: Vec<Vec<tokens::Frame>> = (0..16.min(req.per_intent as usize - written))
-                .map(|i| prompts[(written + i) % prompts.len()].clone())
-                .collect();
-            let sampling = chatemg::Sampling { seed: req.seed as i64 + written as i64, ..Default::default() };
-            for seq in model.generate_batch(&batch, len, sampling, true)? {
-                for f in &seq {
-                    let values: Vec<String> = f.iter().map(|v| v.to_string()).collect();
-                    writeln!(csv, "{},{:.2},{}", intent.label(), rows as f64 / 100.0, values.join(","))?;
-                    rows += 1;
-                }
-                written += 1;
-            }
+        let total = req.per_intent as usize;
+        let sequences = onboard::synthesize(&model, &prompts, total, req.seed as i64, |written| {
             progress.report(
-                (n as f64 + written as f64 / req.per_intent as f64) / 3.0,
-                format!("{intent}: {written}/{} synthetic sequences", req.per_intent),
+                (n as f64 + written as f64 / total as f64) / 3.0,
+                format!("{intent}: {written}/{total} synthetic sequences"),
             );
-        }
-        csv.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?.sync_all()?;
+            !progress.cancelled()
+        })?;
+        // Written whole or not at all: a crash never leaves half a synthetic file to adopt.
+        let rows = onboard::write_csv(&req.dir.join(&file), intent, &sequences)?;
         let mut per_label = [0; 3];
         per_label[intent.label() as usize] = rows;
         out.push(RecordingEntry {

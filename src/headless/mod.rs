@@ -170,15 +170,12 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
 /// The evaluated iterations, from `reports/`.
 fn iteration_reports(dir: &std::path::Path) -> Result<Vec<report::IterationReport>> {
     use crate::engine::iteration::{IterationMetrics, TrainingReview};
+    use crate::report::summary::numbered;
+    let reports = dir.join("reports");
+    let trainings: Vec<(u32, TrainingReview)> = numbered(&reports, "training-iteration-")?;
     let mut out = Vec::new();
-    for n in 0..=99u32 {
-        let path = dir.join(format!("reports/iteration-{n}.json"));
-        if !path.exists() {
-            continue;
-        }
-        let m: IterationMetrics = serde_json::from_slice(&std::fs::read(&path)?)?;
-        let training = dir.join(format!("reports/training-iteration-{n}.json"));
-        let t: Option<TrainingReview> = std::fs::read(&training).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    for (n, m) in numbered::<IterationMetrics>(&reports, "iteration-")? {
+        let t = trainings.iter().find(|(i, _)| *i == n).map(|(_, t)| t);
         out.push(report::IterationReport {
             iteration: n,
             model: m.model,

@@ -316,31 +316,17 @@ pub fn save_model(
     dir: &std::path::Path,
     name: &str,
 ) -> Result<std::path::PathBuf> {
-    use anyhow::Context;
-    use std::os::unix::fs::PermissionsExt;
-    let weights = dir.join(format!("{name}.safetensors"));
-    model.save(&weights)?;
-    std::fs::set_permissions(&weights, std::fs::Permissions::from_mode(0o600))
-        .with_context(|| format!("making {} private", weights.display()))?;
     let mut file = file.clone();
     file.format = FORMAT.into();
-    file.weights = format!("{name}.safetensors");
-    let json = dir.join(format!("{name}.json"));
-    crate::session::fsutil::write_atomic(&json, &serde_json::to_vec_pretty(&file)?)
-        .with_context(|| format!("writing {}", json.display()))?;
-    Ok(json)
+    file.weights = super::store::save_weights(&model.vs, dir, name)?;
+    super::store::save_header(&file, dir, name)
 }
 
 pub fn load_model(json: &std::path::Path, device: Device) -> Result<(ChatEmg, ChatEmgFile)> {
     use anyhow::Context;
-    let text = std::fs::read_to_string(json).with_context(|| format!("reading {}", json.display()))?;
-    let file: ChatEmgFile =
-        serde_json::from_str(&text).with_context(|| format!("{}: not a ChatEMG model file", json.display()))?;
-    if file.format != FORMAT {
-        bail!("{}: format `{}` is not {FORMAT}", json.display(), file.format);
-    }
+    let file: ChatEmgFile = super::store::load_header(json, FORMAT, |f: &ChatEmgFile| &f.format)?;
     let mut model = ChatEmg::new(file.config, 0, device);
-    let weights = json.parent().unwrap_or(std::path::Path::new(".")).join(&file.weights);
+    let weights = super::store::weights_path(json, &file.weights);
     model.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
     Ok((model, file))
 }

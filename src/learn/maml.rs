@@ -114,11 +114,7 @@ pub fn save_model(
     dir: &Path,
     name: &str,
 ) -> Result<std::path::PathBuf> {
-    use std::os::unix::fs::PermissionsExt;
-    let weights = dir.join(format!("{name}.safetensors"));
-    model.save(&weights)?;
-    std::fs::set_permissions(&weights, std::fs::Permissions::from_mode(0o600))
-        .with_context(|| format!("making {} private", weights.display()))?;
+    let weights = super::store::save_weights(&model.vs, dir, name)?;
     let file = NeuralModelFile {
         format: NEURAL_FORMAT.into(),
         version: 1,
@@ -126,23 +122,15 @@ pub fn save_model(
         config: model.config,
         maml: maml.cloned(),
         provenance,
-        weights: format!("{name}.safetensors"),
+        weights,
     };
-    let json = dir.join(format!("{name}.json"));
-    crate::session::fsutil::write_atomic(&json, &serde_json::to_vec_pretty(&file)?)
-        .with_context(|| format!("writing {}", json.display()))?;
-    Ok(json)
+    super::store::save_header(&file, dir, name)
 }
 
 /// Loads what [`save_model`] wrote, from its JSON file.
 pub fn load_model(json: &Path, device: Device) -> Result<(FunctionalMlp, NeuralModelFile)> {
-    let text = std::fs::read_to_string(json).with_context(|| format!("reading {}", json.display()))?;
-    let file: NeuralModelFile =
-        serde_json::from_str(&text).with_context(|| format!("{}: not a neural model file", json.display()))?;
-    if file.format != NEURAL_FORMAT {
-        anyhow::bail!("{}: format `{}` is not {NEURAL_FORMAT}", json.display(), file.format);
-    }
-    let weights = json.parent().unwrap_or(Path::new(".")).join(&file.weights);
+    let file: NeuralModelFile = super::store::load_header(json, NEURAL_FORMAT, |f: &NeuralModelFile| &f.format)?;
+    let weights = super::store::weights_path(json, &file.weights);
     Ok((FunctionalMlp::load(file.config, &weights, device)?, file))
 }
 

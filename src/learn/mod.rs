@@ -5,6 +5,7 @@ pub mod corpus;
 pub mod maml;
 pub mod mlp;
 pub mod onboard;
+pub mod store;
 pub mod tokens;
 pub mod zoo;
 

@@ -102,3 +102,49 @@ pub fn evaluate(model_json: &Path, refs: &[RecordingRef], prompt: usize, samplin
     }
     Ok(out)
 }
+
+/// `count` synthetic sequences continuing `prompts` (taken in turn), 16 prompts per batch.
+/// `after_batch(done)` runs after each batch; returning false stops (cancellation).
+pub fn synthesize(
+    model: &ChatEmg,
+    prompts: &[Vec<Frame>],
+    count: usize,
+    seed: i64,
+    mut after_batch: impl FnMut(usize) -> bool,
+) -> Result<Vec<Vec<Frame>>> {
+    if prompts.is_empty() {
+        bail!("no prompts to continue");
+    }
+    let len = sequence_len(&model.config);
+    let mut out = Vec::with_capacity(count);
+    while out.len() < count {
+        let done = out.len();
+        let batch: Vec<Vec<Frame>> =
+            (0..16.min(count - done)).map(|i| prompts[(done + i) % prompts.len()].clone()).collect();
+        let sampling = Sampling { seed: seed + done as i64, ..Default::default() };
+        out.extend(model.generate_batch(&batch, len, sampling, true)?);
+        if !after_batch(out.len()) {
+            bail!("cancelled");
+        }
+    }
+    Ok(out)
+}
+
+/// Synthetic sequences as a recording file (`gt,time_elapsed,emg0..emg7`, 100 Hz, every row
+/// labelled `intent`), written atomically and 0600. Returns the rows written.
+pub fn write_csv(path: &Path, intent: Intent, sequences: &[Vec<Frame>]) -> Result<u64> {
+    use std::fmt::Write as _;
+    let mut csv = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
+    let mut rows = 0u64;
+    for f in sequences.iter().flatten() {
+        let _ = write!(csv, "{},{:.2}", intent.label(), rows as f64 / 100.0);
+        for v in f {
+            let _ = write!(csv, ",{v}");
+        }
+        csv.push('\n');
+        rows += 1;
+    }
+    crate::session::fsutil::write_atomic(path, csv.as_bytes())
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    Ok(rows)
+}

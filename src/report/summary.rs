@@ -43,7 +43,7 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
 }
 
 /// `reports/<prefix><n>.json`, sorted by n.
-fn numbered<T: serde::de::DeserializeOwned>(reports: &Path, prefix: &str) -> Result<Vec<(u32, T)>> {
+pub(crate) fn numbered<T: serde::de::DeserializeOwned>(reports: &Path, prefix: &str) -> Result<Vec<(u32, T)>> {
     let mut out = Vec::new();
     let Ok(rd) = std::fs::read_dir(reports) else { return Ok(out) };
     for e in rd.flatten() {
