@@ -68,24 +68,9 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &CollectView) {
     help_bar::draw(frame, help, &view.help);
 }
 
-/// `subject · protocol · stage` on the left; the session clock (and an E-STOP badge, so the stop
-/// stays visible when the orthosis panel has no room) on the right.
 fn draw_header(frame: &mut Frame, area: Rect, view: &CollectView) {
-    let left = Line::from(vec![
-        Span::styled(format!(" {}", view.subject), theme::TITLE),
-        Span::raw(format!(" · {} · {}", view.protocol, view.stage)),
-    ]);
-    let mut right = Vec::new();
-    if view.orthosis.emergency_stop {
-        right.push(Span::styled(" E-STOP ", theme::EMERGENCY));
-        right.push(Span::raw(" "));
-    }
-    right.push(Span::styled(format!("{} ", view.clock), theme::TITLE));
-    let right = Line::from(right);
-    let [left_area, right_area] =
-        Layout::horizontal([Constraint::Fill(1), Constraint::Length(rows(right.width()))]).areas(area);
-    frame.render_widget(Paragraph::new(left), left_area);
-    frame.render_widget(Paragraph::new(right), right_area);
+    let context = format!("{} · {}", view.protocol, view.stage);
+    crate::session_header::draw(frame, area, &view.subject, &context, &view.clock, view.orthosis.emergency_stop);
 }
 
 /// What the cue panel shows in a phase.

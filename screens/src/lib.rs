@@ -11,6 +11,7 @@ pub mod help_bar;
 pub mod home;
 mod layout;
 pub mod practice;
+mod session_header;
 pub mod theme;
 pub mod training;
 
@@ -230,6 +231,8 @@ pub struct TrainingView {
     pub clock: String,
     /// A running job: what, fraction done, doing now.
     pub job: Option<(String, f64, String)>,
+    /// The stop is engaged (shown in the header, as on every session screen).
+    pub emergency_stop: bool,
     pub review: Option<ReviewView>,
     /// Why training failed.
     pub error: Option<String>,

@@ -31,9 +31,7 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &PracticeView) {
     draw_bars(frame, bars, view);
     draw_info(frame, info, view);
     draw_history(frame, history, &view.history);
-    let alarm_lines: Vec<Line> =
-        view.alarms.iter().take(alarms.height as usize).map(|a| Line::styled(format!(" {a}"), theme::ALARM)).collect();
-    frame.render_widget(Paragraph::new(alarm_lines), alarms);
+    crate::session_header::alarms(frame, alarms, &view.alarms);
     if let Some(text) = &view.message {
         frame.render_widget(Paragraph::new(format!(" {text}")), message);
     }
@@ -41,19 +39,8 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &PracticeView) {
 }
 
 fn draw_header(frame: &mut Frame, area: Rect, view: &PracticeView) {
-    let left = Line::from(vec![
-        Span::styled(format!(" {}", view.subject), theme::TITLE),
-        Span::raw(format!(" · {} · {}", view.protocol, view.stage)),
-    ]);
-    let mut right = Vec::new();
-    if view.orthosis.emergency_stop {
-        right.push(Span::styled(" E-STOP ", theme::EMERGENCY));
-        right.push(Span::raw(" "));
-    }
-    right.push(Span::raw(format!("{} ", view.clock)));
-    let [l, r] = Layout::horizontal([Constraint::Fill(1), Constraint::Length(20)]).areas(area);
-    frame.render_widget(Paragraph::new(left), l);
-    frame.render_widget(Paragraph::new(Line::from(right).right_aligned()), r);
+    let context = format!("{} · {}", view.protocol, view.stage);
+    crate::session_header::draw(frame, area, &view.subject, &context, &view.clock, view.orthosis.emergency_stop);
 }
 
 /// A vertical bar filled from the bottom, with its percentage under it.

@@ -19,13 +19,8 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &TrainingView) {
     let message = budget.take(1);
     let body = budget.rest();
     let [header, body, alarms, message, help] = stack(area, [header, body, alarms, message, help]);
-    let left = Line::from(vec![
-        Span::styled(format!(" {}", view.subject), theme::TITLE),
-        Span::raw(format!(" · {} · {}", view.protocol, view.stage)),
-    ]);
-    let [l, r] = Layout::horizontal([Constraint::Fill(1), Constraint::Length(10)]).areas(header);
-    frame.render_widget(Paragraph::new(left), l);
-    frame.render_widget(Paragraph::new(Line::raw(format!("{} ", view.clock)).right_aligned()), r);
+    let context = format!("{} · {}", view.protocol, view.stage);
+    crate::session_header::draw(frame, header, &view.subject, &context, &view.clock, view.emergency_stop);
 
     if let Some((name, fraction, what)) = &view.job {
         let block = Block::bordered().title(Line::styled(format!(" {name} "), theme::TITLE));
@@ -57,9 +52,7 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &TrainingView) {
             body,
         );
     }
-    let alarm_lines: Vec<Line> =
-        view.alarms.iter().take(alarms.height as usize).map(|a| Line::styled(format!(" {a}"), theme::ALARM)).collect();
-    frame.render_widget(Paragraph::new(alarm_lines), alarms);
+    crate::session_header::alarms(frame, alarms, &view.alarms);
     if let Some(text) = &view.message {
         frame.render_widget(Paragraph::new(format!(" {text}")), message);
     }

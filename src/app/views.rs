@@ -257,6 +257,7 @@ pub fn training(snap: &EngineSnapshot, base: CollectView) -> orthotact_screens::
         stage: base.stage,
         clock: base.clock,
         job: snap.job.clone(),
+        emergency_stop: snap.emergency_stop,
         review: snap.review.as_ref().map(|r| orthotact_screens::ReviewView {
             iteration: r.iteration,
             model: r.model.clone(),
