@@ -1,4 +1,6 @@
 //! Tactile robot trials: environments the explorers and discriminators act in.
 
+pub mod cnn;
+pub mod discriminator;
 pub mod explorers;
 pub mod tandem2d;

@@ -133,7 +133,26 @@ pub enum Cell {
     Contact,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+impl Cell {
+    pub fn symbol(self) -> char {
+        match self {
+            Cell::Unexplored => '?',
+            Cell::Free => '.',
+            Cell::Contact => '#',
+        }
+    }
+
+    pub fn from_symbol(ch: char) -> Option<Cell> {
+        match ch {
+            '?' => Some(Cell::Unexplored),
+            '.' => Some(Cell::Free),
+            '#' => Some(Cell::Contact),
+            _ => None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Action {
     Up,
     Right,
@@ -144,13 +163,35 @@ pub enum Action {
 impl Action {
     pub const ALL: [Action; 4] = [Action::Up, Action::Right, Action::Down, Action::Left];
 
-    fn delta(self) -> (i64, i64) {
+    pub fn delta(self) -> (i64, i64) {
         match self {
             Action::Up => (0, 1),
             Action::Right => (1, 0),
             Action::Down => (0, -1),
             Action::Left => (-1, 0),
         }
+    }
+
+    /// A quarter turn clockwise (`Up` → `Right`).
+    pub fn clockwise(self) -> Action {
+        Action::ALL[(self as usize + 1) % 4]
+    }
+
+    pub fn counter_clockwise(self) -> Action {
+        Action::ALL[(self as usize + 3) % 4]
+    }
+
+    pub fn reverse(self) -> Action {
+        Action::ALL[(self as usize + 2) % 4]
+    }
+
+    /// `U`, `R`, `D`, `L`: how an episode's actions are stored.
+    pub fn symbol(self) -> char {
+        ['U', 'R', 'D', 'L'][self as usize]
+    }
+
+    pub fn from_symbol(ch: char) -> Option<Action> {
+        ['U', 'R', 'D', 'L'].iter().position(|c| *c == ch).map(|k| Action::ALL[k])
     }
 }
 
@@ -167,10 +208,71 @@ pub fn cell_centre(i: usize, j: usize) -> [f64; 2] {
     [-WORKSPACE_M / 2.0 + (i as f64 + 0.5) * CELL_M, -WORKSPACE_M / 2.0 + (j as f64 + 0.5) * CELL_M]
 }
 
+/// What the finger has learnt of the workspace: one [`Cell`] per 5 mm square.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Grid {
+    cells: Vec<Cell>,
+}
+
+impl Default for Grid {
+    fn default() -> Self {
+        Grid { cells: vec![Cell::Unexplored; GRID * GRID] }
+    }
+}
+
+impl Grid {
+    pub fn get(&self, i: usize, j: usize) -> Cell {
+        self.cells[i + j * GRID]
+    }
+
+    pub fn set(&mut self, i: usize, j: usize, cell: Cell) {
+        self.cells[i + j * GRID] = cell;
+    }
+
+    pub fn explored(&self) -> usize {
+        self.cells.iter().filter(|c| **c != Cell::Unexplored).count()
+    }
+
+    /// The contact cells, `(i, j)` in row-major order.
+    pub fn contacts(&self) -> Vec<(usize, usize)> {
+        (0..GRID * GRID).filter(|k| self.cells[*k] == Cell::Contact).map(|k| (k % GRID, k / GRID)).collect()
+    }
+
+    /// Two planes of `GRID × GRID` (free, contact), row-major in `j`, then `i`: the discriminator's input.
+    pub fn planes(&self) -> Vec<f32> {
+        let mut out = vec![0.0; 2 * GRID * GRID];
+        for (k, c) in self.cells.iter().enumerate() {
+            match c {
+                Cell::Free => out[k] = 1.0,
+                Cell::Contact => out[GRID * GRID + k] = 1.0,
+                Cell::Unexplored => {}
+            }
+        }
+        out
+    }
+
+    /// One character per cell (`?` unexplored, `.` free, `#` contact), row-major in `j`: the form
+    /// episodes are stored in.
+    pub fn to_text(&self) -> String {
+        self.cells.iter().map(|c| c.symbol()).collect()
+    }
+
+    pub fn from_text(text: &str) -> Result<Grid> {
+        let cells: Vec<Cell> = text
+            .chars()
+            .map(|ch| Cell::from_symbol(ch).with_context(|| format!("`{ch}` is not a grid cell (?, . or #)")))
+            .collect::<Result<_>>()?;
+        if cells.len() != GRID * GRID {
+            bail!("a grid has {} cells, not {}", GRID * GRID, cells.len());
+        }
+        Ok(Grid { cells })
+    }
+}
+
 pub struct Episode {
     pub object: usize,
     placed: Placed,
-    grid: Vec<Cell>,
+    grid: Grid,
     finger: (usize, usize),
     noise: f64,
     noise_rng: ChaCha8Rng,
@@ -198,13 +300,13 @@ impl Episode {
         let mut e = Episode {
             object,
             placed: Placed::new(shape, angle, offset),
-            grid: vec![Cell::Unexplored; GRID * GRID],
+            grid: Grid::default(),
             finger: start,
             noise,
             noise_rng,
             actions: 0,
         };
-        e.grid[start.0 + start.1 * GRID] = Cell::Free;
+        e.grid.set(start.0, start.1, Cell::Free);
         e.approach();
         Ok(e)
     }
@@ -247,9 +349,8 @@ impl Episode {
         }
         let target = (i as usize, j as usize);
         let contact = self.sense(target);
-        let cell = &mut self.grid[target.0 + target.1 * GRID];
-        let revealed = *cell == Cell::Unexplored;
-        *cell = if contact { Cell::Contact } else { Cell::Free };
+        let revealed = self.grid.get(target.0, target.1) == Cell::Unexplored;
+        self.grid.set(target.0, target.1, if contact { Cell::Contact } else { Cell::Free });
         if !contact {
             self.finger = target;
         }
@@ -271,22 +372,18 @@ impl Episode {
     }
 
     pub fn cell(&self, i: usize, j: usize) -> Cell {
-        self.grid[i + j * GRID]
+        self.grid.get(i, j)
+    }
+
+    pub fn grid(&self) -> &Grid {
+        &self.grid
     }
 
     /// The grid as three planes of `GRID × GRID` (free, contact, finger), row-major in `j`, then
-    /// `i`. The discriminator gets it without the finger plane's marker.
+    /// `i`: the explorer's input. The discriminator gets [`Grid::planes`], without the finger.
     pub fn encode(&self, with_finger: bool) -> Vec<f32> {
-        let mut out = vec![0.0; 3 * GRID * GRID];
-        for j in 0..GRID {
-            for i in 0..GRID {
-                match self.cell(i, j) {
-                    Cell::Free => out[j * GRID + i] = 1.0,
-                    Cell::Contact => out[GRID * GRID + j * GRID + i] = 1.0,
-                    Cell::Unexplored => {}
-                }
-            }
-        }
+        let mut out = self.grid.planes();
+        out.resize(3 * GRID * GRID, 0.0);
         if with_finger {
             out[2 * GRID * GRID + self.finger.1 * GRID + self.finger.0] = 1.0;
         }
@@ -294,7 +391,7 @@ impl Episode {
     }
 
     pub fn explored(&self) -> usize {
-        self.grid.iter().filter(|c| **c != Cell::Unexplored).count()
+        self.grid.explored()
     }
 }
 

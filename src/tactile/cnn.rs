@@ -1,0 +1,369 @@
+//! TANDEM's CNN discriminator (METHODS.md): conv(32,3) → conv(64,3) → max-pool 2 → dropout .25 →
+//! fc 128 → dropout .5 → fc N, softmax, on the grid's free and contact planes. `small` is the same
+//! network narrower, for tests and for CPU tables; the configuration is saved with the weights.
+
+use super::discriminator::{Discriminator, Judgement};
+use super::explorers;
+use super::tandem2d::{Episode, GRID, Grid, Shape};
+use anyhow::{Context, Result, bail};
+use rand::seq::SliceRandom;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use tch::nn::{self, OptimizerConfig};
+use tch::{Device, Kind, Tensor};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CnnConfig {
+    pub conv1: i64,
+    pub conv2: i64,
+    pub hidden: i64,
+    pub classes: i64,
+}
+
+impl CnnConfig {
+    pub fn paper(classes: i64) -> Self {
+        CnnConfig { conv1: 32, conv2: 64, hidden: 128, classes }
+    }
+
+    /// About 15 times fewer multiply-adds than the paper's: the CPU configuration.
+    pub fn small(classes: i64) -> Self {
+        CnnConfig { conv1: 8, conv2: 16, hidden: 64, classes }
+    }
+
+    pub fn by_name(name: &str, classes: i64) -> Result<Self> {
+        match name {
+            "paper" => Ok(Self::paper(classes)),
+            "small" => Ok(Self::small(classes)),
+            other => bail!("unknown discriminator configuration `{other}` (small or paper)"),
+        }
+    }
+}
+
+pub struct Cnn {
+    pub vs: nn::VarStore,
+    pub config: CnnConfig,
+    conv1: nn::Conv2D,
+    conv2: nn::Conv2D,
+    fc1: nn::Linear,
+    fc2: nn::Linear,
+}
+
+/// Side of the feature map after two valid 3×3 convolutions and a 2×2 pool.
+const POOLED: i64 = (GRID as i64 - 4) / 2;
+
+impl Cnn {
+    pub fn new(config: CnnConfig, seed: i64, device: Device) -> Cnn {
+        tch::manual_seed(seed);
+        let vs = nn::VarStore::new(device);
+        let root = vs.root();
+        let conv1 = nn::conv2d(&root / "conv1", 2, config.conv1, 3, Default::default());
+        let conv2 = nn::conv2d(&root / "conv2", config.conv1, config.conv2, 3, Default::default());
+        let fc1 = nn::linear(&root / "fc1", config.conv2 * POOLED * POOLED, config.hidden, Default::default());
+        let fc2 = nn::linear(&root / "fc2", config.hidden, config.classes, Default::default());
+        Cnn { vs, config, conv1, conv2, fc1, fc2 }
+    }
+
+    fn logits(&self, x: &Tensor, train: bool) -> Tensor {
+        let h = x.apply(&self.conv1).relu().apply(&self.conv2).relu().max_pool2d_default(2).dropout(0.25, train);
+        h.flatten(1, -1).apply(&self.fc1).relu().dropout(0.5, train).apply(&self.fc2)
+    }
+
+    fn batch(&self, grids: &[&Grid]) -> Tensor {
+        let mut flat = Vec::with_capacity(grids.len() * 2 * GRID * GRID);
+        for g in grids {
+            flat.extend(g.planes());
+        }
+        Tensor::from_slice(&flat).view([grids.len() as i64, 2, GRID as i64, GRID as i64]).to_device(self.vs.device())
+    }
+
+    /// Softmax probabilities, one row per grid.
+    pub fn probabilities(&self, grids: &[&Grid]) -> Result<Vec<Vec<f32>>> {
+        if grids.is_empty() {
+            return Ok(Vec::new());
+        }
+        let p = tch::no_grad(|| self.logits(&self.batch(grids), false).softmax(-1, Kind::Float)).to_device(Device::Cpu);
+        let flat: Vec<f32> = Vec::try_from(p.reshape([-1]))?;
+        Ok(flat.chunks(self.config.classes as usize).map(|c| c.to_vec()).collect())
+    }
+}
+
+impl Discriminator for Cnn {
+    fn name(&self) -> String {
+        "cnn".into()
+    }
+
+    fn judge(&mut self, grids: &[&Grid]) -> Result<Vec<Judgement>> {
+        Ok(self.probabilities(grids)?.into_iter().map(Judgement::from_probabilities).collect())
+    }
+}
+
+/// Partial grids with the object they came from: the discriminator's training data.
+#[derive(Default)]
+pub struct GridSet {
+    pub grids: Vec<Grid>,
+    pub labels: Vec<i64>,
+    /// The collection episode of each grid, so validation holds out whole episodes.
+    pub episodes: Vec<usize>,
+}
+
+/// How training grids are gathered: episodes of heuristic explorers, a grid kept whenever a step
+/// reveals a pixel (as TANDEM's buffer does), thinned to `per_episode` spread over the episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Collection {
+    pub explorers: Vec<String>,
+    pub episodes: usize,
+    pub noise: f64,
+    pub seed: u64,
+    pub per_episode: usize,
+    pub max_actions: usize,
+}
+
+impl Collection {
+    pub fn small() -> Self {
+        Collection {
+            explorers: vec!["edge-follower".into(), "not-go-back".into(), "random-walk".into()],
+            episodes: 300,
+            noise: 0.005,
+            seed: 1,
+            per_episode: 40,
+            max_actions: 800,
+        }
+    }
+}
+
+impl GridSet {
+    pub fn collect(shapes: &[Shape], spec: &Collection, mut progress: impl FnMut(usize)) -> Result<GridSet> {
+        if spec.explorers.is_empty() {
+            bail!("collecting training grids needs at least one explorer");
+        }
+        let mut set = GridSet::default();
+        for k in 0..spec.episodes {
+            // Seeds far from the trials' (which start at the run seed) so training never sees a test episode.
+            let seed = spec.seed.wrapping_mul(1_000_003).wrapping_add(0x7472_6169_6e00_0000 + k as u64);
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let object = rng.random_range(0..shapes.len());
+            let name = &spec.explorers[k % spec.explorers.len()];
+            let mut explorer = explorers::heuristic(name, seed)?;
+            let mut episode = Episode::new(shapes, object, seed, spec.noise)?;
+            let mut seen = vec![episode.grid().clone()];
+            while episode.actions < spec.max_actions {
+                let a = explorer.act(&episode);
+                if episode.step(a).revealed {
+                    seen.push(episode.grid().clone());
+                }
+            }
+            let keep = spec.per_episode.min(seen.len());
+            for q in 0..keep {
+                let idx = if keep == 1 { seen.len() - 1 } else { q * (seen.len() - 1) / (keep - 1) };
+                set.grids.push(seen[idx].clone());
+                set.labels.push(object as i64);
+                set.episodes.push(k);
+            }
+            progress(k + 1);
+        }
+        Ok(set)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    pub epochs: usize,
+    pub batch: usize,
+    pub lr: f64,
+    /// Fraction of the collection episodes held out.
+    pub validation: f64,
+    /// Epochs without a better validation loss before stopping.
+    pub patience: usize,
+    pub seed: i64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig { epochs: 8, batch: 64, lr: 1e-3, validation: 0.1, patience: 2, seed: 1 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochReport {
+    pub train_loss: f64,
+    pub validation_loss: f64,
+    pub validation_accuracy: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainReport {
+    pub epochs: Vec<EpochReport>,
+    /// The epoch whose weights were kept (lowest validation loss), from 0.
+    pub best_epoch: usize,
+    pub train_grids: usize,
+    pub validation_grids: usize,
+}
+
+/// Adam on cross-entropy; keeps the weights of the epoch with the lowest validation loss.
+/// `progress` gets the fraction done and a line to show; returning false cancels.
+pub fn train(
+    cnn: &mut Cnn,
+    set: &GridSet,
+    cfg: &TrainConfig,
+    mut progress: impl FnMut(f64, String) -> bool,
+) -> Result<TrainReport> {
+    let episodes = set.episodes.iter().max().map_or(0, |m| m + 1);
+    let held = ((episodes as f64 * cfg.validation).ceil() as usize).clamp(1, episodes.max(2) - 1);
+    let (val, tr): (Vec<usize>, Vec<usize>) = (0..set.grids.len()).partition(|i| set.episodes[*i] >= episodes - held);
+    if tr.is_empty() || val.is_empty() {
+        bail!("{} grids from {episodes} episodes are too few to train and validate on", set.grids.len());
+    }
+    tch::manual_seed(cfg.seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed as u64);
+    let mut opt = nn::Adam::default().build(&cnn.vs, cfg.lr)?;
+    // A twin network to hold the best epoch's weights (`copy` matches variables by name).
+    let mut best = Cnn::new(cnn.config, 0, cnn.vs.device());
+    let mut report = TrainReport { epochs: Vec::new(), best_epoch: 0, train_grids: tr.len(), validation_grids: val.len() };
+    let mut best_loss = f64::INFINITY;
+    let steps_per_epoch = tr.len().div_ceil(cfg.batch);
+    let mut order = tr.clone();
+    for epoch in 0..cfg.epochs {
+        order.shuffle(&mut rng);
+        let mut total = 0.0;
+        for (s, chunk) in order.chunks(cfg.batch).enumerate() {
+            let grids: Vec<&Grid> = chunk.iter().map(|i| &set.grids[*i]).collect();
+            let labels = Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>()).to_device(cnn.vs.device());
+            let loss = cnn.logits(&cnn.batch(&grids), true).cross_entropy_for_logits(&labels);
+            opt.backward_step(&loss);
+            total += loss.double_value(&[]) * chunk.len() as f64;
+            let done = (epoch * steps_per_epoch + s + 1) as f64 / (cfg.epochs * steps_per_epoch) as f64;
+            if s % 20 == 0 && !progress(done, format!("epoch {}/{} · batch {}/{steps_per_epoch}", epoch + 1, cfg.epochs, s + 1)) {
+                bail!("training cancelled");
+            }
+        }
+        let (validation_loss, validation_accuracy) = evaluate(cnn, set, &val, cfg.batch)?;
+        report.epochs.push(EpochReport { train_loss: total / tr.len() as f64, validation_loss, validation_accuracy });
+        progress(
+            (epoch + 1) as f64 / cfg.epochs as f64,
+            format!("epoch {}/{}: validation loss {validation_loss:.3}, accuracy {:.1} %", epoch + 1, cfg.epochs, validation_accuracy * 100.0),
+        );
+        if validation_loss < best_loss {
+            best_loss = validation_loss;
+            report.best_epoch = epoch;
+            best.vs.copy(&cnn.vs)?;
+        } else if epoch - report.best_epoch >= cfg.patience {
+            break;
+        }
+    }
+    cnn.vs.copy(&best.vs)?;
+    Ok(report)
+}
+
+fn evaluate(cnn: &Cnn, set: &GridSet, idx: &[usize], batch: usize) -> Result<(f64, f64)> {
+    let (mut loss, mut correct) = (0.0, 0usize);
+    for chunk in idx.chunks(batch) {
+        let grids: Vec<&Grid> = chunk.iter().map(|i| &set.grids[*i]).collect();
+        let labels = Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>()).to_device(cnn.vs.device());
+        let logits = tch::no_grad(|| cnn.logits(&cnn.batch(&grids), false));
+        loss += logits.cross_entropy_for_logits(&labels).double_value(&[]) * chunk.len() as f64;
+        correct += logits.argmax(-1, false).eq_tensor(&labels).sum(Kind::Int64).int64_value(&[]) as usize;
+    }
+    Ok((loss / idx.len() as f64, correct as f64 / idx.len() as f64))
+}
+
+/// A trained discriminator on disk: `<name>.safetensors` and `<name>.json`, both 0600.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CnnFile {
+    pub format: String,
+    pub version: u32,
+    pub config: CnnConfig,
+    /// The objects' names, in class order.
+    pub objects: Vec<String>,
+    pub collection: Collection,
+    pub training: TrainConfig,
+    pub report: TrainReport,
+    pub software: String,
+    pub weights: String,
+}
+
+const FORMAT: &str = "orthotact-tandem-cnn";
+
+pub fn save(cnn: &Cnn, file: &CnnFile, dir: &Path, name: &str) -> Result<PathBuf> {
+    crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut file = file.clone();
+    file.format = FORMAT.into();
+    file.weights = crate::learn::store::save_weights(&cnn.vs, dir, name)?;
+    crate::learn::store::save_header(&file, dir, name)
+}
+
+pub fn load(json: &Path, device: Device) -> Result<(Cnn, CnnFile)> {
+    let file: CnnFile = crate::learn::store::load_header(json, FORMAT, |f: &CnnFile| &f.format)?;
+    let mut cnn = Cnn::new(file.config, 0, device);
+    let weights = crate::learn::store::weights_path(json, &file.weights);
+    cnn.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
+    Ok((cnn, file))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shapes() -> Vec<Shape> {
+        let rect = |name: &str, w: f64, h: f64| {
+            let (a, b, c, d) = ([-w / 2.0, -h / 2.0], [w / 2.0, -h / 2.0], [w / 2.0, h / 2.0], [-w / 2.0, h / 2.0]);
+            Shape { name: name.into(), triangles: vec![[a, b, c], [a, c, d]] }
+        };
+        vec![rect("bar", 0.16, 0.02), rect("square", 0.06, 0.06)]
+    }
+
+    #[test]
+    fn the_small_cnn_learns_a_bar_from_a_square_and_round_trips_bit_for_bit() {
+        let shapes = shapes();
+        let spec = Collection {
+            explorers: vec!["edge-follower".into()],
+            episodes: 24,
+            noise: 0.0,
+            seed: 3,
+            per_episode: 12,
+            max_actions: 200,
+        };
+        let set = GridSet::collect(&shapes, &spec, |_| {}).unwrap();
+        assert_eq!(set.grids.len(), 24 * 12);
+        let mut cnn = Cnn::new(CnnConfig::small(2), 1, Device::Cpu);
+        let cfg = TrainConfig { epochs: 4, batch: 32, validation: 0.25, ..Default::default() };
+        let mut lines = Vec::new();
+        let report = train(&mut cnn, &set, &cfg, |_, l| {
+            lines.push(l);
+            true
+        })
+        .unwrap();
+        let best = &report.epochs[report.best_epoch];
+        assert!(best.validation_accuracy > 0.8, "{report:?}");
+        assert!(lines.iter().any(|l| l.contains("validation loss")));
+
+        let dir = tempfile::tempdir().unwrap();
+        let file = CnnFile {
+            format: String::new(),
+            version: 1,
+            config: cnn.config,
+            objects: shapes.iter().map(|s| s.name.clone()).collect(),
+            collection: spec,
+            training: cfg,
+            report,
+            software: "test".into(),
+            weights: String::new(),
+        };
+        let json = save(&cnn, &file, dir.path(), "cnn").unwrap();
+        let (again, back) = load(&json, Device::Cpu).unwrap();
+        assert_eq!(back.objects, ["bar", "square"]);
+        let grids: Vec<&Grid> = set.grids.iter().take(16).collect();
+        assert_eq!(cnn.probabilities(&grids).unwrap(), again.probabilities(&grids).unwrap());
+        assert_eq!(crate::session::fsutil::mode(&json).unwrap() & 0o777, 0o600);
+    }
+
+    #[test]
+    fn an_empty_collection_is_refused() {
+        let spec = Collection { explorers: vec![], ..Collection::small() };
+        assert!(GridSet::collect(&shapes(), &spec, |_| {}).is_err());
+        let spec = Collection { explorers: vec!["teleport".into()], episodes: 1, ..Collection::small() };
+        let err = GridSet::collect(&shapes(), &spec, |_| {}).err().unwrap();
+        assert!(err.to_string().contains("teleport"), "{err}");
+    }
+}

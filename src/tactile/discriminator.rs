@@ -1,0 +1,55 @@
+//! Discriminators: from what the finger has learnt (a partial grid) to probabilities over the
+//! objects, and whether they are sure enough to end the episode (METHODS.md: 0.98).
+
+use super::tandem2d::Grid;
+use anyhow::Result;
+
+/// The probability at which a discriminator's answer ends an episode.
+pub const CONFIDENCE: f32 = 0.98;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Judgement {
+    /// One per object, summing to 1.
+    pub probabilities: Vec<f32>,
+    pub best: usize,
+    pub confident: bool,
+}
+
+impl Judgement {
+    /// The argmax, confident at [`CONFIDENCE`].
+    pub fn from_probabilities(probabilities: Vec<f32>) -> Judgement {
+        let (best, p) = probabilities
+            .iter()
+            .copied()
+            .enumerate()
+            .fold((0, f32::NEG_INFINITY), |acc, (k, p)| if p > acc.1 { (k, p) } else { acc });
+        Judgement { probabilities, best, confident: p >= CONFIDENCE }
+    }
+
+    /// Shannon entropy of the probabilities (nats).
+    pub fn entropy(&self) -> f64 {
+        self.probabilities.iter().filter(|p| **p > 0.0).map(|p| -(*p as f64) * (*p as f64).ln()).sum()
+    }
+}
+
+pub trait Discriminator {
+    fn name(&self) -> String;
+    /// One judgement per grid; callers batch the grids of parallel episodes.
+    fn judge(&mut self, grids: &[&Grid]) -> Result<Vec<Judgement>>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_judgement_is_confident_only_at_the_threshold() {
+        let j = Judgement::from_probabilities(vec![0.01, 0.98, 0.01]);
+        assert_eq!((j.best, j.confident), (1, true));
+        let j = Judgement::from_probabilities(vec![0.5, 0.3, 0.2]);
+        assert_eq!((j.best, j.confident), (0, false));
+        let uniform = Judgement::from_probabilities(vec![0.25; 4]);
+        assert!((uniform.entropy() - 4f64.ln()).abs() < 1e-6);
+        assert_eq!(Judgement::from_probabilities(vec![1.0, 0.0]).entropy(), 0.0);
+    }
+}
