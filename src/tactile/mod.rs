@@ -3,4 +3,5 @@
 pub mod cnn;
 pub mod discriminator;
 pub mod explorers;
+pub mod icp;
 pub mod tandem2d;

@@ -21,6 +21,19 @@ pub const FINGER_RADIUS_M: f64 = 0.0375 / 2.0;
 pub const JITTER_M: f64 = 0.005;
 pub const MAX_ACTIONS: usize = 2000;
 
+const PAPER_SET: [&str; 10] = [
+    include_str!("../../assets/tandem-polygons/0.obj"),
+    include_str!("../../assets/tandem-polygons/1.obj"),
+    include_str!("../../assets/tandem-polygons/2.obj"),
+    include_str!("../../assets/tandem-polygons/3.obj"),
+    include_str!("../../assets/tandem-polygons/4.obj"),
+    include_str!("../../assets/tandem-polygons/5.obj"),
+    include_str!("../../assets/tandem-polygons/6.obj"),
+    include_str!("../../assets/tandem-polygons/7.obj"),
+    include_str!("../../assets/tandem-polygons/8.obj"),
+    include_str!("../../assets/tandem-polygons/9.obj"),
+];
+
 /// A polygon in its own frame (metres), as triangles.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Shape {
@@ -33,11 +46,17 @@ impl Shape {
     /// lowest z are the polygon's exact triangulation.
     pub fn from_obj(path: &Path) -> Result<Shape> {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+        Shape::parse_obj(&name, &text, &path.display().to_string())
+    }
+
+    /// `origin` names the text in errors (`file:line`).
+    pub fn parse_obj(name: &str, text: &str, origin: &str) -> Result<Shape> {
         let mut vertices: Vec<[f64; 3]> = Vec::new();
         let mut faces: Vec<[usize; 3]> = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let mut parts = line.split_whitespace();
-            let what = || format!("{}:{}", path.display(), i + 1);
+            let what = || format!("{origin}:{}", i + 1);
             match parts.next() {
                 Some("v") => {
                     let v: Vec<f64> = parts.map(|p| p.parse::<f64>()).collect::<Result<_, _>>().with_context(what)?;
@@ -61,7 +80,7 @@ impl Shape {
             }
         }
         if let Some(bad) = faces.iter().flatten().find(|i| **i >= vertices.len()) {
-            bail!("{}: face vertex {} does not exist ({} vertices)", path.display(), bad + 1, vertices.len());
+            bail!("{origin}: face vertex {} does not exist ({} vertices)", bad + 1, vertices.len());
         }
         let z0 = vertices.iter().map(|v| v[2]).fold(f64::INFINITY, f64::min);
         let triangles: Vec<[[f64; 2]; 3]> = faces
@@ -70,10 +89,76 @@ impl Shape {
             .map(|f| f.map(|i| [vertices[i][0], vertices[i][1]]))
             .collect();
         if triangles.is_empty() {
-            bail!("{}: no triangles on the bottom cap: not an extruded polygon", path.display());
+            bail!("{origin}: no triangles on the bottom cap: not an extruded polygon");
         }
-        let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
-        Ok(Shape { name, triangles })
+        Ok(Shape { name: name.to_string(), triangles })
+    }
+
+    /// The paper's ten polygons, built in.
+    pub fn paper_set() -> Vec<Shape> {
+        PAPER_SET
+            .iter()
+            .enumerate()
+            .map(|(k, text)| {
+                Shape::parse_obj(&k.to_string(), text, &format!("assets/tandem-polygons/{k}.obj"))
+                    .expect("the built-in polygons parse")
+            })
+            .collect()
+    }
+
+    /// The polygons of `dir`, or the paper's set when `None`.
+    pub fn load_set(dir: Option<&Path>) -> Result<Vec<Shape>> {
+        match dir {
+            Some(d) => Shape::load_dir(d),
+            None => Ok(Shape::paper_set()),
+        }
+    }
+
+    /// A random polygon of 3 to `max_sides` sides within `radius` of its centre: vertices at
+    /// sorted random angles and radii in [0.3, 1] × `radius`. It is star-shaped about the centre
+    /// (often concave), so the fan of triangles from the centre is an exact decomposition.
+    pub fn random(name: &str, max_sides: usize, radius: f64, rng: &mut impl rand::Rng) -> Shape {
+        let sides = rng.random_range(3..=max_sides.max(3));
+        let mut angles: Vec<f64> = (0..sides).map(|_| rng.random_range(0.0..std::f64::consts::TAU)).collect();
+        angles.sort_by(f64::total_cmp);
+        // Keep a gap of at least 20° so no sliver triangle degenerates.
+        for k in 1..sides {
+            angles[k] = angles[k].max(angles[k - 1] + 0.35);
+        }
+        let span = angles[sides - 1] - angles[0];
+        if span > std::f64::consts::TAU - 0.35 {
+            let scale = (std::f64::consts::TAU - 0.35) / span;
+            let a0 = angles[0];
+            angles.iter_mut().for_each(|a| *a = a0 + (*a - a0) * scale);
+        }
+        let points: Vec<[f64; 2]> = angles
+            .iter()
+            .map(|a| {
+                let r = radius * rng.random_range(0.3..=1.0);
+                [r * a.cos(), r * a.sin()]
+            })
+            .collect();
+        let triangles = (0..sides).map(|k| [[0.0, 0.0], points[k], points[(k + 1) % sides]]).collect();
+        Shape { name: name.to_string(), triangles }
+    }
+
+    /// The polygon as a prism of `height` in the OBJ form [`Shape::from_obj`] reads.
+    pub fn to_obj(&self, height: f64) -> String {
+        let mut out = String::from("# orthotact: polygon extruded along z; the z = 0 faces are its triangles\n");
+        for z in [0.0, height] {
+            for t in &self.triangles {
+                for v in t {
+                    out.push_str(&format!("v {:.8} {:.8} {:.8}\n", v[0], v[1], z));
+                }
+            }
+        }
+        let n = self.triangles.len() * 3;
+        for k in 0..self.triangles.len() {
+            let b = 3 * k + 1;
+            out.push_str(&format!("f {} {} {}\n", b, b + 1, b + 2));
+            out.push_str(&format!("f {} {} {}\n", n + b, n + b + 2, n + b + 1));
+        }
+        out
     }
 
     /// `0.obj`, `1.obj`, … in numeric order.
@@ -89,6 +174,22 @@ impl Shape {
             (stem.parse::<u64>().unwrap_or(u64::MAX), stem)
         });
         paths.iter().map(|p| Shape::from_obj(p)).collect()
+    }
+
+    /// Edges that belong to one triangle only: the polygon's outline.
+    pub fn outline(&self) -> Vec<[[f64; 2]; 2]> {
+        let key = |p: [f64; 2]| ((p[0] * 1e9).round() as i64, (p[1] * 1e9).round() as i64);
+        let mut count: std::collections::HashMap<((i64, i64), (i64, i64)), (usize, [[f64; 2]; 2])> = Default::default();
+        for t in &self.triangles {
+            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                let (ka, kb) = (key(a), key(b));
+                let k = if ka < kb { (ka, kb) } else { (kb, ka) };
+                count.entry(k).or_insert((0, [a, b])).0 += 1;
+            }
+        }
+        let mut edges: Vec<_> = count.into_iter().filter(|(_, (n, _))| *n == 1).map(|(k, (_, e))| (k, e)).collect();
+        edges.sort_by_key(|(k, _)| *k);
+        edges.into_iter().map(|(_, e)| e).collect()
     }
 
     pub fn area(&self) -> f64 {
@@ -123,6 +224,18 @@ impl Placed {
             let proj = t.project_local_point(p, true);
             proj.is_inside || (p - proj.point).length_squared() <= r2
         })
+    }
+
+    /// Distance from `point` to the shape (0 inside).
+    pub fn distance(&self, point: [f64; 2]) -> f64 {
+        let p = Vector::new(point[0] as f32, point[1] as f32);
+        self.triangles
+            .iter()
+            .map(|t| {
+                let proj = t.project_local_point(p, true);
+                if proj.is_inside { 0.0 } else { (p - proj.point).length() as f64 }
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -456,6 +569,34 @@ mod tests {
             // Radius ≤ 10 cm: at most π·0.1² of area, and no vertex farther than that.
             assert!(s.area() > 1e-4 && s.area() < std::f64::consts::PI * 0.01, "{}: {}", s.name, s.area());
             assert!(s.triangles.iter().flatten().all(|v| v[0].hypot(v[1]) <= 0.1 + 1e-9), "{}", s.name);
+        }
+    }
+
+    #[test]
+    fn the_built_in_set_is_the_papers() {
+        let built_in = Shape::paper_set();
+        assert_eq!(built_in.len(), 10);
+        let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/tandem-polygons"));
+        if let Ok(shared) = Shape::load_dir(dir) {
+            assert_eq!(built_in, shared);
+        }
+    }
+
+    #[test]
+    fn random_polygons_are_seeded_bounded_and_survive_their_obj_file() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let set: Vec<Shape> = (0..20).map(|k| Shape::random(&k.to_string(), 8, 0.1, &mut rng)).collect();
+        let mut again = ChaCha8Rng::seed_from_u64(4);
+        assert_eq!(set[0], Shape::random("0", 8, 0.1, &mut again));
+        let dir = tempfile::tempdir().unwrap();
+        for s in &set {
+            assert!((3..=8).contains(&s.outline().len()), "{}: {} sides", s.name, s.outline().len());
+            assert!(s.triangles.iter().flatten().all(|v| v[0].hypot(v[1]) <= 0.1 + 1e-12));
+            assert!(s.area() > 0.0);
+            let path = dir.path().join(format!("{}.obj", s.name));
+            std::fs::write(&path, s.to_obj(0.05)).unwrap();
+            let back = Shape::from_obj(&path).unwrap();
+            assert!((back.area() - s.area()).abs() < 1e-9, "{}", s.name);
         }
     }
 
