@@ -9,6 +9,8 @@ use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod trials;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "orthotact",
@@ -59,6 +61,9 @@ pub enum Cmd {
     /// ChatEMG: one model per intent continues a subject's EMG from a short prompt
     #[command(subcommand)]
     Chatemg(ChatemgCmd),
+    /// Tactile identification trials (TANDEM): train the discriminator, run methods, tabulate
+    #[command(subcommand)]
+    Trials(trials::TrialsCmd),
 }
 
 #[derive(Subcommand, Debug)]
@@ -391,6 +396,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Experiment(cmd) => experiment(cmd, &load()?, &data_dir),
         Cmd::Corpus(cmd) => corpus(cmd, &data_dir),
         Cmd::Chatemg(cmd) => chatemg(cmd, &data_dir),
+        Cmd::Trials(cmd) => trials::run(cmd, &data_dir),
         Cmd::Recordings(RecordingsCmd::Stats { files, json }) => recording_stats(&files, json),
     }
 }

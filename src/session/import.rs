@@ -217,7 +217,7 @@ fn median(mut v: Vec<f64>) -> f64 {
     v.get(v.len().saturating_sub(1) / 2).copied().unwrap_or(100.0)
 }
 
-fn utc_date(unix_ns: i128) -> String {
+pub(crate) fn utc_date(unix_ns: i128) -> String {
     let t = time::OffsetDateTime::from_unix_timestamp_nanos(unix_ns).unwrap_or(time::OffsetDateTime::UNIX_EPOCH);
     format!("{:04}-{:02}-{:02}", t.year(), t.month() as u8, t.day())
 }

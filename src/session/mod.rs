@@ -14,12 +14,15 @@ pub use meta::{EntryOutcome, NewSession, RecordingEntry, RecoveryInfo, SessionMe
 pub use recording::{RecordedSample, Recording, RecordingStats};
 pub use recover::{RecoveryReport, recover};
 pub use store::{SessionInfo, SessionStore, default_data_dir, rfc3339};
+pub(crate) use store::{is_locked_by, next_index};
 pub use writer::{CSV_COLUMNS, CSV_HEADER, SampleRow, SessionWriter, SyncPolicy, lab_timestamp};
 
 /// Subjects are pseudonyms: letters, digits, `-` and `_`, at most 32 characters. This also keeps
 /// subject ids safe to use as folder names.
 pub fn is_valid_pseudonym(id: &str) -> bool {
-    !id.is_empty() && id.len() <= 32 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    // `trials` is the store's folder of robot trial runs.
+    id != "trials"
+        && !id.is_empty() && id.len() <= 32 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
 #[cfg(test)]

@@ -101,7 +101,12 @@ impl SessionStore {
 
 /// True while a live writer holds the session's lock.
 fn is_locked(dir: &Path) -> bool {
-    let Ok(f) = OpenOptions::new().read(true).open(dir.join("session.lock")) else {
+    is_locked_by(dir, "session.lock")
+}
+
+/// True while a live process holds the lock file `name` of `dir`.
+pub(crate) fn is_locked_by(dir: &Path, name: &str) -> bool {
+    let Ok(f) = OpenOptions::new().read(true).open(dir.join(name)) else {
         return false;
     };
     let locked = f.try_lock_shared().is_err();
@@ -109,7 +114,7 @@ fn is_locked(dir: &Path) -> bool {
     locked
 }
 
-fn next_index(subject_dir: &Path, date: &str) -> u32 {
+pub(crate) fn next_index(subject_dir: &Path, date: &str) -> u32 {
     let prefix = format!("{date}_");
     std::fs::read_dir(subject_dir)
         .map(|rd| {

@@ -4,4 +4,6 @@ pub mod cnn;
 pub mod discriminator;
 pub mod explorers;
 pub mod icp;
+pub mod runs;
 pub mod tandem2d;
+pub mod trials;

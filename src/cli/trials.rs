@@ -1,0 +1,425 @@
+//! `orthotact trials …`: tactile identification trials from the command line.
+
+use crate::tactile::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, GridSet, TrainConfig};
+use crate::tactile::discriminator::Discriminator;
+use crate::tactile::icp::{Icp, IcpConfig};
+use crate::tactile::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
+use crate::tactile::tandem2d::Shape;
+use crate::tactile::trials::{self, DiscriminatorKind, EpisodeRecord, Method, Row};
+use anyhow::{Context, Result, bail};
+use clap::Subcommand;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Subcommand, Debug)]
+pub enum TrialsCmd {
+    /// The objects: the paper's ten built in, a folder of OBJ files, or a new random set
+    Objects {
+        /// Folder of `<n>.obj` files [default: the paper's polygons]
+        #[arg(long)]
+        objects: Option<PathBuf>,
+        /// Write this many random polygons (≤ 8 sides, radius ≤ 10 cm) to --out instead
+        #[arg(long)]
+        generate: Option<usize>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Train the CNN discriminator on partial grids from heuristic explorers' episodes
+    TrainDiscriminator {
+        /// small (CPU) or paper
+        #[arg(long, default_value = "small")]
+        config: String,
+        #[arg(long, default_value_t = 300)]
+        episodes: usize,
+        /// Grids kept per collection episode, spread over it
+        #[arg(long, default_value_t = 40)]
+        per_episode: usize,
+        #[arg(long, default_value_t = 800)]
+        max_actions: usize,
+        #[arg(long, default_value_t = 0.005)]
+        noise: f64,
+        #[arg(long, value_delimiter = ',', default_value = "edge-follower,not-go-back,random-walk")]
+        explorers: Vec<String>,
+        #[arg(long, default_value_t = 8)]
+        epochs: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        objects: Option<PathBuf>,
+        /// Model file to write [default: <data-dir>/trials/models/cnn-<config>.json]
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Run a batch of trials of one method; every episode is stored as it ends
+    Run {
+        #[arg(long, default_value = "tandem")]
+        task: String,
+        /// random-walk, not-go-back, info-gain, edge-follower or edge-icp
+        #[arg(long, required_unless_present = "resume")]
+        method: Option<String>,
+        /// Probability that a contact reading flips
+        #[arg(long, default_value_t = 0.005)]
+        noise: f64,
+        #[arg(long, default_value_t = 1000)]
+        episodes: usize,
+        #[arg(long, default_value_t = 10)]
+        seed: u64,
+        /// CNN model file [default: <data-dir>/trials/models/cnn-small.json]
+        #[arg(long)]
+        discriminator: Option<PathBuf>,
+        #[arg(long)]
+        objects: Option<PathBuf>,
+        /// Episodes run side by side (the CNN judges their grids in one batch)
+        #[arg(long, default_value_t = 32)]
+        parallel: usize,
+        /// Continue a stopped run (its folder) instead of starting one
+        #[arg(long, conflicts_with = "method")]
+        resume: Option<PathBuf>,
+    },
+    /// The paper-style table over stored runs (all of them, or those given)
+    Table {
+        runs: Vec<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Stored runs, oldest first
+    List,
+}
+
+pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
+    match cmd {
+        TrialsCmd::Objects { objects, generate, seed, out } => objects_cmd(objects.as_deref(), generate, seed, out),
+        TrialsCmd::TrainDiscriminator {
+            config,
+            episodes,
+            per_episode,
+            max_actions,
+            noise,
+            explorers,
+            epochs,
+            seed,
+            objects,
+            out,
+        } => {
+            let shapes = Shape::load_set(objects.as_deref())?;
+            let config = CnnConfig::by_name(&config, shapes.len() as i64)?;
+            let name = if config == CnnConfig::paper(shapes.len() as i64) { "paper" } else { "small" };
+            let out = out.unwrap_or_else(|| models_dir(data_dir).join(format!("cnn-{name}.json")));
+            let spec = Collection { explorers, episodes, noise, seed, per_episode, max_actions };
+            let training = TrainConfig { epochs, seed: seed as i64, ..Default::default() };
+            let started = std::time::Instant::now();
+            let mut shown = Shown::default();
+            let set = GridSet::collect(&shapes, &spec, |k| {
+                shown.line(&format!("collecting grids: episode {k}/{episodes}"), k == episodes)
+            })?;
+            eprintln!("{} grids from {episodes} episodes in {:.0} s", set.grids.len(), started.elapsed().as_secs_f64());
+            let device = crate::learn::default_device();
+            let mut model = Cnn::new(config, seed as i64, device);
+            let report = cnn::train(&mut model, &set, &training, |f, what| {
+                shown.line(&format!("{:>3.0} %  {what}", f * 100.0), what.contains("validation"));
+                true
+            })?;
+            let best = &report.epochs[report.best_epoch];
+            let file = CnnFile {
+                format: String::new(),
+                version: 1,
+                config,
+                objects: shapes.iter().map(|s| s.name.clone()).collect(),
+                collection: spec,
+                training,
+                report: report.clone(),
+                software: crate::session::Software::current().version,
+                weights: String::new(),
+            };
+            let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            let stem = out.file_stem().context("--out needs a file name")?.to_string_lossy().into_owned();
+            let path = cnn::save(&model, &file, dir, &stem)?;
+            println!(
+                "wrote {} ({name}, {:?}): held-out accuracy {:.1} % at epoch {} of {}, {:.0} s in all",
+                path.display(),
+                device,
+                best.validation_accuracy * 100.0,
+                report.best_epoch + 1,
+                report.epochs.len(),
+                started.elapsed().as_secs_f64()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        TrialsCmd::Run { task, method, noise, episodes, seed, discriminator, objects, parallel, resume } => {
+            if task != "tandem" {
+                bail!("--task {task}: only `tandem` (2D identification) runs here so far");
+            }
+            if !(0.0..=1.0).contains(&noise) {
+                bail!("--noise {noise}: a probability, 0 to 1");
+            }
+            let (mut writer, done, shapes) = match resume {
+                Some(dir) => {
+                    let (w, done) = RunWriter::resume(&dir)?;
+                    let shapes = Shape::load_set((w.meta.objects != "built-in").then(|| Path::new(&w.meta.objects)))?;
+                    (w, done, shapes)
+                }
+                None => {
+                    let method = Method::by_name(method.as_deref().unwrap_or_default())?;
+                    let shapes = Shape::load_set(objects.as_deref())?;
+                    let info = match method.discriminator {
+                        DiscriminatorKind::Icp => DiscriminatorInfo {
+                            kind: DiscriminatorKind::Icp,
+                            file: None,
+                            description: icp_description(&IcpConfig::default()),
+                        },
+                        DiscriminatorKind::Cnn => {
+                            let file = discriminator.unwrap_or_else(|| models_dir(data_dir).join("cnn-small.json"));
+                            let (_, header) = load_cnn(&file, &shapes)?;
+                            DiscriminatorInfo {
+                                kind: DiscriminatorKind::Cnn,
+                                file: Some(file.display().to_string()),
+                                description: cnn_description(&header),
+                            }
+                        }
+                    };
+                    let meta = RunMeta {
+                        format: runs::FORMAT,
+                        id: String::new(),
+                        task,
+                        method: method.name.into(),
+                        explorer: method.explorer.into(),
+                        discriminator: info,
+                        objects: objects.as_ref().map_or("built-in".into(), |p| p.display().to_string()),
+                        object_names: shapes.iter().map(|s| s.name.clone()).collect(),
+                        noise,
+                        episodes,
+                        seed,
+                        software: crate::session::Software::current(),
+                        started_at: String::new(),
+                        ended_at: None,
+                        status: RunStatus::Running,
+                    };
+                    (RunWriter::create(data_dir, meta)?, Vec::new(), shapes)
+                }
+            };
+            let meta = writer.meta.clone();
+            let method = Method::by_name(&meta.method)?;
+            let mut disc: Box<dyn Discriminator> = match meta.discriminator.kind {
+                DiscriminatorKind::Icp => Box::new(Icp::new(&shapes, IcpConfig::default())),
+                DiscriminatorKind::Cnn => {
+                    let file = meta.discriminator.file.as_deref().context("run.json names no CNN file")?;
+                    Box::new(load_cnn(Path::new(file), &shapes)?.0)
+                }
+            };
+            let finished: std::collections::HashSet<usize> = done.iter().map(|r| r.index).collect();
+            let todo: Vec<usize> = (0..meta.episodes).filter(|i| !finished.contains(i)).collect();
+            eprintln!(
+                "run {} in {}: {} at {:.1} % noise, {} episodes to go of {} (seed {})",
+                meta.id,
+                writer.dir.display(),
+                meta.method,
+                meta.noise * 100.0,
+                todo.len(),
+                meta.episodes,
+                meta.seed
+            );
+            let started = std::time::Instant::now();
+            let mut all = done;
+            let mut shown = Shown::default();
+            trials::run(&shapes, &method, disc.as_mut(), meta.noise, meta.seed, &todo, parallel, |r| {
+                writer.append(&r)?;
+                all.push(r);
+                let row = Row::new(&meta.method, "", meta.noise, &all);
+                let n = all.len();
+                let rate = (n - (meta.episodes - todo.len())) as f64 / started.elapsed().as_secs_f64().max(1e-9);
+                shown.line(
+                    &format!(
+                        "{n}/{} episodes · success {:.2} · actions {:.0} ± {:.0} · {rate:.1} episodes/s",
+                        meta.episodes, row.success, row.actions.0, row.actions.1
+                    ),
+                    n == meta.episodes,
+                );
+                Ok(true)
+            })?;
+            let dir = writer.finish(RunStatus::Completed)?;
+            let row = Row::new(&meta.method, &discriminator_label(&meta), meta.noise, &all);
+            print!("{}", trials::table(&[row]));
+            println!("stored in {}", dir.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        TrialsCmd::Table { runs: dirs, json } => {
+            let dirs: Vec<PathBuf> =
+                if dirs.is_empty() { runs::list(data_dir)?.into_iter().map(|(d, _, _)| d).collect() } else { dirs };
+            if dirs.is_empty() {
+                bail!("no trial runs in {}: start one with `orthotact trials run`", runs::runs_dir(data_dir).display());
+            }
+            let rows = table_rows(&dirs)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                print!("{}", trials::table(&rows));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        TrialsCmd::List => {
+            let list = runs::list(data_dir)?;
+            if list.is_empty() {
+                println!("no trial runs in {}", runs::runs_dir(data_dir).display());
+            }
+            for (dir, meta, n) in list {
+                println!(
+                    "{:<14} {:<10} {:<14} {:<24} noise {:>4.1} %  {:>5}/{:<5} episodes  {}",
+                    meta.id,
+                    format!("{:?}", meta.status).to_lowercase(),
+                    meta.method,
+                    discriminator_label(&meta),
+                    meta.noise * 100.0,
+                    n,
+                    meta.episodes,
+                    dir.display()
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+fn models_dir(data_dir: &Path) -> PathBuf {
+    runs::runs_dir(data_dir).join("models")
+}
+
+fn load_cnn(file: &Path, shapes: &[Shape]) -> Result<(Cnn, CnnFile)> {
+    if !file.exists() {
+        bail!(
+            "no discriminator at {}: train one with `orthotact trials train-discriminator`, or pass --discriminator FILE",
+            file.display()
+        );
+    }
+    let (model, header) = cnn::load(file, crate::learn::default_device())?;
+    let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
+    if header.objects != names {
+        bail!(
+            "{} was trained on objects {:?}, not these ({:?}): train it on this set",
+            file.display(),
+            header.objects,
+            names
+        );
+    }
+    Ok((model, header))
+}
+
+fn cnn_description(f: &CnnFile) -> String {
+    let best = &f.report.epochs[f.report.best_epoch];
+    format!(
+        "cnn conv {}-{} fc {}, {} grids from {} episodes of {} at {:.1} % noise, held-out accuracy {:.1} %",
+        f.config.conv1,
+        f.config.conv2,
+        f.config.hidden,
+        f.report.train_grids + f.report.validation_grids,
+        f.collection.episodes,
+        f.collection.explorers.join("/"),
+        f.collection.noise * 100.0,
+        best.validation_accuracy * 100.0
+    )
+}
+
+fn icp_description(c: &IcpConfig) -> String {
+    format!(
+        "icp: {} orientations, {} iterations, match at rms ≤ {:.1} mm on ≥ {:.0} % of ≥ {} points",
+        c.orientations,
+        c.iterations,
+        c.match_rms * 1000.0,
+        c.min_inliers * 100.0,
+        c.min_points
+    )
+}
+
+/// `icp`, or the CNN model's file name.
+fn discriminator_label(meta: &RunMeta) -> String {
+    match (&meta.discriminator.kind, &meta.discriminator.file) {
+        (DiscriminatorKind::Cnn, Some(f)) => {
+            Path::new(f).file_stem().map_or(f.clone(), |s| s.to_string_lossy().into_owned())
+        }
+        _ => "icp".into(),
+    }
+}
+
+/// Rows per (method, discriminator, noise), episodes of several runs pooled; an episode present
+/// twice (the same seed and index) counts once.
+fn table_rows(dirs: &[PathBuf]) -> Result<Vec<Row>> {
+    type Key = (String, String, u64);
+    let mut groups: Vec<(Key, Vec<EpisodeRecord>)> = Vec::new();
+    let mut seen = std::collections::HashSet::new();
+    for dir in dirs {
+        let (meta, episodes, bad) = runs::load(dir)?;
+        if bad > 0 {
+            eprintln!("{}: {bad} unreadable line(s) skipped", dir.display());
+        }
+        let key = (meta.method.clone(), discriminator_label(&meta), (meta.noise * 1e6).round() as u64);
+        let pos = match groups.iter().position(|(k, _)| *k == key) {
+            Some(p) => p,
+            None => {
+                groups.push((key, Vec::new()));
+                groups.len() - 1
+            }
+        };
+        for e in episodes {
+            if seen.insert((groups[pos].0.clone(), e.seed, e.index)) {
+                groups[pos].1.push(e);
+            }
+        }
+    }
+    let order = |m: &str| trials::PAPER.iter().position(|(p, _)| *p == m).unwrap_or(usize::MAX);
+    groups.sort_by(|a, b| (order(&a.0.0), &a.0.0, a.0.2, &a.0.1).cmp(&(order(&b.0.0), &b.0.0, b.0.2, &b.0.1)));
+    Ok(groups.iter().map(|((m, d, n), eps)| Row::new(m, d, *n as f64 / 1e6, eps)).collect())
+}
+
+fn objects_cmd(objects: Option<&Path>, generate: Option<usize>, seed: u64, out: Option<PathBuf>) -> Result<ExitCode> {
+    use rand::SeedableRng;
+    if let Some(count) = generate {
+        let out = out.context("--generate writes OBJ files: give --out DIR")?;
+        crate::session::fsutil::create_private_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        for k in 0..count {
+            let s = Shape::random(&k.to_string(), 8, 0.1, &mut rng);
+            let path = out.join(format!("{k}.obj"));
+            if path.exists() {
+                bail!("{} exists: choose an empty folder", path.display());
+            }
+            std::fs::write(&path, s.to_obj(0.05)).with_context(|| format!("writing {}", path.display()))?;
+        }
+        println!("wrote {count} polygons (seed {seed}) to {}", out.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    let shapes = Shape::load_set(objects)?;
+    println!("{:<6} {:>5} {:>10} {:>10}", "object", "sides", "area cm²", "radius cm");
+    for s in &shapes {
+        let radius = s.triangles.iter().flatten().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max);
+        println!("{:<6} {:>5} {:>10.1} {:>10.1}", s.name, s.outline().len(), s.area() * 1e4, radius * 100.0);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Progress on stderr: rewritten in place on a terminal; otherwise the 1st, 10th and every
+/// 100th update, and the last, so logs stay short.
+#[derive(Default)]
+struct Shown {
+    last_decile: Option<usize>,
+    count: usize,
+}
+
+impl Shown {
+    fn line(&mut self, text: &str, last: bool) {
+        self.count += 1;
+        if std::io::stderr().is_terminal() {
+            eprint!("\r\x1b[2K{text}");
+            if last {
+                eprintln!();
+            }
+            return;
+        }
+        let decile = if self.count < 100 { self.count.ilog10() as usize } else { 2 + self.count / 100 };
+        if last || self.last_decile != Some(decile) {
+            eprintln!("{text}");
+            self.last_decile = Some(decile);
+        }
+    }
+}

@@ -1,0 +1,268 @@
+//! Trial runs on disk: `<data>/trials/<date>_<n>/` with `run.json` (what was run, with what) and
+//! `episodes.jsonl` (one finished episode per line, flushed as it ends), all 0600. A run cut short
+//! keeps every episode written so far and resumes from the ones missing.
+
+use super::trials::EpisodeRecord;
+use crate::session::fsutil::{append_private_file, create_private_dir, create_private_dir_all, create_private_file, write_atomic};
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub const FORMAT: u32 = 1;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RunStatus {
+    Running,
+    Completed,
+    /// Stopped before its last episode (cancelled, or the process died): resumable.
+    Stopped,
+}
+
+/// The discriminator a run used, enough to find and trust it again.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DiscriminatorInfo {
+    pub kind: super::trials::DiscriminatorKind,
+    /// The model file (CNN), as given.
+    pub file: Option<String>,
+    /// A one-line account of the model: configuration and training.
+    pub description: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunMeta {
+    pub format: u32,
+    /// `<date>_<n>`
+    pub id: String,
+    pub task: String,
+    pub method: String,
+    pub explorer: String,
+    pub discriminator: DiscriminatorInfo,
+    /// `built-in` (the paper's ten) or the folder the OBJ files came from.
+    pub objects: String,
+    pub object_names: Vec<String>,
+    pub noise: f64,
+    pub episodes: usize,
+    pub seed: u64,
+    pub software: crate::session::Software,
+    pub started_at: String,
+    pub ended_at: Option<String>,
+    pub status: RunStatus,
+}
+
+pub fn runs_dir(data_dir: &Path) -> PathBuf {
+    data_dir.join("trials")
+}
+
+fn now() -> String {
+    let ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i128);
+    crate::session::rfc3339(ns)
+}
+
+/// Appends episodes to a run; holds its lock so two processes never write one run.
+pub struct RunWriter {
+    pub dir: PathBuf,
+    pub meta: RunMeta,
+    episodes: File,
+    _lock: File,
+    unsynced: usize,
+}
+
+impl RunWriter {
+    /// A new run folder `<data>/trials/<today>_<n>`; `meta.id`, times and status are filled in.
+    pub fn create(data_dir: &Path, mut meta: RunMeta) -> Result<RunWriter> {
+        let root = runs_dir(data_dir);
+        create_private_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
+        let ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i128);
+        let date = crate::session::import::utc_date(ns);
+        let mut n = crate::session::next_index(&root, &date);
+        let dir = loop {
+            let dir = root.join(format!("{date}_{n}"));
+            match create_private_dir(&dir) {
+                Ok(()) => break dir,
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => n += 1,
+                Err(e) => return Err(e).with_context(|| format!("creating {}", dir.display())),
+            }
+        };
+        let lock = create_private_file(&dir.join("run.lock"))?;
+        lock.try_lock().map_err(|e| anyhow::anyhow!("locking {}: {e:?}", dir.display()))?;
+        meta.id = format!("{date}_{n}");
+        meta.format = FORMAT;
+        meta.started_at = now();
+        meta.ended_at = None;
+        meta.status = RunStatus::Running;
+        let episodes = append_private_file(&dir.join("episodes.jsonl"))?;
+        let w = RunWriter { dir, meta, episodes, _lock: lock, unsynced: 0 };
+        w.write_meta()?;
+        Ok(w)
+    }
+
+    /// Reopens a stopped run; returns the episodes it already has.
+    pub fn resume(dir: &Path) -> Result<(RunWriter, Vec<EpisodeRecord>)> {
+        let (mut meta, done, _) = load(dir)?;
+        if meta.status == RunStatus::Completed {
+            bail!("{}: the run is complete ({} episodes)", dir.display(), done.len());
+        }
+        let lock = std::fs::OpenOptions::new()
+            .write(true)
+            .open(dir.join("run.lock"))
+            .with_context(|| format!("opening {}", dir.join("run.lock").display()))?;
+        if lock.try_lock().is_err() {
+            bail!("{}: another process is running it", dir.display());
+        }
+        meta.status = RunStatus::Running;
+        let path = dir.join("episodes.jsonl");
+        let torn = std::fs::read(&path).is_ok_and(|b| b.last().is_some_and(|c| *c != b'\n'));
+        let mut episodes = append_private_file(&path)?;
+        if torn {
+            // End the torn line so the next episode starts on its own.
+            episodes.write_all(b"\n")?;
+        }
+        let w = RunWriter { dir: dir.to_path_buf(), meta, episodes, _lock: lock, unsynced: 0 };
+        w.write_meta()?;
+        Ok((w, done))
+    }
+
+    fn write_meta(&self) -> Result<()> {
+        let path = self.dir.join("run.json");
+        write_atomic(&path, &serde_json::to_vec_pretty(&self.meta)?).with_context(|| format!("writing {}", path.display()))
+    }
+
+    /// One line, flushed to the kernel at once and to the disk every ten episodes.
+    pub fn append(&mut self, record: &EpisodeRecord) -> Result<()> {
+        let mut line = serde_json::to_vec(record)?;
+        line.push(b'\n');
+        self.episodes.write_all(&line).context("writing episodes.jsonl")?;
+        self.unsynced += 1;
+        if self.unsynced >= 10 {
+            self.episodes.sync_data()?;
+            self.unsynced = 0;
+        }
+        Ok(())
+    }
+
+    pub fn finish(mut self, status: RunStatus) -> Result<PathBuf> {
+        self.episodes.sync_all()?;
+        self.meta.status = status;
+        self.meta.ended_at = Some(now());
+        self.write_meta()?;
+        Ok(self.dir)
+    }
+}
+
+/// A run's description, its episodes, and how many lines could not be read (a torn last line
+/// after a crash). A run marked running whose lock nobody holds is reported as stopped.
+pub fn load(dir: &Path) -> Result<(RunMeta, Vec<EpisodeRecord>, usize)> {
+    let path = dir.join("run.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut meta: RunMeta = serde_json::from_str(&text).with_context(|| format!("{} is not a trial run", path.display()))?;
+    if meta.status == RunStatus::Running && !crate::session::is_locked_by(dir, "run.lock") {
+        meta.status = RunStatus::Stopped;
+    }
+    let jsonl = dir.join("episodes.jsonl");
+    let text = match std::fs::read_to_string(&jsonl) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", jsonl.display())),
+    };
+    let (mut episodes, mut bad) = (Vec::new(), 0);
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        match serde_json::from_str::<EpisodeRecord>(line) {
+            Ok(r) => episodes.push(r),
+            Err(_) => bad += 1,
+        }
+    }
+    // A resumed run never repeats an index, but keep the first should a file be edited by hand.
+    let mut seen = std::collections::HashSet::new();
+    episodes.retain(|r| seen.insert(r.index));
+    Ok((meta, episodes, bad))
+}
+
+/// Every run under `<data>/trials`, oldest first.
+pub fn list(data_dir: &Path) -> Result<Vec<(PathBuf, RunMeta, usize)>> {
+    let mut out = Vec::new();
+    let Ok(rd) = std::fs::read_dir(runs_dir(data_dir)) else { return Ok(out) };
+    for e in rd.flatten() {
+        if e.path().join("run.json").exists()
+            && let Ok((meta, eps, _)) = load(&e.path())
+        {
+            out.push((e.path(), meta, eps.len()));
+        }
+    }
+    out.sort_by(|a, b| a.1.started_at.cmp(&b.1.started_at).then(a.1.id.cmp(&b.1.id)));
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::trials::DiscriminatorKind;
+    use super::*;
+
+    fn meta() -> RunMeta {
+        RunMeta {
+            format: FORMAT,
+            id: String::new(),
+            task: "tandem".into(),
+            method: "edge-icp".into(),
+            explorer: "edge-follower".into(),
+            discriminator: DiscriminatorInfo { kind: DiscriminatorKind::Icp, file: None, description: "icp".into() },
+            objects: "built-in".into(),
+            object_names: vec!["0".into()],
+            noise: 0.005,
+            episodes: 3,
+            seed: 10,
+            software: crate::session::Software::current(),
+            started_at: String::new(),
+            ended_at: None,
+            status: RunStatus::Running,
+        }
+    }
+
+    fn record(index: usize) -> EpisodeRecord {
+        EpisodeRecord {
+            index,
+            seed: index as u64,
+            object: 0,
+            prediction: 0,
+            confident: true,
+            correct: true,
+            actions: 10,
+            explored: 9,
+            contacts: 3,
+            probabilities: vec![1.0],
+            moves: "UUUUURRRRR".into(),
+            grid: "?".repeat(3600),
+        }
+    }
+
+    #[test]
+    fn a_run_cut_short_keeps_its_episodes_and_resumes_from_the_missing_ones() {
+        let data = tempfile::tempdir().unwrap();
+        let mut w = RunWriter::create(data.path(), meta()).unwrap();
+        w.append(&record(0)).unwrap();
+        w.append(&record(1)).unwrap();
+        let dir = w.dir.clone();
+        assert_eq!(crate::session::fsutil::mode(&dir.join("episodes.jsonl")).unwrap(), 0o600);
+        assert_eq!(crate::session::fsutil::mode(&dir.join("run.json")).unwrap(), 0o600);
+        assert!(RunWriter::resume(&dir).is_err(), "the live writer holds the lock");
+        // The process dies mid-line: the torn line is counted, the two whole ones kept.
+        drop(w);
+        let mut f = std::fs::OpenOptions::new().append(true).open(dir.join("episodes.jsonl")).unwrap();
+        f.write_all(b"{\"index\": 2, \"se").unwrap();
+        let (m, eps, bad) = load(&dir).unwrap();
+        assert_eq!((m.status, eps.len(), bad), (RunStatus::Stopped, 2, 1));
+        let (mut w, done) = RunWriter::resume(&dir).unwrap();
+        assert_eq!(done.iter().map(|r| r.index).collect::<Vec<_>>(), [0, 1]);
+        w.append(&record(2)).unwrap();
+        w.finish(RunStatus::Completed).unwrap();
+        let (m, eps, _) = load(&dir).unwrap();
+        assert_eq!(m.status, RunStatus::Completed);
+        assert_eq!(eps.iter().map(|r| r.index).collect::<Vec<_>>(), [0, 1, 2], "the torn line does not swallow the next");
+        assert!(RunWriter::resume(&dir).err().unwrap().to_string().contains("complete"));
+        let runs = list(data.path()).unwrap();
+        assert_eq!(runs.len(), 1);
+        assert_eq!(runs[0].2, 3);
+    }
+}

@@ -1,0 +1,370 @@
+//! Batches of identification trials: a method (an explorer with a discriminator) over seeded
+//! episodes, run side by side so the discriminator judges many grids at once. Every episode is
+//! fixed by the run's seed and its index alone (object, placement, noise, explorer draws), so a
+//! method compared with another sees the same episodes, and a run cut short resumes exactly.
+
+use super::discriminator::{Discriminator, Judgement};
+use super::explorers::{self, Explorer};
+use super::tandem2d::{Episode, Shape};
+use anyhow::{Result, bail};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Which discriminator a method uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DiscriminatorKind {
+    Cnn,
+    Icp,
+}
+
+/// A method of the TANDEM table that runs from heuristics: its explorer and discriminator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Method {
+    pub name: &'static str,
+    pub explorer: &'static str,
+    pub discriminator: DiscriminatorKind,
+}
+
+pub const METHODS: [Method; 5] = [
+    Method { name: "random-walk", explorer: "random-walk", discriminator: DiscriminatorKind::Cnn },
+    Method { name: "not-go-back", explorer: "not-go-back", discriminator: DiscriminatorKind::Cnn },
+    Method { name: "info-gain", explorer: "info-gain", discriminator: DiscriminatorKind::Cnn },
+    Method { name: "edge-follower", explorer: "edge-follower", discriminator: DiscriminatorKind::Cnn },
+    Method { name: "edge-icp", explorer: "edge-follower", discriminator: DiscriminatorKind::Icp },
+];
+
+impl Method {
+    pub fn by_name(name: &str) -> Result<Method> {
+        match METHODS.iter().find(|m| m.name == name) {
+            Some(m) => Ok(*m),
+            None => {
+                let known: Vec<&str> = METHODS.iter().map(|m| m.name).collect();
+                bail!("unknown method `{name}` (one of {})", known.join(", "))
+            }
+        }
+    }
+}
+
+/// The paper's results (1000 trials): actions and success at 0.1 % and 0.5 % noise.
+pub const PAPER: [(&str, [(f64, f64); 2]); 8] = [
+    ("random-walk", [(1427.0, 0.31), (1350.0, 0.27)]),
+    ("not-go-back", [(684.0, 0.49), (621.0, 0.43)]),
+    ("info-gain", [(435.0, 0.45), (365.0, 0.42)]),
+    ("edge-follower", [(60.0, 0.91), (95.0, 0.75)]),
+    ("edge-icp", [(136.0, 0.94), (401.0, 0.81)]),
+    ("ppo-icp", [(921.0, 0.35), (860.0, 0.31)]),
+    ("all-in-one", [(29.0, 0.23), (66.0, 0.22)]),
+    ("tandem", [(55.0, 0.96), (65.0, 0.95)]),
+];
+
+/// The paper's (actions, success) for a method at a noise level it reported.
+pub fn paper(method: &str, noise: f64) -> Option<(f64, f64)> {
+    let col = if (noise - 0.001).abs() < 1e-9 {
+        0
+    } else if (noise - 0.005).abs() < 1e-9 {
+        1
+    } else {
+        return None;
+    };
+    PAPER.iter().find(|(m, _)| *m == method).map(|(_, r)| r[col])
+}
+
+/// Episode `index` of a run: its seed, then its object from a stream of its own.
+pub fn episode_seed(run_seed: u64, index: usize) -> u64 {
+    run_seed.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(index as u64)
+}
+
+pub fn episode_object(seed: u64, objects: usize) -> usize {
+    ChaCha8Rng::seed_from_u64(seed ^ 0x6f62_6a65_6374_0000).random_range(0..objects)
+}
+
+/// One finished episode, as stored (one JSON line each).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    pub index: usize,
+    pub seed: u64,
+    pub object: usize,
+    pub prediction: usize,
+    /// The discriminator was sure (≥ 0.98) before the action limit.
+    pub confident: bool,
+    pub correct: bool,
+    pub actions: usize,
+    pub explored: usize,
+    pub contacts: usize,
+    pub probabilities: Vec<f32>,
+    /// `U`/`R`/`D`/`L` per action: with the seed, enough to replay the episode.
+    pub moves: String,
+    /// The final grid (`?`, `.`, `#` per cell, row-major from the bottom row).
+    pub grid: String,
+}
+
+/// An episode in progress with its explorer.
+pub struct Trial {
+    pub index: usize,
+    pub seed: u64,
+    pub episode: Episode,
+    explorer: Box<dyn Explorer>,
+    pub judgement: Option<Judgement>,
+    pub moves: String,
+    pending: bool,
+}
+
+impl Trial {
+    pub fn new(shapes: &[Shape], method: &Method, run_seed: u64, index: usize, noise: f64) -> Result<Trial> {
+        let seed = episode_seed(run_seed, index);
+        let episode = Episode::new(shapes, episode_object(seed, shapes.len()), seed, noise)?;
+        let explorer = explorers::heuristic(method.explorer, seed ^ 0x6578_706c_6f72_6572)?;
+        Ok(Trial { index, seed, episode, explorer, judgement: None, moves: String::new(), pending: true })
+    }
+
+    pub fn done(&self) -> bool {
+        self.judgement.as_ref().is_some_and(|j| j.confident) || self.episode.finished()
+    }
+
+    /// Whether the grid changed since the last judgement.
+    pub fn pending(&self) -> bool {
+        self.pending
+    }
+
+    /// One explorer action.
+    pub fn advance(&mut self, discriminator: &mut dyn Discriminator) -> Result<()> {
+        let a = self.explorer.act_with(&self.episode, discriminator)?;
+        self.moves.push(a.symbol());
+        if self.episode.step(a).revealed {
+            self.pending = true;
+        }
+        Ok(())
+    }
+
+    pub fn record(&self) -> EpisodeRecord {
+        let j = self.judgement.clone().unwrap_or(Judgement { probabilities: Vec::new(), best: 0, confident: false });
+        EpisodeRecord {
+            index: self.index,
+            seed: self.seed,
+            object: self.episode.object,
+            prediction: j.best,
+            confident: j.confident,
+            correct: j.best == self.episode.object,
+            actions: self.episode.actions,
+            explored: self.episode.explored(),
+            contacts: self.episode.grid().contacts().len(),
+            probabilities: j.probabilities,
+            moves: self.moves.clone(),
+            grid: self.episode.grid().to_text(),
+        }
+    }
+}
+
+/// Judges, in one batch, every trial whose grid changed.
+pub fn judge_pending(trials: &mut [Trial], discriminator: &mut dyn Discriminator) -> Result<()> {
+    let idx: Vec<usize> = (0..trials.len()).filter(|k| trials[*k].pending).collect();
+    if idx.is_empty() {
+        return Ok(());
+    }
+    let grids: Vec<&super::tandem2d::Grid> = idx.iter().map(|k| trials[*k].episode.grid()).collect();
+    let judged = discriminator.judge(&grids)?;
+    for (k, j) in idx.into_iter().zip(judged) {
+        trials[k].judgement = Some(j);
+        trials[k].pending = false;
+    }
+    Ok(())
+}
+
+/// Runs episodes `indices` of a method, `parallel` at a time, handing each finished episode to
+/// `finished` (in the order they end). `finished` returning false stops the run early.
+pub fn run(
+    shapes: &[Shape],
+    method: &Method,
+    discriminator: &mut dyn Discriminator,
+    noise: f64,
+    run_seed: u64,
+    indices: &[usize],
+    parallel: usize,
+    mut finished: impl FnMut(EpisodeRecord) -> Result<bool>,
+) -> Result<()> {
+    let mut queue = indices.iter().copied();
+    let mut active: Vec<Trial> = Vec::new();
+    loop {
+        while active.len() < parallel.max(1) {
+            let Some(i) = queue.next() else { break };
+            active.push(Trial::new(shapes, method, run_seed, i, noise)?);
+        }
+        if active.is_empty() {
+            return Ok(());
+        }
+        judge_pending(&mut active, discriminator)?;
+        let mut k = 0;
+        while k < active.len() {
+            if active[k].done() {
+                let t = active.swap_remove(k);
+                if !finished(t.record())? {
+                    return Ok(());
+                }
+            } else {
+                k += 1;
+            }
+        }
+        for t in &mut active {
+            t.advance(discriminator)?;
+        }
+    }
+}
+
+/// Mean and (sample) standard deviation.
+pub fn mean_sd(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    let v: Vec<f64> = values.into_iter().collect();
+    (crate::experiment::mean(&v), crate::experiment::sd(&v))
+}
+
+/// One row of the table: a method at a noise level, over its episodes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Row {
+    pub method: String,
+    /// `icp`, or the CNN's model file name.
+    pub discriminator: String,
+    pub noise: f64,
+    pub episodes: usize,
+    pub actions: (f64, f64),
+    pub explored: (f64, f64),
+    pub success: f64,
+    pub paper: Option<(f64, f64)>,
+}
+
+impl Row {
+    pub fn new(method: &str, discriminator: &str, noise: f64, episodes: &[EpisodeRecord]) -> Row {
+        Row {
+            method: method.to_string(),
+            discriminator: discriminator.to_string(),
+            noise,
+            episodes: episodes.len(),
+            actions: mean_sd(episodes.iter().map(|e| e.actions as f64)),
+            explored: mean_sd(episodes.iter().map(|e| e.explored as f64)),
+            success: episodes.iter().filter(|e| e.correct).count() as f64 / episodes.len().max(1) as f64,
+            paper: paper(method, noise),
+        }
+    }
+}
+
+/// The paper-style table, as Markdown.
+pub fn table(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "| method | discriminator | noise | episodes | actions | explored pixels | success | paper actions | paper success |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let (pa, ps) = match r.paper {
+            Some((a, s)) => (format!("{a:.0}"), format!("{s:.2}")),
+            None => ("—".into(), "—".into()),
+        };
+        out.push_str(&format!(
+            "| {} | {} | {:.1} % | {} | {:.0} ± {:.0} | {:.0} ± {:.0} | {:.2} | {pa} | {ps} |\n",
+            r.method,
+            r.discriminator,
+            r.noise * 100.0,
+            r.episodes,
+            r.actions.0,
+            r.actions.1,
+            r.explored.0,
+            r.explored.1,
+            r.success
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::icp::{Icp, IcpConfig};
+    use super::*;
+
+    fn rect(name: &str, w: f64, h: f64) -> Shape {
+        let (a, b, c, d) = ([-w / 2.0, -h / 2.0], [w / 2.0, -h / 2.0], [w / 2.0, h / 2.0], [-w / 2.0, h / 2.0]);
+        Shape { name: name.into(), triangles: vec![[a, b, c], [a, c, d]] }
+    }
+
+    fn shapes() -> Vec<Shape> {
+        vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06), rect("slab", 0.10, 0.06)]
+    }
+
+    #[test]
+    fn edge_icp_identifies_rectangles_and_results_do_not_depend_on_batching() {
+        let shapes = shapes();
+        let method = Method::by_name("edge-icp").unwrap();
+        let indices: Vec<usize> = (0..12).collect();
+        let collect = |parallel: usize| {
+            let mut icp = Icp::new(&shapes, IcpConfig::default());
+            let mut out = Vec::new();
+            run(&shapes, &method, &mut icp, 0.0, 10, &indices, parallel, |r| {
+                out.push(r);
+                Ok(true)
+            })
+            .unwrap();
+            out.sort_by_key(|r| r.index);
+            out
+        };
+        let one = collect(1);
+        assert_eq!(one, collect(5), "batching changes nothing");
+        assert_eq!(one.len(), 12);
+        let row = Row::new("edge-icp", "icp", 0.0, &one);
+        assert!(row.success >= 0.9, "{row:?}");
+        assert!(row.actions.0 < 400.0, "{row:?}");
+        for r in &one {
+            assert_eq!(r.moves.len(), r.actions);
+            assert_eq!(r.grid.len(), 3600);
+            assert!(r.confident || r.actions == super::super::tandem2d::MAX_ACTIONS);
+        }
+        // Episodes are fixed by (seed, index): another run seed gives other episodes.
+        let objects: Vec<usize> = (0..12).map(|i| episode_object(episode_seed(10, i), 3)).collect();
+        assert_eq!(objects, one.iter().map(|r| r.object).collect::<Vec<_>>());
+        let other: Vec<usize> = (0..12).map(|i| episode_object(episode_seed(11, i), 3)).collect();
+        assert_ne!(objects, other);
+    }
+
+    #[test]
+    fn a_stored_episode_replays_to_the_same_grid() {
+        let shapes = shapes();
+        let method = Method::by_name("not-go-back").unwrap();
+        let mut icp = Icp::new(&shapes, IcpConfig::default());
+        let mut records = Vec::new();
+        run(&shapes, &method, &mut icp, 0.005, 3, &[4], 1, |r| {
+            records.push(r);
+            Ok(true)
+        })
+        .unwrap();
+        let r = &records[0];
+        let mut e = Episode::new(&shapes, r.object, r.seed, 0.005).unwrap();
+        for ch in r.moves.chars() {
+            e.step(super::super::tandem2d::Action::from_symbol(ch).unwrap());
+        }
+        assert_eq!(e.grid().to_text(), r.grid);
+    }
+
+    #[test]
+    fn the_table_puts_the_papers_numbers_beside_ours() {
+        assert_eq!(paper("edge-follower", 0.005), Some((95.0, 0.75)));
+        assert_eq!(paper("edge-follower", 0.02), None);
+        assert!(Method::by_name("teleport").unwrap_err().to_string().contains("edge-icp"));
+        let rec = |actions, correct| EpisodeRecord {
+            index: 0,
+            seed: 0,
+            object: 0,
+            prediction: if correct { 0 } else { 1 },
+            confident: true,
+            correct,
+            actions,
+            explored: actions,
+            contacts: 1,
+            probabilities: vec![],
+            moves: String::new(),
+            grid: String::new(),
+        };
+        let row = Row::new("edge-follower", "cnn-small", 0.001, &[rec(50, true), rec(70, false)]);
+        assert_eq!(row.success, 0.5);
+        assert_eq!(row.actions.0, 60.0);
+        assert!((row.actions.1 - 200f64.sqrt()).abs() < 1e-9, "sample sd");
+        let md = table(&[row]);
+        assert!(md.contains("| edge-follower | cnn-small | 0.1 % | 2 | 60 ± 14 | 60 ± 14 | 0.50 | 60 | 0.91 |"), "{md}");
+    }
+}
