@@ -32,10 +32,10 @@ pub enum TrialsCmd {
         /// small (CPU) or paper
         #[arg(long, default_value = "small")]
         config: String,
-        #[arg(long, default_value_t = 300)]
+        #[arg(long, default_value_t = 2000)]
         episodes: usize,
         /// Grids kept per collection episode, spread over it
-        #[arg(long, default_value_t = 40)]
+        #[arg(long, default_value_t = 30)]
         per_episode: usize,
         #[arg(long, default_value_t = 800)]
         max_actions: usize,
@@ -67,9 +67,13 @@ pub enum TrialsCmd {
         episodes: usize,
         #[arg(long, default_value_t = 10)]
         seed: u64,
-        /// CNN model file [default: <data-dir>/trials/models/cnn-small.json]
+        /// CNN model file [default: <data-dir>/trials/models/cnn-small.json; for tandem, the
+        /// checkpoint's own]
         #[arg(long)]
         discriminator: Option<PathBuf>,
+        /// Co-training checkpoint folder (method tandem)
+        #[arg(long)]
+        policy: Option<PathBuf>,
         #[arg(long)]
         objects: Option<PathBuf>,
         /// Episodes run side by side (the CNN judges their grids in one batch)
@@ -148,7 +152,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        TrialsCmd::Run { task, method, noise, episodes, seed, discriminator, objects, parallel, resume } => {
+        TrialsCmd::Run { task, method, noise, episodes, seed, discriminator, policy, objects, parallel, resume } => {
             if task != "tandem" {
                 bail!("--task {task}: only `tandem` (2D identification) runs here so far");
             }
@@ -164,6 +168,13 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
                 None => {
                     let method = Method::by_name(method.as_deref().unwrap_or_default())?;
                     let shapes = Shape::load_set(objects.as_deref())?;
+                    let policy = match (method.explorer, &policy) {
+                        ("ppo", Some(p)) => Some(p.display().to_string()),
+                        ("ppo", None) => bail!("--method {}: give the co-training checkpoint with --policy DIR", method.name),
+                        (_, Some(_)) => bail!("--policy: {} does not use a learnt explorer", method.name),
+                        _ => None,
+                    };
+                    let discriminator = discriminator.or_else(|| policy.as_ref().map(|p| Path::new(p).join("discriminator.json")));
                     let info = match method.discriminator {
                         DiscriminatorKind::Icp => DiscriminatorInfo {
                             kind: DiscriminatorKind::Icp,
@@ -186,6 +197,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
                         task,
                         method: method.name.into(),
                         explorer: method.explorer.into(),
+                        policy,
                         discriminator: info,
                         objects: objects.as_ref().map_or("built-in".into(), |p| p.display().to_string()),
                         object_names: shapes.iter().map(|s| s.name.clone()).collect(),
@@ -209,6 +221,17 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
                     Box::new(load_cnn(Path::new(file), &shapes)?.0)
                 }
             };
+            let learnt = match &meta.policy {
+                Some(dir) => Some(std::rc::Rc::new(crate::tactile::tandem::load_checkpoint(Path::new(dir), crate::learn::default_device())?.0)),
+                None => None,
+            };
+            let heuristic = trials::heuristic_factory(method.explorer);
+            let ppo = |seed: u64| -> Result<Box<dyn crate::tactile::explorers::Explorer>> {
+                let policy = learnt.clone().context("run.json names no policy")?;
+                Ok(Box::new(crate::tactile::tandem::PpoExplorer::new(policy, seed)))
+            };
+            let factory: trials::ExplorerFactory = if learnt.is_some() { &ppo } else { &heuristic };
+            let batch = trials::Batch { shapes: &shapes, explorer: factory, noise: meta.noise, seed: meta.seed, parallel };
             let finished: std::collections::HashSet<usize> = done.iter().map(|r| r.index).collect();
             let todo: Vec<usize> = (0..meta.episodes).filter(|i| !finished.contains(i)).collect();
             eprintln!(
@@ -224,7 +247,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
             let started = std::time::Instant::now();
             let mut all = done;
             let mut shown = Shown::default();
-            trials::run(&shapes, &method, disc.as_mut(), meta.noise, meta.seed, &todo, parallel, |r| {
+            trials::run(&batch, disc.as_mut(), &todo, |r| {
                 writer.append(&r)?;
                 all.push(r);
                 let row = Row::new(&meta.method, "", meta.noise, &all);

@@ -71,9 +71,17 @@ impl Cnn {
     }
 
     fn batch(&self, grids: &[&Grid]) -> Tensor {
+        self.batch_turned(grids, &[])
+    }
+
+    /// Grid `k` turned by `turns[k]` quarter turns (none where `turns` is short).
+    fn batch_turned(&self, grids: &[&Grid], turns: &[u8]) -> Tensor {
         let mut flat = Vec::with_capacity(grids.len() * 2 * GRID * GRID);
-        for g in grids {
-            flat.extend(g.planes());
+        for (k, g) in grids.iter().enumerate() {
+            match turns.get(k) {
+                Some(t) if *t % 4 != 0 => flat.extend(g.rotated(*t).planes()),
+                _ => flat.extend(g.planes()),
+            }
         }
         Tensor::from_slice(&flat).view([grids.len() as i64, 2, GRID as i64, GRID as i64]).to_device(self.vs.device())
     }
@@ -201,7 +209,9 @@ pub struct TrainReport {
     pub validation_grids: usize,
 }
 
-/// Adam on cross-entropy; keeps the weights of the epoch with the lowest validation loss.
+/// Adam on cross-entropy, each grid turned by a random quarter turn (the object's rotation is
+/// uniform, so this is four times the data for free); keeps the weights of the epoch with the
+/// lowest validation loss.
 /// `progress` gets the fraction done and a line to show; returning false cancels.
 pub fn train(
     cnn: &mut Cnn,
@@ -230,7 +240,8 @@ pub fn train(
         for (s, chunk) in order.chunks(cfg.batch).enumerate() {
             let grids: Vec<&Grid> = chunk.iter().map(|i| &set.grids[*i]).collect();
             let labels = Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>()).to_device(cnn.vs.device());
-            let loss = cnn.logits(&cnn.batch(&grids), true).cross_entropy_for_logits(&labels);
+            let turns: Vec<u8> = (0..chunk.len()).map(|_| rng.random_range(0..4u8)).collect();
+            let loss = cnn.logits(&cnn.batch_turned(&grids, &turns), true).cross_entropy_for_logits(&labels);
             opt.backward_step(&loss);
             total += loss.double_value(&[]) * chunk.len() as f64;
             let done = (epoch * steps_per_epoch + s + 1) as f64 / (cfg.epochs * steps_per_epoch) as f64;

@@ -4,6 +4,8 @@ pub mod cnn;
 pub mod discriminator;
 pub mod explorers;
 pub mod icp;
+pub mod ppo;
 pub mod runs;
+pub mod tandem;
 pub mod tandem2d;
 pub mod trials;

@@ -39,6 +39,9 @@ pub struct RunMeta {
     pub task: String,
     pub method: String,
     pub explorer: String,
+    /// The co-training checkpoint of a learnt explorer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<String>,
     pub discriminator: DiscriminatorInfo,
     /// `built-in` (the paper's ten) or the folder the OBJ files came from.
     pub objects: String,
@@ -207,6 +210,7 @@ mod tests {
             task: "tandem".into(),
             method: "edge-icp".into(),
             explorer: "edge-follower".into(),
+            policy: None,
             discriminator: DiscriminatorInfo { kind: DiscriminatorKind::Icp, file: None, description: "icp".into() },
             objects: "built-in".into(),
             object_names: vec!["0".into()],

@@ -364,6 +364,24 @@ impl Grid {
         out
     }
 
+    /// The grid turned `quarter_turns` × 90° counter-clockwise about the workspace centre: the
+    /// same episode with the object turned by as much, since placements are uniform in angle.
+    pub fn rotated(&self, quarter_turns: u8) -> Grid {
+        let mut out = self.clone();
+        for j in 0..GRID {
+            for i in 0..GRID {
+                let (x, y) = match quarter_turns % 4 {
+                    0 => (i, j),
+                    1 => (GRID - 1 - j, i),
+                    2 => (GRID - 1 - i, GRID - 1 - j),
+                    _ => (j, GRID - 1 - i),
+                };
+                out.cells[x + y * GRID] = self.cells[i + j * GRID];
+            }
+        }
+        out
+    }
+
     /// One character per cell (`?` unexplored, `.` free, `#` contact), row-major in `j`: the form
     /// episodes are stored in.
     pub fn to_text(&self) -> String {
@@ -570,6 +588,34 @@ mod tests {
             assert!(s.area() > 1e-4 && s.area() < std::f64::consts::PI * 0.01, "{}: {}", s.name, s.area());
             assert!(s.triangles.iter().flatten().all(|v| v[0].hypot(v[1]) <= 0.1 + 1e-9), "{}", s.name);
         }
+    }
+
+    #[test]
+    fn a_quarter_turn_of_the_grid_is_a_quarter_turn_of_the_object() {
+        // A cell right of the centre goes above it; four turns are no turn.
+        let mut g = Grid::default();
+        g.set(40, 30, Cell::Contact);
+        g.set(41, 30, Cell::Free);
+        let r = g.rotated(1);
+        assert_eq!(r.get(GRID - 1 - 30, 40), Cell::Contact);
+        assert_eq!(r.get(GRID - 1 - 30, 41), Cell::Free);
+        assert_eq!(r.explored(), 2);
+        assert_eq!(g.rotated(1).rotated(1), g.rotated(2));
+        assert_eq!(g.rotated(4), g);
+        // Geometrically: contact with a shape turned by 90° is the turned grid's contact.
+        let shape = Shape { name: "t".into(), triangles: vec![[[0.0, 0.0], [0.08, 0.0], [0.0, 0.03]]] };
+        let (a, b) = (Placed::new(&shape, 0.3, [0.0, 0.0]), Placed::new(&shape, 0.3 + std::f64::consts::FRAC_PI_2, [0.0, 0.0]));
+        let mut ga = Grid::default();
+        let mut gb = Grid::default();
+        for j in 0..GRID {
+            for i in 0..GRID {
+                let c = |p: &Placed| if p.touches(cell_centre(i, j), FINGER_RADIUS_M) { Cell::Contact } else { Cell::Free };
+                ga.set(i, j, c(&a));
+                gb.set(i, j, c(&b));
+            }
+        }
+        let differing = (0..GRID * GRID).filter(|k| ga.rotated(1).cells[*k] != gb.cells[*k]).count();
+        assert!(differing < 10, "{differing} cells differ (only float ties on the boundary may)");
     }
 
     #[test]

@@ -27,12 +27,14 @@ pub struct Method {
     pub discriminator: DiscriminatorKind,
 }
 
-pub const METHODS: [Method; 5] = [
+pub const METHODS: [Method; 6] = [
     Method { name: "random-walk", explorer: "random-walk", discriminator: DiscriminatorKind::Cnn },
     Method { name: "not-go-back", explorer: "not-go-back", discriminator: DiscriminatorKind::Cnn },
     Method { name: "info-gain", explorer: "info-gain", discriminator: DiscriminatorKind::Cnn },
     Method { name: "edge-follower", explorer: "edge-follower", discriminator: DiscriminatorKind::Cnn },
     Method { name: "edge-icp", explorer: "edge-follower", discriminator: DiscriminatorKind::Icp },
+    // The co-trained pair: explorer and CNN from one co-training checkpoint.
+    Method { name: "tandem", explorer: "ppo", discriminator: DiscriminatorKind::Cnn },
 ];
 
 impl Method {
@@ -111,11 +113,30 @@ pub struct Trial {
     pending: bool,
 }
 
+/// Makes an episode's explorer from its seed.
+pub type ExplorerFactory<'a> = &'a dyn Fn(u64) -> Result<Box<dyn Explorer>>;
+
+/// The heuristic explorers' factory.
+pub fn heuristic_factory(name: &'static str) -> impl Fn(u64) -> Result<Box<dyn Explorer>> {
+    move |seed| explorers::heuristic(name, seed)
+}
+
+/// What every episode of a batch shares.
+pub struct Batch<'a> {
+    pub shapes: &'a [Shape],
+    pub explorer: ExplorerFactory<'a>,
+    pub noise: f64,
+    /// The run's seed: episode `i` is fixed by it and `i`.
+    pub seed: u64,
+    /// Episodes run side by side.
+    pub parallel: usize,
+}
+
 impl Trial {
-    pub fn new(shapes: &[Shape], method: &Method, run_seed: u64, index: usize, noise: f64) -> Result<Trial> {
-        let seed = episode_seed(run_seed, index);
-        let episode = Episode::new(shapes, episode_object(seed, shapes.len()), seed, noise)?;
-        let explorer = explorers::heuristic(method.explorer, seed ^ 0x6578_706c_6f72_6572)?;
+    pub fn new(batch: &Batch, index: usize) -> Result<Trial> {
+        let seed = episode_seed(batch.seed, index);
+        let episode = Episode::new(batch.shapes, episode_object(seed, batch.shapes.len()), seed, batch.noise)?;
+        let explorer = (batch.explorer)(seed ^ 0x6578_706c_6f72_6572)?;
         Ok(Trial { index, seed, episode, explorer, judgement: None, moves: String::new(), pending: true })
     }
 
@@ -172,24 +193,20 @@ pub fn judge_pending(trials: &mut [Trial], discriminator: &mut dyn Discriminator
     Ok(())
 }
 
-/// Runs episodes `indices` of a method, `parallel` at a time, handing each finished episode to
+/// Runs episodes `indices`, `batch.parallel` at a time, handing each finished episode to
 /// `finished` (in the order they end). `finished` returning false stops the run early.
 pub fn run(
-    shapes: &[Shape],
-    method: &Method,
+    batch: &Batch,
     discriminator: &mut dyn Discriminator,
-    noise: f64,
-    run_seed: u64,
     indices: &[usize],
-    parallel: usize,
     mut finished: impl FnMut(EpisodeRecord) -> Result<bool>,
 ) -> Result<()> {
     let mut queue = indices.iter().copied();
     let mut active: Vec<Trial> = Vec::new();
     loop {
-        while active.len() < parallel.max(1) {
+        while active.len() < batch.parallel.max(1) {
             let Some(i) = queue.next() else { break };
-            active.push(Trial::new(shapes, method, run_seed, i, noise)?);
+            active.push(Trial::new(batch, i)?);
         }
         if active.is_empty() {
             return Ok(());
@@ -292,11 +309,13 @@ mod tests {
     fn edge_icp_identifies_rectangles_and_results_do_not_depend_on_batching() {
         let shapes = shapes();
         let method = Method::by_name("edge-icp").unwrap();
+        let factory = heuristic_factory(method.explorer);
         let indices: Vec<usize> = (0..12).collect();
         let collect = |parallel: usize| {
             let mut icp = Icp::new(&shapes, IcpConfig::default());
             let mut out = Vec::new();
-            run(&shapes, &method, &mut icp, 0.0, 10, &indices, parallel, |r| {
+            let batch = Batch { shapes: &shapes, explorer: &factory, noise: 0.0, seed: 10, parallel };
+            run(&batch, &mut icp, &indices, |r| {
                 out.push(r);
                 Ok(true)
             })
@@ -325,10 +344,11 @@ mod tests {
     #[test]
     fn a_stored_episode_replays_to_the_same_grid() {
         let shapes = shapes();
-        let method = Method::by_name("not-go-back").unwrap();
+        let factory = heuristic_factory("not-go-back");
         let mut icp = Icp::new(&shapes, IcpConfig::default());
         let mut records = Vec::new();
-        run(&shapes, &method, &mut icp, 0.005, 3, &[4], 1, |r| {
+        let batch = Batch { shapes: &shapes, explorer: &factory, noise: 0.005, seed: 3, parallel: 1 };
+        run(&batch, &mut icp, &[4], |r| {
             records.push(r);
             Ok(true)
         })

@@ -1,0 +1,490 @@
+//! TANDEM co-training (METHODS.md): a PPO explorer and the CNN discriminator learn together. The
+//! explorer is rewarded once, when the discriminator first becomes confident (right or wrong), and
+//! the episode ends there; every step that reveals a pixel adds the partial grid to the
+//! discriminator's buffer, and the discriminator is retrained on it every `discriminator_every`
+//! environment steps. Runs as a job with progress, writes checkpoints, and resumes from the last.
+
+use super::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, GridSet, TrainConfig};
+use super::discriminator::Discriminator;
+use super::explorers::Explorer;
+use super::ppo::{self, ActorCritic, PolicyConfig, PpoConfig, Rollout};
+use super::tandem2d::{Action, Episode, GRID, Grid, Shape};
+use super::trials::{episode_object, episode_seed};
+use anyhow::{Context, Result, bail};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+use tch::{Device, Tensor};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CoTrainConfig {
+    pub policy: PolicyConfig,
+    pub discriminator: CnnConfig,
+    pub ppo: PpoConfig,
+    pub envs: usize,
+    /// Steps per environment per rollout.
+    pub steps: usize,
+    pub total_steps: u64,
+    pub noise: f64,
+    pub buffer: usize,
+    pub discriminator_every: u64,
+    /// Grids drawn from the buffer for each retraining, and the epochs over them.
+    pub discriminator_samples: usize,
+    pub discriminator_epochs: usize,
+    pub checkpoint_every: u64,
+    pub max_actions: usize,
+    pub seed: u64,
+}
+
+impl CoTrainConfig {
+    /// The public code's settings: 16 envs × 128 steps, a buffer of 1e6 grids, retrained every 200k steps.
+    pub fn paper(objects: i64) -> Self {
+        CoTrainConfig {
+            policy: PolicyConfig::paper(4),
+            discriminator: CnnConfig::paper(objects),
+            ppo: PpoConfig::default(),
+            envs: 16,
+            steps: 128,
+            total_steps: 10_000_000,
+            noise: 0.005,
+            buffer: 1_000_000,
+            discriminator_every: 200_000,
+            discriminator_samples: 200_000,
+            discriminator_epochs: 2,
+            checkpoint_every: 100_000,
+            max_actions: super::tandem2d::MAX_ACTIONS,
+            seed: 1,
+        }
+    }
+
+    /// The same loop, narrower networks and shorter horizons: what this CPU runs in hours.
+    pub fn small(objects: i64) -> Self {
+        CoTrainConfig {
+            policy: PolicyConfig::small(4),
+            discriminator: CnnConfig::small(objects),
+            envs: 8,
+            steps: 64,
+            total_steps: 300_000,
+            buffer: 100_000,
+            discriminator_every: 25_000,
+            discriminator_samples: 40_000,
+            discriminator_epochs: 2,
+            checkpoint_every: 10_000,
+            max_actions: 500,
+            ..CoTrainConfig::paper(objects)
+        }
+    }
+
+    pub fn by_name(name: &str, objects: i64) -> Result<Self> {
+        match name {
+            "paper" => Ok(Self::paper(objects)),
+            "small" => Ok(Self::small(objects)),
+            other => bail!("unknown co-training configuration `{other}` (small or paper)"),
+        }
+    }
+}
+
+/// One point of the learning curve (over the episodes that ended since the last point).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CurvePoint {
+    pub steps: u64,
+    pub episodes: u64,
+    pub success: f64,
+    pub length: f64,
+    /// Held-out accuracy of the discriminator at its last retraining.
+    pub discriminator_accuracy: Option<f64>,
+    pub policy_loss: f64,
+    pub entropy: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub format: String,
+    pub config: CoTrainConfig,
+    pub objects: Vec<String>,
+    pub steps: u64,
+    pub episodes_started: u64,
+    pub last_retrain: u64,
+    pub curve: Vec<CurvePoint>,
+    pub seconds: f64,
+    pub software: String,
+    pub policy_weights: String,
+}
+
+const FORMAT: &str = "orthotact-tandem-checkpoint";
+
+struct Env {
+    episode: Episode,
+    index: u64,
+    confident: bool,
+}
+
+/// Progress of a co-training run, as a job reports it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Progress {
+    pub steps: u64,
+    pub total: u64,
+    pub point: Option<CurvePoint>,
+    pub line: String,
+}
+
+/// Co-trains, or resumes the checkpoint in `dir`. `report` gets progress and returns false to stop
+/// (after a checkpoint). Returns the final checkpoint.
+pub fn co_train(
+    shapes: &[Shape],
+    config: &CoTrainConfig,
+    dir: &Path,
+    init_discriminator: Option<&Path>,
+    device: Device,
+    mut report: impl FnMut(Progress) -> bool,
+) -> Result<Checkpoint> {
+    crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
+    let resumed = load_checkpoint(dir, device).ok();
+    let (policy, mut disc, mut state) = match resumed {
+        Some((policy, disc, state)) => {
+            if state.objects != names {
+                bail!("{}: the checkpoint was trained on other objects", dir.display());
+            }
+            (policy, disc, state)
+        }
+        None => {
+            let policy = ActorCritic::new(config.policy, config.seed as i64, device);
+            let disc = match init_discriminator {
+                Some(f) => cnn::load(f, device)?.0,
+                None => Cnn::new(config.discriminator, config.seed as i64 + 1, device),
+            };
+            let state = Checkpoint {
+                format: FORMAT.into(),
+                config: config.clone(),
+                objects: names,
+                steps: 0,
+                episodes_started: 0,
+                last_retrain: 0,
+                curve: Vec::new(),
+                seconds: 0.0,
+                software: crate::session::Software::current().version,
+                policy_weights: "policy.safetensors".into(),
+            };
+            (policy, disc, state)
+        }
+    };
+    // A resumed run keeps its own configuration (the networks' shapes are in it).
+    let config = state.config.clone();
+    let started = std::time::Instant::now();
+    let seconds0 = state.seconds;
+    let mut opt = ppo::optimizer(&policy, config.ppo.lr)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ state.steps);
+    let mut buffer: VecDeque<(Grid, i64, u64)> = VecDeque::with_capacity(config.buffer.min(1 << 20));
+    let new_env = |index: u64| -> Result<Env> {
+        let seed = episode_seed(config.seed ^ 0x7472_6169_6e69_6e67, index as usize);
+        let object = episode_object(seed, shapes.len());
+        Ok(Env { episode: Episode::new(shapes, object, seed, config.noise)?, index, confident: false })
+    };
+    let mut envs: Vec<Env> = Vec::new();
+    for _ in 0..config.envs {
+        envs.push(new_env(state.episodes_started)?);
+        state.episodes_started += 1;
+    }
+    let mut ended: Vec<(bool, usize)> = Vec::new();
+    let mut last_accuracy = state.curve.last().and_then(|p| p.discriminator_accuracy);
+    let mut last_checkpoint = state.steps;
+    let plane = (3 * GRID * GRID) as i64;
+    while state.steps < config.total_steps {
+        let (t_len, n) = (config.steps, config.envs);
+        let mut obs_all: Vec<f32> = Vec::with_capacity(t_len * n * plane as usize);
+        let (mut actions, mut logps) = (Vec::with_capacity(t_len * n), Vec::with_capacity(t_len * n));
+        let (mut rewards, mut values, mut dones) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..t_len {
+            let mut obs = Vec::with_capacity(n * plane as usize);
+            for e in &envs {
+                obs.extend(e.episode.encode(true));
+            }
+            let obs_t = Tensor::from_slice(&obs).view([n as i64, 3, GRID as i64, GRID as i64]).to_device(device);
+            let (a, lp, v) = policy.act(&obs_t, false);
+            obs_all.extend(obs);
+            let mut pending = Vec::new();
+            for (k, e) in envs.iter_mut().enumerate() {
+                if e.episode.step(Action::ALL[a[k] as usize]).revealed {
+                    if buffer.len() >= config.buffer {
+                        buffer.pop_front();
+                    }
+                    buffer.push_back((e.episode.grid().clone(), e.episode.object as i64, e.index));
+                    pending.push(k);
+                }
+            }
+            let grids: Vec<&Grid> = pending.iter().map(|k| envs[*k].episode.grid()).collect();
+            let judged = disc.judge(&grids)?;
+            let mut r = vec![0.0f32; n];
+            let mut d = vec![false; n];
+            for (k, j) in pending.iter().zip(&judged) {
+                if j.confident && !envs[*k].confident {
+                    envs[*k].confident = true;
+                    r[*k] = 1.0;
+                    d[*k] = true;
+                    ended.push((j.best == envs[*k].episode.object, envs[*k].episode.actions));
+                }
+            }
+            for (k, e) in envs.iter_mut().enumerate() {
+                if !d[k] && e.episode.actions >= config.max_actions {
+                    d[k] = true;
+                    ended.push((false, e.episode.actions));
+                }
+                if d[k] {
+                    *e = new_env(state.episodes_started)?;
+                    state.episodes_started += 1;
+                }
+            }
+            actions.extend(a);
+            logps.extend(lp);
+            rewards.push(r);
+            values.push(v);
+            dones.push(d);
+        }
+        let mut last_obs = Vec::with_capacity(n * plane as usize);
+        for e in &envs {
+            last_obs.extend(e.episode.encode(true));
+        }
+        let last_t = Tensor::from_slice(&last_obs).view([n as i64, 3, GRID as i64, GRID as i64]).to_device(device);
+        let (_, _, last_values) = policy.act(&last_t, false);
+        let (adv, ret) = ppo::gae(&rewards, &values, &dones, &last_values, config.ppo.gamma, config.ppo.lambda);
+        let rollout = Rollout {
+            obs: Tensor::from_slice(&obs_all).view([(t_len * n) as i64, 3, GRID as i64, GRID as i64]).to_device(device),
+            actions,
+            logp: logps,
+            advantages: adv.concat(),
+            returns: ret.concat(),
+        };
+        // The learning rate anneals linearly to zero over the whole budget.
+        let lr = config.ppo.lr * (1.0 - state.steps as f64 / config.total_steps as f64).max(0.0);
+        let terms = ppo::update(&policy, &mut opt, &rollout, &config.ppo, lr, &mut rng)?;
+        state.steps += (t_len * n) as u64;
+
+        // Held-out episodes need a few episodes in the buffer.
+        let (oldest, newest) = (buffer.front().map_or(0, |b| b.2), buffer.back().map_or(0, |b| b.2));
+        let enough = buffer.len() >= 32 && newest >= oldest + 4;
+        if state.steps - state.last_retrain >= config.discriminator_every && enough {
+            let mut set = GridSet::default();
+            let take = config.discriminator_samples.min(buffer.len());
+            for _ in 0..take {
+                let (g, label, episode) = &buffer[rng.random_range(0..buffer.len())];
+                set.grids.push(g.clone());
+                set.labels.push(*label);
+                set.episodes.push(*episode as usize);
+            }
+            // Episode ids as they come: hold out the newest tenth.
+            let first = set.episodes.iter().min().copied().unwrap_or(0);
+            set.episodes.iter_mut().for_each(|e| *e -= first);
+            let training = TrainConfig { epochs: config.discriminator_epochs, seed: rng.random_range(0..i64::MAX), ..Default::default() };
+            let mut cancelled = false;
+            let rep = cnn::train(&mut disc, &set, &training, |f, what| {
+                cancelled |= !report(Progress {
+                    steps: state.steps,
+                    total: config.total_steps,
+                    point: None,
+                    line: format!("retraining the discriminator on {take} grids: {:.0} % {what}", f * 100.0),
+                });
+                !cancelled
+            });
+            match rep {
+                Ok(rep) => last_accuracy = Some(rep.epochs[rep.best_epoch].validation_accuracy),
+                Err(_) if cancelled => {}
+                Err(e) => return Err(e),
+            }
+            state.last_retrain = state.steps;
+        }
+
+        let point = (!ended.is_empty()).then(|| {
+            let success = ended.iter().filter(|(ok, _)| *ok).count() as f64 / ended.len() as f64;
+            let length = ended.iter().map(|(_, l)| *l as f64).sum::<f64>() / ended.len() as f64;
+            CurvePoint {
+                steps: state.steps,
+                episodes: ended.len() as u64,
+                success,
+                length,
+                discriminator_accuracy: last_accuracy,
+                policy_loss: terms.policy,
+                entropy: terms.entropy,
+            }
+        });
+        if let Some(p) = &point {
+            state.curve.push(p.clone());
+            ended.clear();
+        }
+        state.seconds = seconds0 + started.elapsed().as_secs_f64();
+        let go_on = report(Progress {
+            steps: state.steps,
+            total: config.total_steps,
+            point: point.clone(),
+            line: match &point {
+                Some(p) => format!(
+                    "{} / {} steps · success {:.2} · length {:.0} · discriminator {} · entropy {:.2}",
+                    state.steps,
+                    config.total_steps,
+                    p.success,
+                    p.length,
+                    p.discriminator_accuracy.map_or("untrained".into(), |a| format!("{:.1} %", a * 100.0)),
+                    p.entropy
+                ),
+                None => format!("{} / {} steps · no episode ended yet", state.steps, config.total_steps),
+            },
+        });
+        if state.steps - last_checkpoint >= config.checkpoint_every || !go_on || state.steps >= config.total_steps {
+            save_checkpoint(dir, &policy, &disc, &state)?;
+            last_checkpoint = state.steps;
+        }
+        if !go_on {
+            break;
+        }
+    }
+    Ok(state)
+}
+
+fn save_checkpoint(dir: &Path, policy: &ActorCritic, disc: &Cnn, state: &Checkpoint) -> Result<()> {
+    // Weights first, the JSON that vouches for them last: a crash in between leaves the previous
+    // JSON with weights a few steps newer, never a JSON without weights.
+    crate::learn::store::save_weights(&policy.vs, dir, "policy")?;
+    let file = CnnFile {
+        format: String::new(),
+        version: 1,
+        config: disc.config,
+        objects: state.objects.clone(),
+        collection: Collection {
+            explorers: vec!["tandem".into()],
+            episodes: state.episodes_started as usize,
+            noise: state.config.noise,
+            seed: state.config.seed,
+            per_episode: 0,
+            max_actions: state.config.max_actions,
+        },
+        training: TrainConfig::default(),
+        report: cnn::TrainReport { epochs: vec![], best_epoch: 0, train_grids: 0, validation_grids: 0 },
+        software: state.software.clone(),
+        weights: String::new(),
+    };
+    cnn::save(disc, &file, dir, "discriminator")?;
+    crate::learn::store::save_header(state, dir, "checkpoint")?;
+    Ok(())
+}
+
+/// The policy, discriminator and state of a checkpoint folder.
+pub fn load_checkpoint(dir: &Path, device: Device) -> Result<(ActorCritic, Cnn, Checkpoint)> {
+    let json = dir.join("checkpoint.json");
+    let state: Checkpoint = crate::learn::store::load_header(&json, FORMAT, |c: &Checkpoint| &c.format)?;
+    let mut policy = ActorCritic::new(state.config.policy, 0, device);
+    let weights = crate::learn::store::weights_path(&json, &state.policy_weights);
+    policy.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
+    let (disc, _) = cnn::load(&dir.join("discriminator.json"), device)?;
+    Ok((policy, disc, state))
+}
+
+/// The co-trained explorer in trials: samples its policy's action distribution from its own
+/// seeded generator, so an episode replays exactly.
+pub struct PpoExplorer {
+    policy: Rc<ActorCritic>,
+    rng: ChaCha8Rng,
+}
+
+impl PpoExplorer {
+    pub fn new(policy: Rc<ActorCritic>, seed: u64) -> Self {
+        PpoExplorer { policy, rng: ChaCha8Rng::seed_from_u64(seed) }
+    }
+}
+
+impl Explorer for PpoExplorer {
+    fn name(&self) -> &'static str {
+        "ppo"
+    }
+
+    fn act(&mut self, e: &Episode) -> Action {
+        let obs = Tensor::from_slice(&e.encode(true)).view([1, 3, GRID as i64, GRID as i64]).to_device(self.policy.vs.device());
+        let probs: Vec<f32> = tch::no_grad(|| {
+            let (logits, _) = self.policy.forward(&obs);
+            Vec::try_from(logits.softmax(-1, tch::Kind::Float).to_device(Device::Cpu).reshape([-1])).unwrap_or_default()
+        });
+        let u: f32 = self.rng.random_range(0.0..1.0);
+        let mut acc = 0.0;
+        for (k, p) in probs.iter().enumerate() {
+            acc += p;
+            if u < acc {
+                return Action::ALL[k];
+            }
+        }
+        Action::ALL[probs.len().saturating_sub(1).min(3)]
+    }
+}
+
+/// Where a co-training run keeps its checkpoint by default.
+pub fn default_dir(data_dir: &Path, name: &str) -> PathBuf {
+    super::runs::runs_dir(data_dir).join("tandem").join(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rect(name: &str, w: f64, h: f64) -> Shape {
+        let (a, b, c, d) = ([-w / 2.0, -h / 2.0], [w / 2.0, -h / 2.0], [w / 2.0, h / 2.0], [-w / 2.0, h / 2.0]);
+        Shape { name: name.into(), triangles: vec![[a, b, c], [a, c, d]] }
+    }
+
+    fn tiny() -> CoTrainConfig {
+        CoTrainConfig {
+            envs: 2,
+            steps: 16,
+            total_steps: 128,
+            buffer: 500,
+            discriminator_every: 64,
+            discriminator_samples: 200,
+            discriminator_epochs: 1,
+            checkpoint_every: 64,
+            max_actions: 16,
+            ..CoTrainConfig::small(2)
+        }
+    }
+
+    #[test]
+    fn co_training_reports_progress_checkpoints_and_resumes_where_it_stopped() {
+        let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06)];
+        let dir = tempfile::tempdir().unwrap();
+        let mut lines = Vec::new();
+        // Stop after the first report: a checkpoint is written on the way out.
+        let first = co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, |p| {
+            lines.push(p.line);
+            false
+        })
+        .unwrap();
+        assert_eq!(first.steps, 32);
+        assert!(dir.path().join("checkpoint.json").exists() && dir.path().join("policy.safetensors").exists());
+        let (_, _, saved) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
+        assert_eq!(saved.steps, 32);
+        // Resumed, it runs to the budget, retraining the discriminator on the way.
+        let mut retrained = false;
+        let done = co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, |p| {
+            retrained |= p.line.contains("retraining");
+            true
+        })
+        .unwrap();
+        assert_eq!(done.steps, 128);
+        assert!(done.episodes_started > first.episodes_started);
+        assert!(retrained, "the discriminator is retrained every 64 steps");
+        assert!(done.curve.iter().all(|p| p.length <= 16.0 && (0.0..=1.0).contains(&p.success)));
+        assert_eq!(crate::session::fsutil::mode(&dir.path().join("checkpoint.json")).unwrap(), 0o600);
+        // The checkpoint's policy explores in trials, reproducibly for a seed.
+        let (policy, _, _) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
+        let policy = Rc::new(policy);
+        let walk = |seed| {
+            let mut e = Episode::new(&shapes, 0, 1, 0.0).unwrap();
+            let mut x = PpoExplorer::new(policy.clone(), seed);
+            (0..20).map(|_| {
+                let a = x.act(&e);
+                e.step(a);
+                a
+            }).collect::<Vec<_>>()
+        };
+        assert_eq!(walk(4), walk(4));
+    }
+}
