@@ -53,6 +53,27 @@ pub enum TrialsCmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Co-train TANDEM's explorer and discriminator (resumes the checkpoint in --out if there is one)
+    TrainTandem {
+        /// small (CPU) or paper
+        #[arg(long, default_value = "small")]
+        config: String,
+        /// Environment steps in all [default: the configuration's]
+        #[arg(long)]
+        steps: Option<u64>,
+        #[arg(long, default_value_t = 0.005)]
+        noise: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Start the discriminator from this CNN file instead of untrained
+        #[arg(long)]
+        discriminator: Option<PathBuf>,
+        #[arg(long)]
+        objects: Option<PathBuf>,
+        /// Checkpoint folder [default: <data-dir>/trials/tandem/<config>-seed<seed>]
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Run a batch of trials of one method; every episode is stored as it ends
     Run {
         #[arg(long, default_value = "tandem")]
@@ -149,6 +170,54 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
                 report.best_epoch + 1,
                 report.epochs.len(),
                 started.elapsed().as_secs_f64()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        TrialsCmd::TrainTandem { config, steps, noise, seed, discriminator, objects, out } => {
+            use crate::tactile::tandem;
+            let shapes = Shape::load_set(objects.as_deref())?;
+            let mut cfg = tandem::CoTrainConfig::by_name(&config, shapes.len() as i64)?;
+            cfg.noise = noise;
+            cfg.seed = seed;
+            if let Some(s) = steps {
+                cfg.total_steps = s;
+            }
+            let dir = out.unwrap_or_else(|| tandem::default_dir(data_dir, &format!("{config}-seed{seed}")));
+            if dir.join("checkpoint.json").exists() {
+                eprintln!("resuming the checkpoint in {}", dir.display());
+            }
+            let device = crate::learn::default_device();
+            eprintln!("co-training on {device:?}: {} envs × {} steps per rollout, {} steps in all", cfg.envs, cfg.steps, cfg.total_steps);
+            // Ctrl-C ends the run at the next rollout, after a checkpoint.
+            let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            let flag = stop.clone();
+            let _ = ctrlc_hook(move || flag.store(true, std::sync::atomic::Ordering::Relaxed));
+            let mut shown = Shown::default();
+            let state = tandem::co_train(&shapes, &cfg, &dir, discriminator.as_deref(), device, |p| {
+                shown.line(&p.line, p.steps >= p.total);
+                !stop.load(std::sync::atomic::Ordering::Relaxed)
+            })?;
+            let curve = dir.join("curve.csv");
+            let mut text = String::from("steps,episodes,success,length,discriminator_accuracy,policy_loss,entropy\n");
+            for p in &state.curve {
+                text.push_str(&format!(
+                    "{},{},{:.4},{:.1},{},{:.5},{:.4}\n",
+                    p.steps,
+                    p.episodes,
+                    p.success,
+                    p.length,
+                    p.discriminator_accuracy.map_or(String::new(), |a| format!("{a:.4}")),
+                    p.policy_loss,
+                    p.entropy
+                ));
+            }
+            crate::session::fsutil::write_atomic(&curve, text.as_bytes())?;
+            println!(
+                "{} steps in {:.0} s; checkpoint and learning curve ({}) in {}",
+                state.steps,
+                state.seconds,
+                curve.display(),
+                dir.display()
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -303,6 +372,29 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Runs `f` on SIGINT instead of dying, so a long job can stop at a checkpoint. A second Ctrl-C
+/// still kills the process (the handler restores the default disposition).
+fn ctrlc_hook(f: impl Fn() + Send + Sync + 'static) -> Result<()> {
+    static HOOK: std::sync::OnceLock<Box<dyn Fn() + Send + Sync>> = std::sync::OnceLock::new();
+    extern "C" fn on_sigint(_: libc::c_int) {
+        // SAFETY: restoring the default disposition is async-signal-safe.
+        unsafe {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+        }
+        if let Some(f) = HOOK.get() {
+            f();
+        }
+    }
+    if HOOK.set(Box::new(f)).is_err() {
+        bail!("a Ctrl-C handler is already installed");
+    }
+    // SAFETY: installing a handler that only stores to an atomic and resets the disposition.
+    unsafe {
+        libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t);
+    }
+    Ok(())
 }
 
 fn models_dir(data_dir: &Path) -> PathBuf {

@@ -158,7 +158,7 @@ impl GridSet {
             let mut seen = vec![episode.grid().clone()];
             while episode.actions < spec.max_actions {
                 let a = explorer.act(&episode);
-                if episode.step(a).revealed {
+                if episode.step(a)?.revealed {
                     seen.push(episode.grid().clone());
                 }
             }

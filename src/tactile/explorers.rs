@@ -315,7 +315,7 @@ mod tests {
                 let had_fresh = Action::ALL
                     .iter()
                     .any(|a| neighbour(e.finger(), *a).is_some_and(|(i, j)| e.cell(i, j) == Cell::Unexplored));
-                let out: StepOutcome = e.step(x.act(&e));
+                let out: StepOutcome = e.step(x.act(&e)).unwrap();
                 if had_fresh {
                     assert!(out.revealed, "seed {seed}: a fresh neighbour existed but the move revealed nothing");
                 }
@@ -332,7 +332,7 @@ mod tests {
                 let mut e = Episode::new(&shapes, 0, seed, 0.0).unwrap();
                 for _ in 0..400 {
                     let a = x.act(&e);
-                    e.step(a);
+                    e.step(a).unwrap();
                 }
                 total += e.explored();
             }
@@ -350,7 +350,7 @@ mod tests {
             let mut x = EdgeFollower::new(seed);
             for _ in 0..400 {
                 let a = x.act(&e);
-                e.step(a);
+                e.step(a).unwrap();
                 let (i, j) = e.finger();
                 let near = (-1i64..=1).any(|di| {
                     (-1i64..=1).any(|dj| {
@@ -386,7 +386,7 @@ mod tests {
             let mut x = EdgeFollower::new(seed);
             for _ in 0..900 {
                 let a = x.act(&e);
-                e.step(a);
+                e.step(a).unwrap();
             }
             // Contacts within 8 cm of the centre are on the square's outline (50–80 cells; a diagonal side probes one per row).
             let square_contacts = e
@@ -444,7 +444,7 @@ mod tests {
                     .iter()
                     .any(|a| neighbour(e.finger(), *a).is_some_and(|(i, j)| e.cell(i, j) == Cell::Unexplored));
                 let a = x.act_with(&e, &mut d).unwrap();
-                let out = e.step(a);
+                let out = e.step(a).unwrap();
                 if had_fresh {
                     assert!(out.revealed, "seed {seed}: a fresh neighbour existed");
                 }
@@ -458,15 +458,15 @@ mod tests {
         let a = toward_unexplored(&e).unwrap();
         assert!(neighbour(e.finger(), a).is_some_and(|(i, j)| e.cell(i, j) == Cell::Unexplored));
         for a in [Action::Up, Action::Down, Action::Down, Action::Up, Action::Left, Action::Right, Action::Right] {
-            e.step(a);
+            e.step(a).unwrap();
         }
-        e.step(Action::Left);
+        e.step(Action::Left).unwrap();
         // Every 4-neighbour has been seen: one step over free ground, then one that reveals.
         let a = toward_unexplored(&e).unwrap();
         assert!(neighbour(e.finger(), a).is_some_and(|(i, j)| e.cell(i, j) == Cell::Free));
-        assert!(e.step(a).moved);
+        assert!(e.step(a).unwrap().moved);
         let b = toward_unexplored(&e).unwrap();
-        assert!(e.step(b).revealed, "two steps reach the nearest unexplored cell");
+        assert!(e.step(b).unwrap().revealed, "two steps reach the nearest unexplored cell");
     }
 
     #[test]
@@ -479,7 +479,7 @@ mod tests {
             (0..50)
                 .map(|_| {
                     let a = x.act(&e);
-                    e.step(a);
+                    e.step(a).unwrap();
                     a
                 })
                 .collect::<Vec<_>>()

@@ -5,6 +5,7 @@ pub mod discriminator;
 pub mod explorers;
 pub mod icp;
 pub mod ppo;
+pub mod robot;
 pub mod runs;
 pub mod tandem;
 pub mod tandem2d;

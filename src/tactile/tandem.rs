@@ -208,7 +208,7 @@ pub fn co_train(
             obs_all.extend(obs);
             let mut pending = Vec::new();
             for (k, e) in envs.iter_mut().enumerate() {
-                if e.episode.step(Action::ALL[a[k] as usize]).revealed {
+                if e.episode.step(Action::ALL[a[k] as usize])?.revealed {
                     if buffer.len() >= config.buffer {
                         buffer.pop_front();
                     }
@@ -481,7 +481,7 @@ mod tests {
             let mut x = PpoExplorer::new(policy.clone(), seed);
             (0..20).map(|_| {
                 let a = x.act(&e);
-                e.step(a);
+                e.step(a).unwrap();
                 a
             }).collect::<Vec<_>>()
         };

@@ -6,12 +6,12 @@
 //! Sensor noise flips a reading with probability p, from a sequence drawn per episode, so every
 //! method sees the same noise on the same episode.
 
+use super::robot::{Reading, Robot, SimRobot};
 use anyhow::{Context, Result, bail};
 use parry2d::math::Vector;
 use parry2d::query::PointQuery;
 use parry2d::shape::Triangle;
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::RngExt;
 use std::path::Path;
 
 pub const GRID: usize = 60;
@@ -402,48 +402,34 @@ impl Grid {
 
 pub struct Episode {
     pub object: usize,
-    placed: Placed,
+    robot: Box<dyn Robot>,
     grid: Grid,
     finger: (usize, usize),
-    noise: f64,
-    noise_rng: ChaCha8Rng,
     pub actions: usize,
 }
 
 impl Episode {
-    /// Places object `object` of `shapes` for episode `seed` and brings the finger from a random
-    /// border cell towards the centre until its first contact reading (those moves are free).
+    /// Places object `object` of `shapes` for episode `seed` (the simulated robot) and brings the
+    /// finger from a random border cell towards the centre until its first contact reading (those
+    /// moves are free).
     pub fn new(shapes: &[Shape], object: usize, seed: u64, noise: f64) -> Result<Episode> {
-        let shape = shapes.get(object).with_context(|| format!("object {object} of {}", shapes.len()))?;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let angle = rng.random_range(0.0..std::f64::consts::TAU);
-        let offset = [rng.random_range(-JITTER_M..=JITTER_M), rng.random_range(-JITTER_M..=JITTER_M)];
-        let side = rng.random_range(0..4);
-        let along = rng.random_range(0..GRID);
-        let start = match side {
-            0 => (along, 0),
-            1 => (GRID - 1, along),
-            2 => (along, GRID - 1),
-            _ => (0, along),
-        };
-        // The noise sequence has its own stream, so placement draws never shift it.
-        let noise_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_6500_0000);
-        let mut e = Episode {
-            object,
-            placed: Placed::new(shape, angle, offset),
-            grid: Grid::default(),
-            finger: start,
-            noise,
-            noise_rng,
-            actions: 0,
-        };
+        Episode::with_robot(Box::new(SimRobot::new(shapes, object, seed, noise)?), object)
+    }
+
+    /// An episode on any robot; `object` is the truth the experimenter placed.
+    pub fn with_robot(robot: Box<dyn Robot>, object: usize) -> Result<Episode> {
+        let start = robot.start();
+        if start.0 >= GRID || start.1 >= GRID {
+            bail!("the robot starts outside the grid at {start:?}");
+        }
+        let mut e = Episode { object, robot, grid: Grid::default(), finger: start, actions: 0 };
         e.grid.set(start.0, start.1, Cell::Free);
-        e.approach();
+        e.approach()?;
         Ok(e)
     }
 
     /// Straight towards the centre, one cell at a time, until a contact is read.
-    fn approach(&mut self) {
+    fn approach(&mut self) -> Result<()> {
         let centre = GRID / 2;
         for _ in 0..2 * GRID {
             let (i, j) = self.finger;
@@ -457,39 +443,37 @@ impl Episode {
                 Action::Down
             };
             if di == 0 && dj == 0 {
-                return;
+                return Ok(());
             }
-            let out = self.act(action);
-            if out.contact {
-                return;
+            if self.act(action)?.contact {
+                return Ok(());
             }
         }
+        Ok(())
     }
 
-    fn sense(&mut self, cell: (usize, usize)) -> bool {
-        let truth = self.placed.touches(cell_centre(cell.0, cell.1), FINGER_RADIUS_M);
-        let flip = self.noise > 0.0 && self.noise_rng.random_bool(self.noise.min(1.0));
-        truth ^ flip
-    }
-
-    fn act(&mut self, action: Action) -> StepOutcome {
+    fn act(&mut self, action: Action) -> Result<StepOutcome> {
         let (di, dj) = action.delta();
         let (i, j) = (self.finger.0 as i64 + di, self.finger.1 as i64 + dj);
-        if !(0..GRID as i64).contains(&i) || !(0..GRID as i64).contains(&j) {
-            return StepOutcome { moved: false, contact: false, revealed: false };
-        }
+        let inside = (0..GRID as i64).contains(&i) && (0..GRID as i64).contains(&j);
+        let reading = self.robot.step(action)?;
         let target = (i as usize, j as usize);
-        let contact = self.sense(target);
+        let contact = match reading {
+            Reading::Wall if !inside => return Ok(StepOutcome { moved: false, contact: false, revealed: false }),
+            Reading::Free(at) if inside && at == target => false,
+            Reading::Contact if inside => true,
+            other => bail!("the robot answered {other:?} to {action:?} from {:?}: it disagrees on the finger's place", self.finger),
+        };
         let revealed = self.grid.get(target.0, target.1) == Cell::Unexplored;
         self.grid.set(target.0, target.1, if contact { Cell::Contact } else { Cell::Free });
         if !contact {
             self.finger = target;
         }
-        StepOutcome { moved: !contact, contact, revealed }
+        Ok(StepOutcome { moved: !contact, contact, revealed })
     }
 
     /// One explorer action (counted).
-    pub fn step(&mut self, action: Action) -> StepOutcome {
+    pub fn step(&mut self, action: Action) -> Result<StepOutcome> {
         self.actions += 1;
         self.act(action)
     }
@@ -529,6 +513,8 @@ impl Episode {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
 
     /// A 4 cm square centred on the origin, as two triangles.
     fn square() -> Shape {
@@ -680,29 +666,16 @@ mod tests {
         let far = Shape { name: "far".into(), triangles: vec![[[0.5, 0.5], [0.501, 0.5], [0.5, 0.501]]] };
         let mut e = Episode::new(&[far], 0, 1, 0.0).unwrap();
         while e.finger().0 > 0 {
-            e.step(Action::Left);
+            e.step(Action::Left).unwrap();
         }
         let before = e.finger();
-        let out = e.step(Action::Left);
+        let out = e.step(Action::Left).unwrap();
         assert!(!out.moved && !out.revealed);
         assert_eq!(e.finger(), before);
-        let there = e.step(Action::Right);
-        let back = e.step(Action::Left);
+        let there = e.step(Action::Right).unwrap();
+        let back = e.step(Action::Left).unwrap();
         assert!(there.moved && back.moved && !back.revealed, "{there:?} {back:?}");
     }
 
-    #[test]
-    fn noise_flips_readings_from_a_sequence_fixed_per_episode() {
-        let shapes = vec![square()];
-        let readings = |seed: u64, noise: f64| {
-            let mut e = Episode::new(&shapes, 0, seed, noise).unwrap();
-            (0..200).map(|k| e.sense((k % GRID, 0))).collect::<Vec<bool>>()
-        };
-        assert!(readings(5, 0.0).iter().all(|c| !c), "no false contacts on a far row without noise");
-        assert!(readings(5, 1.0).iter().all(|c| *c), "p = 1 flips every reading");
-        assert_eq!(readings(5, 0.3), readings(5, 0.3), "the same episode sees the same noise");
-        assert_ne!(readings(5, 0.3), readings(6, 0.3));
-        let rate = readings(7, 0.3).iter().filter(|c| **c).count() as f64 / 200.0;
-        assert!((0.2..0.4).contains(&rate), "{rate}");
-    }
+
 }

@@ -153,7 +153,7 @@ impl Trial {
     pub fn advance(&mut self, discriminator: &mut dyn Discriminator) -> Result<()> {
         let a = self.explorer.act_with(&self.episode, discriminator)?;
         self.moves.push(a.symbol());
-        if self.episode.step(a).revealed {
+        if self.episode.step(a)?.revealed {
             self.pending = true;
         }
         Ok(())
@@ -356,7 +356,7 @@ mod tests {
         let r = &records[0];
         let mut e = Episode::new(&shapes, r.object, r.seed, 0.005).unwrap();
         for ch in r.moves.chars() {
-            e.step(super::super::tandem2d::Action::from_symbol(ch).unwrap());
+            e.step(super::super::tandem2d::Action::from_symbol(ch).unwrap()).unwrap();
         }
         assert_eq!(e.grid().to_text(), r.grid);
     }

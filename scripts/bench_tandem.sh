@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# TANDEM's 2D world: orthotact's (parry2d) against the same environment written with PyBullet
+# (from PyPI, as the paper's code did), one core each, in one run (docs/benchmarks.md, "Tactile").
+#
+#   scripts/bench_tandem.sh     # about 2 minutes after the first (PyBullet wheel download, ~100 MB)
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(dirname "$here")"
+system_python="$(command -v python3 || true)"
+# shellcheck source=env.sh
+source "$here/env.sh"
+say() { printf 'bench_tandem: %s\n' "$*" >&2; }
+"$here/bootstrap.sh"
+
+requirements="pybullet==3.2.7"
+venv="$ORTHOTACT_CACHE/bench-pybullet-venv"
+marker="$venv/.orthotact-ready"
+if [[ ! -f "$marker" || "$(cat "$marker")" != "$requirements" ]]; then
+    [[ -n "$system_python" ]] || { say "python3 not found: it is needed for the PyBullet side"; exit 1; }
+    say "installing $requirements into $venv"
+    rm -rf "$venv"
+    "$system_python" -m venv "$venv"
+    "$venv/bin/pip" install --no-input --disable-pip-version-check --quiet --only-binary :all: $requirements
+    "$venv/bin/python" -c "import pybullet" >/dev/null
+    printf '%s' "$requirements" >"$marker"
+fi
+
+out="${ORTHOTACT_BENCH_OUT:-$root/target/bench-tandem}"
+mkdir -p "$out"
+out="$(cd "$out" && pwd)"
+say "orthotact side: cargo bench --bench tandem (release), pinned to one core once built"
+(cd "$root" && cargo bench --bench tandem --no-run)
+(cd "$root" && ORTHOTACT_BENCH_OUT="$out" taskset -c 0 cargo bench --bench tandem -- tandem2d_step) | tee "$out/rust.log"
+say "PyBullet side"
+taskset -c 0 "$venv/bin/python" "$here/bench_tandem.py" "$out" | tee "$out/comparison.md"

@@ -1,0 +1,349 @@
+//! What moves the finger. An [`Episode`](super::tandem2d::Episode) drives a [`Robot`]: one cell
+//! per move, a contact reading at the target. [`SimRobot`] is the simulated world; [`LineRobot`]
+//! speaks the line protocol of `docs/robot-protocol.md` to a real arm's bridge over TCP or a
+//! serial port, and [`serve`] is that bridge's simulator, so the real-robot path is tested the
+//! same way as the orthosis's.
+
+use super::tandem2d::{Action, FINGER_RADIUS_M, GRID, JITTER_M, Placed, Shape, cell_centre};
+use anyhow::{Context, Result, bail};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::io::{BufRead, BufReader, Read, Write};
+
+/// What one move read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reading {
+    /// Nothing touched: the finger is now at this cell.
+    Free((usize, usize)),
+    /// Contact at the target cell: the finger stayed where it was.
+    Contact,
+    /// The move would leave the workspace: nothing happened.
+    Wall,
+}
+
+pub trait Robot {
+    /// Where the finger starts (a border cell), once per episode.
+    fn start(&self) -> (usize, usize);
+    fn step(&mut self, action: Action) -> Result<Reading>;
+}
+
+/// The simulated world: the object placed by the episode's seed, exact contact, and sensor noise
+/// flipping readings from a stream of its own (so every method sees the same noise).
+pub struct SimRobot {
+    placed: Placed,
+    finger: (usize, usize),
+    start: (usize, usize),
+    noise: f64,
+    noise_rng: ChaCha8Rng,
+}
+
+impl SimRobot {
+    /// Object `object` of `shapes` at a rotation and jitter drawn from `seed`; the finger on a
+    /// border cell drawn from it too.
+    pub fn new(shapes: &[Shape], object: usize, seed: u64, noise: f64) -> Result<SimRobot> {
+        let shape = shapes.get(object).with_context(|| format!("object {object} of {}", shapes.len()))?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let angle = rng.random_range(0.0..std::f64::consts::TAU);
+        let offset = [rng.random_range(-JITTER_M..=JITTER_M), rng.random_range(-JITTER_M..=JITTER_M)];
+        let side = rng.random_range(0..4);
+        let along = rng.random_range(0..GRID);
+        let start = match side {
+            0 => (along, 0),
+            1 => (GRID - 1, along),
+            2 => (along, GRID - 1),
+            _ => (0, along),
+        };
+        Ok(SimRobot {
+            placed: Placed::new(shape, angle, offset),
+            finger: start,
+            start,
+            noise,
+            // The noise sequence has its own stream, so placement draws never shift it.
+            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_6500_0000),
+        })
+    }
+
+    /// A reading at `cell`, noise included (each call draws from the noise stream).
+    pub fn sense(&mut self, cell: (usize, usize)) -> bool {
+        let truth = self.placed.touches(cell_centre(cell.0, cell.1), FINGER_RADIUS_M);
+        let flip = self.noise > 0.0 && self.noise_rng.random_bool(self.noise.min(1.0));
+        truth ^ flip
+    }
+}
+
+impl Robot for SimRobot {
+    fn start(&self) -> (usize, usize) {
+        self.start
+    }
+
+    fn step(&mut self, action: Action) -> Result<Reading> {
+        let (di, dj) = action.delta();
+        let (i, j) = (self.finger.0 as i64 + di, self.finger.1 as i64 + dj);
+        if !(0..GRID as i64).contains(&i) || !(0..GRID as i64).contains(&j) {
+            return Ok(Reading::Wall);
+        }
+        let target = (i as usize, j as usize);
+        if self.sense(target) {
+            return Ok(Reading::Contact);
+        }
+        self.finger = target;
+        Ok(Reading::Free(target))
+    }
+}
+
+/// The protocol's version, sent in `HELLO`.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// A robot behind a bridge that speaks the line protocol (TCP socket, serial port, pipe).
+pub struct LineRobot<S: Read + Write> {
+    reader: BufReader<S>,
+    start: (usize, usize),
+    /// What the bridge called itself in `HELLO`.
+    pub bridge: String,
+}
+
+fn parse_cell(parts: &[&str], line: &str) -> Result<(usize, usize)> {
+    let [i, j] = parts else { bail!("robot bridge: `{line}`: expected two cell indices") };
+    let (i, j): (usize, usize) = (
+        i.parse().with_context(|| format!("robot bridge: `{line}`: bad cell index"))?,
+        j.parse().with_context(|| format!("robot bridge: `{line}`: bad cell index"))?,
+    );
+    if i >= GRID || j >= GRID {
+        bail!("robot bridge: `{line}`: cell ({i}, {j}) is outside the {GRID} × {GRID} grid");
+    }
+    Ok((i, j))
+}
+
+impl<S: Read + Write> LineRobot<S> {
+    /// Greets the bridge and starts a trial of `object` (the simulator places it from `seed`; a
+    /// real bridge has the operator place it and moves the arm to its start cell).
+    pub fn connect(stream: S, object: usize, seed: u64, noise: f64) -> Result<LineRobot<S>> {
+        let mut robot = LineRobot { reader: BufReader::new(stream), start: (0, 0), bridge: String::new() };
+        let hello = robot.request(&format!("HELLO orthotact {PROTOCOL_VERSION}"))?;
+        match hello.split_whitespace().collect::<Vec<_>>().as_slice() {
+            ["HELLO", name, v] if v.parse() == Ok(PROTOCOL_VERSION) => robot.bridge = name.to_string(),
+            ["HELLO", _, v] => bail!("robot bridge speaks protocol version {v}, orthotact {PROTOCOL_VERSION}"),
+            _ => bail!("robot bridge: `{hello}` is not a HELLO"),
+        }
+        let start = robot.request(&format!("TRIAL {object} {seed} {noise}"))?;
+        match start.split_whitespace().collect::<Vec<_>>().as_slice() {
+            ["START", rest @ ..] => robot.start = parse_cell(rest, &start)?,
+            _ => bail!("robot bridge: `{start}` is not a START"),
+        }
+        Ok(robot)
+    }
+
+    fn request(&mut self, line: &str) -> Result<String> {
+        let stream = self.reader.get_mut();
+        stream.write_all(format!("{line}\n").as_bytes()).context("robot bridge: cannot send")?;
+        stream.flush().context("robot bridge: cannot send")?;
+        let mut reply = String::new();
+        let n = self.reader.read_line(&mut reply).context("robot bridge: no reply")?;
+        if n == 0 {
+            bail!("robot bridge closed the connection after `{line}`");
+        }
+        let reply = reply.trim().to_string();
+        if let Some(msg) = reply.strip_prefix("ERR") {
+            bail!("robot bridge refused `{line}`:{msg}");
+        }
+        Ok(reply)
+    }
+
+    /// Ends the trial politely.
+    pub fn close(mut self) -> Result<()> {
+        let bye = self.request("BYE")?;
+        if bye != "BYE" {
+            bail!("robot bridge: `{bye}` in answer to BYE");
+        }
+        Ok(())
+    }
+}
+
+impl<S: Read + Write> Robot for LineRobot<S> {
+    fn start(&self) -> (usize, usize) {
+        self.start
+    }
+
+    fn step(&mut self, action: Action) -> Result<Reading> {
+        let reply = self.request(&format!("MOVE {}", action.symbol()))?;
+        let parts: Vec<&str> = reply.split_whitespace().collect();
+        match parts.as_slice() {
+            ["FREE", rest @ ..] => Ok(Reading::Free(parse_cell(rest, &reply)?)),
+            ["CONTACT", rest @ ..] => parse_cell(rest, &reply).map(|_| Reading::Contact),
+            ["WALL", rest @ ..] => parse_cell(rest, &reply).map(|_| Reading::Wall),
+            _ => bail!("robot bridge: `{reply}` is not FREE, CONTACT or WALL"),
+        }
+    }
+}
+
+/// The bridge simulator: answers one connection with [`SimRobot`]s over `shapes` until `BYE` or
+/// the end of the stream. Malformed requests get `ERR` and are counted; returns that count.
+pub fn serve<S: Read + Write>(stream: S, shapes: &[Shape]) -> Result<usize> {
+    let mut reader = BufReader::new(stream);
+    let mut robot: Option<SimRobot> = None;
+    let mut finger = (0, 0);
+    let mut bad = 0;
+    loop {
+        let mut line = String::new();
+        if reader.read_line(&mut line)? == 0 {
+            return Ok(bad);
+        }
+        let parts: Vec<&str> = line.split_whitespace().collect();
+        let reply = match parts.as_slice() {
+            ["HELLO", _, _] => format!("HELLO orthotact-sim {PROTOCOL_VERSION}"),
+            ["TRIAL", object, seed, noise] => match (object.parse::<usize>(), seed.parse::<u64>(), noise.parse::<f64>()) {
+                (Ok(o), Ok(s), Ok(n)) => match SimRobot::new(shapes, o, s, n) {
+                    Ok(r) => {
+                        finger = r.start();
+                        robot = Some(r);
+                        format!("START {} {}", finger.0, finger.1)
+                    }
+                    Err(e) => format!("ERR {e}"),
+                },
+                _ => "ERR TRIAL needs an object index, a seed and a noise probability".into(),
+            },
+            ["MOVE", a] => match (robot.as_mut(), a.chars().next().and_then(Action::from_symbol)) {
+                (None, _) => "ERR no trial: send TRIAL first".into(),
+                (_, None) => format!("ERR `{a}` is not U, R, D or L"),
+                (Some(r), Some(action)) => match r.step(action)? {
+                    Reading::Free(c) => {
+                        finger = c;
+                        format!("FREE {} {}", c.0, c.1)
+                    }
+                    Reading::Contact => format!("CONTACT {} {}", finger.0, finger.1),
+                    Reading::Wall => format!("WALL {} {}", finger.0, finger.1),
+                },
+            },
+            ["BYE"] => {
+                let s = reader.get_mut();
+                s.write_all(b"BYE\n")?;
+                s.flush()?;
+                return Ok(bad);
+            }
+            _ => format!("ERR `{}` is not a request", line.trim()),
+        };
+        if reply.starts_with("ERR") {
+            bad += 1;
+        }
+        let s = reader.get_mut();
+        s.write_all(format!("{reply}\n").as_bytes())?;
+        s.flush()?;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::tandem2d::Episode;
+    use super::*;
+    use std::net::{TcpListener, TcpStream};
+
+    fn square() -> Shape {
+        let (a, b, c, d) = ([-0.03, -0.03], [0.03, -0.03], [0.03, 0.03], [-0.03, 0.03]);
+        Shape { name: "square".into(), triangles: vec![[a, b, c], [a, c, d]] }
+    }
+
+    #[test]
+    fn noise_flips_readings_from_a_sequence_fixed_per_episode() {
+        let shapes = vec![square()];
+        let readings = |seed: u64, noise: f64| {
+            let mut r = SimRobot::new(&shapes, 0, seed, noise).unwrap();
+            (0..200).map(|k| r.sense((k % GRID, 0))).collect::<Vec<bool>>()
+        };
+        assert!(readings(5, 0.0).iter().all(|c| !c), "no false contacts on a far row without noise");
+        assert!(readings(5, 1.0).iter().all(|c| *c), "p = 1 flips every reading");
+        assert_eq!(readings(5, 0.3), readings(5, 0.3), "the same episode sees the same noise");
+        assert_ne!(readings(5, 0.3), readings(6, 0.3));
+        let rate = readings(7, 0.3).iter().filter(|c| **c).count() as f64 / 200.0;
+        assert!((0.2..0.4).contains(&rate), "{rate}");
+    }
+
+    #[test]
+    fn an_episode_over_tcp_to_the_bridge_simulator_is_the_simulated_episode() {
+        let shapes = vec![square()];
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap();
+        let served = shapes.clone();
+        let server = std::thread::spawn(move || {
+            let (stream, _) = listener.accept().unwrap();
+            serve(stream, &served).unwrap()
+        });
+        let stream = TcpStream::connect(addr).unwrap();
+        let remote = LineRobot::connect(stream.try_clone().unwrap(), 0, 9, 0.01).unwrap();
+        assert_eq!(remote.bridge, "orthotact-sim");
+        let mut over_tcp = Episode::with_robot(Box::new(remote), 0).unwrap();
+        let mut local = Episode::new(&shapes, 0, 9, 0.01).unwrap();
+        let mut x = super::super::explorers::EdgeFollower::new(2);
+        let mut y = super::super::explorers::EdgeFollower::new(2);
+        use super::super::explorers::Explorer;
+        for _ in 0..150 {
+            let (a, b) = (x.act(&over_tcp), y.act(&local));
+            assert_eq!(a, b);
+            assert_eq!(over_tcp.step(a).unwrap(), local.step(b).unwrap());
+        }
+        assert_eq!(over_tcp.grid(), local.grid());
+        drop(over_tcp);
+        // The connection is closed by dropping the episode's robot; the server ends cleanly.
+        drop(stream);
+        assert_eq!(server.join().unwrap(), 0);
+    }
+
+    #[test]
+    fn the_bridge_answers_bad_requests_with_err_and_keeps_going() {
+        let shapes = vec![square()];
+        let script = "HELLO orthotact 1\nMOVE U\nTRIAL 0 1 0\nMOVE X\nJUMP\nTRIAL 7 1 0\nMOVE U\nBYE\n";
+        let mut out = Vec::new();
+        let stream = Duplex { input: std::io::Cursor::new(script.as_bytes().to_vec()), output: &mut out };
+        let bad = serve(stream, &shapes).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(bad, 4, "{text}");
+        assert_eq!(lines[0], "HELLO orthotact-sim 1");
+        assert!(lines[1].starts_with("ERR no trial"));
+        assert!(lines[2].starts_with("START "));
+        assert!(lines[3].contains("`X` is not U, R, D or L"));
+        assert!(lines[4].contains("`JUMP` is not a request"));
+        assert!(lines[5].starts_with("ERR object 7"));
+        assert!(lines[6].starts_with("FREE ") || lines[6].starts_with("CONTACT ") || lines[6].starts_with("WALL "));
+        assert_eq!(lines[7], "BYE");
+    }
+
+    #[test]
+    fn a_bridge_that_answers_nonsense_is_an_error_naming_the_line() {
+        let replies = "HELLO arm 1\nSTART 3 0\nMAYBE\n";
+        let mut sink = Vec::new();
+        let stream = Duplex { input: std::io::Cursor::new(replies.as_bytes().to_vec()), output: &mut sink };
+        let mut r = LineRobot::connect(stream, 0, 1, 0.0).unwrap();
+        assert_eq!(r.start(), (3, 0));
+        let err = r.step(Action::Up).unwrap_err().to_string();
+        assert!(err.contains("`MAYBE`"), "{err}");
+        let err = r.step(Action::Up).unwrap_err().to_string();
+        assert!(err.contains("closed the connection"), "{err}");
+        let old = "HELLO arm 2\n";
+        let mut sink = Vec::new();
+        let stream = Duplex { input: std::io::Cursor::new(old.as_bytes().to_vec()), output: &mut sink };
+        assert!(LineRobot::connect(stream, 0, 1, 0.0).err().unwrap().to_string().contains("version 2"));
+        assert!(String::from_utf8(sink).unwrap().starts_with("HELLO orthotact 1\n"));
+    }
+
+    /// Reads from a script, writes into a buffer.
+    struct Duplex<'a> {
+        input: std::io::Cursor<Vec<u8>>,
+        output: &'a mut Vec<u8>,
+    }
+
+    impl Read for Duplex<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            self.input.read(buf)
+        }
+    }
+
+    impl Write for Duplex<'_> {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.output.write(buf)
+        }
+
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+}
