@@ -396,7 +396,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Experiment(cmd) => experiment(cmd, &load()?, &data_dir),
         Cmd::Corpus(cmd) => corpus(cmd, &data_dir),
         Cmd::Chatemg(cmd) => chatemg(cmd, &data_dir),
-        Cmd::Trials(cmd) => trials::run(cmd, &data_dir),
+        Cmd::Trials(cmd) => trials::run(cmd, &data_dir, config_dir.as_deref()),
         Cmd::Recordings(RecordingsCmd::Stats { files, json }) => recording_stats(&files, json),
     }
 }

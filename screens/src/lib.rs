@@ -14,6 +14,7 @@ pub mod practice;
 mod session_header;
 pub mod theme;
 pub mod training;
+pub mod trials;
 
 /// One key the operator can press now, shown in the help bar ("p pause").
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -13,6 +13,8 @@ pub enum Mode {
     Collect,
     Confirm,
     Finished,
+    /// The tactile trials monitor.
+    Trials,
 }
 
 impl Mode {
@@ -24,6 +26,7 @@ impl Mode {
             Mode::Collect => "collect",
             Mode::Confirm => "confirm",
             Mode::Finished => "finished",
+            Mode::Trials => "trials",
         }
     }
 }
@@ -42,7 +45,7 @@ impl Keymap {
             map.merge(file, text)?;
             // However a user remaps keys, every screen keeps an emergency stop.
             let stop = Action::Engine(crate::engine::EngineAction::EmergencyStop);
-            for mode in [Mode::Home, Mode::Recovery, Mode::Check, Mode::Collect, Mode::Confirm, Mode::Finished] {
+            for mode in [Mode::Home, Mode::Recovery, Mode::Check, Mode::Collect, Mode::Confirm, Mode::Finished, Mode::Trials] {
                 let hidden = map.key_for(mode, &stop).is_none_or(|k| {
                     parse_key(&k).is_some_and(|pk| map.action(mode, KeyEvent::new(pk.0, pk.1)) != Some(stop.clone()))
                 });
@@ -63,7 +66,7 @@ impl Keymap {
             // A fixed order (function keys last) so help bars show the same key every run.
             let mut keys: Vec<(String, String)> = keys.into_iter().collect();
             keys.sort_by_key(|(k, _)| (is_function_key(k), k.clone()));
-            if !["global", "home", "recovery", "check", "collect", "confirm", "finished"].contains(&section.as_str()) {
+            if !["global", "home", "recovery", "check", "collect", "confirm", "finished", "trials"].contains(&section.as_str()) {
                 anyhow::bail!("{file}: unknown keymap section `[{section}]`");
             }
             let entries = self.sections.entry(section).or_default();

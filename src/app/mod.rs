@@ -3,6 +3,7 @@
 //! screen never waits on it.
 
 mod keymap;
+pub mod trials;
 mod runner;
 mod views;
 
@@ -42,6 +43,11 @@ pub enum Action {
     TestClose,
     /// `p`: pause when running, resume when paused.
     TogglePause,
+    /// Trials monitor: one step, speed up or down, replay the selected episode.
+    Step,
+    Faster,
+    Slower,
+    Replay,
     Engine(EngineAction),
 }
 
@@ -69,6 +75,10 @@ impl Action {
         "record-again",
         "emergency-stop",
         "release-emergency-stop",
+        "step",
+        "faster",
+        "slower",
+        "replay",
     ];
 
     pub fn from_name(name: &str) -> Option<Action> {
@@ -96,6 +106,10 @@ impl Action {
             "record-again" => Action::Engine(EngineAction::Protocol(O::Back)),
             "emergency-stop" => Action::Engine(EngineAction::EmergencyStop),
             "release-emergency-stop" => Action::Engine(EngineAction::ReleaseEmergencyStop),
+            "step" => Action::Step,
+            "faster" => Action::Faster,
+            "slower" => Action::Slower,
+            "replay" => Action::Replay,
             _ => return None,
         })
     }

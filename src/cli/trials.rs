@@ -75,35 +75,10 @@ pub enum TrialsCmd {
         out: Option<PathBuf>,
     },
     /// Run a batch of trials of one method; every episode is stored as it ends
-    Run {
-        #[arg(long, default_value = "tandem")]
-        task: String,
-        /// random-walk, not-go-back, info-gain, edge-follower or edge-icp
-        #[arg(long, required_unless_present = "resume")]
-        method: Option<String>,
-        /// Probability that a contact reading flips
-        #[arg(long, default_value_t = 0.005)]
-        noise: f64,
-        #[arg(long, default_value_t = 1000)]
-        episodes: usize,
-        #[arg(long, default_value_t = 10)]
-        seed: u64,
-        /// CNN model file [default: <data-dir>/trials/models/cnn-small.json; for tandem, the
-        /// checkpoint's own]
-        #[arg(long)]
-        discriminator: Option<PathBuf>,
-        /// Co-training checkpoint folder (method tandem)
-        #[arg(long)]
-        policy: Option<PathBuf>,
-        #[arg(long)]
-        objects: Option<PathBuf>,
-        /// Episodes run side by side (the CNN judges their grids in one batch)
-        #[arg(long, default_value_t = 32)]
-        parallel: usize,
-        /// Continue a stopped run (its folder) instead of starting one
-        #[arg(long, conflicts_with = "method")]
-        resume: Option<PathBuf>,
-    },
+    Run(RunArgs),
+    /// The same in the terminal: the grid, the discriminator's bars and the finished episodes
+    /// live, with pause, single steps, speed and replay
+    Watch(RunArgs),
     /// The paper-style table over stored runs (all of them, or those given)
     Table {
         runs: Vec<PathBuf>,
@@ -114,7 +89,127 @@ pub enum TrialsCmd {
     List,
 }
 
-pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    #[arg(long, default_value = "tandem")]
+    task: String,
+    /// random-walk, not-go-back, info-gain, edge-follower, edge-icp or tandem
+    #[arg(long, required_unless_present = "resume")]
+    method: Option<String>,
+    /// Probability that a contact reading flips
+    #[arg(long, default_value_t = 0.005)]
+    noise: f64,
+    #[arg(long, default_value_t = 1000)]
+    episodes: usize,
+    #[arg(long, default_value_t = 10)]
+    seed: u64,
+    /// CNN model file [default: <data-dir>/trials/models/cnn-small.json; for tandem, the
+    /// checkpoint's own]
+    #[arg(long)]
+    discriminator: Option<PathBuf>,
+    /// Co-training checkpoint folder (method tandem)
+    #[arg(long)]
+    policy: Option<PathBuf>,
+    #[arg(long)]
+    objects: Option<PathBuf>,
+    /// Episodes run side by side (the CNN judges their grids in one batch)
+    #[arg(long, default_value_t = 32)]
+    parallel: usize,
+    /// Continue a stopped run (its folder) instead of starting one
+    #[arg(long, conflicts_with = "method")]
+    resume: Option<PathBuf>,
+}
+
+/// A run opened for writing: new, or resumed with the episodes it has.
+struct Opened {
+    writer: RunWriter,
+    done: Vec<EpisodeRecord>,
+    shapes: Vec<Shape>,
+}
+
+fn open_run(args: RunArgs, data_dir: &Path) -> Result<Opened> {
+    let RunArgs { task, method, noise, episodes, seed, discriminator, policy, objects, resume, .. } = args;
+    if task != "tandem" {
+        bail!("--task {task}: only `tandem` (2D identification) runs here so far");
+    }
+    if !(0.0..=1.0).contains(&noise) {
+        bail!("--noise {noise}: a probability, 0 to 1");
+    }
+    if let Some(dir) = resume {
+        let (writer, done) = RunWriter::resume(&dir)?;
+        let shapes = Shape::load_set((writer.meta.objects != "built-in").then(|| Path::new(&writer.meta.objects)))?;
+        return Ok(Opened { writer, done, shapes });
+    }
+    let method = Method::by_name(method.as_deref().unwrap_or_default())?;
+    let shapes = Shape::load_set(objects.as_deref())?;
+    let policy = match (method.explorer, &policy) {
+        ("ppo", Some(p)) => Some(p.display().to_string()),
+        ("ppo", None) => bail!("--method {}: give the co-training checkpoint with --policy DIR", method.name),
+        (_, Some(_)) => bail!("--policy: {} does not use a learnt explorer", method.name),
+        _ => None,
+    };
+    let discriminator = discriminator.or_else(|| policy.as_ref().map(|p| Path::new(p).join("discriminator.json")));
+    let info = match method.discriminator {
+        DiscriminatorKind::Icp => {
+            DiscriminatorInfo { kind: DiscriminatorKind::Icp, file: None, description: icp_description(&IcpConfig::default()) }
+        }
+        DiscriminatorKind::Cnn => {
+            let file = discriminator.unwrap_or_else(|| models_dir(data_dir).join("cnn-small.json"));
+            let (_, header) = load_cnn(&file, &shapes)?;
+            DiscriminatorInfo {
+                kind: DiscriminatorKind::Cnn,
+                file: Some(file.display().to_string()),
+                description: cnn_description(&header),
+            }
+        }
+    };
+    let meta = RunMeta {
+        format: runs::FORMAT,
+        id: String::new(),
+        task,
+        method: method.name.into(),
+        explorer: method.explorer.into(),
+        policy,
+        discriminator: info,
+        objects: objects.as_ref().map_or("built-in".into(), |p| p.display().to_string()),
+        object_names: shapes.iter().map(|s| s.name.clone()).collect(),
+        noise,
+        episodes,
+        seed,
+        software: crate::session::Software::current(),
+        started_at: String::new(),
+        ended_at: None,
+        status: RunStatus::Running,
+    };
+    Ok(Opened { writer: RunWriter::create(data_dir, meta)?, done: Vec::new(), shapes })
+}
+
+/// The discriminator a run names, and its learnt explorer's policy if it has one.
+type Tools = (Box<dyn Discriminator>, Option<std::rc::Rc<crate::tactile::ppo::ActorCritic>>);
+
+fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<Tools> {
+    let disc: Box<dyn Discriminator> = match meta.discriminator.kind {
+        DiscriminatorKind::Icp => Box::new(Icp::new(shapes, IcpConfig::default())),
+        DiscriminatorKind::Cnn => {
+            let file = meta.discriminator.file.as_deref().context("run.json names no CNN file")?;
+            Box::new(load_cnn(Path::new(file), shapes)?.0)
+        }
+    };
+    let learnt = match &meta.policy {
+        Some(dir) => Some(std::rc::Rc::new(
+            crate::tactile::tandem::load_checkpoint(Path::new(dir), crate::learn::default_device())?.0,
+        )),
+        None => None,
+    };
+    Ok((disc, learnt))
+}
+
+fn todo(meta: &RunMeta, done: &[EpisodeRecord]) -> Vec<usize> {
+    let finished: std::collections::HashSet<usize> = done.iter().map(|r| r.index).collect();
+    (0..meta.episodes).filter(|i| !finished.contains(i)).collect()
+}
+
+pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result<ExitCode> {
     match cmd {
         TrialsCmd::Objects { objects, generate, seed, out } => objects_cmd(objects.as_deref(), generate, seed, out),
         TrialsCmd::TrainDiscriminator {
@@ -221,79 +316,12 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        TrialsCmd::Run { task, method, noise, episodes, seed, discriminator, policy, objects, parallel, resume } => {
-            if task != "tandem" {
-                bail!("--task {task}: only `tandem` (2D identification) runs here so far");
-            }
-            if !(0.0..=1.0).contains(&noise) {
-                bail!("--noise {noise}: a probability, 0 to 1");
-            }
-            let (mut writer, done, shapes) = match resume {
-                Some(dir) => {
-                    let (w, done) = RunWriter::resume(&dir)?;
-                    let shapes = Shape::load_set((w.meta.objects != "built-in").then(|| Path::new(&w.meta.objects)))?;
-                    (w, done, shapes)
-                }
-                None => {
-                    let method = Method::by_name(method.as_deref().unwrap_or_default())?;
-                    let shapes = Shape::load_set(objects.as_deref())?;
-                    let policy = match (method.explorer, &policy) {
-                        ("ppo", Some(p)) => Some(p.display().to_string()),
-                        ("ppo", None) => bail!("--method {}: give the co-training checkpoint with --policy DIR", method.name),
-                        (_, Some(_)) => bail!("--policy: {} does not use a learnt explorer", method.name),
-                        _ => None,
-                    };
-                    let discriminator = discriminator.or_else(|| policy.as_ref().map(|p| Path::new(p).join("discriminator.json")));
-                    let info = match method.discriminator {
-                        DiscriminatorKind::Icp => DiscriminatorInfo {
-                            kind: DiscriminatorKind::Icp,
-                            file: None,
-                            description: icp_description(&IcpConfig::default()),
-                        },
-                        DiscriminatorKind::Cnn => {
-                            let file = discriminator.unwrap_or_else(|| models_dir(data_dir).join("cnn-small.json"));
-                            let (_, header) = load_cnn(&file, &shapes)?;
-                            DiscriminatorInfo {
-                                kind: DiscriminatorKind::Cnn,
-                                file: Some(file.display().to_string()),
-                                description: cnn_description(&header),
-                            }
-                        }
-                    };
-                    let meta = RunMeta {
-                        format: runs::FORMAT,
-                        id: String::new(),
-                        task,
-                        method: method.name.into(),
-                        explorer: method.explorer.into(),
-                        policy,
-                        discriminator: info,
-                        objects: objects.as_ref().map_or("built-in".into(), |p| p.display().to_string()),
-                        object_names: shapes.iter().map(|s| s.name.clone()).collect(),
-                        noise,
-                        episodes,
-                        seed,
-                        software: crate::session::Software::current(),
-                        started_at: String::new(),
-                        ended_at: None,
-                        status: RunStatus::Running,
-                    };
-                    (RunWriter::create(data_dir, meta)?, Vec::new(), shapes)
-                }
-            };
+        TrialsCmd::Run(args) => {
+            let parallel = args.parallel;
+            let Opened { mut writer, done, shapes } = open_run(args, data_dir)?;
             let meta = writer.meta.clone();
             let method = Method::by_name(&meta.method)?;
-            let mut disc: Box<dyn Discriminator> = match meta.discriminator.kind {
-                DiscriminatorKind::Icp => Box::new(Icp::new(&shapes, IcpConfig::default())),
-                DiscriminatorKind::Cnn => {
-                    let file = meta.discriminator.file.as_deref().context("run.json names no CNN file")?;
-                    Box::new(load_cnn(Path::new(file), &shapes)?.0)
-                }
-            };
-            let learnt = match &meta.policy {
-                Some(dir) => Some(std::rc::Rc::new(crate::tactile::tandem::load_checkpoint(Path::new(dir), crate::learn::default_device())?.0)),
-                None => None,
-            };
+            let (mut disc, learnt) = tools(&meta, &shapes)?;
             let heuristic = trials::heuristic_factory(method.explorer);
             let ppo = |seed: u64| -> Result<Box<dyn crate::tactile::explorers::Explorer>> {
                 let policy = learnt.clone().context("run.json names no policy")?;
@@ -301,8 +329,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
             };
             let factory: trials::ExplorerFactory = if learnt.is_some() { &ppo } else { &heuristic };
             let batch = trials::Batch { shapes: &shapes, explorer: factory, noise: meta.noise, seed: meta.seed, parallel };
-            let finished: std::collections::HashSet<usize> = done.iter().map(|r| r.index).collect();
-            let todo: Vec<usize> = (0..meta.episodes).filter(|i| !finished.contains(i)).collect();
+            let todo = todo(&meta, &done);
             eprintln!(
                 "run {} in {}: {} at {:.1} % noise, {} episodes to go of {} (seed {})",
                 meta.id,
@@ -335,6 +362,34 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path) -> Result<ExitCode> {
             let row = Row::new(&meta.method, &discriminator_label(&meta), meta.noise, &all);
             print!("{}", trials::table(&[row]));
             println!("stored in {}", dir.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        TrialsCmd::Watch(args) => {
+            let keymap = crate::app::trials::keymap(config_dir)?;
+            let Opened { writer, done, shapes } = open_run(args, data_dir)?;
+            let meta = writer.meta.clone();
+            let method = Method::by_name(&meta.method)?;
+            let (disc, learnt) = tools(&meta, &shapes)?;
+            let heuristic = trials::heuristic_factory(method.explorer);
+            let ppo = |seed: u64| -> Result<Box<dyn crate::tactile::explorers::Explorer>> {
+                let policy = learnt.clone().context("run.json names no policy")?;
+                Ok(Box::new(crate::tactile::tandem::PpoExplorer::new(policy, seed)))
+            };
+            let factory: trials::ExplorerFactory = if learnt.is_some() { &ppo } else { &heuristic };
+            let batch = crate::tactile::monitor::batch(&shapes, factory, meta.noise, meta.seed);
+            let todo = todo(&meta, &done);
+            let monitor = crate::tactile::monitor::Monitor::new(&meta.method, batch, disc, todo, Some(writer));
+            let monitor = crate::app::trials::watch(monitor, &keymap)?;
+            let finished = monitor.finished.len();
+            let complete = monitor.done();
+            if let Some(w) = monitor.writer() {
+                let dir = w.finish(if complete { RunStatus::Completed } else { RunStatus::Stopped })?;
+                println!(
+                    "{finished} episodes stored in {}{}",
+                    dir.display(),
+                    if complete { String::new() } else { format!("; resume with --resume {}", dir.display()) }
+                );
+            }
             Ok(ExitCode::SUCCESS)
         }
         TrialsCmd::Table { runs: dirs, json } => {

@@ -4,6 +4,7 @@ pub mod cnn;
 pub mod discriminator;
 pub mod explorers;
 pub mod icp;
+pub mod monitor;
 pub mod ppo;
 pub mod robot;
 pub mod runs;

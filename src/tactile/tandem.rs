@@ -263,9 +263,9 @@ pub fn co_train(
         let terms = ppo::update(&policy, &mut opt, &rollout, &config.ppo, lr, &mut rng)?;
         state.steps += (t_len * n) as u64;
 
-        // Held-out episodes need a few episodes in the buffer.
+        // Validation holds out whole episodes: the buffer needs grids of two at least.
         let (oldest, newest) = (buffer.front().map_or(0, |b| b.2), buffer.back().map_or(0, |b| b.2));
-        let enough = buffer.len() >= 32 && newest >= oldest + 4;
+        let enough = buffer.len() >= 32 && newest > oldest;
         if state.steps - state.last_retrain >= config.discriminator_every && enough {
             let mut set = GridSet::default();
             let take = config.discriminator_samples.min(buffer.len());

@@ -1,0 +1,113 @@
+//! The trials monitor in the terminal: keys through the keymap's `[trials]` section, the
+//! monitor engine ticking at 20 Hz, and `screens::trials` drawing its view.
+
+use super::{Action, Keymap, Mode};
+use crate::engine::EngineAction;
+use crate::tactile::monitor::{Monitor, MonitorAction};
+use anyhow::Result;
+use crossterm::event::{self, Event, KeyEvent};
+use orthotact_screens::KeyHint;
+use std::time::Duration;
+
+/// The keymap for `config_dir` (its `keymap.toml` overrides the built-in one).
+pub fn keymap(config_dir: Option<&std::path::Path>) -> Result<Keymap> {
+    let user = config_dir.map(|d| d.join("keymap.toml")).filter(|p| p.exists());
+    let text = user.as_ref().map(std::fs::read_to_string).transpose()?;
+    let name = user.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+    Keymap::load(text.as_deref().map(|t| (name.as_str(), t)))
+}
+
+/// What a key does in the monitor; `None` for keys it ignores, `Some(None)` to quit.
+pub fn monitor_action(keymap: &Keymap, key: KeyEvent) -> Option<Option<MonitorAction>> {
+    use MonitorAction as M;
+    Some(Some(match keymap.action(Mode::Trials, key)? {
+        Action::Quit => return Some(None),
+        Action::TogglePause => M::TogglePause,
+        Action::Step => M::Step,
+        Action::Faster => M::Faster,
+        Action::Slower => M::Slower,
+        Action::Up => M::Up,
+        Action::Down => M::Down,
+        Action::Replay => M::Replay,
+        Action::Back => M::Back,
+        Action::Engine(EngineAction::EmergencyStop) => M::EmergencyStop,
+        Action::Engine(EngineAction::ReleaseEmergencyStop) => M::ReleaseStop,
+        _ => return None,
+    }))
+}
+
+fn help(keymap: &Keymap, m: &Monitor) -> Vec<KeyHint> {
+    let hint = |action: Action, label: &str| {
+        keymap
+            .key_for(Mode::Trials, &action)
+            .map(|k| KeyHint::new(if k == "space" { "SPACE".into() } else { k }, label))
+    };
+    let pause = if m.paused { "run" } else { "pause" };
+    [
+        if m.stopped {
+            hint(Action::Engine(EngineAction::ReleaseEmergencyStop), "release stop")
+        } else {
+            hint(Action::Engine(EngineAction::EmergencyStop), "STOP")
+        },
+        hint(Action::TogglePause, pause),
+        hint(Action::Step, "step"),
+        hint(Action::Slower, "slower"),
+        hint(Action::Faster, "faster"),
+        hint(Action::Replay, "replay"),
+        hint(Action::Back, "live"),
+        hint(Action::Quit, "quit"),
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
+}
+
+/// Runs the monitor until every episode is done and the operator quits (or quits earlier).
+/// The terminal is restored on exit, on error and on panic.
+pub fn watch<'a>(mut monitor: Monitor<'a>, keymap: &Keymap) -> Result<Monitor<'a>> {
+    let previous_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        ratatui::restore();
+        previous_hook(info);
+    }));
+    let mut terminal = ratatui::init();
+    let result = (|| -> Result<()> {
+        loop {
+            monitor.tick()?;
+            let view = monitor.view(help(keymap, &monitor));
+            terminal.draw(|f| orthotact_screens::trials::draw(f, f.area(), &view))?;
+            if event::poll(Duration::from_millis(50))?
+                && let Event::Key(key) = event::read()?
+            {
+                match monitor_action(keymap, key) {
+                    Some(Some(a)) => monitor.apply(a)?,
+                    Some(None) => return Ok(()),
+                    None => {}
+                }
+            }
+        }
+    })();
+    ratatui::restore();
+    result.map(|_| monitor)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crossterm::event::{KeyCode, KeyModifiers};
+
+    #[test]
+    fn the_monitor_keys_come_from_the_keymap_and_space_stops_the_robot() {
+        let km = Keymap::load(None).unwrap();
+        let key = |c| KeyEvent::new(c, KeyModifiers::NONE);
+        assert_eq!(monitor_action(&km, key(KeyCode::Char(' '))), Some(Some(MonitorAction::EmergencyStop)));
+        assert_eq!(monitor_action(&km, key(KeyCode::F(1))), Some(Some(MonitorAction::EmergencyStop)));
+        assert_eq!(monitor_action(&km, key(KeyCode::Char('s'))), Some(Some(MonitorAction::Step)));
+        assert_eq!(monitor_action(&km, key(KeyCode::Enter)), Some(Some(MonitorAction::Replay)));
+        assert_eq!(monitor_action(&km, key(KeyCode::Char('q'))), Some(None));
+        assert_eq!(monitor_action(&km, key(KeyCode::Char('z'))), None);
+        // A user keymap cannot take the stop away from the monitor.
+        let err = Keymap::load(Some(("mine.toml", "[global]\nspace = \"pause\"\nf1 = \"pause\"\n"))).unwrap_err();
+        assert!(err.to_string().contains("emergency-stop"), "{err}");
+    }
+}

@@ -1,0 +1,332 @@
+//! The trials monitor's engine: one episode at a time at a chosen speed, pause and single steps,
+//! an emergency stop that halts the robot, and replay of a finished episode from its stored
+//! moves. Knows nothing of the terminal; the console draws [`Monitor::view`].
+
+use super::discriminator::{CONFIDENCE, Discriminator, Judgement};
+use super::runs::RunWriter;
+use super::tandem2d::{Action, Cell, Episode, MAX_ACTIONS, Shape};
+use super::trials::{Batch, EpisodeRecord, ExplorerFactory, Trial, judge_pending};
+use anyhow::Result;
+use orthotact_screens::trials::{FinishedEpisode, GridCell, TrialsView};
+
+/// Steps per tick the speed control goes through.
+pub const SPEEDS: [usize; 7] = [1, 2, 5, 10, 25, 100, 500];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MonitorAction {
+    TogglePause,
+    Step,
+    Faster,
+    Slower,
+    Up,
+    Down,
+    /// Replay the selected finished episode.
+    Replay,
+    /// Leave the replay.
+    Back,
+    EmergencyStop,
+    ReleaseStop,
+}
+
+struct Replay {
+    record: usize,
+    episode: Episode,
+    at: usize,
+    judgement: Option<Judgement>,
+}
+
+pub struct Monitor<'a> {
+    pub method: String,
+    batch: Batch<'a>,
+    discriminator: Box<dyn Discriminator + 'a>,
+    indices: Vec<usize>,
+    next: usize,
+    live: Option<Trial>,
+    pub finished: Vec<EpisodeRecord>,
+    writer: Option<RunWriter>,
+    replay: Option<Replay>,
+    selected: Option<usize>,
+    pub paused: bool,
+    speed: usize,
+    pub stopped: bool,
+    message: Option<String>,
+}
+
+impl<'a> Monitor<'a> {
+    /// Runs episodes `indices` of `batch`; each finished one goes to `writer` when given.
+    pub fn new(
+        method: &str,
+        batch: Batch<'a>,
+        discriminator: Box<dyn Discriminator + 'a>,
+        indices: Vec<usize>,
+        writer: Option<RunWriter>,
+    ) -> Monitor<'a> {
+        Monitor {
+            method: method.to_string(),
+            batch,
+            discriminator,
+            indices,
+            next: 0,
+            live: None,
+            finished: Vec::new(),
+            writer,
+            replay: None,
+            selected: None,
+            paused: false,
+            speed: 2,
+            stopped: false,
+            message: None,
+        }
+    }
+
+    /// All episodes ended (and no replay is open).
+    pub fn done(&self) -> bool {
+        self.live.is_none() && self.next >= self.indices.len() && self.replay.is_none()
+    }
+
+    pub fn writer(self) -> Option<RunWriter> {
+        self.writer
+    }
+
+    /// One tick: `speed` steps unless paused or stopped.
+    pub fn tick(&mut self) -> Result<()> {
+        if self.paused || self.stopped {
+            return Ok(());
+        }
+        for _ in 0..SPEEDS[self.speed] {
+            if !self.step()? {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// One step of the replay, or of the live episode; false when nothing is left to do.
+    fn step(&mut self) -> Result<bool> {
+        if let Some(r) = &mut self.replay {
+            let record = &self.finished[r.record];
+            let Some(ch) = record.moves.chars().nth(r.at) else {
+                self.message = Some(format!("replay of episode {} done: esc returns", record.index));
+                return Ok(false);
+            };
+            let Some(a) = Action::from_symbol(ch) else {
+                anyhow::bail!("episode {}: `{ch}` is not a move", record.index);
+            };
+            if r.episode.step(a)?.revealed || r.judgement.is_none() {
+                r.judgement = self.discriminator.judge(&[r.episode.grid()])?.pop();
+            }
+            r.at += 1;
+            return Ok(true);
+        }
+        if self.live.is_none() {
+            let Some(&i) = self.indices.get(self.next) else { return Ok(false) };
+            self.next += 1;
+            self.live = Some(Trial::new(&self.batch, i)?);
+        }
+        let trial = self.live.as_mut().expect("a live trial");
+        judge_pending(std::slice::from_mut(trial), self.discriminator.as_mut())?;
+        if trial.done() {
+            let record = trial.record();
+            if let Some(w) = &mut self.writer {
+                w.append(&record)?;
+            }
+            self.finished.push(record);
+            self.live = None;
+            return Ok(true);
+        }
+        trial.advance(self.discriminator.as_mut())?;
+        Ok(true)
+    }
+
+    pub fn apply(&mut self, action: MonitorAction) -> Result<()> {
+        use MonitorAction as A;
+        match action {
+            A::EmergencyStop => {
+                self.stopped = true;
+                self.message = Some("robot stopped: no move is sent until the stop is released".into());
+            }
+            A::ReleaseStop => {
+                self.stopped = false;
+                self.paused = true;
+                self.message = Some("stop released; paused — p resumes".into());
+            }
+            _ if self.stopped => self.message = Some("the robot is stopped: release the stop first".into()),
+            A::TogglePause => {
+                self.paused = !self.paused;
+                self.message = None;
+            }
+            A::Step => {
+                self.paused = true;
+                self.step()?;
+            }
+            A::Faster => self.speed = (self.speed + 1).min(SPEEDS.len() - 1),
+            A::Slower => self.speed = self.speed.saturating_sub(1),
+            A::Up | A::Down if self.finished.is_empty() => {}
+            A::Up => self.selected = Some(self.selected.map_or(self.finished.len() - 1, |s| (s + 1).min(self.finished.len() - 1))),
+            A::Down => self.selected = Some(self.selected.map_or(self.finished.len() - 1, |s| s.saturating_sub(1))),
+            A::Replay => {
+                let Some(k) = self.selected.or(self.finished.len().checked_sub(1)) else {
+                    self.message = Some("no finished episode to replay yet".into());
+                    return Ok(());
+                };
+                let r = &self.finished[k];
+                let object = r.object;
+                let episode = Episode::new(self.batch.shapes, object, r.seed, self.batch.noise)?;
+                self.replay = Some(Replay { record: k, episode, at: 0, judgement: None });
+                self.paused = false;
+                self.message = Some(format!("replaying episode {}", r.index));
+            }
+            A::Back => {
+                if self.replay.take().is_some() {
+                    self.message = Some("back to the live episodes".into());
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub fn view(&self, help: Vec<orthotact_screens::KeyHint>) -> TrialsView {
+        let names: Vec<String> = self.batch.shapes.iter().map(|s: &Shape| s.name.clone()).collect();
+        let (episode, judgement, title) = match (&self.replay, &self.live) {
+            (Some(r), _) => (Some(&r.episode), r.judgement.as_ref(), format!("replay of episode {}", self.finished[r.record].index)),
+            (None, Some(t)) => (Some(&t.episode), t.judgement.as_ref(), format!("episode {} of {}", self.next, self.indices.len())),
+            (None, None) => (None, None, format!("{} of {} episodes done", self.finished.len(), self.indices.len())),
+        };
+        let side = super::tandem2d::GRID;
+        let mut grid = vec![GridCell::Unexplored; side * side];
+        if let Some(e) = episode {
+            for j in 0..side {
+                for i in 0..side {
+                    grid[j * side + i] = match e.cell(i, j) {
+                        Cell::Unexplored => GridCell::Unexplored,
+                        Cell::Free => GridCell::Free,
+                        Cell::Contact => GridCell::Contact,
+                    };
+                }
+            }
+            let (i, j) = e.finger();
+            grid[j * side + i] = GridCell::Finger;
+        }
+        let probabilities = match judgement {
+            Some(j) => names.iter().cloned().zip(j.probabilities.iter().copied()).collect(),
+            None => names.iter().map(|n| (n.clone(), 0.0)).collect(),
+        };
+        let n = self.finished.len();
+        TrialsView {
+            method: self.method.clone(),
+            noise: self.batch.noise,
+            title,
+            grid,
+            side,
+            actions: episode.map_or(0, |e| e.actions),
+            max_actions: MAX_ACTIONS,
+            explored: episode.map_or(0, |e| e.explored()),
+            probabilities,
+            truth: episode.map(|e| e.object),
+            threshold: CONFIDENCE,
+            finished: self
+                .finished
+                .iter()
+                .map(|r| FinishedEpisode {
+                    index: r.index,
+                    object: names.get(r.object).cloned().unwrap_or_default(),
+                    prediction: names.get(r.prediction).cloned().unwrap_or_default(),
+                    correct: r.correct,
+                    confident: r.confident,
+                    actions: r.actions,
+                    explored: r.explored,
+                })
+                .collect(),
+            selected: self.selected,
+            success: (n > 0).then(|| self.finished.iter().filter(|r| r.correct).count() as f64 / n as f64),
+            mean_actions: (n > 0).then(|| self.finished.iter().map(|r| r.actions as f64).sum::<f64>() / n as f64),
+            paused: self.paused,
+            speed: SPEEDS[self.speed],
+            stopped: self.stopped,
+            message: self.message.clone(),
+            help,
+        }
+    }
+}
+
+/// Builds a monitor over a heuristic method's explorer factory (for tests and the console).
+pub fn batch<'a>(shapes: &'a [Shape], factory: ExplorerFactory<'a>, noise: f64, seed: u64) -> Batch<'a> {
+    Batch { shapes, explorer: factory, noise, seed, parallel: 1 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::icp::{Icp, IcpConfig};
+    use super::super::trials::{self, heuristic_factory};
+    use super::*;
+
+    fn rect(name: &str, w: f64, h: f64) -> Shape {
+        let (a, b, c, d) = ([-w / 2.0, -h / 2.0], [w / 2.0, -h / 2.0], [w / 2.0, h / 2.0], [-w / 2.0, h / 2.0]);
+        Shape { name: name.into(), triangles: vec![[a, b, c], [a, c, d]] }
+    }
+
+    #[test]
+    fn the_monitor_runs_pauses_steps_stops_and_replays_the_same_episodes_as_a_batch() {
+        let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06)];
+        let factory = heuristic_factory("edge-follower");
+        let icp = Box::new(Icp::new(&shapes, IcpConfig::default()));
+        let mut m = Monitor::new("edge-icp", batch(&shapes, &factory, 0.0, 4), icp, vec![0, 1, 2], None);
+        m.apply(MonitorAction::TogglePause).unwrap();
+        m.tick().unwrap();
+        assert_eq!(m.view(vec![]).actions, 0, "paused: nothing moves");
+        m.apply(MonitorAction::Step).unwrap();
+        m.apply(MonitorAction::Step).unwrap();
+        assert_eq!(m.view(vec![]).actions, 2, "each step is one action (the first also places the object)");
+        // The stop holds the robot whatever else is pressed, until released.
+        m.apply(MonitorAction::TogglePause).unwrap();
+        m.apply(MonitorAction::EmergencyStop).unwrap();
+        m.apply(MonitorAction::Step).unwrap();
+        m.apply(MonitorAction::TogglePause).unwrap();
+        m.tick().unwrap();
+        let v = m.view(vec![]);
+        assert!(v.stopped && v.actions == 2, "{v:?}");
+        m.apply(MonitorAction::ReleaseStop).unwrap();
+        assert!(m.paused, "releasing the stop leaves the run paused");
+        m.apply(MonitorAction::TogglePause).unwrap();
+        for _ in 0..6 {
+            m.apply(MonitorAction::Faster).unwrap();
+        }
+        while !m.done() {
+            m.tick().unwrap();
+        }
+        // The same episodes as the batch runner gives.
+        let mut icp = Icp::new(&shapes, IcpConfig::default());
+        let mut batch_records = Vec::new();
+        let b = trials::Batch { shapes: &shapes, explorer: &factory, noise: 0.0, seed: 4, parallel: 3 };
+        trials::run(&b, &mut icp, &[0, 1, 2], |r| {
+            batch_records.push(r);
+            Ok(true)
+        })
+        .unwrap();
+        batch_records.sort_by_key(|r| r.index);
+        assert_eq!(m.finished, batch_records);
+        // Replay of the first episode ends on its stored grid.
+        m.apply(MonitorAction::Up).unwrap();
+        m.apply(MonitorAction::Down).unwrap();
+        m.apply(MonitorAction::Down).unwrap();
+        m.apply(MonitorAction::Down).unwrap();
+        m.apply(MonitorAction::Replay).unwrap();
+        assert!(m.view(vec![]).title.starts_with("replay of episode 0"));
+        for _ in 0..m.finished[0].actions + 1 {
+            m.apply(MonitorAction::Step).unwrap();
+        }
+        let v = m.view(vec![]);
+        let text: String = v
+            .grid
+            .iter()
+            .map(|c| match c {
+                GridCell::Unexplored => '?',
+                GridCell::Free | GridCell::Finger => '.',
+                GridCell::Contact => '#',
+            })
+            .collect();
+        assert_eq!(text, m.finished[0].grid);
+        m.apply(MonitorAction::Back).unwrap();
+        assert!(m.done());
+    }
+}
