@@ -246,6 +246,8 @@ pub struct Row {
     pub actions: (f64, f64),
     pub explored: (f64, f64),
     pub success: f64,
+    /// Share of episodes the discriminator ended sure (≥ 0.98) before the action limit.
+    pub confident: f64,
     pub paper: Option<(f64, f64)>,
 }
 
@@ -259,6 +261,7 @@ impl Row {
             actions: mean_sd(episodes.iter().map(|e| e.actions as f64)),
             explored: mean_sd(episodes.iter().map(|e| e.explored as f64)),
             success: episodes.iter().filter(|e| e.correct).count() as f64 / episodes.len().max(1) as f64,
+            confident: episodes.iter().filter(|e| e.confident).count() as f64 / episodes.len().max(1) as f64,
             paper: paper(method, noise),
         }
     }
@@ -267,8 +270,8 @@ impl Row {
 /// The paper-style table, as Markdown.
 pub fn table(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| method | discriminator | noise | episodes | actions | explored pixels | success | paper actions | paper success |\n\
-         |---|---|---|---|---|---|---|---|---|\n",
+        "| method | discriminator | noise | episodes | actions | explored pixels | success | sure before the limit | paper actions | paper success |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let (pa, ps) = match r.paper {
@@ -276,7 +279,7 @@ pub fn table(rows: &[Row]) -> String {
             None => ("—".into(), "—".into()),
         };
         out.push_str(&format!(
-            "| {} | {} | {:.1} % | {} | {:.0} ± {:.0} | {:.0} ± {:.0} | {:.2} | {pa} | {ps} |\n",
+            "| {} | {} | {:.1} % | {} | {:.0} ± {:.0} | {:.0} ± {:.0} | {:.2} | {:.2} | {pa} | {ps} |\n",
             r.method,
             r.discriminator,
             r.noise * 100.0,
@@ -285,7 +288,8 @@ pub fn table(rows: &[Row]) -> String {
             r.actions.1,
             r.explored.0,
             r.explored.1,
-            r.success
+            r.success,
+            r.confident
         ));
     }
     out
@@ -385,6 +389,6 @@ mod tests {
         assert_eq!(row.actions.0, 60.0);
         assert!((row.actions.1 - 200f64.sqrt()).abs() < 1e-9, "sample sd");
         let md = table(&[row]);
-        assert!(md.contains("| edge-follower | cnn-small | 0.1 % | 2 | 60 ± 14 | 60 ± 14 | 0.50 | 60 | 0.91 |"), "{md}");
+        assert!(md.contains("| edge-follower | cnn-small | 0.1 % | 2 | 60 ± 14 | 60 ± 14 | 0.50 | 1.00 | 60 | 0.91 |"), "{md}");
     }
 }
