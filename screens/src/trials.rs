@@ -136,7 +136,13 @@ fn draw_grid(frame: &mut Frame, area: Rect, view: &TrialsView) {
 
 fn draw_probabilities(frame: &mut Frame, area: Rect, view: &TrialsView) {
     let block = Block::bordered().title(Line::styled(
-        format!(" discriminator · stops at {:.0} % · actions {} / {} · explored {} ", view.threshold * 100.0, view.actions, view.max_actions, view.explored),
+        format!(
+            " discriminator · stops at {:.0} % · actions {} / {} · explored {} ",
+            view.threshold * 100.0,
+            view.actions,
+            view.max_actions,
+            view.explored
+        ),
         theme::TITLE,
     ));
     let inner = block.inner(area);

@@ -150,9 +150,11 @@ fn open_run(args: RunArgs, data_dir: &Path) -> Result<Opened> {
     };
     let discriminator = discriminator.or_else(|| policy.as_ref().map(|p| Path::new(p).join("discriminator.json")));
     let info = match method.discriminator {
-        DiscriminatorKind::Icp => {
-            DiscriminatorInfo { kind: DiscriminatorKind::Icp, file: None, description: icp_description(&IcpConfig::default()) }
-        }
+        DiscriminatorKind::Icp => DiscriminatorInfo {
+            kind: DiscriminatorKind::Icp,
+            file: None,
+            description: icp_description(&IcpConfig::default()),
+        },
         DiscriminatorKind::Cnn => {
             let file = discriminator.unwrap_or_else(|| models_dir(data_dir).join("cnn-small.json"));
             let (_, header) = load_cnn(&file, &shapes)?;
@@ -282,7 +284,10 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                 eprintln!("resuming the checkpoint in {}", dir.display());
             }
             let device = crate::learn::default_device();
-            eprintln!("co-training on {device:?}: {} envs × {} steps per rollout, {} steps in all", cfg.envs, cfg.steps, cfg.total_steps);
+            eprintln!(
+                "co-training on {device:?}: {} envs × {} steps per rollout, {} steps in all",
+                cfg.envs, cfg.steps, cfg.total_steps
+            );
             // Ctrl-C ends the run at the next rollout, after a checkpoint.
             let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
             let flag = stop.clone();
@@ -328,7 +333,8 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                 Ok(Box::new(crate::tactile::tandem::PpoExplorer::new(policy, seed)))
             };
             let factory: trials::ExplorerFactory = if learnt.is_some() { &ppo } else { &heuristic };
-            let batch = trials::Batch { shapes: &shapes, explorer: factory, noise: meta.noise, seed: meta.seed, parallel };
+            let batch =
+                trials::Batch { shapes: &shapes, explorer: factory, noise: meta.noise, seed: meta.seed, parallel };
             let todo = todo(&meta, &done);
             eprintln!(
                 "run {} in {}: {} at {:.1} % noise, {} episodes to go of {} (seed {})",

@@ -230,7 +230,8 @@ pub fn train(
     let mut opt = nn::Adam::default().build(&cnn.vs, cfg.lr)?;
     // A twin network to hold the best epoch's weights (`copy` matches variables by name).
     let mut best = Cnn::new(cnn.config, 0, cnn.vs.device());
-    let mut report = TrainReport { epochs: Vec::new(), best_epoch: 0, train_grids: tr.len(), validation_grids: val.len() };
+    let mut report =
+        TrainReport { epochs: Vec::new(), best_epoch: 0, train_grids: tr.len(), validation_grids: val.len() };
     let mut best_loss = f64::INFINITY;
     let steps_per_epoch = tr.len().div_ceil(cfg.batch);
     let mut order = tr.clone();
@@ -239,13 +240,16 @@ pub fn train(
         let mut total = 0.0;
         for (s, chunk) in order.chunks(cfg.batch).enumerate() {
             let grids: Vec<&Grid> = chunk.iter().map(|i| &set.grids[*i]).collect();
-            let labels = Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>()).to_device(cnn.vs.device());
+            let labels = Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>())
+                .to_device(cnn.vs.device());
             let turns: Vec<u8> = (0..chunk.len()).map(|_| rng.random_range(0..4u8)).collect();
             let loss = cnn.logits(&cnn.batch_turned(&grids, &turns), true).cross_entropy_for_logits(&labels);
             opt.backward_step(&loss);
             total += loss.double_value(&[]) * chunk.len() as f64;
             let done = (epoch * steps_per_epoch + s + 1) as f64 / (cfg.epochs * steps_per_epoch) as f64;
-            if s % 20 == 0 && !progress(done, format!("epoch {}/{} · batch {}/{steps_per_epoch}", epoch + 1, cfg.epochs, s + 1)) {
+            if s % 20 == 0
+                && !progress(done, format!("epoch {}/{} · batch {}/{steps_per_epoch}", epoch + 1, cfg.epochs, s + 1))
+            {
                 bail!("training cancelled");
             }
         }
@@ -253,7 +257,12 @@ pub fn train(
         report.epochs.push(EpochReport { train_loss: total / tr.len() as f64, validation_loss, validation_accuracy });
         progress(
             (epoch + 1) as f64 / cfg.epochs as f64,
-            format!("epoch {}/{}: validation loss {validation_loss:.3}, accuracy {:.1} %", epoch + 1, cfg.epochs, validation_accuracy * 100.0),
+            format!(
+                "epoch {}/{}: validation loss {validation_loss:.3}, accuracy {:.1} %",
+                epoch + 1,
+                cfg.epochs,
+                validation_accuracy * 100.0
+            ),
         );
         if validation_loss < best_loss {
             best_loss = validation_loss;
@@ -271,7 +280,8 @@ fn evaluate(cnn: &Cnn, set: &GridSet, idx: &[usize], batch: usize) -> Result<(f6
     let (mut loss, mut correct) = (0.0, 0usize);
     for chunk in idx.chunks(batch) {
         let grids: Vec<&Grid> = chunk.iter().map(|i| &set.grids[*i]).collect();
-        let labels = Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>()).to_device(cnn.vs.device());
+        let labels =
+            Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>()).to_device(cnn.vs.device());
         let logits = tch::no_grad(|| cnn.logits(&cnn.batch(&grids), false));
         loss += logits.cross_entropy_for_logits(&labels).double_value(&[]) * chunk.len() as f64;
         correct += logits.argmax(-1, false).eq_tensor(&labels).sum(Kind::Int64).int64_value(&[]) as usize;

@@ -144,7 +144,11 @@ impl EdgeFollower {
             return *a;
         }
         let open: Vec<Action> = Action::ALL.into_iter().filter(|a| open(a)).collect();
-        if open.is_empty() { Action::ALL[self.rng.random_range(0..4)] } else { open[self.rng.random_range(0..open.len())] }
+        if open.is_empty() {
+            Action::ALL[self.rng.random_range(0..4)]
+        } else {
+            open[self.rng.random_range(0..open.len())]
+        }
     }
 }
 
@@ -420,7 +424,10 @@ mod tests {
             "fake".into()
         }
 
-        fn judge(&mut self, grids: &[&super::super::tandem2d::Grid]) -> Result<Vec<super::super::discriminator::Judgement>> {
+        fn judge(
+            &mut self,
+            grids: &[&super::super::tandem2d::Grid],
+        ) -> Result<Vec<super::super::discriminator::Judgement>> {
             Ok(grids
                 .iter()
                 .map(|g| {

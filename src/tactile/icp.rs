@@ -177,14 +177,16 @@ impl Icp {
                     break;
                 }
                 let (new_angle, new_offset) = procrustes(&pairs);
-                let moved = (new_angle - angle).abs() + (new_offset[0] - offset[0]).abs() + (new_offset[1] - offset[1]).abs();
+                let moved =
+                    (new_angle - angle).abs() + (new_offset[0] - offset[0]).abs() + (new_offset[1] - offset[1]).abs();
                 (angle, offset) = (new_angle, new_offset);
                 if moved < 1e-6 {
                     break;
                 }
             }
             // More inliers first, then a smaller residual.
-            let better = score.1 > best.inliers + 1e-9 || ((score.1 - best.inliers).abs() <= 1e-9 && score.0 < best.rms);
+            let better =
+                score.1 > best.inliers + 1e-9 || ((score.1 - best.inliers).abs() <= 1e-9 && score.0 < best.rms);
             if better {
                 best = Fit { rms: score.0, inliers: score.1, angle, offset };
             }
@@ -206,11 +208,8 @@ impl Icp {
         let tau = self.config.match_rms;
         let weights: Vec<f64> = fits.iter().map(|f| f.inliers.powi(4) * (-0.5 * (f.rms / tau).powi(2)).exp()).collect();
         let total: f64 = weights.iter().sum();
-        let probabilities: Vec<f32> = if total > 0.0 {
-            weights.iter().map(|w| (w / total) as f32).collect()
-        } else {
-            vec![1.0 / n as f32; n]
-        };
+        let probabilities: Vec<f32> =
+            if total > 0.0 { weights.iter().map(|w| (w / total) as f32).collect() } else { vec![1.0 / n as f32; n] };
         let matching: Vec<usize> = (0..n).filter(|k| self.matches(&fits[*k])).collect();
         let best = (0..n).max_by(|a, b| probabilities[*a].total_cmp(&probabilities[*b])).unwrap_or(0);
         let confident = points.len() >= self.config.min_points && matching.len() == 1;

@@ -162,7 +162,10 @@ impl<'a> Monitor<'a> {
             A::Faster => self.speed = (self.speed + 1).min(SPEEDS.len() - 1),
             A::Slower => self.speed = self.speed.saturating_sub(1),
             A::Up | A::Down if self.finished.is_empty() => {}
-            A::Up => self.selected = Some(self.selected.map_or(self.finished.len() - 1, |s| (s + 1).min(self.finished.len() - 1))),
+            A::Up => {
+                self.selected =
+                    Some(self.selected.map_or(self.finished.len() - 1, |s| (s + 1).min(self.finished.len() - 1)))
+            }
             A::Down => self.selected = Some(self.selected.map_or(self.finished.len() - 1, |s| s.saturating_sub(1))),
             A::Replay => {
                 let Some(k) = self.selected.or(self.finished.len().checked_sub(1)) else {
@@ -188,8 +191,12 @@ impl<'a> Monitor<'a> {
     pub fn view(&self, help: Vec<orthotact_screens::KeyHint>) -> TrialsView {
         let names: Vec<String> = self.batch.shapes.iter().map(|s: &Shape| s.name.clone()).collect();
         let (episode, judgement, title) = match (&self.replay, &self.live) {
-            (Some(r), _) => (Some(&r.episode), r.judgement.as_ref(), format!("replay of episode {}", self.finished[r.record].index)),
-            (None, Some(t)) => (Some(&t.episode), t.judgement.as_ref(), format!("episode {} of {}", self.next, self.indices.len())),
+            (Some(r), _) => {
+                (Some(&r.episode), r.judgement.as_ref(), format!("replay of episode {}", self.finished[r.record].index))
+            }
+            (None, Some(t)) => {
+                (Some(&t.episode), t.judgement.as_ref(), format!("episode {} of {}", self.next, self.indices.len()))
+            }
             (None, None) => (None, None, format!("{} of {} episodes done", self.finished.len(), self.indices.len())),
         };
         let side = super::tandem2d::GRID;

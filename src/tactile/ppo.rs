@@ -66,9 +66,14 @@ impl ActorCritic {
     pub fn act(&self, obs: &Tensor, greedy: bool) -> (Vec<i64>, Vec<f32>, Vec<f32>) {
         tch::no_grad(|| {
             let (logits, values) = self.forward(obs);
-            let actions = if greedy { logits.argmax(-1, false) } else { logits.softmax(-1, Kind::Float).multinomial(1, true).squeeze_dim(-1) };
+            let actions = if greedy {
+                logits.argmax(-1, false)
+            } else {
+                logits.softmax(-1, Kind::Float).multinomial(1, true).squeeze_dim(-1)
+            };
             let logp = logits.log_softmax(-1, Kind::Float).gather(1, &actions.unsqueeze(-1), false).squeeze_dim(-1);
-            let to_vec_f = |t: Tensor| Vec::<f32>::try_from(t.to_device(Device::Cpu).to_kind(Kind::Float)).unwrap_or_default();
+            let to_vec_f =
+                |t: Tensor| Vec::<f32>::try_from(t.to_device(Device::Cpu).to_kind(Kind::Float)).unwrap_or_default();
             let a = Vec::<i64>::try_from(actions.to_device(Device::Cpu)).unwrap_or_default();
             (a, to_vec_f(logp), to_vec_f(values))
         })
@@ -158,7 +163,11 @@ pub fn ppo_loss(
     let policy = -(&ratio * advantages).min_other(&(clipped * advantages)).mean(Kind::Float);
     let value = (values - returns).square().mean(Kind::Float);
     let entropy = -(logp_all.exp() * &logp_all).sum_dim_intlist(-1, false, Kind::Float).mean(Kind::Float);
-    let terms = LossTerms { policy: policy.double_value(&[]), value: value.double_value(&[]), entropy: entropy.double_value(&[]) };
+    let terms = LossTerms {
+        policy: policy.double_value(&[]),
+        value: value.double_value(&[]),
+        entropy: entropy.double_value(&[]),
+    };
     (&policy + cfg.value * &value - cfg.entropy * &entropy, terms)
 }
 

@@ -21,7 +21,8 @@ pub enum Reading {
     Wall,
 }
 
-pub trait Robot {
+/// `Send` so vectorised environments can step on worker threads.
+pub trait Robot: Send {
     /// Where the finger starts (a border cell), once per episode.
     fn start(&self) -> (usize, usize);
     fn step(&mut self, action: Action) -> Result<Reading>;
@@ -159,7 +160,7 @@ impl<S: Read + Write> LineRobot<S> {
     }
 }
 
-impl<S: Read + Write> Robot for LineRobot<S> {
+impl<S: Read + Write + Send> Robot for LineRobot<S> {
     fn start(&self) -> (usize, usize) {
         self.start
     }
@@ -191,17 +192,19 @@ pub fn serve<S: Read + Write>(stream: S, shapes: &[Shape]) -> Result<usize> {
         let parts: Vec<&str> = line.split_whitespace().collect();
         let reply = match parts.as_slice() {
             ["HELLO", _, _] => format!("HELLO orthotact-sim {PROTOCOL_VERSION}"),
-            ["TRIAL", object, seed, noise] => match (object.parse::<usize>(), seed.parse::<u64>(), noise.parse::<f64>()) {
-                (Ok(o), Ok(s), Ok(n)) => match SimRobot::new(shapes, o, s, n) {
-                    Ok(r) => {
-                        finger = r.start();
-                        robot = Some(r);
-                        format!("START {} {}", finger.0, finger.1)
-                    }
-                    Err(e) => format!("ERR {e}"),
-                },
-                _ => "ERR TRIAL needs an object index, a seed and a noise probability".into(),
-            },
+            ["TRIAL", object, seed, noise] => {
+                match (object.parse::<usize>(), seed.parse::<u64>(), noise.parse::<f64>()) {
+                    (Ok(o), Ok(s), Ok(n)) => match SimRobot::new(shapes, o, s, n) {
+                        Ok(r) => {
+                            finger = r.start();
+                            robot = Some(r);
+                            format!("START {} {}", finger.0, finger.1)
+                        }
+                        Err(e) => format!("ERR {e}"),
+                    },
+                    _ => "ERR TRIAL needs an object index, a seed and a noise probability".into(),
+                }
+            }
             ["MOVE", a] => match (robot.as_mut(), a.chars().next().and_then(Action::from_symbol)) {
                 (None, _) => "ERR no trial: send TRIAL first".into(),
                 (_, None) => format!("ERR `{a}` is not U, R, D or L"),

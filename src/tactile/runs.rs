@@ -3,7 +3,9 @@
 //! keeps every episode written so far and resumes from the ones missing.
 
 use super::trials::EpisodeRecord;
-use crate::session::fsutil::{append_private_file, create_private_dir, create_private_dir_all, create_private_file, write_atomic};
+use crate::session::fsutil::{
+    append_private_file, create_private_dir, create_private_dir_all, create_private_file, write_atomic,
+};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::fs::File;
@@ -130,7 +132,8 @@ impl RunWriter {
 
     fn write_meta(&self) -> Result<()> {
         let path = self.dir.join("run.json");
-        write_atomic(&path, &serde_json::to_vec_pretty(&self.meta)?).with_context(|| format!("writing {}", path.display()))
+        write_atomic(&path, &serde_json::to_vec_pretty(&self.meta)?)
+            .with_context(|| format!("writing {}", path.display()))
     }
 
     /// One line, flushed to the kernel at once and to the disk every ten episodes.
@@ -160,7 +163,8 @@ impl RunWriter {
 pub fn load(dir: &Path) -> Result<(RunMeta, Vec<EpisodeRecord>, usize)> {
     let path = dir.join("run.json");
     let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let mut meta: RunMeta = serde_json::from_str(&text).with_context(|| format!("{} is not a trial run", path.display()))?;
+    let mut meta: RunMeta =
+        serde_json::from_str(&text).with_context(|| format!("{} is not a trial run", path.display()))?;
     if meta.status == RunStatus::Running && !crate::session::is_locked_by(dir, "run.lock") {
         meta.status = RunStatus::Stopped;
     }
@@ -263,7 +267,11 @@ mod tests {
         w.finish(RunStatus::Completed).unwrap();
         let (m, eps, _) = load(&dir).unwrap();
         assert_eq!(m.status, RunStatus::Completed);
-        assert_eq!(eps.iter().map(|r| r.index).collect::<Vec<_>>(), [0, 1, 2], "the torn line does not swallow the next");
+        assert_eq!(
+            eps.iter().map(|r| r.index).collect::<Vec<_>>(),
+            [0, 1, 2],
+            "the torn line does not swallow the next"
+        );
         assert!(RunWriter::resume(&dir).err().unwrap().to_string().contains("complete"));
         let runs = list(data.path()).unwrap();
         assert_eq!(runs.len(), 1);

@@ -37,6 +37,13 @@ pub struct CoTrainConfig {
     pub checkpoint_every: u64,
     pub max_actions: usize,
     pub seed: u64,
+    /// Worker threads the vectorised environments step on (results do not depend on it).
+    #[serde(default = "one")]
+    pub threads: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl CoTrainConfig {
@@ -57,6 +64,7 @@ impl CoTrainConfig {
             checkpoint_every: 100_000,
             max_actions: super::tandem2d::MAX_ACTIONS,
             seed: 1,
+            threads: 2,
         }
     }
 
@@ -120,6 +128,31 @@ struct Env {
     episode: Episode,
     index: u64,
     confident: bool,
+}
+
+/// Steps every environment by its action, the environments split over `threads` worker threads
+/// (each keeps its episodes' order, so the result is the same for any count). Returns which steps
+/// revealed a pixel.
+fn step_all(envs: &mut [Env], actions: &[i64], threads: usize) -> Result<Vec<bool>> {
+    let step = |e: &mut Env, a: i64| e.episode.step(Action::ALL[a as usize]).map(|o| o.revealed);
+    if threads <= 1 || envs.len() < 2 {
+        return envs.iter_mut().zip(actions).map(|(e, a)| step(e, *a)).collect();
+    }
+    let chunk = envs.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = envs
+            .chunks_mut(chunk)
+            .zip(actions.chunks(chunk))
+            .map(|(es, acts)| {
+                scope.spawn(move || es.iter_mut().zip(acts).map(|(e, a)| step(e, *a)).collect::<Result<Vec<bool>>>())
+            })
+            .collect();
+        let mut out = Vec::with_capacity(actions.len());
+        for h in handles {
+            out.extend(h.join().map_err(|_| anyhow::anyhow!("an environment thread panicked"))??);
+        }
+        Ok(out)
+    })
 }
 
 /// Progress of a co-training run, as a job reports it.
@@ -207,8 +240,9 @@ pub fn co_train(
             let (a, lp, v) = policy.act(&obs_t, false);
             obs_all.extend(obs);
             let mut pending = Vec::new();
-            for (k, e) in envs.iter_mut().enumerate() {
-                if e.episode.step(Action::ALL[a[k] as usize])?.revealed {
+            let revealed = step_all(&mut envs, &a, config.threads)?;
+            for (k, e) in envs.iter().enumerate() {
+                if revealed[k] {
                     if buffer.len() >= config.buffer {
                         buffer.pop_front();
                     }
@@ -278,7 +312,11 @@ pub fn co_train(
             // Episode ids as they come: hold out the newest tenth.
             let first = set.episodes.iter().min().copied().unwrap_or(0);
             set.episodes.iter_mut().for_each(|e| *e -= first);
-            let training = TrainConfig { epochs: config.discriminator_epochs, seed: rng.random_range(0..i64::MAX), ..Default::default() };
+            let training = TrainConfig {
+                epochs: config.discriminator_epochs,
+                seed: rng.random_range(0..i64::MAX),
+                ..Default::default()
+            };
             let mut cancelled = false;
             let rep = cnn::train(&mut disc, &set, &training, |f, what| {
                 cancelled |= !report(Progress {
@@ -400,7 +438,9 @@ impl Explorer for PpoExplorer {
     }
 
     fn act(&mut self, e: &Episode) -> Action {
-        let obs = Tensor::from_slice(&e.encode(true)).view([1, 3, GRID as i64, GRID as i64]).to_device(self.policy.vs.device());
+        let obs = Tensor::from_slice(&e.encode(true))
+            .view([1, 3, GRID as i64, GRID as i64])
+            .to_device(self.policy.vs.device());
         let probs: Vec<f32> = tch::no_grad(|| {
             let (logits, _) = self.policy.forward(&obs);
             Vec::try_from(logits.softmax(-1, tch::Kind::Float).to_device(Device::Cpu).reshape([-1])).unwrap_or_default()
@@ -447,6 +487,24 @@ mod tests {
     }
 
     #[test]
+    fn environments_step_the_same_on_one_thread_or_several() {
+        let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06)];
+        let make = || -> Vec<Env> {
+            (0..5u64)
+                .map(|i| Env { episode: Episode::new(&shapes, (i % 2) as usize, i, 0.01).unwrap(), index: i, confident: false })
+                .collect()
+        };
+        let (mut one, mut three) = (make(), make());
+        for t in 0..60i64 {
+            let actions: Vec<i64> = (0..5).map(|k| (t * 7 + k * 3) % 4).collect();
+            assert_eq!(step_all(&mut one, &actions, 1).unwrap(), step_all(&mut three, &actions, 3).unwrap());
+        }
+        for (a, b) in one.iter().zip(&three) {
+            assert_eq!(a.episode.grid(), b.episode.grid());
+        }
+    }
+
+    #[test]
     fn co_training_reports_progress_checkpoints_and_resumes_where_it_stopped() {
         let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06)];
         let dir = tempfile::tempdir().unwrap();
@@ -479,11 +537,13 @@ mod tests {
         let walk = |seed| {
             let mut e = Episode::new(&shapes, 0, 1, 0.0).unwrap();
             let mut x = PpoExplorer::new(policy.clone(), seed);
-            (0..20).map(|_| {
-                let a = x.act(&e);
-                e.step(a).unwrap();
-                a
-            }).collect::<Vec<_>>()
+            (0..20)
+                .map(|_| {
+                    let a = x.act(&e);
+                    e.step(a).unwrap();
+                    a
+                })
+                .collect::<Vec<_>>()
         };
         assert_eq!(walk(4), walk(4));
     }

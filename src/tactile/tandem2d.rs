@@ -71,7 +71,7 @@ impl Shape {
                         .map(|p| p.split('/').next().unwrap_or("").parse::<usize>())
                         .collect::<Result<_, _>>()
                         .with_context(what)?;
-                    if idx.len() != 3 || idx.iter().any(|i| *i == 0) {
+                    if idx.len() != 3 || idx.contains(&0) {
                         bail!("{}: faces must be triangles of 1-based vertex indices", what());
                     }
                     faces.push([idx[0] - 1, idx[1] - 1, idx[2] - 1]);
@@ -178,8 +178,10 @@ impl Shape {
 
     /// Edges that belong to one triangle only: the polygon's outline.
     pub fn outline(&self) -> Vec<[[f64; 2]; 2]> {
+        // Vertices compared at nanometre resolution, an edge keyed by its two ends in order.
+        type Key = ((i64, i64), (i64, i64));
         let key = |p: [f64; 2]| ((p[0] * 1e9).round() as i64, (p[1] * 1e9).round() as i64);
-        let mut count: std::collections::HashMap<((i64, i64), (i64, i64)), (usize, [[f64; 2]; 2])> = Default::default();
+        let mut count: std::collections::HashMap<Key, (usize, [[f64; 2]; 2])> = Default::default();
         for t in &self.triangles {
             for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
                 let (ka, kb) = (key(a), key(b));
@@ -462,7 +464,10 @@ impl Episode {
             Reading::Wall if !inside => return Ok(StepOutcome { moved: false, contact: false, revealed: false }),
             Reading::Free(at) if inside && at == target => false,
             Reading::Contact if inside => true,
-            other => bail!("the robot answered {other:?} to {action:?} from {:?}: it disagrees on the finger's place", self.finger),
+            other => bail!(
+                "the robot answered {other:?} to {action:?} from {:?}: it disagrees on the finger's place",
+                self.finger
+            ),
         };
         let revealed = self.grid.get(target.0, target.1) == Cell::Unexplored;
         self.grid.set(target.0, target.1, if contact { Cell::Contact } else { Cell::Free });
@@ -590,12 +595,14 @@ mod tests {
         assert_eq!(g.rotated(4), g);
         // Geometrically: contact with a shape turned by 90° is the turned grid's contact.
         let shape = Shape { name: "t".into(), triangles: vec![[[0.0, 0.0], [0.08, 0.0], [0.0, 0.03]]] };
-        let (a, b) = (Placed::new(&shape, 0.3, [0.0, 0.0]), Placed::new(&shape, 0.3 + std::f64::consts::FRAC_PI_2, [0.0, 0.0]));
+        let (a, b) =
+            (Placed::new(&shape, 0.3, [0.0, 0.0]), Placed::new(&shape, 0.3 + std::f64::consts::FRAC_PI_2, [0.0, 0.0]));
         let mut ga = Grid::default();
         let mut gb = Grid::default();
         for j in 0..GRID {
             for i in 0..GRID {
-                let c = |p: &Placed| if p.touches(cell_centre(i, j), FINGER_RADIUS_M) { Cell::Contact } else { Cell::Free };
+                let c =
+                    |p: &Placed| if p.touches(cell_centre(i, j), FINGER_RADIUS_M) { Cell::Contact } else { Cell::Free };
                 ga.set(i, j, c(&a));
                 gb.set(i, j, c(&b));
             }
@@ -676,6 +683,4 @@ mod tests {
         let back = e.step(Action::Left).unwrap();
         assert!(there.moved && back.moved && !back.revealed, "{there:?} {back:?}");
     }
-
-
 }

@@ -389,6 +389,9 @@ mod tests {
         assert_eq!(row.actions.0, 60.0);
         assert!((row.actions.1 - 200f64.sqrt()).abs() < 1e-9, "sample sd");
         let md = table(&[row]);
-        assert!(md.contains("| edge-follower | cnn-small | 0.1 % | 2 | 60 ± 14 | 60 ± 14 | 0.50 | 1.00 | 60 | 0.91 |"), "{md}");
+        assert!(
+            md.contains("| edge-follower | cnn-small | 0.1 % | 2 | 60 ± 14 | 60 ± 14 | 0.50 | 1.00 | 60 | 0.91 |"),
+            "{md}"
+        );
     }
 }
