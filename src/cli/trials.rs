@@ -58,6 +58,9 @@ pub enum TrialsCmd {
         /// small (CPU) or paper
         #[arg(long, default_value = "small")]
         config: String,
+        /// tandem (PPO + CNN together), ppo-icp (PPO rewarded by ICP) or all-in-one (14 actions)
+        #[arg(long, default_value = "tandem")]
+        variant: String,
         /// Environment steps in all [default: the configuration's]
         #[arg(long)]
         steps: Option<u64>,
@@ -143,7 +146,14 @@ fn open_run(args: RunArgs, data_dir: &Path) -> Result<Opened> {
     let method = Method::by_name(method.as_deref().unwrap_or_default())?;
     let shapes = Shape::load_set(objects.as_deref())?;
     let policy = match (method.explorer, &policy) {
-        ("ppo", Some(p)) => Some(p.display().to_string()),
+        ("ppo", Some(p)) => {
+            let want = crate::tactile::tandem::Variant::by_name(method.name)?;
+            let (_, _, state) = crate::tactile::tandem::load_checkpoint(p, tch::Device::Cpu)?;
+            if state.config.variant != want {
+                bail!("--policy {}: a {:?} checkpoint, not {}", p.display(), state.config.variant, method.name);
+            }
+            Some(p.display().to_string())
+        }
         ("ppo", None) => bail!("--method {}: give the co-training checkpoint with --policy DIR", method.name),
         (_, Some(_)) => bail!("--policy: {} does not use a learnt explorer", method.name),
         _ => None,
@@ -154,6 +164,11 @@ fn open_run(args: RunArgs, data_dir: &Path) -> Result<Opened> {
             kind: DiscriminatorKind::Icp,
             file: None,
             description: icp_description(&IcpConfig::default()),
+        },
+        DiscriminatorKind::None => DiscriminatorInfo {
+            kind: DiscriminatorKind::None,
+            file: None,
+            description: "none: the agent names the object".into(),
         },
         DiscriminatorKind::Cnn => {
             let file = discriminator.unwrap_or_else(|| models_dir(data_dir).join("cnn-small.json"));
@@ -192,6 +207,7 @@ type Tools = (Box<dyn Discriminator>, Option<std::rc::Rc<crate::tactile::ppo::Ac
 fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<Tools> {
     let disc: Box<dyn Discriminator> = match meta.discriminator.kind {
         DiscriminatorKind::Icp => Box::new(Icp::new(shapes, IcpConfig::default())),
+        DiscriminatorKind::None => Box::new(crate::tactile::discriminator::Undecided { objects: shapes.len() }),
         DiscriminatorKind::Cnn => {
             let file = meta.discriminator.file.as_deref().context("run.json names no CNN file")?;
             Box::new(load_cnn(Path::new(file), shapes)?.0)
@@ -270,16 +286,17 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             );
             Ok(ExitCode::SUCCESS)
         }
-        TrialsCmd::TrainTandem { config, steps, noise, seed, discriminator, objects, out } => {
+        TrialsCmd::TrainTandem { config, variant, steps, noise, seed, discriminator, objects, out } => {
             use crate::tactile::tandem;
             let shapes = Shape::load_set(objects.as_deref())?;
-            let mut cfg = tandem::CoTrainConfig::by_name(&config, shapes.len() as i64)?;
+            let kind = tandem::Variant::by_name(&variant)?;
+            let mut cfg = tandem::CoTrainConfig::by_name(&config, shapes.len() as i64)?.with_variant(kind);
             cfg.noise = noise;
             cfg.seed = seed;
             if let Some(s) = steps {
                 cfg.total_steps = s;
             }
-            let dir = out.unwrap_or_else(|| tandem::default_dir(data_dir, &format!("{config}-seed{seed}")));
+            let dir = out.unwrap_or_else(|| tandem::default_dir(data_dir, &format!("{variant}-{config}-seed{seed}")));
             if dir.join("checkpoint.json").exists() {
                 eprintln!("resuming the checkpoint in {}", dir.display());
             }
@@ -508,12 +525,13 @@ fn icp_description(c: &IcpConfig) -> String {
     )
 }
 
-/// `icp`, or the CNN model's file name.
+/// `icp`, `none`, or the CNN model's file name.
 fn discriminator_label(meta: &RunMeta) -> String {
     match (&meta.discriminator.kind, &meta.discriminator.file) {
         (DiscriminatorKind::Cnn, Some(f)) => {
             Path::new(f).file_stem().map_or(f.clone(), |s| s.to_string_lossy().into_owned())
         }
+        (DiscriminatorKind::None, _) => "none".into(),
         _ => "icp".into(),
     }
 }

@@ -38,6 +38,22 @@ pub trait Discriminator {
     fn judge(&mut self, grids: &[&Grid]) -> Result<Vec<Judgement>>;
 }
 
+/// No discriminator: for an explorer that names the object itself (all-in-one). Uniform, never sure.
+pub struct Undecided {
+    pub objects: usize,
+}
+
+impl Discriminator for Undecided {
+    fn name(&self) -> String {
+        "none".into()
+    }
+
+    fn judge(&mut self, grids: &[&Grid]) -> Result<Vec<Judgement>> {
+        let p = vec![1.0 / self.objects.max(1) as f32; self.objects];
+        Ok(grids.iter().map(|_| Judgement { probabilities: p.clone(), best: 0, confident: false }).collect())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,6 +8,13 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::{HashSet, VecDeque};
 
+/// What an explorer does next: move, or (the all-in-one agent) name the object and end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Decision {
+    Move(Action),
+    Declare(usize),
+}
+
 pub trait Explorer {
     fn name(&self) -> &'static str;
     fn act(&mut self, episode: &Episode) -> Action;
@@ -16,6 +23,11 @@ pub trait Explorer {
     /// others ignore it.
     fn act_with(&mut self, episode: &Episode, _discriminator: &mut dyn Discriminator) -> Result<Action> {
         Ok(self.act(episode))
+    }
+
+    /// The next decision; only an agent that identifies objects itself ever declares.
+    fn decide(&mut self, episode: &Episode, discriminator: &mut dyn Discriminator) -> Result<Decision> {
+        self.act_with(episode, discriminator).map(Decision::Move)
     }
 }
 

@@ -105,7 +105,7 @@ impl<'a> Monitor<'a> {
     fn step(&mut self) -> Result<bool> {
         if let Some(r) = &mut self.replay {
             let record = &self.finished[r.record];
-            let Some(ch) = record.moves.chars().nth(r.at) else {
+            let Some(ch) = record.moves.chars().nth(r.at).filter(|c| *c != super::trials::DECLARED) else {
                 self.message = Some(format!("replay of episode {} done: esc returns", record.index));
                 return Ok(false);
             };

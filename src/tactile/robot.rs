@@ -273,7 +273,7 @@ mod tests {
         let stream = TcpStream::connect(addr).unwrap();
         let remote = LineRobot::connect(stream.try_clone().unwrap(), 0, 9, 0.01).unwrap();
         assert_eq!(remote.bridge, "orthotact-sim");
-        let mut over_tcp = Episode::with_robot(Box::new(remote), 0).unwrap();
+        let mut over_tcp = Episode::with_robot(Box::new(remote), 0, 1).unwrap();
         let mut local = Episode::new(&shapes, 0, 9, 0.01).unwrap();
         let mut x = super::super::explorers::EdgeFollower::new(2);
         let mut y = super::super::explorers::EdgeFollower::new(2);

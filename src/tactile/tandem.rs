@@ -19,8 +19,34 @@ use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use tch::{Device, Tensor};
 
+/// What the explorer is trained with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// PPO explorer and CNN discriminator trained together.
+    #[default]
+    Tandem,
+    /// PPO explorer rewarded by the ICP discriminator's confidence (ICP does not learn).
+    PpoIcp,
+    /// One PPO agent with 4 moves and one action per object: naming the right object pays 1.
+    AllInOne,
+}
+
+impl Variant {
+    pub fn by_name(name: &str) -> Result<Variant> {
+        match name {
+            "tandem" => Ok(Variant::Tandem),
+            "ppo-icp" => Ok(Variant::PpoIcp),
+            "all-in-one" => Ok(Variant::AllInOne),
+            other => bail!("unknown variant `{other}` (tandem, ppo-icp or all-in-one)"),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CoTrainConfig {
+    #[serde(default)]
+    pub variant: Variant,
     pub policy: PolicyConfig,
     pub discriminator: CnnConfig,
     pub ppo: PpoConfig,
@@ -50,6 +76,7 @@ impl CoTrainConfig {
     /// The public code's settings: 16 envs × 128 steps, a buffer of 1e6 grids, retrained every 200k steps.
     pub fn paper(objects: i64) -> Self {
         CoTrainConfig {
+            variant: Variant::Tandem,
             policy: PolicyConfig::paper(4),
             discriminator: CnnConfig::paper(objects),
             ppo: PpoConfig::default(),
@@ -93,6 +120,13 @@ impl CoTrainConfig {
             other => bail!("unknown co-training configuration `{other}` (small or paper)"),
         }
     }
+
+    /// The configuration for another variant: all-in-one's policy has an action per object.
+    pub fn with_variant(mut self, variant: Variant) -> Self {
+        self.variant = variant;
+        self.policy.actions = if variant == Variant::AllInOne { 4 + self.discriminator.classes } else { 4 };
+        self
+    }
 }
 
 /// One point of the learning curve (over the episodes that ended since the last point).
@@ -130,11 +164,14 @@ struct Env {
     confident: bool,
 }
 
-/// Steps every environment by its action, the environments split over `threads` worker threads
-/// (each keeps its episodes' order, so the result is the same for any count). Returns which steps
-/// revealed a pixel.
-fn step_all(envs: &mut [Env], actions: &[i64], threads: usize) -> Result<Vec<bool>> {
-    let step = |e: &mut Env, a: i64| e.episode.step(Action::ALL[a as usize]).map(|o| o.revealed);
+/// Steps every environment by its move (`None`: it does not move), the environments split over
+/// `threads` worker threads (each keeps its episodes' order, so the result is the same for any
+/// count). Returns which steps revealed a pixel.
+fn step_all(envs: &mut [Env], actions: &[Option<usize>], threads: usize) -> Result<Vec<bool>> {
+    let step = |e: &mut Env, a: Option<usize>| match a {
+        Some(a) => e.episode.step(Action::ALL[a]).map(|o| o.revealed),
+        None => Ok(false),
+    };
     if threads <= 1 || envs.len() < 2 {
         return envs.iter_mut().zip(actions).map(|(e, a)| step(e, *a)).collect();
     }
@@ -177,18 +214,19 @@ pub fn co_train(
     crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
     let resumed = load_checkpoint(dir, device).ok();
-    let (policy, mut disc, mut state) = match resumed {
-        Some((policy, disc, state)) => {
+    let (policy, mut cnn, mut state) = match resumed {
+        Some((policy, cnn, state)) => {
             if state.objects != names {
                 bail!("{}: the checkpoint was trained on other objects", dir.display());
             }
-            (policy, disc, state)
+            (policy, cnn, state)
         }
         None => {
             let policy = ActorCritic::new(config.policy, config.seed as i64, device);
-            let disc = match init_discriminator {
-                Some(f) => cnn::load(f, device)?.0,
-                None => Cnn::new(config.discriminator, config.seed as i64 + 1, device),
+            let cnn = match (config.variant, init_discriminator) {
+                (Variant::Tandem, Some(f)) => Some(cnn::load(f, device)?.0),
+                (Variant::Tandem, None) => Some(Cnn::new(config.discriminator, config.seed as i64 + 1, device)),
+                _ => None,
             };
             let state = Checkpoint {
                 format: FORMAT.into(),
@@ -202,11 +240,13 @@ pub fn co_train(
                 software: crate::session::Software::current().version,
                 policy_weights: "policy.safetensors".into(),
             };
-            (policy, disc, state)
+            (policy, cnn, state)
         }
     };
     // A resumed run keeps its own configuration (the networks' shapes are in it).
     let config = state.config.clone();
+    let mut icp =
+        (config.variant == Variant::PpoIcp).then(|| super::icp::Icp::new(shapes, super::icp::IcpConfig::default()));
     let started = std::time::Instant::now();
     let seconds0 = state.seconds;
     let mut opt = ppo::optimizer(&policy, config.ppo.lr)?;
@@ -239,21 +279,39 @@ pub fn co_train(
             let obs_t = Tensor::from_slice(&obs).view([n as i64, 3, GRID as i64, GRID as i64]).to_device(device);
             let (a, lp, v) = policy.act(&obs_t, false);
             obs_all.extend(obs);
+            let mut r = vec![0.0f32; n];
+            let mut d = vec![false; n];
+            // All-in-one's actions past the four moves name an object: the episode ends there.
+            let moves: Vec<Option<usize>> = a.iter().map(|x| (*x < 4).then_some(*x as usize)).collect();
+            for (k, m) in moves.iter().enumerate() {
+                if m.is_none() {
+                    let e = &mut envs[k];
+                    e.episode.actions += 1;
+                    let correct = (a[k] - 4) as usize == e.episode.object;
+                    r[k] = correct as u8 as f32;
+                    d[k] = true;
+                    ended.push((correct, e.episode.actions));
+                }
+            }
             let mut pending = Vec::new();
-            let revealed = step_all(&mut envs, &a, config.threads)?;
+            let revealed = step_all(&mut envs, &moves, config.threads)?;
             for (k, e) in envs.iter().enumerate() {
                 if revealed[k] {
-                    if buffer.len() >= config.buffer {
-                        buffer.pop_front();
+                    if cnn.is_some() {
+                        if buffer.len() >= config.buffer {
+                            buffer.pop_front();
+                        }
+                        buffer.push_back((e.episode.grid().clone(), e.episode.object as i64, e.index));
                     }
-                    buffer.push_back((e.episode.grid().clone(), e.episode.object as i64, e.index));
                     pending.push(k);
                 }
             }
             let grids: Vec<&Grid> = pending.iter().map(|k| envs[*k].episode.grid()).collect();
-            let judged = disc.judge(&grids)?;
-            let mut r = vec![0.0f32; n];
-            let mut d = vec![false; n];
+            let judged = match (&mut cnn, &mut icp) {
+                (Some(c), _) => c.judge(&grids)?,
+                (None, Some(i)) => i.judge(&grids)?,
+                (None, None) => Vec::new(),
+            };
             for (k, j) in pending.iter().zip(&judged) {
                 if j.confident && !envs[*k].confident {
                     envs[*k].confident = true;
@@ -300,7 +358,9 @@ pub fn co_train(
         // Validation holds out whole episodes: the buffer needs grids of two at least.
         let (oldest, newest) = (buffer.front().map_or(0, |b| b.2), buffer.back().map_or(0, |b| b.2));
         let enough = buffer.len() >= 32 && newest > oldest;
-        if state.steps - state.last_retrain >= config.discriminator_every && enough {
+        if let Some(disc) =
+            cnn.as_mut().filter(|_| state.steps - state.last_retrain >= config.discriminator_every && enough)
+        {
             let mut set = GridSet::default();
             let take = config.discriminator_samples.min(buffer.len());
             for _ in 0..take {
@@ -318,7 +378,7 @@ pub fn co_train(
                 ..Default::default()
             };
             let mut cancelled = false;
-            let rep = cnn::train(&mut disc, &set, &training, |f, what| {
+            let rep = cnn::train(disc, &set, &training, |f, what| {
                 cancelled |= !report(Progress {
                     steps: state.steps,
                     total: config.total_steps,
@@ -371,7 +431,7 @@ pub fn co_train(
             },
         });
         if state.steps - last_checkpoint >= config.checkpoint_every || !go_on || state.steps >= config.total_steps {
-            save_checkpoint(dir, &policy, &disc, &state)?;
+            save_checkpoint(dir, &policy, cnn.as_ref(), &state)?;
             last_checkpoint = state.steps;
         }
         if !go_on {
@@ -381,10 +441,14 @@ pub fn co_train(
     Ok(state)
 }
 
-fn save_checkpoint(dir: &Path, policy: &ActorCritic, disc: &Cnn, state: &Checkpoint) -> Result<()> {
+fn save_checkpoint(dir: &Path, policy: &ActorCritic, disc: Option<&Cnn>, state: &Checkpoint) -> Result<()> {
     // Weights first, the JSON that vouches for them last: a crash in between leaves the previous
     // JSON with weights a few steps newer, never a JSON without weights.
     crate::learn::store::save_weights(&policy.vs, dir, "policy")?;
+    let Some(disc) = disc else {
+        crate::learn::store::save_header(state, dir, "checkpoint")?;
+        return Ok(());
+    };
     let file = CnnFile {
         format: String::new(),
         version: 1,
@@ -408,14 +472,18 @@ fn save_checkpoint(dir: &Path, policy: &ActorCritic, disc: &Cnn, state: &Checkpo
     Ok(())
 }
 
-/// The policy, discriminator and state of a checkpoint folder.
-pub fn load_checkpoint(dir: &Path, device: Device) -> Result<(ActorCritic, Cnn, Checkpoint)> {
+/// The policy, discriminator (TANDEM's; the other variants have none to learn) and state of a
+/// checkpoint folder.
+pub fn load_checkpoint(dir: &Path, device: Device) -> Result<(ActorCritic, Option<Cnn>, Checkpoint)> {
     let json = dir.join("checkpoint.json");
     let state: Checkpoint = crate::learn::store::load_header(&json, FORMAT, |c: &Checkpoint| &c.format)?;
     let mut policy = ActorCritic::new(state.config.policy, 0, device);
     let weights = crate::learn::store::weights_path(&json, &state.policy_weights);
     policy.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
-    let (disc, _) = cnn::load(&dir.join("discriminator.json"), device)?;
+    let disc = match state.config.variant {
+        Variant::Tandem => Some(cnn::load(&dir.join("discriminator.json"), device)?.0),
+        _ => None,
+    };
     Ok((policy, disc, state))
 }
 
@@ -491,12 +559,16 @@ mod tests {
         let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06)];
         let make = || -> Vec<Env> {
             (0..5u64)
-                .map(|i| Env { episode: Episode::new(&shapes, (i % 2) as usize, i, 0.01).unwrap(), index: i, confident: false })
+                .map(|i| Env {
+                    episode: Episode::new(&shapes, (i % 2) as usize, i, 0.01).unwrap(),
+                    index: i,
+                    confident: false,
+                })
                 .collect()
         };
         let (mut one, mut three) = (make(), make());
         for t in 0..60i64 {
-            let actions: Vec<i64> = (0..5).map(|k| (t * 7 + k * 3) % 4).collect();
+            let actions: Vec<Option<usize>> = (0..5).map(|k| Some(((t * 7 + k * 3) % 4) as usize)).collect();
             assert_eq!(step_all(&mut one, &actions, 1).unwrap(), step_all(&mut three, &actions, 3).unwrap());
         }
         for (a, b) in one.iter().zip(&three) {
@@ -532,7 +604,8 @@ mod tests {
         assert!(done.curve.iter().all(|p| p.length <= 16.0 && (0.0..=1.0).contains(&p.success)));
         assert_eq!(crate::session::fsutil::mode(&dir.path().join("checkpoint.json")).unwrap(), 0o600);
         // The checkpoint's policy explores in trials, reproducibly for a seed.
-        let (policy, _, _) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
+        let (policy, disc, _) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
+        assert!(disc.is_some(), "TANDEM's checkpoint carries its discriminator");
         let policy = Rc::new(policy);
         let walk = |seed| {
             let mut e = Episode::new(&shapes, 0, 1, 0.0).unwrap();
@@ -546,5 +619,26 @@ mod tests {
                 .collect::<Vec<_>>()
         };
         assert_eq!(walk(4), walk(4));
+    }
+
+    #[test]
+    fn all_in_one_names_objects_and_ppo_icp_learns_from_icp_alone() {
+        let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06)];
+        for variant in [Variant::AllInOne, Variant::PpoIcp] {
+            let dir = tempfile::tempdir().unwrap();
+            let cfg = tiny().with_variant(variant);
+            let state = co_train(&shapes, &cfg, dir.path(), None, Device::Cpu, |_| true).unwrap();
+            assert_eq!(state.steps, 128);
+            assert!(!dir.path().join("discriminator.json").exists(), "{variant:?} learns no discriminator");
+            let (policy, disc, back) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
+            assert!(disc.is_none());
+            assert_eq!(back.config.variant, variant);
+            assert_eq!(policy.config.actions, if variant == Variant::AllInOne { 6 } else { 4 });
+        }
+        // An untrained all-in-one agent declares often: its episodes end before the limit.
+        let dir = tempfile::tempdir().unwrap();
+        let state = co_train(&shapes, &tiny().with_variant(Variant::AllInOne), dir.path(), None, Device::Cpu, |_| true)
+            .unwrap();
+        assert!(state.curve.iter().any(|p| p.length < 16.0), "{:?}", state.curve);
     }
 }

@@ -404,6 +404,7 @@ impl Grid {
 
 pub struct Episode {
     pub object: usize,
+    objects: usize,
     robot: Box<dyn Robot>,
     grid: Grid,
     finger: (usize, usize),
@@ -415,16 +416,16 @@ impl Episode {
     /// finger from a random border cell towards the centre until its first contact reading (those
     /// moves are free).
     pub fn new(shapes: &[Shape], object: usize, seed: u64, noise: f64) -> Result<Episode> {
-        Episode::with_robot(Box::new(SimRobot::new(shapes, object, seed, noise)?), object)
+        Episode::with_robot(Box::new(SimRobot::new(shapes, object, seed, noise)?), object, shapes.len())
     }
 
-    /// An episode on any robot; `object` is the truth the experimenter placed.
-    pub fn with_robot(robot: Box<dyn Robot>, object: usize) -> Result<Episode> {
+    /// An episode on any robot; `object` (of `objects`) is the truth the experimenter placed.
+    pub fn with_robot(robot: Box<dyn Robot>, object: usize, objects: usize) -> Result<Episode> {
         let start = robot.start();
         if start.0 >= GRID || start.1 >= GRID {
             bail!("the robot starts outside the grid at {start:?}");
         }
-        let mut e = Episode { object, robot, grid: Grid::default(), finger: start, actions: 0 };
+        let mut e = Episode { object, objects, robot, grid: Grid::default(), finger: start, actions: 0 };
         e.grid.set(start.0, start.1, Cell::Free);
         e.approach()?;
         Ok(e)
@@ -497,6 +498,11 @@ impl Episode {
 
     pub fn grid(&self) -> &Grid {
         &self.grid
+    }
+
+    /// How many objects the episode's object is one of.
+    pub fn objects(&self) -> usize {
+        self.objects
     }
 
     /// The grid as three planes of `GRID × GRID` (free, contact, finger), row-major in `j`, then

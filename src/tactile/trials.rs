@@ -4,7 +4,7 @@
 //! method compared with another sees the same episodes, and a run cut short resumes exactly.
 
 use super::discriminator::{Discriminator, Judgement};
-use super::explorers::{self, Explorer};
+use super::explorers::{self, Decision, Explorer};
 use super::tandem2d::{Episode, Shape};
 use anyhow::{Result, bail};
 use rand::{RngExt, SeedableRng};
@@ -17,6 +17,8 @@ use serde::{Deserialize, Serialize};
 pub enum DiscriminatorKind {
     Cnn,
     Icp,
+    /// The explorer names the object itself (all-in-one).
+    None,
 }
 
 /// A method of the TANDEM table that runs from heuristics: its explorer and discriminator.
@@ -27,7 +29,7 @@ pub struct Method {
     pub discriminator: DiscriminatorKind,
 }
 
-pub const METHODS: [Method; 6] = [
+pub const METHODS: [Method; 8] = [
     Method { name: "random-walk", explorer: "random-walk", discriminator: DiscriminatorKind::Cnn },
     Method { name: "not-go-back", explorer: "not-go-back", discriminator: DiscriminatorKind::Cnn },
     Method { name: "info-gain", explorer: "info-gain", discriminator: DiscriminatorKind::Cnn },
@@ -35,6 +37,9 @@ pub const METHODS: [Method; 6] = [
     Method { name: "edge-icp", explorer: "edge-follower", discriminator: DiscriminatorKind::Icp },
     // The co-trained pair: explorer and CNN from one co-training checkpoint.
     Method { name: "tandem", explorer: "ppo", discriminator: DiscriminatorKind::Cnn },
+    // A PPO explorer rewarded by ICP's confidence, and the 14-action agent that also names the object.
+    Method { name: "ppo-icp", explorer: "ppo", discriminator: DiscriminatorKind::Icp },
+    Method { name: "all-in-one", explorer: "ppo", discriminator: DiscriminatorKind::None },
 ];
 
 impl Method {
@@ -81,6 +86,9 @@ pub fn episode_seed(run_seed: u64, index: usize) -> u64 {
 pub fn episode_object(seed: u64, objects: usize) -> usize {
     ChaCha8Rng::seed_from_u64(seed ^ 0x6f62_6a65_6374_0000).random_range(0..objects)
 }
+
+/// How a declaration is written among an episode's moves.
+pub const DECLARED: char = '!';
 
 /// One finished episode, as stored (one JSON line each).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -149,12 +157,26 @@ impl Trial {
         self.pending
     }
 
-    /// One explorer action.
+    /// One explorer action. A declaration (all-in-one) counts as an action and ends the episode
+    /// with that answer; it is stored as `!` after the moves.
     pub fn advance(&mut self, discriminator: &mut dyn Discriminator) -> Result<()> {
-        let a = self.explorer.act_with(&self.episode, discriminator)?;
-        self.moves.push(a.symbol());
-        if self.episode.step(a)?.revealed {
-            self.pending = true;
+        match self.explorer.decide(&self.episode, discriminator)? {
+            Decision::Move(a) => {
+                self.moves.push(a.symbol());
+                if self.episode.step(a)?.revealed {
+                    self.pending = true;
+                }
+            }
+            Decision::Declare(k) => {
+                self.episode.actions += 1;
+                self.moves.push(DECLARED);
+                let mut probabilities = vec![0.0; self.episode.objects()];
+                if let Some(p) = probabilities.get_mut(k) {
+                    *p = 1.0;
+                }
+                self.judgement = Some(Judgement { probabilities, best: k, confident: true });
+                self.pending = false;
+            }
         }
         Ok(())
     }
