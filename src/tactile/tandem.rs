@@ -66,6 +66,11 @@ pub struct CoTrainConfig {
     /// Worker threads the vectorised environments step on (results do not depend on it).
     #[serde(default = "one")]
     pub threads: usize,
+    /// Episodes of heuristic explorers whose grids start the discriminator's buffer (0: it
+    /// starts empty, as the paper's). A small budget's first retraining otherwise sees a few
+    /// dozen episodes and forgets what a warm-started discriminator knew.
+    #[serde(default)]
+    pub prefill: usize,
 }
 
 fn one() -> usize {
@@ -92,6 +97,7 @@ impl CoTrainConfig {
             max_actions: super::tandem2d::MAX_ACTIONS,
             seed: 1,
             threads: 2,
+            prefill: 0,
         }
     }
 
@@ -108,6 +114,7 @@ impl CoTrainConfig {
             discriminator_samples: 40_000,
             discriminator_epochs: 2,
             checkpoint_every: 10_000,
+            prefill: 1000,
             max_actions: 500,
             ..CoTrainConfig::paper(objects)
         }
@@ -252,6 +259,17 @@ pub fn co_train(
     let mut opt = ppo::optimizer(&policy, config.ppo.lr)?;
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ state.steps);
     let mut buffer: VecDeque<(Grid, i64, u64)> = VecDeque::with_capacity(config.buffer.min(1 << 20));
+    // Prefill episodes are numbered first, so held-out validation stays the newest explorer episodes.
+    let prefill = if cnn.is_some() { config.prefill as u64 } else { 0 };
+    if prefill > 0 {
+        let spec = Collection { episodes: config.prefill, noise: config.noise, seed: config.seed, ..Collection::small() };
+        let set = GridSet::collect(shapes, &spec, |_| {})?;
+        for ((g, label), episode) in set.grids.into_iter().zip(set.labels).zip(set.episodes) {
+            if buffer.len() < config.buffer {
+                buffer.push_back((g, label, episode as u64));
+            }
+        }
+    }
     let new_env = |index: u64| -> Result<Env> {
         let seed = episode_seed(config.seed ^ 0x7472_6169_6e69_6e67, index as usize);
         let object = episode_object(seed, shapes.len());
@@ -301,7 +319,7 @@ pub fn co_train(
                         if buffer.len() >= config.buffer {
                             buffer.pop_front();
                         }
-                        buffer.push_back((e.episode.grid().clone(), e.episode.object as i64, e.index));
+                        buffer.push_back((e.episode.grid().clone(), e.episode.object as i64, prefill + e.index));
                     }
                     pending.push(k);
                 }
@@ -550,6 +568,7 @@ mod tests {
             discriminator_epochs: 1,
             checkpoint_every: 64,
             max_actions: 16,
+            prefill: 4,
             ..CoTrainConfig::small(2)
         }
     }
