@@ -7,6 +7,7 @@ flipped with probability 0.005. Random moves on one core; prints steps/s beside 
     python scripts/bench_tandem.py DIR [--steps 200000]
 """
 import argparse
+import importlib.metadata
 import json
 import math
 import os
@@ -88,7 +89,8 @@ def main():
     print("| environment (one core, random moves, 0.5 % noise) | steps/s |")
     print("|---|---|")
     print(f"| orthotact tandem2d (parry2d) | {rust['steps_per_second']:,.0f} |")
-    print(f"| PyBullet {p.getAPIVersion()} (getClosestPoints, concave mesh) | {py_rate:,.0f} |")
+    version = importlib.metadata.version("pybullet")
+    print(f"| PyBullet {version} (getClosestPoints, concave mesh) | {py_rate:,.0f} |")
     print(f"\northotact is {rust['steps_per_second'] / py_rate:.1f}x PyBullet here.")
 
 

@@ -12,7 +12,7 @@ source "$here/env.sh"
 say() { printf 'bench_tandem: %s\n' "$*" >&2; }
 "$here/bootstrap.sh"
 
-requirements="pybullet==3.2.7"
+requirements="pybullet==3.2.7 numpy"
 venv="$ORTHOTACT_CACHE/bench-pybullet-venv"
 marker="$venv/.orthotact-ready"
 if [[ ! -f "$marker" || "$(cat "$marker")" != "$requirements" ]]; then
