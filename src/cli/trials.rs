@@ -309,11 +309,30 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
             let flag = stop.clone();
             let _ = ctrlc_hook(move || flag.store(true, std::sync::atomic::Ordering::Relaxed));
+            // A background job reporting by message, as the console runs it.
+            let (job_dir, job_cfg, init) = (dir.clone(), cfg.clone(), discriminator.clone());
+            let mut job = crate::jobs::Job::start("co-training", false, move |p: &crate::jobs::Progress<_>| {
+                tandem::co_train(&shapes, &job_cfg, &job_dir, init.as_deref(), device, |prog| {
+                    p.report(prog.steps as f64 / prog.total.max(1) as f64, prog.line);
+                    !p.cancelled()
+                })
+            });
             let mut shown = Shown::default();
-            let state = tandem::co_train(&shapes, &cfg, &dir, discriminator.as_deref(), device, |p| {
-                shown.line(&p.line, p.steps >= p.total);
-                !stop.load(std::sync::atomic::Ordering::Relaxed)
-            })?;
+            let mut last = String::new();
+            let state = loop {
+                if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    job.cancel();
+                }
+                if let Some(result) = job.poll() {
+                    break result?;
+                }
+                let (fraction, what) = job.progress();
+                if what != last {
+                    shown.line(&format!("{:>3.0} %  {what}", fraction * 100.0), false);
+                    last = what.to_owned();
+                }
+                std::thread::sleep(std::time::Duration::from_millis(200));
+            };
             let curve = dir.join("curve.csv");
             let mut text = String::from("steps,episodes,success,length,discriminator_accuracy,policy_loss,entropy\n");
             for p in &state.curve {
