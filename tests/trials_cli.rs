@@ -106,3 +106,31 @@ fn objects_are_listed_and_a_random_set_is_written_and_read_back() {
         .failure()
         .stderr(predicate::str::contains("exists"));
 }
+
+#[test]
+fn co_trained_checkpoints_run_as_the_tandem_and_all_in_one_methods() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    for (variant, method) in [("tandem", "tandem"), ("all-in-one", "all-in-one")] {
+        let ckpt = dir.path().join(variant);
+        let out = stdout(
+            orthotact(&data)
+                .args(["trials", "train-tandem", "--variant", variant, "--steps", "512", "--prefill", "8", "--out"])
+                .arg(&ckpt),
+        );
+        assert!(out.contains("512 steps"), "{out}");
+        let out = stdout(
+            orthotact(&data)
+                .args(["trials", "run", "--method", method, "--episodes", "2", "--noise", "0.005", "--policy"])
+                .arg(&ckpt),
+        );
+        assert!(out.contains(&format!("| {method} |")) && out.contains("| 2 |"), "{out}");
+    }
+    // A checkpoint of one variant is not another method's.
+    orthotact(&data)
+        .args(["trials", "run", "--method", "tandem", "--episodes", "1", "--policy"])
+        .arg(dir.path().join("all-in-one"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("AllInOne"));
+}

@@ -71,9 +71,12 @@ pub enum TrialsCmd {
         /// Start the discriminator from this CNN file instead of untrained
         #[arg(long)]
         discriminator: Option<PathBuf>,
+        /// Heuristic episodes whose grids start the discriminator's buffer [default: the configuration's]
+        #[arg(long)]
+        prefill: Option<usize>,
         #[arg(long)]
         objects: Option<PathBuf>,
-        /// Checkpoint folder [default: <data-dir>/trials/tandem/<config>-seed<seed>]
+        /// Checkpoint folder [default: <data-dir>/trials/tandem/<variant>-<config>-seed<seed>]
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -96,7 +99,7 @@ pub enum TrialsCmd {
 pub struct RunArgs {
     #[arg(long, default_value = "tandem")]
     task: String,
-    /// random-walk, not-go-back, info-gain, edge-follower, edge-icp or tandem
+    /// random-walk, not-go-back, info-gain, edge-follower, edge-icp, tandem, ppo-icp or all-in-one
     #[arg(long, required_unless_present = "resume")]
     method: Option<String>,
     /// Probability that a contact reading flips
@@ -110,7 +113,7 @@ pub struct RunArgs {
     /// checkpoint's own]
     #[arg(long)]
     discriminator: Option<PathBuf>,
-    /// Co-training checkpoint folder (method tandem)
+    /// Co-training checkpoint folder (methods tandem, ppo-icp and all-in-one)
     #[arg(long)]
     policy: Option<PathBuf>,
     #[arg(long)]
@@ -141,6 +144,16 @@ fn open_run(args: RunArgs, data_dir: &Path) -> Result<Opened> {
     if let Some(dir) = resume {
         let (writer, done) = RunWriter::resume(&dir)?;
         let shapes = Shape::load_set((writer.meta.objects != "built-in").then(|| Path::new(&writer.meta.objects)))?;
+        let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
+        if names != writer.meta.object_names {
+            bail!(
+                "{}: the run was on objects {:?}, but {} now holds {:?}",
+                dir.display(),
+                writer.meta.object_names,
+                writer.meta.objects,
+                names
+            );
+        }
         return Ok(Opened { writer, done, shapes });
     }
     let method = Method::by_name(method.as_deref().unwrap_or_default())?;
@@ -286,7 +299,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             );
             Ok(ExitCode::SUCCESS)
         }
-        TrialsCmd::TrainTandem { config, variant, steps, noise, seed, discriminator, objects, out } => {
+        TrialsCmd::TrainTandem { config, variant, steps, noise, seed, discriminator, prefill, objects, out } => {
             use crate::tactile::tandem;
             let shapes = Shape::load_set(objects.as_deref())?;
             let kind = tandem::Variant::by_name(&variant)?;
@@ -295,6 +308,9 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             cfg.seed = seed;
             if let Some(s) = steps {
                 cfg.total_steps = s;
+            }
+            if let Some(p) = prefill {
+                cfg.prefill = p;
             }
             let dir = out.unwrap_or_else(|| tandem::default_dir(data_dir, &format!("{variant}-{config}-seed{seed}")));
             if dir.join("checkpoint.json").exists() {
@@ -519,18 +535,23 @@ fn load_cnn(file: &Path, shapes: &[Shape]) -> Result<(Cnn, CnnFile)> {
 }
 
 fn cnn_description(f: &CnnFile) -> String {
-    let best = &f.report.epochs[f.report.best_epoch];
-    format!(
-        "cnn conv {}-{} fc {}, {} grids from {} episodes of {} at {:.1} % noise, held-out accuracy {:.1} %",
-        f.config.conv1,
-        f.config.conv2,
-        f.config.hidden,
-        f.report.train_grids + f.report.validation_grids,
-        f.collection.episodes,
-        f.collection.explorers.join("/"),
-        f.collection.noise * 100.0,
-        best.validation_accuracy * 100.0
-    )
+    let arch = format!("cnn conv {}-{} fc {}", f.config.conv1, f.config.conv2, f.config.hidden);
+    match f.report.epochs.get(f.report.best_epoch) {
+        Some(best) => format!(
+            "{arch}, {} grids from {} episodes of {} at {:.1} % noise, held-out accuracy {:.1} %",
+            f.report.train_grids + f.report.validation_grids,
+            f.collection.episodes,
+            f.collection.explorers.join("/"),
+            f.collection.noise * 100.0,
+            best.validation_accuracy * 100.0
+        ),
+        // A co-training checkpoint's discriminator: trained beside the explorer.
+        None => format!(
+            "{arch}, co-trained over {} episodes at {:.1} % noise",
+            f.collection.episodes,
+            f.collection.noise * 100.0
+        ),
+    }
 }
 
 fn icp_description(c: &IcpConfig) -> String {
@@ -594,10 +615,14 @@ fn objects_cmd(objects: Option<&Path>, generate: Option<usize>, seed: u64, out: 
         for k in 0..count {
             let s = Shape::random(&k.to_string(), 8, 0.1, &mut rng);
             let path = out.join(format!("{k}.obj"));
-            if path.exists() {
-                bail!("{} exists: choose an empty folder", path.display());
-            }
-            std::fs::write(&path, s.to_obj(0.05)).with_context(|| format!("writing {}", path.display()))?;
+            let mut file = crate::session::fsutil::create_private_file(&path).map_err(|e| match e.kind() {
+                std::io::ErrorKind::AlreadyExists => {
+                    anyhow::anyhow!("{} exists: choose an empty folder", path.display())
+                }
+                _ => anyhow::anyhow!("writing {}: {e}", path.display()),
+            })?;
+            std::io::Write::write_all(&mut file, s.to_obj(0.05).as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
         }
         println!("wrote {count} polygons (seed {seed}) to {}", out.display());
         return Ok(ExitCode::SUCCESS);

@@ -225,11 +225,14 @@ pub fn train(
     if tr.is_empty() || val.is_empty() {
         bail!("{} grids from {episodes} episodes are too few to train and validate on", set.grids.len());
     }
+    // A twin network to hold the best epoch's weights (`copy` matches variables by name), made
+    // before seeding so its construction does not reset torch's generator after the seed; it
+    // starts as the current weights, which a cancelled training puts back.
+    let mut best = Cnn::new(cnn.config, 0, cnn.vs.device());
+    best.vs.copy(&cnn.vs)?;
     tch::manual_seed(cfg.seed);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed as u64);
     let mut opt = nn::Adam::default().build(&cnn.vs, cfg.lr)?;
-    // A twin network to hold the best epoch's weights (`copy` matches variables by name).
-    let mut best = Cnn::new(cnn.config, 0, cnn.vs.device());
     let mut report =
         TrainReport { epochs: Vec::new(), best_epoch: 0, train_grids: tr.len(), validation_grids: val.len() };
     let mut best_loss = f64::INFINITY;
@@ -250,7 +253,8 @@ pub fn train(
             if s % 20 == 0
                 && !progress(done, format!("epoch {}/{} · batch {}/{steps_per_epoch}", epoch + 1, cfg.epochs, s + 1))
             {
-                bail!("training cancelled");
+                cnn.vs.copy(&best.vs)?;
+                bail!("training cancelled (the weights are those before it, or of its best epoch)");
             }
         }
         let (validation_loss, validation_accuracy) = evaluate(cnn, set, &val, cfg.batch)?;

@@ -38,7 +38,11 @@ pub trait Discriminator {
     fn judge(&mut self, grids: &[&Grid]) -> Result<Vec<Judgement>>;
 }
 
-/// No discriminator: for an explorer that names the object itself (all-in-one). Uniform, never sure.
+/// The `best` of a judgement that names no object.
+pub const NO_ANSWER: usize = usize::MAX;
+
+/// No discriminator: for an explorer that names the object itself (all-in-one). Uniform, never
+/// sure, and no answer, so an episode that reaches the limit without naming one counts as wrong.
 pub struct Undecided {
     pub objects: usize,
 }
@@ -50,7 +54,7 @@ impl Discriminator for Undecided {
 
     fn judge(&mut self, grids: &[&Grid]) -> Result<Vec<Judgement>> {
         let p = vec![1.0 / self.objects.max(1) as f32; self.objects];
-        Ok(grids.iter().map(|_| Judgement { probabilities: p.clone(), best: 0, confident: false }).collect())
+        Ok(grids.iter().map(|_| Judgement { probabilities: p.clone(), best: NO_ANSWER, confident: false }).collect())
     }
 }
 

@@ -15,10 +15,10 @@ use std::io::{BufRead, BufReader, Read, Write};
 pub enum Reading {
     /// Nothing touched: the finger is now at this cell.
     Free((usize, usize)),
-    /// Contact at the target cell: the finger stayed where it was.
-    Contact,
-    /// The move would leave the workspace: nothing happened.
-    Wall,
+    /// Contact at the target cell: the finger stayed where it was, at this cell.
+    Contact((usize, usize)),
+    /// The move would leave the workspace: nothing happened; the finger is at this cell.
+    Wall((usize, usize)),
 }
 
 /// `Send` so vectorised environments can step on worker threads.
@@ -26,6 +26,10 @@ pub trait Robot: Send {
     /// Where the finger starts (a border cell), once per episode.
     fn start(&self) -> (usize, usize);
     fn step(&mut self, action: Action) -> Result<Reading>;
+    /// Ends the session with the robot (a bridge is told `BYE`).
+    fn close(&mut self) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// The simulated world: the object placed by the episode's seed, exact contact, and sensor noise
@@ -81,11 +85,11 @@ impl Robot for SimRobot {
         let (di, dj) = action.delta();
         let (i, j) = (self.finger.0 as i64 + di, self.finger.1 as i64 + dj);
         if !(0..GRID as i64).contains(&i) || !(0..GRID as i64).contains(&j) {
-            return Ok(Reading::Wall);
+            return Ok(Reading::Wall(self.finger));
         }
         let target = (i as usize, j as usize);
         if self.sense(target) {
-            return Ok(Reading::Contact);
+            return Ok(Reading::Contact(self.finger));
         }
         self.finger = target;
         Ok(Reading::Free(target))
@@ -149,15 +153,6 @@ impl<S: Read + Write> LineRobot<S> {
         }
         Ok(reply)
     }
-
-    /// Ends the trial politely.
-    pub fn close(mut self) -> Result<()> {
-        let bye = self.request("BYE")?;
-        if bye != "BYE" {
-            bail!("robot bridge: `{bye}` in answer to BYE");
-        }
-        Ok(())
-    }
 }
 
 impl<S: Read + Write + Send> Robot for LineRobot<S> {
@@ -170,10 +165,18 @@ impl<S: Read + Write + Send> Robot for LineRobot<S> {
         let parts: Vec<&str> = reply.split_whitespace().collect();
         match parts.as_slice() {
             ["FREE", rest @ ..] => Ok(Reading::Free(parse_cell(rest, &reply)?)),
-            ["CONTACT", rest @ ..] => parse_cell(rest, &reply).map(|_| Reading::Contact),
-            ["WALL", rest @ ..] => parse_cell(rest, &reply).map(|_| Reading::Wall),
+            ["CONTACT", rest @ ..] => Ok(Reading::Contact(parse_cell(rest, &reply)?)),
+            ["WALL", rest @ ..] => Ok(Reading::Wall(parse_cell(rest, &reply)?)),
             _ => bail!("robot bridge: `{reply}` is not FREE, CONTACT or WALL"),
         }
+    }
+
+    fn close(&mut self) -> Result<()> {
+        let bye = self.request("BYE")?;
+        if bye != "BYE" {
+            bail!("robot bridge: `{bye}` in answer to BYE");
+        }
+        Ok(())
     }
 }
 
@@ -182,7 +185,6 @@ impl<S: Read + Write + Send> Robot for LineRobot<S> {
 pub fn serve<S: Read + Write>(stream: S, shapes: &[Shape]) -> Result<usize> {
     let mut reader = BufReader::new(stream);
     let mut robot: Option<SimRobot> = None;
-    let mut finger = (0, 0);
     let mut bad = 0;
     loop {
         let mut line = String::new();
@@ -191,14 +193,17 @@ pub fn serve<S: Read + Write>(stream: S, shapes: &[Shape]) -> Result<usize> {
         }
         let parts: Vec<&str> = line.split_whitespace().collect();
         let reply = match parts.as_slice() {
-            ["HELLO", _, _] => format!("HELLO orthotact-sim {PROTOCOL_VERSION}"),
+            ["HELLO", _, v] if v.parse() == Ok(PROTOCOL_VERSION) => format!("HELLO orthotact-sim {PROTOCOL_VERSION}"),
+            ["HELLO", _, v] => format!("ERR protocol version {v}: this bridge speaks {PROTOCOL_VERSION}"),
             ["TRIAL", object, seed, noise] => {
+                // A refused trial ends the previous one too: no MOVE may drive it on.
+                robot = None;
                 match (object.parse::<usize>(), seed.parse::<u64>(), noise.parse::<f64>()) {
                     (Ok(o), Ok(s), Ok(n)) => match SimRobot::new(shapes, o, s, n) {
                         Ok(r) => {
-                            finger = r.start();
+                            let start = r.start();
                             robot = Some(r);
-                            format!("START {} {}", finger.0, finger.1)
+                            format!("START {} {}", start.0, start.1)
                         }
                         Err(e) => format!("ERR {e}"),
                     },
@@ -209,12 +214,9 @@ pub fn serve<S: Read + Write>(stream: S, shapes: &[Shape]) -> Result<usize> {
                 (None, _) => "ERR no trial: send TRIAL first".into(),
                 (_, None) => format!("ERR `{a}` is not U, R, D or L"),
                 (Some(r), Some(action)) => match r.step(action)? {
-                    Reading::Free(c) => {
-                        finger = c;
-                        format!("FREE {} {}", c.0, c.1)
-                    }
-                    Reading::Contact => format!("CONTACT {} {}", finger.0, finger.1),
-                    Reading::Wall => format!("WALL {} {}", finger.0, finger.1),
+                    Reading::Free(c) => format!("FREE {} {}", c.0, c.1),
+                    Reading::Contact(c) => format!("CONTACT {} {}", c.0, c.1),
+                    Reading::Wall(c) => format!("WALL {} {}", c.0, c.1),
                 },
             },
             ["BYE"] => {
@@ -284,65 +286,77 @@ mod tests {
             assert_eq!(over_tcp.step(a).unwrap(), local.step(b).unwrap());
         }
         assert_eq!(over_tcp.grid(), local.grid());
-        drop(over_tcp);
-        // The connection is closed by dropping the episode's robot; the server ends cleanly.
+        over_tcp.close().unwrap();
+        assert_eq!(server.join().unwrap(), 0, "BYE answered, nothing malformed");
         drop(stream);
-        assert_eq!(server.join().unwrap(), 0);
     }
 
     #[test]
     fn the_bridge_answers_bad_requests_with_err_and_keeps_going() {
         let shapes = vec![square()];
-        let script = "HELLO orthotact 1\nMOVE U\nTRIAL 0 1 0\nMOVE X\nJUMP\nTRIAL 7 1 0\nMOVE U\nBYE\n";
-        let mut out = Vec::new();
-        let stream = Duplex { input: std::io::Cursor::new(script.as_bytes().to_vec()), output: &mut out };
+        let script = "HELLO orthotact 1\nMOVE U\nTRIAL 0 1 0\nMOVE X\nJUMP\nTRIAL 7 1 0\nMOVE U\nHELLO orthotact 2\nTRIAL 0 1 0\nMOVE U\nBYE\n";
+        let (stream, out) = duplex(script);
         let bad = serve(stream, &shapes).unwrap();
-        let text = String::from_utf8(out).unwrap();
+        let text = String::from_utf8(out.lock().unwrap().clone()).unwrap();
         let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(bad, 4, "{text}");
+        assert_eq!(bad, 6, "{text}");
         assert_eq!(lines[0], "HELLO orthotact-sim 1");
         assert!(lines[1].starts_with("ERR no trial"));
         assert!(lines[2].starts_with("START "));
         assert!(lines[3].contains("`X` is not U, R, D or L"));
         assert!(lines[4].contains("`JUMP` is not a request"));
         assert!(lines[5].starts_with("ERR object 7"));
-        assert!(lines[6].starts_with("FREE ") || lines[6].starts_with("CONTACT ") || lines[6].starts_with("WALL "));
-        assert_eq!(lines[7], "BYE");
+        assert!(lines[6].starts_with("ERR no trial"), "a refused TRIAL ends the previous one: {}", lines[6]);
+        assert!(lines[7].contains("protocol version 2"));
+        assert!(lines[8].starts_with("START "));
+        assert!(lines[9].starts_with("FREE ") || lines[9].starts_with("CONTACT ") || lines[9].starts_with("WALL "));
+        assert_eq!(lines[10], "BYE");
     }
 
     #[test]
     fn a_bridge_that_answers_nonsense_is_an_error_naming_the_line() {
-        let replies = "HELLO arm 1\nSTART 3 0\nMAYBE\n";
-        let mut sink = Vec::new();
-        let stream = Duplex { input: std::io::Cursor::new(replies.as_bytes().to_vec()), output: &mut sink };
+        let (stream, _) = duplex("HELLO arm 1\nSTART 3 0\nMAYBE\n");
         let mut r = LineRobot::connect(stream, 0, 1, 0.0).unwrap();
         assert_eq!(r.start(), (3, 0));
         let err = r.step(Action::Up).unwrap_err().to_string();
         assert!(err.contains("`MAYBE`"), "{err}");
         let err = r.step(Action::Up).unwrap_err().to_string();
         assert!(err.contains("closed the connection"), "{err}");
-        let old = "HELLO arm 2\n";
-        let mut sink = Vec::new();
-        let stream = Duplex { input: std::io::Cursor::new(old.as_bytes().to_vec()), output: &mut sink };
+        let (stream, sink) = duplex("HELLO arm 2\n");
         assert!(LineRobot::connect(stream, 0, 1, 0.0).err().unwrap().to_string().contains("version 2"));
-        assert!(String::from_utf8(sink).unwrap().starts_with("HELLO orthotact 1\n"));
+        assert!(String::from_utf8(sink.lock().unwrap().clone()).unwrap().starts_with("HELLO orthotact 1\n"));
     }
 
-    /// Reads from a script, writes into a buffer.
-    struct Duplex<'a> {
+    #[test]
+    fn a_reply_that_disagrees_on_the_fingers_place_stops_the_episode() {
+        // The bridge starts the finger at (3, 0), then reports a contact with the finger at (9, 9).
+        let (stream, _) = duplex("HELLO arm 1\nSTART 3 0\nCONTACT 9 9\n");
+        let robot = LineRobot::connect(stream, 0, 1, 0.0).unwrap();
+        // The approach's first move gets the contradicting reply.
+        let err = Episode::with_robot(Box::new(robot), 0, 1).err().unwrap().to_string();
+        assert!(err.contains("disagrees"), "{err}");
+    }
+
+    /// Reads from a script, writes into a buffer the test keeps a handle on.
+    struct Duplex {
         input: std::io::Cursor<Vec<u8>>,
-        output: &'a mut Vec<u8>,
+        output: std::sync::Arc<std::sync::Mutex<Vec<u8>>>,
     }
 
-    impl Read for Duplex<'_> {
+    fn duplex(script: &str) -> (Duplex, std::sync::Arc<std::sync::Mutex<Vec<u8>>>) {
+        let output = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        (Duplex { input: std::io::Cursor::new(script.as_bytes().to_vec()), output: output.clone() }, output)
+    }
+
+    impl Read for Duplex {
         fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
             self.input.read(buf)
         }
     }
 
-    impl Write for Duplex<'_> {
+    impl Write for Duplex {
         fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-            self.output.write(buf)
+            self.output.lock().unwrap().write(buf)
         }
 
         fn flush(&mut self) -> std::io::Result<()> {

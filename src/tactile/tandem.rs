@@ -220,7 +220,8 @@ pub fn co_train(
 ) -> Result<Checkpoint> {
     crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
-    let resumed = load_checkpoint(dir, device).ok();
+    // Only a folder without a checkpoint starts afresh: a damaged one is an error, never overwritten.
+    let resumed = if dir.join("checkpoint.json").exists() { Some(load_checkpoint(dir, device)?) } else { None };
     let (policy, mut cnn, mut state) = match resumed {
         Some((policy, cnn, state)) => {
             if state.objects != names {
@@ -250,7 +251,24 @@ pub fn co_train(
             (policy, cnn, state)
         }
     };
-    // A resumed run keeps its own configuration (the networks' shapes are in it).
+    // A resumed run keeps its own configuration (the networks' shapes are in it), except the
+    // budget, which may be extended; what would make it another experiment is refused.
+    let saved = &state.config;
+    if (saved.variant, saved.seed, saved.noise.to_bits(), saved.policy)
+        != (config.variant, config.seed, config.noise.to_bits(), config.policy)
+    {
+        bail!(
+            "{}: the checkpoint is a {:?} run (seed {}, noise {}), not {:?} (seed {}, noise {}): choose another --out",
+            dir.display(),
+            saved.variant,
+            saved.seed,
+            saved.noise,
+            config.variant,
+            config.seed,
+            config.noise
+        );
+    }
+    state.config.total_steps = config.total_steps;
     let config = state.config.clone();
     let mut icp =
         (config.variant == Variant::PpoIcp).then(|| super::icp::Icp::new(shapes, super::icp::IcpConfig::default()));
@@ -262,7 +280,8 @@ pub fn co_train(
     // Prefill episodes are numbered first, so held-out validation stays the newest explorer episodes.
     let prefill = if cnn.is_some() { config.prefill as u64 } else { 0 };
     if prefill > 0 {
-        let spec = Collection { episodes: config.prefill, noise: config.noise, seed: config.seed, ..Collection::small() };
+        let spec =
+            Collection { episodes: config.prefill, noise: config.noise, seed: config.seed, ..Collection::small() };
         let set = GridSet::collect(shapes, &spec, |_| {})?;
         for ((g, label), episode) in set.grids.into_iter().zip(set.labels).zip(set.episodes) {
             if buffer.len() < config.buffer {
@@ -518,28 +537,50 @@ impl PpoExplorer {
     }
 }
 
+impl PpoExplorer {
+    /// The policy's action distribution for this grid (the moves first, then any declarations).
+    fn probabilities(&self, e: &Episode) -> Result<Vec<f32>> {
+        let device = self.policy.vs.device();
+        let obs = Tensor::from_slice(&e.encode(true)).view([1, 3, GRID as i64, GRID as i64]).to_device(device);
+        let p = tch::no_grad(|| self.policy.forward(&obs).0.softmax(-1, tch::Kind::Float));
+        Ok(Vec::try_from(p.to_device(Device::Cpu).reshape([-1]))?)
+    }
+
+    /// An index drawn from (unnormalised) probabilities.
+    fn sample(&mut self, probs: &[f32]) -> usize {
+        let total: f32 = probs.iter().sum();
+        let u = self.rng.random_range(0.0..1.0f32) * total;
+        let mut acc = 0.0;
+        for (k, p) in probs.iter().enumerate() {
+            acc += p;
+            if u < acc {
+                return k;
+            }
+        }
+        probs.len().saturating_sub(1)
+    }
+}
+
 impl Explorer for PpoExplorer {
     fn name(&self) -> &'static str {
         "ppo"
     }
 
+    /// A move, drawn from the four move actions alone.
     fn act(&mut self, e: &Episode) -> Action {
-        let obs = Tensor::from_slice(&e.encode(true))
-            .view([1, 3, GRID as i64, GRID as i64])
-            .to_device(self.policy.vs.device());
-        let probs: Vec<f32> = tch::no_grad(|| {
-            let (logits, _) = self.policy.forward(&obs);
-            Vec::try_from(logits.softmax(-1, tch::Kind::Float).to_device(Device::Cpu).reshape([-1])).unwrap_or_default()
-        });
-        let u: f32 = self.rng.random_range(0.0..1.0);
-        let mut acc = 0.0;
-        for (k, p) in probs.iter().enumerate() {
-            acc += p;
-            if u < acc {
-                return Action::ALL[k];
-            }
-        }
-        Action::ALL[probs.len().saturating_sub(1).min(3)]
+        let probs = self.probabilities(e).unwrap_or_else(|_| vec![0.25; 4]);
+        Action::ALL[self.sample(&probs[..4.min(probs.len())]).min(3)]
+    }
+
+    fn decide(
+        &mut self,
+        e: &Episode,
+        _: &mut dyn super::discriminator::Discriminator,
+    ) -> Result<super::explorers::Decision> {
+        use super::explorers::Decision;
+        let probs = self.probabilities(e)?;
+        let k = self.sample(&probs);
+        Ok(if k < 4 { Decision::Move(Action::ALL[k]) } else { Decision::Declare(k - 4) })
     }
 }
 
@@ -610,13 +651,21 @@ mod tests {
         assert!(dir.path().join("checkpoint.json").exists() && dir.path().join("policy.safetensors").exists());
         let (_, _, saved) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
         assert_eq!(saved.steps, 32);
-        // Resumed, it runs to the budget, retraining the discriminator on the way.
+        // Resumed, it goes on from step 32 to the budget, retraining the discriminator on the way.
         let mut retrained = false;
+        let mut steps_seen = Vec::new();
         let done = co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, |p| {
             retrained |= p.line.contains("retraining");
+            steps_seen.push(p.steps);
             true
         })
         .unwrap();
+        assert_eq!(steps_seen.first(), Some(&64), "the resumed run's first rollout ends at step 64");
+        assert!(done.curve.len() >= first.curve.len() && done.curve[..first.curve.len()] == first.curve[..]);
+        // Another experiment in the same folder is refused, and so is a damaged checkpoint.
+        let other = CoTrainConfig { seed: 9, ..tiny() };
+        let err = co_train(&shapes, &other, dir.path(), None, Device::Cpu, |_| true).unwrap_err();
+        assert!(err.to_string().contains("choose another --out"), "{err}");
         assert_eq!(done.steps, 128);
         assert!(done.episodes_started > first.episodes_started);
         assert!(retrained, "the discriminator is retrained every 64 steps");
@@ -638,6 +687,11 @@ mod tests {
                 .collect::<Vec<_>>()
         };
         assert_eq!(walk(4), walk(4));
+        std::fs::write(dir.path().join("policy.safetensors"), b"torn").unwrap();
+        assert!(
+            co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, |_| true).is_err(),
+            "never a silent fresh start"
+        );
     }
 
     #[test]

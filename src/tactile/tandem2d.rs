@@ -118,18 +118,28 @@ impl Shape {
     /// sorted random angles and radii in [0.3, 1] × `radius`. It is star-shaped about the centre
     /// (often concave), so the fan of triangles from the centre is an exact decomposition.
     pub fn random(name: &str, max_sides: usize, radius: f64, rng: &mut impl rand::Rng) -> Shape {
+        use std::f64::consts::{PI, TAU};
         let sides = rng.random_range(3..=max_sides.max(3));
-        let mut angles: Vec<f64> = (0..sides).map(|_| rng.random_range(0.0..std::f64::consts::TAU)).collect();
-        angles.sort_by(f64::total_cmp);
-        // Keep a gap of at least 20° so no sliver triangle degenerates.
-        for k in 1..sides {
-            angles[k] = angles[k].max(angles[k - 1] + 0.35);
-        }
-        let span = angles[sides - 1] - angles[0];
-        if span > std::f64::consts::TAU - 0.35 {
-            let scale = (std::f64::consts::TAU - 0.35) / span;
-            let a0 = angles[0];
-            angles.iter_mut().for_each(|a| *a = a0 + (*a - a0) * scale);
+        // Neighbouring vertices at least 20° and less than 180° apart (cyclically): the fan from
+        // the centre then never folds over itself. Rejection keeps the angles uniform otherwise.
+        let gaps_ok = |a: &[f64]| {
+            (0..a.len()).all(|k| {
+                let gap = if k + 1 < a.len() { a[k + 1] - a[k] } else { a[0] + TAU - a[k] };
+                (0.35..PI - 0.05).contains(&gap)
+            })
+        };
+        let mut angles: Vec<f64> = Vec::new();
+        for attempt in 0.. {
+            angles = (0..sides).map(|_| rng.random_range(0.0..TAU)).collect();
+            angles.sort_by(f64::total_cmp);
+            if gaps_ok(&angles) {
+                break;
+            }
+            if attempt == 10_000 {
+                // Practically unreachable; evenly spaced angles always satisfy the rule.
+                angles = (0..sides).map(|k| k as f64 * TAU / sides as f64).collect();
+                break;
+            }
         }
         let points: Vec<[f64; 2]> = angles
             .iter()
@@ -173,6 +183,9 @@ impl Shape {
             let stem = p.file_stem().unwrap_or_default().to_string_lossy().into_owned();
             (stem.parse::<u64>().unwrap_or(u64::MAX), stem)
         });
+        if paths.is_empty() {
+            bail!("no .obj files in {}", dir.display());
+        }
         paths.iter().map(|p| Shape::from_obj(p)).collect()
     }
 
@@ -462,9 +475,11 @@ impl Episode {
         let reading = self.robot.step(action)?;
         let target = (i as usize, j as usize);
         let contact = match reading {
-            Reading::Wall if !inside => return Ok(StepOutcome { moved: false, contact: false, revealed: false }),
+            Reading::Wall(at) if !inside && at == self.finger => {
+                return Ok(StepOutcome { moved: false, contact: false, revealed: false });
+            }
             Reading::Free(at) if inside && at == target => false,
-            Reading::Contact if inside => true,
+            Reading::Contact(at) if inside && at == self.finger => true,
             other => bail!(
                 "the robot answered {other:?} to {action:?} from {:?}: it disagrees on the finger's place",
                 self.finger
@@ -476,6 +491,11 @@ impl Episode {
             self.finger = target;
         }
         Ok(StepOutcome { moved: !contact, contact, revealed })
+    }
+
+    /// Ends the episode's session with its robot (a bridge is told `BYE`).
+    pub fn close(&mut self) -> Result<()> {
+        self.robot.close()
     }
 
     /// One explorer action (counted).
@@ -573,8 +593,8 @@ mod tests {
 
     #[test]
     fn the_papers_polygons_load_from_their_obj_files() {
-        let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/tandem-polygons"));
-        let Ok(shapes) = Shape::load_dir(dir) else { return };
+        let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/tandem-polygons"));
+        let shapes = Shape::load_dir(dir).unwrap();
         assert_eq!(shapes.len(), 10);
         assert_eq!(
             shapes.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
@@ -621,10 +641,15 @@ mod tests {
     fn the_built_in_set_is_the_papers() {
         let built_in = Shape::paper_set();
         assert_eq!(built_in.len(), 10);
-        let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/tandem-polygons"));
-        if let Ok(shared) = Shape::load_dir(dir) {
-            assert_eq!(built_in, shared);
+        let assets = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/tandem-polygons"));
+        assert_eq!(built_in, Shape::load_dir(assets).unwrap());
+        // The shared data folder holds the originals, when it is beside the checkout.
+        let shared = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/tandem-polygons"));
+        if shared.exists() {
+            assert_eq!(built_in, Shape::load_dir(shared).unwrap());
         }
+        let empty = tempfile::tempdir().unwrap();
+        assert!(Shape::load_dir(empty.path()).unwrap_err().to_string().contains("no .obj files"));
     }
 
     #[test]
@@ -636,6 +661,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         for s in &set {
             assert!((3..=8).contains(&s.outline().len()), "{}: {} sides", s.name, s.outline().len());
+            // Every fan triangle turns counter-clockwise: none folds back over another.
+            for [a, b, c] in &s.triangles {
+                let cross = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+                assert!(cross > 0.0, "{}: a folded triangle", s.name);
+            }
             assert!(s.triangles.iter().flatten().all(|v| v[0].hypot(v[1]) <= 0.1 + 1e-12));
             assert!(s.area() > 0.0);
             let path = dir.path().join(format!("{}.obj", s.name));

@@ -182,7 +182,11 @@ impl Trial {
     }
 
     pub fn record(&self) -> EpisodeRecord {
-        let j = self.judgement.clone().unwrap_or(Judgement { probabilities: Vec::new(), best: 0, confident: false });
+        let j = self.judgement.clone().unwrap_or(Judgement {
+            probabilities: Vec::new(),
+            best: super::discriminator::NO_ANSWER,
+            confident: false,
+        });
         EpisodeRecord {
             index: self.index,
             seed: self.seed,
