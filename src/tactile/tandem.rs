@@ -461,7 +461,10 @@ pub fn co_train(
                     config.total_steps,
                     p.success,
                     p.length,
-                    p.discriminator_accuracy.map_or("untrained".into(), |a| format!("{:.1} %", a * 100.0)),
+                    p.discriminator_accuracy.map_or(
+                        if cnn.is_some() { "untrained".into() } else { "none".into() },
+                        |a| format!("{:.1} %", a * 100.0)
+                    ),
                     p.entropy
                 ),
                 None => format!("{} / {} steps · no episode ended yet", state.steps, config.total_steps),
