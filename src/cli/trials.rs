@@ -452,7 +452,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
         }
         TrialsCmd::Table { runs: dirs, json } => {
             let dirs: Vec<PathBuf> =
-                if dirs.is_empty() { runs::list(data_dir)?.into_iter().map(|(d, _, _)| d).collect() } else { dirs };
+                if dirs.is_empty() { listed(data_dir)?.into_iter().map(|(d, _, _)| d).collect() } else { dirs };
             if dirs.is_empty() {
                 bail!("no trial runs in {}: start one with `orthotact trials run`", runs::runs_dir(data_dir).display());
             }
@@ -465,7 +465,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             Ok(ExitCode::SUCCESS)
         }
         TrialsCmd::List => {
-            let list = runs::list(data_dir)?;
+            let list = listed(data_dir)?;
             if list.is_empty() {
                 println!("no trial runs in {}", runs::runs_dir(data_dir).display());
             }
@@ -508,6 +508,15 @@ fn ctrlc_hook(f: impl Fn() + Send + Sync + 'static) -> Result<()> {
         libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t);
     }
     Ok(())
+}
+
+/// The stored runs; the unreadable ones are named on stderr.
+fn listed(data_dir: &Path) -> Result<Vec<(PathBuf, RunMeta, usize)>> {
+    let listing = runs::list(data_dir)?;
+    for (dir, why) in &listing.unreadable {
+        eprintln!("{}: skipped: {why}", dir.display());
+    }
+    Ok(listing.runs)
 }
 
 fn models_dir(data_dir: &Path) -> PathBuf {

@@ -187,19 +187,28 @@ pub fn load(dir: &Path) -> Result<(RunMeta, Vec<EpisodeRecord>, usize)> {
     Ok((meta, episodes, bad))
 }
 
-/// Every run under `<data>/trials`, oldest first.
-pub fn list(data_dir: &Path) -> Result<Vec<(PathBuf, RunMeta, usize)>> {
-    let mut out = Vec::new();
-    let Ok(rd) = std::fs::read_dir(runs_dir(data_dir)) else { return Ok(out) };
+/// The runs under `<data>/trials`.
+pub struct Listing {
+    /// Folder, description and episode count, oldest first.
+    pub runs: Vec<(PathBuf, RunMeta, usize)>,
+    /// Folders with a `run.json` that cannot be read, and why.
+    pub unreadable: Vec<(PathBuf, String)>,
+}
+
+pub fn list(data_dir: &Path) -> Result<Listing> {
+    let mut listing = Listing { runs: Vec::new(), unreadable: Vec::new() };
+    let Ok(rd) = std::fs::read_dir(runs_dir(data_dir)) else { return Ok(listing) };
     for e in rd.flatten() {
-        if e.path().join("run.json").exists()
-            && let Ok((meta, eps, _)) = load(&e.path())
-        {
-            out.push((e.path(), meta, eps.len()));
+        if e.path().join("run.json").exists() {
+            match load(&e.path()) {
+                Ok((meta, eps, _)) => listing.runs.push((e.path(), meta, eps.len())),
+                Err(err) => listing.unreadable.push((e.path(), format!("{err:#}"))),
+            }
         }
     }
-    out.sort_by(|a, b| a.1.started_at.cmp(&b.1.started_at).then(a.1.id.cmp(&b.1.id)));
-    Ok(out)
+    listing.runs.sort_by(|a, b| a.1.started_at.cmp(&b.1.started_at).then(a.1.id.cmp(&b.1.id)));
+    listing.unreadable.sort();
+    Ok(listing)
 }
 
 #[cfg(test)]
@@ -273,8 +282,16 @@ mod tests {
             "the torn line does not swallow the next"
         );
         assert!(RunWriter::resume(&dir).err().unwrap().to_string().contains("complete"));
-        let runs = list(data.path()).unwrap();
-        assert_eq!(runs.len(), 1);
-        assert_eq!(runs[0].2, 3);
+        let listing = list(data.path()).unwrap();
+        assert_eq!(listing.runs.len(), 1);
+        assert_eq!(listing.runs[0].2, 3);
+        // A run whose description is damaged is named, not skipped in silence.
+        let broken = runs_dir(data.path()).join("2026-01-01_1");
+        std::fs::create_dir_all(&broken).unwrap();
+        std::fs::write(broken.join("run.json"), "{").unwrap();
+        let listing = list(data.path()).unwrap();
+        assert_eq!(listing.runs.len(), 1);
+        assert_eq!(listing.unreadable.len(), 1);
+        assert!(listing.unreadable[0].1.contains("not a trial run"), "{:?}", listing.unreadable);
     }
 }
