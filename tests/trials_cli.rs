@@ -125,6 +125,9 @@ fn co_trained_checkpoints_run_as_the_tandem_and_all_in_one_methods() {
                 .arg(&ckpt),
         );
         assert!(out.contains(&format!("| {method} |")) && out.contains("| 2 |"), "{out}");
+        if method == "tandem" {
+            assert!(out.contains("| tandem | tandem/discriminator |"), "named by its checkpoint: {out}");
+        }
     }
     // A checkpoint of one variant is not another method's.
     orthotact(&data)

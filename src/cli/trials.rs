@@ -574,11 +574,17 @@ fn icp_description(c: &IcpConfig) -> String {
     )
 }
 
-/// `icp`, `none`, or the CNN model's file name.
+/// `icp`, `none`, or the CNN model's file name (with its folder, for a checkpoint's).
 fn discriminator_label(meta: &RunMeta) -> String {
     match (&meta.discriminator.kind, &meta.discriminator.file) {
         (DiscriminatorKind::Cnn, Some(f)) => {
-            Path::new(f).file_stem().map_or(f.clone(), |s| s.to_string_lossy().into_owned())
+            let path = Path::new(f);
+            let stem = path.file_stem().map_or(f.clone(), |s| s.to_string_lossy().into_owned());
+            // A co-training checkpoint's `discriminator.json` is known by its folder.
+            match path.parent().and_then(|p| p.file_name()) {
+                Some(dir) if stem == "discriminator" => format!("{}/{stem}", dir.to_string_lossy()),
+                _ => stem,
+            }
         }
         (DiscriminatorKind::None, _) => "none".into(),
         _ => "icp".into(),
