@@ -45,7 +45,9 @@ impl Keymap {
             map.merge(file, text)?;
             // However a user remaps keys, every screen keeps an emergency stop.
             let stop = Action::Engine(crate::engine::EngineAction::EmergencyStop);
-            for mode in [Mode::Home, Mode::Recovery, Mode::Check, Mode::Collect, Mode::Confirm, Mode::Finished, Mode::Trials] {
+            for mode in
+                [Mode::Home, Mode::Recovery, Mode::Check, Mode::Collect, Mode::Confirm, Mode::Finished, Mode::Trials]
+            {
                 let hidden = map.key_for(mode, &stop).is_none_or(|k| {
                     parse_key(&k).is_some_and(|pk| map.action(mode, KeyEvent::new(pk.0, pk.1)) != Some(stop.clone()))
                 });
@@ -57,6 +59,14 @@ impl Keymap {
         Ok(map)
     }
 
+    /// The built-in keymap with `<config_dir>/keymap.toml` applied on top, if there is one.
+    pub fn for_config_dir(config_dir: Option<&std::path::Path>) -> anyhow::Result<Keymap> {
+        let user = config_dir.map(|d| d.join("keymap.toml")).filter(|p| p.exists());
+        let text = user.as_ref().map(std::fs::read_to_string).transpose()?;
+        let name = user.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+        Keymap::load(text.as_deref().map(|t| (name.as_str(), t)))
+    }
+
     fn merge(&mut self, file: &str, text: &str) -> anyhow::Result<()> {
         let table: HashMap<String, HashMap<String, String>> =
             toml::from_str(text).map_err(|e| crate::config::ConfigError::from_toml(file, text, &e, &[]))?;
@@ -66,7 +76,9 @@ impl Keymap {
             // A fixed order (function keys last) so help bars show the same key every run.
             let mut keys: Vec<(String, String)> = keys.into_iter().collect();
             keys.sort_by_key(|(k, _)| (is_function_key(k), k.clone()));
-            if !["global", "home", "recovery", "check", "collect", "confirm", "finished", "trials"].contains(&section.as_str()) {
+            if !["global", "home", "recovery", "check", "collect", "confirm", "finished", "trials"]
+                .contains(&section.as_str())
+            {
                 anyhow::bail!("{file}: unknown keymap section `[{section}]`");
             }
             let entries = self.sections.entry(section).or_default();

@@ -3,8 +3,8 @@
 //! screen never waits on it.
 
 mod keymap;
-pub mod trials;
 mod runner;
+pub mod trials;
 mod views;
 
 pub use keymap::{Keymap, Mode};
@@ -162,10 +162,7 @@ pub struct App {
 
 impl App {
     pub fn new(opts: ConsoleOptions) -> Result<App> {
-        let user_keymap = opts.config_dir.as_ref().map(|d| d.join("keymap.toml")).filter(|p| p.exists());
-        let text = user_keymap.as_ref().map(std::fs::read_to_string).transpose()?;
-        let name = user_keymap.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
-        let keymap = Keymap::load(text.as_deref().map(|t| (name.as_str(), t)))?;
+        let keymap = Keymap::for_config_dir(opts.config_dir.as_deref())?;
         let mut home = Home::default();
         let pick = |list: Vec<&str>, want: &Option<String>, fallback: &str| {
             let want = want.as_deref().unwrap_or(fallback);
@@ -456,13 +453,7 @@ impl App {
 /// panic.
 pub fn run(opts: ConsoleOptions) -> Result<()> {
     let mut app = App::new(opts)?;
-    let previous_hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(move |info| {
-        ratatui::restore();
-        previous_hook(info);
-    }));
-    let mut terminal = ratatui::init();
-    let result = (|| -> Result<()> {
+    in_terminal(|terminal| {
         while !app.quit {
             app.tick();
             terminal.draw(|f| app.draw(f))?;
@@ -475,7 +466,18 @@ pub fn run(opts: ConsoleOptions) -> Result<()> {
             }
         }
         Ok(())
-    })();
+    })
+}
+
+/// Runs `body` on the alternate screen; the terminal is restored on exit, on error and on panic.
+pub(crate) fn in_terminal<T>(body: impl FnOnce(&mut ratatui::DefaultTerminal) -> Result<T>) -> Result<T> {
+    let previous_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        ratatui::restore();
+        previous_hook(info);
+    }));
+    let mut terminal = ratatui::init();
+    let result = body(&mut terminal);
     ratatui::restore();
     result
 }

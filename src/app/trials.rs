@@ -9,14 +9,6 @@ use crossterm::event::{self, Event, KeyEvent};
 use orthotact_screens::KeyHint;
 use std::time::Duration;
 
-/// The keymap for `config_dir` (its `keymap.toml` overrides the built-in one).
-pub fn keymap(config_dir: Option<&std::path::Path>) -> Result<Keymap> {
-    let user = config_dir.map(|d| d.join("keymap.toml")).filter(|p| p.exists());
-    let text = user.as_ref().map(std::fs::read_to_string).transpose()?;
-    let name = user.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
-    Keymap::load(text.as_deref().map(|t| (name.as_str(), t)))
-}
-
 /// What a key does in the monitor; `None` for keys it ignores, `Some(None)` to quit.
 pub fn monitor_action(keymap: &Keymap, key: KeyEvent) -> Option<Option<MonitorAction>> {
     use MonitorAction as M;
@@ -62,16 +54,9 @@ fn help(keymap: &Keymap, m: &Monitor) -> Vec<KeyHint> {
     .collect()
 }
 
-/// Runs the monitor until every episode is done and the operator quits (or quits earlier).
-/// The terminal is restored on exit, on error and on panic.
+/// Runs the monitor until the operator quits (every episode done or not).
 pub fn watch<'a>(mut monitor: Monitor<'a>, keymap: &Keymap) -> Result<Monitor<'a>> {
-    let previous_hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(move |info| {
-        ratatui::restore();
-        previous_hook(info);
-    }));
-    let mut terminal = ratatui::init();
-    let result = (|| -> Result<()> {
+    super::in_terminal(|terminal| {
         loop {
             monitor.tick()?;
             let view = monitor.view(help(keymap, &monitor));
@@ -86,9 +71,8 @@ pub fn watch<'a>(mut monitor: Monitor<'a>, keymap: &Keymap) -> Result<Monitor<'a
                 }
             }
         }
-    })();
-    ratatui::restore();
-    result.map(|_| monitor)
+    })?;
+    Ok(monitor)
 }
 
 #[cfg(test)]

@@ -423,7 +423,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             Ok(ExitCode::SUCCESS)
         }
         TrialsCmd::Watch(args) => {
-            let keymap = crate::app::trials::keymap(config_dir)?;
+            let keymap = crate::app::Keymap::for_config_dir(config_dir)?;
             let Opened { writer, done, shapes } = open_run(args, data_dir)?;
             let meta = writer.meta.clone();
             let method = Method::by_name(&meta.method)?;

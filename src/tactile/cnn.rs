@@ -331,11 +331,7 @@ mod tests {
     use super::*;
 
     fn shapes() -> Vec<Shape> {
-        let rect = |name: &str, w: f64, h: f64| {
-            let (a, b, c, d) = ([-w / 2.0, -h / 2.0], [w / 2.0, -h / 2.0], [w / 2.0, h / 2.0], [-w / 2.0, h / 2.0]);
-            Shape { name: name.into(), triangles: vec![[a, b, c], [a, c, d]] }
-        };
-        vec![rect("bar", 0.16, 0.02), rect("square", 0.06, 0.06)]
+        vec![Shape::rectangle("bar", 0.16, 0.02), Shape::rectangle("square", 0.06, 0.06)]
     }
 
     #[test]

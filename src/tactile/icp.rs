@@ -267,14 +267,9 @@ impl Discriminator for Icp {
 mod tests {
     use super::*;
 
-    fn rect(name: &str, w: f64, h: f64) -> Shape {
-        let (a, b, c, d) = ([-w / 2.0, -h / 2.0], [w / 2.0, -h / 2.0], [w / 2.0, h / 2.0], [-w / 2.0, h / 2.0]);
-        Shape { name: name.into(), triangles: vec![[a, b, c], [a, c, d]] }
-    }
-
     #[test]
     fn the_locus_is_the_shape_grown_by_the_radius() {
-        let square = rect("s", 0.04, 0.04);
+        let square = Shape::rectangle("s", 0.04, 0.04);
         let pts = locus(&square, 0.01, 0.001);
         let placed = Placed::new(&square, 0.0, [0.0, 0.0]);
         assert!(pts.iter().all(|p| (placed.distance(*p) - 0.01).abs() < 1e-4));
@@ -286,7 +281,11 @@ mod tests {
 
     #[test]
     fn icp_recovers_a_rotated_and_shifted_outline_and_tells_the_objects_apart() {
-        let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06), rect("slab", 0.10, 0.06)];
+        let shapes = vec![
+            Shape::rectangle("bar", 0.14, 0.03),
+            Shape::rectangle("square", 0.06, 0.06),
+            Shape::rectangle("slab", 0.10, 0.06),
+        ];
         let icp = Icp::new(&shapes, IcpConfig::default());
         for (object, angle) in [(0usize, 0.7f64), (1, 2.1), (2, 4.0)] {
             // The outline as contact pixels would give it: locus points of the placed shape, snapped to cells.
@@ -310,7 +309,7 @@ mod tests {
 
     #[test]
     fn a_stray_contact_far_from_the_outline_does_not_pull_the_fit() {
-        let shapes = vec![rect("square", 0.06, 0.06)];
+        let shapes = vec![Shape::rectangle("square", 0.06, 0.06)];
         let icp = Icp::new(&shapes, IcpConfig::default());
         let mut pts = locus(&shapes[0], FINGER_RADIUS_M, 0.005);
         let clean = icp.fits(&pts)[0];

@@ -267,14 +267,9 @@ mod tests {
     use super::super::trials::{self, heuristic_factory};
     use super::*;
 
-    fn rect(name: &str, w: f64, h: f64) -> Shape {
-        let (a, b, c, d) = ([-w / 2.0, -h / 2.0], [w / 2.0, -h / 2.0], [w / 2.0, h / 2.0], [-w / 2.0, h / 2.0]);
-        Shape { name: name.into(), triangles: vec![[a, b, c], [a, c, d]] }
-    }
-
     #[test]
     fn the_monitor_runs_pauses_steps_stops_and_replays_the_same_episodes_as_a_batch() {
-        let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06)];
+        let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
         let factory = heuristic_factory("edge-follower");
         let icp = Box::new(Icp::new(&shapes, IcpConfig::default()));
         let mut m = Monitor::new("edge-icp", batch(&shapes, &factory, 0.0, 4), icp, vec![0, 1, 2], None);

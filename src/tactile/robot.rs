@@ -242,9 +242,9 @@ mod tests {
     use super::*;
     use std::net::{TcpListener, TcpStream};
 
+    /// A 6 cm square.
     fn square() -> Shape {
-        let (a, b, c, d) = ([-0.03, -0.03], [0.03, -0.03], [0.03, 0.03], [-0.03, 0.03]);
-        Shape { name: "square".into(), triangles: vec![[a, b, c], [a, c, d]] }
+        Shape::rectangle("square", 0.06, 0.06)
     }
 
     #[test]

@@ -596,11 +596,6 @@ pub fn default_dir(data_dir: &Path, name: &str) -> PathBuf {
 mod tests {
     use super::*;
 
-    fn rect(name: &str, w: f64, h: f64) -> Shape {
-        let (a, b, c, d) = ([-w / 2.0, -h / 2.0], [w / 2.0, -h / 2.0], [w / 2.0, h / 2.0], [-w / 2.0, h / 2.0]);
-        Shape { name: name.into(), triangles: vec![[a, b, c], [a, c, d]] }
-    }
-
     fn tiny() -> CoTrainConfig {
         CoTrainConfig {
             envs: 2,
@@ -619,7 +614,7 @@ mod tests {
 
     #[test]
     fn environments_step_the_same_on_one_thread_or_several() {
-        let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06)];
+        let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
         let make = || -> Vec<Env> {
             (0..5u64)
                 .map(|i| Env {
@@ -641,7 +636,7 @@ mod tests {
 
     #[test]
     fn co_training_reports_progress_checkpoints_and_resumes_where_it_stopped() {
-        let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06)];
+        let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
         let dir = tempfile::tempdir().unwrap();
         let mut lines = Vec::new();
         // Stop after the first report: a checkpoint is written on the way out.
@@ -699,7 +694,7 @@ mod tests {
 
     #[test]
     fn all_in_one_names_objects_and_ppo_icp_learns_from_icp_alone() {
-        let shapes = vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06)];
+        let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
         for variant in [Variant::AllInOne, Variant::PpoIcp] {
             let dir = tempfile::tempdir().unwrap();
             let cfg = tiny().with_variant(variant);

@@ -189,6 +189,12 @@ impl Shape {
         paths.iter().map(|p| Shape::from_obj(p)).collect()
     }
 
+    /// A `w` × `h` rectangle centred on the origin, as two triangles (a test and calibration shape).
+    pub fn rectangle(name: &str, w: f64, h: f64) -> Shape {
+        let (a, b, c, d) = ([-w / 2.0, -h / 2.0], [w / 2.0, -h / 2.0], [w / 2.0, h / 2.0], [-w / 2.0, h / 2.0]);
+        Shape { name: name.into(), triangles: vec![[a, b, c], [a, c, d]] }
+    }
+
     /// Edges that belong to one triangle only: the polygon's outline.
     pub fn outline(&self) -> Vec<[[f64; 2]; 2]> {
         // Vertices compared at nanometre resolution, an edge keyed by its two ends in order.
@@ -547,10 +553,9 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
-    /// A 4 cm square centred on the origin, as two triangles.
+    /// A 4 cm square centred on the origin.
     fn square() -> Shape {
-        let (a, b, c, d) = ([-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0.02]);
-        Shape { name: "square".into(), triangles: vec![[a, b, c], [a, c, d]] }
+        Shape::rectangle("square", 0.04, 0.04)
     }
 
     /// An L: a 6 × 2 cm bar along x and a 2 × 6 cm bar along y sharing the corner at (−3, −3) cm.

@@ -326,13 +326,12 @@ mod tests {
     use super::super::icp::{Icp, IcpConfig};
     use super::*;
 
-    fn rect(name: &str, w: f64, h: f64) -> Shape {
-        let (a, b, c, d) = ([-w / 2.0, -h / 2.0], [w / 2.0, -h / 2.0], [w / 2.0, h / 2.0], [-w / 2.0, h / 2.0]);
-        Shape { name: name.into(), triangles: vec![[a, b, c], [a, c, d]] }
-    }
-
     fn shapes() -> Vec<Shape> {
-        vec![rect("bar", 0.14, 0.03), rect("square", 0.06, 0.06), rect("slab", 0.10, 0.06)]
+        vec![
+            Shape::rectangle("bar", 0.14, 0.03),
+            Shape::rectangle("square", 0.06, 0.06),
+            Shape::rectangle("slab", 0.10, 0.06),
+        ]
     }
 
     #[test]
