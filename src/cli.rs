@@ -401,6 +401,29 @@ fn run(cli: Cli) -> Result<ExitCode> {
     }
 }
 
+/// Waits for a background job, printing each new progress line on stderr; cancels it once
+/// `stop` is set (Ctrl-C).
+fn follow_job<T: Send + 'static>(
+    job: &mut crate::jobs::Job<T>,
+    stop: Option<&std::sync::atomic::AtomicBool>,
+) -> Result<T> {
+    let mut shown = String::new();
+    loop {
+        if stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed)) {
+            job.cancel();
+        }
+        if let Some(result) = job.poll() {
+            return result;
+        }
+        let (fraction, what) = job.progress();
+        if what != shown {
+            eprintln!("{:>3.0} %  {what}", fraction * 100.0);
+            shown = what.to_owned();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+}
+
 fn recording_stats(files: &[PathBuf], json: bool) -> Result<ExitCode> {
     if !json {
         println!(
@@ -717,19 +740,7 @@ fn chatemg(cmd: ChatemgCmd, data_dir: &Path) -> Result<ExitCode> {
                     println!("wrote {}", path.display());
                 })
             });
-            let mut shown = String::new();
-            loop {
-                if let Some(result) = job.poll() {
-                    result?;
-                    break;
-                }
-                let (fraction, what) = job.progress();
-                if what != shown {
-                    eprintln!("{:>3.0} %  {what}", fraction * 100.0);
-                    shown = what.to_owned();
-                }
-                std::thread::sleep(std::time::Duration::from_millis(500));
-            }
+            follow_job(&mut job, None)?;
         }
         ChatemgCmd::Evaluate { model, subject, prompt, seed } => {
             let refs = refs_of(&subject)?;

@@ -214,10 +214,12 @@ fn open_run(args: RunArgs, data_dir: &Path) -> Result<Opened> {
     Ok(Opened { writer: RunWriter::create(data_dir, meta)?, done: Vec::new(), shapes })
 }
 
-/// The discriminator a run names, and its learnt explorer's policy if it has one.
-type Tools = (Box<dyn Discriminator>, Option<std::rc::Rc<crate::tactile::ppo::ActorCritic>>);
+/// What makes an episode's explorer from its seed.
+type Factory = Box<dyn Fn(u64) -> Result<Box<dyn crate::tactile::explorers::Explorer>>>;
 
-fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<Tools> {
+/// The discriminator a run names, and the factory of its explorers (the run's learnt policy, or
+/// its heuristic).
+fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<(Box<dyn Discriminator>, Factory)> {
     let disc: Box<dyn Discriminator> = match meta.discriminator.kind {
         DiscriminatorKind::Icp => Box::new(Icp::new(shapes, IcpConfig::default())),
         DiscriminatorKind::None => Box::new(crate::tactile::discriminator::Undecided { objects: shapes.len() }),
@@ -226,13 +228,16 @@ fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<Tools> {
             Box::new(load_cnn(Path::new(file), shapes)?.0)
         }
     };
-    let learnt = match &meta.policy {
-        Some(dir) => Some(std::rc::Rc::new(
-            crate::tactile::tandem::load_checkpoint(Path::new(dir), crate::learn::default_device())?.0,
-        )),
-        None => None,
+    let factory: Factory = match &meta.policy {
+        Some(dir) => {
+            let policy = std::rc::Rc::new(
+                crate::tactile::tandem::load_checkpoint(Path::new(dir), crate::learn::default_device())?.0,
+            );
+            Box::new(move |seed| Ok(Box::new(crate::tactile::tandem::PpoExplorer::new(policy.clone(), seed)) as _))
+        }
+        None => Box::new(trials::heuristic_factory(Method::by_name(&meta.method)?.explorer)),
     };
-    Ok((disc, learnt))
+    Ok((disc, factory))
 }
 
 fn todo(meta: &RunMeta, done: &[EpisodeRecord]) -> Vec<usize> {
@@ -333,22 +338,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                     !p.cancelled()
                 })
             });
-            let mut shown = Shown::default();
-            let mut last = String::new();
-            let state = loop {
-                if stop.load(std::sync::atomic::Ordering::Relaxed) {
-                    job.cancel();
-                }
-                if let Some(result) = job.poll() {
-                    break result?;
-                }
-                let (fraction, what) = job.progress();
-                if what != last {
-                    shown.line(&format!("{:>3.0} %  {what}", fraction * 100.0), false);
-                    last = what.to_owned();
-                }
-                std::thread::sleep(std::time::Duration::from_millis(200));
-            };
+            let state = super::follow_job(&mut job, Some(&stop))?;
             let curve = dir.join("curve.csv");
             let mut text = String::from("steps,episodes,success,length,discriminator_accuracy,policy_loss,entropy\n");
             for p in &state.curve {
@@ -377,16 +367,9 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             let parallel = args.parallel;
             let Opened { mut writer, done, shapes } = open_run(args, data_dir)?;
             let meta = writer.meta.clone();
-            let method = Method::by_name(&meta.method)?;
-            let (mut disc, learnt) = tools(&meta, &shapes)?;
-            let heuristic = trials::heuristic_factory(method.explorer);
-            let ppo = |seed: u64| -> Result<Box<dyn crate::tactile::explorers::Explorer>> {
-                let policy = learnt.clone().context("run.json names no policy")?;
-                Ok(Box::new(crate::tactile::tandem::PpoExplorer::new(policy, seed)))
-            };
-            let factory: trials::ExplorerFactory = if learnt.is_some() { &ppo } else { &heuristic };
+            let (mut disc, factory) = tools(&meta, &shapes)?;
             let batch =
-                trials::Batch { shapes: &shapes, explorer: factory, noise: meta.noise, seed: meta.seed, parallel };
+                trials::Batch { shapes: &shapes, explorer: &*factory, noise: meta.noise, seed: meta.seed, parallel };
             let todo = todo(&meta, &done);
             eprintln!(
                 "run {} in {}: {} at {:.1} % noise, {} episodes to go of {} (seed {})",
@@ -426,15 +409,10 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             let keymap = crate::app::Keymap::for_config_dir(config_dir)?;
             let Opened { writer, done, shapes } = open_run(args, data_dir)?;
             let meta = writer.meta.clone();
-            let method = Method::by_name(&meta.method)?;
-            let (disc, learnt) = tools(&meta, &shapes)?;
-            let heuristic = trials::heuristic_factory(method.explorer);
-            let ppo = |seed: u64| -> Result<Box<dyn crate::tactile::explorers::Explorer>> {
-                let policy = learnt.clone().context("run.json names no policy")?;
-                Ok(Box::new(crate::tactile::tandem::PpoExplorer::new(policy, seed)))
-            };
-            let factory: trials::ExplorerFactory = if learnt.is_some() { &ppo } else { &heuristic };
-            let batch = crate::tactile::monitor::batch(&shapes, factory, meta.noise, meta.seed);
+            let (disc, factory) = tools(&meta, &shapes)?;
+            // One episode at a time: the monitor shows it.
+            let batch =
+                trials::Batch { shapes: &shapes, explorer: &*factory, noise: meta.noise, seed: meta.seed, parallel: 1 };
             let todo = todo(&meta, &done);
             let monitor = crate::tactile::monitor::Monitor::new(&meta.method, batch, disc, todo, Some(writer));
             let monitor = crate::app::trials::watch(monitor, &keymap)?;

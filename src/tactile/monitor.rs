@@ -5,7 +5,7 @@
 use super::discriminator::{CONFIDENCE, Discriminator, Judgement};
 use super::runs::RunWriter;
 use super::tandem2d::{Action, Cell, Episode, MAX_ACTIONS, Shape};
-use super::trials::{Batch, EpisodeRecord, ExplorerFactory, Trial, judge_pending};
+use super::trials::{Batch, EpisodeRecord, Trial, judge_pending};
 use anyhow::Result;
 use orthotact_screens::trials::{FinishedEpisode, GridCell, TrialsView};
 
@@ -256,11 +256,6 @@ impl<'a> Monitor<'a> {
     }
 }
 
-/// Builds a monitor over a heuristic method's explorer factory (for tests and the console).
-pub fn batch<'a>(shapes: &'a [Shape], factory: ExplorerFactory<'a>, noise: f64, seed: u64) -> Batch<'a> {
-    Batch { shapes, explorer: factory, noise, seed, parallel: 1 }
-}
-
 #[cfg(test)]
 mod tests {
     use super::super::icp::{Icp, IcpConfig};
@@ -272,7 +267,8 @@ mod tests {
         let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
         let factory = heuristic_factory("edge-follower");
         let icp = Box::new(Icp::new(&shapes, IcpConfig::default()));
-        let mut m = Monitor::new("edge-icp", batch(&shapes, &factory, 0.0, 4), icp, vec![0, 1, 2], None);
+        let b = Batch { shapes: &shapes, explorer: &factory, noise: 0.0, seed: 4, parallel: 1 };
+        let mut m = Monitor::new("edge-icp", b, icp, vec![0, 1, 2], None);
         m.apply(MonitorAction::TogglePause).unwrap();
         m.tick().unwrap();
         assert_eq!(m.view(vec![]).actions, 0, "paused: nothing moves");

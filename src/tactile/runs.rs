@@ -161,19 +161,8 @@ impl RunWriter {
 /// A run's description, its episodes, and how many lines could not be read (a torn last line
 /// after a crash). A run marked running whose lock nobody holds is reported as stopped.
 pub fn load(dir: &Path) -> Result<(RunMeta, Vec<EpisodeRecord>, usize)> {
-    let path = dir.join("run.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let mut meta: RunMeta =
-        serde_json::from_str(&text).with_context(|| format!("{} is not a trial run", path.display()))?;
-    if meta.status == RunStatus::Running && !crate::session::is_locked_by(dir, "run.lock") {
-        meta.status = RunStatus::Stopped;
-    }
-    let jsonl = dir.join("episodes.jsonl");
-    let text = match std::fs::read_to_string(&jsonl) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
-        Err(e) => return Err(e).with_context(|| format!("reading {}", jsonl.display())),
-    };
+    let meta = load_meta(dir)?;
+    let text = episodes_text(dir)?;
     let (mut episodes, mut bad) = (Vec::new(), 0);
     for line in text.lines().filter(|l| !l.trim().is_empty()) {
         match serde_json::from_str::<EpisodeRecord>(line) {
@@ -185,6 +174,27 @@ pub fn load(dir: &Path) -> Result<(RunMeta, Vec<EpisodeRecord>, usize)> {
     let mut seen = std::collections::HashSet::new();
     episodes.retain(|r| seen.insert(r.index));
     Ok((meta, episodes, bad))
+}
+
+/// A run's description alone.
+fn load_meta(dir: &Path) -> Result<RunMeta> {
+    let path = dir.join("run.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut meta: RunMeta =
+        serde_json::from_str(&text).with_context(|| format!("{} is not a trial run", path.display()))?;
+    if meta.status == RunStatus::Running && !crate::session::is_locked_by(dir, "run.lock") {
+        meta.status = RunStatus::Stopped;
+    }
+    Ok(meta)
+}
+
+fn episodes_text(dir: &Path) -> Result<String> {
+    let jsonl = dir.join("episodes.jsonl");
+    match std::fs::read_to_string(&jsonl) {
+        Ok(t) => Ok(t),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(String::new()),
+        Err(e) => Err(e).with_context(|| format!("reading {}", jsonl.display())),
+    }
 }
 
 /// The runs under `<data>/trials`.
@@ -200,8 +210,13 @@ pub fn list(data_dir: &Path) -> Result<Listing> {
     let Ok(rd) = std::fs::read_dir(runs_dir(data_dir)) else { return Ok(listing) };
     for e in rd.flatten() {
         if e.path().join("run.json").exists() {
-            match load(&e.path()) {
-                Ok((meta, eps, _)) => listing.runs.push((e.path(), meta, eps.len())),
+            // Whole lines are counted, not parsed: a listing need not decode every stored grid.
+            let counted = load_meta(&e.path()).and_then(|meta| {
+                let whole = episodes_text(&e.path())?.lines().filter(|l| l.trim_end().ends_with('}')).count();
+                Ok((meta, whole))
+            });
+            match counted {
+                Ok((meta, n)) => listing.runs.push((e.path(), meta, n)),
                 Err(err) => listing.unreadable.push((e.path(), format!("{err:#}"))),
             }
         }

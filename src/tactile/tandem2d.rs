@@ -346,11 +346,13 @@ pub fn cell_centre(i: usize, j: usize) -> [f64; 2] {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Grid {
     cells: Vec<Cell>,
+    /// Cells not `Unexplored`, kept as cells change: explorers ask every step.
+    explored: usize,
 }
 
 impl Default for Grid {
     fn default() -> Self {
-        Grid { cells: vec![Cell::Unexplored; GRID * GRID] }
+        Grid { cells: vec![Cell::Unexplored; GRID * GRID], explored: 0 }
     }
 }
 
@@ -360,11 +362,16 @@ impl Grid {
     }
 
     pub fn set(&mut self, i: usize, j: usize, cell: Cell) {
-        self.cells[i + j * GRID] = cell;
+        let old = std::mem::replace(&mut self.cells[i + j * GRID], cell);
+        match (old == Cell::Unexplored, cell == Cell::Unexplored) {
+            (true, false) => self.explored += 1,
+            (false, true) => self.explored -= 1,
+            _ => {}
+        }
     }
 
     pub fn explored(&self) -> usize {
-        self.cells.iter().filter(|c| **c != Cell::Unexplored).count()
+        self.explored
     }
 
     /// The contact cells, `(i, j)` in row-major order.
@@ -417,7 +424,8 @@ impl Grid {
         if cells.len() != GRID * GRID {
             bail!("a grid has {} cells, not {}", GRID * GRID, cells.len());
         }
-        Ok(Grid { cells })
+        let explored = cells.iter().filter(|c| **c != Cell::Unexplored).count();
+        Ok(Grid { cells, explored })
     }
 }
 
