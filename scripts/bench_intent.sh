@@ -21,23 +21,11 @@ say() { printf 'bench_intent: %s\n' "$*" >&2; }
 
 "$here/bootstrap.sh"
 
+# shellcheck source=bench_venv.sh
+source "$here/bench_venv.sh"
 # libemg pinned: the agreement check depends on its feature definitions.
-requirements="libemg==2.0.3 scikit-learn"
 venv="$ORTHOTACT_CACHE/bench-venv"
-marker="$venv/.orthotact-ready"
-if [[ ! -f "$marker" || "$(cat "$marker")" != "$requirements" ]]; then
-    [[ -n "$system_python" ]] || { say "python3 not found: it is needed for the LibEMG side"; exit 1; }
-    say "installing $requirements into $venv (about 1 GB, a few minutes)"
-    mkdir -p "$ORTHOTACT_CACHE"
-    # A half-finished or outdated venv (no or another marker) is replaced, never reused.
-    rm -rf "$venv"
-    "$system_python" -m venv "$venv"
-    # shellcheck disable=SC2086 # one word per requirement
-    "$venv/bin/pip" install --no-input --disable-pip-version-check --quiet $requirements
-    "$venv/bin/python" -c "import libemg.feature_extractor, sklearn" >/dev/null
-    printf '%s' "$requirements" >"$marker"
-    say "venv ready"
-fi
+bench_venv "$venv" "libemg==2.0.3 scikit-learn" "import libemg.feature_extractor, sklearn"
 
 out="${ORTHOTACT_BENCH_OUT:-$root/target/bench-intent}"
 mkdir -p "$out"

@@ -12,18 +12,10 @@ source "$here/env.sh"
 say() { printf 'bench_tandem: %s\n' "$*" >&2; }
 "$here/bootstrap.sh"
 
-requirements="pybullet==3.2.7 numpy"
+# shellcheck source=bench_venv.sh
+source "$here/bench_venv.sh"
 venv="$ORTHOTACT_CACHE/bench-pybullet-venv"
-marker="$venv/.orthotact-ready"
-if [[ ! -f "$marker" || "$(cat "$marker")" != "$requirements" ]]; then
-    [[ -n "$system_python" ]] || { say "python3 not found: it is needed for the PyBullet side"; exit 1; }
-    say "installing $requirements into $venv"
-    rm -rf "$venv"
-    "$system_python" -m venv "$venv"
-    "$venv/bin/pip" install --no-input --disable-pip-version-check --quiet --only-binary :all: $requirements
-    "$venv/bin/python" -c "import pybullet" >/dev/null
-    printf '%s' "$requirements" >"$marker"
-fi
+bench_venv "$venv" "pybullet==3.2.7 numpy" "import pybullet" --only-binary :all:
 
 out="${ORTHOTACT_BENCH_OUT:-$root/target/bench-tandem}"
 mkdir -p "$out"
