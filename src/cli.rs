@@ -165,6 +165,29 @@ pub enum ExperimentCmd {
         #[arg(long)]
         json: bool,
     },
+    /// Self / Fine-tune / ChatEMG for LDA, RF and the transformer: condition, session or subject adaptation
+    Chatemg {
+        #[arg(long, value_enum, default_value = "session")]
+        scenario: crate::experiment::chatemg::Scenario,
+        #[arg(long, default_value = "sim")]
+        cohort: String,
+        /// small (CPU) or paper
+        #[arg(long, default_value = "small")]
+        config: String,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Synthetic windows per intent (default: 32 small, 1000 paper)
+        #[arg(long)]
+        synthetic: Option<usize>,
+        /// ChatEMG training iterations per intent (default: 400 small, 30000 paper)
+        #[arg(long)]
+        iterations: Option<usize>,
+        /// auto (a GPU when present), cpu or cuda
+        #[arg(long, default_value = "auto")]
+        device: String,
+        #[arg(long)]
+        json: bool,
+    },
     /// Two reciprocal-learning iterations per subject: accuracy and open-weight variance
     Reciprocal {
         #[arg(long, default_value = "sim")]
@@ -846,6 +869,17 @@ fn corpus(cmd: CorpusCmd, data_dir: &Path) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `--device auto|cpu|cuda` of the training commands.
+fn device_named(name: &str) -> Result<tch::Device> {
+    Ok(match name {
+        "auto" => crate::learn::default_device(),
+        "cpu" => tch::Device::Cpu,
+        "cuda" if crate::learn::default_device().is_cuda() => tch::Device::Cuda(0),
+        "cuda" => anyhow::bail!("--device cuda: no GPU is visible to libtorch here"),
+        other => anyhow::bail!("--device {other}: use auto, cpu or cuda"),
+    })
+}
+
 fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<ExitCode> {
     let progress = |what: &str| {
         eprintln!("{what}");
@@ -875,16 +909,10 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
                 anyhow::bail!("--support-fraction {support_fraction}: must be in (0, 1]");
             }
             opts.support_fraction = support_fraction;
-            opts.device = match device.as_str() {
-                "auto" => crate::learn::default_device(),
-                "cpu" => tch::Device::Cpu,
-                "cuda" if crate::learn::default_device().is_cuda() => tch::Device::Cuda(0),
-                "cuda" => anyhow::bail!("--device cuda: no GPU is visible to libtorch here"),
-                other => anyhow::bail!("--device {other}: use auto, cpu or cuda"),
-            };
+            opts.device = device_named(&device)?;
             progress(&format!("training on {:?}", opts.device));
             // The corpus is kept and reused: the same seed gives the same sessions.
-            let corpus = data.join("metaemg").join(format!("corpus-seed{seed}"));
+            let corpus = crate::experiment::corpus_dir(&data, seed);
             progress(&format!("corpus in {}", corpus.display()));
             let refs = metaemg::sim_corpus(lib, "four-conditions", &subjects, seed, &corpus)?;
             let outcome = metaemg::run(&refs, &subjects, &opts, seed as i64, progress)?;
@@ -892,6 +920,30 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
                 println!("{}", serde_json::to_string_pretty(&outcome)?);
             } else {
                 print!("{}", metaemg::render(&outcome));
+            }
+        }
+        ExperimentCmd::Chatemg { scenario, cohort, config, seed, synthetic, iterations, device, json } => {
+            use crate::experiment::{chatemg, metaemg};
+            let subjects = crate::experiment::cohort(&cohort)?;
+            let mut opts = match config.as_str() {
+                "small" => chatemg::Options::small(scenario),
+                "paper" => chatemg::Options::paper(scenario),
+                other => anyhow::bail!("--config {other}: use small or paper"),
+            };
+            opts.synthetic = synthetic.unwrap_or(opts.synthetic);
+            opts.training.iterations = iterations.unwrap_or(opts.training.iterations);
+            opts.device = device_named(&device)?;
+            let corpus = crate::experiment::corpus_dir(&data, seed);
+            progress(&format!("training on {:?}; corpus in {}", opts.device, corpus.display()));
+            let refs = metaemg::sim_corpus(lib, "four-conditions", &subjects, seed, &corpus)?;
+            // ChatEMG models are kept per scenario and subject: a rerun reuses what matches.
+            let models = data.join("chatemg").join(format!("models-seed{seed}-{config}"));
+            let mut report = |what: &str| progress(what);
+            let outcome = chatemg::run(&refs, &subjects, &opts, seed as i64, &models, &mut report)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&outcome)?);
+            } else {
+                print!("{}", chatemg::render(&outcome));
             }
         }
         ExperimentCmd::Reciprocal { cohort, seed, json } => {

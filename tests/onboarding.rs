@@ -112,3 +112,27 @@ fn without_chatemg_models_onboarding_goes_on_with_the_real_recordings() {
     let (_, file) = orthotact::intent::model::load(&report.session.join("models/iteration-0.json")).unwrap();
     assert_eq!(file.provenance.recordings.len(), 4);
 }
+
+#[test]
+fn onboarding_can_train_a_window_classifier_that_drives_practice() {
+    let tmp = tempfile::tempdir().unwrap();
+    let models_dir = tmp.path().join("chatemg");
+    std::fs::create_dir_all(&models_dir).unwrap();
+    models(&models_dir);
+    let mut lib = library(&models_dir, 3);
+    let text = lib.protocols.last().unwrap().text.replace(
+        "model = { kind = \"lda\" }",
+        "model = { kind = \"forest\", trees = 10, input = { window = { samples = 64, pool = 8 } } }",
+    );
+    let entry = lib.protocols.last_mut().unwrap();
+    entry.value = orthotact::protocol::Protocol::parse("onboarding.toml", &text).unwrap();
+    entry.text = text;
+    let report = run(&lib, options(&tmp.path().join("data"))).unwrap();
+    assert_eq!(report.status, "completed", "{:?}", report.faults);
+    let (model, file) = orthotact::intent::model::load(&report.session.join("models/iteration-0.json")).unwrap();
+    assert_eq!(model.kind(), "forest");
+    assert_eq!(file.provenance.recordings.len(), 7, "real and synthetic recordings");
+    assert!(file.description.contains("8 × 8 windows"), "{}", file.description);
+    let events = std::fs::read_to_string(report.session.join("events.jsonl")).unwrap();
+    assert!(events.contains(r#""kind":"practice""#));
+}

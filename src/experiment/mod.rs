@@ -1,6 +1,7 @@
 //! Experiments as commands: each reruns a thesis comparison on the simulated cohort through the
 //! same headless engine, and prints its table beside the paper's numbers.
 
+pub mod chatemg;
 pub mod metaemg;
 pub mod reciprocal;
 pub mod semiemg;
@@ -8,7 +9,7 @@ pub mod semiemg;
 use crate::config::Library;
 use crate::headless::{HeadlessOptions, Report, Speed};
 use anyhow::{Result, bail};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The thesis's five stroke subjects, simulated.
 pub const SIM_COHORT: [&str; 5] = ["S1", "S2", "S3", "S4", "S5"];
@@ -43,6 +44,12 @@ pub fn options(protocol: &str, subject: &str, devices: &str, seed: u64, data: &P
 
 pub fn session(lib: &Library, protocol: &str, subject: &str, devices: &str, seed: u64, data: &Path) -> Result<Report> {
     crate::headless::run(lib, options(protocol, subject, devices, seed, data))
+}
+
+/// The simulated four-condition corpus (two visits per subject) that the neural experiments
+/// share, kept and reused: the same seed gives the same sessions.
+pub fn corpus_dir(data: &Path, seed: u64) -> PathBuf {
+    data.join("corpus").join(format!("four-conditions-seed{seed}"))
 }
 
 pub fn mean(v: &[f64]) -> f64 {

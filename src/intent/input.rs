@@ -15,18 +15,43 @@ pub enum InputSpec {
     /// EMG plus the ipsilateral suite (SemiEMG): finger pressure ×2, IMU roll, its derivative
     /// (per second), shoulder tension.
     Multimodal,
+    /// The last `samples` EMG time steps (scaled as `Emg`), averaged over blocks of `pool` in
+    /// time and flattened time-major: the window classifiers' input (ChatEMG: 256 samples).
+    /// Until the first window fills, the oldest sample stands in for the missing ones.
+    Window { samples: u16, pool: u16 },
 }
 
 impl InputSpec {
     pub fn width(self) -> usize {
+        let (steps, channels) = self.shape();
+        steps * channels
+    }
+
+    /// A row as a `[time steps, channels]` window (one step for the per-sample inputs).
+    pub fn shape(self) -> (usize, usize) {
         match self {
-            InputSpec::Emg => CHANNELS,
-            InputSpec::Multimodal => CHANNELS + 5,
+            InputSpec::Emg => (1, CHANNELS),
+            InputSpec::Multimodal => (1, CHANNELS + 5),
+            InputSpec::Window { samples, pool } => (samples as usize / pool.max(1) as usize, CHANNELS),
+        }
+    }
+
+    /// Why a spec cannot be used (a window shorter than its pooling, say).
+    pub fn check(self) -> Result<(), String> {
+        match self {
+            InputSpec::Window { samples, pool } if pool == 0 || samples < pool => {
+                Err(format!("a window of {samples} samples cannot be pooled by {pool}"))
+            }
+            _ => Ok(()),
         }
     }
 
     /// Feature names, in row order (for reports and weight tables).
     pub fn names(self) -> Vec<String> {
+        if let InputSpec::Window { .. } = self {
+            let steps = self.shape().0;
+            return (0..steps).flat_map(|t| (0..CHANNELS).map(move |c| format!("e{}@{t}", c + 1))).collect();
+        }
         let mut names: Vec<String> = (0..CHANNELS).map(|i| format!("e{}", i + 1)).collect();
         if self == InputSpec::Multimodal {
             names.extend(["pressure0", "pressure1", "imu_roll", "imu_roll_rate", "shoulder_tension"].map(String::from));
@@ -36,7 +61,10 @@ impl InputSpec {
 
     /// The EMG features' positions in a row (the multimodal rows start with them too).
     pub fn emg_features(self) -> std::ops::Range<usize> {
-        0..CHANNELS
+        match self {
+            InputSpec::Window { .. } => 0..self.width(),
+            _ => 0..CHANNELS,
+        }
     }
 }
 
@@ -45,6 +73,8 @@ impl InputSpec {
 pub struct InputBuilder {
     spec: InputSpec,
     last_roll: Option<(f64, f64)>,
+    /// The window inputs' recent scaled samples, oldest first.
+    recent: std::collections::VecDeque<[f64; CHANNELS]>,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -55,7 +85,7 @@ pub enum InputError {
 
 impl InputBuilder {
     pub fn new(spec: InputSpec) -> Self {
-        InputBuilder { spec, last_roll: None }
+        InputBuilder { spec, last_roll: None, recent: Default::default() }
     }
 
     pub fn spec(&self) -> InputSpec {
@@ -70,6 +100,21 @@ impl InputBuilder {
         ipsilateral: Option<&Ipsilateral>,
     ) -> Result<Vec<f64>, InputError> {
         let mut row = Vec::with_capacity(self.spec.width());
+        if let InputSpec::Window { samples, pool } = self.spec {
+            let (samples, pool) = (samples as usize, pool.max(1) as usize);
+            if self.recent.len() == samples {
+                self.recent.pop_front();
+            }
+            self.recent.push_back(emg.map(|v| clip_scale(v) as f64));
+            let missing = samples - self.recent.len();
+            let at = |i: usize| &self.recent[i.saturating_sub(missing)];
+            for block in 0..samples / pool {
+                for c in 0..CHANNELS {
+                    row.push((0..pool).map(|k| at(block * pool + k)[c]).sum::<f64>() / pool as f64);
+                }
+            }
+            return Ok(row);
+        }
         row.extend(emg.iter().map(|v| clip_scale(*v) as f64));
         if self.spec == InputSpec::Multimodal {
             let s = ipsilateral.ok_or(InputError::NoIpsilateral)?;
@@ -144,6 +189,24 @@ mod tests {
         let mut b = InputBuilder::new(InputSpec::Emg);
         let row = b.row(0.0, &[0.0, 250.0, 500.0, 750.0, 1000.0, 1500.0, -3.0, 500.0], None).unwrap();
         assert_eq!(row, vec![-1.0, -0.5, 0.0, 0.5, 1.0, 1.0, -1.0, 0.0]);
+    }
+
+    #[test]
+    fn window_rows_hold_the_last_samples_pooled_in_time() {
+        let spec = InputSpec::Window { samples: 4, pool: 2 };
+        assert_eq!((spec.width(), spec.shape()), (16, (2, 8)));
+        assert_eq!(spec.names()[8], "e1@1");
+        let mut b = InputBuilder::new(spec);
+        // Samples 0, 250, 500, 750, 1000 on every channel: −1, −0.5, 0, 0.5, 1 scaled.
+        let rows: Vec<Vec<f64>> =
+            (0..5).map(|i| b.row(i as f64 * 0.01, &[i as f32 * 250.0; 8], None).unwrap()).collect();
+        assert_eq!(rows[0], vec![-1.0; 16], "the first sample stands in for the unfilled window");
+        assert_eq!(&rows[1][..8], &[-1.0; 8], "oldest block: the padding");
+        assert_eq!(&rows[1][8..], &[-0.75; 8], "newest block: samples 0 and 1");
+        assert_eq!(&rows[4][..8], &[-0.25; 8], "samples 1 and 2");
+        assert_eq!(&rows[4][8..], &[0.75; 8], "samples 3 and 4: the window slid");
+        assert!(InputSpec::Window { samples: 4, pool: 0 }.check().is_err());
+        assert!(InputSpec::Window { samples: 256, pool: 8 }.check().is_ok());
     }
 
     #[test]

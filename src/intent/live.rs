@@ -261,4 +261,32 @@ mod tests {
         let mut m2 = model();
         assert_eq!(filtered_predictions(m2.as_mut(), &rows), live_pred);
     }
+
+    #[test]
+    fn a_window_model_drives_the_live_pipeline() {
+        use crate::intent::input::InputSpec;
+        // Trained on window rows of a cued stream, as the train stage would from a recording.
+        let input = InputSpec::Window { samples: 20, pool: 5 };
+        let mut b = InputBuilder::new(input);
+        let mut rows = Rows::default();
+        for i in 0..900usize {
+            let intent = Intent::ALL[(i / 60) % 3];
+            let mut emg = sample(intent);
+            emg[2] = 100.0 + ((i * 37) % 200) as f32;
+            rows.x.push(b.row(i as f64 * 0.01, &emg, None).unwrap());
+            rows.y.push(intent.label() as usize);
+        }
+        let forest = crate::intent::model::ModelConfig::Forest { trees: 10, seed: 1, input }.fit(&rows).unwrap();
+        let mut p = LivePipeline::new(forest, 5.0);
+        let period = NANOS_PER_SEC / 100;
+        let steps: Vec<LiveStep> = (0..300u64)
+            .map(|i| p.push(i * period, &sample(if i >= 150 { Intent::Open } else { Intent::Relax }), None).unwrap())
+            .collect();
+        let decided = |range: std::ops::Range<usize>| -> Vec<Intent> {
+            steps[range].iter().filter_map(|s| s.decision).map(|d| d.intent).collect()
+        };
+        assert!(decided(0..150).iter().all(|d| *d == Intent::Relax), "{:?}", decided(0..150));
+        let late = decided(220..300);
+        assert!(!late.is_empty() && late.iter().all(|d| *d == Intent::Open), "{late:?}");
+    }
 }

@@ -4,6 +4,7 @@
 use super::input::{InputSpec, Rows};
 use super::lda::{Lda, Shrinkage};
 use super::semiemg::{SemiEmg, SemiEmgConfig};
+use crate::learn::zoo::{Forest, TransformerClassifier};
 use crate::session::fsutil;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
@@ -56,6 +57,43 @@ pub enum ModelConfig {
         input: InputSpec,
     },
     Semiemg(SemiEmgConfig),
+    /// A random forest (ChatEMG's comparison), by default on 256-sample windows pooled by 8.
+    Forest {
+        #[serde(default = "default_trees")]
+        trees: u16,
+        #[serde(default)]
+        seed: u64,
+        #[serde(default = "default_window")]
+        input: InputSpec,
+    },
+    /// The transformer classifier (one 4-head attention block, a 3-layer MLP) on windows.
+    Transformer {
+        #[serde(default = "default_width")]
+        width: i64,
+        #[serde(default = "default_epochs")]
+        epochs: usize,
+        #[serde(default)]
+        seed: u64,
+        #[serde(default = "default_window")]
+        input: InputSpec,
+    },
+}
+
+fn default_trees() -> u16 {
+    50
+}
+
+fn default_width() -> i64 {
+    32
+}
+
+fn default_epochs() -> usize {
+    10
+}
+
+/// ChatEMG's 2.56 s windows at 100 Hz, pooled by 8 in time for the CPU.
+fn default_window() -> InputSpec {
+    InputSpec::Window { samples: 256, pool: 8 }
 }
 
 impl Default for ModelConfig {
@@ -67,7 +105,8 @@ impl Default for ModelConfig {
 impl ModelConfig {
     pub fn input(&self) -> InputSpec {
         match self {
-            ModelConfig::Lda { input, .. } => *input,
+            ModelConfig::Lda { input, .. } | ModelConfig::Forest { input, .. } => *input,
+            ModelConfig::Transformer { input, .. } => *input,
             ModelConfig::Semiemg(c) => c.input,
         }
     }
@@ -77,6 +116,10 @@ impl ModelConfig {
         match self {
             ModelConfig::Lda { shrinkage, input } => Box::new(LdaModel::new(*shrinkage, *input)),
             ModelConfig::Semiemg(c) => Box::new(SemiEmg::new(c.clone())),
+            ModelConfig::Forest { trees, seed, input } => Box::new(Forest::for_input(*trees, *seed, *input)),
+            ModelConfig::Transformer { width, epochs, seed, input } => {
+                Box::new(TransformerClassifier::for_input(*input, *width, *epochs, *seed))
+            }
         }
     }
 
@@ -230,6 +273,14 @@ pub fn load(path: &Path) -> Result<(Box<dyn IntentModel>, ModelFile)> {
             SemiEmg::from_state(file.state.clone())
                 .with_context(|| format!("{}: field `state` is not a SemiEMG ensemble", path.display()))?,
         ),
+        ModelConfig::Forest { trees, seed, input } => Box::new(
+            Forest::from_state(*trees, *seed, *input, file.state.clone())
+                .with_context(|| format!("{}: field `state` is not a random forest", path.display()))?,
+        ),
+        ModelConfig::Transformer { width, epochs, seed, input } => Box::new(
+            TransformerClassifier::from_state(*input, *width, *epochs, *seed, file.state.clone())
+                .with_context(|| format!("{}: field `state` is not this transformer's weights", path.display()))?,
+        ),
     };
     Ok((model, file))
 }
@@ -275,6 +326,78 @@ mod tests {
         std::fs::write(&path, r#"{"format":"something-else","version":1,"config":{"kind":"lda"},"description":"","provenance":{"recordings":[],"samples":0,"software":""},"state":null}"#).unwrap();
         let err = load(&path).err().unwrap().to_string();
         assert!(err.contains("m.json") && err.contains("something-else"), "{err}");
+    }
+
+    /// Windows of 8 samples pooled by 2 whose intent shows as a raised channel pair.
+    fn window_rows(n: usize, seed: u64) -> (Rows, InputSpec) {
+        use rand::{RngExt, SeedableRng};
+        let input = InputSpec::Window { samples: 8, pool: 2 };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut rows = Rows::default();
+        for i in 0..n {
+            let k = i % CLASSES;
+            let x = (0..input.width())
+                .map(|j| if (j % 8) / 2 == k { 0.8 } else { 0.0 } + rng.random_range(-0.4..0.4))
+                .collect();
+            rows.x.push(x);
+            rows.y.push(k);
+        }
+        (rows, input)
+    }
+
+    #[test]
+    fn window_models_learn_and_round_trip_through_their_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let (rows, input) = window_rows(240, 1);
+        let (test, _) = window_rows(60, 2);
+        let configs = [
+            ModelConfig::Lda { shrinkage: Shrinkage::Auto, input },
+            ModelConfig::Forest { trees: 20, seed: 1, input },
+            ModelConfig::Transformer { width: 16, epochs: 15, seed: 1, input },
+        ];
+        for config in configs {
+            let model = config.fit(&rows).unwrap();
+            assert_eq!(model.config(), config);
+            let correct = test.x.iter().zip(&test.y).filter(|(x, y)| model.predict(x) == **y).count();
+            assert!(correct > 54, "{}: {correct}/60", model.describe());
+            let p = model.predict_proba(&test.x[0]);
+            assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-6 && p.iter().all(|v| (0.0..=1.0).contains(v)), "{p:?}");
+            let path = dir.path().join(format!("{}.json", model.kind()));
+            save(model.as_ref(), Provenance::default(), &path).unwrap();
+            let (back, _) = load(&path).unwrap();
+            let copy = model.boxed_clone();
+            for x in &test.x {
+                assert_eq!(model.predict_proba(x), back.predict_proba(x), "{} reloads bit for bit", model.kind());
+                assert_eq!(model.predict_proba(x), copy.predict_proba(x), "{} copies bit for bit", model.kind());
+            }
+            assert!(back.describe().contains("240 samples"), "{}", back.describe());
+        }
+    }
+
+    #[test]
+    fn a_window_model_refuses_rows_of_another_input() {
+        let rows = blobs(30, 8, 1);
+        let config = ModelConfig::Forest { trees: 5, seed: 0, input: default_window() };
+        let err = config.fit(&rows).err().unwrap().to_string();
+        assert!(err.contains("8 values") && err.contains("256"), "{err}");
+    }
+
+    #[test]
+    fn window_models_parse_from_a_protocol_with_defaults() {
+        let c: ModelConfig = toml::from_str("kind = \"forest\"").unwrap();
+        assert_eq!(c, ModelConfig::Forest { trees: 50, seed: 0, input: default_window() });
+        let c: ModelConfig =
+            toml::from_str("kind = \"transformer\"\nepochs = 3\ninput = { window = { samples = 64, pool = 4 } }")
+                .unwrap();
+        assert_eq!(
+            c,
+            ModelConfig::Transformer {
+                width: 32,
+                epochs: 3,
+                seed: 0,
+                input: InputSpec::Window { samples: 64, pool: 4 }
+            }
+        );
     }
 
     #[test]

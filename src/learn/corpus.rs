@@ -81,6 +81,18 @@ impl WindowSet {
         WindowSet { x: Tensor::cat(&xs, 0), y: Tensor::cat(&ys, 0) }
     }
 
+    /// Each window averaged over blocks of `factor` samples in time (`[n, T/factor, C]`; a short
+    /// tail is dropped): the CPU configurations' smaller inputs.
+    pub fn pooled(&self, factor: i64) -> WindowSet {
+        if factor <= 1 {
+            return WindowSet { x: self.x.shallow_clone(), y: self.y.shallow_clone() };
+        }
+        let (n, t, c) = self.x.size3().expect("[n, T, C]");
+        let kept = t / factor * factor;
+        let x = self.x.narrow(1, 0, kept).reshape([n, kept / factor, factor, c]).mean_dim(2, false, Kind::Float);
+        WindowSet { x, y: self.y.shallow_clone() }
+    }
+
     /// The first `fraction` of the windows (support-size ablation).
     pub fn head(&self, fraction: f64) -> WindowSet {
         let n = ((self.len() as f64 * fraction).round() as i64).clamp(1, self.len().max(1));
@@ -127,9 +139,38 @@ pub fn first_round_end(labels: &[u8]) -> usize {
 }
 
 pub fn task(recording: RecordingRef, spec: WindowSpec) -> Result<Task> {
+    task_with(recording, spec, Preprocess::ClipScale)
+}
+
+/// How a recording's EMG becomes the classifiers' input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preprocess {
+    /// Clip to [0, 1000] and scale to [−1, 1] (MetaEMG).
+    ClipScale,
+    /// ChatEMG's tokens (median filter of 9, integer levels) then the same scaling, so real and
+    /// synthetic windows are preprocessed alike.
+    Tokens,
+}
+
+impl Preprocess {
+    pub fn apply(self, emg: &[[f32; CHANNELS]]) -> Vec<[f32; CHANNELS]> {
+        match self {
+            Preprocess::ClipScale => emg.iter().map(|s| s.map(clip_scale)).collect(),
+            Preprocess::Tokens => {
+                super::tokens::detokenize(&super::tokens::tokenize(emg)).iter().map(|s| s.map(clip_scale)).collect()
+            }
+        }
+    }
+}
+
+fn read_scaled(recording: &RecordingRef, prep: Preprocess) -> Result<(Vec<[f32; CHANNELS]>, Vec<u8>)> {
     let rec = Recording::read(&recording.path)?;
-    let scaled: Vec<[f32; CHANNELS]> = rec.samples.iter().map(|s| s.emg.map(clip_scale)).collect();
-    let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
+    let emg: Vec<[f32; CHANNELS]> = rec.samples.iter().map(|s| s.emg).collect();
+    Ok((prep.apply(&emg), rec.samples.iter().map(|s| s.gt).collect()))
+}
+
+pub fn task_with(recording: RecordingRef, spec: WindowSpec, prep: Preprocess) -> Result<Task> {
+    let (scaled, labels) = read_scaled(&recording, prep)?;
     let split = first_round_end(&labels);
     let all: Vec<_> = windows(scaled.len(), spec.window, spec.stride).collect();
     let (support, query): (Vec<_>, Vec<_>) = all.into_iter().partition(|r| r.end <= split);
@@ -141,6 +182,16 @@ pub fn task(recording: RecordingRef, spec: WindowSpec) -> Result<Task> {
         );
     }
     Ok(Task { support: window_set(&scaled, &labels, &support), query: window_set(&scaled, &labels, &query), recording })
+}
+
+/// Every window of a recording (pretraining corpora).
+pub fn all_windows(recording: &RecordingRef, spec: WindowSpec, prep: Preprocess) -> Result<WindowSet> {
+    let (scaled, labels) = read_scaled(recording, prep)?;
+    let all: Vec<_> = windows(scaled.len(), spec.window, spec.stride).collect();
+    if all.is_empty() {
+        bail!("{}: shorter than one {}-sample window", recording.path.display(), spec.window);
+    }
+    Ok(window_set(&scaled, &labels, &all))
 }
 
 #[cfg(test)]

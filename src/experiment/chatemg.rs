@@ -1,0 +1,453 @@
+//! ChatEMG's comparison (METHODS.md) on the simulated cohort: for LDA, a random forest and the
+//! transformer classifier on 256 × 8 windows, three ways to train for a new recording:
+//! *Self* (its support set, the first round, only), *Fine-tune* (pretrained on the offline corpus,
+//! then the support set) and *ChatEMG* (the support set plus synthetic windows that ChatEMG models,
+//! trained on the corpus, continue from the support set's own stretches). Each test recording is
+//! scored on its query set (the rest).
+//!
+//! Scenarios: *condition* (corpus: the subject's other conditions of the visit; the held-out
+//! condition rotates with the subject), *session* (corpus: the first visit; test: the second) and
+//! *subject* (corpus: the other subjects; test: the subject's first visit).
+
+use super::{mean, sd};
+use crate::intent::Intent;
+use crate::intent::lda::Shrinkage;
+use crate::intent::stats::rank_sum_greater;
+use crate::learn::chatemg::{ChatEmg, ChatEmgConfig, TrainConfig, load_model};
+use crate::learn::corpus::{self, Preprocess, RecordingRef, WindowSet, WindowSpec, first_round_end};
+use crate::learn::onboard;
+use crate::learn::tokens::{self, Frame};
+use crate::learn::zoo::{FlatLda, Forest, TransformerClassifier, WindowClassifier};
+use crate::protocol::Condition;
+use crate::session::Recording;
+use crate::signal::clip_scale;
+use anyhow::{Result, bail};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use tch::{Device, Kind, Tensor};
+
+pub const CLASSIFIERS: [&str; 3] = ["LDA", "RF", "transformer"];
+pub const METHODS: [&str; 3] = ["Self", "Fine-tune", "ChatEMG"];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scenario {
+    Condition,
+    Session,
+    Subject,
+}
+
+/// The thesis's mean accuracies, classifier × method.
+pub fn paper(scenario: Scenario) -> [[f64; 3]; 3] {
+    match scenario {
+        Scenario::Condition => [[0.48, 0.54, 0.68], [0.71, 0.67, 0.73], [0.67, 0.69, 0.72]],
+        Scenario::Session => [[0.54, 0.61, 0.67], [0.69, 0.69, 0.71], [0.67, 0.73, 0.73]],
+        Scenario::Subject => [[0.51, 0.56, 0.58], [0.66, 0.65, 0.67], [0.64, 0.64, 0.68]],
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub scenario: Scenario,
+    pub generator: ChatEmgConfig,
+    pub training: TrainConfig,
+    /// Windows of the support and query sets.
+    pub spec: WindowSpec,
+    /// Window stride in the pretraining corpus.
+    pub corpus_stride: usize,
+    /// Classifier input: windows averaged over this many samples in time (1 = the paper's).
+    pub pool: i64,
+    /// Synthetic windows per intent added to the support set (the paper: 1000).
+    pub synthetic: usize,
+    /// Prompt frames (the paper: 150 of 256).
+    pub prompt: usize,
+    pub trees: u16,
+    pub transformer_width: i64,
+    /// Epochs of the transformer trained from scratch (Self, ChatEMG).
+    pub epochs: usize,
+    pub pretrain_epochs: usize,
+    pub finetune_epochs: usize,
+    pub device: Device,
+}
+
+impl Options {
+    /// The CPU configuration: the small ChatEMG, 32 synthetic windows per intent, windows pooled
+    /// by 8 in time for the classifiers.
+    pub fn small(scenario: Scenario) -> Self {
+        Options {
+            scenario,
+            generator: ChatEmgConfig::small(),
+            training: TrainConfig {
+                iterations: 400,
+                batch: 16,
+                warmup: 40,
+                eval_every: 50,
+                patience: 4,
+                seed: 1,
+                ..TrainConfig::paper()
+            },
+            spec: WindowSpec { window: tokens::SEQUENCE, stride: 16 },
+            corpus_stride: 32,
+            pool: 8,
+            synthetic: 32,
+            prompt: 150,
+            trees: 50,
+            transformer_width: 32,
+            epochs: 30,
+            pretrain_epochs: 5,
+            finetune_epochs: 10,
+            device: Device::Cpu,
+        }
+    }
+
+    pub fn paper(scenario: Scenario) -> Self {
+        Options {
+            generator: ChatEmgConfig::paper(),
+            training: TrainConfig { seed: 1, ..TrainConfig::paper() },
+            spec: WindowSpec { window: tokens::SEQUENCE, stride: 1 },
+            corpus_stride: 8,
+            pool: 1,
+            synthetic: 1000,
+            trees: 100,
+            transformer_width: 64,
+            device: crate::learn::default_device(),
+            ..Options::small(scenario)
+        }
+    }
+}
+
+/// A subject's offline corpus and test recordings under `scenario`.
+pub fn split(
+    refs: &[RecordingRef],
+    subject: &str,
+    scenario: Scenario,
+) -> Result<(Vec<RecordingRef>, Vec<RecordingRef>)> {
+    let own = |day: u32| refs.iter().filter(move |r| r.subject == subject && r.day == day).cloned();
+    let (corpus, test): (Vec<RecordingRef>, Vec<RecordingRef>) = match scenario {
+        Scenario::Condition => {
+            let present: Vec<Condition> =
+                Condition::ALL.into_iter().filter(|c| own(1).any(|r| r.condition == *c)).collect();
+            if present.len() < 2 {
+                bail!("{subject}: condition adaptation needs recordings of two conditions on the first visit");
+            }
+            // The held-out condition rotates with the subject, so the cohort covers all four.
+            let mut subjects: Vec<&str> = refs.iter().map(|r| r.subject.as_str()).collect();
+            subjects.dedup();
+            let index = subjects.iter().position(|s| *s == subject).unwrap_or(0);
+            let held = present[index % present.len()];
+            own(1).partition(|r| r.condition != held)
+        }
+        Scenario::Session => (own(1).collect(), own(2).collect()),
+        Scenario::Subject => {
+            (refs.iter().filter(|r| r.subject != subject && r.day == 1).cloned().collect(), own(1).collect())
+        }
+    };
+    if corpus.is_empty() || test.is_empty() {
+        bail!("{subject}: {} corpus and {} test recordings: the corpus is incomplete", corpus.len(), test.len());
+    }
+    Ok((corpus, test))
+}
+
+/// The three ChatEMG models of a corpus, trained once and kept in `dir` (retrained when the
+/// configuration, training or corpus differ from what is there).
+pub fn generators(
+    corpus: &[RecordingRef],
+    opts: &Options,
+    dir: &Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<ChatEmg>> {
+    let recordings: Vec<String> = corpus.iter().map(|r| r.path.display().to_string()).collect();
+    let mut out = Vec::new();
+    for intent in Intent::ALL {
+        let json = dir.join(format!("{}.json", intent.name()));
+        let kept = json.exists().then(|| load_model(&json, opts.device)).transpose().ok().flatten().filter(|(_, f)| {
+            f.config == opts.generator && f.training == opts.training && f.provenance.recordings == recordings
+        });
+        let model = match kept {
+            Some((m, _)) => m,
+            None => {
+                let (path, report) =
+                    onboard::train(corpus, intent, opts.generator, &opts.training, dir, opts.device, None)?;
+                progress(&format!(
+                    "  ChatEMG `{intent}`: {} iterations, loss {:.2} → {:.2}{}",
+                    report.losses.len(),
+                    report.losses.first().copied().unwrap_or(f64::NAN),
+                    report.losses.last().copied().unwrap_or(f64::NAN),
+                    if report.stopped_early { " (stopped early)" } else { "" }
+                ));
+                load_model(&path, opts.device)?.0
+            }
+        };
+        out.push(model);
+    }
+    Ok(out)
+}
+
+/// Synthetic windows of every intent continuing the support set's (first round's) stretches.
+fn synthetic_windows(generators: &[ChatEmg], recording: &RecordingRef, opts: &Options, seed: i64) -> Result<WindowSet> {
+    let rec = Recording::read(&recording.path)?;
+    let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
+    let support = first_round_end(&labels);
+    let emg: Vec<_> = rec.samples[..support].iter().map(|s| s.emg).collect();
+    let (mut flat, mut y) = (Vec::new(), Vec::new());
+    for (intent, model) in Intent::ALL.into_iter().zip(generators) {
+        let prompts: Vec<Vec<Frame>> =
+            tokens::intent_sequences(&emg, &labels[..support], intent.label(), opts.prompt, opts.prompt);
+        if prompts.is_empty() {
+            bail!("{}: no `{intent}` stretch of {} frames in the first round", recording.path.display(), opts.prompt);
+        }
+        let seqs = onboard::synthesize(model, &prompts, opts.synthetic, seed + intent.label() as i64, |_| true)?;
+        for s in &seqs {
+            flat.extend(tokens::detokenize(s).iter().flat_map(|f| f.map(clip_scale)));
+            y.push(intent.label() as i64);
+        }
+    }
+    let n = y.len() as i64;
+    let window = onboard::sequence_len(&generators[0].config) as i64;
+    Ok(WindowSet {
+        x: Tensor::from_slice(&flat).view([n, window, crate::device::armband::CHANNELS as i64]),
+        y: Tensor::from_slice(&y).to_kind(Kind::Int64),
+    }
+    .to(opts.device))
+}
+
+/// Accuracy per classifier × method on one test recording.
+pub type Scores = [[f64; 3]; 3];
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TaskScores {
+    pub recording: String,
+    pub accuracy: Scores,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub subject: String,
+    pub tasks: Vec<TaskScores>,
+    /// Mean over the tasks.
+    pub accuracy: Scores,
+}
+
+/// One subject: the generators on its corpus, then every test recording.
+pub fn run_subject(
+    refs: &[RecordingRef],
+    subject: &str,
+    opts: &Options,
+    seed: i64,
+    models: &Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Row> {
+    let (corpus_refs, test) = split(refs, subject, opts.scenario)?;
+    let generators = generators(&corpus_refs, opts, models, progress)?;
+    let corpus_spec = WindowSpec { stride: opts.corpus_stride, ..opts.spec };
+    let parts = corpus_refs
+        .iter()
+        .map(|r| corpus::all_windows(r, corpus_spec, Preprocess::Tokens).map(|w| w.pooled(opts.pool).to(opts.device)))
+        .collect::<Result<Vec<_>>>()?;
+    let pooled_corpus = WindowSet::cat(&parts.iter().collect::<Vec<_>>());
+    let window = (opts.spec.window as i64) / opts.pool;
+    let transformer = |seed: i64, epochs: usize| {
+        let mut t = TransformerClassifier::new(window, 8, opts.transformer_width, seed, opts.device);
+        t.epochs = epochs;
+        t
+    };
+    let mut pretrained = transformer(seed, opts.pretrain_epochs);
+    pretrained.fit(&pooled_corpus)?;
+    let mut tasks = Vec::new();
+    for (i, r) in test.iter().enumerate() {
+        let t = corpus::task_with(r.clone(), opts.spec, Preprocess::Tokens)?;
+        let support = t.support.pooled(opts.pool).to(opts.device);
+        let query = t.query.pooled(opts.pool).to(opts.device);
+        let synthetic = synthetic_windows(&generators, r, opts, seed + 1000 * i as i64)?.pooled(opts.pool);
+        let with_corpus = WindowSet::cat(&[&pooled_corpus, &support]);
+        let with_synthetic = WindowSet::cat(&[&support, &synthetic]);
+        let sets = [&support, &with_corpus, &with_synthetic];
+        let mut accuracy = [[0.0; 3]; 3];
+        for (m, set) in sets.iter().enumerate() {
+            let mut lda = FlatLda::new(Shrinkage::Auto);
+            lda.fit(set)?;
+            accuracy[0][m] = lda.accuracy(&query)?;
+            let mut forest = Forest::new(opts.trees, seed as u64);
+            forest.fit(set)?;
+            accuracy[1][m] = forest.accuracy(&query)?;
+        }
+        // The transformer's Fine-tune is a true fine-tune: the pretrained copy, trained on the
+        // support set only.
+        let mut own = transformer(seed, opts.epochs);
+        own.fit(&support)?;
+        let mut tuned = pretrained.duplicate()?;
+        tuned.epochs = opts.finetune_epochs;
+        tuned.fit(&support)?;
+        let mut augmented = transformer(seed, opts.epochs);
+        augmented.fit(&with_synthetic)?;
+        accuracy[2] = [own.accuracy(&query)?, tuned.accuracy(&query)?, augmented.accuracy(&query)?];
+        let name = r.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+        progress(&format!(
+            "  {subject} {name}: LDA {:.2}/{:.2}/{:.2}  RF {:.2}/{:.2}/{:.2}  transformer {:.2}/{:.2}/{:.2}",
+            accuracy[0][0],
+            accuracy[0][1],
+            accuracy[0][2],
+            accuracy[1][0],
+            accuracy[1][1],
+            accuracy[1][2],
+            accuracy[2][0],
+            accuracy[2][1],
+            accuracy[2][2]
+        ));
+        tasks.push(TaskScores { recording: name, accuracy });
+    }
+    let accuracy = std::array::from_fn(|c| std::array::from_fn(|m| mean(&column(&tasks, c, m))));
+    Ok(Row { subject: subject.into(), tasks, accuracy })
+}
+
+fn column(tasks: &[TaskScores], classifier: usize, method: usize) -> Vec<f64> {
+    tasks.iter().map(|t| t.accuracy[classifier][method]).collect()
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Outcome {
+    pub scenario: Scenario,
+    pub rows: Vec<Row>,
+    /// Mean and sd over subjects, classifier × method.
+    pub mean: Scores,
+    pub sd: Scores,
+    /// One-sided Wilcoxon rank-sum over the test recordings, per classifier: ChatEMG above Self,
+    /// and ChatEMG above Fine-tune.
+    pub p_over_self: [Option<f64>; 3],
+    pub p_over_finetune: [Option<f64>; 3],
+}
+
+/// Where a scenario keeps its ChatEMG models.
+pub fn models_dir(root: &Path, scenario: Scenario, subject: &str) -> PathBuf {
+    let name = match scenario {
+        Scenario::Condition => "condition",
+        Scenario::Session => "session",
+        Scenario::Subject => "subject",
+    };
+    root.join(name).join(subject)
+}
+
+pub fn run(
+    refs: &[RecordingRef],
+    subjects: &[String],
+    opts: &Options,
+    seed: i64,
+    models: &Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Outcome> {
+    let mut rows = Vec::new();
+    for s in subjects {
+        progress(&format!("{s}: {:?} adaptation", opts.scenario));
+        rows.push(run_subject(refs, s, opts, seed, &models_dir(models, opts.scenario, s), progress)?);
+    }
+    let per_subject = |c: usize, m: usize| rows.iter().map(|r| r.accuracy[c][m]).collect::<Vec<f64>>();
+    let tasks: Vec<TaskScores> = rows.iter().flat_map(|r| r.tasks.clone()).collect();
+    let p = |other: usize| {
+        std::array::from_fn(|c| rank_sum_greater(&column(&tasks, c, 2), &column(&tasks, c, other)).map(|r| r.p))
+    };
+    Ok(Outcome {
+        scenario: opts.scenario,
+        mean: std::array::from_fn(|c| std::array::from_fn(|m| mean(&per_subject(c, m)))),
+        sd: std::array::from_fn(|c| std::array::from_fn(|m| sd(&per_subject(c, m)))),
+        p_over_self: p(0),
+        p_over_finetune: p(1),
+        rows,
+    })
+}
+
+pub fn render(o: &Outcome) -> String {
+    let mut s = String::new();
+    let paper = paper(o.scenario);
+    let _ = writeln!(s, "ChatEMG, {:?} adaptation on the simulated cohort — query accuracy\n", o.scenario);
+    let _ = write!(s, "{:<8}", "subject");
+    for c in CLASSIFIERS {
+        let _ = write!(s, " {:>26}", format!("{c} Self/Fine-tune/ChatEMG"));
+    }
+    let _ = writeln!(s);
+    let triple = |v: [f64; 3]| format!("{:.2} / {:.2} / {:.2}", v[0], v[1], v[2]);
+    for r in &o.rows {
+        let _ = write!(s, "{:<8}", r.subject);
+        for v in r.accuracy {
+            let _ = write!(s, " {:>26}", triple(v));
+        }
+        let _ = writeln!(s);
+    }
+    let _ = write!(s, "{:<8}", "mean");
+    for v in o.mean {
+        let _ = write!(s, " {:>26}", triple(v));
+    }
+    let _ = writeln!(s);
+    let _ = write!(s, "{:<8}", "sd");
+    for v in o.sd {
+        let _ = write!(s, " {:>26}", triple(v));
+    }
+    let _ = writeln!(s);
+    let _ = write!(s, "{:<8}", "paper");
+    for v in paper {
+        let _ = write!(s, " {:>26}", triple(v));
+    }
+    let _ = writeln!(s, "\n");
+    let tasks = o.rows.iter().map(|r| r.tasks.len()).sum::<usize>();
+    let fmt = |p: Option<f64>| p.map(|p| format!("p = {p:.3}")).unwrap_or_else(|| "p = —".into());
+    for (c, name) in CLASSIFIERS.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "{name:<12} ChatEMG > Self: {}   ChatEMG > Fine-tune: {}   (one-sided Wilcoxon rank-sum, {tasks} recordings)",
+            fmt(o.p_over_self[c]),
+            fmt(o.p_over_finetune[c])
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn r(subject: &str, day: u32, condition: Condition, n: usize) -> RecordingRef {
+        RecordingRef { subject: subject.into(), day, condition, path: format!("{subject}/{day}/{n}.csv").into() }
+    }
+
+    fn cohort() -> Vec<RecordingRef> {
+        let mut refs = Vec::new();
+        for s in ["S1", "S2"] {
+            for day in [1, 2] {
+                for (n, c) in Condition::ALL.into_iter().enumerate() {
+                    refs.push(r(s, day, c, n));
+                }
+            }
+        }
+        refs
+    }
+
+    #[test]
+    fn each_scenario_keeps_the_test_recordings_out_of_the_corpus() {
+        let refs = cohort();
+        let (corpus, test) = split(&refs, "S1", Scenario::Condition).unwrap();
+        assert_eq!((corpus.len(), test.len()), (3, 1));
+        assert!(test.iter().all(|t| t.condition == Condition::ALL[0] && t.day == 1 && t.subject == "S1"));
+        let (_, test2) = split(&refs, "S2", Scenario::Condition).unwrap();
+        assert_eq!(test2[0].condition, Condition::ALL[1], "the held-out condition rotates with the subject");
+        let (corpus, test) = split(&refs, "S1", Scenario::Session).unwrap();
+        assert!(corpus.iter().all(|r| r.day == 1) && test.iter().all(|r| r.day == 2));
+        assert_eq!((corpus.len(), test.len()), (4, 4));
+        let (corpus, test) = split(&refs, "S2", Scenario::Subject).unwrap();
+        assert!(corpus.iter().all(|r| r.subject == "S1" && r.day == 1));
+        assert!(test.iter().all(|r| r.subject == "S2" && r.day == 1));
+        for scenario in [Scenario::Condition, Scenario::Session, Scenario::Subject] {
+            let (corpus, test) = split(&refs, "S1", scenario).unwrap();
+            assert!(corpus.iter().all(|c| !test.contains(c)), "{scenario:?}");
+        }
+    }
+
+    #[test]
+    fn a_scenario_without_its_recordings_says_what_is_missing() {
+        let refs: Vec<_> = cohort().into_iter().filter(|r| r.day == 1).collect();
+        let err = split(&refs, "S1", Scenario::Session).unwrap_err().to_string();
+        assert!(err.contains("0 test recordings"), "{err}");
+        let one = vec![r("S1", 1, Condition::ALL[0], 0)];
+        let err = split(&one, "S1", Scenario::Condition).unwrap_err().to_string();
+        assert!(err.contains("two conditions"), "{err}");
+    }
+}
