@@ -32,16 +32,29 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
     out
 }
 
+/// The abbreviated sessions of S4 and S5 on two visits, made once for the neural experiments.
+fn small_corpus() -> &'static [orthotact::learn::corpus::RecordingRef] {
+    use orthotact::experiment::metaemg;
+    static CORPUS: std::sync::OnceLock<(tempfile::TempDir, Vec<orthotact::learn::corpus::RecordingRef>)> =
+        std::sync::OnceLock::new();
+    &CORPUS
+        .get_or_init(|| {
+            let data = tempfile::tempdir().unwrap();
+            let lib = Library::load(None).unwrap();
+            let subjects = vec!["S4".to_owned(), "S5".to_owned()];
+            let refs = metaemg::sim_corpus(&lib, "abbreviated", &subjects, 1, data.path()).unwrap();
+            // Made once: a second call reuses the sessions.
+            assert_eq!(metaemg::sim_corpus(&lib, "abbreviated", &subjects, 1, data.path()).unwrap(), refs);
+            (data, refs)
+        })
+        .1
+}
+
 #[test]
 fn metaemg_runs_both_scenarios_on_a_small_corpus() {
     use orthotact::experiment::metaemg::{self, Options, Scenario};
-    let data = tempfile::tempdir().unwrap();
-    let lib = Library::load(None).unwrap();
-    let subjects = vec!["S4".to_owned(), "S5".to_owned()];
-    let refs = metaemg::sim_corpus(&lib, "abbreviated", &subjects, 1, data.path()).unwrap();
+    let refs = small_corpus();
     assert_eq!(refs.len(), 8, "two recordings × two visits × two subjects");
-    // Made once: a second call reuses the sessions.
-    assert_eq!(metaemg::sim_corpus(&lib, "abbreviated", &subjects, 1, data.path()).unwrap(), refs);
     for scenario in [Scenario::Session, Scenario::Subject] {
         let mut opts = Options::small(scenario);
         opts.model.window = 50;
@@ -51,9 +64,56 @@ fn metaemg_runs_both_scenarios_on_a_small_corpus() {
         opts.maml.epochs = 3;
         opts.converged_epochs = 5;
         opts.pretrain_epochs = 3;
-        let row = metaemg::run_subject(&refs, "S4", &opts, 1).unwrap();
+        let row = metaemg::run_subject(refs, "S4", &opts, 1).unwrap();
         assert_eq!(row.tasks, 2);
         assert!(row.accuracy.iter().all(|a| (0.0..=1.0).contains(a)), "{row:?}");
         assert!(row.accuracy[3] > 0.4, "pretrained and fine-tuned beats chance: {row:?}");
     }
+}
+
+#[test]
+fn the_chatemg_comparison_scores_every_classifier_and_method() {
+    use orthotact::experiment::chatemg::{self, Options, Scenario};
+    let data = tempfile::tempdir().unwrap();
+    let refs = small_corpus();
+    let subjects = vec!["S4".to_owned()];
+    let mut opts = Options::small(Scenario::Session);
+    opts.generator.context = 64;
+    opts.generator.width = 16;
+    opts.generator.blocks = 1;
+    opts.training.iterations = 10;
+    opts.training.warmup = 2;
+    opts.spec.window = 64;
+    opts.spec.stride = 32;
+    opts.corpus_stride = 64;
+    opts.synthetic = 4;
+    opts.prompt = 40;
+    opts.trees = 5;
+    opts.epochs = 3;
+    opts.pretrain_epochs = 2;
+    opts.finetune_epochs = 2;
+    let models = data.path().join("models");
+    let mut lines = Vec::new();
+    let outcome = chatemg::run(refs, &subjects, &opts, 1, &models, &mut |l| lines.push(l.to_owned())).unwrap();
+    let row = &outcome.rows[0];
+    assert_eq!(row.tasks.len(), 2, "the second visit's two recordings");
+    assert!(row.accuracy.iter().flatten().all(|a| (0.0..=1.0).contains(a)), "{row:?}");
+    assert!(row.accuracy[0][1] > 0.4, "LDA on the corpus beats chance: {row:?}");
+    assert!(outcome.p_over_self.iter().all(|p| p.is_some_and(|p| (0.0..=1.0).contains(&p))));
+    let table = chatemg::render(&outcome);
+    assert!(table.contains("0.54 / 0.61 / 0.67") && table.contains("ChatEMG > Self: p = "), "{table}");
+    assert_eq!(lines.iter().filter(|l| l.contains("ChatEMG `")).count(), 3, "three generators trained: {lines:?}");
+    // A second run reuses the generators it trained; another training budget retrains them.
+    let (corpus, _) = chatemg::split(refs, "S4", Scenario::Session).unwrap();
+    let dir = chatemg::models_dir(&models, Scenario::Session, "S4");
+    let mut again = Vec::new();
+    chatemg::generators(&corpus, &opts, &dir, &mut |l| again.push(l.to_owned())).unwrap();
+    assert!(again.is_empty(), "{again:?}");
+    opts.training.iterations = 3;
+    chatemg::generators(&corpus, &opts, &dir, &mut |l| again.push(l.to_owned())).unwrap();
+    assert_eq!(again.len(), 3, "{again:?}");
+    // The classifiers and the generator must agree on the window.
+    opts.spec.window = 32;
+    let err = chatemg::run_subject(refs, "S4", &opts, 1, &models, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains("64-frame") && err.contains("32"), "{err}");
 }

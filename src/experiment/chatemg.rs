@@ -238,6 +238,10 @@ pub fn run_subject(
     models: &Path,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Row> {
+    let generated = onboard::sequence_len(&opts.generator);
+    if generated != opts.spec.window {
+        bail!("ChatEMG generates {generated}-frame windows but the classifiers read {}", opts.spec.window);
+    }
     let (corpus_refs, test) = split(refs, subject, opts.scenario)?;
     let generators = generators(&corpus_refs, opts, models, progress)?;
     let corpus_spec = WindowSpec { stride: opts.corpus_stride, ..opts.spec };
