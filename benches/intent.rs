@@ -393,6 +393,36 @@ fn bench_live(c: &mut Criterion, p: &Prepared) {
     group.finish();
 }
 
+/// ChatEMG's window classifiers in the same pipeline: each push builds a window row (256 samples
+/// pooled by 8) and runs a forest or a transformer on it.
+fn bench_window_models(c: &mut Criterion, p: &Prepared) {
+    let input = InputSpec::Window { samples: 256, pool: 8 };
+    let n = p.rec.emg.len().min(if p.test_mode { 600 } else { 6000 });
+    let mut builder = InputBuilder::new(input);
+    let mut rows = Rows::default();
+    for i in 0..n {
+        rows.x.push(builder.row(i as f64 / RATE_HZ as f64, &p.rec.emg[i], None).expect("EMG input"));
+        rows.y.push(p.steps.y[i]);
+    }
+    let (trees, epochs) = if p.test_mode { (5, 1) } else { (50, 3) };
+    let mut group = c.benchmark_group("intent_live_window");
+    group.sample_size(20).measurement_time(Duration::from_secs(5));
+    for (name, config) in [
+        ("forest_push", ModelConfig::Forest { trees, seed: 1, input }),
+        ("transformer_push", ModelConfig::Transformer { width: 32, epochs, seed: 1, input }),
+    ] {
+        let mut live = LivePipeline::new(config.fit(&rows).expect("the window model trains"), DECISION_HZ);
+        let mut i: usize = 0;
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                i += 1;
+                live.push(i as Nanos * SAMPLE_PERIOD, black_box(&p.rec.emg[i % p.rec.emg.len()]), None).expect("EMG")
+            })
+        });
+    }
+    group.finish();
+}
+
 fn bench_features(c: &mut Criterion, p: &Prepared) {
     // One minute of data, 233 windows (a few in test mode, where the crate is unoptimised).
     let samples = if p.test_mode { WINDOW + (TEST_FEATURE_WINDOWS - 1) * INCREMENT } else { 60 * RATE_HZ as usize };
@@ -429,6 +459,7 @@ fn main() {
     let prepared = side_by_side(test_mode, out_dir);
     let mut c = Criterion::default().configure_from_args();
     bench_live(&mut c, &prepared);
+    bench_window_models(&mut c, &prepared);
     bench_features(&mut c, &prepared);
     bench_lda(&mut c, &prepared);
     c.final_summary();
