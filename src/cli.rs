@@ -159,6 +159,9 @@ pub enum ExperimentCmd {
         /// Use only this fraction of each support set (ablation, 0.25–1.0)
         #[arg(long, default_value_t = 1.0)]
         support_fraction: f64,
+        /// Meta-training epochs (default: 40 small, 50 paper)
+        #[arg(long)]
+        epochs: Option<usize>,
         /// auto (a GPU when present), cpu or cuda
         #[arg(long, default_value = "auto")]
         device: String,
@@ -897,7 +900,7 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
                 print!("{}", crate::experiment::semiemg::render(&outcome));
             }
         }
-        ExperimentCmd::Metaemg { scenario, cohort, config, seed, support_fraction, device, json } => {
+        ExperimentCmd::Metaemg { scenario, cohort, config, seed, support_fraction, epochs, device, json } => {
             use crate::experiment::metaemg;
             let subjects = crate::experiment::cohort(&cohort)?;
             let mut opts = match config.as_str() {
@@ -909,6 +912,7 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
                 anyhow::bail!("--support-fraction {support_fraction}: must be in (0, 1]");
             }
             opts.support_fraction = support_fraction;
+            opts.maml.epochs = epochs.unwrap_or(opts.maml.epochs);
             opts.device = device_named(&device)?;
             progress(&format!("training on {:?}", opts.device));
             // The corpus is kept and reused: the same seed gives the same sessions.

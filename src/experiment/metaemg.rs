@@ -15,8 +15,18 @@ use std::fmt::Write as _;
 use std::path::Path;
 use tch::Device;
 
-pub const METHODS: [&str; 5] =
-    ["no-pretraining 3 ep", "no-pretraining conv.", "pretraining 3 ep", "pretraining conv.", "MetaEMG"];
+/// The last column starts from MetaEMG's weights but adapts as the baselines do (Adam, 3
+/// epochs of minibatches), so only the starting point differs between it and the 3-epoch rows.
+pub const METHODS: [&str; 6] = [
+    "no-pretraining 3 ep",
+    "no-pretraining conv.",
+    "pretraining 3 ep",
+    "pretraining conv.",
+    "MetaEMG",
+    "MetaEMG, 3 ep Adam",
+];
+const M: usize = METHODS.len();
+/// The thesis reports no number for the last column.
 pub const PAPER_SESSION: [f64; 5] = [52.1, 69.9, 70.6, 72.2, 74.4];
 pub const PAPER_SUBJECT: [f64; 5] = [54.1, 67.9, 68.7, 70.6, 71.5];
 
@@ -75,7 +85,7 @@ impl Options {
 pub struct Row {
     pub subject: String,
     /// Mean query accuracy over the subject's test tasks, per method in [`METHODS`] order.
-    pub accuracy: [f64; 5],
+    pub accuracy: [f64; M],
     pub tasks: usize,
 }
 
@@ -83,8 +93,8 @@ pub struct Row {
 pub struct Outcome {
     pub scenario: Scenario,
     pub rows: Vec<Row>,
-    pub mean: [f64; 5],
-    pub sd: [f64; 5],
+    pub mean: [f64; M],
+    pub sd: [f64; M],
 }
 
 /// The simulated corpus: a `protocol` session (four-conditions in the paper) per subject and
@@ -157,7 +167,7 @@ pub fn run_subject(refs: &[RecordingRef], subject: &str, opts: &Options, seed: i
     let mut meta = FunctionalMlp::new(opts.model, seed, opts.device);
     meta_train(&mut meta, &train, &MamlConfig { seed, ..opts.maml.clone() }, None)?;
     let ft = opts.maml.finetune_epochs;
-    let mut acc = [0.0; 5];
+    let mut acc = [0.0; M];
     for t in &test {
         let scores = [
             score(&fresh, t, ft, opts, seed)?,
@@ -165,6 +175,7 @@ pub fn run_subject(refs: &[RecordingRef], subject: &str, opts: &Options, seed: i
             score(&pretrained, t, ft, opts, seed)?,
             score(&pretrained, t, opts.converged_epochs, opts, seed)?,
             meta_score(&meta, t, opts),
+            score(&meta, t, ft, opts, seed)?,
         ];
         for (a, s) in acc.iter_mut().zip(scores) {
             *a += s / test.len() as f64;
@@ -182,14 +193,14 @@ pub fn run(
 ) -> Result<Outcome> {
     let mut rows = Vec::new();
     for s in subjects {
-        progress(&format!("{s}: {:?} adaptation, 5 methods", opts.scenario));
+        progress(&format!("{s}: {:?} adaptation, {M} methods", opts.scenario));
         rows.push(run_subject(refs, s, opts, seed)?);
     }
     let column = |m: usize| rows.iter().map(|r| r.accuracy[m]).collect::<Vec<f64>>();
     Ok(Outcome {
         scenario: opts.scenario,
-        mean: [0, 1, 2, 3, 4].map(|m| mean(&column(m))),
-        sd: [0, 1, 2, 3, 4].map(|m| sd(&column(m))),
+        mean: std::array::from_fn(|m| mean(&column(m))),
+        sd: std::array::from_fn(|m| sd(&column(m))),
         rows,
     })
 }
@@ -214,7 +225,7 @@ pub fn render(o: &Outcome) -> String {
         let _ = writeln!(s);
     }
     let _ = write!(s, "{:<8}", "mean±sd");
-    for m in 0..5 {
+    for m in 0..M {
         let _ = write!(s, " {:>20}", format!("{:.1} ± {:.1}", o.mean[m] * 100.0, o.sd[m] * 100.0));
     }
     let _ = writeln!(s);
@@ -222,6 +233,7 @@ pub fn render(o: &Outcome) -> String {
     for p in paper {
         let _ = write!(s, " {p:>20.1}");
     }
+    let _ = write!(s, " {:>20}", "—");
     let _ = writeln!(s);
     s
 }
