@@ -133,6 +133,32 @@ pub enum CorpusCmd {
     },
 }
 
+/// What the neural experiments share: the cohort and its corpus seed, the model sizes, the device.
+#[derive(clap::Args, Debug)]
+pub struct NeuralRun {
+    #[arg(long, default_value = "sim")]
+    cohort: String,
+    /// small (CPU) or paper
+    #[arg(long, default_value = "small")]
+    config: String,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// auto (a GPU when present), cpu or cuda
+    #[arg(long, default_value = "auto")]
+    device: String,
+    #[arg(long)]
+    json: bool,
+}
+
+/// `--config small|paper`: whether the paper's sizes were asked for.
+fn paper_config(config: &str) -> Result<bool> {
+    match config {
+        "small" => Ok(false),
+        "paper" => Ok(true),
+        other => anyhow::bail!("--config {other}: use small or paper"),
+    }
+}
+
 #[derive(Subcommand, Debug)]
 pub enum ExperimentCmd {
     /// SE-full, SE-partial, SM-partial and DSSM-partial: motor-command accuracy, Wilcoxon p-values
@@ -149,47 +175,27 @@ pub enum ExperimentCmd {
     Metaemg {
         #[arg(long, value_enum, default_value = "session")]
         scenario: crate::experiment::metaemg::Scenario,
-        #[arg(long, default_value = "sim")]
-        cohort: String,
-        /// small (CPU) or paper
-        #[arg(long, default_value = "small")]
-        config: String,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
         /// Use only this fraction of each support set (ablation, 0.25–1.0)
         #[arg(long, default_value_t = 1.0)]
         support_fraction: f64,
         /// Meta-training epochs (default: 40 small, 50 paper)
         #[arg(long)]
         epochs: Option<usize>,
-        /// auto (a GPU when present), cpu or cuda
-        #[arg(long, default_value = "auto")]
-        device: String,
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        run: NeuralRun,
     },
     /// Self / Fine-tune / ChatEMG for LDA, RF and the transformer: condition, session or subject adaptation
     Chatemg {
         #[arg(long, value_enum, default_value = "session")]
         scenario: crate::experiment::chatemg::Scenario,
-        #[arg(long, default_value = "sim")]
-        cohort: String,
-        /// small (CPU) or paper
-        #[arg(long, default_value = "small")]
-        config: String,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
         /// Synthetic windows per intent (default: 32 small, 1000 paper)
         #[arg(long)]
         synthetic: Option<usize>,
         /// ChatEMG training iterations per intent (default: 400 small, 30000 paper)
         #[arg(long)]
         iterations: Option<usize>,
-        /// auto (a GPU when present), cpu or cuda
-        #[arg(long, default_value = "auto")]
-        device: String,
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        run: NeuralRun,
     },
     /// Two reciprocal-learning iterations per subject: accuracy and open-weight variance
     Reciprocal {
@@ -745,11 +751,8 @@ fn chatemg(cmd: ChatemgCmd, data_dir: &Path) -> Result<ExitCode> {
     };
     match cmd {
         ChatemgCmd::Train { intent, subject, config, iterations, seed, out } => {
-            let config = match config.as_str() {
-                "small" => chatemg::ChatEmgConfig::small(),
-                "paper" => chatemg::ChatEmgConfig::paper(),
-                other => anyhow::bail!("--config {other}: use small or paper"),
-            };
+            let config =
+                if paper_config(&config)? { chatemg::ChatEmgConfig::paper() } else { chatemg::ChatEmgConfig::small() };
             let refs = refs_of(&subject)?;
             let training = chatemg::TrainConfig { iterations, seed, eval_every: 50, ..chatemg::TrainConfig::paper() };
             let device = crate::learn::default_device();
@@ -883,6 +886,21 @@ fn device_named(name: &str) -> Result<tch::Device> {
     })
 }
 
+/// The cohort's subjects and the four-condition corpus the neural experiments share, made once
+/// per seed and reused (the same seed gives the same sessions).
+fn neural_corpus(
+    lib: &Library,
+    data: &Path,
+    run: &NeuralRun,
+    device: tch::Device,
+) -> Result<(Vec<String>, Vec<crate::learn::corpus::RecordingRef>)> {
+    let subjects = crate::experiment::cohort(&run.cohort)?;
+    let corpus = crate::experiment::corpus_dir(data, run.seed);
+    eprintln!("training on {device:?}; corpus in {}", corpus.display());
+    let refs = crate::experiment::metaemg::sim_corpus(lib, "four-conditions", &subjects, run.seed, &corpus)?;
+    Ok((subjects, refs))
+}
+
 fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<ExitCode> {
     let progress = |what: &str| {
         eprintln!("{what}");
@@ -900,51 +918,37 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
                 print!("{}", crate::experiment::semiemg::render(&outcome));
             }
         }
-        ExperimentCmd::Metaemg { scenario, cohort, config, seed, support_fraction, epochs, device, json } => {
+        ExperimentCmd::Metaemg { scenario, support_fraction, epochs, run } => {
             use crate::experiment::metaemg;
-            let subjects = crate::experiment::cohort(&cohort)?;
-            let mut opts = match config.as_str() {
-                "small" => metaemg::Options::small(scenario),
-                "paper" => metaemg::Options::paper(scenario),
-                other => anyhow::bail!("--config {other}: use small or paper"),
-            };
+            let paper = paper_config(&run.config)?;
             if !(0.0 < support_fraction && support_fraction <= 1.0) {
                 anyhow::bail!("--support-fraction {support_fraction}: must be in (0, 1]");
             }
+            let mut opts = if paper { metaemg::Options::paper(scenario) } else { metaemg::Options::small(scenario) };
             opts.support_fraction = support_fraction;
             opts.maml.epochs = epochs.unwrap_or(opts.maml.epochs);
-            opts.device = device_named(&device)?;
-            progress(&format!("training on {:?}", opts.device));
-            // The corpus is kept and reused: the same seed gives the same sessions.
-            let corpus = crate::experiment::corpus_dir(&data, seed);
-            progress(&format!("corpus in {}", corpus.display()));
-            let refs = metaemg::sim_corpus(lib, "four-conditions", &subjects, seed, &corpus)?;
-            let outcome = metaemg::run(&refs, &subjects, &opts, seed as i64, progress)?;
-            if json {
+            opts.device = device_named(&run.device)?;
+            let (subjects, refs) = neural_corpus(lib, &data, &run, opts.device)?;
+            let outcome = metaemg::run(&refs, &subjects, &opts, run.seed as i64, progress)?;
+            if run.json {
                 println!("{}", serde_json::to_string_pretty(&outcome)?);
             } else {
                 print!("{}", metaemg::render(&outcome));
             }
         }
-        ExperimentCmd::Chatemg { scenario, cohort, config, seed, synthetic, iterations, device, json } => {
-            use crate::experiment::{chatemg, metaemg};
-            let subjects = crate::experiment::cohort(&cohort)?;
-            let mut opts = match config.as_str() {
-                "small" => chatemg::Options::small(scenario),
-                "paper" => chatemg::Options::paper(scenario),
-                other => anyhow::bail!("--config {other}: use small or paper"),
-            };
+        ExperimentCmd::Chatemg { scenario, synthetic, iterations, run } => {
+            use crate::experiment::chatemg;
+            let paper = paper_config(&run.config)?;
+            let mut opts = if paper { chatemg::Options::paper(scenario) } else { chatemg::Options::small(scenario) };
             opts.synthetic = synthetic.unwrap_or(opts.synthetic);
             opts.training.iterations = iterations.unwrap_or(opts.training.iterations);
-            opts.device = device_named(&device)?;
-            let corpus = crate::experiment::corpus_dir(&data, seed);
-            progress(&format!("training on {:?}; corpus in {}", opts.device, corpus.display()));
-            let refs = metaemg::sim_corpus(lib, "four-conditions", &subjects, seed, &corpus)?;
+            opts.device = device_named(&run.device)?;
+            let (subjects, refs) = neural_corpus(lib, &data, &run, opts.device)?;
             // ChatEMG models are kept per scenario and subject: a rerun reuses what matches.
-            let models = data.join("chatemg").join(format!("models-seed{seed}-{config}"));
+            let models = data.join("chatemg").join(format!("models-seed{}-{}", run.seed, run.config));
             let mut report = |what: &str| progress(what);
-            let outcome = chatemg::run(&refs, &subjects, &opts, seed as i64, &models, &mut report)?;
-            if json {
+            let outcome = chatemg::run(&refs, &subjects, &opts, run.seed as i64, &models, &mut report)?;
+            if run.json {
                 println!("{}", serde_json::to_string_pretty(&outcome)?);
             } else {
                 print!("{}", chatemg::render(&outcome));
