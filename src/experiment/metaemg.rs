@@ -37,8 +37,19 @@ pub enum Scenario {
     Subject,
 }
 
+/// Where meta-training starts. From the pooled pretraining, MAML refines a starting point that
+/// already classifies the training subjects (as Meta-Baseline does, Chen et al. 2021) instead of
+/// finding one from random weights in a CPU budget.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum MetaInit {
+    Random,
+    Pretrained,
+}
+
 #[derive(Debug, Clone)]
 pub struct Options {
+    pub meta_init: MetaInit,
     pub scenario: Scenario,
     pub model: MlpConfig,
     pub maml: MamlConfig,
@@ -57,6 +68,7 @@ impl Options {
     pub fn small(scenario: Scenario) -> Self {
         Options {
             scenario,
+            meta_init: MetaInit::Random,
             model: MlpConfig { channels: 8, window: 200, hidden: [64, 32], classes: 3 },
             maml: MamlConfig::small(),
             spec: WindowSpec { window: 200, stride: 10 },
@@ -70,6 +82,7 @@ impl Options {
     pub fn paper(scenario: Scenario) -> Self {
         Options {
             scenario,
+            meta_init: MetaInit::Random,
             model: MlpConfig::paper(),
             maml: MamlConfig::paper(),
             spec: WindowSpec::paper(),
@@ -164,7 +177,10 @@ pub fn run_subject(refs: &[RecordingRef], subject: &str, opts: &Options, seed: i
     let mut pretrained = FunctionalMlp::new(opts.model, seed, opts.device);
     let pooled: Vec<&WindowSet> = train.iter().flat_map(|t| [&t.support, &t.query]).collect();
     pretrained.fit(&WindowSet::cat(&pooled), opts.pretrain_epochs, opts.maml.finetune_lr, opts.maml.batch, seed)?;
-    let mut meta = FunctionalMlp::new(opts.model, seed, opts.device);
+    let mut meta = match opts.meta_init {
+        MetaInit::Random => FunctionalMlp::new(opts.model, seed, opts.device),
+        MetaInit::Pretrained => pretrained.duplicate(),
+    };
     meta_train(&mut meta, &train, &MamlConfig { seed, ..opts.maml.clone() }, None)?;
     let ft = opts.maml.finetune_epochs;
     let mut acc = [0.0; M];

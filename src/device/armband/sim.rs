@@ -23,6 +23,8 @@ use std::f64::consts::TAU;
 use std::sync::{Arc, Mutex};
 
 const N: usize = CHANNELS;
+/// Where the standard donning puts the middle of the extensor (open) group.
+const EXTENSOR_ELECTRODE: f64 = 2.0;
 
 /// Who the subject is: fixed by the profile and the subject id.
 #[derive(Debug, Clone)]
@@ -103,7 +105,9 @@ impl Identity {
         let sim = &p.sim;
         let impairment = p.clinical.fm_ue.map(|fm| (66.0 - fm as f64) / 66.0).unwrap_or(0.0);
         let mas = p.clinical.mas.unwrap_or(0.0);
-        let ext_c = rng.random_range(0.0..N as f64);
+        // The lab dons the band the same way on everyone, so the extensors land near the same
+        // electrodes: the open peak is at electrode 1-3 in dm_12, jx_00, ss_00 and p7_131.
+        let ext_c = EXTENSOR_ELECTRODE + rng.random_range(-1.0..1.0);
         let flex_c = ext_c + 4.0 + rng.random_range(-0.7..0.7);
         let mut rest = [0.0; N];
         for (ch, r) in rest.iter_mut().enumerate() {
@@ -272,9 +276,8 @@ impl SimSubject {
         let raised = self.condition.arm_raised();
         let mut n = || normal(&mut self.rng);
         let pressure = [30.0 + 600.0 * flexion + 8.0 * n(), 25.0 + 420.0 * flexion + 8.0 * n()];
-        let roll = if raised { -6.0 } else { 0.0 }
-            + 6.0 * (1.0 + imp) * (self.activation[0] - self.activation[1])
-            + 0.5 * n();
+        let roll =
+            if raised { -6.0 } else { 0.0 } + 6.0 * (1.0 + imp) * (self.activation[0] - self.activation[1]) + 0.5 * n();
         let effort = self.activation[0].max(self.activation[1]);
         let shoulder = 5.0 + if raised { 25.0 } else { 0.0 } + 30.0 * imp * effort + n();
         Ipsilateral {

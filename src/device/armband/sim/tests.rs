@@ -109,12 +109,22 @@ fn stroke_coactivation_grows_with_impairment() {
 #[test]
 fn a_later_session_moves_the_band_but_keeps_the_person() {
     let p = profile("S4");
-    let day1 = drive(&SimSubject::new(&p, 1, 1), Intent::Open);
-    let day2 = drive(&SimSubject::new(&p, 2, 1), Intent::Open);
-    let other = drive(&SimSubject::new(&profile("S5"), 1, 1), Intent::Open);
+    let (first, second) = (SimSubject::new(&p, 1, 1), SimSubject::new(&p, 2, 1));
+    let (day1, day2) = (drive(&first, Intent::Open), drive(&second, Intent::Open));
     assert_ne!(day1, day2);
-    assert!(corr(&day1, &day2) > corr(&day1, &other), "day 2 of S4 resembles day 1 of S4 more than S5");
-    assert!(corr(&day1, &day2) < 0.999, "but it is not the same placement");
+    assert!(corr(&day1, &day2) < 0.999, "not the same placement");
+    assert_eq!(format!("{:?}", first.id), format!("{:?}", second.id), "the same muscles, rest levels and impairment");
+}
+
+#[test]
+fn the_standard_donning_puts_everyones_extensors_near_the_same_electrodes() {
+    for id in ["S1", "S2", "S3", "S4", "S5", "H1"] {
+        let centre = SimSubject::new(&profile(id), 1, 1).id.extensor.0;
+        assert!((1.0..=3.0).contains(&centre), "{id}: extensors centred on electrode {centre:.2}");
+    }
+    // Where nothing else fires, the open pattern peaks there, as in the lab's files (1 to 3).
+    let open = argmax(&drive(&SimSubject::new(&profile("H1"), 1, 1), Intent::Open));
+    assert!((1..=3).contains(&open), "a healthy subject's open pattern peaks at electrode {open}");
 }
 
 #[test]
