@@ -72,6 +72,27 @@ fn metaemg_runs_both_scenarios_on_a_small_corpus() {
 }
 
 #[test]
+fn metaemg_meta_trains_from_random_weights_or_from_the_pooled_pretraining() {
+    use orthotact::experiment::metaemg::{self, MetaInit, Options, Scenario};
+    let mut opts = Options::small(Scenario::Subject);
+    opts.model.window = 50;
+    opts.model.hidden = [16, 8];
+    opts.spec.window = 50;
+    opts.spec.stride = 25;
+    opts.pretrain_epochs = 3;
+    opts.converged_epochs = 3;
+    // No meta-epochs: MetaEMG's weights are its starting point, and its Adam column adapts them
+    // exactly as a baseline adapts its own.
+    opts.maml.epochs = 0;
+    let (no_pretraining, pretraining, meta_adam) = (0, 2, 5);
+    for (init, same_as) in [(MetaInit::Random, no_pretraining), (MetaInit::Pretrained, pretraining)] {
+        opts.meta_init = init;
+        let row = metaemg::run_subject(small_corpus(), "S5", &opts, 1).unwrap();
+        assert_eq!(row.accuracy[meta_adam], row.accuracy[same_as], "{init:?}: {row:?}");
+    }
+}
+
+#[test]
 fn the_chatemg_comparison_scores_every_classifier_and_method() {
     use orthotact::experiment::chatemg::{self, Options, Scenario};
     let data = tempfile::tempdir().unwrap();

@@ -47,6 +47,8 @@ pub enum LdaError {
     Label(usize, usize),
     #[error("incremental updates need no or a fixed shrinkage (Ledoit–Wolf depends on all the data)")]
     NotIncremental,
+    #[error("priors {0:?}: need {1} positive values")]
+    Priors(Vec<f64>, usize),
 }
 
 /// Biased (divide by n) covariance of the rows of `x`.
@@ -190,6 +192,19 @@ impl Lda {
             _ => raw,
         };
         self.solve(&shrunk_cov);
+        Ok(())
+    }
+
+    /// Replaces the class priors, keeping means and covariance: only the intercepts move, by the
+    /// change of log prior.
+    pub fn set_priors(&mut self, priors: &[f64]) -> Result<(), LdaError> {
+        if priors.len() != self.classes || priors.iter().any(|p| !(*p > 0.0)) {
+            return Err(LdaError::Priors(priors.to_vec(), self.classes));
+        }
+        for ((b, old), new) in self.intercept.iter_mut().zip(&self.priors).zip(priors) {
+            *b += new.ln() - old.ln();
+        }
+        self.priors = priors.to_vec();
         Ok(())
     }
 

@@ -157,10 +157,15 @@ impl SemiEmg {
         if self.pooled() >= self.config.update_every {
             for learner in &mut self.learners {
                 if let Some(lda) = &mut learner.lda {
+                    // The priors stay the labelled data's: pseudo-labels come mostly from the
+                    // easiest intent, and priors following their counts tipped whole ensembles
+                    // onto it (docs/results.md).
+                    let priors = lda.priors.clone();
                     for (z, k) in learner.buffer.drain(..) {
                         // Shapes come from the learner's own projection: an update cannot fail.
                         let _ = lda.update(&z, k);
                     }
+                    let _ = lda.set_priors(&priors);
                 }
                 learner.buffer.clear();
             }
@@ -326,6 +331,7 @@ mod tests {
         let probs = vec![vec![0.01, 0.98, 0.01], vec![0.02, 0.97, 0.01], vec![0.34, 0.33, 0.33]];
         let e: Vec<f64> = probs.iter().map(|p| entropy(p)).collect();
         let before = m.learners[2].lda.as_ref().unwrap().counts.clone();
+        let priors = m.learners[2].lda.as_ref().unwrap().priors.clone();
         for _ in 0..199 {
             m.learn(&x, &probs, &e);
         }
@@ -337,6 +343,8 @@ mod tests {
         assert!(m.learners.iter().all(|l| l.buffer.is_empty()));
         let after = &m.learners[2].lda.as_ref().unwrap().counts;
         assert_eq!(after[1], before[1] + 200);
+        // 200 "open" labels moved the means and covariance but not the labelled data's priors.
+        assert_eq!(m.learners[2].lda.as_ref().unwrap().priors, priors);
         assert_eq!(m.learners[0].lda.as_ref().unwrap().counts.iter().sum::<u64>(), 300, "confident ones got none");
         // Disagreeing confident learners hand out nothing.
         let split = vec![vec![0.98, 0.01, 0.01], vec![0.01, 0.98, 0.01], vec![0.34, 0.33, 0.33]];

@@ -21,7 +21,7 @@ pub struct FunctionalMlp {
 
 impl FunctionalMlp {
     pub fn new(config: MlpConfig, seed: i64, device: Device) -> Self {
-        tch::manual_seed(seed);
+        let _seeded = super::seeded_torch(seed);
         let vs = nn::VarStore::new(device);
         let root = vs.root();
         let dims = [config.channels * config.window, config.hidden[0], config.hidden[1], config.classes];
@@ -70,7 +70,7 @@ impl FunctionalMlp {
         let mut opt = nn::Adam::default().build(&self.vs, lr)?;
         let n = set.len();
         let mut losses = Vec::with_capacity(epochs);
-        tch::manual_seed(seed);
+        let _seeded = super::seeded_torch(seed);
         for _ in 0..epochs {
             let order = Tensor::randperm(n, (Kind::Int64, set.x.device()));
             let mut total = 0.0;

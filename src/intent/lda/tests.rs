@@ -97,3 +97,22 @@ fn an_incremental_update_equals_a_refit_on_all_the_samples() {
     let mut auto = Lda::fit(&f.x, &f.y, 3, Shrinkage::Auto).unwrap();
     assert_eq!(auto.update(&f.x_test[0], 0), Err(LdaError::NotIncremental));
 }
+
+#[test]
+fn new_priors_move_only_the_intercepts_by_the_log_ratio() {
+    let text = include_str!("../../../tests/fixtures/lda_sklearn.json");
+    let f: Fixture = serde_json::from_str(text).unwrap();
+    let mut lda = Lda::fit(&f.x, &f.y, 3, Shrinkage::Fixed(0.3)).unwrap();
+    let (before, coef) = (lda.intercept.clone(), lda.coef.clone());
+    let old = lda.priors.clone();
+    let new = [0.5, 0.25, 0.25];
+    lda.set_priors(&new).unwrap();
+    assert_eq!(lda.coef, coef);
+    for k in 0..3 {
+        assert!((lda.intercept[k] - before[k] - (new[k].ln() - old[k].ln())).abs() < 1e-12);
+    }
+    lda.set_priors(&old).unwrap();
+    assert!(close(&lda.intercept, &before, "back") < 1e-12);
+    assert_eq!(lda.set_priors(&[0.5, 0.5]), Err(LdaError::Priors(vec![0.5, 0.5], 3)));
+    assert!(lda.set_priors(&[1.0, 0.0, 0.0]).is_err(), "a zero prior would never be predicted");
+}
