@@ -181,6 +181,9 @@ pub enum ExperimentCmd {
         /// Meta-training epochs (default: 40 small, 50 paper)
         #[arg(long)]
         epochs: Option<usize>,
+        /// Subject adaptation: train on only this many of the other subjects (ablation, 1–4)
+        #[arg(long)]
+        pretraining_subjects: Option<usize>,
         /// Start meta-training from random weights or from the pooled pretraining
         #[arg(long, value_enum, default_value = "random")]
         meta_init: crate::experiment::metaemg::MetaInit,
@@ -921,7 +924,7 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
                 print!("{}", crate::experiment::semiemg::render(&outcome));
             }
         }
-        ExperimentCmd::Metaemg { scenario, support_fraction, epochs, meta_init, run } => {
+        ExperimentCmd::Metaemg { scenario, support_fraction, epochs, pretraining_subjects, meta_init, run } => {
             use crate::experiment::metaemg;
             let paper = paper_config(&run.config)?;
             if !(0.0 < support_fraction && support_fraction <= 1.0) {
@@ -931,6 +934,10 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
             opts.support_fraction = support_fraction;
             opts.maml.epochs = epochs.unwrap_or(opts.maml.epochs);
             opts.meta_init = meta_init;
+            if pretraining_subjects.is_some() && scenario != metaemg::Scenario::Subject {
+                anyhow::bail!("--pretraining-subjects is an ablation of subject adaptation: add --scenario subject");
+            }
+            opts.pretraining_subjects = pretraining_subjects;
             opts.device = device_named(&run.device)?;
             let (subjects, refs) = neural_corpus(lib, &data, &run, opts.device)?;
             let outcome = metaemg::run(&refs, &subjects, &opts, run.seed as i64, progress)?;

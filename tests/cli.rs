@@ -336,6 +336,21 @@ fn an_unknown_profile_fails_with_a_suggestion() {
         .stderr(predicate::str::contains("did you mean `S1`?"));
 }
 
+#[test]
+fn metaemg_refuses_an_ablation_that_does_not_fit_the_scenario() {
+    let sb = Sandbox::new();
+    sb.cmd()
+        .args(["experiment", "metaemg", "--scenario", "session", "--pretraining-subjects", "2"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("ablation of subject adaptation"));
+    sb.cmd()
+        .args(["experiment", "metaemg", "--support-fraction", "1.5"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("must be in (0, 1]"));
+}
+
 // ---------------------------------------------------------------------------------------------
 // headless
 // ---------------------------------------------------------------------------------------------

@@ -60,6 +60,9 @@ pub struct Options {
     pub pretrain_epochs: usize,
     /// Fraction of each support set used (the support-size ablation).
     pub support_fraction: f64,
+    /// Subject adaptation with only this many of the other subjects to (meta-)train on (the
+    /// pretraining-subjects ablation); all of them when `None`.
+    pub pretraining_subjects: Option<usize>,
     pub device: Device,
 }
 
@@ -75,6 +78,7 @@ impl Options {
             converged_epochs: 20,
             pretrain_epochs: 10,
             support_fraction: 1.0,
+            pretraining_subjects: None,
             device: Device::Cpu,
         }
     }
@@ -89,6 +93,7 @@ impl Options {
             converged_epochs: 40,
             pretrain_epochs: 10,
             support_fraction: 1.0,
+            pretraining_subjects: None,
             device: crate::learn::default_device(),
         }
     }
@@ -159,16 +164,35 @@ fn meta_score(meta: &FunctionalMlp, t: &Task, opts: &Options) -> f64 {
     tch::no_grad(|| forward(&fast, &t.query.x).accuracy_for_logits(&t.query.y).double_value(&[]))
 }
 
+/// The subjects a left-out `subject` is (meta-)trained on: all the others, or the `limit` that
+/// follow it in the cohort's order (wrapping), so each test subject gets different neighbours.
+pub fn pretraining_subjects(refs: &[RecordingRef], subject: &str, limit: Option<usize>) -> Result<Vec<String>> {
+    let mut cohort: Vec<String> = refs.iter().map(|r| r.subject.clone()).collect();
+    cohort.sort();
+    cohort.dedup();
+    let at = cohort.iter().position(|s| s == subject).unwrap_or(0);
+    let others: Vec<String> =
+        (1..cohort.len()).map(|i| cohort[(at + i) % cohort.len()].clone()).filter(|s| s != subject).collect();
+    match limit {
+        None => Ok(others),
+        Some(n) if (1..=others.len()).contains(&n) => Ok(others[..n].to_vec()),
+        Some(n) => bail!("{n} pretraining subjects: {subject} has {} others in the corpus (1 to {0})", others.len()),
+    }
+}
+
 pub fn run_subject(refs: &[RecordingRef], subject: &str, opts: &Options, seed: i64) -> Result<Row> {
     let (train, test) = match opts.scenario {
         Scenario::Session => (
             tasks(refs, opts, |r| r.subject == subject && r.day == 1)?,
             tasks(refs, opts, |r| r.subject == subject && r.day == 2)?,
         ),
-        Scenario::Subject => (
-            tasks(refs, opts, |r| r.subject != subject && r.day == 1)?,
-            tasks(refs, opts, |r| r.subject == subject && r.day == 1)?,
-        ),
+        Scenario::Subject => {
+            let others = pretraining_subjects(refs, subject, opts.pretraining_subjects)?;
+            (
+                tasks(refs, opts, |r| others.contains(&r.subject) && r.day == 1)?,
+                tasks(refs, opts, |r| r.subject == subject && r.day == 1)?,
+            )
+        }
     };
     if train.is_empty() || test.is_empty() {
         bail!("{subject}: {} training and {} test recordings: the corpus is incomplete", train.len(), test.len());
@@ -252,4 +276,35 @@ pub fn render(o: &Outcome) -> String {
     let _ = write!(s, " {:>20}", "—");
     let _ = writeln!(s);
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::Condition;
+
+    fn cohort() -> Vec<RecordingRef> {
+        ["S1", "S2", "S3", "S4", "S5"]
+            .iter()
+            .flat_map(|s| {
+                [1, 2].map(|day| RecordingRef {
+                    subject: (*s).into(),
+                    day,
+                    condition: Condition::ArmOnTableMotorOff,
+                    path: format!("{s}/{day}.csv").into(),
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_left_out_subject_trains_on_the_subjects_that_follow_it() {
+        let refs = cohort();
+        assert_eq!(pretraining_subjects(&refs, "S2", None).unwrap(), ["S3", "S4", "S5", "S1"]);
+        assert_eq!(pretraining_subjects(&refs, "S4", Some(2)).unwrap(), ["S5", "S1"]);
+        assert_eq!(pretraining_subjects(&refs, "S5", Some(1)).unwrap(), ["S1"]);
+        let err = pretraining_subjects(&refs, "S1", Some(5)).unwrap_err().to_string();
+        assert!(err.contains("S1 has 4 others") && err.contains("1 to 4"), "{err}");
+        assert!(pretraining_subjects(&refs, "S1", Some(0)).is_err());
+    }
 }
