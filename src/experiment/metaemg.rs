@@ -49,7 +49,6 @@ pub enum MetaInit {
 
 #[derive(Debug, Clone)]
 pub struct Options {
-    pub meta_init: MetaInit,
     pub scenario: Scenario,
     pub model: MlpConfig,
     pub maml: MamlConfig,
@@ -63,6 +62,7 @@ pub struct Options {
     /// Subject adaptation with only this many of the other subjects to (meta-)train on (the
     /// pretraining-subjects ablation); all of them when `None`.
     pub pretraining_subjects: Option<usize>,
+    pub meta_init: MetaInit,
     pub device: Device,
 }
 
@@ -71,7 +71,6 @@ impl Options {
     pub fn small(scenario: Scenario) -> Self {
         Options {
             scenario,
-            meta_init: MetaInit::Random,
             model: MlpConfig { channels: 8, window: 200, hidden: [64, 32], classes: 3 },
             maml: MamlConfig::small(),
             spec: WindowSpec { window: 200, stride: 10 },
@@ -79,6 +78,7 @@ impl Options {
             pretrain_epochs: 10,
             support_fraction: 1.0,
             pretraining_subjects: None,
+            meta_init: MetaInit::Random,
             device: Device::Cpu,
         }
     }
@@ -86,7 +86,6 @@ impl Options {
     pub fn paper(scenario: Scenario) -> Self {
         Options {
             scenario,
-            meta_init: MetaInit::Random,
             model: MlpConfig::paper(),
             maml: MamlConfig::paper(),
             spec: WindowSpec::paper(),
@@ -94,6 +93,7 @@ impl Options {
             pretrain_epochs: 10,
             support_fraction: 1.0,
             pretraining_subjects: None,
+            meta_init: MetaInit::Random,
             device: crate::learn::default_device(),
         }
     }
@@ -170,9 +170,11 @@ pub fn pretraining_subjects(refs: &[RecordingRef], subject: &str, limit: Option<
     let mut cohort: Vec<String> = refs.iter().map(|r| r.subject.clone()).collect();
     cohort.sort();
     cohort.dedup();
+    // Starting after the subject (or at the front when it has no recordings), the whole cohort
+    // once round, the subject itself left out.
     let at = cohort.iter().position(|s| s == subject).unwrap_or(0);
     let others: Vec<String> =
-        (1..cohort.len()).map(|i| cohort[(at + i) % cohort.len()].clone()).filter(|s| s != subject).collect();
+        (1..=cohort.len()).map(|i| cohort[(at + i) % cohort.len()].clone()).filter(|s| s != subject).collect();
     match limit {
         None => Ok(others),
         Some(n) if (1..=others.len()).contains(&n) => Ok(others[..n].to_vec()),
