@@ -12,12 +12,15 @@ fn one_subject_of_the_semiemg_experiment_scores_every_method() {
     assert_eq!(outcome.rows.len(), 2);
     for row in &outcome.rows {
         assert!(row.accuracy.iter().all(|a| (0.4..=1.0).contains(a)), "{row:?}");
+        assert!((0.4..=1.0).contains(&row.sm_full), "{row:?}");
     }
     // The multimodal ensemble trained on the abbreviated data does better than EMG alone on it.
     let s2 = &outcome.rows[1];
     assert!(s2.accuracy[2] > s2.accuracy[1], "SM-partial above SE-partial for S2: {s2:?}");
     let table = semiemg::render(&outcome);
     assert!(table.contains("DSSM-partial") && table.contains("79.3") && table.contains("p = "), "{table}");
+    // The reference column is there, and marked as not the paper's.
+    assert!(table.contains("SM-full*") && table.contains("* not in the paper"), "{table}");
     // The sessions were scratch: nothing is left in the store.
     let left: Vec<_> = walk(data.path()).into_iter().filter(|p| p.extension().is_some_and(|e| e == "csv")).collect();
     assert!(left.is_empty(), "{left:?}");

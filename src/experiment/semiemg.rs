@@ -4,6 +4,8 @@
 //! the abbreviated protocol collects (arm on table, motor off, recording 1): SE-partial an EMG-only
 //! LDA, SM-partial the multimodal ensemble frozen, DSSM-partial the same ensemble adapting on the
 //! unlabelled test stream. Metric: motor-command accuracy (5 Hz decisions after the median filter).
+//! A fifth column, SM-full, is not the paper's: the frozen ensemble trained on every labelled
+//! recording, the most that learning the unseen conditions could give the partial ensemble.
 
 use super::{mean, sd};
 use crate::config::Library;
@@ -31,6 +33,8 @@ pub struct Row {
     pub accuracy: [f64; 4],
     /// Ensemble updates DSSM made on the test stream.
     pub dssm_updates: u64,
+    /// Reference: the frozen multimodal ensemble trained on the complete protocol.
+    pub sm_full: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -38,6 +42,7 @@ pub struct Outcome {
     pub rows: Vec<Row>,
     pub mean: [f64; 4],
     pub sd: [f64; 4],
+    pub sm_full_mean: f64,
     /// One-sided rank-sum p-values, DSSM-partial greater than each other method.
     pub p_dssm_greater: [(String, Option<f64>); 3],
 }
@@ -102,16 +107,18 @@ pub fn run_one(lib: &Library, subject: &str, seed: u64, data: &Path) -> Result<R
     let ensemble = |adapt| ModelConfig::Semiemg(SemiEmgConfig { adapt, seed, ..Default::default() });
     let mut sm = ensemble(false).fit(&mm_train)?;
     let mut dssm = ensemble(true).fit(&mm_train)?;
+    let mut sm_full = ensemble(false).fit(&merged(&decisions(rows(dir, &full, InputSpec::Multimodal)?)))?;
     let accuracy = [
         score(se_full.as_mut(), &emg_test),
         score(se_partial.as_mut(), &emg_test),
         score(sm.as_mut(), &mm_test),
         score(dssm.as_mut(), &mm_test),
     ];
+    let sm_full = score(sm_full.as_mut(), &mm_test);
     let dssm_updates = dssm.describe().split('(').nth(1).and_then(|s| s.split(' ').next()?.parse().ok()).unwrap_or(0);
     // The sessions were only a means: nothing of them is kept.
     let _ = std::fs::remove_dir_all(dir);
-    Ok(Row { subject: subject.into(), seed, accuracy, dssm_updates })
+    Ok(Row { subject: subject.into(), seed, accuracy, dssm_updates, sm_full })
 }
 
 pub fn run(
@@ -132,7 +139,8 @@ pub fn run(
     let mean_ = [0, 1, 2, 3].map(|m| mean(&column(m)));
     let sd_ = [0, 1, 2, 3].map(|m| sd(&column(m)));
     let p = |m: usize| (METHODS[m].to_owned(), rank_sum_greater(&column(3), &column(m)).map(|r| r.p));
-    Ok(Outcome { p_dssm_greater: [p(0), p(1), p(2)], rows: out, mean: mean_, sd: sd_ })
+    let sm_full_mean = mean(&out.iter().map(|r| r.sm_full).collect::<Vec<f64>>());
+    Ok(Outcome { p_dssm_greater: [p(0), p(1), p(2)], rows: out, mean: mean_, sd: sd_, sm_full_mean })
 }
 
 pub fn render(o: &Outcome) -> String {
@@ -140,28 +148,44 @@ pub fn render(o: &Outcome) -> String {
     let _ = writeln!(s, "SemiEMG on the simulated cohort — motor-command accuracy (%), 5 Hz decisions\n");
     let _ = writeln!(
         s,
-        "{:<8} {:>5} {:>9} {:>11} {:>11} {:>13} {:>8}",
-        "subject", "seed", METHODS[0], METHODS[1], METHODS[2], METHODS[3], "updates"
+        "{:<8} {:>5} {:>9} {:>11} {:>11} {:>13} {:>8} {:>9}",
+        "subject", "seed", METHODS[0], METHODS[1], METHODS[2], METHODS[3], "updates", "SM-full*"
     );
     for r in &o.rows {
         let _ = writeln!(
             s,
-            "{:<8} {:>5} {:>9.1} {:>11.1} {:>11.1} {:>13.1} {:>8}",
+            "{:<8} {:>5} {:>9.1} {:>11.1} {:>11.1} {:>13.1} {:>8} {:>9.1}",
             r.subject,
             r.seed,
             r.accuracy[0] * 100.0,
             r.accuracy[1] * 100.0,
             r.accuracy[2] * 100.0,
             r.accuracy[3] * 100.0,
-            r.dssm_updates
+            r.dssm_updates,
+            r.sm_full * 100.0
         );
     }
     let cell = |m: usize| format!("{:.1} ± {:.1}", o.mean[m] * 100.0, o.sd[m] * 100.0);
-    let _ = writeln!(s, "{:<14} {:>9} {:>11} {:>11} {:>13}", "mean ± sd", cell(0), cell(1), cell(2), cell(3));
+    let _ = writeln!(
+        s,
+        "{:<14} {:>9} {:>11} {:>11} {:>13} {:>8} {:>9.1}",
+        "mean ± sd",
+        cell(0),
+        cell(1),
+        cell(2),
+        cell(3),
+        "",
+        o.sm_full_mean * 100.0
+    );
     let _ = writeln!(
         s,
         "{:<14} {:>9.1} {:>11.1} {:>11.1} {:>13.1}",
         "paper (5 pts)", PAPER[0], PAPER[1], PAPER[2], PAPER[3]
+    );
+    let _ = writeln!(
+        s,
+        "\n* not in the paper: the frozen ensemble trained on every labelled recording of the complete\n  \
+         protocol, the most that learning the unseen conditions could add to SM-partial."
     );
     let _ = writeln!(s, "\nOne-sided Wilcoxon rank-sum, DSSM-partial > method (n = {} each):", o.rows.len());
     for (name, p) in &o.p_dssm_greater {
