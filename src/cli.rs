@@ -465,8 +465,8 @@ fn follow_job<T: Send + 'static>(
 fn recording_stats(files: &[PathBuf], json: bool) -> Result<ExitCode> {
     if !json {
         println!(
-            "{:<28} {:>6} {:>5} {:>6} {:>6} {:>6} {:>6} {:>6} {:>5}",
-            "file", "rows", "Hz", "rest", "restsd", "open×", "close×", "o~c", "ac1"
+            "{:<28} {:>6} {:>5} {:>6} {:>6} {:>6} {:>6} {:>6} {:>5} {:>6} {:>6}",
+            "file", "rows", "Hz", "rest", "restsd", "open×", "close×", "o~c", "ac1", "halves", "alt"
         );
     }
     for f in files {
@@ -477,7 +477,7 @@ fn recording_stats(files: &[PathBuf], json: bool) -> Result<ExitCode> {
             println!("{}", serde_json::json!({"file": f, "stats": s, "bad_rows": rec.bad_rows.len()}));
         } else {
             println!(
-                "{:<28} {:>6} {:>5.0} {:>6.1} {:>6.1} {:>6.2} {:>6.2} {:>6.2} {:>5.2}",
+                "{:<28} {:>6} {:>5.0} {:>6.1} {:>6.1} {:>6.2} {:>6.2} {:>6.2} {:>5.2} {:>6} {:>6}",
                 name,
                 s.rows,
                 s.rate_hz,
@@ -486,7 +486,9 @@ fn recording_stats(files: &[PathBuf], json: bool) -> Result<ExitCode> {
                 s.open_contrast,
                 s.close_contrast,
                 s.open_close_similarity,
-                s.lag1_autocorrelation
+                s.lag1_autocorrelation,
+                s.pattern_change.map_or("—".into(), |c| format!("{:.3}", c.halves)),
+                s.pattern_change.map_or("—".into(), |c| format!("{:.3}", c.alternate))
             );
         }
         if !rec.bad_rows.is_empty() {

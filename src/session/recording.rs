@@ -150,7 +150,24 @@ pub struct RecordingStats {
     pub open_close_similarity: f64,
     /// Mean over channels of the lag-1 autocorrelation.
     pub lag1_autocorrelation: f64,
+    /// How the open and close patterns change within the recording: between the first and the
+    /// second half of an intent's cues (`halves`, slow drift and cue-to-cue spread) and between
+    /// its odd and even cues (`alternate`, cue-to-cue spread only). Each is the spread across
+    /// channels of the log ratio of the activity above rest, averaged over the intents with at
+    /// least two cues and three active channels (`None` when neither has).
+    pub pattern_change: Option<PatternChange>,
 }
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PatternChange {
+    pub halves: f64,
+    pub alternate: f64,
+}
+
+/// Cues shorter than this are label flickers, not cues.
+const MIN_CUE_S: f64 = 0.5;
+/// A channel counts as active for an intent when its mean is this far above rest (0–1000 scale).
+const ACTIVE_ABOVE_REST: f64 = 30.0;
 
 impl Recording {
     pub fn stats(&self) -> RecordingStats {
@@ -190,7 +207,64 @@ impl Recording {
             close_contrast: contrast(&mc),
             open_close_similarity: correlation(&above(&mo), &above(&mc)),
             lag1_autocorrelation: ac1,
+            pattern_change: self.pattern_change(&mr),
         }
+    }
+
+    /// Contiguous runs of one label, as sample index ranges, with their label.
+    fn cues(&self) -> Vec<(u8, std::ops::Range<usize>)> {
+        let min = (MIN_CUE_S * self.rate_hz).round() as usize;
+        let mut out = Vec::new();
+        let mut start = 0;
+        for i in 1..=self.samples.len() {
+            if i == self.samples.len() || self.samples[i].gt != self.samples[start].gt {
+                if i - start >= min {
+                    out.push((self.samples[start].gt, start..i));
+                }
+                start = i;
+            }
+        }
+        out
+    }
+
+    fn pattern_change(&self, rest: &[f64; CHANNELS]) -> Option<PatternChange> {
+        let cues = self.cues();
+        let level = |group: &[&std::ops::Range<usize>]| -> [f64; CHANNELS] {
+            let n: usize = group.iter().map(|r| r.len()).sum();
+            std::array::from_fn(|ch| {
+                group.iter().flat_map(|r| &self.samples[(*r).clone()]).map(|s| s.emg[ch] as f64).sum::<f64>() / n as f64
+                    - rest[ch]
+            })
+        };
+        // Spread across the active channels of log(b / a).
+        let change = |a: [f64; CHANNELS], b: [f64; CHANNELS]| -> Option<f64> {
+            let r: Vec<f64> = (0..CHANNELS)
+                .filter(|ch| a[*ch] > ACTIVE_ABOVE_REST && b[*ch] > ACTIVE_ABOVE_REST)
+                .map(|ch| (b[ch] / a[ch]).ln())
+                .collect();
+            (r.len() >= 3).then(|| {
+                let m = r.iter().sum::<f64>() / r.len() as f64;
+                (r.iter().map(|v| (v - m).powi(2)).sum::<f64>() / r.len() as f64).sqrt()
+            })
+        };
+        let per_intent: Vec<(f64, f64)> = [1u8, 2]
+            .into_iter()
+            .filter_map(|intent| {
+                let own: Vec<_> = cues.iter().filter(|(g, _)| *g == intent).map(|(_, r)| r).collect();
+                if own.len() < 2 {
+                    return None;
+                }
+                let (first, second) = own.split_at(own.len() / 2);
+                let odd: Vec<_> = own.iter().step_by(2).copied().collect();
+                let even: Vec<_> = own.iter().skip(1).step_by(2).copied().collect();
+                Some((change(level(first), level(second))?, change(level(&odd), level(&even))?))
+            })
+            .collect();
+        let n = per_intent.len() as f64;
+        (n > 0.0).then(|| PatternChange {
+            halves: per_intent.iter().map(|p| p.0).sum::<f64>() / n,
+            alternate: per_intent.iter().map(|p| p.1).sum::<f64>() / n,
+        })
     }
 }
 
@@ -222,5 +296,35 @@ mod stats_tests {
         assert_eq!((s.rows, s.rest_level, s.rest_sd), (30, 10.0, 0.0));
         assert_eq!((s.open_contrast, s.close_contrast), (4.0, 5.0));
         assert!(s.open_close_similarity < 0.0, "different channels: {}", s.open_close_similarity);
+        assert_eq!(s.pattern_change, None, "one cue per intent");
+    }
+
+    /// Four cues per intent over channels 0-3; `late` scales channels 0 and 1 from the third cue
+    /// of each intent on.
+    fn four_cues(late: f64) -> Recording {
+        let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
+        let mut t = 0.0;
+        for cue in 0..4 {
+            let gain = if cue >= 2 { late } else { 1.0 };
+            for (gt, base) in [(0u8, 0.0), (1, 100.0), (0, 0.0), (2, 200.0)] {
+                for _ in 0..60 {
+                    let ch = |i: usize| 10.0 + base * if i < 2 { gain } else { 1.0 } * (1.0 + i as f64 / 10.0);
+                    text += &format!("{gt},{t:.2},{},{},{},{},10,10,10,10\n", ch(0), ch(1), ch(2), ch(3));
+                    t += 0.01;
+                }
+            }
+        }
+        Recording::parse(&text).unwrap()
+    }
+
+    #[test]
+    fn a_pattern_that_drifts_changes_between_halves_and_not_between_alternate_cues_only() {
+        let steady = four_cues(1.0).stats().pattern_change.unwrap();
+        assert!(steady.halves < 1e-9 && steady.alternate < 1e-9, "{steady:?}");
+        let drifting = four_cues(1.5).stats().pattern_change.unwrap();
+        // Half the active channels up by log 1.5 between the halves: spread ln(1.5) / 2.
+        assert!((drifting.halves - 1.5f64.ln() / 2.0).abs() < 0.01, "{drifting:?}");
+        // Odd and even cues each hold one early and one late cue: they change far less.
+        assert!(drifting.alternate < drifting.halves / 3.0, "{drifting:?}");
     }
 }
