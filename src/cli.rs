@@ -216,7 +216,7 @@ pub enum ExperimentCmd {
 
 #[derive(Subcommand, Debug)]
 pub enum RecordingsCmd {
-    /// Rest level, contrast, open/close similarity and smoothness of each file
+    /// Rest level, contrast, open/close similarity, smoothness and pattern drift of each file
     Stats {
         #[arg(required = true)]
         files: Vec<PathBuf>,

@@ -4,13 +4,14 @@
 //! the abbreviated protocol collects (arm on table, motor off, recording 1): SE-partial an EMG-only
 //! LDA, SM-partial the multimodal ensemble frozen, DSSM-partial the same ensemble adapting on the
 //! unlabelled test stream. Metric: motor-command accuracy (5 Hz decisions after the median filter).
-//! A fifth column, SM-full, is not the paper's: the frozen ensemble trained on every labelled
-//! recording, the most that learning the unseen conditions could give the partial ensemble.
+//! A fifth column, SM-full, is not the paper's: for reference, the frozen ensemble trained on
+//! every labelled recording, the unseen conditions included.
 
 use super::{mean, sd};
 use crate::config::Library;
 use crate::intent::input::{InputSpec, Rows};
-use crate::intent::metrics::motor_command_accuracy;
+use crate::intent::live::filtered_predictions;
+use crate::intent::metrics::{DECISION_HZ, decision_samples, motor_command_accuracy};
 use crate::intent::model::{IntentModel, ModelConfig};
 use crate::intent::semiemg::SemiEmgConfig;
 use crate::intent::stats::rank_sum_greater;
@@ -66,24 +67,20 @@ fn merged(parts: &[(Rows, f64)]) -> Rows {
     all
 }
 
-/// Every method sees the 5 Hz decision stream: means over 200 ms blocks. (The ensemble's 200
-/// pooled samples are then 40 s of decisions, as on the device, not 2 s of raw samples.)
-fn decisions(parts: Vec<(Rows, f64)>) -> Vec<(Rows, f64)> {
-    parts.into_iter().map(|(r, rate)| (r.block_means((rate / DECISION_HZ).round() as usize), DECISION_HZ)).collect()
-}
-
-const DECISION_HZ: f64 = 5.0;
-
-/// Motor-command accuracy over the test recordings, in session order: one decision per 200 ms
-/// block; an adapting model carries what it learned from one recording to the next.
+/// Motor-command accuracy over the test recordings, in session order, as the live pipeline
+/// runs: the model sees every sample, its probabilities pass the median filter (fresh for each
+/// recording), and a decision goes out at 5 Hz. An adapting model carries what it learned from
+/// one recording to the next.
 fn score(model: &mut dyn IntentModel, test: &[(Rows, f64)]) -> f64 {
-    let mut pred = Vec::new();
-    let mut truth = Vec::new();
-    for (rows, _) in test {
-        pred.extend(rows.x.iter().map(|x| crate::intent::model::argmax(&model.observe(x)) as u8));
-        truth.extend(rows.labels_u8());
+    let mut hits = 0.0;
+    let mut decisions = 0.0;
+    for (rows, rate) in test {
+        let pred = filtered_predictions(model, rows);
+        let n = decision_samples(pred.len(), *rate, DECISION_HZ).len() as f64;
+        hits += motor_command_accuracy(&pred, &rows.labels_u8(), *rate, DECISION_HZ) * n;
+        decisions += n;
     }
-    motor_command_accuracy(&pred, &truth, DECISION_HZ, DECISION_HZ)
+    if decisions > 0.0 { hits / decisions } else { 0.0 }
 }
 
 pub fn run_one(lib: &Library, subject: &str, seed: u64, data: &Path) -> Result<Row> {
@@ -98,16 +95,16 @@ pub fn run_one(lib: &Library, subject: &str, seed: u64, data: &Path) -> Result<R
         .collect();
     let test: Vec<String> = done.iter().filter(|r| !r.training).map(|r| r.file.clone()).collect();
     let dir = &report.session;
-    let emg_test = decisions(rows(dir, &test, InputSpec::Emg)?);
-    let mm_test = decisions(rows(dir, &test, InputSpec::Multimodal)?);
+    let emg_test = rows(dir, &test, InputSpec::Emg)?;
+    let mm_test = rows(dir, &test, InputSpec::Multimodal)?;
     let lda = ModelConfig::Lda { shrinkage: Default::default(), input: InputSpec::Emg };
-    let mut se_full = lda.fit(&merged(&decisions(rows(dir, &full, InputSpec::Emg)?)))?;
-    let mut se_partial = lda.fit(&merged(&decisions(rows(dir, &partial, InputSpec::Emg)?)))?;
-    let mm_train = merged(&decisions(rows(dir, &partial, InputSpec::Multimodal)?));
+    let mut se_full = lda.fit(&merged(&rows(dir, &full, InputSpec::Emg)?))?;
+    let mut se_partial = lda.fit(&merged(&rows(dir, &partial, InputSpec::Emg)?))?;
+    let mm_train = merged(&rows(dir, &partial, InputSpec::Multimodal)?);
     let ensemble = |adapt| ModelConfig::Semiemg(SemiEmgConfig { adapt, seed, ..Default::default() });
     let mut sm = ensemble(false).fit(&mm_train)?;
     let mut dssm = ensemble(true).fit(&mm_train)?;
-    let mut sm_full = ensemble(false).fit(&merged(&decisions(rows(dir, &full, InputSpec::Multimodal)?)))?;
+    let mut sm_full = ensemble(false).fit(&merged(&rows(dir, &full, InputSpec::Multimodal)?))?;
     let accuracy = [
         score(se_full.as_mut(), &emg_test),
         score(se_partial.as_mut(), &emg_test),
@@ -131,7 +128,7 @@ pub fn run(
     let mut out = Vec::new();
     for seed in seeds {
         for s in subjects {
-            progress(&format!("{s} seed {seed}: complete session, 4 methods"));
+            progress(&format!("{s} seed {seed}: complete session, 4 methods and SM-full"));
             out.push(run_one(lib, s, *seed, data)?);
         }
     }
@@ -185,7 +182,7 @@ pub fn render(o: &Outcome) -> String {
     let _ = writeln!(
         s,
         "\n* not in the paper: the frozen ensemble trained on every labelled recording of the complete\n  \
-         protocol, the most that learning the unseen conditions could add to SM-partial."
+         protocol, the unseen conditions included (a reference)."
     );
     let _ = writeln!(s, "\nOne-sided Wilcoxon rank-sum, DSSM-partial > method (n = {} each):", o.rows.len());
     for (name, p) in &o.p_dssm_greater {

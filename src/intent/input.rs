@@ -161,20 +161,6 @@ impl Rows {
         self.y.is_empty()
     }
 
-    /// Means over consecutive blocks of `block` rows, labelled with each block's last label: a
-    /// 100 Hz stream in 200 ms blocks is the 5 Hz decision stream. A short tail is dropped.
-    pub fn block_means(&self, block: usize) -> Rows {
-        let block = block.max(1);
-        let mut out = Rows::default();
-        for (xs, ys) in self.x.chunks_exact(block).zip(self.y.chunks_exact(block)) {
-            let width = xs[0].len();
-            let mean = (0..width).map(|j| xs.iter().map(|r| r[j]).sum::<f64>() / block as f64).collect();
-            out.x.push(mean);
-            out.y.push(ys[block - 1]);
-        }
-        out
-    }
-
     pub fn labels_u8(&self) -> Vec<u8> {
         self.y.iter().map(|l| *l as u8).collect()
     }
@@ -207,14 +193,6 @@ mod tests {
         assert_eq!(&rows[4][8..], &[0.75; 8], "samples 3 and 4: the window slid");
         assert!(InputSpec::Window { samples: 4, pool: 0 }.check().is_err());
         assert!(InputSpec::Window { samples: 256, pool: 8 }.check().is_ok());
-    }
-
-    #[test]
-    fn block_means_make_the_decision_stream() {
-        let rows = Rows { x: (0..7).map(|i| vec![i as f64, 10.0]).collect(), y: vec![0, 0, 1, 1, 1, 2, 2] };
-        let blocks = rows.block_means(3);
-        assert_eq!(blocks.x, vec![vec![1.0, 10.0], vec![4.0, 10.0]], "the short tail is dropped");
-        assert_eq!(blocks.y, vec![1, 2], "each block takes its last label");
     }
 
     #[test]

@@ -78,11 +78,17 @@ impl Confusion {
 /// A decision rate at or above the sample rate scores every sample.
 pub fn motor_command_accuracy(pred: &[u8], truth: &[u8], rate_hz: f64, decision_hz: f64) -> f64 {
     check_lengths(pred, truth);
-    let ratio = (rate_hz / decision_hz).floor();
-    let step = if ratio >= 1.0 { ratio as usize } else { 1 };
-    let decisions = (step - 1..pred.len()).step_by(step);
+    let decisions = decision_samples(pred.len(), rate_hz, decision_hz);
     let total = decisions.len();
     fraction(decisions.filter(|&i| pred[i] == truth[i]).count(), total)
+}
+
+/// The samples of a stream of `len` at which the live pipeline decides (see
+/// [`motor_command_accuracy`]).
+pub fn decision_samples(len: usize, rate_hz: f64, decision_hz: f64) -> std::iter::StepBy<std::ops::Range<usize>> {
+    let ratio = (rate_hz / decision_hz).floor();
+    let step = if ratio >= 1.0 { ratio as usize } else { 1 };
+    (step - 1..len).step_by(step)
 }
 
 /// Accuracy over the samples within ±`half_window_s` of a change of the true label: for a

@@ -332,7 +332,7 @@ pub fn signal_traces(fig: &Figure, rate_hz: f64, channels: &[Vec<f32>], labels: 
     let (mut doc, plot) = frame(fig, 16.0 + name_w, 16.0 + legend_width(&legend), 40.0);
     let x = Scale::new(x_ticks.lo, x_ticks.hi, plot.left, plot.right());
 
-    for (start, end, label) in label_runs(labels) {
+    for (label, start, end) in crate::session::label_runs(labels.iter().copied()) {
         let fill = match label {
             1 => OPEN,
             2 => CLOSE,
@@ -814,18 +814,6 @@ fn finite2(x: f64, y: f64) -> bool {
 }
 
 // ---- signal decimation ----
-
-/// Runs of equal labels as `(start, end_exclusive, label)`.
-fn label_runs(labels: &[u8]) -> Vec<(usize, usize, u8)> {
-    let mut runs: Vec<(usize, usize, u8)> = Vec::new();
-    for (i, &label) in labels.iter().enumerate() {
-        match runs.last_mut() {
-            Some(run) if run.2 == label => run.1 = i + 1,
-            _ => runs.push((i, i + 1, label)),
-        }
-    }
-    runs
-}
 
 /// At most `max_points` `(sample, value)` pairs that keep the signal's shape: every sample when there are few,
 /// else the minimum and maximum of each of `max_points / 2` equal buckets, in time order. Non-finite samples are

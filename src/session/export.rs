@@ -133,14 +133,7 @@ impl SourceRecording {
 
     /// Contiguous runs of one label: `(label, first index, end index)`.
     pub fn segments(&self) -> Vec<(u8, usize, usize)> {
-        let mut out: Vec<(u8, usize, usize)> = Vec::new();
-        for (i, s) in self.samples.iter().enumerate() {
-            match out.last_mut() {
-                Some((label, _, end)) if *label == s.gt => *end = i + 1,
-                _ => out.push((s.gt, i, i + 1)),
-            }
-        }
-        out
+        super::recording::label_runs(self.samples.iter().map(|s| s.gt))
     }
 }
 

@@ -158,6 +158,18 @@ pub struct RecordingStats {
     pub pattern_change: Option<PatternChange>,
 }
 
+/// Contiguous runs of one label: `(label, first index, end index)`.
+pub fn label_runs(labels: impl IntoIterator<Item = u8>) -> Vec<(u8, usize, usize)> {
+    let mut out: Vec<(u8, usize, usize)> = Vec::new();
+    for (i, label) in labels.into_iter().enumerate() {
+        match out.last_mut() {
+            Some((last, _, end)) if *last == label => *end = i + 1,
+            _ => out.push((label, i, i + 1)),
+        }
+    }
+    out
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct PatternChange {
     pub halves: f64,
@@ -211,17 +223,16 @@ impl Recording {
         }
     }
 
-    /// Contiguous runs of one label, as sample index ranges, with their label.
+    /// The cues: runs of one label at least `MIN_CUE_S` long, as sample index ranges. A shorter
+    /// run is a label flicker; dropping it lets the runs on either side join up again.
     fn cues(&self) -> Vec<(u8, std::ops::Range<usize>)> {
         let min = (MIN_CUE_S * self.rate_hz).round() as usize;
-        let mut out = Vec::new();
-        let mut start = 0;
-        for i in 1..=self.samples.len() {
-            if i == self.samples.len() || self.samples[i].gt != self.samples[start].gt {
-                if i - start >= min {
-                    out.push((self.samples[start].gt, start..i));
-                }
-                start = i;
+        let mut out: Vec<(u8, std::ops::Range<usize>)> = Vec::new();
+        for (label, start, end) in label_runs(self.samples.iter().map(|s| s.gt)) {
+            match out.last_mut() {
+                Some((last, range)) if *last == label => range.end = end,
+                _ if end - start >= min => out.push((label, start..end)),
+                _ => {}
             }
         }
         out
@@ -296,20 +307,28 @@ mod stats_tests {
         assert_eq!((s.rows, s.rest_level, s.rest_sd), (30, 10.0, 0.0));
         assert_eq!((s.open_contrast, s.close_contrast), (4.0, 5.0));
         assert!(s.open_close_similarity < 0.0, "different channels: {}", s.open_close_similarity);
-        assert_eq!(s.pattern_change, None, "one cue per intent");
+        assert_eq!(s.pattern_change, None, "its 0.1 s cues are flickers, not cues");
     }
 
-    /// Four cues per intent over channels 0-3; `late` scales channels 0 and 1 from the third cue
-    /// of each intent on.
-    fn four_cues(late: f64) -> Recording {
+    /// Four cues per intent over the first `active` channels; `late` scales channels 0 and 1
+    /// from the third cue of each intent on; with `flicker`, 0.1 s of relax interrupts every open
+    /// cue, whose two parts are then 0.6 s and 0.5 s long.
+    fn four_cues(late: f64, active: usize, flicker: bool) -> Recording {
         let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
         let mut t = 0.0;
         for cue in 0..4 {
             let gain = if cue >= 2 { late } else { 1.0 };
             for (gt, base) in [(0u8, 0.0), (1, 100.0), (0, 0.0), (2, 200.0)] {
-                for _ in 0..60 {
-                    let ch = |i: usize| 10.0 + base * if i < 2 { gain } else { 1.0 } * (1.0 + i as f64 / 10.0);
-                    text += &format!("{gt},{t:.2},{},{},{},{},10,10,10,10\n", ch(0), ch(1), ch(2), ch(3));
+                for i in 0..120 {
+                    let gt = if flicker && gt == 1 && (60..70).contains(&i) { 0 } else { gt };
+                    let ch = |c: usize| {
+                        if c >= active {
+                            return 10.0;
+                        }
+                        10.0 + base * if c < 2 { gain } else { 1.0 } * (1.0 + c as f64 / 10.0)
+                    };
+                    let row: Vec<String> = (0..CHANNELS).map(|c| ch(c).to_string()).collect();
+                    text += &format!("{gt},{t:.2},{}\n", row.join(","));
                     t += 0.01;
                 }
             }
@@ -318,13 +337,21 @@ mod stats_tests {
     }
 
     #[test]
-    fn a_pattern_that_drifts_changes_between_halves_and_not_between_alternate_cues_only() {
-        let steady = four_cues(1.0).stats().pattern_change.unwrap();
+    fn a_pattern_that_drifts_changes_between_halves_more_than_between_alternate_cues() {
+        let steady = four_cues(1.0, 4, false).stats().pattern_change.unwrap();
         assert!(steady.halves < 1e-9 && steady.alternate < 1e-9, "{steady:?}");
-        let drifting = four_cues(1.5).stats().pattern_change.unwrap();
+        let drifting = four_cues(1.5, 4, false).stats().pattern_change.unwrap();
         // Half the active channels up by log 1.5 between the halves: spread ln(1.5) / 2.
         assert!((drifting.halves - 1.5f64.ln() / 2.0).abs() < 0.01, "{drifting:?}");
-        // Odd and even cues each hold one early and one late cue: they change far less.
-        assert!(drifting.alternate < drifting.halves / 3.0, "{drifting:?}");
+        // Odd and even cues each hold one early and one late cue: they do not differ.
+        assert!(drifting.alternate < 1e-9, "{drifting:?}");
+        // A label flicker inside a cue neither splits it nor adds a cue.
+        let flickered = four_cues(1.5, 4, true);
+        assert_eq!(flickered.cues().len(), 16, "4 × relax, open, relax, close");
+        let flickering = flickered.stats().pattern_change.unwrap();
+        assert!((flickering.halves - drifting.halves).abs() < 0.02, "{flickering:?} against {drifting:?}");
+        assert!(flickering.alternate < 0.02, "{flickering:?}");
+        // With two active channels there is no spread to speak of.
+        assert_eq!(four_cues(1.5, 2, false).stats().pattern_change, None);
     }
 }
