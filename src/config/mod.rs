@@ -307,6 +307,31 @@ mod tests {
     }
 
     #[test]
+    fn a_contact_drift_out_of_range_names_its_field() {
+        let text = |spread: f64, tau: f64| {
+            format!(
+                "description = \"x\"\n[armband]\nkind = \"sim\"\n[armband.contact_drift]\nspread = {spread}\ntau_s = {tau}\n[orthosis]\nkind = \"sim\"\n"
+            )
+        };
+        let ok = DeviceProfile::parse("d.toml", &text(0.22, 120.0)).unwrap();
+        assert_eq!(ok.armband.contact_drift.map(|d| (d.spread, d.tau_s)), Some((0.22, 120.0)));
+        let err = DeviceProfile::parse("d.toml", &text(2.0, 120.0)).unwrap_err();
+        assert_eq!((err.line, err.field.as_deref()), (5, Some("spread")), "{err}");
+        let err = DeviceProfile::parse("d.toml", &text(0.2, 0.0)).unwrap_err();
+        assert_eq!((err.line, err.field.as_deref()), (6, Some("tau_s")), "{err}");
+    }
+
+    #[test]
+    fn the_documented_contact_drift_configuration_loads() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/contact-drift");
+        let lib = Library::load(Some(&dir)).unwrap();
+        let d = lib.device("sim-multimodal").unwrap();
+        assert!(matches!(d.origin, Origin::User(_)));
+        assert_eq!(d.value.armband.contact_drift.map(|c| (c.spread, c.tau_s)), Some((0.22, 120.0)));
+        assert!(d.value.armband.ipsilateral, "still the multimodal band");
+    }
+
+    #[test]
     fn user_files_override_builtins_by_name() {
         let dir = tempfile::tempdir().unwrap();
         std::fs::create_dir_all(dir.path().join("protocols")).unwrap();

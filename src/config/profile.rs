@@ -153,6 +153,21 @@ pub struct ArmbandProfile {
     /// `sim`: also simulate the ipsilateral sensors (finger pressure, IMU roll, shoulder tension).
     #[serde(default)]
     pub ipsilateral: bool,
+    /// `sim`: slow drift of each electrode's contact; unset: none (the shipped profiles, whose
+    /// tables in docs/results.md were made without it).
+    #[serde(default)]
+    pub contact_drift: Option<ContactDrift>,
+}
+
+/// An Ornstein–Uhlenbeck log gain per electrode: how far contact wanders, and how fast.
+/// `docs/simulator.md` fits 0.22 and 120 s to the lab's recordings of healthy lab members.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ContactDrift {
+    /// Stationary standard deviation of the log gain.
+    pub spread: f64,
+    /// Time constant, seconds.
+    pub tau_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
@@ -237,6 +252,9 @@ impl Definition for DeviceProfile {
         "address",
         "haptic_cues",
         "ipsilateral",
+        "contact_drift",
+        "spread",
+        "tau_s",
         "baud",
         "travel_seconds",
         "heartbeat_timeout_ms",
@@ -266,6 +284,14 @@ impl Definition for DeviceProfile {
         }
         if self.orthosis.travel_seconds <= 0.0 {
             return Err(ConfigError::at_field(file, text, "travel_seconds", "must be > 0".into()));
+        }
+        if let Some(d) = self.armband.contact_drift {
+            if !(0.0..=1.0).contains(&d.spread) {
+                return Err(ConfigError::at_field(file, text, "spread", "must be within 0–1 (a log gain)".into()));
+            }
+            if d.tau_s <= 0.0 {
+                return Err(ConfigError::at_field(file, text, "tau_s", "must be > 0 s".into()));
+            }
         }
         Ok(())
     }

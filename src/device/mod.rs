@@ -67,7 +67,9 @@ impl Rig {
         let (mut dongle, mut controller) = (None, None);
         let (armband, listener): (Box<dyn armband::Armband>, Subject) = match a.kind {
             ArmbandKind::Sim => {
-                let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(subject, day, seed)));
+                let sim_subject = Arc::new(Mutex::new(
+                    armband::sim::SimSubject::new(subject, day, seed).with_contact_drift(a.contact_drift),
+                ));
                 let band = armband::sim::SimArmband::new(sim_subject.clone(), a.mode).with_ipsilateral(a.ipsilateral);
                 (Box::new(band), Some(sim_subject))
             }
@@ -78,7 +80,9 @@ impl Rig {
                 (Box::new(armband::replay::ReplayArmband::new(recording, name, a.looped)), None)
             }
             ArmbandKind::MyoSim => {
-                let sim_subject = Arc::new(Mutex::new(armband::sim::SimSubject::new(subject, day, seed)));
+                let sim_subject = Arc::new(Mutex::new(
+                    armband::sim::SimSubject::new(subject, day, seed).with_contact_drift(a.contact_drift),
+                ));
                 let s = sim_subject.clone();
                 let source = Box::new(move |t| s.lock().expect("subject lock").raw_for_dongle(t));
                 let (port, pump) = pty::pair(armband::dongle::SimDongle::new(source))

@@ -12,7 +12,7 @@
 
 use super::{Armband, ArmbandInfo, CHANNELS, EmgSample, Ipsilateral};
 use crate::clock::{NANOS_PER_SEC, Nanos, as_secs, secs};
-use crate::config::profile::{EmgMode, SubjectProfile};
+use crate::config::profile::{ContactDrift, EmgMode, SubjectProfile};
 use crate::device::orthosis::OrthosisStatus;
 use crate::device::{DeviceError, SubjectLink};
 use crate::intent::Intent;
@@ -64,6 +64,7 @@ struct Placement {
 pub struct SimSubject {
     id: Identity,
     place: Placement,
+    seed: u64,
     rng: ChaCha8Rng,
     /// Intent being attempted, from when, and with which effort.
     target: (Intent, Nanos, f64),
@@ -79,6 +80,9 @@ pub struct SimSubject {
     last_feedback: Option<Nanos>,
     /// Seconds of effort so far (fatigue).
     effort_s: f64,
+    /// Opt-in slow drift of each electrode's contact (a log gain), with its own generator so
+    /// that turning it on leaves the seed's other noise as it was.
+    contact_drift: Option<(ContactDrift, [f64; N], ChaCha8Rng)>,
 }
 
 fn fnv(bytes: &[u8]) -> u64 {
@@ -172,6 +176,7 @@ impl SimSubject {
         SimSubject {
             id: Identity::new(profile),
             place: Placement::new(profile, day),
+            seed,
             rng: ChaCha8Rng::seed_from_u64(seed),
             target: (Intent::Relax, 0, 1.0),
             previous: (Intent::Relax, 1.0),
@@ -184,7 +189,19 @@ impl SimSubject {
             skill: 0.0,
             last_feedback: None,
             effort_s: 0.0,
+            contact_drift: None,
         }
+    }
+
+    /// Let each electrode's contact drift (device profile `contact_drift`); the session starts
+    /// somewhere in the drift's stationary spread.
+    pub fn with_contact_drift(mut self, drift: Option<ContactDrift>) -> Self {
+        self.contact_drift = drift.map(|d| {
+            let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x5eed_c0_17ac7);
+            let gains = std::array::from_fn(|_| d.spread * normal(&mut rng));
+            (d, gains, rng)
+        });
+        self
     }
 
     /// How far practice has moved the subject towards separable patterns, 0..1.
@@ -246,15 +263,28 @@ impl SimSubject {
         let level = self.level(self.activation, t);
         // Smooth multiplicative noise: AR(1) at φ = 0.97 per 10 ms.
         let phi = 0.97f64.powf((dt * 100.0).max(0.0));
+        let contact = self.drift_contact(dt);
         let mut out = [0.0f32; N];
         for ch in 0..N {
             self.ar[ch] = phi * self.ar[ch] + (1.0 - phi * phi).sqrt() * normal(&mut self.rng);
             // Practice makes the patterns more reproducible too.
             let noise = self.id.noise * (1.0 - 0.5 * self.skill);
-            let v = level[ch] * (1.0 + noise * self.ar[ch]) + 2.0 * normal(&mut self.rng);
+            let v = level[ch] * contact[ch] * (1.0 + noise * self.ar[ch]) + 2.0 * normal(&mut self.rng);
             out[ch] = v.clamp(0.0, 1000.0).round() as f32;
         }
         out
+    }
+
+    /// Moves the contact drift on by `dt` seconds (an exact Ornstein–Uhlenbeck step) and returns
+    /// each electrode's gain; 1 without drift.
+    fn drift_contact(&mut self, dt: f64) -> [f64; N] {
+        let Some((d, gains, rng)) = &mut self.contact_drift else { return [1.0; N] };
+        let decay = (-dt / d.tau_s).exp();
+        let step = d.spread * (1.0 - decay * decay).sqrt();
+        for g in gains.iter_mut() {
+            *g = decay * *g + step * normal(rng);
+        }
+        gains.map(f64::exp)
     }
 
     /// A 200 Hz raw sample for the simulated dongle whose rectified, pair-averaged and scaled

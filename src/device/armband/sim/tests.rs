@@ -241,3 +241,28 @@ fn the_armband_reads_the_sensors_only_when_asked() {
     multi.poll(S / 10, &mut b).unwrap();
     assert!(a.iter().all(|s| s.ipsilateral.is_none()) && b.iter().all(|s| s.ipsilateral.is_some()));
 }
+
+/// Spread across channels of the log ratio of the mean rest level in two windows.
+fn rest_change(s: &mut SimSubject, a: (Nanos, Nanos), b: (Nanos, Nanos)) -> f64 {
+    let (first, second) = (stream(s, a.0, a.1), stream(s, b.0, b.1));
+    let r: Vec<f64> = (0..N).map(|ch| (mean(&second, ch) / mean(&first, ch)).ln()).collect();
+    let m = r.iter().sum::<f64>() / N as f64;
+    (r.iter().map(|v| (v - m).powi(2)).sum::<f64>() / N as f64).sqrt()
+}
+
+#[test]
+fn contact_drift_is_opt_in_and_moves_each_electrode_on_its_own() {
+    let p = profile("H1");
+    let drift = crate::config::profile::ContactDrift { spread: 0.22, tau_s: 120.0 };
+    let (early, late) = ((0, 30 * S), (300 * S, 330 * S));
+    let steady = rest_change(&mut SimSubject::new(&p, 1, 5), early, late);
+    let drifting = rest_change(&mut SimSubject::new(&p, 1, 5).with_contact_drift(Some(drift)), early, late);
+    // Five minutes apart, more than two time constants: each gain moved by about 0.3.
+    assert!(steady < 0.03, "without drift the rest pattern holds: {steady}");
+    assert!(drifting > 0.1, "with drift the electrodes part ways: {drifting}");
+    // Off, it is exactly the simulator without the knob; on, it is deterministic for a seed.
+    let run = |d| stream(&mut SimSubject::new(&p, 1, 5).with_contact_drift(d), 0, 2 * S);
+    assert_eq!(run(None), stream(&mut SimSubject::new(&p, 1, 5), 0, 2 * S));
+    assert_eq!(run(Some(drift)), run(Some(drift)));
+    assert_ne!(run(Some(drift)), run(None));
+}
