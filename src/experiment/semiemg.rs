@@ -48,14 +48,15 @@ pub struct Outcome {
     pub p_dssm_greater: [(String, Option<f64>); 3],
 }
 
-fn rows(dir: &Path, files: &[String], spec: InputSpec) -> Result<Vec<(Rows, f64)>> {
-    files
+/// The recordings of `files`, read once: every method and input reads them from here.
+fn read(dir: &Path, files: &[String]) -> Result<Vec<(String, Recording)>> {
+    files.iter().map(|f| Ok((f.clone(), Recording::read(&dir.join(f))?))).collect()
+}
+
+fn rows(recordings: &[(String, Recording)], spec: InputSpec) -> Result<Vec<(Rows, f64)>> {
+    recordings
         .iter()
-        .map(|f| {
-            let rec = Recording::read(&dir.join(f))?;
-            let rate = rec.rate_hz;
-            Ok((Rows::from_recording(&rec, spec).with_context(|| f.clone())?, rate))
-        })
+        .map(|(f, rec)| Ok((Rows::from_recording(rec, spec).with_context(|| f.clone())?, rec.rate_hz)))
         .collect()
 }
 
@@ -95,16 +96,19 @@ pub fn run_one(lib: &Library, subject: &str, seed: u64, data: &Path) -> Result<R
         .collect();
     let test: Vec<String> = done.iter().filter(|r| !r.training).map(|r| r.file.clone()).collect();
     let dir = &report.session;
-    let emg_test = rows(dir, &test, InputSpec::Emg)?;
-    let mm_test = rows(dir, &test, InputSpec::Multimodal)?;
+    let (full, test) = (read(dir, &full)?, read(dir, &test)?);
+    // The abbreviated protocol's recording is one of the complete protocol's training ones.
+    let partial: Vec<_> = full.iter().filter(|(f, _)| partial.contains(f)).cloned().collect();
+    let emg_test = rows(&test, InputSpec::Emg)?;
+    let mm_test = rows(&test, InputSpec::Multimodal)?;
     let lda = ModelConfig::Lda { shrinkage: Default::default(), input: InputSpec::Emg };
-    let mut se_full = lda.fit(&merged(&rows(dir, &full, InputSpec::Emg)?))?;
-    let mut se_partial = lda.fit(&merged(&rows(dir, &partial, InputSpec::Emg)?))?;
-    let mm_train = merged(&rows(dir, &partial, InputSpec::Multimodal)?);
+    let mut se_full = lda.fit(&merged(&rows(&full, InputSpec::Emg)?))?;
+    let mut se_partial = lda.fit(&merged(&rows(&partial, InputSpec::Emg)?))?;
+    let mm_train = merged(&rows(&partial, InputSpec::Multimodal)?);
     let ensemble = |adapt| ModelConfig::Semiemg(SemiEmgConfig { adapt, seed, ..Default::default() });
     let mut sm = ensemble(false).fit(&mm_train)?;
     let mut dssm = ensemble(true).fit(&mm_train)?;
-    let mut sm_full = ensemble(false).fit(&merged(&rows(dir, &full, InputSpec::Multimodal)?))?;
+    let mut sm_full = ensemble(false).fit(&merged(&rows(&full, InputSpec::Multimodal)?))?;
     let accuracy = [
         score(se_full.as_mut(), &emg_test),
         score(se_partial.as_mut(), &emg_test),
