@@ -667,8 +667,7 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
                 println!("{:<22} {:<16} {:<28} {:<21} {:>5}", "session", "protocol", "status", "started", "recs");
             }
             for s in &list {
-                let done =
-                    s.meta.recordings.iter().filter(|r| r.outcome == crate::session::EntryOutcome::Completed).count();
+                let done = s.meta.recordings.iter().filter(|r| r.outcome.holds_data()).count();
                 println!(
                     "{:<22} {:<16} {:<28} {:<21} {:>5}",
                     s.meta.id,
@@ -682,6 +681,14 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             if crashed > 0 {
                 println!(
                     "\n{crashed} interrupted session(s): run `orthotact sessions recover PATH` to keep their samples"
+                );
+            }
+            for s in list.iter().filter(|s| s.damaged.is_some()) {
+                println!(
+                    "\n{} has a damaged session.json ({}): `orthotact sessions recover {}` rewrites it from what is readable",
+                    s.meta.id,
+                    s.damaged.as_deref().unwrap_or(""),
+                    s.dir.display()
                 );
             }
         }
@@ -712,6 +719,13 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             }
             if s.crashed {
                 println!("\nthis session was interrupted: run `orthotact sessions recover {}`", dir.display());
+            }
+            if let Some(why) = &s.damaged {
+                println!(
+                    "\nsession.json is damaged ({why}); what is shown is what could be read of it.\n\
+                     `orthotact sessions recover {}` rewrites it and keeps the original as session.json.damaged",
+                    dir.display()
+                );
             }
         }
         SessionsCmd::Export(args) => return export_session(args, data_dir),

@@ -255,6 +255,53 @@ fn validate_rejects_a_stage_without_conditions() {
     assert_invalid("missing_conditions.toml", 7, "conditions");
 }
 
+/// Files a red-team pass found accepted: each panicked, hung, exhausted memory or was silently
+/// misread. Each is now refused at once, at its line, naming its field.
+#[test]
+fn validate_refuses_non_finite_and_out_of_range_numbers_at_their_line() {
+    for (name, line, field, says) in [
+        ("rest_infinite.toml", 7, "rest_seconds", "must be finite"),
+        ("rest_huge.toml", 7, "rest_seconds", "outside"),
+        ("rounds_huge.toml", 6, "rounds", "outside 1..=100"),
+        ("iterations_huge.toml", 5, "iterations", "outside 1..=100"),
+        ("break_nan.toml", 5, "seconds", "must be finite"),
+        ("break_long.toml", 5, "seconds", "outside"),
+        ("longer_than_a_day.toml", 3, "stages", "longer than a day"),
+        ("version_99.toml", 2, "version", "reads protocol version 1"),
+    ] {
+        let err = assert_invalid(name, line, field);
+        assert!(err.contains(says), "{name}: expected {says:?} in:\n{err}");
+    }
+}
+
+#[test]
+fn validate_points_inside_iterate_blocks_and_inline_tables() {
+    let err = assert_invalid("nested_typo.toml", 16, "cue_secnds");
+    assert!(err.contains("stage 2 (iterate), first 2 (collect)"), "{err}");
+    assert!(err.contains("did you mean `cue_seconds`?"), "{err}");
+    let err = assert_invalid("nested_range.toml", 12, "rounds");
+    assert!(err.contains("stage 1 (iterate), first 2 (collect)"), "{err}");
+    let err = assert_invalid("inline_model.toml", 9, "trees");
+    assert!(err.contains("outside 1..=1000") && err.contains("stage 2 (train)"), "{err}");
+}
+
+#[test]
+fn a_hostile_protocol_is_refused_quickly_and_in_bounded_memory() {
+    // rounds = 4294967295 used to hang and iterations = 4e9 to take 3.4 GB: validation now
+    // checks the numbers before anything is unrolled. The limit here is a generous bound on
+    // what the old code needed, not a timing assertion: a hang would end the test by timeout.
+    for name in ["rounds_huge.toml", "iterations_huge.toml", "longer_than_a_day.toml"] {
+        let sb = Sandbox::new();
+        sb.cmd()
+            .args(["protocols", "validate"])
+            .arg(fixture(&format!("invalid/{name}")))
+            .timeout(std::time::Duration::from_secs(30))
+            .assert()
+            .failure()
+            .code(2);
+    }
+}
+
 #[test]
 fn a_user_protocol_overrides_the_builtin_one_by_name() {
     let sb = Sandbox::new();

@@ -459,6 +459,61 @@ fn export_refuses_a_folder_that_holds_files_unless_forced() {
 }
 
 #[test]
+fn export_never_writes_inside_a_session_or_a_store_forced_or_not() {
+    let sb = Sandbox::new();
+    let session = sb.session();
+    let snapshot = |dir: &Path| -> BTreeMap<String, Vec<u8>> {
+        files_in(dir)
+            .into_iter()
+            .filter(|n| dir.join(n).is_file())
+            .map(|n| (n.clone(), std::fs::read(dir.join(&n)).unwrap()))
+            .collect()
+    };
+    let recordings = session.join("recordings");
+    let before = snapshot(&recordings);
+    assert!(!before.is_empty());
+    let subject_dir = session.parent().unwrap().to_path_buf();
+    let targets = [
+        recordings.clone(),
+        session.clone(),
+        session.join("reports/new-folder"),
+        recordings.join("../recordings"),
+        subject_dir.clone(),
+        sb.data.clone(),
+    ];
+    for out_dir in &targets {
+        for format in ["myhand", "jsonl"] {
+            let out = sb
+                .cmd()
+                .args(["sessions", "export"])
+                .arg(&session)
+                .args(["--format", format, "--force", "--anonymize", "--out"])
+                .arg(out_dir)
+                .output()
+                .unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert!(!out.status.success(), "export into {} was allowed", out_dir.display());
+            assert!(stderr.contains("session"), "{stderr}");
+        }
+    }
+    assert_eq!(snapshot(&recordings), before, "the session's own recordings are untouched");
+    assert!(!session.join("reports/new-folder").exists(), "no folder is created inside a session");
+    // A symbolic link into a session is seen through.
+    let link = sb.path("link");
+    std::os::unix::fs::symlink(&recordings, &link).unwrap();
+    let out = sb
+        .cmd()
+        .args(["sessions", "export"])
+        .arg(&session)
+        .args(["--format", "myhand", "--force", "--out"])
+        .arg(&link)
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "an export through a link into the session was allowed");
+    assert_eq!(snapshot(&recordings), before);
+}
+
+#[test]
 fn a_session_without_completed_recordings_exports_nothing() {
     let sb = Sandbox::new();
     let script = sb.path("abort.toml");

@@ -55,6 +55,15 @@ impl Keymap {
                     anyhow::bail!("{file}: the `{}` screen would have no key for emergency-stop", mode.section());
                 }
             }
+            // The screens the console is left from keep a way out.
+            for mode in [Mode::Home, Mode::Trials] {
+                let reachable = map.key_for(mode, &Action::Quit).is_some_and(|k| {
+                    parse_key(&k).is_some_and(|pk| map.action(mode, KeyEvent::new(pk.0, pk.1)) == Some(Action::Quit))
+                });
+                if !reachable {
+                    anyhow::bail!("{file}: the `{}` screen would have no key for quit", mode.section());
+                }
+            }
         }
         Ok(map)
     }
@@ -68,25 +77,39 @@ impl Keymap {
     }
 
     fn merge(&mut self, file: &str, text: &str) -> anyhow::Result<()> {
+        use crate::config::{ConfigError, Doc, closest};
+        use crate::toml_path;
         let table: HashMap<String, HashMap<String, String>> =
-            toml::from_str(text).map_err(|e| crate::config::ConfigError::from_toml(file, text, &e, &[]))?;
+            toml::from_str(text).map_err(|e| ConfigError::from_toml(file, text, &e, &[]))?;
+        let doc = Doc::parse(file, text);
         let mut table: Vec<(String, HashMap<String, String>)> = table.into_iter().collect();
         table.sort_by(|a, b| a.0.cmp(&b.0));
+        const SECTIONS: [&str; 8] = ["global", "home", "recovery", "check", "collect", "confirm", "finished", "trials"];
         for (section, keys) in table {
             // A fixed order (function keys last) so help bars show the same key every run.
             let mut keys: Vec<(String, String)> = keys.into_iter().collect();
             keys.sort_by_key(|(k, _)| (is_function_key(k), k.clone()));
-            if !["global", "home", "recovery", "check", "collect", "confirm", "finished", "trials"]
-                .contains(&section.as_str())
-            {
-                anyhow::bail!("{file}: unknown keymap section `[{section}]`");
+            if !SECTIONS.contains(&section.as_str()) {
+                let mut e = doc.error(&toml_path!(section.as_str()), format!("unknown keymap section `[{section}]`"));
+                e.hint = closest(&section, SECTIONS).map(|s| format!("did you mean `[{s}]`?"));
+                return Err(e.into());
             }
-            let entries = self.sections.entry(section).or_default();
+            let entries = self.sections.entry(section.clone()).or_default();
             for (key, name) in keys {
-                parse_key(&key).ok_or_else(|| anyhow::anyhow!("{file}: `{key}` is not a key name"))?;
-                let action = Action::from_name(&name).ok_or_else(|| {
-                    anyhow::anyhow!("{file}: `{name}` is not an action; valid: {}", Action::NAMES.join(", "))
-                })?;
+                let at = toml_path!(section.as_str(), key.as_str());
+                if parse_key(&key).is_none() {
+                    let mut e = doc.error(&at, format!("`{key}` is not a key name"));
+                    e.hint = Some("a letter, enter, space, tab, backtab, esc, arrows, f1…f12, ctrl-<letter>".into());
+                    return Err(e.into());
+                }
+                let Some(action) = Action::from_name(&name) else {
+                    let mut e = doc.error(&at, format!("`{name}` is not an action"));
+                    e.hint = Some(match closest(&name, Action::NAMES.iter().copied()) {
+                        Some(best) => format!("did you mean `{best}`?"),
+                        None => format!("valid: {}", Action::NAMES.join(", ")),
+                    });
+                    return Err(e.into());
+                };
                 entries.retain(|(k, _)| *k != key);
                 entries.push((key, action));
             }
@@ -210,6 +233,31 @@ mod tests {
             Some(Action::Engine(EngineAction::EmergencyStop))
         );
         assert_eq!(km.key_for(Mode::Collect, &Action::Engine(EngineAction::EmergencyStop)).as_deref(), Some("f1"));
+    }
+
+    #[test]
+    fn keymap_mistakes_name_their_line() {
+        let err = Keymap::load(Some(("mine.toml", "[collect]\np = \"pause\"\nx = \"explode\"\n"))).unwrap_err();
+        let err = err.downcast::<crate::config::ConfigError>().expect("a located error");
+        assert_eq!((err.file.as_str(), err.line, err.field.as_deref()), ("mine.toml", 3, Some("x")), "{err}");
+        let err = Keymap::load(Some(("mine.toml", "[collect]\n\nbanana-key = \"pause\"\n"))).unwrap_err();
+        assert!(err.to_string().starts_with("mine.toml:3:1: "), "{err}");
+        let err = Keymap::load(Some(("mine.toml", "[colect]\np = \"pause\"\n"))).unwrap_err();
+        assert!(err.to_string().contains("did you mean `[collect]`?"), "{err}");
+    }
+
+    #[test]
+    fn a_user_keymap_cannot_take_every_way_out_away() {
+        let text = "[global]\nctrl-c = \"refresh\"\n[home]\nq = \"refresh\"\n";
+        let err = Keymap::load(Some(("mine.toml", text))).unwrap_err();
+        assert!(err.to_string().contains("`home` screen would have no key for quit"), "{err}");
+        // Another key for it is fine.
+        let km = Keymap::load(Some((
+            "mine.toml",
+            "[global]\nctrl-c = \"refresh\"\n[home]\nx = \"quit\"\n[trials]\nx = \"quit\"\n",
+        )))
+        .unwrap();
+        assert_eq!(km.action(Mode::Home, key(KeyCode::Char('x'))), Some(Action::Quit));
     }
 
     #[test]

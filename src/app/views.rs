@@ -51,7 +51,7 @@ pub fn home(app: &App) -> HomeView {
                 protocol: s.meta.protocol_name.clone(),
                 status: if s.crashed { "interrupted".into() } else { s.meta.status.name().into() },
                 started: s.meta.started_at.replace('T', " ").chars().take(19).collect(),
-                recordings: s.meta.recordings.iter().filter(|r| r.outcome == crate::session::EntryOutcome::Completed).count(),
+                recordings: s.meta.recordings.iter().filter(|r| r.outcome.holds_data()).count(),
             })
             .collect(),
         selected_subject: h.subject,

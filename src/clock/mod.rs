@@ -10,6 +10,9 @@ pub type Nanos = u64;
 
 pub const NANOS_PER_SEC: u64 = 1_000_000_000;
 
+/// Seconds as clock ticks. Negative and NaN become 0, and what does not fit saturates (float to
+/// integer casts saturate), so a duration can never wrap the clock; config validation keeps
+/// real durations far from either end.
 pub fn secs(s: f64) -> Nanos {
     (s * NANOS_PER_SEC as f64).round() as Nanos
 }

@@ -53,12 +53,6 @@ impl ConfigError {
         ConfigError { file: file.to_owned(), line, column, field, message, source_line, hint: None }
     }
 
-    /// An error about `field` (a key at the start of a line, as in `field = …`) found after parsing.
-    pub fn at_field(file: &str, text: &str, field: &str, message: String) -> Self {
-        let offset = find_key(text, 0..text.len(), field).unwrap_or(0);
-        ConfigError::at(file, text, offset, Some(field.to_owned()), message)
-    }
-
     /// Turns a toml/serde error into one that names the field, even when serde only gave the
     /// span of the enclosing table (as it does inside internally tagged enums).
     pub fn from_toml(file: &str, text: &str, err: &toml::de::Error, known_fields: &[&str]) -> Self {
@@ -214,34 +208,6 @@ fn edit_distance(a: &str, b: &str) -> usize {
     prev[b.len()]
 }
 
-/// Byte range of the `index`-th `[[table]]`: from its header to the next table header.
-pub fn array_table_region(text: &str, table: &str, index: usize) -> Option<Range<usize>> {
-    let header = format!("[[{table}]]");
-    let mut starts = Vec::new();
-    let mut any_header = Vec::new();
-    let mut offset = 0;
-    for line in text.split_inclusive('\n') {
-        let trimmed = line.trim_start();
-        if trimmed.starts_with(&header) {
-            starts.push(offset);
-        }
-        if trimmed.starts_with('[') {
-            any_header.push(offset);
-        }
-        offset += line.len();
-    }
-    let start = *starts.get(index)?;
-    let end = any_header.into_iter().find(|h| *h > start).unwrap_or(text.len());
-    Some(start..end)
-}
-
-/// Byte offset of `key` inside the `index`-th `[[table]]` (or of its header), for errors found
-/// after parsing (semantic checks).
-pub fn locate_in_array_table(text: &str, table: &str, index: usize, key: &str) -> usize {
-    let Some(region) = array_table_region(text, table, index) else { return 0 };
-    find_key(text, region.clone(), key).filter(|p| *p < region.end).unwrap_or(region.start)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -258,12 +224,5 @@ mod tests {
     fn typos_get_a_suggestion() {
         assert_eq!(closest("cue_secnds", ["rounds", "cue_seconds", "cue_order"]), Some("cue_seconds"));
         assert_eq!(closest("zzzzzz", ["rounds"]), None);
-    }
-
-    #[test]
-    fn locates_a_key_in_the_nth_table() {
-        let text = "[[stages]]\nseconds = 1\n[[stages]]\nrounds = 2\nseconds = 3\n";
-        let off = locate_in_array_table(text, "stages", 1, "seconds");
-        assert_eq!(line_col(text, off), (5, 1));
     }
 }

@@ -1,18 +1,14 @@
 //! Protocols and profiles: embedded defaults (compiled from `protocols/` and `profiles/`) and a
 //! user folder whose files override the defaults by name.
 
+pub mod doc;
 mod error;
 pub mod profile;
 
+pub use doc::{Doc, Seg};
 pub use error::{ConfigError, closest, line_col};
-use error::{array_table_region, locate_in_array_table};
 
-/// Offset of `key` in the `index`-th `[[step]]` of a headless script.
-pub fn locate_step(text: &str, index: usize, key: &str) -> usize {
-    locate_in_array_table(text, "step", index, key)
-}
-
-use crate::protocol::Protocol;
+use crate::protocol::{Protocol, Stage, StageAt};
 use profile::{DeviceProfile, RobotProfile, SubjectProfile};
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
@@ -59,14 +55,17 @@ pub trait Definition: DeserializeOwned + Sized {
     /// Every field name of the schema, for "did you mean" hints.
     const FIELDS: &'static [&'static str];
 
-    /// What serde cannot check (ranges, cross-field rules), as an error pointing into `text`.
-    fn check(&self, _file: &str, _text: &str) -> Result<(), ConfigError> {
+    /// What serde cannot check (ranges, cross-field rules), as an error pointing into the file.
+    fn check(&self, _doc: &Doc) -> Result<(), ConfigError> {
         Ok(())
     }
 
+    /// Reads a file: TOML, every number finite, the schema, then [`check`](Self::check).
     fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
+        let doc = Doc::parse(file, text);
+        doc.check_finite()?;
         let value: Self = toml::from_str(text).map_err(|e| ConfigError::from_toml(file, text, &e, Self::FIELDS))?;
-        value.check(file, text)?;
+        value.check(&doc)?;
         Ok(value)
     }
 }
@@ -92,39 +91,89 @@ impl Definition for Protocol {
         "message",
     ];
     fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
+        let doc = Doc::parse(file, text);
+        doc.check_finite()?;
         let protocol: Protocol = toml::from_str(text).map_err(|e| match failing_stage(text) {
             // Errors inside a stage are reported at that stage, and say which one it is.
-            Some((i, kind)) => {
-                let region = array_table_region(text, "stages", i);
+            Some((at, kind)) => {
+                let region = doc.region(&stage_path(at));
                 let mut err = ConfigError::from_toml_in(file, text, &e, Self::FIELDS, region);
-                err.message = format!("stage {} ({kind}): {}", i + 1, err.message);
+                err.message = format!("{}: {}", stage_name(at, &kind), err.message);
                 err
             }
             None => ConfigError::from_toml(file, text, &e, Self::FIELDS),
         })?;
-        protocol.check(file, text)?;
+        protocol.check(&doc)?;
         Ok(protocol)
     }
 
-    fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
-        self.validate().map_err(|(stage, field, message)| {
-            let offset = stage.map(|i| locate_in_array_table(text, "stages", i, field)).unwrap_or(0);
-            let message = match stage {
-                Some(i) => format!("stage {} ({}): {message}", i + 1, self.stages[i].kind()),
-                None => message,
-            };
-            ConfigError::at(file, text, offset, Some(field.to_owned()), message)
+    fn check(&self, doc: &Doc) -> Result<(), ConfigError> {
+        self.validate().map_err(|(at, field, message)| match at {
+            Some(at) => {
+                let kind = stage_at(self, at).map(Stage::kind).unwrap_or("?");
+                let mut path = stage_path(at).to_vec();
+                // A train stage's numbers are those of its model table.
+                match (stage_at(self, at), field) {
+                    (Some(Stage::Train(_)), "samples" | "pool") => {
+                        path.extend([Seg::Key("model"), Seg::Key("input"), Seg::Key("window")])
+                    }
+                    (Some(Stage::Train(_)), f) if !matches!(f, "model" | "data" | "review" | "name") => {
+                        path.push(Seg::Key("model"))
+                    }
+                    _ => {}
+                }
+                path.push(Seg::Key(field));
+                let mut err = doc.error(&path, format!("{}: {message}", stage_name(at, kind)));
+                err.field = Some(field.to_owned());
+                err
+            }
+            None => doc.error(&[Seg::Key(field)], message),
         })
     }
 }
 
-/// The first `[[stages]]` entry that does not deserialise on its own, with its `type`.
-fn failing_stage(text: &str) -> Option<(usize, String)> {
+fn stage_at(p: &Protocol, at: StageAt) -> Option<&Stage> {
+    let top = p.stages.get(at.top)?;
+    match (top, at.within) {
+        (Stage::Iterate(it), Some(("first", i))) => it.first.get(i),
+        (Stage::Iterate(it), Some((_, i))) => it.then.get(i),
+        (s, _) => Some(s),
+    }
+}
+
+/// `stages[top]` or `stages[top].first[i]`.
+fn stage_path(at: StageAt) -> Vec<Seg<'static>> {
+    let mut path = vec![Seg::Key("stages"), Seg::Index(at.top)];
+    if let Some((block, i)) = at.within {
+        path.extend([Seg::Key(block), Seg::Index(i)]);
+    }
+    path
+}
+
+/// "stage 2 (collect)", or "stage 1 (iterate), first 2 (collect)".
+fn stage_name(at: StageAt, kind: &str) -> String {
+    match at.within {
+        None => format!("stage {} ({kind})", at.top + 1),
+        Some((block, i)) => format!("stage {} (iterate), {block} {} ({kind})", at.top + 1, i + 1),
+    }
+}
+
+/// The first stage that does not deserialise on its own, with its `type`: inside an iterate
+/// block, the block's own failing stage.
+fn failing_stage(text: &str) -> Option<(StageAt, String)> {
     let table: toml::Table = toml::from_str(text).ok()?;
     let stages = table.get("stages")?.as_array()?;
-    stages.iter().enumerate().find_map(|(i, stage)| {
-        let kind = stage.get("type").and_then(|t| t.as_str()).unwrap_or("?").to_owned();
-        stage.clone().try_into::<crate::protocol::Stage>().is_err().then_some((i, kind))
+    let kind = |s: &toml::Value| s.get("type").and_then(|t| t.as_str()).unwrap_or("?").to_owned();
+    let fails = |s: &toml::Value| s.clone().try_into::<Stage>().is_err();
+    stages.iter().enumerate().find(|(_, s)| fails(s)).map(|(top, stage)| {
+        let inner = ["first", "then"].into_iter().find_map(|block| {
+            let list = stage.get(block)?.as_array()?;
+            list.iter().position(fails).map(|i| (block, i, kind(&list[i])))
+        });
+        match inner {
+            Some((block, i, k)) if kind(stage) == "iterate" => (StageAt { top, within: Some((block, i)) }, k),
+            _ => (StageAt { top, within: None }, kind(stage)),
+        }
     })
 }
 
@@ -304,6 +353,46 @@ mod tests {
         let err = DeviceProfile::parse("d.toml", text).unwrap_err();
         assert_eq!((err.line, err.field.as_deref()), (3, Some("kind")), "{err}");
         assert!(err.message.contains("needs `file"), "{err}");
+    }
+
+    #[test]
+    fn device_profile_numbers_are_finite_and_in_range_at_their_line() {
+        let text = |orthosis: &str| {
+            format!("description = \"x\"\n[armband]\nkind = \"sim\"\n[orthosis]\nkind = \"sim\"\n{orthosis}\n")
+        };
+        for (line, field) in [
+            ("travel_seconds = nan", "travel_seconds"),
+            ("travel_seconds = 1e12", "travel_seconds"),
+            ("heartbeat_timeout_ms = 18446744073709551615", "heartbeat_timeout_ms"),
+            ("heartbeat_timeout_ms = 0", "heartbeat_timeout_ms"),
+            ("baud = 0", "baud"),
+        ] {
+            let err = DeviceProfile::parse("d.toml", &text(line)).unwrap_err();
+            assert_eq!((err.line, err.field.as_deref()), (6, Some(field)), "{line}: {err}");
+        }
+        assert!(DeviceProfile::parse("d.toml", &text("travel_seconds = 2.0")).is_ok());
+    }
+
+    #[test]
+    fn a_serial_orthosis_without_a_port_points_at_the_orthosis() {
+        let text = "description = \"x\"\n[armband]\nkind = \"sim\"\n[orthosis]\nkind = \"serial\"\n";
+        let err = DeviceProfile::parse("d.toml", text).unwrap_err();
+        assert_eq!((err.line, err.field.as_deref()), (5, Some("kind")), "{err}");
+        assert!(err.message.contains("needs `port"), "{err}");
+    }
+
+    #[test]
+    fn subject_profile_numbers_are_in_range_at_their_line() {
+        let base =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("profiles/subjects/S1.toml")).unwrap();
+        for (field, bad) in [("rest_level", "inf"), ("peak_level", "1e9"), ("noise", "-1.0"), ("ramp_s", "0.0")] {
+            let text = format!("{base}\n[sim]\n{field} = {bad}\n");
+            let text =
+                if base.contains("[sim]") { base.replace("[sim]", &format!("[sim]\n{field} = {bad}")) } else { text };
+            let err = SubjectProfile::parse("s.toml", &text).unwrap_err();
+            let line = text.lines().position(|l| l.starts_with(field)).unwrap() + 1;
+            assert_eq!((err.line, err.field.as_deref()), (line, Some(field)), "{field} = {bad}: {err}");
+        }
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! Subject, device and robot profiles (`profiles/*/NAME.toml`).
 
-use super::{ConfigError, Definition};
+use super::{ConfigError, Definition, Doc};
+use crate::toml_path;
 use serde::{Deserialize, Serialize};
 
 /// A pseudonymous subject. No names or birth dates: `id` is the pseudonym (`S1`…).
@@ -94,31 +95,39 @@ impl Definition for SubjectProfile {
         "close_pattern",
         "noise",
     ];
-    fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
-        let err = |field: &str, message: String| Err(ConfigError::at_field(file, text, field, message));
+    fn check(&self, doc: &Doc) -> Result<(), ConfigError> {
         if !crate::session::is_valid_pseudonym(&self.id) {
-            return err(
-                "id",
-                format!("`{}` is not a pseudonym: use letters, digits, - or _ (at most 32), e.g. S1", self.id),
-            );
+            let message =
+                format!("`{}` is not a pseudonym: use letters, digits, - or _ (at most 32), e.g. S1", self.id);
+            return Err(doc.error(&toml_path!("id"), message));
         }
         if self.clinical.fm_ue.is_some_and(|s| s > 66) {
-            return err("fm_ue", "the Fugl-Meyer upper-extremity score is 0–66".into());
+            return Err(doc.error(&toml_path!("clinical", "fm_ue"), "the Fugl-Meyer upper-extremity score is 0–66"));
         }
         if self.clinical.mas.is_some_and(|m| !(0.0..=4.0).contains(&m)) {
-            return err("mas", "the Modified Ashworth scale is 0–4".into());
+            return Err(doc.error(&toml_path!("clinical", "mas"), "the Modified Ashworth scale is 0–4"));
         }
-        if !(0.0..=3.0).contains(&self.sim.reaction_delay_s) {
-            return err("reaction_delay_s", "must be within 0–3 s".into());
+        let sim = &self.sim;
+        let ranges: [(&str, f64, f64, f64, &str); 5] = [
+            ("reaction_delay_s", sim.reaction_delay_s, 0.0, 3.0, "s"),
+            ("ramp_s", sim.ramp_s, 0.001, 5.0, "s"),
+            ("rest_level", sim.rest_level, 0.0, 1000.0, "(0–1000 scale)"),
+            ("peak_level", sim.peak_level, 1.0, 1000.0, "(0–1000 scale)"),
+            ("noise", sim.noise, 0.0, 2.0, "(a fraction of the level)"),
+        ];
+        for (field, v, lo, hi, unit) in ranges {
+            if !(lo..=hi).contains(&v) {
+                return Err(doc.error(&toml_path!("sim", field), format!("{v} is outside {lo}–{hi} {unit}")));
+            }
         }
-        if self.sim.ramp_s <= 0.0 {
-            return err("ramp_s", "must be > 0".into());
-        }
-        if self.sim.coactivation.is_some_and(|c| !(0.0..=1.0).contains(&c)) {
-            return err("coactivation", "must be within 0–1".into());
-        }
-        if self.sim.noise < 0.0 || self.sim.peak_level <= 0.0 || self.sim.rest_level < 0.0 {
-            return err("noise", "noise, rest_level and peak_level must be positive".into());
+        let unit_ranges =
+            [("coactivation", sim.coactivation), ("learning_rate", sim.learning_rate), ("skill_max", sim.skill_max)];
+        for (field, v) in unit_ranges {
+            if let Some(v) = v
+                && !(0.0..=1.0).contains(&v)
+            {
+                return Err(doc.error(&toml_path!("sim", field), format!("{v} is outside 0–1")));
+            }
         }
         Ok(())
     }
@@ -259,38 +268,42 @@ impl Definition for DeviceProfile {
         "travel_seconds",
         "heartbeat_timeout_ms",
     ];
-    fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
-        if self.orthosis.kind == OrthosisKind::Serial && self.orthosis.port.is_none() {
-            return Err(ConfigError::at_field(
-                file,
-                text,
-                "kind",
-                "a serial orthosis needs `port = \"/dev/ttyUSB0\"`".into(),
-            ));
+    fn check(&self, doc: &Doc) -> Result<(), ConfigError> {
+        let (a, o) = (&self.armband, &self.orthosis);
+        if o.kind == OrthosisKind::Serial && o.port.is_none() {
+            return Err(doc.error(&toml_path!("orthosis", "kind"), "a serial orthosis needs `port = \"/dev/ttyUSB0\"`"));
         }
-        if let Some(a) = &self.armband.address
-            && crate::device::armband::bgapi::BdAddr::parse(a).is_none()
+        if let Some(addr) = &a.address
+            && crate::device::armband::bgapi::BdAddr::parse(addr).is_none()
         {
-            let message = format!("`{a}` is not a Bluetooth address like 66:55:44:33:22:11");
-            return Err(ConfigError::at_field(file, text, "address", message));
+            let message = format!("`{addr}` is not a Bluetooth address like 66:55:44:33:22:11");
+            return Err(doc.error(&toml_path!("armband", "address"), message));
         }
-        if self.armband.kind == ArmbandKind::Replay && self.armband.file.is_none() {
-            return Err(ConfigError::at_field(
-                file,
-                text,
-                "kind",
-                "a replay armband needs `file = \"path/to/recording.csv\"`".into(),
+        if a.kind == ArmbandKind::Replay && a.file.is_none() {
+            let message = "a replay armband needs `file = \"path/to/recording.csv\"`";
+            return Err(doc.error(&toml_path!("armband", "kind"), message));
+        }
+        if !(o.travel_seconds > 0.0 && o.travel_seconds <= 30.0) {
+            return Err(doc.error(
+                &toml_path!("orthosis", "travel_seconds"),
+                format!("{} is outside 0 < s ≤ 30", o.travel_seconds),
             ));
         }
-        if self.orthosis.travel_seconds <= 0.0 {
-            return Err(ConfigError::at_field(file, text, "travel_seconds", "must be > 0".into()));
+        if !(50..=10_000).contains(&o.heartbeat_timeout_ms) {
+            let message = format!("{} is outside 50..=10000 ms", o.heartbeat_timeout_ms);
+            return Err(doc.error(&toml_path!("orthosis", "heartbeat_timeout_ms"), message));
         }
-        if let Some(d) = self.armband.contact_drift {
+        if !(1200..=4_000_000).contains(&o.baud) {
+            return Err(doc.error(&toml_path!("orthosis", "baud"), format!("{} is outside 1200..=4000000", o.baud)));
+        }
+        if let Some(d) = a.contact_drift {
             if !(0.0..=1.0).contains(&d.spread) {
-                return Err(ConfigError::at_field(file, text, "spread", "must be within 0–1 (a log gain)".into()));
+                return Err(
+                    doc.error(&toml_path!("armband", "contact_drift", "spread"), "must be within 0–1 (a log gain)")
+                );
             }
-            if d.tau_s <= 0.0 {
-                return Err(ConfigError::at_field(file, text, "tau_s", "must be > 0 s".into()));
+            if !(d.tau_s > 0.0 && d.tau_s <= 86_400.0) {
+                return Err(doc.error(&toml_path!("armband", "contact_drift", "tau_s"), "must be within 0 < s ≤ 86400"));
             }
         }
         Ok(())
@@ -318,4 +331,16 @@ pub enum RobotKind {
 impl Definition for RobotProfile {
     const FIELDS: &'static [&'static str] =
         &["description", "kind", "task", "workspace_cm", "step_mm", "finger_diameter_mm"];
+    fn check(&self, doc: &Doc) -> Result<(), ConfigError> {
+        for (field, v, hi) in [
+            ("workspace_cm", self.workspace_cm, 200.0),
+            ("step_mm", self.step_mm, 100.0),
+            ("finger_diameter_mm", self.finger_diameter_mm, 200.0),
+        ] {
+            if !(v > 0.0 && v <= hi) {
+                return Err(doc.error(&toml_path!(field), format!("{v} is outside 0 < x ≤ {hi}")));
+            }
+        }
+        Ok(())
+    }
 }

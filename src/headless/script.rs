@@ -13,7 +13,7 @@
 //! ```
 
 use crate::clock::{Nanos, as_secs};
-use crate::config::{ConfigError, Definition};
+use crate::config::{ConfigError, Definition, Doc};
 use crate::engine::EngineAction;
 use crate::protocol::{OperatorAction, Phase, RunnerView};
 use serde::Deserialize;
@@ -99,12 +99,27 @@ impl ScriptStep {
 impl Definition for Script {
     const FIELDS: &'static [&'static str] =
         &["auto_continue", "step", "at", "stage", "recording", "cue", "action", "note"];
-    fn check(&self, file: &str, text: &str) -> Result<(), ConfigError> {
+    fn check(&self, doc: &Doc) -> Result<(), ConfigError> {
         for (i, step) in self.steps.iter().enumerate() {
+            let here = |field: &'static str, message: String| {
+                let mut e = doc.error(&crate::toml_path!("step", i, field), format!("step {}: {message}", i + 1));
+                e.field = Some(field.to_owned());
+                e
+            };
             if step.action == ScriptAction::Note && step.note.is_none() {
-                let offset = crate::config::locate_step(text, i, "action");
-                let message = format!("step {}: a note action needs `note = \"…\"`", i + 1);
-                return Err(ConfigError::at(file, text, offset, Some("note".into()), message));
+                let mut e = here("action", "a note action needs `note = \"…\"`".into());
+                e.field = Some("note".into());
+                return Err(e);
+            }
+            if let Some(at) = step.at
+                && !(0.0..=crate::protocol::limits::PLANNED_SECONDS).contains(&at)
+            {
+                return Err(here("at", format!("{at} s is outside 0–{} s", crate::protocol::limits::PLANNED_SECONDS)));
+            }
+            for (field, v) in [("stage", step.stage), ("recording", step.recording), ("cue", step.cue)] {
+                if v == Some(0) {
+                    return Err(here(field, "counts from 1".into()));
+                }
             }
         }
         Ok(())

@@ -111,6 +111,56 @@ impl ModelConfig {
         }
     }
 
+    /// The ranges of a model's settings, for protocol validation: `(field, why)`.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        let unit = |field: &'static str, v: f64| -> Result<(), (&'static str, String)> {
+            if (0.0..=1.0).contains(&v) { Ok(()) } else { Err((field, format!("{v} is outside 0–1"))) }
+        };
+        match self {
+            ModelConfig::Lda { shrinkage: Shrinkage::Fixed(a), .. } => unit("shrinkage", *a)?,
+            ModelConfig::Lda { .. } => {}
+            ModelConfig::Semiemg(c) => {
+                if c.learners.is_some_and(|n| !(1..=50).contains(&n)) {
+                    return Err(("learners", "use 1..=50 learners".into()));
+                }
+                unit("confident_entropy", c.confident_entropy)?;
+                unit("unconfident_entropy", c.unconfident_entropy)?;
+                unit("output_entropy", c.output_entropy)?;
+                unit("shrinkage", c.shrinkage)?;
+                if !(1..=1_000_000).contains(&c.update_every) {
+                    return Err(("update_every", format!("{} is outside 1..=1000000", c.update_every)));
+                }
+                if let Some((lo, hi)) = c.features_per_learner
+                    && (lo == 0 || lo > hi || hi > c.input.width())
+                {
+                    let width = c.input.width();
+                    return Err(("features_per_learner", format!("[{lo}, {hi}]: use 1 ≤ low ≤ high ≤ {width}")));
+                }
+            }
+            ModelConfig::Forest { trees, .. } => {
+                if !(1..=1000).contains(trees) {
+                    return Err(("trees", format!("{trees} is outside 1..=1000")));
+                }
+            }
+            ModelConfig::Transformer { width, epochs, .. } => {
+                if !(1..=1024).contains(width) {
+                    return Err(("width", format!("{width} is outside 1..=1024")));
+                }
+                if !(1..=1000).contains(epochs) {
+                    return Err(("epochs", format!("{epochs} is outside 1..=1000")));
+                }
+            }
+        }
+        let input = self.input();
+        input.check().map_err(|m| ("input", m))?;
+        if let InputSpec::Window { samples, .. } = input
+            && samples > 2000
+        {
+            return Err(("samples", format!("a window of {samples} samples: at most 2000")));
+        }
+        Ok(())
+    }
+
     /// An untrained model.
     pub fn build(&self) -> Box<dyn IntentModel> {
         match self {

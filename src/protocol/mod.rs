@@ -6,5 +6,5 @@ mod schema;
 pub use runner::{Command, Event, JobKind, OperatorAction, Phase, RecordingId, RecordingOutcome, Runner, RunnerView};
 pub use schema::{
     BreakStage, CollectStage, Condition, Control, EvaluateStage, FlatStage, IterateStage, LiveStage, PromptPolicy,
-    Protocol, Stage, TrainData, TrainStage,
+    Protocol, Stage, StageAt, TrainData, TrainStage, VERSION, limits,
 };

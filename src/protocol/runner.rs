@@ -398,7 +398,7 @@ impl Runner {
             Stage::Break(b) => {
                 self.plan.clear();
                 out.push(Command::BreakStarted { seconds: b.seconds, message: b.message.clone() });
-                self.phase = Phase::Break { until: now + secs(b.seconds) };
+                self.phase = Phase::Break { until: now.saturating_add(secs(b.seconds)) };
             }
             Stage::Train(t) => {
                 self.plan.clear();
@@ -430,7 +430,7 @@ impl Runner {
                     motor: l.motor,
                     instructions: l.instructions.clone(),
                 });
-                self.phase = Phase::Live { until: now + secs(l.seconds), cue: 0, cue_started: now };
+                self.phase = Phase::Live { until: now.saturating_add(secs(l.seconds)), cue: 0, cue_started: now };
                 if let Some(intent) = self.cues.first() {
                     out.push(Command::LiveCue { intent: *intent, index: 0 });
                 }
@@ -513,8 +513,8 @@ impl Runner {
         });
         // Relax never moves the orthosis; open/close are commanded after the subject's delay.
         self.pending_motor = match (id.condition.motor_on() && operator_moves, intent) {
-            (true, Intent::Open) => Some((now + secs(motor_delay), MotorCommand::Open)),
-            (true, Intent::Close) => Some((now + secs(motor_delay), MotorCommand::Close)),
+            (true, Intent::Open) => Some((now.saturating_add(secs(motor_delay)), MotorCommand::Open)),
+            (true, Intent::Close) => Some((now.saturating_add(secs(motor_delay)), MotorCommand::Close)),
             _ => None,
         };
     }
@@ -535,12 +535,12 @@ impl Runner {
                 Phase::Recording { cue, cue_started } => {
                     if let Some((due, cmd)) = self.pending_motor
                         && due <= now
-                        && due < cue_started + self.cue_len()
+                        && due < cue_started.saturating_add(self.cue_len())
                     {
                         self.pending_motor = None;
                         out.push(Command::Motor(cmd));
                     }
-                    let end = cue_started + self.cue_len();
+                    let end = cue_started.saturating_add(self.cue_len());
                     if now < end {
                         return;
                     }
@@ -593,7 +593,9 @@ impl Runner {
         self.current += 1;
         let rest = self.collect().map(|c| c.rest_seconds).unwrap_or(0.0);
         match self.plan.get(self.current) {
-            Some(next) if next.prompt.is_none() && rest > 0.0 => self.phase = Phase::Rest { until: at + secs(rest) },
+            Some(next) if next.prompt.is_none() && rest > 0.0 => {
+                self.phase = Phase::Rest { until: at.saturating_add(secs(rest)) }
+            }
             _ => self.begin_recording_or_prompt(at, out),
         }
     }
@@ -650,11 +652,15 @@ impl Runner {
                 out.push(Command::Resumed);
                 match *was {
                     Phase::Recording { .. } => self.start_recording(now, out),
-                    Phase::Break { until } => self.phase = Phase::Break { until: until + (now - since) },
-                    Phase::Rest { until } => self.phase = Phase::Rest { until: until + (now - since) },
+                    Phase::Break { until } => self.phase = Phase::Break { until: until.saturating_add(now - since) },
+                    Phase::Rest { until } => self.phase = Phase::Rest { until: until.saturating_add(now - since) },
                     Phase::Live { until, cue, cue_started } => {
                         let d = now - since;
-                        self.phase = Phase::Live { until: until + d, cue, cue_started: cue_started + d }
+                        self.phase = Phase::Live {
+                            until: until.saturating_add(d),
+                            cue,
+                            cue_started: cue_started.saturating_add(d),
+                        }
                     }
                     other => self.phase = other,
                 }

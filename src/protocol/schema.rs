@@ -336,61 +336,150 @@ pub struct FlatStage {
     pub top: usize,
 }
 
-type Invalid = (Option<usize>, &'static str, String);
+/// Where a stage is written: `stages[top]`, or `stages[top].first[i]` / `.then[i]` inside an
+/// iterate block.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StageAt {
+    pub top: usize,
+    pub within: Option<(&'static str, usize)>,
+}
 
-fn check_collect(i: usize, c: &CollectStage, trained: bool) -> Result<(), Invalid> {
+/// A problem `validate` found: where, which field, what.
+pub type Invalid = (Option<StageAt>, &'static str, String);
+
+/// The schema version this orthotact reads.
+pub const VERSION: u32 = 1;
+
+/// Limits of the numbers a protocol may hold (documented in docs/protocols.md). They keep every
+/// protocol runnable: no count or duration can overflow the clock, exhaust memory or hang.
+pub mod limits {
+    /// A session's planned length (recordings, rests, breaks, live stages), seconds: a day.
+    pub const PLANNED_SECONDS: f64 = 86_400.0;
+    pub const STAGES: usize = 1000;
+    /// Stages of the protocol with its iterate blocks unrolled.
+    pub const FLAT_STAGES: u64 = 10_000;
+    pub const CONDITIONS: usize = 16;
+    pub const RECORDINGS_PER_CONDITION: u32 = 100;
+    pub const ROUNDS: u32 = 100;
+    pub const CUES_PER_ROUND: usize = 32;
+    pub const CUE_SECONDS: f64 = 60.0;
+    pub const REST_SECONDS: f64 = 3600.0;
+    pub const BREAK_SECONDS: f64 = 4.0 * 3600.0;
+    pub const LIVE_SECONDS: f64 = 3600.0;
+    pub const ITERATIONS: u32 = 100;
+}
+
+fn within(value: f64, low: f64, high: f64, low_open: bool) -> bool {
+    value.is_finite() && (if low_open { value > low } else { value >= low }) && value <= high
+}
+
+fn check_collect(c: &CollectStage, trained: bool) -> Result<(), (&'static str, String)> {
+    use limits::*;
     if c.conditions.is_empty() {
-        return Err((Some(i), "conditions", "list at least one condition".into()));
+        return Err(("conditions", "list at least one condition".into()));
     }
-    if c.recordings_per_condition == 0 {
-        return Err((Some(i), "recordings_per_condition", "must be at least 1".into()));
+    if c.conditions.len() > CONDITIONS {
+        return Err(("conditions", format!("{} conditions: at most {CONDITIONS}", c.conditions.len())));
     }
-    if c.rounds == 0 {
-        return Err((Some(i), "rounds", "must be at least 1".into()));
+    if !(1..=RECORDINGS_PER_CONDITION).contains(&c.recordings_per_condition) {
+        return Err((
+            "recordings_per_condition",
+            format!("{} is outside 1..={RECORDINGS_PER_CONDITION}", c.recordings_per_condition),
+        ));
     }
-    if !(c.cue_seconds > 0.0 && c.cue_seconds <= 60.0) {
-        return Err((Some(i), "cue_seconds", format!("{} is outside 0 < s ≤ 60", c.cue_seconds)));
+    if !(1..=ROUNDS).contains(&c.rounds) {
+        return Err(("rounds", format!("{} is outside 1..={ROUNDS}", c.rounds)));
     }
-    if c.cue_order.is_empty() {
-        return Err((Some(i), "cue_order", "list at least one cue".into()));
+    if !within(c.cue_seconds, 0.0, CUE_SECONDS, true) {
+        return Err(("cue_seconds", format!("{} is outside 0 < s ≤ {CUE_SECONDS}", c.cue_seconds)));
+    }
+    if c.cue_order.is_empty() || c.cue_order.len() > CUES_PER_ROUND {
+        return Err(("cue_order", format!("list 1 to {CUES_PER_ROUND} cues")));
     }
     if !(0.0..c.cue_seconds).contains(&c.motor_delay_seconds) {
         return Err((
-            Some(i),
             "motor_delay_seconds",
             format!("{} must be ≥ 0 and shorter than cue_seconds ({})", c.motor_delay_seconds, c.cue_seconds),
         ));
     }
     if let Some(k) = c.training_recordings.iter().find(|k| **k == 0 || **k > c.recordings_per_condition) {
         return Err((
-            Some(i),
             "training_recordings",
             format!("recording {k} does not exist: valid values are 1..={}", c.recordings_per_condition),
         ));
     }
-    if c.rest_seconds < 0.0 {
-        return Err((Some(i), "rest_seconds", "must be ≥ 0".into()));
+    if !within(c.rest_seconds, 0.0, REST_SECONDS, false) {
+        return Err(("rest_seconds", format!("{} is outside 0 ≤ s ≤ {REST_SECONDS}", c.rest_seconds)));
     }
     if c.control == Control::Classifier && !trained {
-        return Err((Some(i), "control", "classifier control needs a train stage before this one".into()));
+        return Err(("control", "classifier control needs a train stage before this one".into()));
     }
     if c.feedback && c.control != Control::Classifier {
-        return Err((Some(i), "feedback", "feedback shows the classifier: set control = \"classifier\"".into()));
+        return Err(("feedback", "feedback shows the classifier: set control = \"classifier\"".into()));
     }
     Ok(())
 }
 
-fn check_live(i: usize, l: &LiveStage, trained: bool) -> Result<(), Invalid> {
-    if !(l.seconds > 0.0 && l.seconds <= 3600.0) {
-        return Err((Some(i), "seconds", format!("{} is outside 0 < s ≤ 3600", l.seconds)));
+fn check_live(l: &LiveStage, trained: bool) -> Result<(), (&'static str, String)> {
+    use limits::*;
+    if !within(l.seconds, 0.0, LIVE_SECONDS, true) {
+        return Err(("seconds", format!("{} is outside 0 < s ≤ {LIVE_SECONDS}", l.seconds)));
     }
-    if !l.cue_order.is_empty() && !(l.cue_seconds > 0.0 && l.cue_seconds <= 60.0) {
-        return Err((Some(i), "cue_seconds", format!("{} is outside 0 < s ≤ 60", l.cue_seconds)));
+    if l.cue_order.len() > CUES_PER_ROUND {
+        return Err(("cue_order", format!("list at most {CUES_PER_ROUND} cues")));
+    }
+    if !l.cue_order.is_empty() && !within(l.cue_seconds, 0.0, CUE_SECONDS, true) {
+        return Err(("cue_seconds", format!("{} is outside 0 < s ≤ {CUE_SECONDS}", l.cue_seconds)));
     }
     if !trained {
-        return Err((Some(i), "type", "a live stage needs a train stage before it".into()));
+        return Err(("type", "a live stage needs a train stage before it".into()));
     }
     Ok(())
+}
+
+/// One stage's own checks; `trained` says whether a train stage runs before it.
+fn check_stage(stage: &Stage, trained: bool) -> Result<(), (&'static str, String)> {
+    match stage {
+        Stage::Collect(c) => check_collect(c, trained),
+        Stage::Break(b) if !within(b.seconds, 0.0, limits::BREAK_SECONDS, false) => {
+            Err(("seconds", format!("{} is outside 0 ≤ s ≤ {}", b.seconds, limits::BREAK_SECONDS)))
+        }
+        Stage::Break(_) => Ok(()),
+        Stage::Train(t) => t.model.check(),
+        Stage::Evaluate(_) if !trained => Err(("type", "an evaluate stage needs a train stage before it".into())),
+        Stage::Evaluate(_) => Ok(()),
+        Stage::Practice(l) | Stage::FunctionalTask(l) => check_live(l, trained),
+        Stage::Generate(g) => {
+            if !(1..=100_000).contains(&g.per_intent) {
+                return Err(("per_intent", format!("{} is outside 1..=100000", g.per_intent)));
+            }
+            if !(1..=255).contains(&g.prompt) {
+                return Err(("prompt", format!("{} frames: use 1..=255", g.prompt)));
+            }
+            Ok(())
+        }
+        Stage::Iterate(_) => Err(("first", "iterate stages cannot be nested".into())),
+    }
+}
+
+/// Seconds a stage is planned to take (recordings, rests, breaks, live stages; not prompts or
+/// training).
+fn stage_seconds(stage: &Stage) -> f64 {
+    match stage {
+        Stage::Collect(c) => {
+            let n = c.recording_count() as f64;
+            n * c.recording_seconds()
+                + (c.conditions.len() as f64) * (c.recordings_per_condition as f64 - 1.0) * c.rest_seconds
+        }
+        Stage::Break(b) => b.seconds,
+        Stage::Practice(l) | Stage::FunctionalTask(l) => l.seconds,
+        Stage::Iterate(it) => {
+            let first: f64 = it.first.iter().map(stage_seconds).sum();
+            let then: f64 = if it.then.is_empty() { first } else { it.then.iter().map(stage_seconds).sum() };
+            first + then * (it.iterations.saturating_sub(1)) as f64
+        }
+        _ => 0.0,
+    }
 }
 
 impl Protocol {
@@ -412,72 +501,94 @@ impl Protocol {
         out
     }
 
-    /// Checks what serde cannot: returns `(stage index, field, message)` for the first problem.
+    /// Checks what serde cannot: returns `(where, field, message)` for the first problem. Every
+    /// count and duration is bounded before anything is unrolled or multiplied, so validating a
+    /// hostile file is as quick as validating a good one.
     pub fn validate(&self) -> Result<(), Invalid> {
+        let at = |top: usize| Some(StageAt { top, within: None });
+        if self.version != VERSION {
+            return Err((
+                None,
+                "version",
+                format!("version {}: this orthotact reads protocol version {VERSION}", self.version),
+            ));
+        }
         if self.stages.is_empty() {
             return Err((None, "stages", "a protocol needs at least one stage".into()));
         }
-        for (i, stage) in self.stages.iter().enumerate() {
-            if let Stage::Iterate(it) = stage {
-                if it.iterations == 0 {
-                    return Err((Some(i), "iterations", "must be at least 1".into()));
-                }
-                if it.first.is_empty() {
-                    return Err((Some(i), "first", "list the stages of the first iteration".into()));
-                }
-                if it.first.iter().chain(&it.then).any(|s| matches!(s, Stage::Iterate(_))) {
-                    return Err((Some(i), "first", "iterate stages cannot be nested".into()));
-                }
-            }
+        if self.stages.len() > limits::STAGES {
+            return Err((None, "stages", format!("{} stages: at most {}", self.stages.len(), limits::STAGES)));
         }
         let mut trained = false;
-        for f in self.flatten() {
-            let i = f.top;
-            match &f.stage {
-                Stage::Collect(c) => check_collect(i, c, trained)?,
-                Stage::Break(b) => {
-                    if !(b.seconds >= 0.0) {
-                        return Err((Some(i), "seconds", "must be ≥ 0".into()));
-                    }
-                }
-                Stage::Train(_) => trained = true,
-                Stage::Evaluate(_) if !trained => {
-                    return Err((Some(i), "type", "an evaluate stage needs a train stage before it".into()));
-                }
-                Stage::Evaluate(_) => {}
-                Stage::Practice(l) | Stage::FunctionalTask(l) => check_live(i, l, trained)?,
-                Stage::Generate(g) => {
-                    if !(1..=100_000).contains(&g.per_intent) {
-                        return Err((Some(i), "per_intent", format!("{} is outside 1..=100000", g.per_intent)));
-                    }
-                    if !(1..=255).contains(&g.prompt) {
-                        return Err((Some(i), "prompt", format!("{} frames: use 1..=255", g.prompt)));
-                    }
-                }
-                Stage::Iterate(_) => unreachable!("flattened"),
+        let mut flat: u64 = 0;
+        for (top, stage) in self.stages.iter().enumerate() {
+            let Stage::Iterate(it) = stage else {
+                check_stage(stage, trained).map_err(|(f, m)| (at(top), f, m))?;
+                trained |= matches!(stage, Stage::Train(_));
+                flat += 1;
+                continue;
+            };
+            if !(1..=limits::ITERATIONS).contains(&it.iterations) {
+                return Err((
+                    at(top),
+                    "iterations",
+                    format!("{} is outside 1..={}", it.iterations, limits::ITERATIONS),
+                ));
             }
+            if it.first.is_empty() {
+                return Err((at(top), "first", "list the stages of the first iteration".into()));
+            }
+            // Each block once, in the order it first runs: the first iteration, then the others.
+            for (block, stages) in [("first", &it.first), ("then", &it.then)] {
+                for (i, s) in stages.iter().enumerate() {
+                    let here = Some(StageAt { top, within: Some((block, i)) });
+                    check_stage(s, trained).map_err(|(f, m)| (here, f, m))?;
+                    trained |= matches!(s, Stage::Train(_));
+                }
+            }
+            let block = it.first.len().max(it.then.len()) as u64;
+            flat += block * it.iterations as u64;
+        }
+        if flat > limits::FLAT_STAGES {
+            return Err((
+                None,
+                "stages",
+                format!("{flat} stages once iterations are unrolled: at most {}", limits::FLAT_STAGES),
+            ));
+        }
+        let planned = self.planned_seconds();
+        if planned > limits::PLANNED_SECONDS {
+            return Err((
+                None,
+                "stages",
+                format!(
+                    "the protocol is planned to take {:.1} h: longer than a day ({} h) is refused",
+                    planned / 3600.0,
+                    limits::PLANNED_SECONDS / 3600.0
+                ),
+            ));
         }
         Ok(())
     }
 
     /// Total planned duration in seconds, without prompts or training (for "about N minutes").
     pub fn planned_seconds(&self) -> f64 {
-        self.flatten()
-            .iter()
-            .map(|f| match &f.stage {
-                Stage::Collect(c) => {
-                    let n = c.recording_count() as f64;
-                    n * c.recording_seconds()
-                        + (c.conditions.len() as f64) * (c.recordings_per_condition as f64 - 1.0) * c.rest_seconds
-                }
-                Stage::Break(b) => b.seconds,
-                Stage::Practice(l) | Stage::FunctionalTask(l) => l.seconds,
-                _ => 0.0,
-            })
-            .sum()
+        self.stages.iter().map(stage_seconds).sum()
     }
 
     pub fn recording_count(&self) -> usize {
-        self.flatten().iter().map(|f| if let Stage::Collect(c) = &f.stage { c.recording_count() } else { 0 }).sum()
+        let count = |stages: &[Stage]| -> usize {
+            stages.iter().map(|s| if let Stage::Collect(c) = s { c.recording_count() } else { 0 }).sum()
+        };
+        self.stages
+            .iter()
+            .map(|s| match s {
+                Stage::Iterate(it) => {
+                    let then = if it.then.is_empty() { count(&it.first) } else { count(&it.then) };
+                    count(&it.first) + then * it.iterations.saturating_sub(1) as usize
+                }
+                s => count(std::slice::from_ref(s)),
+            })
+            .sum()
     }
 }

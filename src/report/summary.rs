@@ -7,7 +7,7 @@ use crate::engine::iteration::{IterationMetrics, TrainingReview};
 use crate::intent::Intent;
 use crate::intent::input::{InputSpec, Rows};
 use crate::intent::tsne::Tsne;
-use crate::session::{EntryOutcome, Recording, SessionStore, fsutil};
+use crate::session::{Recording, SessionStore, fsutil};
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -93,7 +93,7 @@ pub fn write_session_report_with(dir: &Path, opts: &ReportOptions) -> Result<Vec
     writeln!(md, "| status | {} |", info.status_name())?;
     writeln!(md, "| visit (day) | {} |", meta.day)?;
     writeln!(md, "| seed | {} |", meta.seed)?;
-    let done = meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed && !r.synthetic).count();
+    let done = meta.recordings.iter().filter(|r| r.outcome.holds_data() && !r.synthetic).count();
     writeln!(md, "| recordings completed | {done} |")?;
     writeln!(md, "| software | {} {} |\n", meta.software.name, meta.software.version)?;
 
@@ -241,7 +241,7 @@ pub fn write_session_report_with(dir: &Path, opts: &ReportOptions) -> Result<Vec
         }
     }
     // EMG with cue shading: the last completed recording.
-    if let Some(entry) = meta.recordings.iter().rev().find(|r| r.outcome == EntryOutcome::Completed && !r.synthetic) {
+    if let Some(entry) = meta.recordings.iter().rev().find(|r| r.outcome.holds_data() && !r.synthetic) {
         let rec = Recording::read(&dir.join(&entry.file))?;
         let channels: Vec<Vec<f32>> =
             (0..crate::device::armband::CHANNELS).map(|c| rec.samples.iter().map(|s| s.emg[c]).collect()).collect();
@@ -269,12 +269,11 @@ pub fn write_session_report_with(dir: &Path, opts: &ReportOptions) -> Result<Vec
 
 fn training_rows(dir: &Path, meta: &crate::session::SessionMeta, iteration: u32) -> Result<Rows> {
     let mut rows = Rows::default();
-    for e in meta.recordings.iter().filter(|r| {
-        r.training
-            && !r.synthetic
-            && r.iteration == iteration
-            && matches!(r.outcome, EntryOutcome::Completed | EntryOutcome::Recovered)
-    }) {
+    for e in meta
+        .recordings
+        .iter()
+        .filter(|r| r.training && !r.synthetic && r.iteration == iteration && r.outcome.holds_data())
+    {
         let rec = Recording::read(&dir.join(&e.file))?;
         rows.extend(Rows::from_recording(&rec, InputSpec::Emg)?);
     }

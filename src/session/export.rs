@@ -11,7 +11,7 @@ mod myhand;
 mod xdf;
 
 use super::fsutil::{create_private_dir_all, create_private_file};
-use super::meta::{EntryOutcome, RecordingEntry};
+use super::meta::RecordingEntry;
 use super::recording::{RecordedSample, Recording};
 use super::store::{SessionInfo, SessionStore};
 use crate::clock::NANOS_PER_SEC;
@@ -164,7 +164,7 @@ impl Source {
             .filter_map(|e| Some((e["recording"].as_str()?.to_owned(), e["code"].as_str()?.to_owned())))
             .collect();
         let mut recordings = Vec::new();
-        for entry in info.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed && !r.synthetic) {
+        for entry in info.meta.recordings.iter().filter(|r| r.outcome.holds_data() && !r.synthetic) {
             let path = dir.join(&entry.file);
             let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
             let rec = Recording::parse(&text).with_context(|| path.display().to_string())?;
@@ -330,6 +330,7 @@ pub(crate) struct OutDir {
 
 impl OutDir {
     fn prepare(dir: &Path, force: bool) -> Result<OutDir> {
+        refuse_session_folders(dir)?;
         let mut before = Vec::new();
         if dir.exists() {
             if !dir.is_dir() {
@@ -365,6 +366,41 @@ impl OutDir {
         std::fs::rename(&tmp, &path).with_context(|| format!("renaming to {}", path.display()))?;
         Ok(path)
     }
+}
+
+/// An export never writes into a session of any store, `--force` or not: its recordings are the
+/// originals, and a same-named export file would replace one. Nor into a folder that holds
+/// sessions (a store's root or a subject's folder).
+fn refuse_session_folders(dir: &Path) -> Result<()> {
+    let is_session = |p: &Path| p.join("session.json").exists() || p.join("session.lock").exists();
+    // The nearest folder that exists, resolved (symbolic links and `..` included).
+    let mut existing = dir.to_path_buf();
+    while !existing.exists() {
+        if !existing.pop() {
+            existing = PathBuf::from(".");
+            break;
+        }
+    }
+    let resolved = existing.canonicalize().with_context(|| format!("resolving {}", existing.display()))?;
+    if let Some(session) = resolved.ancestors().find(|p| is_session(p)) {
+        bail!(
+            "{} is inside the session folder {}: exports go outside every session (choose another --out)",
+            dir.display(),
+            session.display()
+        );
+    }
+    if resolved == dir.canonicalize().unwrap_or_default() {
+        let holds_sessions = std::fs::read_dir(&resolved).into_iter().flatten().flatten().any(|child| {
+            let p = child.path();
+            p.is_dir()
+                && (is_session(&p)
+                    || std::fs::read_dir(&p).into_iter().flatten().flatten().any(|g| is_session(&g.path())))
+        });
+        if holds_sessions {
+            bail!("{} holds sessions: exports go outside the session store (choose another --out)", dir.display());
+        }
+    }
+    Ok(())
 }
 
 fn walk_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
@@ -418,7 +454,7 @@ mod tests {
                 synthetic: false,
                 attempt: 1,
                 training: true,
-                outcome: EntryOutcome::Completed,
+                outcome: crate::session::EntryOutcome::Completed,
                 samples: 6,
                 samples_per_label: [3, 2, 1],
                 started_s: 0.0,

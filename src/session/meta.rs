@@ -98,6 +98,58 @@ impl SessionMeta {
     }
 }
 
+impl SessionMeta {
+    /// What can be read of a `session.json` that does not deserialise as written: each field
+    /// on its own, each recording entry on its own; what is unreadable comes from the folder
+    /// (`<subject>/<date>_<n>`) or stays a visible placeholder. The session then lists, shows,
+    /// exports and recovers instead of disappearing from the store.
+    pub fn from_damaged(bytes: &[u8], dir: &std::path::Path) -> SessionMeta {
+        use serde::de::DeserializeOwned;
+        use serde_json::{Value, json};
+        let v: Value = serde_json::from_slice(bytes).unwrap_or(Value::Null);
+        fn field<T: DeserializeOwned>(v: &Value, key: &str) -> Option<T> {
+            serde_json::from_value(v.get(key)?.clone()).ok()
+        }
+        let folder = |p: Option<&std::path::Path>| {
+            p.and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+        };
+        let name = folder(Some(dir));
+        let subject = field(&v, "subject").unwrap_or_else(|| folder(dir.parent()));
+        let unreadable = "(unreadable in session.json)";
+        SessionMeta {
+            format: field(&v, "format").unwrap_or(FORMAT),
+            id: field(&v, "id").unwrap_or_else(|| format!("{subject}/{name}")),
+            operator: field(&v, "operator").unwrap_or_else(|| "?".into()),
+            protocol_name: field(&v, "protocol_name").unwrap_or_else(|| "?".into()),
+            protocol: field(&v, "protocol").unwrap_or_else(|| {
+                serde_json::from_value(json!({"description": unreadable, "stages": []})).expect("a placeholder")
+            }),
+            devices_name: field(&v, "devices_name").unwrap_or_else(|| "?".into()),
+            devices: field(&v, "devices").unwrap_or_else(|| {
+                serde_json::from_value(json!({"description": unreadable, "armband": {"kind": "sim"},
+                                              "orthosis": {"kind": "sim"}}))
+                .expect("a placeholder")
+            }),
+            software: field(&v, "software").unwrap_or(Software { name: "?".into(), version: "?".into() }),
+            seed: field(&v, "seed").unwrap_or(0),
+            day: field(&v, "day").unwrap_or(1),
+            clock: field(&v, "clock").unwrap_or_else(|| "?".into()),
+            started_at: field(&v, "started_at").unwrap_or_else(|| name.split('_').next().unwrap_or("").to_owned()),
+            ended_at: field(&v, "ended_at"),
+            // An unreadable status counts as running: with no live writer the session is then
+            // offered for recovery, which rewrites it readable.
+            status: field(&v, "status").unwrap_or(SessionStatus::Running),
+            recordings: v
+                .get("recordings")
+                .and_then(Value::as_array)
+                .map(|a| a.iter().filter_map(|e| serde_json::from_value(e.clone()).ok()).collect())
+                .unwrap_or_default(),
+            recovery: field(&v, "recovery"),
+            subject,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Software {
     pub name: String,
@@ -119,6 +171,13 @@ pub enum EntryOutcome {
     Aborted,
     /// Found as a `.partial` after a crash and kept up to its last complete row.
     Recovered,
+}
+
+impl EntryOutcome {
+    /// A recording whose rows are data: completed, or kept up to the last flush by recovery.
+    pub fn holds_data(self) -> bool {
+        matches!(self, EntryOutcome::Completed | EntryOutcome::Recovered)
+    }
 }
 
 impl From<RecordingOutcome> for EntryOutcome {

@@ -14,7 +14,7 @@ pub use meta::{EntryOutcome, NewSession, RecordingEntry, RecoveryInfo, SessionMe
 pub use recording::{RecordedSample, Recording, RecordingStats, label_runs};
 pub use recover::{RecoveryReport, recover};
 pub use store::{SessionInfo, SessionStore, default_data_dir, rfc3339};
-pub(crate) use store::{is_locked_by, next_index};
+pub(crate) use store::{create_numbered_dir, is_locked_by};
 pub use writer::{CSV_COLUMNS, CSV_HEADER, SampleRow, SessionWriter, SyncPolicy, lab_timestamp};
 
 /// Subjects are pseudonyms: letters, digits, `-` and `_`, at most 32 characters. This also keeps
@@ -22,7 +22,9 @@ pub use writer::{CSV_COLUMNS, CSV_HEADER, SampleRow, SessionWriter, SyncPolicy, 
 pub fn is_valid_pseudonym(id: &str) -> bool {
     // `trials` is the store's folder of robot trial runs.
     id != "trials"
-        && !id.is_empty() && id.len() <= 32 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+        && !id.is_empty()
+        && id.len() <= 32
+        && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
 #[cfg(test)]

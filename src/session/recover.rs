@@ -20,11 +20,21 @@ pub struct RecoveryReport {
 pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     let info = SessionStore::load(dir)?;
     if !info.crashed {
-        match info.meta.status {
-            SessionStatus::Running => bail!("{} is still being recorded by a live process", dir.display()),
-            s => bail!("{} needs no recovery: it is {}", dir.display(), s.name()),
+        match (info.meta.status, &info.damaged) {
+            (SessionStatus::Running, _) => bail!("{} is still being recorded by a live process", dir.display()),
+            (_, Some(_)) => {}
+            (s, None) => bail!("{} needs no recovery: it is {}", dir.display(), s.name()),
         }
     }
+    if info.damaged.is_some() {
+        // The unreadable original is kept beside the rewritten one: nothing in it is lost.
+        let original = dir.join("session.json");
+        let kept = dir.join("session.json.damaged");
+        if !kept.exists() {
+            std::fs::copy(&original, &kept).with_context(|| format!("keeping a copy as {}", kept.display()))?;
+        }
+    }
+    let was_crashed = info.crashed;
     let mut meta = info.meta;
     let mut report = RecoveryReport { recordings: Vec::new(), samples_kept: 0, bytes_dropped: 0 };
     let recordings = dir.join("recordings");
@@ -35,17 +45,24 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         .filter(|p| p.to_string_lossy().ends_with(".csv.partial"))
         .collect();
     partials.sort();
+    // Unix time of the last sample kept: when the session really ended.
+    let mut last_unix: Option<i128> = None;
     for partial in partials {
-        let bytes = std::fs::read(&partial)?;
-        let (kept, per_label, last_t) = complete_rows(&bytes);
+        let bytes = std::fs::read(&partial).with_context(|| format!("reading {}", partial.display()))?;
+        let Rows { kept, per_label, last_t, last_unix: unix } = complete_rows(&bytes);
+        last_unix = last_unix.max(unix);
         let dropped = bytes.len() - kept;
         if dropped > 0 {
-            let f = std::fs::OpenOptions::new().write(true).open(&partial)?;
-            f.set_len(kept as u64)?;
+            let f = std::fs::OpenOptions::new()
+                .write(true)
+                .open(&partial)
+                .with_context(|| format!("opening {}", partial.display()))?;
+            f.set_len(kept as u64).with_context(|| format!("truncating {}", partial.display()))?;
             f.sync_all()?;
         }
-        let name = partial.file_name().unwrap().to_string_lossy().trim_end_matches(".partial").to_owned();
-        let target = rename_no_clobber(&partial, &recordings.join(&name))?;
+        let name = partial.file_name().unwrap_or_default().to_string_lossy().trim_end_matches(".partial").to_owned();
+        let target = rename_no_clobber(&partial, &recordings.join(&name))
+            .with_context(|| format!("renaming {}", partial.display()))?;
         let stem = name.trim_end_matches(".csv");
         let (iteration, condition, k) = RecordingId::parse_stem(stem);
         let samples = per_label.iter().sum();
@@ -77,7 +94,9 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         .map(|r| r.file.clone())
         .chain(report.recordings.iter().map(|r| r.file.clone()))
         .collect();
-    for folder in [recordings.clone(), recordings.join("discarded")] {
+    for (folder, outcome) in
+        [(recordings.clone(), EntryOutcome::Recovered), (recordings.join("discarded"), EntryOutcome::Discarded)]
+    {
         let Ok(entries) = std::fs::read_dir(&folder) else { continue };
         let mut files: Vec<_> =
             entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|e| e == "csv")).collect();
@@ -87,7 +106,9 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
             if listed.contains(&rel) {
                 continue;
             }
-            let (_, per_label, last_t) = complete_rows(&std::fs::read(&path)?);
+            let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+            let Rows { per_label, last_t, last_unix: unix, .. } = complete_rows(&bytes);
+            last_unix = last_unix.max(unix);
             let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
             let stem = name.split("_attempt").next().unwrap_or(&name).to_owned();
             let (iteration, condition, k) = RecordingId::parse_stem(&stem);
@@ -101,7 +122,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
                 synthetic: stem.starts_with("synthetic_"),
                 attempt: 0,
                 training: false,
-                outcome: EntryOutcome::Recovered,
+                outcome,
                 samples,
                 samples_per_label: per_label,
                 started_s: 0.0,
@@ -115,14 +136,24 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     if let Ok(bytes) = std::fs::read(&events) {
         let keep = bytes.iter().rposition(|b| *b == b'\n').map(|i| i + 1).unwrap_or(0);
         if keep < bytes.len() {
-            std::fs::OpenOptions::new().write(true).open(&events)?.set_len(keep as u64)?;
+            std::fs::OpenOptions::new()
+                .write(true)
+                .open(&events)
+                .and_then(|f| f.set_len(keep as u64))
+                .with_context(|| format!("truncating {}", events.display()))?;
             report.bytes_dropped += (bytes.len() - keep) as u64;
         }
+        last_unix = last_unix.max(last_event_unix(&bytes[..keep]));
     }
     let now = rfc3339(crate::clock::unix_now());
     meta.recordings.extend(report.recordings.iter().cloned());
-    meta.status = SessionStatus::Interrupted;
-    meta.ended_at.get_or_insert_with(|| now.clone());
+    if was_crashed {
+        meta.status = SessionStatus::Interrupted;
+    }
+    // The session ended with its last sample or event, not when someone recovered it.
+    if meta.ended_at.is_none() {
+        meta.ended_at = Some(last_unix.map(rfc3339).unwrap_or_else(|| now.clone()));
+    }
     meta.recovery = Some(RecoveryInfo {
         recovered_at: now,
         recordings: report.recordings.iter().map(|r| r.file.clone()).collect(),
@@ -155,12 +186,32 @@ fn last_start(dir: &Path, stem: &str) -> Option<Started> {
         .and_then(|v| serde_json::from_value(v).ok())
 }
 
-/// Length of the prefix made of the header and complete, well-formed rows; samples per label;
-/// and the `time_elapsed` of the last kept row.
-fn complete_rows(bytes: &[u8]) -> (usize, [u64; 3], f64) {
+/// Unix time of the last event that has one.
+fn last_event_unix(bytes: &[u8]) -> Option<i128> {
+    bytes
+        .split(|b| *b == b'\n')
+        .rev()
+        .filter_map(|l| serde_json::from_slice::<serde_json::Value>(l).ok())
+        .find_map(|v| v["unix_ns"].as_i64())
+        .map(i128::from)
+}
+
+/// What the well-formed prefix of a recording holds.
+struct Rows {
+    /// Bytes of the header and the complete, well-formed rows.
+    kept: usize,
+    per_label: [u64; 3],
+    /// `time_elapsed` of the last kept row.
+    last_t: f64,
+    /// `current_time` of the last kept row, as unix ns.
+    last_unix: Option<i128>,
+}
+
+fn complete_rows(bytes: &[u8]) -> Rows {
     let mut kept = 0;
     let mut per_label = [0u64; 3];
     let mut last_t = 0.0;
+    let mut last_unix = None;
     let mut first = true;
     let mut columns = CSV_COLUMNS;
     for line in bytes.split_inclusive(|b| *b == b'\n') {
@@ -185,8 +236,9 @@ fn complete_rows(bytes: &[u8]) -> (usize, [u64; 3], f64) {
         if let Some(n) = per_label.get_mut(label) {
             *n += 1;
         }
-        last_t = fields[1].parse().unwrap_or(last_t);
+        last_t = fields[1].parse::<f64>().ok().filter(|t| t.is_finite()).unwrap_or(last_t);
+        last_unix = super::import::parse_lab_timestamp(fields[2]).or(last_unix);
         kept += line.len();
     }
-    (kept, per_label, last_t)
+    Rows { kept, per_label, last_t, last_unix }
 }

@@ -16,11 +16,18 @@ pub struct SessionInfo {
     pub meta: SessionMeta,
     /// Marked `running` but no process holds its lock: the writer died.
     pub crashed: bool,
+    /// Why `session.json` could not be read as written; `meta` then holds what could be read of
+    /// it, the rest taken from the folder (see [`SessionMeta::from_damaged`]).
+    pub damaged: Option<String>,
 }
 
 impl SessionInfo {
     pub fn status_name(&self) -> &'static str {
-        if self.crashed { "interrupted (not recovered)" } else { self.meta.status.name() }
+        match (self.crashed, self.damaged.is_some()) {
+            (true, _) => "interrupted (not recovered)",
+            (false, true) => "damaged session.json",
+            (false, false) => self.meta.status.name(),
+        }
     }
 }
 
@@ -42,24 +49,15 @@ impl SessionStore {
         }
         let subject_dir = self.root.join(&meta.subject);
         if !subject_dir.exists() {
-            create_private_dir_all(&subject_dir)?;
+            create_private_dir_all(&subject_dir).with_context(|| format!("creating {}", subject_dir.display()))?;
         }
-        let mut n = next_index(&subject_dir, date);
-        loop {
-            let dir = subject_dir.join(format!("{date}_{n}"));
-            match create_private_dir(&dir) {
-                Ok(()) => {
-                    let lock = create_private_file(&dir.join("session.lock"))?;
-                    lock.try_lock().map_err(|e| anyhow::anyhow!("locking {}: {e:?}", dir.display()))?;
-                    meta.id = format!("{}/{date}_{n}", meta.subject);
-                    meta.status = SessionStatus::Running;
-                    return SessionWriter::create(dir, meta, lock, policy);
-                }
-                // Another process took this number between our scan and now: try the next.
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => n += 1,
-                Err(e) => return Err(e).with_context(|| format!("creating {}", dir.display())),
-            }
-        }
+        let (dir, name) = create_numbered_dir(&subject_dir, date)?;
+        let lock_path = dir.join("session.lock");
+        let lock = create_private_file(&lock_path).with_context(|| format!("creating {}", lock_path.display()))?;
+        lock.try_lock().map_err(|e| anyhow::anyhow!("locking {}: {e:?}", dir.display()))?;
+        meta.id = format!("{}/{name}", meta.subject);
+        meta.status = SessionStatus::Running;
+        SessionWriter::create(dir, meta, lock, policy)
     }
 
     /// Every session, newest first.
@@ -72,6 +70,7 @@ impl SessionStore {
             let Ok(sessions) = std::fs::read_dir(subject.path()) else {
                 continue;
             };
+            // A session whose session.json is damaged is listed as such, never hidden.
             for s in sessions.flatten() {
                 if s.path().join("session.json").exists()
                     && let Ok(info) = SessionStore::load(&s.path())
@@ -89,13 +88,22 @@ impl SessionStore {
         Ok(self.list()?.into_iter().filter(|s| s.crashed).collect())
     }
 
+    /// Reads a session. A `session.json` that does not read as written (damaged by hand, by a
+    /// disk, or by an older bug) still gives a [`SessionInfo`], marked `damaged`, so the session
+    /// can be listed, shown, exported and recovered.
     pub fn load(dir: &Path) -> Result<SessionInfo> {
         let path = dir.join("session.json");
-        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-        let meta: SessionMeta =
-            serde_json::from_str(&text).with_context(|| format!("{} is not a valid session file", path.display()))?;
+        let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        let (meta, damaged) = match serde_json::from_slice::<SessionMeta>(&bytes) {
+            Ok(meta) => (meta, None),
+            Err(e) => {
+                let why = format!("{}: {e}", path.display());
+                tracing::warn!("{why}");
+                (SessionMeta::from_damaged(&bytes, dir), Some(why))
+            }
+        };
         let crashed = meta.status == SessionStatus::Running && !is_locked(dir);
-        Ok(SessionInfo { dir: dir.to_path_buf(), meta, crashed })
+        Ok(SessionInfo { dir: dir.to_path_buf(), meta, crashed, damaged })
     }
 }
 
@@ -114,9 +122,28 @@ pub(crate) fn is_locked_by(dir: &Path, name: &str) -> bool {
     locked
 }
 
-pub(crate) fn next_index(subject_dir: &Path, date: &str) -> u32 {
+/// Creates `<parent>/<date>_<n>` (0700) with the next free `n`; returns it and its name. Folders
+/// are never reused: another process taking a number between the scan and now moves us on.
+pub(crate) fn create_numbered_dir(parent: &Path, date: &str) -> Result<(PathBuf, String)> {
+    let mut n = next_index(parent, date)?;
+    loop {
+        let name = format!("{date}_{n}");
+        let dir = parent.join(&name);
+        match create_private_dir(&dir) {
+            Ok(()) => return Ok((dir, name)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                n = n.checked_add(1).with_context(|| format!("{}: no folder number left", parent.display()))?
+            }
+            Err(e) => return Err(e).with_context(|| format!("creating {}", dir.display())),
+        }
+    }
+}
+
+/// The next free folder number of `date` in `subject_dir`. A folder numbered at the top of the
+/// range (made by hand) leaves no number after it: an error, never a wrap to 0.
+fn next_index(subject_dir: &Path, date: &str) -> Result<u32> {
     let prefix = format!("{date}_");
-    std::fs::read_dir(subject_dir)
+    let highest = std::fs::read_dir(subject_dir)
         .map(|rd| {
             rd.flatten()
                 .filter_map(|e| {
@@ -124,9 +151,11 @@ pub(crate) fn next_index(subject_dir: &Path, date: &str) -> u32 {
                 })
                 .max()
                 .unwrap_or(0)
-                + 1
         })
-        .unwrap_or(1)
+        .unwrap_or(0);
+    highest.checked_add(1).with_context(|| {
+        format!("{}: a folder {date}_{highest} leaves no session number after it", subject_dir.display())
+    })
 }
 
 /// `$ORTHOTACT_DATA`, else `$XDG_DATA_HOME/orthotact/sessions`, else `~/.local/share/orthotact/sessions`.

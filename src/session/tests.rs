@@ -182,3 +182,108 @@ fn recovery_counts_the_columns_of_a_recording_with_sensors() {
     let rec = Recording::read(&session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
     assert_eq!(rec.samples[9].ipsilateral, Some(sensors));
 }
+
+#[test]
+fn a_folder_at_the_top_of_the_numbering_is_an_error_not_a_wrap() {
+    let lib = Library::load(None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(dir.path()).unwrap();
+    std::fs::create_dir_all(dir.path().join("S1/2026-12-13_4294967295")).unwrap();
+    let err = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).err().expect("refused");
+    assert!(err.to_string().contains("2026-12-13_4294967295"), "{err}");
+    // Another day is unaffected.
+    assert_eq!(store.create(meta(&lib), "2026-12-14", SyncPolicy::default()).unwrap().meta().id, "S1/2026-12-14_1");
+}
+
+/// A completed session with one recording whose session.json is then damaged (`null` where a
+/// number belongs, as a NaN in a profile used to write it).
+fn damaged_session(store: &SessionStore, lib: &Library) -> std::path::PathBuf {
+    let mut w = store.create(meta(lib), "2026-12-13", SyncPolicy::default()).unwrap();
+    w.begin_recording(ID, 1, true, 0, false).unwrap();
+    for i in 0..10u64 {
+        w.write_sample(&row((i % 3) as u8, i * 10_000_000)).unwrap();
+    }
+    w.end_recording(RecordingOutcome::Completed, 100_000_000).unwrap();
+    let dir = w.dir().to_path_buf();
+    w.close(SessionStatus::Completed, 100_000_000, "2026-12-13T10:05:00Z".into()).unwrap();
+    let path = dir.join("session.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("\"travel_seconds\": 1.5"), "{text}");
+    std::fs::write(&path, text.replace("\"travel_seconds\": 1.5", "\"travel_seconds\": null")).unwrap();
+    dir
+}
+
+#[test]
+fn a_damaged_session_json_is_listed_read_and_recovered_never_hidden() {
+    let lib = Library::load(None).unwrap();
+    let root = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(root.path()).unwrap();
+    let dir = damaged_session(&store, &lib);
+    let list = store.list().unwrap();
+    assert_eq!(list.len(), 1, "listed, not hidden");
+    let info = &list[0];
+    assert!(info.damaged.as_deref().is_some_and(|w| w.contains("session.json")), "{:?}", info.damaged);
+    assert_eq!(info.status_name(), "damaged session.json");
+    // What is readable is read: the id, the subject, the status, the recording.
+    assert_eq!((info.meta.id.as_str(), info.meta.subject.as_str()), ("S1/2026-12-13_1", "S1"));
+    assert_eq!(info.meta.status, SessionStatus::Completed);
+    assert_eq!(info.meta.recordings.len(), 1);
+    assert_eq!(info.meta.protocol_name, "abbreviated");
+    // Recovery rewrites it readable and keeps the original.
+    let original = std::fs::read(dir.join("session.json")).unwrap();
+    let report = recover(&dir).unwrap();
+    assert_eq!(report.recordings.len(), 0, "the listed recording needs no adoption");
+    assert_eq!(std::fs::read(dir.join("session.json.damaged")).unwrap(), original);
+    let info = SessionStore::load(&dir).unwrap();
+    assert_eq!((info.damaged.as_deref(), info.meta.status), (None, SessionStatus::Completed));
+    assert_eq!(info.meta.recordings.len(), 1);
+}
+
+#[test]
+fn a_session_json_that_is_not_json_still_lists_from_its_folder_and_recovers_its_recordings() {
+    let lib = Library::load(None).unwrap();
+    let root = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(root.path()).unwrap();
+    let dir = damaged_session(&store, &lib);
+    std::fs::write(dir.join("session.json"), b"{\"format\": 1, \"id\": \"S1/2026-12-13_1\", \"subj").unwrap();
+    let info = SessionStore::load(&dir).unwrap();
+    assert!(info.damaged.is_some());
+    assert_eq!((info.meta.subject.as_str(), info.meta.id.as_str()), ("S1", "S1/2026-12-13_1"));
+    assert!(info.crashed, "an unreadable status is offered for recovery");
+    let report = recover(&dir).unwrap();
+    assert_eq!(report.samples_kept, 10, "the recording on disk is adopted");
+    let info = SessionStore::load(&dir).unwrap();
+    assert_eq!((info.damaged.as_deref(), info.meta.status), (None, SessionStatus::Interrupted));
+    assert_eq!(info.meta.recordings[0].outcome, EntryOutcome::Recovered);
+}
+
+#[test]
+fn recovery_dates_the_end_by_the_last_sample_and_adopts_discarded_attempts_as_discarded() {
+    let lib = Library::load(None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(dir.path()).unwrap();
+    let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
+    w.begin_recording(ID, 1, true, 0, false).unwrap();
+    let unix0 = 1_781_000_000_000_000_000i128; // 2026-06-09
+    for i in 0..20u64 {
+        let t = i * 10_000_000;
+        w.write_sample(&SampleRow { unix_nanos: unix0 + t as i128, ..row(0, t) }).unwrap();
+    }
+    w.sync().unwrap();
+    let session = w.dir().to_path_buf();
+    drop(w);
+    let attempt = format!("{CSV_HEADER}\n0,0.0,0,relax,0.0,1,1,1,1,1,1,1,1,0,0\n");
+    std::fs::create_dir_all(session.join("recordings/discarded")).unwrap();
+    std::fs::write(session.join("recordings/discarded/arm-on-table_motor-off_1_attempt1.csv"), attempt).unwrap();
+    recover(&session).unwrap();
+    let info = SessionStore::load(&session).unwrap();
+    assert_eq!(info.meta.ended_at.as_deref(), Some(rfc3339(unix0 + 190_000_000).as_str()), "the last row's time");
+    let outcomes: Vec<_> = info.meta.recordings.iter().map(|r| (r.file.as_str(), r.outcome)).collect();
+    assert_eq!(
+        outcomes,
+        [
+            ("recordings/arm-on-table_motor-off_1.csv", EntryOutcome::Recovered),
+            ("recordings/discarded/arm-on-table_motor-off_1_attempt1.csv", EntryOutcome::Discarded)
+        ]
+    );
+}

@@ -3,9 +3,7 @@
 //! keeps every episode written so far and resumes from the ones missing.
 
 use super::trials::EpisodeRecord;
-use crate::session::fsutil::{
-    append_private_file, create_private_dir, create_private_dir_all, create_private_file, write_atomic,
-};
+use crate::session::fsutil::{append_private_file, create_private_dir_all, create_private_file, write_atomic};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::fs::File;
@@ -82,18 +80,10 @@ impl RunWriter {
         create_private_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
         let ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i128);
         let date = crate::session::import::utc_date(ns);
-        let mut n = crate::session::next_index(&root, &date);
-        let dir = loop {
-            let dir = root.join(format!("{date}_{n}"));
-            match create_private_dir(&dir) {
-                Ok(()) => break dir,
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => n += 1,
-                Err(e) => return Err(e).with_context(|| format!("creating {}", dir.display())),
-            }
-        };
+        let (dir, name) = crate::session::create_numbered_dir(&root, &date)?;
         let lock = create_private_file(&dir.join("run.lock"))?;
         lock.try_lock().map_err(|e| anyhow::anyhow!("locking {}: {e:?}", dir.display()))?;
-        meta.id = format!("{date}_{n}");
+        meta.id = name;
         meta.format = FORMAT;
         meta.started_at = now();
         meta.ended_at = None;

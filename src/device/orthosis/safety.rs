@@ -31,7 +31,7 @@ impl SafetyConfig {
         SafetyConfig {
             armband_timeout: secs(0.5),
             decision_timeout: secs(0.5).max(secs(2.5 / decision_rate_hz)),
-            heartbeat_timeout: heartbeat_timeout_ms * 1_000_000,
+            heartbeat_timeout: heartbeat_timeout_ms.saturating_mul(1_000_000),
             min_command_interval: secs(1.0 / decision_rate_hz),
         }
     }

@@ -516,7 +516,7 @@ fn classifier_control_needs_a_trained_classifier_first() {
     let mut c = collect(vec![Condition::ArmOnTableMotorOn], 1, PromptPolicy::Never, 0.0);
     c.control = Control::Classifier;
     let err = protocol(vec![Stage::Collect(c)]).validate().unwrap_err();
-    assert_eq!((err.0, err.1), (Some(0), "control"));
+    assert_eq!((err.0.map(|a| a.top), err.1), (Some(0), "control"));
     let err = protocol(vec![practice(10.0)]).validate().unwrap_err();
     assert_eq!(err.1, "type");
     let mut c = collect(vec![Condition::ArmOnTableMotorOn], 1, PromptPolicy::Never, 0.0);
@@ -545,4 +545,22 @@ fn generation_runs_as_a_job_and_skipping_it_cancels_it() {
     // A finished (or failed) generation moves on by itself.
     let next = r.step(Event::JobDone { ok: false }, t);
     assert!(matches!(next.last(), Some(Command::Train { .. })));
+}
+
+#[test]
+fn durations_beyond_the_clock_saturate_instead_of_panicking() {
+    // Validation refuses these; a runner built in code must still not wrap or panic.
+    for rest in [f64::INFINITY, 1e11, f64::NAN] {
+        let mut r = collecting(&[Condition::ArmOnTableMotorOff], 2, PromptPolicy::Never, rest);
+        r.start(0);
+        run(&mut r, 0, 66 * S);
+        let _ = r.view(66 * S);
+        assert!(!r.is_finished() || rest.is_nan(), "rest {rest}: the second recording waits");
+    }
+    let mut r = Runner::new(protocol(vec![Stage::Break(BreakStage { name: None, seconds: 1e300, message: None })]));
+    r.start(0);
+    r.step(Event::Tick, Nanos::MAX / 2);
+    op(&mut r, OperatorAction::Pause, Nanos::MAX / 2);
+    op(&mut r, OperatorAction::Resume, Nanos::MAX - 1);
+    assert_eq!(r.phase(), &Phase::Break { until: Nanos::MAX }, "the pause is added, saturating");
 }

@@ -212,3 +212,10 @@ fn a_motor_found_disabled_blocks_commands_until_enabled() {
     g.tick(40 * MS);
     assert_eq!(g.decide(Intent::Open, 50 * MS).unwrap(), Verdict::Sent { command: MotorCommand::Open });
 }
+
+#[test]
+fn a_heartbeat_timeout_beyond_the_clock_saturates() {
+    let c = SafetyConfig::new(u64::MAX, 5.0);
+    assert_eq!(c.heartbeat_timeout, Nanos::MAX);
+    assert_eq!(SafetyConfig::new(500, 5.0).heartbeat_timeout, 500 * MS);
+}
