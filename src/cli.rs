@@ -350,6 +350,9 @@ pub struct ImportArgs {
     /// Condition the recordings were taken in (the lab's file codes are kept as they are)
     #[arg(long, default_value = "arm-on-table/motor-off")]
     pub condition: String,
+    /// Import files whose content the store already holds
+    #[arg(long)]
+    pub allow_duplicate: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -474,7 +477,7 @@ fn recording_stats(files: &[PathBuf], json: bool) -> Result<ExitCode> {
         let s = rec.stats();
         let name = f.file_name().unwrap_or_default().to_string_lossy();
         if json {
-            println!("{}", serde_json::json!({"file": f, "stats": s, "bad_rows": rec.bad_rows.len()}));
+            println!("{}", serde_json::json!({"file": f, "stats": s, "bad_rows": rec.bad_row_count}));
         } else {
             println!(
                 "{:<28} {:>6} {:>5.0} {:>6.1} {:>6.1} {:>6.2} {:>6.2} {:>6.2} {:>5.2} {:>6} {:>6}",
@@ -491,14 +494,8 @@ fn recording_stats(files: &[PathBuf], json: bool) -> Result<ExitCode> {
                 s.pattern_change.map_or("—".into(), |c| format!("{:.3}", c.alternate))
             );
         }
-        if !rec.bad_rows.is_empty() {
-            eprintln!(
-                "{}: {} bad rows, first at line {}: {}",
-                f.display(),
-                rec.bad_rows.len(),
-                rec.bad_rows[0].0,
-                rec.bad_rows[0].1
-            );
+        if let Some(summary) = rec.bad_rows_summary() {
+            eprintln!("{}: {summary}", f.display());
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -1020,7 +1017,8 @@ fn import_recordings(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
     let condition: crate::protocol::Condition = serde_json::from_value(serde_json::json!(args.condition))
         .map_err(|_| anyhow::anyhow!("--condition `{}` is not one of the four conditions", args.condition))?;
     let store = SessionStore::open(data_dir)?;
-    let report = import_myhand(&store, &args.files, &ImportOptions { subject: args.subject, condition })?;
+    let opts = ImportOptions { subject: args.subject, condition, allow_duplicate: args.allow_duplicate };
+    let report = import_myhand(&store, &args.files, &opts)?;
     println!(
         "imported {} file(s) into {} ({})",
         report.recordings.len(),
@@ -1036,10 +1034,11 @@ fn import_recordings(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
             r.entry.samples,
             r.rate_hz,
             r.code.as_deref().unwrap_or("-"),
-            r.bad_rows.len()
+            r.bad_row_count
         );
-        for (line, why) in &r.bad_rows {
-            eprintln!("{}:{line}: skipped: {why}", r.source.display());
+        // A summary, never a line per row: a damaged file may have millions.
+        if let Some(summary) = crate::session::summarize_bad_rows(r.bad_row_count, &r.bad_rows) {
+            eprintln!("{}: {summary}", r.source.display());
         }
     }
     Ok(ExitCode::SUCCESS)

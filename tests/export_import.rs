@@ -708,10 +708,9 @@ fn import_skips_broken_rows_and_reports_them_by_file_and_line() {
     let out = sb.import(&[&file], "S4");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    let at = |line: usize| format!("{}:{line}: skipped", file.display());
-    assert!(stderr.contains(&at(4)) && stderr.contains("`gt` is not a number"), "{stderr}");
-    assert!(stderr.contains(&at(7)) && stderr.contains("missing `emg7`"), "{stderr}");
-    assert_eq!(stderr.lines().filter(|l| l.contains(": skipped")).count(), 2, "{stderr}");
+    let summary = format!("{}: 2 bad row(s) skipped (line 4: `gt` is not a number", file.display());
+    assert!(stderr.contains(&summary) && stderr.contains("; line 7: missing `emg7`)"), "{stderr}");
+    assert_eq!(stderr.lines().filter(|l| l.contains("skipped")).count(), 1, "one summary line: {stderr}");
     assert!(String::from_utf8_lossy(&out.stdout).contains("2 bad row(s)"));
     assert_eq!(session_json(&only_session(&sb, "S4"))["recordings"][0]["samples"], 28, "the rest imported");
 }
@@ -736,6 +735,69 @@ fn import_places_files_at_their_real_times_in_chronological_order() {
         .map(|e| e["code"].clone())
         .collect();
     assert_eq!(codes, ["131", "132"]);
+}
+
+#[test]
+fn importing_the_same_file_twice_is_refused_unless_asked_for() {
+    let sb = Sandbox::new();
+    let file = sb.path("p7_131.csv");
+    std::fs::write(&file, lab_file(&relax_open_close(60, 1), 100.0, T_2023)).unwrap();
+    let copy = sb.path("copy_of_p7.csv");
+    std::fs::copy(&file, &copy).unwrap();
+    let out = sb.import(&[&file, &copy], "S4");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("are the same file"), "{out:?}");
+    assert!(!sb.data.join("S4").exists());
+    assert!(sb.import(&[&file], "S4").status.success());
+    let again = sb.import(&[&copy], "S4");
+    assert!(!again.status.success());
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(stderr.contains("was imported before, as p7_131.csv in S4/2023-03-28_1"), "{stderr}");
+    assert!(stderr.contains("--allow-duplicate"), "{stderr}");
+    assert_eq!(files_in(&sb.data.join("S4")).len(), 1, "nothing written");
+    let mut c = sb.cmd();
+    c.args(["import", "--format", "myhand", "--subject", "S4", "--allow-duplicate"]).arg(&copy);
+    assert!(c.output().unwrap().status.success());
+    assert_eq!(files_in(&sb.data.join("S4")).len(), 2);
+}
+
+#[test]
+fn import_of_hostile_files_errs_clearly_and_writes_nothing() {
+    let sb = Sandbox::new();
+    // A time that jumps by 1e13 s used to panic half way through writing the session.
+    let mut lines: Vec<String> = lab_file(&relax_open_close(40, 1), 100.0, T_2023).lines().map(str::to_owned).collect();
+    let fields: Vec<String> = lines[20].split(',').map(str::to_owned).collect();
+    lines[20] = fields
+        .iter()
+        .enumerate()
+        .map(|(i, f)| if i == 2 { "1e13".to_owned() } else { f.clone() })
+        .collect::<Vec<_>>()
+        .join(",");
+    let jump = sb.path("p7_131.csv");
+    std::fs::write(&jump, lines.join("\n") + "\n").unwrap();
+    let out = sb.import(&[&jump], "S4");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("line 21: `time_elapsed`"), "{out:?}");
+    assert_eq!(session_json(&only_session(&sb, "S4"))["recordings"][0]["samples"], 39);
+    // NaN EMG is a bad row, never a sample.
+    let nan = sb.path("p7_132.csv");
+    std::fs::write(
+        &nan,
+        lab_file(&relax_open_close(40, 1), 100.0, T_2023 + 1_000_000_000_000).replacen(",None,0,", ",None,NaN,", 3),
+    )
+    .unwrap();
+    let out = sb.import(&[&nan], "S5");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a finite number"), "{out:?}");
+    // /dev/zero and a file that is all one line: refused at once, nothing written.
+    let noise = sb.path("noise.csv");
+    std::fs::write(&noise, vec![b'0'; 1 << 20]).unwrap();
+    for f in [Path::new("/dev/zero"), noise.as_path()] {
+        let out = sb.import(&[&jump, f], "S6");
+        assert!(!out.status.success());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains("not a regular file") || stderr.contains("longer than 16 KiB"), "{stderr}");
+        assert!(!sb.data.join("S6").exists(), "nothing is written for a file that cannot be imported");
+    }
 }
 
 #[test]

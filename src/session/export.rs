@@ -165,12 +165,11 @@ impl Source {
             .collect();
         let mut recordings = Vec::new();
         for entry in info.meta.recordings.iter().filter(|r| r.outcome.holds_data() && !r.synthetic) {
-            let path = dir.join(&entry.file);
-            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-            let rec = Recording::parse(&text).with_context(|| path.display().to_string())?;
+            let rec = Recording::read(&dir.join(&entry.file))?;
             let stem = Path::new(&entry.file).file_stem().unwrap_or_default().to_string_lossy().into_owned();
-            let first_elapsed = first_time_elapsed(&text).unwrap_or(0.0);
-            let unix_ns = if anonymize { Vec::new() } else { super::import::kept_lab_times(&text, &rec) };
+            let first_elapsed = rec.start_elapsed;
+            let unix_ns =
+                if anonymize { Vec::new() } else { rec.samples.iter().map(|s| s.unix_ns.map(i128::from)).collect() };
             recordings.push(SourceRecording {
                 code: codes.iter().find(|(s, _)| *s == stem).map(|(_, c)| c.clone()),
                 stem,
@@ -314,13 +313,6 @@ fn read_events(dir: &Path) -> Result<Vec<Value>> {
     Ok(out)
 }
 
-/// `time_elapsed` of the first row that has one: [`Recording`] starts its times at 0.
-fn first_time_elapsed(text: &str) -> Option<f64> {
-    let mut lines = text.lines();
-    let col = lines.next()?.split(',').position(|h| h.trim() == "time_elapsed")?;
-    lines.find_map(|l| l.split(',').nth(col)?.trim().parse().ok())
-}
-
 /// The output folder: created 0700, refused when it holds files unless forced.
 pub(crate) struct OutDir {
     dir: PathBuf,
@@ -444,7 +436,8 @@ mod tests {
 
     #[test]
     fn segments_are_runs_of_one_label() {
-        let s = |gt| RecordedSample { gt, t: 0.0, emg: [0.0; 8], motor_position: None, ipsilateral: None };
+        let s =
+            |gt| RecordedSample { gt, t: 0.0, emg: [0.0; 8], motor_position: None, ipsilateral: None, unix_ns: None };
         let rec = SourceRecording {
             entry: RecordingEntry {
                 file: "recordings/x_1.csv".into(),

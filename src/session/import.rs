@@ -2,8 +2,8 @@
 //! 200 Hz int8 ones) into a session of the store, written by the one [`SessionWriter`] so the
 //! files are orthotact's own CSVs and `session.json` lists them like recorded ones.
 //!
-//! Files are read with [`Recording::parse`] (columns by name; bad rows skipped with their line
-//! numbers). All files are read before anything is written: a file that cannot be imported
+//! Files are read with [`Recording::read`] (streamed and capped; columns by name; bad rows
+//! skipped with their line numbers). A file whose content the store already holds is refused. All files are read before anything is written: a file that cannot be imported
 //! creates no half session. The lab's condition code in a file name (`p7_131.csv` → `131`) is kept
 //! in the `recording-imported` event beside the source file name; exports read it from there.
 //!
@@ -32,6 +32,8 @@ pub struct ImportOptions {
     pub subject: String,
     /// The condition the recordings were taken in (the lab's codes are kept, not interpreted).
     pub condition: Condition,
+    /// Import files the store already holds (same content) again.
+    pub allow_duplicate: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -40,8 +42,9 @@ pub struct ImportedRecording {
     pub entry: RecordingEntry,
     pub code: Option<String>,
     pub rate_hz: f64,
-    /// Skipped rows: 1-based line number in the source file, and why.
+    /// Skipped rows: 1-based line number in the source file, and why (the first ones).
     pub bad_rows: Vec<(usize, String)>,
+    pub bad_row_count: usize,
 }
 
 #[derive(Debug, Clone)]
@@ -74,27 +77,13 @@ pub fn parse_lab_timestamp(s: &str) -> Option<i128> {
     Some(t.assume_utc().unix_timestamp_nanos())
 }
 
-/// The `current_time` of every row [`Recording::parse`] kept, in sample order, as unix ns.
-pub(crate) fn kept_lab_times(text: &str, rec: &Recording) -> Vec<Option<i128>> {
-    let mut lines = text.lines();
-    let Some(col) = lines.next().and_then(|h| h.split(',').position(|c| c.trim() == "current_time")) else {
-        return Vec::new();
-    };
-    let bad: std::collections::HashSet<usize> = rec.bad_rows.iter().map(|(l, _)| *l).collect();
-    lines
-        .enumerate()
-        .filter(|(i, l)| !l.trim().is_empty() && !bad.contains(&(i + 2)))
-        .map(|(_, l)| l.split(',').nth(col).and_then(parse_lab_timestamp))
-        .collect()
-}
-
 struct Source {
     path: PathBuf,
     recording: Recording,
-    /// Each kept row's `current_time`, kept as it is in the written rows.
-    unix: Vec<Option<i128>>,
     /// Unix time of the first kept row.
     start_unix: Option<i128>,
+    /// SHA-256 of the file's bytes, hex: the same file imported twice is the same recording.
+    sha256: String,
 }
 
 pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptions) -> Result<ImportReport> {
@@ -104,7 +93,30 @@ pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptio
     if files.is_empty() {
         bail!("no files to import");
     }
+    // Every file is read and checked before anything is written: a file that cannot be
+    // imported creates no half session.
     let mut sources = files.iter().map(|p| read_source(p)).collect::<Result<Vec<_>>>()?;
+    for (i, s) in sources.iter().enumerate() {
+        if let Some(earlier) = sources[..i].iter().find(|e| e.sha256 == s.sha256) {
+            bail!(
+                "{} and {} are the same file (same content): import it once",
+                earlier.path.display(),
+                s.path.display()
+            );
+        }
+    }
+    if !opts.allow_duplicate {
+        let known = imported_files(store.root());
+        for s in &sources {
+            if let Some((session, source)) = known.iter().find(|(_, _, h)| *h == s.sha256).map(|(a, b, _)| (a, b)) {
+                bail!(
+                    "{} was imported before, as {source} in {session}: importing it again would count its samples \
+                     twice (--allow-duplicate to import it anyway)",
+                    s.path.display()
+                );
+            }
+        }
+    }
     if sources.iter().all(|s| s.start_unix.is_some()) {
         sources.sort_by_key(|s| s.start_unix);
     }
@@ -122,9 +134,30 @@ pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptio
         virtual_clock: false,
         started_at: rfc3339(unix0),
     });
-    let mut w = store.create(meta, &utc_date(unix0), SyncPolicy::default())?;
+    let w = store.create(meta, &utc_date(unix0), SyncPolicy::default())?;
     let session_dir = w.dir().to_path_buf();
     let session_id = w.meta().id.clone();
+    match write_session(w, sources, unix0, opts) {
+        Ok(recordings) => Ok(ImportReport { session_dir, session_id, recordings }),
+        Err(e) => {
+            // The folder holds copies of files that are still where they were: nothing is lost
+            // by removing it, and a half-imported session would look like data.
+            let removed = std::fs::remove_dir_all(&session_dir).is_ok();
+            Err(e.context(if removed {
+                format!("importing into {} (removed again)", session_dir.display())
+            } else {
+                format!("importing into {} (could not remove it: delete it by hand)", session_dir.display())
+            }))
+        }
+    }
+}
+
+fn write_session(
+    mut w: super::SessionWriter,
+    sources: Vec<Source>,
+    unix0: i128,
+    opts: &ImportOptions,
+) -> Result<Vec<ImportedRecording>> {
     let unix = |t: Nanos| unix0 + t as i128;
     w.log(0, unix(0), "session-started", json!({"protocol": "myhand-import", "files": sources.len()}))?;
     let mut cursor: Nanos = 0;
@@ -152,7 +185,7 @@ pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptio
             unix(start),
             "recording-imported",
             json!({"recording": stem, "source": name, "code": code, "rows": rec.samples.len(),
-                   "bad_rows": rec.bad_rows.len(), "rate_hz": rec.rate_hz}),
+                   "bad_rows": rec.bad_row_count, "rate_hz": rec.rate_hz, "sha256": src.sha256}),
         )?;
         let mut cues = 0;
         for (i, s) in rec.samples.iter().enumerate() {
@@ -177,7 +210,7 @@ pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptio
                 label: s.gt,
                 task: intent.name(),
                 t,
-                unix_nanos: src.unix.get(i).copied().flatten().unwrap_or(unix(t)),
+                unix_nanos: s.unix_ns.map(i128::from).unwrap_or(unix(t)),
                 motor_position: s.motor_position.unwrap_or(0.0),
                 emg: s.emg,
                 ipsilateral: s.ipsilateral,
@@ -198,18 +231,37 @@ pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptio
             code,
             rate_hz: rec.rate_hz,
             bad_rows: src.recording.bad_rows.clone(),
+            bad_row_count: src.recording.bad_row_count,
         });
     }
     w.log(cursor, unix(cursor), "session-finished", json!({"aborted": false}))?;
     w.close(SessionStatus::Completed, cursor, rfc3339(unix(cursor)))?;
-    Ok(ImportReport { session_dir, session_id, recordings: report })
+    Ok(report)
 }
 
 fn read_source(path: &Path) -> Result<Source> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let recording = Recording::parse(&text).with_context(|| path.display().to_string())?;
-    let unix = kept_lab_times(&text, &recording);
-    Ok(Source { path: path.to_path_buf(), start_unix: unix.first().copied().flatten(), unix, recording })
+    let (recording, digest) = Recording::read_hashed(path)?;
+    let sha256 = digest.iter().map(|b| format!("{b:02x}")).collect();
+    let start_unix = recording.samples.first().and_then(|s| s.unix_ns).map(i128::from);
+    Ok(Source { path: path.to_path_buf(), start_unix, recording, sha256 })
+}
+
+/// `(session id, source file name, sha256)` of every file imported into the store so far.
+fn imported_files(root: &Path) -> Vec<(String, String, String)> {
+    let mut out = Vec::new();
+    let Ok(store) = SessionStore::open(root) else { return out };
+    for info in store.list().unwrap_or_default() {
+        let Ok(text) = std::fs::read_to_string(info.dir.join("events.jsonl")) else { continue };
+        for v in text.lines().filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok()) {
+            if v["event"] == "recording-imported"
+                && let Some(hash) = v["sha256"].as_str()
+            {
+                let source = v["source"].as_str().unwrap_or("?").to_owned();
+                out.push((info.meta.id.clone(), source, hash.to_owned()));
+            }
+        }
+    }
+    out
 }
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -1,9 +1,15 @@
 //! Reading recordings back: orthotact's own CSVs and the lab's older layouts (pandas files with
 //! an unnamed index column, extra multimodal columns). Columns are found by name, so any file
-//! with `gt`, `time_elapsed` and `emg0..emg7` reads. Bad rows are reported by line number.
+//! with `gt`, `time_elapsed` and `emg0..emg7` reads. Bad rows are skipped and reported by line
+//! number.
+//!
+//! Files are outside bytes: they are streamed (never read whole), capped in size and in line
+//! length so `/dev/zero` or a file without newlines cannot exhaust memory, and every number is
+//! checked: non-finite or out-of-range values, times that go backwards or jump, make a row bad.
 
 use crate::device::armband::{CHANNELS, Ipsilateral};
 use anyhow::{Context, Result, bail};
+use std::io::Read;
 use std::path::Path;
 
 #[derive(Debug, Clone, PartialEq)]
@@ -16,6 +22,8 @@ pub struct RecordedSample {
     pub motor_position: Option<f32>,
     /// Present when the file has the ipsilateral sensor columns.
     pub ipsilateral: Option<Ipsilateral>,
+    /// The row's `current_time` (the lab's `YYYYMMDDHHMMSSmmm`) as unix nanoseconds.
+    pub unix_ns: Option<i64>,
 }
 
 #[derive(Debug, Clone)]
@@ -23,75 +31,175 @@ pub struct Recording {
     pub samples: Vec<RecordedSample>,
     /// Estimated from the median interval between samples.
     pub rate_hz: f64,
-    /// Rows skipped as malformed, with their 1-based line numbers and why.
+    /// Rows skipped as malformed, with their 1-based line numbers and why (the first
+    /// [`BAD_ROWS_KEPT`] of them; `bad_row_count` counts all).
     pub bad_rows: Vec<(usize, String)>,
+    pub bad_row_count: usize,
+    /// `time_elapsed` of the first kept row (sample times start at 0).
+    pub start_elapsed: f64,
+}
+
+/// How big a recording file may be, and how long one of its lines.
+#[derive(Debug, Clone, Copy)]
+pub struct ReadLimits {
+    pub max_bytes: u64,
+    pub max_line: usize,
+}
+
+impl Default for ReadLimits {
+    /// 2 GiB (a 90-minute 200 Hz recording with every column is about 150 MB) and 16 KiB a line
+    /// (a row of the widest layout is under 300 bytes).
+    fn default() -> Self {
+        ReadLimits { max_bytes: 2 << 30, max_line: 16 << 10 }
+    }
+}
+
+/// Bad rows whose reason is kept; more are only counted.
+pub const BAD_ROWS_KEPT: usize = 100;
+/// No EMG of any armband mode reaches this (0–1000 envelopes, −128..127 raw).
+pub const EMG_LIMIT: f64 = 1e5;
+/// Longest step between two rows of one continuous recording, seconds.
+pub const MAX_ROW_GAP_S: f64 = 10.0;
+/// Longest recording, seconds.
+pub const MAX_DURATION_S: f64 = 86_400.0;
+
+/// A reader that refuses more than `limits` allows, so memory stays bounded whatever the input.
+struct Capped<R> {
+    inner: R,
+    limits: ReadLimits,
+    total: u64,
+    line: usize,
+    lines: usize,
+}
+
+impl<R: Read> Read for Capped<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.total += n as u64;
+        if self.total > self.limits.max_bytes {
+            return Err(std::io::Error::other(format!(
+                "the file is larger than {} MiB: not a recording",
+                self.limits.max_bytes >> 20
+            )));
+        }
+        for b in &buf[..n] {
+            if *b == b'\n' {
+                self.line = 0;
+                self.lines += 1;
+            } else {
+                self.line += 1;
+                if self.line > self.limits.max_line {
+                    return Err(std::io::Error::other(format!(
+                        "line {} is longer than {} KiB: not a recording",
+                        self.lines + 1,
+                        self.limits.max_line >> 10
+                    )));
+                }
+            }
+        }
+        Ok(n)
+    }
 }
 
 impl Recording {
+    /// Reads a recording file, streaming it; refuses what is not a regular file.
     pub fn read(path: &Path) -> Result<Recording> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        Recording::parse(&text).with_context(|| path.display().to_string())
+        Recording::read_with(path, ReadLimits::default())
+    }
+
+    pub fn read_with(path: &Path, limits: ReadLimits) -> Result<Recording> {
+        let file = open_regular(path, limits)?;
+        Recording::from_reader(std::io::BufReader::with_capacity(256 << 10, file), limits)
+            .with_context(|| path.display().to_string())
+    }
+
+    /// As [`read`](Self::read), with the SHA-256 of the file's bytes (computed in the same pass).
+    pub fn read_hashed(path: &Path) -> Result<(Recording, [u8; 32])> {
+        use sha2::Digest;
+        struct Hashing<R> {
+            inner: R,
+            hash: sha2::Sha256,
+        }
+        impl<R: Read> Read for Hashing<R> {
+            fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+                let n = self.inner.read(buf)?;
+                self.hash.update(&buf[..n]);
+                Ok(n)
+            }
+        }
+        let limits = ReadLimits::default();
+        let file = open_regular(path, limits)?;
+        let mut reader =
+            Hashing { inner: std::io::BufReader::with_capacity(256 << 10, file), hash: sha2::Sha256::new() };
+        let rec = Recording::from_reader(&mut reader, limits).with_context(|| path.display().to_string())?;
+        // Whatever the CSV reader left unread (nothing, for a well-formed file) is hashed too.
+        std::io::copy(&mut reader, &mut std::io::sink()).with_context(|| format!("reading {}", path.display()))?;
+        Ok((rec, reader.hash.finalize().into()))
     }
 
     pub fn parse(text: &str) -> Result<Recording> {
-        let mut lines = text.lines();
-        let header: Vec<&str> = lines.next().context("empty file")?.split(',').map(str::trim).collect();
-        let col = |name: &str| header.iter().position(|h| *h == name);
+        Recording::from_reader(text.as_bytes(), ReadLimits::default())
+    }
+
+    /// Reads rows from `input` (the csv crate, columns by name; a UTF-8 BOM is skipped).
+    pub fn from_reader(input: impl Read, limits: ReadLimits) -> Result<Recording> {
+        let capped = Capped { inner: input, limits, total: 0, line: 0, lines: 0 };
+        let mut reader = csv::ReaderBuilder::new().flexible(true).trim(csv::Trim::All).from_reader(capped);
+        let header: Vec<String> = reader
+            .headers()
+            .map_err(|e| anyhow::anyhow!("line 1: {}", csv_error(&e)))?
+            .iter()
+            .map(|h| h.trim_start_matches('\u{feff}').to_owned())
+            .collect();
+        if header.iter().all(String::is_empty) {
+            bail!("empty file");
+        }
+        let col = |name: &str| header.iter().position(|h| h == name);
         let gt = col("gt").context("line 1: no `gt` column")?;
         let t = col("time_elapsed").context("line 1: no `time_elapsed` column")?;
         let emg: Vec<usize> = (0..CHANNELS)
             .map(|i| col(&format!("emg{i}")).with_context(|| format!("line 1: no `emg{i}` column")))
             .collect::<Result<_>>()?;
-        let motor = col("motor_position");
-        let sensors: Option<Vec<usize>> = Ipsilateral::COLUMNS.iter().map(|c| col(c)).collect();
-        let mut samples = Vec::new();
+        let columns = Columns {
+            gt,
+            t,
+            emg: std::array::from_fn(|i| emg[i]),
+            motor: col("motor_position"),
+            sensors: Ipsilateral::COLUMNS.iter().map(|c| col(c)).collect(),
+            current_time: col("current_time"),
+        };
+        let mut samples: Vec<RecordedSample> = Vec::new();
         let mut bad_rows = Vec::new();
-        for (i, line) in lines.enumerate() {
-            let lineno = i + 2;
-            if line.trim().is_empty() {
+        let mut bad_row_count = 0;
+        let mut record = csv::StringRecord::new();
+        loop {
+            let more = reader.read_record(&mut record).map_err(|e| anyhow::anyhow!("{}", csv_error(&e)))?;
+            if !more {
+                break;
+            }
+            if record.iter().all(str::is_empty) {
                 continue;
             }
-            let f: Vec<&str> = line.split(',').collect();
-            let field = |c: usize, name: &str| -> std::result::Result<f64, String> {
-                let v = f.get(c).ok_or_else(|| format!("missing `{name}`"))?;
-                v.trim().parse::<f64>().map_err(|_| format!("`{name}` is not a number: {v:?}"))
-            };
-            let row = (|| -> std::result::Result<RecordedSample, String> {
-                let label = field(gt, "gt")?;
-                if !(label == 0.0 || label == 1.0 || label == 2.0) {
-                    return Err(format!("`gt` must be 0, 1 or 2, not {label}"));
-                }
-                let mut values = [0f32; CHANNELS];
-                for (ch, c) in emg.iter().enumerate() {
-                    values[ch] = field(*c, &format!("emg{ch}"))? as f32;
-                }
-                Ok(RecordedSample {
-                    gt: label as u8,
-                    t: field(t, "time_elapsed")?,
-                    emg: values,
-                    motor_position: motor.and_then(|c| field(c, "motor_position").ok()).map(|v| v as f32),
-                    ipsilateral: match &sensors {
-                        Some(c) => {
-                            let v: Vec<f32> = c
-                                .iter()
-                                .zip(Ipsilateral::COLUMNS)
-                                .map(|(i, n)| field(*i, n).map(|v| v as f32))
-                                .collect::<Result<_, _>>()?;
-                            Some(Ipsilateral { pressure: [v[0], v[1]], imu_roll: v[2], shoulder_tension: v[3] })
-                        }
-                        None => None,
-                    },
-                })
-            })();
-            match row {
+            let lineno = record.position().map_or(0, |p| p.line() as usize);
+            let previous = samples.last().map(|s| s.t);
+            match columns.row(&record, previous) {
                 Ok(r) => samples.push(r),
-                Err(why) => bad_rows.push((lineno, why)),
+                Err(why) => {
+                    bad_row_count += 1;
+                    if bad_rows.len() < BAD_ROWS_KEPT {
+                        bad_rows.push((lineno, why));
+                    }
+                }
             }
         }
         if samples.is_empty() {
             bail!("no valid rows{}", bad_rows.first().map(|(l, w)| format!(" (line {l}: {w})")).unwrap_or_default());
         }
         let start = samples[0].t;
+        let duration = samples[samples.len() - 1].t - start;
+        if duration > MAX_DURATION_S {
+            bail!("the rows span {:.1} h: a recording is at most {} h", duration / 3600.0, MAX_DURATION_S / 3600.0);
+        }
         for s in &mut samples {
             s.t -= start;
         }
@@ -99,7 +207,120 @@ impl Recording {
         dts.sort_by(f64::total_cmp);
         // The lower median: gaps (dropped rows) are rarer than regular intervals.
         let rate_hz = dts.get(dts.len().saturating_sub(1) / 2).map(|d| 1.0 / d).unwrap_or(100.0);
-        Ok(Recording { samples, rate_hz, bad_rows })
+        Ok(Recording { samples, rate_hz, bad_rows, bad_row_count, start_elapsed: start })
+    }
+
+    /// One line for the operator about the skipped rows: how many, and the first few.
+    pub fn bad_rows_summary(&self) -> Option<String> {
+        summarize_bad_rows(self.bad_row_count, &self.bad_rows)
+    }
+}
+
+/// "`count` bad row(s) skipped (line 4: why; line 7: why; …)": one line, however many there are.
+pub fn summarize_bad_rows(count: usize, first: &[(usize, String)]) -> Option<String> {
+    if count == 0 {
+        return None;
+    }
+    let shown: Vec<String> = first.iter().take(3).map(|(l, w)| format!("line {l}: {w}")).collect();
+    Some(format!("{count} bad row(s) skipped ({}{})", shown.join("; "), if count > shown.len() { "; …" } else { "" }))
+}
+
+/// Opens a file that may be read as a recording: a regular file within the size cap.
+fn open_regular(path: &Path, limits: ReadLimits) -> Result<std::fs::File> {
+    let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
+    let meta = file.metadata().with_context(|| format!("reading {}", path.display()))?;
+    if !meta.is_file() {
+        bail!("{}: not a regular file", path.display());
+    }
+    if meta.len() > limits.max_bytes {
+        let (size, cap) = (meta.len() >> 20, limits.max_bytes >> 20);
+        bail!("{}: {size} MiB is larger than {cap} MiB: not a recording", path.display());
+    }
+    Ok(file)
+}
+
+/// The position of a CSV error, in the words of a line number.
+fn csv_error(e: &csv::Error) -> String {
+    match e.kind() {
+        csv::ErrorKind::Io(io) => io.to_string(),
+        csv::ErrorKind::Utf8 { pos, .. } => {
+            format!("line {}: not UTF-8 text", pos.as_ref().map_or(0, |p| p.line()))
+        }
+        _ => e.to_string(),
+    }
+}
+
+/// Where the columns of one file are.
+struct Columns {
+    gt: usize,
+    t: usize,
+    emg: [usize; CHANNELS],
+    motor: Option<usize>,
+    sensors: Option<Vec<usize>>,
+    current_time: Option<usize>,
+}
+
+impl Columns {
+    /// One row, checked; `previous` is the time of the last kept row.
+    fn row(&self, f: &csv::StringRecord, previous: Option<f64>) -> std::result::Result<RecordedSample, String> {
+        let field = |c: usize, name: &str| -> std::result::Result<f64, String> {
+            let v = f.get(c).ok_or_else(|| format!("missing `{name}`"))?;
+            let x = v.parse::<f64>().map_err(|_| format!("`{name}` is not a number: {v:?}"))?;
+            if x.is_finite() { Ok(x) } else { Err(format!("`{name}` is {v}: not a finite number")) }
+        };
+        let label = field(self.gt, "gt")?;
+        if !(label == 0.0 || label == 1.0 || label == 2.0) {
+            return Err(format!("`gt` must be 0, 1 or 2, not {label}"));
+        }
+        let mut values = [0f32; CHANNELS];
+        for (ch, c) in self.emg.iter().enumerate() {
+            let v = field(*c, &format!("emg{ch}"))?;
+            if v.abs() > EMG_LIMIT {
+                return Err(format!("`emg{ch}` is {v}: outside ±{EMG_LIMIT}"));
+            }
+            values[ch] = v as f32;
+        }
+        let t = field(self.t, "time_elapsed")?;
+        if !(0.0..=MAX_DURATION_S * 10.0).contains(&t.abs()) {
+            return Err(format!("`time_elapsed` is {t}: outside ±{} s", MAX_DURATION_S * 10.0));
+        }
+        if let Some(p) = previous {
+            if t < p {
+                return Err(format!("`time_elapsed` goes back from {p} to {t}"));
+            }
+            if t - p > MAX_ROW_GAP_S {
+                return Err(format!("`time_elapsed` jumps by {} s (at most {MAX_ROW_GAP_S} s between rows)", t - p));
+            }
+        }
+        // An empty or unreadable motor position is no reading; a sensor row is all or nothing.
+        let motor_position = self.motor.and_then(|c| field(c, "motor_position").ok()).filter(|v| v.abs() <= 1e6);
+        let ipsilateral = match &self.sensors {
+            Some(cols) => {
+                let v: Vec<f32> = cols
+                    .iter()
+                    .zip(Ipsilateral::COLUMNS)
+                    .map(|(i, n)| {
+                        let v = field(*i, n)?;
+                        if v.abs() > 1e6 { Err(format!("`{n}` is {v}: outside ±1e6")) } else { Ok(v as f32) }
+                    })
+                    .collect::<Result<_, _>>()?;
+                Some(Ipsilateral { pressure: [v[0], v[1]], imu_roll: v[2], shoulder_tension: v[3] })
+            }
+            None => None,
+        };
+        let unix_ns = self
+            .current_time
+            .and_then(|c| f.get(c))
+            .and_then(super::import::parse_lab_timestamp)
+            .and_then(|ns| i64::try_from(ns).ok());
+        Ok(RecordedSample {
+            gt: label as u8,
+            t,
+            emg: values,
+            motor_position: motor_position.map(|v| v as f32),
+            ipsilateral,
+            unix_ns,
+        })
     }
 }
 
@@ -123,6 +344,73 @@ mod tests {
         assert_eq!(r.bad_rows.iter().map(|(l, _)| *l).collect::<Vec<_>>(), vec![4, 5]);
         assert!(r.bad_rows[0].1.contains("`gt` is not a number"), "{:?}", r.bad_rows);
         assert!(r.bad_rows[1].1.contains("missing `emg7`"), "{:?}", r.bad_rows);
+    }
+
+    const HEADER: &str = "gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n";
+
+    fn rows(times: &[&str], emg: &str) -> String {
+        let mut text = String::from(HEADER);
+        for t in times {
+            text += &format!("0,{t},{emg}\n");
+        }
+        text
+    }
+
+    #[test]
+    fn non_finite_out_of_range_and_unordered_values_make_bad_rows() {
+        let good = "1,2,3,4,5,6,7,8";
+        let r =
+            Recording::parse(&rows(&["0.00", "0.01", "NaN", "0.02", "0.015", "1e13", "inf", "0.03"], good)).unwrap();
+        assert_eq!(r.samples.len(), 4, "{:?}", r.bad_rows);
+        let why: Vec<(usize, &str)> = r.bad_rows.iter().map(|(l, w)| (*l, w.as_str())).collect();
+        assert_eq!(why.iter().map(|w| w.0).collect::<Vec<_>>(), [4, 6, 7, 8]);
+        assert!(why[0].1.contains("not a finite number"), "{why:?}");
+        assert!(why[1].1.contains("goes back"), "{why:?}");
+        assert!(why[2].1.contains("outside"), "{why:?}");
+        assert!(why[3].1.contains("not a finite number"), "{why:?}");
+        for bad in ["nan,2,3,4,5,6,7,8", "1,2,3,inf,5,6,7,8", "1,2,3,4,5,6,7,1e9"] {
+            let r = Recording::parse(&rows(&["0.0", "0.01"], bad)).unwrap_err();
+            assert!(r.to_string().contains("line 2"), "{bad}: {r}");
+        }
+        let jump = Recording::parse(&rows(&["0.0", "0.01", "30.0"], good)).unwrap();
+        assert_eq!(jump.bad_row_count, 1);
+        assert!(jump.bad_rows[0].1.contains("jumps by"), "{:?}", jump.bad_rows);
+    }
+
+    #[test]
+    fn a_byte_order_mark_before_the_header_is_skipped() {
+        let text = format!("\u{feff}{}", rows(&["0.0", "0.01"], "1,2,3,4,5,6,7,8"));
+        assert_eq!(Recording::parse(&text).unwrap().samples.len(), 2);
+    }
+
+    #[test]
+    fn bad_rows_are_counted_all_and_kept_in_part() {
+        let mut text = rows(&["0.0"], "1,2,3,4,5,6,7,8");
+        for _ in 0..1000 {
+            text += "x,y\n";
+        }
+        let r = Recording::parse(&text).unwrap();
+        assert_eq!((r.bad_row_count, r.bad_rows.len()), (1000, BAD_ROWS_KEPT));
+        let summary = r.bad_rows_summary().unwrap();
+        assert!(summary.starts_with("1000 bad row(s) skipped (line 3: "), "{summary}");
+    }
+
+    #[test]
+    fn what_is_not_a_recording_is_refused_in_bounded_memory() {
+        // /dev/zero: not a regular file.
+        let err = Recording::read(Path::new("/dev/zero")).unwrap_err();
+        assert!(err.to_string().contains("not a regular file"), "{err}");
+        // Endless bytes without a newline stop at the line cap, naming the line.
+        let endless = std::io::repeat(b'7').take(1 << 30);
+        let err = Recording::from_reader(endless, ReadLimits::default()).unwrap_err();
+        assert!(format!("{err:#}").contains("line 1 is longer than 16 KiB"), "{err:#}");
+        let long_row = format!("{}0,0.0,{}\n", HEADER, "1,".repeat(20_000));
+        let err = Recording::parse(&long_row).unwrap_err();
+        assert!(format!("{err:#}").contains("line 2 is longer than"), "{err:#}");
+        // The size cap.
+        let limits = ReadLimits { max_bytes: 100, max_line: 1 << 10 };
+        let err = Recording::from_reader(rows(&["0.0"; 20].as_slice(), "1,2,3,4,5,6,7,8").as_bytes(), limits);
+        assert!(format!("{:#}", err.unwrap_err()).contains("larger than"));
     }
 
     #[test]
