@@ -592,6 +592,11 @@ fn anonymized_exports_keep_no_identifying_bytes() {
     sb.export(&session, "jsonl", "again", &["--anonymize"]);
     let again = std::fs::read(sb.path("again").join(files_in(&sb.path("again"))[0].clone())).unwrap();
     assert_eq!(&again, jsonl, "anonymizing is deterministic");
+    // The pseudonyms are keyed by the store's own secret, kept private in its root.
+    let key = sb.data.join(".pseudonym-key");
+    assert_eq!((std::fs::read(&key).unwrap().len(), mode(&key)), (32, 0o600));
+    let out = sb.cmd().args(["sessions", "list"]).output().unwrap();
+    assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).contains(SUBJECT), "{out:?}");
 }
 
 // ---------------------------------------------------------------------------------------------

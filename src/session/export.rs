@@ -65,7 +65,8 @@ pub fn export_session(session_dir: &Path, opts: &ExportOptions) -> Result<Export
             session_dir.display()
         );
     }
-    let src = Source::load(info, opts.anonymize)?;
+    let key = if opts.anonymize { Some(PseudonymKey::for_store(&store_root(session_dir)?)?) } else { None };
+    let src = Source::load(info, key.as_ref())?;
     if src.recordings.is_empty() {
         bail!("{} has no completed recordings to export", session_dir.display());
     }
@@ -81,22 +82,79 @@ pub fn export_session(session_dir: &Path, opts: &ExportOptions) -> Result<Export
     Ok(ExportReport { files, foreign })
 }
 
-/// A stable pseudonym for a subject id: `anon-` and 8 hex digits of its FNV-1a hash.
-///
-/// Stable across runs and machines (unlike std's hasher), so two exports of one subject agree.
-/// Subject ids are already pseudonyms; this one unlinks an export from the lab's key list, but
-/// anyone holding that short list can hash it: it is not a cryptographic protection.
-pub fn pseudonym(subject: &str) -> String {
-    format!("anon-{}", short_hash(subject))
+/// The secret that makes a store's export pseudonyms: 32 random bytes in `<store>/.pseudonym-key`
+/// (0600), created by the first anonymized export. The same subject gets the same pseudonym in
+/// every export of one store; without the key nobody can tell which subject (or session) a
+/// pseudonym stands for, however short the list of candidates.
+pub struct PseudonymKey([u8; 32]);
+
+impl PseudonymKey {
+    pub const FILE: &'static str = ".pseudonym-key";
+
+    /// The store's key, created if it has none yet.
+    pub fn for_store(root: &Path) -> Result<PseudonymKey> {
+        let path = root.join(Self::FILE);
+        if let Some(key) = Self::read(&path)? {
+            return Ok(key);
+        }
+        let mut bytes = [0u8; 32];
+        std::io::Read::read_exact(&mut std::fs::File::open("/dev/urandom")?, &mut bytes)
+            .context("reading /dev/urandom for the pseudonym key")?;
+        // Written aside and linked into place: two exports at once agree on one key.
+        let tmp = root.join(format!(".pseudonym-key.{}.tmp", std::process::id()));
+        let _ = std::fs::remove_file(&tmp);
+        let mut f = create_private_file(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        f.write_all(&bytes)?;
+        f.sync_all()?;
+        let linked = std::fs::hard_link(&tmp, &path);
+        let _ = std::fs::remove_file(&tmp);
+        match linked {
+            Ok(()) => Ok(PseudonymKey(bytes)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                Self::read(&path)?.with_context(|| format!("{} vanished", path.display()))
+            }
+            Err(e) => Err(e).with_context(|| format!("creating {}", path.display())),
+        }
+    }
+
+    fn read(path: &Path) -> Result<Option<PseudonymKey>> {
+        match std::fs::read(path) {
+            Ok(bytes) => {
+                let key: [u8; 32] = bytes
+                    .try_into()
+                    .map_err(|_| anyhow::anyhow!("{} is not a pseudonym key (32 bytes)", path.display()))?;
+                Ok(Some(PseudonymKey(key)))
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(e).with_context(|| format!("reading {}", path.display())),
+        }
+    }
+
+    /// 8 hex digits of HMAC-SHA-256(key, `what`:`text`).
+    fn tag(&self, what: &str, text: &str) -> String {
+        use hmac::Mac;
+        let mut mac = <hmac::Hmac<sha2::Sha256> as Mac>::new_from_slice(&self.0).expect("any key length");
+        mac.update(what.as_bytes());
+        mac.update(b":");
+        mac.update(text.as_bytes());
+        mac.finalize().into_bytes()[..4].iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    /// A subject's pseudonym in exports: `anon-` and 8 hex digits.
+    pub fn subject(&self, subject: &str) -> String {
+        format!("anon-{}", self.tag("subject", subject))
+    }
+
+    /// A session's pseudonym: `s-` and 8 hex digits.
+    pub fn session(&self, id: &str) -> String {
+        format!("s-{}", self.tag("session", id))
+    }
 }
 
-fn short_hash(text: &str) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("{:08x}", (h ^ (h >> 32)) as u32)
+/// The store a session folder belongs to: `<root>/<subject>/<date>_<n>`.
+fn store_root(session_dir: &Path) -> Result<PathBuf> {
+    let dir = session_dir.canonicalize().with_context(|| format!("resolving {}", session_dir.display()))?;
+    dir.parent().and_then(Path::parent).map(Path::to_path_buf).context("a session folder sits in a store")
 }
 
 /// A completed recording, its samples on the session clock.
@@ -155,7 +213,7 @@ pub(crate) struct Source {
 }
 
 impl Source {
-    fn load(info: SessionInfo, anonymize: bool) -> Result<Source> {
+    fn load(info: SessionInfo, anonymize: Option<&PseudonymKey>) -> Result<Source> {
         let dir = &info.dir;
         let events = read_events(dir)?;
         let codes: Vec<(String, String)> = events
@@ -168,8 +226,11 @@ impl Source {
             let rec = Recording::read(&dir.join(&entry.file))?;
             let stem = Path::new(&entry.file).file_stem().unwrap_or_default().to_string_lossy().into_owned();
             let first_elapsed = rec.start_elapsed;
-            let unix_ns =
-                if anonymize { Vec::new() } else { rec.samples.iter().map(|s| s.unix_ns.map(i128::from)).collect() };
+            let unix_ns = if anonymize.is_some() {
+                Vec::new()
+            } else {
+                rec.samples.iter().map(|s| s.unix_ns.map(i128::from)).collect()
+            };
             recordings.push(SourceRecording {
                 code: codes.iter().find(|(s, _)| *s == stem).map(|(_, c)| c.clone()),
                 stem,
@@ -188,7 +249,7 @@ impl Source {
         });
         let mut meta = serde_json::to_value(&info.meta)?;
         let m = &info.meta;
-        if !anonymize {
+        let Some(key) = anonymize else {
             return Ok(Source {
                 id: m.id.clone(),
                 subject: m.subject.clone(),
@@ -199,9 +260,9 @@ impl Source {
                 events,
                 meta,
             });
-        }
-        let subject = pseudonym(&m.subject);
-        let id = format!("{subject}/s-{}", short_hash(&m.id));
+        };
+        let subject = key.subject(&m.subject);
+        let id = format!("{subject}/{}", key.session(&m.id));
         let duration_s = events.iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
         let obj = meta.as_object_mut().context("session.json is not an object")?;
         obj.insert("id".into(), id.clone().into());
@@ -424,14 +485,34 @@ mod tests {
     use super::*;
 
     #[test]
-    fn pseudonyms_are_stable_and_differ_between_subjects() {
-        assert_eq!(pseudonym("S1"), pseudonym("S1"));
-        assert_ne!(pseudonym("S1"), pseudonym("S2"));
-        let p = pseudonym("S1");
+    fn pseudonyms_are_keyed_stable_per_store_and_differ_between_subjects() {
+        let store = tempfile::tempdir().unwrap();
+        let key = PseudonymKey::for_store(store.path()).unwrap();
+        assert_eq!(key.subject("S1"), key.subject("S1"));
+        assert_ne!(key.subject("S1"), key.subject("S2"));
+        let p = key.subject("S1");
         assert!(p.starts_with("anon-") && p.len() == 13, "{p}");
         assert!(p[5..].bytes().all(|b| b.is_ascii_hexdigit()), "{p}");
-        // FNV-1a is fixed by its definition: this value must never change between versions.
-        assert_eq!(short_hash(""), format!("{:08x}", (0xcbf2_9ce4_8422_2325u64 ^ 0xcbf2_9ce4) as u32));
+        assert_ne!(key.session("S1").trim_start_matches("s-"), p.trim_start_matches("anon-"), "domains differ");
+        // The key is kept 0600 and read back: the next export agrees.
+        let file = store.path().join(PseudonymKey::FILE);
+        assert_eq!(crate::session::fsutil::mode(&file).unwrap(), 0o600);
+        assert_eq!(PseudonymKey::for_store(store.path()).unwrap().subject("S1"), p);
+        // Another store has another key: nothing links its exports to these.
+        let other = tempfile::tempdir().unwrap();
+        assert_ne!(PseudonymKey::for_store(other.path()).unwrap().subject("S1"), p);
+        // The old unkeyed pseudonym (FNV-1a of the id), which brute force reversed, is not it.
+        let fnv = |text: &str| {
+            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+            for b in text.bytes() {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+            format!("anon-{:08x}", (h ^ (h >> 32)) as u32)
+        };
+        assert_ne!(fnv("S1"), p);
+        std::fs::write(&file, b"short").unwrap();
+        assert!(PseudonymKey::for_store(store.path()).is_err(), "a damaged key is an error, never replaced");
     }
 
     #[test]
