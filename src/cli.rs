@@ -777,7 +777,7 @@ fn chatemg(cmd: ChatemgCmd, data_dir: &Path) -> Result<ExitCode> {
             let device = crate::learn::default_device();
             eprintln!("training the `{intent}` model on {} recordings ({device:?})", refs.len());
             // Progress by message, as a console job would show it.
-            let mut job = crate::jobs::Job::start("chatemg", false, move |p: &crate::jobs::Progress<()>| {
+            let mut job = crate::jobs::Job::start("chatemg", move |p: &crate::jobs::Progress| {
                 onboard::train(&refs, intent, config, &training, &out, device, Some(p)).map(|(path, report)| {
                     eprintln!(
                         "loss {:.3} → {:.3}{}",

@@ -332,7 +332,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             let _ = ctrlc_hook(move || flag.store(true, std::sync::atomic::Ordering::Relaxed));
             // A background job reporting by message, as the console runs it.
             let (job_dir, job_cfg, init) = (dir.clone(), cfg.clone(), discriminator.clone());
-            let mut job = crate::jobs::Job::start("co-training", false, move |p: &crate::jobs::Progress<_>| {
+            let mut job = crate::jobs::Job::start("co-training", move |p: &crate::jobs::Progress| {
                 tandem::co_train(&shapes, &job_cfg, &job_dir, init.as_deref(), device, |prog| {
                     p.report(prog.steps as f64 / prog.total.max(1) as f64, prog.line);
                     !p.cancelled()

@@ -68,7 +68,7 @@ pub struct TrainRequest {
     pub seed: u64,
 }
 
-pub fn train(req: TrainRequest, progress: &Progress<Trained>) -> Result<Trained> {
+pub fn train(req: TrainRequest, progress: &Progress) -> Result<Trained> {
     let train_set = select(&req.entries, req.iteration, req.data, true);
     let test_set = select(&req.entries, req.iteration, TrainData::Iteration, false);
     if train_set.is_empty() {
@@ -146,7 +146,7 @@ pub fn evaluate(
     entries: &[RecordingEntry],
     model: &dyn IntentModel,
     iteration: u32,
-    progress: &Progress<IterationMetrics>,
+    progress: &Progress,
 ) -> Result<IterationMetrics> {
     let config = model.config();
     let test_set = select(entries, iteration, TrainData::Iteration, false);
@@ -205,7 +205,7 @@ pub struct GenerateRequest {
     pub seed: u64,
 }
 
-pub fn generate(req: GenerateRequest, progress: &Progress<Vec<RecordingEntry>>) -> Result<Vec<RecordingEntry>> {
+pub fn generate(req: GenerateRequest, progress: &Progress) -> Result<Vec<RecordingEntry>> {
     use crate::learn::{chatemg, onboard, tokens};
     let sources = select(&req.entries, req.iteration, TrainData::Iteration, true);
     let sources: Vec<&RecordingEntry> = sources.iter().filter(|e| !e.synthetic).collect();
@@ -264,4 +264,34 @@ pub fn generate(req: GenerateRequest, progress: &Progress<Vec<RecordingEntry>>) 
         });
     }
     Ok(out)
+}
+
+/// A training's files in the session: `models/iteration-N.json` (`-2`, `-3` for a retraining)
+/// and `reports/training-iteration-N.json`. Written by the training job, never on the engine
+/// thread.
+pub fn save_trained(dir: &Path, trained: &Trained) -> Result<String> {
+    let iteration = trained.review.iteration;
+    let models = dir.join("models");
+    let mut path = models.join(format!("iteration-{iteration}.json"));
+    let mut n = 2;
+    while path.exists() {
+        path = models.join(format!("iteration-{iteration}-{n}.json"));
+        n += 1;
+    }
+    crate::intent::model::save(trained.model.as_ref(), trained.provenance.clone(), &path)?;
+    let review_path = dir.join("reports").join(format!("training-iteration-{iteration}.json"));
+    crate::session::fsutil::write_atomic(&review_path, &serde_json::to_vec_pretty(&trained.review)?)
+        .with_context(|| format!("writing {}", review_path.display()))?;
+    Ok(path.strip_prefix(dir).unwrap_or(&path).display().to_string())
+}
+
+/// An evaluation's files: `reports/iteration-N.json`, then the session report without its
+/// t-SNE (the final report has it). A report that cannot be written does not fail the
+/// evaluation: its error comes back beside the metrics.
+pub fn save_evaluation(dir: &Path, metrics: &IterationMetrics, seed: u64) -> Result<Option<String>> {
+    let path = dir.join("reports").join(format!("iteration-{}.json", metrics.iteration));
+    crate::session::fsutil::write_atomic(&path, &serde_json::to_vec_pretty(metrics)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    let opts = crate::report::ReportOptions { tsne_per_intent: 0, seed };
+    Ok(crate::report::write_session_report_with(dir, &opts).err().map(|e| format!("{e:#}")))
 }

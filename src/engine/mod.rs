@@ -12,7 +12,7 @@ use crate::device::orthosis::safety::Verdict;
 use crate::device::orthosis::{MotorCommand, OrthosisStatus, TendonState};
 use crate::intent::Intent;
 use crate::intent::live::{LatencySummary, LivePipeline};
-use crate::intent::model::{self as model_store, IntentModel};
+use crate::intent::model::IntentModel;
 use crate::jobs::Job;
 use crate::protocol::{Command, Control, Event, OperatorAction, Phase, Protocol, Runner, RunnerView};
 use crate::session::{
@@ -118,9 +118,13 @@ struct Live {
     cue: Option<Intent>,
 }
 
+/// The job the runner waits for. Each writes its own files (models, reports, synthetic
+/// recordings): nothing slow runs on the engine thread, which carries the emergency stop.
 enum RunningJob {
-    Train(Job<Trained>),
-    Evaluate(Job<IterationMetrics>),
+    /// The trained classifier and its model file.
+    Train(Job<(Trained, String)>),
+    /// The metrics, and why the report could not be written if it could not.
+    Evaluate(Job<(IterationMetrics, Option<String>)>),
     Generate(Job<Vec<crate::session::RecordingEntry>>),
 }
 
@@ -159,6 +163,9 @@ pub struct Engine {
     accuracies: Vec<(u32, f64)>,
     /// The live stage a pause interrupted: kind, feedback, motor, cue.
     paused_live: Option<(&'static str, bool, bool, Option<Intent>)>,
+    /// Tests hold jobs here to press keys while one is certainly still running.
+    #[cfg(test)]
+    job_gate: Option<tests::Gate>,
 }
 
 impl Engine {
@@ -218,6 +225,8 @@ impl Engine {
             review_error: None,
             accuracies: Vec::new(),
             paused_live: None,
+            #[cfg(test)]
+            job_gate: None,
         };
         tracing::info!(session = %engine.session_id, "session started");
         engine.log(now, "session-started", json!({"seed": cfg.seed, "protocol": engine.protocol_name}))?;
@@ -495,9 +504,13 @@ impl Engine {
                         seed: self.seed,
                     };
                     self.log(t, "training-started", json!({"iteration": iteration}))?;
-                    let inline = self.clock.is_virtual();
-                    self.job =
-                        Some(RunningJob::Train(Job::start("training", inline, move |p| iteration::train(request, p))));
+                    let dir = self.session_dir.clone();
+                    self.job = Some(RunningJob::Train(self.spawn("training", move |p| {
+                        let trained = iteration::train(request, p)?;
+                        p.report(1.0, "saving the model");
+                        let file = iteration::save_trained(&dir, &trained)?;
+                        Ok((trained, file))
+                    })));
                 }
                 Command::Evaluate { iteration } => {
                     let Some(model) = self.model.as_ref().map(|m| m.boxed_clone()) else {
@@ -507,9 +520,12 @@ impl Engine {
                     };
                     let dir = self.session_dir.clone();
                     let entries = self.writer().meta().recordings.clone();
-                    let inline = self.clock.is_virtual();
-                    self.job = Some(RunningJob::Evaluate(Job::start("evaluation", inline, move |p| {
-                        iteration::evaluate(&dir, &entries, model.as_ref(), iteration, p)
+                    let seed = self.seed;
+                    self.job = Some(RunningJob::Evaluate(self.spawn("evaluation", move |p| {
+                        let metrics = iteration::evaluate(&dir, &entries, model.as_ref(), iteration, p)?;
+                        p.report(0.95, "writing the report");
+                        let report_error = iteration::save_evaluation(&dir, &metrics, seed)?;
+                        Ok((metrics, report_error))
                     })));
                 }
                 Command::Generate { iteration, models, per_intent, prompt } => {
@@ -528,10 +544,9 @@ impl Engine {
                         prompt,
                         seed: self.seed,
                     };
-                    let inline = self.clock.is_virtual();
-                    self.job = Some(RunningJob::Generate(Job::start("synthetic data", inline, move |p| {
-                        iteration::generate(request, p)
-                    })));
+                    self.job = Some(RunningJob::Generate(
+                        self.spawn("synthetic data", move |p| iteration::generate(request, p)),
+                    ));
                 }
                 Command::CancelJob => {
                     if let Some(RunningJob::Generate(job)) = self.job.take() {
@@ -716,6 +731,42 @@ impl Engine {
         )
     }
 
+    /// Starts background work on a thread of its own.
+    fn spawn<T: Send + 'static>(
+        &self,
+        name: &str,
+        work: impl FnOnce(&crate::jobs::Progress) -> Result<T> + Send + 'static,
+    ) -> Job<T> {
+        #[cfg(test)]
+        let work = {
+            let gate = self.job_gate.clone();
+            move |p: &crate::jobs::Progress| {
+                if let Some(g) = gate {
+                    g.pass();
+                }
+                work(p)
+            }
+        };
+        Job::start(name, work)
+    }
+
+    /// True while the runner waits for a background job.
+    pub fn job_pending(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// Blocks until the running job (if any) has ended; the next [`tick`](Self::tick) hands its
+    /// result to the runner. A driver on the virtual clock calls this before moving time on, so
+    /// a job takes no session time and a run is the same every time.
+    pub fn wait_for_job(&mut self) {
+        match &mut self.job {
+            None => {}
+            Some(RunningJob::Train(j)) => j.wait(),
+            Some(RunningJob::Evaluate(j)) => j.wait(),
+            Some(RunningJob::Generate(j)) => j.wait(),
+        }
+    }
+
     /// Collects a finished job and tells the runner.
     fn poll_job(&mut self, now: Nanos) -> Result<()> {
         let ok = match &mut self.job {
@@ -746,9 +797,9 @@ impl Engine {
         self.apply(cmds, now)
     }
 
-    fn trained(&mut self, result: Result<Trained>, t: Nanos) -> Result<bool> {
-        let trained = match result {
-            Ok(trained) => trained,
+    fn trained(&mut self, result: Result<(Trained, String)>, t: Nanos) -> Result<bool> {
+        let (trained, file) = match result {
+            Ok(done) => done,
             Err(e) => {
                 let why = format!("{e:#}");
                 self.alarm(t, format!("{} training failed: {why}", hms(t)));
@@ -758,17 +809,6 @@ impl Engine {
             }
         };
         let iteration = trained.review.iteration;
-        let models = self.session_dir.join("models");
-        let mut path = models.join(format!("iteration-{iteration}.json"));
-        let mut n = 2;
-        while path.exists() {
-            path = models.join(format!("iteration-{iteration}-{n}.json"));
-            n += 1;
-        }
-        model_store::save(trained.model.as_ref(), trained.provenance, &path)?;
-        let review_path = self.session_dir.join("reports").join(format!("training-iteration-{iteration}.json"));
-        crate::session::fsutil::write_atomic(&review_path, &serde_json::to_vec_pretty(&trained.review)?)?;
-        let file = path.strip_prefix(&self.session_dir).unwrap_or(&path).display().to_string();
         self.log(
             t,
             "model-trained",
@@ -803,9 +843,9 @@ impl Engine {
         }
     }
 
-    fn evaluated(&mut self, result: Result<IterationMetrics>, t: Nanos) -> Result<bool> {
-        let metrics = match result {
-            Ok(m) => m,
+    fn evaluated(&mut self, result: Result<(IterationMetrics, Option<String>)>, t: Nanos) -> Result<bool> {
+        let (metrics, report_error) = match result {
+            Ok(done) => done,
             Err(e) => {
                 let why = format!("{e:#}");
                 self.alarm(t, format!("{} evaluation failed: {why}", hms(t)));
@@ -813,8 +853,6 @@ impl Engine {
                 return Ok(false);
             }
         };
-        let path = self.session_dir.join("reports").join(format!("iteration-{}.json", metrics.iteration));
-        crate::session::fsutil::write_atomic(&path, &serde_json::to_vec_pretty(&metrics)?)?;
         self.accuracies.retain(|(i, _)| *i != metrics.iteration);
         self.accuracies.push((metrics.iteration, metrics.metrics.accuracy));
         self.log(
@@ -824,10 +862,8 @@ impl Engine {
                    "motor_command_accuracy": metrics.metrics.motor_command_accuracy,
                    "open_weight_variance": metrics.separability.open_weight_variance}),
         )?;
-        // Without t-SNE: it takes seconds; the session's final report has it.
-        let opts = crate::report::ReportOptions { tsne_per_intent: 0, seed: self.seed };
-        if let Err(e) = crate::report::write_session_report_with(&self.session_dir, &opts) {
-            self.alarm(t, format!("{} the report could not be written: {e:#}", hms(t)));
+        if let Some(e) = report_error {
+            self.alarm(t, format!("{} the report could not be written: {e}", hms(t)));
         }
         Ok(true)
     }
@@ -931,3 +967,6 @@ impl Engine {
 fn round3(v: f64) -> f64 {
     (v * 1000.0).round() / 1000.0
 }
+
+#[cfg(test)]
+mod tests;

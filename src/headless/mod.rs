@@ -109,6 +109,11 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
         {
             engine.handle(EngineAction::Protocol(OperatorAction::Continue))?;
         }
+        // On the virtual clock a job takes no session time: wait for it before time moves on,
+        // so a run is the same every time (on the wall clock the session goes on meanwhile).
+        if clock.is_virtual() {
+            engine.wait_for_job();
+        }
         next_tick += TICK;
         clock.wait_until(next_tick);
         // The runner's view is built only for whoever reads it: pending script steps or progress.

@@ -412,7 +412,7 @@ impl ChatEmg {
         train: &[Vec<Frame>],
         validation: &[Vec<Frame>],
         cfg: &TrainConfig,
-        progress: Option<&crate::jobs::Progress<()>>,
+        progress: Option<&crate::jobs::Progress>,
     ) -> Result<TrainReport> {
         if train.is_empty() {
             bail!("no training sequences");

@@ -232,7 +232,7 @@ pub fn meta_train(
     model: &mut FunctionalMlp,
     tasks: &[Task],
     cfg: &MamlConfig,
-    progress: Option<&Progress<()>>,
+    progress: Option<&Progress>,
 ) -> Result<Vec<f64>> {
     let mut opt = nn::Adam::default().build(&model.vs, cfg.outer_lr)?;
     let mut rng_order: Vec<usize> = (0..tasks.len()).collect();

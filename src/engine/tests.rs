@@ -1,0 +1,127 @@
+//! The engine's own tests: the emergency stop while background work runs.
+
+use super::*;
+use crate::clock::{Clock, NANOS_PER_SEC, VirtualClock};
+use crate::config::{Definition, Library};
+use std::sync::{Arc, Condvar, Mutex};
+
+/// Holds jobs at their start until the test lets them through, one permit each.
+#[derive(Clone, Default)]
+pub(super) struct Gate(Arc<(Mutex<usize>, Condvar)>);
+
+impl Gate {
+    pub(super) fn pass(&self) {
+        let (permits, cv) = &*self.0;
+        let mut n = cv.wait_while(permits.lock().unwrap(), |n| *n == 0).unwrap();
+        *n -= 1;
+    }
+
+    fn allow(&self, n: usize) {
+        *self.0.0.lock().unwrap() += n;
+        self.0.1.notify_all();
+    }
+}
+
+const TICK: Nanos = NANOS_PER_SEC / 100;
+
+const PROTOCOL: &str = r#"
+description = "two short recordings, training, evaluation (writes the report), practice"
+[[stages]]
+type = "collect"
+conditions = ["arm-on-table/motor-off"]
+recordings_per_condition = 2
+training_recordings = [1]
+rounds = 1
+cue_seconds = 1.0
+motor_delay_seconds = 0.3
+prompt = "never"
+rest_seconds = 0
+[[stages]]
+type = "train"
+review = false
+[[stages]]
+type = "evaluate"
+[[stages]]
+type = "practice"
+seconds = 5
+"#;
+
+fn engine(data: &std::path::Path) -> (Engine, Arc<VirtualClock>, Gate) {
+    let lib = Library::load(None).unwrap();
+    let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
+    let mut e = Engine::start(EngineConfig {
+        protocol_name: "estop-under-load".into(),
+        protocol: Protocol::parse("estop.toml", PROTOCOL).unwrap(),
+        subject: lib.subject("S1").unwrap().value.clone(),
+        devices_name: "sim".into(),
+        devices: lib.device("sim").unwrap().value.clone(),
+        seed: 1,
+        day: 1,
+        operator: "op".into(),
+        data_dir: data.to_path_buf(),
+        clock: clock.clone(),
+        sync: SyncPolicy::default(),
+    })
+    .unwrap();
+    let gate = Gate::default();
+    e.job_gate = Some(gate.clone());
+    (e, clock, gate)
+}
+
+/// Ticks until a job is pending (it is then held at the gate).
+fn until_job(e: &mut Engine, clock: &VirtualClock) {
+    for _ in 0..100_000 {
+        if e.job_pending() {
+            return;
+        }
+        clock.advance(TICK);
+        e.tick().unwrap();
+    }
+    panic!("no job started: {:?}", e.phase());
+}
+
+/// Presses the emergency stop and checks that it reached the orthosis within one engine tick,
+/// while the job is still running.
+fn stop_reaches_the_orthosis(e: &mut Engine, clock: &VirtualClock) {
+    assert!(e.snapshot().orthosis.motor_enabled, "the motor is enabled before the stop");
+    let pressed = clock.now();
+    e.handle(EngineAction::EmergencyStop).unwrap();
+    clock.advance(TICK);
+    e.tick().unwrap();
+    let snap = e.snapshot();
+    assert!(snap.emergency_stop);
+    assert_eq!(snap.orthosis.tendon, TendonState::Stopped);
+    assert!(!snap.orthosis.motor_enabled, "the motor is cut");
+    assert!(snap.orthosis.last_report <= pressed + TICK, "within one tick of the key");
+    assert!(e.job_pending(), "the job is still running");
+}
+
+#[test]
+fn the_emergency_stop_reaches_the_orthosis_while_training_and_a_report_run() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut e, clock, gate) = engine(data.path());
+    clock.advance(TICK);
+    e.tick().unwrap();
+    until_job(&mut e, &clock);
+    assert_eq!(e.phase(), &Phase::Job { kind: crate::protocol::JobKind::Train });
+    stop_reaches_the_orthosis(&mut e, &clock);
+    e.handle(EngineAction::ReleaseEmergencyStop).unwrap();
+
+    // The training ends; the evaluation job (which writes the report) starts and is held.
+    gate.allow(1);
+    e.wait_for_job();
+    clock.advance(TICK);
+    e.tick().unwrap();
+    assert_eq!(e.phase(), &Phase::Job { kind: crate::protocol::JobKind::Evaluate });
+    assert!(e.session_dir().join("models/iteration-0.json").exists(), "the training job saved the model");
+    stop_reaches_the_orthosis(&mut e, &clock);
+    assert!(!e.session_dir().join("reports/summary.md").exists(), "the report is not written yet");
+    gate.allow(1);
+    e.wait_for_job();
+    assert!(e.session_dir().join("reports/summary.md").exists(), "the evaluation job wrote the report");
+    assert!(e.session_dir().join("reports/iteration-0.json").exists());
+    let dir = e.session_dir().to_path_buf();
+    e.finish().unwrap();
+    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    assert_eq!(events.matches("\"event\":\"emergency-stop\"").count(), 2);
+}
