@@ -393,7 +393,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if speed == Speed::Max {
                 anyhow::bail!("the console runs on the wall clock: use --speed realtime or a factor such as 10x");
             }
-            crate::app::run(crate::app::ConsoleOptions {
+            let stopped = crate::app::run(crate::app::ConsoleOptions {
                 library: lib,
                 data_dir,
                 config_dir,
@@ -404,13 +404,14 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 day: args.day,
                 speed,
             })?;
-            Ok(ExitCode::SUCCESS)
+            Ok(stopped.map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
         }
         Cmd::Headless(args) => {
             init_logging(cli.log_file.as_deref(), &data_dir)?;
             let lib = load()?;
             let script = args.script.as_deref().map(parse_file::<Script>).transpose()?;
             let speed = args.speed.parse().map_err(anyhow::Error::msg)?;
+            let interrupt = crate::signals::Interrupt::install().context("installing the signal handlers")?;
             let report = crate::headless::run(
                 &lib,
                 HeadlessOptions {
@@ -425,10 +426,14 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     operator: args.operator,
                     progress: args.progress,
                     tsne_per_intent: args.tsne_samples,
+                    interrupt: Some(interrupt.clone()),
                 },
             )?;
             print!("{}", report.render(args.report));
-            Ok(ExitCode::SUCCESS)
+            for step in &report.unfired_steps {
+                eprintln!("warning: script step never fired: {step}");
+            }
+            Ok(headless_exit(&report, interrupt.received()))
         }
         Cmd::Protocols(cmd) => protocols(cmd, &load()?),
         Cmd::Profiles(cmd) => profiles(cmd, &load()?),
@@ -442,15 +447,25 @@ fn run(cli: Cli) -> Result<ExitCode> {
     }
 }
 
+/// Exit status of `headless`: 0 completed, 3 aborted (by the script or the operator), 128 + n
+/// stopped by signal n (the session is saved either way).
+fn headless_exit(report: &crate::headless::Report, signal: Option<i32>) -> ExitCode {
+    match (signal, report.status.as_str()) {
+        (Some(sig), _) => ExitCode::from(crate::signals::exit_code(sig)),
+        (None, "completed") => ExitCode::SUCCESS,
+        _ => ExitCode::from(EXIT_ABORTED),
+    }
+}
+
+/// A session that ended aborted.
+pub const EXIT_ABORTED: u8 = 3;
+
 /// Waits for a background job, printing each new progress line on stderr; cancels it once
 /// `stop` is set (Ctrl-C).
-fn follow_job<T: Send + 'static>(
-    job: &mut crate::jobs::Job<T>,
-    stop: Option<&std::sync::atomic::AtomicBool>,
-) -> Result<T> {
+fn follow_job<T: Send + 'static>(job: &mut crate::jobs::Job<T>, stop: Option<&crate::signals::Interrupt>) -> Result<T> {
     let mut shown = String::new();
     loop {
-        if stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed)) {
+        if stop.is_some_and(|s| s.received().is_some()) {
             job.cancel();
         }
         if let Some(result) = job.poll() {

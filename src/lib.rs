@@ -18,4 +18,5 @@ pub mod protocol;
 pub mod report;
 pub mod session;
 pub mod signal;
+pub mod signals;
 pub mod tactile;

@@ -70,8 +70,10 @@ impl Sandbox {
         if let Some(s) = script {
             c.arg("--script").arg(s);
         }
-        let out = c.assert().success().get_output().stdout.clone();
-        let text = String::from_utf8(out).expect("utf-8 report");
+        // 0 completed, 3 aborted (the session is saved either way).
+        let out = c.output().unwrap();
+        assert!(matches!(out.status.code(), Some(0 | 3)), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8(out.stdout).expect("utf-8 report");
         serde_json::from_str(&text).unwrap_or_else(|e| panic!("report is not JSON ({e}):\n{text}"))
     }
 }
@@ -598,6 +600,15 @@ fn a_script_abort_keeps_everything_recorded() {
     let script = sb.write("abort.toml", "[[step]]\nat = 100.0\naction = \"abort\"\n");
     let report = sb.headless("four-conditions", 1, Some(&script));
     assert_eq!(report.status, "aborted");
+    let code = sb
+        .cmd()
+        .args(["headless", "--protocol", "four-conditions", "--subject", "S1", "--script"])
+        .arg(&script)
+        .output()
+        .unwrap()
+        .status
+        .code();
+    assert_eq!(code, Some(3), "an aborted session exits 3, not 0");
     assert!(report.recordings.len() < 8, "aborted at 100 s but {} recordings completed", report.recordings.len());
     assert!(!report.recordings.is_empty(), "the first recording ends at 65 s");
     assert!(
@@ -614,6 +625,23 @@ fn a_script_abort_keeps_everything_recorded() {
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(report.session.join("session.json")).unwrap()).unwrap();
     assert_eq!(meta["status"], "aborted");
+}
+
+#[test]
+fn a_script_step_that_never_fires_is_a_warning_in_the_report_and_on_stderr() {
+    let sb = Sandbox::new();
+    let script = sb.write("never.toml", "[[step]]\nrecording = 99\ncue = 2\naction = \"redo\"\n");
+    let out = sb
+        .cmd()
+        .args(["headless", "--protocol", "abbreviated", "--subject", "S1", "--report", "json", "--script"])
+        .arg(&script)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["unfired_steps"], serde_json::json!(["redo at recording 99, cue 2"]));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("warning: script step never fired: redo at recording 99, cue 2"), "{stderr}");
 }
 
 #[test]

@@ -302,3 +302,39 @@ fn a_therapist_gets_from_home_to_a_classifier_driving_the_orthosis_with_live_bar
     let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
     assert!(events.contains(r#""event":"decision""#) && events.contains(r#""event":"emergency-stop""#));
 }
+
+#[test]
+fn sigterm_mid_session_saves_it_restores_the_terminal_and_exits_non_zero() {
+    let mut console = Console::start(&[]);
+    console.wait_for("the home screen", |s| s.contains("Subjects"));
+    console.press("\r");
+    console.wait_for("the device check", |s| s.contains("every stream is alive"));
+    console.press("\r");
+    console.wait_for("the first prompt", |s| s.contains("Condition 1/4"));
+    console.press("\r");
+    console.wait_for("the first cue", |s| cue_number(s).is_some_and(|n| n >= 1));
+    assert!(console.screen.parser.screen().alternate_screen(), "the console draws on the alternate screen");
+    let pid = console.child.process_id().expect("the console's pid").to_string();
+    assert!(std::process::Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    let deadline = Instant::now() + STEP_TIMEOUT;
+    while !console.screen.closed {
+        if !console.screen.pump(deadline) && !console.screen.closed {
+            console.screen.fail("the console did not exit after SIGTERM");
+        }
+    }
+    let status = console.child.wait().unwrap();
+    assert_eq!(status.exit_code(), 143, "128 + SIGTERM");
+    assert!(!console.screen.parser.screen().alternate_screen(), "the terminal is restored");
+    assert!(!console.screen.parser.screen().hide_cursor(), "the cursor is shown again");
+    let subject = console.data.join("S1");
+    let session = std::fs::read_dir(&subject).unwrap().flatten().map(|e| e.path()).next().unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap()).unwrap();
+    assert_eq!(meta["status"], "aborted", "the session was closed, not left to recover");
+    let mut files = Vec::new();
+    files_below(&session.join("recordings"), &mut files);
+    assert!(!files.iter().any(|f| f.to_string_lossy().ends_with(".partial")), "{files:?}");
+    assert!(files.iter().any(|f| f.extension().is_some_and(|e| e == "csv")), "the recording is kept: {files:?}");
+    let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
+    assert!(events.contains("\"event\":\"terminated\",\"signal\":\"SIGTERM\""), "{events}");
+}

@@ -158,15 +158,11 @@ recordings_per_condition = 20
         orthotact::headless::HeadlessOptions {
             protocol: "long".into(),
             subject: "S4".into(),
-            devices: "sim".into(),
             seed: 2,
-            day: 1,
-            script: None,
             data_dir: data.path().to_path_buf(),
-            speed: orthotact::headless::Speed::Max,
             operator: "op".into(),
-            progress: false,
             tsne_per_intent: 0,
+            ..Default::default()
         },
     )
     .unwrap();
@@ -196,15 +192,12 @@ action = "emergency-stop"
         orthotact::headless::HeadlessOptions {
             protocol: "quick-practice".into(),
             subject: "S4".into(),
-            devices: "sim".into(),
             seed: 3,
-            day: 1,
             script: Some(script),
             data_dir: data.path().to_path_buf(),
-            speed: orthotact::headless::Speed::Max,
             operator: "op".into(),
-            progress: false,
             tsne_per_intent: 0,
+            ..Default::default()
         },
     )
     .unwrap();
@@ -222,4 +215,114 @@ action = "emergency-stop"
         "nothing moves the motor after the stop"
     );
     assert!(events[stop..].iter().any(|e| e["event"] == "live-summary"), "the live classifier is stopped");
+}
+
+fn with_protocol(lib: &mut Library, name: &str, text: &str) {
+    lib.protocols.push(orthotact::config::Entry {
+        name: name.into(),
+        origin: orthotact::config::Origin::User(format!("{name}.toml").into()),
+        text: text.into(),
+        value: <orthotact::protocol::Protocol as orthotact::config::Definition>::parse(name, text).unwrap(),
+    });
+}
+
+const DRILLS: &str = r#"
+description = "two motor-on recordings of 2 s cues"
+[[stages]]
+type = "collect"
+conditions = ["arm-on-table/motor-on"]
+recordings_per_condition = 2
+rounds = 2
+cue_seconds = 2.0
+motor_delay_seconds = 0.5
+prompt = "never"
+rest_seconds = 1.0
+"#;
+
+/// The fault drills used to be a silent no-op without the simulated dongle: with the simulated
+/// armband and orthosis each now drops its link, raises its alarm and holds the motor.
+#[test]
+fn the_fault_drills_work_on_the_simulated_devices() {
+    let mut lib = Library::load(None).unwrap();
+    with_protocol(&mut lib, "drills", DRILLS);
+    let script: orthotact::headless::Script = toml::from_str(
+        "[[step]]\nrecording = 1\ncue = 3\naction = \"simulate-armband-link-lost\"\n\
+         [[step]]\nrecording = 2\ncue = 2\naction = \"simulate-orthosis-unplug\"\n",
+    )
+    .unwrap();
+    let data = tempfile::tempdir().unwrap();
+    let report = orthotact::headless::run(
+        &lib,
+        orthotact::headless::HeadlessOptions {
+            protocol: "drills".into(),
+            subject: "S1".into(),
+            script: Some(script),
+            data_dir: data.path().to_path_buf(),
+            tsne_per_intent: 0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(report.unfired_steps.is_empty(), "{:?}", report.unfired_steps);
+    assert_eq!(report.status, "completed");
+    assert_eq!(report.recordings.len(), 2);
+    let has = |text: &str| report.faults.iter().any(|f| f.contains(text));
+    assert!(has("armband stream silent: motor held"), "{:?}", report.faults);
+    assert!(has("orthosis error: motor held"), "{:?}", report.faults);
+    let events = std::fs::read_to_string(report.session.join("events.jsonl")).unwrap();
+    assert_eq!(events.matches("\"event\":\"drill\"").count(), 2, "both drills ran");
+    // The first recording lost 3 s of samples, in one gap of its timestamps.
+    let csv = std::fs::read_to_string(report.session.join(&report.recordings[0].file)).unwrap();
+    let stamps: Vec<u64> = csv.lines().skip(1).map(|l| l.split(',').nth(14).unwrap().parse().unwrap()).collect();
+    let gap = stamps.windows(2).map(|w| w[1] - w[0]).max().unwrap();
+    assert!((2_900_000_000..3_100_000_000).contains(&gap), "a 3 s gap: {gap} ns");
+}
+
+#[test]
+fn a_drill_on_devices_that_cannot_do_it_is_a_reported_fault_not_a_silent_no_op() {
+    let config = tempfile::tempdir().unwrap();
+    let devices = config.path().join("profiles/devices");
+    std::fs::create_dir_all(&devices).unwrap();
+    let recording = config.path().join("rest.csv");
+    let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
+    for i in 0..3000 {
+        text += &format!("{},{:.2},40,41,42,43,44,45,46,47\n", (i / 500) % 3, i as f64 / 100.0);
+    }
+    std::fs::write(&recording, text).unwrap();
+    std::fs::write(
+        devices.join("replayed.toml"),
+        format!(
+            "description = \"a replay\"\n[armband]\nkind = \"replay\"\nfile = {:?}\n[orthosis]\nkind = \"sim\"\n",
+            recording
+        ),
+    )
+    .unwrap();
+    let mut lib = Library::load(Some(config.path())).unwrap();
+    with_protocol(&mut lib, "drills", DRILLS);
+    let script: orthotact::headless::Script =
+        toml::from_str("[[step]]\nat = 1.0\naction = \"simulate-armband-link-lost\"\n").unwrap();
+    let data = tempfile::tempdir().unwrap();
+    let report = orthotact::headless::run(
+        &lib,
+        orthotact::headless::HeadlessOptions {
+            protocol: "drills".into(),
+            subject: "S1".into(),
+            devices: "replayed".into(),
+            script: Some(script),
+            data_dir: data.path().to_path_buf(),
+            tsne_per_intent: 0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        report
+            .faults
+            .iter()
+            .any(|f| f.contains("drill armband-link-lost refused: fault drills need simulated devices")),
+        "{:?}",
+        report.faults
+    );
+    let events = std::fs::read_to_string(report.session.join("events.jsonl")).unwrap();
+    assert!(events.contains("\"event\":\"drill-refused\""));
 }

@@ -524,7 +524,7 @@ fn a_session_without_completed_recordings_exports_nothing() {
         .arg(&script)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(3), "aborted: {}", String::from_utf8_lossy(&out.stderr));
     let session = PathBuf::from(serde_json::from_slice::<Value>(&out.stdout).unwrap()["session"].as_str().unwrap());
     let out = sb
         .cmd()

@@ -3,7 +3,7 @@
 //! what is tested here, not its quality).
 
 use orthotact::config::{Definition, Entry, Library, Origin};
-use orthotact::headless::{HeadlessOptions, Speed, run};
+use orthotact::headless::{HeadlessOptions, run};
 use orthotact::learn::chatemg::{ChatEmg, ChatEmgConfig, ChatEmgFile, TrainConfig, save_model};
 
 fn library(models: &std::path::Path, per_intent: u32) -> Library {
@@ -28,15 +28,10 @@ fn options(data: &std::path::Path) -> HeadlessOptions {
     HeadlessOptions {
         protocol: "onboarding-test".into(),
         subject: "H1".into(),
-        devices: "sim".into(),
-        seed: 1,
-        day: 1,
-        script: None,
         data_dir: data.to_path_buf(),
-        speed: Speed::Max,
         operator: "test".into(),
-        progress: false,
         tsne_per_intent: 0,
+        ..Default::default()
     }
 }
 

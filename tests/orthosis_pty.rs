@@ -53,3 +53,114 @@ fn poll_until(
         assert!(Instant::now() < deadline, "timed out; last status {s:?}");
     }
 }
+
+/// The unplug drill through the engine, on the virtual clock: the real serial driver and the
+/// simulated controller behind a pseudo-terminal whose cable is pulled for 2 s.
+mod unplug {
+    use orthotact::clock::{Clock, NANOS_PER_SEC, SharedClock, VirtualClock, secs};
+    use orthotact::config::profile::DeviceProfile;
+    use orthotact::config::{Definition, Library};
+    use orthotact::device::orthosis::TendonState;
+    use orthotact::engine::{Engine, EngineAction, EngineConfig};
+    use orthotact::protocol::Protocol;
+    use orthotact::session::SyncPolicy;
+    use std::sync::Arc;
+
+    const TICK: u64 = NANOS_PER_SEC / 100;
+
+    const PROTOCOL: &str = r#"
+description = "motor on: relax, open, relax, close, relax of 2 s; the orthosis moves 0.5 s after a cue"
+[[stages]]
+type = "collect"
+conditions = ["arm-on-table/motor-on"]
+rounds = 1
+cue_seconds = 2.0
+motor_delay_seconds = 0.5
+prompt = "never"
+"#;
+
+    const DEVICES: &str = r#"
+description = "simulated armband, real serial driver against the simulated controller"
+[armband]
+kind = "sim"
+[orthosis]
+kind = "sim-serial"
+"#;
+
+    #[test]
+    fn unplug_holds_replug_says_hello_and_nothing_moves_until_a_new_command() {
+        let data = tempfile::tempdir().unwrap();
+        let lib = Library::load(None).unwrap();
+        let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
+        let shared: SharedClock = clock.clone();
+        let mut e = Engine::start(EngineConfig {
+            protocol_name: "unplug".into(),
+            protocol: Protocol::parse("unplug.toml", PROTOCOL).unwrap(),
+            subject: lib.subject("S1").unwrap().value.clone(),
+            devices_name: "sim-serial".into(),
+            devices: DeviceProfile::parse("devices.toml", DEVICES).unwrap(),
+            seed: 1,
+            day: 1,
+            operator: "op".into(),
+            data_dir: data.path().to_path_buf(),
+            clock: shared,
+            sync: SyncPolicy::default(),
+        })
+        .unwrap();
+        let run_to = |e: &mut Engine, t: f64| {
+            while clock.now() < secs(t) {
+                clock.advance(TICK);
+                e.tick().unwrap();
+            }
+        };
+        // The first sample starts the protocol (at 10 ms): open is cued at 2.01 s, the motor
+        // commanded at 2.51 s.
+        run_to(&mut e, 2.8);
+        assert_eq!(e.tendon(), TendonState::Opening);
+        e.handle(EngineAction::SimulateOrthosisUnplug).unwrap();
+        run_to(&mut e, 3.5);
+        assert!(
+            e.alarms().iter().any(|a| a.contains("orthosis error: motor held")),
+            "the lost link is an alarm: {:?}",
+            e.alarms()
+        );
+        // Replugged at 4.8 s; the driver tries its reopen once a second.
+        run_to(&mut e, 6.3);
+        let snap = e.snapshot();
+        assert_eq!(snap.orthosis.tendon, TendonState::Holding, "the controller held the motor without its host");
+        let held_at = snap.orthosis.motor_position;
+        assert!((0.2..0.8).contains(&held_at), "held part way: {held_at}");
+        assert!(e.alarms().iter().any(|a| a.contains("orthosis error: motor held — cleared")), "{:?}", e.alarms());
+        // The close cue (6.01 s) commands the motor at 6.51 s: the first move since the unplug.
+        run_to(&mut e, 6.8);
+        assert_eq!(e.tendon(), TendonState::Releasing, "a new command moves it again");
+        let dir = e.session_dir().to_path_buf();
+        e.finish().unwrap();
+
+        let events: Vec<serde_json::Value> = std::fs::read_to_string(dir.join("events.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let at =
+            |pred: &dyn Fn(&serde_json::Value) -> bool| events.iter().find(|v| pred(v)).and_then(|v| v["t"].as_f64());
+        let drill = at(&|v| v["event"] == "drill" && v["fault"] == "orthosis-unplugged").expect("the drill is logged");
+        let report = |text: &'static str| {
+            move |v: &serde_json::Value| {
+                v["event"] == "orthosis-report" && v["report"].as_str().is_some_and(|r| r.contains(text))
+            }
+        };
+        let reconnected = at(&report("reconnected, HELLO sent")).expect("reconnected with a HELLO");
+        let hello = at(&report("HELLO: orthotact-sim-1.0, protocol 1")).expect("the controller answered HELLO");
+        assert!(drill < reconnected && reconnected <= hello, "{drill} {reconnected} {hello}");
+        assert!(reconnected >= drill + 2.0, "the cable was out for 2 s");
+        let motors: Vec<(f64, String)> = events
+            .iter()
+            .filter(|v| v["event"] == "motor")
+            .map(|v| (v["t"].as_f64().unwrap(), v["command"].as_str().unwrap().to_owned()))
+            .collect();
+        let after: Vec<&(f64, String)> = motors.iter().filter(|(t, _)| *t > drill).collect();
+        assert_eq!(after.first().map(|m| m.1.as_str()), Some("close"), "{motors:?}");
+        assert!(after[0].0 > hello, "the first move after the drill comes after the HELLO");
+    }
+}

@@ -3,7 +3,7 @@
 //! thesis.
 
 use orthotact::config::Library;
-use orthotact::headless::{HeadlessOptions, Report, Speed, run};
+use orthotact::headless::{HeadlessOptions, Report, run};
 
 fn session(subject: &str, data: &std::path::Path, tsne: usize) -> Report {
     let lib = Library::load(None).unwrap();
@@ -12,15 +12,10 @@ fn session(subject: &str, data: &std::path::Path, tsne: usize) -> Report {
         HeadlessOptions {
             protocol: "reciprocal".into(),
             subject: subject.into(),
-            devices: "sim".into(),
-            seed: 1,
-            day: 1,
-            script: None,
             data_dir: data.to_path_buf(),
-            speed: Speed::Max,
             operator: "test".into(),
-            progress: false,
             tsne_per_intent: tsne,
+            ..Default::default()
         },
     )
     .unwrap()

@@ -75,3 +75,53 @@ fn a_multimodal_session_writes_reads_and_recovers_the_sensor_columns() {
     };
     assert!(mean_pressure(2) > mean_pressure(0) + 100.0, "fingertip pressure rises on close");
 }
+
+#[test]
+fn a_replayed_file_that_goes_back_in_time_or_ends_is_a_reported_fault_never_empty_recordings() {
+    let data = tempfile::tempdir().unwrap();
+    let cfg = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(cfg.path().join("profiles/devices")).unwrap();
+    // 20 s of rows, then the clock of the file goes back 15 s for 200 rows, then on.
+    let file = cfg.path().join("backwards.csv");
+    let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
+    for i in 0..2000 {
+        text += &format!("{},{:.2},40,41,42,43,44,45,46,47\n", (i / 500) % 3, i as f64 / 100.0);
+    }
+    for i in 0..200 {
+        text += &format!("0,{:.2},40,41,42,43,44,45,46,47\n", 5.0 + i as f64 / 100.0);
+    }
+    std::fs::write(&file, text).unwrap();
+    let profile = format!(
+        "description = \"a replay that goes back\"\n[armband]\nkind = \"replay\"\nfile = {:?}\n[orthosis]\nkind = \"sim\"\n",
+        file.display().to_string()
+    );
+    std::fs::write(cfg.path().join("profiles/devices/backwards.toml"), profile).unwrap();
+    let out = Command::cargo_bin("orthotact")
+        .unwrap()
+        .args(["--data-dir", data.path().to_str().unwrap(), "--config-dir", cfg.path().to_str().unwrap()])
+        .args([
+            "headless",
+            "--protocol",
+            "abbreviated",
+            "--subject",
+            "S4",
+            "--devices",
+            "backwards",
+            "--report",
+            "json",
+        ])
+        .output()
+        .unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let faults: Vec<&str> = report["faults"].as_array().unwrap().iter().map(|f| f.as_str().unwrap()).collect();
+    assert!(faults.iter().any(|f| f.contains("200 bad row(s) skipped") && f.contains("goes back")), "{faults:?}");
+    assert!(faults.iter().any(|f| f.contains("reached its end")), "{faults:?}");
+    assert!(faults.iter().any(|f| f.contains("no sample arrived: kept as discarded")), "{faults:?}");
+    // No recording is "completed" without samples.
+    for r in report["recordings"].as_array().unwrap() {
+        assert!(r["samples"].as_u64().unwrap() > 0, "{r}");
+    }
+    assert!(
+        report["other_attempts"].as_array().unwrap().iter().any(|r| r["outcome"] == "discarded" && r["samples"] == 0)
+    );
+}

@@ -3,7 +3,7 @@
 //! 0.6–0.9, S1–S3 below S4–S5), and a day-1 model does clearly worse on day 2.
 
 use orthotact::config::Library;
-use orthotact::headless::{HeadlessOptions, Speed};
+use orthotact::headless::HeadlessOptions;
 use orthotact::intent::lda::{Lda, Shrinkage};
 use orthotact::session::Recording;
 use orthotact::signal::clip_scale;
@@ -16,15 +16,12 @@ fn session(lib: &Library, data: &Path, subject: &str, day: u32, seed: u64) -> Ve
         HeadlessOptions {
             protocol: "abbreviated".into(),
             subject: subject.into(),
-            devices: "sim".into(),
             seed,
             day,
-            script: None,
             data_dir: data.to_path_buf(),
-            speed: Speed::Max,
             operator: "test".into(),
-            progress: false,
             tsne_per_intent: 0,
+            ..Default::default()
         },
     )
     .unwrap();

@@ -240,6 +240,20 @@ impl App {
         self.keymap.action(self.mode(), key).into_iter().collect()
     }
 
+    /// The process is asked to stop: a running session ends as an abort does (the motor held,
+    /// everything saved), the device check lets go of its devices.
+    pub fn terminate(&mut self, signal: &str) {
+        match std::mem::replace(&mut self.screen, Screen::Home) {
+            Screen::Session { mut engine, .. } => {
+                engine.send(EngineAction::Terminate { signal: signal.into() });
+                engine.wait();
+            }
+            Screen::Check(check) => check.finish(),
+            Screen::Home => {}
+        }
+        self.quit = true;
+    }
+
     fn close_note(&mut self) {
         if let Screen::Session { note, .. } = &mut self.screen {
             *note = None;
@@ -449,12 +463,18 @@ impl App {
     }
 }
 
-/// Runs the console until the operator quits. The terminal is restored on exit, on error and on
-/// panic.
-pub fn run(opts: ConsoleOptions) -> Result<()> {
+/// Runs the console until the operator quits, or a stopping signal (SIGTERM, SIGINT, SIGHUP)
+/// arrives: then a running session ends as an abort ends it, and the signal is returned. The
+/// terminal is restored on exit, on a signal, on error and on panic.
+pub fn run(opts: ConsoleOptions) -> Result<Option<i32>> {
+    let interrupt = crate::signals::Interrupt::install()?;
     let mut app = App::new(opts)?;
     in_terminal(|terminal| {
         while !app.quit {
+            if let Some(sig) = interrupt.received() {
+                app.terminate(crate::signals::name(sig));
+                return Ok(Some(sig));
+            }
             app.tick();
             terminal.draw(|f| app.draw(f))?;
             if event::poll(Duration::from_millis(50))?
@@ -465,7 +485,7 @@ pub fn run(opts: ConsoleOptions) -> Result<()> {
                 }
             }
         }
-        Ok(())
+        Ok(None)
     })
 }
 

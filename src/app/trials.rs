@@ -54,10 +54,18 @@ fn help(keymap: &Keymap, m: &Monitor) -> Vec<KeyHint> {
     .collect()
 }
 
-/// Runs the monitor until the operator quits (every episode done or not).
-pub fn watch<'a>(mut monitor: Monitor<'a>, keymap: &Keymap) -> Result<Monitor<'a>> {
+/// Runs the monitor until the operator quits (every episode done or not) or a stopping signal
+/// arrives; the terminal is restored either way.
+pub fn watch<'a>(
+    mut monitor: Monitor<'a>,
+    keymap: &Keymap,
+    interrupt: &crate::signals::Interrupt,
+) -> Result<Monitor<'a>> {
     super::in_terminal(|terminal| {
         loop {
+            if interrupt.received().is_some() {
+                return Ok(());
+            }
             monitor.tick()?;
             let view = monitor.view(help(keymap, &monitor));
             terminal.draw(|f| orthotact_screens::trials::draw(f, f.area(), &view))?;

@@ -326,10 +326,9 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                 "co-training on {device:?}: {} envs × {} steps per rollout, {} steps in all",
                 cfg.envs, cfg.steps, cfg.total_steps
             );
-            // Ctrl-C ends the run at the next rollout, after a checkpoint.
-            let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-            let flag = stop.clone();
-            let _ = ctrlc_hook(move || flag.store(true, std::sync::atomic::Ordering::Relaxed));
+            // Ctrl-C (or SIGTERM, SIGHUP) ends the run at the next rollout, after a checkpoint;
+            // a second one ends the process at once.
+            let interrupt = crate::signals::Interrupt::install()?;
             // A background job reporting by message, as the console runs it.
             let (job_dir, job_cfg, init) = (dir.clone(), cfg.clone(), discriminator.clone());
             let mut job = crate::jobs::Job::start("co-training", move |p: &crate::jobs::Progress| {
@@ -338,7 +337,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                     !p.cancelled()
                 })
             });
-            let state = super::follow_job(&mut job, Some(&stop))?;
+            let state = super::follow_job(&mut job, Some(&interrupt))?;
             let curve = dir.join("curve.csv");
             let mut text = String::from("steps,episodes,success,length,discriminator_accuracy,policy_loss,entropy\n");
             for p in &state.curve {
@@ -415,7 +414,8 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                 trials::Batch { shapes: &shapes, explorer: &*factory, noise: meta.noise, seed: meta.seed, parallel: 1 };
             let todo = todo(&meta, &done);
             let monitor = crate::tactile::monitor::Monitor::new(&meta.method, batch, disc, todo, Some(writer));
-            let monitor = crate::app::trials::watch(monitor, &keymap)?;
+            let interrupt = crate::signals::Interrupt::install()?;
+            let monitor = crate::app::trials::watch(monitor, &keymap, &interrupt)?;
             let finished = monitor.finished.len();
             let complete = monitor.done();
             if let Some(w) = monitor.writer() {
@@ -426,7 +426,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                     if complete { String::new() } else { format!("; resume with --resume {}", dir.display()) }
                 );
             }
-            Ok(ExitCode::SUCCESS)
+            Ok(interrupt.received().map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
         }
         TrialsCmd::Table { runs: dirs, json } => {
             let dirs: Vec<PathBuf> =
@@ -463,29 +463,6 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             Ok(ExitCode::SUCCESS)
         }
     }
-}
-
-/// Runs `f` on SIGINT instead of dying, so a long job can stop at a checkpoint. A second Ctrl-C
-/// still kills the process (the handler restores the default disposition).
-fn ctrlc_hook(f: impl Fn() + Send + Sync + 'static) -> Result<()> {
-    static HOOK: std::sync::OnceLock<Box<dyn Fn() + Send + Sync>> = std::sync::OnceLock::new();
-    extern "C" fn on_sigint(_: libc::c_int) {
-        // SAFETY: restoring the default disposition is async-signal-safe.
-        unsafe {
-            libc::signal(libc::SIGINT, libc::SIG_DFL);
-        }
-        if let Some(f) = HOOK.get() {
-            f();
-        }
-    }
-    if HOOK.set(Box::new(f)).is_err() {
-        bail!("a Ctrl-C handler is already installed");
-    }
-    // SAFETY: installing a handler that only stores to an atomic and resets the disposition.
-    unsafe {
-        libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t);
-    }
-    Ok(())
 }
 
 /// The stored runs; the unreadable ones are named on stderr.

@@ -43,6 +43,11 @@ pub trait SubjectLink: Send {
 /// Motor decisions per second (the thesis's live pipeline decides at 5 Hz).
 pub const DECISION_RATE_HZ: f64 = 5.0;
 
+/// How long a simulated armband's link stays down in the link-loss drill.
+pub const ARMBAND_DRILL_SECONDS: f64 = 3.0;
+/// How long a simulated orthosis stays unplugged in the unplug drill.
+pub const ORTHOSIS_DRILL_SECONDS: f64 = 2.0;
+
 /// The devices of one session, built from a device profile.
 pub struct Rig {
     pub armband: Box<dyn armband::Armband>,
@@ -56,6 +61,9 @@ pub struct Rig {
     pub controller: Option<pty::Pump<orthosis::firmware::Firmware>>,
     /// Vibrate the armband at each cue onset.
     pub haptic_cues: bool,
+    /// What setting the devices up found wrong but survivable (a replayed file's bad rows),
+    /// for the session's faults.
+    pub notices: Vec<String>,
 }
 
 type Subject = Option<Arc<Mutex<dyn SubjectLink>>>;
@@ -65,6 +73,7 @@ impl Rig {
     pub fn from_profile(devices: &DeviceProfile, subject: &SubjectProfile, day: u32, seed: u64) -> anyhow::Result<Rig> {
         let a = &devices.armband;
         let (mut dongle, mut controller) = (None, None);
+        let mut notices = Vec::new();
         let (armband, listener): (Box<dyn armband::Armband>, Subject) = match a.kind {
             ArmbandKind::Sim => {
                 let sim_subject = Arc::new(Mutex::new(
@@ -77,6 +86,9 @@ impl Rig {
                 let path = a.file.as_deref().expect("checked when the profile was loaded");
                 let recording = crate::session::Recording::read(path)?;
                 let name = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+                if let Some(summary) = recording.bad_rows_summary() {
+                    notices.push(format!("replay of {name}: {summary}"));
+                }
                 (Box::new(armband::replay::ReplayArmband::new(recording, name, a.looped)), None)
             }
             ArmbandKind::MyoSim => {
@@ -109,10 +121,13 @@ impl Rig {
         let orthosis: Box<dyn orthosis::Orthosis> = match o.kind {
             OrthosisKind::Sim => Box::new(orthosis::sim::SimOrthosis::new(o.travel_seconds)),
             OrthosisKind::SimSerial => {
-                let (port, pump) = pty::pair(orthosis::firmware::Firmware::new(o.travel_seconds))
+                let (port, pump, reopen) = pty::pluggable_pair(orthosis::firmware::Firmware::new(o.travel_seconds))
                     .map_err(|e| anyhow::anyhow!("opening a pseudo-terminal for the simulated controller: {e}"))?;
                 controller = Some(pump);
-                Box::new(orthosis::serial::SerialOrthosis::connect(port, "simulated controller (pty)", 0)?)
+                Box::new(
+                    orthosis::serial::SerialOrthosis::connect(port, "simulated controller (pty)", 0)?
+                        .with_reopen(Box::new(reopen)),
+                )
             }
             OrthosisKind::Serial => {
                 let path = o.port.as_deref().expect("checked when the profile was loaded");
@@ -133,6 +148,7 @@ impl Rig {
             dongle,
             controller,
             haptic_cues: a.haptic_cues,
+            notices,
         })
     }
 
@@ -145,6 +161,27 @@ impl Rig {
             c.pump(now).map_err(|e| DeviceError::Io { device: "simulated controller", detail: e.to_string() })?;
         }
         Ok(())
+    }
+
+    /// Fault drill: the armband's radio link drops (the simulated dongle's, or the simulated
+    /// armband's for [`ARMBAND_DRILL_SECONDS`]). False with a real armband.
+    pub fn simulate_armband_link_lost(&mut self, now: Nanos) -> bool {
+        match &mut self.dongle {
+            Some(pump) => {
+                pump.device.drop_link();
+                true
+            }
+            None => self.armband.simulate_link_lost(now, ARMBAND_DRILL_SECONDS),
+        }
+    }
+
+    /// Fault drill: the orthosis is unplugged for [`ORTHOSIS_DRILL_SECONDS`] (the simulated
+    /// controller's cable, or the simulated orthosis itself). False with a real orthosis.
+    pub fn simulate_orthosis_unplug(&mut self, now: Nanos) -> bool {
+        match &mut self.controller {
+            Some(pump) => pump.unplug(now, ORTHOSIS_DRILL_SECONDS),
+            None => self.orthosis.simulate_unplug(now, ORTHOSIS_DRILL_SECONDS),
+        }
     }
 
     /// Tells the subject (when simulated) what the session does to them.

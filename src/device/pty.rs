@@ -9,7 +9,7 @@ use crate::clock::Nanos;
 use std::io::{ErrorKind, Read, Write};
 use std::os::fd::{AsRawFd, RawFd};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// Longest wait for bytes known to be in flight.
 const SETTLE_MS: i32 = 200;
@@ -32,6 +32,8 @@ pub struct HostPort {
     port: serialport::TTYPort,
     counters: Arc<Counters>,
     read: u64,
+    /// Set when the simulated cable is pulled: this end is dead from then on.
+    cut: Arc<AtomicBool>,
 }
 
 /// The simulated device on the other end, stepped by [`pump`](Self::pump).
@@ -40,15 +42,33 @@ pub struct Pump<D: SerialSim> {
     pub device: D,
     counters: Arc<Counters>,
     read: u64,
+    cut: Arc<AtomicBool>,
+    /// An unplug drill: the cable is back at this time, on a new port handed to the driver's
+    /// reopen through `replugged`.
+    unplugged_until: Option<Nanos>,
+    replugged: Option<std::sync::mpsc::Sender<HostPort>>,
 }
 
 pub fn pair<D: SerialSim>(device: D) -> std::io::Result<(HostPort, Pump<D>)> {
     let (host, dev_end) = serialport::TTYPort::pair().map_err(std::io::Error::other)?;
     let counters = Arc::new(Counters::default());
+    let cut = Arc::new(AtomicBool::new(false));
     Ok((
-        HostPort { port: host, counters: counters.clone(), read: 0 },
-        Pump { port: dev_end, device, counters, read: 0 },
+        HostPort { port: host, counters: counters.clone(), read: 0, cut: cut.clone() },
+        Pump { port: dev_end, device, counters, read: 0, cut, unplugged_until: None, replugged: None },
     ))
+}
+
+/// As [`pair`], with a way to unplug and replug the cable: the driver's reopen function (tried
+/// once a second by the serial drivers) gets the new port once the cable is back.
+pub fn pluggable_pair<D: SerialSim>(
+    device: D,
+) -> std::io::Result<(HostPort, Pump<D>, impl FnMut() -> std::io::Result<HostPort> + Send + 'static)> {
+    let (host, mut pump) = pair(device)?;
+    let (tx, rx) = std::sync::mpsc::channel();
+    pump.replugged = Some(tx);
+    let reopen = move || rx.try_recv().map_err(|_| std::io::Error::new(ErrorKind::NotFound, "the cable is unplugged"));
+    Ok((host, pump, reopen))
 }
 
 /// Waits until `fd` has at least `n` bytes to read, or the settle time passed.
@@ -84,8 +104,15 @@ fn read_nonblocking(port: &mut serialport::TTYPort, buf: &mut [u8]) -> std::io::
     port.read(&mut buf[..n])
 }
 
+fn unplugged() -> std::io::Error {
+    std::io::Error::new(ErrorKind::BrokenPipe, "the cable is unplugged")
+}
+
 impl Read for HostPort {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.cut.load(Ordering::SeqCst) {
+            return Err(unplugged());
+        }
         let expected = self.counters.dongle_wrote.load(Ordering::SeqCst).saturating_sub(self.read);
         settle(self.port.as_raw_fd(), expected.min(buf.len() as u64));
         let n = read_nonblocking(&mut self.port, buf)?;
@@ -96,6 +123,9 @@ impl Read for HostPort {
 
 impl Write for HostPort {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.cut.load(Ordering::SeqCst) {
+            return Err(unplugged());
+        }
         let n = self.port.write(buf)?;
         self.counters.host_wrote.fetch_add(n as u64, Ordering::SeqCst);
         Ok(n)
@@ -106,8 +136,41 @@ impl Write for HostPort {
 }
 
 impl<D: SerialSim> Pump<D> {
+    /// Fault drill: pulls the cable for `seconds` (a pair made by [`pluggable_pair`] only). The
+    /// device runs on meanwhile and hears nothing from the host.
+    pub fn unplug(&mut self, now: Nanos, seconds: f64) -> bool {
+        if self.replugged.is_none() {
+            return false;
+        }
+        self.cut.store(true, Ordering::SeqCst);
+        self.unplugged_until = Some(now.saturating_add(crate::clock::secs(seconds)));
+        true
+    }
+
+    /// Plugs the cable back in: a new pty, whose host end goes to the driver's reopen.
+    fn replug(&mut self) -> std::io::Result<()> {
+        let (host, dev_end) = serialport::TTYPort::pair().map_err(std::io::Error::other)?;
+        self.port = dev_end;
+        self.counters = Arc::new(Counters::default());
+        self.read = 0;
+        self.cut = Arc::new(AtomicBool::new(false));
+        self.unplugged_until = None;
+        let port = HostPort { port: host, counters: self.counters.clone(), read: 0, cut: self.cut.clone() };
+        if let Some(tx) = &self.replugged {
+            let _ = tx.send(port);
+        }
+        Ok(())
+    }
+
     /// Reads what the driver sent, runs the device up to `now`, and sends its answers.
     pub fn pump(&mut self, now: Nanos) -> std::io::Result<()> {
+        if let Some(until) = self.unplugged_until {
+            if now < until {
+                let _ = self.device.tick(now); // its answers go nowhere
+                return Ok(());
+            }
+            self.replug()?;
+        }
         let mut incoming = Vec::new();
         let mut buf = [0u8; 1024];
         loop {

@@ -14,7 +14,7 @@ use crate::intent::Intent;
 use crate::intent::live::{LatencySummary, LivePipeline};
 use crate::intent::model::IntentModel;
 use crate::jobs::Job;
-use crate::protocol::{Command, Control, Event, OperatorAction, Phase, Protocol, Runner, RunnerView};
+use crate::protocol::{Command, Control, Event, OperatorAction, Phase, Protocol, RecordingOutcome, Runner, RunnerView};
 use crate::session::{
     NewSession, SampleRow, SessionMeta, SessionStatus, SessionStore, SessionWriter, SyncPolicy, rfc3339,
 };
@@ -45,6 +45,13 @@ pub enum EngineAction {
     ReleaseEmergencyStop,
     /// Fault drill with simulated devices: the armband's radio link drops (refused with real ones).
     SimulateArmbandLinkLost,
+    /// Fault drill with simulated devices: the orthosis is unplugged for 2 s, then replugged.
+    SimulateOrthosisUnplug,
+    /// The process was asked to stop (SIGTERM, SIGINT, SIGHUP): the motor is held and the session
+    /// ends as an abort ends it, everything saved.
+    Terminate {
+        signal: String,
+    },
 }
 
 pub struct EngineConfig {
@@ -163,6 +170,10 @@ pub struct Engine {
     accuracies: Vec<(u32, f64)>,
     /// The live stage a pause interrupted: kind, feedback, motor, cue.
     paused_live: Option<(&'static str, bool, bool, Option<Intent>)>,
+    /// Samples dropped for NaN or infinite values, and whether the last poll brought some (a
+    /// run of them is reported once).
+    bad_samples: u64,
+    in_bad_samples: bool,
     /// Tests hold jobs here to press keys while one is certainly still running.
     #[cfg(test)]
     job_gate: Option<tests::Gate>,
@@ -225,11 +236,16 @@ impl Engine {
             review_error: None,
             accuracies: Vec::new(),
             paused_live: None,
+            bad_samples: 0,
+            in_bad_samples: false,
             #[cfg(test)]
             job_gate: None,
         };
         tracing::info!(session = %engine.session_id, "session started");
         engine.log(now, "session-started", json!({"seed": cfg.seed, "protocol": engine.protocol_name}))?;
+        for notice in std::mem::take(&mut engine.rig.notices) {
+            engine.fault(now, notice)?;
+        }
         // The protocol starts with the armband's first sample: no cue is given to a silent stream.
         Ok(engine)
     }
@@ -287,7 +303,18 @@ impl Engine {
         if let Err(e) = self.rig.pump(now) {
             self.fault(now, e.to_string())?;
         }
-        if let Err(e) = self.rig.armband.poll(now, &mut samples) {
+        let polled = self.rig.armband.poll(now, &mut samples);
+        // A sample that is not all numbers is never written nor classified: counted, reported
+        // once per episode, and the watchdogs see the gap it leaves.
+        let before = samples.len();
+        samples.retain(EmgSample::is_finite);
+        let dropped = (before - samples.len()) as u64;
+        if dropped > 0 && !self.in_bad_samples {
+            self.fault(now, format!("armband: samples with NaN or infinite values dropped (from {})", hms(now)))?;
+        }
+        self.in_bad_samples = dropped > 0;
+        self.bad_samples += dropped;
+        if let Err(e) = polled {
             // Once per episode: a driver that fails every poll must not flood the log.
             if self.lost_since.is_none() {
                 self.lost_since = Some(now);
@@ -414,13 +441,33 @@ impl Engine {
                 Ok(false) => {}
                 Err(e) => self.message = Some(format!("cannot enable the motor: {e}")),
             },
-            EngineAction::SimulateArmbandLinkLost => match &mut self.rig.dongle {
-                Some(pump) => {
-                    pump.device.drop_link();
-                    self.log(now, "drill", json!({"fault": "armband-link-lost"}))?;
+            EngineAction::SimulateArmbandLinkLost | EngineAction::SimulateOrthosisUnplug => {
+                let (fault, done) = match action {
+                    EngineAction::SimulateArmbandLinkLost => {
+                        ("armband-link-lost", self.rig.simulate_armband_link_lost(now))
+                    }
+                    _ => ("orthosis-unplugged", self.rig.simulate_orthosis_unplug(now)),
+                };
+                if done {
+                    self.log(now, "drill", json!({"fault": fault}))?;
+                } else {
+                    // Never a silent no-op: the refusal is an alarm, in the log and the report.
+                    let what = format!("drill {fault} refused: fault drills need simulated devices");
+                    self.alarm(now, format!("{} {what}", hms(now)));
+                    self.message = Some(what);
+                    self.log(now, "drill-refused", json!({"fault": fault}))?;
                 }
-                None => self.message = Some("fault drills need simulated devices (e.g. --devices myo-sim)".into()),
-            },
+            }
+            EngineAction::Terminate { signal } => {
+                // The motor first: nothing may move while the session closes.
+                if self.orthosis.tendon.is_moving() {
+                    let _ = self.rig.orthosis.command(MotorCommand::Hold, now);
+                }
+                self.alarm(now, format!("{} {signal}: the session ends, everything saved", hms(now)));
+                self.log(now, "terminated", json!({"signal": signal}))?;
+                let cmds = self.runner.step(Event::Operator(OperatorAction::Abort), now);
+                self.apply(cmds, now)?;
+            }
             EngineAction::Protocol(OperatorAction::Resume | OperatorAction::Continue)
                 if self.rig.orthosis.emergency_stopped() =>
             {
@@ -595,8 +642,16 @@ impl Engine {
                     }
                     Ok(verdict) => self.log(t, "motor-suppressed", json!({"command": cmd, "verdict": verdict}))?,
                 },
-                Command::EndRecording { id, attempt, outcome } => {
+                Command::EndRecording { id, attempt, mut outcome } => {
                     self.stop_live(t)?;
+                    // A recording that got no sample is no recording: kept as discarded, said.
+                    if outcome == RecordingOutcome::Completed && self.writer().open_rows() == Some(0) {
+                        outcome = RecordingOutcome::Discarded;
+                        self.fault(
+                            t,
+                            format!("{}: no sample arrived: kept as discarded, record it again", id.file_stem()),
+                        )?;
+                    }
                     let entry = self.writer().end_recording(outcome, t)?;
                     let (file, samples) = entry.map(|e| (e.file, e.samples)).unwrap_or_default();
                     self.message =
@@ -946,6 +1001,10 @@ impl Engine {
         let _ = self.rig.armband.stop();
         if self.orthosis.tendon.is_moving() {
             let _ = self.rig.orthosis.command(MotorCommand::Hold, now);
+        }
+        if self.bad_samples > 0 {
+            let total = self.bad_samples;
+            let _ = self.log(now, "samples-dropped", json!({"reason": "not finite", "samples": total}));
         }
         let aborted = matches!(self.runner.phase(), Phase::Finished { aborted: true });
         let status = if aborted { SessionStatus::Aborted } else { SessionStatus::Completed };

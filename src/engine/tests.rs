@@ -125,3 +125,65 @@ fn the_emergency_stop_reaches_the_orthosis_while_training_and_a_report_run() {
     let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
     assert_eq!(events.matches("\"event\":\"emergency-stop\"").count(), 2);
 }
+
+/// A simulated armband whose samples turn NaN for a while.
+struct Corrupting {
+    inner: Box<dyn crate::device::armband::Armband>,
+    from: Nanos,
+    to: Nanos,
+}
+
+impl crate::device::armband::Armband for Corrupting {
+    fn info(&self) -> crate::device::armband::ArmbandInfo {
+        self.inner.info()
+    }
+    fn start(&mut self, now: Nanos) -> Result<(), crate::device::DeviceError> {
+        self.inner.start(now)
+    }
+    fn poll(&mut self, now: Nanos, out: &mut Vec<EmgSample>) -> Result<(), crate::device::DeviceError> {
+        let first = out.len();
+        self.inner.poll(now, out)?;
+        for s in &mut out[first..] {
+            if (self.from..self.to).contains(&s.t) {
+                s.emg[3] = f32::NAN;
+            }
+        }
+        Ok(())
+    }
+    fn stop(&mut self) -> Result<(), crate::device::DeviceError> {
+        self.inner.stop()
+    }
+}
+
+#[test]
+fn samples_that_are_not_numbers_are_dropped_counted_and_reported_once() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut e, clock, gate) = engine(data.path());
+    gate.allow(10);
+    let inner = std::mem::replace(
+        &mut e.rig.armband,
+        Box::new(crate::device::armband::replay::ReplayArmband::new(
+            crate::session::Recording::parse(
+                "gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n0,0,1,1,1,1,1,1,1,1\n",
+            )
+            .unwrap(),
+            "unused",
+            false,
+        )),
+    );
+    e.rig.armband = Box::new(Corrupting { inner, from: NANOS_PER_SEC, to: 2 * NANOS_PER_SEC });
+    e.rig.armband.start(0).unwrap();
+    while clock.now() < 6 * NANOS_PER_SEC {
+        clock.advance(TICK);
+        e.tick().unwrap();
+    }
+    let faults: Vec<&String> = e.alarms().iter().filter(|a| a.contains("NaN or infinite")).collect();
+    assert_eq!(faults.len(), 1, "one fault for the run of bad samples: {:?}", e.alarms());
+    let dir = e.session_dir().to_path_buf();
+    e.finish().unwrap();
+    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    assert!(events.contains("\"event\":\"samples-dropped\",\"reason\":\"not finite\",\"samples\":100"), "{events}");
+    let rec = crate::session::Recording::read(&dir.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
+    assert_eq!(rec.bad_row_count, 0, "nothing but numbers was written");
+    assert!(rec.samples.iter().all(|s| s.emg.iter().all(|v| v.is_finite())));
+}

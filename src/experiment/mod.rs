@@ -7,7 +7,7 @@ pub mod reciprocal;
 pub mod semiemg;
 
 use crate::config::Library;
-use crate::headless::{HeadlessOptions, Report, Speed};
+use crate::headless::{HeadlessOptions, Report};
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
 
@@ -32,13 +32,10 @@ pub fn options(protocol: &str, subject: &str, devices: &str, seed: u64, data: &P
         subject: subject.into(),
         devices: devices.into(),
         seed,
-        day: 1,
-        script: None,
         data_dir: data.to_path_buf(),
-        speed: Speed::Max,
         operator: "experiment".into(),
-        progress: false,
         tsne_per_intent: 0,
+        ..Default::default()
     }
 }
 

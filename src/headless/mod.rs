@@ -58,6 +58,27 @@ pub struct HeadlessOptions {
     pub progress: bool,
     /// Samples per intent in the final report's t-SNE figure (0: none).
     pub tsne_per_intent: usize,
+    /// SIGTERM, SIGINT or SIGHUP end the session as an abort does.
+    pub interrupt: Option<crate::signals::Interrupt>,
+}
+
+impl Default for HeadlessOptions {
+    fn default() -> Self {
+        HeadlessOptions {
+            protocol: String::new(),
+            subject: String::new(),
+            devices: "sim".into(),
+            seed: 1,
+            day: 1,
+            script: None,
+            data_dir: crate::session::default_data_dir(),
+            speed: Speed::Max,
+            operator: "operator".into(),
+            progress: false,
+            tsne_per_intent: 1000,
+            interrupt: None,
+        }
+    }
 }
 
 /// Control loop period: 10 ms, one sample at 100 Hz.
@@ -93,7 +114,14 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
     let mut started_recordings = 0usize;
     let mut last_synced = 0;
     let mut next_tick = clock.now();
+    let mut signal = None;
     while !engine.is_finished() {
+        if let Some(sig) = opts.interrupt.as_ref().and_then(crate::signals::Interrupt::received) {
+            let name = crate::signals::name(sig);
+            engine.handle(EngineAction::Terminate { signal: name.into() })?;
+            signal = Some(sig);
+            break;
+        }
         // Script steps fire in order, each once, as soon as its trigger holds.
         while let Some(step) = steps.peek() {
             if !step.triggered(&engine.runner_view(), engine.clock().now(), started_recordings) {
@@ -153,6 +181,8 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
             engine.handle(EngineAction::Protocol(OperatorAction::Abort))?;
         }
     }
+    // A step that never fired did not do what the script asked: said, never silent.
+    let unfired: Vec<String> = steps.map(|s| s.describe()).collect();
     let events = engine.events_logged();
     let motor_commands = engine.motor_commands();
     let alarms = engine.alarms().to_vec();
@@ -160,6 +190,13 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
     let dir = engine.session_dir().to_path_buf();
     let meta = engine.finish()?;
     let mut report = Report::new(dir.clone(), &meta, events, motor_commands, alarms, virtual_s, 0.0);
+    report.unfired_steps = unfired;
+    report.signal = signal.map(|s| crate::signals::name(s).to_owned());
+    if signal.is_some() {
+        // Stopped from outside: no report figures (they take seconds), the session is saved.
+        report.wall_seconds = wall_start.elapsed().as_secs_f64();
+        return Ok(report);
+    }
     if crate::report::has_results(&dir, &meta) {
         let opts = ReportOptions { tsne_per_intent: opts.tsne_per_intent, seed: opts.seed };
         report.report_files = write_session_report_with(&dir, &opts)?

@@ -33,6 +33,12 @@ pub struct Report {
     /// Files written into `reports/`.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub report_files: Vec<String>,
+    /// Script steps whose trigger never held (each described).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub unfired_steps: Vec<String>,
+    /// The signal that ended the session, if one did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub signal: Option<String>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -105,6 +111,8 @@ impl Report {
             faults,
             iterations: Vec::new(),
             report_files: Vec::new(),
+            unfired_steps: Vec::new(),
+            signal: None,
         }
     }
 
@@ -176,6 +184,12 @@ impl Report {
         }
         for f in &self.report_files {
             let _ = writeln!(s, "report    {f}");
+        }
+        for step in &self.unfired_steps {
+            let _ = writeln!(s, "warning   script step never fired: {step}");
+        }
+        if let Some(sig) = &self.signal {
+            let _ = writeln!(s, "stopped   by {sig}: the session was closed as an abort, everything saved");
         }
         s
     }

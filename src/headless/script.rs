@@ -53,7 +53,7 @@ pub struct ScriptStep {
     pub note: Option<String>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ScriptAction {
     Continue,
@@ -67,6 +67,8 @@ pub enum ScriptAction {
     ReleaseEmergencyStop,
     /// Fault drill (simulated devices only): the armband's link drops.
     SimulateArmbandLinkLost,
+    /// Fault drill (simulated devices only): the orthosis is unplugged for 2 s, then replugged.
+    SimulateOrthosisUnplug,
 }
 
 impl ScriptStep {
@@ -76,6 +78,26 @@ impl ScriptStep {
             && self.stage.is_none_or(|s| r.stage_index + 1 == s)
             && self.recording.is_none_or(|n| recording_now && started_recordings.max(r.recordings_done + 1) == n)
             && self.cue.is_none_or(|c| recording_now && r.cue_index + 1 >= c)
+    }
+
+    /// "step 3 (redo at recording 9, cue 2)", for warnings.
+    pub fn describe(&self) -> String {
+        let mut when = Vec::new();
+        if let Some(at) = self.at {
+            when.push(format!("at {at} s"));
+        }
+        if let Some(s) = self.stage {
+            when.push(format!("stage {s}"));
+        }
+        if let Some(r) = self.recording {
+            when.push(format!("recording {r}"));
+        }
+        if let Some(c) = self.cue {
+            when.push(format!("cue {c}"));
+        }
+        let action =
+            serde_json::to_value(self.action).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default();
+        if when.is_empty() { action } else { format!("{action} at {}", when.join(", ")) }
     }
 
     pub fn actions(&self) -> Vec<EngineAction> {
@@ -92,6 +114,7 @@ impl ScriptStep {
             ScriptAction::EmergencyStop => vec![EngineAction::EmergencyStop],
             ScriptAction::ReleaseEmergencyStop => vec![EngineAction::ReleaseEmergencyStop],
             ScriptAction::SimulateArmbandLinkLost => vec![EngineAction::SimulateArmbandLinkLost],
+            ScriptAction::SimulateOrthosisUnplug => vec![EngineAction::SimulateOrthosisUnplug],
         }
     }
 }

@@ -693,7 +693,9 @@ impl Runner {
                 out.push(Command::Resumed);
                 self.recordings_done += 1;
                 let id = self.plan[self.current].id;
-                out.push(Command::EndRecording { id, attempt: self.attempt, outcome: RecordingOutcome::Skipped });
+                // The pause already closed the attempt (discarded): the planned recording is
+                // skipped with no attempt open, as a skip at a prompt is.
+                out.push(Command::EndRecording { id, attempt: 0, outcome: RecordingOutcome::Skipped });
                 self.next_recording(now, out);
             }
             // Anything else has no meaning in this phase (e.g. redo during a break): ignored.

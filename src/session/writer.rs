@@ -164,6 +164,11 @@ impl SessionWriter {
         self.recording.is_some()
     }
 
+    /// Rows written to the open recording so far.
+    pub fn open_rows(&self) -> Option<u64> {
+        self.recording.as_ref().map(|r| r.seq)
+    }
+
     pub fn write_sample(&mut self, row: &SampleRow) -> Result<()> {
         let Some(rec) = self.recording.as_mut() else { anyhow::bail!("no recording is open") };
         let elapsed = as_secs(row.t.saturating_sub(rec.started));

@@ -47,6 +47,9 @@ impl SimRobot {
     /// border cell drawn from it too.
     pub fn new(shapes: &[Shape], object: usize, seed: u64, noise: f64) -> Result<SimRobot> {
         let shape = shapes.get(object).with_context(|| format!("object {object} of {}", shapes.len()))?;
+        if !(0.0..=1.0).contains(&noise) {
+            bail!("noise {noise}: a flip probability is within 0–1");
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let angle = rng.random_range(0.0..std::f64::consts::TAU);
         let offset = [rng.random_range(-JITTER_M..=JITTER_M), rng.random_range(-JITTER_M..=JITTER_M)];
@@ -99,6 +102,26 @@ impl Robot for SimRobot {
 /// The protocol's version, sent in `HELLO`.
 pub const PROTOCOL_VERSION: u32 = 1;
 
+/// Longest line either side accepts: the longest valid one is under 64 bytes.
+pub const MAX_LINE: u64 = 1024;
+
+/// One `\n`-terminated line of at most [`MAX_LINE`] bytes (`None` at the end of the stream): a
+/// peer that never sends a newline cannot make the reader hold more.
+fn read_line_bounded(reader: &mut impl BufRead) -> std::io::Result<Option<String>> {
+    let mut bytes = Vec::new();
+    let n = reader.by_ref().take(MAX_LINE + 1).read_until(b'\n', &mut bytes)?;
+    if n == 0 {
+        return Ok(None);
+    }
+    if !bytes.ends_with(b"\n") && n as u64 > MAX_LINE {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("a line longer than {MAX_LINE} bytes"),
+        ));
+    }
+    Ok(Some(String::from_utf8_lossy(&bytes).into_owned()))
+}
+
 /// A robot behind a bridge that speaks the line protocol (TCP socket, serial port, pipe).
 pub struct LineRobot<S: Read + Write> {
     reader: BufReader<S>,
@@ -142,11 +165,9 @@ impl<S: Read + Write> LineRobot<S> {
         let stream = self.reader.get_mut();
         stream.write_all(format!("{line}\n").as_bytes()).context("robot bridge: cannot send")?;
         stream.flush().context("robot bridge: cannot send")?;
-        let mut reply = String::new();
-        let n = self.reader.read_line(&mut reply).context("robot bridge: no reply")?;
-        if n == 0 {
+        let Some(reply) = read_line_bounded(&mut self.reader).context("robot bridge: no reply")? else {
             bail!("robot bridge closed the connection after `{line}`");
-        }
+        };
         let reply = reply.trim().to_string();
         if let Some(msg) = reply.strip_prefix("ERR") {
             bail!("robot bridge refused `{line}`:{msg}");
@@ -187,10 +208,7 @@ pub fn serve<S: Read + Write>(stream: S, shapes: &[Shape]) -> Result<usize> {
     let mut robot: Option<SimRobot> = None;
     let mut bad = 0;
     loop {
-        let mut line = String::new();
-        if reader.read_line(&mut line)? == 0 {
-            return Ok(bad);
-        }
+        let Some(line) = read_line_bounded(&mut reader)? else { return Ok(bad) };
         let parts: Vec<&str> = line.split_whitespace().collect();
         let reply = match parts.as_slice() {
             ["HELLO", _, v] if v.parse() == Ok(PROTOCOL_VERSION) => format!("HELLO orthotact-sim {PROTOCOL_VERSION}"),

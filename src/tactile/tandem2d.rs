@@ -63,6 +63,10 @@ impl Shape {
                     if v.len() < 3 {
                         bail!("{}: a vertex needs x y z", what());
                     }
+                    // Metres: an object on the tabletop is well within 10 m, and never NaN.
+                    if let Some(bad) = v[..3].iter().find(|x| !(x.is_finite() && x.abs() <= 10.0)) {
+                        bail!("{}: vertex coordinate {bad} is not within ±10 m", what());
+                    }
                     vertices.push([v[0], v[1], v[2]]);
                 }
                 Some("f") => {

@@ -25,6 +25,12 @@ impl EmgSample {
     pub fn new(t: Nanos, emg: [f32; CHANNELS]) -> Self {
         EmgSample { t, emg, ipsilateral: None }
     }
+
+    /// Every value a number: a NaN or an infinity is never data.
+    pub fn is_finite(&self) -> bool {
+        self.emg.iter().all(|v| v.is_finite())
+            && self.ipsilateral.is_none_or(|s| s.values().iter().all(|v| v.is_finite()))
+    }
 }
 
 /// The lab's ipsilateral sensors (the `pressure0/1`, `imu_roll`, `shoulder_tension` columns of its
@@ -79,5 +85,10 @@ pub trait Armband: Send {
     /// A short vibration at cue onset, where the armband has a motor (haptic cue).
     fn haptic_cue(&mut self) -> Result<(), DeviceError> {
         Ok(())
+    }
+    /// Fault drill: the radio link drops for `seconds` from `now`. Only simulated armbands can;
+    /// false for the others (a real link is not dropped on purpose).
+    fn simulate_link_lost(&mut self, _now: Nanos, _seconds: f64) -> bool {
+        false
     }
 }

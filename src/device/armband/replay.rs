@@ -51,6 +51,7 @@ impl Armband for ReplayArmband {
 
     fn poll(&mut self, now: Nanos, out: &mut Vec<EmgSample>) -> Result<(), DeviceError> {
         let Some(mut start) = self.started else { return Ok(()) };
+        let first = out.len();
         loop {
             let Some(s) = self.recording.samples.get(self.next) else {
                 if self.looped && self.pass > 0 {
@@ -58,6 +59,14 @@ impl Armband for ReplayArmband {
                     self.started = Some(start);
                     self.next = 0;
                     continue;
+                }
+                // The file is played: from now on the stream is over, which is a fault to show,
+                // not a silent armband.
+                if out.len() == first {
+                    return Err(DeviceError::Disconnected {
+                        device: "armband",
+                        detail: format!("the replay of {} reached its end", self.name),
+                    });
                 }
                 return Ok(());
             };
@@ -101,6 +110,8 @@ mod tests {
         band.poll(secs(100.0), &mut out).unwrap();
         assert_eq!(out.len(), 300);
         assert!(band.finished());
+        let err = band.poll(secs(101.0), &mut out).unwrap_err();
+        assert!(err.to_string().contains("reached its end"), "the end of the file is said: {err}");
     }
 
     #[test]

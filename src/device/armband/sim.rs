@@ -370,12 +370,14 @@ pub struct SimArmband {
     ipsilateral: bool,
     next: Option<Nanos>,
     period: Nanos,
+    /// A link-loss drill: samples before this time are measured but never arrive.
+    lost_until: Option<Nanos>,
 }
 
 impl SimArmband {
     pub fn new(subject: Arc<Mutex<SimSubject>>, mode: EmgMode) -> Self {
         let period = NANOS_PER_SEC / mode.rate_hz() as u64;
-        SimArmband { subject, mode, ipsilateral: false, next: None, period }
+        SimArmband { subject, mode, ipsilateral: false, next: None, period, lost_until: None }
     }
 
     /// Also read the simulated ipsilateral sensors with every sample.
@@ -412,7 +414,11 @@ impl Armband for SimArmband {
                 EmgMode::Raw200hz => subject.raw(envelope),
             };
             let ipsilateral = self.ipsilateral.then(|| subject.ipsilateral());
-            out.push(EmgSample { t, emg, ipsilateral });
+            // While the link is down the subject goes on (the same signal afterwards as without
+            // the drill); the samples are lost on the way.
+            if self.lost_until.is_none_or(|until| t >= until) {
+                out.push(EmgSample { t, emg, ipsilateral });
+            }
             t += self.period;
         }
         self.next = Some(t);
@@ -422,6 +428,11 @@ impl Armband for SimArmband {
     fn stop(&mut self) -> Result<(), DeviceError> {
         self.next = None;
         Ok(())
+    }
+
+    fn simulate_link_lost(&mut self, now: Nanos, seconds: f64) -> bool {
+        self.lost_until = Some(now.saturating_add(secs(seconds)));
+        true
     }
 }
 

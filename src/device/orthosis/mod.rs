@@ -73,4 +73,9 @@ pub trait Orthosis: Send {
     fn take_reports(&mut self) -> Vec<String> {
         Vec::new()
     }
+    /// Fault drill: the device is unplugged for `seconds` from `now`. Only simulated devices
+    /// can; false for the others.
+    fn simulate_unplug(&mut self, _now: Nanos, _seconds: f64) -> bool {
+        false
+    }
 }

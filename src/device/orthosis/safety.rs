@@ -129,6 +129,11 @@ impl SafetyGuard {
         self.orthosis.name()
     }
 
+    /// Fault drill: see [`Orthosis::simulate_unplug`].
+    pub fn simulate_unplug(&mut self, now: Nanos, seconds: f64) -> bool {
+        self.orthosis.simulate_unplug(now, seconds)
+    }
+
     pub fn config(&self) -> &SafetyConfig {
         &self.cfg
     }

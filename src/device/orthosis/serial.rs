@@ -32,6 +32,8 @@ pub struct SerialOrthosis<P: Read + Write + Send> {
     reports: Vec<String>,
     /// The fault code of the last status line (reported once when it changes).
     fault: u32,
+    /// A `HELLO` after a reconnection is reported.
+    reconnected: bool,
 }
 
 impl<P: Read + Write + Send> SerialOrthosis<P> {
@@ -55,6 +57,7 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
             firmware: None,
             reports: Vec::new(),
             fault: 0,
+            reconnected: false,
         };
         o.send(HostCommand::Hello { version: VERSION }, now)?;
         Ok(o)
@@ -81,10 +84,12 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
         DeviceError::Disconnected { device: "orthosis", detail: format!("{}: link down{retry}", self.name) }
     }
 
-    /// Drops a failed port so the next polls reconnect.
+    /// Drops a failed port so the next polls reconnect. The device on the other end may be
+    /// another one by then: its version is checked again by the next `HELLO`.
     fn lose(&mut self, e: DeviceError, now: Nanos) -> DeviceError {
         self.port = None;
-        self.next_reopen = now + REOPEN_EVERY;
+        self.firmware = None;
+        self.next_reopen = now.saturating_add(REOPEN_EVERY);
         e
     }
 
@@ -110,7 +115,8 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
             Ok(port) => {
                 self.port = Some(port);
                 self.reader.restart();
-                self.reports.push("link back: reconnected".into());
+                self.reconnected = true;
+                self.reports.push("link back: reconnected, HELLO sent".into());
                 self.send(HostCommand::Hello { version: VERSION }, now)
             }
             Err(_) => Err(self.down()),
@@ -174,6 +180,9 @@ impl<P: Read + Write + Send> SerialOrthosis<P> {
                         detail: format!("device speaks protocol {version}, orthotact {VERSION}"),
                     });
                 }
+                if std::mem::take(&mut self.reconnected) {
+                    self.reports.push(format!("HELLO: {firmware}, protocol {version}"));
+                }
                 self.firmware = Some(firmware);
             }
             Ok(DeviceMessage::Nak { seq, reason }) if reason == "version" => {
@@ -209,6 +218,14 @@ impl<P: Read + Write + Send> Orthosis for SerialOrthosis<P> {
     }
 
     fn command(&mut self, cmd: MotorCommand, now: Nanos) -> Result<(), DeviceError> {
+        // Nothing is moved on a device whose protocol version has not been confirmed (at start,
+        // and again after every reconnection); holding and stopping always go out.
+        if matches!(cmd, MotorCommand::Open | MotorCommand::Close) && self.port.is_some() && self.firmware.is_none() {
+            return Err(DeviceError::Io {
+                device: "orthosis",
+                detail: format!("{}: no HELLO from the controller yet: not moving", self.name),
+            });
+        }
         let c = match cmd {
             MotorCommand::Open => HostCommand::Open,
             MotorCommand::Close => HostCommand::Close,

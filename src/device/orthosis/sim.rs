@@ -12,7 +12,13 @@ pub struct SimOrthosis {
     enabled: bool,
     last: Nanos,
     feedback: (f32, f32),
+    /// An unplug drill: `(since, until)`; unreachable meanwhile.
+    unplugged: Option<(Nanos, Nanos)>,
 }
+
+/// The device's own watchdog: without the host for this long it holds the motor (as the
+/// controller's firmware does, `firmware.rs`).
+const DEVICE_WATCHDOG: Nanos = 500_000_000;
 
 impl SimOrthosis {
     pub fn new(travel_seconds: f64) -> Self {
@@ -23,7 +29,23 @@ impl SimOrthosis {
             enabled: true,
             last: 0,
             feedback: (0.0, 0.0),
+            unplugged: None,
         }
+    }
+
+    /// `Err` while an unplug drill lasts; the device holds a moving motor after its watchdog.
+    fn reachable(&mut self, now: Nanos) -> Result<(), DeviceError> {
+        let Some((since, until)) = self.unplugged else { return Ok(()) };
+        let hold_at = since.saturating_add(DEVICE_WATCHDOG);
+        if now >= hold_at && self.tendon.is_moving() {
+            self.integrate(hold_at);
+            self.tendon = TendonState::Holding;
+        }
+        if now >= until {
+            self.unplugged = None;
+            return Ok(());
+        }
+        Err(DeviceError::Disconnected { device: "orthosis", detail: "simulated orthosis unplugged (drill)".into() })
     }
 
     pub fn feedback(&self) -> (f32, f32) {
@@ -57,6 +79,7 @@ impl Orthosis for SimOrthosis {
     }
 
     fn command(&mut self, cmd: MotorCommand, now: Nanos) -> Result<(), DeviceError> {
+        self.reachable(now)?;
         self.integrate(now);
         if cmd == MotorCommand::Stop {
             self.enabled = false;
@@ -77,18 +100,21 @@ impl Orthosis for SimOrthosis {
     }
 
     fn set_motor_enabled(&mut self, enabled: bool, now: Nanos) -> Result<(), DeviceError> {
+        self.reachable(now)?;
         self.integrate(now);
         self.enabled = enabled;
         self.tendon = if enabled { TendonState::Holding } else { TendonState::Stopped };
         Ok(())
     }
 
-    fn set_feedback(&mut self, open: f32, close: f32, _now: Nanos) -> Result<(), DeviceError> {
+    fn set_feedback(&mut self, open: f32, close: f32, now: Nanos) -> Result<(), DeviceError> {
+        self.reachable(now)?;
         self.feedback = (open.clamp(0.0, 1.0), close.clamp(0.0, 1.0));
         Ok(())
     }
 
     fn poll(&mut self, now: Nanos) -> Result<OrthosisStatus, DeviceError> {
+        self.reachable(now)?;
         self.integrate(now);
         Ok(OrthosisStatus {
             tendon: self.tendon,
@@ -96,6 +122,11 @@ impl Orthosis for SimOrthosis {
             motor_enabled: self.enabled,
             last_report: now,
         })
+    }
+
+    fn simulate_unplug(&mut self, now: Nanos, seconds: f64) -> bool {
+        self.unplugged = Some((now, now.saturating_add(crate::clock::secs(seconds))));
+        true
     }
 }
 

@@ -73,8 +73,9 @@ fn hello_then_open_moves_the_simulated_tendon_through_the_wire() {
 fn the_host_heartbeat_keeps_the_device_watchdog_quiet() {
     let (mut bench, port) = Bench::new();
     let mut host = SerialOrthosis::connect(port, "pipe", 0).unwrap();
-    host.command(MotorCommand::Open, 0).unwrap();
-    run(&mut bench, &mut host, 0, 5000 * MS); // no command for 5 s, only heartbeats
+    run(&mut bench, &mut host, 0, 100 * MS);
+    host.command(MotorCommand::Open, 100 * MS).unwrap();
+    run(&mut bench, &mut host, 100 * MS, 5000 * MS); // no command for 5 s, only heartbeats
     assert!(host.take_reports().is_empty());
     assert_eq!(bench.firmware.tendon(5000 * MS), TendonState::Open);
 }
@@ -114,8 +115,9 @@ fn damaged_lines_are_counted_and_skipped() {
 fn stop_latches_on_the_device_until_enabled() {
     let (mut bench, port) = Bench::new();
     let mut host = SerialOrthosis::connect(port, "pipe", 0).unwrap();
-    host.command(MotorCommand::Open, 0).unwrap();
-    run(&mut bench, &mut host, 0, 200 * MS);
+    run(&mut bench, &mut host, 0, 100 * MS);
+    host.command(MotorCommand::Open, 100 * MS).unwrap();
+    run(&mut bench, &mut host, 100 * MS, 200 * MS);
     host.command(MotorCommand::Stop, 200 * MS).unwrap();
     host.command(MotorCommand::Open, 210 * MS).unwrap();
     let s = run(&mut bench, &mut host, 200 * MS, 600 * MS);
@@ -207,4 +209,18 @@ fn after_an_unplug_the_link_comes_back_and_motion_waits_for_a_new_command() {
         guard.command(MotorCommand::Open, t).unwrap(),
         crate::device::orthosis::safety::Verdict::Sent { command: MotorCommand::Open }
     );
+}
+
+#[test]
+fn nothing_moves_before_the_device_confirmed_its_protocol_but_hold_and_stop_always_go_out() {
+    let (mut bench, port) = Bench::new();
+    let mut host = SerialOrthosis::connect(port, "pipe", 0).unwrap();
+    let err = host.command(MotorCommand::Open, 0).unwrap_err();
+    assert!(err.to_string().contains("no HELLO from the controller yet"), "{err}");
+    host.command(MotorCommand::Hold, 0).unwrap();
+    host.command(MotorCommand::Stop, 0).unwrap();
+    run(&mut bench, &mut host, 0, 100 * MS);
+    assert_eq!(host.firmware(), Some(FIRMWARE));
+    host.set_motor_enabled(true, 100 * MS).unwrap();
+    host.command(MotorCommand::Open, 110 * MS).unwrap();
 }

@@ -1,0 +1,368 @@
+//! Property tests of every parser that takes outside bytes (the BGAPI stream, the orthosis line
+//! protocol, the robot bridge protocol, recording CSVs, protocol/profile/script/keymap TOML,
+//! session.json, events.jsonl, OBJ meshes): on any input they never panic, hold bounded memory,
+//! and an error names its place. And the protocol runner under any sequence of operator actions.
+//!
+//! `PROPTEST_CASES=1000000 cargo test --release --test fuzz bgapi` runs a target long (the figures
+//! in the closing notes); the default case counts keep `make test` quick.
+
+use orthotact::config::Definition;
+use orthotact::config::profile::{DeviceProfile, RobotProfile, SubjectProfile};
+use orthotact::device::armband::bgapi::{self, Frame, Inbound, Kind, Parser};
+use orthotact::device::orthosis::protocol::{DeviceMessage, HostMessage, LineReader, MAX_LINE, frame};
+use orthotact::protocol::Protocol;
+use orthotact::session::Recording;
+use proptest::prelude::*;
+use std::io::{Read, Write};
+
+// ---------------------------------------------------------------------------------------------
+// BGAPI
+// ---------------------------------------------------------------------------------------------
+
+fn a_frame() -> impl Strategy<Value = Frame> {
+    (
+        any::<bool>(),
+        0..=bgapi::MAX_CLASS,
+        any::<u8>(),
+        proptest::collection::vec(any::<u8>(), 0..=bgapi::DEFAULT_MAX_PAYLOAD),
+    )
+        .prop_map(|(event, class, id, payload)| {
+            Frame::new(if event { Kind::Event } else { Kind::Command }, class, id, payload)
+        })
+}
+
+/// Valid frames with garbage between them, cut into chunks.
+fn a_stream() -> impl Strategy<Value = Vec<Vec<u8>>> {
+    let piece = prop_oneof![a_frame().prop_map(|f| f.encode()), proptest::collection::vec(any::<u8>(), 0..80),];
+    proptest::collection::vec(piece, 0..12).prop_flat_map(|pieces| {
+        let bytes: Vec<u8> = pieces.concat();
+        let n = bytes.len();
+        proptest::collection::vec(0..=n, 0..8).prop_map(move |mut cuts| {
+            cuts.sort_unstable();
+            let mut chunks = Vec::new();
+            let mut at = 0;
+            for c in cuts.into_iter().chain([n]) {
+                chunks.push(bytes[at..c.max(at)].to_vec());
+                at = c.max(at);
+            }
+            chunks
+        })
+    })
+}
+
+proptest! {
+    #[test]
+    fn bgapi_parser_never_panics_holds_little_and_accounts_for_every_byte(chunks in a_stream(), gaps in proptest::collection::vec(0u64..100_000_000, 12)) {
+        let mut p = Parser::new();
+        let (mut pushed, mut t, mut frame_bytes) = (0u64, 0u64, 0u64);
+        for (i, chunk) in chunks.iter().enumerate() {
+            t += gaps[i % gaps.len()];
+            p.push(chunk, t);
+            pushed += chunk.len() as u64;
+            prop_assert!(p.buffered() < bgapi::HEADER_LEN + bgapi::DEFAULT_MAX_PAYLOAD, "held back {}", p.buffered());
+            for f in p.frames() {
+                frame_bytes += f.encoded_len() as u64;
+                let _ = Inbound::from_frame(&f); // any frame decodes or is refused, never panics
+            }
+        }
+        let stats = p.stats();
+        prop_assert_eq!(frame_bytes + stats.bytes_dropped + p.buffered() as u64, pushed);
+    }
+
+    #[test]
+    fn bgapi_frames_round_trip(f in a_frame()) {
+        let mut p = Parser::new();
+        p.push(&f.encode(), 0);
+        prop_assert_eq!(p.next_frame(), Some(f));
+    }
+
+    #[test]
+    fn the_simulated_dongle_takes_any_bytes(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
+        let mut d = orthotact::device::armband::dongle::SimDongle::new(Box::new(|_| [0; 8]));
+        let _ = d.receive(&bytes, 0);
+        let _ = d.tick(10_000_000);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The orthosis line protocol
+// ---------------------------------------------------------------------------------------------
+
+fn a_line_stream() -> impl Strategy<Value = Vec<u8>> {
+    let good = prop_oneof![
+        Just(frame("ST open 1000 1 0")),
+        Just(frame("HELLO 1 sim-1.0")),
+        Just(frame("7 OPEN")),
+        Just(frame("ACK 3")),
+        "[ -~]{0,120}".prop_map(|body: String| frame(&body.replace('*', "")))
+    ]
+    .prop_map(String::into_bytes);
+    let noise = proptest::collection::vec(any::<u8>(), 0..200);
+    proptest::collection::vec(prop_oneof![good, noise], 0..10).prop_map(|v| v.concat())
+}
+
+proptest! {
+    #[test]
+    fn orthosis_lines_never_panic_and_only_checked_lines_come_out(bytes in a_line_stream(), cut in 0usize..400) {
+        let mut r = LineReader::default();
+        let cut = cut.min(bytes.len());
+        let mut bodies = r.push(&bytes[..cut]);
+        bodies.extend(r.push(&bytes[cut..]));
+        for body in &bodies {
+            prop_assert!(body.len() < MAX_LINE);
+            let line = frame(body);
+            prop_assert_eq!(orthotact::device::orthosis::protocol::unframe(line.trim_end().as_bytes()), Ok(body.as_str()));
+            let _ = HostMessage::parse(body);
+            let _ = DeviceMessage::parse(body);
+        }
+    }
+
+    #[test]
+    fn orthosis_messages_parse_any_text(text in "\\PC{0,100}") {
+        let _ = HostMessage::parse(&text);
+        let _ = DeviceMessage::parse(&text);
+    }
+
+    #[test]
+    fn the_simulated_controller_takes_any_bytes(bytes in a_line_stream()) {
+        let mut fw = orthotact::device::orthosis::firmware::Firmware::new(1.0);
+        let _ = fw.receive(&bytes, 0);
+        let _ = fw.tick(1_000_000_000);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The robot bridge protocol
+// ---------------------------------------------------------------------------------------------
+
+/// A stream whose reads return `input` and whose writes go nowhere.
+struct Scripted(std::io::Cursor<Vec<u8>>);
+
+impl Read for Scripted {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.0.read(buf)
+    }
+}
+
+impl Write for Scripted {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+fn a_bridge_stream() -> impl Strategy<Value = Vec<u8>> {
+    let line = prop_oneof![
+        Just("HELLO bridge 1\n".to_owned()),
+        Just("START 12 0\n".to_owned()),
+        Just("FREE 12 1\n".to_owned()),
+        Just("CONTACT 3 4\n".to_owned()),
+        Just("WALL 99999999999999999999 1\n".to_owned()),
+        Just("TRIAL 0 1 NaN\n".to_owned()),
+        Just("TRIAL 0 1 0.005\n".to_owned()),
+        Just("MOVE U\n".to_owned()),
+        Just("BYE\n".to_owned()),
+        "\\PC{0,40}\n",
+    ]
+    .prop_map(String::into_bytes);
+    let noise = proptest::collection::vec(any::<u8>(), 0..300);
+    proptest::collection::vec(prop_oneof![line, noise], 0..8).prop_map(|v| v.concat())
+}
+
+proptest! {
+    #[test]
+    fn the_robot_client_and_the_bridge_simulator_take_any_bytes(bytes in a_bridge_stream()) {
+        use orthotact::tactile::robot::Robot;
+        if let Ok(mut robot) = orthotact::tactile::robot::LineRobot::connect(Scripted(std::io::Cursor::new(bytes.clone())), 0, 1, 0.0) {
+            for _ in 0..4 {
+                if robot.step(orthotact::tactile::tandem2d::Action::Up).is_err() {
+                    break;
+                }
+            }
+            let _ = robot.close();
+        }
+        let shapes = orthotact::tactile::tandem2d::Shape::paper_set();
+        let _ = orthotact::tactile::robot::serve(Scripted(std::io::Cursor::new(bytes)), &shapes);
+    }
+
+    #[test]
+    fn a_bridge_that_never_sends_a_newline_is_refused_in_bounded_memory(n in 2000usize..100_000) {
+        let endless = vec![b'x'; n];
+        let err = orthotact::tactile::robot::LineRobot::connect(Scripted(std::io::Cursor::new(endless)), 0, 1, 0.0).err();
+        let text = format!("{:#}", err.unwrap());
+        prop_assert!(text.contains("longer than 1024 bytes"), "{}", text);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Recording CSVs
+// ---------------------------------------------------------------------------------------------
+
+const GOOD_CSV: &str = "gt,time_elapsed,current_time,current_task,motor_position,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n\
+    0,0.00,20221214195620219,relax,0.0,21,27,25,51,39,24,23,26\n\
+    1,0.01,20221214195620229,open,0.5,22,27,25,51,39,24,23,26\n\
+    2,0.02,20221214195620239,close,1.0,22,27,25,51,39,24,23,26\n";
+
+/// A valid file with a few bytes replaced, inserted or cut.
+fn a_damaged_csv() -> impl Strategy<Value = Vec<u8>> {
+    let edits = proptest::collection::vec((0usize..400, any::<u8>(), 0u8..3), 0..6);
+    (edits, proptest::collection::vec(any::<u8>(), 0..64)).prop_map(|(edits, tail)| {
+        let mut b = GOOD_CSV.as_bytes().to_vec();
+        for (at, byte, how) in edits {
+            let at = at % (b.len() + 1);
+            match how {
+                0 if at < b.len() => b[at] = byte,
+                1 => b.insert(at, byte),
+                _ => b.truncate(at.max(1)),
+            }
+        }
+        b.extend(tail);
+        b
+    })
+}
+
+proptest! {
+    #[test]
+    fn recordings_read_any_bytes_and_keep_only_checked_rows(bytes in prop_oneof![a_damaged_csv(), proptest::collection::vec(any::<u8>(), 0..600)]) {
+        match Recording::from_reader(bytes.as_slice(), Default::default()) {
+            Ok(rec) => {
+                prop_assert!(!rec.samples.is_empty());
+                prop_assert!(rec.samples.windows(2).all(|w| w[1].t >= w[0].t));
+                prop_assert!(rec.samples.iter().all(|s| s.t.is_finite() && s.emg.iter().all(|v| v.is_finite()) && s.gt <= 2));
+                prop_assert!(rec.bad_rows.iter().all(|(line, why)| *line >= 2 && !why.is_empty()));
+                prop_assert!(rec.rate_hz.is_finite() && rec.rate_hz > 0.0);
+            }
+            Err(e) => {
+                let text = format!("{e:#}");
+                prop_assert!(!text.is_empty());
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Protocol, profile, script and keymap TOML
+// ---------------------------------------------------------------------------------------------
+
+fn shipped(path: &str) -> String {
+    std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).unwrap()
+}
+
+/// A shipped file with a number replaced by a hostile one, a line dropped or doubled.
+fn a_mutated(text: String) -> impl Strategy<Value = String> {
+    let numbers = prop_oneof![
+        Just("nan".to_owned()),
+        Just("inf".to_owned()),
+        Just("-inf".to_owned()),
+        Just("1e400".to_owned()),
+        Just("4294967295".to_owned()),
+        Just("18446744073709551615".to_owned()),
+        Just("-1".to_owned()),
+        Just("0".to_owned()),
+        Just("1e11".to_owned()),
+        any::<i64>().prop_map(|n| n.to_string()),
+        any::<f64>().prop_map(|x| format!("{x:?}")),
+    ];
+    let lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let n = lines.len().max(1);
+    (0..n, numbers, 0u8..4).prop_map(move |(at, number, how)| {
+        let mut lines = lines.clone();
+        match how {
+            0 | 1 => {
+                if let Some((key, _)) = lines[at].split_once(" = ") {
+                    lines[at] = format!("{key} = {number}");
+                }
+            }
+            2 => {
+                lines.remove(at);
+            }
+            _ => {
+                let l = lines[at].clone();
+                lines.insert(at, l);
+            }
+        }
+        lines.join("\n") + "\n"
+    })
+}
+
+/// An error names a line of the file (or the line after its end, for a missing field).
+fn located(err: &orthotact::config::ConfigError, text: &str) -> bool {
+    err.file == "f.toml" && err.line >= 1 && err.line <= text.lines().count() + 1
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    #[test]
+    fn protocols_read_any_text_and_errors_name_a_line(text in prop_oneof![
+        a_mutated(shipped("protocols/reciprocal.toml")),
+        a_mutated(shipped("protocols/four-conditions.toml")),
+        "\\PC{0,300}",
+    ]) {
+        if let Err(e) = Protocol::parse("f.toml", &text) {
+            prop_assert!(located(&e, &text), "{}", e);
+        } else {
+            let p = Protocol::parse("f.toml", &text).unwrap();
+            prop_assert!(p.planned_seconds() <= orthotact::protocol::limits::PLANNED_SECONDS);
+        }
+    }
+
+    #[test]
+    fn profiles_scripts_and_keymaps_read_any_text(text in prop_oneof![
+        a_mutated(shipped("profiles/devices/sim.toml")),
+        a_mutated(shipped("profiles/subjects/S4.toml")),
+        a_mutated(shipped("src/app/keymap.toml")),
+        "\\PC{0,200}",
+    ]) {
+        for e in [
+            DeviceProfile::parse("f.toml", &text).err(),
+            SubjectProfile::parse("f.toml", &text).err(),
+            RobotProfile::parse("f.toml", &text).err(),
+            orthotact::headless::Script::parse("f.toml", &text).err(),
+        ].into_iter().flatten() {
+            prop_assert!(located(&e, &text), "{}", e);
+        }
+        let _ = orthotact::app::Keymap::load(Some(("f.toml", &text)));
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// session.json, events.jsonl and OBJ meshes
+// ---------------------------------------------------------------------------------------------
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn any_session_json_lists_and_recovers_without_panicking(bytes in prop_oneof![
+        proptest::collection::vec(any::<u8>(), 0..400),
+        "\\{\"format\": 1, \"id\": \"S1/2026-01-01_1\", \"status\": \"(running|completed|x)\", \"recordings\": \\[\\{\"file\": 3\\}\\]\\}".prop_map(String::into_bytes),
+    ], events in proptest::collection::vec("\\PC{0,60}", 0..5)) {
+        let root = tempfile::tempdir().unwrap();
+        let dir = root.path().join("S1/2026-01-01_1");
+        std::fs::create_dir_all(dir.join("recordings")).unwrap();
+        std::fs::write(dir.join("session.json"), &bytes).unwrap();
+        std::fs::write(dir.join("events.jsonl"), events.join("\n")).unwrap();
+        std::fs::write(dir.join("recordings/arm-on-table_motor-off_1.csv.partial"), GOOD_CSV).unwrap();
+        let store = orthotact::session::SessionStore::open(root.path()).unwrap();
+        let list = store.list().unwrap();
+        prop_assert_eq!(list.len(), 1, "a session is never hidden");
+        let _ = orthotact::session::recover(&dir);
+        let out = root.path().join("out");
+        let _ = orthotact::session::export::export_session(&dir, &orthotact::session::export::ExportOptions {
+            format: orthotact::session::export::ExportFormat::Jsonl, out, anonymize: true, force: false,
+        });
+    }
+
+    #[test]
+    fn obj_meshes_read_any_text_with_finite_coordinates(text in prop_oneof![
+        "(v (-?[0-9]{1,2}(\\.[0-9]{1,3})?|nan|inf|1e9) (-?[0-9]\\.[0-9]|nan) 0\n|f [0-9] [0-9] [0-9]\n|# x\n){0,12}",
+        "\\PC{0,200}",
+    ]) {
+        if let Ok(shape) = orthotact::tactile::tandem2d::Shape::parse_obj("x", &text, "x.obj") {
+            prop_assert!(shape.triangles.iter().flatten().flatten().all(|c| c.is_finite()));
+        }
+    }
+}
