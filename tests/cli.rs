@@ -645,6 +645,24 @@ fn a_script_step_that_never_fires_is_a_warning_in_the_report_and_on_stderr() {
 }
 
 #[test]
+fn a_file_size_limit_mid_recording_names_the_file_and_leaves_a_recoverable_session() {
+    let sb = Sandbox::new();
+    // EFBIG instead of SIGXFSZ, with a 64 KiB limit on every file the process writes.
+    let cmd = format!(
+        "trap '' XFSZ; ulimit -f 64; exec {} --data-dir {} --config-dir {} headless --protocol abbreviated --subject S1",
+        env!("CARGO_BIN_EXE_orthotact"),
+        sb.data.display(),
+        sb.config.display()
+    );
+    let out = std::process::Command::new("bash").args(["-c", &cmd]).output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains(".csv.partial") && stderr.contains("File too large"), "{stderr}");
+    let list = stdout_of(sb.cmd().args(["sessions", "list"]));
+    assert!(list.contains("interrupted (not recovered)"), "{list}");
+}
+
+#[test]
 fn a_malformed_script_names_file_line_and_field() {
     let sb = Sandbox::new();
     let script = sb.write("bad.toml", "# a typo in a step\n[[step]]\nat = 1.0\nacton = \"abort\"\n");

@@ -287,3 +287,37 @@ fn recovery_dates_the_end_by_the_last_sample_and_adopts_discarded_attempts_as_di
         ]
     );
 }
+
+#[test]
+fn a_store_error_names_the_folder_it_could_not_make() {
+    let lib = Library::load(None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(dir.path()).unwrap();
+    std::fs::write(dir.path().join("S1"), b"a file where the subject's folder goes").unwrap();
+    let err = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).err().expect("refused");
+    let text = format!("{err:#}");
+    assert!(text.contains(&dir.path().join("S1").display().to_string()), "{text}");
+}
+
+#[test]
+fn recovered_recordings_are_exported() {
+    let lib = Library::load(None).unwrap();
+    let root = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(root.path()).unwrap();
+    let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
+    w.begin_recording(ID, 1, true, 0, false).unwrap();
+    for i in 0..30u64 {
+        w.write_sample(&row((i / 10) as u8, i * 10_000_000)).unwrap();
+    }
+    w.sync().unwrap();
+    let session = w.dir().to_path_buf();
+    drop(w);
+    recover(&session).unwrap();
+    let elsewhere = tempfile::tempdir().unwrap();
+    let out = elsewhere.path().join("export");
+    let opts = export::ExportOptions { format: export::ExportFormat::Myhand, out, anonymize: false, force: false };
+    let report = export::export_session(&session, &opts).unwrap();
+    assert_eq!(report.files.len(), 1, "the recovered recording is exported");
+    let text = std::fs::read_to_string(&report.files[0].path).unwrap();
+    assert_eq!(text.lines().count(), 31);
+}

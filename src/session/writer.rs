@@ -60,6 +60,40 @@ struct RecordingWriter {
     ipsilateral: bool,
 }
 
+impl RecordingWriter {
+    fn write_row(&mut self, row: &SampleRow) -> std::io::Result<()> {
+        let elapsed = as_secs(row.t.saturating_sub(self.started));
+        let w = &mut self.out;
+        write!(
+            w,
+            "{},{:.9},{},{},{:.4}",
+            row.label,
+            elapsed,
+            lab_timestamp(row.unix_nanos),
+            row.task,
+            row.motor_position
+        )?;
+        for v in row.emg {
+            write!(w, ",{v}")?;
+        }
+        write!(w, ",{},{}", self.seq, row.t)?;
+        if self.ipsilateral {
+            // A sample without a reading keeps the row's shape: empty cells, not missing ones.
+            match row.ipsilateral {
+                Some(s) => s.values().iter().try_for_each(|v| write!(w, ",{v:.2}"))?,
+                None => write!(w, ",,,,")?,
+            }
+        }
+        writeln!(w)?;
+        self.seq += 1;
+        self.last_t = row.t;
+        if let Some(n) = self.per_label.get_mut(row.label as usize) {
+            *n += 1;
+        }
+        Ok(())
+    }
+}
+
 pub struct SessionWriter {
     dir: PathBuf,
     meta: SessionMeta,
@@ -75,10 +109,14 @@ pub struct SessionWriter {
 impl SessionWriter {
     /// Creates the session's files in `dir` (which the store has just created, empty).
     pub(super) fn create(dir: PathBuf, meta: SessionMeta, lock: File, policy: SyncPolicy) -> Result<Self> {
-        create_private_dir(&dir.join("recordings"))?;
-        create_private_dir(&dir.join("models"))?;
-        create_private_dir(&dir.join("reports"))?;
-        let events = BufWriter::new(create_private_file(&dir.join("events.jsonl"))?);
+        for sub in ["recordings", "models", "reports"] {
+            let path = dir.join(sub);
+            create_private_dir(&path).with_context(|| format!("creating {}", path.display()))?;
+        }
+        let events_path = dir.join("events.jsonl");
+        let events = BufWriter::new(
+            create_private_file(&events_path).with_context(|| format!("creating {}", events_path.display()))?,
+        );
         let writer = SessionWriter {
             dir,
             meta,
@@ -90,7 +128,7 @@ impl SessionWriter {
             _lock: lock,
         };
         writer.save_meta()?;
-        sync_dir(&writer.dir)?;
+        sync_dir(&writer.dir).with_context(|| format!("syncing {}", writer.dir.display()))?;
         Ok(writer)
     }
 
@@ -104,7 +142,8 @@ impl SessionWriter {
 
     fn save_meta(&self) -> Result<()> {
         let json = serde_json::to_vec_pretty(&self.meta)?;
-        write_atomic(&self.dir.join("session.json"), &json).context("writing session.json")
+        let path = self.dir.join("session.json");
+        write_atomic(&path, &json).with_context(|| format!("writing {}", path.display()))
     }
 
     /// Appends one event: `{"t": seconds, "unix_ns": …, "event": kind, …fields}`.
@@ -116,9 +155,10 @@ impl SessionWriter {
         if let serde_json::Value::Object(extra) = fields {
             obj.extend(extra);
         }
-        serde_json::to_writer(&mut self.events, &serde_json::Value::Object(obj))?;
-        self.events.write_all(b"\n")?;
-        Ok(())
+        serde_json::to_writer(&mut self.events, &serde_json::Value::Object(obj))
+            .map_err(std::io::Error::from)
+            .and_then(|()| self.events.write_all(b"\n"))
+            .with_context(|| format!("writing {}", self.dir.join("events.jsonl").display()))
     }
 
     /// Opens a recording; with `ipsilateral` its rows also carry the sensor columns.
@@ -138,11 +178,12 @@ impl SessionWriter {
             64 * 1024,
             create_private_file(&partial).with_context(|| format!("creating {}", partial.display()))?,
         );
-        if ipsilateral {
-            writeln!(out, "{CSV_HEADER},{}", Ipsilateral::COLUMNS.join(","))?;
+        let header = if ipsilateral {
+            writeln!(out, "{CSV_HEADER},{}", Ipsilateral::COLUMNS.join(","))
         } else {
-            writeln!(out, "{CSV_HEADER}")?;
-        }
+            writeln!(out, "{CSV_HEADER}")
+        };
+        header.with_context(|| format!("writing {}", partial.display()))?;
         self.recording = Some(RecordingWriter {
             ipsilateral,
             id,
@@ -171,35 +212,8 @@ impl SessionWriter {
 
     pub fn write_sample(&mut self, row: &SampleRow) -> Result<()> {
         let Some(rec) = self.recording.as_mut() else { anyhow::bail!("no recording is open") };
-        let elapsed = as_secs(row.t.saturating_sub(rec.started));
-        let w = &mut rec.out;
-        write!(
-            w,
-            "{},{:.9},{},{},{:.4}",
-            row.label,
-            elapsed,
-            lab_timestamp(row.unix_nanos),
-            row.task,
-            row.motor_position
-        )?;
-        for v in row.emg {
-            write!(w, ",{v}")?;
-        }
-        write!(w, ",{},{}", rec.seq, row.t)?;
-        if rec.ipsilateral {
-            // A sample without a reading keeps the row's shape: empty cells, not missing ones.
-            match row.ipsilateral {
-                Some(s) => s.values().iter().try_for_each(|v| write!(w, ",{v:.2}"))?,
-                None => write!(w, ",,,,")?,
-            }
-        }
-        writeln!(w)?;
-        rec.seq += 1;
-        rec.last_t = row.t;
-        if let Some(n) = rec.per_label.get_mut(row.label as usize) {
-            *n += 1;
-        }
-        Ok(())
+        // A full disk or a file-size limit names the file (the error comes at a buffer flush).
+        rec.write_row(row).with_context(|| format!("writing {}", rec.partial.display()))
     }
 
     /// Closes the open recording: completed ones become `<stem>.csv`, other attempts are kept
@@ -208,21 +222,25 @@ impl SessionWriter {
         let Some(mut rec) = self.recording.take() else {
             return Ok(None);
         };
-        rec.out.flush()?;
-        rec.out.get_ref().sync_all()?;
+        rec.out
+            .flush()
+            .and_then(|()| rec.out.get_ref().sync_all())
+            .with_context(|| format!("writing {}", rec.partial.display()))?;
         let recordings = self.dir.join("recordings");
         let target = match outcome {
             RecordingOutcome::Completed => recordings.join(format!("{}.csv", rec.id.file_stem())),
             _ => {
                 let discarded = recordings.join("discarded");
                 if !discarded.exists() {
-                    create_private_dir(&discarded)?;
+                    create_private_dir(&discarded).with_context(|| format!("creating {}", discarded.display()))?;
                 }
                 discarded.join(format!("{}_attempt{}.csv", rec.id.file_stem(), rec.attempt))
             }
         };
-        let target = rename_no_clobber(&rec.partial, &target)?;
-        sync_dir(target.parent().unwrap_or(&recordings))?;
+        let target =
+            rename_no_clobber(&rec.partial, &target).with_context(|| format!("renaming {}", rec.partial.display()))?;
+        sync_dir(target.parent().unwrap_or(&recordings))
+            .with_context(|| format!("syncing {}", recordings.display()))?;
         let entry = RecordingEntry {
             file: target.strip_prefix(&self.dir).unwrap_or(&target).display().to_string(),
             condition: rec.id.condition,
@@ -261,11 +279,15 @@ impl SessionWriter {
     }
 
     pub fn sync(&mut self) -> Result<()> {
-        self.events.flush()?;
-        self.events.get_ref().sync_data()?;
+        self.events
+            .flush()
+            .and_then(|()| self.events.get_ref().sync_data())
+            .with_context(|| format!("writing {}", self.dir.join("events.jsonl").display()))?;
         if let Some(rec) = self.recording.as_mut() {
-            rec.out.flush()?;
-            rec.out.get_ref().sync_data()?;
+            rec.out
+                .flush()
+                .and_then(|()| rec.out.get_ref().sync_data())
+                .with_context(|| format!("writing {}", rec.partial.display()))?;
             self.synced_rows = rec.seq;
         }
         self.last_sync = Instant::now();
@@ -279,8 +301,10 @@ impl SessionWriter {
         }
         self.meta.status = status;
         self.meta.ended_at = Some(ended_at);
-        self.events.flush()?;
-        self.events.get_ref().sync_all()?;
+        self.events
+            .flush()
+            .and_then(|()| self.events.get_ref().sync_all())
+            .with_context(|| format!("writing {}", self.dir.join("events.jsonl").display()))?;
         self.save_meta()?;
         Ok(self.meta.clone())
     }
