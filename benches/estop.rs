@@ -10,7 +10,6 @@ use orthotact::engine::{Engine, EngineAction, EngineConfig};
 use orthotact::intent::input::Rows;
 use orthotact::intent::model::ModelConfig;
 use orthotact::protocol::OperatorAction;
-use orthotact::session::SyncPolicy;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -19,20 +18,8 @@ fn engine(data: &std::path::Path) -> (Engine, Arc<VirtualClock>) {
     let lib = Library::load(None).unwrap();
     let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
     let shared: SharedClock = clock.clone();
-    let mut e = Engine::start(EngineConfig {
-        protocol_name: "four-conditions".into(),
-        protocol: lib.protocol("four-conditions").unwrap().value.clone(),
-        subject: lib.subject("S1").unwrap().value.clone(),
-        devices_name: "sim".into(),
-        devices: lib.device("sim").unwrap().value.clone(),
-        seed: 1,
-        day: 1,
-        operator: "bench".into(),
-        data_dir: data.to_path_buf(),
-        clock: shared,
-        sync: SyncPolicy::default(),
-    })
-    .unwrap();
+    let mut e =
+        Engine::start(EngineConfig::from_library(&lib, "four-conditions", "S1", "sim", data, shared).unwrap()).unwrap();
     clock.advance(NANOS_PER_SEC / 100);
     e.tick().unwrap();
     e.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap();

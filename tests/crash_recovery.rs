@@ -17,56 +17,19 @@ fn sigkill_mid_recording_then_recover_keeps_every_flushed_sample() {
     let cfg = tempfile::tempdir().unwrap();
     // 10× real time: the wall-clock sync policy (1 s) flushes about every 1000 samples, several
     // times in each 6.5 s (wall) recording, even on a loaded machine.
-    let mut child = orthotact()
-        .args(["--data-dir", data.path().to_str().unwrap(), "--config-dir", cfg.path().to_str().unwrap()])
-        .args(["headless", "--protocol", "abbreviated", "--subject", "S1", "--speed", "10x", "--progress"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (tx, rx) = mpsc::channel();
-    let stderr = child.stderr.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    // "synced N rows of RECORDING": the rows of the open recording known to be on disk.
-    let synced = |line: &str| -> Option<(String, u64)> {
-        let (n, name) = line.strip_prefix("synced ")?.split_once(" rows of ")?;
-        let n: u64 = n.parse().ok()?;
-        (n > 0 && !name.is_empty()).then(|| (name.to_owned(), n))
-    };
-    let mut session: Option<PathBuf> = None;
-    let mut current: Option<(String, u64)> = None;
-    let mut syncs = 0;
-    let deadline = std::time::Instant::now() + Duration::from_secs(60);
-    while syncs < 2 {
-        let line = rx
-            .recv_timeout(deadline.saturating_duration_since(std::time::Instant::now()))
-            .expect("the child reports its syncs");
-        if let Some(dir) = line.strip_prefix("session ") {
-            session = Some(PathBuf::from(dir));
-        }
-        if let Some((name, n)) = synced(&line) {
-            syncs = if current.as_ref().is_some_and(|(c, _)| *c == name) { syncs + 1 } else { 1 };
-            current = Some((name, n));
-        }
-    }
+    let Running { mut child, rx, session, recording, mut last_synced } =
+        start_and_wait_for_syncs(data.path(), cfg.path());
     child.kill().unwrap(); // SIGKILL: no destructor, no flush
     child.wait().unwrap();
-    let (recording, mut last_synced) = current.unwrap();
     // Lines the child printed before it died still count: a flush it reported is a flush it made.
     while let Ok(line) = rx.try_recv() {
-        if let Some((name, n)) = synced(&line)
+        if let Some((n, name)) = line.strip_prefix("synced ").and_then(|l| l.split_once(" rows of "))
             && name == recording
+            && let Ok(n) = n.parse::<u64>()
         {
             last_synced = last_synced.max(n);
         }
     }
-    let session = session.expect("the child names its session folder");
     let partial = session.join(format!("recordings/{recording}.csv.partial"));
     assert!(partial.exists(), "{} was being written", partial.display());
 

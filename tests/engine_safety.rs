@@ -6,7 +6,6 @@ use orthotact::config::Library;
 use orthotact::device::orthosis::{MotorCommand, TendonState};
 use orthotact::engine::{Engine, EngineAction, EngineConfig};
 use orthotact::protocol::{OperatorAction, Phase};
-use orthotact::session::SyncPolicy;
 use std::sync::Arc;
 
 const TICK: u64 = NANOS_PER_SEC / 100;
@@ -15,20 +14,7 @@ fn engine(protocol: &str, data: &std::path::Path) -> (Engine, Arc<VirtualClock>)
     let lib = Library::load(None).unwrap();
     let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
     let shared: SharedClock = clock.clone();
-    let e = Engine::start(EngineConfig {
-        protocol_name: protocol.into(),
-        protocol: lib.protocol(protocol).unwrap().value.clone(),
-        subject: lib.subject("S1").unwrap().value.clone(),
-        devices_name: "sim".into(),
-        devices: lib.device("sim").unwrap().value.clone(),
-        seed: 1,
-        day: 1,
-        operator: "op".into(),
-        data_dir: data.to_path_buf(),
-        clock: shared,
-        sync: SyncPolicy::default(),
-    })
-    .unwrap();
+    let e = Engine::start(EngineConfig::from_library(&lib, protocol, "S1", "sim", data, shared).unwrap()).unwrap();
     let mut e = e;
     // The protocol starts with the armband's first sample.
     clock.advance(TICK);

@@ -15,6 +15,11 @@ use orthotact::session::Recording;
 use proptest::prelude::*;
 use std::io::{Read, Write};
 
+/// `PROPTEST_CASES` when set (a long run), else the slower targets' own default.
+fn cases(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
 // ---------------------------------------------------------------------------------------------
 // BGAPI
 // ---------------------------------------------------------------------------------------------
@@ -293,7 +298,7 @@ fn located(err: &orthotact::config::ConfigError, text: &str) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(128))]
+    #![proptest_config(ProptestConfig::with_cases(cases(128)))]
 
     #[test]
     fn protocols_read_any_text_and_errors_name_a_line(text in prop_oneof![
@@ -333,7 +338,7 @@ proptest! {
 // ---------------------------------------------------------------------------------------------
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig::with_cases(cases(64)))]
 
     #[test]
     fn any_session_json_lists_and_recovers_without_panicking(bytes in prop_oneof![

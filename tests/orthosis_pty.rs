@@ -63,7 +63,6 @@ mod unplug {
     use orthotact::device::orthosis::TendonState;
     use orthotact::engine::{Engine, EngineAction, EngineConfig};
     use orthotact::protocol::Protocol;
-    use orthotact::session::SyncPolicy;
     use std::sync::Arc;
 
     const TICK: u64 = NANOS_PER_SEC / 100;
@@ -93,20 +92,10 @@ kind = "sim-serial"
         let lib = Library::load(None).unwrap();
         let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
         let shared: SharedClock = clock.clone();
-        let mut e = Engine::start(EngineConfig {
-            protocol_name: "unplug".into(),
-            protocol: Protocol::parse("unplug.toml", PROTOCOL).unwrap(),
-            subject: lib.subject("S1").unwrap().value.clone(),
-            devices_name: "sim-serial".into(),
-            devices: DeviceProfile::parse("devices.toml", DEVICES).unwrap(),
-            seed: 1,
-            day: 1,
-            operator: "op".into(),
-            data_dir: data.path().to_path_buf(),
-            clock: shared,
-            sync: SyncPolicy::default(),
-        })
-        .unwrap();
+        let mut cfg = EngineConfig::from_library(&lib, "abbreviated", "S1", "sim", data.path(), shared).unwrap();
+        cfg.protocol = Protocol::parse("unplug.toml", PROTOCOL).unwrap();
+        (cfg.devices_name, cfg.devices) = ("sim-serial".into(), DeviceProfile::parse("devices.toml", DEVICES).unwrap());
+        let mut e = Engine::start(cfg).unwrap();
         let run_to = |e: &mut Engine, t: f64| {
             while clock.now() < secs(t) {
                 clock.advance(TICK);

@@ -9,12 +9,16 @@ use orthotact::device::orthosis::MotorCommand;
 use orthotact::engine::{Engine, EngineAction, EngineConfig};
 use orthotact::intent::Intent;
 use orthotact::protocol::{Command, Condition, Event, OperatorAction, Phase, Protocol, RecordingOutcome, Runner};
-use orthotact::session::SyncPolicy;
 use proptest::prelude::*;
 use std::collections::HashSet;
 use std::sync::Arc;
 
 const TICK: Nanos = NANOS_PER_SEC / 100;
+
+/// `PROPTEST_CASES` when set (a long run), else `default`.
+fn cases(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
 
 /// A valid protocol of one or two collect stages, short enough to run to its end.
 fn a_protocol() -> impl Strategy<Value = String> {
@@ -117,7 +121,7 @@ impl Watch {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(128))]
+    #![proptest_config(ProptestConfig::with_cases(cases(128)))]
 
     #[test]
     fn the_runner_moves_the_motor_only_on_open_and_close_cues_whatever_the_operator_does(
@@ -169,25 +173,14 @@ fn engine(text: &str, data: &std::path::Path) -> (Engine, Arc<VirtualClock>) {
     let lib = Library::load(None).unwrap();
     let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
     let shared: SharedClock = clock.clone();
-    let e = Engine::start(EngineConfig {
-        protocol_name: "p".into(),
-        protocol: Protocol::parse("p.toml", text).unwrap(),
-        subject: lib.subject("S1").unwrap().value.clone(),
-        devices_name: "sim".into(),
-        devices: lib.device("sim").unwrap().value.clone(),
-        seed: 1,
-        day: 1,
-        operator: "op".into(),
-        data_dir: data.to_path_buf(),
-        clock: shared,
-        sync: SyncPolicy::default(),
-    })
-    .unwrap();
+    let mut cfg = EngineConfig::from_library(&lib, "abbreviated", "S1", "sim", data, shared).unwrap();
+    cfg.protocol = Protocol::parse("p.toml", text).unwrap();
+    let e = Engine::start(cfg).unwrap();
     (e, clock)
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(24))]
+    #![proptest_config(ProptestConfig::with_cases(cases(24)))]
 
     #[test]
     fn a_session_never_moves_after_a_stop_never_on_relax_and_keeps_every_completed_recording(

@@ -14,7 +14,7 @@ use crate::config::Library;
 use crate::engine::{EngineAction, EngineConfig};
 use crate::headless::Speed;
 use crate::protocol::OperatorAction;
-use crate::session::{SessionInfo, SessionStore, SyncPolicy, recover};
+use crate::session::{SessionInfo, SessionStore, recover};
 use anyhow::Result;
 use crossterm::event::{self, Event, KeyCode, KeyEvent, KeyEventKind};
 use ratatui::Frame;
@@ -412,21 +412,13 @@ impl App {
             self.home.message = Some("choose a subject, a protocol and a device profile first".into());
             return;
         };
-        let clock = self.clock();
-        let cfg = EngineConfig {
-            protocol_name: protocol.name.clone(),
-            protocol: protocol.value.clone(),
-            subject: subject.value.clone(),
-            devices_name: devices.name.clone(),
-            devices: devices.value.clone(),
-            seed: self.opts.seed,
-            day: self.opts.day,
-            operator: "operator".into(),
-            data_dir: self.opts.data_dir.clone(),
-            clock,
-            sync: SyncPolicy::default(),
-        };
-        match EngineThread::spawn(cfg) {
+        let (protocol, subject, devices) = (&protocol.name, &subject.name, &devices.name);
+        let started = EngineConfig::from_library(lib, protocol, subject, devices, &self.opts.data_dir, self.clock())
+            .and_then(|mut cfg| {
+                (cfg.seed, cfg.day) = (self.opts.seed, self.opts.day);
+                EngineThread::spawn(cfg)
+            });
+        match started {
             Ok(engine) => self.screen = Screen::Session { engine, note: None, confirm_abort: false },
             Err(e) => self.home.message = Some(format!("cannot start the session: {e:#}")),
         }

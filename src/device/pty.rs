@@ -49,14 +49,17 @@ pub struct Pump<D: SerialSim> {
     replugged: Option<std::sync::mpsc::Sender<HostPort>>,
 }
 
-pub fn pair<D: SerialSim>(device: D) -> std::io::Result<(HostPort, Pump<D>)> {
+/// A new pty: the driver's end, and the device's end with what both ends share.
+fn cable() -> std::io::Result<(HostPort, serialport::TTYPort, Arc<Counters>, Arc<AtomicBool>)> {
     let (host, dev_end) = serialport::TTYPort::pair().map_err(std::io::Error::other)?;
     let counters = Arc::new(Counters::default());
     let cut = Arc::new(AtomicBool::new(false));
-    Ok((
-        HostPort { port: host, counters: counters.clone(), read: 0, cut: cut.clone() },
-        Pump { port: dev_end, device, counters, read: 0, cut, unplugged_until: None, replugged: None },
-    ))
+    Ok((HostPort { port: host, counters: counters.clone(), read: 0, cut: cut.clone() }, dev_end, counters, cut))
+}
+
+pub fn pair<D: SerialSim>(device: D) -> std::io::Result<(HostPort, Pump<D>)> {
+    let (host, port, counters, cut) = cable()?;
+    Ok((host, Pump { port, device, counters, read: 0, cut, unplugged_until: None, replugged: None }))
 }
 
 /// As [`pair`], with a way to unplug and replug the cable: the driver's reopen function (tried
@@ -149,15 +152,10 @@ impl<D: SerialSim> Pump<D> {
 
     /// Plugs the cable back in: a new pty, whose host end goes to the driver's reopen.
     fn replug(&mut self) -> std::io::Result<()> {
-        let (host, dev_end) = serialport::TTYPort::pair().map_err(std::io::Error::other)?;
-        self.port = dev_end;
-        self.counters = Arc::new(Counters::default());
-        self.read = 0;
-        self.cut = Arc::new(AtomicBool::new(false));
-        self.unplugged_until = None;
-        let port = HostPort { port: host, counters: self.counters.clone(), read: 0, cut: self.cut.clone() };
+        let (host, port, counters, cut) = cable()?;
+        (self.port, self.counters, self.cut, self.read, self.unplugged_until) = (port, counters, cut, 0, None);
         if let Some(tx) = &self.replugged {
-            let _ = tx.send(port);
+            let _ = tx.send(host);
         }
         Ok(())
     }

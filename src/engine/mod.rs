@@ -69,6 +69,34 @@ pub struct EngineConfig {
     pub sync: SyncPolicy,
 }
 
+impl EngineConfig {
+    /// A session of `protocol` for `subject` on `devices`, by their names in the loaded library:
+    /// the first visit, seed 1, the default sync policy (change any field after).
+    pub fn from_library(
+        lib: &crate::config::Library,
+        protocol: &str,
+        subject: &str,
+        devices: &str,
+        data_dir: impl Into<PathBuf>,
+        clock: SharedClock,
+    ) -> Result<EngineConfig> {
+        let (p, s, d) = (lib.protocol(protocol)?, lib.subject(subject)?, lib.device(devices)?);
+        Ok(EngineConfig {
+            protocol_name: p.name.clone(),
+            protocol: p.value.clone(),
+            subject: s.value.clone(),
+            devices_name: d.name.clone(),
+            devices: d.value.clone(),
+            seed: 1,
+            day: 1,
+            operator: "operator".into(),
+            data_dir: data_dir.into(),
+            clock,
+            sync: SyncPolicy::default(),
+        })
+    }
+}
+
 /// What screens and reports see of the engine at one instant.
 #[derive(Debug, Clone)]
 pub struct EngineSnapshot {

@@ -49,20 +49,9 @@ seconds = 5
 fn engine(data: &std::path::Path) -> (Engine, Arc<VirtualClock>, Gate) {
     let lib = Library::load(None).unwrap();
     let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
-    let mut e = Engine::start(EngineConfig {
-        protocol_name: "estop-under-load".into(),
-        protocol: Protocol::parse("estop.toml", PROTOCOL).unwrap(),
-        subject: lib.subject("S1").unwrap().value.clone(),
-        devices_name: "sim".into(),
-        devices: lib.device("sim").unwrap().value.clone(),
-        seed: 1,
-        day: 1,
-        operator: "op".into(),
-        data_dir: data.to_path_buf(),
-        clock: clock.clone(),
-        sync: SyncPolicy::default(),
-    })
-    .unwrap();
+    let mut cfg = EngineConfig::from_library(&lib, "abbreviated", "S1", "sim", data, clock.clone()).unwrap();
+    cfg.protocol = Protocol::parse("estop.toml", PROTOCOL).unwrap();
+    let mut e = Engine::start(cfg).unwrap();
     let gate = Gate::default();
     e.job_gate = Some(gate.clone());
     (e, clock, gate)

@@ -12,7 +12,6 @@ use crate::config::Library;
 use crate::engine::{Engine, EngineAction, EngineConfig};
 use crate::protocol::{OperatorAction, Phase};
 use crate::report::{ReportOptions, write_session_report_with};
-use crate::session::SyncPolicy;
 use anyhow::Result;
 use std::io::Write;
 use std::path::PathBuf;
@@ -85,27 +84,15 @@ impl Default for HeadlessOptions {
 const TICK: u64 = NANOS_PER_SEC / 100;
 
 pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
-    let protocol = lib.protocol(&opts.protocol)?;
-    let subject = lib.subject(&opts.subject)?;
-    let devices = lib.device(&opts.devices)?;
     let clock: SharedClock = match opts.speed {
         Speed::Max => Arc::new(VirtualClock::new()),
         Speed::Wall(f) => Arc::new(WallClock::with_speed(f)),
     };
     let wall_start = std::time::Instant::now();
-    let mut engine = Engine::start(EngineConfig {
-        protocol_name: protocol.name.clone(),
-        protocol: protocol.value.clone(),
-        subject: subject.value.clone(),
-        devices_name: devices.name.clone(),
-        devices: devices.value.clone(),
-        seed: opts.seed,
-        day: opts.day,
-        operator: opts.operator.clone(),
-        data_dir: opts.data_dir.clone(),
-        clock: clock.clone(),
-        sync: SyncPolicy::default(),
-    })?;
+    let mut cfg =
+        EngineConfig::from_library(lib, &opts.protocol, &opts.subject, &opts.devices, &opts.data_dir, clock.clone())?;
+    (cfg.seed, cfg.day, cfg.operator) = (opts.seed, opts.day, opts.operator.clone());
+    let mut engine = Engine::start(cfg)?;
     if opts.progress {
         eprintln!("session {}", engine.session_dir().display());
     }
