@@ -225,30 +225,32 @@ prompt = "never"
 rest_seconds = 1.0
 "#;
 
-/// The fault drills used to be a silent no-op without the simulated dongle: with the simulated
-/// armband and orthosis each now drops its link, raises its alarm and holds the motor.
-#[test]
-fn the_fault_drills_work_on_the_simulated_devices() {
-    let mut lib = Library::load(None).unwrap();
-    with_protocol(&mut lib, "drills", DRILLS);
-    let script: orthotact::headless::Script = toml::from_str(
-        "[[step]]\nrecording = 1\ncue = 3\naction = \"simulate-armband-link-lost\"\n\
-         [[step]]\nrecording = 2\ncue = 2\naction = \"simulate-orthosis-unplug\"\n",
-    )
-    .unwrap();
-    let data = tempfile::tempdir().unwrap();
-    let report = orthotact::headless::run(
-        &lib,
+/// Runs the drills protocol headless on `devices` with `script` (TOML); the report.
+fn drills(lib: &mut Library, devices: &str, script: &str, data: &std::path::Path) -> orthotact::headless::Report {
+    with_protocol(lib, "drills", DRILLS);
+    orthotact::headless::run(
+        lib,
         orthotact::headless::HeadlessOptions {
             protocol: "drills".into(),
             subject: "S1".into(),
-            script: Some(script),
-            data_dir: data.path().to_path_buf(),
+            devices: devices.into(),
+            script: Some(toml::from_str(script).unwrap()),
+            data_dir: data.to_path_buf(),
             tsne_per_intent: 0,
             ..Default::default()
         },
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// The fault drills used to be a silent no-op without the simulated dongle: with the simulated
+/// armband and orthosis each now drops its link, raises its alarm and holds the motor.
+#[test]
+fn the_fault_drills_work_on_the_simulated_devices() {
+    let script = "[[step]]\nrecording = 1\ncue = 3\naction = \"simulate-armband-link-lost\"\n\
+                  [[step]]\nrecording = 2\ncue = 2\naction = \"simulate-orthosis-unplug\"\n";
+    let data = tempfile::tempdir().unwrap();
+    let report = drills(&mut Library::load(None).unwrap(), "sim", script, data.path());
     assert!(report.unfired_steps.is_empty(), "{:?}", report.unfired_steps);
     assert_eq!(report.status, "completed");
     assert_eq!(report.recordings.len(), 2);
@@ -284,23 +286,9 @@ fn a_drill_on_devices_that_cannot_do_it_is_a_reported_fault_not_a_silent_no_op()
     )
     .unwrap();
     let mut lib = Library::load(Some(config.path())).unwrap();
-    with_protocol(&mut lib, "drills", DRILLS);
-    let script: orthotact::headless::Script =
-        toml::from_str("[[step]]\nat = 1.0\naction = \"simulate-armband-link-lost\"\n").unwrap();
     let data = tempfile::tempdir().unwrap();
-    let report = orthotact::headless::run(
-        &lib,
-        orthotact::headless::HeadlessOptions {
-            protocol: "drills".into(),
-            subject: "S1".into(),
-            devices: "replayed".into(),
-            script: Some(script),
-            data_dir: data.path().to_path_buf(),
-            tsne_per_intent: 0,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let script = "[[step]]\nat = 1.0\naction = \"simulate-armband-link-lost\"\n";
+    let report = drills(&mut lib, "replayed", script, data.path());
     assert!(
         report
             .faults
