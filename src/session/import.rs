@@ -24,6 +24,9 @@ use anyhow::{Context, Result, bail};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
+/// The protocol name of an imported session.
+const IMPORT_PROTOCOL: &str = "myhand-import";
+
 /// Rest placed between two files whose real times are unknown or overlap.
 pub const GAP_SECONDS: f64 = 5.0;
 
@@ -125,7 +128,7 @@ pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptio
     let meta = SessionMeta::new(NewSession {
         subject: opts.subject.clone(),
         operator: "import".into(),
-        protocol_name: "myhand-import".into(),
+        protocol_name: IMPORT_PROTOCOL.into(),
         protocol: protocol(opts.condition, sources.len())?,
         devices_name: "myhand-import".into(),
         devices: devices(rate)?,
@@ -159,7 +162,7 @@ fn write_session(
     opts: &ImportOptions,
 ) -> Result<Vec<ImportedRecording>> {
     let unix = |t: Nanos| unix0 + t as i128;
-    w.log(0, unix(0), "session-started", json!({"protocol": "myhand-import", "files": sources.len()}))?;
+    w.log(0, unix(0), "session-started", json!({"protocol": IMPORT_PROTOCOL, "files": sources.len()}))?;
     let mut cursor: Nanos = 0;
     let mut report = Vec::new();
     for (n, src) in sources.into_iter().enumerate() {
@@ -250,7 +253,9 @@ fn read_source(path: &Path) -> Result<Source> {
 fn imported_files(root: &Path) -> Vec<(String, String, String)> {
     let mut out = Vec::new();
     let Ok(store) = SessionStore::open(root) else { return out };
-    for info in store.list().unwrap_or_default() {
+    // Only imported sessions have `recording-imported` events: live ones (whose logs hold every
+    // decision) are not read.
+    for info in store.list().unwrap_or_default().into_iter().filter(|i| i.meta.protocol_name == IMPORT_PROTOCOL) {
         let Ok(text) = std::fs::read_to_string(info.dir.join("events.jsonl")) else { continue };
         for v in text.lines().filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok()) {
             if v["event"] == "recording-imported"
