@@ -41,7 +41,7 @@ fn bench(c: &mut Criterion) {
                 let mut total = Duration::ZERO;
                 for _ in 0..iters {
                     let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
-                    let id = RecordingId { stage: 0, condition: Condition::ArmOnTableMotorOff, k: 1, iteration: 0 };
+                    let id = RecordingId { stage: 0, condition: Condition::ARM_ON_TABLE_MOTOR_OFF, k: 1, iteration: 0 };
                     let start = std::time::Instant::now();
                     w.begin_recording(id, 1, true, 0, false).unwrap();
                     for i in 0..ROWS {
@@ -55,6 +55,7 @@ fn bench(c: &mut Criterion) {
                             motor_position: 0.5,
                             emg,
                             ipsilateral: None,
+                            stamp_ns: None,
                         };
                         w.write_sample(&row).unwrap();
                         match every {

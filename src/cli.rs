@@ -347,9 +347,22 @@ pub struct ImportArgs {
     /// Pseudonym of the subject the session belongs to
     #[arg(long)]
     pub subject: String,
-    /// Condition the recordings were taken in (the lab's file codes are kept as they are)
-    #[arg(long, default_value = "arm-on-table/motor-off")]
-    pub condition: String,
+    /// One condition for every file (`hanging/motor-on`, `open-only`); without it each file's
+    /// comes from its name (`p9_motor_hanging.csv`), and `arm-on-table/motor-off` when its name
+    /// says none (the older files' numeric codes are kept as `code`)
+    #[arg(long)]
+    pub condition: Option<crate::protocol::Condition>,
+    /// A TOML file of file-name patterns and conditions, in place of the built-in one
+    #[arg(long, value_name = "FILE")]
+    pub conditions: Option<PathBuf>,
+    /// The time zone of the files' `current_time` (local wall time): UTC, local, or an offset
+    /// such as +02:00
+    #[arg(long, default_value = "local", allow_hyphen_values = true)]
+    pub tz: String,
+    /// The rate the files were recorded at, Hz (default: 200 for raw EMG, 100 for envelopes);
+    /// the measured rate is used, and a difference is reported
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
     /// Import files whose content the store already holds
     #[arg(long)]
     pub allow_duplicate: bool,
@@ -715,13 +728,37 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             println!("started   {}   ended {}", m.started_at, m.ended_at.as_deref().unwrap_or("-"));
             println!("software  {} {}", m.software.name, m.software.version);
             println!(
-                "\n{:<44} {:<10} {:>8} {:>7} {:>7} {:>7}",
-                "recording", "outcome", "samples", "relax", "open", "close"
+                "\n{:<40} {:<24} {:<10} {:>8} {:>7} {:<8} {:>7} {:>7} {:>7}  source",
+                "recording", "condition", "outcome", "samples", "Hz", "signal", "relax", "open", "close"
             );
             for r in &m.recordings {
                 let outcome = serde_json::to_value(r.outcome)?.as_str().unwrap_or("").to_owned();
                 let [a, b, c] = r.samples_per_label;
-                println!("{:<44} {:<10} {:>8} {:>7} {:>7} {:>7}", r.file, outcome, r.samples, a, b, c);
+                let source = match &r.info.source {
+                    Some(src) => {
+                        let code = src.code.as_deref().map(|c| format!(" (code {c})")).unwrap_or_default();
+                        format!("{}{code}", src.name)
+                    }
+                    None if r.synthetic => "generated".into(),
+                    None => "recorded".into(),
+                };
+                let extra = if r.info.extra_columns.is_empty() {
+                    String::new()
+                } else {
+                    format!("; also {}", r.info.extra_columns.join(" "))
+                };
+                println!(
+                    "{:<40} {:<24} {:<10} {:>8} {:>7.1} {:<8} {:>7} {:>7} {:>7}  {source}{extra}",
+                    r.file,
+                    r.condition.name(),
+                    outcome,
+                    r.samples,
+                    m.rate_of(r),
+                    m.signal_of(r).name(),
+                    a,
+                    b,
+                    c
+                );
             }
             if let Some(rec) = &m.recovery {
                 println!(
@@ -1029,28 +1066,57 @@ fn export_session(args: ExportArgs, data_dir: &Path) -> Result<ExitCode> {
 fn import_recordings(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
     use crate::session::import::{ImportOptions, import_myhand};
     let ImportFormat::Myhand = args.format;
-    let condition: crate::protocol::Condition = serde_json::from_value(serde_json::json!(args.condition))
-        .map_err(|_| anyhow::anyhow!("--condition `{}` is not one of the four conditions", args.condition))?;
+    let utc_offset = crate::session::import::parse_utc_offset(&args.tz)?;
+    if let Some(rate) = args.rate
+        && !(1.0..=10_000.0).contains(&rate)
+    {
+        anyhow::bail!("--rate {rate}: give the recording rate in Hz, 1 to 10000");
+    }
+    let conditions = match &args.conditions {
+        Some(file) => crate::config::parse_file(file)?,
+        None => crate::session::conditions::ConditionMap::builtin(),
+    };
     let store = SessionStore::open(data_dir)?;
-    let opts = ImportOptions { subject: args.subject, condition, allow_duplicate: args.allow_duplicate };
+    let opts = ImportOptions {
+        condition: args.condition,
+        conditions,
+        utc_offset,
+        declared_rate_hz: args.rate,
+        allow_duplicate: args.allow_duplicate,
+        ..ImportOptions::new(&args.subject)
+    };
     let report = import_myhand(&store, &args.files, &opts)?;
     println!(
-        "imported {} file(s) into {} ({})",
+        "imported {} file(s) into {} ({}); current_time read as local time at UTC{} ({})",
         report.recordings.len(),
         report.session_id,
-        report.session_dir.display()
+        report.session_dir.display(),
+        crate::session::import::offset_name(utc_offset),
+        if args.tz == "local" { "this machine's zone: --tz to change" } else { "--tz" },
     );
     for r in &report.recordings {
         let [relax, open, close] = r.entry.samples_per_label;
+        let signal = r.entry.info.signal.unwrap_or_default();
+        let extra = if r.entry.info.extra_columns.is_empty() {
+            String::new()
+        } else {
+            format!(", kept {}", r.entry.info.extra_columns.join(" "))
+        };
         println!(
-            "  {} -> {}: {} samples at {:.0} Hz (relax {relax}, open {open}, close {close}), code {}, {} bad row(s) skipped",
+            "  {} -> {}: {} ({}), {} samples, {signal} at {:.1} Hz (relax {relax}, open {open}, close {close}), \
+             code {}{extra}, {} bad row(s) skipped",
             r.source.display(),
             r.entry.file,
+            r.entry.condition,
+            r.condition_from,
             r.entry.samples,
             r.rate_hz,
             r.code.as_deref().unwrap_or("-"),
             r.bad_row_count
         );
+        if let Some(w) = &r.rate_warning {
+            eprintln!("{}: {w}", r.source.display());
+        }
         // A summary, never a line per row: a damaged file may have millions.
         if let Some(summary) = crate::session::summarize_bad_rows(r.bad_row_count, &r.bad_rows) {
             eprintln!("{}: {summary}", r.source.display());

@@ -115,7 +115,8 @@ impl Sandbox {
 
     fn import(&self, files: &[&Path], subject: &str) -> std::process::Output {
         let mut c = self.cmd();
-        c.args(["import", "--format", "myhand", "--subject", subject]);
+        // The machine's zone would make the stored times depend on where the tests run.
+        c.args(["import", "--format", "myhand", "--tz", "UTC", "--subject", subject]);
         for f in files {
             c.arg(f);
         }
@@ -675,7 +676,15 @@ fn importing_the_2022_multimodal_layout_keeps_its_sensor_columns() {
     let rec = &session_json(&session)["recordings"][0];
     assert_eq!(rec["samples"], 400);
     let csv = session.join(rec["file"].as_str().unwrap());
-    assert!(header(&csv).ends_with("pressure0,pressure1,imu_roll,shoulder_tension"), "{}", header(&csv));
+    // The sensor columns, then the ones orthotact has no field for, kept by name.
+    assert!(
+        header(&csv).ends_with(
+            "pressure0,pressure1,imu_roll,shoulder_tension,pressure_derivative,imu_roll_derivative,\
+             filtered_pressure0,filtered_pressure1"
+        ),
+        "{}",
+        header(&csv)
+    );
     assert_eq!(columns(&csv, &EMG), columns(&file, &EMG));
     let imported = events(&session).into_iter().find(|e| e["event"] == "recording-imported").unwrap();
     assert_eq!(imported["code"], "12");
@@ -688,7 +697,7 @@ fn importing_the_200hz_int8_layout_keeps_signed_values_and_the_rate() {
     std::fs::write(&file, lab_file(&relax_open_close(600, 4), 200.0, T_2023)).unwrap();
     let out = sb.import(&[&file], "P9");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(String::from_utf8_lossy(&out.stdout).contains("at 200 Hz"), "{out:?}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("raw at 200.0 Hz"), "{out:?}");
     let session = only_session(&sb, "P9");
     let meta = session_json(&session);
     assert_eq!(meta["devices"]["armband"]["mode"], "raw200hz");
@@ -826,4 +835,171 @@ fn import_refuses_a_subject_that_is_not_a_pseudonym() {
     let out = sb.import(&[&file], "Jane Doe");
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("not a pseudonym"), "{out:?}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// The lab's newer layout: raw signed Myo EMG at ~200 Hz in packets, columns in any order.
+// ---------------------------------------------------------------------------------------------
+
+/// The four header variants seen in the lab's newer files.
+const NEWER_HEADERS: [&str; 4] = [
+    "gt,time_elapsed,current_time,current_task,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7,emg_timer_stamp",
+    "gt,time_elapsed,current_time,current_task,futek,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7,emg_timer_stamp,motor_position",
+    "gt,time_elapsed,current_time,current_task,motor_position,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7,emg_timer_stamp,futek",
+    "gt,time_elapsed,current_time,current_task,motor_position,futek,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7,emg_timer_stamp",
+];
+
+/// Local wall time (`YYYYMMDDHHMMSSmmm`) of unix `ns` at `offset_h` hours from UTC.
+fn local_stamp(ns: i128, offset_h: i128) -> String {
+    lab_timestamp(ns + offset_h * 3_600_000_000_000)
+}
+
+/// A file of the newer layout: `n` rows of raw signed EMG at 199.5 Hz, delivered in packets of
+/// two (stamp gaps alternate 0.45 ms and ~9.6 ms), relax/open/close blocks, `current_time` in
+/// local time at `offset_h`, `futek` a force, `motor_position` empty, `current_task` `None`.
+fn newer_layout_file(header: &str, n: usize, start_ns: i128, offset_h: i128) -> String {
+    let cols: Vec<&str> = header.split(',').collect();
+    let period = 1e9 / 199.5;
+    let mut text = format!("{header}\n");
+    for i in 0..n {
+        // The packet's two samples arrive together: the second 0.45 ms after the first.
+        let arrival = ((i / 2) as f64 * 2.0 * period + (i % 2) as f64 * 0.45e6) as i128;
+        let stamp = start_ns + arrival;
+        let gt = (i * 3 / n) as u8;
+        let cells: Vec<String> = cols
+            .iter()
+            .map(|c| match *c {
+                "gt" => gt.to_string(),
+                "time_elapsed" => format!("{:.6}", 1.5 + arrival as f64 / 1e9),
+                "current_time" => local_stamp(stamp, offset_h),
+                "current_task" => "None".into(),
+                "futek" => format!("{:.3}", (i as f64 * 0.1).sin() * 4.0 + 0.25),
+                "motor_position" => String::new(),
+                "emg_timer_stamp" => stamp.to_string(),
+                emg => {
+                    let ch: usize = emg[3..].parse().unwrap();
+                    (((i * 7 + ch * 13) % 200) as i32 - 100 + gt as i32 * 10).clamp(-128, 127).to_string()
+                }
+            })
+            .collect();
+        text += &cells.join(",");
+        text += "\n";
+    }
+    text
+}
+
+#[test]
+fn importing_the_newer_layout_reads_every_header_variant_at_its_true_rate() {
+    let sb = Sandbox::new();
+    let names = ["p9_static_resting.csv", "p9_motor_hanging.csv", "p9_open_only.csv", "p9_motor_unsupported.csv"];
+    let start = T_2023;
+    let files: Vec<PathBuf> = names
+        .iter()
+        .zip(NEWER_HEADERS)
+        .enumerate()
+        .map(|(k, (name, header))| {
+            let f = sb.path(name);
+            std::fs::write(&f, newer_layout_file(header, 1000, start + k as i128 * 60_000_000_000, -4)).unwrap();
+            f
+        })
+        .collect();
+    let mut c = sb.cmd();
+    c.args(["import", "--format", "myhand", "--tz", "-04:00", "--subject", "p9"]).args(&files);
+    let out = c.output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("UTC-04:00"), "the offset is said: {stdout}");
+    assert_eq!(stdout.matches("raw at 199.5 Hz").count(), 4, "the rate from the stamps, not the bursts: {stdout}");
+    assert!(out.stderr.is_empty(), "no rate warning at 199.5 Hz: {}", String::from_utf8_lossy(&out.stderr));
+
+    let session = only_session(&sb, "p9");
+    let meta = session_json(&session);
+    let recs = meta["recordings"].as_array().unwrap();
+    let by_source = |name: &str| recs.iter().find(|r| r["source"]["name"] == name).expect(name);
+    assert_eq!(by_source("p9_static_resting.csv")["condition"], "resting/motor-off");
+    assert_eq!(by_source("p9_motor_hanging.csv")["condition"], "hanging/motor-on");
+    assert_eq!(by_source("p9_open_only.csv")["condition"], "open-only");
+    assert_eq!(by_source("p9_motor_unsupported.csv")["condition"], "unsupported/motor-on");
+    assert_eq!(meta["protocol"]["conditions"].as_array().unwrap().len(), 4, "the session's vocabulary");
+    for (name, header) in names.iter().zip(NEWER_HEADERS) {
+        let r = by_source(name);
+        assert_eq!((r["signal"].as_str(), r["samples"].as_u64()), (Some("raw"), Some(1000)), "{name}");
+        assert!((r["rate_hz"].as_f64().unwrap() - 199.5).abs() < 0.05, "{name}: {}", r["rate_hz"]);
+        assert_eq!(r["source"]["utc_offset"], "-04:00");
+        let csv = session.join(r["file"].as_str().unwrap());
+        let src = sb.path(name);
+        assert_eq!(columns(&csv, &EMG), columns(&src, &EMG), "{name}: signed raw EMG unchanged");
+        assert_eq!(columns(&csv, &["emg_timer_stamp"]), columns(&src, &["emg_timer_stamp"]), "{name}: stamps kept");
+        if header.contains("futek") {
+            assert_eq!(r["extra_columns"], serde_json::json!(["futek"]), "{name}");
+            let force = |p: &Path| -> Vec<f64> {
+                columns(p, &["futek"]).iter().map(|r| r[0].parse::<f64>().unwrap()).collect()
+            };
+            assert!(force(&csv) == force(&src), "{name}: the force is kept");
+        }
+        // Local wall time at −04:00 is stored as UTC: four hours later on the clock face.
+        let stored = columns(&csv, &["current_time"])[0][0].clone();
+        let local = columns(&src, &["current_time"])[0][0].clone();
+        assert_eq!(stored, local_stamp(parse_lab(&local), 4));
+    }
+    let show = sb.cmd().args(["sessions", "show"]).arg(&session).output().unwrap();
+    let show = String::from_utf8_lossy(&show.stdout);
+    for want in ["hanging/motor-on", "199.5", "raw", "p9_open_only.csv", "also futek"] {
+        assert!(show.contains(want), "sessions show lacks {want}:\n{show}");
+    }
+}
+
+/// The unix time a `YYYYMMDDHHMMSSmmm` stamp stands for, read as UTC.
+fn parse_lab(s: &str) -> i128 {
+    orthotact::session::import::parse_lab_timestamp(s).unwrap()
+}
+
+#[test]
+fn a_rate_other_than_the_declared_one_is_reported_and_the_measured_one_used() {
+    let sb = Sandbox::new();
+    let f = sb.path("p9_close_only.csv");
+    std::fs::write(&f, newer_layout_file(NEWER_HEADERS[0], 400, T_2023, 0)).unwrap();
+    let out = sb
+        .cmd()
+        .args(["import", "--format", "myhand", "--tz", "UTC", "--rate", "250", "--subject", "p9"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("measured 199.5 Hz, declared 250 Hz"), "{stderr}");
+    let meta = session_json(&only_session(&sb, "p9"));
+    assert_eq!(meta["recordings"][0]["condition"], "close-only");
+}
+
+#[test]
+fn a_condition_map_file_overrides_the_built_in_one_and_a_bad_one_names_its_line() {
+    let sb = Sandbox::new();
+    let f = sb.path("p7_131.csv");
+    std::fs::write(&f, lab_file(&relax_open_close(300, 4), 100.0, T_2023)).unwrap();
+    let map = sb.path("codes.toml");
+    std::fs::write(&map, "[[map]]\npattern = \"*_131.csv\"\ncondition = \"arm-off-table/motor-on\"\n").unwrap();
+    let out = sb
+        .cmd()
+        .args(["import", "--format", "myhand", "--tz", "UTC", "--subject", "p7", "--conditions"])
+        .arg(&map)
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let meta = session_json(&only_session(&sb, "p7"));
+    assert_eq!(meta["recordings"][0]["condition"], "arm-off-table/motor-on");
+    assert_eq!(meta["recordings"][0]["source"]["code"], "131");
+
+    std::fs::write(&map, "[[map]]\npattern = \"*_131.csv\"\ncondition = \"Arm Off\"\n").unwrap();
+    let out = sb
+        .cmd()
+        .args(["import", "--format", "myhand", "--tz", "UTC", "--subject", "p8", "--conditions"])
+        .arg(&map)
+        .arg(&f)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("codes.toml:3"), "{stderr}");
+    assert!(!sb.data.join("p8").exists(), "nothing written");
 }

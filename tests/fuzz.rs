@@ -371,3 +371,29 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases(256)))]
+    /// Condition names come from protocol files, file names and the command line: any text is
+    /// refused with a reason or accepted, and an accepted name reads back from its file stem.
+    #[test]
+    fn condition_names_are_checked_and_read_back_from_their_slug(name in "[a-z0-9/_ -]{0,60}|\\PC{0,60}") {
+        use orthotact::protocol::Condition;
+        match Condition::new(&name) {
+            Ok(c) => {
+                prop_assert_eq!(c.name(), name.as_str());
+                prop_assert_eq!(Condition::from_slug(&c.slug()), Some(c));
+            }
+            Err(why) => prop_assert!(why.contains("condition"), "{}", why),
+        }
+    }
+
+    /// File-name patterns are outside text too: matching never panics, and a name matches itself.
+    #[test]
+    fn condition_map_patterns_match_without_panicking(pattern in "[a-z*?_.]{0,40}", name in "[a-z_.]{0,40}") {
+        use orthotact::session::conditions::wildcard;
+        let _ = wildcard(&pattern, &name);
+        prop_assert!(wildcard(&name, &name));
+        prop_assert!(wildcard("*", &name));
+    }
+}

@@ -22,7 +22,7 @@ fn cases(default: u32) -> u32 {
 
 /// A valid protocol of one or two collect stages, short enough to run to its end.
 fn a_protocol() -> impl Strategy<Value = String> {
-    let condition = proptest::sample::select(Condition::ALL.to_vec());
+    let condition = proptest::sample::select(Condition::THESIS.to_vec());
     let stage = (
         proptest::collection::vec(condition, 1..=3),
         1u32..=2,

@@ -123,6 +123,12 @@ impl Definition for Protocol {
                     _ => {}
                 }
                 path.push(Seg::Key(field));
+                // An unknown condition is pointed at in its list.
+                if let (Some(Stage::Collect(c)), "conditions") = (stage_at(self, at), field)
+                    && let Some(i) = c.conditions.iter().position(|c| !self.conditions.contains(c))
+                {
+                    path.push(Seg::Index(i));
+                }
                 let mut err = doc.error(&path, format!("{}: {message}", stage_name(at, kind)));
                 err.field = Some(field.to_owned());
                 err

@@ -261,6 +261,7 @@ pub fn generate(req: GenerateRequest, progress: &Progress) -> Result<Vec<Recordi
             samples_per_label: per_label,
             started_s: 0.0,
             ended_s: rows as f64 / 100.0,
+            info: Default::default(),
         });
     }
     Ok(out)

@@ -423,6 +423,7 @@ impl Engine {
                     motor_position: self.orthosis.motor_position,
                     emg: s.emg,
                     ipsilateral: s.ipsilateral,
+                    stamp_ns: None,
                 };
                 self.writer().write_sample(&row)?;
             }

@@ -127,7 +127,7 @@ pub fn split(
     let (corpus, test): (Vec<RecordingRef>, Vec<RecordingRef>) = match scenario {
         Scenario::Condition => {
             let present: Vec<Condition> =
-                Condition::ALL.into_iter().filter(|c| own(1).any(|r| r.condition == *c)).collect();
+                Condition::THESIS.into_iter().filter(|c| own(1).any(|r| r.condition == *c)).collect();
             if present.len() < 2 {
                 bail!("{subject}: condition adaptation needs recordings of two conditions on the first visit");
             }
@@ -417,7 +417,7 @@ mod tests {
         let mut refs = Vec::new();
         for s in ["S1", "S2"] {
             for day in [1, 2] {
-                for (n, c) in Condition::ALL.into_iter().enumerate() {
+                for (n, c) in Condition::THESIS.into_iter().enumerate() {
                     refs.push(r(s, day, c, n));
                 }
             }
@@ -430,9 +430,9 @@ mod tests {
         let refs = cohort();
         let (corpus, test) = split(&refs, "S1", Scenario::Condition).unwrap();
         assert_eq!((corpus.len(), test.len()), (3, 1));
-        assert!(test.iter().all(|t| t.condition == Condition::ALL[0] && t.day == 1 && t.subject == "S1"));
+        assert!(test.iter().all(|t| t.condition == Condition::THESIS[0] && t.day == 1 && t.subject == "S1"));
         let (_, test2) = split(&refs, "S2", Scenario::Condition).unwrap();
-        assert_eq!(test2[0].condition, Condition::ALL[1], "the held-out condition rotates with the subject");
+        assert_eq!(test2[0].condition, Condition::THESIS[1], "the held-out condition rotates with the subject");
         let (corpus, test) = split(&refs, "S1", Scenario::Session).unwrap();
         assert!(corpus.iter().all(|r| r.day == 1) && test.iter().all(|r| r.day == 2));
         assert_eq!((corpus.len(), test.len()), (4, 4));
@@ -450,7 +450,7 @@ mod tests {
         let refs: Vec<_> = cohort().into_iter().filter(|r| r.day == 1).collect();
         let err = split(&refs, "S1", Scenario::Session).unwrap_err().to_string();
         assert!(err.contains("0 test recordings"), "{err}");
-        let one = vec![r("S1", 1, Condition::ALL[0], 0)];
+        let one = vec![r("S1", 1, Condition::THESIS[0], 0)];
         let err = split(&one, "S1", Scenario::Condition).unwrap_err().to_string();
         assert!(err.contains("two conditions"), "{err}");
     }

@@ -292,7 +292,7 @@ mod tests {
                 [1, 2].map(|day| RecordingRef {
                     subject: (*s).into(),
                     day,
-                    condition: Condition::ArmOnTableMotorOff,
+                    condition: Condition::ARM_ON_TABLE_MOTOR_OFF,
                     path: format!("{s}/{day}.csv").into(),
                 })
             })

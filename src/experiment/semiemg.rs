@@ -91,7 +91,7 @@ pub fn run_one(lib: &Library, subject: &str, seed: u64, data: &Path) -> Result<R
     let full: Vec<String> = done.iter().filter(|r| r.training).map(|r| r.file.clone()).collect();
     let partial: Vec<String> = done
         .iter()
-        .filter(|r| r.training && r.condition == Condition::ArmOnTableMotorOff && r.k == 1)
+        .filter(|r| r.training && r.condition == Condition::ARM_ON_TABLE_MOTOR_OFF && r.k == 1)
         .map(|r| r.file.clone())
         .collect();
     let test: Vec<String> = done.iter().filter(|r| !r.training).map(|r| r.file.clone()).collect();

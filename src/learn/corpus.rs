@@ -216,7 +216,7 @@ mod tests {
         }
         let path = dir.path().join("r.csv");
         std::fs::write(&path, csv).unwrap();
-        let r = RecordingRef { subject: "S1".into(), day: 1, condition: Condition::ArmOnTableMotorOff, path };
+        let r = RecordingRef { subject: "S1".into(), day: 1, condition: Condition::ARM_ON_TABLE_MOTOR_OFF, path };
         let t = task(r, WindowSpec { window: 5, stride: 5 }).unwrap();
         assert_eq!(t.support.x.size(), [8, 5, 8], "windows ending by sample 40");
         assert_eq!(t.query.len(), 4);

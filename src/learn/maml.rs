@@ -354,7 +354,7 @@ mod tests {
                 recording: super::super::corpus::RecordingRef {
                     subject: format!("S{i}"),
                     day: 1,
-                    condition: crate::protocol::Condition::ArmOnTableMotorOff,
+                    condition: crate::protocol::Condition::ARM_ON_TABLE_MOTOR_OFF,
                     path: Default::default(),
                 },
                 support: to_float(set(15, 10 + i, 0.1 * i as f64)),

@@ -14,7 +14,19 @@ pub struct Protocol {
     /// Schema version of the file; bumped when a field changes meaning.
     #[serde(default = "one")]
     pub version: u32,
+    /// The conditions the stages may name (default: the thesis's four). A name outside it is
+    /// refused, so a typo is caught instead of becoming a condition of its own.
+    #[serde(default = "thesis_conditions", skip_serializing_if = "is_thesis")]
+    pub conditions: Vec<Condition>,
     pub stages: Vec<Stage>,
+}
+
+fn thesis_conditions() -> Vec<Condition> {
+    Condition::THESIS.to_vec()
+}
+
+fn is_thesis(c: &[Condition]) -> bool {
+    c == Condition::THESIS
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -167,34 +179,106 @@ impl IterateStage {
     }
 }
 
-/// Arm position × motor state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Condition {
-    #[serde(rename = "arm-on-table/motor-off")]
-    ArmOnTableMotorOff,
-    #[serde(rename = "arm-on-table/motor-on")]
-    ArmOnTableMotorOn,
-    #[serde(rename = "arm-off-table/motor-off")]
-    ArmOffTableMotorOff,
-    #[serde(rename = "arm-off-table/motor-on")]
-    ArmOffTableMotorOn,
+/// The condition a recording is taken in: a name from a vocabulary, not a closed list.
+///
+/// Two shapes: `<posture>/<motor-off|motor-on>` (the thesis's `arm-on-table/motor-off`, the lab's
+/// `hanging/motor-on`), and a free-form task condition without a motor state (`open-only`,
+/// `arm-movement-1`), recorded with the motor off. Names are lowercase letters, digits and `-`
+/// (so a file stem `<posture>_<motor>_<k>` reads back unambiguously). Interned, so a condition
+/// stays `Copy`; at most [`Condition::MAX_NAMES`] distinct names exist in one process.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Condition(&'static str);
+
+impl Serialize for Condition {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.0)
+    }
+}
+
+impl<'de> Deserialize<'de> for Condition {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        Condition::new(&name).map_err(serde::de::Error::custom)
+    }
 }
 
 impl Condition {
-    pub const ALL: [Condition; 4] = [
-        Condition::ArmOnTableMotorOff,
-        Condition::ArmOnTableMotorOn,
-        Condition::ArmOffTableMotorOff,
-        Condition::ArmOffTableMotorOn,
+    pub const ARM_ON_TABLE_MOTOR_OFF: Condition = Condition("arm-on-table/motor-off");
+    pub const ARM_ON_TABLE_MOTOR_ON: Condition = Condition("arm-on-table/motor-on");
+    pub const ARM_OFF_TABLE_MOTOR_OFF: Condition = Condition("arm-off-table/motor-off");
+    pub const ARM_OFF_TABLE_MOTOR_ON: Condition = Condition("arm-off-table/motor-on");
+    /// The thesis's four conditions, the default vocabulary.
+    pub const THESIS: [Condition; 4] = [
+        Condition::ARM_ON_TABLE_MOTOR_OFF,
+        Condition::ARM_ON_TABLE_MOTOR_ON,
+        Condition::ARM_OFF_TABLE_MOTOR_OFF,
+        Condition::ARM_OFF_TABLE_MOTOR_ON,
     ];
+    /// Longest name.
+    pub const MAX_LEN: usize = 48;
+    /// Distinct names one process interns (a protocol library uses a few dozen).
+    pub const MAX_NAMES: usize = 4096;
+    /// Postures in which the arm is held up against gravity (the simulator raises the arm's
+    /// EMG in them): the thesis's `arm-off-table` and the lab's `unsupported`.
+    const RAISED_POSTURES: [&'static str; 2] = ["arm-off-table", "unsupported"];
+
+    /// Checks and interns a name.
+    pub fn new(name: &str) -> Result<Condition, String> {
+        if name.is_empty() || name.len() > Self::MAX_LEN {
+            return Err(format!("condition `{name}`: use 1 to {} characters", Self::MAX_LEN));
+        }
+        let word = |w: &str| {
+            !w.is_empty()
+                && !w.starts_with('-')
+                && !w.ends_with('-')
+                && w.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-')
+        };
+        match name.split_once('/') {
+            Some((posture, motor)) => {
+                if !word(posture) || !(motor == "motor-off" || motor == "motor-on") {
+                    return Err(format!(
+                        "condition `{name}`: write `<posture>/motor-off` or `<posture>/motor-on` (posture in \
+                         lowercase letters, digits and -)"
+                    ));
+                }
+            }
+            None if !word(name) => {
+                return Err(format!(
+                    "condition `{name}`: use lowercase letters, digits and - (or `<posture>/motor-on|motor-off`)"
+                ));
+            }
+            None => {}
+        }
+        if let Some(c) = Condition::THESIS.into_iter().find(|c| c.0 == name) {
+            return Ok(c);
+        }
+        static NAMES: std::sync::Mutex<std::collections::BTreeSet<&'static str>> =
+            std::sync::Mutex::new(std::collections::BTreeSet::new());
+        let mut names = NAMES.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(n) = names.get(name) {
+            return Ok(Condition(n));
+        }
+        if names.len() >= Self::MAX_NAMES {
+            return Err(format!("condition `{name}`: more than {} distinct condition names", Self::MAX_NAMES));
+        }
+        // Leaked on purpose: the set is capped, and a `&'static str` keeps conditions `Copy`.
+        let interned: &'static str = Box::leak(name.to_owned().into_boxed_str());
+        names.insert(interned);
+        Ok(Condition(interned))
+    }
 
     pub fn name(self) -> &'static str {
-        match self {
-            Condition::ArmOnTableMotorOff => "arm-on-table/motor-off",
-            Condition::ArmOnTableMotorOn => "arm-on-table/motor-on",
-            Condition::ArmOffTableMotorOff => "arm-off-table/motor-off",
-            Condition::ArmOffTableMotorOn => "arm-off-table/motor-on",
-        }
+        self.0
+    }
+
+    /// The posture part (`arm-on-table`), or the task condition's whole name.
+    pub fn posture(self) -> &'static str {
+        self.0.split_once('/').map_or(self.0, |(p, _)| p)
+    }
+
+    /// A task condition (`open-only`) rather than posture × motor.
+    pub fn is_task(self) -> bool {
+        !self.0.contains('/')
     }
 
     /// File-name form: `arm-on-table_motor-off`.
@@ -203,15 +287,34 @@ impl Condition {
     }
 
     pub fn from_slug(slug: &str) -> Option<Condition> {
-        Condition::ALL.into_iter().find(|c| c.slug() == slug)
+        Condition::new(&slug.replacen('_', "/", 1)).ok()
     }
 
     pub fn motor_on(self) -> bool {
-        matches!(self, Condition::ArmOnTableMotorOn | Condition::ArmOffTableMotorOn)
+        self.0.ends_with("/motor-on")
     }
 
     pub fn arm_raised(self) -> bool {
-        matches!(self, Condition::ArmOffTableMotorOff | Condition::ArmOffTableMotorOn)
+        Self::RAISED_POSTURES.contains(&self.posture())
+    }
+}
+
+impl Default for Condition {
+    fn default() -> Self {
+        Condition::ARM_ON_TABLE_MOTOR_OFF
+    }
+}
+
+impl std::str::FromStr for Condition {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Condition::new(s)
+    }
+}
+
+impl std::fmt::Debug for Condition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Condition({})", self.0)
     }
 }
 
@@ -359,6 +462,8 @@ pub mod limits {
     /// Stages of the protocol with its iterate blocks unrolled.
     pub const FLAT_STAGES: u64 = 10_000;
     pub const CONDITIONS: usize = 16;
+    /// Conditions one protocol may declare.
+    pub const VOCABULARY: usize = 64;
     pub const RECORDINGS_PER_CONDITION: u32 = 100;
     pub const ROUNDS: u32 = 100;
     pub const CUES_PER_ROUND: usize = 32;
@@ -438,7 +543,23 @@ fn check_live(l: &LiveStage, trained: bool) -> Result<(), (&'static str, String)
 }
 
 /// One stage's own checks; `trained` says whether a train stage runs before it.
-fn check_stage(stage: &Stage, trained: bool) -> Result<(), (&'static str, String)> {
+fn check_stage(stage: &Stage, trained: bool, vocabulary: &[Condition]) -> Result<(), (&'static str, String)> {
+    if let Stage::Collect(c) = stage
+        && let Some(unknown) = c.conditions.iter().find(|c| !vocabulary.contains(c))
+    {
+        let names: Vec<&str> = vocabulary.iter().map(|c| c.name()).collect();
+        let hint = crate::config::closest(unknown.name(), names.iter().copied())
+            .map(|n| format!("did you mean `{n}`? "))
+            .unwrap_or_default();
+        return Err((
+            "conditions",
+            format!(
+                "`{unknown}` is not one of this protocol's conditions ({}): {hint}a new one is declared in the \
+                 top-level `conditions` list",
+                names.join(", ")
+            ),
+        ));
+    }
     match stage {
         Stage::Collect(c) => check_collect(c, trained),
         Stage::Break(b) if !within(b.seconds, 0.0, limits::BREAK_SECONDS, false) => {
@@ -516,6 +637,9 @@ impl Protocol {
         if self.stages.is_empty() {
             return Err((None, "stages", "a protocol needs at least one stage".into()));
         }
+        if self.conditions.is_empty() || self.conditions.len() > limits::VOCABULARY {
+            return Err((None, "conditions", format!("list 1 to {} conditions", limits::VOCABULARY)));
+        }
         if self.stages.len() > limits::STAGES {
             return Err((None, "stages", format!("{} stages: at most {}", self.stages.len(), limits::STAGES)));
         }
@@ -523,7 +647,7 @@ impl Protocol {
         let mut flat: u64 = 0;
         for (top, stage) in self.stages.iter().enumerate() {
             let Stage::Iterate(it) = stage else {
-                check_stage(stage, trained).map_err(|(f, m)| (at(top), f, m))?;
+                check_stage(stage, trained, &self.conditions).map_err(|(f, m)| (at(top), f, m))?;
                 trained |= matches!(stage, Stage::Train(_));
                 flat += 1;
                 continue;
@@ -542,7 +666,7 @@ impl Protocol {
             for (block, stages) in [("first", &it.first), ("then", &it.then)] {
                 for (i, s) in stages.iter().enumerate() {
                     let here = Some(StageAt { top, within: Some((block, i)) });
-                    check_stage(s, trained).map_err(|(f, m)| (here, f, m))?;
+                    check_stage(s, trained, &self.conditions).map_err(|(f, m)| (here, f, m))?;
                     trained |= matches!(s, Stage::Train(_));
                 }
             }

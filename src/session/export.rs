@@ -517,12 +517,19 @@ mod tests {
 
     #[test]
     fn segments_are_runs_of_one_label() {
-        let s =
-            |gt| RecordedSample { gt, t: 0.0, emg: [0.0; 8], motor_position: None, ipsilateral: None, unix_ns: None };
+        let s = |gt| RecordedSample {
+            gt,
+            t: 0.0,
+            emg: [0.0; 8],
+            motor_position: None,
+            ipsilateral: None,
+            unix_ns: None,
+            stamp_ns: None,
+        };
         let rec = SourceRecording {
             entry: RecordingEntry {
                 file: "recordings/x_1.csv".into(),
-                condition: crate::protocol::Condition::ArmOnTableMotorOff,
+                condition: crate::protocol::Condition::ARM_ON_TABLE_MOTOR_OFF,
                 k: 1,
                 iteration: 0,
                 synthetic: false,
@@ -533,6 +540,7 @@ mod tests {
                 samples_per_label: [3, 2, 1],
                 started_s: 0.0,
                 ended_s: 1.0,
+                info: Default::default(),
             },
             stem: "x_1".into(),
             samples: [0, 0, 1, 1, 0, 2].into_iter().map(s).collect(),

@@ -1,18 +1,24 @@
-//! Import of the lab's MyHand CSVs (the 2022–2024 100 Hz files on a 0–1000 scale, the 2025
-//! 200 Hz int8 ones) into a session of the store, written by the one [`SessionWriter`] so the
+//! Import of the lab's MyHand CSVs (the 2022–2024 100 Hz envelopes on a 0–1000 scale, the newer
+//! 200 Hz raw int8 ones) into a session of the store, written by the one [`SessionWriter`] so the
 //! files are orthotact's own CSVs and `session.json` lists them like recorded ones.
 //!
-//! Files are read with [`Recording::read`] (streamed and capped; columns by name; bad rows
-//! skipped with their line numbers). A file whose content the store already holds is refused. All files are read before anything is written: a file that cannot be imported
-//! creates no half session. The lab's condition code in a file name (`p7_131.csv` → `131`) is kept
-//! in the `recording-imported` event beside the source file name; exports read it from there.
+//! Files are read with [`Recording::read`] (streamed and capped; columns by name, in any order;
+//! bad rows skipped and summarised). Nothing is lost: columns orthotact has no field for (`futek`)
+//! are kept by name, the device's `emg_timer_stamp` is kept as it was, and each recording's entry
+//! says its source file, measured rate and signal kind. A file whose content the store already
+//! holds is refused. All files are read before anything is written: a file that cannot be
+//! imported creates no half session.
 //!
-//! Time: one session clock, as in a live session. Files are placed at their real start times
-//! (`current_time` of their first row, read as UTC like orthotact writes it) when those are known
-//! and do not overlap; otherwise each starts [`GAP_SECONDS`] after the previous one ends. Every
-//! row keeps its own `current_time`.
+//! Conditions come from the file names through a [`ConditionMap`] (`--condition` sets one for
+//! all). The lab's numeric code in an older file name (`p7_131.csv` → `131`) is kept as `code`.
+//!
+//! Time: the lab writes `current_time` in local wall time; it is converted to UTC with the offset
+//! the operator gives (or the machine's), and the offset is kept with the recording. Files are
+//! placed at their real start times when those are known and do not overlap; otherwise each
+//! starts [`GAP_SECONDS`] after the previous one ends.
 
-use super::meta::{NewSession, RecordingEntry, SessionMeta, SessionStatus};
+use super::conditions::ConditionMap;
+use super::meta::{NewSession, RecordingEntry, RecordingInfo, SessionMeta, SessionStatus, SourceFile};
 use super::recording::Recording;
 use super::store::{SessionStore, rfc3339};
 use super::writer::{SampleRow, SyncPolicy};
@@ -30,13 +36,36 @@ const IMPORT_PROTOCOL: &str = "myhand-import";
 /// Rest placed between two files whose real times are unknown or overlap.
 pub const GAP_SECONDS: f64 = 5.0;
 
+/// A measured rate further than this from the declared one is reported.
+pub const RATE_TOLERANCE: f64 = 0.05;
+
 pub struct ImportOptions {
     /// The subject's pseudonym (the lab's files carry initials, which are not used).
     pub subject: String,
-    /// The condition the recordings were taken in (the lab's codes are kept, not interpreted).
-    pub condition: Condition,
+    /// One condition for every file; `None`: each file's from its name through `conditions`.
+    pub condition: Option<Condition>,
+    pub conditions: ConditionMap,
+    /// The offset from UTC of the lab's local `current_time`.
+    pub utc_offset: time::UtcOffset,
+    /// The rate the files were recorded at; `None`: their signal kind's (200 Hz raw, 100 Hz
+    /// envelope).
+    pub declared_rate_hz: Option<f64>,
     /// Import files the store already holds (same content) again.
     pub allow_duplicate: bool,
+}
+
+impl ImportOptions {
+    /// The lab's defaults: conditions from the file names, `current_time` in UTC.
+    pub fn new(subject: &str) -> ImportOptions {
+        ImportOptions {
+            subject: subject.to_owned(),
+            condition: None,
+            conditions: ConditionMap::builtin(),
+            utc_offset: time::UtcOffset::UTC,
+            declared_rate_hz: None,
+            allow_duplicate: false,
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -45,6 +74,10 @@ pub struct ImportedRecording {
     pub entry: RecordingEntry,
     pub code: Option<String>,
     pub rate_hz: f64,
+    /// Where the condition came from: `file name`, `--condition` or `default`.
+    pub condition_from: &'static str,
+    /// Set when the measured rate is not the declared one.
+    pub rate_warning: Option<String>,
     /// Skipped rows: 1-based line number in the source file, and why (the first ones).
     pub bad_rows: Vec<(usize, String)>,
     pub bad_row_count: usize,
@@ -67,7 +100,8 @@ pub fn lab_code(file_name: &str) -> Option<String> {
         .map(str::to_owned)
 }
 
-/// `YYYYMMDDHHMMSSmmm` (the lab's `current_time`, UTC) as unix nanoseconds.
+/// `YYYYMMDDHHMMSSmmm` (the lab's `current_time`) as unix nanoseconds, read as UTC: an importer
+/// subtracts the lab's offset.
 pub fn parse_lab_timestamp(s: &str) -> Option<i128> {
     let s = s.trim();
     if s.len() != 17 || !s.bytes().all(|b| b.is_ascii_digit()) {
@@ -123,13 +157,18 @@ pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptio
     if sources.iter().all(|s| s.start_unix.is_some()) {
         sources.sort_by_key(|s| s.start_unix);
     }
+    let offset_ns = opts.utc_offset.whole_seconds() as i128 * 1_000_000_000;
+    for s in &mut sources {
+        s.start_unix = s.start_unix.map(|u| u - offset_ns);
+    }
     let unix0 = sources[0].start_unix.unwrap_or_else(crate::clock::unix_now);
     let rate = median(sources.iter().map(|s| s.recording.rate_hz).collect());
+    let conditions: Vec<Condition> = sources.iter().map(|s| condition_of(s, opts).0).collect();
     let meta = SessionMeta::new(NewSession {
         subject: opts.subject.clone(),
         operator: "import".into(),
         protocol_name: IMPORT_PROTOCOL.into(),
-        protocol: protocol(opts.condition, sources.len())?,
+        protocol: protocol(&conditions)?,
         devices_name: "myhand-import".into(),
         devices: devices(rate)?,
         seed: 0,
@@ -162,6 +201,8 @@ fn write_session(
     opts: &ImportOptions,
 ) -> Result<Vec<ImportedRecording>> {
     let unix = |t: Nanos| unix0 + t as i128;
+    let offset_ns = opts.utc_offset.whole_seconds() as i128 * 1_000_000_000;
+    let mut per_condition: std::collections::BTreeMap<Condition, u32> = Default::default();
     w.log(0, unix(0), "session-started", json!({"protocol": IMPORT_PROTOCOL, "files": sources.len()}))?;
     let mut cursor: Nanos = 0;
     let mut report = Vec::new();
@@ -170,17 +211,35 @@ fn write_session(
         let period = secs(1.0 / rec.rate_hz.max(1.0));
         let known = src.start_unix.map(|u| u - unix0).filter(|d| *d >= cursor as i128).map(|d| d as Nanos);
         let start = known.unwrap_or(if n == 0 { 0 } else { cursor + secs(GAP_SECONDS) });
-        let id = RecordingId { stage: 0, condition: opts.condition, k: n as u32 + 1, iteration: 0 };
+        let (condition, condition_from) = condition_of(&src, opts);
+        let k = per_condition.entry(condition).or_default();
+        *k += 1;
+        let id = RecordingId { stage: 0, condition, k: *k, iteration: 0 };
         let stem = id.file_stem();
         let name = src.path.file_name().unwrap_or_default().to_string_lossy().into_owned();
         let code = lab_code(&name);
         let sensors = rec.samples[0].ipsilateral.is_some();
-        w.begin_recording(id, 1, true, start, sensors)?;
+        let declared = opts.declared_rate_hz.unwrap_or(rec.signal.nominal_rate_hz());
+        let rate_warning = ((rec.rate_hz / declared - 1.0).abs() > RATE_TOLERANCE)
+            .then(|| format!("measured {:.1} Hz, declared {declared} Hz: the measured rate is used", rec.rate_hz));
+        let info = RecordingInfo {
+            source: Some(SourceFile {
+                name: name.clone(),
+                code: code.clone(),
+                sha256: src.sha256.clone(),
+                utc_offset: offset_name(opts.utc_offset),
+                bad_rows: rec.bad_row_count,
+            }),
+            rate_hz: Some((rec.rate_hz * 1000.0).round() / 1000.0),
+            signal: Some(rec.signal),
+            extra_columns: rec.extra_columns.clone(),
+        };
+        w.begin_recording_with(id, 1, true, start, sensors, info)?;
         w.log(
             start,
             unix(start),
             "recording-started",
-            json!({"recording": stem, "condition": opts.condition, "k": id.k, "attempt": 1, "training": true,
+            json!({"recording": stem, "condition": condition, "k": id.k, "attempt": 1, "training": true,
                    "motor_commanded": false}),
         )?;
         w.log(
@@ -188,8 +247,11 @@ fn write_session(
             unix(start),
             "recording-imported",
             json!({"recording": stem, "source": name, "code": code, "rows": rec.samples.len(),
-                   "bad_rows": rec.bad_row_count, "rate_hz": rec.rate_hz, "sha256": src.sha256}),
+                   "bad_rows": rec.bad_row_count, "rate_hz": rec.rate_hz, "signal": rec.signal,
+                   "utc_offset": offset_name(opts.utc_offset), "extra_columns": rec.extra_columns,
+                   "sha256": src.sha256}),
         )?;
+        let extras = rec.extra_columns.len();
         let mut cues = 0;
         for (i, s) in rec.samples.iter().enumerate() {
             let t = start + secs(s.t);
@@ -209,15 +271,19 @@ fn write_session(
                            "seconds": ((until - s.t) * 1000.0).round() / 1000.0}),
                 )?;
             }
-            w.write_sample(&SampleRow {
-                label: s.gt,
-                task: intent.name(),
-                t,
-                unix_nanos: s.unix_ns.map(i128::from).unwrap_or(unix(t)),
-                motor_position: s.motor_position.unwrap_or(0.0),
-                emg: s.emg,
-                ipsilateral: s.ipsilateral,
-            })?;
+            w.write_sample_with(
+                &SampleRow {
+                    label: s.gt,
+                    task: intent.name(),
+                    t,
+                    unix_nanos: s.unix_ns.map(|u| i128::from(u) - offset_ns).unwrap_or(unix(t)),
+                    motor_position: s.motor_position.unwrap_or(0.0),
+                    emg: s.emg,
+                    ipsilateral: s.ipsilateral,
+                    stamp_ns: s.stamp_ns,
+                },
+                &rec.extra[i * extras..(i + 1) * extras],
+            )?;
         }
         let end = start + secs(rec.samples.last().map(|s| s.t).unwrap_or(0.0)) + period;
         let entry = w.end_recording(RecordingOutcome::Completed, end)?.context("the recording was not open")?;
@@ -233,6 +299,8 @@ fn write_session(
             entry,
             code,
             rate_hz: rec.rate_hz,
+            condition_from,
+            rate_warning,
             bad_rows: src.recording.bad_rows.clone(),
             bad_row_count: src.recording.bad_row_count,
         });
@@ -240,6 +308,54 @@ fn write_session(
     w.log(cursor, unix(cursor), "session-finished", json!({"aborted": false}))?;
     w.close(SessionStatus::Completed, cursor, rfc3339(unix(cursor)))?;
     Ok(report)
+}
+
+/// A file's condition, and where it came from.
+fn condition_of(src: &Source, opts: &ImportOptions) -> (Condition, &'static str) {
+    if let Some(c) = opts.condition {
+        return (c, "--condition");
+    }
+    let name = src.path.file_name().unwrap_or_default().to_string_lossy();
+    match opts.conditions.condition_of(&name) {
+        Some(c) => (c, "file name"),
+        None => (Condition::default(), "default"),
+    }
+}
+
+/// `+02:00`, `-04:00`, `+00:00`.
+pub fn offset_name(o: time::UtcOffset) -> String {
+    let (h, m, _) = o.as_hms();
+    format!("{}{:02}:{:02}", if o.is_negative() { '-' } else { '+' }, h.unsigned_abs(), m.unsigned_abs())
+}
+
+/// The `--tz` of `import`: `UTC`, `local` (the machine's zone now) or an offset such as `+02:00`,
+/// `-0400`, `+5`.
+pub fn parse_utc_offset(s: &str) -> Result<time::UtcOffset> {
+    let s = s.trim();
+    match s.to_ascii_lowercase().as_str() {
+        "utc" | "z" | "gmt" => return Ok(time::UtcOffset::UTC),
+        "local" => {
+            return time::UtcOffset::current_local_offset()
+                .context("the machine's time zone cannot be read here: give --tz as an offset such as +02:00");
+        }
+        _ => {}
+    }
+    let bad = || anyhow::anyhow!("--tz `{s}`: write UTC, local or an offset such as +02:00 or -0400");
+    let (sign, rest) = match s.as_bytes().first() {
+        Some(b'+') => (1i32, &s[1..]),
+        Some(b'-') => (-1, &s[1..]),
+        _ => return Err(bad()),
+    };
+    let digits: String = rest.chars().filter(|c| *c != ':').collect();
+    if digits.is_empty() || digits.len() > 4 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(bad());
+    }
+    let (h, m) = if digits.len() <= 2 { (&digits[..], "0") } else { digits.split_at(digits.len() - 2) };
+    let (h, m): (i32, i32) = (h.parse().map_err(|_| bad())?, m.parse().map_err(|_| bad())?);
+    if h > 14 || m >= 60 {
+        return Err(bad());
+    }
+    time::UtcOffset::from_whole_seconds(sign * (h * 3600 + m * 60)).map_err(|_| bad())
 }
 
 fn read_source(path: &Path) -> Result<Source> {
@@ -279,14 +395,23 @@ pub(crate) fn utc_date(unix_ns: i128) -> String {
     format!("{:04}-{:02}-{:02}", t.year(), t.month() as u8, t.day())
 }
 
-/// A one-stage protocol that says what the session was: recordings brought in, cue timing the
-/// lab operator's.
-fn protocol(condition: Condition, recordings: usize) -> Result<Protocol> {
+/// A one-stage protocol that says what the session was: recordings brought in (the conditions
+/// in order of first appearance, as many per condition as the most frequent one has), cue timing
+/// the lab operator's.
+fn protocol(conditions: &[Condition]) -> Result<Protocol> {
+    let mut distinct: Vec<Condition> = Vec::new();
+    for c in conditions {
+        if !distinct.contains(c) {
+            distinct.push(*c);
+        }
+    }
+    let most = distinct.iter().map(|d| conditions.iter().filter(|c| *c == d).count()).max().unwrap_or(1);
     Ok(serde_json::from_value(json!({
         "description": "imported from the lab's MyHand CSVs (cues were timed by the lab's operator)",
         "version": 1,
-        "stages": [{"type": "collect", "name": "imported recordings", "conditions": [condition],
-                    "recordings_per_condition": recordings, "prompt": "never"}],
+        "conditions": distinct,
+        "stages": [{"type": "collect", "name": "imported recordings", "conditions": distinct,
+                    "recordings_per_condition": most, "prompt": "never"}],
     }))?)
 }
 

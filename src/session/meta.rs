@@ -74,6 +74,20 @@ pub struct NewSession {
 }
 
 impl SessionMeta {
+    /// A recording's signal kind: measured on import, or the session armband's mode.
+    pub fn signal_of(&self, r: &RecordingEntry) -> crate::signal::SignalKind {
+        use crate::config::profile::EmgMode;
+        r.info.signal.unwrap_or(match self.devices.armband.mode {
+            EmgMode::Raw200hz => crate::signal::SignalKind::Raw,
+            EmgMode::Scaled100hz | EmgMode::Rectified50hz => crate::signal::SignalKind::Envelope,
+        })
+    }
+
+    /// A recording's rate: measured on import, or the session armband's.
+    pub fn rate_of(&self, r: &RecordingEntry) -> f64 {
+        r.info.rate_hz.unwrap_or(self.devices.armband.mode.rate_hz() as f64)
+    }
+
     /// A running session with no recordings yet (the store assigns `id`).
     pub fn new(s: NewSession) -> Self {
         SessionMeta {
@@ -211,6 +225,43 @@ pub struct RecordingEntry {
     pub samples_per_label: [u64; 3],
     pub started_s: f64,
     pub ended_s: f64,
+    /// What was read about the recording's signal; absent for live recordings (the session's
+    /// armband mode says it).
+    #[serde(default, flatten)]
+    pub info: RecordingInfo,
+}
+
+/// Facts about a recording that its session's devices do not give: an imported file's source,
+/// its measured rate and signal kind, and the columns kept beside the EMG.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub struct RecordingInfo {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<SourceFile>,
+    /// Samples per second, measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_hz: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signal: Option<crate::signal::SignalKind>,
+    /// Columns kept by name after the EMG ones (a force sensor's `futek`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extra_columns: Vec<String>,
+}
+
+/// The file an imported recording came from.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct SourceFile {
+    /// The file's name (its folder is not kept: paths hold people's names).
+    pub name: String,
+    /// The lab's condition code in the name (`p7_131.csv` → `131`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub code: Option<String>,
+    /// SHA-256 of its bytes: the same file is not imported twice.
+    pub sha256: String,
+    /// The offset from UTC its local `current_time` was read with (`+02:00`).
+    pub utc_offset: String,
+    /// Rows skipped as malformed.
+    #[serde(default)]
+    pub bad_rows: usize,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -1,6 +1,7 @@
 //! The session store: `<data_root>/<subject>/<YYYY-MM-DD>_<n>/` with `session.json`,
 //! `events.jsonl`, `recordings/`, `models/`, `reports/`. Never overwritten; files 0600, folders 0700.
 
+pub mod conditions;
 pub mod export;
 pub mod fsutil;
 pub mod import;

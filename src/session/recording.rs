@@ -22,15 +22,25 @@ pub struct RecordedSample {
     pub motor_position: Option<f32>,
     /// Present when the file has the ipsilateral sensor columns.
     pub ipsilateral: Option<Ipsilateral>,
-    /// The row's `current_time` (the lab's `YYYYMMDDHHMMSSmmm`) as unix nanoseconds.
+    /// The row's `current_time` (the lab's `YYYYMMDDHHMMSSmmm`) as unix nanoseconds, read as UTC
+    /// (orthotact writes UTC; an importer applies the lab's local offset).
     pub unix_ns: Option<i64>,
+    /// The row's `emg_timer_stamp` as it is in the file (the Myo's Unix ns in the lab's newer
+    /// files, the session clock in orthotact's).
+    pub stamp_ns: Option<i64>,
 }
 
 #[derive(Debug, Clone)]
 pub struct Recording {
     pub samples: Vec<RecordedSample>,
-    /// Estimated from the median interval between samples.
+    /// Rows over duration: robust to the Myo's bursty arrival (a median interval is not).
     pub rate_hz: f64,
+    /// Raw or envelope, from the values (negative ones are raw).
+    pub signal: crate::signal::SignalKind,
+    /// Columns the reader has no field for (a force sensor's `futek`), kept by name.
+    pub extra_columns: Vec<String>,
+    /// Their values, row-major (`samples.len() × extra_columns.len()`); an empty cell is `None`.
+    pub extra: Vec<Option<f64>>,
     /// Rows skipped as malformed, with their 1-based line numbers and why (the first
     /// [`BAD_ROWS_KEPT`] of them; `bad_row_count` counts all).
     pub bad_rows: Vec<(usize, String)>,
@@ -62,6 +72,12 @@ pub const EMG_LIMIT: f64 = 1e5;
 pub const MAX_ROW_GAP_S: f64 = 10.0;
 /// Longest recording, seconds.
 pub const MAX_DURATION_S: f64 = 86_400.0;
+/// Largest value of an extra column (a force in N, a position in steps).
+pub const EXTRA_LIMIT: f64 = 1e9;
+/// Columns with a field of their own, or that orthotact writes itself (the pandas index column
+/// has an empty name or `Unnamed: 0`); everything else is an extra column, kept.
+const KNOWN_COLUMNS: [&str; 7] =
+    ["gt", "time_elapsed", "current_time", "current_task", "motor_position", "seq", "emg_timer_stamp"];
 
 /// A reader that refuses more than `limits` allows, so memory stays bounded whatever the input.
 struct Capped<R> {
@@ -160,14 +176,34 @@ impl Recording {
         let emg: Vec<usize> = (0..CHANNELS)
             .map(|i| col(&format!("emg{i}")).with_context(|| format!("line 1: no `emg{i}` column")))
             .collect::<Result<_>>()?;
+        let sensors: Option<Vec<usize>> = Ipsilateral::COLUMNS.iter().map(|c| col(c)).collect();
+        let extra_at: Vec<usize> = (0..header.len())
+            .filter(|&i| {
+                let h = header[i].as_str();
+                !(h.is_empty()
+                    || h.starts_with("Unnamed:")
+                    || KNOWN_COLUMNS.contains(&h)
+                    || emg.contains(&i)
+                    || (sensors.is_some() && Ipsilateral::COLUMNS.contains(&h)))
+            })
+            .collect();
+        let extra_columns: Vec<String> = extra_at.iter().map(|&i| header[i].clone()).collect();
+        if let Some(dup) = extra_columns.iter().enumerate().find(|(i, c)| extra_columns[..*i].contains(c)) {
+            bail!("line 1: column `{}` appears twice", dup.1);
+        }
         let columns = Columns {
             gt,
             t,
             emg: std::array::from_fn(|i| emg[i]),
             motor: col("motor_position"),
-            sensors: Ipsilateral::COLUMNS.iter().map(|c| col(c)).collect(),
+            sensors,
             current_time: col("current_time"),
+            stamp: col("emg_timer_stamp"),
+            extra: extra_at.iter().copied().zip(extra_columns.iter().cloned()).collect(),
         };
+        let mut extra: Vec<Option<f64>> = Vec::new();
+        // Each kept row's line: the rate counts the rows between first and last, bad ones too.
+        let mut lines: Vec<u64> = Vec::new();
         let mut samples: Vec<RecordedSample> = Vec::new();
         let mut bad_rows = Vec::new();
         let mut bad_row_count = 0;
@@ -182,8 +218,11 @@ impl Recording {
             }
             let lineno = record.position().map_or(0, |p| p.line() as usize);
             let previous = samples.last().map(|s| s.t);
-            match columns.row(&record, previous) {
-                Ok(r) => samples.push(r),
+            match columns.row(&record, previous, &mut extra) {
+                Ok(r) => {
+                    samples.push(r);
+                    lines.push(lineno as u64);
+                }
                 Err(why) => {
                     bad_row_count += 1;
                     if bad_rows.len() < BAD_ROWS_KEPT {
@@ -203,17 +242,47 @@ impl Recording {
         for s in &mut samples {
             s.t -= start;
         }
-        let mut dts: Vec<f64> = samples.windows(2).map(|w| w[1].t - w[0].t).filter(|d| *d > 0.0).collect();
-        dts.sort_by(f64::total_cmp);
-        // The lower median: gaps (dropped rows) are rarer than regular intervals.
-        let rate_hz = dts.get(dts.len().saturating_sub(1) / 2).map(|d| 1.0 / d).unwrap_or(100.0);
-        Ok(Recording { samples, rate_hz, bad_rows, bad_row_count, start_elapsed: start })
+        let rate_hz = estimate_rate(&samples, &lines);
+        let min = samples.iter().flat_map(|s| s.emg).fold(f32::INFINITY, f32::min);
+        let signal = crate::signal::SignalKind::detect(min);
+        Ok(Recording { samples, rate_hz, signal, extra_columns, extra, bad_rows, bad_row_count, start_elapsed: start })
     }
 
     /// One line for the operator about the skipped rows: how many, and the first few.
     pub fn bad_rows_summary(&self) -> Option<String> {
         summarize_bad_rows(self.bad_row_count, &self.bad_rows)
     }
+}
+
+/// Samples per second: a least-squares fit of the device stamps against the row's line when
+/// every row has a stamp, otherwise rows over the `time_elapsed` span. `lines` are the rows' line
+/// numbers, so skipped bad rows still count as samples. The Myo delivers its samples in packets
+/// (gaps alternate between well under 1 ms and ~10 ms), so any per-interval estimate such as a
+/// median is wrong by an order of magnitude; both of these average over the whole file.
+pub fn estimate_rate(samples: &[RecordedSample], lines: &[u64]) -> f64 {
+    const FALLBACK: f64 = 100.0;
+    let n = samples.len();
+    if n < 2 || lines.len() != n {
+        return FALLBACK;
+    }
+    if let Some(stamps) = samples.iter().map(|s| s.stamp_ns).collect::<Option<Vec<i64>>>() {
+        let x = |i: usize| (lines[i] - lines[0]) as f64;
+        let y = |i: usize| stamps[i].wrapping_sub(stamps[0]) as f64;
+        let (mean_x, mean_y) = ((0..n).map(x).sum::<f64>() / n as f64, (0..n).map(y).sum::<f64>() / n as f64);
+        let (mut sxy, mut sxx) = (0.0, 0.0);
+        for i in 0..n {
+            sxy += (x(i) - mean_x) * (y(i) - mean_y);
+            sxx += (x(i) - mean_x).powi(2);
+        }
+        let ns_per_sample = sxy / sxx;
+        // Stamps that do not advance (a constant column) say nothing: fall back on the times.
+        if ns_per_sample.is_finite() && ns_per_sample > 1e3 {
+            return 1e9 / ns_per_sample;
+        }
+    }
+    let span = samples[n - 1].t - samples[0].t;
+    let rows = (lines[n - 1] - lines[0]) as f64;
+    if span > 0.0 { rows / span } else { FALLBACK }
 }
 
 /// "`count` bad row(s) skipped (line 4: why; line 7: why; …)": one line, however many there are.
@@ -258,11 +327,20 @@ struct Columns {
     motor: Option<usize>,
     sensors: Option<Vec<usize>>,
     current_time: Option<usize>,
+    stamp: Option<usize>,
+    /// Extra columns: position and name.
+    extra: Vec<(usize, String)>,
 }
 
 impl Columns {
     /// One row, checked; `previous` is the time of the last kept row.
-    fn row(&self, f: &csv::StringRecord, previous: Option<f64>) -> std::result::Result<RecordedSample, String> {
+    /// A good row's extra values are appended to `extra`.
+    fn row(
+        &self,
+        f: &csv::StringRecord,
+        previous: Option<f64>,
+        extra: &mut Vec<Option<f64>>,
+    ) -> std::result::Result<RecordedSample, String> {
         let field = |c: usize, name: &str| -> std::result::Result<f64, String> {
             let v = f.get(c).ok_or_else(|| format!("missing `{name}`"))?;
             let x = v.parse::<f64>().map_err(|_| format!("`{name}` is not a number: {v:?}"))?;
@@ -313,6 +391,26 @@ impl Columns {
             .and_then(|c| f.get(c))
             .and_then(super::import::parse_lab_timestamp)
             .and_then(|ns| i64::try_from(ns).ok());
+        // An empty stamp is no stamp; a stamp that is there must be an integer.
+        let stamp_ns = match self.stamp.and_then(|c| f.get(c)).filter(|v| !v.is_empty()) {
+            None => None,
+            Some(v) => Some(v.parse::<i64>().map_err(|_| format!("`emg_timer_stamp` is not an integer: {v:?}"))?),
+        };
+        // Checked in full before any is kept, so a bad row leaves no values behind.
+        let mut values_extra = Vec::with_capacity(self.extra.len());
+        for (c, name) in &self.extra {
+            values_extra.push(match f.get(*c).filter(|v| !v.is_empty()) {
+                None => None,
+                Some(_) => {
+                    let v = field(*c, name)?;
+                    if v.abs() > EXTRA_LIMIT {
+                        return Err(format!("`{name}` is {v}: outside ±{EXTRA_LIMIT}"));
+                    }
+                    Some(v)
+                }
+            });
+        }
+        extra.extend(values_extra);
         Ok(RecordedSample {
             gt: label as u8,
             t,
@@ -320,6 +418,7 @@ impl Columns {
             motor_position: motor_position.map(|v| v as f32),
             ipsilateral,
             unix_ns,
+            stamp_ns,
         })
     }
 }

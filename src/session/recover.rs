@@ -70,7 +70,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         let started_s = started.as_ref().map(|s| s.t).unwrap_or(0.0);
         let entry = RecordingEntry {
             file: target.strip_prefix(dir).unwrap_or(&target).display().to_string(),
-            condition: condition.unwrap_or(Condition::ArmOnTableMotorOff),
+            condition: condition.unwrap_or(Condition::ARM_ON_TABLE_MOTOR_OFF),
             k,
             iteration,
             synthetic: false,
@@ -81,6 +81,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
             samples_per_label: per_label,
             started_s,
             ended_s: started_s + last_t,
+            info: Default::default(),
         };
         report.samples_kept += samples;
         report.bytes_dropped += dropped as u64;
@@ -116,7 +117,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
             report.samples_kept += samples;
             report.recordings.push(RecordingEntry {
                 file: rel,
-                condition: condition.unwrap_or(Condition::ArmOnTableMotorOff),
+                condition: condition.unwrap_or(Condition::ARM_ON_TABLE_MOTOR_OFF),
                 k,
                 iteration,
                 synthetic: stem.starts_with("synthetic_"),
@@ -127,6 +128,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
                 samples_per_label: per_label,
                 started_s: 0.0,
                 ended_s: last_t,
+                info: Default::default(),
             });
         }
     }

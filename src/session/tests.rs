@@ -19,10 +19,19 @@ fn meta(lib: &Library) -> SessionMeta {
 }
 
 fn row(label: u8, t: u64) -> SampleRow {
-    SampleRow { label, task: "relax", t, unix_nanos: 0, motor_position: 0.0, emg: [1.0; 8], ipsilateral: None }
+    SampleRow {
+        label,
+        task: "relax",
+        t,
+        unix_nanos: 0,
+        motor_position: 0.0,
+        emg: [1.0; 8],
+        ipsilateral: None,
+        stamp_ns: None,
+    }
 }
 
-const ID: RecordingId = RecordingId { stage: 0, condition: Condition::ArmOnTableMotorOff, k: 1, iteration: 0 };
+const ID: RecordingId = RecordingId { stage: 0, condition: Condition::ARM_ON_TABLE_MOTOR_OFF, k: 1, iteration: 0 };
 
 #[test]
 fn sessions_are_numbered_per_day_and_never_overwritten() {
@@ -157,7 +166,7 @@ fn recovery_adopts_a_finished_recording_the_manifest_missed() {
     let entry = &info.meta.recordings[0];
     assert_eq!(
         (entry.file.as_str(), entry.condition, entry.k),
-        ("recordings/arm-on-table_motor-on_2.csv", Condition::ArmOnTableMotorOn, 2)
+        ("recordings/arm-on-table_motor-on_2.csv", Condition::ARM_ON_TABLE_MOTOR_ON, 2)
     );
 }
 

@@ -7,7 +7,7 @@
 use super::fsutil::{
     append_private_file, create_private_dir, create_private_file, rename_no_clobber, sync_dir, write_atomic,
 };
-use super::meta::{EntryOutcome, RecordingEntry, SessionMeta, SessionStatus};
+use super::meta::{EntryOutcome, RecordingEntry, RecordingInfo, SessionMeta, SessionStatus};
 use crate::clock::{Nanos, as_secs};
 use crate::device::armband::{CHANNELS, Ipsilateral};
 use crate::protocol::{RecordingId, RecordingOutcome};
@@ -45,6 +45,9 @@ pub struct SampleRow {
     pub emg: [f32; CHANNELS],
     /// Written as extra columns when the recording was opened with sensors.
     pub ipsilateral: Option<Ipsilateral>,
+    /// The device's own stamp, kept as `emg_timer_stamp` (an imported file's); the session
+    /// clock's `t` otherwise.
+    pub stamp_ns: Option<i64>,
 }
 
 struct RecordingWriter {
@@ -58,10 +61,11 @@ struct RecordingWriter {
     seq: u64,
     per_label: [u64; 3],
     ipsilateral: bool,
+    info: RecordingInfo,
 }
 
 impl RecordingWriter {
-    fn write_row(&mut self, row: &SampleRow) -> std::io::Result<()> {
+    fn write_row(&mut self, row: &SampleRow, extra: &[Option<f64>]) -> std::io::Result<()> {
         let elapsed = as_secs(row.t.saturating_sub(self.started));
         let w = &mut self.out;
         write!(
@@ -76,12 +80,18 @@ impl RecordingWriter {
         for v in row.emg {
             write!(w, ",{v}")?;
         }
-        write!(w, ",{},{}", self.seq, row.t)?;
+        write!(w, ",{},{}", self.seq, row.stamp_ns.map_or(row.t as i64, |s| s))?;
         if self.ipsilateral {
             // A sample without a reading keeps the row's shape: empty cells, not missing ones.
             match row.ipsilateral {
                 Some(s) => s.values().iter().try_for_each(|v| write!(w, ",{v:.2}"))?,
                 None => write!(w, ",,,,")?,
+            }
+        }
+        for v in extra {
+            match v {
+                Some(v) => write!(w, ",{v}")?,
+                None => write!(w, ",")?,
             }
         }
         writeln!(w)?;
@@ -170,6 +180,20 @@ impl SessionWriter {
         t: Nanos,
         ipsilateral: bool,
     ) -> Result<()> {
+        self.begin_recording_with(id, attempt, training, t, ipsilateral, RecordingInfo::default())
+    }
+
+    /// As [`begin_recording`](Self::begin_recording), for a recording with facts of its own
+    /// (an imported file): `info.extra_columns` are written after the others.
+    pub fn begin_recording_with(
+        &mut self,
+        id: RecordingId,
+        attempt: u32,
+        training: bool,
+        t: Nanos,
+        ipsilateral: bool,
+        info: RecordingInfo,
+    ) -> Result<()> {
         if self.recording.is_some() {
             anyhow::bail!("a recording is already open");
         }
@@ -178,11 +202,14 @@ impl SessionWriter {
             64 * 1024,
             create_private_file(&partial).with_context(|| format!("creating {}", partial.display()))?,
         );
-        let header = if ipsilateral {
-            writeln!(out, "{CSV_HEADER},{}", Ipsilateral::COLUMNS.join(","))
-        } else {
-            writeln!(out, "{CSV_HEADER}")
-        };
+        let mut header = CSV_HEADER.to_owned();
+        if ipsilateral {
+            header = format!("{header},{}", Ipsilateral::COLUMNS.join(","));
+        }
+        for c in &info.extra_columns {
+            header = format!("{header},{c}");
+        }
+        let header = writeln!(out, "{header}");
         header.with_context(|| format!("writing {}", partial.display()))?;
         self.recording = Some(RecordingWriter {
             ipsilateral,
@@ -195,6 +222,7 @@ impl SessionWriter {
             last_t: t,
             seq: 0,
             per_label: [0; 3],
+            info,
         });
         self.synced_rows = 0;
         self.sync()?; // the header and the new file's directory entry are durable from the start
@@ -213,7 +241,19 @@ impl SessionWriter {
     pub fn write_sample(&mut self, row: &SampleRow) -> Result<()> {
         let Some(rec) = self.recording.as_mut() else { anyhow::bail!("no recording is open") };
         // A full disk or a file-size limit names the file (the error comes at a buffer flush).
-        rec.write_row(row).with_context(|| format!("writing {}", rec.partial.display()))
+        rec.write_row(row, &[]).with_context(|| format!("writing {}", rec.partial.display()))
+    }
+
+    /// Writes a row with the values of the recording's extra columns (`None`: an empty cell).
+    pub fn write_sample_with(&mut self, row: &SampleRow, extra: &[Option<f64>]) -> Result<()> {
+        let Some(rec) = self.recording.as_mut() else { anyhow::bail!("no recording is open") };
+        anyhow::ensure!(
+            extra.len() == rec.info.extra_columns.len(),
+            "{} extra values for {} extra columns",
+            extra.len(),
+            rec.info.extra_columns.len()
+        );
+        rec.write_row(row, extra).with_context(|| format!("writing {}", rec.partial.display()))
     }
 
     /// Closes the open recording: completed ones become `<stem>.csv`, other attempts are kept
@@ -254,6 +294,7 @@ impl SessionWriter {
             samples_per_label: rec.per_label,
             started_s: as_secs(rec.started),
             ended_s: as_secs(t.max(rec.last_t)),
+            info: rec.info,
         };
         self.meta.recordings.push(entry.clone());
         self.save_meta()?;

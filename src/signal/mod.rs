@@ -2,7 +2,10 @@
 
 pub mod features;
 pub mod filter;
+pub mod kind;
 pub mod window;
+
+pub use kind::{SignalKind, envelope_pair};
 
 /// The lab's 0–1000 EMG scale, clipped and mapped to [−1, 1] (thesis preprocessing for LDA and
 /// MetaEMG).

@@ -6,7 +6,7 @@ use super::bgapi::{
     self, ATT_TYPE_READ, BdAddr, ClassifierMode, Command, DISCOVER_GENERIC, Event, FLAG_CONNECTED, ImuMode, Inbound,
     Parser, Response, Vibration, handle,
 };
-use super::{Armband, ArmbandInfo, CHANNELS, EmgSample};
+use super::{Armband, ArmbandInfo, EmgSample};
 use crate::clock::{NANOS_PER_SEC, Nanos};
 use crate::config::profile::EmgMode;
 use crate::device::DeviceError;
@@ -288,11 +288,9 @@ impl<P: Read + Write + Send> MyoArmband<P> {
             EmgMode::Scaled100hz if bgapi::is_emg_handle(h) => {
                 if let Some([a, b]) = bgapi::decode_emg(value) {
                     self.stats.samples += 2;
-                    // Rectify and average each pair of 200 Hz samples onto the 0–1000 scale.
-                    let scaled: [f32; CHANNELS] = std::array::from_fn(|ch| {
-                        ((a[ch] as f32).abs() + (b[ch] as f32).abs()) / 2.0 * (1000.0 / 128.0)
-                    });
-                    out.push(EmgSample::new(now, scaled.map(f32::round)));
+                    // The same transform turns imported raw recordings into envelopes.
+                    let scaled = crate::signal::envelope_pair(&a.map(|x| x as f32), &b.map(|x| x as f32));
+                    out.push(EmgSample::new(now, scaled));
                 }
             }
             _ => {}

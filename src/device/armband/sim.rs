@@ -183,7 +183,7 @@ impl SimSubject {
             activation: [0.0; 2],
             ar: [0.0; N],
             last_t: 0,
-            condition: Condition::ArmOnTableMotorOff,
+            condition: Condition::ARM_ON_TABLE_MOTOR_OFF,
             tendon_speed: 0.0,
             last_tendon: None,
             skill: 0.0,

@@ -22,7 +22,7 @@ fn collect(conditions: Vec<Condition>, recordings: u32, prompt: PromptPolicy, re
 }
 
 fn protocol(stages: Vec<Stage>) -> Protocol {
-    Protocol { description: "test".into(), version: 1, stages }
+    Protocol { description: "test".into(), version: 1, conditions: Condition::THESIS.to_vec(), stages }
 }
 
 /// A runner over one collect stage.
@@ -57,7 +57,7 @@ fn op(r: &mut Runner, a: OperatorAction, t: Nanos) -> Vec<Command> {
 
 #[test]
 fn a_recording_is_thirteen_cues_of_five_seconds_in_the_lab_order() {
-    let mut r = one_recording(Condition::ArmOnTableMotorOff);
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_OFF);
     let mut all: Vec<(Nanos, Command)> = r.start(0).into_iter().map(|c| (0, c)).collect();
     all.extend(run(&mut r, 0, 70 * S));
     let c = cues(&all);
@@ -76,7 +76,7 @@ fn a_recording_is_thirteen_cues_of_five_seconds_in_the_lab_order() {
 
 #[test]
 fn labels_follow_the_cue_in_force() {
-    let mut r = one_recording(Condition::ArmOnTableMotorOff);
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_OFF);
     r.start(0);
     r.step(Event::Tick, 4 * S + S / 2);
     assert_eq!(r.current_cue(), Some(Intent::Relax));
@@ -88,7 +88,7 @@ fn labels_follow_the_cue_in_force() {
 
 #[test]
 fn motor_on_commands_the_orthosis_one_second_after_open_and_close_never_on_relax() {
-    let mut r = one_recording(Condition::ArmOnTableMotorOn);
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_ON);
     r.start(0);
     let all = run(&mut r, 0, 66 * S);
     let motor: Vec<(Nanos, MotorCommand)> =
@@ -107,14 +107,14 @@ fn motor_on_commands_the_orthosis_one_second_after_open_and_close_never_on_relax
 
 #[test]
 fn motor_off_conditions_never_move_the_orthosis() {
-    let mut r = one_recording(Condition::ArmOffTableMotorOff);
+    let mut r = one_recording(Condition::ARM_OFF_TABLE_MOTOR_OFF);
     r.start(0);
     assert!(!run(&mut r, 0, 70 * S).iter().any(|(_, c)| matches!(c, Command::Motor(_))));
 }
 
 #[test]
 fn a_pending_motor_command_is_dropped_when_the_recording_is_redone() {
-    let mut r = one_recording(Condition::ArmOnTableMotorOn);
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_ON);
     r.start(0);
     run(&mut r, 0, 5 * S + S / 2); // open cue at 5 s; motor due at 6 s
     let redo = op(&mut r, OperatorAction::Redo, 5 * S + S / 2);
@@ -129,8 +129,12 @@ fn a_pending_motor_command_is_dropped_when_the_recording_is_redone() {
 
 #[test]
 fn prompts_wait_for_the_operator() {
-    let mut r =
-        collecting(&[Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn], 1, PromptPolicy::Condition, 0.0);
+    let mut r = collecting(
+        &[Condition::ARM_ON_TABLE_MOTOR_OFF, Condition::ARM_ON_TABLE_MOTOR_ON],
+        1,
+        PromptPolicy::Condition,
+        0.0,
+    );
     let start = r.start(0);
     assert!(matches!(start.last(), Some(Command::Prompt { .. })));
     assert!(run(&mut r, 0, 100 * S).is_empty(), "nothing happens until the operator continues");
@@ -146,7 +150,7 @@ fn prompts_wait_for_the_operator() {
 
 #[test]
 fn recordings_of_one_condition_are_separated_by_the_rest() {
-    let mut r = collecting(&[Condition::ArmOnTableMotorOff], 2, PromptPolicy::Never, 5.0);
+    let mut r = collecting(&[Condition::ARM_ON_TABLE_MOTOR_OFF], 2, PromptPolicy::Never, 5.0);
     r.start(0);
     let all = run(&mut r, 0, 140 * S);
     let starts: Vec<Nanos> =
@@ -162,7 +166,7 @@ fn recordings_of_one_condition_are_separated_by_the_rest() {
 
 #[test]
 fn pause_discards_the_attempt_and_resume_takes_the_recording_again() {
-    let mut r = one_recording(Condition::ArmOnTableMotorOff);
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_OFF);
     r.start(0);
     run(&mut r, 0, 12 * S);
     let paused = op(&mut r, OperatorAction::Pause, 12 * S);
@@ -212,7 +216,8 @@ fn continue_and_skip_end_a_break_early() {
 
 #[test]
 fn skip_moves_to_the_next_recording_and_counts_it_done() {
-    let mut r = collecting(&[Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn], 1, PromptPolicy::Never, 0.0);
+    let mut r =
+        collecting(&[Condition::ARM_ON_TABLE_MOTOR_OFF, Condition::ARM_ON_TABLE_MOTOR_ON], 1, PromptPolicy::Never, 0.0);
     r.start(0);
     let out = op(&mut r, OperatorAction::Skip, 7 * S);
     // The open cue at 5 s comes first: the action catches up with time before it applies.
@@ -220,7 +225,7 @@ fn skip_moves_to_the_next_recording_and_counts_it_done() {
     assert!(matches!(out[1], Command::EndRecording { outcome: RecordingOutcome::Skipped, .. }));
     assert!(matches!(
         out[2],
-        Command::StartRecording { id: RecordingId { condition: Condition::ArmOnTableMotorOn, .. }, .. }
+        Command::StartRecording { id: RecordingId { condition: Condition::ARM_ON_TABLE_MOTOR_ON, .. }, .. }
     ));
     assert_eq!(r.view(7 * S).recordings_done, 1);
 }
@@ -228,7 +233,7 @@ fn skip_moves_to_the_next_recording_and_counts_it_done() {
 #[test]
 fn skipping_at_a_condition_prompt_never_starts_the_next_recording_unconfirmed() {
     // four-conditions style: one prompt per condition, a rest between its recordings.
-    let mut r = collecting(&[Condition::ArmOnTableMotorOn], 2, PromptPolicy::Condition, 5.0);
+    let mut r = collecting(&[Condition::ARM_ON_TABLE_MOTOR_ON], 2, PromptPolicy::Condition, 5.0);
     r.start(0);
     let out = op(&mut r, OperatorAction::Skip, S);
     assert!(matches!(out[0], Command::EndRecording { outcome: RecordingOutcome::Skipped, .. }));
@@ -241,8 +246,12 @@ fn skipping_at_a_condition_prompt_never_starts_the_next_recording_unconfirmed() 
 
 #[test]
 fn skip_at_a_prompt_skips_the_announced_recording() {
-    let mut r =
-        collecting(&[Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn], 1, PromptPolicy::Recording, 0.0);
+    let mut r = collecting(
+        &[Condition::ARM_ON_TABLE_MOTOR_OFF, Condition::ARM_ON_TABLE_MOTOR_ON],
+        1,
+        PromptPolicy::Recording,
+        0.0,
+    );
     r.start(0);
     let out = op(&mut r, OperatorAction::Skip, S);
     assert!(matches!(out[0], Command::EndRecording { attempt: 0, outcome: RecordingOutcome::Skipped, .. }));
@@ -252,7 +261,7 @@ fn skip_at_a_prompt_skips_the_announced_recording() {
 #[test]
 fn abort_ends_the_session_from_any_phase() {
     // Recording
-    let mut r = one_recording(Condition::ArmOnTableMotorOff);
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_OFF);
     r.start(0);
     let out = op(&mut r, OperatorAction::Abort, 3 * S);
     assert!(matches!(
@@ -262,20 +271,20 @@ fn abort_ends_the_session_from_any_phase() {
     assert!(r.is_finished());
     assert!(op(&mut r, OperatorAction::Continue, 4 * S).is_empty(), "nothing restarts a finished session");
     // Paused mid-recording: the attempt was already closed by the pause.
-    let mut r = one_recording(Condition::ArmOnTableMotorOff);
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_OFF);
     r.start(0);
     op(&mut r, OperatorAction::Pause, 3 * S);
     let out = op(&mut r, OperatorAction::Abort, 4 * S);
     assert_eq!(out, vec![Command::Finished { aborted: true }]);
     // Prompt
-    let mut r = collecting(&[Condition::ArmOnTableMotorOff], 1, PromptPolicy::Condition, 0.0);
+    let mut r = collecting(&[Condition::ARM_ON_TABLE_MOTOR_OFF], 1, PromptPolicy::Condition, 0.0);
     r.start(0);
     assert_eq!(op(&mut r, OperatorAction::Abort, S), vec![Command::Finished { aborted: true }]);
 }
 
 #[test]
 fn notes_are_accepted_in_every_phase() {
-    let mut r = one_recording(Condition::ArmOnTableMotorOff);
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_OFF);
     assert_eq!(op(&mut r, OperatorAction::Note("before".into()), 0), vec![Command::Note("before".into())]);
     r.start(0);
     let out = op(&mut r, OperatorAction::Note("tired".into()), 2 * S);
@@ -287,7 +296,7 @@ fn notes_are_accepted_in_every_phase() {
 
 #[test]
 fn actions_without_meaning_in_a_phase_are_ignored() {
-    let mut r = one_recording(Condition::ArmOnTableMotorOff);
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_OFF);
     r.start(0);
     assert!(op(&mut r, OperatorAction::Resume, S).is_empty(), "resume while recording");
     assert!(op(&mut r, OperatorAction::Continue, S).is_empty(), "continue while recording");
@@ -298,7 +307,7 @@ fn actions_without_meaning_in_a_phase_are_ignored() {
 
 #[test]
 fn an_operator_action_first_catches_up_with_time() {
-    let mut r = one_recording(Condition::ArmOnTableMotorOff);
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_OFF);
     r.start(0);
     // No tick since 0: the redo at 12 s must apply to the cue really on screen (the 3rd).
     let out = op(&mut r, OperatorAction::Redo, 12 * S);
@@ -314,7 +323,7 @@ fn an_operator_action_first_catches_up_with_time() {
 fn stages_run_in_order() {
     let p = protocol(vec![
         Stage::Break(BreakStage { name: Some("settle".into()), seconds: 10.0, message: None }),
-        Stage::Collect(collect(vec![Condition::ArmOnTableMotorOff], 1, PromptPolicy::Never, 0.0)),
+        Stage::Collect(collect(vec![Condition::ARM_ON_TABLE_MOTOR_OFF], 1, PromptPolicy::Never, 0.0)),
     ]);
     let mut r = Runner::new(p);
     r.start(0);
@@ -333,7 +342,8 @@ fn stages_run_in_order() {
 
 #[test]
 fn the_view_tells_where_the_session_is() {
-    let mut r = collecting(&[Condition::ArmOnTableMotorOff, Condition::ArmOnTableMotorOn], 2, PromptPolicy::Never, 0.0);
+    let mut r =
+        collecting(&[Condition::ARM_ON_TABLE_MOTOR_OFF, Condition::ARM_ON_TABLE_MOTOR_ON], 2, PromptPolicy::Never, 0.0);
     r.start(0);
     run(&mut r, 0, 65 * S + 22 * S);
     let v = r.view(65 * S + 22 * S);
@@ -363,8 +373,8 @@ fn practice(seconds: f64) -> Stage {
 
 /// Two iterations: operator-moved collection, then classifier control with feedback.
 fn reciprocal() -> Protocol {
-    let first = collect(vec![Condition::ArmOnTableMotorOn], 2, PromptPolicy::Never, 0.0);
-    let mut then = collect(vec![Condition::ArmOnTableMotorOn], 2, PromptPolicy::Never, 0.0);
+    let first = collect(vec![Condition::ARM_ON_TABLE_MOTOR_ON], 2, PromptPolicy::Never, 0.0);
+    let mut then = collect(vec![Condition::ARM_ON_TABLE_MOTOR_ON], 2, PromptPolicy::Never, 0.0);
     then.control = Control::Classifier;
     then.feedback = true;
     protocol(vec![Stage::Iterate(IterateStage {
@@ -513,13 +523,13 @@ fn pausing_practice_stops_its_clock() {
 
 #[test]
 fn classifier_control_needs_a_trained_classifier_first() {
-    let mut c = collect(vec![Condition::ArmOnTableMotorOn], 1, PromptPolicy::Never, 0.0);
+    let mut c = collect(vec![Condition::ARM_ON_TABLE_MOTOR_ON], 1, PromptPolicy::Never, 0.0);
     c.control = Control::Classifier;
     let err = protocol(vec![Stage::Collect(c)]).validate().unwrap_err();
     assert_eq!((err.0.map(|a| a.top), err.1), (Some(0), "control"));
     let err = protocol(vec![practice(10.0)]).validate().unwrap_err();
     assert_eq!(err.1, "type");
-    let mut c = collect(vec![Condition::ArmOnTableMotorOn], 1, PromptPolicy::Never, 0.0);
+    let mut c = collect(vec![Condition::ARM_ON_TABLE_MOTOR_ON], 1, PromptPolicy::Never, 0.0);
     c.feedback = true;
     assert_eq!(protocol(vec![Stage::Collect(c)]).validate().unwrap_err().1, "feedback");
 }
@@ -529,7 +539,7 @@ fn generation_runs_as_a_job_and_skipping_it_cancels_it() {
     use crate::protocol::schema::GenerateStage;
     let generate = Stage::Generate(GenerateStage { name: None, models: "chatemg".into(), per_intent: 10, prompt: 150 });
     let mut r = Runner::new(protocol(vec![
-        Stage::Collect(collect(vec![Condition::ArmOnTableMotorOff], 1, PromptPolicy::Never, 0.0)),
+        Stage::Collect(collect(vec![Condition::ARM_ON_TABLE_MOTOR_OFF], 1, PromptPolicy::Never, 0.0)),
         generate.clone(),
         generate,
         train(),
@@ -551,7 +561,7 @@ fn generation_runs_as_a_job_and_skipping_it_cancels_it() {
 fn durations_beyond_the_clock_saturate_instead_of_panicking() {
     // Validation refuses these; a runner built in code must still not wrap or panic.
     for rest in [f64::INFINITY, 1e11, f64::NAN] {
-        let mut r = collecting(&[Condition::ArmOnTableMotorOff], 2, PromptPolicy::Never, rest);
+        let mut r = collecting(&[Condition::ARM_ON_TABLE_MOTOR_OFF], 2, PromptPolicy::Never, rest);
         r.start(0);
         run(&mut r, 0, 66 * S);
         let _ = r.view(66 * S);

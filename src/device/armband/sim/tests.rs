@@ -132,7 +132,7 @@ fn raising_the_arm_adds_tonic_activity() {
     let p = profile("S2");
     let mut s = SimSubject::new(&p, 1, 1);
     let on_table: f64 = s.expected(Intent::Relax, 0).iter().sum();
-    s.on_condition(Condition::ArmOffTableMotorOff);
+    s.on_condition(Condition::ARM_OFF_TABLE_MOTOR_OFF);
     let raised: f64 = s.expected(Intent::Relax, 0).iter().sum();
     assert!(raised > on_table * 1.1, "{raised:.0} vs {on_table:.0}");
 }
@@ -142,7 +142,7 @@ fn an_opening_tendon_stretches_spastic_flexors_in_motor_on_conditions() {
     let p = profile("S2"); // MAS 2
     let mut s = SimSubject::new(&p, 1, 1);
     let flex = argmax(&drive(&s, Intent::Close));
-    s.on_condition(Condition::ArmOnTableMotorOn);
+    s.on_condition(Condition::ARM_ON_TABLE_MOTOR_ON);
     let still = s.expected(Intent::Relax, S / 10)[flex];
     let status = |pos: f32| OrthosisStatus {
         tendon: TendonState::Opening,
@@ -154,7 +154,7 @@ fn an_opening_tendon_stretches_spastic_flexors_in_motor_on_conditions() {
     s.on_tendon(&status(0.1), S / 10); // opening at 1 travel per second
     let moving = s.expected(Intent::Relax, S / 10)[flex];
     assert!(moving > still * 1.3, "velocity-dependent burst: {moving:.0} vs {still:.0}");
-    s.on_condition(Condition::ArmOnTableMotorOff);
+    s.on_condition(Condition::ARM_ON_TABLE_MOTOR_OFF);
     assert!((s.expected(Intent::Relax, S / 10)[flex] - still).abs() < 1e-9, "no motor, no stretch");
 }
 
@@ -222,7 +222,7 @@ fn the_ipsilateral_sensors_follow_grasp_posture_and_compensation() {
     let grasp = read(&mut s, 3 * S, 6 * S);
     assert!(grasp.pressure[0] > rest.pressure[0] + 200.0, "closing presses the fingertips: {rest:?} → {grasp:?}");
     s.on_cue(Intent::Relax, 6 * S);
-    s.on_condition(Condition::ArmOffTableMotorOff);
+    s.on_condition(Condition::ARM_OFF_TABLE_MOTOR_OFF);
     let raised = read(&mut s, 6 * S, 10 * S);
     assert!(raised.imu_roll < rest.imu_roll - 4.0, "the raised forearm rolls: {raised:?}");
     assert!(raised.shoulder_tension > rest.shoulder_tension + 15.0, "the shoulder holds the arm up: {raised:?}");
