@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod evaluate;
 mod trials;
 
 #[derive(Parser, Debug)]
@@ -52,6 +53,8 @@ pub enum Cmd {
     Recordings(RecordingsCmd),
     /// Turn the lab's recordings into a session of the store
     Import(ImportArgs),
+    /// Train a classifier on stored recordings and test it on others, by their own labels
+    Evaluate(evaluate::EvaluateArgs),
     /// Rerun a thesis comparison on the simulated cohort and print it beside the paper's table
     #[command(subcommand)]
     Experiment(ExperimentCmd),
@@ -452,6 +455,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Profiles(cmd) => profiles(cmd, &load()?),
         Cmd::Sessions(cmd) => sessions(cmd, &data_dir),
         Cmd::Import(args) => import_recordings(args, &data_dir),
+        Cmd::Evaluate(args) => evaluate::run(args, &data_dir),
         Cmd::Experiment(cmd) => experiment(cmd, &load()?, &data_dir),
         Cmd::Corpus(cmd) => corpus(cmd, &data_dir),
         Cmd::Chatemg(cmd) => chatemg(cmd, &data_dir),

@@ -70,6 +70,31 @@ pub trait Definition: DeserializeOwned + Sized {
     }
 }
 
+/// A model table on its own (`evaluate --model-config`), as a train stage's `model`.
+impl Definition for crate::intent::model::ModelConfig {
+    const FIELDS: &'static [&'static str] = &[
+        "kind",
+        "shrinkage",
+        "input",
+        "window",
+        "samples",
+        "pool",
+        "trees",
+        "seed",
+        "width",
+        "epochs",
+        "learners",
+        "confident_entropy",
+        "unconfident_entropy",
+        "output_entropy",
+        "update_every",
+        "features_per_learner",
+    ];
+    fn check(&self, doc: &Doc) -> Result<(), ConfigError> {
+        self.check().map_err(|(field, why)| doc.error(&[Seg::Key(field)], why))
+    }
+}
+
 impl Definition for Protocol {
     const FIELDS: &'static [&'static str] = &[
         "description",

@@ -2,6 +2,7 @@
 //! same headless engine, and prints its table beside the paper's numbers.
 
 pub mod chatemg;
+pub mod evaluate;
 pub mod metaemg;
 pub mod reciprocal;
 pub mod semiemg;

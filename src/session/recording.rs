@@ -248,6 +248,21 @@ impl Recording {
         Ok(Recording { samples, rate_hz, signal, extra_columns, extra, bad_rows, bad_row_count, start_elapsed: start })
     }
 
+    /// The same recording holding `samples` only (a part of it, or a transform of its rows);
+    /// extra columns and bad-row notes are not carried over.
+    pub fn with_samples(&self, samples: Vec<RecordedSample>) -> Recording {
+        Recording {
+            samples,
+            rate_hz: self.rate_hz,
+            signal: self.signal,
+            extra_columns: Vec::new(),
+            extra: Vec::new(),
+            bad_rows: Vec::new(),
+            bad_row_count: 0,
+            start_elapsed: self.start_elapsed,
+        }
+    }
+
     /// One line for the operator about the skipped rows: how many, and the first few.
     pub fn bad_rows_summary(&self) -> Option<String> {
         summarize_bad_rows(self.bad_row_count, &self.bad_rows)

@@ -1,0 +1,101 @@
+//! `orthotact evaluate`: a classifier's accuracy on stored recordings (see
+//! [`crate::experiment::evaluate`]).
+
+use crate::experiment::evaluate::{self, Scenario, Selector};
+use crate::intent::model::ModelConfig;
+use anyhow::{Result, bail};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(clap::Args, Debug)]
+pub struct EvaluateArgs {
+    /// The subject(s) whose recordings are used (default: every subject of the store)
+    #[arg(long)]
+    pub subject: Vec<String>,
+    /// A thesis scenario: self (first round → the rest of each recording), condition (one
+    /// condition → the others), session (day 1 → day 2), subject (leave one subject out)
+    #[arg(long, value_enum, conflicts_with_all = ["train", "test"])]
+    pub scenario: Option<Scenario>,
+    /// Training recordings: key=value pairs such as subject=p4,condition=resting/motor-off,round=first
+    /// (keys: subject, session, day, condition, recording, round)
+    #[arg(long, requires = "test")]
+    pub train: Option<Selector>,
+    /// Test recordings, as --train
+    #[arg(long, requires = "train")]
+    pub test: Option<Selector>,
+    /// lda, shrinkage-lda, semiemg, forest or transformer, with the thesis's settings
+    #[arg(long, default_value = "lda", conflicts_with = "model_config")]
+    pub model: String,
+    /// A TOML model table (`kind = "lda"`, `shrinkage = "auto"`, `[input]` …), as a protocol's
+    /// train stage takes
+    #[arg(long, value_name = "FILE")]
+    pub model_config: Option<PathBuf>,
+    /// Print JSON instead of the table
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
+    let config: ModelConfig = match &args.model_config {
+        Some(file) => crate::config::parse_file(file)?,
+        None => evaluate::named_model(&args.model)?,
+    };
+    let cat = evaluate::catalogue(data_dir)?;
+    for s in &args.subject {
+        if !cat.iter().any(|r| r.subject == *s) {
+            let mut known: Vec<&str> = cat.iter().map(|r| r.subject.as_str()).collect();
+            known.dedup();
+            bail!("no completed recording of `{s}` in {} (subjects: {})", data_dir.display(), known.join(", "));
+        }
+    }
+    let within = |sel: Selector| -> Vec<Selector> {
+        if args.subject.is_empty() || sel.subject.is_some() {
+            vec![sel]
+        } else {
+            args.subject.iter().map(|s| Selector { subject: Some(s.clone()), ..sel.clone() }).collect()
+        }
+    };
+    let (name, folds) = match (&args.scenario, &args.train, &args.test) {
+        (_, Some(train), Some(test)) => {
+            let mut folds = Vec::new();
+            for (tr, te) in within(train.clone()).into_iter().zip(within(test.clone())) {
+                folds.push(evaluate::custom_fold(&cat, &tr, &te)?);
+            }
+            ("custom".to_owned(), folds)
+        }
+        (scenario, _, _) => {
+            let scenario = scenario.unwrap_or(Scenario::Within);
+            let mut folds = Vec::new();
+            if scenario == Scenario::Subject {
+                // Leave-one-out runs over the subjects named together, not one by one.
+                let all = evaluate::scenario_folds(&cat, &Selector::default(), scenario)?;
+                let chosen = |f: &evaluate::Fold| {
+                    args.subject.is_empty() || args.subject.iter().any(|s| f.name == format!("{s} left out"))
+                };
+                folds.extend(all.into_iter().filter(chosen));
+            } else {
+                for sel in within(Selector::default()) {
+                    folds.extend(evaluate::scenario_folds(&cat, &sel, scenario)?);
+                }
+            }
+            (scenario.name().to_owned(), folds)
+        }
+    };
+    let bar = std::io::stderr().is_terminal();
+    let mut progress = |done: usize, total: usize, what: &str| {
+        if done < total {
+            let line = format!("[{:>3}/{total}] {what}", done + 1);
+            if bar { eprint!("\r\x1b[2K{line}") } else { eprintln!("{line}") }
+        } else if bar {
+            eprint!("\r\x1b[2K");
+        }
+    };
+    let e = evaluate::evaluate(&cat, &name, &folds, &config, &mut progress)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&e)?);
+    } else {
+        print!("{}", evaluate::table(&e));
+    }
+    Ok(ExitCode::SUCCESS)
+}

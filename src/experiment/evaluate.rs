@@ -1,0 +1,548 @@
+//! `orthotact evaluate`: train a classifier on some stored recordings and test it on others, by
+//! the recordings' own labels (`gt`), never by a protocol's cue timing.
+//!
+//! Recordings are selected from the store by subject, session, day, condition, name and round
+//! ([`Selector`]); the thesis's scenarios are presets that cut the selection into folds
+//! ([`Scenario`]). Each fold is scored twice: per window (every row the model sees, as offline
+//! papers score) and as the live pipeline runs (median filter, decisions at 5 Hz). Raw recordings
+//! are turned into the envelope the live driver's `scaled-100hz` mode makes, so a model trained
+//! here meets the input it would meet live.
+
+use crate::intent::input::Rows;
+use crate::intent::live::filtered_predictions;
+use crate::intent::metrics::{Confusion, DECISION_HZ, decision_samples};
+use crate::intent::model::{CLASSES, IntentModel, ModelConfig};
+use crate::protocol::Condition;
+use crate::session::conditions::wildcard;
+use crate::session::{EntryOutcome, Recording, SessionStore};
+use crate::signal::SignalKind;
+use anyhow::{Context, Result, bail};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// One completed recording of the store.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stored {
+    pub subject: String,
+    /// `<subject>/<date>_<n>`.
+    pub session: String,
+    /// The subject's visit.
+    pub day: u32,
+    pub started_at: String,
+    pub condition: Condition,
+    /// Path in the session folder (`recordings/resting_motor-off_1.csv`).
+    pub file: String,
+    /// The imported file's name, when it was imported.
+    pub source: Option<String>,
+    pub path: PathBuf,
+    pub signal: SignalKind,
+    pub rate_hz: f64,
+}
+
+impl Stored {
+    /// How a recording is named in tables: its source file, or its session and file stem.
+    pub fn name(&self) -> String {
+        let stem = self.file.rsplit('/').next().unwrap_or(&self.file).trim_end_matches(".csv");
+        match &self.source {
+            Some(s) => format!("{}/{s}", self.session),
+            None => format!("{}/{stem}", self.session),
+        }
+    }
+}
+
+/// Every completed, recorded (not generated) recording under `data`, by subject, session, file.
+pub fn catalogue(data: &Path) -> Result<Vec<Stored>> {
+    let store = SessionStore::open(data)?;
+    let mut out = Vec::new();
+    for s in store.list()? {
+        for r in s.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed && !r.synthetic) {
+            out.push(Stored {
+                subject: s.meta.subject.clone(),
+                session: s.meta.id.clone(),
+                day: s.meta.day,
+                started_at: s.meta.started_at.clone(),
+                condition: r.condition,
+                file: r.file.clone(),
+                source: r.info.source.as_ref().map(|s| s.name.clone()),
+                path: s.dir.join(&r.file),
+                signal: s.meta.signal_of(r),
+                rate_hz: s.meta.rate_of(r),
+            });
+        }
+    }
+    out.sort_by(|a, b| {
+        (&a.subject, &a.started_at, &a.session, &a.file).cmp(&(&b.subject, &b.started_at, &b.session, &b.file))
+    });
+    Ok(out)
+}
+
+/// Which rows of a recording a fold uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Part {
+    #[default]
+    All,
+    /// The first relax → open → relax → close round.
+    FirstRound,
+    /// Everything after it.
+    Rest,
+}
+
+impl Part {
+    fn name(self) -> &'static str {
+        match self {
+            Part::All => "all",
+            Part::FirstRound => "first round",
+            Part::Rest => "after the first round",
+        }
+    }
+}
+
+/// A selection of stored recordings: `subject=p4,condition=resting/motor-off,round=first`.
+/// Keys: `subject`, `session` (id or its date part), `day`, `condition`, `recording` (a pattern
+/// on the name, `*` and `?`), `round` (`all`, `first`, `rest`). Every key given must match.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Selector {
+    pub subject: Option<String>,
+    pub session: Option<String>,
+    pub day: Option<u32>,
+    pub condition: Option<Condition>,
+    pub recording: Option<String>,
+    pub round: Part,
+}
+
+impl std::str::FromStr for Selector {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let mut sel = Selector::default();
+        for pair in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (k, v) = pair.split_once('=').ok_or_else(|| format!("`{pair}`: write key=value"))?;
+            let v = v.trim();
+            match k.trim() {
+                "subject" => sel.subject = Some(v.to_owned()),
+                "session" => sel.session = Some(v.to_owned()),
+                "day" => sel.day = Some(v.parse().map_err(|_| format!("day `{v}`: a number"))?),
+                "condition" => sel.condition = Some(Condition::new(v)?),
+                "recording" => sel.recording = Some(v.to_owned()),
+                "round" => {
+                    sel.round = match v {
+                        "all" => Part::All,
+                        "first" => Part::FirstRound,
+                        "rest" => Part::Rest,
+                        _ => return Err(format!("round `{v}`: all, first or rest")),
+                    }
+                }
+                other => {
+                    let keys = ["subject", "session", "day", "condition", "recording", "round"];
+                    let hint = crate::config::closest(other, keys).map(|k| format!(" (did you mean `{k}`?)"));
+                    return Err(format!("unknown key `{other}`{}", hint.unwrap_or_default()));
+                }
+            }
+        }
+        Ok(sel)
+    }
+}
+
+impl Selector {
+    pub fn matches(&self, r: &Stored) -> bool {
+        let session_ok = self.session.as_ref().is_none_or(|s| {
+            r.session == *s
+                || r.session.split_once('/').is_some_and(|(_, date)| date == s || date.starts_with(s.as_str()))
+        });
+        self.subject.as_ref().is_none_or(|s| r.subject == *s)
+            && session_ok
+            && self.day.is_none_or(|d| r.day == d)
+            && self.condition.is_none_or(|c| r.condition == c)
+            && self.recording.as_ref().is_none_or(|p| wildcard(p, &r.name()) || wildcard(p, &r.file))
+    }
+
+    pub fn select(&self, cat: &[Stored]) -> Vec<(usize, Part)> {
+        (0..cat.len()).filter(|&i| self.matches(&cat[i])).map(|i| (i, self.round)).collect()
+    }
+}
+
+/// The thesis's evaluation scenarios.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scenario {
+    /// Per recording: the first relax–open–relax–close round trains, the rest of it tests.
+    #[value(name = "self")]
+    #[serde(rename = "self")]
+    Within,
+    /// Per subject and condition: that condition's recordings train, the other conditions test.
+    Condition,
+    /// Per subject: the first session (day 1) trains, the next one (day 2) tests.
+    Session,
+    /// Leave one subject out: every other subject trains, that subject tests.
+    Subject,
+}
+
+impl Scenario {
+    pub fn name(self) -> &'static str {
+        match self {
+            Scenario::Within => "self",
+            Scenario::Condition => "condition",
+            Scenario::Session => "session",
+            Scenario::Subject => "subject",
+        }
+    }
+}
+
+/// One train/test split.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fold {
+    pub name: String,
+    pub train: Vec<(usize, Part)>,
+    pub test: Vec<(usize, Part)>,
+}
+
+/// The folds of a scenario over the recordings `within` selects.
+pub fn scenario_folds(cat: &[Stored], within: &Selector, scenario: Scenario) -> Result<Vec<Fold>> {
+    let chosen: Vec<usize> = within.select(cat).into_iter().map(|(i, _)| i).collect();
+    if chosen.is_empty() {
+        bail!("no stored recording matches the selection{}", describe_store(cat));
+    }
+    let mut subjects: Vec<&str> = chosen.iter().map(|&i| cat[i].subject.as_str()).collect();
+    subjects.dedup();
+    let of = |s: &str| chosen.iter().copied().filter(|&i| cat[i].subject == s).collect::<Vec<_>>();
+    let mut folds = Vec::new();
+    match scenario {
+        Scenario::Within => {
+            for &i in &chosen {
+                folds.push(Fold {
+                    name: cat[i].name(),
+                    train: vec![(i, Part::FirstRound)],
+                    test: vec![(i, Part::Rest)],
+                });
+            }
+        }
+        Scenario::Condition => {
+            for s in &subjects {
+                let mine = of(s);
+                let mut conditions: Vec<Condition> = mine.iter().map(|&i| cat[i].condition).collect();
+                conditions.sort();
+                conditions.dedup();
+                if conditions.len() < 2 {
+                    bail!(
+                        "the condition scenario needs two conditions of {s}; their recordings are all `{}` \
+                         (import with --condition or a condition map to tell them apart)",
+                        conditions[0]
+                    );
+                }
+                for c in conditions {
+                    let (train, test): (Vec<usize>, Vec<usize>) = mine.iter().partition(|&&i| cat[i].condition == c);
+                    folds.push(Fold {
+                        name: format!("{s}: {c} → the others"),
+                        train: train.into_iter().map(|i| (i, Part::All)).collect(),
+                        test: test.into_iter().map(|i| (i, Part::All)).collect(),
+                    });
+                }
+            }
+        }
+        Scenario::Session => {
+            for s in &subjects {
+                let mine = of(s);
+                let mut sessions: Vec<&str> = mine.iter().map(|&i| cat[i].session.as_str()).collect();
+                sessions.dedup();
+                if sessions.len() < 2 {
+                    bail!("the session scenario needs two sessions of {s}; it has one ({})", sessions[0]);
+                }
+                let pick = |sess: &str| -> Vec<(usize, Part)> {
+                    mine.iter().copied().filter(|&i| cat[i].session == sess).map(|i| (i, Part::All)).collect()
+                };
+                folds.push(Fold {
+                    name: format!("{s}: {} → {}", sessions[0], sessions[1]),
+                    train: pick(sessions[0]),
+                    test: pick(sessions[1]),
+                });
+            }
+        }
+        Scenario::Subject => {
+            if subjects.len() < 2 {
+                bail!("leave-one-subject-out needs two subjects; the selection holds only {}", subjects[0]);
+            }
+            for s in &subjects {
+                let (test, train): (Vec<usize>, Vec<usize>) = chosen.iter().partition(|&&i| cat[i].subject == *s);
+                folds.push(Fold {
+                    name: format!("{s} left out"),
+                    train: train.into_iter().map(|i| (i, Part::All)).collect(),
+                    test: test.into_iter().map(|i| (i, Part::All)).collect(),
+                });
+            }
+        }
+    }
+    Ok(folds)
+}
+
+/// A fold from explicit selections.
+pub fn custom_fold(cat: &[Stored], train: &Selector, test: &Selector) -> Result<Fold> {
+    let (tr, te) = (train.select(cat), test.select(cat));
+    if tr.is_empty() {
+        bail!("--train matches no stored recording{}", describe_store(cat));
+    }
+    if te.is_empty() {
+        bail!("--test matches no stored recording{}", describe_store(cat));
+    }
+    // The same rows on both sides would score the training data.
+    for (i, p) in &tr {
+        if te.iter().any(|(j, q)| i == j && (p == q || *p == Part::All || *q == Part::All)) {
+            bail!("{} is in both --train and --test: choose round=first and round=rest to split it", cat[*i].name());
+        }
+    }
+    Ok(Fold { name: "custom".into(), train: tr, test: te })
+}
+
+fn describe_store(cat: &[Stored]) -> String {
+    if cat.is_empty() {
+        return " (the store holds no completed recording: `orthotact import` brings a lab's files in)".into();
+    }
+    let mut subjects: Vec<&str> = cat.iter().map(|r| r.subject.as_str()).collect();
+    subjects.sort();
+    subjects.dedup();
+    format!(" (the store's subjects: {})", subjects.join(", "))
+}
+
+/// Accuracy, per-class accuracy and confusion of one set of predictions.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Scores {
+    pub samples: usize,
+    pub accuracy: f64,
+    pub per_class: Vec<Option<f64>>,
+    pub confusion: Confusion,
+}
+
+impl Scores {
+    fn new(pred: &[u8], truth: &[u8]) -> Scores {
+        let confusion = Confusion::new(pred, truth, CLASSES);
+        Scores {
+            samples: pred.len(),
+            accuracy: confusion.accuracy(),
+            per_class: confusion.per_class_accuracy(),
+            confusion,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct FoldResult {
+    pub name: String,
+    pub train: Vec<String>,
+    pub test: Vec<String>,
+    pub train_rows: usize,
+    /// Every test row, scored as an offline paper would.
+    pub window: Scores,
+    /// The live pipeline: median filter, a decision at 5 Hz.
+    pub live: Scores,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    pub scenario: String,
+    pub model: ModelConfig,
+    pub folds: Vec<FoldResult>,
+    /// Means over folds.
+    pub window_accuracy: f64,
+    pub live_accuracy: f64,
+    /// Every fold's predictions together.
+    pub window: Scores,
+    pub live: Scores,
+}
+
+/// A recording's rows for a model, read once and shared by the folds.
+struct Cache<'a> {
+    cat: &'a [Stored],
+    recordings: BTreeMap<usize, Recording>,
+}
+
+impl Cache<'_> {
+    fn part(&mut self, i: usize, part: Part) -> Result<Recording> {
+        if !self.recordings.contains_key(&i) {
+            let r = &self.cat[i];
+            let rec = Recording::read(&r.path)?;
+            let rec = if r.signal == SignalKind::Raw { to_envelope(&rec) } else { rec };
+            self.recordings.insert(i, rec);
+        }
+        let rec = &self.recordings[&i];
+        let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
+        let end = crate::learn::corpus::first_round_end(&labels);
+        let range = match part {
+            Part::All => 0..labels.len(),
+            Part::FirstRound => 0..end,
+            Part::Rest => end..labels.len(),
+        };
+        if range.is_empty() {
+            bail!(
+                "{} has no rows {}: it holds fewer than one relax–open–relax–close round",
+                self.cat[i].name(),
+                part.name()
+            );
+        }
+        Ok(rec.with_samples(rec.samples[range].to_vec()))
+    }
+}
+
+/// A raw recording as the driver's `scaled-100hz` mode would have streamed it: each pair of
+/// samples one envelope sample, labelled and timed by the second.
+pub fn to_envelope(rec: &Recording) -> Recording {
+    let samples = rec
+        .samples
+        .chunks_exact(2)
+        .map(|p| {
+            let mut s = p[1].clone();
+            s.emg = crate::signal::envelope_pair(&p[0].emg, &p[1].emg);
+            s
+        })
+        .collect();
+    Recording { rate_hz: rec.rate_hz / 2.0, signal: SignalKind::Envelope, ..rec.with_samples(samples) }
+}
+
+/// Trains and tests `config` on every fold; `progress(done, total, what)` is told before each.
+pub fn evaluate(
+    cat: &[Stored],
+    scenario: &str,
+    folds: &[Fold],
+    config: &ModelConfig,
+    progress: &mut dyn FnMut(usize, usize, &str),
+) -> Result<Evaluation> {
+    let mut cache = Cache { cat, recordings: BTreeMap::new() };
+    let spec = config.input();
+    let rows_of = |cache: &mut Cache, i: usize, part: Part| -> Result<(Rows, f64)> {
+        let rec = cache.part(i, part)?;
+        let rows = Rows::from_recording(&rec, spec).map_err(|e| needs(config, &cat[i], e))?;
+        Ok((rows, rec.rate_hz))
+    };
+    let mut results = Vec::new();
+    let (mut all_window, mut all_live): ((Vec<u8>, Vec<u8>), (Vec<u8>, Vec<u8>)) = Default::default();
+    for (n, fold) in folds.iter().enumerate() {
+        progress(n, folds.len(), &fold.name);
+        let mut train = Rows::default();
+        for &(i, part) in &fold.train {
+            train.extend(rows_of(&mut cache, i, part)?.0);
+        }
+        let model = config.fit(&train).with_context(|| format!("training on {}", fold.name))?;
+        let (mut window, mut live): ((Vec<u8>, Vec<u8>), (Vec<u8>, Vec<u8>)) = Default::default();
+        for &(i, part) in &fold.test {
+            let (rows, rate) = rows_of(&mut cache, i, part)?;
+            let truth = rows.labels_u8();
+            window.0.extend(rows.x.iter().map(|x| model.predict(x) as u8));
+            window.1.extend(&truth);
+            // A fresh copy per test recording: an adapting model (SemiEMG) starts each one as trained.
+            let mut m: Box<dyn IntentModel> = model.boxed_clone();
+            let filtered = filtered_predictions(m.as_mut(), &rows);
+            for k in decision_samples(truth.len(), rate, DECISION_HZ) {
+                live.0.push(filtered[k]);
+                live.1.push(truth[k]);
+            }
+        }
+        let names = |v: &[(usize, Part)]| -> Vec<String> {
+            v.iter()
+                .map(|(i, p)| match p {
+                    Part::All => cat[*i].name(),
+                    _ => format!("{} ({})", cat[*i].name(), p.name()),
+                })
+                .collect()
+        };
+        results.push(FoldResult {
+            name: fold.name.clone(),
+            train: names(&fold.train),
+            test: names(&fold.test),
+            train_rows: train.len(),
+            window: Scores::new(&window.0, &window.1),
+            live: Scores::new(&live.0, &live.1),
+        });
+        all_window.0.extend(window.0);
+        all_window.1.extend(window.1);
+        all_live.0.extend(live.0);
+        all_live.1.extend(live.1);
+    }
+    progress(folds.len(), folds.len(), "done");
+    let mean = |f: &dyn Fn(&FoldResult) -> f64| results.iter().map(f).sum::<f64>() / results.len().max(1) as f64;
+    Ok(Evaluation {
+        scenario: scenario.to_owned(),
+        model: config.clone(),
+        window_accuracy: mean(&|r| r.window.accuracy),
+        live_accuracy: mean(&|r| r.live.accuracy),
+        window: Scores::new(&all_window.0, &all_window.1),
+        live: Scores::new(&all_live.0, &all_live.1),
+        folds: results,
+    })
+}
+
+/// What a model needs that a recording lacks, in the operator's words.
+fn needs(config: &ModelConfig, r: &Stored, e: crate::intent::input::InputError) -> anyhow::Error {
+    let kind = match config {
+        ModelConfig::Semiemg(_) => "SemiEMG",
+        _ => "this model",
+    };
+    anyhow::anyhow!(
+        "{kind} needs the ipsilateral sensor columns; {}'s recording {} has none ({e})",
+        r.subject,
+        r.name()
+    )
+}
+
+/// The models `--model` names, with the settings the thesis uses.
+pub fn named_model(name: &str) -> Result<ModelConfig> {
+    let json = match name {
+        "lda" => serde_json::json!({"kind": "lda"}),
+        "shrinkage-lda" => serde_json::json!({"kind": "lda", "shrinkage": "auto"}),
+        "semiemg" => serde_json::json!({"kind": "semiemg"}),
+        "forest" => serde_json::json!({"kind": "forest"}),
+        "transformer" => serde_json::json!({"kind": "transformer"}),
+        other => {
+            bail!("--model `{other}`: lda, shrinkage-lda, semiemg, forest or transformer (or --model-config FILE)")
+        }
+    };
+    Ok(serde_json::from_value(json)?)
+}
+
+/// The table `evaluate` prints.
+pub fn table(e: &Evaluation) -> String {
+    use std::fmt::Write as _;
+    let pct = |v: Option<f64>| v.map_or("   -".to_owned(), |v| format!("{:4.1}", v * 100.0));
+    let mut out = String::new();
+    let _ = writeln!(out, "scenario {} · model {}", e.scenario, model_name(&e.model));
+    let _ = writeln!(
+        out,
+        "{:<52} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>6}",
+        "fold", "train", "test", "window%", "live%", "relax", "open", "close"
+    );
+    for f in &e.folds {
+        let name: String =
+            if f.name.chars().count() > 52 { f.name.chars().take(51).chain(['…']).collect() } else { f.name.clone() };
+        let _ = writeln!(
+            out,
+            "{:<52} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>6}",
+            name,
+            f.train_rows,
+            f.window.samples,
+            pct(Some(f.window.accuracy)),
+            pct(Some(f.live.accuracy)),
+            pct(f.window.per_class[0]),
+            pct(f.window.per_class[1]),
+            pct(f.window.per_class[2]),
+        );
+    }
+    let _ = writeln!(
+        out,
+        "{:<52} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>6}",
+        format!("mean of {} fold(s)", e.folds.len()),
+        "",
+        e.window.samples,
+        pct(Some(e.window_accuracy)),
+        pct(Some(e.live_accuracy)),
+        pct(e.window.per_class[0]),
+        pct(e.window.per_class[1]),
+        pct(e.window.per_class[2]),
+    );
+    let _ = writeln!(
+        out,
+        "window%: every test row; live%: median-filtered decisions at {DECISION_HZ} Hz; per class: window"
+    );
+    out
+}
+
+fn model_name(c: &ModelConfig) -> String {
+    serde_json::to_value(c).ok().and_then(|v| v["kind"].as_str().map(str::to_owned)).unwrap_or_default()
+}

@@ -1,0 +1,154 @@
+//! `orthotact evaluate` through the real binary: scikit-learn's numbers on the lab's 2022
+//! recordings, the scenarios' splits, and errors that say what a selection lacks.
+
+mod common;
+
+use assert_cmd::Command;
+use common::lab::{NEWER_HEADERS, newer_layout_file};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use tempfile::TempDir;
+
+struct Store {
+    _dir: TempDir,
+    data: PathBuf,
+}
+
+impl Store {
+    fn new() -> Store {
+        let dir = TempDir::new().unwrap();
+        let data = dir.path().join("data");
+        Store { _dir: dir, data }
+    }
+
+    fn cmd(&self) -> Command {
+        let mut c = Command::cargo_bin("orthotact").unwrap();
+        c.arg("--data-dir").arg(&self.data).env("NO_COLOR", "1");
+        c
+    }
+
+    fn import(&self, subject: &str, files: &[PathBuf]) {
+        let out = self
+            .cmd()
+            .args(["import", "--format", "myhand", "--tz", "UTC", "--subject", subject])
+            .args(files)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+
+    /// `evaluate ARGS --json`, which must succeed.
+    fn evaluate(&self, args: &[&str]) -> Value {
+        let out = self.cmd().arg("evaluate").args(args).arg("--json").output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    }
+
+    /// `evaluate ARGS`, which must fail: its stderr.
+    fn refused(&self, args: &[&str]) -> String {
+        let out = self.cmd().arg("evaluate").args(args).output().unwrap();
+        assert!(!out.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    }
+
+    fn file(&self, name: &str, text: String) -> PathBuf {
+        let p = self.data.parent().unwrap().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+}
+
+fn shared_2022() -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/myhand/2022");
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("skipped: {} is absent (the lab's shared data folder)", p.display());
+        None
+    }
+}
+
+#[test]
+fn lda_on_the_2022_recordings_gives_scikit_learns_predictions() {
+    let Some(root) = shared_2022() else { return };
+    let store = Store::new();
+    let mut by_subject: std::collections::BTreeMap<String, Vec<PathBuf>> = Default::default();
+    for day in std::fs::read_dir(&root).unwrap() {
+        for f in std::fs::read_dir(day.unwrap().path()).unwrap() {
+            let f = f.unwrap().path();
+            let subject = f.file_name().unwrap().to_string_lossy().split('_').next().unwrap().to_owned();
+            by_subject.entry(subject).or_default().push(f);
+        }
+    }
+    for (subject, files) in &by_subject {
+        store.import(subject, files);
+    }
+    let e = store.evaluate(&["--scenario", "self", "--model", "lda"]);
+    let fixture: Value = serde_json::from_str(include_str!("fixtures/evaluate_lda_2022.json")).unwrap();
+    let want = fixture["files"].as_object().unwrap();
+    let folds = e["folds"].as_array().unwrap();
+    assert_eq!(folds.len(), want.len(), "one fold per recording");
+    for fold in folds {
+        let name = fold["name"].as_str().unwrap();
+        let file = name.rsplit('/').next().unwrap();
+        let w = &want[file];
+        assert_eq!(fold["train_rows"], w["train_rows"], "{name}: the first round");
+        assert_eq!(fold["window"]["samples"], w["test_rows"], "{name}: the rest");
+        assert_eq!(fold["window"]["confusion"]["counts"], w["confusion"], "{name}: the same predictions");
+        let (got, want) = (fold["window"]["accuracy"].as_f64().unwrap(), w["accuracy"].as_f64().unwrap());
+        assert!((got - want).abs() < 1e-6, "{name}: accuracy {got} against scikit-learn's {want}");
+        assert!(fold["live"]["samples"].as_u64().unwrap() * 19 < w["test_rows"].as_u64().unwrap(), "5 Hz of 100 Hz");
+    }
+}
+
+#[test]
+fn raw_recordings_are_evaluated_as_the_drivers_envelope_and_scenarios_split_by_condition() {
+    let store = Store::new();
+    let names = ["p9_static_resting.csv", "p9_motor_hanging.csv"];
+    let files: Vec<PathBuf> = names
+        .iter()
+        .enumerate()
+        .map(|(k, n)| {
+            // Files a minute apart: the same content would be refused as one file imported twice.
+            let start = 1_680_013_252_470_000_000 + k as i128 * 60_000_000_000;
+            store.file(n, newer_layout_file(NEWER_HEADERS[1], 2400, start, 0))
+        })
+        .collect();
+    store.import("p9", &files);
+    let e = store.evaluate(&["--subject", "p9", "--scenario", "condition"]);
+    let folds = e["folds"].as_array().unwrap();
+    assert_eq!(folds.len(), 2, "each condition trains once");
+    assert!(folds[0]["name"].as_str().unwrap().contains("→ the others"), "{}", folds[0]["name"]);
+    // 2400 raw samples become 1200 envelope rows: one file trains, the other tests.
+    assert_eq!((folds[0]["train_rows"].as_u64(), folds[0]["window"]["samples"].as_u64()), (Some(1200), Some(1200)));
+    let table = store.cmd().args(["evaluate", "--subject", "p9", "--scenario", "condition"]).output().unwrap();
+    let table = String::from_utf8_lossy(&table.stdout);
+    assert!(table.contains("hanging/motor-on → the others") && table.contains("mean of 2 fold(s)"), "{table}");
+}
+
+#[test]
+fn selections_and_scenarios_say_what_they_lack() {
+    let store = Store::new();
+    let f = store.file("p9_open_only.csv", newer_layout_file(NEWER_HEADERS[0], 1200, 1_680_013_252_470_000_000, 0));
+    store.import("p9", &[f]);
+    let err = store.refused(&["--scenario", "condition"]);
+    assert!(err.contains("needs two conditions of p9") && err.contains("open-only"), "{err}");
+    let err = store.refused(&["--scenario", "session"]);
+    assert!(err.contains("needs two sessions of p9"), "{err}");
+    let err = store.refused(&["--scenario", "subject"]);
+    assert!(err.contains("needs two subjects"), "{err}");
+    let err = store.refused(&["--subject", "p4"]);
+    assert!(err.contains("no completed recording of `p4`") && err.contains("p9"), "{err}");
+    let err = store.refused(&["--model", "semiemg"]);
+    assert!(err.contains("SemiEMG needs the ipsilateral sensor columns") && err.contains("p9"), "{err}");
+    let err = store.refused(&["--train", "subject=p9", "--test", "subject=p9,round=rest"]);
+    assert!(err.contains("in both --train and --test"), "the training rows are never scored: {err}");
+    let err = store.refused(&["--train", "subjet=p9", "--test", "subject=p9"]);
+    assert!(err.contains("did you mean `subject`"), "{err}");
+
+    // The same split as `self`, spelled out.
+    let custom = store.evaluate(&["--train", "subject=p9,round=first", "--test", "subject=p9,round=rest"]);
+    let preset = store.evaluate(&["--scenario", "self"]);
+    assert_eq!(custom["folds"][0]["window"], preset["folds"][0]["window"]);
+    assert_eq!(custom["scenario"], "custom");
+}
