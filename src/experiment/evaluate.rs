@@ -359,8 +359,12 @@ impl Cache<'_> {
     fn part(&mut self, i: usize, part: Part) -> Result<Recording> {
         if !self.recordings.contains_key(&i) {
             let r = &self.cat[i];
-            let rec = Recording::read(&r.path)?;
-            let rec = if r.signal == SignalKind::Raw { to_envelope(&rec) } else { rec };
+            let mut rec = Recording::read(&r.path)?;
+            // Raw when the entry says so (the session's armband mode) or the values do.
+            if r.signal == SignalKind::Raw {
+                rec.signal = SignalKind::Raw;
+            }
+            let rec = if rec.signal == SignalKind::Raw { rec.envelope() } else { rec };
             self.recordings.insert(i, rec);
         }
         let rec = &self.recordings[&i];
@@ -380,21 +384,6 @@ impl Cache<'_> {
         }
         Ok(rec.with_samples(rec.samples[range].to_vec()))
     }
-}
-
-/// A raw recording as the driver's `scaled-100hz` mode would have streamed it: each pair of
-/// samples one envelope sample, labelled and timed by the second.
-pub fn to_envelope(rec: &Recording) -> Recording {
-    let samples = rec
-        .samples
-        .chunks_exact(2)
-        .map(|p| {
-            let mut s = p[1].clone();
-            s.emg = crate::signal::envelope_pair(&p[0].emg, &p[1].emg);
-            s
-        })
-        .collect();
-    Recording { rate_hz: rec.rate_hz / 2.0, signal: SignalKind::Envelope, ..rec.with_samples(samples) }
 }
 
 /// Trains and tests `config` on every fold; `progress(done, total, what)` is told before each.

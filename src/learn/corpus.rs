@@ -5,7 +5,7 @@
 
 use crate::device::armband::CHANNELS;
 use crate::protocol::Condition;
-use crate::session::{EntryOutcome, Recording, SessionStore};
+use crate::session::Recording;
 use crate::signal::clip_scale;
 use crate::signal::window::windows;
 use anyhow::{Result, bail};
@@ -38,18 +38,10 @@ pub struct RecordingRef {
 
 /// Every completed recording under `data`, ordered by subject, day and file.
 pub fn recordings(data: &Path) -> Result<Vec<RecordingRef>> {
-    let store = SessionStore::open(data)?;
-    let mut out = Vec::new();
-    for s in store.list()? {
-        for r in s.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed && !r.synthetic) {
-            out.push(RecordingRef {
-                subject: s.meta.subject.clone(),
-                day: s.meta.day,
-                condition: r.condition,
-                path: s.dir.join(&r.file),
-            });
-        }
-    }
+    let mut out: Vec<RecordingRef> = crate::experiment::evaluate::catalogue(data)?
+        .into_iter()
+        .map(|r| RecordingRef { subject: r.subject, day: r.day, condition: r.condition, path: r.path })
+        .collect();
     out.sort_by(|a, b| (&a.subject, a.day, &a.path).cmp(&(&b.subject, b.day, &b.path)));
     Ok(out)
 }

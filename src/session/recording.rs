@@ -263,6 +263,25 @@ impl Recording {
         }
     }
 
+    /// A raw recording as the Myo driver's `scaled-100hz` mode would have streamed it: each pair
+    /// of samples one envelope sample ([`crate::signal::envelope_pair`]), labelled and timed by the
+    /// second, at half the rate. An envelope recording is returned as it is.
+    pub fn envelope(&self) -> Recording {
+        if self.signal == crate::signal::SignalKind::Envelope {
+            return self.clone();
+        }
+        let samples = self
+            .samples
+            .chunks_exact(2)
+            .map(|p| RecordedSample { emg: crate::signal::envelope_pair(&p[0].emg, &p[1].emg), ..p[1].clone() })
+            .collect();
+        Recording {
+            rate_hz: self.rate_hz / 2.0,
+            signal: crate::signal::SignalKind::Envelope,
+            ..self.with_samples(samples)
+        }
+    }
+
     /// One line for the operator about the skipped rows: how many, and the first few.
     pub fn bad_rows_summary(&self) -> Option<String> {
         summarize_bad_rows(self.bad_row_count, &self.bad_rows)
@@ -443,6 +462,30 @@ mod tests {
     use super::*;
 
     #[test]
+    fn raw_recordings_are_rectified_before_their_statistics() {
+        // Signed samples on channel 0 swing ±100 in open, ±5 at rest: their plain mean is 0.
+        let mut text = String::from(HEADER);
+        for i in 0..400 {
+            let gt = [0, 1, 0, 2][i * 4 / 400];
+            let sign = if i % 2 == 0 { 1 } else { -1 };
+            let (a, b) = match gt {
+                1 => (100, 5),
+                2 => (5, 100),
+                _ => (5, 5),
+            };
+            text += &format!("{gt},{},{},{},5,5,5,5,5,5\n", i as f64 / 200.0, sign * a, sign * b);
+        }
+        let r = Recording::parse(&text).unwrap();
+        assert_eq!(r.signal, crate::signal::SignalKind::Raw);
+        let env = r.envelope();
+        assert_eq!((env.samples.len(), env.rate_hz.round()), (200, 100.0));
+        assert_eq!(env.samples[50].emg[0], 781.0, "open: |100| on the 0–1000 scale");
+        let s = r.stats();
+        assert_eq!((s.rows, s.rate_hz.round()), (400, 200.0), "the file's own rows and rate");
+        assert!(s.open_contrast > 10.0 && s.close_contrast > 10.0, "{s:?}");
+    }
+
+    #[test]
     fn reads_the_lab_layout_with_an_index_column_and_reports_bad_rows() {
         let text = ",gt,time_elapsed,current_time,current_task,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n\
                     0,0,2.00,20221214195620219,None,21,27,25,51,39,24,23,26\n\
@@ -584,7 +627,13 @@ const MIN_CUE_S: f64 = 0.5;
 const ACTIVE_ABOVE_REST: f64 = 30.0;
 
 impl Recording {
+    /// Statistics on the envelope: a raw recording is rectified into the driver's envelope
+    /// first (its signed samples average to about zero in every intent). `rows` and `rate_hz`
+    /// stay the file's own.
     pub fn stats(&self) -> RecordingStats {
+        if self.signal == crate::signal::SignalKind::Raw {
+            return RecordingStats { rows: self.samples.len(), rate_hz: self.rate_hz, ..self.envelope().stats() };
+        }
         let per_label = |label: u8| -> Vec<&RecordedSample> { self.samples.iter().filter(|s| s.gt == label).collect() };
         let mean = |rows: &[&RecordedSample], ch: usize| {
             if rows.is_empty() { 0.0 } else { rows.iter().map(|s| s.emg[ch] as f64).sum::<f64>() / rows.len() as f64 }
