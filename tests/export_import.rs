@@ -898,6 +898,12 @@ fn importing_the_newer_layout_reads_every_header_variant_at_its_true_rate() {
         let local = columns(&src, &["current_time"])[0][0].clone();
         assert_eq!(stored, local_stamp(parse_lab(&local), 4));
     }
+    // An anonymized export keeps no source file name (they carry the lab's initials).
+    sb.export(&session, "jsonl", "anon", &["--anonymize"]);
+    for f in files_in(&sb.path("anon")) {
+        let text = std::fs::read_to_string(sb.path("anon").join(&f)).unwrap();
+        assert!(!text.contains("p9_") && !text.contains("sha256"), "{f} names the source file");
+    }
     let show = sb.cmd().args(["sessions", "show"]).arg(&session).output().unwrap();
     let show = String::from_utf8_lossy(&show.stdout);
     for want in ["hanging/motor-on", "199.5", "raw", "p9_open_only.csv", "also futek"] {

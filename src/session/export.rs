@@ -280,6 +280,13 @@ impl Source {
             a.insert("file".into(), Value::Null);
             a.insert("address".into(), Value::Null);
         }
+        // An imported recording's file name carries the lab's initials, its hash and time zone
+        // tie it to the original file and place: only the lab's condition code stays.
+        for r in obj.get_mut("recordings").and_then(Value::as_array_mut).into_iter().flatten() {
+            if let Some(src) = r.get_mut("source").and_then(Value::as_object_mut) {
+                src.retain(|k, _| k == "code");
+            }
+        }
         obj.insert("anonymized".into(), true.into());
         // Only the protocol's own events: notes, and operator actions that may carry one, go.
         let events = events
