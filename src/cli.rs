@@ -1114,8 +1114,8 @@ fn import_recordings(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
             r.entry.condition,
             r.condition_from,
             r.entry.samples,
-            r.rate_hz,
-            r.code.as_deref().unwrap_or("-"),
+            r.entry.info.rate_hz.unwrap_or_default(),
+            r.entry.info.source.as_ref().and_then(|s| s.code.as_deref()).unwrap_or("-"),
             r.bad_row_count
         );
         if let Some(w) = &r.rate_warning {

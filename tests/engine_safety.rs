@@ -1,6 +1,9 @@
 //! The engine on the virtual clock: emergency stop, relax never moves the motor, motor commands
 //! follow cues only in motor-on conditions.
 
+mod common;
+use common::with_protocol;
+
 use orthotact::clock::{NANOS_PER_SEC, SharedClock, VirtualClock, secs};
 use orthotact::config::Library;
 use orthotact::device::orthosis::{MotorCommand, TendonState};
@@ -132,12 +135,7 @@ recordings_per_condition = 20
     let protocol = orthotact::protocol::Protocol::parse("long.toml", text).unwrap();
     assert!(protocol.planned_seconds() >= 90.0 * 60.0);
     let mut lib = Library::load(None).unwrap();
-    lib.protocols.push(orthotact::config::Entry {
-        name: "long".into(),
-        origin: orthotact::config::Origin::User("long.toml".into()),
-        text: text.into(),
-        value: protocol,
-    });
+    with_protocol(&mut lib, "long", text);
     let data = tempfile::tempdir().unwrap();
     let report = orthotact::headless::run(
         &lib,
@@ -201,15 +199,6 @@ action = "emergency-stop"
         "nothing moves the motor after the stop"
     );
     assert!(events[stop..].iter().any(|e| e["event"] == "live-summary"), "the live classifier is stopped");
-}
-
-fn with_protocol(lib: &mut Library, name: &str, text: &str) {
-    lib.protocols.push(orthotact::config::Entry {
-        name: name.into(),
-        origin: orthotact::config::Origin::User(format!("{name}.toml").into()),
-        text: text.into(),
-        value: <orthotact::protocol::Protocol as orthotact::config::Definition>::parse(name, text).unwrap(),
-    });
 }
 
 const DRILLS: &str = r#"

@@ -388,6 +388,21 @@ proptest! {
         }
     }
 
+    /// `import --tz` and `evaluate --train/--test` read what the operator types, and a condition
+    /// map is a file: any text is an answer or an error that says what to write, never a panic.
+    #[test]
+    fn tz_offsets_selections_and_condition_maps_read_any_text(text in "[-+:0-9a-zA-Z=,/_ ]{0,30}|\\PC{0,60}") {
+        use orthotact::config::Definition;
+        if let Err(e) = orthotact::session::import::parse_utc_offset(&text) {
+            prop_assert!(e.to_string().contains("--tz"), "{}", e);
+        }
+        let _ = text.parse::<orthotact::experiment::evaluate::Selector>();
+        let map = format!("[[map]]\npattern = {text:?}\ncondition = {text:?}\n");
+        if let Err(e) = orthotact::session::conditions::ConditionMap::parse("m.toml", &map) {
+            prop_assert!(e.to_string().starts_with("m.toml:"), "{}", e);
+        }
+    }
+
     /// File-name patterns are outside text too: matching never panics, and a name matches itself.
     #[test]
     fn condition_map_patterns_match_without_panicking(pattern in "[a-z*?_.]{0,40}", name in "[a-z_.]{0,40}") {

@@ -2,7 +2,9 @@
 //! + synthetic data, then practice — headless, with small untrained ChatEMG models (generation is
 //! what is tested here, not its quality).
 
-use orthotact::config::{Definition, Entry, Library, Origin};
+mod common;
+
+use orthotact::config::{Definition, Library};
 use orthotact::headless::{HeadlessOptions, run};
 use orthotact::learn::chatemg::{ChatEmg, ChatEmgConfig, ChatEmgFile, TrainConfig, save_model};
 
@@ -13,14 +15,8 @@ fn library(models: &std::path::Path, per_intent: u32) -> Library {
         .replace("per_intent = 1000", &format!("per_intent = {per_intent}"))
         .replace("prompt = 150", "prompt = 40")
         .replace("seconds = 120", "seconds = 10");
-    let protocol = orthotact::protocol::Protocol::parse("onboarding.toml", &text).unwrap();
     let mut lib = Library::load(None).unwrap();
-    lib.protocols.push(Entry {
-        name: "onboarding-test".into(),
-        origin: Origin::User("t".into()),
-        text,
-        value: protocol,
-    });
+    common::with_protocol(&mut lib, "onboarding-test", &text);
     lib
 }
 

@@ -49,18 +49,22 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
             bail!("no completed recording of `{s}` in {} (subjects: {})", data_dir.display(), known.join(", "));
         }
     }
-    let within = |sel: Selector| -> Vec<Selector> {
-        if args.subject.is_empty() || sel.subject.is_some() {
-            vec![sel]
-        } else {
-            args.subject.iter().map(|s| Selector { subject: Some(s.clone()), ..sel.clone() }).collect()
+    // `--subject` narrows a selection that names no subject of its own; without it, one
+    // selection covers the whole store.
+    let per_subject = |sel: &Selector| -> Vec<Selector> {
+        if args.subject.is_empty() {
+            return vec![sel.clone()];
         }
+        args.subject
+            .iter()
+            .map(|s| Selector { subject: sel.subject.clone().or(Some(s.clone())), ..sel.clone() })
+            .collect()
     };
     let (name, folds) = match (&args.scenario, &args.train, &args.test) {
         (_, Some(train), Some(test)) => {
             let mut folds = Vec::new();
-            for (tr, te) in within(train.clone()).into_iter().zip(within(test.clone())) {
-                folds.push(evaluate::custom_fold(&cat, &tr, &te)?);
+            for (tr, te) in per_subject(train).iter().zip(&per_subject(test)) {
+                folds.push(evaluate::custom_fold(&cat, tr, te)?);
             }
             ("custom".to_owned(), folds)
         }
@@ -68,14 +72,16 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
             let scenario = scenario.unwrap_or(Scenario::Within);
             let mut folds = Vec::new();
             if scenario == Scenario::Subject {
-                // Leave-one-out runs over the subjects named together, not one by one.
+                // Leave-one-out trains on every other subject of the store; `--subject` picks
+                // which subjects are left out.
                 let all = evaluate::scenario_folds(&cat, &Selector::default(), scenario)?;
-                let chosen = |f: &evaluate::Fold| {
-                    args.subject.is_empty() || args.subject.iter().any(|s| f.name == format!("{s} left out"))
-                };
-                folds.extend(all.into_iter().filter(chosen));
+                let left_out = |f: &evaluate::Fold| f.test.first().map(|(i, _)| cat[*i].subject.as_str());
+                folds.extend(
+                    all.into_iter()
+                        .filter(|f| args.subject.is_empty() || args.subject.iter().any(|s| left_out(f) == Some(s))),
+                );
             } else {
-                for sel in within(Selector::default()) {
+                for sel in per_subject(&Selector::default()) {
                     folds.extend(evaluate::scenario_folds(&cat, &sel, scenario)?);
                 }
             }

@@ -232,7 +232,13 @@ impl Source {
                 rec.samples.iter().map(|s| s.unix_ns.map(i128::from)).collect()
             };
             recordings.push(SourceRecording {
-                code: codes.iter().find(|(s, _)| *s == stem).map(|(_, c)| c.clone()),
+                // Listed in the entry; in the events only, for sessions imported before that.
+                code: entry
+                    .info
+                    .source
+                    .as_ref()
+                    .and_then(|s| s.code.clone())
+                    .or_else(|| codes.iter().find(|(s, _)| *s == stem).map(|(_, c)| c.clone())),
                 stem,
                 first_us: ((entry.started_s + first_elapsed) * 1e6).round() as i64,
                 rate_hz: rec.rate_hz,

@@ -55,6 +55,11 @@ pub struct ImportOptions {
 }
 
 impl ImportOptions {
+    /// What to subtract from the lab's local `current_time` (read as UTC) to get UTC.
+    fn offset_ns(&self) -> i128 {
+        self.utc_offset.whole_seconds() as i128 * 1_000_000_000
+    }
+
     /// The lab's defaults: conditions from the file names, `current_time` in UTC.
     pub fn new(subject: &str) -> ImportOptions {
         ImportOptions {
@@ -71,9 +76,8 @@ impl ImportOptions {
 #[derive(Debug, Clone)]
 pub struct ImportedRecording {
     pub source: PathBuf,
+    /// Its condition, code, measured rate and signal kind are in `entry` (`entry.info`).
     pub entry: RecordingEntry,
-    pub code: Option<String>,
-    pub rate_hz: f64,
     /// Where the condition came from: `file name`, `--condition` or `default`.
     pub condition_from: &'static str,
     /// Set when the measured rate is not the declared one.
@@ -121,6 +125,8 @@ struct Source {
     start_unix: Option<i128>,
     /// SHA-256 of the file's bytes, hex: the same file imported twice is the same recording.
     sha256: String,
+    /// Its condition, and where that came from (set once the options are applied).
+    condition: (Condition, &'static str),
 }
 
 pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptions) -> Result<ImportReport> {
@@ -157,13 +163,13 @@ pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptio
     if sources.iter().all(|s| s.start_unix.is_some()) {
         sources.sort_by_key(|s| s.start_unix);
     }
-    let offset_ns = opts.utc_offset.whole_seconds() as i128 * 1_000_000_000;
     for s in &mut sources {
-        s.start_unix = s.start_unix.map(|u| u - offset_ns);
+        s.start_unix = s.start_unix.map(|u| u - opts.offset_ns());
+        s.condition = condition_of(&s.path, opts);
     }
     let unix0 = sources[0].start_unix.unwrap_or_else(crate::clock::unix_now);
     let rate = median(sources.iter().map(|s| s.recording.rate_hz).collect());
-    let conditions: Vec<Condition> = sources.iter().map(|s| condition_of(s, opts).0).collect();
+    let conditions: Vec<Condition> = sources.iter().map(|s| s.condition.0).collect();
     let meta = SessionMeta::new(NewSession {
         subject: opts.subject.clone(),
         operator: "import".into(),
@@ -201,7 +207,7 @@ fn write_session(
     opts: &ImportOptions,
 ) -> Result<Vec<ImportedRecording>> {
     let unix = |t: Nanos| unix0 + t as i128;
-    let offset_ns = opts.utc_offset.whole_seconds() as i128 * 1_000_000_000;
+    let offset_ns = opts.offset_ns();
     let mut per_condition: std::collections::BTreeMap<Condition, u32> = Default::default();
     w.log(0, unix(0), "session-started", json!({"protocol": IMPORT_PROTOCOL, "files": sources.len()}))?;
     let mut cursor: Nanos = 0;
@@ -211,7 +217,7 @@ fn write_session(
         let period = secs(1.0 / rec.rate_hz.max(1.0));
         let known = src.start_unix.map(|u| u - unix0).filter(|d| *d >= cursor as i128).map(|d| d as Nanos);
         let start = known.unwrap_or(if n == 0 { 0 } else { cursor + secs(GAP_SECONDS) });
-        let (condition, condition_from) = condition_of(&src, opts);
+        let (condition, condition_from) = src.condition;
         let k = per_condition.entry(condition).or_default();
         *k += 1;
         let id = RecordingId { stage: 0, condition, k: *k, iteration: 0 };
@@ -297,8 +303,6 @@ fn write_session(
         report.push(ImportedRecording {
             source: src.path.clone(),
             entry,
-            code,
-            rate_hz: rec.rate_hz,
             condition_from,
             rate_warning,
             bad_rows: src.recording.bad_rows.clone(),
@@ -311,11 +315,11 @@ fn write_session(
 }
 
 /// A file's condition, and where it came from.
-fn condition_of(src: &Source, opts: &ImportOptions) -> (Condition, &'static str) {
+fn condition_of(path: &Path, opts: &ImportOptions) -> (Condition, &'static str) {
     if let Some(c) = opts.condition {
         return (c, "--condition");
     }
-    let name = src.path.file_name().unwrap_or_default().to_string_lossy();
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
     match opts.conditions.condition_of(&name) {
         Some(c) => (c, "file name"),
         None => (Condition::default(), "default"),
@@ -362,16 +366,23 @@ fn read_source(path: &Path) -> Result<Source> {
     let (recording, digest) = Recording::read_hashed(path)?;
     let sha256 = digest.iter().map(|b| format!("{b:02x}")).collect();
     let start_unix = recording.samples.first().and_then(|s| s.unix_ns).map(i128::from);
-    Ok(Source { path: path.to_path_buf(), start_unix, recording, sha256 })
+    let condition = (Condition::default(), "default");
+    Ok(Source { path: path.to_path_buf(), start_unix, recording, sha256, condition })
 }
 
 /// `(session id, source file name, sha256)` of every file imported into the store so far.
 fn imported_files(root: &Path) -> Vec<(String, String, String)> {
     let mut out = Vec::new();
     let Ok(store) = SessionStore::open(root) else { return out };
-    // Only imported sessions have `recording-imported` events: live ones (whose logs hold every
-    // decision) are not read.
     for info in store.list().unwrap_or_default().into_iter().filter(|i| i.meta.protocol_name == IMPORT_PROTOCOL) {
+        // `session.json` lists each imported file's hash; sessions imported before it did have
+        // it only in their `recording-imported` events (live sessions, whose logs hold every
+        // decision, are never read).
+        let listed: Vec<_> = info.meta.recordings.iter().filter_map(|r| r.info.source.as_ref()).collect();
+        if !listed.is_empty() {
+            out.extend(listed.into_iter().map(|s| (info.meta.id.clone(), s.name.clone(), s.sha256.clone())));
+            continue;
+        }
         let Ok(text) = std::fs::read_to_string(info.dir.join("events.jsonl")) else { continue };
         for v in text.lines().filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok()) {
             if v["event"] == "recording-imported"
@@ -450,6 +461,21 @@ mod tests {
         assert_eq!(parse_lab_timestamp(&crate::session::lab_timestamp(ns)), Some(ns));
         assert_eq!(parse_lab_timestamp("20221314195620219"), None, "month 13");
         assert_eq!(parse_lab_timestamp("2022121419562021"), None, "16 digits");
+    }
+
+    #[test]
+    fn time_zone_offsets_read_the_ways_people_write_them() {
+        let secs = |s: &str| parse_utc_offset(s).map(|o| o.whole_seconds()).ok();
+        assert_eq!(secs("UTC"), Some(0));
+        assert_eq!(secs("+02:00"), Some(7200));
+        assert_eq!(secs("-0400"), Some(-14400));
+        assert_eq!(secs("+5"), Some(18000));
+        assert_eq!(secs("+05:30"), Some(19800));
+        assert_eq!(secs("+15:00"), None, "no zone is 15 h from UTC");
+        assert_eq!(secs("02:00"), None, "the sign says which way");
+        assert_eq!(secs("+2:75"), None);
+        assert_eq!(offset_name(parse_utc_offset("-04:00").unwrap()), "-04:00");
+        assert_eq!(offset_name(parse_utc_offset("+05:30").unwrap()), "+05:30");
     }
 
     #[test]
