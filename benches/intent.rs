@@ -6,7 +6,11 @@
 //! pipeline's per-decision cost. `scripts/bench_intent.sh` runs this and
 //! `scripts/compare_libemg.py` on the same data and prints both.
 //!
-//! Two parts, both printed:
+//! Three parts, all printed:
+//! - stride 1: the recording's every 200-sample window (one per sample, 539,801 in 90 minutes)
+//!   through Hudgins's features (MAV, ZC, SSC, WL; running sums), an LDA fit and `predict_proba`,
+//!   with the process's peak RSS over that work (`/proc/self/clear_refs` resets the high-water
+//!   mark first; the script measures LibEMG's side the same way);
 //! - side by side: each task timed with `Instant`, best of 5 (of 3 when a run takes over 2 s, a
 //!   single run over 60 s), as the Python script times its side, and each feature alone over the
 //!   first 500 windows; with `ORTHOTACT_BENCH_OUT=DIR` the recording (CSV), the
@@ -28,7 +32,8 @@ use orthotact::intent::input::{InputBuilder, InputSpec, Rows};
 use orthotact::intent::lda::{Lda, Shrinkage};
 use orthotact::intent::live::LivePipeline;
 use orthotact::intent::model::{CLASSES, ModelConfig, argmax};
-use orthotact::signal::features::{Feature, extract, extracted_len};
+use orthotact::signal::features::{Feature, Params, extract, extracted_len};
+use orthotact::signal::sliding::window_features;
 use orthotact::signal::window::windowed;
 use serde_json::json;
 use std::hint::black_box;
@@ -56,6 +61,11 @@ const TEST_PUSHES: usize = 2_000;
 /// The live pipeline's decision rate (5 Hz: one decision every 20 samples).
 const DECISION_HZ: f64 = 5.0;
 const SEED: u64 = 20261213;
+
+/// Hudgins's set, LibEMG's "HTD" group, in LibEMG's order.
+const HUDGINS: [Feature; 4] = [Feature::Mav, Feature::Zc, Feature::Ssc, Feature::Wl];
+/// The stride-1 part's feature values compared with LibEMG's: the first this many windows.
+const STRIDE1_CHECKED_WINDOWS: usize = 2000;
 
 /// LibEMG's "HTD" group (MAV, ZC, SSC, WL) plus RMS, in that order on both sides.
 const STANDARD: [Feature; 5] = [Feature::Mav, Feature::Zc, Feature::Ssc, Feature::Wl, Feature::Rms];
@@ -116,8 +126,13 @@ fn window_labels(rec: &Recording) -> Vec<usize> {
     orthotact::signal::window::windows(rec.emg.len(), WINDOW, INCREMENT).map(|r| rec.labels[r.end - 1]).collect()
 }
 
-fn predict_all(lda: &Lda, x: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    x.iter().map(|row| lda.predict_proba(row)).collect()
+/// Every row's probabilities into one buffer, as scikit-learn's `predict_proba` gives an array.
+fn predict_all(lda: &Lda, x: &[Vec<f64>]) -> Vec<f64> {
+    let mut out = vec![0.0; x.len() * lda.classes];
+    for (row, p) in x.iter().zip(out.chunks_exact_mut(lda.classes)) {
+        lda.predict_proba_into(row, p);
+    }
+    out
 }
 
 /// A task's timing: the best of `runs`, and the output of the last run.
@@ -225,6 +240,58 @@ fn bench_minutes() -> f64 {
     }
 }
 
+/// Forgets the process's peak RSS so far (Linux: the high-water mark becomes the current RSS).
+fn reset_peak_rss() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// The process's peak RSS in MiB since the last [`reset_peak_rss`] (`VmHWM`).
+fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// The stride-1 part: every window of the recording, streamed. Returns the JSON for the script
+/// and writes the predictions and the first windows' features when `dir` is given.
+fn stride_one(test_mode: bool, rec: &Recording, dir: Option<&Path>) -> serde_json::Value {
+    let reset = reset_peak_rss();
+    let width = extracted_len(&HUDGINS);
+    let features = best_of(test_mode, || window_features(&rec.emg, &HUDGINS, WINDOW, 1, &Params::default()));
+    let windows = features.out.len() / width;
+    let labels = &rec.labels[WINDOW - 1..];
+    assert_eq!(labels.len(), windows, "one window ends at every sample from the {WINDOW}th");
+    let fit =
+        best_of(test_mode, || Lda::fit_flat(&features.out, width, labels, CLASSES, Shrinkage::None).expect("LDA fit"));
+    let proba = best_of(test_mode, || fit.out.predict_proba_flat(&features.out));
+    let peak = if reset { peak_rss_mib() } else { None };
+    let total = features.best + fit.best + proba.best;
+    println!(
+        "intent/stride1: {windows} windows of {WINDOW} at stride 1, Hudgins features {:.3} s + LDA fit {:.3} s + predict_proba {:.3} s = {:.3} s; peak RSS {}",
+        features.best.as_secs_f64(),
+        fit.best.as_secs_f64(),
+        proba.best.as_secs_f64(),
+        total.as_secs_f64(),
+        peak.map_or("unmeasured (no /proc/self/clear_refs)".into(), |m| format!("{m:.0} MiB"))
+    );
+    if let Some(dir) = dir {
+        let pred: Vec<u8> = proba.out.chunks_exact(CLASSES).map(|p| argmax(p) as u8).collect();
+        std::fs::write(dir.join("rust_stride1_pred.u8"), pred).expect("writing rust_stride1_pred.u8");
+        let head: Vec<u8> =
+            features.out[..STRIDE1_CHECKED_WINDOWS.min(windows) * width].iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(dir.join("rust_stride1_features_head.f64"), head).expect("writing the stride-1 features");
+    }
+    json!({
+        "windows": windows, "window": WINDOW, "increment": 1,
+        "names": HUDGINS.iter().map(|f| libemg_name(*f)).collect::<Vec<_>>(), "columns": width,
+        "checked_windows": STRIDE1_CHECKED_WINDOWS.min(windows),
+        "features_s": features.best.as_secs_f64(), "fit_s": fit.best.as_secs_f64(),
+        "predict_proba_s": proba.best.as_secs_f64(), "total_s": total.as_secs_f64(),
+        "runs": features.runs, "peak_rss_mib": peak,
+    })
+}
+
 /// Everything the criterion benches reuse from the side-by-side part.
 struct Prepared {
     test_mode: bool,
@@ -241,6 +308,11 @@ fn side_by_side(test_mode: bool, out_dir: Option<PathBuf>) -> Prepared {
     let start = Instant::now();
     let rec = simulate(seconds);
     let simulate_s = start.elapsed().as_secs_f64();
+    if let Some(dir) = &out_dir {
+        std::fs::create_dir_all(dir).unwrap_or_else(|e| panic!("creating {}: {e}", dir.display()));
+    }
+    // First, while the process holds little but the recording: its peak RSS is this part's.
+    let stride1 = stride_one(test_mode, &rec, out_dir.as_deref());
     let common: Vec<Feature> = Feature::ALL.to_vec();
     let labels = window_labels(&rec);
     println!(
@@ -320,12 +392,11 @@ fn side_by_side(test_mode: bool, out_dir: Option<PathBuf>) -> Prepared {
     println!("intent: window LDA training accuracy {:.1} %", 100.0 * train_accuracy);
 
     if let Some(dir) = out_dir {
-        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("creating {}: {e}", dir.display()));
         write_recording_csv(&dir.join("recording.csv"), &rec);
         write_f64s(&dir.join("rust_features_htd_rms.f64"), &standard.out);
         write_f64s(&dir.join("rust_features_common.f64"), &all.out);
-        write_f64s(&dir.join("rust_windows_proba.f64"), &proba.out);
-        let step_pred: Vec<u8> = step_proba.out.iter().map(|p| argmax(p) as u8).collect();
+        write_f64s(&dir.join("rust_windows_proba.f64"), std::slice::from_ref(&proba.out));
+        let step_pred: Vec<u8> = step_proba.out.chunks_exact(CLASSES).map(|p| argmax(p) as u8).collect();
         std::fs::write(dir.join("rust_steps_pred.u8"), step_pred).expect("writing rust_steps_pred.u8");
         let names = |set: &[Feature]| set.iter().map(|f| libemg_name(*f)).collect::<Vec<_>>();
         let values_per_channel = |set: &[Feature]| set.iter().map(|f| f.values_per_channel()).collect::<Vec<_>>();
@@ -347,6 +418,7 @@ fn side_by_side(test_mode: bool, out_dir: Option<PathBuf>) -> Prepared {
                 "decision_hz": DECISION_HZ, "deciding_push": deciding.to_json(), "any_push": all_pushes.to_json(),
             },
             "window_lda_train_accuracy": train_accuracy,
+            "stride1": stride1,
         });
         let path = dir.join("rust_intent.json");
         std::fs::write(&path, serde_json::to_vec_pretty(&doc).expect("JSON"))

@@ -10,6 +10,14 @@ one table. Run through scripts/bench_intent.sh, which sets up the venv (libemg, 
 
 Timing: time.perf_counter, best of 5, or of 3 when one run takes over 2 s, or a single run over
 60 s (the bench binary's rule for orthotact's side).
+
+The stride-1 part (every 200-sample window: get_windows(emg, 200, 1), Hudgins's features, LDA fit
+and predict_proba) runs in a child process of this script, so its peak RSS is its own: the
+high-water mark is reset through /proc/self/clear_refs once the recording is loaded, as the bench
+does. Its windows and features run once (tens of seconds and gigabytes: a second run would double
+the peak while the first's arrays are alive). The child runs under an address-space limit a
+little below the machine's available memory, so a data set that does not fit fails with a
+MemoryError, reported as such, rather than waking the OOM killer.
 """
 import argparse
 import contextlib
@@ -18,6 +26,8 @@ import json
 import os
 import pathlib
 import platform
+import resource
+import subprocess
 import sys
 import time
 
@@ -114,17 +124,100 @@ def machine():
     return f"{len(os.sched_getaffinity(0))} cores (nproc), {model}"
 
 
+def peak_rss_mib():
+    """VmHWM of this process in MiB (since the last reset_peak_rss), None off Linux."""
+    with contextlib.suppress(OSError, ValueError):
+        for line in pathlib.Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    return None
+
+
+def reset_peak_rss():
+    with contextlib.suppress(OSError):
+        pathlib.Path("/proc/self/clear_refs").write_text("5")
+        return True
+    return False
+
+
+def mem_available_bytes():
+    for line in pathlib.Path("/proc/meminfo").read_text().splitlines():
+        if line.startswith("MemAvailable:"):
+            return int(line.split()[1]) * 1024
+    return None
+
+
+def stride1_child(data_dir):
+    """The stride-1 part, in the child: prints its JSON on stdout."""
+    meta = json.loads((data_dir / "rust_intent.json").read_text())
+    spec = meta["stride1"]
+    table = np.loadtxt(data_dir / "recording.csv", delimiter=",", skiprows=1, dtype=np.float64)
+    labels, emg = table[:, 0].astype(np.int64), table[:, 1:9]
+    del table
+    reset = reset_peak_rss()
+    fe = FeatureExtractor()
+    start = time.perf_counter()
+    windows = get_windows(emg, spec["window"], 1)
+    windows_s = time.perf_counter() - start
+    start = time.perf_counter()
+    x = fe.extract_features(spec["names"], windows, array=True)
+    features_s = time.perf_counter() - start
+    del windows
+    y = labels[spec["window"] - 1 :]
+    fit_s, _, lda = best_of(lambda: LinearDiscriminantAnalysis(solver="lsqr").fit(x, y))
+    proba_s, _, proba = best_of(lambda: lda.predict_proba(x))
+    peak = peak_rss_mib() if reset else None
+    rust_pred = np.fromfile(data_dir / "rust_stride1_pred.u8", dtype=np.uint8)
+    head = spec["checked_windows"]
+    rust_head = np.fromfile(data_dir / "rust_stride1_features_head.f64", dtype="<f8").reshape(head, spec["columns"])
+    rel = relative_differences(rust_head, x[:head])
+    print(
+        json.dumps(
+            {
+                "windows": len(x), "windows_s": windows_s, "features_s": features_s, "fit_s": fit_s,
+                "predict_proba_s": proba_s, "total_s": windows_s + features_s + fit_s + proba_s,
+                "peak_rss_mib": peak, "prediction_match": float((rust_pred == proba.argmax(axis=1)).mean()),
+                "feature_max_rel": float(rel.max()),
+            }
+        )
+    )
+
+
+def run_stride1(data_dir):
+    """The child's JSON, or {"error": why} when it could not finish."""
+    available = mem_available_bytes()
+    limit = None if available is None else int(available * 0.95)
+
+    def limit_memory():
+        if limit is not None:
+            resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    child = subprocess.run(
+        [sys.executable, __file__, "--data", str(data_dir), "--stride1-child"],
+        capture_output=True, text=True, preexec_fn=limit_memory,
+    )
+    if child.returncode != 0:
+        tail = (child.stderr.strip().splitlines() or ["(no output)"])[-1]
+        gib = f"{limit / 2**30:.1f} GiB" if limit else "no limit"
+        return {"error": f"exit {child.returncode} under an address-space limit of {gib}: {tail}"}
+    return json.loads(child.stdout.strip().splitlines()[-1])
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", required=True, type=pathlib.Path, help="folder the bench wrote to")
     parser.add_argument("--rustc", default="", help="rustc --version, for the versions line")
+    parser.add_argument("--stride1-child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     data_dir = args.data
+    if args.stride1_child:
+        return stride1_child(data_dir)
 
     meta_path = data_dir / "rust_intent.json"
     if not meta_path.exists():
         sys.exit(f"{meta_path}: missing; run `ORTHOTACT_BENCH_OUT={data_dir} cargo bench --bench intent` first")
     meta = json.loads(meta_path.read_text())
+    stride1 = run_stride1(data_dir)
     rec = meta["recording"]
     channels, n_windows = rec["channels"], rec["windows"]
 
@@ -216,6 +309,20 @@ def main():
         f"sklearn: `predict_proba` of one row only) | {deciding['p50_us']:.2f} / {deciding['p99_us']:.2f} µs "
         f"| {live['p50_us']:.1f} / {live['p99_us']:.1f} µs | {ratio(live['p50_us'], deciding['p50_us'])} |"
     )
+    r1 = meta["stride1"]
+    rss = lambda m: f"{m:,.0f} MiB" if m is not None else "unmeasured"
+    if "error" in stride1:
+        print(f"| stride 1: {r1['windows']:,} windows, Hudgins + LDA fit + predict_proba | {human(r1['total_s'])} | "
+              f"did not finish: {stride1['error']} | — |")
+    else:
+        print(
+            f"| stride 1: {r1['windows']:,} windows of {r1['window']}, Hudgins features + LDA fit + predict_proba "
+            f"(LibEMG: get_windows {human(stride1['windows_s'])}, features {human(stride1['features_s'])}; "
+            f"orthotact: features {human(r1['features_s'])}) | {human(r1['total_s'])} | {human(stride1['total_s'])} "
+            f"| {ratio(stride1['total_s'], r1['total_s'])} |"
+        )
+        print(f"| stride 1: peak RSS | {rss(r1['peak_rss_mib'])} | {rss(stride1['peak_rss_mib'])} | "
+              f"{ratio(stride1['peak_rss_mib'], r1['peak_rss_mib']) if r1['peak_rss_mib'] and stride1['peak_rss_mib'] else '—'} |")
     print()
     print("runs (orthotact / Python, best taken): " + ", ".join(f"{k} {rust_t[k]['runs']}/{ours[k][1]}" for k, _ in rows))
     any_push = meta["live"]["any_push"]
@@ -261,6 +368,12 @@ def main():
         f"largest probability difference {proba_diff:.1e}"
     )
     print(f"  LDA on time steps: same prediction on {100 * step_match:.3f} % of {rec['samples']:,} steps")
+    if "error" not in stride1:
+        print(
+            f"  stride 1: features of the first {r1['checked_windows']:,} windows within "
+            f"{stride1['feature_max_rel']:.1e}; same LDA prediction on {100 * stride1['prediction_match']:.3f} % "
+            f"of {r1['windows']:,} windows"
+        )
 
     (data_dir / "python_intent.json").write_text(
         json.dumps(
@@ -268,6 +381,7 @@ def main():
                 "timings": {k: {"best_s": s, "runs": n} for k, (s, n) in ours.items()},
                 "feature_breakdown": {"windows": len(head), "best_s": breakdown},
                 "live_predict_proba_one_row": live,
+                "stride1": stride1,
                 "agreement": {
                     "features": {k: [dict(zip(["name", "max_rel", "median_rel", "over", "values"], r)) for r in v] for k, v in agreement.items()},
                     "window_prediction_match": window_match,
@@ -278,6 +392,8 @@ def main():
             indent=1,
         )
     )
+    if "error" not in stride1 and (stride1["prediction_match"] < 0.999 or stride1["feature_max_rel"] > FEATURE_TOLERANCE):
+        failures.append("stride 1")
     if failures or window_match < 0.999 or step_match < 0.999:
         print(f"DISAGREEMENT: {', '.join(failures) or 'LDA predictions'}")
         sys.exit(1)

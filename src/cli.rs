@@ -139,6 +139,7 @@ pub enum CorpusCmd {
 /// What the neural experiments share: the cohort and its corpus seed, the model sizes, the device.
 #[derive(clap::Args, Debug)]
 pub struct NeuralRun {
+    /// sim (S1–S5 simulated), sim:S1,S4, store (the store's real recordings) or store:p4,p7
     #[arg(long, default_value = "sim")]
     cohort: String,
     /// small (CPU) or paper
@@ -166,6 +167,7 @@ fn paper_config(config: &str) -> Result<bool> {
 pub enum ExperimentCmd {
     /// SE-full, SE-partial, SM-partial and DSSM-partial: motor-command accuracy, Wilcoxon p-values
     Semiemg {
+        /// sim (S1–S5 simulated), sim:S1,S4, store (the store's real sessions) or store:p4,p7
         #[arg(long, default_value = "sim")]
         cohort: String,
         /// Seeds to repeat the cohort with (comma separated)
@@ -208,6 +210,7 @@ pub enum ExperimentCmd {
     },
     /// Two reciprocal-learning iterations per subject: accuracy and open-weight variance
     Reciprocal {
+        /// sim (S1–S5 simulated), sim:S1,S4, store (the store's real sessions) or store:p4,p7
         #[arg(long, default_value = "sim")]
         cohort: String,
         #[arg(long, default_value_t = 1)]
@@ -277,7 +280,7 @@ pub struct HeadlessArgs {
     #[arg(long)]
     pub progress: bool,
     /// Samples per intent in the report's t-SNE figure (0: no t-SNE)
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = crate::report::TSNE_PER_INTENT)]
     pub tsne_samples: usize,
 }
 
@@ -316,7 +319,7 @@ pub enum SessionsCmd {
     Report {
         path: PathBuf,
         /// Samples per intent in the t-SNE figure (0: none)
-        #[arg(long, default_value_t = 1000)]
+        #[arg(long, default_value_t = crate::report::TSNE_PER_INTENT)]
         tsne_samples: usize,
     },
     /// Export a session's completed recordings for other tools
@@ -786,7 +789,14 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             let dir = resolve_session(data_dir, &path);
             let seed = SessionStore::load(&dir)?.meta.seed;
             let opts = crate::report::ReportOptions { tsne_per_intent: tsne_samples, seed };
-            for f in crate::report::write_session_report_with(&dir, &opts)? {
+            let progress = crate::jobs::Progress::to(|fraction, what| {
+                eprint!("\r{what}: {:>3.0} %   ", fraction * 100.0);
+            });
+            let files = crate::report::write_session_report_watched(&dir, &opts, &progress)?;
+            if tsne_samples > 0 {
+                eprintln!();
+            }
+            for f in files {
                 println!("wrote {}", f.display());
             }
         }
@@ -961,19 +971,35 @@ fn device_named(name: &str) -> Result<tch::Device> {
     })
 }
 
-/// The cohort's subjects and the four-condition corpus the neural experiments share, made once
-/// per seed and reused (the same seed gives the same sessions).
+/// The cohort and its corpus for the neural experiments: the simulated four-condition corpus,
+/// made once per seed and reused (the same seed gives the same sessions), or the store's own
+/// recordings of the cohort's subjects.
 fn neural_corpus(
     lib: &Library,
-    data: &Path,
+    data_dir: &Path,
     run: &NeuralRun,
     device: tch::Device,
-) -> Result<(Vec<String>, Vec<crate::learn::corpus::RecordingRef>)> {
-    let subjects = crate::experiment::cohort(&run.cohort)?;
-    let corpus = crate::experiment::corpus_dir(data, run.seed);
-    eprintln!("training on {device:?}; corpus in {}", corpus.display());
-    let refs = crate::experiment::metaemg::sim_corpus(lib, "four-conditions", &subjects, run.seed, &corpus)?;
-    Ok((subjects, refs))
+) -> Result<(crate::experiment::Cohort, Vec<crate::learn::corpus::RecordingRef>)> {
+    use crate::experiment::Cohort;
+    let cohort = crate::experiment::cohort(&run.cohort, data_dir)?;
+    let refs = match &cohort {
+        Cohort::Sim(subjects) => {
+            let corpus = crate::experiment::corpus_dir(&data_dir.join("experiments"), run.seed);
+            eprintln!("training on {device:?}; corpus in {}", corpus.display());
+            crate::experiment::metaemg::sim_corpus(lib, "four-conditions", subjects, run.seed, &corpus)?
+        }
+        Cohort::Store(subjects) => {
+            let refs = crate::experiment::store_corpus(data_dir, subjects)?;
+            eprintln!(
+                "training on {device:?}; the store's {} recording(s) of {} in {}",
+                refs.len(),
+                subjects.join(", "),
+                data_dir.display()
+            );
+            refs
+        }
+    };
+    Ok((cohort, refs))
 }
 
 fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<ExitCode> {
@@ -984,9 +1010,16 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
     let data = data_dir.join("experiments");
     match cmd {
         ExperimentCmd::Semiemg { cohort, seeds, json } => {
-            let subjects = crate::experiment::cohort(&cohort)?;
-            let scratch = data.join("semiemg");
-            let outcome = crate::experiment::semiemg::run(lib, &subjects, &seeds, &scratch, progress)?;
+            use crate::experiment::Cohort;
+            let outcome = match crate::experiment::cohort(&cohort, data_dir)? {
+                Cohort::Sim(subjects) => {
+                    crate::experiment::semiemg::run(lib, &subjects, &seeds, &data.join("semiemg"), progress)?
+                }
+                // The recordings are what they are: one seed (the first) for the ensembles.
+                Cohort::Store(subjects) => {
+                    crate::experiment::semiemg::run_store(data_dir, &subjects, seeds[0], progress)?
+                }
+            };
             if json {
                 println!("{}", serde_json::to_string_pretty(&outcome)?);
             } else {
@@ -1008,8 +1041,8 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
             }
             opts.pretraining_subjects = pretraining_subjects;
             opts.device = device_named(&run.device)?;
-            let (subjects, refs) = neural_corpus(lib, &data, &run, opts.device)?;
-            let outcome = metaemg::run(&refs, &subjects, &opts, run.seed as i64, progress)?;
+            let (cohort, refs) = neural_corpus(lib, data_dir, &run, opts.device)?;
+            let outcome = metaemg::run(&refs, cohort.subjects(), &opts, run.seed as i64, progress)?;
             if run.json {
                 println!("{}", serde_json::to_string_pretty(&outcome)?);
             } else {
@@ -1023,11 +1056,11 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
             opts.synthetic = synthetic.unwrap_or(opts.synthetic);
             opts.training.iterations = iterations.unwrap_or(opts.training.iterations);
             opts.device = device_named(&run.device)?;
-            let (subjects, refs) = neural_corpus(lib, &data, &run, opts.device)?;
-            // ChatEMG models are kept per scenario and subject: a rerun reuses what matches.
-            let models = data.join("chatemg").join(format!("models-seed{}-{}", run.seed, run.config));
+            let (cohort, refs) = neural_corpus(lib, data_dir, &run, opts.device)?;
+            // ChatEMG models are kept per cohort, scenario and subject: a rerun reuses what matches.
+            let models = data.join("chatemg").join(format!("models-{}-seed{}-{}", cohort.kind(), run.seed, run.config));
             let mut report = |what: &str| progress(what);
-            let outcome = chatemg::run(&refs, &subjects, &opts, run.seed as i64, &models, &mut report)?;
+            let outcome = chatemg::run(&refs, cohort.subjects(), &opts, run.seed as i64, &models, &mut report)?;
             if run.json {
                 println!("{}", serde_json::to_string_pretty(&outcome)?);
             } else {
@@ -1035,8 +1068,13 @@ fn experiment(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<Exit
             }
         }
         ExperimentCmd::Reciprocal { cohort, seed, json } => {
-            let subjects = crate::experiment::cohort(&cohort)?;
-            let rows = crate::experiment::reciprocal::run(lib, &subjects, seed, &data.join("reciprocal"), progress)?;
+            use crate::experiment::Cohort;
+            let rows = match crate::experiment::cohort(&cohort, data_dir)? {
+                Cohort::Sim(subjects) => {
+                    crate::experiment::reciprocal::run(lib, &subjects, seed, &data.join("reciprocal"), progress)?
+                }
+                Cohort::Store(subjects) => crate::experiment::reciprocal::run_store(data_dir, &subjects, progress)?,
+            };
             if json {
                 println!("{}", serde_json::to_string_pretty(&rows)?);
             } else {

@@ -25,6 +25,11 @@ impl Progress {
         Progress { report: Box::new(|_, _| {}), cancel: Arc::new(AtomicBool::new(false)) }
     }
 
+    /// Progress told to `report(fraction, what)` (a command line's progress line).
+    pub fn to(report: impl Fn(f64, String) + Send + 'static) -> Progress {
+        Progress { report: Box::new(report), cancel: Arc::new(AtomicBool::new(false)) }
+    }
+
     /// `fraction` in 0..=1 of the whole job.
     pub fn report(&self, fraction: f64, what: impl Into<String>) {
         (self.report)(fraction.clamp(0.0, 1.0), what.into());

@@ -124,6 +124,15 @@ fn raw_recordings_are_evaluated_as_the_drivers_envelope_and_scenarios_split_by_c
     let table = store.cmd().args(["evaluate", "--subject", "p9", "--scenario", "condition"]).output().unwrap();
     let table = String::from_utf8_lossy(&table.stdout);
     assert!(table.contains("hanging/motor-on → the others") && table.contains("mean of 2 fold(s)"), "{table}");
+
+    // Window features rectify, so a feature model reads the raw samples themselves.
+    let e = store.evaluate(&["--subject", "p9", "--scenario", "condition", "--model", "hudgins-lda"]);
+    let fold = &e["folds"][0];
+    assert_eq!((fold["train_rows"].as_u64(), fold["window"]["samples"].as_u64()), (Some(2400), Some(2400)));
+    assert_eq!(e["model"]["input"]["features"]["set"], serde_json::json!(["MAV", "WL", "ZC", "SSC"]));
+    let counts = fold["window"]["confusion"]["counts"].as_array().unwrap();
+    let predicted = |k: usize| counts.iter().map(|row| row[k].as_u64().unwrap()).sum::<u64>();
+    assert!(predicted(1) > 0 && predicted(2) > 0, "open and close are predicted, not relax everywhere: {counts:?}");
 }
 
 #[test]
@@ -151,4 +160,60 @@ fn selections_and_scenarios_say_what_they_lack() {
     let preset = store.evaluate(&["--scenario", "self"]);
     assert_eq!(custom["folds"][0]["window"], preset["folds"][0]["window"]);
     assert_eq!(custom["scenario"], "custom");
+}
+
+/// `experiment … --cohort store`: the store's own recordings, or an error that says what they
+/// lack for the experiment asked for.
+#[test]
+fn experiments_run_on_the_stores_recordings_or_say_what_they_lack() {
+    let store = Store::new();
+    // Two imports of p9 (two sessions: day 1 and day 2 by their start), one of p8.
+    for (k, (subject, name)) in
+        [("p9", "p9_static_resting.csv"), ("p9", "p9_motor_hanging.csv"), ("p8", "p8_open_only.csv")]
+            .into_iter()
+            .enumerate()
+    {
+        let start = 1_680_013_252_470_000_000 + k as i128 * 86_400_000_000_000;
+        let f = store.file(name, newer_layout_file(NEWER_HEADERS[k], 2400, start, 0));
+        store.import(subject, &[f]);
+    }
+    let experiment = |args: &[&str]| store.cmd().arg("experiment").args(args).output().unwrap();
+    let refused = |args: &[&str]| {
+        let out = experiment(args);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let err = refused(&["semiemg", "--cohort", "store:p9"]);
+    assert!(err.contains("SemiEMG needs the ipsilateral sensor columns; p9's recordings have none"), "{err}");
+    let err = refused(&["reciprocal", "--cohort", "store"]);
+    assert!(err.contains("needs a session with two evaluated iterations") && err.contains("p8"), "{err}");
+    let err = refused(&["metaemg", "--cohort", "store:p8", "--scenario", "session"]);
+    assert!(err.contains("p8: 1 training and 0 test recordings") && err.contains("two visits"), "{err}");
+    let err = refused(&["chatemg", "--cohort", "store:p8", "--scenario", "condition"]);
+    assert!(err.contains("needs recordings of two conditions on the first visit; it has open-only"), "{err}");
+    let err = refused(&["metaemg", "--cohort", "store:p4"]);
+    assert!(err.contains("no completed recording of `p4`") && err.contains("p8, p9"), "{err}");
+    let err = refused(&["metaemg", "--cohort", "lab"]);
+    assert!(err.contains("use sim, sim:S1,S2…, store or store:SUBJECT"), "{err}");
+
+    // The corpus: p9's two sessions are its two visits, its raw samples the driver's envelope.
+    use orthotact::experiment::{Cohort, cohort, metaemg, store_corpus};
+    let c = cohort("store:p9", &store.data).unwrap();
+    assert_eq!(c, Cohort::Store(vec!["p9".into()]));
+    let refs = store_corpus(&store.data, c.subjects()).unwrap();
+    assert_eq!(
+        refs.iter().map(|r| (r.day, r.condition.name())).collect::<Vec<_>>(),
+        [(1, "resting/motor-off"), (2, "hanging/motor-on")]
+    );
+    let mut opts = metaemg::Options::small(metaemg::Scenario::Session);
+    opts.model.window = 50;
+    opts.model.hidden = [16, 8];
+    opts.spec.window = 50;
+    opts.spec.stride = 25;
+    opts.maml.epochs = 2;
+    opts.converged_epochs = 3;
+    opts.pretrain_epochs = 2;
+    let row = metaemg::run_subject(&refs, "p9", &opts, 1).unwrap();
+    assert_eq!(row.tasks, 1, "day 2's one recording is the test");
+    assert!(row.accuracy.iter().all(|a| (0.0..=1.0).contains(a)), "{row:?}");
 }

@@ -125,3 +125,75 @@ fn a_replayed_file_that_goes_back_in_time_or_ends_is_a_reported_fault_never_empt
         report["other_attempts"].as_array().unwrap().iter().any(|r| r["outcome"] == "discarded" && r["samples"] == 0)
     );
 }
+
+/// A replay is labelled by its file, not by the protocol's cue timing; a recording made of a
+/// second pass of a looped file is marked and left out of `evaluate`. The subject profile has
+/// no clinical fields (a rehearsal on a lab's file has none to give).
+#[test]
+fn a_replay_is_labelled_by_its_file_and_its_loops_are_never_evaluated() {
+    let data = tempfile::tempdir().unwrap();
+    let cfg = tempfile::tempdir().unwrap();
+    // 80 s at 100 Hz, labels in 2.3 s blocks (the protocol cues every 5 s); channel 1 counts rows.
+    let mut file = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
+    for i in 0..8000 {
+        let gt = [0, 1, 0, 2][(i / 230) % 4];
+        let v = 100 + 250 * gt + i % 9;
+        file += &format!("{gt},{:.2},{i},{v},{v},{v},{v},{v},{v},{v}\n", i as f64 * 0.01);
+    }
+    let source = cfg.path().join("lab.csv");
+    std::fs::write(&source, &file).unwrap();
+    for folder in ["profiles/devices", "profiles/subjects"] {
+        std::fs::create_dir_all(cfg.path().join(folder)).unwrap();
+    }
+    let profile = format!(
+        "description = \"rehearsal\"\n[armband]\nkind = \"replay\"\nfile = {:?}\nloop = true\n[orthosis]\nkind = \"sim\"\n",
+        source.display().to_string()
+    );
+    std::fs::write(cfg.path().join("profiles/devices/rehearse.toml"), profile).unwrap();
+    std::fs::write(cfg.path().join("profiles/subjects/P9.toml"), "id = \"P9\"\ndescription = \"a lab recording\"\n")
+        .unwrap();
+    let orthotact = || {
+        let mut c = Command::cargo_bin("orthotact").unwrap();
+        c.args(["--data-dir", data.path().to_str().unwrap(), "--config-dir", cfg.path().to_str().unwrap()]);
+        c
+    };
+    let out = orthotact()
+        .args(["headless", "--protocol", "abbreviated", "--subject", "P9", "--devices", "rehearse", "--report", "json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let session = std::path::PathBuf::from(report["session"].as_str().unwrap());
+
+    let truth: Vec<u8> = file.lines().skip(1).map(|l| l[..1].parse().unwrap()).collect();
+    let first = orthotact::session::Recording::read(&session.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
+    assert!(first.samples.len() > 6000);
+    for s in &first.samples {
+        let row = s.emg[0] as usize;
+        assert_eq!(s.gt, truth[row], "row {row} of the file keeps its own label");
+    }
+    let labels: Vec<u8> = first.samples.iter().map(|s| s.gt).collect();
+    let changes = labels.windows(2).filter(|w| w[0] != w[1]).count();
+    assert!(changes > 20, "2.3 s blocks, not the protocol's 5 s cues: {changes} changes");
+
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap()).unwrap();
+    let looped: Vec<bool> = meta["recordings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.get("looped").and_then(|v| v.as_bool()).unwrap_or(false))
+        .collect();
+    assert_eq!(looped, [false, true], "the second recording starts after the file's 80 s: a loop");
+    let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
+    assert!(events.contains("\"event\":\"replay-looped\",\"pass\":1"), "the loop is logged");
+
+    let out = orthotact().args(["evaluate", "--subject", "P9", "--scenario", "self", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("left out 1 recording(s) of looped replays") && stderr.contains("_2.csv"), "{stderr}");
+    let e: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let folds: Vec<&str> = e["folds"].as_array().unwrap().iter().map(|f| f["name"].as_str().unwrap()).collect();
+    assert_eq!(folds.len(), 1, "only the first recording is scored: {folds:?}");
+    assert!(folds[0].ends_with("motor-off_1"), "{folds:?}");
+}

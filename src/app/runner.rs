@@ -120,7 +120,7 @@ fn drive(mut engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Share
         let dir = engine_dir.clone();
         let seed = meta.seed;
         let _ = std::thread::Builder::new().name("report".into()).spawn(move || {
-            let opts = crate::report::ReportOptions { tsne_per_intent: 1000, seed };
+            let opts = crate::report::ReportOptions { tsne_per_intent: crate::report::TSNE_PER_INTENT, seed };
             if let Err(e) = crate::report::write_session_report_with(&dir, &opts) {
                 tracing::warn!("the session report could not be written: {e:#}");
             }

@@ -24,7 +24,8 @@ pub struct EvaluateArgs {
     /// Test recordings, as --train
     #[arg(long, requires = "train")]
     pub test: Option<Selector>,
-    /// lda, shrinkage-lda, semiemg, forest or transformer, with the thesis's settings
+    /// lda, shrinkage-lda, hudgins-lda (MAV ZC SSC WL of 200-sample windows), semiemg, forest or
+    /// transformer, with the thesis's settings
     #[arg(long, default_value = "lda", conflicts_with = "model_config")]
     pub model: String,
     /// A TOML model table (`kind = "lda"`, `shrinkage = "auto"`, `[input]` …), as a protocol's
@@ -41,7 +42,14 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
         Some(file) => crate::config::parse_file(file)?,
         None => evaluate::named_model(&args.model)?,
     };
-    let cat = evaluate::catalogue(data_dir)?;
+    let (cat, looped) = evaluate::catalogue_and_left_out(data_dir)?;
+    if !looped.is_empty() {
+        eprintln!(
+            "left out {} recording(s) of looped replays (their data repeats what was played before): {}",
+            looped.len(),
+            looped.join(", ")
+        );
+    }
     for s in &args.subject {
         if !cat.iter().any(|r| r.subject == *s) {
             let mut known: Vec<&str> = cat.iter().map(|r| r.subject.as_str()).collect();

@@ -10,23 +10,32 @@ use serde::{Deserialize, Serialize};
 pub struct SubjectProfile {
     pub id: String,
     pub description: String,
+    /// What the clinic measured; every field may be left out (a rehearsal on a lab's recording,
+    /// a subject whose scores are not at hand). The simulator reads a missing one as healthy.
+    #[serde(default)]
     pub clinical: Clinical,
     /// Parameters of the simulated subject; ignored with real devices.
     #[serde(default)]
     pub sim: SimSubjectParams,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
 pub struct Clinical {
     /// Fugl-Meyer upper-extremity score (0–66); absent for healthy subjects.
+    #[serde(default)]
     pub fm_ue: Option<u32>,
     /// Modified Ashworth scale of the finger flexors (0–4, 1+ written 1.5).
+    #[serde(default)]
     pub mas: Option<f64>,
-    pub handedness: Side,
+    #[serde(default)]
+    pub handedness: Option<Side>,
     /// The side wearing the orthosis.
-    pub affected_side: Side,
-    pub active_finger_extension: bool,
+    #[serde(default)]
+    pub affected_side: Option<Side>,
+    /// Absent: unknown, simulated as present.
+    #[serde(default)]
+    pub active_finger_extension: Option<bool>,
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]

@@ -134,6 +134,9 @@ pub struct IterationMetrics {
     pub iteration: u32,
     pub model: String,
     pub test_recordings: Vec<String>,
+    /// Held-out recordings of a looped replay, left out: their data was played before.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub looped_left_out: Vec<String>,
     pub rate_hz: f64,
     pub metrics: Metrics,
     /// Per-timestep accuracy of each held-out recording.
@@ -149,8 +152,17 @@ pub fn evaluate(
     progress: &Progress,
 ) -> Result<IterationMetrics> {
     let config = model.config();
-    let test_set = select(entries, iteration, TrainData::Iteration, false);
+    let (test_set, looped): (Vec<RecordingEntry>, Vec<RecordingEntry>) =
+        select(entries, iteration, TrainData::Iteration, false).into_iter().partition(|e| !e.looped);
     let train_set = select(entries, iteration, TrainData::Iteration, true);
+    if test_set.is_empty() && !looped.is_empty() {
+        let names: Vec<&str> = looped.iter().map(|e| e.file.as_str()).collect();
+        bail!(
+            "every held-out recording of iteration {iteration} repeats data a looped replay played before \
+             ({}): scoring it would test on training data; replay a longer file, or without loop",
+            names.join(", ")
+        );
+    }
     if test_set.is_empty() {
         bail!("no finished held-out recordings in iteration {iteration} to evaluate on");
     }
@@ -185,6 +197,7 @@ pub fn evaluate(
         iteration,
         model: model.describe(),
         test_recordings: test_set.iter().map(|e| e.file.clone()).collect(),
+        looped_left_out: looped.iter().map(|e| e.file.clone()).collect(),
         rate_hz: rate,
         metrics: Metrics::compute(&all_pred, &all_truth, rate),
         per_recording,
@@ -254,6 +267,7 @@ pub fn generate(req: GenerateRequest, progress: &Progress) -> Result<Vec<Recordi
             k: 0,
             iteration: req.iteration,
             synthetic: true,
+            looped: false,
             attempt: 1,
             training: true,
             outcome: EntryOutcome::Completed,
@@ -295,4 +309,59 @@ pub fn save_evaluation(dir: &Path, metrics: &IterationMetrics, seed: u64) -> Res
         .with_context(|| format!("writing {}", path.display()))?;
     let opts = crate::report::ReportOptions { tsne_per_intent: 0, seed };
     Ok(crate::report::write_session_report_with(dir, &opts).err().map(|e| format!("{e:#}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::Condition;
+
+    /// A recording whose channels read 100 + 300 × label: any LDA separates it.
+    fn write_recording(dir: &Path, file: &str) {
+        let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
+        for i in 0..400 {
+            let gt = [0, 1, 0, 2][(i / 25) % 4];
+            let v = 100 + 300 * gt + i % 5;
+            text += &format!("{gt},{},{v},{v},{v},{v},{v},{v},{v},{v}\n", i as f64 * 0.01);
+        }
+        std::fs::create_dir_all(dir.join("recordings")).unwrap();
+        std::fs::write(dir.join(file), text).unwrap();
+    }
+
+    fn entry(file: &str, training: bool, looped: bool) -> RecordingEntry {
+        RecordingEntry {
+            file: file.into(),
+            condition: Condition::ARM_ON_TABLE_MOTOR_OFF,
+            k: 1,
+            iteration: 1,
+            synthetic: false,
+            looped,
+            attempt: 1,
+            training,
+            outcome: EntryOutcome::Completed,
+            samples: 400,
+            samples_per_label: [200, 100, 100],
+            started_s: 0.0,
+            ended_s: 4.0,
+            info: Default::default(),
+        }
+    }
+
+    #[test]
+    fn a_looped_replays_recordings_are_never_scored() {
+        let dir = tempfile::tempdir().unwrap();
+        for f in ["recordings/a.csv", "recordings/b.csv", "recordings/c.csv"] {
+            write_recording(dir.path(), f);
+        }
+        let mut entries = vec![entry("recordings/a.csv", true, false), entry("recordings/b.csv", false, true)];
+        let (rows, _) = rows_of(dir.path(), &entries[..1], &ModelConfig::default()).unwrap();
+        let model = ModelConfig::default().fit(&rows).unwrap();
+        let err = evaluate(dir.path(), &entries, model.as_ref(), 1, &Progress::unwatched()).unwrap_err().to_string();
+        assert!(err.contains("looped replay") && err.contains("recordings/b.csv"), "{err}");
+        entries.push(entry("recordings/c.csv", false, false));
+        let m = evaluate(dir.path(), &entries, model.as_ref(), 1, &Progress::unwatched()).unwrap();
+        assert_eq!(m.test_recordings, ["recordings/c.csv"]);
+        assert_eq!(m.looped_left_out, ["recordings/b.csv"]);
+        assert_eq!(m.per_recording.len(), 1, "only the recording that is not a loop was scored");
+    }
 }

@@ -202,6 +202,11 @@ pub struct Engine {
     /// run of them is reported once).
     bad_samples: u64,
     in_bad_samples: bool,
+    /// A replay's latest truth: the label its file gives the sample just played, which the
+    /// recording stores and the cue shows in place of the protocol's timing.
+    replay_truth: Option<Intent>,
+    /// The highest replay pass seen (a pass past 0 is a loop: its data was played before).
+    replay_pass: u32,
     /// Tests hold jobs here to press keys while one is certainly still running.
     #[cfg(test)]
     job_gate: Option<tests::Gate>,
@@ -266,6 +271,8 @@ impl Engine {
             paused_live: None,
             bad_samples: 0,
             in_bad_samples: false,
+            replay_truth: None,
+            replay_pass: 0,
             #[cfg(test)]
             job_gate: None,
         };
@@ -411,13 +418,25 @@ impl Engine {
             if self.live.is_some() {
                 self.live_sample(s)?;
             }
+            if let Some(r) = s.replayed {
+                self.replay_truth = Some(r.truth);
+                if r.pass > self.replay_pass {
+                    self.replay_pass = r.pass;
+                    self.log(s.t, "replay-looped", json!({"pass": r.pass}))?;
+                }
+            }
             if let Some(cue) = self.runner.current_cue()
                 && self.writer().is_recording()
             {
+                // A replay's own label is the truth; the protocol's cue is what a live subject hears.
+                let truth = s.replayed.map_or(cue, |r| r.truth);
+                if s.replayed.is_some_and(|r| r.pass > 0) {
+                    self.writer().mark_looped();
+                }
                 let unix = self.clock.unix_nanos() - now as i128 + s.t as i128;
                 let row = SampleRow {
-                    label: cue.label(),
-                    task: cue.name(),
+                    label: truth.label(),
+                    task: truth.name(),
                     t: s.t,
                     unix_nanos: unix,
                     motor_position: self.orthosis.motor_position,
@@ -971,7 +990,16 @@ impl Engine {
             subject: self.subject.clone(),
             protocol: self.protocol_name.clone(),
             now,
-            runner: self.runner.view(now),
+            runner: {
+                let mut view = self.runner.view(now);
+                // A replay is labelled by its file: the cue shown is the file's, not the timer's.
+                if view.cue.is_some()
+                    && let Some(truth) = self.replay_truth
+                {
+                    view.cue = Some(truth);
+                }
+                view
+            },
             orthosis: self.orthosis,
             emergency_stop: self.rig.orthosis.emergency_stopped(),
             last_motor: self.last_motor,

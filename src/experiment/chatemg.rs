@@ -126,10 +126,20 @@ pub fn split(
     let own = |day: u32| refs.iter().filter(move |r| r.subject == subject && r.day == day).cloned();
     let (corpus, test): (Vec<RecordingRef>, Vec<RecordingRef>) = match scenario {
         Scenario::Condition => {
-            let present: Vec<Condition> =
+            // The thesis's four in their order, then any other condition the lab recorded.
+            let mut present: Vec<Condition> =
                 Condition::THESIS.into_iter().filter(|c| own(1).any(|r| r.condition == *c)).collect();
+            let mut others: Vec<Condition> =
+                own(1).map(|r| r.condition).filter(|c| !Condition::THESIS.contains(c)).collect();
+            others.sort_by_key(|c| c.name().to_owned());
+            others.dedup();
+            present.extend(others);
             if present.len() < 2 {
-                bail!("{subject}: condition adaptation needs recordings of two conditions on the first visit");
+                let had: Vec<&str> = present.iter().map(|c| c.name()).collect();
+                bail!(
+                    "{subject}: condition adaptation needs recordings of two conditions on the first visit; it has {}",
+                    if had.is_empty() { "none".to_owned() } else { had.join(", ") }
+                );
             }
             // The held-out condition rotates with the subject, so the cohort covers all four.
             let mut subjects: Vec<&str> = refs.iter().map(|r| r.subject.as_str()).collect();
@@ -144,7 +154,17 @@ pub fn split(
         }
     };
     if corpus.is_empty() || test.is_empty() {
-        bail!("{subject}: {} corpus and {} test recordings: the corpus is incomplete", corpus.len(), test.len());
+        let need = match scenario {
+            Scenario::Condition => "recordings of two conditions on the first visit".to_owned(),
+            Scenario::Session => format!("two visits (sessions) of {subject}"),
+            Scenario::Subject => format!("a first visit of {subject} and of at least one other subject"),
+        };
+        bail!(
+            "{subject}: {} corpus and {} test recordings: {:?} adaptation needs {need}",
+            corpus.len(),
+            test.len(),
+            scenario
+        );
     }
     Ok((corpus, test))
 }

@@ -53,10 +53,21 @@ impl Stored {
 
 /// Every completed, recorded (not generated) recording under `data`, by subject, session, file.
 pub fn catalogue(data: &Path) -> Result<Vec<Stored>> {
+    Ok(catalogue_and_left_out(data)?.0)
+}
+
+/// [`catalogue`], and the recordings it leaves out for holding a looped replay's repeated data
+/// (`session/file`): evaluating them would score data the session had already played.
+pub fn catalogue_and_left_out(data: &Path) -> Result<(Vec<Stored>, Vec<String>)> {
     let store = SessionStore::open(data)?;
     let mut out = Vec::new();
+    let mut left_out = Vec::new();
     for s in store.list()? {
         for r in s.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed && !r.synthetic) {
+            if r.looped {
+                left_out.push(format!("{}/{}", s.meta.id, r.file));
+                continue;
+            }
             out.push(Stored {
                 subject: s.meta.subject.clone(),
                 session: s.meta.id.clone(),
@@ -74,7 +85,7 @@ pub fn catalogue(data: &Path) -> Result<Vec<Stored>> {
     out.sort_by(|a, b| {
         (&a.subject, &a.started_at, &a.session, &a.file).cmp(&(&b.subject, &b.started_at, &b.session, &b.file))
     });
-    Ok(out)
+    Ok((out, left_out))
 }
 
 /// Which rows of a recording a fold uses.
@@ -353,6 +364,9 @@ pub struct Evaluation {
 struct Cache<'a> {
     cat: &'a [Stored],
     recordings: BTreeMap<usize, Recording>,
+    /// Raw recordings stay raw for window-feature inputs (their features rectify); every
+    /// other input sees them as the driver's envelope.
+    keep_raw: bool,
 }
 
 impl Cache<'_> {
@@ -364,7 +378,7 @@ impl Cache<'_> {
             if r.signal == SignalKind::Raw {
                 rec.signal = SignalKind::Raw;
             }
-            let rec = if rec.signal == SignalKind::Raw { rec.envelope() } else { rec };
+            let rec = if rec.signal == SignalKind::Raw && !self.keep_raw { rec.envelope() } else { rec };
             self.recordings.insert(i, rec);
         }
         let rec = &self.recordings[&i];
@@ -394,8 +408,9 @@ pub fn evaluate(
     config: &ModelConfig,
     progress: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<Evaluation> {
-    let mut cache = Cache { cat, recordings: BTreeMap::new() };
     let spec = config.input();
+    let keep_raw = matches!(spec, crate::intent::input::InputSpec::Features { .. });
+    let mut cache = Cache { cat, recordings: BTreeMap::new(), keep_raw };
     let rows_of = |cache: &mut Cache, i: usize, part: Part| -> Result<(Rows, f64)> {
         let rec = cache.part(i, part)?;
         let rows = Rows::from_recording(&rec, spec).map_err(|e| needs(config, &cat[i], e))?;
@@ -476,11 +491,18 @@ pub fn named_model(name: &str) -> Result<ModelConfig> {
     let json = match name {
         "lda" => serde_json::json!({"kind": "lda"}),
         "shrinkage-lda" => serde_json::json!({"kind": "lda", "shrinkage": "auto"}),
+        // LibEMG's classic pipeline: Hudgins's features of 2 s windows at 100 Hz (1 s raw).
+        "hudgins-lda" => serde_json::json!({
+            "kind": "lda", "input": {"features": {"samples": 200, "set": ["MAV", "ZC", "SSC", "WL"]}}
+        }),
         "semiemg" => serde_json::json!({"kind": "semiemg"}),
         "forest" => serde_json::json!({"kind": "forest"}),
         "transformer" => serde_json::json!({"kind": "transformer"}),
         other => {
-            bail!("--model `{other}`: lda, shrinkage-lda, semiemg, forest or transformer (or --model-config FILE)")
+            bail!(
+                "--model `{other}`: lda, shrinkage-lda, hudgins-lda, semiemg, forest or transformer \
+                 (or --model-config FILE)"
+            )
         }
     };
     Ok(serde_json::from_value(json)?)

@@ -197,7 +197,16 @@ pub fn run_subject(refs: &[RecordingRef], subject: &str, opts: &Options, seed: i
         }
     };
     if train.is_empty() || test.is_empty() {
-        bail!("{subject}: {} training and {} test recordings: the corpus is incomplete", train.len(), test.len());
+        let need = match opts.scenario {
+            Scenario::Session => format!("two visits (sessions) of {subject}"),
+            Scenario::Subject => format!("a first visit of {subject} and of at least one other subject"),
+        };
+        bail!(
+            "{subject}: {} training and {} test recordings: {:?} adaptation needs {need}",
+            train.len(),
+            test.len(),
+            opts.scenario
+        );
     }
     let fresh = FunctionalMlp::new(opts.model, seed, opts.device);
     let mut pretrained = FunctionalMlp::new(opts.model, seed, opts.device);

@@ -43,6 +43,42 @@ pub fn run(
     Ok(out)
 }
 
+/// Reciprocal learning as the store's sessions ran it: every session of `subjects` with two or
+/// more evaluated iterations (`reports/iteration-N.json`, written by the reciprocal protocol),
+/// one row each. A subject with none is an error that says what its sessions hold.
+pub fn run_store(data: &Path, subjects: &[String], mut progress: impl FnMut(&str)) -> Result<Vec<Row>> {
+    use crate::engine::iteration::IterationMetrics;
+    let sessions = crate::session::SessionStore::open(data)?.list()?;
+    let mut out = Vec::new();
+    for s in subjects {
+        let mut held = Vec::new();
+        for info in sessions.iter().filter(|i| &i.meta.subject == s) {
+            let its: Vec<(u32, IterationMetrics)> =
+                crate::report::summary::numbered(&info.dir.join("reports"), "iteration-")?;
+            if its.len() < 2 {
+                held.push(format!("{}: {} evaluated iteration(s)", info.meta.id, its.len()));
+                continue;
+            }
+            progress(&format!("{s}: {} ({} iterations)", info.meta.id, its.len()));
+            out.push(Row {
+                subject: s.clone(),
+                seed: info.meta.seed,
+                accuracy: its.iter().map(|(_, m)| m.metrics.accuracy).collect(),
+                open_weight_variance: its.iter().map(|(_, m)| m.separability.open_weight_variance).collect(),
+                session: info.dir.display().to_string(),
+            });
+        }
+        if !out.iter().any(|r| &r.subject == s) {
+            bail!(
+                "reciprocal learning needs a session with two evaluated iterations (the reciprocal protocol, run \
+                 live or as a replay); none of {s}'s has them ({}); imported recordings carry no iterations",
+                held.join("; ")
+            );
+        }
+    }
+    Ok(out)
+}
+
 pub fn render(rows: &[Row]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "Reciprocal learning on the simulated cohort — per-timestep test accuracy, iteration 1 → 2\n");

@@ -17,7 +17,7 @@ use crate::intent::semiemg::SemiEmgConfig;
 use crate::intent::stats::rank_sum_greater;
 use crate::protocol::Condition;
 use crate::session::{EntryOutcome, Recording, SessionStore};
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -86,19 +86,43 @@ fn score(model: &mut dyn IntentModel, test: &[(Rows, f64)]) -> f64 {
 
 pub fn run_one(lib: &Library, subject: &str, seed: u64, data: &Path) -> Result<Row> {
     let report = super::session(lib, "complete", subject, "sim-multimodal", seed, data)?;
-    let info = SessionStore::load(&report.session)?;
-    let done: Vec<_> = info.meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed).collect();
-    let full: Vec<String> = done.iter().filter(|r| r.training).map(|r| r.file.clone()).collect();
-    let partial: Vec<String> = done
-        .iter()
-        .filter(|r| r.training && r.condition == Condition::ARM_ON_TABLE_MOTOR_OFF && r.k == 1)
-        .map(|r| r.file.clone())
-        .collect();
-    let test: Vec<String> = done.iter().filter(|r| !r.training).map(|r| r.file.clone()).collect();
-    let dir = &report.session;
-    let (full, test) = (read(dir, &full)?, read(dir, &test)?);
+    let row = score_session(subject, seed, &report.session);
+    // The sessions were only a means: nothing of them is kept.
+    let _ = std::fs::remove_dir_all(&report.session);
+    row
+}
+
+/// The recordings of a session the four methods use: training (all, and the abbreviated
+/// protocol's arm-on-table/motor-off recording 1) and held-out.
+struct Split {
+    full: Vec<String>,
+    partial: Vec<String>,
+    test: Vec<String>,
+}
+
+fn split(meta: &crate::session::SessionMeta) -> Split {
+    let done: Vec<_> =
+        meta.recordings.iter().filter(|r| r.outcome == EntryOutcome::Completed && !r.synthetic && !r.looped).collect();
+    Split {
+        full: done.iter().filter(|r| r.training).map(|r| r.file.clone()).collect(),
+        partial: done
+            .iter()
+            .filter(|r| r.training && r.condition == Condition::ARM_ON_TABLE_MOTOR_OFF && r.k == 1)
+            .map(|r| r.file.clone())
+            .collect(),
+        test: done.iter().filter(|r| !r.training).map(|r| r.file.clone()).collect(),
+    }
+}
+
+/// The four methods and SM-full on one session made with the ipsilateral sensors (the complete
+/// protocol's: training recordings, arm-on-table/motor-off recording 1 among them, and held-out
+/// ones). `seed` seeds the ensembles.
+pub fn score_session(subject: &str, seed: u64, dir: &Path) -> Result<Row> {
+    let info = SessionStore::load(dir)?;
+    let parts = split(&info.meta);
+    let (full, test) = (read(dir, &parts.full)?, read(dir, &parts.test)?);
     // The abbreviated protocol's recording is one of the complete protocol's training ones.
-    let partial: Vec<_> = full.iter().filter(|(f, _)| partial.contains(f)).cloned().collect();
+    let partial: Vec<_> = full.iter().filter(|(f, _)| parts.partial.contains(f)).cloned().collect();
     let emg_test = rows(&test, InputSpec::Emg)?;
     let mm_test = rows(&test, InputSpec::Multimodal)?;
     let lda = ModelConfig::Lda { shrinkage: Default::default(), input: InputSpec::Emg };
@@ -117,9 +141,63 @@ pub fn run_one(lib: &Library, subject: &str, seed: u64, data: &Path) -> Result<R
     ];
     let sm_full = score(sm_full.as_mut(), &mm_test);
     let dssm_updates = dssm.describe().split('(').nth(1).and_then(|s| s.split(' ').next()?.parse().ok()).unwrap_or(0);
-    // The sessions were only a means: nothing of them is kept.
-    let _ = std::fs::remove_dir_all(dir);
     Ok(Row { subject: subject.into(), seed, accuracy, dssm_updates, sm_full })
+}
+
+/// What keeps a stored session from SemiEMG, in the operator's words; `None` when it can run.
+fn session_lacks(dir: &Path, meta: &crate::session::SessionMeta) -> Result<Option<String>> {
+    let parts = split(meta);
+    let Some(first) = parts.full.first().or(parts.test.first()) else {
+        return Ok(Some("no completed recording".into()));
+    };
+    let rec = Recording::read(&dir.join(first))?;
+    if rec.samples.first().is_none_or(|s| s.ipsilateral.is_none()) {
+        return Ok(Some("no ipsilateral sensor columns".into()));
+    }
+    if parts.test.is_empty() {
+        return Ok(Some("no held-out recordings (the complete protocol's)".into()));
+    }
+    if parts.partial.is_empty() {
+        return Ok(Some("no arm-on-table/motor-off training recording 1 (the abbreviated protocol's)".into()));
+    }
+    Ok(None)
+}
+
+/// SemiEMG on the store's sessions of `subjects` (every session that holds what it needs, one
+/// row each, `seed` for the ensembles). A subject with none is an error that says what its
+/// sessions lack: the ipsilateral sensors first (no imported lab file has them).
+pub fn run_store(data: &Path, subjects: &[String], seed: u64, mut progress: impl FnMut(&str)) -> Result<Outcome> {
+    let store = SessionStore::open(data)?;
+    let sessions = store.list()?;
+    let mut out = Vec::new();
+    for s in subjects {
+        let mut lacks = Vec::new();
+        let mut usable = Vec::new();
+        for info in sessions.iter().filter(|i| &i.meta.subject == s) {
+            match session_lacks(&info.dir, &info.meta)? {
+                Some(why) => lacks.push(format!("{}: {why}", info.meta.id)),
+                None => usable.push(info.dir.clone()),
+            }
+        }
+        if usable.is_empty() {
+            if lacks.iter().all(|l| l.ends_with("no ipsilateral sensor columns")) {
+                bail!(
+                    "SemiEMG needs the ipsilateral sensor columns; {s}'s recordings have none ({})",
+                    lacks.join("; ")
+                );
+            }
+            bail!(
+                "SemiEMG needs a session with the ipsilateral sensors, training and held-out recordings; \
+                 none of {s}'s has them ({})",
+                lacks.join("; ")
+            );
+        }
+        for dir in usable {
+            progress(&format!("{s}: {}, 4 methods and SM-full", dir.display()));
+            out.push(score_session(s, seed, &dir)?);
+        }
+    }
+    Ok(outcome(out))
 }
 
 pub fn run(
@@ -136,12 +214,16 @@ pub fn run(
             out.push(run_one(lib, s, *seed, data)?);
         }
     }
+    Ok(outcome(out))
+}
+
+fn outcome(out: Vec<Row>) -> Outcome {
     let column = |m: usize| out.iter().map(|r| r.accuracy[m]).collect::<Vec<f64>>();
     let mean_ = [0, 1, 2, 3].map(|m| mean(&column(m)));
     let sd_ = [0, 1, 2, 3].map(|m| sd(&column(m)));
     let p = |m: usize| (METHODS[m].to_owned(), rank_sum_greater(&column(3), &column(m)).map(|r| r.p));
     let sm_full_mean = mean(&out.iter().map(|r| r.sm_full).collect::<Vec<f64>>());
-    Ok(Outcome { p_dssm_greater: [p(0), p(1), p(2)], rows: out, mean: mean_, sd: sd_, sm_full_mean })
+    Outcome { p_dssm_greater: [p(0), p(1), p(2)], rows: out, mean: mean_, sd: sd_, sm_full_mean }
 }
 
 pub fn render(o: &Outcome) -> String {

@@ -74,7 +74,7 @@ impl Default for HeadlessOptions {
             speed: Speed::Max,
             operator: "operator".into(),
             progress: false,
-            tsne_per_intent: 1000,
+            tsne_per_intent: crate::report::TSNE_PER_INTENT,
             interrupt: None,
         }
     }

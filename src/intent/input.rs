@@ -4,6 +4,8 @@
 use crate::device::armband::{CHANNELS, Ipsilateral};
 use crate::session::Recording;
 use crate::signal::clip_scale;
+use crate::signal::features::{Feature, Params};
+use crate::signal::sliding::{FeatureSet, SlidingFeatures};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -19,7 +21,15 @@ pub enum InputSpec {
     /// time and flattened time-major: the window classifiers' input (ChatEMG: 256 samples).
     /// Until the first window fills, the oldest sample stands in for the missing ones.
     Window { samples: u16, pool: u16 },
+    /// Window features of the last `samples` EMG time steps (LibEMG's definitions, running sums
+    /// so each step costs O(1)), on the recording's own values: no clipping, so raw signed EMG
+    /// works as it is (MAV, RMS, WL… rectify). Until the window fills, the features of the
+    /// samples so far. E.g. `{ features = { samples = 200, set = ["MAV", "ZC", "SSC", "WL"] } }`.
+    Features { samples: u16, set: FeatureSet },
 }
+
+/// The longest window an input may ask for (20 s at 100 Hz).
+pub const MAX_WINDOW_SAMPLES: u16 = 2000;
 
 impl InputSpec {
     pub fn width(self) -> usize {
@@ -33,6 +43,7 @@ impl InputSpec {
             InputSpec::Emg => (1, CHANNELS),
             InputSpec::Multimodal => (1, CHANNELS + 5),
             InputSpec::Window { samples, pool } => (samples as usize / pool.max(1) as usize, CHANNELS),
+            InputSpec::Features { set, .. } => (1, set.features().len() * CHANNELS),
         }
     }
 
@@ -42,12 +53,29 @@ impl InputSpec {
             InputSpec::Window { samples, pool } if pool == 0 || samples < pool => {
                 Err(format!("a window of {samples} samples cannot be pooled by {pool}"))
             }
+            InputSpec::Window { samples, .. } | InputSpec::Features { samples, .. } if samples > MAX_WINDOW_SAMPLES => {
+                Err(format!("a window of {samples} samples: at most {MAX_WINDOW_SAMPLES}"))
+            }
+            InputSpec::Features { samples, .. } if samples < 3 => {
+                Err(format!("a feature window of {samples} samples: slope sign changes need at least 3"))
+            }
+            // log10 of a flat window's zero length is −∞, which no model can train on.
+            InputSpec::Features { set, .. } if set.contains(Feature::Mfl) => {
+                Err("MFL is −∞ on a flat window (a resting raw channel): use WL".into())
+            }
             _ => Ok(()),
         }
     }
 
     /// Feature names, in row order (for reports and weight tables).
     pub fn names(self) -> Vec<String> {
+        if let InputSpec::Features { set, .. } = self {
+            return set
+                .names()
+                .into_iter()
+                .flat_map(|f| (0..CHANNELS).map(move |c| format!("{f}(e{})", c + 1)))
+                .collect();
+        }
         if let InputSpec::Window { .. } = self {
             let steps = self.shape().0;
             return (0..steps).flat_map(|t| (0..CHANNELS).map(move |c| format!("e{}@{t}", c + 1))).collect();
@@ -62,7 +90,7 @@ impl InputSpec {
     /// The EMG features' positions in a row (the multimodal rows start with them too).
     pub fn emg_features(self) -> std::ops::Range<usize> {
         match self {
-            InputSpec::Window { .. } => 0..self.width(),
+            InputSpec::Window { .. } | InputSpec::Features { .. } => 0..self.width(),
             _ => 0..CHANNELS,
         }
     }
@@ -75,6 +103,8 @@ pub struct InputBuilder {
     last_roll: Option<(f64, f64)>,
     /// The window inputs' recent scaled samples, oldest first.
     recent: std::collections::VecDeque<[f64; CHANNELS]>,
+    /// The feature inputs' sliding window.
+    sliding: Option<SlidingFeatures>,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -85,7 +115,15 @@ pub enum InputError {
 
 impl InputBuilder {
     pub fn new(spec: InputSpec) -> Self {
-        InputBuilder { spec, last_roll: None, recent: Default::default() }
+        let sliding = match spec {
+            // A spec that fails `check` (validated where configs are read) gets no window and
+            // gives empty rows, which every model refuses by width.
+            InputSpec::Features { samples, set } => {
+                SlidingFeatures::new(&set.features(), samples as usize, Params::default()).ok()
+            }
+            _ => None,
+        };
+        InputBuilder { spec, last_roll: None, recent: Default::default(), sliding }
     }
 
     pub fn spec(&self) -> InputSpec {
@@ -100,6 +138,11 @@ impl InputBuilder {
         ipsilateral: Option<&Ipsilateral>,
     ) -> Result<Vec<f64>, InputError> {
         let mut row = Vec::with_capacity(self.spec.width());
+        if let Some(sliding) = &mut self.sliding {
+            sliding.push(emg);
+            sliding.values_into(&mut row);
+            return Ok(row);
+        }
         if let InputSpec::Window { samples, pool } = self.spec {
             let (samples, pool) = (samples as usize, pool.max(1) as usize);
             if self.recent.len() == samples {
@@ -206,5 +249,28 @@ mod tests {
         assert_eq!(second[11], 4.0, "2 degrees in 0.5 s");
         assert_eq!(b.row(1.0, &[0.0; 8], None), Err(InputError::NoIpsilateral));
         assert_eq!(InputSpec::Multimodal.names().len(), InputSpec::Multimodal.width());
+    }
+
+    #[test]
+    fn feature_rows_slide_over_the_raw_values() {
+        let spec = InputSpec::Features { samples: 4, set: FeatureSet::HUDGINS };
+        assert_eq!((spec.width(), spec.shape()), (32, (1, 32)));
+        assert_eq!(spec.names()[0], "MAV(e1)");
+        assert_eq!(spec.names()[31], "SSC(e8)");
+        let mut b = InputBuilder::new(spec);
+        // Raw signed values: −4, 4, −4, 4, 0 on every channel.
+        let rows: Vec<Vec<f64>> =
+            [-4.0, 4.0, -4.0, 4.0, 0.0].iter().map(|v| b.row(0.0, &[*v; CHANNELS], None).unwrap()).collect();
+        assert_eq!(rows[0][..CHANNELS * 3], [4.0; 8].into_iter().chain([0.0; 16]).collect::<Vec<_>>()[..]);
+        // Full window −4, 4, −4, 4: MAV 4, WL 24, ZC 3, SSC 2.
+        assert_eq!([rows[3][0], rows[3][8], rows[3][16], rows[3][24]], [4.0, 24.0, 3.0, 2.0]);
+        // Slid to 4, −4, 4, 0: MAV 3, WL 20, ZC 2 (4 → 0 is not a crossing), SSC 2.
+        assert_eq!([rows[4][0], rows[4][8], rows[4][16], rows[4][24]], [3.0, 20.0, 2.0, 2.0]);
+        let mfl = InputSpec::Features { samples: 200, set: FeatureSet::new(&[Feature::Mfl]).unwrap() };
+        assert!(mfl.check().unwrap_err().contains("MFL"));
+        assert!(InputSpec::Features { samples: 2, set: FeatureSet::HUDGINS }.check().is_err());
+        assert!(InputSpec::Features { samples: 2001, set: FeatureSet::HUDGINS }.check().is_err());
+        let toml: InputSpec = serde_json::from_str(r#"{"features": {"samples": 200, "set": ["MAV", "WL"]}}"#).unwrap();
+        assert_eq!(toml.width(), 16);
     }
 }

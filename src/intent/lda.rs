@@ -3,7 +3,7 @@
 //! `intercept = −½ μᵀ Σ⁻¹ μ + log prior`, probabilities by softmax. Verified against
 //! scikit-learn on `tests/fixtures/lda_sklearn.json` (made by `scripts/make_lda_fixture.py`).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
@@ -107,32 +107,98 @@ impl Lda {
                 return Err(LdaError::Ragged { row, got: r.len(), want: features });
             }
         }
+        Self::fit_by(x.len(), features, &|i| &x[i], y, classes, shrinkage)
+    }
+
+    /// [`Lda::fit`] on one row-major buffer of `x.len() / features` rows: the shape window
+    /// features come in ([`crate::signal::sliding::window_features`]), trained without a copy.
+    pub fn fit_flat(
+        x: &[f64],
+        features: usize,
+        y: &[usize],
+        classes: usize,
+        shrinkage: Shrinkage,
+    ) -> Result<Lda, LdaError> {
+        if features == 0 || x.is_empty() {
+            return Err(LdaError::Empty);
+        }
+        if x.len() % features != 0 {
+            let row = x.len() / features;
+            return Err(LdaError::Ragged { row, got: x.len() % features, want: features });
+        }
+        Self::fit_by(x.len() / features, features, &|i| &x[i * features..(i + 1) * features], y, classes, shrinkage)
+    }
+
+    fn fit_by<'a>(
+        n: usize,
+        features: usize,
+        row: &dyn Fn(usize) -> &'a [f64],
+        y: &[usize],
+        classes: usize,
+        shrinkage: Shrinkage,
+    ) -> Result<Lda, LdaError> {
+        if n == 0 {
+            return Err(LdaError::Empty);
+        }
+        if y.len() != n {
+            return Err(LdaError::Ragged { row: n.min(y.len()), got: y.len(), want: n });
+        }
         if let Some(bad) = y.iter().find(|l| **l >= classes) {
             return Err(LdaError::Label(*bad, classes));
         }
-        let n = x.len() as f64;
-        let mut means = DMatrix::zeros(classes, features);
-        let mut covariance = DMatrix::zeros(features, features);
-        let mut raw = DMatrix::zeros(features, features);
-        let mut priors = vec![0.0; classes];
         let mut counts = vec![0u64; classes];
-        for k in 0..classes {
-            let rows: Vec<&Vec<f64>> = x.iter().zip(y).filter(|(_, l)| **l == k).map(|(r, _)| r).collect();
-            if rows.is_empty() {
-                return Err(LdaError::MissingClass(k));
+        let mut means = vec![0.0; classes * features];
+        for (i, &k) in y.iter().enumerate() {
+            counts[k] += 1;
+            for (m, v) in means[k * features..(k + 1) * features].iter_mut().zip(row(i)) {
+                *m += v;
             }
-            let xk = DMatrix::from_fn(rows.len(), features, |i, j| rows[i][j]);
-            priors[k] = rows.len() as f64 / n;
-            counts[k] = rows.len() as u64;
-            means.set_row(k, &xk.row_mean());
-            covariance += class_covariance(&xk, shrinkage) * priors[k];
-            raw += empirical_covariance(&xk) * priors[k];
         }
+        if let Some(k) = counts.iter().position(|c| *c == 0) {
+            return Err(LdaError::MissingClass(k));
+        }
+        for (k, c) in counts.iter().enumerate() {
+            means[k * features..(k + 1) * features].iter_mut().for_each(|m| *m /= *c as f64);
+        }
+        let priors: Vec<f64> = counts.iter().map(|c| *c as f64 / n as f64).collect();
+        // Σ_k p_k Σ_k = 1/n Σ_i (x_i − μ_{y_i})(x_i − μ_{y_i})ᵀ: one pass over rows centred by their
+        // class mean, in blocks so the product runs as a matrix multiply.
+        const BLOCK: usize = 1024;
+        let mut raw = DMatrix::zeros(features, features);
+        let mut block = DMatrix::zeros(BLOCK.min(n), features);
+        for start in (0..n).step_by(BLOCK) {
+            let len = BLOCK.min(n - start);
+            if len != block.nrows() {
+                block = DMatrix::zeros(len, features);
+            }
+            for r in 0..len {
+                let (i, k) = (start + r, y[start + r]);
+                for (j, (v, m)) in row(i).iter().zip(&means[k * features..(k + 1) * features]).enumerate() {
+                    block[(r, j)] = v - m;
+                }
+            }
+            raw.gemm_tr(1.0 / n as f64, &block, &block, 1.0);
+        }
+        let covariance = match shrinkage {
+            Shrinkage::None => raw.clone(),
+            // Shrinking is linear in Σ, so shrinking the pooled covariance is shrinking each class's.
+            Shrinkage::Fixed(a) => shrunk(&raw, a),
+            // Ledoit–Wolf's α depends on each class's data: the classes one by one.
+            Shrinkage::Auto => {
+                let mut pooled = DMatrix::zeros(features, features);
+                for k in 0..classes {
+                    let rows: Vec<usize> = (0..n).filter(|i| y[*i] == k).collect();
+                    let xk = DMatrix::from_fn(rows.len(), features, |i, j| row(rows[i])[j]);
+                    pooled += class_covariance(&xk, shrinkage) * priors[k];
+                }
+                pooled
+            }
+        };
         let mut lda = Lda {
             classes,
             features,
             priors,
-            means: means.transpose().as_slice().to_vec(),
+            means,
             coef: Vec::new(),
             intercept: Vec::new(),
             shrinkage,
@@ -214,16 +280,43 @@ impl Lda {
     }
 
     pub fn decision(&self, x: &[f64]) -> Vec<f64> {
-        let v = DVector::from_column_slice(x);
-        (0..self.classes).map(|k| DVector::from_column_slice(self.weights(k)).dot(&v) + self.intercept[k]).collect()
+        let mut out = vec![0.0; self.classes];
+        self.decision_into(x, &mut out);
+        out
+    }
+
+    /// The decision function into `out` (`classes` long), without allocating: the live
+    /// pipeline's and a long recording's per-row cost.
+    pub fn decision_into(&self, x: &[f64], out: &mut [f64]) {
+        for (k, d) in out.iter_mut().enumerate() {
+            *d = self.weights(k).iter().zip(x).map(|(w, v)| w * v).sum::<f64>() + self.intercept[k];
+        }
     }
 
     pub fn predict_proba(&self, x: &[f64]) -> Vec<f64> {
-        let d = self.decision(x);
-        let max = d.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let e: Vec<f64> = d.iter().map(|v| (v - max).exp()).collect();
-        let s: f64 = e.iter().sum();
-        e.into_iter().map(|v| v / s).collect()
+        let mut out = vec![0.0; self.classes];
+        self.predict_proba_into(x, &mut out);
+        out
+    }
+
+    /// [`Lda::predict_proba`] into `out` (`classes` long): a softmax of the decision function.
+    pub fn predict_proba_into(&self, x: &[f64], out: &mut [f64]) {
+        self.decision_into(x, out);
+        let max = out.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        out.iter_mut().for_each(|v| *v = (*v - max).exp());
+        let s: f64 = out.iter().sum();
+        out.iter_mut().for_each(|v| *v /= s);
+    }
+
+    /// The probabilities of every row of a row-major buffer (`features` per row), row-major:
+    /// `classes` per row, as scikit-learn's `predict_proba` on an array.
+    pub fn predict_proba_flat(&self, x: &[f64]) -> Vec<f64> {
+        let rows = x.len() / self.features.max(1);
+        let mut out = vec![0.0; rows * self.classes];
+        for (row, p) in x.chunks_exact(self.features).zip(out.chunks_exact_mut(self.classes)) {
+            self.predict_proba_into(row, p);
+        }
+        out
     }
 
     pub fn predict(&self, x: &[f64]) -> usize {

@@ -153,11 +153,6 @@ impl ModelConfig {
         }
         let input = self.input();
         input.check().map_err(|m| ("input", m))?;
-        if let InputSpec::Window { samples, .. } = input
-            && samples > 2000
-        {
-            return Err(("samples", format!("a window of {samples} samples: at most 2000")));
-        }
         Ok(())
     }
 

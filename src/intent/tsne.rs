@@ -60,10 +60,21 @@ const SEARCH_STEPS: usize = 100;
 const FLOOR: f64 = 1e-12;
 const MIN_GAIN: f64 = 0.01;
 const INIT_STD: f64 = 1e-4;
+/// [`Tsne::embed_with`] reports progress this often.
+pub const PROGRESS_EVERY: usize = 25;
 
 impl Tsne {
     /// Embeds the rows of `x` in 2-D. Deterministic for a given `seed`.
     pub fn embed(&self, x: &[Vec<f64>]) -> Result<Vec<[f64; 2]>, TsneError> {
+        self.embed_with(x, &mut |_, _| {})
+    }
+
+    /// [`Tsne::embed`], telling `progress(done, iterations)` every [`PROGRESS_EVERY`] iterations.
+    pub fn embed_with(
+        &self,
+        x: &[Vec<f64>],
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Vec<[f64; 2]>, TsneError> {
         let n = x.len();
         self.validate(x)?;
         let p = joint_probabilities(x, self.perplexity);
@@ -78,6 +89,9 @@ impl Tsne {
         let mut kernel = vec![0.0; p.len()];
 
         for it in 0..self.iterations {
+            if it % PROGRESS_EVERY == 0 {
+                progress(it, self.iterations);
+            }
             let exploring = it < self.exaggeration_iterations;
             let exaggeration = if exploring { self.early_exaggeration } else { 1.0 };
             let momentum = if exploring { 0.5 } else { 0.8 };
@@ -124,6 +138,7 @@ impl Tsne {
                 point[1] -= my;
             }
         }
+        progress(self.iterations, self.iterations);
         Ok(y.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
     }
 

@@ -157,6 +157,8 @@ impl Preprocess {
 
 fn read_scaled(recording: &RecordingRef, prep: Preprocess) -> Result<(Vec<[f32; CHANNELS]>, Vec<u8>)> {
     let rec = Recording::read(&recording.path)?;
+    // The networks read the lab's 0–1000 envelope: a raw recording becomes the driver's one.
+    let rec = if rec.signal == crate::signal::SignalKind::Raw { rec.envelope() } else { rec };
     let emg: Vec<[f32; CHANNELS]> = rec.samples.iter().map(|s| s.emg).collect();
     Ok((prep.apply(&emg), rec.samples.iter().map(|s| s.gt).collect()))
 }

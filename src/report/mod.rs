@@ -7,4 +7,7 @@
 pub mod summary;
 pub mod svg;
 
-pub use summary::{ReportOptions, has_results, write_session_report, write_session_report_with};
+pub use summary::{
+    ReportOptions, TSNE_PER_INTENT, has_results, write_session_report, write_session_report_watched,
+    write_session_report_with,
+};

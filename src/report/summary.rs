@@ -12,6 +12,10 @@ use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// The t-SNE figure's samples per intent by default: two panels of three intents stay within a
+/// few seconds in a release build (exact t-SNE is O(n²) per iteration; docs/benchmarks.md).
+pub const TSNE_PER_INTENT: usize = 1000;
+
 #[derive(Debug, Clone)]
 pub struct ReportOptions {
     /// Samples per intent in each t-SNE figure (0 = no t-SNE figure).
@@ -21,7 +25,7 @@ pub struct ReportOptions {
 
 impl Default for ReportOptions {
     fn default() -> Self {
-        ReportOptions { tsne_per_intent: 1000, seed: 0 }
+        ReportOptions { tsne_per_intent: TSNE_PER_INTENT, seed: 0 }
     }
 }
 
@@ -75,6 +79,15 @@ pub fn write_session_report(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 pub fn write_session_report_with(dir: &Path, opts: &ReportOptions) -> Result<Vec<PathBuf>> {
+    write_session_report_watched(dir, opts, &crate::jobs::Progress::unwatched())
+}
+
+/// [`write_session_report_with`], telling `progress` how far the t-SNE (the slow part) is.
+pub fn write_session_report_watched(
+    dir: &Path,
+    opts: &ReportOptions,
+    progress: &crate::jobs::Progress,
+) -> Result<Vec<PathBuf>> {
     let info = SessionStore::load(dir)?;
     let meta = &info.meta;
     let reports = dir.join("reports");
@@ -226,9 +239,13 @@ pub fn write_session_report_with(dir: &Path, opts: &ReportOptions) -> Result<Vec
             _ => vec![],
         };
         let mut panels = Vec::new();
-        for it in &picks {
+        for (panel, it) in picks.iter().enumerate() {
             let rows = training_rows(dir, meta, *it)?;
-            if let Some(fig) = tsne_figure(&rows, *it, opts)? {
+            let mut told = |done: usize, total: usize| {
+                let fraction = (panel as f64 + done as f64 / total.max(1) as f64) / picks.len() as f64;
+                progress.report(fraction, format!("t-SNE, panel {} of {}", panel + 1, picks.len()));
+            };
+            if let Some(fig) = tsne_figure(&rows, *it, opts, &mut told)? {
                 panels.push(fig);
             }
         }
@@ -280,7 +297,12 @@ fn training_rows(dir: &Path, meta: &crate::session::SessionMeta, iteration: u32)
     Ok(rows)
 }
 
-fn tsne_figure(rows: &Rows, iteration: u32, opts: &ReportOptions) -> Result<Option<String>> {
+fn tsne_figure(
+    rows: &Rows,
+    iteration: u32,
+    opts: &ReportOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Option<String>> {
     let mut x = Vec::new();
     let mut groups: Vec<Vec<usize>> = vec![Vec::new(); 3];
     for intent in Intent::ALL {
@@ -297,7 +319,7 @@ fn tsne_figure(rows: &Rows, iteration: u32, opts: &ReportOptions) -> Result<Opti
     }
     let perplexity = 30f64.min((x.len() as f64 - 1.0) / 3.0 - 1.0).max(2.0);
     let tsne = Tsne { perplexity, seed: opts.seed, ..Tsne::default() };
-    let y = tsne.embed(&x).map_err(|e| anyhow::anyhow!("t-SNE: {e}"))?;
+    let y = tsne.embed_with(&x, progress).map_err(|e| anyhow::anyhow!("t-SNE: {e}"))?;
     let groups: Vec<ScatterGroup> = Intent::ALL
         .iter()
         .map(|intent| ScatterGroup::new(intent.name(), groups[intent.label() as usize].iter().map(|i| y[*i]).collect()))

@@ -546,6 +546,7 @@ mod tests {
                 k: 1,
                 iteration: 0,
                 synthetic: false,
+                looped: false,
                 attempt: 1,
                 training: true,
                 outcome: crate::session::EntryOutcome::Completed,

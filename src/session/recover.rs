@@ -47,6 +47,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     partials.sort();
     // Unix time of the last sample kept: when the session really ended.
     let mut last_unix: Option<i128> = None;
+    let first_loop = first_loop_s(dir);
     for partial in partials {
         let bytes = std::fs::read(&partial).with_context(|| format!("reading {}", partial.display()))?;
         let Rows { kept, per_label, last_t, last_unix: unix } = complete_rows(&bytes);
@@ -74,6 +75,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
             k,
             iteration,
             synthetic: false,
+            looped: first_loop.is_some_and(|t| t < started_s + last_t),
             attempt: started.as_ref().map(|s| s.attempt).unwrap_or(0),
             training: started.as_ref().is_some_and(|s| s.training),
             outcome: EntryOutcome::Recovered,
@@ -121,6 +123,8 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
                 k,
                 iteration,
                 synthetic: stem.starts_with("synthetic_"),
+                // Its times are unknown here: any loop in the session makes it suspect.
+                looped: first_loop.is_some(),
                 attempt: 0,
                 training: false,
                 outcome,
@@ -177,6 +181,16 @@ struct Started {
     t: f64,
     attempt: u32,
     training: bool,
+}
+
+/// Session time of the first `replay-looped` event: recordings that end after it may hold
+/// repeated data, so recovery marks them looped as the engine would have.
+fn first_loop_s(dir: &Path) -> Option<f64> {
+    let text = std::fs::read_to_string(dir.join("events.jsonl")).ok()?;
+    text.lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|v| v["event"] == "replay-looped")
+        .and_then(|v| v["t"].as_f64())
 }
 
 fn last_start(dir: &Path, stem: &str) -> Option<Started> {

@@ -62,6 +62,8 @@ struct RecordingWriter {
     per_label: [u64; 3],
     ipsilateral: bool,
     info: RecordingInfo,
+    /// See [`RecordingEntry::looped`].
+    looped: bool,
 }
 
 impl RecordingWriter {
@@ -222,6 +224,7 @@ impl SessionWriter {
             last_t: t,
             seq: 0,
             per_label: [0; 3],
+            looped: false,
             info,
         });
         self.synced_rows = 0;
@@ -236,6 +239,13 @@ impl SessionWriter {
     /// Rows written to the open recording so far.
     pub fn open_rows(&self) -> Option<u64> {
         self.recording.as_ref().map(|r| r.seq)
+    }
+
+    /// Marks the open recording as holding a looped replay's repeated data (never scored).
+    pub fn mark_looped(&mut self) {
+        if let Some(rec) = self.recording.as_mut() {
+            rec.looped = true;
+        }
     }
 
     pub fn write_sample(&mut self, row: &SampleRow) -> Result<()> {
@@ -287,6 +297,7 @@ impl SessionWriter {
             k: rec.id.k,
             iteration: rec.id.iteration,
             synthetic: false,
+            looped: rec.looped,
             attempt: rec.attempt,
             training: rec.training,
             outcome: EntryOutcome::from(outcome),

@@ -19,11 +19,22 @@ pub struct EmgSample {
     pub emg: [f32; CHANNELS],
     /// The ipsilateral sensing suite, read with the sample where the rig has one.
     pub ipsilateral: Option<Ipsilateral>,
+    /// Set by a replay: the file's own label of the sample, and the pass it came from.
+    pub replayed: Option<Replayed>,
+}
+
+/// A replayed sample's origin. Its `truth` is the session's ground truth (not the protocol's cue
+/// timing, which the file's subject never heard); a `pass` past 0 repeats data already played,
+/// so a recording holding one is marked looped and never scored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Replayed {
+    pub truth: crate::intent::Intent,
+    pub pass: u32,
 }
 
 impl EmgSample {
     pub fn new(t: Nanos, emg: [f32; CHANNELS]) -> Self {
-        EmgSample { t, emg, ipsilateral: None }
+        EmgSample { t, emg, ipsilateral: None, replayed: None }
     }
 
     /// Every value a number: a NaN or an infinity is never data.

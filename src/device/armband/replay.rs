@@ -1,7 +1,7 @@
 //! Replays a recording (orthotact's or the lab's CSVs, any rate) as a live armband, in real or
 //! virtual time: rehearsals without a subject, and tests on real data.
 
-use super::{Armband, ArmbandInfo, EmgSample};
+use super::{Armband, ArmbandInfo, EmgSample, Replayed};
 use crate::clock::{Nanos, secs};
 use crate::config::profile::EmgMode;
 use crate::device::DeviceError;
@@ -16,13 +16,15 @@ pub struct ReplayArmband {
     next: usize,
     /// Length of one pass, so loops do not overlap.
     pass: Nanos,
+    /// Passes completed: 0 while the file plays the first time.
+    passes: u32,
 }
 
 impl ReplayArmband {
     pub fn new(recording: Recording, name: impl Into<String>, looped: bool) -> Self {
         let last = recording.samples.last().map(|s| s.t).unwrap_or(0.0);
         let pass = secs(last + 1.0 / recording.rate_hz);
-        ReplayArmband { recording, name: name.into(), looped, started: None, next: 0, pass }
+        ReplayArmband { recording, name: name.into(), looped, started: None, next: 0, pass, passes: 0 }
     }
 
     /// True when a non-looping replay has played every sample.
@@ -46,6 +48,7 @@ impl Armband for ReplayArmband {
     fn start(&mut self, now: Nanos) -> Result<(), DeviceError> {
         self.started = Some(now);
         self.next = 0;
+        self.passes = 0;
         Ok(())
     }
 
@@ -58,6 +61,7 @@ impl Armband for ReplayArmband {
                     start += self.pass;
                     self.started = Some(start);
                     self.next = 0;
+                    self.passes += 1;
                     continue;
                 }
                 // The file is played: from now on the stream is over, which is a fault to show,
@@ -74,7 +78,9 @@ impl Armband for ReplayArmband {
             if t >= now {
                 return Ok(()); // as the simulator: a sample due exactly at `now` comes next poll
             }
-            out.push(EmgSample { t, emg: s.emg, ipsilateral: s.ipsilateral });
+            // A label outside the intents (a file with more classes) gives no truth: the cue stands.
+            let replayed = crate::intent::Intent::from_label(s.gt).map(|truth| Replayed { truth, pass: self.passes });
+            out.push(EmgSample { t, emg: s.emg, ipsilateral: s.ipsilateral, replayed });
             self.next += 1;
         }
     }
@@ -92,7 +98,7 @@ mod tests {
     fn recording(n: usize) -> Recording {
         let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
         for i in 0..n {
-            text += &format!("0,{},{i},0,0,0,0,0,0,0\n", 5.0 + i as f64 * 0.01);
+            text += &format!("{},{},{i},0,0,0,0,0,0,0\n", (i / 25) % 3, 5.0 + i as f64 * 0.01);
         }
         Recording::parse(&text).unwrap()
     }
@@ -123,6 +129,10 @@ mod tests {
         assert_eq!(out.len(), 250);
         assert!(out.windows(2).all(|w| w[1].t - w[0].t == secs(0.01)), "evenly spaced across the loop");
         assert_eq!(out[100].emg[0], 0.0, "the second pass starts with the first sample");
+        let passes: Vec<u32> = [0, 99, 100, 199, 200, 249].iter().map(|i| out[*i].replayed.unwrap().pass).collect();
+        assert_eq!(passes, [0, 0, 1, 1, 2, 2], "each sample says which pass it came from");
+        let truth: Vec<u8> = [0, 25, 50, 75, 125].iter().map(|i| out[*i].replayed.unwrap().truth.label()).collect();
+        assert_eq!(truth, [0, 1, 2, 0, 1], "the file's own labels");
     }
 
     #[test]

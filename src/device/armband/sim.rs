@@ -122,7 +122,7 @@ impl Identity {
         // Stroke weakens the extensors, most where no active finger extension is left
         // (calibrated on p7_131, S4 of the thesis: open and close contrast both near 3).
         let stroke = p.clinical.fm_ue.is_some();
-        let extension = match (stroke, p.clinical.active_finger_extension) {
+        let extension = match (stroke, p.clinical.active_finger_extension.unwrap_or(true)) {
             (false, _) => 1.0,
             (true, true) => 0.7,
             (true, false) => 0.35,
@@ -417,7 +417,7 @@ impl Armband for SimArmband {
             // While the link is down the subject goes on (the same signal afterwards as without
             // the drill); the samples are lost on the way.
             if self.lost_until.is_none_or(|until| t >= until) {
-                out.push(EmgSample { t, emg, ipsilateral });
+                out.push(EmgSample { t, emg, ipsilateral, replayed: None });
             }
             t += self.period;
         }

@@ -1,0 +1,421 @@
+//! Window features of a sliding window by running sums: each new sample adds its terms and the
+//! sample leaving the window takes its terms away, so a stride-1 pass over a long recording costs
+//! O(1) per window and channel instead of O(window). The values are those of
+//! [`features::extract_with`](super::features::extract_with) on the same window (the tests check
+//! it); features without a running form go through [`window_features`]'s per-window fallback.
+//!
+//! A window holds `N` samples, `N − 1` steps (pairs) and `N − 2` triples: a sample's own terms
+//! (|x|, x², x) leave with it, its step to the next sample leaves with it too, and so does the
+//! triple it starts. Float sums are recomputed from the window every `N` samples, so rounding
+//! cannot build up over a 90-minute recording; counts are exact.
+
+use std::collections::VecDeque;
+
+use super::features::{Feature, Params, extract_with, extracted_len};
+use crate::device::armband::CHANNELS;
+
+/// The features [`SlidingFeatures`] keeps running sums for.
+pub const STREAMABLE: [Feature; 12] = [
+    Feature::Mav,
+    Feature::Iav,
+    Feature::Rms,
+    Feature::Var,
+    Feature::Wl,
+    Feature::Mfl,
+    Feature::Mavfd,
+    Feature::Dasdv,
+    Feature::Mzp,
+    Feature::Zc,
+    Feature::Ssc,
+    Feature::Wamp,
+];
+
+/// True when the feature has a running form.
+pub fn streamable(feature: Feature) -> bool {
+    STREAMABLE.contains(&feature)
+}
+
+/// A set of [`STREAMABLE`] features: the window features a model's input can ask for
+/// (`InputSpec::Features`). Copy, so an input spec stays a plain value; its features come in
+/// [`STREAMABLE`]'s order whatever order they were given in. Written as LibEMG's names
+/// (`["MAV", "ZC", "SSC", "WL"]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct FeatureSet(u16);
+
+impl FeatureSet {
+    /// Hudgins's time-domain set (LibEMG's "HTD"): MAV, ZC, SSC, WL.
+    pub const HUDGINS: FeatureSet = FeatureSet(1 << 0 | 1 << 4 | 1 << 9 | 1 << 10);
+
+    pub fn new(features: &[Feature]) -> Result<FeatureSet, SlidingError> {
+        let mut bits = 0u16;
+        for f in features {
+            let i = STREAMABLE.iter().position(|s| s == f).ok_or(SlidingError::NotStreamable(f.name()))?;
+            bits |= 1 << i;
+        }
+        if bits == 0 { Err(SlidingError::Empty) } else { Ok(FeatureSet(bits)) }
+    }
+
+    /// The features, in [`STREAMABLE`]'s order.
+    pub fn features(self) -> Vec<Feature> {
+        STREAMABLE.iter().enumerate().filter(|(i, _)| self.0 & (1 << i) != 0).map(|(_, f)| *f).collect()
+    }
+
+    pub fn contains(self, feature: Feature) -> bool {
+        STREAMABLE.iter().position(|s| *s == feature).is_some_and(|i| self.0 & (1 << i) != 0)
+    }
+
+    pub fn names(self) -> Vec<&'static str> {
+        self.features().iter().map(|f| f.name()).collect()
+    }
+}
+
+impl serde::Serialize for FeatureSet {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.names())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for FeatureSet {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<FeatureSet, D::Error> {
+        use serde::de::Error;
+        let names = Vec::<String>::deserialize(d)?;
+        let features = names
+            .iter()
+            .map(|n| {
+                Feature::from_name(n).ok_or_else(|| D::Error::custom(format!("{n:?} is not a LibEMG feature name")))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        FeatureSet::new(&features).map_err(D::Error::custom)
+    }
+}
+
+/// The running sums of one channel over the current window.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    abs: f64,
+    square: f64,
+    value: f64,
+    step_abs: f64,
+    step_square: f64,
+    crossings: u32,
+    slope_changes: u32,
+    willison: u32,
+}
+
+/// A sliding window of `length` samples of [`CHANNELS`] channels and the running sums of its
+/// [`STREAMABLE`] features.
+#[derive(Debug, Clone)]
+pub struct SlidingFeatures {
+    features: Vec<Feature>,
+    length: usize,
+    params: Params,
+    window: VecDeque<[f64; CHANNELS]>,
+    sums: [Sums; CHANNELS],
+    /// Samples since the float sums were last recomputed from the window.
+    since_exact: usize,
+}
+
+/// Why a set of features cannot run as a sliding window.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SlidingError {
+    #[error("{0} has no running form; streamable features: {list}", list = streamable_names())]
+    NotStreamable(&'static str),
+    #[error("a sliding window needs at least 3 samples (slope sign changes look at 3), got {0}")]
+    TooShort(usize),
+    #[error("no features given")]
+    Empty,
+}
+
+fn streamable_names() -> String {
+    STREAMABLE.iter().map(|f| f.name()).collect::<Vec<_>>().join(", ")
+}
+
+impl SlidingFeatures {
+    pub fn new(features: &[Feature], length: usize, params: Params) -> Result<SlidingFeatures, SlidingError> {
+        if let Some(f) = features.iter().find(|f| !streamable(**f)) {
+            return Err(SlidingError::NotStreamable(f.name()));
+        }
+        if features.is_empty() {
+            return Err(SlidingError::Empty);
+        }
+        if length < 3 {
+            return Err(SlidingError::TooShort(length));
+        }
+        Ok(SlidingFeatures {
+            features: features.to_vec(),
+            length,
+            params,
+            window: VecDeque::with_capacity(length + 1),
+            sums: [Sums::default(); CHANNELS],
+            since_exact: 0,
+        })
+    }
+
+    /// Values per window: [`extracted_len`] of the features.
+    pub fn width(&self) -> usize {
+        extracted_len(&self.features)
+    }
+
+    /// True once the window holds `length` samples.
+    pub fn full(&self) -> bool {
+        self.window.len() == self.length
+    }
+
+    /// Adds a sample; the oldest leaves once the window is full.
+    pub fn push(&mut self, sample: &[f32; CHANNELS]) {
+        let x = sample.map(f64::from);
+        if self.window.len() == self.length {
+            let w = &self.window;
+            for (c, s) in self.sums.iter_mut().enumerate() {
+                let a = w[0][c];
+                sample_terms(s, a, -1.0);
+                pair_terms(s, a, w[1][c], -1, &self.params);
+                triple_terms(s, a, w[1][c], w[2][c], -1, &self.params);
+            }
+            self.window.pop_front();
+        }
+        let n = self.window.len();
+        for (c, s) in self.sums.iter_mut().enumerate() {
+            sample_terms(s, x[c], 1.0);
+            if n >= 1 {
+                pair_terms(s, self.window[n - 1][c], x[c], 1, &self.params);
+            }
+            if n >= 2 {
+                triple_terms(s, self.window[n - 2][c], self.window[n - 1][c], x[c], 1, &self.params);
+            }
+        }
+        self.window.push_back(x);
+        self.since_exact += 1;
+        if self.since_exact >= self.length {
+            self.recompute();
+        }
+    }
+
+    /// The float sums afresh from the window (counts are exact and stay).
+    fn recompute(&mut self) {
+        self.since_exact = 0;
+        for (c, s) in self.sums.iter_mut().enumerate() {
+            let (crossings, slope_changes, willison) = (s.crossings, s.slope_changes, s.willison);
+            *s = Sums::default();
+            let mut previous: Option<f64> = None;
+            for sample in &self.window {
+                let v = sample[c];
+                sample_terms(s, v, 1.0);
+                if let Some(p) = previous {
+                    let d = v - p;
+                    s.step_abs += d.abs();
+                    s.step_square += d * d;
+                }
+                previous = Some(v);
+            }
+            (s.crossings, s.slope_changes, s.willison) = (crossings, slope_changes, willison);
+        }
+    }
+
+    /// The feature vector of the current window (of what it holds before it fills), in
+    /// [`extract`](super::features::extract)'s order: feature-major, then channel.
+    pub fn values_into(&self, out: &mut Vec<f64>) {
+        let n = self.window.len() as f64;
+        // A window of one sample has no step: its step features are 0, not 0/0.
+        let steps = (n - 1.0).max(1.0);
+        for &feature in &self.features {
+            for s in &self.sums {
+                out.push(match feature {
+                    Feature::Mav => s.abs / n,
+                    Feature::Iav => s.abs,
+                    Feature::Rms => (s.square / n).sqrt(),
+                    // LibEMG's population variance; never below 0 by rounding.
+                    Feature::Var => (s.square / n - (s.value / n).powi(2)).max(0.0),
+                    Feature::Wl => s.step_abs,
+                    Feature::Mfl => s.step_abs.log10(),
+                    Feature::Mavfd => s.step_abs / steps,
+                    Feature::Dasdv => (s.step_square / steps).sqrt(),
+                    Feature::Mzp => (s.step_square / n).sqrt(),
+                    Feature::Zc => f64::from(s.crossings),
+                    Feature::Ssc => f64::from(s.slope_changes),
+                    Feature::Wamp => f64::from(s.willison),
+                    other => unreachable!("{} was refused by new()", other.name()),
+                });
+            }
+        }
+    }
+
+    pub fn values(&self) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.width());
+        self.values_into(&mut out);
+        out
+    }
+}
+
+fn sample_terms(s: &mut Sums, x: f64, sign: f64) {
+    s.abs += sign * x.abs();
+    s.square += sign * x * x;
+    s.value += sign * x;
+}
+
+fn add(count: &mut u32, yes: bool, sign: i32) {
+    if yes {
+        *count = count.wrapping_add_signed(sign);
+    }
+}
+
+/// The terms of the step from `a` to `b`.
+fn pair_terms(s: &mut Sums, a: f64, b: f64, sign: i32, params: &Params) {
+    let d = b - a;
+    s.step_abs += f64::from(sign) * d.abs();
+    s.step_square += f64::from(sign) * d * d;
+    add(&mut s.crossings, a * b < 0.0, sign);
+    add(&mut s.willison, d.abs() > params.wamp_threshold, sign);
+}
+
+/// The terms of the triple `a, b, c` (a slope sign change at `b`).
+fn triple_terms(s: &mut Sums, a: f64, b: f64, c: f64, sign: i32, params: &Params) {
+    add(&mut s.slope_changes, (b - a) * (b - c) >= params.ssc_threshold, sign);
+}
+
+/// The features of every full window of `length` samples, a window starting every `increment`
+/// samples (the windows of [`super::window::windows`]), row-major: one row of
+/// [`extracted_len`] values per window. Streamable sets slide; any other set is computed window
+/// by window.
+pub fn window_features(
+    x: &[[f32; CHANNELS]],
+    features: &[Feature],
+    length: usize,
+    increment: usize,
+    params: &Params,
+) -> Vec<f64> {
+    let count = super::window::windows(x.len(), length, increment).len();
+    let width = extracted_len(features);
+    let mut out = Vec::with_capacity(count * width);
+    // Sliding pays when windows overlap; with a large increment the per-window path is as fast.
+    match SlidingFeatures::new(features, length, *params) {
+        Ok(mut sliding) if increment < length => {
+            for (i, sample) in x.iter().enumerate() {
+                sliding.push(sample);
+                if i + 1 >= length && (i + 1 - length) % increment == 0 {
+                    sliding.values_into(&mut out);
+                }
+            }
+        }
+        _ => {
+            for w in super::window::windowed(x, length, increment) {
+                out.extend(extract_with(features, w, params));
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Signed, integer-valued samples like the Myo's raw stream, with runs of equal values and
+    /// exact zeros (the edge cases of ZC and SSC).
+    fn raw(n: usize, seed: u64) -> Vec<[f32; CHANNELS]> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| {
+                std::array::from_fn(|c| {
+                    if rng.random::<f64>() < 0.1 { 0.0 } else { (rng.random_range(-128..128) / (c as i32 + 1)) as f32 }
+                })
+            })
+            .collect()
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0) || (a.is_nan() && b.is_nan()) || a == b
+    }
+
+    #[test]
+    fn every_window_matches_the_per_window_definition() {
+        let x = raw(700, 1);
+        for length in [3, 4, 50, 200] {
+            let mut sliding = SlidingFeatures::new(&STREAMABLE, length, Params::default()).unwrap();
+            for (i, s) in x.iter().enumerate() {
+                sliding.push(s);
+                let start = (i + 1).saturating_sub(length);
+                let want = extract_with(&STREAMABLE, &x[start..=i], &Params::default());
+                let got = sliding.values();
+                if i + 1 < 3 {
+                    continue; // no triple yet, and MFL of one sample is log10(0)
+                }
+                for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+                    let name = STREAMABLE[k / CHANNELS].name();
+                    assert!(close(*g, *w), "length {length}, sample {i}, {name} channel {}: {g} vs {w}", k % CHANNELS);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn stride_one_features_match_window_by_window_on_a_long_stream() {
+        // Ten thousand samples: many recomputations of the float sums and removals of every kind.
+        let x = raw(10_000, 2);
+        let hudgins = [Feature::Mav, Feature::Zc, Feature::Ssc, Feature::Wl];
+        let got = window_features(&x, &hudgins, 200, 1, &Params::default());
+        let want: Vec<f64> = super::super::window::windowed(&x, 200, 1)
+            .flat_map(|w| extract_with(&hudgins, w, &Params::default()))
+            .collect();
+        assert_eq!(got.len(), (10_000 - 200 + 1) * 32);
+        assert!(got.iter().zip(&want).all(|(g, w)| close(*g, *w)));
+        let counts = (8..24).map(|k| got[k]).collect::<Vec<_>>();
+        assert!(counts.iter().all(|c| c.fract() == 0.0 && *c > 0.0), "ZC and SSC count: {counts:?}");
+    }
+
+    #[test]
+    fn a_larger_increment_gives_the_windows_of_the_window_module() {
+        let x = raw(1000, 3);
+        for (length, increment) in [(200, 25), (200, 200), (10, 3)] {
+            let got = window_features(&x, &[Feature::Rms, Feature::Wamp], length, increment, &Params::default());
+            let want: Vec<f64> = super::super::window::windowed(&x, length, increment)
+                .flat_map(|w| extract_with(&[Feature::Rms, Feature::Wamp], w, &Params::default()))
+                .collect();
+            assert_eq!(got.len(), want.len(), "{length}/{increment}");
+            assert!(got.iter().zip(&want).all(|(g, w)| close(*g, *w)), "{length}/{increment}");
+        }
+    }
+
+    #[test]
+    fn features_without_a_running_form_fall_back_to_each_window() {
+        let x = raw(400, 4);
+        assert_eq!(
+            SlidingFeatures::new(&[Feature::Ar4], 200, Params::default()).unwrap_err(),
+            SlidingError::NotStreamable("AR4")
+        );
+        let got = window_features(&x, &[Feature::Mav, Feature::Skew], 200, 1, &Params::default());
+        let want: Vec<f64> = super::super::window::windowed(&x, 200, 1)
+            .flat_map(|w| extract_with(&[Feature::Mav, Feature::Skew], w, &Params::default()))
+            .collect();
+        assert_eq!(got, want);
+        assert!(SlidingFeatures::new(&[Feature::Mav], 2, Params::default()).is_err());
+        assert!(SlidingFeatures::new(&[], 20, Params::default()).is_err());
+    }
+
+    #[test]
+    fn rounding_does_not_build_up_over_a_long_constant_offset_stream() {
+        // A large offset is the worst case for running float sums (VAR subtracts squares).
+        let x: Vec<[f32; CHANNELS]> = (0..50_000).map(|i| [900.0 + (i % 7) as f32; CHANNELS]).collect();
+        let mut sliding = SlidingFeatures::new(&[Feature::Var, Feature::Mav], 100, Params::default()).unwrap();
+        x.iter().for_each(|s| sliding.push(s));
+        let want = extract_with(&[Feature::Var, Feature::Mav], &x[x.len() - 100..], &Params::default());
+        let got = sliding.values();
+        assert!(got.iter().zip(&want).all(|(g, w)| (g - w).abs() < 1e-6), "{got:?} vs {want:?}");
+    }
+
+    #[test]
+    fn feature_sets_read_and_write_libemg_names() {
+        assert_eq!(FeatureSet::HUDGINS.names(), ["MAV", "WL", "ZC", "SSC"]);
+        let set: FeatureSet = serde_json::from_str(r#"["SSC", "MAV", "WL", "ZC"]"#).unwrap();
+        assert_eq!(set, FeatureSet::HUDGINS, "the order given does not matter");
+        assert_eq!(serde_json::to_string(&set).unwrap(), r#"["MAV","WL","ZC","SSC"]"#);
+        assert!(set.contains(Feature::Zc) && !set.contains(Feature::Rms));
+        let unknown = serde_json::from_str::<FeatureSet>(r#"["MAV", "XYZ"]"#).unwrap_err().to_string();
+        assert!(unknown.contains("\"XYZ\" is not a LibEMG feature name"), "{unknown}");
+        let slow = serde_json::from_str::<FeatureSet>(r#"["AR4"]"#).unwrap_err().to_string();
+        assert!(slow.contains("AR4 has no running form"), "{slow}");
+        assert!(serde_json::from_str::<FeatureSet>("[]").is_err());
+    }
+}
