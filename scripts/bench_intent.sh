@@ -4,7 +4,7 @@
 # scripts/compare_libemg.py times LibEMG and scikit-learn on the same data, checks both compute
 # the same numbers and prints the table (docs/benchmarks.md, "Intent inference").
 #
-#   scripts/bench_intent.sh            # about 10 minutes on 2 cores, most of it the full feature set
+#   scripts/bench_intent.sh            # about 10 minutes on 2 cores; LibEMG's stride-1 part needs ~21 GB
 #
 # The Python side lives in a venv of its own, made once: $ORTHOTACT_CACHE/bench-venv.
 # ORTHOTACT_BENCH_OUT (default target/bench-intent) is where the data and results go;

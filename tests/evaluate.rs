@@ -133,6 +133,15 @@ fn raw_recordings_are_evaluated_as_the_drivers_envelope_and_scenarios_split_by_c
     let counts = fold["window"]["confusion"]["counts"].as_array().unwrap();
     let predicted = |k: usize| counts.iter().map(|row| row[k].as_u64().unwrap()).sum::<u64>();
     assert!(predicted(1) > 0 && predicted(2) > 0, "open and close are predicted, not relax everywhere: {counts:?}");
+
+    // Any streamable set, from a model table; MFL (−∞ on a flat window) is refused by name.
+    let good =
+        store.file("rms.toml", "kind = \"lda\"\n[input.features]\nsamples = 100\nset = [\"RMS\", \"WAMP\"]\n".into());
+    let e = store.evaluate(&["--subject", "p9", "--scenario", "self", "--model-config", good.to_str().unwrap()]);
+    assert_eq!(e["model"]["input"]["features"]["set"], serde_json::json!(["RMS", "WAMP"]));
+    let bad = store.file("mfl.toml", "kind = \"lda\"\n[input.features]\nsamples = 100\nset = [\"MFL\"]\n".into());
+    let err = store.refused(&["--subject", "p9", "--model-config", bad.to_str().unwrap()]);
+    assert!(err.contains("mfl.toml") && err.contains("MFL is −∞ on a flat window"), "{err}");
 }
 
 #[test]
@@ -205,14 +214,7 @@ fn experiments_run_on_the_stores_recordings_or_say_what_they_lack() {
         refs.iter().map(|r| (r.day, r.condition.name())).collect::<Vec<_>>(),
         [(1, "resting/motor-off"), (2, "hanging/motor-on")]
     );
-    let mut opts = metaemg::Options::small(metaemg::Scenario::Session);
-    opts.model.window = 50;
-    opts.model.hidden = [16, 8];
-    opts.spec.window = 50;
-    opts.spec.stride = 25;
-    opts.maml.epochs = 2;
-    opts.converged_epochs = 3;
-    opts.pretrain_epochs = 2;
+    let opts = common::tiny_metaemg(metaemg::Scenario::Session);
     let row = metaemg::run_subject(&refs, "p9", &opts, 1).unwrap();
     assert_eq!(row.tasks, 1, "day 2's one recording is the test");
     assert!(row.accuracy.iter().all(|a| (0.0..=1.0).contains(a)), "{row:?}");

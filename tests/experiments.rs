@@ -1,6 +1,8 @@
 //! The thesis comparisons as commands: one subject of the SemiEMG experiment end to end, and the
 //! table beside the paper's numbers.
 
+mod common;
+
 use orthotact::config::Library;
 use orthotact::experiment::semiemg;
 
@@ -55,18 +57,11 @@ fn small_corpus() -> &'static [orthotact::learn::corpus::RecordingRef] {
 
 #[test]
 fn metaemg_runs_both_scenarios_on_a_small_corpus() {
-    use orthotact::experiment::metaemg::{self, Options, Scenario};
+    use orthotact::experiment::metaemg::{self, Scenario};
     let refs = small_corpus();
     assert_eq!(refs.len(), 8, "two recordings × two visits × two subjects");
     for scenario in [Scenario::Session, Scenario::Subject] {
-        let mut opts = Options::small(scenario);
-        opts.model.window = 50;
-        opts.model.hidden = [16, 8];
-        opts.spec.window = 50;
-        opts.spec.stride = 25;
-        opts.maml.epochs = 3;
-        opts.converged_epochs = 5;
-        opts.pretrain_epochs = 3;
+        let opts = common::tiny_metaemg(scenario);
         let row = metaemg::run_subject(refs, "S4", &opts, 1).unwrap();
         assert_eq!(row.tasks, 2);
         assert!(row.accuracy.iter().all(|a| (0.0..=1.0).contains(a)), "{row:?}");

@@ -79,6 +79,8 @@ impl Definition for crate::intent::model::ModelConfig {
         "window",
         "samples",
         "pool",
+        "features",
+        "set",
         "trees",
         "seed",
         "width",

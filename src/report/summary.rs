@@ -12,9 +12,10 @@ use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// The t-SNE figure's samples per intent by default: two panels of three intents stay within a
-/// few seconds in a release build (exact t-SNE is O(n²) per iteration; docs/benchmarks.md).
-pub const TSNE_PER_INTENT: usize = 1000;
+/// The t-SNE figure's samples per intent by default. Exact t-SNE is O(n²) per iteration: two
+/// panels of 3 × 1000 points took 38 s in a release build, two of 3 × 400 about 6 s
+/// (docs/benchmarks.md, "Session report").
+pub const TSNE_PER_INTENT: usize = 400;
 
 #[derive(Debug, Clone)]
 pub struct ReportOptions {

@@ -12,3 +12,16 @@ pub fn with_protocol(lib: &mut orthotact::config::Library, name: &str, text: &st
         value: <orthotact::protocol::Protocol as orthotact::config::Definition>::parse(name, text).unwrap(),
     });
 }
+
+/// MetaEMG at a test's size: 50-sample windows every 25, a 16–8 network, a few epochs.
+pub fn tiny_metaemg(scenario: orthotact::experiment::metaemg::Scenario) -> orthotact::experiment::metaemg::Options {
+    let mut opts = orthotact::experiment::metaemg::Options::small(scenario);
+    opts.model.window = 50;
+    opts.model.hidden = [16, 8];
+    opts.spec.window = 50;
+    opts.spec.stride = 25;
+    opts.maml.epochs = 3;
+    opts.converged_epochs = 5;
+    opts.pretrain_epochs = 3;
+    opts
+}
