@@ -347,7 +347,8 @@ pub struct ExportArgs {
 pub struct ImportArgs {
     #[arg(long, value_enum)]
     pub format: ImportFormat,
-    /// The lab's CSV files (100 Hz or 200 Hz layouts)
+    /// The lab's CSV files (100 Hz or 200 Hz layouts); for libemg, the collection's folders
+    /// (or its files and collection_details.json)
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Pseudonym of the subject the session belongs to
@@ -365,19 +366,27 @@ pub struct ImportArgs {
     /// such as +02:00
     #[arg(long, default_value = "local", allow_hyphen_values = true)]
     pub tz: String,
-    /// The rate the files were recorded at, Hz (default: 200 for raw EMG, 100 for envelopes);
-    /// the measured rate is used, and a difference is reported
+    /// The rate the files were recorded at, Hz (default: 200 for raw EMG, 100 for envelopes;
+    /// libemg: collection_details.json's sampling_rate); the measured rate is used, and a
+    /// difference is reported
     #[arg(long, value_name = "HZ")]
     pub rate: Option<f64>,
     /// Import files whose content the store already holds
     #[arg(long)]
     pub allow_duplicate: bool,
+    /// Names of the labels 0, 1, 2, … when the data set has its own (comma separated, e.g.
+    /// rest,open,close,pinch,point); default relax,open,close, or a LibEMG collection's names
+    #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+    pub classes: Vec<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ImportFormat {
     /// The lab's MyHand CSVs
     Myhand,
+    /// LibEMG's offline layout: R_<rep>_C_<class>_EMG.csv (or C_<class>_R_<rep>_emg.csv) and
+    /// collection_details.json; one recording per rep, any number of classes
+    Libemg,
 }
 
 pub fn main() -> ExitCode {
@@ -734,13 +743,16 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             println!("protocol  {}   devices {}   clock {}", m.protocol_name, m.devices_name, m.clock);
             println!("started   {}   ended {}", m.started_at, m.ended_at.as_deref().unwrap_or("-"));
             println!("software  {} {}", m.software.name, m.software.version);
+            // One column per class: relax, open, close, or the data set's own.
+            let classes = m.recordings.iter().map(|r| r.samples_per_label.len()).max().unwrap_or(3).max(3);
+            let names: String = (0..classes).map(|k| format!(" {:>7}", m.class_name(k))).collect();
             println!(
-                "\n{:<40} {:<24} {:<10} {:>8} {:>7} {:<8} {:>7} {:>7} {:>7}  source",
-                "recording", "condition", "outcome", "samples", "Hz", "signal", "relax", "open", "close"
+                "\n{:<40} {:<24} {:<10} {:>8} {:>7} {:<8}{names}  source",
+                "recording", "condition", "outcome", "samples", "Hz", "signal"
             );
             for r in &m.recordings {
                 let outcome = serde_json::to_value(r.outcome)?.as_str().unwrap_or("").to_owned();
-                let [a, b, c] = r.samples_per_label;
+                let counts: String = (0..classes).map(|k| format!(" {:>7}", r.samples_of(k))).collect();
                 let source = match &r.info.source {
                     Some(src) => {
                         let code = src.code.as_deref().map(|c| format!(" (code {c})")).unwrap_or_default();
@@ -754,17 +766,15 @@ fn sessions(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
                 } else {
                     format!("; also {}", r.info.extra_columns.join(" "))
                 };
+                let looped = if r.looped { "; looped replay (never scored)" } else { "" };
                 println!(
-                    "{:<40} {:<24} {:<10} {:>8} {:>7.1} {:<8} {:>7} {:>7} {:>7}  {source}{extra}",
+                    "{:<40} {:<24} {:<10} {:>8} {:>7.1} {:<8}{counts}  {source}{extra}{looped}",
                     r.file,
                     r.condition.name(),
                     outcome,
                     r.samples,
                     m.rate_of(r),
                     m.signal_of(r).name(),
-                    a,
-                    b,
-                    c
                 );
             }
             if let Some(rec) = &m.recovery {
@@ -1106,8 +1116,7 @@ fn export_session(args: ExportArgs, data_dir: &Path) -> Result<ExitCode> {
 
 /// `import`: a summary per file; skipped rows go to stderr as `file:line: why`.
 fn import_recordings(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
-    use crate::session::import::{ImportOptions, import_myhand};
-    let ImportFormat::Myhand = args.format;
+    use crate::session::import::{ImportOptions, import_libemg, import_myhand};
     let utc_offset = crate::session::import::parse_utc_offset(&args.tz)?;
     if let Some(rate) = args.rate
         && !(1.0..=10_000.0).contains(&rate)
@@ -1125,19 +1134,32 @@ fn import_recordings(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
         utc_offset,
         declared_rate_hz: args.rate,
         allow_duplicate: args.allow_duplicate,
+        classes: class_names(&args.classes)?,
         ..ImportOptions::new(&args.subject)
     };
-    let report = import_myhand(&store, &args.files, &opts)?;
+    let report = match args.format {
+        ImportFormat::Myhand => import_myhand(&store, &args.files, &opts)?,
+        ImportFormat::Libemg => import_libemg(&store, &args.files, &opts)?,
+    };
+    let meta = SessionStore::load(&report.session_dir)?.meta;
+    let when = match args.format {
+        ImportFormat::Myhand => format!(
+            "current_time read as local time at UTC{} ({})",
+            crate::session::import::offset_name(utc_offset),
+            if args.tz == "local" { "this machine's zone: --tz to change" } else { "--tz" }
+        ),
+        ImportFormat::Libemg => "LibEMG's files hold no times: samples evenly spaced at the rate".to_owned(),
+    };
     println!(
-        "imported {} file(s) into {} ({}); current_time read as local time at UTC{} ({})",
+        "imported {} recording(s) into {} ({}); {when}",
         report.recordings.len(),
         report.session_id,
         report.session_dir.display(),
-        crate::session::import::offset_name(utc_offset),
-        if args.tz == "local" { "this machine's zone: --tz to change" } else { "--tz" },
     );
     for r in &report.recordings {
-        let [relax, open, close] = r.entry.samples_per_label;
+        let counts: Vec<String> = (0..r.entry.samples_per_label.len())
+            .map(|k| format!("{} {}", meta.class_name(k), r.entry.samples_of(k)))
+            .collect();
         let signal = r.entry.info.signal.unwrap_or_default();
         let extra = if r.entry.info.extra_columns.is_empty() {
             String::new()
@@ -1145,14 +1167,14 @@ fn import_recordings(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
             format!(", kept {}", r.entry.info.extra_columns.join(" "))
         };
         println!(
-            "  {} -> {}: {} ({}), {} samples, {signal} at {:.1} Hz (relax {relax}, open {open}, close {close}), \
-             code {}{extra}, {} bad row(s) skipped",
+            "  {} -> {}: {} ({}), {} samples, {signal} at {:.1} Hz ({}), code {}{extra}, {} bad row(s) skipped",
             r.source.display(),
             r.entry.file,
             r.entry.condition,
             r.condition_from,
             r.entry.samples,
             r.entry.info.rate_hz.unwrap_or_default(),
+            counts.join(", "),
             r.entry.info.source.as_ref().and_then(|s| s.code.as_deref()).unwrap_or("-"),
             r.bad_row_count
         );
@@ -1165,6 +1187,21 @@ fn import_recordings(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--classes`: names a table can show (1–32 characters, no control characters), at most
+/// [`crate::session::MAX_CLASSES`]; relax,open,close is the default and stored as none.
+fn class_names(given: &[String]) -> Result<Vec<String>> {
+    let names: Vec<String> = given.iter().map(|n| n.trim().to_owned()).collect();
+    if names.len() > crate::session::MAX_CLASSES {
+        anyhow::bail!("--classes: {} names; at most {}", names.len(), crate::session::MAX_CLASSES);
+    }
+    if let Some(bad) = names.iter().find(|n| n.is_empty() || n.chars().count() > 32 || n.chars().any(char::is_control))
+    {
+        anyhow::bail!("--classes: {bad:?} is not a class name (1 to 32 characters)");
+    }
+    let intents: Vec<String> = crate::intent::Intent::ALL.iter().map(|i| i.name().to_owned()).collect();
+    Ok(if names == intents { Vec::new() } else { names })
 }
 
 /// A session may be named by its folder or by its id (`S1/2026-12-13_1`) under the data root.

@@ -965,3 +965,123 @@ fn a_condition_map_file_overrides_the_built_in_one_and_a_bad_one_names_its_line(
     assert!(!out.status.success() && stderr.contains("codes.toml:3"), "{stderr}");
     assert!(!sb.data.join("p8").exists(), "nothing written");
 }
+
+/// Five classes × three reps in LibEMG's own spelling (`R_<rep>_C_<class>_EMG.csv`), channel
+/// `class` high, and a `collection_details.json` with the names and the rate. Returns each
+/// file's text by `(class, rep)`.
+fn libemg_collection(dir: &Path) -> BTreeMap<(usize, usize), String> {
+    std::fs::create_dir_all(dir).unwrap();
+    let mut files = BTreeMap::new();
+    for rep in 0..3 {
+        for class in 0..5 {
+            let text: String = (0..60)
+                .map(|i| {
+                    let row: Vec<String> = (0..8)
+                        .map(|ch| (50 + if ch == class { 400 } else { 0 } + (i * 7 + ch * 3 + rep) % 11).to_string())
+                        .collect();
+                    row.join(",") + "\n"
+                })
+                .collect();
+            std::fs::write(dir.join(format!("R_{rep}_C_{class}_EMG.csv")), &text).unwrap();
+            files.insert((class, rep), text);
+        }
+    }
+    let details = r#"{"num_motions": 5, "num_reps": 3, "classes": ["rest", "open", "close", "pinch", "point"],
+                      "class_map": {"0": "rest", "1": "open", "2": "close", "3": "pinch", "4": "point"},
+                      "sampling_rate": 100}"#;
+    std::fs::write(dir.join("collection_details.json"), details).unwrap();
+    files
+}
+
+#[test]
+fn a_libemg_collection_imports_with_its_classes_evaluates_and_exports_back_the_same_files() {
+    let sb = Sandbox::new();
+    let folder = sb.path("collection");
+    let files = libemg_collection(&folder);
+    let import = || sb.cmd().args(["import", "--format", "libemg", "--subject", "p5"]).arg(&folder).output().unwrap();
+    let out = import();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("imported 3 recording(s)") && stdout.contains("pinch 60, point 60"), "{stdout}");
+    let session = sb.data.join("p5").read_dir().unwrap().next().unwrap().unwrap().path();
+    let meta: Value = serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap()).unwrap();
+    assert_eq!(meta["classes"], serde_json::json!(["rest", "open", "close", "pinch", "point"]));
+    let recordings = meta["recordings"].as_array().unwrap();
+    assert_eq!(recordings.len(), 3, "one recording per rep");
+    assert_eq!(recordings[0]["samples_per_label"], serde_json::json!([60, 60, 60, 60, 60]));
+    assert_eq!(recordings[2]["source"]["name"], "R_2_C_*_EMG.csv");
+
+    // Every class trains and is scored: rep 0 → rep 2.
+    let out = sb
+        .cmd()
+        .args(["evaluate", "--train", "subject=p5,recording=*R_0*", "--test", "subject=p5,recording=*R_2*", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let e: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(e["classes"], meta["classes"]);
+    assert_eq!(e["window"]["confusion"]["counts"].as_array().unwrap().len(), 5);
+    assert!(e["window"]["accuracy"].as_f64().unwrap() > 0.9, "{}", e["window"]);
+    let table = sb
+        .cmd()
+        .args(["evaluate", "--train", "subject=p5,recording=*R_0*", "--test", "subject=p5,recording=*R_2*"])
+        .output()
+        .unwrap();
+    let table = String::from_utf8_lossy(&table.stdout);
+    assert!(table.lines().nth(1).unwrap().ends_with("rest   open  close  pinch  point"), "{table}");
+    let out = sb
+        .cmd()
+        .args(["evaluate", "--model", "forest", "--train", "recording=*R_0*", "--test", "recording=*R_2*"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("label 3 is past relax/open/close"), "{err}");
+
+    // Exported again, the same samples come back under LibEMG's later spelling.
+    sb.export(&session, "libemg", "again", &[]);
+    for ((class, rep), text) in &files {
+        let back = std::fs::read_to_string(sb.path("again").join(format!("C_{class}_R_{rep}_emg.csv"))).unwrap();
+        assert_eq!(&back, text, "class {class} rep {rep}");
+    }
+    let details: Value =
+        serde_json::from_str(&std::fs::read_to_string(sb.path("again/collection_details.json")).unwrap()).unwrap();
+    assert_eq!(details["classes"], meta["classes"]);
+    assert_eq!(details["num_motions"], 5);
+
+    // The same collection twice is noticed; a folder without a rate is refused, naming what to give.
+    let err = String::from_utf8_lossy(&import().stderr).into_owned();
+    assert!(err.contains("was imported before"), "{err}");
+    std::fs::remove_file(folder.join("collection_details.json")).unwrap();
+    let err = String::from_utf8_lossy(&import().stderr).into_owned();
+    assert!(err.contains("give --rate HZ"), "{err}");
+}
+
+/// A MyHand-layout file with five gestures keeps every row; `--classes` names them, and too few
+/// names are refused before anything is written.
+#[test]
+fn a_five_gesture_file_keeps_every_row_and_takes_its_class_names() {
+    let sb = Sandbox::new();
+    let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
+    for i in 0..500 {
+        let gt = (i / 50) % 5;
+        text += &format!("{gt},{:.2},{},5,5,5,5,5,5,5\n", i as f64 * 0.01, 100 * gt + 7);
+    }
+    let file = sb.path("p6_gestures.csv");
+    std::fs::write(&file, text).unwrap();
+    let import = |names: &str| {
+        sb.cmd().args(["import", "--format", "myhand", "--tz", "UTC", "--subject", "p6", "--classes", names]).arg(&file).output().unwrap()
+    };
+    let out = import("a,b");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("2 class name(s) given (a, b), but the files hold labels up to 4"), "{err}");
+    assert!(!sb.data.join("p6").exists() || sb.data.join("p6").read_dir().unwrap().next().is_none(), "nothing written");
+    let out = import("rest,open,close,pinch,point");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let session = sb.data.join("p6").read_dir().unwrap().next().unwrap().unwrap().path();
+    let meta: Value = serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap()).unwrap();
+    assert_eq!(meta["classes"], serde_json::json!(["rest", "open", "close", "pinch", "point"]));
+    assert_eq!(meta["recordings"][0]["samples_per_label"], serde_json::json!([100, 100, 100, 100, 100]));
+    let show = sb.cmd().args(["sessions", "show"]).arg(&session).output().unwrap();
+    let show = String::from_utf8_lossy(&show.stdout);
+    assert!(show.contains("   pinch   point  source") && show.contains("     100     100  p6_gestures.csv"), "{show}");
+}

@@ -235,7 +235,7 @@ proptest! {
             Ok(rec) => {
                 prop_assert!(!rec.samples.is_empty());
                 prop_assert!(rec.samples.windows(2).all(|w| w[1].t >= w[0].t));
-                prop_assert!(rec.samples.iter().all(|s| s.t.is_finite() && s.emg.iter().all(|v| v.is_finite()) && s.gt <= 2));
+                prop_assert!(rec.samples.iter().all(|s| s.t.is_finite() && s.emg.iter().all(|v| v.is_finite()) && (s.gt as usize) < orthotact::session::MAX_CLASSES));
                 prop_assert!(rec.bad_rows.iter().all(|(line, why)| *line >= 2 && !why.is_empty()));
                 prop_assert!(rec.rate_hz.is_finite() && rec.rate_hz > 0.0);
             }
@@ -410,5 +410,63 @@ proptest! {
         let _ = wildcard(&pattern, &name);
         prop_assert!(wildcard(&name, &name));
         prop_assert!(wildcard("*", &name));
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// LibEMG's offline layout (import --format libemg)
+// ---------------------------------------------------------------------------------------------
+
+/// A valid LibEMG file (headerless rows of 8 numbers) with bytes replaced, inserted or cut.
+fn a_damaged_libemg_file() -> impl Strategy<Value = Vec<u8>> {
+    let edits = proptest::collection::vec((0usize..200, any::<u8>(), 0u8..3), 0..6);
+    edits.prop_map(|edits| {
+        let mut b = b"12,3.5,0,-4,100,7,8,9\n1,2,3,4,5,6,7,8\n0.25,1e2,3,4,5,6,7,8\n".to_vec();
+        for (at, byte, how) in edits {
+            let at = at % (b.len() + 1);
+            match how {
+                0 if at < b.len() => b[at] = byte,
+                1 => b.insert(at, byte),
+                _ => b.truncate(at.max(1)),
+            }
+        }
+        b
+    })
+}
+
+proptest! {
+    #[test]
+    fn libemg_files_read_any_bytes_into_checked_rows_or_a_located_error(bytes in prop_oneof![a_damaged_libemg_file(), proptest::collection::vec(any::<u8>(), 0..300)]) {
+        let path = std::path::Path::new("C_0_R_0_emg.csv");
+        match orthotact::session::import::parse_libemg_rows(path, &bytes, Default::default()) {
+            Ok(rows) => prop_assert!(rows.iter().flatten().all(|v| v.is_finite() && v.abs() <= 1e5)),
+            Err(e) => prop_assert!(format!("{e:#}").starts_with("C_0_R_0_emg.csv"), "{e:#}"),
+        }
+    }
+
+    #[test]
+    fn libemg_details_read_any_text_into_checked_values_or_a_located_error(text in prop_oneof![
+        "\\PC{0,200}",
+        Just(r#"{"classes": ["a", "b"], "sampling_rate": 200}"#.to_owned()).prop_flat_map(a_mutated),
+        Just(r#"{"class_map": {"0": "rest", "3": "pinch"}, "sampling_rate": 1e3}"#.to_owned()).prop_flat_map(a_mutated),
+    ]) {
+        let path = std::path::Path::new("collection_details.json");
+        match orthotact::session::import::parse_libemg_details(path, &text) {
+            Ok(d) => {
+                prop_assert!(d.classes.len() <= orthotact::session::MAX_CLASSES);
+                prop_assert!(d.sampling_rate.is_none_or(|r| r.is_finite() && (1.0..=10_000.0).contains(&r)));
+            }
+            Err(e) => prop_assert!(format!("{e:#}").starts_with("collection_details.json"), "{e:#}"),
+        }
+    }
+
+    #[test]
+    fn libemg_names_read_back_both_spellings_and_any_text_without_panicking(class in 0usize..100, rep in 0usize..1000, upper in any::<bool>(), noise in "\\PC{0,40}") {
+        let names = [format!("R_{rep}_C_{class}_EMG.csv"), format!("C_{class}_R_{rep}_emg.csv")];
+        for name in names {
+            let name = if upper { name.to_uppercase() } else { name };
+            prop_assert_eq!(orthotact::session::import::libemg_name(&name), Some((class, rep)), "{}", name);
+        }
+        let _ = orthotact::session::import::libemg_name(&noise);
     }
 }

@@ -259,7 +259,7 @@ pub fn generate(req: GenerateRequest, progress: &Progress) -> Result<Vec<Recordi
         })?;
         // Written whole or not at all: a crash never leaves half a synthetic file to adopt.
         let rows = onboard::write_csv(&req.dir.join(&file), intent, &sequences)?;
-        let mut per_label = [0; 3];
+        let mut per_label = vec![0; 3];
         per_label[intent.label() as usize] = rows;
         out.push(RecordingEntry {
             file,
@@ -340,7 +340,7 @@ mod tests {
             training,
             outcome: EntryOutcome::Completed,
             samples: 400,
-            samples_per_label: [200, 100, 100],
+            samples_per_label: vec![200, 100, 100],
             started_s: 0.0,
             ended_s: 4.0,
             info: Default::default(),

@@ -38,6 +38,8 @@ pub struct Stored {
     pub path: PathBuf,
     pub signal: SignalKind,
     pub rate_hz: f64,
+    /// The session's class names when it declares its own ([`crate::session::SessionMeta::classes`]).
+    pub classes: Vec<String>,
 }
 
 impl Stored {
@@ -79,6 +81,7 @@ pub fn catalogue_and_left_out(data: &Path) -> Result<(Vec<Stored>, Vec<String>)>
                 path: s.dir.join(&r.file),
                 signal: s.meta.signal_of(r),
                 rate_hz: s.meta.rate_of(r),
+                classes: s.meta.classes.clone(),
             });
         }
     }
@@ -325,7 +328,9 @@ pub struct Scores {
 
 impl Scores {
     fn new(pred: &[u8], truth: &[u8]) -> Scores {
-        let confusion = Confusion::new(pred, truth, CLASSES);
+        // The intents, or every class the data holds.
+        let classes = pred.iter().chain(truth).map(|l| *l as usize + 1).max().unwrap_or(0).max(CLASSES);
+        let confusion = Confusion::new(pred, truth, classes);
         Scores {
             samples: pred.len(),
             accuracy: confusion.accuracy(),
@@ -351,6 +356,8 @@ pub struct FoldResult {
 pub struct Evaluation {
     pub scenario: String,
     pub model: ModelConfig,
+    /// The name of each label, in order (relax, open, close unless the data set names its own).
+    pub classes: Vec<String>,
     pub folds: Vec<FoldResult>,
     /// Means over folds.
     pub window_accuracy: f64,
@@ -424,6 +431,15 @@ pub fn evaluate(
         for &(i, part) in &fold.train {
             train.extend(rows_of(&mut cache, i, part)?.0);
         }
+        if !matches!(config, ModelConfig::Lda { .. })
+            && let Some(k) = train.y.iter().copied().find(|l| *l >= CLASSES)
+        {
+            bail!(
+                "{}: label {k} is past relax/open/close; only the LDA models (lda, shrinkage-lda, hudgins-lda) \
+                 train on a data set's further classes",
+                fold.name
+            );
+        }
         let model = config.fit(&train).with_context(|| format!("training on {}", fold.name))?;
         let (mut window, mut live): ((Vec<u8>, Vec<u8>), (Vec<u8>, Vec<u8>)) = Default::default();
         for &(i, part) in &fold.test {
@@ -462,12 +478,16 @@ pub fn evaluate(
     }
     progress(folds.len(), folds.len(), "done");
     let mean = |f: &dyn Fn(&FoldResult) -> f64| results.iter().map(f).sum::<f64>() / results.len().max(1) as f64;
+    let window = Scores::new(&all_window.0, &all_window.1);
+    let declared = folds.first().and_then(|f| f.test.first()).map(|(i, _)| cat[*i].classes.clone()).unwrap_or_default();
+    let classes = (0..window.confusion.classes).map(|k| crate::session::meta::class_name(&declared, k)).collect();
     Ok(Evaluation {
         scenario: scenario.to_owned(),
         model: config.clone(),
+        classes,
         window_accuracy: mean(&|r| r.window.accuracy),
         live_accuracy: mean(&|r| r.live.accuracy),
-        window: Scores::new(&all_window.0, &all_window.1),
+        window,
         live: Scores::new(&all_live.0, &all_live.1),
         folds: results,
     })
@@ -514,38 +534,36 @@ pub fn table(e: &Evaluation) -> String {
     let pct = |v: Option<f64>| v.map_or("   -".to_owned(), |v| format!("{:4.1}", v * 100.0));
     let mut out = String::new();
     let _ = writeln!(out, "scenario {} · model {}", e.scenario, model_name(&e.model));
-    let _ = writeln!(
-        out,
-        "{:<52} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>6}",
-        "fold", "train", "test", "window%", "live%", "relax", "open", "close"
-    );
+    let clip = |s: &str, n: usize| -> String {
+        if s.chars().count() > n { s.chars().take(n - 1).chain(['…']).collect() } else { s.to_owned() }
+    };
+    // One column per class, named by the data set (relax, open, close by default).
+    let per_class = |s: &Scores| -> String {
+        (0..e.classes.len()).map(|k| format!(" {:>6}", pct(s.per_class.get(k).copied().flatten()))).collect()
+    };
+    let header: String = e.classes.iter().map(|c| format!(" {:>6}", clip(c, 6))).collect();
+    let _ = writeln!(out, "{:<52} {:>9} {:>9} {:>8} {:>7}{header}", "fold", "train", "test", "window%", "live%");
     for f in &e.folds {
-        let name: String =
-            if f.name.chars().count() > 52 { f.name.chars().take(51).chain(['…']).collect() } else { f.name.clone() };
         let _ = writeln!(
             out,
-            "{:<52} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>6}",
-            name,
+            "{:<52} {:>9} {:>9} {:>8} {:>7}{}",
+            clip(&f.name, 52),
             f.train_rows,
             f.window.samples,
             pct(Some(f.window.accuracy)),
             pct(Some(f.live.accuracy)),
-            pct(f.window.per_class[0]),
-            pct(f.window.per_class[1]),
-            pct(f.window.per_class[2]),
+            per_class(&f.window),
         );
     }
     let _ = writeln!(
         out,
-        "{:<52} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>6}",
+        "{:<52} {:>9} {:>9} {:>8} {:>7}{}",
         format!("mean of {} fold(s)", e.folds.len()),
         "",
         e.window.samples,
         pct(Some(e.window_accuracy)),
         pct(Some(e.live_accuracy)),
-        pct(e.window.per_class[0]),
-        pct(e.window.per_class[1]),
-        pct(e.window.per_class[2]),
+        per_class(&e.window),
     );
     let _ = writeln!(
         out,

@@ -87,11 +87,7 @@ impl Report {
             training: r.training,
             outcome: r.outcome,
             samples: r.samples,
-            samples_per_label: LabelCounts {
-                relax: r.samples_per_label[0],
-                open: r.samples_per_label[1],
-                close: r.samples_per_label[2],
-            },
+            samples_per_label: LabelCounts { relax: r.samples_of(0), open: r.samples_of(1), close: r.samples_of(2) },
         };
         let (done, other): (Vec<_>, Vec<_>) =
             meta.recordings.iter().partition(|r| r.outcome == EntryOutcome::Completed);

@@ -156,11 +156,15 @@ impl LivePipeline {
 /// Offline: runs prepared rows through the model and the median filter as the live pipeline
 /// would, returning the filtered prediction of every row (for evaluation on held-out recordings).
 pub fn filtered_predictions(model: &mut dyn IntentModel, rows: &Rows) -> Vec<u8> {
-    let mut median: Vec<MedianFilter> = (0..CLASSES).map(|_| MedianFilter::new(MEDIAN_WINDOW)).collect();
+    // One filter per class the model gives a probability for (a data set may have more than 3).
+    let mut median: Vec<MedianFilter> = Vec::new();
     rows.x
         .iter()
         .map(|x| {
             let raw = model.observe(x);
+            if median.len() < raw.len() {
+                median.resize_with(raw.len(), || MedianFilter::new(MEDIAN_WINDOW));
+            }
             let p: Vec<f64> = raw.iter().zip(median.iter_mut()).map(|(p, m)| m.push(*p)).collect();
             argmax(&p) as u8
         })

@@ -204,7 +204,9 @@ impl IntentModel for LdaModel {
     }
 
     fn fit(&mut self, rows: &Rows) -> Result<()> {
-        self.lda = Some(Lda::fit(&rows.x, &rows.y, CLASSES, self.shrinkage)?);
+        // The intents, or a data set's further classes (an imported LibEMG collection's).
+        let classes = rows.y.iter().map(|l| l + 1).max().unwrap_or(0).max(CLASSES);
+        self.lda = Some(Lda::fit(&rows.x, &rows.y, classes, self.shrinkage)?);
         Ok(())
     }
 

@@ -210,6 +210,8 @@ pub(crate) struct Source {
     pub events: Vec<Value>,
     /// `session.json` as JSON, anonymized when asked.
     pub meta: Value,
+    /// The session's declared class names ([`super::SessionMeta::classes`]; empty: the intents).
+    pub classes: Vec<String>,
 }
 
 impl Source {
@@ -265,6 +267,7 @@ impl Source {
                 recordings,
                 events,
                 meta,
+                classes: m.classes.clone(),
             });
         };
         let subject = key.subject(&m.subject);
@@ -315,6 +318,7 @@ impl Source {
             recordings,
             events,
             meta,
+            classes: m.classes.clone(),
         })
     }
 
@@ -551,7 +555,7 @@ mod tests {
                 training: true,
                 outcome: crate::session::EntryOutcome::Completed,
                 samples: 6,
-                samples_per_label: [3, 2, 1],
+                samples_per_label: vec![3, 2, 1],
                 started_s: 0.0,
                 ended_s: 1.0,
                 info: Default::default(),

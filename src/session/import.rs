@@ -30,6 +30,12 @@ use anyhow::{Context, Result, bail};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
+mod libemg;
+pub use libemg::{
+    Details as LibemgDetails, import_libemg, parse_details as parse_libemg_details, parse_name as libemg_name,
+    parse_rows as parse_libemg_rows,
+};
+
 /// The protocol name of an imported session.
 const IMPORT_PROTOCOL: &str = "myhand-import";
 
@@ -52,6 +58,8 @@ pub struct ImportOptions {
     pub declared_rate_hz: Option<f64>,
     /// Import files the store already holds (same content) again.
     pub allow_duplicate: bool,
+    /// The names of labels 0, 1, 2, …; empty: relax, open, close (or a LibEMG collection's own).
+    pub classes: Vec<String>,
 }
 
 impl ImportOptions {
@@ -69,6 +77,7 @@ impl ImportOptions {
             utc_offset: time::UtcOffset::UTC,
             declared_rate_hz: None,
             allow_duplicate: false,
+            classes: Vec::new(),
         }
     }
 }
@@ -138,7 +147,31 @@ pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptio
     }
     // Every file is read and checked before anything is written: a file that cannot be
     // imported creates no half session.
-    let mut sources = files.iter().map(|p| read_source(p)).collect::<Result<Vec<_>>>()?;
+    let sources = files.iter().map(|p| read_source(p)).collect::<Result<Vec<_>>>()?;
+    import_sources(store, sources, opts, opts.classes.clone(), "myhand-import")
+}
+
+/// Writes read and checked sources as one session: duplicates refused, files in time order,
+/// nothing left behind when a write fails. `classes` names the labels when the data set declares
+/// its own.
+fn import_sources(
+    store: &SessionStore,
+    mut sources: Vec<Source>,
+    opts: &ImportOptions,
+    classes: Vec<String>,
+    devices_name: &str,
+) -> Result<ImportReport> {
+    if !classes.is_empty() {
+        let labels = sources.iter().flat_map(|s| s.recording.samples.iter().map(|x| x.gt as usize + 1)).max();
+        if let Some(n) = labels.filter(|n| *n > classes.len()) {
+            bail!(
+                "{} class name(s) given ({}), but the files hold labels up to {}",
+                classes.len(),
+                classes.join(", "),
+                n - 1
+            );
+        }
+    }
     for (i, s) in sources.iter().enumerate() {
         if let Some(earlier) = sources[..i].iter().find(|e| e.sha256 == s.sha256) {
             bail!(
@@ -170,18 +203,19 @@ pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptio
     let unix0 = sources[0].start_unix.unwrap_or_else(crate::clock::unix_now);
     let rate = median(sources.iter().map(|s| s.recording.rate_hz).collect());
     let conditions: Vec<Condition> = sources.iter().map(|s| s.condition.0).collect();
-    let meta = SessionMeta::new(NewSession {
+    let mut meta = SessionMeta::new(NewSession {
         subject: opts.subject.clone(),
         operator: "import".into(),
         protocol_name: IMPORT_PROTOCOL.into(),
         protocol: protocol(&conditions)?,
-        devices_name: "myhand-import".into(),
+        devices_name: devices_name.into(),
         devices: devices(rate)?,
         seed: 0,
         day: 1,
         virtual_clock: false,
         started_at: rfc3339(unix0),
     });
+    meta.classes = classes;
     let w = store.create(meta, &utc_date(unix0), SyncPolicy::default())?;
     let session_dir = w.dir().to_path_buf();
     let session_id = w.meta().id.clone();
@@ -261,7 +295,8 @@ fn write_session(
         let mut cues = 0;
         for (i, s) in rec.samples.iter().enumerate() {
             let t = start + secs(s.t);
-            let intent = Intent::from_label(s.gt).unwrap_or(Intent::Relax);
+            // A data set's further class has no intent: its task is the lab's "None".
+            let intent = Intent::from_label(s.gt);
             if i == 0 || rec.samples[i - 1].gt != s.gt {
                 cues += 1;
                 let until = rec.samples[i..]
@@ -280,7 +315,7 @@ fn write_session(
             w.write_sample_with(
                 &SampleRow {
                     label: s.gt,
-                    task: intent.name(),
+                    task: intent.map_or("None", Intent::name),
                     t,
                     unix_nanos: s.unix_ns.map(|u| i128::from(u) - offset_ns).unwrap_or(unix(t)),
                     motor_position: s.motor_position.unwrap_or(0.0),

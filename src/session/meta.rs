@@ -56,6 +56,10 @@ pub struct SessionMeta {
     pub recordings: Vec<RecordingEntry>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recovery: Option<RecoveryInfo>,
+    /// The names of the labels 0, 1, 2, … when a data set declares its own (an imported LibEMG
+    /// collection's); empty: relax, open, close.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub classes: Vec<String>,
 }
 
 /// What a session is started with; everything else in [`SessionMeta`] is filled in as it runs.
@@ -108,7 +112,13 @@ impl SessionMeta {
             status: SessionStatus::Running,
             recordings: Vec::new(),
             recovery: None,
+            classes: Vec::new(),
         }
+    }
+
+    /// The name of label `k` (see [`class_name`]).
+    pub fn class_name(&self, k: usize) -> String {
+        class_name(&self.classes, k)
     }
 }
 
@@ -159,6 +169,7 @@ impl SessionMeta {
                 .map(|a| a.iter().filter_map(|e| serde_json::from_value(e.clone()).ok()).collect())
                 .unwrap_or_default(),
             recovery: field(&v, "recovery"),
+            classes: field(&v, "classes").unwrap_or_default(),
             subject,
         }
     }
@@ -185,6 +196,23 @@ pub enum EntryOutcome {
     Aborted,
     /// Found as a `.partial` after a crash and kept up to its last complete row.
     Recovered,
+}
+
+/// The name of label `k` given a session's declared class names: its own, else the intents'
+/// (`class k` past both).
+pub fn class_name(declared: &[String], k: usize) -> String {
+    match declared.get(k) {
+        Some(name) => name.clone(),
+        None if declared.is_empty() && k < 3 => crate::intent::Intent::ALL[k].name().to_owned(),
+        None => format!("class {k}"),
+    }
+}
+
+impl RecordingEntry {
+    /// Samples labelled `label` (0 for a label the recording never held).
+    pub fn samples_of(&self, label: usize) -> u64 {
+        self.samples_per_label.get(label).copied().unwrap_or(0)
+    }
 }
 
 impl EntryOutcome {
@@ -225,8 +253,9 @@ pub struct RecordingEntry {
     pub training: bool,
     pub outcome: EntryOutcome,
     pub samples: u64,
-    /// Samples per label: relax, open, close.
-    pub samples_per_label: [u64; 3],
+    /// Samples per label: relax, open, close, then a data set's further classes
+    /// ([`SessionMeta::classes`]).
+    pub samples_per_label: Vec<u64>,
     pub started_s: f64,
     pub ended_s: f64,
     /// What was read about the recording's signal; absent for live recordings (the session's

@@ -14,7 +14,7 @@ use std::path::Path;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordedSample {
-    /// Label: 0 relax, 1 open, 2 close.
+    /// Label: 0 relax, 1 open, 2 close, or a data set's further class (below [`MAX_CLASSES`]).
     pub gt: u8,
     /// Seconds since the recording started.
     pub t: f64,
@@ -63,6 +63,9 @@ impl Default for ReadLimits {
         ReadLimits { max_bytes: 2 << 30, max_line: 16 << 10 }
     }
 }
+
+/// Labels a recording may hold: the three intents and a data set's further classes.
+pub const MAX_CLASSES: usize = 16;
 
 /// Bad rows whose reason is kept; more are only counted.
 pub const BAD_ROWS_KEPT: usize = 100;
@@ -381,8 +384,11 @@ impl Columns {
             if x.is_finite() { Ok(x) } else { Err(format!("`{name}` is {v}: not a finite number")) }
         };
         let label = field(self.gt, "gt")?;
-        if !(label == 0.0 || label == 1.0 || label == 2.0) {
-            return Err(format!("`gt` must be 0, 1 or 2, not {label}"));
+        if !(label.fract() == 0.0 && (0.0..MAX_CLASSES as f64).contains(&label)) {
+            return Err(format!(
+                "`gt` must be a class 0 to {} (0 relax, 1 open, 2 close), not {label}",
+                MAX_CLASSES - 1
+            ));
         }
         let mut values = [0f32; CHANNELS];
         for (ch, c) in self.emg.iter().enumerate() {

@@ -216,7 +216,7 @@ fn last_event_unix(bytes: &[u8]) -> Option<i128> {
 struct Rows {
     /// Bytes of the header and the complete, well-formed rows.
     kept: usize,
-    per_label: [u64; 3],
+    per_label: Vec<u64>,
     /// `time_elapsed` of the last kept row.
     last_t: f64,
     /// `current_time` of the last kept row, as unix ns.
@@ -225,7 +225,7 @@ struct Rows {
 
 fn complete_rows(bytes: &[u8]) -> Rows {
     let mut kept = 0;
-    let mut per_label = [0u64; 3];
+    let mut per_label = vec![0u64; 3];
     let mut last_t = 0.0;
     let mut last_unix = None;
     let mut first = true;
@@ -249,9 +249,13 @@ fn complete_rows(bytes: &[u8]) -> Rows {
         let Ok(label) = fields[0].parse::<usize>() else {
             break;
         };
-        if let Some(n) = per_label.get_mut(label) {
-            *n += 1;
+        if label >= crate::session::recording::MAX_CLASSES {
+            break;
         }
+        if label >= per_label.len() {
+            per_label.resize(label + 1, 0);
+        }
+        per_label[label] += 1;
         last_t = fields[1].parse::<f64>().ok().filter(|t| t.is_finite()).unwrap_or(last_t);
         last_unix = super::import::parse_lab_timestamp(fields[2]).or(last_unix);
         kept += line.len();

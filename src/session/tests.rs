@@ -75,8 +75,8 @@ fn a_completed_recording_is_renamed_and_listed_with_its_label_counts() {
     }
     let e = w.end_recording(RecordingOutcome::Completed, 100_000_000).unwrap().unwrap();
     assert_eq!(
-        (e.file.as_str(), e.samples, e.samples_per_label),
-        ("recordings/arm-on-table_motor-off_1.csv", 10, [4, 3, 3])
+        (e.file.as_str(), e.samples, e.samples_per_label.as_slice()),
+        ("recordings/arm-on-table_motor-off_1.csv", 10, &[4, 3, 3][..])
     );
     let csv = std::fs::read_to_string(w.dir().join(&e.file)).unwrap();
     assert_eq!(csv.lines().next(), Some(CSV_HEADER));

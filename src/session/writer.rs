@@ -59,7 +59,7 @@ struct RecordingWriter {
     started: Nanos,
     last_t: Nanos,
     seq: u64,
-    per_label: [u64; 3],
+    per_label: Vec<u64>,
     ipsilateral: bool,
     info: RecordingInfo,
     /// See [`RecordingEntry::looped`].
@@ -99,9 +99,11 @@ impl RecordingWriter {
         writeln!(w)?;
         self.seq += 1;
         self.last_t = row.t;
-        if let Some(n) = self.per_label.get_mut(row.label as usize) {
-            *n += 1;
+        let label = row.label as usize;
+        if label >= self.per_label.len() {
+            self.per_label.resize(label + 1, 0);
         }
+        self.per_label[label] += 1;
         Ok(())
     }
 }
@@ -223,7 +225,7 @@ impl SessionWriter {
             started: t,
             last_t: t,
             seq: 0,
-            per_label: [0; 3],
+            per_label: vec![0; 3],
             looped: false,
             info,
         });
