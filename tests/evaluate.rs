@@ -99,6 +99,14 @@ fn lda_on_the_2022_recordings_gives_scikit_learns_predictions() {
         assert!((got - want).abs() < 1e-6, "{name}: accuracy {got} against scikit-learn's {want}");
         assert!(fold["live"]["samples"].as_u64().unwrap() * 19 < w["test_rows"].as_u64().unwrap(), "5 Hz of 100 Hz");
     }
+
+    // MetaEMG adapts on each test part's first round: the `_short` files hold no second one and
+    // are listed as not scored; the rest are.
+    let e = store.evaluate(&["--scenario", "self", "--model", "metaemg"]);
+    assert_eq!(e["folds"].as_array().unwrap().len(), 12);
+    let skipped: Vec<&str> = e["skipped"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
+    assert_eq!(skipped.len(), 2, "{skipped:?}");
+    assert!(skipped.iter().all(|s| s.contains("_02_short.csv: holds no more than one round")), "{skipped:?}");
 }
 
 #[test]
@@ -134,6 +142,17 @@ fn raw_recordings_are_evaluated_as_the_drivers_envelope_and_scenarios_split_by_c
     let predicted = |k: usize| counts.iter().map(|row| row[k].as_u64().unwrap()).sum::<u64>();
     assert!(predicted(1) > 0 && predicted(2) > 0, "open and close are predicted, not relax everywhere: {counts:?}");
 
+    // MetaEMG meta-trains on the other condition and adapts on each test recording's first round:
+    // only the windows ending after it are scored (one every 10 samples of the 100 Hz envelope).
+    let e = store.evaluate(&["--subject", "p9", "--scenario", "condition", "--model", "metaemg"]);
+    assert_eq!(e["model"]["kind"], "metaemg");
+    assert_eq!(e["folds"].as_array().unwrap().len(), 2);
+    let scored = e["folds"][0]["window"]["samples"].as_u64().unwrap();
+    let (windows, support) = ((1200 - 200) / 10 + 1, (600 - 200) / 10 + 1);
+    assert_eq!(scored, windows - support, "the windows ending after the first round: {}", e["folds"][0]);
+    assert_eq!(e["folds"][0]["train_rows"], windows, "the other condition's windows meta-train");
+    assert!((0.0..=1.0).contains(&e["window_accuracy"].as_f64().unwrap()));
+
     // Any streamable set, from a model table; MFL (−∞ on a flat window) is refused by name.
     let good =
         store.file("rms.toml", "kind = \"lda\"\n[input.features]\nsamples = 100\nset = [\"RMS\", \"WAMP\"]\n".into());
@@ -163,6 +182,10 @@ fn selections_and_scenarios_say_what_they_lack() {
     assert!(err.contains("in both --train and --test"), "the training rows are never scored: {err}");
     let err = store.refused(&["--train", "subjet=p9", "--test", "subject=p9"]);
     assert!(err.contains("did you mean `subject`"), "{err}");
+
+    // MetaEMG's tasks need windows on both sides of their split: 3 s of envelope hold none.
+    let err = store.refused(&["--scenario", "self", "--model", "metaemg"]);
+    assert!(err.contains("too short for a support and a query set of 200-sample windows (MetaEMG's tasks)"), "{err}");
 
     // The same split as `self`, spelled out.
     let custom = store.evaluate(&["--train", "subject=p9,round=first", "--test", "subject=p9,round=rest"]);

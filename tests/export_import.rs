@@ -1069,11 +1069,18 @@ fn a_five_gesture_file_keeps_every_row_and_takes_its_class_names() {
     let file = sb.path("p6_gestures.csv");
     std::fs::write(&file, text).unwrap();
     let import = |names: &str| {
-        sb.cmd().args(["import", "--format", "myhand", "--tz", "UTC", "--subject", "p6", "--classes", names]).arg(&file).output().unwrap()
+        sb.cmd()
+            .args(["import", "--format", "myhand", "--tz", "UTC", "--subject", "p6", "--classes", names])
+            .arg(&file)
+            .output()
+            .unwrap()
     };
     let out = import("a,b");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("2 class name(s) given (a, b), but the files hold labels up to 4"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("2 class name(s) given (a, b), but the files hold labels up to 4"),
+        "{err}"
+    );
     assert!(!sb.data.join("p6").exists() || sb.data.join("p6").read_dir().unwrap().next().is_none(), "nothing written");
     let out = import("rest,open,close,pinch,point");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

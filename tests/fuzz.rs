@@ -210,11 +210,11 @@ const GOOD_CSV: &str = "gt,time_elapsed,current_time,current_task,motor_position
     1,0.01,20221214195620229,open,0.5,22,27,25,51,39,24,23,26\n\
     2,0.02,20221214195620239,close,1.0,22,27,25,51,39,24,23,26\n";
 
-/// A valid file with a few bytes replaced, inserted or cut.
-fn a_damaged_csv() -> impl Strategy<Value = Vec<u8>> {
+/// `valid` with a few bytes replaced, inserted or cut, then `tail` bytes of garbage appended.
+fn damaged(valid: &'static [u8], tail: usize) -> impl Strategy<Value = Vec<u8>> {
     let edits = proptest::collection::vec((0usize..400, any::<u8>(), 0u8..3), 0..6);
-    (edits, proptest::collection::vec(any::<u8>(), 0..64)).prop_map(|(edits, tail)| {
-        let mut b = GOOD_CSV.as_bytes().to_vec();
+    (edits, proptest::collection::vec(any::<u8>(), 0..=tail)).prop_map(move |(edits, tail)| {
+        let mut b = valid.to_vec();
         for (at, byte, how) in edits {
             let at = at % (b.len() + 1);
             match how {
@@ -226,6 +226,11 @@ fn a_damaged_csv() -> impl Strategy<Value = Vec<u8>> {
         b.extend(tail);
         b
     })
+}
+
+/// A valid file with a few bytes replaced, inserted or cut.
+fn a_damaged_csv() -> impl Strategy<Value = Vec<u8>> {
+    damaged(GOOD_CSV.as_bytes(), 64)
 }
 
 proptest! {
@@ -419,19 +424,7 @@ proptest! {
 
 /// A valid LibEMG file (headerless rows of 8 numbers) with bytes replaced, inserted or cut.
 fn a_damaged_libemg_file() -> impl Strategy<Value = Vec<u8>> {
-    let edits = proptest::collection::vec((0usize..200, any::<u8>(), 0u8..3), 0..6);
-    edits.prop_map(|edits| {
-        let mut b = b"12,3.5,0,-4,100,7,8,9\n1,2,3,4,5,6,7,8\n0.25,1e2,3,4,5,6,7,8\n".to_vec();
-        for (at, byte, how) in edits {
-            let at = at % (b.len() + 1);
-            match how {
-                0 if at < b.len() => b[at] = byte,
-                1 => b.insert(at, byte),
-                _ => b.truncate(at.max(1)),
-            }
-        }
-        b
-    })
+    damaged(b"12,3.5,0,-4,100,7,8,9\n1,2,3,4,5,6,7,8\n0.25,1e2,3,4,5,6,7,8\n", 0)
 }
 
 proptest! {

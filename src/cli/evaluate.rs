@@ -24,8 +24,9 @@ pub struct EvaluateArgs {
     /// Test recordings, as --train
     #[arg(long, requires = "train")]
     pub test: Option<Selector>,
-    /// lda, shrinkage-lda, hudgins-lda (MAV ZC SSC WL of 200-sample windows), semiemg, forest or
-    /// transformer, with the thesis's settings
+    /// lda, shrinkage-lda, hudgins-lda (MAV ZC SSC WL of 200-sample windows), semiemg, forest,
+    /// transformer, or metaemg (meta-trained on the training parts, adapted on each test part's
+    /// first round, scored on the rest), with the thesis's settings
     #[arg(long, default_value = "lda", conflicts_with = "model_config")]
     pub model: String,
     /// A TOML model table (`kind = "lda"`, `shrinkage = "auto"`, `[input]` …), as a protocol's
@@ -38,8 +39,11 @@ pub struct EvaluateArgs {
 }
 
 pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
+    // MetaEMG is not a per-row classifier: it adapts per test recording (its own fold scorer).
+    let metaemg = args.model_config.is_none() && args.model == "metaemg";
     let config: ModelConfig = match &args.model_config {
         Some(file) => crate::config::parse_file(file)?,
+        None if metaemg => ModelConfig::default(),
         None => evaluate::named_model(&args.model)?,
     };
     let (cat, looped) = evaluate::catalogue_and_left_out(data_dir)?;
@@ -105,7 +109,13 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
             eprint!("\r\x1b[2K");
         }
     };
-    let e = evaluate::evaluate(&cat, &name, &folds, &config, &mut progress)?;
+    let e = if metaemg {
+        let mut opts = crate::experiment::metaemg::Options::small(crate::experiment::metaemg::Scenario::Session);
+        opts.device = crate::learn::default_device();
+        evaluate::evaluate_metaemg(&cat, &name, &folds, &opts, 1, &mut progress)?
+    } else {
+        evaluate::evaluate(&cat, &name, &folds, &config, &mut progress)?
+    };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&e)?);
     } else {

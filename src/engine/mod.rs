@@ -419,7 +419,7 @@ impl Engine {
                 self.live_sample(s)?;
             }
             if let Some(r) = s.replayed {
-                self.replay_truth = Some(r.truth);
+                self.replay_truth = r.truth;
                 if r.pass > self.replay_pass {
                     self.replay_pass = r.pass;
                     self.log(s.t, "replay-looped", json!({"pass": r.pass}))?;
@@ -429,7 +429,7 @@ impl Engine {
                 && self.writer().is_recording()
             {
                 // A replay's own label is the truth; the protocol's cue is what a live subject hears.
-                let truth = s.replayed.map_or(cue, |r| r.truth);
+                let truth = s.replayed.and_then(|r| r.truth).unwrap_or(cue);
                 if s.replayed.is_some_and(|r| r.pass > 0) {
                     self.writer().mark_looped();
                 }

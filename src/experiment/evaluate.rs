@@ -355,7 +355,8 @@ pub struct FoldResult {
 #[derive(Debug, Clone, Serialize)]
 pub struct Evaluation {
     pub scenario: String,
-    pub model: ModelConfig,
+    /// The model's configuration (a `ModelConfig`, or MetaEMG's settings), as JSON.
+    pub model: serde_json::Value,
     /// The name of each label, in order (relax, open, close unless the data set names its own).
     pub classes: Vec<String>,
     pub folds: Vec<FoldResult>,
@@ -365,10 +366,13 @@ pub struct Evaluation {
     /// Every fold's predictions together.
     pub window: Scores,
     pub live: Scores,
+    /// Test parts a method could not score, and why (MetaEMG needs a round to adapt on).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub skipped: Vec<String>,
 }
 
 /// A recording's rows for a model, read once and shared by the folds.
-struct Cache<'a> {
+pub(crate) struct Cache<'a> {
     cat: &'a [Stored],
     recordings: BTreeMap<usize, Recording>,
     /// Raw recordings stay raw for window-feature inputs (their features rectify); every
@@ -377,7 +381,7 @@ struct Cache<'a> {
 }
 
 impl Cache<'_> {
-    fn part(&mut self, i: usize, part: Part) -> Result<Recording> {
+    pub(crate) fn part(&mut self, i: usize, part: Part) -> Result<Recording> {
         if !self.recordings.contains_key(&i) {
             let r = &self.cat[i];
             let mut rec = Recording::read(&r.path)?;
@@ -407,6 +411,42 @@ impl Cache<'_> {
     }
 }
 
+mod meta;
+
+/// MetaEMG in the folds (`--model metaemg`): see the `meta` module.
+pub fn evaluate_metaemg(
+    cat: &[Stored],
+    scenario: &str,
+    folds: &[Fold],
+    opts: &crate::experiment::metaemg::Options,
+    seed: i64,
+    progress: &mut dyn FnMut(usize, usize, &str),
+) -> Result<Evaluation> {
+    let model = serde_json::json!({
+        "kind": "metaemg", "window": opts.spec.window, "stride": opts.spec.stride, "hidden": opts.model.hidden,
+        "meta_epochs": opts.maml.epochs, "adaptation_steps": opts.maml.finetune_epochs, "seed": seed,
+    });
+    run_folds(cat, scenario, folds, model, false, progress, |cache, fold| {
+        meta::score_fold(cache, cat, fold, opts, seed)
+    })
+}
+
+/// (predicted, truth) labels, row by row.
+type Predictions = (Vec<u8>, Vec<u8>);
+
+/// One fold's predictions: every scored row (window), the live pipeline's decisions (live), and
+/// how many rows trained.
+#[derive(Default)]
+pub(crate) struct FoldScores {
+    pub train_rows: usize,
+    /// Test parts left unscored, and why.
+    pub skipped: Vec<String>,
+    /// Every scored row.
+    pub window: Predictions,
+    /// Each 5 Hz decision.
+    pub live: Predictions,
+}
+
 /// Trains and tests `config` on every fold; `progress(done, total, what)` is told before each.
 pub fn evaluate(
     cat: &[Stored],
@@ -417,19 +457,15 @@ pub fn evaluate(
 ) -> Result<Evaluation> {
     let spec = config.input();
     let keep_raw = matches!(spec, crate::intent::input::InputSpec::Features { .. });
-    let mut cache = Cache { cat, recordings: BTreeMap::new(), keep_raw };
     let rows_of = |cache: &mut Cache, i: usize, part: Part| -> Result<(Rows, f64)> {
         let rec = cache.part(i, part)?;
         let rows = Rows::from_recording(&rec, spec).map_err(|e| needs(config, &cat[i], e))?;
         Ok((rows, rec.rate_hz))
     };
-    let mut results = Vec::new();
-    let (mut all_window, mut all_live): ((Vec<u8>, Vec<u8>), (Vec<u8>, Vec<u8>)) = Default::default();
-    for (n, fold) in folds.iter().enumerate() {
-        progress(n, folds.len(), &fold.name);
+    let score = |cache: &mut Cache, fold: &Fold| -> Result<FoldScores> {
         let mut train = Rows::default();
         for &(i, part) in &fold.train {
-            train.extend(rows_of(&mut cache, i, part)?.0);
+            train.extend(rows_of(cache, i, part)?.0);
         }
         if !matches!(config, ModelConfig::Lda { .. })
             && let Some(k) = train.y.iter().copied().find(|l| *l >= CLASSES)
@@ -441,19 +477,46 @@ pub fn evaluate(
             );
         }
         let model = config.fit(&train).with_context(|| format!("training on {}", fold.name))?;
-        let (mut window, mut live): ((Vec<u8>, Vec<u8>), (Vec<u8>, Vec<u8>)) = Default::default();
+        let mut out = FoldScores { train_rows: train.len(), ..Default::default() };
         for &(i, part) in &fold.test {
-            let (rows, rate) = rows_of(&mut cache, i, part)?;
+            let (rows, rate) = rows_of(cache, i, part)?;
             let truth = rows.labels_u8();
-            window.0.extend(rows.x.iter().map(|x| model.predict(x) as u8));
-            window.1.extend(&truth);
+            out.window.0.extend(rows.x.iter().map(|x| model.predict(x) as u8));
+            out.window.1.extend(&truth);
             // A fresh copy per test recording: an adapting model (SemiEMG) starts each one as trained.
             let mut m: Box<dyn IntentModel> = model.boxed_clone();
             let filtered = filtered_predictions(m.as_mut(), &rows);
             for k in decision_samples(truth.len(), rate, DECISION_HZ) {
-                live.0.push(filtered[k]);
-                live.1.push(truth[k]);
+                out.live.0.push(filtered[k]);
+                out.live.1.push(truth[k]);
             }
+        }
+        Ok(out)
+    };
+    run_folds(cat, scenario, folds, serde_json::to_value(config)?, keep_raw, progress, score)
+}
+
+/// Every fold through `score`, gathered into one evaluation (`model` is what the table and
+/// JSON say was evaluated).
+pub(crate) fn run_folds(
+    cat: &[Stored],
+    scenario: &str,
+    folds: &[Fold],
+    model: serde_json::Value,
+    keep_raw: bool,
+    progress: &mut dyn FnMut(usize, usize, &str),
+    mut score: impl FnMut(&mut Cache, &Fold) -> Result<FoldScores>,
+) -> Result<Evaluation> {
+    let mut cache = Cache { cat, recordings: BTreeMap::new(), keep_raw };
+    let mut results = Vec::new();
+    let mut skipped = Vec::new();
+    let (mut all_window, mut all_live): (Predictions, Predictions) = Default::default();
+    for (n, fold) in folds.iter().enumerate() {
+        progress(n, folds.len(), &fold.name);
+        let FoldScores { train_rows, window, live, skipped: unscored } = score(&mut cache, fold)?;
+        skipped.extend(unscored);
+        if window.0.is_empty() {
+            continue; // nothing of the fold could be scored: said in `skipped`
         }
         let names = |v: &[(usize, Part)]| -> Vec<String> {
             v.iter()
@@ -467,7 +530,7 @@ pub fn evaluate(
             name: fold.name.clone(),
             train: names(&fold.train),
             test: names(&fold.test),
-            train_rows: train.len(),
+            train_rows,
             window: Scores::new(&window.0, &window.1),
             live: Scores::new(&live.0, &live.1),
         });
@@ -477,19 +540,23 @@ pub fn evaluate(
         all_live.1.extend(live.1);
     }
     progress(folds.len(), folds.len(), "done");
+    if results.is_empty() {
+        bail!("no fold could be scored: {}", skipped.join("; "));
+    }
     let mean = |f: &dyn Fn(&FoldResult) -> f64| results.iter().map(f).sum::<f64>() / results.len().max(1) as f64;
     let window = Scores::new(&all_window.0, &all_window.1);
     let declared = folds.first().and_then(|f| f.test.first()).map(|(i, _)| cat[*i].classes.clone()).unwrap_or_default();
     let classes = (0..window.confusion.classes).map(|k| crate::session::meta::class_name(&declared, k)).collect();
     Ok(Evaluation {
         scenario: scenario.to_owned(),
-        model: config.clone(),
+        model,
         classes,
         window_accuracy: mean(&|r| r.window.accuracy),
         live_accuracy: mean(&|r| r.live.accuracy),
         window,
         live: Scores::new(&all_live.0, &all_live.1),
         folds: results,
+        skipped,
     })
 }
 
@@ -520,8 +587,8 @@ pub fn named_model(name: &str) -> Result<ModelConfig> {
         "transformer" => serde_json::json!({"kind": "transformer"}),
         other => {
             bail!(
-                "--model `{other}`: lda, shrinkage-lda, hudgins-lda, semiemg, forest or transformer \
-                 (or --model-config FILE)"
+                "--model `{other}`: lda, shrinkage-lda, hudgins-lda, semiemg, forest, transformer or \
+                 metaemg (or --model-config FILE)"
             )
         }
     };
@@ -569,9 +636,12 @@ pub fn table(e: &Evaluation) -> String {
         out,
         "window%: every test row; live%: median-filtered decisions at {DECISION_HZ} Hz; per class: window"
     );
+    for s in &e.skipped {
+        let _ = writeln!(out, "not scored: {s}");
+    }
     out
 }
 
-fn model_name(c: &ModelConfig) -> String {
-    serde_json::to_value(c).ok().and_then(|v| v["kind"].as_str().map(str::to_owned)).unwrap_or_default()
+fn model_name(c: &serde_json::Value) -> String {
+    c["kind"].as_str().map(str::to_owned).unwrap_or_default()
 }

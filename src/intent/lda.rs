@@ -122,7 +122,7 @@ impl Lda {
         if features == 0 || x.is_empty() {
             return Err(LdaError::Empty);
         }
-        if x.len() % features != 0 {
+        if !x.len().is_multiple_of(features) {
             let row = x.len() / features;
             return Err(LdaError::Ragged { row, got: x.len() % features, want: features });
         }
@@ -186,10 +186,10 @@ impl Lda {
             // Ledoit–Wolf's α depends on each class's data: the classes one by one.
             Shrinkage::Auto => {
                 let mut pooled = DMatrix::zeros(features, features);
-                for k in 0..classes {
+                for (k, prior) in priors.iter().enumerate() {
                     let rows: Vec<usize> = (0..n).filter(|i| y[*i] == k).collect();
                     let xk = DMatrix::from_fn(rows.len(), features, |i, j| row(rows[i])[j]);
-                    pooled += class_covariance(&xk, shrinkage) * priors[k];
+                    pooled += class_covariance(&xk, shrinkage) * *prior;
                 }
                 pooled
             }

@@ -115,6 +115,19 @@ fn window_set(scaled: &[[f32; CHANNELS]], labels: &[u8], ranges: &[std::ops::Ran
     }
 }
 
+/// Windows of scaled samples (`spec`), those ending at or before `split` (the support set) and
+/// the rest (the query set).
+pub fn window_split(
+    scaled: &[[f32; CHANNELS]],
+    labels: &[u8],
+    spec: WindowSpec,
+    split: usize,
+) -> (WindowSet, WindowSet) {
+    let all: Vec<_> = windows(scaled.len(), spec.window, spec.stride).collect();
+    let (support, query): (Vec<_>, Vec<_>) = all.into_iter().partition(|r| r.end <= split);
+    (window_set(scaled, labels, &support), window_set(scaled, labels, &query))
+}
+
 /// Where the first round ends: after the first relax → open → relax → close, i.e. at the start of
 /// the fifth cue segment (the whole recording when it has fewer).
 pub fn first_round_end(labels: &[u8]) -> usize {

@@ -292,7 +292,7 @@ pub fn window_features(
         Ok(mut sliding) if increment < length => {
             for (i, sample) in x.iter().enumerate() {
                 sliding.push(sample);
-                if i + 1 >= length && (i + 1 - length) % increment == 0 {
+                if i + 1 >= length && (i + 1 - length).is_multiple_of(increment) {
                     sliding.values_into(&mut out);
                 }
             }

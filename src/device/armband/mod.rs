@@ -28,7 +28,8 @@ pub struct EmgSample {
 /// so a recording holding one is marked looped and never scored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Replayed {
-    pub truth: crate::intent::Intent,
+    /// `None` for a label past the intents (a data set's further class): the cue stands.
+    pub truth: Option<crate::intent::Intent>,
     pub pass: u32,
 }
 

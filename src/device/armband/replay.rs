@@ -78,9 +78,13 @@ impl Armband for ReplayArmband {
             if t >= now {
                 return Ok(()); // as the simulator: a sample due exactly at `now` comes next poll
             }
-            // A label outside the intents (a file with more classes) gives no truth: the cue stands.
-            let replayed = crate::intent::Intent::from_label(s.gt).map(|truth| Replayed { truth, pass: self.passes });
-            out.push(EmgSample { t, emg: s.emg, ipsilateral: s.ipsilateral, replayed });
+            let truth = crate::intent::Intent::from_label(s.gt);
+            out.push(EmgSample {
+                t,
+                emg: s.emg,
+                ipsilateral: s.ipsilateral,
+                replayed: Some(Replayed { truth, pass: self.passes }),
+            });
             self.next += 1;
         }
     }
@@ -131,7 +135,8 @@ mod tests {
         assert_eq!(out[100].emg[0], 0.0, "the second pass starts with the first sample");
         let passes: Vec<u32> = [0, 99, 100, 199, 200, 249].iter().map(|i| out[*i].replayed.unwrap().pass).collect();
         assert_eq!(passes, [0, 0, 1, 1, 2, 2], "each sample says which pass it came from");
-        let truth: Vec<u8> = [0, 25, 50, 75, 125].iter().map(|i| out[*i].replayed.unwrap().truth.label()).collect();
+        let truth: Vec<u8> =
+            [0, 25, 50, 75, 125].iter().map(|i| out[*i].replayed.unwrap().truth.unwrap().label()).collect();
         assert_eq!(truth, [0, 1, 2, 0, 1], "the file's own labels");
     }
 

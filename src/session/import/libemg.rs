@@ -21,6 +21,9 @@ use std::path::{Path, PathBuf};
 
 pub const DETAILS: &str = "collection_details.json";
 
+/// One class of one rep: the file, its rows, and its bytes (for the content hash).
+type ClassFile = (PathBuf, Vec<[f32; CHANNELS]>, Vec<u8>);
+
 /// `(class, rep)` of a LibEMG file name, either spelling, case-insensitive.
 pub fn parse_name(name: &str) -> Option<(usize, usize)> {
     let lower = name.to_ascii_lowercase();
@@ -53,7 +56,7 @@ pub fn read_details(path: &Path) -> Result<Details> {
 
 /// [`read_details`] of text read from `path` (named in errors).
 pub fn parse_details(path: &Path, text: &str) -> Result<Details> {
-    let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(text).with_context(|| format!("{}: not JSON", path.display()))?;
     let mut d = Details::default();
     if let Some(list) = v.get("classes").and_then(|c| c.as_array()) {
         d.classes = list.iter().map(|c| c.as_str().map(str::to_owned).unwrap_or_else(|| c.to_string())).collect();
@@ -167,8 +170,8 @@ pub fn import_libemg(store: &SessionStore, paths: &[PathBuf], opts: &ImportOptio
             bail!("LibEMG's files hold no times: give --rate HZ (or a {DETAILS} with sampling_rate beside them)")
         }
     };
-    // rep → class → (file, rows, bytes)
-    let mut reps: BTreeMap<usize, BTreeMap<usize, (PathBuf, Vec<[f32; CHANNELS]>, Vec<u8>)>> = BTreeMap::new();
+    // rep → class → its file
+    let mut reps: BTreeMap<usize, BTreeMap<usize, ClassFile>> = BTreeMap::new();
     for f in &files {
         let name = f.file_name().and_then(|n| n.to_str()).unwrap_or_default();
         let Some((class, rep)) = parse_name(name) else {
