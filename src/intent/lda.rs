@@ -102,6 +102,9 @@ impl Lda {
     /// Trains on rows of `x` (each `features` long) with labels in `0..classes`.
     pub fn fit(x: &[Vec<f64>], y: &[usize], classes: usize, shrinkage: Shrinkage) -> Result<Lda, LdaError> {
         let features = x.first().ok_or(LdaError::Empty)?.len();
+        if features == 0 {
+            return Err(LdaError::Empty); // rows of no features (an input spec that was never checked)
+        }
         for (row, r) in x.iter().enumerate() {
             if r.len() != features {
                 return Err(LdaError::Ragged { row, got: r.len(), want: features });
