@@ -12,8 +12,10 @@ run: bootstrap
 
 # --all-targets also runs each benchmark once (criterion's test mode) so they cannot rot.
 test: bootstrap
+	@$(ENV) cargo fmt --all --check
 	@$(ENV) cargo test --workspace --all-targets
 	@$(ENV) cargo test --workspace --doc
+	@$(ENV) cargo clippy --workspace --all-targets --quiet -- -D warnings
 
 build: bootstrap
 	@$(ENV) cargo build --release --bin orthotact

@@ -400,6 +400,7 @@ pub fn main() -> ExitCode {
     }
 }
 
+#[allow(unsafe_code)]
 fn run(cli: Cli) -> Result<ExitCode> {
     let data_dir = cli.data_dir.clone().unwrap_or_else(default_data_dir);
     let config_dir = cli.config_dir.clone().or_else(default_user_dir);

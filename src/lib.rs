@@ -20,3 +20,4 @@ pub mod session;
 pub mod signal;
 pub mod signals;
 pub mod tactile;
+pub mod text;

@@ -488,38 +488,34 @@ fn headless_four_conditions_writes_the_lab_format() {
         if stem.contains("motor-on") {
             let mut commanded = 0;
             for (k, e) in segment.iter().enumerate() {
-                match ev_str(e, "event") {
-                    "cue" => {
-                        let intent = ev_str(e, "intent");
-                        // The motor event this cue caused, if any: before the next cue.
-                        let next = segment[k + 1..]
-                            .iter()
-                            .take_while(|n| ev_str(n, "event") != "cue")
-                            .find(|n| ev_str(n, "event") == "motor");
-                        match intent {
-                            "open" | "close" => {
-                                let m = next.unwrap_or_else(|| {
-                                    panic!("{stem}: {intent} cue at {} got no motor event", ev_t(e))
-                                });
-                                assert_eq!(ev_str(m, "command"), intent, "{stem}: {m}");
-                                let dt = ev_t(m) - ev_t(e);
-                                assert!(
-                                    (dt - 1.0).abs() < 0.02,
-                                    "{stem}: motor {dt} s after the {intent} cue at {}",
-                                    ev_t(e)
-                                );
-                                commanded += 1;
-                            }
-                            "relax" => assert!(
-                                next.is_none(),
-                                "{stem}: relax cue at {} moved the motor: {}",
-                                ev_t(e),
-                                next.unwrap()
-                            ),
-                            other => panic!("{stem}: unknown intent `{other}` in {e}"),
+                if ev_str(e, "event") == "cue" {
+                    let intent = ev_str(e, "intent");
+                    // The motor event this cue caused, if any: before the next cue.
+                    let next = segment[k + 1..]
+                        .iter()
+                        .take_while(|n| ev_str(n, "event") != "cue")
+                        .find(|n| ev_str(n, "event") == "motor");
+                    match intent {
+                        "open" | "close" => {
+                            let m = next
+                                .unwrap_or_else(|| panic!("{stem}: {intent} cue at {} got no motor event", ev_t(e)));
+                            assert_eq!(ev_str(m, "command"), intent, "{stem}: {m}");
+                            let dt = ev_t(m) - ev_t(e);
+                            assert!(
+                                (dt - 1.0).abs() < 0.02,
+                                "{stem}: motor {dt} s after the {intent} cue at {}",
+                                ev_t(e)
+                            );
+                            commanded += 1;
                         }
+                        "relax" => assert!(
+                            next.is_none(),
+                            "{stem}: relax cue at {} moved the motor: {}",
+                            ev_t(e),
+                            next.unwrap()
+                        ),
+                        other => panic!("{stem}: unknown intent `{other}` in {e}"),
                     }
-                    _ => {}
                 }
             }
             assert_eq!(commanded, 6, "{stem}: open/close cues");

@@ -80,7 +80,7 @@ impl Screen {
 fn cue_number(screen: &str) -> Option<usize> {
     screen.lines().find_map(|line| {
         let rest = line.split("cue ").nth(1)?;
-        let (n, m) = rest.trim_start().split_whitespace().next()?.split_once('/')?;
+        let (n, m) = rest.split_whitespace().next()?.split_once('/')?;
         let m: usize = m.trim_end_matches(|c: char| !c.is_ascii_digit()).parse().ok()?;
         (m > 0).then_some(())?;
         n.parse().ok()

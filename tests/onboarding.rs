@@ -1,6 +1,6 @@
-//! New-subject onboarding: one round per condition, ChatEMG synthetic data, a classifier on real
-//! + synthetic data, then practice — headless, with small untrained ChatEMG models (generation is
-//! what is tested here, not its quality).
+//! New-subject onboarding: one round per condition, ChatEMG synthetic data, a classifier on
+//! real and synthetic data, then practice — headless, with small untrained ChatEMG models
+//! (generation is what is tested here, not its quality).
 
 mod common;
 

@@ -5,6 +5,8 @@
 //! kernel's timing. Both ends therefore count what they wrote, and each side waits (on the file
 //! descriptor, briefly) until what its peer wrote has arrived before reading.
 
+#![allow(unsafe_code)] // FIONREAD and poll on the pty, each with its SAFETY comment
+
 use crate::clock::Nanos;
 use std::io::{ErrorKind, Read, Write};
 use std::os::fd::{AsRawFd, RawFd};

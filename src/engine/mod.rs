@@ -978,7 +978,7 @@ impl Engine {
 
     pub fn snapshot(&self) -> EngineSnapshot {
         let now = self.clock.now();
-        let mut emg = vec![Vec::with_capacity(self.history.len()); CHANNELS];
+        let mut emg: Vec<Vec<f32>> = (0..CHANNELS).map(|_| Vec::with_capacity(self.history.len())).collect();
         for s in &self.history {
             for (ch, v) in s.iter().enumerate() {
                 emg[ch].push(*v);

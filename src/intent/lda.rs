@@ -267,7 +267,9 @@ impl Lda {
     /// Replaces the class priors, keeping means and covariance: only the intercepts move, by the
     /// change of log prior.
     pub fn set_priors(&mut self, priors: &[f64]) -> Result<(), LdaError> {
-        if priors.len() != self.classes || priors.iter().any(|p| !(*p > 0.0)) {
+        if priors.len() != self.classes
+            || priors.iter().any(|p| p.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater))
+        {
             return Err(LdaError::Priors(priors.to_vec(), self.classes));
         }
         for ((b, old), new) in self.intercept.iter_mut().zip(&self.priors).zip(priors) {

@@ -33,6 +33,7 @@ pub fn default_device() -> tch::Device {
 /// linker's `--as-needed` drops it and CUDA would always look absent. It is loaded on first use
 /// instead of at start-up, so commands that train nothing do not map gigabytes of CUDA libraries.
 /// Returns whether the backend is loaded (false with a CPU-only libtorch).
+#[allow(unsafe_code)]
 pub fn load_cuda_backend() -> bool {
     static LOADED: OnceLock<bool> = OnceLock::new();
     *LOADED.get_or_init(|| {

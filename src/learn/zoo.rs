@@ -471,7 +471,7 @@ mod tests {
             let mask = y.eq(k).to_kind(Kind::Float).view([n, 1, 1]);
             let group = Tensor::zeros([1, 1, 8], (Kind::Float, Device::Cpu));
             let _ = group.narrow(2, k * 2, 2).fill_(1.0);
-            x = x + (&bump + &mask * &group);
+            x += &bump + &mask * &group;
         }
         WindowSet { x, y }
     }

@@ -966,23 +966,7 @@ fn root_size(doc: &str) -> Option<(f64, f64)> {
     Some((attr("width")?, attr("height")?))
 }
 
-/// Text and attribute values escaped for XML; control characters XML cannot hold become spaces.
-fn esc(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            '\t' | '\n' | '\r' => out.push(c),
-            c if (c as u32) < 0x20 || c == '\u{FFFE}' || c == '\u{FFFF}' => out.push(' '),
-            c => out.push(c),
-        }
-    }
-    out
-}
+use crate::text::xml_escape as esc;
 
 /// A coordinate or size with at most two decimals and no trailing zeros.
 fn num(v: f64) -> String {

@@ -572,7 +572,7 @@ mod tests {
         assert!(format!("{err:#}").contains("line 2 is longer than"), "{err:#}");
         // The size cap.
         let limits = ReadLimits { max_bytes: 100, max_line: 1 << 10 };
-        let err = Recording::from_reader(rows(&["0.0"; 20].as_slice(), "1,2,3,4,5,6,7,8").as_bytes(), limits);
+        let err = Recording::from_reader(rows(["0.0"; 20].as_slice(), "1,2,3,4,5,6,7,8").as_bytes(), limits);
         assert!(format!("{:#}", err.unwrap_err()).contains("larger than"));
     }
 

@@ -197,8 +197,7 @@ fn last_start(dir: &Path, stem: &str) -> Option<Started> {
     let text = std::fs::read_to_string(dir.join("events.jsonl")).ok()?;
     text.lines()
         .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-        .filter(|v| v["event"] == "recording-started" && v["recording"] == stem)
-        .last()
+        .rfind(|v| v["event"] == "recording-started" && v["recording"] == stem)
         .and_then(|v| serde_json::from_value(v).ok())
 }
 

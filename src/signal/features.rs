@@ -765,7 +765,8 @@ mod tests {
             };
             let shape = format!("{}×{}", ours.len(), ours[0].len());
             println!("{:<8} {med:>11.3e} {max:>11.3e}  {shape:<14} {note}", feature.name());
-            if !(med <= 0.01) {
+            // NaN fails too.
+            if med.partial_cmp(&0.01).is_none_or(|o| o == std::cmp::Ordering::Greater) {
                 failures.push(feature.name());
             }
         }

@@ -36,11 +36,11 @@ pub fn windows(n_samples: usize, length: usize, increment: usize) -> impl ExactS
 /// # Panics
 ///
 /// As [`windows`].
-pub fn windowed<'a>(
-    x: &'a [[f32; CHANNELS]],
+pub fn windowed(
+    x: &[[f32; CHANNELS]],
     length: usize,
     increment: usize,
-) -> impl ExactSizeIterator<Item = &'a [[f32; CHANNELS]]> {
+) -> impl ExactSizeIterator<Item = &[[f32; CHANNELS]]> {
     windows(x.len(), length, increment).map(move |range| &x[range])
 }
 

@@ -1046,7 +1046,7 @@ mod tests {
     fn round_trip(frame: &Frame, wire: &[u8]) {
         assert_eq!(frame.encode(), wire);
         let (frames, stats) = parse_all(wire);
-        assert_eq!(frames, [frame.clone()]);
+        assert_eq!(frames, std::slice::from_ref(frame));
         assert_eq!(stats, ParserStats { frames: 1, ..ParserStats::default() });
     }
 

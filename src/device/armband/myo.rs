@@ -344,8 +344,7 @@ impl<P: Read + Write + Send> Armband for MyoArmband<P> {
             }
         }
         let mut buf = [0u8; 4096];
-        loop {
-            let Some(port) = self.port.as_mut() else { break };
+        while let Some(port) = self.port.as_mut() {
             match port.read(&mut buf) {
                 Ok(0) => {
                     let e = std::io::Error::new(ErrorKind::UnexpectedEof, "dongle unplugged");

@@ -197,7 +197,7 @@ impl SimSubject {
     /// somewhere in the drift's stationary spread.
     pub fn with_contact_drift(mut self, drift: Option<ContactDrift>) -> Self {
         self.contact_drift = drift.map(|d| {
-            let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x5eed_c0_17ac7);
+            let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x05ee_dc01_7ac7);
             let gains = std::array::from_fn(|_| d.spread * normal(&mut rng));
             (d, gains, rng)
         });
@@ -291,7 +291,7 @@ impl SimSubject {
     /// form (what the Myo driver's 100 Hz mode computes) is the envelope again.
     pub fn raw_for_dongle(&mut self, t: Nanos) -> [i8; N] {
         let envelope = self.sample(t);
-        let sign = if (t / (NANOS_PER_SEC / 200)) % 2 == 0 { 1.0 } else { -1.0 };
+        let sign = if (t / (NANOS_PER_SEC / 200)).is_multiple_of(2) { 1.0 } else { -1.0 };
         envelope.map(|e| (sign * e * 0.128).clamp(-128.0, 127.0).round() as i8)
     }
 
