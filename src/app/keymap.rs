@@ -104,9 +104,9 @@ impl Keymap {
                 }
                 let Some(action) = Action::from_name(&name) else {
                     let mut e = doc.error(&at, format!("`{name}` is not an action"));
-                    e.hint = Some(match closest(&name, Action::NAMES.iter().copied()) {
+                    e.hint = Some(match closest(&name, Action::names()) {
                         Some(best) => format!("did you mean `{best}`?"),
-                        None => format!("valid: {}", Action::NAMES.join(", ")),
+                        None => format!("valid: {}", Action::names().collect::<Vec<_>>().join(", ")),
                     });
                     return Err(e.into());
                 };

@@ -52,66 +52,43 @@ pub enum Action {
 }
 
 impl Action {
-    pub const NAMES: &'static [&'static str] = &[
-        "quit",
-        "up",
-        "down",
-        "next-panel",
-        "previous-panel",
-        "start-session",
-        "refresh",
-        "recover",
-        "dismiss",
-        "confirm",
-        "back",
-        "note",
-        "abort",
-        "pause",
-        "test-open",
-        "test-close",
-        "continue",
-        "redo",
-        "skip",
-        "record-again",
-        "emergency-stop",
-        "release-emergency-stop",
-        "step",
-        "faster",
-        "slower",
-        "replay",
+    /// Every action a key can be bound to, by its name in a keymap: the one list that
+    /// [`from_name`](Self::from_name) and the keymap's suggestions read.
+    pub const BINDABLE: &'static [(&'static str, Action)] = &[
+        ("quit", Action::Quit),
+        ("up", Action::Up),
+        ("down", Action::Down),
+        ("next-panel", Action::NextPanel),
+        ("previous-panel", Action::PreviousPanel),
+        ("start-session", Action::StartSession),
+        ("refresh", Action::Refresh),
+        ("recover", Action::Recover),
+        ("dismiss", Action::Dismiss),
+        ("confirm", Action::Confirm),
+        ("back", Action::Back),
+        ("note", Action::OpenNote),
+        ("abort", Action::AskAbort),
+        ("pause", Action::TogglePause),
+        ("test-open", Action::TestOpen),
+        ("test-close", Action::TestClose),
+        ("continue", Action::Engine(EngineAction::Protocol(OperatorAction::Continue))),
+        ("redo", Action::Engine(EngineAction::Protocol(OperatorAction::Redo))),
+        ("skip", Action::Engine(EngineAction::Protocol(OperatorAction::Skip))),
+        ("record-again", Action::Engine(EngineAction::Protocol(OperatorAction::Back))),
+        ("emergency-stop", Action::Engine(EngineAction::EmergencyStop)),
+        ("release-emergency-stop", Action::Engine(EngineAction::ReleaseEmergencyStop)),
+        ("step", Action::Step),
+        ("faster", Action::Faster),
+        ("slower", Action::Slower),
+        ("replay", Action::Replay),
     ];
 
+    pub fn names() -> impl Iterator<Item = &'static str> {
+        Action::BINDABLE.iter().map(|(name, _)| *name)
+    }
+
     pub fn from_name(name: &str) -> Option<Action> {
-        use OperatorAction as O;
-        Some(match name {
-            "quit" => Action::Quit,
-            "up" => Action::Up,
-            "down" => Action::Down,
-            "next-panel" => Action::NextPanel,
-            "previous-panel" => Action::PreviousPanel,
-            "start-session" => Action::StartSession,
-            "refresh" => Action::Refresh,
-            "recover" => Action::Recover,
-            "dismiss" => Action::Dismiss,
-            "confirm" => Action::Confirm,
-            "back" => Action::Back,
-            "note" => Action::OpenNote,
-            "abort" => Action::AskAbort,
-            "pause" => Action::TogglePause,
-            "test-open" => Action::TestOpen,
-            "test-close" => Action::TestClose,
-            "continue" => Action::Engine(EngineAction::Protocol(O::Continue)),
-            "redo" => Action::Engine(EngineAction::Protocol(O::Redo)),
-            "skip" => Action::Engine(EngineAction::Protocol(O::Skip)),
-            "record-again" => Action::Engine(EngineAction::Protocol(O::Back)),
-            "emergency-stop" => Action::Engine(EngineAction::EmergencyStop),
-            "release-emergency-stop" => Action::Engine(EngineAction::ReleaseEmergencyStop),
-            "step" => Action::Step,
-            "faster" => Action::Faster,
-            "slower" => Action::Slower,
-            "replay" => Action::Replay,
-            _ => return None,
-        })
+        Action::BINDABLE.iter().find(|(n, _)| *n == name).map(|(_, a)| a.clone())
     }
 }
 

@@ -4,7 +4,7 @@ use super::{Action, App, EngineThread, Mode};
 use crate::clock::hms;
 use crate::engine::{EngineAction, EngineSnapshot};
 use crate::intent::Intent;
-use crate::protocol::{OperatorAction, Phase};
+use crate::protocol::{AvailableAction, OperatorAction, Phase};
 use orthotact_screens::{
     CollectPhase, CollectProgress, CollectView, CueDisplay, HomeView, IntentKind, KeyHint, ListItem, OrthosisView,
     SessionItem,
@@ -112,19 +112,18 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
             help.push(hint(app, mode, Action::Engine(EngineAction::ReleaseEmergencyStop), "release E-STOP"));
         }
         for a in &snap.actions {
-            help.push(match *a {
-                "continue" => hint(app, mode, op(OperatorAction::Continue), "continue"),
-                "pause" => hint(app, mode, Action::TogglePause, "pause"),
-                "resume" => hint(app, mode, Action::TogglePause, "resume"),
-                "redo" if matches!(snap.runner.phase, Phase::Review { .. }) => {
+            help.push(match a {
+                AvailableAction::Continue => hint(app, mode, op(OperatorAction::Continue), "continue"),
+                AvailableAction::Pause => hint(app, mode, Action::TogglePause, "pause"),
+                AvailableAction::Resume => hint(app, mode, Action::TogglePause, "resume"),
+                AvailableAction::Redo if matches!(snap.runner.phase, Phase::Review { .. }) => {
                     hint(app, mode, op(OperatorAction::Redo), "retrain")
                 }
-                "redo" => hint(app, mode, op(OperatorAction::Redo), "redo"),
-                "back" => hint(app, mode, op(OperatorAction::Back), "record again"),
-                "skip" => hint(app, mode, op(OperatorAction::Skip), "skip"),
-                "note" => hint(app, mode, Action::OpenNote, "note"),
-                "abort" => hint(app, mode, Action::AskAbort, "abort"),
-                _ => None,
+                AvailableAction::Redo => hint(app, mode, op(OperatorAction::Redo), "redo"),
+                AvailableAction::Back => hint(app, mode, op(OperatorAction::Back), "record again"),
+                AvailableAction::Skip => hint(app, mode, op(OperatorAction::Skip), "skip"),
+                AvailableAction::Note => hint(app, mode, Action::OpenNote, "note"),
+                AvailableAction::Abort => hint(app, mode, Action::AskAbort, "abort"),
             });
         }
     } else if mode == Mode::Confirm {

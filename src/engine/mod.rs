@@ -14,14 +14,16 @@ use crate::intent::Intent;
 use crate::intent::live::{LatencySummary, LivePipeline};
 use crate::intent::model::IntentModel;
 use crate::jobs::Job;
-use crate::protocol::{Command, Control, Event, OperatorAction, Phase, Protocol, RecordingOutcome, Runner, RunnerView};
+use crate::protocol::{
+    AvailableAction, Command, Control, Event, OperatorAction, Phase, Protocol, RecordingOutcome, Runner, RunnerView,
+};
 use crate::session::{
-    NewSession, SampleRow, SessionMeta, SessionStatus, SessionStore, SessionWriter, SyncPolicy, rfc3339,
+    DecisionMotor, NewSession, SampleRow, SessionEvent, SessionMeta, SessionStatus, SessionStore, SessionWriter,
+    SyncPolicy, rfc3339,
 };
 use anyhow::{Context, Result};
 use iteration::{IterationMetrics, Trained, TrainingReview};
 use serde::{Deserialize, Serialize};
-use serde_json::json;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 
@@ -113,7 +115,7 @@ pub struct EngineSnapshot {
     pub emg: Vec<Vec<f32>>,
     pub alarms: Vec<String>,
     pub message: Option<String>,
-    pub actions: Vec<&'static str>,
+    pub actions: Vec<AvailableAction>,
     pub synced_rows: u64,
     pub live: Option<LiveView>,
     /// The last training's results, while the operator reviews them.
@@ -277,7 +279,10 @@ impl Engine {
             job_gate: None,
         };
         tracing::info!(session = %engine.session_id, "session started");
-        engine.log(now, "session-started", json!({"seed": cfg.seed, "protocol": engine.protocol_name}))?;
+        engine.log(
+            now,
+            SessionEvent::SessionStarted { protocol: engine.protocol_name.clone(), seed: Some(cfg.seed), files: None },
+        )?;
         for notice in std::mem::take(&mut engine.rig.notices) {
             engine.fault(now, notice)?;
         }
@@ -322,10 +327,10 @@ impl Engine {
         self.writer.as_mut().expect("the writer lives until finish()")
     }
 
-    fn log(&mut self, t: Nanos, kind: &str, fields: serde_json::Value) -> Result<()> {
+    fn log(&mut self, t: Nanos, event: SessionEvent) -> Result<()> {
         let unix = self.clock.unix_nanos() - self.clock.now() as i128 + t as i128;
         self.events += 1;
-        self.writer().log(t, unix, kind, fields)
+        self.writer().log(t, unix, event)
     }
 
     /// Brings everything up to the clock's `now`: samples are labelled and written in time order,
@@ -361,7 +366,7 @@ impl Engine {
             self.lost_since = None;
             let gap = as_secs(first.t.saturating_sub(lost));
             self.alarm(first.t, format!("{} armband streaming again after {gap:.1} s", hms(first.t)));
-            self.log(first.t, "armband-resumed", json!({"gap_s": gap}))?;
+            self.log(first.t, SessionEvent::ArmbandResumed { gap_s: gap })?;
         }
         if let Some(since) = self.waiting_since {
             match samples.first() {
@@ -369,11 +374,8 @@ impl Engine {
                     let t = first.t.max(since);
                     self.waiting_since = None;
                     self.message = None;
-                    self.log(
-                        t,
-                        "armband-streaming",
-                        json!({"armband": self.rig.armband.info().name, "after_s": as_secs(t - since)}),
-                    )?;
+                    let armband = self.rig.armband.info().name.to_string();
+                    self.log(t, SessionEvent::ArmbandStreaming { armband, after_s: as_secs(t - since) })?;
                     let cmds = self.runner.start(t);
                     self.apply(cmds, t)?;
                 }
@@ -400,12 +402,16 @@ impl Engine {
         }
         for report in self.rig.orthosis.take_reports() {
             self.alarm(now, format!("{} orthosis: {report}", hms(now)));
-            self.log(now, "orthosis-report", json!({"report": report}))?;
+            self.log(now, SessionEvent::OrthosisReport { report })?;
         }
         for change in alarms {
             let text = change.hazard.describe();
             self.alarm(now, format!("{} {}{}", hms(now), text, if change.raised { "" } else { " — cleared" }));
-            self.log(now, if change.raised { "alarm" } else { "alarm-cleared" }, json!({"hazard": change.hazard}))?;
+            let hazard = change.hazard;
+            self.log(
+                now,
+                if change.raised { SessionEvent::Alarm { hazard } } else { SessionEvent::AlarmCleared { hazard } },
+            )?;
         }
         for s in &samples {
             let cmds = self.runner.step(Event::Tick, s.t);
@@ -422,7 +428,7 @@ impl Engine {
                 self.replay_truth = r.truth;
                 if r.pass > self.replay_pass {
                     self.replay_pass = r.pass;
-                    self.log(s.t, "replay-looped", json!({"pass": r.pass}))?;
+                    self.log(s.t, SessionEvent::ReplayLooped { pass: r.pass })?;
                 }
             }
             if let Some(cue) = self.runner.current_cue()
@@ -471,7 +477,7 @@ impl Engine {
                     // The guard stays latched and keeps resending; the OT must know it did not land.
                     self.alarm(now, format!("the stop did not reach the orthosis ({e}): use its hardware stop"));
                 }
-                self.log(now, "emergency-stop", json!({"ok": stopped.is_ok()}))?;
+                self.log(now, SessionEvent::EmergencyStop { ok: stopped.is_ok() })?;
                 self.last_motor = Some((MotorCommand::Stop, now));
                 if matches!(
                     self.runner.phase(),
@@ -484,7 +490,7 @@ impl Engine {
             EngineAction::ReleaseEmergencyStop => match self.rig.orthosis.release(now) {
                 Ok(true) => {
                     self.message = Some("motor enabled again; resume when ready".into());
-                    self.log(now, "emergency-stop-released", json!({}))?;
+                    self.log(now, SessionEvent::EmergencyStopReleased {})?;
                 }
                 Ok(false) => {}
                 Err(e) => self.message = Some(format!("cannot enable the motor: {e}")),
@@ -497,13 +503,13 @@ impl Engine {
                     _ => ("orthosis-unplugged", self.rig.simulate_orthosis_unplug(now)),
                 };
                 if done {
-                    self.log(now, "drill", json!({"fault": fault}))?;
+                    self.log(now, SessionEvent::Drill { fault: fault.into() })?;
                 } else {
                     // Never a silent no-op: the refusal is an alarm, in the log and the report.
                     let what = format!("drill {fault} refused: fault drills need simulated devices");
                     self.alarm(now, format!("{} {what}", hms(now)));
                     self.message = Some(what);
-                    self.log(now, "drill-refused", json!({"fault": fault}))?;
+                    self.log(now, SessionEvent::DrillRefused { fault: fault.into() })?;
                 }
             }
             EngineAction::Terminate { signal } => {
@@ -512,7 +518,7 @@ impl Engine {
                     let _ = self.rig.orthosis.command(MotorCommand::Hold, now);
                 }
                 self.alarm(now, format!("{} {signal}: the session ends, everything saved", hms(now)));
-                self.log(now, "terminated", json!({"signal": signal}))?;
+                self.log(now, SessionEvent::Terminated { signal })?;
                 let cmds = self.runner.step(Event::Operator(OperatorAction::Abort), now);
                 self.apply(cmds, now)?;
             }
@@ -531,7 +537,7 @@ impl Engine {
                     Some("the armband is not streaming yet: the session starts with its first sample".into());
             }
             EngineAction::Protocol(op) => {
-                self.log(now, "operator", json!({"action": op}))?;
+                self.log(now, SessionEvent::Operator { action: op.clone() })?;
                 let cmds = self.runner.step(Event::Operator(op), now);
                 self.apply(cmds, now)?;
             }
@@ -555,21 +561,21 @@ impl Engine {
         self.alarm(t, what.clone());
         let motor = match held {
             Ok(Verdict::Sent { .. }) => "held".to_owned(),
-            Ok(verdict) => serde_json::to_value(verdict)?["outcome"].as_str().unwrap_or("").to_owned(),
+            Ok(verdict) => DecisionMotor::from(&verdict).name().to_owned(),
             Err(e) => format!("hold failed: {e}"),
         };
-        self.log(t, "fault", json!({"what": what, "motor": motor}))
+        self.log(t, SessionEvent::Fault { what, motor: Some(motor) })
     }
 
     fn apply(&mut self, cmds: Vec<Command>, t: Nanos) -> Result<()> {
         for cmd in cmds {
             match cmd {
                 Command::StageStarted { index, kind, title } => {
-                    self.log(t, "stage-started", json!({"stage": index + 1, "kind": kind, "title": title}))?
+                    self.log(t, SessionEvent::StageStarted { stage: index + 1, kind: kind.into(), title })?
                 }
-                Command::StageFinished { index } => self.log(t, "stage-finished", json!({"stage": index + 1}))?,
+                Command::StageFinished { index } => self.log(t, SessionEvent::StageFinished { stage: index + 1 })?,
                 Command::Prompt { question } => {
-                    self.log(t, "prompt", json!({"question": question}))?;
+                    self.log(t, SessionEvent::Prompt { question })?;
                 }
                 Command::StartRecording { id, attempt, training, motor_commanded, control, feedback } => {
                     let sensors = self.rig.armband.info().ipsilateral;
@@ -578,10 +584,17 @@ impl Engine {
                     self.synced_rows = 0;
                     self.log(
                         t,
-                        "recording-started",
-                        json!({"recording": id.file_stem(), "condition": id.condition, "k": id.k, "attempt": attempt,
-                               "training": training, "motor_commanded": motor_commanded, "iteration": id.iteration,
-                               "control": control, "feedback": feedback}),
+                        SessionEvent::RecordingStarted {
+                            recording: id.file_stem(),
+                            condition: id.condition,
+                            k: id.k,
+                            attempt,
+                            training,
+                            motor_commanded,
+                            iteration: Some(id.iteration),
+                            control: Some(control),
+                            feedback: Some(feedback),
+                        },
                     )?;
                     if control == Control::Classifier {
                         self.start_live("collect", feedback, id.condition.motor_on(), t)?;
@@ -598,7 +611,7 @@ impl Engine {
                         iteration,
                         seed: self.seed,
                     };
-                    self.log(t, "training-started", json!({"iteration": iteration}))?;
+                    self.log(t, SessionEvent::TrainingStarted { iteration })?;
                     let dir = self.session_dir.clone();
                     self.job = Some(RunningJob::Train(self.spawn("training", move |p| {
                         let trained = iteration::train(request, p)?;
@@ -629,7 +642,7 @@ impl Engine {
                     } else {
                         self.data_dir.join("models").join(&models)
                     };
-                    self.log(t, "generation-started", json!({"iteration": iteration, "per_intent": per_intent}))?;
+                    self.log(t, SessionEvent::GenerationStarted { iteration, per_intent })?;
                     let request = iteration::GenerateRequest {
                         dir: self.session_dir.clone(),
                         entries: self.writer().meta().recordings.clone(),
@@ -646,15 +659,13 @@ impl Engine {
                 Command::CancelJob => {
                     if let Some(RunningJob::Generate(job)) = self.job.take() {
                         job.cancel();
-                        self.log(t, "generation-cancelled", json!({}))?;
+                        self.log(t, SessionEvent::GenerationCancelled {})?;
                     }
                 }
                 Command::LiveStarted { kind, seconds, feedback, motor, instructions } => {
                     self.log(
                         t,
-                        "live-started",
-                        json!({"kind": kind, "seconds": seconds, "feedback": feedback, "motor": motor,
-                               "instructions": instructions}),
+                        SessionEvent::LiveStarted { kind: kind.into(), seconds, feedback, motor, instructions },
                     )?;
                     self.start_live(kind, feedback, motor, t)?;
                 }
@@ -663,11 +674,11 @@ impl Engine {
                     if let Some(live) = &mut self.live {
                         live.cue = Some(intent);
                     }
-                    self.log(t, "live-cue", json!({"index": index + 1, "intent": intent}))?;
+                    self.log(t, SessionEvent::LiveCue { index: index as u32 + 1, intent })?;
                 }
                 Command::LiveEnded => {
                     self.stop_live(t)?;
-                    self.log(t, "live-ended", json!({}))?;
+                    self.log(t, SessionEvent::LiveEnded {})?;
                 }
                 Command::Cue { id, index, intent, round, seconds } => {
                     self.rig.subject(|s| s.on_cue(intent, t));
@@ -676,9 +687,14 @@ impl Engine {
                     }
                     self.log(
                         t,
-                        "cue",
-                        json!({"recording": id.file_stem(), "index": index + 1, "intent": intent, "label": intent.label(),
-                               "round": round, "seconds": seconds}),
+                        SessionEvent::Cue {
+                            recording: id.file_stem(),
+                            index: index as u32 + 1,
+                            intent: Some(intent),
+                            label: intent.label(),
+                            round: Some(round),
+                            seconds,
+                        },
                     )?;
                 }
                 Command::Motor(cmd) => match self.rig.orthosis.command(cmd, t) {
@@ -686,9 +702,10 @@ impl Engine {
                     Ok(Verdict::Sent { command }) => {
                         self.last_motor = Some((command, t));
                         self.motor_commands += 1;
-                        self.log(t, "motor", json!({"command": command}))?;
+                        self.log(t, SessionEvent::Motor { command })?;
                     }
-                    Ok(verdict) => self.log(t, "motor-suppressed", json!({"command": cmd, "verdict": verdict}))?,
+                    Ok(verdict) => self
+                        .log(t, SessionEvent::MotorSuppressed { command: cmd, verdict: Some(verdict), reason: None })?,
                 },
                 Command::EndRecording { id, attempt, mut outcome } => {
                     self.stop_live(t)?;
@@ -706,8 +723,7 @@ impl Engine {
                         Some(format!("{} {}", id.file_stem(), serde_json::to_value(outcome)?.as_str().unwrap_or("")));
                     self.log(
                         t,
-                        "recording-ended",
-                        json!({"recording": id.file_stem(), "attempt": attempt, "outcome": outcome, "file": file, "samples": samples}),
+                        SessionEvent::RecordingEnded { recording: id.file_stem(), attempt, outcome, file, samples },
                     )?;
                     // The tendon is left where it is between recordings; a moving one is held.
                     if self.orthosis.tendon.is_moving() {
@@ -715,7 +731,7 @@ impl Engine {
                     }
                 }
                 Command::BreakStarted { seconds, message } => {
-                    self.log(t, "break-started", json!({"seconds": seconds, "message": message}))?
+                    self.log(t, SessionEvent::BreakStarted { seconds, message })?
                 }
                 Command::Paused => {
                     // A paused session never leaves the classifier driving the hand.
@@ -723,10 +739,10 @@ impl Engine {
                         self.paused_live = Some((live.kind, live.feedback, live.motor, live.cue));
                     }
                     self.stop_live(t)?;
-                    self.log(t, "paused", json!({}))?
+                    self.log(t, SessionEvent::Paused {})?
                 }
                 Command::Resumed => {
-                    self.log(t, "resumed", json!({}))?;
+                    self.log(t, SessionEvent::Resumed {})?;
                     if let Some((kind, feedback, motor, cue)) = self.paused_live.take()
                         && matches!(self.runner.phase(), Phase::Live { .. })
                     {
@@ -738,12 +754,12 @@ impl Engine {
                 }
                 Command::Note(text) => {
                     self.message = Some("note saved".into());
-                    self.log(t, "note", json!({"text": text}))?
+                    self.log(t, SessionEvent::Note { text })?
                 }
                 Command::Finished { aborted } => {
                     self.stop_live(t)?;
                     self.paused_live = None;
-                    self.log(t, "session-finished", json!({"aborted": aborted}))?
+                    self.log(t, SessionEvent::SessionFinished { aborted })?
                 }
             }
         }
@@ -755,7 +771,7 @@ impl Engine {
         self.stop_live(t)?;
         let Some(model) = self.model.take() else {
             self.alarm(t, format!("{} no classifier is trained: the orthosis stays still", hms(t)));
-            return self.log(t, "live-refused", json!({"reason": "no classifier"}));
+            return self.log(t, SessionEvent::LiveRefused { reason: "no classifier".into() });
         };
         if motor {
             self.rig.orthosis.set_closed_loop(true, t);
@@ -780,9 +796,12 @@ impl Engine {
         let latency = live.pipeline.latency();
         self.log(
             t,
-            "live-summary",
-            json!({"decisions": live.pipeline.decisions(), "latency_p50_us": latency.p50_us,
-                   "latency_p99_us": latency.p99_us, "latency_max_us": latency.max_us}),
+            SessionEvent::LiveSummary {
+                decisions: live.pipeline.decisions(),
+                latency_p50_us: latency.p50_us,
+                latency_p99_us: latency.p99_us,
+                latency_max_us: latency.max_us,
+            },
         )?;
         // An adapting model (SemiEMG) keeps what it learned live.
         self.model = Some(live.pipeline.into_model());
@@ -814,23 +833,26 @@ impl Engine {
                 Ok(Verdict::Sent { command }) => {
                     self.last_motor = Some((command, s.t));
                     self.motor_commands += 1;
-                    "sent".to_owned()
+                    DecisionMotor::Sent
                 }
-                Ok(v) => serde_json::to_value(v)?["outcome"].as_str().unwrap_or("").to_owned(),
+                Ok(v) => DecisionMotor::from(&v),
                 Err(e) => {
                     self.fault(s.t, format!("orthosis: {e}"))?;
-                    "failed".to_owned()
+                    DecisionMotor::Failed
                 }
             }
         } else {
-            "display".to_owned()
+            DecisionMotor::Display
         };
         let p = decision.probs;
         self.log(
             s.t,
-            "decision",
-            json!({"intent": decision.intent, "p": [round3(p[0]), round3(p[1]), round3(p[2])], "motor": outcome,
-                   "latency_us": (decision.latency_us * 10.0).round() / 10.0}),
+            SessionEvent::Decision {
+                intent: decision.intent,
+                p: [round3(p[0]), round3(p[1]), round3(p[2])],
+                motor: outcome,
+                latency_us: (decision.latency_us * 10.0).round() / 10.0,
+            },
         )
     }
 
@@ -907,16 +929,20 @@ impl Engine {
                 let why = format!("{e:#}");
                 self.alarm(t, format!("{} training failed: {why}", hms(t)));
                 self.review_error = Some(why.clone());
-                self.log(t, "training-failed", json!({"error": why}))?;
+                self.log(t, SessionEvent::TrainingFailed { error: why })?;
                 return Ok(false);
             }
         };
         let iteration = trained.review.iteration;
         self.log(
             t,
-            "model-trained",
-            json!({"iteration": iteration, "file": file, "model": trained.review.model,
-                   "train_accuracy": trained.review.train_accuracy, "test_accuracy": trained.review.test_accuracy}),
+            SessionEvent::ModelTrained {
+                iteration,
+                file,
+                model: trained.review.model.clone(),
+                train_accuracy: trained.review.train_accuracy,
+                test_accuracy: trained.review.test_accuracy,
+            },
         )?;
         self.message = Some(format!("classifier trained: {}", trained.review.model));
         self.model = Some(trained.model);
@@ -933,14 +959,14 @@ impl Engine {
                     self.writer().add_entry(e)?;
                 }
                 self.message = Some(format!("synthetic data: {samples} samples in {} files", files.len()));
-                self.log(t, "synthetic-generated", json!({"files": files, "samples": samples}))?;
+                self.log(t, SessionEvent::SyntheticGenerated { files, samples })?;
                 Ok(true)
             }
             Err(e) => {
                 // Onboarding goes on with the real recordings only.
                 let why = format!("{e:#}");
                 self.alarm(t, format!("{} no synthetic data: {why}", hms(t)));
-                self.log(t, "generation-failed", json!({"error": why}))?;
+                self.log(t, SessionEvent::GenerationFailed { error: why })?;
                 Ok(false)
             }
         }
@@ -952,7 +978,7 @@ impl Engine {
             Err(e) => {
                 let why = format!("{e:#}");
                 self.alarm(t, format!("{} evaluation failed: {why}", hms(t)));
-                self.log(t, "evaluation-failed", json!({"error": why}))?;
+                self.log(t, SessionEvent::EvaluationFailed { error: why })?;
                 return Ok(false);
             }
         };
@@ -960,10 +986,12 @@ impl Engine {
         self.accuracies.push((metrics.iteration, metrics.metrics.accuracy));
         self.log(
             t,
-            "evaluated",
-            json!({"iteration": metrics.iteration, "accuracy": metrics.metrics.accuracy,
-                   "motor_command_accuracy": metrics.metrics.motor_command_accuracy,
-                   "open_weight_variance": metrics.separability.open_weight_variance}),
+            SessionEvent::Evaluated {
+                iteration: metrics.iteration,
+                accuracy: metrics.metrics.accuracy,
+                motor_command_accuracy: metrics.metrics.motor_command_accuracy,
+                open_weight_variance: metrics.separability.open_weight_variance,
+            },
         )?;
         if let Some(e) = report_error {
             self.alarm(t, format!("{} the report could not be written: {e}", hms(t)));
@@ -1061,7 +1089,7 @@ impl Engine {
         }
         if self.bad_samples > 0 {
             let total = self.bad_samples;
-            let _ = self.log(now, "samples-dropped", json!({"reason": "not finite", "samples": total}));
+            let _ = self.log(now, SessionEvent::SamplesDropped { reason: "not finite".into(), samples: total });
         }
         let aborted = matches!(self.runner.phase(), Phase::Finished { aborted: true });
         let status = if aborted { SessionStatus::Aborted } else { SessionStatus::Completed };

@@ -111,8 +111,10 @@ fn the_emergency_stop_reaches_the_orthosis_while_training_and_a_report_run() {
     assert!(e.session_dir().join("reports/iteration-0.json").exists());
     let dir = e.session_dir().to_path_buf();
     e.finish().unwrap();
-    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
-    assert_eq!(events.matches("\"event\":\"emergency-stop\"").count(), 2);
+    // Every line the engine wrote reads back as a known event.
+    let events = crate::session::EventLog::read(&dir).unwrap().strict(&dir).unwrap();
+    assert!(events.iter().all(|e| e.event != SessionEvent::Unknown && e.t.is_some() && e.unix_ns.is_some()));
+    assert_eq!(events.iter().filter(|e| matches!(e.event, SessionEvent::EmergencyStop { ok: true })).count(), 2);
 }
 
 /// A simulated armband whose samples turn NaN for a while.
@@ -170,8 +172,10 @@ fn samples_that_are_not_numbers_are_dropped_counted_and_reported_once() {
     assert_eq!(faults.len(), 1, "one fault for the run of bad samples: {:?}", e.alarms());
     let dir = e.session_dir().to_path_buf();
     e.finish().unwrap();
-    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
-    assert!(events.contains("\"event\":\"samples-dropped\",\"reason\":\"not finite\",\"samples\":100"), "{events}");
+    let events = crate::session::EventLog::read(&dir).unwrap().strict(&dir).unwrap();
+    let dropped: Vec<&SessionEvent> =
+        events.iter().map(|e| &e.event).filter(|e| matches!(e, SessionEvent::SamplesDropped { .. })).collect();
+    assert_eq!(dropped, [&SessionEvent::SamplesDropped { reason: "not finite".into(), samples: 100 }]);
     let rec = crate::session::Recording::read(&dir.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
     assert_eq!(rec.bad_row_count, 0, "nothing but numbers was written");
     assert!(rec.samples.iter().all(|s| s.emg.iter().all(|v| v.is_finite())));

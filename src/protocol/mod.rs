@@ -3,7 +3,9 @@
 mod runner;
 mod schema;
 
-pub use runner::{Command, Event, JobKind, OperatorAction, Phase, RecordingId, RecordingOutcome, Runner, RunnerView};
+pub use runner::{
+    AvailableAction, Command, Event, JobKind, OperatorAction, Phase, RecordingId, RecordingOutcome, Runner, RunnerView,
+};
 pub use schema::{
     BreakStage, CollectStage, Condition, Control, EvaluateStage, FlatStage, IterateStage, LiveStage, PromptPolicy,
     Protocol, Stage, StageAt, TrainData, TrainStage, VERSION, limits,

@@ -9,6 +9,21 @@ use crate::intent::Intent;
 use crate::intent::model::ModelConfig;
 use serde::{Deserialize, Serialize};
 
+/// An operator action the runner accepts in its current phase (the kinds of [`OperatorAction`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AvailableAction {
+    Continue,
+    Pause,
+    Resume,
+    /// Redo a recording; at a training review, retrain.
+    Redo,
+    /// At a training review: record the iteration again.
+    Back,
+    Skip,
+    Abort,
+    Note,
+}
+
 /// What an operator can do to the protocol (from a key, a headless script or a test).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -704,24 +719,26 @@ impl Runner {
     }
 
     /// The operator actions that mean something right now (for the help bar).
-    pub fn available_actions(&self) -> Vec<&'static str> {
+    /// What the operator can do now, in the order the console lists them.
+    pub fn available_actions(&self) -> Vec<AvailableAction> {
+        use AvailableAction::*;
         match &self.phase {
-            Phase::NotStarted => vec!["continue", "abort", "note"],
-            Phase::Prompt { .. } => vec!["continue", "skip", "abort", "note"],
-            Phase::Recording { .. } => vec!["pause", "redo", "skip", "abort", "note"],
-            Phase::Rest { .. } | Phase::Break { .. } | Phase::Live { .. } => vec!["continue", "pause", "abort", "note"],
-            Phase::Job { kind: JobKind::Generate } => vec!["skip", "abort", "note"],
-            Phase::Job { .. } => vec!["abort", "note"],
-            Phase::Review { ok: true } => vec!["continue", "redo", "back", "abort", "note"],
-            Phase::Review { ok: false } => vec!["redo", "back", "abort", "note"],
+            Phase::NotStarted => vec![Continue, Abort, Note],
+            Phase::Prompt { .. } => vec![Continue, Skip, Abort, Note],
+            Phase::Recording { .. } => vec![Pause, Redo, Skip, Abort, Note],
+            Phase::Rest { .. } | Phase::Break { .. } | Phase::Live { .. } => vec![Continue, Pause, Abort, Note],
+            Phase::Job { kind: JobKind::Generate } => vec![Skip, Abort, Note],
+            Phase::Job { .. } => vec![Abort, Note],
+            Phase::Review { ok: true } => vec![Continue, Redo, Back, Abort, Note],
+            Phase::Review { ok: false } => vec![Redo, Back, Abort, Note],
             Phase::Paused { was, .. } => {
-                let mut v = vec!["resume", "abort", "note"];
+                let mut v = vec![Resume, Abort, Note];
                 if matches!(**was, Phase::Recording { .. }) {
-                    v.push("skip");
+                    v.push(Skip);
                 }
                 v
             }
-            Phase::Finished { .. } => vec!["note"],
+            Phase::Finished { .. } => vec![Note],
         }
     }
 

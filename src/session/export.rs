@@ -10,6 +10,7 @@ mod libemg;
 mod myhand;
 mod xdf;
 
+use super::event::{EventLog, LoggedEvent, SessionEvent};
 use super::fsutil::{create_private_dir_all, create_private_file};
 use super::meta::RecordingEntry;
 use super::recording::{RecordedSample, Recording};
@@ -207,7 +208,7 @@ pub(crate) struct Source {
     pub protocol_name: String,
     pub recordings: Vec<SourceRecording>,
     /// Events of the session; anonymized, only the protocol's own, without unix stamps.
-    pub events: Vec<Value>,
+    pub events: Vec<LoggedEvent>,
     /// `session.json` as JSON, anonymized when asked.
     pub meta: Value,
     /// The session's declared class names ([`super::SessionMeta::classes`]; empty: the intents).
@@ -217,11 +218,15 @@ pub(crate) struct Source {
 impl Source {
     fn load(info: SessionInfo, anonymize: Option<&PseudonymKey>) -> Result<Source> {
         let dir = &info.dir;
-        let events = read_events(dir)?;
-        let codes: Vec<(String, String)> = events
+        let events = EventLog::read(dir)?.strict(dir)?;
+        let codes: Vec<(&str, &str)> = events
             .iter()
-            .filter(|e| e["event"] == "recording-imported")
-            .filter_map(|e| Some((e["recording"].as_str()?.to_owned(), e["code"].as_str()?.to_owned())))
+            .filter_map(|e| match &e.event {
+                SessionEvent::RecordingImported { recording, code: Some(code), .. } => {
+                    Some((recording.as_str(), code.as_str()))
+                }
+                _ => None,
+            })
             .collect();
         let mut recordings = Vec::new();
         for entry in info.meta.recordings.iter().filter(|r| r.outcome.holds_data() && !r.synthetic) {
@@ -240,7 +245,7 @@ impl Source {
                     .source
                     .as_ref()
                     .and_then(|s| s.code.clone())
-                    .or_else(|| codes.iter().find(|(s, _)| *s == stem).map(|(_, c)| c.clone())),
+                    .or_else(|| codes.iter().find(|(s, _)| *s == stem).map(|(_, c)| c.to_string())),
                 stem,
                 first_us: ((entry.started_s + first_elapsed) * 1e6).round() as i64,
                 rate_hz: rec.rate_hz,
@@ -251,8 +256,7 @@ impl Source {
             });
         }
         let unix_start_ns = events.iter().find_map(|e| {
-            let unix = e["unix_ns"].as_i64()? as i128;
-            let t = e["t"].as_f64()?;
+            let (unix, t) = (e.unix_ns? as i128, e.t?);
             Some(unix - (t * NANOS_PER_SEC as f64).round() as i128)
         });
         let mut meta = serde_json::to_value(&info.meta)?;
@@ -272,7 +276,7 @@ impl Source {
         };
         let subject = key.subject(&m.subject);
         let id = format!("{subject}/{}", key.session(&m.id));
-        let duration_s = events.iter().filter_map(|e| e["t"].as_f64()).fold(0.0, f64::max);
+        let duration_s = events.iter().filter_map(|e| e.t).fold(0.0, f64::max);
         let obj = meta.as_object_mut().context("session.json is not an object")?;
         obj.insert("id".into(), id.clone().into());
         obj.insert("subject".into(), subject.clone().into());
@@ -300,14 +304,8 @@ impl Source {
         // Only the protocol's own events: notes, and operator actions that may carry one, go.
         let events = events
             .into_iter()
-            .filter(|e| e["event"].as_str().is_some_and(|k| PROTOCOL_EVENTS.contains(&k)))
-            .map(|mut e| {
-                if let Some(o) = e.as_object_mut() {
-                    o.remove("unix_ns");
-                    o.remove("source"); // an imported file's name carries the lab's initials
-                }
-                e
-            })
+            .filter(|e| e.event.is_protocol())
+            .map(|e| LoggedEvent { t: e.t, unix_ns: None, event: e.event.anonymized() })
             .collect();
         Ok(Source {
             id,
@@ -337,18 +335,15 @@ impl Source {
     /// Events logged while an exported recording's attempt was open (between its
     /// `recording-started` and `recording-ended`), in log order. A redo ends one attempt and
     /// starts the next at the same instant, so times alone cannot tell them apart.
-    pub fn events_in_recordings(&self) -> Vec<&Value> {
+    pub fn events_in_recordings(&self) -> Vec<&LoggedEvent> {
         let mut out = Vec::new();
         let mut open = false;
         for e in &self.events {
-            match e["event"].as_str() {
-                Some("recording-started") => {
-                    open = self.recordings.iter().any(|r| {
-                        e["recording"].as_str() == Some(r.stem.as_str())
-                            && e["attempt"].as_u64().is_none_or(|a| a == r.entry.attempt as u64)
-                    });
+            match &e.event {
+                SessionEvent::RecordingStarted { recording, attempt, .. } => {
+                    open = self.recordings.iter().any(|r| *recording == r.stem && *attempt == r.entry.attempt);
                 }
-                Some("recording-ended") => open = false,
+                SessionEvent::RecordingEnded { .. } => open = false,
                 _ if open => out.push(e),
                 _ => {}
             }
@@ -361,34 +356,6 @@ impl Source {
     pub fn unix_ns(&self, rec: &SourceRecording, i: usize) -> i128 {
         rec.unix_ns.get(i).copied().flatten().unwrap_or(self.unix_start_ns.unwrap_or(0) + rec.t_us(i) as i128 * 1000)
     }
-}
-
-/// Events an anonymized export keeps.
-const PROTOCOL_EVENTS: [&str; 9] = [
-    "session-started",
-    "stage-started",
-    "recording-started",
-    "recording-imported",
-    "cue",
-    "motor",
-    "recording-ended",
-    "stage-finished",
-    "session-finished",
-];
-
-fn read_events(dir: &Path) -> Result<Vec<Value>> {
-    let path = dir.join("events.jsonl");
-    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Vec::new()) };
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let v: Value =
-            serde_json::from_str(line).with_context(|| format!("{}:{}: not a JSON event", path.display(), i + 1))?;
-        out.push(v);
-    }
-    Ok(out)
 }
 
 /// The output folder: created 0700, refused when it holds files unless forced.

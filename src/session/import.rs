@@ -18,6 +18,7 @@
 //! starts [`GAP_SECONDS`] after the previous one ends.
 
 use super::conditions::ConditionMap;
+use super::event::{EventLog, SessionEvent};
 use super::meta::{NewSession, RecordingEntry, RecordingInfo, SessionMeta, SessionStatus, SourceFile};
 use super::recording::Recording;
 use super::store::{SessionStore, rfc3339};
@@ -243,7 +244,11 @@ fn write_session(
     let unix = |t: Nanos| unix0 + t as i128;
     let offset_ns = opts.offset_ns();
     let mut per_condition: std::collections::BTreeMap<Condition, u32> = Default::default();
-    w.log(0, unix(0), "session-started", json!({"protocol": IMPORT_PROTOCOL, "files": sources.len()}))?;
+    w.log(
+        0,
+        unix(0),
+        SessionEvent::SessionStarted { protocol: IMPORT_PROTOCOL.into(), seed: None, files: Some(sources.len()) },
+    )?;
     let mut cursor: Nanos = 0;
     let mut report = Vec::new();
     for (n, src) in sources.into_iter().enumerate() {
@@ -278,18 +283,33 @@ fn write_session(
         w.log(
             start,
             unix(start),
-            "recording-started",
-            json!({"recording": stem, "condition": condition, "k": id.k, "attempt": 1, "training": true,
-                   "motor_commanded": false}),
+            SessionEvent::RecordingStarted {
+                recording: stem.clone(),
+                condition,
+                k: id.k,
+                attempt: 1,
+                training: true,
+                motor_commanded: false,
+                iteration: None,
+                control: None,
+                feedback: None,
+            },
         )?;
         w.log(
             start,
             unix(start),
-            "recording-imported",
-            json!({"recording": stem, "source": name, "code": code, "rows": rec.samples.len(),
-                   "bad_rows": rec.bad_row_count, "rate_hz": rec.rate_hz, "signal": rec.signal,
-                   "utc_offset": offset_name(opts.utc_offset), "extra_columns": rec.extra_columns,
-                   "sha256": src.sha256}),
+            SessionEvent::RecordingImported {
+                recording: stem.clone(),
+                source: Some(name),
+                code,
+                rows: rec.samples.len(),
+                bad_rows: rec.bad_row_count,
+                rate_hz: rec.rate_hz,
+                signal: rec.signal,
+                utc_offset: Some(offset_name(opts.utc_offset)),
+                extra_columns: rec.extra_columns.clone(),
+                sha256: Some(src.sha256.clone()),
+            },
         )?;
         let extras = rec.extra_columns.len();
         let mut cues = 0;
@@ -307,9 +327,14 @@ fn write_session(
                 w.log(
                     t,
                     unix(t),
-                    "cue",
-                    json!({"recording": stem, "index": cues, "intent": intent, "label": s.gt,
-                           "seconds": ((until - s.t) * 1000.0).round() / 1000.0}),
+                    SessionEvent::Cue {
+                        recording: stem.clone(),
+                        index: cues,
+                        intent,
+                        label: s.gt,
+                        round: None,
+                        seconds: ((until - s.t) * 1000.0).round() / 1000.0,
+                    },
                 )?;
             }
             w.write_sample_with(
@@ -331,8 +356,13 @@ fn write_session(
         w.log(
             end,
             unix(end),
-            "recording-ended",
-            json!({"recording": stem, "attempt": 1, "outcome": "completed", "file": entry.file, "samples": entry.samples}),
+            SessionEvent::RecordingEnded {
+                recording: stem,
+                attempt: 1,
+                outcome: RecordingOutcome::Completed,
+                file: entry.file.clone(),
+                samples: entry.samples,
+            },
         )?;
         cursor = end;
         report.push(ImportedRecording {
@@ -344,7 +374,7 @@ fn write_session(
             bad_row_count: src.recording.bad_row_count,
         });
     }
-    w.log(cursor, unix(cursor), "session-finished", json!({"aborted": false}))?;
+    w.log(cursor, unix(cursor), SessionEvent::SessionFinished { aborted: false })?;
     w.close(SessionStatus::Completed, cursor, rfc3339(unix(cursor)))?;
     Ok(report)
 }
@@ -418,13 +448,10 @@ fn imported_files(root: &Path) -> Vec<(String, String, String)> {
             out.extend(listed.into_iter().map(|s| (info.meta.id.clone(), s.name.clone(), s.sha256.clone())));
             continue;
         }
-        let Ok(text) = std::fs::read_to_string(info.dir.join("events.jsonl")) else { continue };
-        for v in text.lines().filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok()) {
-            if v["event"] == "recording-imported"
-                && let Some(hash) = v["sha256"].as_str()
-            {
-                let source = v["source"].as_str().unwrap_or("?").to_owned();
-                out.push((info.meta.id.clone(), source, hash.to_owned()));
+        let Ok(log) = EventLog::read(&info.dir) else { continue };
+        for e in log.events {
+            if let SessionEvent::RecordingImported { source, sha256: Some(hash), .. } = e.event {
+                out.push((info.meta.id.clone(), source.unwrap_or_else(|| "?".into()), hash));
             }
         }
     }

@@ -2,6 +2,7 @@
 //! `events.jsonl`, `recordings/`, `models/`, `reports/`. Never overwritten; files 0600, folders 0700.
 
 pub mod conditions;
+pub mod event;
 pub mod export;
 pub mod fsutil;
 pub mod import;
@@ -11,6 +12,7 @@ mod recover;
 mod store;
 mod writer;
 
+pub use event::{DecisionMotor, EventLog, LoggedEvent, SessionEvent};
 pub use meta::{EntryOutcome, NewSession, RecordingEntry, RecoveryInfo, SessionMeta, SessionStatus, Software};
 pub use recording::{MAX_CLASSES, RecordedSample, Recording, RecordingStats, label_runs, summarize_bad_rows};
 pub use recover::{RecoveryReport, recover};

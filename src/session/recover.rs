@@ -2,6 +2,7 @@
 //! complete one (what the last fsync put on disk), is renamed to `.csv`, and the session is
 //! marked interrupted.
 
+use super::event::{EventLog, SessionEvent};
 use super::fsutil::{rename_no_clobber, sync_dir, write_atomic};
 use super::meta::{EntryOutcome, RecordingEntry, RecoveryInfo, SessionStatus};
 use super::store::{SessionStore, rfc3339};
@@ -47,7 +48,9 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     partials.sort();
     // Unix time of the last sample kept: when the session really ended.
     let mut last_unix: Option<i128> = None;
-    let first_loop = first_loop_s(dir);
+    // The log as it stood at the crash (a half-written last line is simply unreadable).
+    let log = EventLog::read(dir)?;
+    let first_loop = first_loop_s(&log);
     for partial in partials {
         let bytes = std::fs::read(&partial).with_context(|| format!("reading {}", partial.display()))?;
         let Rows { kept, per_label, last_t, last_unix: unix } = complete_rows(&bytes);
@@ -67,7 +70,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         let stem = name.trim_end_matches(".csv");
         let (iteration, condition, k) = RecordingId::parse_stem(stem);
         let samples = per_label.iter().sum();
-        let started = last_start(dir, stem);
+        let started = last_start(&log, stem);
         let started_s = started.as_ref().map(|s| s.t).unwrap_or(0.0);
         let entry = RecordingEntry {
             file: target.strip_prefix(dir).unwrap_or(&target).display().to_string(),
@@ -149,7 +152,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
                 .with_context(|| format!("truncating {}", events.display()))?;
             report.bytes_dropped += (bytes.len() - keep) as u64;
         }
-        last_unix = last_unix.max(last_event_unix(&bytes[..keep]));
+        last_unix = last_unix.max(log.events.iter().rev().find_map(|e| e.unix_ns).map(i128::from));
     }
     let now = rfc3339(crate::clock::unix_now());
     meta.recordings.extend(report.recordings.iter().cloned());
@@ -169,14 +172,12 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     write_atomic(&dir.join("session.json"), &serde_json::to_vec_pretty(&meta)?)?;
     append_event(
         dir,
-        "recovered",
-        serde_json::json!({"samples_kept": report.samples_kept, "bytes_dropped": report.bytes_dropped}),
+        SessionEvent::Recovered { samples_kept: report.samples_kept, bytes_dropped: report.bytes_dropped },
     )?;
     Ok(report)
 }
 
-/// What the `recording-started` event of the last attempt of `stem` said.
-#[derive(serde::Deserialize)]
+/// What the `recording-started` event of the last attempt of a recording said.
 struct Started {
     t: f64,
     attempt: u32,
@@ -185,30 +186,17 @@ struct Started {
 
 /// Session time of the first `replay-looped` event: recordings that end after it may hold
 /// repeated data, so recovery marks them looped as the engine would have.
-fn first_loop_s(dir: &Path) -> Option<f64> {
-    let text = std::fs::read_to_string(dir.join("events.jsonl")).ok()?;
-    text.lines()
-        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-        .find(|v| v["event"] == "replay-looped")
-        .and_then(|v| v["t"].as_f64())
+fn first_loop_s(log: &EventLog) -> Option<f64> {
+    log.events.iter().find(|e| matches!(e.event, SessionEvent::ReplayLooped { .. })).and_then(|e| e.t)
 }
 
-fn last_start(dir: &Path, stem: &str) -> Option<Started> {
-    let text = std::fs::read_to_string(dir.join("events.jsonl")).ok()?;
-    text.lines()
-        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-        .rfind(|v| v["event"] == "recording-started" && v["recording"] == stem)
-        .and_then(|v| serde_json::from_value(v).ok())
-}
-
-/// Unix time of the last event that has one.
-fn last_event_unix(bytes: &[u8]) -> Option<i128> {
-    bytes
-        .split(|b| *b == b'\n')
-        .rev()
-        .filter_map(|l| serde_json::from_slice::<serde_json::Value>(l).ok())
-        .find_map(|v| v["unix_ns"].as_i64())
-        .map(i128::from)
+fn last_start(log: &EventLog, stem: &str) -> Option<Started> {
+    log.events.iter().rev().find_map(|e| match &e.event {
+        SessionEvent::RecordingStarted { recording, attempt, training, .. } if recording == stem => {
+            Some(Started { t: e.t?, attempt: *attempt, training: *training })
+        }
+        _ => None,
+    })
 }
 
 /// What the well-formed prefix of a recording holds.

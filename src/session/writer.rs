@@ -4,6 +4,7 @@
 //! fsynced at least once per `SyncPolicy::interval` of wall time; on completion the file is
 //! renamed to `<stem>.csv`. A crash loses at most the rows written since the last sync.
 
+use super::event::{LoggedEvent, SessionEvent};
 use super::fsutil::{
     append_private_file, create_private_dir, create_private_file, rename_no_clobber, sync_dir, write_atomic,
 };
@@ -161,15 +162,9 @@ impl SessionWriter {
     }
 
     /// Appends one event: `{"t": seconds, "unix_ns": …, "event": kind, …fields}`.
-    pub fn log(&mut self, t: Nanos, unix_nanos: i128, kind: &str, fields: serde_json::Value) -> Result<()> {
-        let mut obj = serde_json::Map::new();
-        obj.insert("t".into(), serde_json::json!(as_secs(t)));
-        obj.insert("unix_ns".into(), serde_json::json!(unix_nanos as i64));
-        obj.insert("event".into(), serde_json::json!(kind));
-        if let serde_json::Value::Object(extra) = fields {
-            obj.extend(extra);
-        }
-        serde_json::to_writer(&mut self.events, &serde_json::Value::Object(obj))
+    pub fn log(&mut self, t: Nanos, unix_nanos: i128, event: SessionEvent) -> Result<()> {
+        let line = LoggedEvent { t: Some(as_secs(t)), unix_ns: Some(unix_nanos as i64), event };
+        serde_json::to_writer(&mut self.events, &line)
             .map_err(std::io::Error::from)
             .and_then(|()| self.events.write_all(b"\n"))
             .with_context(|| format!("writing {}", self.dir.join("events.jsonl").display()))
@@ -381,15 +376,10 @@ pub fn lab_timestamp(unix_nanos: i128) -> String {
     )
 }
 
-/// Opens `events.jsonl` of an existing session for appending (recovery notes).
-pub(super) fn append_event(dir: &Path, kind: &str, fields: serde_json::Value) -> Result<()> {
+/// Appends to `events.jsonl` of an existing session (recovery notes, which have no session time).
+pub(super) fn append_event(dir: &Path, event: SessionEvent) -> Result<()> {
     let mut f = append_private_file(&dir.join("events.jsonl"))?;
-    let mut obj = serde_json::Map::new();
-    obj.insert("event".into(), serde_json::json!(kind));
-    if let serde_json::Value::Object(extra) = fields {
-        obj.extend(extra);
-    }
-    serde_json::to_writer(&mut f, &serde_json::Value::Object(obj))?;
+    serde_json::to_writer(&mut f, &LoggedEvent { t: None, unix_ns: None, event })?;
     f.write_all(b"\n")?;
     f.sync_all()?;
     Ok(())

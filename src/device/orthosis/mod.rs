@@ -23,6 +23,18 @@ pub enum MotorCommand {
     Stop,
 }
 
+impl MotorCommand {
+    /// The name the event log and exports use.
+    pub fn name(self) -> &'static str {
+        match self {
+            MotorCommand::Open => "open",
+            MotorCommand::Close => "close",
+            MotorCommand::Hold => "hold",
+            MotorCommand::Stop => "stop",
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TendonState {

@@ -12,7 +12,7 @@ use super::{MotorCommand, Orthosis, OrthosisStatus};
 use crate::clock::{Nanos, secs};
 use crate::device::DeviceError;
 use crate::intent::Intent;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafetyConfig {
@@ -44,7 +44,7 @@ impl Default for SafetyConfig {
 }
 
 /// Why the motor was held or stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Hazard {
     EmergencyStop,
@@ -70,7 +70,7 @@ impl Hazard {
 }
 
 /// What the guard did with a request, for the event log.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", tag = "outcome")]
 pub enum Verdict {
     Sent {

@@ -1,5 +1,6 @@
 use super::*;
 use crate::protocol::schema::{BreakStage, EvaluateStage, IterateStage, LiveStage, TrainStage};
+use AvailableAction as A;
 
 const S: Nanos = crate::clock::NANOS_PER_SEC;
 
@@ -352,7 +353,7 @@ fn the_view_tells_where_the_session_is() {
     assert_eq!((v.round, v.rounds), (2, 3));
     assert!((v.remaining_s - 3.0).abs() < 1e-9);
     assert_eq!((v.recordings_done, v.recordings_total), (1, 4));
-    assert_eq!(r.available_actions(), vec!["pause", "redo", "skip", "abort", "note"]);
+    assert_eq!(r.available_actions(), vec![A::Pause, A::Redo, A::Skip, A::Abort, A::Note]);
 }
 
 fn train() -> Stage {
@@ -437,7 +438,7 @@ fn training_waits_for_review_then_retrain_back_or_continue() {
     let (t, _) = until_waiting(&mut r, 0);
     assert!(r.step(Event::JobDone { ok: true }, t).is_empty());
     assert_eq!(r.phase(), &Phase::Review { ok: true });
-    assert_eq!(r.available_actions(), vec!["continue", "redo", "back", "abort", "note"]);
+    assert_eq!(r.available_actions(), vec![A::Continue, A::Redo, A::Back, A::Abort, A::Note]);
     // Redo retrains.
     let again = op(&mut r, OperatorAction::Redo, t);
     assert!(matches!(again.as_slice(), [Command::Train { iteration: 1, .. }]));
@@ -468,7 +469,7 @@ fn a_failed_training_cannot_be_continued_past() {
     assert!(op(&mut r, OperatorAction::Continue, t).is_empty());
     assert!(op(&mut r, OperatorAction::Skip, t).is_empty());
     assert_eq!(r.phase(), &Phase::Review { ok: false });
-    assert!(!r.available_actions().contains(&"continue"));
+    assert!(!r.available_actions().contains(&A::Continue));
 }
 
 #[test]
@@ -548,7 +549,7 @@ fn generation_runs_as_a_job_and_skipping_it_cancels_it() {
     let (t, cmds) = until_waiting(&mut r, 0);
     assert!(matches!(cmds.last(), Some(Command::Generate { per_intent: 10, .. })));
     assert_eq!(r.phase(), &Phase::Job { kind: JobKind::Generate });
-    assert!(r.available_actions().contains(&"skip"));
+    assert!(r.available_actions().contains(&A::Skip));
     let skipped = op(&mut r, OperatorAction::Skip, t);
     assert_eq!(skipped.first(), Some(&Command::CancelJob));
     assert!(matches!(skipped.last(), Some(Command::Generate { .. })), "the next stage starts: {skipped:?}");

@@ -9,6 +9,7 @@
 
 use super::{ExportedFile, OutDir, Source, xml_escape};
 use crate::device::armband::CHANNELS;
+use crate::session::SessionEvent;
 use anyhow::Result;
 use std::io::Write;
 
@@ -99,13 +100,12 @@ pub fn markers(src: &Source) -> Vec<Marker> {
         .events_in_recordings()
         .into_iter()
         .filter_map(|e| {
-            let t = e["t"].as_f64()?;
-            let text = match e["event"].as_str()? {
-                "cue" => format!("cue:{}:{}", e["intent"].as_str()?, e["label"].as_u64()?),
-                "motor" => format!("motor:{}", e["command"].as_str()?),
+            let text = match &e.event {
+                SessionEvent::Cue { intent: Some(intent), label, .. } => format!("cue:{}:{label}", intent.name()),
+                SessionEvent::Motor { command } => format!("motor:{}", command.name()),
                 _ => return None,
             };
-            Some(Marker { t, text })
+            Some(Marker { t: e.t?, text })
         })
         .collect();
     out.sort_by(|a, b| a.t.total_cmp(&b.t));
