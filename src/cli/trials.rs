@@ -1,6 +1,6 @@
 //! `orthotact trials …`: tactile identification trials from the command line.
 
-use crate::tactile::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, GridSet, TrainConfig};
+use crate::tactile::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, TrainConfig};
 use crate::tactile::discriminator::Discriminator;
 use crate::tactile::icp::{Icp, IcpConfig};
 use crate::tactile::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
@@ -264,39 +264,29 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             let config = CnnConfig::by_name(&config, shapes.len() as i64)?;
             let name = if config == CnnConfig::paper(shapes.len() as i64) { "paper" } else { "small" };
             let out = out.unwrap_or_else(|| models_dir(data_dir).join(format!("cnn-{name}.json")));
-            let spec = Collection { explorers, episodes, noise, seed, per_episode, max_actions };
-            let training = TrainConfig { epochs, seed: seed as i64, ..Default::default() };
-            let started = std::time::Instant::now();
-            let mut shown = Shown::default();
-            let set = GridSet::collect(&shapes, &spec, |k| {
-                shown.line(&format!("collecting grids: episode {k}/{episodes}"), k == episodes)
-            })?;
-            eprintln!("{} grids from {episodes} episodes in {:.0} s", set.grids.len(), started.elapsed().as_secs_f64());
             let device = crate::learn::default_device();
-            let mut model = Cnn::new(config, seed as i64, device);
-            let report = cnn::train(&mut model, &set, &training, |f, what| {
-                shown.line(&format!("{:>3.0} %  {what}", f * 100.0), what.contains("validation"));
-                true
-            })?;
-            let best = &report.epochs[report.best_epoch];
-            let file = CnnFile {
-                format: String::new(),
-                version: 1,
+            let request = cnn::DiscriminatorRequest {
+                shapes,
                 config,
-                objects: shapes.iter().map(|s| s.name.clone()).collect(),
-                collection: spec,
-                training,
-                report: report.clone(),
-                software: crate::session::Software::current().version,
-                weights: String::new(),
+                collection: Collection { explorers, episodes, noise, seed, per_episode, max_actions },
+                training: TrainConfig { epochs, seed: seed as i64, ..Default::default() },
+                out,
+                device,
             };
-            let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-            let stem = out.file_stem().context("--out needs a file name")?.to_string_lossy().into_owned();
-            let path = cnn::save(&model, &file, dir, &stem)?;
+            let started = std::time::Instant::now();
+            // Ctrl-C stops the training and saves nothing.
+            let interrupt = crate::signals::Interrupt::install()?;
+            let mut job = crate::jobs::Job::start("training the discriminator", move |p: &crate::jobs::Progress| {
+                cnn::train_discriminator(request, p).map(|t| (t.path, t.file))
+            });
+            let (path, file) = super::follow_job(&mut job, Some(&interrupt))?;
+            let report = &file.report;
+            let best = &report.epochs[report.best_epoch];
             println!(
-                "wrote {} ({name}, {:?}): held-out accuracy {:.1} % at epoch {} of {}, {:.0} s in all",
+                "wrote {} ({name}, {:?}): {} grids from {episodes} episodes, held-out accuracy {:.1} % at epoch {} of {}, {:.0} s in all",
                 path.display(),
                 device,
+                report.train_grids + report.validation_grids,
                 best.validation_accuracy * 100.0,
                 report.best_epoch + 1,
                 report.epochs.len(),
@@ -338,21 +328,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                 })
             });
             let state = super::follow_job(&mut job, Some(&interrupt))?;
-            let curve = dir.join("curve.csv");
-            let mut text = String::from("steps,episodes,success,length,discriminator_accuracy,policy_loss,entropy\n");
-            for p in &state.curve {
-                text.push_str(&format!(
-                    "{},{},{:.4},{:.1},{},{:.5},{:.4}\n",
-                    p.steps,
-                    p.episodes,
-                    p.success,
-                    p.length,
-                    p.discriminator_accuracy.map_or(String::new(), |a| format!("{a:.4}")),
-                    p.policy_loss,
-                    p.entropy
-                ));
-            }
-            crate::session::fsutil::write_atomic(&curve, text.as_bytes())?;
+            let curve = tandem::write_curve(&dir, &state.curve)?;
             println!(
                 "{} steps in {:.0} s; checkpoint and learning curve ({}) in {}",
                 state.steps,

@@ -318,6 +318,62 @@ pub fn save(cnn: &Cnn, file: &CnnFile, dir: &Path, name: &str) -> Result<PathBuf
     crate::learn::store::save_header(&file, dir, name)
 }
 
+/// What `trials train-discriminator` asks for.
+pub struct DiscriminatorRequest {
+    pub shapes: Vec<Shape>,
+    pub config: CnnConfig,
+    pub collection: Collection,
+    pub training: TrainConfig,
+    /// `<dir>/<name>.json` (the weights go beside it).
+    pub out: PathBuf,
+    pub device: Device,
+}
+
+/// A discriminator trained and saved with its provenance.
+pub struct TrainedDiscriminator {
+    pub cnn: Cnn,
+    pub file: CnnFile,
+    /// The saved `.json`.
+    pub path: PathBuf,
+}
+
+/// Collects the training grids (the first 30 % of the progress), trains the CNN on them and saves
+/// it with the collection, the training settings and the learning curve. Stops early when the
+/// progress is cancelled, saving nothing.
+pub fn train_discriminator(req: DiscriminatorRequest, p: &crate::jobs::Progress) -> Result<TrainedDiscriminator> {
+    let DiscriminatorRequest { shapes, config, collection, training, out, device } = req;
+    let dir = out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+    let stem = out.file_stem().context("the discriminator's file needs a name")?.to_string_lossy().into_owned();
+    let episodes = collection.episodes;
+    let set = GridSet::collect(&shapes, &collection, |k| {
+        p.report(0.3 * k as f64 / episodes.max(1) as f64, format!("collecting grids: episode {k}/{episodes}"))
+    })?;
+    if p.cancelled() {
+        bail!("stopped while collecting grids: nothing saved");
+    }
+    let mut cnn = Cnn::new(config, training.seed, device);
+    let report = train(&mut cnn, &set, &training, |f, what| {
+        p.report(0.3 + 0.7 * f, what);
+        !p.cancelled()
+    })?;
+    if p.cancelled() {
+        bail!("stopped during training: nothing saved");
+    }
+    let file = CnnFile {
+        format: String::new(),
+        version: 1,
+        config,
+        objects: shapes.iter().map(|s| s.name.clone()).collect(),
+        collection,
+        training,
+        report,
+        software: crate::session::Software::current().version,
+        weights: String::new(),
+    };
+    let path = save(&cnn, &file, &dir, &stem)?;
+    Ok(TrainedDiscriminator { cnn, file, path })
+}
+
 pub fn load(json: &Path, device: Device) -> Result<(Cnn, CnnFile)> {
     let file: CnnFile = crate::learn::store::load_header(json, FORMAT, |f: &CnnFile| &f.format)?;
     let mut cnn = Cnn::new(file.config, 0, device);
@@ -337,7 +393,7 @@ mod tests {
     #[test]
     fn the_small_cnn_learns_a_bar_from_a_square_and_round_trips_bit_for_bit() {
         let shapes = shapes();
-        let spec = Collection {
+        let collection = Collection {
             explorers: vec!["edge-follower".into()],
             episodes: 24,
             noise: 0.0,
@@ -345,38 +401,38 @@ mod tests {
             per_episode: 12,
             max_actions: 200,
         };
-        let set = GridSet::collect(&shapes, &spec, |_| {}).unwrap();
-        assert_eq!(set.grids.len(), 24 * 12);
-        let mut cnn = Cnn::new(CnnConfig::small(2), 1, Device::Cpu);
-        let cfg = TrainConfig { epochs: 4, batch: 32, validation: 0.25, ..Default::default() };
-        let mut lines = Vec::new();
-        let report = train(&mut cnn, &set, &cfg, |_, l| {
-            lines.push(l);
-            true
-        })
+        let dir = tempfile::tempdir().unwrap();
+        let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::<(f64, String)>::new()));
+        let seen = lines.clone();
+        let progress = crate::jobs::Progress::to(move |f, what| seen.lock().unwrap().push((f, what)));
+        let trained = train_discriminator(
+            DiscriminatorRequest {
+                shapes: shapes.clone(),
+                config: CnnConfig::small(2),
+                collection: collection.clone(),
+                training: TrainConfig { epochs: 4, batch: 32, validation: 0.25, seed: 1, ..Default::default() },
+                out: dir.path().join("cnn.json"),
+                device: Device::Cpu,
+            },
+            &progress,
+        )
         .unwrap();
+        let report = &trained.file.report;
+        assert_eq!(report.train_grids + report.validation_grids, 24 * 12);
         let best = &report.epochs[report.best_epoch];
         assert!(best.validation_accuracy > 0.8, "{report:?}");
-        assert!(lines.iter().any(|l| l.contains("validation loss")));
+        let lines = lines.lock().unwrap();
+        assert!(lines.iter().any(|(_, l)| l.contains("collecting grids: episode 24/24")));
+        assert!(lines.iter().any(|(_, l)| l.contains("validation loss")));
+        assert!(lines.windows(2).all(|w| w[0].0 <= w[1].0), "progress only goes forward");
 
-        let dir = tempfile::tempdir().unwrap();
-        let file = CnnFile {
-            format: String::new(),
-            version: 1,
-            config: cnn.config,
-            objects: shapes.iter().map(|s| s.name.clone()).collect(),
-            collection: spec,
-            training: cfg,
-            report,
-            software: "test".into(),
-            weights: String::new(),
-        };
-        let json = save(&cnn, &file, dir.path(), "cnn").unwrap();
-        let (again, back) = load(&json, Device::Cpu).unwrap();
+        let (again, back) = load(&trained.path, Device::Cpu).unwrap();
         assert_eq!(back.objects, ["bar", "square"]);
+        assert_eq!(back.collection.episodes, 24);
+        let set = GridSet::collect(&shapes, &collection, |_| {}).unwrap();
         let grids: Vec<&Grid> = set.grids.iter().take(16).collect();
-        assert_eq!(cnn.probabilities(&grids).unwrap(), again.probabilities(&grids).unwrap());
-        assert_eq!(crate::session::fsutil::mode(&json).unwrap() & 0o777, 0o600);
+        assert_eq!(trained.cnn.probabilities(&grids).unwrap(), again.probabilities(&grids).unwrap());
+        assert_eq!(crate::session::fsutil::mode(&trained.path).unwrap() & 0o777, 0o600);
     }
 
     #[test]

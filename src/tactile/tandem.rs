@@ -481,6 +481,28 @@ pub fn co_train(
     Ok(state)
 }
 
+/// `<dir>/curve.csv`: the learning curve, one row per rollout (the discriminator's accuracy
+/// empty where it was not retrained yet).
+pub fn write_curve(dir: &Path, curve: &[CurvePoint]) -> Result<PathBuf> {
+    let path = dir.join("curve.csv");
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(["steps", "episodes", "success", "length", "discriminator_accuracy", "policy_loss", "entropy"])?;
+    for p in curve {
+        w.write_record([
+            p.steps.to_string(),
+            p.episodes.to_string(),
+            format!("{:.4}", p.success),
+            format!("{:.1}", p.length),
+            p.discriminator_accuracy.map_or(String::new(), |a| format!("{a:.4}")),
+            format!("{:.5}", p.policy_loss),
+            format!("{:.4}", p.entropy),
+        ])?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    crate::session::fsutil::write_atomic(&path, &bytes).with_context(|| format!("writing {}", path.display()))?;
+    Ok(path)
+}
+
 fn save_checkpoint(dir: &Path, policy: &ActorCritic, disc: Option<&Cnn>, state: &Checkpoint) -> Result<()> {
     // Weights first, the JSON that vouches for them last: a crash in between leaves the previous
     // JSON with weights a few steps newer, never a JSON without weights.
@@ -595,6 +617,31 @@ pub fn default_dir(data_dir: &Path, name: &str) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_learning_curve_is_a_csv_with_an_empty_accuracy_before_the_first_retraining() {
+        let dir = tempfile::tempdir().unwrap();
+        let point = |steps, acc| CurvePoint {
+            steps,
+            episodes: steps / 10,
+            success: 0.25,
+            length: 12.345,
+            discriminator_accuracy: acc,
+            policy_loss: -0.012345678,
+            entropy: 1.5,
+        };
+        let path = write_curve(dir.path(), &[point(64, None), point(128, Some(0.875))]).unwrap();
+        let mut r = csv::Reader::from_path(&path).unwrap();
+        let header: Vec<String> = r.headers().unwrap().iter().map(str::to_owned).collect();
+        assert_eq!(
+            header,
+            ["steps", "episodes", "success", "length", "discriminator_accuracy", "policy_loss", "entropy"]
+        );
+        let rows: Vec<Vec<String>> = r.records().map(|rec| rec.unwrap().iter().map(str::to_owned).collect()).collect();
+        assert_eq!(rows[0], ["64", "6", "0.2500", "12.3", "", "-0.01235", "1.5000"]);
+        assert_eq!(rows[1][4], "0.8750");
+        assert_eq!(crate::session::fsutil::mode(&path).unwrap() & 0o777, 0o600);
+    }
 
     fn tiny() -> CoTrainConfig {
         CoTrainConfig {

@@ -1,0 +1,216 @@
+//! `orthotact experiment`: the thesis comparisons, on the simulated cohort or the store's.
+
+use crate::config::Library;
+use anyhow::Result;
+use clap::Subcommand;
+use std::path::Path;
+use std::process::ExitCode;
+
+/// What the neural experiments share: the cohort and its corpus seed, the model sizes, the device.
+#[derive(clap::Args, Debug)]
+pub struct NeuralRun {
+    /// sim (S1–S5 simulated), sim:S1,S4, store (the store's real recordings) or store:p4,p7
+    #[arg(long, default_value = "sim")]
+    cohort: String,
+    /// small (CPU) or paper
+    #[arg(long, default_value = "small")]
+    config: String,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// auto (a GPU when present), cpu or cuda
+    #[arg(long, default_value = "auto")]
+    device: String,
+    #[arg(long)]
+    json: bool,
+}
+
+/// `--config small|paper`: whether the paper's sizes were asked for.
+pub(super) fn paper_config(config: &str) -> Result<bool> {
+    match config {
+        "small" => Ok(false),
+        "paper" => Ok(true),
+        other => anyhow::bail!("--config {other}: use small or paper"),
+    }
+}
+
+#[derive(Subcommand, Debug)]
+pub enum ExperimentCmd {
+    /// SE-full, SE-partial, SM-partial and DSSM-partial: motor-command accuracy, Wilcoxon p-values
+    Semiemg {
+        /// sim (S1–S5 simulated), sim:S1,S4, store (the store's real sessions) or store:p4,p7
+        #[arg(long, default_value = "sim")]
+        cohort: String,
+        /// Seeds to repeat the cohort with (comma separated)
+        #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
+        seeds: Vec<u64>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// MetaEMG against the 3-epoch and converged baselines: session or subject adaptation
+    Metaemg {
+        #[arg(long, value_enum, default_value = "session")]
+        scenario: crate::experiment::metaemg::Scenario,
+        /// Use only this fraction of each support set (ablation, 0.25–1.0)
+        #[arg(long, default_value_t = 1.0)]
+        support_fraction: f64,
+        /// Meta-training epochs (default: 40 small, 50 paper)
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Subject adaptation: train on only this many of the other subjects (ablation, 1–4)
+        #[arg(long)]
+        pretraining_subjects: Option<usize>,
+        /// Start meta-training from random weights or from the pooled pretraining
+        #[arg(long, value_enum, default_value = "random")]
+        meta_init: crate::experiment::metaemg::MetaInit,
+        #[command(flatten)]
+        run: NeuralRun,
+    },
+    /// Self / Fine-tune / ChatEMG for LDA, RF and the transformer: condition, session or subject adaptation
+    Chatemg {
+        #[arg(long, value_enum, default_value = "session")]
+        scenario: crate::experiment::chatemg::Scenario,
+        /// Synthetic windows per intent (default: 32 small, 1000 paper)
+        #[arg(long)]
+        synthetic: Option<usize>,
+        /// ChatEMG training iterations per intent (default: 400 small, 30000 paper)
+        #[arg(long)]
+        iterations: Option<usize>,
+        #[command(flatten)]
+        run: NeuralRun,
+    },
+    /// Two reciprocal-learning iterations per subject: accuracy and open-weight variance
+    Reciprocal {
+        /// sim (S1–S5 simulated), sim:S1,S4, store (the store's real sessions) or store:p4,p7
+        #[arg(long, default_value = "sim")]
+        cohort: String,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `--device auto|cpu|cuda` of the training commands.
+fn device_named(name: &str) -> Result<tch::Device> {
+    Ok(match name {
+        "auto" => crate::learn::default_device(),
+        "cpu" => tch::Device::Cpu,
+        "cuda" if crate::learn::default_device().is_cuda() => tch::Device::Cuda(0),
+        "cuda" => anyhow::bail!("--device cuda: no GPU is visible to libtorch here"),
+        other => anyhow::bail!("--device {other}: use auto, cpu or cuda"),
+    })
+}
+
+/// The cohort and its corpus for the neural experiments: the simulated four-condition corpus,
+/// made once per seed and reused (the same seed gives the same sessions), or the store's own
+/// recordings of the cohort's subjects.
+fn neural_corpus(
+    lib: &Library,
+    data_dir: &Path,
+    run: &NeuralRun,
+    device: tch::Device,
+) -> Result<(crate::experiment::Cohort, Vec<crate::learn::corpus::RecordingRef>)> {
+    use crate::experiment::Cohort;
+    let cohort = crate::experiment::cohort(&run.cohort, data_dir)?;
+    let refs = match &cohort {
+        Cohort::Sim(subjects) => {
+            let corpus = crate::experiment::corpus_dir(&data_dir.join("experiments"), run.seed);
+            eprintln!("training on {device:?}; corpus in {}", corpus.display());
+            crate::experiment::metaemg::sim_corpus(lib, "four-conditions", subjects, run.seed, &corpus)?
+        }
+        Cohort::Store(subjects) => {
+            let refs = crate::experiment::store_corpus(data_dir, subjects)?;
+            eprintln!(
+                "training on {device:?}; the store's {} recording(s) of {} in {}",
+                refs.len(),
+                subjects.join(", "),
+                data_dir.display()
+            );
+            refs
+        }
+    };
+    Ok((cohort, refs))
+}
+
+pub(super) fn run(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<ExitCode> {
+    let progress = |what: &str| {
+        eprintln!("{what}");
+    };
+    // Experiment sessions go into their own folder of the store, apart from patients' sessions.
+    let data = data_dir.join("experiments");
+    match cmd {
+        ExperimentCmd::Semiemg { cohort, seeds, json } => {
+            use crate::experiment::Cohort;
+            let outcome = match crate::experiment::cohort(&cohort, data_dir)? {
+                Cohort::Sim(subjects) => {
+                    crate::experiment::semiemg::run(lib, &subjects, &seeds, &data.join("semiemg"), progress)?
+                }
+                // The recordings are what they are: one seed (the first) for the ensembles.
+                Cohort::Store(subjects) => {
+                    crate::experiment::semiemg::run_store(data_dir, &subjects, seeds[0], progress)?
+                }
+            };
+            if json {
+                println!("{}", serde_json::to_string_pretty(&outcome)?);
+            } else {
+                print!("{}", crate::experiment::semiemg::render(&outcome));
+            }
+        }
+        ExperimentCmd::Metaemg { scenario, support_fraction, epochs, pretraining_subjects, meta_init, run } => {
+            use crate::experiment::metaemg;
+            let paper = paper_config(&run.config)?;
+            if !(0.0 < support_fraction && support_fraction <= 1.0) {
+                anyhow::bail!("--support-fraction {support_fraction}: must be in (0, 1]");
+            }
+            let mut opts = if paper { metaemg::Options::paper(scenario) } else { metaemg::Options::small(scenario) };
+            opts.support_fraction = support_fraction;
+            opts.maml.epochs = epochs.unwrap_or(opts.maml.epochs);
+            opts.meta_init = meta_init;
+            if pretraining_subjects.is_some() && scenario != metaemg::Scenario::Subject {
+                anyhow::bail!("--pretraining-subjects is an ablation of subject adaptation: add --scenario subject");
+            }
+            opts.pretraining_subjects = pretraining_subjects;
+            opts.device = device_named(&run.device)?;
+            let (cohort, refs) = neural_corpus(lib, data_dir, &run, opts.device)?;
+            let outcome = metaemg::run(&refs, cohort.subjects(), &opts, run.seed as i64, progress)?;
+            if run.json {
+                println!("{}", serde_json::to_string_pretty(&outcome)?);
+            } else {
+                print!("{}", metaemg::render(&outcome));
+            }
+        }
+        ExperimentCmd::Chatemg { scenario, synthetic, iterations, run } => {
+            use crate::experiment::chatemg;
+            let paper = paper_config(&run.config)?;
+            let mut opts = if paper { chatemg::Options::paper(scenario) } else { chatemg::Options::small(scenario) };
+            opts.synthetic = synthetic.unwrap_or(opts.synthetic);
+            opts.training.iterations = iterations.unwrap_or(opts.training.iterations);
+            opts.device = device_named(&run.device)?;
+            let (cohort, refs) = neural_corpus(lib, data_dir, &run, opts.device)?;
+            // ChatEMG models are kept per cohort, scenario and subject: a rerun reuses what matches.
+            let models = data.join("chatemg").join(format!("models-{}-seed{}-{}", cohort.kind(), run.seed, run.config));
+            let mut report = |what: &str| progress(what);
+            let outcome = chatemg::run(&refs, cohort.subjects(), &opts, run.seed as i64, &models, &mut report)?;
+            if run.json {
+                println!("{}", serde_json::to_string_pretty(&outcome)?);
+            } else {
+                print!("{}", chatemg::render(&outcome));
+            }
+        }
+        ExperimentCmd::Reciprocal { cohort, seed, json } => {
+            use crate::experiment::Cohort;
+            let rows = match crate::experiment::cohort(&cohort, data_dir)? {
+                Cohort::Sim(subjects) => {
+                    crate::experiment::reciprocal::run(lib, &subjects, seed, &data.join("reciprocal"), progress)?
+                }
+                Cohort::Store(subjects) => crate::experiment::reciprocal::run_store(data_dir, &subjects, progress)?,
+            };
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                print!("{}", crate::experiment::reciprocal::render(&rows));
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,140 @@
+//! Command line: a thin layer over the library. `args` holds the global options and the list of
+//! commands; each command's file holds its arguments and its handler.
+
+mod args;
+mod chatemg;
+mod console;
+mod corpus;
+mod evaluate;
+mod experiment;
+mod export;
+mod headless;
+mod import;
+mod profiles;
+mod protocols;
+mod recordings;
+mod sessions;
+mod trials;
+
+pub use args::{Cli, Cmd};
+pub use headless::EXIT_ABORTED;
+
+use crate::config::{Library, Origin, default_user_dir};
+use crate::session::default_data_dir;
+use anyhow::{Context, Result};
+use clap::Parser;
+use std::path::Path;
+use std::process::ExitCode;
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+#[allow(unsafe_code)]
+fn run(cli: Cli) -> Result<ExitCode> {
+    let data_dir = cli.data_dir.clone().unwrap_or_else(default_data_dir);
+    let config_dir = cli.config_dir.clone().or_else(default_user_dir);
+    let load = || Library::load(config_dir.as_deref()).map_err(anyhow::Error::from);
+    let command = cli.command.unwrap_or_else(default_command);
+    if !matches!(command, Cmd::Console(_)) {
+        // Listing commands end quietly when their reader does (`… | head`) instead of panicking
+        // on a broken pipe. The console keeps Rust's default: nothing there writes to a pipe.
+        // SAFETY: restoring a signal's default disposition at start-up, before any thread exists.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
+    match command {
+        Cmd::Console(args) => {
+            init_logging(cli.log_file.as_deref(), &data_dir)?;
+            console::run(args, load()?, data_dir, config_dir)
+        }
+        Cmd::Headless(args) => {
+            init_logging(cli.log_file.as_deref(), &data_dir)?;
+            headless::run(args, &load()?, data_dir)
+        }
+        Cmd::Protocols(cmd) => protocols::run(cmd, &load()?),
+        Cmd::Profiles(cmd) => profiles::run(cmd, &load()?),
+        Cmd::Sessions(cmd) => sessions::run(cmd, &data_dir),
+        Cmd::Import(args) => import::run(args, &data_dir),
+        Cmd::Evaluate(args) => evaluate::run(args, &data_dir),
+        Cmd::Experiment(cmd) => experiment::run(cmd, &load()?, &data_dir),
+        Cmd::Corpus(cmd) => corpus::run(cmd, &data_dir),
+        Cmd::Chatemg(cmd) => chatemg::run(cmd, &data_dir),
+        Cmd::Trials(cmd) => trials::run(cmd, &data_dir, config_dir.as_deref()),
+        Cmd::Recordings(cmd) => recordings::run(cmd),
+    }
+}
+
+/// Waits for a background job, printing each new progress line on stderr; cancels it once
+/// `stop` is set (Ctrl-C).
+pub(super) fn follow_job<T: Send + 'static>(
+    job: &mut crate::jobs::Job<T>,
+    stop: Option<&crate::signals::Interrupt>,
+) -> Result<T> {
+    let mut shown = String::new();
+    loop {
+        if stop.is_some_and(|s| s.received().is_some()) {
+            job.cancel();
+        }
+        if let Some(result) = job.poll() {
+            return result;
+        }
+        let (fraction, what) = job.progress();
+        if what != shown {
+            eprintln!("{:>3.0} %  {what}", fraction * 100.0);
+            shown = what.to_owned();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+}
+
+/// `orthotact` alone opens the console, with exactly the defaults `orthotact console` has.
+fn default_command() -> Cmd {
+    Cli::parse_from(["orthotact", "console"]).command.expect("the console subcommand parses")
+}
+
+fn init_logging(file: Option<&Path>, data_dir: &Path) -> Result<()> {
+    let path = file.map(Path::to_path_buf).unwrap_or_else(|| data_dir.join("orthotact.log"));
+    if let Some(parent) = path.parent() {
+        crate::session::fsutil::create_private_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let f = crate::session::fsutil::append_private_file(&path)
+        .with_context(|| format!("opening log file {}", path.display()))?;
+    let filter = tracing_subscriber::EnvFilter::try_from_env("ORTHOTACT_LOG").unwrap_or_else(|_| "info".into());
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_ansi(false)
+        .with_writer(std::sync::Mutex::new(f))
+        .try_init();
+    Ok(())
+}
+
+pub(super) fn origin(o: &Origin) -> String {
+    match o {
+        Origin::Builtin(_) => "built-in".into(),
+        Origin::User(p) => p.display().to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::headless::Speed;
+
+    #[test]
+    fn orthotact_alone_opens_the_console_with_its_defaults() {
+        // `make run` starts the binary without arguments.
+        let Cmd::Console(args) = default_command() else { panic!("not the console") };
+        assert_eq!((args.speed.as_str(), args.seed, args.day), ("realtime", 1, 1));
+        assert_eq!(args.speed.parse::<Speed>(), Ok(Speed::Wall(1.0)));
+    }
+}
