@@ -19,5 +19,7 @@ pub mod report;
 pub mod session;
 pub mod signal;
 pub mod signals;
+pub mod stats;
 pub mod tactile;
 pub mod text;
+pub mod vocab;

@@ -6,9 +6,10 @@ use common::with_protocol;
 
 use orthotact::clock::{NANOS_PER_SEC, SharedClock, VirtualClock, secs};
 use orthotact::config::Library;
-use orthotact::device::orthosis::{MotorCommand, TendonState};
+use orthotact::device::orthosis::TendonState;
 use orthotact::engine::{Engine, EngineAction, EngineConfig};
 use orthotact::protocol::{OperatorAction, Phase};
+use orthotact::vocab::MotorCommand;
 use std::sync::Arc;
 
 const TICK: u64 = NANOS_PER_SEC / 100;

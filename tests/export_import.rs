@@ -913,7 +913,7 @@ fn importing_the_newer_layout_reads_every_header_variant_at_its_true_rate() {
 
 /// The unix time a `YYYYMMDDHHMMSSmmm` stamp stands for, read as UTC.
 fn parse_lab(s: &str) -> i128 {
-    orthotact::session::import::parse_lab_timestamp(s).unwrap()
+    orthotact::session::parse_lab_timestamp(s).unwrap()
 }
 
 #[test]

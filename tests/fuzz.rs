@@ -179,7 +179,7 @@ fn a_bridge_stream() -> impl Strategy<Value = Vec<u8>> {
 proptest! {
     #[test]
     fn the_robot_client_and_the_bridge_simulator_take_any_bytes(bytes in a_bridge_stream()) {
-        use orthotact::tactile::robot::Robot;
+        use orthotact::tactile::tandem2d::Robot;
         if let Ok(mut robot) = orthotact::tactile::robot::LineRobot::connect(Scripted(std::io::Cursor::new(bytes.clone())), 0, 1, 0.0) {
             for _ in 0..4 {
                 if robot.step(orthotact::tactile::tandem2d::Action::Up).is_err() {

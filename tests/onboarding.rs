@@ -33,7 +33,7 @@ fn options(data: &std::path::Path) -> HeadlessOptions {
 
 fn models(dir: &std::path::Path) {
     let config = ChatEmgConfig { context: 64, width: 16, heads: 2, blocks: 1, ..ChatEmgConfig::small() };
-    for intent in orthotact::intent::Intent::ALL {
+    for intent in orthotact::vocab::Intent::ALL {
         let m = ChatEmg::new(config, intent.label() as i64, tch::Device::Cpu);
         let file = ChatEmgFile {
             format: String::new(),

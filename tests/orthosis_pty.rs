@@ -3,7 +3,8 @@
 use orthotact::clock::{SharedClock, WallClock};
 use orthotact::device::orthosis::firmware::{FIRMWARE, Firmware, serve};
 use orthotact::device::orthosis::serial::SerialOrthosis;
-use orthotact::device::orthosis::{MotorCommand, Orthosis, OrthosisStatus, TendonState};
+use orthotact::device::orthosis::{Orthosis, OrthosisStatus, TendonState};
+use orthotact::vocab::MotorCommand;
 use serialport::SerialPort;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;

@@ -5,10 +5,10 @@
 
 use orthotact::clock::{Clock, NANOS_PER_SEC, Nanos, SharedClock, VirtualClock};
 use orthotact::config::{Definition, Library};
-use orthotact::device::orthosis::MotorCommand;
 use orthotact::engine::{Engine, EngineAction, EngineConfig};
-use orthotact::intent::Intent;
 use orthotact::protocol::{Command, Condition, Event, OperatorAction, Phase, Protocol, RecordingOutcome, Runner};
+use orthotact::vocab::Intent;
+use orthotact::vocab::MotorCommand;
 use proptest::prelude::*;
 use std::collections::HashSet;
 use std::sync::Arc;

@@ -77,7 +77,8 @@ impl Keymap {
     }
 
     fn merge(&mut self, file: &str, text: &str) -> anyhow::Result<()> {
-        use crate::config::{ConfigError, Doc, closest};
+        use crate::config::{ConfigError, Doc};
+        use crate::text::closest;
         use crate::toml_path;
         let table: HashMap<String, HashMap<String, String>> =
             toml::from_str(text).map_err(|e| ConfigError::from_toml(file, text, &e, &[]))?;

@@ -251,7 +251,7 @@ impl App {
             }
             (Screen::Home, action) => self.update_home(action),
             (Screen::Check(check), action) => {
-                use crate::device::orthosis::MotorCommand;
+                use crate::vocab::MotorCommand;
                 match action {
                     Action::TestOpen => check.test(MotorCommand::Open),
                     Action::TestClose => check.test(MotorCommand::Close),

@@ -3,8 +3,8 @@
 use super::{Action, App, EngineThread, Mode};
 use crate::clock::hms;
 use crate::engine::{EngineAction, EngineSnapshot};
-use crate::intent::Intent;
 use crate::protocol::{AvailableAction, OperatorAction, Phase};
+use crate::vocab::Intent;
 use orthotact_screens::{
     CollectPhase, CollectProgress, CollectView, CueDisplay, HomeView, IntentKind, KeyHint, ListItem, OrthosisView,
     SessionItem,

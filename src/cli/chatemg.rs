@@ -11,7 +11,7 @@ pub enum ChatemgCmd {
     /// Train the model of one intent on the store's recordings (a subject's, or all)
     Train {
         #[arg(long)]
-        intent: crate::intent::Intent,
+        intent: crate::vocab::Intent,
         #[arg(long)]
         subject: Option<String>,
         /// small (CPU) or paper
@@ -106,8 +106,8 @@ pub(super) fn run(cmd: ChatemgCmd, data_dir: &Path) -> Result<ExitCode> {
             println!(
                 "NRMSE of {} continuations after a {prompt}-frame prompt: mean {:.1} %, sd {:.1} % (thesis: 3–6 %)",
                 scores.len(),
-                crate::experiment::mean(&scores) * 100.0,
-                crate::experiment::sd(&scores) * 100.0
+                crate::stats::mean(&scores) * 100.0,
+                crate::stats::sd(&scores) * 100.0
             );
         }
         ChatemgCmd::Generate { model, prompts_from, count, prompt, seed, out } => {

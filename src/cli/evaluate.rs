@@ -46,7 +46,7 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
         None if metaemg => ModelConfig::default(),
         None => evaluate::named_model(&args.model)?,
     };
-    let (cat, looped) = evaluate::catalogue_and_left_out(data_dir)?;
+    let (cat, looped) = crate::session::catalogue::catalogue_and_left_out(data_dir)?;
     if !looped.is_empty() {
         eprintln!(
             "left out {} recording(s) of looped replays (their data repeats what was played before): {}",

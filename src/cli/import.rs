@@ -137,6 +137,6 @@ fn class_names(given: &[String]) -> Result<Vec<String>> {
     {
         anyhow::bail!("--classes: {bad:?} is not a class name (1 to 32 characters)");
     }
-    let intents: Vec<String> = crate::intent::Intent::ALL.iter().map(|i| i.name().to_owned()).collect();
+    let intents: Vec<String> = crate::vocab::Intent::ALL.iter().map(|i| i.name().to_owned()).collect();
     Ok(if names == intents { Vec::new() } else { names })
 }

@@ -50,7 +50,7 @@ pub(super) fn run(cmd: ProfilesCmd, lib: &Library) -> Result<ExitCode> {
                         .chain(lib.devices.iter().map(|e| e.name.as_str()))
                         .chain(lib.robots.iter().map(|e| e.name.as_str()))
                         .collect();
-                    let hint = crate::config::closest(&name, all.iter().copied())
+                    let hint = crate::text::closest(&name, all.iter().copied())
                         .map(|s| format!(" (did you mean `{s}`?)"))
                         .unwrap_or_default();
                     anyhow::bail!("no profile named `{name}`{hint}; available: {}", all.join(", "));

@@ -1,5 +1,6 @@
 //! Configuration errors that point at the file, line, column and field, like a compiler.
 
+use crate::text::closest;
 use std::fmt;
 use std::ops::Range;
 
@@ -183,8 +184,6 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
     let key = key.trim();
     (!key.is_empty() && !key.starts_with('[')).then(|| key.to_owned())
 }
-
-pub use crate::text::closest;
 
 #[cfg(test)]
 mod tests {

@@ -5,8 +5,9 @@ pub mod doc;
 mod error;
 pub mod profile;
 
+use crate::text::closest;
 pub use doc::{Doc, Seg};
-pub use error::{ConfigError, closest, line_col};
+pub use error::{ConfigError, line_col};
 
 use crate::protocol::{Protocol, Stage, StageAt};
 use profile::{DeviceProfile, RobotProfile, SubjectProfile};

@@ -105,7 +105,7 @@ impl Definition for SubjectProfile {
         "noise",
     ];
     fn check(&self, doc: &Doc) -> Result<(), ConfigError> {
-        if !crate::session::is_valid_pseudonym(&self.id) {
+        if !crate::vocab::is_valid_pseudonym(&self.id) {
             let message =
                 format!("`{}` is not a pseudonym: use letters, digits, - or _ (at most 32), e.g. S1", self.id);
             return Err(doc.error(&toml_path!("id"), message));
@@ -283,7 +283,7 @@ impl Definition for DeviceProfile {
             return Err(doc.error(&toml_path!("orthosis", "kind"), "a serial orthosis needs `port = \"/dev/ttyUSB0\"`"));
         }
         if let Some(addr) = &a.address
-            && crate::device::armband::bgapi::BdAddr::parse(addr).is_none()
+            && crate::vocab::BdAddr::parse(addr).is_none()
         {
             let message = format!("`{addr}` is not a Bluetooth address like 66:55:44:33:22:11");
             return Err(doc.error(&toml_path!("armband", "address"), message));

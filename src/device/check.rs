@@ -3,10 +3,12 @@
 //! A session may start only when every required stream is alive.
 
 use super::Rig;
-use super::armband::{ArmbandHealth, ArmbandInfo, CHANNELS, EmgSample};
+use super::armband::{ArmbandHealth, ArmbandInfo, EmgSample};
+use super::orthosis::OrthosisStatus;
 use super::orthosis::safety::Verdict;
-use super::orthosis::{MotorCommand, OrthosisStatus};
 use crate::clock::{NANOS_PER_SEC, Nanos, SharedClock, as_secs};
+use crate::vocab::CHANNELS;
+use crate::vocab::MotorCommand;
 use std::collections::VecDeque;
 
 /// The armband counts as silent after this long without a sample.

@@ -9,8 +9,8 @@ pub mod pty;
 
 use crate::clock::Nanos;
 use crate::config::profile::{ArmbandKind, DeviceProfile, OrthosisKind, SubjectProfile};
-use crate::intent::Intent;
 use crate::protocol::Condition;
+use crate::vocab::Intent;
 use std::sync::{Arc, Mutex};
 
 /// Opens a serial port for non-blocking use (reads return at once when nothing waits).
@@ -108,7 +108,7 @@ impl Rig {
                     None => armband::myo::find_dongle()?,
                 };
                 let port = open_port(&path, 115_200)?;
-                let want = a.address.as_deref().and_then(armband::bgapi::BdAddr::parse);
+                let want = a.address.as_deref().and_then(crate::vocab::BdAddr::parse);
                 let again = path.clone();
                 let reopen: armband::myo::Reopen<serialport::TTYPort> =
                     Box::new(move || open_port(&again, 115_200).map_err(std::io::Error::other));

@@ -7,22 +7,25 @@ pub mod iteration;
 use crate::clock::{Nanos, SharedClock, as_secs, hms};
 use crate::config::profile::{DeviceProfile, SubjectProfile};
 use crate::device::Rig;
-use crate::device::armband::{CHANNELS, EmgSample};
+use crate::device::armband::EmgSample;
 use crate::device::orthosis::safety::Verdict;
-use crate::device::orthosis::{MotorCommand, OrthosisStatus, TendonState};
-use crate::intent::Intent;
+use crate::device::orthosis::{OrthosisStatus, TendonState};
 use crate::intent::live::{LatencySummary, LivePipeline};
 use crate::intent::model::IntentModel;
 use crate::jobs::Job;
 use crate::protocol::{
     AvailableAction, Command, Control, Event, OperatorAction, Phase, Protocol, RecordingOutcome, Runner, RunnerView,
 };
+use crate::report::records::{IterationMetrics, TrainingReview};
 use crate::session::{
     DecisionMotor, NewSession, SampleRow, SessionEvent, SessionMeta, SessionStatus, SessionStore, SessionWriter,
     SyncPolicy, rfc3339,
 };
+use crate::vocab::CHANNELS;
+use crate::vocab::Intent;
+use crate::vocab::MotorCommand;
 use anyhow::{Context, Result};
-use iteration::{IterationMetrics, Trained, TrainingReview};
+use iteration::Trained;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::PathBuf;

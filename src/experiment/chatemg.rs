@@ -9,10 +9,7 @@
 //! condition rotates with the subject), *session* (corpus: the first visit; test: the second) and
 //! *subject* (corpus: the other subjects; test: the subject's first visit).
 
-use super::{mean, sd};
-use crate::intent::Intent;
 use crate::intent::lda::Shrinkage;
-use crate::intent::stats::rank_sum_greater;
 use crate::learn::chatemg::{ChatEmg, ChatEmgConfig, TrainConfig, load_model};
 use crate::learn::corpus::{self, Preprocess, RecordingRef, WindowSet, WindowSpec, first_round_end};
 use crate::learn::onboard;
@@ -21,6 +18,9 @@ use crate::learn::zoo::{FlatLda, Forest, TransformerClassifier, WindowClassifier
 use crate::protocol::Condition;
 use crate::session::Recording;
 use crate::signal::clip_scale;
+use crate::stats::rank_sum_greater;
+use crate::stats::{mean, sd};
+use crate::vocab::Intent;
 use anyhow::{Result, bail};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -226,7 +226,7 @@ fn synthetic_windows(generators: &[ChatEmg], recording: &RecordingRef, opts: &Op
     let n = y.len() as i64;
     let window = onboard::sequence_len(&generators[0].config) as i64;
     Ok(WindowSet {
-        x: Tensor::from_slice(&flat).view([n, window, crate::device::armband::CHANNELS as i64]),
+        x: Tensor::from_slice(&flat).view([n, window, crate::vocab::CHANNELS as i64]),
         y: Tensor::from_slice(&y).to_kind(Kind::Int64),
     }
     .to(opts.device))

@@ -4,11 +4,11 @@
 //! round, score the rest. Baselines: no pretraining, and conventional pretraining on the pooled
 //! tasks, each fine-tuned 3 epochs or to convergence.
 
-use super::{mean, sd};
 use crate::config::Library;
 use crate::learn::corpus::{self, RecordingRef, Task, WindowSet, WindowSpec};
 use crate::learn::maml::{FunctionalMlp, MamlConfig, adapt, forward, meta_train};
 use crate::learn::mlp::MlpConfig;
+use crate::stats::{mean, sd};
 use anyhow::{Result, bail};
 use serde::Serialize;
 use std::fmt::Write as _;

@@ -62,7 +62,8 @@ pub fn cohort(name: &str, data: &Path) -> Result<Cohort> {
             Ok(Cohort::Sim(list))
         }
         "store" => {
-            let mut known: Vec<String> = evaluate::catalogue(data)?.into_iter().map(|r| r.subject).collect::<Vec<_>>();
+            let mut known: Vec<String> =
+                crate::session::catalogue::catalogue(data)?.into_iter().map(|r| r.subject).collect::<Vec<_>>();
             known.dedup();
             if known.is_empty() {
                 bail!(
@@ -92,10 +93,10 @@ pub fn cohort(name: &str, data: &Path) -> Result<Cohort> {
 /// are its sessions in the order they started (imported sessions all say day 1): the first is
 /// day 1, the next day 2, and so on.
 pub fn store_corpus(data: &Path, subjects: &[String]) -> Result<Vec<crate::learn::corpus::RecordingRef>> {
-    let cat = evaluate::catalogue(data)?;
+    let cat = crate::session::catalogue::catalogue(data)?;
     let mut out = Vec::new();
     for s in subjects {
-        let mine: Vec<&evaluate::Stored> = cat.iter().filter(|r| &r.subject == s).collect();
+        let mine: Vec<&crate::session::catalogue::Stored> = cat.iter().filter(|r| &r.subject == s).collect();
         let mut sessions: Vec<&str> = mine.iter().map(|r| r.session.as_str()).collect();
         sessions.dedup(); // the catalogue is ordered by subject, start time, session
         for r in mine {
@@ -134,13 +135,4 @@ pub fn session(lib: &Library, protocol: &str, subject: &str, devices: &str, seed
 /// share, kept and reused: the same seed gives the same sessions.
 pub fn corpus_dir(data: &Path, seed: u64) -> PathBuf {
     data.join("corpus").join(format!("four-conditions-seed{seed}"))
-}
-
-pub fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len().max(1) as f64
-}
-
-pub fn sd(v: &[f64]) -> f64 {
-    let m = mean(v);
-    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len().saturating_sub(1)).max(1) as f64).sqrt()
 }

@@ -47,7 +47,7 @@ pub fn run(
 /// more evaluated iterations (`reports/iteration-N.json`, written by the reciprocal protocol),
 /// one row each. A subject with none is an error that says what its sessions hold.
 pub fn run_store(data: &Path, subjects: &[String], mut progress: impl FnMut(&str)) -> Result<Vec<Row>> {
-    use crate::engine::iteration::IterationMetrics;
+    use crate::report::records::IterationMetrics;
     let sessions = crate::session::SessionStore::open(data)?.list()?;
     let mut out = Vec::new();
     for s in subjects {

@@ -7,16 +7,16 @@
 //! A fifth column, SM-full, is not the paper's: for reference, the frozen ensemble trained on
 //! every labelled recording, the unseen conditions included.
 
-use super::{mean, sd};
 use crate::config::Library;
 use crate::intent::input::{InputSpec, Rows};
 use crate::intent::live::filtered_predictions;
 use crate::intent::metrics::{DECISION_HZ, decision_samples, motor_command_accuracy};
 use crate::intent::model::{IntentModel, ModelConfig};
 use crate::intent::semiemg::SemiEmgConfig;
-use crate::intent::stats::rank_sum_greater;
 use crate::protocol::Condition;
 use crate::session::{EntryOutcome, Recording, SessionStore};
+use crate::stats::rank_sum_greater;
+use crate::stats::{mean, sd};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::fmt::Write as _;

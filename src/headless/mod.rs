@@ -198,7 +198,7 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
 
 /// The evaluated iterations, from `reports/`.
 fn iteration_reports(dir: &std::path::Path) -> Result<Vec<report::IterationReport>> {
-    use crate::engine::iteration::{IterationMetrics, TrainingReview};
+    use crate::report::records::{IterationMetrics, TrainingReview};
     use crate::report::summary::numbered;
     let reports = dir.join("reports");
     let trainings: Vec<(u32, TrainingReview)> = numbered(&reports, "training-iteration-")?;

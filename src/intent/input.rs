@@ -1,11 +1,12 @@
 //! What a model sees of one time step. Training (from recordings) and the live pipeline (from the
 //! armband) both build their rows here, so a model never meets an input it was not trained on.
 
-use crate::device::armband::{CHANNELS, Ipsilateral};
+use crate::device::armband::Ipsilateral;
 use crate::session::Recording;
 use crate::signal::clip_scale;
 use crate::signal::features::{Feature, Params};
 use crate::signal::sliding::{FeatureSet, SlidingFeatures};
+use crate::vocab::CHANNELS;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -2,12 +2,13 @@
 //! a decision at 5 Hz. What happens to a decision (the safety layer, the orthosis, the bars) is the
 //! engine's business; this stays a pure function of the samples fed in.
 
-use super::Intent;
 use super::input::{InputBuilder, Rows};
 use super::model::{CLASSES, IntentModel, argmax};
 use crate::clock::{NANOS_PER_SEC, Nanos, as_secs};
-use crate::device::armband::{CHANNELS, Ipsilateral};
+use crate::device::armband::Ipsilateral;
 use crate::signal::filter::MedianFilter;
+use crate::vocab::CHANNELS;
+use crate::vocab::Intent;
 use std::collections::VecDeque;
 use std::time::Instant;
 

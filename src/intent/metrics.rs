@@ -7,7 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::intent::Intent;
+use crate::vocab::Intent;
 
 /// The live pipeline sends a motor decision at 5 Hz.
 pub const DECISION_HZ: f64 = 5.0;

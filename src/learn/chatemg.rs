@@ -7,7 +7,7 @@
 //! Generation keeps a KV cache per attention block.
 
 use super::tokens::{Frame, VOCAB};
-use crate::device::armband::CHANNELS;
+use crate::vocab::CHANNELS;
 use anyhow::{Result, bail};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, OptimizerConfig};
@@ -301,7 +301,7 @@ pub struct ChatEmgFile {
     pub version: u32,
     pub config: ChatEmgConfig,
     /// The intent it generates (`relax`, `open`, `close`).
-    pub intent: crate::intent::Intent,
+    pub intent: crate::vocab::Intent,
     pub training: TrainConfig,
     pub report: Option<TrainReport>,
     pub provenance: crate::intent::model::Provenance,
@@ -560,7 +560,7 @@ mod tests {
             format: String::new(),
             version: 1,
             config: tiny(),
-            intent: crate::intent::Intent::Open,
+            intent: crate::vocab::Intent::Open,
             training: quick(1),
             report: None,
             provenance: Default::default(),
@@ -569,7 +569,7 @@ mod tests {
         let json = save_model(&m, &file, dir.path(), "open").unwrap();
         assert_eq!(crate::session::fsutil::mode(&dir.path().join("open.safetensors")).unwrap() & 0o777, 0o600);
         let (back, f) = load_model(&json, Device::Cpu).unwrap();
-        assert_eq!(f.intent, crate::intent::Intent::Open);
+        assert_eq!(f.intent, crate::vocab::Intent::Open);
         let s = Sampling { seed: 2, ..Sampling::default() };
         assert_eq!(m.generate(&pattern(5), 12, s, true).unwrap(), back.generate(&pattern(5), 12, s, true).unwrap());
     }

@@ -3,11 +3,11 @@
 //! set the rest (METHODS.md). Windows are `window` samples × 8 channels, clipped to [0, 1000] and
 //! scaled to [−1, 1], labelled with the cue of their last sample.
 
-use crate::device::armband::CHANNELS;
 use crate::protocol::Condition;
 use crate::session::Recording;
 use crate::signal::clip_scale;
 use crate::signal::window::windows;
+use crate::vocab::CHANNELS;
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
 use tch::{Device, Kind, Tensor};
@@ -38,7 +38,7 @@ pub struct RecordingRef {
 
 /// Every completed recording under `data`, ordered by subject, day and file.
 pub fn recordings(data: &Path) -> Result<Vec<RecordingRef>> {
-    let mut out: Vec<RecordingRef> = crate::experiment::evaluate::catalogue(data)?
+    let mut out: Vec<RecordingRef> = crate::session::catalogue::catalogue(data)?
         .into_iter()
         .map(|r| RecordingRef { subject: r.subject, day: r.day, condition: r.condition, path: r.path })
         .collect();

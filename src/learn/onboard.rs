@@ -5,9 +5,9 @@
 use super::chatemg::{ChatEmg, ChatEmgConfig, ChatEmgFile, Sampling, TrainConfig, TrainReport, load_model, save_model};
 use super::corpus::RecordingRef;
 use super::tokens::{self, Frame, augmentations, intent_sequences};
-use crate::device::armband::CHANNELS;
-use crate::intent::Intent;
 use crate::session::Recording;
+use crate::vocab::CHANNELS;
+use crate::vocab::Intent;
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
 use tch::Device;
@@ -97,7 +97,7 @@ pub fn evaluate(model_json: &Path, refs: &[RecordingRef], prompt: usize, samplin
                     tokens::nrmse(&a, &b)
                 })
                 .collect();
-            out.push(crate::experiment::mean(&per_channel));
+            out.push(crate::stats::mean(&per_channel));
         }
     }
     Ok(out)

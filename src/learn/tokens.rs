@@ -2,8 +2,8 @@
 //! to integers 0..=999 at 100 Hz, cut into sequences of 256; augmented by rotating the channels (the
 //! band sits anywhere round the forearm) and flipping their order (the other hand).
 
-use crate::device::armband::CHANNELS;
 use crate::signal::filter::median_filter;
+use crate::vocab::CHANNELS;
 
 /// Vocabulary: one token per integer level.
 pub const VOCAB: u16 = 1000;

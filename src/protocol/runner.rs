@@ -4,9 +4,9 @@
 
 use super::schema::{CollectStage, Condition, Control, FlatStage, LiveStage, PromptPolicy, Protocol, Stage, TrainData};
 use crate::clock::{Nanos, secs};
-use crate::device::orthosis::MotorCommand;
-use crate::intent::Intent;
 use crate::intent::model::ModelConfig;
+use crate::vocab::Intent;
+use crate::vocab::MotorCommand;
 use serde::{Deserialize, Serialize};
 
 /// An operator action the runner accepts in its current phase (the kinds of [`OperatorAction`]).

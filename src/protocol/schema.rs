@@ -3,8 +3,8 @@
 //! Stages are an internally tagged enum (`type = "collect"`). An `iterate` stage repeats a block
 //! (reciprocal learning: collect → train → evaluate → practice); the runner flattens it.
 
-use crate::intent::Intent;
 use crate::intent::model::ModelConfig;
+use crate::vocab::Intent;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -548,7 +548,7 @@ fn check_stage(stage: &Stage, trained: bool, vocabulary: &[Condition]) -> Result
         && let Some(unknown) = c.conditions.iter().find(|c| !vocabulary.contains(c))
     {
         let names: Vec<&str> = vocabulary.iter().map(|c| c.name()).collect();
-        let hint = crate::config::closest(unknown.name(), names.iter().copied())
+        let hint = crate::text::closest(unknown.name(), names.iter().copied())
             .map(|n| format!("did you mean `{n}`? "))
             .unwrap_or_default();
         return Err((

@@ -2,12 +2,12 @@
 //! holds (metrics JSON written after each evaluation, the models, the recordings). The engine
 //! calls it after every evaluation and at the end; `orthotact sessions report PATH` calls it again.
 
+use super::records::{IterationMetrics, TrainingReview};
 use super::svg::{self, Figure, ScatterGroup, Series};
-use crate::engine::iteration::{IterationMetrics, TrainingReview};
-use crate::intent::Intent;
 use crate::intent::input::{InputSpec, Rows};
 use crate::intent::tsne::Tsne;
 use crate::session::{Recording, SessionStore, fsutil};
+use crate::vocab::Intent;
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -262,7 +262,7 @@ pub fn write_session_report_watched(
     if let Some(entry) = meta.recordings.iter().rev().find(|r| r.outcome.holds_data() && !r.synthetic) {
         let rec = Recording::read(&dir.join(&entry.file))?;
         let channels: Vec<Vec<f32>> =
-            (0..crate::device::armband::CHANNELS).map(|c| rec.samples.iter().map(|s| s.emg[c]).collect()).collect();
+            (0..crate::vocab::CHANNELS).map(|c| rec.samples.iter().map(|s| s.emg[c]).collect()).collect();
         let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
         let names: Vec<String> = InputSpec::Emg.names();
         let path = reports.join("emg.svg");

@@ -25,8 +25,8 @@ use super::store::{SessionStore, rfc3339};
 use super::writer::{SampleRow, SyncPolicy};
 use crate::clock::{Nanos, secs};
 use crate::config::profile::{DeviceProfile, EmgMode};
-use crate::intent::Intent;
 use crate::protocol::{Condition, Protocol, RecordingId, RecordingOutcome};
+use crate::vocab::Intent;
 use anyhow::{Context, Result, bail};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -114,20 +114,6 @@ pub fn lab_code(file_name: &str) -> Option<String> {
         .map(str::to_owned)
 }
 
-/// `YYYYMMDDHHMMSSmmm` (the lab's `current_time`) as unix nanoseconds, read as UTC: an importer
-/// subtracts the lab's offset.
-pub fn parse_lab_timestamp(s: &str) -> Option<i128> {
-    let s = s.trim();
-    if s.len() != 17 || !s.bytes().all(|b| b.is_ascii_digit()) {
-        return None;
-    }
-    let n = |a: usize, b: usize| s[a..b].parse::<u32>().ok();
-    let month = time::Month::try_from(n(4, 6)? as u8).ok()?;
-    let date = time::Date::from_calendar_date(n(0, 4)? as i32, month, n(6, 8)? as u8).ok()?;
-    let t = date.with_hms_milli(n(8, 10)? as u8, n(10, 12)? as u8, n(12, 14)? as u8, n(14, 17)? as u16).ok()?;
-    Some(t.assume_utc().unix_timestamp_nanos())
-}
-
 struct Source {
     path: PathBuf,
     recording: Recording,
@@ -140,7 +126,7 @@ struct Source {
 }
 
 pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptions) -> Result<ImportReport> {
-    if !super::is_valid_pseudonym(&opts.subject) {
+    if !crate::vocab::is_valid_pseudonym(&opts.subject) {
         bail!("subject `{}` is not a pseudonym (letters, digits, - or _, at most 32 characters)", opts.subject);
     }
     if files.is_empty() {
@@ -515,14 +501,6 @@ mod tests {
         assert_eq!(lab_code("dm_12.csv").as_deref(), Some("12"));
         assert_eq!(lab_code("recording.csv"), None);
         assert_eq!(lab_code("p7_1311.csv"), None);
-    }
-
-    #[test]
-    fn lab_timestamps_read_back_what_the_writer_wrote() {
-        let ns = 1_671_047_780_219_000_000i128;
-        assert_eq!(parse_lab_timestamp(&crate::session::lab_timestamp(ns)), Some(ns));
-        assert_eq!(parse_lab_timestamp("20221314195620219"), None, "month 13");
-        assert_eq!(parse_lab_timestamp("2022121419562021"), None, "16 digits");
     }
 
     #[test]

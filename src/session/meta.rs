@@ -203,7 +203,7 @@ pub enum EntryOutcome {
 pub fn class_name(declared: &[String], k: usize) -> String {
     match declared.get(k) {
         Some(name) => name.clone(),
-        None if declared.is_empty() && k < 3 => crate::intent::Intent::ALL[k].name().to_owned(),
+        None if declared.is_empty() && k < 3 => crate::vocab::Intent::ALL[k].name().to_owned(),
         None => format!("class {k}"),
     }
 }

@@ -7,7 +7,8 @@
 //! length so `/dev/zero` or a file without newlines cannot exhaust memory, and every number is
 //! checked: non-finite or out-of-range values, times that go backwards or jump, make a row bad.
 
-use crate::device::armband::{CHANNELS, Ipsilateral};
+use crate::device::armband::Ipsilateral;
+use crate::vocab::CHANNELS;
 use anyhow::{Context, Result, bail};
 use std::io::Read;
 use std::path::Path;
@@ -429,7 +430,7 @@ impl Columns {
         let unix_ns = self
             .current_time
             .and_then(|c| f.get(c))
-            .and_then(super::import::parse_lab_timestamp)
+            .and_then(super::writer::parse_lab_timestamp)
             .and_then(|ns| i64::try_from(ns).ok());
         // An empty stamp is no stamp; a stamp that is there must be an integer.
         let stamp_ns = match self.stamp.and_then(|c| f.get(c)).filter(|v| !v.is_empty()) {

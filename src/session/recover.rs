@@ -244,7 +244,7 @@ fn complete_rows(bytes: &[u8]) -> Rows {
         }
         per_label[label] += 1;
         last_t = fields[1].parse::<f64>().ok().filter(|t| t.is_finite()).unwrap_or(last_t);
-        last_unix = super::import::parse_lab_timestamp(fields[2]).or(last_unix);
+        last_unix = super::writer::parse_lab_timestamp(fields[2]).or(last_unix);
         kept += line.len();
     }
     Rows { kept, per_label, last_t, last_unix }

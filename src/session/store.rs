@@ -44,7 +44,7 @@ impl SessionStore {
 
     /// Creates `<root>/<subject>/<date>_<n>` with the next free `n` and opens its writer.
     pub fn create(&self, mut meta: SessionMeta, date: &str, policy: SyncPolicy) -> Result<SessionWriter> {
-        if !super::is_valid_pseudonym(&meta.subject) {
+        if !crate::vocab::is_valid_pseudonym(&meta.subject) {
             bail!("subject `{}` is not a pseudonym (letters, digits, - or _)", meta.subject);
         }
         let subject_dir = self.root.join(&meta.subject);

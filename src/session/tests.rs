@@ -1,6 +1,7 @@
 use super::*;
 use crate::config::Library;
 use crate::protocol::{Condition, RecordingId, RecordingOutcome};
+use crate::vocab::is_valid_pseudonym;
 use std::io::Write;
 
 fn meta(lib: &Library) -> SessionMeta {

@@ -10,8 +10,9 @@ use super::fsutil::{
 };
 use super::meta::{EntryOutcome, RecordingEntry, RecordingInfo, SessionMeta, SessionStatus};
 use crate::clock::{Nanos, as_secs};
-use crate::device::armband::{CHANNELS, Ipsilateral};
+use crate::device::armband::Ipsilateral;
 use crate::protocol::{RecordingId, RecordingOutcome};
+use crate::vocab::CHANNELS;
 use anyhow::{Context, Result};
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -376,6 +377,20 @@ pub fn lab_timestamp(unix_nanos: i128) -> String {
     )
 }
 
+/// `YYYYMMDDHHMMSSmmm` (the lab's `current_time`) as unix nanoseconds, read as UTC: an importer
+/// subtracts the lab's offset.
+pub fn parse_lab_timestamp(s: &str) -> Option<i128> {
+    let s = s.trim();
+    if s.len() != 17 || !s.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    let n = |a: usize, b: usize| s[a..b].parse::<u32>().ok();
+    let month = time::Month::try_from(n(4, 6)? as u8).ok()?;
+    let date = time::Date::from_calendar_date(n(0, 4)? as i32, month, n(6, 8)? as u8).ok()?;
+    let t = date.with_hms_milli(n(8, 10)? as u8, n(10, 12)? as u8, n(12, 14)? as u8, n(14, 17)? as u16).ok()?;
+    Some(t.assume_utc().unix_timestamp_nanos())
+}
+
 /// Appends to `events.jsonl` of an existing session (recovery notes, which have no session time).
 pub(super) fn append_event(dir: &Path, event: SessionEvent) -> Result<()> {
     let mut f = append_private_file(&dir.join("events.jsonl"))?;
@@ -394,5 +409,13 @@ mod tests {
         // 2022-12-14 19:56:20.219 UTC
         let ns = 1_671_047_780_219_000_000i128;
         assert_eq!(lab_timestamp(ns), "20221214195620219");
+    }
+
+    #[test]
+    fn lab_timestamps_read_back_what_the_writer_wrote() {
+        let ns = 1_671_047_780_219_000_000i128;
+        assert_eq!(parse_lab_timestamp(&lab_timestamp(ns)), Some(ns));
+        assert_eq!(parse_lab_timestamp("20221314195620219"), None, "month 13");
+        assert_eq!(parse_lab_timestamp("2022121419562021"), None, "16 digits");
     }
 }

@@ -12,7 +12,7 @@
 
 use std::f64::consts::PI;
 
-use crate::device::armband::CHANNELS;
+use crate::vocab::CHANNELS;
 
 /// Slope sign change counts a sample when `(xᵢ − xᵢ₋₁)(xᵢ − xᵢ₊₁) ≥` this (LibEMG's default:
 /// any local extremum or flat step, no noise margin).

@@ -3,7 +3,7 @@
 //! transform the live driver's `scaled-100hz` mode applies, so an offline model sees what the
 //! live one would.
 
-use crate::device::armband::CHANNELS;
+use crate::vocab::CHANNELS;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]

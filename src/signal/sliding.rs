@@ -12,7 +12,7 @@
 use std::collections::VecDeque;
 
 use super::features::{Feature, Params, extract_with, extracted_len};
-use crate::device::armband::CHANNELS;
+use crate::vocab::CHANNELS;
 
 /// The features [`SlidingFeatures`] keeps running sums for.
 pub const STREAMABLE: [Feature; 12] = [

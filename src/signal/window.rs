@@ -5,7 +5,7 @@
 
 use std::ops::Range;
 
-use crate::device::armband::CHANNELS;
+use crate::vocab::CHANNELS;
 
 /// The sample ranges of the full windows of `length` samples over a stream of `n_samples`, the
 /// first starting at sample 0 and each next one `increment` samples later.

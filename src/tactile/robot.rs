@@ -1,34 +1,21 @@
-//! What moves the finger. An [`Episode`](super::tandem2d::Episode) drives a [`Robot`]: one cell
+//! What moves the finger. An [`Episode`] drives a [`Robot`]: one cell
 //! per move, a contact reading at the target. [`SimRobot`] is the simulated world; [`LineRobot`]
 //! speaks the line protocol of `docs/robot-protocol.md` to a real arm's bridge over TCP or a
 //! serial port, and [`serve`] is that bridge's simulator, so the real-robot path is tested the
 //! same way as the orthosis's.
 
-use super::tandem2d::{Action, FINGER_RADIUS_M, GRID, JITTER_M, Placed, Shape, cell_centre};
+use super::tandem2d::{Action, Episode, FINGER_RADIUS_M, GRID, JITTER_M, Placed, Reading, Robot, Shape, cell_centre};
 use anyhow::{Context, Result, bail};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::io::{BufRead, BufReader, Read, Write};
 
-/// What one move read.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Reading {
-    /// Nothing touched: the finger is now at this cell.
-    Free((usize, usize)),
-    /// Contact at the target cell: the finger stayed where it was, at this cell.
-    Contact((usize, usize)),
-    /// The move would leave the workspace: nothing happened; the finger is at this cell.
-    Wall((usize, usize)),
-}
-
-/// `Send` so vectorised environments can step on worker threads.
-pub trait Robot: Send {
-    /// Where the finger starts (a border cell), once per episode.
-    fn start(&self) -> (usize, usize);
-    fn step(&mut self, action: Action) -> Result<Reading>;
-    /// Ends the session with the robot (a bridge is told `BYE`).
-    fn close(&mut self) -> Result<()> {
-        Ok(())
+impl Episode {
+    /// Places object `object` of `shapes` for episode `seed` (the simulated robot) and brings the
+    /// finger from a random border cell towards the centre until its first contact reading (those
+    /// moves are free).
+    pub fn new(shapes: &[Shape], object: usize, seed: u64, noise: f64) -> Result<Episode> {
+        Episode::with_robot(Box::new(SimRobot::new(shapes, object, seed, noise)?), object, shapes.len())
     }
 }
 

@@ -6,7 +6,6 @@
 //! Sensor noise flips a reading with probability p, from a sequence drawn per episode, so every
 //! method sees the same noise on the same episode.
 
-use super::robot::{Reading, Robot, SimRobot};
 use anyhow::{Context, Result, bail};
 use parry2d::math::Vector;
 use parry2d::query::PointQuery;
@@ -433,6 +432,28 @@ impl Grid {
     }
 }
 
+/// What one move read (the simulated world and real robots are in `robot`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reading {
+    /// Nothing touched: the finger is now at this cell.
+    Free((usize, usize)),
+    /// Contact at the target cell: the finger stayed where it was, at this cell.
+    Contact((usize, usize)),
+    /// The move would leave the workspace: nothing happened; the finger is at this cell.
+    Wall((usize, usize)),
+}
+
+/// `Send` so vectorised environments can step on worker threads.
+pub trait Robot: Send {
+    /// Where the finger starts (a border cell), once per episode.
+    fn start(&self) -> (usize, usize);
+    fn step(&mut self, action: Action) -> Result<Reading>;
+    /// Ends the session with the robot (a bridge is told `BYE`).
+    fn close(&mut self) -> Result<()> {
+        Ok(())
+    }
+}
+
 pub struct Episode {
     pub object: usize,
     objects: usize,
@@ -443,13 +464,6 @@ pub struct Episode {
 }
 
 impl Episode {
-    /// Places object `object` of `shapes` for episode `seed` (the simulated robot) and brings the
-    /// finger from a random border cell towards the centre until its first contact reading (those
-    /// moves are free).
-    pub fn new(shapes: &[Shape], object: usize, seed: u64, noise: f64) -> Result<Episode> {
-        Episode::with_robot(Box::new(SimRobot::new(shapes, object, seed, noise)?), object, shapes.len())
-    }
-
     /// An episode on any robot; `object` (of `objects`) is the truth the experimenter placed.
     pub fn with_robot(robot: Box<dyn Robot>, object: usize, objects: usize) -> Result<Episode> {
         let start = robot.start();

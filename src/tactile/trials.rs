@@ -255,12 +255,6 @@ pub fn run(
     }
 }
 
-/// Mean and (sample) standard deviation.
-pub fn mean_sd(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
-    let v: Vec<f64> = values.into_iter().collect();
-    (crate::experiment::mean(&v), crate::experiment::sd(&v))
-}
-
 /// One row of the table: a method at a noise level, over its episodes.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Row {
@@ -284,8 +278,8 @@ impl Row {
             discriminator: discriminator.to_string(),
             noise,
             episodes: episodes.len(),
-            actions: mean_sd(episodes.iter().map(|e| e.actions as f64)),
-            explored: mean_sd(episodes.iter().map(|e| e.explored as f64)),
+            actions: crate::stats::mean_sd(episodes.iter().map(|e| e.actions as f64)),
+            explored: crate::stats::mean_sd(episodes.iter().map(|e| e.explored as f64)),
             success: episodes.iter().filter(|e| e.correct).count() as f64 / episodes.len().max(1) as f64,
             confident: episodes.iter().filter(|e| e.confident).count() as f64 / episodes.len().max(1) as f64,
             paper: paper(method, noise),

@@ -13,6 +13,7 @@
 //! Nothing here does I/O or reads a clock: the caller passes arrival times in.
 
 use crate::clock::Nanos;
+use crate::vocab::BdAddr;
 use std::collections::VecDeque;
 use std::fmt;
 
@@ -325,28 +326,6 @@ impl Parser {
 
 // ---------------------------------------------------------------------------------------------
 // Typed messages
-
-/// A Bluetooth device address, little-endian as on the wire (so `0[5]` is the most significant
-/// byte). Displays the usual way, most significant first.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub struct BdAddr(pub [u8; 6]);
-
-impl BdAddr {
-    /// Parses the displayed form, most significant byte first: `66:55:44:33:22:11`.
-    pub fn parse(text: &str) -> Option<BdAddr> {
-        let bytes: Vec<u8> = text.split(':').map(|h| u8::from_str_radix(h, 16).ok()).collect::<Option<_>>()?;
-        let mut addr: [u8; 6] = bytes.try_into().ok()?;
-        addr.reverse();
-        Some(BdAddr(addr))
-    }
-}
-
-impl fmt::Display for BdAddr {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let [a, b, c, d, e, g] = self.0;
-        write!(f, "{g:02x}:{e:02x}:{d:02x}:{c:02x}:{b:02x}:{a:02x}")
-    }
-}
 
 /// Why a frame is not the message its class and id say.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

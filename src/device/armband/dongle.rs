@@ -4,10 +4,11 @@
 //! simulated subject). Pure: bytes in, bytes out, time passed in; `serve` runs it on a pseudo-terminal.
 
 use super::bgapi::{
-    self, ATT_TYPE_NOTIFY, ATT_TYPE_READ, BdAddr, Command, Event, FLAG_COMPLETED, FLAG_CONNECTED, Frame, Kind, Parser,
+    self, ATT_TYPE_NOTIFY, ATT_TYPE_READ, Command, Event, FLAG_COMPLETED, FLAG_CONNECTED, Frame, Kind, Parser,
     Response, handle,
 };
 use crate::clock::{NANOS_PER_SEC, Nanos};
+use crate::vocab::BdAddr;
 
 /// The address of the simulated armband.
 pub const SIM_MYO: BdAddr = BdAddr([0x11, 0x22, 0x33, 0x44, 0x55, 0x66]);

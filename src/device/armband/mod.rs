@@ -9,8 +9,7 @@ pub mod sim;
 use super::DeviceError;
 use crate::clock::Nanos;
 use crate::config::profile::EmgMode;
-
-pub const CHANNELS: usize = 8;
+use crate::vocab::CHANNELS;
 
 /// One 8-channel sample, timestamped on arrival (the Myo has no sequence numbers).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,7 +28,7 @@ pub struct EmgSample {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Replayed {
     /// `None` for a label past the intents (a data set's further class): the cue stands.
-    pub truth: Option<crate::intent::Intent>,
+    pub truth: Option<crate::vocab::Intent>,
     pub pass: u32,
 }
 

@@ -3,13 +3,14 @@
 //! notifications timestamped on arrival, loss estimated from the rate, automatic reconnection.
 
 use super::bgapi::{
-    self, ATT_TYPE_READ, BdAddr, ClassifierMode, Command, DISCOVER_GENERIC, Event, FLAG_CONNECTED, ImuMode, Inbound,
-    Parser, Response, Vibration, handle,
+    self, ATT_TYPE_READ, ClassifierMode, Command, DISCOVER_GENERIC, Event, FLAG_CONNECTED, ImuMode, Inbound, Parser,
+    Response, Vibration, handle,
 };
 use super::{Armband, ArmbandInfo, EmgSample};
 use crate::clock::{NANOS_PER_SEC, Nanos};
 use crate::config::profile::EmgMode;
 use crate::device::DeviceError;
+use crate::vocab::BdAddr;
 use std::collections::VecDeque;
 use std::io::{ErrorKind, Read, Write};
 

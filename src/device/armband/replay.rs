@@ -78,7 +78,7 @@ impl Armband for ReplayArmband {
             if t >= now {
                 return Ok(()); // as the simulator: a sample due exactly at `now` comes next poll
             }
-            let truth = crate::intent::Intent::from_label(s.gt);
+            let truth = crate::vocab::Intent::from_label(s.gt);
             out.push(EmgSample {
                 t,
                 emg: s.emg,

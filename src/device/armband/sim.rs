@@ -10,13 +10,14 @@
 //! 0.99 as in the lab's files), subsampled for 50 Hz, or raw int8 noise under that envelope at 200 Hz.
 //! `docs/simulator.md` compares its statistics with the real recordings.
 
-use super::{Armband, ArmbandInfo, CHANNELS, EmgSample, Ipsilateral};
+use super::{Armband, ArmbandInfo, EmgSample, Ipsilateral};
 use crate::clock::{NANOS_PER_SEC, Nanos, as_secs, secs};
 use crate::config::profile::{ContactDrift, EmgMode, SubjectProfile};
 use crate::device::orthosis::OrthosisStatus;
 use crate::device::{DeviceError, SubjectLink};
-use crate::intent::Intent;
 use crate::protocol::Condition;
+use crate::vocab::CHANNELS;
+use crate::vocab::Intent;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::TAU;

@@ -5,8 +5,9 @@
 
 use super::protocol::{DeviceMessage, FaultCode, HostCommand, HostMessage, LineReader, VERSION, frame};
 use super::sim::SimOrthosis;
-use super::{MotorCommand, Orthosis, TendonState};
+use super::{Orthosis, TendonState};
 use crate::clock::Nanos;
+use crate::vocab::MotorCommand;
 
 pub const FIRMWARE: &str = "orthotact-sim-1.0";
 

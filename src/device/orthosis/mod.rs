@@ -8,32 +8,8 @@ pub mod sim;
 
 use super::DeviceError;
 use crate::clock::Nanos;
+use crate::vocab::MotorCommand;
 use serde::{Deserialize, Serialize};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum MotorCommand {
-    /// Tension the tendon: the hand opens.
-    Open,
-    /// Release the tendon: the hand closes.
-    Close,
-    /// Stay where it is, motor powered.
-    Hold,
-    /// Cut the motor (emergency stop); nothing moves until the motor is enabled again.
-    Stop,
-}
-
-impl MotorCommand {
-    /// The name the event log and exports use.
-    pub fn name(self) -> &'static str {
-        match self {
-            MotorCommand::Open => "open",
-            MotorCommand::Close => "close",
-            MotorCommand::Hold => "hold",
-            MotorCommand::Stop => "stop",
-        }
-    }
-}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

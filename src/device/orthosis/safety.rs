@@ -8,10 +8,11 @@
 //! - stale armband data, stale classifier decisions or a missed orthosis heartbeat hold the motor
 //!   and raise an alarm, once per episode; fresh data clears the alarm but never restarts motion.
 
-use super::{MotorCommand, Orthosis, OrthosisStatus};
+use super::{Orthosis, OrthosisStatus};
 use crate::clock::{Nanos, secs};
 use crate::device::DeviceError;
-use crate::intent::Intent;
+use crate::vocab::Intent;
+use crate::vocab::MotorCommand;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq)]

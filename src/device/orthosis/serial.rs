@@ -2,9 +2,10 @@
 //! pseudo-terminal in tests). Non-blocking: `poll` reads what has arrived and sends the heartbeat.
 
 use super::protocol::{DeviceMessage, HostCommand, HostMessage, LineReader, VERSION, frame};
-use super::{MotorCommand, Orthosis, OrthosisStatus, TendonState};
+use super::{Orthosis, OrthosisStatus, TendonState};
 use crate::clock::Nanos;
 use crate::device::DeviceError;
+use crate::vocab::MotorCommand;
 use std::io::{ErrorKind, Read, Write};
 
 /// How often a lost port is reopened.

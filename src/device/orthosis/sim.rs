@@ -1,8 +1,9 @@
 //! Simulated tendon orthosis: a state machine over the motor position.
 
-use super::{MotorCommand, Orthosis, OrthosisStatus, TendonState};
+use super::{Orthosis, OrthosisStatus, TendonState};
 use crate::clock::{Nanos, as_secs};
 use crate::device::DeviceError;
+use crate::vocab::MotorCommand;
 
 pub struct SimOrthosis {
     /// Position change per second.

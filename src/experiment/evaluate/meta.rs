@@ -9,16 +9,17 @@
 //! Live scoring runs the window predictions through the live pipeline's median filter (its
 //! 0.2 s, in windows) and takes a decision at 5 Hz, as for the other models.
 
-use super::{Cache, Fold, FoldScores, Stored};
-use crate::device::armband::CHANNELS;
+use super::{Cache, Fold, FoldScores};
 use crate::experiment::metaemg::Options;
 use crate::intent::live::MEDIAN_WINDOW;
 use crate::intent::metrics::{DECISION_HZ, decision_samples};
 use crate::intent::model::{CLASSES, argmax};
 use crate::learn::corpus::{RecordingRef, Task, WindowSet, first_round_end, window_split};
 use crate::learn::maml::{FunctionalMlp, adapt, forward, meta_train};
+use crate::session::catalogue::Stored;
 use crate::signal::clip_scale;
 use crate::signal::filter::MedianFilter;
+use crate::vocab::CHANNELS;
 use anyhow::{Result, bail};
 
 /// A part's windows, scaled as the networks read them, split at `split` samples.

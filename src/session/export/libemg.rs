@@ -7,7 +7,7 @@
 //! single column, which would hand LibEMG a recording of 8 samples × 1 channel.
 
 use super::{ExportedFile, OutDir, Source};
-use crate::device::armband::CHANNELS;
+use crate::vocab::CHANNELS;
 use anyhow::Result;
 use serde_json::json;
 

@@ -9,8 +9,8 @@
 //! with sensors they are left empty (NaN to pandas) rather than invented.
 
 use super::{ExportedFile, OutDir, Source, SourceRecording};
-use crate::intent::Intent;
 use crate::session::lab_timestamp;
+use crate::vocab::Intent;
 use anyhow::Result;
 use std::io::Write;
 

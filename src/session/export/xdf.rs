@@ -8,8 +8,8 @@
 //! needed. Markers are those of the exported attempts, so each one has EMG around it.
 
 use super::{ExportedFile, OutDir, Source, xml_escape};
-use crate::device::armband::CHANNELS;
 use crate::session::SessionEvent;
+use crate::vocab::CHANNELS;
 use anyhow::Result;
 use std::io::Write;
 

@@ -10,10 +10,10 @@
 //! times: the rate comes from `--rate` or the details, and samples are evenly spaced.
 
 use super::{ImportOptions, ImportReport, Source, condition_of, import_sources};
-use crate::device::armband::CHANNELS;
 use crate::session::SessionStore;
 use crate::session::recording::{EMG_LIMIT, MAX_CLASSES, ReadLimits, RecordedSample, Recording};
 use crate::signal::SignalKind;
+use crate::vocab::CHANNELS;
 use anyhow::{Context, Result, bail};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -135,7 +135,7 @@ pub fn parse_rows(path: &Path, bytes: &[u8], limits: ReadLimits) -> Result<Vec<[
 
 /// Imports LibEMG folders (or files) as one session of `opts.subject`.
 pub fn import_libemg(store: &SessionStore, paths: &[PathBuf], opts: &ImportOptions) -> Result<ImportReport> {
-    if !crate::session::is_valid_pseudonym(&opts.subject) {
+    if !crate::vocab::is_valid_pseudonym(&opts.subject) {
         bail!("subject `{}` is not a pseudonym (letters, digits, - or _, at most 32 characters)", opts.subject);
     }
     let mut files: Vec<PathBuf> = Vec::new();
@@ -201,7 +201,7 @@ pub fn import_libemg(store: &SessionStore, paths: &[PathBuf], opts: &ImportOptio
             names.len()
         );
     }
-    let intents: Vec<String> = crate::intent::Intent::ALL.iter().map(|i| i.name().to_owned()).collect();
+    let intents: Vec<String> = crate::vocab::Intent::ALL.iter().map(|i| i.name().to_owned()).collect();
     if names == intents {
         names.clear(); // the default: relax, open, close
     } else if names.is_empty() && classes_seen > 3 {

@@ -1,0 +1,114 @@
+//! The words every layer shares: the armband's channel count and address, the intents and their
+//! labels, the orthosis's motor commands, and what a subject's pseudonym may be. Lowest in the module graph (it imports nothing of the crate), so
+//! signal processing, protocols, devices and sessions all speak it without importing each other.
+
+use serde::{Deserialize, Serialize};
+
+/// EMG channels of the Myo armband.
+pub const CHANNELS: usize = 8;
+
+/// The lab's label convention, kept in every file format: `0 relax, 1 open, 2 close`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Intent {
+    Relax,
+    Open,
+    Close,
+}
+
+impl Intent {
+    pub const ALL: [Intent; 3] = [Intent::Relax, Intent::Open, Intent::Close];
+
+    pub fn label(self) -> u8 {
+        self as u8
+    }
+
+    pub fn from_label(label: u8) -> Option<Intent> {
+        Intent::ALL.get(label as usize).copied()
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Intent::Relax => "relax",
+            Intent::Open => "open",
+            Intent::Close => "close",
+        }
+    }
+}
+
+impl std::fmt::Display for Intent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MotorCommand {
+    /// Tension the tendon: the hand opens.
+    Open,
+    /// Release the tendon: the hand closes.
+    Close,
+    /// Stay where it is, motor powered.
+    Hold,
+    /// Cut the motor (emergency stop); nothing moves until the motor is enabled again.
+    Stop,
+}
+
+impl MotorCommand {
+    /// The name the event log and exports use.
+    pub fn name(self) -> &'static str {
+        match self {
+            MotorCommand::Open => "open",
+            MotorCommand::Close => "close",
+            MotorCommand::Hold => "hold",
+            MotorCommand::Stop => "stop",
+        }
+    }
+}
+
+/// Subjects are pseudonyms: letters, digits, `-` and `_`, at most 32 characters. This also keeps
+/// subject ids safe to use as folder names.
+pub fn is_valid_pseudonym(id: &str) -> bool {
+    // `trials` is the store's folder of robot trial runs.
+    id != "trials"
+        && !id.is_empty()
+        && id.len() <= 32
+        && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+/// A Bluetooth device address, little-endian as on the wire (so `0[5]` is the most significant
+/// byte). Displays the usual way, most significant first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct BdAddr(pub [u8; 6]);
+
+impl BdAddr {
+    /// Parses the displayed form, most significant byte first: `66:55:44:33:22:11`.
+    pub fn parse(text: &str) -> Option<BdAddr> {
+        let bytes: Vec<u8> = text.split(':').map(|h| u8::from_str_radix(h, 16).ok()).collect::<Option<_>>()?;
+        let mut addr: [u8; 6] = bytes.try_into().ok()?;
+        addr.reverse();
+        Some(BdAddr(addr))
+    }
+}
+
+impl std::fmt::Display for BdAddr {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [a, b, c, d, e, g] = self.0;
+        write!(f, "{g:02x}:{e:02x}:{d:02x}:{c:02x}:{b:02x}:{a:02x}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_follow_the_lab_convention() {
+        assert_eq!(Intent::Relax.label(), 0);
+        assert_eq!(Intent::Open.label(), 1);
+        assert_eq!(Intent::Close.label(), 2);
+        assert_eq!(Intent::from_label(2), Some(Intent::Close));
+        assert_eq!(Intent::from_label(3), None);
+    }
+}
