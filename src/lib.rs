@@ -14,6 +14,7 @@ pub mod headless;
 pub mod intent;
 pub mod jobs;
 pub mod learn;
+pub mod model_spec;
 pub mod protocol;
 pub mod report;
 pub mod session;

@@ -1,5 +1,6 @@
-//! The words every layer shares: the armband's channel count and address, the intents and their
-//! labels, the orthosis's motor commands, and what a subject's pseudonym may be. Lowest in the module graph (it imports nothing of the crate), so
+//! The words every layer shares: the armband's channel count, address and ipsilateral sensors,
+//! the intents and their labels, the orthosis's motor commands and the safety guard's verdicts on
+//! them, and what a subject's pseudonym may be. Lowest in the module graph (it imports nothing of the crate), so
 //! signal processing, protocols, devices and sessions all speak it without importing each other.
 
 use serde::{Deserialize, Serialize};
@@ -97,6 +98,66 @@ impl std::fmt::Display for BdAddr {
         let [a, b, c, d, e, g] = self.0;
         write!(f, "{g:02x}:{e:02x}:{d:02x}:{c:02x}:{b:02x}:{a:02x}")
     }
+}
+
+/// The lab's ipsilateral sensors (the `pressure0/1`, `imu_roll`, `shoulder_tension` columns of its
+/// 2022 files): fingertip pressure on the 0–1000 scale, forearm roll in degrees, shoulder
+/// tension in percent of maximum.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Ipsilateral {
+    pub pressure: [f32; 2],
+    pub imu_roll: f32,
+    pub shoulder_tension: f32,
+}
+
+impl Ipsilateral {
+    /// Their columns, appended to a recording's when present.
+    pub const COLUMNS: [&'static str; 4] = ["pressure0", "pressure1", "imu_roll", "shoulder_tension"];
+
+    pub fn values(&self) -> [f32; 4] {
+        [self.pressure[0], self.pressure[1], self.imu_roll, self.shoulder_tension]
+    }
+}
+
+/// Why the motor was held or stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Hazard {
+    EmergencyStop,
+    ArmbandStale,
+    DecisionsStale,
+    HeartbeatLost,
+    DeviceError,
+    /// The device reports its motor disabled (after a stop from another session, or at power-on).
+    MotorDisabled,
+}
+
+impl Hazard {
+    pub fn describe(self) -> &'static str {
+        match self {
+            Hazard::EmergencyStop => "EMERGENCY STOP",
+            Hazard::ArmbandStale => "armband stream silent: motor held",
+            Hazard::DecisionsStale => "classifier decisions stale: motor held",
+            Hazard::HeartbeatLost => "orthosis heartbeat lost: motor held",
+            Hazard::DeviceError => "orthosis error: motor held",
+            Hazard::MotorDisabled => "orthosis motor disabled: enable it (e) before it can move",
+        }
+    }
+}
+
+/// What the guard did with a request, for the event log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "outcome")]
+pub enum Verdict {
+    Sent {
+        command: MotorCommand,
+    },
+    /// Relax, or the same intent again: nothing to send.
+    NoChange,
+    RateLimited,
+    Blocked {
+        hazard: Hazard,
+    },
 }
 
 #[cfg(test)]

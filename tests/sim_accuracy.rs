@@ -4,7 +4,8 @@
 
 use orthotact::config::Library;
 use orthotact::headless::HeadlessOptions;
-use orthotact::intent::lda::{Lda, Shrinkage};
+use orthotact::intent::lda::Lda;
+use orthotact::model_spec::Shrinkage;
 use orthotact::session::Recording;
 use orthotact::signal::clip_scale;
 use std::path::Path;

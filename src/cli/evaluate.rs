@@ -2,7 +2,7 @@
 //! [`crate::experiment::evaluate`]).
 
 use crate::experiment::evaluate::{self, Scenario, Selector};
-use crate::intent::model::ModelConfig;
+use crate::model_spec::ModelConfig;
 use anyhow::{Result, bail};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};

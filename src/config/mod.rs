@@ -72,7 +72,7 @@ pub trait Definition: DeserializeOwned + Sized {
 }
 
 /// A model table on its own (`evaluate --model-config`), as a train stage's `model`.
-impl Definition for crate::intent::model::ModelConfig {
+impl Definition for crate::model_spec::ModelConfig {
     const FIELDS: &'static [&'static str] = &[
         "kind",
         "shrinkage",

@@ -5,10 +5,8 @@
 use super::Rig;
 use super::armband::{ArmbandHealth, ArmbandInfo, EmgSample};
 use super::orthosis::OrthosisStatus;
-use super::orthosis::safety::Verdict;
 use crate::clock::{NANOS_PER_SEC, Nanos, SharedClock, as_secs};
-use crate::vocab::CHANNELS;
-use crate::vocab::MotorCommand;
+use crate::vocab::{CHANNELS, MotorCommand, Verdict};
 use std::collections::VecDeque;
 
 /// The armband counts as silent after this long without a sample.

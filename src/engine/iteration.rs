@@ -5,8 +5,9 @@
 use crate::intent::input::Rows;
 use crate::intent::live::filtered_predictions;
 use crate::intent::metrics::{Confusion, Metrics, fisher_ratio, weight_variance};
-use crate::intent::model::{CLASSES, IntentModel, ModelConfig, Provenance};
+use crate::intent::model::{CLASSES, IntentModel, Provenance};
 use crate::jobs::Progress;
+use crate::model_spec::ModelConfig;
 use crate::protocol::TrainData;
 use crate::report::records::{IterationMetrics, Separability, TrainingReview};
 use crate::session::{EntryOutcome, Recording, RecordingEntry};

@@ -8,7 +8,6 @@ use crate::clock::{Nanos, SharedClock, as_secs, hms};
 use crate::config::profile::{DeviceProfile, SubjectProfile};
 use crate::device::Rig;
 use crate::device::armband::EmgSample;
-use crate::device::orthosis::safety::Verdict;
 use crate::device::orthosis::{OrthosisStatus, TendonState};
 use crate::intent::live::{LatencySummary, LivePipeline};
 use crate::intent::model::IntentModel;
@@ -21,9 +20,7 @@ use crate::session::{
     DecisionMotor, NewSession, SampleRow, SessionEvent, SessionMeta, SessionStatus, SessionStore, SessionWriter,
     SyncPolicy, rfc3339,
 };
-use crate::vocab::CHANNELS;
-use crate::vocab::Intent;
-use crate::vocab::MotorCommand;
+use crate::vocab::{CHANNELS, Intent, MotorCommand, Verdict};
 use anyhow::{Context, Result};
 use iteration::Trained;
 use serde::{Deserialize, Serialize};

@@ -9,12 +9,12 @@
 //! condition rotates with the subject), *session* (corpus: the first visit; test: the second) and
 //! *subject* (corpus: the other subjects; test: the subject's first visit).
 
-use crate::intent::lda::Shrinkage;
 use crate::learn::chatemg::{ChatEmg, ChatEmgConfig, TrainConfig, load_model};
 use crate::learn::corpus::{self, Preprocess, RecordingRef, WindowSet, WindowSpec, first_round_end};
 use crate::learn::onboard;
 use crate::learn::tokens::{self, Frame};
 use crate::learn::zoo::{FlatLda, Forest, TransformerClassifier, WindowClassifier};
+use crate::model_spec::Shrinkage;
 use crate::protocol::Condition;
 use crate::session::Recording;
 use crate::signal::clip_scale;

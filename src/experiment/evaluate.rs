@@ -11,7 +11,8 @@
 use crate::intent::input::Rows;
 use crate::intent::live::filtered_predictions;
 use crate::intent::metrics::{Confusion, DECISION_HZ, decision_samples};
-use crate::intent::model::{CLASSES, IntentModel, ModelConfig};
+use crate::intent::model::{CLASSES, IntentModel};
+use crate::model_spec::ModelConfig;
 use crate::protocol::Condition;
 use crate::session::Recording;
 use crate::session::catalogue::Stored;
@@ -386,7 +387,7 @@ pub fn evaluate(
     progress: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<Evaluation> {
     let spec = config.input();
-    let keep_raw = matches!(spec, crate::intent::input::InputSpec::Features { .. });
+    let keep_raw = matches!(spec, crate::model_spec::InputSpec::Features { .. });
     let rows_of = |cache: &mut Cache, i: usize, part: Part| -> Result<(Rows, f64)> {
         let rec = cache.part(i, part)?;
         let rows = Rows::from_recording(&rec, spec).map_err(|e| needs(config, &cat[i], e))?;

@@ -8,11 +8,11 @@
 //! every labelled recording, the unseen conditions included.
 
 use crate::config::Library;
-use crate::intent::input::{InputSpec, Rows};
+use crate::intent::input::Rows;
 use crate::intent::live::filtered_predictions;
 use crate::intent::metrics::{DECISION_HZ, decision_samples, motor_command_accuracy};
-use crate::intent::model::{IntentModel, ModelConfig};
-use crate::intent::semiemg::SemiEmgConfig;
+use crate::intent::model::IntentModel;
+use crate::model_spec::{InputSpec, ModelConfig, SemiEmgConfig};
 use crate::protocol::Condition;
 use crate::session::{EntryOutcome, Recording, SessionStore};
 use crate::stats::rank_sum_greater;

@@ -1,101 +1,12 @@
 //! What a model sees of one time step. Training (from recordings) and the live pipeline (from the
 //! armband) both build their rows here, so a model never meets an input it was not trained on.
 
-use crate::device::armband::Ipsilateral;
+use crate::model_spec::InputSpec;
 use crate::session::Recording;
 use crate::signal::clip_scale;
-use crate::signal::features::{Feature, Params};
-use crate::signal::sliding::{FeatureSet, SlidingFeatures};
-use crate::vocab::CHANNELS;
-use serde::{Deserialize, Serialize};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum InputSpec {
-    /// The 8 EMG channels of one time step, clipped to [0, 1000] and scaled to [−1, 1] (thesis).
-    #[default]
-    Emg,
-    /// EMG plus the ipsilateral suite (SemiEMG): finger pressure ×2, IMU roll, its derivative
-    /// (per second), shoulder tension.
-    Multimodal,
-    /// The last `samples` EMG time steps (scaled as `Emg`), averaged over blocks of `pool` in
-    /// time and flattened time-major: the window classifiers' input (ChatEMG: 256 samples).
-    /// Until the first window fills, the oldest sample stands in for the missing ones.
-    Window { samples: u16, pool: u16 },
-    /// Window features of the last `samples` EMG time steps (LibEMG's definitions, running sums
-    /// so each step costs O(1)), on the recording's own values: no clipping, so raw signed EMG
-    /// works as it is (MAV, RMS, WL… rectify). Until the window fills, the features of the
-    /// samples so far. E.g. `{ features = { samples = 200, set = ["MAV", "ZC", "SSC", "WL"] } }`.
-    Features { samples: u16, set: FeatureSet },
-}
-
-/// The longest window an input may ask for (20 s at 100 Hz).
-pub const MAX_WINDOW_SAMPLES: u16 = 2000;
-
-impl InputSpec {
-    pub fn width(self) -> usize {
-        let (steps, channels) = self.shape();
-        steps * channels
-    }
-
-    /// A row as a `[time steps, channels]` window (one step for the per-sample inputs).
-    pub fn shape(self) -> (usize, usize) {
-        match self {
-            InputSpec::Emg => (1, CHANNELS),
-            InputSpec::Multimodal => (1, CHANNELS + 5),
-            InputSpec::Window { samples, pool } => (samples as usize / pool.max(1) as usize, CHANNELS),
-            InputSpec::Features { set, .. } => (1, set.features().len() * CHANNELS),
-        }
-    }
-
-    /// Why a spec cannot be used (a window shorter than its pooling, say).
-    pub fn check(self) -> Result<(), String> {
-        match self {
-            InputSpec::Window { samples, pool } if pool == 0 || samples < pool => {
-                Err(format!("a window of {samples} samples cannot be pooled by {pool}"))
-            }
-            InputSpec::Window { samples, .. } | InputSpec::Features { samples, .. } if samples > MAX_WINDOW_SAMPLES => {
-                Err(format!("a window of {samples} samples: at most {MAX_WINDOW_SAMPLES}"))
-            }
-            InputSpec::Features { samples, .. } if samples < 3 => {
-                Err(format!("a feature window of {samples} samples: slope sign changes need at least 3"))
-            }
-            // log10 of a flat window's zero length is −∞, which no model can train on.
-            InputSpec::Features { set, .. } if set.contains(Feature::Mfl) => {
-                Err("MFL is −∞ on a flat window (a resting raw channel): use WL".into())
-            }
-            _ => Ok(()),
-        }
-    }
-
-    /// Feature names, in row order (for reports and weight tables).
-    pub fn names(self) -> Vec<String> {
-        if let InputSpec::Features { set, .. } = self {
-            return set
-                .names()
-                .into_iter()
-                .flat_map(|f| (0..CHANNELS).map(move |c| format!("{f}(e{})", c + 1)))
-                .collect();
-        }
-        if let InputSpec::Window { .. } = self {
-            let steps = self.shape().0;
-            return (0..steps).flat_map(|t| (0..CHANNELS).map(move |c| format!("e{}@{t}", c + 1))).collect();
-        }
-        let mut names: Vec<String> = (0..CHANNELS).map(|i| format!("e{}", i + 1)).collect();
-        if self == InputSpec::Multimodal {
-            names.extend(["pressure0", "pressure1", "imu_roll", "imu_roll_rate", "shoulder_tension"].map(String::from));
-        }
-        names
-    }
-
-    /// The EMG features' positions in a row (the multimodal rows start with them too).
-    pub fn emg_features(self) -> std::ops::Range<usize> {
-        match self {
-            InputSpec::Window { .. } | InputSpec::Features { .. } => 0..self.width(),
-            _ => 0..CHANNELS,
-        }
-    }
-}
+use crate::signal::features::Params;
+use crate::signal::sliding::SlidingFeatures;
+use crate::vocab::{CHANNELS, Ipsilateral};
 
 /// Builds rows one time step at a time; keeps the previous roll for its derivative.
 #[derive(Debug, Clone)]
@@ -213,6 +124,8 @@ impl Rows {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::signal::features::Feature;
+    use crate::signal::sliding::FeatureSet;
 
     #[test]
     fn emg_rows_use_the_thesis_scaling() {

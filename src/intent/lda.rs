@@ -3,19 +3,9 @@
 //! `intercept = −½ μᵀ Σ⁻¹ μ + log prior`, probabilities by softmax. Verified against
 //! scikit-learn on `tests/fixtures/lda_sklearn.json` (made by `scripts/make_lda_fixture.py`).
 
+use crate::model_spec::Shrinkage;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Shrinkage {
-    #[default]
-    None,
-    /// `(1 − α) Σ + α · tr(Σ)/p · I`
-    Fixed(f64),
-    /// Ledoit–Wolf on standardised features (scikit-learn's `shrinkage="auto"`).
-    Auto,
-}
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Lda {

@@ -5,10 +5,8 @@
 use super::input::{InputBuilder, Rows};
 use super::model::{CLASSES, IntentModel, argmax};
 use crate::clock::{NANOS_PER_SEC, Nanos, as_secs};
-use crate::device::armband::Ipsilateral;
 use crate::signal::filter::MedianFilter;
-use crate::vocab::CHANNELS;
-use crate::vocab::Intent;
+use crate::vocab::{CHANNELS, Intent, Ipsilateral};
 use std::collections::VecDeque;
 use std::time::Instant;
 
@@ -175,7 +173,7 @@ pub fn filtered_predictions(model: &mut dyn IntentModel, rows: &Rows) -> Vec<u8>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::intent::model::ModelConfig;
+    use crate::model_spec::ModelConfig;
 
     /// A model trained so channel 0 high = open, channel 1 high = close.
     fn model() -> Box<dyn IntentModel> {
@@ -258,7 +256,7 @@ mod tests {
             })
             .collect();
         let mut rows = Rows::default();
-        let mut b = InputBuilder::new(crate::intent::input::InputSpec::Emg);
+        let mut b = InputBuilder::new(crate::model_spec::InputSpec::Emg);
         for (i, it) in intents.iter().enumerate() {
             rows.x.push(b.row(i as f64 * 0.01, &sample(*it), None).unwrap());
             rows.y.push(it.label() as usize);
@@ -269,7 +267,7 @@ mod tests {
 
     #[test]
     fn a_window_model_drives_the_live_pipeline() {
-        use crate::intent::input::InputSpec;
+        use crate::model_spec::InputSpec;
         // Trained on window rows of a cued stream, as the train stage would from a recording.
         let input = InputSpec::Window { samples: 20, pool: 5 };
         let mut b = InputBuilder::new(input);
@@ -281,7 +279,7 @@ mod tests {
             rows.x.push(b.row(i as f64 * 0.01, &emg, None).unwrap());
             rows.y.push(intent.label() as usize);
         }
-        let forest = crate::intent::model::ModelConfig::Forest { trees: 10, seed: 1, input }.fit(&rows).unwrap();
+        let forest = crate::model_spec::ModelConfig::Forest { trees: 10, seed: 1, input }.fit(&rows).unwrap();
         let mut p = LivePipeline::new(forest, 5.0);
         let period = NANOS_PER_SEC / 100;
         let steps: Vec<LiveStep> = (0..300u64)

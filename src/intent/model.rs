@@ -1,10 +1,11 @@
 //! The one interface every intent classifier sits behind, and the model files in a session's
 //! `models/` folder (JSON: kind, configuration, input, provenance, state).
 
-use super::input::{InputSpec, Rows};
-use super::lda::{Lda, Shrinkage};
-use super::semiemg::{SemiEmg, SemiEmgConfig};
+use super::input::Rows;
+use super::lda::Lda;
+use super::semiemg::SemiEmg;
 use crate::learn::zoo::{Forest, TransformerClassifier};
+use crate::model_spec::{InputSpec, ModelConfig, Shrinkage};
 use crate::session::fsutil;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
@@ -46,116 +47,8 @@ pub fn argmax(p: &[f64]) -> usize {
     (0..p.len()).max_by(|a, b| p[*a].total_cmp(&p[*b])).unwrap_or(0)
 }
 
-/// How to build a model: the choice the operator (or a protocol's train stage) makes.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum ModelConfig {
-    Lda {
-        #[serde(default)]
-        shrinkage: Shrinkage,
-        #[serde(default)]
-        input: InputSpec,
-    },
-    Semiemg(SemiEmgConfig),
-    /// A random forest (ChatEMG's comparison), by default on 256-sample windows pooled by 8.
-    Forest {
-        #[serde(default = "default_trees")]
-        trees: u16,
-        #[serde(default)]
-        seed: u64,
-        #[serde(default = "default_window")]
-        input: InputSpec,
-    },
-    /// The transformer classifier (one 4-head attention block, a 3-layer MLP) on windows.
-    Transformer {
-        #[serde(default = "default_width")]
-        width: i64,
-        #[serde(default = "default_epochs")]
-        epochs: usize,
-        #[serde(default)]
-        seed: u64,
-        #[serde(default = "default_window")]
-        input: InputSpec,
-    },
-}
-
-fn default_trees() -> u16 {
-    50
-}
-
-fn default_width() -> i64 {
-    32
-}
-
-fn default_epochs() -> usize {
-    10
-}
-
-/// ChatEMG's 2.56 s windows at 100 Hz, pooled by 8 in time for the CPU.
-fn default_window() -> InputSpec {
-    InputSpec::Window { samples: 256, pool: 8 }
-}
-
-impl Default for ModelConfig {
-    fn default() -> Self {
-        ModelConfig::Lda { shrinkage: Shrinkage::None, input: InputSpec::Emg }
-    }
-}
-
+/// The models a configuration builds (the configuration itself is [`crate::model_spec`]'s).
 impl ModelConfig {
-    pub fn input(&self) -> InputSpec {
-        match self {
-            ModelConfig::Lda { input, .. } | ModelConfig::Forest { input, .. } => *input,
-            ModelConfig::Transformer { input, .. } => *input,
-            ModelConfig::Semiemg(c) => c.input,
-        }
-    }
-
-    /// The ranges of a model's settings, for protocol validation: `(field, why)`.
-    pub fn check(&self) -> Result<(), (&'static str, String)> {
-        let unit = |field: &'static str, v: f64| -> Result<(), (&'static str, String)> {
-            if (0.0..=1.0).contains(&v) { Ok(()) } else { Err((field, format!("{v} is outside 0–1"))) }
-        };
-        match self {
-            ModelConfig::Lda { shrinkage: Shrinkage::Fixed(a), .. } => unit("shrinkage", *a)?,
-            ModelConfig::Lda { .. } => {}
-            ModelConfig::Semiemg(c) => {
-                if c.learners.is_some_and(|n| !(1..=50).contains(&n)) {
-                    return Err(("learners", "use 1..=50 learners".into()));
-                }
-                unit("confident_entropy", c.confident_entropy)?;
-                unit("unconfident_entropy", c.unconfident_entropy)?;
-                unit("output_entropy", c.output_entropy)?;
-                unit("shrinkage", c.shrinkage)?;
-                if !(1..=1_000_000).contains(&c.update_every) {
-                    return Err(("update_every", format!("{} is outside 1..=1000000", c.update_every)));
-                }
-                if let Some((lo, hi)) = c.features_per_learner
-                    && (lo == 0 || lo > hi || hi > c.input.width())
-                {
-                    let width = c.input.width();
-                    return Err(("features_per_learner", format!("[{lo}, {hi}]: use 1 ≤ low ≤ high ≤ {width}")));
-                }
-            }
-            ModelConfig::Forest { trees, .. } => {
-                if !(1..=1000).contains(trees) {
-                    return Err(("trees", format!("{trees} is outside 1..=1000")));
-                }
-            }
-            ModelConfig::Transformer { width, epochs, .. } => {
-                if !(1..=1024).contains(width) {
-                    return Err(("width", format!("{width} is outside 1..=1024")));
-                }
-                if !(1..=1000).contains(epochs) {
-                    return Err(("epochs", format!("{epochs} is outside 1..=1000")));
-                }
-            }
-        }
-        let input = self.input();
-        input.check().map_err(|m| ("input", m))?;
-        Ok(())
-    }
-
     /// An untrained model.
     pub fn build(&self) -> Box<dyn IntentModel> {
         match self {
@@ -424,7 +317,7 @@ mod tests {
     #[test]
     fn a_window_model_refuses_rows_of_another_input() {
         let rows = blobs(30, 8, 1);
-        let config = ModelConfig::Forest { trees: 5, seed: 0, input: default_window() };
+        let config = ModelConfig::Forest { trees: 5, seed: 0, input: InputSpec::Window { samples: 256, pool: 8 } };
         let err = config.fit(&rows).err().unwrap().to_string();
         assert!(err.contains("8 values") && err.contains("256"), "{err}");
     }
@@ -432,7 +325,7 @@ mod tests {
     #[test]
     fn window_models_parse_from_a_protocol_with_defaults() {
         let c: ModelConfig = toml::from_str("kind = \"forest\"").unwrap();
-        assert_eq!(c, ModelConfig::Forest { trees: 50, seed: 0, input: default_window() });
+        assert_eq!(c, ModelConfig::Forest { trees: 50, seed: 0, input: InputSpec::Window { samples: 256, pool: 8 } });
         let c: ModelConfig =
             toml::from_str("kind = \"transformer\"\nepochs = 3\ninput = { window = { samples = 64, pool = 4 } }")
                 .unwrap();

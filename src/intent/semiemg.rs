@@ -7,85 +7,14 @@
 //! updates and the buffers empty. The output is the mean of the learners below 0.6 (all of them
 //! when none is).
 
-use super::input::{InputSpec, Rows};
-use super::lda::{Lda, Shrinkage};
-use super::model::{CLASSES, IntentModel, ModelConfig};
+use super::input::Rows;
+use super::lda::Lda;
+use super::model::{CLASSES, IntentModel};
+use crate::model_spec::{InputSpec, ModelConfig, SemiEmgConfig, Shrinkage};
 use anyhow::{Result, bail};
 use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SemiEmgConfig {
-    #[serde(default = "multimodal")]
-    pub input: InputSpec,
-    /// η; drawn from 5..=10 when absent.
-    #[serde(default)]
-    pub learners: Option<usize>,
-    #[serde(default = "confident")]
-    pub confident_entropy: f64,
-    #[serde(default = "unconfident")]
-    pub unconfident_entropy: f64,
-    #[serde(default = "output")]
-    pub output_entropy: f64,
-    /// Pooled buffered samples that trigger an update.
-    #[serde(default = "update_every")]
-    pub update_every: usize,
-    /// Learn from unlabelled live data (DSSM); off = the frozen ensemble (SM).
-    #[serde(default = "yes")]
-    pub adapt: bool,
-    /// Fixed shrinkage keeps the incremental update exact and a small subset well conditioned.
-    #[serde(default = "shrink")]
-    pub shrinkage: f64,
-    #[serde(default)]
-    pub seed: u64,
-    /// Features per learner, drawn uniformly from this range (inclusive); by default half the
-    /// input to all but one feature. (Smaller subsets, 2 to half, made more learners unsure and
-    /// DSSM adapt more, but on the simulated cohort its wrong pseudo-labels then sank whole
-    /// seeds: docs/results.md.)
-    #[serde(default)]
-    pub features_per_learner: Option<(usize, usize)>,
-}
-
-fn multimodal() -> InputSpec {
-    InputSpec::Multimodal
-}
-fn confident() -> f64 {
-    0.2
-}
-fn unconfident() -> f64 {
-    0.8
-}
-fn output() -> f64 {
-    0.6
-}
-fn update_every() -> usize {
-    200
-}
-fn yes() -> bool {
-    true
-}
-fn shrink() -> f64 {
-    0.01
-}
-
-impl Default for SemiEmgConfig {
-    fn default() -> Self {
-        SemiEmgConfig {
-            input: multimodal(),
-            learners: None,
-            confident_entropy: confident(),
-            unconfident_entropy: unconfident(),
-            output_entropy: output(),
-            update_every: update_every(),
-            adapt: true,
-            shrinkage: shrink(),
-            seed: 0,
-            features_per_learner: None,
-        }
-    }
-}
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Learner {

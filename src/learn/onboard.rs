@@ -6,8 +6,7 @@ use super::chatemg::{ChatEmg, ChatEmgConfig, ChatEmgFile, Sampling, TrainConfig,
 use super::corpus::RecordingRef;
 use super::tokens::{self, Frame, augmentations, intent_sequences};
 use crate::session::Recording;
-use crate::vocab::CHANNELS;
-use crate::vocab::Intent;
+use crate::vocab::{CHANNELS, Intent};
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
 use tch::Device;

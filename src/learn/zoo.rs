@@ -5,9 +5,10 @@
 //! (LDA there is the plain LDA model with a window input).
 
 use super::corpus::WindowSet;
-use crate::intent::input::{InputSpec, Rows};
-use crate::intent::lda::{Lda, Shrinkage};
-use crate::intent::model::{CLASSES, IntentModel, ModelConfig, argmax, group};
+use crate::intent::input::Rows;
+use crate::intent::lda::Lda;
+use crate::intent::model::{CLASSES, IntentModel, argmax, group};
+use crate::model_spec::{InputSpec, ModelConfig, Shrinkage};
 use anyhow::{Result, anyhow, bail};
 use smartcore::ensemble::random_forest_classifier::{RandomForestClassifier, RandomForestClassifierParameters};
 use smartcore::linalg::basic::matrix::DenseMatrix;

@@ -4,9 +4,8 @@
 
 use super::schema::{CollectStage, Condition, Control, FlatStage, LiveStage, PromptPolicy, Protocol, Stage, TrainData};
 use crate::clock::{Nanos, secs};
-use crate::intent::model::ModelConfig;
-use crate::vocab::Intent;
-use crate::vocab::MotorCommand;
+use crate::model_spec::ModelConfig;
+use crate::vocab::{Intent, MotorCommand};
 use serde::{Deserialize, Serialize};
 
 /// An operator action the runner accepts in its current phase (the kinds of [`OperatorAction`]).

@@ -3,7 +3,7 @@
 //! Stages are an internally tagged enum (`type = "collect"`). An `iterate` stage repeats a block
 //! (reciprocal learning: collect → train → evaluate → practice); the runner flattens it.
 
-use crate::intent::model::ModelConfig;
+use crate::model_spec::ModelConfig;
 use crate::vocab::Intent;
 use serde::{Deserialize, Serialize};
 

@@ -4,8 +4,9 @@
 
 use super::records::{IterationMetrics, TrainingReview};
 use super::svg::{self, Figure, ScatterGroup, Series};
-use crate::intent::input::{InputSpec, Rows};
+use crate::intent::input::Rows;
 use crate::intent::tsne::Tsne;
+use crate::model_spec::InputSpec;
 use crate::session::{Recording, SessionStore, fsutil};
 use crate::vocab::Intent;
 use anyhow::{Context, Result};

@@ -4,11 +4,9 @@
 //! Lines are `{"t": session seconds, "unix_ns": …, "event": "<kind>", …fields}`. Fields that
 //! older versions did not write are optional here, so every session ever recorded still reads.
 
-use crate::device::orthosis::safety::{Hazard, Verdict};
 use crate::protocol::{Condition, Control, OperatorAction, RecordingOutcome};
 use crate::signal::SignalKind;
-use crate::vocab::Intent;
-use crate::vocab::MotorCommand;
+use crate::vocab::{Hazard, Intent, MotorCommand, Verdict};
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

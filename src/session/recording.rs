@@ -7,8 +7,7 @@
 //! length so `/dev/zero` or a file without newlines cannot exhaust memory, and every number is
 //! checked: non-finite or out-of-range values, times that go backwards or jump, make a row bad.
 
-use crate::device::armband::Ipsilateral;
-use crate::vocab::CHANNELS;
+use crate::vocab::{CHANNELS, Ipsilateral};
 use anyhow::{Context, Result, bail};
 use std::io::Read;
 use std::path::Path;

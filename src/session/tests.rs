@@ -178,8 +178,7 @@ fn recovery_counts_the_columns_of_a_recording_with_sensors() {
     let store = SessionStore::open(dir.path()).unwrap();
     let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
     w.begin_recording(ID, 1, true, 0, true).unwrap();
-    let sensors =
-        crate::device::armband::Ipsilateral { pressure: [100.0, 80.0], imu_roll: -3.5, shoulder_tension: 12.0 };
+    let sensors = crate::vocab::Ipsilateral { pressure: [100.0, 80.0], imu_roll: -3.5, shoulder_tension: 12.0 };
     for i in 0..10u64 {
         w.write_sample(&SampleRow { ipsilateral: Some(sensors), ..row(2, i) }).unwrap();
     }

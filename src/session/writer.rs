@@ -10,9 +10,8 @@ use super::fsutil::{
 };
 use super::meta::{EntryOutcome, RecordingEntry, RecordingInfo, SessionMeta, SessionStatus};
 use crate::clock::{Nanos, as_secs};
-use crate::device::armband::Ipsilateral;
 use crate::protocol::{RecordingId, RecordingOutcome};
-use crate::vocab::CHANNELS;
+use crate::vocab::{CHANNELS, Ipsilateral};
 use anyhow::{Context, Result};
 use std::fs::File;
 use std::io::{BufWriter, Write};

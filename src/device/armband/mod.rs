@@ -9,7 +9,7 @@ pub mod sim;
 use super::DeviceError;
 use crate::clock::Nanos;
 use crate::config::profile::EmgMode;
-use crate::vocab::CHANNELS;
+use crate::vocab::{CHANNELS, Ipsilateral};
 
 /// One 8-channel sample, timestamped on arrival (the Myo has no sequence numbers).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,25 +41,6 @@ impl EmgSample {
     pub fn is_finite(&self) -> bool {
         self.emg.iter().all(|v| v.is_finite())
             && self.ipsilateral.is_none_or(|s| s.values().iter().all(|v| v.is_finite()))
-    }
-}
-
-/// The lab's ipsilateral sensors (the `pressure0/1`, `imu_roll`, `shoulder_tension` columns of its
-/// 2022 files): fingertip pressure on the 0–1000 scale, forearm roll in degrees, shoulder
-/// tension in percent of maximum.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Ipsilateral {
-    pub pressure: [f32; 2],
-    pub imu_roll: f32,
-    pub shoulder_tension: f32,
-}
-
-impl Ipsilateral {
-    /// Their columns, appended to a recording's when present.
-    pub const COLUMNS: [&'static str; 4] = ["pressure0", "pressure1", "imu_roll", "shoulder_tension"];
-
-    pub fn values(&self) -> [f32; 4] {
-        [self.pressure[0], self.pressure[1], self.imu_roll, self.shoulder_tension]
     }
 }
 

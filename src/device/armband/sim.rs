@@ -10,14 +10,13 @@
 //! 0.99 as in the lab's files), subsampled for 50 Hz, or raw int8 noise under that envelope at 200 Hz.
 //! `docs/simulator.md` compares its statistics with the real recordings.
 
-use super::{Armband, ArmbandInfo, EmgSample, Ipsilateral};
+use super::{Armband, ArmbandInfo, EmgSample};
 use crate::clock::{NANOS_PER_SEC, Nanos, as_secs, secs};
 use crate::config::profile::{ContactDrift, EmgMode, SubjectProfile};
 use crate::device::orthosis::OrthosisStatus;
 use crate::device::{DeviceError, SubjectLink};
 use crate::protocol::Condition;
-use crate::vocab::CHANNELS;
-use crate::vocab::Intent;
+use crate::vocab::{CHANNELS, Intent, Ipsilateral};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::TAU;

@@ -11,9 +11,8 @@
 use super::{Orthosis, OrthosisStatus};
 use crate::clock::{Nanos, secs};
 use crate::device::DeviceError;
-use crate::vocab::Intent;
-use crate::vocab::MotorCommand;
-use serde::{Deserialize, Serialize};
+use crate::vocab::{Hazard, Intent, MotorCommand, Verdict};
+use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafetyConfig {
@@ -42,47 +41,6 @@ impl Default for SafetyConfig {
     fn default() -> Self {
         SafetyConfig::new(500, 5.0)
     }
-}
-
-/// Why the motor was held or stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Hazard {
-    EmergencyStop,
-    ArmbandStale,
-    DecisionsStale,
-    HeartbeatLost,
-    DeviceError,
-    /// The device reports its motor disabled (after a stop from another session, or at power-on).
-    MotorDisabled,
-}
-
-impl Hazard {
-    pub fn describe(self) -> &'static str {
-        match self {
-            Hazard::EmergencyStop => "EMERGENCY STOP",
-            Hazard::ArmbandStale => "armband stream silent: motor held",
-            Hazard::DecisionsStale => "classifier decisions stale: motor held",
-            Hazard::HeartbeatLost => "orthosis heartbeat lost: motor held",
-            Hazard::DeviceError => "orthosis error: motor held",
-            Hazard::MotorDisabled => "orthosis motor disabled: enable it (e) before it can move",
-        }
-    }
-}
-
-/// What the guard did with a request, for the event log.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", tag = "outcome")]
-pub enum Verdict {
-    Sent {
-        command: MotorCommand,
-    },
-    /// Relax, or the same intent again: nothing to send.
-    NoChange,
-    RateLimited,
-    Blocked {
-        hazard: Hazard,
-    },
 }
 
 /// A change of the alarm state, reported once when it happens.

@@ -1,6 +1,7 @@
 use super::*;
 use crate::device::orthosis::firmware::{FIRMWARE, Firmware};
-use crate::device::orthosis::safety::{AlarmChange, Hazard, SafetyConfig, SafetyGuard};
+use crate::device::orthosis::safety::{AlarmChange, SafetyConfig, SafetyGuard};
+use crate::vocab::Hazard;
 
 const MS: Nanos = 1_000_000;
 
@@ -163,7 +164,7 @@ fn an_unplugged_port_is_a_disconnection_and_an_alarm() {
     assert!(
         guard
             .command(MotorCommand::Open, 20 * MS)
-            .is_ok_and(|v| v != crate::device::orthosis::safety::Verdict::Sent { command: MotorCommand::Open })
+            .is_ok_and(|v| v != crate::vocab::Verdict::Sent { command: MotorCommand::Open })
     );
 }
 
@@ -207,7 +208,7 @@ fn after_an_unplug_the_link_comes_back_and_motion_waits_for_a_new_command() {
     assert_ne!(guard.status().unwrap().tendon, TendonState::Opening);
     assert_eq!(
         guard.command(MotorCommand::Open, t).unwrap(),
-        crate::device::orthosis::safety::Verdict::Sent { command: MotorCommand::Open }
+        crate::vocab::Verdict::Sent { command: MotorCommand::Open }
     );
 }
 
