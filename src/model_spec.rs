@@ -198,6 +198,17 @@ impl InputSpec {
         names
     }
 
+    /// How a model file and the console describe it: "32 × 8 windows (256 samples pooled by 8)".
+    pub fn describe(self) -> String {
+        match self {
+            InputSpec::Window { samples, pool } => {
+                let (t, c) = self.shape();
+                format!("{t} × {c} windows ({samples} samples pooled by {pool})")
+            }
+            other => format!("{} {other:?} features", other.width()),
+        }
+    }
+
     /// The EMG features' positions in a row (the multimodal rows start with them too).
     pub fn emg_features(self) -> std::ops::Range<usize> {
         match self {

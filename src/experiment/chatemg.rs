@@ -9,17 +9,18 @@
 //! condition rotates with the subject), *session* (corpus: the first visit; test: the second) and
 //! *subject* (corpus: the other subjects; test: the subject's first visit).
 
+use crate::intent::forest::Forest;
+use crate::intent::model::{IntentModel, LdaModel};
+use crate::intent::transformer::TransformerClassifier;
 use crate::learn::chatemg::{ChatEmg, ChatEmgConfig, TrainConfig, load_model};
 use crate::learn::corpus::{self, Preprocess, RecordingRef, WindowSet, WindowSpec, first_round_end};
 use crate::learn::onboard;
 use crate::learn::tokens::{self, Frame};
-use crate::learn::zoo::{FlatLda, Forest, TransformerClassifier, WindowClassifier};
-use crate::model_spec::Shrinkage;
+use crate::model_spec::{InputSpec, Shrinkage};
 use crate::protocol::Condition;
 use crate::session::Recording;
 use crate::signal::clip_scale;
-use crate::stats::rank_sum_greater;
-use crate::stats::{mean, sd};
+use crate::stats::{mean, rank_sum_greater, sd};
 use crate::vocab::Intent;
 use anyhow::{Result, bail};
 use serde::Serialize;
@@ -277,7 +278,9 @@ pub fn run_subject(
         t
     };
     let mut pretrained = transformer(seed, opts.pretrain_epochs);
-    pretrained.fit(&pooled_corpus)?;
+    pretrained.fit_windows(&pooled_corpus.x, &pooled_corpus.y)?;
+    // LDA and the forest read the same windows as rows.
+    let input = InputSpec::Window { samples: opts.spec.window as u16, pool: opts.pool as u16 };
     let mut tasks = Vec::new();
     for (i, r) in test.iter().enumerate() {
         let t = corpus::task_with(r.clone(), opts.spec, Preprocess::Tokens)?;
@@ -288,24 +291,30 @@ pub fn run_subject(
         let with_synthetic = WindowSet::cat(&[&support, &synthetic]);
         let sets = [&support, &with_corpus, &with_synthetic];
         let mut accuracy = [[0.0; 3]; 3];
+        let query_rows = query.rows()?;
         for (m, set) in sets.iter().enumerate() {
-            let mut lda = FlatLda::new(Shrinkage::Auto);
-            lda.fit(set)?;
-            accuracy[0][m] = lda.accuracy(&query)?;
-            let mut forest = Forest::new(opts.trees, seed as u64);
-            forest.fit(set)?;
-            accuracy[1][m] = forest.accuracy(&query)?;
+            let rows = set.rows()?;
+            let mut lda = LdaModel::new(Shrinkage::Auto, input);
+            lda.fit(&rows)?;
+            accuracy[0][m] = lda.accuracy(&query_rows)?;
+            let mut forest = Forest::for_input(opts.trees, seed as u64, input);
+            forest.fit(&rows)?;
+            accuracy[1][m] = forest.accuracy(&query_rows)?;
         }
         // The transformer's Fine-tune is a true fine-tune: the pretrained copy, trained on the
         // support set only.
         let mut own = transformer(seed, opts.epochs);
-        own.fit(&support)?;
+        own.fit_windows(&support.x, &support.y)?;
         let mut tuned = pretrained.duplicate()?;
         tuned.epochs = opts.finetune_epochs;
-        tuned.fit(&support)?;
+        tuned.fit_windows(&support.x, &support.y)?;
         let mut augmented = transformer(seed, opts.epochs);
-        augmented.fit(&with_synthetic)?;
-        accuracy[2] = [own.accuracy(&query)?, tuned.accuracy(&query)?, augmented.accuracy(&query)?];
+        augmented.fit_windows(&with_synthetic.x, &with_synthetic.y)?;
+        accuracy[2] = [
+            own.accuracy_windows(&query.x, &query.y)?,
+            tuned.accuracy_windows(&query.x, &query.y)?,
+            augmented.accuracy_windows(&query.x, &query.y)?,
+        ];
         let name = r.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
         progress(&format!(
             "  {subject} {name}: LDA {:.2}/{:.2}/{:.2}  RF {:.2}/{:.2}/{:.2}  transformer {:.2}/{:.2}/{:.2}",

@@ -93,6 +93,18 @@ pub struct Rows {
 }
 
 impl Rows {
+    /// Why these rows cannot train a model of `input` (none, or of another width).
+    pub fn check(&self, input: InputSpec) -> anyhow::Result<()> {
+        input.check().map_err(|e| anyhow::anyhow!(e))?;
+        if self.is_empty() {
+            anyhow::bail!("no training rows");
+        }
+        if let Some(bad) = self.x.iter().find(|r| r.len() != input.width()) {
+            anyhow::bail!("a row has {} values where the {input:?} input has {}", bad.len(), input.width());
+        }
+        Ok(())
+    }
+
     pub fn from_recording(rec: &Recording, spec: InputSpec) -> Result<Rows, InputError> {
         let mut b = InputBuilder::new(spec);
         let mut rows = Rows::default();

@@ -1,9 +1,11 @@
 //! The classifiers that infer intents ([`crate::vocab::Intent`]), behind one [`model::IntentModel`] trait.
 
+pub mod forest;
 pub mod input;
 pub mod lda;
 pub mod live;
 pub mod metrics;
 pub mod model;
 pub mod semiemg;
+pub mod transformer;
 pub mod tsne;

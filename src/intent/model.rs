@@ -1,10 +1,11 @@
 //! The one interface every intent classifier sits behind, and the model files in a session's
 //! `models/` folder (JSON: kind, configuration, input, provenance, state).
 
+use super::forest::Forest;
 use super::input::Rows;
 use super::lda::Lda;
 use super::semiemg::SemiEmg;
-use crate::learn::zoo::{Forest, TransformerClassifier};
+use super::transformer::TransformerClassifier;
 use crate::model_spec::{InputSpec, ModelConfig, Shrinkage};
 use crate::session::fsutil;
 use anyhow::{Context, Result, bail};
@@ -21,6 +22,17 @@ pub trait IntentModel: Send {
     fn fit(&mut self, rows: &Rows) -> Result<()>;
     /// Probabilities of relax, open, close for one row.
     fn predict_proba(&self, x: &[f64]) -> Vec<f64>;
+    /// Probabilities for many rows at once; an error when the model is not trained. Models that
+    /// batch (the forest, the transformer) score them together.
+    fn predict_proba_rows(&self, rows: &[Vec<f64>]) -> Result<Vec<Vec<f64>>> {
+        Ok(rows.iter().map(|r| self.predict_proba(r)).collect())
+    }
+    /// The share of `rows` whose predicted intent is their label.
+    fn accuracy(&self, rows: &Rows) -> Result<f64> {
+        let p = self.predict_proba_rows(&rows.x)?;
+        let right = p.iter().zip(&rows.y).filter(|(p, y)| argmax(p) == **y).count();
+        Ok(right as f64 / rows.y.len().max(1) as f64)
+    }
     /// Live use: predicts and, for models that adapt to unlabelled data (SemiEMG), learns from
     /// the row. Plain models only predict.
     fn observe(&mut self, x: &[f64]) -> Vec<f64> {
@@ -108,6 +120,11 @@ impl IntentModel for LdaModel {
             Some(l) => l.predict_proba(x),
             None => vec![1.0 / CLASSES as f64; CLASSES],
         }
+    }
+
+    fn predict_proba_rows(&self, rows: &[Vec<f64>]) -> Result<Vec<Vec<f64>>> {
+        let lda = self.lda.as_ref().ok_or_else(|| anyhow::anyhow!("the LDA is not trained"))?;
+        Ok(rows.iter().map(|r| lda.predict_proba(r)).collect())
     }
 
     fn describe(&self) -> String {
@@ -226,7 +243,7 @@ pub fn load(path: &Path) -> Result<(Box<dyn IntentModel>, ModelFile)> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     pub(crate) fn blobs(n: usize, width: usize, seed: u64) -> Rows {
@@ -241,6 +258,27 @@ mod tests {
             rows.y.push(k);
         }
         rows
+    }
+
+    /// The three window classifiers of ChatEMG's comparison, behind the one interface.
+    #[test]
+    fn every_window_model_learns_separable_windows() {
+        let (train, test) = (blobs(240, 128, 1), blobs(90, 128, 2));
+        let input = InputSpec::Window { samples: 16, pool: 1 };
+        for config in [
+            ModelConfig::Lda { shrinkage: Shrinkage::Auto, input },
+            ModelConfig::Forest { trees: 20, seed: 1, input },
+            ModelConfig::Transformer { width: 16, epochs: 15, seed: 1, input },
+        ] {
+            let model = config.fit(&train).unwrap();
+            let accuracy = model.accuracy(&test).unwrap();
+            assert!(accuracy > 0.9, "{} {accuracy}", model.describe());
+            for p in model.predict_proba_rows(&test.x[..5]).unwrap() {
+                assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-6, "{} {p:?}", model.kind());
+            }
+        }
+        let err = LdaModel::new(Shrinkage::Auto, input).accuracy(&test).unwrap_err().to_string();
+        assert!(err.contains("not trained"), "{err}");
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! set the rest (METHODS.md). Windows are `window` samples × 8 channels, clipped to [0, 1000] and
 //! scaled to [−1, 1], labelled with the cue of their last sample.
 
+use crate::intent::input::Rows;
 use crate::protocol::Condition;
 use crate::session::Recording;
 use crate::signal::clip_scale;
@@ -54,6 +55,20 @@ pub struct WindowSet {
 }
 
 impl WindowSet {
+    /// The windows flattened time-major, one row each, with their labels: what the row models
+    /// (LDA, the forest) train and score on.
+    pub fn rows(&self) -> Result<Rows> {
+        let n = self.x.size()[0];
+        let flat = self.x.reshape([n, -1]).to_kind(Kind::Double).to_device(Device::Cpu);
+        let width = (flat.size()[1] as usize).max(1);
+        let values: Vec<f64> = Vec::try_from(flat.reshape([-1]))?;
+        let y: Vec<i64> = Vec::try_from(self.y.to_device(Device::Cpu))?;
+        Ok(Rows {
+            x: values.chunks(width).map(<[f64]>::to_vec).collect(),
+            y: y.into_iter().map(|v| v as usize).collect(),
+        })
+    }
+
     pub fn len(&self) -> i64 {
         self.y.size()[0]
     }

@@ -7,7 +7,6 @@ pub mod mlp;
 pub mod onboard;
 pub mod store;
 pub mod tokens;
-pub mod zoo;
 
 use std::path::Path;
 use std::sync::OnceLock;
