@@ -13,6 +13,7 @@ run: bootstrap
 # --all-targets also runs each benchmark once (criterion's test mode) so they cannot rot.
 test: bootstrap
 	@$(ENV) cargo fmt --all --check
+	@python3 scripts/module_graph.py
 	@$(ENV) cargo test --workspace --all-targets
 	@$(ENV) cargo test --workspace --doc
 	@$(ENV) cargo clippy --workspace --all-targets --quiet -- -D warnings

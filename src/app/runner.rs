@@ -112,16 +112,14 @@ fn drive(mut engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Share
             closed.map_err(|e2| format!("{msg}; then {e2:#}")).and(Err(msg))
         }
     };
-    if let Ok(meta) = &outcome
-        && crate::report::has_results(&engine_dir, meta)
-    {
+    if let Ok(meta) = &outcome {
         // The full report (its t-SNE takes seconds) on a thread of its own: this one keeps
         // serving the emergency stop.
-        let dir = engine_dir.clone();
-        let seed = meta.seed;
+        let (dir, meta) = (engine_dir.clone(), meta.clone());
         let _ = std::thread::Builder::new().name("report".into()).spawn(move || {
-            let opts = crate::report::ReportOptions { tsne_per_intent: crate::report::TSNE_PER_INTENT, seed };
-            if let Err(e) = crate::report::write_session_report_with(&dir, &opts) {
+            let opts =
+                crate::report::ReportOptions { tsne_per_intent: crate::report::TSNE_PER_INTENT, seed: meta.seed };
+            if let Err(e) = crate::report::write_final_report(&dir, &meta, &opts) {
                 tracing::warn!("the session report could not be written: {e:#}");
             }
         });

@@ -10,7 +10,7 @@ use crate::jobs::Progress;
 use crate::model_spec::ModelConfig;
 use crate::protocol::TrainData;
 use crate::report::records::{IterationMetrics, Separability, TrainingReview};
-use crate::session::{EntryOutcome, Recording, RecordingEntry};
+use crate::session::{EntryOutcome, Recording, RecordingEntry, SessionLayout};
 use crate::vocab::Intent;
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
@@ -209,7 +209,7 @@ pub fn generate(req: GenerateRequest, progress: &Progress) -> Result<Vec<Recordi
         if prompts.is_empty() {
             bail!("no `{intent}` stretch of {prompt} frames in the training recordings to prompt with");
         }
-        let file = format!("recordings/synthetic_it{}_{}.csv", req.iteration, intent.name());
+        let file = SessionLayout::synthetic(req.iteration, intent);
         let total = req.per_intent as usize;
         let sequences = onboard::synthesize(&model, &prompts, total, req.seed as i64, |written| {
             progress.report(
@@ -246,26 +246,20 @@ pub fn generate(req: GenerateRequest, progress: &Progress) -> Result<Vec<Recordi
 /// and `reports/training-iteration-N.json`. Written by the training job, never on the engine
 /// thread.
 pub fn save_trained(dir: &Path, trained: &Trained) -> Result<String> {
-    let iteration = trained.review.iteration;
-    let models = dir.join("models");
-    let mut path = models.join(format!("iteration-{iteration}.json"));
-    let mut n = 2;
-    while path.exists() {
-        path = models.join(format!("iteration-{iteration}-{n}.json"));
-        n += 1;
-    }
+    let layout = SessionLayout::of(dir);
+    let path = layout.new_model(trained.review.iteration);
     crate::intent::model::save(trained.model.as_ref(), trained.provenance.clone(), &path)?;
-    let review_path = dir.join("reports").join(format!("training-iteration-{iteration}.json"));
+    let review_path = layout.training_review(trained.review.iteration);
     crate::session::fsutil::write_atomic(&review_path, &serde_json::to_vec_pretty(&trained.review)?)
         .with_context(|| format!("writing {}", review_path.display()))?;
-    Ok(path.strip_prefix(dir).unwrap_or(&path).display().to_string())
+    Ok(layout.relative(&path))
 }
 
 /// An evaluation's files: `reports/iteration-N.json`, then the session report without its
 /// t-SNE (the final report has it). A report that cannot be written does not fail the
 /// evaluation: its error comes back beside the metrics.
 pub fn save_evaluation(dir: &Path, metrics: &IterationMetrics, seed: u64) -> Result<Option<String>> {
-    let path = dir.join("reports").join(format!("iteration-{}.json", metrics.iteration));
+    let path = SessionLayout::of(dir).iteration_report(metrics.iteration);
     crate::session::fsutil::write_atomic(&path, &serde_json::to_vec_pretty(metrics)?)
         .with_context(|| format!("writing {}", path.display()))?;
     let opts = crate::report::ReportOptions { tsne_per_intent: 0, seed };

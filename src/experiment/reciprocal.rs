@@ -53,8 +53,10 @@ pub fn run_store(data: &Path, subjects: &[String], mut progress: impl FnMut(&str
     for s in subjects {
         let mut held = Vec::new();
         for info in sessions.iter().filter(|i| &i.meta.subject == s) {
-            let its: Vec<(u32, IterationMetrics)> =
-                crate::report::summary::numbered(&info.dir.join("reports"), "iteration-")?;
+            let its: Vec<(u32, IterationMetrics)> = crate::report::summary::numbered(
+                &crate::session::SessionLayout::of(&info.dir).reports(),
+                "iteration-",
+            )?;
             if its.len() < 2 {
                 held.push(format!("{}: {} evaluated iteration(s)", info.meta.id, its.len()));
                 continue;

@@ -11,7 +11,7 @@ use crate::clock::{NANOS_PER_SEC, SharedClock, VirtualClock, WallClock};
 use crate::config::Library;
 use crate::engine::{Engine, EngineAction, EngineConfig};
 use crate::protocol::{OperatorAction, Phase};
-use crate::report::{ReportOptions, write_session_report_with};
+use crate::report::{ReportOptions, write_final_report};
 use anyhow::Result;
 use std::io::Write;
 use std::path::PathBuf;
@@ -184,12 +184,10 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
         report.wall_seconds = wall_start.elapsed().as_secs_f64();
         return Ok(report);
     }
-    if crate::report::has_results(&dir, &meta) {
-        let opts = ReportOptions { tsne_per_intent: opts.tsne_per_intent, seed: opts.seed };
-        report.report_files = write_session_report_with(&dir, &opts)?
-            .iter()
-            .map(|p| p.strip_prefix(&dir).unwrap_or(p).display().to_string())
-            .collect();
+    let opts = ReportOptions { tsne_per_intent: opts.tsne_per_intent, seed: opts.seed };
+    let layout = crate::session::SessionLayout::of(&dir);
+    report.report_files = write_final_report(&dir, &meta, &opts)?.iter().map(|p| layout.relative(p)).collect();
+    if !report.report_files.is_empty() {
         report.iterations = iteration_reports(&dir)?;
     }
     report.wall_seconds = wall_start.elapsed().as_secs_f64();
@@ -200,7 +198,7 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
 fn iteration_reports(dir: &std::path::Path) -> Result<Vec<report::IterationReport>> {
     use crate::report::records::{IterationMetrics, TrainingReview};
     use crate::report::summary::numbered;
-    let reports = dir.join("reports");
+    let reports = crate::session::SessionLayout::of(dir).reports();
     let trainings: Vec<(u32, TrainingReview)> = numbered(&reports, "training-iteration-")?;
     let mut out = Vec::new();
     for (n, m) in numbered::<IterationMetrics>(&reports, "iteration-")? {

@@ -9,6 +9,6 @@ pub mod summary;
 pub mod svg;
 
 pub use summary::{
-    ReportOptions, TSNE_PER_INTENT, has_results, write_session_report, write_session_report_watched,
-    write_session_report_with,
+    ReportOptions, TSNE_PER_INTENT, has_results, write_final_report, write_session_report,
+    write_session_report_watched, write_session_report_with,
 };

@@ -72,7 +72,21 @@ fn pct(v: Option<f64>) -> String {
 
 /// Whether a session trained anything, so that a report has more than its recordings to show.
 pub fn has_results(dir: &Path, meta: &crate::session::SessionMeta) -> bool {
-    meta.recordings.iter().any(|r| r.iteration > 0) || dir.join("reports/training-iteration-0.json").exists()
+    meta.recordings.iter().any(|r| r.iteration > 0)
+        || crate::session::SessionLayout::of(dir).training_review(0).exists()
+}
+
+/// The report a finished session gets: written when it trained anything, nothing otherwise
+/// (the console and headless mode both end a session with it).
+pub fn write_final_report(
+    dir: &Path,
+    meta: &crate::session::SessionMeta,
+    opts: &ReportOptions,
+) -> Result<Vec<PathBuf>> {
+    if !has_results(dir, meta) {
+        return Ok(Vec::new());
+    }
+    write_session_report_with(dir, opts)
 }
 
 /// Writes `reports/summary.md` and the figures; returns the files written.
@@ -92,7 +106,7 @@ pub fn write_session_report_watched(
 ) -> Result<Vec<PathBuf>> {
     let info = SessionStore::load(dir)?;
     let meta = &info.meta;
-    let reports = dir.join("reports");
+    let reports = crate::session::SessionLayout::of(dir).reports();
     if !reports.exists() {
         fsutil::create_private_dir(&reports)?;
     }

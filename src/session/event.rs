@@ -375,7 +375,7 @@ pub struct EventLog {
 impl EventLog {
     /// `<dir>/events.jsonl`; a session without one has an empty log.
     pub fn read(dir: &Path) -> Result<EventLog> {
-        let path = dir.join("events.jsonl");
+        let path = super::SessionLayout::of(dir).events();
         match std::fs::read(&path) {
             Ok(bytes) => Ok(EventLog::parse(&bytes)),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(EventLog::default()),
@@ -403,7 +403,7 @@ impl EventLog {
             None => Ok(self.events),
             Some(line) => anyhow::bail!(
                 "{}:{line}: not a session event ({} unreadable line(s))",
-                dir.join("events.jsonl").display(),
+                super::SessionLayout::of(dir).events().display(),
                 self.unreadable.len()
             ),
         }

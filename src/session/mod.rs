@@ -7,6 +7,7 @@ pub mod event;
 pub mod export;
 pub mod fsutil;
 pub mod import;
+pub mod layout;
 pub mod meta;
 mod recording;
 mod recover;
@@ -14,6 +15,7 @@ mod store;
 mod writer;
 
 pub use event::{DecisionMotor, EventLog, LoggedEvent, SessionEvent};
+pub use layout::SessionLayout;
 pub use meta::{EntryOutcome, NewSession, RecordingEntry, RecoveryInfo, SessionMeta, SessionStatus, Software};
 pub use recording::{MAX_CLASSES, RecordedSample, Recording, RecordingStats, label_runs, summarize_bad_rows};
 pub use recover::{RecoveryReport, recover};

@@ -29,8 +29,8 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     }
     if info.damaged.is_some() {
         // The unreadable original is kept beside the rewritten one: nothing in it is lost.
-        let original = dir.join("session.json");
-        let kept = dir.join("session.json.damaged");
+        let layout = super::SessionLayout::of(dir);
+        let (original, kept) = (layout.meta(), layout.damaged_meta());
         if !kept.exists() {
             std::fs::copy(&original, &kept).with_context(|| format!("keeping a copy as {}", kept.display()))?;
         }
@@ -38,7 +38,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     let was_crashed = info.crashed;
     let mut meta = info.meta;
     let mut report = RecoveryReport { recordings: Vec::new(), samples_kept: 0, bytes_dropped: 0 };
-    let recordings = dir.join("recordings");
+    let recordings = super::SessionLayout::of(dir).recordings();
     let mut partials: Vec<_> = std::fs::read_dir(&recordings)
         .with_context(|| format!("reading {}", recordings.display()))?
         .flatten()
@@ -141,7 +141,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     }
     sync_dir(&recordings)?;
     // A half-written last event line is dropped the same way.
-    let events = dir.join("events.jsonl");
+    let events = super::SessionLayout::of(dir).events();
     if let Ok(bytes) = std::fs::read(&events) {
         let keep = bytes.iter().rposition(|b| *b == b'\n').map(|i| i + 1).unwrap_or(0);
         if keep < bytes.len() {
@@ -169,7 +169,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         samples_kept: report.samples_kept,
         bytes_dropped: report.bytes_dropped,
     });
-    write_atomic(&dir.join("session.json"), &serde_json::to_vec_pretty(&meta)?)?;
+    write_atomic(&super::SessionLayout::of(dir).meta(), &serde_json::to_vec_pretty(&meta)?)?;
     append_event(
         dir,
         SessionEvent::Recovered { samples_kept: report.samples_kept, bytes_dropped: report.bytes_dropped },

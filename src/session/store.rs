@@ -92,7 +92,7 @@ impl SessionStore {
     /// disk, or by an older bug) still gives a [`SessionInfo`], marked `damaged`, so the session
     /// can be listed, shown, exported and recovered.
     pub fn load(dir: &Path) -> Result<SessionInfo> {
-        let path = dir.join("session.json");
+        let path = super::SessionLayout::of(dir).meta();
         let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
         let (meta, damaged) = match serde_json::from_slice::<SessionMeta>(&bytes) {
             Ok(meta) => (meta, None),

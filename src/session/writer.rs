@@ -8,6 +8,7 @@ use super::event::{LoggedEvent, SessionEvent};
 use super::fsutil::{
     append_private_file, create_private_dir, create_private_file, rename_no_clobber, sync_dir, write_atomic,
 };
+use super::layout::SessionLayout;
 use super::meta::{EntryOutcome, RecordingEntry, RecordingInfo, SessionMeta, SessionStatus};
 use crate::clock::{Nanos, as_secs};
 use crate::protocol::{RecordingId, RecordingOutcome};
@@ -124,11 +125,11 @@ pub struct SessionWriter {
 impl SessionWriter {
     /// Creates the session's files in `dir` (which the store has just created, empty).
     pub(super) fn create(dir: PathBuf, meta: SessionMeta, lock: File, policy: SyncPolicy) -> Result<Self> {
-        for sub in ["recordings", "models", "reports"] {
+        for sub in SessionLayout::FOLDERS {
             let path = dir.join(sub);
             create_private_dir(&path).with_context(|| format!("creating {}", path.display()))?;
         }
-        let events_path = dir.join("events.jsonl");
+        let events_path = SessionLayout::of(&dir).events();
         let events = BufWriter::new(
             create_private_file(&events_path).with_context(|| format!("creating {}", events_path.display()))?,
         );
@@ -157,7 +158,7 @@ impl SessionWriter {
 
     fn save_meta(&self) -> Result<()> {
         let json = serde_json::to_vec_pretty(&self.meta)?;
-        let path = self.dir.join("session.json");
+        let path = SessionLayout::of(&self.dir).meta();
         write_atomic(&path, &json).with_context(|| format!("writing {}", path.display()))
     }
 
@@ -167,7 +168,7 @@ impl SessionWriter {
         serde_json::to_writer(&mut self.events, &line)
             .map_err(std::io::Error::from)
             .and_then(|()| self.events.write_all(b"\n"))
-            .with_context(|| format!("writing {}", self.dir.join("events.jsonl").display()))
+            .with_context(|| format!("writing {}", SessionLayout::of(&self.dir).events().display()))
     }
 
     /// Opens a recording; with `ipsilateral` its rows also carry the sensor columns.
@@ -196,7 +197,7 @@ impl SessionWriter {
         if self.recording.is_some() {
             anyhow::bail!("a recording is already open");
         }
-        let partial = self.dir.join("recordings").join(format!("{}.csv.partial", id.file_stem()));
+        let partial = SessionLayout::of(&self.dir).partial(&id.file_stem());
         let mut out = BufWriter::with_capacity(
             64 * 1024,
             create_private_file(&partial).with_context(|| format!("creating {}", partial.display()))?,
@@ -273,7 +274,7 @@ impl SessionWriter {
             .flush()
             .and_then(|()| rec.out.get_ref().sync_all())
             .with_context(|| format!("writing {}", rec.partial.display()))?;
-        let recordings = self.dir.join("recordings");
+        let recordings = SessionLayout::of(&self.dir).recordings();
         let target = match outcome {
             RecordingOutcome::Completed => recordings.join(format!("{}.csv", rec.id.file_stem())),
             _ => {
@@ -331,7 +332,7 @@ impl SessionWriter {
         self.events
             .flush()
             .and_then(|()| self.events.get_ref().sync_data())
-            .with_context(|| format!("writing {}", self.dir.join("events.jsonl").display()))?;
+            .with_context(|| format!("writing {}", SessionLayout::of(&self.dir).events().display()))?;
         if let Some(rec) = self.recording.as_mut() {
             rec.out
                 .flush()
@@ -353,7 +354,7 @@ impl SessionWriter {
         self.events
             .flush()
             .and_then(|()| self.events.get_ref().sync_all())
-            .with_context(|| format!("writing {}", self.dir.join("events.jsonl").display()))?;
+            .with_context(|| format!("writing {}", SessionLayout::of(&self.dir).events().display()))?;
         self.save_meta()?;
         Ok(self.meta.clone())
     }
@@ -392,7 +393,7 @@ pub fn parse_lab_timestamp(s: &str) -> Option<i128> {
 
 /// Appends to `events.jsonl` of an existing session (recovery notes, which have no session time).
 pub(super) fn append_event(dir: &Path, event: SessionEvent) -> Result<()> {
-    let mut f = append_private_file(&dir.join("events.jsonl"))?;
+    let mut f = append_private_file(&SessionLayout::of(dir).events())?;
     serde_json::to_writer(&mut f, &LoggedEvent { t: None, unix_ns: None, event })?;
     f.write_all(b"\n")?;
     f.sync_all()?;

@@ -103,26 +103,36 @@ pub fn read_rows(path: &Path, limits: ReadLimits) -> Result<(Vec<[f32; CHANNELS]
 
 /// [`read_rows`] of bytes read from `path` (named in errors).
 pub fn parse_rows(path: &Path, bytes: &[u8], limits: ReadLimits) -> Result<Vec<[f32; CHANNELS]>> {
-    let text = std::str::from_utf8(bytes).with_context(|| format!("{}: not text", path.display()))?;
+    std::str::from_utf8(bytes).with_context(|| format!("{}: not text", path.display()))?;
+    let mut reader =
+        csv::ReaderBuilder::new().has_headers(false).flexible(true).trim(csv::Trim::All).from_reader(bytes);
     let mut rows = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let at = || format!("{}:{}", path.display(), n + 1);
-        if line.len() > limits.max_line {
-            bail!("{}: a line of {} bytes", at(), line.len());
+    let mut record = csv::StringRecord::new();
+    loop {
+        let start = reader.position().byte() as usize;
+        match reader.read_record(&mut record) {
+            Ok(false) => break,
+            Ok(true) => {}
+            Err(e) => bail!("{}:{}: {e}", path.display(), reader.position().line()),
         }
-        if line.trim().is_empty() {
+        let line = record.position().map_or(reader.position().line(), csv::Position::line);
+        let at = || format!("{}:{line}", path.display());
+        let read = &bytes[start..reader.position().byte() as usize];
+        let len = read.trim_ascii().len();
+        if len > limits.max_line {
+            bail!("{}: a line of {len} bytes", at());
+        }
+        // A blank line reads as one empty field.
+        if record.len() == 1 && record[0].is_empty() {
             continue;
         }
-        let cells: Vec<&str> = line.split(',').collect();
-        if cells.len() != CHANNELS {
-            bail!("{}: {} columns; orthotact reads {CHANNELS}-channel (Myo) data", at(), cells.len());
+        if record.len() != CHANNELS {
+            bail!("{}: {} columns; orthotact reads {CHANNELS}-channel (Myo) data", at(), record.len());
         }
         let mut row = [0f32; CHANNELS];
-        for (c, cell) in cells.iter().enumerate() {
-            let v: f64 = cell
-                .trim()
-                .parse()
-                .map_err(|_| anyhow::anyhow!("{}: column {}: {cell:?} is not a number", at(), c + 1))?;
+        for (c, cell) in record.iter().enumerate() {
+            let v: f64 =
+                cell.parse().map_err(|_| anyhow::anyhow!("{}: column {}: {cell:?} is not a number", at(), c + 1))?;
             if !v.is_finite() || v.abs() > EMG_LIMIT {
                 bail!("{}: column {}: {v} is not a finite EMG value within ±{EMG_LIMIT}", at(), c + 1);
             }
