@@ -495,6 +495,32 @@ mod tests {
         KeyEvent::new(code, KeyModifiers::NONE)
     }
 
+    /// The whole console on ratatui's test terminal: what `App::draw` puts on screen.
+    fn screen(app: &App) -> String {
+        let mut terminal = ratatui::Terminal::new(ratatui::backend::TestBackend::new(110, 34)).unwrap();
+        terminal.draw(|f| app.draw(f)).unwrap();
+        let buffer = terminal.backend().buffer();
+        let width = buffer.area.width as usize;
+        let cells: Vec<&str> = buffer.content.iter().map(|c| c.symbol()).collect();
+        cells.chunks(width).map(|row| row.concat().trim_end().to_owned()).collect::<Vec<_>>().join("\n")
+    }
+
+    #[test]
+    fn the_home_screen_lists_the_library_and_follows_the_keys() {
+        let data = tempfile::tempdir().unwrap();
+        // The store's folder is a fresh temporary one each run.
+        let shown = |app: &App| screen(app).replace(&data.path().display().to_string(), "<data>");
+        let mut app = app(data.path());
+        let first = shown(&app);
+        insta::assert_snapshot!("home", first);
+        for action in app.on_key(key(KeyCode::Down)) {
+            app.update(action);
+        }
+        let moved = shown(&app);
+        assert_ne!(moved, first, "the selection moved");
+        insta::assert_snapshot!("home_after_down", moved);
+    }
+
     #[test]
     fn the_emergency_stop_and_quit_work_while_a_note_is_typed() {
         let data = tempfile::tempdir().unwrap();
