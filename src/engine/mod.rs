@@ -3,26 +3,28 @@
 //! actions and read the same snapshots.
 
 pub mod iteration;
+mod jobs;
+mod live;
 
 use crate::clock::{Nanos, SharedClock, as_secs, hms};
 use crate::config::profile::{DeviceProfile, SubjectProfile};
 use crate::device::Rig;
 use crate::device::armband::EmgSample;
 use crate::device::orthosis::{OrthosisStatus, TendonState};
-use crate::intent::live::{LatencySummary, LivePipeline};
 use crate::intent::model::IntentModel;
-use crate::jobs::Job;
 use crate::protocol::{
     AvailableAction, Command, Control, Event, OperatorAction, Phase, Protocol, RecordingOutcome, Runner, RunnerView,
 };
-use crate::report::records::{IterationMetrics, TrainingReview};
+use crate::report::records::TrainingReview;
 use crate::session::{
     DecisionMotor, NewSession, SampleRow, SessionEvent, SessionMeta, SessionStatus, SessionStore, SessionWriter,
     SyncPolicy, rfc3339,
 };
 use crate::vocab::{CHANNELS, Intent, MotorCommand, Verdict};
 use anyhow::{Context, Result};
-use iteration::Trained;
+use jobs::RunningJob;
+use live::Live;
+pub use live::LiveView;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -128,41 +130,6 @@ pub struct EngineSnapshot {
     pub model: Option<String>,
     /// Per-timestep test accuracy of each evaluated iteration.
     pub accuracies: Vec<(u32, f64)>,
-}
-
-/// The classifier's live output, for the practice screen.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LiveView {
-    pub kind: &'static str,
-    /// Filtered probabilities of relax, open, close.
-    pub probs: [f64; 3],
-    /// Recent decisions, oldest first.
-    pub history: Vec<Intent>,
-    pub latency: LatencySummary,
-    pub decisions: u64,
-    pub feedback: bool,
-    pub motor: bool,
-    /// The cue the OT is giving (practice), if any.
-    pub cue: Option<Intent>,
-}
-
-/// The live classifier while it runs.
-struct Live {
-    kind: &'static str,
-    pipeline: LivePipeline,
-    feedback: bool,
-    motor: bool,
-    cue: Option<Intent>,
-}
-
-/// The job the runner waits for. Each writes its own files (models, reports, synthetic
-/// recordings): nothing slow runs on the engine thread, which carries the emergency stop.
-enum RunningJob {
-    /// The trained classifier and its model file.
-    Train(Job<(Trained, String)>),
-    /// The metrics, and why the report could not be written if it could not.
-    Evaluate(Job<(IterationMetrics, Option<String>)>),
-    Generate(Job<Vec<crate::session::RecordingEntry>>),
 }
 
 pub struct Engine {
@@ -513,10 +480,9 @@ impl Engine {
                 }
             }
             EngineAction::Terminate { signal } => {
-                // The motor first: nothing may move while the session closes.
-                if self.orthosis.tendon.is_moving() {
-                    let _ = self.rig.orthosis.command(MotorCommand::Hold, now);
-                }
+                // The motor first: nothing may move while the session closes (held whatever the
+                // last status said, which can be a command old).
+                let _ = self.rig.orthosis.command(MotorCommand::Hold, now);
                 self.alarm(now, format!("{} {signal}: the session ends, everything saved", hms(now)));
                 self.log(now, SessionEvent::Terminated { signal })?;
                 let cmds = self.runner.step(Event::Operator(OperatorAction::Abort), now);
@@ -546,6 +512,22 @@ impl Engine {
             self.orthosis = status;
         }
         Ok(())
+    }
+
+    /// The orthosis's status as it reports it now (the cached one is from the last sample's poll).
+    fn refresh_orthosis(&mut self, t: Nanos) {
+        if let Ok(status) = self.rig.orthosis.poll(t) {
+            self.orthosis = status;
+        }
+    }
+
+    /// Holds the tendon when the orthosis, asked now, says it is moving.
+    fn hold_if_moving(&mut self, t: Nanos) {
+        self.refresh_orthosis(t);
+        if self.orthosis.tendon.is_moving() {
+            let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
+            self.refresh_orthosis(t);
+        }
     }
 
     /// Newest first, at most [`MAX_ALARMS`] kept for the screen (all are in events.jsonl).
@@ -726,9 +708,7 @@ impl Engine {
                         SessionEvent::RecordingEnded { recording: id.file_stem(), attempt, outcome, file, samples },
                     )?;
                     // The tendon is left where it is between recordings; a moving one is held.
-                    if self.orthosis.tendon.is_moving() {
-                        let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
-                    }
+                    self.hold_if_moving(t);
                 }
                 Command::BreakStarted { seconds, message } => {
                     self.log(t, SessionEvent::BreakStarted { seconds, message })?
@@ -764,239 +744,6 @@ impl Engine {
             }
         }
         Ok(())
-    }
-
-    /// Hands the classifier to the live pipeline (it comes back in [`stop_live`](Self::stop_live)).
-    fn start_live(&mut self, kind: &'static str, feedback: bool, motor: bool, t: Nanos) -> Result<()> {
-        self.stop_live(t)?;
-        let Some(model) = self.model.take() else {
-            self.alarm(t, format!("{} no classifier is trained: the orthosis stays still", hms(t)));
-            return self.log(t, SessionEvent::LiveRefused { reason: "no classifier".into() });
-        };
-        if motor {
-            self.rig.orthosis.set_closed_loop(true, t);
-        }
-        let pipeline = LivePipeline::new(model, crate::device::DECISION_RATE_HZ);
-        self.live = Some(Live { kind, pipeline, feedback, motor, cue: None });
-        Ok(())
-    }
-
-    fn stop_live(&mut self, t: Nanos) -> Result<()> {
-        let Some(live) = self.live.take() else { return Ok(()) };
-        if live.motor {
-            self.rig.orthosis.set_closed_loop(false, t);
-            if self.orthosis.tendon.is_moving() {
-                let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
-            }
-        }
-        if live.feedback {
-            let _ = self.rig.orthosis.set_feedback(0.0, 0.0, t);
-            self.rig.subject(|s| s.on_feedback(0.0, 0.0, t));
-        }
-        let latency = live.pipeline.latency();
-        self.log(
-            t,
-            SessionEvent::LiveSummary {
-                decisions: live.pipeline.decisions(),
-                latency_p50_us: latency.p50_us,
-                latency_p99_us: latency.p99_us,
-                latency_max_us: latency.max_us,
-            },
-        )?;
-        // An adapting model (SemiEMG) keeps what it learned live.
-        self.model = Some(live.pipeline.into_model());
-        Ok(())
-    }
-
-    /// One sample through the live classifier: bars, LED feedback, and a decision at 5 Hz.
-    fn live_sample(&mut self, s: &EmgSample) -> Result<()> {
-        let Some(live) = self.live.as_mut() else { return Ok(()) };
-        let step = match live.pipeline.push(s.t, &s.emg, s.ipsilateral.as_ref()) {
-            Ok(step) => step,
-            Err(e) => {
-                let what = format!("classifier: {e}");
-                self.stop_live(s.t)?;
-                return self.fault(s.t, what);
-            }
-        };
-        let (feedback, motor) = (live.feedback, live.motor);
-        let (open, close) = (step.probs[1] as f32, step.probs[2] as f32);
-        if feedback {
-            self.rig.subject(|subject| subject.on_feedback(open, close, s.t));
-        }
-        let Some(decision) = step.decision else { return Ok(()) };
-        if feedback && let Err(e) = self.rig.orthosis.set_feedback(open, close, s.t) {
-            tracing::debug!("LED bars: {e}");
-        }
-        let outcome = if motor {
-            match self.rig.orthosis.decide(decision.intent, s.t) {
-                Ok(Verdict::Sent { command }) => {
-                    self.last_motor = Some((command, s.t));
-                    self.motor_commands += 1;
-                    DecisionMotor::Sent
-                }
-                Ok(v) => DecisionMotor::from(&v),
-                Err(e) => {
-                    self.fault(s.t, format!("orthosis: {e}"))?;
-                    DecisionMotor::Failed
-                }
-            }
-        } else {
-            DecisionMotor::Display
-        };
-        let p = decision.probs;
-        self.log(
-            s.t,
-            SessionEvent::Decision {
-                intent: decision.intent,
-                p: [round3(p[0]), round3(p[1]), round3(p[2])],
-                motor: outcome,
-                latency_us: (decision.latency_us * 10.0).round() / 10.0,
-            },
-        )
-    }
-
-    /// Starts background work on a thread of its own.
-    fn spawn<T: Send + 'static>(
-        &self,
-        name: &str,
-        work: impl FnOnce(&crate::jobs::Progress) -> Result<T> + Send + 'static,
-    ) -> Job<T> {
-        #[cfg(test)]
-        let work = {
-            let gate = self.job_gate.clone();
-            move |p: &crate::jobs::Progress| {
-                if let Some(g) = gate {
-                    g.pass();
-                }
-                work(p)
-            }
-        };
-        Job::start(name, work)
-    }
-
-    /// True while the runner waits for a background job.
-    pub fn job_pending(&self) -> bool {
-        self.job.is_some()
-    }
-
-    /// Blocks until the running job (if any) has ended; the next [`tick`](Self::tick) hands its
-    /// result to the runner. A driver on the virtual clock calls this before moving time on, so
-    /// a job takes no session time and a run is the same every time.
-    pub fn wait_for_job(&mut self) {
-        match &mut self.job {
-            None => {}
-            Some(RunningJob::Train(j)) => j.wait(),
-            Some(RunningJob::Evaluate(j)) => j.wait(),
-            Some(RunningJob::Generate(j)) => j.wait(),
-        }
-    }
-
-    /// Collects a finished job and tells the runner.
-    fn poll_job(&mut self, now: Nanos) -> Result<()> {
-        let ok = match &mut self.job {
-            None => return Ok(()),
-            Some(RunningJob::Train(job)) => match job.poll() {
-                None => return Ok(()),
-                Some(result) => {
-                    self.job = None;
-                    self.trained(result, now)?
-                }
-            },
-            Some(RunningJob::Evaluate(job)) => match job.poll() {
-                None => return Ok(()),
-                Some(result) => {
-                    self.job = None;
-                    self.evaluated(result, now)?
-                }
-            },
-            Some(RunningJob::Generate(job)) => match job.poll() {
-                None => return Ok(()),
-                Some(result) => {
-                    self.job = None;
-                    self.generated(result, now)?
-                }
-            },
-        };
-        let cmds = self.runner.step(Event::JobDone { ok }, now);
-        self.apply(cmds, now)
-    }
-
-    fn trained(&mut self, result: Result<(Trained, String)>, t: Nanos) -> Result<bool> {
-        let (trained, file) = match result {
-            Ok(done) => done,
-            Err(e) => {
-                let why = format!("{e:#}");
-                self.alarm(t, format!("{} training failed: {why}", hms(t)));
-                self.review_error = Some(why.clone());
-                self.log(t, SessionEvent::TrainingFailed { error: why })?;
-                return Ok(false);
-            }
-        };
-        let iteration = trained.review.iteration;
-        self.log(
-            t,
-            SessionEvent::ModelTrained {
-                iteration,
-                file,
-                model: trained.review.model.clone(),
-                train_accuracy: trained.review.train_accuracy,
-                test_accuracy: trained.review.test_accuracy,
-            },
-        )?;
-        self.message = Some(format!("classifier trained: {}", trained.review.model));
-        self.model = Some(trained.model);
-        self.review = Some(trained.review);
-        Ok(true)
-    }
-
-    fn generated(&mut self, result: Result<Vec<crate::session::RecordingEntry>>, t: Nanos) -> Result<bool> {
-        match result {
-            Ok(entries) => {
-                let files: Vec<String> = entries.iter().map(|e| e.file.clone()).collect();
-                let samples: u64 = entries.iter().map(|e| e.samples).sum();
-                for e in entries {
-                    self.writer().add_entry(e)?;
-                }
-                self.message = Some(format!("synthetic data: {samples} samples in {} files", files.len()));
-                self.log(t, SessionEvent::SyntheticGenerated { files, samples })?;
-                Ok(true)
-            }
-            Err(e) => {
-                // Onboarding goes on with the real recordings only.
-                let why = format!("{e:#}");
-                self.alarm(t, format!("{} no synthetic data: {why}", hms(t)));
-                self.log(t, SessionEvent::GenerationFailed { error: why })?;
-                Ok(false)
-            }
-        }
-    }
-
-    fn evaluated(&mut self, result: Result<(IterationMetrics, Option<String>)>, t: Nanos) -> Result<bool> {
-        let (metrics, report_error) = match result {
-            Ok(done) => done,
-            Err(e) => {
-                let why = format!("{e:#}");
-                self.alarm(t, format!("{} evaluation failed: {why}", hms(t)));
-                self.log(t, SessionEvent::EvaluationFailed { error: why })?;
-                return Ok(false);
-            }
-        };
-        self.accuracies.retain(|(i, _)| *i != metrics.iteration);
-        self.accuracies.push((metrics.iteration, metrics.metrics.accuracy));
-        self.log(
-            t,
-            SessionEvent::Evaluated {
-                iteration: metrics.iteration,
-                accuracy: metrics.metrics.accuracy,
-                motor_command_accuracy: metrics.metrics.motor_command_accuracy,
-                open_weight_variance: metrics.separability.open_weight_variance,
-            },
-        )?;
-        if let Some(e) = report_error {
-            self.alarm(t, format!("{} the report could not be written: {e}", hms(t)));
-        }
-        Ok(true)
     }
 
     /// Where the protocol is, without the EMG history (cheap enough to call every tick).
@@ -1084,9 +831,7 @@ impl Engine {
             }
         }
         let _ = self.rig.armband.stop();
-        if self.orthosis.tendon.is_moving() {
-            let _ = self.rig.orthosis.command(MotorCommand::Hold, now);
-        }
+        self.hold_if_moving(now);
         if self.bad_samples > 0 {
             let total = self.bad_samples;
             let _ = self.log(now, SessionEvent::SamplesDropped { reason: "not finite".into(), samples: total });
@@ -1106,10 +851,6 @@ impl Engine {
     pub fn elapsed_s(&self) -> f64 {
         as_secs(self.clock.now())
     }
-}
-
-fn round3(v: f64) -> f64 {
-    (v * 1000.0).round() / 1000.0
 }
 
 #[cfg(test)]

@@ -1,4 +1,5 @@
-//! The engine's own tests: the emergency stop while background work runs.
+//! The engine's own tests: the emergency stop while background work runs, and the session
+//! these tests (and `live`'s) run.
 
 use super::*;
 use crate::clock::{Clock, NANOS_PER_SEC, VirtualClock};
@@ -16,13 +17,13 @@ impl Gate {
         *n -= 1;
     }
 
-    fn allow(&self, n: usize) {
+    pub(super) fn allow(&self, n: usize) {
         *self.0.0.lock().unwrap() += n;
         self.0.1.notify_all();
     }
 }
 
-const TICK: Nanos = NANOS_PER_SEC / 100;
+pub(super) const TICK: Nanos = NANOS_PER_SEC / 100;
 
 const PROTOCOL: &str = r#"
 description = "two short recordings, training, evaluation (writes the report), practice"
@@ -46,7 +47,7 @@ type = "practice"
 seconds = 5
 "#;
 
-fn engine(data: &std::path::Path) -> (Engine, Arc<VirtualClock>, Gate) {
+pub(super) fn engine(data: &std::path::Path) -> (Engine, Arc<VirtualClock>, Gate) {
     let lib = Library::load(None).unwrap();
     let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
     let mut cfg = EngineConfig::from_library(&lib, "abbreviated", "S1", "sim", data, clock.clone()).unwrap();

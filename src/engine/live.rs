@@ -1,0 +1,181 @@
+//! Live control: the classifier takes the orthosis (practice, the functional task, a
+//! classifier-controlled recording). It decides at 5 Hz through the live pipeline, the safety
+//! guard judges every command, and a pause or the end of the stage gives the motor back, held.
+
+use super::Engine;
+use crate::clock::{Nanos, hms};
+use crate::device::armband::EmgSample;
+use crate::intent::live::{LatencySummary, LivePipeline};
+use crate::session::{DecisionMotor, SessionEvent};
+use crate::vocab::{Intent, MotorCommand, Verdict};
+use anyhow::Result;
+
+/// The classifier's live output, for the practice screen.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiveView {
+    pub kind: &'static str,
+    /// Filtered probabilities of relax, open, close.
+    pub probs: [f64; 3],
+    /// Recent decisions, oldest first.
+    pub history: Vec<Intent>,
+    pub latency: LatencySummary,
+    pub decisions: u64,
+    pub feedback: bool,
+    pub motor: bool,
+    /// The cue the OT is giving (practice), if any.
+    pub cue: Option<Intent>,
+}
+
+/// The live classifier while it runs.
+pub(super) struct Live {
+    pub(super) kind: &'static str,
+    pub(super) pipeline: LivePipeline,
+    pub(super) feedback: bool,
+    pub(super) motor: bool,
+    pub(super) cue: Option<Intent>,
+}
+
+impl Engine {
+    /// Hands the classifier to the live pipeline (it comes back in [`stop_live`](Self::stop_live)).
+    pub(super) fn start_live(&mut self, kind: &'static str, feedback: bool, motor: bool, t: Nanos) -> Result<()> {
+        self.stop_live(t)?;
+        let Some(model) = self.model.take() else {
+            self.alarm(t, format!("{} no classifier is trained: the orthosis stays still", hms(t)));
+            return self.log(t, SessionEvent::LiveRefused { reason: "no classifier".into() });
+        };
+        if motor {
+            self.rig.orthosis.set_closed_loop(true, t);
+        }
+        let pipeline = LivePipeline::new(model, crate::device::DECISION_RATE_HZ);
+        self.live = Some(Live { kind, pipeline, feedback, motor, cue: None });
+        Ok(())
+    }
+
+    pub(super) fn stop_live(&mut self, t: Nanos) -> Result<()> {
+        let Some(live) = self.live.take() else { return Ok(()) };
+        if live.motor {
+            self.rig.orthosis.set_closed_loop(false, t);
+            // Held whatever the last status said: the classifier's last command went out after
+            // that status was read, so the tendon may be moving though the status says still.
+            let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
+            self.refresh_orthosis(t);
+        }
+        if live.feedback {
+            let _ = self.rig.orthosis.set_feedback(0.0, 0.0, t);
+            self.rig.subject(|s| s.on_feedback(0.0, 0.0, t));
+        }
+        let latency = live.pipeline.latency();
+        self.log(
+            t,
+            SessionEvent::LiveSummary {
+                decisions: live.pipeline.decisions(),
+                latency_p50_us: latency.p50_us,
+                latency_p99_us: latency.p99_us,
+                latency_max_us: latency.max_us,
+            },
+        )?;
+        // An adapting model (SemiEMG) keeps what it learned live.
+        self.model = Some(live.pipeline.into_model());
+        Ok(())
+    }
+
+    /// One sample through the live classifier: bars, LED feedback, and a decision at 5 Hz.
+    pub(super) fn live_sample(&mut self, s: &EmgSample) -> Result<()> {
+        let Some(live) = self.live.as_mut() else { return Ok(()) };
+        let step = match live.pipeline.push(s.t, &s.emg, s.ipsilateral.as_ref()) {
+            Ok(step) => step,
+            Err(e) => {
+                let what = format!("classifier: {e}");
+                self.stop_live(s.t)?;
+                return self.fault(s.t, what);
+            }
+        };
+        let (feedback, motor) = (live.feedback, live.motor);
+        let (open, close) = (step.probs[1] as f32, step.probs[2] as f32);
+        if feedback {
+            self.rig.subject(|subject| subject.on_feedback(open, close, s.t));
+        }
+        let Some(decision) = step.decision else { return Ok(()) };
+        if feedback && let Err(e) = self.rig.orthosis.set_feedback(open, close, s.t) {
+            tracing::debug!("LED bars: {e}");
+        }
+        let outcome = if motor {
+            match self.rig.orthosis.decide(decision.intent, s.t) {
+                Ok(Verdict::Sent { command }) => {
+                    self.last_motor = Some((command, s.t));
+                    self.motor_commands += 1;
+                    DecisionMotor::Sent
+                }
+                Ok(v) => DecisionMotor::from(&v),
+                Err(e) => {
+                    self.fault(s.t, format!("orthosis: {e}"))?;
+                    DecisionMotor::Failed
+                }
+            }
+        } else {
+            DecisionMotor::Display
+        };
+        let p = decision.probs;
+        self.log(
+            s.t,
+            SessionEvent::Decision {
+                intent: decision.intent,
+                p: [round3(p[0]), round3(p[1]), round3(p[2])],
+                motor: outcome,
+                latency_us: (decision.latency_us * 10.0).round() / 10.0,
+            },
+        )
+    }
+}
+
+fn round3(v: f64) -> f64 {
+    (v * 1000.0).round() / 1000.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::tests::{TICK, engine};
+    use crate::clock::{Clock, NANOS_PER_SEC};
+    use crate::engine::EngineAction;
+    use crate::protocol::{OperatorAction, Phase};
+
+    #[test]
+    fn a_pause_takes_the_orthosis_from_the_classifier_and_a_resume_gives_it_back() {
+        let data = tempfile::tempdir().unwrap();
+        let (mut e, clock, gate) = engine(data.path());
+        gate.allow(10);
+        while !matches!(e.phase(), Phase::Live { .. }) {
+            assert!(clock.now() < 120 * NANOS_PER_SEC, "practice never started: {:?}", e.phase());
+            e.wait_for_job();
+            clock.advance(TICK);
+            e.tick().unwrap();
+        }
+        for _ in 0..200 {
+            clock.advance(TICK);
+            e.tick().unwrap();
+        }
+        let live = e.snapshot().live.expect("the classifier runs the practice");
+        assert!((9..=11).contains(&live.decisions), "5 Hz over 2 s: {} decisions", live.decisions);
+        assert!(e.model.is_none(), "the live pipeline holds the classifier");
+
+        e.handle(EngineAction::Protocol(OperatorAction::Pause)).unwrap();
+        assert!(e.snapshot().live.is_none(), "paused: no classifier drives anything");
+        assert!(!e.tendon().is_moving(), "the tendon is left held: {:?}", e.tendon());
+        assert!(e.model.is_some(), "the classifier came back from the pipeline");
+        let decided = live.decisions;
+        for _ in 0..100 {
+            clock.advance(TICK);
+            e.tick().unwrap();
+        }
+        assert!(e.snapshot().live.is_none(), "nothing decides while paused");
+
+        e.handle(EngineAction::Protocol(OperatorAction::Resume)).unwrap();
+        for _ in 0..100 {
+            clock.advance(TICK);
+            e.tick().unwrap();
+        }
+        let again = e.snapshot().live.expect("the practice goes on after the resume");
+        assert!(again.decisions >= 4, "a new pipeline decides again: {} (had {decided})", again.decisions);
+        e.finish().unwrap();
+    }
+}
