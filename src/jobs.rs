@@ -30,6 +30,19 @@ impl Progress {
         Progress { report: Box::new(report), cancel: Arc::new(AtomicBool::new(false)) }
     }
 
+    /// Progress told to `report`, which returns false to cancel the work (a test stopping a
+    /// long run at a given point).
+    pub fn until(report: impl Fn(f64, String) -> bool + Send + 'static) -> Progress {
+        let cancel = Arc::new(AtomicBool::new(false));
+        let flag = cancel.clone();
+        let report = move |fraction, what| {
+            if !report(fraction, what) {
+                flag.store(true, Ordering::Relaxed);
+            }
+        };
+        Progress { report: Box::new(report), cancel }
+    }
+
     /// `fraction` in 0..=1 of the whole job.
     pub fn report(&self, fraction: f64, what: impl Into<String>) {
         (self.report)(fraction.clamp(0.0, 1.0), what.into());

@@ -85,7 +85,7 @@ pub(super) fn run(cmd: ChatemgCmd, data_dir: &Path) -> Result<ExitCode> {
             eprintln!("training the `{intent}` model on {} recordings ({device:?})", refs.len());
             // Progress by message, as a console job would show it.
             let mut job = crate::jobs::Job::start("chatemg", move |p: &crate::jobs::Progress| {
-                onboard::train(&refs, intent, config, &training, &out, device, Some(p)).map(|(path, report)| {
+                onboard::train(&refs, intent, config, &training, &out, device, p).map(|(path, report)| {
                     eprintln!(
                         "loss {:.3} → {:.3}{}",
                         report.losses.first().copied().unwrap_or(f64::NAN),

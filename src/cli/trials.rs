@@ -322,10 +322,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             // A background job reporting by message, as the console runs it.
             let (job_dir, job_cfg, init) = (dir.clone(), cfg.clone(), discriminator.clone());
             let mut job = crate::jobs::Job::start("co-training", move |p: &crate::jobs::Progress| {
-                tandem::co_train(&shapes, &job_cfg, &job_dir, init.as_deref(), device, |prog| {
-                    p.report(prog.steps as f64 / prog.total.max(1) as f64, prog.line);
-                    !p.cancelled()
-                })
+                tandem::co_train(&shapes, &job_cfg, &job_dir, init.as_deref(), device, p)
             });
             let state = super::follow_job(&mut job, Some(&interrupt))?;
             let curve = tandem::write_curve(&dir, &state.curve)?;

@@ -188,8 +188,15 @@ pub fn generators(
         let model = match kept {
             Some((m, _)) => m,
             None => {
-                let (path, report) =
-                    onboard::train(corpus, intent, opts.generator, &opts.training, dir, opts.device, None)?;
+                let (path, report) = onboard::train(
+                    corpus,
+                    intent,
+                    opts.generator,
+                    &opts.training,
+                    dir,
+                    opts.device,
+                    &crate::jobs::Progress::unwatched(),
+                )?;
                 progress(&format!(
                     "  ChatEMG `{intent}`: {} iterations, loss {:.2} → {:.2}{}",
                     report.losses.len(),

@@ -216,7 +216,7 @@ pub fn run_subject(refs: &[RecordingRef], subject: &str, opts: &Options, seed: i
         MetaInit::Random => FunctionalMlp::new(opts.model, seed, opts.device),
         MetaInit::Pretrained => pretrained.duplicate(),
     };
-    meta_train(&mut meta, &train, &MamlConfig { seed, ..opts.maml.clone() }, None)?;
+    meta_train(&mut meta, &train, &MamlConfig { seed, ..opts.maml.clone() }, &crate::jobs::Progress::unwatched())?;
     let ft = opts.maml.finetune_epochs;
     let mut acc = [0.0; M];
     for t in &test {

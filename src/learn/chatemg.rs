@@ -412,7 +412,7 @@ impl ChatEmg {
         train: &[Vec<Frame>],
         validation: &[Vec<Frame>],
         cfg: &TrainConfig,
-        progress: Option<&crate::jobs::Progress>,
+        progress: &crate::jobs::Progress,
     ) -> Result<TrainReport> {
         if train.is_empty() {
             bail!("no training sequences");
@@ -459,16 +459,14 @@ impl ChatEmg {
                     }
                 }
             }
-            if let Some(p) = progress {
-                if i % 10 == 0 {
-                    p.report(
-                        (i + 1) as f64 / cfg.iterations as f64,
-                        format!("iteration {}: loss {:.3}", i + 1, report.losses[i]),
-                    );
-                }
-                if p.cancelled() {
-                    break;
-                }
+            if i % 10 == 0 {
+                progress.report(
+                    (i + 1) as f64 / cfg.iterations as f64,
+                    format!("iteration {}: loss {:.3}", i + 1, report.losses[i]),
+                );
+            }
+            if progress.cancelled() {
+                break;
             }
         }
         Ok(report)
@@ -513,7 +511,7 @@ mod tests {
         let seq = pattern(41);
         // The sequence and its rotations, as the model generates every channel from channel 1.
         let train: Vec<Vec<Frame>> = (0..CHANNELS).map(|k| super::super::tokens::rotate(&seq, k)).collect();
-        let report = m.train(&train, &[], &quick(300), None).unwrap();
+        let report = m.train(&train, &[], &quick(300), &crate::jobs::Progress::unwatched()).unwrap();
         let (first, last) = (report.losses[0], *report.losses.last().unwrap());
         assert!(last < 0.1 * first, "loss {first:.3} → {last:.3}");
         let out = m.generate(&seq[..20], 41, Sampling { temperature: 0.5, top_k: 5, seed: 1 }, true).unwrap();
@@ -533,7 +531,7 @@ mod tests {
         // Validation on an unrelated sequence: it stops improving quickly.
         let other: Vec<Frame> = (0..17).map(|t| std::array::from_fn(|c| ((t * 31 + c * 5) % 997) as u16)).collect();
         let cfg = TrainConfig { eval_every: 10, patience: 2, ..quick(400) };
-        let report = m.train(&train, &[other], &cfg, None).unwrap();
+        let report = m.train(&train, &[other], &cfg, &crate::jobs::Progress::unwatched()).unwrap();
         assert!(report.stopped_early, "{:?}", report.validation);
         assert!(report.losses.len() < 400);
     }
@@ -582,6 +580,6 @@ mod tests {
             m.generate(&pattern(3), 65, Sampling::default(), true).unwrap_err().to_string().contains("64 positions")
         );
         let mut m = m;
-        assert!(m.train(&[pattern(3), pattern(4)], &[], &quick(1), None).is_err());
+        assert!(m.train(&[pattern(3), pattern(4)], &[], &quick(1), &crate::jobs::Progress::unwatched()).is_err());
     }
 }

@@ -232,7 +232,7 @@ pub fn meta_train(
     model: &mut FunctionalMlp,
     tasks: &[Task],
     cfg: &MamlConfig,
-    progress: Option<&Progress>,
+    progress: &Progress,
 ) -> Result<Vec<f64>> {
     let mut opt = nn::Adam::default().build(&model.vs, cfg.outer_lr)?;
     let mut rng_order: Vec<usize> = (0..tasks.len()).collect();
@@ -256,14 +256,12 @@ pub fn meta_train(
             batches += 1;
         }
         curve.push(total / batches.max(1) as f64);
-        if let Some(p) = progress {
-            p.report(
-                (epoch + 1) as f64 / cfg.epochs as f64,
-                format!("epoch {}: meta-loss {:.4}", epoch + 1, curve[epoch]),
-            );
-            if p.cancelled() {
-                break;
-            }
+        progress.report(
+            (epoch + 1) as f64 / cfg.epochs as f64,
+            format!("epoch {}: meta-loss {:.4}", epoch + 1, curve[epoch]),
+        );
+        if progress.cancelled() {
+            break;
         }
     }
     Ok(curve)
@@ -371,7 +369,7 @@ mod tests {
             ..MamlConfig::small()
         };
         let before = meta_loss(&m.params, &refs, &cfg).double_value(&[]);
-        meta_train(&mut m, &tasks, &cfg, None).unwrap();
+        meta_train(&mut m, &tasks, &cfg, &Progress::unwatched()).unwrap();
         let after = meta_loss(&m.params, &refs, &cfg).double_value(&[]);
         assert!(after < before, "meta-loss {before} → {after}");
     }

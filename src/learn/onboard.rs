@@ -42,7 +42,7 @@ pub fn train(
     training: &TrainConfig,
     dir: &Path,
     device: Device,
-    progress: Option<&crate::jobs::Progress>,
+    progress: &crate::jobs::Progress,
 ) -> Result<(PathBuf, TrainReport)> {
     let len = sequence_len(&config) + 1;
     let seqs = training_sequences(refs, intent, len.min(config.context as usize + 1), 64)?;

@@ -199,24 +199,16 @@ fn step_all(envs: &mut [Env], actions: &[Option<usize>], threads: usize) -> Resu
     })
 }
 
-/// Progress of a co-training run, as a job reports it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Progress {
-    pub steps: u64,
-    pub total: u64,
-    pub point: Option<CurvePoint>,
-    pub line: String,
-}
-
-/// Co-trains, or resumes the checkpoint in `dir`. `report` gets progress and returns false to stop
-/// (after a checkpoint). Returns the final checkpoint.
+/// Co-trains, or resumes the checkpoint in `dir`, reporting each rollout (the fraction of the
+/// step budget done, and a line); a cancelled `progress` stops it after a checkpoint. Returns the
+/// final checkpoint.
 pub fn co_train(
     shapes: &[Shape],
     config: &CoTrainConfig,
     dir: &Path,
     init_discriminator: Option<&Path>,
     device: Device,
-    mut report: impl FnMut(Progress) -> bool,
+    progress: &crate::jobs::Progress,
 ) -> Result<Checkpoint> {
     crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
@@ -414,16 +406,13 @@ pub fn co_train(
                 seed: rng.random_range(0..i64::MAX),
                 ..Default::default()
             };
-            let mut cancelled = false;
+            let done = state.steps as f64 / config.total_steps.max(1) as f64;
             let rep = cnn::train(disc, &set, &training, |f, what| {
-                cancelled |= !report(Progress {
-                    steps: state.steps,
-                    total: config.total_steps,
-                    point: None,
-                    line: format!("retraining the discriminator on {take} grids: {:.0} % {what}", f * 100.0),
-                });
-                !cancelled
+                progress
+                    .report(done, format!("retraining the discriminator on {take} grids: {:.0} % {what}", f * 100.0));
+                !progress.cancelled()
             });
+            let cancelled = progress.cancelled();
             match rep {
                 Ok(rep) => last_accuracy = Some(rep.epochs[rep.best_epoch].validation_accuracy),
                 Err(_) if cancelled => {}
@@ -450,26 +439,23 @@ pub fn co_train(
             ended.clear();
         }
         state.seconds = seconds0 + started.elapsed().as_secs_f64();
-        let go_on = report(Progress {
-            steps: state.steps,
-            total: config.total_steps,
-            point: point.clone(),
-            line: match &point {
-                Some(p) => format!(
-                    "{} / {} steps · success {:.2} · length {:.0} · discriminator {} · entropy {:.2}",
-                    state.steps,
-                    config.total_steps,
-                    p.success,
-                    p.length,
-                    p.discriminator_accuracy.map_or(
-                        if cnn.is_some() { "untrained".into() } else { "none".into() },
-                        |a| format!("{:.1} %", a * 100.0)
-                    ),
-                    p.entropy
+        let line = match &point {
+            Some(p) => format!(
+                "{} / {} steps · success {:.2} · length {:.0} · discriminator {} · entropy {:.2}",
+                state.steps,
+                config.total_steps,
+                p.success,
+                p.length,
+                p.discriminator_accuracy.map_or(
+                    if cnn.is_some() { "untrained".into() } else { "none".into() },
+                    |a| format!("{:.1} %", a * 100.0)
                 ),
-                None => format!("{} / {} steps · no episode ended yet", state.steps, config.total_steps),
-            },
-        });
+                p.entropy
+            ),
+            None => format!("{} / {} steps · no episode ended yet", state.steps, config.total_steps),
+        };
+        progress.report(state.steps as f64 / config.total_steps.max(1) as f64, line);
+        let go_on = !progress.cancelled();
         if state.steps - last_checkpoint >= config.checkpoint_every || !go_on || state.steps >= config.total_steps {
             save_checkpoint(dir, &policy, cnn.as_ref(), &state)?;
             last_checkpoint = state.steps;
@@ -685,31 +671,28 @@ mod tests {
     fn co_training_reports_progress_checkpoints_and_resumes_where_it_stopped() {
         let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
         let dir = tempfile::tempdir().unwrap();
-        let mut lines = Vec::new();
         // Stop after the first report: a checkpoint is written on the way out.
-        let first = co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, |p| {
-            lines.push(p.line);
-            false
-        })
-        .unwrap();
+        let first =
+            co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, &crate::jobs::Progress::until(|_, _| false))
+                .unwrap();
         assert_eq!(first.steps, 32);
         assert!(dir.path().join("checkpoint.json").exists() && dir.path().join("policy.safetensors").exists());
         let (_, _, saved) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
         assert_eq!(saved.steps, 32);
         // Resumed, it goes on from step 32 to the budget, retraining the discriminator on the way.
-        let mut retrained = false;
-        let mut steps_seen = Vec::new();
-        let done = co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, |p| {
-            retrained |= p.line.contains("retraining");
-            steps_seen.push(p.steps);
-            true
-        })
-        .unwrap();
-        assert_eq!(steps_seen.first(), Some(&64), "the resumed run's first rollout ends at step 64");
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::<(f64, String)>::new()));
+        let log = seen.clone();
+        let progress = crate::jobs::Progress::to(move |f, line| log.lock().unwrap().push((f, line)));
+        let done = co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, &progress).unwrap();
+        let seen = seen.lock().unwrap();
+        let retrained = seen.iter().any(|(_, l)| l.contains("retraining"));
+        let rollout = seen.iter().find(|(_, l)| l.contains(" steps")).expect("a rollout's line");
+        assert!(rollout.1.starts_with("64 / "), "the resumed run's first rollout ends at step 64: {}", rollout.1);
         assert!(done.curve.len() >= first.curve.len() && done.curve[..first.curve.len()] == first.curve[..]);
         // Another experiment in the same folder is refused, and so is a damaged checkpoint.
         let other = CoTrainConfig { seed: 9, ..tiny() };
-        let err = co_train(&shapes, &other, dir.path(), None, Device::Cpu, |_| true).unwrap_err();
+        let err =
+            co_train(&shapes, &other, dir.path(), None, Device::Cpu, &crate::jobs::Progress::unwatched()).unwrap_err();
         assert!(err.to_string().contains("choose another --out"), "{err}");
         assert_eq!(done.steps, 128);
         assert!(done.episodes_started > first.episodes_started);
@@ -734,7 +717,7 @@ mod tests {
         assert_eq!(walk(4), walk(4));
         std::fs::write(dir.path().join("policy.safetensors"), b"torn").unwrap();
         assert!(
-            co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, |_| true).is_err(),
+            co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, &crate::jobs::Progress::unwatched()).is_err(),
             "never a silent fresh start"
         );
     }
@@ -745,7 +728,8 @@ mod tests {
         for variant in [Variant::AllInOne, Variant::PpoIcp] {
             let dir = tempfile::tempdir().unwrap();
             let cfg = tiny().with_variant(variant);
-            let state = co_train(&shapes, &cfg, dir.path(), None, Device::Cpu, |_| true).unwrap();
+            let state =
+                co_train(&shapes, &cfg, dir.path(), None, Device::Cpu, &crate::jobs::Progress::unwatched()).unwrap();
             assert_eq!(state.steps, 128);
             assert!(!dir.path().join("discriminator.json").exists(), "{variant:?} learns no discriminator");
             let (policy, disc, back) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
@@ -755,8 +739,15 @@ mod tests {
         }
         // An untrained all-in-one agent declares often: its episodes end before the limit.
         let dir = tempfile::tempdir().unwrap();
-        let state = co_train(&shapes, &tiny().with_variant(Variant::AllInOne), dir.path(), None, Device::Cpu, |_| true)
-            .unwrap();
+        let state = co_train(
+            &shapes,
+            &tiny().with_variant(Variant::AllInOne),
+            dir.path(),
+            None,
+            Device::Cpu,
+            &crate::jobs::Progress::unwatched(),
+        )
+        .unwrap();
         assert!(state.curve.iter().any(|p| p.length < 16.0), "{:?}", state.curve);
     }
 }

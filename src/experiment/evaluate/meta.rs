@@ -73,7 +73,12 @@ pub(crate) fn score_fold(
         tasks.push(Task { recording, support: support.to(opts.device), query: query.to(opts.device) });
     }
     let mut meta = FunctionalMlp::new(opts.model, seed, opts.device);
-    meta_train(&mut meta, &tasks, &crate::learn::maml::MamlConfig { seed, ..opts.maml.clone() }, None)?;
+    meta_train(
+        &mut meta,
+        &tasks,
+        &crate::learn::maml::MamlConfig { seed, ..opts.maml.clone() },
+        &crate::jobs::Progress::unwatched(),
+    )?;
     let mut out = FoldScores { train_rows, ..Default::default() };
     for &(i, part) in &fold.test {
         let (support, query, rate) = windows(cache, cat, i, part, opts, false)?;
