@@ -3,13 +3,14 @@
 //! their results; it keeps serving the emergency stop meanwhile.
 
 use super::Engine;
-use super::iteration::Trained;
+use super::iteration::{self, Trained};
 use crate::clock::{Nanos, hms};
 use crate::jobs::Job;
 use crate::protocol::Event;
 use crate::report::records::IterationMetrics;
 use crate::session::SessionEvent;
 use anyhow::Result;
+use std::path::PathBuf;
 
 /// The job the runner waits for. Each writes its own files (models, reports, synthetic
 /// recordings): nothing slow runs on the engine thread, which carries the emergency stop.
@@ -163,5 +164,80 @@ impl Engine {
             self.alarm(t, format!("{} the report could not be written: {e}", hms(t)));
         }
         Ok(true)
+    }
+}
+
+impl Engine {
+    pub(super) fn start_training(
+        &mut self,
+        iteration: u32,
+        model: crate::model_spec::ModelConfig,
+        data: crate::protocol::TrainData,
+        t: Nanos,
+    ) -> Result<()> {
+        self.review = None;
+        self.review_error = None;
+        let request = iteration::TrainRequest {
+            dir: self.session_dir.clone(),
+            entries: self.writer().meta().recordings.clone(),
+            config: model,
+            data,
+            iteration,
+            seed: self.seed,
+        };
+        self.log(t, SessionEvent::TrainingStarted { iteration })?;
+        let dir = self.session_dir.clone();
+        self.job = Some(RunningJob::Train(self.spawn("training", move |p| {
+            let trained = iteration::train(request, p)?;
+            p.report(1.0, "saving the model");
+            let file = iteration::save_trained(&dir, &trained)?;
+            Ok((trained, file))
+        })));
+        Ok(())
+    }
+
+    /// Starts the evaluation of the classifier in use; false when there is none to evaluate.
+    pub(super) fn start_evaluation(&mut self, iteration: u32, t: Nanos) -> bool {
+        let Some(model) = self.model.as_ref().map(|m| m.boxed_clone()) else {
+            self.alarm(t, format!("{} nothing to evaluate: no classifier is trained", hms(t)));
+            return false;
+        };
+        let dir = self.session_dir.clone();
+        let entries = self.writer().meta().recordings.clone();
+        let seed = self.seed;
+        self.job = Some(RunningJob::Evaluate(self.spawn("evaluation", move |p| {
+            let metrics = iteration::evaluate(&dir, &entries, model.as_ref(), iteration, p)?;
+            p.report(0.95, "writing the report");
+            let report_error = iteration::save_evaluation(&dir, &metrics, seed)?;
+            Ok((metrics, report_error))
+        })));
+        true
+    }
+
+    pub(super) fn start_generation(
+        &mut self,
+        iteration: u32,
+        models: String,
+        per_intent: u32,
+        prompt: u32,
+        t: Nanos,
+    ) -> Result<()> {
+        let models = if std::path::Path::new(&models).is_absolute() {
+            PathBuf::from(&models)
+        } else {
+            self.data_dir.join("models").join(&models)
+        };
+        self.log(t, SessionEvent::GenerationStarted { iteration, per_intent })?;
+        let request = iteration::GenerateRequest {
+            dir: self.session_dir.clone(),
+            entries: self.writer().meta().recordings.clone(),
+            iteration,
+            models,
+            per_intent,
+            prompt,
+            seed: self.seed,
+        };
+        self.job = Some(RunningJob::Generate(self.spawn("synthetic data", move |p| iteration::generate(request, p))));
+        Ok(())
     }
 }

@@ -5,6 +5,7 @@
 pub mod iteration;
 mod jobs;
 mod live;
+mod recording;
 
 use crate::clock::{Nanos, SharedClock, as_secs, hms};
 use crate::config::profile::{DeviceProfile, SubjectProfile};
@@ -12,13 +13,11 @@ use crate::device::Rig;
 use crate::device::armband::EmgSample;
 use crate::device::orthosis::{OrthosisStatus, TendonState};
 use crate::intent::model::IntentModel;
-use crate::protocol::{
-    AvailableAction, Command, Control, Event, OperatorAction, Phase, Protocol, RecordingOutcome, Runner, RunnerView,
-};
+use crate::protocol::{AvailableAction, Command, Event, OperatorAction, Phase, Protocol, Runner, RunnerView};
 use crate::report::records::TrainingReview;
 use crate::session::{
-    DecisionMotor, NewSession, SampleRow, SessionEvent, SessionMeta, SessionStatus, SessionStore, SessionWriter,
-    SyncPolicy, rfc3339,
+    DecisionMotor, NewSession, SessionEvent, SessionMeta, SessionStatus, SessionStore, SessionWriter, SyncPolicy,
+    rfc3339,
 };
 use crate::vocab::{CHANNELS, Intent, MotorCommand, Verdict};
 use anyhow::{Context, Result};
@@ -398,27 +397,7 @@ impl Engine {
                     self.log(s.t, SessionEvent::ReplayLooped { pass: r.pass })?;
                 }
             }
-            if let Some(cue) = self.runner.current_cue()
-                && self.writer().is_recording()
-            {
-                // A replay's own label is the truth; the protocol's cue is what a live subject hears.
-                let truth = s.replayed.and_then(|r| r.truth).unwrap_or(cue);
-                if s.replayed.is_some_and(|r| r.pass > 0) {
-                    self.writer().mark_looped();
-                }
-                let unix = self.clock.unix_nanos() - now as i128 + s.t as i128;
-                let row = SampleRow {
-                    label: truth.label(),
-                    task: truth.name(),
-                    t: s.t,
-                    unix_nanos: unix,
-                    motor_position: self.orthosis.motor_position,
-                    emg: s.emg,
-                    ipsilateral: s.ipsilateral,
-                    stamp_ns: None,
-                };
-                self.writer().write_sample(&row)?;
-            }
+            self.record_sample(s, now)?;
             if self.history.len() == self.history_len {
                 self.history.pop_front();
             }
@@ -560,83 +539,17 @@ impl Engine {
                     self.log(t, SessionEvent::Prompt { question })?;
                 }
                 Command::StartRecording { id, attempt, training, motor_commanded, control, feedback } => {
-                    let sensors = self.rig.armband.info().ipsilateral;
-                    self.writer().begin_recording(id, attempt, training, t, sensors)?;
-                    self.rig.subject(|s| s.on_condition(id.condition));
-                    self.synced_rows = 0;
-                    self.log(
-                        t,
-                        SessionEvent::RecordingStarted {
-                            recording: id.file_stem(),
-                            condition: id.condition,
-                            k: id.k,
-                            attempt,
-                            training,
-                            motor_commanded,
-                            iteration: Some(id.iteration),
-                            control: Some(control),
-                            feedback: Some(feedback),
-                        },
-                    )?;
-                    if control == Control::Classifier {
-                        self.start_live("collect", feedback, id.condition.motor_on(), t)?;
-                    }
+                    self.start_recording(id, attempt, training, motor_commanded, control, feedback, t)?
                 }
-                Command::Train { iteration, model, data } => {
-                    self.review = None;
-                    self.review_error = None;
-                    let request = iteration::TrainRequest {
-                        dir: self.session_dir.clone(),
-                        entries: self.writer().meta().recordings.clone(),
-                        config: model,
-                        data,
-                        iteration,
-                        seed: self.seed,
-                    };
-                    self.log(t, SessionEvent::TrainingStarted { iteration })?;
-                    let dir = self.session_dir.clone();
-                    self.job = Some(RunningJob::Train(self.spawn("training", move |p| {
-                        let trained = iteration::train(request, p)?;
-                        p.report(1.0, "saving the model");
-                        let file = iteration::save_trained(&dir, &trained)?;
-                        Ok((trained, file))
-                    })));
-                }
+                Command::Train { iteration, model, data } => self.start_training(iteration, model, data, t)?,
                 Command::Evaluate { iteration } => {
-                    let Some(model) = self.model.as_ref().map(|m| m.boxed_clone()) else {
-                        self.alarm(t, format!("{} nothing to evaluate: no classifier is trained", hms(t)));
+                    if !self.start_evaluation(iteration, t) {
                         let cmds = self.runner.step(Event::JobDone { ok: false }, t);
                         return self.apply(cmds, t);
-                    };
-                    let dir = self.session_dir.clone();
-                    let entries = self.writer().meta().recordings.clone();
-                    let seed = self.seed;
-                    self.job = Some(RunningJob::Evaluate(self.spawn("evaluation", move |p| {
-                        let metrics = iteration::evaluate(&dir, &entries, model.as_ref(), iteration, p)?;
-                        p.report(0.95, "writing the report");
-                        let report_error = iteration::save_evaluation(&dir, &metrics, seed)?;
-                        Ok((metrics, report_error))
-                    })));
+                    }
                 }
                 Command::Generate { iteration, models, per_intent, prompt } => {
-                    let models = if std::path::Path::new(&models).is_absolute() {
-                        PathBuf::from(&models)
-                    } else {
-                        self.data_dir.join("models").join(&models)
-                    };
-                    self.log(t, SessionEvent::GenerationStarted { iteration, per_intent })?;
-                    let request = iteration::GenerateRequest {
-                        dir: self.session_dir.clone(),
-                        entries: self.writer().meta().recordings.clone(),
-                        iteration,
-                        models,
-                        per_intent,
-                        prompt,
-                        seed: self.seed,
-                    };
-                    self.job = Some(RunningJob::Generate(
-                        self.spawn("synthetic data", move |p| iteration::generate(request, p)),
-                    ));
+                    self.start_generation(iteration, models, per_intent, prompt, t)?
                 }
                 Command::CancelJob => {
                     if let Some(RunningJob::Generate(job)) = self.job.take() {
@@ -689,27 +602,7 @@ impl Engine {
                     Ok(verdict) => self
                         .log(t, SessionEvent::MotorSuppressed { command: cmd, verdict: Some(verdict), reason: None })?,
                 },
-                Command::EndRecording { id, attempt, mut outcome } => {
-                    self.stop_live(t)?;
-                    // A recording that got no sample is no recording: kept as discarded, said.
-                    if outcome == RecordingOutcome::Completed && self.writer().open_rows() == Some(0) {
-                        outcome = RecordingOutcome::Discarded;
-                        self.fault(
-                            t,
-                            format!("{}: no sample arrived: kept as discarded, record it again", id.file_stem()),
-                        )?;
-                    }
-                    let entry = self.writer().end_recording(outcome, t)?;
-                    let (file, samples) = entry.map(|e| (e.file, e.samples)).unwrap_or_default();
-                    self.message =
-                        Some(format!("{} {}", id.file_stem(), serde_json::to_value(outcome)?.as_str().unwrap_or("")));
-                    self.log(
-                        t,
-                        SessionEvent::RecordingEnded { recording: id.file_stem(), attempt, outcome, file, samples },
-                    )?;
-                    // The tendon is left where it is between recordings; a moving one is held.
-                    self.hold_if_moving(t);
-                }
+                Command::EndRecording { id, attempt, outcome } => self.end_recording(id, attempt, outcome, t)?,
                 Command::BreakStarted { seconds, message } => {
                     self.log(t, SessionEvent::BreakStarted { seconds, message })?
                 }
