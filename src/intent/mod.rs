@@ -7,5 +7,6 @@ pub mod live;
 pub mod metrics;
 pub mod model;
 pub mod semiemg;
+pub mod store;
 pub mod transformer;
 pub mod tsne;

@@ -47,6 +47,11 @@ pub trait IntentModel: Send {
         None
     }
 
+    /// A neural model's weights: a model file keeps them beside it as safetensors.
+    fn var_store(&self) -> Option<&tch::nn::VarStore> {
+        None
+    }
+
     /// An independent copy (a background job trains or evaluates its own).
     fn boxed_clone(&self) -> Box<dyn IntentModel>;
 
@@ -196,11 +201,24 @@ pub struct ModelFile {
     pub description: String,
     pub provenance: Provenance,
     pub state: serde_json::Value,
+    /// A neural model's weights, beside the file (`iteration-1.safetensors`); older files kept
+    /// them in `state`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights: Option<String>,
 }
 
 const FORMAT: &str = "orthotact-intent-model";
 
 pub fn save(model: &dyn IntentModel, provenance: Provenance, path: &Path) -> Result<()> {
+    // Weights first, the JSON that vouches for them last (as every neural model file).
+    let weights = match model.var_store() {
+        Some(vs) => {
+            let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            let stem = path.file_stem().context("a model file needs a name")?.to_string_lossy();
+            Some(super::store::save_weights(vs, dir, &stem)?)
+        }
+        None => None,
+    };
     let file = ModelFile {
         format: FORMAT.into(),
         version: 1,
@@ -208,6 +226,7 @@ pub fn save(model: &dyn IntentModel, provenance: Provenance, path: &Path) -> Res
         description: model.describe(),
         provenance,
         state: model.state(),
+        weights,
     };
     let bytes = serde_json::to_vec_pretty(&file)?;
     fsutil::write_atomic(path, &bytes).with_context(|| format!("writing {}", path.display()))
@@ -234,10 +253,18 @@ pub fn load(path: &Path) -> Result<(Box<dyn IntentModel>, ModelFile)> {
             Forest::from_state(*trees, *seed, *input, file.state.clone())
                 .with_context(|| format!("{}: field `state` is not a random forest", path.display()))?,
         ),
-        ModelConfig::Transformer { width, epochs, seed, input } => Box::new(
-            TransformerClassifier::from_state(*input, *width, *epochs, *seed, file.state.clone())
+        ModelConfig::Transformer { width, epochs, seed, input } => Box::new(match &file.weights {
+            Some(w) => TransformerClassifier::from_weights(
+                *input,
+                *width,
+                *epochs,
+                *seed,
+                file.state.clone(),
+                &super::store::weights_path(path, w),
+            )?,
+            None => TransformerClassifier::from_state(*input, *width, *epochs, *seed, file.state.clone())
                 .with_context(|| format!("{}: field `state` is not this transformer's weights", path.display()))?,
-        ),
+        }),
     };
     Ok((model, file))
 }
@@ -279,6 +306,46 @@ pub(crate) mod tests {
         }
         let err = LdaModel::new(Shrinkage::Auto, input).accuracy(&test).unwrap_err().to_string();
         assert!(err.contains("not trained"), "{err}");
+    }
+
+    #[test]
+    fn a_transformer_keeps_its_weights_as_safetensors_and_older_files_still_load() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = InputSpec::Window { samples: 16, pool: 1 };
+        let rows = blobs(60, 128, 3);
+        let model = ModelConfig::Transformer { width: 8, epochs: 2, seed: 1, input }.fit(&rows).unwrap();
+        let path = dir.path().join("iteration-1.json");
+        save(model.as_ref(), Provenance { samples: 60, ..Default::default() }, &path).unwrap();
+        let weights = dir.path().join("iteration-1.safetensors");
+        assert!(weights.exists(), "the weights lie beside the model file");
+        assert_eq!(crate::session::fsutil::mode(&weights).unwrap() & 0o777, 0o600);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.len() < 2_000 && text.contains("\"weights\": \"iteration-1.safetensors\""), "{text}");
+        let (back, _) = load(&path).unwrap();
+        assert_eq!(back.predict_proba_rows(&rows.x[..8]).unwrap(), model.predict_proba_rows(&rows.x[..8]).unwrap());
+        assert_eq!(back.describe(), model.describe());
+
+        // A file of the earlier format: the weights inline in `state`, no file beside it.
+        let ModelConfig::Transformer { width, epochs, seed, input } = model.config() else { unreachable!() };
+        let mut t = TransformerClassifier::for_input(input, width, epochs, seed);
+        t.fit(&rows).unwrap();
+        let old = ModelFile {
+            format: FORMAT.into(),
+            version: 1,
+            config: t.config(),
+            description: t.describe(),
+            provenance: Provenance::default(),
+            state: t.inline_state().unwrap(),
+            weights: None,
+        };
+        let old_path = dir.path().join("old.json");
+        std::fs::write(&old_path, serde_json::to_vec(&old).unwrap()).unwrap();
+        let (back, _) = load(&old_path).unwrap();
+        assert_eq!(back.predict_proba_rows(&rows.x[..8]).unwrap(), t.predict_proba_rows(&rows.x[..8]).unwrap());
+        // A file whose weights went missing says which.
+        std::fs::remove_file(&weights).unwrap();
+        let err = format!("{:#}", load(&path).err().unwrap());
+        assert!(err.contains("iteration-1.safetensors"), "{err}");
     }
 
     #[test]

@@ -98,8 +98,10 @@ impl TransformerClassifier {
         Ok(copy)
     }
 
-    /// The weights as `name → (shape, values)`: a model file's state.
-    fn weights_state(&self) -> Result<serde_json::Value> {
+    /// The weights as `name → (shape, values)`, as model files held them before they were kept
+    /// as safetensors beside the file (tests write such a file to read it back).
+    #[cfg(test)]
+    pub(crate) fn inline_state(&self) -> Result<serde_json::Value> {
         let mut out = std::collections::BTreeMap::new();
         for (name, t) in self.vs.variables() {
             let values: Vec<f32> = Vec::try_from(t.to_device(Device::Cpu).to_kind(Kind::Float).reshape([-1]))?;
@@ -108,6 +110,27 @@ impl TransformerClassifier {
         Ok(serde_json::json!({ "samples": self.samples, "weights": out }))
     }
 
+    /// The model of a file whose weights are beside it (`state` holds the samples it was trained on).
+    pub fn from_weights(
+        input: InputSpec,
+        width: i64,
+        epochs: usize,
+        seed: u64,
+        state: serde_json::Value,
+        weights: &std::path::Path,
+    ) -> Result<Self> {
+        #[derive(serde::Deserialize)]
+        struct State {
+            samples: u64,
+        }
+        let s: State = serde_json::from_value(state)?;
+        let mut t = TransformerClassifier::for_input(input, width, epochs, seed);
+        t.vs.load(weights).map_err(|e| anyhow!("reading {}: {e}", weights.display()))?;
+        t.samples = s.samples;
+        Ok(t)
+    }
+
+    /// The model of an older file, whose `state` holds the weights themselves.
     pub fn from_state(
         input: InputSpec,
         width: i64,
@@ -234,7 +257,11 @@ impl IntentModel for TransformerClassifier {
     }
 
     fn state(&self) -> serde_json::Value {
-        self.weights_state().expect("weights read back from libtorch")
+        serde_json::json!({ "samples": self.samples })
+    }
+
+    fn var_store(&self) -> Option<&nn::VarStore> {
+        Some(&self.vs)
     }
 
     fn boxed_clone(&self) -> Box<dyn IntentModel> {

@@ -318,15 +318,15 @@ pub fn save_model(
 ) -> Result<std::path::PathBuf> {
     let mut file = file.clone();
     file.format = FORMAT.into();
-    file.weights = super::store::save_weights(&model.vs, dir, name)?;
-    super::store::save_header(&file, dir, name)
+    file.weights = crate::intent::store::save_weights(&model.vs, dir, name)?;
+    crate::intent::store::save_header(&file, dir, name)
 }
 
 pub fn load_model(json: &std::path::Path, device: Device) -> Result<(ChatEmg, ChatEmgFile)> {
     use anyhow::Context;
-    let file: ChatEmgFile = super::store::load_header(json, FORMAT, |f: &ChatEmgFile| &f.format)?;
+    let file: ChatEmgFile = crate::intent::store::load_header(json, FORMAT, |f: &ChatEmgFile| &f.format)?;
     let mut model = ChatEmg::new(file.config, 0, device);
-    let weights = super::store::weights_path(json, &file.weights);
+    let weights = crate::intent::store::weights_path(json, &file.weights);
     model.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
     Ok((model, file))
 }

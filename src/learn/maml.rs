@@ -114,7 +114,7 @@ pub fn save_model(
     dir: &Path,
     name: &str,
 ) -> Result<std::path::PathBuf> {
-    let weights = super::store::save_weights(&model.vs, dir, name)?;
+    let weights = crate::intent::store::save_weights(&model.vs, dir, name)?;
     let file = NeuralModelFile {
         format: NEURAL_FORMAT.into(),
         version: 1,
@@ -124,13 +124,14 @@ pub fn save_model(
         provenance,
         weights,
     };
-    super::store::save_header(&file, dir, name)
+    crate::intent::store::save_header(&file, dir, name)
 }
 
 /// Loads what [`save_model`] wrote, from its JSON file.
 pub fn load_model(json: &Path, device: Device) -> Result<(FunctionalMlp, NeuralModelFile)> {
-    let file: NeuralModelFile = super::store::load_header(json, NEURAL_FORMAT, |f: &NeuralModelFile| &f.format)?;
-    let weights = super::store::weights_path(json, &file.weights);
+    let file: NeuralModelFile =
+        crate::intent::store::load_header(json, NEURAL_FORMAT, |f: &NeuralModelFile| &f.format)?;
+    let weights = crate::intent::store::weights_path(json, &file.weights);
     Ok((FunctionalMlp::load(file.config, &weights, device)?, file))
 }
 

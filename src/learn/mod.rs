@@ -5,7 +5,6 @@ pub mod corpus;
 pub mod maml;
 pub mod mlp;
 pub mod onboard;
-pub mod store;
 pub mod tokens;
 
 use std::path::Path;

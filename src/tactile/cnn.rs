@@ -314,8 +314,8 @@ pub fn save(cnn: &Cnn, file: &CnnFile, dir: &Path, name: &str) -> Result<PathBuf
     crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut file = file.clone();
     file.format = FORMAT.into();
-    file.weights = crate::learn::store::save_weights(&cnn.vs, dir, name)?;
-    crate::learn::store::save_header(&file, dir, name)
+    file.weights = crate::intent::store::save_weights(&cnn.vs, dir, name)?;
+    crate::intent::store::save_header(&file, dir, name)
 }
 
 /// What `trials train-discriminator` asks for.
@@ -375,9 +375,9 @@ pub fn train_discriminator(req: DiscriminatorRequest, p: &crate::jobs::Progress)
 }
 
 pub fn load(json: &Path, device: Device) -> Result<(Cnn, CnnFile)> {
-    let file: CnnFile = crate::learn::store::load_header(json, FORMAT, |f: &CnnFile| &f.format)?;
+    let file: CnnFile = crate::intent::store::load_header(json, FORMAT, |f: &CnnFile| &f.format)?;
     let mut cnn = Cnn::new(file.config, 0, device);
-    let weights = crate::learn::store::weights_path(json, &file.weights);
+    let weights = crate::intent::store::weights_path(json, &file.weights);
     cnn.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
     Ok((cnn, file))
 }

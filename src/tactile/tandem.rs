@@ -492,9 +492,9 @@ pub fn write_curve(dir: &Path, curve: &[CurvePoint]) -> Result<PathBuf> {
 fn save_checkpoint(dir: &Path, policy: &ActorCritic, disc: Option<&Cnn>, state: &Checkpoint) -> Result<()> {
     // Weights first, the JSON that vouches for them last: a crash in between leaves the previous
     // JSON with weights a few steps newer, never a JSON without weights.
-    crate::learn::store::save_weights(&policy.vs, dir, "policy")?;
+    crate::intent::store::save_weights(&policy.vs, dir, "policy")?;
     let Some(disc) = disc else {
-        crate::learn::store::save_header(state, dir, "checkpoint")?;
+        crate::intent::store::save_header(state, dir, "checkpoint")?;
         return Ok(());
     };
     let file = CnnFile {
@@ -516,7 +516,7 @@ fn save_checkpoint(dir: &Path, policy: &ActorCritic, disc: Option<&Cnn>, state: 
         weights: String::new(),
     };
     cnn::save(disc, &file, dir, "discriminator")?;
-    crate::learn::store::save_header(state, dir, "checkpoint")?;
+    crate::intent::store::save_header(state, dir, "checkpoint")?;
     Ok(())
 }
 
@@ -524,9 +524,9 @@ fn save_checkpoint(dir: &Path, policy: &ActorCritic, disc: Option<&Cnn>, state: 
 /// checkpoint folder.
 pub fn load_checkpoint(dir: &Path, device: Device) -> Result<(ActorCritic, Option<Cnn>, Checkpoint)> {
     let json = dir.join("checkpoint.json");
-    let state: Checkpoint = crate::learn::store::load_header(&json, FORMAT, |c: &Checkpoint| &c.format)?;
+    let state: Checkpoint = crate::intent::store::load_header(&json, FORMAT, |c: &Checkpoint| &c.format)?;
     let mut policy = ActorCritic::new(state.config.policy, 0, device);
-    let weights = crate::learn::store::weights_path(&json, &state.policy_weights);
+    let weights = crate::intent::store::weights_path(&json, &state.policy_weights);
     policy.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
     let disc = match state.config.variant {
         Variant::Tandem => Some(cnn::load(&dir.join("discriminator.json"), device)?.0),
