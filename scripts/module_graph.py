@@ -70,9 +70,11 @@ for dp,dn,fn in os.walk(ROOT):
     for f in fn:
         if f.endswith('.rs'): files.append(os.path.join(dp,f))
 files.sort()
+if not files:
+    sys.exit(f'no .rs files under {ROOT}')
 # test files: named tests.rs (declared via #[cfg(test)] mod tests;) or inside a tests dir
 def is_test_file(p):
-    return os.path.basename(p)=='tests.rs' or '/tests/' in p
+    return os.path.basename(p)=='tests.rs' or '/tests/' in '/'+os.path.relpath(p,ROOT)
 refs=[]  # (file,line,srcmod,abs_path list,kind,test)
 modset=set()
 for p in files:
@@ -80,7 +82,7 @@ for p in files:
     for k in range(1,len(fm)+1): modset.add(tuple(fm[:k]))
 parsed={}
 for p in files:
-    raw=open(p).read(); s=strip(raw)
+    raw=open(p,encoding='utf-8').read(); s=strip(raw)
     fm=file_mod(p)
     # inline mods
     mods=[]

@@ -126,6 +126,36 @@ fn a_replayed_file_that_goes_back_in_time_or_ends_is_a_reported_fault_never_empt
     );
 }
 
+/// A file with a class that is no intent (a LibEMG data set's fourth) is refused before any
+/// session starts: its rows would otherwise be recorded under the protocol's cues.
+#[test]
+fn a_replay_of_a_class_that_is_no_intent_is_refused_naming_the_file() {
+    let data = tempfile::tempdir().unwrap();
+    let cfg = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(cfg.path().join("profiles/devices")).unwrap();
+    let file = cfg.path().join("pinch.csv");
+    let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
+    for i in 0..400 {
+        text += &format!("{},{:.2},40,41,42,43,44,45,46,47\n", (i / 100) % 4, i as f64 / 100.0);
+    }
+    std::fs::write(&file, text).unwrap();
+    let profile = format!(
+        "description = \"a four-class file\"\n[armband]\nkind = \"replay\"\nfile = {:?}\n[orthosis]\nkind = \"sim\"\n",
+        file.display().to_string()
+    );
+    std::fs::write(cfg.path().join("profiles/devices/pinch.toml"), profile).unwrap();
+    let out = Command::cargo_bin("orthotact")
+        .unwrap()
+        .args(["--data-dir", data.path().to_str().unwrap(), "--config-dir", cfg.path().to_str().unwrap()])
+        .args(["headless", "--protocol", "abbreviated", "--subject", "S4", "--devices", "pinch"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("pinch.csv") && err.contains("label 3"), "{err}");
+    assert!(!data.path().join("S4").exists(), "no session was started");
+}
+
 /// A replay is labelled by its file, not by the protocol's cue timing; a recording made of a
 /// second pass of a looped file is marked and left out of `evaluate`. The subject profile has
 /// no clinical fields (a rehearsal on a lab's file has none to give).

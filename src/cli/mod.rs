@@ -23,6 +23,7 @@ use crate::config::{Library, Origin, default_user_dir};
 use crate::session::default_data_dir;
 use anyhow::{Context, Result};
 use clap::Parser;
+use std::io::IsTerminal;
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -79,20 +80,50 @@ pub(super) fn follow_job<T: Send + 'static>(
     job: &mut crate::jobs::Job<T>,
     stop: Option<&crate::signals::Interrupt>,
 ) -> Result<T> {
-    let mut shown = String::new();
+    let (mut last, mut shown) = (String::new(), Shown::default());
     loop {
         if stop.is_some_and(|s| s.received().is_some()) {
             job.cancel();
         }
         if let Some(result) = job.poll() {
+            if !last.is_empty() {
+                shown.line(&last, true);
+            }
             return result;
         }
         let (fraction, what) = job.progress();
-        if what != shown {
-            eprintln!("{:>3.0} %  {what}", fraction * 100.0);
-            shown = what.to_owned();
+        let line = format!("{:>3.0} %  {what}", fraction * 100.0);
+        if !what.is_empty() && line != last {
+            shown.line(&line, false);
+            last = line;
         }
         std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+}
+
+/// A progress line for stderr: rewritten in place on a terminal; into a pipe or a log, only a
+/// few lines (the 1st, 10th, every 100th, and the last).
+#[derive(Default)]
+pub(super) struct Shown {
+    last_decile: Option<usize>,
+    count: usize,
+}
+
+impl Shown {
+    pub(super) fn line(&mut self, text: &str, last: bool) {
+        self.count += 1;
+        if std::io::stderr().is_terminal() {
+            eprint!("\r\x1b[2K{text}");
+            if last {
+                eprintln!();
+            }
+            return;
+        }
+        let decile = if self.count < 100 { self.count.ilog10() as usize } else { 2 + self.count / 100 };
+        if last || self.last_decile != Some(decile) {
+            eprintln!("{text}");
+            self.last_decile = Some(decile);
+        }
     }
 }
 

@@ -8,7 +8,6 @@ use crate::tactile::tandem2d::Shape;
 use crate::tactile::trials::{self, DiscriminatorKind, EpisodeRecord, Method, Row};
 use anyhow::{Context, Result, bail};
 use clap::Subcommand;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -355,7 +354,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             );
             let started = std::time::Instant::now();
             let mut all = done;
-            let mut shown = Shown::default();
+            let mut shown = super::Shown::default();
             trials::run(&batch, disc.as_mut(), &todo, |r| {
                 writer.append(&r)?;
                 all.push(r);
@@ -577,30 +576,4 @@ fn objects_cmd(objects: Option<&Path>, generate: Option<usize>, seed: u64, out: 
         println!("{:<6} {:>5} {:>10.1} {:>10.1}", s.name, s.outline().len(), s.area() * 1e4, radius * 100.0);
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// Progress on stderr: rewritten in place on a terminal; otherwise the 1st, 10th and every
-/// 100th update, and the last, so logs stay short.
-#[derive(Default)]
-struct Shown {
-    last_decile: Option<usize>,
-    count: usize,
-}
-
-impl Shown {
-    fn line(&mut self, text: &str, last: bool) {
-        self.count += 1;
-        if std::io::stderr().is_terminal() {
-            eprint!("\r\x1b[2K{text}");
-            if last {
-                eprintln!();
-            }
-            return;
-        }
-        let decile = if self.count < 100 { self.count.ilog10() as usize } else { 2 + self.count / 100 };
-        if last || self.last_decile != Some(decile) {
-            eprintln!("{text}");
-            self.last_decile = Some(decile);
-        }
-    }
 }

@@ -86,6 +86,16 @@ impl Rig {
                 let path = a.file.as_deref().expect("checked when the profile was loaded");
                 let recording = crate::session::Recording::read(path)?;
                 let name = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+                // A replay's labels are its truth: a class that is no intent (a LibEMG data set's
+                // pinch, say) would otherwise be recorded under the protocol's cue.
+                if let Some(s) = recording.samples.iter().find(|s| crate::vocab::Intent::from_label(s.gt).is_none()) {
+                    anyhow::bail!(
+                        "{}: label {} is not relax, open or close (0, 1, 2): a replay rehearses the three intents; \
+                         evaluate a data set's other classes with `orthotact evaluate`",
+                        path.display(),
+                        s.gt
+                    );
+                }
                 if let Some(summary) = recording.bad_rows_summary() {
                     notices.push(format!("replay of {name}: {summary}"));
                 }

@@ -7,7 +7,7 @@ use crate::clock::{Nanos, hms};
 use crate::device::armband::EmgSample;
 use crate::intent::live::{LatencySummary, LivePipeline};
 use crate::session::{DecisionMotor, SessionEvent};
-use crate::vocab::{Intent, MotorCommand, Verdict};
+use crate::vocab::{Intent, Verdict};
 use anyhow::Result;
 
 /// The classifier's live output, for the practice screen.
@@ -55,10 +55,9 @@ impl Engine {
         let Some(live) = self.live.take() else { return Ok(()) };
         if live.motor {
             self.rig.orthosis.set_closed_loop(false, t);
-            // Held whatever the last status said: the classifier's last command went out after
-            // that status was read, so the tendon may be moving though the status says still.
-            let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
-            self.refresh_orthosis(t);
+            // The classifier's last command went out after the status was read: the guard
+            // holds after any motion, whatever that status says.
+            self.hold_tendon(t);
         }
         if live.feedback {
             let _ = self.rig.orthosis.set_feedback(0.0, 0.0, t);

@@ -459,9 +459,8 @@ impl Engine {
                 }
             }
             EngineAction::Terminate { signal } => {
-                // The motor first: nothing may move while the session closes (held whatever the
-                // last status said, which can be a command old).
-                let _ = self.rig.orthosis.command(MotorCommand::Hold, now);
+                // The motor first: nothing may move while the session closes.
+                self.hold_tendon(now);
                 self.alarm(now, format!("{} {signal}: the session ends, everything saved", hms(now)));
                 self.log(now, SessionEvent::Terminated { signal })?;
                 let cmds = self.runner.step(Event::Operator(OperatorAction::Abort), now);
@@ -500,13 +499,11 @@ impl Engine {
         }
     }
 
-    /// Holds the tendon when the orthosis, asked now, says it is moving.
-    fn hold_if_moving(&mut self, t: Nanos) {
+    /// Holds the tendon unless the safety guard knows it still (its rule: the last motion sent
+    /// counts as moving, whatever the last status report said).
+    fn hold_tendon(&mut self, t: Nanos) {
+        let _ = self.rig.orthosis.hold(t);
         self.refresh_orthosis(t);
-        if self.orthosis.tendon.is_moving() {
-            let _ = self.rig.orthosis.command(MotorCommand::Hold, t);
-            self.refresh_orthosis(t);
-        }
     }
 
     /// Newest first, at most [`MAX_ALARMS`] kept for the screen (all are in events.jsonl).
@@ -724,7 +721,7 @@ impl Engine {
             }
         }
         let _ = self.rig.armband.stop();
-        self.hold_if_moving(now);
+        self.hold_tendon(now);
         if self.bad_samples > 0 {
             let total = self.bad_samples;
             let _ = self.log(now, SessionEvent::SamplesDropped { reason: "not finite".into(), samples: total });

@@ -63,7 +63,7 @@ impl Engine {
         self.message = Some(format!("{} {}", id.file_stem(), serde_json::to_value(outcome)?.as_str().unwrap_or("")));
         self.log(t, SessionEvent::RecordingEnded { recording: id.file_stem(), attempt, outcome, file, samples })?;
         // The tendon is left where it is between recordings; a moving one is held.
-        self.hold_if_moving(t);
+        self.hold_tendon(t);
         Ok(())
     }
 

@@ -290,10 +290,20 @@ pub fn run_subject(
     let input = InputSpec::Window { samples: opts.spec.window as u16, pool: opts.pool as u16 };
     let mut tasks = Vec::new();
     for (i, r) in test.iter().enumerate() {
-        let t = corpus::task_with(r.clone(), opts.spec, Preprocess::Tokens)?;
+        let name = r.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+        // A recording too short to be a task (a one-round file, say) is left out, said: the
+        // others are still scored.
+        let prepared = corpus::task_with(r.clone(), opts.spec, Preprocess::Tokens)
+            .and_then(|t| Ok((t, synthetic_windows(&generators, r, opts, seed + 1000 * i as i64)?.pooled(opts.pool))));
+        let (t, synthetic) = match prepared {
+            Ok(p) => p,
+            Err(e) => {
+                progress(&format!("  {subject} {name}: left out: {e:#}"));
+                continue;
+            }
+        };
         let support = t.support.pooled(opts.pool).to(opts.device);
         let query = t.query.pooled(opts.pool).to(opts.device);
-        let synthetic = synthetic_windows(&generators, r, opts, seed + 1000 * i as i64)?.pooled(opts.pool);
         let with_corpus = WindowSet::cat(&[&pooled_corpus, &support]);
         let with_synthetic = WindowSet::cat(&[&support, &synthetic]);
         let sets = [&support, &with_corpus, &with_synthetic];
@@ -322,7 +332,6 @@ pub fn run_subject(
             tuned.accuracy_windows(&query.x, &query.y)?,
             augmented.accuracy_windows(&query.x, &query.y)?,
         ];
-        let name = r.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
         progress(&format!(
             "  {subject} {name}: LDA {:.2}/{:.2}/{:.2}  RF {:.2}/{:.2}/{:.2}  transformer {:.2}/{:.2}/{:.2}",
             accuracy[0][0],
@@ -336,6 +345,9 @@ pub fn run_subject(
             accuracy[2][2]
         ));
         tasks.push(TaskScores { recording: name, accuracy });
+    }
+    if tasks.is_empty() {
+        bail!("{subject}: none of the {} test recording(s) could be scored (each is said above)", test.len());
     }
     let accuracy = std::array::from_fn(|c| std::array::from_fn(|m| mean(&column(&tasks, c, m))));
     Ok(Row { subject: subject.into(), tasks, accuracy })

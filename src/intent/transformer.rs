@@ -241,6 +241,9 @@ impl IntentModel for TransformerClassifier {
     }
 
     fn predict_proba_rows(&self, rows: &[Vec<f64>]) -> Result<Vec<Vec<f64>>> {
+        if self.samples == 0 {
+            bail!("the transformer is not trained");
+        }
         let windows = windows_of(rows, self.input, self.vs.device());
         Ok(self.proba_windows(&windows)?.iter().map(|p| p.to_vec()).collect())
     }

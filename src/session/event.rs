@@ -370,6 +370,8 @@ impl SessionEvent {
 pub struct EventLog {
     pub events: Vec<LoggedEvent>,
     pub unreadable: Vec<usize>,
+    /// Why the first unreadable line could not be read.
+    pub first_error: Option<String>,
 }
 
 impl EventLog {
@@ -391,7 +393,10 @@ impl EventLog {
             }
             match serde_json::from_slice::<LoggedEvent>(line) {
                 Ok(e) => log.events.push(e),
-                Err(_) => log.unreadable.push(i + 1),
+                Err(e) => {
+                    log.first_error.get_or_insert_with(|| e.to_string());
+                    log.unreadable.push(i + 1);
+                }
             }
         }
         log
@@ -402,8 +407,9 @@ impl EventLog {
         match self.unreadable.first() {
             None => Ok(self.events),
             Some(line) => anyhow::bail!(
-                "{}:{line}: not a session event ({} unreadable line(s))",
+                "{}:{line}: not a session event: {} ({} unreadable line(s))",
                 super::SessionLayout::of(dir).events().display(),
+                self.first_error.as_deref().unwrap_or("unreadable"),
                 self.unreadable.len()
             ),
         }

@@ -60,7 +60,8 @@ impl SessionLayout {
     pub fn new_model(&self, iteration: u32) -> PathBuf {
         let mut path = self.models().join(format!("iteration-{iteration}.json"));
         let mut n = 2;
-        while path.exists() {
+        // A neural model's weights lie beside it: a name is taken when either file exists.
+        while path.exists() || path.with_extension("safetensors").exists() {
             path = self.models().join(format!("iteration-{iteration}-{n}.json"));
             n += 1;
         }

@@ -220,17 +220,21 @@ impl SlidingFeatures {
         let steps = (n - 1.0).max(1.0);
         for &feature in &self.features {
             for s in &self.sums {
+                // Sums of non-negative terms that subtraction can leave a hair below 0 once the
+                // window goes flat between recomputations (a square root of that is NaN).
+                let (abs, square) = (s.abs.max(0.0), s.square.max(0.0));
+                let (step_abs, step_square) = (s.step_abs.max(0.0), s.step_square.max(0.0));
                 out.push(match feature {
-                    Feature::Mav => s.abs / n,
-                    Feature::Iav => s.abs,
-                    Feature::Rms => (s.square / n).sqrt(),
+                    Feature::Mav => abs / n,
+                    Feature::Iav => abs,
+                    Feature::Rms => (square / n).sqrt(),
                     // LibEMG's population variance; never below 0 by rounding.
-                    Feature::Var => (s.square / n - (s.value / n).powi(2)).max(0.0),
-                    Feature::Wl => s.step_abs,
-                    Feature::Mfl => s.step_abs.log10(),
-                    Feature::Mavfd => s.step_abs / steps,
-                    Feature::Dasdv => (s.step_square / steps).sqrt(),
-                    Feature::Mzp => (s.step_square / n).sqrt(),
+                    Feature::Var => (square / n - (s.value / n).powi(2)).max(0.0),
+                    Feature::Wl => step_abs,
+                    Feature::Mfl => step_abs.log10(),
+                    Feature::Mavfd => step_abs / steps,
+                    Feature::Dasdv => (step_square / steps).sqrt(),
+                    Feature::Mzp => (step_square / n).sqrt(),
                     Feature::Zc => f64::from(s.crossings),
                     Feature::Ssc => f64::from(s.slope_changes),
                     Feature::Wamp => f64::from(s.willison),
@@ -327,6 +331,25 @@ mod tests {
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0) || (a.is_nan() && b.is_nan()) || a == b
+    }
+
+    #[test]
+    fn a_window_of_float_samples_that_goes_flat_is_never_nan() {
+        // Non-integer values (envelopes, LibEMG floats) leave rounding in the running sums; a
+        // run of zeros then takes them to about 0 from either side.
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut x = Vec::new();
+        for length in [130, 250, 310] {
+            x.extend((0..length).map(|_| std::array::from_fn(|_| rng.random_range(-1.0f32..1.0) * 731.3)));
+            x.extend(std::iter::repeat_n([0.0f32; CHANNELS], 450));
+        }
+        let features: Vec<Feature> = STREAMABLE.iter().copied().filter(|f| *f != Feature::Mfl).collect();
+        let mut sliding = SlidingFeatures::new(&features, 200, Params::default()).unwrap();
+        for s in &x {
+            sliding.push(s);
+            let v = sliding.values();
+            assert!(v.iter().all(|v| v.is_finite() && *v >= 0.0), "{v:?}");
+        }
     }
 
     #[test]

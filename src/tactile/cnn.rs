@@ -142,7 +142,8 @@ impl Collection {
 }
 
 impl GridSet {
-    pub fn collect(shapes: &[Shape], spec: &Collection, mut progress: impl FnMut(usize)) -> Result<GridSet> {
+    /// `progress(episodes done)` returns false to stop early (the set then holds those episodes).
+    pub fn collect(shapes: &[Shape], spec: &Collection, mut progress: impl FnMut(usize) -> bool) -> Result<GridSet> {
         if spec.explorers.is_empty() {
             bail!("collecting training grids needs at least one explorer");
         }
@@ -169,7 +170,9 @@ impl GridSet {
                 set.labels.push(object as i64);
                 set.episodes.push(k);
             }
-            progress(k + 1);
+            if !progress(k + 1) {
+                break;
+            }
         }
         Ok(set)
     }
@@ -346,19 +349,20 @@ pub fn train_discriminator(req: DiscriminatorRequest, p: &crate::jobs::Progress)
     let stem = out.file_stem().context("the discriminator's file needs a name")?.to_string_lossy().into_owned();
     let episodes = collection.episodes;
     let set = GridSet::collect(&shapes, &collection, |k| {
-        p.report(0.3 * k as f64 / episodes.max(1) as f64, format!("collecting grids: episode {k}/{episodes}"))
+        p.report(0.3 * k as f64 / episodes.max(1) as f64, format!("collecting grids: episode {k}/{episodes}"));
+        !p.cancelled()
     })?;
     if p.cancelled() {
         bail!("stopped while collecting grids: nothing saved");
     }
     let mut cnn = Cnn::new(config, training.seed, device);
-    let report = train(&mut cnn, &set, &training, |f, what| {
+    let report = match train(&mut cnn, &set, &training, |f, what| {
         p.report(0.3 + 0.7 * f, what);
         !p.cancelled()
-    })?;
-    if p.cancelled() {
-        bail!("stopped during training: nothing saved");
-    }
+    }) {
+        Err(_) if p.cancelled() => bail!("stopped during training: nothing saved"),
+        result => result?,
+    };
     let file = CnnFile {
         format: String::new(),
         version: 1,
@@ -429,7 +433,7 @@ mod tests {
         let (again, back) = load(&trained.path, Device::Cpu).unwrap();
         assert_eq!(back.objects, ["bar", "square"]);
         assert_eq!(back.collection.episodes, 24);
-        let set = GridSet::collect(&shapes, &collection, |_| {}).unwrap();
+        let set = GridSet::collect(&shapes, &collection, |_| true).unwrap();
         let grids: Vec<&Grid> = set.grids.iter().take(16).collect();
         assert_eq!(trained.cnn.probabilities(&grids).unwrap(), again.probabilities(&grids).unwrap());
         assert_eq!(crate::session::fsutil::mode(&trained.path).unwrap() & 0o777, 0o600);
@@ -438,9 +442,9 @@ mod tests {
     #[test]
     fn an_empty_collection_is_refused() {
         let spec = Collection { explorers: vec![], ..Collection::small() };
-        assert!(GridSet::collect(&shapes(), &spec, |_| {}).is_err());
+        assert!(GridSet::collect(&shapes(), &spec, |_| true).is_err());
         let spec = Collection { explorers: vec!["teleport".into()], episodes: 1, ..Collection::small() };
-        let err = GridSet::collect(&shapes(), &spec, |_| {}).err().unwrap();
+        let err = GridSet::collect(&shapes(), &spec, |_| true).err().unwrap();
         assert!(err.to_string().contains("teleport"), "{err}");
     }
 }

@@ -274,7 +274,7 @@ pub fn co_train(
     if prefill > 0 {
         let spec =
             Collection { episodes: config.prefill, noise: config.noise, seed: config.seed, ..Collection::small() };
-        let set = GridSet::collect(shapes, &spec, |_| {})?;
+        let set = GridSet::collect(shapes, &spec, |_| true)?;
         for ((g, label), episode) in set.grids.into_iter().zip(set.labels).zip(set.episodes) {
             if buffer.len() < config.buffer {
                 buffer.push_back((g, label, episode as u64));

@@ -161,6 +161,18 @@ impl SafetyGuard {
         self.send(cmd, now)
     }
 
+    /// Holds the tendon unless it is known to be still. A status report can be a command old
+    /// (a serial device reports every 50 ms), so the last motion sent counts as moving whatever
+    /// the status says; `None` when nothing needed holding.
+    pub fn hold(&mut self, now: Nanos) -> Result<Option<Verdict>, DeviceError> {
+        let sent_motion = matches!(self.last_command, Some((MotorCommand::Open | MotorCommand::Close, _)));
+        let reported_moving = self.status.is_some_and(|s| s.tendon.is_moving());
+        if !sent_motion && !reported_moving {
+            return Ok(None);
+        }
+        self.command(MotorCommand::Hold, now).map(Some)
+    }
+
     /// A decision of the live classifier.
     pub fn decide(&mut self, intent: Intent, now: Nanos) -> Result<Verdict, DeviceError> {
         self.last_decision = Some(now);

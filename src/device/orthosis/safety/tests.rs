@@ -63,6 +63,19 @@ fn sent(p: &Probe) -> Vec<MotorCommand> {
 }
 
 #[test]
+fn a_hold_follows_a_motion_whatever_the_last_status_said() {
+    let (mut g, p) = guard();
+    assert_eq!(g.hold(0).unwrap(), None, "nothing moved: nothing to hold");
+    g.poll(10 * MS).unwrap();
+    g.decide(Intent::Open, 20 * MS).unwrap();
+    // The status polled before the decision says still; the open just sent may be under way.
+    assert!(!g.status().unwrap().tendon.is_moving());
+    assert_eq!(g.hold(30 * MS).unwrap(), Some(Verdict::Sent { command: MotorCommand::Hold }));
+    assert_eq!(g.hold(40 * MS).unwrap(), None, "held already");
+    assert_eq!(sent(&p), vec![MotorCommand::Open, MotorCommand::Hold]);
+}
+
+#[test]
 fn relax_never_moves_the_motor() {
     let (mut g, p) = guard();
     for i in 0..50 {
