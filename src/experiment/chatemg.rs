@@ -411,7 +411,7 @@ pub fn run(
 pub fn render(o: &Outcome) -> String {
     let mut s = String::new();
     let paper = paper(o.scenario);
-    let _ = writeln!(s, "ChatEMG, {:?} adaptation on the simulated cohort — query accuracy\n", o.scenario);
+    let _ = writeln!(s, "ChatEMG, {:?} adaptation — query accuracy\n", o.scenario);
     let _ = write!(s, "{:<8}", "subject");
     for c in CLASSIFIERS {
         let _ = write!(s, " {:>26}", format!("{c} Self/Fine-tune/ChatEMG"));

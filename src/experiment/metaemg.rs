@@ -262,7 +262,7 @@ pub fn render(o: &Outcome) -> String {
         Scenario::Session => PAPER_SESSION,
         Scenario::Subject => PAPER_SUBJECT,
     };
-    let _ = writeln!(s, "MetaEMG, {:?} adaptation on the simulated cohort — query accuracy (%)\n", o.scenario);
+    let _ = writeln!(s, "MetaEMG, {:?} adaptation — query accuracy (%)\n", o.scenario);
     let _ = write!(s, "{:<8}", "subject");
     for m in METHODS {
         let _ = write!(s, " {m:>20}");

@@ -83,7 +83,7 @@ pub fn run_store(data: &Path, subjects: &[String], mut progress: impl FnMut(&str
 
 pub fn render(rows: &[Row]) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "Reciprocal learning on the simulated cohort — per-timestep test accuracy, iteration 1 → 2\n");
+    let _ = writeln!(s, "Reciprocal learning — per-timestep test accuracy, iteration 1 → 2\n");
     let _ = writeln!(
         s,
         "{:<8} {:>8} {:>8} {:>8}   {:>8} {:>8}   {:>14} {:>14}",

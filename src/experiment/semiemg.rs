@@ -228,7 +228,7 @@ fn outcome(out: Vec<Row>) -> Outcome {
 
 pub fn render(o: &Outcome) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "SemiEMG on the simulated cohort — motor-command accuracy (%), 5 Hz decisions\n");
+    let _ = writeln!(s, "SemiEMG — motor-command accuracy (%), 5 Hz decisions\n");
     let _ = writeln!(
         s,
         "{:<8} {:>5} {:>9} {:>11} {:>11} {:>13} {:>8} {:>9}",
