@@ -5,7 +5,7 @@
 # (the paper's), edge-follower-seek (ours) and edge-ICP run at 0.1 % and 0.5 % noise over the same
 # seeded episodes, and the table is printed beside the paper's (docs/results.md).
 #
-#   scripts/tandem_table.sh                    # 1000 episodes per row; about 10 min per CNN
+#   scripts/tandem_table.sh                    # 1000 episodes per row; 10-25 min per CNN
 #   EPISODES=100 scripts/tandem_table.sh       # a quick look
 #
 # DATA (default target/tandem-table) holds the runs and the CNNs ($DATA/trials/models/cnn-<explorer>.json);
@@ -21,11 +21,12 @@ data="${DATA:-$root/target/tandem-table}"
 methods="${METHODS:-random-walk not-go-back edge-follower edge-follower-seek edge-icp}"
 (cd "$root" && cargo build --release --quiet --bin orthotact)
 bin="${CARGO_TARGET_DIR:-$root/target}/release/orthotact"
-# The explorer whose grids a method's CNN is trained on (edge-ICP uses ICP, not a CNN; it is given
-# the edge-follower's, which it ignores).
+# The explorer whose grids a method's CNN is trained on. Edge-ICP uses ICP, not a CNN: it is given
+# the edge-follower's, which it ignores. Our edge-follower-seek (not a thesis method) shares the
+# paper follower's noise-free CNN: their grids differ only after a lap that revealed nothing.
 explorer_of() {
     case "$1" in
-        edge-icp) echo edge-follower ;;
+        edge-icp | edge-follower-seek) echo edge-follower ;;
         *) echo "$1" ;;
     esac
 }

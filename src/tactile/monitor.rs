@@ -273,9 +273,10 @@ mod tests {
         m.tick().unwrap();
         assert_eq!(m.view(vec![]).actions, 0, "paused: nothing moves");
         m.apply(MonitorAction::Step).unwrap();
-        // The first step places the object and the approach reaches it, its moves counted.
+        // The first step places the object, the approach reaches it (its moves not counted), and
+        // the explorer takes its first action.
         let placed = m.view(vec![]).actions;
-        assert!(placed > 1, "{placed}");
+        assert_eq!(placed, 1);
         m.apply(MonitorAction::Step).unwrap();
         assert_eq!(m.view(vec![]).actions, placed + 1, "each later step is one action");
         // The stop holds the robot whatever else is pressed, until released.

@@ -639,7 +639,6 @@ mod tests {
             discriminator_samples: 200,
             discriminator_epochs: 1,
             checkpoint_every: 64,
-            // The approach from the border (counted) takes up to about 27 of them.
             max_actions: 48,
             prefill: 4,
             ..CoTrainConfig::small(2)

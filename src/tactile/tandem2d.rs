@@ -461,6 +461,8 @@ pub struct Episode {
     grid: Grid,
     finger: (usize, usize),
     pub actions: usize,
+    /// Cells the approach revealed: the grid keeps them, explored pixels leave them out.
+    approach_cells: usize,
 }
 
 impl Episode {
@@ -470,14 +472,17 @@ impl Episode {
         if start.0 >= GRID || start.1 >= GRID {
             bail!("the robot starts outside the grid at {start:?}");
         }
-        let mut e = Episode { object, objects, robot, grid: Grid::default(), finger: start, actions: 0 };
+        let mut e =
+            Episode { object, objects, robot, grid: Grid::default(), finger: start, actions: 0, approach_cells: 0 };
         e.grid.set(start.0, start.1, Cell::Free);
         e.approach()?;
+        e.approach_cells = e.grid.explored();
         Ok(e)
     }
 
-    /// Straight towards the centre, one cell at a time, until a contact is read. Its moves are
-    /// counted as actions: reaching the object is part of the search, not free.
+    /// Straight towards the centre, one cell at a time, until a contact is read. As in the
+    /// paper's public code (`floating_finger_env.py`, `reset`), its moves are not actions and the
+    /// cells it reveals are left out of explored pixels; the grid, and so the discriminator, keeps them.
     fn approach(&mut self) -> Result<()> {
         let centre = GRID / 2;
         for _ in 0..2 * GRID {
@@ -494,7 +499,7 @@ impl Episode {
             if di == 0 && dj == 0 {
                 return Ok(());
             }
-            if self.step(action)?.contact {
+            if self.act(action)?.contact {
                 return Ok(());
             }
         }
@@ -569,8 +574,9 @@ impl Episode {
         out
     }
 
+    /// Pixels the episode's actions revealed (the approach's are not counted).
     pub fn explored(&self) -> usize {
-        self.grid.explored()
+        self.grid.explored() - self.approach_cells
     }
 }
 
@@ -718,16 +724,16 @@ mod tests {
     }
 
     #[test]
-    fn an_episode_starts_at_the_first_contact_and_counts_the_approach_as_actions() {
+    fn an_episode_starts_at_the_first_contact_and_its_approach_is_neither_actions_nor_explored() {
         let shapes = vec![square()];
-        let e = Episode::new(&shapes, 0, 3, 0.0).unwrap();
-        // Every cell the approach crossed, and the contact that ended it, took one action.
+        let mut e = Episode::new(&shapes, 0, 3, 0.0).unwrap();
+        // The grid keeps every cell the approach crossed; the episode's counts start at zero.
         let visited = (0..GRID)
             .flat_map(|i| (0..GRID).map(move |j| (i, j)))
             .filter(|(i, j)| e.cell(*i, *j) != Cell::Unexplored)
             .count();
-        assert_eq!(e.actions, visited - 1, "the start cell is free of charge, each move after it is not");
-        assert!(e.actions > 5, "the border is far from a 6 cm square: {}", e.actions);
+        assert!(visited > 5, "the border is far from a 6 cm square: {visited}");
+        assert_eq!((e.actions, e.explored()), (0, 0));
         let contacts = (0..GRID)
             .flat_map(|i| (0..GRID).map(move |j| (i, j)))
             .filter(|(i, j)| e.cell(*i, *j) == Cell::Contact)
@@ -739,6 +745,14 @@ mod tests {
         assert_eq!(enc.len(), 3 * GRID * GRID);
         assert_eq!(enc[2 * GRID * GRID..].iter().sum::<f32>(), 1.0);
         assert_eq!(e.encode(false)[2 * GRID * GRID..].iter().sum::<f32>(), 0.0);
+        // Each later move is one action; a pixel counts as explored when an action reveals it.
+        let mut revealed = 0;
+        for a in Action::ALL {
+            revealed += usize::from(e.step(a).unwrap().revealed);
+        }
+        assert_eq!(e.actions, 4);
+        assert!(revealed > 0);
+        assert_eq!(e.explored(), revealed);
     }
 
     #[test]

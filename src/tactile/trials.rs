@@ -354,8 +354,8 @@ mod tests {
         assert!(row.success >= 0.9, "{row:?}");
         assert!(row.actions.0 < 400.0, "{row:?}");
         for r in &one {
-            // The approach's moves count as actions; they are not stored (the episode makes them).
-            assert!(r.moves.len() < r.actions, "{} moves, {} actions", r.moves.len(), r.actions);
+            // Every action is stored; the approach is neither (the episode makes it).
+            assert_eq!(r.moves.len(), r.actions);
             assert_eq!(r.grid.len(), 3600);
             assert!(r.confident || r.actions == super::super::tandem2d::MAX_ACTIONS);
         }
