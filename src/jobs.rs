@@ -7,32 +7,41 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, TryRecvError, channel};
+use std::time::{Duration, Instant};
 
 enum Message<T> {
-    Progress { fraction: f64, what: String },
+    Progress {
+        fraction: f64,
+        what: String,
+    },
+    /// A line worth keeping (a result, a warning), unlike progress, which the next replaces.
+    Note(String),
     Done(anyhow::Result<T>),
 }
 
+type Sink<A> = Arc<dyn Fn(A) + Send + Sync>;
+
 /// What a job reports on its way (whatever it returns at the end): handed to the job's closure.
 pub struct Progress {
-    report: Box<dyn Fn(f64, String) + Send>,
+    report: Arc<dyn Fn(f64, String) + Send + Sync>,
+    notes: Option<Sink<String>>,
     cancel: Arc<AtomicBool>,
 }
 
 impl Progress {
     /// Progress nobody watches (a function called outside a job).
     pub fn unwatched() -> Progress {
-        Progress { report: Box::new(|_, _| {}), cancel: Arc::new(AtomicBool::new(false)) }
+        Progress { report: Arc::new(|_, _| {}), notes: None, cancel: Arc::new(AtomicBool::new(false)) }
     }
 
     /// Progress told to `report(fraction, what)` (a command line's progress line).
-    pub fn to(report: impl Fn(f64, String) + Send + 'static) -> Progress {
-        Progress { report: Box::new(report), cancel: Arc::new(AtomicBool::new(false)) }
+    pub fn to(report: impl Fn(f64, String) + Send + Sync + 'static) -> Progress {
+        Progress { report: Arc::new(report), notes: None, cancel: Arc::new(AtomicBool::new(false)) }
     }
 
     /// Progress told to `report`, which returns false to cancel the work (a test stopping a
     /// long run at a given point).
-    pub fn until(report: impl Fn(f64, String) -> bool + Send + 'static) -> Progress {
+    pub fn until(report: impl Fn(f64, String) -> bool + Send + Sync + 'static) -> Progress {
         let cancel = Arc::new(AtomicBool::new(false));
         let flag = cancel.clone();
         let report = move |fraction, what| {
@@ -40,12 +49,47 @@ impl Progress {
                 flag.store(true, Ordering::Relaxed);
             }
         };
-        Progress { report: Box::new(report), cancel }
+        Progress { report: Arc::new(report), notes: None, cancel }
+    }
+
+    /// The same progress, whose [`note`](Self::note)s go to `notes`.
+    pub fn with_notes(self, notes: impl Fn(String) + Send + Sync + 'static) -> Progress {
+        Progress { notes: Some(Arc::new(notes)), ..self }
+    }
+
+    /// The progress of one part of the work, which spans `share` of the whole from `done` on:
+    /// the part reports its own 0..=1 and is cancelled with the whole.
+    pub fn part(&self, done: f64, share: f64) -> Progress {
+        let parent = self.report.clone();
+        Progress {
+            report: Arc::new(move |f: f64, what| parent(done + share * f.clamp(0.0, 1.0), what)),
+            notes: self.notes.clone(),
+            cancel: self.cancel.clone(),
+        }
+    }
+
+    /// An error once the work was cancelled, for long loops to return with `?` between steps
+    /// (what they stored before stays stored).
+    pub fn stop_if_cancelled(&self) -> anyhow::Result<()> {
+        if self.cancelled() {
+            anyhow::bail!("cancelled; what was finished before is kept");
+        }
+        Ok(())
     }
 
     /// `fraction` in 0..=1 of the whole job.
     pub fn report(&self, fraction: f64, what: impl Into<String>) {
         (self.report)(fraction.clamp(0.0, 1.0), what.into());
+    }
+
+    /// A line to keep (a per-recording result, a skipped file), where progress lines are
+    /// replaced by the next; unwatched, it goes to the log.
+    pub fn note(&self, line: impl Into<String>) {
+        let line = line.into();
+        match &self.notes {
+            Some(notes) => notes(line),
+            None => tracing::info!("{line}"),
+        }
     }
 
     /// Long jobs check this between steps and return early.
@@ -61,6 +105,8 @@ pub struct Job<T> {
     fraction: f64,
     what: String,
     finished: bool,
+    started: Instant,
+    notes: Vec<String>,
     /// A result [`wait`](Self::wait) received, handed out by the next [`poll`](Self::poll).
     ready: Option<anyhow::Result<T>>,
 }
@@ -73,11 +119,14 @@ impl<T: Send + 'static> Job<T> {
     {
         let (tx, rx) = channel::<Message<T>>();
         let cancel = Arc::new(AtomicBool::new(false));
-        let reporter = tx.clone();
+        let (reporter, noter) = (tx.clone(), tx.clone());
         let progress = Progress {
-            report: Box::new(move |fraction, what| {
+            report: Arc::new(move |fraction, what| {
                 let _ = reporter.send(Message::Progress { fraction, what });
             }),
+            notes: Some(Arc::new(move |line| {
+                let _ = noter.send(Message::Note(line));
+            })),
             cancel: cancel.clone(),
         };
         let name = name.into();
@@ -88,6 +137,8 @@ impl<T: Send + 'static> Job<T> {
             fraction: 0.0,
             what: what.into(),
             finished: false,
+            started: Instant::now(),
+            notes: Vec::new(),
             ready: None,
         };
         let spawned = std::thread::Builder::new().name(format!("job-{name}")).spawn(move || {
@@ -113,6 +164,7 @@ impl<T: Send + 'static> Job<T> {
                     self.fraction = fraction;
                     self.what = what;
                 }
+                Ok(Message::Note(line)) => self.notes.push(line),
                 Ok(Message::Done(result)) => {
                     self.ready = Some(result);
                     return;
@@ -141,6 +193,7 @@ impl<T: Send + 'static> Job<T> {
                     self.fraction = fraction;
                     self.what = what;
                 }
+                Ok(Message::Note(line)) => self.notes.push(line),
                 Ok(Message::Done(result)) => {
                     self.finished = true;
                     self.fraction = 1.0;
@@ -159,8 +212,37 @@ impl<T: Send + 'static> Job<T> {
         (self.fraction, &self.what)
     }
 
+    /// The notes that arrived since the last call, oldest first.
+    pub fn take_notes(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notes)
+    }
+
     pub fn cancel(&self) {
         self.cancel.store(true, Ordering::Relaxed);
+    }
+
+    /// The time the job still needs, judged from its pace so far.
+    pub fn left(&self) -> Option<Duration> {
+        estimate_left(self.started.elapsed(), self.fraction)
+    }
+}
+
+/// The time left when `fraction` of the work took `elapsed`, at the same pace; none until the
+/// pace means something (5 s and 1 % in).
+pub fn estimate_left(elapsed: Duration, fraction: f64) -> Option<Duration> {
+    if !(0.01..1.0).contains(&fraction) || elapsed < Duration::from_secs(5) {
+        return None;
+    }
+    Some(elapsed.mul_f64((1.0 - fraction) / fraction))
+}
+
+/// A duration as an operator reads it: `40 s`, `12 min`, `2 h 05 min`.
+pub fn human(d: Duration) -> String {
+    let s = d.as_secs();
+    match s {
+        0..60 => format!("{s} s"),
+        60..3600 => format!("{} min", (s + 30) / 60),
+        _ => format!("{} h {:02} min", s / 3600, (s % 3600) / 60),
     }
 }
 
@@ -172,12 +254,16 @@ mod tests {
     fn a_job_runs_on_its_own_thread_and_reports_progress_then_its_result() {
         let started_on = std::thread::current().id();
         let mut job = Job::start("sum", move |p: &Progress| {
+            p.note("first");
+            p.part(0.5, 0.5).note("second");
             p.report(0.5, "half way");
             assert_ne!(std::thread::current().id(), started_on, "never on the caller's thread");
             Ok(42)
         });
         job.wait();
         assert_eq!(job.progress(), (0.5, "half way"), "progress arrives before the result");
+        assert_eq!(job.take_notes(), ["first", "second"], "every note is kept, parts' too");
+        assert!(job.take_notes().is_empty());
         assert_eq!(job.poll().unwrap().unwrap(), 42);
         assert_eq!(job.progress().0, 1.0);
         assert!(job.poll().is_none(), "a result comes once");
@@ -199,6 +285,37 @@ mod tests {
             std::thread::yield_now();
         };
         assert_eq!(result.unwrap(), "cancelled");
+    }
+
+    #[test]
+    fn a_part_reports_its_share_of_the_whole_and_is_cancelled_with_it() {
+        let seen = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let log = seen.clone();
+        let whole = Progress::until(move |f, what: String| {
+            log.lock().unwrap().push((f, what.clone()));
+            what != "stop"
+        });
+        let second = whole.part(0.5, 0.25);
+        second.report(0.0, "a");
+        second.report(1.0, "b");
+        second.report(2.0, "c");
+        assert_eq!(*seen.lock().unwrap(), [(0.5, "a".into()), (0.75, "b".into()), (0.75, "c".into())]);
+        assert!(second.stop_if_cancelled().is_ok());
+        whole.part(0.0, 0.5).report(0.3, "stop");
+        assert!(second.cancelled(), "a part shares the whole's cancellation");
+        assert!(second.stop_if_cancelled().unwrap_err().to_string().contains("kept"));
+    }
+
+    #[test]
+    fn the_time_left_follows_the_pace_and_waits_until_it_means_something() {
+        let s = Duration::from_secs;
+        assert_eq!(estimate_left(s(60), 0.25), Some(s(180)));
+        assert_eq!(estimate_left(s(2), 0.5), None, "too early to judge");
+        assert_eq!(estimate_left(s(60), 0.0), None);
+        assert_eq!(estimate_left(s(60), 1.0), None, "done");
+        assert_eq!(human(s(40)), "40 s");
+        assert_eq!(human(s(719)), "12 min");
+        assert_eq!(human(s(7500)), "2 h 05 min");
     }
 
     #[test]

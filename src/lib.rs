@@ -21,6 +21,7 @@ pub mod session;
 pub mod signal;
 pub mod signals;
 pub mod stats;
+pub mod subjects;
 pub mod tactile;
 pub mod text;
 pub mod vocab;

@@ -364,6 +364,31 @@ fn profiles_list_shows_subjects_devices_and_robots() {
 }
 
 #[test]
+fn an_enrolled_subject_is_listed_edited_and_can_have_a_session() {
+    let sb = Sandbox::new();
+    sb.cmd()
+        .args(["subjects", "add", "P07", "--fm-ue", "31", "--affected-side", "left"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("enrolled"));
+    let file = sb.config.join("profiles/subjects/P07.toml");
+    assert_eq!(mode(&file), 0o600);
+    let listed = stdout_of(sb.cmd().args(["subjects", "list"]));
+    assert!(listed.lines().any(|l| l.starts_with("P07") && l.contains("FM-UE 31/66")), "{listed}");
+    sb.cmd().args(["subjects", "edit", "P07", "--mas", "2"]).assert().success();
+    assert!(stdout_of(sb.cmd().args(["subjects", "list"])).contains("MAS 2"));
+    // No simulation knobs were given: the simulated armband derives them, and a session runs.
+    sb.cmd().args(["headless", "--protocol", "abbreviated", "--subject", "P07", "--report", "json"]).assert().success();
+    // Names are refused, and so is a second enrolment under a known pseudonym.
+    sb.cmd()
+        .args(["subjects", "add", "Jane Doe"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("not a pseudonym"));
+    sb.cmd().args(["subjects", "add", "P07"]).assert().failure().stderr(predicate::str::contains("subjects edit P07"));
+}
+
+#[test]
 fn profiles_show_prints_a_subject() {
     let sb = Sandbox::new();
     sb.cmd()

@@ -219,7 +219,9 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     console.press("a");
     console.wait_for("the abort confirmation", |s| s.contains("Abort the session?"));
     console.press("y");
-    console.wait_for("the finished summary", |s| s.contains("ABORTED") || s.contains("recordings saved"));
+    console.wait_for("the finished summary", |s| {
+        s.contains("ABORTED") || s.contains("saved in recordings/") || s.contains("no recording saved")
+    });
 
     console.press("q");
     console.wait_for("the home screen after the session", |s| s.contains("Subjects") && s.contains("aborted"));
@@ -292,7 +294,9 @@ fn a_therapist_gets_from_home_to_a_classifier_driving_the_orthosis_with_live_bar
     console.press("a");
     console.wait_for("the abort confirmation", |s| s.contains("Abort the session?"));
     console.press("y");
-    console.wait_for("the finished summary", |s| s.contains("ABORTED") || s.contains("recordings saved"));
+    console.wait_for("the finished summary", |s| {
+        s.contains("ABORTED") || s.contains("saved in recordings/") || s.contains("no recording saved")
+    });
     console.press("q");
     console.wait_for("the home screen after the session", |s| s.contains("Subjects"));
     console.press("q");

@@ -238,7 +238,7 @@ fn experiments_run_on_the_stores_recordings_or_say_what_they_lack() {
         [(1, "resting/motor-off"), (2, "hanging/motor-on")]
     );
     let opts = common::tiny_metaemg(metaemg::Scenario::Session);
-    let row = metaemg::run_subject(&refs, "p9", &opts, 1).unwrap();
+    let row = metaemg::run_subject(&refs, "p9", &opts, 1, &orthotact::jobs::Progress::unwatched()).unwrap();
     assert_eq!(row.tasks, 1, "day 2's one recording is the test");
     assert!(row.accuracy.iter().all(|a| (0.0..=1.0).contains(a)), "{row:?}");
 }

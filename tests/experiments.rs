@@ -5,12 +5,15 @@ mod common;
 
 use orthotact::config::Library;
 use orthotact::experiment::semiemg;
+use orthotact::jobs::Progress;
+use std::sync::{Arc, Mutex};
 
 #[test]
 fn one_subject_of_the_semiemg_experiment_scores_every_method() {
     let data = tempfile::tempdir().unwrap();
     let lib = Library::load(None).unwrap();
-    let outcome = semiemg::run(&lib, &["S4".to_owned(), "S2".to_owned()], &[1], data.path(), |_| {}).unwrap();
+    let progress = orthotact::jobs::Progress::unwatched();
+    let outcome = semiemg::run(&lib, &["S4".to_owned(), "S2".to_owned()], &[1], data.path(), &progress).unwrap();
     assert_eq!(outcome.rows.len(), 2);
     for row in &outcome.rows {
         assert!(row.accuracy.iter().all(|a| (0.4..=1.0).contains(a)), "{row:?}");
@@ -66,11 +69,24 @@ fn metaemg_runs_both_scenarios_on_a_small_corpus() {
     // Session: the second visit's two recordings; subject: all four of S4's.
     for (scenario, tasks) in [(Scenario::Session, 2), (Scenario::Subject, 4)] {
         let opts = common::tiny_metaemg(scenario);
-        let row = metaemg::run_subject(refs, "S4", &opts, 1).unwrap();
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let log = seen.clone();
+        let progress = Progress::to(move |f, what| log.lock().unwrap().push((f, what)));
+        let row = metaemg::run_subject(refs, "S4", &opts, 1, &progress).unwrap();
         assert_eq!(row.tasks, tasks);
         assert!(row.accuracy.iter().all(|a| (0.0..=1.0).contains(a)), "{row:?}");
         assert!(row.accuracy[3] > 0.4, "pretrained and fine-tuned beats chance: {row:?}");
+        // Meta-training says its epochs as it goes, and the fraction only grows.
+        let seen = seen.lock().unwrap();
+        let epochs = seen.iter().filter(|(_, w)| w.starts_with("meta-training epoch")).count();
+        assert_eq!(epochs, opts.maml.epochs, "{seen:?}");
+        assert!(seen.windows(2).all(|w| w[0].0 <= w[1].0) && seen.iter().all(|(f, _)| (0.0..=1.0).contains(f)));
     }
+    // Cancelled during meta-training, the experiment stops with an error that says so.
+    let opts = common::tiny_metaemg(Scenario::Subject);
+    let stop = Progress::until(|_, what| !what.starts_with("meta-training epoch 1/"));
+    let err = metaemg::run(refs, &["S4".to_owned(), "S5".to_owned()], &opts, 1, &stop).unwrap_err();
+    assert!(err.to_string().contains("cancelled"), "{err}");
 }
 
 #[test]
@@ -89,7 +105,7 @@ fn metaemg_meta_trains_from_random_weights_or_from_the_pooled_pretraining() {
     let (no_pretraining, pretraining, meta) = (0, 2, 4);
     for (init, same_as) in [(MetaInit::Random, no_pretraining), (MetaInit::Pretrained, pretraining)] {
         opts.meta_init = init;
-        let row = metaemg::run_subject(small_corpus(), "S5", &opts, 1).unwrap();
+        let row = metaemg::run_subject(small_corpus(), "S5", &opts, 1, &Progress::unwatched()).unwrap();
         assert_eq!(row.accuracy[meta], row.accuracy[same_as], "{init:?}: {row:?}");
     }
 }
@@ -116,8 +132,13 @@ fn the_chatemg_comparison_scores_every_classifier_and_method() {
     opts.pretrain_epochs = 2;
     opts.finetune_epochs = 2;
     let models = data.path().join("models");
-    let mut lines = Vec::new();
-    let outcome = chatemg::run(refs, &subjects, &opts, 1, &models, &mut |l| lines.push(l.to_owned())).unwrap();
+    let notes = |into: &Arc<Mutex<Vec<String>>>| {
+        let into = into.clone();
+        Progress::unwatched().with_notes(move |l| into.lock().unwrap().push(l))
+    };
+    let lines = Arc::new(Mutex::new(Vec::new()));
+    let outcome = chatemg::run(refs, &subjects, &opts, 1, &models, &notes(&lines)).unwrap();
+    let lines = lines.lock().unwrap();
     let row = &outcome.rows[0];
     assert_eq!(row.tasks.len(), 2, "the second visit's two recordings");
     assert!(row.accuracy.iter().flatten().all(|a| (0.0..=1.0).contains(a)), "{row:?}");
@@ -129,14 +150,14 @@ fn the_chatemg_comparison_scores_every_classifier_and_method() {
     // A second run reuses the generators it trained; another training budget retrains them.
     let (corpus, _) = chatemg::split(refs, "S4", Scenario::Session).unwrap();
     let dir = chatemg::models_dir(&models, Scenario::Session, "S4");
-    let mut again = Vec::new();
-    chatemg::generators(&corpus, &opts, &dir, &mut |l| again.push(l.to_owned())).unwrap();
-    assert!(again.is_empty(), "{again:?}");
+    let again = Arc::new(Mutex::new(Vec::new()));
+    chatemg::generators(&corpus, &opts, &dir, &notes(&again)).unwrap();
+    assert!(again.lock().unwrap().is_empty(), "{again:?}");
     opts.training.iterations = 3;
-    chatemg::generators(&corpus, &opts, &dir, &mut |l| again.push(l.to_owned())).unwrap();
-    assert_eq!(again.len(), 3, "{again:?}");
+    chatemg::generators(&corpus, &opts, &dir, &notes(&again)).unwrap();
+    assert_eq!(again.lock().unwrap().len(), 3, "{again:?}");
     // The classifiers and the generator must agree on the window.
     opts.spec.window = 32;
-    let err = chatemg::run_subject(refs, "S4", &opts, 1, &models, &mut |_| {}).unwrap_err().to_string();
+    let err = chatemg::run_subject(refs, "S4", &opts, 1, &models, &Progress::unwatched()).unwrap_err().to_string();
     assert!(err.contains("64-frame") && err.contains("32"), "{err}");
 }

@@ -64,8 +64,11 @@ fn a_run_is_stored_episode_by_episode_and_tabulated_beside_the_paper() {
 fn a_cnn_method_needs_a_trained_discriminator_and_runs_with_one() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
+    // A discriminator named but missing is an error that says how to make one. (Without
+    // --discriminator, a fresh store trains its default once: `first_use_discriminator`.)
     orthotact(&data)
-        .args(["trials", "run", "--method", "edge-follower", "--episodes", "1"])
+        .args(["trials", "run", "--method", "edge-follower", "--episodes", "1", "--discriminator"])
+        .arg(dir.path().join("missing.json"))
         .assert()
         .failure()
         .stderr(predicate::str::contains("trials train-discriminator"));

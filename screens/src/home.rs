@@ -3,13 +3,14 @@
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::Style;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{
     Block, BorderType, Borders, Cell, Clear, List, ListState, Padding, Paragraph, Row, Table, TableState,
 };
 
 use crate::layout::{centered, rows, wrap};
-use crate::{HomeFocus, HomeView, ListItem, help_bar, theme};
+use crate::{FormView, HomeFocus, HomeView, ListItem, help_bar, theme};
 
 /// Widest the recovery popup gets, so its lines stay short enough to read at a glance.
 const POPUP_WIDTH: u16 = 64;
@@ -31,7 +32,37 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &HomeView) {
     help_bar::draw(frame, help, &view.help);
     if let Some(prompt) = &view.recovery_prompt {
         draw_popup(frame, area, prompt);
+    } else if let Some(form) = &view.form {
+        draw_form(frame, area, form);
     }
+}
+
+/// The form over the panels: one line per field, the focused one marked and showing its cursor.
+fn draw_form(frame: &mut Frame, area: Rect, form: &FormView) {
+    let width = POPUP_WIDTH.min(area.width);
+    let label_width = form.fields.iter().map(|f| f.label.chars().count()).max().unwrap_or(0);
+    let mut lines: Vec<Line> = Vec::new();
+    for (i, f) in form.fields.iter().enumerate() {
+        let focused = i == form.focused;
+        let cursor = if focused { "▏" } else { "" };
+        lines.push(Line::from(vec![
+            Span::styled(if focused { "> " } else { "  " }, theme::TITLE),
+            Span::raw(format!("{:<label_width$}  ", f.label)),
+            Span::styled(format!("{}{cursor}", f.value), if focused { theme::selected(true) } else { Style::new() }),
+            Span::styled(format!("  {}", f.hint), theme::DIM),
+        ]));
+    }
+    if let Some(e) = &form.error {
+        lines.push(Line::raw(""));
+        lines.extend(wrap(e, width.saturating_sub(4)).into_iter().map(|l| Line::styled(l, theme::paused())));
+    }
+    let popup = centered(area, width, rows(lines.len()).saturating_add(2));
+    let block = Block::bordered()
+        .border_style(theme::border(true))
+        .title(Span::styled(format!(" {} ", form.title), theme::TITLE))
+        .padding(Padding::horizontal(1));
+    frame.render_widget(Clear, popup);
+    frame.render_widget(Paragraph::new(lines).block(block), popup);
 }
 
 fn draw_title(frame: &mut Frame, area: Rect, view: &HomeView) {
@@ -47,7 +78,14 @@ fn draw_title(frame: &mut Frame, area: Rect, view: &HomeView) {
 /// Subjects, protocols and device profiles side by side, in `HomeFocus` order; recent
 /// sessions below at full width, since their table needs the columns.
 fn draw_panels(frame: &mut Frame, area: Rect, view: &HomeView) {
-    let [top, sessions] = Layout::vertical([Constraint::Fill(1); 2]).areas(area);
+    // The detail pane takes what its text needs (borders included), up to DETAIL_ROWS lines.
+    let detail_text = view.detail.as_ref().map(|d| wrap(&d.text, area.width.saturating_sub(4))).unwrap_or_default();
+    let detail_rows = if view.detail.is_some() { rows(detail_text.len().clamp(1, DETAIL_ROWS)) + 2 } else { 0 };
+    let [top, detail, sessions] =
+        Layout::vertical([Constraint::Fill(1), Constraint::Length(detail_rows), Constraint::Fill(1)]).areas(area);
+    if let Some(d) = &view.detail {
+        draw_detail(frame, detail, &d.title, detail_text);
+    }
     let [subjects, protocols, devices] = Layout::horizontal([
         Constraint::Percentage(SUBJECTS_PERCENT),
         Constraint::Fill(1),
@@ -80,6 +118,22 @@ fn draw_panels(frame: &mut Frame, area: Rect, view: &HomeView) {
         draw_list(frame, area, pick);
     }
     draw_sessions(frame, sessions, view, focused(HomeFocus::Sessions));
+}
+
+/// Most lines the detail pane shows; a longer text ends in `…`.
+const DETAIL_ROWS: usize = 4;
+
+fn draw_detail(frame: &mut Frame, area: Rect, title: &str, mut text: Vec<String>) {
+    if text.len() > DETAIL_ROWS {
+        text.truncate(DETAIL_ROWS);
+        text[DETAIL_ROWS - 1].push_str(" …");
+    }
+    let block = Block::bordered()
+        .border_style(theme::border(false))
+        .title(Span::styled(format!(" {title} "), theme::TITLE))
+        .padding(Padding::horizontal(1));
+    let lines: Vec<Line> = text.into_iter().map(Line::from).collect();
+    frame.render_widget(Paragraph::new(lines).block(block), area);
 }
 
 /// One of the pick lists.

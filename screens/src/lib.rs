@@ -55,7 +55,35 @@ pub struct HomeView {
     pub recovery_prompt: Option<String>,
     /// A one-line message (result of the last action, or an error).
     pub message: Option<String>,
+    /// The focused list's selection in full: what its row has no room for.
+    pub detail: Option<Detail>,
+    /// A form over the screen (enrolling a subject), when one is open.
+    pub form: Option<FormView>,
     pub help: Vec<KeyHint>,
+}
+
+/// A small form of text fields: one focused, typed into; an error stays until the next try.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct FormView {
+    pub title: String,
+    pub fields: Vec<FormField>,
+    pub focused: usize,
+    pub error: Option<String>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct FormField {
+    pub label: String,
+    pub value: String,
+    /// What the field takes, shown dimmed beside it ("0–66, optional").
+    pub hint: String,
+}
+
+/// A titled text, wrapped to the pane it is drawn in.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Detail {
+    pub title: String,
+    pub text: String,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -4,8 +4,8 @@
 //! hand below.
 
 use orthotact_screens::{
-    CollectPhase, CollectProgress, CollectView, CueDisplay, HomeFocus, HomeView, IntentKind, KeyHint, ListItem,
-    OrthosisView, SessionItem, big_text, collect, home,
+    CollectPhase, CollectProgress, CollectView, CueDisplay, Detail, FormField, FormView, HomeFocus, HomeView,
+    IntentKind, KeyHint, ListItem, OrthosisView, SessionItem, big_text, collect, home,
 };
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
@@ -55,6 +55,13 @@ fn home_view() -> HomeView {
         data_dir: "/home/lab/orthotact-data".into(),
         recovery_prompt: None,
         message: Some("protocol four-conditions loaded".into()),
+        detail: Some(Detail {
+            title: "four-conditions".into(),
+            text: "arm on/off table × motor on/off, 3 recordings each; the thesis's calibration \
+                   protocol, with a break between conditions\nabout 42 min planned, 12 recordings"
+                .into(),
+        }),
+        form: None,
         help: vec![
             KeyHint::new("tab", "panel"),
             KeyHint::new("↑↓", "select"),
@@ -215,6 +222,27 @@ fn home_with_recovery_popup_100x30() {
 #[test]
 fn home_with_recovery_popup_80x24() {
     insta::assert_snapshot!(render_home(80, 24, &with_recovery(home_view())).backend());
+}
+
+#[test]
+fn home_with_the_enrolment_form_80x24() {
+    let mut view = home_view();
+    let field = |label: &str, value: &str, hint: &str| FormField {
+        label: label.into(),
+        value: value.into(),
+        hint: hint.into(),
+    };
+    view.form = Some(FormView {
+        title: "Enrol a subject".into(),
+        fields: vec![
+            field("pseudonym", "P07", "letters, digits, - _; never a name"),
+            field("orthosis hand", "left", "left or right"),
+            field("FM-UE", "7a", "0–66, optional"),
+        ],
+        focused: 2,
+        error: Some("FM-UE `7a`: a whole number from 0 to 66".into()),
+    });
+    insta::assert_snapshot!(render_home(80, 24, &view).backend());
 }
 
 #[test]

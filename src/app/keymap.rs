@@ -136,6 +136,47 @@ impl Keymap {
             .filter_map(|s| self.sections.get(*s))
             .find_map(|entries| entries.iter().find(|(_, a)| a == action).map(|(k, _)| k.clone()))
     }
+
+    /// The help bar's hint for `action`: the key an operator would look for first (named keys
+    /// such as arrows and Enter before letters, function keys last), as it is printed on the key.
+    pub fn hint(&self, mode: Mode, action: &Action, label: &str) -> Option<orthotact_screens::KeyHint> {
+        let mut keys: Vec<&str> =
+            [mode.section(), "global"].iter().filter_map(|s| self.sections.get(*s)).find_map(|entries| {
+                let keys: Vec<&str> = entries.iter().filter(|(_, a)| a == action).map(|(k, _)| k.as_str()).collect();
+                (!keys.is_empty()).then_some(keys)
+            })?;
+        keys.sort_by_key(|k| (is_function_key(k), k.chars().count() == 1, NAMED.iter().position(|n| n == k)));
+        Some(orthotact_screens::KeyHint::new(key_label(keys[0]), label))
+    }
+}
+
+/// Named keys in the order a help bar prefers them.
+const NAMED: [&str; 10] = ["enter", "esc", "space", "tab", "backtab", "up", "down", "left", "right", "backspace"];
+
+/// A key name as printed on the keyboard: `↑`, `Enter`, `SPACE`, `Ctrl-C`, `F1`.
+pub fn key_label(name: &str) -> String {
+    // Chords are printed as on the key caps: Ctrl-C.
+    if let Some(rest) = name.strip_prefix("ctrl-") {
+        return format!("Ctrl-{}", key_label(rest).to_uppercase());
+    }
+    if let Some(rest) = name.strip_prefix("alt-") {
+        return format!("Alt-{}", key_label(rest).to_uppercase());
+    }
+    match name {
+        "up" => "↑".into(),
+        "down" => "↓".into(),
+        "left" => "←".into(),
+        "right" => "→".into(),
+        "space" => "SPACE".into(),
+        "backtab" => "Shift-Tab".into(),
+        f if is_function_key(f) => f.to_uppercase(),
+        // Letters as typed: `q`, not `Q`, which reads as Shift-q.
+        c if c.chars().count() == 1 => c.into(),
+        other => {
+            let mut chars = other.chars();
+            chars.next().map(|c| c.to_uppercase().chain(chars).collect()).unwrap_or_default()
+        }
+    }
 }
 
 fn is_function_key(name: &str) -> bool {
@@ -265,5 +306,24 @@ mod tests {
     fn help_bars_name_the_same_key_every_run() {
         let km = Keymap::load(None).unwrap();
         assert_eq!(km.key_for(Mode::Collect, &Action::Engine(EngineAction::EmergencyStop)).as_deref(), Some("space"));
+    }
+
+    #[test]
+    fn help_bars_print_keys_as_the_keyboard_does_and_prefer_named_keys() {
+        let km = Keymap::load(None).unwrap();
+        let shown = |mode, action: Action| km.hint(mode, &action, "x").unwrap().key;
+        // Home binds both `k` and the arrow to up: the arrow is shown.
+        assert_eq!(shown(Mode::Home, Action::Up), "↑");
+        assert_eq!(shown(Mode::Home, Action::Down), "↓");
+        assert_eq!(shown(Mode::Home, Action::NextPanel), "Tab");
+        assert_eq!(shown(Mode::Home, Action::StartSession), "Enter");
+        assert_eq!(shown(Mode::Home, Action::Quit), "q");
+        assert_eq!(shown(Mode::Collect, Action::Engine(EngineAction::EmergencyStop)), "SPACE");
+        assert_eq!(km.hint(Mode::Recovery, &Action::StartSession, "x"), None);
+        for (name, label) in
+            [("ctrl-c", "Ctrl-C"), ("f12", "F12"), ("backtab", "Shift-Tab"), ("esc", "Esc"), ("a", "a")]
+        {
+            assert_eq!(key_label(name), label);
+        }
     }
 }

@@ -2,6 +2,7 @@
 //! from view models built out of engine snapshots. The engine runs on its own thread so the
 //! screen never waits on it.
 
+mod enrol;
 mod keymap;
 mod runner;
 pub mod trials;
@@ -48,6 +49,8 @@ pub enum Action {
     Faster,
     Slower,
     Replay,
+    /// Home: open the form that enrols a new subject.
+    EnrolSubject,
     Engine(EngineAction),
 }
 
@@ -81,6 +84,7 @@ impl Action {
         ("faster", Action::Faster),
         ("slower", Action::Slower),
         ("replay", Action::Replay),
+        ("enrol-subject", Action::EnrolSubject),
     ];
 
     pub fn names() -> impl Iterator<Item = &'static str> {
@@ -116,6 +120,8 @@ pub struct Home {
     pub crashed: Vec<SessionInfo>,
     pub show_recovery: bool,
     pub message: Option<String>,
+    /// The enrolment form, while it is open.
+    pub form: Option<enrol::EnrolForm>,
 }
 
 pub enum Screen {
@@ -186,13 +192,22 @@ impl App {
         // so the emergency stop and quit stay one key away.
         let is_text =
             matches!(key.code, KeyCode::Char(_)) && !key.modifiers.contains(crossterm::event::KeyModifiers::CONTROL);
-        let typing = matches!(&self.screen, Screen::Session { note: Some(_), .. });
+        let typing = matches!(&self.screen, Screen::Session { note: Some(_), .. })
+            || matches!(&self.screen, Screen::Home if self.home.form.is_some());
         if typing
             && !is_text
             && let Some(action @ (Action::Quit | Action::Engine(EngineAction::EmergencyStop))) =
                 self.keymap.action(Mode::Collect, key)
         {
             return vec![action];
+        }
+        if let (Screen::Home, Some(form)) = (&self.screen, &mut self.home.form) {
+            match form.key(key) {
+                enrol::Outcome::Typing => {}
+                enrol::Outcome::Cancel => self.home.form = None,
+                enrol::Outcome::Submit(e) => self.enrol(e),
+            }
+            return vec![];
         }
         if let Screen::Session { note: Some(text), engine, .. } = &mut self.screen {
             match key.code {
@@ -343,7 +358,36 @@ impl App {
                 self.refresh_sessions();
             }
             Action::StartSession => self.open_check(),
+            Action::EnrolSubject => h.form = Some(enrol::EnrolForm::default()),
             _ => {}
+        }
+    }
+
+    /// Writes the form's enrolment, reloads the library and selects the new subject; an error
+    /// stays in the form with everything typed.
+    fn enrol(&mut self, e: crate::subjects::Enrolment) {
+        let Some(dir) = self.opts.config_dir.clone() else {
+            if let Some(f) = &mut self.home.form {
+                f.error =
+                    Some("no config folder to enrol into: start with --config-dir DIR or set ORTHOTACT_CONFIG".into());
+            }
+            return;
+        };
+        let written = crate::subjects::enrol(&dir, &self.opts.library, &e)
+            .and_then(|path| Ok((path, Library::load(Some(&dir))?)));
+        match written {
+            Ok((path, lib)) => {
+                self.opts.library = lib;
+                self.home.subject = self.opts.library.subjects.iter().position(|s| s.name == e.id).unwrap_or(0);
+                self.home.focus = orthotact_screens::HomeFocus::Subject;
+                self.home.form = None;
+                self.home.message = Some(format!("enrolled {} in {}", e.id, path.display()));
+            }
+            Err(err) => {
+                if let Some(f) = &mut self.home.form {
+                    f.error = Some(format!("{err:#}"));
+                }
+            }
         }
     }
 
@@ -503,6 +547,49 @@ mod tests {
         let width = buffer.area.width as usize;
         let cells: Vec<&str> = buffer.content.iter().map(|c| c.symbol()).collect();
         cells.chunks(width).map(|row| row.concat().trim_end().to_owned()).collect::<Vec<_>>().join("\n")
+    }
+
+    #[test]
+    fn a_subject_enrolled_from_the_home_screen_is_written_private_and_selected() {
+        let (data, config) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let mut app = App {
+            opts: ConsoleOptions { config_dir: Some(config.path().into()), ..app(data.path()).opts },
+            ..app(data.path())
+        };
+        let press = |app: &mut App, code: KeyCode| {
+            for action in app.on_key(key(code)) {
+                app.update(action);
+            }
+        };
+        let typed = |app: &mut App, text: &str| text.chars().for_each(|c| press(app, KeyCode::Char(c)));
+        press(&mut app, KeyCode::Char('a'));
+        assert!(screen(&app).contains("Enrol a subject"), "{}", screen(&app));
+        // Letters are text in the form: `q` does not quit, `a` does not reopen it.
+        typed(&mut app, "qa7");
+        assert!(!app.quit);
+        press(&mut app, KeyCode::Tab);
+        typed(&mut app, "sideways");
+        press(&mut app, KeyCode::Enter);
+        let shown = screen(&app);
+        assert!(shown.contains("left or right") && shown.contains("qa7"), "the error, and what was typed: {shown}");
+        for _ in 0.."sideways".len() {
+            press(&mut app, KeyCode::Backspace);
+        }
+        typed(&mut app, "right");
+        press(&mut app, KeyCode::Tab);
+        typed(&mut app, "33");
+        press(&mut app, KeyCode::Enter);
+        assert!(app.home.form.is_none(), "{:?}", app.home.form);
+        let path = crate::subjects::profile_path(config.path(), "qa7");
+        assert_eq!(crate::session::fsutil::mode(&path).unwrap(), 0o600);
+        let s = &app.opts.library.subjects[app.home.subject];
+        assert_eq!((s.name.as_str(), s.value.clinical.fm_ue), ("qa7", Some(33)));
+        assert!(screen(&app).contains("enrolled qa7"), "{}", screen(&app));
+        // Esc closes a form without writing anything.
+        press(&mut app, KeyCode::Char('a'));
+        typed(&mut app, "qa8");
+        press(&mut app, KeyCode::Esc);
+        assert!(app.home.form.is_none() && !crate::subjects::profile_path(config.path(), "qa8").exists());
     }
 
     #[test]

@@ -60,7 +60,7 @@ impl EngineThread {
     pub fn outcome_message(&self) -> String {
         match self.shared.lock().ok().and_then(|s| s.outcome.clone()) {
             Some(Ok(meta)) => {
-                format!("session {} {} — {} recordings saved", meta.id, meta.status.name(), meta.recordings.len())
+                format!("session {} {} — {}", meta.id, meta.status.name(), meta.saved_summary())
             }
             Some(Err(e)) => format!("session ended with an error: {e}"),
             None => "session still running".into(),

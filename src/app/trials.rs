@@ -29,11 +29,7 @@ pub fn monitor_action(keymap: &Keymap, key: KeyEvent) -> Option<Option<MonitorAc
 }
 
 fn help(keymap: &Keymap, m: &Monitor) -> Vec<KeyHint> {
-    let hint = |action: Action, label: &str| {
-        keymap
-            .key_for(Mode::Trials, &action)
-            .map(|k| KeyHint::new(if k == "space" { "SPACE".into() } else { k }, label))
-    };
+    let hint = |action: Action, label: &str| keymap.hint(Mode::Trials, &action, label);
     let pause = if m.paused { "run" } else { "pause" };
     [
         if m.stopped {

@@ -6,12 +6,12 @@ use crate::engine::{EngineAction, EngineSnapshot};
 use crate::protocol::{AvailableAction, OperatorAction, Phase};
 use crate::vocab::Intent;
 use orthotact_screens::{
-    CollectPhase, CollectProgress, CollectView, CueDisplay, HomeView, IntentKind, KeyHint, ListItem, OrthosisView,
-    SessionItem,
+    CollectPhase, CollectProgress, CollectView, CueDisplay, Detail, HomeView, IntentKind, KeyHint, ListItem,
+    OrthosisView, SessionItem,
 };
 
 fn hint(app: &App, mode: Mode, action: Action, label: &str) -> Option<KeyHint> {
-    app.keymap.key_for(mode, &action).map(|k| KeyHint::new(if k == "space" { "SPACE".into() } else { k }, label))
+    app.keymap.hint(mode, &action, label)
 }
 
 pub fn home(app: &App) -> HomeView {
@@ -22,11 +22,20 @@ pub fn home(app: &App) -> HomeView {
         Mode::Recovery => {
             vec![hint(app, mode, Action::Recover, "recover now"), hint(app, mode, Action::Dismiss, "later")]
         }
+        // The form takes keys as text: its keys are fixed, not the keymap's.
+        _ if h.form.is_some() => {
+            vec![
+                Some(KeyHint::new("Enter", "enrol")),
+                Some(KeyHint::new("Tab", "next field")),
+                Some(KeyHint::new("Esc", "cancel")),
+            ]
+        }
         _ => vec![
             hint(app, mode, Action::StartSession, "start session"),
             hint(app, mode, Action::NextPanel, "next panel"),
             hint(app, mode, Action::Up, "up"),
             hint(app, mode, Action::Down, "down"),
+            hint(app, mode, Action::EnrolSubject, "enrol subject"),
             hint(app, mode, Action::Refresh, "refresh"),
             hint(app, mode, Action::Quit, "quit"),
         ],
@@ -69,8 +78,64 @@ pub fn home(app: &App) -> HomeView {
             )
         }),
         message: h.message.clone(),
+        detail: detail(app),
+        form: h.form.as_ref().map(|f| f.view()),
         help: help.into_iter().flatten().collect(),
     }
+}
+
+/// The focused list's selection in full, for the detail pane.
+fn detail(app: &App) -> Option<Detail> {
+    use orthotact_screens::HomeFocus as F;
+    let (lib, h) = (&app.opts.library, &app.home);
+    Some(match h.focus {
+        F::Subject => {
+            let s = lib.subjects.get(h.subject)?;
+            let facts = crate::subjects::clinical_summary(&s.value.clinical);
+            Detail { title: s.name.clone(), text: format!("{}\n{facts}", s.value.description) }
+        }
+        F::Protocol => {
+            let p = lib.protocols.get(h.protocol)?;
+            let minutes = p.value.planned_seconds() / 60.0;
+            Detail {
+                title: p.name.clone(),
+                text: format!(
+                    "{}\nabout {minutes:.0} min planned (without prompts and training), {} recordings",
+                    p.value.description,
+                    p.value.recording_count()
+                ),
+            }
+        }
+        F::Devices => {
+            let d = lib.devices.get(h.device)?;
+            Detail {
+                title: d.name.clone(),
+                text: format!(
+                    "{}\n{}",
+                    d.value.description,
+                    format!(
+                        "armband: {:?}, {:?} · orthosis: {:?}",
+                        d.value.armband.kind, d.value.armband.mode, d.value.orthosis.kind
+                    )
+                    .to_lowercase()
+                ),
+            }
+        }
+        F::Sessions => {
+            let s = h.sessions.get(h.session)?;
+            let state = if s.crashed { "interrupted" } else { s.meta.status.name() };
+            Detail {
+                title: s.meta.id.clone(),
+                text: format!(
+                    "{} · {} · {state} · started {}\n{}",
+                    s.meta.subject,
+                    s.meta.protocol_name,
+                    s.meta.started_at.replace('T', " ").chars().take(16).collect::<String>(),
+                    s.meta.saved_summary()
+                ),
+            }
+        }
+    })
 }
 
 fn intent_kind(i: Intent) -> IntentKind {
@@ -91,7 +156,7 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
         let (aborted, summary) = match outcome {
             Ok(meta) => (
                 meta.status == crate::session::SessionStatus::Aborted,
-                format!("{} — {} recordings saved in {}", meta.id, meta.recordings.len(), snap.session_dir.display()),
+                format!("{} — {}, in {}", meta.id, meta.saved_summary(), snap.session_dir.display()),
             ),
             Err(e) => (true, format!("stopped by an error: {e}")),
         };

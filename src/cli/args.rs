@@ -2,7 +2,7 @@
 //! arguments live beside its handler).
 
 use super::{chatemg, console, corpus, evaluate, experiment, headless, import, profiles, protocols};
-use super::{recordings, sessions, trials};
+use super::{recordings, sessions, subjects, trials};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -39,6 +39,9 @@ pub enum Cmd {
     /// List and show subject, device and robot profiles
     #[command(subcommand)]
     Profiles(profiles::ProfilesCmd),
+    /// Enrol subjects (pseudonyms and clinical scores) and change their enrolment
+    #[command(subcommand)]
+    Subjects(subjects::SubjectsCmd),
     /// List, show and recover sessions
     #[command(subcommand)]
     Sessions(sessions::SessionsCmd),

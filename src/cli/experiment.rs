@@ -1,6 +1,7 @@
 //! `orthotact experiment`: the thesis comparisons, on the simulated cohort or the store's.
 
 use crate::config::Library;
+use crate::jobs::Progress;
 use anyhow::Result;
 use clap::Subcommand;
 use std::path::Path;
@@ -107,60 +108,74 @@ fn device_named(name: &str) -> Result<tch::Device> {
 fn neural_corpus(
     lib: &Library,
     data_dir: &Path,
-    run: &NeuralRun,
+    cohort: &str,
+    seed: u64,
     device: tch::Device,
+    progress: &Progress,
 ) -> Result<(crate::experiment::Cohort, Vec<crate::learn::corpus::RecordingRef>)> {
     use crate::experiment::Cohort;
-    let cohort = crate::experiment::cohort(&run.cohort, data_dir)?;
+    let cohort = crate::experiment::cohort(cohort, data_dir)?;
     let refs = match &cohort {
         Cohort::Sim(subjects) => {
-            let corpus = crate::experiment::corpus_dir(&data_dir.join("experiments"), run.seed);
-            eprintln!("training on {device:?}; corpus in {}", corpus.display());
+            let corpus = crate::experiment::corpus_dir(&data_dir.join("experiments"), seed);
+            progress.note(format!("training on {device:?}; corpus in {}", corpus.display()));
+            progress.report(0.0, "the simulated cohort's visits (made once per seed)");
             crate::experiment::metaemg::sim_corpus(
                 lib,
                 crate::experiment::metaemg::SIM_VISITS,
                 subjects,
-                run.seed,
+                seed,
                 &corpus,
             )?
         }
         Cohort::Store(subjects) => {
             let refs = crate::experiment::store_corpus(data_dir, subjects)?;
-            eprintln!(
+            progress.note(format!(
                 "training on {device:?}; the store's {} recording(s) of {} in {}",
                 refs.len(),
                 subjects.join(", "),
                 data_dir.display()
-            );
+            ));
             refs
         }
     };
     Ok((cohort, refs))
 }
 
+/// Runs an experiment on a thread of its own, its progress (and the time left) on stderr, its
+/// notes kept; Ctrl-C cancels it after the current step, keeping the sessions and models made.
+fn in_background<T: Send + 'static>(
+    name: &str,
+    work: impl FnOnce(&Progress) -> Result<T> + Send + 'static,
+) -> Result<T> {
+    let interrupt = crate::signals::Interrupt::install()?;
+    let mut job = crate::jobs::Job::start(name, work);
+    super::follow_job(&mut job, Some(&interrupt))
+}
+
+/// Prints an outcome as JSON or as its table.
+fn print<T: serde::Serialize>(outcome: &T, json: bool, table: impl Fn(&T) -> String) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(outcome)?);
+    } else {
+        print!("{}", table(outcome));
+    }
+    Ok(())
+}
+
 pub(super) fn run(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<ExitCode> {
-    let progress = |what: &str| {
-        eprintln!("{what}");
-    };
+    let (lib, data_dir) = (lib.clone(), data_dir.to_path_buf());
     // Experiment sessions go into their own folder of the store, apart from patients' sessions.
     let data = data_dir.join("experiments");
     match cmd {
         ExperimentCmd::Semiemg { cohort, seeds, json } => {
-            use crate::experiment::Cohort;
-            let outcome = match crate::experiment::cohort(&cohort, data_dir)? {
-                Cohort::Sim(subjects) => {
-                    crate::experiment::semiemg::run(lib, &subjects, &seeds, &data.join("semiemg"), progress)?
-                }
+            use crate::experiment::{Cohort, semiemg};
+            let outcome = in_background("semiemg", move |p| match crate::experiment::cohort(&cohort, &data_dir)? {
+                Cohort::Sim(subjects) => semiemg::run(&lib, &subjects, &seeds, &data.join("semiemg"), p),
                 // The recordings are what they are: one seed (the first) for the ensembles.
-                Cohort::Store(subjects) => {
-                    crate::experiment::semiemg::run_store(data_dir, &subjects, seeds[0], progress)?
-                }
-            };
-            if json {
-                println!("{}", serde_json::to_string_pretty(&outcome)?);
-            } else {
-                print!("{}", crate::experiment::semiemg::render(&outcome));
-            }
+                Cohort::Store(subjects) => semiemg::run_store(&data_dir, &subjects, seeds[0], p),
+            })?;
+            print(&outcome, json, semiemg::render)?;
         }
         ExperimentCmd::Metaemg { scenario, support_fraction, epochs, pretraining_subjects, meta_init, run } => {
             use crate::experiment::metaemg;
@@ -177,13 +192,11 @@ pub(super) fn run(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<
             }
             opts.pretraining_subjects = pretraining_subjects;
             opts.device = device_named(&run.device)?;
-            let (cohort, refs) = neural_corpus(lib, data_dir, &run, opts.device)?;
-            let outcome = metaemg::run(&refs, cohort.subjects(), &opts, run.seed as i64, progress)?;
-            if run.json {
-                println!("{}", serde_json::to_string_pretty(&outcome)?);
-            } else {
-                print!("{}", metaemg::render(&outcome));
-            }
+            let outcome = in_background("metaemg", move |p| {
+                let (cohort, refs) = neural_corpus(&lib, &data_dir, &run.cohort, run.seed, opts.device, p)?;
+                metaemg::run(&refs, cohort.subjects(), &opts, run.seed as i64, p)
+            })?;
+            print(&outcome, run.json, metaemg::render)?;
         }
         ExperimentCmd::Chatemg { scenario, synthetic, iterations, run } => {
             use crate::experiment::chatemg;
@@ -192,30 +205,23 @@ pub(super) fn run(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<
             opts.synthetic = synthetic.unwrap_or(opts.synthetic);
             opts.training.iterations = iterations.unwrap_or(opts.training.iterations);
             opts.device = device_named(&run.device)?;
-            let (cohort, refs) = neural_corpus(lib, data_dir, &run, opts.device)?;
-            // ChatEMG models are kept per cohort, scenario and subject: a rerun reuses what matches.
-            let models = data.join("chatemg").join(format!("models-{}-seed{}-{}", cohort.kind(), run.seed, run.config));
-            let mut report = |what: &str| progress(what);
-            let outcome = chatemg::run(&refs, cohort.subjects(), &opts, run.seed as i64, &models, &mut report)?;
-            if run.json {
-                println!("{}", serde_json::to_string_pretty(&outcome)?);
-            } else {
-                print!("{}", chatemg::render(&outcome));
-            }
+            let json = run.json;
+            let outcome = in_background("chatemg", move |p| {
+                let (cohort, refs) = neural_corpus(&lib, &data_dir, &run.cohort, run.seed, opts.device, p)?;
+                // ChatEMG models are kept per cohort, scenario and subject: a rerun reuses what matches.
+                let models =
+                    data.join("chatemg").join(format!("models-{}-seed{}-{}", cohort.kind(), run.seed, run.config));
+                chatemg::run(&refs, cohort.subjects(), &opts, run.seed as i64, &models, p)
+            })?;
+            print(&outcome, json, chatemg::render)?;
         }
         ExperimentCmd::Reciprocal { cohort, seed, json } => {
-            use crate::experiment::Cohort;
-            let rows = match crate::experiment::cohort(&cohort, data_dir)? {
-                Cohort::Sim(subjects) => {
-                    crate::experiment::reciprocal::run(lib, &subjects, seed, &data.join("reciprocal"), progress)?
-                }
-                Cohort::Store(subjects) => crate::experiment::reciprocal::run_store(data_dir, &subjects, progress)?,
-            };
-            if json {
-                println!("{}", serde_json::to_string_pretty(&rows)?);
-            } else {
-                print!("{}", crate::experiment::reciprocal::render(&rows));
-            }
+            use crate::experiment::{Cohort, reciprocal};
+            let rows = in_background("reciprocal", move |p| match crate::experiment::cohort(&cohort, &data_dir)? {
+                Cohort::Sim(subjects) => reciprocal::run(&lib, &subjects, seed, &data.join("reciprocal"), p),
+                Cohort::Store(subjects) => reciprocal::run_store(&data_dir, &subjects, p),
+            })?;
+            print(&rows, json, |r| reciprocal::render(r))?;
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -14,6 +14,7 @@ mod profiles;
 mod protocols;
 mod recordings;
 mod sessions;
+mod subjects;
 mod trials;
 
 pub use args::{Cli, Cmd};
@@ -63,6 +64,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         }
         Cmd::Protocols(cmd) => protocols::run(cmd, &load()?),
         Cmd::Profiles(cmd) => profiles::run(cmd, &load()?),
+        Cmd::Subjects(cmd) => subjects::run(cmd, &load()?, config_dir.as_deref()),
         Cmd::Sessions(cmd) => sessions::run(cmd, &data_dir),
         Cmd::Import(args) => import::run(args, &data_dir),
         Cmd::Evaluate(args) => evaluate::run(args, &data_dir),
@@ -85,7 +87,12 @@ pub(super) fn follow_job<T: Send + 'static>(
         if stop.is_some_and(|s| s.received().is_some()) {
             job.cancel();
         }
-        if let Some(result) = job.poll() {
+        let result = job.poll();
+        let notes = job.take_notes();
+        for note in &notes {
+            shown.note(note);
+        }
+        if let Some(result) = result {
             if !last.is_empty() {
                 shown.line(&last, true);
             }
@@ -93,8 +100,9 @@ pub(super) fn follow_job<T: Send + 'static>(
         }
         let (fraction, what) = job.progress();
         let line = format!("{:>3.0} %  {what}", fraction * 100.0);
-        if !what.is_empty() && line != last {
-            shown.line(&line, false);
+        if !what.is_empty() && (line != last || !notes.is_empty()) {
+            let left = job.left().map(|d| format!("  (about {} left)", crate::jobs::human(d))).unwrap_or_default();
+            shown.line(&format!("{line}{left}"), false);
             last = line;
         }
         std::thread::sleep(std::time::Duration::from_millis(200));
@@ -110,6 +118,15 @@ pub(super) struct Shown {
 }
 
 impl Shown {
+    /// A line that stays: on a terminal it goes above the progress line, which is drawn again
+    /// with the next progress.
+    pub(super) fn note(&mut self, text: &str) {
+        if std::io::stderr().is_terminal() {
+            eprint!("\r\x1b[2K");
+        }
+        eprintln!("{text}");
+    }
+
     pub(super) fn line(&mut self, text: &str, last: bool) {
         self.count += 1;
         if std::io::stderr().is_terminal() {

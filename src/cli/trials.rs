@@ -183,7 +183,16 @@ fn open_run(args: RunArgs, data_dir: &Path) -> Result<Opened> {
             description: "none: the agent names the object".into(),
         },
         DiscriminatorKind::Cnn => {
-            let file = discriminator.unwrap_or_else(|| models_dir(data_dir).join("cnn-small.json"));
+            let file = match discriminator {
+                Some(f) => f,
+                None => {
+                    let file = models_dir(data_dir).join("cnn-small.json");
+                    if !file.exists() {
+                        first_use_discriminator(&shapes, &file, Collection::first_use())?;
+                    }
+                    file
+                }
+            };
             let (_, header) = load_cnn(&file, &shapes)?;
             DiscriminatorInfo {
                 kind: DiscriminatorKind::Cnn,
@@ -446,6 +455,36 @@ fn listed(data_dir: &Path) -> Result<Vec<(PathBuf, RunMeta, usize)>> {
     Ok(listing.runs)
 }
 
+/// A run that needs the default CNN before anyone trained one (a fresh install) trains it first,
+/// once, with progress, on a modest budget (`Collection::first_use`); later runs reuse it.
+fn first_use_discriminator(shapes: &[Shape], file: &Path, collection: Collection) -> Result<()> {
+    eprintln!(
+        "no discriminator yet: training the default CNN once ({} episodes of {}), saved as {}; \
+         `orthotact trials train-discriminator` trains a better one",
+        collection.episodes,
+        collection.explorers.join(", "),
+        file.display()
+    );
+    let request = cnn::DiscriminatorRequest {
+        shapes: shapes.to_vec(),
+        config: CnnConfig::by_name("small", shapes.len() as i64)?,
+        collection,
+        training: TrainConfig { epochs: 6, ..Default::default() },
+        out: file.to_path_buf(),
+        device: crate::learn::default_device(),
+    };
+    let interrupt = crate::signals::Interrupt::install()?;
+    let mut job = crate::jobs::Job::start("training the first discriminator", move |p: &crate::jobs::Progress| {
+        cnn::train_discriminator(request, p).map(|t| t.file.report)
+    });
+    let report = super::follow_job(&mut job, Some(&interrupt))?;
+    eprintln!(
+        "trained: held-out accuracy {:.1} % over all partial grids",
+        report.epochs[report.best_epoch].validation_accuracy * 100.0
+    );
+    Ok(())
+}
+
 fn models_dir(data_dir: &Path) -> PathBuf {
     runs::runs_dir(data_dir).join("models")
 }
@@ -576,4 +615,21 @@ fn objects_cmd(objects: Option<&Path>, generate: Option<usize>, seed: u64, out: 
         println!("{:<6} {:>5} {:>10.1} {:>10.1}", s.name, s.outline().len(), s.area() * 1e4, radius * 100.0);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fresh_store_trains_its_default_discriminator_once_and_runs_with_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let shapes: Vec<Shape> = Shape::load_set(None).unwrap().into_iter().take(3).collect();
+        let file = models_dir(dir.path()).join("cnn-small.json");
+        let tiny = Collection { episodes: 6, per_episode: 4, max_actions: 60, ..Collection::first_use() };
+        first_use_discriminator(&shapes, &file, tiny).unwrap();
+        let (_, header) = load_cnn(&file, &shapes).unwrap();
+        assert_eq!(header.objects.len(), 3);
+        assert_eq!(Collection::first_use().explorers, Collection::small().explorers, "the three heuristic explorers");
+    }
 }

@@ -13,6 +13,7 @@
 use crate::intent::forest::Forest;
 use crate::intent::model::{IntentModel, LdaModel};
 use crate::intent::transformer::TransformerClassifier;
+use crate::jobs::Progress;
 use crate::learn::chatemg::{ChatEmg, ChatEmgConfig, TrainConfig, load_model};
 use crate::learn::corpus::{self, Preprocess, RecordingRef, WindowSet, WindowSpec, first_round_end};
 use crate::learn::onboard;
@@ -174,15 +175,10 @@ pub fn split(
 
 /// The three ChatEMG models of a corpus, trained once and kept in `dir` (retrained when the
 /// configuration, training or corpus differ from what is there).
-pub fn generators(
-    corpus: &[RecordingRef],
-    opts: &Options,
-    dir: &Path,
-    progress: &mut dyn FnMut(&str),
-) -> Result<Vec<ChatEmg>> {
+pub fn generators(corpus: &[RecordingRef], opts: &Options, dir: &Path, progress: &Progress) -> Result<Vec<ChatEmg>> {
     let recordings: Vec<String> = corpus.iter().map(|r| r.path.display().to_string()).collect();
     let mut out = Vec::new();
-    for intent in Intent::ALL {
+    for (i, intent) in Intent::ALL.into_iter().enumerate() {
         let json = dir.join(format!("{}.json", intent.name()));
         let kept = json.exists().then(|| load_model(&json, opts.device)).transpose().ok().flatten().filter(|(_, f)| {
             f.config == opts.generator && f.training == opts.training && f.provenance.recordings == recordings
@@ -197,9 +193,10 @@ pub fn generators(
                     &opts.training,
                     dir,
                     opts.device,
-                    &crate::jobs::Progress::unwatched(),
+                    &progress.part(i as f64 / 3.0, 1.0 / 3.0),
                 )?;
-                progress(&format!(
+                progress.stop_if_cancelled()?;
+                progress.note(format!(
                     "  ChatEMG `{intent}`: {} iterations, loss {:.2} → {:.2}{}",
                     report.losses.len(),
                     report.losses.first().copied().unwrap_or(f64::NAN),
@@ -272,14 +269,16 @@ pub fn run_subject(
     opts: &Options,
     seed: i64,
     models: &Path,
-    progress: &mut dyn FnMut(&str),
+    progress: &Progress,
 ) -> Result<Row> {
     let generated = onboard::sequence_len(&opts.generator);
     if generated != opts.spec.window {
         bail!("ChatEMG generates {generated}-frame windows but the classifiers read {}", opts.spec.window);
     }
     let (corpus_refs, test) = split(refs, subject, opts.scenario)?;
-    let generators = generators(&corpus_refs, opts, models, progress)?;
+    // Training the generators (when they are not kept) takes most of a subject's time.
+    const GENERATORS: f64 = 0.6;
+    let generators = generators(&corpus_refs, opts, models, &progress.part(0.0, GENERATORS))?;
     let corpus_spec = WindowSpec { stride: opts.corpus_stride, ..opts.spec };
     let parts = corpus_refs
         .iter()
@@ -299,6 +298,9 @@ pub fn run_subject(
     let mut tasks = Vec::new();
     for (i, r) in test.iter().enumerate() {
         let name = r.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+        progress.stop_if_cancelled()?;
+        let done = GENERATORS + (1.0 - GENERATORS) * i as f64 / test.len() as f64;
+        progress.report(done, format!("{subject}: test recording {}/{} ({name})", i + 1, test.len()));
         // A recording too short to be a task (a one-round file, say) is left out, said: the
         // others are still scored.
         let prepared = corpus::task_with(r.clone(), opts.spec, Preprocess::Tokens)
@@ -306,7 +308,7 @@ pub fn run_subject(
         let (t, synthetic) = match prepared {
             Ok(p) => p,
             Err(e) => {
-                progress(&format!("  {subject} {name}: left out: {e:#}"));
+                progress.note(format!("  {subject} {name}: left out: {e:#}"));
                 continue;
             }
         };
@@ -340,7 +342,7 @@ pub fn run_subject(
             tuned.accuracy_windows(&query.x, &query.y)?,
             augmented.accuracy_windows(&query.x, &query.y)?,
         ];
-        progress(&format!(
+        progress.note(format!(
             "  {subject} {name}: LDA {:.2}/{:.2}/{:.2}  RF {:.2}/{:.2}/{:.2}  transformer {:.2}/{:.2}/{:.2}",
             accuracy[0][0],
             accuracy[0][1],
@@ -394,12 +396,14 @@ pub fn run(
     opts: &Options,
     seed: i64,
     models: &Path,
-    progress: &mut dyn FnMut(&str),
+    progress: &Progress,
 ) -> Result<Outcome> {
     let mut rows = Vec::new();
-    for s in subjects {
-        progress(&format!("{s}: {:?} adaptation", opts.scenario));
-        rows.push(run_subject(refs, s, opts, seed, &models_dir(models, opts.scenario, s), progress)?);
+    let share = 1.0 / subjects.len().max(1) as f64;
+    for (i, s) in subjects.iter().enumerate() {
+        let part = progress.part(i as f64 * share, share);
+        part.report(0.0, format!("{s}: {:?} adaptation", opts.scenario));
+        rows.push(run_subject(refs, s, opts, seed, &models_dir(models, opts.scenario, s), &part)?);
     }
     let per_subject = |c: usize, m: usize| rows.iter().map(|r| r.accuracy[c][m]).collect::<Vec<f64>>();
     let tasks: Vec<TaskScores> = rows.iter().flat_map(|r| r.tasks.clone()).collect();

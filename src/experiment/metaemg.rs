@@ -8,6 +8,7 @@
 //! epochs or to convergence (50), so only the starting point differs between them.
 
 use crate::config::Library;
+use crate::jobs::Progress;
 use crate::learn::corpus::{self, RecordingRef, Task, WindowSet, WindowSpec};
 use crate::learn::maml::{FunctionalMlp, MamlConfig, adapt, forward, meta_train};
 use crate::learn::mlp::MlpConfig;
@@ -164,7 +165,8 @@ struct Trained {
 }
 
 impl Trained {
-    fn new(train: &[Task], opts: &Options, seed: i64) -> Result<Trained> {
+    /// Pretrains and meta-trains on `train`; meta-training (nearly all the time) reports to `progress`.
+    fn new(train: &[Task], opts: &Options, seed: i64, progress: &Progress) -> Result<Trained> {
         let fresh = FunctionalMlp::new(opts.model, seed, opts.device);
         let mut pretrained = FunctionalMlp::new(opts.model, seed, opts.device);
         let pooled: Vec<&WindowSet> = train.iter().flat_map(|t| [&t.support, &t.query]).collect();
@@ -173,7 +175,9 @@ impl Trained {
             MetaInit::Random => FunctionalMlp::new(opts.model, seed, opts.device),
             MetaInit::Pretrained => pretrained.duplicate(),
         };
-        meta_train(&mut meta, train, &MamlConfig { seed, ..opts.maml.clone() }, &crate::jobs::Progress::unwatched())?;
+        progress.report(0.0, format!("meta-training on {} recordings", train.len()));
+        meta_train(&mut meta, train, &MamlConfig { seed, ..opts.maml.clone() }, progress)?;
+        progress.stop_if_cancelled()?;
         Ok(Trained { fresh, pretrained, meta })
     }
 
@@ -246,17 +250,28 @@ fn check_split(subject: &str, train: usize, test: usize, opts: &Options) -> Resu
 }
 
 /// One test subject on its own: (meta-)trains for it, then scores its test recordings.
-pub fn run_subject(refs: &[RecordingRef], subject: &str, opts: &Options, seed: i64) -> Result<Row> {
+pub fn run_subject(
+    refs: &[RecordingRef],
+    subject: &str,
+    opts: &Options,
+    seed: i64,
+    progress: &Progress,
+) -> Result<Row> {
     let (train, test) = split(refs, subject, opts)?;
-    Ok(Trained::new(&train, opts, seed)?.row(subject, &test, opts))
+    let trained = Trained::new(&train, opts, seed, &progress.part(0.0, TRAINING_SHARE))?;
+    progress.report(TRAINING_SHARE, format!("{subject}: {} test recordings, {M} methods", test.len()));
+    Ok(trained.row(subject, &test, opts))
 }
+
+/// The share of a training set's time that training takes (the rest is adapting and scoring).
+const TRAINING_SHARE: f64 = 0.8;
 
 pub fn run(
     refs: &[RecordingRef],
     subjects: &[String],
     opts: &Options,
     seed: i64,
-    mut progress: impl FnMut(&str),
+    progress: &Progress,
 ) -> Result<Outcome> {
     let mut rows = Vec::new();
     match opts.scenario {
@@ -265,21 +280,24 @@ pub fn run(
             // The first visits' windows are read once, for every subject's test.
             let train = tasks(refs, opts, |r| r.day == 1)?;
             let mut trained = None;
-            for s in subjects {
+            for (i, s) in subjects.iter().enumerate() {
                 let test = session_test(refs, s, opts)?;
                 check_split(s, train.len(), test.len(), opts)?;
                 if trained.is_none() {
-                    progress(&format!("meta-training on the {} first-visit recordings", train.len()));
-                    trained = Some(Trained::new(&train, opts, seed)?);
+                    trained = Some(Trained::new(&train, opts, seed, &progress.part(0.0, TRAINING_SHARE))?);
                 }
-                progress(&format!("{s}: {} second-visit recordings, {M} methods", test.len()));
+                let done = TRAINING_SHARE + (1.0 - TRAINING_SHARE) * i as f64 / subjects.len() as f64;
+                progress.report(done, format!("{s}: {} second-visit recordings, {M} methods", test.len()));
                 rows.push(trained.as_ref().expect("trained above").row(s, &test, opts));
+                progress.stop_if_cancelled()?;
             }
         }
         Scenario::Subject => {
-            for s in subjects {
-                progress(&format!("{s}: subject adaptation, {M} methods"));
-                rows.push(run_subject(refs, s, opts, seed)?);
+            let share = 1.0 / subjects.len().max(1) as f64;
+            for (i, s) in subjects.iter().enumerate() {
+                let part = progress.part(i as f64 * share, share);
+                part.report(0.0, format!("{s}: subject adaptation, {M} methods"));
+                rows.push(run_subject(refs, s, opts, seed, &part)?);
             }
         }
     }

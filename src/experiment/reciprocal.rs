@@ -4,6 +4,7 @@
 //! nothing of the classifier.
 
 use crate::config::Library;
+use crate::jobs::Progress;
 use crate::report::summary::paper_reciprocal;
 use anyhow::{Result, bail};
 use serde::Serialize;
@@ -39,17 +40,15 @@ fn with_frozen_bars(lib: &Library) -> Result<Library> {
     Ok(out)
 }
 
-pub fn run(
-    lib: &Library,
-    subjects: &[String],
-    seed: u64,
-    data: &Path,
-    mut progress: impl FnMut(&str),
-) -> Result<Vec<Row>> {
+pub fn run(lib: &Library, subjects: &[String], seed: u64, data: &Path, progress: &Progress) -> Result<Vec<Row>> {
     let frozen_lib = with_frozen_bars(lib)?;
     let mut out = Vec::new();
-    for s in subjects {
-        progress(&format!("{s}: reciprocal learning, two iterations, then the frozen-bars control"));
+    for (i, s) in subjects.iter().enumerate() {
+        progress.stop_if_cancelled()?;
+        progress.report(
+            i as f64 / subjects.len() as f64,
+            format!("{s}: reciprocal learning, two iterations, then the frozen-bars control"),
+        );
         let r = super::session(lib, "reciprocal", s, DEVICES, seed, data)?;
         let frozen = super::session(&frozen_lib, FROZEN_PROTOCOL, s, DEVICES, seed, data)?;
         for x in [&r, &frozen] {
@@ -76,7 +75,7 @@ pub fn run(
 /// Reciprocal learning as the store's sessions ran it: every session of `subjects` with two or
 /// more evaluated iterations (`reports/iteration-N.json`, written by the reciprocal protocol),
 /// one row each. A subject with none is an error that says what its sessions hold.
-pub fn run_store(data: &Path, subjects: &[String], mut progress: impl FnMut(&str)) -> Result<Vec<Row>> {
+pub fn run_store(data: &Path, subjects: &[String], progress: &Progress) -> Result<Vec<Row>> {
     use crate::report::records::IterationMetrics;
     let sessions = crate::session::SessionStore::open(data)?.list()?;
     let mut out = Vec::new();
@@ -91,7 +90,7 @@ pub fn run_store(data: &Path, subjects: &[String], mut progress: impl FnMut(&str
                 held.push(format!("{}: {} evaluated iteration(s)", info.meta.id, its.len()));
                 continue;
             }
-            progress(&format!("{s}: {} ({} iterations)", info.meta.id, its.len()));
+            progress.note(format!("{s}: {} ({} iterations)", info.meta.id, its.len()));
             out.push(Row {
                 subject: s.clone(),
                 seed: info.meta.seed,

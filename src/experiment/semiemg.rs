@@ -14,6 +14,7 @@ use crate::intent::input::Rows;
 use crate::intent::live::filtered_predictions;
 use crate::intent::metrics::{DECISION_HZ, decision_accuracy, decision_samples, motor_command_accuracy};
 use crate::intent::model::IntentModel;
+use crate::jobs::Progress;
 use crate::model_spec::{InputSpec, ModelConfig, SemiEmgConfig};
 use crate::protocol::Condition;
 use crate::session::{EntryOutcome, Recording, SessionStore};
@@ -185,11 +186,13 @@ fn session_lacks(dir: &Path, meta: &crate::session::SessionMeta) -> Result<Optio
 /// SemiEMG on the store's sessions of `subjects` (every session that holds what it needs, one
 /// row each, `seed` for the ensembles). A subject with none is an error that says what its
 /// sessions lack: the ipsilateral sensors first (no imported lab file has them).
-pub fn run_store(data: &Path, subjects: &[String], seed: u64, mut progress: impl FnMut(&str)) -> Result<Outcome> {
+pub fn run_store(data: &Path, subjects: &[String], seed: u64, progress: &Progress) -> Result<Outcome> {
     let store = SessionStore::open(data)?;
     let sessions = store.list()?;
     let mut out = Vec::new();
-    for s in subjects {
+    for (i, s) in subjects.iter().enumerate() {
+        progress.stop_if_cancelled()?;
+        let done = i as f64 / subjects.len() as f64;
         let mut lacks = Vec::new();
         let mut usable = Vec::new();
         for info in sessions.iter().filter(|i| &i.meta.subject == s) {
@@ -212,24 +215,21 @@ pub fn run_store(data: &Path, subjects: &[String], seed: u64, mut progress: impl
             );
         }
         for dir in usable {
-            progress(&format!("{s}: {}, 4 methods and SM-full", dir.display()));
+            progress.report(done, format!("{s}: {}, 4 methods and SM-full", dir.display()));
             out.push(score_session(s, seed, &dir)?);
         }
     }
     Ok(outcome(out))
 }
 
-pub fn run(
-    lib: &Library,
-    subjects: &[String],
-    seeds: &[u64],
-    data: &Path,
-    mut progress: impl FnMut(&str),
-) -> Result<Outcome> {
+pub fn run(lib: &Library, subjects: &[String], seeds: &[u64], data: &Path, progress: &Progress) -> Result<Outcome> {
     let mut out = Vec::new();
+    let runs = (seeds.len() * subjects.len()).max(1) as f64;
     for seed in seeds {
         for s in subjects {
-            progress(&format!("{s} seed {seed}: complete session, 4 methods and SM-full"));
+            progress.stop_if_cancelled()?;
+            progress
+                .report(out.len() as f64 / runs, format!("{s} seed {seed}: complete session, 4 methods and SM-full"));
             out.push(run_one(lib, s, *seed, data)?);
         }
     }

@@ -280,7 +280,7 @@ pub fn meta_train(
         curve.push(total / batches.max(1) as f64);
         progress.report(
             (epoch + 1) as f64 / cfg.epochs as f64,
-            format!("epoch {}: meta-loss {:.4}", epoch + 1, curve[epoch]),
+            format!("meta-training epoch {}/{}: meta-loss {:.4}", epoch + 1, cfg.epochs, curve[epoch]),
         );
         if progress.cancelled() {
             break;

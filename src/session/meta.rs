@@ -78,6 +78,26 @@ pub struct NewSession {
 }
 
 impl SessionMeta {
+    /// What a finished session kept, for the operator: "3 recordings saved in recordings/; 1
+    /// aborted attempt kept in recordings/discarded/". An attempt kept aside is never counted as saved.
+    pub fn saved_summary(&self) -> String {
+        let count = |keep: fn(EntryOutcome) -> bool| self.recordings.iter().filter(|r| keep(r.outcome)).count();
+        let saved = count(EntryOutcome::holds_data);
+        let aside = count(|o| matches!(o, EntryOutcome::Discarded | EntryOutcome::Aborted));
+        let plural = |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
+        let mut text = match saved {
+            0 => "no recording saved".to_owned(),
+            n => format!("{} saved in recordings/", plural(n, "recording", "recordings")),
+        };
+        if aside > 0 {
+            text += &format!(
+                "; {} kept in recordings/discarded/",
+                plural(aside, "discarded or aborted attempt", "discarded or aborted attempts")
+            );
+        }
+        text
+    }
+
     /// A recording's signal kind: measured on import, or the session armband's mode.
     pub fn signal_of(&self, r: &RecordingEntry) -> crate::signal::SignalKind {
         use crate::config::profile::EmgMode;

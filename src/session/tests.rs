@@ -90,6 +90,12 @@ fn a_completed_recording_is_renamed_and_listed_with_its_label_counts() {
     let dirpath = w.dir().to_path_buf();
     let m = w.close(SessionStatus::Completed, 0, "2026-12-13T10:05:00Z".into()).unwrap();
     assert_eq!(m.recordings.len(), 2);
+    assert_eq!(
+        m.saved_summary(),
+        "1 recording saved in recordings/; 1 discarded or aborted attempt kept in recordings/discarded/"
+    );
+    let only_aside = SessionMeta { recordings: m.recordings[1..].to_vec(), ..m.clone() };
+    assert!(only_aside.saved_summary().starts_with("no recording saved;"), "{}", only_aside.saved_summary());
     let info = SessionStore::load(&dirpath).unwrap();
     assert_eq!((info.meta.status, info.crashed), (SessionStatus::Completed, false));
 }

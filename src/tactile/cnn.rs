@@ -129,6 +129,12 @@ pub struct Collection {
 }
 
 impl Collection {
+    /// What a run trains for itself when no discriminator exists yet: minutes in a release
+    /// build, the three heuristic explorers at the paper's training noise.
+    pub fn first_use() -> Self {
+        Collection { episodes: 1000, per_episode: 20, max_actions: 2000, ..Collection::small() }
+    }
+
     pub fn small() -> Self {
         Collection {
             explorers: vec!["edge-follower".into(), "not-go-back".into(), "random-walk".into()],
