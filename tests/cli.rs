@@ -613,6 +613,11 @@ fn a_script_redoes_a_recording_and_saves_a_note() {
     let note = events.iter().find(|e| ev_str(e, "event") == "note").expect("a note event in events.jsonl");
     assert_eq!(ev_str(note, "text"), "subject reports fatigue");
     assert!(ev_t(note) >= 400.0, "{note}");
+    // The report carries the notes, with their session times.
+    sb.cmd().args(["sessions", "report", "--tsne-samples", "0"]).arg(&report.session).assert().success();
+    let summary = std::fs::read_to_string(report.session.join("reports/summary.md")).unwrap();
+    let notes = summary.split("## Notes").nth(1).unwrap_or_else(|| panic!("no notes section:\n{summary}"));
+    assert!(notes.lines().any(|l| l.starts_with("- 00:") && l.ends_with("subject reports fatigue")), "{summary}");
 }
 
 #[test]

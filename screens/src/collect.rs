@@ -56,7 +56,7 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &CollectView) {
     let side = if area.width >= SIDE_MIN_WIDTH { SIDE_WIDTH } else { 0 };
     let [cue, progress] = Layout::horizontal([Constraint::Fill(1), Constraint::Length(side)]).areas(cue);
     draw_cue(frame, cue, view);
-    draw_progress(frame, progress, &view.progress);
+    draw_progress(frame, progress, &view.progress, &view.notes);
     draw_body(frame, body, view, side);
     draw_alarms(frame, alarms, &view.alarms);
     if let Some(text) = &view.message {
@@ -211,11 +211,10 @@ fn unit(fraction: f64) -> f64 {
     if fraction.is_finite() { fraction.clamp(0.0, 1.0) } else { 0.0 }
 }
 
-fn draw_progress(frame: &mut Frame, area: Rect, progress: &CollectProgress) {
-    let pair = |label: &str, (i, n): (usize, usize)| {
-        Line::from(vec![Span::styled(format!("{label:<11}"), theme::DIM), Span::raw(format!("{i}/{n}"))])
-    };
-    let lines = vec![
+fn draw_progress(frame: &mut Frame, area: Rect, progress: &CollectProgress, notes: &[String]) {
+    let label = |text: &str| Span::styled(format!("{text:<11}"), theme::DIM);
+    let pair = |text: &str, (i, n): (usize, usize)| Line::from(vec![label(text), Span::raw(format!("{i}/{n}"))]);
+    let mut lines = vec![
         Line::styled(progress.condition_name.clone(), theme::TITLE),
         pair("condition", progress.condition),
         pair("recording", progress.recording),
@@ -223,6 +222,16 @@ fn draw_progress(frame: &mut Frame, area: Rect, progress: &CollectProgress) {
         pair("cue", progress.cue),
         pair("session", progress.session),
     ];
+    if let Some(left) = &progress.left {
+        let style = if progress.ending_soon { theme::paused() } else { Style::new() };
+        lines.push(Line::from(vec![label("time left"), Span::styled(left.clone(), style)]));
+    }
+    if let Some(b) = &progress.next_break {
+        lines.push(Line::from(vec![label("next break"), Span::raw(b.clone())]));
+    }
+    // The newest notes in the rows left, so the operator sees what was written down.
+    let room = usize::from(area.height.saturating_sub(2)).saturating_sub(lines.len());
+    lines.extend(notes.iter().take(room).map(|n| Line::styled(n.clone(), theme::DIM)));
     let block = Block::bordered().title(Span::styled(" Progress ", theme::TITLE));
     frame.render_widget(Paragraph::new(lines).block(block), area);
 }

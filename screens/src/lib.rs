@@ -141,6 +141,8 @@ pub struct CollectView {
     pub message: Option<String>,
     /// Text being typed for a note; `Some` while the note prompt is open.
     pub note_input: Option<String>,
+    /// The notes saved this session, newest first, e.g. `00:12:03 subject reports fatigue`.
+    pub notes: Vec<String>,
     pub help: Vec<KeyHint>,
 }
 
@@ -175,6 +177,12 @@ pub struct CollectProgress {
     pub cue: (usize, usize),
     /// Recordings done over the whole session.
     pub session: (usize, usize),
+    /// The planned time left, e.g. `about 48 min`.
+    pub left: Option<String>,
+    /// When the next break starts, e.g. `in 6 min`.
+    pub next_break: Option<String>,
+    /// A long session is near its planned end: `left` is shown as a warning.
+    pub ending_soon: bool,
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]

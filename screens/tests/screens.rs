@@ -114,6 +114,9 @@ fn recording_view() -> CollectView {
             round: (2, 5),
             cue: (3, 12),
             session: (5, 24),
+            left: Some("about 48 min".into()),
+            next_break: Some("in 6 min".into()),
+            ending_soon: false,
         },
         emg: emg(),
         orthosis: OrthosisView {
@@ -127,6 +130,7 @@ fn recording_view() -> CollectView {
         alarms: vec![],
         message: Some("recording 1 started".into()),
         note_input: None,
+        notes: vec!["00:00:41 electrode 3 reseated".into()],
         help: collect_keys(),
     }
 }
@@ -324,6 +328,24 @@ fn open_cue_is_green_and_close_cue_is_red() {
 
     let paused = render_collect(100, 30, &paused_view());
     assert_eq!(big_text_colour(paused.backend().buffer()), Some(Color::Yellow));
+}
+
+#[test]
+fn a_long_session_near_its_planned_end_shows_its_time_left_as_a_warning() {
+    let mut view = recording_view();
+    view.progress.left = Some("about 4 min".into());
+    view.progress.ending_soon = true;
+    let terminal = render_collect(100, 30, &view);
+    let buffer = terminal.backend().buffer();
+    let (x, y) = (0..buffer.area.height)
+        .find_map(|y| {
+            row_text(buffer, y).find("about 4 min").map(|x| (row_text(buffer, y)[..x].chars().count() as u16, y))
+        })
+        .expect("the time left is shown");
+    assert_eq!(buffer[(x, y)].fg, Color::Yellow);
+    view.progress.ending_soon = false;
+    let terminal = render_collect(100, 30, &view);
+    assert_ne!(terminal.backend().buffer()[(x, y)].fg, Color::Yellow);
 }
 
 #[test]

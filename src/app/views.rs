@@ -209,6 +209,15 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
 }
 
 /// The part of the collection view that depends only on an engine snapshot.
+/// A long session (planned past this many seconds) is warned of its end this many seconds ahead.
+const LONG_SESSION_S: f64 = 30.0 * 60.0;
+const ENDING_SOON_S: f64 = 5.0 * 60.0;
+
+/// Whole minutes for the progress panel (`< 1 min` below one).
+fn minutes(s: f64) -> String {
+    if s < 60.0 { "< 1 min".into() } else { format!("{:.0} min", s / 60.0) }
+}
+
 pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
     let r = &snap.runner;
     let phase = match &r.phase {
@@ -251,7 +260,13 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
             round: (r.round as usize, r.rounds as usize),
             cue: (if r.cue.is_some() { r.cue_index + 1 } else { 0 }, r.cue_count),
             session: (r.recordings_done, r.recordings_total),
+            left: (r.planned_left_s > 0.0).then(|| format!("about {}", minutes(r.planned_left_s))),
+            next_break: r.next_break_in_s.map(|s| format!("in {}", minutes(s))),
+            // A session planned past half an hour gets a warning in its last five minutes.
+            ending_soon: r.planned_left_s <= ENDING_SOON_S
+                && crate::clock::as_secs(snap.now) + r.planned_left_s > LONG_SESSION_S,
         },
+        notes: snap.notes.iter().rev().map(|(t, text)| format!("{} {text}", hms(*t))).collect(),
         emg: snap.emg.iter().map(|ch| ch.iter().map(|v| v.max(0.0) as u64).collect()).collect(),
         orthosis: OrthosisView {
             tendon: snap.orthosis.tendon.name().into(),

@@ -116,6 +116,8 @@ pub struct EngineSnapshot {
     pub emg: Vec<Vec<f32>>,
     pub alarms: Vec<String>,
     pub message: Option<String>,
+    /// The operator's notes so far, oldest first.
+    pub notes: Vec<(Nanos, String)>,
     pub actions: Vec<AvailableAction>,
     pub synced_rows: u64,
     pub live: Option<LiveView>,
@@ -144,6 +146,7 @@ pub struct Engine {
     history_len: usize,
     alarms: Vec<String>,
     message: Option<String>,
+    notes: Vec<(Nanos, String)>,
     samples: Vec<EmgSample>,
     events: u64,
     motor_commands: u64,
@@ -221,6 +224,7 @@ impl Engine {
             history_len: rate * HISTORY_SECONDS,
             alarms: Vec::new(),
             message: None,
+            notes: Vec::new(),
             samples: Vec::new(),
             events: 0,
             motor_commands: 0,
@@ -627,6 +631,7 @@ impl Engine {
                 }
                 Command::Note(text) => {
                     self.message = Some("note saved".into());
+                    self.notes.push((t, text.clone()));
                     self.log(t, SessionEvent::Note { text })?
                 }
                 Command::Finished { aborted } => {
@@ -674,6 +679,7 @@ impl Engine {
             emg,
             alarms: self.alarms.clone(),
             message: self.message.clone(),
+            notes: self.notes.clone(),
             actions: self.runner.available_actions(),
             synced_rows: self.synced_rows,
             live: self.live.as_ref().map(|l| LiveView {

@@ -264,6 +264,11 @@ pub struct RunnerView {
     pub iterations: u32,
     /// Seconds left in a practice or functional-task stage.
     pub live_remaining_s: Option<f64>,
+    /// Planned seconds still ahead, the current stage's rest included (prompts and training
+    /// not counted, as in [`Protocol::planned_seconds`]).
+    pub planned_left_s: f64,
+    /// Planned seconds until the next break stage starts; `None` when no break is left.
+    pub next_break_in_s: Option<f64>,
 }
 
 pub struct Runner {
@@ -782,6 +787,14 @@ impl Runner {
         let condition_index = planned.and_then(|p| conditions.iter().position(|c| *c == p.id.condition)).unwrap_or(0);
         let per_round = collect.map(|c| c.cue_order.len()).unwrap_or(1).max(1);
         let rounds = collect.map(|c| c.rounds).unwrap_or(0);
+        let live_left = match shown_phase {
+            Phase::Live { until, .. } => {
+                let at = if let Phase::Paused { since, .. } = &self.phase { *since } else { now };
+                Some(crate::clock::as_secs(until.saturating_sub(at)))
+            }
+            _ => None,
+        };
+        let current_left = self.current_stage_left(now, remaining, live_left);
         RunnerView {
             stage_index: self.stage,
             stage_count: self.flat.len(),
@@ -816,13 +829,46 @@ impl Runner {
                 .map(|s| if let Stage::Iterate(i) = s { i.iterations } else { 0 })
                 .max()
                 .unwrap_or(0),
-            live_remaining_s: match shown_phase {
-                Phase::Live { until, .. } => {
-                    let at = if let Phase::Paused { since, .. } = &self.phase { *since } else { now };
-                    Some(crate::clock::as_secs(until.saturating_sub(at)))
-                }
-                _ => None,
+            live_remaining_s: live_left,
+            planned_left_s: current_left
+                + self.flat.iter().skip(self.stage + 1).map(|f| f.stage.planned_seconds()).sum::<f64>(),
+            next_break_in_s: self
+                .flat
+                .iter()
+                .enumerate()
+                .skip(self.stage + 1)
+                .find(|(_, f)| matches!(f.stage, Stage::Break(_)))
+                .map(|(i, _)| {
+                    current_left + self.flat[self.stage + 1..i].iter().map(|f| f.stage.planned_seconds()).sum::<f64>()
+                }),
+        }
+    }
+
+    /// Planned seconds left of the current stage: its recordings not yet done, the break's or
+    /// the live stage's remaining time.
+    fn current_stage_left(&self, now: Nanos, remaining: f64, live_left: Option<f64>) -> f64 {
+        match self.stage_def() {
+            Some(Stage::Collect(c)) => {
+                let total = self.plan.len().max(1) as f64;
+                let left = self.plan.len().saturating_sub(self.current) as f64;
+                // The recording under way counts with what is left of it.
+                let done_of_current = match self.phase {
+                    Phase::Recording { .. } => {
+                        crate::clock::as_secs(now.saturating_sub(self.recording_started)).min(c.recording_seconds())
+                    }
+                    _ => 0.0,
+                };
+                let stage = Stage::Collect(c.clone()).planned_seconds();
+                (stage * left / total - done_of_current).max(0.0)
+            }
+            Some(Stage::Break(b)) => match self.phase {
+                Phase::Break { .. } | Phase::Paused { .. } => remaining,
+                _ => b.seconds,
             },
+            Some(s @ (Stage::Practice(_) | Stage::FunctionalTask(_))) => {
+                live_left.unwrap_or_else(|| s.planned_seconds())
+            }
+            _ => 0.0,
         }
     }
 }

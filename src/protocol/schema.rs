@@ -68,6 +68,11 @@ pub enum Stage {
 }
 
 impl Stage {
+    /// Planned seconds of this stage, without prompts or training (as [`Protocol::planned_seconds`]).
+    pub fn planned_seconds(&self) -> f64 {
+        stage_seconds(self)
+    }
+
     pub fn kind(&self) -> &'static str {
         match self {
             Stage::Collect(_) => "collect",

@@ -125,6 +125,23 @@ pub fn write_session_report_watched(
     let done = meta.recordings.iter().filter(|r| r.outcome.holds_data() && !r.synthetic).count();
     writeln!(md, "| recordings completed | {done} |")?;
     writeln!(md, "| software | {} {} |\n", meta.software.name, meta.software.version)?;
+    // The operator's notes (fatigue, electrode moved, …), as typed during the session.
+    let notes: Vec<(Option<f64>, String)> = crate::session::EventLog::read(dir)?
+        .events
+        .into_iter()
+        .filter_map(|e| match e.event {
+            crate::session::SessionEvent::Note { text } => Some((e.t, text)),
+            _ => None,
+        })
+        .collect();
+    if !notes.is_empty() {
+        writeln!(md, "## Notes\n")?;
+        for (t, text) in &notes {
+            let at = t.map(|t| crate::clock::hms(crate::clock::secs(t))).unwrap_or_else(|| "—".into());
+            writeln!(md, "- {at} {}", text.replace('\n', " "))?;
+        }
+        writeln!(md)?;
+    }
 
     if !trainings.is_empty() {
         writeln!(md, "## Training\n")?;

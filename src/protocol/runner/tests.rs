@@ -582,3 +582,21 @@ fn durations_beyond_the_clock_saturate_instead_of_panicking() {
     op(&mut r, OperatorAction::Resume, Nanos::MAX - 1);
     assert_eq!(r.phase(), &Phase::Break { until: Nanos::MAX }, "the pause is added, saturating");
 }
+
+#[test]
+fn the_view_says_the_planned_time_left_and_when_the_next_break_starts() {
+    let one = || Stage::Collect(collect(vec![Condition::ARM_ON_TABLE_MOTOR_OFF], 1, PromptPolicy::Never, 0.0));
+    let rest = Stage::Break(BreakStage { name: Some("rest".into()), seconds: 10.0, message: None });
+    let mut r = Runner::new(protocol(vec![one(), rest, one()]));
+    r.start(0);
+    // 20 s into the first 65-s recording: 45 s of it, the break, the second recording.
+    run(&mut r, 0, 20 * S);
+    let v = r.view(20 * S);
+    assert!((v.planned_left_s - 120.0).abs() < 0.1, "{}", v.planned_left_s);
+    assert!(v.next_break_in_s.is_some_and(|b| (b - 45.0).abs() < 0.1), "{:?}", v.next_break_in_s);
+    // 5 s into the break: its other 5 s and the second recording; no break is left.
+    run(&mut r, 20 * S + S / 100, 70 * S);
+    let v = r.view(70 * S);
+    assert!((v.planned_left_s - 70.0).abs() < 0.1, "{}", v.planned_left_s);
+    assert_eq!(v.next_break_in_s, None);
+}
