@@ -11,6 +11,7 @@ pub mod help_bar;
 pub mod home;
 mod layout;
 pub mod practice;
+pub mod session_detail;
 mod session_header;
 pub mod theme;
 pub mod training;
@@ -77,6 +78,39 @@ pub struct FormField {
     pub value: String,
     /// What the field takes, shown dimmed beside it ("0–66, optional").
     pub hint: String,
+}
+
+/// One stored session, opened from the home screen's recent sessions.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SessionDetailView {
+    /// e.g. `S1/2026-12-13_2 · completed`
+    pub title: String,
+    /// Subject, protocol, devices, times: one fact per line.
+    pub facts: Vec<String>,
+    pub recordings: Vec<RecordingRow>,
+    pub selected: usize,
+    /// Evaluated iterations, one line each.
+    pub metrics: Vec<String>,
+    /// Notes and faults, with their session times, oldest first.
+    pub notes: Vec<String>,
+    pub faults: Vec<String>,
+    /// The selected recording's channels, each downsampled to the panel's width, 0–1000.
+    pub traces: Vec<Vec<u64>>,
+    /// The export format chooser, when open: the formats and the highlighted one.
+    pub chooser: Option<(Vec<String>, usize)>,
+    pub message: Option<String>,
+    pub help: Vec<KeyHint>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RecordingRow {
+    pub file: String,
+    pub condition: String,
+    /// `completed`, or why an attempt was set aside.
+    pub outcome: String,
+    pub seconds: String,
+    /// Samples per label, e.g. `2600 / 1300 / 1300`.
+    pub samples: String,
 }
 
 /// A titled text, wrapped to the pane it is drawn in.

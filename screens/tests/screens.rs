@@ -5,7 +5,8 @@
 
 use orthotact_screens::{
     CollectPhase, CollectProgress, CollectView, CueDisplay, Detail, FormField, FormView, HomeFocus, HomeView,
-    IntentKind, KeyHint, ListItem, OrthosisView, SessionItem, big_text, collect, home,
+    IntentKind, KeyHint, ListItem, OrthosisView, RecordingRow, SessionDetailView, SessionItem, big_text, collect, home,
+    session_detail,
 };
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
@@ -247,6 +248,58 @@ fn home_with_the_enrolment_form_80x24() {
         error: Some("FM-UE `7a`: a whole number from 0 to 66".into()),
     });
     insta::assert_snapshot!(render_home(80, 24, &view).backend());
+}
+
+fn stored_view() -> SessionDetailView {
+    let row = |file: &str, condition: &str, outcome: &str, seconds: &str, samples: &str| RecordingRow {
+        file: file.into(),
+        condition: condition.into(),
+        outcome: outcome.into(),
+        seconds: seconds.into(),
+        samples: samples.into(),
+    };
+    SessionDetailView {
+        title: "S1/2026-12-13_2 · completed".into(),
+        facts: vec![
+            "subject S1 · operator ot · visit 1".into(),
+            "protocol four-conditions · devices sim".into(),
+            "started 2026-12-13T10:41:00Z · ended 2026-12-13T11:20:00Z".into(),
+            "7 recordings saved in recordings/; 1 discarded or aborted attempt kept in recordings/discarded/".into(),
+        ],
+        recordings: vec![
+            row("arm-on-table_motor-off_1.csv", "arm-on-table/motor-off", "completed", "65", "6500 / 3250 / 3250"),
+            row(
+                "discarded/arm-on-table_motor-off_2_attempt1.csv",
+                "arm-on-table/motor-off",
+                "redone by the operator",
+                "20",
+                "2000 / 500 / 0",
+            ),
+            row("arm-on-table_motor-off_2.csv", "arm-on-table/motor-off", "completed", "65", "6500 / 3250 / 3250"),
+        ],
+        selected: 1,
+        metrics: vec!["iteration 1: per-timestep 71.2 %, motor-command 80.4 % (lda)".into()],
+        notes: vec!["00:06:40 subject reports fatigue".into()],
+        faults: vec!["00:12:02 armband silent for 0.6 s (motor held)".into()],
+        traces: emg().into_iter().map(|ch| ch.into_iter().take(60).collect()).collect(),
+        chooser: None,
+        message: None,
+        help: vec![KeyHint::new("e", "export"), KeyHint::new("r", "report again"), KeyHint::new("Esc", "back")],
+    }
+}
+
+#[test]
+fn stored_session_80x24() {
+    let terminal = render(80, 24, |f| session_detail::draw(f, f.area(), &stored_view()));
+    insta::assert_snapshot!(terminal.backend());
+}
+
+#[test]
+fn stored_session_with_the_export_chooser_120x40() {
+    let mut view = stored_view();
+    view.chooser = Some((vec!["myhand: the lab's CSV layout".into(), "xdf: XDF 1.0, EMG and markers".into()], 1));
+    let terminal = render(120, 40, |f| session_detail::draw(f, f.area(), &view));
+    insta::assert_snapshot!(terminal.backend());
 }
 
 #[test]

@@ -15,6 +15,8 @@ pub enum Mode {
     Finished,
     /// The tactile trials monitor.
     Trials,
+    /// A stored session opened from the home screen.
+    Stored,
 }
 
 impl Mode {
@@ -27,6 +29,7 @@ impl Mode {
             Mode::Confirm => "confirm",
             Mode::Finished => "finished",
             Mode::Trials => "trials",
+            Mode::Stored => "session",
         }
     }
 }
@@ -45,9 +48,16 @@ impl Keymap {
             map.merge(file, text)?;
             // However a user remaps keys, every screen keeps an emergency stop.
             let stop = Action::Engine(crate::engine::EngineAction::EmergencyStop);
-            for mode in
-                [Mode::Home, Mode::Recovery, Mode::Check, Mode::Collect, Mode::Confirm, Mode::Finished, Mode::Trials]
-            {
+            for mode in [
+                Mode::Home,
+                Mode::Recovery,
+                Mode::Check,
+                Mode::Collect,
+                Mode::Confirm,
+                Mode::Finished,
+                Mode::Trials,
+                Mode::Stored,
+            ] {
                 let hidden = map.key_for(mode, &stop).is_none_or(|k| {
                     parse_key(&k).is_some_and(|pk| map.action(mode, KeyEvent::new(pk.0, pk.1)) != Some(stop.clone()))
                 });
@@ -85,7 +95,8 @@ impl Keymap {
         let doc = Doc::parse(file, text);
         let mut table: Vec<(String, HashMap<String, String>)> = table.into_iter().collect();
         table.sort_by(|a, b| a.0.cmp(&b.0));
-        const SECTIONS: [&str; 8] = ["global", "home", "recovery", "check", "collect", "confirm", "finished", "trials"];
+        const SECTIONS: [&str; 9] =
+            ["global", "home", "recovery", "check", "collect", "confirm", "finished", "trials", "session"];
         for (section, keys) in table {
             // A fixed order (function keys last) so help bars show the same key every run.
             let mut keys: Vec<(String, String)> = keys.into_iter().collect();

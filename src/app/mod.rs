@@ -2,6 +2,7 @@
 //! from view models built out of engine snapshots. The engine runs on its own thread so the
 //! screen never waits on it.
 
+mod browse;
 mod enrol;
 mod keymap;
 mod runner;
@@ -51,6 +52,10 @@ pub enum Action {
     Replay,
     /// Home: open the form that enrols a new subject.
     EnrolSubject,
+    /// A stored session: export it (a format chooser), write its report again, show the path.
+    Export,
+    Report,
+    ShowPath,
     Engine(EngineAction),
 }
 
@@ -85,6 +90,9 @@ impl Action {
         ("slower", Action::Slower),
         ("replay", Action::Replay),
         ("enrol-subject", Action::EnrolSubject),
+        ("export", Action::Export),
+        ("report", Action::Report),
+        ("show-path", Action::ShowPath),
     ];
 
     pub fn names() -> impl Iterator<Item = &'static str> {
@@ -133,6 +141,8 @@ pub enum Screen {
         note: Option<String>,
         confirm_abort: bool,
     },
+    /// A stored session opened from the recent sessions.
+    Stored(Box<browse::Browse>),
 }
 
 pub struct App {
@@ -177,6 +187,7 @@ impl App {
             Screen::Home if self.home.show_recovery => Mode::Recovery,
             Screen::Home => Mode::Home,
             Screen::Check(_) => Mode::Check,
+            Screen::Stored(_) => Mode::Stored,
             Screen::Session { confirm_abort: true, .. } => Mode::Confirm,
             Screen::Session { engine, .. } if engine.is_done() => Mode::Finished,
             Screen::Session { .. } => Mode::Collect,
@@ -241,7 +252,7 @@ impl App {
                 engine.wait();
             }
             Screen::Check(check) => check.finish(),
-            Screen::Home => {}
+            Screen::Home | Screen::Stored(_) => {}
         }
         self.quit = true;
     }
@@ -265,6 +276,12 @@ impl App {
                 self.quit = true;
             }
             (Screen::Home, action) => self.update_home(action),
+            (Screen::Stored(b), action) => {
+                if b.update(action, &self.opts.data_dir) {
+                    self.screen = Screen::Home;
+                    self.refresh_sessions();
+                }
+            }
             (Screen::Check(check), action) => {
                 use crate::vocab::MotorCommand;
                 match action {
@@ -357,6 +374,13 @@ impl App {
                 h.message = Some(format!("recovered {}", lines.join("; ")));
                 self.refresh_sessions();
             }
+            Action::StartSession if h.focus == F::Sessions => {
+                let Some(s) = h.sessions.get(h.session) else { return };
+                match browse::Browse::open(&s.dir) {
+                    Ok(b) => self.screen = Screen::Stored(Box::new(b)),
+                    Err(e) => h.message = Some(format!("cannot open {}: {e:#}", s.meta.id)),
+                }
+            }
             Action::StartSession => self.open_check(),
             Action::EnrolSubject => h.form = Some(enrol::EnrolForm::default()),
             _ => {}
@@ -418,8 +442,10 @@ impl App {
 
     /// Background work between frames: the device check polls its devices.
     pub fn tick(&mut self) {
-        if let Screen::Check(check) = &mut self.screen {
-            check.tick();
+        match &mut self.screen {
+            Screen::Check(check) => check.tick(),
+            Screen::Stored(b) => b.tick(),
+            _ => {}
         }
     }
 
@@ -449,6 +475,9 @@ impl App {
         let area = frame.area();
         match &self.screen {
             Screen::Home => orthotact_screens::home::draw(frame, area, &views::home(self)),
+            Screen::Stored(b) => {
+                orthotact_screens::session_detail::draw(frame, area, &b.view(views::stored_help(self, b)))
+            }
             Screen::Check(check) => {
                 orthotact_screens::device_check::draw(frame, area, &views::device_check(self, check))
             }
@@ -547,6 +576,42 @@ mod tests {
         let width = buffer.area.width as usize;
         let cells: Vec<&str> = buffer.content.iter().map(|c| c.symbol()).collect();
         cells.chunks(width).map(|row| row.concat().trim_end().to_owned()).collect::<Vec<_>>().join("\n")
+    }
+
+    #[test]
+    fn a_stored_session_opens_from_the_home_screen_and_exports_in_the_chosen_format() {
+        let data = tempfile::tempdir().unwrap();
+        let lib = Library::load(None).unwrap();
+        let opts = crate::experiment::options("abbreviated", "S1", "sim", 1, data.path());
+        let report = crate::headless::run(&lib, opts).unwrap();
+        let mut app = app(data.path());
+        let press = |app: &mut App, code: KeyCode| {
+            for action in app.on_key(key(code)) {
+                app.update(action);
+            }
+        };
+        for _ in 0..3 {
+            press(&mut app, KeyCode::Tab);
+        }
+        assert!(screen(&app).contains("Enter open session"), "{}", screen(&app));
+        press(&mut app, KeyCode::Enter);
+        let shown = screen(&app);
+        assert!(matches!(app.screen, Screen::Stored(_)), "{shown}");
+        assert!(shown.contains(&report.session_id) && shown.contains("Recordings"), "{shown}");
+        assert!(shown.contains("arm-off-table/motor-on") && shown.contains("completed"), "{shown}");
+        assert!(shown.contains("emg0"), "the selected recording's channels: {shown}");
+        // e opens the chooser; the second format is LibEMG's layout.
+        press(&mut app, KeyCode::Char('e'));
+        assert!(screen(&app).contains("Export as"), "{}", screen(&app));
+        press(&mut app, KeyCode::Down);
+        press(&mut app, KeyCode::Enter);
+        let out = data.path().join("exports").join(format!("{}-libemg", report.session_id.replace('/', "_")));
+        assert!(screen(&app).contains("exported"), "{}", screen(&app));
+        assert!(out.join("collection_details.json").exists(), "{}", out.display());
+        press(&mut app, KeyCode::Char('p'));
+        assert!(screen(&app).contains("reports:"), "{}", screen(&app));
+        press(&mut app, KeyCode::Esc);
+        assert!(matches!(app.screen, Screen::Home));
     }
 
     #[test]

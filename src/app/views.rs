@@ -31,7 +31,12 @@ pub fn home(app: &App) -> HomeView {
             ]
         }
         _ => vec![
-            hint(app, mode, Action::StartSession, "start session"),
+            hint(
+                app,
+                mode,
+                Action::StartSession,
+                if h.focus == orthotact_screens::HomeFocus::Sessions { "open session" } else { "start session" },
+            ),
             hint(app, mode, Action::NextPanel, "next panel"),
             hint(app, mode, Action::Up, "up"),
             hint(app, mode, Action::Down, "down"),
@@ -82,6 +87,24 @@ pub fn home(app: &App) -> HomeView {
         form: h.form.as_ref().map(|f| f.view()),
         help: help.into_iter().flatten().collect(),
     }
+}
+
+/// The stored-session screen's keys: the chooser's while it is open.
+pub fn stored_help(app: &App, b: &super::browse::Browse) -> Vec<KeyHint> {
+    let mode = Mode::Stored;
+    let keys = if b.choosing() {
+        vec![hint(app, mode, Action::Confirm, "export"), hint(app, mode, Action::Back, "cancel")]
+    } else {
+        vec![
+            hint(app, mode, Action::Engine(EngineAction::EmergencyStop), "E-STOP"),
+            hint(app, mode, Action::Export, "export"),
+            hint(app, mode, Action::Report, "report again"),
+            if b.crashed() { hint(app, mode, Action::Recover, "recover") } else { None },
+            hint(app, mode, Action::ShowPath, "report folder"),
+            hint(app, mode, Action::Back, "back"),
+        ]
+    };
+    keys.into_iter().flatten().collect()
 }
 
 /// The focused list's selection in full, for the detail pane.

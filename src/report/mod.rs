@@ -4,6 +4,7 @@
 //! and diffs as text, with no plotting crate and no renderer in the build. Each figure function is pure: plain data
 //! in, one complete document out; the caller decides the file name and writes it.
 
+pub mod overview;
 pub mod records;
 pub mod summary;
 pub mod svg;

@@ -1,0 +1,137 @@
+//! One stored session: its facts and evaluated iterations on top, the recordings (with why an
+//! attempt was set aside) in the middle, the selected recording's channels and the session's
+//! notes and faults below; the export chooser over everything when it is open.
+
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::Style;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{
+    Block, Cell, Clear, List, ListState, Padding, Paragraph, Row, Sparkline, Table, TableState, Wrap,
+};
+
+use crate::layout::{centered, rows};
+use crate::{SessionDetailView, help_bar, theme};
+
+/// Rows of the facts and metrics panels (borders included).
+const TOP_HEIGHT: u16 = 7;
+/// Columns from which the recordings table has room for the samples per label.
+const WIDE: u16 = 110;
+
+pub fn draw(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
+    let area = area.intersection(frame.area());
+    let [title, top, table, bottom, message, help] = Layout::vertical([
+        Constraint::Length(1),
+        Constraint::Length(TOP_HEIGHT),
+        Constraint::Fill(2),
+        Constraint::Fill(1),
+        Constraint::Length(1),
+        Constraint::Length(1),
+    ])
+    .areas(area);
+    frame.render_widget(Paragraph::new(Line::styled(format!(" {}", view.title), theme::TITLE)), title);
+    let [facts, metrics] = Layout::horizontal([Constraint::Fill(1), Constraint::Fill(1)]).areas(top);
+    lines_panel(frame, facts, " Session ", &view.facts, "");
+    lines_panel(frame, metrics, " Evaluated iterations ", &view.metrics, "(none evaluated)");
+    draw_recordings(frame, table, view);
+    let [traces, notes] = Layout::horizontal([Constraint::Fill(1), Constraint::Fill(1)]).areas(bottom);
+    draw_traces(frame, traces, &view.traces);
+    let mut noted: Vec<Line> = view.notes.iter().map(|n| Line::raw(n.as_str())).collect();
+    noted.extend(view.faults.iter().map(|f| Line::styled(f.as_str(), theme::ALARM)));
+    let block = Block::bordered().title(Span::styled(" Notes and faults ", theme::TITLE));
+    if noted.is_empty() {
+        noted.push(Line::styled("(none)", theme::DIM));
+    }
+    frame.render_widget(Paragraph::new(noted).block(block), notes);
+    if let Some(text) = &view.message {
+        frame.render_widget(Paragraph::new(format!(" {text}")), message);
+    }
+    help_bar::draw(frame, help, &view.help);
+    if let Some((formats, at)) = &view.chooser {
+        draw_chooser(frame, area, formats, *at);
+    }
+}
+
+fn lines_panel(frame: &mut Frame, area: Rect, title: &str, lines: &[String], empty: &str) {
+    let mut shown: Vec<Line> = lines.iter().map(|l| Line::raw(l.as_str())).collect();
+    if shown.is_empty() {
+        shown.push(Line::styled(empty.to_owned(), theme::DIM));
+    }
+    let block = Block::bordered().title(Span::styled(title.to_owned(), theme::TITLE));
+    frame.render_widget(Paragraph::new(shown).block(block).wrap(Wrap { trim: true }), area);
+}
+
+fn draw_recordings(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
+    let block = Block::bordered().title(Span::styled(" Recordings ", theme::TITLE));
+    if view.recordings.is_empty() {
+        frame.render_widget(Paragraph::new(Span::styled(" (none)", theme::DIM)).block(block), area);
+        return;
+    }
+    // Below WIDE columns the samples per label give way, so why an attempt was set aside shows.
+    let wide = area.width >= WIDE;
+    let mut names = vec!["file", "condition", "s"];
+    if wide {
+        names.push("relax / open / close");
+    }
+    names.push("outcome");
+    let header = Row::new(names).style(theme::DIM);
+    let body = view.recordings.iter().map(|r| {
+        let style = if r.outcome == "completed" || r.outcome == "recovered" { Style::new() } else { theme::DIM };
+        let mut cells = vec![
+            Cell::from(r.file.as_str()),
+            Cell::from(r.condition.as_str()),
+            Cell::from(Line::from(r.seconds.as_str()).right_aligned()),
+        ];
+        if wide {
+            cells.push(Cell::from(r.samples.as_str()));
+        }
+        cells.push(Cell::from(r.outcome.as_str()));
+        Row::new(cells).style(style)
+    });
+    let file_width = view.recordings.iter().map(|r| r.file.chars().count()).max().unwrap_or(4);
+    let mut widths =
+        vec![Constraint::Length(rows(file_width).min(area.width / 3)), Constraint::Length(22), Constraint::Length(4)];
+    if wide {
+        widths.push(Constraint::Length(20));
+    }
+    widths.push(Constraint::Fill(1));
+    let table = Table::new(body, widths)
+        .header(header)
+        .block(block)
+        .highlight_symbol("> ")
+        .row_highlight_style(theme::selected(true));
+    let mut state = TableState::default().with_selected(Some(view.selected.min(view.recordings.len() - 1)));
+    frame.render_stateful_widget(table, area, &mut state);
+}
+
+/// One sparkline per channel, as many as fit.
+fn draw_traces(frame: &mut Frame, area: Rect, traces: &[Vec<u64>]) {
+    let block = Block::bordered().title(Span::styled(" Selected recording ", theme::TITLE));
+    let inner = block.inner(area);
+    frame.render_widget(block, area);
+    if traces.is_empty() {
+        frame.render_widget(Paragraph::new(Span::styled("(no samples)", theme::DIM)), inner);
+        return;
+    }
+    for (ch, data) in traces.iter().enumerate().take(usize::from(inner.height)) {
+        let row = Rect { y: inner.y + rows(ch), height: 1, ..inner };
+        let [label, line] = Layout::horizontal([Constraint::Length(6), Constraint::Fill(1)]).areas(row);
+        frame.render_widget(Paragraph::new(Span::styled(format!("emg{ch}"), theme::DIM)), label);
+        frame.render_widget(Sparkline::default().data(data).max(1000).style(theme::GAUGE), line);
+    }
+}
+
+fn draw_chooser(frame: &mut Frame, area: Rect, formats: &[String], at: usize) {
+    let width = formats.iter().map(|f| f.chars().count()).max().unwrap_or(10).max(24) as u16 + 6;
+    let popup = centered(area, width.min(area.width), rows(formats.len()).saturating_add(2));
+    let block = Block::bordered()
+        .border_style(theme::border(true))
+        .title(Span::styled(" Export as ", theme::TITLE))
+        .padding(Padding::horizontal(1));
+    let list = List::new(formats.iter().map(|f| Line::raw(f.as_str())))
+        .block(block)
+        .highlight_symbol("> ")
+        .highlight_style(theme::selected(true));
+    frame.render_widget(Clear, popup);
+    frame.render_stateful_widget(list, popup, &mut ListState::default().with_selected(Some(at)));
+}
