@@ -174,7 +174,11 @@ fn break_view() -> CollectView {
 }
 
 fn finished_view(aborted: bool) -> CollectView {
+    let base = recording_view();
+    // A finished session has nothing planned left.
+    let progress = CollectProgress { left: None, next_break: None, ..base.progress.clone() };
     CollectView {
+        progress,
         phase: CollectPhase::Finished {
             aborted,
             summary: "24 recordings in 4 conditions, 2 redone, 1 note. Saved to S1/2026-12-13_3.".into(),
@@ -186,7 +190,7 @@ fn finished_view(aborted: bool) -> CollectView {
         clock: "00:41:15".into(),
         message: Some("session saved".into()),
         help: vec![KeyHint::new("enter", "home"), KeyHint::new("q", "quit")],
-        ..recording_view()
+        ..base
     }
 }
 

@@ -30,6 +30,8 @@ pub struct Browse {
     report: Option<Job<Vec<PathBuf>>>,
     /// The selected recording's traces, and which recording they are of.
     traces: (usize, Vec<Vec<u64>>),
+    /// t-SNE samples per intent of a report written again (the slow part of a report).
+    pub tsne_per_intent: usize,
 }
 
 impl Browse {
@@ -42,6 +44,7 @@ impl Browse {
             message: None,
             report: None,
             traces: (usize::MAX, Vec::new()),
+            tsne_per_intent: crate::report::summary::ReportOptions::default().tsne_per_intent,
         };
         b.load_traces();
         Ok(b)
@@ -70,14 +73,16 @@ impl Browse {
             Action::Export => self.chooser = Some(0),
             Action::Report if self.report.is_none() => {
                 let dir = self.dir.clone();
-                let opts =
-                    crate::report::summary::ReportOptions { seed: self.overview.info.meta.seed, ..Default::default() };
+                let opts = crate::report::summary::ReportOptions {
+                    seed: self.overview.info.meta.seed,
+                    tsne_per_intent: self.tsne_per_intent,
+                };
                 self.report = Some(Job::start("report", move |p| {
                     crate::report::summary::write_session_report_watched(&dir, &opts, p)
                 }));
                 self.message = Some("writing the report…".into());
             }
-            Action::Recover if self.overview.info.crashed => {
+            Action::Recover if self.recoverable() => {
                 self.message = Some(match crate::session::recover(&self.dir) {
                     Ok(r) => format!(
                         "recovered: {} samples kept, {} bytes of half-written rows dropped",
@@ -87,10 +92,16 @@ impl Browse {
                 });
                 self.reload();
             }
-            Action::Recover => self.message = Some("this session was not interrupted: nothing to recover".into()),
+            Action::Recover => {
+                self.message = Some("this session was neither interrupted nor damaged: nothing to recover".into())
+            }
             Action::ShowPath => {
                 let reports = crate::session::SessionLayout::of(&self.dir).reports();
                 self.message = Some(format!("reports: {}", reports.display()));
+            }
+            // The report's writer is not left running unseen (a second one would race it).
+            Action::Back if self.report.is_some() => {
+                self.message = Some("the report is still being written: wait for it, then go back".into())
             }
             Action::Back => return true,
             _ => {}
@@ -121,6 +132,15 @@ impl Browse {
                 self.reload();
             }
         }
+    }
+
+    /// Blocks until the report job has ended, then takes its result (tests drive time so).
+    #[cfg(test)]
+    pub fn wait_report(&mut self) {
+        if let Some(job) = &mut self.report {
+            job.wait();
+        }
+        self.tick();
     }
 
     fn export(&mut self, format: ExportFormat, data_dir: &Path) {
@@ -235,7 +255,8 @@ impl Browse {
         self.chooser.is_some()
     }
 
-    pub fn crashed(&self) -> bool {
-        self.overview.info.crashed
+    /// Interrupted, or with a session.json that recovery rewrites.
+    pub fn recoverable(&self) -> bool {
+        self.overview.info.crashed || self.overview.info.damaged.is_some()
     }
 }

@@ -13,7 +13,7 @@ const FIELDS: [(&str, &str); 6] = [
     ("FM-UE", "0–66, optional"),
     ("MAS", "0–4 (1+ as 1.5), optional"),
     ("finger extension", "yes or no, optional"),
-    ("description", "a line for the home screen, optional"),
+    ("description", "a line for the home screen, no names; optional"),
 ];
 
 #[derive(Debug, Default, Clone, PartialEq)]

@@ -610,6 +610,17 @@ mod tests {
         assert!(out.join("collection_details.json").exists(), "{}", out.display());
         press(&mut app, KeyCode::Char('p'));
         assert!(screen(&app).contains("reports:"), "{}", screen(&app));
+        // The report is written again in the background; the screen is not left while it runs.
+        if let Screen::Stored(b) = &mut app.screen {
+            b.tsne_per_intent = 0; // the figure that takes minutes in a debug build
+        }
+        press(&mut app, KeyCode::Char('r'));
+        press(&mut app, KeyCode::Esc);
+        assert!(screen(&app).contains("still being written"), "{}", screen(&app));
+        let Screen::Stored(b) = &mut app.screen else { panic!("left the session screen") };
+        b.wait_report();
+        assert!(screen(&app).contains("report written"), "{}", screen(&app));
+        assert!(report.session.join("reports/summary.md").exists());
         press(&mut app, KeyCode::Esc);
         assert!(matches!(app.screen, Screen::Home));
     }

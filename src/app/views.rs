@@ -96,10 +96,9 @@ pub fn stored_help(app: &App, b: &super::browse::Browse) -> Vec<KeyHint> {
         vec![hint(app, mode, Action::Confirm, "export"), hint(app, mode, Action::Back, "cancel")]
     } else {
         vec![
-            hint(app, mode, Action::Engine(EngineAction::EmergencyStop), "E-STOP"),
             hint(app, mode, Action::Export, "export"),
             hint(app, mode, Action::Report, "report again"),
-            if b.crashed() { hint(app, mode, Action::Recover, "recover") } else { None },
+            if b.recoverable() { hint(app, mode, Action::Recover, "recover") } else { None },
             hint(app, mode, Action::ShowPath, "report folder"),
             hint(app, mode, Action::Back, "back"),
         ]

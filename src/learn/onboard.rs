@@ -53,6 +53,8 @@ pub fn train(
     let (train_set, validation) = seqs.split_at(seqs.len() - held);
     let mut model = ChatEmg::new(config, training.seed, device);
     let report = model.train(train_set, validation, training, progress)?;
+    // A cancelled training is not saved: a later run would take it for a finished one.
+    progress.stop_if_cancelled()?;
     let file = ChatEmgFile {
         format: String::new(),
         version: 1,

@@ -794,7 +794,7 @@ impl Runner {
             }
             _ => None,
         };
-        let current_left = self.current_stage_left(now, remaining, live_left);
+        let (planned_left, next_break) = self.schedule(now, remaining, live_left);
         RunnerView {
             stage_index: self.stage,
             stage_count: self.flat.len(),
@@ -830,23 +830,31 @@ impl Runner {
                 .max()
                 .unwrap_or(0),
             live_remaining_s: live_left,
-            planned_left_s: current_left
-                + self.flat.iter().skip(self.stage + 1).map(|f| f.stage.planned_seconds()).sum::<f64>(),
-            next_break_in_s: self
-                .flat
-                .iter()
-                .enumerate()
-                .skip(self.stage + 1)
-                .find(|(_, f)| matches!(f.stage, Stage::Break(_)))
-                .map(|(i, _)| {
-                    current_left + self.flat[self.stage + 1..i].iter().map(|f| f.stage.planned_seconds()).sum::<f64>()
-                }),
+            planned_left_s: planned_left,
+            next_break_in_s: next_break,
         }
+    }
+
+    /// Planned seconds still ahead, and until the next break stage: nothing once the session
+    /// has finished (or was aborted), all of it before it starts.
+    fn schedule(&self, now: Nanos, remaining: f64, live_left: Option<f64>) -> (f64, Option<f64>) {
+        if matches!(self.phase, Phase::Finished { .. }) {
+            return (0.0, None);
+        }
+        let current = self.current_stage_left(now, remaining, live_left);
+        let seconds = |stages: &[FlatStage]| stages.iter().map(|f| f.stage.planned_seconds()).sum::<f64>();
+        let later = self.flat.get(self.stage + 1..).unwrap_or_default();
+        let next_break =
+            later.iter().position(|f| matches!(f.stage, Stage::Break(_))).map(|i| current + seconds(&later[..i]));
+        (current + seconds(later), next_break)
     }
 
     /// Planned seconds left of the current stage: its recordings not yet done, the break's or
     /// the live stage's remaining time.
     fn current_stage_left(&self, now: Nanos, remaining: f64, live_left: Option<f64>) -> f64 {
+        if matches!(self.phase, Phase::NotStarted) {
+            return self.stage_def().map_or(0.0, Stage::planned_seconds);
+        }
         match self.stage_def() {
             Some(Stage::Collect(c)) => {
                 let total = self.plan.len().max(1) as f64;

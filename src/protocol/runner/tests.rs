@@ -588,6 +588,7 @@ fn the_view_says_the_planned_time_left_and_when_the_next_break_starts() {
     let one = || Stage::Collect(collect(vec![Condition::ARM_ON_TABLE_MOTOR_OFF], 1, PromptPolicy::Never, 0.0));
     let rest = Stage::Break(BreakStage { name: Some("rest".into()), seconds: 10.0, message: None });
     let mut r = Runner::new(protocol(vec![one(), rest, one()]));
+    assert!((r.view(0).planned_left_s - 140.0).abs() < 0.1, "before the start, all of it");
     r.start(0);
     // 20 s into the first 65-s recording: 45 s of it, the break, the second recording.
     run(&mut r, 0, 20 * S);
@@ -599,4 +600,7 @@ fn the_view_says_the_planned_time_left_and_when_the_next_break_starts() {
     let v = r.view(70 * S);
     assert!((v.planned_left_s - 70.0).abs() < 0.1, "{}", v.planned_left_s);
     assert_eq!(v.next_break_in_s, None);
+    // Aborted: nothing is planned any more.
+    op(&mut r, OperatorAction::Abort, 71 * S);
+    assert_eq!((r.view(71 * S).planned_left_s, r.view(71 * S).next_break_in_s), (0.0, None));
 }
