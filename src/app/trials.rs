@@ -52,11 +52,7 @@ fn help(keymap: &Keymap, m: &Monitor) -> Vec<KeyHint> {
 
 /// Runs the monitor until the operator quits (every episode done or not) or a stopping signal
 /// arrives; the terminal is restored either way.
-pub fn watch<'a>(
-    mut monitor: Monitor<'a>,
-    keymap: &Keymap,
-    interrupt: &crate::signals::Interrupt,
-) -> Result<Monitor<'a>> {
+pub fn watch(mut monitor: Monitor, keymap: &Keymap, interrupt: &crate::signals::Interrupt) -> Result<Monitor> {
     super::in_terminal(|terminal| {
         loop {
             if interrupt.received().is_some() {

@@ -1,11 +1,10 @@
 //! `orthotact trials …`: tactile identification trials from the command line.
 
-use crate::tactile::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, TrainConfig};
-use crate::tactile::discriminator::Discriminator;
-use crate::tactile::icp::{Icp, IcpConfig};
-use crate::tactile::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
+use crate::tactile::cnn::{self, CnnConfig, Collection, TrainConfig};
+use crate::tactile::runs::{self, RunMeta, RunStatus};
+use crate::tactile::setup::{self, RunRequest, Start};
 use crate::tactile::tandem2d::Shape;
-use crate::tactile::trials::{self, DiscriminatorKind, EpisodeRecord, Method, Row};
+use crate::tactile::trials;
 use anyhow::{Context, Result, bail};
 use clap::Subcommand;
 use std::path::{Path, PathBuf};
@@ -125,132 +124,38 @@ pub struct RunArgs {
     resume: Option<PathBuf>,
 }
 
-/// A run opened for writing: new, or resumed with the episodes it has.
-struct Opened {
-    writer: RunWriter,
-    done: Vec<EpisodeRecord>,
-    shapes: Vec<Shape>,
+impl RunArgs {
+    fn start(self) -> Start {
+        match self.resume {
+            Some(dir) => Start::Resume(dir),
+            None => Start::New(RunRequest {
+                task: self.task,
+                method: self.method.unwrap_or_default(),
+                noise: self.noise,
+                episodes: self.episodes,
+                seed: self.seed,
+                discriminator: self.discriminator,
+                policy: self.policy,
+                objects: self.objects,
+            }),
+        }
+    }
 }
 
-fn open_run(args: RunArgs, data_dir: &Path) -> Result<Opened> {
-    let RunArgs { task, method, noise, episodes, seed, discriminator, policy, objects, resume, .. } = args;
-    if task != "tandem" {
-        bail!("--task {task}: only `tandem` (2D identification) runs here so far");
-    }
-    if !(0.0..=1.0).contains(&noise) {
-        bail!("--noise {noise}: a probability, 0 to 1");
-    }
-    if let Some(dir) = resume {
-        let (writer, done) = RunWriter::resume(&dir)?;
-        let shapes = Shape::load_set((writer.meta.objects != "built-in").then(|| Path::new(&writer.meta.objects)))?;
-        let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
-        if names != writer.meta.object_names {
-            bail!(
-                "{}: the run was on objects {:?}, but {} now holds {:?}",
-                dir.display(),
-                writer.meta.object_names,
-                writer.meta.objects,
-                names
-            );
-        }
-        return Ok(Opened { writer, done, shapes });
-    }
-    let method = Method::by_name(method.as_deref().unwrap_or_default())?;
-    let shapes = Shape::load_set(objects.as_deref())?;
-    let policy = match (method.explorer, &policy) {
-        ("ppo", Some(p)) => {
-            let want = crate::tactile::tandem::Variant::by_name(method.name)?;
-            let (_, _, state) = crate::tactile::tandem::load_checkpoint(p, tch::Device::Cpu)?;
-            if state.config.variant != want {
-                bail!("--policy {}: a {:?} checkpoint, not {}", p.display(), state.config.variant, method.name);
-            }
-            Some(p.display().to_string())
-        }
-        ("ppo", None) => bail!("--method {}: give the co-training checkpoint with --policy DIR", method.name),
-        (_, Some(_)) => bail!("--policy: {} does not use a learnt explorer", method.name),
-        _ => None,
+/// Trains the default discriminator first on a fresh install, with progress, when the run needs
+/// it (a newcomer's first run works).
+fn ensure_discriminator(start: &Start, data_dir: &Path) -> Result<()> {
+    let Some(file) = setup::needs_first_use(start, data_dir)? else { return Ok(()) };
+    let objects = match start {
+        Start::New(r) => r.objects.clone(),
+        Start::Resume(_) => None,
     };
-    let discriminator = discriminator.or_else(|| policy.as_ref().map(|p| Path::new(p).join("discriminator.json")));
-    let info = match method.discriminator {
-        DiscriminatorKind::Icp => DiscriminatorInfo {
-            kind: DiscriminatorKind::Icp,
-            file: None,
-            description: icp_description(&IcpConfig::default()),
-        },
-        DiscriminatorKind::None => DiscriminatorInfo {
-            kind: DiscriminatorKind::None,
-            file: None,
-            description: "none: the agent names the object".into(),
-        },
-        DiscriminatorKind::Cnn => {
-            let file = match discriminator {
-                Some(f) => f,
-                None => {
-                    let file = models_dir(data_dir).join("cnn-small.json");
-                    if !file.exists() {
-                        first_use_discriminator(&shapes, &file, Collection::first_use())?;
-                    }
-                    file
-                }
-            };
-            let (_, header) = load_cnn(&file, &shapes)?;
-            DiscriminatorInfo {
-                kind: DiscriminatorKind::Cnn,
-                file: Some(file.display().to_string()),
-                description: cnn_description(&header),
-            }
-        }
-    };
-    let meta = RunMeta {
-        format: runs::FORMAT,
-        id: String::new(),
-        task,
-        method: method.name.into(),
-        explorer: method.explorer.into(),
-        policy,
-        discriminator: info,
-        objects: objects.as_ref().map_or("built-in".into(), |p| p.display().to_string()),
-        object_names: shapes.iter().map(|s| s.name.clone()).collect(),
-        noise,
-        episodes,
-        seed,
-        software: crate::session::Software::current(),
-        started_at: String::new(),
-        ended_at: None,
-        status: RunStatus::Running,
-    };
-    Ok(Opened { writer: RunWriter::create(data_dir, meta)?, done: Vec::new(), shapes })
-}
-
-/// What makes an episode's explorer from its seed.
-type Factory = Box<dyn Fn(u64) -> Result<Box<dyn crate::tactile::explorers::Explorer>>>;
-
-/// The discriminator a run names, and the factory of its explorers (the run's learnt policy, or
-/// its heuristic).
-fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<(Box<dyn Discriminator>, Factory)> {
-    let disc: Box<dyn Discriminator> = match meta.discriminator.kind {
-        DiscriminatorKind::Icp => Box::new(Icp::new(shapes, IcpConfig::default())),
-        DiscriminatorKind::None => Box::new(crate::tactile::discriminator::Undecided { objects: shapes.len() }),
-        DiscriminatorKind::Cnn => {
-            let file = meta.discriminator.file.as_deref().context("run.json names no CNN file")?;
-            Box::new(load_cnn(Path::new(file), shapes)?.0)
-        }
-    };
-    let factory: Factory = match &meta.policy {
-        Some(dir) => {
-            let policy = std::rc::Rc::new(
-                crate::tactile::tandem::load_checkpoint(Path::new(dir), crate::learn::default_device())?.0,
-            );
-            Box::new(move |seed| Ok(Box::new(crate::tactile::tandem::PpoExplorer::new(policy.clone(), seed)) as _))
-        }
-        None => Box::new(trials::heuristic_factory(Method::by_name(&meta.method)?.explorer)),
-    };
-    Ok((disc, factory))
-}
-
-fn todo(meta: &RunMeta, done: &[EpisodeRecord]) -> Vec<usize> {
-    let finished: std::collections::HashSet<usize> = done.iter().map(|r| r.index).collect();
-    (0..meta.episodes).filter(|i| !finished.contains(i)).collect()
+    let interrupt = crate::signals::Interrupt::install()?;
+    let mut job = crate::jobs::Job::start("training the first discriminator", move |p: &crate::jobs::Progress| {
+        setup::train_first_use(objects.as_deref(), &file, Collection::first_use(), p)
+    });
+    super::follow_job(&mut job, Some(&interrupt))?;
+    Ok(())
 }
 
 pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result<ExitCode> {
@@ -271,7 +176,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             let shapes = Shape::load_set(objects.as_deref())?;
             let config = CnnConfig::by_name(&config, shapes.len() as i64)?;
             let name = if config == CnnConfig::paper(shapes.len() as i64) { "paper" } else { "small" };
-            let out = out.unwrap_or_else(|| models_dir(data_dir).join(format!("cnn-{name}.json")));
+            let out = out.unwrap_or_else(|| setup::models_dir(data_dir).join(format!("cnn-{name}.json")));
             let device = crate::learn::default_device();
             let request = cnn::DiscriminatorRequest {
                 shapes,
@@ -345,66 +250,47 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
         }
         TrialsCmd::Run(args) => {
             let parallel = args.parallel;
-            let Opened { mut writer, done, shapes } = open_run(args, data_dir)?;
-            let meta = writer.meta.clone();
-            let (mut disc, factory) = tools(&meta, &shapes)?;
-            let batch =
-                trials::Batch { shapes: &shapes, explorer: &*factory, noise: meta.noise, seed: meta.seed, parallel };
-            let todo = todo(&meta, &done);
-            eprintln!(
-                "run {} in {}: {} at {:.1} % noise, {} episodes to go of {} (seed {})",
-                meta.id,
-                writer.dir.display(),
-                meta.method,
-                meta.noise * 100.0,
-                todo.len(),
-                meta.episodes,
-                meta.seed
-            );
-            let started = std::time::Instant::now();
-            let mut all = done;
-            let mut shown = super::Shown::default();
-            trials::run(&batch, disc.as_mut(), &todo, |r| {
-                writer.append(&r)?;
-                all.push(r);
-                let row = Row::new(&meta.method, "", meta.noise, &all);
-                let n = all.len();
-                let rate = (n - (meta.episodes - todo.len())) as f64 / started.elapsed().as_secs_f64().max(1e-9);
-                shown.line(
-                    &format!(
-                        "{n}/{} episodes · success {:.2} · actions {:.0} ± {:.0} · {rate:.1} episodes/s",
-                        meta.episodes, row.success, row.actions.0, row.actions.1
-                    ),
-                    n == meta.episodes,
-                );
-                Ok(true)
-            })?;
-            let dir = writer.finish(RunStatus::Completed)?;
-            let row = Row::new(&meta.method, &discriminator_label(&meta), meta.noise, &all);
-            print!("{}", trials::table(&[row]));
-            println!("stored in {}", dir.display());
-            Ok(ExitCode::SUCCESS)
+            let start = args.start();
+            // Checked here, so a mistake is said before any job starts.
+            if let Start::New(r) = &start {
+                setup::check(r)?;
+            }
+            ensure_discriminator(&start, data_dir)?;
+            let interrupt = crate::signals::Interrupt::install()?;
+            let data = data_dir.to_path_buf();
+            // Ctrl-C ends the run after the episodes under way; it resumes with --resume.
+            let mut job = crate::jobs::Job::start("trials", move |p: &crate::jobs::Progress| {
+                setup::open(start, &data, parallel)?.run(p)
+            });
+            let done = super::follow_job(&mut job, Some(&interrupt))?;
+            print!("{}", trials::table(std::slice::from_ref(&done.row)));
+            match done.status {
+                RunStatus::Completed => println!("stored in {}", done.dir.display()),
+                _ => println!(
+                    "{} episodes stored in {}; resume with --resume {}",
+                    done.row.episodes,
+                    done.dir.display(),
+                    done.dir.display()
+                ),
+            }
+            Ok(interrupt.received().map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
         }
         TrialsCmd::Watch(args) => {
             let keymap = crate::app::Keymap::for_config_dir(config_dir)?;
-            let Opened { writer, done, shapes } = open_run(args, data_dir)?;
-            let meta = writer.meta.clone();
-            let (disc, factory) = tools(&meta, &shapes)?;
-            // One episode at a time: the monitor shows it.
-            let batch =
-                trials::Batch { shapes: &shapes, explorer: &*factory, noise: meta.noise, seed: meta.seed, parallel: 1 };
-            let todo = todo(&meta, &done);
-            let monitor = crate::tactile::monitor::Monitor::new(&meta.method, batch, disc, todo, Some(writer));
+            let start = args.start();
+            ensure_discriminator(&start, data_dir)?;
+            let monitor = setup::open(start, data_dir, 1)?.into_monitor();
             let interrupt = crate::signals::Interrupt::install()?;
             let monitor = crate::app::trials::watch(monitor, &keymap, &interrupt)?;
             let finished = monitor.finished.len();
-            let complete = monitor.done();
-            if let Some(w) = monitor.writer() {
-                let dir = w.finish(if complete { RunStatus::Completed } else { RunStatus::Stopped })?;
+            if let Some((dir, status)) = monitor.finish()? {
                 println!(
                     "{finished} episodes stored in {}{}",
                     dir.display(),
-                    if complete { String::new() } else { format!("; resume with --resume {}", dir.display()) }
+                    match status {
+                        RunStatus::Completed => String::new(),
+                        _ => format!("; resume with --resume {}", dir.display()),
+                    }
                 );
             }
             Ok(interrupt.received().map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
@@ -415,7 +301,8 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             if dirs.is_empty() {
                 bail!("no trial runs in {}: start one with `orthotact trials run`", runs::runs_dir(data_dir).display());
             }
-            let rows = table_rows(&dirs)?;
+            let (rows, warnings) = runs::table(&dirs)?;
+            warnings.iter().for_each(|w| eprintln!("{w}"));
             if json {
                 println!("{}", serde_json::to_string_pretty(&rows)?);
             } else {
@@ -434,7 +321,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                     meta.id,
                     format!("{:?}", meta.status).to_lowercase(),
                     meta.method,
-                    discriminator_label(&meta),
+                    meta.discriminator_label(),
                     meta.noise * 100.0,
                     n,
                     meta.episodes,
@@ -453,138 +340,6 @@ fn listed(data_dir: &Path) -> Result<Vec<(PathBuf, RunMeta, usize)>> {
         eprintln!("{}: skipped: {why}", dir.display());
     }
     Ok(listing.runs)
-}
-
-/// A run that needs the default CNN before anyone trained one (a fresh install) trains it first,
-/// once, with progress, on a modest budget (`Collection::first_use`); later runs reuse it.
-fn first_use_discriminator(shapes: &[Shape], file: &Path, collection: Collection) -> Result<()> {
-    eprintln!(
-        "no discriminator yet: training the default CNN once ({} episodes of {}), saved as {}; \
-         `orthotact trials train-discriminator` trains a better one",
-        collection.episodes,
-        collection.explorers.join(", "),
-        file.display()
-    );
-    let request = cnn::DiscriminatorRequest {
-        shapes: shapes.to_vec(),
-        config: CnnConfig::by_name("small", shapes.len() as i64)?,
-        collection,
-        training: TrainConfig { epochs: 6, ..Default::default() },
-        out: file.to_path_buf(),
-        device: crate::learn::default_device(),
-    };
-    let interrupt = crate::signals::Interrupt::install()?;
-    let mut job = crate::jobs::Job::start("training the first discriminator", move |p: &crate::jobs::Progress| {
-        cnn::train_discriminator(request, p).map(|t| t.file.report)
-    });
-    let report = super::follow_job(&mut job, Some(&interrupt))?;
-    eprintln!(
-        "trained: held-out accuracy {:.1} % over all partial grids",
-        report.epochs[report.best_epoch].validation_accuracy * 100.0
-    );
-    Ok(())
-}
-
-fn models_dir(data_dir: &Path) -> PathBuf {
-    runs::runs_dir(data_dir).join("models")
-}
-
-fn load_cnn(file: &Path, shapes: &[Shape]) -> Result<(Cnn, CnnFile)> {
-    if !file.exists() {
-        bail!(
-            "no discriminator at {}: train one with `orthotact trials train-discriminator`, or pass --discriminator FILE",
-            file.display()
-        );
-    }
-    let (model, header) = cnn::load(file, crate::learn::default_device())?;
-    let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
-    if header.objects != names {
-        bail!(
-            "{} was trained on objects {:?}, not these ({:?}): train it on this set",
-            file.display(),
-            header.objects,
-            names
-        );
-    }
-    Ok((model, header))
-}
-
-fn cnn_description(f: &CnnFile) -> String {
-    let arch = format!("cnn conv {}-{} fc {}", f.config.conv1, f.config.conv2, f.config.hidden);
-    match f.report.epochs.get(f.report.best_epoch) {
-        Some(best) => format!(
-            "{arch}, {} grids from {} episodes of {} at {:.1} % noise, held-out accuracy {:.1} %",
-            f.report.train_grids + f.report.validation_grids,
-            f.collection.episodes,
-            f.collection.explorers.join("/"),
-            f.collection.noise * 100.0,
-            best.validation_accuracy * 100.0
-        ),
-        // A co-training checkpoint's discriminator: trained beside the explorer.
-        None => format!(
-            "{arch}, co-trained over {} episodes at {:.1} % noise",
-            f.collection.episodes,
-            f.collection.noise * 100.0
-        ),
-    }
-}
-
-fn icp_description(c: &IcpConfig) -> String {
-    format!(
-        "icp: {} orientations, {} iterations, match at rms ≤ {:.1} mm on ≥ {:.0} % of ≥ {} points",
-        c.orientations,
-        c.iterations,
-        c.match_rms * 1000.0,
-        c.min_inliers * 100.0,
-        c.min_points
-    )
-}
-
-/// `icp`, `none`, or the CNN model's file name (with its folder, for a checkpoint's).
-fn discriminator_label(meta: &RunMeta) -> String {
-    match (&meta.discriminator.kind, &meta.discriminator.file) {
-        (DiscriminatorKind::Cnn, Some(f)) => {
-            let path = Path::new(f);
-            let stem = path.file_stem().map_or(f.clone(), |s| s.to_string_lossy().into_owned());
-            // A co-training checkpoint's `discriminator.json` is known by its folder.
-            match path.parent().and_then(|p| p.file_name()) {
-                Some(dir) if stem == "discriminator" => format!("{}/{stem}", dir.to_string_lossy()),
-                _ => stem,
-            }
-        }
-        (DiscriminatorKind::None, _) => "none".into(),
-        _ => "icp".into(),
-    }
-}
-
-/// Rows per (method, discriminator, noise), episodes of several runs pooled; an episode present
-/// twice (the same seed and index) counts once.
-fn table_rows(dirs: &[PathBuf]) -> Result<Vec<Row>> {
-    type Key = (String, String, u64);
-    let mut groups: Vec<(Key, Vec<EpisodeRecord>)> = Vec::new();
-    let mut seen = std::collections::HashSet::new();
-    for dir in dirs {
-        let (meta, episodes, bad) = runs::load(dir)?;
-        if bad > 0 {
-            eprintln!("{}: {bad} unreadable line(s) skipped", dir.display());
-        }
-        let key = (meta.method.clone(), discriminator_label(&meta), (meta.noise * 1e6).round() as u64);
-        let pos = match groups.iter().position(|(k, _)| *k == key) {
-            Some(p) => p,
-            None => {
-                groups.push((key, Vec::new()));
-                groups.len() - 1
-            }
-        };
-        for e in episodes {
-            if seen.insert((groups[pos].0.clone(), e.seed, e.index)) {
-                groups[pos].1.push(e);
-            }
-        }
-    }
-    let order = |m: &str| trials::PAPER.iter().position(|(p, _)| *p == m).unwrap_or(usize::MAX);
-    groups.sort_by(|a, b| (order(&a.0.0), &a.0.0, a.0.2, &a.0.1).cmp(&(order(&b.0.0), &b.0.0, b.0.2, &b.0.1)));
-    Ok(groups.iter().map(|((m, d, n), eps)| Row::new(m, d, *n as f64 / 1e6, eps)).collect())
 }
 
 fn objects_cmd(objects: Option<&Path>, generate: Option<usize>, seed: u64, out: Option<PathBuf>) -> Result<ExitCode> {
@@ -615,21 +370,4 @@ fn objects_cmd(objects: Option<&Path>, generate: Option<usize>, seed: u64, out: 
         println!("{:<6} {:>5} {:>10.1} {:>10.1}", s.name, s.outline().len(), s.area() * 1e4, radius * 100.0);
     }
     Ok(ExitCode::SUCCESS)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_fresh_store_trains_its_default_discriminator_once_and_runs_with_it() {
-        let dir = tempfile::tempdir().unwrap();
-        let shapes: Vec<Shape> = Shape::load_set(None).unwrap().into_iter().take(3).collect();
-        let file = models_dir(dir.path()).join("cnn-small.json");
-        let tiny = Collection { episodes: 6, per_episode: 4, max_actions: 60, ..Collection::first_use() };
-        first_use_discriminator(&shapes, &file, tiny).unwrap();
-        let (_, header) = load_cnn(&file, &shapes).unwrap();
-        assert_eq!(header.objects.len(), 3);
-        assert_eq!(Collection::first_use().explorers, Collection::small().explorers, "the three heuristic explorers");
-    }
 }

@@ -8,6 +8,7 @@ pub mod monitor;
 pub mod ppo;
 pub mod robot;
 pub mod runs;
+pub mod setup;
 pub mod tandem;
 pub mod tandem2d;
 pub mod trials;

@@ -3,7 +3,7 @@
 //! moves. Knows nothing of the terminal; the console draws [`Monitor::view`].
 
 use super::discriminator::{CONFIDENCE, Discriminator, Judgement};
-use super::runs::RunWriter;
+use super::runs::{RunStatus, RunWriter};
 use super::tandem2d::{Action, Cell, Episode, MAX_ACTIONS, Shape};
 use super::trials::{Batch, EpisodeRecord, Trial, judge_pending};
 use anyhow::Result;
@@ -35,10 +35,10 @@ struct Replay {
     judgement: Option<Judgement>,
 }
 
-pub struct Monitor<'a> {
+pub struct Monitor {
     pub method: String,
-    batch: Batch<'a>,
-    discriminator: Box<dyn Discriminator + 'a>,
+    batch: Batch,
+    discriminator: Box<dyn Discriminator>,
     indices: Vec<usize>,
     next: usize,
     live: Option<Trial>,
@@ -52,15 +52,15 @@ pub struct Monitor<'a> {
     message: Option<String>,
 }
 
-impl<'a> Monitor<'a> {
+impl Monitor {
     /// Runs episodes `indices` of `batch`; each finished one goes to `writer` when given.
     pub fn new(
         method: &str,
-        batch: Batch<'a>,
-        discriminator: Box<dyn Discriminator + 'a>,
+        batch: Batch,
+        discriminator: Box<dyn Discriminator>,
         indices: Vec<usize>,
         writer: Option<RunWriter>,
-    ) -> Monitor<'a> {
+    ) -> Monitor {
         Monitor {
             method: method.to_string(),
             batch,
@@ -84,8 +84,12 @@ impl<'a> Monitor<'a> {
         self.live.is_none() && self.next >= self.indices.len() && self.replay.is_none()
     }
 
-    pub fn writer(self) -> Option<RunWriter> {
-        self.writer
+    /// Ends the stored run: completed when every episode ended, stopped (resumable) otherwise.
+    /// Its folder and status; nothing when the monitor stored nothing.
+    pub fn finish(self) -> Result<Option<(std::path::PathBuf, RunStatus)>> {
+        let complete = self.live.is_none() && self.next >= self.indices.len();
+        let status = if complete { RunStatus::Completed } else { RunStatus::Stopped };
+        self.writer.map(|w| Ok((w.finish(status)?, status))).transpose()
     }
 
     /// One tick: `speed` steps unless paused or stopped.
@@ -174,7 +178,7 @@ impl<'a> Monitor<'a> {
                 };
                 let r = &self.finished[k];
                 let object = r.object;
-                let episode = Episode::new(self.batch.shapes, object, r.seed, self.batch.noise)?;
+                let episode = Episode::new(&self.batch.shapes, object, r.seed, self.batch.noise)?;
                 self.replay = Some(Replay { record: k, episode, at: 0, judgement: None });
                 self.paused = false;
                 self.message = Some(format!("replaying episode {}", r.index));
@@ -265,9 +269,14 @@ mod tests {
     #[test]
     fn the_monitor_runs_pauses_steps_stops_and_replays_the_same_episodes_as_a_batch() {
         let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
-        let factory = heuristic_factory("edge-follower");
         let icp = Box::new(Icp::new(&shapes, IcpConfig::default()));
-        let b = Batch { shapes: &shapes, explorer: &factory, noise: 0.0, seed: 4, parallel: 1 };
+        let b = Batch {
+            shapes: shapes.clone(),
+            explorer: heuristic_factory("edge-follower"),
+            noise: 0.0,
+            seed: 4,
+            parallel: 1,
+        };
         let mut m = Monitor::new("edge-icp", b, icp, vec![0, 1, 2], None);
         m.apply(MonitorAction::TogglePause).unwrap();
         m.tick().unwrap();
@@ -299,7 +308,13 @@ mod tests {
         // The same episodes as the batch runner gives.
         let mut icp = Icp::new(&shapes, IcpConfig::default());
         let mut batch_records = Vec::new();
-        let b = trials::Batch { shapes: &shapes, explorer: &factory, noise: 0.0, seed: 4, parallel: 3 };
+        let b = trials::Batch {
+            shapes: shapes.clone(),
+            explorer: heuristic_factory("edge-follower"),
+            noise: 0.0,
+            seed: 4,
+            parallel: 3,
+        };
         trials::run(&b, &mut icp, &[0, 1, 2], |r| {
             batch_records.push(r);
             Ok(true)

@@ -2,7 +2,7 @@
 //! `episodes.jsonl` (one finished episode per line, flushed as it ends), all 0600. A run cut short
 //! keeps every episode written so far and resumes from the ones missing.
 
-use super::trials::EpisodeRecord;
+use super::trials::{DiscriminatorKind, EpisodeRecord, Row};
 use crate::session::fsutil::{append_private_file, create_private_dir_all, create_private_file, write_atomic};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
@@ -57,6 +57,56 @@ pub struct RunMeta {
 
 pub fn runs_dir(data_dir: &Path) -> PathBuf {
     data_dir.join("trials")
+}
+
+impl RunMeta {
+    /// `icp`, `none`, or the CNN model's file name (with its folder, for a checkpoint's).
+    pub fn discriminator_label(&self) -> String {
+        match (&self.discriminator.kind, &self.discriminator.file) {
+            (DiscriminatorKind::Cnn, Some(f)) => {
+                let path = Path::new(f);
+                let stem = path.file_stem().map_or(f.clone(), |s| s.to_string_lossy().into_owned());
+                // A co-training checkpoint's `discriminator.json` is known by its folder.
+                match path.parent().and_then(|p| p.file_name()) {
+                    Some(dir) if stem == "discriminator" => format!("{}/{stem}", dir.to_string_lossy()),
+                    _ => stem,
+                }
+            }
+            (DiscriminatorKind::None, _) => "none".into(),
+            _ => "icp".into(),
+        }
+    }
+}
+
+/// Rows per (method, discriminator, noise), episodes of several runs pooled; an episode present
+/// twice (the same seed and index) counts once. Also says which runs had unreadable lines.
+pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
+    type Key = (String, String, u64);
+    let mut groups: Vec<(Key, Vec<EpisodeRecord>)> = Vec::new();
+    let (mut seen, mut warnings) = (std::collections::HashSet::new(), Vec::new());
+    for dir in dirs {
+        let (meta, episodes, bad) = load(dir)?;
+        if bad > 0 {
+            warnings.push(format!("{}: {bad} unreadable line(s) skipped", dir.display()));
+        }
+        let key = (meta.method.clone(), meta.discriminator_label(), (meta.noise * 1e6).round() as u64);
+        let pos = match groups.iter().position(|(k, _)| *k == key) {
+            Some(p) => p,
+            None => {
+                groups.push((key, Vec::new()));
+                groups.len() - 1
+            }
+        };
+        for e in episodes {
+            if seen.insert((groups[pos].0.clone(), e.seed, e.index)) {
+                groups[pos].1.push(e);
+            }
+        }
+    }
+    let order = |m: &str| super::trials::PAPER.iter().position(|(p, _)| *p == m).unwrap_or(usize::MAX);
+    groups.sort_by(|a, b| (order(&a.0.0), &a.0.0, a.0.2, &a.0.1).cmp(&(order(&b.0.0), &b.0.0, b.0.2, &b.0.1)));
+    let rows = groups.iter().map(|((m, d, n), eps)| Row::new(m, d, *n as f64 / 1e6, eps)).collect();
+    Ok((rows, warnings))
 }
 
 fn now() -> String {
@@ -218,7 +268,6 @@ pub fn list(data_dir: &Path) -> Result<Listing> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::trials::DiscriminatorKind;
     use super::*;
 
     fn meta() -> RunMeta {

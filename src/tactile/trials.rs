@@ -123,17 +123,18 @@ pub struct Trial {
 }
 
 /// Makes an episode's explorer from its seed.
-pub type ExplorerFactory<'a> = &'a dyn Fn(u64) -> Result<Box<dyn Explorer>>;
+pub type ExplorerFactory = Box<dyn Fn(u64) -> Result<Box<dyn Explorer>>>;
 
 /// The heuristic explorers' factory.
-pub fn heuristic_factory(name: &'static str) -> impl Fn(u64) -> Result<Box<dyn Explorer>> {
-    move |seed| explorers::heuristic(name, seed)
+pub fn heuristic_factory(name: &'static str) -> ExplorerFactory {
+    Box::new(move |seed| explorers::heuristic(name, seed))
 }
 
-/// What every episode of a batch shares.
-pub struct Batch<'a> {
-    pub shapes: &'a [Shape],
-    pub explorer: ExplorerFactory<'a>,
+/// What every episode of a batch shares. It owns its objects and explorer factory, so a
+/// monitor or a job can keep it as long as the run goes on.
+pub struct Batch {
+    pub shapes: Vec<Shape>,
+    pub explorer: ExplorerFactory,
     pub noise: f64,
     /// The run's seed: episode `i` is fixed by it and `i`.
     pub seed: u64,
@@ -144,7 +145,7 @@ pub struct Batch<'a> {
 impl Trial {
     pub fn new(batch: &Batch, index: usize) -> Result<Trial> {
         let seed = episode_seed(batch.seed, index);
-        let episode = Episode::new(batch.shapes, episode_object(seed, batch.shapes.len()), seed, batch.noise)?;
+        let episode = Episode::new(&batch.shapes, episode_object(seed, batch.shapes.len()), seed, batch.noise)?;
         let explorer = (batch.explorer)(seed ^ 0x6578_706c_6f72_6572)?;
         Ok(Trial { index, seed, episode, explorer, judgement: None, moves: String::new(), pending: true })
     }
@@ -333,12 +334,17 @@ mod tests {
     fn edge_icp_identifies_rectangles_and_results_do_not_depend_on_batching() {
         let shapes = shapes();
         let method = Method::by_name("edge-icp").unwrap();
-        let factory = heuristic_factory(method.explorer);
         let indices: Vec<usize> = (0..12).collect();
         let collect = |parallel: usize| {
             let mut icp = Icp::new(&shapes, IcpConfig::default());
             let mut out = Vec::new();
-            let batch = Batch { shapes: &shapes, explorer: &factory, noise: 0.0, seed: 10, parallel };
+            let batch = Batch {
+                shapes: shapes.clone(),
+                explorer: heuristic_factory(method.explorer),
+                noise: 0.0,
+                seed: 10,
+                parallel,
+            };
             run(&batch, &mut icp, &indices, |r| {
                 out.push(r);
                 Ok(true)
@@ -369,10 +375,15 @@ mod tests {
     #[test]
     fn a_stored_episode_replays_to_the_same_grid() {
         let shapes = shapes();
-        let factory = heuristic_factory("not-go-back");
         let mut icp = Icp::new(&shapes, IcpConfig::default());
         let mut records = Vec::new();
-        let batch = Batch { shapes: &shapes, explorer: &factory, noise: 0.005, seed: 3, parallel: 1 };
+        let batch = Batch {
+            shapes: shapes.clone(),
+            explorer: heuristic_factory("not-go-back"),
+            noise: 0.005,
+            seed: 3,
+            parallel: 1,
+        };
         run(&batch, &mut icp, &[4], |r| {
             records.push(r);
             Ok(true)
