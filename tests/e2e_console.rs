@@ -258,6 +258,37 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
 }
 
 #[test]
+fn an_experimenter_runs_trials_from_the_console_and_sees_them_stored() {
+    let mut console = Console::start(&[]);
+    console.wait_for("the home screen", |s| s.contains("Subjects") && s.contains("t trials"));
+    console.press("t");
+    console.wait_for("the trials home", |s| s.contains("New run") && s.contains("none yet"));
+    // edge-icp (two to the right of the default method), one episode (two to the left of 100).
+    for key in ["\x1b[C", "\x1b[C", "\x1b[B", "\x1b[B", "\x1b[D", "\x1b[D"] {
+        console.press(key);
+    }
+    console.wait_for("edge-icp, one episode", |s| s.contains("edge-icp") && s.contains("‹ 1 ›"));
+    console.press("\r");
+    let shown = console.wait_for("the run's end", |s| s.contains("run complete: 1 episode,"));
+    assert!(shown.contains("completed") && shown.contains("1/1"), "the stored run listed: {shown}");
+    console.press("\x1b");
+    console.wait_for("the home screen again", |s| s.contains("Subjects"));
+    console.press("q");
+    let (_tmp, data) = console.wait_exit();
+    let runs: Vec<PathBuf> = std::fs::read_dir(data.join("trials"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.join("run.json").exists())
+        .collect();
+    assert_eq!(runs.len(), 1, "{runs:?}");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(runs[0].join("run.json")).unwrap()).unwrap();
+    assert_eq!((meta["method"].as_str(), meta["status"].as_str()), (Some("edge-icp"), Some("completed")), "{meta}");
+    assert_eq!(std::fs::read_to_string(runs[0].join("episodes.jsonl")).unwrap().lines().count(), 1);
+}
+
+#[test]
 fn a_therapist_gets_from_home_to_a_classifier_driving_the_orthosis_with_live_bars() {
     // Two short recordings at 20× speed, then training, the review and practice.
     let mut console = Console::start(&["console", "--protocol", "quick-practice", "--speed", "20x"]);

@@ -16,6 +16,7 @@ mod session_header;
 pub mod theme;
 pub mod training;
 pub mod trials;
+pub mod trials_home;
 
 /// One key the operator can press now, shown in the help bar ("p pause").
 #[derive(Debug, Clone, PartialEq, Eq)]

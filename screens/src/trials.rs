@@ -274,6 +274,15 @@ mod tests {
     }
 
     #[test]
+    fn the_monitor_at_80x24_and_120x40() {
+        for (w, h) in [(80, 24), (120, 40)] {
+            let mut terminal = Terminal::new(TestBackend::new(w, h)).unwrap();
+            terminal.draw(|f| draw(f, f.area(), &view())).unwrap();
+            insta::assert_snapshot!(format!("monitor_{w}x{h}"), terminal.backend());
+        }
+    }
+
+    #[test]
     fn the_grid_puts_two_rows_in_one_line_and_marks_the_finger() {
         let mut terminal = Terminal::new(TestBackend::new(90, 20)).unwrap();
         let v = view();

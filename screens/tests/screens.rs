@@ -643,3 +643,87 @@ fn training_screen_shows_progress_then_the_review() {
     let t = render(90, 24, |frame| orthotact_screens::training::draw(frame, frame.area(), &view));
     insta::assert_snapshot!(t.backend());
 }
+
+fn trials_home_view() -> orthotact_screens::trials_home::TrialsHomeView {
+    use orthotact_screens::trials_home::*;
+    let setting =
+        |label: &str, value: &str, unused: bool| SettingRow { label: label.into(), value: value.into(), unused };
+    TrialsHomeView {
+        title: "Trials · tactile identification".into(),
+        settings: vec![
+            setting("task", "tandem", false),
+            setting("method", "edge-follower", false),
+            setting("noise", "0.5 %", false),
+            setting("episodes", "100", false),
+            setting("seed", "10", false),
+            setting("discriminator", "cnn-small", false),
+            setting("policy", "—", true),
+        ],
+        selected_setting: 1,
+        about: "edge-follower: the paper's contour follower (hugs the edge it touched); judged by a CNN trained on \
+                noise-free grids."
+            .into(),
+        runs: vec![
+            StoredRun {
+                id: "2026-12-21_2".into(),
+                status: "running".into(),
+                method: "edge-follower".into(),
+                discriminator: "cnn-small".into(),
+                noise: "0.5 %".into(),
+                episodes: "37/100".into(),
+            },
+            StoredRun {
+                id: "2026-12-21_1".into(),
+                status: "completed".into(),
+                method: "edge-icp".into(),
+                discriminator: "icp".into(),
+                noise: "0.5 %".into(),
+                episodes: "200/200".into(),
+            },
+        ],
+        selected_run: 0,
+        results: vec![ResultRow {
+            method: "edge-icp".into(),
+            discriminator: "icp".into(),
+            noise: "0.5 %".into(),
+            episodes: "200".into(),
+            actions: ("342".into(), "410".into()),
+            success: "0.86".into(),
+            paper: ("401".into(), "0.81".into()),
+        }],
+        focus: TrialsFocus::Settings,
+        job: Some(JobLine {
+            title: "run".into(),
+            fraction: 0.37,
+            what: "37/100 episodes · success 0.97 · 4.1 episodes/s".into(),
+            left: Some("about 15 s left".into()),
+        }),
+        data_dir: "/data/trials".into(),
+        message: Some("run started: its episodes are stored as they end".into()),
+        help: vec![
+            KeyHint::new("c", "stop the run"),
+            KeyHint::new("Enter", "run"),
+            KeyHint::new("w", "watch live"),
+            KeyHint::new("→", "change"),
+            KeyHint::new("Esc", "back"),
+        ],
+    }
+}
+
+#[test]
+fn trials_home_with_a_run_going_80x24() {
+    let terminal = render(80, 24, |f| orthotact_screens::trials_home::draw(f, f.area(), &trials_home_view()));
+    insta::assert_snapshot!(terminal.backend());
+}
+
+#[test]
+fn trials_home_on_the_stored_runs_120x40() {
+    let view = orthotact_screens::trials_home::TrialsHomeView {
+        focus: orthotact_screens::trials_home::TrialsFocus::Runs,
+        selected_run: 1,
+        job: None,
+        ..trials_home_view()
+    };
+    let terminal = render(120, 40, |f| orthotact_screens::trials_home::draw(f, f.area(), &view));
+    insta::assert_snapshot!(terminal.backend());
+}

@@ -17,9 +17,23 @@ pub enum Mode {
     Trials,
     /// A stored session opened from the home screen.
     Stored,
+    /// The trials home: a new run's settings, the stored runs and their table.
+    TrialsHome,
 }
 
 impl Mode {
+    pub const ALL: [Mode; 9] = [
+        Mode::Home,
+        Mode::Recovery,
+        Mode::Check,
+        Mode::Collect,
+        Mode::Confirm,
+        Mode::Finished,
+        Mode::Trials,
+        Mode::Stored,
+        Mode::TrialsHome,
+    ];
+
     fn section(self) -> &'static str {
         match self {
             Mode::Home => "home",
@@ -30,6 +44,7 @@ impl Mode {
             Mode::Finished => "finished",
             Mode::Trials => "trials",
             Mode::Stored => "session",
+            Mode::TrialsHome => "trials-home",
         }
     }
 }
@@ -48,16 +63,7 @@ impl Keymap {
             map.merge(file, text)?;
             // However a user remaps keys, every screen keeps an emergency stop.
             let stop = Action::Engine(crate::engine::EngineAction::EmergencyStop);
-            for mode in [
-                Mode::Home,
-                Mode::Recovery,
-                Mode::Check,
-                Mode::Collect,
-                Mode::Confirm,
-                Mode::Finished,
-                Mode::Trials,
-                Mode::Stored,
-            ] {
+            for mode in Mode::ALL {
                 let hidden = map.key_for(mode, &stop).is_none_or(|k| {
                     parse_key(&k).is_some_and(|pk| map.action(mode, KeyEvent::new(pk.0, pk.1)) != Some(stop.clone()))
                 });
@@ -95,15 +101,14 @@ impl Keymap {
         let doc = Doc::parse(file, text);
         let mut table: Vec<(String, HashMap<String, String>)> = table.into_iter().collect();
         table.sort_by(|a, b| a.0.cmp(&b.0));
-        const SECTIONS: [&str; 9] =
-            ["global", "home", "recovery", "check", "collect", "confirm", "finished", "trials", "session"];
+        let sections: Vec<&str> = std::iter::once("global").chain(Mode::ALL.map(Mode::section)).collect();
         for (section, keys) in table {
             // A fixed order (function keys last) so help bars show the same key every run.
             let mut keys: Vec<(String, String)> = keys.into_iter().collect();
             keys.sort_by_key(|(k, _)| (is_function_key(k), k.clone()));
-            if !SECTIONS.contains(&section.as_str()) {
+            if !sections.contains(&section.as_str()) {
                 let mut e = doc.error(&toml_path!(section.as_str()), format!("unknown keymap section `[{section}]`"));
-                e.hint = closest(&section, SECTIONS).map(|s| format!("did you mean `[{s}]`?"));
+                e.hint = closest(&section, sections.iter().copied()).map(|s| format!("did you mean `[{s}]`?"));
                 return Err(e.into());
             }
             let entries = self.sections.entry(section.clone()).or_default();

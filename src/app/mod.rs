@@ -7,6 +7,7 @@ mod enrol;
 mod keymap;
 mod runner;
 pub mod trials;
+mod trials_home;
 mod views;
 
 pub use keymap::{Keymap, Mode};
@@ -56,6 +57,15 @@ pub enum Action {
     Export,
     Report,
     ShowPath,
+    /// Home: open the trials home.
+    OpenTrials,
+    /// Trials home: start the chosen run in the background, or watch it live in the monitor;
+    /// stop the background run; change the selected setting's value.
+    RunTrials,
+    WatchTrials,
+    Cancel,
+    PreviousValue,
+    NextValue,
     Engine(EngineAction),
 }
 
@@ -93,6 +103,12 @@ impl Action {
         ("export", Action::Export),
         ("report", Action::Report),
         ("show-path", Action::ShowPath),
+        ("trials", Action::OpenTrials),
+        ("run", Action::RunTrials),
+        ("watch", Action::WatchTrials),
+        ("cancel", Action::Cancel),
+        ("previous-value", Action::PreviousValue),
+        ("next-value", Action::NextValue),
     ];
 
     pub fn names() -> impl Iterator<Item = &'static str> {
@@ -143,6 +159,8 @@ pub enum Screen {
     },
     /// A stored session opened from the recent sessions.
     Stored(Box<browse::Browse>),
+    /// Tactile trials: settings, stored runs, a background run, the live monitor.
+    Trials(Box<trials_home::TrialsHome>),
 }
 
 pub struct App {
@@ -188,6 +206,8 @@ impl App {
             Screen::Home => Mode::Home,
             Screen::Check(_) => Mode::Check,
             Screen::Stored(_) => Mode::Stored,
+            Screen::Trials(t) if t.monitor.is_some() => Mode::Trials,
+            Screen::Trials(_) => Mode::TrialsHome,
             Screen::Session { confirm_abort: true, .. } => Mode::Confirm,
             Screen::Session { engine, .. } if engine.is_done() => Mode::Finished,
             Screen::Session { .. } => Mode::Collect,
@@ -252,6 +272,7 @@ impl App {
                 engine.wait();
             }
             Screen::Check(check) => check.finish(),
+            Screen::Trials(mut t) => t.shut_down(),
             Screen::Home | Screen::Stored(_) => {}
         }
         self.quit = true;
@@ -265,6 +286,8 @@ impl App {
 
     pub fn update(&mut self, action: Action) {
         match (&mut self.screen, action) {
+            // The monitor's quit returns to the trials home, with the run stored.
+            (Screen::Trials(t), action) if t.monitor.is_some() => t.update_monitor(action),
             (_, Action::Quit) => {
                 if let Screen::Session { engine, .. } = &mut self.screen
                     && !engine.is_done()
@@ -273,9 +296,17 @@ impl App {
                     engine.send(EngineAction::Protocol(OperatorAction::Abort));
                     engine.wait();
                 }
+                if let Screen::Trials(t) = &mut self.screen {
+                    t.shut_down();
+                }
                 self.quit = true;
             }
             (Screen::Home, action) => self.update_home(action),
+            (Screen::Trials(t), action) => {
+                if t.update(action) {
+                    self.screen = Screen::Home;
+                }
+            }
             (Screen::Stored(b), action) => {
                 if b.update(action, &self.opts.data_dir) {
                     self.screen = Screen::Home;
@@ -383,6 +414,9 @@ impl App {
             }
             Action::StartSession => self.open_check(),
             Action::EnrolSubject => h.form = Some(enrol::EnrolForm::default()),
+            Action::OpenTrials => {
+                self.screen = Screen::Trials(Box::new(trials_home::TrialsHome::open(&self.opts.data_dir)))
+            }
             _ => {}
         }
     }
@@ -445,6 +479,7 @@ impl App {
         match &mut self.screen {
             Screen::Check(check) => check.tick(),
             Screen::Stored(b) => b.tick(),
+            Screen::Trials(t) => t.tick(),
             _ => {}
         }
     }
@@ -481,6 +516,13 @@ impl App {
             Screen::Check(check) => {
                 orthotact_screens::device_check::draw(frame, area, &views::device_check(self, check))
             }
+            Screen::Trials(t) => match t.monitor.as_ref() {
+                Some(m) => {
+                    let help = trials::help(&self.keymap, m, "back to trials");
+                    orthotact_screens::trials::draw(frame, area, &m.view(help))
+                }
+                None => orthotact_screens::trials_home::draw(frame, area, &t.view(views::trials_help(self, t))),
+            },
             Screen::Session { engine, note, confirm_abort } => {
                 let view = views::collect(self, engine, note.as_deref(), *confirm_abort);
                 // Dialogs (note, abort) and the end of the session keep the collection screen.
@@ -621,6 +663,74 @@ mod tests {
         b.wait_report();
         assert!(screen(&app).contains("report written"), "{}", screen(&app));
         assert!(report.session.join("reports/summary.md").exists());
+        press(&mut app, KeyCode::Esc);
+        assert!(matches!(app.screen, Screen::Home));
+    }
+
+    #[test]
+    fn an_experimenter_runs_watches_stops_and_resumes_trials_from_the_console() {
+        use crate::tactile::runs::{self, RunStatus};
+        let data = tempfile::tempdir().unwrap();
+        let mut app = app(data.path());
+        let press = |app: &mut App, code: KeyCode| {
+            for action in app.on_key(key(code)) {
+                app.update(action);
+            }
+        };
+        press(&mut app, KeyCode::Char('t'));
+        let shown = screen(&app);
+        assert!(shown.contains("New run") && shown.contains("none yet"), "{shown}");
+        assert!(shown.contains("edge-follower") && shown.contains("contour"), "the method and what it is: {shown}");
+        let Screen::Trials(t) = &mut app.screen else { panic!("not the trials home") };
+        t.parallel = 4;
+        t.first_use = crate::tactile::cnn::Collection {
+            episodes: 6,
+            per_episode: 4,
+            max_actions: 60,
+            ..crate::tactile::cnn::Collection::first_use()
+        };
+        // edge-icp (two to the right of the default), 10 episodes, started in the background.
+        press(&mut app, KeyCode::Right);
+        press(&mut app, KeyCode::Right);
+        press(&mut app, KeyCode::Down);
+        press(&mut app, KeyCode::Down);
+        press(&mut app, KeyCode::Left);
+        let shown = screen(&app);
+        assert!(shown.contains("‹ 10 ›") && shown.contains("edge-icp") && shown.contains("icp"), "{shown}");
+        press(&mut app, KeyCode::Enter);
+        assert!(screen(&app).contains("stop the run"), "{}", screen(&app));
+        press(&mut app, KeyCode::Esc);
+        assert!(screen(&app).contains("a run is going"), "the home is not left while it runs: {}", screen(&app));
+        let Screen::Trials(t) = &mut app.screen else { panic!("left the trials home") };
+        t.wait();
+        let shown = screen(&app);
+        assert!(shown.contains("run complete: 10 episodes") && shown.contains("completed"), "{shown}");
+        assert!(shown.contains("edge-icp") && shown.contains("0.81"), "the paper beside ours: {shown}");
+        // edge-follower watched live: a fresh store trains its CNN first, then the monitor opens.
+        press(&mut app, KeyCode::Up);
+        press(&mut app, KeyCode::Up);
+        press(&mut app, KeyCode::Left);
+        press(&mut app, KeyCode::Left);
+        press(&mut app, KeyCode::Char('w'));
+        let Screen::Trials(t) = &mut app.screen else { panic!("left the trials home") };
+        t.wait();
+        assert_eq!(app.mode(), Mode::Trials, "{}", screen(&app));
+        assert!(screen(&app).contains("episode"), "{}", screen(&app));
+        // q leaves the monitor for the trials home, the run stored as stopped.
+        press(&mut app, KeyCode::Char('q'));
+        assert!(!app.quit && app.mode() == Mode::TrialsHome, "{}", screen(&app));
+        assert!(screen(&app).contains("Enter resumes it"), "{}", screen(&app));
+        let listed = runs::list(data.path()).unwrap().runs;
+        let stopped = listed.iter().find(|(_, m, _)| m.method == "edge-follower").expect("the watched run");
+        assert_eq!(stopped.1.status, RunStatus::Stopped);
+        // Resumed from the stored runs (newest first) in the background, to its end.
+        press(&mut app, KeyCode::Tab);
+        press(&mut app, KeyCode::Enter);
+        let Screen::Trials(t) = &mut app.screen else { panic!("left the trials home") };
+        t.wait();
+        assert!(screen(&app).contains("run complete"), "{}", screen(&app));
+        let (meta, episodes, _) = runs::load(&stopped.0).unwrap();
+        assert_eq!((meta.status, meta.episodes, episodes.len()), (RunStatus::Completed, 10, 10));
         press(&mut app, KeyCode::Esc);
         assert!(matches!(app.screen, Screen::Home));
     }

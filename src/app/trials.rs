@@ -11,8 +11,13 @@ use std::time::Duration;
 
 /// What a key does in the monitor; `None` for keys it ignores, `Some(None)` to quit.
 pub fn monitor_action(keymap: &Keymap, key: KeyEvent) -> Option<Option<MonitorAction>> {
+    monitor_action_of(keymap.action(Mode::Trials, key)?)
+}
+
+/// The monitor's meaning of an action; `None` for those it ignores, `Some(None)` to leave.
+pub fn monitor_action_of(action: Action) -> Option<Option<MonitorAction>> {
     use MonitorAction as M;
-    Some(Some(match keymap.action(Mode::Trials, key)? {
+    Some(Some(match action {
         Action::Quit => return Some(None),
         Action::TogglePause => M::TogglePause,
         Action::Step => M::Step,
@@ -28,7 +33,8 @@ pub fn monitor_action(keymap: &Keymap, key: KeyEvent) -> Option<Option<MonitorAc
     }))
 }
 
-fn help(keymap: &Keymap, m: &Monitor) -> Vec<KeyHint> {
+/// The monitor's help bar; `quit` names what its quit key does where it runs.
+pub fn help(keymap: &Keymap, m: &Monitor, quit: &str) -> Vec<KeyHint> {
     let hint = |action: Action, label: &str| keymap.hint(Mode::Trials, &action, label);
     let pause = if m.paused { "run" } else { "pause" };
     [
@@ -43,7 +49,7 @@ fn help(keymap: &Keymap, m: &Monitor) -> Vec<KeyHint> {
         hint(Action::Faster, "faster"),
         hint(Action::Replay, "replay"),
         hint(Action::Back, "live"),
-        hint(Action::Quit, "quit"),
+        hint(Action::Quit, quit),
     ]
     .into_iter()
     .flatten()
@@ -59,7 +65,7 @@ pub fn watch(mut monitor: Monitor, keymap: &Keymap, interrupt: &crate::signals::
                 return Ok(());
             }
             monitor.tick()?;
-            let view = monitor.view(help(keymap, &monitor));
+            let view = monitor.view(help(keymap, &monitor, "quit"));
             terminal.draw(|f| orthotact_screens::trials::draw(f, f.area(), &view))?;
             if event::poll(Duration::from_millis(50))?
                 && let Event::Key(key) = event::read()?

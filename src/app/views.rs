@@ -41,6 +41,7 @@ pub fn home(app: &App) -> HomeView {
             hint(app, mode, Action::Up, "up"),
             hint(app, mode, Action::Down, "down"),
             hint(app, mode, Action::EnrolSubject, "enrol subject"),
+            hint(app, mode, Action::OpenTrials, "trials"),
             hint(app, mode, Action::Refresh, "refresh"),
             hint(app, mode, Action::Quit, "quit"),
         ],
@@ -103,6 +104,22 @@ pub fn stored_help(app: &App, b: &super::browse::Browse) -> Vec<KeyHint> {
             hint(app, mode, Action::Back, "back"),
         ]
     };
+    keys.into_iter().flatten().collect()
+}
+
+pub fn trials_help(app: &App, t: &super::trials_home::TrialsHome) -> Vec<KeyHint> {
+    use orthotact_screens::trials_home::TrialsFocus;
+    let mode = Mode::TrialsHome;
+    let on_settings = t.focus == TrialsFocus::Settings;
+    let keys = [
+        if t.busy() { hint(app, mode, Action::Cancel, "stop the run") } else { None },
+        hint(app, mode, Action::RunTrials, if on_settings { "run" } else { "resume" }),
+        hint(app, mode, Action::WatchTrials, if on_settings { "watch live" } else { "resume live" }),
+        if on_settings { hint(app, mode, Action::NextValue, "change") } else { None },
+        hint(app, mode, Action::Down, "down"),
+        hint(app, mode, Action::NextPanel, if on_settings { "stored runs" } else { "settings" }),
+        hint(app, mode, Action::Back, "back"),
+    ];
     keys.into_iter().flatten().collect()
 }
 

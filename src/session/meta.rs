@@ -88,7 +88,7 @@ impl SessionMeta {
         let saved = count(EntryOutcome::holds_data, false);
         let aside = count(|o| matches!(o, EntryOutcome::Discarded | EntryOutcome::Aborted), false);
         let generated = count(EntryOutcome::holds_data, true);
-        let plural = |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
+        let plural = crate::text::count;
         let mut text = match saved {
             0 => "no recording saved".to_owned(),
             n => format!("{} saved in recordings/", plural(n, "recording", "recordings")),

@@ -44,6 +44,27 @@ pub const METHODS: [Method; 9] = [
 ];
 
 impl Method {
+    /// What the method does, in a sentence, for the console's settings.
+    pub fn about(&self) -> &'static str {
+        match self.name {
+            "random-walk" => "random-walk: uniformly random moves; a CNN judges the grid after each contact.",
+            "not-go-back" => "not-go-back: random moves that avoid cells already visited; judged by a CNN.",
+            "info-gain" => "info-gain: moves towards the cells whose contact would tell the CNN most.",
+            "edge-follower" => {
+                "edge-follower: the paper's contour follower (hugs the edge it touched); judged by a CNN \
+                 trained on noise-free grids."
+            }
+            "edge-follower-seek" => {
+                "edge-follower-seek: ours; the follower that seeks the edge again when noise loses it."
+            }
+            "edge-icp" => "edge-icp: the contour follower, with ICP matching the contact points to each object.",
+            "tandem" => "tandem: the co-trained PPO explorer and CNN discriminator of one checkpoint.",
+            "ppo-icp" => "ppo-icp: a PPO explorer rewarded by ICP's confidence; ICP judges.",
+            "all-in-one" => "all-in-one: one PPO agent with 14 actions that also names the object itself.",
+            _ => "",
+        }
+    }
+
     pub fn by_name(name: &str) -> Result<Method> {
         match METHODS.iter().find(|m| m.name == name) {
             Some(m) => Ok(*m),

@@ -1,0 +1,577 @@
+//! The trials home in the console: a new run's settings chosen with the arrows, the run started
+//! as a background job (the default discriminator trained first on a fresh install) or watched
+//! live in the monitor, and the stored runs with their paper-style table. The work itself is
+//! `tactile::setup`'s, as on the command line; this keeps the screen's state.
+
+use super::Action;
+use crate::jobs::Job;
+use crate::tactile::cnn::Collection;
+use crate::tactile::monitor::Monitor;
+use crate::tactile::runs::{self, RunMeta, RunStatus};
+use crate::tactile::setup::{self, Finished, RunRequest, Start};
+use crate::tactile::trials::{DiscriminatorKind, METHODS, Method, Row};
+use orthotact_screens::KeyHint;
+use orthotact_screens::trials_home::{JobLine, ResultRow, SettingRow, StoredRun, TrialsFocus, TrialsHomeView};
+use std::path::{Path, PathBuf};
+
+/// The noise levels offered: the paper's two, and none.
+pub const NOISES: [f64; 3] = [0.001, 0.005, 0.0];
+/// Episodes per run offered; the paper ran 1000.
+pub const EPISODES: [usize; 6] = [1, 10, 100, 200, 500, 1000];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Setting {
+    Task,
+    Method,
+    Noise,
+    Episodes,
+    Seed,
+    Discriminator,
+    Policy,
+}
+
+const SETTINGS: [Setting; 7] = [
+    Setting::Task,
+    Setting::Method,
+    Setting::Noise,
+    Setting::Episodes,
+    Setting::Seed,
+    Setting::Discriminator,
+    Setting::Policy,
+];
+
+/// The work in the background.
+enum Work {
+    /// The default CNN, trained before the run that needs it; then that run starts.
+    FirstUse {
+        job: Job<f64>,
+        then: Start,
+        watch: bool,
+    },
+    Run(Job<Finished>),
+}
+
+impl Work {
+    fn job_line(&self) -> JobLine {
+        let (title, (fraction, what), left) = match self {
+            Work::FirstUse { job, .. } => ("training the first discriminator", job.progress(), job.left()),
+            Work::Run(job) => ("run", job.progress(), job.left()),
+        };
+        JobLine {
+            title: title.into(),
+            fraction,
+            what: what.to_owned(),
+            left: left.map(|d| format!("about {} left", crate::jobs::human(d))),
+        }
+    }
+
+    fn cancel(&self) {
+        match self {
+            Work::FirstUse { job, .. } => job.cancel(),
+            Work::Run(job) => job.cancel(),
+        }
+    }
+}
+
+pub struct TrialsHome {
+    data_dir: PathBuf,
+    pub focus: TrialsFocus,
+    setting: usize,
+    task: usize,
+    method: usize,
+    noise: usize,
+    episodes: usize,
+    seed: u64,
+    /// 0: the default CNN; k: `models[k - 1]`.
+    discriminator: usize,
+    policy: usize,
+    models: Vec<PathBuf>,
+    checkpoints: Vec<PathBuf>,
+    runs: Vec<(PathBuf, RunMeta, usize)>,
+    selected_run: usize,
+    results: Vec<Row>,
+    work: Option<Work>,
+    /// The run being watched live, when one is.
+    pub monitor: Option<Monitor>,
+    message: Option<String>,
+    /// Episodes a background run has side by side.
+    pub parallel: usize,
+    /// The default discriminator's training budget (tests make it small).
+    pub first_use: Collection,
+}
+
+impl TrialsHome {
+    pub fn open(data_dir: &Path) -> TrialsHome {
+        let pick = |want: &str| METHODS.iter().position(|m| m.name == want).unwrap_or(0);
+        let mut t = TrialsHome {
+            data_dir: data_dir.to_path_buf(),
+            focus: TrialsFocus::Settings,
+            setting: 1,
+            task: 0,
+            method: pick(RunRequest::default().method.as_str()),
+            noise: 1,
+            episodes: 2,
+            seed: RunRequest::default().seed,
+            discriminator: 0,
+            policy: 0,
+            models: Vec::new(),
+            checkpoints: Vec::new(),
+            runs: Vec::new(),
+            selected_run: 0,
+            results: Vec::new(),
+            work: None,
+            monitor: None,
+            message: None,
+            parallel: 32,
+            first_use: Collection::first_use(),
+        };
+        t.refresh();
+        t
+    }
+
+    /// Reads the stored runs, models and checkpoints again.
+    pub fn refresh(&mut self) {
+        self.models = files_in(&setup::models_dir(&self.data_dir), |p| p.extension().is_some_and(|e| e == "json"));
+        let tandem = crate::tactile::tandem::default_dir(&self.data_dir, "");
+        self.checkpoints = files_in(&tandem, |p| p.join("checkpoint.json").exists());
+        self.discriminator = self.discriminator.min(self.models.len());
+        self.policy = self.policy.min(self.checkpoints.len().saturating_sub(1));
+        let listed = runs::list(&self.data_dir);
+        let (list, unreadable) = match listed {
+            Ok(l) => (l.runs, l.unreadable),
+            Err(e) => {
+                self.message = Some(format!("cannot list the runs: {e:#}"));
+                return;
+            }
+        };
+        // Newest first: the run just made is on top.
+        self.runs = list.into_iter().rev().collect();
+        self.selected_run = self.selected_run.min(self.runs.len().saturating_sub(1));
+        let dirs: Vec<PathBuf> = self.runs.iter().map(|(d, _, _)| d.clone()).collect();
+        match runs::table(&dirs) {
+            Ok((rows, warnings)) => {
+                self.results = rows;
+                if let Some(w) = warnings
+                    .into_iter()
+                    .chain(unreadable.iter().map(|(d, why)| format!("{}: skipped: {why}", d.display())))
+                    .next()
+                {
+                    self.message = Some(w);
+                }
+            }
+            Err(e) => self.message = Some(format!("cannot read the runs: {e:#}")),
+        }
+    }
+
+    fn chosen_method(&self) -> Method {
+        METHODS[self.method]
+    }
+
+    /// Whether the chosen method reads a setting.
+    fn uses(&self, s: Setting) -> bool {
+        let m = self.chosen_method();
+        match s {
+            Setting::Discriminator => m.discriminator == DiscriminatorKind::Cnn,
+            Setting::Policy => m.explorer == "ppo",
+            _ => true,
+        }
+    }
+
+    /// The new run the settings describe.
+    pub fn request(&self) -> RunRequest {
+        let m = self.chosen_method();
+        let policy = if self.uses(Setting::Policy) { self.checkpoints.get(self.policy).cloned() } else { None };
+        let discriminator = match self.discriminator {
+            k if k > 0 && self.uses(Setting::Discriminator) => self.models.get(k - 1).cloned(),
+            _ => None,
+        };
+        RunRequest {
+            task: setup::TASKS[self.task].into(),
+            method: m.name.into(),
+            noise: NOISES[self.noise],
+            episodes: EPISODES[self.episodes],
+            seed: self.seed,
+            discriminator,
+            policy,
+            objects: None,
+        }
+    }
+
+    pub fn busy(&self) -> bool {
+        self.work.is_some()
+    }
+
+    /// Handles an action of the home (not of the monitor); true when the operator leaves.
+    pub fn update(&mut self, action: Action) -> bool {
+        match action {
+            Action::Up | Action::Down => {
+                let down = action == Action::Down;
+                let (at, len) = match self.focus {
+                    TrialsFocus::Settings => (&mut self.setting, SETTINGS.len()),
+                    TrialsFocus::Runs => (&mut self.selected_run, self.runs.len()),
+                };
+                *at = if down { (*at + 1).min(len.saturating_sub(1)) } else { at.saturating_sub(1) };
+            }
+            Action::NextPanel | Action::PreviousPanel => {
+                self.focus = match self.focus {
+                    TrialsFocus::Settings if !self.runs.is_empty() => TrialsFocus::Runs,
+                    _ => TrialsFocus::Settings,
+                }
+            }
+            Action::PreviousValue | Action::NextValue if self.focus == TrialsFocus::Settings => {
+                self.change(if action == Action::NextValue { 1 } else { -1 })
+            }
+            Action::RunTrials | Action::WatchTrials => {
+                let watch = action == Action::WatchTrials;
+                match self.focus {
+                    TrialsFocus::Settings => self.start(Start::New(self.request()), watch),
+                    TrialsFocus::Runs => match self.runs.get(self.selected_run) {
+                        Some((dir, meta, _)) if meta.status == RunStatus::Stopped => {
+                            self.start(Start::Resume(dir.clone()), watch)
+                        }
+                        Some((_, meta, n)) => {
+                            self.message = Some(format!(
+                                "run {} is {} ({n} of {} episodes): nothing to resume",
+                                meta.id,
+                                status_name(meta.status),
+                                meta.episodes
+                            ))
+                        }
+                        None => {}
+                    },
+                }
+            }
+            // The stop on a screen without a robot: the simulated run stops, its episodes kept.
+            Action::Cancel | Action::Engine(crate::engine::EngineAction::EmergencyStop) => match &self.work {
+                Some(w) => {
+                    w.cancel();
+                    self.message = Some("stopping after the episodes under way (they are kept)…".into());
+                }
+                None => self.message = Some("nothing is running".into()),
+            },
+            Action::Refresh => self.refresh(),
+            Action::Back if self.busy() => {
+                self.message = Some("a run is going: c stops it (its episodes are kept), then esc".into())
+            }
+            Action::Back => return true,
+            _ => {}
+        }
+        false
+    }
+
+    fn change(&mut self, step: i64) {
+        let cycle = |at: usize, len: usize| (at as i64 + step).rem_euclid(len.max(1) as i64) as usize;
+        match SETTINGS[self.setting] {
+            Setting::Task => self.task = cycle(self.task, setup::TASKS.len()),
+            Setting::Method => self.method = cycle(self.method, METHODS.len()),
+            Setting::Noise => self.noise = cycle(self.noise, NOISES.len()),
+            Setting::Episodes => {
+                self.episodes = (self.episodes as i64 + step).clamp(0, EPISODES.len() as i64 - 1) as usize
+            }
+            Setting::Seed => self.seed = self.seed.saturating_add_signed(step),
+            Setting::Discriminator => self.discriminator = cycle(self.discriminator, self.models.len() + 1),
+            Setting::Policy => self.policy = cycle(self.policy, self.checkpoints.len()),
+        }
+    }
+
+    fn start(&mut self, start: Start, watch: bool) {
+        if self.busy() || self.monitor.is_some() {
+            self.message = Some("a run is already going: c stops it".into());
+            return;
+        }
+        if let Start::New(r) = &start
+            && let Err(e) = setup::check(r)
+        {
+            self.message = Some(format!("{e:#}"));
+            return;
+        }
+        match setup::needs_first_use(&start, &self.data_dir) {
+            Ok(Some(file)) => {
+                let collection = self.first_use.clone();
+                let job = Job::start("training the first discriminator", move |p| {
+                    setup::train_first_use(None, &file, collection, p)
+                });
+                self.message = Some("no discriminator yet: training the default CNN once, then the run starts".into());
+                self.work = Some(Work::FirstUse { job, then: start, watch });
+            }
+            Ok(None) => self.launch(start, watch),
+            Err(e) => self.message = Some(format!("{e:#}")),
+        }
+    }
+
+    /// Starts the run: in the monitor (on this thread, one episode at a time) or as a job.
+    fn launch(&mut self, start: Start, watch: bool) {
+        if watch {
+            match setup::open(start, &self.data_dir, 1) {
+                Ok(run) => {
+                    self.message = Some(format!("watching run {}", run.writer.meta.id));
+                    self.monitor = Some(run.into_monitor());
+                }
+                Err(e) => self.message = Some(format!("cannot start the run: {e:#}")),
+            }
+            return;
+        }
+        let (data, parallel) = (self.data_dir.clone(), self.parallel);
+        let job = Job::start("trials", move |p| setup::open(start, &data, parallel)?.run(p));
+        self.message = Some("run started: its episodes are stored as they end".into());
+        self.work = Some(Work::Run(job));
+    }
+
+    /// Between frames: the job's progress and end, and the monitor's steps.
+    pub fn tick(&mut self) {
+        if let Some(m) = &mut self.monitor
+            && let Err(e) = m.tick()
+        {
+            self.message = Some(format!("the run failed: {e:#}"));
+            self.close_monitor();
+        }
+        let ended = match &mut self.work {
+            Some(Work::FirstUse { job, .. }) => job.poll().map(|r| r.map(|_| None)),
+            Some(Work::Run(job)) => job.poll().map(|r| r.map(Some)),
+            None => None,
+        };
+        let Some(result) = ended else { return };
+        let work = self.work.take();
+        match (result, work) {
+            (Ok(None), Some(Work::FirstUse { then, watch, .. })) => {
+                self.refresh();
+                self.launch(then, watch);
+            }
+            (Ok(Some(f)), _) => {
+                self.message = Some(finished_message(&f));
+                self.refresh();
+            }
+            (Ok(None), _) => {}
+            (Err(e), _) => {
+                self.message = Some(format!("the run failed: {e:#}"));
+                self.refresh();
+            }
+        }
+    }
+
+    /// An action while the monitor shows: its keys, and quit, which returns to the home.
+    pub fn update_monitor(&mut self, action: Action) {
+        let Some(m) = &mut self.monitor else { return };
+        match super::trials::monitor_action_of(action) {
+            Some(Some(a)) => {
+                if let Err(e) = m.apply(a) {
+                    self.message = Some(format!("the run failed: {e:#}"));
+                    self.close_monitor();
+                }
+            }
+            Some(None) => self.close_monitor(),
+            None => {}
+        }
+    }
+
+    /// Ends the watched run (completed, or stopped and resumable) and returns to the home.
+    pub fn close_monitor(&mut self) {
+        let Some(m) = self.monitor.take() else { return };
+        let episodes = m.finished.len();
+        match m.finish() {
+            Ok(Some((dir, status))) => {
+                self.message = Some(format!(
+                    "{} stored in {}{}",
+                    crate::text::count(episodes, "episode", "episodes"),
+                    dir.display(),
+                    if status == RunStatus::Stopped {
+                        "; select it in the stored runs and Enter resumes it"
+                    } else {
+                        ""
+                    }
+                ))
+            }
+            Ok(None) => {}
+            Err(e) => self.message = Some(format!("storing the run failed: {e:#}")),
+        }
+        self.refresh();
+    }
+
+    /// The console is closing: a run in the background stops after its episodes under way
+    /// (everything stored), a watched one is stored as it is.
+    pub fn shut_down(&mut self) {
+        if let Some(w) = &mut self.work {
+            w.cancel();
+            match w {
+                Work::FirstUse { job, .. } => job.wait(),
+                Work::Run(job) => job.wait(),
+            }
+        }
+        self.tick();
+        self.close_monitor();
+    }
+
+    /// Blocks until the background work has ended and its next step started (tests drive time
+    /// so).
+    #[cfg(test)]
+    pub fn wait(&mut self) {
+        while let Some(w) = &mut self.work {
+            match w {
+                Work::FirstUse { job, .. } => job.wait(),
+                Work::Run(job) => job.wait(),
+            }
+            self.tick();
+        }
+    }
+
+    pub fn monitor_view(&self, help: Vec<KeyHint>) -> Option<orthotact_screens::trials::TrialsView> {
+        self.monitor.as_ref().map(|m| m.view(help))
+    }
+
+    pub fn view(&self, help: Vec<KeyHint>) -> TrialsHomeView {
+        let m = self.chosen_method();
+        let file_name =
+            |p: &PathBuf| p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into());
+        let discriminator = match (m.discriminator, self.discriminator) {
+            (DiscriminatorKind::Icp, _) => "icp".into(),
+            (DiscriminatorKind::None, _) => "none".into(),
+            (_, _) if self.uses(Setting::Policy) && self.discriminator == 0 => "checkpoint's".into(),
+            (_, 0) if setup::default_discriminator(&self.data_dir).exists() => "cnn-small".into(),
+            (_, 0) => "cnn-small (first use)".into(),
+            (_, k) => self.models.get(k - 1).map(file_name).unwrap_or_default(),
+        };
+        let policy = if !self.uses(Setting::Policy) {
+            "—".into()
+        } else {
+            self.checkpoints.get(self.policy).map(file_name).unwrap_or_else(|| "(none yet)".into())
+        };
+        let noise = |n: f64| match n {
+            0.0 => "none".to_owned(),
+            n => format!("{:.1} %", n * 100.0),
+        };
+        let values = [
+            setup::TASKS[self.task].to_owned(),
+            m.name.to_owned(),
+            noise(NOISES[self.noise]),
+            EPISODES[self.episodes].to_string(),
+            self.seed.to_string(),
+            discriminator,
+            policy,
+        ];
+        let settings = SETTINGS
+            .iter()
+            .zip(values)
+            .map(|(s, value)| SettingRow { label: format!("{s:?}").to_lowercase(), value, unused: !self.uses(*s) })
+            .collect();
+        TrialsHomeView {
+            title: "Trials · tactile identification".into(),
+            settings,
+            selected_setting: self.setting,
+            about: self.about(),
+            runs: self
+                .runs
+                .iter()
+                .map(|(_, meta, n)| StoredRun {
+                    id: meta.id.clone(),
+                    status: status_name(meta.status).into(),
+                    method: meta.method.clone(),
+                    discriminator: meta.discriminator_label(),
+                    noise: noise(meta.noise),
+                    episodes: format!("{n}/{}", meta.episodes),
+                })
+                .collect(),
+            selected_run: self.selected_run,
+            results: self
+                .results
+                .iter()
+                .map(|r| ResultRow {
+                    method: r.method.clone(),
+                    discriminator: r.discriminator.clone(),
+                    noise: noise(r.noise),
+                    episodes: r.episodes.to_string(),
+                    actions: (format!("{:.0}", r.actions.0), format!("{:.0}", r.actions.1)),
+                    success: format!("{:.2}", r.success),
+                    paper: r
+                        .paper
+                        .map_or(("—".into(), "—".into()), |(a, s)| (format!("{a:.0}"), format!("{s:.2}"))),
+                })
+                .collect(),
+            focus: self.focus,
+            job: self.work.as_ref().map(Work::job_line),
+            data_dir: runs::runs_dir(&self.data_dir).display().to_string(),
+            message: self.message.clone(),
+            help,
+        }
+    }
+
+    /// The selected setting's value in full.
+    fn about(&self) -> String {
+        if self.focus == TrialsFocus::Runs {
+            return match self.runs.get(self.selected_run) {
+                Some((dir, meta, n)) => format!(
+                    "{} · {} · seed {} · {n} of {} episodes · {}\n{}\n{}",
+                    meta.id,
+                    status_name(meta.status),
+                    meta.seed,
+                    meta.episodes,
+                    meta.started_at,
+                    meta.discriminator.description,
+                    dir.display()
+                ),
+                None => String::new(),
+            };
+        }
+        let m = self.chosen_method();
+        match SETTINGS[self.setting] {
+            Setting::Task => "tandem: identify one of the paper's ten polygons by touch, a finger moving on a \
+                              60 × 60 grid (TANDEM, 2D)."
+                .into(),
+            Setting::Method => m.about().into(),
+            Setting::Noise => "How often a contact reading flips. The paper measured at 0.1 % and 0.5 %.".into(),
+            Setting::Episodes => "Episodes of the run; the paper's table has 1000 per method and noise.".into(),
+            Setting::Seed => "Episode i is fixed by the seed and i: the same objects, poses and noise for every \
+                              method of one seed."
+                .into(),
+            Setting::Discriminator => match self.discriminator {
+                _ if m.discriminator == DiscriminatorKind::Icp => {
+                    format!("{} judges with ICP, matching the contact points to each object's outline: no CNN.", m.name)
+                }
+                _ if !self.uses(Setting::Discriminator) => format!("{}'s agent names the object itself.", m.name),
+                0 => format!(
+                    "The default CNN, {}; a fresh install trains it once with progress \
+                     (`orthotact trials train-discriminator` trains a better one).",
+                    setup::default_discriminator(&self.data_dir).display()
+                ),
+                k => self.models.get(k - 1).map(|p| p.display().to_string()).unwrap_or_default(),
+            },
+            Setting::Policy if !self.uses(Setting::Policy) => format!("{} does not use a learnt explorer.", m.name),
+            Setting::Policy => match self.checkpoints.get(self.policy) {
+                Some(p) => format!("the co-training checkpoint {}", p.display()),
+                None => "No co-training checkpoint yet: `orthotact trials train-tandem` makes one.".into(),
+            },
+        }
+    }
+}
+
+fn status_name(s: RunStatus) -> &'static str {
+    match s {
+        RunStatus::Running => "running",
+        RunStatus::Completed => "completed",
+        RunStatus::Stopped => "stopped",
+    }
+}
+
+fn finished_message(f: &Finished) -> String {
+    let r = &f.row;
+    let what = match f.status {
+        RunStatus::Completed => "run complete",
+        _ => "run stopped (Enter on it in the stored runs resumes it)",
+    };
+    format!(
+        "{what}: {}, success {:.2}, {:.0} ± {:.0} actions; stored in {}",
+        crate::text::count(r.episodes, "episode", "episodes"),
+        r.success,
+        r.actions.0,
+        r.actions.1,
+        f.dir.display()
+    )
+}
+
+/// Entries of `dir` that `keep` accepts, sorted; none when it does not exist.
+fn files_in(dir: &Path, keep: impl Fn(&Path) -> bool) -> Vec<PathBuf> {
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|rd| rd.flatten().map(|e| e.path()).filter(|p| keep(p)).collect())
+        .unwrap_or_default();
+    found.sort();
+    found
+}
