@@ -45,6 +45,11 @@ fn a_reciprocal_session_writes_models_metrics_and_figures() {
         let path = s.join("reports").join(f);
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert!(text.len() > 200, "{f} is nearly empty");
+        // Every figure has its PNG copy beside it, for viewers without SVG.
+        if let Some(stem) = f.strip_suffix(".svg") {
+            let png = std::fs::read(s.join("reports").join(format!("{stem}.png"))).unwrap();
+            assert!(png.starts_with(b"\x89PNG") && png.len() > 2000, "{stem}.png");
+        }
     }
     let summary = std::fs::read_to_string(s.join("reports/summary.md")).unwrap();
     assert!(summary.contains("0.86 → 0.94"), "the thesis numbers sit beside ours:\n{summary}");

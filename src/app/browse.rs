@@ -1,7 +1,7 @@
 //! A stored session opened from the home screen: read once, browsed by recording, and acted on
-//! (export in a chosen format, the report written again as a background job, recovery of an
-//! interrupted one, the report folder's path for a file manager). Nothing here changes a
-//! recording.
+//! (export in a chosen format, anonymized or not, and the report written again, each as a
+//! background job with progress; recovery of an interrupted one; the report folder's path for a
+//! file manager). Nothing here changes a recording.
 
 use super::Action;
 use crate::jobs::Job;
@@ -21,13 +21,24 @@ const FORMATS: [(ExportFormat, &str); 4] = [
     (ExportFormat::Jsonl, "jsonl: one JSON object per sample"),
 ];
 
+/// The chooser's row after the formats: whether the export is anonymized.
+const ANONYMIZE_ROW: usize = FORMATS.len();
+
+/// The work in the background; one at a time (a second report would race the first).
+enum Work {
+    Report(Job<Vec<PathBuf>>),
+    Export(Job<crate::session::export::ExportReport>, PathBuf),
+}
+
 pub struct Browse {
     dir: PathBuf,
     overview: Overview,
     selected: usize,
     chooser: Option<usize>,
+    /// The chooser's anonymize toggle: a pseudonym for the subject; no operator, times or notes.
+    anonymize: bool,
     message: Option<String>,
-    report: Option<Job<Vec<PathBuf>>>,
+    work: Option<Work>,
     /// The selected recording's traces, and which recording they are of.
     traces: (usize, Vec<Vec<u64>>),
     /// t-SNE samples per intent of a report written again (the slow part of a report).
@@ -41,8 +52,9 @@ impl Browse {
             overview: Overview::read(dir)?,
             selected: 0,
             chooser: None,
+            anonymize: false,
             message: None,
-            report: None,
+            work: None,
             traces: (usize::MAX, Vec::new()),
             tsne_per_intent: crate::report::summary::ReportOptions::default().tsne_per_intent,
         };
@@ -56,7 +68,8 @@ impl Browse {
         if let Some(at) = &mut self.chooser {
             match action {
                 Action::Up => *at = at.saturating_sub(1),
-                Action::Down => *at = (*at + 1).min(FORMATS.len() - 1),
+                Action::Down => *at = (*at + 1).min(ANONYMIZE_ROW),
+                Action::Confirm if *at == ANONYMIZE_ROW => self.anonymize = !self.anonymize,
                 Action::Confirm => {
                     let format = FORMATS[*at].0;
                     self.chooser = None;
@@ -70,16 +83,19 @@ impl Browse {
         match action {
             Action::Up => self.selected = self.selected.saturating_sub(1),
             Action::Down => self.selected = (self.selected + 1).min(n.saturating_sub(1)),
+            Action::Export | Action::Report if self.work.is_some() => {
+                self.message = Some("wait for the work under way to end".into())
+            }
             Action::Export => self.chooser = Some(0),
-            Action::Report if self.report.is_none() => {
+            Action::Report => {
                 let dir = self.dir.clone();
                 let opts = crate::report::summary::ReportOptions {
                     seed: self.overview.info.meta.seed,
                     tsne_per_intent: self.tsne_per_intent,
                 };
-                self.report = Some(Job::start("report", move |p| {
+                self.work = Some(Work::Report(Job::start("report", move |p| {
                     crate::report::summary::write_session_report_watched(&dir, &opts, p)
-                }));
+                })));
                 self.message = Some("writing the report…".into());
             }
             Action::Recover if self.recoverable() => {
@@ -99,9 +115,12 @@ impl Browse {
                 let reports = crate::session::SessionLayout::of(&self.dir).reports();
                 self.message = Some(format!("reports: {}", reports.display()));
             }
-            // The report's writer is not left running unseen (a second one would race it).
-            Action::Back if self.report.is_some() => {
+            // The work is not left running unseen (a second report would race the first).
+            Action::Back if matches!(self.work, Some(Work::Report(_))) => {
                 self.message = Some("the report is still being written: wait for it, then go back".into())
+            }
+            Action::Back if self.work.is_some() => {
+                self.message = Some("the export is still being written: wait for it, then go back".into())
             }
             Action::Back => return true,
             _ => {}
@@ -110,54 +129,69 @@ impl Browse {
         false
     }
 
-    /// Background work between frames: the report job's progress.
+    /// Background work between frames: the job's progress, and its end.
     pub fn tick(&mut self) {
-        let Some(job) = &mut self.report else { return };
-        match job.poll() {
-            None => {
-                let (f, what) = job.progress();
-                let left = job.left().map(|d| format!(", about {} left", crate::jobs::human(d))).unwrap_or_default();
-                self.message = Some(format!("writing the report: {:.0} % {what}{left}", f * 100.0));
-            }
-            Some(result) => {
-                self.message = Some(match result {
-                    Ok(files) => format!(
+        let Some(work) = &mut self.work else { return };
+        let (doing, job_left, progress) = match work {
+            Work::Report(job) => ("writing the report", job.left(), job.progress()),
+            Work::Export(job, _) => ("exporting", job.left(), job.progress()),
+        };
+        let (f, what) = (progress.0, progress.1.to_owned());
+        let ended = match work {
+            Work::Report(job) => job.poll().map(|r| {
+                r.map(|files| {
+                    format!(
                         "report written: {} files in {}",
                         files.len(),
                         crate::session::SessionLayout::of(&self.dir).reports().display()
-                    ),
-                    Err(e) => format!("the report failed: {e:#}"),
-                });
-                self.report = None;
+                    )
+                })
+                .map_err(|e| format!("the report failed: {e:#}"))
+            }),
+            Work::Export(job, out) => job.poll().map(|r| {
+                r.map(|report| format!("exported {} files to {}", report.files.len(), out.display()))
+                    .map_err(|e| format!("export failed: {e:#}"))
+            }),
+        };
+        match ended {
+            None => {
+                let left = job_left.map(|d| format!(", about {} left", crate::jobs::human(d))).unwrap_or_default();
+                self.message = Some(format!("{doing}: {:.0} % {what}{left}", f * 100.0));
+            }
+            Some(result) => {
+                self.message = Some(result.unwrap_or_else(|e| e));
+                self.work = None;
                 self.reload();
             }
         }
     }
 
-    /// Blocks until the report job has ended, then takes its result (tests drive time so).
+    /// Blocks until the background job has ended, then takes its result (tests drive time so).
     #[cfg(test)]
-    pub fn wait_report(&mut self) {
-        if let Some(job) = &mut self.report {
-            job.wait();
+    pub fn wait_work(&mut self) {
+        match &mut self.work {
+            Some(Work::Report(job)) => job.wait(),
+            Some(Work::Export(job, _)) => job.wait(),
+            None => {}
         }
         self.tick();
     }
 
     fn export(&mut self, format: ExportFormat, data_dir: &Path) {
         let name = self.overview.info.meta.id.replace('/', "_");
-        // The format's name, as the chooser lists it before its colon.
-        let tag = FORMATS.iter().find(|(f, _)| *f == format).and_then(|(_, d)| d.split(':').next()).unwrap_or("export");
+        let tag = if self.anonymize { format!("{}-anon", format.name()) } else { format.name().to_owned() };
         let mut out = data_dir.join("exports").join(format!("{name}-{tag}"));
         let mut n = 2;
         while out.exists() {
             out = data_dir.join("exports").join(format!("{name}-{tag}-{n}"));
             n += 1;
         }
-        let opts = crate::session::export::ExportOptions { format, out: out.clone(), anonymize: false, force: false };
-        self.message = Some(match crate::session::export::export_session(&self.dir, &opts) {
-            Ok(r) => format!("exported {} files to {}", r.files.len(), out.display()),
-            Err(e) => format!("export failed: {e:#}"),
-        });
+        let opts =
+            crate::session::export::ExportOptions { format, out: out.clone(), anonymize: self.anonymize, force: false };
+        let dir = self.dir.clone();
+        let job = Job::start("export", move |p| crate::session::export::export_session_watched(&dir, &opts, p));
+        self.message = Some(format!("exporting to {}…", out.display()));
+        self.work = Some(Work::Export(job, out));
     }
 
     fn reload(&mut self) {
@@ -245,7 +279,14 @@ impl Browse {
             notes: o.notes.iter().map(|(t, text)| format!("{} {text}", at(t))).collect(),
             faults: o.faults.iter().map(|(t, text)| format!("{} {text}", at(t))).collect(),
             traces: self.traces.1.clone(),
-            chooser: self.chooser.map(|at| (FORMATS.iter().map(|(_, d)| (*d).to_owned()).collect(), at)),
+            chooser: self.chooser.map(|at| {
+                let mut rows: Vec<String> = FORMATS.iter().map(|(_, d)| (*d).to_owned()).collect();
+                rows.push(format!(
+                    "[{}] anonymized: a pseudonym, no operator, times or notes",
+                    if self.anonymize { "x" } else { " " }
+                ));
+                (rows, at)
+            }),
             message: self.message.clone(),
             help,
         }

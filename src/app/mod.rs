@@ -647,9 +647,33 @@ mod tests {
         assert!(screen(&app).contains("Export as"), "{}", screen(&app));
         press(&mut app, KeyCode::Down);
         press(&mut app, KeyCode::Enter);
-        let out = data.path().join("exports").join(format!("{}-libemg", report.session_id.replace('/', "_")));
+        let Screen::Stored(b) = &mut app.screen else { panic!("left the session screen") };
+        b.wait_work();
+        let stem = report.session_id.replace('/', "_");
+        let out = data.path().join("exports").join(format!("{stem}-libemg"));
         assert!(screen(&app).contains("exported"), "{}", screen(&app));
         assert!(out.join("collection_details.json").exists(), "{}", out.display());
+        // The chooser's last row anonymizes: the export folder says so and the subject's name
+        // is nowhere in it.
+        press(&mut app, KeyCode::Char('e'));
+        for _ in 0..5 {
+            press(&mut app, KeyCode::Down);
+        }
+        press(&mut app, KeyCode::Enter);
+        assert!(screen(&app).contains("[x] anonymized"), "{}", screen(&app));
+        press(&mut app, KeyCode::Up);
+        press(&mut app, KeyCode::Up);
+        press(&mut app, KeyCode::Enter);
+        let Screen::Stored(b) = &mut app.screen else { panic!("left the session screen") };
+        b.wait_work();
+        let anon = data.path().join("exports").join(format!("{stem}-xdf-anon"));
+        assert!(screen(&app).contains("exported"), "{}", screen(&app));
+        let files: Vec<_> = std::fs::read_dir(&anon).unwrap().flatten().map(|e| e.path()).collect();
+        assert!(!files.is_empty());
+        for f in files {
+            let bytes = std::fs::read(&f).unwrap();
+            assert!(!String::from_utf8_lossy(&bytes).contains("S1/"), "{} names the session", f.display());
+        }
         press(&mut app, KeyCode::Char('p'));
         assert!(screen(&app).contains("reports:"), "{}", screen(&app));
         // The report is written again in the background; the screen is not left while it runs.
@@ -660,7 +684,7 @@ mod tests {
         press(&mut app, KeyCode::Esc);
         assert!(screen(&app).contains("still being written"), "{}", screen(&app));
         let Screen::Stored(b) = &mut app.screen else { panic!("left the session screen") };
-        b.wait_report();
+        b.wait_work();
         assert!(screen(&app).contains("report written"), "{}", screen(&app));
         assert!(report.session.join("reports/summary.md").exists());
         press(&mut app, KeyCode::Esc);

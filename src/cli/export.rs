@@ -23,10 +23,15 @@ pub struct ExportArgs {
 
 /// `sessions export`: one line per file written.
 pub(super) fn run(args: ExportArgs, data_dir: &Path) -> Result<ExitCode> {
-    use crate::session::export::{ExportOptions, export_session};
+    use crate::session::export::{ExportOptions, export_session_watched};
     let dir = super::sessions::resolve_session(data_dir, &args.path);
     let opts = ExportOptions { format: args.format, out: args.out, anonymize: args.anonymize, force: args.force };
-    let report = export_session(&dir, &opts)?;
+    // A long session's export shows its progress; Ctrl-C stops it before the files are written.
+    let interrupt = crate::signals::Interrupt::install()?;
+    let job_opts = opts.clone();
+    let mut job =
+        crate::jobs::Job::start("export", move |p: &crate::jobs::Progress| export_session_watched(&dir, &job_opts, p));
+    let report = super::follow_job(&mut job, Some(&interrupt))?;
     for f in &report.files {
         println!("{}", f.summary);
     }

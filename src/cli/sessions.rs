@@ -16,7 +16,7 @@ pub enum SessionsCmd {
     Recover {
         path: PathBuf,
     },
-    /// Write reports/summary.md and the SVG figures of a session again
+    /// Write reports/summary.md and the figures (SVG, with PNG copies) of a session again
     Report {
         path: PathBuf,
         /// Samples per intent in the t-SNE figure (0: none)

@@ -66,6 +66,14 @@ fn write(path: &Path, text: &str) -> Result<()> {
     fsutil::write_atomic(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }
 
+/// A figure: the SVG, and its PNG copy beside it; both go to `files`.
+fn figure(path: PathBuf, svg: &str, files: &mut Vec<PathBuf>) -> Result<()> {
+    write(&path, svg)?;
+    files.push(super::png::write_beside(&path, svg)?);
+    files.push(path);
+    Ok(())
+}
+
 fn pct(v: Option<f64>) -> String {
     v.map(|v| format!("{:.1} %", v * 100.0)).unwrap_or_else(|| "—".into())
 }
@@ -212,9 +220,8 @@ pub fn write_session_report_watched(
                 evaluations.iter().map(|(n, e)| (*n as f64, e.metrics.motor_command_accuracy)).collect(),
             ),
         ];
-        let path = reports.join("accuracy.svg");
-        write(
-            &path,
+        figure(
+            reports.join("accuracy.svg"),
             &svg::line_chart(
                 &Figure::new(format!("{}: test accuracy per iteration", meta.subject)),
                 "iteration",
@@ -222,8 +229,8 @@ pub fn write_session_report_watched(
                 &series,
                 Some((0.0, 1.0)),
             ),
+            &mut files,
         )?;
-        files.push(path);
         // LDA weights per electrode and intent.
         let names: Vec<String> = Intent::ALL.iter().map(|i| i.name().to_owned()).collect();
         let heat: Vec<String> = evaluations
@@ -235,10 +242,10 @@ pub fn write_session_report_watched(
                 Some(svg::heat_map(&Figure::new(format!("iteration {n}")).with_size(480, 260), &names, &cols, &values))
             })
             .collect();
-        if !heat.is_empty() {
-            let path = reports.join("lda-weights.svg");
-            write(&path, &svg::panels("LDA weights per electrode and intent", &heat, heat.len().min(3)))?;
-            files.push(path);
+        let lda = !heat.is_empty();
+        if lda {
+            let svg = svg::panels("LDA weights per electrode and intent", &heat, heat.len().min(3));
+            figure(reports.join("lda-weights.svg"), &svg, &mut files)?;
         }
         let confusions: Vec<String> = evaluations
             .iter()
@@ -250,13 +257,15 @@ pub fn write_session_report_watched(
                 )
             })
             .collect();
-        let path = reports.join("confusion.svg");
-        write(&path, &svg::panels("Confusion on the held-out recordings", &confusions, confusions.len().min(3)))?;
-        files.push(path);
+        let svg = svg::panels("Confusion on the held-out recordings", &confusions, confusions.len().min(3));
+        figure(reports.join("confusion.svg"), &svg, &mut files)?;
         writeln!(md, "## Figures\n")?;
-        writeln!(md, "- [accuracy per iteration](accuracy.svg)")?;
-        writeln!(md, "- [LDA weights per electrode and intent](lda-weights.svg)")?;
-        writeln!(md, "- [confusion matrices](confusion.svg)")?;
+        writeln!(md, "- [accuracy per iteration](accuracy.svg) ([PNG](accuracy.png))")?;
+        // Only an LDA has per-electrode weights to show.
+        if lda {
+            writeln!(md, "- [LDA weights per electrode and intent](lda-weights.svg) ([PNG](lda-weights.png))")?;
+        }
+        writeln!(md, "- [confusion matrices](confusion.svg) ([PNG](confusion.png))")?;
     } else {
         writeln!(md, "## Figures\n")?;
     }
@@ -283,11 +292,9 @@ pub fn write_session_report_watched(
             }
         }
         if !panels.is_empty() {
-            let path = reports.join("tsne.svg");
             let title = if panels.len() == 2 { "t-SNE of the EMG, before and after" } else { "t-SNE of the EMG" };
-            write(&path, &svg::panels(title, &panels, 2))?;
-            files.push(path);
-            writeln!(md, "- [t-SNE before/after](tsne.svg)")?;
+            figure(reports.join("tsne.svg"), &svg::panels(title, &panels, 2), &mut files)?;
+            writeln!(md, "- [t-SNE before/after](tsne.svg) ([PNG](tsne.png))")?;
         }
     }
     // EMG with cue shading: the last completed recording.
@@ -297,9 +304,8 @@ pub fn write_session_report_watched(
             (0..crate::vocab::CHANNELS).map(|c| rec.samples.iter().map(|s| s.emg[c]).collect()).collect();
         let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
         let names: Vec<String> = InputSpec::Emg.names();
-        let path = reports.join("emg.svg");
-        write(
-            &path,
+        figure(
+            reports.join("emg.svg"),
             &svg::signal_traces(
                 &Figure::new(format!("EMG of {}", entry.file)).with_size(900, 520),
                 rec.rate_hz,
@@ -307,9 +313,9 @@ pub fn write_session_report_watched(
                 &labels,
                 &names,
             ),
+            &mut files,
         )?;
-        files.push(path);
-        writeln!(md, "- [EMG with cue shading ({})](emg.svg)", entry.file)?;
+        writeln!(md, "- [EMG with cue shading ({})](emg.svg) ([PNG](emg.png))", entry.file)?;
     }
     let path = reports.join("summary.md");
     write(&path, &md)?;

@@ -33,6 +33,18 @@ pub enum ExportFormat {
     Jsonl,
 }
 
+impl ExportFormat {
+    /// The name the command line takes, and the export folder's suffix.
+    pub fn name(self) -> &'static str {
+        match self {
+            ExportFormat::Myhand => "myhand",
+            ExportFormat::Libemg => "libemg",
+            ExportFormat::Xdf => "xdf",
+            ExportFormat::Jsonl => "jsonl",
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct ExportOptions {
     pub format: ExportFormat,
@@ -58,6 +70,16 @@ pub struct ExportReport {
 }
 
 pub fn export_session(session_dir: &Path, opts: &ExportOptions) -> Result<ExportReport> {
+    export_session_watched(session_dir, opts, &crate::jobs::Progress::unwatched())
+}
+
+/// [`export_session`] reporting its progress: the recordings read, then the files written. A
+/// cancel before the writing leaves no export folder behind.
+pub fn export_session_watched(
+    session_dir: &Path,
+    opts: &ExportOptions,
+    progress: &crate::jobs::Progress,
+) -> Result<ExportReport> {
     let info = SessionStore::load(session_dir)?;
     if info.crashed {
         bail!(
@@ -67,10 +89,13 @@ pub fn export_session(session_dir: &Path, opts: &ExportOptions) -> Result<Export
         );
     }
     let key = if opts.anonymize { Some(PseudonymKey::for_store(&store_root(session_dir)?)?) } else { None };
-    let src = Source::load(info, key.as_ref())?;
+    // Reading dominates: every sample is parsed, and written once.
+    let src = Source::load(info, key.as_ref(), &progress.part(0.0, 0.6))?;
     if src.recordings.is_empty() {
         bail!("{} has no completed recordings to export", session_dir.display());
     }
+    progress.stop_if_cancelled()?;
+    progress.report(0.6, format!("writing {} files", opts.format.name()));
     let out = OutDir::prepare(&opts.out, opts.force)?;
     let files = match opts.format {
         ExportFormat::Myhand => myhand::write(&src, &out)?,
@@ -216,7 +241,7 @@ pub(crate) struct Source {
 }
 
 impl Source {
-    fn load(info: SessionInfo, anonymize: Option<&PseudonymKey>) -> Result<Source> {
+    fn load(info: SessionInfo, anonymize: Option<&PseudonymKey>, progress: &crate::jobs::Progress) -> Result<Source> {
         let dir = &info.dir;
         let events = EventLog::read(dir)?.strict(dir)?;
         let codes: Vec<(&str, &str)> = events
@@ -229,7 +254,11 @@ impl Source {
             })
             .collect();
         let mut recordings = Vec::new();
-        for entry in info.meta.recordings.iter().filter(|r| r.outcome.holds_data() && !r.synthetic) {
+        let kept: Vec<_> = info.meta.recordings.iter().filter(|r| r.outcome.holds_data() && !r.synthetic).collect();
+        for (k, entry) in kept.iter().copied().enumerate() {
+            progress.stop_if_cancelled()?;
+            progress
+                .report(k as f64 / kept.len() as f64, format!("reading {} ({} of {})", entry.file, k + 1, kept.len()));
             let rec = Recording::read(&dir.join(&entry.file))?;
             let stem = Path::new(&entry.file).file_stem().unwrap_or_default().to_string_lossy().into_owned();
             let first_elapsed = rec.start_elapsed;
