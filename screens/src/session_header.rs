@@ -11,7 +11,6 @@ use crate::layout::rows;
 use crate::theme;
 
 pub(crate) fn draw(frame: &mut Frame, area: Rect, subject: &str, context: &str, clock: &str, emergency_stop: bool) {
-    let left = Line::from(vec![Span::styled(format!(" {subject}"), theme::TITLE), Span::raw(format!(" · {context}"))]);
     let mut right = Vec::new();
     if emergency_stop {
         right.push(Span::styled(" E-STOP ", theme::EMERGENCY));
@@ -19,10 +18,33 @@ pub(crate) fn draw(frame: &mut Frame, area: Rect, subject: &str, context: &str, 
     }
     right.push(Span::styled(format!("{clock} "), theme::TITLE));
     let right = Line::from(right);
+    // A column between the two, so a long stage never runs into the clock.
     let [left_area, right_area] =
-        Layout::horizontal([Constraint::Fill(1), Constraint::Length(rows(right.width()))]).areas(area);
+        Layout::horizontal([Constraint::Fill(1), Constraint::Length(rows(right.width() + 1))]).areas(area);
+    let subject = format!(" {subject}");
+    let room = usize::from(left_area.width).saturating_sub(Span::raw(subject.as_str()).width());
+    let context = cut(&format!(" · {context}"), room);
+    let left = Line::from(vec![Span::styled(subject, theme::TITLE), Span::raw(context)]);
     frame.render_widget(Paragraph::new(left), left_area);
-    frame.render_widget(Paragraph::new(right), right_area);
+    frame.render_widget(Paragraph::new(right.right_aligned()), right_area);
+}
+
+/// `text` in at most `width` columns, ending in `…` when cut.
+fn cut(text: &str, width: usize) -> String {
+    if Span::raw(text).width() <= width {
+        return text.to_owned();
+    }
+    let mut out = String::new();
+    for c in text.chars() {
+        if Span::raw(format!("{out}{c}…")).width() > width {
+            break;
+        }
+        out.push(c);
+    }
+    if width > 0 {
+        out.push('…');
+    }
+    out
 }
 
 /// As many alarms as fit, newest first, in red.

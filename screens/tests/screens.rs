@@ -525,6 +525,9 @@ mod device_check {
     #[test]
     fn ready_100x24() {
         insta::assert_snapshot!(render(100, 24, &view(vec![])).backend());
+        for (w, h) in super::LARGE_AND_SMALL {
+            insta::assert_snapshot!(format!("ready_{w}x{h}"), render(w, h, &view(vec![])).backend());
+        }
     }
 
     #[test]
@@ -642,6 +645,28 @@ fn training_screen_shows_progress_then_the_review() {
         vec![KeyHint::new("enter", "continue"), KeyHint::new("r", "retrain"), KeyHint::new("b", "record again")];
     let t = render(90, 24, |frame| orthotact_screens::training::draw(frame, frame.area(), &view));
     insta::assert_snapshot!(t.backend());
+    for (w, h) in LARGE_AND_SMALL {
+        let t = render(w, h, |frame| orthotact_screens::training::draw(frame, frame.area(), &view));
+        insta::assert_snapshot!(format!("training_review_{w}x{h}"), t.backend());
+    }
+}
+
+/// Every screen is checked at the smallest terminal the lab uses and at a large one.
+const LARGE_AND_SMALL: [(u16, u16); 2] = [(80, 24), (160, 50)];
+
+#[test]
+fn home_collect_and_practice_at_80x24_and_160x50() {
+    for (w, h) in LARGE_AND_SMALL {
+        insta::assert_snapshot!(format!("home_{w}x{h}"), render_home(w, h, &home_view()).backend());
+        insta::assert_snapshot!(format!("collect_{w}x{h}"), render_collect(w, h, &recording_view()).backend());
+        let view = practice_view();
+        let t = render(w, h, |frame| orthotact_screens::practice::draw(frame, frame.area(), &view));
+        insta::assert_snapshot!(format!("practice_{w}x{h}"), t.backend());
+        let t = render(w, h, |f| orthotact_screens::trials_home::draw(f, f.area(), &trials_home_view()));
+        insta::assert_snapshot!(format!("trials_home_{w}x{h}"), t.backend());
+        let t = render(w, h, |f| session_detail::draw(f, f.area(), &stored_view()));
+        insta::assert_snapshot!(format!("stored_session_{w}x{h}"), t.backend());
+    }
 }
 
 fn trials_home_view() -> orthotact_screens::trials_home::TrialsHomeView {

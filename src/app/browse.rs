@@ -87,6 +87,11 @@ impl Browse {
                 self.message = Some("wait for the work under way to end".into())
             }
             Action::Export => self.chooser = Some(0),
+            Action::Cancel => match &self.work {
+                Some(Work::Export(job, _)) => job.cancel(),
+                Some(Work::Report(job)) => job.cancel(),
+                None => self.message = Some("nothing is running".into()),
+            },
             Action::Report => {
                 let dir = self.dir.clone();
                 let opts = crate::report::summary::ReportOptions {
@@ -164,6 +169,27 @@ impl Browse {
                 self.reload();
             }
         }
+    }
+
+    /// Stops the work under way (a cancelled export removes what it wrote) and waits for it:
+    /// the console is closing.
+    pub fn shut_down(&mut self) {
+        match &mut self.work {
+            Some(Work::Report(job)) => {
+                job.cancel();
+                job.wait();
+            }
+            Some(Work::Export(job, _)) => {
+                job.cancel();
+                job.wait();
+            }
+            None => return,
+        }
+        self.tick();
+    }
+
+    pub fn busy(&self) -> bool {
+        self.work.is_some()
     }
 
     /// Blocks until the background job has ended, then takes its result (tests drive time so).

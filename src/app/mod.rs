@@ -273,7 +273,8 @@ impl App {
             }
             Screen::Check(check) => check.finish(),
             Screen::Trials(mut t) => t.shut_down(),
-            Screen::Home | Screen::Stored(_) => {}
+            Screen::Stored(mut b) => b.shut_down(),
+            Screen::Home => {}
         }
         self.quit = true;
     }
@@ -296,8 +297,10 @@ impl App {
                     engine.send(EngineAction::Protocol(OperatorAction::Abort));
                     engine.wait();
                 }
-                if let Screen::Trials(t) = &mut self.screen {
-                    t.shut_down();
+                match &mut self.screen {
+                    Screen::Trials(t) => t.shut_down(),
+                    Screen::Stored(b) => b.shut_down(),
+                    _ => {}
                 }
                 self.quit = true;
             }
@@ -672,7 +675,8 @@ mod tests {
         assert!(!files.is_empty());
         for f in files {
             let bytes = std::fs::read(&f).unwrap();
-            assert!(!String::from_utf8_lossy(&bytes).contains("S1/"), "{} names the session", f.display());
+            let text = String::from_utf8_lossy(&bytes);
+            assert!(!text.contains("S1/") && !text.contains("<id>S1<"), "{} names the subject", f.display());
         }
         press(&mut app, KeyCode::Char('p'));
         assert!(screen(&app).contains("reports:"), "{}", screen(&app));
@@ -730,6 +734,14 @@ mod tests {
         let shown = screen(&app);
         assert!(shown.contains("run complete: 10 episodes") && shown.contains("completed"), "{shown}");
         assert!(shown.contains("edge-icp") && shown.contains("0.81"), "the paper beside ours: {shown}");
+        // The stop key on the trials home stops a background run: stored as stopped, resumable.
+        press(&mut app, KeyCode::Enter);
+        press(&mut app, KeyCode::Char('c'));
+        let Screen::Trials(t) = &mut app.screen else { panic!("left the trials home") };
+        t.wait();
+        assert!(screen(&app).contains("run stopped"), "{}", screen(&app));
+        let newest = runs::list(data.path()).unwrap().runs.pop().unwrap();
+        assert!(newest.1.status == RunStatus::Stopped && newest.2 < 10, "{newest:?}");
         // edge-follower watched live: a fresh store trains its CNN first, then the monitor opens.
         press(&mut app, KeyCode::Up);
         press(&mut app, KeyCode::Up);

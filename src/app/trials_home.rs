@@ -125,12 +125,12 @@ impl TrialsHome {
             parallel: 32,
             first_use: Collection::first_use(),
         };
-        t.refresh();
+        t.message = t.refresh();
         t
     }
 
-    /// Reads the stored runs, models and checkpoints again.
-    pub fn refresh(&mut self) {
+    /// Reads the stored runs, models and checkpoints again; says what could not be read.
+    pub fn refresh(&mut self) -> Option<String> {
         self.models = files_in(&setup::models_dir(&self.data_dir), |p| p.extension().is_some_and(|e| e == "json"));
         let tandem = crate::tactile::tandem::default_dir(&self.data_dir, "");
         self.checkpoints = files_in(&tandem, |p| p.join("checkpoint.json").exists());
@@ -139,10 +139,7 @@ impl TrialsHome {
         let listed = runs::list(&self.data_dir);
         let (list, unreadable) = match listed {
             Ok(l) => (l.runs, l.unreadable),
-            Err(e) => {
-                self.message = Some(format!("cannot list the runs: {e:#}"));
-                return;
-            }
+            Err(e) => return Some(format!("cannot list the runs: {e:#}")),
         };
         // Newest first: the run just made is on top.
         self.runs = list.into_iter().rev().collect();
@@ -151,15 +148,10 @@ impl TrialsHome {
         match runs::table(&dirs) {
             Ok((rows, warnings)) => {
                 self.results = rows;
-                if let Some(w) = warnings
-                    .into_iter()
-                    .chain(unreadable.iter().map(|(d, why)| format!("{}: skipped: {why}", d.display())))
-                    .next()
-                {
-                    self.message = Some(w);
-                }
+                let skipped = unreadable.iter().map(|(d, why)| format!("{}: skipped: {why}", d.display()));
+                warnings.into_iter().chain(skipped).next()
             }
-            Err(e) => self.message = Some(format!("cannot read the runs: {e:#}")),
+            Err(e) => Some(format!("cannot read the runs: {e:#}")),
         }
     }
 
@@ -245,11 +237,14 @@ impl TrialsHome {
             Action::Cancel | Action::Engine(crate::engine::EngineAction::EmergencyStop) => match &self.work {
                 Some(w) => {
                     w.cancel();
-                    self.message = Some("stopping after the episodes under way (they are kept)…".into());
+                    self.message = Some(
+                        "stopping at the next episode's end: the finished ones are kept, those under way run again on resume"
+                            .into(),
+                    );
                 }
                 None => self.message = Some("nothing is running".into()),
             },
-            Action::Refresh => self.refresh(),
+            Action::Refresh => self.message = self.refresh(),
             Action::Back if self.busy() => {
                 self.message = Some("a run is going: c stops it (its episodes are kept), then esc".into())
             }
@@ -317,36 +312,42 @@ impl TrialsHome {
         self.work = Some(Work::Run(job));
     }
 
-    /// Between frames: the job's progress and end, and the monitor's steps.
+    /// Between frames: the job's notes and end, and the monitor's steps.
     pub fn tick(&mut self) {
         if let Some(m) = &mut self.monitor
             && let Err(e) = m.tick()
         {
-            self.message = Some(format!("the run failed: {e:#}"));
-            self.close_monitor();
+            self.monitor_failed(e);
         }
-        let ended = match &mut self.work {
-            Some(Work::FirstUse { job, .. }) => job.poll().map(|r| r.map(|_| None)),
-            Some(Work::Run(job)) => job.poll().map(|r| r.map(Some)),
-            None => None,
+        let (ended, notes) = match &mut self.work {
+            Some(Work::FirstUse { job, .. }) => (job.poll().map(|r| r.map(|_| None)), job.take_notes()),
+            Some(Work::Run(job)) => (job.poll().map(|r| r.map(Some)), job.take_notes()),
+            None => (None, Vec::new()),
         };
+        // A note (the run's folder, the CNN's held-out accuracy) stays until the next one.
+        if let Some(note) = notes.into_iter().last() {
+            self.message = Some(note);
+        }
         let Some(result) = ended else { return };
         let work = self.work.take();
+        self.refresh();
         match (result, work) {
-            (Ok(None), Some(Work::FirstUse { then, watch, .. })) => {
-                self.refresh();
-                self.launch(then, watch);
-            }
+            (Ok(None), Some(Work::FirstUse { then, watch, .. })) => self.launch(then, watch),
             (Ok(Some(f)), _) => {
                 self.message = Some(finished_message(&f));
-                self.refresh();
+                // The run just made is the newest, on top.
+                self.selected_run = 0;
             }
             (Ok(None), _) => {}
-            (Err(e), _) => {
-                self.message = Some(format!("the run failed: {e:#}"));
-                self.refresh();
-            }
+            (Err(e), _) => self.message = Some(format!("the run failed: {e:#}")),
         }
+    }
+
+    /// The monitor's run failed: stored as it is, and the error said with where it is.
+    fn monitor_failed(&mut self, e: anyhow::Error) {
+        self.close_monitor();
+        let stored = self.message.take().map(|m| format!(" ({m})")).unwrap_or_default();
+        self.message = Some(format!("the run failed: {e:#}{stored}"));
     }
 
     /// An action while the monitor shows: its keys, and quit, which returns to the home.
@@ -355,8 +356,7 @@ impl TrialsHome {
         match super::trials::monitor_action_of(action) {
             Some(Some(a)) => {
                 if let Err(e) = m.apply(a) {
-                    self.message = Some(format!("the run failed: {e:#}"));
-                    self.close_monitor();
+                    self.monitor_failed(e);
                 }
             }
             Some(None) => self.close_monitor(),
@@ -385,19 +385,24 @@ impl TrialsHome {
             Err(e) => self.message = Some(format!("storing the run failed: {e:#}")),
         }
         self.refresh();
+        self.selected_run = 0;
     }
 
     /// The console is closing: a run in the background stops after its episodes under way
     /// (everything stored), a watched one is stored as it is.
     pub fn shut_down(&mut self) {
-        if let Some(w) = &mut self.work {
-            w.cancel();
-            match w {
-                Work::FirstUse { job, .. } => job.wait(),
-                Work::Run(job) => job.wait(),
+        // Taken, not ticked: a first discriminator finishing now must not start its run.
+        match self.work.take() {
+            Some(Work::FirstUse { mut job, .. }) => {
+                job.cancel();
+                job.wait();
             }
+            Some(Work::Run(mut job)) => {
+                job.cancel();
+                job.wait();
+            }
+            None => {}
         }
-        self.tick();
         self.close_monitor();
     }
 

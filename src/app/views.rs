@@ -97,6 +97,7 @@ pub fn stored_help(app: &App, b: &super::browse::Browse) -> Vec<KeyHint> {
         vec![hint(app, mode, Action::Confirm, "export"), hint(app, mode, Action::Back, "cancel")]
     } else {
         vec![
+            if b.busy() { hint(app, mode, Action::Cancel, "stop") } else { None },
             hint(app, mode, Action::Export, "export"),
             hint(app, mode, Action::Report, "report again"),
             if b.recoverable() { hint(app, mode, Action::Recover, "recover") } else { None },

@@ -31,7 +31,16 @@ pub(super) fn run(args: ExportArgs, data_dir: &Path) -> Result<ExitCode> {
     let job_opts = opts.clone();
     let mut job =
         crate::jobs::Job::start("export", move |p: &crate::jobs::Progress| export_session_watched(&dir, &job_opts, p));
-    let report = super::follow_job(&mut job, Some(&interrupt))?;
+    let report = match super::follow_job(&mut job, Some(&interrupt)) {
+        Ok(r) => r,
+        Err(e) => match interrupt.received() {
+            Some(sig) => {
+                eprintln!("{e:#}");
+                return Ok(ExitCode::from(crate::signals::exit_code(sig)));
+            }
+            None => return Err(e),
+        },
+    };
     for f in &report.files {
         println!("{}", f.summary);
     }

@@ -278,6 +278,9 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
         TrialsCmd::Watch(args) => {
             let keymap = crate::app::Keymap::for_config_dir(config_dir)?;
             let start = args.start();
+            if let Start::New(r) = &start {
+                setup::check(r)?;
+            }
             ensure_discriminator(&start, data_dir)?;
             let monitor = setup::open(start, data_dir, 1)?.into_monitor();
             let interrupt = crate::signals::Interrupt::install()?;

@@ -66,10 +66,14 @@ fn write(path: &Path, text: &str) -> Result<()> {
     fsutil::write_atomic(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }
 
-/// A figure: the SVG, and its PNG copy beside it; both go to `files`.
+/// A figure: the SVG, and its PNG copy beside it; both go to `files`. The SVG is the figure of
+/// record: a PNG that cannot be made is logged, and the report goes on.
 fn figure(path: PathBuf, svg: &str, files: &mut Vec<PathBuf>) -> Result<()> {
     write(&path, svg)?;
-    files.push(super::png::write_beside(&path, svg)?);
+    match super::png::write_beside(&path, svg) {
+        Ok(png) => files.push(png),
+        Err(e) => tracing::warn!("no PNG beside {}: {e:#}", path.display()),
+    }
     files.push(path);
     Ok(())
 }

@@ -94,14 +94,24 @@ pub fn export_session_watched(
     if src.recordings.is_empty() {
         bail!("{} has no completed recordings to export", session_dir.display());
     }
-    progress.stop_if_cancelled()?;
+    if progress.cancelled() {
+        bail!("export cancelled: nothing was written");
+    }
     progress.report(0.6, format!("writing {} files", opts.format.name()));
-    let out = OutDir::prepare(&opts.out, opts.force)?;
-    let files = match opts.format {
-        ExportFormat::Myhand => myhand::write(&src, &out)?,
-        ExportFormat::Libemg => libemg::write(&src, &out)?,
-        ExportFormat::Xdf => xdf::write(&src, &out)?,
-        ExportFormat::Jsonl => jsonl::write(&src, &out)?,
+    let out = OutDir::prepare(&opts.out, opts.force, progress.part(0.6, 0.4))?;
+    let written = match opts.format {
+        ExportFormat::Myhand => myhand::write(&src, &out),
+        ExportFormat::Libemg => libemg::write(&src, &out),
+        ExportFormat::Xdf => xdf::write(&src, &out),
+        ExportFormat::Jsonl => jsonl::write(&src, &out),
+    };
+    // A cancelled or failed export leaves no folder that looks like a finished one.
+    let files = match written {
+        Ok(files) => files,
+        Err(e) => {
+            out.discard();
+            return Err(e);
+        }
     };
     let written: Vec<&Path> = files.iter().map(|f| f.path.as_path()).collect();
     let foreign = out.before.into_iter().filter(|p| !written.contains(&p.as_path())).collect();
@@ -392,13 +402,19 @@ pub(crate) struct OutDir {
     dir: PathBuf,
     /// Files there before this export.
     before: Vec<PathBuf>,
+    /// This export made the folder (so a failed export may remove it).
+    created: bool,
+    /// Files written so far, for a failed export to remove.
+    written: std::cell::RefCell<Vec<PathBuf>>,
+    progress: crate::jobs::Progress,
 }
 
 impl OutDir {
-    fn prepare(dir: &Path, force: bool) -> Result<OutDir> {
+    fn prepare(dir: &Path, force: bool, progress: crate::jobs::Progress) -> Result<OutDir> {
         refuse_session_folders(dir)?;
         let mut before = Vec::new();
-        if dir.exists() {
+        let created = !dir.exists();
+        if !created {
             if !dir.is_dir() {
                 bail!("{} exists and is not a folder", dir.display());
             }
@@ -410,11 +426,29 @@ impl OutDir {
         } else {
             create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
-        Ok(OutDir { dir: dir.to_path_buf(), before })
+        Ok(OutDir { dir: dir.to_path_buf(), before, created, written: Default::default(), progress })
+    }
+
+    /// Removes what this export wrote: the folder when it made it, else its own files.
+    fn discard(self) {
+        if self.created {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        } else {
+            // A forced export's file that replaced an older one stays: the older is gone anyway.
+            for f in self.written.borrow().iter().filter(|f| !self.before.contains(f)) {
+                let _ = std::fs::remove_file(f);
+            }
+        }
     }
 
     /// Writes `name` (0600) through a temporary file renamed into place when `fill` succeeds.
     pub fn write(&self, name: &str, fill: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<PathBuf> {
+        if self.progress.cancelled() {
+            bail!("export cancelled: the files written so far are removed");
+        }
+        // The count of files is the writer's to know: progress names the file, the share halves.
+        let n = self.written.borrow().len() as i32;
+        self.progress.report(1.0 - 0.5f64.powi(n + 1), format!("writing {name}"));
         let path = self.dir.join(name);
         let tmp = self.dir.join(format!(".{name}.partial"));
         let _ = std::fs::remove_file(&tmp);
@@ -430,6 +464,7 @@ impl OutDir {
             return Err(e.context(format!("writing {}", path.display())));
         }
         std::fs::rename(&tmp, &path).with_context(|| format!("renaming to {}", path.display()))?;
+        self.written.borrow_mut().push(path.clone());
         Ok(path)
     }
 }

@@ -342,3 +342,35 @@ fn recovered_recordings_are_exported() {
     let text = std::fs::read_to_string(&report.files[0].path).unwrap();
     assert_eq!(text.lines().count(), 31);
 }
+
+#[test]
+fn a_cancelled_export_leaves_no_folder_that_looks_finished() {
+    let lib = Library::load(None).unwrap();
+    let root = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(root.path()).unwrap();
+    let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
+    w.begin_recording(ID, 1, true, 0, false).unwrap();
+    // Three cue segments: LibEMG's layout writes a file per segment, and a details file.
+    for i in 0..30u64 {
+        w.write_sample(&row((i / 10) as u8, i * 10_000_000)).unwrap();
+    }
+    w.end_recording(RecordingOutcome::Completed, 300_000_000).unwrap();
+    let session = w.dir().to_path_buf();
+    w.close(SessionStatus::Completed, 300_000_000, "2026-12-13T10:05:00Z".into()).unwrap();
+    let elsewhere = tempfile::tempdir().unwrap();
+    let out = elsewhere.path().join("export");
+    let opts = export::ExportOptions {
+        format: export::ExportFormat::Libemg,
+        out: out.clone(),
+        anonymize: false,
+        force: false,
+    };
+    // Cancelled once the first file is being written.
+    let progress = crate::jobs::Progress::until(|_, what| !what.starts_with("writing "));
+    let err = export::export_session_watched(&session, &opts, &progress).unwrap_err();
+    assert!(format!("{err:#}").contains("cancelled"), "{err:#}");
+    assert!(!out.exists(), "the half-written export is removed");
+    // Uncancelled, the same export writes its files and reports them.
+    let report = export::export_session(&session, &opts).unwrap();
+    assert!(report.files.len() >= 2, "{:?}", report.files);
+}

@@ -270,8 +270,9 @@ impl OpenRun {
         Monitor::new(&writer.meta.method.clone(), batch, discriminator, todo, Some(writer))
     }
 
-    /// Runs every episode left, storing each as it ends, with progress; a cancel ends it after
-    /// the episodes under way, as a stopped run that resumes where it ended.
+    /// Runs every episode left, storing each as it ends, with progress over the episodes left; a
+    /// cancel ends it at the next episode's end, as a stopped run: the episodes under way beside
+    /// it are dropped and run again, the same, on resume.
     pub fn run(self, progress: &Progress) -> Result<Finished> {
         let todo = self.todo();
         let OpenRun { mut writer, done, batch, mut discriminator } = self;
@@ -293,8 +294,10 @@ impl OpenRun {
             all.push(r);
             let row = Row::new(&meta.method, "", meta.noise, &all);
             let rate = (all.len() - before) as f64 / started.elapsed().as_secs_f64().max(1e-9);
+            // The share of this job's episodes: a resumed run's estimate of the time left counts
+            // only what it ran itself.
             progress.report(
-                all.len() as f64 / meta.episodes as f64,
+                (all.len() - before) as f64 / todo.len().max(1) as f64,
                 format!(
                     "{}/{} episodes · success {:.2} · actions {:.0} ± {:.0} · {rate:.1} episodes/s",
                     all.len(),
