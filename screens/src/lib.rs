@@ -99,8 +99,20 @@ pub struct SessionDetailView {
     pub traces: Vec<Vec<u64>>,
     /// The export format chooser, when open: the formats and the highlighted one.
     pub chooser: Option<(Vec<String>, usize)>,
+    /// The session's events in place of the recordings, when asked for.
+    pub events: Option<EventsView>,
     pub message: Option<String>,
     pub help: Vec<KeyHint>,
+}
+
+/// A session's timeline: one line per event (`00:03:12 stage 2: …`), the frequent ones counted.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct EventsView {
+    pub lines: Vec<String>,
+    /// `412 cues · 2,300 decisions`
+    pub counted: String,
+    /// The first line shown.
+    pub offset: usize,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

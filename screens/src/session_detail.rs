@@ -1,5 +1,5 @@
 //! One stored session: its facts and evaluated iterations on top, the recordings (with why an
-//! attempt was set aside) in the middle, the selected recording's channels and the session's
+//! attempt was set aside) or the session's events in the middle, the selected recording's channels and the session's
 //! notes and faults below; the export chooser over everything when it is open.
 
 use ratatui::Frame;
@@ -22,7 +22,9 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
     let area = area.intersection(frame.area());
     let [title, top, table, bottom, message, help] = Layout::vertical([
         Constraint::Length(1),
-        Constraint::Length(TOP_HEIGHT),
+        // Room for the confusion matrix under the iterations, when there is one.
+        // (One more row for an iteration's line that wraps.)
+        Constraint::Length((view.metrics.len() as u16).saturating_add(3).clamp(TOP_HEIGHT, TOP_HEIGHT + 4)),
         Constraint::Fill(2),
         Constraint::Fill(1),
         Constraint::Length(1),
@@ -33,7 +35,10 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
     let [facts, metrics] = Layout::horizontal([Constraint::Fill(1), Constraint::Fill(1)]).areas(top);
     lines_panel(frame, facts, " Session ", &view.facts, "");
     lines_panel(frame, metrics, " Evaluated iterations ", &view.metrics, "(none evaluated)");
-    draw_recordings(frame, table, view);
+    match &view.events {
+        Some(events) => draw_events(frame, table, events),
+        None => draw_recordings(frame, table, view),
+    }
     let [traces, notes] = Layout::horizontal([Constraint::Fill(1), Constraint::Fill(1)]).areas(bottom);
     draw_traces(frame, traces, &view.traces);
     let mut noted: Vec<Line> = view.notes.iter().map(|n| Line::raw(n.as_str())).collect();
@@ -58,7 +63,8 @@ fn lines_panel(frame: &mut Frame, area: Rect, title: &str, lines: &[String], emp
         shown.push(Line::styled(empty.to_owned(), theme::DIM));
     }
     let block = Block::bordered().title(Span::styled(title.to_owned(), theme::TITLE));
-    frame.render_widget(Paragraph::new(shown).block(block).wrap(Wrap { trim: true }), area);
+    // Not trimmed: a table's rows keep their leading spaces.
+    frame.render_widget(Paragraph::new(shown).block(block).wrap(Wrap { trim: false }), area);
 }
 
 fn draw_recordings(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
@@ -102,6 +108,14 @@ fn draw_recordings(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
         .row_highlight_style(theme::selected(true));
     let mut state = TableState::default().with_selected(Some(view.selected.min(view.recordings.len() - 1)));
     frame.render_stateful_widget(table, area, &mut state);
+}
+
+fn draw_events(frame: &mut Frame, area: Rect, events: &crate::EventsView) {
+    let title = format!(" Events ({} of {}) ", events.offset.min(events.lines.len()) + 1, events.lines.len());
+    let block = Block::bordered().title(Span::styled(title, theme::TITLE));
+    let mut lines = vec![Line::styled(events.counted.as_str(), theme::DIM)];
+    lines.extend(events.lines.iter().skip(events.offset).map(|l| Line::raw(l.as_str())));
+    frame.render_widget(Paragraph::new(lines).block(block), area);
 }
 
 /// One sparkline per channel, as many as fit.

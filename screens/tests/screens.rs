@@ -282,11 +282,18 @@ fn stored_view() -> SessionDetailView {
             row("arm-on-table_motor-off_2.csv", "arm-on-table/motor-off", "completed", "65", "6500 / 3250 / 3250"),
         ],
         selected: 1,
-        metrics: vec!["iteration 1: per-timestep 71.2 %, motor-command 80.4 % (lda)".into()],
+        metrics: vec![
+            "iteration 1: per-timestep 71.2 %, motor-command 80.4 % (lda)".into(),
+            "it. 1     relax    open   close".into(),
+            "relax      6168     488     344".into(),
+            "open        809    2191       0".into(),
+            "close      1101       0    1899".into(),
+        ],
         notes: vec!["00:06:40 subject reports fatigue".into()],
         faults: vec!["00:12:02 armband silent for 0.6 s (motor held)".into()],
         traces: emg().into_iter().map(|ch| ch.into_iter().take(60).collect()).collect(),
         chooser: None,
+        events: None,
         message: None,
         help: vec![KeyHint::new("e", "export"), KeyHint::new("r", "report again"), KeyHint::new("Esc", "back")],
     }
@@ -303,6 +310,26 @@ fn stored_session_with_the_export_chooser_120x40() {
     let mut view = stored_view();
     view.chooser = Some((vec!["myhand: the lab's CSV layout".into(), "xdf: XDF 1.0, EMG and markers".into()], 1));
     let terminal = render(120, 40, |f| session_detail::draw(f, f.area(), &view));
+    insta::assert_snapshot!(terminal.backend());
+}
+
+#[test]
+fn stored_session_events_in_place_of_the_recordings_100x30() {
+    let view = SessionDetailView {
+        events: Some(orthotact_screens::EventsView {
+            lines: vec![
+                "00:00:00 session started: four-conditions".into(),
+                "00:00:01 Myo streaming after 0.8 s".into(),
+                "00:00:05 stage 1: arm on table, motor off".into(),
+                "00:01:10 arm-on-table/motor-off 2 started".into(),
+                "00:01:31 operator: redo".into(),
+            ],
+            counted: "96 cues · 1 motor commands".into(),
+            offset: 1,
+        }),
+        ..stored_view()
+    };
+    let terminal = render(100, 30, |f| session_detail::draw(f, f.area(), &view));
     insta::assert_snapshot!(terminal.backend());
 }
 

@@ -37,6 +37,8 @@ pub struct Browse {
     chooser: Option<usize>,
     /// The chooser's anonymize toggle: a pseudonym for the subject; no operator, times or notes.
     anonymize: bool,
+    /// The events shown in place of the recordings, from this line on.
+    events: Option<usize>,
     message: Option<String>,
     work: Option<Work>,
     /// The selected recording's traces, and which recording they are of.
@@ -53,6 +55,7 @@ impl Browse {
             selected: 0,
             chooser: None,
             anonymize: false,
+            events: None,
             message: None,
             work: None,
             traces: (usize::MAX, Vec::new()),
@@ -81,6 +84,12 @@ impl Browse {
             return false;
         }
         match action {
+            Action::ShowEvents => self.events = if self.events.is_some() { None } else { Some(0) },
+            Action::Up if self.events.is_some() => self.events = self.events.map(|at| at.saturating_sub(1)),
+            Action::Down if self.events.is_some() => {
+                let last = self.overview.timeline.len().saturating_sub(1);
+                self.events = self.events.map(|at| (at + 1).min(last));
+            }
             Action::Up => self.selected = self.selected.saturating_sub(1),
             Action::Down => self.selected = (self.selected + 1).min(n.saturating_sub(1)),
             Action::Export | Action::Report if self.work.is_some() => {
@@ -301,10 +310,22 @@ impl Browse {
                         e.model
                     )
                 })
+                .chain(
+                    o.iterations
+                        .last()
+                        .map(|(n, e)| confusion_lines(*n, &e.metrics.confusion.counts))
+                        .into_iter()
+                        .flatten(),
+                )
                 .collect(),
             notes: o.notes.iter().map(|(t, text)| format!("{} {text}", at(t))).collect(),
             faults: o.faults.iter().map(|(t, text)| format!("{} {text}", at(t))).collect(),
             traces: self.traces.1.clone(),
+            events: self.events.map(|offset| orthotact_screens::EventsView {
+                lines: o.timeline.iter().map(|(t, line)| format!("{} {line}", at(t))).collect(),
+                counted: o.counted.iter().map(|(name, n)| format!("{n} {name}")).collect::<Vec<_>>().join(" · "),
+                offset,
+            }),
             chooser: self.chooser.map(|at| {
                 let mut rows: Vec<String> = FORMATS.iter().map(|(_, d)| (*d).to_owned()).collect();
                 rows.push(format!(
@@ -318,6 +339,10 @@ impl Browse {
         }
     }
 
+    pub fn showing_events(&self) -> bool {
+        self.events.is_some()
+    }
+
     pub fn choosing(&self) -> bool {
         self.chooser.is_some()
     }
@@ -325,5 +350,31 @@ impl Browse {
     /// Interrupted, or with a session.json that recovery rewrites.
     pub fn recoverable(&self) -> bool {
         self.overview.info.crashed || self.overview.info.damaged.is_some()
+    }
+}
+
+/// The last iteration's confusion matrix as aligned text: rows the truth, columns the prediction.
+fn confusion_lines(iteration: u32, counts: &[Vec<u64>]) -> Vec<String> {
+    let names = crate::vocab::Intent::ALL.map(|i| i.name());
+    // Headed by the iteration: the rows are its truth, the columns its predictions.
+    let mut lines = vec![format!(
+        "{:<7}{}",
+        format!("it. {iteration}"),
+        names.iter().map(|n| format!("{n:>8}")).collect::<String>()
+    )];
+    for (name, row) in names.iter().zip(counts) {
+        lines.push(format!("{name:<7}{}", row.iter().map(|c| format!("{c:>8}")).collect::<String>()));
+    }
+    lines
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_confusion_matrix_is_aligned_with_the_truth_in_rows() {
+        let lines = super::confusion_lines(2, &[vec![3023, 234, 243], vec![450, 1050, 0], vec![506, 0, 994]]);
+        assert_eq!(lines[0], "it. 2     relax    open   close");
+        assert_eq!(lines[1], "relax      3023     234     243");
+        assert_eq!(lines[3], "close       506       0     994");
     }
 }

@@ -57,6 +57,8 @@ pub enum Action {
     Export,
     Report,
     ShowPath,
+    /// A stored session: its events in place of its recordings, and back.
+    ShowEvents,
     /// Home: open the trials home.
     OpenTrials,
     /// Trials home: start the chosen run in the background, or watch it live in the monitor;
@@ -103,6 +105,7 @@ impl Action {
         ("export", Action::Export),
         ("report", Action::Report),
         ("show-path", Action::ShowPath),
+        ("events", Action::ShowEvents),
         ("trials", Action::OpenTrials),
         ("run", Action::RunTrials),
         ("watch", Action::WatchTrials),
@@ -680,6 +683,13 @@ mod tests {
         }
         press(&mut app, KeyCode::Char('p'));
         assert!(screen(&app).contains("reports:"), "{}", screen(&app));
+        // l shows the session's events in place of its recordings, the cues counted; l again returns.
+        press(&mut app, KeyCode::Char('l'));
+        let shown = screen(&app);
+        assert!(shown.contains("Events (1 of") && shown.contains("session started: abbreviated"), "{shown}");
+        assert!(shown.contains(" cues"), "{shown}");
+        press(&mut app, KeyCode::Char('l'));
+        assert!(screen(&app).contains("Recordings"), "{}", screen(&app));
         // The report is written again in the background; the screen is not left while it runs.
         if let Screen::Stored(b) = &mut app.screen {
             b.tsne_per_intent = 0; // the figure that takes minutes in a debug build

@@ -102,6 +102,7 @@ pub fn stored_help(app: &App, b: &super::browse::Browse) -> Vec<KeyHint> {
             hint(app, mode, Action::Report, "report again"),
             if b.recoverable() { hint(app, mode, Action::Recover, "recover") } else { None },
             hint(app, mode, Action::ShowPath, "report folder"),
+            hint(app, mode, Action::ShowEvents, if b.showing_events() { "recordings" } else { "events" }),
             hint(app, mode, Action::Back, "back"),
         ]
     };

@@ -122,6 +122,10 @@ pub struct RunArgs {
     /// Continue a stopped run (its folder) instead of starting one
     #[arg(long, conflicts_with = "method")]
     resume: Option<PathBuf>,
+    /// libtorch threads judging the grids: one is faster whenever anything else runs; two gain
+    /// about 30 % on an idle 2-core machine
+    #[arg(long, default_value_t = setup::INFERENCE_THREADS, value_parser = clap::value_parser!(i32).range(1..=256))]
+    threads: i32,
 }
 
 impl RunArgs {
@@ -249,7 +253,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             Ok(ExitCode::SUCCESS)
         }
         TrialsCmd::Run(args) => {
-            let parallel = args.parallel;
+            let (parallel, threads) = (args.parallel, args.threads);
             let start = args.start();
             // Checked here, so a mistake is said before any job starts.
             if let Start::New(r) = &start {
@@ -260,7 +264,8 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             let data = data_dir.to_path_buf();
             // Ctrl-C ends the run after the episodes under way; it resumes with --resume.
             let mut job = crate::jobs::Job::start("trials", move |p: &crate::jobs::Progress| {
-                setup::open(start, &data, parallel)?.run(p)
+                let run = setup::OpenRun { threads, ..setup::open(start, &data, parallel)? };
+                run.run(p)
             });
             let done = super::follow_job(&mut job, Some(&interrupt))?;
             print!("{}", trials::table(std::slice::from_ref(&done.row)));
@@ -277,12 +282,13 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
         }
         TrialsCmd::Watch(args) => {
             let keymap = crate::app::Keymap::for_config_dir(config_dir)?;
+            let threads = args.threads;
             let start = args.start();
             if let Start::New(r) = &start {
                 setup::check(r)?;
             }
             ensure_discriminator(&start, data_dir)?;
-            let monitor = setup::open(start, data_dir, 1)?.into_monitor();
+            let monitor = setup::OpenRun { threads, ..setup::open(start, data_dir, 1)? }.into_monitor();
             let interrupt = crate::signals::Interrupt::install()?;
             let monitor = crate::app::trials::watch(monitor, &keymap, &interrupt)?;
             let finished = monitor.finished.len();

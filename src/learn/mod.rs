@@ -21,6 +21,26 @@ pub fn seeded_torch(seed: i64) -> std::sync::MutexGuard<'static, ()> {
     guard
 }
 
+/// libtorch's intra-op threads for a piece of work, as they were again when the guard drops.
+/// Judging small batches (TANDEM's 60 × 60 grids through a small CNN) is faster on one thread:
+/// between the network's small parallel regions libgomp's idle threads spin, and on the 2-core
+/// machine a trial run took 2.3 times as long on two threads as on one (docs/benchmarks.md).
+pub struct TorchThreads(i32);
+
+impl TorchThreads {
+    pub fn set(threads: i32) -> TorchThreads {
+        let before = tch::get_num_threads();
+        tch::set_num_threads(threads);
+        TorchThreads(before)
+    }
+}
+
+impl Drop for TorchThreads {
+    fn drop(&mut self) {
+        tch::set_num_threads(self.0);
+    }
+}
+
 /// The device models train on: CUDA when available, CPU otherwise.
 pub fn default_device() -> tch::Device {
     load_cuda_backend();

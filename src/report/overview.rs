@@ -1,6 +1,7 @@
 //! What a stored session holds, read once for the console's session screen: its manifest, the
-//! operator's notes, the faults, why each set-aside attempt was set aside, and the evaluated
-//! iterations' metrics. Reading never changes the session.
+//! operator's notes, the faults, why each set-aside attempt was set aside, the evaluated
+//! iterations' metrics, and the session's events as a timeline (the many cues, decisions and
+//! motor commands counted, not listed). Reading never changes the session.
 
 use super::records::IterationMetrics;
 use crate::protocol::{OperatorAction, RecordingOutcome};
@@ -19,6 +20,101 @@ pub struct Overview {
     pub iterations: Vec<(u32, IterationMetrics)>,
     /// Lines of `events.jsonl` that could not be read (a crash can leave one).
     pub unreadable_events: usize,
+    /// (session seconds, what happened), oldest first: everything but the frequent events.
+    pub timeline: Vec<(Option<f64>, String)>,
+    /// The frequent events, counted: `cue`, `decision`, `motor`, …, in the order first seen.
+    pub counted: Vec<(&'static str, usize)>,
+}
+
+/// One line of the timeline for an event; `None` for the frequent ones (counted instead).
+fn milestone(event: &SessionEvent) -> Option<String> {
+    use SessionEvent as E;
+    Some(match event {
+        E::SessionStarted { protocol, .. } => format!("session started: {protocol}"),
+        E::ArmbandStreaming { armband, after_s } => format!("{armband} streaming after {after_s:.1} s"),
+        E::ArmbandResumed { gap_s } => format!("armband back after a {gap_s:.1} s gap"),
+        E::OrthosisReport { report } => format!("orthosis: {report}"),
+        E::Alarm { hazard } => format!("alarm: {}", hazard.describe()),
+        E::AlarmCleared { hazard } => format!("cleared: {}", hazard.describe()),
+        E::ReplayLooped { pass } => format!("replay started again (pass {pass})"),
+        E::EmergencyStop { ok } => format!("EMERGENCY STOP{}", if *ok { "" } else { " (did not reach the orthosis)" }),
+        E::EmergencyStopReleased {} => "emergency stop released".into(),
+        E::Drill { fault } => format!("drill: {fault}"),
+        E::DrillRefused { fault } => format!("drill refused: {fault}"),
+        E::Terminated { signal } => format!("ended by {signal}"),
+        E::Operator { action: OperatorAction::Note(_) } => return None,
+        E::Operator { action } => format!("operator: {}", serde_json::to_value(action).ok()?.as_str()?),
+        E::Fault { what, .. } => format!("fault: {what}"),
+        E::StageStarted { stage, title, .. } => format!("stage {stage}: {title}"),
+        E::StageFinished { .. } | E::Cue { .. } | E::LiveCue { .. } | E::Decision { .. } | E::Motor { .. } => {
+            return None;
+        }
+        E::MotorSuppressed { .. } | E::Unknown => return None,
+        E::Prompt { question } => format!("prompt: {question}"),
+        E::RecordingStarted { recording, attempt, .. } if *attempt > 1 => format!("{recording}, attempt {attempt}"),
+        E::RecordingStarted { recording, .. } => format!("{recording} started"),
+        E::RecordingImported { recording, rows, bad_rows, .. } => {
+            format!("{recording} imported: {rows} rows, {bad_rows} skipped")
+        }
+        E::RecordingEnded { recording, outcome, samples, .. } => {
+            format!("{recording} {}: {samples} samples", format!("{outcome:?}").to_lowercase())
+        }
+        E::TrainingStarted { iteration } => format!("training iteration {iteration}"),
+        E::TrainingFailed { error } => format!("training failed: {error}"),
+        E::ModelTrained { iteration, model, train_accuracy, test_accuracy, .. } => format!(
+            "iteration {iteration}: {model}, train {:.1} %{}",
+            train_accuracy * 100.0,
+            test_accuracy.map(|a| format!(", test {:.1} %", a * 100.0)).unwrap_or_default()
+        ),
+        E::Evaluated { iteration, accuracy, motor_command_accuracy, .. } => format!(
+            "iteration {iteration} evaluated: per-timestep {:.1} %, motor-command {:.1} %",
+            accuracy * 100.0,
+            motor_command_accuracy * 100.0
+        ),
+        E::EvaluationFailed { error } => format!("evaluation failed: {error}"),
+        E::GenerationStarted { iteration, per_intent } => {
+            format!("ChatEMG generating {per_intent} s per intent (iteration {iteration})")
+        }
+        E::GenerationCancelled {} => "ChatEMG generation cancelled".into(),
+        E::GenerationFailed { error } => format!("ChatEMG generation failed: {error}"),
+        E::SyntheticGenerated { files, samples } => {
+            format!("ChatEMG generated {} files, {samples} samples", files.len())
+        }
+        E::LiveStarted { kind, seconds, feedback, motor, .. } => format!(
+            "live {kind} for {seconds:.0} s (bars {}, motor {})",
+            if *feedback { "on" } else { "off" },
+            if *motor { "on" } else { "off" }
+        ),
+        E::LiveRefused { reason } => format!("live control refused: {reason}"),
+        E::LiveSummary { decisions, latency_p50_us, latency_p99_us, .. } => {
+            format!("{decisions} decisions, latency p50 {latency_p50_us:.0} µs, p99 {latency_p99_us:.0} µs")
+        }
+        E::LiveEnded {} => "live control ended".into(),
+        E::BreakStarted { seconds, .. } => format!("break of {seconds:.0} s"),
+        E::Paused {} => "paused".into(),
+        E::Resumed {} => "resumed".into(),
+        E::Note { text } => format!("note: {text}"),
+        E::SessionFinished { aborted: true } => "session aborted".into(),
+        E::SessionFinished { aborted: false } => "session finished".into(),
+        E::SamplesDropped { reason, samples } => format!("{samples} samples dropped: {reason}"),
+        E::Recovered { samples_kept, bytes_dropped } => {
+            format!("recovered: {samples_kept} samples kept, {bytes_dropped} bytes dropped")
+        }
+    })
+}
+
+/// The name a frequent event is counted under.
+fn counted_as(event: &SessionEvent) -> Option<&'static str> {
+    use SessionEvent as E;
+    Some(match event {
+        E::Cue { .. } => "cues",
+        E::LiveCue { .. } => "live cues",
+        E::Decision { .. } => "decisions",
+        E::Motor { .. } => "motor commands",
+        E::MotorSuppressed { .. } => "motor commands held",
+        E::StageFinished { .. } => "stages finished",
+        _ => return None,
+    })
 }
 
 impl Overview {
@@ -28,7 +124,16 @@ impl Overview {
         let (mut notes, mut faults, mut set_aside) = (Vec::new(), Vec::new(), HashMap::new());
         // The last operator action or fault since the recording under way started: its reason.
         let mut cause: Option<String> = None;
+        let (mut timeline, mut counted): (Vec<_>, Vec<(&'static str, usize)>) = (Vec::new(), Vec::new());
         for e in &log.events {
+            if let Some(name) = counted_as(&e.event) {
+                match counted.iter_mut().find(|(n, _)| *n == name) {
+                    Some((_, n)) => *n += 1,
+                    None => counted.push((name, 1)),
+                }
+            } else if let Some(line) = milestone(&e.event) {
+                timeline.push((e.t, line));
+            }
             match &e.event {
                 SessionEvent::Note { text } => notes.push((e.t, text.clone())),
                 SessionEvent::Fault { what, motor } => {
@@ -64,7 +169,16 @@ impl Overview {
             }
         }
         let iterations = super::summary::numbered(&SessionLayout::of(dir).reports(), "iteration-")?;
-        Ok(Overview { info, notes, faults, set_aside, iterations, unreadable_events: log.unreadable.len() })
+        Ok(Overview {
+            info,
+            notes,
+            faults,
+            set_aside,
+            iterations,
+            unreadable_events: log.unreadable.len(),
+            timeline,
+            counted,
+        })
     }
 }
 
@@ -100,5 +214,13 @@ mod tests {
         assert!(aside[0].starts_with("recordings/discarded/"), "{aside:?}");
         assert_eq!(o.set_aside[aside[0]], "redone by the operator");
         assert_eq!((o.faults.len(), o.unreadable_events), (0, 0));
+        // The timeline: milestones listed, the many cues counted.
+        let lines: Vec<&str> = o.timeline.iter().map(|(_, l)| l.as_str()).collect();
+        assert_eq!(lines.first().copied(), Some("session started: four-conditions"), "{lines:?}");
+        assert!(lines.iter().any(|l| l.starts_with("operator: redo")), "{lines:?}");
+        assert!(lines.iter().any(|l| l.ends_with("attempt 2")), "{lines:?}");
+        assert!(lines.contains(&"note: subject reports fatigue") && lines.contains(&"session finished"), "{lines:?}");
+        let cues = o.counted.iter().find(|(n, _)| *n == "cues").map(|(_, n)| *n);
+        assert!(cues.is_some_and(|n| n > 50), "{:?}", o.counted);
     }
 }

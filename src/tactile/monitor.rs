@@ -50,6 +50,8 @@ pub struct Monitor {
     speed: usize,
     pub stopped: bool,
     message: Option<String>,
+    /// libtorch's threads while the monitor runs, restored when it ends.
+    _threads: Option<crate::learn::TorchThreads>,
 }
 
 impl Monitor {
@@ -76,7 +78,13 @@ impl Monitor {
             speed: 2,
             stopped: false,
             message: None,
+            _threads: None,
         }
+    }
+
+    /// The monitor holding libtorch's thread setting for as long as it runs.
+    pub fn with_threads(self, threads: crate::learn::TorchThreads) -> Monitor {
+        Monitor { _threads: Some(threads), ..self }
     }
 
     /// All episodes ended (and no replay is open).

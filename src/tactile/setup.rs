@@ -14,6 +14,12 @@ use crate::jobs::Progress;
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 
+/// libtorch threads while a run judges its grids, by default. On the 2-core machine two threads
+/// judge a run about 1.3 times as fast when nothing else runs, but 2.3 times as slowly as one
+/// when anything else does (the console's screen, a build, a second run): idle libgomp threads
+/// spin between the network's small parallel regions (docs/benchmarks.md).
+pub const INFERENCE_THREADS: i32 = 1;
+
 /// The tasks a run can be of.
 pub const TASKS: [&str; 1] = ["tandem"];
 
@@ -146,6 +152,8 @@ pub struct OpenRun {
     pub done: Vec<EpisodeRecord>,
     pub batch: Batch,
     pub discriminator: Box<dyn Discriminator>,
+    /// libtorch threads while it runs ([`INFERENCE_THREADS`] unless set).
+    pub threads: i32,
 }
 
 /// How a run ended.
@@ -168,7 +176,7 @@ pub fn open(start: Start, data_dir: &Path, parallel: usize) -> Result<OpenRun> {
     let (discriminator, explorer) = tools(&writer.meta, &shapes)?;
     let meta = &writer.meta;
     let batch = Batch { shapes, explorer, noise: meta.noise, seed: meta.seed, parallel };
-    Ok(OpenRun { writer, done, batch, discriminator })
+    Ok(OpenRun { writer, done, batch, discriminator, threads: INFERENCE_THREADS })
 }
 
 /// The run's description, before it has a folder.
@@ -265,9 +273,10 @@ impl OpenRun {
     /// The run in the trials monitor, one episode at a time.
     pub fn into_monitor(self) -> Monitor {
         let todo = self.todo();
-        let OpenRun { writer, batch, discriminator, .. } = self;
+        let OpenRun { writer, batch, discriminator, threads, .. } = self;
         let batch = Batch { parallel: 1, ..batch };
         Monitor::new(&writer.meta.method.clone(), batch, discriminator, todo, Some(writer))
+            .with_threads(crate::learn::TorchThreads::set(threads))
     }
 
     /// Runs every episode left, storing each as it ends, with progress over the episodes left; a
@@ -275,7 +284,8 @@ impl OpenRun {
     /// it are dropped and run again, the same, on resume.
     pub fn run(self, progress: &Progress) -> Result<Finished> {
         let todo = self.todo();
-        let OpenRun { mut writer, done, batch, mut discriminator } = self;
+        let OpenRun { mut writer, done, batch, mut discriminator, threads } = self;
+        let _threads = crate::learn::TorchThreads::set(threads);
         let meta = writer.meta.clone();
         progress.note(format!(
             "run {} in {}: {} at {:.1} % noise, {} episodes to go of {} (seed {})",
