@@ -320,16 +320,22 @@ fn a_store_error_names_the_folder_it_could_not_make() {
     assert!(text.contains(&dir.path().join("S1").display().to_string()), "{text}");
 }
 
-#[test]
-fn recovered_recordings_are_exported() {
+/// A session in `root` recording three cue segments of ten samples, the recording left open.
+fn recording_three_segments(root: &std::path::Path) -> SessionWriter {
     let lib = Library::load(None).unwrap();
-    let root = tempfile::tempdir().unwrap();
-    let store = SessionStore::open(root.path()).unwrap();
+    let store = SessionStore::open(root).unwrap();
     let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
     w.begin_recording(ID, 1, true, 0, false).unwrap();
     for i in 0..30u64 {
         w.write_sample(&row((i / 10) as u8, i * 10_000_000)).unwrap();
     }
+    w
+}
+
+#[test]
+fn recovered_recordings_are_exported() {
+    let root = tempfile::tempdir().unwrap();
+    let mut w = recording_three_segments(root.path());
     w.sync().unwrap();
     let session = w.dir().to_path_buf();
     drop(w);
@@ -345,15 +351,9 @@ fn recovered_recordings_are_exported() {
 
 #[test]
 fn a_cancelled_export_leaves_no_folder_that_looks_finished() {
-    let lib = Library::load(None).unwrap();
     let root = tempfile::tempdir().unwrap();
-    let store = SessionStore::open(root.path()).unwrap();
-    let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
-    w.begin_recording(ID, 1, true, 0, false).unwrap();
     // Three cue segments: LibEMG's layout writes a file per segment, and a details file.
-    for i in 0..30u64 {
-        w.write_sample(&row((i / 10) as u8, i * 10_000_000)).unwrap();
-    }
+    let mut w = recording_three_segments(root.path());
     w.end_recording(RecordingOutcome::Completed, 300_000_000).unwrap();
     let session = w.dir().to_path_buf();
     w.close(SessionStatus::Completed, 300_000_000, "2026-12-13T10:05:00Z".into()).unwrap();
