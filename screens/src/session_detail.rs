@@ -111,7 +111,10 @@ fn draw_recordings(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
 }
 
 fn draw_events(frame: &mut Frame, area: Rect, events: &crate::EventsView) {
-    let title = format!(" Events ({} of {}) ", events.offset.min(events.lines.len()) + 1, events.lines.len());
+    let title = match events.lines.len() {
+        0 => " Events (none) ".to_owned(),
+        n => format!(" Events ({} of {n}) ", events.offset.min(n - 1) + 1),
+    };
     let block = Block::bordered().title(Span::styled(title, theme::TITLE));
     let mut lines = vec![Line::styled(events.counted.as_str(), theme::DIM)];
     lines.extend(events.lines.iter().skip(events.offset).map(|l| Line::raw(l.as_str())));

@@ -131,10 +131,10 @@ impl Browse {
             }
             // The work is not left running unseen (a second report would race the first).
             Action::Back if matches!(self.work, Some(Work::Report(_))) => {
-                self.message = Some("the report is still being written: wait for it, then go back".into())
+                self.message = Some("the report is still being written: wait for it, or c stops it".into())
             }
             Action::Back if self.work.is_some() => {
-                self.message = Some("the export is still being written: wait for it, then go back".into())
+                self.message = Some("the export is still being written: wait for it, or c stops it".into())
             }
             Action::Back => return true,
             _ => {}

@@ -96,14 +96,16 @@ pub fn stored_help(app: &App, b: &super::browse::Browse) -> Vec<KeyHint> {
     let keys = if b.choosing() {
         vec![hint(app, mode, Action::Confirm, "export"), hint(app, mode, Action::Back, "cancel")]
     } else {
+        // While a job runs, only what works then.
+        let idle = !b.busy();
         vec![
             if b.busy() { hint(app, mode, Action::Cancel, "stop") } else { None },
-            hint(app, mode, Action::Export, "export"),
-            hint(app, mode, Action::Report, "report again"),
+            idle.then(|| hint(app, mode, Action::Export, "export")).flatten(),
+            idle.then(|| hint(app, mode, Action::Report, "report again")).flatten(),
             if b.recoverable() { hint(app, mode, Action::Recover, "recover") } else { None },
             hint(app, mode, Action::ShowPath, "report folder"),
             hint(app, mode, Action::ShowEvents, if b.showing_events() { "recordings" } else { "events" }),
-            hint(app, mode, Action::Back, "back"),
+            idle.then(|| hint(app, mode, Action::Back, "back")).flatten(),
         ]
     };
     keys.into_iter().flatten().collect()

@@ -51,6 +51,8 @@ pub enum TsneError {
     Ragged { row: usize, got: usize, want: usize },
     #[error("point {row} has a non-finite feature")]
     NonFinite { row: usize },
+    #[error("stopped at iteration {0}")]
+    Stopped(usize),
 }
 
 /// Precision search stops when the entropy is within this many nats of `ln(perplexity)`.
@@ -66,14 +68,15 @@ pub const PROGRESS_EVERY: usize = 25;
 impl Tsne {
     /// Embeds the rows of `x` in 2-D. Deterministic for a given `seed`.
     pub fn embed(&self, x: &[Vec<f64>]) -> Result<Vec<[f64; 2]>, TsneError> {
-        self.embed_with(x, &mut |_, _| {})
+        self.embed_with(x, &mut |_, _| true)
     }
 
-    /// [`Tsne::embed`], telling `progress(done, iterations)` every [`PROGRESS_EVERY`] iterations.
+    /// [`Tsne::embed`], telling `progress(done, iterations)` every [`PROGRESS_EVERY`] iterations;
+    /// it returns false to stop the embedding there.
     pub fn embed_with(
         &self,
         x: &[Vec<f64>],
-        progress: &mut dyn FnMut(usize, usize),
+        progress: &mut dyn FnMut(usize, usize) -> bool,
     ) -> Result<Vec<[f64; 2]>, TsneError> {
         let n = x.len();
         self.validate(x)?;
@@ -89,8 +92,8 @@ impl Tsne {
         let mut kernel = vec![0.0; p.len()];
 
         for it in 0..self.iterations {
-            if it % PROGRESS_EVERY == 0 {
-                progress(it, self.iterations);
+            if it % PROGRESS_EVERY == 0 && !progress(it, self.iterations) {
+                return Err(TsneError::Stopped(it));
             }
             let exploring = it < self.exaggeration_iterations;
             let exaggeration = if exploring { self.early_exaggeration } else { 1.0 };
@@ -138,7 +141,7 @@ impl Tsne {
                 point[1] -= my;
             }
         }
-        progress(self.iterations, self.iterations);
+        let _ = progress(self.iterations, self.iterations);
         Ok(y.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
     }
 
@@ -253,6 +256,19 @@ fn fill_row(row: &mut [f64], shifted: &[f64], i: usize, beta: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stop_from_the_progress_callback_ends_the_embedding_there() {
+        let x = blobs(10, 3);
+        let tsne = Tsne { perplexity: 5.0, ..Tsne::default() };
+        let mut calls = 0;
+        let stopped = tsne.embed_with(&x, &mut |done, _| {
+            calls += 1;
+            done < PROGRESS_EVERY
+        });
+        assert!(matches!(stopped, Err(TsneError::Stopped(it)) if it == PROGRESS_EVERY), "{stopped:?}");
+        assert_eq!(calls, 2);
+    }
 
     /// Two Gaussian blobs in 10-D, 8 units apart in every coordinate.
     fn blobs(per_blob: usize, seed: u64) -> Vec<Vec<f64>> {

@@ -25,19 +25,31 @@ pub fn seeded_torch(seed: i64) -> std::sync::MutexGuard<'static, ()> {
 /// Judging small batches (TANDEM's 60 × 60 grids through a small CNN) is faster on one thread:
 /// between the network's small parallel regions libgomp's idle threads spin, and on the 2-core
 /// machine a trial run took 2.3 times as long on two threads as on one (docs/benchmarks.md).
-pub struct TorchThreads(i32);
+pub struct TorchThreads(());
+
+/// Guards alive, and libtorch's setting before the first of them: guards that overlap (two jobs)
+/// restore the setting once, when the last one ends.
+static TORCH_THREADS: std::sync::Mutex<(usize, i32)> = std::sync::Mutex::new((0, 0));
 
 impl TorchThreads {
     pub fn set(threads: i32) -> TorchThreads {
-        let before = tch::get_num_threads();
+        let mut held = TORCH_THREADS.lock().unwrap_or_else(|e| e.into_inner());
+        if held.0 == 0 {
+            held.1 = tch::get_num_threads();
+        }
+        held.0 += 1;
         tch::set_num_threads(threads);
-        TorchThreads(before)
+        TorchThreads(())
     }
 }
 
 impl Drop for TorchThreads {
     fn drop(&mut self) {
-        tch::set_num_threads(self.0);
+        let mut held = TORCH_THREADS.lock().unwrap_or_else(|e| e.into_inner());
+        held.0 -= 1;
+        if held.0 == 0 {
+            tch::set_num_threads(held.1);
+        }
     }
 }
 

@@ -274,6 +274,7 @@ pub fn write_session_report_watched(
         writeln!(md, "## Figures\n")?;
     }
 
+    progress.stop_if_cancelled().context("the report was stopped; `r` writes it again")?;
     // t-SNE of the training data of the first and the last iteration.
     if opts.tsne_per_intent > 0 {
         let mut its: Vec<u32> = meta.recordings.iter().filter(|r| r.training).map(|r| r.iteration).collect();
@@ -287,9 +288,11 @@ pub fn write_session_report_watched(
         let mut panels = Vec::new();
         for (panel, it) in picks.iter().enumerate() {
             let rows = training_rows(dir, meta, *it)?;
+            // The slow part: a stop is heard between its iterations.
             let mut told = |done: usize, total: usize| {
                 let fraction = (panel as f64 + done as f64 / total.max(1) as f64) / picks.len() as f64;
                 progress.report(fraction, format!("t-SNE, panel {} of {}", panel + 1, picks.len()));
+                !progress.cancelled()
             };
             if let Some(fig) = tsne_figure(&rows, *it, opts, &mut told)? {
                 panels.push(fig);
@@ -344,7 +347,7 @@ fn tsne_figure(
     rows: &Rows,
     iteration: u32,
     opts: &ReportOptions,
-    progress: &mut dyn FnMut(usize, usize),
+    progress: &mut dyn FnMut(usize, usize) -> bool,
 ) -> Result<Option<String>> {
     let mut x = Vec::new();
     let mut groups: Vec<Vec<usize>> = vec![Vec::new(); 3];

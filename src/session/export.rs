@@ -107,6 +107,11 @@ pub fn export_session_watched(
     };
     // A cancelled or failed export leaves no folder that looks like a finished one.
     let files = match written {
+        // A stop during the last file is heard here: it is not reported as an export.
+        Ok(_) if progress.cancelled() => {
+            out.discard();
+            bail!("export cancelled: the files written are removed");
+        }
         Ok(files) => files,
         Err(e) => {
             out.discard();

@@ -365,11 +365,24 @@ fn a_cancelled_export_leaves_no_folder_that_looks_finished() {
         anonymize: false,
         force: false,
     };
-    // Cancelled once the first file is being written.
-    let progress = crate::jobs::Progress::until(|_, what| !what.starts_with("writing "));
-    let err = export::export_session_watched(&session, &opts, &progress).unwrap_err();
+    // Cancelled while the second file is written ("writing libemg files", then one per file).
+    let cancel_at_second_file = || {
+        let seen = std::sync::atomic::AtomicUsize::new(0);
+        crate::jobs::Progress::until(move |_, what| {
+            !what.starts_with("writing ") || seen.fetch_add(1, std::sync::atomic::Ordering::Relaxed) < 2
+        })
+    };
+    let err = export::export_session_watched(&session, &opts, &cancel_at_second_file()).unwrap_err();
     assert!(format!("{err:#}").contains("cancelled"), "{err:#}");
     assert!(!out.exists(), "the half-written export is removed");
+    // Into a folder that held a file (forced): that file stays, the export's own go.
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "mine").unwrap();
+    let forced = export::ExportOptions { force: true, ..opts.clone() };
+    export::export_session_watched(&session, &forced, &cancel_at_second_file()).unwrap_err();
+    let left: Vec<_> = std::fs::read_dir(&out).unwrap().flatten().map(|e| e.file_name()).collect();
+    assert_eq!(left, vec![std::ffi::OsString::from("keep.txt")]);
+    std::fs::remove_dir_all(&out).unwrap();
     // Uncancelled, the same export writes its files and reports them.
     let report = export::export_session(&session, &opts).unwrap();
     assert!(report.files.len() >= 2, "{:?}", report.files);
