@@ -7,6 +7,7 @@
 #
 #   scripts/tandem_table.sh                    # 1000 episodes per row; 10-25 min per CNN
 #   EPISODES=100 scripts/tandem_table.sh       # a quick look
+#   THREADS=2 scripts/tandem_table.sh          # libtorch threads per run: 2 gain ~30 % on an idle machine
 #
 # DATA (default target/tandem-table) holds the runs and the CNNs ($DATA/trials/models/cnn-<explorer>.json);
 # CNN_ARGS is passed to `trials train-discriminator` when one is trained here.
@@ -47,7 +48,7 @@ runs=()
 for noise in 0.001 0.005; do
     for method in $methods; do
         out="$("$bin" --data-dir "$data" trials run --method "$method" --noise "$noise" --episodes "$episodes" \
-            --seed 10 --discriminator "$(cnn_for "$method")")"
+            --seed 10 --threads "${THREADS:-1}" --discriminator "$(cnn_for "$method")")"
         printf '%s\n' "$out" >&2
         runs+=("${out##*stored in }")
     done
