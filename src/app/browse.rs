@@ -30,6 +30,22 @@ enum Work {
     Export(Job<crate::session::export::ExportReport>, PathBuf),
 }
 
+impl Work {
+    fn cancel(&self) {
+        match self {
+            Work::Report(job) => job.cancel(),
+            Work::Export(job, _) => job.cancel(),
+        }
+    }
+
+    fn wait(&mut self) {
+        match self {
+            Work::Report(job) => job.wait(),
+            Work::Export(job, _) => job.wait(),
+        }
+    }
+}
+
 pub struct Browse {
     dir: PathBuf,
     overview: Overview,
@@ -97,8 +113,7 @@ impl Browse {
             }
             Action::Export => self.chooser = Some(0),
             Action::Cancel => match &self.work {
-                Some(Work::Export(job, _)) => job.cancel(),
-                Some(Work::Report(job)) => job.cancel(),
+                Some(work) => work.cancel(),
                 None => self.message = Some("nothing is running".into()),
             },
             Action::Report => {
@@ -183,17 +198,9 @@ impl Browse {
     /// Stops the work under way (a cancelled export removes what it wrote) and waits for it:
     /// the console is closing.
     pub fn shut_down(&mut self) {
-        match &mut self.work {
-            Some(Work::Report(job)) => {
-                job.cancel();
-                job.wait();
-            }
-            Some(Work::Export(job, _)) => {
-                job.cancel();
-                job.wait();
-            }
-            None => return,
-        }
+        let Some(work) = &mut self.work else { return };
+        work.cancel();
+        work.wait();
         self.tick();
     }
 
@@ -204,10 +211,8 @@ impl Browse {
     /// Blocks until the background job has ended, then takes its result (tests drive time so).
     #[cfg(test)]
     pub fn wait_work(&mut self) {
-        match &mut self.work {
-            Some(Work::Report(job)) => job.wait(),
-            Some(Work::Export(job, _)) => job.wait(),
-            None => {}
+        if let Some(work) = &mut self.work {
+            work.wait();
         }
         self.tick();
     }

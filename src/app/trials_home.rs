@@ -71,6 +71,13 @@ impl Work {
             Work::Run(job) => job.cancel(),
         }
     }
+
+    fn wait(&mut self) {
+        match self {
+            Work::FirstUse { job, .. } => job.wait(),
+            Work::Run(job) => job.wait(),
+        }
+    }
 }
 
 pub struct TrialsHome {
@@ -225,7 +232,7 @@ impl TrialsHome {
                             self.message = Some(format!(
                                 "run {} is {} ({n} of {} episodes): nothing to resume",
                                 meta.id,
-                                status_name(meta.status),
+                                meta.status.name(),
                                 meta.episodes
                             ))
                         }
@@ -392,16 +399,9 @@ impl TrialsHome {
     /// (everything stored), a watched one is stored as it is.
     pub fn shut_down(&mut self) {
         // Taken, not ticked: a first discriminator finishing now must not start its run.
-        match self.work.take() {
-            Some(Work::FirstUse { mut job, .. }) => {
-                job.cancel();
-                job.wait();
-            }
-            Some(Work::Run(mut job)) => {
-                job.cancel();
-                job.wait();
-            }
-            None => {}
+        if let Some(mut work) = self.work.take() {
+            work.cancel();
+            work.wait();
         }
         self.close_monitor();
     }
@@ -411,10 +411,7 @@ impl TrialsHome {
     #[cfg(test)]
     pub fn wait(&mut self) {
         while let Some(w) = &mut self.work {
-            match w {
-                Work::FirstUse { job, .. } => job.wait(),
-                Work::Run(job) => job.wait(),
-            }
+            w.wait();
             self.tick();
         }
     }
@@ -468,7 +465,7 @@ impl TrialsHome {
                 .iter()
                 .map(|(_, meta, n)| StoredRun {
                     id: meta.id.clone(),
-                    status: status_name(meta.status).into(),
+                    status: meta.status.name().into(),
                     method: meta.method.clone(),
                     discriminator: meta.discriminator_label(),
                     noise: noise(meta.noise),
@@ -506,7 +503,7 @@ impl TrialsHome {
                 Some((dir, meta, n)) => format!(
                     "{} · {} · seed {} · {n} of {} episodes · {}\n{}\n{}",
                     meta.id,
-                    status_name(meta.status),
+                    meta.status.name(),
                     meta.seed,
                     meta.episodes,
                     meta.started_at,
@@ -545,14 +542,6 @@ impl TrialsHome {
                 None => "No co-training checkpoint yet: `orthotact trials train-tandem` makes one.".into(),
             },
         }
-    }
-}
-
-fn status_name(s: RunStatus) -> &'static str {
-    match s {
-        RunStatus::Running => "running",
-        RunStatus::Completed => "completed",
-        RunStatus::Stopped => "stopped",
     }
 }
 

@@ -328,7 +328,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                 println!(
                     "{:<14} {:<10} {:<14} {:<24} noise {:>4.1} %  {:>5}/{:<5} episodes  {}",
                     meta.id,
-                    format!("{:?}", meta.status).to_lowercase(),
+                    meta.status.name(),
                     meta.method,
                     meta.discriminator_label(),
                     meta.noise * 100.0,

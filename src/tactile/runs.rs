@@ -21,6 +21,17 @@ pub enum RunStatus {
     Stopped,
 }
 
+impl RunStatus {
+    /// As run.json spells it, for listings.
+    pub fn name(self) -> &'static str {
+        match self {
+            RunStatus::Running => "running",
+            RunStatus::Completed => "completed",
+            RunStatus::Stopped => "stopped",
+        }
+    }
+}
+
 /// The discriminator a run used, enough to find and trust it again.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DiscriminatorInfo {
