@@ -23,7 +23,7 @@ fn meta(lib: &Library) -> SessionMeta {
         devices: lib.device("sim").unwrap().value.clone(),
         seed: 1,
         day: 1,
-        virtual_clock: true,
+        clock: orthotact::session::SessionClock::Virtual,
         started_at: "2026-12-13T10:00:00Z".into(),
     })
 }

@@ -119,7 +119,7 @@ impl Browse {
             Action::Report => {
                 let dir = self.dir.clone();
                 let opts = crate::report::summary::ReportOptions {
-                    seed: self.overview.info.meta.seed,
+                    seed: self.overview.info.meta.start.seed,
                     tsne_per_intent: self.tsne_per_intent,
                 };
                 self.work = Some(Work::Report(Job::start("report", move |p| {
@@ -274,9 +274,9 @@ impl Browse {
         let m = &o.info.meta;
         let at = |t: &Option<f64>| t.map(|t| crate::clock::hms(crate::clock::secs(t))).unwrap_or_else(|| "—".into());
         let mut facts = vec![
-            format!("subject {} · operator {} · visit {}", m.subject, m.operator, m.day),
-            format!("protocol {} · devices {}", m.protocol_name, m.devices_name),
-            format!("started {} · ended {}", m.started_at, m.ended_at.as_deref().unwrap_or("—")),
+            format!("subject {} · operator {} · visit {}", m.start.subject, m.start.operator, m.start.day),
+            format!("protocol {} · devices {}", m.start.protocol_name, m.start.devices_name),
+            format!("started {} · ended {}", m.start.started_at, m.ended_at.as_deref().unwrap_or("—")),
             m.saved_summary(),
         ];
         if o.unreadable_events > 0 {

@@ -1,15 +1,13 @@
 //! The engine on its own thread: actions in by channel, snapshots out, so drawing never waits
 //! for a device or a disk.
 
+use crate::engine::drive::{ActionSource, Driven, Sink, TICK, drive};
 use crate::engine::{Engine, EngineAction, EngineConfig, EngineSnapshot};
 use crate::session::SessionMeta;
 use anyhow::Result;
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-
-/// Control loop period on the wall clock.
-const TICK: std::time::Duration = std::time::Duration::from_millis(10);
 
 pub struct EngineThread {
     /// `None` once the console let go of the engine (its thread then ends).
@@ -33,7 +31,7 @@ impl EngineThread {
         let handle = std::thread::Builder::new().name("engine".into()).spawn(move || match Engine::start(cfg) {
             Ok(engine) => {
                 let _ = ready_tx.send(Ok(()));
-                drive(engine, rx, s);
+                run(engine, rx, s);
             }
             Err(e) => {
                 let _ = ready_tx.send(Err(e));
@@ -81,44 +79,36 @@ impl EngineThread {
     }
 }
 
-fn drive(mut engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Shared>>) {
-    let publish = |engine: &Engine| {
-        if let Ok(mut s) = shared.lock() {
+/// The console's keys, as they arrive on the channel.
+struct Keys<'a>(&'a Receiver<EngineAction>);
+
+impl ActionSource for Keys<'_> {
+    fn before_tick(&mut self, _engine: &Engine) -> Vec<EngineAction> {
+        self.0.try_iter().collect()
+    }
+}
+
+/// The snapshot the console draws from.
+struct Publish<'a>(&'a Mutex<Shared>);
+
+impl Sink for Publish<'_> {
+    fn ticked(&mut self, engine: &Engine) {
+        if let Ok(mut s) = self.0.lock() {
             s.snapshot = Some(engine.snapshot());
         }
-    };
-    let result = (|| -> Result<()> {
-        let mut next = engine.clock().now();
-        while !engine.is_finished() {
-            while let Ok(action) = rx.try_recv() {
-                engine.handle(action)?;
-            }
-            engine.tick()?;
-            publish(&engine);
-            next += TICK.as_nanos() as u64;
-            engine.clock().wait_until(next);
-        }
-        Ok(())
-    })();
-    publish(&engine);
+    }
+}
+
+fn run(engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Shared>>) {
     let clock = engine.clock().clone();
-    let engine_dir = engine.session_dir().to_path_buf();
-    let (closed, mut rig) = engine.finish_keeping_devices();
-    let outcome = match (result, closed) {
-        (Ok(()), closed) => closed.map_err(|e| format!("{e:#}")),
-        (Err(e), closed) => {
-            tracing::error!("engine error: {e:#}");
-            let msg = format!("{e:#}");
-            closed.map_err(|e2| format!("{msg}; then {e2:#}")).and(Err(msg))
-        }
-    };
+    let Driven { outcome, mut rig, dir: engine_dir, .. } = drive(engine, &mut Keys(&rx), &mut Publish(&shared));
     if let Ok(meta) = &outcome {
         // The full report (its t-SNE takes seconds) on a thread of its own: this one keeps
         // serving the emergency stop.
         let (dir, meta) = (engine_dir.clone(), meta.clone());
         let _ = std::thread::Builder::new().name("report".into()).spawn(move || {
             let opts =
-                crate::report::ReportOptions { tsne_per_intent: crate::report::TSNE_PER_INTENT, seed: meta.seed };
+                crate::report::ReportOptions { tsne_per_intent: crate::report::TSNE_PER_INTENT, seed: meta.start.seed };
             if let Err(e) = crate::report::write_final_report(&dir, &meta, &opts) {
                 tracing::warn!("the session report could not be written: {e:#}");
             }
@@ -130,7 +120,7 @@ fn drive(mut engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Share
     // The finished screen keeps the emergency stop one key away: the devices stay up, held by
     // their watchdogs, until the console leaves the screen (and drops the channel).
     loop {
-        match rx.recv_timeout(TICK * 5) {
+        match rx.recv_timeout(std::time::Duration::from_nanos(TICK * 5)) {
             Ok(EngineAction::EmergencyStop) => {
                 let now = clock.now();
                 let stopped = rig.orthosis.emergency_stop(now);

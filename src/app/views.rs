@@ -63,9 +63,9 @@ pub fn home(app: &App) -> HomeView {
             .take(50)
             .map(|s| SessionItem {
                 id: s.meta.id.clone(),
-                protocol: s.meta.protocol_name.clone(),
+                protocol: s.meta.start.protocol_name.clone(),
                 status: if s.crashed { "interrupted".into() } else { s.meta.status.name().into() },
-                started: s.meta.started_at.replace('T', " ").chars().take(19).collect(),
+                started: s.meta.start.started_at.replace('T', " ").chars().take(19).collect(),
                 recordings: s.meta.recordings.iter().filter(|r| r.outcome.holds_data()).count(),
             })
             .collect(),
@@ -171,9 +171,9 @@ fn detail(app: &App) -> Option<Detail> {
                 title: s.meta.id.clone(),
                 text: format!(
                     "{} · {} · {state} · started {}\n{}",
-                    s.meta.subject,
-                    s.meta.protocol_name,
-                    s.meta.started_at.replace('T', " ").chars().take(16).collect::<String>(),
+                    s.meta.start.subject,
+                    s.meta.start.protocol_name,
+                    s.meta.start.started_at.replace('T', " ").chars().take(16).collect::<String>(),
                     s.meta.saved_summary()
                 ),
             }

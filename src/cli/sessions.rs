@@ -42,9 +42,9 @@ pub(super) fn run(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
                 println!(
                     "{:<22} {:<16} {:<28} {:<21} {:>5}",
                     s.meta.id,
-                    s.meta.protocol_name,
+                    s.meta.start.protocol_name,
                     s.status_name(),
-                    s.meta.started_at,
+                    s.meta.start.started_at,
                     done
                 );
             }
@@ -69,9 +69,14 @@ pub(super) fn run(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
             let m = &s.meta;
             println!("session   {}  ({})", m.id, s.status_name());
             println!("folder    {}", dir.display());
-            println!("subject   {}   operator {}   seed {}", m.subject, m.operator, m.seed);
-            println!("protocol  {}   devices {}   clock {}", m.protocol_name, m.devices_name, m.clock);
-            println!("started   {}   ended {}", m.started_at, m.ended_at.as_deref().unwrap_or("-"));
+            println!("subject   {}   operator {}   seed {}", m.start.subject, m.start.operator, m.start.seed);
+            println!(
+                "protocol  {}   devices {}   clock {}",
+                m.start.protocol_name,
+                m.start.devices_name,
+                m.start.clock.name()
+            );
+            println!("started   {}   ended {}", m.start.started_at, m.ended_at.as_deref().unwrap_or("-"));
             println!("software  {} {}", m.software.name, m.software.version);
             // One column per class: relax, open, close, or the data set's own.
             let classes = m.recordings.iter().map(|r| r.samples_per_label.len()).max().unwrap_or(3).max(3);
@@ -127,7 +132,7 @@ pub(super) fn run(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
         SessionsCmd::Export(args) => return super::export::run(args, data_dir),
         SessionsCmd::Report { path, tsne_samples } => {
             let dir = resolve_session(data_dir, &path);
-            let seed = SessionStore::load(&dir)?.meta.seed;
+            let seed = SessionStore::load(&dir)?.meta.start.seed;
             let opts = crate::report::ReportOptions { tsne_per_intent: tsne_samples, seed };
             let progress = crate::jobs::Progress::to(|fraction, what| {
                 eprint!("\r{what}: {:>3.0} %   ", fraction * 100.0);

@@ -2,10 +2,14 @@
 //! clock. It knows nothing of terminals: the console and headless mode drive it with the same
 //! actions and read the same snapshots.
 
+pub mod drive;
 pub mod iteration;
 mod jobs;
 mod live;
+mod operator;
 mod recording;
+mod snapshot;
+mod stream;
 
 use crate::clock::{Nanos, SharedClock, as_secs, hms};
 use crate::config::profile::{DeviceProfile, SubjectProfile};
@@ -13,10 +17,10 @@ use crate::device::Rig;
 use crate::device::armband::EmgSample;
 use crate::device::orthosis::{OrthosisStatus, TendonState};
 use crate::intent::model::IntentModel;
-use crate::protocol::{AvailableAction, Command, Event, OperatorAction, Phase, Protocol, Runner, RunnerView};
+use crate::protocol::{Command, Event, OperatorAction, Phase, Protocol, Runner};
 use crate::report::records::TrainingReview;
 use crate::session::{
-    DecisionMotor, NewSession, SessionEvent, SessionMeta, SessionStatus, SessionStore, SessionWriter, SyncPolicy,
+    NewSession, SessionClock, SessionEvent, SessionMeta, SessionStatus, SessionStore, SessionWriter, SyncPolicy,
     rfc3339,
 };
 use crate::vocab::{CHANNELS, Intent, MotorCommand, Verdict};
@@ -25,6 +29,7 @@ use jobs::RunningJob;
 use live::Live;
 pub use live::LiveView;
 use serde::{Deserialize, Serialize};
+pub use snapshot::EngineSnapshot;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 
@@ -100,39 +105,6 @@ impl EngineConfig {
     }
 }
 
-/// What screens and reports see of the engine at one instant.
-#[derive(Debug, Clone)]
-pub struct EngineSnapshot {
-    pub session_id: String,
-    pub session_dir: PathBuf,
-    pub subject: String,
-    pub protocol: String,
-    pub now: Nanos,
-    pub runner: RunnerView,
-    pub orthosis: OrthosisStatus,
-    pub emergency_stop: bool,
-    pub last_motor: Option<(MotorCommand, Nanos)>,
-    /// Recent EMG per channel, oldest first.
-    pub emg: Vec<Vec<f32>>,
-    pub alarms: Vec<String>,
-    pub message: Option<String>,
-    /// The operator's notes so far, oldest first.
-    pub notes: Vec<(Nanos, String)>,
-    pub actions: Vec<AvailableAction>,
-    pub synced_rows: u64,
-    pub live: Option<LiveView>,
-    /// The last training's results, while the operator reviews them.
-    pub review: Option<TrainingReview>,
-    /// Why the last training failed.
-    pub review_error: Option<String>,
-    /// A running job: name, fraction done, what it is doing.
-    pub job: Option<(String, f64, String)>,
-    /// The classifier in use.
-    pub model: Option<String>,
-    /// Per-timestep test accuracy of each evaluated iteration.
-    pub accuracies: Vec<(u32, f64)>,
-}
-
 pub struct Engine {
     clock: SharedClock,
     runner: Runner,
@@ -206,7 +178,7 @@ impl Engine {
             devices: cfg.devices.clone(),
             seed: cfg.seed,
             day: cfg.day,
-            virtual_clock: cfg.clock.is_virtual(),
+            clock: SessionClock::of(cfg.clock.is_virtual()),
             started_at: started_at.clone(),
         });
         let writer = store.create(meta, &started_at[..10.min(started_at.len())], cfg.sync)?;
@@ -267,6 +239,11 @@ impl Engine {
         &self.clock
     }
 
+    /// `<subject>/<date>_<n>`
+    pub fn session_id(&self) -> &str {
+        &self.session_id
+    }
+
     pub fn session_dir(&self) -> &std::path::Path {
         &self.session_dir
     }
@@ -317,53 +294,7 @@ impl Engine {
             self.fault(now, e.to_string())?;
         }
         let polled = self.rig.armband.poll(now, &mut samples);
-        // A sample that is not all numbers is never written nor classified: counted, reported
-        // once per episode, and the watchdogs see the gap it leaves.
-        let before = samples.len();
-        samples.retain(EmgSample::is_finite);
-        let dropped = (before - samples.len()) as u64;
-        if dropped > 0 && !self.in_bad_samples {
-            self.fault(now, format!("armband: samples with NaN or infinite values dropped (from {})", hms(now)))?;
-        }
-        self.in_bad_samples = dropped > 0;
-        self.bad_samples += dropped;
-        if let Err(e) = polled {
-            // Once per episode: a driver that fails every poll must not flood the log.
-            if self.lost_since.is_none() {
-                self.lost_since = Some(now);
-                self.fault(now, format!("armband: {e}"))?;
-            }
-        }
-        if let (Some(lost), Some(first)) = (self.lost_since, samples.first()) {
-            // The recording goes on; the gap is in the log and in emg_timer_stamp.
-            self.lost_since = None;
-            let gap = as_secs(first.t.saturating_sub(lost));
-            self.alarm(first.t, format!("{} armband streaming again after {gap:.1} s", hms(first.t)));
-            self.log(first.t, SessionEvent::ArmbandResumed { gap_s: gap })?;
-        }
-        if let Some(since) = self.waiting_since {
-            match samples.first() {
-                Some(first) => {
-                    let t = first.t.max(since);
-                    self.waiting_since = None;
-                    self.message = None;
-                    let armband = self.rig.armband.info().name.to_string();
-                    self.log(t, SessionEvent::ArmbandStreaming { armband, after_s: as_secs(t - since) })?;
-                    let cmds = self.runner.start(t);
-                    self.apply(cmds, t)?;
-                }
-                None if now.saturating_sub(since) > ARMBAND_START_TIMEOUT && !self.silent_alarm => {
-                    self.silent_alarm = true;
-                    let what = format!(
-                        "no data from the {} after {:.0} s: check it is on and in range",
-                        self.rig.armband.info().name,
-                        as_secs(ARMBAND_START_TIMEOUT)
-                    );
-                    self.fault(now, what)?;
-                }
-                None => self.message = Some("waiting for the armband…".into()),
-            }
-        }
+        self.check_stream(now, polled, &mut samples)?;
         // The watchdogs first, with this tick's samples counted: a motor command of this tick
         // then meets a guard that already knows whether the stream went stale.
         if let Some(last) = samples.last() {
@@ -417,119 +348,6 @@ impl Engine {
             self.synced_rows = rows;
         }
         Ok(())
-    }
-
-    pub fn handle(&mut self, action: EngineAction) -> Result<()> {
-        let now = self.clock.now();
-        match action {
-            EngineAction::EmergencyStop => {
-                // The motor first, then the bookkeeping: nothing may delay the stop.
-                let stopped = self.rig.orthosis.emergency_stop(now);
-                self.alarm(now, format!("EMERGENCY STOP at {}", hms(now)));
-                if let Err(e) = &stopped {
-                    // The guard stays latched and keeps resending; the OT must know it did not land.
-                    self.alarm(now, format!("the stop did not reach the orthosis ({e}): use its hardware stop"));
-                }
-                self.log(now, SessionEvent::EmergencyStop { ok: stopped.is_ok() })?;
-                self.last_motor = Some((MotorCommand::Stop, now));
-                if matches!(
-                    self.runner.phase(),
-                    Phase::Recording { .. } | Phase::Rest { .. } | Phase::Break { .. } | Phase::Live { .. }
-                ) {
-                    let cmds = self.runner.step(Event::Operator(OperatorAction::Pause), now);
-                    self.apply(cmds, now)?;
-                }
-            }
-            EngineAction::ReleaseEmergencyStop => match self.rig.orthosis.release(now) {
-                Ok(true) => {
-                    self.message = Some("motor enabled again; resume when ready".into());
-                    self.log(now, SessionEvent::EmergencyStopReleased {})?;
-                }
-                Ok(false) => {}
-                Err(e) => self.message = Some(format!("cannot enable the motor: {e}")),
-            },
-            EngineAction::SimulateArmbandLinkLost | EngineAction::SimulateOrthosisUnplug => {
-                let (fault, done) = match action {
-                    EngineAction::SimulateArmbandLinkLost => {
-                        ("armband-link-lost", self.rig.simulate_armband_link_lost(now))
-                    }
-                    _ => ("orthosis-unplugged", self.rig.simulate_orthosis_unplug(now)),
-                };
-                if done {
-                    self.log(now, SessionEvent::Drill { fault: fault.into() })?;
-                } else {
-                    // Never a silent no-op: the refusal is an alarm, in the log and the report.
-                    let what = format!("drill {fault} refused: fault drills need simulated devices");
-                    self.alarm(now, format!("{} {what}", hms(now)));
-                    self.message = Some(what);
-                    self.log(now, SessionEvent::DrillRefused { fault: fault.into() })?;
-                }
-            }
-            EngineAction::Terminate { signal } => {
-                // The motor first: nothing may move while the session closes.
-                self.hold_tendon(now);
-                self.alarm(now, format!("{} {signal}: the session ends, everything saved", hms(now)));
-                self.log(now, SessionEvent::Terminated { signal })?;
-                let cmds = self.runner.step(Event::Operator(OperatorAction::Abort), now);
-                self.apply(cmds, now)?;
-            }
-            EngineAction::Protocol(OperatorAction::Resume | OperatorAction::Continue)
-                if self.rig.orthosis.emergency_stopped() =>
-            {
-                self.message = Some("the emergency stop is engaged: release it (e) before going on".into());
-            }
-            EngineAction::Protocol(OperatorAction::Continue)
-                if matches!(self.runner.phase(), Phase::Review { ok: false }) =>
-            {
-                self.message = Some("training failed: retrain (r) or go back and record again (b)".into());
-            }
-            EngineAction::Protocol(OperatorAction::Continue) if self.waiting_since.is_some() => {
-                self.message =
-                    Some("the armband is not streaming yet: the session starts with its first sample".into());
-            }
-            EngineAction::Protocol(op) => {
-                self.log(now, SessionEvent::Operator { action: op.clone() })?;
-                let cmds = self.runner.step(Event::Operator(op), now);
-                self.apply(cmds, now)?;
-            }
-        }
-        if let Ok(status) = self.rig.orthosis.poll(now) {
-            self.orthosis = status;
-        }
-        Ok(())
-    }
-
-    /// The orthosis's status as it reports it now (the cached one is from the last sample's poll).
-    fn refresh_orthosis(&mut self, t: Nanos) {
-        if let Ok(status) = self.rig.orthosis.poll(t) {
-            self.orthosis = status;
-        }
-    }
-
-    /// Holds the tendon unless the safety guard knows it still (its rule: the last motion sent
-    /// counts as moving, whatever the last status report said).
-    fn hold_tendon(&mut self, t: Nanos) {
-        let _ = self.rig.orthosis.hold(t);
-        self.refresh_orthosis(t);
-    }
-
-    /// Newest first, at most [`MAX_ALARMS`] kept for the screen (all are in events.jsonl).
-    fn alarm(&mut self, _t: Nanos, text: String) {
-        self.alarms.insert(0, text);
-        self.alarms.truncate(MAX_ALARMS);
-    }
-
-    fn fault(&mut self, t: Nanos, what: String) -> Result<()> {
-        tracing::warn!(%what, "fault");
-        // Missing data must never leave the motor moving (the watchdog would hold it too, later).
-        let held = self.rig.orthosis.command(MotorCommand::Hold, t);
-        self.alarm(t, what.clone());
-        let motor = match held {
-            Ok(Verdict::Sent { .. }) => "held".to_owned(),
-            Ok(verdict) => DecisionMotor::from(&verdict).name().to_owned(),
-            Err(e) => format!("hold failed: {e}"),
-        };
-        self.log(t, SessionEvent::Fault { what, motor: Some(motor) })
     }
 
     fn apply(&mut self, cmds: Vec<Command>, t: Nanos) -> Result<()> {
@@ -644,70 +462,6 @@ impl Engine {
         Ok(())
     }
 
-    /// Where the protocol is, without the EMG history (cheap enough to call every tick).
-    pub fn runner_view(&self) -> RunnerView {
-        self.runner.view(self.clock.now())
-    }
-
-    pub fn snapshot(&self) -> EngineSnapshot {
-        let now = self.clock.now();
-        let mut emg: Vec<Vec<f32>> = (0..CHANNELS).map(|_| Vec::with_capacity(self.history.len())).collect();
-        for s in &self.history {
-            for (ch, v) in s.iter().enumerate() {
-                emg[ch].push(*v);
-            }
-        }
-        EngineSnapshot {
-            session_id: self.session_id.clone(),
-            session_dir: self.session_dir.clone(),
-            subject: self.subject.clone(),
-            protocol: self.protocol_name.clone(),
-            now,
-            runner: {
-                let mut view = self.runner.view(now);
-                // A replay is labelled by its file: the cue shown is the file's, not the timer's.
-                if view.cue.is_some()
-                    && let Some(truth) = self.replay_truth
-                {
-                    view.cue = Some(truth);
-                }
-                view
-            },
-            orthosis: self.orthosis,
-            emergency_stop: self.rig.orthosis.emergency_stopped(),
-            last_motor: self.last_motor,
-            emg,
-            alarms: self.alarms.clone(),
-            message: self.message.clone(),
-            notes: self.notes.clone(),
-            actions: self.runner.available_actions(),
-            synced_rows: self.synced_rows,
-            live: self.live.as_ref().map(|l| LiveView {
-                kind: l.kind,
-                probs: l.pipeline.probs(),
-                history: l.pipeline.history().map(|d| d.intent).collect(),
-                latency: l.pipeline.latency(),
-                decisions: l.pipeline.decisions(),
-                feedback: l.feedback,
-                motor: l.motor,
-                cue: l.cue,
-            }),
-            review: self.review.clone(),
-            review_error: self.review_error.clone(),
-            job: self.job.as_ref().map(|j| match j {
-                RunningJob::Train(j) => (j.name.clone(), j.progress().0, j.progress().1.to_owned()),
-                RunningJob::Evaluate(j) => (j.name.clone(), j.progress().0, j.progress().1.to_owned()),
-                RunningJob::Generate(j) => (j.name.clone(), j.progress().0, j.progress().1.to_owned()),
-            }),
-            model: self
-                .model
-                .as_ref()
-                .map(|m| m.describe())
-                .or_else(|| self.live.as_ref().map(|l| l.pipeline.model().describe())),
-            accuracies: self.accuracies.clone(),
-        }
-    }
-
     /// Ends the session, saving everything. Safe to call before the protocol finished (the
     /// session is then recorded as aborted).
     pub fn finish(self) -> Result<SessionMeta> {
@@ -719,6 +473,19 @@ impl Engine {
     pub fn finish_keeping_devices(mut self) -> (Result<SessionMeta>, Rig) {
         let result = self.close();
         (result, self.rig)
+    }
+
+    /// After a failed write: the motor held and the armband stopped, but nothing more written.
+    /// The session stays as the crash left it (`running` on disk, its open recording a
+    /// `.partial`), which recovery keeps up to the last complete row; closing it here would
+    /// write on through the fault.
+    pub fn abandon(mut self) -> Rig {
+        let now = self.clock.now();
+        self.hold_tendon(now);
+        let _ = self.rig.armband.stop();
+        tracing::error!(session = %self.session_id, "session left for recovery after an error");
+        drop(self.writer.take());
+        self.rig
     }
 
     fn close(&mut self) -> Result<SessionMeta> {

@@ -81,7 +81,7 @@ pub fn run_store(data: &Path, subjects: &[String], progress: &Progress) -> Resul
     let mut out = Vec::new();
     for s in subjects {
         let mut held = Vec::new();
-        for info in sessions.iter().filter(|i| &i.meta.subject == s) {
+        for info in sessions.iter().filter(|i| &i.meta.start.subject == s) {
             let its: Vec<(u32, IterationMetrics)> = crate::report::summary::numbered(
                 &crate::session::SessionLayout::of(&info.dir).reports(),
                 "iteration-",
@@ -93,7 +93,7 @@ pub fn run_store(data: &Path, subjects: &[String], progress: &Progress) -> Resul
             progress.note(format!("{s}: {} ({} iterations)", info.meta.id, its.len()));
             out.push(Row {
                 subject: s.clone(),
-                seed: info.meta.seed,
+                seed: info.meta.start.seed,
                 accuracy: its.iter().map(|(_, m)| m.metrics.accuracy).collect(),
                 open_weight_variance: its.iter().map(|(_, m)| m.separability.open_weight_variance).collect(),
                 session: info.dir.display().to_string(),

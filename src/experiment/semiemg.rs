@@ -195,7 +195,7 @@ pub fn run_store(data: &Path, subjects: &[String], seed: u64, progress: &Progres
         let done = i as f64 / subjects.len() as f64;
         let mut lacks = Vec::new();
         let mut usable = Vec::new();
-        for info in sessions.iter().filter(|i| &i.meta.subject == s) {
+        for info in sessions.iter().filter(|i| &i.meta.start.subject == s) {
             match session_lacks(&info.dir, &info.meta)? {
                 Some(why) => lacks.push(format!("{}: {why}", info.meta.id)),
                 None => usable.push(info.dir.clone()),

@@ -7,8 +7,9 @@ mod script;
 pub use report::{RecordingReport, Report, ReportFormat};
 pub use script::{Script, ScriptAction, ScriptStep};
 
-use crate::clock::{NANOS_PER_SEC, SharedClock, VirtualClock, WallClock};
+use crate::clock::{SharedClock, VirtualClock, WallClock};
 use crate::config::Library;
+use crate::engine::drive::{ActionSource, Driven, Sink, drive};
 use crate::engine::{Engine, EngineAction, EngineConfig};
 use crate::protocol::{OperatorAction, Phase};
 use crate::report::{ReportOptions, write_final_report};
@@ -80,8 +81,90 @@ impl Default for HeadlessOptions {
     }
 }
 
-/// Control loop period: 10 ms, one sample at 100 Hz.
-const TICK: u64 = NANOS_PER_SEC / 100;
+/// A script's steps, fired in order, each once, as soon as its trigger holds; a signal from
+/// outside ends the session as an abort does.
+struct ScriptSource<'a> {
+    steps: std::iter::Peekable<std::slice::Iter<'a, ScriptStep>>,
+    auto_continue: bool,
+    interrupt: Option<&'a crate::signals::Interrupt>,
+    signal: Option<i32>,
+    started_recordings: usize,
+}
+
+impl ActionSource for ScriptSource<'_> {
+    fn before_tick(&mut self, engine: &Engine) -> Vec<EngineAction> {
+        if let Some(sig) = self.interrupt.and_then(crate::signals::Interrupt::received) {
+            self.signal = Some(sig);
+            return vec![EngineAction::Terminate { signal: crate::signals::name(sig).into() }];
+        }
+        let mut actions = Vec::new();
+        if self.steps.peek().is_some() {
+            // The runner's view is built only while steps wait for a trigger.
+            let view = engine.runner_view();
+            self.started_recordings = count_started(&view, self.started_recordings);
+            while let Some(step) = self.steps.peek() {
+                if !step.triggered(&view, engine.clock().now(), self.started_recordings) {
+                    break;
+                }
+                actions.extend(step.actions());
+                self.steps.next();
+            }
+        }
+        if self.auto_continue
+            && matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted | Phase::Review { ok: true })
+        {
+            actions.push(EngineAction::Protocol(OperatorAction::Continue));
+        }
+        actions
+    }
+
+    fn after_tick(&mut self, engine: &Engine) -> Vec<EngineAction> {
+        let script_done = self.steps.peek().is_none();
+        // A paused session with nothing left in the script would wait forever: end it, saved.
+        if script_done && matches!(engine.phase(), Phase::Paused { .. }) {
+            return vec![
+                EngineAction::Protocol(OperatorAction::Note("script ended while paused".into())),
+                EngineAction::Protocol(OperatorAction::Abort),
+            ];
+        }
+        // Nobody is left to answer a prompt or a failed training: end the session, saved.
+        if (!self.auto_continue && script_done && matches!(engine.phase(), Phase::Prompt { .. }))
+            || (script_done && matches!(engine.phase(), Phase::Review { ok: false }))
+        {
+            return vec![EngineAction::Protocol(OperatorAction::Abort)];
+        }
+        Vec::new()
+    }
+
+    fn waits_for_jobs(&self) -> bool {
+        true
+    }
+}
+
+/// `--progress`: a line per sync and per recording done, on stderr (crash tests read them).
+struct ProgressLines {
+    on: bool,
+    synced: u64,
+    done: usize,
+}
+
+impl Sink for ProgressLines {
+    fn ticked(&mut self, engine: &Engine) {
+        if !self.on {
+            return;
+        }
+        let view = engine.runner_view();
+        if engine.synced_rows() != self.synced {
+            self.synced = engine.synced_rows();
+            eprintln!("synced {} rows of {}", self.synced, view.recording.map(|r| r.file_stem()).unwrap_or_default());
+            let _ = std::io::stderr().flush();
+        }
+        if view.recordings_done != self.done {
+            self.done = view.recordings_done;
+            eprintln!("recordings done: {}/{}", view.recordings_done, view.recordings_total);
+        }
+    }
+}
 
 pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
     let clock: SharedClock = match opts.speed {
@@ -92,91 +175,27 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
     let mut cfg =
         EngineConfig::from_library(lib, &opts.protocol, &opts.subject, &opts.devices, &opts.data_dir, clock.clone())?;
     (cfg.seed, cfg.day, cfg.operator) = (opts.seed, opts.day, opts.operator.clone());
-    let mut engine = Engine::start(cfg)?;
+    let engine = Engine::start(cfg)?;
     if opts.progress {
         eprintln!("session {}", engine.session_dir().display());
     }
     let script = opts.script.unwrap_or_default();
-    let mut steps = script.steps.iter().peekable();
-    let mut started_recordings = 0usize;
-    let mut last_synced = 0;
-    let mut next_tick = clock.now();
-    let mut signal = None;
-    while !engine.is_finished() {
-        if let Some(sig) = opts.interrupt.as_ref().and_then(crate::signals::Interrupt::received) {
-            let name = crate::signals::name(sig);
-            engine.handle(EngineAction::Terminate { signal: name.into() })?;
-            signal = Some(sig);
-            break;
-        }
-        // Script steps fire in order, each once, as soon as its trigger holds.
-        while let Some(step) = steps.peek() {
-            if !step.triggered(&engine.runner_view(), engine.clock().now(), started_recordings) {
-                break;
-            }
-            for action in step.actions() {
-                engine.handle(action)?;
-            }
-            steps.next();
-        }
-        if script.auto_continue
-            && matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted | Phase::Review { ok: true })
-        {
-            engine.handle(EngineAction::Protocol(OperatorAction::Continue))?;
-        }
-        // On the virtual clock a job takes no session time: wait for it before time moves on,
-        // so a run is the same every time (on the wall clock the session goes on meanwhile).
-        if clock.is_virtual() {
-            engine.wait_for_job();
-        }
-        next_tick += TICK;
-        clock.wait_until(next_tick);
-        // The runner's view is built only for whoever reads it: pending script steps or progress.
-        let watching = opts.progress || steps.peek().is_some();
-        let before = watching.then(|| engine.runner_view().recordings_done);
-        engine.tick()?;
-        if let Some(before) = before {
-            let view = engine.runner_view();
-            started_recordings = count_started(&view, started_recordings);
-            if opts.progress {
-                if engine.synced_rows() != last_synced {
-                    last_synced = engine.synced_rows();
-                    eprintln!(
-                        "synced {} rows of {}",
-                        last_synced,
-                        view.recording.map(|r| r.file_stem()).unwrap_or_default()
-                    );
-                    let _ = std::io::stderr().flush();
-                }
-                if view.recordings_done != before {
-                    eprintln!("recordings done: {}/{}", view.recordings_done, view.recordings_total);
-                }
-            }
-        }
-        if engine.is_finished() {
-            break;
-        }
-        // A paused session with nothing left in the script would wait forever: end it, saved.
-        if steps.peek().is_none() && matches!(engine.phase(), Phase::Paused { .. }) {
-            engine.handle(EngineAction::Protocol(OperatorAction::Note("script ended while paused".into())))?;
-            engine.handle(EngineAction::Protocol(OperatorAction::Abort))?;
-        }
-        // Nobody is left to answer a prompt or a failed training: end the session, saved.
-        if (!script.auto_continue && steps.peek().is_none() && matches!(engine.phase(), Phase::Prompt { .. }))
-            || (steps.peek().is_none() && matches!(engine.phase(), Phase::Review { ok: false }))
-        {
-            engine.handle(EngineAction::Protocol(OperatorAction::Abort))?;
-        }
-    }
+    let mut source = ScriptSource {
+        steps: script.steps.iter().peekable(),
+        auto_continue: script.auto_continue,
+        interrupt: opts.interrupt.as_ref(),
+        signal: None,
+        started_recordings: 0,
+    };
+    let mut sink = ProgressLines { on: opts.progress, synced: 0, done: 0 };
+    let driven = drive(engine, &mut source, &mut sink);
     // A step that never fired did not do what the script asked: said, never silent.
-    let unfired: Vec<String> = steps.map(|s| s.describe()).collect();
-    let events = engine.events_logged();
-    let motor_commands = engine.motor_commands();
-    let alarms = engine.alarms().to_vec();
-    let virtual_s = engine.elapsed_s();
-    let dir = engine.session_dir().to_path_buf();
-    let meta = engine.finish()?;
-    let mut report = Report::new(dir.clone(), &meta, events, motor_commands, alarms, virtual_s, 0.0);
+    let unfired: Vec<String> = source.steps.map(|s| s.describe()).collect();
+    let signal = source.signal;
+    let Driven { outcome, rig, dir, events, motor_commands, alarms, elapsed_s } = driven;
+    drop(rig);
+    let meta = outcome.map_err(anyhow::Error::msg)?;
+    let mut report = Report::new(dir.clone(), &meta, events, motor_commands, alarms, elapsed_s, 0.0);
     report.unfired_steps = unfired;
     report.signal = signal.map(|s| crate::signals::name(s).to_owned());
     if signal.is_some() {

@@ -128,12 +128,12 @@ pub fn write_session_report_watched(
     let mut md = String::new();
     writeln!(md, "# Session {}\n", meta.id)?;
     writeln!(md, "| | |\n|---|---|")?;
-    writeln!(md, "| subject | {} |", meta.subject)?;
-    writeln!(md, "| protocol | {} |", meta.protocol_name)?;
-    writeln!(md, "| devices | {} |", meta.devices_name)?;
+    writeln!(md, "| subject | {} |", meta.start.subject)?;
+    writeln!(md, "| protocol | {} |", meta.start.protocol_name)?;
+    writeln!(md, "| devices | {} |", meta.start.devices_name)?;
     writeln!(md, "| status | {} |", info.status_name())?;
-    writeln!(md, "| visit (day) | {} |", meta.day)?;
-    writeln!(md, "| seed | {} |", meta.seed)?;
+    writeln!(md, "| visit (day) | {} |", meta.start.day)?;
+    writeln!(md, "| seed | {} |", meta.start.seed)?;
     let done = meta.recordings.iter().filter(|r| r.outcome.holds_data() && !r.synthetic).count();
     writeln!(md, "| recordings completed | {done} |")?;
     writeln!(md, "| software | {} {} |\n", meta.software.name, meta.software.version)?;
@@ -202,11 +202,11 @@ pub fn write_session_report_watched(
             )?;
         }
         writeln!(md)?;
-        if let Some((p1, p2)) = paper_reciprocal(&meta.subject) {
+        if let Some((p1, p2)) = paper_reciprocal(&meta.start.subject) {
             writeln!(
                 md,
                 "Thesis, stroke subject {}: iteration 1 → 2 accuracy {:.2} → {:.2}. This session: {}.\n",
-                meta.subject,
+                meta.start.subject,
                 p1,
                 p2,
                 evaluations
@@ -227,7 +227,7 @@ pub fn write_session_report_watched(
         figure(
             reports.join("accuracy.svg"),
             &svg::line_chart(
-                &Figure::new(format!("{}: test accuracy per iteration", meta.subject)),
+                &Figure::new(format!("{}: test accuracy per iteration", meta.start.subject)),
                 "iteration",
                 "accuracy",
                 &series,

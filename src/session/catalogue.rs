@@ -57,10 +57,10 @@ pub fn catalogue_and_left_out(data: &Path) -> Result<(Vec<Stored>, Vec<String>)>
                 continue;
             }
             out.push(Stored {
-                subject: s.meta.subject.clone(),
+                subject: s.meta.start.subject.clone(),
                 session: s.meta.id.clone(),
-                day: s.meta.day,
-                started_at: s.meta.started_at.clone(),
+                day: s.meta.start.day,
+                started_at: s.meta.start.started_at.clone(),
                 condition: r.condition,
                 file: r.file.clone(),
                 source: r.info.source.as_ref().map(|s| s.name.clone()),

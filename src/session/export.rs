@@ -308,17 +308,17 @@ impl Source {
         let Some(key) = anonymize else {
             return Ok(Source {
                 id: m.id.clone(),
-                subject: m.subject.clone(),
+                subject: m.start.subject.clone(),
                 unix_start_ns,
-                started_at: Some(m.started_at.clone()),
-                protocol_name: m.protocol_name.clone(),
+                started_at: Some(m.start.started_at.clone()),
+                protocol_name: m.start.protocol_name.clone(),
                 recordings,
                 events,
                 meta,
                 classes: m.classes.clone(),
             });
         };
-        let subject = key.subject(&m.subject);
+        let subject = key.subject(&m.start.subject);
         let id = format!("{subject}/{}", key.session(&m.id));
         let duration_s = events.iter().filter_map(|e| e.t).fold(0.0, f64::max);
         let obj = meta.as_object_mut().context("session.json is not an object")?;
@@ -356,7 +356,7 @@ impl Source {
             subject,
             unix_start_ns: None,
             started_at: None,
-            protocol_name: m.protocol_name.clone(),
+            protocol_name: m.start.protocol_name.clone(),
             recordings,
             events,
             meta,

@@ -19,7 +19,7 @@
 
 use super::conditions::ConditionMap;
 use super::event::{EventLog, SessionEvent};
-use super::meta::{NewSession, RecordingEntry, RecordingInfo, SessionMeta, SessionStatus, SourceFile};
+use super::meta::{NewSession, RecordingEntry, RecordingInfo, SessionClock, SessionMeta, SessionStatus, SourceFile};
 use super::recording::Recording;
 use super::store::{SessionStore, rfc3339};
 use super::writer::{SampleRow, SyncPolicy};
@@ -199,7 +199,7 @@ fn import_sources(
         devices: devices(rate)?,
         seed: 0,
         day: 1,
-        virtual_clock: false,
+        clock: SessionClock::Wall,
         started_at: rfc3339(unix0),
     });
     meta.classes = classes;
@@ -425,7 +425,7 @@ fn read_source(path: &Path) -> Result<Source> {
 fn imported_files(root: &Path) -> Vec<(String, String, String)> {
     let mut out = Vec::new();
     let Ok(store) = SessionStore::open(root) else { return out };
-    for info in store.list().unwrap_or_default().into_iter().filter(|i| i.meta.protocol_name == IMPORT_PROTOCOL) {
+    for info in store.list().unwrap_or_default().into_iter().filter(|i| i.meta.start.protocol_name == IMPORT_PROTOCOL) {
         // `session.json` lists each imported file's hash; sessions imported before it did have
         // it only in their `recording-imported` events (live sessions, whose logs hold every
         // decision, are never read).

@@ -37,20 +37,10 @@ pub struct SessionMeta {
     pub format: u32,
     /// `<subject>/<YYYY-MM-DD>_<n>`
     pub id: String,
-    pub subject: String,
-    pub operator: String,
-    pub protocol_name: String,
-    pub protocol: Protocol,
-    pub devices_name: String,
-    pub devices: DeviceProfile,
+    /// What the session was started with (its fields sit at the top level of `session.json`).
+    #[serde(flatten)]
+    pub start: NewSession,
     pub software: Software,
-    pub seed: u64,
-    /// The subject's session index (1 = first visit), which places a simulated armband.
-    #[serde(default = "first_day")]
-    pub day: u32,
-    /// `virtual` or `wall`
-    pub clock: String,
-    pub started_at: String,
     pub ended_at: Option<String>,
     pub status: SessionStatus,
     pub recordings: Vec<RecordingEntry>,
@@ -63,6 +53,7 @@ pub struct SessionMeta {
 }
 
 /// What a session is started with; everything else in [`SessionMeta`] is filled in as it runs.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct NewSession {
     pub subject: String,
     pub operator: String,
@@ -71,10 +62,39 @@ pub struct NewSession {
     pub devices_name: String,
     pub devices: DeviceProfile,
     pub seed: u64,
+    /// The subject's session index (1 = first visit), which places a simulated armband.
+    #[serde(default = "first_day")]
     pub day: u32,
-    pub virtual_clock: bool,
+    pub clock: SessionClock,
     /// RFC 3339.
     pub started_at: String,
+}
+
+/// The clock a session ran on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SessionClock {
+    /// Simulated time (tests, headless at full speed).
+    Virtual,
+    /// The wall clock, perhaps sped up.
+    Wall,
+    /// Unreadable in a damaged `session.json`.
+    #[serde(rename = "?")]
+    Unknown,
+}
+
+impl SessionClock {
+    pub fn of(is_virtual: bool) -> SessionClock {
+        if is_virtual { SessionClock::Virtual } else { SessionClock::Wall }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            SessionClock::Virtual => "virtual",
+            SessionClock::Wall => "wall",
+            SessionClock::Unknown => "?",
+        }
+    }
 }
 
 impl SessionMeta {
@@ -108,7 +128,7 @@ impl SessionMeta {
     /// A recording's signal kind: measured on import, or the session armband's mode.
     pub fn signal_of(&self, r: &RecordingEntry) -> crate::signal::SignalKind {
         use crate::config::profile::EmgMode;
-        r.info.signal.unwrap_or(match self.devices.armband.mode {
+        r.info.signal.unwrap_or(match self.start.devices.armband.mode {
             EmgMode::Raw200hz => crate::signal::SignalKind::Raw,
             EmgMode::Scaled100hz | EmgMode::Rectified50hz => crate::signal::SignalKind::Envelope,
         })
@@ -116,25 +136,16 @@ impl SessionMeta {
 
     /// A recording's rate: measured on import, or the session armband's.
     pub fn rate_of(&self, r: &RecordingEntry) -> f64 {
-        r.info.rate_hz.unwrap_or(self.devices.armband.mode.rate_hz() as f64)
+        r.info.rate_hz.unwrap_or(self.start.devices.armband.mode.rate_hz() as f64)
     }
 
     /// A running session with no recordings yet (the store assigns `id`).
-    pub fn new(s: NewSession) -> Self {
+    pub fn new(start: NewSession) -> Self {
         SessionMeta {
             format: FORMAT,
             id: String::new(),
-            subject: s.subject,
-            operator: s.operator,
-            protocol_name: s.protocol_name,
-            protocol: s.protocol,
-            devices_name: s.devices_name,
-            devices: s.devices,
+            start,
             software: Software::current(),
-            seed: s.seed,
-            day: s.day,
-            clock: if s.virtual_clock { "virtual".into() } else { "wall".into() },
-            started_at: s.started_at,
             ended_at: None,
             status: SessionStatus::Running,
             recordings: Vec::new(),
@@ -170,22 +181,25 @@ impl SessionMeta {
         SessionMeta {
             format: field(&v, "format").unwrap_or(FORMAT),
             id: field(&v, "id").unwrap_or_else(|| format!("{subject}/{name}")),
-            operator: field(&v, "operator").unwrap_or_else(|| "?".into()),
-            protocol_name: field(&v, "protocol_name").unwrap_or_else(|| "?".into()),
-            protocol: field(&v, "protocol").unwrap_or_else(|| {
-                serde_json::from_value(json!({"description": unreadable, "stages": []})).expect("a placeholder")
-            }),
-            devices_name: field(&v, "devices_name").unwrap_or_else(|| "?".into()),
-            devices: field(&v, "devices").unwrap_or_else(|| {
-                serde_json::from_value(json!({"description": unreadable, "armband": {"kind": "sim"},
-                                              "orthosis": {"kind": "sim"}}))
-                .expect("a placeholder")
-            }),
+            start: NewSession {
+                operator: field(&v, "operator").unwrap_or_else(|| "?".into()),
+                protocol_name: field(&v, "protocol_name").unwrap_or_else(|| "?".into()),
+                protocol: field(&v, "protocol").unwrap_or_else(|| {
+                    serde_json::from_value(json!({"description": unreadable, "stages": []})).expect("a placeholder")
+                }),
+                devices_name: field(&v, "devices_name").unwrap_or_else(|| "?".into()),
+                devices: field(&v, "devices").unwrap_or_else(|| {
+                    serde_json::from_value(json!({"description": unreadable, "armband": {"kind": "sim"},
+                                                  "orthosis": {"kind": "sim"}}))
+                    .expect("a placeholder")
+                }),
+                seed: field(&v, "seed").unwrap_or(0),
+                day: field(&v, "day").unwrap_or(1),
+                clock: field(&v, "clock").unwrap_or(SessionClock::Unknown),
+                started_at: field(&v, "started_at").unwrap_or_else(|| name.split('_').next().unwrap_or("").to_owned()),
+                subject,
+            },
             software: field(&v, "software").unwrap_or(Software { name: "?".into(), version: "?".into() }),
-            seed: field(&v, "seed").unwrap_or(0),
-            day: field(&v, "day").unwrap_or(1),
-            clock: field(&v, "clock").unwrap_or_else(|| "?".into()),
-            started_at: field(&v, "started_at").unwrap_or_else(|| name.split('_').next().unwrap_or("").to_owned()),
             ended_at: field(&v, "ended_at"),
             // An unreadable status counts as running: with no live writer the session is then
             // offered for recovery, which rewrites it readable.
@@ -197,7 +211,6 @@ impl SessionMeta {
                 .unwrap_or_default(),
             recovery: field(&v, "recovery"),
             classes: field(&v, "classes").unwrap_or_default(),
-            subject,
         }
     }
 }

@@ -16,7 +16,9 @@ mod writer;
 
 pub use event::{DecisionMotor, EventLog, LoggedEvent, SessionEvent};
 pub use layout::SessionLayout;
-pub use meta::{EntryOutcome, NewSession, RecordingEntry, RecoveryInfo, SessionMeta, SessionStatus, Software};
+pub use meta::{
+    EntryOutcome, NewSession, RecordingEntry, RecoveryInfo, SessionClock, SessionMeta, SessionStatus, Software,
+};
 pub use recording::{MAX_CLASSES, RecordedSample, Recording, RecordingStats, label_runs, summarize_bad_rows};
 pub use recover::{RecoveryReport, recover};
 pub use store::{SessionInfo, SessionStore, default_data_dir, rfc3339};

@@ -44,10 +44,10 @@ impl SessionStore {
 
     /// Creates `<root>/<subject>/<date>_<n>` with the next free `n` and opens its writer.
     pub fn create(&self, mut meta: SessionMeta, date: &str, policy: SyncPolicy) -> Result<SessionWriter> {
-        if !crate::vocab::is_valid_pseudonym(&meta.subject) {
-            bail!("subject `{}` is not a pseudonym (letters, digits, - or _)", meta.subject);
+        if !crate::vocab::is_valid_pseudonym(&meta.start.subject) {
+            bail!("subject `{}` is not a pseudonym (letters, digits, - or _)", meta.start.subject);
         }
-        let subject_dir = self.root.join(&meta.subject);
+        let subject_dir = self.root.join(&meta.start.subject);
         if !subject_dir.exists() {
             create_private_dir_all(&subject_dir).with_context(|| format!("creating {}", subject_dir.display()))?;
         }
@@ -55,7 +55,7 @@ impl SessionStore {
         let lock_path = dir.join("session.lock");
         let lock = create_private_file(&lock_path).with_context(|| format!("creating {}", lock_path.display()))?;
         lock.try_lock().map_err(|e| anyhow::anyhow!("locking {}: {e:?}", dir.display()))?;
-        meta.id = format!("{}/{name}", meta.subject);
+        meta.id = format!("{}/{name}", meta.start.subject);
         meta.status = SessionStatus::Running;
         SessionWriter::create(dir, meta, lock, policy)
     }
@@ -79,7 +79,7 @@ impl SessionStore {
                 }
             }
         }
-        out.sort_by(|a, b| b.meta.started_at.cmp(&a.meta.started_at).then(b.meta.id.cmp(&a.meta.id)));
+        out.sort_by(|a, b| b.meta.start.started_at.cmp(&a.meta.start.started_at).then(b.meta.id.cmp(&a.meta.id)));
         Ok(out)
     }
 

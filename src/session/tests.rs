@@ -14,7 +14,7 @@ fn meta(lib: &Library) -> SessionMeta {
         devices: lib.device("sim").unwrap().value.clone(),
         seed: 1,
         day: 1,
-        virtual_clock: true,
+        clock: crate::session::SessionClock::Virtual,
         started_at: "2026-12-13T10:00:00Z".into(),
     })
 }
@@ -60,7 +60,7 @@ fn names_that_are_not_pseudonyms_are_refused() {
     let lib = Library::load(None).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let mut m = meta(&lib);
-    m.subject = "../../etc".into();
+    m.start.subject = "../../etc".into();
     assert!(SessionStore::open(dir.path()).unwrap().create(m, "2026-12-13", SyncPolicy::default()).is_err());
 }
 
@@ -246,10 +246,10 @@ fn a_damaged_session_json_is_listed_read_and_recovered_never_hidden() {
     assert!(info.damaged.as_deref().is_some_and(|w| w.contains("session.json")), "{:?}", info.damaged);
     assert_eq!(info.status_name(), "damaged session.json");
     // What is readable is read: the id, the subject, the status, the recording.
-    assert_eq!((info.meta.id.as_str(), info.meta.subject.as_str()), ("S1/2026-12-13_1", "S1"));
+    assert_eq!((info.meta.id.as_str(), info.meta.start.subject.as_str()), ("S1/2026-12-13_1", "S1"));
     assert_eq!(info.meta.status, SessionStatus::Completed);
     assert_eq!(info.meta.recordings.len(), 1);
-    assert_eq!(info.meta.protocol_name, "abbreviated");
+    assert_eq!(info.meta.start.protocol_name, "abbreviated");
     // Recovery rewrites it readable and keeps the original.
     let original = std::fs::read(dir.join("session.json")).unwrap();
     let report = recover(&dir).unwrap();
@@ -269,7 +269,7 @@ fn a_session_json_that_is_not_json_still_lists_from_its_folder_and_recovers_its_
     std::fs::write(dir.join("session.json"), b"{\"format\": 1, \"id\": \"S1/2026-12-13_1\", \"subj").unwrap();
     let info = SessionStore::load(&dir).unwrap();
     assert!(info.damaged.is_some());
-    assert_eq!((info.meta.subject.as_str(), info.meta.id.as_str()), ("S1", "S1/2026-12-13_1"));
+    assert_eq!((info.meta.start.subject.as_str(), info.meta.id.as_str()), ("S1", "S1/2026-12-13_1"));
     assert!(info.crashed, "an unreadable status is offered for recovery");
     let report = recover(&dir).unwrap();
     assert_eq!(report.samples_kept, 10, "the recording on disk is adopted");
@@ -386,4 +386,31 @@ fn a_cancelled_export_leaves_no_folder_that_looks_finished() {
     // Uncancelled, the same export writes its files and reports them.
     let report = export::export_session(&session, &opts).unwrap();
     assert!(report.files.len() >= 2, "{:?}", report.files);
+}
+
+#[test]
+fn session_json_keeps_its_flat_layout_and_a_damaged_clock_reads_as_unknown() {
+    let lib = Library::load(None).unwrap();
+    let m = meta(&lib);
+    let v = serde_json::to_value(&m).unwrap();
+    // What a session starts with sits at the top level, as in every older session.json.
+    assert_eq!(v["subject"], "S1");
+    assert_eq!(v["clock"], "virtual");
+    assert_eq!(v["day"], 1);
+    assert!(v.get("start").is_none(), "{v}");
+    let back: SessionMeta = serde_json::from_value(v.clone()).unwrap();
+    assert_eq!(back, m);
+    // A file from before `day` existed reads as the first visit.
+    let mut old = v.clone();
+    old.as_object_mut().unwrap().remove("day");
+    assert_eq!(serde_json::from_value::<SessionMeta>(old).unwrap().start.day, 1);
+    // A clock nobody wrote: the rest of the file still reads.
+    let mut damaged = v;
+    damaged["clock"] = "sundial".into();
+    let bytes = serde_json::to_vec(&damaged).unwrap();
+    assert!(serde_json::from_slice::<SessionMeta>(&bytes).is_err());
+    let read = SessionMeta::from_damaged(&bytes, std::path::Path::new("/data/S1/2026-12-13_1"));
+    assert_eq!(read.start.clock, SessionClock::Unknown);
+    assert_eq!(read.start.subject, "S1");
+    assert_eq!(read.start.protocol_name, "abbreviated");
 }

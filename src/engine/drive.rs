@@ -1,0 +1,151 @@
+//! One loop drives every session: the console's keys and headless's script are both an
+//! [`ActionSource`], the console's snapshot and headless's progress lines both a [`Sink`]
+//! (trippy's modes: one engine, several ways in and out).
+
+use super::{Engine, EngineAction};
+use crate::clock::NANOS_PER_SEC;
+use crate::device::Rig;
+use crate::session::SessionMeta;
+use std::path::PathBuf;
+
+/// Control loop period: 10 ms, one sample at 100 Hz.
+pub const TICK: u64 = NANOS_PER_SEC / 100;
+
+/// Where the operator's actions come from.
+pub trait ActionSource {
+    /// What to do before the next tick (keys pressed, script steps whose trigger holds).
+    fn before_tick(&mut self, engine: &Engine) -> Vec<EngineAction>;
+
+    /// What to do after a tick: a script that can no longer go on ends the session here.
+    fn after_tick(&mut self, _engine: &Engine) -> Vec<EngineAction> {
+        Vec::new()
+    }
+
+    /// Whether a background job is waited for before time moves on. On the virtual clock a
+    /// script's run is then the same every time; a console never waits (the engine thread keeps
+    /// serving the emergency stop).
+    fn waits_for_jobs(&self) -> bool {
+        false
+    }
+}
+
+/// Who watches the session as it runs.
+pub trait Sink {
+    /// Called after every tick.
+    fn ticked(&mut self, engine: &Engine);
+}
+
+/// A session driven to its end, closed, with its devices handed back.
+pub struct Driven {
+    /// The closed session, or what went wrong (the session then waits for recovery).
+    pub outcome: Result<SessionMeta, String>,
+    /// The devices, still up: the console keeps serving the emergency stop with them.
+    pub rig: Rig,
+    pub dir: PathBuf,
+    pub events: u64,
+    pub motor_commands: u64,
+    pub alarms: Vec<String>,
+    /// Session time when it ended.
+    pub elapsed_s: f64,
+}
+
+/// Runs `engine` until its protocol finishes or an action ends it, then closes the session.
+/// An error (a write that failed) ends the loop with the motor held; the session is then left
+/// as a crash leaves it, for recovery, and the error returned in [`Driven::outcome`].
+pub fn drive(mut engine: Engine, source: &mut dyn ActionSource, sink: &mut dyn Sink) -> Driven {
+    let result = (|| -> anyhow::Result<()> {
+        let mut next = engine.clock().now();
+        while !engine.is_finished() {
+            for action in source.before_tick(&engine) {
+                engine.handle(action)?;
+            }
+            if engine.is_finished() {
+                break;
+            }
+            if source.waits_for_jobs() && engine.clock().is_virtual() {
+                engine.wait_for_job();
+            }
+            next += TICK;
+            engine.clock().wait_until(next);
+            engine.tick()?;
+            sink.ticked(&engine);
+            if engine.is_finished() {
+                break;
+            }
+            for action in source.after_tick(&engine) {
+                engine.handle(action)?;
+            }
+        }
+        Ok(())
+    })();
+    sink.ticked(&engine);
+    let (events, motor_commands) = (engine.events_logged(), engine.motor_commands());
+    let (alarms, elapsed_s) = (engine.alarms().to_vec(), engine.elapsed_s());
+    let dir = engine.session_dir().to_path_buf();
+    let (outcome, rig) = match result {
+        Ok(()) => {
+            let (closed, rig) = engine.finish_keeping_devices();
+            (closed.map_err(|e| format!("{e:#}")), rig)
+        }
+        Err(e) => {
+            tracing::error!("engine error: {e:#}");
+            let rig = engine.abandon();
+            (Err(format!("{e:#}; the session is kept for `orthotact sessions recover {}`", dir.display())), rig)
+        }
+    };
+    Driven { outcome, rig, dir, events, motor_commands, alarms, elapsed_s }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clock::Clock;
+    use crate::protocol::{OperatorAction, Phase};
+    use crate::session::SessionStatus;
+
+    /// Aborts once the protocol is past its first prompt; counts what it saw.
+    struct AbortAfter {
+        ticks_before_abort: u32,
+    }
+
+    impl ActionSource for AbortAfter {
+        fn before_tick(&mut self, engine: &Engine) -> Vec<EngineAction> {
+            if matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted) {
+                return vec![EngineAction::Protocol(OperatorAction::Continue)];
+            }
+            if self.ticks_before_abort == 0 {
+                return vec![EngineAction::Protocol(OperatorAction::Abort)];
+            }
+            self.ticks_before_abort -= 1;
+            Vec::new()
+        }
+    }
+
+    #[derive(Default)]
+    struct Count(u32);
+
+    impl Sink for Count {
+        fn ticked(&mut self, _engine: &Engine) {
+            self.0 += 1;
+        }
+    }
+
+    #[test]
+    fn an_aborted_session_is_closed_as_aborted_with_its_devices_handed_back() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (engine, clock, _gate) = super::super::tests::engine(tmp.path());
+        let dir = engine.session_dir().to_path_buf();
+        let (mut source, mut sink) = (AbortAfter { ticks_before_abort: 300 }, Count::default());
+        let mut driven = drive(engine, &mut source, &mut sink);
+        let meta = driven.outcome.expect("closed");
+        assert_eq!(meta.status, SessionStatus::Aborted);
+        assert_eq!(driven.dir, dir);
+        assert!(driven.events > 0);
+        // The sink saw every tick and the closing state.
+        assert!(sink.0 > 300, "{} ticks seen", sink.0);
+        assert!(driven.elapsed_s >= 3.0, "{} s", driven.elapsed_s);
+        // The devices are still there to take an emergency stop.
+        driven.rig.orthosis.emergency_stop(clock.now()).expect("stop reaches the orthosis");
+        assert!(driven.rig.orthosis.emergency_stopped());
+    }
+}
