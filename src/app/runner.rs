@@ -83,8 +83,12 @@ impl EngineThread {
 struct Keys<'a>(&'a Receiver<EngineAction>);
 
 impl ActionSource for Keys<'_> {
-    fn before_tick(&mut self, _engine: &Engine) -> Vec<EngineAction> {
-        self.0.try_iter().collect()
+    fn next_action(&mut self, _engine: &Engine) -> Option<EngineAction> {
+        self.0.try_recv().ok()
+    }
+
+    fn right_before_tick(&self) -> bool {
+        true
     }
 }
 

@@ -13,12 +13,21 @@ pub const TICK: u64 = NANOS_PER_SEC / 100;
 
 /// Where the operator's actions come from.
 pub trait ActionSource {
-    /// What to do before the next tick (keys pressed, script steps whose trigger holds).
-    fn before_tick(&mut self, engine: &Engine) -> Vec<EngineAction>;
+    /// The next action to take now, if any. It is asked again after each action is handled,
+    /// so each decision sees the engine as the previous action left it; an action that fails
+    /// leaves the rest where they were (a console's keys stay in their channel).
+    fn next_action(&mut self, engine: &Engine) -> Option<EngineAction>;
 
     /// What to do after a tick: a script that can no longer go on ends the session here.
     fn after_tick(&mut self, _engine: &Engine) -> Vec<EngineAction> {
         Vec::new()
+    }
+
+    /// Whether actions are taken after the wait, right before the tick: a console's keys, so
+    /// a stop pressed while the loop waited reaches the orthosis before that tick's commands.
+    /// A script's are taken before the wait, at the instant its triggers held.
+    fn right_before_tick(&self) -> bool {
+        false
     }
 
     /// Whether a background job is waited for before time moves on. On the virtual clock a
@@ -55,11 +64,9 @@ pub struct Driven {
 pub fn drive(mut engine: Engine, source: &mut dyn ActionSource, sink: &mut dyn Sink) -> Driven {
     let result = (|| -> anyhow::Result<()> {
         let mut next = engine.clock().now();
+        let late = source.right_before_tick();
         while !engine.is_finished() {
-            for action in source.before_tick(&engine) {
-                engine.handle(action)?;
-            }
-            if engine.is_finished() {
+            if !late && take_actions(&mut engine, source)? {
                 break;
             }
             if source.waits_for_jobs() && engine.clock().is_virtual() {
@@ -67,6 +74,9 @@ pub fn drive(mut engine: Engine, source: &mut dyn ActionSource, sink: &mut dyn S
             }
             next += TICK;
             engine.clock().wait_until(next);
+            if late && take_actions(&mut engine, source)? {
+                break;
+            }
             engine.tick()?;
             sink.ticked(&engine);
             if engine.is_finished() {
@@ -96,11 +106,22 @@ pub fn drive(mut engine: Engine, source: &mut dyn ActionSource, sink: &mut dyn S
     Driven { outcome, rig, dir, events, motor_commands, alarms, elapsed_s }
 }
 
+/// Handles the source's actions one at a time; whether the session then finished.
+fn take_actions(engine: &mut Engine, source: &mut dyn ActionSource) -> anyhow::Result<bool> {
+    while let Some(action) = source.next_action(engine) {
+        engine.handle(action)?;
+        if engine.is_finished() {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::clock::Clock;
-    use crate::protocol::{OperatorAction, Phase};
+    use crate::protocol::OperatorAction;
     use crate::session::SessionStatus;
 
     /// Aborts once the protocol is past its first prompt; counts what it saw.
@@ -109,15 +130,12 @@ mod tests {
     }
 
     impl ActionSource for AbortAfter {
-        fn before_tick(&mut self, engine: &Engine) -> Vec<EngineAction> {
-            if matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted) {
-                return vec![EngineAction::Protocol(OperatorAction::Continue)];
-            }
+        fn next_action(&mut self, _engine: &Engine) -> Option<EngineAction> {
             if self.ticks_before_abort == 0 {
-                return vec![EngineAction::Protocol(OperatorAction::Abort)];
+                return Some(EngineAction::Protocol(OperatorAction::Abort));
             }
             self.ticks_before_abort -= 1;
-            Vec::new()
+            None
         }
     }
 

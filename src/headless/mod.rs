@@ -85,40 +85,50 @@ impl Default for HeadlessOptions {
 /// outside ends the session as an abort does.
 struct ScriptSource<'a> {
     steps: std::iter::Peekable<std::slice::Iter<'a, ScriptStep>>,
+    /// The fired step's actions not yet taken.
+    pending: std::collections::VecDeque<EngineAction>,
     auto_continue: bool,
+    /// Nothing more this tick: the steps that hold have fired and auto-continue had its turn.
+    turn_over: bool,
     interrupt: Option<&'a crate::signals::Interrupt>,
     signal: Option<i32>,
     started_recordings: usize,
 }
 
 impl ActionSource for ScriptSource<'_> {
-    fn before_tick(&mut self, engine: &Engine) -> Vec<EngineAction> {
-        if let Some(sig) = self.interrupt.and_then(crate::signals::Interrupt::received) {
-            self.signal = Some(sig);
-            return vec![EngineAction::Terminate { signal: crate::signals::name(sig).into() }];
-        }
-        let mut actions = Vec::new();
-        if self.steps.peek().is_some() {
-            // The runner's view is built only while steps wait for a trigger.
-            let view = engine.runner_view();
-            self.started_recordings = count_started(&view, self.started_recordings);
-            while let Some(step) = self.steps.peek() {
-                if !step.triggered(&view, engine.clock().now(), self.started_recordings) {
-                    break;
-                }
-                actions.extend(step.actions());
-                self.steps.next();
-            }
-        }
-        if self.auto_continue
-            && matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted | Phase::Review { ok: true })
+    fn next_action(&mut self, engine: &Engine) -> Option<EngineAction> {
+        if self.signal.is_none()
+            && let Some(sig) = self.interrupt.and_then(crate::signals::Interrupt::received)
         {
-            actions.push(EngineAction::Protocol(OperatorAction::Continue));
+            self.signal = Some(sig);
+            return Some(EngineAction::Terminate { signal: crate::signals::name(sig).into() });
         }
-        actions
+        if let Some(action) = self.pending.pop_front() {
+            return Some(action);
+        }
+        if self.turn_over {
+            return None;
+        }
+        // Each step is checked against the engine as the previous step's actions left it.
+        if let Some(step) = self.steps.peek()
+            && step.triggered(&engine.runner_view(), engine.clock().now(), self.started_recordings)
+        {
+            self.pending.extend(step.actions());
+            self.steps.next();
+            return self.next_action(engine);
+        }
+        self.turn_over = true;
+        (self.auto_continue
+            && matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted | Phase::Review { ok: true }))
+        .then_some(EngineAction::Protocol(OperatorAction::Continue))
     }
 
     fn after_tick(&mut self, engine: &Engine) -> Vec<EngineAction> {
+        self.turn_over = false;
+        if self.steps.peek().is_some() {
+            // Counted after each tick, as the steps' `recording` triggers mean it.
+            self.started_recordings = count_started(&engine.runner_view(), self.started_recordings);
+        }
         let script_done = self.steps.peek().is_none();
         // A paused session with nothing left in the script would wait forever: end it, saved.
         if script_done && matches!(engine.phase(), Phase::Paused { .. }) {
@@ -182,7 +192,9 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
     let script = opts.script.unwrap_or_default();
     let mut source = ScriptSource {
         steps: script.steps.iter().peekable(),
+        pending: Default::default(),
         auto_continue: script.auto_continue,
+        turn_over: false,
         interrupt: opts.interrupt.as_ref(),
         signal: None,
         started_recordings: 0,
