@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# TANDEM's 2D world: orthotact's (parry2d) against the same environment written with PyBullet
+# TANDEM's 2D and 3D worlds: orthotact's (parry2d, parry3d) against the same environments written with PyBullet
 # (from PyPI, as the paper's code did), one core each, in one run (docs/benchmarks.md, "Tactile").
 #
 #   scripts/bench_tandem.sh     # about 2 minutes after the first (PyBullet wheel download, ~100 MB)
@@ -22,6 +22,8 @@ mkdir -p "$out"
 out="$(cd "$out" && pwd)"
 say "orthotact side: cargo bench --bench tandem (release), pinned to one core once built"
 (cd "$root" && cargo bench --bench tandem --no-run)
-(cd "$root" && ORTHOTACT_BENCH_OUT="$out" taskset -c 0 cargo bench --bench tandem -- tandem2d_step) | tee "$out/rust.log"
+(cd "$root" && ORTHOTACT_BENCH_OUT="$out" taskset -c 0 cargo bench --bench tandem -- 'tandem[23]d_step') | tee "$out/rust.log"
 say "PyBullet side"
 taskset -c 0 "$venv/bin/python" "$here/bench_tandem.py" "$out" | tee "$out/comparison.md"
+say "TANDEM3D, PyBullet side"
+taskset -c 0 "$venv/bin/python" "$here/bench_tandem3d.py" "$out" | tee "$out/comparison3d.md"

@@ -375,6 +375,33 @@ proptest! {
             prop_assert!(shape.triangles.iter().flatten().flatten().all(|c| c.is_finite()));
         }
     }
+
+    #[test]
+    fn convex_decompositions_read_any_text_into_solid_finite_parts_or_a_located_error(text in prop_oneof![
+        "(o part\n|v (-?0\\.[0-9]{1,3}|nan|inf|1e9|-?[0-9]{2}) (-?0\\.[0-9]{1,2}|nan) (0\\.[0-9]|-0\\.1)\n|f (-?[0-9]{1,2}(/[0-9]?/[0-9])?) [0-9] [0-9]( [0-9])?\n|# x\n){0,24}",
+        "\\PC{0,200}",
+    ]) {
+        use orthotact::tactile::tandem3d::objects::{CollisionOrigin, Object3};
+        match Object3::parse("x", &text, "x.obj", CollisionOrigin::default()) {
+            Ok(object) => {
+                prop_assert!(!object.hulls.is_empty());
+                prop_assert!(object.size.is_finite() && object.size.min_element() > 0.0, "{:?}", object.size);
+            }
+            Err(e) => prop_assert!(format!("{e:#}").contains("x.obj"), "{e:#}"),
+        }
+    }
+
+    #[test]
+    fn urdfs_read_any_text_into_checked_numbers_or_a_located_error(text in prop_oneof![
+        "<robot><collision>\\n?<origin (rpy|xyz)=\"(-?[0-9.]{1,4}|nan|inf|1e99)( [-0-9.e]{1,4}){0,3}\"/>\\n?<mesh scale=\"[-0-9. ]{0,12}\"/></collision></robot>",
+        "\\PC{0,200}",
+    ]) {
+        match orthotact::tactile::tandem3d::objects::parse_urdf(&text, "m.urdf") {
+            Ok(o) => prop_assert!(o.xyz.iter().chain(&o.rpy).chain(&o.scale).all(|x| x.is_finite())
+                && o.scale.iter().all(|s| *s > 0.0)),
+            Err(e) => prop_assert!(format!("{e:#}").contains("m.urdf"), "{e:#}"),
+        }
+    }
 }
 
 proptest! {

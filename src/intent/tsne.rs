@@ -7,7 +7,7 @@
 //! and the delta-bar-delta gains of van der Maaten's reference implementation (+0.2 when the
 //! gradient's sign flips against the step, ×0.8 otherwise, at least 0.01).
 
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -84,7 +84,7 @@ impl Tsne {
         let learning_rate = self.learning_rate.unwrap_or((n as f64 / self.early_exaggeration / 4.0).max(50.0));
 
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        let mut y: Vec<f64> = (0..n).flat_map(|_| normal_pair(&mut rng)).map(|v| v * INIT_STD).collect();
+        let mut y: Vec<f64> = (0..n).flat_map(|_| crate::stats::normal_pair(&mut rng)).map(|v| v * INIT_STD).collect();
         let mut update = vec![0.0f64; 2 * n];
         let mut gains = vec![1.0f64; 2 * n];
         let mut grad = vec![0.0; 2 * n];
@@ -174,15 +174,6 @@ impl Tsne {
         }
         Ok(())
     }
-}
-
-/// Two independent standard normal values (Box–Muller; `1 − u` keeps the logarithm finite).
-fn normal_pair(rng: &mut ChaCha8Rng) -> [f64; 2] {
-    let u: f64 = rng.random();
-    let v: f64 = rng.random();
-    let r = (-2.0 * (1.0 - u).ln()).sqrt();
-    let (sin, cos) = (std::f64::consts::TAU * v).sin_cos();
-    [r * cos, r * sin]
 }
 
 /// Symmetric joint probabilities `p_ij = (p_j|i + p_i|j) / 2n` over the pairs i < j (row-major
@@ -276,7 +267,7 @@ mod tests {
         (0..2 * per_blob)
             .map(|i| {
                 let centre = if i < per_blob { 0.0 } else { 8.0 };
-                (0..5).flat_map(|_| normal_pair(&mut rng)).map(|v| centre + v).collect()
+                (0..5).flat_map(|_| crate::stats::normal_pair(&mut rng)).map(|v| centre + v).collect()
             })
             .collect()
     }

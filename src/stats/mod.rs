@@ -5,6 +5,21 @@ mod rank_sum;
 
 pub use rank_sum::{RankSum, normal_cdf, rank_sum_greater, rank_sum_less};
 
+/// Two independent standard normal values (Box–Muller; `1 − u` keeps the logarithm finite).
+pub fn normal_pair(rng: &mut rand_chacha::ChaCha8Rng) -> [f64; 2] {
+    use rand::RngExt;
+    let u: f64 = rng.random();
+    let v: f64 = rng.random();
+    let r = (-2.0 * (1.0 - u).ln()).sqrt();
+    let (sin, cos) = (std::f64::consts::TAU * v).sin_cos();
+    [r * cos, r * sin]
+}
+
+/// One standard normal value (the first of [`normal_pair`]'s).
+pub fn standard_normal(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
+    normal_pair(rng)[0]
+}
+
 pub fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }

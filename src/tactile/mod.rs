@@ -11,4 +11,5 @@ pub mod runs;
 pub mod setup;
 pub mod tandem;
 pub mod tandem2d;
+pub mod tandem3d;
 pub mod trials;

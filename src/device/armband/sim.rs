@@ -16,10 +16,10 @@ use crate::config::profile::{ContactDrift, EmgMode, SubjectProfile};
 use crate::device::orthosis::OrthosisStatus;
 use crate::device::{DeviceError, SubjectLink};
 use crate::protocol::Condition;
+use crate::stats::standard_normal;
 use crate::vocab::{CHANNELS, Intent, Ipsilateral};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::f64::consts::TAU;
 use std::sync::{Arc, Mutex};
 
 const N: usize = CHANNELS;
@@ -97,13 +97,6 @@ fn fnv(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf29ce484222325u64, |h, b| (h ^ *b as u64).wrapping_mul(0x100000001b3))
 }
 
-fn normal(rng: &mut ChaCha8Rng) -> f64 {
-    // Box–Muller; `1 - u` keeps the logarithm finite.
-    let u: f64 = rng.random();
-    let v: f64 = rng.random();
-    (-2.0 * (1.0 - u).ln()).sqrt() * (TAU * v).cos()
-}
-
 /// A bump of activity centred on electrode `c` (circular over the 8 electrodes).
 fn bump(ch: f64, (c, width): (f64, f64)) -> f64 {
     let d = (ch - c).rem_euclid(N as f64);
@@ -163,17 +156,17 @@ impl Placement {
         let (mut gain, mut contact) = ([1.0; N], [1.0; N]);
         if !first {
             for (g, c) in gain.iter_mut().zip(&mut contact) {
-                *g = (0.25 * normal(&mut rng)).exp();
-                *c = (0.3 * normal(&mut rng)).exp();
+                *g = (0.25 * standard_normal(&mut rng)).exp();
+                *c = (0.3 * standard_normal(&mut rng)).exp();
             }
         }
         Placement {
             // Day 1 is the reference placement; later donnings land a fraction of an electrode off.
             // As between the lab's jx_00, jx_30 and jx_60: one or two electrodes off is common.
-            rotation: if first { 0.0 } else { normal(&mut rng).clamp(-2.0, 2.0) },
+            rotation: if first { 0.0 } else { standard_normal(&mut rng).clamp(-2.0, 2.0) },
             gain,
             contact,
-            migration_per_hour: 0.25 * normal(&mut rng),
+            migration_per_hour: 0.25 * standard_normal(&mut rng),
         }
     }
 }
@@ -207,7 +200,7 @@ impl SimSubject {
     pub fn with_contact_drift(mut self, drift: Option<ContactDrift>) -> Self {
         self.contact_drift = drift.map(|d| {
             let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x05ee_dc01_7ac7);
-            let gains = std::array::from_fn(|_| d.spread * normal(&mut rng));
+            let gains = std::array::from_fn(|_| d.spread * standard_normal(&mut rng));
             (d, gains, rng)
         });
         self
@@ -275,10 +268,10 @@ impl SimSubject {
         let contact = self.drift_contact(dt);
         let mut out = [0.0f32; N];
         for ch in 0..N {
-            self.ar[ch] = phi * self.ar[ch] + (1.0 - phi * phi).sqrt() * normal(&mut self.rng);
+            self.ar[ch] = phi * self.ar[ch] + (1.0 - phi * phi).sqrt() * standard_normal(&mut self.rng);
             // Practice makes the patterns more reproducible too.
             let noise = self.id.noise * (1.0 - 0.5 * self.skill);
-            let v = level[ch] * contact[ch] * (1.0 + noise * self.ar[ch]) + 2.0 * normal(&mut self.rng);
+            let v = level[ch] * contact[ch] * (1.0 + noise * self.ar[ch]) + 2.0 * standard_normal(&mut self.rng);
             out[ch] = v.clamp(0.0, 1000.0).round() as f32;
         }
         out
@@ -291,7 +284,7 @@ impl SimSubject {
         let decay = (-dt / d.tau_s).exp();
         let step = d.spread * (1.0 - decay * decay).sqrt();
         for g in gains.iter_mut() {
-            *g = decay * *g + step * normal(rng);
+            *g = decay * *g + step * standard_normal(rng);
         }
         gains.map(f64::exp)
     }
@@ -313,7 +306,7 @@ impl SimSubject {
         let coact = self.id.coactivation * (1.0 - self.skill);
         let flexion = (self.activation[1] + coact * self.activation[0]).min(1.5);
         let raised = self.condition.arm_raised();
-        let mut n = || normal(&mut self.rng);
+        let mut n = || standard_normal(&mut self.rng);
         let pressure = [30.0 + 600.0 * flexion + 8.0 * n(), 25.0 + 420.0 * flexion + 8.0 * n()];
         let roll =
             if raised { -6.0 } else { 0.0 } + 6.0 * (1.0 + imp) * (self.activation[0] - self.activation[1]) + 0.5 * n();
@@ -328,7 +321,7 @@ impl SimSubject {
 
     /// Raw int8 sample under the envelope (200 Hz mode).
     fn raw(&mut self, envelope: [f32; N]) -> [f32; N] {
-        envelope.map(|e| (normal(&mut self.rng) * e as f64 * 0.1).clamp(-128.0, 127.0).round() as f32)
+        envelope.map(|e| (standard_normal(&mut self.rng) * e as f64 * 0.1).clamp(-128.0, 127.0).round() as f32)
     }
 }
 
@@ -341,7 +334,7 @@ impl SubjectLink for SimSubject {
         let jitter_s = (0.15 + 0.3 * imp) * practised;
         let jitter = self.rng.random_range(-jitter_s..jitter_s);
         let spread = (0.18 + 0.35 * imp) * (1.0 - 0.5 * self.skill);
-        let mut effort = (1.0 + spread * normal(&mut self.rng)).clamp(0.3, 1.6);
+        let mut effort = (1.0 + spread * standard_normal(&mut self.rng)).clamp(0.3, 1.6);
         // Now and then an impaired subject barely manages the movement at all.
         if intent != Intent::Relax && self.rng.random_bool((0.25 * imp * (1.0 - self.skill)).clamp(0.0, 1.0)) {
             effort = 0.3;

@@ -1,0 +1,180 @@
+//! One TANDEM3D episode: the finger brought from the edge of its reach towards the area's centre
+//! until its first touch (as TANDEM's approach: not counted as actions), then the explorer's
+//! actions, each adding what the sensor read to the contact cloud the discriminator sees.
+
+use super::objects::Object3;
+use super::world::{Action3, Contact, FINGER_RADIUS_M, Noise3, REACH_HALF_M, Reading3, STEP_M, Scene, World3};
+use anyhow::Result;
+use parry3d::math::{Pose, Vec3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashSet;
+
+/// An episode ends unjudged after this many actions (TANDEM's limit).
+pub const MAX_ACTIONS: usize = 2000;
+
+/// The approach starts this far from the area's centre (within the reach).
+const APPROACH_FROM_M: f32 = 0.24;
+
+pub struct Episode3 {
+    /// The truth: the index of the placed object.
+    pub object: usize,
+    objects: usize,
+    world: World3,
+    contacts: Vec<Contact>,
+    /// The 1 cm voxels the tip has been in.
+    visited: HashSet<[i32; 3]>,
+    pub actions: usize,
+    /// Contacts the approach read (kept in the cloud, as the 2D grid keeps its cells).
+    pub approach_contacts: usize,
+}
+
+impl Episode3 {
+    /// Episode `seed` with object `object` of `objects`: the scene, the finger's start and the
+    /// noise all follow from the seed.
+    pub fn new(objects: &[Object3], object: usize, seed: u64, noise: Noise3) -> Result<Episode3> {
+        let scene = Scene::place(object, seed);
+        // The start has its own stream: placing the object never shifts it.
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7374_6172_7433_6400);
+        let angle = rng.random_range(0.0..std::f32::consts::TAU);
+        let height = rng.random_range(0.02..0.08);
+        let start = Vec3::new(angle.cos() * APPROACH_FROM_M, angle.sin() * APPROACH_FROM_M, scene.table_z + height);
+        let world = World3::new(objects, scene, Pose::from_translation(start), noise, seed)?;
+        let mut e = Episode3 {
+            object,
+            objects: objects.len(),
+            world,
+            contacts: Vec::new(),
+            visited: HashSet::new(),
+            actions: 0,
+            approach_contacts: 0,
+        };
+        e.visit();
+        e.approach();
+        e.approach_contacts = e.contacts.len();
+        Ok(e)
+    }
+
+    /// Straight for the area's centre at the start's height, 1 cm at a time, until a touch.
+    fn approach(&mut self) {
+        let from = self.world.finger.translation;
+        let steps = (Vec3::new(from.x, from.y, 0.0).length() / STEP_M).ceil() as usize;
+        let delta = -Vec3::new(from.x, from.y, 0.0).normalize_or_zero() * STEP_M;
+        for _ in 0..steps {
+            let reading = self.world.translate(delta);
+            self.take(reading);
+            if matches!(reading, Reading3::Contact(_) | Reading3::Wall) {
+                return;
+            }
+        }
+    }
+
+    fn take(&mut self, reading: Reading3) {
+        if let Reading3::Contact(c) = reading {
+            self.contacts.push(c);
+        }
+        self.visit();
+    }
+
+    fn visit(&mut self) {
+        self.visited.insert(voxel_of(self.world.finger.translation));
+    }
+
+    /// One explorer action (counted).
+    pub fn step(&mut self, action: Action3) -> Reading3 {
+        self.actions += 1;
+        let reading = self.world.step(action);
+        self.take(reading);
+        reading
+    }
+
+    pub fn finished(&self) -> bool {
+        self.actions >= MAX_ACTIONS
+    }
+
+    /// Every contact read so far, the approach's first.
+    pub fn contacts(&self) -> &[Contact] {
+        &self.contacts
+    }
+
+    pub fn finger(&self) -> Pose {
+        self.world.finger
+    }
+
+    pub fn world(&self) -> &World3 {
+        &self.world
+    }
+
+    /// How many objects the episode's object is one of.
+    pub fn objects(&self) -> usize {
+        self.objects
+    }
+
+    pub fn visited(&self, voxel: [i32; 3]) -> bool {
+        self.visited.contains(&voxel)
+    }
+
+    /// Voxels the tip has been in.
+    pub fn explored(&self) -> usize {
+        self.visited.len()
+    }
+
+    /// Where `action` would take the tip, if it is a move within reach (turns keep it put).
+    pub fn target_of(&self, action: Action3) -> Option<Vec3> {
+        let Action3::Move { axis, positive } = action else { return Some(self.world.finger.translation) };
+        let mut t = self.world.finger.translation;
+        t[axis] += if positive { STEP_M } else { -STEP_M };
+        self.world.reachable(&Pose::from_parts(t, self.world.finger.rotation)).then_some(t)
+    }
+}
+
+/// The 1 cm voxel holding `p`.
+pub fn voxel_of(p: Vec3) -> [i32; 3] {
+    let v = p / STEP_M;
+    [v.x.floor() as i32, v.y.floor() as i32, v.z.floor() as i32]
+}
+
+/// Whether the finger's reach holds the area: the approach always starts inside it.
+const _: () = assert!(APPROACH_FROM_M < REACH_HALF_M && FINGER_RADIUS_M < STEP_M * 2.0);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_episode_starts_at_its_first_touch_and_follows_its_seed() {
+        let objects = Object3::paper_set();
+        let mut touched = 0;
+        for seed in 0..40 {
+            let object = (seed % 10) as usize;
+            let e = Episode3::new(&objects, object, seed, Noise3::NONE).unwrap();
+            assert_eq!(e.actions, 0, "the approach is not counted");
+            touched += usize::from(!e.contacts().is_empty());
+            assert!(e.approach_contacts <= 1, "the approach stops at its first touch");
+            let again = Episode3::new(&objects, object, seed, Noise3::NONE).unwrap();
+            assert_eq!(e.finger(), again.finger());
+            assert_eq!(e.contacts(), again.contacts());
+        }
+        // Objects anywhere in the 30 cm area: a straight approach to the centre misses some.
+        assert!((5..40).contains(&touched), "{touched} of 40 approaches touched");
+    }
+
+    #[test]
+    fn contacts_collect_as_the_finger_explores() {
+        let objects = Object3::paper_set();
+        let mut e = Episode3::new(&objects, 4, 3, Noise3::NONE).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        for _ in 0..300 {
+            e.step(Action3::from_index(rng.random_range(0..Action3::COUNT)));
+        }
+        assert_eq!(e.actions, 300);
+        assert!(e.explored() > 5, "{} voxels", e.explored());
+        for c in e.contacts() {
+            // Every noise-free contact lies on the object's surface: within its bounds.
+            let local = e.world().scene.pose.inverse_transform_point(c.point);
+            let aabb = objects[4].aabb();
+            assert!(local.cmpge(aabb.mins - 0.002).all() && local.cmple(aabb.maxs + 0.002).all(), "{local:?}");
+            assert!((c.normal.length() - 1.0).abs() < 1e-3);
+        }
+    }
+}

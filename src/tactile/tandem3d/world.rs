@@ -1,0 +1,429 @@
+//! TANDEM3D's world (METHODS.md): one object upright on a table, at an unknown position within
+//! 30 × 30 cm, an unknown yaw and a table height varied ±2 cm; a floating tactile finger that
+//! moves ±1 cm along x, y, z (world axes) or turns ±15° about its own roll, pitch and yaw axes
+//! (about its tip). A move is swept against the object (parry3d's shape casts, nonlinear for
+//! the turns) and stops at the first touch, which reads the contact's position and the
+//! surface's normal. Sensor noise flips a reading with probability p and blurs a contact's
+//! position, from a stream of its own per episode, so every method meets the same noise.
+//!
+//! Ours, where the thesis is silent: the finger is a capsule of 1 cm radius and 8 cm length
+//! with its sensing tip at the pose; it stays within a box 50 × 50 cm around the area's centre
+//! and above the table, pointing no lower than the horizon; a touch is a gap under 0.5 mm, and a
+//! stopped move rests that much further back.
+
+use super::objects::Object3;
+use anyhow::{Result, bail};
+use parry3d::math::{Pose, Rot3, Vec3};
+use parry3d::query;
+use parry3d::shape::Capsule;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Half the side of the area an object's centre is placed in.
+pub const AREA_HALF_M: f32 = 0.15;
+/// The table height varies by up to this much either way.
+pub const TABLE_JITTER_M: f32 = 0.02;
+/// The finger's tip stays within this of the area's centre along x and y.
+pub const REACH_HALF_M: f32 = 0.25;
+/// …and at most this high above the nominal table.
+pub const REACH_TOP_M: f32 = 0.40;
+pub const FINGER_RADIUS_M: f32 = 0.01;
+pub const FINGER_LENGTH_M: f32 = 0.08;
+pub const STEP_M: f32 = 0.01;
+pub const TURN_RAD: f32 = 15.0 * std::f32::consts::PI / 180.0;
+/// Closer than this is a touch (the sensor's threshold, ours).
+pub const TOUCH_M: f32 = 0.0005;
+/// Steps of conservative advancement one move may take (a head-on move takes two or three).
+const MAX_ADVANCES: usize = 64;
+
+/// The twelve actions: a move along a world axis or a turn about one of the finger's own axes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Action3 {
+    Move { axis: usize, positive: bool },
+    Turn { axis: usize, positive: bool },
+}
+
+impl Action3 {
+    pub const COUNT: usize = 12;
+
+    /// Actions 0–5 move (+x, −x, +y, −y, +z, −z), 6–11 turn (+roll, −roll, +pitch, …).
+    pub fn from_index(k: usize) -> Action3 {
+        let (axis, positive) = ((k % 6) / 2, k.is_multiple_of(2));
+        if k < 6 { Action3::Move { axis, positive } } else { Action3::Turn { axis, positive } }
+    }
+
+    pub fn index(self) -> usize {
+        match self {
+            Action3::Move { axis, positive } => axis * 2 + usize::from(!positive),
+            Action3::Turn { axis, positive } => 6 + axis * 2 + usize::from(!positive),
+        }
+    }
+
+    pub fn all() -> impl Iterator<Item = Action3> {
+        (0..Self::COUNT).map(Action3::from_index)
+    }
+
+    fn unit(axis: usize, positive: bool) -> Vec3 {
+        let mut v = Vec3::ZERO;
+        v[axis] = if positive { 1.0 } else { -1.0 };
+        v
+    }
+}
+
+/// A contact as the sensor reads it (world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    pub point: Vec3,
+    /// Outward from the touched surface.
+    pub normal: Vec3,
+}
+
+/// What one action brought.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Reading3 {
+    /// The move went its whole way and felt nothing.
+    Free,
+    /// The move stopped at a touch (or the sensor says so).
+    Contact(Contact),
+    /// The move would leave the reach or point the finger below the horizon: not made.
+    Wall,
+}
+
+/// The placed object and the table, fixed for an episode.
+pub struct Scene {
+    pub object: usize,
+    pub pose: Pose,
+    /// The table's height (the object rests on it).
+    pub table_z: f32,
+}
+
+impl Scene {
+    /// Object `object` placed for episode `seed`: centre, yaw and table height.
+    pub fn place(object: usize, seed: u64) -> Scene {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let x = rng.random_range(-AREA_HALF_M..=AREA_HALF_M);
+        let y = rng.random_range(-AREA_HALF_M..=AREA_HALF_M);
+        let yaw = rng.random_range(0.0..std::f32::consts::TAU);
+        let table_z = rng.random_range(-TABLE_JITTER_M..=TABLE_JITTER_M);
+        Scene { object, pose: Pose::from_parts(Vec3::new(x, y, table_z), Rot3::from_rotation_z(yaw)), table_z }
+    }
+}
+
+/// The sensor's noise: flips and localisation blur.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Noise3 {
+    /// Probability that a reading is flipped (a false contact or a missed one).
+    pub flip: f64,
+    /// Standard deviation of a contact's position error, per axis (metres).
+    pub blur_m: f32,
+}
+
+impl Noise3 {
+    /// The real sensor's (METHODS.md): 0.1 % and 2 mm.
+    pub const REAL: Noise3 = Noise3 { flip: 0.001, blur_m: 0.002 };
+    /// The low setting: 0.025 % and 0.5 mm.
+    pub const LOW: Noise3 = Noise3 { flip: 0.00025, blur_m: 0.0005 };
+    pub const NONE: Noise3 = Noise3 { flip: 0.0, blur_m: 0.0 };
+
+    pub fn check(&self) -> Result<()> {
+        if !(0.0..=1.0).contains(&self.flip) {
+            bail!("noise {}: a flip probability is within 0–1", self.flip);
+        }
+        if !(self.blur_m.is_finite() && (0.0..=0.05).contains(&self.blur_m)) {
+            bail!("localisation noise {} m: within 0–5 cm", self.blur_m);
+        }
+        Ok(())
+    }
+}
+
+/// The simulated world of one episode: the scene, the finger and the noise stream.
+pub struct World3 {
+    pub scene: Scene,
+    shape: parry3d::shape::SharedShape,
+    finger_shape: Capsule,
+    /// The finger's tip pose: its position is the sensing tip's centre, its z axis runs up the
+    /// finger's body.
+    pub finger: Pose,
+    noise: Noise3,
+    noise_rng: ChaCha8Rng,
+}
+
+impl World3 {
+    pub fn new(objects: &[Object3], scene: Scene, finger: Pose, noise: Noise3, seed: u64) -> Result<World3> {
+        noise.check()?;
+        let Some(object) = objects.get(scene.object) else {
+            bail!("object {} of {}", scene.object, objects.len());
+        };
+        let shape = object.shape.clone();
+        Ok(World3 {
+            scene,
+            shape,
+            finger_shape: Capsule::new(Vec3::ZERO, Vec3::new(0.0, 0.0, FINGER_LENGTH_M), FINGER_RADIUS_M),
+            finger,
+            noise,
+            // The noise has its own stream, so placement draws never shift it.
+            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_6533_6400),
+        })
+    }
+
+    /// Whether `pose` keeps the finger within reach and pointing no lower than the horizon.
+    pub fn reachable(&self, pose: &Pose) -> bool {
+        let tip = pose.translation;
+        let up = pose.rotation * Vec3::Z;
+        tip.x.abs() <= REACH_HALF_M
+            && tip.y.abs() <= REACH_HALF_M
+            && tip.z >= self.scene.table_z + FINGER_RADIUS_M + 0.002
+            && tip.z <= REACH_TOP_M
+            && up.z >= -1e-4
+    }
+
+    /// Makes `action` and reads the sensor.
+    pub fn step(&mut self, action: Action3) -> Reading3 {
+        match action {
+            Action3::Move { axis, positive } => self.translate(Action3::unit(axis, positive) * STEP_M),
+            Action3::Turn { axis, positive } => {
+                // About the finger's own axis, through its tip.
+                let axis = self.finger.rotation * Action3::unit(axis, positive);
+                self.turn(axis * TURN_RAD)
+            }
+        }
+    }
+
+    /// Moves the finger by `delta` (world), stopping at a touch. The approach uses it too.
+    pub fn translate(&mut self, delta: Vec3) -> Reading3 {
+        let start = self.finger;
+        let target = Pose::from_parts(start.translation + delta, start.rotation);
+        if !self.reachable(&target) {
+            return Reading3::Wall;
+        }
+        let at = |t: f32| Pose::from_parts(start.translation + delta * t, start.rotation);
+        self.sweep(at, delta.length(), delta)
+    }
+
+    /// Turns the finger about its tip by `rotation` (an axis scaled by the angle, world frame).
+    fn turn(&mut self, rotation: Vec3) -> Reading3 {
+        let start = self.finger;
+        let target = Pose::from_parts(start.translation, Rot3::from_scaled_axis(rotation) * start.rotation);
+        if !self.reachable(&target) {
+            return Reading3::Wall;
+        }
+        let at = |t: f32| Pose::from_parts(start.translation, Rot3::from_scaled_axis(rotation * t) * start.rotation);
+        // No point of the finger is farther than its length and radius from the tip it turns about.
+        let sweep = rotation.length() * (FINGER_LENGTH_M + FINGER_RADIUS_M);
+        // The body's side leads a turn: a false contact is placed at the tip's lowest point.
+        self.sweep(at, sweep, start.rotation * Vec3::NEG_Z)
+    }
+
+    /// Conservative advancement along the motion `at` (t from 0 to 1), in which no point of the
+    /// finger travels farther than `sweep`: each step goes as far as the distance to the object
+    /// allows, so the finger never passes into or through it. A touch is a distance under
+    /// [`TOUCH_M`]; the finger then rests [`TOUCH_M`] further back along the motion.
+    fn sweep(&mut self, at: impl Fn(f32) -> Pose, sweep: f32, heading: Vec3) -> Reading3 {
+        let mut t = 0.0f32;
+        // Resting against the surface and moving off it: the first small step is free.
+        let probe = TOUCH_M / sweep;
+        if self.distance_at(&at(0.0)) <= TOUCH_M && self.distance_at(&at(probe)) > self.distance_at(&at(0.0)) {
+            t = probe;
+        }
+        for _ in 0..MAX_ADVANCES {
+            let pose = at(t);
+            let d = self.distance_at(&pose);
+            if d <= TOUCH_M {
+                let contact = self.contact_at(&pose);
+                self.finger = at((t - TOUCH_M / sweep).max(0.0));
+                return match contact {
+                    Some(c) => self.sense(Some(c), heading),
+                    None => self.sense(None, heading),
+                };
+            }
+            let step = (d - TOUCH_M * 0.5) / sweep;
+            if t + step >= 1.0 {
+                self.finger = at(1.0);
+                return self.sense(None, heading);
+            }
+            t += step;
+        }
+        // A long graze along a surface: the finger stops where it got to, beside it.
+        self.finger = at(t);
+        self.sense(None, heading)
+    }
+
+    fn distance_at(&self, pose: &Pose) -> f32 {
+        query::distance(pose, &self.finger_shape, &self.scene.pose, &*self.shape)
+            .expect("capsule against a compound of convex parts is supported")
+    }
+
+    /// The touch's point on the object and the surface's outward normal there (world).
+    fn contact_at(&self, pose: &Pose) -> Option<Contact> {
+        let c = query::contact(pose, &self.finger_shape, &self.scene.pose, &*self.shape, TOUCH_M * 2.0)
+            .expect("capsule against a compound of convex parts is supported")?;
+        Some(Contact { point: c.point2, normal: c.normal2.normalize_or_zero() })
+    }
+
+    /// The sensor's reading of what happened (`moved` is the move's direction, for a false
+    /// contact's place: the tip's leading point).
+    fn sense(&mut self, truth: Option<Contact>, moved: Vec3) -> Reading3 {
+        let flip = self.noise.flip > 0.0 && self.noise_rng.random_bool(self.noise.flip);
+        let reading = match (truth, flip) {
+            (Some(c), false) => Some(c),
+            (Some(_), true) => None,
+            (None, false) => None,
+            (None, true) => {
+                let dir = moved.normalize_or_zero();
+                Some(Contact { point: self.finger.translation + dir * FINGER_RADIUS_M, normal: -dir })
+            }
+        };
+        match reading {
+            None => Reading3::Free,
+            Some(mut c) => {
+                if self.noise.blur_m > 0.0 {
+                    let rng = &mut self.noise_rng;
+                    let [a, b] = crate::stats::normal_pair(rng);
+                    let d = Vec3::new(a as f32, b as f32, crate::stats::standard_normal(rng) as f32);
+                    c.point += d * self.noise.blur_m;
+                }
+                Reading3::Contact(c)
+            }
+        }
+    }
+
+    /// The exact distance from the finger to the object (tests and the monitor).
+    pub fn clearance(&self) -> f32 {
+        self.distance_at(&self.finger)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn can_world(x: f32, noise: Noise3) -> World3 {
+        let objects = Object3::paper_set();
+        let k = objects.iter().position(|o| o.name == "TomatoSoupCan").unwrap();
+        let scene = Scene { object: k, pose: Pose::from_translation(Vec3::new(x, 0.0, 0.0)), table_z: 0.0 };
+        // The finger upright, its tip 4 cm above the table, 15 cm to the can's left.
+        let finger = Pose::from_translation(Vec3::new(x - 0.15, 0.0, 0.04));
+        World3::new(&objects, scene, finger, noise, 7).unwrap()
+    }
+
+    #[test]
+    fn the_twelve_actions_round_trip_through_their_indices() {
+        for k in 0..Action3::COUNT {
+            assert_eq!(Action3::from_index(k).index(), k);
+        }
+        assert_eq!(Action3::all().filter(|a| matches!(a, Action3::Turn { .. })).count(), 6);
+    }
+
+    #[test]
+    fn a_move_stops_at_the_surface_and_reads_its_position_and_normal() {
+        let mut w = can_world(0.0, Noise3::NONE);
+        let radius = Object3::paper_set().iter().find(|o| o.name == "TomatoSoupCan").unwrap().size.x / 2.0;
+        let mut steps = 0;
+        let contact = loop {
+            steps += 1;
+            assert!(steps < 30, "never touched");
+            match w.step(Action3::Move { axis: 0, positive: true }) {
+                Reading3::Free => {}
+                Reading3::Contact(c) => break c,
+                Reading3::Wall => panic!("walled"),
+            }
+        };
+        // The can's side faces the finger: the contact is on it, the normal points back at -x.
+        assert!((contact.point.x + radius).abs() < 0.006, "{contact:?} radius {radius}");
+        assert!(contact.normal.x < -0.9, "{contact:?}");
+        // The finger rests beside the surface, never in it.
+        let gap = w.clearance();
+        assert!(gap > 0.0 && gap < 0.0015, "clearance {gap}");
+        // Moving on into the can goes nowhere; moving back is free.
+        let before = w.finger.translation;
+        assert!(matches!(w.step(Action3::Move { axis: 0, positive: true }), Reading3::Contact(_)));
+        assert!((w.finger.translation - before).length() < 0.0015);
+        assert_eq!(w.step(Action3::Move { axis: 0, positive: false }), Reading3::Free);
+    }
+
+    #[test]
+    fn a_turn_is_swept_and_the_finger_never_leaves_its_reach() {
+        let mut w = can_world(0.0, Noise3::NONE);
+        // Down to the table's limit: further down is a wall, not a move through the table.
+        let mut walls = 0;
+        for _ in 0..10 {
+            if w.step(Action3::Move { axis: 2, positive: false }) == Reading3::Wall {
+                walls += 1;
+            }
+        }
+        assert!(walls > 0 && w.finger.translation.z >= FINGER_RADIUS_M);
+        // Tilting the finger's body towards the can: it sweeps into it at some turn and stops.
+        let mut w = can_world(0.0, Noise3::NONE);
+        for _ in 0..11 {
+            w.step(Action3::Move { axis: 0, positive: true });
+        }
+        let mut touched = false;
+        for _ in 0..6 {
+            // +pitch turns the body (local +z) towards +x.
+            if let Reading3::Contact(c) = w.step(Action3::Turn { axis: 1, positive: true }) {
+                touched = true;
+                assert!(c.point.z > 0.04, "the body touched above the tip: {c:?}");
+                break;
+            }
+        }
+        assert!(touched, "the turn swept through the can");
+        assert!(w.clearance() > 0.0);
+        // Pointing below the horizon is refused.
+        let mut w = can_world(0.0, Noise3::NONE);
+        let mut refused = false;
+        for _ in 0..8 {
+            refused |= w.step(Action3::Turn { axis: 0, positive: true }) == Reading3::Wall;
+        }
+        assert!(refused && (w.finger.rotation * Vec3::Z).z >= -1e-3);
+    }
+
+    #[test]
+    fn noise_flips_readings_and_blurs_contacts_from_its_own_stream() {
+        let mut flipped = 0;
+        let noise = Noise3 { flip: 0.2, blur_m: 0.002 };
+        let mut w = can_world(0.3, noise);
+        for k in 0..400 {
+            let a = if k % 2 == 0 {
+                Action3::Move { axis: 1, positive: true }
+            } else {
+                Action3::Move { axis: 1, positive: false }
+            };
+            // Far from the can (it sits out of reach): every contact is a false one.
+            if let Reading3::Contact(c) = w.step(a) {
+                flipped += 1;
+                assert!((c.point - w.finger.translation).length() < 0.02);
+            }
+        }
+        assert!((50..110).contains(&flipped), "{flipped} flips of 400 at p = 0.2");
+        // The same seed, the same noise.
+        let mut a = can_world(0.3, noise);
+        let mut b = can_world(0.3, noise);
+        for _ in 0..50 {
+            assert_eq!(
+                a.step(Action3::Move { axis: 1, positive: true }),
+                b.step(Action3::Move { axis: 1, positive: true })
+            );
+        }
+        assert!(
+            World3::new(
+                &Object3::paper_set(),
+                Scene::place(0, 1),
+                Pose::IDENTITY,
+                Noise3 { flip: 2.0, blur_m: 0.0 },
+                1
+            )
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn scenes_follow_their_seed_within_the_area() {
+        for seed in 0..200 {
+            let s = Scene::place(3, seed);
+            assert!(s.pose.translation.x.abs() <= AREA_HALF_M && s.pose.translation.y.abs() <= AREA_HALF_M);
+            assert!(s.table_z.abs() <= TABLE_JITTER_M && s.pose.translation.z == s.table_z);
+            assert_eq!(Scene::place(3, seed).pose, s.pose);
+        }
+        assert_ne!(Scene::place(3, 1).pose, Scene::place(3, 2).pose);
+    }
+}
