@@ -162,19 +162,24 @@ mod tests {
     #[test]
     fn contacts_collect_as_the_finger_explores() {
         let objects = Object3::paper_set();
-        let mut e = Episode3::new(&objects, 4, 3, Noise3::NONE).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        for _ in 0..300 {
-            e.step(Action3::from_index(rng.random_range(0..Action3::COUNT)));
-        }
-        assert_eq!(e.actions, 300);
-        assert!(e.explored() > 5, "{} voxels", e.explored());
-        for c in e.contacts() {
-            // Every noise-free contact lies on the object's surface: within its bounds.
-            let local = e.world().scene.pose.inverse_transform_point(c.point);
-            let aabb = objects[4].aabb();
-            assert!(local.cmpge(aabb.mins - 0.002).all() && local.cmple(aabb.maxs + 0.002).all(), "{local:?}");
-            assert!((c.normal.length() - 1.0).abs() < 1e-3);
+        // The concave drill and clamp, the box, the can; each explored by 300 random actions.
+        for (object, seed) in [(1, 5), (6, 2), (4, 3), (9, 8)] {
+            let mut e = Episode3::new(&objects, object, seed, Noise3::NONE).unwrap();
+            for _ in 0..300 {
+                e.step(Action3::from_index(rng.random_range(0..Action3::COUNT)));
+                // Never into the object, whether the bound or the advancement decided the move.
+                assert!(e.world().clearance() > 0.0, "the finger entered object {object} at {:?}", e.finger());
+            }
+            assert_eq!(e.actions, 300);
+            assert!(e.explored() > 5, "{} voxels", e.explored());
+            for c in e.contacts() {
+                // Every noise-free contact lies on the object's surface: within its bounds.
+                let local = e.world().scene.pose.inverse_transform_point(c.point);
+                let aabb = objects[object].aabb();
+                assert!(local.cmpge(aabb.mins - 0.002).all() && local.cmple(aabb.maxs + 0.002).all(), "{local:?}");
+                assert!((c.normal.length() - 1.0).abs() < 1e-3);
+            }
         }
     }
 }

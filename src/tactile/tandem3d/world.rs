@@ -144,6 +144,8 @@ pub struct World3 {
     /// The finger's tip pose: its position is the sensing tip's centre, its z axis runs up the
     /// finger's body.
     pub finger: Pose,
+    /// The object's bounding sphere (world): a move that cannot reach it needs no exact query.
+    bound: (Vec3, f32),
     noise: Noise3,
     noise_rng: ChaCha8Rng,
 }
@@ -155,7 +157,10 @@ impl World3 {
             bail!("object {} of {}", scene.object, objects.len());
         };
         let shape = object.shape.clone();
+        let sphere = shape.compute_local_bounding_sphere();
+        let bound = (scene.pose.transform_point(sphere.center()), sphere.radius());
         Ok(World3 {
+            bound,
             scene,
             shape,
             finger_shape: Capsule::new(Vec3::ZERO, Vec3::new(0.0, 0.0, FINGER_LENGTH_M), FINGER_RADIUS_M),
@@ -197,7 +202,21 @@ impl World3 {
             return Reading3::Wall;
         }
         let at = |t: f32| Pose::from_parts(start.translation + delta * t, start.rotation);
+        if self.out_of_reach(delta.length()) {
+            self.finger = target;
+            return self.sense(None, delta);
+        }
+        // Not parry's linear cast: it misses some touches of a tilted capsule on a compound
+        // (a test below found one); advancement on exact distances never does.
         self.sweep(at, delta.length(), delta)
+    }
+
+    /// Whether no point of the finger, moving at most `sweep`, can come within a touch of the
+    /// object's bounding sphere.
+    fn out_of_reach(&self, sweep: f32) -> bool {
+        let centre = self.finger.transform_point(Vec3::new(0.0, 0.0, FINGER_LENGTH_M / 2.0));
+        let finger_radius = FINGER_LENGTH_M / 2.0 + FINGER_RADIUS_M;
+        (centre - self.bound.0).length() - finger_radius - self.bound.1 > sweep + TOUCH_M
     }
 
     /// Turns the finger about its tip by `rotation` (an axis scaled by the angle, world frame).
@@ -211,7 +230,12 @@ impl World3 {
         // No point of the finger is farther than its length and radius from the tip it turns about.
         let sweep = rotation.length() * (FINGER_LENGTH_M + FINGER_RADIUS_M);
         // The body's side leads a turn: a false contact is placed at the tip's lowest point.
-        self.sweep(at, sweep, start.rotation * Vec3::NEG_Z)
+        let heading = start.rotation * Vec3::NEG_Z;
+        if self.out_of_reach(sweep) {
+            self.finger = target;
+            return self.sense(None, heading);
+        }
+        self.sweep(at, sweep, heading)
     }
 
     /// Conservative advancement along the motion `at` (t from 0 to 1), in which no point of the
@@ -222,7 +246,10 @@ impl World3 {
         let mut t = 0.0f32;
         // Resting against the surface and moving off it: the first small step is free.
         let probe = TOUCH_M / sweep;
-        if self.distance_at(&at(0.0)) <= TOUCH_M && self.distance_at(&at(probe)) > self.distance_at(&at(0.0)) {
+        if t == 0.0
+            && self.distance_at(&at(0.0)) <= TOUCH_M
+            && self.distance_at(&at(probe)) > self.distance_at(&at(0.0))
+        {
             t = probe;
         }
         for _ in 0..MAX_ADVANCES {
