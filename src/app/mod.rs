@@ -721,11 +721,14 @@ mod tests {
         assert!(shown.contains("edge-follower") && shown.contains("contour"), "the method and what it is: {shown}");
         let Screen::Trials(t) = &mut app.screen else { panic!("not the trials home") };
         t.parallel = 4;
-        t.first_use = crate::tactile::cnn::Collection {
-            episodes: 6,
-            per_episode: 4,
-            max_actions: 60,
-            ..crate::tactile::cnn::Collection::first_use()
+        t.first_use = crate::tactile::setup::FirstUseBudget {
+            cnn: crate::tactile::cnn::Collection {
+                episodes: 6,
+                per_episode: 4,
+                max_actions: 60,
+                ..crate::tactile::cnn::Collection::first_use()
+            },
+            ..Default::default()
         };
         // edge-icp (two to the right of the default), 10 episodes, started in the background.
         press(&mut app, KeyCode::Right);

@@ -5,7 +5,6 @@
 
 use super::Action;
 use crate::jobs::Job;
-use crate::tactile::cnn::Collection;
 use crate::tactile::monitor::Monitor;
 use crate::tactile::runs::{self, RunMeta, RunStatus};
 use crate::tactile::setup::{self, Finished, RunRequest, Start};
@@ -104,7 +103,7 @@ pub struct TrialsHome {
     /// Episodes a background run has side by side.
     pub parallel: usize,
     /// The default discriminator's training budget (tests make it small).
-    pub first_use: Collection,
+    pub first_use: setup::FirstUseBudget,
 }
 
 impl TrialsHome {
@@ -130,7 +129,7 @@ impl TrialsHome {
             monitor: None,
             message: None,
             parallel: 32,
-            first_use: Collection::first_use(),
+            first_use: setup::FirstUseBudget::default(),
         };
         t.message = t.refresh();
         t
@@ -288,12 +287,15 @@ impl TrialsHome {
             return;
         }
         match setup::needs_first_use(&start, &self.data_dir) {
-            Ok(Some(file)) => {
-                let collection = self.first_use.clone();
+            Ok(Some(first)) => {
+                let budget = self.first_use.clone();
+                self.message = Some(format!(
+                    "no discriminator yet: training the default {} once, then the run starts",
+                    first.network()
+                ));
                 let job = Job::start("training the first discriminator", move |p| {
-                    setup::train_first_use(None, &file, collection, p)
+                    setup::train_first_use(&first, None, budget, p)
                 });
-                self.message = Some("no discriminator yet: training the default CNN once, then the run starts".into());
                 self.work = Some(Work::FirstUse { job, then: start, watch });
             }
             Ok(None) => self.launch(start, watch),
@@ -306,8 +308,14 @@ impl TrialsHome {
         if watch {
             match setup::open(start, &self.data_dir, 1) {
                 Ok(run) => {
-                    self.message = Some(format!("watching run {}", run.writer.meta.id));
-                    self.monitor = Some(run.into_monitor());
+                    let id = run.writer.meta.id.clone();
+                    match run.into_monitor() {
+                        Ok(monitor) => {
+                            self.message = Some(format!("watching run {id}"));
+                            self.monitor = Some(monitor);
+                        }
+                        Err(e) => self.message = Some(format!("{e:#}")),
+                    }
                 }
                 Err(e) => self.message = Some(format!("cannot start the run: {e:#}")),
             }

@@ -95,12 +95,15 @@ pub enum TrialsCmd {
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
+    /// tandem (2D polygons) or tandem3d (YCB objects, 6-DOF finger)
     #[arg(long, default_value = "tandem")]
     task: String,
     /// random-walk, not-go-back, info-gain, edge-follower, edge-icp, tandem, ppo-icp or all-in-one
+    /// (tandem3d: random-walk or not-go-back so far)
     #[arg(long, required_unless_present = "resume")]
     method: Option<String>,
-    /// Probability that a contact reading flips
+    /// Probability that a contact reading flips (tandem3d: 0.001 comes with 2 mm of localisation
+    /// noise, 0.00025 with 0.5 mm, as in the thesis)
     #[arg(long, default_value_t = 0.005)]
     noise: f64,
     #[arg(long, default_value_t = 1000)]
@@ -149,14 +152,14 @@ impl RunArgs {
 /// Trains the default discriminator first on a fresh install, with progress, when the run needs
 /// it (a newcomer's first run works).
 fn ensure_discriminator(start: &Start, data_dir: &Path) -> Result<()> {
-    let Some(file) = setup::needs_first_use(start, data_dir)? else { return Ok(()) };
+    let Some(first) = setup::needs_first_use(start, data_dir)? else { return Ok(()) };
     let objects = match start {
         Start::New(r) => r.objects.clone(),
         Start::Resume(_) => None,
     };
     let interrupt = crate::signals::Interrupt::install()?;
     let mut job = crate::jobs::Job::start("training the first discriminator", move |p: &crate::jobs::Progress| {
-        setup::train_first_use(objects.as_deref(), &file, Collection::first_use(), p)
+        setup::train_first_use(&first, objects.as_deref(), setup::FirstUseBudget::default(), p)
     });
     super::follow_job(&mut job, Some(&interrupt))?;
     Ok(())
@@ -288,7 +291,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                 setup::check(r)?;
             }
             ensure_discriminator(&start, data_dir)?;
-            let monitor = setup::OpenRun { threads, ..setup::open(start, data_dir, 1)? }.into_monitor();
+            let monitor = setup::OpenRun { threads, ..setup::open(start, data_dir, 1)? }.into_monitor()?;
             let interrupt = crate::signals::Interrupt::install()?;
             let monitor = crate::app::trials::watch(monitor, &keymap, &interrupt)?;
             let finished = monitor.finished.len();

@@ -71,7 +71,7 @@ pub fn runs_dir(data_dir: &Path) -> PathBuf {
 }
 
 impl RunMeta {
-    /// `icp`, `none`, or the CNN model's file name (with its folder, for a checkpoint's).
+    /// `icp`, `none`, or the CNN or PointNet++ model's file name (with its folder, for a checkpoint's).
     pub fn discriminator_label(&self) -> String {
         match (&self.discriminator.kind, &self.discriminator.file) {
             (DiscriminatorKind::Cnn, Some(f)) => {
@@ -83,6 +83,9 @@ impl RunMeta {
                     _ => stem,
                 }
             }
+            (DiscriminatorKind::PointNet, Some(f)) => {
+                Path::new(f).file_stem().map_or(f.clone(), |s| s.to_string_lossy().into_owned())
+            }
             (DiscriminatorKind::None, _) => "none".into(),
             _ => "icp".into(),
         }
@@ -92,7 +95,7 @@ impl RunMeta {
 /// Rows per (method, discriminator, noise), episodes of several runs pooled; an episode present
 /// twice (the same seed and index) counts once. Also says which runs had unreadable lines.
 pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
-    type Key = (String, String, u64);
+    type Key = (String, String, u64, String);
     let mut groups: Vec<(Key, Vec<EpisodeRecord>)> = Vec::new();
     let (mut seen, mut warnings) = (std::collections::HashSet::new(), Vec::new());
     for dir in dirs {
@@ -100,7 +103,8 @@ pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
         if bad > 0 {
             warnings.push(format!("{}: {bad} unreadable line(s) skipped", dir.display()));
         }
-        let key = (meta.method.clone(), meta.discriminator_label(), (meta.noise * 1e6).round() as u64);
+        let key =
+            (meta.method.clone(), meta.discriminator_label(), (meta.noise * 1e6).round() as u64, meta.task.clone());
         let pos = match groups.iter().position(|(k, _)| *k == key) {
             Some(p) => p,
             None => {
@@ -115,8 +119,11 @@ pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
         }
     }
     let order = |m: &str| super::trials::PAPER.iter().position(|(p, _)| *p == m).unwrap_or(usize::MAX);
-    groups.sort_by(|a, b| (order(&a.0.0), &a.0.0, a.0.2, &a.0.1).cmp(&(order(&b.0.0), &b.0.0, b.0.2, &b.0.1)));
-    let rows = groups.iter().map(|((m, d, n), eps)| Row::new(m, d, *n as f64 / 1e6, eps)).collect();
+    // TANDEM's rows first, then TANDEM3D's, each in the paper's order.
+    groups.sort_by(|a, b| {
+        (&a.0.3, order(&a.0.0), &a.0.0, a.0.2, &a.0.1).cmp(&(&b.0.3, order(&b.0.0), &b.0.0, b.0.2, &b.0.1))
+    });
+    let rows = groups.iter().map(|((m, d, n, t), eps)| Row::new(t, m, d, *n as f64 / 1e6, eps)).collect();
     Ok((rows, warnings))
 }
 

@@ -9,6 +9,9 @@ use super::icp::{Icp, IcpConfig};
 use super::monitor::Monitor;
 use super::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
 use super::tandem2d::Shape;
+use super::tandem3d::pointnet::{self, Collection3, PointNet, PointNetConfig, PointNetFile};
+use super::tandem3d::trials::Batch3;
+use super::tandem3d::{Noise3, Object3};
 use super::trials::{self, Batch, DiscriminatorKind, EpisodeRecord, ExplorerFactory, Method, Row};
 use crate::jobs::Progress;
 use anyhow::{Context, Result, bail};
@@ -21,7 +24,17 @@ use std::path::{Path, PathBuf};
 pub const INFERENCE_THREADS: i32 = 1;
 
 /// The tasks a run can be of.
-pub const TASKS: [&str; 1] = ["tandem"];
+pub const TASKS: [&str; 2] = ["tandem", "tandem3d"];
+
+/// TANDEM3D's sensor noise for a run's flip probability: the thesis pairs 0.1 % with 2 mm of
+/// localisation noise and 0.025 % with 0.5 mm; other probabilities take the nearer pairing's blur.
+pub fn noise3(flip: f64) -> Noise3 {
+    match flip {
+        f if f <= 0.0 => Noise3::NONE,
+        f if f >= 0.0006 => Noise3 { flip: f, blur_m: Noise3::REAL.blur_m },
+        f => Noise3 { flip: f, blur_m: Noise3::LOW.blur_m },
+    }
+}
 
 /// A new run as the experimenter asks for it.
 #[derive(Debug, Clone, PartialEq)]
@@ -74,25 +87,74 @@ pub fn default_discriminator(data_dir: &Path) -> PathBuf {
     models_dir(data_dir).join("cnn-small.json")
 }
 
-/// The default CNN's file when `start` needs it and nobody has trained it yet (a fresh install):
-/// train it with [`train_first_use`] before [`open`]ing the run.
-pub fn needs_first_use(start: &Start, data_dir: &Path) -> Result<Option<PathBuf>> {
+/// TANDEM3D's PointNet++ a fresh install trains on first use.
+pub fn default_pointnet(data_dir: &Path) -> PathBuf {
+    models_dir(data_dir).join("pointnet-small.json")
+}
+
+/// A default discriminator a run needs and nobody has trained yet (a fresh install).
+#[derive(Debug, Clone, PartialEq)]
+pub enum FirstUse {
+    Cnn(PathBuf),
+    PointNet(PathBuf),
+}
+
+impl FirstUse {
+    pub fn file(&self) -> &Path {
+        match self {
+            FirstUse::Cnn(f) | FirstUse::PointNet(f) => f,
+        }
+    }
+
+    /// The network's name, for the operator.
+    pub fn network(&self) -> &'static str {
+        match self {
+            FirstUse::Cnn(_) => "CNN",
+            FirstUse::PointNet(_) => "PointNet++",
+        }
+    }
+}
+
+/// What a first use trains on: modest budgets, minutes in a release build (tests shrink them).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FirstUseBudget {
+    pub cnn: Collection,
+    pub pointnet: Collection3,
+}
+
+impl Default for FirstUseBudget {
+    fn default() -> Self {
+        FirstUseBudget { cnn: Collection::first_use(), pointnet: Collection3::first_use() }
+    }
+}
+
+/// The default discriminator when `start` needs it and nobody has trained it yet: train it with
+/// [`train_first_use`] before [`open`]ing the run.
+pub fn needs_first_use(start: &Start, data_dir: &Path) -> Result<Option<FirstUse>> {
     let Start::New(r) = start else { return Ok(None) };
+    if r.task == "tandem3d" {
+        let file = default_pointnet(data_dir);
+        return Ok((r.discriminator.is_none() && !file.exists()).then_some(FirstUse::PointNet(file)));
+    }
     let method = Method::by_name(&r.method)?;
     let file = default_discriminator(data_dir);
     let uses_default =
         method.discriminator == DiscriminatorKind::Cnn && r.discriminator.is_none() && r.policy.is_none();
-    Ok((uses_default && !file.exists()).then_some(file))
+    Ok((uses_default && !file.exists()).then_some(FirstUse::Cnn(file)))
 }
 
-/// Trains the default CNN once, with progress, on a modest budget (`Collection::first_use`);
-/// later runs reuse it. Returns its held-out accuracy.
+/// Trains the default discriminator once, with progress, on `budget`; later runs reuse it.
+/// Returns its held-out accuracy.
 pub fn train_first_use(
+    first: &FirstUse,
     objects: Option<&Path>,
-    file: &Path,
-    collection: Collection,
+    budget: FirstUseBudget,
     progress: &Progress,
 ) -> Result<f64> {
+    let (file, collection) = match first {
+        FirstUse::Cnn(file) => (file, budget.cnn),
+        FirstUse::PointNet(file) => return train_first_pointnet(file, budget.pointnet, progress),
+    };
     let shapes = Shape::load_set(objects)?;
     progress.note(format!(
         "no discriminator yet: training the default CNN once ({} episodes of {}), saved as {}; \
@@ -115,17 +177,43 @@ pub fn train_first_use(
     Ok(accuracy)
 }
 
+fn train_first_pointnet(file: &Path, collection: Collection3, progress: &Progress) -> Result<f64> {
+    let objects = Object3::paper_set();
+    progress.note(format!(
+        "no TANDEM3D discriminator yet: training the default PointNet++ once ({} episodes of {}), saved as {}",
+        collection.episodes,
+        collection.explorers.join(", "),
+        file.display()
+    ));
+    let training = TrainConfig { epochs: 8, batch: 32, patience: 3, ..Default::default() };
+    let config = PointNetConfig::small(objects.len() as i64);
+    let (_, header, _) = pointnet::train_discriminator(&objects, config, collection, training, file, progress)?;
+    let accuracy = header.report.epochs[header.report.best_epoch].validation_accuracy;
+    progress.note(format!("trained: held-out accuracy {:.1} % over all partial clouds", accuracy * 100.0));
+    Ok(accuracy)
+}
+
 /// Checks a request against what is stored, without opening anything: the names and ranges,
 /// the policy's variant, the discriminator's objects. The console checks before it starts a job.
 pub fn check(r: &RunRequest) -> Result<Method> {
     if !TASKS.contains(&r.task.as_str()) {
-        bail!("--task {}: only `tandem` (2D identification) runs here so far", r.task);
+        bail!("--task {}: `tandem` (2D identification) and `tandem3d` (3D identification) run here so far", r.task);
     }
     if !(0.0..=1.0).contains(&r.noise) {
         bail!("--noise {}: a probability, 0 to 1", r.noise);
     }
     if r.episodes == 0 {
         bail!("--episodes 0: a run needs at least one episode");
+    }
+    if r.task == "tandem3d" {
+        let heuristics = super::tandem3d::explorers::HEURISTICS;
+        let Some(name) = heuristics.iter().find(|m| **m == r.method) else {
+            bail!("--task tandem3d: method `{}` is not built for 3D yet (one of {})", r.method, heuristics.join(", "));
+        };
+        if r.policy.is_some() || r.objects.is_some() {
+            bail!("--task tandem3d runs its heuristics on the ten built-in YCB objects: no --policy or --objects");
+        }
+        return Ok(Method { name, explorer: name, discriminator: DiscriminatorKind::PointNet });
     }
     let method = Method::by_name(&r.method)?;
     match (method.explorer, &r.policy) {
@@ -150,10 +238,15 @@ pub fn check(r: &RunRequest) -> Result<Method> {
 pub struct OpenRun {
     pub writer: RunWriter,
     pub done: Vec<EpisodeRecord>,
-    pub batch: Batch,
-    pub discriminator: Box<dyn Discriminator>,
+    pub work: Work,
     /// libtorch threads while it runs ([`INFERENCE_THREADS`] unless set).
     pub threads: i32,
+}
+
+/// A run's episodes to play: its task's batch and discriminator.
+pub enum Work {
+    Tandem { batch: Batch, discriminator: Box<dyn Discriminator> },
+    Tandem3d { batch: Batch3, discriminator: Box<PointNet> },
 }
 
 /// How a run ended.
@@ -172,16 +265,56 @@ pub fn open(start: Start, data_dir: &Path, parallel: usize) -> Result<OpenRun> {
         Start::Resume(dir) => RunWriter::resume(&dir)?,
         Start::New(r) => (RunWriter::create(data_dir, describe(&r, data_dir)?)?, Vec::new()),
     };
-    let shapes = run_shapes(&writer.meta, &writer.dir)?;
-    let (discriminator, explorer) = tools(&writer.meta, &shapes)?;
     let meta = &writer.meta;
-    let batch = Batch { shapes, explorer, noise: meta.noise, seed: meta.seed, parallel };
-    Ok(OpenRun { writer, done, batch, discriminator, threads: INFERENCE_THREADS })
+    let work = if meta.task == "tandem3d" {
+        let objects = run_objects3(meta, &writer.dir)?;
+        let file = meta.discriminator.file.as_deref().context("run.json names no PointNet++ file")?;
+        let discriminator = Box::new(load_pointnet(Path::new(file), &objects)?.0);
+        let explorer = check_3d_method(&meta.method)?;
+        let batch = Batch3 { objects, explorer, noise: noise3(meta.noise), seed: meta.seed, parallel };
+        Work::Tandem3d { batch, discriminator }
+    } else {
+        let shapes = run_shapes(meta, &writer.dir)?;
+        let (discriminator, explorer) = tools(meta, &shapes)?;
+        Work::Tandem { batch: Batch { shapes, explorer, noise: meta.noise, seed: meta.seed, parallel }, discriminator }
+    };
+    Ok(OpenRun { writer, done, work, threads: INFERENCE_THREADS })
+}
+
+/// A stored TANDEM3D run's explorer, by its method's name.
+fn check_3d_method(method: &str) -> Result<&'static str> {
+    super::tandem3d::explorers::HEURISTICS
+        .iter()
+        .find(|m| **m == method)
+        .copied()
+        .with_context(|| format!("run.json: `{method}` is not a TANDEM3D method this version runs"))
+}
+
+/// The built-in YCB objects, checked against those a run started with.
+fn run_objects3(meta: &RunMeta, dir: &Path) -> Result<Vec<Object3>> {
+    let objects = Object3::paper_set();
+    let names: Vec<String> = objects.iter().map(|o| o.name.clone()).collect();
+    if names != meta.object_names {
+        bail!("{}: the run was on objects {:?}, but this version's are {:?}", dir.display(), meta.object_names, names);
+    }
+    Ok(objects)
 }
 
 /// The run's description, before it has a folder.
 fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
     let method = check(r)?;
+    if r.task == "tandem3d" {
+        let objects = Object3::paper_set();
+        let file = r.discriminator.clone().unwrap_or_else(|| default_pointnet(data_dir));
+        let (_, header) = load_pointnet(&file, &objects)?;
+        let info = DiscriminatorInfo {
+            kind: DiscriminatorKind::PointNet,
+            file: Some(file.display().to_string()),
+            description: pointnet_description(&header),
+        };
+        let names = objects.iter().map(|o| o.name.clone()).collect();
+        return Ok(new_meta(r, method, info, "built-in".into(), names));
+    }
     let shapes = Shape::load_set(r.objects.as_deref())?;
     let discriminator = r.discriminator.clone().or_else(|| r.policy.as_ref().map(|p| p.join("discriminator.json")));
     let info = match method.discriminator {
@@ -204,17 +337,29 @@ fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
                 description: cnn_description(&header),
             }
         }
+        DiscriminatorKind::PointNet => bail!("{}: PointNet++ judges TANDEM3D runs only", method.name),
     };
-    Ok(RunMeta {
+    let objects = r.objects.as_ref().map_or("built-in".into(), |p| p.display().to_string());
+    Ok(new_meta(r, method, info, objects, shapes.iter().map(|s| s.name.clone()).collect()))
+}
+
+fn new_meta(
+    r: &RunRequest,
+    method: Method,
+    discriminator: DiscriminatorInfo,
+    objects: String,
+    object_names: Vec<String>,
+) -> RunMeta {
+    RunMeta {
         format: runs::FORMAT,
         id: String::new(),
         task: r.task.clone(),
         method: method.name.into(),
         explorer: method.explorer.into(),
         policy: r.policy.as_ref().map(|p| p.display().to_string()),
-        discriminator: info,
-        objects: r.objects.as_ref().map_or("built-in".into(), |p| p.display().to_string()),
-        object_names: shapes.iter().map(|s| s.name.clone()).collect(),
+        discriminator,
+        objects,
+        object_names,
         noise: r.noise,
         episodes: r.episodes,
         seed: r.seed,
@@ -222,7 +367,7 @@ fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
         started_at: String::new(),
         ended_at: None,
         status: RunStatus::Running,
-    })
+    }
 }
 
 /// The run's objects, as they were when it started.
@@ -251,6 +396,7 @@ fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<(Box<dyn Discriminator>, Ex
             let file = meta.discriminator.file.as_deref().context("run.json names no CNN file")?;
             Box::new(load_cnn(Path::new(file), shapes)?.0)
         }
+        DiscriminatorKind::PointNet => bail!("run.json: PointNet++ judges TANDEM3D runs only"),
     };
     let factory: ExplorerFactory = match &meta.policy {
         Some(dir) => {
@@ -270,13 +416,17 @@ impl OpenRun {
         (0..self.writer.meta.episodes).filter(|i| !finished.contains(i)).collect()
     }
 
-    /// The run in the trials monitor, one episode at a time.
-    pub fn into_monitor(self) -> Monitor {
+    /// The run in the trials monitor, one episode at a time (TANDEM's; TANDEM3D's monitor is
+    /// not built yet).
+    pub fn into_monitor(self) -> Result<Monitor> {
         let todo = self.todo();
-        let OpenRun { writer, batch, discriminator, threads, .. } = self;
+        let OpenRun { writer, work, threads, .. } = self;
+        let Work::Tandem { batch, discriminator } = work else {
+            bail!("the TANDEM3D monitor is not built yet: run it with `orthotact trials run --task tandem3d`");
+        };
         let batch = Batch { parallel: 1, ..batch };
-        Monitor::new(&writer.meta.method.clone(), batch, discriminator, todo, Some(writer))
-            .with_threads(crate::learn::TorchThreads::set(threads))
+        Ok(Monitor::new(&writer.meta.method.clone(), batch, discriminator, todo, Some(writer))
+            .with_threads(crate::learn::TorchThreads::set(threads)))
     }
 
     /// Runs every episode left, storing each as it ends, with progress over the episodes left; a
@@ -284,7 +434,7 @@ impl OpenRun {
     /// it are dropped and run again, the same, on resume.
     pub fn run(self, progress: &Progress) -> Result<Finished> {
         let todo = self.todo();
-        let OpenRun { mut writer, done, batch, mut discriminator, threads } = self;
+        let OpenRun { mut writer, done, work, threads } = self;
         let _threads = crate::learn::TorchThreads::set(threads);
         let meta = writer.meta.clone();
         progress.note(format!(
@@ -299,10 +449,10 @@ impl OpenRun {
         ));
         let (before, started) = (done.len(), std::time::Instant::now());
         let mut all = done;
-        trials::run(&batch, discriminator.as_mut(), &todo, |r| {
+        let finished = |r: EpisodeRecord| -> Result<bool> {
             writer.append(&r)?;
             all.push(r);
-            let row = Row::new(&meta.method, "", meta.noise, &all);
+            let row = Row::new(&meta.task, &meta.method, "", meta.noise, &all);
             let rate = (all.len() - before) as f64 / started.elapsed().as_secs_f64().max(1e-9);
             // The share of this job's episodes: a resumed run's estimate of the time left counts
             // only what it ran itself.
@@ -318,10 +468,17 @@ impl OpenRun {
                 ),
             );
             Ok(!progress.cancelled())
-        })?;
+        };
+        match work {
+            Work::Tandem { batch, mut discriminator } => trials::run(&batch, discriminator.as_mut(), &todo, finished)?,
+            Work::Tandem3d { batch, discriminator } => {
+                super::tandem3d::trials::run(&batch, &discriminator, &todo, finished)?
+            }
+        }
         let status = if all.len() >= meta.episodes { RunStatus::Completed } else { RunStatus::Stopped };
         let dir = writer.finish(status)?;
-        Ok(Finished { dir, status, row: Row::new(&meta.method, &meta.discriminator_label(), meta.noise, &all) })
+        let row = Row::new(&meta.task, &meta.method, &meta.discriminator_label(), meta.noise, &all);
+        Ok(Finished { dir, status, row })
     }
 }
 
@@ -344,6 +501,33 @@ pub fn load_cnn(file: &Path, shapes: &[Shape]) -> Result<(Cnn, CnnFile)> {
         );
     }
     Ok((model, header))
+}
+
+/// A PointNet++ discriminator file, checked against the objects it is to judge.
+pub fn load_pointnet(file: &Path, objects: &[Object3]) -> Result<(PointNet, PointNetFile)> {
+    if !file.exists() {
+        bail!(
+            "no TANDEM3D discriminator at {}: a first run trains the default one, or pass --discriminator FILE",
+            file.display()
+        );
+    }
+    pointnet::load(file, objects)
+}
+
+fn pointnet_description(f: &PointNetFile) -> String {
+    let best = f.report.epochs.get(f.report.best_epoch).map_or(0.0, |e| e.validation_accuracy);
+    format!(
+        "pointnet++ ({} points, feature {}), {} clouds from {} episodes of {} at {:.3} % / {:.1} mm noise, \
+         held-out accuracy {:.1} %",
+        f.config.points,
+        f.config.global.last().copied().unwrap_or(0),
+        f.report.train_grids + f.report.validation_grids,
+        f.collection.episodes,
+        f.collection.explorers.join("/"),
+        f.collection.noise.flip * 100.0,
+        f.collection.noise.blur_m * 1000.0,
+        best * 100.0
+    )
 }
 
 fn cnn_description(f: &CnnFile) -> String {
@@ -396,11 +580,15 @@ mod tests {
         let start = Start::New(RunRequest { objects: Some(objects.clone()), ..request("not-go-back", 2) });
         let file = needs_first_use(&start, dir.path()).unwrap().expect("nothing trained yet");
         assert!(open(start.clone(), dir.path(), 2).is_err(), "no run without its discriminator");
-        let tiny = Collection { episodes: 6, per_episode: 4, max_actions: 60, ..Collection::first_use() };
+        let tiny = FirstUseBudget {
+            cnn: Collection { episodes: 6, per_episode: 4, max_actions: 60, ..Collection::first_use() },
+            ..FirstUseBudget::default()
+        };
         let notes = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         let sink = notes.clone();
         let progress = Progress::unwatched().with_notes(move |n| sink.lock().unwrap().push(n));
-        train_first_use(Some(&objects), &file, tiny, &progress).unwrap();
+        assert_eq!(file.network(), "CNN");
+        train_first_use(&file, Some(&objects), tiny, &progress).unwrap();
         assert!(notes.lock().unwrap().iter().any(|n| n.contains("held-out accuracy")), "{notes:?}");
         assert_eq!(needs_first_use(&start, dir.path()).unwrap(), None, "trained once");
         let done = open(start, dir.path(), 2).unwrap().run(&Progress::unwatched()).unwrap();
@@ -412,6 +600,37 @@ mod tests {
         // ICP and a learnt explorer's own discriminator need no default CNN.
         let icp = Start::New(request("edge-icp", 1));
         assert_eq!(needs_first_use(&icp, tempfile::tempdir().unwrap().path()).unwrap(), None);
+    }
+
+    #[test]
+    fn a_tandem3d_run_trains_its_pointnet_once_then_runs_resumes_and_tables_as_3d() {
+        let dir = tempfile::tempdir().unwrap();
+        let start = Start::New(RunRequest { task: "tandem3d".into(), noise: 0.001, ..request("not-go-back", 3) });
+        let first = needs_first_use(&start, dir.path()).unwrap().expect("nothing trained yet");
+        assert_eq!((first.network(), first.file()), ("PointNet++", default_pointnet(dir.path()).as_path()));
+        assert!(open(start.clone(), dir.path(), 2).is_err(), "no run without its discriminator");
+        let tiny = FirstUseBudget {
+            pointnet: Collection3 { episodes: 12, per_episode: 3, max_actions: 60, ..Collection3::first_use() },
+            ..FirstUseBudget::default()
+        };
+        train_first_use(&first, None, tiny, &Progress::unwatched()).unwrap();
+        assert_eq!(needs_first_use(&start, dir.path()).unwrap(), None, "trained once");
+        // Stopped after its first episode, then resumed to the end.
+        let stopped = open(start, dir.path(), 2).unwrap().run(&Progress::until(|f, _| f < 0.3)).unwrap();
+        assert_eq!(stopped.status, RunStatus::Stopped);
+        let resumed = open(Start::Resume(stopped.dir.clone()), dir.path(), 2).unwrap();
+        assert!(resumed.into_monitor().is_err(), "no 3D monitor yet, said");
+        let done =
+            open(Start::Resume(stopped.dir.clone()), dir.path(), 2).unwrap().run(&Progress::unwatched()).unwrap();
+        assert_eq!((done.status, done.row.episodes, done.row.task.as_str()), (RunStatus::Completed, 3, "tandem3d"));
+        assert_eq!(done.row.discriminator, "pointnet-small");
+        // The table names the task and shows the 3D paper's not-go-back at 0.1 % / 2 mm.
+        let (rows, _) = runs::table(&[done.dir]).unwrap();
+        let table = trials::table(&rows);
+        assert!(table.contains("not-go-back (tandem3d)") && table.contains("| — | 0.52 |"), "{table}");
+        let (meta, episodes, _) = runs::load(&stopped.dir).unwrap();
+        assert_eq!((meta.task.as_str(), episodes.len()), ("tandem3d", 3));
+        assert!(episodes.iter().all(|e| e.grid.is_empty() && e.moves.chars().count() == e.actions));
     }
 
     #[test]
@@ -440,7 +659,10 @@ mod tests {
     fn a_request_is_refused_with_the_reason_before_anything_is_written() {
         let dir = tempfile::tempdir().unwrap();
         let refused = |r: RunRequest| format!("{:#}", open(Start::New(r), dir.path(), 1).err().expect("refused"));
-        assert!(refused(RunRequest { task: "geotact".into(), ..request("edge-icp", 1) }).contains("only `tandem`"));
+        assert!(refused(RunRequest { task: "geotact".into(), ..request("edge-icp", 1) }).contains("`tandem3d`"));
+        let in_3d = |method: &str| RunRequest { task: "tandem3d".into(), ..request(method, 1) };
+        assert!(refused(in_3d("edge-icp")).contains("not built for 3D yet"));
+        assert!(refused(RunRequest { policy: Some(dir.path().into()), ..in_3d("not-go-back") }).contains("built-in"));
         assert!(refused(RunRequest { noise: f64::NAN, ..request("edge-icp", 1) }).contains("probability"));
         assert!(refused(request("edge-icp", 0)).contains("at least one"));
         assert!(refused(request("tandem", 1)).contains("train-tandem"));

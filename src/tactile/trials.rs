@@ -16,6 +16,9 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "kebab-case")]
 pub enum DiscriminatorKind {
     Cnn,
+    /// TANDEM3D's PointNet++ on the contact cloud.
+    #[serde(rename = "pointnet")]
+    PointNet,
     Icp,
     /// The explorer names the object itself (all-in-one).
     None,
@@ -88,7 +91,36 @@ pub const PAPER: [(&str, [(f64, f64); 2]); 8] = [
     ("tandem", [(55.0, 0.96), (65.0, 0.95)]),
 ];
 
-/// The paper's (actions, success) for a method at a noise level it reported.
+/// TANDEM3D's paper results: success at 0.025 % / 0.5 mm and at 0.1 % / 2 mm noise (the thesis
+/// gives actions only for TANDEM3D, about 45).
+pub const PAPER_3D: [(&str, [f64; 2]); 7] = [
+    ("not-go-back", [0.68, 0.52]),
+    ("info-gain", [0.29, 0.23]),
+    ("edge-follower", [0.89, 0.83]),
+    ("edge-icp", [0.26, 0.26]),
+    ("ppo-icp", [0.13, 0.14]),
+    ("all-in-one", [0.13, 0.12]),
+    ("tandem", [0.98, 0.93]),
+];
+
+/// The paper's (actions, success) for a method of `task` at a noise level it reported; actions
+/// the paper does not give are NaN.
+pub fn paper_of(task: &str, method: &str, noise: f64) -> Option<(f64, f64)> {
+    if task != "tandem3d" {
+        return paper(method, noise);
+    }
+    let col = if (noise - 0.00025).abs() < 1e-9 {
+        0
+    } else if (noise - 0.001).abs() < 1e-9 {
+        1
+    } else {
+        return None;
+    };
+    let success = PAPER_3D.iter().find(|(m, _)| *m == method)?.1[col];
+    Some((if method == "tandem" { 45.0 } else { f64::NAN }, success))
+}
+
+/// The paper's (actions, success) for a TANDEM method at a noise level it reported.
 pub fn paper(method: &str, noise: f64) -> Option<(f64, f64)> {
     let col = if (noise - 0.001).abs() < 1e-9 {
         0
@@ -281,6 +313,8 @@ pub fn run(
 /// One row of the table: a method at a noise level, over its episodes.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Row {
+    /// `tandem` or `tandem3d`.
+    pub task: String,
     pub method: String,
     /// `icp`, or the CNN's model file name.
     pub discriminator: String,
@@ -295,8 +329,9 @@ pub struct Row {
 }
 
 impl Row {
-    pub fn new(method: &str, discriminator: &str, noise: f64, episodes: &[EpisodeRecord]) -> Row {
+    pub fn new(task: &str, method: &str, discriminator: &str, noise: f64, episodes: &[EpisodeRecord]) -> Row {
         Row {
+            task: task.to_string(),
             method: method.to_string(),
             discriminator: discriminator.to_string(),
             noise,
@@ -305,7 +340,7 @@ impl Row {
             explored: crate::stats::mean_sd(episodes.iter().map(|e| e.explored as f64)),
             success: episodes.iter().filter(|e| e.correct).count() as f64 / episodes.len().max(1) as f64,
             confident: episodes.iter().filter(|e| e.confident).count() as f64 / episodes.len().max(1) as f64,
-            paper: paper(method, noise),
+            paper: paper_of(task, method, noise),
         }
     }
 }
@@ -318,12 +353,14 @@ pub fn table(rows: &[Row]) -> String {
     );
     for r in rows {
         let (pa, ps) = match r.paper {
+            Some((a, s)) if a.is_nan() => ("—".into(), format!("{s:.2}")),
             Some((a, s)) => (format!("{a:.0}"), format!("{s:.2}")),
             None => ("—".into(), "—".into()),
         };
+        let method = if r.task == "tandem" { r.method.clone() } else { format!("{} ({})", r.method, r.task) };
         out.push_str(&format!(
             "| {} | {} | {:.1} % | {} | {:.0} ± {:.0} | {:.0} ± {:.0} | {:.2} | {:.2} | {pa} | {ps} |\n",
-            r.method,
+            method,
             r.discriminator,
             r.noise * 100.0,
             r.episodes,
@@ -377,7 +414,7 @@ mod tests {
         let one = collect(1);
         assert_eq!(one, collect(5), "batching changes nothing");
         assert_eq!(one.len(), 12);
-        let row = Row::new("edge-icp", "icp", 0.0, &one);
+        let row = Row::new("tandem", "edge-icp", "icp", 0.0, &one);
         assert!(row.success >= 0.9, "{row:?}");
         assert!(row.actions.0 < 400.0, "{row:?}");
         for r in &one {
@@ -437,7 +474,7 @@ mod tests {
             moves: String::new(),
             grid: String::new(),
         };
-        let row = Row::new("edge-follower", "cnn-small", 0.001, &[rec(50, true), rec(70, false)]);
+        let row = Row::new("tandem", "edge-follower", "cnn-small", 0.001, &[rec(50, true), rec(70, false)]);
         assert_eq!(row.success, 0.5);
         assert_eq!(row.actions.0, 60.0);
         assert!((row.actions.1 - 200f64.sqrt()).abs() < 1e-9, "sample sd");

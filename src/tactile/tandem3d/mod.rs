@@ -6,6 +6,8 @@
 pub mod episode;
 pub mod explorers;
 pub mod objects;
+pub mod pointnet;
+pub mod trials;
 pub mod world;
 
 pub use episode::{Episode3, MAX_ACTIONS};

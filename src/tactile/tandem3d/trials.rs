@@ -1,0 +1,174 @@
+//! TANDEM3D trials: episodes fixed by the run's seed and their index (the same objects, poses and
+//! noise for every method), explored by a heuristic, judged by PointNet++ after every new
+//! contact, ended when it is sure (0.98) or at the action limit; stored as TANDEM's are, in the
+//! same records, so `trials table` reads both tasks.
+
+use super::episode::Episode3;
+use super::explorers::{self, Explorer3};
+use super::objects::Object3;
+use super::pointnet::PointNet;
+use super::world::{Action3, Noise3, Reading3};
+use crate::tactile::discriminator::{Judgement, NO_ANSWER};
+use crate::tactile::trials::{EpisodeRecord, episode_object, episode_seed};
+use anyhow::Result;
+
+impl Action3 {
+    /// One letter per action in a stored episode: `X`/`x` for ±x … `W`/`w` for ±yaw.
+    pub fn symbol(self) -> char {
+        b"XxYyZzRrPpWw"[self.index()] as char
+    }
+}
+
+/// What every episode of a run shares.
+pub struct Batch3 {
+    pub objects: Vec<Object3>,
+    pub explorer: &'static str,
+    pub noise: Noise3,
+    /// The run's seed: episode `i` is fixed by it and `i`.
+    pub seed: u64,
+    /// Episodes run side by side (their clouds are judged in one batch).
+    pub parallel: usize,
+}
+
+/// An episode in progress with its explorer.
+pub struct Trial3 {
+    pub index: usize,
+    pub seed: u64,
+    pub episode: Episode3,
+    explorer: Box<dyn Explorer3>,
+    pub judgement: Option<Judgement>,
+    pub moves: String,
+    pending: bool,
+}
+
+impl Trial3 {
+    pub fn new(batch: &Batch3, index: usize) -> Result<Trial3> {
+        let seed = episode_seed(batch.seed, index);
+        let object = episode_object(seed, batch.objects.len());
+        let episode = Episode3::new(&batch.objects, object, seed, batch.noise)?;
+        let explorer = explorers::heuristic(batch.explorer, seed ^ 0x6578_706c_6f72_6572)?;
+        Ok(Trial3 { index, seed, episode, explorer, judgement: None, moves: String::new(), pending: true })
+    }
+
+    pub fn done(&self) -> bool {
+        self.judgement.as_ref().is_some_and(|j| j.confident) || self.episode.finished()
+    }
+
+    fn advance(&mut self) {
+        let a = self.explorer.act(&self.episode);
+        self.moves.push(a.symbol());
+        if let Reading3::Contact(_) = self.episode.step(a) {
+            self.pending = true;
+        }
+    }
+
+    pub fn record(&self) -> EpisodeRecord {
+        let j = self.judgement.clone().unwrap_or(Judgement {
+            probabilities: Vec::new(),
+            best: NO_ANSWER,
+            confident: false,
+        });
+        EpisodeRecord {
+            index: self.index,
+            seed: self.seed,
+            object: self.episode.object,
+            prediction: j.best,
+            confident: j.confident,
+            correct: j.best == self.episode.object,
+            actions: self.episode.actions,
+            explored: self.episode.explored(),
+            contacts: self.episode.contacts().len(),
+            probabilities: j.probabilities,
+            moves: self.moves.clone(),
+            // A 3D episode has no grid: its contacts follow from the seed and the moves.
+            grid: String::new(),
+        }
+    }
+}
+
+/// Runs episodes `indices`, `batch.parallel` at a time, handing each finished episode to
+/// `finished` (in the order they end). `finished` returning false stops the run early.
+pub fn run(
+    batch: &Batch3,
+    discriminator: &PointNet,
+    indices: &[usize],
+    mut finished: impl FnMut(EpisodeRecord) -> Result<bool>,
+) -> Result<()> {
+    let mut queue = indices.iter().copied();
+    let mut active: Vec<Trial3> = Vec::new();
+    loop {
+        while active.len() < batch.parallel.max(1) {
+            let Some(i) = queue.next() else { break };
+            active.push(Trial3::new(batch, i)?);
+        }
+        if active.is_empty() {
+            return Ok(());
+        }
+        let pending: Vec<usize> = (0..active.len()).filter(|k| active[*k].pending).collect();
+        if !pending.is_empty() {
+            let clouds: Vec<&[super::world::Contact]> = pending.iter().map(|k| active[*k].episode.contacts()).collect();
+            let judged = discriminator.probabilities(&clouds)?;
+            for (k, p) in pending.into_iter().zip(judged) {
+                active[k].judgement = Some(Judgement::from_probabilities(p));
+                active[k].pending = false;
+            }
+        }
+        let mut k = 0;
+        while k < active.len() {
+            if active[k].done() {
+                let t = active.swap_remove(k);
+                if !finished(t.record())? {
+                    return Ok(());
+                }
+            } else {
+                k += 1;
+            }
+        }
+        for t in &mut active {
+            t.advance();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tactile::tandem3d::pointnet::PointNetConfig;
+
+    #[test]
+    fn episodes_follow_the_run_seed_and_end_sure_or_at_the_limit() {
+        let objects = Object3::paper_set();
+        let batch = Batch3 { objects, explorer: "not-go-back", noise: Noise3::REAL, seed: 10, parallel: 2 };
+        let net = PointNet::new(PointNetConfig::small(10), 1, tch::Device::Cpu);
+        let mut first = Vec::new();
+        run(&batch, &net, &[0, 1], |r| {
+            first.push(r);
+            Ok(true)
+        })
+        .unwrap();
+        assert_eq!(first.len(), 2);
+        for r in &first {
+            assert!(r.confident || r.actions == super::super::MAX_ACTIONS, "{r:?}");
+            assert_eq!(r.moves.chars().count(), r.actions);
+            assert_eq!(r.probabilities.len(), 10);
+        }
+        // The same episodes one at a time: the same records (parallel episodes never share a stream).
+        let alone = Batch3 { parallel: 1, ..batch };
+        let mut again = Vec::new();
+        run(&alone, &net, &[1, 0], |r| {
+            again.push(r);
+            Ok(true)
+        })
+        .unwrap();
+        first.sort_by_key(|r| r.index);
+        again.sort_by_key(|r| r.index);
+        for (a, b) in first.iter().zip(&again) {
+            // The same episode; a batch of two and a batch of one differ only in rounding.
+            assert_eq!(
+                (a.seed, a.object, &a.moves, a.actions, a.contacts),
+                (b.seed, b.object, &b.moves, b.actions, b.contacts)
+            );
+            assert!(a.probabilities.iter().zip(&b.probabilities).all(|(p, q)| (p - q).abs() < 1e-4));
+        }
+    }
+}
