@@ -13,8 +13,6 @@ use orthotact_screens::KeyHint;
 use orthotact_screens::trials_home::{JobLine, ResultRow, SettingRow, StoredRun, TrialsFocus, TrialsHomeView};
 use std::path::{Path, PathBuf};
 
-/// The noise levels offered: the paper's two, and none.
-pub const NOISES: [f64; 3] = [0.001, 0.005, 0.0];
 /// Episodes per run offered; the paper ran 1000.
 pub const EPISODES: [usize; 6] = [1, 10, 100, 200, 500, 1000];
 
@@ -161,15 +159,28 @@ impl TrialsHome {
         }
     }
 
+    fn task(&self) -> &'static str {
+        setup::TASKS[self.task]
+    }
+
+    fn methods(&self) -> Vec<Method> {
+        setup::methods_of(self.task())
+    }
+
     fn chosen_method(&self) -> Method {
-        METHODS[self.method]
+        let methods = self.methods();
+        methods[self.method.min(methods.len() - 1)]
+    }
+
+    fn chosen_noise(&self) -> f64 {
+        setup::noises_of(self.task())[self.noise]
     }
 
     /// Whether the chosen method reads a setting.
     fn uses(&self, s: Setting) -> bool {
         let m = self.chosen_method();
         match s {
-            Setting::Discriminator => m.discriminator == DiscriminatorKind::Cnn,
+            Setting::Discriminator => matches!(m.discriminator, DiscriminatorKind::Cnn | DiscriminatorKind::PointNet),
             Setting::Policy => m.explorer == "ppo",
             _ => true,
         }
@@ -186,7 +197,7 @@ impl TrialsHome {
         RunRequest {
             task: setup::TASKS[self.task].into(),
             method: m.name.into(),
-            noise: NOISES[self.noise],
+            noise: self.chosen_noise(),
             episodes: EPISODES[self.episodes],
             seed: self.seed,
             discriminator,
@@ -263,9 +274,14 @@ impl TrialsHome {
     fn change(&mut self, step: i64) {
         let cycle = |at: usize, len: usize| (at as i64 + step).rem_euclid(len.max(1) as i64) as usize;
         match SETTINGS[self.setting] {
-            Setting::Task => self.task = cycle(self.task, setup::TASKS.len()),
-            Setting::Method => self.method = cycle(self.method, METHODS.len()),
-            Setting::Noise => self.noise = cycle(self.noise, NOISES.len()),
+            Setting::Task => {
+                // Each task has its own methods: the same one where both have it, else the first.
+                let name = self.chosen_method().name;
+                self.task = cycle(self.task, setup::TASKS.len());
+                self.method = self.methods().iter().position(|m| m.name == name).unwrap_or(0);
+            }
+            Setting::Method => self.method = cycle(self.method.min(self.methods().len() - 1), self.methods().len()),
+            Setting::Noise => self.noise = cycle(self.noise, setup::noises_of(self.task()).len()),
             Setting::Episodes => {
                 self.episodes = (self.episodes as i64 + step).clamp(0, EPISODES.len() as i64 - 1) as usize
             }
@@ -283,6 +299,10 @@ impl TrialsHome {
         if let Start::New(r) = &start
             && let Err(e) = setup::check(r)
         {
+            self.message = Some(format!("{e:#}"));
+            return;
+        }
+        if watch && let Err(e) = setup::check_watch(&start) {
             self.message = Some(format!("{e:#}"));
             return;
         }
@@ -436,6 +456,10 @@ impl TrialsHome {
             (DiscriminatorKind::Icp, _) => "icp".into(),
             (DiscriminatorKind::None, _) => "none".into(),
             (_, _) if self.uses(Setting::Policy) && self.discriminator == 0 => "checkpoint's".into(),
+            (DiscriminatorKind::PointNet, 0) if setup::default_pointnet(&self.data_dir).exists() => {
+                "pointnet-small".into()
+            }
+            (DiscriminatorKind::PointNet, 0) => "pointnet-small (first use)".into(),
             (_, 0) if setup::default_discriminator(&self.data_dir).exists() => "cnn-small".into(),
             (_, 0) => "cnn-small (first use)".into(),
             (_, k) => self.models.get(k - 1).map(file_name).unwrap_or_default(),
@@ -447,12 +471,13 @@ impl TrialsHome {
         };
         let noise = |n: f64| match n {
             0.0 => "none".to_owned(),
+            n if n < 0.001 => format!("{:.3} %", n * 100.0),
             n => format!("{:.1} %", n * 100.0),
         };
         let values = [
             setup::TASKS[self.task].to_owned(),
             m.name.to_owned(),
-            noise(NOISES[self.noise]),
+            noise(self.chosen_noise()),
             EPISODES[self.episodes].to_string(),
             self.seed.to_string(),
             discriminator,
@@ -474,7 +499,7 @@ impl TrialsHome {
                 .map(|(_, meta, n)| StoredRun {
                     id: meta.id.clone(),
                     status: meta.status.name().into(),
-                    method: meta.method.clone(),
+                    method: task_method(&meta.task, &meta.method),
                     discriminator: meta.discriminator_label(),
                     noise: noise(meta.noise),
                     episodes: format!("{n}/{}", meta.episodes),
@@ -485,15 +510,16 @@ impl TrialsHome {
                 .results
                 .iter()
                 .map(|r| ResultRow {
-                    method: r.method.clone(),
+                    method: task_method(&r.task, &r.method),
                     discriminator: r.discriminator.clone(),
                     noise: noise(r.noise),
                     episodes: r.episodes.to_string(),
                     actions: (format!("{:.0}", r.actions.0), format!("{:.0}", r.actions.1)),
                     success: format!("{:.2}", r.success),
-                    paper: r
-                        .paper
-                        .map_or(("—".into(), "—".into()), |(a, s)| (format!("{a:.0}"), format!("{s:.2}"))),
+                    paper: r.paper.map_or(("—".into(), "—".into()), |(a, s)| {
+                        // The 3D paper gives success without actions for most methods.
+                        (if a.is_nan() { "—".into() } else { format!("{a:.0}") }, format!("{s:.2}"))
+                    }),
                 })
                 .collect(),
             focus: self.focus,
@@ -523,10 +549,16 @@ impl TrialsHome {
         }
         let m = self.chosen_method();
         match SETTINGS[self.setting] {
+            Setting::Task if self.task() == "tandem3d" => "tandem3d: identify one of ten YCB objects by touch, a \
+                 6-DOF finger moving 1 cm or turning 15° at a time (TANDEM3D); judged by PointNet++ on the contacts."
+                .into(),
             Setting::Task => "tandem: identify one of the paper's ten polygons by touch, a finger moving on a \
                               60 × 60 grid (TANDEM, 2D)."
                 .into(),
             Setting::Method => m.about().into(),
+            Setting::Noise if self.task() == "tandem3d" => "How often a contact reading flips; 0.1 % comes with 2 mm \
+                 of localisation noise, 0.025 % with 0.5 mm, the thesis's two settings."
+                .into(),
             Setting::Noise => "How often a contact reading flips. The paper measured at 0.1 % and 0.5 %.".into(),
             Setting::Episodes => "Episodes of the run; the paper's table has 1000 per method and noise.".into(),
             Setting::Seed => "Episode i is fixed by the seed and i: the same objects, poses and noise for every \
@@ -537,6 +569,10 @@ impl TrialsHome {
                     format!("{} judges with ICP, matching the contact points to each object's outline: no CNN.", m.name)
                 }
                 _ if !self.uses(Setting::Discriminator) => format!("{}'s agent names the object itself.", m.name),
+                0 if m.discriminator == DiscriminatorKind::PointNet => format!(
+                    "The default PointNet++, {}; a fresh install trains it once with progress.",
+                    setup::default_pointnet(&self.data_dir).display()
+                ),
                 0 => format!(
                     "The default CNN, {}; a fresh install trains it once with progress \
                      (`orthotact trials train-discriminator` trains a better one).",
@@ -576,4 +612,51 @@ fn files_in(dir: &Path, keep: impl Fn(&Path) -> bool) -> Vec<PathBuf> {
         .unwrap_or_default();
     found.sort();
     found
+}
+
+/// A stored run's or row's method, with its task when it is not TANDEM's.
+fn task_method(task: &str, method: &str) -> String {
+    if task == "tandem" { method.to_owned() } else { format!("{method} ({task})") }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn choosing_tandem3d_offers_its_methods_noises_and_pointnet_and_refuses_to_watch() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut t = TrialsHome::open(dir.path());
+        // From edge-follower (2D only) to tandem3d: its first method, its noise levels.
+        t.setting = 0;
+        t.update(Action::NextValue);
+        let r = t.request();
+        assert_eq!((r.task.as_str(), r.method.as_str()), ("tandem3d", "random-walk"));
+        t.setting = 1;
+        t.update(Action::NextValue);
+        assert_eq!(t.request().method, "not-go-back");
+        t.update(Action::NextValue);
+        assert_eq!(t.request().method, "random-walk", "only the two 3D methods cycle");
+        t.setting = 2;
+        let mut noises = vec![t.request().noise];
+        for _ in 0..2 {
+            t.update(Action::NextValue);
+            noises.push(t.request().noise);
+        }
+        noises.sort_by(f64::total_cmp);
+        assert_eq!(noises, [0.0, 0.00025, 0.001], "the thesis's two 3D settings and none");
+        let view = t.view(Vec::new());
+        let value = |label: &str| view.settings.iter().find(|s| s.label == label).unwrap().value.clone();
+        assert_eq!(value("discriminator"), "pointnet-small (first use)");
+        // Watching is refused before any training starts.
+        t.update(Action::WatchTrials);
+        assert!(!t.busy(), "nothing trained for a run that cannot be watched");
+        assert!(t.message.as_deref().unwrap_or("").contains("monitor is not built yet"), "{:?}", t.message);
+        // Back to tandem: not-go-back is kept where both tasks have it.
+        t.setting = 1;
+        t.update(Action::NextValue);
+        t.setting = 0;
+        t.update(Action::NextValue);
+        assert_eq!((t.request().task.as_str(), t.request().method.as_str()), ("tandem", "not-go-back"));
+    }
 }

@@ -102,10 +102,10 @@ pub struct RunArgs {
     /// (tandem3d: random-walk or not-go-back so far)
     #[arg(long, required_unless_present = "resume")]
     method: Option<String>,
-    /// Probability that a contact reading flips (tandem3d: 0.001 comes with 2 mm of localisation
-    /// noise, 0.00025 with 0.5 mm, as in the thesis)
-    #[arg(long, default_value_t = 0.005)]
-    noise: f64,
+    /// Probability that a contact reading flips [default: 0.005 for tandem, 0.001 for tandem3d]
+    /// (tandem3d: 0.001 comes with 2 mm of localisation noise, 0.00025 with 0.5 mm, as in the thesis)
+    #[arg(long)]
+    noise: Option<f64>,
     #[arg(long, default_value_t = 1000)]
     episodes: usize,
     #[arg(long, default_value_t = 10)]
@@ -136,9 +136,9 @@ impl RunArgs {
         match self.resume {
             Some(dir) => Start::Resume(dir),
             None => Start::New(RunRequest {
+                noise: self.noise.unwrap_or_else(|| setup::default_noise(&self.task)),
                 task: self.task,
                 method: self.method.unwrap_or_default(),
-                noise: self.noise,
                 episodes: self.episodes,
                 seed: self.seed,
                 discriminator: self.discriminator,
@@ -290,6 +290,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             if let Start::New(r) = &start {
                 setup::check(r)?;
             }
+            setup::check_watch(&start)?;
             ensure_discriminator(&start, data_dir)?;
             let monitor = setup::OpenRun { threads, ..setup::open(start, data_dir, 1)? }.into_monitor()?;
             let interrupt = crate::signals::Interrupt::install()?;

@@ -26,6 +26,40 @@ pub const INFERENCE_THREADS: i32 = 1;
 /// The tasks a run can be of.
 pub const TASKS: [&str; 2] = ["tandem", "tandem3d"];
 
+/// The methods a task runs, in the paper's order.
+pub fn methods_of(task: &str) -> Vec<Method> {
+    if task == "tandem3d" {
+        super::tandem3d::explorers::HEURISTICS
+            .iter()
+            .map(|name| Method { name, explorer: name, discriminator: DiscriminatorKind::PointNet })
+            .collect()
+    } else {
+        trials::METHODS.to_vec()
+    }
+}
+
+/// The noise levels a task's paper measured at, and none.
+pub fn noises_of(task: &str) -> [f64; 3] {
+    if task == "tandem3d" { [0.001, 0.00025, 0.0] } else { [0.001, 0.005, 0.0] }
+}
+
+/// A task's default noise: the higher of its paper's two levels.
+pub fn default_noise(task: &str) -> f64 {
+    if task == "tandem3d" { 0.001 } else { 0.005 }
+}
+
+/// Whether a run can be watched live, checked before anything is trained or written.
+pub fn check_watch(start: &Start) -> Result<()> {
+    let task = match start {
+        Start::New(r) => r.task.clone(),
+        Start::Resume(dir) => runs::load(dir)?.0.task,
+    };
+    if task == "tandem3d" {
+        bail!("the TANDEM3D monitor is not built yet: run it with `orthotact trials run --task tandem3d`");
+    }
+    Ok(())
+}
+
 /// TANDEM3D's sensor noise for a run's flip probability: the thesis pairs 0.1 % with 2 mm of
 /// localisation noise and 0.025 % with 0.5 mm; other probabilities take the nearer pairing's blur.
 pub fn noise3(flip: f64) -> Noise3 {
@@ -206,14 +240,15 @@ pub fn check(r: &RunRequest) -> Result<Method> {
         bail!("--episodes 0: a run needs at least one episode");
     }
     if r.task == "tandem3d" {
-        let heuristics = super::tandem3d::explorers::HEURISTICS;
-        let Some(name) = heuristics.iter().find(|m| **m == r.method) else {
-            bail!("--task tandem3d: method `{}` is not built for 3D yet (one of {})", r.method, heuristics.join(", "));
+        let methods = methods_of("tandem3d");
+        let Some(method) = methods.iter().find(|m| m.name == r.method) else {
+            let names: Vec<&str> = methods.iter().map(|m| m.name).collect();
+            bail!("--task tandem3d: method `{}` is not built for 3D yet (one of {})", r.method, names.join(", "));
         };
         if r.policy.is_some() || r.objects.is_some() {
             bail!("--task tandem3d runs its heuristics on the ten built-in YCB objects: no --policy or --objects");
         }
-        return Ok(Method { name, explorer: name, discriminator: DiscriminatorKind::PointNet });
+        return Ok(*method);
     }
     let method = Method::by_name(&r.method)?;
     match (method.explorer, &r.policy) {

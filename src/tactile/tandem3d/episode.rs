@@ -83,8 +83,14 @@ impl Episode3 {
     /// One explorer action (counted).
     pub fn step(&mut self, action: Action3) -> Reading3 {
         self.actions += 1;
+        let aimed = self.target_of(action);
         let reading = self.world.step(action);
         self.take(reading);
+        // A move stopped by the object: the voxel it aimed at is known now (the surface is in
+        // it), so not-go-back does not push into it again, as a contact cell is known in 2D.
+        if let (Reading3::Contact(_), Action3::Move { .. }, Some(t)) = (reading, action, aimed) {
+            self.visited.insert(voxel_of(t));
+        }
         reading
     }
 
@@ -157,6 +163,27 @@ mod tests {
         }
         // Objects anywhere in the 30 cm area: a straight approach to the centre misses some.
         assert!((5..40).contains(&touched), "{touched} of 40 approaches touched");
+    }
+
+    #[test]
+    fn a_move_stopped_by_the_object_marks_the_voxel_it_aimed_at() {
+        let objects = Object3::paper_set();
+        let mut checked = 0;
+        // Episodes whose approach touched: each of the six moves from beside the object.
+        for seed in 0..40 {
+            let mut e = Episode3::new(&objects, 3, seed, Noise3::NONE).unwrap();
+            if e.contacts().is_empty() {
+                continue;
+            }
+            for a in Action3::all().filter(|a| matches!(a, Action3::Move { .. })) {
+                let aimed = e.target_of(a);
+                if let (Reading3::Contact(_), Some(t)) = (e.step(a), aimed) {
+                    assert!(e.visited(voxel_of(t)), "the voxel {a:?} was stopped short of is known");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 0, "no move was stopped by the object");
     }
 
     #[test]

@@ -323,10 +323,12 @@ impl CloudSet {
         }
         let mut set = CloudSet::default();
         for k in 0..spec.episodes {
-            // Seeds far from the trials' (which start at the run seed) so training never sees a test episode.
+            // Seeds of their own (trials' are `episode_seed(run seed, i)`), so training never sees a
+            // test episode; the explorer's stream is apart from the scene's, as in trials.
             let seed = spec.seed.wrapping_mul(1_000_003).wrapping_add(0x7472_6169_6e33_6400 + k as u64);
             let object = crate::tactile::trials::episode_object(seed, objects.len());
-            let mut explorer = explorers::heuristic(&spec.explorers[k % spec.explorers.len()], seed)?;
+            let name = &spec.explorers[k % spec.explorers.len()];
+            let mut explorer = explorers::heuristic(name, seed ^ 0x6578_706c_6f72_6572)?;
             let mut episode = Episode3::new(objects, object, seed, spec.noise.into())?;
             let mut seen = vec![episode.contacts().len()];
             while episode.actions < spec.max_actions {

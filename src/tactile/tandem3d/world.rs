@@ -33,8 +33,9 @@ pub const STEP_M: f32 = 0.01;
 pub const TURN_RAD: f32 = 15.0 * std::f32::consts::PI / 180.0;
 /// Closer than this is a touch (the sensor's threshold, ours).
 pub const TOUCH_M: f32 = 0.0005;
-/// Steps of conservative advancement one move may take (a head-on move takes two or three).
-const MAX_ADVANCES: usize = 64;
+/// Steps of conservative advancement one move may take past the fewest a graze needs (a
+/// head-on move takes two or three).
+const SPARE_ADVANCES: usize = 4;
 
 /// The twelve actions: a move along a world axis or a turn about one of the finger's own axes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -252,7 +253,9 @@ impl World3 {
         {
             t = probe;
         }
-        for _ in 0..MAX_ADVANCES {
+        // Each step covers at least half a touch of the sweep: the move always gets to its end.
+        let most = (sweep / (TOUCH_M * 0.5)).ceil() as usize + SPARE_ADVANCES;
+        for _ in 0..most {
             let pose = at(t);
             let d = self.distance_at(&pose);
             if d <= TOUCH_M {
