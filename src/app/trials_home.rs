@@ -469,11 +469,7 @@ impl TrialsHome {
         } else {
             self.checkpoints.get(self.policy).map(file_name).unwrap_or_else(|| "(none yet)".into())
         };
-        let noise = |n: f64| match n {
-            0.0 => "none".to_owned(),
-            n if n < 0.001 => format!("{:.3} %", n * 100.0),
-            n => format!("{:.1} %", n * 100.0),
-        };
+        let noise = crate::tactile::trials::noise_text;
         let values = [
             setup::TASKS[self.task].to_owned(),
             m.name.to_owned(),

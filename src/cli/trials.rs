@@ -330,12 +330,13 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             }
             for (dir, meta, n) in list {
                 println!(
-                    "{:<14} {:<10} {:<14} {:<24} noise {:>4.1} %  {:>5}/{:<5} episodes  {}",
+                    "{:<14} {:<10} {:<9} {:<14} {:<24} noise {:>7}  {:>5}/{:<5} episodes  {}",
                     meta.id,
                     meta.status.name(),
+                    meta.task,
                     meta.method,
                     meta.discriminator_label(),
-                    meta.noise * 100.0,
+                    trials::noise_text(meta.noise),
                     n,
                     meta.episodes,
                     dir.display()

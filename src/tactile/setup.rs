@@ -473,11 +473,12 @@ impl OpenRun {
         let _threads = crate::learn::TorchThreads::set(threads);
         let meta = writer.meta.clone();
         progress.note(format!(
-            "run {} in {}: {} at {:.1} % noise, {} episodes to go of {} (seed {})",
+            "run {} in {}: {} ({}) at {} noise, {} episodes to go of {} (seed {})",
             meta.id,
             writer.dir.display(),
             meta.method,
-            meta.noise * 100.0,
+            meta.task,
+            trials::noise_text(meta.noise),
             todo.len(),
             meta.episodes,
             meta.seed

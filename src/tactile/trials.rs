@@ -345,6 +345,15 @@ impl Row {
     }
 }
 
+/// A flip probability as the tables write it: `0.1 %`, `0.025 %` (TANDEM3D's low setting), `none`.
+pub fn noise_text(p: f64) -> String {
+    match p {
+        0.0 => "none".to_owned(),
+        p if p < 0.001 => format!("{:.3} %", p * 100.0),
+        p => format!("{:.1} %", p * 100.0),
+    }
+}
+
 /// The paper-style table, as Markdown.
 pub fn table(rows: &[Row]) -> String {
     let mut out = String::from(
@@ -359,10 +368,10 @@ pub fn table(rows: &[Row]) -> String {
         };
         let method = if r.task == "tandem" { r.method.clone() } else { format!("{} ({})", r.method, r.task) };
         out.push_str(&format!(
-            "| {} | {} | {:.1} % | {} | {:.0} ± {:.0} | {:.0} ± {:.0} | {:.2} | {:.2} | {pa} | {ps} |\n",
+            "| {} | {} | {} | {} | {:.0} ± {:.0} | {:.0} ± {:.0} | {:.2} | {:.2} | {pa} | {ps} |\n",
             method,
             r.discriminator,
-            r.noise * 100.0,
+            noise_text(r.noise),
             r.episodes,
             r.actions.0,
             r.actions.1,
