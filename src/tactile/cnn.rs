@@ -6,12 +6,11 @@ use super::discriminator::{Discriminator, Judgement};
 use super::explorers;
 use super::tandem2d::{Episode, GRID, Grid, Shape};
 use anyhow::{Context, Result, bail};
-use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use tch::nn::{self, OptimizerConfig};
+use tch::nn;
 use tch::{Device, Kind, Tensor};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -226,67 +225,20 @@ pub fn train(
     cnn: &mut Cnn,
     set: &GridSet,
     cfg: &TrainConfig,
-    mut progress: impl FnMut(f64, String) -> bool,
+    progress: impl FnMut(f64, String) -> bool,
 ) -> Result<TrainReport> {
-    let episodes = set.episodes.iter().max().map_or(0, |m| m + 1);
-    let held = ((episodes as f64 * cfg.validation).ceil() as usize).clamp(1, episodes.max(2) - 1);
-    let (val, tr): (Vec<usize>, Vec<usize>) = (0..set.grids.len()).partition(|i| set.episodes[*i] >= episodes - held);
-    if tr.is_empty() || val.is_empty() {
-        bail!("{} grids from {episodes} episodes are too few to train and validate on", set.grids.len());
-    }
-    // A twin network to hold the best epoch's weights (`copy` matches variables by name), made
-    // before seeding so its construction does not reset torch's generator after the seed; it
-    // starts as the current weights, which a cancelled training puts back.
-    let mut best = Cnn::new(cnn.config, 0, cnn.vs.device());
-    best.vs.copy(&cnn.vs)?;
-    tch::manual_seed(cfg.seed);
-    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed as u64);
-    let mut opt = nn::Adam::default().build(&cnn.vs, cfg.lr)?;
-    let mut report =
-        TrainReport { epochs: Vec::new(), best_epoch: 0, train_grids: tr.len(), validation_grids: val.len() };
-    let mut best_loss = f64::INFINITY;
-    let steps_per_epoch = tr.len().div_ceil(cfg.batch);
-    let mut order = tr.clone();
-    for epoch in 0..cfg.epochs {
-        order.shuffle(&mut rng);
-        let mut total = 0.0;
-        for (s, chunk) in order.chunks(cfg.batch).enumerate() {
-            let grids: Vec<&Grid> = chunk.iter().map(|i| &set.grids[*i]).collect();
-            let labels = Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>())
-                .to_device(cnn.vs.device());
-            let turns: Vec<u8> = (0..chunk.len()).map(|_| rng.random_range(0..4u8)).collect();
-            let loss = cnn.logits(&cnn.batch_turned(&grids, &turns), true).cross_entropy_for_logits(&labels);
-            opt.backward_step(&loss);
-            total += loss.double_value(&[]) * chunk.len() as f64;
-            let done = (epoch * steps_per_epoch + s + 1) as f64 / (cfg.epochs * steps_per_epoch) as f64;
-            if s % 20 == 0
-                && !progress(done, format!("epoch {}/{} · batch {}/{steps_per_epoch}", epoch + 1, cfg.epochs, s + 1))
-            {
-                cnn.vs.copy(&best.vs)?;
-                bail!("training cancelled (the weights are those before it, or of its best epoch)");
-            }
-        }
-        let (validation_loss, validation_accuracy) = evaluate(cnn, set, &val, cfg.batch)?;
-        report.epochs.push(EpochReport { train_loss: total / tr.len() as f64, validation_loss, validation_accuracy });
-        progress(
-            (epoch + 1) as f64 / cfg.epochs as f64,
-            format!(
-                "epoch {}/{}: validation loss {validation_loss:.3}, accuracy {:.1} %",
-                epoch + 1,
-                cfg.epochs,
-                validation_accuracy * 100.0
-            ),
-        );
-        if validation_loss < best_loss {
-            best_loss = validation_loss;
-            report.best_epoch = epoch;
-            best.vs.copy(&cnn.vs)?;
-        } else if epoch - report.best_epoch >= cfg.patience {
-            break;
-        }
-    }
-    cnn.vs.copy(&best.vs)?;
-    Ok(report)
+    // The best epoch's weights are held in a twin network, made before `fit` seeds torch.
+    let best = Cnn::new(cnn.config, 0, cnn.vs.device());
+    let cnn: &Cnn = cnn;
+    let loss = |chunk: &[usize], rng: &mut ChaCha8Rng| {
+        let grids: Vec<&Grid> = chunk.iter().map(|i| &set.grids[*i]).collect();
+        let labels =
+            Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>()).to_device(cnn.vs.device());
+        let turns: Vec<u8> = (0..chunk.len()).map(|_| rng.random_range(0..4u8)).collect();
+        cnn.logits(&cnn.batch_turned(&grids, &turns), true).cross_entropy_for_logits(&labels)
+    };
+    let evaluate = |idx: &[usize]| evaluate(cnn, set, idx, cfg.batch);
+    super::fit::fit(&cnn.vs, &best.vs, &set.episodes, cfg, loss, evaluate, progress)
 }
 
 fn evaluate(cnn: &Cnn, set: &GridSet, idx: &[usize], batch: usize) -> Result<(f64, f64)> {

@@ -3,6 +3,7 @@
 pub mod cnn;
 pub mod discriminator;
 pub mod explorers;
+pub mod fit;
 pub mod icp;
 pub mod monitor;
 pub mod ppo;

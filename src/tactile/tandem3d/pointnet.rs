@@ -14,14 +14,13 @@ use super::episode::Episode3;
 use super::explorers;
 use super::objects::Object3;
 use super::world::{Contact, Noise3, Reading3};
-use crate::tactile::cnn::{EpochReport, TrainConfig, TrainReport};
+use crate::tactile::cnn::{TrainConfig, TrainReport};
 use anyhow::{Context, Result, bail};
-use rand::seq::SliceRandom;
-use rand::{RngExt, SeedableRng};
+use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use tch::nn::{self, Module, OptimizerConfig};
+use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
 /// Coordinates are fed in decimetres, so a 20 cm object spans about 2.
@@ -359,71 +358,26 @@ pub fn train(
     net: &mut PointNet,
     set: &CloudSet,
     cfg: &TrainConfig,
-    mut progress: impl FnMut(f64, String) -> bool,
+    progress: impl FnMut(f64, String) -> bool,
 ) -> Result<TrainReport> {
-    let episodes = set.episodes.iter().max().map_or(0, |m| m + 1);
-    let held = ((episodes as f64 * cfg.validation).ceil() as usize).clamp(1, episodes.max(2) - 1);
-    let (val, tr): (Vec<usize>, Vec<usize>) = (0..set.clouds.len()).partition(|i| set.episodes[*i] >= episodes - held);
-    if tr.is_empty() || val.is_empty() {
-        bail!("{} clouds from {episodes} episodes are too few to train and validate on", set.clouds.len());
-    }
-    // The best epoch's weights, held in a twin (see `cnn::train`).
-    let mut best = PointNet::new(net.config.clone(), 0, net.vs.device());
-    best.vs.copy(&net.vs)?;
-    tch::manual_seed(cfg.seed);
-    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed as u64);
-    let mut opt = nn::Adam::default().build(&net.vs, cfg.lr)?;
-    let mut report =
-        TrainReport { epochs: Vec::new(), best_epoch: 0, train_grids: tr.len(), validation_grids: val.len() };
-    let mut best_loss = f64::INFINITY;
-    let steps_per_epoch = tr.len().div_ceil(cfg.batch);
-    let mut order = tr.clone();
-    for epoch in 0..cfg.epochs {
-        order.shuffle(&mut rng);
-        let mut total = 0.0;
-        for (s, chunk) in order.chunks(cfg.batch).enumerate() {
-            let turned: Vec<Vec<Contact>> = chunk
-                .iter()
-                .map(|i| {
-                    let yaw = parry3d::math::Rot3::from_rotation_z(rng.random_range(0.0..std::f32::consts::TAU));
-                    set.clouds[*i].iter().map(|c| Contact { point: yaw * c.point, normal: yaw * c.normal }).collect()
-                })
-                .collect();
-            let clouds: Vec<&[Contact]> = turned.iter().map(Vec::as_slice).collect();
-            let labels = Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>())
-                .to_device(net.vs.device());
-            let loss = net.logits(&clouds, true).cross_entropy_for_logits(&labels);
-            opt.backward_step(&loss);
-            total += loss.double_value(&[]) * chunk.len() as f64;
-            let done = (epoch * steps_per_epoch + s + 1) as f64 / (cfg.epochs * steps_per_epoch) as f64;
-            if s % 10 == 0
-                && !progress(done, format!("epoch {}/{} · batch {}/{steps_per_epoch}", epoch + 1, cfg.epochs, s + 1))
-            {
-                net.vs.copy(&best.vs)?;
-                bail!("training cancelled (the weights are those before it, or of its best epoch)");
-            }
-        }
-        let (validation_loss, validation_accuracy) = evaluate(net, set, &val, cfg.batch)?;
-        report.epochs.push(EpochReport { train_loss: total / tr.len() as f64, validation_loss, validation_accuracy });
-        progress(
-            (epoch + 1) as f64 / cfg.epochs as f64,
-            format!(
-                "epoch {}/{}: validation loss {validation_loss:.3}, accuracy {:.1} %",
-                epoch + 1,
-                cfg.epochs,
-                validation_accuracy * 100.0
-            ),
-        );
-        if validation_loss < best_loss {
-            best_loss = validation_loss;
-            report.best_epoch = epoch;
-            best.vs.copy(&net.vs)?;
-        } else if epoch - report.best_epoch >= cfg.patience {
-            break;
-        }
-    }
-    net.vs.copy(&best.vs)?;
-    Ok(report)
+    // The best epoch's weights are held in a twin network, made before `fit` seeds torch.
+    let best = PointNet::new(net.config.clone(), 0, net.vs.device());
+    let net: &PointNet = net;
+    let loss = |chunk: &[usize], rng: &mut ChaCha8Rng| {
+        let turned: Vec<Vec<Contact>> = chunk
+            .iter()
+            .map(|i| {
+                let yaw = parry3d::math::Rot3::from_rotation_z(rng.random_range(0.0..std::f32::consts::TAU));
+                set.clouds[*i].iter().map(|c| Contact { point: yaw * c.point, normal: yaw * c.normal }).collect()
+            })
+            .collect();
+        let clouds: Vec<&[Contact]> = turned.iter().map(Vec::as_slice).collect();
+        let labels =
+            Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>()).to_device(net.vs.device());
+        net.logits(&clouds, true).cross_entropy_for_logits(&labels)
+    };
+    let evaluate = |idx: &[usize]| evaluate(net, set, idx, cfg.batch);
+    crate::tactile::fit::fit(&net.vs, &best.vs, &set.episodes, cfg, loss, evaluate, progress)
 }
 
 fn evaluate(net: &PointNet, set: &CloudSet, idx: &[usize], batch: usize) -> Result<(f64, f64)> {
