@@ -1,4 +1,4 @@
-//! One TANDEM3D episode: the finger brought from the edge of its reach towards the area's centre
+//! One TANDEM3D episode: the finger brought from a corner of its reach through the area's centre
 //! until its first touch (as TANDEM's approach: not counted as actions), then the explorer's
 //! actions, each adding what the sensor read to the contact cloud the discriminator sees.
 
@@ -6,8 +6,6 @@ use super::objects::Object3;
 use super::world::{Action3, Contact, FINGER_RADIUS_M, Noise3, REACH_HALF_M, Reading3, STEP_M, Scene, World3};
 use anyhow::Result;
 use parry3d::math::{Pose, Vec3};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use std::collections::HashSet;
 
 /// An episode ends unjudged after this many actions (TANDEM's limit).
@@ -33,12 +31,9 @@ impl Episode3 {
     /// Episode `seed` with object `object` of `objects`: the scene, the finger's start and the
     /// noise all follow from the seed.
     pub fn new(objects: &[Object3], object: usize, seed: u64, noise: Noise3) -> Result<Episode3> {
-        let scene = Scene::place(object, seed);
-        // The start has its own stream: placing the object never shifts it.
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7374_6172_7433_6400);
-        let angle = rng.random_range(0.0..std::f32::consts::TAU);
-        let height = rng.random_range(0.02..0.08);
-        let start = Vec3::new(angle.cos() * APPROACH_FROM_M, angle.sin() * APPROACH_FROM_M, scene.table_z + height);
+        let scene = Scene::place(objects, object, seed);
+        // The thesis's start: a corner of the area, then diagonally towards the centre.
+        let start = Vec3::new(-APPROACH_FROM_M, -APPROACH_FROM_M, scene.approach_z);
         let world = World3::new(objects, scene, Pose::from_translation(start), noise, seed)?;
         let mut e = Episode3 {
             object,
@@ -55,12 +50,12 @@ impl Episode3 {
         Ok(e)
     }
 
-    /// Straight for the area's centre at the start's height, 1 cm at a time, until a touch.
+    /// From the corner through the area's centre to the opposite corner, +x and +y moves in
+    /// turn (the thesis's `generate_heuristic_moves`), until a touch.
     fn approach(&mut self) {
-        let from = self.world.finger.translation;
-        let steps = (Vec3::new(from.x, from.y, 0.0).length() / STEP_M).ceil() as usize;
-        let delta = -Vec3::new(from.x, from.y, 0.0).normalize_or_zero() * STEP_M;
-        for _ in 0..steps {
+        let steps = (4.0 * APPROACH_FROM_M / STEP_M).ceil() as usize;
+        for k in 0..steps {
+            let delta = if k % 2 == 0 { Vec3::X * STEP_M } else { Vec3::Y * STEP_M };
             let reading = self.world.translate(delta);
             self.take(reading);
             if matches!(reading, Reading3::Contact(_) | Reading3::Wall) {
@@ -146,6 +141,8 @@ const _: () = assert!(APPROACH_FROM_M < REACH_HALF_M && FINGER_RADIUS_M < STEP_M
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     #[test]
     fn an_episode_starts_at_its_first_touch_and_follows_its_seed() {
@@ -161,8 +158,8 @@ mod tests {
             assert_eq!(e.finger(), again.finger());
             assert_eq!(e.contacts(), again.contacts());
         }
-        // Objects anywhere in the 30 cm area: a straight approach to the centre misses some.
-        assert!((5..40).contains(&touched), "{touched} of 40 approaches touched");
+        // Every object covers the centre the approach passes through.
+        assert_eq!(touched, 40, "{touched} of 40 approaches touched");
     }
 
     #[test]

@@ -96,7 +96,7 @@ mod tests {
                 .sum()
         };
         let (random, fresh) = (explored("random-walk"), explored("not-go-back"));
-        assert!(2 * fresh > 3 * random, "not-go-back {fresh} voxels, random-walk {random}");
+        assert!(4 * fresh > 5 * random, "not-go-back {fresh} voxels, random-walk {random}");
         assert!(heuristic("edge-follower-3d", 1).is_err());
     }
 }

@@ -1,11 +1,11 @@
 //! TANDEM3D's objects: YCB household objects as the V-HACD convex decompositions the thesis used
-//! (`assets/ycb-objects/`, from pybullet-object-models), each part a convex hull, the parts one
-//! parry3d compound. The URDF's collision origin and mesh scale are applied, then the object is
+//! (`assets/ycb-objects/`, from pybullet-object-models), each part a convex hull, the parts'
+//! surfaces one parry3d triangle mesh. The URDF's collision origin and mesh scale are applied, then the object is
 //! set upright on the table: its footprint centred on the origin, its lowest point at z = 0.
 
 use anyhow::{Context, Result, bail};
-use parry3d::math::{Pose, Rot3, Vec3};
-use parry3d::shape::{Compound, ConvexPolyhedron, SharedShape};
+use parry3d::math::{Rot3, Vec3};
+use parry3d::shape::{ConvexPolyhedron, TriMesh};
 use std::path::Path;
 
 /// Metres: an object of the table top is within 10 m of its frame, and never NaN.
@@ -47,8 +47,12 @@ pub struct Object3 {
     pub name: String,
     /// The convex parts, in the resting frame.
     pub hulls: Vec<ConvexPolyhedron>,
-    /// The parts as one shape for contact queries.
-    pub shape: SharedShape,
+    /// The parts' surfaces as one triangle mesh, for the finger's exact gap (`gap.rs`: parry's
+    /// GJK against a polyhedron misreads some). A finger that never enters a part never meets a
+    /// face inside another.
+    pub surface: std::sync::Arc<TriMesh>,
+    /// Each part's face planes (outward normal, offset), for telling inside from outside.
+    planes: Vec<Vec<(Vec3, f32)>>,
     /// Extent along x, y, z.
     pub size: Vec3,
 }
@@ -180,10 +184,37 @@ impl Object3 {
             }
             hulls.push(hull);
         }
-        let shape = SharedShape::new(Compound::new(
-            hulls.iter().map(|h| (Pose::IDENTITY, SharedShape::new(h.clone()))).collect(),
-        ));
-        Ok(Object3 { name: name.to_owned(), hulls, shape, size: hi - lo })
+        let (mut vertices, mut triangles, mut planes) = (Vec::new(), Vec::new(), Vec::with_capacity(hulls.len()));
+        for hull in &hulls {
+            let (points, faces) = hull.to_trimesh();
+            let centroid = points.iter().copied().sum::<Vec3>() / points.len() as f32;
+            let base = vertices.len() as u32;
+            let mut hull_planes = Vec::with_capacity(faces.len());
+            for [a, b, c] in faces {
+                let (pa, pb, pc) = (points[a as usize], points[b as usize], points[c as usize]);
+                let Some(normal) = (pb - pa).cross(pc - pa).try_normalize() else { continue };
+                // Outward: away from the hull's inside, whatever the winding.
+                let normal = if normal.dot(centroid - pa) > 0.0 { -normal } else { normal };
+                hull_planes.push((normal, normal.dot(pa)));
+                triangles.push([base + a, base + b, base + c]);
+            }
+            vertices.extend(points);
+            planes.push(hull_planes);
+        }
+        let mesh = TriMesh::new(vertices, triangles).with_context(|| format!("{origin}: no surface"))?;
+        Ok(Object3 { name: name.to_owned(), hulls, surface: std::sync::Arc::new(mesh), planes, size: hi - lo })
+    }
+
+    /// Whether `local` (the resting frame) is inside one of the parts.
+    pub fn contains(&self, local: Vec3) -> bool {
+        self.planes.iter().any(|hull| hull.iter().all(|(normal, offset)| normal.dot(local) <= *offset))
+    }
+
+    /// The mean of the largest part's vertices (by bounding box): inside that part.
+    pub fn largest_part_centre(&self) -> Vec3 {
+        let volume = |h: &ConvexPolyhedron| h.local_aabb().extents().element_product();
+        let largest = self.hulls.iter().max_by(|a, b| volume(a).total_cmp(&volume(b))).expect("an object has parts");
+        largest.points().iter().copied().sum::<Vec3>() / largest.points().len() as f32
     }
 
     /// The object's height above the table.
@@ -193,7 +224,7 @@ impl Object3 {
 
     /// The bounding box in the resting frame, for a quick test before a contact query.
     pub fn aabb(&self) -> parry3d::bounding_volume::Aabb {
-        self.shape.compute_local_aabb()
+        self.surface.local_aabb()
     }
 }
 

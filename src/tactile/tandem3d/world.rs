@@ -1,9 +1,10 @@
 //! TANDEM3D's world (METHODS.md): one object upright on a table, at an unknown position within
 //! 30 × 30 cm, an unknown yaw and a table height varied ±2 cm; a floating tactile finger that
 //! moves ±1 cm along x, y, z (world axes) or turns ±15° about its own roll, pitch and yaw axes
-//! (about its tip). A move is swept against the object (parry3d's shape casts, nonlinear for
-//! the turns) and stops at the first touch, which reads the contact's position and the
-//! surface's normal. Sensor noise flips a reading with probability p and blurs a contact's
+//! (about its tip). A move is swept against the object (conservative advancement on exact
+//! distances, `gap.rs`, for moves and turns alike) and stops at the first touch, which reads the
+//! contact's position and the surface's normal. As the thesis's code places it, the object always
+//! covers the area's centre at the height the approach runs at. Sensor noise flips a reading with probability p and blurs a contact's
 //! position, from a stream of its own per episode, so every method meets the same noise.
 //!
 //! Ours, where the thesis is silent: the finger is a capsule of 1 cm radius and 8 cm length
@@ -11,11 +12,11 @@
 //! and above the table, pointing no lower than the horizon; a touch is a gap under 0.5 mm, and a
 //! stopped move rests that much further back.
 
+use super::gap;
 use super::objects::Object3;
 use anyhow::{Result, bail};
 use parry3d::math::{Pose, Rot3, Vec3};
-use parry3d::query;
-use parry3d::shape::Capsule;
+use parry3d::shape::Segment;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -33,6 +34,8 @@ pub const STEP_M: f32 = 0.01;
 pub const TURN_RAD: f32 = 15.0 * std::f32::consts::PI / 180.0;
 /// Closer than this is a touch (the sensor's threshold, ours).
 pub const TOUCH_M: f32 = 0.0005;
+/// Gaps past this are not computed exactly (a lower bound serves the advancement).
+const NEAR_M: f32 = 0.03;
 /// Steps of conservative advancement one move may take past the fewest a graze needs (a
 /// head-on move takes two or three).
 const SPARE_ADVANCES: usize = 4;
@@ -96,17 +99,53 @@ pub struct Scene {
     pub pose: Pose,
     /// The table's height (the object rests on it).
     pub table_z: f32,
+    /// The height the approach runs at: the object covers the area's centre there.
+    pub approach_z: f32,
 }
 
+/// Points of the object's cross-section tried before its largest part's centre is taken.
+const PLACEMENT_TRIES: usize = 1000;
+
 impl Scene {
-    /// Object `object` placed for episode `seed`: centre, yaw and table height.
-    pub fn place(object: usize, seed: u64) -> Scene {
+    /// Object `object` of `objects` placed for episode `seed`: at any yaw, on a table height
+    /// ±2 cm, anywhere in the area such that it covers the area's centre at the approach height,
+    /// as the thesis's code places it (`sample_polygon_position` draws positions again until the
+    /// object is over the centre the approach passes through): so the approach always finds it.
+    /// Drawing a point of the object's cross-section and putting it on the centre is the same
+    /// uniform draw without the rejections.
+    pub fn place(objects: &[Object3], object: usize, seed: u64) -> Scene {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let x = rng.random_range(-AREA_HALF_M..=AREA_HALF_M);
-        let y = rng.random_range(-AREA_HALF_M..=AREA_HALF_M);
         let yaw = rng.random_range(0.0..std::f32::consts::TAU);
         let table_z = rng.random_range(-TABLE_JITTER_M..=TABLE_JITTER_M);
-        Scene { object, pose: Pose::from_parts(Vec3::new(x, y, table_z), Rot3::from_rotation_z(yaw)), table_z }
+        let rotation = Rot3::from_rotation_z(yaw);
+        let Some(o) = objects.get(object) else {
+            // World3::new refuses it; the scene only has to exist.
+            return Scene {
+                object,
+                pose: Pose::from_translation(Vec3::new(0.0, 0.0, table_z)),
+                table_z,
+                approach_z: table_z,
+            };
+        };
+        // Low on the object (a third of its height, at most 3 cm), where every shape is solid,
+        // and high enough that the finger clears the table.
+        let lift = (o.height() / 3.0).clamp(FINGER_RADIUS_M + 0.003, 0.03);
+        let aabb = o.aabb();
+        let covered = (0..PLACEMENT_TRIES)
+            .map(|_| {
+                Vec3::new(
+                    rng.random_range(aabb.mins.x..=aabb.maxs.x),
+                    rng.random_range(aabb.mins.y..=aabb.maxs.y),
+                    lift,
+                )
+            })
+            .find(|local| o.contains(*local) && (rotation * local.with_z(0.0)).abs().max_element() <= AREA_HALF_M);
+        // Never met by the shipped objects (a test places each 200 times): the centre of the
+        // largest part's vertices is inside that part.
+        let local = covered.unwrap_or_else(|| o.largest_part_centre());
+        let approach_z = table_z + local.z;
+        let pose = Pose::from_parts(Vec3::new(0.0, 0.0, table_z) - rotation * local.with_z(0.0), rotation);
+        Scene { object, pose, table_z, approach_z }
     }
 }
 
@@ -140,8 +179,9 @@ impl Noise3 {
 /// The simulated world of one episode: the scene, the finger and the noise stream.
 pub struct World3 {
     pub scene: Scene,
-    shape: parry3d::shape::SharedShape,
-    finger_shape: Capsule,
+    surface: std::sync::Arc<parry3d::shape::TriMesh>,
+    /// The finger's axis: the capsule is this segment grown by [`FINGER_RADIUS_M`].
+    finger_axis: Segment,
     /// The finger's tip pose: its position is the sensing tip's centre, its z axis runs up the
     /// finger's body.
     pub finger: Pose,
@@ -157,14 +197,14 @@ impl World3 {
         let Some(object) = objects.get(scene.object) else {
             bail!("object {} of {}", scene.object, objects.len());
         };
-        let shape = object.shape.clone();
-        let sphere = shape.compute_local_bounding_sphere();
+        let surface = object.surface.clone();
+        let sphere = surface.local_bounding_sphere();
         let bound = (scene.pose.transform_point(sphere.center()), sphere.radius());
         Ok(World3 {
             bound,
             scene,
-            shape,
-            finger_shape: Capsule::new(Vec3::ZERO, Vec3::new(0.0, 0.0, FINGER_LENGTH_M), FINGER_RADIUS_M),
+            surface,
+            finger_axis: Segment::new(Vec3::ZERO, Vec3::new(0.0, 0.0, FINGER_LENGTH_M)),
             finger,
             noise,
             // The noise has its own stream, so placement draws never shift it.
@@ -278,16 +318,24 @@ impl World3 {
         self.sense(None, heading)
     }
 
+    /// The gap between the finger and the object (negative inside, down to minus the radius), or
+    /// a lower bound of it where nothing is within [`NEAR_M`]: the capsule is its axis grown by
+    /// the radius, the axis's distance exact (`gap.rs`).
     fn distance_at(&self, pose: &Pose) -> f32 {
-        query::distance(pose, &self.finger_shape, &self.scene.pose, &*self.shape)
-            .expect("capsule against a compound of convex parts is supported")
+        self.nearest(pose, NEAR_M).map_or(NEAR_M, |n| n.gap) - FINGER_RADIUS_M
+    }
+
+    /// The closest pair between the finger's axis and the object within `within` (object frame).
+    fn nearest(&self, pose: &Pose, within: f32) -> Option<gap::Nearest> {
+        let to_object = self.scene.pose.inverse() * *pose;
+        let (a, b) = (to_object * self.finger_axis.a, to_object * self.finger_axis.b);
+        gap::nearest(&self.surface, a, b, within)
     }
 
     /// The touch's point on the object and the surface's outward normal there (world).
     fn contact_at(&self, pose: &Pose) -> Option<Contact> {
-        let c = query::contact(pose, &self.finger_shape, &self.scene.pose, &*self.shape, TOUCH_M * 2.0)
-            .expect("capsule against a compound of convex parts is supported")?;
-        Some(Contact { point: c.point2, normal: c.normal2.normalize_or_zero() })
+        let n = self.nearest(pose, FINGER_RADIUS_M + TOUCH_M * 2.0)?;
+        Some(Contact { point: self.scene.pose * n.on_surface, normal: self.scene.pose.rotation * n.normal })
     }
 
     /// The sensor's reading of what happened (`moved` is the move's direction, for a false
@@ -319,7 +367,7 @@ impl World3 {
 
     /// The exact distance from the finger to the object (tests and the monitor).
     pub fn clearance(&self) -> f32 {
-        self.distance_at(&self.finger)
+        self.nearest(&self.finger, f32::INFINITY).map_or(f32::INFINITY, |n| n.gap) - FINGER_RADIUS_M
     }
 }
 
@@ -330,7 +378,8 @@ mod tests {
     fn can_world(x: f32, noise: Noise3) -> World3 {
         let objects = Object3::paper_set();
         let k = objects.iter().position(|o| o.name == "TomatoSoupCan").unwrap();
-        let scene = Scene { object: k, pose: Pose::from_translation(Vec3::new(x, 0.0, 0.0)), table_z: 0.0 };
+        let scene =
+            Scene { object: k, pose: Pose::from_translation(Vec3::new(x, 0.0, 0.0)), table_z: 0.0, approach_z: 0.04 };
         // The finger upright, its tip 4 cm above the table, 15 cm to the can's left.
         let finger = Pose::from_translation(Vec3::new(x - 0.15, 0.0, 0.04));
         World3::new(&objects, scene, finger, noise, 7).unwrap()
@@ -437,7 +486,7 @@ mod tests {
         assert!(
             World3::new(
                 &Object3::paper_set(),
-                Scene::place(0, 1),
+                Scene::place(&Object3::paper_set(), 0, 1),
                 Pose::IDENTITY,
                 Noise3 { flip: 2.0, blur_m: 0.0 },
                 1
@@ -448,12 +497,58 @@ mod tests {
 
     #[test]
     fn scenes_follow_their_seed_within_the_area() {
+        let objects = Object3::paper_set();
+        let mut off_centre = 0;
         for seed in 0..200 {
-            let s = Scene::place(3, seed);
+            let k = (seed % 10) as usize;
+            let s = Scene::place(&objects, k, seed);
             assert!(s.pose.translation.x.abs() <= AREA_HALF_M && s.pose.translation.y.abs() <= AREA_HALF_M);
             assert!(s.table_z.abs() <= TABLE_JITTER_M && s.pose.translation.z == s.table_z);
-            assert_eq!(Scene::place(3, seed).pose, s.pose);
+            assert_eq!(Scene::place(&objects, k, seed).pose, s.pose);
+            // Always over the area's centre at the approach height, though placed anywhere.
+            let centre = s.pose.inverse_transform_point(Vec3::new(0.0, 0.0, s.approach_z));
+            assert!(objects[k].contains(centre), "{} seed {seed}", objects[k].name);
+            off_centre += usize::from(s.pose.translation.truncate().length() > 0.02);
         }
-        assert_ne!(Scene::place(3, 1).pose, Scene::place(3, 2).pose);
+        assert!(off_centre > 50, "positions vary: {off_centre} of 200 more than 2 cm off the centre");
+        assert_ne!(Scene::place(&objects, 3, 1).pose, Scene::place(&objects, 3, 2).pose);
+    }
+
+    #[test]
+    fn the_fingers_gap_is_the_least_of_balls_along_its_axis() {
+        let objects = Object3::paper_set();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let ball = parry3d::shape::Ball::new(FINGER_RADIUS_M);
+        let mut near = 0;
+        for k in 0..objects.len() {
+            let world =
+                World3::new(&objects, Scene::place(&objects, k, k as u64), Pose::IDENTITY, Noise3::NONE, 1).unwrap();
+            for _ in 0..60 {
+                let centre = world.scene.pose.translation;
+                let offset =
+                    Vec3::new(rng.random_range(-0.1..0.1), rng.random_range(-0.1..0.1), rng.random_range(0.0..0.15));
+                let axis =
+                    Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.0..1.0));
+                let pose =
+                    Pose::from_parts(centre + offset, Rot3::from_rotation_arc(Vec3::Z, axis.normalize_or(Vec3::Z)));
+                // Balls 1 mm apart along the axis (their union is the capsule to within 0.02 mm),
+                // each a point's projection on the triangles: another query than the segment's.
+                let balls = (0..=80)
+                    .map(|j| {
+                        let at = pose * Pose::from_translation(Vec3::new(0.0, 0.0, FINGER_LENGTH_M * j as f32 / 80.0));
+                        parry3d::query::distance(&at, &ball, &world.scene.pose, &*world.surface).unwrap()
+                    })
+                    .fold(f32::INFINITY, f32::min);
+                let gap = world.nearest(&pose, f32::INFINITY).unwrap().gap - FINGER_RADIUS_M;
+                // What the advancement uses: exact near the object, never more than the gap.
+                let bound = world.distance_at(&pose);
+                assert!(bound <= gap && (gap > NEAR_M - FINGER_RADIUS_M || bound == gap), "{bound} for {gap}");
+                if gap > 0.0 && balls < 0.03 {
+                    near += 1;
+                    assert!((gap - balls).abs() < 1e-4, "{}: gap {gap} against balls {balls}", objects[k].name);
+                }
+            }
+        }
+        assert!(near > 100, "{near} poses near an object");
     }
 }

@@ -1,0 +1,132 @@
+//! The gap between the finger's axis and an object's surface, in closed form: parry 0.26's GJK
+//! (f32) stops early on some segment–triangle and capsule–polyhedron pairs (a 25.5 mm gap read
+//! as 28.9 mm, another as 24 mm for 16 mm, depending on the argument order), which let a swept
+//! finger pass into the object. Here a segment that crosses a triangle touches it; otherwise
+//! the closest pair has an end of the segment or an edge of the triangle in it (Ericson,
+//! *Real-Time Collision Detection*, 5.1.9), each a closed-form query of parry's.
+
+use parry3d::bounding_volume::Aabb;
+use parry3d::math::Vec3;
+use parry3d::query::details::closest_points_segment_segment_with_locations_nD;
+use parry3d::query::{PointQuery, Ray, RayCast};
+use parry3d::shape::{Segment, TriMesh, Triangle};
+
+/// The closest pair between a segment and a surface (the surface's frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nearest {
+    /// Their distance (0 where the segment crosses the surface).
+    pub gap: f32,
+    pub on_surface: Vec3,
+    pub on_segment: Vec3,
+    /// From the surface towards the segment (the triangle's normal, turned to the segment's
+    /// side, where they touch).
+    pub normal: Vec3,
+}
+
+/// The closest pair between the segment `a`–`b` and `mesh`, if it is within `within`; `None`
+/// says the gap is more than that (only triangles whose boxes come that close are looked at).
+pub fn nearest(mesh: &TriMesh, a: Vec3, b: Vec3, within: f32) -> Option<Nearest> {
+    let reach = Aabb::new(a.min(b) - Vec3::splat(within), a.max(b) + Vec3::splat(within));
+    mesh.bvh()
+        .intersect_aabb(&reach)
+        .map(|k| segment_triangle(a, b, &mesh.triangle(k)))
+        .filter(|n| n.gap <= within)
+        .min_by(|x, y| x.gap.total_cmp(&y.gap))
+}
+
+/// The closest pair between the segment `a`–`b` and a triangle.
+pub fn segment_triangle(a: Vec3, b: Vec3, triangle: &Triangle) -> Nearest {
+    let face = triangle.normal().unwrap_or(Vec3::Z);
+    let facing = |from: Vec3| if face.dot(from - triangle.a) < 0.0 { -face } else { face };
+    // A segment of no length is a ray of no direction: only a point's projection.
+    if (b - a).length_squared() > 0.0
+        && let Some(t) = triangle.cast_local_ray(&Ray::new(a, b - a), 1.0, true)
+    {
+        let p = a + (b - a) * t;
+        return Nearest { gap: 0.0, on_surface: p, on_segment: p, normal: facing(a) };
+    }
+    let mut best: Option<Nearest> = None;
+    let mut consider = |on_surface: Vec3, on_segment: Vec3| {
+        let gap = (on_segment - on_surface).length();
+        if best.is_none_or(|n| gap < n.gap) {
+            let normal = if gap > 0.0 { (on_segment - on_surface) / gap } else { facing(a) };
+            best = Some(Nearest { gap, on_surface, on_segment, normal });
+        }
+    };
+    for end in [a, b] {
+        consider(triangle.project_local_point(end, true).point, end);
+    }
+    for [p, q] in [[triangle.a, triangle.b], [triangle.b, triangle.c], [triangle.c, triangle.a]] {
+        let (on_axis, on_edge) = closest_points_segment_segment_with_locations_nD((&a, &b), (&p, &q));
+        consider(Segment::new(p, q).point_at(&on_edge), Segment::new(a, b).point_at(&on_axis));
+    }
+    best.expect("five candidates were considered")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The distance from the segment to a dense grid of the triangle's points.
+    fn sampled(a: Vec3, b: Vec3, t: &Triangle) -> f32 {
+        let n = 120;
+        let mut best = f32::INFINITY;
+        for i in 0..=n {
+            for j in 0..=(n - i) {
+                let p = t.a + (t.b - t.a) * (i as f32 / n as f32) + (t.c - t.a) * (j as f32 / n as f32);
+                best = best.min(Segment::new(a, b).distance_to_local_point(p, true));
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn the_case_parrys_gjk_reads_wrong() {
+        let a = Vec3::new(0.048319507, 0.07249218, 0.023026085);
+        let b = Vec3::new(0.09145821, 0.038406312, 0.08113981);
+        let t = Triangle::new(
+            Vec3::new(0.044298064, 0.037408963, 0.037075434),
+            Vec3::new(0.06688413, 0.025408521, 0.012612425),
+            Vec3::new(0.029043246, 0.057436887, 0.013162423),
+        );
+        // 0.0255366 by a dense grid in f64; parry's GJK says 0.0289 one way round.
+        let n = segment_triangle(a, b, &t);
+        assert!((n.gap - 0.0255366).abs() < 2e-6, "{}", n.gap);
+        assert!((n.normal.length() - 1.0).abs() < 1e-5 && (n.on_segment - n.on_surface).dot(n.normal) > 0.0);
+    }
+
+    #[test]
+    fn random_segments_and_triangles_agree_with_a_dense_grid() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut point =
+            || Vec3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05));
+        let mut crossing = 0;
+        for _ in 0..300 {
+            let (a, b) = (point(), point());
+            let t = Triangle::new(point(), point(), point());
+            let n = segment_triangle(a, b, &t);
+            // The grid's spacing bounds how far above the truth it can be.
+            let grid = sampled(a, b, &t);
+            let spacing = (t.b - t.a).length().max((t.c - t.a).length()) / 120.0;
+            assert!(n.gap <= grid + 1e-6 && grid - n.gap <= spacing, "{} against {grid}", n.gap);
+            // The pair is on the segment and the triangle, as far apart as the gap says.
+            assert!((n.on_segment - n.on_surface).length() - n.gap < 1e-6);
+            assert!(t.distance_to_local_point(n.on_surface, true) < 1e-6);
+            assert!(Segment::new(a, b).distance_to_local_point(n.on_segment, true) < 1e-6);
+            crossing += usize::from(n.gap == 0.0);
+        }
+        assert!(crossing > 5, "{crossing} segments crossed their triangle");
+    }
+
+    #[test]
+    fn nothing_within_reach_is_none() {
+        let t = Triangle::new(Vec3::ZERO, Vec3::X * 0.1, Vec3::Y * 0.1);
+        let mesh = TriMesh::new(vec![t.a, t.b, t.c], vec![[0, 1, 2]]).unwrap();
+        let (a, b) = (Vec3::new(0.02, 0.02, 0.05), Vec3::new(0.02, 0.02, 0.1));
+        assert_eq!(nearest(&mesh, a, b, 0.04), None);
+        let n = nearest(&mesh, a, b, 0.06).unwrap();
+        assert!((n.gap - 0.05).abs() < 1e-6 && (n.normal - Vec3::Z).length() < 1e-6);
+    }
+}
