@@ -140,3 +140,52 @@ fn co_trained_checkpoints_run_as_the_tandem_and_all_in_one_methods() {
         .failure()
         .stderr(predicate::str::contains("AllInOne"));
 }
+
+#[test]
+fn real_robot_logs_import_as_a_run_tabulate_beside_the_papers_robot_and_are_judged_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/real-trials");
+    // A copy with one trial whose stat.json is cut short: the import refuses it all, naming it.
+    let logs = dir.path().join("logs");
+    for t in ["trial_0", "trial_2", "trial_10"] {
+        std::fs::create_dir_all(logs.join(t)).unwrap();
+        for f in ["obs.npy", "actions.npy", "stat.json"] {
+            std::fs::copy(fixtures.join(t).join(f), logs.join(t).join(f)).unwrap();
+        }
+    }
+    std::fs::create_dir_all(logs.join("trial_11")).unwrap();
+    std::fs::copy(fixtures.join("trial_0/obs.npy"), logs.join("trial_11/obs.npy")).unwrap();
+    std::fs::write(logs.join("trial_11/stat.json"), r#"{"0_actions": "12""#).unwrap();
+    orthotact(&data).args(["trials", "import"]).arg(&logs).assert().failure().stderr(
+        predicate::str::contains("trial_11/stat.json: not JSON").and(predicate::str::contains("nothing written")),
+    );
+    assert!(!data.join("trials").exists() || std::fs::read_dir(data.join("trials")).unwrap().count() == 0);
+    let out = stdout(orthotact(&data).args(["trials", "import", "--skip-bad"]).arg(&logs));
+    assert!(out.contains("| tandem | recorded | real robot | 3 | 13 ± 1 |"), "{out}");
+    assert!(out.contains("| 0.67 | 1.00 | 67 | 0.90 |"), "two of three right, beside the paper's 27 of 30: {out}");
+    let run = Path::new(out.lines().last().unwrap().rsplit(" into ").next().unwrap()).to_path_buf();
+    let episodes = std::fs::read_to_string(run.join("episodes.jsonl")).unwrap();
+    assert!(episodes.contains(r#""source":"trial_10""#) && episodes.lines().count() == 3);
+    assert_eq!(std::fs::metadata(run.join("episodes.jsonl")).unwrap().permissions().mode() & 0o777, 0o600);
+    // Any CNN of the ten objects judges every stored grid again.
+    let model = dir.path().join("cnn.json");
+    stdout(
+        orthotact(&data)
+            .args(["trials", "train-discriminator", "--episodes", "8", "--per-episode", "4", "--epochs", "1", "--out"])
+            .arg(&model),
+    );
+    let judged = stdout(orthotact(&data).args(["trials", "judge", "--json", "--discriminator"]).arg(&model).arg(&run));
+    let j: serde_json::Value = serde_json::from_str(&judged).unwrap();
+    assert_eq!((j["episodes"].as_u64(), j["grids"].as_u64()), (Some(3), Some(12 + 14 + 13)), "{judged}");
+    assert!((j["recorded_success"].as_f64().unwrap() - 2.0 / 3.0).abs() < 1e-9);
+    let text = stdout(orthotact(&data).args(["trials", "judge", "--discriminator"]).arg(&model).arg(&run));
+    assert!(text.contains("real robot logs: logs") && text.contains("| recorded (recorded) | 0.67 |"), "{text}");
+    // The 3D monitor does not exist yet: a replay is TANDEM's, and `run` sends --replay to watch.
+    orthotact(&data)
+        .args(["trials", "run", "--replay"])
+        .arg(&run)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("trials watch --replay"));
+}

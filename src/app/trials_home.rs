@@ -497,7 +497,7 @@ impl TrialsHome {
                     status: meta.status.name().into(),
                     method: task_method(&meta.task, &meta.method),
                     discriminator: meta.discriminator_label(),
-                    noise: noise(meta.noise),
+                    noise: meta.noise_label(),
                     episodes: format!("{n}/{}", meta.episodes),
                 })
                 .collect(),
@@ -508,7 +508,7 @@ impl TrialsHome {
                 .map(|r| ResultRow {
                     method: task_method(&r.task, &r.method),
                     discriminator: r.discriminator.clone(),
-                    noise: noise(r.noise),
+                    noise: r.noise_label(),
                     episodes: r.episodes.to_string(),
                     actions: (format!("{:.0}", r.actions.0), format!("{:.0}", r.actions.1)),
                     success: format!("{:.2}", r.success),

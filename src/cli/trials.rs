@@ -91,6 +91,30 @@ pub enum TrialsCmd {
     },
     /// Stored runs, oldest first
     List,
+    /// Import a real robot's TANDEM trial logs (a folder of trial folders, each with obs.npy and
+    /// stat.json, as the thesis's code writes them) as a stored run
+    Import {
+        /// The folder holding one folder per trial
+        dir: PathBuf,
+        /// The method the robot ran
+        #[arg(long, default_value = "tandem")]
+        method: String,
+        /// The objects the trials' 0_gt indexes [default: the paper's ten polygons]
+        #[arg(long)]
+        objects: Option<PathBuf>,
+        /// Import the readable trials and name the others, instead of refusing them all
+        #[arg(long)]
+        skip_bad: bool,
+    },
+    /// Rerun a CNN on every stored grid of a run and compare its verdicts with the recorded ones
+    Judge {
+        run: PathBuf,
+        /// CNN model file [default: <data-dir>/trials/models/cnn-small.json]
+        #[arg(long)]
+        discriminator: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(clap::Args, Debug)]
@@ -100,7 +124,7 @@ pub struct RunArgs {
     task: String,
     /// random-walk, not-go-back, info-gain, edge-follower, edge-icp, tandem, ppo-icp or all-in-one
     /// (tandem3d: random-walk or not-go-back so far)
-    #[arg(long, required_unless_present = "resume")]
+    #[arg(long, required_unless_present_any = ["resume", "replay"])]
     method: Option<String>,
     /// Probability that a contact reading flips [default: 0.005 for tandem, 0.001 for tandem3d]
     /// (tandem3d: 0.001 comes with 2 mm of localisation noise, 0.00025 with 0.5 mm, as in the thesis)
@@ -125,6 +149,10 @@ pub struct RunArgs {
     /// Continue a stopped run (its folder) instead of starting one
     #[arg(long, conflicts_with = "method")]
     resume: Option<PathBuf>,
+    /// trials watch: replay the episodes of a stored run (its folder), an imported real one's
+    /// from its recorded grids, judged by --discriminator or the run's own CNN
+    #[arg(long, conflicts_with_all = ["method", "resume"])]
+    replay: Option<PathBuf>,
     /// libtorch threads judging the grids: one is faster whenever anything else runs; two gain
     /// about 30 % on an idle 2-core machine
     #[arg(long, default_value_t = setup::INFERENCE_THREADS, value_parser = clap::value_parser!(i32).range(1..=256))]
@@ -256,6 +284,9 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             Ok(ExitCode::SUCCESS)
         }
         TrialsCmd::Run(args) => {
+            if let Some(dir) = &args.replay {
+                bail!("--replay is for `trials watch --replay {}`", dir.display());
+            }
             let (parallel, threads) = (args.parallel, args.threads);
             let start = args.start();
             // Checked here, so a mistake is said before any job starts.
@@ -285,6 +316,15 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
         }
         TrialsCmd::Watch(args) => {
             let keymap = crate::app::Keymap::for_config_dir(config_dir)?;
+            if let Some(dir) = &args.replay {
+                let _threads = crate::learn::TorchThreads::set(args.threads);
+                let monitor = setup::open_replay(dir, data_dir, args.discriminator.as_deref())?;
+                let interrupt = crate::signals::Interrupt::install()?;
+                crate::app::trials::watch(monitor, &keymap, &interrupt)?;
+                return Ok(interrupt
+                    .received()
+                    .map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))));
+            }
             let threads = args.threads;
             let start = args.start();
             if let Start::New(r) = &start {
@@ -323,6 +363,10 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             }
             Ok(ExitCode::SUCCESS)
         }
+        TrialsCmd::Import { dir, method, objects, skip_bad } => {
+            import_cmd(crate::tactile::recorded::ImportRequest { source: dir, method, objects, skip_bad }, data_dir)
+        }
+        TrialsCmd::Judge { run, discriminator, json } => judge_cmd(&run, data_dir, discriminator.as_deref(), json),
         TrialsCmd::List => {
             let list = listed(data_dir)?;
             if list.is_empty() {
@@ -336,7 +380,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
                     meta.task,
                     meta.method,
                     meta.discriminator_label(),
-                    trials::noise_text(meta.noise),
+                    meta.noise_label(),
                     n,
                     meta.episodes,
                     dir.display()
@@ -345,6 +389,52 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+fn import_cmd(req: crate::tactile::recorded::ImportRequest, data_dir: &Path) -> Result<ExitCode> {
+    let interrupt = crate::signals::Interrupt::install()?;
+    let data = data_dir.to_path_buf();
+    let source = req.source.clone();
+    let mut job = crate::jobs::Job::start("importing trial logs", move |p: &crate::jobs::Progress| {
+        crate::tactile::recorded::import(&req, &data, p)
+    });
+    let imported = super::follow_job(&mut job, Some(&interrupt))?;
+    for why in &imported.skipped {
+        eprintln!("skipped: {why}");
+    }
+    if !imported.inconsistent.is_empty() {
+        eprintln!(
+            "{} trial(s) record a success that disagrees with 0_gt and 0_prediction (kept as recorded): {}",
+            imported.inconsistent.len(),
+            imported.inconsistent.join(", ")
+        );
+    }
+    let (rows, _) = runs::table(std::slice::from_ref(&imported.dir))?;
+    print!("{}", trials::table(&rows));
+    println!("imported {} trials from {} into {}", imported.episodes, source.display(), imported.dir.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn judge_cmd(dir: &Path, data_dir: &Path, discriminator: Option<&Path>, json: bool) -> Result<ExitCode> {
+    let interrupt = crate::signals::Interrupt::install()?;
+    let (run, data, file) = (dir.to_path_buf(), data_dir.to_path_buf(), discriminator.map(Path::to_path_buf));
+    let mut job = crate::jobs::Job::start("judging the stored grids", move |p: &crate::jobs::Progress| {
+        setup::judge_run(&run, &data, file.as_deref(), p)
+    });
+    let (meta, name, j) = super::follow_job(&mut job, Some(&interrupt))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&j)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let what = meta.source.clone().unwrap_or_else(|| format!("{} at noise {}", meta.method, meta.noise_label()));
+    println!("run {} ({what}): {} episodes, {} grids", meta.id, j.episodes, j.grids);
+    println!("| judged by | success | sure before the last grid | first sure at grid |");
+    println!("|---|---|---|---|");
+    println!("| {} (recorded) | {:.2} | — | — |", meta.discriminator_label(), j.recorded_success);
+    let sure_at = if j.sure > 0 { format!("{:.0} ± {:.0}", j.sure_at.0, j.sure_at.1) } else { "—".into() };
+    println!("| {name}, stopping when sure | {:.2} | {} of {} | {sure_at} |", j.stopping_success, j.sure, j.episodes);
+    println!("| {name}, on the last grid | {:.2} | — | — |", j.last_grid_success);
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The stored runs; the unreadable ones are named on stderr.

@@ -7,6 +7,7 @@ pub mod fit;
 pub mod icp;
 pub mod monitor;
 pub mod ppo;
+pub mod recorded;
 pub mod robot;
 pub mod runs;
 pub mod setup;

@@ -1,10 +1,11 @@
 //! The trials monitor's engine: one episode at a time at a chosen speed, pause and single steps,
-//! an emergency stop that halts the robot, and replay of a finished episode from its stored
-//! moves. Knows nothing of the terminal; the console draws [`Monitor::view`].
+//! an emergency stop that halts the robot, and replay of a finished episode: a simulated one from
+//! its seed and stored moves, a real one (imported from a robot's logs) from its stored grids.
+//! Knows nothing of the terminal; the console draws [`Monitor::view`].
 
 use super::discriminator::{CONFIDENCE, Discriminator, Judgement};
 use super::runs::{RunStatus, RunWriter};
-use super::tandem2d::{Action, Cell, Episode, MAX_ACTIONS, Shape};
+use super::tandem2d::{Action, Cell, Episode, Grid, MAX_ACTIONS, Shape};
 use super::trials::{Batch, EpisodeRecord, Trial, judge_pending};
 use anyhow::Result;
 use orthotact_screens::trials::{FinishedEpisode, GridCell, TrialsView};
@@ -30,9 +31,17 @@ pub enum MonitorAction {
 
 struct Replay {
     record: usize,
-    episode: Episode,
+    source: Replayed,
     at: usize,
     judgement: Option<Judgement>,
+}
+
+/// What a replay steps through.
+enum Replayed {
+    /// The simulated episode again, from its seed, by its stored moves.
+    Simulated(Episode),
+    /// A recorded episode's stored grids; the one shown and the finger's cell.
+    Recorded { grid: Grid, finger: Option<(usize, usize)> },
 }
 
 pub struct Monitor {
@@ -55,6 +64,20 @@ pub struct Monitor {
 }
 
 impl Monitor {
+    /// A stored run's episodes to replay, nothing to run: the first one's replay starts.
+    pub fn replaying(
+        method: &str,
+        batch: Batch,
+        discriminator: Box<dyn Discriminator>,
+        finished: Vec<EpisodeRecord>,
+    ) -> Result<Monitor> {
+        let mut m = Monitor::new(method, batch, discriminator, Vec::new(), None);
+        m.finished = finished;
+        m.selected = (!m.finished.is_empty()).then_some(0);
+        m.apply(MonitorAction::Replay)?;
+        Ok(m)
+    }
+
     /// Runs episodes `indices` of `batch`; each finished one goes to `writer` when given.
     pub fn new(
         method: &str,
@@ -117,15 +140,34 @@ impl Monitor {
     fn step(&mut self) -> Result<bool> {
         if let Some(r) = &mut self.replay {
             let record = &self.finished[r.record];
-            let Some(ch) = record.moves.chars().nth(r.at).filter(|c| *c != super::trials::DECLARED) else {
-                self.message = Some(format!("replay of episode {} done: esc returns", record.index));
-                return Ok(false);
+            let changed = match &mut r.source {
+                Replayed::Simulated(episode) => {
+                    let Some(ch) = record.moves.chars().nth(r.at).filter(|c| *c != super::trials::DECLARED) else {
+                        self.message = Some(format!("replay of episode {} done: esc returns", record.index));
+                        return Ok(false);
+                    };
+                    let Some(a) = Action::from_symbol(ch) else {
+                        anyhow::bail!("episode {}: `{ch}` is not a move", record.index);
+                    };
+                    episode.step(a)?.revealed
+                }
+                Replayed::Recorded { grid, finger } => {
+                    let Some(step) = record.steps.get(r.at) else {
+                        self.message = Some(format!("replay of episode {} done: esc returns", record.index));
+                        return Ok(false);
+                    };
+                    let next = Grid::from_text(&step.grid)
+                        .map_err(|e| anyhow::anyhow!("episode {}, grid {}: {e}", record.index, r.at))?;
+                    *finger = step.finger.map(|[i, j]| (i as usize, j as usize));
+                    std::mem::replace(grid, next) != *grid
+                }
             };
-            let Some(a) = Action::from_symbol(ch) else {
-                anyhow::bail!("episode {}: `{ch}` is not a move", record.index);
-            };
-            if r.episode.step(a)?.revealed || r.judgement.is_none() {
-                r.judgement = self.discriminator.judge(&[r.episode.grid()])?.pop();
+            if changed || r.judgement.is_none() {
+                let grid = match &r.source {
+                    Replayed::Simulated(e) => e.grid(),
+                    Replayed::Recorded { grid, .. } => grid,
+                };
+                r.judgement = self.discriminator.judge(&[grid])?.pop();
             }
             r.at += 1;
             return Ok(true);
@@ -185,9 +227,12 @@ impl Monitor {
                     return Ok(());
                 };
                 let r = &self.finished[k];
-                let object = r.object;
-                let episode = Episode::new(&self.batch.shapes, object, r.seed, self.batch.noise)?;
-                self.replay = Some(Replay { record: k, episode, at: 0, judgement: None });
+                let source = if r.steps.is_empty() {
+                    Replayed::Simulated(Episode::new(&self.batch.shapes, r.object, r.seed, self.batch.noise)?)
+                } else {
+                    Replayed::Recorded { grid: Grid::default(), finger: None }
+                };
+                self.replay = Some(Replay { record: k, source, at: 0, judgement: None });
                 self.paused = false;
                 self.message = Some(format!("replaying episode {}", r.index));
             }
@@ -202,29 +247,50 @@ impl Monitor {
 
     pub fn view(&self, help: Vec<orthotact_screens::KeyHint>) -> TrialsView {
         let names: Vec<String> = self.batch.shapes.iter().map(|s: &Shape| s.name.clone()).collect();
-        let (episode, judgement, title) = match (&self.replay, &self.live) {
+        // What is shown: the grid, the finger, actions, explored cells and the truth.
+        struct Shown<'a> {
+            grid: &'a Grid,
+            finger: Option<(usize, usize)>,
+            actions: usize,
+            truth: usize,
+        }
+        let (shown, judgement, title) = match (&self.replay, &self.live) {
             (Some(r), _) => {
-                (Some(&r.episode), r.judgement.as_ref(), format!("replay of episode {}", self.finished[r.record].index))
+                let record = &self.finished[r.record];
+                let shown = match &r.source {
+                    Replayed::Simulated(e) => {
+                        Shown { grid: e.grid(), finger: Some(e.finger()), actions: e.actions, truth: e.object }
+                    }
+                    // A recorded grid per action after the first.
+                    Replayed::Recorded { grid, finger } => {
+                        Shown { grid, finger: *finger, actions: r.at.saturating_sub(1), truth: record.object }
+                    }
+                };
+                let what = if record.steps.is_empty() { "replay" } else { "recorded replay" };
+                (Some(shown), r.judgement.as_ref(), format!("{what} of episode {}", record.index))
             }
             (None, Some(t)) => {
-                (Some(&t.episode), t.judgement.as_ref(), format!("episode {} of {}", self.next, self.indices.len()))
+                let e = &t.episode;
+                let shown = Shown { grid: e.grid(), finger: Some(e.finger()), actions: e.actions, truth: e.object };
+                (Some(shown), t.judgement.as_ref(), format!("episode {} of {}", self.next, self.indices.len()))
             }
             (None, None) => (None, None, format!("{} of {} episodes done", self.finished.len(), self.indices.len())),
         };
         let side = super::tandem2d::GRID;
         let mut grid = vec![GridCell::Unexplored; side * side];
-        if let Some(e) = episode {
+        if let Some(s) = &shown {
             for j in 0..side {
                 for i in 0..side {
-                    grid[j * side + i] = match e.cell(i, j) {
+                    grid[j * side + i] = match s.grid.get(i, j) {
                         Cell::Unexplored => GridCell::Unexplored,
                         Cell::Free => GridCell::Free,
                         Cell::Contact => GridCell::Contact,
                     };
                 }
             }
-            let (i, j) = e.finger();
-            grid[j * side + i] = GridCell::Finger;
+            if let Some((i, j)) = s.finger {
+                grid[j * side + i] = GridCell::Finger;
+            }
         }
         let probabilities = match judgement {
             Some(j) => names.iter().cloned().zip(j.probabilities.iter().copied()).collect(),
@@ -237,11 +303,11 @@ impl Monitor {
             title,
             grid,
             side,
-            actions: episode.map_or(0, |e| e.actions),
+            actions: shown.as_ref().map_or(0, |s| s.actions),
             max_actions: MAX_ACTIONS,
-            explored: episode.map_or(0, |e| e.explored()),
+            explored: shown.as_ref().map_or(0, |s| s.grid.explored()),
             probabilities,
-            truth: episode.map(|e| e.object),
+            truth: shown.as_ref().map(|s| s.truth),
             threshold: CONFIDENCE,
             finished: self
                 .finished
@@ -353,5 +419,42 @@ mod tests {
         assert_eq!(text, m.finished[0].grid);
         m.apply(MonitorAction::Back).unwrap();
         assert!(m.done());
+    }
+
+    #[test]
+    fn a_recorded_episode_replays_its_stored_grids_and_finger() {
+        use super::super::trials::RecordedStep;
+        let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
+        let mut grids = vec![Grid::default()];
+        let mut g = Grid::default();
+        g.set(3, 4, Cell::Free);
+        grids.push(g.clone());
+        g.set(4, 4, Cell::Contact);
+        grids.push(g);
+        let steps: Vec<RecordedStep> = grids
+            .iter()
+            .enumerate()
+            .map(|(k, g)| RecordedStep { grid: g.to_text(), finger: Some([3, (k as u16).min(4)]) })
+            .collect();
+        let record = EpisodeRecord { object: 1, actions: 2, steps, grid: grids[2].to_text(), ..Default::default() };
+        let batch = Batch { shapes, explorer: heuristic_factory("random-walk"), noise: 0.0, seed: 0, parallel: 1 };
+        let undecided = Box::new(super::super::discriminator::Undecided { objects: 2 });
+        let mut m = Monitor::replaying("tandem", batch, undecided, vec![record]).unwrap();
+        assert!(m.view(vec![]).title.starts_with("recorded replay of episode 0"));
+        m.apply(MonitorAction::TogglePause).unwrap();
+        for (k, shown) in grids.iter().enumerate() {
+            m.apply(MonitorAction::Step).unwrap();
+            let v = m.view(vec![]);
+            assert_eq!(v.grid[k.min(4) * v.side + 3], GridCell::Finger, "step {k}");
+            assert_eq!(v.explored, shown.explored());
+            assert_eq!(v.truth, Some(1));
+        }
+        let v = m.view(vec![]);
+        assert_eq!(v.grid[4 * v.side + 4], GridCell::Contact);
+        assert_eq!(v.actions, 2);
+        m.apply(MonitorAction::Step).unwrap();
+        assert!(m.view(vec![]).message.unwrap().contains("done"));
+        m.apply(MonitorAction::Back).unwrap();
+        assert!(m.done(), "nothing is left to run");
     }
 }

@@ -60,6 +60,10 @@ pub struct RunMeta {
     pub noise: f64,
     pub episodes: usize,
     pub seed: u64,
+    /// Where an imported run's episodes came from (`real robot logs: <folder>`); none for a run
+    /// of the simulator.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
     pub software: crate::session::Software,
     pub started_at: String,
     pub ended_at: Option<String>,
@@ -71,6 +75,11 @@ pub fn runs_dir(data_dir: &Path) -> PathBuf {
 }
 
 impl RunMeta {
+    /// The noise as tables and listings write it: a real run's is the real sensor's.
+    pub fn noise_label(&self) -> String {
+        if self.source.is_some() { "real robot".into() } else { super::trials::noise_text(self.noise) }
+    }
+
     /// `icp`, `none`, or the CNN or PointNet++ model's file name (with its folder, for a checkpoint's).
     pub fn discriminator_label(&self) -> String {
         match (&self.discriminator.kind, &self.discriminator.file) {
@@ -87,6 +96,7 @@ impl RunMeta {
                 Path::new(f).file_stem().map_or(f.clone(), |s| s.to_string_lossy().into_owned())
             }
             (DiscriminatorKind::None, _) => "none".into(),
+            (DiscriminatorKind::Recorded, _) => "recorded".into(),
             _ => "icp".into(),
         }
     }
@@ -95,7 +105,7 @@ impl RunMeta {
 /// Rows per (method, discriminator, noise), episodes of several runs pooled; an episode present
 /// twice (the same seed and index) counts once. Also says which runs had unreadable lines.
 pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
-    type Key = (String, String, u64, String);
+    type Key = (String, String, u64, String, bool);
     let mut groups: Vec<(Key, Vec<EpisodeRecord>)> = Vec::new();
     let (mut seen, mut warnings) = (std::collections::HashSet::new(), Vec::new());
     for dir in dirs {
@@ -103,8 +113,13 @@ pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
         if bad > 0 {
             warnings.push(format!("{}: {bad} unreadable line(s) skipped", dir.display()));
         }
-        let key =
-            (meta.method.clone(), meta.discriminator_label(), (meta.noise * 1e6).round() as u64, meta.task.clone());
+        let key = (
+            meta.method.clone(),
+            meta.discriminator_label(),
+            (meta.noise * 1e6).round() as u64,
+            meta.task.clone(),
+            meta.source.is_some(),
+        );
         let pos = match groups.iter().position(|(k, _)| *k == key) {
             Some(p) => p,
             None => {
@@ -121,9 +136,22 @@ pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
     let order = |m: &str| super::trials::PAPER.iter().position(|(p, _)| *p == m).unwrap_or(usize::MAX);
     // TANDEM's rows first, then TANDEM3D's, each in the paper's order.
     groups.sort_by(|a, b| {
-        (&a.0.3, order(&a.0.0), &a.0.0, a.0.2, &a.0.1).cmp(&(&b.0.3, order(&b.0.0), &b.0.0, b.0.2, &b.0.1))
+        (&a.0.3, a.0.4, order(&a.0.0), &a.0.0, a.0.2, &a.0.1).cmp(&(
+            &b.0.3,
+            b.0.4,
+            order(&b.0.0),
+            &b.0.0,
+            b.0.2,
+            &b.0.1,
+        ))
     });
-    let rows = groups.iter().map(|((m, d, n, t), eps)| Row::new(t, m, d, *n as f64 / 1e6, eps)).collect();
+    let rows = groups
+        .iter()
+        .map(|((m, d, n, t, real), eps)| match real {
+            true => Row::real(t, m, d, eps),
+            false => Row::new(t, m, d, *n as f64 / 1e6, eps),
+        })
+        .collect();
     Ok((rows, warnings))
 }
 
@@ -302,6 +330,7 @@ mod tests {
             noise: 0.005,
             episodes: 3,
             seed: 10,
+            source: None,
             software: crate::session::Software::current(),
             started_at: String::new(),
             ended_at: None,
@@ -323,6 +352,7 @@ mod tests {
             probabilities: vec![1.0],
             moves: "UUUUURRRRR".into(),
             grid: "?".repeat(3600),
+            ..Default::default()
         }
     }
 

@@ -373,6 +373,7 @@ fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
             }
         }
         DiscriminatorKind::PointNet => bail!("{}: PointNet++ judges TANDEM3D runs only", method.name),
+        DiscriminatorKind::Recorded => bail!("{}: a method of the robot's logs, not one to run", method.name),
     };
     let objects = r.objects.as_ref().map_or("built-in".into(), |p| p.display().to_string());
     Ok(new_meta(r, method, info, objects, shapes.iter().map(|s| s.name.clone()).collect()))
@@ -398,6 +399,7 @@ fn new_meta(
         noise: r.noise,
         episodes: r.episodes,
         seed: r.seed,
+        source: None,
         software: crate::session::Software::current(),
         started_at: String::new(),
         ended_at: None,
@@ -432,6 +434,9 @@ fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<(Box<dyn Discriminator>, Ex
             Box::new(load_cnn(Path::new(file), shapes)?.0)
         }
         DiscriminatorKind::PointNet => bail!("run.json: PointNet++ judges TANDEM3D runs only"),
+        DiscriminatorKind::Recorded => {
+            bail!("run.json: a run imported from a robot's logs; `trials watch --replay` shows it")
+        }
     };
     let factory: ExplorerFactory = match &meta.policy {
         Some(dir) => {
@@ -516,6 +521,57 @@ impl OpenRun {
         let row = Row::new(&meta.task, &meta.method, &meta.discriminator_label(), meta.noise, &all);
         Ok(Finished { dir, status, row })
     }
+}
+
+/// A stored run in the monitor, to replay its episodes (an imported real run's from its stored
+/// grids). `discriminator` judges the grids as they replay [default: the run's own CNN, else the
+/// default CNN when there is one, else nothing judges].
+pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) -> Result<Monitor> {
+    let (meta, episodes, _) = runs::load(dir)?;
+    if meta.task != "tandem" {
+        bail!("{}: a {} run; the monitor replays TANDEM's runs so far", dir.display(), meta.task);
+    }
+    if episodes.is_empty() {
+        bail!("{}: no stored episode to replay", dir.display());
+    }
+    let shapes = run_shapes(&meta, dir)?;
+    let own = meta.discriminator.file.as_deref().map(PathBuf::from).filter(|f| f.exists());
+    let fallback = Some(default_discriminator(data_dir)).filter(|f| f.exists());
+    let disc: Box<dyn Discriminator> = match discriminator.map(Path::to_path_buf).or(own).or(fallback) {
+        Some(file) if meta.discriminator.kind != DiscriminatorKind::Icp || discriminator.is_some() => {
+            Box::new(load_cnn(&file, &shapes)?.0)
+        }
+        _ if meta.discriminator.kind == DiscriminatorKind::Icp => Box::new(Icp::new(&shapes, IcpConfig::default())),
+        _ => Box::new(Undecided { objects: shapes.len() }),
+    };
+    let batch = Batch {
+        shapes,
+        explorer: trials::heuristic_factory("random-walk"),
+        noise: meta.noise,
+        seed: meta.seed,
+        parallel: 1,
+    };
+    Monitor::replaying(&meta.method, batch, disc, episodes)
+}
+
+/// `trials judge`: every stored grid of the run in `dir` judged again by a CNN [default: the
+/// default one], beside the outcome the run recorded; with the CNN's name.
+pub fn judge_run(
+    dir: &Path,
+    data_dir: &Path,
+    discriminator: Option<&Path>,
+    progress: &Progress,
+) -> Result<(RunMeta, String, super::recorded::Rejudged)> {
+    let (meta, _, _) = runs::load(dir)?;
+    if meta.task != "tandem" {
+        bail!("{}: a {} run; trials judge reads TANDEM's grids", dir.display(), meta.task);
+    }
+    let shapes = run_shapes(&meta, dir)?;
+    let file = discriminator.map_or_else(|| default_discriminator(data_dir), Path::to_path_buf);
+    let (mut cnn, _) = load_cnn(&file, &shapes)?;
+    let name = file.file_stem().map_or_else(|| file.display().to_string(), |s| s.to_string_lossy().into_owned());
+    let judged = super::recorded::rejudge(dir, &mut cnn, progress)?;
+    Ok((meta, name, judged))
 }
 
 /// A CNN discriminator file, checked against the objects it is to judge.

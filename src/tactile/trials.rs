@@ -22,6 +22,8 @@ pub enum DiscriminatorKind {
     Icp,
     /// The explorer names the object itself (all-in-one).
     None,
+    /// An imported real run: the robot's own, known only by the outcomes its logs recorded.
+    Recorded,
 }
 
 /// A method of the TANDEM table that runs from heuristics: its explorer and discriminator.
@@ -91,6 +93,9 @@ pub const PAPER: [(&str, [(f64, f64); 2]); 8] = [
     ("tandem", [(55.0, 0.96), (65.0, 0.95)]),
 ];
 
+/// The paper's real-robot TANDEM trials: 67 actions on average, 27 of 30 right.
+pub const PAPER_REAL: [(&str, (f64, f64)); 1] = [("tandem", (67.0, 0.9))];
+
 /// TANDEM3D's paper results: success at 0.025 % / 0.5 mm and at 0.1 % / 2 mm noise (the thesis
 /// gives actions only for TANDEM3D, about 45).
 pub const PAPER_3D: [(&str, [f64; 2]); 7] = [
@@ -145,7 +150,7 @@ pub fn episode_object(seed: u64, objects: usize) -> usize {
 pub const DECLARED: char = '!';
 
 /// One finished episode, as stored (one JSON line each).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct EpisodeRecord {
     pub index: usize,
     pub seed: u64,
@@ -162,6 +167,21 @@ pub struct EpisodeRecord {
     pub moves: String,
     /// The final grid (`?`, `.`, `#` per cell, row-major from the bottom row).
     pub grid: String,
+    /// The trial a recorded episode came from (its log folder's name).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    /// Every step's grid of a recorded episode: a real run has no seed to replay it from.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub steps: Vec<RecordedStep>,
+}
+
+/// One step of a recorded episode: the grid as [`EpisodeRecord::grid`] spells it, and the
+/// finger's cell when the log marks it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordedStep {
+    pub grid: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finger: Option<[u16; 2]>,
 }
 
 /// An episode in progress with its explorer.
@@ -255,6 +275,7 @@ impl Trial {
             probabilities: j.probabilities,
             moves: self.moves.clone(),
             grid: self.episode.grid().to_text(),
+            ..Default::default()
         }
     }
 }
@@ -326,11 +347,14 @@ pub struct Row {
     /// Share of episodes the discriminator ended sure (≥ 0.98) before the action limit.
     pub confident: f64,
     pub paper: Option<(f64, f64)>,
+    /// Episodes of a real robot, imported from its logs (the noise is the real sensor's).
+    pub real: bool,
 }
 
 impl Row {
     pub fn new(task: &str, method: &str, discriminator: &str, noise: f64, episodes: &[EpisodeRecord]) -> Row {
         Row {
+            real: false,
             task: task.to_string(),
             method: method.to_string(),
             discriminator: discriminator.to_string(),
@@ -342,6 +366,18 @@ impl Row {
             confident: episodes.iter().filter(|e| e.confident).count() as f64 / episodes.len().max(1) as f64,
             paper: paper_of(task, method, noise),
         }
+    }
+
+    /// The noise as the table writes it: a real run's is the real sensor's.
+    pub fn noise_label(&self) -> String {
+        if self.real { "real robot".into() } else { noise_text(self.noise) }
+    }
+
+    /// The row of a real robot's episodes, beside the paper's real-robot result.
+    pub fn real(task: &str, method: &str, discriminator: &str, episodes: &[EpisodeRecord]) -> Row {
+        let paper =
+            (task == "tandem").then(|| PAPER_REAL.iter().find(|(m, _)| *m == method).map(|(_, r)| *r)).flatten();
+        Row { real: true, paper, ..Row::new(task, method, discriminator, 0.0, episodes) }
     }
 }
 
@@ -371,7 +407,7 @@ pub fn table(rows: &[Row]) -> String {
             "| {} | {} | {} | {} | {:.0} ± {:.0} | {:.0} ± {:.0} | {:.2} | {:.2} | {pa} | {ps} |\n",
             method,
             r.discriminator,
-            noise_text(r.noise),
+            r.noise_label(),
             r.episodes,
             r.actions.0,
             r.actions.1,
@@ -482,6 +518,7 @@ mod tests {
             probabilities: vec![],
             moves: String::new(),
             grid: String::new(),
+            ..Default::default()
         };
         let row = Row::new("tandem", "edge-follower", "cnn-small", 0.001, &[rec(50, true), rec(70, false)]);
         assert_eq!(row.success, 0.5);

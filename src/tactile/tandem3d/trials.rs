@@ -82,6 +82,7 @@ impl Trial3 {
             moves: self.moves.clone(),
             // A 3D episode has no grid: its contacts follow from the seed and the moves.
             grid: String::new(),
+            ..Default::default()
         }
     }
 }
