@@ -1,12 +1,15 @@
-//! Tactile trials monitor: the occupancy grid as the finger has learnt it (two grid rows per
-//! terminal row, with half blocks), the discriminator's probabilities over the objects, the
-//! episode's counts, and a running table of finished episodes. Also shows a finished episode
-//! being replayed.
+//! Tactile trials monitor: what the finger has learnt (TANDEM's occupancy grid, two grid rows per
+//! terminal row with half blocks; TANDEM3D's contact cloud projected from the top, the front and
+//! the side on braille canvases, with the finger), the discriminator's probabilities over the
+//! objects against its threshold, the episode's counts, and a running table of finished
+//! episodes. Also shows a finished episode being replayed.
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Style};
+use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
+use ratatui::widgets::canvas::{Canvas, Line as CanvasLine, Points};
 use ratatui::widgets::{Block, Cell, Paragraph, Row, Table};
 
 use crate::layout::{Budget, stack};
@@ -32,18 +35,40 @@ pub struct FinishedEpisode {
     pub explored: usize,
 }
 
+/// What the finger has learnt, as the task keeps it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Scene {
+    /// TANDEM: row-major from the bottom row, `side × side`; `explored` cells known.
+    Grid { grid: Vec<GridCell>, side: usize, explored: usize },
+    /// TANDEM3D.
+    Cloud(CloudView),
+}
+
+/// TANDEM3D's contacts and finger, in the area's frame (metres; z up from the table).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CloudView {
+    pub contacts: Vec<[f32; 3]>,
+    /// The finger's sensing tip.
+    pub tip: [f32; 3],
+    /// The far end of its body.
+    pub top: [f32; 3],
+    /// The reach drawn: x and y within ±`half`, z from 0 to `height`.
+    pub half: f32,
+    pub height: f32,
+    /// 1 cm voxels the tip has been in.
+    pub explored: usize,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialsView {
     pub method: String,
-    pub noise: f64,
+    /// As the tables write it: `0.5 %`, `0.025 %`, `real robot`.
+    pub noise: String,
     /// `episode 12 of 100`, or `replay of episode 7`.
     pub title: String,
-    /// Row-major from the bottom row, `side × side`.
-    pub grid: Vec<GridCell>,
-    pub side: usize,
+    pub scene: Scene,
     pub actions: usize,
     pub max_actions: usize,
-    pub explored: usize,
     /// Object names with their probabilities, in class order; the truth is marked.
     pub probabilities: Vec<(String, f32)>,
     pub truth: Option<usize>,
@@ -89,16 +114,24 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &TrialsView) {
     frame.render_widget(
         Paragraph::new(Line::from(vec![
             Span::styled(format!(" {} ", view.method), theme::TITLE),
-            Span::raw(format!("· noise {:.1} % · {} ", view.noise * 100.0, view.title)),
+            Span::raw(format!("· noise {} · {} ", view.noise, view.title)),
             state,
         ])),
         header,
     );
 
-    // The grid takes side + 2 columns and side / 2 + 2 rows; the rest goes to the panels.
-    let grid_w = (view.side as u16 + 2).min(body.width);
-    let [grid_area, side_area] = Layout::horizontal([Constraint::Length(grid_w), Constraint::Fill(1)]).areas(body);
-    draw_grid(frame, grid_area, view);
+    // The grid takes side + 2 columns and side / 2 + 2 rows, the cloud's views about half the
+    // width; the rest goes to the panels.
+    let scene_w = match &view.scene {
+        Scene::Grid { side, .. } => *side as u16 + 2,
+        Scene::Cloud(_) => body.width / 2,
+    };
+    let [scene_area, side_area] =
+        Layout::horizontal([Constraint::Length(scene_w.min(body.width)), Constraint::Fill(1)]).areas(body);
+    match &view.scene {
+        Scene::Grid { grid, side, .. } => draw_grid(frame, scene_area, grid, *side),
+        Scene::Cloud(cloud) => draw_cloud(frame, scene_area, cloud),
+    }
     let probs_h = (view.probabilities.len() as u16 + 4).min(side_area.height / 2 + 2);
     let [probs, table] = Layout::vertical([Constraint::Length(probs_h), Constraint::Fill(1)]).areas(side_area);
     draw_probabilities(frame, probs, view);
@@ -110,12 +143,11 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &TrialsView) {
     help_bar::draw(frame, help, &view.help);
 }
 
-fn draw_grid(frame: &mut Frame, area: Rect, view: &TrialsView) {
+fn draw_grid(frame: &mut Frame, area: Rect, grid: &[GridCell], side: usize) {
     let block = Block::bordered().title(Line::styled(" grid ", theme::TITLE));
     let inner = block.inner(area);
     frame.render_widget(block, area);
-    let side = view.side;
-    let at = |i: usize, j: usize| view.grid.get(j * side + i).copied().unwrap_or(GridCell::Unexplored);
+    let at = |i: usize, j: usize| grid.get(j * side + i).copied().unwrap_or(GridCell::Unexplored);
     let rows = (side.div_ceil(2)).min(inner.height as usize);
     let lines: Vec<Line> = (0..rows)
         .map(|r| {
@@ -134,20 +166,56 @@ fn draw_grid(frame: &mut Frame, area: Rect, view: &TrialsView) {
     frame.render_widget(Paragraph::new(lines), inner);
 }
 
+/// The cloud from the top (x–y), the front (x–z) and the side (y–z): contacts in yellow, the
+/// finger's body in cyan with its tip as a point.
+fn draw_cloud(frame: &mut Frame, area: Rect, cloud: &CloudView) {
+    let [top, below] = Layout::vertical([Constraint::Percentage(55), Constraint::Fill(1)]).areas(area);
+    let [front, side] = Layout::horizontal([Constraint::Percentage(50), Constraint::Fill(1)]).areas(below);
+    let (h, z) = (f64::from(cloud.half), f64::from(cloud.height));
+    let top_title = format!(" top · x → y ↑ · contacts {} · voxels {} ", cloud.contacts.len(), cloud.explored);
+    let views: [(Rect, &str, usize, usize, [f64; 2]); 3] = [
+        (top, top_title.as_str(), 0, 1, [-h, h]),
+        (front, " front · x → z ↑ ", 0, 2, [0.0, z]),
+        (side, " side · y → z ↑ ", 1, 2, [0.0, z]),
+    ];
+    for (area, title, a, b, vertical) in views {
+        let points: Vec<(f64, f64)> = cloud.contacts.iter().map(|p| (f64::from(p[a]), f64::from(p[b]))).collect();
+        let (tip, end) =
+            ((f64::from(cloud.tip[a]), f64::from(cloud.tip[b])), (f64::from(cloud.top[a]), f64::from(cloud.top[b])));
+        let canvas = Canvas::default()
+            .block(Block::bordered().title(Line::styled(title, theme::TITLE)))
+            .marker(Marker::Braille)
+            .x_bounds([-h, h])
+            .y_bounds(vertical)
+            .paint(move |ctx| {
+                ctx.draw(&Points { coords: &points, color: Color::Yellow });
+                ctx.draw(&CanvasLine { x1: tip.0, y1: tip.1, x2: end.0, y2: end.1, color: Color::Cyan });
+                ctx.draw(&Points { coords: &[tip], color: Color::LightCyan });
+            });
+        frame.render_widget(canvas, area);
+    }
+}
+
 fn draw_probabilities(frame: &mut Frame, area: Rect, view: &TrialsView) {
+    // The cloud's counts are in its top view's title.
+    let explored = match &view.scene {
+        Scene::Grid { explored, .. } => format!(" · explored {explored}"),
+        Scene::Cloud(_) => String::new(),
+    };
     let block = Block::bordered().title(Line::styled(
         format!(
-            " discriminator · stops at {:.0} % · actions {} / {} · explored {} ",
+            " discriminator · stops at {:.0} % · actions {} / {}{explored} ",
             view.threshold * 100.0,
             view.actions,
             view.max_actions,
-            view.explored
         ),
         theme::TITLE,
     ));
     let inner = block.inner(area);
     frame.render_widget(block, area);
-    let width = inner.width.saturating_sub(16) as f32;
+    // Names as wide as the longest (TANDEM's are digits, TANDEM3D's words).
+    let name_w = view.probabilities.iter().map(|(n, _)| n.chars().count()).max().unwrap_or(0).max(4);
+    let width = inner.width.saturating_sub(name_w as u16 + 12) as f32;
     let lines: Vec<Line> = view
         .probabilities
         .iter()
@@ -158,7 +226,7 @@ fn draw_probabilities(frame: &mut Frame, area: Rect, view: &TrialsView) {
             let style = if *p >= view.threshold { theme::intent(crate::IntentKind::Open) } else { theme::GAUGE };
             let mark = if view.truth == Some(k) { "▶" } else { " " };
             Line::from(vec![
-                Span::raw(format!("{mark}{name:>4} ")),
+                Span::raw(format!("{mark}{name:>name_w$} ")),
                 Span::styled("█".repeat(n), style),
                 Span::raw(format!(" {:>5.1} %", p * 100.0)),
             ])
@@ -198,10 +266,11 @@ fn draw_finished(frame: &mut Frame, area: Rect, view: &TrialsView) {
             if view.selected == Some(k) { row.style(theme::selected(true)) } else { row }
         })
         .collect();
+    let name_w = view.finished.iter().map(|e| e.object.chars().count()).max().unwrap_or(0).clamp(6, 14) as u16;
     let widths = [
         Constraint::Length(5),
-        Constraint::Length(7),
-        Constraint::Length(6),
+        Constraint::Length(name_w + 1),
+        Constraint::Length(name_w),
         Constraint::Length(11),
         Constraint::Length(8),
         Constraint::Length(9),
@@ -225,13 +294,11 @@ mod tests {
         grid[9 * side + 4] = GridCell::Finger;
         TrialsView {
             method: "edge-follower".into(),
-            noise: 0.005,
+            noise: "0.5 %".into(),
             title: "episode 3 of 10".into(),
-            grid,
-            side,
+            scene: Scene::Grid { grid, side, explored: 21 },
             actions: 42,
             max_actions: 2000,
-            explored: 21,
             probabilities: vec![("0".into(), 0.1), ("1".into(), 0.85), ("2".into(), 0.05)],
             truth: Some(1),
             threshold: 0.98,
@@ -280,6 +347,39 @@ mod tests {
             terminal.draw(|f| draw(f, f.area(), &view())).unwrap();
             insta::assert_snapshot!(format!("monitor_{w}x{h}"), terminal.backend());
         }
+    }
+
+    #[test]
+    fn a_contact_cloud_is_drawn_from_the_top_the_front_and_the_side() {
+        // Contacts around a can at the area's centre, the finger upright beside it.
+        let contacts: Vec<[f32; 3]> = (0..24)
+            .map(|k| {
+                let a = k as f32 * std::f32::consts::TAU / 24.0;
+                [0.035 * a.cos(), 0.035 * a.sin(), 0.02 + 0.004 * (k % 5) as f32]
+            })
+            .collect();
+        let cloud = CloudView {
+            contacts,
+            tip: [-0.05, 0.0, 0.03],
+            top: [-0.05, 0.0, 0.11],
+            half: 0.15,
+            height: 0.2,
+            explored: 88,
+        };
+        let v = TrialsView {
+            method: "not-go-back".into(),
+            noise: "0.025 %".into(),
+            scene: Scene::Cloud(cloud),
+            probabilities: vec![("MustardBottle".into(), 0.3), ("TomatoSoupCan".into(), 0.99)],
+            ..view()
+        };
+        let mut terminal = Terminal::new(TestBackend::new(100, 30)).unwrap();
+        terminal.draw(|f| draw(f, f.area(), &v)).unwrap();
+        insta::assert_snapshot!(terminal.backend());
+        let text: String = terminal.backend().buffer().content().iter().map(|c| c.symbol()).collect();
+        assert!(text.contains("top · x → y ↑") && text.contains("front") && text.contains("side"));
+        assert!(text.contains("contacts 24 · voxels 88") && text.contains("TomatoSoupCan"));
+        assert!(text.contains("noise 0.025 %"));
     }
 
     #[test]

@@ -620,7 +620,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn choosing_tandem3d_offers_its_methods_noises_and_pointnet_and_refuses_to_watch() {
+    fn choosing_tandem3d_offers_its_methods_noises_and_pointnet() {
         let dir = tempfile::tempdir().unwrap();
         let mut t = TrialsHome::open(dir.path());
         // From edge-follower (2D only) to tandem3d: its first method, its noise levels.
@@ -644,10 +644,6 @@ mod tests {
         let view = t.view(Vec::new());
         let value = |label: &str| view.settings.iter().find(|s| s.label == label).unwrap().value.clone();
         assert_eq!(value("discriminator"), "pointnet-small (first use)");
-        // Watching is refused before any training starts.
-        t.update(Action::WatchTrials);
-        assert!(!t.busy(), "nothing trained for a run that cannot be watched");
-        assert!(t.message.as_deref().unwrap_or("").contains("monitor is not built yet"), "{:?}", t.message);
         // Back to tandem: not-go-back is kept where both tasks have it.
         t.setting = 1;
         t.update(Action::NextValue);

@@ -1,14 +1,16 @@
 //! The trials monitor's engine: one episode at a time at a chosen speed, pause and single steps,
 //! an emergency stop that halts the robot, and replay of a finished episode: a simulated one from
 //! its seed and stored moves, a real one (imported from a robot's logs) from its stored grids.
+//! What is run is a [`Course`]: TANDEM's grid episodes here, TANDEM3D's contact clouds in
+//! `tandem3d::course`; the monitor owns the controls, the finished episodes and the run's file.
 //! Knows nothing of the terminal; the console draws [`Monitor::view`].
 
 use super::discriminator::{CONFIDENCE, Discriminator, Judgement};
 use super::runs::{RunStatus, RunWriter};
-use super::tandem2d::{Action, Cell, Episode, Grid, MAX_ACTIONS, Shape};
+use super::tandem2d::{Action, Cell, Episode, Grid, MAX_ACTIONS};
 use super::trials::{Batch, EpisodeRecord, Trial, judge_pending};
 use anyhow::Result;
-use orthotact_screens::trials::{FinishedEpisode, GridCell, TrialsView};
+use orthotact_screens::trials::{FinishedEpisode, GridCell, Scene, TrialsView};
 
 /// Steps per tick the speed control goes through.
 pub const SPEEDS: [usize; 7] = [1, 2, 5, 10, 25, 100, 500];
@@ -29,31 +31,50 @@ pub enum MonitorAction {
     ReleaseStop,
 }
 
-struct Replay {
-    record: usize,
-    source: Replayed,
-    at: usize,
-    judgement: Option<Judgement>,
+/// What the monitor shows of the episode on screen.
+pub struct Shown<'a> {
+    pub scene: Scene,
+    pub actions: usize,
+    pub truth: usize,
+    pub judgement: Option<&'a Judgement>,
 }
 
-/// What a replay steps through.
-enum Replayed {
-    /// The simulated episode again, from its seed, by its stored moves.
-    Simulated(Episode),
-    /// A recorded episode's stored grids; the one shown and the finger's cell.
-    Recorded { grid: Grid, finger: Option<(usize, usize)> },
+/// A task's episodes as the monitor runs them: one live episode at a time, or the replay of a
+/// finished one.
+pub trait Course {
+    /// The objects' names, in class order.
+    fn names(&self) -> Vec<String>;
+    /// The noise as the tables write it.
+    fn noise(&self) -> String;
+    fn max_actions(&self) -> usize;
+    /// Starts episode `index` live.
+    fn begin(&mut self, index: usize) -> Result<()>;
+    fn live(&self) -> bool;
+    /// One step of the live episode: its judgement if due, then its end (the record; nothing is
+    /// live after) or its next action.
+    fn advance(&mut self) -> Result<Option<EpisodeRecord>>;
+    /// Starts replaying `record`.
+    fn replay(&mut self, record: &EpisodeRecord) -> Result<()>;
+    /// One step of the replay of `record`; false once it has shown its last.
+    fn replay_step(&mut self, record: &EpisodeRecord) -> Result<bool>;
+    /// Closes the replay; whether one was open.
+    fn leave_replay(&mut self) -> bool;
+    fn replaying(&self) -> bool;
+    /// The replay's episode if one is open, else the live one's.
+    fn shown(&self) -> Option<Shown<'_>>;
+    /// What the scene shows while no episode is.
+    fn idle(&self) -> Scene;
 }
 
 pub struct Monitor {
     pub method: String,
-    batch: Batch,
-    discriminator: Box<dyn Discriminator>,
+    course: Box<dyn Course>,
     indices: Vec<usize>,
     next: usize,
-    live: Option<Trial>,
     pub finished: Vec<EpisodeRecord>,
     writer: Option<RunWriter>,
-    replay: Option<Replay>,
+    /// The finished episode being replayed.
+    replay: Option<usize>,
     selected: Option<usize>,
     pub paused: bool,
     speed: usize,
@@ -64,21 +85,7 @@ pub struct Monitor {
 }
 
 impl Monitor {
-    /// A stored run's episodes to replay, nothing to run: the first one's replay starts.
-    pub fn replaying(
-        method: &str,
-        batch: Batch,
-        discriminator: Box<dyn Discriminator>,
-        finished: Vec<EpisodeRecord>,
-    ) -> Result<Monitor> {
-        let mut m = Monitor::new(method, batch, discriminator, Vec::new(), None);
-        m.finished = finished;
-        m.selected = (!m.finished.is_empty()).then_some(0);
-        m.apply(MonitorAction::Replay)?;
-        Ok(m)
-    }
-
-    /// Runs episodes `indices` of `batch`; each finished one goes to `writer` when given.
+    /// Runs TANDEM's episodes `indices` of `batch`; each finished one goes to `writer` when given.
     pub fn new(
         method: &str,
         batch: Batch,
@@ -86,13 +93,16 @@ impl Monitor {
         indices: Vec<usize>,
         writer: Option<RunWriter>,
     ) -> Monitor {
+        Monitor::of(method, Box::new(GridCourse::new(batch, discriminator)), indices, writer)
+    }
+
+    /// Runs episodes `indices` of `course`; each finished one goes to `writer` when given.
+    pub fn of(method: &str, course: Box<dyn Course>, indices: Vec<usize>, writer: Option<RunWriter>) -> Monitor {
         Monitor {
             method: method.to_string(),
-            batch,
-            discriminator,
+            course,
             indices,
             next: 0,
-            live: None,
             finished: Vec::new(),
             writer,
             replay: None,
@@ -105,6 +115,15 @@ impl Monitor {
         }
     }
 
+    /// A stored run's episodes to replay, nothing to run: the first one's replay starts.
+    pub fn replaying(method: &str, course: Box<dyn Course>, finished: Vec<EpisodeRecord>) -> Result<Monitor> {
+        let mut m = Monitor::of(method, course, Vec::new(), None);
+        m.finished = finished;
+        m.selected = (!m.finished.is_empty()).then_some(0);
+        m.apply(MonitorAction::Replay)?;
+        Ok(m)
+    }
+
     /// The monitor holding libtorch's thread setting for as long as it runs.
     pub fn with_threads(self, threads: crate::learn::TorchThreads) -> Monitor {
         Monitor { _threads: Some(threads), ..self }
@@ -112,13 +131,13 @@ impl Monitor {
 
     /// All episodes ended (and no replay is open).
     pub fn done(&self) -> bool {
-        self.live.is_none() && self.next >= self.indices.len() && self.replay.is_none()
+        !self.course.live() && self.next >= self.indices.len() && self.replay.is_none()
     }
 
     /// Ends the stored run: completed when every episode ended, stopped (resumable) otherwise.
     /// Its folder and status; nothing when the monitor stored nothing.
     pub fn finish(self) -> Result<Option<(std::path::PathBuf, RunStatus)>> {
-        let complete = self.live.is_none() && self.next >= self.indices.len();
+        let complete = !self.course.live() && self.next >= self.indices.len();
         let status = if complete { RunStatus::Completed } else { RunStatus::Stopped };
         self.writer.map(|w| Ok((w.finish(status)?, status))).transpose()
     }
@@ -138,57 +157,25 @@ impl Monitor {
 
     /// One step of the replay, or of the live episode; false when nothing is left to do.
     fn step(&mut self) -> Result<bool> {
-        if let Some(r) = &mut self.replay {
-            let record = &self.finished[r.record];
-            let changed = match &mut r.source {
-                Replayed::Simulated(episode) => {
-                    let Some(ch) = record.moves.chars().nth(r.at).filter(|c| *c != super::trials::DECLARED) else {
-                        self.message = Some(format!("replay of episode {} done: esc returns", record.index));
-                        return Ok(false);
-                    };
-                    let Some(a) = Action::from_symbol(ch) else {
-                        anyhow::bail!("episode {}: `{ch}` is not a move", record.index);
-                    };
-                    episode.step(a)?.revealed
-                }
-                Replayed::Recorded { grid, finger } => {
-                    let Some(step) = record.steps.get(r.at) else {
-                        self.message = Some(format!("replay of episode {} done: esc returns", record.index));
-                        return Ok(false);
-                    };
-                    let next = Grid::from_text(&step.grid)
-                        .map_err(|e| anyhow::anyhow!("episode {}, grid {}: {e}", record.index, r.at))?;
-                    *finger = step.finger.map(|[i, j]| (i as usize, j as usize));
-                    std::mem::replace(grid, next) != *grid
-                }
-            };
-            if changed || r.judgement.is_none() {
-                let grid = match &r.source {
-                    Replayed::Simulated(e) => e.grid(),
-                    Replayed::Recorded { grid, .. } => grid,
-                };
-                r.judgement = self.discriminator.judge(&[grid])?.pop();
+        if let Some(k) = self.replay {
+            let record = &self.finished[k];
+            if !self.course.replay_step(record)? {
+                self.message = Some(format!("replay of episode {} done: esc returns", record.index));
+                return Ok(false);
             }
-            r.at += 1;
             return Ok(true);
         }
-        if self.live.is_none() {
+        if !self.course.live() {
             let Some(&i) = self.indices.get(self.next) else { return Ok(false) };
             self.next += 1;
-            self.live = Some(Trial::new(&self.batch, i)?);
+            self.course.begin(i)?;
         }
-        let trial = self.live.as_mut().expect("a live trial");
-        judge_pending(std::slice::from_mut(trial), self.discriminator.as_mut())?;
-        if trial.done() {
-            let record = trial.record();
+        if let Some(record) = self.course.advance()? {
             if let Some(w) = &mut self.writer {
                 w.append(&record)?;
             }
             self.finished.push(record);
-            self.live = None;
-            return Ok(true);
         }
-        trial.advance(self.discriminator.as_mut())?;
         Ok(true)
     }
 
@@ -226,18 +213,13 @@ impl Monitor {
                     self.message = Some("no finished episode to replay yet".into());
                     return Ok(());
                 };
-                let r = &self.finished[k];
-                let source = if r.steps.is_empty() {
-                    Replayed::Simulated(Episode::new(&self.batch.shapes, r.object, r.seed, self.batch.noise)?)
-                } else {
-                    Replayed::Recorded { grid: Grid::default(), finger: None }
-                };
-                self.replay = Some(Replay { record: k, source, at: 0, judgement: None });
+                self.course.replay(&self.finished[k])?;
+                self.replay = Some(k);
                 self.paused = false;
-                self.message = Some(format!("replaying episode {}", r.index));
+                self.message = Some(format!("replaying episode {}", self.finished[k].index));
             }
             A::Back => {
-                if self.replay.take().is_some() {
+                if self.replay.take().is_some() && self.course.leave_replay() {
                     self.message = Some("back to the live episodes".into());
                 }
             }
@@ -246,68 +228,36 @@ impl Monitor {
     }
 
     pub fn view(&self, help: Vec<orthotact_screens::KeyHint>) -> TrialsView {
-        let names: Vec<String> = self.batch.shapes.iter().map(|s: &Shape| s.name.clone()).collect();
-        // What is shown: the grid, the finger, actions, explored cells and the truth.
-        struct Shown<'a> {
-            grid: &'a Grid,
-            finger: Option<(usize, usize)>,
-            actions: usize,
-            truth: usize,
-        }
-        let (shown, judgement, title) = match (&self.replay, &self.live) {
-            (Some(r), _) => {
-                let record = &self.finished[r.record];
-                let shown = match &r.source {
-                    Replayed::Simulated(e) => {
-                        Shown { grid: e.grid(), finger: Some(e.finger()), actions: e.actions, truth: e.object }
-                    }
-                    // A recorded grid per action after the first.
-                    Replayed::Recorded { grid, finger } => {
-                        Shown { grid, finger: *finger, actions: r.at.saturating_sub(1), truth: record.object }
-                    }
-                };
+        let names = self.course.names();
+        let title = match self.replay {
+            Some(k) => {
+                let record = &self.finished[k];
                 let what = if record.steps.is_empty() { "replay" } else { "recorded replay" };
-                (Some(shown), r.judgement.as_ref(), format!("{what} of episode {}", record.index))
+                format!("{what} of episode {}", record.index)
             }
-            (None, Some(t)) => {
-                let e = &t.episode;
-                let shown = Shown { grid: e.grid(), finger: Some(e.finger()), actions: e.actions, truth: e.object };
-                (Some(shown), t.judgement.as_ref(), format!("episode {} of {}", self.next, self.indices.len()))
-            }
-            (None, None) => (None, None, format!("{} of {} episodes done", self.finished.len(), self.indices.len())),
+            None if self.course.live() => format!("episode {} of {}", self.next, self.indices.len()),
+            None => format!("{} of {} episodes done", self.finished.len(), self.indices.len()),
         };
-        let side = super::tandem2d::GRID;
-        let mut grid = vec![GridCell::Unexplored; side * side];
-        if let Some(s) = &shown {
-            for j in 0..side {
-                for i in 0..side {
-                    grid[j * side + i] = match s.grid.get(i, j) {
-                        Cell::Unexplored => GridCell::Unexplored,
-                        Cell::Free => GridCell::Free,
-                        Cell::Contact => GridCell::Contact,
-                    };
-                }
-            }
-            if let Some((i, j)) = s.finger {
-                grid[j * side + i] = GridCell::Finger;
-            }
-        }
-        let probabilities = match judgement {
+        let shown = self.course.shown();
+        let probabilities = match shown.as_ref().and_then(|s| s.judgement) {
             Some(j) => names.iter().cloned().zip(j.probabilities.iter().copied()).collect(),
             None => names.iter().map(|n| (n.clone(), 0.0)).collect(),
+        };
+        let (actions, truth) = shown.as_ref().map_or((0, None), |s| (s.actions, Some(s.truth)));
+        let scene = match shown {
+            Some(s) => s.scene,
+            None => self.course.idle(),
         };
         let n = self.finished.len();
         TrialsView {
             method: self.method.clone(),
-            noise: self.batch.noise,
+            noise: self.course.noise(),
             title,
-            grid,
-            side,
-            actions: shown.as_ref().map_or(0, |s| s.actions),
-            max_actions: MAX_ACTIONS,
-            explored: shown.as_ref().map_or(0, |s| s.grid.explored()),
+            scene,
+            actions,
+            max_actions: self.course.max_actions(),
             probabilities,
-            truth: shown.as_ref().map(|s| s.truth),
+            truth,
             threshold: CONFIDENCE,
             finished: self
                 .finished
@@ -334,9 +284,181 @@ impl Monitor {
     }
 }
 
+/// TANDEM's grid as the screen draws it, with the finger's cell.
+fn grid_scene(grid: &Grid, finger: Option<(usize, usize)>) -> Scene {
+    let side = super::tandem2d::GRID;
+    let mut cells = vec![GridCell::Unexplored; side * side];
+    for j in 0..side {
+        for i in 0..side {
+            cells[j * side + i] = match grid.get(i, j) {
+                Cell::Unexplored => GridCell::Unexplored,
+                Cell::Free => GridCell::Free,
+                Cell::Contact => GridCell::Contact,
+            };
+        }
+    }
+    if let Some((i, j)) = finger {
+        cells[j * side + i] = GridCell::Finger;
+    }
+    Scene::Grid { grid: cells, side, explored: grid.explored() }
+}
+
+/// TANDEM's episodes: one trial of a batch at a time, judged by its discriminator.
+pub struct GridCourse {
+    batch: Batch,
+    /// The noise as shown, when not the batch's (an imported real run's).
+    noise: Option<String>,
+    discriminator: Box<dyn Discriminator>,
+    live: Option<Trial>,
+    replay: Option<GridReplay>,
+}
+
+struct GridReplay {
+    source: Replayed,
+    at: usize,
+    truth: usize,
+    judgement: Option<Judgement>,
+}
+
+/// What a replay steps through.
+enum Replayed {
+    /// The simulated episode again, from its seed, by its stored moves.
+    Simulated(Episode),
+    /// A recorded episode's stored grids; the one shown and the finger's cell.
+    Recorded { grid: Grid, finger: Option<(usize, usize)> },
+}
+
+impl GridCourse {
+    pub fn new(batch: Batch, discriminator: Box<dyn Discriminator>) -> GridCourse {
+        GridCourse { batch, discriminator, noise: None, live: None, replay: None }
+    }
+
+    /// The course with its noise shown as `noise` (`real robot` for an imported run).
+    pub fn labelled(self, noise: String) -> GridCourse {
+        GridCourse { noise: Some(noise), ..self }
+    }
+}
+
+impl Course for GridCourse {
+    fn names(&self) -> Vec<String> {
+        self.batch.shapes.iter().map(|s| s.name.clone()).collect()
+    }
+
+    fn noise(&self) -> String {
+        self.noise.clone().unwrap_or_else(|| super::trials::noise_text(self.batch.noise))
+    }
+
+    fn max_actions(&self) -> usize {
+        MAX_ACTIONS
+    }
+
+    fn begin(&mut self, index: usize) -> Result<()> {
+        self.live = Some(Trial::new(&self.batch, index)?);
+        Ok(())
+    }
+
+    fn live(&self) -> bool {
+        self.live.is_some()
+    }
+
+    fn advance(&mut self) -> Result<Option<EpisodeRecord>> {
+        let Some(trial) = self.live.as_mut() else { return Ok(None) };
+        judge_pending(std::slice::from_mut(trial), self.discriminator.as_mut())?;
+        if trial.done() {
+            let record = trial.record();
+            self.live = None;
+            return Ok(Some(record));
+        }
+        trial.advance(self.discriminator.as_mut())?;
+        Ok(None)
+    }
+
+    fn replay(&mut self, r: &EpisodeRecord) -> Result<()> {
+        let source = if r.steps.is_empty() {
+            Replayed::Simulated(Episode::new(&self.batch.shapes, r.object, r.seed, self.batch.noise)?)
+        } else {
+            Replayed::Recorded { grid: Grid::default(), finger: None }
+        };
+        self.replay = Some(GridReplay { source, at: 0, truth: r.object, judgement: None });
+        Ok(())
+    }
+
+    fn replay_step(&mut self, record: &EpisodeRecord) -> Result<bool> {
+        let Some(r) = &mut self.replay else { return Ok(false) };
+        let changed = match &mut r.source {
+            Replayed::Simulated(episode) => {
+                let Some(ch) = record.moves.chars().nth(r.at).filter(|c| *c != super::trials::DECLARED) else {
+                    return Ok(false);
+                };
+                let Some(a) = Action::from_symbol(ch) else {
+                    anyhow::bail!("episode {}: `{ch}` is not a move", record.index);
+                };
+                episode.step(a)?.revealed
+            }
+            Replayed::Recorded { grid, finger } => {
+                let Some(step) = record.steps.get(r.at) else { return Ok(false) };
+                let next = Grid::from_text(&step.grid)
+                    .map_err(|e| anyhow::anyhow!("episode {}, grid {}: {e}", record.index, r.at))?;
+                *finger = step.finger.map(|[i, j]| (i as usize, j as usize));
+                std::mem::replace(grid, next) != *grid
+            }
+        };
+        if changed || r.judgement.is_none() {
+            let grid = match &r.source {
+                Replayed::Simulated(e) => e.grid(),
+                Replayed::Recorded { grid, .. } => grid,
+            };
+            r.judgement = self.discriminator.judge(&[grid])?.pop();
+        }
+        r.at += 1;
+        Ok(true)
+    }
+
+    fn leave_replay(&mut self) -> bool {
+        self.replay.take().is_some()
+    }
+
+    fn replaying(&self) -> bool {
+        self.replay.is_some()
+    }
+
+    fn idle(&self) -> Scene {
+        grid_scene(&Grid::default(), None)
+    }
+
+    fn shown(&self) -> Option<Shown<'_>> {
+        if let Some(r) = &self.replay {
+            return Some(match &r.source {
+                Replayed::Simulated(e) => Shown {
+                    scene: grid_scene(e.grid(), Some(e.finger())),
+                    actions: e.actions,
+                    truth: r.truth,
+                    judgement: r.judgement.as_ref(),
+                },
+                // A recorded grid per action after the first.
+                Replayed::Recorded { grid, finger } => Shown {
+                    scene: grid_scene(grid, *finger),
+                    actions: r.at.saturating_sub(1),
+                    truth: r.truth,
+                    judgement: r.judgement.as_ref(),
+                },
+            });
+        }
+        let t = self.live.as_ref()?;
+        let e = &t.episode;
+        Some(Shown {
+            scene: grid_scene(e.grid(), Some(e.finger())),
+            actions: e.actions,
+            truth: e.object,
+            judgement: t.judgement.as_ref(),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::icp::{Icp, IcpConfig};
+    use super::super::tandem2d::Shape;
     use super::super::trials::{self, heuristic_factory};
     use super::*;
 
@@ -406,9 +528,8 @@ mod tests {
         for _ in 0..m.finished[0].actions + 1 {
             m.apply(MonitorAction::Step).unwrap();
         }
-        let v = m.view(vec![]);
-        let text: String = v
-            .grid
+        let Scene::Grid { grid, .. } = m.view(vec![]).scene else { panic!("a grid") };
+        let text: String = grid
             .iter()
             .map(|c| match c {
                 GridCell::Unexplored => '?',
@@ -439,18 +560,21 @@ mod tests {
         let record = EpisodeRecord { object: 1, actions: 2, steps, grid: grids[2].to_text(), ..Default::default() };
         let batch = Batch { shapes, explorer: heuristic_factory("random-walk"), noise: 0.0, seed: 0, parallel: 1 };
         let undecided = Box::new(super::super::discriminator::Undecided { objects: 2 });
-        let mut m = Monitor::replaying("tandem", batch, undecided, vec![record]).unwrap();
+        let course = Box::new(GridCourse::new(batch, undecided));
+        let mut m = Monitor::replaying("tandem", course, vec![record]).unwrap();
         assert!(m.view(vec![]).title.starts_with("recorded replay of episode 0"));
         m.apply(MonitorAction::TogglePause).unwrap();
         for (k, shown) in grids.iter().enumerate() {
             m.apply(MonitorAction::Step).unwrap();
             let v = m.view(vec![]);
-            assert_eq!(v.grid[k.min(4) * v.side + 3], GridCell::Finger, "step {k}");
-            assert_eq!(v.explored, shown.explored());
+            let Scene::Grid { grid, side, explored } = v.scene else { panic!("a grid") };
+            assert_eq!(grid[k.min(4) * side + 3], GridCell::Finger, "step {k}");
+            assert_eq!(explored, shown.explored());
             assert_eq!(v.truth, Some(1));
         }
         let v = m.view(vec![]);
-        assert_eq!(v.grid[4 * v.side + 4], GridCell::Contact);
+        let Scene::Grid { grid, side, .. } = v.scene else { panic!("a grid") };
+        assert_eq!(grid[4 * side + 4], GridCell::Contact);
         assert_eq!(v.actions, 2);
         m.apply(MonitorAction::Step).unwrap();
         assert!(m.view(vec![]).message.unwrap().contains("done"));

@@ -6,9 +6,10 @@
 use super::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, TrainConfig};
 use super::discriminator::{Discriminator, Undecided};
 use super::icp::{Icp, IcpConfig};
-use super::monitor::Monitor;
+use super::monitor::{Course, GridCourse, Monitor};
 use super::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
 use super::tandem2d::Shape;
+use super::tandem3d::course::CloudCourse;
 use super::tandem3d::pointnet::{self, Collection3, PointNet, PointNetConfig, PointNetFile};
 use super::tandem3d::trials::Batch3;
 use super::tandem3d::{Noise3, Object3};
@@ -54,8 +55,8 @@ pub fn check_watch(start: &Start) -> Result<()> {
         Start::New(r) => r.task.clone(),
         Start::Resume(dir) => runs::load(dir)?.0.task,
     };
-    if task == "tandem3d" {
-        bail!("the TANDEM3D monitor is not built yet: run it with `orthotact trials run --task tandem3d`");
+    if !TASKS.contains(&task.as_str()) {
+        bail!("no monitor for task `{task}` (one of {})", TASKS.join(", "));
     }
     Ok(())
 }
@@ -456,17 +457,20 @@ impl OpenRun {
         (0..self.writer.meta.episodes).filter(|i| !finished.contains(i)).collect()
     }
 
-    /// The run in the trials monitor, one episode at a time (TANDEM's; TANDEM3D's monitor is
-    /// not built yet).
+    /// The run in the trials monitor, one episode at a time.
     pub fn into_monitor(self) -> Result<Monitor> {
         let todo = self.todo();
         let OpenRun { writer, work, threads, .. } = self;
-        let Work::Tandem { batch, discriminator } = work else {
-            bail!("the TANDEM3D monitor is not built yet: run it with `orthotact trials run --task tandem3d`");
+        let method = writer.meta.method.clone();
+        let course: Box<dyn Course> = match work {
+            Work::Tandem { batch, discriminator } => {
+                Box::new(GridCourse::new(Batch { parallel: 1, ..batch }, discriminator))
+            }
+            Work::Tandem3d { batch, discriminator } => {
+                Box::new(CloudCourse::new(Batch3 { parallel: 1, ..batch }, discriminator))
+            }
         };
-        let batch = Batch { parallel: 1, ..batch };
-        Ok(Monitor::new(&writer.meta.method.clone(), batch, discriminator, todo, Some(writer))
-            .with_threads(crate::learn::TorchThreads::set(threads)))
+        Ok(Monitor::of(&method, course, todo, Some(writer)).with_threads(crate::learn::TorchThreads::set(threads)))
     }
 
     /// Runs every episode left, storing each as it ends, with progress over the episodes left; a
@@ -528,11 +532,19 @@ impl OpenRun {
 /// default CNN when there is one, else nothing judges].
 pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) -> Result<Monitor> {
     let (meta, episodes, _) = runs::load(dir)?;
-    if meta.task != "tandem" {
-        bail!("{}: a {} run; the monitor replays TANDEM's runs so far", dir.display(), meta.task);
-    }
     if episodes.is_empty() {
         bail!("{}: no stored episode to replay", dir.display());
+    }
+    if meta.task == "tandem3d" {
+        let objects = run_objects3(&meta, dir)?;
+        let file = match discriminator {
+            Some(f) => f.to_path_buf(),
+            None => PathBuf::from(meta.discriminator.file.as_deref().context("run.json names no PointNet++ file")?),
+        };
+        let net = Box::new(load_pointnet(&file, &objects)?.0);
+        let explorer = check_3d_method(&meta.method)?;
+        let batch = Batch3 { objects, explorer, noise: noise3(meta.noise), seed: meta.seed, parallel: 1 };
+        return Monitor::replaying(&meta.method, Box::new(CloudCourse::new(batch, net)), episodes);
     }
     let shapes = run_shapes(&meta, dir)?;
     let own = meta.discriminator.file.as_deref().map(PathBuf::from).filter(|f| f.exists());
@@ -551,7 +563,8 @@ pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) ->
         seed: meta.seed,
         parallel: 1,
     };
-    Monitor::replaying(&meta.method, batch, disc, episodes)
+    let course = GridCourse::new(batch, disc).labelled(meta.noise_label());
+    Monitor::replaying(&meta.method, Box::new(course), episodes)
 }
 
 /// `trials judge`: every stored grid of the run in `dir` judged again by a CNN [default: the
@@ -711,7 +724,10 @@ mod tests {
         let stopped = open(start, dir.path(), 2).unwrap().run(&Progress::until(|f, _| f < 0.3)).unwrap();
         assert_eq!(stopped.status, RunStatus::Stopped);
         let resumed = open(Start::Resume(stopped.dir.clone()), dir.path(), 2).unwrap();
-        assert!(resumed.into_monitor().is_err(), "no 3D monitor yet, said");
+        // Watched: the monitor shows the cloud; closing it leaves the run resumable.
+        let watched = resumed.into_monitor().unwrap();
+        assert!(matches!(watched.view(vec![]).scene, orthotact_screens::trials::Scene::Cloud(_)));
+        drop(watched);
         let done =
             open(Start::Resume(stopped.dir.clone()), dir.path(), 2).unwrap().run(&Progress::unwatched()).unwrap();
         assert_eq!((done.status, done.row.episodes, done.row.task.as_str()), (RunStatus::Completed, 3, "tandem3d"));

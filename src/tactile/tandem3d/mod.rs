@@ -2,8 +2,9 @@
 //! objects by touch with a 6-DOF floating finger. `objects` builds the objects from their
 //! V-HACD decompositions, `world` sweeps the finger against them (parry3d, with `gap`'s exact
 //! distances), `episode` is one
-//! trial's exploration and its contact cloud, `explorers` the heuristic baselines.
+//! trial's exploration and its contact cloud, `explorers` the heuristic baselines, `course` the trials monitor's view of them.
 
+pub mod course;
 pub mod episode;
 pub mod explorers;
 pub mod gap;

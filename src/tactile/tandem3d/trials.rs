@@ -17,6 +17,10 @@ impl Action3 {
     pub fn symbol(self) -> char {
         b"XxYyZzRrPpWw"[self.index()] as char
     }
+
+    pub fn from_symbol(ch: char) -> Option<Action3> {
+        b"XxYyZzRrPpWw".iter().position(|c| *c as char == ch).map(Action3::from_index)
+    }
 }
 
 /// What every episode of a run shares.
@@ -54,7 +58,18 @@ impl Trial3 {
         self.judgement.as_ref().is_some_and(|j| j.confident) || self.episode.finished()
     }
 
-    fn advance(&mut self) {
+    /// Judges the cloud if it gained a contact since the last judgement.
+    pub fn judge(&mut self, net: &PointNet) -> Result<()> {
+        if self.pending {
+            let p = net.probabilities(&[self.episode.contacts()])?.pop().unwrap_or_default();
+            self.judgement = Some(Judgement::from_probabilities(p));
+            self.pending = false;
+        }
+        Ok(())
+    }
+
+    /// The explorer's next action.
+    pub fn advance(&mut self) {
         let a = self.explorer.act(&self.episode);
         self.moves.push(a.symbol());
         if let Reading3::Contact(_) = self.episode.step(a) {
