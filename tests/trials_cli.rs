@@ -189,3 +189,30 @@ fn real_robot_logs_import_as_a_run_tabulate_beside_the_papers_robot_and_are_judg
         .failure()
         .stderr(predicate::str::contains("trials watch --replay"));
 }
+
+#[test]
+fn a_pointnet_is_trained_for_tandem3d_with_a_budget_of_its_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let out = stdout(orthotact(&data).args([
+        "trials",
+        "train-discriminator",
+        "--task",
+        "tandem3d",
+        "--episodes",
+        "4",
+        "--per-episode",
+        "2",
+        "--max-actions",
+        "40",
+        "--epochs",
+        "1",
+    ]));
+    assert!(out.contains("pointnet-small.json (small)") && out.contains("held-out accuracy"), "{out}");
+    assert!(data.join("trials/models/pointnet-small.json").exists());
+    orthotact(&data)
+        .args(["trials", "train-discriminator", "--task", "tandem3d", "--objects", "somewhere"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("built-in YCB objects"));
+}

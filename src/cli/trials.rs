@@ -25,8 +25,12 @@ pub enum TrialsCmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Train the CNN discriminator on partial grids from heuristic explorers' episodes
+    /// Train the discriminator (TANDEM's CNN, TANDEM3D's PointNet++) on partial grids or contact
+    /// clouds from heuristic explorers' episodes
     TrainDiscriminator {
+        /// tandem (CNN on grids) or tandem3d (PointNet++ on contact clouds)
+        #[arg(long, default_value = "tandem")]
+        task: String,
         /// small (CPU) or paper
         #[arg(long, default_value = "small")]
         config: String,
@@ -37,9 +41,11 @@ pub enum TrialsCmd {
         per_episode: usize,
         #[arg(long, default_value_t = 800)]
         max_actions: usize,
-        #[arg(long, default_value_t = 0.005)]
-        noise: f64,
-        #[arg(long, value_delimiter = ',', default_value = "edge-follower,not-go-back,random-walk")]
+        /// Flip probability [default: 0.005 for tandem, 0.001 (with 2 mm) for tandem3d]
+        #[arg(long)]
+        noise: Option<f64>,
+        /// [default: edge-follower,not-go-back,random-walk; tandem3d: not-go-back,random-walk]
+        #[arg(long, value_delimiter = ',')]
         explorers: Vec<String>,
         #[arg(long, default_value_t = 8)]
         epochs: usize,
@@ -47,7 +53,8 @@ pub enum TrialsCmd {
         seed: u64,
         #[arg(long)]
         objects: Option<PathBuf>,
-        /// Model file to write [default: <data-dir>/trials/models/cnn-<config>.json]
+        /// Model file to write [default: <data-dir>/trials/models/cnn-<config>.json, or
+        /// pointnet-<config>.json]
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -197,6 +204,54 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
     match cmd {
         TrialsCmd::Objects { objects, generate, seed, out } => objects_cmd(objects.as_deref(), generate, seed, out),
         TrialsCmd::TrainDiscriminator {
+            task,
+            config,
+            episodes,
+            per_episode,
+            max_actions,
+            noise,
+            explorers,
+            epochs,
+            seed,
+            objects,
+            out,
+        } if task == "tandem3d" => {
+            if objects.is_some() {
+                bail!("--objects: TANDEM3D has its ten built-in YCB objects");
+            }
+            let explorers =
+                if explorers.is_empty() { vec!["not-go-back".into(), "random-walk".into()] } else { explorers };
+            let collection = crate::tactile::tandem3d::pointnet::Collection3 {
+                explorers,
+                episodes,
+                noise: setup::noise3(noise.unwrap_or_else(|| setup::default_noise("tandem3d"))).into(),
+                seed,
+                per_episode,
+                max_actions,
+            };
+            let out = out.unwrap_or_else(|| setup::models_dir(data_dir).join(format!("pointnet-{config}.json")));
+            let started = std::time::Instant::now();
+            let interrupt = crate::signals::Interrupt::install()?;
+            let name = config.clone();
+            let mut job = crate::jobs::Job::start("training PointNet++", move |p: &crate::jobs::Progress| {
+                setup::train_pointnet(&name, collection, epochs, seed as i64, &out, p)
+            });
+            let (path, file) = super::follow_job(&mut job, Some(&interrupt))?;
+            let report = &file.report;
+            let best = &report.epochs[report.best_epoch];
+            println!(
+                "wrote {} ({config}): {} clouds from {episodes} episodes, held-out accuracy {:.1} % at epoch {} of {}, {:.0} s in all",
+                path.display(),
+                report.train_grids + report.validation_grids,
+                best.validation_accuracy * 100.0,
+                report.best_epoch + 1,
+                report.epochs.len(),
+                started.elapsed().as_secs_f64()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        TrialsCmd::TrainDiscriminator {
+            task,
             config,
             episodes,
             per_episode,
@@ -208,6 +263,15 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             objects,
             out,
         } => {
+            if task != "tandem" {
+                bail!("--task {task}: tandem (the CNN) or tandem3d (PointNet++)");
+            }
+            let noise = noise.unwrap_or_else(|| setup::default_noise("tandem"));
+            let explorers = if explorers.is_empty() {
+                ["edge-follower", "not-go-back", "random-walk"].map(String::from).to_vec()
+            } else {
+                explorers
+            };
             let shapes = Shape::load_set(objects.as_deref())?;
             let config = CnnConfig::by_name(&config, shapes.len() as i64)?;
             let name = if config == CnnConfig::paper(shapes.len() as i64) { "paper" } else { "small" };

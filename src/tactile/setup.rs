@@ -212,6 +212,23 @@ pub fn train_first_use(
     Ok(accuracy)
 }
 
+/// `trials train-discriminator --task tandem3d`: PointNet++ (`config`) on the clouds of
+/// `collection`, `epochs` at most (the best held-out epoch kept), written to `out`.
+pub fn train_pointnet(
+    config: &str,
+    collection: Collection3,
+    epochs: usize,
+    seed: i64,
+    out: &Path,
+    progress: &Progress,
+) -> Result<(PathBuf, PointNetFile)> {
+    let objects = Object3::paper_set();
+    let config = PointNetConfig::by_name(config, objects.len() as i64)?;
+    let training = TrainConfig { epochs, seed, batch: 32, patience: 3, ..Default::default() };
+    let (_, header, path) = pointnet::train_discriminator(&objects, config, collection, training, out, progress)?;
+    Ok((path, header))
+}
+
 fn train_first_pointnet(file: &Path, collection: Collection3, progress: &Progress) -> Result<f64> {
     let objects = Object3::paper_set();
     progress.note(format!(

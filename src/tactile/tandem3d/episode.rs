@@ -11,8 +11,12 @@ use std::collections::HashSet;
 /// An episode ends unjudged after this many actions (TANDEM's limit).
 pub const MAX_ACTIONS: usize = 2000;
 
-/// The approach starts this far from the area's centre (within the reach).
-const APPROACH_FROM_M: f32 = 0.24;
+/// The approach starts at the area's corner, this far from its centre along x and y.
+const APPROACH_FROM_M: f32 = REACH_HALF_M;
+
+/// After this many actions without a contact the finger goes back to the area's centre (counted
+/// as actions), as the thesis's heuristic baselines do.
+pub const RETURN_AFTER: usize = 1000;
 
 pub struct Episode3 {
     /// The truth: the index of the placed object.
@@ -25,6 +29,8 @@ pub struct Episode3 {
     pub actions: usize,
     /// Contacts the approach read (kept in the cloud, as the 2D grid keeps its cells).
     pub approach_contacts: usize,
+    /// The action count at the last contact (0 before the first action).
+    last_contact: usize,
 }
 
 impl Episode3 {
@@ -32,9 +38,7 @@ impl Episode3 {
     /// noise all follow from the seed.
     pub fn new(objects: &[Object3], object: usize, seed: u64, noise: Noise3) -> Result<Episode3> {
         let scene = Scene::place(objects, object, seed);
-        // The thesis's start: a corner of the area, then diagonally towards the centre.
-        let start = Vec3::new(-APPROACH_FROM_M, -APPROACH_FROM_M, scene.approach_z);
-        let world = World3::new(objects, scene, Pose::from_translation(start), noise, seed)?;
+        let (corner, world) = start_corner(objects, scene, noise, seed)?;
         let mut e = Episode3 {
             object,
             objects: objects.len(),
@@ -43,19 +47,20 @@ impl Episode3 {
             visited: HashSet::new(),
             actions: 0,
             approach_contacts: 0,
+            last_contact: 0,
         };
         e.visit();
-        e.approach();
+        e.approach(corner);
         e.approach_contacts = e.contacts.len();
         Ok(e)
     }
 
-    /// From the corner through the area's centre to the opposite corner, +x and +y moves in
-    /// turn (the thesis's `generate_heuristic_moves`), until a touch.
-    fn approach(&mut self) {
+    /// From the corner through the area's centre to the opposite corner, x and y moves in turn
+    /// (the thesis's `generate_heuristic_moves`), until a touch.
+    fn approach(&mut self, [sx, sy]: [f32; 2]) {
         let steps = (4.0 * APPROACH_FROM_M / STEP_M).ceil() as usize;
         for k in 0..steps {
-            let delta = if k % 2 == 0 { Vec3::X * STEP_M } else { Vec3::Y * STEP_M };
+            let delta = if k % 2 == 0 { Vec3::X * -sx * STEP_M } else { Vec3::Y * -sy * STEP_M };
             let reading = self.world.translate(delta);
             self.take(reading);
             if matches!(reading, Reading3::Contact(_) | Reading3::Wall) {
@@ -67,6 +72,7 @@ impl Episode3 {
     fn take(&mut self, reading: Reading3) {
         if let Reading3::Contact(c) = reading {
             self.contacts.push(c);
+            self.last_contact = self.actions;
         }
         self.visit();
     }
@@ -87,6 +93,23 @@ impl Episode3 {
             self.visited.insert(voxel_of(t));
         }
         reading
+    }
+
+    /// The thesis's rule for the heuristics: after [`RETURN_AFTER`] actions without a contact,
+    /// the move that brings the tip nearest the area's centre at the approach's height (the
+    /// object covers it there), until a contact; `None` while contacts come.
+    pub fn return_move(&self) -> Option<Action3> {
+        if self.actions - self.last_contact < RETURN_AFTER {
+            return None;
+        }
+        let goal = Vec3::new(0.0, 0.0, self.world.scene.approach_z);
+        let off = goal - self.world.finger.translation;
+        let axis = (0..3).max_by(|a, b| off[*a].abs().total_cmp(&off[*b].abs())).expect("three axes");
+        // Already there (a grazing miss): down, onto the object's top or the table.
+        if off[axis].abs() < STEP_M / 2.0 {
+            return Some(Action3::Move { axis: 2, positive: false });
+        }
+        Some(Action3::Move { axis, positive: off[axis] > 0.0 })
     }
 
     pub fn finished(&self) -> bool {
@@ -129,6 +152,25 @@ impl Episode3 {
     }
 }
 
+/// The corners the approach may start from, in the order tried: the thesis's (−x, −y) first.
+const CORNERS: [[f32; 2]; 4] = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
+
+/// The thesis starts the finger at the area's (−x, −y) corner at the approach's height. Ours,
+/// for an object long enough to reach it (the hammer, placed over the centre, can come within
+/// a millimetre): the next corner counter-clockwise whose start is at least a step clear.
+fn start_corner(objects: &[Object3], scene: Scene, noise: Noise3, seed: u64) -> Result<([f32; 2], World3)> {
+    let z = scene.approach_z;
+    let at = |c: [f32; 2]| Pose::from_translation(Vec3::new(c[0] * APPROACH_FROM_M, c[1] * APPROACH_FROM_M, z));
+    let mut world = World3::new(objects, scene, at(CORNERS[0]), noise, seed)?;
+    for corner in CORNERS {
+        world.finger = at(corner);
+        if world.clearance() > STEP_M {
+            return Ok((corner, world));
+        }
+    }
+    anyhow::bail!("episode {seed}: the object reaches every corner of the area")
+}
+
 /// The 1 cm voxel holding `p`.
 pub fn voxel_of(p: Vec3) -> [i32; 3] {
     let v = p / STEP_M;
@@ -136,7 +178,7 @@ pub fn voxel_of(p: Vec3) -> [i32; 3] {
 }
 
 /// Whether the finger's reach holds the area: the approach always starts inside it.
-const _: () = assert!(APPROACH_FROM_M < REACH_HALF_M && FINGER_RADIUS_M < STEP_M * 2.0);
+const _: () = assert!(APPROACH_FROM_M <= REACH_HALF_M && FINGER_RADIUS_M < STEP_M * 2.0);
 
 #[cfg(test)]
 mod tests {
@@ -205,5 +247,39 @@ mod tests {
                 assert!((c.normal.length() - 1.0).abs() < 1e-3);
             }
         }
+    }
+
+    #[test]
+    fn the_corner_start_is_clear_of_every_placed_object() {
+        let objects = Object3::paper_set();
+        let mut other = 0;
+        for seed in 0..100 {
+            for k in 0..objects.len() {
+                let (corner, w) = start_corner(&objects, Scene::place(&objects, k, seed), Noise3::NONE, seed).unwrap();
+                assert!(w.clearance() > STEP_M, "{} seed {seed}: {}", objects[k].name, w.clearance());
+                other += usize::from(corner != CORNERS[0]);
+            }
+        }
+        assert!(other < 10, "the thesis's corner serves nearly always: {other} of 1000 elsewhere");
+    }
+
+    #[test]
+    fn a_thousand_actions_without_a_contact_bring_the_finger_back_to_the_object() {
+        let objects = Object3::paper_set();
+        let mut e = Episode3::new(&objects, 4, 3, Noise3::NONE).unwrap();
+        assert_eq!(e.contacts().len(), 1);
+        // Up and away, then against the top of the reach: no contact for a thousand actions.
+        for _ in 0..RETURN_AFTER {
+            assert_eq!(e.return_move(), None);
+            assert!(!matches!(e.step(Action3::Move { axis: 2, positive: true }), Reading3::Contact(_)));
+        }
+        let mut back = 0;
+        while let Some(a) = e.return_move() {
+            e.step(a);
+            back += 1;
+            assert!(back < 100, "the way back is bounded");
+        }
+        assert_eq!(e.contacts().len(), 2, "the way back ends at a touch");
+        assert_eq!(e.actions, RETURN_AFTER + back, "and counts as actions");
     }
 }

@@ -331,7 +331,7 @@ impl CloudSet {
             let mut episode = Episode3::new(objects, object, seed, spec.noise.into())?;
             let mut seen = vec![episode.contacts().len()];
             while episode.actions < spec.max_actions {
-                let a = explorer.act(&episode);
+                let a = episode.return_move().unwrap_or_else(|| explorer.act(&episode));
                 if let Reading3::Contact(_) = episode.step(a) {
                     seen.push(episode.contacts().len());
                 }

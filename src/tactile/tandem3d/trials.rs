@@ -68,9 +68,10 @@ impl Trial3 {
         Ok(())
     }
 
-    /// The explorer's next action.
+    /// The explorer's next action, or the way back to the centre after a long time without a
+    /// contact (the thesis's rule for its heuristics; the explorer is not asked meanwhile).
     pub fn advance(&mut self) {
-        let a = self.explorer.act(&self.episode);
+        let a = self.episode.return_move().unwrap_or_else(|| self.explorer.act(&self.episode));
         self.moves.push(a.symbol());
         if let Reading3::Contact(_) = self.episode.step(a) {
             self.pending = true;

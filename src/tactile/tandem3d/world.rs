@@ -7,10 +7,11 @@
 //! covers the area's centre at the height the approach runs at. Sensor noise flips a reading with probability p and blurs a contact's
 //! position, from a stream of its own per episode, so every method meets the same noise.
 //!
-//! Ours, where the thesis is silent: the finger is a capsule of 1 cm radius and 8 cm length
-//! with its sensing tip at the pose; it stays within a box 50 × 50 cm around the area's centre
-//! and above the table, pointing no lower than the horizon; a touch is a gap under 0.5 mm, and a
-//! stopped move rests that much further back.
+//! As the thesis's code bounds it, the finger's tip stays within the area (30 × 30 cm) and up to
+//! 30 cm above the table. Ours, where the thesis is silent: the finger is a capsule of 1 cm radius
+//! and 8 cm length with its sensing tip at the pose; it stays above the table, pointing no lower
+//! than the horizon; a touch is a gap under 0.5 mm, and a stopped move rests that much further
+//! back.
 
 use super::gap;
 use super::objects::Object3;
@@ -24,10 +25,11 @@ use rand_chacha::ChaCha8Rng;
 pub const AREA_HALF_M: f32 = 0.15;
 /// The table height varies by up to this much either way.
 pub const TABLE_JITTER_M: f32 = 0.02;
-/// The finger's tip stays within this of the area's centre along x and y.
-pub const REACH_HALF_M: f32 = 0.25;
-/// …and at most this high above the nominal table.
-pub const REACH_TOP_M: f32 = 0.40;
+/// The finger's tip stays within this of the area's centre along x and y: the area itself, as
+/// the thesis's workspace is.
+pub const REACH_HALF_M: f32 = AREA_HALF_M;
+/// …and at most this high above the nominal table (the thesis's 30 cm).
+pub const REACH_TOP_M: f32 = 0.30;
 pub const FINGER_RADIUS_M: f32 = 0.01;
 pub const FINGER_LENGTH_M: f32 = 0.08;
 pub const STEP_M: f32 = 0.01;
