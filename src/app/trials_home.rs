@@ -86,10 +86,11 @@ pub struct TrialsHome {
     noise: usize,
     episodes: usize,
     seed: u64,
-    /// 0: the default CNN; k: `models[k - 1]`.
+    /// 0: the task's default discriminator; k: `task_models()[k - 1]`.
     discriminator: usize,
     policy: usize,
-    models: Vec<PathBuf>,
+    /// Stored discriminator files with the task each judges.
+    models: Vec<(PathBuf, &'static str)>,
     checkpoints: Vec<PathBuf>,
     runs: Vec<(PathBuf, RunMeta, usize)>,
     selected_run: usize,
@@ -135,10 +136,13 @@ impl TrialsHome {
 
     /// Reads the stored runs, models and checkpoints again; says what could not be read.
     pub fn refresh(&mut self) -> Option<String> {
-        self.models = files_in(&setup::models_dir(&self.data_dir), |p| p.extension().is_some_and(|e| e == "json"));
+        self.models = files_in(&setup::models_dir(&self.data_dir), |p| p.extension().is_some_and(|e| e == "json"))
+            .into_iter()
+            .filter_map(|p| setup::model_task(&p).map(|task| (p, task)))
+            .collect();
         let tandem = crate::tactile::tandem::default_dir(&self.data_dir, "");
         self.checkpoints = files_in(&tandem, |p| p.join("checkpoint.json").exists());
-        self.discriminator = self.discriminator.min(self.models.len());
+        self.discriminator = self.discriminator.min(self.task_models().len());
         self.policy = self.policy.min(self.checkpoints.len().saturating_sub(1));
         let listed = runs::list(&self.data_dir);
         let (list, unreadable) = match listed {
@@ -161,6 +165,11 @@ impl TrialsHome {
 
     fn task(&self) -> &'static str {
         setup::TASKS[self.task]
+    }
+
+    /// The stored discriminators that judge the chosen task's episodes.
+    fn task_models(&self) -> Vec<&PathBuf> {
+        self.models.iter().filter(|(_, t)| *t == self.task()).map(|(p, _)| p).collect()
     }
 
     fn methods(&self) -> Vec<Method> {
@@ -191,7 +200,7 @@ impl TrialsHome {
         let m = self.chosen_method();
         let policy = if self.uses(Setting::Policy) { self.checkpoints.get(self.policy).cloned() } else { None };
         let discriminator = match self.discriminator {
-            k if k > 0 && self.uses(Setting::Discriminator) => self.models.get(k - 1).cloned(),
+            k if k > 0 && self.uses(Setting::Discriminator) => self.task_models().get(k - 1).copied().cloned(),
             _ => None,
         };
         RunRequest {
@@ -278,6 +287,8 @@ impl TrialsHome {
                 // Each task has its own methods: the same one where both have it, else the first.
                 let name = self.chosen_method().name;
                 self.task = cycle(self.task, setup::TASKS.len());
+                // The other task's models do not judge this one's episodes.
+                self.discriminator = 0;
                 self.method = self.methods().iter().position(|m| m.name == name).unwrap_or(0);
             }
             Setting::Method => self.method = cycle(self.method.min(self.methods().len() - 1), self.methods().len()),
@@ -286,7 +297,7 @@ impl TrialsHome {
                 self.episodes = (self.episodes as i64 + step).clamp(0, EPISODES.len() as i64 - 1) as usize
             }
             Setting::Seed => self.seed = self.seed.saturating_add_signed(step),
-            Setting::Discriminator => self.discriminator = cycle(self.discriminator, self.models.len() + 1),
+            Setting::Discriminator => self.discriminator = cycle(self.discriminator, self.task_models().len() + 1),
             Setting::Policy => self.policy = cycle(self.policy, self.checkpoints.len()),
         }
     }
@@ -462,7 +473,7 @@ impl TrialsHome {
             (DiscriminatorKind::PointNet, 0) => "pointnet-small (first use)".into(),
             (_, 0) if setup::default_discriminator(&self.data_dir).exists() => "cnn-small".into(),
             (_, 0) => "cnn-small (first use)".into(),
-            (_, k) => self.models.get(k - 1).map(file_name).unwrap_or_default(),
+            (_, k) => self.task_models().get(k - 1).map(|p| file_name(p)).unwrap_or_default(),
         };
         let policy = if !self.uses(Setting::Policy) {
             "—".into()
@@ -574,7 +585,7 @@ impl TrialsHome {
                      (`orthotact trials train-discriminator` trains a better one).",
                     setup::default_discriminator(&self.data_dir).display()
                 ),
-                k => self.models.get(k - 1).map(|p| p.display().to_string()).unwrap_or_default(),
+                k => self.task_models().get(k - 1).map(|p| p.display().to_string()).unwrap_or_default(),
             },
             Setting::Policy if !self.uses(Setting::Policy) => format!("{} does not use a learnt explorer.", m.name),
             Setting::Policy => match self.checkpoints.get(self.policy) {
@@ -650,5 +661,33 @@ mod tests {
         t.setting = 0;
         t.update(Action::NextValue);
         assert_eq!((t.request().task.as_str(), t.request().method.as_str()), ("tandem", "not-go-back"));
+    }
+
+    #[test]
+    fn each_task_offers_only_the_discriminators_that_judge_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let models = setup::models_dir(dir.path());
+        std::fs::create_dir_all(&models).unwrap();
+        std::fs::write(models.join("cnn-long.json"), r#"{"format": "orthotact-tandem-cnn"}"#).unwrap();
+        std::fs::write(models.join("pointnet-long.json"), r#"{"format": "orthotact-tandem3d-pointnet"}"#).unwrap();
+        std::fs::write(models.join("notes.json"), r#"{"what": "not a model"}"#).unwrap();
+        let mut t = TrialsHome::open(dir.path());
+        let discriminator = SETTINGS.iter().position(|s| *s == Setting::Discriminator).unwrap();
+        let offered = |t: &mut TrialsHome| {
+            t.setting = discriminator;
+            let mut seen = Vec::new();
+            for _ in 0..3 {
+                t.update(Action::NextValue);
+                seen.push(t.request().discriminator.map(|p| p.file_name().unwrap().to_string_lossy().into_owned()));
+            }
+            seen
+        };
+        // tandem's edge-follower: the CNN file and the default, never the PointNet++ or the notes.
+        assert_eq!(offered(&mut t), [Some("cnn-long.json".into()), None, Some("cnn-long.json".into())]);
+        t.setting = 0;
+        t.update(Action::NextValue);
+        assert_eq!(t.request().task, "tandem3d");
+        assert_eq!(t.request().discriminator, None, "a task change goes back to its default");
+        assert_eq!(offered(&mut t), [Some("pointnet-long.json".into()), None, Some("pointnet-long.json".into())]);
     }
 }

@@ -269,7 +269,7 @@ pub struct CnnFile {
     pub weights: String,
 }
 
-const FORMAT: &str = "orthotact-tandem-cnn";
+pub const FORMAT: &str = "orthotact-tandem-cnn";
 
 pub fn save(cnn: &Cnn, file: &CnnFile, dir: &Path, name: &str) -> Result<PathBuf> {
     crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

@@ -544,6 +544,21 @@ impl OpenRun {
     }
 }
 
+/// The task a discriminator file judges (`tandem` for a CNN, `tandem3d` for PointNet++), read
+/// from its header; `None` for a file that is neither.
+pub fn model_task(file: &Path) -> Option<&'static str> {
+    #[derive(serde::Deserialize)]
+    struct Header {
+        format: String,
+    }
+    let text = std::fs::read_to_string(file).ok()?;
+    match serde_json::from_str::<Header>(&text).ok()?.format.as_str() {
+        cnn::FORMAT => Some("tandem"),
+        pointnet::FORMAT => Some("tandem3d"),
+        _ => None,
+    }
+}
+
 /// A stored run in the monitor, to replay its episodes (an imported real run's from its stored
 /// grids). `discriminator` judges the grids as they replay [default: the run's own CNN, else the
 /// default CNN when there is one, else nothing judges].

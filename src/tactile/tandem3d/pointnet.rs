@@ -408,7 +408,7 @@ pub struct PointNetFile {
     pub weights: String,
 }
 
-const FORMAT: &str = "orthotact-tandem3d-pointnet";
+pub const FORMAT: &str = "orthotact-tandem3d-pointnet";
 
 /// Collects the training clouds (the first 30 % of the progress), trains PointNet++ on them and
 /// saves it at `out` (`<dir>/<name>.json`, the weights beside it) with the collection, the
