@@ -562,6 +562,7 @@ impl TrialsHome {
             Setting::Task => "tandem: identify one of the paper's ten polygons by touch, a finger moving on a \
                               60 × 60 grid (TANDEM, 2D)."
                 .into(),
+            Setting::Method if self.task() == "tandem3d" => crate::tactile::tandem3d::explorers::about(m.name).into(),
             Setting::Method => m.about().into(),
             Setting::Noise if self.task() == "tandem3d" => "How often a contact reading flips; 0.1 % comes with 2 mm \
                  of localisation noise, 0.025 % with 0.5 mm, the thesis's two settings."
@@ -634,16 +635,16 @@ mod tests {
     fn choosing_tandem3d_offers_its_methods_noises_and_pointnet() {
         let dir = tempfile::tempdir().unwrap();
         let mut t = TrialsHome::open(dir.path());
-        // From edge-follower (2D only) to tandem3d: its first method, its noise levels.
+        // From edge-follower to tandem3d: the same method where both tasks have it, its noise levels.
         t.setting = 0;
         t.update(Action::NextValue);
         let r = t.request();
-        assert_eq!((r.task.as_str(), r.method.as_str()), ("tandem3d", "random-walk"));
+        assert_eq!((r.task.as_str(), r.method.as_str()), ("tandem3d", "edge-follower"));
         t.setting = 1;
         t.update(Action::NextValue);
-        assert_eq!(t.request().method, "not-go-back");
+        assert_eq!(t.request().method, "random-walk", "only the three 3D methods cycle");
         t.update(Action::NextValue);
-        assert_eq!(t.request().method, "random-walk", "only the two 3D methods cycle");
+        assert_eq!(t.request().method, "not-go-back");
         t.setting = 2;
         let mut noises = vec![t.request().noise];
         for _ in 0..2 {
@@ -656,8 +657,6 @@ mod tests {
         let value = |label: &str| view.settings.iter().find(|s| s.label == label).unwrap().value.clone();
         assert_eq!(value("discriminator"), "pointnet-small (first use)");
         // Back to tandem: not-go-back is kept where both tasks have it.
-        t.setting = 1;
-        t.update(Action::NextValue);
         t.setting = 0;
         t.update(Action::NextValue);
         assert_eq!((t.request().task.as_str(), t.request().method.as_str()), ("tandem", "not-go-back"));

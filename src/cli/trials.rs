@@ -130,7 +130,7 @@ pub struct RunArgs {
     #[arg(long, default_value = "tandem")]
     task: String,
     /// random-walk, not-go-back, info-gain, edge-follower, edge-icp, tandem, ppo-icp or all-in-one
-    /// (tandem3d: random-walk or not-go-back so far)
+    /// (tandem3d: random-walk, not-go-back or edge-follower so far)
     #[arg(long, required_unless_present_any = ["resume", "replay"])]
     method: Option<String>,
     /// Probability that a contact reading flips [default: 0.005 for tandem, 0.001 for tandem3d]

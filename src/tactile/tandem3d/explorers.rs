@@ -1,9 +1,11 @@
-//! TANDEM3D's heuristic explorers (the thesis's random-walk and not-go-back), on the 1 cm voxels
-//! the finger's tip has been in. Randomness comes from each explorer's own seeded generator.
+//! TANDEM3D's heuristic explorers (the thesis's random-walk and not-go-back, on the 1 cm voxels
+//! the finger's tip has been in; a contour follower in layers), each with its own seeded
+//! generator.
 
 use super::episode::{Episode3, voxel_of};
 use super::world::Action3;
 use anyhow::{Result, bail};
+use parry3d::math::Vec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -13,12 +15,26 @@ pub trait Explorer3 {
 }
 
 /// The explorers that need nothing but the episode, by name.
-pub const HEURISTICS: [&str; 2] = ["random-walk", "not-go-back"];
+pub const HEURISTICS: [&str; 3] = ["random-walk", "not-go-back", "edge-follower"];
+
+/// What a 3D explorer does, in a sentence, for the console's settings.
+pub fn about(name: &str) -> &'static str {
+    match name {
+        "random-walk" => "random-walk: uniformly random actions of the twelve; PointNet++ judges the contacts.",
+        "not-go-back" => "not-go-back: random moves into 1 cm voxels the tip has not been in; judged by PointNet++.",
+        "edge-follower" => {
+            "edge-follower: ours (the thesis does not describe its 3D one): round the object in 1 cm \
+             layers, along the surface's tangent; judged by PointNet++."
+        }
+        _ => "",
+    }
+}
 
 pub fn heuristic(name: &str, seed: u64) -> Result<Box<dyn Explorer3>> {
     Ok(match name {
         "random-walk" => Box::new(RandomWalk3::new(seed)),
         "not-go-back" => Box::new(NotGoBack3::new(seed)),
+        "edge-follower" => Box::new(EdgeFollower3::new(seed)),
         other => bail!("unknown TANDEM3D explorer `{other}` (one of {})", HEURISTICS.join(", ")),
     })
 }
@@ -74,6 +90,143 @@ impl Explorer3 for NotGoBack3 {
     }
 }
 
+/// Contour following in layers. Ours: the thesis names its 3D edge-follower but does not describe
+/// it. The finger stays upright and goes round the object at the tip's height, counter-clockwise
+/// seen from above: after a contact, the horizontal move most along the surface's tangent there;
+/// after a move that felt nothing, the move most into the surface (against the last normal),
+/// then, should that find nothing either, the moves most towards the last contact. When the
+/// normals have turned a full circle, one layer up (1 cm), down from the object's top or the
+/// reach's; a wall at the reach's side reverses the way round.
+pub struct EdgeFollower3 {
+    rng: ChaCha8Rng,
+    /// Contacts seen at the last call: more now means the last action touched.
+    seen: usize,
+    /// The last contact's point and horizontal normal.
+    last: Option<(Vec3, Vec3)>,
+    /// The normal's angle about z at the last contact, and how far it has turned since the lap began.
+    angle: f32,
+    turned: f32,
+    /// Layers go up (+1) or down (−1).
+    climb: f32,
+    /// Counter-clockwise (+1) or clockwise (−1) round the object.
+    way: f32,
+    /// Moves in a row that felt nothing.
+    free: usize,
+    /// The tip before the last action, and that action: unmoved without a contact is a wall.
+    before: Option<(Vec3, Action3)>,
+}
+
+impl EdgeFollower3 {
+    pub fn new(seed: u64) -> Self {
+        EdgeFollower3 {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            seen: 0,
+            last: None,
+            angle: 0.0,
+            turned: 0.0,
+            climb: 1.0,
+            way: 1.0,
+            free: 0,
+            before: None,
+        }
+    }
+
+    /// The horizontal move most along `direction`.
+    fn along(direction: Vec3) -> Action3 {
+        let axis = if direction.x.abs() >= direction.y.abs() { 0 } else { 1 };
+        Action3::Move { axis, positive: direction[axis] >= 0.0 }
+    }
+
+    /// The horizontal move most along `direction`, other than `except`.
+    fn best(direction: Vec3, except: Option<Action3>) -> Action3 {
+        let moves = [(0, true, Vec3::X), (0, false, -Vec3::X), (1, true, Vec3::Y), (1, false, -Vec3::Y)];
+        let (axis, positive, _) = moves
+            .into_iter()
+            .filter(|(axis, positive, _)| Some(Action3::Move { axis: *axis, positive: *positive }) != except)
+            .max_by(|a, b| a.2.dot(direction).total_cmp(&b.2.dot(direction)))
+            .expect("three moves are left");
+        Action3::Move { axis, positive }
+    }
+
+    /// The horizontal move most along the tangent `way` round the surface of normal `n` that does
+    /// not push into it (an axis move along a slanted tangent would).
+    fn round(n: Vec3, way: f32) -> Action3 {
+        let tangent = Vec3::new(-n.y, n.x, 0.0) * way;
+        let moves = [(0, true, Vec3::X), (0, false, -Vec3::X), (1, true, Vec3::Y), (1, false, -Vec3::Y)];
+        let (axis, positive, _) = moves
+            .into_iter()
+            .filter(|(_, _, d)| d.dot(n) > -0.1)
+            .max_by(|a, b| a.2.dot(tangent).total_cmp(&b.2.dot(tangent)))
+            .unwrap_or((0, n.x >= 0.0, Vec3::X));
+        Action3::Move { axis, positive }
+    }
+
+    fn next(&mut self, e: &Episode3) -> Action3 {
+        let tip = e.finger().translation;
+        let touched = e.contacts().len() > self.seen;
+        self.seen = e.contacts().len();
+        if touched {
+            self.free = 0;
+            let c = e.contacts()[self.seen - 1];
+            let flat = Vec3::new(c.normal.x, c.normal.y, 0.0);
+            if c.normal.z > 0.7 || flat.length() < 1e-3 {
+                // On the object's top: from here the layers go down.
+                self.climb = -1.0;
+                let n = self.last.map_or(Vec3::X, |(_, n)| n);
+                return Self::round(n, self.way);
+            }
+            let n = flat.normalize();
+            let angle = n.y.atan2(n.x);
+            if self.last.is_some() {
+                let mut d = angle - self.angle;
+                d -= std::f32::consts::TAU * (d / std::f32::consts::TAU).round();
+                self.turned += d;
+            }
+            self.angle = angle;
+            self.last = Some((c.point, n));
+            if self.turned.abs() >= std::f32::consts::TAU {
+                self.turned = 0.0;
+                return Action3::Move { axis: 2, positive: self.climb > 0.0 };
+            }
+            return Self::round(n, self.way);
+        }
+        if let Some((at, Action3::Move { axis, .. })) = self.before
+            && (at - tip).length() < 1e-6
+        {
+            // A wall: the reach's top or bottom turns the layers back, its side the way round.
+            if axis == 2 {
+                self.climb = -self.climb;
+                return Action3::Move { axis: 2, positive: self.climb > 0.0 };
+            }
+            self.way = -self.way;
+        }
+        self.free += 1;
+        // Into the surface, but not back the way the last move came: that regains the surface
+        // further round it.
+        let back = match self.before {
+            Some((_, Action3::Move { axis, positive })) => Some(Action3::Move { axis, positive: !positive }),
+            _ => None,
+        };
+        match self.last {
+            Some((_, n)) if self.free == 1 => Self::best(-n, back),
+            Some((point, _)) => Self::along(point - tip),
+            None => Action3::from_index(self.rng.random_range(0..6)),
+        }
+    }
+}
+
+impl Explorer3 for EdgeFollower3 {
+    fn name(&self) -> &'static str {
+        "edge-follower"
+    }
+
+    fn act(&mut self, e: &Episode3) -> Action3 {
+        let a = self.next(e);
+        self.before = Some((e.finger().translation, a));
+        a
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -98,5 +251,33 @@ mod tests {
         let (random, fresh) = (explored("random-walk"), explored("not-go-back"));
         assert!(4 * fresh > 5 * random, "not-go-back {fresh} voxels, random-walk {random}");
         assert!(heuristic("edge-follower-3d", 1).is_err());
+    }
+
+    #[test]
+    fn the_edge_follower_goes_round_the_object_in_layers() {
+        let objects = Object3::paper_set();
+        let can = objects.iter().position(|o| o.name == "TomatoSoupCan").unwrap();
+        let contacts = |name: &str| {
+            let mut e = Episode3::new(&objects, can, 5, Noise3::NONE).unwrap();
+            let mut explorer = heuristic(name, 5).unwrap();
+            for _ in 0..300 {
+                let a = explorer.act(&e);
+                e.step(a);
+            }
+            let centre = e.world().scene.pose.translation;
+            e.contacts().iter().map(|c| c.point - centre).collect::<Vec<_>>()
+        };
+        let round = contacts("edge-follower");
+        assert!(round.len() > 100, "{} contacts in 300 actions", round.len());
+        // All the way round: the contacts' directions from the can's axis fill every 45° sector.
+        let mut sectors = [false; 8];
+        for p in &round {
+            let a = p.y.atan2(p.x).rem_euclid(std::f32::consts::TAU);
+            sectors[(a / std::f32::consts::FRAC_PI_4) as usize % 8] = true;
+        }
+        assert!(sectors.iter().all(|s| *s), "{sectors:?}");
+        let (lo, hi) = round.iter().fold((f32::MAX, f32::MIN), |(lo, hi), p| (lo.min(p.z), hi.max(p.z)));
+        assert!(hi - lo > 0.02, "more than one layer: {lo}..{hi}");
+        assert!(round.len() > 3 * contacts("random-walk").len(), "far more contacts than a random walk");
     }
 }
