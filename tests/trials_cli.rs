@@ -181,7 +181,7 @@ fn real_robot_logs_import_as_a_run_tabulate_beside_the_papers_robot_and_are_judg
     assert!((j["recorded_success"].as_f64().unwrap() - 2.0 / 3.0).abs() < 1e-9);
     let text = stdout(orthotact(&data).args(["trials", "judge", "--discriminator"]).arg(&model).arg(&run));
     assert!(text.contains("real robot logs: logs") && text.contains("| recorded (recorded) | 0.67 |"), "{text}");
-    // The 3D monitor does not exist yet: a replay is TANDEM's, and `run` sends --replay to watch.
+    // `run` sends --replay to `watch`.
     orthotact(&data)
         .args(["trials", "run", "--replay"])
         .arg(&run)

@@ -466,12 +466,8 @@ fn import_cmd(req: crate::tactile::recorded::ImportRequest, data_dir: &Path) -> 
     for why in &imported.skipped {
         eprintln!("skipped: {why}");
     }
-    if !imported.inconsistent.is_empty() {
-        eprintln!(
-            "{} trial(s) record a success that disagrees with 0_gt and 0_prediction (kept as recorded): {}",
-            imported.inconsistent.len(),
-            imported.inconsistent.join(", ")
-        );
+    for why in &imported.inconsistent {
+        eprintln!("kept as recorded: {why}");
     }
     let (rows, _) = runs::table(std::slice::from_ref(&imported.dir))?;
     print!("{}", trials::table(&rows));

@@ -124,6 +124,11 @@ impl Monitor {
         Ok(m)
     }
 
+    /// Says `message` on the monitor's message line.
+    pub fn say(&mut self, message: impl Into<String>) {
+        self.message = Some(message.into());
+    }
+
     /// The monitor holding libtorch's thread setting for as long as it runs.
     pub fn with_threads(self, threads: crate::learn::TorchThreads) -> Monitor {
         Monitor { _threads: Some(threads), ..self }
@@ -317,6 +322,8 @@ struct GridReplay {
     source: Replayed,
     at: usize,
     truth: usize,
+    /// A recorded episode holds a grid before its first action (one more than its actions).
+    first_before: bool,
     judgement: Option<Judgement>,
 }
 
@@ -379,7 +386,8 @@ impl Course for GridCourse {
         } else {
             Replayed::Recorded { grid: Grid::default(), finger: None }
         };
-        self.replay = Some(GridReplay { source, at: 0, truth: r.object, judgement: None });
+        let first_before = r.steps.len() > r.actions;
+        self.replay = Some(GridReplay { source, at: 0, truth: r.object, first_before, judgement: None });
         Ok(())
     }
 
@@ -399,7 +407,16 @@ impl Course for GridCourse {
                 let Some(step) = record.steps.get(r.at) else { return Ok(false) };
                 let next = Grid::from_text(&step.grid)
                     .map_err(|e| anyhow::anyhow!("episode {}, grid {}: {e}", record.index, r.at))?;
-                *finger = step.finger.map(|[i, j]| (i as usize, j as usize));
+                *finger = match step.finger.map(|[i, j]| (i as usize, j as usize)) {
+                    Some((i, j)) if i >= super::tandem2d::GRID || j >= super::tandem2d::GRID => {
+                        anyhow::bail!(
+                            "episode {}, grid {}: the finger's cell [{i}, {j}] is off the grid",
+                            record.index,
+                            r.at
+                        )
+                    }
+                    cell => cell,
+                };
                 std::mem::replace(grid, next) != *grid
             }
         };
@@ -435,10 +452,10 @@ impl Course for GridCourse {
                     truth: r.truth,
                     judgement: r.judgement.as_ref(),
                 },
-                // A recorded grid per action after the first.
+                // A recorded grid per action, and one before the first if the log holds it.
                 Replayed::Recorded { grid, finger } => Shown {
                     scene: grid_scene(grid, *finger),
-                    actions: r.at.saturating_sub(1),
+                    actions: if r.first_before { r.at.saturating_sub(1) } else { r.at },
                     truth: r.truth,
                     judgement: r.judgement.as_ref(),
                 },

@@ -204,8 +204,9 @@ pub struct Imported {
     pub episodes: usize,
     /// Trials left out, each with why.
     pub skipped: Vec<String>,
-    /// Trials whose `0_success` disagrees with `0_gt` = `0_prediction` (the recorded success
-    /// is kept).
+    /// Trials whose records disagree with themselves, with how: `0_success` against `0_gt` =
+    /// `0_prediction` (the recorded success is kept), or a grid count other than the actions
+    /// (and one before them).
     pub inconsistent: Vec<String>,
 }
 
@@ -259,6 +260,7 @@ pub fn import(req: &ImportRequest, data_dir: &Path, progress: &Progress) -> Resu
         noise: 0.0,
         episodes: trials.len(),
         seed: 0,
+        world: None,
         source: Some(format!("real robot logs: {source}")),
         software: crate::session::Software::current(),
         started_at: String::new(),
@@ -269,7 +271,13 @@ pub fn import(req: &ImportRequest, data_dir: &Path, progress: &Progress) -> Resu
     let mut inconsistent = Vec::new();
     for (index, t) in trials.iter().enumerate() {
         if t.stat.success != (t.stat.truth == t.stat.prediction) {
-            inconsistent.push(t.name.clone());
+            inconsistent.push(format!(
+                "{}: 0_success {} but 0_gt {} and 0_prediction {}",
+                t.name, t.stat.success, t.stat.truth, t.stat.prediction
+            ));
+        }
+        if ![t.stat.actions, t.stat.actions + 1].contains(&t.steps.len()) {
+            inconsistent.push(format!("{}: {} grids for {} actions", t.name, t.steps.len(), t.stat.actions));
         }
         writer.append(&record(index, t))?;
     }

@@ -60,6 +60,10 @@ pub struct RunMeta {
     pub noise: f64,
     pub episodes: usize,
     pub seed: u64,
+    /// The TANDEM3D world's version a run's episodes were made in: its episodes follow from the
+    /// seed only in that world (none for TANDEM's and for runs of the first 3D world).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world: Option<u32>,
     /// Where an imported run's episodes came from (`real robot logs: <folder>`); none for a run
     /// of the simulator.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -330,6 +334,7 @@ mod tests {
             noise: 0.005,
             episodes: 3,
             seed: 10,
+            world: None,
             source: None,
             software: crate::session::Software::current(),
             started_at: String::new(),

@@ -321,7 +321,11 @@ pub fn open(start: Start, data_dir: &Path, parallel: usize) -> Result<OpenRun> {
     let meta = &writer.meta;
     let work = if meta.task == "tandem3d" {
         let objects = run_objects3(meta, &writer.dir)?;
-        let file = meta.discriminator.file.as_deref().context("run.json names no PointNet++ file")?;
+        let file = meta
+            .discriminator
+            .file
+            .as_deref()
+            .with_context(|| format!("{}: run.json names no PointNet++ file", writer.dir.display()))?;
         let discriminator = Box::new(load_pointnet(Path::new(file), &objects)?.0);
         let explorer = check_3d_method(&meta.method)?;
         let batch = Batch3 { objects, explorer, noise: noise3(meta.noise), seed: meta.seed, parallel };
@@ -343,8 +347,17 @@ fn check_3d_method(method: &str) -> Result<&'static str> {
         .with_context(|| format!("run.json: `{method}` is not a TANDEM3D method this version runs"))
 }
 
-/// The built-in YCB objects, checked against those a run started with.
+/// The built-in YCB objects, checked against those a run started with, in the world it ran in.
 fn run_objects3(meta: &RunMeta, dir: &Path) -> Result<Vec<Object3>> {
+    if meta.world != Some(super::tandem3d::WORLD_VERSION) {
+        bail!(
+            "{}: made in TANDEM3D world {} and this version's is {}: its episodes would not be the same \
+             (the table still reads it; start a new run to resume or replay)",
+            dir.display(),
+            meta.world.unwrap_or(1),
+            super::tandem3d::WORLD_VERSION
+        );
+    }
     let objects = Object3::paper_set();
     let names: Vec<String> = objects.iter().map(|o| o.name.clone()).collect();
     if names != meta.object_names {
@@ -417,6 +430,7 @@ fn new_meta(
         noise: r.noise,
         episodes: r.episodes,
         seed: r.seed,
+        world: (r.task == "tandem3d").then_some(super::tandem3d::WORLD_VERSION),
         source: None,
         software: crate::session::Software::current(),
         started_at: String::new(),
@@ -571,7 +585,12 @@ pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) ->
         let objects = run_objects3(&meta, dir)?;
         let file = match discriminator {
             Some(f) => f.to_path_buf(),
-            None => PathBuf::from(meta.discriminator.file.as_deref().context("run.json names no PointNet++ file")?),
+            None => PathBuf::from(
+                meta.discriminator
+                    .file
+                    .as_deref()
+                    .with_context(|| format!("{}: run.json names no PointNet++ file", dir.display()))?,
+            ),
         };
         let net = Box::new(load_pointnet(&file, &objects)?.0);
         let explorer = check_3d_method(&meta.method)?;
@@ -579,14 +598,27 @@ pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) ->
         return Monitor::replaying(&meta.method, Box::new(CloudCourse::new(batch, net)), episodes);
     }
     let shapes = run_shapes(&meta, dir)?;
-    let own = meta.discriminator.file.as_deref().map(PathBuf::from).filter(|f| f.exists());
+    let named = meta.discriminator.file.as_deref().map(PathBuf::from);
+    let own = named.clone().filter(|f| f.exists());
     let fallback = Some(default_discriminator(data_dir)).filter(|f| f.exists());
-    let disc: Box<dyn Discriminator> = match discriminator.map(Path::to_path_buf).or(own).or(fallback) {
+    let chosen = discriminator.map(Path::to_path_buf).or(own.clone()).or(fallback);
+    // Said on the monitor: which network's bars these are when it is not the run's own.
+    let mut note = None;
+    let disc: Box<dyn Discriminator> = match chosen {
         Some(file) if meta.discriminator.kind != DiscriminatorKind::Icp || discriminator.is_some() => {
+            if discriminator.is_none() && own.is_none() {
+                note = Some(match &named {
+                    Some(n) => format!("{} is missing: the bars are {}'s", n.display(), file.display()),
+                    None => format!("the bars are {}'s", file.display()),
+                });
+            }
             Box::new(load_cnn(&file, &shapes)?.0)
         }
         _ if meta.discriminator.kind == DiscriminatorKind::Icp => Box::new(Icp::new(&shapes, IcpConfig::default())),
-        _ => Box::new(Undecided { objects: shapes.len() }),
+        _ => {
+            note = Some("no CNN to judge the grids: the bars stay empty (--discriminator FILE)".into());
+            Box::new(Undecided { objects: shapes.len() })
+        }
     };
     let batch = Batch {
         shapes,
@@ -596,7 +628,11 @@ pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) ->
         parallel: 1,
     };
     let course = GridCourse::new(batch, disc).labelled(meta.noise_label());
-    Monitor::replaying(&meta.method, Box::new(course), episodes)
+    let mut monitor = Monitor::replaying(&meta.method, Box::new(course), episodes)?;
+    if let Some(note) = note {
+        monitor.say(note);
+    }
+    Ok(monitor)
 }
 
 /// `trials judge`: every stored grid of the run in `dir` judged again by a CNN [default: the

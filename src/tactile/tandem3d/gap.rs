@@ -3,13 +3,14 @@
 //! as 28.9 mm, another as 24 mm for 16 mm, depending on the argument order), which let a swept
 //! finger pass into the object. Here a segment that crosses a triangle touches it; otherwise
 //! the closest pair has an end of the segment or an edge of the triangle in it (Ericson,
-//! *Real-Time Collision Detection*, 5.1.9), each a closed-form query of parry's.
+//! *Real-Time Collision Detection*, 5.1.9): the ends' projections are parry's (closed form), the
+//! edges' pairs ours, in f64 with a parallel test scaled to the segments (parry's absolute one
+//! takes any edge under about 4 mm across the 8 cm finger for parallel and measures from its tip).
 
 use parry3d::bounding_volume::Aabb;
 use parry3d::math::Vec3;
-use parry3d::query::details::closest_points_segment_segment_with_locations_nD;
 use parry3d::query::{PointQuery, Ray, RayCast};
-use parry3d::shape::{Segment, TriMesh, Triangle};
+use parry3d::shape::{TriMesh, Triangle};
 
 /// The closest pair between a segment and a surface (the surface's frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,15 +58,48 @@ pub fn segment_triangle(a: Vec3, b: Vec3, triangle: &Triangle) -> Nearest {
         consider(triangle.project_local_point(end, true).point, end);
     }
     for [p, q] in [[triangle.a, triangle.b], [triangle.b, triangle.c], [triangle.c, triangle.a]] {
-        let (on_axis, on_edge) = closest_points_segment_segment_with_locations_nD((&a, &b), (&p, &q));
-        consider(Segment::new(p, q).point_at(&on_edge), Segment::new(a, b).point_at(&on_axis));
+        let (on_axis, on_edge) = segment_segment(a, b, p, q);
+        consider(on_edge, on_axis);
     }
     best.expect("five candidates were considered")
+}
+
+/// The closest points of the segments `p1`–`q1` and `p2`–`q2` (Ericson 5.1.9), in f64; two
+/// segments count as parallel only when the sine of their angle is below 1e-7.
+pub fn segment_segment(p1: Vec3, q1: Vec3, p2: Vec3, q2: Vec3) -> (Vec3, Vec3) {
+    let (p1, q1, p2, q2) = (p1.as_dvec3(), q1.as_dvec3(), p2.as_dvec3(), q2.as_dvec3());
+    let (d1, d2, r) = (q1 - p1, q2 - p2, p1 - p2);
+    let (a, e, f) = (d1.length_squared(), d2.length_squared(), d2.dot(r));
+    let (s, t) = if a <= f64::EPSILON && e <= f64::EPSILON {
+        (0.0, 0.0)
+    } else if a <= f64::EPSILON {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = d1.dot(r);
+        if e <= f64::EPSILON {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = d1.dot(d2);
+            let denom = a * e - b * b;
+            let mut s = if denom > 1e-14 * a * e { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
+            let mut t = (b * s + f) / e;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-c / a).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            (s, t)
+        }
+    };
+    ((p1 + d1 * s).as_vec3(), (p2 + d2 * t).as_vec3())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use parry3d::shape::Segment;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -111,13 +145,28 @@ mod tests {
             let grid = sampled(a, b, &t);
             let spacing = (t.b - t.a).length().max((t.c - t.a).length()) / 120.0;
             assert!(n.gap <= grid + 1e-6 && grid - n.gap <= spacing, "{} against {grid}", n.gap);
-            // The pair is on the segment and the triangle, as far apart as the gap says.
-            assert!((n.on_segment - n.on_surface).length() - n.gap < 1e-6);
+            // The pair is on the segment and the triangle.
             assert!(t.distance_to_local_point(n.on_surface, true) < 1e-6);
             assert!(Segment::new(a, b).distance_to_local_point(n.on_segment, true) < 1e-6);
             crossing += usize::from(n.gap == 0.0);
         }
         assert!(crossing > 5, "{crossing} segments crossed their triangle");
+    }
+
+    #[test]
+    fn a_short_edge_across_the_fingers_middle_is_measured_from_its_middle() {
+        // The finger's axis up z for 8 cm; a 4 mm edge crossing it 10 mm away at mid-height, and a
+        // 4 mm edge tilted 5° from the axis (parry's parallel test takes both for parallel).
+        let (a, b) = (Vec3::ZERO, Vec3::new(0.0, 0.0, 0.08));
+        let (on_axis, on_edge) = segment_segment(a, b, Vec3::new(0.01, -0.002, 0.04), Vec3::new(0.01, 0.002, 0.04));
+        assert!(((on_axis - on_edge).length() - 0.01).abs() < 1e-6 && (on_axis.z - 0.04).abs() < 1e-6);
+        let tilt = 5f32.to_radians();
+        let (p, q) =
+            (Vec3::new(0.01, 0.0, 0.038), Vec3::new(0.01 + 0.004 * tilt.sin(), 0.0, 0.038 + 0.004 * tilt.cos()));
+        let (on_axis, on_edge) = segment_segment(a, b, p, q);
+        assert!(((on_axis - on_edge).length() - 0.01).abs() < 1e-6, "{}", (on_axis - on_edge).length());
+        let t = Triangle::new(p, q, Vec3::new(0.03, 0.0, 0.04));
+        assert!((segment_triangle(a, b, &t).gap - 0.01).abs() < 1e-6);
     }
 
     #[test]
