@@ -27,37 +27,7 @@ pub enum TrialsCmd {
     },
     /// Train the discriminator (TANDEM's CNN, TANDEM3D's PointNet++) on partial grids or contact
     /// clouds from heuristic explorers' episodes
-    TrainDiscriminator {
-        /// tandem (CNN on grids) or tandem3d (PointNet++ on contact clouds)
-        #[arg(long, default_value = "tandem")]
-        task: String,
-        /// small (CPU) or paper
-        #[arg(long, default_value = "small")]
-        config: String,
-        #[arg(long, default_value_t = 2000)]
-        episodes: usize,
-        /// Grids kept per collection episode, spread over it
-        #[arg(long, default_value_t = 30)]
-        per_episode: usize,
-        #[arg(long, default_value_t = 800)]
-        max_actions: usize,
-        /// Flip probability [default: 0.005 for tandem, 0.001 (with 2 mm) for tandem3d]
-        #[arg(long)]
-        noise: Option<f64>,
-        /// [default: edge-follower,not-go-back,random-walk; tandem3d: not-go-back,random-walk]
-        #[arg(long, value_delimiter = ',')]
-        explorers: Vec<String>,
-        #[arg(long, default_value_t = 8)]
-        epochs: usize,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        #[arg(long)]
-        objects: Option<PathBuf>,
-        /// Model file to write [default: <data-dir>/trials/models/cnn-<config>.json, or
-        /// pointnet-<config>.json]
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
+    TrainDiscriminator(TrainDiscriminatorArgs),
     /// Co-train TANDEM's explorer and discriminator (resumes the checkpoint in --out if there is one)
     TrainTandem {
         /// small (CPU) or paper
@@ -122,6 +92,39 @@ pub enum TrialsCmd {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TrainDiscriminatorArgs {
+    /// tandem (CNN on grids) or tandem3d (PointNet++ on contact clouds)
+    #[arg(long, default_value = "tandem")]
+    task: String,
+    /// small (CPU) or paper
+    #[arg(long, default_value = "small")]
+    config: String,
+    #[arg(long, default_value_t = 2000)]
+    episodes: usize,
+    /// Grids kept per collection episode, spread over it
+    #[arg(long, default_value_t = 30)]
+    per_episode: usize,
+    #[arg(long, default_value_t = 800)]
+    max_actions: usize,
+    /// Flip probability [default: 0.005 for tandem, 0.001 (with 2 mm) for tandem3d]
+    #[arg(long)]
+    noise: Option<f64>,
+    /// [default: edge-follower,not-go-back,random-walk; tandem3d: not-go-back,random-walk]
+    #[arg(long, value_delimiter = ',')]
+    explorers: Vec<String>,
+    #[arg(long, default_value_t = 8)]
+    epochs: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long)]
+    objects: Option<PathBuf>,
+    /// Model file to write [default: <data-dir>/trials/models/cnn-<config>.json, or
+    /// pointnet-<config>.json]
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -203,109 +206,11 @@ fn ensure_discriminator(start: &Start, data_dir: &Path) -> Result<()> {
 pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result<ExitCode> {
     match cmd {
         TrialsCmd::Objects { objects, generate, seed, out } => objects_cmd(objects.as_deref(), generate, seed, out),
-        TrialsCmd::TrainDiscriminator {
-            task,
-            config,
-            episodes,
-            per_episode,
-            max_actions,
-            noise,
-            explorers,
-            epochs,
-            seed,
-            objects,
-            out,
-        } if task == "tandem3d" => {
-            if objects.is_some() {
-                bail!("--objects: TANDEM3D has its ten built-in YCB objects");
-            }
-            let explorers =
-                if explorers.is_empty() { vec!["not-go-back".into(), "random-walk".into()] } else { explorers };
-            let collection = crate::tactile::tandem3d::pointnet::Collection3 {
-                explorers,
-                episodes,
-                noise: setup::noise3(noise.unwrap_or_else(|| setup::default_noise("tandem3d"))).into(),
-                seed,
-                per_episode,
-                max_actions,
-            };
-            let out = out.unwrap_or_else(|| setup::models_dir(data_dir).join(format!("pointnet-{config}.json")));
-            let started = std::time::Instant::now();
-            let interrupt = crate::signals::Interrupt::install()?;
-            let name = config.clone();
-            let mut job = crate::jobs::Job::start("training PointNet++", move |p: &crate::jobs::Progress| {
-                setup::train_pointnet(&name, collection, epochs, seed as i64, &out, p)
-            });
-            let (path, file) = super::follow_job(&mut job, Some(&interrupt))?;
-            let report = &file.report;
-            let best = &report.epochs[report.best_epoch];
-            println!(
-                "wrote {} ({config}): {} clouds from {episodes} episodes, held-out accuracy {:.1} % at epoch {} of {}, {:.0} s in all",
-                path.display(),
-                report.train_grids + report.validation_grids,
-                best.validation_accuracy * 100.0,
-                report.best_epoch + 1,
-                report.epochs.len(),
-                started.elapsed().as_secs_f64()
-            );
-            Ok(ExitCode::SUCCESS)
-        }
-        TrialsCmd::TrainDiscriminator {
-            task,
-            config,
-            episodes,
-            per_episode,
-            max_actions,
-            noise,
-            explorers,
-            epochs,
-            seed,
-            objects,
-            out,
-        } => {
-            if task != "tandem" {
-                bail!("--task {task}: tandem (the CNN) or tandem3d (PointNet++)");
-            }
-            let noise = noise.unwrap_or_else(|| setup::default_noise("tandem"));
-            let explorers = if explorers.is_empty() {
-                ["edge-follower", "not-go-back", "random-walk"].map(String::from).to_vec()
-            } else {
-                explorers
-            };
-            let shapes = Shape::load_set(objects.as_deref())?;
-            let config = CnnConfig::by_name(&config, shapes.len() as i64)?;
-            let name = if config == CnnConfig::paper(shapes.len() as i64) { "paper" } else { "small" };
-            let out = out.unwrap_or_else(|| setup::models_dir(data_dir).join(format!("cnn-{name}.json")));
-            let device = crate::learn::default_device();
-            let request = cnn::DiscriminatorRequest {
-                shapes,
-                config,
-                collection: Collection { explorers, episodes, noise, seed, per_episode, max_actions },
-                training: TrainConfig { epochs, seed: seed as i64, ..Default::default() },
-                out,
-                device,
-            };
-            let started = std::time::Instant::now();
-            // Ctrl-C stops the training and saves nothing.
-            let interrupt = crate::signals::Interrupt::install()?;
-            let mut job = crate::jobs::Job::start("training the discriminator", move |p: &crate::jobs::Progress| {
-                cnn::train_discriminator(request, p).map(|t| (t.path, t.file))
-            });
-            let (path, file) = super::follow_job(&mut job, Some(&interrupt))?;
-            let report = &file.report;
-            let best = &report.epochs[report.best_epoch];
-            println!(
-                "wrote {} ({name}, {:?}): {} grids from {episodes} episodes, held-out accuracy {:.1} % at epoch {} of {}, {:.0} s in all",
-                path.display(),
-                device,
-                report.train_grids + report.validation_grids,
-                best.validation_accuracy * 100.0,
-                report.best_epoch + 1,
-                report.epochs.len(),
-                started.elapsed().as_secs_f64()
-            );
-            Ok(ExitCode::SUCCESS)
-        }
+        TrialsCmd::TrainDiscriminator(args) => match args.task.as_str() {
+            "tandem" => train_cnn_cmd(args, data_dir),
+            "tandem3d" => train_pointnet_cmd(args, data_dir),
+            other => bail!("--task {other}: tandem (the CNN) or tandem3d (PointNet++)"),
+        },
         TrialsCmd::TrainTandem { config, variant, steps, noise, seed, discriminator, prefill, objects, out } => {
             use crate::tactile::tandem;
             let shapes = Shape::load_set(objects.as_deref())?;
@@ -453,6 +358,86 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `train-discriminator --task tandem`: the CNN on explorers' partial grids.
+fn train_cnn_cmd(a: TrainDiscriminatorArgs, data_dir: &Path) -> Result<ExitCode> {
+    let noise = a.noise.unwrap_or_else(|| setup::default_noise("tandem"));
+    let explorers = if a.explorers.is_empty() {
+        ["edge-follower", "not-go-back", "random-walk"].map(String::from).to_vec()
+    } else {
+        a.explorers
+    };
+    let shapes = Shape::load_set(a.objects.as_deref())?;
+    let config = CnnConfig::by_name(&a.config, shapes.len() as i64)?;
+    let name = if config == CnnConfig::paper(shapes.len() as i64) { "paper" } else { "small" };
+    let out = a.out.unwrap_or_else(|| setup::models_dir(data_dir).join(format!("cnn-{name}.json")));
+    let device = crate::learn::default_device();
+    let (episodes, per_episode, max_actions, seed) = (a.episodes, a.per_episode, a.max_actions, a.seed);
+    let request = cnn::DiscriminatorRequest {
+        shapes,
+        config,
+        collection: Collection { explorers, episodes, noise, seed, per_episode, max_actions },
+        training: TrainConfig { epochs: a.epochs, seed: seed as i64, ..Default::default() },
+        out,
+        device,
+    };
+    let started = std::time::Instant::now();
+    // Ctrl-C stops the training and saves nothing.
+    let interrupt = crate::signals::Interrupt::install()?;
+    let mut job = crate::jobs::Job::start("training the discriminator", move |p: &crate::jobs::Progress| {
+        cnn::train_discriminator(request, p).map(|t| (t.path, t.file))
+    });
+    let (path, file) = super::follow_job(&mut job, Some(&interrupt))?;
+    print_trained(&path, &format!("{name}, {device:?}"), "grids", episodes, &file.report, started);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `train-discriminator --task tandem3d`: PointNet++ on explorers' partial contact clouds.
+fn train_pointnet_cmd(a: TrainDiscriminatorArgs, data_dir: &Path) -> Result<ExitCode> {
+    if a.objects.is_some() {
+        bail!("--objects: TANDEM3D has its ten built-in YCB objects");
+    }
+    let explorers = if a.explorers.is_empty() { vec!["not-go-back".into(), "random-walk".into()] } else { a.explorers };
+    let collection = crate::tactile::tandem3d::pointnet::Collection3 {
+        explorers,
+        episodes: a.episodes,
+        noise: setup::noise3(a.noise.unwrap_or_else(|| setup::default_noise("tandem3d"))).into(),
+        seed: a.seed,
+        per_episode: a.per_episode,
+        max_actions: a.max_actions,
+    };
+    let out = a.out.unwrap_or_else(|| setup::models_dir(data_dir).join(format!("pointnet-{}.json", a.config)));
+    let started = std::time::Instant::now();
+    let interrupt = crate::signals::Interrupt::install()?;
+    let (config, epochs, seed) = (a.config.clone(), a.epochs, a.seed as i64);
+    let mut job = crate::jobs::Job::start("training PointNet++", move |p: &crate::jobs::Progress| {
+        setup::train_pointnet(&config, collection, epochs, seed, &out, p)
+    });
+    let (path, file) = super::follow_job(&mut job, Some(&interrupt))?;
+    print_trained(&path, &a.config, "clouds", a.episodes, &file.report, started);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The line a training ends with: what it wrote, from what, and how well it did held out.
+fn print_trained(
+    path: &Path,
+    what: &str,
+    inputs: &str,
+    episodes: usize,
+    report: &cnn::TrainReport,
+    started: std::time::Instant,
+) {
+    let best = &report.epochs[report.best_epoch];
+    println!(
+        "wrote {} ({what}): {} {inputs} from {episodes} episodes, held-out accuracy {:.1} % at epoch {} of {}, {:.0} s in all",
+        path.display(),
+        report.train_grids + report.validation_grids,
+        best.validation_accuracy * 100.0,
+        report.best_epoch + 1,
+        report.epochs.len(),
+        started.elapsed().as_secs_f64()
+    );
 }
 
 fn import_cmd(req: crate::tactile::recorded::ImportRequest, data_dir: &Path) -> Result<ExitCode> {
