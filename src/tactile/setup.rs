@@ -547,9 +547,7 @@ impl OpenRun {
         };
         match work {
             Work::Tandem { batch, mut discriminator } => trials::run(&batch, discriminator.as_mut(), &todo, finished)?,
-            Work::Tandem3d { batch, discriminator } => {
-                super::tandem3d::trials::run(&batch, &discriminator, &todo, finished)?
-            }
+            Work::Tandem3d { batch, mut discriminator } => trials::run(&batch, &mut *discriminator, &todo, finished)?,
         }
         let status = if all.len() >= meta.episodes { RunStatus::Completed } else { RunStatus::Stopped };
         let dir = writer.finish(status)?;

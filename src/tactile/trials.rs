@@ -295,30 +295,76 @@ pub fn judge_pending(trials: &mut [Trial], discriminator: &mut dyn Discriminator
     Ok(())
 }
 
-/// Runs episodes `indices`, `batch.parallel` at a time, handing each finished episode to
-/// `finished` (in the order they end). `finished` returning false stops the run early.
-pub fn run(
-    batch: &Batch,
-    discriminator: &mut dyn Discriminator,
+/// A task's episodes as the batch runner runs them side by side: TANDEM's grids judged by a
+/// [`Discriminator`], TANDEM3D's clouds by PointNet++ (`tandem3d::trials`).
+pub trait Batched {
+    type Trial;
+    /// What judges the trials (and what an explorer may ask, as info-gain asks the CNN).
+    type Judge: ?Sized;
+    /// Episodes run side by side.
+    fn parallel(&self) -> usize;
+    fn begin(&self, index: usize) -> Result<Self::Trial>;
+    /// Judges, in one batch, every trial whose evidence changed.
+    fn judge(&self, trials: &mut [Self::Trial], judge: &mut Self::Judge) -> Result<()>;
+    fn done(trial: &Self::Trial) -> bool;
+    fn record(trial: &Self::Trial) -> EpisodeRecord;
+    /// One action of the trial's explorer.
+    fn advance(trial: &mut Self::Trial, judge: &mut Self::Judge) -> Result<()>;
+}
+
+impl Batched for Batch {
+    type Trial = Trial;
+    type Judge = dyn Discriminator;
+
+    fn parallel(&self) -> usize {
+        self.parallel
+    }
+
+    fn begin(&self, index: usize) -> Result<Trial> {
+        Trial::new(self, index)
+    }
+
+    fn judge(&self, trials: &mut [Trial], judge: &mut (dyn Discriminator + 'static)) -> Result<()> {
+        judge_pending(trials, judge)
+    }
+
+    fn done(trial: &Trial) -> bool {
+        trial.done()
+    }
+
+    fn record(trial: &Trial) -> EpisodeRecord {
+        trial.record()
+    }
+
+    fn advance(trial: &mut Trial, judge: &mut (dyn Discriminator + 'static)) -> Result<()> {
+        trial.advance(judge)
+    }
+}
+
+/// Runs episodes `indices` of `course`, `course.parallel()` at a time, handing each finished
+/// episode to `finished` (in the order they end). `finished` returning false stops the run early.
+pub fn run<C: Batched>(
+    course: &C,
+    judge: &mut C::Judge,
     indices: &[usize],
     mut finished: impl FnMut(EpisodeRecord) -> Result<bool>,
 ) -> Result<()> {
     let mut queue = indices.iter().copied();
-    let mut active: Vec<Trial> = Vec::new();
+    let mut active: Vec<C::Trial> = Vec::new();
     loop {
-        while active.len() < batch.parallel.max(1) {
+        while active.len() < course.parallel().max(1) {
             let Some(i) = queue.next() else { break };
-            active.push(Trial::new(batch, i)?);
+            active.push(course.begin(i)?);
         }
         if active.is_empty() {
             return Ok(());
         }
-        judge_pending(&mut active, discriminator)?;
+        course.judge(&mut active, judge)?;
         let mut k = 0;
         while k < active.len() {
-            if active[k].done() {
+            if C::done(&active[k]) {
                 let t = active.swap_remove(k);
-                if !finished(t.record())? {
+                if !finished(C::record(&t))? {
                     return Ok(());
                 }
             } else {
@@ -326,7 +372,7 @@ pub fn run(
             }
         }
         for t in &mut active {
-            t.advance(discriminator)?;
+            C::advance(t, judge)?;
         }
     }
 }

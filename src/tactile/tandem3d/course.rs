@@ -147,7 +147,7 @@ mod tests {
     use crate::tactile::monitor::{Monitor, MonitorAction};
     use crate::tactile::tandem3d::Noise3;
     use crate::tactile::tandem3d::pointnet::PointNetConfig;
-    use crate::tactile::tandem3d::trials::run;
+    use crate::tactile::trials::run;
 
     fn course() -> CloudCourse {
         let batch = Batch3 {
@@ -179,9 +179,9 @@ mod tests {
             m.tick().unwrap();
         }
         // The same episode as the batch runner's.
-        let c = course();
+        let mut c = course();
         let mut batch = Vec::new();
-        run(&c.batch, &c.net, &[0], |r| {
+        run(&c.batch, &mut *c.net, &[0], |r| {
             batch.push(r);
             Ok(true)
         })

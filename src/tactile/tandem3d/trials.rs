@@ -1,7 +1,8 @@
 //! TANDEM3D trials: episodes fixed by the run's seed and their index (the same objects, poses and
 //! noise for every method), explored by a heuristic, judged by PointNet++ after every new
-//! contact, ended when it is sure (0.98) or at the action limit; stored as TANDEM's are, in the
-//! same records, so `trials table` reads both tasks.
+//! contact, ended when it is sure (0.98) or at the action limit; run side by side by
+//! `trials::run` and stored as TANDEM's are, in the same records, so `trials table` reads both
+//! tasks.
 
 use super::episode::Episode3;
 use super::explorers::{self, Explorer3};
@@ -9,7 +10,7 @@ use super::objects::Object3;
 use super::pointnet::PointNet;
 use super::world::{Action3, Noise3, Reading3};
 use crate::tactile::discriminator::{Judgement, NO_ANSWER};
-use crate::tactile::trials::{EpisodeRecord, episode_object, episode_seed};
+use crate::tactile::trials::{Batched, EpisodeRecord, episode_object, episode_seed};
 use anyhow::Result;
 
 impl Action3 {
@@ -103,47 +104,43 @@ impl Trial3 {
     }
 }
 
-/// Runs episodes `indices`, `batch.parallel` at a time, handing each finished episode to
-/// `finished` (in the order they end). `finished` returning false stops the run early.
-pub fn run(
-    batch: &Batch3,
-    discriminator: &PointNet,
-    indices: &[usize],
-    mut finished: impl FnMut(EpisodeRecord) -> Result<bool>,
-) -> Result<()> {
-    let mut queue = indices.iter().copied();
-    let mut active: Vec<Trial3> = Vec::new();
-    loop {
-        while active.len() < batch.parallel.max(1) {
-            let Some(i) = queue.next() else { break };
-            active.push(Trial3::new(batch, i)?);
-        }
-        if active.is_empty() {
+impl Batched for Batch3 {
+    type Trial = Trial3;
+    type Judge = PointNet;
+
+    fn parallel(&self) -> usize {
+        self.parallel
+    }
+
+    fn begin(&self, index: usize) -> Result<Trial3> {
+        Trial3::new(self, index)
+    }
+
+    fn judge(&self, trials: &mut [Trial3], net: &mut PointNet) -> Result<()> {
+        let pending: Vec<usize> = (0..trials.len()).filter(|k| trials[*k].pending).collect();
+        if pending.is_empty() {
             return Ok(());
         }
-        let pending: Vec<usize> = (0..active.len()).filter(|k| active[*k].pending).collect();
-        if !pending.is_empty() {
-            let clouds: Vec<&[super::world::Contact]> = pending.iter().map(|k| active[*k].episode.contacts()).collect();
-            let judged = discriminator.probabilities(&clouds)?;
-            for (k, p) in pending.into_iter().zip(judged) {
-                active[k].judgement = Some(Judgement::from_probabilities(p));
-                active[k].pending = false;
-            }
+        let clouds: Vec<&[super::world::Contact]> = pending.iter().map(|k| trials[*k].episode.contacts()).collect();
+        let judged = net.probabilities(&clouds)?;
+        for (k, p) in pending.into_iter().zip(judged) {
+            trials[k].judgement = Some(Judgement::from_probabilities(p));
+            trials[k].pending = false;
         }
-        let mut k = 0;
-        while k < active.len() {
-            if active[k].done() {
-                let t = active.swap_remove(k);
-                if !finished(t.record())? {
-                    return Ok(());
-                }
-            } else {
-                k += 1;
-            }
-        }
-        for t in &mut active {
-            t.advance();
-        }
+        Ok(())
+    }
+
+    fn done(trial: &Trial3) -> bool {
+        trial.done()
+    }
+
+    fn record(trial: &Trial3) -> EpisodeRecord {
+        trial.record()
+    }
+
+    fn advance(trial: &mut Trial3, _: &mut PointNet) -> Result<()> {
+        trial.advance();
+        Ok(())
     }
 }
 
@@ -151,14 +148,15 @@ pub fn run(
 mod tests {
     use super::*;
     use crate::tactile::tandem3d::pointnet::PointNetConfig;
+    use crate::tactile::trials::run;
 
     #[test]
     fn episodes_follow_the_run_seed_and_end_sure_or_at_the_limit() {
         let objects = Object3::paper_set();
         let batch = Batch3 { objects, explorer: "not-go-back", noise: Noise3::REAL, seed: 10, parallel: 2 };
-        let net = PointNet::new(PointNetConfig::small(10), 1, tch::Device::Cpu);
+        let mut net = PointNet::new(PointNetConfig::small(10), 1, tch::Device::Cpu);
         let mut first = Vec::new();
-        run(&batch, &net, &[0, 1], |r| {
+        run(&batch, &mut net, &[0, 1], |r| {
             first.push(r);
             Ok(true)
         })
@@ -172,7 +170,7 @@ mod tests {
         // The same episodes one at a time: the same records (parallel episodes never share a stream).
         let alone = Batch3 { parallel: 1, ..batch };
         let mut again = Vec::new();
-        run(&alone, &net, &[1, 0], |r| {
+        run(&alone, &mut net, &[1, 0], |r| {
             again.push(r);
             Ok(true)
         })
