@@ -322,14 +322,16 @@ pub struct Rejudged {
     pub sure_at: (f64, f64),
 }
 
-/// Runs `discriminator` over every stored grid of the run in `dir`, with progress over episodes.
-pub fn rejudge(dir: &Path, discriminator: &mut dyn Discriminator, progress: &Progress) -> Result<Rejudged> {
-    let (meta, episodes, _) = runs::load(dir)?;
+/// Runs `discriminator` over every stored grid of `episodes` (the run in `dir`, named in
+/// errors), with progress over the episodes.
+pub fn rejudge(
+    dir: &Path,
+    episodes: &[EpisodeRecord],
+    discriminator: &mut dyn Discriminator,
+    progress: &Progress,
+) -> Result<Rejudged> {
     if episodes.is_empty() {
         bail!("{}: no stored episodes", dir.display());
-    }
-    if meta.task != "tandem" {
-        bail!("{}: a {} run; trials judge reads TANDEM's grids", dir.display(), meta.task);
     }
     let (mut grids, mut last_right, mut stop_right, mut sure_at) = (0, 0, 0, Vec::new());
     for (k, e) in episodes.iter().enumerate() {
@@ -502,17 +504,19 @@ mod tests {
         let imported = import(&req, data.path(), &Progress::unwatched()).unwrap();
         assert_eq!((imported.episodes, imported.skipped.len()), (3, 0));
         // trial_0 (object 3) touches its block at grid 7; trial_2 (object 7) and trial_10 (object 0) too.
-        let judged = rejudge(&imported.dir, &mut Counting { sure_from: 1 }, &Progress::unwatched()).unwrap();
+        let (_, episodes, _) = runs::load(&imported.dir).unwrap();
+        let judged = rejudge(&imported.dir, &episodes, &mut Counting { sure_from: 1 }, &Progress::unwatched()).unwrap();
         assert_eq!((judged.episodes, judged.grids), (3, 12 + 14 + 13));
         assert!((judged.recorded_success - 2.0 / 3.0).abs() < 1e-9);
         assert_eq!(judged.sure, 3, "sure at the first contact, before each last grid");
         assert!((judged.stopping_success - 1.0 / 3.0).abs() < 1e-9, "only trial_0's object is 3");
         assert!((judged.last_grid_success - 1.0 / 3.0).abs() < 1e-9);
         // Never sure: each episode's last grid decides (object 0 every time: trial_10 is right).
-        let unsure = rejudge(&imported.dir, &mut Counting { sure_from: 999 }, &Progress::unwatched()).unwrap();
+        let unsure =
+            rejudge(&imported.dir, &episodes, &mut Counting { sure_from: 999 }, &Progress::unwatched()).unwrap();
         assert_eq!(unsure.sure, 0);
         assert!((unsure.stopping_success - 1.0 / 3.0).abs() < 1e-9);
-        let (meta, episodes, _) = runs::load(&imported.dir).unwrap();
+        let meta = runs::load(&imported.dir).unwrap().0;
         assert_eq!((meta.status, meta.discriminator_label().as_str()), (RunStatus::Completed, "recorded"));
         assert_eq!(episodes[2].source.as_deref(), Some("trial_10"));
         assert!(episodes.iter().all(|e| e.confident && e.steps.len() == e.actions));

@@ -563,6 +563,10 @@ pub fn model_task(file: &Path) -> Option<&'static str> {
     struct Header {
         format: String,
     }
+    // A model's header is a few kilobytes (its weights are beside it): a large file is none.
+    if std::fs::metadata(file).ok()?.len() > 1 << 20 {
+        return None;
+    }
     let text = std::fs::read_to_string(file).ok()?;
     match serde_json::from_str::<Header>(&text).ok()?.format.as_str() {
         cnn::FORMAT => Some("tandem"),
@@ -641,7 +645,7 @@ pub fn judge_run(
     discriminator: Option<&Path>,
     progress: &Progress,
 ) -> Result<(RunMeta, String, super::recorded::Rejudged)> {
-    let (meta, _, _) = runs::load(dir)?;
+    let (meta, episodes, _) = runs::load(dir)?;
     if meta.task != "tandem" {
         bail!("{}: a {} run; trials judge reads TANDEM's grids", dir.display(), meta.task);
     }
@@ -649,7 +653,7 @@ pub fn judge_run(
     let file = discriminator.map_or_else(|| default_discriminator(data_dir), Path::to_path_buf);
     let (mut cnn, _) = load_cnn(&file, &shapes)?;
     let name = file.file_stem().map_or_else(|| file.display().to_string(), |s| s.to_string_lossy().into_owned());
-    let judged = super::recorded::rejudge(dir, &mut cnn, progress)?;
+    let judged = super::recorded::rejudge(dir, &episodes, &mut cnn, progress)?;
     Ok((meta, name, judged))
 }
 

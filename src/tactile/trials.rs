@@ -175,6 +175,28 @@ pub struct EpisodeRecord {
     pub steps: Vec<RecordedStep>,
 }
 
+impl EpisodeRecord {
+    /// The record of episode `index` (seed `seed`, object `object`) as `judgement` left it: its
+    /// answer and whether it was right; no judgement yet is no answer. The caller adds what the
+    /// finger did.
+    pub fn judged(index: usize, seed: u64, object: usize, judgement: Option<&Judgement>) -> EpisodeRecord {
+        let (probabilities, best, confident) = match judgement {
+            Some(j) => (j.probabilities.clone(), j.best, j.confident),
+            None => (Vec::new(), super::discriminator::NO_ANSWER, false),
+        };
+        EpisodeRecord {
+            index,
+            seed,
+            object,
+            prediction: best,
+            confident,
+            correct: best == object,
+            probabilities,
+            ..Default::default()
+        }
+    }
+}
+
 /// One step of a recorded episode: the grid as [`EpisodeRecord::grid`] spells it, and the
 /// finger's cell when the log marks it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -257,25 +279,13 @@ impl Trial {
     }
 
     pub fn record(&self) -> EpisodeRecord {
-        let j = self.judgement.clone().unwrap_or(Judgement {
-            probabilities: Vec::new(),
-            best: super::discriminator::NO_ANSWER,
-            confident: false,
-        });
         EpisodeRecord {
-            index: self.index,
-            seed: self.seed,
-            object: self.episode.object,
-            prediction: j.best,
-            confident: j.confident,
-            correct: j.best == self.episode.object,
             actions: self.episode.actions,
             explored: self.episode.explored(),
             contacts: self.episode.grid().contacts().len(),
-            probabilities: j.probabilities,
             moves: self.moves.clone(),
             grid: self.episode.grid().to_text(),
-            ..Default::default()
+            ..EpisodeRecord::judged(self.index, self.seed, self.episode.object, self.judgement.as_ref())
         }
     }
 }

@@ -9,7 +9,7 @@ use super::explorers::{self, Explorer3};
 use super::objects::Object3;
 use super::pointnet::PointNet;
 use super::world::{Action3, Noise3, Reading3};
-use crate::tactile::discriminator::{Judgement, NO_ANSWER};
+use crate::tactile::discriminator::Judgement;
 use crate::tactile::trials::{Batched, EpisodeRecord, episode_object, episode_seed};
 use anyhow::Result;
 
@@ -80,26 +80,13 @@ impl Trial3 {
     }
 
     pub fn record(&self) -> EpisodeRecord {
-        let j = self.judgement.clone().unwrap_or(Judgement {
-            probabilities: Vec::new(),
-            best: NO_ANSWER,
-            confident: false,
-        });
+        // A 3D episode has no grid: its contacts follow from the seed and the moves.
         EpisodeRecord {
-            index: self.index,
-            seed: self.seed,
-            object: self.episode.object,
-            prediction: j.best,
-            confident: j.confident,
-            correct: j.best == self.episode.object,
             actions: self.episode.actions,
             explored: self.episode.explored(),
             contacts: self.episode.contacts().len(),
-            probabilities: j.probabilities,
             moves: self.moves.clone(),
-            // A 3D episode has no grid: its contacts follow from the seed and the moves.
-            grid: String::new(),
-            ..Default::default()
+            ..EpisodeRecord::judged(self.index, self.seed, self.episode.object, self.judgement.as_ref())
         }
     }
 }
