@@ -140,7 +140,7 @@ impl TrialsHome {
             .into_iter()
             .filter_map(|p| setup::model_task(&p).map(|task| (p, task)))
             .collect();
-        let tandem = crate::tactile::tandem::default_dir(&self.data_dir, "");
+        let tandem = crate::tactile::cotrain::default_dir(&self.data_dir, "tandem", "");
         self.checkpoints = files_in(&tandem, |p| p.join("checkpoint.json").exists());
         self.discriminator = self.discriminator.min(self.task_models().len());
         self.policy = self.policy.min(self.checkpoints.len().saturating_sub(1));

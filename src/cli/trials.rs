@@ -212,9 +212,9 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             other => bail!("--task {other}: tandem (the CNN) or tandem3d (PointNet++)"),
         },
         TrialsCmd::TrainTandem { config, variant, steps, noise, seed, discriminator, prefill, objects, out } => {
-            use crate::tactile::tandem;
+            use crate::tactile::{cotrain, tandem};
             let shapes = Shape::load_set(objects.as_deref())?;
-            let kind = tandem::Variant::by_name(&variant)?;
+            let kind = cotrain::Variant::by_name(&variant)?;
             let mut cfg = tandem::CoTrainConfig::by_name(&config, shapes.len() as i64)?.with_variant(kind);
             cfg.noise = noise;
             cfg.seed = seed;
@@ -224,7 +224,8 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             if let Some(p) = prefill {
                 cfg.prefill = p;
             }
-            let dir = out.unwrap_or_else(|| tandem::default_dir(data_dir, &format!("{variant}-{config}-seed{seed}")));
+            let dir = out
+                .unwrap_or_else(|| cotrain::default_dir(data_dir, "tandem", &format!("{variant}-{config}-seed{seed}")));
             if dir.join("checkpoint.json").exists() {
                 eprintln!("resuming the checkpoint in {}", dir.display());
             }
@@ -239,10 +240,10 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             // A background job reporting by message, as the console runs it.
             let (job_dir, job_cfg, init) = (dir.clone(), cfg.clone(), discriminator.clone());
             let mut job = crate::jobs::Job::start("co-training", move |p: &crate::jobs::Progress| {
-                tandem::co_train(&shapes, &job_cfg, &job_dir, init.as_deref(), device, p)
+                cotrain::co_train(&tandem::Tandem { shapes: &shapes }, &job_cfg, &job_dir, init.as_deref(), device, p)
             });
             let state = super::follow_job(&mut job, Some(&interrupt))?;
-            let curve = tandem::write_curve(&dir, &state.curve)?;
+            let curve = cotrain::write_curve(&dir, &state.curve)?;
             println!(
                 "{} steps in {:.0} s; checkpoint and learning curve ({}) in {}",
                 state.steps,

@@ -32,10 +32,12 @@ impl Judgement {
     }
 }
 
-pub trait Discriminator {
+/// Judges what a finger has learnt: TANDEM's partial grids, or TANDEM3D's contact clouds
+/// (`Discriminator<[Contact]>`).
+pub trait Discriminator<S: ?Sized = Grid> {
     fn name(&self) -> String;
-    /// One judgement per grid; callers batch the grids of parallel episodes.
-    fn judge(&mut self, grids: &[&Grid]) -> Result<Vec<Judgement>>;
+    /// One judgement per grid (or cloud); callers batch those of parallel episodes.
+    fn judge(&mut self, grids: &[&S]) -> Result<Vec<Judgement>>;
 }
 
 /// The `best` of a judgement that names no object.
@@ -47,12 +49,12 @@ pub struct Undecided {
     pub objects: usize,
 }
 
-impl Discriminator for Undecided {
+impl<S: ?Sized> Discriminator<S> for Undecided {
     fn name(&self) -> String {
         "none".into()
     }
 
-    fn judge(&mut self, grids: &[&Grid]) -> Result<Vec<Judgement>> {
+    fn judge(&mut self, grids: &[&S]) -> Result<Vec<Judgement>> {
         let p = vec![1.0 / self.objects.max(1) as f32; self.objects];
         Ok(grids.iter().map(|_| Judgement { probabilities: p.clone(), best: NO_ANSWER, confident: false }).collect())
     }

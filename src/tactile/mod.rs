@@ -1,6 +1,7 @@
 //! Tactile robot trials: environments the explorers and discriminators act in.
 
 pub mod cnn;
+pub mod cotrain;
 pub mod discriminator;
 pub mod explorers;
 pub mod fit;

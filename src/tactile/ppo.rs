@@ -1,7 +1,7 @@
-//! Proximal policy optimisation for grid explorers (TANDEM's explorer, METHODS.md): an
-//! actor-critic sharing a CNN trunk, generalised advantage estimation, and the clipped surrogate
-//! loss with value and entropy terms. Environment-agnostic: observations are `channels × side ×
-//! side` images, actions a small discrete set.
+//! Proximal policy optimisation for the explorers (TANDEM's and TANDEM3D's, METHODS.md):
+//! generalised advantage estimation and the clipped surrogate loss with value and entropy terms,
+//! for any [`PolicyNet`]; the grid explorer's actor-critic shares a CNN trunk (its observations
+//! are `channels × side × side` images), TANDEM3D's a PointNet++ one (`tandem3d::policy`).
 
 use anyhow::Result;
 use serde::{Deserialize, Serialize};
@@ -16,6 +16,14 @@ pub struct PolicyConfig {
     pub conv2: i64,
     pub hidden: i64,
     pub actions: i64,
+}
+
+impl super::cotrain::Heads for PolicyConfig {
+    const MOVES: i64 = 4;
+
+    fn set_actions(&mut self, actions: i64) {
+        self.actions = actions;
+    }
 }
 
 impl PolicyConfig {
@@ -54,16 +62,35 @@ impl ActorCritic {
         let critic = nn::linear(&root / "critic", config.hidden, 1, Default::default());
         ActorCritic { vs, config, conv1, conv2, fc, actor, critic }
     }
+}
 
-    /// Action logits `[n, actions]` and state values `[n]`.
-    pub fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
+impl PolicyNet for ActorCritic {
+    fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
         let h = obs.apply(&self.conv1).relu().apply(&self.conv2).relu().max_pool2d_default(2);
         let h = h.flatten(1, -1).apply(&self.fc).relu();
         (h.apply(&self.actor), h.apply(&self.critic).squeeze_dim(-1))
     }
 
+    fn var_store(&self) -> &nn::VarStore {
+        &self.vs
+    }
+
+    fn var_store_mut(&mut self) -> &mut nn::VarStore {
+        &mut self.vs
+    }
+}
+
+/// A policy PPO can train: a batch of observations (one row per environment along the first
+/// dimension) to action logits and state values.
+pub trait PolicyNet {
+    /// Action logits `[n, actions]` and state values `[n]`.
+    fn forward(&self, obs: &Tensor) -> (Tensor, Tensor);
+
+    fn var_store(&self) -> &nn::VarStore;
+    fn var_store_mut(&mut self) -> &mut nn::VarStore;
+
     /// Samples one action per observation; returns actions, their log-probabilities and values.
-    pub fn act(&self, obs: &Tensor, greedy: bool) -> (Vec<i64>, Vec<f32>, Vec<f32>) {
+    fn act(&self, obs: &Tensor, greedy: bool) -> (Vec<i64>, Vec<f32>, Vec<f32>) {
         tch::no_grad(|| {
             let (logits, values) = self.forward(obs);
             let actions = if greedy {
@@ -182,7 +209,7 @@ pub struct Rollout {
 
 /// Epochs of minibatch updates on one rollout; advantages are normalised per minibatch.
 pub fn update(
-    model: &ActorCritic,
+    model: &impl PolicyNet,
     opt: &mut nn::Optimizer,
     rollout: &Rollout,
     cfg: &PpoConfig,
@@ -192,7 +219,7 @@ pub fn update(
     use rand::seq::SliceRandom;
     opt.set_lr(lr);
     let n = rollout.actions.len();
-    let device = model.vs.device();
+    let device = model.var_store().device();
     let actions = Tensor::from_slice(&rollout.actions).to_device(device);
     let old_logp = Tensor::from_slice(&rollout.logp).to_device(device);
     let adv = Tensor::from_slice(&rollout.advantages).to_device(device);
@@ -226,8 +253,8 @@ pub fn update(
     Ok(last)
 }
 
-pub fn optimizer(model: &ActorCritic, lr: f64) -> Result<nn::Optimizer> {
-    Ok(nn::Adam { eps: 1e-5, ..Default::default() }.build(&model.vs, lr)?)
+pub fn optimizer(model: &impl PolicyNet, lr: f64) -> Result<nn::Optimizer> {
+    Ok(nn::Adam { eps: 1e-5, ..Default::default() }.build(model.var_store(), lr)?)
 }
 
 #[cfg(test)]

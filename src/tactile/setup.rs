@@ -4,6 +4,7 @@
 //! line and the console start runs only here, so they cannot drift apart.
 
 use super::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, TrainConfig};
+use super::cotrain::CoTask;
 use super::discriminator::{Discriminator, Undecided};
 use super::icp::{Icp, IcpConfig};
 use super::monitor::{Course, GridCourse, Monitor};
@@ -271,10 +272,10 @@ pub fn check(r: &RunRequest) -> Result<Method> {
     let method = Method::by_name(&r.method)?;
     match (method.explorer, &r.policy) {
         ("ppo", Some(p)) => {
-            let want = super::tandem::Variant::by_name(method.name)?;
-            let (_, _, state) = super::tandem::load_checkpoint(p, tch::Device::Cpu)?;
-            if state.config.variant != want {
-                bail!("--policy {}: a {:?} checkpoint, not {}", p.display(), state.config.variant, method.name);
+            let want = super::cotrain::Variant::by_name(method.name)?;
+            let (variant, _) = super::cotrain::checkpoint_variant(p, <super::tandem::Tandem as CoTask>::FORMAT)?;
+            if variant != want {
+                bail!("--policy {}: a {:?} checkpoint, not {}", p.display(), variant, method.name);
             }
         }
         ("ppo", None) => bail!(
@@ -472,8 +473,9 @@ fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<(Box<dyn Discriminator>, Ex
     };
     let factory: ExplorerFactory = match &meta.policy {
         Some(dir) => {
-            let policy =
-                std::rc::Rc::new(super::tandem::load_checkpoint(Path::new(dir), crate::learn::default_device())?.0);
+            let task = super::tandem::Tandem { shapes };
+            let device = crate::learn::default_device();
+            let policy = std::rc::Rc::new(super::cotrain::load_checkpoint(&task, Path::new(dir), device)?.0);
             Box::new(move |seed| Ok(Box::new(super::tandem::PpoExplorer::new(policy.clone(), seed)) as _))
         }
         None => trials::heuristic_factory(Method::by_name(&meta.method)?.explorer),

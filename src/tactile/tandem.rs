@@ -1,80 +1,27 @@
-//! TANDEM co-training (METHODS.md): a PPO explorer and the CNN discriminator learn together. The
-//! explorer is rewarded once, when the discriminator first becomes confident (right or wrong), and
-//! the episode ends there; every step that reveals a pixel adds the partial grid to the
-//! discriminator's buffer, and the discriminator is retrained on it every `discriminator_every`
-//! environment steps. Runs as a job with progress, writes checkpoints, and resumes from the last.
+//! TANDEM's co-training (METHODS.md) on the 2D grid: the PPO explorer sees the grid's three
+//! planes through a CNN, the CNN discriminator judges the partial grids; the loop itself is
+//! `cotrain`'s, shared with TANDEM3D.
 
-use super::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, GridSet, TrainConfig};
+use super::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, GridSet, TrainConfig, TrainReport};
+use super::cotrain::{self, CheckpointOf, Classes, CoTask, Variant};
 use super::discriminator::Discriminator;
 use super::explorers::Explorer;
-use super::ppo::{self, ActorCritic, PolicyConfig, PpoConfig, Rollout};
+use super::ppo::{ActorCritic, PolicyConfig, PpoConfig};
 use super::tandem2d::{Action, Episode, GRID, Grid, Shape};
-use super::trials::{episode_object, episode_seed};
-use anyhow::{Context, Result, bail};
-use rand::{RngExt, SeedableRng};
+use anyhow::Result;
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::rc::Rc;
 use tch::{Device, Tensor};
 
-/// What the explorer is trained with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Variant {
-    /// PPO explorer and CNN discriminator trained together.
-    #[default]
-    Tandem,
-    /// PPO explorer rewarded by the ICP discriminator's confidence (ICP does not learn).
-    PpoIcp,
-    /// One PPO agent with 4 moves and one action per object: naming the right object pays 1.
-    AllInOne,
-}
+/// TANDEM's co-training configuration.
+pub type CoTrainConfig = cotrain::CoTrainConfig<PolicyConfig, CnnConfig>;
 
-impl Variant {
-    pub fn by_name(name: &str) -> Result<Variant> {
-        match name {
-            "tandem" => Ok(Variant::Tandem),
-            "ppo-icp" => Ok(Variant::PpoIcp),
-            "all-in-one" => Ok(Variant::AllInOne),
-            other => bail!("unknown variant `{other}` (tandem, ppo-icp or all-in-one)"),
-        }
+impl Classes for CnnConfig {
+    fn classes(&self) -> i64 {
+        self.classes
     }
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CoTrainConfig {
-    #[serde(default)]
-    pub variant: Variant,
-    pub policy: PolicyConfig,
-    pub discriminator: CnnConfig,
-    pub ppo: PpoConfig,
-    pub envs: usize,
-    /// Steps per environment per rollout.
-    pub steps: usize,
-    pub total_steps: u64,
-    pub noise: f64,
-    pub buffer: usize,
-    pub discriminator_every: u64,
-    /// Grids drawn from the buffer for each retraining, and the epochs over them.
-    pub discriminator_samples: usize,
-    pub discriminator_epochs: usize,
-    pub checkpoint_every: u64,
-    pub max_actions: usize,
-    pub seed: u64,
-    /// Worker threads the vectorised environments step on (results do not depend on it).
-    #[serde(default = "one")]
-    pub threads: usize,
-    /// Episodes of heuristic explorers whose grids start the discriminator's buffer (0: it
-    /// starts empty, as the paper's). A small budget's first retraining otherwise sees a few
-    /// dozen episodes and forgets what a warm-started discriminator knew.
-    #[serde(default)]
-    pub prefill: usize,
-}
-
-fn one() -> usize {
-    1
 }
 
 impl CoTrainConfig {
@@ -124,415 +71,134 @@ impl CoTrainConfig {
         match name {
             "paper" => Ok(Self::paper(objects)),
             "small" => Ok(Self::small(objects)),
-            other => bail!("unknown co-training configuration `{other}` (small or paper)"),
+            other => anyhow::bail!("unknown co-training configuration `{other}` (small or paper)"),
         }
-    }
-
-    /// The configuration for another variant: all-in-one's policy has an action per object.
-    pub fn with_variant(mut self, variant: Variant) -> Self {
-        self.variant = variant;
-        self.policy.actions = if variant == Variant::AllInOne { 4 + self.discriminator.classes } else { 4 };
-        self
     }
 }
 
-/// One point of the learning curve (over the episodes that ended since the last point).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CurvePoint {
-    pub steps: u64,
-    pub episodes: u64,
-    pub success: f64,
-    pub length: f64,
-    /// Held-out accuracy of the discriminator at its last retraining.
-    pub discriminator_accuracy: Option<f64>,
-    pub policy_loss: f64,
-    pub entropy: f64,
+/// TANDEM on a set of polygons.
+pub struct Tandem<'a> {
+    pub shapes: &'a [Shape],
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Checkpoint {
-    pub format: String,
-    pub config: CoTrainConfig,
-    pub objects: Vec<String>,
-    pub steps: u64,
-    pub episodes_started: u64,
-    pub last_retrain: u64,
-    pub curve: Vec<CurvePoint>,
-    pub seconds: f64,
-    pub software: String,
-    pub policy_weights: String,
-}
+impl CoTask for Tandem<'_> {
+    type Env = Episode;
+    type Judged = Grid;
+    type Sample = Grid;
+    type Policy = ActorCritic;
+    type PolicyConfig = PolicyConfig;
+    type Learnt = Cnn;
+    type LearntConfig = CnnConfig;
+    const FORMAT: &'static str = "orthotact-tandem-checkpoint";
 
-const FORMAT: &str = "orthotact-tandem-checkpoint";
+    fn objects(&self) -> Vec<String> {
+        self.shapes.iter().map(|s| s.name.clone()).collect()
+    }
 
-struct Env {
-    episode: Episode,
-    index: u64,
-    confident: bool,
-}
+    fn policy(&self, config: &PolicyConfig, seed: i64, device: Device) -> ActorCritic {
+        ActorCritic::new(*config, seed, device)
+    }
 
-/// Steps every environment by its move (`None`: it does not move), the environments split over
-/// `threads` worker threads (each keeps its episodes' order, so the result is the same for any
-/// count). Returns which steps revealed a pixel.
-fn step_all(envs: &mut [Env], actions: &[Option<usize>], threads: usize) -> Result<Vec<bool>> {
-    let step = |e: &mut Env, a: Option<usize>| match a {
-        Some(a) => e.episode.step(Action::ALL[a]).map(|o| o.revealed),
-        None => Ok(false),
-    };
-    if threads <= 1 || envs.len() < 2 {
-        return envs.iter_mut().zip(actions).map(|(e, a)| step(e, *a)).collect();
+    fn learnt(&self, config: &CnnConfig, seed: i64, init: Option<&Path>, device: Device) -> Result<Cnn> {
+        Ok(match init {
+            Some(f) => cnn::load(f, device)?.0,
+            None => Cnn::new(*config, seed, device),
+        })
     }
-    let chunk = envs.len().div_ceil(threads);
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = envs
-            .chunks_mut(chunk)
-            .zip(actions.chunks(chunk))
-            .map(|(es, acts)| {
-                scope.spawn(move || es.iter_mut().zip(acts).map(|(e, a)| step(e, *a)).collect::<Result<Vec<bool>>>())
-            })
-            .collect();
-        let mut out = Vec::with_capacity(actions.len());
-        for h in handles {
-            out.extend(h.join().map_err(|_| anyhow::anyhow!("an environment thread panicked"))??);
-        }
-        Ok(out)
-    })
-}
 
-/// Co-trains, or resumes the checkpoint in `dir`, reporting each rollout (the fraction of the
-/// step budget done, and a line); a cancelled `progress` stops it after a checkpoint. Returns the
-/// final checkpoint.
-pub fn co_train(
-    shapes: &[Shape],
-    config: &CoTrainConfig,
-    dir: &Path,
-    init_discriminator: Option<&Path>,
-    device: Device,
-    progress: &crate::jobs::Progress,
-) -> Result<Checkpoint> {
-    crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
-    // Only a folder without a checkpoint starts afresh: a damaged one is an error, never overwritten.
-    let resumed = if dir.join("checkpoint.json").exists() { Some(load_checkpoint(dir, device)?) } else { None };
-    let (policy, mut cnn, mut state) = match resumed {
-        Some((policy, cnn, state)) => {
-            if state.objects != names {
-                bail!("{}: the checkpoint was trained on other objects", dir.display());
-            }
-            (policy, cnn, state)
-        }
-        None => {
-            let policy = ActorCritic::new(config.policy, config.seed as i64, device);
-            let cnn = match (config.variant, init_discriminator) {
-                (Variant::Tandem, Some(f)) => Some(cnn::load(f, device)?.0),
-                (Variant::Tandem, None) => Some(Cnn::new(config.discriminator, config.seed as i64 + 1, device)),
-                _ => None,
-            };
-            let state = Checkpoint {
-                format: FORMAT.into(),
-                config: config.clone(),
-                objects: names,
-                steps: 0,
-                episodes_started: 0,
-                last_retrain: 0,
-                curve: Vec::new(),
-                seconds: 0.0,
-                software: crate::session::Software::current().version,
-                policy_weights: "policy.safetensors".into(),
-            };
-            (policy, cnn, state)
-        }
-    };
-    // A resumed run keeps its own configuration (the networks' shapes are in it), except the
-    // budget, which may be extended; what would make it another experiment is refused.
-    let saved = &state.config;
-    if (saved.variant, saved.seed, saved.noise.to_bits(), saved.policy)
-        != (config.variant, config.seed, config.noise.to_bits(), config.policy)
-    {
-        bail!(
-            "{}: the checkpoint is a {:?} run (seed {}, noise {}), not {:?} (seed {}, noise {}): choose another --out",
-            dir.display(),
-            saved.variant,
-            saved.seed,
-            saved.noise,
-            config.variant,
-            config.seed,
-            config.noise
-        );
+    fn icp(&self) -> Box<dyn Discriminator<Grid>> {
+        Box::new(super::icp::Icp::new(self.shapes, super::icp::IcpConfig::default()))
     }
-    state.config.total_steps = config.total_steps;
-    let config = state.config.clone();
-    let mut icp =
-        (config.variant == Variant::PpoIcp).then(|| super::icp::Icp::new(shapes, super::icp::IcpConfig::default()));
-    let started = std::time::Instant::now();
-    let seconds0 = state.seconds;
-    let mut opt = ppo::optimizer(&policy, config.ppo.lr)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ state.steps);
-    let mut buffer: VecDeque<(Grid, i64, u64)> = VecDeque::with_capacity(config.buffer.min(1 << 20));
-    // Prefill episodes are numbered first, so held-out validation stays the newest explorer episodes.
-    let prefill = if cnn.is_some() { config.prefill as u64 } else { 0 };
-    if prefill > 0 {
-        let spec =
-            Collection { episodes: config.prefill, noise: config.noise, seed: config.seed, ..Collection::small() };
-        let set = GridSet::collect(shapes, &spec, |_| true)?;
-        for ((g, label), episode) in set.grids.into_iter().zip(set.labels).zip(set.episodes) {
-            if buffer.len() < config.buffer {
-                buffer.push_back((g, label, episode as u64));
-            }
-        }
+
+    fn env(&self, object: usize, seed: u64, noise: f64) -> Result<Episode> {
+        Episode::new(self.shapes, object, seed, noise)
     }
-    let new_env = |index: u64| -> Result<Env> {
-        let seed = episode_seed(config.seed ^ 0x7472_6169_6e69_6e67, index as usize);
-        let object = episode_object(seed, shapes.len());
-        Ok(Env { episode: Episode::new(shapes, object, seed, config.noise)?, index, confident: false })
-    };
-    let mut envs: Vec<Env> = Vec::new();
-    for _ in 0..config.envs {
-        envs.push(new_env(state.episodes_started)?);
-        state.episodes_started += 1;
+
+    fn observe(&self, envs: &[&Episode], device: Device) -> Tensor {
+        observe(envs, device)
     }
-    let mut ended: Vec<(bool, usize)> = Vec::new();
-    let mut last_accuracy = state.curve.last().and_then(|p| p.discriminator_accuracy);
-    let mut last_checkpoint = state.steps;
-    let plane = (3 * GRID * GRID) as i64;
-    while state.steps < config.total_steps {
-        let (t_len, n) = (config.steps, config.envs);
-        let mut obs_all: Vec<f32> = Vec::with_capacity(t_len * n * plane as usize);
-        let (mut actions, mut logps) = (Vec::with_capacity(t_len * n), Vec::with_capacity(t_len * n));
-        let (mut rewards, mut values, mut dones) = (Vec::new(), Vec::new(), Vec::new());
-        for _ in 0..t_len {
-            let mut obs = Vec::with_capacity(n * plane as usize);
-            for e in &envs {
-                obs.extend(e.episode.encode(true));
-            }
-            let obs_t = Tensor::from_slice(&obs).view([n as i64, 3, GRID as i64, GRID as i64]).to_device(device);
-            let (a, lp, v) = policy.act(&obs_t, false);
-            obs_all.extend(obs);
-            let mut r = vec![0.0f32; n];
-            let mut d = vec![false; n];
-            // All-in-one's actions past the four moves name an object: the episode ends there.
-            let moves: Vec<Option<usize>> = a.iter().map(|x| (*x < 4).then_some(*x as usize)).collect();
-            for (k, m) in moves.iter().enumerate() {
-                if m.is_none() {
-                    let e = &mut envs[k];
-                    e.episode.actions += 1;
-                    let correct = (a[k] - 4) as usize == e.episode.object;
-                    r[k] = correct as u8 as f32;
-                    d[k] = true;
-                    ended.push((correct, e.episode.actions));
-                }
-            }
-            let mut pending = Vec::new();
-            let revealed = step_all(&mut envs, &moves, config.threads)?;
-            for (k, e) in envs.iter().enumerate() {
-                if revealed[k] {
-                    if cnn.is_some() {
-                        if buffer.len() >= config.buffer {
-                            buffer.pop_front();
-                        }
-                        buffer.push_back((e.episode.grid().clone(), e.episode.object as i64, prefill + e.index));
-                    }
-                    pending.push(k);
-                }
-            }
-            let grids: Vec<&Grid> = pending.iter().map(|k| envs[*k].episode.grid()).collect();
-            let judged = match (&mut cnn, &mut icp) {
-                (Some(c), _) => c.judge(&grids)?,
-                (None, Some(i)) => i.judge(&grids)?,
-                (None, None) => Vec::new(),
-            };
-            for (k, j) in pending.iter().zip(&judged) {
-                if j.confident && !envs[*k].confident {
-                    envs[*k].confident = true;
-                    r[*k] = 1.0;
-                    d[*k] = true;
-                    ended.push((j.best == envs[*k].episode.object, envs[*k].episode.actions));
-                }
-            }
-            for (k, e) in envs.iter_mut().enumerate() {
-                if !d[k] && e.episode.actions >= config.max_actions {
-                    d[k] = true;
-                    ended.push((false, e.episode.actions));
-                }
-                if d[k] {
-                    *e = new_env(state.episodes_started)?;
-                    state.episodes_started += 1;
-                }
-            }
-            actions.extend(a);
-            logps.extend(lp);
-            rewards.push(r);
-            values.push(v);
-            dones.push(d);
+
+    fn step(env: &mut Episode, action: usize) -> Result<bool> {
+        Ok(env.step(Action::ALL[action])?.revealed)
+    }
+
+    fn count_action(env: &mut Episode) {
+        env.actions += 1;
+    }
+
+    fn actions(env: &Episode) -> usize {
+        env.actions
+    }
+
+    fn object(env: &Episode) -> usize {
+        env.object
+    }
+
+    fn judged(env: &Episode) -> &Grid {
+        env.grid()
+    }
+
+    fn sample(env: &Episode) -> Grid {
+        env.grid().clone()
+    }
+
+    fn prefill(&self, episodes: usize, noise: f64, seed: u64) -> Result<Vec<(Grid, i64, u64)>> {
+        let spec = Collection { episodes, noise, seed, ..Collection::small() };
+        let set = GridSet::collect(self.shapes, &spec, |_| true)?;
+        Ok(set.grids.into_iter().zip(set.labels).zip(set.episodes).map(|((g, l), e)| (g, l, e as u64)).collect())
+    }
+
+    fn retrain(
+        &self,
+        learnt: &mut Cnn,
+        samples: Vec<(Grid, i64, usize)>,
+        training: &TrainConfig,
+        progress: impl FnMut(f64, String) -> bool,
+    ) -> Result<TrainReport> {
+        let mut set = GridSet::default();
+        for (g, label, episode) in samples {
+            set.grids.push(g);
+            set.labels.push(label);
+            set.episodes.push(episode);
         }
-        let mut last_obs = Vec::with_capacity(n * plane as usize);
-        for e in &envs {
-            last_obs.extend(e.episode.encode(true));
-        }
-        let last_t = Tensor::from_slice(&last_obs).view([n as i64, 3, GRID as i64, GRID as i64]).to_device(device);
-        let (_, _, last_values) = policy.act(&last_t, false);
-        let (adv, ret) = ppo::gae(&rewards, &values, &dones, &last_values, config.ppo.gamma, config.ppo.lambda);
-        let rollout = Rollout {
-            obs: Tensor::from_slice(&obs_all).view([(t_len * n) as i64, 3, GRID as i64, GRID as i64]).to_device(device),
-            actions,
-            logp: logps,
-            advantages: adv.concat(),
-            returns: ret.concat(),
+        cnn::train(learnt, &set, training, progress)
+    }
+
+    fn save_learnt(&self, learnt: &Cnn, dir: &Path, state: &CheckpointOf<Self>) -> Result<()> {
+        let file = CnnFile {
+            format: String::new(),
+            version: 1,
+            config: learnt.config,
+            objects: state.objects.clone(),
+            collection: Collection {
+                explorers: vec!["tandem".into()],
+                episodes: state.episodes_started as usize,
+                noise: state.config.noise,
+                seed: state.config.seed,
+                per_episode: 0,
+                max_actions: state.config.max_actions,
+            },
+            training: TrainConfig::default(),
+            report: TrainReport { epochs: vec![], best_epoch: 0, train_grids: 0, validation_grids: 0 },
+            software: state.software.clone(),
+            weights: String::new(),
         };
-        // The learning rate anneals linearly to zero over the whole budget.
-        let lr = config.ppo.lr * (1.0 - state.steps as f64 / config.total_steps as f64).max(0.0);
-        let terms = ppo::update(&policy, &mut opt, &rollout, &config.ppo, lr, &mut rng)?;
-        state.steps += (t_len * n) as u64;
-
-        // Validation holds out whole episodes: the buffer needs grids of two at least.
-        let (oldest, newest) = (buffer.front().map_or(0, |b| b.2), buffer.back().map_or(0, |b| b.2));
-        let enough = buffer.len() >= 32 && newest > oldest;
-        if let Some(disc) =
-            cnn.as_mut().filter(|_| state.steps - state.last_retrain >= config.discriminator_every && enough)
-        {
-            let mut set = GridSet::default();
-            let take = config.discriminator_samples.min(buffer.len());
-            for _ in 0..take {
-                let (g, label, episode) = &buffer[rng.random_range(0..buffer.len())];
-                set.grids.push(g.clone());
-                set.labels.push(*label);
-                set.episodes.push(*episode as usize);
-            }
-            // Episode ids as they come: hold out the newest tenth.
-            let first = set.episodes.iter().min().copied().unwrap_or(0);
-            set.episodes.iter_mut().for_each(|e| *e -= first);
-            let training = TrainConfig {
-                epochs: config.discriminator_epochs,
-                seed: rng.random_range(0..i64::MAX),
-                ..Default::default()
-            };
-            let done = state.steps as f64 / config.total_steps.max(1) as f64;
-            let rep = cnn::train(disc, &set, &training, |f, what| {
-                progress
-                    .report(done, format!("retraining the discriminator on {take} grids: {:.0} % {what}", f * 100.0));
-                !progress.cancelled()
-            });
-            let cancelled = progress.cancelled();
-            match rep {
-                Ok(rep) => last_accuracy = Some(rep.epochs[rep.best_epoch].validation_accuracy),
-                Err(_) if cancelled => {}
-                Err(e) => return Err(e),
-            }
-            state.last_retrain = state.steps;
-        }
-
-        let point = (!ended.is_empty()).then(|| {
-            let success = ended.iter().filter(|(ok, _)| *ok).count() as f64 / ended.len() as f64;
-            let length = ended.iter().map(|(_, l)| *l as f64).sum::<f64>() / ended.len() as f64;
-            CurvePoint {
-                steps: state.steps,
-                episodes: ended.len() as u64,
-                success,
-                length,
-                discriminator_accuracy: last_accuracy,
-                policy_loss: terms.policy,
-                entropy: terms.entropy,
-            }
-        });
-        if let Some(p) = &point {
-            state.curve.push(p.clone());
-            ended.clear();
-        }
-        state.seconds = seconds0 + started.elapsed().as_secs_f64();
-        let line = match &point {
-            Some(p) => format!(
-                "{} / {} steps · success {:.2} · length {:.0} · discriminator {} · entropy {:.2}",
-                state.steps,
-                config.total_steps,
-                p.success,
-                p.length,
-                p.discriminator_accuracy.map_or(
-                    if cnn.is_some() { "untrained".into() } else { "none".into() },
-                    |a| format!("{:.1} %", a * 100.0)
-                ),
-                p.entropy
-            ),
-            None => format!("{} / {} steps · no episode ended yet", state.steps, config.total_steps),
-        };
-        progress.report(state.steps as f64 / config.total_steps.max(1) as f64, line);
-        let go_on = !progress.cancelled();
-        if state.steps - last_checkpoint >= config.checkpoint_every || !go_on || state.steps >= config.total_steps {
-            save_checkpoint(dir, &policy, cnn.as_ref(), &state)?;
-            last_checkpoint = state.steps;
-        }
-        if !go_on {
-            break;
-        }
+        cnn::save(learnt, &file, dir, "discriminator")?;
+        Ok(())
     }
-    Ok(state)
-}
 
-/// `<dir>/curve.csv`: the learning curve, one row per rollout (the discriminator's accuracy
-/// empty where it was not retrained yet).
-pub fn write_curve(dir: &Path, curve: &[CurvePoint]) -> Result<PathBuf> {
-    let path = dir.join("curve.csv");
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(["steps", "episodes", "success", "length", "discriminator_accuracy", "policy_loss", "entropy"])?;
-    for p in curve {
-        w.write_record([
-            p.steps.to_string(),
-            p.episodes.to_string(),
-            format!("{:.4}", p.success),
-            format!("{:.1}", p.length),
-            p.discriminator_accuracy.map_or(String::new(), |a| format!("{a:.4}")),
-            format!("{:.5}", p.policy_loss),
-            format!("{:.4}", p.entropy),
-        ])?;
+    fn load_learnt(&self, dir: &Path, device: Device) -> Result<Cnn> {
+        Ok(cnn::load(&dir.join("discriminator.json"), device)?.0)
     }
-    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
-    crate::session::fsutil::write_atomic(&path, &bytes).with_context(|| format!("writing {}", path.display()))?;
-    Ok(path)
 }
 
-fn save_checkpoint(dir: &Path, policy: &ActorCritic, disc: Option<&Cnn>, state: &Checkpoint) -> Result<()> {
-    // Weights first, the JSON that vouches for them last: a crash in between leaves the previous
-    // JSON with weights a few steps newer, never a JSON without weights.
-    crate::intent::store::save_weights(&policy.vs, dir, "policy")?;
-    let Some(disc) = disc else {
-        crate::intent::store::save_header(state, dir, "checkpoint")?;
-        return Ok(());
-    };
-    let file = CnnFile {
-        format: String::new(),
-        version: 1,
-        config: disc.config,
-        objects: state.objects.clone(),
-        collection: Collection {
-            explorers: vec!["tandem".into()],
-            episodes: state.episodes_started as usize,
-            noise: state.config.noise,
-            seed: state.config.seed,
-            per_episode: 0,
-            max_actions: state.config.max_actions,
-        },
-        training: TrainConfig::default(),
-        report: cnn::TrainReport { epochs: vec![], best_epoch: 0, train_grids: 0, validation_grids: 0 },
-        software: state.software.clone(),
-        weights: String::new(),
-    };
-    cnn::save(disc, &file, dir, "discriminator")?;
-    crate::intent::store::save_header(state, dir, "checkpoint")?;
-    Ok(())
-}
-
-/// The policy, discriminator (TANDEM's; the other variants have none to learn) and state of a
-/// checkpoint folder.
-pub fn load_checkpoint(dir: &Path, device: Device) -> Result<(ActorCritic, Option<Cnn>, Checkpoint)> {
-    let json = dir.join("checkpoint.json");
-    let state: Checkpoint = crate::intent::store::load_header(&json, FORMAT, |c: &Checkpoint| &c.format)?;
-    let mut policy = ActorCritic::new(state.config.policy, 0, device);
-    let weights = crate::intent::store::weights_path(&json, &state.policy_weights);
-    policy.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
-    let disc = match state.config.variant {
-        Variant::Tandem => Some(cnn::load(&dir.join("discriminator.json"), device)?.0),
-        _ => None,
-    };
-    Ok((policy, disc, state))
+/// The explorer's view of `episodes`: the grid's planes with the finger, `[n, 3, GRID, GRID]`.
+fn observe(episodes: &[&Episode], device: Device) -> Tensor {
+    let mut obs = Vec::with_capacity(episodes.len() * 3 * GRID * GRID);
+    for e in episodes {
+        obs.extend(e.encode(true));
+    }
+    Tensor::from_slice(&obs).view([episodes.len() as i64, 3, GRID as i64, GRID as i64]).to_device(device)
 }
 
 /// The co-trained explorer in trials: samples its policy's action distribution from its own
@@ -546,29 +212,10 @@ impl PpoExplorer {
     pub fn new(policy: Rc<ActorCritic>, seed: u64) -> Self {
         PpoExplorer { policy, rng: ChaCha8Rng::seed_from_u64(seed) }
     }
-}
 
-impl PpoExplorer {
     /// The policy's action distribution for this grid (the moves first, then any declarations).
     fn probabilities(&self, e: &Episode) -> Result<Vec<f32>> {
-        let device = self.policy.vs.device();
-        let obs = Tensor::from_slice(&e.encode(true)).view([1, 3, GRID as i64, GRID as i64]).to_device(device);
-        let p = tch::no_grad(|| self.policy.forward(&obs).0.softmax(-1, tch::Kind::Float));
-        Ok(Vec::try_from(p.to_device(Device::Cpu).reshape([-1]))?)
-    }
-
-    /// An index drawn from (unnormalised) probabilities.
-    fn sample(&mut self, probs: &[f32]) -> usize {
-        let total: f32 = probs.iter().sum();
-        let u = self.rng.random_range(0.0..1.0f32) * total;
-        let mut acc = 0.0;
-        for (k, p) in probs.iter().enumerate() {
-            acc += p;
-            if u < acc {
-                return k;
-            }
-        }
-        probs.len().saturating_sub(1)
+        cotrain::probabilities(&*self.policy, &observe(&[e], self.policy.vs.device()))
     }
 }
 
@@ -580,7 +227,7 @@ impl Explorer for PpoExplorer {
     /// A move, drawn from the four move actions alone.
     fn act(&mut self, e: &Episode) -> Action {
         let probs = self.probabilities(e).unwrap_or_else(|_| vec![0.25; 4]);
-        Action::ALL[self.sample(&probs[..4.min(probs.len())]).min(3)]
+        Action::ALL[cotrain::sample(&mut self.rng, &probs[..4.min(probs.len())]).min(3)]
     }
 
     fn decide(
@@ -590,44 +237,16 @@ impl Explorer for PpoExplorer {
     ) -> Result<super::explorers::Decision> {
         use super::explorers::Decision;
         let probs = self.probabilities(e)?;
-        let k = self.sample(&probs);
+        let k = cotrain::sample(&mut self.rng, &probs);
         Ok(if k < 4 { Decision::Move(Action::ALL[k]) } else { Decision::Declare(k - 4) })
     }
-}
-
-/// Where a co-training run keeps its checkpoint by default.
-pub fn default_dir(data_dir: &Path, name: &str) -> PathBuf {
-    super::runs::runs_dir(data_dir).join("tandem").join(name)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_learning_curve_is_a_csv_with_an_empty_accuracy_before_the_first_retraining() {
-        let dir = tempfile::tempdir().unwrap();
-        let point = |steps, acc| CurvePoint {
-            steps,
-            episodes: steps / 10,
-            success: 0.25,
-            length: 12.345,
-            discriminator_accuracy: acc,
-            policy_loss: -0.012345678,
-            entropy: 1.5,
-        };
-        let path = write_curve(dir.path(), &[point(64, None), point(128, Some(0.875))]).unwrap();
-        let mut r = csv::Reader::from_path(&path).unwrap();
-        let header: Vec<String> = r.headers().unwrap().iter().map(str::to_owned).collect();
-        assert_eq!(
-            header,
-            ["steps", "episodes", "success", "length", "discriminator_accuracy", "policy_loss", "entropy"]
-        );
-        let rows: Vec<Vec<String>> = r.records().map(|rec| rec.unwrap().iter().map(str::to_owned).collect()).collect();
-        assert_eq!(rows[0], ["64", "6", "0.2500", "12.3", "", "-0.01235", "1.5000"]);
-        assert_eq!(rows[1][4], "0.8750");
-        assert_eq!(crate::session::fsutil::mode(&path).unwrap() & 0o777, 0o600);
-    }
+    use crate::tactile::cotrain::{co_train, load_checkpoint};
+    use crate::tactile::ppo::PolicyNet;
 
     fn tiny() -> CoTrainConfig {
         CoTrainConfig {
@@ -646,44 +265,28 @@ mod tests {
     }
 
     #[test]
-    fn environments_step_the_same_on_one_thread_or_several() {
-        let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
-        let make = || -> Vec<Env> {
-            (0..5u64)
-                .map(|i| Env {
-                    episode: Episode::new(&shapes, (i % 2) as usize, i, 0.01).unwrap(),
-                    index: i,
-                    confident: false,
-                })
-                .collect()
-        };
-        let (mut one, mut three) = (make(), make());
-        for t in 0..60i64 {
-            let actions: Vec<Option<usize>> = (0..5).map(|k| Some(((t * 7 + k * 3) % 4) as usize)).collect();
-            assert_eq!(step_all(&mut one, &actions, 1).unwrap(), step_all(&mut three, &actions, 3).unwrap());
-        }
-        for (a, b) in one.iter().zip(&three) {
-            assert_eq!(a.episode.grid(), b.episode.grid());
-        }
-    }
-
-    #[test]
     fn co_training_reports_progress_checkpoints_and_resumes_where_it_stopped() {
         let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
         let dir = tempfile::tempdir().unwrap();
         // Stop after the first report: a checkpoint is written on the way out.
-        let first =
-            co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, &crate::jobs::Progress::until(|_, _| false))
-                .unwrap();
+        let first = co_train(
+            &Tandem { shapes: &shapes },
+            &tiny(),
+            dir.path(),
+            None,
+            Device::Cpu,
+            &crate::jobs::Progress::until(|_, _| false),
+        )
+        .unwrap();
         assert_eq!(first.steps, 32);
         assert!(dir.path().join("checkpoint.json").exists() && dir.path().join("policy.safetensors").exists());
-        let (_, _, saved) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
+        let (_, _, saved) = load_checkpoint(&Tandem { shapes: &shapes }, dir.path(), Device::Cpu).unwrap();
         assert_eq!(saved.steps, 32);
         // Resumed, it goes on from step 32 to the budget, retraining the discriminator on the way.
         let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::<(f64, String)>::new()));
         let log = seen.clone();
         let progress = crate::jobs::Progress::to(move |f, line| log.lock().unwrap().push((f, line)));
-        let done = co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, &progress).unwrap();
+        let done = co_train(&Tandem { shapes: &shapes }, &tiny(), dir.path(), None, Device::Cpu, &progress).unwrap();
         let seen = seen.lock().unwrap();
         let retrained = seen.iter().any(|(_, l)| l.contains("retraining"));
         let rollout = seen.iter().find(|(_, l)| l.contains(" steps")).expect("a rollout's line");
@@ -691,8 +294,15 @@ mod tests {
         assert!(done.curve.len() >= first.curve.len() && done.curve[..first.curve.len()] == first.curve[..]);
         // Another experiment in the same folder is refused, and so is a damaged checkpoint.
         let other = CoTrainConfig { seed: 9, ..tiny() };
-        let err =
-            co_train(&shapes, &other, dir.path(), None, Device::Cpu, &crate::jobs::Progress::unwatched()).unwrap_err();
+        let err = co_train(
+            &Tandem { shapes: &shapes },
+            &other,
+            dir.path(),
+            None,
+            Device::Cpu,
+            &crate::jobs::Progress::unwatched(),
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("choose another --out"), "{err}");
         assert_eq!(done.steps, 128);
         assert!(done.episodes_started > first.episodes_started);
@@ -700,7 +310,7 @@ mod tests {
         assert!(done.curve.iter().all(|p| p.length <= 48.0 && (0.0..=1.0).contains(&p.success)));
         assert_eq!(crate::session::fsutil::mode(&dir.path().join("checkpoint.json")).unwrap(), 0o600);
         // The checkpoint's policy explores in trials, reproducibly for a seed.
-        let (policy, disc, _) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
+        let (policy, disc, _) = load_checkpoint(&Tandem { shapes: &shapes }, dir.path(), Device::Cpu).unwrap();
         assert!(disc.is_some(), "TANDEM's checkpoint carries its discriminator");
         let policy = Rc::new(policy);
         let walk = |seed| {
@@ -717,7 +327,15 @@ mod tests {
         assert_eq!(walk(4), walk(4));
         std::fs::write(dir.path().join("policy.safetensors"), b"torn").unwrap();
         assert!(
-            co_train(&shapes, &tiny(), dir.path(), None, Device::Cpu, &crate::jobs::Progress::unwatched()).is_err(),
+            co_train(
+                &Tandem { shapes: &shapes },
+                &tiny(),
+                dir.path(),
+                None,
+                Device::Cpu,
+                &crate::jobs::Progress::unwatched()
+            )
+            .is_err(),
             "never a silent fresh start"
         );
     }
@@ -728,11 +346,18 @@ mod tests {
         for variant in [Variant::AllInOne, Variant::PpoIcp] {
             let dir = tempfile::tempdir().unwrap();
             let cfg = tiny().with_variant(variant);
-            let state =
-                co_train(&shapes, &cfg, dir.path(), None, Device::Cpu, &crate::jobs::Progress::unwatched()).unwrap();
+            let state = co_train(
+                &Tandem { shapes: &shapes },
+                &cfg,
+                dir.path(),
+                None,
+                Device::Cpu,
+                &crate::jobs::Progress::unwatched(),
+            )
+            .unwrap();
             assert_eq!(state.steps, 128);
             assert!(!dir.path().join("discriminator.json").exists(), "{variant:?} learns no discriminator");
-            let (policy, disc, back) = load_checkpoint(dir.path(), Device::Cpu).unwrap();
+            let (policy, disc, back) = load_checkpoint(&Tandem { shapes: &shapes }, dir.path(), Device::Cpu).unwrap();
             assert!(disc.is_none());
             assert_eq!(back.config.variant, variant);
             assert_eq!(policy.config.actions, if variant == Variant::AllInOne { 6 } else { 4 });
@@ -747,7 +372,7 @@ mod tests {
         // An untrained all-in-one agent declares often: its episodes end before the limit.
         let dir = tempfile::tempdir().unwrap();
         let state = co_train(
-            &shapes,
+            &Tandem { shapes: &shapes },
             &tiny().with_variant(Variant::AllInOne),
             dir.path(),
             None,
