@@ -91,7 +91,7 @@ pub struct TrialsHome {
     policy: usize,
     /// Stored discriminator files with the task each judges.
     models: Vec<(PathBuf, &'static str)>,
-    checkpoints: Vec<PathBuf>,
+    checkpoints: Vec<(PathBuf, &'static str)>,
     runs: Vec<(PathBuf, RunMeta, usize)>,
     selected_run: usize,
     results: Vec<Row>,
@@ -140,10 +140,15 @@ impl TrialsHome {
             .into_iter()
             .filter_map(|p| setup::model_task(&p).map(|task| (p, task)))
             .collect();
-        let tandem = crate::tactile::cotrain::default_dir(&self.data_dir, "tandem", "");
-        self.checkpoints = files_in(&tandem, |p| p.join("checkpoint.json").exists());
+        self.checkpoints = setup::TASKS
+            .iter()
+            .flat_map(|task| {
+                let dir = crate::tactile::cotrain::default_dir(&self.data_dir, task, "");
+                files_in(&dir, |p| p.join("checkpoint.json").exists()).into_iter().map(move |p| (p, *task))
+            })
+            .collect();
         self.discriminator = self.discriminator.min(self.task_models().len());
-        self.policy = self.policy.min(self.checkpoints.len().saturating_sub(1));
+        self.policy = self.policy.min(self.task_checkpoints().len().saturating_sub(1));
         let listed = runs::list(&self.data_dir);
         let (list, unreadable) = match listed {
             Ok(l) => (l.runs, l.unreadable),
@@ -165,6 +170,11 @@ impl TrialsHome {
 
     fn task(&self) -> &'static str {
         setup::TASKS[self.task]
+    }
+
+    /// The stored co-training checkpoints of the chosen task.
+    fn task_checkpoints(&self) -> Vec<&PathBuf> {
+        self.checkpoints.iter().filter(|(_, t)| *t == self.task()).map(|(p, _)| p).collect()
     }
 
     /// The stored discriminators that judge the chosen task's episodes.
@@ -198,7 +208,7 @@ impl TrialsHome {
     /// The new run the settings describe.
     pub fn request(&self) -> RunRequest {
         let m = self.chosen_method();
-        let policy = if self.uses(Setting::Policy) { self.checkpoints.get(self.policy).cloned() } else { None };
+        let policy = if self.uses(Setting::Policy) { self.task_checkpoints().get(self.policy).copied().cloned() } else { None };
         let discriminator = match self.discriminator {
             k if k > 0 && self.uses(Setting::Discriminator) => self.task_models().get(k - 1).copied().cloned(),
             _ => None,
@@ -298,7 +308,7 @@ impl TrialsHome {
             }
             Setting::Seed => self.seed = self.seed.saturating_add_signed(step),
             Setting::Discriminator => self.discriminator = cycle(self.discriminator, self.task_models().len() + 1),
-            Setting::Policy => self.policy = cycle(self.policy, self.checkpoints.len()),
+            Setting::Policy => self.policy = cycle(self.policy, self.task_checkpoints().len()),
         }
     }
 
@@ -478,7 +488,7 @@ impl TrialsHome {
         let policy = if !self.uses(Setting::Policy) {
             "—".into()
         } else {
-            self.checkpoints.get(self.policy).map(file_name).unwrap_or_else(|| "(none yet)".into())
+            self.task_checkpoints().get(self.policy).map(|p| file_name(p)).unwrap_or_else(|| "(none yet)".into())
         };
         let noise = crate::tactile::trials::noise_text;
         let values = [
@@ -589,8 +599,11 @@ impl TrialsHome {
                 k => self.task_models().get(k - 1).map(|p| p.display().to_string()).unwrap_or_default(),
             },
             Setting::Policy if !self.uses(Setting::Policy) => format!("{} does not use a learnt explorer.", m.name),
-            Setting::Policy => match self.checkpoints.get(self.policy) {
+            Setting::Policy => match self.task_checkpoints().get(self.policy) {
                 Some(p) => format!("the co-training checkpoint {}", p.display()),
+                None if self.task() == "tandem3d" => {
+                    "No co-training checkpoint yet: `orthotact trials train-tandem --task tandem3d` makes one.".into()
+                }
                 None => "No co-training checkpoint yet: `orthotact trials train-tandem` makes one.".into(),
             },
         }
@@ -642,7 +655,11 @@ mod tests {
         assert_eq!((r.task.as_str(), r.method.as_str()), ("tandem3d", "edge-follower"));
         t.setting = 1;
         t.update(Action::NextValue);
-        assert_eq!(t.request().method, "random-walk", "only the three 3D methods cycle");
+        assert_eq!(t.request().method, "edge-icp", "the 3D methods cycle, in the thesis's order");
+        for _ in 0..4 {
+            t.update(Action::NextValue);
+        }
+        assert_eq!(t.request().method, "random-walk", "round to the first");
         t.update(Action::NextValue);
         assert_eq!(t.request().method, "not-go-back");
         t.setting = 2;

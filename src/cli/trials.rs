@@ -28,33 +28,9 @@ pub enum TrialsCmd {
     /// Train the discriminator (TANDEM's CNN, TANDEM3D's PointNet++) on partial grids or contact
     /// clouds from heuristic explorers' episodes
     TrainDiscriminator(TrainDiscriminatorArgs),
-    /// Co-train TANDEM's explorer and discriminator (resumes the checkpoint in --out if there is one)
-    TrainTandem {
-        /// small (CPU) or paper
-        #[arg(long, default_value = "small")]
-        config: String,
-        /// tandem (PPO + CNN together), ppo-icp (PPO rewarded by ICP) or all-in-one (14 actions)
-        #[arg(long, default_value = "tandem")]
-        variant: String,
-        /// Environment steps in all [default: the configuration's]
-        #[arg(long)]
-        steps: Option<u64>,
-        #[arg(long, default_value_t = 0.005)]
-        noise: f64,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Start the discriminator from this CNN file instead of untrained
-        #[arg(long)]
-        discriminator: Option<PathBuf>,
-        /// Heuristic episodes whose grids start the discriminator's buffer [default: the configuration's]
-        #[arg(long)]
-        prefill: Option<usize>,
-        #[arg(long)]
-        objects: Option<PathBuf>,
-        /// Checkpoint folder [default: <data-dir>/trials/tandem/<variant>-<config>-seed<seed>]
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
+    /// Co-train TANDEM's (or TANDEM3D's) explorer and discriminator (resumes the checkpoint in
+    /// --out if there is one)
+    TrainTandem(TrainTandemArgs),
     /// Run a batch of trials of one method; every episode is stored as it ends
     Run(RunArgs),
     /// The same in the terminal: the grid, the discriminator's bars and the finished episodes
@@ -125,6 +101,115 @@ pub struct TrainDiscriminatorArgs {
     /// pointnet-<config>.json]
     #[arg(long)]
     out: Option<PathBuf>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TrainTandemArgs {
+    /// tandem (2D polygons, CNNs) or tandem3d (YCB objects, PointNet++ explorer and discriminator)
+    #[arg(long, default_value = "tandem")]
+    task: String,
+    /// small (CPU) or paper
+    #[arg(long, default_value = "small")]
+    config: String,
+    /// tandem (PPO + discriminator together), ppo-icp (PPO rewarded by ICP) or all-in-one (the
+    /// moves and one action per object)
+    #[arg(long, default_value = "tandem")]
+    variant: String,
+    /// Environment steps in all [default: the configuration's]
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Flip (false-contact) probability [default: 0.005 for tandem, 0.001 (with 2 mm) for tandem3d]
+    #[arg(long)]
+    noise: Option<f64>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Start the discriminator from this model file (CNN, or PointNet++ for tandem3d) instead of untrained
+    #[arg(long)]
+    discriminator: Option<PathBuf>,
+    /// Heuristic episodes whose samples start the discriminator's buffer [default: the configuration's]
+    #[arg(long)]
+    prefill: Option<usize>,
+    /// (tandem) Folder of object files [default: the paper's polygons]
+    #[arg(long)]
+    objects: Option<PathBuf>,
+    /// Checkpoint folder [default: <data-dir>/trials/tandem/<variant>-<config>-seed<seed>, or
+    /// trials/tandem3d-training/…]
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// `trials train-tandem`: co-training as a background job reporting by message; Ctrl-C (or
+/// SIGTERM, SIGHUP) ends it at the next rollout, after a checkpoint, and a second one at once.
+fn train_tandem_cmd(a: TrainTandemArgs, data_dir: &Path) -> Result<ExitCode> {
+    use crate::tactile::cotrain::{self, CurvePoint};
+    use crate::tactile::tandem3d::{Object3, cotrain::CoTrainConfig3, cotrain::Tandem3};
+    use crate::tactile::{setup::default_noise, tandem};
+    type Trained = (u64, f64, Vec<CurvePoint>);
+    type Work = Box<dyn FnOnce(&crate::jobs::Progress) -> Result<Trained> + Send>;
+    let kind = cotrain::Variant::by_name(&a.variant)?;
+    let name = format!("{}-{}-seed{}", a.variant, a.config, a.seed);
+    let dir = a.out.clone().unwrap_or_else(|| cotrain::default_dir(data_dir, &a.task, &name));
+    let device = crate::learn::default_device();
+    let (job_dir, init) = (dir.clone(), a.discriminator.clone());
+    let noise = match a.noise {
+        Some(n) if !(0.0..=1.0).contains(&n) => bail!("--noise {n}: a probability, 0 to 1"),
+        Some(n) => n,
+        None => default_noise(&a.task),
+    };
+    let (shape, work): (String, Work) = match a.task.as_str() {
+        "tandem" => {
+            let shapes = Shape::load_set(a.objects.as_deref())?;
+            let mut cfg = tandem::CoTrainConfig::by_name(&a.config, shapes.len() as i64)?.with_variant(kind);
+            (cfg.noise, cfg.seed) = (noise, a.seed);
+            cfg.total_steps = a.steps.unwrap_or(cfg.total_steps);
+            cfg.prefill = a.prefill.unwrap_or(cfg.prefill);
+            let shape =
+                format!("{} envs × {} steps per rollout, {} steps in all", cfg.envs, cfg.steps, cfg.total_steps);
+            (
+                shape,
+                Box::new(move |p| {
+                    let task = tandem::Tandem { shapes: &shapes };
+                    let s = cotrain::co_train(&task, &cfg, &job_dir, init.as_deref(), device, p)?;
+                    Ok((s.steps, s.seconds, s.curve))
+                }),
+            )
+        }
+        "tandem3d" => {
+            if a.objects.is_some() {
+                bail!("--task tandem3d trains on the ten built-in YCB objects: no --objects");
+            }
+            let objects = Object3::paper_set();
+            let mut cfg = CoTrainConfig3::by_name(&a.config, objects.len() as i64)?.with_variant(kind);
+            (cfg.noise, cfg.seed) = (noise, a.seed);
+            cfg.total_steps = a.steps.unwrap_or(cfg.total_steps);
+            cfg.prefill = a.prefill.unwrap_or(cfg.prefill);
+            let shape =
+                format!("{} envs × {} steps per rollout, {} steps in all", cfg.envs, cfg.steps, cfg.total_steps);
+            (
+                shape,
+                Box::new(move |p| {
+                    let task = Tandem3 { objects: &objects };
+                    let s = cotrain::co_train(&task, &cfg, &job_dir, init.as_deref(), device, p)?;
+                    Ok((s.steps, s.seconds, s.curve))
+                }),
+            )
+        }
+        other => bail!("--task {other}: tandem or tandem3d"),
+    };
+    if dir.join("checkpoint.json").exists() {
+        eprintln!("resuming the checkpoint in {}", dir.display());
+    }
+    eprintln!("co-training {} on {device:?}: {shape}", a.task);
+    let interrupt = crate::signals::Interrupt::install()?;
+    let mut job = crate::jobs::Job::start("co-training", work);
+    let (steps, seconds, curve) = super::follow_job(&mut job, Some(&interrupt))?;
+    let curve = cotrain::write_curve(&dir, &curve)?;
+    println!(
+        "{steps} steps in {seconds:.0} s; checkpoint and learning curve ({}) in {}",
+        curve.display(),
+        dir.display()
+    );
+    Ok(interrupt.received().map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
 }
 
 #[derive(clap::Args, Debug)]
@@ -211,48 +296,7 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             "tandem3d" => train_pointnet_cmd(args, data_dir),
             other => bail!("--task {other}: tandem (the CNN) or tandem3d (PointNet++)"),
         },
-        TrialsCmd::TrainTandem { config, variant, steps, noise, seed, discriminator, prefill, objects, out } => {
-            use crate::tactile::{cotrain, tandem};
-            let shapes = Shape::load_set(objects.as_deref())?;
-            let kind = cotrain::Variant::by_name(&variant)?;
-            let mut cfg = tandem::CoTrainConfig::by_name(&config, shapes.len() as i64)?.with_variant(kind);
-            cfg.noise = noise;
-            cfg.seed = seed;
-            if let Some(s) = steps {
-                cfg.total_steps = s;
-            }
-            if let Some(p) = prefill {
-                cfg.prefill = p;
-            }
-            let dir = out
-                .unwrap_or_else(|| cotrain::default_dir(data_dir, "tandem", &format!("{variant}-{config}-seed{seed}")));
-            if dir.join("checkpoint.json").exists() {
-                eprintln!("resuming the checkpoint in {}", dir.display());
-            }
-            let device = crate::learn::default_device();
-            eprintln!(
-                "co-training on {device:?}: {} envs × {} steps per rollout, {} steps in all",
-                cfg.envs, cfg.steps, cfg.total_steps
-            );
-            // Ctrl-C (or SIGTERM, SIGHUP) ends the run at the next rollout, after a checkpoint;
-            // a second one ends the process at once.
-            let interrupt = crate::signals::Interrupt::install()?;
-            // A background job reporting by message, as the console runs it.
-            let (job_dir, job_cfg, init) = (dir.clone(), cfg.clone(), discriminator.clone());
-            let mut job = crate::jobs::Job::start("co-training", move |p: &crate::jobs::Progress| {
-                cotrain::co_train(&tandem::Tandem { shapes: &shapes }, &job_cfg, &job_dir, init.as_deref(), device, p)
-            });
-            let state = super::follow_job(&mut job, Some(&interrupt))?;
-            let curve = cotrain::write_curve(&dir, &state.curve)?;
-            println!(
-                "{} steps in {:.0} s; checkpoint and learning curve ({}) in {}",
-                state.steps,
-                state.seconds,
-                curve.display(),
-                dir.display()
-            );
-            Ok(ExitCode::SUCCESS)
-        }
+        TrialsCmd::TrainTandem(args) => train_tandem_cmd(args, data_dir),
         TrialsCmd::Run(args) => {
             if let Some(dir) = &args.replay {
                 bail!("--replay is for `trials watch --replay {}`", dir.display());
@@ -403,7 +447,8 @@ fn train_pointnet_cmd(a: TrainDiscriminatorArgs, data_dir: &Path) -> Result<Exit
     let collection = crate::tactile::tandem3d::pointnet::Collection3 {
         explorers,
         episodes: a.episodes,
-        noise: setup::noise3(a.noise.unwrap_or_else(|| setup::default_noise("tandem3d"))).into(),
+        noise: crate::tactile::tandem3d::Noise3::of_flip(a.noise.unwrap_or_else(|| setup::default_noise("tandem3d")))
+            .into(),
         seed: a.seed,
         per_episode: a.per_episode,
         max_actions: a.max_actions,

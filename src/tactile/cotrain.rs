@@ -165,8 +165,8 @@ pub trait CoTask: Sync {
     /// PPO-ICP's judge.
     fn icp(&self) -> Box<dyn Discriminator<Self::Judged>>;
     fn env(&self, object: usize, seed: u64, noise: f64) -> Result<Self::Env>;
-    /// The policy's observations of `envs`, one row each.
-    fn observe(&self, envs: &[&Self::Env], device: Device) -> Tensor;
+    /// The observations of `envs` by a policy of configuration `policy`, one row each.
+    fn observe(&self, policy: &Self::PolicyConfig, envs: &[&Self::Env], device: Device) -> Tensor;
     /// Makes move `action`; whether it added evidence.
     fn step(env: &mut Self::Env, action: usize) -> Result<bool>;
     /// Counts an action that named an object (all-in-one).
@@ -326,7 +326,9 @@ pub fn co_train<T: CoTask>(
         state.episodes_started += 1;
     }
     let moves = T::PolicyConfig::MOVES;
-    let observe = |envs: &[Env<T::Env>]| task.observe(&envs.iter().map(|e| &e.episode).collect::<Vec<_>>(), device);
+    let observe = |envs: &[Env<T::Env>]| {
+        task.observe(&config.policy, &envs.iter().map(|e| &e.episode).collect::<Vec<_>>(), device)
+    };
     let mut ended: Vec<(bool, usize)> = Vec::new();
     let mut last_accuracy = state.curve.last().and_then(|p| p.discriminator_accuracy);
     let mut last_checkpoint = state.steps;

@@ -9,9 +9,10 @@ use rand_chacha::ChaCha8Rng;
 use std::collections::{HashSet, VecDeque};
 
 /// What an explorer does next: move, or (the all-in-one agent) name the object and end.
+/// TANDEM3D's explorers decide among its actions (`Decision<Action3>`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Decision {
-    Move(Action),
+pub enum Decision<A = Action> {
+    Move(A),
     Declare(usize),
 }
 

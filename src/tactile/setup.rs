@@ -10,9 +10,11 @@ use super::icp::{Icp, IcpConfig};
 use super::monitor::{Course, GridCourse, Monitor};
 use super::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
 use super::tandem2d::Shape;
+use super::tandem3d::cotrain::{PpoExplorer3, Tandem3};
 use super::tandem3d::course::CloudCourse;
+use super::tandem3d::icp::{Icp3, Icp3Config};
 use super::tandem3d::pointnet::{self, Collection3, PointNet, PointNetConfig, PointNetFile};
-use super::tandem3d::trials::Batch3;
+use super::tandem3d::trials::{Batch3, ExplorerFactory3, Judge3};
 use super::tandem3d::{Noise3, Object3};
 use super::trials::{self, Batch, DiscriminatorKind, EpisodeRecord, ExplorerFactory, Method, Row};
 use crate::jobs::Progress;
@@ -30,14 +32,7 @@ pub const TASKS: [&str; 2] = ["tandem", "tandem3d"];
 
 /// The methods a task runs, in the paper's order.
 pub fn methods_of(task: &str) -> Vec<Method> {
-    if task == "tandem3d" {
-        super::tandem3d::explorers::HEURISTICS
-            .iter()
-            .map(|name| Method { name, explorer: name, discriminator: DiscriminatorKind::PointNet })
-            .collect()
-    } else {
-        trials::METHODS.to_vec()
-    }
+    if task == "tandem3d" { trials::METHODS_3D.to_vec() } else { trials::METHODS.to_vec() }
 }
 
 /// The noise levels a task's paper measured at, and none.
@@ -60,16 +55,6 @@ pub fn check_watch(start: &Start) -> Result<()> {
         bail!("no monitor for task `{task}` (one of {})", TASKS.join(", "));
     }
     Ok(())
-}
-
-/// TANDEM3D's sensor noise for a run's flip probability: the thesis pairs 0.1 % with 2 mm of
-/// localisation noise and 0.025 % with 0.5 mm; other probabilities take the nearer pairing's blur.
-pub fn noise3(flip: f64) -> Noise3 {
-    match flip {
-        f if f <= 0.0 => Noise3::NONE,
-        f if f >= 0.0006 => Noise3 { flip: f, blur_m: Noise3::REAL.blur_m },
-        f => Noise3 { flip: f, blur_m: Noise3::LOW.blur_m },
-    }
 }
 
 /// A new run as the experimenter asks for it.
@@ -170,7 +155,9 @@ pub fn needs_first_use(start: &Start, data_dir: &Path) -> Result<Option<FirstUse
     let Start::New(r) = start else { return Ok(None) };
     if r.task == "tandem3d" {
         let file = default_pointnet(data_dir);
-        return Ok((r.discriminator.is_none() && !file.exists()).then_some(FirstUse::PointNet(file)));
+        let pointnet = check(r)?.discriminator == DiscriminatorKind::PointNet;
+        let uses_default = pointnet && r.discriminator.is_none() && r.policy.is_none();
+        return Ok((uses_default && !file.exists()).then_some(FirstUse::PointNet(file)));
     }
     let method = Method::by_name(&r.method)?;
     let file = default_discriminator(data_dir);
@@ -258,29 +245,36 @@ pub fn check(r: &RunRequest) -> Result<Method> {
     if r.episodes == 0 {
         bail!("--episodes 0: a run needs at least one episode");
     }
-    if r.task == "tandem3d" {
-        let methods = methods_of("tandem3d");
-        let Some(method) = methods.iter().find(|m| m.name == r.method) else {
-            let names: Vec<&str> = methods.iter().map(|m| m.name).collect();
-            bail!("--task tandem3d: method `{}` is not built for 3D yet (one of {})", r.method, names.join(", "));
+    let three = r.task == "tandem3d";
+    let method = if three {
+        let Some(method) = trials::METHODS_3D.iter().find(|m| m.name == r.method) else {
+            let names: Vec<&str> = trials::METHODS_3D.iter().map(|m| m.name).collect();
+            bail!("--task tandem3d: unknown method `{}` (one of {})", r.method, names.join(", "));
         };
-        if r.policy.is_some() || r.objects.is_some() {
-            bail!("--task tandem3d runs its heuristics on the ten built-in YCB objects: no --policy or --objects");
+        if r.objects.is_some() {
+            bail!("--task tandem3d runs on the ten built-in YCB objects: no --objects");
         }
-        return Ok(*method);
-    }
-    let method = Method::by_name(&r.method)?;
+        *method
+    } else {
+        Method::by_name(&r.method)?
+    };
     match (method.explorer, &r.policy) {
         ("ppo", Some(p)) => {
             let want = super::cotrain::Variant::by_name(method.name)?;
-            let (variant, _) = super::cotrain::checkpoint_variant(p, <super::tandem::Tandem as CoTask>::FORMAT)?;
+            let format = if three {
+                <super::tandem3d::cotrain::Tandem3 as CoTask>::FORMAT
+            } else {
+                <super::tandem::Tandem as CoTask>::FORMAT
+            };
+            let (variant, _) = super::cotrain::checkpoint_variant(p, format)?;
             if variant != want {
                 bail!("--policy {}: a {:?} checkpoint, not {}", p.display(), variant, method.name);
             }
         }
         ("ppo", None) => bail!(
-            "{}: give the co-training checkpoint (--policy DIR; `orthotact trials train-tandem` makes one)",
-            method.name
+            "{}: give the co-training checkpoint (--policy DIR; `orthotact trials train-tandem{}` makes one)",
+            method.name,
+            if three { " --task tandem3d" } else { "" }
         ),
         (_, Some(_)) => bail!("--policy: {} does not use a learnt explorer", method.name),
         _ => {}
@@ -300,7 +294,7 @@ pub struct OpenRun {
 /// A run's episodes to play: its task's batch and discriminator.
 pub enum Work {
     Tandem { batch: Batch, discriminator: Box<dyn Discriminator> },
-    Tandem3d { batch: Batch3, discriminator: Box<PointNet> },
+    Tandem3d { batch: Batch3, discriminator: Box<Judge3> },
 }
 
 /// How a run ended.
@@ -322,14 +316,8 @@ pub fn open(start: Start, data_dir: &Path, parallel: usize) -> Result<OpenRun> {
     let meta = &writer.meta;
     let work = if meta.task == "tandem3d" {
         let objects = run_objects3(meta, &writer.dir)?;
-        let file = meta
-            .discriminator
-            .file
-            .as_deref()
-            .with_context(|| format!("{}: run.json names no PointNet++ file", writer.dir.display()))?;
-        let discriminator = Box::new(load_pointnet(Path::new(file), &objects)?.0);
-        let explorer = check_3d_method(&meta.method)?;
-        let batch = Batch3 { objects, explorer, noise: noise3(meta.noise), seed: meta.seed, parallel };
+        let (discriminator, explorer) = tools3(meta, &objects, &writer.dir, None)?;
+        let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel };
         Work::Tandem3d { batch, discriminator }
     } else {
         let shapes = run_shapes(meta, &writer.dir)?;
@@ -339,13 +327,42 @@ pub fn open(start: Start, data_dir: &Path, parallel: usize) -> Result<OpenRun> {
     Ok(OpenRun { writer, done, work, threads: INFERENCE_THREADS })
 }
 
-/// A stored TANDEM3D run's explorer, by its method's name.
-fn check_3d_method(method: &str) -> Result<&'static str> {
-    super::tandem3d::explorers::HEURISTICS
-        .iter()
-        .find(|m| **m == method)
-        .copied()
-        .with_context(|| format!("run.json: `{method}` is not a TANDEM3D method this version runs"))
+/// A stored TANDEM3D run's judge (its own, or `discriminator`'s PointNet++ for a replay) and
+/// the factory of its explorers (its checkpoint's policy, or its heuristic).
+fn tools3(
+    meta: &RunMeta,
+    objects: &[Object3],
+    dir: &Path,
+    discriminator: Option<&Path>,
+) -> Result<(Box<Judge3>, ExplorerFactory3)> {
+    let Some(method) = trials::METHODS_3D.iter().find(|m| m.name == meta.method) else {
+        bail!("{}: `{}` is not a TANDEM3D method this version runs", dir.display(), meta.method);
+    };
+    let judge: Box<Judge3> = match (discriminator, meta.discriminator.kind) {
+        (Some(file), _) => Box::new(load_pointnet(file, objects)?.0),
+        (None, DiscriminatorKind::PointNet) => {
+            let file = meta
+                .discriminator
+                .file
+                .as_deref()
+                .with_context(|| format!("{}: run.json names no PointNet++ file", dir.display()))?;
+            Box::new(load_pointnet(Path::new(file), objects)?.0)
+        }
+        (None, DiscriminatorKind::Icp) => Box::new(Icp3::new(objects, Icp3Config::default())),
+        (None, DiscriminatorKind::None) => Box::new(Undecided { objects: objects.len() }),
+        (None, other) => bail!("{}: a TANDEM3D run judged by {other:?}", dir.display()),
+    };
+    let factory: ExplorerFactory3 = match (&meta.policy, method.explorer) {
+        (Some(policy), _) => {
+            let task = Tandem3 { objects };
+            let device = crate::learn::default_device();
+            let net = std::rc::Rc::new(super::cotrain::load_checkpoint(&task, Path::new(policy), device)?.0);
+            Box::new(move |seed| Ok(Box::new(PpoExplorer3::new(net.clone(), seed)) as _))
+        }
+        (None, "ppo") => bail!("{}: run.json names no policy for {}", dir.display(), meta.method),
+        (None, explorer) => super::tandem3d::trials::heuristic_factory(explorer),
+    };
+    Ok((judge, factory))
 }
 
 /// The built-in YCB objects, checked against those a run started with, in the world it ran in.
@@ -372,12 +389,27 @@ fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
     let method = check(r)?;
     if r.task == "tandem3d" {
         let objects = Object3::paper_set();
-        let file = r.discriminator.clone().unwrap_or_else(|| default_pointnet(data_dir));
-        let (_, header) = load_pointnet(&file, &objects)?;
-        let info = DiscriminatorInfo {
-            kind: DiscriminatorKind::PointNet,
-            file: Some(file.display().to_string()),
-            description: pointnet_description(&header),
+        let info = match method.discriminator {
+            DiscriminatorKind::Icp => DiscriminatorInfo {
+                kind: DiscriminatorKind::Icp,
+                file: None,
+                description: icp3_description(&Icp3Config::default()),
+            },
+            DiscriminatorKind::None => DiscriminatorInfo {
+                kind: DiscriminatorKind::None,
+                file: None,
+                description: "none: the agent names the object".into(),
+            },
+            _ => {
+                let own = r.policy.as_ref().map(|p| p.join("discriminator.json"));
+                let file = r.discriminator.clone().or(own).unwrap_or_else(|| default_pointnet(data_dir));
+                let (_, header) = load_pointnet(&file, &objects)?;
+                DiscriminatorInfo {
+                    kind: DiscriminatorKind::PointNet,
+                    file: Some(file.display().to_string()),
+                    description: pointnet_description(&header),
+                }
+            }
         };
         let names = objects.iter().map(|o| o.name.clone()).collect();
         return Ok(new_meta(r, method, info, "built-in".into(), names));
@@ -587,19 +619,9 @@ pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) ->
     }
     if meta.task == "tandem3d" {
         let objects = run_objects3(&meta, dir)?;
-        let file = match discriminator {
-            Some(f) => f.to_path_buf(),
-            None => PathBuf::from(
-                meta.discriminator
-                    .file
-                    .as_deref()
-                    .with_context(|| format!("{}: run.json names no PointNet++ file", dir.display()))?,
-            ),
-        };
-        let net = Box::new(load_pointnet(&file, &objects)?.0);
-        let explorer = check_3d_method(&meta.method)?;
-        let batch = Batch3 { objects, explorer, noise: noise3(meta.noise), seed: meta.seed, parallel: 1 };
-        return Monitor::replaying(&meta.method, Box::new(CloudCourse::new(batch, net)), episodes);
+        let (judge, explorer) = tools3(&meta, &objects, dir, discriminator)?;
+        let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel: 1 };
+        return Monitor::replaying(&meta.method, Box::new(CloudCourse::new(batch, judge)), episodes);
     }
     let shapes = run_shapes(&meta, dir)?;
     let named = meta.discriminator.file.as_deref().map(PathBuf::from);
@@ -727,6 +749,18 @@ fn cnn_description(f: &CnnFile) -> String {
     }
 }
 
+fn icp3_description(c: &Icp3Config) -> String {
+    format!(
+        "icp: {} surface points per object, {} initial yaws, {} iterations, match at rms ≤ {:.1} mm on ≥ {:.0} % of ≥ {} contacts",
+        super::tandem3d::icp::MODEL_POINTS,
+        c.orientations,
+        c.iterations,
+        c.match_rms * 1000.0,
+        c.min_inliers * 100.0,
+        c.min_points
+    )
+}
+
 fn icp_description(c: &IcpConfig) -> String {
     format!(
         "icp: {} orientations, {} iterations, match at rms ≤ {:.1} mm on ≥ {:.0} % of ≥ {} points",
@@ -841,8 +875,10 @@ mod tests {
         let refused = |r: RunRequest| format!("{:#}", open(Start::New(r), dir.path(), 1).err().expect("refused"));
         assert!(refused(RunRequest { task: "geotact".into(), ..request("edge-icp", 1) }).contains("`tandem3d`"));
         let in_3d = |method: &str| RunRequest { task: "tandem3d".into(), ..request(method, 1) };
-        assert!(refused(in_3d("edge-icp")).contains("not built for 3D yet"));
-        assert!(refused(RunRequest { policy: Some(dir.path().into()), ..in_3d("not-go-back") }).contains("built-in"));
+        assert!(refused(in_3d("edge-follower-seek")).contains("unknown method"));
+        assert!(refused(in_3d("tandem")).contains("train-tandem --task tandem3d"));
+        assert!(refused(RunRequest { policy: Some(dir.path().into()), ..in_3d("not-go-back") }).contains("learnt"));
+        assert!(refused(RunRequest { objects: Some(dir.path().into()), ..in_3d("not-go-back") }).contains("--objects"));
         assert!(refused(RunRequest { noise: f64::NAN, ..request("edge-icp", 1) }).contains("probability"));
         assert!(refused(request("edge-icp", 0)).contains("at least one"));
         assert!(refused(request("tandem", 1)).contains("train-tandem"));

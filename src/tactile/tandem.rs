@@ -114,7 +114,7 @@ impl CoTask for Tandem<'_> {
         Episode::new(self.shapes, object, seed, noise)
     }
 
-    fn observe(&self, envs: &[&Episode], device: Device) -> Tensor {
+    fn observe(&self, _: &PolicyConfig, envs: &[&Episode], device: Device) -> Tensor {
         observe(envs, device)
     }
 

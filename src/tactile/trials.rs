@@ -81,6 +81,21 @@ impl Method {
     }
 }
 
+/// TANDEM3D's methods, as the thesis's table lists them (random-walk first, as in TANDEM's):
+/// PointNet++ judges the heuristics' clouds and the co-trained explorer's; the edge-follower's
+/// contacts go to ICP for edge-ICP; the PPO methods come from a `train-tandem --task tandem3d`
+/// checkpoint.
+pub const METHODS_3D: [Method; 8] = [
+    Method { name: "random-walk", explorer: "random-walk", discriminator: DiscriminatorKind::PointNet },
+    Method { name: "not-go-back", explorer: "not-go-back", discriminator: DiscriminatorKind::PointNet },
+    Method { name: "info-gain", explorer: "info-gain", discriminator: DiscriminatorKind::PointNet },
+    Method { name: "edge-follower", explorer: "edge-follower", discriminator: DiscriminatorKind::PointNet },
+    Method { name: "edge-icp", explorer: "edge-follower", discriminator: DiscriminatorKind::Icp },
+    Method { name: "ppo-icp", explorer: "ppo", discriminator: DiscriminatorKind::Icp },
+    Method { name: "all-in-one", explorer: "ppo", discriminator: DiscriminatorKind::None },
+    Method { name: "tandem", explorer: "ppo", discriminator: DiscriminatorKind::PointNet },
+];
+
 /// The paper's results (1000 trials): actions and success at 0.1 % and 0.5 % noise.
 pub const PAPER: [(&str, [(f64, f64); 2]); 8] = [
     ("random-walk", [(1427.0, 0.31), (1350.0, 0.27)]),

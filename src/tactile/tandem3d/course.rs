@@ -3,8 +3,7 @@
 //! finished episode replays from its seed and stored moves.
 
 use super::episode::Episode3;
-use super::pointnet::PointNet;
-use super::trials::{Batch3, Trial3};
+use super::trials::{Batch3, Judge3, Trial3};
 use super::world::{Action3, FINGER_LENGTH_M, REACH_HALF_M, Reading3};
 use super::{MAX_ACTIONS, Object3};
 use crate::tactile::discriminator::Judgement;
@@ -19,7 +18,7 @@ const VIEW_HEIGHT_M: f32 = 0.3;
 
 pub struct CloudCourse {
     batch: Batch3,
-    net: Box<PointNet>,
+    net: Box<Judge3>,
     live: Option<Trial3>,
     replay: Option<CloudReplay>,
 }
@@ -31,13 +30,12 @@ struct CloudReplay {
 }
 
 impl CloudCourse {
-    pub fn new(batch: Batch3, net: Box<PointNet>) -> CloudCourse {
+    pub fn new(batch: Batch3, net: Box<Judge3>) -> CloudCourse {
         CloudCourse { batch, net, live: None, replay: None }
     }
 
-    fn judge(&self, e: &Episode3) -> Result<Judgement> {
-        let p = self.net.probabilities(&[e.contacts()])?.pop().unwrap_or_default();
-        Ok(Judgement::from_probabilities(p))
+    fn judge(&mut self, e: &Episode3) -> Result<Option<Judgement>> {
+        Ok(self.net.judge(&[e.contacts()])?.pop())
     }
 }
 
@@ -80,33 +78,35 @@ impl Course for CloudCourse {
 
     fn advance(&mut self) -> Result<Option<EpisodeRecord>> {
         let Some(trial) = self.live.as_mut() else { return Ok(None) };
-        trial.judge(&self.net)?;
+        trial.judge(&mut *self.net)?;
         if trial.done() {
             let record = trial.record();
             self.live = None;
             return Ok(Some(record));
         }
-        trial.advance();
+        trial.advance(&mut *self.net)?;
         Ok(None)
     }
 
     fn replay(&mut self, r: &EpisodeRecord) -> Result<()> {
         let episode = Episode3::new(&self.batch.objects, r.object, r.seed, self.batch.noise)?;
-        let judgement = Some(self.judge(&episode)?);
+        let judgement = self.judge(&episode)?;
         self.replay = Some(CloudReplay { episode, at: 0, judgement });
         Ok(())
     }
 
     fn replay_step(&mut self, record: &EpisodeRecord) -> Result<bool> {
         let Some(r) = self.replay.as_mut() else { return Ok(false) };
-        let Some(ch) = record.moves.chars().nth(r.at) else { return Ok(false) };
+        // A declaration (all-in-one) is the record's answer, not a move to replay.
+        let Some(ch) = record.moves.chars().nth(r.at).filter(|c| *c != crate::tactile::trials::DECLARED) else {
+            return Ok(false);
+        };
         let Some(a) = Action3::from_symbol(ch) else {
             bail!("episode {}: `{ch}` is not a TANDEM3D action", record.index);
         };
         r.at += 1;
         if let Reading3::Contact(_) = r.episode.step(a) {
-            let p = self.net.probabilities(&[r.episode.contacts()])?.pop().unwrap_or_default();
-            r.judgement = Some(Judgement::from_probabilities(p));
+            r.judgement = self.net.judge(&[r.episode.contacts()])?.pop();
         }
         Ok(true)
     }
@@ -146,13 +146,13 @@ mod tests {
     use super::*;
     use crate::tactile::monitor::{Monitor, MonitorAction};
     use crate::tactile::tandem3d::Noise3;
-    use crate::tactile::tandem3d::pointnet::PointNetConfig;
+    use crate::tactile::tandem3d::pointnet::{PointNet, PointNetConfig};
     use crate::tactile::trials::run;
 
     fn course() -> CloudCourse {
         let batch = Batch3 {
             objects: Object3::paper_set(),
-            explorer: "not-go-back",
+            explorer: crate::tactile::tandem3d::trials::heuristic_factory("not-go-back"),
             noise: Noise3::REAL,
             seed: 10,
             parallel: 1,

@@ -1,9 +1,11 @@
-//! TANDEM3D's heuristic explorers (the thesis's random-walk and not-go-back, on the 1 cm voxels
-//! the finger's tip has been in; a contour follower in layers), each with its own seeded
-//! generator.
+//! TANDEM3D's heuristic explorers (the thesis's random-walk, not-go-back and info-gain, on the
+//! 1 cm voxels the finger's tip has been in; a contour follower in layers), each with its own
+//! seeded generator.
 
 use super::episode::{Episode3, voxel_of};
-use super::world::Action3;
+use super::world::{Action3, Contact, FINGER_RADIUS_M};
+use crate::tactile::discriminator::Discriminator;
+use crate::tactile::explorers::Decision;
 use anyhow::{Result, bail};
 use parry3d::math::Vec3;
 use rand::{RngExt, SeedableRng};
@@ -12,16 +14,32 @@ use rand_chacha::ChaCha8Rng;
 pub trait Explorer3 {
     fn name(&self) -> &'static str;
     fn act(&mut self, episode: &Episode3) -> Action3;
+
+    /// The next decision, when the episode's discriminator may be consulted (info-gain does);
+    /// only an agent that identifies objects itself (all-in-one) ever declares.
+    fn decide(&mut self, episode: &Episode3, _: &mut dyn Discriminator<[Contact]>) -> Result<Decision<Action3>> {
+        Ok(Decision::Move(self.act(episode)))
+    }
+
+    /// Whether the thesis's rule for its heuristics applies: back to the centre after a long
+    /// time without a contact. A learnt explorer acts as it learnt to.
+    fn returns(&self) -> bool {
+        true
+    }
 }
 
-/// The explorers that need nothing but the episode, by name.
-pub const HEURISTICS: [&str; 3] = ["random-walk", "not-go-back", "edge-follower"];
+/// The explorers that need nothing but the episode (and the discriminator), by name.
+pub const HEURISTICS: [&str; 4] = ["random-walk", "not-go-back", "info-gain", "edge-follower"];
 
 /// What a 3D explorer does, in a sentence, for the console's settings.
 pub fn about(name: &str) -> &'static str {
     match name {
         "random-walk" => "random-walk: uniformly random actions of the twelve; PointNet++ judges the contacts.",
         "not-go-back" => "not-go-back: random moves into 1 cm voxels the tip has not been in; judged by PointNet++.",
+        "info-gain" => {
+            "info-gain: the move into a new voxel whose reading (free or a touch, ½ each) is expected \
+             to leave PointNet++ least unsure."
+        }
         "edge-follower" => {
             "edge-follower: ours (the thesis does not describe its 3D one): round the object in 1 cm \
              layers, along the surface's tangent; judged by PointNet++."
@@ -35,6 +53,7 @@ pub fn heuristic(name: &str, seed: u64) -> Result<Box<dyn Explorer3>> {
         "random-walk" => Box::new(RandomWalk3::new(seed)),
         "not-go-back" => Box::new(NotGoBack3::new(seed)),
         "edge-follower" => Box::new(EdgeFollower3::new(seed)),
+        "info-gain" => Box::new(InfoGain3::new(seed)),
         other => bail!("unknown TANDEM3D explorer `{other}` (one of {})", HEURISTICS.join(", ")),
     })
 }
@@ -227,6 +246,79 @@ impl Explorer3 for EdgeFollower3 {
     }
 }
 
+/// Greedy information gain, as TANDEM's (`tactile::explorers::InfoGain`): of the moves into a
+/// voxel the tip has not been in, the one whose reading is expected to lower the
+/// discriminator's entropy the most, the two readings weighted ½ each: nothing felt (the cloud
+/// unchanged) or a touch where the finger would arrive (its tip's surface ahead, the normal
+/// against the move). Without such a move, not-go-back's random action.
+pub struct InfoGain3 {
+    rng: ChaCha8Rng,
+}
+
+impl InfoGain3 {
+    pub fn new(seed: u64) -> Self {
+        InfoGain3 { rng: ChaCha8Rng::seed_from_u64(seed) }
+    }
+
+    /// The moves into voxels the tip has not been in, with where each would take the tip.
+    fn fresh(e: &Episode3) -> Vec<(Action3, Vec3)> {
+        Action3::all()
+            .filter(|a| matches!(a, Action3::Move { .. }))
+            .filter_map(|a| e.target_of(a).map(|t| (a, t)))
+            .filter(|(_, t)| !e.visited(voxel_of(*t)))
+            .collect()
+    }
+}
+
+impl Explorer3 for InfoGain3 {
+    fn name(&self) -> &'static str {
+        "info-gain"
+    }
+
+    /// Without a discriminator: a random fresh move.
+    fn act(&mut self, e: &Episode3) -> Action3 {
+        let fresh = Self::fresh(e);
+        if fresh.is_empty() {
+            Action3::from_index(self.rng.random_range(0..Action3::COUNT))
+        } else {
+            fresh[self.rng.random_range(0..fresh.len())].0
+        }
+    }
+
+    fn decide(&mut self, e: &Episode3, judge: &mut dyn Discriminator<[Contact]>) -> Result<Decision<Action3>> {
+        let fresh = Self::fresh(e);
+        if fresh.is_empty() {
+            return Ok(Decision::Move(self.act(e)));
+        }
+        let tip = e.finger().translation;
+        let touched: Vec<Vec<Contact>> = fresh
+            .iter()
+            .map(|(_, t)| {
+                let dir = (*t - tip).normalize_or_zero();
+                let mut cloud = e.contacts().to_vec();
+                cloud.push(Contact { point: *t + dir * FINGER_RADIUS_M, normal: -dir });
+                cloud
+            })
+            .collect();
+        // The free reading leaves the cloud as it is: one judgement serves every candidate.
+        let mut clouds: Vec<&[Contact]> = vec![e.contacts()];
+        clouds.extend(touched.iter().map(Vec::as_slice));
+        let judged = judge.judge(&clouds)?;
+        let free = judged[0].entropy();
+        let mut best: Vec<Action3> = Vec::new();
+        let mut best_entropy = f64::INFINITY;
+        for (k, (a, _)) in fresh.iter().enumerate() {
+            let expected = 0.5 * free + 0.5 * judged[k + 1].entropy();
+            if expected < best_entropy - 1e-9 {
+                (best_entropy, best) = (expected, vec![*a]);
+            } else if (expected - best_entropy).abs() <= 1e-9 {
+                best.push(*a);
+            }
+        }
+        Ok(Decision::Move(best[self.rng.random_range(0..best.len())]))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -279,5 +371,45 @@ mod tests {
         let (lo, hi) = round.iter().fold((f32::MAX, f32::MIN), |(lo, hi), p| (lo.min(p.z), hi.max(p.z)));
         assert!(hi - lo > 0.02, "more than one layer: {lo}..{hi}");
         assert!(round.len() > 3 * contacts("random-walk").len(), "far more contacts than a random walk");
+    }
+
+    /// Sure of the first object exactly when the cloud holds a contact above `z`.
+    struct HighIsFirst(f32);
+
+    impl Discriminator<[Contact]> for HighIsFirst {
+        fn name(&self) -> String {
+            "test".into()
+        }
+
+        fn judge(&mut self, clouds: &[&[Contact]]) -> Result<Vec<crate::tactile::discriminator::Judgement>> {
+            Ok(clouds
+                .iter()
+                .map(|c| {
+                    let high = c.iter().any(|k| k.point.z > self.0);
+                    let p = if high { vec![1.0, 0.0] } else { vec![0.5, 0.5] };
+                    crate::tactile::discriminator::Judgement::from_probabilities(p)
+                })
+                .collect())
+        }
+    }
+
+    #[test]
+    fn info_gain_moves_where_a_touch_would_settle_the_question_and_only_into_new_voxels() {
+        let objects = Object3::paper_set();
+        let mut e = Episode3::new(&objects, 0, 3, Noise3::NONE).unwrap();
+        let z = e.finger().translation.z;
+        let mut x = InfoGain3::new(1);
+        // A touch above the tip would make the discriminator sure: up it goes.
+        let mut judge = HighIsFirst(z + 0.015);
+        assert_eq!(x.decide(&e, &mut judge).unwrap(), Decision::Move(Action3::Move { axis: 2, positive: true }));
+        // Whatever it chooses, it is a move into a voxel the tip has not been in while one is left.
+        for _ in 0..40 {
+            let had_fresh = !InfoGain3::fresh(&e).is_empty();
+            let Decision::Move(a) = x.decide(&e, &mut judge).unwrap() else { panic!("info-gain never declares") };
+            if had_fresh {
+                assert!(matches!(a, Action3::Move { .. }) && !e.visited(voxel_of(e.target_of(a).unwrap())));
+            }
+            e.step(a);
+        }
     }
 }

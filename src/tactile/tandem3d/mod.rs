@@ -1,15 +1,19 @@
 //! TANDEM3D (METHODS.md, the thesis's second tactile chapter): identifying one of ten YCB
 //! objects by touch with a 6-DOF floating finger. `objects` builds the objects from their
 //! V-HACD decompositions, `world` sweeps the finger against them (parry3d, with `gap`'s exact
-//! distances), `episode` is one
-//! trial's exploration and its contact cloud, `explorers` the heuristic baselines, `course` the trials monitor's view of them.
+//! distances), `episode` is one trial's exploration and its contact cloud, `explorers` the
+//! heuristic baselines, `pointnet` the discriminator, `icp` edge-ICP's and PPO-ICP's, `policy` the
+//! learnt explorer and `cotrain` its co-training, `course` the trials monitor's view of them.
 
+pub mod cotrain;
 pub mod course;
 pub mod episode;
 pub mod explorers;
 pub mod gap;
+pub mod icp;
 pub mod objects;
 pub mod pointnet;
+pub mod policy;
 pub mod trials;
 pub mod world;
 

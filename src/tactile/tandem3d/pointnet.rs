@@ -26,7 +26,7 @@ use tch::{Device, Kind, Tensor};
 /// Coordinates are fed in decimetres, so a 20 cm object spans about 2.
 const SCALE: f32 = 10.0;
 
-/// Features per point: position and normal.
+/// Features per point: position and normal (and, for the explorer, the finger's flag).
 pub const FEATURES: i64 = 6;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -50,6 +50,10 @@ pub struct PointNetConfig {
     pub global: Vec<i64>,
     pub head: Vec<i64>,
     pub classes: i64,
+    /// The explorer's input: one more point, the finger's tip with its axis, and a seventh
+    /// feature flagging it; positions relative to the workspace's centre, not the cloud's.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub finger: bool,
 }
 
 impl PointNetConfig {
@@ -62,6 +66,7 @@ impl PointNetConfig {
             global: vec![256, 512, 1024],
             head: vec![512, 256],
             classes,
+            finger: false,
         }
     }
 
@@ -74,6 +79,7 @@ impl PointNetConfig {
             global: vec![64, 128, 256],
             head: vec![128],
             classes,
+            finger: false,
         }
     }
 
@@ -83,6 +89,17 @@ impl PointNetConfig {
             "small" => Ok(Self::small(classes)),
             other => bail!("unknown discriminator configuration `{other}` (small or paper)"),
         }
+    }
+
+    /// Features per point.
+    pub fn features(&self) -> i64 {
+        FEATURES + i64::from(self.finger)
+    }
+}
+
+impl crate::tactile::cotrain::Classes for PointNetConfig {
+    fn classes(&self) -> i64 {
+        self.classes
     }
 }
 
@@ -112,8 +129,8 @@ impl PointNet {
         tch::manual_seed(seed);
         let vs = nn::VarStore::new(device);
         let root = vs.root();
-        let sa1 = mlp(&root / "sa1", 3 + FEATURES, &config.sa1.mlp);
-        let c1 = *config.sa1.mlp.last().unwrap_or(&FEATURES);
+        let sa1 = mlp(&root / "sa1", 3 + config.features(), &config.sa1.mlp);
+        let c1 = *config.sa1.mlp.last().unwrap_or(&config.features());
         let sa2 = mlp(&root / "sa2", 3 + c1, &config.sa2.mlp);
         let c2 = *config.sa2.mlp.last().unwrap_or(&c1);
         let global = mlp(&root / "global", 3 + c2, &config.global);
@@ -125,22 +142,36 @@ impl PointNet {
     }
 
     pub fn logits(&self, clouds: &[&[Contact]], train: bool) -> Tensor {
-        let device = self.vs.device();
-        let b = clouds.len() as i64;
         // Points: every cloud resampled to `points`, centred on its centroid.
-        let points: Vec<Vec<[f32; 6]>> = clouds.iter().map(|c| resample(c, self.config.points)).collect();
-        let xyz: Vec<Vec<[f32; 3]>> = points.iter().map(|p| p.iter().map(|q| [q[0], q[1], q[2]]).collect()).collect();
+        let points: Vec<[f32; 6]> = clouds.iter().flat_map(|c| resample(c, self.config.points)).collect();
+        let flat: Vec<f32> = points.into_iter().flatten().collect();
         let n = self.config.points as i64;
-        let flat: Vec<f32> = points.iter().flatten().flatten().copied().collect();
-        let features = Tensor::from_slice(&flat).view([b, n, FEATURES]).to_device(device);
+        let points = Tensor::from_slice(&flat).view([clouds.len() as i64, n, FEATURES]);
+        self.features(&points, train).apply(&self.out)
+    }
+
+    /// The head's output for a batch of resampled clouds `[b, points, features]`, each point's
+    /// position its first three features.
+    pub fn features(&self, points: &Tensor, train: bool) -> Tensor {
+        let device = self.vs.device();
+        let (b, n) = (points.size()[0], points.size()[1]);
+        let cpu: Vec<f32> =
+            Vec::try_from(points.narrow(2, 0, 3).to_device(Device::Cpu).contiguous().reshape([-1])).unwrap_or_default();
+        let xyz: Vec<Vec<[f32; 3]>> =
+            cpu.chunks(3 * n as usize).map(|c| c.chunks(3).map(|q| [q[0], q[1], q[2]]).collect()).collect();
+        let features = points.to_device(device);
         let (xyz1, f1) = abstraction(&xyz, &features, &self.config.sa1, &self.sa1, device);
         let (xyz2, f2) = abstraction(&xyz1, &f1, &self.config.sa2, &self.sa2, device);
         // The global module: every remaining point, its position beside its feature.
         let pos: Vec<f32> = xyz2.iter().flatten().flatten().copied().collect();
         let pos = Tensor::from_slice(&pos).view([b, xyz2[0].len() as i64, 3]).to_device(device);
         let g = self.global.forward(&Tensor::cat(&[pos, f2], -1)).amax([1], false);
-        let h = self.head.forward(&g).dropout(0.4, train);
-        h.apply(&self.out)
+        self.head.forward(&g).dropout(0.4, train)
+    }
+
+    /// The last layer, on [`PointNet::features`]' output.
+    pub fn out(&self, features: &Tensor) -> Tensor {
+        features.apply(&self.out)
     }
 
     /// Softmax probabilities, one row per cloud.
@@ -151,6 +182,17 @@ impl PointNet {
         let p = tch::no_grad(|| self.logits(clouds, false).softmax(-1, Kind::Float)).to_device(Device::Cpu);
         let flat: Vec<f32> = Vec::try_from(p.reshape([-1]))?;
         Ok(flat.chunks(self.config.classes as usize).map(|c| c.to_vec()).collect())
+    }
+}
+
+impl crate::tactile::discriminator::Discriminator<[Contact]> for PointNet {
+    fn name(&self) -> String {
+        "pointnet".into()
+    }
+
+    fn judge(&mut self, clouds: &[&[Contact]]) -> Result<Vec<crate::tactile::discriminator::Judgement>> {
+        let p = self.probabilities(clouds)?;
+        Ok(p.into_iter().map(crate::tactile::discriminator::Judgement::from_probabilities).collect())
     }
 }
 

@@ -1,17 +1,28 @@
 //! TANDEM3D trials: episodes fixed by the run's seed and their index (the same objects, poses and
-//! noise for every method), explored by a heuristic, judged by PointNet++ after every new
-//! contact, ended when it is sure (0.98) or at the action limit; run side by side by
-//! `trials::run` and stored as TANDEM's are, in the same records, so `trials table` reads both
-//! tasks.
+//! noise for every method), explored by a heuristic or a learnt policy, judged by PointNet++ (or
+//! ICP) after every new contact, ended when it is sure (0.98), when the explorer names the object
+//! (all-in-one) or at the action limit; run side by side by `trials::run` and stored as TANDEM's
+//! are, in the same records, so `trials table` reads both tasks.
 
 use super::episode::Episode3;
 use super::explorers::{self, Explorer3};
 use super::objects::Object3;
-use super::pointnet::PointNet;
-use super::world::{Action3, Noise3, Reading3};
-use crate::tactile::discriminator::Judgement;
-use crate::tactile::trials::{Batched, EpisodeRecord, episode_object, episode_seed};
+use super::world::{Action3, Contact, Noise3, Reading3};
+use crate::tactile::discriminator::{Discriminator, Judgement};
+use crate::tactile::explorers::Decision;
+use crate::tactile::trials::{Batched, DECLARED, EpisodeRecord, episode_object, episode_seed};
 use anyhow::Result;
+
+/// What judges a TANDEM3D trial: PointNet++, ICP, or nothing (all-in-one names the object).
+pub type Judge3 = dyn Discriminator<[Contact]>;
+
+/// Makes an episode's explorer from its seed.
+pub type ExplorerFactory3 = Box<dyn Fn(u64) -> Result<Box<dyn Explorer3>>>;
+
+/// The factory of a heuristic explorer.
+pub fn heuristic_factory(name: &'static str) -> ExplorerFactory3 {
+    Box::new(move |seed| explorers::heuristic(name, seed))
+}
 
 impl Action3 {
     /// One letter per action in a stored episode: `X`/`x` for ±x … `W`/`w` for ±yaw.
@@ -27,7 +38,7 @@ impl Action3 {
 /// What every episode of a run shares.
 pub struct Batch3 {
     pub objects: Vec<Object3>,
-    pub explorer: &'static str,
+    pub explorer: ExplorerFactory3,
     pub noise: Noise3,
     /// The run's seed: episode `i` is fixed by it and `i`.
     pub seed: u64,
@@ -51,7 +62,7 @@ impl Trial3 {
         let seed = episode_seed(batch.seed, index);
         let object = episode_object(seed, batch.objects.len());
         let episode = Episode3::new(&batch.objects, object, seed, batch.noise)?;
-        let explorer = explorers::heuristic(batch.explorer, seed ^ 0x6578_706c_6f72_6572)?;
+        let explorer = (batch.explorer)(seed ^ 0x6578_706c_6f72_6572)?;
         Ok(Trial3 { index, seed, episode, explorer, judgement: None, moves: String::new(), pending: true })
     }
 
@@ -60,23 +71,43 @@ impl Trial3 {
     }
 
     /// Judges the cloud if it gained a contact since the last judgement.
-    pub fn judge(&mut self, net: &PointNet) -> Result<()> {
+    pub fn judge(&mut self, judge: &mut Judge3) -> Result<()> {
         if self.pending {
-            let p = net.probabilities(&[self.episode.contacts()])?.pop().unwrap_or_default();
-            self.judgement = Some(Judgement::from_probabilities(p));
+            self.judgement = judge.judge(&[self.episode.contacts()])?.pop();
             self.pending = false;
         }
         Ok(())
     }
 
-    /// The explorer's next action, or the way back to the centre after a long time without a
-    /// contact (the thesis's rule for its heuristics; the explorer is not asked meanwhile).
-    pub fn advance(&mut self) {
-        let a = self.episode.return_move().unwrap_or_else(|| self.explorer.act(&self.episode));
-        self.moves.push(a.symbol());
-        if let Reading3::Contact(_) = self.episode.step(a) {
-            self.pending = true;
+    /// The explorer's next decision, or the way back to the centre after a long time without a
+    /// contact (the thesis's rule for its heuristics; the explorer is not asked meanwhile). A
+    /// declaration (all-in-one) counts as an action and ends the episode with that answer; it is
+    /// stored as `!` after the moves.
+    pub fn advance(&mut self, judge: &mut Judge3) -> Result<()> {
+        let back = self.episode.return_move().filter(|_| self.explorer.returns());
+        let decision = match back {
+            Some(a) => Decision::Move(a),
+            None => self.explorer.decide(&self.episode, judge)?,
+        };
+        match decision {
+            Decision::Move(a) => {
+                self.moves.push(a.symbol());
+                if let Reading3::Contact(_) = self.episode.step(a) {
+                    self.pending = true;
+                }
+            }
+            Decision::Declare(k) => {
+                self.episode.actions += 1;
+                self.moves.push(DECLARED);
+                let mut probabilities = vec![0.0; self.episode.objects()];
+                if let Some(p) = probabilities.get_mut(k) {
+                    *p = 1.0;
+                }
+                self.judgement = Some(Judgement { probabilities, best: k, confident: true });
+                self.pending = false;
+            }
         }
+        Ok(())
     }
 
     pub fn record(&self) -> EpisodeRecord {
@@ -93,7 +124,7 @@ impl Trial3 {
 
 impl Batched for Batch3 {
     type Trial = Trial3;
-    type Judge = PointNet;
+    type Judge = Judge3;
 
     fn parallel(&self) -> usize {
         self.parallel
@@ -103,15 +134,15 @@ impl Batched for Batch3 {
         Trial3::new(self, index)
     }
 
-    fn judge(&self, trials: &mut [Trial3], net: &mut PointNet) -> Result<()> {
+    fn judge(&self, trials: &mut [Trial3], judge: &mut Judge3) -> Result<()> {
         let pending: Vec<usize> = (0..trials.len()).filter(|k| trials[*k].pending).collect();
         if pending.is_empty() {
             return Ok(());
         }
-        let clouds: Vec<&[super::world::Contact]> = pending.iter().map(|k| trials[*k].episode.contacts()).collect();
-        let judged = net.probabilities(&clouds)?;
-        for (k, p) in pending.into_iter().zip(judged) {
-            trials[k].judgement = Some(Judgement::from_probabilities(p));
+        let clouds: Vec<&[Contact]> = pending.iter().map(|k| trials[*k].episode.contacts()).collect();
+        let judged = judge.judge(&clouds)?;
+        for (k, j) in pending.into_iter().zip(judged) {
+            trials[k].judgement = Some(j);
             trials[k].pending = false;
         }
         Ok(())
@@ -125,22 +156,22 @@ impl Batched for Batch3 {
         trial.record()
     }
 
-    fn advance(trial: &mut Trial3, _: &mut PointNet) -> Result<()> {
-        trial.advance();
-        Ok(())
+    fn advance(trial: &mut Trial3, judge: &mut Judge3) -> Result<()> {
+        trial.advance(judge)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tactile::tandem3d::pointnet::PointNetConfig;
+    use crate::tactile::tandem3d::pointnet::{PointNet, PointNetConfig};
     use crate::tactile::trials::run;
 
     #[test]
     fn episodes_follow_the_run_seed_and_end_sure_or_at_the_limit() {
         let objects = Object3::paper_set();
-        let batch = Batch3 { objects, explorer: "not-go-back", noise: Noise3::REAL, seed: 10, parallel: 2 };
+        let batch =
+            Batch3 { objects, explorer: heuristic_factory("not-go-back"), noise: Noise3::REAL, seed: 10, parallel: 2 };
         let mut net = PointNet::new(PointNetConfig::small(10), 1, tch::Device::Cpu);
         let mut first = Vec::new();
         run(&batch, &mut net, &[0, 1], |r| {

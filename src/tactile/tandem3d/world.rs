@@ -167,6 +167,16 @@ impl Noise3 {
     pub const LOW: Noise3 = Noise3 { flip: 0.00025, blur_m: 0.0005 };
     pub const NONE: Noise3 = Noise3 { flip: 0.0, blur_m: 0.0 };
 
+    /// The noise a run at false-contact probability `flip` meets: the thesis pairs 0.1 % with
+    /// 2 mm of localisation noise and 0.025 % with 0.5 mm; nearer the higher, the real sensor's.
+    pub fn of_flip(flip: f64) -> Noise3 {
+        match flip {
+            f if f <= 0.0 => Noise3::NONE,
+            f if f >= 0.0006 => Noise3 { flip: f, blur_m: Noise3::REAL.blur_m },
+            f => Noise3 { flip: f, blur_m: Noise3::LOW.blur_m },
+        }
+    }
+
     pub fn check(&self) -> Result<()> {
         if !(0.0..=1.0).contains(&self.flip) {
             bail!("noise {}: a flip probability is within 0–1", self.flip);

@@ -1,0 +1,341 @@
+//! TANDEM3D's ICP discriminator (edge-ICP and PPO-ICP, METHODS.md): the contact cloud fitted to
+//! each object's surface, sampled as 1000 points with their normals, by iterative closest point
+//! from evenly spread initial yaws. The objects stand upright, so a fit is a yaw and a
+//! translation (four unknowns), solved point-to-plane. An object matches when its fit leaves a
+//! small residual on nearly every contact; the answer is confident when exactly one matches, as
+//! TANDEM's ICP (`tactile::icp`).
+//!
+//! Ours, where the thesis is silent: its threshold is not given, so a match is an RMS
+//! point-to-plane residual under 3.5 mm (the real sensor blurs by 2 mm) with 90 % of the
+//! contacts within 1.5 cm of the surface; 12 initial yaws, 15 iterations, each started from the
+//! contacts' centroid put on the model's (x, y) and the nominal table height.
+
+use super::objects::Object3;
+use super::world::Contact;
+use crate::tactile::discriminator::{Discriminator, Judgement};
+use anyhow::Result;
+use parry3d::math::Vec3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+
+/// Surface points per object (the thesis's "1000-point ICP").
+pub const MODEL_POINTS: usize = 1000;
+/// Pairs farther apart than this are outliers (a false contact) and do not pull the fit.
+const REJECT_M: f64 = 0.015;
+/// The nearest-point buckets' side.
+const BUCKET_M: f64 = 0.015;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Icp3Config {
+    pub orientations: usize,
+    pub iterations: usize,
+    /// RMS point-to-plane residual (metres) under which an object matches.
+    pub match_rms: f64,
+    /// Fraction of contacts within [`REJECT_M`] of the surface for a match.
+    pub min_inliers: f64,
+    /// No answer is confident on fewer contacts.
+    pub min_points: usize,
+}
+
+impl Default for Icp3Config {
+    fn default() -> Self {
+        Icp3Config { orientations: 12, iterations: 15, match_rms: 0.0035, min_inliers: 0.9, min_points: 12 }
+    }
+}
+
+/// One object's surface sample, bucketed for nearest-point queries (object frame).
+struct Model {
+    points: Vec<[f64; 3]>,
+    normals: Vec<[f64; 3]>,
+    buckets: HashMap<[i32; 3], Vec<u32>>,
+    centroid: [f64; 3],
+}
+
+fn bucket_of(p: [f64; 3]) -> [i32; 3] {
+    [(p[0] / BUCKET_M).floor() as i32, (p[1] / BUCKET_M).floor() as i32, (p[2] / BUCKET_M).floor() as i32]
+}
+
+impl Model {
+    /// [`MODEL_POINTS`] points spread over the outer surface by area (faces between the convex
+    /// parts lie inside the object and are skipped), from a fixed stream.
+    fn new(object: &Object3) -> Model {
+        let mesh = &object.surface;
+        let triangles: Vec<[Vec3; 3]> = mesh
+            .indices()
+            .iter()
+            .map(|t| [mesh.vertices()[t[0] as usize], mesh.vertices()[t[1] as usize], mesh.vertices()[t[2] as usize]])
+            .collect();
+        let area = |t: &[Vec3; 3]| (t[1] - t[0]).cross(t[2] - t[0]).length() * 0.5;
+        let mut cumulative = Vec::with_capacity(triangles.len());
+        let mut total = 0.0f64;
+        for t in &triangles {
+            total += area(t) as f64;
+            cumulative.push(total);
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(0x1c9_3d00);
+        let (mut points, mut normals) = (Vec::new(), Vec::new());
+        let mut tries = 0;
+        while points.len() < MODEL_POINTS && tries < MODEL_POINTS * 20 && total > 0.0 {
+            tries += 1;
+            let u = rng.random_range(0.0..total);
+            let k = cumulative.partition_point(|c| *c < u).min(triangles.len() - 1);
+            let t = &triangles[k];
+            let (mut a, mut b) = (rng.random_range(0.0..1.0f32), rng.random_range(0.0..1.0f32));
+            if a + b > 1.0 {
+                (a, b) = (1.0 - a, 1.0 - b);
+            }
+            let p = t[0] + (t[1] - t[0]) * a + (t[2] - t[0]) * b;
+            let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero();
+            // Outward and outside every part: a point of the outer surface.
+            let n = if object.contains(p + n * 0.002) { -n } else { n };
+            if object.contains(p + n * 0.002) || n == Vec3::ZERO {
+                continue;
+            }
+            points.push([p.x as f64, p.y as f64, p.z as f64]);
+            normals.push([n.x as f64, n.y as f64, n.z as f64]);
+        }
+        let mut buckets: HashMap<[i32; 3], Vec<u32>> = HashMap::new();
+        for (k, p) in points.iter().enumerate() {
+            buckets.entry(bucket_of(*p)).or_default().push(k as u32);
+        }
+        let n = points.len().max(1) as f64;
+        let centroid = points.iter().fold([0.0; 3], |c, p| [c[0] + p[0] / n, c[1] + p[1] / n, c[2] + p[2] / n]);
+        Model { points, normals, buckets, centroid }
+    }
+
+    /// The nearest sample within [`REJECT_M`] (searched in the 27 buckets around).
+    fn nearest(&self, q: [f64; 3]) -> Option<usize> {
+        let b = bucket_of(q);
+        let mut best = (REJECT_M * REJECT_M, None);
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let Some(list) = self.buckets.get(&[b[0] + dx, b[1] + dy, b[2] + dz]) else { continue };
+                    for k in list {
+                        let p = self.points[*k as usize];
+                        let d = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+                        if d <= best.0 {
+                            best = (d, Some(*k as usize));
+                        }
+                    }
+                }
+            }
+        }
+        best.1
+    }
+}
+
+/// One object's best fit: world → object, a yaw and a translation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fit3 {
+    pub rms: f64,
+    pub inliers: f64,
+    pub yaw: f64,
+    pub offset: [f64; 3],
+}
+
+pub struct Icp3 {
+    pub config: Icp3Config,
+    models: Vec<Model>,
+}
+
+fn transform(yaw: f64, offset: [f64; 3], p: [f64; 3]) -> [f64; 3] {
+    let (s, c) = yaw.sin_cos();
+    [c * p[0] - s * p[1] + offset[0], s * p[0] + c * p[1] + offset[1], p[2] + offset[2]]
+}
+
+/// Solves the 4 × 4 system `a x = b` (Gaussian elimination with partial pivoting); `None` when
+/// it is singular (contacts that do not fix the pose).
+fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
+    for col in 0..4 {
+        let pivot = (col..4).max_by(|i, j| a[*i][col].abs().total_cmp(&a[*j][col].abs()))?;
+        if a[pivot][col].abs() < 1e-12 {
+            return None;
+        }
+        a.swap(col, pivot);
+        b.swap(col, pivot);
+        let pivot_row = a[col];
+        for row in col + 1..4 {
+            let f = a[row][col] / pivot_row[col];
+            for (x, p) in a[row].iter_mut().zip(pivot_row).skip(col) {
+                *x -= f * p;
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    let mut x = [0.0; 4];
+    for row in (0..4).rev() {
+        let s: f64 = (row + 1..4).map(|k| a[row][k] * x[k]).sum();
+        x[row] = (b[row] - s) / a[row][row];
+    }
+    Some(x)
+}
+
+impl Icp3 {
+    pub fn new(objects: &[Object3], config: Icp3Config) -> Icp3 {
+        Icp3 { config, models: objects.iter().map(Model::new).collect() }
+    }
+
+    /// The best fit of each object to these contact points (world metres).
+    pub fn fits(&self, points: &[[f64; 3]]) -> Vec<Fit3> {
+        self.models.iter().map(|m| self.fit(m, points)).collect()
+    }
+
+    fn fit(&self, model: &Model, points: &[[f64; 3]]) -> Fit3 {
+        let mut best = Fit3 { rms: f64::INFINITY, inliers: 0.0, yaw: 0.0, offset: [0.0; 3] };
+        if points.is_empty() || model.points.is_empty() {
+            return best;
+        }
+        let n = points.len() as f64;
+        let centroid = points.iter().fold([0.0; 3], |c, p| [c[0] + p[0] / n, c[1] + p[1] / n, c[2] + p[2] / n]);
+        for o in 0..self.config.orientations {
+            let mut yaw = o as f64 / self.config.orientations as f64 * std::f64::consts::TAU;
+            // The contacts' centroid over the model's in x and y, the nominal table in z.
+            let turned = transform(yaw, [0.0; 3], centroid);
+            let mut offset = [model.centroid[0] - turned[0], model.centroid[1] - turned[1], 0.0];
+            let mut score = (f64::INFINITY, 0.0);
+            for _ in 0..self.config.iterations {
+                let (mut ata, mut atb) = ([[0.0f64; 4]; 4], [0.0f64; 4]);
+                let (mut sq, mut inliers) = (0.0, 0usize);
+                for q in points {
+                    let p = transform(yaw, offset, *q);
+                    let Some(k) = model.nearest(p) else { continue };
+                    let (m, nm) = (model.points[k], model.normals[k]);
+                    let r = (p[0] - m[0]) * nm[0] + (p[1] - m[1]) * nm[1] + (p[2] - m[2]) * nm[2];
+                    sq += r * r;
+                    inliers += 1;
+                    // d r / d(yaw, tx, ty, tz) about the model's z axis through the origin.
+                    let j = [-p[1] * nm[0] + p[0] * nm[1], nm[0], nm[1], nm[2]];
+                    for a in 0..4 {
+                        atb[a] -= j[a] * r;
+                        for b in 0..4 {
+                            ata[a][b] += j[a] * j[b];
+                        }
+                    }
+                }
+                score = if inliers == 0 {
+                    (f64::INFINITY, 0.0)
+                } else {
+                    ((sq / inliers as f64).sqrt(), inliers as f64 / n)
+                };
+                // A little damping keeps directions the contacts do not fix where they are.
+                for (a, row) in ata.iter_mut().enumerate() {
+                    row[a] += 1e-6;
+                }
+                let Some(x) = (inliers >= 4).then(|| solve4(ata, atb)).flatten() else { break };
+                // The increment is about the model's origin: compose it with the current pose.
+                let (s, c) = x[0].sin_cos();
+                let o = offset;
+                offset = [c * o[0] - s * o[1] + x[1], s * o[0] + c * o[1] + x[2], o[2] + x[3]];
+                yaw += x[0];
+                if x.iter().map(|v| v.abs()).sum::<f64>() < 1e-7 {
+                    break;
+                }
+            }
+            let better =
+                score.1 > best.inliers + 1e-9 || ((score.1 - best.inliers).abs() <= 1e-9 && score.0 < best.rms);
+            if better {
+                best = Fit3 { rms: score.0, inliers: score.1, yaw, offset };
+            }
+        }
+        best
+    }
+
+    fn matches(&self, f: &Fit3) -> bool {
+        f.inliers >= self.config.min_inliers && f.rms <= self.config.match_rms
+    }
+
+    /// Probabilities from the residuals, confident when exactly one object matches.
+    pub fn judge_points(&self, points: &[[f64; 3]]) -> Judgement {
+        let n = self.models.len();
+        if points.is_empty() {
+            return Judgement { probabilities: vec![1.0 / n as f32; n], best: 0, confident: false };
+        }
+        let fits = self.fits(points);
+        let tau = self.config.match_rms;
+        let weights: Vec<f64> = fits.iter().map(|f| f.inliers.powi(4) * (-0.5 * (f.rms / tau).powi(2)).exp()).collect();
+        let total: f64 = weights.iter().sum();
+        let probabilities: Vec<f32> =
+            if total > 0.0 { weights.iter().map(|w| (w / total) as f32).collect() } else { vec![1.0 / n as f32; n] };
+        let matching: Vec<usize> = (0..n).filter(|k| self.matches(&fits[*k])).collect();
+        let best = (0..n).max_by(|a, b| probabilities[*a].total_cmp(&probabilities[*b])).unwrap_or(0);
+        let confident = points.len() >= self.config.min_points && matching.len() == 1;
+        Judgement { probabilities, best: if confident { matching[0] } else { best }, confident }
+    }
+}
+
+impl Discriminator<[Contact]> for Icp3 {
+    fn name(&self) -> String {
+        "icp".into()
+    }
+
+    fn judge(&mut self, clouds: &[&[Contact]]) -> Result<Vec<Judgement>> {
+        Ok(clouds
+            .iter()
+            .map(|c| {
+                let points: Vec<[f64; 3]> =
+                    c.iter().map(|k| [k.point.x as f64, k.point.y as f64, k.point.z as f64]).collect();
+                self.judge_points(&points)
+            })
+            .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_model_samples_lie_on_the_outer_surface_facing_out() {
+        let objects = Object3::paper_set();
+        let drill = objects.iter().find(|o| o.name == "PowerDrill").unwrap();
+        let m = Model::new(drill);
+        assert_eq!(m.points.len(), MODEL_POINTS);
+        let mut inward = 0;
+        for (p, n) in m.points.iter().zip(&m.normals) {
+            let p = Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32);
+            let n = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32);
+            assert!(!drill.contains(p + n * 0.002), "{p:?} {n:?}");
+            inward += usize::from(drill.contains(p - n * 0.001));
+        }
+        // Behind the surface is the object, but for parts thinner than the probe.
+        assert!(inward > MODEL_POINTS * 95 / 100, "{inward}");
+    }
+
+    #[test]
+    fn icp_recovers_a_turned_and_moved_object_and_tells_it_from_the_others() {
+        let objects = Object3::paper_set();
+        let icp = Icp3::new(&objects, Icp3Config::default());
+        for (object, yaw) in [(0usize, 0.7f64), (4, 2.1), (8, 4.0)] {
+            // Contacts all round the object as placed: its own samples, turned and moved.
+            let model = &icp.models[object];
+            let offset = [0.03, -0.02, 0.01];
+            let placed: Vec<[f64; 3]> = model
+                .points
+                .iter()
+                .step_by(25)
+                .map(|p| {
+                    let (s, c) = yaw.sin_cos();
+                    [c * p[0] - s * p[1] + offset[0], s * p[0] + c * p[1] + offset[1], p[2] + offset[2]]
+                })
+                .collect();
+            let fits = icp.fits(&placed);
+            assert!(fits[object].rms < 1e-3 && fits[object].inliers > 0.99, "{object}: {:?}", fits[object]);
+            let j = icp.judge_points(&placed);
+            assert!(j.confident && j.best == object, "{}: {j:?}", objects[object].name);
+        }
+        // A handful of contacts on one flat face fits every object with a face that large.
+        let patch: Vec<[f64; 3]> =
+            (0..16).map(|k| [0.01 * (k % 4) as f64, 0.0, 0.05 + 0.01 * (k / 4) as f64]).collect();
+        assert!(!icp.judge_points(&patch).confident);
+    }
+
+    #[test]
+    fn the_four_unknowns_solve_exactly_and_a_singular_system_is_refused() {
+        let a = [[4.0, 1.0, 0.0, 0.0], [1.0, 3.0, 0.0, 0.0], [0.0, 0.0, 2.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        let x = solve4(a, [1.0, 2.0, 4.0, -1.0]).unwrap();
+        assert!((x[0] - 1.0 / 11.0).abs() < 1e-12 && (x[1] - 7.0 / 11.0).abs() < 1e-12 && x[2] == 2.0 && x[3] == -1.0);
+        assert!(solve4([[0.0; 4]; 4], [1.0; 4]).is_none());
+    }
+}
