@@ -208,7 +208,8 @@ impl TrialsHome {
     /// The new run the settings describe.
     pub fn request(&self) -> RunRequest {
         let m = self.chosen_method();
-        let policy = if self.uses(Setting::Policy) { self.task_checkpoints().get(self.policy).copied().cloned() } else { None };
+        let policy =
+            if self.uses(Setting::Policy) { self.task_checkpoints().get(self.policy).copied().cloned() } else { None };
         let discriminator = match self.discriminator {
             k if k > 0 && self.uses(Setting::Discriminator) => self.task_models().get(k - 1).copied().cloned(),
             _ => None,
