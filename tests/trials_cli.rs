@@ -216,3 +216,57 @@ fn a_pointnet_is_trained_for_tandem3d_with_a_budget_of_its_own() {
         .failure()
         .stderr(predicate::str::contains("built-in YCB objects"));
 }
+
+#[test]
+fn tandem3d_checkpoints_run_as_its_learnt_methods_and_edge_icp_needs_no_network() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    for (variant, method) in [("tandem", "tandem"), ("all-in-one", "all-in-one")] {
+        let ckpt = dir.path().join(variant);
+        let out = stdout(
+            orthotact(&data)
+                .args(["trials", "train-tandem", "--task", "tandem3d", "--variant", variant])
+                .args(["--steps", "256", "--prefill", "2", "--out"])
+                .arg(&ckpt),
+        );
+        assert!(out.contains("256 steps"), "{out}");
+        assert!(ckpt.join("checkpoint.json").exists() && ckpt.join("curve.csv").exists());
+        let out = stdout(
+            orthotact(&data)
+                .args(["trials", "run", "--task", "tandem3d", "--method", method, "--episodes", "1", "--policy"])
+                .arg(&ckpt),
+        );
+        assert!(out.contains(&format!("| {method} (tandem3d) |")) && out.contains("| 1 |"), "{out}");
+        if method == "tandem" {
+            assert!(out.contains("| tandem/discriminator |"), "its own PointNet++ judges: {out}");
+        }
+    }
+    // A 2D checkpoint is not a 3D one.
+    let flat = dir.path().join("flat");
+    stdout(
+        orthotact(&data)
+            .args(["trials", "train-tandem", "--variant", "all-in-one", "--steps", "64", "--prefill", "0", "--out"])
+            .arg(&flat),
+    );
+    orthotact(&data)
+        .args(["trials", "run", "--task", "tandem3d", "--method", "all-in-one", "--episodes", "1", "--policy"])
+        .arg(&flat)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("orthotact-tandem3d-checkpoint"));
+    // Edge-ICP fits the contacts itself: no PointNet++ is trained for it.
+    let out = stdout(orthotact(&data).args([
+        "trials",
+        "run",
+        "--task",
+        "tandem3d",
+        "--method",
+        "edge-icp",
+        "--episodes",
+        "1",
+        "--noise",
+        "0.00025",
+    ]));
+    assert!(out.contains("| edge-icp (tandem3d) | icp | 0.025 % |"), "{out}");
+    assert!(!data.join("trials/models/pointnet-small.json").exists());
+}

@@ -595,6 +595,33 @@ pub fn probabilities(policy: &impl PolicyNet, obs: &Tensor) -> Result<Vec<f32>> 
     Ok(Vec::try_from(p.to_device(Device::Cpu).reshape([-1]))?)
 }
 
+/// A learnt explorer's policy with its observation of its episode (one row), so the trials of
+/// a batch evaluate the policy they share in one forward ([`distributions`]).
+pub struct PolicyInput {
+    pub policy: std::rc::Rc<dyn PolicyNet>,
+    pub obs: Tensor,
+}
+
+/// Each input's action distribution, in order: one forward per policy the inputs share.
+pub fn distributions(inputs: &[PolicyInput]) -> Result<Vec<Vec<f32>>> {
+    let mut out: Vec<Option<Vec<f32>>> = vec![None; inputs.len()];
+    let mut left: Vec<usize> = (0..inputs.len()).collect();
+    while let Some(&first) = left.first() {
+        let policy = &inputs[first].policy;
+        let (same, other): (Vec<usize>, Vec<usize>) =
+            left.iter().partition(|k| std::rc::Rc::ptr_eq(&inputs[**k].policy, policy));
+        let obs: Vec<Tensor> = same.iter().map(|k| inputs[*k].obs.shallow_clone()).collect();
+        let p = tch::no_grad(|| policy.forward(&Tensor::cat(&obs, 0)).0.softmax(-1, tch::Kind::Float));
+        let actions = p.size()[1] as usize;
+        let flat: Vec<f32> = Vec::try_from(p.to_device(Device::Cpu).reshape([-1]))?;
+        for (k, row) in same.iter().zip(flat.chunks(actions)) {
+            out[*k] = Some(row.to_vec());
+        }
+        left = other;
+    }
+    Ok(out.into_iter().map(Option::unwrap_or_default).collect())
+}
+
 /// Where a co-training run keeps its checkpoint by default.
 pub fn default_dir(data_dir: &Path, task: &str, name: &str) -> PathBuf {
     let folder = if task == "tandem3d" { "tandem3d-training" } else { "tandem" };

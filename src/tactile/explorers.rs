@@ -30,6 +30,17 @@ pub trait Explorer {
     fn decide(&mut self, episode: &Episode, discriminator: &mut dyn Discriminator) -> Result<Decision> {
         self.act_with(episode, discriminator).map(Decision::Move)
     }
+
+    /// A learnt explorer's policy and observation, for a batch of trials to evaluate in one
+    /// forward; the heuristics have none.
+    fn policy_input(&self, _: &Episode) -> Option<super::cotrain::PolicyInput> {
+        None
+    }
+
+    /// The decision from the action distribution the batch computed for [`Explorer::policy_input`].
+    fn decide_given(&mut self, episode: &Episode, _distribution: Vec<f32>) -> Result<Decision> {
+        Ok(Decision::Move(self.act(episode)))
+    }
 }
 
 /// The explorers that need nothing but the grid, by name.

@@ -235,8 +235,17 @@ impl Explorer for PpoExplorer {
         e: &Episode,
         _: &mut dyn super::discriminator::Discriminator,
     ) -> Result<super::explorers::Decision> {
-        use super::explorers::Decision;
         let probs = self.probabilities(e)?;
+        self.decide_given(e, probs)
+    }
+
+    fn policy_input(&self, e: &Episode) -> Option<cotrain::PolicyInput> {
+        let obs = observe(&[e], self.policy.vs.device());
+        Some(cotrain::PolicyInput { policy: self.policy.clone(), obs })
+    }
+
+    fn decide_given(&mut self, _: &Episode, probs: Vec<f32>) -> Result<super::explorers::Decision> {
+        use super::explorers::Decision;
         let k = cotrain::sample(&mut self.rng, &probs);
         Ok(if k < 4 { Decision::Move(Action::ALL[k]) } else { Decision::Declare(k - 4) })
     }

@@ -272,7 +272,16 @@ impl Trial {
     /// One explorer action. A declaration (all-in-one) counts as an action and ends the episode
     /// with that answer; it is stored as `!` after the moves.
     pub fn advance(&mut self, discriminator: &mut dyn Discriminator) -> Result<()> {
-        match self.explorer.decide(&self.episode, discriminator)? {
+        self.advance_given(discriminator, None)
+    }
+
+    /// [`Trial::advance`] with the policy's distribution when a batch computed it.
+    fn advance_given(&mut self, discriminator: &mut dyn Discriminator, given: Option<Vec<f32>>) -> Result<()> {
+        let decision = match given {
+            Some(p) => self.explorer.decide_given(&self.episode, p)?,
+            None => self.explorer.decide(&self.episode, discriminator)?,
+        };
+        match decision {
             Decision::Move(a) => {
                 self.moves.push(a.symbol());
                 if self.episode.step(a)?.revealed {
@@ -335,6 +344,30 @@ pub trait Batched {
     fn record(trial: &Self::Trial) -> EpisodeRecord;
     /// One action of the trial's explorer.
     fn advance(trial: &mut Self::Trial, judge: &mut Self::Judge) -> Result<()>;
+
+    /// One action of every trial's explorer; learnt explorers' policies run in one forward.
+    fn advance_all(&self, trials: &mut [Self::Trial], judge: &mut Self::Judge) -> Result<()> {
+        trials.iter_mut().try_for_each(|t| Self::advance(t, judge))
+    }
+}
+
+/// The distributions a batch's learnt explorers need, computed together: `None` for the trials
+/// whose explorer has no policy.
+pub fn batched_policies<T>(
+    trials: &[T],
+    input: impl Fn(&T) -> Option<super::cotrain::PolicyInput>,
+) -> Result<Vec<Option<Vec<f32>>>> {
+    let inputs: Vec<(usize, super::cotrain::PolicyInput)> =
+        trials.iter().enumerate().filter_map(|(k, t)| input(t).map(|i| (k, i))).collect();
+    let mut given = vec![None; trials.len()];
+    if inputs.is_empty() {
+        return Ok(given);
+    }
+    let (at, inputs): (Vec<usize>, Vec<_>) = inputs.into_iter().unzip();
+    for (k, d) in at.into_iter().zip(super::cotrain::distributions(&inputs)?) {
+        given[k] = Some(d);
+    }
+    Ok(given)
 }
 
 impl Batched for Batch {
@@ -363,6 +396,14 @@ impl Batched for Batch {
 
     fn advance(trial: &mut Trial, judge: &mut (dyn Discriminator + 'static)) -> Result<()> {
         trial.advance(judge)
+    }
+
+    fn advance_all(&self, trials: &mut [Trial], judge: &mut (dyn Discriminator + 'static)) -> Result<()> {
+        let given = batched_policies(trials, |t| t.explorer.policy_input(&t.episode))?;
+        for (t, g) in trials.iter_mut().zip(given) {
+            t.advance_given(judge, g)?;
+        }
+        Ok(())
     }
 }
 
@@ -396,9 +437,7 @@ pub fn run<C: Batched>(
                 k += 1;
             }
         }
-        for t in &mut active {
-            C::advance(t, judge)?;
-        }
+        course.advance_all(&mut active, judge)?;
     }
 }
 

@@ -235,6 +235,15 @@ impl Explorer3 for PpoExplorer3 {
 
     fn decide(&mut self, e: &Episode3, _: &mut dyn Discriminator<[Contact]>) -> Result<Decision<Action3>> {
         let probs = self.probabilities(e)?;
+        self.decide_given(e, probs)
+    }
+
+    fn policy_input(&self, e: &Episode3) -> Option<cotrain::PolicyInput> {
+        let obs = observe(&[e], self.policy.config.net.points, self.policy.var_store().device());
+        Some(cotrain::PolicyInput { policy: self.policy.clone(), obs })
+    }
+
+    fn decide_given(&mut self, _: &Episode3, probs: Vec<f32>) -> Result<Decision<Action3>> {
         let k = cotrain::sample(&mut self.rng, &probs);
         Ok(if k < Action3::COUNT {
             Decision::Move(Action3::from_index(k))
@@ -297,14 +306,14 @@ mod tests {
         let (policy, disc, back) = load_checkpoint(&task, dir.path(), Device::Cpu).unwrap();
         assert_eq!((back.format.as_str(), back.config.policy.net.classes), (Tandem3::FORMAT, 12));
         let (policy, mut disc) = (Rc::new(policy), disc.expect("TANDEM3D's checkpoint carries its PointNet++"));
-        let records = |policy: &Rc<ExplorerNet>, disc: &mut PointNet| {
+        let records = |policy: &Rc<ExplorerNet>, disc: &mut PointNet, parallel: usize| {
             let p = policy.clone();
             let batch = Batch3 {
                 objects: two(),
                 explorer: Box::new(move |seed| Ok(Box::new(PpoExplorer3::new(p.clone(), seed)) as _)),
                 noise: Noise3::REAL,
                 seed: 3,
-                parallel: 2,
+                parallel,
             };
             let mut out = Vec::new();
             run(&batch, disc, &[0, 1], |r| {
@@ -315,7 +324,8 @@ mod tests {
             out.sort_by_key(|r| r.index);
             out.into_iter().map(|r| (r.moves, r.contacts)).collect::<Vec<_>>()
         };
-        assert_eq!(records(&policy, &mut disc), records(&policy, &mut disc));
+        // Side by side, the two trials' policies run in one forward: the same episodes as alone.
+        assert_eq!(records(&policy, &mut disc, 2), records(&policy, &mut disc, 1));
         // The heuristics' factory is still the trials' way to a heuristic.
         assert!(heuristic_factory("info-gain")(1).is_ok());
     }

@@ -26,6 +26,17 @@ pub trait Explorer3 {
     fn returns(&self) -> bool {
         true
     }
+
+    /// A learnt explorer's policy and observation, for a batch of trials to evaluate in one
+    /// forward; the heuristics have none.
+    fn policy_input(&self, _: &Episode3) -> Option<crate::tactile::cotrain::PolicyInput> {
+        None
+    }
+
+    /// The decision from the distribution the batch computed for [`Explorer3::policy_input`].
+    fn decide_given(&mut self, episode: &Episode3, _distribution: Vec<f32>) -> Result<Decision<Action3>> {
+        Ok(Decision::Move(self.act(episode)))
+    }
 }
 
 /// The explorers that need nothing but the episode (and the discriminator), by name.

@@ -10,7 +10,7 @@ use super::objects::Object3;
 use super::world::{Action3, Contact, Noise3, Reading3};
 use crate::tactile::discriminator::{Discriminator, Judgement};
 use crate::tactile::explorers::Decision;
-use crate::tactile::trials::{Batched, DECLARED, EpisodeRecord, episode_object, episode_seed};
+use crate::tactile::trials::{Batched, DECLARED, EpisodeRecord, batched_policies, episode_object, episode_seed};
 use anyhow::Result;
 
 /// What judges a TANDEM3D trial: PointNet++, ICP, or nothing (all-in-one names the object).
@@ -84,10 +84,16 @@ impl Trial3 {
     /// declaration (all-in-one) counts as an action and ends the episode with that answer; it is
     /// stored as `!` after the moves.
     pub fn advance(&mut self, judge: &mut Judge3) -> Result<()> {
+        self.advance_given(judge, None)
+    }
+
+    /// [`Trial3::advance`] with the policy's distribution when a batch computed it.
+    fn advance_given(&mut self, judge: &mut Judge3, given: Option<Vec<f32>>) -> Result<()> {
         let back = self.episode.return_move().filter(|_| self.explorer.returns());
-        let decision = match back {
-            Some(a) => Decision::Move(a),
-            None => self.explorer.decide(&self.episode, judge)?,
+        let decision = match (back, given) {
+            (Some(a), _) => Decision::Move(a),
+            (None, Some(p)) => self.explorer.decide_given(&self.episode, p)?,
+            (None, None) => self.explorer.decide(&self.episode, judge)?,
         };
         match decision {
             Decision::Move(a) => {
@@ -158,6 +164,14 @@ impl Batched for Batch3 {
 
     fn advance(trial: &mut Trial3, judge: &mut Judge3) -> Result<()> {
         trial.advance(judge)
+    }
+
+    fn advance_all(&self, trials: &mut [Trial3], judge: &mut Judge3) -> Result<()> {
+        let given = batched_policies(trials, |t| t.explorer.policy_input(&t.episode))?;
+        for (t, g) in trials.iter_mut().zip(given) {
+            t.advance_given(judge, g)?;
+        }
+        Ok(())
     }
 }
 
