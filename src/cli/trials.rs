@@ -1,6 +1,7 @@
 //! `orthotact trials …`: tactile identification trials from the command line.
 
 use crate::tactile::cnn::{self, CnnConfig, Collection, TrainConfig};
+use crate::tactile::cotrain;
 use crate::tactile::runs::{self, RunMeta, RunStatus};
 use crate::tactile::setup::{self, RunRequest, Start};
 use crate::tactile::tandem2d::Shape;
@@ -138,10 +139,26 @@ pub struct TrainTandemArgs {
     out: Option<PathBuf>,
 }
 
+impl TrainTandemArgs {
+    /// The command line's choices over a configuration of either task.
+    fn apply<P: cotrain::Heads, D: cotrain::Classes>(
+        &self,
+        cfg: cotrain::CoTrainConfig<P, D>,
+        variant: cotrain::Variant,
+        noise: f64,
+    ) -> cotrain::CoTrainConfig<P, D> {
+        let mut cfg = cfg.with_variant(variant);
+        (cfg.noise, cfg.seed) = (noise, self.seed);
+        cfg.total_steps = self.steps.unwrap_or(cfg.total_steps);
+        cfg.prefill = self.prefill.unwrap_or(cfg.prefill);
+        cfg
+    }
+}
+
 /// `trials train-tandem`: co-training as a background job reporting by message; Ctrl-C (or
 /// SIGTERM, SIGHUP) ends it at the next rollout, after a checkpoint, and a second one at once.
 fn train_tandem_cmd(a: TrainTandemArgs, data_dir: &Path) -> Result<ExitCode> {
-    use crate::tactile::cotrain::{self, CurvePoint};
+    use crate::tactile::cotrain::CurvePoint;
     use crate::tactile::tandem3d::{Object3, cotrain::CoTrainConfig3, cotrain::Tandem3};
     use crate::tactile::{setup::default_noise, tandem};
     type Trained = (u64, f64, Vec<CurvePoint>);
@@ -159,12 +176,8 @@ fn train_tandem_cmd(a: TrainTandemArgs, data_dir: &Path) -> Result<ExitCode> {
     let (shape, work): (String, Work) = match a.task.as_str() {
         "tandem" => {
             let shapes = Shape::load_set(a.objects.as_deref())?;
-            let mut cfg = tandem::CoTrainConfig::by_name(&a.config, shapes.len() as i64)?.with_variant(kind);
-            (cfg.noise, cfg.seed) = (noise, a.seed);
-            cfg.total_steps = a.steps.unwrap_or(cfg.total_steps);
-            cfg.prefill = a.prefill.unwrap_or(cfg.prefill);
-            let shape =
-                format!("{} envs × {} steps per rollout, {} steps in all", cfg.envs, cfg.steps, cfg.total_steps);
+            let cfg = a.apply(tandem::CoTrainConfig::by_name(&a.config, shapes.len() as i64)?, kind, noise);
+            let shape = cfg.describe();
             (
                 shape,
                 Box::new(move |p| {
@@ -179,12 +192,8 @@ fn train_tandem_cmd(a: TrainTandemArgs, data_dir: &Path) -> Result<ExitCode> {
                 bail!("--task tandem3d trains on the ten built-in YCB objects: no --objects");
             }
             let objects = Object3::paper_set();
-            let mut cfg = CoTrainConfig3::by_name(&a.config, objects.len() as i64)?.with_variant(kind);
-            (cfg.noise, cfg.seed) = (noise, a.seed);
-            cfg.total_steps = a.steps.unwrap_or(cfg.total_steps);
-            cfg.prefill = a.prefill.unwrap_or(cfg.prefill);
-            let shape =
-                format!("{} envs × {} steps per rollout, {} steps in all", cfg.envs, cfg.steps, cfg.total_steps);
+            let cfg = a.apply(CoTrainConfig3::by_name(&a.config, objects.len() as i64)?, kind, noise);
+            let shape = cfg.describe();
             (
                 shape,
                 Box::new(move |p| {

@@ -104,6 +104,13 @@ impl<P: Heads, D: Classes> CoTrainConfig<P, D> {
     }
 }
 
+impl<P, D> CoTrainConfig<P, D> {
+    /// The loop's shape, in a line.
+    pub fn describe(&self) -> String {
+        format!("{} envs × {} steps per rollout, {} steps in all", self.envs, self.steps, self.total_steps)
+    }
+}
+
 /// One point of the learning curve (over the episodes that ended since the last point).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CurvePoint {

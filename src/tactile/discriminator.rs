@@ -26,6 +26,15 @@ impl Judgement {
         Judgement { probabilities, best, confident: p >= CONFIDENCE }
     }
 
+    /// An explorer's own answer (all-in-one names object `k` of `objects`): sure of it alone.
+    pub fn declared(k: usize, objects: usize) -> Judgement {
+        let mut probabilities = vec![0.0; objects];
+        if let Some(p) = probabilities.get_mut(k) {
+            *p = 1.0;
+        }
+        Judgement { probabilities, best: k, confident: true }
+    }
+
     /// Shannon entropy of the probabilities (nats).
     pub fn entropy(&self) -> f64 {
         self.probabilities.iter().filter(|p| **p > 0.0).map(|p| -(*p as f64) * (*p as f64).ln()).sum()

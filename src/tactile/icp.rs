@@ -35,6 +35,30 @@ impl Default for IcpConfig {
     }
 }
 
+impl IcpConfig {
+    /// The judgement on `contacts` points from each object's best fit (RMS residual, inlier
+    /// share): probabilities from the residuals, confident when exactly one object matches. Both
+    /// tasks' ICP judge so; no fits (no points) is the uniform answer.
+    pub fn judgement(&self, fits: &[(f64, f64)], contacts: usize) -> Judgement {
+        let n = fits.len();
+        if n == 0 || contacts == 0 {
+            let n = n.max(1);
+            return Judgement { probabilities: vec![1.0 / n as f32; n], best: 0, confident: false };
+        }
+        let tau = self.match_rms;
+        let weights: Vec<f64> =
+            fits.iter().map(|(rms, inl)| inl.powi(4) * (-0.5 * (rms / tau).powi(2)).exp()).collect();
+        let total: f64 = weights.iter().sum();
+        let probabilities: Vec<f32> =
+            if total > 0.0 { weights.iter().map(|w| (w / total) as f32).collect() } else { vec![1.0 / n as f32; n] };
+        let matching: Vec<usize> =
+            (0..n).filter(|k| fits[*k].1 >= self.min_inliers && fits[*k].0 <= self.match_rms).collect();
+        let best = (0..n).max_by(|a, b| probabilities[*a].total_cmp(&probabilities[*b])).unwrap_or(0);
+        let confident = contacts >= self.min_points && matching.len() == 1;
+        Judgement { probabilities, best: if confident { matching[0] } else { best }, confident }
+    }
+}
+
 /// One object's contact locus with a table of its nearest point from anywhere near it.
 struct Model {
     points: Vec<[f64; 2]>,
@@ -194,26 +218,13 @@ impl Icp {
         best
     }
 
-    fn matches(&self, f: &Fit) -> bool {
-        f.inliers >= self.config.min_inliers && f.rms <= self.config.match_rms
-    }
-
     /// Judges a point cloud: probabilities from the residuals, confident when exactly one object matches.
     pub fn judge_points(&self, points: &[[f64; 2]]) -> Judgement {
-        let n = self.models.len();
         if points.is_empty() {
-            return Judgement { probabilities: vec![1.0 / n as f32; n], best: 0, confident: false };
+            return self.config.judgement(&vec![(f64::INFINITY, 0.0); self.models.len()], 0);
         }
-        let fits = self.fits(points);
-        let tau = self.config.match_rms;
-        let weights: Vec<f64> = fits.iter().map(|f| f.inliers.powi(4) * (-0.5 * (f.rms / tau).powi(2)).exp()).collect();
-        let total: f64 = weights.iter().sum();
-        let probabilities: Vec<f32> =
-            if total > 0.0 { weights.iter().map(|w| (w / total) as f32).collect() } else { vec![1.0 / n as f32; n] };
-        let matching: Vec<usize> = (0..n).filter(|k| self.matches(&fits[*k])).collect();
-        let best = (0..n).max_by(|a, b| probabilities[*a].total_cmp(&probabilities[*b])).unwrap_or(0);
-        let confident = points.len() >= self.config.min_points && matching.len() == 1;
-        Judgement { probabilities, best: if confident { matching[0] } else { best }, confident }
+        let fits: Vec<(f64, f64)> = self.fits(points).iter().map(|f| (f.rms, f.inliers)).collect();
+        self.config.judgement(&fits, points.len())
     }
 }
 

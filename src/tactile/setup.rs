@@ -12,7 +12,7 @@ use super::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
 use super::tandem2d::Shape;
 use super::tandem3d::cotrain::{PpoExplorer3, Tandem3};
 use super::tandem3d::course::CloudCourse;
-use super::tandem3d::icp::{Icp3, Icp3Config};
+use super::tandem3d::icp::{self as icp3, Icp3};
 use super::tandem3d::pointnet::{self, Collection3, PointNet, PointNetConfig, PointNetFile};
 use super::tandem3d::trials::{Batch3, ExplorerFactory3, Judge3};
 use super::tandem3d::{Noise3, Object3};
@@ -348,7 +348,7 @@ fn tools3(
                 .with_context(|| format!("{}: run.json names no PointNet++ file", dir.display()))?;
             Box::new(load_pointnet(Path::new(file), objects)?.0)
         }
-        (None, DiscriminatorKind::Icp) => Box::new(Icp3::new(objects, Icp3Config::default())),
+        (None, DiscriminatorKind::Icp) => Box::new(Icp3::new(objects, icp3::config())),
         (None, DiscriminatorKind::None) => Box::new(Undecided { objects: objects.len() }),
         (None, other) => bail!("{}: a TANDEM3D run judged by {other:?}", dir.display()),
     };
@@ -393,7 +393,7 @@ fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
             DiscriminatorKind::Icp => DiscriminatorInfo {
                 kind: DiscriminatorKind::Icp,
                 file: None,
-                description: icp3_description(&Icp3Config::default()),
+                description: icp_description(&icp3::config(), Some(icp3::MODEL_POINTS)),
             },
             DiscriminatorKind::None => DiscriminatorInfo {
                 kind: DiscriminatorKind::None,
@@ -420,7 +420,7 @@ fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
         DiscriminatorKind::Icp => DiscriminatorInfo {
             kind: DiscriminatorKind::Icp,
             file: None,
-            description: icp_description(&IcpConfig::default()),
+            description: icp_description(&IcpConfig::default(), None),
         },
         DiscriminatorKind::None => DiscriminatorInfo {
             kind: DiscriminatorKind::None,
@@ -749,21 +749,11 @@ fn cnn_description(f: &CnnFile) -> String {
     }
 }
 
-fn icp3_description(c: &Icp3Config) -> String {
+/// What ICP a run judges by; TANDEM3D's fits `surface` points per object.
+fn icp_description(c: &IcpConfig, surface: Option<usize>) -> String {
+    let points = surface.map_or(String::new(), |n| format!("{n} surface points per object, "));
     format!(
-        "icp: {} surface points per object, {} initial yaws, {} iterations, match at rms ≤ {:.1} mm on ≥ {:.0} % of ≥ {} contacts",
-        super::tandem3d::icp::MODEL_POINTS,
-        c.orientations,
-        c.iterations,
-        c.match_rms * 1000.0,
-        c.min_inliers * 100.0,
-        c.min_points
-    )
-}
-
-fn icp_description(c: &IcpConfig) -> String {
-    format!(
-        "icp: {} orientations, {} iterations, match at rms ≤ {:.1} mm on ≥ {:.0} % of ≥ {} points",
+        "icp: {points}{} orientations, {} iterations, match at rms ≤ {:.1} mm on ≥ {:.0} % of ≥ {} points",
         c.orientations,
         c.iterations,
         c.match_rms * 1000.0,

@@ -291,11 +291,7 @@ impl Trial {
             Decision::Declare(k) => {
                 self.episode.actions += 1;
                 self.moves.push(DECLARED);
-                let mut probabilities = vec![0.0; self.episode.objects()];
-                if let Some(p) = probabilities.get_mut(k) {
-                    *p = 1.0;
-                }
-                self.judgement = Some(Judgement { probabilities, best: k, confident: true });
+                self.judgement = Some(Judgement::declared(k, self.episode.objects()));
                 self.pending = false;
             }
         }

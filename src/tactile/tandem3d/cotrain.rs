@@ -6,7 +6,7 @@
 use super::MAX_ACTIONS;
 use super::episode::Episode3;
 use super::explorers::Explorer3;
-use super::icp::{Icp3, Icp3Config};
+use super::icp::{self, Icp3};
 use super::objects::Object3;
 use super::pointnet::{self, CloudSet, Collection3, PointNet, PointNetConfig, PointNetFile};
 use super::policy::{self, ExplorerConfig, ExplorerNet};
@@ -111,7 +111,7 @@ impl CoTask for Tandem3<'_> {
     }
 
     fn icp(&self) -> Box<dyn Discriminator<[Contact]>> {
-        Box::new(Icp3::new(self.objects, Icp3Config::default()))
+        Box::new(Icp3::new(self.objects, icp::config()))
     }
 
     fn env(&self, object: usize, seed: u64, noise: f64) -> Result<Episode3> {

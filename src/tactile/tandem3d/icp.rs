@@ -16,6 +16,7 @@
 use super::objects::Object3;
 use super::world::Contact;
 use crate::tactile::discriminator::{Discriminator, Judgement};
+use crate::tactile::icp::IcpConfig;
 use anyhow::Result;
 use parry3d::math::Vec3;
 use rand::{RngExt, SeedableRng};
@@ -29,22 +30,10 @@ const REJECT_M: f64 = 0.015;
 /// The nearest-sample field's cell.
 const FIELD_CELL_M: f64 = 0.004;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Icp3Config {
-    pub orientations: usize,
-    pub iterations: usize,
-    /// RMS point-to-plane residual (metres) under which an object matches.
-    pub match_rms: f64,
-    /// Fraction of contacts within [`REJECT_M`] of the surface for a match.
-    pub min_inliers: f64,
-    /// No answer is confident on fewer contacts.
-    pub min_points: usize,
-}
-
-impl Default for Icp3Config {
-    fn default() -> Self {
-        Icp3Config { orientations: 12, iterations: 15, match_rms: 0.0035, min_inliers: 0.9, min_points: 12 }
-    }
+/// TANDEM3D's ICP settings (ours, see above): 12 initial yaws, 15 iterations, a match at an RMS
+/// point-to-plane residual under 3.5 mm on 90 % of at least 12 contacts.
+pub fn config() -> IcpConfig {
+    IcpConfig { orientations: 12, iterations: 15, match_rms: 0.0035, min_inliers: 0.9, min_points: 12 }
 }
 
 /// Contacts a fit uses at most, spread over the cloud: the cost of a judgement stays bounded
@@ -190,7 +179,7 @@ pub struct Fit3 {
 }
 
 pub struct Icp3 {
-    pub config: Icp3Config,
+    pub config: IcpConfig,
     models: Vec<Model>,
     /// The episodes under way, by their first contact.
     tracks: HashMap<[u32; 3], Track>,
@@ -249,7 +238,7 @@ fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
 }
 
 impl Icp3 {
-    pub fn new(objects: &[Object3], config: Icp3Config) -> Icp3 {
+    pub fn new(objects: &[Object3], config: IcpConfig) -> Icp3 {
         Icp3 { config, models: objects.iter().map(Model::new).collect(), tracks: HashMap::new() }
     }
 
@@ -333,10 +322,6 @@ impl Icp3 {
         Fit3 { rms: score.0, inliers: score.1, yaw, offset }
     }
 
-    fn matches(&self, f: &Fit3) -> bool {
-        f.inliers >= self.config.min_inliers && f.rms <= self.config.match_rms
-    }
-
     /// Probabilities from the residuals, confident when exactly one object matches.
     pub fn judge_points(&self, points: &[[f64; 3]]) -> Judgement {
         if points.is_empty() {
@@ -379,19 +364,12 @@ impl Icp3 {
 
     /// Probabilities from the residuals, confident when exactly one object matches.
     fn judgement(&self, fits: &[Fit3], contacts: usize) -> Judgement {
-        let n = self.models.len();
-        if fits.is_empty() {
-            return Judgement { probabilities: vec![1.0 / n as f32; n], best: 0, confident: false };
-        }
-        let tau = self.config.match_rms;
-        let weights: Vec<f64> = fits.iter().map(|f| f.inliers.powi(4) * (-0.5 * (f.rms / tau).powi(2)).exp()).collect();
-        let total: f64 = weights.iter().sum();
-        let probabilities: Vec<f32> =
-            if total > 0.0 { weights.iter().map(|w| (w / total) as f32).collect() } else { vec![1.0 / n as f32; n] };
-        let matching: Vec<usize> = (0..n).filter(|k| self.matches(&fits[*k])).collect();
-        let best = (0..n).max_by(|a, b| probabilities[*a].total_cmp(&probabilities[*b])).unwrap_or(0);
-        let confident = contacts >= self.config.min_points && matching.len() == 1;
-        Judgement { probabilities, best: if confident { matching[0] } else { best }, confident }
+        let scores: Vec<(f64, f64)> = if fits.is_empty() {
+            vec![(f64::INFINITY, 0.0); self.models.len()]
+        } else {
+            fits.iter().map(|f| (f.rms, f.inliers)).collect()
+        };
+        self.config.judgement(&scores, contacts)
     }
 }
 
@@ -429,7 +407,7 @@ mod tests {
     #[test]
     fn icp_recovers_a_turned_and_moved_object_and_tells_it_from_the_others() {
         let objects = Object3::paper_set();
-        let icp = Icp3::new(&objects, Icp3Config::default());
+        let icp = Icp3::new(&objects, config());
         for (object, yaw) in [(0usize, 0.7f64), (4, 2.1), (8, 4.0)] {
             // Contacts all round the object as placed: its own samples, turned and moved.
             let model = &icp.models[object];
