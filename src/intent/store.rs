@@ -7,14 +7,24 @@ use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
 use tch::nn::VarStore;
 
-/// Writes the weights; returns their file name (relative to `dir`) for the JSON header.
+/// Writes the weights atomically (beside them first, made private and durable, then renamed
+/// over the old ones): a crash mid-write leaves the previous weights whole, so the JSON that
+/// vouches for them is never left pointing at a torn file. Returns their file name (relative to
+/// `dir`) for the JSON header.
 pub fn save_weights(vs: &VarStore, dir: &Path, name: &str) -> Result<String> {
     use std::os::unix::fs::PermissionsExt;
     let file = format!("{name}.safetensors");
     let weights = dir.join(&file);
-    vs.save(&weights).with_context(|| format!("writing {}", weights.display()))?;
-    std::fs::set_permissions(&weights, std::fs::Permissions::from_mode(0o600))
-        .with_context(|| format!("making {} private", weights.display()))?;
+    // libtorch picks the format by the extension: the temporary file keeps it.
+    let tmp = dir.join(format!(".{name}.tmp.safetensors"));
+    vs.save(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o600))
+        .with_context(|| format!("making {} private", tmp.display()))?;
+    std::fs::File::open(&tmp)
+        .and_then(|f| f.sync_all())
+        .and_then(|_| std::fs::rename(&tmp, &weights))
+        .and_then(|_| crate::session::fsutil::sync_dir(dir))
+        .with_context(|| format!("writing {}", weights.display()))?;
     Ok(file)
 }
 
@@ -39,4 +49,29 @@ pub fn load_header<T: DeserializeOwned>(json: &Path, format: &str, format_of: im
 /// Where a header's weights file lies.
 pub fn weights_path(json: &Path, file: &str) -> PathBuf {
     json.parent().unwrap_or(Path::new(".")).join(file)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weights_are_replaced_whole_private_and_leave_no_temporary_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let vs = VarStore::new(tch::Device::Cpu);
+        let mut w = vs.root().var("w", &[3], tch::nn::Init::Const(1.5));
+        let file = save_weights(&vs, dir.path(), "policy").unwrap();
+        tch::no_grad(|| w.copy_(&tch::Tensor::from_slice(&[2.0f32, 3.0, 4.0])));
+        assert_eq!(save_weights(&vs, dir.path(), "policy").unwrap(), file);
+        let names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["policy.safetensors"], "only the weights, no temporary file");
+        assert_eq!(crate::session::fsutil::mode(&dir.path().join(&file)).unwrap() & 0o777, 0o600);
+        let mut back = VarStore::new(tch::Device::Cpu);
+        let v = back.root().var("w", &[3], tch::nn::Init::Const(0.0));
+        back.load(dir.path().join(&file)).unwrap();
+        assert_eq!(Vec::<f32>::try_from(&v).unwrap(), [2.0, 3.0, 4.0], "the second save's values");
+    }
 }

@@ -248,6 +248,13 @@ pub fn co_train<T: CoTask>(
     device: Device,
     progress: &crate::jobs::Progress,
 ) -> Result<CheckpointOf<T>> {
+    if config.envs == 0 || config.steps == 0 {
+        bail!(
+            "co-training needs at least one environment and one step per rollout ({} × {})",
+            config.envs,
+            config.steps
+        );
+    }
     crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let names = task.objects();
     // Only a folder without a checkpoint starts afresh: a damaged one is an error, never overwritten.
@@ -553,6 +560,9 @@ pub fn load_checkpoint<T: CoTask>(
 ) -> Result<(T::Policy, Option<T::Learnt>, CheckpointOf<T>)> {
     let json = dir.join("checkpoint.json");
     let state: CheckpointOf<T> = crate::intent::store::load_header(&json, T::FORMAT, |c: &CheckpointOf<T>| &c.format)?;
+    if state.objects != task.objects() {
+        bail!("{}: trained on objects {:?}, not these {:?}", dir.display(), state.objects, task.objects());
+    }
     let mut policy = task.policy(&state.config.policy, 0, device);
     let weights = crate::intent::store::weights_path(&json, &state.policy_weights);
     policy.var_store_mut().load(&weights).with_context(|| format!("reading {}", weights.display()))?;

@@ -87,7 +87,7 @@ impl RunMeta {
     /// `icp`, `none`, or the CNN or PointNet++ model's file name (with its folder, for a checkpoint's).
     pub fn discriminator_label(&self) -> String {
         match (&self.discriminator.kind, &self.discriminator.file) {
-            (DiscriminatorKind::Cnn, Some(f)) => {
+            (DiscriminatorKind::Cnn | DiscriminatorKind::PointNet, Some(f)) => {
                 let path = Path::new(f);
                 let stem = path.file_stem().map_or(f.clone(), |s| s.to_string_lossy().into_owned());
                 // A co-training checkpoint's `discriminator.json` is known by its folder.
@@ -95,9 +95,6 @@ impl RunMeta {
                     Some(dir) if stem == "discriminator" => format!("{}/{stem}", dir.to_string_lossy()),
                     _ => stem,
                 }
-            }
-            (DiscriminatorKind::PointNet, Some(f)) => {
-                Path::new(f).file_stem().map_or(f.clone(), |s| s.to_string_lossy().into_owned())
             }
             (DiscriminatorKind::None, _) => "none".into(),
             (DiscriminatorKind::Recorded, _) => "recorded".into(),

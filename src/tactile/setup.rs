@@ -266,9 +266,17 @@ pub fn check(r: &RunRequest) -> Result<Method> {
             } else {
                 <super::tandem::Tandem as CoTask>::FORMAT
             };
-            let (variant, _) = super::cotrain::checkpoint_variant(p, format)?;
+            let (variant, trained_on) = super::cotrain::checkpoint_variant(p, format)?;
             if variant != want {
                 bail!("--policy {}: a {:?} checkpoint, not {}", p.display(), variant, method.name);
+            }
+            let names: Vec<String> = if three {
+                Object3::paper_set().into_iter().map(|o| o.name).collect()
+            } else {
+                Shape::load_set(r.objects.as_deref())?.into_iter().map(|s| s.name).collect()
+            };
+            if trained_on != names {
+                bail!("--policy {}: trained on objects {trained_on:?}, not these {names:?}", p.display());
             }
         }
         ("ppo", None) => bail!(
@@ -316,7 +324,7 @@ pub fn open(start: Start, data_dir: &Path, parallel: usize) -> Result<OpenRun> {
     let meta = &writer.meta;
     let work = if meta.task == "tandem3d" {
         let objects = run_objects3(meta, &writer.dir)?;
-        let (discriminator, explorer) = tools3(meta, &objects, &writer.dir, None)?;
+        let (discriminator, explorer) = tools3(meta, &objects, &writer.dir, None, false)?;
         let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel };
         Work::Tandem3d { batch, discriminator }
     } else {
@@ -328,12 +336,14 @@ pub fn open(start: Start, data_dir: &Path, parallel: usize) -> Result<OpenRun> {
 }
 
 /// A stored TANDEM3D run's judge (its own, or `discriminator`'s PointNet++ for a replay) and
-/// the factory of its explorers (its checkpoint's policy, or its heuristic).
+/// the factory of its explorers (its checkpoint's policy, or its heuristic). A `replay` plays
+/// the stored moves: it needs no explorer, so a moved checkpoint does not stop it.
 fn tools3(
     meta: &RunMeta,
     objects: &[Object3],
     dir: &Path,
     discriminator: Option<&Path>,
+    replay: bool,
 ) -> Result<(Box<Judge3>, ExplorerFactory3)> {
     let Some(method) = trials::METHODS_3D.iter().find(|m| m.name == meta.method) else {
         bail!("{}: `{}` is not a TANDEM3D method this version runs", dir.display(), meta.method);
@@ -353,6 +363,7 @@ fn tools3(
         (None, other) => bail!("{}: a TANDEM3D run judged by {other:?}", dir.display()),
     };
     let factory: ExplorerFactory3 = match (&meta.policy, method.explorer) {
+        _ if replay => super::tandem3d::trials::heuristic_factory("random-walk"),
         (Some(policy), _) => {
             let task = Tandem3 { objects };
             let device = crate::learn::default_device();
@@ -619,7 +630,7 @@ pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) ->
     }
     if meta.task == "tandem3d" {
         let objects = run_objects3(&meta, dir)?;
-        let (judge, explorer) = tools3(&meta, &objects, dir, discriminator)?;
+        let (judge, explorer) = tools3(&meta, &objects, dir, discriminator, true)?;
         let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel: 1 };
         return Monitor::replaying(&meta.method, Box::new(CloudCourse::new(batch, judge)), episodes);
     }
@@ -714,19 +725,21 @@ pub fn load_pointnet(file: &Path, objects: &[Object3]) -> Result<(PointNet, Poin
 }
 
 fn pointnet_description(f: &PointNetFile) -> String {
-    let best = f.report.epochs.get(f.report.best_epoch).map_or(0.0, |e| e.validation_accuracy);
-    format!(
-        "pointnet++ ({} points, feature {}), {} clouds from {} episodes of {} at {:.3} % / {:.1} mm noise, \
-         held-out accuracy {:.1} %",
-        f.config.points,
-        f.config.global.last().copied().unwrap_or(0),
-        f.report.train_grids + f.report.validation_grids,
-        f.collection.episodes,
-        f.collection.explorers.join("/"),
-        f.collection.noise.flip * 100.0,
-        f.collection.noise.blur_m * 1000.0,
-        best * 100.0
-    )
+    let arch =
+        format!("pointnet++ ({} points, feature {})", f.config.points, f.config.global.last().copied().unwrap_or(0));
+    let noise =
+        format!("{:.3} % / {:.1} mm noise", f.collection.noise.flip * 100.0, f.collection.noise.blur_m * 1000.0);
+    match f.report.epochs.get(f.report.best_epoch) {
+        Some(best) => format!(
+            "{arch}, {} clouds from {} episodes of {} at {noise}, held-out accuracy {:.1} %",
+            f.report.train_grids + f.report.validation_grids,
+            f.collection.episodes,
+            f.collection.explorers.join("/"),
+            best.validation_accuracy * 100.0
+        ),
+        // A co-training checkpoint's discriminator: trained beside the explorer.
+        None => format!("{arch}, co-trained over {} episodes at {noise}", f.collection.episodes),
+    }
 }
 
 fn cnn_description(f: &CnnFile) -> String {

@@ -311,15 +311,14 @@ impl Explorer3 for InfoGain3 {
                 cloud
             })
             .collect();
-        // The free reading leaves the cloud as it is: one judgement serves every candidate.
-        let mut clouds: Vec<&[Contact]> = vec![e.contacts()];
-        clouds.extend(touched.iter().map(Vec::as_slice));
+        // The free reading leaves the cloud as it is, the same entropy for every candidate: the
+        // ½-weighted expectation is least where the touch's entropy is.
+        let clouds: Vec<&[Contact]> = touched.iter().map(Vec::as_slice).collect();
         let judged = judge.judge(&clouds)?;
-        let free = judged[0].entropy();
         let mut best: Vec<Action3> = Vec::new();
         let mut best_entropy = f64::INFINITY;
         for (k, (a, _)) in fresh.iter().enumerate() {
-            let expected = 0.5 * free + 0.5 * judged[k + 1].entropy();
+            let expected = judged[k].entropy();
             if expected < best_entropy - 1e-9 {
                 (best_entropy, best) = (expected, vec![*a]);
             } else if (expected - best_entropy).abs() <= 1e-9 {

@@ -40,7 +40,7 @@ pub fn config() -> IcpConfig {
 /// however long the episode (ours).
 pub const FIT_POINTS: usize = 64;
 
-/// One object's surface sample, bucketed for nearest-point queries (object frame).
+/// One object's surface sample with its nearest-sample field (object frame).
 struct Model {
     points: Vec<[f64; 3]>,
     normals: Vec<[f64; 3]>,
@@ -50,8 +50,8 @@ struct Model {
 
 /// The nearest sample from anywhere within [`REJECT_M`] of the surface: a dense grid of
 /// [`FIELD_CELL_M`] cells over the samples and that margin, each holding the sample nearest its
-/// centre (`u16::MAX`: none within reach). Built sample by sample over the cells within reach of
-/// each, so it costs samples × a few hundred cells, not cells × samples.
+/// centre (`u16::MAX`: none within reach). Built sample by sample over the 11³ cells within reach
+/// of each, so it costs samples × 1331, not cells × samples.
 struct Field {
     origin: [f64; 3],
     dims: [usize; 3],
@@ -183,14 +183,32 @@ pub struct Icp3 {
     models: Vec<Model>,
     /// The episodes under way, by their first contact.
     tracks: HashMap<[u32; 3], Track>,
+    tick: u64,
 }
 
 /// An episode's last fits.
 struct Track {
     contacts: usize,
+    /// The cloud's [`digest`] then, to know its continuation.
+    digest: u64,
     /// The contact count at the last full search.
     searched: usize,
     fits: Vec<Fit3>,
+    /// When it was last judged (a count of judgements).
+    used: u64,
+}
+
+/// Episodes tracked at most.
+const MAX_TRACKS: usize = 4096;
+
+/// A cloud's contacts, bit for bit, in one number.
+fn digest(cloud: &[Contact]) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for c in cloud {
+        [c.point.x, c.point.y, c.point.z].map(f32::to_bits).hash(&mut h);
+    }
+    h.finish()
 }
 
 /// Contacts between full searches of a growing cloud (ours).
@@ -239,7 +257,7 @@ fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
 
 impl Icp3 {
     pub fn new(objects: &[Object3], config: IcpConfig) -> Icp3 {
-        Icp3 { config, models: objects.iter().map(Model::new).collect(), tracks: HashMap::new() }
+        Icp3 { config, models: objects.iter().map(Model::new).collect(), tracks: HashMap::new(), tick: 0 }
     }
 
     /// The best fit of each object to these contact points (world metres), on at most
@@ -331,44 +349,46 @@ impl Icp3 {
     }
 
     /// An episode's cloud, which grows by a contact between judgements: each object refined from
-    /// its last fit, and searched afresh from every yaw every [`SEARCH_EVERY`] contacts.
+    /// its last fit, and searched afresh from every yaw every [`SEARCH_EVERY`] contacts. A cloud
+    /// that does not continue the one tracked under its first contact is searched afresh.
     fn track(&mut self, cloud: &[Contact]) -> Judgement {
         let Some(first) = cloud.first() else { return self.judgement(&[], 0) };
         let key = [first.point.x.to_bits(), first.point.y.to_bits(), first.point.z.to_bits()];
         let points: Vec<[f64; 3]> =
             cloud.iter().map(|k| [k.point.x as f64, k.point.y as f64, k.point.z as f64]).collect();
         let spread = spread(&points);
-        let previous = self.tracks.get(&key).filter(|t| t.contacts < cloud.len());
-        let fits: Vec<Fit3> = match previous {
-            Some(t) if cloud.len() < t.searched + SEARCH_EVERY => {
+        self.tick += 1;
+        let previous =
+            self.tracks.get(&key).filter(|t| t.contacts < cloud.len() && t.digest == digest(&cloud[..t.contacts]));
+        let warm = previous.filter(|t| cloud.len() < t.searched + SEARCH_EVERY);
+        let fits: Vec<Fit3> = match (warm, previous) {
+            (Some(t), _) => {
                 self.models.iter().zip(&t.fits).map(|(m, f)| self.refine(m, &spread, f.yaw, f.offset, 0.0)).collect()
             }
-            _ => {
-                let last = previous.map(|t| t.fits.clone());
+            (None, last) => {
+                let last = last.map(|t| t.fits.clone());
                 let fits =
                     self.models.iter().enumerate().map(|(k, m)| self.search(m, &spread, last.as_ref().map(|l| &l[k])));
                 fits.collect()
             }
         };
-        let searched = match previous {
-            Some(t) if cloud.len() < t.searched + SEARCH_EVERY => t.searched,
-            _ => cloud.len(),
-        };
-        if self.tracks.len() > 10_000 {
-            self.tracks.clear();
-        }
+        let searched = warm.map_or(cloud.len(), |t| t.searched);
         let judgement = self.judgement(&fits, cloud.len());
-        self.tracks.insert(key, Track { contacts: cloud.len(), searched, fits });
+        // Bounded: the least recently judged episode goes (long finished: a run has at most a few
+        // dozen under way).
+        if self.tracks.len() >= MAX_TRACKS && !self.tracks.contains_key(&key) {
+            let oldest = self.tracks.iter().min_by_key(|(_, t)| t.used).map(|(k, _)| *k);
+            oldest.map(|k| self.tracks.remove(&k));
+        }
+        let track = Track { contacts: cloud.len(), digest: digest(cloud), searched, fits, used: self.tick };
+        self.tracks.insert(key, track);
         judgement
     }
 
     /// Probabilities from the residuals, confident when exactly one object matches.
     fn judgement(&self, fits: &[Fit3], contacts: usize) -> Judgement {
-        let scores: Vec<(f64, f64)> = if fits.is_empty() {
-            vec![(f64::INFINITY, 0.0); self.models.len()]
-        } else {
-            fits.iter().map(|f| (f.rms, f.inliers)).collect()
-        };
+        let mut scores: Vec<(f64, f64)> = fits.iter().map(|f| (f.rms, f.inliers)).collect();
+        scores.resize(self.models.len(), (f64::INFINITY, 0.0));
         self.config.judgement(&scores, contacts)
     }
 }
@@ -441,5 +461,43 @@ mod tests {
         let x = solve4(a, [1.0, 2.0, 4.0, -1.0]).unwrap();
         assert!((x[0] - 1.0 / 11.0).abs() < 1e-12 && (x[1] - 7.0 / 11.0).abs() < 1e-12 && x[2] == 2.0 && x[3] == -1.0);
         assert!(solve4([[0.0; 4]; 4], [1.0; 4]).is_none());
+    }
+
+    #[test]
+    fn a_tracked_cloud_is_judged_as_a_fresh_search_would_and_a_different_cloud_starts_afresh() {
+        let objects = Object3::paper_set();
+        let mut icp = Icp3::new(&objects, config());
+        let fresh = Icp3::new(&objects, config());
+        // The cracker box's samples, turned and moved, fed one contact at a time.
+        let object = objects.iter().position(|o| o.name == "CrackerBox").unwrap();
+        let (s, c) = 1.3f64.sin_cos();
+        let cloud: Vec<Contact> = fresh.models[object]
+            .points
+            .iter()
+            .zip(&fresh.models[object].normals)
+            .step_by(20)
+            .map(|(p, n)| Contact {
+                point: Vec3::new((c * p[0] - s * p[1] + 0.02) as f32, (s * p[0] + c * p[1]) as f32, p[2] as f32),
+                normal: Vec3::new((c * n[0] - s * n[1]) as f32, (s * n[0] + c * n[1]) as f32, n[2] as f32),
+            })
+            .collect();
+        let mut last = None;
+        for k in 1..=cloud.len() {
+            last = icp.judge(&[&cloud[..k]]).unwrap().pop();
+        }
+        let tracked = last.unwrap();
+        let searched = fresh.judge_points(
+            &cloud.iter().map(|k| [k.point.x as f64, k.point.y as f64, k.point.z as f64]).collect::<Vec<_>>(),
+        );
+        assert!(tracked.confident && tracked.best == object, "{tracked:?}");
+        assert_eq!((tracked.best, tracked.confident), (searched.best, searched.confident));
+        // Another cloud with the same first contact is not taken for its continuation.
+        let other: Vec<Contact> = std::iter::once(cloud[0])
+            .chain((0..20).map(|k| Contact { point: Vec3::new(0.3, 0.01 * k as f32, 0.1), normal: Vec3::X }))
+            .collect();
+        let j = icp.judge(&[&other]).unwrap().pop().unwrap();
+        let points: Vec<[f64; 3]> =
+            other.iter().map(|k| [k.point.x as f64, k.point.y as f64, k.point.z as f64]).collect();
+        assert_eq!(j, fresh.judge_points(&points), "judged as a fresh search judges it");
     }
 }

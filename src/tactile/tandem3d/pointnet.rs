@@ -362,6 +362,12 @@ impl CloudSet {
         if spec.explorers.is_empty() {
             bail!("collecting training clouds needs at least one explorer");
         }
+        // Info-gain asks the discriminator being trained: it cannot collect that network's data.
+        if let Some(e) = spec.explorers.iter().find(|e| *e == "info-gain") {
+            bail!(
+                "`{e}` needs a trained discriminator to explore: collect with random-walk, not-go-back or edge-follower"
+            );
+        }
         let mut set = CloudSet::default();
         for k in 0..spec.episodes {
             // Seeds of their own (trials' are `episode_seed(run seed, i)`), so training never sees a
