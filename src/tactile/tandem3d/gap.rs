@@ -26,13 +26,46 @@ pub struct Nearest {
 
 /// The closest pair between the segment `a`–`b` and `mesh`, if it is within `within`; `None`
 /// says the gap is more than that (only triangles whose boxes come that close are looked at).
+///
+/// Branch and bound: each triangle's bounding sphere gives a lower bound of its gap, and the exact
+/// pair is computed in the bounds' order until a bound passes the best gap found. Of equal gaps
+/// the first in the BVH's order wins, as a plain minimum over every triangle would choose.
 pub fn nearest(mesh: &TriMesh, a: Vec3, b: Vec3, within: f32) -> Option<Nearest> {
     let reach = Aabb::new(a.min(b) - Vec3::splat(within), a.max(b) + Vec3::splat(within));
-    mesh.bvh()
+    let mut candidates: Vec<(f32, usize, u32)> = mesh
+        .bvh()
         .intersect_aabb(&reach)
-        .map(|k| segment_triangle(a, b, &mesh.triangle(k)))
-        .filter(|n| n.gap <= within)
-        .min_by(|x, y| x.gap.total_cmp(&y.gap))
+        .enumerate()
+        .map(|(order, k)| {
+            let t = mesh.triangle(k);
+            let centre = (t.a + t.b + t.c) / 3.0;
+            let radius = (t.a - centre).length().max((t.b - centre).length()).max((t.c - centre).length());
+            // A little under the true bound, so rounding never prunes the nearest.
+            let bound = point_segment_distance(centre, a, b) - radius - 1e-5;
+            (bound, order, k)
+        })
+        .filter(|(bound, _, _)| *bound <= within)
+        .collect();
+    candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut best: Option<(Nearest, usize)> = None;
+    for (bound, order, k) in candidates {
+        if best.is_some_and(|(n, _)| bound > n.gap) {
+            break;
+        }
+        let n = segment_triangle(a, b, &mesh.triangle(k));
+        let better = best.is_none_or(|(m, o)| n.gap < m.gap || (n.gap == m.gap && order < o));
+        if n.gap <= within && better {
+            best = Some((n, order));
+        }
+    }
+    best.map(|(n, _)| n)
+}
+
+/// The distance from `p` to the segment `a`–`b`.
+fn point_segment_distance(p: Vec3, a: Vec3, b: Vec3) -> f32 {
+    let ab = b - a;
+    let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+    (a + ab * t - p).length()
 }
 
 /// The closest pair between the segment `a`–`b` and a triangle.
@@ -177,5 +210,34 @@ mod tests {
         assert_eq!(nearest(&mesh, a, b, 0.04), None);
         let n = nearest(&mesh, a, b, 0.06).unwrap();
         assert!((n.gap - 0.05).abs() < 1e-6 && (n.normal - Vec3::Z).length() < 1e-6);
+    }
+
+    #[test]
+    fn branch_and_bound_finds_what_every_triangle_would_ties_included() {
+        let objects = crate::tactile::tandem3d::Object3::paper_set();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for object in &objects {
+            let mesh = &object.surface;
+            let aabb = object.aabb();
+            for _ in 0..150 {
+                let a = Vec3::new(
+                    rng.random_range(aabb.mins.x - 0.03..aabb.maxs.x + 0.03),
+                    rng.random_range(aabb.mins.y - 0.03..aabb.maxs.y + 0.03),
+                    rng.random_range(aabb.mins.z - 0.01..aabb.maxs.z + 0.03),
+                );
+                let dir =
+                    Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.0..1.0));
+                let b = a + dir.normalize_or_zero() * 0.08;
+                // The plain minimum over every triangle within reach, first of equals in the BVH's order.
+                let reach = Aabb::new(a.min(b) - Vec3::splat(0.03), a.max(b) + Vec3::splat(0.03));
+                let every = mesh
+                    .bvh()
+                    .intersect_aabb(&reach)
+                    .map(|k| segment_triangle(a, b, &mesh.triangle(k)))
+                    .filter(|n| n.gap <= 0.03)
+                    .min_by(|x, y| x.gap.total_cmp(&y.gap));
+                assert_eq!(nearest(mesh, a, b, 0.03), every, "{} {a:?} {b:?}", object.name);
+            }
+        }
     }
 }
