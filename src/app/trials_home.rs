@@ -674,6 +674,13 @@ mod tests {
         let view = t.view(Vec::new());
         let value = |label: &str| view.settings.iter().find(|s| s.label == label).unwrap().value.clone();
         assert_eq!(value("discriminator"), "pointnet-small (first use)");
+        for m in setup::methods_of("tandem3d") {
+            assert!(
+                crate::tactile::tandem3d::explorers::about(m.name).starts_with(m.name),
+                "{} says what it does",
+                m.name
+            );
+        }
         // Back to tandem: not-go-back is kept where both tasks have it.
         t.setting = 0;
         t.update(Action::NextValue);

@@ -42,9 +42,16 @@ pub trait Explorer3 {
 /// The explorers that need nothing but the episode (and the discriminator), by name.
 pub const HEURISTICS: [&str; 4] = ["random-walk", "not-go-back", "info-gain", "edge-follower"];
 
-/// What a 3D explorer does, in a sentence, for the console's settings.
+/// What a 3D method does, in a sentence, for the console's settings.
 pub fn about(name: &str) -> &'static str {
     match name {
+        "edge-icp" => {
+            "edge-icp: the edge-follower, with ICP fitting the contacts to each object's surface \
+             (yaw and position, 1000 points per object)."
+        }
+        "ppo-icp" => "ppo-icp: a PointNet++ PPO explorer rewarded by ICP's confidence; ICP judges.",
+        "all-in-one" => "all-in-one: one PPO agent with 22 actions, the twelve moves and one per object it names.",
+        "tandem" => "tandem: TANDEM3D, the co-trained PointNet++ explorer and discriminator of one checkpoint.",
         "random-walk" => "random-walk: uniformly random actions of the twelve; PointNet++ judges the contacts.",
         "not-go-back" => "not-go-back: random moves into 1 cm voxels the tip has not been in; judged by PointNet++.",
         "info-gain" => {
