@@ -137,7 +137,10 @@ impl PointNet {
         let feature = *config.global.last().unwrap_or(&c2);
         let head = mlp(&root / "head", feature, &config.head);
         let last = *config.head.last().unwrap_or(&feature);
-        let out = nn::linear(&root / "out", last, config.classes, Default::default());
+        // The explorer's actor starts near uniform, as PPO implementations (and TANDEM's) do.
+        let small = nn::LinearConfig { ws_init: nn::Init::Randn { mean: 0.0, stdev: 0.01 }, ..Default::default() };
+        let out =
+            nn::linear(&root / "out", last, config.classes, if config.finger { small } else { Default::default() });
         PointNet { vs, config, sa1, sa2, global, head, out }
     }
 

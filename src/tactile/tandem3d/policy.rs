@@ -142,6 +142,10 @@ mod tests {
             batch(&[observation(&contacts, &finger, points), observation(&[], &finger, points)], points, Device::Cpu);
         let (logits, values) = net.forward(&obs);
         assert_eq!((logits.size(), values.size()), (vec![2, 12], vec![2]));
+        // Its first policy is near uniform over the twelve actions.
+        let p = logits.softmax(-1, tch::Kind::Float);
+        let entropy = -(&p * p.log()).sum_dim_intlist(-1, false, tch::Kind::Float).min().double_value(&[]);
+        assert!(entropy > 0.99 * (12f64).ln(), "entropy {entropy}");
         let (a, lp, v) = net.act(&obs, false);
         assert!(a.iter().all(|x| (0..12).contains(x)) && lp.iter().all(|p| p.is_finite() && *p <= 0.0));
         assert_eq!(v.len(), 2);
