@@ -51,11 +51,27 @@ pub trait Heads {
     /// The moves of the task (TANDEM's 4, TANDEM3D's 12).
     const MOVES: i64;
     fn set_actions(&mut self, actions: i64);
+    /// Refuses sizes no network can have (a checkpoint is outside bytes).
+    fn check(&self) -> Result<()>;
 }
 
 /// A discriminator configuration's number of objects.
 pub trait Classes {
     fn classes(&self) -> i64;
+    /// Refuses sizes no network can have.
+    fn check(&self) -> Result<()>;
+}
+
+/// `value`, named `what`, within `range`; NaN and infinities are refused.
+pub fn in_range<T: PartialOrd + std::fmt::Display + Copy>(
+    what: &str,
+    value: T,
+    range: std::ops::RangeInclusive<T>,
+) -> Result<()> {
+    if !range.contains(&value) {
+        bail!("{what} {value}: outside {}–{}", range.start(), range.end());
+    }
+    Ok(())
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -101,6 +117,35 @@ impl<P: Heads, D: Classes> CoTrainConfig<P, D> {
         let names = if variant == Variant::AllInOne { self.discriminator.classes() } else { 0 };
         self.policy.set_actions(P::MOVES + names);
         self
+    }
+}
+
+impl<P: Heads, D: Classes> CoTrainConfig<P, D> {
+    /// Refuses a configuration the loop cannot run (zero environments, a NaN rate, a network of
+    /// no width): what a damaged or hand-edited checkpoint could hold.
+    pub fn check(&self) -> Result<()> {
+        in_range("envs", self.envs, 1..=4096)?;
+        in_range("steps", self.steps, 1..=1 << 20)?;
+        in_range("noise", self.noise, 0.0..=1.0)?;
+        in_range("buffer", self.buffer, 1..=1 << 26)?;
+        in_range("discriminator_every", self.discriminator_every, 1..=u64::MAX)?;
+        in_range("discriminator_samples", self.discriminator_samples, 1..=1 << 26)?;
+        in_range("discriminator_epochs", self.discriminator_epochs, 1..=1000)?;
+        in_range("checkpoint_every", self.checkpoint_every, 1..=u64::MAX)?;
+        in_range("max_actions", self.max_actions, 1..=1_000_000)?;
+        in_range("threads", self.threads, 1..=256)?;
+        let p = &self.ppo;
+        in_range("ppo.gamma", p.gamma, 0.0..=1.0)?;
+        in_range("ppo.lambda", p.lambda, 0.0..=1.0)?;
+        in_range("ppo.clip", p.clip, 1e-6..=10.0)?;
+        in_range("ppo.entropy", p.entropy, 0.0..=100.0)?;
+        in_range("ppo.value", p.value, 0.0..=100.0)?;
+        in_range("ppo.epochs", p.epochs, 1..=1000)?;
+        in_range("ppo.minibatches", p.minibatches, 1..=1 << 20)?;
+        in_range("ppo.lr", p.lr, 1e-12..=1.0)?;
+        in_range("ppo.max_grad_norm", p.max_grad_norm, 1e-9..=1e9)?;
+        self.policy.check().context("policy")?;
+        self.discriminator.check().context("discriminator")
     }
 }
 
@@ -248,15 +293,10 @@ pub fn co_train<T: CoTask>(
     device: Device,
     progress: &crate::jobs::Progress,
 ) -> Result<CheckpointOf<T>> {
-    if config.envs == 0 || config.steps == 0 {
-        bail!(
-            "co-training needs at least one environment and one step per rollout ({} × {})",
-            config.envs,
-            config.steps
-        );
-    }
+    config.check().context("co-training configuration")?;
     crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let names = task.objects();
+    let count = names.len();
     // Only a folder without a checkpoint starts afresh: a damaged one is an error, never overwritten.
     let resumed = if dir.join("checkpoint.json").exists() { Some(load_checkpoint(task, dir, device)?) } else { None };
     let (policy, learnt, mut state) = match resumed {
@@ -331,7 +371,7 @@ pub fn co_train<T: CoTask>(
     }
     let new_env = |index: u64| -> Result<Env<T::Env>> {
         let seed = episode_seed(config.seed ^ 0x7472_6169_6e69_6e67, index as usize);
-        let object = episode_object(seed, task.objects().len());
+        let object = episode_object(seed, count);
         Ok(Env { episode: task.env(object, seed, config.noise)?, index, confident: false })
     };
     let mut envs: Vec<Env<T::Env>> = Vec::new();
@@ -560,6 +600,7 @@ pub fn load_checkpoint<T: CoTask>(
 ) -> Result<(T::Policy, Option<T::Learnt>, CheckpointOf<T>)> {
     let json = dir.join("checkpoint.json");
     let state: CheckpointOf<T> = crate::intent::store::load_header(&json, T::FORMAT, |c: &CheckpointOf<T>| &c.format)?;
+    state.config.check().with_context(|| format!("{}: config", json.display()))?;
     if state.objects != task.objects() {
         bail!("{}: trained on objects {:?}, not these {:?}", dir.display(), state.objects, task.objects());
     }
@@ -710,5 +751,34 @@ mod tests {
         for (a, b) in one.iter().zip(&three) {
             assert_eq!(a.episode.grid(), b.episode.grid());
         }
+    }
+
+    #[test]
+    fn a_checkpoint_whose_numbers_no_loop_can_run_is_refused_naming_the_file_and_field() {
+        let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
+        let task = Tandem { shapes: &shapes };
+        let config = crate::tactile::tandem::CoTrainConfig {
+            envs: 2,
+            steps: 8,
+            total_steps: 16,
+            prefill: 0,
+            ..crate::tactile::tandem::CoTrainConfig::small(2)
+        };
+        let dir = tempfile::tempdir().unwrap();
+        co_train(&task, &config, dir.path(), None, Device::Cpu, &crate::jobs::Progress::unwatched()).unwrap();
+        let json = dir.path().join("checkpoint.json");
+        let text = std::fs::read_to_string(&json).unwrap();
+        for (field, bad) in [("\"envs\": 2", "\"envs\": 0"), ("\"noise\": 0.005", "\"noise\": 1.5")] {
+            std::fs::write(&json, text.replace(field, bad)).unwrap();
+            let err = format!("{:#}", load_checkpoint(&task, dir.path(), Device::Cpu).err().expect("refused"));
+            assert!(err.contains("checkpoint.json"), "{err}");
+            assert!(err.contains(if bad.contains("envs") { "envs 0" } else { "noise" }), "{err}");
+        }
+        // The configuration asked for is checked too, before anything is written.
+        let other = tempfile::tempdir().unwrap();
+        let zero = crate::tactile::tandem::CoTrainConfig { steps: 0, ..config };
+        let err = co_train(&task, &zero, other.path(), None, Device::Cpu, &crate::jobs::Progress::unwatched());
+        assert!(format!("{:#}", err.err().unwrap()).contains("steps 0"));
+        assert!(!other.path().join("checkpoint.json").exists());
     }
 }

@@ -24,6 +24,17 @@ impl super::cotrain::Heads for PolicyConfig {
     fn set_actions(&mut self, actions: i64) {
         self.actions = actions;
     }
+
+    fn check(&self) -> Result<()> {
+        use super::cotrain::in_range;
+        in_range("channels", self.channels, 1..=64)?;
+        // Two 3 × 3 convolutions and a 2 × 2 pool need a side of 6 at least.
+        in_range("side", self.side, 6..=1024)?;
+        for (what, w) in [("conv1", self.conv1), ("conv2", self.conv2), ("hidden", self.hidden)] {
+            in_range(what, w, 1..=4096)?;
+        }
+        in_range("actions", self.actions, 1..=1024)
+    }
 }
 
 impl PolicyConfig {

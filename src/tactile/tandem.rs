@@ -22,6 +22,14 @@ impl Classes for CnnConfig {
     fn classes(&self) -> i64 {
         self.classes
     }
+
+    fn check(&self) -> Result<()> {
+        use super::cotrain::in_range;
+        for (what, w) in [("conv1", self.conv1), ("conv2", self.conv2), ("hidden", self.hidden)] {
+            in_range(what, w, 1..=4096)?;
+        }
+        in_range("classes", self.classes, 1..=1024)
+    }
 }
 
 impl CoTrainConfig {

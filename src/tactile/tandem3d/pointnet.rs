@@ -97,9 +97,39 @@ impl PointNetConfig {
     }
 }
 
+impl PointNetConfig {
+    /// Refuses sizes no network can have (a model file or checkpoint is outside bytes).
+    pub fn check(&self) -> Result<()> {
+        use crate::tactile::cotrain::in_range;
+        in_range("points", self.points, 1..=1 << 16)?;
+        for (name, sa) in [("sa1", &self.sa1), ("sa2", &self.sa2)] {
+            in_range(&format!("{name}.centroids"), sa.centroids, 1..=1 << 16)?;
+            in_range(&format!("{name}.group"), sa.group, 1..=1024)?;
+            in_range(&format!("{name}.radius"), sa.radius, 1e-4..=10.0)?;
+        }
+        for (name, widths) in [("sa1.mlp", &self.sa1.mlp), ("sa2.mlp", &self.sa2.mlp), ("global", &self.global)] {
+            if widths.is_empty() {
+                bail!("{name}: no layer");
+            }
+        }
+        for (name, widths) in
+            [("sa1.mlp", &self.sa1.mlp), ("sa2.mlp", &self.sa2.mlp), ("global", &self.global), ("head", &self.head)]
+        {
+            for w in widths {
+                in_range(name, *w, 1..=8192)?;
+            }
+        }
+        in_range("classes", self.classes, 1..=1024)
+    }
+}
+
 impl crate::tactile::cotrain::Classes for PointNetConfig {
     fn classes(&self) -> i64 {
         self.classes
+    }
+
+    fn check(&self) -> Result<()> {
+        PointNetConfig::check(self)
     }
 }
 
@@ -511,6 +541,7 @@ pub fn train_discriminator(
 /// A saved discriminator, checked against the objects it is to judge.
 pub fn load(json: &Path, objects: &[Object3]) -> Result<(PointNet, PointNetFile)> {
     let file: PointNetFile = crate::intent::store::load_header(json, FORMAT, |f: &PointNetFile| &f.format)?;
+    file.config.check().with_context(|| format!("{}: config", json.display()))?;
     let names: Vec<String> = objects.iter().map(|o| o.name.clone()).collect();
     if file.objects != names {
         bail!("{}: trained on objects {:?}, not these {:?}", json.display(), file.objects, names);
@@ -531,6 +562,17 @@ mod tests {
 
     fn contact(x: f32, y: f32, z: f32) -> Contact {
         Contact { point: Vec3::new(x, y, z), normal: Vec3::Z }
+    }
+
+    #[test]
+    fn configurations_no_network_can_have_are_refused_by_name() {
+        assert!(PointNetConfig::small(10).check().is_ok() && PointNetConfig::paper(10).check().is_ok());
+        let err = |c: PointNetConfig| c.check().unwrap_err().to_string();
+        assert!(err(PointNetConfig { points: 0, ..PointNetConfig::small(10) }).contains("points 0"));
+        let mut nan = PointNetConfig::small(10);
+        nan.sa2.radius = f32::NAN;
+        assert!(err(nan).contains("sa2.radius NaN"));
+        assert!(err(PointNetConfig { global: vec![], ..PointNetConfig::small(10) }).contains("global: no layer"));
     }
 
     #[test]

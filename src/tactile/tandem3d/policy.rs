@@ -41,6 +41,13 @@ impl Heads for ExplorerConfig {
     fn set_actions(&mut self, actions: i64) {
         self.net.classes = actions;
     }
+
+    fn check(&self) -> anyhow::Result<()> {
+        if !self.net.finger {
+            anyhow::bail!("an explorer's PointNet++ takes the finger's point (finger: true)");
+        }
+        self.net.check()
+    }
 }
 
 pub struct ExplorerNet {
