@@ -8,7 +8,7 @@
 use super::discriminator::{CONFIDENCE, Discriminator, Judgement};
 use super::runs::{RunStatus, RunWriter};
 use super::tandem2d::{Action, Cell, Episode, Grid, MAX_ACTIONS};
-use super::trials::{Batch, EpisodeRecord, Trial, judge_pending};
+use super::trials::{Batch, EpisodeRecord, Trial};
 use anyhow::Result;
 use orthotact_screens::trials::{FinishedEpisode, GridCell, Scene, TrialsView};
 
@@ -369,15 +369,7 @@ impl Course for GridCourse {
     }
 
     fn advance(&mut self) -> Result<Option<EpisodeRecord>> {
-        let Some(trial) = self.live.as_mut() else { return Ok(None) };
-        judge_pending(std::slice::from_mut(trial), self.discriminator.as_mut())?;
-        if trial.done() {
-            let record = trial.record();
-            self.live = None;
-            return Ok(Some(record));
-        }
-        trial.advance(self.discriminator.as_mut())?;
-        Ok(None)
+        super::trials::step_live(&self.batch, &mut self.live, self.discriminator.as_mut())
     }
 
     fn replay(&mut self, r: &EpisodeRecord) -> Result<()> {

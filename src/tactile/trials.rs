@@ -403,6 +403,23 @@ impl Batched for Batch {
     }
 }
 
+/// One step of a monitor's single live trial, as the batch runner steps each of its trials:
+/// judged if its evidence changed, ended (its record returned, `live` emptied) when done,
+/// advanced otherwise.
+pub fn step_live<C: Batched>(
+    course: &C,
+    live: &mut Option<C::Trial>,
+    judge: &mut C::Judge,
+) -> Result<Option<EpisodeRecord>> {
+    let Some(trial) = live.as_mut() else { return Ok(None) };
+    course.judge(std::slice::from_mut(trial), judge)?;
+    if C::done(trial) {
+        return Ok(live.take().map(|t| C::record(&t)));
+    }
+    C::advance(trial, judge)?;
+    Ok(None)
+}
+
 /// Runs episodes `indices` of `course`, `course.parallel()` at a time, handing each finished
 /// episode to `finished` (in the order they end). `finished` returning false stops the run early.
 pub fn run<C: Batched>(

@@ -77,15 +77,7 @@ impl Course for CloudCourse {
     }
 
     fn advance(&mut self) -> Result<Option<EpisodeRecord>> {
-        let Some(trial) = self.live.as_mut() else { return Ok(None) };
-        trial.judge(&mut *self.net)?;
-        if trial.done() {
-            let record = trial.record();
-            self.live = None;
-            return Ok(Some(record));
-        }
-        trial.advance(&mut *self.net)?;
-        Ok(None)
+        crate::tactile::trials::step_live(&self.batch, &mut self.live, &mut *self.net)
     }
 
     fn replay(&mut self, r: &EpisodeRecord) -> Result<()> {

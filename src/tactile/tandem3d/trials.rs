@@ -70,15 +70,6 @@ impl Trial3 {
         self.judgement.as_ref().is_some_and(|j| j.confident) || self.episode.finished()
     }
 
-    /// Judges the cloud if it gained a contact since the last judgement.
-    pub fn judge(&mut self, judge: &mut Judge3) -> Result<()> {
-        if self.pending {
-            self.judgement = judge.judge(&[self.episode.contacts()])?.pop();
-            self.pending = false;
-        }
-        Ok(())
-    }
-
     /// The explorer's next decision, or the way back to the centre after a long time without a
     /// contact (the thesis's rule for its heuristics; the explorer is not asked meanwhile). A
     /// declaration (all-in-one) counts as an action and ends the episode with that answer; it is
