@@ -22,4 +22,4 @@ build: bootstrap
 	@$(ENV) cargo build --release --bin orthotact
 
 bench: bootstrap
-	@$(ENV) cargo bench --bench session_writer --bench bgapi --bench myo_driver --bench intent --bench chatemg --bench tandem --bench estop
+	@$(ENV) cargo bench --bench session_writer --bench bgapi --bench myo_driver --bench intent --bench chatemg --bench tandem --bench estop --bench geotact

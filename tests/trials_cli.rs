@@ -270,3 +270,45 @@ fn tandem3d_checkpoints_run_as_its_learnt_methods_and_edge_icp_needs_no_network(
     assert!(out.contains("| edge-icp (tandem3d) | icp | 0.025 % |"), "{out}");
     assert!(!data.join("trials/models/pointnet-small.json").exists());
 }
+
+#[test]
+fn geotact_calibrates_its_filter_runs_a2g_on_the_tabletop_and_tables_it_beside_the_paper() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let cal = stdout(orthotact(&data).args(["trials", "calibrate-geotact", "--bed", "tabletop"]));
+    assert!(cal.contains("| tabletop | 0 |") && cal.contains("0.02 N"), "nothing drags on the table: {cal}");
+    let out = stdout(orthotact(&data).args([
+        "trials",
+        "run",
+        "--task",
+        "geotact",
+        "--method",
+        "a2g",
+        "--bed",
+        "tabletop",
+        "--episodes",
+        "3",
+    ]));
+    assert!(out.contains("| a2g | tabletop | 3 |") && out.contains("| 0.65 |"), "{out}");
+    let run = Path::new(out.lines().last().unwrap().strip_prefix("stored in ").unwrap()).to_path_buf();
+    let meta = std::fs::read_to_string(run.join("run.json")).unwrap();
+    assert!(meta.contains("\"bed\": \"tabletop\"") && meta.contains("\"task\": \"geotact\""), "{meta}");
+    let table = stdout(orthotact(&data).args(["trials", "table"]));
+    assert!(table.contains("first pushing contact") && table.contains("| a2g | tabletop | 3 |"), "{table}");
+    // The learnt methods need their checkpoint; TANDEM's options are refused with the reason.
+    orthotact(&data)
+        .args(["trials", "run", "--task", "geotact", "--method", "geotact", "--episodes", "1"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("train-geotact"));
+    orthotact(&data)
+        .args(["trials", "run", "--task", "geotact", "--method", "a2g", "--bed", "sand", "--episodes", "1"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("paper, cpu or tabletop"));
+    orthotact(&data)
+        .args(["trials", "run", "--task", "tandem", "--method", "edge-icp", "--bed", "cpu", "--episodes", "1"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("--bed"));
+}

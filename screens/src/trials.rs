@@ -42,6 +42,30 @@ pub enum Scene {
     Grid { grid: Vec<GridCell>, side: usize, explored: usize },
     /// TANDEM3D.
     Cloud(CloudView),
+    /// GEOTACT: the bin from the top.
+    Bin(BinView),
+}
+
+/// GEOTACT's bin from the top, and what the fingers feel (metres, the bin's centre at 0).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BinView {
+    /// Grains per cell relative to the fullest (0 to 1), `side × side`, row-major from the bottom
+    /// row (−y), each cell `2 · half / side` wide.
+    pub density: Vec<f32>,
+    pub side: usize,
+    pub half: f32,
+    /// The fingers' centres (finger 0 first).
+    pub fingers: [[f32; 2]; 2],
+    /// The object's true position: only once the episode is over.
+    pub object: Option<[f32; 2]>,
+    /// Each finger's net force over the last steps, oldest first (N).
+    pub forces: [Vec<f32>; 2],
+    /// The force filter's threshold (N): above it a contact is a push.
+    pub threshold: f32,
+    /// The action just taken, as words (`forward`, `left · turn +15°`, `grasp`).
+    pub action: String,
+    /// Set once the grasp is over.
+    pub lifted: Option<bool>,
 }
 
 /// TANDEM3D's contacts and finger, in the area's frame (metres; z up from the table).
@@ -125,17 +149,26 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &TrialsView) {
     let scene_w = match &view.scene {
         Scene::Grid { side, .. } => *side as u16 + 2,
         Scene::Cloud(_) => body.width / 2,
+        // Two columns a cell: terminal cells are about twice as tall as wide.
+        Scene::Bin(bin) => 2 * bin.side as u16 + 2,
     };
     let [scene_area, side_area] =
         Layout::horizontal([Constraint::Length(scene_w.min(body.width)), Constraint::Fill(1)]).areas(body);
     match &view.scene {
         Scene::Grid { grid, side, .. } => draw_grid(frame, scene_area, grid, *side),
         Scene::Cloud(cloud) => draw_cloud(frame, scene_area, cloud),
+        Scene::Bin(bin) => draw_bin(frame, scene_area, bin),
     }
-    let probs_h = (view.probabilities.len() as u16 + 4).min(side_area.height / 2 + 2);
-    let [probs, table] = Layout::vertical([Constraint::Length(probs_h), Constraint::Fill(1)]).areas(side_area);
-    draw_probabilities(frame, probs, view);
-    draw_finished(frame, table, view);
+    if let Scene::Bin(bin) = &view.scene {
+        let [forces, table] = Layout::vertical([Constraint::Length(8), Constraint::Fill(1)]).areas(side_area);
+        draw_forces(frame, forces, view, bin);
+        draw_finished(frame, table, view);
+    } else {
+        let probs_h = (view.probabilities.len() as u16 + 4).min(side_area.height / 2 + 2);
+        let [probs, table] = Layout::vertical([Constraint::Length(probs_h), Constraint::Fill(1)]).areas(side_area);
+        draw_probabilities(frame, probs, view);
+        draw_finished(frame, table, view);
+    }
 
     if let Some(text) = &view.message {
         frame.render_widget(Paragraph::new(format!(" {text}")), message);
@@ -196,11 +229,91 @@ fn draw_cloud(frame: &mut Frame, area: Rect, cloud: &CloudView) {
     }
 }
 
+/// The bin from the top: grains as shading (denser is brighter), the fingers as `●` (finger 0
+/// cyan, 1 blue), the object as `◆` once the episode is over.
+fn draw_bin(frame: &mut Frame, area: Rect, bin: &BinView) {
+    let title = match bin.lifted {
+        Some(true) => " bin · top · lifted ".to_string(),
+        Some(false) => " bin · top · not lifted ".to_string(),
+        None => " bin · top · x → y ↑ ".to_string(),
+    };
+    let block = Block::bordered().title(Line::styled(title, theme::TITLE));
+    let inner = block.inner(area);
+    frame.render_widget(block, area);
+    let side = bin.side.max(1);
+    let cell_of = |p: [f32; 2]| -> Option<(usize, usize)> {
+        let f = |v: f32| ((v + bin.half) / (2.0 * bin.half) * side as f32).floor();
+        let (i, j) = (f(p[0]), f(p[1]));
+        (i >= 0.0 && j >= 0.0 && (i as usize) < side && (j as usize) < side).then_some((i as usize, j as usize))
+    };
+    let fingers = bin.fingers.map(cell_of);
+    let object = bin.object.and_then(cell_of);
+    const SHADES: [&str; 5] = ["  ", "░░", "▒▒", "▓▓", "██"];
+    let lines: Vec<Line> = (0..side.min(inner.height as usize))
+        .map(|r| {
+            let j = side - 1 - r;
+            let spans: Vec<Span> = (0..side.min(inner.width as usize / 2))
+                .map(|i| {
+                    if fingers[0] == Some((i, j)) {
+                        Span::styled("●", Style::new().fg(Color::Cyan))
+                    } else if fingers[1] == Some((i, j)) {
+                        Span::styled("●", Style::new().fg(Color::LightBlue))
+                    } else if object == Some((i, j)) {
+                        Span::styled("◆", Style::new().fg(Color::Magenta))
+                    } else {
+                        let d = bin.density.get(j * side + i).copied().unwrap_or(0.0).clamp(0.0, 1.0);
+                        let k = (d * (SHADES.len() - 1) as f32).round() as usize;
+                        Span::styled(SHADES[k], Style::new().fg(Color::DarkGray))
+                    }
+                })
+                .flat_map(|s| {
+                    // A marker takes one column of its cell's two.
+                    if s.content.chars().count() == 1 { vec![s, Span::raw(" ")] } else { vec![s] }
+                })
+                .collect();
+            Line::from(spans)
+        })
+        .collect();
+    frame.render_widget(Paragraph::new(lines), inner);
+}
+
+/// Each finger's force over the last steps against the filter's threshold (a bar per step,
+/// yellow above it), the action just taken and the step count.
+fn draw_forces(frame: &mut Frame, area: Rect, view: &TrialsView, bin: &BinView) {
+    let block = Block::bordered().title(Line::styled(
+        format!(" fingers · filter {:.2} N · step {} / {} ", bin.threshold, view.actions, view.max_actions),
+        theme::TITLE,
+    ));
+    let inner = block.inner(area);
+    frame.render_widget(block, area);
+    const BARS: [char; 8] = ['▁', '▂', '▃', '▄', '▅', '▆', '▇', '█'];
+    // Bars to twice the threshold, so the threshold sits mid-height.
+    let top = (2.0 * bin.threshold).max(1e-3);
+    let width = inner.width.saturating_sub(22) as usize;
+    let mut lines: Vec<Line> = Vec::new();
+    for (k, forces) in bin.forces.iter().enumerate() {
+        let shown = &forces[forces.len().saturating_sub(width)..];
+        let mut spans = vec![Span::raw(format!(" finger {k} "))];
+        spans.extend(shown.iter().map(|f| {
+            let level = ((f / top).clamp(0.0, 1.0) * (BARS.len() - 1) as f32).round() as usize;
+            let style = if *f > bin.threshold { Style::new().fg(Color::Yellow) } else { theme::DIM };
+            Span::styled(BARS[level].to_string(), style)
+        }));
+        let now = shown.last().copied().unwrap_or(0.0);
+        let state = if now > bin.threshold { "push" } else { "    " };
+        spans.push(Span::raw(format!(" {now:>5.2} N {state}")));
+        lines.push(Line::from(spans));
+    }
+    lines.push(Line::raw(""));
+    lines.push(Line::from(vec![Span::styled(" action ", theme::DIM), Span::raw(bin.action.clone())]));
+    frame.render_widget(Paragraph::new(lines), inner);
+}
+
 fn draw_probabilities(frame: &mut Frame, area: Rect, view: &TrialsView) {
     // The cloud's counts are in its top view's title.
     let explored = match &view.scene {
         Scene::Grid { explored, .. } => format!(" · explored {explored}"),
-        Scene::Cloud(_) => String::new(),
+        Scene::Cloud(_) | Scene::Bin(_) => String::new(),
     };
     let block = Block::bordered().title(Line::styled(
         format!(
@@ -380,6 +493,44 @@ mod tests {
         assert!(text.contains("top · x → y ↑") && text.contains("front") && text.contains("side"));
         assert!(text.contains("contacts 24 · voxels 88") && text.contains("TomatoSoupCan"));
         assert!(text.contains("noise 0.025 %"));
+    }
+
+    #[test]
+    fn the_bin_shows_grains_fingers_forces_against_the_filter_and_the_object_only_at_the_end() {
+        let side = 16;
+        let density: Vec<f32> = (0..side * side).map(|k| if k % side < 8 { 1.0 } else { 0.25 }).collect();
+        let bin = BinView {
+            density,
+            side,
+            half: 0.2,
+            fingers: [[-0.05, -0.1], [0.09, -0.1]],
+            object: None,
+            forces: [vec![1.0, 2.0, 9.5, 12.0], vec![0.5, 0.8, 1.0, 1.2]],
+            threshold: 8.5,
+            action: "forward".into(),
+            lifted: None,
+        };
+        let v = TrialsView {
+            method: "a2g".into(),
+            noise: "none".into(),
+            scene: Scene::Bin(bin.clone()),
+            probabilities: vec![],
+            truth: None,
+            ..view()
+        };
+        let mut terminal = Terminal::new(TestBackend::new(100, 26)).unwrap();
+        terminal.draw(|f| draw(f, f.area(), &v)).unwrap();
+        insta::assert_snapshot!(terminal.backend());
+        let text: String = terminal.backend().buffer().content().iter().map(|c| c.symbol()).collect();
+        assert!(text.contains("filter 8.50 N · step 42 / 2000") && text.contains("12.00 N push"), "{text}");
+        assert!(text.contains("1.20 N     ") && text.contains("action forward"));
+        assert_eq!(text.matches('●').count(), 2);
+        assert!(!text.contains('◆'), "the object is hidden while the episode runs");
+        let done =
+            TrialsView { scene: Scene::Bin(BinView { object: Some([0.0, 0.0]), lifted: Some(true), ..bin }), ..v };
+        terminal.draw(|f| draw(f, f.area(), &done)).unwrap();
+        let text: String = terminal.backend().buffer().content().iter().map(|c| c.symbol()).collect();
+        assert!(text.contains('◆') && text.contains("lifted"));
     }
 
     #[test]

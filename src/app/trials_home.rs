@@ -223,6 +223,7 @@ impl TrialsHome {
             discriminator,
             policy,
             objects: None,
+            bed: None,
         }
     }
 

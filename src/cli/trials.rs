@@ -34,6 +34,27 @@ pub enum TrialsCmd {
     TrainTandem(TrainTandemArgs),
     /// Run a batch of trials of one method; every episode is stored as it ends
     Run(RunArgs),
+    /// GEOTACT's force filter: drag the open gripper through the empty bed and take the largest
+    /// force (the threshold), push an object, and time the bed (one row per bed)
+    CalibrateGeotact {
+        /// Beds to calibrate: cpu, paper, tabletop
+        #[arg(long, value_delimiter = ',', default_value = "cpu")]
+        bed: Vec<String>,
+        /// Instead, beds of these grain sizes (mm) filling the paper's volume (the trade table)
+        #[arg(long, value_delimiter = ',')]
+        grain_mm: Vec<f32>,
+        /// With --grain-mm: physics steps to try (ms) [default: the beds' 16.7]
+        #[arg(long, value_delimiter = ',')]
+        dt_ms: Vec<f32>,
+        /// The seed of the settled bed
+        #[arg(long, default_value_t = 10)]
+        seed: u64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Train GEOTACT's policy: on the tabletop, in the granular bed, or both in turn (the
+    /// curriculum); resumes the checkpoint in --out
+    TrainGeotact(TrainGeotactArgs),
     /// The same in the terminal: the grid, the discriminator's bars and the finished episodes
     /// live, with pause, single steps, speed and replay
     Watch(RunArgs),
@@ -234,6 +255,10 @@ pub struct RunArgs {
     /// (tandem3d: 0.001 comes with 2 mm of localisation noise, 0.00025 with 0.5 mm, as in the thesis)
     #[arg(long)]
     noise: Option<f64>,
+    /// geotact: the bed, cpu (20 mm grains, faster than real time), paper (the thesis's 4000 ×
+    /// 14 mm) or tabletop (no grains) [default: cpu]
+    #[arg(long)]
+    bed: Option<String>,
     #[arg(long, default_value_t = 1000)]
     episodes: usize,
     #[arg(long, default_value_t = 10)]
@@ -268,6 +293,7 @@ impl RunArgs {
         match self.resume {
             Some(dir) => Start::Resume(dir),
             None => Start::New(RunRequest {
+                bed: self.bed,
                 noise: self.noise.unwrap_or_else(|| setup::default_noise(&self.task)),
                 task: self.task,
                 method: self.method.unwrap_or_default(),
@@ -306,6 +332,10 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             other => bail!("--task {other}: tandem (the CNN) or tandem3d (PointNet++)"),
         },
         TrialsCmd::TrainTandem(args) => train_tandem_cmd(args, data_dir),
+        TrialsCmd::CalibrateGeotact { bed, grain_mm, dt_ms, seed, json } => {
+            calibrate_geotact_cmd(&bed, &grain_mm, &dt_ms, seed, json, data_dir)
+        }
+        TrialsCmd::TrainGeotact(args) => train_geotact_cmd(args, data_dir),
         TrialsCmd::Run(args) => {
             if let Some(dir) = &args.replay {
                 bail!("--replay is for `trials watch --replay {}`", dir.display());
@@ -412,6 +442,131 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `calibrate-geotact`: the force filter's threshold and the bed's behaviour, one row per bed.
+fn calibrate_geotact_cmd(
+    beds: &[String],
+    grain_mm: &[f32],
+    dt_ms: &[f32],
+    seed: u64,
+    json: bool,
+    data_dir: &Path,
+) -> Result<ExitCode> {
+    use crate::tactile::geotact::{BedConfig, bed::scaled_count, calibrate};
+    let objects = crate::tactile::tandem3d::Object3::geotact_set();
+    let can = objects.iter().find(|o| o.name == "TomatoSoupCan").unwrap_or(&objects[0]);
+    let cache = setup::beds_dir(data_dir);
+    let configs: Vec<BedConfig> = if grain_mm.is_empty() {
+        if !dt_ms.is_empty() {
+            bail!("--dt-ms goes with --grain-mm");
+        }
+        beds.iter().map(|b| BedConfig::by_name(b)).collect::<Result<_>>()?
+    } else {
+        let paper = BedConfig::paper();
+        let steps: Vec<f32> = if dt_ms.is_empty() { vec![paper.dt * 1000.0] } else { dt_ms.to_vec() };
+        grain_mm
+            .iter()
+            .flat_map(|mm| steps.iter().map(move |dt| (*mm, *dt)))
+            .map(|(mm, dt)| {
+                let r = mm / 2000.0;
+                BedConfig {
+                    name: format!("{mm} mm, {dt} ms"),
+                    grains: scaled_count(paper.grains, paper.grain_radius, r),
+                    grain_radius: r,
+                    dt: dt / 1000.0,
+                    ..paper.clone()
+                }
+            })
+            .collect()
+    };
+    let mut rows = Vec::new();
+    for bed in &configs {
+        let name = &bed.name;
+        eprintln!("{name}: settling {} grains (cached in {}) and dragging…", bed.grains, cache.display());
+        rows.push(calibrate::calibrate(bed, seed, can, Some(&cache))?);
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        print!("{}", calibrate::table(&rows));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TrainGeotactArgs {
+    /// geotact (the tabletop, then the bed), tabletop-only or granular-only
+    #[arg(long, default_value = "geotact")]
+    variant: String,
+    /// The granular stage's bed: cpu or paper
+    #[arg(long, default_value = "cpu")]
+    bed: String,
+    /// Policy steps on the tabletop (geotact, tabletop-only)
+    #[arg(long, default_value_t = 20_000)]
+    tabletop_steps: u64,
+    /// Policy steps in the bed (geotact, granular-only)
+    #[arg(long, default_value_t = 20_000)]
+    granular_steps: u64,
+    /// Episodes side by side
+    #[arg(long, default_value_t = 8)]
+    envs: usize,
+    /// PPO's learning rate [default: 3e-4]
+    #[arg(long)]
+    lr: Option<f64>,
+    /// PPO's entropy bonus [default: 0.01]
+    #[arg(long)]
+    entropy: Option<f64>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Start from this checkpoint's weights (fine-tuning)
+    #[arg(long)]
+    init: Option<PathBuf>,
+    /// Checkpoint folder [default: <data-dir>/trials/geotact-training/<variant>-<bed>-seed<seed>]
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// `train-geotact`: the policy's PPO training as a background job with progress; Ctrl-C stops
+/// it after the rollout under way, and the same command resumes it.
+fn train_geotact_cmd(a: TrainGeotactArgs, data_dir: &Path) -> Result<ExitCode> {
+    use crate::tactile::geotact::policy::{self, Stage, TrainConfig};
+    let mut config = TrainConfig::curriculum(&a.bed, a.tabletop_steps, a.granular_steps);
+    config.envs = a.envs;
+    config.seed = a.seed;
+    config.ppo.lr = a.lr.unwrap_or(config.ppo.lr);
+    config.ppo.entropy = a.entropy.unwrap_or(config.ppo.entropy);
+    config.stages = match a.variant.as_str() {
+        "geotact" => config.stages,
+        "tabletop-only" => vec![Stage { bed: "tabletop".into(), steps: a.tabletop_steps }],
+        "granular-only" => vec![Stage { bed: a.bed.clone(), steps: a.granular_steps }],
+        other => bail!("--variant {other}: geotact, tabletop-only or granular-only"),
+    };
+    if a.bed == "tabletop" {
+        bail!("--bed tabletop: the granular stage's bed is cpu or paper");
+    }
+    config.check()?;
+    let dir = a.out.clone().unwrap_or_else(|| {
+        runs::runs_dir(data_dir).join("geotact-training").join(format!("{}-{}-seed{}", a.variant, a.bed, a.seed))
+    });
+    let (init, cache) = (a.init.clone(), setup::beds_dir(data_dir));
+    let stages: Vec<String> = config.stages.iter().map(|s| format!("{} {} steps", s.bed, s.steps)).collect();
+    eprintln!("training GEOTACT's policy ({}): {} → {}", a.variant, stages.join(", then "), dir.display());
+    let interrupt = crate::signals::Interrupt::install()?;
+    let job_dir = dir.clone();
+    let mut job = crate::jobs::Job::start("training GEOTACT's policy", move |p: &crate::jobs::Progress| {
+        let objects = crate::tactile::tandem3d::Object3::geotact_set();
+        policy::train(&objects, &config, &job_dir, init.as_deref(), Some(&cache), p)
+    });
+    let state = super::follow_job(&mut job, Some(&interrupt))?;
+    println!(
+        "{} steps, {} episodes in {:.0} s; checkpoint {} (curve.csv beside it)",
+        state.steps,
+        state.episodes,
+        state.seconds,
+        dir.display()
+    );
+    Ok(interrupt.received().map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
 }
 
 /// `train-discriminator --task tandem`: the CNN on explorers' partial grids.

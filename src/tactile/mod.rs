@@ -5,6 +5,7 @@ pub mod cotrain;
 pub mod discriminator;
 pub mod explorers;
 pub mod fit;
+pub mod geotact;
 pub mod icp;
 pub mod monitor;
 pub mod ppo;

@@ -261,6 +261,7 @@ pub fn import(req: &ImportRequest, data_dir: &Path, progress: &Progress) -> Resu
         episodes: trials.len(),
         seed: 0,
         world: None,
+        bed: None,
         source: Some(format!("real robot logs: {source}")),
         software: crate::session::Software::current(),
         started_at: String::new(),

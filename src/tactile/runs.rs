@@ -64,6 +64,9 @@ pub struct RunMeta {
     /// seed only in that world (none for TANDEM's and for runs of the first 3D world).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub world: Option<u32>,
+    /// GEOTACT's bed (`tabletop`, `cpu`, `paper`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bed: Option<String>,
     /// Where an imported run's episodes came from (`real robot logs: <folder>`); none for a run
     /// of the simulator.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -98,6 +101,7 @@ impl RunMeta {
             }
             (DiscriminatorKind::None, _) => "none".into(),
             (DiscriminatorKind::Recorded, _) => "recorded".into(),
+            (DiscriminatorKind::Lift, _) => format!("bed {}", self.bed.as_deref().unwrap_or("?")),
             _ => "icp".into(),
         }
     }
@@ -332,6 +336,7 @@ mod tests {
             episodes: 3,
             seed: 10,
             world: None,
+            bed: None,
             source: None,
             software: crate::session::Software::current(),
             started_at: String::new(),

@@ -6,6 +6,7 @@
 use super::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, TrainConfig};
 use super::cotrain::CoTask;
 use super::discriminator::{Discriminator, Undecided};
+use super::geotact;
 use super::icp::{Icp, IcpConfig};
 use super::monitor::{Course, GridCourse, Monitor};
 use super::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
@@ -42,7 +43,12 @@ pub fn noises_of(task: &str) -> [f64; 3] {
 
 /// A task's default noise: the higher of its paper's two levels.
 pub fn default_noise(task: &str) -> f64 {
-    if task == "tandem3d" { 0.001 } else { 0.005 }
+    match task {
+        "tandem3d" => 0.001,
+        // GEOTACT evaluates on noise-free readings; its noise is the training's.
+        "geotact" => 0.0,
+        _ => 0.005,
+    }
 }
 
 /// Whether a run can be watched live, checked before anything is trained or written.
@@ -51,8 +57,8 @@ pub fn check_watch(start: &Start) -> Result<()> {
         Start::New(r) => r.task.clone(),
         Start::Resume(dir) => runs::load(dir)?.0.task,
     };
-    if !TASKS.contains(&task.as_str()) {
-        bail!("no monitor for task `{task}` (one of {})", TASKS.join(", "));
+    if !TASKS.contains(&task.as_str()) && task != "geotact" {
+        bail!("no monitor for task `{task}` (one of {}, geotact)", TASKS.join(", "));
     }
     Ok(())
 }
@@ -73,6 +79,8 @@ pub struct RunRequest {
     pub policy: Option<PathBuf>,
     /// Folder of `<n>.obj` files [default: the paper's polygons].
     pub objects: Option<PathBuf>,
+    /// GEOTACT's bed: `cpu` (default), `paper` or `tabletop`.
+    pub bed: Option<String>,
 }
 
 impl Default for RunRequest {
@@ -86,6 +94,7 @@ impl Default for RunRequest {
             discriminator: None,
             policy: None,
             objects: None,
+            bed: None,
         }
     }
 }
@@ -153,6 +162,9 @@ impl Default for FirstUseBudget {
 /// [`train_first_use`] before [`open`]ing the run.
 pub fn needs_first_use(start: &Start, data_dir: &Path) -> Result<Option<FirstUse>> {
     let Start::New(r) = start else { return Ok(None) };
+    if r.task == "geotact" {
+        return Ok(None);
+    }
     if r.task == "tandem3d" {
         let file = default_pointnet(data_dir);
         let pointnet = check(r)?.discriminator == DiscriminatorKind::PointNet;
@@ -236,8 +248,17 @@ fn train_first_pointnet(file: &Path, collection: Collection3, progress: &Progres
 /// Checks a request against what is stored, without opening anything: the names and ranges,
 /// the policy's variant, the discriminator's objects. The console checks before it starts a job.
 pub fn check(r: &RunRequest) -> Result<Method> {
+    if r.task == "geotact" {
+        return check_geotact(r);
+    }
     if !TASKS.contains(&r.task.as_str()) {
-        bail!("--task {}: `tandem` (2D identification) and `tandem3d` (3D identification) run here so far", r.task);
+        bail!(
+            "--task {}: `tandem` (2D identification), `tandem3d` (3D identification) and `geotact` (retrieval) run here",
+            r.task
+        );
+    }
+    if r.bed.is_some() {
+        bail!("--bed: GEOTACT's granular bed; --task {} has none", r.task);
     }
     if !(0.0..=1.0).contains(&r.noise) {
         bail!("--noise {}: a probability, 0 to 1", r.noise);
@@ -290,6 +311,43 @@ pub fn check(r: &RunRequest) -> Result<Method> {
     Ok(method)
 }
 
+/// [`check`] for GEOTACT: its methods, bed and checkpoint.
+fn check_geotact(r: &RunRequest) -> Result<Method> {
+    let method = geotact::trials::method(&r.method)?;
+    if r.noise != 0.0 {
+        bail!("--noise: GEOTACT's trials read the fingers as they are (its noise is the training's)");
+    }
+    if r.episodes == 0 {
+        bail!("--episodes 0: a run needs at least one episode");
+    }
+    if r.objects.is_some() || r.discriminator.is_some() {
+        bail!(
+            "--task geotact runs on its seven built-in YCB objects, and nothing judges: no --objects, no --discriminator"
+        );
+    }
+    geotact::BedConfig::by_name(r.bed.as_deref().unwrap_or(geotact::DEFAULT_BED))?;
+    match (method.explorer, &r.policy) {
+        ("ppo", Some(p)) => {
+            let head: geotact::policy::Checkpoint = crate::intent::store::load_header(
+                &p.join("checkpoint.json"),
+                geotact::policy::FORMAT,
+                |c: &geotact::policy::Checkpoint| &c.format,
+            )?;
+            if head.config.variant() != method.name {
+                bail!("--policy {}: a {} checkpoint, not {}", p.display(), head.config.variant(), method.name);
+            }
+        }
+        ("ppo", None) => bail!(
+            "{}: give the policy's checkpoint (--policy DIR; `orthotact trials train-geotact --variant {}` makes one)",
+            method.name,
+            method.name
+        ),
+        (_, Some(_)) => bail!("--policy: {} does not use a learnt policy", method.name),
+        _ => {}
+    }
+    Ok(method)
+}
+
 /// A run opened for writing: new, or resumed with the episodes it has.
 pub struct OpenRun {
     pub writer: RunWriter,
@@ -303,6 +361,7 @@ pub struct OpenRun {
 pub enum Work {
     Tandem { batch: Batch, discriminator: Box<dyn Discriminator> },
     Tandem3d { batch: Batch3, discriminator: Box<Judge3> },
+    Geotact { course: geotact::trials::Course },
 }
 
 /// How a run ended.
@@ -322,7 +381,9 @@ pub fn open(start: Start, data_dir: &Path, parallel: usize) -> Result<OpenRun> {
         Start::New(r) => (RunWriter::create(data_dir, describe(&r, data_dir)?)?, Vec::new()),
     };
     let meta = &writer.meta;
-    let work = if meta.task == "tandem3d" {
+    let work = if meta.task == "geotact" {
+        Work::Geotact { course: geotact_course(meta, &writer.dir, data_dir, parallel)? }
+    } else if meta.task == "tandem3d" {
         let objects = run_objects3(meta, &writer.dir)?;
         let (discriminator, explorer) = tools3(meta, &objects, &writer.dir, None, false)?;
         let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel };
@@ -395,9 +456,54 @@ fn run_objects3(meta: &RunMeta, dir: &Path) -> Result<Vec<Object3>> {
     Ok(objects)
 }
 
+/// Where settled GEOTACT beds are cached.
+pub fn beds_dir(data_dir: &Path) -> PathBuf {
+    runs::runs_dir(data_dir).join("geotact-beds")
+}
+
+/// A stored GEOTACT run's episodes: its bed settled (or from the cache), the filter calibrated
+/// in it, and its drivers.
+fn geotact_course(meta: &RunMeta, dir: &Path, data_dir: &Path, parallel: usize) -> Result<geotact::trials::Course> {
+    let objects = Object3::geotact_set();
+    let names: Vec<String> = objects.iter().map(|o| o.name.clone()).collect();
+    if names != meta.object_names {
+        bail!("{}: the run was on objects {:?}, but this version's are {:?}", dir.display(), meta.object_names, names);
+    }
+    if meta.world != Some(geotact::WORLD_VERSION) {
+        bail!(
+            "{}: made in GEOTACT world {:?}, this version's is {}: its episodes would not be the same",
+            dir.display(),
+            meta.world,
+            geotact::WORLD_VERSION
+        );
+    }
+    let bed = geotact::BedConfig::by_name(meta.bed.as_deref().unwrap_or(geotact::DEFAULT_BED))?;
+    let grains = geotact::bed::settled(&bed, meta.seed, Some(&beds_dir(data_dir)))?;
+    let threshold = geotact::calibrate::drag_threshold(&bed, &grains);
+    let net = match &meta.policy {
+        Some(p) => Some(std::rc::Rc::new(geotact::policy::load(Path::new(p), &objects)?.0)),
+        None => None,
+    };
+    let driver = geotact::trials::driver_factory(&meta.method, net)?;
+    Ok(geotact::trials::Course { objects, bed, grains, threshold, driver, seed: meta.seed, parallel })
+}
+
 /// The run's description, before it has a folder.
 fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
     let method = check(r)?;
+    if r.task == "geotact" {
+        let bed = r.bed.clone().unwrap_or_else(|| geotact::DEFAULT_BED.into());
+        let info = DiscriminatorInfo {
+            kind: DiscriminatorKind::Lift,
+            file: None,
+            description: format!("none: an episode succeeds when its grasp lifts the object ({bed} bed)"),
+        };
+        let names = Object3::geotact_set().into_iter().map(|o| o.name).collect();
+        let mut meta = new_meta(r, method, info, "built-in".into(), names);
+        meta.bed = Some(bed);
+        meta.world = Some(geotact::WORLD_VERSION);
+        return Ok(meta);
+    }
     if r.task == "tandem3d" {
         let objects = Object3::paper_set();
         let info = match method.discriminator {
@@ -449,6 +555,7 @@ fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
         }
         DiscriminatorKind::PointNet => bail!("{}: PointNet++ judges TANDEM3D runs only", method.name),
         DiscriminatorKind::Recorded => bail!("{}: a method of the robot's logs, not one to run", method.name),
+        DiscriminatorKind::Lift => bail!("{}: a GEOTACT method (--task geotact)", method.name),
     };
     let objects = r.objects.as_ref().map_or("built-in".into(), |p| p.display().to_string());
     Ok(new_meta(r, method, info, objects, shapes.iter().map(|s| s.name.clone()).collect()))
@@ -475,6 +582,7 @@ fn new_meta(
         episodes: r.episodes,
         seed: r.seed,
         world: (r.task == "tandem3d").then_some(super::tandem3d::WORLD_VERSION),
+        bed: None,
         source: None,
         software: crate::session::Software::current(),
         started_at: String::new(),
@@ -513,6 +621,7 @@ fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<(Box<dyn Discriminator>, Ex
         DiscriminatorKind::Recorded => {
             bail!("run.json: a run imported from a robot's logs; `trials watch --replay` shows it")
         }
+        DiscriminatorKind::Lift => bail!("run.json: a GEOTACT run"),
     };
     let factory: ExplorerFactory = match &meta.policy {
         Some(dir) => {
@@ -544,6 +653,9 @@ impl OpenRun {
             }
             Work::Tandem3d { batch, discriminator } => {
                 Box::new(CloudCourse::new(Batch3 { parallel: 1, ..batch }, discriminator))
+            }
+            Work::Geotact { course } => {
+                Box::new(geotact::course::BinCourse::new(geotact::trials::Course { parallel: 1, ..course }))
             }
         };
         Ok(Monitor::of(&method, course, todo, Some(writer)).with_threads(crate::learn::TorchThreads::set(threads)))
@@ -593,6 +705,15 @@ impl OpenRun {
         match work {
             Work::Tandem { batch, mut discriminator } => trials::run(&batch, discriminator.as_mut(), &todo, finished)?,
             Work::Tandem3d { batch, mut discriminator } => trials::run(&batch, &mut *discriminator, &todo, finished)?,
+            Work::Geotact { course } => {
+                progress.note(format!(
+                    "{} bed: {} grains, force filter {:.2} N",
+                    course.bed.name,
+                    course.grains.len(),
+                    course.threshold
+                ));
+                trials::run(&course, &mut (), &todo, finished)?
+            }
         }
         let status = if all.len() >= meta.episodes { RunStatus::Completed } else { RunStatus::Stopped };
         let dir = writer.finish(status)?;
@@ -627,6 +748,15 @@ pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) ->
     let (meta, episodes, _) = runs::load(dir)?;
     if episodes.is_empty() {
         bail!("{}: no stored episode to replay", dir.display());
+    }
+    if meta.task == "geotact" {
+        if discriminator.is_some() {
+            bail!("--discriminator: nothing judges a GEOTACT run");
+        }
+        // Replays play the stored moves: the run's policy is not needed.
+        let meta = RunMeta { policy: None, method: "a2g".into(), ..meta };
+        let course = geotact_course(&meta, dir, data_dir, 1)?;
+        return Monitor::replaying(&meta.method, Box::new(geotact::course::BinCourse::new(course)), episodes);
     }
     if meta.task == "tandem3d" {
         let objects = run_objects3(&meta, dir)?;
@@ -876,7 +1006,11 @@ mod tests {
     fn a_request_is_refused_with_the_reason_before_anything_is_written() {
         let dir = tempfile::tempdir().unwrap();
         let refused = |r: RunRequest| format!("{:#}", open(Start::New(r), dir.path(), 1).err().expect("refused"));
-        assert!(refused(RunRequest { task: "geotact".into(), ..request("edge-icp", 1) }).contains("`tandem3d`"));
+        assert!(refused(RunRequest { task: "geotac".into(), ..request("edge-icp", 1) }).contains("`geotact`"));
+        let geotact = |method: &str| RunRequest { task: "geotact".into(), ..request(method, 1) };
+        assert!(refused(geotact("edge-icp")).contains("a2g-push"), "GEOTACT's methods are named");
+        assert!(refused(RunRequest { noise: 0.01, ..geotact("a2g") }).contains("--noise"));
+        assert!(refused(geotact("granular-only")).contains("--variant granular-only"));
         let in_3d = |method: &str| RunRequest { task: "tandem3d".into(), ..request(method, 1) };
         assert!(refused(in_3d("edge-follower-seek")).contains("unknown method"));
         assert!(refused(in_3d("tandem")).contains("train-tandem --task tandem3d"));

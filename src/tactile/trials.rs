@@ -24,6 +24,8 @@ pub enum DiscriminatorKind {
     None,
     /// An imported real run: the robot's own, known only by the outcomes its logs recorded.
     Recorded,
+    /// GEOTACT: nothing judges; an episode succeeds when the grasp lifts the object.
+    Lift,
 }
 
 /// A method of the TANDEM table that runs from heuristics: its explorer and discriminator.
@@ -123,9 +125,13 @@ pub const PAPER_3D: [(&str, [f64; 2]); 7] = [
     ("tandem", [0.98, 0.93]),
 ];
 
-/// The paper's (actions, success) for a method of `task` at a noise level it reported; actions
-/// the paper does not give are NaN.
-pub fn paper_of(task: &str, method: &str, noise: f64) -> Option<(f64, f64)> {
+/// The paper's (actions, success) for a method of `task` at a noise level it reported (GEOTACT's
+/// in the bed its rows are labelled with); actions the paper does not give are NaN.
+pub fn paper_of(task: &str, method: &str, label: &str, noise: f64) -> Option<(f64, f64)> {
+    if task == "geotact" {
+        let bed = label.strip_prefix("bed ").unwrap_or(label);
+        return super::geotact::trials::paper(method, bed).map(|s| (f64::NAN, s));
+    }
     if task != "tandem3d" {
         return paper(method, noise);
     }
@@ -487,7 +493,7 @@ impl Row {
             explored: crate::stats::mean_sd(episodes.iter().map(|e| e.explored as f64)),
             success: episodes.iter().filter(|e| e.correct).count() as f64 / episodes.len().max(1) as f64,
             confident: episodes.iter().filter(|e| e.confident).count() as f64 / episodes.len().max(1) as f64,
-            paper: paper_of(task, method, noise),
+            paper: paper_of(task, method, discriminator, noise),
         }
     }
 
@@ -513,8 +519,41 @@ pub fn noise_text(p: f64) -> String {
     }
 }
 
-/// The paper-style table, as Markdown.
+/// The paper-style tables, as Markdown: identification's (TANDEM, TANDEM3D), then retrieval's
+/// (GEOTACT) with its own columns.
 pub fn table(rows: &[Row]) -> String {
+    let (retrieval, identification): (Vec<Row>, Vec<Row>) = rows.iter().cloned().partition(|r| r.task == "geotact");
+    match (identification.is_empty(), retrieval.is_empty()) {
+        (false, true) => identification_table(&identification),
+        (true, false) => retrieval_table(&retrieval),
+        _ => format!("{}\n{}", identification_table(&identification), retrieval_table(&retrieval)),
+    }
+}
+
+/// GEOTACT's rows: steps per episode, the step of the first pushing contact, the lift rate.
+fn retrieval_table(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "| method | bed | episodes | steps | first pushing contact at step | success (lifted) | paper success |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let paper = r.paper.map_or("—".into(), |(_, s)| format!("{s:.2}"));
+        out.push_str(&format!(
+            "| {} | {} | {} | {:.0} ± {:.0} | {:.0} ± {:.0} | {:.2} | {paper} |\n",
+            r.method,
+            r.discriminator.strip_prefix("bed ").unwrap_or(&r.discriminator),
+            r.episodes,
+            r.actions.0,
+            r.actions.1,
+            r.explored.0,
+            r.explored.1,
+            r.success
+        ));
+    }
+    out
+}
+
+fn identification_table(rows: &[Row]) -> String {
     let mut out = String::from(
         "| method | discriminator | noise | episodes | actions | explored pixels | success | sure before the limit | paper actions | paper success |\n\
          |---|---|---|---|---|---|---|---|---|---|\n",

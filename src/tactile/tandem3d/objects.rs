@@ -78,20 +78,42 @@ impl Default for CollisionOrigin {
     }
 }
 
+/// GEOTACT's seven: objects a 143 mm gripper can close on, from 6 to 24 cm tall (cans, bottle,
+/// box, ball, pear, banana).
+const GEOTACT_SET: [(&str, &str, &str); 7] = ycb![
+    "YcbMustardBottle",
+    "YcbTomatoSoupCan",
+    "YcbChipsCan",
+    "YcbPottedMeatCan",
+    "YcbPear",
+    "YcbBanana",
+    "YcbTennisBall",
+];
+
 impl Object3 {
     /// The ten built-in objects.
     pub fn paper_set() -> Vec<Object3> {
-        PAPER_SET
-            .iter()
-            .map(|(name, obj, urdf)| {
-                let origin = format!("assets/ycb-objects/{name}");
-                let placement = parse_urdf(urdf, &format!("{origin}/model.urdf")).expect("the built-in URDFs parse");
-                Object3::parse(name.trim_start_matches("Ycb"), obj, &format!("{origin}/collision_vhacd.obj"), placement)
-                    .expect("the built-in objects parse")
-            })
-            .collect()
+        built_in(&PAPER_SET)
     }
 
+    /// GEOTACT's seven built-in objects.
+    pub fn geotact_set() -> Vec<Object3> {
+        built_in(&GEOTACT_SET)
+    }
+}
+
+fn built_in(set: &[(&str, &str, &str)]) -> Vec<Object3> {
+    set.iter()
+        .map(|(name, obj, urdf)| {
+            let origin = format!("assets/ycb-objects/{name}");
+            let placement = parse_urdf(urdf, &format!("{origin}/model.urdf")).expect("the built-in URDFs parse");
+            Object3::parse(name.trim_start_matches("Ycb"), obj, &format!("{origin}/collision_vhacd.obj"), placement)
+                .expect("the built-in objects parse")
+        })
+        .collect()
+}
+
+impl Object3 {
     /// An object from a folder holding `collision_vhacd.obj` and, optionally, `model.urdf`.
     pub fn from_dir(dir: &Path) -> Result<Object3> {
         let obj = dir.join("collision_vhacd.obj");

@@ -1,0 +1,136 @@
+//! The force filter's calibration and the bed's behaviour, measured as the thesis measured it:
+//! drag the open gripper through the bed with no object and take the largest force a finger read
+//! (the threshold a pushing contact must pass), then push an object and read what a finger feels
+//! when it meets one. The same runs time the bed against the clock.
+
+use super::bed::{self, BedConfig};
+use super::world::{Gripper, World};
+use crate::tactile::tandem3d::Object3;
+use anyhow::Result;
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+/// Actions of each drag leg.
+const DRAG_ACTIONS: usize = 12;
+
+/// What the calibration measured in one bed.
+#[derive(Debug, Clone, Serialize)]
+pub struct Calibration {
+    pub bed: String,
+    pub grains: usize,
+    pub grain_mm: f32,
+    pub dt_ms: f32,
+    /// The largest force a finger read while dragged through the empty bed (N): the threshold.
+    pub drag_max_n: f32,
+    pub drag_mean_n: f32,
+    /// The filter's threshold this gives (N).
+    pub threshold_n: f32,
+    /// The median force on the pushing finger while it pushed the object (N).
+    pub push_n: f32,
+    /// How far the push moved the object (m).
+    pub object_moved_m: f32,
+    /// Simulated seconds per wall-clock second while dragging (1 is real time).
+    pub real_time: f64,
+    /// Wall-clock seconds settling the bed took (0 when it came from the cache).
+    pub settle_s: f64,
+}
+
+/// The least threshold: on the tabletop nothing drags, and a light object slid across the
+/// table pushes back with a few hundredths of a newton.
+pub const MIN_THRESHOLD_N: f32 = 0.02;
+
+/// The filter's threshold from a drag's largest force: rounded up to 0.5 N in a bed.
+pub fn threshold_of(drag_max_n: f32) -> f32 {
+    if drag_max_n <= 0.0 { MIN_THRESHOLD_N } else { (drag_max_n * 2.0).ceil() / 2.0 }
+}
+
+/// The drag through the empty bed `grains`: across the closing axis, then along it. Returns
+/// every reading's magnitude and the simulated seconds per wall-clock second.
+pub fn drag(config: &BedConfig, grains: &[[f32; 3]]) -> (Vec<f32>, f64) {
+    let mut w = World::with_grains(config, grains);
+    w.place_gripper(Gripper::open(-0.09, -0.08, 0.0));
+    w.settle(0.1);
+    let (t, sim0) = (Instant::now(), w.time);
+    let mut forces = Vec::new();
+    for (dx, dy) in [(0, 1), (1, 0)] {
+        for _ in 0..DRAG_ACTIONS {
+            let to = w.gripper.moved(dx, dy, 0);
+            forces.extend(w.drive(to, super::world::MOVE_S).iter().map(|t| t.magnitude()));
+        }
+    }
+    (forces, (w.time - sim0) as f64 / t.elapsed().as_secs_f64().max(1e-9))
+}
+
+/// The force filter's threshold in the bed `grains` (the drag's largest force, rounded up).
+pub fn drag_threshold(config: &BedConfig, grains: &[[f32; 3]]) -> f32 {
+    threshold_of(drag(config, grains).0.into_iter().fold(0.0, f32::max))
+}
+
+/// Drags, then pushes, in the settled bed of `seed`.
+pub fn calibrate(config: &BedConfig, seed: u64, object: &Object3, cache: Option<&Path>) -> Result<Calibration> {
+    config.check()?;
+    let t = Instant::now();
+    let grains = bed::settled(config, seed, cache)?;
+    let settle_s = t.elapsed().as_secs_f64();
+    let (forces, real_time) = drag(config, &grains);
+    let drag_max_n = forces.iter().copied().fold(0.0, f32::max);
+    let drag_mean_n = forces.iter().sum::<f32>() / forces.len().max(1) as f32;
+
+    // The push: finger 0 meets the object's side and drives on into it.
+    let mut w = World::with_grains(config, &grains);
+    w.place_object(object, 0.06, 0.0, 0.0);
+    let half = object.size.x / 2.0;
+    let start_x = 0.06 - half - super::world::FINGER_RADIUS - 0.025 - super::world::OPEN_SPAN / 2.0;
+    w.place_gripper(Gripper::open(start_x, 0.0, 0.0));
+    w.settle(0.3);
+    let (before, _) = w.object_pose().expect("placed");
+    let mut pushing = Vec::new();
+    for _ in 0..8 {
+        let to = w.gripper.moved(1, 0, 0);
+        let touch = w.drive(to, super::world::MOVE_S);
+        if w.finger_holds_object(0) {
+            pushing.push(touch[0].magnitude());
+        }
+    }
+    let (after, _) = w.object_pose().expect("placed");
+    pushing.sort_by(f32::total_cmp);
+    Ok(Calibration {
+        bed: config.name.clone(),
+        grains: grains.len(),
+        grain_mm: config.grain_radius * 2000.0,
+        dt_ms: config.dt * 1000.0,
+        drag_max_n,
+        drag_mean_n,
+        threshold_n: threshold_of(drag_max_n),
+        push_n: pushing.get(pushing.len() / 2).copied().unwrap_or(0.0),
+        object_moved_m: ((after[0] - before[0]).powi(2) + (after[1] - before[1]).powi(2)).sqrt(),
+        real_time,
+        settle_s,
+    })
+}
+
+/// The calibrations as a Markdown table (docs/results.md's).
+pub fn table(rows: &[Calibration]) -> String {
+    let mut out = String::from(
+        "| bed | grains | grain | step | speed (× real time) | drag max | drag mean | threshold | push | object moved | settle |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for c in rows {
+        out.push_str(&format!(
+            "| {} | {} | {:.0} mm | {:.1} ms | {:.2} | {:.2} N | {:.2} N | {:.2} N | {:.2} N | {:.1} cm | {:.0} s |\n",
+            c.bed,
+            c.grains,
+            c.grain_mm,
+            c.dt_ms,
+            c.real_time,
+            c.drag_max_n,
+            c.drag_mean_n,
+            c.threshold_n,
+            c.push_n,
+            c.object_moved_m * 100.0,
+            c.settle_s
+        ));
+    }
+    out
+}

@@ -1,0 +1,25 @@
+//! GEOTACT (METHODS.md, the thesis's third tactile chapter): retrieving an object buried in
+//! granular media by touch. `bed` is the granular bed and its settings, `world` the rapier3d
+//! physics of the bin, grains, object and the gripper's two round fingers, `calibrate` the force
+//! filter's threshold and the bed's speed, `episode` one retrieval and its observation,
+//! `heuristics` A2G and A2G-push, `policy` the learnt policy and its curriculum, `trials` the
+//! methods as the trials machinery runs them, `course` the monitor's view of them.
+
+pub mod bed;
+pub mod calibrate;
+pub mod course;
+pub mod episode;
+pub mod heuristics;
+pub mod policy;
+pub mod trials;
+pub mod world;
+
+pub use bed::BedConfig;
+pub use world::{Gripper, Touch, World};
+
+/// The bed a run uses unless told: the one this machine runs faster than real time.
+pub const DEFAULT_BED: &str = "cpu";
+
+/// The world's version, stored with every run: an episode is its seed and moves only in the world
+/// that made it.
+pub const WORLD_VERSION: u32 = 1;
