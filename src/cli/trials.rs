@@ -496,7 +496,8 @@ fn calibrate_geotact_cmd(
 
 #[derive(clap::Args, Debug)]
 pub struct TrainGeotactArgs {
-    /// geotact (the tabletop, then the bed), tabletop-only or granular-only
+    /// geotact (the tabletop, then the bed), tabletop-only or granular-only; granular-only with
+    /// --init of a tabletop-only checkpoint is geotact's curriculum in two commands
     #[arg(long, default_value = "geotact")]
     variant: String,
     /// The granular stage's bed: cpu or paper

@@ -333,8 +333,8 @@ fn check_geotact(r: &RunRequest) -> Result<Method> {
                 geotact::policy::FORMAT,
                 |c: &geotact::policy::Checkpoint| &c.format,
             )?;
-            if head.config.variant() != method.name {
-                bail!("--policy {}: a {} checkpoint, not {}", p.display(), head.config.variant(), method.name);
+            if head.variant() != method.name {
+                bail!("--policy {}: a {} checkpoint, not {}", p.display(), head.variant(), method.name);
             }
         }
         ("ppo", None) => bail!(
@@ -944,6 +944,37 @@ mod tests {
         // ICP and a learnt explorer's own discriminator need no default CNN.
         let icp = Start::New(request("edge-icp", 1));
         assert_eq!(needs_first_use(&icp, tempfile::tempdir().unwrap().path()).unwrap(), None);
+    }
+
+    #[test]
+    fn a_geotact_run_stores_its_bed_resumes_watches_and_replays_in_the_bin_view() {
+        let dir = tempfile::tempdir().unwrap();
+        let start = Start::New(RunRequest {
+            task: "geotact".into(),
+            bed: Some("tabletop".into()),
+            noise: 0.0,
+            ..request("a2g-push", 3)
+        });
+        assert_eq!(needs_first_use(&start, dir.path()).unwrap(), None, "nothing to train first");
+        let stopped = open(start, dir.path(), 2).unwrap().run(&Progress::until(|f, _| f < 0.3)).unwrap();
+        assert_eq!(stopped.status, RunStatus::Stopped);
+        let meta = runs::load(&stopped.dir).unwrap().0;
+        assert_eq!((meta.bed.as_deref(), meta.world), (Some("tabletop"), Some(geotact::WORLD_VERSION)));
+        let watched = open(Start::Resume(stopped.dir.clone()), dir.path(), 1).unwrap().into_monitor().unwrap();
+        assert!(matches!(watched.view(vec![]).scene, orthotact_screens::trials::Scene::Bin(_)));
+        drop(watched);
+        let done =
+            open(Start::Resume(stopped.dir.clone()), dir.path(), 2).unwrap().run(&Progress::unwatched()).unwrap();
+        assert_eq!(
+            (done.status, done.row.episodes, done.row.discriminator.as_str()),
+            (RunStatus::Completed, 3, "bed tabletop")
+        );
+        let replay = open_replay(&done.dir, dir.path(), None).unwrap();
+        let v = replay.view(vec![]);
+        assert!(
+            v.title.starts_with("replay of episode") && matches!(v.scene, orthotact_screens::trials::Scene::Bin(_))
+        );
+        assert!(open_replay(&done.dir, dir.path(), Some(Path::new("cnn.json"))).is_err(), "nothing judges");
     }
 
     #[test]

@@ -164,6 +164,44 @@ pub struct Checkpoint {
     pub curve_stage: Vec<String>,
     pub seconds: f64,
     pub policy_weights: String,
+    /// The checkpoint this training started from (`--init`): fine-tuning.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<Init>,
+}
+
+/// Where a fine-tuned policy's first weights came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Init {
+    pub dir: String,
+    pub variant: String,
+    pub steps: u64,
+}
+
+impl Checkpoint {
+    /// The method of the table this policy is: its own stages after those of its `--init`
+    /// (a tabletop-only policy fine-tuned in the bed is GEOTACT's curriculum).
+    pub fn variant(&self) -> &'static str {
+        match (self.init.as_ref().map(|i| i.variant.as_str()), self.config.variant()) {
+            (None, own) => own,
+            (Some("tabletop-only"), "granular-only") => "geotact",
+            _ => "custom",
+        }
+    }
+
+    /// Policy steps on the tabletop and in the bed, `--init`'s included.
+    pub fn steps_by_stage(&self) -> (u64, u64) {
+        let mut done = (0, 0);
+        let mut left = self.steps;
+        for s in &self.config.stages {
+            let n = left.min(s.steps);
+            left -= n;
+            if s.bed == "tabletop" { done.0 += n } else { done.1 += n }
+        }
+        if let Some(i) = &self.init {
+            if i.variant == "tabletop-only" { done.0 += i.steps } else { done.1 += i.steps }
+        }
+        done
+    }
 }
 
 /// The stage `steps` falls in, and the steps that end it.
@@ -238,12 +276,15 @@ pub fn train(
         progress.note(format!("resuming at {} steps", state.steps));
         state
     } else {
+        let mut from_init = None;
         if let Some(init) = init {
             let (loaded, from) = load(init, objects)?;
             if from.config.net != config.net {
                 bail!("--init {}: a {:?} network, not {:?}", init.display(), from.config.net, config.net);
             }
             net = loaded;
+            from_init =
+                Some(Init { dir: init.display().to_string(), variant: from.variant().into(), steps: from.steps });
         }
         Checkpoint {
             format: FORMAT.into(),
@@ -255,6 +296,7 @@ pub fn train(
             curve_stage: Vec::new(),
             seconds: 0.0,
             policy_weights: String::new(),
+            init: from_init,
         }
     };
     let total: u64 = config.stages.iter().map(|s| s.steps).sum();
@@ -465,6 +507,8 @@ mod tests {
         let state =
             train(&objects, &config(6144), dir2.path(), Some(dir.path()), None, &Progress::unwatched()).unwrap();
         assert_eq!(state.steps, 6144);
+        assert_eq!(state.init.as_ref().map(|i| (i.variant.as_str(), i.steps)), Some(("tabletop-only", 2048)));
+        assert_eq!(state.steps_by_stage(), (6144 + 2048, 0));
         let (net, _) = load(dir2.path(), &objects).unwrap();
         let net = std::rc::Rc::new(net);
         let trained = mean_return(&objects, &mut |seed| Box::new(PolicyDriver::new(net.clone(), seed)));
