@@ -88,6 +88,9 @@ pub struct Spec {
     pub y: f32,
     pub yaw: f32,
     pub start: Gripper,
+    /// Whether the episode begins with the straight search (every trial's does; a start with
+    /// the object already between the fingers has nothing to search for).
+    pub search: bool,
 }
 
 /// The episode of `seed`: an object of `objects`, its pose in a 3 cm disc about the bin's centre,
@@ -126,7 +129,7 @@ pub fn spec(seed: u64, objects: &[Object3]) -> Spec {
             break;
         }
     }
-    Spec { object, x, y, yaw, start }
+    Spec { object, x, y, yaw, start, search: true }
 }
 
 /// Observation noise (training): uniform, per element.
@@ -222,7 +225,7 @@ impl Episode {
 
     /// Whether the search is still on (no pushing contact yet, within its limit).
     pub fn searching(&self) -> bool {
-        self.first_contact.is_none() && self.steps < SEARCH_LIMIT
+        self.spec.search && self.first_contact.is_none() && self.steps < SEARCH_LIMIT
     }
 
     /// Takes `action`; returns the reward (METHODS.md's shaping, and the bonus on a lift). A

@@ -222,9 +222,13 @@ pub fn observations(episodes: &[&Episode]) -> Tensor {
     Tensor::from_slice(&flat).view([episodes.len() as i64, OBS_LEN as i64])
 }
 
+/// Where a training episode of a seed starts ([`super::episode::spec`] for every real training).
+pub type Specs<'s> = &'s dyn Fn(u64, &[Object3]) -> Spec;
+
 /// Training environments: episodes of a stage's bed, each fixed by a stream of training seeds.
 struct Envs<'a> {
     objects: &'a [Object3],
+    specs: Specs<'a>,
     bed: BedConfig,
     grains: Vec<[f32; 3]>,
     threshold: f32,
@@ -236,7 +240,7 @@ impl<'a> Envs<'a> {
     fn start(&mut self, k: usize) {
         let seed = self.next_seed;
         self.next_seed += 1;
-        let spec: Spec = super::episode::spec(seed, self.objects);
+        let spec: Spec = (self.specs)(seed, self.objects);
         let mut e = Episode::new(&self.bed, &self.grains, self.objects, spec, seed, self.threshold, Noise::TRAINING);
         // The search runs before the policy takes over.
         while e.searching() && !e.finished() {
@@ -260,6 +264,19 @@ pub fn train(
     init: Option<&Path>,
     cache: Option<&Path>,
     progress: &Progress,
+) -> Result<Checkpoint> {
+    train_from(objects, config, dir, init, cache, progress, &super::episode::spec)
+}
+
+/// [`train`] with episodes that start as `specs` says.
+fn train_from(
+    objects: &[Object3],
+    config: &TrainConfig,
+    dir: &Path,
+    init: Option<&Path>,
+    cache: Option<&Path>,
+    progress: &Progress,
+    specs: Specs,
 ) -> Result<Checkpoint> {
     config.check()?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -316,6 +333,7 @@ pub fn train(
             let threshold = super::calibrate::drag_threshold(&bed, &grains);
             let mut e = Envs {
                 objects,
+                specs,
                 bed,
                 grains,
                 threshold,
@@ -459,7 +477,8 @@ impl super::heuristics::Heuristic for RandomDriver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tactile::geotact::episode::{Noise, spec};
+    use crate::tactile::geotact::Gripper;
+    use crate::tactile::geotact::episode::Noise;
     use crate::tactile::geotact::heuristics::Heuristic;
 
     fn config(steps: u64) -> TrainConfig {
@@ -468,52 +487,69 @@ mod tests {
             envs: 8,
             rollout: 32,
             stages: vec![Stage { bed: "tabletop".into(), steps }],
+            // A small network learns fast at a larger rate.
+            ppo: PpoConfig { lr: 3e-3, ..TrainConfig::curriculum("cpu", 0, 0).ppo },
             ..TrainConfig::curriculum("cpu", 0, 0)
         }
     }
 
-    /// The mean return (the thesis's reward) of `driver`s over tabletop episodes of seeds 1000….
-    fn mean_return(objects: &[Object3], driver: &mut dyn FnMut(u64) -> Box<dyn Heuristic>) -> f32 {
-        let n = 24;
-        let mut total = 0.0;
+    /// The table's episodes with the object already between the open fingers (no search): the
+    /// lift is one grasp away, so seconds of training find it; a random policy moves it away
+    /// before it grasps as often as not.
+    fn centred(seed: u64, objects: &[Object3]) -> Spec {
+        let object = (seed % objects.len() as u64) as usize;
+        Spec { object, x: 0.0, y: 0.0, yaw: 0.0, start: Gripper::open(0.0, 0.0, 0.0), search: false }
+    }
+
+    /// Four objects the open gripper lifts when centred on them (`world`'s grasp test).
+    fn graspable() -> Vec<Object3> {
+        let names = ["MustardBottle", "TomatoSoupCan", "ChipsCan", "TennisBall"];
+        Object3::geotact_set().into_iter().filter(|o| names.contains(&o.name.as_str())).collect()
+    }
+
+    /// The lift rate of `driver`s over centred tabletop episodes of seeds 1000….
+    fn lift_rate(objects: &[Object3], driver: &mut dyn FnMut(u64) -> Box<dyn Heuristic>) -> f64 {
+        let n = 40;
+        let mut lifted = 0;
         for seed in 1000..1000 + n {
             let bed = BedConfig::tabletop();
             let threshold = crate::tactile::geotact::calibrate::MIN_THRESHOLD_N;
-            let mut e = Episode::new(&bed, &[], objects, spec(seed, objects), seed, threshold, Noise::NONE);
+            let mut e = Episode::new(&bed, &[], objects, centred(seed, objects), seed, threshold, Noise::NONE);
             let mut d = driver(seed);
             while !e.finished() {
-                total += e.step(d.decide(&e));
+                e.step(d.decide(&e));
             }
+            lifted += (e.lifted == Some(true)) as usize;
         }
-        total / n as f32
+        lifted as f64 / n as f64
     }
 
     #[test]
     fn a_policy_trained_for_seconds_on_the_tabletop_beats_a_random_one_and_resumes() {
-        let objects = Object3::geotact_set();
+        let objects = graspable();
         let dir = tempfile::tempdir().unwrap();
-        let short = config(2048);
-        let state = train(&objects, &short, dir.path(), None, None, &Progress::unwatched()).unwrap();
-        assert_eq!((state.steps, state.curve.len()), (2048, 8));
+        let short = config(1024);
+        let quiet = Progress::unwatched();
+        let state = train_from(&objects, &short, dir.path(), None, None, &quiet, &centred).unwrap();
+        assert_eq!((state.steps, state.curve.len()), (1024, 4));
         assert!(dir.path().join("curve.csv").exists() && dir.path().join("policy.safetensors").exists());
         // The same command again resumes the checkpoint (here: nothing is left to do); another
         // configuration is refused rather than mixed in.
-        let again = train(&objects, &short, dir.path(), None, None, &Progress::unwatched()).unwrap();
-        assert_eq!((again.steps, again.curve.len()), (2048, 8));
-        let other = TrainConfig { envs: 4, ..config(2048) };
-        assert!(train(&objects, &other, dir.path(), None, None, &Progress::unwatched()).is_err());
+        let again = train_from(&objects, &short, dir.path(), None, None, &quiet, &centred).unwrap();
+        assert_eq!((again.steps, again.curve.len()), (1024, 4));
+        let other = TrainConfig { envs: 4, ..config(1024) };
+        assert!(train_from(&objects, &other, dir.path(), None, None, &quiet, &centred).is_err());
         // Fine-tuning: a new folder started from the checkpoint's weights.
         let dir2 = tempfile::tempdir().unwrap();
-        let state =
-            train(&objects, &config(6144), dir2.path(), Some(dir.path()), None, &Progress::unwatched()).unwrap();
-        assert_eq!(state.steps, 6144);
-        assert_eq!(state.init.as_ref().map(|i| (i.variant.as_str(), i.steps)), Some(("tabletop-only", 2048)));
-        assert_eq!(state.steps_by_stage(), (6144 + 2048, 0));
+        let state = train_from(&objects, &config(4096), dir2.path(), Some(dir.path()), None, &quiet, &centred).unwrap();
+        assert_eq!(state.steps, 4096);
+        assert_eq!(state.init.as_ref().map(|i| (i.variant.as_str(), i.steps)), Some(("tabletop-only", 1024)));
+        assert_eq!(state.steps_by_stage(), (4096 + 1024, 0));
         let (net, _) = load(dir2.path(), &objects).unwrap();
         let net = std::rc::Rc::new(net);
-        let trained = mean_return(&objects, &mut |seed| Box::new(PolicyDriver::new(net.clone(), seed)));
-        let random = mean_return(&objects, &mut |seed| Box::new(RandomDriver(ChaCha8Rng::seed_from_u64(seed))));
-        assert!(trained > random, "trained {trained} against random {random}");
+        let trained = lift_rate(&objects, &mut |seed| Box::new(PolicyDriver::new(net.clone(), seed)));
+        let random = lift_rate(&objects, &mut |seed| Box::new(RandomDriver(ChaCha8Rng::seed_from_u64(seed))));
+        assert!(trained > random + 0.2, "trained {trained} against random {random}");
     }
 
     #[test]
