@@ -5,7 +5,7 @@
 # granular-only (the same bed budget from scratch), each evaluated over 100 episodes.
 #
 #   scripts/geotact_table.sh           # about 1 h 15 min on 2 cores (the trainings dominate)
-#   scripts/geotact_table.sh --quick   # 20k tabletop steps, 1k bed steps, 20 episodes (minutes)
+#   scripts/geotact_table.sh --quick   # 20k tabletop steps, 1k bed steps, 20 episodes (11 min)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(dirname "$here")"
