@@ -557,7 +557,15 @@ fn train_geotact_cmd(a: TrainGeotactArgs, data_dir: &Path) -> Result<ExitCode> {
     let job_dir = dir.clone();
     let mut job = crate::jobs::Job::start("training GEOTACT's policy", move |p: &crate::jobs::Progress| {
         let objects = crate::tactile::tandem3d::Object3::geotact_set();
-        policy::train(&objects, &config, &job_dir, init.as_deref(), Some(&cache), p)
+        policy::train(
+            &objects,
+            &config,
+            &job_dir,
+            init.as_deref(),
+            Some(&cache),
+            p,
+            &crate::tactile::geotact::episode::spec,
+        )
     });
     let state = super::follow_job(&mut job, Some(&interrupt))?;
     println!(

@@ -255,21 +255,10 @@ impl<'a> Envs<'a> {
 }
 
 /// Trains (or resumes) the policy in `dir`; `init` starts a new training from another
-/// checkpoint's weights (fine-tuning). Reports progress and writes the checkpoint and
-/// `curve.csv` after every rollout.
+/// checkpoint's weights (fine-tuning); episodes start as `specs` says ([`super::episode::spec`]
+/// for every real training). Reports progress and writes the checkpoint and `curve.csv` after
+/// every rollout.
 pub fn train(
-    objects: &[Object3],
-    config: &TrainConfig,
-    dir: &Path,
-    init: Option<&Path>,
-    cache: Option<&Path>,
-    progress: &Progress,
-) -> Result<Checkpoint> {
-    train_from(objects, config, dir, init, cache, progress, &super::episode::spec)
-}
-
-/// [`train`] with episodes that start as `specs` says.
-fn train_from(
     objects: &[Object3],
     config: &TrainConfig,
     dir: &Path,
@@ -478,7 +467,7 @@ impl super::heuristics::Heuristic for RandomDriver {
 mod tests {
     use super::*;
     use crate::tactile::geotact::Gripper;
-    use crate::tactile::geotact::episode::Noise;
+    use crate::tactile::geotact::episode::{Noise, spec};
     use crate::tactile::geotact::heuristics::Heuristic;
 
     fn config(steps: u64) -> TrainConfig {
@@ -530,18 +519,18 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let short = config(1024);
         let quiet = Progress::unwatched();
-        let state = train_from(&objects, &short, dir.path(), None, None, &quiet, &centred).unwrap();
+        let state = train(&objects, &short, dir.path(), None, None, &quiet, &centred).unwrap();
         assert_eq!((state.steps, state.curve.len()), (1024, 4));
         assert!(dir.path().join("curve.csv").exists() && dir.path().join("policy.safetensors").exists());
         // The same command again resumes the checkpoint (here: nothing is left to do); another
         // configuration is refused rather than mixed in.
-        let again = train_from(&objects, &short, dir.path(), None, None, &quiet, &centred).unwrap();
+        let again = train(&objects, &short, dir.path(), None, None, &quiet, &centred).unwrap();
         assert_eq!((again.steps, again.curve.len()), (1024, 4));
         let other = TrainConfig { envs: 4, ..config(1024) };
-        assert!(train_from(&objects, &other, dir.path(), None, None, &quiet, &centred).is_err());
+        assert!(train(&objects, &other, dir.path(), None, None, &quiet, &centred).is_err());
         // Fine-tuning: a new folder started from the checkpoint's weights.
         let dir2 = tempfile::tempdir().unwrap();
-        let state = train_from(&objects, &config(4096), dir2.path(), Some(dir.path()), None, &quiet, &centred).unwrap();
+        let state = train(&objects, &config(4096), dir2.path(), Some(dir.path()), None, &quiet, &centred).unwrap();
         assert_eq!(state.steps, 4096);
         assert_eq!(state.init.as_ref().map(|i| (i.variant.as_str(), i.steps)), Some(("tabletop-only", 1024)));
         assert_eq!(state.steps_by_stage(), (4096 + 1024, 0));
@@ -564,7 +553,7 @@ mod tests {
         assert!(nan.check().unwrap_err().to_string().contains("lr"));
         let objects = Object3::geotact_set();
         let dir = tempfile::tempdir().unwrap();
-        train(&objects, &config(256), dir.path(), None, None, &Progress::unwatched()).unwrap();
+        train(&objects, &config(256), dir.path(), None, None, &Progress::unwatched(), &spec).unwrap();
         let fewer = &objects[..6];
         assert!(load(dir.path(), fewer).err().unwrap().to_string().contains("trained on objects"));
     }
