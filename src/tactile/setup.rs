@@ -478,8 +478,9 @@ fn geotact_course(meta: &RunMeta, dir: &Path, data_dir: &Path, parallel: usize) 
         );
     }
     let bed = geotact::BedConfig::by_name(meta.bed.as_deref().unwrap_or(geotact::DEFAULT_BED))?;
-    let grains = geotact::bed::settled(&bed, meta.seed, Some(&beds_dir(data_dir)))?;
-    let threshold = geotact::calibrate::drag_threshold(&bed, &grains);
+    let cache = beds_dir(data_dir);
+    let grains = geotact::bed::settled(&bed, meta.seed, Some(&cache))?;
+    let threshold = geotact::calibrate::cached_threshold(&bed, meta.seed, &grains, Some(&cache))?;
     let net = match &meta.policy {
         Some(p) => Some(std::rc::Rc::new(geotact::policy::load(Path::new(p), &objects)?.0)),
         None => None,

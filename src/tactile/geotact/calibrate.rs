@@ -6,7 +6,7 @@
 use super::bed::{self, BedConfig};
 use super::world::{Gripper, World};
 use crate::tactile::tandem3d::Object3;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
@@ -65,6 +65,25 @@ pub fn drag(config: &BedConfig, grains: &[[f32; 3]]) -> (Vec<f32>, f64) {
 /// The force filter's threshold in the bed `grains` (the drag's largest force, rounded up).
 pub fn drag_threshold(config: &BedConfig, grains: &[[f32; 3]]) -> f32 {
     threshold_of(drag(config, grains).0.into_iter().fold(0.0, f32::max))
+}
+
+/// [`drag_threshold`] of the settled bed of `seed` (`grains`), kept beside the bed's cache file so
+/// a run opened, resumed or replayed does not drag again. A cached value that is not a force
+/// (not a number, negative, over 1000 N) is measured again and replaced.
+pub fn cached_threshold(config: &BedConfig, seed: u64, grains: &[[f32; 3]], cache: Option<&Path>) -> Result<f32> {
+    let Some(dir) = cache.filter(|_| !grains.is_empty()) else { return Ok(drag_threshold(config, grains)) };
+    let path = bed::cache_path(dir, config, seed).with_extension("threshold");
+    if let Ok(text) = std::fs::read_to_string(&path) {
+        match text.trim().parse::<f32>() {
+            Ok(t) if t.is_finite() && (0.0..=1000.0).contains(&t) => return Ok(t),
+            _ => tracing::warn!("{}: `{}` is not a threshold in newtons; dragging again", path.display(), text.trim()),
+        }
+    }
+    let t = drag_threshold(config, grains);
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    crate::session::fsutil::write_atomic(&path, format!("{t}\n").as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(t)
 }
 
 /// Drags, then pushes, in the settled bed of `seed`.
@@ -133,4 +152,28 @@ pub fn table(rows: &[Calibration]) -> String {
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_threshold_is_kept_beside_the_bed_and_measured_again_when_its_file_is_not_a_force() {
+        let dir = tempfile::tempdir().unwrap();
+        let config =
+            BedConfig { name: "small".into(), grains: 60, grain_radius: 0.015, settle_s: 0.3, ..BedConfig::paper() };
+        let grains = bed::settled(&config, 2, Some(dir.path())).unwrap();
+        let measured = drag_threshold(&config, &grains);
+        assert_eq!(cached_threshold(&config, 2, &grains, Some(dir.path())).unwrap(), measured);
+        let path = bed::cache_path(dir.path(), &config, 2).with_extension("threshold");
+        std::fs::write(&path, "3.5\n").unwrap();
+        assert_eq!(cached_threshold(&config, 2, &grains, Some(dir.path())).unwrap(), 3.5, "read back, not dragged");
+        for bad in ["NaN", "inf", "-1", "5e9", "newtons"] {
+            std::fs::write(&path, bad).unwrap();
+            assert_eq!(cached_threshold(&config, 2, &grains, Some(dir.path())).unwrap(), measured, "{bad}");
+        }
+        // The tabletop has no bed to keep it beside.
+        assert_eq!(cached_threshold(&BedConfig::tabletop(), 2, &[], Some(dir.path())).unwrap(), MIN_THRESHOLD_N);
+    }
 }

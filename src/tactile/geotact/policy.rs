@@ -319,7 +319,7 @@ pub fn train(
             let bed = BedConfig::by_name(&config.stages[stage].bed)?;
             progress.note(format!("stage {}: {} bed", stage + 1, bed.name));
             let grains = bed::settled(&bed, config.seed, cache)?;
-            let threshold = super::calibrate::drag_threshold(&bed, &grains);
+            let threshold = super::calibrate::cached_threshold(&bed, config.seed, &grains, cache)?;
             let mut e = Envs {
                 objects,
                 specs,
