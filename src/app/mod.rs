@@ -735,6 +735,7 @@ mod tests {
         press(&mut app, KeyCode::Right);
         press(&mut app, KeyCode::Down);
         press(&mut app, KeyCode::Down);
+        press(&mut app, KeyCode::Down);
         press(&mut app, KeyCode::Left);
         let shown = screen(&app);
         assert!(shown.contains("‹ 10 ›") && shown.contains("edge-icp") && shown.contains("icp"), "{shown}");
@@ -756,6 +757,7 @@ mod tests {
         let newest = runs::list(data.path()).unwrap().runs.pop().unwrap();
         assert!(newest.1.status == RunStatus::Stopped && newest.2 < 10, "{newest:?}");
         // edge-follower watched live: a fresh store trains its CNN first, then the monitor opens.
+        press(&mut app, KeyCode::Up);
         press(&mut app, KeyCode::Up);
         press(&mut app, KeyCode::Up);
         press(&mut app, KeyCode::Left);

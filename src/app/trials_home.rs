@@ -5,6 +5,7 @@
 
 use super::Action;
 use crate::jobs::Job;
+use crate::tactile::geotact;
 use crate::tactile::monitor::Monitor;
 use crate::tactile::runs::{self, RunMeta, RunStatus};
 use crate::tactile::setup::{self, Finished, RunRequest, Start};
@@ -21,16 +22,18 @@ enum Setting {
     Task,
     Method,
     Noise,
+    Bed,
     Episodes,
     Seed,
     Discriminator,
     Policy,
 }
 
-const SETTINGS: [Setting; 7] = [
+const SETTINGS: [Setting; 8] = [
     Setting::Task,
     Setting::Method,
     Setting::Noise,
+    Setting::Bed,
     Setting::Episodes,
     Setting::Seed,
     Setting::Discriminator,
@@ -39,8 +42,10 @@ const SETTINGS: [Setting; 7] = [
 
 /// The work in the background.
 enum Work {
-    /// The default CNN, trained before the run that needs it; then that run starts.
-    FirstUse {
+    /// What a run needs before it opens (the default CNN trained, GEOTACT's bed settled); then
+    /// that run starts.
+    Prepare {
+        title: &'static str,
         job: Job<f64>,
         then: Start,
         watch: bool,
@@ -51,7 +56,7 @@ enum Work {
 impl Work {
     fn job_line(&self) -> JobLine {
         let (title, (fraction, what), left) = match self {
-            Work::FirstUse { job, .. } => ("training the first discriminator", job.progress(), job.left()),
+            Work::Prepare { title, job, .. } => (*title, job.progress(), job.left()),
             Work::Run(job) => ("run", job.progress(), job.left()),
         };
         JobLine {
@@ -64,14 +69,14 @@ impl Work {
 
     fn cancel(&self) {
         match self {
-            Work::FirstUse { job, .. } => job.cancel(),
+            Work::Prepare { job, .. } => job.cancel(),
             Work::Run(job) => job.cancel(),
         }
     }
 
     fn wait(&mut self) {
         match self {
-            Work::FirstUse { job, .. } => job.wait(),
+            Work::Prepare { job, .. } => job.wait(),
             Work::Run(job) => job.wait(),
         }
     }
@@ -84,6 +89,8 @@ pub struct TrialsHome {
     task: usize,
     method: usize,
     noise: usize,
+    /// GEOTACT's bed: `geotact::BEDS[bed]`.
+    bed: usize,
     episodes: usize,
     seed: u64,
     /// 0: the task's default discriminator; k: `task_models()[k - 1]`.
@@ -115,6 +122,7 @@ impl TrialsHome {
             task: 0,
             method: pick(RunRequest::default().method.as_str()),
             noise: 1,
+            bed: 0,
             episodes: 2,
             seed: RunRequest::default().seed,
             discriminator: 0,
@@ -192,7 +200,13 @@ impl TrialsHome {
     }
 
     fn chosen_noise(&self) -> f64 {
-        setup::noises_of(self.task())[self.noise]
+        // The index is kept across tasks with fewer levels (GEOTACT has one), so a return finds it.
+        let noises = setup::noises_of(self.task());
+        noises[self.noise.min(noises.len() - 1)]
+    }
+
+    fn geotact(&self) -> bool {
+        self.task() == "geotact"
     }
 
     /// Whether the chosen method reads a setting.
@@ -201,6 +215,8 @@ impl TrialsHome {
         match s {
             Setting::Discriminator => matches!(m.discriminator, DiscriminatorKind::Cnn | DiscriminatorKind::PointNet),
             Setting::Policy => m.explorer == "ppo",
+            Setting::Noise => !self.geotact(),
+            Setting::Bed => self.geotact(),
             _ => true,
         }
     }
@@ -223,7 +239,7 @@ impl TrialsHome {
             discriminator,
             policy,
             objects: None,
-            bed: None,
+            bed: self.geotact().then(|| geotact::BEDS[self.bed].into()),
         }
     }
 
@@ -305,6 +321,7 @@ impl TrialsHome {
             }
             Setting::Method => self.method = cycle(self.method.min(self.methods().len() - 1), self.methods().len()),
             Setting::Noise => self.noise = cycle(self.noise, setup::noises_of(self.task()).len()),
+            Setting::Bed => self.bed = cycle(self.bed, geotact::BEDS.len()),
             Setting::Episodes => {
                 self.episodes = (self.episodes as i64 + step).clamp(0, EPISODES.len() as i64 - 1) as usize
             }
@@ -329,6 +346,22 @@ impl TrialsHome {
             self.message = Some(format!("{e:#}"));
             return;
         }
+        // The monitor opens on this thread: a bed not settled yet is settled first, in the
+        // background (the paper bed takes minutes), and kept for later runs.
+        if watch
+            && let Start::New(r) = &start
+            && r.task == "geotact"
+        {
+            let (request, data) = (r.clone(), self.data_dir.clone());
+            let bed = r.bed.clone().unwrap_or_else(|| geotact::DEFAULT_BED.into());
+            self.message = Some(format!("preparing the {bed} bed (settled once, then kept), then the run opens"));
+            let job = Job::start("settling the bed", move |p| {
+                p.report(0.0, format!("the {bed} bed: grains poured and settling, the force filter calibrated"));
+                setup::prepare_bed(&request, &data)
+            });
+            self.work = Some(Work::Prepare { title: "settling the bed", job, then: start, watch });
+            return;
+        }
         match setup::needs_first_use(&start, &self.data_dir) {
             Ok(Some(first)) => {
                 let budget = self.first_use.clone();
@@ -339,7 +372,7 @@ impl TrialsHome {
                 let job = Job::start("training the first discriminator", move |p| {
                     setup::train_first_use(&first, None, budget, p)
                 });
-                self.work = Some(Work::FirstUse { job, then: start, watch });
+                self.work = Some(Work::Prepare { title: "training the first discriminator", job, then: start, watch });
             }
             Ok(None) => self.launch(start, watch),
             Err(e) => self.message = Some(format!("{e:#}")),
@@ -378,7 +411,7 @@ impl TrialsHome {
             self.monitor_failed(e);
         }
         let (ended, notes) = match &mut self.work {
-            Some(Work::FirstUse { job, .. }) => (job.poll().map(|r| r.map(|_| None)), job.take_notes()),
+            Some(Work::Prepare { job, .. }) => (job.poll().map(|r| r.map(|_| None)), job.take_notes()),
             Some(Work::Run(job)) => (job.poll().map(|r| r.map(Some)), job.take_notes()),
             None => (None, Vec::new()),
         };
@@ -390,7 +423,7 @@ impl TrialsHome {
         let work = self.work.take();
         self.refresh();
         match (result, work) {
-            (Ok(None), Some(Work::FirstUse { then, watch, .. })) => self.launch(then, watch),
+            (Ok(None), Some(Work::Prepare { then, watch, .. })) => self.launch(then, watch),
             (Ok(Some(f)), _) => {
                 self.message = Some(finished_message(&f));
                 // The run just made is the newest, on top.
@@ -476,6 +509,7 @@ impl TrialsHome {
         let file_name =
             |p: &PathBuf| p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into());
         let discriminator = match (m.discriminator, self.discriminator) {
+            (DiscriminatorKind::Lift, _) => "none: the lift".into(),
             (DiscriminatorKind::Icp, _) => "icp".into(),
             (DiscriminatorKind::None, _) => "none".into(),
             (_, _) if self.uses(Setting::Policy) && self.discriminator == 0 => "checkpoint's".into(),
@@ -496,7 +530,8 @@ impl TrialsHome {
         let values = [
             setup::TASKS[self.task].to_owned(),
             m.name.to_owned(),
-            noise(self.chosen_noise()),
+            if self.geotact() { "—".into() } else { noise(self.chosen_noise()) },
+            if self.geotact() { geotact::BEDS[self.bed].into() } else { "—".into() },
             EPISODES[self.episodes].to_string(),
             self.seed.to_string(),
             discriminator,
@@ -508,7 +543,7 @@ impl TrialsHome {
             .map(|(s, value)| SettingRow { label: format!("{s:?}").to_lowercase(), value, unused: !self.uses(*s) })
             .collect();
         TrialsHomeView {
-            title: "Trials · tactile identification".into(),
+            title: "Trials · identification and retrieval by touch".into(),
             settings,
             selected_setting: self.setting,
             about: self.about(),
@@ -571,20 +606,43 @@ impl TrialsHome {
             Setting::Task if self.task() == "tandem3d" => "tandem3d: identify one of ten YCB objects by touch, a \
                  6-DOF finger moving 1 cm or turning 15° at a time (TANDEM3D); judged by PointNet++ on the contacts."
                 .into(),
+            Setting::Task if self.geotact() => "geotact: retrieve one of seven YCB objects buried in a bin of \
+                 glass grains, a parallel gripper with two tactile fingers moving 1 cm or turning 15° at a time, \
+                 then grasping (GEOTACT); success is the object lifted."
+                .into(),
             Setting::Task => "tandem: identify one of the paper's ten polygons by touch, a finger moving on a \
                               60 × 60 grid (TANDEM, 2D)."
                 .into(),
             Setting::Method if self.task() == "tandem3d" => crate::tactile::tandem3d::explorers::about(m.name).into(),
+            Setting::Method if self.geotact() => geotact::trials::about(m.name).into(),
             Setting::Method => m.about().into(),
             Setting::Noise if self.task() == "tandem3d" => "How often a contact reading flips; 0.1 % comes with 2 mm \
                  of localisation noise, 0.025 % with 0.5 mm, the thesis's two settings."
                 .into(),
+            Setting::Noise if self.geotact() => {
+                "GEOTACT's trials read the fingers as they are; its noise (±1 cm, ±0.2 N) is the training's.".into()
+            }
             Setting::Noise => "How often a contact reading flips. The paper measured at 0.1 % and 0.5 %.".into(),
+            Setting::Bed if !self.geotact() => "Only GEOTACT's retrieval has a granular bed.".into(),
+            Setting::Bed => match geotact::BEDS[self.bed] {
+                "paper" => "paper: the thesis's bed, 4000 grains of 14 mm (slower than real time here); settled \
+                            once per seed, in the background, then kept."
+                    .into(),
+                "tabletop" => {
+                    "tabletop: no grains, the object on the bin's floor (the curriculum's first stage).".into()
+                }
+                _ => "cpu: the same bin and depth in 1372 grains of 20 mm, faster than real time on one core; \
+                      settled once per seed, then kept."
+                    .into(),
+            },
             Setting::Episodes => "Episodes of the run; the paper's table has 1000 per method and noise.".into(),
             Setting::Seed => "Episode i is fixed by the seed and i: the same objects, poses and noise for every \
                               method of one seed."
                 .into(),
             Setting::Discriminator => match self.discriminator {
+                _ if m.discriminator == DiscriminatorKind::Lift => {
+                    "Nothing judges: an episode succeeds when its grasp lifts the object.".into()
+                }
                 _ if m.discriminator == DiscriminatorKind::Icp => {
                     format!("{} judges with ICP, matching the contact points to each object's outline: no CNN.", m.name)
                 }
@@ -600,9 +658,14 @@ impl TrialsHome {
                 ),
                 k => self.task_models().get(k - 1).map(|p| p.display().to_string()).unwrap_or_default(),
             },
-            Setting::Policy if !self.uses(Setting::Policy) => format!("{} does not use a learnt explorer.", m.name),
+            Setting::Policy if !self.uses(Setting::Policy) => format!("{} does not use a learnt policy.", m.name),
             Setting::Policy => match self.task_checkpoints().get(self.policy) {
+                Some(p) if self.geotact() => format!("the policy's checkpoint {}", p.display()),
                 Some(p) => format!("the co-training checkpoint {}", p.display()),
+                None if self.geotact() => format!(
+                    "No {} policy yet: `orthotact trials train-geotact --variant {}` makes one.",
+                    m.name, m.name
+                ),
                 None if self.task() == "tandem3d" => {
                     "No co-training checkpoint yet: `orthotact trials train-tandem --task tandem3d` makes one.".into()
                 }
@@ -684,8 +747,77 @@ mod tests {
         }
         // Back to tandem: not-go-back is kept where both tasks have it.
         t.setting = 0;
-        t.update(Action::NextValue);
+        t.update(Action::PreviousValue);
         assert_eq!((t.request().task.as_str(), t.request().method.as_str()), ("tandem", "not-go-back"));
+    }
+
+    #[test]
+    fn choosing_geotact_offers_its_methods_beds_and_policies_and_runs_and_watches_a_run() {
+        let dir = tempfile::tempdir().unwrap();
+        // A stored policy (as `trials train-geotact` names its folders) is offered to the learnt methods.
+        let policy = crate::tactile::cotrain::default_dir(dir.path(), "geotact", "tabletop-only-cpu-seed1");
+        std::fs::create_dir_all(&policy).unwrap();
+        std::fs::write(policy.join("checkpoint.json"), "{}").unwrap();
+        let mut t = TrialsHome::open(dir.path());
+        t.parallel = 2;
+        t.setting = 0;
+        t.update(Action::PreviousValue);
+        let r = t.request();
+        assert_eq!(
+            (r.task.as_str(), r.method.as_str(), r.noise, r.bed.as_deref()),
+            ("geotact", "a2g", 0.0, Some("cpu")),
+            "the first method, noise-free readings, the default bed"
+        );
+        let setting =
+            |t: &TrialsHome, label: &str| t.view(Vec::new()).settings.into_iter().find(|s| s.label == label).unwrap();
+        assert!(setting(&t, "noise").unused && !setting(&t, "bed").unused);
+        assert_eq!(setting(&t, "discriminator").value, "none: the lift");
+        assert!(t.about().contains("YCB"), "{}", t.about());
+        t.setting = 1;
+        let mut methods = vec![t.request().method];
+        for _ in 0..4 {
+            t.update(Action::NextValue);
+            methods.push(t.request().method);
+        }
+        assert_eq!(methods, geotact::trials::METHODS, "the thesis's five, in its order");
+        t.update(Action::PreviousValue);
+        assert_eq!((t.request().method.as_str(), t.request().policy), ("tabletop-only", Some(policy)));
+        t.update(Action::NextValue);
+        t.update(Action::NextValue);
+        assert_eq!((t.request().method.as_str(), t.request().policy), ("a2g", None), "a heuristic reads no policy");
+        t.setting = SETTINGS.iter().position(|s| *s == Setting::Bed).unwrap();
+        let mut beds = Vec::new();
+        for _ in 0..3 {
+            t.update(Action::NextValue);
+            beds.push(t.request().bed.unwrap());
+        }
+        assert_eq!(beds, ["paper", "tabletop", "cpu"]);
+        t.update(Action::NextValue);
+        t.update(Action::NextValue);
+        assert!(t.about().starts_with("tabletop"), "{}", t.about());
+        t.setting = SETTINGS.iter().position(|s| *s == Setting::Episodes).unwrap();
+        t.update(Action::PreviousValue);
+        t.update(Action::PreviousValue);
+        assert_eq!(t.request().episodes, 1);
+        // In the background, to its end; then watched, the bed prepared first.
+        t.update(Action::RunTrials);
+        t.wait();
+        assert!(t.message.as_deref().unwrap_or("").starts_with("run complete: 1 episode"), "{:?}", t.message);
+        t.update(Action::WatchTrials);
+        t.wait();
+        assert!(t.monitor.is_some(), "{:?}", t.message);
+        t.close_monitor();
+        let listed = runs::list(dir.path()).unwrap().runs;
+        assert_eq!(listed.len(), 2);
+        assert!(
+            listed.iter().all(|(_, m, _)| m.task == "geotact" && m.bed.as_deref() == Some("tabletop")),
+            "{listed:?}"
+        );
+        // Back to TANDEM: its noise level is where it was, and no bed.
+        t.setting = 0;
+        t.update(Action::NextValue);
+        let r = t.request();
+        assert_eq!((r.task.as_str(), r.noise, r.bed), ("tandem", 0.005, None));
     }
 
     #[test]

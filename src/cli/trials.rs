@@ -244,11 +244,13 @@ fn train_tandem_cmd(a: TrainTandemArgs, data_dir: &Path) -> Result<ExitCode> {
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// tandem (2D polygons) or tandem3d (YCB objects, 6-DOF finger)
+    /// tandem (2D polygons), tandem3d (YCB objects, 6-DOF finger) or geotact (retrieval from a
+    /// granular bed)
     #[arg(long, default_value = "tandem")]
     task: String,
-    /// random-walk, not-go-back, info-gain, edge-follower, edge-icp, tandem, ppo-icp or all-in-one
-    /// (tandem3d: random-walk, not-go-back or edge-follower so far)
+    /// tandem and tandem3d: random-walk, not-go-back, info-gain, edge-follower, edge-icp, tandem,
+    /// ppo-icp or all-in-one (tandem only: edge-follower-seek); geotact: a2g, a2g-push, geotact,
+    /// tabletop-only or granular-only
     #[arg(long, required_unless_present_any = ["resume", "replay"])]
     method: Option<String>,
     /// Probability that a contact reading flips [default: 0.005 for tandem, 0.001 for tandem3d]
@@ -548,7 +550,7 @@ fn train_geotact_cmd(a: TrainGeotactArgs, data_dir: &Path) -> Result<ExitCode> {
     }
     config.check()?;
     let dir = a.out.clone().unwrap_or_else(|| {
-        runs::runs_dir(data_dir).join("geotact-training").join(format!("{}-{}-seed{}", a.variant, a.bed, a.seed))
+        cotrain::default_dir(data_dir, "geotact", &format!("{}-{}-seed{}", a.variant, a.bed, a.seed))
     });
     let (init, cache) = (a.init.clone(), setup::beds_dir(data_dir));
     let stages: Vec<String> = config.stages.iter().map(|s| format!("{} {} steps", s.bed, s.steps)).collect();

@@ -680,9 +680,13 @@ pub fn distributions(inputs: &[PolicyInput]) -> Result<Vec<Vec<f32>>> {
     Ok(out.into_iter().map(Option::unwrap_or_default).collect())
 }
 
-/// Where a co-training run keeps its checkpoint by default.
+/// Where a task's training (co-training, or GEOTACT's policy) keeps its checkpoints by default.
 pub fn default_dir(data_dir: &Path, task: &str, name: &str) -> PathBuf {
-    let folder = if task == "tandem3d" { "tandem3d-training" } else { "tandem" };
+    let folder = match task {
+        "tandem3d" => "tandem3d-training",
+        "geotact" => "geotact-training",
+        _ => "tandem",
+    };
     super::runs::runs_dir(data_dir).join(folder).join(name)
 }
 

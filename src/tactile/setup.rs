@@ -29,16 +29,25 @@ use std::path::{Path, PathBuf};
 pub const INFERENCE_THREADS: i32 = 1;
 
 /// The tasks a run can be of.
-pub const TASKS: [&str; 2] = ["tandem", "tandem3d"];
+pub const TASKS: [&str; 3] = ["tandem", "tandem3d", "geotact"];
 
 /// The methods a task runs, in the paper's order.
 pub fn methods_of(task: &str) -> Vec<Method> {
-    if task == "tandem3d" { trials::METHODS_3D.to_vec() } else { trials::METHODS.to_vec() }
+    match task {
+        "tandem3d" => trials::METHODS_3D.to_vec(),
+        "geotact" => geotact::trials::METHODS.iter().filter_map(|m| geotact::trials::method(m).ok()).collect(),
+        _ => trials::METHODS.to_vec(),
+    }
 }
 
 /// The noise levels a task's paper measured at, and none.
-pub fn noises_of(task: &str) -> [f64; 3] {
-    if task == "tandem3d" { [0.001, 0.00025, 0.0] } else { [0.001, 0.005, 0.0] }
+pub fn noises_of(task: &str) -> &'static [f64] {
+    match task {
+        "tandem3d" => &[0.001, 0.00025, 0.0],
+        // GEOTACT's trials read the fingers as they are: its noise is the training's.
+        "geotact" => &[0.0],
+        _ => &[0.001, 0.005, 0.0],
+    }
 }
 
 /// A task's default noise: the higher of its paper's two levels.
@@ -57,8 +66,8 @@ pub fn check_watch(start: &Start) -> Result<()> {
         Start::New(r) => r.task.clone(),
         Start::Resume(dir) => runs::load(dir)?.0.task,
     };
-    if !TASKS.contains(&task.as_str()) && task != "geotact" {
-        bail!("no monitor for task `{task}` (one of {}, geotact)", TASKS.join(", "));
+    if !TASKS.contains(&task.as_str()) {
+        bail!("no monitor for task `{task}` (one of {})", TASKS.join(", "));
     }
     Ok(())
 }
@@ -461,6 +470,22 @@ pub fn beds_dir(data_dir: &Path) -> PathBuf {
     runs::runs_dir(data_dir).join("geotact-beds")
 }
 
+/// The settled bed of `seed` and the force filter's threshold calibrated in it, both from the
+/// cache when they are there (settling the paper bed takes minutes).
+pub fn geotact_bed(bed: &geotact::BedConfig, seed: u64, data_dir: &Path) -> Result<(Vec<[f32; 3]>, f32)> {
+    let cache = beds_dir(data_dir);
+    let grains = geotact::bed::settled(bed, seed, Some(&cache))?;
+    let threshold = geotact::calibrate::cached_threshold(bed, seed, &grains, Some(&cache))?;
+    Ok((grains, threshold))
+}
+
+/// Settles a new GEOTACT run's bed into the cache before the run opens, so the console can do
+/// it as a job and then open the watched run at once. Returns the threshold in newtons.
+pub fn prepare_bed(r: &RunRequest, data_dir: &Path) -> Result<f64> {
+    let bed = geotact::BedConfig::by_name(r.bed.as_deref().unwrap_or(geotact::DEFAULT_BED))?;
+    Ok(geotact_bed(&bed, r.seed, data_dir)?.1 as f64)
+}
+
 /// A stored GEOTACT run's episodes: its bed settled (or from the cache), the filter calibrated
 /// in it, and its drivers.
 fn geotact_course(meta: &RunMeta, dir: &Path, data_dir: &Path, parallel: usize) -> Result<geotact::trials::Course> {
@@ -478,9 +503,7 @@ fn geotact_course(meta: &RunMeta, dir: &Path, data_dir: &Path, parallel: usize) 
         );
     }
     let bed = geotact::BedConfig::by_name(meta.bed.as_deref().unwrap_or(geotact::DEFAULT_BED))?;
-    let cache = beds_dir(data_dir);
-    let grains = geotact::bed::settled(&bed, meta.seed, Some(&cache))?;
-    let threshold = geotact::calibrate::cached_threshold(&bed, meta.seed, &grains, Some(&cache))?;
+    let (grains, threshold) = geotact_bed(&bed, meta.seed, data_dir)?;
     let net = match &meta.policy {
         Some(p) => Some(std::rc::Rc::new(geotact::policy::load(Path::new(p), &objects)?.0)),
         None => None,

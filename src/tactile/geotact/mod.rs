@@ -20,6 +20,9 @@ pub use world::{Gripper, Touch, World};
 /// The bed a run uses unless told: the one this machine runs faster than real time.
 pub const DEFAULT_BED: &str = "cpu";
 
+/// The beds a run can be in ([`BedConfig::by_name`]), the default first.
+pub const BEDS: [&str; 3] = ["cpu", "paper", "tabletop"];
+
 /// The world's version, stored with every run: an episode is its seed and moves only in the world
 /// that made it.
 pub const WORLD_VERSION: u32 = 1;

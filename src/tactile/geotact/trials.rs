@@ -36,6 +36,18 @@ pub fn method(name: &str) -> Result<Method> {
     Ok(Method { name, explorer, discriminator: crate::tactile::trials::DiscriminatorKind::Lift })
 }
 
+/// What a method does, in a sentence, for the console's settings.
+pub fn about(name: &str) -> &'static str {
+    match name {
+        "a2g" => "a2g: at the first pushing contact, turn the gripper's closing axis to the push's force and grasp.",
+        "a2g-push" => "a2g-push: push on until five steps in a row push, then align with the latest push and grasp.",
+        "geotact" => "geotact: the curriculum's policy, trained on the tabletop and then in the bed.",
+        "tabletop-only" => "tabletop-only: the policy trained on the tabletop alone (GEOTACT-tabletop).",
+        "granular-only" => "granular-only: the policy trained in the granular bed alone.",
+        _ => "",
+    }
+}
+
 /// Makes an episode's driver from its seed.
 pub type DriverFactory = Box<dyn Fn(u64) -> Result<Box<dyn Heuristic>>>;
 
