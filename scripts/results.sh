@@ -5,6 +5,9 @@
 #   scripts/results.sh            # every table as docs/results.md shows it (hours: ChatEMG dominates)
 #   scripts/results.sh --quick    # one seed, two subjects, ChatEMG's session scenario only (minutes)
 #
+# Then the real recordings (../shared/data/myhand/2022, imported into a store of their own): MetaEMG
+# and ChatEMG leaving one lab member out (--quick: MetaEMG, seed 1).
+#
 # The TANDEM tables have their own script (scripts/tandem_table.sh): their discriminators train
 # for tens of minutes each.
 set -euo pipefail
@@ -35,7 +38,7 @@ table() {
     shift
     echo "== $name: orthotact $*" >&2
     local start=$SECONDS
-    "$bin" --data-dir "$data" "$@" | tee "$out/$name.txt"
+    "$bin" --data-dir "${store_dir:-$data}" "$@" | tee "$out/$name.txt"
     echo "($name: $((SECONDS - start)) s)" | tee -a "$out/$name.txt" >&2
 }
 table reciprocal experiment reciprocal --cohort "$cohort"
@@ -50,4 +53,24 @@ fi
 for scenario in $scenarios_chatemg; do
     table "chatemg-$scenario" experiment chatemg --scenario "$scenario" --cohort "$cohort"
 done
+# The real recordings: the lab's 2022 files, one imported session per lab member, in a store of
+# their own. They hold one visit each, so subject adaptation (leave one member out) is what they
+# support (docs/real-data.md §3).
+lab="$root/../shared/data/myhand/2022"
+if [[ -d "$lab" ]]; then
+    real="$data/real"
+    for member in av dm jx ss; do
+        "$bin" --data-dir "$real" import --format myhand --subject "$member" --tz UTC "$lab"/*/"${member}"_*.csv >&2
+    done
+    store() { store_dir="$real" table "$@"; }
+    store metaemg-real-subject experiment metaemg --scenario subject --cohort store
+    if ((!quick)); then
+        store metaemg-real-subject-seed2 experiment metaemg --scenario subject --cohort store --seed 2
+        store metaemg-real-subject-seed3 experiment metaemg --scenario subject --cohort store --seed 3
+        store metaemg-real-subject-pretrained experiment metaemg --scenario subject --cohort store --meta-init pretrained
+        store chatemg-real-subject experiment chatemg --scenario subject --cohort store
+    fi
+else
+    echo "no $lab: the real-data tables are skipped" >&2
+fi
 echo "tables in $out" >&2
