@@ -46,8 +46,12 @@ table semiemg experiment semiemg --cohort "$cohort" --seeds "$seeds"
 table metaemg-session experiment metaemg --scenario session --cohort "$cohort"
 table metaemg-subject experiment metaemg --scenario subject --cohort "$cohort"
 if ((!quick)); then
+    table semiemg-seeds10 experiment semiemg --cohort sim --seeds 1,2,3,4,5,6,7,8,9,10
+    table semiemg-seeds10-drift --config-dir "$root/docs/contact-drift" experiment semiemg --cohort sim --seeds 1,2,3,4,5,6,7,8,9,10
     table metaemg-session-support25 experiment metaemg --scenario session --cohort sim --support-fraction 0.25
-    table metaemg-subject-seed2 experiment metaemg --scenario subject --cohort sim --seed 2
+    table metaemg-session-seed2 experiment metaemg --scenario session --cohort sim --seed 2
+    table metaemg-session-seed3 experiment metaemg --scenario session --cohort sim --seed 3
+    table metaemg-session-pretrained experiment metaemg --scenario session --cohort sim --meta-init pretrained
     table metaemg-subject-pretrained experiment metaemg --scenario subject --cohort sim --meta-init pretrained
 fi
 for scenario in $scenarios_chatemg; do
