@@ -263,8 +263,9 @@ fn an_experimenter_runs_trials_from_the_console_and_sees_them_stored() {
     console.wait_for("the home screen", |s| s.contains("Subjects") && s.contains("t trials"));
     console.press("t");
     console.wait_for("the trials home", |s| s.contains("New run") && s.contains("none yet"));
-    // edge-icp (two to the right of the default method), one episode (two to the left of 100).
-    for key in ["\x1b[C", "\x1b[C", "\x1b[B", "\x1b[B", "\x1b[D", "\x1b[D"] {
+    // edge-icp (two to the right of the default method), one episode (down past the noise and
+    // the bed, two to the left of 100).
+    for key in ["\x1b[C", "\x1b[C", "\x1b[B", "\x1b[B", "\x1b[B", "\x1b[D", "\x1b[D"] {
         console.press(key);
     }
     console.wait_for("edge-icp, one episode", |s| s.contains("edge-icp") && s.contains("‹ 1 ›"));
@@ -372,4 +373,110 @@ fn sigterm_mid_session_saves_it_restores_the_terminal_and_exits_non_zero() {
     assert!(files.iter().any(|f| f.extension().is_some_and(|e| e == "csv")), "the recording is kept: {files:?}");
     let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
     assert!(events.contains("\"event\":\"terminated\",\"signal\":\"SIGTERM\""), "{events}");
+}
+
+/// The terminal hanging up mid-session (the window closed, the SSH link dropped) ends the session
+/// as SIGHUP does, and the console exits. crossterm alone spins at full speed on a hung-up
+/// terminal and never returns from its poll, so the session would never end.
+#[test]
+#[allow(unsafe_code)]
+fn a_terminal_that_hangs_up_mid_session_ends_it_as_sighup_and_the_console_exits() {
+    use std::os::fd::{FromRawFd, OwnedFd};
+    use std::os::unix::process::{CommandExt, ExitStatusExt};
+    let tmp = tempfile::tempdir().unwrap();
+    let (data, config, home) = (tmp.path().join("data"), tmp.path().join("config"), tmp.path().join("home"));
+    std::fs::create_dir_all(&config).unwrap();
+    std::fs::create_dir_all(&home).unwrap();
+    let (mut master, mut slave) = (-1, -1);
+    let size = libc::winsize { ws_row: ROWS, ws_col: COLS, ws_xpixel: 0, ws_ypixel: 0 };
+    // SAFETY: valid out pointers; no name buffer, the default terminal settings.
+    let opened = unsafe { libc::openpty(&mut master, &mut slave, std::ptr::null_mut(), std::ptr::null(), &size) };
+    assert_eq!(opened, 0, "open a pty");
+    for fd in [master, slave] {
+        // SAFETY: both descriptors are ours; the child must not inherit the master, or its
+        // terminal would never hang up.
+        assert_eq!(unsafe { libc::fcntl(fd, libc::F_SETFD, libc::FD_CLOEXEC) }, 0);
+    }
+    // SAFETY: `slave` is ours; each dup is a fresh descriptor handed to one of the child's streams.
+    let stream = || unsafe { OwnedFd::from_raw_fd(libc::dup(slave)) };
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_orthotact"));
+    cmd.arg("--data-dir").arg(&data).arg("--config-dir").arg(&config).current_dir(tmp.path());
+    cmd.env("TERM", "xterm-256color").env("HOME", &home);
+    for var in ["ORTHOTACT_DATA", "ORTHOTACT_CONFIG", "ORTHOTACT_LOG", "XDG_CONFIG_HOME", "XDG_DATA_HOME"] {
+        cmd.env_remove(var);
+    }
+    cmd.stdin(stream()).stdout(stream()).stderr(stream());
+    // SAFETY: between fork and exec only async-signal-safe calls: a new session whose
+    // controlling terminal is the pty, as a terminal emulator starts a shell.
+    unsafe {
+        cmd.pre_exec(|| {
+            if libc::setsid() < 0 || libc::ioctl(0, libc::TIOCSCTTY, 0) < 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let mut child = cmd.spawn().expect("spawn the console");
+    // A failing assertion must not leave the console running.
+    struct KillOnDrop(i32);
+    impl Drop for KillOnDrop {
+        fn drop(&mut self) {
+            // SAFETY: a signal to our own child, not yet reaped while this guard is armed.
+            unsafe { libc::kill(self.0, libc::SIGKILL) };
+        }
+    }
+    let guard = KillOnDrop(child.id() as i32);
+    // SAFETY: the parent's copy of the slave is closed once; the child holds its own.
+    unsafe { libc::close(slave) };
+    let mut parser = vt100::Parser::new(NonZeroU16::new(ROWS).unwrap(), NonZeroU16::new(COLS).unwrap(), 0);
+    let mut wait_for = |what: &str, keys: &[u8], done: &dyn Fn(&str) -> bool| {
+        if !keys.is_empty() {
+            // SAFETY: `master` is open and `keys` a valid buffer of its length.
+            assert_eq!(unsafe { libc::write(master, keys.as_ptr().cast(), keys.len()) }, keys.len() as isize);
+        }
+        let deadline = Instant::now() + STEP_TIMEOUT;
+        let mut buf = [0u8; 16 * 1024];
+        while !done(&parser.screen().contents()) {
+            let left = deadline.saturating_duration_since(Instant::now()).as_millis() as i32;
+            assert!(left > 0, "timed out waiting for {what}:\n{}", parser.screen().contents());
+            let mut fd = libc::pollfd { fd: master, events: libc::POLLIN, revents: 0 };
+            // SAFETY: one valid pollfd; the wait is bounded by the deadline.
+            if unsafe { libc::poll(&mut fd, 1, left) } > 0 {
+                // SAFETY: `buf` is valid for its length.
+                let n = unsafe { libc::read(master, buf.as_mut_ptr().cast(), buf.len()) };
+                assert!(n > 0, "the console closed its terminal while waiting for {what}");
+                parser.process(&buf[..n as usize]);
+            }
+        }
+    };
+    wait_for("the home screen", b"", &|s| s.contains("Subjects"));
+    wait_for("the device check", b"\r", &|s| s.contains("every stream is alive"));
+    wait_for("the first prompt", b"\r", &|s| s.contains("Condition 1/4"));
+    wait_for("the first cue", b"\r", &|s| cue_number(s).is_some_and(|n| n >= 1));
+    // The terminal goes away.
+    // SAFETY: the master is closed once; nothing reads it after.
+    unsafe { libc::close(master) };
+    let (tx, rx) = mpsc::channel();
+    let waiter = std::thread::spawn(move || {
+        let _ = tx.send(child.try_wait().transpose().unwrap_or_else(|| child.wait()));
+    });
+    let status = rx.recv_timeout(STEP_TIMEOUT).expect("the console exits after its terminal hung up").unwrap();
+    waiter.join().unwrap();
+    // Reaped: the pid is no longer ours to signal.
+    std::mem::forget(guard);
+    assert_eq!(
+        (status.code(), status.signal()),
+        (Some(128 + libc::SIGHUP), None),
+        "it ends as SIGHUP asks, not killed by it"
+    );
+    let subject = data.join("S1");
+    let session = std::fs::read_dir(&subject).unwrap().flatten().map(|e| e.path()).next().unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap()).unwrap();
+    assert_eq!(meta["status"], "aborted", "the session was closed, not left to recover");
+    let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
+    assert!(events.contains("\"event\":\"terminated\",\"signal\":\"SIGHUP\""), "{events}");
+    let mut files = Vec::new();
+    files_below(&session.join("recordings"), &mut files);
+    assert!(files.iter().any(|f| f.extension().is_some_and(|e| e == "csv")), "the recording is kept: {files:?}");
 }

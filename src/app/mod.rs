@@ -554,20 +554,39 @@ impl App {
 }
 
 /// Runs the console until the operator quits, or a stopping signal (SIGTERM, SIGINT, SIGHUP)
-/// arrives: then a running session ends as an abort ends it, and the signal is returned. The
+/// arrives or the terminal hangs up (as SIGHUP): then a running session ends as an abort ends
+/// it, and the signal is returned. The
 /// terminal is restored on exit, on a signal, on error and on panic.
 pub fn run(opts: ConsoleOptions) -> Result<Option<i32>> {
     let interrupt = crate::signals::Interrupt::install()?;
+    let terminal_gone = crate::signals::HangUp::stdin();
     let mut app = App::new(opts)?;
     in_terminal(|terminal| {
         while !app.quit {
-            if let Some(sig) = interrupt.received() {
+            let hang_up = |app: &mut App| {
+                terminal_gone.silence();
+                app.terminate(crate::signals::name(crate::signals::SIGHUP));
+                Ok(Some(crate::signals::SIGHUP))
+            };
+            if let Some(sig) = terminal_gone.or_signal(&interrupt) {
+                if terminal_gone.hung_up() {
+                    return hang_up(&mut app);
+                }
                 app.terminate(crate::signals::name(sig));
                 return Ok(Some(sig));
             }
             app.tick();
-            terminal.draw(|f| app.draw(f))?;
-            if event::poll(Duration::from_millis(50))?
+            if let Err(e) = terminal.draw(|f| app.draw(f)) {
+                // A terminal that hung up while this frame was drawn: end as a hang-up ends.
+                if terminal_gone.hung_up() {
+                    return hang_up(&mut app);
+                }
+                return Err(e.into());
+            }
+            let Some(wait) = terminal_gone.wait_for_input(Duration::from_millis(50)) else {
+                return hang_up(&mut app);
+            };
+            if event::poll(wait)?
                 && let Event::Key(key) = event::read()?
             {
                 for action in app.on_key(key) {

@@ -56,18 +56,36 @@ pub fn help(keymap: &Keymap, m: &Monitor, quit: &str) -> Vec<KeyHint> {
     .collect()
 }
 
-/// Runs the monitor until the operator quits (every episode done or not) or a stopping signal
-/// arrives; the terminal is restored either way.
+/// Runs the monitor until the operator quits (every episode done or not), a stopping signal
+/// arrives or the terminal hangs up; the terminal is restored either way.
 pub fn watch(mut monitor: Monitor, keymap: &Keymap, interrupt: &crate::signals::Interrupt) -> Result<Monitor> {
+    let terminal_gone = crate::signals::HangUp::stdin();
     super::in_terminal(|terminal| {
         loop {
-            if interrupt.received().is_some() {
+            if let Some(sig) = terminal_gone.or_signal(interrupt) {
+                // The caller stores the run as stopped and exits as the signal says.
+                if terminal_gone.hung_up() {
+                    terminal_gone.silence();
+                }
+                interrupt.raise(sig);
                 return Ok(());
             }
             monitor.tick()?;
             let view = monitor.view(help(keymap, &monitor, "quit"));
-            terminal.draw(|f| orthotact_screens::trials::draw(f, f.area(), &view))?;
-            if event::poll(Duration::from_millis(50))?
+            if let Err(e) = terminal.draw(|f| orthotact_screens::trials::draw(f, f.area(), &view)) {
+                if terminal_gone.hung_up() {
+                    terminal_gone.silence();
+                    interrupt.raise(crate::signals::SIGHUP);
+                    return Ok(());
+                }
+                return Err(e.into());
+            }
+            let Some(wait) = terminal_gone.wait_for_input(Duration::from_millis(50)) else {
+                terminal_gone.silence();
+                interrupt.raise(crate::signals::SIGHUP);
+                return Ok(());
+            };
+            if event::poll(wait)?
                 && let Event::Key(key) = event::read()?
             {
                 match monitor_action(keymap, key) {
