@@ -50,6 +50,7 @@ impl Interrupt {
 /// SSH link dropped). The console looks before it waits for a key: crossterm's reader spins
 /// inside `event::poll` on a hung-up terminal and never returns, timeout or not
 /// (crossterm-rs/crossterm#793), so a SIGHUP would never be seen and the session never ended.
+#[derive(Debug, Clone, Copy)]
 pub struct HangUp {
     fd: i32,
     /// Decided at start: a terminal that has hung up no longer answers as one.

@@ -49,7 +49,9 @@ impl Sandbox {
             .env_remove("ORTHOTACT_LOG")
             .env_remove("XDG_CONFIG_HOME")
             .env_remove("XDG_DATA_HOME")
-            .timeout(Duration::from_secs(60));
+            // Ends a hung command. The slowest here (`chatemg evaluate`, a debug build) takes
+            // about 10 s alone and over a minute beside other work on 2 cores.
+            .timeout(Duration::from_secs(300));
         c
     }
 

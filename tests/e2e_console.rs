@@ -413,6 +413,11 @@ fn a_terminal_that_hangs_up_mid_session_ends_it_as_sighup_and_the_console_exits(
             if libc::setsid() < 0 || libc::ioctl(0, libc::TIOCSCTTY, 0) < 0 {
                 return Err(std::io::Error::last_os_error());
             }
+            // No descriptor of the other tests' terminals (opened in their threads while this
+            // one forked) stays open in this console.
+            for fd in 3..1024 {
+                libc::close(fd);
+            }
             Ok(())
         });
     }

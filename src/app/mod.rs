@@ -562,6 +562,8 @@ pub fn run(opts: ConsoleOptions) -> Result<Option<i32>> {
     let terminal_gone = crate::signals::HangUp::stdin();
     let mut app = App::new(opts)?;
     in_terminal(|terminal| {
+        // crossterm may hold keys it has already read: then the next turn does not wait.
+        let mut keys_pending = false;
         while !app.quit {
             let hang_up = |app: &mut App| {
                 terminal_gone.silence();
@@ -570,7 +572,7 @@ pub fn run(opts: ConsoleOptions) -> Result<Option<i32>> {
             };
             if let Some(sig) = terminal_gone.or_signal(&interrupt) {
                 if terminal_gone.hung_up() {
-                    return hang_up(&mut app);
+                    terminal_gone.silence();
                 }
                 app.terminate(crate::signals::name(sig));
                 return Ok(Some(sig));
@@ -583,12 +585,12 @@ pub fn run(opts: ConsoleOptions) -> Result<Option<i32>> {
                 }
                 return Err(e.into());
             }
-            let Some(wait) = terminal_gone.wait_for_input(Duration::from_millis(50)) else {
+            let patience = if keys_pending { Duration::ZERO } else { Duration::from_millis(50) };
+            let Some(wait) = terminal_gone.wait_for_input(patience) else {
                 return hang_up(&mut app);
             };
-            if event::poll(wait)?
-                && let Event::Key(key) = event::read()?
-            {
+            keys_pending = event::poll(wait)?;
+            if keys_pending && let Event::Key(key) = event::read()? {
                 for action in app.on_key(key) {
                     app.update(action);
                 }
@@ -601,13 +603,22 @@ pub fn run(opts: ConsoleOptions) -> Result<Option<i32>> {
 /// Runs `body` on the alternate screen; the terminal is restored on exit, on error and on panic.
 pub(crate) fn in_terminal<T>(body: impl FnOnce(&mut ratatui::DefaultTerminal) -> Result<T>) -> Result<T> {
     let previous_hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(move |info| {
+    // A terminal that has hung up cannot be restored: its output goes to /dev/null first, or
+    // ratatui's failed messages would panic (inside the hook: an abort).
+    let terminal_gone = crate::signals::HangUp::stdin();
+    let restore = move || {
+        if terminal_gone.hung_up() {
+            terminal_gone.silence();
+        }
         ratatui::restore();
+    };
+    std::panic::set_hook(Box::new(move |info| {
+        restore();
         previous_hook(info);
     }));
     let mut terminal = ratatui::init();
     let result = body(&mut terminal);
-    ratatui::restore();
+    restore();
     result
 }
 

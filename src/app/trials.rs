@@ -61,6 +61,8 @@ pub fn help(keymap: &Keymap, m: &Monitor, quit: &str) -> Vec<KeyHint> {
 pub fn watch(mut monitor: Monitor, keymap: &Keymap, interrupt: &crate::signals::Interrupt) -> Result<Monitor> {
     let terminal_gone = crate::signals::HangUp::stdin();
     super::in_terminal(|terminal| {
+        // crossterm may hold keys it has already read: then the next turn does not wait.
+        let mut keys_pending = false;
         loop {
             if let Some(sig) = terminal_gone.or_signal(interrupt) {
                 // The caller stores the run as stopped and exits as the signal says.
@@ -80,14 +82,14 @@ pub fn watch(mut monitor: Monitor, keymap: &Keymap, interrupt: &crate::signals::
                 }
                 return Err(e.into());
             }
-            let Some(wait) = terminal_gone.wait_for_input(Duration::from_millis(50)) else {
+            let patience = if keys_pending { Duration::ZERO } else { Duration::from_millis(50) };
+            let Some(wait) = terminal_gone.wait_for_input(patience) else {
                 terminal_gone.silence();
                 interrupt.raise(crate::signals::SIGHUP);
                 return Ok(());
             };
-            if event::poll(wait)?
-                && let Event::Key(key) = event::read()?
-            {
+            keys_pending = event::poll(wait)?;
+            if keys_pending && let Event::Key(key) = event::read()? {
                 match monitor_action(keymap, key) {
                     Some(Some(a)) => monitor.apply(a)?,
                     Some(None) => return Ok(()),

@@ -14,6 +14,10 @@ use orthotact_screens::KeyHint;
 use orthotact_screens::trials_home::{JobLine, ResultRow, SettingRow, StoredRun, TrialsFocus, TrialsHomeView};
 use std::path::{Path, PathBuf};
 
+/// The preparation of a watched GEOTACT run. Settling cannot stop half-way: a cancel keeps the
+/// run from opening, and the console does not wait for it when it closes.
+const SETTLING: &str = "settling the bed";
+
 /// Episodes per run offered; the paper ran 1000.
 pub const EPISODES: [usize; 6] = [1, 10, 100, 200, 500, 1000];
 
@@ -27,6 +31,12 @@ enum Setting {
     Seed,
     Discriminator,
     Policy,
+}
+
+impl Setting {
+    fn label(self) -> String {
+        format!("{self:?}").to_lowercase()
+    }
 }
 
 const SETTINGS: [Setting; 8] = [
@@ -98,7 +108,8 @@ pub struct TrialsHome {
     policy: usize,
     /// Stored discriminator files with the task each judges.
     models: Vec<(PathBuf, &'static str)>,
-    checkpoints: Vec<(PathBuf, &'static str)>,
+    /// Stored checkpoints with their task, and for GEOTACT the method (variant) each trains.
+    checkpoints: Vec<(PathBuf, &'static str, Option<&'static str>)>,
     runs: Vec<(PathBuf, RunMeta, usize)>,
     selected_run: usize,
     results: Vec<Row>,
@@ -152,7 +163,10 @@ impl TrialsHome {
             .iter()
             .flat_map(|task| {
                 let dir = crate::tactile::cotrain::default_dir(&self.data_dir, task, "");
-                files_in(&dir, |p| p.join("checkpoint.json").exists()).into_iter().map(move |p| (p, *task))
+                files_in(&dir, |p| p.join("checkpoint.json").exists()).into_iter().map(move |p| {
+                    let variant = (*task == "geotact").then(|| geotact_variant(&p)).flatten();
+                    (p, *task, variant)
+                })
             })
             .collect();
         self.discriminator = self.discriminator.min(self.task_models().len());
@@ -181,8 +195,14 @@ impl TrialsHome {
     }
 
     /// The stored co-training checkpoints of the chosen task.
+    /// GEOTACT's only for the chosen method, since a policy is of one variant.
     fn task_checkpoints(&self) -> Vec<&PathBuf> {
-        self.checkpoints.iter().filter(|(_, t)| *t == self.task()).map(|(p, _)| p).collect()
+        let method = self.methods().get(self.method).map(|m| m.name);
+        self.checkpoints
+            .iter()
+            .filter(|(_, t, variant)| *t == self.task() && (!self.geotact() || *variant == method))
+            .map(|(p, _, _)| p)
+            .collect()
     }
 
     /// The stored discriminators that judge the chosen task's episodes.
@@ -310,16 +330,27 @@ impl TrialsHome {
 
     fn change(&mut self, step: i64) {
         let cycle = |at: usize, len: usize| (at as i64 + step).rem_euclid(len.max(1) as i64) as usize;
-        match SETTINGS[self.setting] {
+        let setting = SETTINGS[self.setting];
+        if !self.uses(setting) {
+            // A greyed row keeps its value for the task or method that reads it.
+            self.message = Some(format!("{} does not use the {}", self.chosen_method().name, setting.label()));
+            return;
+        }
+        match setting {
             Setting::Task => {
                 // Each task has its own methods: the same one where both have it, else the first.
                 let name = self.chosen_method().name;
                 self.task = cycle(self.task, setup::TASKS.len());
-                // The other task's models do not judge this one's episodes.
+                // The other task's models do not judge this one's episodes, nor its policies drive them.
                 self.discriminator = 0;
+                self.policy = 0;
                 self.method = self.methods().iter().position(|m| m.name == name).unwrap_or(0);
             }
-            Setting::Method => self.method = cycle(self.method.min(self.methods().len() - 1), self.methods().len()),
+            Setting::Method => {
+                self.method = cycle(self.method.min(self.methods().len() - 1), self.methods().len());
+                // GEOTACT's policies are per method.
+                self.policy = self.policy.min(self.task_checkpoints().len().saturating_sub(1));
+            }
             Setting::Noise => self.noise = cycle(self.noise, setup::noises_of(self.task()).len()),
             Setting::Bed => self.bed = cycle(self.bed, geotact::BEDS.len()),
             Setting::Episodes => {
@@ -355,11 +386,13 @@ impl TrialsHome {
             let (request, data) = (r.clone(), self.data_dir.clone());
             let bed = r.bed.clone().unwrap_or_else(|| geotact::DEFAULT_BED.into());
             self.message = Some(format!("preparing the {bed} bed (settled once, then kept), then the run opens"));
-            let job = Job::start("settling the bed", move |p| {
+            let job = Job::start(SETTLING, move |p| {
                 p.report(0.0, format!("the {bed} bed: grains poured and settling, the force filter calibrated"));
-                setup::prepare_bed(&request, &data)
+                let threshold = setup::prepare_bed(&request, &data)?;
+                p.stop_if_cancelled()?;
+                Ok(threshold)
             });
-            self.work = Some(Work::Prepare { title: "settling the bed", job, then: start, watch });
+            self.work = Some(Work::Prepare { title: SETTLING, job, then: start, watch });
             return;
         }
         match setup::needs_first_use(&start, &self.data_dir) {
@@ -485,7 +518,11 @@ impl TrialsHome {
         // Taken, not ticked: a first discriminator finishing now must not start its run.
         if let Some(mut work) = self.work.take() {
             work.cancel();
-            work.wait();
+            // A bed being settled is left to the process's end (its cache file is written
+            // whole or not at all); everything else stops at its next step.
+            if !matches!(work, Work::Prepare { title: SETTLING, .. }) {
+                work.wait();
+            }
         }
         self.close_monitor();
     }
@@ -540,7 +577,7 @@ impl TrialsHome {
         let settings = SETTINGS
             .iter()
             .zip(values)
-            .map(|(s, value)| SettingRow { label: format!("{s:?}").to_lowercase(), value, unused: !self.uses(*s) })
+            .map(|(s, value)| SettingRow { label: s.label(), value, unused: !self.uses(*s) })
             .collect();
         TrialsHomeView {
             title: "Trials · identification and retrieval by touch".into(),
@@ -691,6 +728,14 @@ fn finished_message(f: &Finished) -> String {
     )
 }
 
+/// The method a stored GEOTACT policy trains (none when its header cannot be read).
+fn geotact_variant(dir: &Path) -> Option<&'static str> {
+    use crate::tactile::geotact::policy::{Checkpoint, FORMAT};
+    crate::intent::store::load_header(&dir.join("checkpoint.json"), FORMAT, |c: &Checkpoint| &c.format)
+        .ok()
+        .map(|c: Checkpoint| c.variant())
+}
+
 /// Entries of `dir` that `keep` accepts, sorted; none when it does not exist.
 fn files_in(dir: &Path, keep: impl Fn(&Path) -> bool) -> Vec<PathBuf> {
     let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -755,9 +800,30 @@ mod tests {
     fn choosing_geotact_offers_its_methods_beds_and_policies_and_runs_and_watches_a_run() {
         let dir = tempfile::tempdir().unwrap();
         // A stored policy (as `trials train-geotact` names its folders) is offered to the learnt methods.
-        let policy = crate::tactile::cotrain::default_dir(dir.path(), "geotact", "tabletop-only-cpu-seed1");
-        std::fs::create_dir_all(&policy).unwrap();
-        std::fs::write(policy.join("checkpoint.json"), "{}").unwrap();
+        // Stored policies (as `trials train-geotact` names their folders) are offered to their
+        // own method only: one of each learnt variant.
+        use geotact::policy::{Checkpoint, FORMAT, Stage, TrainConfig};
+        let stored = |name: &str, stages: Vec<Stage>| {
+            let dir = crate::tactile::cotrain::default_dir(dir.path(), "geotact", name);
+            std::fs::create_dir_all(&dir).unwrap();
+            let head = Checkpoint {
+                format: FORMAT.into(),
+                config: TrainConfig { stages, ..TrainConfig::curriculum("cpu", 10, 10) },
+                objects: Vec::new(),
+                steps: 0,
+                episodes: 0,
+                curve: Vec::new(),
+                curve_stage: Vec::new(),
+                seconds: 0.0,
+                policy_weights: String::new(),
+                init: None,
+            };
+            std::fs::write(dir.join("checkpoint.json"), serde_json::to_string(&head).unwrap()).unwrap();
+            dir
+        };
+        let stage = |bed: &str| Stage { bed: bed.into(), steps: 10 };
+        stored("geotact-cpu-seed1", vec![stage("tabletop"), stage("cpu")]);
+        let policy = stored("tabletop-only-cpu-seed1", vec![stage("tabletop")]);
         let mut t = TrialsHome::open(dir.path());
         t.parallel = 2;
         t.setting = 0;
