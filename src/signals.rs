@@ -68,15 +68,8 @@ impl HangUp {
     }
 
     /// Whether the other end has gone: POLLHUP, POLLERR or POLLNVAL on the descriptor.
-    #[allow(unsafe_code)]
     pub fn hung_up(&self) -> bool {
-        if !self.tty {
-            return false;
-        }
-        let mut fd = libc::pollfd { fd: self.fd, events: libc::POLLIN, revents: 0 };
-        // SAFETY: one valid pollfd for the duration of the call, and no wait.
-        let ready = unsafe { libc::poll(&mut fd, 1, 0) };
-        ready > 0 && fd.revents & (libc::POLLHUP | libc::POLLERR | libc::POLLNVAL) != 0
+        self.wait_for_input(std::time::Duration::ZERO).is_none()
     }
 
     /// Waits up to `timeout` for the terminal to have input, here rather than in crossterm's

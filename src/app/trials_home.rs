@@ -802,22 +802,12 @@ mod tests {
         // A stored policy (as `trials train-geotact` names its folders) is offered to the learnt methods.
         // Stored policies (as `trials train-geotact` names their folders) are offered to their
         // own method only: one of each learnt variant.
-        use geotact::policy::{Checkpoint, FORMAT, Stage, TrainConfig};
+        use geotact::policy::{Checkpoint, Stage, TrainConfig};
         let stored = |name: &str, stages: Vec<Stage>| {
             let dir = crate::tactile::cotrain::default_dir(dir.path(), "geotact", name);
             std::fs::create_dir_all(&dir).unwrap();
-            let head = Checkpoint {
-                format: FORMAT.into(),
-                config: TrainConfig { stages, ..TrainConfig::curriculum("cpu", 10, 10) },
-                objects: Vec::new(),
-                steps: 0,
-                episodes: 0,
-                curve: Vec::new(),
-                curve_stage: Vec::new(),
-                seconds: 0.0,
-                policy_weights: String::new(),
-                init: None,
-            };
+            let config = TrainConfig { stages, ..TrainConfig::curriculum("cpu", 10, 10) };
+            let head = Checkpoint::fresh(config, Vec::new(), None);
             std::fs::write(dir.join("checkpoint.json"), serde_json::to_string(&head).unwrap()).unwrap();
             dir
         };

@@ -178,6 +178,22 @@ pub struct Init {
 }
 
 impl Checkpoint {
+    /// A training's header before its first step.
+    pub fn fresh(config: TrainConfig, objects: Vec<String>, init: Option<Init>) -> Checkpoint {
+        Checkpoint {
+            format: FORMAT.into(),
+            config,
+            objects,
+            steps: 0,
+            episodes: 0,
+            curve: Vec::new(),
+            curve_stage: Vec::new(),
+            seconds: 0.0,
+            policy_weights: String::new(),
+            init,
+        }
+    }
+
     /// The method of the table this policy is: its own stages after those of its `--init`
     /// (a tabletop-only policy fine-tuned in the bed is GEOTACT's curriculum).
     pub fn variant(&self) -> &'static str {
@@ -292,18 +308,7 @@ pub fn train(
             from_init =
                 Some(Init { dir: init.display().to_string(), variant: from.variant().into(), steps: from.steps });
         }
-        Checkpoint {
-            format: FORMAT.into(),
-            config: config.clone(),
-            objects: names,
-            steps: 0,
-            episodes: 0,
-            curve: Vec::new(),
-            curve_stage: Vec::new(),
-            seconds: 0.0,
-            policy_weights: String::new(),
-            init: from_init,
-        }
+        Checkpoint::fresh(config.clone(), names, from_init)
     };
     let total: u64 = config.stages.iter().map(|s| s.steps).sum();
     let mut opt = ppo::optimizer(&net, config.ppo.lr)?;
