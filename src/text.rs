@@ -31,6 +31,28 @@ pub fn closest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
         .map(|(_, c)| c)
 }
 
+/// User input as a message may show it: control characters (escape sequences, newlines) are
+/// written as escapes, so they cannot redraw a terminal or fake a line, and past
+/// [`SHOWN_CHARS`] characters the rest is cut with a count.
+pub fn escape_control(s: &str) -> String {
+    let mut out = String::new();
+    for (n, c) in s.chars().enumerate() {
+        if n == SHOWN_CHARS {
+            out += &format!("… ({} more characters)", s.chars().count() - n);
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The most characters of user input a message shows.
+pub const SHOWN_CHARS: usize = 120;
+
 /// `1 episode`, `3 episodes`.
 pub fn count(n: usize, one: &str, many: &str) -> String {
     format!("{n} {}", if n == 1 { one } else { many })
@@ -39,6 +61,15 @@ pub fn count(n: usize, one: &str, many: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn control_characters_in_user_input_are_shown_escaped_and_long_input_is_cut() {
+        assert_eq!(escape_control("open\u{1b}[2J\nclose"), "open\\u{1b}[2J\\nclose");
+        assert_eq!(escape_control("plain name"), "plain name");
+        let long = "x".repeat(5000);
+        let shown = escape_control(&long);
+        assert!(shown.starts_with(&"x".repeat(SHOWN_CHARS)) && shown.ends_with("(4880 more characters)"), "{shown}");
+    }
 
     #[test]
     fn xml_text_is_escaped_and_control_characters_become_spaces() {

@@ -821,3 +821,46 @@ fn chatemg_trains_evaluates_and_generates_from_the_store() {
     assert!(rows.iter().all(|r| r[0] == "1"), "every synthetic frame is labelled open");
     sb.cmd().args(["chatemg", "train", "--intent", "open", "--subject", "S9", "--out"]).arg(&models).assert().failure();
 }
+
+/// Reliability II, item 16: the console, `trials watch` and the bare command without a terminal
+/// stop with a clear error and exit 2, and write nothing (no log, no run folder).
+#[test]
+fn the_console_and_the_trial_monitor_without_a_terminal_exit_2_and_write_nothing() {
+    let sb = Sandbox::new();
+    for args in [&["console"][..], &[], &["trials", "watch", "--method", "random-walk", "--episodes", "1"]] {
+        let out = sb.cmd().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("needs a terminal") && !err.contains("panicked"), "{args:?}: {err}");
+        assert!(!sb.data.exists() || std::fs::read_dir(&sb.data).unwrap().next().is_none(), "{args:?} wrote files");
+    }
+}
+
+/// Reliability II, item 9: a file-size limit (`ulimit -f`) fails the write with EFBIG, named,
+/// instead of killing the process with SIGXFSZ; the session is kept and recovers readable.
+#[test]
+fn a_file_size_limit_ends_headless_with_the_file_named_and_the_session_recoverable() {
+    use std::os::unix::process::ExitStatusExt;
+    let sb = Sandbox::new();
+    let bin = assert_cmd::cargo::cargo_bin("orthotact");
+    let out = std::process::Command::new("bash")
+        .arg("-c")
+        .arg("ulimit -f 48; exec \"$0\" \"$@\"")
+        .arg(&bin)
+        .arg("--data-dir")
+        .arg(&sb.data)
+        .arg("--config-dir")
+        .arg(&sb.config)
+        .env("HOME", &sb.home)
+        .args(["headless", "--protocol", "abbreviated", "--subject", "S1"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.signal(), None, "killed by a signal: {err}");
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("File too large") && err.contains(&sb.data.display().to_string()), "{err}");
+    let sessions: Vec<PathBuf> = std::fs::read_dir(sb.data.join("S1")).unwrap().flatten().map(|e| e.path()).collect();
+    assert_eq!(sessions.len(), 1);
+    sb.cmd().args(["sessions", "recover"]).arg(&sessions[0]).assert().success();
+    sb.cmd().args(["sessions", "show"]).arg(&sessions[0]).assert().success();
+}

@@ -294,6 +294,7 @@ impl Browse {
                     outcome: match r.outcome {
                         EntryOutcome::Completed => "completed".into(),
                         EntryOutcome::Recovered => "recovered".into(),
+                        EntryOutcome::Empty => "empty (killed before its first flush)".into(),
                         EntryOutcome::Skipped => "skipped".into(),
                         EntryOutcome::Discarded | EntryOutcome::Aborted => {
                             o.set_aside.get(&r.file).cloned().unwrap_or_else(|| "set aside".into())

@@ -66,7 +66,7 @@ pub fn home(app: &App) -> HomeView {
                 protocol: s.meta.start.protocol_name.clone(),
                 status: if s.crashed { "interrupted".into() } else { s.meta.status.name().into() },
                 started: s.meta.start.started_at.replace('T', " ").chars().take(19).collect(),
-                recordings: s.meta.recordings.iter().filter(|r| r.outcome.holds_data()).count(),
+                recordings: s.meta.recordings.iter().filter(|r| r.holds_data()).count(),
             })
             .collect(),
         selected_subject: h.subject,

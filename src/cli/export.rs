@@ -44,6 +44,9 @@ pub(super) fn run(args: ExportArgs, data_dir: &Path) -> Result<ExitCode> {
     for f in &report.files {
         println!("{}", f.summary);
     }
+    for line in &report.skipped {
+        eprintln!("{line}");
+    }
     if !report.foreign.is_empty() {
         eprintln!(
             "warning: {} file(s) in {} were there before this export and are not part of it",

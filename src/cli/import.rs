@@ -65,7 +65,9 @@ pub(super) fn run(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
         None => crate::session::conditions::ConditionMap::builtin(),
     };
     let store = SessionStore::open(data_dir)?;
+    let interrupt = crate::signals::Interrupt::install()?;
     let opts = ImportOptions {
+        interrupt: Some(interrupt.clone()),
         condition: args.condition,
         conditions,
         utc_offset,
@@ -74,9 +76,18 @@ pub(super) fn run(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
         classes: class_names(&args.classes)?,
         ..ImportOptions::new(&args.subject)
     };
-    let report = match args.format {
-        ImportFormat::Myhand => import_myhand(&store, &args.files, &opts)?,
-        ImportFormat::Libemg => import_libemg(&store, &args.files, &opts)?,
+    let imported = match args.format {
+        ImportFormat::Myhand => import_myhand(&store, &args.files, &opts),
+        ImportFormat::Libemg => import_libemg(&store, &args.files, &opts),
+    };
+    let report = match (imported, interrupt.received()) {
+        (Ok(report), _) => report,
+        // Stopped by a signal: the staged session is removed, the store is as it was.
+        (Err(e), Some(sig)) => {
+            eprintln!("{e:#}");
+            return Ok(ExitCode::from(crate::signals::exit_code(sig)));
+        }
+        (Err(e), None) => return Err(e),
     };
     let meta = SessionStore::load(&report.session_dir)?.meta;
     let when = match args.format {

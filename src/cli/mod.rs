@@ -45,6 +45,12 @@ fn run(cli: Cli) -> Result<ExitCode> {
     let config_dir = cli.config_dir.clone().or_else(default_user_dir);
     let load = || Library::load(config_dir.as_deref()).map_err(anyhow::Error::from);
     let command = cli.command.unwrap_or_else(default_command);
+    // A file-size limit (`ulimit -f`) must fail the write with EFBIG, which names the file and
+    // ends the session as a full disk does, rather than kill the process mid-recording.
+    // SAFETY: ignoring a signal at start-up, before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
     if !matches!(command, Cmd::Console(_)) {
         // Listing commands end quietly when their reader does (`… | head`) instead of panicking
         // on a broken pipe. The console keeps Rust's default: nothing there writes to a pipe.
@@ -55,6 +61,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
     }
     match command {
         Cmd::Console(args) => {
+            if let Some(code) = no_terminal("the console") {
+                return Ok(code);
+            }
             init_logging(cli.log_file.as_deref(), &data_dir)?;
             console::run(args, load()?, data_dir, config_dir)
         }
@@ -145,6 +154,19 @@ impl Shown {
 }
 
 /// `orthotact` alone opens the console, with exactly the defaults `orthotact console` has.
+/// The console and the trial monitor draw on a terminal. Without one (a pipe, a cron job, CI)
+/// they stop at once with exit 2, before anything is written.
+pub(super) fn no_terminal(what: &str) -> Option<ExitCode> {
+    if std::io::stdin().is_terminal() && std::io::stdout().is_terminal() {
+        return None;
+    }
+    eprintln!(
+        "error: {what} needs a terminal, and stdin or stdout is not one (for a scripted session: `orthotact \
+         headless`; for trials without a screen: `orthotact trials run`)"
+    );
+    Some(ExitCode::from(2))
+}
+
 fn default_command() -> Cmd {
     Cli::parse_from(["orthotact", "console"]).command.expect("the console subcommand parses")
 }

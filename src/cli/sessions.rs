@@ -38,7 +38,7 @@ pub(super) fn run(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
                 println!("{:<22} {:<16} {:<28} {:<21} {:>5}", "session", "protocol", "status", "started", "recs");
             }
             for s in &list {
-                let done = s.meta.recordings.iter().filter(|r| r.outcome.holds_data()).count();
+                let done = s.meta.recordings.iter().filter(|r| r.holds_data()).count();
                 println!(
                     "{:<22} {:<16} {:<28} {:<21} {:>5}",
                     s.meta.id,
@@ -132,7 +132,11 @@ pub(super) fn run(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
         SessionsCmd::Export(args) => return super::export::run(args, data_dir),
         SessionsCmd::Report { path, tsne_samples } => {
             let dir = resolve_session(data_dir, &path);
-            let seed = SessionStore::load(&dir)?.meta.start.seed;
+            let meta = SessionStore::load(&dir)?.meta;
+            for line in meta.recordings.iter().filter_map(|r| r.left_out()) {
+                eprintln!("{line}");
+            }
+            let seed = meta.start.seed;
             let opts = crate::report::ReportOptions { tsne_per_intent: tsne_samples, seed };
             let progress = crate::jobs::Progress::to(|fraction, what| {
                 eprint!("\r{what}: {:>3.0} %   ", fraction * 100.0);
@@ -156,7 +160,10 @@ pub(super) fn run(cmd: SessionsCmd, data_dir: &Path) -> Result<ExitCode> {
                 report.bytes_dropped
             );
             for r in &report.recordings {
-                println!("  {} — {} samples", r.file, r.samples);
+                match r.left_out() {
+                    Some(_) => println!("  {} — empty: killed before its first flush, kept as a header only", r.file),
+                    None => println!("  {} — {} samples", r.file, r.samples),
+                }
             }
         }
     }

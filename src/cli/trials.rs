@@ -370,6 +370,9 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             Ok(interrupt.received().map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
         }
         TrialsCmd::Watch(args) => {
+            if let Some(code) = super::no_terminal("trials watch") {
+                return Ok(code);
+            }
             let keymap = crate::app::Keymap::for_config_dir(config_dir)?;
             if let Some(dir) = &args.replay {
                 let _threads = crate::learn::TorchThreads::set(args.threads);

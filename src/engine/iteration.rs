@@ -25,7 +25,7 @@ pub struct Trained {
 pub fn select(entries: &[RecordingEntry], iteration: u32, data: TrainData, training: bool) -> Vec<RecordingEntry> {
     entries
         .iter()
-        .filter(|e| e.outcome.holds_data())
+        .filter(|e| e.holds_data())
         .filter(|e| e.training == training)
         .filter(|e| iteration == 0 || data == TrainData::Session || e.iteration == iteration)
         .filter(|e| data != TrainData::Session || e.iteration <= iteration || iteration == 0)

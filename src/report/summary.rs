@@ -134,9 +134,17 @@ pub fn write_session_report_watched(
     writeln!(md, "| status | {} |", info.status_name())?;
     writeln!(md, "| visit (day) | {} |", meta.start.day)?;
     writeln!(md, "| seed | {} |", meta.start.seed)?;
-    let done = meta.recordings.iter().filter(|r| r.outcome.holds_data() && !r.synthetic).count();
+    let done = meta.recordings.iter().filter(|r| r.holds_data() && !r.synthetic).count();
     writeln!(md, "| recordings completed | {done} |")?;
     writeln!(md, "| software | {} {} |\n", meta.software.name, meta.software.version)?;
+    let left_out: Vec<String> = meta.recordings.iter().filter_map(|r| r.left_out()).collect();
+    if !left_out.is_empty() {
+        writeln!(md, "Left out of this report:\n")?;
+        for line in &left_out {
+            writeln!(md, "- {line}")?;
+        }
+        writeln!(md)?;
+    }
     // The operator's notes (fatigue, electrode moved, …), as typed during the session.
     let notes: Vec<(Option<f64>, String)> = crate::session::EventLog::read(dir)?
         .events
@@ -305,7 +313,7 @@ pub fn write_session_report_watched(
         }
     }
     // EMG with cue shading: the last completed recording.
-    if let Some(entry) = meta.recordings.iter().rev().find(|r| r.outcome.holds_data() && !r.synthetic) {
+    if let Some(entry) = meta.recordings.iter().rev().find(|r| r.holds_data() && !r.synthetic) {
         let rec = Recording::read(&dir.join(&entry.file))?;
         let channels: Vec<Vec<f32>> =
             (0..crate::vocab::CHANNELS).map(|c| rec.samples.iter().map(|s| s.emg[c]).collect()).collect();
@@ -332,10 +340,7 @@ pub fn write_session_report_watched(
 
 fn training_rows(dir: &Path, meta: &crate::session::SessionMeta, iteration: u32) -> Result<Rows> {
     let mut rows = Rows::default();
-    for e in meta
-        .recordings
-        .iter()
-        .filter(|r| r.training && !r.synthetic && r.iteration == iteration && r.outcome.holds_data())
+    for e in meta.recordings.iter().filter(|r| r.training && !r.synthetic && r.iteration == iteration && r.holds_data())
     {
         let rec = Recording::read(&dir.join(&e.file))?;
         rows.extend(Rows::from_recording(&rec, InputSpec::Emg)?);

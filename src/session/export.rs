@@ -67,6 +67,8 @@ pub struct ExportedFile {
 pub struct ExportReport {
     pub files: Vec<ExportedFile>,
     pub foreign: Vec<PathBuf>,
+    /// Recordings left out, each with why (an empty one that a crash left).
+    pub skipped: Vec<String>,
 }
 
 pub fn export_session(session_dir: &Path, opts: &ExportOptions) -> Result<ExportReport> {
@@ -88,6 +90,7 @@ pub fn export_session_watched(
             session_dir.display()
         );
     }
+    let info_skipped: Vec<String> = info.meta.recordings.iter().filter_map(|r| r.left_out()).collect();
     let key = if opts.anonymize { Some(PseudonymKey::for_store(&store_root(session_dir)?)?) } else { None };
     // Reading dominates: every sample is parsed, and written once.
     let src = Source::load(info, key.as_ref(), &progress.part(0.0, 0.6))?;
@@ -120,7 +123,8 @@ pub fn export_session_watched(
     };
     let written: Vec<&Path> = files.iter().map(|f| f.path.as_path()).collect();
     let foreign = out.before.into_iter().filter(|p| !written.contains(&p.as_path())).collect();
-    Ok(ExportReport { files, foreign })
+    let skipped = info_skipped;
+    Ok(ExportReport { files, foreign, skipped })
 }
 
 /// The secret that makes a store's export pseudonyms: 32 random bytes in `<store>/.pseudonym-key`
@@ -269,7 +273,7 @@ impl Source {
             })
             .collect();
         let mut recordings = Vec::new();
-        let kept: Vec<_> = info.meta.recordings.iter().filter(|r| r.outcome.holds_data() && !r.synthetic).collect();
+        let kept: Vec<_> = info.meta.recordings.iter().filter(|r| r.holds_data() && !r.synthetic).collect();
         for (k, entry) in kept.iter().copied().enumerate() {
             progress.stop_if_cancelled()?;
             progress

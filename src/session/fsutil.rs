@@ -55,6 +55,32 @@ pub fn rename_no_clobber(from: &Path, to: &Path) -> io::Result<std::path::PathBu
     Ok(target)
 }
 
+/// Renames a folder to `to` only if nothing is there (renameat2's RENAME_NOREPLACE): a plain
+/// rename would replace an empty folder that another process has just made. Fails with
+/// `AlreadyExists` when `to` exists.
+#[allow(unsafe_code)]
+pub fn rename_dir_no_replace(from: &Path, to: &Path) -> io::Result<()> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = |p: &Path| std::ffi::CString::new(p.as_os_str().as_bytes()).map_err(io::Error::other);
+    let (a, b) = (c(from)?, c(to)?);
+    // SAFETY: both are NUL-terminated paths that live across the call.
+    let rc = unsafe { libc::renameat2(libc::AT_FDCWD, a.as_ptr(), libc::AT_FDCWD, b.as_ptr(), libc::RENAME_NOREPLACE) };
+    if rc == 0 {
+        return Ok(());
+    }
+    let err = io::Error::last_os_error();
+    match err.raw_os_error() {
+        // A file system without RENAME_NOREPLACE: a check, then a rename that refuses a non-empty target.
+        Some(libc::EINVAL) | Some(libc::ENOSYS) => {
+            if to.exists() {
+                return Err(io::Error::from(io::ErrorKind::AlreadyExists));
+            }
+            fs::rename(from, to)
+        }
+        _ => Err(err),
+    }
+}
+
 pub fn mode(path: &Path) -> io::Result<u32> {
     Ok(fs::metadata(path)?.permissions().mode() & 0o777)
 }

@@ -61,6 +61,8 @@ pub struct ImportOptions {
     pub allow_duplicate: bool,
     /// The names of labels 0, 1, 2, …; empty: relax, open, close (or a LibEMG collection's own).
     pub classes: Vec<String>,
+    /// A stopping signal (Ctrl-C, SIGTERM) ends the import with nothing imported.
+    pub interrupt: Option<crate::signals::Interrupt>,
 }
 
 impl ImportOptions {
@@ -79,6 +81,7 @@ impl ImportOptions {
             declared_rate_hz: None,
             allow_duplicate: false,
             classes: Vec::new(),
+            interrupt: None,
         }
     }
 }
@@ -168,17 +171,10 @@ fn import_sources(
             );
         }
     }
+    let hashes: Vec<(PathBuf, String)> = sources.iter().map(|s| (s.path.clone(), s.sha256.clone())).collect();
+    // Checked now to fail early, and again under the store's lock as the session moves in.
     if !opts.allow_duplicate {
-        let known = imported_files(store.root());
-        for s in &sources {
-            if let Some((session, source)) = known.iter().find(|(_, _, h)| *h == s.sha256).map(|(a, b, _)| (a, b)) {
-                bail!(
-                    "{} was imported before, as {source} in {session}: importing it again would count its samples \
-                     twice (--allow-duplicate to import it anyway)",
-                    s.path.display()
-                );
-            }
-        }
+        refuse_duplicates(store.root(), &hashes)?;
     }
     if sources.iter().all(|s| s.start_unix.is_some()) {
         sources.sort_by_key(|s| s.start_unix);
@@ -203,22 +199,34 @@ fn import_sources(
         started_at: rfc3339(unix0),
     });
     meta.classes = classes;
-    let w = store.create(meta, &utc_date(unix0), SyncPolicy::default())?;
-    let session_dir = w.dir().to_path_buf();
-    let session_id = w.meta().id.clone();
-    match write_session(w, sources, unix0, opts) {
-        Ok(recordings) => Ok(ImportReport { session_dir, session_id, recordings }),
-        Err(e) => {
-            // The folder holds copies of files that are still where they were: nothing is lost
-            // by removing it, and a half-imported session would look like data.
-            let removed = std::fs::remove_dir_all(&session_dir).is_ok();
-            Err(e.context(if removed {
-                format!("importing into {} (removed again)", session_dir.display())
-            } else {
-                format!("importing into {} (could not remove it: delete it by hand)", session_dir.display())
-            }))
+    // Written under the store's `.staging/` and moved in whole: an error, a signal or a kill
+    // part-way leaves no half session (the folder holds copies of files still where they were).
+    let date = utc_date(unix0);
+    let (staged, w) = store.create_staged(meta, &date, SyncPolicy::default())?;
+    let staged_dir = staged.dir().to_path_buf();
+    let recordings = write_session(w, sources, unix0, opts)
+        .with_context(|| format!("importing into {} (removed again: nothing was imported)", staged_dir.display()))?;
+    stop_if_signalled(opts).context("nothing was imported")?;
+    let allow_duplicate = opts.allow_duplicate;
+    let (session_dir, session_id) = store
+        .publish(staged, &date, || if allow_duplicate { Ok(()) } else { refuse_duplicates(store.root(), &hashes) })
+        .context("nothing was imported")?;
+    Ok(ImportReport { session_dir, session_id, recordings })
+}
+
+/// Refuses files whose content the store already holds.
+fn refuse_duplicates(root: &Path, hashes: &[(PathBuf, String)]) -> Result<()> {
+    let known = imported_files(root);
+    for (path, hash) in hashes {
+        if let Some((session, source)) = known.iter().find(|(_, _, h)| h == hash).map(|(a, b, _)| (a, b)) {
+            bail!(
+                "{} was imported before, as {source} in {session}: importing it again would count its samples \
+                 twice (--allow-duplicate to import it anyway)",
+                path.display()
+            );
         }
     }
+    Ok(())
 }
 
 fn write_session(
@@ -300,6 +308,9 @@ fn write_session(
         let extras = rec.extra_columns.len();
         let mut cues = 0;
         for (i, s) in rec.samples.iter().enumerate() {
+            if i % 4096 == 0 {
+                stop_if_signalled(opts)?;
+            }
             let t = start + secs(s.t);
             // A data set's further class has no intent: its task is the lab's "None".
             let intent = Intent::from_label(s.gt);
@@ -363,6 +374,13 @@ fn write_session(
     w.log(cursor, unix(cursor), SessionEvent::SessionFinished { aborted: false })?;
     w.close(SessionStatus::Completed, cursor, rfc3339(unix(cursor)))?;
     Ok(report)
+}
+
+fn stop_if_signalled(opts: &ImportOptions) -> Result<()> {
+    match opts.interrupt.as_ref().and_then(crate::signals::Interrupt::received) {
+        Some(sig) => bail!("stopped by {}", crate::signals::name(sig)),
+        None => Ok(()),
+    }
 }
 
 /// A file's condition, and where it came from.

@@ -102,12 +102,13 @@ impl SessionMeta {
     /// aborted attempt kept in recordings/discarded/". An attempt kept aside is never counted as saved.
     pub fn saved_summary(&self) -> String {
         // ChatEMG's generated recordings are said apart: they were never recorded.
-        let count = |keep: fn(EntryOutcome) -> bool, synthetic: bool| {
-            self.recordings.iter().filter(|r| r.synthetic == synthetic && keep(r.outcome)).count()
+        let count = |keep: fn(&RecordingEntry) -> bool, synthetic: bool| {
+            self.recordings.iter().filter(|r| r.synthetic == synthetic && keep(r)).count()
         };
-        let saved = count(EntryOutcome::holds_data, false);
-        let aside = count(|o| matches!(o, EntryOutcome::Discarded | EntryOutcome::Aborted), false);
-        let generated = count(EntryOutcome::holds_data, true);
+        let saved = count(RecordingEntry::holds_data, false);
+        let aside = count(|r| matches!(r.outcome, EntryOutcome::Discarded | EntryOutcome::Aborted), false);
+        let generated = count(RecordingEntry::holds_data, true);
+        let empty = count(|r| r.left_out().is_some(), false);
         let plural = crate::text::count;
         let mut text = match saved {
             0 => "no recording saved".to_owned(),
@@ -121,6 +122,10 @@ impl SessionMeta {
                 "; {} kept in recordings/discarded/",
                 plural(aside, "discarded or aborted attempt", "discarded or aborted attempts")
             );
+        }
+        if empty > 0 {
+            text +=
+                &format!("; {} (killed before its first flush)", plural(empty, "empty recording", "empty recordings"));
         }
         text
     }
@@ -236,6 +241,9 @@ pub enum EntryOutcome {
     Aborted,
     /// Found as a `.partial` after a crash and kept up to its last complete row.
     Recovered,
+    /// Found as a `.partial` after a crash with no complete row (killed before its first
+    /// flush): listed so nothing is unaccounted for, never read as data.
+    Empty,
 }
 
 /// The name of label `k` given a session's declared class names: its own, else the intents'
@@ -249,6 +257,19 @@ pub fn class_name(declared: &[String], k: usize) -> String {
 }
 
 impl RecordingEntry {
+    /// A recording whose rows are data: its outcome keeps data and it holds at least one row
+    /// (a recovery before `Empty` existed listed header-only files as recovered).
+    pub fn holds_data(&self) -> bool {
+        self.outcome.holds_data() && self.samples > 0
+    }
+
+    /// Why a recording that would be data is left out of exports and reports, if it is.
+    pub fn left_out(&self) -> Option<String> {
+        let empty = self.outcome == EntryOutcome::Empty || (self.outcome.holds_data() && self.samples == 0);
+        (empty && !self.synthetic)
+            .then(|| format!("{}: empty (no sample reached the disk before the process died), skipped", self.file))
+    }
+
     /// Samples labelled `label` (0 for a label the recording never held).
     pub fn samples_of(&self, label: usize) -> u64 {
         self.samples_per_label.get(label).copied().unwrap_or(0)

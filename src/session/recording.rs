@@ -173,6 +173,15 @@ impl Recording {
         if header.iter().all(String::is_empty) {
             bail!("empty file");
         }
+        // A name twice (`gt,gt,…`) would leave which column is meant to chance: refused.
+        if let Some((i, dup)) = header.iter().enumerate().find(|(i, h)| !h.is_empty() && header[..*i].contains(h)) {
+            bail!(
+                "line 1: column `{}` appears twice (columns {} and {})",
+                crate::text::escape_control(dup),
+                header.iter().position(|h| h == dup).unwrap_or(0) + 1,
+                i + 1
+            );
+        }
         let col = |name: &str| header.iter().position(|h| h == name);
         let gt = col("gt").context("line 1: no `gt` column")?;
         let t = col("time_elapsed").context("line 1: no `time_elapsed` column")?;
@@ -191,9 +200,6 @@ impl Recording {
             })
             .collect();
         let extra_columns: Vec<String> = extra_at.iter().map(|&i| header[i].clone()).collect();
-        if let Some(dup) = extra_columns.iter().enumerate().find(|(i, c)| extra_columns[..*i].contains(c)) {
-            bail!("line 1: column `{}` appears twice", dup.1);
-        }
         let columns = Columns {
             gt,
             t,

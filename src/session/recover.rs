@@ -19,6 +19,11 @@ pub struct RecoveryReport {
 }
 
 pub fn recover(dir: &Path) -> Result<RecoveryReport> {
+    // The lock first: a live writer's session is never touched, whatever its session.json says
+    // (a damaged one may still read as completed).
+    if super::store::is_locked_by(dir, "session.lock") {
+        bail!("{} is still being recorded by a live process (it holds session.lock): not recovered", dir.display());
+    }
     let info = SessionStore::load(dir)?;
     if !info.crashed {
         match (info.meta.status, &info.damaged) {
@@ -69,7 +74,7 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
             .with_context(|| format!("renaming {}", partial.display()))?;
         let stem = name.trim_end_matches(".csv");
         let (iteration, condition, k) = RecordingId::parse_stem(stem);
-        let samples = per_label.iter().sum();
+        let samples: u64 = per_label.iter().sum();
         let started = last_start(&log, stem);
         let started_s = started.as_ref().map(|s| s.t).unwrap_or(0.0);
         let entry = RecordingEntry {
@@ -81,7 +86,8 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
             looped: first_loop.is_some_and(|t| t < started_s + last_t),
             attempt: started.as_ref().map(|s| s.attempt).unwrap_or(0),
             training: started.as_ref().is_some_and(|s| s.training),
-            outcome: EntryOutcome::Recovered,
+            // A recording killed before its first flush holds a header only: listed, never data.
+            outcome: if samples == 0 { EntryOutcome::Empty } else { EntryOutcome::Recovered },
             samples,
             samples_per_label: per_label,
             started_s,
@@ -119,6 +125,19 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
             let stem = name.split("_attempt").next().unwrap_or(&name).to_owned();
             let (iteration, condition, k) = RecordingId::parse_stem(&stem);
             let samples: u64 = per_label.iter().sum();
+            // The log says how the recording began and ended (a session.json lost or cut after
+            // the session finished, or a recovery that renamed the file and then failed).
+            let ended = ended_event(&log, &rel);
+            let started = match &ended {
+                Some(e) => start_of_attempt(&log, &stem, e.attempt).or_else(|| last_start(&log, &stem)),
+                None => last_start(&log, &stem),
+            };
+            let started_s = started.as_ref().map(|s| s.t).unwrap_or(0.0);
+            let outcome = match &ended {
+                Some(e) => e.outcome,
+                None if samples == 0 => EntryOutcome::Empty,
+                None => outcome,
+            };
             report.samples_kept += samples;
             report.recordings.push(RecordingEntry {
                 file: rel,
@@ -126,15 +145,18 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
                 k,
                 iteration,
                 synthetic: stem.starts_with("synthetic_"),
-                // Its times are unknown here: any loop in the session makes it suspect.
-                looped: first_loop.is_some(),
-                attempt: 0,
-                training: false,
+                // With no start in the log its times are unknown: any loop makes it suspect.
+                looped: match &started {
+                    Some(s) => first_loop.is_some_and(|t| t < s.t + last_t),
+                    None => first_loop.is_some(),
+                },
+                attempt: started.as_ref().map(|s| s.attempt).or(ended.as_ref().map(|e| e.attempt)).unwrap_or(0),
+                training: started.as_ref().is_some_and(|s| s.training),
                 outcome,
                 samples,
                 samples_per_label: per_label,
-                started_s: 0.0,
-                ended_s: last_t,
+                started_s,
+                ended_s: ended.as_ref().and_then(|e| e.t).unwrap_or(started_s + last_t),
                 info: Default::default(),
             });
         }
@@ -156,12 +178,22 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
     }
     let now = rfc3339(crate::clock::unix_now());
     meta.recordings.extend(report.recordings.iter().cloned());
+    // A session whose log says it finished keeps that status: only its session.json was lost.
+    let finished = log.events.iter().rev().find_map(|e| match e.event {
+        SessionEvent::SessionFinished { aborted } => Some((aborted, e.unix_ns)),
+        _ => None,
+    });
     if was_crashed {
-        meta.status = SessionStatus::Interrupted;
+        meta.status = match finished {
+            Some((false, _)) => SessionStatus::Completed,
+            Some((true, _)) => SessionStatus::Aborted,
+            None => SessionStatus::Interrupted,
+        };
     }
     // The session ended with its last sample or event, not when someone recovered it.
     if meta.ended_at.is_none() {
-        meta.ended_at = Some(last_unix.map(rfc3339).unwrap_or_else(|| now.clone()));
+        let end = finished.and_then(|(_, unix)| unix).map(i128::from).or(last_unix);
+        meta.ended_at = Some(end.map(rfc3339).unwrap_or_else(|| now.clone()));
     }
     meta.recovery = Some(RecoveryInfo {
         recovered_at: now,
@@ -190,6 +222,33 @@ fn first_loop_s(log: &EventLog) -> Option<f64> {
     log.events.iter().find(|e| matches!(e.event, SessionEvent::ReplayLooped { .. })).and_then(|e| e.t)
 }
 
+/// What the `recording-ended` event of a file said.
+struct Ended {
+    t: Option<f64>,
+    attempt: u32,
+    outcome: EntryOutcome,
+}
+
+fn ended_event(log: &EventLog, file: &str) -> Option<Ended> {
+    log.events.iter().rev().find_map(|e| match &e.event {
+        SessionEvent::RecordingEnded { file: f, attempt, outcome, .. } if f == file => {
+            Some(Ended { t: e.t, attempt: *attempt, outcome: (*outcome).into() })
+        }
+        _ => None,
+    })
+}
+
+fn start_of_attempt(log: &EventLog, stem: &str, attempt: u32) -> Option<Started> {
+    log.events.iter().rev().find_map(|e| match &e.event {
+        SessionEvent::RecordingStarted { recording, attempt: a, training, .. }
+            if recording == stem && *a == attempt =>
+        {
+            Some(Started { t: e.t?, attempt: *a, training: *training })
+        }
+        _ => None,
+    })
+}
+
 fn last_start(log: &EventLog, stem: &str) -> Option<Started> {
     log.events.iter().rev().find_map(|e| match &e.event {
         SessionEvent::RecordingStarted { recording, attempt, training, .. } if recording == stem => {
@@ -211,25 +270,28 @@ struct Rows {
 }
 
 fn complete_rows(bytes: &[u8]) -> Rows {
-    let mut kept = 0;
     let mut per_label = vec![0u64; 3];
     let mut last_t = 0.0;
     let mut last_unix = None;
-    let mut first = true;
-    let mut columns = CSV_COLUMNS;
-    for line in bytes.split_inclusive(|b| *b == b'\n') {
+    // The header through the csv crate: an imported column's name may be quoted and hold
+    // commas or newlines. It says how many columns a row has (sensor columns are optional).
+    let mut reader = csv::ReaderBuilder::new().has_headers(false).flexible(true).from_reader(bytes);
+    let mut header = csv::ByteRecord::new();
+    let header_end = match reader.read_byte_record(&mut header) {
+        Ok(true) => reader.position().byte() as usize,
+        _ => 0,
+    };
+    if header_end == 0 || header_end > bytes.len() || bytes[header_end - 1] != b'\n' {
+        return Rows { kept: 0, per_label, last_t, last_unix };
+    }
+    let columns = header.len().max(CSV_COLUMNS);
+    let mut kept = header_end;
+    for line in bytes[header_end..].split_inclusive(|b| *b == b'\n') {
         if !line.ends_with(b"\n") {
             break; // half a row: the crash happened while it was being written
         }
         let text = String::from_utf8_lossy(line);
         let fields: Vec<&str> = text.trim_end().split(',').collect();
-        if first {
-            // The header says how many columns a row has (sensor columns are optional).
-            first = false;
-            columns = fields.len().max(CSV_COLUMNS);
-            kept += line.len();
-            continue;
-        }
         if fields.len() != columns {
             break;
         }

@@ -60,6 +60,110 @@ impl SessionStore {
         SessionWriter::create(dir, meta, lock, policy)
     }
 
+    /// Opens a session to be written where nothing reads it (`<root>/.staging/`), for work that
+    /// must appear whole or not at all (an import). [`SessionStore::publish`] moves it into the
+    /// store; dropping the [`Staged`] unpublished removes it. Folders a killed process left
+    /// there are removed first: nobody holds their lock.
+    pub fn create_staged(
+        &self,
+        mut meta: SessionMeta,
+        date: &str,
+        policy: SyncPolicy,
+    ) -> Result<(Staged, SessionWriter)> {
+        if !crate::vocab::is_valid_pseudonym(&meta.start.subject) {
+            bail!("subject `{}` is not a pseudonym (letters, digits, - or _)", meta.start.subject);
+        }
+        let staging = self.root.join(STAGING);
+        create_private_dir_all(&staging).with_context(|| format!("creating {}", staging.display()))?;
+        self.clean_staging();
+        let name = format!(
+            "{}_{date}_{}_{}",
+            meta.start.subject,
+            std::process::id(),
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0)
+        );
+        // The folder's own lock is taken before the folder exists, so no cleaner ever sees it unlocked.
+        let lock_path = staging.join(format!("{name}.lock"));
+        let guard = create_private_file(&lock_path).with_context(|| format!("creating {}", lock_path.display()))?;
+        guard.try_lock().map_err(|e| anyhow::anyhow!("locking {}: {e:?}", lock_path.display()))?;
+        let dir = staging.join(&name);
+        let staged = Staged { dir: dir.clone(), lock_path, _lock: guard, published: false };
+        create_private_dir(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let session_lock = create_private_file(&dir.join("session.lock"))
+            .with_context(|| format!("creating {}", dir.join("session.lock").display()))?;
+        session_lock.try_lock().map_err(|e| anyhow::anyhow!("locking {}: {e:?}", dir.display()))?;
+        meta.id = format!("{}/{date}_staged", meta.start.subject);
+        meta.status = SessionStatus::Running;
+        let writer = SessionWriter::create(dir, meta, session_lock, policy)?;
+        Ok((staged, writer))
+    }
+
+    /// Moves a staged session, its writer closed, into `<root>/<subject>/<date>_<n>` with the
+    /// next free `n`. `check` runs first, under the store's lock, so that a check and the move
+    /// are one step for every process that publishes (two imports of one file: one is refused).
+    pub fn publish(
+        &self,
+        mut staged: Staged,
+        date: &str,
+        check: impl FnOnce() -> Result<()>,
+    ) -> Result<(PathBuf, String)> {
+        let lock_path = self.root.join(STORE_LOCK);
+        let store_lock = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&lock_path)
+            .with_context(|| format!("opening {}", lock_path.display()))?;
+        store_lock.lock().with_context(|| format!("locking {}", lock_path.display()))?;
+        check()?;
+        let meta_path = super::SessionLayout::of(&staged.dir).meta();
+        let mut meta: SessionMeta = serde_json::from_slice(
+            &std::fs::read(&meta_path).with_context(|| format!("reading {}", meta_path.display()))?,
+        )
+        .with_context(|| format!("reading {}", meta_path.display()))?;
+        let subject_dir = self.root.join(&meta.start.subject);
+        create_private_dir_all(&subject_dir).with_context(|| format!("creating {}", subject_dir.display()))?;
+        let mut n = next_index(&subject_dir, date)?;
+        loop {
+            let name = format!("{date}_{n}");
+            let target = subject_dir.join(&name);
+            meta.id = format!("{}/{name}", meta.start.subject);
+            super::fsutil::write_atomic(&meta_path, &serde_json::to_vec_pretty(&meta)?)
+                .with_context(|| format!("writing {}", meta_path.display()))?;
+            match super::fsutil::rename_dir_no_replace(&staged.dir, &target) {
+                Ok(()) => {
+                    staged.published = true;
+                    super::fsutil::sync_dir(&subject_dir)?;
+                    super::fsutil::sync_dir(&self.root.join(STAGING))?;
+                    return Ok((target, meta.id));
+                }
+                // A live session took the number since the scan: the next one.
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    n = n.checked_add(1).with_context(|| format!("{}: no folder number left", subject_dir.display()))?
+                }
+                Err(e) => {
+                    return Err(e).with_context(|| format!("moving {} to {}", staged.dir.display(), target.display()));
+                }
+            }
+        }
+    }
+
+    /// Removes what killed imports left in `.staging`: every folder whose lock nobody holds.
+    fn clean_staging(&self) {
+        let staging = self.root.join(STAGING);
+        let Ok(entries) = std::fs::read_dir(&staging) else { return };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if !e.path().is_dir() || is_locked_by(&staging, &format!("{name}.lock")) {
+                continue;
+            }
+            tracing::info!("removing {}: an import that did not finish", e.path().display());
+            let _ = std::fs::remove_dir_all(e.path());
+            let _ = std::fs::remove_file(staging.join(format!("{name}.lock")));
+        }
+    }
+
     /// Every session, newest first.
     pub fn list(&self) -> Result<Vec<SessionInfo>> {
         let mut out = Vec::new();
@@ -67,6 +171,10 @@ impl SessionStore {
             return Ok(out);
         };
         for subject in subjects.flatten() {
+            // `.staging` (imports being written) and the store's own files are never sessions.
+            if subject.file_name().to_string_lossy().starts_with('.') {
+                continue;
+            }
             let Ok(sessions) = std::fs::read_dir(subject.path()) else {
                 continue;
             };
@@ -104,6 +212,35 @@ impl SessionStore {
         };
         let crashed = meta.status == SessionStatus::Running && !is_locked(dir);
         Ok(SessionInfo { dir: dir.to_path_buf(), meta, crashed, damaged })
+    }
+}
+
+/// Where sessions being imported are written (see [`SessionStore::create_staged`]).
+pub const STAGING: &str = ".staging";
+/// The store's own lock, held while a staged session is checked and moved in.
+const STORE_LOCK: &str = ".store.lock";
+
+/// A session being written under `.staging/`; removed when dropped unpublished (an error, a
+/// signal, a panic), and by the next import when a SIGKILL left it.
+pub struct Staged {
+    dir: PathBuf,
+    lock_path: PathBuf,
+    _lock: File,
+    published: bool,
+}
+
+impl Staged {
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.published {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+        let _ = std::fs::remove_file(&self.lock_path);
     }
 }
 

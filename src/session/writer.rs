@@ -35,6 +35,21 @@ impl Default for SyncPolicy {
     }
 }
 
+/// A recording's header line: the lab's columns, the sensor suite's when it is worn, then an
+/// imported file's extra columns, quoted by the csv crate where a name needs it (a comma, a
+/// quote, a newline), so any name reads back as itself.
+pub fn csv_header(ipsilateral: bool, extra_columns: &[String]) -> Vec<u8> {
+    let mut names: Vec<&str> = CSV_HEADER.split(',').collect();
+    if ipsilateral {
+        names.extend(Ipsilateral::COLUMNS);
+    }
+    names.extend(extra_columns.iter().map(String::as_str));
+    let mut w = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).from_writer(Vec::new());
+    // Writing to memory cannot fail.
+    let _ = w.write_record(&names);
+    w.into_inner().unwrap_or_default()
+}
+
 /// One row of a recording.
 #[derive(Debug, Clone, Copy)]
 pub struct SampleRow {
@@ -202,15 +217,8 @@ impl SessionWriter {
             64 * 1024,
             create_private_file(&partial).with_context(|| format!("creating {}", partial.display()))?,
         );
-        let mut header = CSV_HEADER.to_owned();
-        if ipsilateral {
-            header = format!("{header},{}", Ipsilateral::COLUMNS.join(","));
-        }
-        for c in &info.extra_columns {
-            header = format!("{header},{c}");
-        }
-        let header = writeln!(out, "{header}");
-        header.with_context(|| format!("writing {}", partial.display()))?;
+        let header = csv_header(ipsilateral, &info.extra_columns);
+        out.write_all(&header).with_context(|| format!("writing {}", partial.display()))?;
         self.recording = Some(RecordingWriter {
             ipsilateral,
             id,

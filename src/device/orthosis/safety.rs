@@ -56,6 +56,9 @@ pub struct SafetyGuard {
     estop: bool,
     active: Vec<Hazard>,
     last_armband: Option<Nanos>,
+    /// The guard's first tick: from then on armband samples are expected, so a band that never
+    /// sends one is as stale as one that stopped.
+    armband_since: Option<Nanos>,
     /// Set while the classifier drives the orthosis; its decisions must then keep coming.
     closed_loop_since: Option<Nanos>,
     last_decision: Option<Nanos>,
@@ -74,6 +77,7 @@ impl SafetyGuard {
             estop: false,
             active: Vec::new(),
             last_armband: None,
+            armband_since: None,
             closed_loop_since: None,
             last_decision: None,
             last_command: None,
@@ -154,6 +158,11 @@ impl SafetyGuard {
         if cmd == MotorCommand::Stop {
             self.emergency_stop(now)?;
             return Ok(Verdict::Sent { command: cmd });
+        }
+        // A hold moves nothing: it is what every hazard asks for, so only the stop (the motor
+        // already cut) keeps it back.
+        if cmd == MotorCommand::Hold && !self.estop {
+            return self.send(cmd, now);
         }
         if let Some(h) = self.blocking_hazard() {
             return Ok(Verdict::Blocked { hazard: h });
@@ -247,11 +256,9 @@ impl SafetyGuard {
         self.watch(Hazard::MotorDisabled, disabled);
         let heard = self.status.map(|s| s.last_report).unwrap_or(0);
         self.watch(Hazard::HeartbeatLost, now.saturating_sub(heard) > self.cfg.heartbeat_timeout);
-        let band = self.last_armband.unwrap_or(0);
-        self.watch(
-            Hazard::ArmbandStale,
-            self.last_armband.is_some() && now.saturating_sub(band) > self.cfg.armband_timeout,
-        );
+        let since = *self.armband_since.get_or_insert(now);
+        let band = self.last_armband.unwrap_or(since);
+        self.watch(Hazard::ArmbandStale, now.saturating_sub(band) > self.cfg.armband_timeout);
         if let Some(since) = self.closed_loop_since {
             let last = self.last_decision.unwrap_or(since).max(since);
             self.watch(Hazard::DecisionsStale, now.saturating_sub(last) > self.cfg.decision_timeout);
@@ -259,12 +266,20 @@ impl SafetyGuard {
         let newly: Vec<Hazard> = self.active.iter().filter(|h| !before.contains(h)).copied().collect();
         if newly.iter().any(|h| !matches!(h, Hazard::EmergencyStop | Hazard::MotorDisabled)) {
             // Hold wherever the tendon is; a stale link must never leave the motor moving.
-            let _ = self.orthosis.command(MotorCommand::Hold, now);
-            self.last_command = Some((MotorCommand::Hold, now));
+            match self.orthosis.command(MotorCommand::Hold, now) {
+                Ok(()) => self.last_command = Some((MotorCommand::Hold, now)),
+                // The hold did not reach the device: the last motion still counts as moving
+                // (so the next hold is tried), and the failure is an alarm of its own.
+                Err(e) => {
+                    self.raise(Hazard::DeviceError);
+                    self.reports.push(format!("the hold after an alarm failed: {e}"));
+                }
+            }
             if let Ok(s) = self.orthosis.poll(now) {
                 self.status = Some(s);
             }
         }
+        let newly: Vec<Hazard> = self.active.iter().filter(|h| !before.contains(h)).copied().collect();
         changes.extend(newly.into_iter().map(|hazard| AlarmChange { hazard, raised: true }));
         changes.extend(
             before.into_iter().filter(|h| !self.active.contains(h)).map(|hazard| AlarmChange { hazard, raised: false }),

@@ -169,6 +169,7 @@ fn a_missed_heartbeat_holds_the_motor() {
     *p.silent_from.lock().unwrap() = Some(100 * MS);
     let mut changes = Vec::new();
     for t in (10..700).step_by(10) {
+        g.armband_alive(t * MS); // only the orthosis falls silent
         changes.extend(g.tick(t * MS).1);
     }
     assert_eq!(changes, vec![AlarmChange { hazard: Hazard::HeartbeatLost, raised: true }]);
@@ -231,4 +232,146 @@ fn a_heartbeat_timeout_beyond_the_clock_saturates() {
     let c = SafetyConfig::new(u64::MAX, 5.0);
     assert_eq!(c.heartbeat_timeout, Nanos::MAX);
     assert_eq!(SafetyConfig::new(500, 5.0).heartbeat_timeout, 500 * MS);
+}
+
+#[test]
+fn a_band_that_never_sends_a_sample_raises_the_stale_alarm_and_blocks_motion() {
+    let (mut g, p) = guard();
+    let mut raised = Vec::new();
+    for t in (0..800).step_by(10) {
+        raised.extend(g.tick(t * MS).1);
+    }
+    assert_eq!(raised, vec![AlarmChange { hazard: Hazard::ArmbandStale, raised: true }]);
+    assert_eq!(g.decide(Intent::Open, 800 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::ArmbandStale });
+    assert_eq!(g.command(MotorCommand::Close, 800 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::ArmbandStale });
+    assert!(!sent(&p).iter().any(|c| matches!(c, MotorCommand::Open | MotorCommand::Close)), "{:?}", sent(&p));
+    // The first sample clears the alarm; it never restarts a motion by itself.
+    g.armband_alive(810 * MS);
+    let (_, changes) = g.tick(820 * MS);
+    assert_eq!(changes, vec![AlarmChange { hazard: Hazard::ArmbandStale, raised: false }]);
+    assert!(!sent(&p).iter().any(|c| matches!(c, MotorCommand::Open | MotorCommand::Close)));
+}
+
+#[test]
+fn a_hold_that_fails_after_an_alarm_is_an_alarm_and_the_motion_still_counts_as_moving() {
+    let (mut g, p) = guard();
+    g.armband_alive(0);
+    g.decide(Intent::Open, 0).unwrap();
+    g.tick(10 * MS);
+    *p.failing.lock().unwrap() = true;
+    let mut raised = Vec::new();
+    for t in (20..700).step_by(10) {
+        raised.extend(g.tick(t * MS).1.into_iter().filter(|c| c.raised).map(|c| c.hazard));
+    }
+    assert!(raised.contains(&Hazard::ArmbandStale) && raised.contains(&Hazard::DeviceError), "{raised:?}");
+    assert_eq!(g.last_command().map(|(c, _)| c), Some(MotorCommand::Open), "no hold reached the device");
+    // When the device answers again, the next hold is sent: the open was never held.
+    *p.failing.lock().unwrap() = false;
+    g.tick(700 * MS);
+    assert_eq!(
+        g.hold(710 * MS).unwrap(),
+        Some(Verdict::Sent { command: MotorCommand::Hold }),
+        "a hold passes any hazard"
+    );
+    assert_eq!(g.decide(Intent::Close, 720 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::ArmbandStale });
+}
+
+#[test]
+fn an_emergency_stop_that_does_not_reach_the_orthosis_stays_latched_and_nothing_moves_until_release() {
+    let (mut g, p) = guard();
+    g.armband_alive(0);
+    g.decide(Intent::Open, 0).unwrap();
+    *p.failing.lock().unwrap() = true;
+    assert!(g.emergency_stop(50 * MS).is_err(), "the failure is reported to the caller");
+    assert!(g.emergency_stopped(), "latched all the same");
+    *p.failing.lock().unwrap() = false;
+    for t in (60..400).step_by(10) {
+        g.armband_alive(t * MS);
+        g.tick(t * MS);
+    }
+    assert_eq!(sent(&p).last(), Some(&MotorCommand::Stop), "the stop is sent again once the device answers");
+    assert_eq!(g.decide(Intent::Close, 400 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::EmergencyStop });
+    assert_eq!(g.command(MotorCommand::Open, 400 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::EmergencyStop });
+    assert!(g.release(500 * MS).unwrap());
+    assert_eq!(g.decide(Intent::Close, 700 * MS).unwrap(), Verdict::Sent { command: MotorCommand::Close });
+}
+
+mod property {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[derive(Debug, Clone)]
+    enum Op {
+        Decide(u8),
+        Command(u8),
+        Tick,
+        Stop,
+        Release,
+        Band,
+        Fail(bool),
+        Silence,
+        ClosedLoop(bool),
+        Hold,
+    }
+
+    fn op() -> impl Strategy<Value = Op> {
+        prop_oneof![
+            3 => (0u8..3).prop_map(Op::Decide),
+            2 => (0u8..4).prop_map(Op::Command),
+            4 => Just(Op::Tick),
+            1 => Just(Op::Stop),
+            1 => Just(Op::Release),
+            4 => Just(Op::Band),
+            1 => any::<bool>().prop_map(Op::Fail),
+            1 => Just(Op::Silence),
+            1 => any::<bool>().prop_map(Op::ClosedLoop),
+            1 => Just(Op::Hold),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        /// Random decide / command / tick / stop / release sequences on a device that fails and
+        /// falls silent, with gaps of up to a second: no open or close reaches the device while a
+        /// hazard or the emergency stop is in force.
+        #[test]
+        fn no_motion_reaches_the_device_while_a_hazard_or_the_stop_is_active(
+            steps in proptest::collection::vec((op(), 1u64..1000), 1..200)
+        ) {
+            let (mut g, p) = guard();
+            let mut now: Nanos = 0;
+            for (op, gap_ms) in steps {
+                now += gap_ms * MS;
+                let before = p.commands.lock().unwrap().len();
+                let mut blocking: Vec<Hazard> = g.hazards().to_vec();
+                if matches!(op, Op::Decide(_)) {
+                    // A fresh decision is what ends stale decisions.
+                    blocking.retain(|h| *h != Hazard::DecisionsStale);
+                }
+                let stopped = g.emergency_stopped();
+                let intent = |k: u8| Intent::ALL[k as usize];
+                let command = |k: u8| [MotorCommand::Open, MotorCommand::Close, MotorCommand::Hold, MotorCommand::Stop][k as usize];
+                match op {
+                    Op::Decide(k) => { let _ = g.decide(intent(k), now); }
+                    Op::Command(k) => { let _ = g.command(command(k), now); }
+                    Op::Tick => { g.tick(now); }
+                    Op::Stop => { let _ = g.emergency_stop(now); }
+                    Op::Release => { let _ = g.release(now); }
+                    Op::Band => g.armband_alive(now),
+                    Op::Fail(on) => *p.failing.lock().unwrap() = on,
+                    Op::Silence => *p.silent_from.lock().unwrap() = Some(now),
+                    Op::ClosedLoop(on) => g.set_closed_loop(on, now),
+                    Op::Hold => { let _ = g.hold(now); }
+                }
+                let new: Vec<MotorCommand> = p.commands.lock().unwrap()[before..].iter().map(|(c, _)| *c).collect();
+                let moved = new.iter().any(|c| matches!(c, MotorCommand::Open | MotorCommand::Close));
+                prop_assert!(!(moved && (stopped || !blocking.is_empty())),
+                    "{op:?} at {now} sent {new:?} with the stop {stopped} and hazards {blocking:?}");
+                prop_assert!(!(moved && matches!(op, Op::Tick | Op::Release | Op::Hold | Op::Band)), "{op:?} sent {new:?}");
+                if let Op::Decide(0) = op {
+                    prop_assert!(new.is_empty(), "relax sent {new:?}");
+                }
+            }
+        }
+    }
 }

@@ -144,6 +144,7 @@ fn a_silent_device_trips_the_host_safety_layer() {
             bench.device_silent = true; // no more status lines
         }
         bench.device(t);
+        guard.armband_alive(t); // the armband streams: only the orthosis is on trial
         changes.extend(guard.tick(t).1);
         t += 10 * MS;
     }
@@ -194,6 +195,7 @@ fn after_an_unplug_the_link_comes_back_and_motion_waits_for_a_new_command() {
             bench.line = device;
         }
         bench.device(t);
+        guard.armband_alive(t); // the armband streams: only the orthosis is on trial
         changes.extend(guard.tick(t).1);
         t += 10 * MS;
     }
