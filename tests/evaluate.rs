@@ -169,9 +169,10 @@ fn selections_and_scenarios_say_what_they_lack() {
     let f = store.file("p9_open_only.csv", newer_layout_file(NEWER_HEADERS[0], 1200, 1_680_013_252_470_000_000, 0));
     store.import("p9", &[f]);
     let err = store.refused(&["--scenario", "condition"]);
-    assert!(err.contains("needs two conditions of p9") && err.contains("open-only"), "{err}");
+    assert!(err.contains("no fold could be scored: p9: the condition scenario needs two conditions"), "{err}");
+    assert!(err.contains("open-only"), "{err}");
     let err = store.refused(&["--scenario", "session"]);
-    assert!(err.contains("needs two sessions of p9"), "{err}");
+    assert!(err.contains("p9: the session scenario needs two sessions"), "{err}");
     let err = store.refused(&["--scenario", "subject"]);
     assert!(err.contains("needs two subjects"), "{err}");
     let err = store.refused(&["--subject", "p4"]);
@@ -241,4 +242,90 @@ fn experiments_run_on_the_stores_recordings_or_say_what_they_lack() {
     let row = metaemg::run_subject(&refs, "p9", &opts, 1, &orthotact::jobs::Progress::unwatched()).unwrap();
     assert_eq!(row.tasks, 1, "day 2's one recording is the test");
     assert!(row.accuracy.iter().all(|a| (0.0..=1.0).contains(a)), "{row:?}");
+}
+
+/// The lab's sessions hold single-intent files (open-only, close-only): a fold whose training
+/// part lacks a class is listed as not scored and the others go on; selections take lists and
+/// negations; every fold reports the event metrics, and `--predictions` writes the per-timestep
+/// predictions they come from.
+#[test]
+fn single_intent_files_are_passed_over_and_the_event_metrics_are_recomputable() {
+    let store = Store::new();
+    let start = 1_680_013_252_470_000_000;
+    let full = newer_layout_file(NEWER_HEADERS[0], 2400, start, 0);
+    // A close-only recording: the same cues with open replaced by relax.
+    let close_only: String = newer_layout_file(NEWER_HEADERS[0], 2400, start + 60_000_000_000, 0)
+        .lines()
+        .enumerate()
+        .map(|(k, l)| if k > 0 && l.starts_with("1,") { format!("0{}\n", &l[1..]) } else { format!("{l}\n") })
+        .collect();
+    let files = [
+        store.file("p9_static_resting.csv", full),
+        store.file("p9_close_only.csv", close_only),
+        store.file("p9_static_hanging.csv", newer_layout_file(NEWER_HEADERS[0], 2400, start + 120_000_000_000, 0)),
+    ];
+    store.import("p9", &files);
+
+    let e = store.evaluate(&["--scenario", "self"]);
+    let folds = e["folds"].as_array().unwrap();
+    assert_eq!(folds.len(), 2, "the two full recordings are scored");
+    let skipped: Vec<&str> = e["skipped"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
+    assert_eq!(skipped.len(), 1, "{skipped:?}");
+    assert!(skipped[0].contains("p9_close_only.csv") && skipped[0].contains("holds no `open` sample"), "{skipped:?}");
+    for key in ["raw_accuracy", "transition_accuracy", "transition_latency_ms", "transitions"] {
+        assert!(e.get(key).is_some(), "pooled {key}: {e}");
+        assert!(folds[0].get(key).is_some(), "per fold {key}");
+    }
+    assert_eq!(e["transition_rules"], serde_json::json!({"buffer_s": 4.0, "relax_allowed": true}));
+    // Every change of `gt` after each file's first round is a transition: two rounds of four
+    // segments, the second round's changes (relax→open→relax→close) are the test part's.
+    let per_fold: Vec<u64> = folds.iter().map(|f| f["transitions"].as_u64().unwrap()).collect();
+    assert_eq!(per_fold, [3, 3], "{per_fold:?}");
+    assert_eq!(e["transitions"], 6);
+
+    // The condition scenario runs too: the close-only condition's fold is passed over.
+    let e = store.evaluate(&["--scenario", "condition"]);
+    assert_eq!(e["folds"].as_array().unwrap().len(), 2);
+    assert!(e["skipped"][0].as_str().unwrap().contains("close-only → the others"), "{}", e["skipped"]);
+
+    // Lists and negations; the predictions a reviewer can recompute every figure from.
+    let out = store.data.parent().unwrap().join("predictions");
+    let e = store.evaluate(&[
+        "--train",
+        "recording=*static_resting*",
+        "--test",
+        "condition=!resting/motor-off|close-only",
+        "--strict-transitions",
+        "--predictions",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(e["folds"][0]["test"].as_array().unwrap().len(), 1, "hanging only: {}", e["folds"][0]["test"]);
+    assert_eq!(e["transition_rules"], serde_json::json!({"buffer_s": 1.0, "relax_allowed": false}));
+    let csvs: Vec<PathBuf> = std::fs::read_dir(&out).unwrap().map(|d| d.unwrap().path()).collect();
+    assert_eq!(csvs.len(), 1, "{csvs:?}");
+    let mut reader = csv::Reader::from_path(&csvs[0]).unwrap();
+    assert_eq!(reader.headers().unwrap(), vec!["t", "gt", "prediction", "p_relax", "p_open", "p_close"]);
+    let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+    assert_eq!(rows.len() as u64, e["folds"][0]["window"]["samples"].as_u64().unwrap());
+    let right = rows.iter().filter(|r| r[1] == r[2]).count() as f64 / rows.len() as f64;
+    assert!((right - e["raw_accuracy"].as_f64().unwrap()).abs() < 1e-12, "raw accuracy from the CSV: {right}");
+    let changes = rows.windows(2).filter(|w| w[0][1] != w[1][1]).count() as u64;
+    assert_eq!(e["transitions"].as_u64(), Some(changes), "a transition at each change of gt");
+    // Held decisions: the prediction changes only with a new decision (new probabilities), and
+    // decisions come at 5 Hz (about every 20 rows of the 100 Hz envelope).
+    let probs = |r: &csv::StringRecord| (r[3].to_owned(), r[4].to_owned(), r[5].to_owned());
+    let decided = rows.windows(2).filter(|w| probs(&w[0]) != probs(&w[1])).count();
+    assert!(decided <= rows.len() / 19 + 1, "{decided} decisions in {} rows", rows.len());
+    for w in rows.windows(2) {
+        assert!(w[0][2] == w[1][2] || probs(&w[0]) != probs(&w[1]), "a prediction changed between decisions");
+    }
+
+    // An empty selection writes nothing.
+    let nothing = store.data.parent().unwrap().join("nothing");
+    let err =
+        store.refused(&["--train", "subject=p4", "--test", "subject=p9", "--predictions", nothing.to_str().unwrap()]);
+    assert!(err.contains("--train matches no stored recording"), "{err}");
+    assert!(!nothing.exists());
+    let err = store.refused(&["--train", "subject=p9,round=first", "--test", "day=1|", "--json"]);
+    assert!(err.contains("day: an empty value"), "{err}");
 }

@@ -18,7 +18,9 @@ pub struct EvaluateArgs {
     #[arg(long, value_enum, conflicts_with_all = ["train", "test"])]
     pub scenario: Option<Scenario>,
     /// Training recordings: key=value pairs such as subject=p4,condition=resting/motor-off,round=first
-    /// (keys: subject, session, day, condition, recording, round)
+    /// (keys: subject, session, day, condition, recording, round). A value may be a list
+    /// `a|b|c` (any of them) and may start with `!` (none of them):
+    /// `condition=!resting/motor-off`, `recording=*R_0*|*R_1*|*R_2*`
     #[arg(long, requires = "test")]
     pub train: Option<Selector>,
     /// Test recordings, as --train
@@ -33,6 +35,14 @@ pub struct EvaluateArgs {
     /// train stage takes
     #[arg(long, value_name = "FILE")]
     pub model_config: Option<PathBuf>,
+    /// Judge transitions with a 1 s buffer and no relax allowed (default: the stroke setting,
+    /// a 4 s buffer with relax allowed, since relax leaves the orthosis where it is)
+    #[arg(long)]
+    pub strict_transitions: bool,
+    /// Write one CSV per test part into DIR (`t, gt, prediction, p_relax, p_open, p_close`:
+    /// the per-timestep predictions every event figure is computed from)
+    #[arg(long, value_name = "DIR")]
+    pub predictions: Option<PathBuf>,
     /// Print JSON instead of the table
     #[arg(long)]
     pub json: bool,
@@ -69,7 +79,10 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
         }
         args.subject
             .iter()
-            .map(|s| Selector { subject: sel.subject.clone().or(Some(s.clone())), ..sel.clone() })
+            .map(|s| Selector {
+                subject: sel.subject.clone().or(Some(evaluate::Choice::one(s.clone()))),
+                ..sel.clone()
+            })
             .collect()
     };
     let (name, folds) = match (&args.scenario, &args.train, &args.test) {
@@ -109,12 +122,20 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
             eprint!("\r\x1b[2K");
         }
     };
+    let scoring = evaluate::Scoring {
+        rules: if args.strict_transitions {
+            crate::intent::events::TransitionRules::STRICT
+        } else {
+            crate::intent::events::TransitionRules::STROKE
+        },
+        predictions: args.predictions.clone(),
+    };
     let e = if metaemg {
         let mut opts = crate::experiment::metaemg::Options::small(crate::experiment::metaemg::Scenario::Session);
         opts.device = crate::learn::default_device();
-        evaluate::evaluate_metaemg(&cat, &name, &folds, &opts, 1, &mut progress)?
+        evaluate::evaluate_metaemg(&cat, &name, &folds, &opts, 1, &scoring, &mut progress)?
     } else {
-        evaluate::evaluate(&cat, &name, &folds, &config, &mut progress)?
+        evaluate::evaluate(&cat, &name, &folds, &config, &scoring, &mut progress)?
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&e)?);

@@ -8,245 +8,25 @@
 //! are turned into the envelope the live driver's `scaled-100hz` mode makes, so a model trained
 //! here meets the input it would meet live.
 
+use crate::intent::events::{self, EventScores, FileEvents, TransitionRules};
 use crate::intent::input::Rows;
-use crate::intent::live::filtered_predictions;
+use crate::intent::live::filtered_probabilities;
 use crate::intent::metrics::{Confusion, DECISION_HZ, decision_samples};
-use crate::intent::model::{CLASSES, IntentModel};
+use crate::intent::model::{CLASSES, IntentModel, argmax};
 use crate::model_spec::ModelConfig;
-use crate::protocol::Condition;
 use crate::session::Recording;
 use crate::session::catalogue::Stored;
-use crate::session::conditions::wildcard;
 use crate::signal::SignalKind;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 
-/// Which rows of a recording a fold uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Part {
-    #[default]
-    All,
-    /// The first relax → open → relax → close round.
-    FirstRound,
-    /// Everything after it.
-    Rest,
-}
+mod select;
+pub use select::{Choice, KEYS, Part, Selector};
 
-impl Part {
-    fn name(self) -> &'static str {
-        match self {
-            Part::All => "all",
-            Part::FirstRound => "first round",
-            Part::Rest => "after the first round",
-        }
-    }
-}
-
-/// A selection of stored recordings: `subject=p4,condition=resting/motor-off,round=first`.
-/// Keys: `subject`, `session` (id or its date part), `day`, `condition`, `recording` (a pattern
-/// on the name, `*` and `?`), `round` (`all`, `first`, `rest`). Every key given must match.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Selector {
-    pub subject: Option<String>,
-    pub session: Option<String>,
-    pub day: Option<u32>,
-    pub condition: Option<Condition>,
-    pub recording: Option<String>,
-    pub round: Part,
-}
-
-impl std::str::FromStr for Selector {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let mut sel = Selector::default();
-        for pair in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-            let (k, v) = pair.split_once('=').ok_or_else(|| format!("`{pair}`: write key=value"))?;
-            let v = v.trim();
-            match k.trim() {
-                "subject" => sel.subject = Some(v.to_owned()),
-                "session" => sel.session = Some(v.to_owned()),
-                "day" => sel.day = Some(v.parse().map_err(|_| format!("day `{v}`: a number"))?),
-                "condition" => sel.condition = Some(Condition::new(v)?),
-                "recording" => sel.recording = Some(v.to_owned()),
-                "round" => {
-                    sel.round = match v {
-                        "all" => Part::All,
-                        "first" => Part::FirstRound,
-                        "rest" => Part::Rest,
-                        _ => return Err(format!("round `{v}`: all, first or rest")),
-                    }
-                }
-                other => {
-                    let keys = ["subject", "session", "day", "condition", "recording", "round"];
-                    let hint = crate::text::closest(other, keys).map(|k| format!(" (did you mean `{k}`?)"));
-                    return Err(format!("unknown key `{other}`{}", hint.unwrap_or_default()));
-                }
-            }
-        }
-        Ok(sel)
-    }
-}
-
-impl Selector {
-    pub fn matches(&self, r: &Stored) -> bool {
-        let session_ok = self.session.as_ref().is_none_or(|s| {
-            r.session == *s
-                || r.session.split_once('/').is_some_and(|(_, date)| date == s || date.starts_with(s.as_str()))
-        });
-        self.subject.as_ref().is_none_or(|s| r.subject == *s)
-            && session_ok
-            && self.day.is_none_or(|d| r.day == d)
-            && self.condition.is_none_or(|c| r.condition == c)
-            && self.recording.as_ref().is_none_or(|p| wildcard(p, &r.name()) || wildcard(p, &r.file))
-    }
-
-    pub fn select(&self, cat: &[Stored]) -> Vec<(usize, Part)> {
-        (0..cat.len()).filter(|&i| self.matches(&cat[i])).map(|i| (i, self.round)).collect()
-    }
-}
-
-/// The thesis's evaluation scenarios.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Scenario {
-    /// Per recording: the first relax–open–relax–close round trains, the rest of it tests.
-    #[value(name = "self")]
-    #[serde(rename = "self")]
-    Within,
-    /// Per subject and condition: that condition's recordings train, the other conditions test.
-    Condition,
-    /// Per subject: the first session (day 1) trains, the next one (day 2) tests.
-    Session,
-    /// Leave one subject out: every other subject trains, that subject tests.
-    Subject,
-}
-
-impl Scenario {
-    pub fn name(self) -> &'static str {
-        match self {
-            Scenario::Within => "self",
-            Scenario::Condition => "condition",
-            Scenario::Session => "session",
-            Scenario::Subject => "subject",
-        }
-    }
-}
-
-/// One train/test split.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Fold {
-    pub name: String,
-    pub train: Vec<(usize, Part)>,
-    pub test: Vec<(usize, Part)>,
-}
-
-/// The folds of a scenario over the recordings `within` selects.
-pub fn scenario_folds(cat: &[Stored], within: &Selector, scenario: Scenario) -> Result<Vec<Fold>> {
-    let chosen: Vec<usize> = within.select(cat).into_iter().map(|(i, _)| i).collect();
-    if chosen.is_empty() {
-        bail!("no stored recording matches the selection{}", describe_store(cat));
-    }
-    let mut subjects: Vec<&str> = chosen.iter().map(|&i| cat[i].subject.as_str()).collect();
-    subjects.dedup();
-    let of = |s: &str| chosen.iter().copied().filter(|&i| cat[i].subject == s).collect::<Vec<_>>();
-    let mut folds = Vec::new();
-    match scenario {
-        Scenario::Within => {
-            for &i in &chosen {
-                folds.push(Fold {
-                    name: cat[i].name(),
-                    train: vec![(i, Part::FirstRound)],
-                    test: vec![(i, Part::Rest)],
-                });
-            }
-        }
-        Scenario::Condition => {
-            for s in &subjects {
-                let mine = of(s);
-                let mut conditions: Vec<Condition> = mine.iter().map(|&i| cat[i].condition).collect();
-                conditions.sort();
-                conditions.dedup();
-                if conditions.len() < 2 {
-                    bail!(
-                        "the condition scenario needs two conditions of {s}; their recordings are all `{}` \
-                         (import with --condition or a condition map to tell them apart)",
-                        conditions[0]
-                    );
-                }
-                for c in conditions {
-                    let (train, test): (Vec<usize>, Vec<usize>) = mine.iter().partition(|&&i| cat[i].condition == c);
-                    folds.push(Fold {
-                        name: format!("{s}: {c} → the others"),
-                        train: train.into_iter().map(|i| (i, Part::All)).collect(),
-                        test: test.into_iter().map(|i| (i, Part::All)).collect(),
-                    });
-                }
-            }
-        }
-        Scenario::Session => {
-            for s in &subjects {
-                let mine = of(s);
-                let mut sessions: Vec<&str> = mine.iter().map(|&i| cat[i].session.as_str()).collect();
-                sessions.dedup();
-                if sessions.len() < 2 {
-                    bail!("the session scenario needs two sessions of {s}; it has one ({})", sessions[0]);
-                }
-                let pick = |sess: &str| -> Vec<(usize, Part)> {
-                    mine.iter().copied().filter(|&i| cat[i].session == sess).map(|i| (i, Part::All)).collect()
-                };
-                folds.push(Fold {
-                    name: format!("{s}: {} → {}", sessions[0], sessions[1]),
-                    train: pick(sessions[0]),
-                    test: pick(sessions[1]),
-                });
-            }
-        }
-        Scenario::Subject => {
-            if subjects.len() < 2 {
-                bail!("leave-one-subject-out needs two subjects; the selection holds only {}", subjects[0]);
-            }
-            for s in &subjects {
-                let (test, train): (Vec<usize>, Vec<usize>) = chosen.iter().partition(|&&i| cat[i].subject == *s);
-                folds.push(Fold {
-                    name: format!("{s} left out"),
-                    train: train.into_iter().map(|i| (i, Part::All)).collect(),
-                    test: test.into_iter().map(|i| (i, Part::All)).collect(),
-                });
-            }
-        }
-    }
-    Ok(folds)
-}
-
-/// A fold from explicit selections.
-pub fn custom_fold(cat: &[Stored], train: &Selector, test: &Selector) -> Result<Fold> {
-    let (tr, te) = (train.select(cat), test.select(cat));
-    if tr.is_empty() {
-        bail!("--train matches no stored recording{}", describe_store(cat));
-    }
-    if te.is_empty() {
-        bail!("--test matches no stored recording{}", describe_store(cat));
-    }
-    // The same rows on both sides would score the training data.
-    for (i, p) in &tr {
-        if te.iter().any(|(j, q)| i == j && (p == q || *p == Part::All || *q == Part::All)) {
-            bail!("{} is in both --train and --test: choose round=first and round=rest to split it", cat[*i].name());
-        }
-    }
-    Ok(Fold { name: "custom".into(), train: tr, test: te })
-}
-
-fn describe_store(cat: &[Stored]) -> String {
-    if cat.is_empty() {
-        return " (the store holds no completed recording: `orthotact import` brings a lab's files in)".into();
-    }
-    let mut subjects: Vec<&str> = cat.iter().map(|r| r.subject.as_str()).collect();
-    subjects.sort();
-    subjects.dedup();
-    format!(" (the store's subjects: {})", subjects.join(", "))
-}
+mod folds;
+pub use folds::{Fold, Scenario, custom_fold, scenario_folds};
 
 /// Accuracy, per-class accuracy and confusion of one set of predictions.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -281,6 +61,29 @@ pub struct FoldResult {
     pub window: Scores,
     /// The live pipeline: median filter, a decision at 5 Hz.
     pub live: Scores,
+    /// Event metrics of the per-timestep predictions (each live decision held until the next).
+    #[serde(flatten)]
+    pub events: EventScores,
+    /// The same, per test part.
+    pub files: Vec<FileResult>,
+}
+
+/// One test part's event metrics.
+#[derive(Debug, Clone, Serialize)]
+pub struct FileResult {
+    pub name: String,
+    pub samples: usize,
+    #[serde(flatten)]
+    pub events: EventScores,
+}
+
+/// How `evaluate` scores beyond the model: the transition rules, and where the per-timestep
+/// predictions go.
+#[derive(Debug, Clone, Default)]
+pub struct Scoring {
+    pub rules: TransitionRules,
+    /// `--predictions DIR`: one CSV per test part (`t, gt, prediction, p_relax, p_open, p_close`).
+    pub predictions: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -297,7 +100,13 @@ pub struct Evaluation {
     /// Every fold's predictions together.
     pub window: Scores,
     pub live: Scores,
-    /// Test parts a method could not score, and why (MetaEMG needs a round to adapt on).
+    /// Event metrics over every fold's test parts: raw accuracy averaged over them,
+    /// transitions pooled.
+    #[serde(flatten)]
+    pub events: EventScores,
+    pub transition_rules: TransitionRules,
+    /// Folds and test parts that could not be scored, and why (a training part without a
+    /// class; MetaEMG needs a round to adapt on).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub skipped: Vec<String>,
 }
@@ -312,7 +121,7 @@ pub(crate) struct Cache<'a> {
 }
 
 impl Cache<'_> {
-    pub(crate) fn part(&mut self, i: usize, part: Part) -> Result<Recording> {
+    fn load(&mut self, i: usize) -> Result<&Recording> {
         if !self.recordings.contains_key(&i) {
             let r = &self.cat[i];
             let mut rec = Recording::read(&r.path)?;
@@ -323,23 +132,66 @@ impl Cache<'_> {
             let rec = if rec.signal == SignalKind::Raw && !self.keep_raw { rec.envelope() } else { rec };
             self.recordings.insert(i, rec);
         }
-        let rec = &self.recordings[&i];
+        Ok(&self.recordings[&i])
+    }
+
+    fn range(&mut self, i: usize, part: Part) -> Result<std::ops::Range<usize>> {
+        let rec = self.load(i)?;
         let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
         let end = crate::learn::corpus::first_round_end(&labels);
-        let range = match part {
+        Ok(match part {
             Part::All => 0..labels.len(),
             Part::FirstRound => 0..end,
             Part::Rest => end..labels.len(),
-        };
-        if range.is_empty() {
-            bail!(
+        })
+    }
+
+    /// Why a part holds no rows (a recording of fewer than one round has nothing after it).
+    pub(crate) fn lacks_rows(&mut self, i: usize, part: Part) -> Result<Option<String>> {
+        Ok(self.range(i, part)?.is_empty().then(|| {
+            format!(
                 "{} has no rows {}: it holds fewer than one relax–open–relax–close round",
                 self.cat[i].name(),
                 part.name()
-            );
+            )
+        }))
+    }
+
+    pub(crate) fn part(&mut self, i: usize, part: Part) -> Result<Recording> {
+        let range = self.range(i, part)?;
+        if range.is_empty() {
+            bail!("{}", self.lacks_rows(i, part)?.unwrap_or_default());
         }
+        let rec = &self.recordings[&i];
         Ok(rec.with_samples(rec.samples[range].to_vec()))
     }
+}
+
+/// A part's name in tables and messages.
+pub(crate) fn part_name(cat: &[Stored], i: usize, part: Part) -> String {
+    match part {
+        Part::All => cat[i].name(),
+        _ => format!("{} ({})", cat[i].name(), part.name()),
+    }
+}
+
+/// Why a fold's training part cannot train a model for every class it should know (the
+/// intents, or every class the training data names), or None.
+pub(crate) fn missing_classes(cat: &[Stored], fold: &Fold, labels: &[usize]) -> Option<String> {
+    let mut seen = vec![0usize; labels.iter().max().map_or(0, |m| m + 1).max(CLASSES)];
+    for &l in labels {
+        seen[l] += 1;
+    }
+    let declared = fold.train.first().map(|(i, _)| cat[*i].classes.clone()).unwrap_or_default();
+    let missing: Vec<String> = (0..seen.len())
+        .filter(|&k| seen[k] == 0)
+        .map(|k| format!("`{}`", crate::session::meta::class_name(&declared, k)))
+        .collect();
+    if missing.is_empty() {
+        return None;
+    }
+    let parts: Vec<String> = fold.train.iter().map(|&(i, p)| part_name(cat, i, p)).collect();
+    Some(format!("{}: its training part ({}) holds no {} sample", fold.name, parts.join(", "), missing.join(" or ")))
 }
 
 mod meta;
@@ -351,13 +203,14 @@ pub fn evaluate_metaemg(
     folds: &[Fold],
     opts: &crate::experiment::metaemg::Options,
     seed: i64,
+    scoring: &Scoring,
     progress: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<Evaluation> {
     let model = serde_json::json!({
         "kind": "metaemg", "window": opts.spec.window, "stride": opts.spec.stride, "hidden": opts.model.hidden,
         "meta_epochs": opts.maml.epochs, "adaptation_steps": opts.maml.finetune_epochs, "seed": seed,
     });
-    run_folds(cat, scenario, folds, model, false, progress, |cache, fold| {
+    run_folds(cat, scenario, folds, model, false, scoring, progress, |cache, fold| {
         meta::score_fold(cache, cat, fold, opts, seed)
     })
 }
@@ -365,17 +218,40 @@ pub fn evaluate_metaemg(
 /// (predicted, truth) labels, row by row.
 type Predictions = (Vec<u8>, Vec<u8>);
 
-/// One fold's predictions: every scored row (window), the live pipeline's decisions (live), and
-/// how many rows trained.
+/// One scored test part as the live pipeline meets it: the median-filtered probabilities of
+/// every row, from which the 5 Hz decisions and the per-timestep predictions follow.
+pub(crate) struct TestPart {
+    pub name: String,
+    pub rate_hz: f64,
+    pub truth: Vec<u8>,
+    pub probs: Vec<Vec<f64>>,
+}
+
+impl TestPart {
+    /// The live decisions `(row, label)`, at [`DECISION_HZ`].
+    fn decisions(&self) -> Vec<(usize, u8)> {
+        decision_samples(self.truth.len(), self.rate_hz, DECISION_HZ)
+            .map(|k| (k, argmax(&self.probs[k]) as u8))
+            .collect()
+    }
+}
+
+/// One fold's predictions: every scored row (window), each test part as the live pipeline
+/// meets it, and how many rows trained.
 #[derive(Default)]
 pub(crate) struct FoldScores {
     pub train_rows: usize,
-    /// Test parts left unscored, and why.
+    /// Test parts (or the whole fold) left unscored, and why.
     pub skipped: Vec<String>,
     /// Every scored row.
     pub window: Predictions,
-    /// Each 5 Hz decision.
-    pub live: Predictions,
+    pub parts: Vec<TestPart>,
+}
+
+impl FoldScores {
+    fn unscored(why: String) -> FoldScores {
+        FoldScores { skipped: vec![why], ..FoldScores::default() }
+    }
 }
 
 /// Trains and tests `config` on every fold; `progress(done, total, what)` is told before each.
@@ -384,6 +260,7 @@ pub fn evaluate(
     scenario: &str,
     folds: &[Fold],
     config: &ModelConfig,
+    scoring: &Scoring,
     progress: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<Evaluation> {
     let spec = config.input();
@@ -396,6 +273,9 @@ pub fn evaluate(
     let score = |cache: &mut Cache, fold: &Fold| -> Result<FoldScores> {
         let mut train = Rows::default();
         for &(i, part) in &fold.train {
+            if let Some(why) = cache.lacks_rows(i, part)? {
+                return Ok(FoldScores::unscored(format!("{}: {why}", fold.name)));
+            }
             train.extend(rows_of(cache, i, part)?.0);
         }
         if !matches!(config, ModelConfig::Lda { .. })
@@ -407,34 +287,42 @@ pub fn evaluate(
                 fold.name
             );
         }
+        // The lab's sessions hold single-intent recordings: a fold whose training part lacks a
+        // class is said and passed over, the other folds go on.
+        if let Some(why) = missing_classes(cat, fold, &train.y) {
+            return Ok(FoldScores::unscored(why));
+        }
         let model = config.fit(&train).with_context(|| format!("training on {}", fold.name))?;
         let mut out = FoldScores { train_rows: train.len(), ..Default::default() };
         for &(i, part) in &fold.test {
+            if let Some(why) = cache.lacks_rows(i, part)? {
+                out.skipped.push(why);
+                continue;
+            }
             let (rows, rate) = rows_of(cache, i, part)?;
             let truth = rows.labels_u8();
             out.window.0.extend(rows.x.iter().map(|x| model.predict(x) as u8));
             out.window.1.extend(&truth);
             // A fresh copy per test recording: an adapting model (SemiEMG) starts each one as trained.
             let mut m: Box<dyn IntentModel> = model.boxed_clone();
-            let filtered = filtered_predictions(m.as_mut(), &rows);
-            for k in decision_samples(truth.len(), rate, DECISION_HZ) {
-                out.live.0.push(filtered[k]);
-                out.live.1.push(truth[k]);
-            }
+            let probs = filtered_probabilities(m.as_mut(), &rows);
+            out.parts.push(TestPart { name: part_name(cat, i, part), rate_hz: rate, truth, probs });
         }
         Ok(out)
     };
-    run_folds(cat, scenario, folds, serde_json::to_value(config)?, keep_raw, progress, score)
+    run_folds(cat, scenario, folds, serde_json::to_value(config)?, keep_raw, scoring, progress, score)
 }
 
 /// Every fold through `score`, gathered into one evaluation (`model` is what the table and
 /// JSON say was evaluated).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn run_folds(
     cat: &[Stored],
     scenario: &str,
     folds: &[Fold],
     model: serde_json::Value,
     keep_raw: bool,
+    scoring: &Scoring,
     progress: &mut dyn FnMut(usize, usize, &str),
     mut score: impl FnMut(&mut Cache, &Fold) -> Result<FoldScores>,
 ) -> Result<Evaluation> {
@@ -442,21 +330,35 @@ pub(crate) fn run_folds(
     let mut results = Vec::new();
     let mut skipped = Vec::new();
     let (mut all_window, mut all_live): (Predictions, Predictions) = Default::default();
+    let mut all_files: Vec<FileEvents> = Vec::new();
     for (n, fold) in folds.iter().enumerate() {
         progress(n, folds.len(), &fold.name);
-        let FoldScores { train_rows, window, live, skipped: unscored } = score(&mut cache, fold)?;
+        if let Some(why) = &fold.unscored {
+            skipped.push(why.clone());
+            continue;
+        }
+        let FoldScores { train_rows, window, parts, skipped: unscored } = score(&mut cache, fold)?;
         skipped.extend(unscored);
         if window.0.is_empty() {
             continue; // nothing of the fold could be scored: said in `skipped`
         }
-        let names = |v: &[(usize, Part)]| -> Vec<String> {
-            v.iter()
-                .map(|(i, p)| match p {
-                    Part::All => cat[*i].name(),
-                    _ => format!("{} ({})", cat[*i].name(), p.name()),
-                })
-                .collect()
-        };
+        let mut live: Predictions = Default::default();
+        let (mut fold_files, mut files) = (Vec::new(), Vec::new());
+        for part in &parts {
+            let decisions = part.decisions();
+            for &(k, label) in &decisions {
+                live.0.push(label);
+                live.1.push(part.truth[k]);
+            }
+            let pred = events::hold_decisions(part.truth.len(), &decisions);
+            if let Some(dir) = &scoring.predictions {
+                write_predictions(dir, n, part, &decisions, &pred)?;
+            }
+            let file = events::file_events(&pred, &part.truth, part.rate_hz, scoring.rules);
+            files.push(FileResult { name: part.name.clone(), samples: file.samples, events: events::pool([&file]) });
+            fold_files.push(file);
+        }
+        let names = |v: &[(usize, Part)]| -> Vec<String> { v.iter().map(|&(i, p)| part_name(cat, i, p)).collect() };
         results.push(FoldResult {
             name: fold.name.clone(),
             train: names(&fold.train),
@@ -464,7 +366,10 @@ pub(crate) fn run_folds(
             train_rows,
             window: Scores::new(&window.0, &window.1),
             live: Scores::new(&live.0, &live.1),
+            events: events::pool(&fold_files),
+            files,
         });
+        all_files.extend(fold_files);
         all_window.0.extend(window.0);
         all_window.1.extend(window.1);
         all_live.0.extend(live.0);
@@ -486,9 +391,55 @@ pub(crate) fn run_folds(
         live_accuracy: mean(&|r| r.live.accuracy),
         window,
         live: Scores::new(&all_live.0, &all_live.1),
+        events: events::pool(&all_files),
+        transition_rules: scoring.rules,
         folds: results,
         skipped,
     })
+}
+
+/// `--predictions DIR`: one test part's per-timestep predictions, so a reviewer can recompute
+/// every figure. Rows before the first decision predict relax with no probabilities.
+fn write_predictions(
+    dir: &std::path::Path,
+    fold: usize,
+    part: &TestPart,
+    decisions: &[(usize, u8)],
+    pred: &[u8],
+) -> Result<()> {
+    let safe: String =
+        part.name.chars().map(|c| if c.is_ascii_alphanumeric() || "-_.".contains(c) { c } else { '_' }).collect();
+    let path = dir.join(format!("{:03}_{safe}.csv", fold + 1));
+    let write = || -> Result<()> {
+        // Made with the first part scored, so a refused evaluation writes nothing.
+        crate::session::fsutil::create_private_dir_all(dir)?;
+        let file = crate::session::fsutil::create_private_file(&path)?;
+        let mut w = csv::Writer::from_writer(std::io::BufWriter::new(file));
+        let classes = part.probs.first().map_or(CLASSES, Vec::len).max(CLASSES);
+        let mut header = vec!["t".to_owned(), "gt".into(), "prediction".into()];
+        header.extend((0..classes).map(|k| match k {
+            0 => "p_relax".to_owned(),
+            1 => "p_open".into(),
+            2 => "p_close".into(),
+            k => format!("p_{k}"),
+        }));
+        w.write_record(&header)?;
+        let mut held: Option<usize> = None;
+        let mut next = decisions.iter().peekable();
+        for (k, (truth, predicted)) in part.truth.iter().zip(pred).enumerate() {
+            if next.peek().is_some_and(|d| d.0 == k) {
+                held = next.next().map(|d| d.0);
+            }
+            let mut row = vec![format!("{:.4}", k as f64 / part.rate_hz), truth.to_string(), predicted.to_string()];
+            row.extend((0..classes).map(|c| {
+                held.map_or(String::new(), |d| format!("{:.6}", part.probs[d].get(c).copied().unwrap_or(0.0)))
+            }));
+            w.write_record(&row)?;
+        }
+        w.flush()?;
+        Ok(())
+    };
+    write().with_context(|| format!("writing predictions to {}", path.display()))
 }
 
 /// What a model needs that a recording lacks, in the operator's words.
@@ -540,32 +491,47 @@ pub fn table(e: &Evaluation) -> String {
         (0..e.classes.len()).map(|k| format!(" {:>6}", pct(s.per_class.get(k).copied().flatten()))).collect()
     };
     let header: String = e.classes.iter().map(|c| format!(" {:>6}", clip(c, 6))).collect();
-    let _ = writeln!(out, "{:<52} {:>9} {:>9} {:>8} {:>7}{header}", "fold", "train", "test", "window%", "live%");
+    let event = |ev: &EventScores| -> String {
+        let ms = ev.transition_latency_ms.map_or("     -".to_owned(), |v| format!("{v:6.0}"));
+        format!(" {:>6} {:>6} {:>5} {ms}", pct(Some(ev.raw_accuracy)), pct(ev.transition_accuracy), ev.transitions)
+    };
+    let _ = writeln!(
+        out,
+        "{:<44} {:>8} {:>8} {:>7} {:>6} {:>6} {:>6} {:>5} {:>6}{header}",
+        "fold", "train", "test", "window%", "live%", "raw%", "trans%", "n", "lat ms"
+    );
     for f in &e.folds {
         let _ = writeln!(
             out,
-            "{:<52} {:>9} {:>9} {:>8} {:>7}{}",
-            clip(&f.name, 52),
+            "{:<44} {:>8} {:>8} {:>7} {:>6}{}{}",
+            clip(&f.name, 44),
             f.train_rows,
             f.window.samples,
             pct(Some(f.window.accuracy)),
             pct(Some(f.live.accuracy)),
+            event(&f.events),
             per_class(&f.window),
         );
     }
     let _ = writeln!(
         out,
-        "{:<52} {:>9} {:>9} {:>8} {:>7}{}",
-        format!("mean of {} fold(s)", e.folds.len()),
+        "{:<44} {:>8} {:>8} {:>7} {:>6}{}{}",
+        format!("mean of {} fold(s); pooled events", e.folds.len()),
         "",
         e.window.samples,
         pct(Some(e.window_accuracy)),
         pct(Some(e.live_accuracy)),
+        event(&e.events),
         per_class(&e.window),
     );
+    let rules = e.transition_rules;
     let _ = writeln!(
         out,
-        "window%: every test row; live%: median-filtered decisions at {DECISION_HZ} Hz; per class: window"
+        "window%: every test row; live%: median-filtered decisions at {DECISION_HZ} Hz; per class: window\n\
+         raw%: per-timestep predictions (each decision held until the next), per test part, averaged; \
+         trans%: correct transitions of n, {} s buffer, relax {}; lat ms: median latency of the correct ones",
+        rules.buffer_s,
+        if rules.relax_allowed { "allowed" } else { "not allowed" }
     );
     for s in &e.skipped {
         let _ = writeln!(out, "not scored: {s}");

@@ -155,6 +155,11 @@ impl LivePipeline {
 /// Offline: runs prepared rows through the model and the median filter as the live pipeline
 /// would, returning the filtered prediction of every row (for evaluation on held-out recordings).
 pub fn filtered_predictions(model: &mut dyn IntentModel, rows: &Rows) -> Vec<u8> {
+    filtered_probabilities(model, rows).iter().map(|p| argmax(p) as u8).collect()
+}
+
+/// The median-filtered probabilities of every row, as the live pipeline's decisions read them.
+pub fn filtered_probabilities(model: &mut dyn IntentModel, rows: &Rows) -> Vec<Vec<f64>> {
     // One filter per class the model gives a probability for (a data set may have more than 3).
     let mut median: Vec<MedianFilter> = Vec::new();
     rows.x
@@ -164,8 +169,7 @@ pub fn filtered_predictions(model: &mut dyn IntentModel, rows: &Rows) -> Vec<u8>
             if median.len() < raw.len() {
                 median.resize_with(raw.len(), || MedianFilter::new(MEDIAN_WINDOW));
             }
-            let p: Vec<f64> = raw.iter().zip(median.iter_mut()).map(|(p, m)| m.push(*p)).collect();
-            argmax(&p) as u8
+            raw.iter().zip(median.iter_mut()).map(|(p, m)| m.push(*p)).collect()
         })
         .collect()
 }

@@ -1,5 +1,6 @@
 //! The classifiers that infer intents ([`crate::vocab::Intent`]), behind one [`model::IntentModel`] trait.
 
+pub mod events;
 pub mod forest;
 pub mod input;
 pub mod lda;

@@ -9,10 +9,9 @@
 //! Live scoring runs the window predictions through the live pipeline's median filter (its
 //! 0.2 s, in windows) and takes a decision at 5 Hz, as for the other models.
 
-use super::{Cache, Fold, FoldScores};
+use super::{Cache, Fold, FoldScores, TestPart, missing_classes, part_name};
 use crate::experiment::metaemg::Options;
 use crate::intent::live::MEDIAN_WINDOW;
-use crate::intent::metrics::{DECISION_HZ, decision_samples};
 use crate::intent::model::{CLASSES, argmax};
 use crate::learn::corpus::{RecordingRef, Task, WindowSet, first_round_end, window_split};
 use crate::learn::maml::{FunctionalMlp, adapt, forward, meta_train};
@@ -52,6 +51,16 @@ pub(crate) fn score_fold(
     opts: &Options,
     seed: i64,
 ) -> Result<FoldScores> {
+    let mut labels = Vec::new();
+    for &(i, part) in &fold.train {
+        if let Some(why) = cache.lacks_rows(i, part)? {
+            return Ok(FoldScores::unscored(format!("{}: {why}", fold.name)));
+        }
+        labels.extend(cache.part(i, part)?.samples.iter().map(|s| s.gt as usize));
+    }
+    if let Some(why) = missing_classes(cat, fold, &labels) {
+        return Ok(FoldScores::unscored(why));
+    }
     let mut tasks = Vec::new();
     let mut train_rows = 0;
     for &(i, part) in &fold.train {
@@ -81,6 +90,10 @@ pub(crate) fn score_fold(
     )?;
     let mut out = FoldScores { train_rows, ..Default::default() };
     for &(i, part) in &fold.test {
+        if let Some(why) = cache.lacks_rows(i, part)? {
+            out.skipped.push(why);
+            continue;
+        }
         let (support, query, rate) = windows(cache, cat, i, part, opts, false)?;
         if support.is_empty() || query.is_empty() {
             out.skipped.push(format!(
@@ -101,18 +114,13 @@ pub(crate) fn score_fold(
         let truth: Vec<u8> = Vec::<i64>::try_from(&query.y)?.iter().map(|y| *y as u8).collect();
         out.window.0.extend(probs.iter().map(|p| argmax(p) as u8));
         out.window.1.extend(&truth);
-        // The live pipeline's median filter and 5 Hz decisions, at the windows' rate.
+        // The live pipeline's median filter, at the windows' rate; its 5 Hz decisions follow.
         let window_rate = rate / opts.spec.stride as f64;
         let width = (MEDIAN_WINDOW / opts.spec.stride).max(1);
         let mut median: Vec<MedianFilter> = (0..CLASSES).map(|_| MedianFilter::new(width)).collect();
-        let filtered: Vec<u8> = probs
-            .iter()
-            .map(|p| argmax(&p.iter().zip(median.iter_mut()).map(|(v, m)| m.push(*v)).collect::<Vec<_>>()) as u8)
-            .collect();
-        for k in decision_samples(truth.len(), window_rate, DECISION_HZ) {
-            out.live.0.push(filtered[k]);
-            out.live.1.push(truth[k]);
-        }
+        let filtered: Vec<Vec<f64>> =
+            probs.iter().map(|p| p.iter().zip(median.iter_mut()).map(|(v, m)| m.push(*v)).collect()).collect();
+        out.parts.push(TestPart { name: part_name(cat, i, part), rate_hz: window_rate, truth, probs: filtered });
     }
     Ok(out)
 }
