@@ -329,3 +329,52 @@ fn single_intent_files_are_passed_over_and_the_event_metrics_are_recomputable() 
     let err = store.refused(&["--train", "subject=p9,round=first", "--test", "day=1|", "--json"]);
     assert!(err.contains("day: an empty value"), "{err}");
 }
+
+/// `--model reactemg` on a tiny budget: pretrained once on the other subject and kept, reused
+/// on the next run; every adaptation scores the folds with the event metrics; a subject alone in
+/// the store is not scored unless trained from scratch.
+#[test]
+fn reactemg_pretrains_once_adapts_and_scores_per_timestep() {
+    use orthotact::experiment::evaluate::{self, ReactOptions, Scenario, Scoring, Selector};
+    use orthotact::learn::reactemg::{Adapt, ReactConfig, TrainConfig};
+    let store = Store::new();
+    let start = 1_680_013_252_470_000_000;
+    let p9 = store.file("p9_static_resting.csv", newer_layout_file(NEWER_HEADERS[0], 2400, start, 0));
+    store.import("p9", &[p9]);
+    let tiny = |adapt| ReactOptions {
+        config: ReactConfig { window_s: 1.0, patch: 4, width: 16, layers: 1, heads: 2, lora_rank: 2 },
+        pretrain: TrainConfig { epochs: 2, lr: 1e-3, batch: 16, stride_s: 0.5, seed: 1 },
+        adapt,
+        adaptation: TrainConfig { epochs: 2, lr: 1e-3, batch: 16, stride_s: 0.5, seed: 2 },
+        models: store.data.join(".models/reactemg"),
+        device: tch::Device::Cpu,
+    };
+    let run = |opts: &ReactOptions| {
+        let (cat, _) = orthotact::session::catalogue::catalogue_and_left_out(&store.data).unwrap();
+        let folds = evaluate::scenario_folds(&cat, &Selector::default(), Scenario::Within).unwrap();
+        evaluate::evaluate_reactemg(&cat, "self", &folds, opts, &Scoring::default(), &mut |_, _, _| {})
+    };
+    // One subject: nothing to pretrain on.
+    let err = run(&tiny(Adapt::Full)).unwrap_err();
+    assert!(format!("{err:#}").contains("no recording of another subject than p9 to pretrain on"), "{err:#}");
+    let e = run(&tiny(Adapt::Scratch)).unwrap();
+    assert_eq!(e.folds.len(), 1);
+    assert!(e.events.transitions > 0 && (0.0..=1.0).contains(&e.events.raw_accuracy));
+
+    let p8 = store.file("p8_static_resting.csv", newer_layout_file(NEWER_HEADERS[0], 2400, start + 60_000_000_000, 0));
+    store.import("p8", &[p8]);
+    let e = run(&tiny(Adapt::Full)).unwrap();
+    assert_eq!(e.folds.len(), 2);
+    assert!(e.notes.iter().any(|n| n.contains("pretrained on 1 recording(s)")), "{:?}", e.notes);
+    let kept: Vec<_> = std::fs::read_dir(store.data.join(".models/reactemg")).unwrap().collect();
+    assert_eq!(kept.len(), 4, "one pretrained model per left-out subject: json and weights");
+    for adapt in [Adapt::Lora, Adapt::Head, Adapt::None] {
+        let e = run(&tiny(adapt)).unwrap();
+        assert!(e.notes.iter().filter(|n| n.contains("(kept, trained in")).count() == 2, "{adapt:?}: {:?}", e.notes);
+        assert_eq!(e.folds.len(), 2, "{adapt:?}");
+        assert_eq!(e.folds[0].window.samples, e.folds[0].files[0].samples);
+    }
+    // The kept store is not a subject of the store.
+    let (cat, _) = orthotact::session::catalogue::catalogue_and_left_out(&store.data).unwrap();
+    assert!(cat.iter().all(|r| !r.subject.starts_with('.')));
+}

@@ -27,14 +27,20 @@ pub struct EvaluateArgs {
     #[arg(long, requires = "train")]
     pub test: Option<Selector>,
     /// lda, shrinkage-lda, hudgins-lda (MAV ZC SSC WL of 200-sample windows), semiemg, forest,
-    /// transformer, or metaemg (meta-trained on the training parts, adapted on each test part's
-    /// first round, scored on the rest), with the thesis's settings
+    /// transformer, metaemg (meta-trained on the training parts, adapted on each test part's
+    /// first round, scored on the rest), with the thesis's settings; or reactemg (a per-timestep
+    /// transformer over 3 s windows, pretrained on the store's other subjects, see --adapt)
     #[arg(long, default_value = "lda", conflicts_with = "model_config")]
     pub model: String,
     /// A TOML model table (`kind = "lda"`, `shrinkage = "auto"`, `[input]` …), as a protocol's
     /// train stage takes
     #[arg(long, value_name = "FILE")]
     pub model_config: Option<PathBuf>,
+    /// How reactemg meets the fold's training part after pretraining on the store's other
+    /// subjects: full (every weight), lora (rank-16 adapters), head (the intent head), none
+    /// (zero-shot) or scratch (no pretraining: the training part alone)
+    #[arg(long, value_enum, default_value = "full")]
+    pub adapt: crate::learn::reactemg::Adapt,
     /// Judge transitions with a 1 s buffer and no relax allowed (default: the stroke setting,
     /// a 4 s buffer with relax allowed, since relax leaves the orthosis where it is)
     #[arg(long)]
@@ -51,9 +57,10 @@ pub struct EvaluateArgs {
 pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
     // MetaEMG is not a per-row classifier: it adapts per test recording (its own fold scorer).
     let metaemg = args.model_config.is_none() && args.model == "metaemg";
+    let reactemg = args.model_config.is_none() && args.model == "reactemg";
     let config: ModelConfig = match &args.model_config {
         Some(file) => crate::config::parse_file(file)?,
-        None if metaemg => ModelConfig::default(),
+        None if metaemg || reactemg => ModelConfig::default(),
         None => evaluate::named_model(&args.model)?,
     };
     let (cat, looped) = crate::session::catalogue::catalogue_and_left_out(data_dir)?;
@@ -130,7 +137,10 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
         },
         predictions: args.predictions.clone(),
     };
-    let e = if metaemg {
+    let e = if reactemg {
+        let opts = evaluate::ReactOptions::new(data_dir.join(".models/reactemg"), args.adapt);
+        evaluate::evaluate_reactemg(&cat, &name, &folds, &opts, &scoring, &mut progress)?
+    } else if metaemg {
         let mut opts = crate::experiment::metaemg::Options::small(crate::experiment::metaemg::Scenario::Session);
         opts.device = crate::learn::default_device();
         evaluate::evaluate_metaemg(&cat, &name, &folds, &opts, 1, &scoring, &mut progress)?

@@ -105,6 +105,9 @@ pub struct Evaluation {
     #[serde(flatten)]
     pub events: EventScores,
     pub transition_rules: TransitionRules,
+    /// What took how long (pretraining, adaptation), for models that say.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
     /// Folds and test parts that could not be scored, and why (a training part without a
     /// class; MetaEMG needs a round to adapt on).
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -195,6 +198,25 @@ pub(crate) fn missing_classes(cat: &[Stored], fold: &Fold, labels: &[usize]) -> 
 }
 
 mod meta;
+mod react;
+pub use react::ReactOptions;
+
+/// ReactEMG in the folds (`--model reactemg`): see the `react` module.
+pub fn evaluate_reactemg(
+    cat: &[Stored],
+    scenario: &str,
+    folds: &[Fold],
+    opts: &ReactOptions,
+    scoring: &Scoring,
+    progress: &mut dyn FnMut(usize, usize, &str),
+) -> Result<Evaluation> {
+    let mut timings = Vec::new();
+    let mut e = run_folds(cat, scenario, folds, opts.describe(), false, scoring, progress, |cache, fold| {
+        react::score_fold(cache, cat, fold, opts, &mut timings)
+    })?;
+    e.notes = timings;
+    Ok(e)
+}
 
 /// MetaEMG in the folds (`--model metaemg`): see the `meta` module.
 pub fn evaluate_metaemg(
@@ -394,6 +416,7 @@ pub(crate) fn run_folds(
         events: events::pool(&all_files),
         transition_rules: scoring.rules,
         folds: results,
+        notes: Vec::new(),
         skipped,
     })
 }
@@ -469,8 +492,8 @@ pub fn named_model(name: &str) -> Result<ModelConfig> {
         "transformer" => serde_json::json!({"kind": "transformer"}),
         other => {
             bail!(
-                "--model `{other}`: lda, shrinkage-lda, hudgins-lda, semiemg, forest, transformer or \
-                 metaemg (or --model-config FILE)"
+                "--model `{other}`: lda, shrinkage-lda, hudgins-lda, semiemg, forest, transformer, \
+                 metaemg or reactemg (or --model-config FILE)"
             )
         }
     };
@@ -533,6 +556,9 @@ pub fn table(e: &Evaluation) -> String {
         rules.buffer_s,
         if rules.relax_allowed { "allowed" } else { "not allowed" }
     );
+    for s in &e.notes {
+        let _ = writeln!(out, "{s}");
+    }
     for s in &e.skipped {
         let _ = writeln!(out, "not scored: {s}");
     }

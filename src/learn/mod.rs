@@ -5,6 +5,7 @@ pub mod corpus;
 pub mod maml;
 pub mod mlp;
 pub mod onboard;
+pub mod reactemg;
 pub mod tokens;
 
 use std::path::Path;
