@@ -10,6 +10,7 @@ pub mod config;
 pub mod device;
 pub mod engine;
 pub mod experiment;
+pub mod files;
 pub mod headless;
 pub mod intent;
 pub mod jobs;

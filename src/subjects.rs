@@ -75,7 +75,13 @@ pub fn edit(config_dir: &Path, lib: &Library, e: &Enrolment) -> Result<PathBuf> 
 
 fn check_pseudonym(id: &str) -> Result<()> {
     if !crate::vocab::is_valid_pseudonym(id) {
-        bail!("`{id}` is not a pseudonym: letters, digits, - or _ (at most 32), e.g. P07; never a name");
+        if crate::vocab::RESERVED_NAMES.iter().any(|r| r.eq_ignore_ascii_case(id)) {
+            bail!("`{id}` is a folder name the store keeps for itself: choose another pseudonym, e.g. P07");
+        }
+        bail!(
+            "`{}` is not a pseudonym: letters, digits, - or _ (at most 32), e.g. P07; never a name",
+            crate::text::escape_control(id)
+        );
     }
     Ok(())
 }

@@ -68,11 +68,21 @@ impl MotorCommand {
     }
 }
 
+/// A data set's class name as tables show it: 1–32 characters, none of them a control character
+/// (no escape sequence reaches a terminal, no newline a CSV).
+pub fn is_valid_class_name(name: &str) -> bool {
+    !name.is_empty() && name.chars().count() <= 32 && !name.chars().any(char::is_control)
+}
+
+/// Folder names the store keeps for itself, never a subject's.
+pub const RESERVED_NAMES: [&str; 4] = ["trials", "exports", "models", "experiments"];
+
 /// Subjects are pseudonyms: letters, digits, `-` and `_`, at most 32 characters. This also keeps
 /// subject ids safe to use as folder names.
 pub fn is_valid_pseudonym(id: &str) -> bool {
-    // `trials` is the store's folder of robot trial runs.
-    id != "trials"
+    // The store's own folders (robot trial runs, exports, models, experiments), in any case: a
+    // case-insensitive file system would make `Trials` the same folder.
+    !RESERVED_NAMES.iter().any(|r| r.eq_ignore_ascii_case(id))
         && !id.is_empty()
         && id.len() <= 32
         && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
@@ -86,7 +96,11 @@ pub struct BdAddr(pub [u8; 6]);
 impl BdAddr {
     /// Parses the displayed form, most significant byte first: `66:55:44:33:22:11`.
     pub fn parse(text: &str) -> Option<BdAddr> {
-        let bytes: Vec<u8> = text.split(':').map(|h| u8::from_str_radix(h, 16).ok()).collect::<Option<_>>()?;
+        // Exactly two hex digits a byte: `from_str_radix` alone would take `+f` and `a`.
+        let byte = |h: &str| {
+            (h.len() == 2 && h.bytes().all(|b| b.is_ascii_hexdigit())).then(|| u8::from_str_radix(h, 16).ok())?
+        };
+        let bytes: Vec<u8> = text.split(':').map(byte).collect::<Option<_>>()?;
         let mut addr: [u8; 6] = bytes.try_into().ok()?;
         addr.reverse();
         Some(BdAddr(addr))

@@ -439,3 +439,81 @@ fn a_kill_at_every_sample_of_a_recordings_first_two_seconds_leaves_the_session_e
         assert_eq!((csvs, exported.skipped.len()), if flushed == 0 { (1, 1) } else { (2, 0) }, "{killed_after}");
     }
 }
+
+/// Issue 35, item 11: a measured rate outside 1–10,000 Hz (stamps that crawl or race) is
+/// refused naming the file, nothing is written, and `--rate` imports it at the rate given.
+#[test]
+fn an_odd_measured_rate_is_refused_unless_the_rate_is_given() {
+    let files = tempfile::tempdir().unwrap();
+    let root = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(root.path()).unwrap();
+    let text = common::lab::newer_layout_file(common::lab::NEWER_HEADERS[0], 600, 1_757_000_000_000_000_000, 2);
+    let column = text.lines().next().unwrap().split(',').position(|c| c == "emg_timer_stamp").unwrap();
+    for (name, ns_per_sample) in [("p1_static_resting.csv", 10_000_000_000i64), ("p1_static_hanging.csv", 1_001)] {
+        let odd: String = text
+            .lines()
+            .enumerate()
+            .map(|(i, line)| {
+                if i == 0 {
+                    return format!("{line}\n");
+                }
+                let mut cells: Vec<String> = line.split(',').map(str::to_owned).collect();
+                cells[column] = (1_757_000_000_000_000_000i64 + i as i64 * ns_per_sample).to_string();
+                format!("{}\n", cells.join(","))
+            })
+            .collect();
+        let path = files.path().join(name);
+        std::fs::write(&path, odd).unwrap();
+        let before = session_dirs(root.path()).len();
+        let err = import_myhand(&store, std::slice::from_ref(&path), &ImportOptions::new("P1")).unwrap_err();
+        let text = format!("{err:#}");
+        assert!(text.contains(name) && text.contains("is outside 1–10000 Hz") && text.contains("--rate"), "{text}");
+        assert_eq!(session_dirs(root.path()).len(), before, "nothing is written");
+        let opts = ImportOptions { declared_rate_hz: Some(200.0), ..ImportOptions::new("P1") };
+        let report = import_myhand(&store, &[path], &opts).unwrap();
+        assert_eq!(report.recordings[0].entry.info.rate_hz, Some(200.0), "{name}");
+    }
+}
+
+/// Issue 35, item 7: a FIFO named like a recording and a link to /dev/zero are refused at once
+/// (no hang, no memory growth), naming the file; so is a config file that is a FIFO.
+#[test]
+#[allow(unsafe_code)] // mkfifo: no child process here (see `copy_dir`)
+fn fifos_and_devices_are_refused_without_reading_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("p1_static_resting.csv");
+    let c_path = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c_path.as_ptr(), 0o600) }, 0);
+    let zero = dir.path().join("obs.npy");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+
+    let root = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(root.path()).unwrap();
+    let err = import_myhand(&store, std::slice::from_ref(&fifo), &ImportOptions::new("P1")).unwrap_err();
+    assert!(format!("{err:#}").contains("p1_static_resting.csv: a FIFO, not a regular file"), "{err:#}");
+    assert!(session_dirs(root.path()).is_empty());
+    let err = orthotact::session::Recording::read(&fifo).unwrap_err();
+    assert!(format!("{err:#}").contains("a FIFO"), "{err:#}");
+    for path in [&zero, &fifo] {
+        let err = orthotact::files::read_regular(path, 1 << 20).unwrap_err();
+        assert!(format!("{err:#}").contains("not a regular file"), "{err:#}");
+    }
+    let protocol = dir.path().join("p.toml");
+    let c_path = std::ffi::CString::new(protocol.as_os_str().as_encoded_bytes()).unwrap();
+    // SAFETY: as above.
+    assert_eq!(unsafe { libc::mkfifo(c_path.as_ptr(), 0o600) }, 0);
+    let err = orthotact::config::parse_file::<orthotact::protocol::Protocol>(&protocol).unwrap_err();
+    assert!(format!("{err:#}").contains("p.toml: a FIFO"), "{err:#}");
+}
+
+/// `read_regular` stops at its bound however long the file is.
+#[test]
+fn a_bounded_read_refuses_a_file_past_its_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    let big = dir.path().join("big.csv");
+    std::fs::write(&big, vec![b'1'; 4097]).unwrap();
+    let err = orthotact::files::read_regular(&big, 4096).unwrap_err();
+    assert!(format!("{err:#}").contains("more than the 4096"), "{err:#}");
+    assert_eq!(orthotact::files::read_regular(&big, 4097).unwrap().len(), 4097);
+}

@@ -474,6 +474,7 @@ proptest! {
         match orthotact::session::import::parse_libemg_details(path, &text) {
             Ok(d) => {
                 prop_assert!(d.classes.len() <= orthotact::session::MAX_CLASSES);
+                prop_assert!(d.classes.iter().all(|c| c.is_empty() || orthotact::vocab::is_valid_class_name(c)), "{:?}", d.classes);
                 prop_assert!(d.sampling_rate.is_none_or(|r| r.is_finite() && (1.0..=10_000.0).contains(&r)));
             }
             Err(e) => prop_assert!(format!("{e:#}").starts_with("collection_details.json"), "{e:#}"),
@@ -488,5 +489,47 @@ proptest! {
             prop_assert_eq!(orthotact::session::import::libemg_name(&name), Some((class, rep)), "{}", name);
         }
         let _ = orthotact::session::import::libemg_name(&noise);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases(256)))]
+
+    /// Issue 35, item 21: the lab's `current_time`: any text parses or is refused without a
+    /// panic, only 17 digits of a real date and time read, and a written stamp reads back to
+    /// its millisecond.
+    #[test]
+    fn lab_timestamps_round_trip_and_any_text_is_checked(ms in 0i64..253_402_300_799_000, text in "[0-9]{0,20}|\\PC{0,30}") {
+        use orthotact::session::{lab_timestamp, parse_lab_timestamp};
+        let ns = i128::from(ms) * 1_000_000;
+        prop_assert_eq!(parse_lab_timestamp(&lab_timestamp(ns)), Some(ns));
+        if let Some(read) = parse_lab_timestamp(&text) {
+            prop_assert_eq!(text.trim().len(), 17);
+            prop_assert_eq!(lab_timestamp(read), text.trim().to_owned());
+        }
+    }
+
+    /// Bluetooth addresses: the displayed form reads back; any text is refused or read whole.
+    #[test]
+    fn bluetooth_addresses_round_trip_and_any_text_is_checked(bytes in any::<[u8; 6]>(), text in "([0-9a-fA-F]{2}:){0,6}[0-9a-fA-F]{0,2}|\\PC{0,30}") {
+        use orthotact::vocab::BdAddr;
+        let addr = BdAddr(bytes);
+        prop_assert_eq!(BdAddr::parse(&addr.to_string()), Some(addr));
+        if let Some(read) = BdAddr::parse(&text) {
+            prop_assert_eq!(read.to_string(), text.to_ascii_lowercase());
+        }
+    }
+
+    /// `events.jsonl` of any bytes (a real log damaged, or noise): every line is an event or is
+    /// counted unreadable, never a panic.
+    #[test]
+    fn event_logs_read_any_bytes_and_count_what_they_cannot(bytes in prop_oneof![
+        damaged(include_bytes!("fixtures/events-2026-12.jsonl"), 400),
+        proptest::collection::vec(any::<u8>(), 0..600),
+    ]) {
+        let log = orthotact::session::event::EventLog::parse(&bytes);
+        let lines = bytes.split(|b| *b == b'\n').filter(|l| !l.iter().all(u8::is_ascii_whitespace)).count();
+        prop_assert_eq!(log.events.len() + log.unreadable.len(), lines);
+        prop_assert_eq!(log.first_error.is_some(), !log.unreadable.is_empty());
     }
 }

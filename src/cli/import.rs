@@ -30,7 +30,8 @@ pub struct ImportArgs {
     pub tz: String,
     /// The rate the files were recorded at, Hz (default: 200 for raw EMG, 100 for envelopes;
     /// libemg: collection_details.json's sampling_rate); the measured rate is used, and a
-    /// difference is reported
+    /// difference is reported. A file whose measured rate is outside 1–10,000 Hz (stamps that
+    /// do not advance as samples do) is refused unless this is given, and then imported at it
     #[arg(long, value_name = "HZ")]
     pub rate: Option<f64>,
     /// Import files whose content the store already holds
@@ -144,9 +145,11 @@ fn class_names(given: &[String]) -> Result<Vec<String>> {
     if names.len() > crate::session::MAX_CLASSES {
         anyhow::bail!("--classes: {} names; at most {}", names.len(), crate::session::MAX_CLASSES);
     }
-    if let Some(bad) = names.iter().find(|n| n.is_empty() || n.chars().count() > 32 || n.chars().any(char::is_control))
-    {
-        anyhow::bail!("--classes: {bad:?} is not a class name (1 to 32 characters)");
+    if let Some(bad) = names.iter().find(|n| !crate::vocab::is_valid_class_name(n)) {
+        anyhow::bail!(
+            "--classes: `{}` is not a class name (1 to 32 characters, no control characters)",
+            crate::text::escape_control(bad)
+        );
     }
     let intents: Vec<String> = crate::vocab::Intent::ALL.iter().map(|i| i.name().to_owned()).collect();
     Ok(if names == intents { Vec::new() } else { names })

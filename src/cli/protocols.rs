@@ -3,7 +3,7 @@
 use super::origin;
 use crate::config::{Definition, Library};
 use crate::protocol::{Protocol, Stage};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Subcommand;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -78,7 +78,7 @@ pub(super) fn run(cmd: ProtocolsCmd, lib: &Library) -> Result<ExitCode> {
             print!("{}", p.text);
         }
         ProtocolsCmd::Validate { file } => {
-            let text = std::fs::read_to_string(&file).with_context(|| format!("{}: cannot read", file.display()))?;
+            let text = crate::files::read_regular_text(&file, crate::config::MAX_CONFIG_BYTES)?;
             match Protocol::parse(&file.display().to_string(), &text) {
                 Ok(p) => println!(
                     "{}: ok — {} stages, {} recordings, about {:.0} min",

@@ -238,9 +238,12 @@ pub fn builtin_keymap() -> &'static str {
     embedded::KEYMAPS.iter().find(|(n, _, _)| *n == "keymap").map(|(_, _, t)| *t).unwrap_or("")
 }
 
+/// A protocol, profile or map is a few kilobytes; this bounds what a wrong path can cost.
+pub const MAX_CONFIG_BYTES: u64 = 4 << 20;
+
 /// Parses one file of the given kind, as `protocols validate FILE` does.
 pub fn parse_file<T: Definition>(path: &Path) -> Result<T, anyhow::Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+    let text = crate::files::read_regular_text(path, MAX_CONFIG_BYTES)?;
     Ok(T::parse(&path.display().to_string(), &text)?)
 }
 
@@ -268,12 +271,12 @@ fn load_kind<T: Definition>(
     for path in paths {
         let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(&path).map_err(|e| ConfigError {
+        let text = crate::files::read_regular_text(&path, MAX_CONFIG_BYTES).map_err(|e| ConfigError {
             file: file.clone(),
             line: 0,
             column: 0,
             field: None,
-            message: format!("cannot read: {e}"),
+            message: format!("cannot read: {e:#}"),
             source_line: None,
             hint: None,
         })?;

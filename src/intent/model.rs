@@ -233,7 +233,8 @@ pub fn save(model: &dyn IntentModel, provenance: Provenance, path: &Path) -> Res
 }
 
 pub fn load(path: &Path) -> Result<(Box<dyn IntentModel>, ModelFile)> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    // A model file holds its weights as JSON: a forest of many trees runs to megabytes.
+    let text = crate::files::read_regular_text(path, 1 << 30)?;
     let file: ModelFile =
         serde_json::from_str(&text).with_context(|| format!("{}: not a model file", path.display()))?;
     if file.format != FORMAT {

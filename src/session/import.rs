@@ -43,6 +43,10 @@ const IMPORT_PROTOCOL: &str = "myhand-import";
 /// Rest placed between two files whose real times are unknown or overlap.
 pub const GAP_SECONDS: f64 = 5.0;
 
+/// The measured rates a file may have without `--rate`.
+pub const MIN_RATE_HZ: f64 = 1.0;
+pub const MAX_RATE_HZ: f64 = 10_000.0;
+
 /// A measured rate further than this from the declared one is reported.
 pub const RATE_TOLERANCE: f64 = 0.05;
 
@@ -130,7 +134,12 @@ struct Source {
 
 pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptions) -> Result<ImportReport> {
     if !crate::vocab::is_valid_pseudonym(&opts.subject) {
-        bail!("subject `{}` is not a pseudonym (letters, digits, - or _, at most 32 characters)", opts.subject);
+        bail!(
+            "subject `{}` is not a pseudonym (letters, digits, - or _, at most 32 characters; not a folder name \
+             the store keeps: {})",
+            crate::text::escape_control(&opts.subject),
+            crate::vocab::RESERVED_NAMES.join(", ")
+        );
     }
     if files.is_empty() {
         bail!("no files to import");
@@ -169,6 +178,22 @@ fn import_sources(
                 earlier.path.display(),
                 s.path.display()
             );
+        }
+    }
+    // A rate read off odd stamps (constant, CR-only lines, a slow clock) would time every
+    // sample wrongly: refused unless the operator says the rate.
+    for s in &mut sources {
+        let measured = s.recording.rate_hz;
+        if !(measured.is_finite() && (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&measured)) {
+            match opts.declared_rate_hz {
+                Some(declared) => s.recording.rate_hz = declared,
+                None => bail!(
+                    "{}: the measured rate, {measured:.1} Hz, is outside {MIN_RATE_HZ}–{MAX_RATE_HZ} Hz (its \
+                     emg_timer_stamp or time_elapsed column does not advance as samples do); give --rate HZ \
+                     to import it at the rate it was recorded at",
+                    s.path.display()
+                ),
+            }
         }
     }
     let hashes: Vec<(PathBuf, String)> = sources.iter().map(|s| (s.path.clone(), s.sha256.clone())).collect();
@@ -419,12 +444,18 @@ pub fn parse_utc_offset(s: &str) -> Result<time::UtcOffset> {
         Some(b'-') => (-1, &s[1..]),
         _ => return Err(bad()),
     };
-    let digits: String = rest.chars().filter(|c| *c != ':').collect();
-    if digits.is_empty() || digits.len() > 4 || !digits.bytes().all(|b| b.is_ascii_digit()) {
-        return Err(bad());
-    }
-    let (h, m) = if digits.len() <= 2 { (&digits[..], "0") } else { digits.split_at(digits.len() - 2) };
-    let (h, m): (i32, i32) = (h.parse().map_err(|_| bad())?, m.parse().map_err(|_| bad())?);
+    // `+H`, `+HH`, `+HHMM`, `+H:MM` or `+HH:MM`: anything else (`+1:2:3`, `+530`) is ambiguous.
+    let number = |d: &str, lengths: &[usize]| -> Result<i32> {
+        if !lengths.contains(&d.len()) || !d.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(bad());
+        }
+        d.parse().map_err(|_| bad())
+    };
+    let (h, m) = match rest.split_once(':') {
+        Some((h, m)) => (number(h, &[1, 2])?, number(m, &[2])?),
+        None if rest.len() == 4 => (number(&rest[..2], &[2])?, number(&rest[2..], &[2])?),
+        None => (number(rest, &[1, 2])?, 0),
+    };
     if h > 14 || m >= 60 {
         return Err(bad());
     }
@@ -532,6 +563,10 @@ mod tests {
         assert_eq!(secs("+15:00"), None, "no zone is 15 h from UTC");
         assert_eq!(secs("02:00"), None, "the sign says which way");
         assert_eq!(secs("+2:75"), None);
+        assert_eq!(secs("+2:30"), Some(9000));
+        for ambiguous in ["+1:2:3", "+530", "+1:2", "+12345", "+:30", "+1:"] {
+            assert_eq!(secs(ambiguous), None, "{ambiguous}");
+        }
         assert_eq!(offset_name(parse_utc_offset("-04:00").unwrap()), "-04:00");
         assert_eq!(offset_name(parse_utc_offset("+05:30").unwrap()), "+05:30");
     }

@@ -339,11 +339,8 @@ pub fn summarize_bad_rows(count: usize, first: &[(usize, String)]) -> Option<Str
 
 /// Opens a file that may be read as a recording: a regular file within the size cap.
 fn open_regular(path: &Path, limits: ReadLimits) -> Result<std::fs::File> {
-    let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
+    let file = crate::files::open_regular(path)?;
     let meta = file.metadata().with_context(|| format!("reading {}", path.display()))?;
-    if !meta.is_file() {
-        bail!("{}: not a regular file", path.display());
-    }
     if meta.len() > limits.max_bytes {
         let (size, cap) = (meta.len() >> 20, limits.max_bytes >> 20);
         bail!("{}: {size} MiB is larger than {cap} MiB: not a recording", path.display());

@@ -54,7 +54,8 @@ fn sessions_are_numbered_per_day_and_never_overwritten() {
 #[test]
 fn names_that_are_not_pseudonyms_are_refused() {
     assert!(is_valid_pseudonym("S1") && is_valid_pseudonym("sub-07_b"));
-    for bad in ["", "../S1", "Jane Doe", "a/b", &"x".repeat(33)] {
+    for bad in ["", "../S1", "Jane Doe", "a/b", &"x".repeat(33), "trials", "Trials", "exports", "models", "EXPERIMENTS"]
+    {
         assert!(!is_valid_pseudonym(bad), "{bad:?}");
     }
     let lib = Library::load(None).unwrap();

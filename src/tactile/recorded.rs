@@ -57,11 +57,17 @@ pub struct LoggedTrial {
 
 /// The grids of an `obs.npy` (its bytes; `origin` names it in errors), with the finger's cell.
 pub fn parse_obs(bytes: &[u8], origin: &str) -> Result<Vec<(Grid, Option<[u16; 2]>)>> {
-    let npy = npyz::NpyFile::new(bytes).with_context(|| format!("{origin}: not a NumPy .npy file"))?;
+    // npyz's message quotes the header, which may be the file's 400 KB: cut to a line.
+    let npy = npyz::NpyFile::new(bytes).map_err(|e| {
+        anyhow::anyhow!("{origin}: not a NumPy .npy file ({})", crate::text::escape_control(&e.to_string()))
+    })?;
     let shape = npy.shape().to_vec();
     let steps = match shape[..] {
         [t, 1, h, w] | [t, h, w] if h == GRID as u64 && w == GRID as u64 => t,
-        _ => bail!("{origin}: shape {shape:?}, not T × 1 × {GRID} × {GRID} (T × {GRID} × {GRID} also reads)"),
+        _ => bail!(
+            "{origin}: shape {}, not T × 1 × {GRID} × {GRID} (T × {GRID} × {GRID} also reads)",
+            crate::text::escape_control(&format!("{shape:?}"))
+        ),
     };
     if steps == 0 {
         bail!("{origin}: no grids");
@@ -150,12 +156,7 @@ pub fn parse_stat(text: &str, origin: &str, objects: usize) -> Result<Stat> {
 /// Reads one trial's folder.
 pub fn read_trial(dir: &Path, objects: usize) -> Result<LoggedTrial> {
     let read = |name: &str, most: u64| -> Result<Vec<u8>> {
-        let path = dir.join(name);
-        let len = std::fs::metadata(&path).with_context(|| format!("reading {}", path.display()))?.len();
-        if len > most {
-            bail!("{}: {len} bytes, more than a trial's log holds ({most})", path.display());
-        }
-        std::fs::read(&path).with_context(|| format!("reading {}", path.display()))
+        crate::files::read_regular(&dir.join(name), most).context("more than a trial's log holds")
     };
     let stat_path = dir.join("stat.json");
     let stat_bytes = read("stat.json", MAX_STAT_BYTES)?;
@@ -430,6 +431,10 @@ mod tests {
         assert!(format!("{e:#}").contains("ends early"), "{e:#}");
         let e = parse_obs(&npy("(9999999, 60, 60)", "|u1", &frame), "o.npy").unwrap_err().to_string();
         assert!(e.contains("more than a trial's"), "{e}");
+        // A header of 60,000 characters that npyz cannot read is not echoed whole.
+        let e = parse_obs(&npy(&"x".repeat(60_000), "|u1", &frame), "o.npy").unwrap_err();
+        let e = format!("{e:#}");
+        assert!(e.starts_with("o.npy: not a NumPy .npy file") && e.len() < 400, "{} bytes: {}", e.len(), &e[..200]);
         let stat =
             r#"{"0_actions": "12", "0_explored_pixels": "40", "0_success": "True", "0_gt": "3", "0_prediction": "3"}"#;
         assert_eq!(parse_stat(stat, "s", 10).unwrap().truth, 3);

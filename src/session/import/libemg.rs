@@ -46,11 +46,8 @@ pub struct Details {
 }
 
 pub fn read_details(path: &Path) -> Result<Details> {
-    let size = std::fs::metadata(path).with_context(|| format!("reading {}", path.display()))?.len();
-    if size > 1 << 20 {
-        bail!("{}: {size} bytes; a collection's details are a few kilobytes", path.display());
-    }
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    // A collection's details are a few kilobytes.
+    let text = crate::files::read_regular_text(path, 1 << 20)?;
     parse_details(path, &text)
 }
 
@@ -79,6 +76,14 @@ pub fn parse_details(path: &Path, text: &str) -> Result<Details> {
     if d.classes.len() > MAX_CLASSES {
         bail!("{}: {} classes; at most {MAX_CLASSES}", path.display(), d.classes.len());
     }
+    // The `--classes` rules; a gap in a class_map stays unnamed.
+    if let Some(bad) = d.classes.iter().find(|n| !n.is_empty() && !crate::vocab::is_valid_class_name(n)) {
+        bail!(
+            "{}: class name `{}` is not one a table can show (1 to 32 characters, no control characters)",
+            path.display(),
+            crate::text::escape_control(bad)
+        );
+    }
     if let Some(rate) = v.get("sampling_rate") {
         let rate = rate
             .as_f64()
@@ -92,11 +97,7 @@ pub fn parse_details(path: &Path, text: &str) -> Result<Details> {
 /// One headerless file: rows of [`CHANNELS`] finite numbers. An error names the file, line and
 /// column.
 pub fn read_rows(path: &Path, limits: ReadLimits) -> Result<(Vec<[f32; CHANNELS]>, Vec<u8>)> {
-    let size = std::fs::metadata(path).with_context(|| format!("reading {}", path.display()))?.len();
-    if size > limits.max_bytes {
-        bail!("{}: {size} bytes, more than the {} a recording may have", path.display(), limits.max_bytes);
-    }
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let bytes = crate::files::read_regular(path, limits.max_bytes)?;
     let rows = parse_rows(path, &bytes, limits)?;
     Ok((rows, bytes))
 }
@@ -146,7 +147,12 @@ pub fn parse_rows(path: &Path, bytes: &[u8], limits: ReadLimits) -> Result<Vec<[
 /// Imports LibEMG folders (or files) as one session of `opts.subject`.
 pub fn import_libemg(store: &SessionStore, paths: &[PathBuf], opts: &ImportOptions) -> Result<ImportReport> {
     if !crate::vocab::is_valid_pseudonym(&opts.subject) {
-        bail!("subject `{}` is not a pseudonym (letters, digits, - or _, at most 32 characters)", opts.subject);
+        bail!(
+            "subject `{}` is not a pseudonym (letters, digits, - or _, at most 32 characters; not a folder name \
+             the store keeps: {})",
+            crate::text::escape_control(&opts.subject),
+            crate::vocab::RESERVED_NAMES.join(", ")
+        );
     }
     let mut files: Vec<PathBuf> = Vec::new();
     let mut details: Option<(PathBuf, Details)> = None;
@@ -301,6 +307,17 @@ mod tests {
         std::fs::write(&p, r#"{"classes": ["a", "b"], "sampling_rate": -4}"#).unwrap();
         let err = read_details(&p).unwrap_err().to_string();
         assert!(err.contains("sampling_rate -4 is not a rate"), "{err}");
+        // Names reach tables and terminals: escapes, newlines and essays are refused, shown escaped.
+        let long = format!("\"{}\"", "x".repeat(5000));
+        for bad in [r#""\u001b[2Jopen""#, r#""a\nb""#, long.as_str()] {
+            std::fs::write(&p, format!(r#"{{"classes": ["rest", {bad}]}}"#)).unwrap();
+            let err = read_details(&p).unwrap_err().to_string();
+            assert!(
+                err.contains("is not one a table can show") && !err.contains('\u{1b}') && !err.contains('\n'),
+                "{err}"
+            );
+            assert!(err.len() < 400, "the name is cut: {} bytes", err.len());
+        }
     }
 
     #[test]
