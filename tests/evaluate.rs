@@ -378,3 +378,55 @@ fn reactemg_pretrains_once_adapts_and_scores_per_timestep() {
     let (cat, _) = orthotact::session::catalogue::catalogue_and_left_out(&store.data).unwrap();
     assert!(cat.iter().all(|r| !r.subject.starts_with('.')));
 }
+
+/// Item 6: a recording made with the band turned by two electrodes scores as the others once
+/// `--compensate-shift` estimates the turn from its first round and undoes it.
+#[test]
+fn a_turned_band_is_estimated_and_undone() {
+    let store = Store::new();
+    // Open lights channels 1–2, close channels 5–6; the turned file has them 2 further round.
+    let file = |name: &str, turn: usize, start: i128| {
+        let text = newer_layout_file(NEWER_HEADERS[0], 4800, start, 0);
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        let at = |c: usize| header.iter().position(|h| *h == format!("emg{c}")).unwrap();
+        let body: String = text
+            .lines()
+            .enumerate()
+            .map(|(i, line)| {
+                if i == 0 {
+                    return format!("{line}\n");
+                }
+                let mut cells: Vec<String> = line.split(',').map(str::to_owned).collect();
+                let active: &[usize] = match cells[0].as_str() {
+                    "1" => &[1, 2],
+                    "2" => &[5, 6],
+                    _ => &[],
+                };
+                for c in 0..8 {
+                    let sign = if i % 2 == 0 { 1 } else { -1 };
+                    let noise = ((i * 7 + c * 13) % 9) as i32;
+                    let level = if active.contains(&c) { 70 + noise } else { 8 + noise };
+                    cells[at((c + turn) % 8)] = (sign * level).to_string();
+                }
+                format!("{}\n", cells.join(","))
+            })
+            .collect();
+        store.file(name, body)
+    };
+    let start = 1_680_013_252_470_000_000;
+    store.import(
+        "p9",
+        &[file("p9_static_resting.csv", 0, start), file("p9_static_hanging.csv", 2, start + 60_000_000_000)],
+    );
+    let split = ["--train", "condition=resting/motor-off", "--test", "condition=hanging/motor-off"];
+    let plain = store.evaluate(&split);
+    let mut args = split.to_vec();
+    args.push("--compensate-shift");
+    let undone = store.evaluate(&args);
+    let note = undone["notes"][0].as_str().unwrap();
+    assert!(note.contains("band turned about 2.0 electrodes clockwise") && note.contains("+2.0"), "{note}");
+    let (before, after) = (plain["window_accuracy"].as_f64().unwrap(), undone["window_accuracy"].as_f64().unwrap());
+    assert!(after > 0.95 && after > before + 0.2, "window accuracy {before:.2} turned, {after:.2} undone");
+    let err = store.refused(&["--scenario", "self", "--model", "metaemg", "--compensate-shift"]);
+    assert!(err.contains("not with metaemg yet"), "{err}");
+}

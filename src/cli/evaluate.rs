@@ -49,6 +49,11 @@ pub struct EvaluateArgs {
     /// the per-timestep predictions every event figure is computed from)
     #[arg(long, value_name = "DIR")]
     pub predictions: Option<PathBuf>,
+    /// Undo an electrode shift: each test part's first round (relax, open, close) estimates how
+    /// far the band is turned against the fold's training parts, and the part is turned back
+    /// before the model reads it; the estimate is printed per part
+    #[arg(long)]
+    pub compensate_shift: bool,
     /// Print JSON instead of the table
     #[arg(long)]
     pub json: bool,
@@ -57,6 +62,9 @@ pub struct EvaluateArgs {
 pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
     // MetaEMG is not a per-row classifier: it adapts per test recording (its own fold scorer).
     let metaemg = args.model_config.is_none() && args.model == "metaemg";
+    if metaemg && args.compensate_shift {
+        bail!("--compensate-shift: not with metaemg yet (it adapts on each test part's first round itself)");
+    }
     let reactemg = args.model_config.is_none() && args.model == "reactemg";
     let config: ModelConfig = match &args.model_config {
         Some(file) => crate::config::parse_file(file)?,
@@ -136,6 +144,7 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
             crate::intent::events::TransitionRules::STROKE
         },
         predictions: args.predictions.clone(),
+        compensate_shift: args.compensate_shift,
     };
     let e = if reactemg {
         let opts = evaluate::ReactOptions::new(data_dir.join(".models/reactemg"), args.adapt);

@@ -17,6 +17,7 @@ use crate::model_spec::ModelConfig;
 use crate::session::Recording;
 use crate::session::catalogue::Stored;
 use crate::signal::SignalKind;
+use crate::signal::shift::{self, Patterns};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -84,6 +85,9 @@ pub struct Scoring {
     pub rules: TransitionRules,
     /// `--predictions DIR`: one CSV per test part (`t, gt, prediction, p_relax, p_open, p_close`).
     pub predictions: Option<PathBuf>,
+    /// `--compensate-shift`: each test part is turned back by the band rotation its first round
+    /// shows against the fold's training parts ([`crate::signal::shift`]).
+    pub compensate_shift: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -170,6 +174,56 @@ impl Cache<'_> {
     }
 }
 
+/// The fold's reference patterns for `--compensate-shift`: its training parts' (`None` when
+/// not compensating).
+pub(crate) fn reference_patterns(cache: &mut Cache, fold: &Fold, scoring: &Scoring) -> Result<Option<Patterns>> {
+    if !scoring.compensate_shift {
+        return Ok(None);
+    }
+    let mut rows = Vec::new();
+    for &(i, part) in &fold.train {
+        rows.extend(cache.part(i, part)?.samples.into_iter().map(|s| (s.emg, s.gt)));
+    }
+    Ok(Some(Patterns::of(rows.iter().map(|(e, l)| (e, *l)))))
+}
+
+/// A test part as the model meets it: with a reference, turned back by the rotation its first
+/// round shows (only that round's labels are read, for one number); the estimate goes to `notes`.
+pub(crate) fn test_recording(
+    cache: &mut Cache,
+    cat: &[Stored],
+    i: usize,
+    part: Part,
+    reference: Option<&Patterns>,
+    notes: &mut Vec<String>,
+) -> Result<Recording> {
+    let rec = cache.part(i, part)?;
+    let Some(reference) = reference else { return Ok(rec) };
+    let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
+    let round = crate::learn::corpus::first_round_end(&labels);
+    let calibration = Patterns::of(rec.samples[..round].iter().map(|s| (&s.emg, s.gt)));
+    let Some(turn) = shift::estimate(reference, &calibration) else {
+        notes.push(format!(
+            "{}: no relax–open–close round to estimate the band's turn: left as it is",
+            part_name(cat, i, part)
+        ));
+        return Ok(rec);
+    };
+    notes.push(format!(
+        "{}: {} ({:+.1}, pattern correlation {:.2}), undone",
+        part_name(cat, i, part),
+        turn.describe(),
+        turn.electrodes,
+        turn.score
+    ));
+    let samples = rec
+        .samples
+        .iter()
+        .map(|s| crate::session::RecordedSample { emg: shift::rotate(&s.emg, -turn.electrodes), ..s.clone() })
+        .collect();
+    Ok(rec.with_samples(samples))
+}
+
 /// A part's name in tables and messages.
 pub(crate) fn part_name(cat: &[Stored], i: usize, part: Part) -> String {
     match part {
@@ -212,9 +266,9 @@ pub fn evaluate_reactemg(
 ) -> Result<Evaluation> {
     let mut timings = Vec::new();
     let mut e = run_folds(cat, scenario, folds, opts.describe(), false, scoring, progress, |cache, fold| {
-        react::score_fold(cache, cat, fold, opts, &mut timings)
+        react::score_fold(cache, cat, fold, opts, scoring, &mut timings)
     })?;
-    e.notes = timings;
+    e.notes.extend(timings);
     Ok(e)
 }
 
@@ -268,6 +322,8 @@ pub(crate) struct FoldScores {
     /// Every scored row.
     pub window: Predictions,
     pub parts: Vec<TestPart>,
+    /// What the fold's scoring found worth saying (an estimated band rotation).
+    pub notes: Vec<String>,
 }
 
 impl FoldScores {
@@ -316,12 +372,15 @@ pub fn evaluate(
         }
         let model = config.fit(&train).with_context(|| format!("training on {}", fold.name))?;
         let mut out = FoldScores { train_rows: train.len(), ..Default::default() };
+        let reference = reference_patterns(cache, fold, scoring)?;
         for &(i, part) in &fold.test {
             if let Some(why) = cache.lacks_rows(i, part)? {
                 out.skipped.push(why);
                 continue;
             }
-            let (rows, rate) = rows_of(cache, i, part)?;
+            let rec = test_recording(cache, cat, i, part, reference.as_ref(), &mut out.notes)?;
+            let rows = Rows::from_recording(&rec, spec).map_err(|e| needs(config, &cat[i], e))?;
+            let rate = rec.rate_hz;
             let truth = rows.labels_u8();
             out.window.0.extend(rows.x.iter().map(|x| model.predict(x) as u8));
             out.window.1.extend(&truth);
@@ -351,6 +410,7 @@ pub(crate) fn run_folds(
     let mut cache = Cache { cat, recordings: BTreeMap::new(), keep_raw };
     let mut results = Vec::new();
     let mut skipped = Vec::new();
+    let mut notes = Vec::new();
     let (mut all_window, mut all_live): (Predictions, Predictions) = Default::default();
     let mut all_files: Vec<FileEvents> = Vec::new();
     for (n, fold) in folds.iter().enumerate() {
@@ -359,8 +419,9 @@ pub(crate) fn run_folds(
             skipped.push(why.clone());
             continue;
         }
-        let FoldScores { train_rows, window, parts, skipped: unscored } = score(&mut cache, fold)?;
+        let FoldScores { train_rows, window, parts, skipped: unscored, notes: said } = score(&mut cache, fold)?;
         skipped.extend(unscored);
+        notes.extend(said);
         if window.0.is_empty() {
             continue; // nothing of the fold could be scored: said in `skipped`
         }
@@ -416,7 +477,7 @@ pub(crate) fn run_folds(
         events: events::pool(&all_files),
         transition_rules: scoring.rules,
         folds: results,
-        notes: Vec::new(),
+        notes,
         skipped,
     })
 }

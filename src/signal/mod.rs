@@ -3,6 +3,7 @@
 pub mod features;
 pub mod filter;
 pub mod kind;
+pub mod shift;
 pub mod sliding;
 pub mod window;
 

@@ -5,7 +5,9 @@
 //! it is trained once; it is then adapted on the fold's training part as `--adapt` says and
 //! scored on the test parts with a decision at 5 Hz, each reading the 3 s before it.
 
-use super::{Cache, Fold, FoldScores, Part, TestPart, missing_classes, part_name};
+use super::{
+    Cache, Fold, FoldScores, Part, Scoring, TestPart, missing_classes, part_name, reference_patterns, test_recording,
+};
 use crate::intent::metrics::DECISION_HZ;
 use crate::intent::model::argmax;
 use crate::learn::reactemg::{self, Adapt, ReactConfig, ReactEmg, ReactFile, Series, TrainConfig};
@@ -111,6 +113,7 @@ pub(crate) fn score_fold(
     cat: &[Stored],
     fold: &Fold,
     opts: &ReactOptions,
+    scoring: &Scoring,
     timings: &mut Vec<String>,
 ) -> Result<FoldScores> {
     let mut train = Vec::new();
@@ -150,12 +153,14 @@ pub(crate) fn score_fold(
     let adapt_s = started.elapsed().as_secs_f64();
     let started = Instant::now();
     let mut out = FoldScores { train_rows: train.iter().map(|s| s.labels.len()).sum(), ..Default::default() };
+    let reference = reference_patterns(cache, fold, scoring)?;
     for &(i, part) in &fold.test {
         if let Some(why) = cache.lacks_rows(i, part)? {
             out.skipped.push(why);
             continue;
         }
-        let s = series(cache, i, part)?;
+        let rec = test_recording(cache, cat, i, part, reference.as_ref(), &mut out.notes)?;
+        let s = Series::new(rec.samples.iter().map(|x| (x.emg, x.gt)), rec.rate_hz);
         let every = ((s.rate_hz / DECISION_HZ).floor() as usize).max(1);
         let probs = model.predict_series(&s, every)?;
         out.window.0.extend(probs.iter().map(|p| argmax(p) as u8));
