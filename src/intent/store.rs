@@ -28,6 +28,17 @@ pub fn save_weights(vs: &VarStore, dir: &Path, name: &str) -> Result<String> {
     Ok(file)
 }
 
+/// Loads weights saved by [`save_weights`] into `vs`, refusing a file of another shape or one
+/// holding a NaN or an infinity (a model that says nothing but would be used as if it did).
+pub fn load_weights(vs: &mut VarStore, weights: &Path) -> Result<()> {
+    vs.load(weights).with_context(|| format!("reading {}", weights.display()))?;
+    let finite = tch::no_grad(|| vs.variables().values().all(|t| t.isfinite().all().int64_value(&[]) == 1));
+    if !finite {
+        bail!("{}: weights that are not finite (NaN or ∞): refused", weights.display());
+    }
+    Ok(())
+}
+
 /// Writes the JSON header atomically; returns its path.
 pub fn save_header<T: Serialize>(header: &T, dir: &Path, name: &str) -> Result<PathBuf> {
     let json = dir.join(format!("{name}.json"));
@@ -73,5 +84,26 @@ mod tests {
         let v = back.root().var("w", &[3], tch::nn::Init::Const(0.0));
         back.load(dir.path().join(&file)).unwrap();
         assert_eq!(Vec::<f32>::try_from(&v).unwrap(), [2.0, 3.0, 4.0], "the second save's values");
+    }
+
+    /// Issue 35, item 12: a weights file full of NaN (or holding one ∞) is refused by name.
+    #[test]
+    fn weights_that_are_not_finite_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        for bad in [f32::NAN, f32::INFINITY] {
+            let vs = VarStore::new(tch::Device::Cpu);
+            let _w = vs.root().var("w", &[3], tch::nn::Init::Const(f64::from(bad)));
+            let file = save_weights(&vs, dir.path(), "cnn").unwrap();
+            let mut back = VarStore::new(tch::Device::Cpu);
+            let _v = back.root().var("w", &[3], tch::nn::Init::Const(0.0));
+            let err = load_weights(&mut back, &dir.path().join(&file)).unwrap_err();
+            assert!(format!("{err:#}").contains("cnn.safetensors: weights that are not finite"), "{err:#}");
+        }
+        let vs = VarStore::new(tch::Device::Cpu);
+        let _w = vs.root().var("w", &[3], tch::nn::Init::Const(0.5));
+        let file = save_weights(&vs, dir.path(), "good").unwrap();
+        let mut back = VarStore::new(tch::Device::Cpu);
+        let _v = back.root().var("w", &[3], tch::nn::Init::Const(0.0));
+        load_weights(&mut back, &dir.path().join(file)).unwrap();
     }
 }

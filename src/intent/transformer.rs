@@ -125,7 +125,7 @@ impl TransformerClassifier {
         }
         let s: State = serde_json::from_value(state)?;
         let mut t = TransformerClassifier::for_input(input, width, epochs, seed);
-        t.vs.load(weights).map_err(|e| anyhow!("reading {}: {e}", weights.display()))?;
+        crate::intent::store::load_weights(&mut t.vs, weights)?;
         t.samples = s.samples;
         Ok(t)
     }

@@ -323,11 +323,10 @@ pub fn save_model(
 }
 
 pub fn load_model(json: &std::path::Path, device: Device) -> Result<(ChatEmg, ChatEmgFile)> {
-    use anyhow::Context;
     let file: ChatEmgFile = crate::intent::store::load_header(json, FORMAT, |f: &ChatEmgFile| &f.format)?;
     let mut model = ChatEmg::new(file.config, 0, device);
     let weights = crate::intent::store::weights_path(json, &file.weights);
-    model.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
+    crate::intent::store::load_weights(&mut model.vs, &weights)?;
     Ok((model, file))
 }
 

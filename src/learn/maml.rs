@@ -53,7 +53,7 @@ impl FunctionalMlp {
 
     pub fn load(config: MlpConfig, path: &Path, device: Device) -> Result<FunctionalMlp> {
         let mut m = FunctionalMlp::new(config, 0, device);
-        m.vs.load(path).with_context(|| format!("reading {}", path.display()))?;
+        crate::intent::store::load_weights(&mut m.vs, path)?;
         Ok(m)
     }
 

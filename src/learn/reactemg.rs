@@ -568,11 +568,7 @@ pub fn load(json: &Path, want: &ReactConfig, device: Device) -> Result<(ReactEmg
     let mut model = ReactEmg::new(header.config, header.rate_hz, header.training.seed, device)
         .with_context(|| format!("{}", json.display()))?;
     let weights = crate::intent::store::weights_path(json, &header.weights);
-    model.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
-    let finite = tch::no_grad(|| model.vs.variables().values().all(|t| t.isfinite().all().int64_value(&[]) == 1));
-    if !finite {
-        bail!("{}: weights that are not finite", weights.display());
-    }
+    crate::intent::store::load_weights(&mut model.vs, &weights)?;
     Ok((model, header))
 }
 

@@ -26,6 +26,16 @@ impl CnnConfig {
         CnnConfig { conv1: 32, conv2: 64, hidden: 128, classes }
     }
 
+    /// Every width in range, so libtorch never meets a shape it would abort on (read from a
+    /// model file's JSON, which anyone can edit).
+    pub fn check(&self) -> Result<()> {
+        use crate::tactile::cotrain::in_range;
+        in_range("conv1", self.conv1, 1..=1024)?;
+        in_range("conv2", self.conv2, 1..=1024)?;
+        in_range("hidden", self.hidden, 1..=65_536)?;
+        in_range("classes", self.classes, 1..=10_000)
+    }
+
     /// About 15 times fewer multiply-adds than the paper's: the CPU configuration.
     pub fn small(classes: i64) -> Self {
         CnnConfig { conv1: 8, conv2: 16, hidden: 64, classes }
@@ -338,15 +348,31 @@ pub fn train_discriminator(req: DiscriminatorRequest, p: &crate::jobs::Progress)
 
 pub fn load(json: &Path, device: Device) -> Result<(Cnn, CnnFile)> {
     let file: CnnFile = crate::intent::store::load_header(json, FORMAT, |f: &CnnFile| &f.format)?;
+    file.config.check().with_context(|| format!("{}: config", json.display()))?;
     let mut cnn = Cnn::new(file.config, 0, device);
     let weights = crate::intent::store::weights_path(json, &file.weights);
-    cnn.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
+    crate::intent::store::load_weights(&mut cnn.vs, &weights)?;
     Ok((cnn, file))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 35, item 13: a model file's widths are range-checked before libtorch meets them.
+    #[test]
+    fn configurations_out_of_range_are_refused_by_field() {
+        assert!(CnnConfig::paper(10).check().is_ok() && CnnConfig::small(2).check().is_ok());
+        for (bad, field) in [
+            (CnnConfig { conv1: 0, ..CnnConfig::small(2) }, "conv1 0"),
+            (CnnConfig { conv1: -1, ..CnnConfig::small(2) }, "conv1 -1"),
+            (CnnConfig { conv2: 100_000_000, ..CnnConfig::small(2) }, "conv2 100000000"),
+            (CnnConfig { hidden: 0, ..CnnConfig::small(2) }, "hidden 0"),
+        ] {
+            let err = bad.check().unwrap_err().to_string();
+            assert!(err.starts_with(field), "{err}");
+        }
+    }
 
     fn shapes() -> Vec<Shape> {
         vec![Shape::rectangle("bar", 0.16, 0.02), Shape::rectangle("square", 0.06, 0.06)]

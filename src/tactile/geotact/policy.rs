@@ -426,7 +426,7 @@ pub fn load(dir: &Path, objects: &[Object3]) -> Result<(GeoNet, Checkpoint)> {
     }
     let mut net = GeoNet::new(state.config.net, 0, Device::Cpu);
     let weights = crate::intent::store::weights_path(&json, &state.policy_weights);
-    net.var_store_mut().load(&weights).with_context(|| format!("reading {}", weights.display()))?;
+    crate::intent::store::load_weights(net.var_store_mut(), &weights)?;
     Ok((net, state))
 }
 

@@ -551,7 +551,7 @@ pub fn load(json: &Path, objects: &[Object3]) -> Result<(PointNet, PointNetFile)
     }
     let mut net = PointNet::new(file.config.clone(), 0, crate::learn::default_device());
     let weights = crate::intent::store::weights_path(json, &file.weights);
-    net.vs.load(&weights).with_context(|| format!("reading {}", weights.display()))?;
+    crate::intent::store::load_weights(&mut net.vs, &weights)?;
     Ok((net, file))
 }
 
