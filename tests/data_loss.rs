@@ -133,7 +133,7 @@ fn a_recording_killed_before_its_first_flush_is_kept_empty_and_the_session_still
     );
     assert!(info.meta.saved_summary().contains("1 empty recording"), "{}", info.meta.saved_summary());
 
-    let out = root.path().join("export");
+    let out = root.path().join("exports/export");
     let exported = export(&dir, &out).unwrap();
     assert_eq!(exported.files.iter().filter(|f| f.path.extension().is_some_and(|e| e == "csv")).count(), 1);
     assert_eq!(exported.skipped.len(), 1, "{:?}", exported.skipped);
@@ -167,7 +167,7 @@ fn an_older_recovery_that_listed_an_empty_file_as_recovered_still_exports() {
     let text = std::fs::read_to_string(&path).unwrap();
     assert!(text.contains("\"outcome\": \"empty\""), "{text}");
     std::fs::write(&path, text.replace("\"outcome\": \"empty\"", "\"outcome\": \"recovered\"")).unwrap();
-    let exported = export(&dir, &root.path().join("export")).unwrap();
+    let exported = export(&dir, &root.path().join("exports/export")).unwrap();
     assert_eq!(exported.skipped.len(), 1);
 }
 
@@ -433,7 +433,7 @@ fn a_kill_at_every_sample_of_a_recordings_first_two_seconds_leaves_the_session_e
         drop(f);
         let report = recover(&dir).unwrap();
         assert_eq!(report.samples_kept, flushed, "killed after {killed_after}");
-        let exported = export(&dir, &root.path().join(format!("export-{killed_after}")))
+        let exported = export(&dir, &root.path().join(format!("exports/export-{killed_after}")))
             .unwrap_or_else(|e| panic!("killed after {killed_after} samples: {e:#}"));
         let csvs = exported.files.iter().filter(|f| f.path.extension().is_some_and(|e| e == "csv")).count();
         assert_eq!((csvs, exported.skipped.len()), if flushed == 0 { (1, 1) } else { (2, 0) }, "{killed_after}");

@@ -484,6 +484,10 @@ fn export_never_writes_inside_a_session_or_a_store_forced_or_not() {
         recordings.join("../recordings"),
         subject_dir.clone(),
         sb.data.clone(),
+        // Folders that do not exist yet, inside the store: they would pass for a session or a subject.
+        subject_dir.join("new-folder"),
+        sb.data.join("new-folder"),
+        sb.data.join("exports/../P-new"),
     ];
     for out_dir in &targets {
         for format in ["myhand", "jsonl"] {
@@ -502,6 +506,18 @@ fn export_never_writes_inside_a_session_or_a_store_forced_or_not() {
     }
     assert_eq!(snapshot(&recordings), before, "the session's own recordings are untouched");
     assert!(!session.join("reports/new-folder").exists(), "no folder is created inside a session");
+    assert!(!subject_dir.join("new-folder").exists() && !sb.data.join("new-folder").exists());
+    // The store's own exports folder takes them.
+    let into = sb.data.join("exports/anon-1");
+    let out = sb
+        .cmd()
+        .args(["sessions", "export"])
+        .arg(&session)
+        .args(["--format", "jsonl", "--out"])
+        .arg(&into)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     // A symbolic link into a session is seen through.
     let link = sb.path("link");
     std::os::unix::fs::symlink(&recordings, &link).unwrap();

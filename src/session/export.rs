@@ -90,6 +90,7 @@ pub fn export_session_watched(
             session_dir.display()
         );
     }
+    refuse_inside_store(&opts.out, &store_root(session_dir)?)?;
     let info_skipped: Vec<String> = info.meta.recordings.iter().filter_map(|r| r.left_out()).collect();
     let key = if opts.anonymize { Some(PseudonymKey::for_store(&store_root(session_dir)?)?) } else { None };
     // Reading dominates: every sample is parsed, and written once.
@@ -481,6 +482,39 @@ impl OutDir {
 /// An export never writes into a session of any store, `--force` or not: its recordings are the
 /// originals, and a same-named export file would replace one. Nor into a folder that holds
 /// sessions (a store's root or a subject's folder).
+/// Exports go outside the store, or into its own `exports/` folder: anywhere else in it a new
+/// folder would pass for a subject or a session. `out` need not exist yet: the nearest folder
+/// that does is resolved (links, `..`) and the rest is followed by name.
+fn refuse_inside_store(out: &Path, root: &Path) -> Result<()> {
+    use std::path::Component;
+    // Component by component: what exists is resolved as the file system sees it, the rest
+    // (not made yet) by name.
+    let start = if out.is_absolute() { PathBuf::from("/") } else { PathBuf::from(".") };
+    let mut resolved = start.canonicalize().with_context(|| format!("resolving {}", out.display()))?;
+    let mut exists = true;
+    for part in out.components() {
+        match part {
+            Component::RootDir | Component::Prefix(_) | Component::CurDir => {}
+            Component::ParentDir => {
+                resolved.pop();
+            }
+            Component::Normal(name) => {
+                let next = resolved.join(name);
+                exists = exists && next.exists();
+                resolved = if exists { next.canonicalize().unwrap_or(next) } else { next };
+            }
+        }
+    }
+    if resolved.starts_with(root) && !resolved.starts_with(root.join("exports")) {
+        bail!(
+            "{} is inside the session store {}: exports go outside it or into its exports/ folder (choose another --out)",
+            out.display(),
+            root.display()
+        );
+    }
+    Ok(())
+}
+
 fn refuse_session_folders(dir: &Path) -> Result<()> {
     let is_session = |p: &Path| p.join("session.json").exists() || p.join("session.lock").exists();
     // The nearest folder that exists, resolved (symbolic links and `..` included).
