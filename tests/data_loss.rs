@@ -448,20 +448,11 @@ fn an_odd_measured_rate_is_refused_unless_the_rate_is_given() {
     let root = tempfile::tempdir().unwrap();
     let store = SessionStore::open(root.path()).unwrap();
     let text = common::lab::newer_layout_file(common::lab::NEWER_HEADERS[0], 600, 1_757_000_000_000_000_000, 2);
-    let column = text.lines().next().unwrap().split(',').position(|c| c == "emg_timer_stamp").unwrap();
+    let column = common::lab::column(&text, "emg_timer_stamp");
     for (name, ns_per_sample) in [("p1_static_resting.csv", 10_000_000_000i64), ("p1_static_hanging.csv", 1_001)] {
-        let odd: String = text
-            .lines()
-            .enumerate()
-            .map(|(i, line)| {
-                if i == 0 {
-                    return format!("{line}\n");
-                }
-                let mut cells: Vec<String> = line.split(',').map(str::to_owned).collect();
-                cells[column] = (1_757_000_000_000_000_000i64 + i as i64 * ns_per_sample).to_string();
-                format!("{}\n", cells.join(","))
-            })
-            .collect();
+        let odd = common::lab::rewrite_rows(&text, |i, cells| {
+            cells[column] = (1_757_000_000_000_000_000i64 + i as i64 * ns_per_sample).to_string();
+        });
         let path = files.path().join(name);
         std::fs::write(&path, odd).unwrap();
         let before = session_dirs(root.path()).len();

@@ -254,11 +254,12 @@ fn single_intent_files_are_passed_over_and_the_event_metrics_are_recomputable() 
     let start = 1_680_013_252_470_000_000;
     let full = newer_layout_file(NEWER_HEADERS[0], 2400, start, 0);
     // A close-only recording: the same cues with open replaced by relax.
-    let close_only: String = newer_layout_file(NEWER_HEADERS[0], 2400, start + 60_000_000_000, 0)
-        .lines()
-        .enumerate()
-        .map(|(k, l)| if k > 0 && l.starts_with("1,") { format!("0{}\n", &l[1..]) } else { format!("{l}\n") })
-        .collect();
+    let close_only =
+        common::lab::rewrite_rows(&newer_layout_file(NEWER_HEADERS[0], 2400, start + 60_000_000_000, 0), |_, cells| {
+            if cells[0] == "1" {
+                cells[0] = "0".into();
+            }
+        });
     let files = [
         store.file("p9_static_resting.csv", full),
         store.file("p9_close_only.csv", close_only),
@@ -387,30 +388,20 @@ fn a_turned_band_is_estimated_and_undone() {
     // Open lights channels 1–2, close channels 5–6; the turned file has them 2 further round.
     let file = |name: &str, turn: usize, start: i128| {
         let text = newer_layout_file(NEWER_HEADERS[0], 4800, start, 0);
-        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-        let at = |c: usize| header.iter().position(|h| *h == format!("emg{c}")).unwrap();
-        let body: String = text
-            .lines()
-            .enumerate()
-            .map(|(i, line)| {
-                if i == 0 {
-                    return format!("{line}\n");
-                }
-                let mut cells: Vec<String> = line.split(',').map(str::to_owned).collect();
-                let active: &[usize] = match cells[0].as_str() {
-                    "1" => &[1, 2],
-                    "2" => &[5, 6],
-                    _ => &[],
-                };
-                for c in 0..8 {
-                    let sign = if i % 2 == 0 { 1 } else { -1 };
-                    let noise = ((i * 7 + c * 13) % 9) as i32;
-                    let level = if active.contains(&c) { 70 + noise } else { 8 + noise };
-                    cells[at((c + turn) % 8)] = (sign * level).to_string();
-                }
-                format!("{}\n", cells.join(","))
-            })
-            .collect();
+        let emg: Vec<usize> = (0..8).map(|c| common::lab::column(&text, &format!("emg{c}"))).collect();
+        let body = common::lab::rewrite_rows(&text, |i, cells| {
+            let active: &[usize] = match cells[0].as_str() {
+                "1" => &[1, 2],
+                "2" => &[5, 6],
+                _ => &[],
+            };
+            for c in 0..8 {
+                let sign = if i % 2 == 0 { 1 } else { -1 };
+                let noise = ((i * 7 + c * 13) % 9) as i32;
+                let level = if active.contains(&c) { 70 + noise } else { 8 + noise };
+                cells[emg[(c + turn) % 8]] = (sign * level).to_string();
+            }
+        });
         store.file(name, body)
     };
     let start = 1_680_013_252_470_000_000;

@@ -108,9 +108,14 @@ pub fn motor_command_accuracy(pred: &[u8], truth: &[u8], rate_hz: f64, decision_
 /// The samples of a stream of `len` at which the live pipeline decides (see
 /// [`decision_accuracy`]).
 pub fn decision_samples(len: usize, rate_hz: f64, decision_hz: f64) -> std::iter::StepBy<std::ops::Range<usize>> {
-    let ratio = (rate_hz / decision_hz).floor();
-    let step = if ratio >= 1.0 { ratio as usize } else { 1 };
+    let step = decision_step(rate_hz, decision_hz);
     (step - 1..len).step_by(step)
+}
+
+/// Samples from one decision to the next (at least 1).
+pub fn decision_step(rate_hz: f64, decision_hz: f64) -> usize {
+    let ratio = (rate_hz / decision_hz).floor();
+    if ratio >= 1.0 { ratio as usize } else { 1 }
 }
 
 /// Accuracy over the samples within ±`half_window_s` of a change of the true label: for a

@@ -50,3 +50,22 @@ pub fn newer_layout_file(header: &str, n: usize, start_ns: i128, offset_h: i128)
     }
     text
 }
+
+/// `text` (a lab file: header, then rows) with each data row's cells passed through `edit`
+/// (its 1-based line number below the header, the cells); the header stays as it is.
+pub fn rewrite_rows(text: &str, mut edit: impl FnMut(usize, &mut Vec<String>)) -> String {
+    let mut lines = text.lines();
+    let mut out = format!("{}\n", lines.next().unwrap_or_default());
+    for (i, line) in lines.enumerate() {
+        let mut cells: Vec<String> = line.split(',').map(str::to_owned).collect();
+        edit(i + 1, &mut cells);
+        out += &cells.join(",");
+        out.push('\n');
+    }
+    out
+}
+
+/// The position of column `name` in `text`'s header.
+pub fn column(text: &str, name: &str) -> usize {
+    text.lines().next().unwrap_or_default().split(',').position(|c| c == name).expect("a column of the header")
+}

@@ -8,7 +8,7 @@
 use super::{
     Cache, Fold, FoldScores, Part, Scoring, TestPart, missing_classes, part_name, reference_patterns, test_recording,
 };
-use crate::intent::metrics::DECISION_HZ;
+use crate::intent::metrics::{DECISION_HZ, decision_step};
 use crate::intent::model::argmax;
 use crate::learn::reactemg::{self, Adapt, ReactConfig, ReactEmg, ReactFile, Series, TrainConfig};
 use crate::session::catalogue::Stored;
@@ -161,7 +161,7 @@ pub(crate) fn score_fold(
         }
         let rec = test_recording(cache, cat, i, part, reference.as_ref(), &mut out.notes)?;
         let s = Series::new(rec.samples.iter().map(|x| (x.emg, x.gt)), rec.rate_hz);
-        let every = ((s.rate_hz / DECISION_HZ).floor() as usize).max(1);
+        let every = decision_step(s.rate_hz, DECISION_HZ);
         let probs = model.predict_series(&s, every)?;
         out.window.0.extend(probs.iter().map(|p| argmax(p) as u8));
         out.window.1.extend(&s.labels);
