@@ -147,6 +147,18 @@ pub enum Hazard {
 }
 
 impl Hazard {
+    /// The name the event log uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            Hazard::EmergencyStop => "emergency-stop",
+            Hazard::ArmbandStale => "armband-stale",
+            Hazard::DecisionsStale => "decisions-stale",
+            Hazard::HeartbeatLost => "heartbeat-lost",
+            Hazard::DeviceError => "device-error",
+            Hazard::MotorDisabled => "motor-disabled",
+        }
+    }
+
     pub fn describe(self) -> &'static str {
         match self {
             Hazard::EmergencyStop => "EMERGENCY STOP",

@@ -290,3 +290,105 @@ fn a_drill_on_devices_that_cannot_do_it_is_a_reported_fault_not_a_silent_no_op()
     let events = std::fs::read_to_string(report.session.join("events.jsonl")).unwrap();
     assert!(events.contains("\"event\":\"drill-refused\""));
 }
+
+/// Every protocol, aborted once the hand is open (or when it would wait for training, or after
+/// 15 min): the session's last motor command releases the tendon, and the hand ends at rest.
+#[test]
+fn every_protocol_leaves_the_hand_at_rest_when_aborted() {
+    let lib = Library::load(None).unwrap();
+    let mut opened_any = 0;
+    for entry in &lib.protocols {
+        let data = tempfile::tempdir().unwrap();
+        let (mut e, clock) = engine(&entry.name, data.path());
+        while clock.now_ns() < secs(900.0) && e.orthosis().motor_position < 0.3 {
+            match e.phase() {
+                Phase::Prompt { .. } => e.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap(),
+                Phase::Job { .. } | Phase::Review { .. } | Phase::Finished { .. } => break,
+                _ => {}
+            }
+            clock.advance(TICK);
+            e.tick().unwrap();
+        }
+        let opened = e.orthosis().motor_position >= 0.3;
+        opened_any += usize::from(opened);
+        e.handle(EngineAction::Protocol(OperatorAction::Abort)).unwrap();
+        let dir = e.session_dir().to_path_buf();
+        let (meta, mut rig) = e.finish_keeping_devices();
+        meta.unwrap();
+        let end = orthotact::engine::drive::settle(&mut rig, clock.as_ref());
+        assert_eq!(end, "orthosis at rest (released)", "{}", entry.name);
+        assert_eq!(rig.orthosis.status().unwrap().motor_position, 0.0, "{}", entry.name);
+        if opened {
+            assert_eq!(rig.orthosis.last_command().map(|c| c.0), Some(MotorCommand::Close), "{}", entry.name);
+        }
+        let events: Vec<serde_json::Value> = std::fs::read_to_string(dir.join("events.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let rest = events.iter().position(|e| e["event"] == "orthosis-to-rest").expect("the rest is logged");
+        let want = if opened { "sent" } else { "no-change" };
+        assert!(events[rest]["motor"] == want || events[rest]["motor"] == "sent", "{}: {}", entry.name, events[rest]);
+        assert!(
+            !events[rest..].iter().any(|e| e["event"] == "motor" || e["event"] == "decision"),
+            "{}: nothing moves the motor after the rest",
+            entry.name
+        );
+        assert_eq!(events.last().unwrap()["event"], "session-finished", "{}", entry.name);
+    }
+    assert!(opened_any >= 4, "most protocols open the hand before their first training: {opened_any}");
+}
+
+/// The protocols that need no training, run to their end: the hand ends at rest there too, and
+/// the report says so.
+#[test]
+fn protocols_run_to_their_end_leave_the_hand_at_rest() {
+    let lib = Library::load(None).unwrap();
+    for name in ["four-conditions", "abbreviated"] {
+        let data = tempfile::tempdir().unwrap();
+        let report = orthotact::headless::run(
+            &lib,
+            orthotact::headless::HeadlessOptions {
+                protocol: name.into(),
+                subject: "S4".into(),
+                seed: 2,
+                data_dir: data.path().to_path_buf(),
+                operator: "op".into(),
+                tsne_per_intent: 0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(report.status, "completed");
+        assert_eq!(report.orthosis_at_end, "orthosis at rest (released)", "{name}");
+        let log = std::fs::read_to_string(report.session.join("events.jsonl")).unwrap();
+        let last_motor = log.lines().rev().find(|l| l.contains("\"event\":\"motor\"")).unwrap();
+        let rest = log.lines().position(|l| l.contains("orthosis-to-rest")).unwrap();
+        let last_motor_at = log.lines().position(|l| l == last_motor).unwrap();
+        assert!(last_motor_at < rest, "{name}: the rest comes after every cue's command");
+        assert!(log.lines().nth(rest).unwrap().contains("\"motor\":\"sent\""), "{name}: the hand was open at the end");
+    }
+}
+
+/// A session that ends with the stop latched leaves the hand where the stop caught it, and says so.
+#[test]
+fn a_session_ended_under_the_emergency_stop_does_not_move_the_hand() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut e, clock) = engine("four-conditions", data.path());
+    skip_to_motor_on(&mut e);
+    run_until(&mut e, &clock, clock.now_ns() + secs(7.0));
+    e.handle(EngineAction::EmergencyStop).unwrap();
+    let position = e.orthosis().motor_position;
+    assert!(position > 0.0);
+    e.handle(EngineAction::Protocol(OperatorAction::Abort)).unwrap();
+    let dir = e.session_dir().to_path_buf();
+    let (meta, mut rig) = e.finish_keeping_devices();
+    meta.unwrap();
+    let end = orthotact::engine::drive::settle(&mut rig, clock.as_ref());
+    assert!(end.contains("not moved") && end.contains("emergency stop is latched"), "{end}");
+    assert_eq!(rig.orthosis.status().unwrap().motor_position, position);
+    assert_eq!(rig.orthosis.last_command().map(|c| c.0), Some(MotorCommand::Stop));
+    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    let rest = events.lines().find(|l| l.contains("orthosis-to-rest")).unwrap();
+    assert!(rest.contains("\"motor\":\"blocked\"") && rest.contains("emergency-stop"), "{rest}");
+}

@@ -682,7 +682,7 @@ fn importing_a_real_lab_recording_keeps_its_code_and_its_samples() {
 }
 
 #[test]
-fn importing_the_2022_multimodal_layout_keeps_its_sensor_columns() {
+fn importing_the_2022_multimodal_layout_reads_its_unused_sensor_suite_as_none() {
     let Some(real) = shared("2022/2022_09_19/dm_12.csv") else { return };
     let sb = Sandbox::new();
     // The first 400 rows are plenty and keep the test fast.
@@ -695,12 +695,11 @@ fn importing_the_2022_multimodal_layout_keeps_its_sensor_columns() {
     let rec = &session_json(&session)["recordings"][0];
     assert_eq!(rec["samples"], 400);
     let csv = session.join(rec["file"].as_str().unwrap());
-    // The sensor columns, then the ones orthotact has no field for, kept by name.
+    // dm_12's suite reads zero in every row (it was not worn): no sensor suite, not sensors that
+    // read zero; the columns orthotact has no field for are kept by name.
     assert!(
-        header(&csv).ends_with(
-            "pressure0,pressure1,imu_roll,shoulder_tension,pressure_derivative,imu_roll_derivative,\
-             filtered_pressure0,filtered_pressure1"
-        ),
+        header(&csv)
+            .ends_with("emg_timer_stamp,pressure_derivative,imu_roll_derivative,filtered_pressure0,filtered_pressure1"),
         "{}",
         header(&csv)
     );
@@ -1107,4 +1106,71 @@ fn a_five_gesture_file_keeps_every_row_and_takes_its_class_names() {
     let show = sb.cmd().args(["sessions", "show"]).arg(&session).output().unwrap();
     let show = String::from_utf8_lossy(&show.stdout);
     assert!(show.contains("   pinch   point  source") && show.contains("     100     100  p6_gestures.csv"), "{show}");
+}
+
+/// An imported file's further columns survive a myhand export, and the zeros it writes for an
+/// unused sensor suite re-import as no suite, not as sensors that read zero.
+#[test]
+fn a_myhand_export_keeps_extra_columns_and_re_imports_without_a_zero_sensor_suite() {
+    let sb = Sandbox::new();
+    let with_quality = NEWER_HEADERS[1].replace(",futek,", ",futek,emg_quality,");
+    let text = newer_layout_file(NEWER_HEADERS[1], 400, 1_757_000_000_000_000_000, 0);
+    let text = common::lab::rewrite_rows(&text, |_, cells| cells.insert(5, "0.5".into()));
+    let text = text.replacen(NEWER_HEADERS[1], &with_quality, 1);
+    let futek = |path: &Path| -> Vec<f64> { columns(path, &["futek"]).iter().map(|r| r[0].parse().unwrap()).collect() };
+    let file = sb.path("p15_1.csv");
+    std::fs::write(&file, &text).unwrap();
+    let out = sb.import(&[&file], "S4");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let session = only_session(&sb, "S4");
+    let out = sb.export(&session, "myhand", "out", &[]);
+    assert!(out.contains("left out (`emg` in the name): `emg_quality`"), "{out}");
+    let exported = sb.path("out").join(files_in(&sb.path("out"))[0].clone());
+    assert_eq!(header(&exported), format!("{LAB_HEADER},futek"));
+    assert_eq!(futek(&exported), futek(&file), "the values, row for row");
+
+    let out = sb.import(&[&exported], "S5");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let again = only_session(&sb, "S5");
+    let meta = session_json(&again);
+    let csv = again.join(meta["recordings"][0]["file"].as_str().unwrap());
+    let stored = header(&csv);
+    let suite = ["pressure0", "pressure1", "imu_roll", "shoulder_tension"];
+    assert!(!stored.split(',').any(|c| suite.contains(&c)), "no sensor suite: {stored}");
+    assert!(stored.ends_with(",futek"), "{stored}");
+    assert_eq!(futek(&csv), futek(&file));
+}
+
+/// `--tz local` reads each file at this machine's zone on the file's own date: a summer file
+/// and a winter file of Berlin get +02:00 and +01:00, whatever today's offset is.
+#[test]
+fn tz_local_takes_each_files_offset_at_its_own_date() {
+    let sb = Sandbox::new();
+    // 2025-07-01 10:00 and 2025-12-01 10:00 UTC.
+    let (summer_utc, winter_utc) = (1_751_364_000_000_000_000i128, 1_764_583_200_000_000_000i128);
+    let summer = sb.path("p9_open_only.csv");
+    let winter = sb.path("p9_close_only.csv");
+    std::fs::write(&summer, newer_layout_file(NEWER_HEADERS[0], 400, summer_utc, 2)).unwrap();
+    std::fs::write(&winter, newer_layout_file(NEWER_HEADERS[0], 400, winter_utc, 1)).unwrap();
+    let out = sb
+        .cmd()
+        .env("TZ", "Europe/Berlin")
+        .args(["import", "--format", "myhand", "--tz", "local", "--subject", "p9"])
+        .args([&summer, &winter])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("UTC+01:00 / +02:00") && stdout.contains("each file's date"), "{stdout}");
+    let session = only_session(&sb, "p9");
+    let meta = session_json(&session);
+    for (name, src, offset, utc) in
+        [("p9_open_only.csv", &summer, "+02:00", summer_utc), ("p9_close_only.csv", &winter, "+01:00", winter_utc)]
+    {
+        let r = meta["recordings"].as_array().unwrap().iter().find(|r| r["source"]["name"] == name).unwrap();
+        assert_eq!(r["source"]["utc_offset"], offset, "{name}");
+        let stored = columns(&session.join(r["file"].as_str().unwrap()), &["current_time"])[0][0].clone();
+        assert_eq!(parse_lab(&stored), utc, "{name}: stored as the true UTC time");
+        assert_ne!(columns(src, &["current_time"])[0][0], stored);
+    }
 }

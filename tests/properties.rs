@@ -3,6 +3,8 @@
 //! completed recording is ever lost. First the pure protocol runner (many cases), then the whole
 //! engine with its devices and its store (fewer: each case is a session).
 
+mod common;
+
 use orthotact::clock::{Clock, NANOS_PER_SEC, Nanos, SharedClock, VirtualClock};
 use orthotact::config::{Definition, Library};
 use orthotact::engine::{Engine, EngineAction, EngineConfig};
@@ -263,5 +265,73 @@ proptest! {
             prop_assert_eq!(rows, r.samples, "{}", r.file);
             prop_assert!(r.samples > 0);
         }
+    }
+}
+
+/// A script step as `headless` reads it: one stop-related action and a trigger of any kind.
+fn a_step() -> impl Strategy<Value = String> {
+    let action = proptest::sample::select(vec![
+        "emergency-stop",
+        "release-emergency-stop",
+        "pause",
+        "resume",
+        "continue",
+        "skip",
+        "redo",
+        "emergency-stop",
+    ]);
+    let trigger = prop_oneof![
+        (0u32..200).prop_map(|at| format!("at = {at}.0")),
+        (1usize..=3).prop_map(|s| format!("stage = {s}")),
+        (1usize..=4, 0u32..100).prop_map(|(r, at)| format!("recording = {r}\nat = {at}.0")),
+        (1usize..=4, 1usize..=6).prop_map(|(r, c)| format!("recording = {r}\ncue = {c}")),
+    ];
+    (action, trigger).prop_map(|(a, t)| format!("[[step]]\n{t}\naction = \"{a}\"\n"))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases(16)))]
+
+    /// Whatever the script does with the stop, pause and resume, a headless run ends (completed,
+    /// or aborted when nobody is left to answer) within the protocol's planned time plus the
+    /// script's latest time trigger and a margin, and leaves the hand at rest or where a latched
+    /// stop caught it.
+    #[test]
+    fn a_headless_run_always_ends_within_a_bound_of_virtual_time(
+        text in a_protocol(),
+        builtin in proptest::sample::select(vec!["", "abbreviated"]),
+        auto_continue in proptest::bool::weighted(0.7),
+        steps in proptest::collection::vec(a_step(), 0..5),
+    ) {
+        let mut lib = Library::load(None).unwrap();
+        common::with_protocol(&mut lib, "p", &text);
+        let name = if builtin.is_empty() { "p" } else { builtin };
+        let planned = lib.protocol(name).unwrap().value.planned_seconds();
+        let script_text = format!("auto_continue = {auto_continue}\n{}", steps.concat());
+        let script: orthotact::headless::Script = toml::from_str(&script_text).unwrap();
+        let latest_at = script.steps.iter().filter_map(|s| s.at).fold(0.0, f64::max);
+        let redos = script.steps.iter().filter(|s| s.action == orthotact::headless::ScriptAction::Redo).count() as f64;
+        let data = tempfile::tempdir().unwrap();
+        let report = orthotact::headless::run(
+            &lib,
+            orthotact::headless::HeadlessOptions {
+                protocol: name.into(),
+                subject: "S1".into(),
+                script: Some(script),
+                data_dir: data.path().to_path_buf(),
+                operator: "op".into(),
+                tsne_per_intent: 0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        prop_assert!(matches!(report.status.as_str(), "completed" | "aborted"), "{}", report.status);
+        // Each redo may take one recording again: at most the whole protocol's time.
+        let bound = (planned + 60.0) * (1.0 + redos) + latest_at;
+        prop_assert!(report.session_seconds <= bound, "{:.0} s of session, bound {:.0} s\n{}", report.session_seconds, bound, script_text);
+        prop_assert!(
+            report.orthosis_at_end == "orthosis at rest (released)" || report.orthosis_at_end.contains("emergency stop is latched"),
+            "{}", report.orthosis_at_end
+        );
     }
 }

@@ -151,6 +151,7 @@ fn run(engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Shared>>) {
                 {
                     snap.orthosis = status;
                     snap.emergency_stop = rig.orthosis.emergency_stopped();
+                    snap.orthosis_at_end = Some(rig.orthosis.end_state());
                 }
             }
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,

@@ -203,6 +203,10 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
             ),
             Err(e) => (true, format!("stopped by an error: {e}")),
         };
+        let summary = match &snap.orthosis_at_end {
+            Some(hand) => format!("{summary}\n{hand}"),
+            None => summary,
+        };
         view.phase = CollectPhase::Finished { aborted, summary };
         view.cue = None;
     }

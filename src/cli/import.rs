@@ -72,6 +72,7 @@ pub(super) fn run(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
         condition: args.condition,
         conditions,
         utc_offset,
+        local_zone: args.tz.trim().eq_ignore_ascii_case("local"),
         declared_rate_hz: args.rate,
         allow_duplicate: args.allow_duplicate,
         classes: class_names(&args.classes)?,
@@ -81,6 +82,7 @@ pub(super) fn run(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
         ImportFormat::Myhand => import_myhand(&store, &args.files, &opts),
         ImportFormat::Libemg => import_libemg(&store, &args.files, &opts),
     };
+    let opts_local = args.tz.trim().eq_ignore_ascii_case("local");
     let report = match (imported, interrupt.received()) {
         (Ok(report), _) => report,
         // Stopped by a signal: the staged session is removed, the store is as it was.
@@ -92,11 +94,22 @@ pub(super) fn run(args: ImportArgs, data_dir: &Path) -> Result<ExitCode> {
     };
     let meta = SessionStore::load(&report.session_dir)?.meta;
     let when = match args.format {
-        ImportFormat::Myhand => format!(
-            "current_time read as local time at UTC{} ({})",
-            crate::session::import::offset_name(utc_offset),
-            if args.tz == "local" { "this machine's zone: --tz to change" } else { "--tz" }
-        ),
+        ImportFormat::Myhand => {
+            let mut offsets: Vec<&str> = report
+                .recordings
+                .iter()
+                .filter_map(|r| r.entry.info.source.as_ref())
+                .map(|s| s.utc_offset.as_str())
+                .collect();
+            offsets.sort_unstable();
+            offsets.dedup();
+            let offsets =
+                if offsets.is_empty() { crate::session::import::offset_name(utc_offset) } else { offsets.join(" / ") };
+            format!(
+                "current_time read as local time at UTC{offsets} ({})",
+                if opts_local { "this machine's zone at each file's date: --tz to change" } else { "--tz" }
+            )
+        }
         ImportFormat::Libemg => "LibEMG's files hold no times: samples evenly spaced at the rate".to_owned(),
     };
     println!(

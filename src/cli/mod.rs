@@ -43,7 +43,14 @@ pub fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<ExitCode> {
     let data_dir = cli.data_dir.clone().unwrap_or_else(default_data_dir);
     let config_dir = cli.config_dir.clone().or_else(default_user_dir);
-    let load = || Library::load(config_dir.as_deref()).map_err(anyhow::Error::from);
+    let load = || {
+        let lib = Library::load(config_dir.as_deref())?;
+        // Named once per command; the command goes on without the file.
+        for w in lib.warnings() {
+            eprintln!("{w}");
+        }
+        anyhow::Ok(lib)
+    };
     let command = cli.command.unwrap_or_else(default_command);
     // A file-size limit (`ulimit -f`) must fail the write with EFBIG, which names the file and
     // ends the session as a full disk does, rather than kill the process mid-recording.

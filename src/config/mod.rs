@@ -49,6 +49,18 @@ pub struct Library {
     pub subjects: Vec<Entry<SubjectProfile>>,
     pub devices: Vec<Entry<DeviceProfile>>,
     pub robots: Vec<Entry<RobotProfile>>,
+    /// User files that did not load, each with its error: set aside so one bad file does not
+    /// block every command; a lookup of that name says why it is missing.
+    pub set_aside: Vec<SetAside>,
+}
+
+/// A user file the library could not load.
+#[derive(Debug, Clone)]
+pub struct SetAside {
+    /// `protocols`, `profiles/subjects`, …
+    pub folder: &'static str,
+    pub name: String,
+    pub error: String,
 }
 
 /// A kind of definition the library holds: how to parse and check one file.
@@ -215,21 +227,41 @@ impl Library {
     /// The built-in defaults, then `user_dir` (if any) overriding by name.
     pub fn load(user_dir: Option<&Path>) -> Result<Library, ConfigError> {
         let mut lib = Library::default();
-        load_kind(&mut lib.protocols, embedded::PROTOCOLS, user_dir.map(|d| d.join("protocols")))?;
-        load_kind(&mut lib.subjects, embedded::SUBJECTS, user_dir.map(|d| d.join("profiles/subjects")))?;
-        load_kind(&mut lib.devices, embedded::DEVICES, user_dir.map(|d| d.join("profiles/devices")))?;
-        load_kind(&mut lib.robots, embedded::ROBOTS, user_dir.map(|d| d.join("profiles/robots")))?;
+        let aside = &mut lib.set_aside;
+        let dir = |sub: &str| user_dir.map(|d| d.join(sub));
+        load_kind(&mut lib.protocols, embedded::PROTOCOLS, dir("protocols"), "protocols", aside)?;
+        load_kind(&mut lib.subjects, embedded::SUBJECTS, dir("profiles/subjects"), "profiles/subjects", aside)?;
+        load_kind(&mut lib.devices, embedded::DEVICES, dir("profiles/devices"), "profiles/devices", aside)?;
+        load_kind(&mut lib.robots, embedded::ROBOTS, dir("profiles/robots"), "profiles/robots", aside)?;
         Ok(lib)
     }
 
     pub fn protocol(&self, name: &str) -> Result<&Entry<Protocol>, LookupError> {
-        find(&self.protocols, "protocol", name)
+        self.find(&self.protocols, "protocols", "protocol", name)
     }
     pub fn subject(&self, name: &str) -> Result<&Entry<SubjectProfile>, LookupError> {
-        find(&self.subjects, "subject", name)
+        self.find(&self.subjects, "profiles/subjects", "subject", name)
     }
     pub fn device(&self, name: &str) -> Result<&Entry<DeviceProfile>, LookupError> {
-        find(&self.devices, "device profile", name)
+        self.find(&self.devices, "profiles/devices", "device profile", name)
+    }
+
+    /// One line per user file set aside, for stderr.
+    pub fn warnings(&self) -> Vec<String> {
+        self.set_aside.iter().map(|s| format!("warning: `{}` left out of this command: {}", s.name, s.error)).collect()
+    }
+
+    fn find<'a, T>(
+        &self,
+        entries: &'a [Entry<T>],
+        folder: &str,
+        kind: &'static str,
+        name: &str,
+    ) -> Result<&'a Entry<T>, LookupError> {
+        find(entries, kind, name).map_err(|mut e| {
+            e.set_aside = self.set_aside.iter().find(|s| s.folder == folder && s.name == name).map(|s| s.error.clone());
+            e
+        })
     }
 }
 
@@ -247,10 +279,14 @@ pub fn parse_file<T: Definition>(path: &Path) -> Result<T, anyhow::Error> {
     Ok(T::parse(&path.display().to_string(), &text)?)
 }
 
+/// The built-in definitions (an error there is a bug: they are checked by the tests), then the
+/// user folder's files; a user file that does not read or parse is set aside, named.
 fn load_kind<T: Definition>(
     out: &mut Vec<Entry<T>>,
     builtin: &[(&str, &str, &str)],
     user_dir: Option<PathBuf>,
+    folder: &'static str,
+    set_aside: &mut Vec<SetAside>,
 ) -> Result<(), ConfigError> {
     for (name, rel, text) in builtin {
         let value = T::parse(rel, text)?;
@@ -271,16 +307,18 @@ fn load_kind<T: Definition>(
     for path in paths {
         let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
         let file = path.display().to_string();
-        let text = crate::files::read_regular_text(&path, MAX_CONFIG_BYTES).map_err(|e| ConfigError {
-            file: file.clone(),
-            line: 0,
-            column: 0,
-            field: None,
-            message: format!("cannot read: {e:#}"),
-            source_line: None,
-            hint: None,
-        })?;
-        let value = T::parse(&file, &text)?;
+        let parsed = crate::files::read_regular_text(&path, MAX_CONFIG_BYTES)
+            .map_err(|e| format!("{file}: cannot read: {e:#}"))
+            .and_then(|text| T::parse(&file, &text).map(|v| (text, v)).map_err(|e| e.to_string()));
+        let (text, value) = match parsed {
+            Ok(ok) => ok,
+            Err(error) => {
+                // An override that does not load must not fall back to the built-in silently.
+                out.retain(|e| e.name != name);
+                set_aside.push(SetAside { folder, name, error });
+                continue;
+            }
+        };
         let entry = Entry { name: name.clone(), origin: Origin::User(path), text, value };
         match out.iter_mut().find(|e| e.name == name) {
             Some(existing) => *existing = entry,
@@ -291,12 +329,24 @@ fn load_kind<T: Definition>(
 }
 
 #[derive(Debug, thiserror::Error)]
-#[error("no {kind} named `{name}`{}; available: {}", .suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default(), .available.join(", "))]
+#[error("{}", self.message())]
 pub struct LookupError {
     pub kind: &'static str,
     pub name: String,
     pub suggestion: Option<String>,
     pub available: Vec<String>,
+    /// Why the user's file of that name was set aside.
+    pub set_aside: Option<String>,
+}
+
+impl LookupError {
+    fn message(&self) -> String {
+        if let Some(why) = &self.set_aside {
+            return format!("the {} `{}` did not load: {why}", self.kind, self.name);
+        }
+        let hint = self.suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
+        format!("no {} named `{}`{hint}; available: {}", self.kind, self.name, self.available.join(", "))
+    }
 }
 
 fn find<'a, T>(entries: &'a [Entry<T>], kind: &'static str, name: &str) -> Result<&'a Entry<T>, LookupError> {
@@ -305,6 +355,7 @@ fn find<'a, T>(entries: &'a [Entry<T>], kind: &'static str, name: &str) -> Resul
         name: name.to_owned(),
         suggestion: closest(name, entries.iter().map(|e| e.name.as_str())).map(str::to_owned),
         available: entries.iter().map(|e| e.name.clone()).collect(),
+        set_aside: None,
     })
 }
 
@@ -472,5 +523,30 @@ mod tests {
         assert!(matches!(p.origin, Origin::User(_)));
         let missing = lib.protocol("abreviated").unwrap_err();
         assert_eq!(missing.suggestion.as_deref(), Some("abbreviated"));
+    }
+
+    #[test]
+    fn a_bad_user_file_is_set_aside_named_and_the_others_still_load() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("protocols")).unwrap();
+        std::fs::write(dir.path().join("protocols/broken.toml"), "description = \"x\"\n[[stages]]\ntype = \"nap\"\n")
+            .unwrap();
+        std::fs::write(dir.path().join("protocols/four-conditions.toml"), "description = 3\n").unwrap();
+        std::fs::write(
+            dir.path().join("protocols/mine.toml"),
+            "description = \"m\"\n[[stages]]\ntype = \"break\"\nseconds = 3\n",
+        )
+        .unwrap();
+        let lib = Library::load(Some(dir.path())).unwrap();
+        assert!(lib.protocol("mine").is_ok(), "the good file loads");
+        assert!(lib.protocol("abbreviated").is_ok(), "the built-ins load");
+        let warnings = lib.warnings();
+        assert_eq!(warnings.len(), 2, "{warnings:?}");
+        assert!(warnings[0].contains("broken.toml:3:") && warnings[0].contains("`nap`"), "{}", warnings[0]);
+        let err = lib.protocol("broken").unwrap_err().to_string();
+        assert!(err.contains("did not load") && err.contains("broken.toml"), "{err}");
+        // A broken override is not replaced by the built-in of that name behind the user's back.
+        let err = lib.protocol("four-conditions").unwrap_err().to_string();
+        assert!(err.contains("four-conditions.toml"), "{err}");
     }
 }

@@ -3,7 +3,7 @@
 //! (trippy's modes: one engine, several ways in and out).
 
 use super::{Engine, EngineAction};
-use crate::clock::NANOS_PER_SEC;
+use crate::clock::{Clock, NANOS_PER_SEC};
 use crate::device::Rig;
 use crate::session::SessionMeta;
 use std::path::PathBuf;
@@ -104,6 +104,24 @@ pub fn drive(mut engine: Engine, source: &mut dyn ActionSource, sink: &mut dyn S
         }
     };
     Driven { outcome, rig, dir, events, motor_commands, alarms, elapsed_s }
+}
+
+/// Longest wait for the tendon to reach its rest position after a session (a full travel takes
+/// a few seconds).
+pub const SETTLE_LIMIT: u64 = 10 * NANOS_PER_SEC;
+
+/// After a session: keeps the orthosis's link alive (its watchdog would hold the tendon half-way)
+/// until the tendon rests or can not be moved, at most [`SETTLE_LIMIT`]; what became of it.
+pub fn settle(rig: &mut Rig, clock: &dyn Clock) -> String {
+    let start = clock.now();
+    let mut t = start;
+    rig.orthosis.tick(t);
+    while !rig.orthosis.settled() && t < start + SETTLE_LIMIT {
+        t += TICK;
+        clock.wait_until(t);
+        rig.orthosis.tick(t);
+    }
+    rig.orthosis.end_state()
 }
 
 /// Handles the source's actions one at a time; whether the session then finished.

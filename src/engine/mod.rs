@@ -455,6 +455,8 @@ impl Engine {
                 Command::Finished { aborted } => {
                     self.stop_live(t)?;
                     self.paused_live = None;
+                    // At the end, on abort and on quit alike: the hand is not left held open.
+                    self.rest_tendon(t)?;
                     self.log(t, SessionEvent::SessionFinished { aborted })?
                 }
             }
@@ -481,7 +483,10 @@ impl Engine {
     /// write on through the fault.
     pub fn abandon(mut self) -> Rig {
         let now = self.clock.now();
-        self.hold_tendon(now);
+        // Nothing more is written, but the hand still goes to rest.
+        if let Err(e) = self.rig.orthosis.rest(now) {
+            tracing::error!("while sending the orthosis to rest: {e}");
+        }
         let _ = self.rig.armband.stop();
         tracing::error!(session = %self.session_id, "session left for recovery after an error");
         drop(self.writer.take());
@@ -497,7 +502,6 @@ impl Engine {
             }
         }
         let _ = self.rig.armband.stop();
-        self.hold_tendon(now);
         if self.bad_samples > 0 {
             let total = self.bad_samples;
             let _ = self.log(now, SessionEvent::SamplesDropped { reason: "not finite".into(), samples: total });
@@ -512,6 +516,15 @@ impl Engine {
 
     pub fn tendon(&self) -> TendonState {
         self.orthosis.tendon
+    }
+
+    pub fn emergency_stopped(&self) -> bool {
+        self.rig.orthosis.emergency_stopped()
+    }
+
+    /// The orthosis's status as last read.
+    pub fn orthosis(&self) -> OrthosisStatus {
+        self.orthosis
     }
 
     pub fn elapsed_s(&self) -> f64 {

@@ -103,6 +103,26 @@ impl Engine {
         self.refresh_orthosis(t);
     }
 
+    /// The session is over: the tendon goes to its rest position (released), and the log says
+    /// whether it went or what kept it (the stop latched, a silent device).
+    pub(super) fn rest_tendon(&mut self, t: Nanos) -> Result<()> {
+        let (motor, why) = match self.rig.orthosis.rest(t) {
+            Ok(Verdict::Sent { command }) => {
+                self.last_motor = Some((command, t));
+                self.motor_commands += 1;
+                (DecisionMotor::Sent, None)
+            }
+            Ok(Verdict::Blocked { hazard }) => (DecisionMotor::Blocked, Some(hazard.name().to_owned())),
+            Ok(verdict) => (DecisionMotor::from(&verdict), None),
+            Err(e) => {
+                self.alarm(t, format!("{} the orthosis could not be sent to rest: {e}", hms(t)));
+                (DecisionMotor::Failed, Some(e.to_string()))
+            }
+        };
+        self.refresh_orthosis(t);
+        self.log(t, SessionEvent::OrthosisToRest { motor, why })
+    }
+
     /// Newest first, at most [`MAX_ALARMS`] kept for the screen (all are in events.jsonl).
     pub(super) fn alarm(&mut self, _t: Nanos, text: String) {
         self.alarms.insert(0, text);

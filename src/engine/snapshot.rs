@@ -19,6 +19,8 @@ pub struct EngineSnapshot {
     pub now: Nanos,
     pub runner: RunnerView,
     pub orthosis: OrthosisStatus,
+    /// Once the session is over: what became of the hand (`orthosis at rest (released)`).
+    pub orthosis_at_end: Option<String>,
     pub emergency_stop: bool,
     pub last_motor: Option<(MotorCommand, Nanos)>,
     /// Recent EMG per channel, oldest first.
@@ -73,6 +75,7 @@ impl Engine {
                 view
             },
             orthosis: self.orthosis,
+            orthosis_at_end: self.runner.is_finished().then(|| self.rig.orthosis.end_state()),
             emergency_stop: self.rig.orthosis.emergency_stopped(),
             last_motor: self.last_motor,
             emg,

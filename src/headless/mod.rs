@@ -129,19 +129,30 @@ impl ActionSource for ScriptSource<'_> {
             // Counted after each tick, as the steps' `recording` triggers mean it.
             self.started_recordings = count_started(&engine.runner_view(), self.started_recordings);
         }
-        let script_done = self.steps.peek().is_none();
-        // A paused session with nothing left in the script would wait forever: end it, saved.
-        if script_done && matches!(engine.phase(), Phase::Paused { .. }) {
+        let view = engine.runner_view();
+        // Nobody is left to answer: the session waits for the operator (a prompt, a review, a
+        // pause, a latched stop), auto-continue cannot answer it and no step left can fire
+        // while it waits. End it, saved, rather than wait forever.
+        let waiting = matches!(view.phase, Phase::Prompt { .. } | Phase::Review { .. } | Phase::Paused { .. });
+        let stopped = engine.emergency_stopped();
+        let auto_answers =
+            self.auto_continue && !stopped && matches!(view.phase, Phase::Prompt { .. } | Phase::Review { ok: true });
+        let step_can_answer = self.steps.peek().is_some_and(|s| s.can_fire_while_waiting(&view));
+        if waiting && !auto_answers && !step_can_answer {
+            let why = match (&view.phase, stopped) {
+                (_, true) => "the script ended with the emergency stop latched",
+                (Phase::Paused { .. }, _) => "script ended while paused",
+                (Phase::Review { ok: false }, _) => "the script has no answer to the failed training",
+                _ => "the script has no answer to the prompt",
+            };
+            let why = match self.steps.peek() {
+                Some(step) => format!("{why}; {} can no longer fire", step.describe()),
+                None => why.to_owned(),
+            };
             return vec![
-                EngineAction::Protocol(OperatorAction::Note("script ended while paused".into())),
+                EngineAction::Protocol(OperatorAction::Note(why)),
                 EngineAction::Protocol(OperatorAction::Abort),
             ];
-        }
-        // Nobody is left to answer a prompt or a failed training: end the session, saved.
-        if (!self.auto_continue && script_done && matches!(engine.phase(), Phase::Prompt { .. }))
-            || (script_done && matches!(engine.phase(), Phase::Review { ok: false }))
-        {
-            return vec![EngineAction::Protocol(OperatorAction::Abort)];
         }
         Vec::new()
     }
@@ -204,10 +215,15 @@ pub fn run(lib: &Library, opts: HeadlessOptions) -> Result<Report> {
     // A step that never fired did not do what the script asked: said, never silent.
     let unfired: Vec<String> = source.steps.map(|s| s.describe()).collect();
     let signal = source.signal;
-    let Driven { outcome, rig, dir, events, motor_commands, alarms, elapsed_s } = driven;
+    let Driven { outcome, mut rig, dir, events, motor_commands, alarms, elapsed_s } = driven;
+    let orthosis_at_end = crate::engine::drive::settle(&mut rig, clock.as_ref());
     drop(rig);
+    if opts.progress {
+        eprintln!("{orthosis_at_end}");
+    }
     let meta = outcome.map_err(anyhow::Error::msg)?;
     let mut report = Report::new(dir.clone(), &meta, events, motor_commands, alarms, elapsed_s, 0.0);
+    report.orthosis_at_end = orthosis_at_end;
     report.unfired_steps = unfired;
     report.signal = signal.map(|s| crate::signals::name(s).to_owned());
     if signal.is_some() {

@@ -27,6 +27,8 @@ pub struct Report {
     pub events: u64,
     pub motor_commands: u64,
     pub faults: Vec<String>,
+    /// What became of the hand at the end, e.g. `orthosis at rest (released)`.
+    pub orthosis_at_end: String,
     /// Reciprocal learning: one entry per evaluated iteration.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub iterations: Vec<IterationReport>,
@@ -105,6 +107,7 @@ impl Report {
             events,
             motor_commands,
             faults,
+            orthosis_at_end: String::new(),
             iterations: Vec::new(),
             report_files: Vec::new(),
             unfired_steps: Vec::new(),
@@ -157,6 +160,9 @@ impl Report {
         );
         for f in &self.faults {
             let _ = writeln!(s, "  fault: {f}");
+        }
+        if !self.orthosis_at_end.is_empty() {
+            let _ = writeln!(s, "{}", self.orthosis_at_end);
         }
         if !self.iterations.is_empty() {
             let _ = writeln!(

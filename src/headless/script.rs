@@ -80,6 +80,12 @@ impl ScriptStep {
             && self.cue.is_none_or(|c| recording_now && r.cue_index + 1 >= c)
     }
 
+    /// Whether the step can still fire while the session waits for an answer (a prompt, a
+    /// review, a pause): the runner stands still then, so only a time trigger can come true.
+    pub fn can_fire_while_waiting(&self, r: &RunnerView) -> bool {
+        self.recording.is_none() && self.cue.is_none() && self.stage.is_none_or(|s| r.stage_index + 1 == s)
+    }
+
     /// "step 3 (redo at recording 9, cue 2)", for warnings.
     pub fn describe(&self) -> String {
         let mut when = Vec::new();

@@ -5,7 +5,7 @@
 
 use super::records::IterationMetrics;
 use crate::protocol::{OperatorAction, RecordingOutcome};
-use crate::session::{EventLog, SessionEvent, SessionInfo, SessionLayout, SessionStore};
+use crate::session::{DecisionMotor, EventLog, SessionEvent, SessionInfo, SessionLayout, SessionStore};
 use anyhow::Result;
 use std::collections::HashMap;
 use std::path::Path;
@@ -50,6 +50,12 @@ fn milestone(event: &SessionEvent) -> Option<String> {
             return None;
         }
         E::MotorSuppressed { .. } | E::Unknown => return None,
+        E::OrthosisToRest { motor, why } => match (motor, why) {
+            (DecisionMotor::Sent, _) => "orthosis sent to rest".into(),
+            (DecisionMotor::NoChange, _) => "orthosis at rest already".into(),
+            (_, Some(why)) => format!("orthosis not sent to rest: {why}"),
+            (_, None) => "orthosis not sent to rest".into(),
+        },
         E::Prompt { question } => format!("prompt: {question}"),
         E::RecordingStarted { recording, attempt, .. } if *attempt > 1 => format!("{recording}, attempt {attempt}"),
         E::RecordingStarted { recording, .. } => format!("{recording} started"),

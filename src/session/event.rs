@@ -221,6 +221,14 @@ pub enum SessionEvent {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         reason: Option<String>,
     },
+    /// The session's end sent the tendon to its rest position, or says why it could not.
+    OrthosisToRest {
+        /// `sent`, `no-change` (at rest already), `blocked` or `failed`.
+        motor: DecisionMotor,
+        /// The hazard that kept it back, or the device's error.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        why: Option<String>,
+    },
     BreakStarted {
         seconds: f64,
         message: Option<String>,
@@ -298,6 +306,7 @@ impl SessionEvent {
             | RecordingImported { .. }
             | Cue { .. }
             | Motor { .. }
+            | OrthosisToRest { .. }
             | RecordingEnded { .. }
             | StageFinished { .. }
             | SessionFinished { .. } => true,

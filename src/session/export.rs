@@ -217,6 +217,9 @@ pub(crate) struct SourceRecording {
     pub unix_ns: Vec<Option<i128>>,
     /// The lab's condition code, for recordings imported from its files.
     pub code: Option<String>,
+    /// An imported file's further columns and their values, row-major.
+    pub extra_columns: Vec<String>,
+    pub extra: crate::session::ExtraValues,
 }
 
 impl SourceRecording {
@@ -301,6 +304,8 @@ impl Source {
                 has_sensors: rec.samples.first().is_some_and(|s| s.ipsilateral.is_some()),
                 unix_ns,
                 samples: rec.samples,
+                extra_columns: rec.extra_columns,
+                extra: rec.extra,
                 entry: entry.clone(),
             });
         }
@@ -627,6 +632,8 @@ mod tests {
             has_sensors: false,
             unix_ns: Vec::new(),
             code: None,
+            extra_columns: Vec::new(),
+            extra: Default::default(),
         };
         assert_eq!(rec.segments(), vec![(0, 0, 2), (1, 2, 4), (0, 4, 5), (2, 5, 6)]);
     }

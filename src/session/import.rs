@@ -58,6 +58,10 @@ pub struct ImportOptions {
     pub conditions: ConditionMap,
     /// The offset from UTC of the lab's local `current_time`.
     pub utc_offset: time::UtcOffset,
+    /// `--tz local`: each file's offset is this machine's zone at the file's own date (a summer
+    /// file read in winter is not an hour off); `utc_offset` is then today's, for files without
+    /// times.
+    pub local_zone: bool,
     /// The rate the files were recorded at; `None`: their signal kind's (200 Hz raw, 100 Hz
     /// envelope).
     pub declared_rate_hz: Option<f64>,
@@ -70,9 +74,12 @@ pub struct ImportOptions {
 }
 
 impl ImportOptions {
-    /// What to subtract from the lab's local `current_time` (read as UTC) to get UTC.
-    fn offset_ns(&self) -> i128 {
-        self.utc_offset.whole_seconds() as i128 * 1_000_000_000
+    /// The offset of a file whose first `current_time`, read as UTC, is `local_ns`.
+    fn offset_for(&self, local_ns: Option<i128>) -> Result<time::UtcOffset> {
+        match local_ns {
+            Some(local) if self.local_zone => local_offset_at(local),
+            _ => Ok(self.utc_offset),
+        }
     }
 
     /// The lab's defaults: conditions from the file names, `current_time` in UTC.
@@ -82,6 +89,7 @@ impl ImportOptions {
             condition: None,
             conditions: ConditionMap::builtin(),
             utc_offset: time::UtcOffset::UTC,
+            local_zone: false,
             declared_rate_hz: None,
             allow_duplicate: false,
             classes: Vec::new(),
@@ -130,6 +138,33 @@ struct Source {
     sha256: String,
     /// Its condition, and where that came from (set once the options are applied).
     condition: (Condition, &'static str),
+    /// The offset from UTC of its `current_time` (set once the options are applied).
+    offset: time::UtcOffset,
+}
+
+/// What to subtract from a local time read as UTC to get UTC.
+fn offset_ns(o: time::UtcOffset) -> i128 {
+    o.whole_seconds() as i128 * 1_000_000_000
+}
+
+/// This machine's offset from UTC at the local wall time `local_ns` (read as UTC): the zone's
+/// rule at that date, daylight saving included. At a clock change's repeated hour the first
+/// reading is taken.
+pub fn local_offset_at(local_ns: i128) -> Result<time::UtcOffset> {
+    let at = |utc_ns: i128| -> Result<time::UtcOffset> {
+        let when = time::OffsetDateTime::from_unix_timestamp_nanos(utc_ns).context("a time outside the calendar")?;
+        time::UtcOffset::local_offset_at(when)
+            .context("the machine's time zone cannot be read here: give --tz as an offset such as +02:00")
+    };
+    let mut offset = at(local_ns)?;
+    for _ in 0..3 {
+        let next = at(local_ns - offset_ns(offset))?;
+        if next == offset {
+            break;
+        }
+        offset = next;
+    }
+    Ok(offset)
 }
 
 pub fn import_myhand(store: &SessionStore, files: &[PathBuf], opts: &ImportOptions) -> Result<ImportReport> {
@@ -201,12 +236,14 @@ fn import_sources(
     if !opts.allow_duplicate {
         refuse_duplicates(store.root(), &hashes)?;
     }
+    for s in &mut sources {
+        s.offset = opts.offset_for(s.start_unix).with_context(|| s.path.display().to_string())?;
+        s.start_unix = s.start_unix.map(|u| u - offset_ns(s.offset));
+        s.condition = condition_of(&s.path, opts);
+    }
+    // Ordered by true time: a file of the summer and one of the winter may swap once offset.
     if sources.iter().all(|s| s.start_unix.is_some()) {
         sources.sort_by_key(|s| s.start_unix);
-    }
-    for s in &mut sources {
-        s.start_unix = s.start_unix.map(|u| u - opts.offset_ns());
-        s.condition = condition_of(&s.path, opts);
     }
     let unix0 = sources[0].start_unix.unwrap_or_else(crate::clock::unix_now);
     let rate = median(sources.iter().map(|s| s.recording.rate_hz).collect());
@@ -261,7 +298,6 @@ fn write_session(
     opts: &ImportOptions,
 ) -> Result<Vec<ImportedRecording>> {
     let unix = |t: Nanos| unix0 + t as i128;
-    let offset_ns = opts.offset_ns();
     let mut per_condition: std::collections::BTreeMap<Condition, u32> = Default::default();
     w.log(
         0,
@@ -291,7 +327,7 @@ fn write_session(
                 name: name.clone(),
                 code: code.clone(),
                 sha256: src.sha256.clone(),
-                utc_offset: offset_name(opts.utc_offset),
+                utc_offset: offset_name(src.offset),
                 bad_rows: rec.bad_row_count,
             }),
             rate_hz: Some((rec.rate_hz * 1000.0).round() / 1000.0),
@@ -325,12 +361,12 @@ fn write_session(
                 bad_rows: rec.bad_row_count,
                 rate_hz: rec.rate_hz,
                 signal: rec.signal,
-                utc_offset: Some(offset_name(opts.utc_offset)),
+                utc_offset: Some(offset_name(src.offset)),
                 extra_columns: rec.extra_columns.clone(),
                 sha256: Some(src.sha256.clone()),
             },
         )?;
-        let extras = rec.extra_columns.len();
+        let mut extra_row = Vec::with_capacity(rec.extra_columns.len());
         let mut cues = 0;
         for (i, s) in rec.samples.iter().enumerate() {
             if i % 4096 == 0 {
@@ -364,13 +400,16 @@ fn write_session(
                     label: s.gt,
                     task: intent.map_or("None", Intent::name),
                     t,
-                    unix_nanos: s.unix_ns.map(|u| i128::from(u) - offset_ns).unwrap_or(unix(t)),
+                    unix_nanos: s.unix_ns.map(|u| i128::from(u) - offset_ns(src.offset)).unwrap_or(unix(t)),
                     motor_position: s.motor_position.unwrap_or(0.0),
                     emg: s.emg,
                     ipsilateral: s.ipsilateral,
                     stamp_ns: s.stamp_ns,
                 },
-                &rec.extra[i * extras..(i + 1) * extras],
+                {
+                    rec.extra.row_into(i, &mut extra_row);
+                    &extra_row
+                },
             )?;
         }
         let end = start + secs(rec.samples.last().map(|s| s.t).unwrap_or(0.0)) + period;
@@ -467,7 +506,7 @@ fn read_source(path: &Path) -> Result<Source> {
     let sha256 = digest.iter().map(|b| format!("{b:02x}")).collect();
     let start_unix = recording.samples.first().and_then(|s| s.unix_ns).map(i128::from);
     let condition = (Condition::default(), "default");
-    Ok(Source { path: path.to_path_buf(), start_unix, recording, sha256, condition })
+    Ok(Source { path: path.to_path_buf(), start_unix, recording, sha256, condition, offset: time::UtcOffset::UTC })
 }
 
 /// `(session id, source file name, sha256)` of every file imported into the store so far.

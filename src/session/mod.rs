@@ -19,7 +19,9 @@ pub use layout::SessionLayout;
 pub use meta::{
     EntryOutcome, NewSession, RecordingEntry, RecoveryInfo, SessionClock, SessionMeta, SessionStatus, Software,
 };
-pub use recording::{MAX_CLASSES, RecordedSample, Recording, RecordingStats, label_runs, summarize_bad_rows};
+pub use recording::{
+    ExtraValues, MAX_CLASSES, RecordedSample, Recording, RecordingStats, label_runs, summarize_bad_rows,
+};
 pub use recover::{RecoveryReport, recover};
 pub use store::{SessionInfo, SessionStore, default_data_dir, rfc3339};
 pub(crate) use store::{create_numbered_dir, is_locked_by};

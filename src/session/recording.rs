@@ -39,8 +39,8 @@ pub struct Recording {
     pub signal: crate::signal::SignalKind,
     /// Columns the reader has no field for (a force sensor's `futek`), kept by name.
     pub extra_columns: Vec<String>,
-    /// Their values, row-major (`samples.len() × extra_columns.len()`); an empty cell is `None`.
-    pub extra: Vec<Option<f64>>,
+    /// Their values, by column.
+    pub extra: ExtraValues,
     /// Rows skipped as malformed, with their 1-based line numbers and why (the first
     /// [`BAD_ROWS_KEPT`] of them; `bad_row_count` counts all).
     pub bad_rows: Vec<(usize, String)>,
@@ -81,6 +81,47 @@ pub const EXTRA_LIMIT: f64 = 1e9;
 /// has an empty name or `Unnamed: 0`); everything else is an extra column, kept.
 const KNOWN_COLUMNS: [&str; 7] =
     ["gt", "time_elapsed", "current_time", "current_task", "motor_position", "seq", "emg_timer_stamp"];
+
+/// An imported file's further columns, column by column: a column stores nothing while every
+/// cell so far is empty (a file of thousands of empty columns costs nothing), then one `f64` a
+/// row, NaN for an empty cell (a cell is never NaN: numbers are range-checked when read).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ExtraValues {
+    columns: Vec<Vec<f64>>,
+    rows: usize,
+}
+
+impl ExtraValues {
+    pub fn new(columns: usize) -> ExtraValues {
+        ExtraValues { columns: vec![Vec::new(); columns], rows: 0 }
+    }
+
+    /// Appends one row (a value or `None` per column).
+    pub fn push_row(&mut self, row: &[Option<f64>]) {
+        for (column, v) in self.columns.iter_mut().zip(row) {
+            match v {
+                Some(v) => {
+                    column.resize(self.rows, f64::NAN);
+                    column.push(*v);
+                }
+                None if !column.is_empty() => column.push(f64::NAN),
+                None => {}
+            }
+        }
+        self.rows += 1;
+    }
+
+    /// The value of `column` in `row`; `None` for an empty cell.
+    pub fn get(&self, row: usize, column: usize) -> Option<f64> {
+        self.columns.get(column)?.get(row).copied().filter(|v| !v.is_nan())
+    }
+
+    /// Row `row`'s values into `out` (cleared first).
+    pub fn row_into(&self, row: usize, out: &mut Vec<Option<f64>>) {
+        out.clear();
+        out.extend((0..self.columns.len()).map(|c| self.get(row, c)));
+    }
+}
 
 /// A reader that refuses more than `limits` allows, so memory stays bounded whatever the input.
 struct Capped<R> {
@@ -210,25 +251,40 @@ impl Recording {
             stamp: col("emg_timer_stamp"),
             extra: extra_at.iter().copied().zip(extra_columns.iter().cloned()).collect(),
         };
-        let mut extra: Vec<Option<f64>> = Vec::new();
+        let mut extra = ExtraValues::new(extra_columns.len());
         // Each kept row's line: the rate counts the rows between first and last, bad ones too.
         let mut lines: Vec<u64> = Vec::new();
         let mut samples: Vec<RecordedSample> = Vec::new();
         let mut bad_rows = Vec::new();
         let mut bad_row_count = 0;
-        let mut record = csv::StringRecord::new();
+        let mut bytes = csv::ByteRecord::new();
         loop {
-            let more = reader.read_record(&mut record).map_err(|e| anyhow::anyhow!("{}", csv_error(&e)))?;
+            let more = reader.read_byte_record(&mut bytes).map_err(|e| anyhow::anyhow!("{}", csv_error(&e)))?;
             if !more {
                 break;
             }
+            let lineno = bytes.position().map_or(0, |p| p.line() as usize);
+            // One stray byte (a flipped bit on the SD card) costs its row, not the recording.
+            let record = match csv::StringRecord::from_byte_record(std::mem::take(&mut bytes)) {
+                Ok(r) => r,
+                Err(_) => {
+                    bad_row_count += 1;
+                    if bad_rows.len() < BAD_ROWS_KEPT {
+                        bad_rows.push((lineno, "not UTF-8 text".to_owned()));
+                    }
+                    continue;
+                }
+            };
             if record.iter().all(str::is_empty) {
                 continue;
             }
-            let lineno = record.position().map_or(0, |p| p.line() as usize);
             let previous = samples.last().map(|s| s.t);
             match columns.row(&record, previous, &mut extra) {
                 Ok(r) => {
+                    // Out of memory is an error naming the file (by the caller), not an abort.
+                    if samples.try_reserve(1).and_then(|()| lines.try_reserve(1)).is_err() {
+                        bail!("line {lineno}: out of memory after {} rows", samples.len());
+                    }
                     samples.push(r);
                     lines.push(lineno as u64);
                 }
@@ -251,6 +307,13 @@ impl Recording {
         for s in &mut samples {
             s.t -= start;
         }
+        // The lab writes an unused sensor suite as zeros in every row (so does the myhand
+        // export): that is no suite, not a suite that read zero for a whole recording.
+        if samples.iter().all(|s| s.ipsilateral.is_some_and(|i| i.values() == [0.0; 4])) {
+            for s in &mut samples {
+                s.ipsilateral = None;
+            }
+        }
         let rate_hz = estimate_rate(&samples, &lines);
         let min = samples.iter().flat_map(|s| s.emg).fold(f32::INFINITY, f32::min);
         let signal = crate::signal::SignalKind::detect(min);
@@ -265,7 +328,7 @@ impl Recording {
             rate_hz: self.rate_hz,
             signal: self.signal,
             extra_columns: Vec::new(),
-            extra: Vec::new(),
+            extra: ExtraValues::default(),
             bad_rows: Vec::new(),
             bad_row_count: 0,
             start_elapsed: self.start_elapsed,
@@ -379,7 +442,7 @@ impl Columns {
         &self,
         f: &csv::StringRecord,
         previous: Option<f64>,
-        extra: &mut Vec<Option<f64>>,
+        extra: &mut ExtraValues,
     ) -> std::result::Result<RecordedSample, String> {
         let field = |c: usize, name: &str| -> std::result::Result<f64, String> {
             let v = f.get(c).ok_or_else(|| format!("missing `{name}`"))?;
@@ -453,7 +516,7 @@ impl Columns {
                 }
             });
         }
-        extra.extend(values_extra);
+        extra.push_row(&values_extra);
         Ok(RecordedSample {
             gt: label as u8,
             t,
@@ -469,6 +532,20 @@ impl Columns {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_row_with_a_byte_that_is_not_utf8_is_skipped_not_the_recording() {
+        let mut bytes = HEADER.as_bytes().to_vec();
+        for i in 0..10 {
+            bytes.extend_from_slice(format!("0,{},1,2,3,4,5,6,7,8\n", i as f64 / 100.0).as_bytes());
+            if i == 4 {
+                bytes.extend_from_slice(b"0,0.045,1,2,\xff3,4,5,6,7,8\n");
+            }
+        }
+        let r = Recording::from_reader(&bytes[..], ReadLimits::default()).unwrap();
+        assert_eq!((r.samples.len(), r.bad_row_count), (10, 1));
+        assert_eq!(r.bad_rows, vec![(7, "not UTF-8 text".to_owned())]);
+    }
 
     #[test]
     fn raw_recordings_are_rectified_before_their_statistics() {

@@ -270,7 +270,7 @@ pub fn load(dir: &Path) -> Result<(RunMeta, Vec<EpisodeRecord>, usize)> {
 /// A run's description alone.
 fn load_meta(dir: &Path) -> Result<RunMeta> {
     let path = dir.join("run.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let text = crate::files::read_regular_text(&path, MAX_RUN_JSON)?;
     let mut meta: RunMeta =
         serde_json::from_str(&text).with_context(|| format!("{} is not a trial run", path.display()))?;
     if meta.status == RunStatus::Running && !crate::session::is_locked_by(dir, "run.lock") {
@@ -281,12 +281,16 @@ fn load_meta(dir: &Path) -> Result<RunMeta> {
 
 fn episodes_text(dir: &Path) -> Result<String> {
     let jsonl = dir.join("episodes.jsonl");
-    match std::fs::read_to_string(&jsonl) {
-        Ok(t) => Ok(t),
+    match std::fs::symlink_metadata(&jsonl) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(String::new()),
-        Err(e) => Err(e).with_context(|| format!("reading {}", jsonl.display())),
+        _ => crate::files::read_regular_text(&jsonl, MAX_EPISODES_JSONL),
     }
 }
+
+/// A run's description is a few kilobytes; its episodes a few kilobytes each (the grids), so a
+/// million-episode run stays well under this.
+const MAX_RUN_JSON: u64 = 16 << 20;
+const MAX_EPISODES_JSONL: u64 = 4 << 30;
 
 /// The runs under `<data>/trials`.
 pub struct Listing {
@@ -301,11 +305,8 @@ pub fn list(data_dir: &Path) -> Result<Listing> {
     let Ok(rd) = std::fs::read_dir(runs_dir(data_dir)) else { return Ok(listing) };
     for e in rd.flatten() {
         if e.path().join("run.json").exists() {
-            // Whole lines are counted, not parsed: a listing need not decode every stored grid.
-            let counted = load_meta(&e.path()).and_then(|meta| {
-                let whole = episodes_text(&e.path())?.lines().filter(|l| l.trim_end().ends_with('}')).count();
-                Ok((meta, whole))
-            });
+            // Counted as `table` reads them (readable, each index once), so the two agree.
+            let counted = load(&e.path()).map(|(meta, episodes, _)| (meta, episodes.len()));
             match counted {
                 Ok((meta, n)) => listing.runs.push((e.path(), meta, n)),
                 Err(err) => listing.unreadable.push((e.path(), format!("{err:#}"))),

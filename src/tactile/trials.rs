@@ -530,6 +530,20 @@ pub fn table(rows: &[Row]) -> String {
     }
 }
 
+/// `mean ± sd` as the tables write it; `—` for a run without episodes (never `-0 ± -0`).
+fn pm((mean, sd): (f64, f64), episodes: usize) -> String {
+    if episodes == 0 || !mean.is_finite() {
+        return "—".into();
+    }
+    // `+ 0.0` turns a negative zero into zero.
+    format!("{:.0} ± {:.0}", mean + 0.0, if sd.is_finite() { sd + 0.0 } else { 0.0 })
+}
+
+/// A rate as the tables write it; `—` without episodes.
+fn rate(v: f64, episodes: usize) -> String {
+    if episodes == 0 || !v.is_finite() { "—".into() } else { format!("{:.2}", v + 0.0) }
+}
+
 /// GEOTACT's rows: steps per episode, the step of the first pushing contact, the lift rate.
 fn retrieval_table(rows: &[Row]) -> String {
     let mut out = String::from(
@@ -539,15 +553,13 @@ fn retrieval_table(rows: &[Row]) -> String {
     for r in rows {
         let paper = r.paper.map_or("—".into(), |(_, s)| format!("{s:.2}"));
         out.push_str(&format!(
-            "| {} | {} | {} | {:.0} ± {:.0} | {:.0} ± {:.0} | {:.2} | {paper} |\n",
+            "| {} | {} | {} | {} | {} | {} | {paper} |\n",
             r.method,
             r.discriminator.strip_prefix("bed ").unwrap_or(&r.discriminator),
             r.episodes,
-            r.actions.0,
-            r.actions.1,
-            r.explored.0,
-            r.explored.1,
-            r.success
+            pm(r.actions, r.episodes),
+            pm(r.explored, r.episodes),
+            rate(r.success, r.episodes)
         ));
     }
     out
@@ -566,17 +578,15 @@ fn identification_table(rows: &[Row]) -> String {
         };
         let method = if r.task == "tandem" { r.method.clone() } else { format!("{} ({})", r.method, r.task) };
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {:.0} ± {:.0} | {:.0} ± {:.0} | {:.2} | {:.2} | {pa} | {ps} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {pa} | {ps} |\n",
             method,
             r.discriminator,
             r.noise_label(),
             r.episodes,
-            r.actions.0,
-            r.actions.1,
-            r.explored.0,
-            r.explored.1,
-            r.success,
-            r.confident
+            pm(r.actions, r.episodes),
+            pm(r.explored, r.episodes),
+            rate(r.success, r.episodes),
+            rate(r.confident, r.episodes)
         ));
     }
     out
@@ -691,5 +701,11 @@ mod tests {
             md.contains("| edge-follower | cnn-small | 0.1 % | 2 | 60 ± 14 | 60 ± 14 | 0.50 | 1.00 | 60 | 0.91 |"),
             "{md}"
         );
+        // A run stopped before its first episode: dashes, not `-0 ± -0` or NaN.
+        for task in ["tandem", "geotact"] {
+            let md = table(&[Row::new(task, "edge-follower", "cnn-small", 0.001, &[])]);
+            assert!(!md.contains("-0") && !md.contains("NaN"), "{md}");
+            assert!(md.contains("| 0 | — | — | — |"), "{md}");
+        }
     }
 }

@@ -6,9 +6,11 @@
 //! - commands are rate-limited to the decision rate (5 Hz); an opposing intent may countermand a
 //!   motion in progress, a repeat of the same one is dropped;
 //! - stale armband data, stale classifier decisions or a missed orthosis heartbeat hold the motor
-//!   and raise an alarm, once per episode; fresh data clears the alarm but never restarts motion.
+//!   and raise an alarm, once per episode; fresh data clears the alarm but never restarts motion;
+//! - at the session's end the tendon is released to its rest position, never while the stop is
+//!   latched or the device is not answering.
 
-use super::{Orthosis, OrthosisStatus};
+use super::{Orthosis, OrthosisStatus, TendonState};
 use crate::clock::{Nanos, secs};
 use crate::device::DeviceError;
 use crate::vocab::{Hazard, Intent, MotorCommand, Verdict};
@@ -67,6 +69,10 @@ pub struct SafetyGuard {
     /// When Stop was last (re)sent while the emergency stop is latched.
     last_stop: Nanos,
     reports: Vec<String>,
+    /// Set once the session is over and the tendon sent to rest: the armband and the classifier
+    /// are no longer watched (their silence is expected), so no alarm of theirs holds the hand
+    /// half-way released.
+    resting: bool,
 }
 
 impl SafetyGuard {
@@ -84,6 +90,7 @@ impl SafetyGuard {
             status: None,
             last_stop: 0,
             reports: Vec::new(),
+            resting: false,
         }
     }
 
@@ -182,6 +189,67 @@ impl SafetyGuard {
         self.command(MotorCommand::Hold, now).map(Some)
     }
 
+    /// Sends the tendon to its rest position (released: the hand relaxes) at the end of a
+    /// session, on abort and on quit. Protocol v1 has one travel speed, the device's own, which
+    /// is the safe one. Nothing is sent while the emergency stop is latched (nothing moves until
+    /// the operator releases it) or while the device is faulty or silent (its position is not
+    /// known); `NoChange` when it is at rest already.
+    pub fn rest(&mut self, now: Nanos) -> Result<Verdict, DeviceError> {
+        if self.estop {
+            return Ok(Verdict::Blocked { hazard: Hazard::EmergencyStop });
+        }
+        let device = [Hazard::HeartbeatLost, Hazard::DeviceError, Hazard::MotorDisabled];
+        if let Some(h) = self.active.iter().find(|h| device.contains(h)) {
+            return Ok(Verdict::Blocked { hazard: *h });
+        }
+        self.resting = true;
+        self.closed_loop_since = None;
+        self.active.retain(|h| !matches!(h, Hazard::ArmbandStale | Hazard::DecisionsStale));
+        let at_rest = self.status.is_some_and(|s| s.tendon == TendonState::Released && s.motor_position <= 0.0);
+        if at_rest && !matches!(self.last_command, Some((MotorCommand::Open, _))) {
+            return Ok(Verdict::NoChange);
+        }
+        self.send(MotorCommand::Close, now)
+    }
+
+    /// Whether the tendon was sent to rest (the session is over).
+    pub fn resting(&self) -> bool {
+        self.resting
+    }
+
+    /// Whether the tendon is where a session leaves it: released, or not to be moved (the
+    /// stop latched, a silent device). Nothing more will change by itself once this holds.
+    pub fn settled(&self) -> bool {
+        let tendon = self.status.map(|s| s.tendon);
+        !self.resting
+            || self.estop
+            || tendon == Some(TendonState::Released)
+            // Held by a device alarm on the way: it stays there until someone acts.
+            || (!self.active.is_empty() && !tendon.is_some_and(TendonState::is_moving))
+    }
+
+    /// What became of the hand at the session's end, for the finished screen and the report.
+    pub fn end_state(&self) -> String {
+        let open = self.status.map_or(0.0, |s| s.motor_position * 100.0);
+        if self.estop {
+            return format!("orthosis not moved ({open:.0} % open): the emergency stop is latched");
+        }
+        if !self.resting {
+            return match self.active.first() {
+                Some(h) => format!("orthosis not moved ({open:.0} % open): {}", h.describe()),
+                None => format!("orthosis not sent to rest ({open:.0} % open)"),
+            };
+        }
+        match self.status.map(|s| s.tendon) {
+            Some(TendonState::Released) => "orthosis at rest (released)".into(),
+            Some(t) if t.is_moving() => format!("orthosis returning to rest: {open:.0} % open"),
+            _ => match self.active.first() {
+                Some(h) => format!("orthosis stopped on its way to rest ({open:.0} % open): {}", h.describe()),
+                None => format!("orthosis {open:.0} % open"),
+            },
+        }
+    }
+
     /// A decision of the live classifier.
     pub fn decide(&mut self, intent: Intent, now: Nanos) -> Result<Verdict, DeviceError> {
         self.last_decision = Some(now);
@@ -258,7 +326,7 @@ impl SafetyGuard {
         self.watch(Hazard::HeartbeatLost, now.saturating_sub(heard) > self.cfg.heartbeat_timeout);
         let since = *self.armband_since.get_or_insert(now);
         let band = self.last_armband.unwrap_or(since);
-        self.watch(Hazard::ArmbandStale, now.saturating_sub(band) > self.cfg.armband_timeout);
+        self.watch(Hazard::ArmbandStale, !self.resting && now.saturating_sub(band) > self.cfg.armband_timeout);
         if let Some(since) = self.closed_loop_since {
             let last = self.last_decision.unwrap_or(since).max(since);
             self.watch(Hazard::DecisionsStale, now.saturating_sub(last) > self.cfg.decision_timeout);

@@ -252,7 +252,7 @@ pub fn import_libemg(store: &SessionStore, paths: &[PathBuf], opts: &ImportOptio
             rate_hz: rate,
             signal: SignalKind::detect(min),
             extra_columns: Vec::new(),
-            extra: Vec::new(),
+            extra: Default::default(),
             bad_rows: Vec::new(),
             bad_row_count: 0,
             start_elapsed: 0.0,
@@ -262,7 +262,7 @@ pub fn import_libemg(store: &SessionStore, paths: &[PathBuf], opts: &ImportOptio
         let path = PathBuf::from(&name);
         let sha256 = hash.finalize().iter().map(|b| format!("{b:02x}")).collect();
         let condition = condition_of(&path, opts);
-        sources.push(Source { path, recording, start_unix: None, sha256, condition });
+        sources.push(Source { path, recording, start_unix: None, sha256, condition, offset: time::UtcOffset::UTC });
     }
     if sources.is_empty() {
         bail!("no files to import");

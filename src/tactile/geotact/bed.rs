@@ -187,11 +187,14 @@ pub fn settled(config: &BedConfig, seed: u64, dir: Option<&Path>) -> Result<Vec<
     }
     let Some(dir) = dir else { return Ok(settle(config, seed)) };
     let path = cache_path(dir, config, seed);
-    match std::fs::read(&path) {
-        Ok(bytes) => match decode(&bytes, config) {
-            Ok(p) => return Ok(p),
-            Err(e) => tracing::warn!("{}: {e:#}; settling the bed again", path.display()),
-        },
+    match std::fs::symlink_metadata(&path) {
+        // Damaged, the wrong size, not a regular file: not this bed, settled again.
+        Ok(_) => {
+            match crate::files::read_regular(&path, 16 + 12 * config.grains as u64).and_then(|b| decode(&b, config)) {
+                Ok(p) => return Ok(p),
+                Err(e) => tracing::warn!("{}: {e:#}; settling the bed again", path.display()),
+            }
+        }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
         Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
     }
@@ -214,15 +217,18 @@ pub fn encode(positions: &[[f32; 3]]) -> Vec<u8> {
     out
 }
 
-/// A cached bed, checked: its length, and every coordinate finite and inside the bin.
+/// A cached bed, checked: every grain of the configuration (settling keeps them all), each
+/// coordinate finite and inside the bin, and no two grains in one place (a settled bed's spheres
+/// touch, they do not sit inside each other).
 pub fn decode(bytes: &[u8], config: &BedConfig) -> Result<Vec<[f32; 3]>> {
     if bytes.len() < 16 || &bytes[..8] != MAGIC {
         bail!("not a settled bed (bad header)");
     }
-    let n = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes")) as usize;
-    if n > config.grains || bytes.len() != 16 + n * 12 {
-        bail!("length {} does not hold {n} grains of at most {}", bytes.len(), config.grains);
+    let n = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes"));
+    if n != config.grains as u64 || bytes.len() as u64 != 16 + n.saturating_mul(12) {
+        bail!("{} bytes holding {n} grains: this bed has {}", bytes.len(), config.grains);
     }
+    let n = n as usize;
     let lim = config.bin_half + config.grain_radius;
     let mut out = Vec::with_capacity(n);
     for (i, c) in bytes[16..].chunks_exact(12).enumerate() {
@@ -236,7 +242,34 @@ pub fn decode(bytes: &[u8], config: &BedConfig) -> Result<Vec<[f32; 3]>> {
         }
         out.push(p);
     }
+    if let Some((i, j)) = overlapping(&out, 0.5 * config.grain_radius) {
+        bail!("grains {i} and {j} are at one place ({:?}): not a settled bed", out[i]);
+    }
     Ok(out)
+}
+
+/// Two grains whose centres are closer than `d`, found through a grid of cells of side `d`.
+fn overlapping(grains: &[[f32; 3]], d: f32) -> Option<(usize, usize)> {
+    let cell = |p: &[f32; 3]| p.map(|v| (v / d).floor() as i32);
+    let mut grid: std::collections::HashMap<[i32; 3], Vec<usize>> = std::collections::HashMap::new();
+    for (j, p) in grains.iter().enumerate() {
+        let c = cell(p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let near = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]).into_iter().flatten();
+                    for &i in near {
+                        let q = grains[i];
+                        if (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f32>() < d * d {
+                            return Some((i, j));
+                        }
+                    }
+                }
+            }
+        }
+        grid.entry(c).or_default().push(j);
+    }
+    None
 }
 
 #[cfg(test)]
@@ -275,14 +308,31 @@ mod tests {
     #[test]
     fn a_cached_bed_is_refused_with_the_reason_when_a_grain_is_outside_the_bin() {
         let config = small();
-        let mut grains = vec![[0.0, 0.0, 0.02]; 3];
+        let mut grains = settle(&config, 3);
         assert_eq!(decode(&encode(&grains), &config).unwrap(), grains);
         grains[2] = [0.5, 0.0, 0.02];
         assert!(decode(&encode(&grains), &config).unwrap_err().to_string().contains("grain 2"));
         grains[2] = [0.0, 0.0, f32::INFINITY];
         assert!(decode(&encode(&grains), &config).is_err());
-        assert!(decode(&encode(&vec![[0.0, 0.0, 0.02]; 61]), &config).unwrap_err().to_string().contains("at most 60"));
         assert!(decode(b"OTBED01\n", &config).is_err());
+        // No grains, too many, every grain at one point: not this bed.
+        assert!(decode(&encode(&[]), &config).unwrap_err().to_string().contains("this bed has 60"));
+        assert!(decode(&encode(&vec![[0.0, 0.0, 0.02]; 61]), &config).unwrap_err().to_string().contains("61 grains"));
+        let one_point = decode(&encode(&vec![[0.0, 0.0, 0.02]; 60]), &config).unwrap_err().to_string();
+        assert!(one_point.contains("grains 0 and 1 are at one place"), "{one_point}");
+    }
+
+    #[test]
+    fn a_cache_with_no_grains_or_all_at_one_point_is_settled_again() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = small();
+        let path = cache_path(dir.path(), &config, 5);
+        std::fs::write(&path, encode(&[])).unwrap();
+        let fresh = settle(&config, 5);
+        assert_eq!(settled(&config, 5, Some(dir.path())).unwrap(), fresh);
+        std::fs::write(&path, encode(&vec![[0.01, 0.0, 0.02]; 60])).unwrap();
+        assert_eq!(settled(&config, 5, Some(dir.path())).unwrap(), fresh);
+        assert_eq!(std::fs::read(&path).unwrap(), encode(&fresh), "replaced");
     }
 
     #[test]

@@ -375,3 +375,45 @@ mod property {
         }
     }
 }
+
+#[test]
+fn rest_releases_the_tendon_and_a_silent_armband_no_longer_holds_it_half_way() {
+    let (mut g, p) = guard();
+    g.armband_alive(0);
+    g.decide(Intent::Open, 0).unwrap();
+    for t in (10..1200).step_by(10) {
+        g.armband_alive(t * MS);
+        g.tick(t * MS);
+    }
+    assert_eq!(g.status().unwrap().tendon, TendonState::Open);
+    // The session ends: the armband is stopped, the hand goes to rest.
+    assert_eq!(g.rest(1200 * MS).unwrap(), Verdict::Sent { command: MotorCommand::Close });
+    let mut raised = Vec::new();
+    for t in (1210..3000).step_by(10) {
+        raised.extend(g.tick(t * MS).1);
+    }
+    assert!(raised.is_empty(), "no alarm after the end: {raised:?}");
+    assert_eq!(g.status().unwrap().tendon, TendonState::Released, "released all the way");
+    assert_eq!(g.status().unwrap().motor_position, 0.0);
+    assert_eq!(sent(&p), vec![MotorCommand::Open, MotorCommand::Close]);
+    assert_eq!(g.rest(3000 * MS).unwrap(), Verdict::NoChange, "at rest already");
+}
+
+#[test]
+fn rest_never_moves_a_stopped_or_silent_orthosis() {
+    let (mut g, p) = guard();
+    g.decide(Intent::Open, 0).unwrap();
+    g.emergency_stop(300 * MS).unwrap();
+    assert_eq!(g.rest(400 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::EmergencyStop });
+    assert_eq!(sent(&p), vec![MotorCommand::Open, MotorCommand::Stop]);
+
+    let (mut g, p) = guard();
+    g.decide(Intent::Open, 0).unwrap();
+    *p.silent_from.lock().unwrap() = Some(100 * MS);
+    for t in (10..1000).step_by(10) {
+        g.armband_alive(t * MS);
+        g.tick(t * MS);
+    }
+    assert_eq!(g.rest(1000 * MS).unwrap(), Verdict::Blocked { hazard: Hazard::HeartbeatLost });
+    assert!(!sent(&p).contains(&MotorCommand::Close), "{:?}", sent(&p));
+}
