@@ -64,3 +64,25 @@ pub fn read_regular_text(path: &Path, max_bytes: u64) -> anyhow::Result<String> 
     String::from_utf8(read_regular(path, max_bytes)?)
         .map_err(|e| anyhow::anyhow!("{}: not UTF-8 text (byte {})", path.display(), e.utf8_error().valid_up_to()))
 }
+
+/// For the tests: `rel` inside the lab's shared data folder (`$ORTHOTACT_SHARED_DATA`, else
+/// `../shared/data` beside the checkout), or `None` with a `skipped:` line when it is absent.
+/// Under `CI=true` an absent folder fails the test instead: CI runs with the data beside its
+/// clone, so the MATLAB and scikit-learn references must run there, not pass by skipping.
+#[doc(hidden)]
+pub fn shared_data(rel: &str) -> Option<std::path::PathBuf> {
+    let root = std::env::var_os("ORTHOTACT_SHARED_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+    let path = root.join(rel);
+    if path.exists() {
+        return Some(path);
+    }
+    assert!(
+        std::env::var("CI").map_or(true, |v| v != "true"),
+        "{} is absent under CI=true: the reference tests may not skip there (set ORTHOTACT_SHARED_DATA)",
+        path.display()
+    );
+    eprintln!("skipped: {} is absent (the lab's shared data folder)", path.display());
+    None
+}

@@ -6,7 +6,7 @@ mod common;
 use assert_cmd::Command;
 use common::lab::{NEWER_HEADERS, newer_layout_file};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use tempfile::TempDir;
 
 struct Store {
@@ -59,13 +59,7 @@ impl Store {
 }
 
 fn shared_2022() -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/myhand/2022");
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipped: {} is absent (the lab's shared data folder)", p.display());
-        None
-    }
+    orthotact::files::shared_data("myhand/2022")
 }
 
 #[test]

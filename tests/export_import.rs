@@ -189,13 +189,7 @@ fn mode(path: &Path) -> u32 {
 }
 
 fn shared(rel: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/myhand").join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipped: {} is absent (the lab's shared data folder)", p.display());
-        None
-    }
+    orthotact::files::shared_data(&format!("myhand/{rel}"))
 }
 
 // ---------------------------------------------------------------------------------------------

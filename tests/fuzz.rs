@@ -228,9 +228,17 @@ fn damaged(valid: &'static [u8], tail: usize) -> impl Strategy<Value = Vec<u8>> 
     })
 }
 
-/// A valid file with a few bytes replaced, inserted or cut.
+/// The lab's 2025 raw layout: signed int8 EMG, device stamps, a force (`futek`, kept as an extra
+/// column) and an empty motor position.
+const NEWER_CSV: &str = "gt,time_elapsed,current_time,current_task,motor_position,futek,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7,emg_timer_stamp\n\
+    0,1.500000,20250904101500000,None,,0.250,-12,27,-128,127,3,-4,5,0,1757000100000000000\n\
+    1,1.500450,20250904101500000,None,,0.311,22,-27,25,51,-39,24,23,26,1757000100000450000\n\
+    1,1.510025,20250904101500010,None,0.5,0.402,2,7,-5,1,9,-24,3,6,1757000100010025000\n\
+    2,1.510475,20250904101500010,None,,-0.120,22,27,25,51,39,24,23,26,1757000100010475000\n";
+
+/// A valid file (the old layout or the 2025 one) with a few bytes replaced, inserted or cut.
 fn a_damaged_csv() -> impl Strategy<Value = Vec<u8>> {
-    damaged(GOOD_CSV.as_bytes(), 64)
+    prop_oneof![damaged(GOOD_CSV.as_bytes(), 64), damaged(NEWER_CSV.as_bytes(), 64)]
 }
 
 proptest! {
@@ -243,6 +251,13 @@ proptest! {
                 prop_assert!(rec.samples.iter().all(|s| s.t.is_finite() && s.emg.iter().all(|v| v.is_finite()) && (s.gt as usize) < orthotact::session::MAX_CLASSES));
                 prop_assert!(rec.bad_rows.iter().all(|(line, why)| *line >= 2 && !why.is_empty()));
                 prop_assert!(rec.rate_hz.is_finite() && rec.rate_hz > 0.0);
+                // The extra columns read back cell by cell: finite or empty.
+                for row in 0..rec.samples.len() {
+                    for c in 0..rec.extra_columns.len() {
+                        prop_assert!(rec.extra.get(row, c).is_none_or(f64::is_finite));
+                    }
+                }
+                prop_assert!(rec.samples.iter().all(|s| s.motor_position.is_none_or(f32::is_finite)));
             }
             Err(e) => {
                 let text = format!("{e:#}");
@@ -531,5 +546,158 @@ proptest! {
         let lines = bytes.split(|b| *b == b'\n').filter(|l| !l.iter().all(u8::is_ascii_whitespace)).count();
         prop_assert_eq!(log.events.len() + log.unreadable.len(), lines);
         prop_assert_eq!(log.first_error.is_some(), !log.unreadable.is_empty());
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Orthosis messages round-trip; model, checkpoint and run loaders read any file
+// ---------------------------------------------------------------------------------------------
+
+fn a_host_message() -> impl Strategy<Value = HostMessage> {
+    use orthotact::device::orthosis::protocol::HostCommand as C;
+    let command = prop_oneof![
+        any::<u32>().prop_map(|version| C::Hello { version }),
+        Just(C::Open),
+        Just(C::Close),
+        Just(C::Hold),
+        Just(C::Stop),
+        any::<bool>().prop_map(C::Enable),
+        (0u8..=100, 0u8..=100).prop_map(|(open, close)| C::Led { open, close }),
+        Just(C::Status),
+        Just(C::Heartbeat),
+    ];
+    (any::<u16>(), command).prop_map(|(seq, command)| HostMessage { seq, command })
+}
+
+fn a_device_message() -> impl Strategy<Value = DeviceMessage> {
+    use orthotact::device::orthosis::TendonState as T;
+    use orthotact::device::orthosis::protocol::FaultCode as F;
+    // One word: printable, no space, no `*` (the checksum's separator).
+    let word = "[!-)+-~]{1,20}";
+    let tendon = proptest::sample::select(vec![T::Released, T::Opening, T::Open, T::Releasing, T::Holding, T::Stopped]);
+    let fault = proptest::sample::select(vec![F::None, F::HostWatchdog, F::OverCurrent, F::EndStop]);
+    prop_oneof![
+        (any::<u32>(), word).prop_map(|(version, firmware)| DeviceMessage::Hello { version, firmware }),
+        any::<u16>().prop_map(|seq| DeviceMessage::Ack { seq }),
+        (any::<u16>(), word).prop_map(|(seq, reason)| DeviceMessage::Nak { seq, reason }),
+        (tendon, 0u16..=1000, any::<bool>(), fault.clone()).prop_map(|(tendon, position_permille, enabled, fault)| {
+            DeviceMessage::Status { tendon, position_permille, enabled, fault }
+        }),
+        (fault, "[ -)+-~]{0,40}").prop_map(|(code, text)| DeviceMessage::Fault { code, text }),
+    ]
+}
+
+/// A JSON document built from the model and run files' own field names, nested and mistyped.
+fn a_json_document() -> impl Strategy<Value = String> {
+    let key = proptest::sample::select(vec![
+        "format",
+        "version",
+        "config",
+        "state",
+        "weights",
+        "kind",
+        "model",
+        "input",
+        "width",
+        "hidden",
+        "conv1",
+        "epochs",
+        "seed",
+        "objects",
+        "shapes",
+        "id",
+        "task",
+        "method",
+        "episodes",
+        "noise",
+        "status",
+        "classes",
+        "window",
+        "stride",
+        "lda",
+        "trees",
+        "spec",
+        "file",
+        "description",
+        "provenance",
+    ]);
+    let leaf = prop_oneof![
+        Just(serde_json::Value::Null),
+        any::<bool>().prop_map(serde_json::Value::from),
+        any::<i64>().prop_map(serde_json::Value::from),
+        prop_oneof![Just(0.0), Just(-1.0), Just(1e300), any::<f64>()].prop_map(|f| serde_json::json!(f)),
+        prop_oneof![
+            Just("orthotact-intent-model"),
+            Just("orthotact-cnn"),
+            Just("lda"),
+            Just("tandem"),
+            Just("x.safetensors"),
+            Just("../../etc/passwd"),
+        ]
+        .prop_map(serde_json::Value::from),
+    ];
+    leaf.prop_recursive(4, 40, 6, move |inner| {
+        prop_oneof![
+            proptest::collection::vec(inner.clone(), 0..4).prop_map(serde_json::Value::Array),
+            proptest::collection::vec((key.clone(), inner), 0..6)
+                .prop_map(|kv| { serde_json::Value::Object(kv.into_iter().map(|(k, v)| (k.to_owned(), v)).collect()) }),
+        ]
+    })
+    .prop_map(|v| v.to_string())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases(256)))]
+
+    /// What the host sends and what the device answers read back as themselves, framed and
+    /// checked through the line reader.
+    #[test]
+    fn orthosis_messages_round_trip_through_frames(host in a_host_message(), device in a_device_message()) {
+        let mut reader = LineReader::default();
+        let bodies = reader.push(format!("{}{}", frame(&host.body()), frame(&device.body())).as_bytes());
+        prop_assert_eq!(bodies.len(), 2);
+        prop_assert_eq!(HostMessage::parse(&bodies[0]).unwrap(), host);
+        prop_assert_eq!(DeviceMessage::parse(&bodies[1]).unwrap(), device);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases(48)))]
+
+    /// Every model, checkpoint and run loader reads any file without panicking; an error names
+    /// the file (or the folder) it could not read.
+    #[test]
+    fn model_checkpoint_and_run_loaders_read_any_file(
+        text in prop_oneof![a_json_document(), "\\PC{0,200}"],
+        weights in proptest::collection::vec(any::<u8>(), 0..200),
+    ) {
+        use orthotact::tactile::{cnn, geotact, runs, tandem3d};
+        let dir = tempfile::tempdir().unwrap();
+        let json = dir.path().join("model-7.json");
+        std::fs::write(&json, &text).unwrap();
+        // Weights beside it under the names a header might give.
+        for name in ["x.safetensors", "model-7.safetensors", "model-7.pt"] {
+            std::fs::write(dir.path().join(name), &weights).unwrap();
+        }
+        std::fs::write(dir.path().join("run.json"), &text).unwrap();
+        std::fs::write(dir.path().join("episodes.jsonl"), format!("{text}\n{text}\n")).unwrap();
+        std::fs::write(dir.path().join("checkpoint.json"), &text).unwrap();
+        let named = |e: anyhow::Error| -> Result<(), TestCaseError> {
+            let e = format!("{e:#}");
+            prop_assert!(e.contains(&*dir.path().to_string_lossy()), "the error names no file: {}", e);
+            Ok(())
+        };
+        let cpu = tch::Device::Cpu;
+        if let Err(e) = orthotact::intent::model::load(&json) { named(e)?; }
+        if let Err(e) = orthotact::learn::maml::load_model(&json, cpu) { named(e)?; }
+        if let Err(e) = orthotact::learn::chatemg::load_model(&json, cpu) { named(e)?; }
+        if let Err(e) = orthotact::learn::reactemg::load(&json, &Default::default(), cpu) { named(e)?; }
+        if let Err(e) = cnn::load(&json, cpu) { named(e)?; }
+        if let Err(e) = tandem3d::pointnet::load(&json, &[]) { named(e)?; }
+        if let Err(e) = geotact::policy::load(dir.path(), &[]) { named(e)?; }
+        match runs::load(dir.path()) {
+            Ok((_, episodes, bad)) => prop_assert!(episodes.len() + bad <= 2, "two lines written"),
+            Err(e) => named(e)?,
+        }
     }
 }

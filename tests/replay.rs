@@ -4,12 +4,7 @@ use assert_cmd::Command;
 
 #[test]
 fn a_headless_session_can_replay_a_real_recording() {
-    let real =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/myhand/2023/2023_03_28_p7/p7_131.csv");
-    if !real.exists() {
-        eprintln!("skipped: {} is absent (the lab's shared data folder)", real.display());
-        return;
-    }
+    let Some(real) = orthotact::files::shared_data("myhand/2023/2023_03_28_p7/p7_131.csv") else { return };
     let data = tempfile::tempdir().unwrap();
     let cfg = tempfile::tempdir().unwrap();
     std::fs::create_dir_all(cfg.path().join("profiles/devices")).unwrap();

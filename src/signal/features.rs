@@ -661,7 +661,6 @@ mod tests {
 
     // ---- LibEMG's MATLAB reference values ----
 
-    const REFERENCE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/libemg-features/");
     /// The windows LibEMG's `get_feature_values.m` used.
     const LENGTH: usize = 200;
     const INCREMENT: usize = 25;
@@ -675,12 +674,14 @@ mod tests {
         }
     }
 
-    fn read_csv(path: &str) -> Vec<Vec<f64>> {
-        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    fn read_csv(path: &std::path::Path) -> Vec<Vec<f64>> {
+        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         text.lines()
             .filter(|line| !line.trim().is_empty())
             .map(|line| {
-                line.split(',').map(|v| v.trim().parse().unwrap_or_else(|e| panic!("{path}: {v:?}: {e}"))).collect()
+                line.split(',')
+                    .map(|v| v.trim().parse().unwrap_or_else(|e| panic!("{}: {v:?}: {e}", path.display())))
+                    .collect()
             })
             .collect()
     }
@@ -727,11 +728,8 @@ mod tests {
 
     #[test]
     fn matches_libemg_matlab_reference_values() {
-        let data_path = format!("{REFERENCE_DIR}emg_data_myo.csv");
-        if !std::path::Path::new(&data_path).exists() {
-            eprintln!("skipped: {REFERENCE_DIR} is absent (LibEMG's reference data, in the lab's shared folder)");
-            return;
-        }
+        let Some(data_path) = crate::files::shared_data("libemg-features/emg_data_myo.csv") else { return };
+        let reference_dir = data_path.parent().expect("a folder").to_path_buf();
         let samples: Vec<[f32; CHANNELS]> =
             read_csv(&data_path).iter().map(|row| std::array::from_fn(|c| row[c] as f32)).collect();
         let mut failures = Vec::new();
@@ -739,7 +737,7 @@ mod tests {
         // Every feature here has a MATLAB file; LibEMG's other files (SAMPEN, FUZZYEN, the
         // cross-channel RMS/WL phasors) are features this module does not implement.
         for feature in Feature::ALL {
-            let reference = read_csv(&format!("{REFERENCE_DIR}matlab_{}.csv", matlab_name(feature)));
+            let reference = read_csv(&reference_dir.join(format!("matlab_{}.csv", matlab_name(feature))));
             let ours: Vec<Vec<f64>> = windowed(&samples, LENGTH, INCREMENT).map(|w| extract(&[feature], w)).collect();
             assert_eq!(ours.len(), reference.len(), "{}: window count", feature.name());
             assert!(

@@ -682,9 +682,8 @@ mod tests {
         let assets = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/tandem-polygons"));
         assert_eq!(built_in, Shape::load_dir(assets).unwrap());
         // The shared data folder holds the originals, when it is beside the checkout.
-        let shared = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/tandem-polygons"));
-        if shared.exists() {
-            assert_eq!(built_in, Shape::load_dir(shared).unwrap());
+        if let Some(shared) = crate::files::shared_data("tandem-polygons") {
+            assert_eq!(built_in, Shape::load_dir(&shared).unwrap());
         }
         let empty = tempfile::tempdir().unwrap();
         assert!(Shape::load_dir(empty.path()).unwrap_err().to_string().contains("no .obj files"));

@@ -142,12 +142,7 @@ mod tests {
 
     #[test]
     fn replays_a_real_lab_recording_when_the_shared_data_is_present() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../shared/data/myhand/2023/2023_03_28_p7/p7_131.csv");
-        if !path.exists() {
-            eprintln!("skipped: {} is absent (the lab's shared data folder)", path.display());
-            return;
-        }
+        let Some(path) = crate::files::shared_data("myhand/2023/2023_03_28_p7/p7_131.csv") else { return };
         let rec = Recording::read(&path).unwrap();
         assert!(rec.bad_rows.is_empty(), "{:?}", &rec.bad_rows[..rec.bad_rows.len().min(3)]);
         assert!((rec.rate_hz - 100.0).abs() < 1.0, "{}", rec.rate_hz);

@@ -102,8 +102,25 @@ pub fn read_rows(path: &Path, limits: ReadLimits) -> Result<(Vec<[f32; CHANNELS]
     Ok((rows, bytes))
 }
 
+fn memchr_nul(bytes: &[u8]) -> Option<usize> {
+    bytes.iter().position(|b| *b == 0)
+}
+
 /// [`read_rows`] of bytes read from `path` (named in errors).
 pub fn parse_rows(path: &Path, bytes: &[u8], limits: ReadLimits) -> Result<Vec<[f32; CHANNELS]>> {
+    // Before the csv reader sees it: a sparse or binary file (zeros, no newline for gigabytes)
+    // would otherwise grow one record to the size of the file.
+    if let Some(at) = memchr_nul(bytes) {
+        bail!("{}: byte {at} is NUL: not a text file", path.display());
+    }
+    if let Some((line, len)) = bytes
+        .split(|b| *b == b'\n')
+        .enumerate()
+        .find(|(_, l)| l.trim_ascii().len() > limits.max_line)
+        .map(|(i, l)| (i + 1, l.trim_ascii().len()))
+    {
+        bail!("{}:{line}: a line of {len} bytes", path.display());
+    }
     std::str::from_utf8(bytes).with_context(|| format!("{}: not text", path.display()))?;
     let mut reader =
         csv::ReaderBuilder::new().has_headers(false).flexible(true).trim(csv::Trim::All).from_reader(bytes);
@@ -318,6 +335,17 @@ mod tests {
             );
             assert!(err.len() < 400, "the name is cut: {} bytes", err.len());
         }
+    }
+
+    #[test]
+    fn a_sparse_or_newline_free_file_is_refused_before_it_is_parsed() {
+        let limits = ReadLimits::default();
+        let zeros = vec![0u8; 1 << 20];
+        let e = parse_rows(Path::new("C_0_R_0_emg.csv"), &zeros, limits).unwrap_err().to_string();
+        assert!(e.contains("byte 0 is NUL"), "{e}");
+        let long = format!("1,2,3,4,5,6,7,8\n{}\n", "1".repeat(limits.max_line + 1));
+        let e = parse_rows(Path::new("C_0_R_0_emg.csv"), long.as_bytes(), limits).unwrap_err().to_string();
+        assert!(e.contains("C_0_R_0_emg.csv:2: a line of"), "{e}");
     }
 
     #[test]
