@@ -392,3 +392,27 @@ fn a_session_ended_under_the_emergency_stop_does_not_move_the_hand() {
     let rest = events.lines().find(|l| l.contains("orthosis-to-rest")).unwrap();
     assert!(rest.contains("\"motor\":\"blocked\"") && rest.contains("emergency-stop"), "{rest}");
 }
+
+/// The device check's band round is stored with the session, and is the subject's reference at
+/// their next check.
+#[test]
+fn the_band_check_is_stored_with_the_session_and_becomes_the_next_reference() {
+    use orthotact::signal::shift::{BandCheck, Patterns};
+    let data = tempfile::tempdir().unwrap();
+    let lib = Library::load(None).unwrap();
+    let store = orthotact::session::SessionStore::open(data.path()).unwrap();
+    assert!(store.band_reference("S1").is_none(), "no session yet");
+    let patterns = Patterns { means: [Some([10.0; 8]), Some([50.0, 60.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]), None] };
+    let band = BandCheck::of(patterns.clone(), None);
+    let clock: SharedClock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
+    let mut cfg = EngineConfig::from_library(&lib, "four-conditions", "S1", "sim", data.path(), clock).unwrap();
+    cfg.band = Some(band.clone());
+    let e = Engine::start(cfg).unwrap();
+    let dir = e.session_dir().to_path_buf();
+    let id = e.snapshot().session_id.clone();
+    e.finish().unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("session.json")).unwrap()).unwrap();
+    assert!(meta["band"]["said"].as_str().unwrap().contains("this round is the reference"), "{}", meta["band"]);
+    assert_eq!(store.band_reference("S1"), Some((patterns, id)));
+}

@@ -94,6 +94,12 @@ fn draw_armband(frame: &mut Frame, area: Rect, view: &DeviceCheckView) {
             Span::raw(format!(" {level:>5.0}")),
         ]));
     }
+    if let Some(cue) = &view.calibration {
+        lines.push(Line::from(Span::styled(format!(" {cue}"), theme::TITLE)));
+    }
+    if let Some(band) = &view.band {
+        lines.push(Line::from(Span::styled(format!(" band: {band}"), theme::DIM)));
+    }
     frame.render_widget(Paragraph::new(lines), inner);
 }
 

@@ -265,6 +265,10 @@ pub struct DeviceCheckView {
     pub last_test: Option<String>,
     /// Why a session cannot start now; empty when it can.
     pub problems: Vec<String>,
+    /// The band's calibration round while it runs, e.g. `band check: OPEN your hand · 2 s`.
+    pub calibration: Option<String>,
+    /// What the last round found, e.g. `band turned about 1 electrode clockwise`.
+    pub band: Option<String>,
     pub help: Vec<KeyHint>,
 }
 

@@ -533,6 +533,8 @@ mod device_check {
             orthosis: OrthosisView { tendon: "open".into(), position: 1.0, motor_enabled: true, ..Default::default() },
             last_test: Some("open: sent".into()),
             problems,
+            calibration: None,
+            band: None,
             help: vec![
                 KeyHint::new("SPACE", "E-STOP"),
                 KeyHint::new("enter", "start session"),
@@ -569,6 +571,22 @@ mod device_check {
         let row =
             (0..24).find(|y| (0..100).map(|x| buf[(x, *y)].symbol()).collect::<String>().contains("no data")).unwrap();
         assert_eq!(buf[(1, row)].fg, ratatui::style::Color::Red);
+    }
+
+    #[test]
+    fn the_band_check_cues_the_subject_then_says_how_the_band_sits() {
+        let mut v = view(vec![]);
+        v.calibration = Some("band check: OPEN your hand · 2 s".into());
+        insta::assert_snapshot!(render(100, 24, &v).backend());
+        v.calibration = None;
+        v.band =
+            Some("band turned about 1 electrode clockwise (against S1/2026-12-20_1, pattern correlation 0.93)".into());
+        let t = render(100, 24, &v);
+        let text: String = (0..24)
+            .map(|y| (0..100).map(|x| t.backend().buffer()[(x, y)].symbol()).collect::<String>())
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert!(text.contains("band: band turned about 1 electrode clockwise"), "{text}");
     }
 
     #[test]

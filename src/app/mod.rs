@@ -44,6 +44,8 @@ pub enum Action {
     /// Device check: move the orthosis to see it respond.
     TestOpen,
     TestClose,
+    /// Device check: a relax–open–relax–close round that says whether the band sits turned.
+    CalibrateBand,
     /// `p`: pause when running, resume when paused.
     TogglePause,
     /// Trials monitor: one step, speed up or down, replay the selected episode.
@@ -91,6 +93,7 @@ impl Action {
         ("pause", Action::TogglePause),
         ("test-open", Action::TestOpen),
         ("test-close", Action::TestClose),
+        ("calibrate-band", Action::CalibrateBand),
         ("continue", Action::Engine(EngineAction::Protocol(OperatorAction::Continue))),
         ("redo", Action::Engine(EngineAction::Protocol(OperatorAction::Redo))),
         ("skip", Action::Engine(EngineAction::Protocol(OperatorAction::Skip))),
@@ -274,7 +277,9 @@ impl App {
                 engine.send(EngineAction::Terminate { signal: signal.into() });
                 engine.wait();
             }
-            Screen::Check(check) => check.finish(),
+            Screen::Check(check) => {
+                check.finish();
+            }
             Screen::Trials(mut t) => t.shut_down(),
             Screen::Stored(mut b) => b.shut_down(),
             Screen::Home => {}
@@ -324,13 +329,15 @@ impl App {
                 match action {
                     Action::TestOpen => check.test(MotorCommand::Open),
                     Action::TestClose => check.test(MotorCommand::Close),
+                    Action::CalibrateBand => check.calibrate(),
                     Action::Engine(EngineAction::EmergencyStop) => check.test(MotorCommand::Stop),
                     Action::Engine(EngineAction::ReleaseEmergencyStop) => check.release(),
                     Action::StartSession if check.snapshot().problems.is_empty() => {
-                        if let Screen::Check(check) = std::mem::replace(&mut self.screen, Screen::Home) {
-                            check.finish();
-                        }
-                        self.start_session();
+                        let band = match std::mem::replace(&mut self.screen, Screen::Home) {
+                            Screen::Check(check) => check.finish(),
+                            _ => None,
+                        };
+                        self.start_session(band);
                     }
                     Action::Back => {
                         if let Screen::Check(check) = std::mem::replace(&mut self.screen, Screen::Home) {
@@ -472,8 +479,13 @@ impl App {
             self.home.message = Some("choose a subject and a device profile first".into());
             return;
         };
+        // The subject's band reference: the round of their newest session that made one.
+        let reference = crate::session::SessionStore::open(&self.opts.data_dir)
+            .ok()
+            .and_then(|store| store.band_reference(&subject.value.id));
         let opened = crate::device::Rig::from_profile(&devices.value, &subject.value, self.opts.day, self.opts.seed)
-            .and_then(|rig| crate::device::check::DeviceCheck::start(rig, self.clock()));
+            .and_then(|rig| crate::device::check::DeviceCheck::start(rig, self.clock()))
+            .map(|check| check.with_reference(reference));
         match opened {
             Ok(check) => self.screen = Screen::Check(Box::new(check)),
             Err(e) => self.home.message = Some(format!("cannot start the devices: {e:#}")),
@@ -490,7 +502,7 @@ impl App {
         }
     }
 
-    fn start_session(&mut self) {
+    fn start_session(&mut self, band: Option<crate::signal::shift::BandCheck>) {
         let lib = &self.opts.library;
         let (Some(subject), Some(protocol), Some(devices)) = (
             lib.subjects.get(self.home.subject),
@@ -503,7 +515,7 @@ impl App {
         let (protocol, subject, devices) = (&protocol.name, &subject.name, &devices.name);
         let started = EngineConfig::from_library(lib, protocol, subject, devices, &self.opts.data_dir, self.clock())
             .and_then(|mut cfg| {
-                (cfg.seed, cfg.day) = (self.opts.seed, self.opts.day);
+                (cfg.seed, cfg.day, cfg.band) = (self.opts.seed, self.opts.day, band);
                 EngineThread::spawn(cfg)
             });
         match started {
@@ -882,7 +894,7 @@ mod tests {
         app.update(Action::StartSession);
         assert!(matches!(app.screen, Screen::Check(_)), "home leads to the device check");
         app.update(Action::Back);
-        app.start_session();
+        app.start_session(None);
         app.update(Action::OpenNote);
         assert!(app.on_key(key(KeyCode::Char('s'))).is_empty());
         assert!(app.on_key(key(KeyCode::Char(' '))).is_empty(), "a space inside a note is text");

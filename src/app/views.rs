@@ -419,6 +419,9 @@ pub fn device_check(app: &App, check: &crate::device::check::DeviceCheck) -> ort
         help.push(hint(app, mode, Action::StartSession, "start session"));
     }
     help.extend([hint(app, mode, Action::TestOpen, "test open"), hint(app, mode, Action::TestClose, "test close")]);
+    if s.calibration.is_none() {
+        help.push(hint(app, mode, Action::CalibrateBand, "band check"));
+    }
     if s.orthosis.is_some_and(|o| !o.motor_enabled) {
         help.push(hint(app, mode, Action::Engine(EngineAction::ReleaseEmergencyStop), "enable motor"));
     }
@@ -448,6 +451,10 @@ pub fn device_check(app: &App, check: &crate::device::check::DeviceCheck) -> ort
             .unwrap_or_default(),
         last_test: s.last_test.clone(),
         problems: s.problems.clone(),
+        calibration: s.calibration.map(|(intent, left)| {
+            format!("band check: {} · {left:.0} s", crate::device::check::calibration_instruction(intent))
+        }),
+        band: s.band.clone(),
         help: help.into_iter().flatten().collect(),
     }
 }

@@ -6,11 +6,43 @@ use super::Rig;
 use super::armband::{ArmbandHealth, ArmbandInfo, EmgSample};
 use super::orthosis::OrthosisStatus;
 use crate::clock::{NANOS_PER_SEC, Nanos, SharedClock, as_secs};
-use crate::vocab::{CHANNELS, MotorCommand, Verdict};
+use crate::signal::shift::{BandCheck, Patterns};
+use crate::vocab::{CHANNELS, Intent, MotorCommand, Verdict};
 use std::collections::VecDeque;
 
 /// The armband counts as silent after this long without a sample.
 const SILENT: Nanos = NANOS_PER_SEC;
+
+/// The band's calibration round: one relax–open–relax–close round, 3 s a cue, cued on the
+/// screen. The first second of each cue is left out of the patterns (the subject's reaction).
+pub const CALIBRATION: [Intent; 4] = [Intent::Relax, Intent::Open, Intent::Relax, Intent::Close];
+pub const CALIBRATION_CUE_S: f64 = 3.0;
+const REACTION_S: f64 = 1.0;
+
+/// What the screen tells the subject during a cue of the round.
+pub fn calibration_instruction(intent: Intent) -> &'static str {
+    match intent {
+        Intent::Relax => "RELAX",
+        Intent::Open => "OPEN your hand",
+        Intent::Close => "CLOSE your hand",
+    }
+}
+
+/// A calibration round in progress.
+struct Round {
+    started: Nanos,
+    rows: Vec<([f32; CHANNELS], u8)>,
+    cue: Option<usize>,
+}
+
+impl Round {
+    /// The cue at `t` and how far into it, `None` once the round is over.
+    fn cue_at(&self, t: Nanos) -> Option<(usize, f64)> {
+        let s = as_secs(t.saturating_sub(self.started));
+        let k = (s / CALIBRATION_CUE_S) as usize;
+        (k < CALIBRATION.len()).then_some((k, s - k as f64 * CALIBRATION_CUE_S))
+    }
+}
 
 #[derive(Debug, Clone)]
 pub struct CheckSnapshot {
@@ -25,6 +57,10 @@ pub struct CheckSnapshot {
     pub last_test: Option<String>,
     /// What stops a session from starting now; empty when it may start.
     pub problems: Vec<String>,
+    /// The calibration round's cue now and the seconds left in it, while one runs.
+    pub calibration: Option<(Intent, f64)>,
+    /// What the last calibration round found ("band turned about 1 electrode clockwise").
+    pub band: Option<String>,
 }
 
 pub struct DeviceCheck {
@@ -36,6 +72,10 @@ pub struct DeviceCheck {
     last_error: Option<String>,
     last_test: Option<String>,
     orthosis_name: String,
+    /// The subject's band reference (an earlier session's round) and where it came from.
+    reference: Option<(Patterns, String)>,
+    round: Option<Round>,
+    band: Option<BandCheck>,
 }
 
 impl DeviceCheck {
@@ -52,7 +92,21 @@ impl DeviceCheck {
             last_error: None,
             last_test: None,
             orthosis_name,
+            reference: None,
+            round: None,
+            band: None,
         })
+    }
+
+    /// The subject's band reference, for the calibration round to compare with.
+    pub fn with_reference(mut self, reference: Option<(Patterns, String)>) -> DeviceCheck {
+        self.reference = reference;
+        self
+    }
+
+    /// Starts the band's calibration round (again, if one ran).
+    pub fn calibrate(&mut self) {
+        self.round = Some(Round { started: self.clock.now(), rows: Vec::new(), cue: None });
     }
 
     pub fn tick(&mut self) {
@@ -64,11 +118,44 @@ impl DeviceCheck {
         for s in &self.buf {
             self.rig.orthosis.armband_alive(s.t);
         }
+        self.calibration_tick(now);
         self.recent.extend(self.buf.drain(..));
         while self.recent.front().is_some_and(|s| s.t + NANOS_PER_SEC < now) {
             self.recent.pop_front();
         }
         self.rig.orthosis.tick(now);
+    }
+
+    /// Labels this tick's samples by the round's cue, cues the (simulated) subject, and ends the
+    /// round with its estimate.
+    fn calibration_tick(&mut self, now: Nanos) {
+        let Some(round) = self.round.as_mut() else { return };
+        for s in &self.buf {
+            if let Some((k, into)) = round.cue_at(s.t)
+                && into >= REACTION_S
+            {
+                round.rows.push((s.emg, CALIBRATION[k].label()));
+            }
+        }
+        match round.cue_at(now) {
+            Some((k, _)) if round.cue != Some(k) => {
+                round.cue = Some(k);
+                self.rig.subject(|s| s.on_cue(CALIBRATION[k], now));
+            }
+            Some(_) => {}
+            None => {
+                let round = self.round.take().expect("a round");
+                self.rig.subject(|s| s.on_cue(Intent::Relax, now));
+                let patterns = Patterns::of(round.rows.iter().map(|(e, l)| (e, *l)));
+                let reference = self.reference.as_ref().map(|(p, from)| (p, from.as_str()));
+                self.band = Some(BandCheck::of(patterns, reference));
+            }
+        }
+    }
+
+    /// What the last calibration round found, to store with the session.
+    pub fn band(&self) -> Option<&BandCheck> {
+        self.band.as_ref()
     }
 
     /// Moves the orthosis (through the safety layer) so the OT sees it respond.
@@ -124,16 +211,24 @@ impl DeviceCheck {
             last_test: self.last_test.clone(),
             problems,
             armband: info,
+            calibration: self
+                .round
+                .as_ref()
+                .and_then(|r| r.cue_at(now))
+                .map(|(k, into)| (CALIBRATION[k], (CALIBRATION_CUE_S - into).max(0.0))),
+            band: self.band.as_ref().map(|b| b.said.clone()),
         }
     }
 
-    /// Ends the check, leaving the tendon where it is (a moving one is held).
-    pub fn finish(mut self) {
+    /// Ends the check, leaving the tendon where it is (a moving one is held); the band's check
+    /// for the session, if a round ran.
+    pub fn finish(mut self) -> Option<BandCheck> {
         let now = self.clock.now();
         if self.rig.orthosis.status().is_some_and(|s| s.tendon.is_moving()) {
             let _ = self.rig.orthosis.command(MotorCommand::Hold, now);
         }
         let _ = self.rig.armband.stop();
+        self.band.take()
     }
 }
 
@@ -178,6 +273,53 @@ mod tests {
         assert!(s.problems.is_empty(), "{:?}", s.problems);
         assert_eq!((s.health.battery_percent, s.health.state.as_deref()), (Some(87), Some("streaming")));
         assert!((s.measured_rate - 100.0).abs() <= 5.0, "{}", s.measured_rate);
+    }
+
+    fn run(c: &mut DeviceCheck, clock: &VirtualClock, seconds: f64) {
+        for _ in 0..(seconds * 100.0) as usize {
+            clock.advance(NANOS_PER_SEC / 100);
+            c.tick();
+        }
+    }
+
+    #[test]
+    fn a_calibration_round_cues_the_subject_and_finds_a_turned_band_against_the_reference() {
+        let (mut c, clock) = check("sim");
+        run(&mut c, &clock, 1.0);
+        c.calibrate();
+        run(&mut c, &clock, 4.0);
+        assert_eq!(c.snapshot().calibration.map(|(i, _)| i), Some(Intent::Open), "the second cue");
+        run(&mut c, &clock, 9.0);
+        let first = c.snapshot();
+        assert_eq!(first.calibration, None, "the round is over");
+        assert!(first.band.as_deref().is_some_and(|b| b.contains("this round is the reference")), "{:?}", first.band);
+        let reference = c.band().unwrap().patterns.clone();
+        assert!(reference.means.iter().all(Option::is_some), "every intent seen");
+
+        // The same band against its own round: where it was.
+        let mut c = c.with_reference(Some((reference.clone(), "S4/2026-12-20_1".into())));
+        c.calibrate();
+        run(&mut c, &clock, 12.5);
+        let same = c.band().unwrap().clone();
+        assert!(same.said.starts_with("band where it was"), "{}", same.said);
+        assert!(same.said.contains("S4/2026-12-20_1"));
+
+        // A reference taken with the band two electrodes the other way: turned by two now.
+        let turned = Patterns {
+            means: reference.means.map(|m| {
+                m.map(|m| {
+                    let f: [f32; CHANNELS] = std::array::from_fn(|c| m[c] as f32);
+                    crate::signal::shift::rotate(&f, -2.0).map(f64::from)
+                })
+            }),
+        };
+        let mut c = c.with_reference(Some((turned, "S4/2026-12-20_1".into())));
+        c.calibrate();
+        run(&mut c, &clock, 12.5);
+        let band = c.finish().expect("stored with the session");
+        let r = band.rotation.expect("estimated");
+        assert!((r.electrodes - 2.0).abs() <= 0.3, "{r:?}");
+        assert!(band.said.contains("clockwise"), "{}", band.said);
     }
 
     #[test]

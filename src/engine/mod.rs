@@ -75,6 +75,8 @@ pub struct EngineConfig {
     pub data_dir: PathBuf,
     pub clock: SharedClock,
     pub sync: SyncPolicy,
+    /// The device check's band calibration, stored with the session.
+    pub band: Option<crate::signal::shift::BandCheck>,
 }
 
 impl EngineConfig {
@@ -101,6 +103,7 @@ impl EngineConfig {
             data_dir: data_dir.into(),
             clock,
             sync: SyncPolicy::default(),
+            band: None,
         })
     }
 }
@@ -169,7 +172,7 @@ impl Engine {
         let store = SessionStore::open(&cfg.data_dir)?;
         let unix = cfg.clock.unix_nanos();
         let started_at = rfc3339(unix);
-        let meta = SessionMeta::new(NewSession {
+        let mut meta = SessionMeta::new(NewSession {
             subject: cfg.subject.id.clone(),
             operator: cfg.operator.clone(),
             protocol_name: cfg.protocol_name.clone(),
@@ -181,6 +184,7 @@ impl Engine {
             clock: SessionClock::of(cfg.clock.is_virtual()),
             started_at: started_at.clone(),
         });
+        meta.band = cfg.band.clone();
         let writer = store.create(meta, &started_at[..10.min(started_at.len())], cfg.sync)?;
         let rate = rig.armband.info().rate_hz as usize;
         let mut engine = Engine {

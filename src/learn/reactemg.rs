@@ -12,7 +12,8 @@
 //!   of every timestep whose intent was hidden plus the squared error of the hidden patches.
 //!   Live and in `evaluate`, every intent is masked and the EMG is whole.
 //! - A decision reads the window ending at the newest sample: no look-ahead, so the latency the
-//!   metrics measure is the latency the orthosis would see.
+//!   metrics measure is the latency the orthosis would see. Attention is causal (a token sees
+//!   itself and the ones before), so training meets every timestep as a decision does.
 //! - Adaptation ([`Adapt`]): every weight, the intent head only, LoRA adapters of rank
 //!   `lora_rank` on every linear layer (the pretrained weights frozen), none (zero-shot), or
 //!   training from scratch on the fold alone.
@@ -35,7 +36,7 @@ const MASKED: i64 = CLASSES as i64;
 const WHOLLY_MASKED: f64 = 0.8;
 
 /// Changes with anything that makes a kept pretrained model different (the masking above).
-pub const SCHEME: u32 = 2;
+pub const SCHEME: u32 = 3;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -299,10 +300,16 @@ impl ReactEmg {
             + &self.position;
         let heads = self.config.heads;
         let dh = w / heads;
+        // Causal: a token attends to itself and the tokens before it. A live decision reads the
+        // newest token, which has nothing after it; trained causally, every timestep of every
+        // window is supervised as that decision meets it (with full attention the model learnt
+        // to lean on what comes next, which a decision never has).
+        let future = Tensor::ones([n, n], (Kind::Bool, emg.device())).triu(1);
         for block in &self.blocks {
             let qkv = block.qkv.forward(&block.ln1.forward(&h));
             let split = |i: i64| qkv.narrow(2, i * w, w).view([b, n, heads, dh]).transpose(1, 2);
-            let att = (split(0).matmul(&split(1).transpose(-2, -1)) / (dh as f64).sqrt()).softmax(-1, Kind::Float);
+            let scores = split(0).matmul(&split(1).transpose(-2, -1)) / (dh as f64).sqrt();
+            let att = scores.masked_fill(&future, f64::NEG_INFINITY).softmax(-1, Kind::Float);
             let y = att.matmul(&split(2)).transpose(1, 2).contiguous().view([b, n, w]);
             h = &h + block.proj.forward(&y);
             h = &h + block.ff2.forward(&block.ff1.forward(&block.ln2.forward(&h)).gelu("none"));

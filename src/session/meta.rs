@@ -50,6 +50,9 @@ pub struct SessionMeta {
     /// collection's); empty: relax, open, close.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub classes: Vec<String>,
+    /// The band's check at donning (the device check's calibration round), when one was made.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band: Option<crate::signal::shift::BandCheck>,
 }
 
 /// What a session is started with; everything else in [`SessionMeta`] is filled in as it runs.
@@ -156,6 +159,7 @@ impl SessionMeta {
             recordings: Vec::new(),
             recovery: None,
             classes: Vec::new(),
+            band: None,
         }
     }
 
@@ -216,6 +220,7 @@ impl SessionMeta {
                 .unwrap_or_default(),
             recovery: field(&v, "recovery"),
             classes: field(&v, "classes").unwrap_or_default(),
+            band: field(&v, "band"),
         }
     }
 }

@@ -191,6 +191,20 @@ impl SessionStore {
         Ok(out)
     }
 
+    /// The band reference for `subject`'s next device check: the calibration patterns of their
+    /// newest session that stored one, with that session's id.
+    pub fn band_reference(&self, subject: &str) -> Option<(crate::signal::shift::Patterns, String)> {
+        let dir = self.root.join(subject);
+        let mut sessions: Vec<SessionInfo> = std::fs::read_dir(&dir)
+            .ok()?
+            .flatten()
+            .filter(|s| s.path().join("session.json").exists())
+            .filter_map(|s| SessionStore::load(&s.path()).ok())
+            .collect();
+        sessions.sort_by(|a, b| b.meta.start.started_at.cmp(&a.meta.start.started_at).then(b.meta.id.cmp(&a.meta.id)));
+        sessions.into_iter().find_map(|s| s.meta.band.map(|b| (b.patterns, s.meta.id)))
+    }
+
     /// Sessions whose writer died and that were not recovered yet.
     pub fn crashed(&self) -> Result<Vec<SessionInfo>> {
         Ok(self.list()?.into_iter().filter(|s| s.crashed).collect())

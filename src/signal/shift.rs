@@ -15,7 +15,7 @@ use crate::vocab::CHANNELS;
 const ACTIVE: [u8; 2] = [1, 2];
 
 /// Each intent's mean level per channel (rectified), from labelled rows.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Patterns {
     /// Mean per label (0 relax, 1 open, 2 close), `None` where the rows hold no such label.
     pub means: [Option<[f64; CHANNELS]>; 3],
@@ -49,7 +49,7 @@ impl Patterns {
 }
 
 /// An estimated rotation of the band.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Rotation {
     /// Electrodes the calibration's channels sit from the reference's: channel `c` of the
     /// reference reads as channel `c + electrodes` (mod 8) now. Within −4 … +4.
@@ -68,6 +68,35 @@ impl Rotation {
         let way = if self.electrodes > 0.0 { "clockwise" } else { "anticlockwise" };
         let count = if (n - 1.0).abs() < 0.05 { "1 electrode".to_owned() } else { format!("{n:.1} electrodes") };
         format!("band turned about {count} {way}")
+    }
+}
+
+/// The band's check at donning, stored with the session: the calibration round's patterns (the
+/// next session's reference) and, when an earlier session gave a reference, the turn found.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BandCheck {
+    pub patterns: Patterns,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation: Option<Rotation>,
+    /// What the device check said, e.g. "band turned about 1 electrode clockwise".
+    pub said: String,
+    /// The session the reference came from, e.g. `S1/2026-12-20_1`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference: Option<String>,
+}
+
+impl BandCheck {
+    /// The check of a calibration round against the subject's reference, if any.
+    pub fn of(patterns: Patterns, reference: Option<(&Patterns, &str)>) -> BandCheck {
+        let rotation = reference.and_then(|(r, _)| estimate(r, &patterns));
+        let said = match (&rotation, reference) {
+            (Some(r), Some((_, from))) => {
+                format!("{} (against {from}, pattern correlation {:.2})", r.describe(), r.score)
+            }
+            (None, Some(_)) => "the round lacked relax, open or close: no estimate".into(),
+            (_, None) => "no earlier check of this subject to compare with: this round is the reference".into(),
+        };
+        BandCheck { patterns, rotation, said, reference: reference.map(|(_, from)| from.to_owned()) }
     }
 }
 
