@@ -217,7 +217,7 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     assert!(shown.contains("arm-on-table/motor-off"), "{shown}");
 
     console.press("a");
-    console.wait_for("the abort confirmation", |s| s.contains("Abort the session?"));
+    console.wait_for("the abort confirmation", |s| s.contains("ABORT THE SESSION?"));
     console.press("y");
     console.wait_for("the finished summary", |s| {
         s.contains("ABORTED") || s.contains("saved in recordings/") || s.contains("no recording saved")
@@ -324,7 +324,7 @@ fn a_therapist_gets_from_home_to_a_classifier_driving_the_orthosis_with_live_bar
     console.press(" ");
     console.wait_for("the emergency stop", |s| s.contains("E-STOP") && s.contains("EMERGENCY STOP"));
     console.press("a");
-    console.wait_for("the abort confirmation", |s| s.contains("Abort the session?"));
+    console.wait_for("the abort confirmation", |s| s.contains("ABORT THE SESSION?"));
     console.press("y");
     console.wait_for("the finished summary", |s| {
         s.contains("ABORTED") || s.contains("saved in recordings/") || s.contains("no recording saved")

@@ -85,8 +85,11 @@ fn emergency_stop_cuts_the_motor_at_once_and_nothing_moves_it_afterwards() {
     assert!(snap.message.as_deref().is_some_and(|m| m.contains("release it")), "{:?}", snap.message);
     assert_eq!(snap.orthosis.tendon, TendonState::Stopped);
     assert_eq!(snap.orthosis.motor_position, position, "the tendon did not move");
-    // Released, the recording is taken again from its first cue and the motor obeys the cues.
+    // Released, the recording is taken again from its first cue and the motor obeys the cues;
+    // the stop's alarm stays as history, saying it was released.
     e.handle(EngineAction::ReleaseEmergencyStop).unwrap();
+    let alarm = e.snapshot().alarms[0].clone();
+    assert!(alarm.starts_with("emergency stop at ") && alarm.contains(", released at "), "{alarm}");
     e.handle(EngineAction::Protocol(OperatorAction::Resume)).unwrap();
     let t1 = clock.now_ns();
     run_until(&mut e, &clock, t1 + secs(7.0)); // open cue at +5 s, motor at +6 s

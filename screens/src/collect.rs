@@ -105,6 +105,13 @@ fn cue_content(view: &CollectView, width: u16) -> CueContent {
             timer: true,
             info: up_next().into_iter().collect(),
         },
+        CollectPhase::EmergencyStop => CueContent {
+            title: " Emergency stop ",
+            border: theme::ALARM,
+            banner: Some(("STOP".into(), theme::ALARM)),
+            timer: false,
+            info: vec![Line::styled("EMERGENCY STOP: the motor is cut; release it (e) before going on", theme::ALARM)],
+        },
         CollectPhase::Prompt(question) => {
             let mut info: Vec<Line> =
                 wrap(question, width).into_iter().map(|l| Line::styled(l, theme::paused())).collect();

@@ -198,6 +198,8 @@ pub enum CollectPhase {
     #[default]
     Recording,
     Paused,
+    /// The emergency stop is latched: nothing moves until it is released.
+    EmergencyStop,
     /// Waiting for the operator to confirm, with the question, e.g. "Place the arm off the table".
     Prompt(String),
     /// A break stage, with what it is for.

@@ -412,6 +412,13 @@ fn open_cue_is_green_and_close_cue_is_red() {
 
     let paused = render_collect(100, 30, &paused_view());
     assert_eq!(big_text_colour(paused.backend().buffer()), Some(Color::Yellow));
+
+    // The latched stop names itself in the banner, not as a pause.
+    let stopped = render_collect(100, 30, &CollectView { phase: CollectPhase::EmergencyStop, ..paused_view() });
+    assert_eq!(big_text_colour(stopped.backend().buffer()), Some(Color::Red));
+    let buffer = stopped.backend().buffer();
+    let text: String = (0..30).map(|y| (0..100).map(|x| buffer[(x, y)].symbol()).collect::<String>() + "\n").collect();
+    assert!(text.contains("EMERGENCY STOP: the motor is cut") && !text.contains("PAUSED"), "{text}");
 }
 
 #[test]

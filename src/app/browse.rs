@@ -178,8 +178,11 @@ impl Browse {
                 .map_err(|e| format!("the report failed: {e:#}"))
             }),
             Work::Export(job, out) => job.poll().map(|r| {
-                r.map(|report| format!("exported {} files to {}", report.files.len(), out.display()))
-                    .map_err(|e| format!("export failed: {e:#}"))
+                r.map(|report| {
+                    let n = report.files.len();
+                    format!("exported {n} file{} to {}", if n == 1 { "" } else { "s" }, out.display())
+                })
+                .map_err(|e| format!("export failed: {e:#}"))
             }),
         };
         match ended {
@@ -218,7 +221,20 @@ impl Browse {
     }
 
     fn export(&mut self, format: ExportFormat, data_dir: &Path) {
-        let name = self.overview.info.meta.id.replace('/', "_");
+        let meta = &self.overview.info.meta;
+        // An anonymized export's folder is named by the export's own pseudonyms: the subject's
+        // id and the session's date stay out of it too.
+        let name = if self.anonymize {
+            match crate::session::export::PseudonymKey::for_store(data_dir) {
+                Ok(key) => format!("{}_{}", key.subject(&meta.start.subject), key.session(&meta.id)),
+                Err(e) => {
+                    self.message = Some(format!("cannot anonymize: {e:#}"));
+                    return;
+                }
+            }
+        } else {
+            meta.id.replace('/', "_")
+        };
         let tag = if self.anonymize { format!("{}-anon", format.name()) } else { format.name().to_owned() };
         let mut out = data_dir.join("exports").join(format!("{name}-{tag}"));
         let mut n = 2;

@@ -714,7 +714,13 @@ mod tests {
         press(&mut app, KeyCode::Enter);
         let Screen::Stored(b) = &mut app.screen else { panic!("left the session screen") };
         b.wait_work();
-        let anon = data.path().join("exports").join(format!("{stem}-xdf-anon"));
+        let key = crate::session::export::PseudonymKey::for_store(data.path()).unwrap();
+        let anon = data.path().join("exports").join(format!(
+            "{}_{}-xdf-anon",
+            key.subject(&report.subject),
+            key.session(&report.session_id)
+        ));
+        assert!(!anon.to_string_lossy().contains("S1") && !anon.to_string_lossy().contains(&stem[3..13]));
         assert!(screen(&app).contains("exported"), "{}", screen(&app));
         let files: Vec<_> = std::fs::read_dir(&anon).unwrap().flatten().map(|e| e.path()).collect();
         assert!(!files.is_empty());

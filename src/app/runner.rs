@@ -142,7 +142,13 @@ fn run(engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Shared>>) {
                 }
             }
             Ok(EngineAction::ReleaseEmergencyStop) => {
-                let _ = rig.orthosis.release(clock.now());
+                let now = clock.now();
+                if rig.orthosis.release(now).unwrap_or(false)
+                    && let Ok(mut s) = shared.lock()
+                    && let Some(snap) = s.snapshot.as_mut()
+                {
+                    crate::engine::released_in(&mut snap.alarms, now);
+                }
             }
             Ok(_) | Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
                 let (status, _) = rig.orthosis.tick(clock.now());

@@ -212,9 +212,9 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
     }
     view.note_input = note.map(str::to_owned);
     if confirm_abort {
-        view.phase = CollectPhase::Prompt(
-            "Abort the session? Everything recorded so far is saved. (y = abort, n = go on)".into(),
-        );
+        // The cue stays on screen: the recording goes on while the OT decides.
+        view.message =
+            Some("ABORT THE SESSION? y abort · n go on (the recording goes on; everything so far is saved)".into());
     }
     let op = |o| Action::Engine(EngineAction::Protocol(o));
     let estop = hint(app, mode, Action::Engine(EngineAction::EmergencyStop), "E-STOP");
@@ -223,7 +223,11 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
         if snap.emergency_stop {
             help.push(hint(app, mode, Action::Engine(EngineAction::ReleaseEmergencyStop), "release E-STOP"));
         }
-        for a in &snap.actions {
+        // While the stop is latched, going on is refused: not offered.
+        let refused = |a: &&AvailableAction| {
+            snap.emergency_stop && matches!(a, AvailableAction::Resume | AvailableAction::Continue)
+        };
+        for a in snap.actions.iter().filter(|a| !refused(a)) {
             help.push(match a {
                 AvailableAction::Continue => hint(app, mode, op(OperatorAction::Continue), "continue"),
                 AvailableAction::Pause => hint(app, mode, Action::TogglePause, "pause"),
@@ -268,6 +272,7 @@ fn minutes(s: f64) -> String {
 pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
     let r = &snap.runner;
     let phase = match &r.phase {
+        Phase::Paused { .. } if snap.emergency_stop => CollectPhase::EmergencyStop,
         Phase::Paused { .. } => CollectPhase::Paused,
         Phase::Prompt { question } => CollectPhase::Prompt(question.clone()),
         Phase::Break { .. } => CollectPhase::Break(r.break_message.clone().unwrap_or_else(|| r.stage_title.clone())),

@@ -28,6 +28,7 @@ use anyhow::{Context, Result};
 use jobs::RunningJob;
 use live::Live;
 pub use live::LiveView;
+pub use operator::released_in;
 use serde::{Deserialize, Serialize};
 pub use snapshot::EngineSnapshot;
 use std::collections::VecDeque;

@@ -8,6 +8,14 @@ use crate::session::{DecisionMotor, SessionEvent};
 use crate::vocab::{MotorCommand, Verdict};
 use anyhow::Result;
 
+/// The stop's alarm, once released, says so: it stays in the list as history, not as a fault
+/// still in force.
+pub fn released_in(alarms: &mut [String], now: Nanos) {
+    for a in alarms.iter_mut().filter(|a| a.starts_with("EMERGENCY STOP at ")) {
+        *a = format!("emergency stop at {}, released at {}", &a["EMERGENCY STOP at ".len()..], hms(now));
+    }
+}
+
 impl Engine {
     pub fn handle(&mut self, action: EngineAction) -> Result<()> {
         let now = self.clock.now();
@@ -33,6 +41,7 @@ impl Engine {
             EngineAction::ReleaseEmergencyStop => match self.rig.orthosis.release(now) {
                 Ok(true) => {
                     self.message = Some("motor enabled again; resume when ready".into());
+                    released_in(&mut self.alarms, now);
                     self.log(now, SessionEvent::EmergencyStopReleased {})?;
                 }
                 Ok(false) => {}
