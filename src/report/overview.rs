@@ -150,6 +150,21 @@ impl Overview {
                     cause = Some(format!("fault: {text}"));
                     faults.push((e.t, text));
                 }
+                SessionEvent::EmergencyStop { ok } => {
+                    let text = if *ok { "EMERGENCY STOP" } else { "EMERGENCY STOP (it did not reach the orthosis)" };
+                    cause = Some(text.to_lowercase());
+                    faults.push((e.t, text.to_owned()));
+                }
+                SessionEvent::EmergencyStopReleased {} => faults.push((e.t, "emergency stop released".into())),
+                SessionEvent::Alarm { hazard } => faults.push((e.t, format!("alarm: {}", hazard.describe()))),
+                SessionEvent::DrillRefused { fault } => faults.push((e.t, format!("drill {fault} refused"))),
+                SessionEvent::Drill { fault } => faults.push((e.t, format!("drill: {fault}"))),
+                SessionEvent::Terminated { signal } => faults.push((e.t, format!("ended by {signal}"))),
+                SessionEvent::OrthosisToRest { motor, why }
+                    if !matches!(motor, DecisionMotor::Sent | DecisionMotor::NoChange) =>
+                {
+                    faults.push((e.t, format!("orthosis not sent to rest: {}", why.as_deref().unwrap_or("?"))))
+                }
                 SessionEvent::RecordingStarted { .. } => cause = None,
                 SessionEvent::Operator { action } => {
                     let why = match action {
@@ -169,6 +184,7 @@ impl Overview {
                         RecordingOutcome::Aborted => "the session ended during it".into(),
                         _ => "set aside".into(),
                     });
+                    faults.push((e.t, format!("{file} set aside: {why}")));
                     set_aside.insert(file.clone(), why);
                 }
                 _ => {}
@@ -219,7 +235,9 @@ mod tests {
         assert_eq!(aside.len(), 1, "{:?}", o.set_aside);
         assert!(aside[0].starts_with("recordings/discarded/"), "{aside:?}");
         assert_eq!(o.set_aside[aside[0]], "redone by the operator");
-        assert_eq!((o.faults.len(), o.unreadable_events), (0, 0));
+        assert_eq!(o.unreadable_events, 0);
+        assert_eq!(o.faults.len(), 1, "{:?}", o.faults);
+        assert!(o.faults[0].1.ends_with("set aside: redone by the operator"), "{:?}", o.faults);
         // The timeline: milestones listed, the many cues counted.
         let lines: Vec<&str> = o.timeline.iter().map(|(_, l)| l.as_str()).collect();
         assert_eq!(lines.first().copied(), Some("session started: four-conditions"), "{lines:?}");
@@ -228,5 +246,42 @@ mod tests {
         assert!(lines.contains(&"note: subject reports fatigue") && lines.contains(&"session finished"), "{lines:?}");
         let cues = o.counted.iter().find(|(n, _)| *n == "cues").map(|(_, n)| *n);
         assert!(cues.is_some_and(|n| n > 50), "{:?}", o.counted);
+    }
+
+    /// Every stop, alarm and set-aside attempt is in the record: the browser's faults and the
+    /// summary's section, each with its time.
+    #[test]
+    fn an_emergency_stop_its_release_and_the_attempt_it_discarded_are_in_the_record() {
+        let data = tempfile::tempdir().unwrap();
+        let lib = crate::config::Library::load(None).unwrap();
+        use crate::config::Definition;
+        let script = crate::headless::Script::parse(
+            "script.toml",
+            "[[step]]\nrecording = 3\ncue = 2\naction = \"emergency-stop\"\n[[step]]\nat = 300.0\naction = \"release-emergency-stop\"\n[[step]]\nat = 301.0\naction = \"resume\"\n",
+        )
+        .unwrap();
+        let opts = crate::headless::HeadlessOptions {
+            protocol: "four-conditions".into(),
+            subject: "S1".into(),
+            data_dir: data.path().to_path_buf(),
+            script: Some(script),
+            tsne_per_intent: 0,
+            ..Default::default()
+        };
+        let report = crate::headless::run(&lib, opts).unwrap();
+        let o = Overview::read(&report.session).unwrap();
+        let faults: Vec<&str> = o.faults.iter().map(|(_, f)| f.as_str()).collect();
+        assert_eq!(faults.first(), Some(&"EMERGENCY STOP"), "{faults:?}");
+        assert!(faults.contains(&"emergency stop released"), "{faults:?}");
+        assert!(
+            faults.iter().any(|f| f.contains("set aside: emergency stop")),
+            "the attempt the stop discarded says why: {faults:?}"
+        );
+        assert!(o.faults.iter().all(|(t, _)| t.is_some()), "each with its time");
+        let opts = crate::report::ReportOptions { tsne_per_intent: 0, seed: 1 };
+        crate::report::summary::write_session_report_with(&report.session, &opts).unwrap();
+        let summary = std::fs::read_to_string(report.session.join("reports/summary.md")).unwrap();
+        let section = summary.split("## Faults and alarms").nth(1).unwrap_or_else(|| panic!("{summary}"));
+        assert!(section.contains("EMERGENCY STOP") && section.contains("emergency stop released"), "{section}");
     }
 }

@@ -163,6 +163,17 @@ pub fn write_session_report_watched(
         writeln!(md)?;
     }
 
+    // Every fault, alarm, stop and set-aside attempt, with its time and why.
+    let faults = super::overview::Overview::read(dir)?.faults;
+    if !faults.is_empty() {
+        writeln!(md, "## Faults and alarms\n")?;
+        for (t, text) in &faults {
+            let at = t.map(|t| crate::clock::hms(crate::clock::secs(t))).unwrap_or_else(|| "—".into());
+            writeln!(md, "- {at} {}", text.replace('\n', " "))?;
+        }
+        writeln!(md)?;
+    }
+
     if !trainings.is_empty() {
         writeln!(md, "## Training\n")?;
         writeln!(md, "| iteration | model | train samples | train accuracy | test accuracy |")?;

@@ -103,6 +103,10 @@ pub fn markers(src: &Source) -> Vec<Marker> {
             let text = match &e.event {
                 SessionEvent::Cue { intent: Some(intent), label, .. } => format!("cue:{}:{label}", intent.name()),
                 SessionEvent::Motor { command } => format!("motor:{}", command.name()),
+                // Faults inside a recording mark where its signal is not what the cues say.
+                SessionEvent::EmergencyStop { .. } => "emergency-stop".to_owned(),
+                SessionEvent::Alarm { hazard } => format!("alarm:{}", hazard.name()),
+                SessionEvent::Fault { .. } => "fault".to_owned(),
                 _ => return None,
             };
             Some(Marker { t: e.t?, text })
