@@ -1,4 +1,4 @@
-//! One live decision of the ReactEMG-style sequence model (`learn::reactemg`, the default
+//! One live decision of the ReactEMG-style sequence model (`intent::reactemg`, the default
 //! configuration: 3 s windows at 100 Hz, patches of 4, 2 layers of width 128, 4 heads) on one
 //! libtorch thread, as the console would run it beside the engine. Prints the latency
 //! distribution of single decisions (p50, p99, max) and runs a criterion bench of one.
@@ -7,7 +7,7 @@
 //! times and checks the probabilities.
 
 use criterion::Criterion;
-use orthotact::learn::reactemg::{ReactConfig, ReactEmg};
+use orthotact::intent::reactemg::{ReactConfig, ReactEmg};
 use orthotact::vocab::CHANNELS;
 use std::hint::black_box;
 use std::time::Instant;

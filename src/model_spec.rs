@@ -39,6 +39,18 @@ pub enum ModelConfig {
         #[serde(default = "default_window")]
         input: InputSpec,
     },
+    /// The per-timestep sequence model ([`crate::intent::reactemg`]), trained from scratch on the
+    /// session's recordings: it reads single time steps and keeps its own 3 s window.
+    Reactemg {
+        #[serde(default = "default_react_epochs")]
+        epochs: usize,
+        #[serde(default)]
+        seed: u64,
+    },
+}
+
+fn default_react_epochs() -> usize {
+    30
 }
 
 fn default_trees() -> u16 {
@@ -70,6 +82,7 @@ impl ModelConfig {
             ModelConfig::Lda { input, .. } | ModelConfig::Forest { input, .. } => *input,
             ModelConfig::Transformer { input, .. } => *input,
             ModelConfig::Semiemg(c) => c.input,
+            ModelConfig::Reactemg { .. } => InputSpec::Emg,
         }
     }
 
@@ -108,6 +121,11 @@ impl ModelConfig {
                 if !(1..=1024).contains(width) {
                     return Err(("width", format!("{width} is outside 1..=1024")));
                 }
+                if !(1..=1000).contains(epochs) {
+                    return Err(("epochs", format!("{epochs} is outside 1..=1000")));
+                }
+            }
+            ModelConfig::Reactemg { epochs, .. } => {
                 if !(1..=1000).contains(epochs) {
                     return Err(("epochs", format!("{epochs} is outside 1..=1000")));
                 }

@@ -419,3 +419,60 @@ fn the_band_check_is_stored_with_the_session_and_becomes_the_next_reference() {
     assert!(meta["band"]["said"].as_str().unwrap().contains("this round is the reference"), "{}", meta["band"]);
     assert_eq!(store.band_reference("S1"), Some((patterns, id)));
 }
+
+/// The per-timestep sequence model in a session: trained by the train stage, it drives the live
+/// bars and decisions, each decision's latency logged, and the stop still wins.
+#[test]
+fn a_session_trains_reactemg_and_practises_with_it() {
+    let text = r#"
+description = "reactemg in a session"
+[[stages]]
+type = "collect"
+conditions = ["arm-on-table/motor-off"]
+recordings_per_condition = 1
+rounds = 2
+cue_seconds = 2.0
+prompt = "never"
+[[stages]]
+type = "train"
+model = { kind = "reactemg", epochs = 1 }
+[[stages]]
+type = "practice"
+seconds = 20
+motor = true
+"#;
+    let mut lib = Library::load(None).unwrap();
+    with_protocol(&mut lib, "react", text);
+    let script: orthotact::headless::Script =
+        toml::from_str("[[step]]\nstage = 3\nat = 30.0\naction = \"emergency-stop\"\n").unwrap();
+    let data = tempfile::tempdir().unwrap();
+    let report = orthotact::headless::run(
+        &lib,
+        orthotact::headless::HeadlessOptions {
+            protocol: "react".into(),
+            subject: "S4".into(),
+            script: Some(script),
+            data_dir: data.path().to_path_buf(),
+            operator: "op".into(),
+            tsne_per_intent: 0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let events: Vec<serde_json::Value> = std::fs::read_to_string(report.session.join("events.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let trained = events.iter().find(|e| e["event"] == "model-trained").expect("trained");
+    assert!(trained["model"].as_str().unwrap().starts_with("ReactEMG"), "{trained}");
+    let decisions: Vec<&serde_json::Value> = events.iter().filter(|e| e["event"] == "decision").collect();
+    assert!(decisions.len() >= 10, "{} decisions", decisions.len());
+    assert!(decisions.iter().all(|d| d["latency_us"].as_f64().is_some_and(|l| l > 0.0)), "latency per decision");
+    let stop = events.iter().position(|e| e["event"] == "emergency-stop").expect("stopped");
+    assert!(!events[stop..].iter().any(|e| e["event"] == "motor"), "nothing moves after the stop");
+    // The model file reads back as the same model.
+    let file = report.session.join(trained["file"].as_str().unwrap());
+    let (model, _) = orthotact::intent::model::load(&file).unwrap();
+    assert_eq!(model.kind(), "reactemg");
+}

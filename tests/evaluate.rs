@@ -331,7 +331,7 @@ fn single_intent_files_are_passed_over_and_the_event_metrics_are_recomputable() 
 #[test]
 fn reactemg_pretrains_once_adapts_and_scores_per_timestep() {
     use orthotact::experiment::evaluate::{self, ReactOptions, Scenario, Scoring, Selector};
-    use orthotact::learn::reactemg::{Adapt, ReactConfig, TrainConfig};
+    use orthotact::intent::reactemg::{Adapt, ReactConfig, TrainConfig};
     let store = Store::new();
     let start = 1_680_013_252_470_000_000;
     let p9 = store.file("p9_static_resting.csv", newer_layout_file(NEWER_HEADERS[0], 2400, start, 0));

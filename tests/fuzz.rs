@@ -691,7 +691,7 @@ proptest! {
         if let Err(e) = orthotact::intent::model::load(&json) { named(e)?; }
         if let Err(e) = orthotact::learn::maml::load_model(&json, cpu) { named(e)?; }
         if let Err(e) = orthotact::learn::chatemg::load_model(&json, cpu) { named(e)?; }
-        if let Err(e) = orthotact::learn::reactemg::load(&json, &Default::default(), cpu) { named(e)?; }
+        if let Err(e) = orthotact::intent::reactemg::load(&json, &Default::default(), cpu) { named(e)?; }
         if let Err(e) = cnn::load(&json, cpu) { named(e)?; }
         if let Err(e) = tandem3d::pointnet::load(&json, &[]) { named(e)?; }
         if let Err(e) = geotact::policy::load(dir.path(), &[]) { named(e)?; }

@@ -40,7 +40,7 @@ pub struct EvaluateArgs {
     /// subjects: full (every weight), lora (rank-16 adapters), head (the intent head), none
     /// (zero-shot) or scratch (no pretraining: the training part alone)
     #[arg(long, value_enum, default_value = "full")]
-    pub adapt: crate::learn::reactemg::Adapt,
+    pub adapt: crate::intent::reactemg::Adapt,
     /// Judge transitions with a 1 s buffer and no relax allowed (default: the stroke setting,
     /// a 4 s buffer with relax allowed, since relax leaves the orthosis where it is)
     #[arg(long)]

@@ -75,6 +75,7 @@ impl ModelConfig {
             ModelConfig::Transformer { width, epochs, seed, input } => {
                 Box::new(TransformerClassifier::for_input(*input, *width, *epochs, *seed))
             }
+            ModelConfig::Reactemg { epochs, seed } => Box::new(super::reactemg::ReactModel::new(*epochs, *seed)),
         }
     }
 
@@ -266,6 +267,18 @@ pub fn load(path: &Path) -> Result<(Box<dyn IntentModel>, ModelFile)> {
             None => TransformerClassifier::from_state(*input, *width, *epochs, *seed, file.state.clone())
                 .with_context(|| format!("{}: field `state` is not this transformer's weights", path.display()))?,
         }),
+        ModelConfig::Reactemg { epochs, seed } => {
+            let weights = file.weights.as_deref().with_context(|| format!("{}: no weights file", path.display()))?;
+            Box::new(
+                super::reactemg::ReactModel::from_weights(
+                    *epochs,
+                    *seed,
+                    &file.state,
+                    &super::store::weights_path(path, weights),
+                )
+                .with_context(|| path.display().to_string())?,
+            )
+        }
     };
     Ok((model, file))
 }

@@ -602,22 +602,15 @@ pub struct ReactModel {
 
 impl ReactModel {
     pub fn new(epochs: usize, seed: u64) -> ReactModel {
-        ReactModel {
-            net: None,
-            epochs,
-            seed,
-            recent: Default::default(),
-            last: Vec::new(),
-            since: 0,
-            samples: 0,
-        }
+        ReactModel { net: None, epochs, seed, recent: Default::default(), last: Vec::new(), since: 0, samples: 0 }
     }
 
     /// A saved model: its configuration and rate from `state`, its weights from `weights`.
     pub fn from_weights(epochs: usize, seed: u64, state: &serde_json::Value, weights: &Path) -> Result<ReactModel> {
         let config: ReactConfig = serde_json::from_value(state.get("config").cloned().unwrap_or_default())
             .context("field `state.config` is not a ReactEMG configuration")?;
-        let rate = state.get("rate_hz").and_then(serde_json::Value::as_f64).context("field `state.rate_hz` is missing")?;
+        let rate =
+            state.get("rate_hz").and_then(serde_json::Value::as_f64).context("field `state.rate_hz` is missing")?;
         let mut net = ReactEmg::new(config, rate, seed as i64, Device::Cpu)?;
         crate::intent::store::load_weights(&mut net.vs, weights)?;
         let samples = state.get("samples").and_then(serde_json::Value::as_u64).unwrap_or(0) as usize;
@@ -726,6 +719,39 @@ impl crate::intent::model::IntentModel for ReactModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Behind the intent-model interface: trained on a session's rows, the live window gives
+    /// the same probabilities from a copy and from the saved file.
+    #[test]
+    fn the_intent_model_trains_on_rows_and_its_copy_and_file_decide_alike() {
+        use crate::intent::model::IntentModel;
+        let s = series(1200);
+        let rows = crate::intent::input::Rows {
+            x: s.emg.iter().map(|e| e.iter().map(|v| f64::from(*v)).collect()).collect(),
+            y: s.labels.iter().map(|l| *l as usize).collect(),
+        };
+        let mut m = ReactModel::new(1, 3);
+        m.fit(&rows).unwrap();
+        assert!(m.describe().starts_with("ReactEMG") && m.describe().contains("1,200 samples"), "{}", m.describe());
+        let mut copy = m.boxed_clone();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("m.json");
+        crate::intent::model::save(&m, Default::default(), &path).unwrap();
+        let (mut back, _) = crate::intent::model::load(&path).unwrap();
+        for x in rows.x.iter().take(40) {
+            let p = m.observe(x);
+            assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-6 && p.iter().all(|v| v.is_finite()), "{p:?}");
+            assert_eq!(copy.observe(x), p);
+            let q = back.observe(x);
+            assert!(q.iter().zip(&p).all(|(a, b)| (a - b).abs() < 1e-6), "{q:?} vs {p:?}");
+        }
+        // A file of another shape is refused, naming it.
+        let mut state = m.state();
+        state["config"]["width"] = serde_json::json!(64);
+        let weights = crate::intent::store::weights_path(&path, "m.safetensors");
+        let err = ReactModel::from_weights(1, 3, &state, &weights).err().unwrap();
+        assert!(format!("{err:#}").contains("m.safetensors"), "{err:#}");
+    }
 
     fn tiny() -> ReactConfig {
         ReactConfig { window_s: 0.4, patch: 2, width: 16, layers: 1, heads: 2, lora_rank: 2 }

@@ -5,22 +5,12 @@ pub mod corpus;
 pub mod maml;
 pub mod mlp;
 pub mod onboard;
-pub mod reactemg;
 pub mod tokens;
 
 use std::path::Path;
 use std::sync::OnceLock;
 
-/// Holds libtorch's one global random generator for a seeded piece of work: `manual_seed` and
-/// the draws after it must not interleave with another thread's (a test, a background job), or
-/// the same seed gives other weights and batches.
-pub fn seeded_torch(seed: i64) -> std::sync::MutexGuard<'static, ()> {
-    static GENERATOR: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    // A panic elsewhere while holding it leaves nothing half-done that matters here.
-    let guard = GENERATOR.lock().unwrap_or_else(|e| e.into_inner());
-    tch::manual_seed(seed);
-    guard
-}
+pub use crate::intent::seeded_torch;
 
 /// libtorch's intra-op threads for a piece of work, as they were again when the guard drops.
 /// Judging small batches (TANDEM's 60 × 60 grids through a small CNN) is faster on one thread:

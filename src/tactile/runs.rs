@@ -364,6 +364,27 @@ mod tests {
         }
     }
 
+    /// `trials list` and `trials table` count one set of episodes: a line that ends in `}` but
+    /// is no episode, and an index written twice, are in neither.
+    #[test]
+    fn the_listing_counts_the_episodes_the_table_reads() {
+        let data = tempfile::tempdir().unwrap();
+        let mut w = RunWriter::create(data.path(), meta()).unwrap();
+        for i in 0..3 {
+            w.append(&record(i)).unwrap();
+        }
+        w.append(&record(1)).unwrap();
+        let dir = w.dir.clone();
+        w.finish(RunStatus::Completed).unwrap();
+        let mut f = std::fs::OpenOptions::new().append(true).open(dir.join("episodes.jsonl")).unwrap();
+        f.write_all(b"{\"index\": \"not an episode\"}\n").unwrap();
+        let (_, episodes, bad) = load(&dir).unwrap();
+        assert_eq!((episodes.len(), bad), (3, 1));
+        assert_eq!(list(data.path()).unwrap().runs[0].2, 3, "as the table reads them");
+        let (rows, _) = table(std::slice::from_ref(&dir)).unwrap();
+        assert_eq!(rows[0].episodes, 3);
+    }
+
     #[test]
     fn a_run_cut_short_keeps_its_episodes_and_resumes_from_the_missing_ones() {
         let data = tempfile::tempdir().unwrap();

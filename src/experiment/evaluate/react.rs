@@ -1,4 +1,4 @@
-//! `evaluate --model reactemg`: the per-timestep sequence model ([`crate::learn::reactemg`]) in
+//! `evaluate --model reactemg`: the per-timestep sequence model ([`crate::intent::reactemg`]) in
 //! the folds. Unless `--adapt scratch`, the model is first pretrained on every recording of the
 //! store that does not belong to a test subject of the fold (the lab's healthy members, other
 //! patients), kept under `<store>/.models/reactemg/` keyed by its corpus and settings so that
@@ -10,7 +10,7 @@ use super::{
 };
 use crate::intent::metrics::{DECISION_HZ, decision_step};
 use crate::intent::model::argmax;
-use crate::learn::reactemg::{self, Adapt, ReactConfig, ReactEmg, ReactFile, Series, TrainConfig};
+use crate::intent::reactemg::{self, Adapt, ReactConfig, ReactEmg, ReactFile, Series, TrainConfig};
 use crate::session::catalogue::Stored;
 use anyhow::{Context, Result};
 use std::collections::BTreeSet;
