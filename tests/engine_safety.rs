@@ -476,3 +476,24 @@ motor = true
     let (model, _) = orthotact::intent::model::load(&file).unwrap();
     assert_eq!(model.kind(), "reactemg");
 }
+
+/// A rehearsal at 10× is marked as one: its speed in `session.json` and on every session screen.
+#[test]
+fn a_rehearsal_says_so_in_its_session_and_on_screen() {
+    let data = tempfile::tempdir().unwrap();
+    let lib = Library::load(None).unwrap();
+    let clock: SharedClock = Arc::new(orthotact::clock::WallClock::with_speed(10.0));
+    let e =
+        Engine::start(EngineConfig::from_library(&lib, "four-conditions", "S1", "sim", data.path(), clock).unwrap())
+            .unwrap();
+    assert_eq!(e.snapshot().rehearsal, Some(10.0));
+    let dir = e.session_dir().to_path_buf();
+    e.finish().unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("session.json")).unwrap()).unwrap();
+    assert_eq!((meta["clock"].as_str(), meta["speed"].as_f64()), (Some("wall"), Some(10.0)));
+
+    // In real time, nothing of the kind.
+    let (e, _) = engine("four-conditions", data.path());
+    assert_eq!(e.snapshot().rehearsal, None);
+}

@@ -333,7 +333,11 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
                 )
             }),
         },
-        clock: hms(snap.now),
+        // A rehearsal says so on every session screen, beside its clock.
+        clock: match snap.rehearsal {
+            Some(speed) => format!("REHEARSAL · {speed}× · {}", hms(snap.now)),
+            None => hms(snap.now),
+        },
         alarms: snap.alarms.clone(),
         message: snap.message.clone(),
         note_input: None,
@@ -461,5 +465,23 @@ pub fn device_check(app: &App, check: &crate::device::check::DeviceCheck) -> ort
         }),
         band: s.band.clone(),
         help: help.into_iter().flatten().collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rehearsal_is_named_beside_the_clock_on_every_session_screen() {
+        let data = tempfile::tempdir().unwrap();
+        let lib = crate::config::Library::load(None).unwrap();
+        let clock: crate::clock::SharedClock = std::sync::Arc::new(crate::clock::WallClock::with_speed(10.0));
+        let cfg = crate::engine::EngineConfig::from_library(&lib, "four-conditions", "S1", "sim", data.path(), clock)
+            .unwrap();
+        let e = crate::engine::Engine::start(cfg).unwrap();
+        let view = collect_view(&e.snapshot());
+        assert!(view.clock.starts_with("REHEARSAL · 10× · 00:00:0"), "{}", view.clock);
+        e.finish().unwrap();
     }
 }

@@ -30,6 +30,16 @@ pub trait Clock: Send + Sync {
     fn wait_until(&self, t: Nanos);
     /// True when time advances only when told to (headless `--speed max`, tests).
     fn is_virtual(&self) -> bool;
+    /// How many times real time a wall clock runs (a rehearsal at 10× is 10); 1 otherwise.
+    fn speed(&self) -> f64 {
+        1.0
+    }
+}
+
+/// A rehearsal's speed: a wall clock sped up or slowed down, `None` in real time or on the
+/// virtual clock (which says so itself).
+pub fn rehearsal_speed(clock: &dyn Clock) -> Option<f64> {
+    (!clock.is_virtual() && clock.speed() != 1.0).then(|| clock.speed())
 }
 
 pub type SharedClock = Arc<dyn Clock>;
@@ -70,6 +80,9 @@ impl Clock for WallClock {
         if t > now {
             std::thread::sleep(Duration::from_nanos(((t - now) as f64 / self.speed) as u64));
         }
+    }
+    fn speed(&self) -> f64 {
+        self.speed
     }
     fn is_virtual(&self) -> bool {
         false

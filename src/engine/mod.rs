@@ -186,6 +186,7 @@ impl Engine {
             started_at: started_at.clone(),
         });
         meta.band = cfg.band.clone();
+        meta.speed = crate::clock::rehearsal_speed(cfg.clock.as_ref());
         let writer = store.create(meta, &started_at[..10.min(started_at.len())], cfg.sync)?;
         let rate = rig.armband.info().rate_hz as usize;
         let mut engine = Engine {

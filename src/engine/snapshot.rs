@@ -17,6 +17,8 @@ pub struct EngineSnapshot {
     pub subject: String,
     pub protocol: String,
     pub now: Nanos,
+    /// A rehearsal's clock speed (`None` in real time).
+    pub rehearsal: Option<f64>,
     pub runner: RunnerView,
     pub orthosis: OrthosisStatus,
     /// Once the session is over: what became of the hand (`orthosis at rest (released)`).
@@ -64,6 +66,7 @@ impl Engine {
             subject: self.subject.clone(),
             protocol: self.protocol_name.clone(),
             now,
+            rehearsal: crate::clock::rehearsal_speed(self.clock.as_ref()),
             runner: {
                 let mut view = self.runner.view(now);
                 // A replay is labelled by its file: the cue shown is the file's, not the timer's.

@@ -50,6 +50,10 @@ pub struct SessionMeta {
     /// collection's); empty: relax, open, close.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub classes: Vec<String>,
+    /// A rehearsal's clock speed (10 for `--speed 10x`): its times are session times, run that
+    /// many times faster than real time. Absent in real time.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
     /// The band's check at donning (the device check's calibration round), when one was made.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub band: Option<crate::signal::shift::BandCheck>,
@@ -159,6 +163,7 @@ impl SessionMeta {
             recordings: Vec::new(),
             recovery: None,
             classes: Vec::new(),
+            speed: None,
             band: None,
         }
     }
@@ -220,6 +225,7 @@ impl SessionMeta {
                 .unwrap_or_default(),
             recovery: field(&v, "recovery"),
             classes: field(&v, "classes").unwrap_or_default(),
+            speed: field(&v, "speed"),
             band: field(&v, "band"),
         }
     }
