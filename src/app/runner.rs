@@ -163,5 +163,9 @@ fn run(engine: Engine, rx: Receiver<EngineAction>, shared: Arc<Mutex<Shared>>) {
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
         }
     }
+    // The console is leaving: the link stays alive until the hand rests (the orthosis's own
+    // watchdog would hold it half-way once the host falls silent).
+    let at_end = crate::engine::drive::settle(&mut rig, clock.as_ref());
+    tracing::info!(%at_end, "devices closed");
     let _ = rig.armband.stop();
 }
