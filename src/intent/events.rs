@@ -67,7 +67,7 @@ pub struct FileEvents {
 }
 
 /// Event metrics over several files: raw accuracy averaged over files, transitions pooled.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize, Default)]
 pub struct EventScores {
     pub raw_accuracy: f64,
     /// Correct transitions over all transitions; `None` when the files hold none.

@@ -232,8 +232,14 @@ pub struct Metrics {
     /// Intent accuracy of the decisions at [`DECISION_HZ`] ([`decision_accuracy`]).
     #[serde(default)]
     pub decision_accuracy: f64,
-    /// Accuracy within [`TRANSITION_HALF_WINDOW_S`] of each cue change.
+    /// Accuracy within [`TRANSITION_HALF_WINDOW_S`] of each cue change (the samples near a
+    /// change; see `events` for what the orthosis does there).
     pub transition_accuracy: Option<f64>,
+    /// The event metrics of `evaluate` ([`super::events`], the stroke setting: 4 s buffer, relax
+    /// allowed): raw accuracy and the share of changes of intent met correctly. Absent in reports
+    /// written before 2026-12-25.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub events: Option<super::events::EventScores>,
     pub confusion: Confusion,
     pub ca: f64,
     /// Active error with relax as the null class.
@@ -257,6 +263,12 @@ impl Metrics {
             motor_command_accuracy: motor_command_accuracy(pred, truth, rate_hz, DECISION_HZ),
             decision_accuracy: decision_accuracy(pred, truth, rate_hz, DECISION_HZ),
             transition_accuracy: transition_accuracy(pred, truth, rate_hz, TRANSITION_HALF_WINDOW_S),
+            events: Some(super::events::pool([&super::events::file_events(
+                pred,
+                truth,
+                rate_hz,
+                super::events::TransitionRules::STROKE,
+            )])),
             confusion: Confusion::new(pred, truth, largest.max(Intent::ALL.len())),
             ca: ca(pred, truth),
             aer: aer(pred, truth, NULL_CLASS),
@@ -330,6 +342,22 @@ mod tests {
         // Moving before any cue asks for a pose is wrong; relaxing then is right.
         assert!(close(motor_command_accuracy(&[1, 0], &[0, 0], 5.0, 5.0), 0.0));
         assert!(close(motor_command_accuracy(&[0, 0], &[0, 0], 5.0, 5.0), 1.0));
+    }
+
+    /// A session's report carries `evaluate`'s event metrics beside the older ones.
+    #[test]
+    fn the_reported_metrics_carry_the_event_metrics() {
+        // 10 Hz: relax 5 s, open 5 s, relax 5 s; the prediction follows 0.5 s late.
+        let truth: Vec<u8> = (0..150).map(|i| if (50..100).contains(&i) { 1 } else { 0 }).collect();
+        let pred: Vec<u8> = (0..150).map(|i| if (55..105).contains(&i) { 1 } else { 0 }).collect();
+        let m = Metrics::compute(&pred, &truth, 10.0);
+        let ev = m.events.expect("events");
+        assert_eq!((ev.transitions, ev.correct_transitions), (2, 2));
+        assert!((ev.transition_latency_ms.unwrap() - 500.0).abs() < 1e-9, "{ev:?}");
+        // Reports written before the field read back without it.
+        let mut old = serde_json::to_value(&m).unwrap();
+        old.as_object_mut().unwrap().remove("events");
+        assert_eq!(serde_json::from_value::<Metrics>(old).unwrap().events, None);
     }
 
     #[test]

@@ -195,9 +195,9 @@ pub fn write_session_report_watched(
         writeln!(md, "Predictions pass the live median filter of 20; motor commands are the 5 Hz decisions.\n")?;
         writeln!(
             md,
-            "| iteration | per-timestep | motor-command | transition (±0.5 s) | CA | AER | INS | relax / open / close | open-weight variance | Fisher ratio |"
+            "| iteration | per-timestep | motor-command | transition (±0.5 s) | transitions met (4 s buffer) | CA | AER | INS | relax / open / close | open-weight variance | Fisher ratio |"
         )?;
-        writeln!(md, "|---|---|---|---|---|---|---|---|---|---|")?;
+        writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|")?;
         for (n, e) in &evaluations {
             let m = &e.metrics;
             let per_class: Vec<String> = m
@@ -206,9 +206,16 @@ pub fn write_session_report_watched(
                 .iter()
                 .map(|v| v.map(|v| format!("{:.2}", v)).unwrap_or("—".into()))
                 .collect();
+            // The event metrics of `evaluate`: changes of intent met, of those in the recordings.
+            let met = match &m.events {
+                Some(ev) if ev.transitions > 0 => {
+                    format!("{} ({}/{})", pct(ev.transition_accuracy), ev.correct_transitions, ev.transitions)
+                }
+                _ => "—".into(),
+            };
             writeln!(
                 md,
-                "| {n} | {} | {} | {} | {} | {} | {:.3} | {} | {} | {:.3} |",
+                "| {n} | {} | {} | {} | {met} | {} | {} | {:.3} | {} | {} | {:.3} |",
                 pct(Some(m.accuracy)),
                 pct(Some(m.motor_command_accuracy)),
                 pct(m.transition_accuracy),
