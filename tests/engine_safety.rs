@@ -33,6 +33,40 @@ fn run_until(e: &mut Engine, clock: &VirtualClock, t: u64) {
     }
 }
 
+/// Every line of a session's `events.jsonl`.
+fn events_of(session: &std::path::Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(session.join("events.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// `protocol` run headless for `subject` with `script`, into `data`, without the slow report.
+fn headless(
+    lib: &Library,
+    protocol: &str,
+    subject: &str,
+    seed: u64,
+    script: Option<orthotact::headless::Script>,
+    data: &std::path::Path,
+) -> orthotact::headless::Report {
+    orthotact::headless::run(
+        lib,
+        orthotact::headless::HeadlessOptions {
+            protocol: protocol.into(),
+            subject: subject.into(),
+            seed,
+            script,
+            data_dir: data.to_path_buf(),
+            operator: "op".into(),
+            tsne_per_intent: 0,
+            ..Default::default()
+        },
+    )
+    .unwrap()
+}
+
 trait Now {
     fn now_ns(&self) -> u64;
 }
@@ -141,19 +175,7 @@ recordings_per_condition = 20
     let mut lib = Library::load(None).unwrap();
     with_protocol(&mut lib, "long", text);
     let data = tempfile::tempdir().unwrap();
-    let report = orthotact::headless::run(
-        &lib,
-        orthotact::headless::HeadlessOptions {
-            protocol: "long".into(),
-            subject: "S4".into(),
-            seed: 2,
-            data_dir: data.path().to_path_buf(),
-            operator: "op".into(),
-            tsne_per_intent: 0,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let report = headless(&lib, "long", "S4", 2, None, data.path());
     let session_s = report.session_seconds;
     assert_eq!(report.recordings.len(), 80);
     assert!(report.recordings.iter().all(|r| r.samples == 6500
@@ -175,25 +197,8 @@ action = "emergency-stop"
     )
     .unwrap();
     let data = tempfile::tempdir().unwrap();
-    let report = orthotact::headless::run(
-        &Library::load(None).unwrap(),
-        orthotact::headless::HeadlessOptions {
-            protocol: "quick-practice".into(),
-            subject: "S4".into(),
-            seed: 3,
-            script: Some(script),
-            data_dir: data.path().to_path_buf(),
-            operator: "op".into(),
-            tsne_per_intent: 0,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let events: Vec<serde_json::Value> = std::fs::read_to_string(report.session.join("events.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let report = headless(&Library::load(None).unwrap(), "quick-practice", "S4", 3, Some(script), data.path());
+    let events = events_of(&report.session);
     let stop = events.iter().position(|e| e["event"] == "emergency-stop").expect("the stop is logged");
     let decisions: Vec<&serde_json::Value> = events.iter().filter(|e| e["event"] == "decision").collect();
     assert!(decisions.iter().any(|d| d["motor"] == "sent"), "the classifier drove the orthosis before the stop");
@@ -324,11 +329,7 @@ fn every_protocol_leaves_the_hand_at_rest_when_aborted() {
         if opened {
             assert_eq!(rig.orthosis.last_command().map(|c| c.0), Some(MotorCommand::Close), "{}", entry.name);
         }
-        let events: Vec<serde_json::Value> = std::fs::read_to_string(dir.join("events.jsonl"))
-            .unwrap()
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap())
-            .collect();
+        let events = events_of(&dir);
         let rest = events.iter().position(|e| e["event"] == "orthosis-to-rest").expect("the rest is logged");
         let want = if opened { "sent" } else { "no-change" };
         assert!(events[rest]["motor"] == want || events[rest]["motor"] == "sent", "{}: {}", entry.name, events[rest]);
@@ -349,19 +350,7 @@ fn protocols_run_to_their_end_leave_the_hand_at_rest() {
     let lib = Library::load(None).unwrap();
     for name in ["four-conditions", "abbreviated"] {
         let data = tempfile::tempdir().unwrap();
-        let report = orthotact::headless::run(
-            &lib,
-            orthotact::headless::HeadlessOptions {
-                protocol: name.into(),
-                subject: "S4".into(),
-                seed: 2,
-                data_dir: data.path().to_path_buf(),
-                operator: "op".into(),
-                tsne_per_intent: 0,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let report = headless(&lib, name, "S4", 2, None, data.path());
         assert_eq!(report.status, "completed");
         assert_eq!(report.orthosis_at_end, "orthosis at rest (released)", "{name}");
         let log = std::fs::read_to_string(report.session.join("events.jsonl")).unwrap();
@@ -446,24 +435,8 @@ motor = true
     let script: orthotact::headless::Script =
         toml::from_str("[[step]]\nstage = 3\nat = 30.0\naction = \"emergency-stop\"\n").unwrap();
     let data = tempfile::tempdir().unwrap();
-    let report = orthotact::headless::run(
-        &lib,
-        orthotact::headless::HeadlessOptions {
-            protocol: "react".into(),
-            subject: "S4".into(),
-            script: Some(script),
-            data_dir: data.path().to_path_buf(),
-            operator: "op".into(),
-            tsne_per_intent: 0,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let events: Vec<serde_json::Value> = std::fs::read_to_string(report.session.join("events.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let report = headless(&lib, "react", "S4", 1, Some(script), data.path());
+    let events = events_of(&report.session);
     let trained = events.iter().find(|e| e["event"] == "model-trained").expect("trained");
     assert!(trained["model"].as_str().unwrap().starts_with("ReactEMG"), "{trained}");
     let decisions: Vec<&serde_json::Value> = events.iter().filter(|e| e["event"] == "decision").collect();

@@ -82,6 +82,20 @@ fn pct(v: Option<f64>) -> String {
     v.map(|v| format!("{:.1} %", v * 100.0)).unwrap_or_else(|| "—".into())
 }
 
+/// `## title` and a line per `(session seconds, text)`; nothing when there are none.
+fn timed_section(md: &mut String, title: &str, items: &[(Option<f64>, String)]) -> Result<()> {
+    if items.is_empty() {
+        return Ok(());
+    }
+    writeln!(md, "## {title}\n")?;
+    for (t, text) in items {
+        let at = t.map(|t| crate::clock::hms(crate::clock::secs(t))).unwrap_or_else(|| "—".into());
+        writeln!(md, "- {at} {}", text.replace('\n', " "))?;
+    }
+    writeln!(md)?;
+    Ok(())
+}
+
 /// Whether a session trained anything, so that a report has more than its recordings to show.
 pub fn has_results(dir: &Path, meta: &crate::session::SessionMeta) -> bool {
     meta.recordings.iter().any(|r| r.iteration > 0)
@@ -145,34 +159,11 @@ pub fn write_session_report_watched(
         }
         writeln!(md)?;
     }
-    // The operator's notes (fatigue, electrode moved, …), as typed during the session.
-    let notes: Vec<(Option<f64>, String)> = crate::session::EventLog::read(dir)?
-        .events
-        .into_iter()
-        .filter_map(|e| match e.event {
-            crate::session::SessionEvent::Note { text } => Some((e.t, text)),
-            _ => None,
-        })
-        .collect();
-    if !notes.is_empty() {
-        writeln!(md, "## Notes\n")?;
-        for (t, text) in &notes {
-            let at = t.map(|t| crate::clock::hms(crate::clock::secs(t))).unwrap_or_else(|| "—".into());
-            writeln!(md, "- {at} {}", text.replace('\n', " "))?;
-        }
-        writeln!(md)?;
-    }
-
-    // Every fault, alarm, stop and set-aside attempt, with its time and why.
-    let faults = super::overview::Overview::read(dir)?.faults;
-    if !faults.is_empty() {
-        writeln!(md, "## Faults and alarms\n")?;
-        for (t, text) in &faults {
-            let at = t.map(|t| crate::clock::hms(crate::clock::secs(t))).unwrap_or_else(|| "—".into());
-            writeln!(md, "- {at} {}", text.replace('\n', " "))?;
-        }
-        writeln!(md)?;
-    }
+    // The operator's notes (fatigue, electrode moved, …), as typed during the session, then every
+    // fault, alarm, stop and set-aside attempt, with its time and why: one read of the log.
+    let overview = super::overview::Overview::read(dir)?;
+    timed_section(&mut md, "Notes", &overview.notes)?;
+    timed_section(&mut md, "Faults and alarms", &overview.faults)?;
 
     if !trainings.is_empty() {
         writeln!(md, "## Training\n")?;
