@@ -39,18 +39,26 @@ pub enum ModelConfig {
         #[serde(default = "default_window")]
         input: InputSpec,
     },
-    /// The per-timestep sequence model ([`crate::intent::reactemg`]), trained from scratch on the
-    /// session's recordings: it reads single time steps and keeps its own 3 s window.
+    /// The per-timestep sequence model ([`crate::intent::reactemg`]): it reads single time steps
+    /// and keeps its own 3 s window. By default (`adapt = "lora"`) pretrained on the store's
+    /// recordings of other subjects and adapted on the session's; from scratch on the session
+    /// alone with `adapt = "scratch"` (or when the store holds no other subject).
     Reactemg {
         #[serde(default = "default_react_epochs")]
         epochs: usize,
         #[serde(default)]
         seed: u64,
+        #[serde(default = "default_react_adapt")]
+        adapt: Adapt,
     },
 }
 
 fn default_react_epochs() -> usize {
     30
+}
+
+fn default_react_adapt() -> Adapt {
+    Adapt::Lora
 }
 
 fn default_trees() -> u16 {
@@ -68,6 +76,40 @@ fn default_epochs() -> usize {
 /// ChatEMG's 2.56 s windows at 100 Hz, pooled by 8 in time for the CPU.
 fn default_window() -> InputSpec {
     InputSpec::Window { samples: 256, pool: 8 }
+}
+
+/// How ReactEMG's pretrained model meets the training part (an evaluation fold's, a session's
+/// training recordings).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Adapt {
+    /// Every weight fine-tuned.
+    Full,
+    /// LoRA adapters on every linear layer; the pretrained weights frozen.
+    Lora,
+    /// The intent head only.
+    Head,
+    /// Zero-shot: the pretrained model as it is.
+    None,
+    /// No pretraining: the fold's training part alone.
+    #[default]
+    Scratch,
+}
+
+impl Adapt {
+    pub fn name(self) -> &'static str {
+        match self {
+            Adapt::Full => "full",
+            Adapt::Lora => "lora",
+            Adapt::Head => "head",
+            Adapt::None => "none",
+            Adapt::Scratch => "scratch",
+        }
+    }
+
+    pub fn pretrains(self) -> bool {
+        self != Adapt::Scratch
+    }
 }
 
 impl Default for ModelConfig {

@@ -444,10 +444,24 @@ motor = true
     assert!(decisions.iter().all(|d| d["latency_us"].as_f64().is_some_and(|l| l > 0.0)), "latency per decision");
     let stop = events.iter().position(|e| e["event"] == "emergency-stop").expect("stopped");
     assert!(!events[stop..].iter().any(|e| e["event"] == "motor"), "nothing moves after the stop");
+    // Alone in the store, S4 had nobody to pretrain on.
+    assert!(trained["model"].as_str().unwrap().contains("trained from scratch on the session"), "{trained}");
     // The model file reads back as the same model.
     let file = report.session.join(trained["file"].as_str().unwrap());
     let (model, _) = orthotact::intent::model::load(&file).unwrap();
     assert_eq!(model.kind(), "reactemg");
+
+    // The next subject's train stage pretrains on S4's recording, keeps the pretrained model
+    // in the store, and adapts it with LoRA (the default) on its own.
+    let report = headless(&lib, "react", "S5", 1, None, data.path());
+    let events = events_of(&report.session);
+    let trained = events.iter().find(|e| e["event"] == "model-trained").expect("trained");
+    let said = trained["model"].as_str().unwrap();
+    assert!(said.contains("pretrained on 1 recording(s) of other subjects") && said.contains("adapted (lora)"), "{said}");
+    let kept = std::fs::read_dir(data.path().join(".models/reactemg")).unwrap().count();
+    assert_eq!(kept, 2, "the pretrained model's header and weights");
+    let (model, _) = orthotact::intent::model::load(&report.session.join(trained["file"].as_str().unwrap())).unwrap();
+    assert!(model.describe().contains("adapted (lora)"), "{}", model.describe());
 }
 
 /// A rehearsal at 10× is marked as one: its speed in `session.json` and on every session screen.

@@ -332,17 +332,20 @@ fn single_intent_files_are_passed_over_and_the_event_metrics_are_recomputable() 
 fn reactemg_pretrains_once_adapts_and_scores_per_timestep() {
     use orthotact::experiment::evaluate::{self, ReactOptions, Scenario, Scoring, Selector};
     use orthotact::intent::reactemg::{Adapt, ReactConfig, TrainConfig};
+    use orthotact::learn::pretrain::Pretraining;
     let store = Store::new();
     let start = 1_680_013_252_470_000_000;
     let p9 = store.file("p9_static_resting.csv", newer_layout_file(NEWER_HEADERS[0], 2400, start, 0));
     store.import("p9", &[p9]);
     let tiny = |adapt| ReactOptions {
-        config: ReactConfig { window_s: 1.0, patch: 4, width: 16, layers: 1, heads: 2, lora_rank: 2 },
-        pretrain: TrainConfig { epochs: 2, lr: 1e-3, batch: 16, stride_s: 0.5, seed: 1 },
+        pretraining: Pretraining {
+            config: ReactConfig { window_s: 1.0, patch: 4, width: 16, layers: 1, heads: 2, lora_rank: 2 },
+            train: TrainConfig { epochs: 2, lr: 1e-3, batch: 16, stride_s: 0.5, seed: 1 },
+            models: store.data.join(".models/reactemg"),
+            device: tch::Device::Cpu,
+        },
         adapt,
         adaptation: TrainConfig { epochs: 2, lr: 1e-3, batch: 16, stride_s: 0.5, seed: 2 },
-        models: store.data.join(".models/reactemg"),
-        device: tch::Device::Cpu,
     };
     let run = |opts: &ReactOptions| {
         let (cat, _) = orthotact::session::catalogue::catalogue_and_left_out(&store.data).unwrap();
@@ -365,7 +368,7 @@ fn reactemg_pretrains_once_adapts_and_scores_per_timestep() {
     assert_eq!(kept.len(), 4, "one pretrained model per left-out subject: json and weights");
     for adapt in [Adapt::Lora, Adapt::Head, Adapt::None] {
         let e = run(&tiny(adapt)).unwrap();
-        assert!(e.notes.iter().filter(|n| n.contains("(kept, trained in")).count() == 2, "{adapt:?}: {:?}", e.notes);
+        assert!(e.notes.iter().filter(|n| n.contains(", trained in")).count() == 2, "{adapt:?}: {:?}", e.notes);
         assert_eq!(e.folds.len(), 2, "{adapt:?}");
         assert_eq!(e.folds[0].window.samples, e.folds[0].files[0].samples);
     }

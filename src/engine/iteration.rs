@@ -52,6 +52,29 @@ pub struct TrainRequest {
     pub data: TrainData,
     pub iteration: u32,
     pub seed: u64,
+    /// The store, for models pretrained on other subjects' recordings (ReactEMG).
+    pub store: PathBuf,
+    pub subject: String,
+}
+
+/// The configuration's model fitted on `rows`; ReactEMG pretrained on the store's other
+/// subjects first (unless `adapt = "scratch"`), and from scratch when there are none.
+fn fit(req: &TrainRequest, rows: &Rows, progress: &Progress) -> Result<Box<dyn IntentModel>> {
+    let ModelConfig::Reactemg { epochs, seed, adapt } = req.config else { return req.config.fit(rows) };
+    let mut model = crate::intent::reactemg::ReactModel::new(epochs, seed, adapt);
+    if adapt.pretrains() {
+        match crate::learn::pretrain::for_subject(&req.store, &req.subject, progress)? {
+            (Some(net), line) => {
+                progress.note(line.clone());
+                model = model.adapting(net, line);
+            }
+            (None, why) => progress.note(format!("{why}: ReactEMG trains from scratch on the session")),
+        }
+        progress.stop_if_cancelled()?;
+    }
+    progress.report(0.3, format!("fitting {} samples", crate::intent::model::group(rows.len() as u64)));
+    model.fit(rows)?;
+    Ok(Box::new(model))
 }
 
 pub fn train(req: TrainRequest, progress: &Progress) -> Result<Trained> {
@@ -68,7 +91,7 @@ pub fn train(req: TrainRequest, progress: &Progress) -> Result<Trained> {
         }
     }
     progress.report(0.3, format!("fitting {} samples", crate::intent::model::group(train_rows.len() as u64)));
-    let model = req.config.fit(&train_rows)?;
+    let model = fit(&req, &train_rows, progress)?;
     progress.report(0.6, "scoring the training recordings");
     let train_pred = filtered_predictions(model.boxed_clone().as_mut(), &train_rows);
     let train_accuracy = crate::intent::metrics::accuracy(&train_pred, &train_rows.labels_u8());

@@ -184,6 +184,8 @@ impl Engine {
             data,
             iteration,
             seed: self.seed,
+            store: self.data_dir.clone(),
+            subject: self.subject.clone(),
         };
         self.log(t, SessionEvent::TrainingStarted { iteration })?;
         let dir = self.session_dir.clone();

@@ -89,6 +89,12 @@ impl Engine {
         if motor {
             self.rig.orthosis.set_closed_loop(true, t);
         }
+        let mut model = model;
+        // Under the wall clock a slow forward must not hold the engine thread, which carries the
+        // emergency stop; the virtual clock waits for each one, so a run is the same every time.
+        if !self.clock.is_virtual() && model.off_thread() {
+            tracing::debug!("the classifier's forwards run on a worker thread");
+        }
         let pipeline = LivePipeline::new(model, crate::device::DECISION_RATE_HZ);
         let shown = ShownBars::new(self.bars, self.seed ^ t);
         self.live = Some(Live { kind, pipeline, feedback, motor, cue: None, shown });
@@ -108,6 +114,7 @@ impl Engine {
             self.rig.subject(|s| s.on_feedback(0.0, 0.0, t));
         }
         let latency = live.pipeline.latency();
+        let forward = live.pipeline.model().forward_latency().filter(|f| f.count > 0);
         self.log(
             t,
             SessionEvent::LiveSummary {
@@ -115,6 +122,8 @@ impl Engine {
                 latency_p50_us: latency.p50_us,
                 latency_p99_us: latency.p99_us,
                 latency_max_us: latency.max_us,
+                forward_p99_us: forward.map(|f| f.p99_us),
+                forward_max_us: forward.map(|f| f.max_us),
             },
         )?;
         // An adapting model (SemiEMG) keeps what it learned live.

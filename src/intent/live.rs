@@ -44,6 +44,18 @@ pub struct LatencySummary {
     pub max_us: f64,
 }
 
+impl LatencySummary {
+    /// The percentiles of `us` (empty: all zero).
+    pub fn of(mut us: Vec<f64>) -> LatencySummary {
+        if us.is_empty() {
+            return LatencySummary::default();
+        }
+        us.sort_by(f64::total_cmp);
+        let q = |f: f64| us[((us.len() - 1) as f64 * f).round() as usize];
+        LatencySummary { count: us.len(), p50_us: q(0.5), p99_us: q(0.99), max_us: us[us.len() - 1] }
+    }
+}
+
 pub struct LivePipeline {
     model: Box<dyn IntentModel>,
     input: InputBuilder,
@@ -134,13 +146,7 @@ impl LivePipeline {
     }
 
     pub fn latency(&self) -> LatencySummary {
-        let mut v: Vec<f64> = self.latencies.iter().copied().collect();
-        if v.is_empty() {
-            return LatencySummary::default();
-        }
-        v.sort_by(f64::total_cmp);
-        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-        LatencySummary { count: v.len(), p50_us: q(0.5), p99_us: q(0.99), max_us: v[v.len() - 1] }
+        LatencySummary::of(self.latencies.iter().copied().collect())
     }
 
     /// Clears the filters and the decision clock (between recordings or stages).

@@ -39,6 +39,18 @@ pub trait IntentModel: Send {
         self.predict_proba(x)
     }
     /// One line for the operator ("LDA, 8 features, 9,750 samples").
+    /// Asks the model to run its heavy inference on a thread of its own from now on (the live
+    /// pipeline under the wall clock: the thread feeding samples carries the emergency stop and
+    /// must never wait for a forward). True when it does; a model that is fast inline says no.
+    fn off_thread(&mut self) -> bool {
+        false
+    }
+
+    /// The off-thread forwards' own times, when the model runs them ([`Self::off_thread`]).
+    fn forward_latency(&self) -> Option<super::live::LatencySummary> {
+        None
+    }
+
     fn describe(&self) -> String;
     fn config(&self) -> ModelConfig;
     fn state(&self) -> serde_json::Value;
@@ -75,7 +87,9 @@ impl ModelConfig {
             ModelConfig::Transformer { width, epochs, seed, input } => {
                 Box::new(TransformerClassifier::for_input(*input, *width, *epochs, *seed))
             }
-            ModelConfig::Reactemg { epochs, seed } => Box::new(super::reactemg::ReactModel::new(*epochs, *seed)),
+            ModelConfig::Reactemg { epochs, seed, adapt } => {
+                Box::new(super::reactemg::ReactModel::new(*epochs, *seed, *adapt))
+            }
         }
     }
 
@@ -267,12 +281,13 @@ pub fn load(path: &Path) -> Result<(Box<dyn IntentModel>, ModelFile)> {
             None => TransformerClassifier::from_state(*input, *width, *epochs, *seed, file.state.clone())
                 .with_context(|| format!("{}: field `state` is not this transformer's weights", path.display()))?,
         }),
-        ModelConfig::Reactemg { epochs, seed } => {
+        ModelConfig::Reactemg { epochs, seed, adapt } => {
             let weights = file.weights.as_deref().with_context(|| format!("{}: no weights file", path.display()))?;
             Box::new(
                 super::reactemg::ReactModel::from_weights(
                     *epochs,
                     *seed,
+                    *adapt,
                     &file.state,
                     &super::store::weights_path(path, weights),
                 )

@@ -5,6 +5,7 @@ pub mod corpus;
 pub mod maml;
 pub mod mlp;
 pub mod onboard;
+pub mod pretrain;
 pub mod tokens;
 
 use std::path::Path;

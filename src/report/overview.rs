@@ -92,8 +92,9 @@ fn milestone(event: &SessionEvent) -> Option<String> {
             if *motor { "on" } else { "off" }
         ),
         E::LiveRefused { reason } => format!("live control refused: {reason}"),
-        E::LiveSummary { decisions, latency_p50_us, latency_p99_us, .. } => {
-            format!("{decisions} decisions, latency p50 {latency_p50_us:.0} µs, p99 {latency_p99_us:.0} µs")
+        E::LiveSummary { decisions, latency_p50_us, latency_p99_us, forward_p99_us, .. } => {
+            let forward = forward_p99_us.map(|f| format!(" (forwards on a worker: p99 {f:.0} µs)")).unwrap_or_default();
+            format!("{decisions} decisions, latency p50 {latency_p50_us:.0} µs, p99 {latency_p99_us:.0} µs{forward}")
         }
         E::LiveEnded {} => "live control ended".into(),
         E::BreakStarted { seconds, .. } => format!("break of {seconds:.0} s"),

@@ -208,6 +208,12 @@ pub enum SessionEvent {
         latency_p50_us: f64,
         latency_p99_us: f64,
         latency_max_us: f64,
+        /// A model whose forwards ran on a thread of their own (the decision latency above then
+        /// leaves them out): each forward's time, p99 and max.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        forward_p99_us: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        forward_max_us: Option<f64>,
     },
     LiveEnded {},
     Motor {

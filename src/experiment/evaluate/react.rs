@@ -10,7 +10,8 @@ use super::{
 };
 use crate::intent::metrics::{DECISION_HZ, decision_step};
 use crate::intent::model::argmax;
-use crate::intent::reactemg::{self, Adapt, ReactConfig, ReactEmg, ReactFile, Series, TrainConfig};
+use crate::intent::reactemg::{Adapt, ReactEmg, Series, TrainConfig};
+use crate::learn::pretrain::Pretraining;
 use crate::session::catalogue::Stored;
 use anyhow::{Context, Result};
 use std::collections::BTreeSet;
@@ -20,32 +21,28 @@ use std::time::Instant;
 /// What `--model reactemg` runs with.
 #[derive(Debug, Clone)]
 pub struct ReactOptions {
-    pub config: ReactConfig,
-    pub pretrain: TrainConfig,
+    /// The corpus's pretraining (its network's shape is the model's).
+    pub pretraining: Pretraining,
     pub adapt: Adapt,
     pub adaptation: TrainConfig,
-    /// Where pretrained models are kept (`<store>/.models/reactemg`).
-    pub models: PathBuf,
-    pub device: tch::Device,
 }
 
 impl ReactOptions {
-    /// The defaults, sized for the 2-core budget (docs/real-data.md).
+    /// The defaults, sized for the 2-core budget (docs/real-data.md); pretrained models are
+    /// kept in `models` (`<store>/.models/reactemg`).
     pub fn new(models: PathBuf, adapt: Adapt) -> ReactOptions {
         ReactOptions {
-            config: ReactConfig::default(),
-            pretrain: TrainConfig { epochs: 10, lr: 2e-3, batch: 32, stride_s: 0.5, seed: 1 },
+            pretraining: Pretraining::new(models),
             adapt,
             adaptation: TrainConfig { epochs: 30, lr: 1e-3, batch: 32, stride_s: 0.1, seed: 2 },
-            models,
-            device: crate::learn::default_device(),
         }
     }
 
     pub fn describe(&self) -> serde_json::Value {
+        let p = &self.pretraining;
         serde_json::json!({
-            "kind": "reactemg", "config": self.config, "adapt": self.adapt.name(),
-            "pretrain": self.adapt.pretrains().then_some(self.pretrain), "adaptation": self.adaptation,
+            "kind": "reactemg", "config": p.config, "adapt": self.adapt.name(),
+            "pretrain": self.adapt.pretrains().then_some(p.train), "adaptation": self.adaptation,
         })
     }
 }
@@ -55,8 +52,7 @@ fn series(cache: &mut Cache, i: usize, part: Part) -> Result<Series> {
     Ok(Series::new(rec.samples.iter().map(|s| (s.emg, s.gt)), rec.rate_hz))
 }
 
-/// The pretrained model for a corpus: from the store's model folder, or trained and kept there.
-/// A damaged or foreign file there is trained again and replaced, never trusted.
+/// The pretrained model for a corpus of the catalogue, read through the fold's cache.
 fn pretrained(
     cache: &mut Cache,
     cat: &[Stored],
@@ -64,47 +60,9 @@ fn pretrained(
     opts: &ReactOptions,
     timings: &mut Vec<String>,
 ) -> Result<ReactEmg> {
-    use sha2::Digest;
-    let mut names: Vec<String> = corpus.iter().map(|&i| format!("{}/{}", cat[i].session, cat[i].file)).collect();
-    names.sort();
-    let key_text = serde_json::to_string(&(&names, opts.config, opts.pretrain, reactemg::SCHEME))?;
-    let key: String = sha2::Sha256::digest(key_text.as_bytes()).iter().take(8).map(|b| format!("{b:02x}")).collect();
-    let name = format!("pretrained-{key}");
-    let json = opts.models.join(format!("{name}.json"));
-    if json.exists() {
-        match reactemg::load(&json, &opts.config, opts.device) {
-            Ok((model, header)) => {
-                timings.push(format!("pretrained model {} (kept, trained in {:.0} s)", json.display(), header.seconds));
-                return Ok(model);
-            }
-            Err(e) => tracing::warn!(error = %format!("{e:#}"), "a kept reactemg model is unusable: training it again"),
-        }
-    }
-    let started = Instant::now();
-    let mut data = Vec::new();
-    for &i in corpus {
-        data.push(series(cache, i, Part::All)?);
-    }
-    let rate = data.first().map_or(100.0, |s| s.rate_hz);
-    let mut model = ReactEmg::new(opts.config, rate, opts.pretrain.seed, opts.device)?;
-    let loss = model.train(&data, Adapt::Scratch, &opts.pretrain, &mut |_| true).context("pretraining reactemg")?;
-    let seconds = started.elapsed().as_secs_f64();
-    let header = ReactFile {
-        format: String::new(),
-        config: opts.config,
-        rate_hz: rate,
-        training: opts.pretrain,
-        corpus: key,
-        recordings: names,
-        seconds,
-        weights: String::new(),
-    };
-    reactemg::save(&model, &header, &opts.models, &name)?;
-    timings.push(format!(
-        "pretrained on {} recording(s) in {seconds:.0} s (last epoch's loss {loss:.3}), kept as {}",
-        corpus.len(),
-        json.display()
-    ));
+    let names = corpus.iter().map(|&i| format!("{}/{}", cat[i].session, cat[i].file)).collect();
+    let (model, line) = opts.pretraining.pretrained(names, &mut |k| series(cache, corpus[k], Part::All), &mut |_| true)?;
+    timings.push(line);
     Ok(model)
 }
 
@@ -143,7 +101,7 @@ pub(crate) fn score_fold(
         pretrained(cache, cat, &corpus, opts, timings)?
     } else {
         let rate = train.first().map_or(100.0, |s| s.rate_hz);
-        ReactEmg::new(opts.config, rate, opts.adaptation.seed, opts.device)?
+        ReactEmg::new(opts.pretraining.config, rate, opts.adaptation.seed, opts.pretraining.device)?
     };
     let started = Instant::now();
     let mode = if opts.adapt.pretrains() { opts.adapt } else { Adapt::Scratch };

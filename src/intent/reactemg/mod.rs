@@ -110,46 +110,17 @@ impl TrainConfig {
     }
 }
 
-/// How a pretrained model meets the fold's training part.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Adapt {
-    /// Every weight fine-tuned.
-    Full,
-    /// LoRA adapters on every linear layer; the pretrained weights frozen.
-    Lora,
-    /// The intent head only.
-    Head,
-    /// Zero-shot: the pretrained model as it is.
-    None,
-    /// No pretraining: the fold's training part alone.
-    Scratch,
-}
+pub use crate::model_spec::Adapt;
 
-impl Adapt {
-    pub fn name(self) -> &'static str {
-        match self {
-            Adapt::Full => "full",
-            Adapt::Lora => "lora",
-            Adapt::Head => "head",
-            Adapt::None => "none",
-            Adapt::Scratch => "scratch",
-        }
-    }
-
-    pub fn pretrains(self) -> bool {
-        self != Adapt::Scratch
-    }
-
-    /// Which weights training moves, by name (`body.…` or `head.…`, adapters `….lora_a|b`).
-    fn trains(self, name: &str) -> bool {
-        let lora = name.ends_with(".lora_a") || name.ends_with(".lora_b");
-        match self {
-            Adapt::Full | Adapt::Scratch => !lora,
-            Adapt::Lora => lora,
-            Adapt::Head => name.starts_with("head.") && !lora,
-            Adapt::None => false,
-        }
+/// Which weights training under `adapt` moves, by name (`body.…` or `head.…`, adapters
+/// `….lora_a|b`).
+fn trains(adapt: Adapt, name: &str) -> bool {
+    let lora = name.ends_with(".lora_a") || name.ends_with(".lora_b");
+    match adapt {
+        Adapt::Full | Adapt::Scratch => !lora,
+        Adapt::Lora => lora,
+        Adapt::Head => name.starts_with("head.") && !lora,
+        Adapt::None => false,
     }
 }
 
@@ -347,9 +318,9 @@ impl ReactEmg {
         named.sort_by(|a, b| a.0.cmp(&b.0));
         // Frozen weights take no gradient: the head alone trains in a fraction of the time.
         for (name, t) in &mut named {
-            let _ = t.set_requires_grad(adapt.trains(name));
+            let _ = t.set_requires_grad(trains(adapt, name));
         }
-        let params = named.iter().filter(|(name, _)| adapt.trains(name)).map(|(_, t)| t.shallow_clone()).collect();
+        let params = named.iter().filter(|(name, _)| trains(adapt, name)).map(|(_, t)| t.shallow_clone()).collect();
         let result = self.train_params(&emg, &labels, params, cfg, progress);
         for (_, t) in &mut named {
             let _ = t.set_requires_grad(true);
@@ -579,186 +550,19 @@ pub fn load(json: &Path, want: &ReactConfig, device: Device) -> Result<(ReactEmg
     Ok((model, header))
 }
 
-/// Between two of the live model's forwards, steps: the probabilities are held in between. Live
-/// decisions come at 5 Hz (every 20 steps at 100 Hz), so the newest is at most 30 ms old.
-pub const LIVE_EVERY: usize = 3;
-
-/// The rate the session's envelope arrives at (the sim and the Myo's scaled mode).
-const SESSION_RATE_HZ: f64 = 100.0;
-
-/// [`ReactEmg`] behind the intent-model interface, for a session's train stage and the live
-/// pipeline: it reads single time steps ([`crate::model_spec::InputSpec::Emg`], the envelope
-/// scaled as every model reads it), keeps the last window of them, and gives the newest step's
-/// probabilities (no look-ahead).
-pub struct ReactModel {
-    net: Option<ReactEmg>,
-    epochs: usize,
-    seed: u64,
-    recent: std::collections::VecDeque<[f32; CHANNELS]>,
-    last: Vec<f64>,
-    since: usize,
-    samples: usize,
-}
-
-impl ReactModel {
-    pub fn new(epochs: usize, seed: u64) -> ReactModel {
-        ReactModel { net: None, epochs, seed, recent: Default::default(), last: Vec::new(), since: 0, samples: 0 }
-    }
-
-    /// A saved model: its configuration and rate from `state`, its weights from `weights`.
-    pub fn from_weights(epochs: usize, seed: u64, state: &serde_json::Value, weights: &Path) -> Result<ReactModel> {
-        let config: ReactConfig = serde_json::from_value(state.get("config").cloned().unwrap_or_default())
-            .context("field `state.config` is not a ReactEMG configuration")?;
-        let rate =
-            state.get("rate_hz").and_then(serde_json::Value::as_f64).context("field `state.rate_hz` is missing")?;
-        let mut net = ReactEmg::new(config, rate, seed as i64, Device::Cpu)?;
-        crate::intent::store::load_weights(&mut net.vs, weights)?;
-        let samples = state.get("samples").and_then(serde_json::Value::as_u64).unwrap_or(0) as usize;
-        Ok(ReactModel { net: Some(net), samples, ..ReactModel::new(epochs, seed) })
-    }
-
-    fn row(x: &[f64]) -> [f32; CHANNELS] {
-        std::array::from_fn(|c| x.get(c).copied().unwrap_or(-1.0) as f32)
-    }
-
-    fn decide(&self) -> Vec<f64> {
-        let recent: Vec<[f32; CHANNELS]> = self.recent.iter().copied().collect();
-        match self.net.as_ref().map(|n| n.decide(&recent)) {
-            Some(Ok(p)) => p.to_vec(),
-            _ => vec![1.0 / CLASSES as f64; CLASSES],
-        }
-    }
-}
-
-impl crate::intent::model::IntentModel for ReactModel {
-    fn kind(&self) -> &'static str {
-        "reactemg"
-    }
-
-    fn input(&self) -> crate::model_spec::InputSpec {
-        crate::model_spec::InputSpec::Emg
-    }
-
-    /// The rows are a session's time steps in order (recordings one after another): one series.
-    fn fit(&mut self, rows: &crate::intent::input::Rows) -> Result<()> {
-        rows.check(self.input())?;
-        let series = Series {
-            emg: rows.x.iter().map(|x| ReactModel::row(x)).collect(),
-            labels: rows.y.iter().map(|y| *y as u8).collect(),
-            rate_hz: SESSION_RATE_HZ,
-        };
-        let mut net = ReactEmg::new(ReactConfig::default(), SESSION_RATE_HZ, self.seed as i64, Device::Cpu)?;
-        let cfg = TrainConfig { epochs: self.epochs, lr: 1e-3, batch: 32, stride_s: 0.1, seed: self.seed as i64 };
-        net.train(std::slice::from_ref(&series), Adapt::Scratch, &cfg, &mut |_| true)?;
-        self.net = Some(net);
-        self.samples = rows.len();
-        Ok(())
-    }
-
-    /// One step alone (its window is that step repeated); live use goes through `observe`.
-    fn predict_proba(&self, x: &[f64]) -> Vec<f64> {
-        match self.net.as_ref().map(|n| n.decide(&[ReactModel::row(x)])) {
-            Some(Ok(p)) => p.to_vec(),
-            _ => vec![1.0 / CLASSES as f64; CLASSES],
-        }
-    }
-
-    /// The newest step joins the window; every [`LIVE_EVERY`] steps the model runs again.
-    fn observe(&mut self, x: &[f64]) -> Vec<f64> {
-        let window = self.net.as_ref().map_or(1, |n| n.window() as usize);
-        if self.recent.len() == window {
-            self.recent.pop_front();
-        }
-        self.recent.push_back(ReactModel::row(x));
-        self.since += 1;
-        if self.last.is_empty() || self.since >= LIVE_EVERY {
-            self.since = 0;
-            self.last = self.decide();
-        }
-        self.last.clone()
-    }
-
-    fn describe(&self) -> String {
-        let c = self.net.as_ref().map_or(ReactConfig::default(), |n| n.config);
-        format!(
-            "ReactEMG (causal transformer, {} × {}, {:.0} s window), {} samples",
-            c.layers,
-            c.width,
-            c.window_s,
-            crate::intent::model::group(self.samples as u64)
-        )
-    }
-
-    fn config(&self) -> crate::model_spec::ModelConfig {
-        crate::model_spec::ModelConfig::Reactemg { epochs: self.epochs, seed: self.seed }
-    }
-
-    fn state(&self) -> serde_json::Value {
-        let net = self.net.as_ref();
-        serde_json::json!({
-            "config": net.map(|n| n.config),
-            "rate_hz": net.map(|n| n.rate_hz),
-            "samples": self.samples,
-        })
-    }
-
-    fn var_store(&self) -> Option<&nn::VarStore> {
-        self.net.as_ref().map(|n| &n.vs)
-    }
-
-    fn boxed_clone(&self) -> Box<dyn crate::intent::model::IntentModel> {
-        let net = self.net.as_ref().map(|n| {
-            let mut copy = ReactEmg::new(n.config, n.rate_hz, self.seed as i64, n.vs.device()).expect("the same shape");
-            copy.vs.copy(&n.vs).expect("copying a variable store of the same shape");
-            copy
-        });
-        Box::new(ReactModel { net, samples: self.samples, ..ReactModel::new(self.epochs, self.seed) })
-    }
-}
+mod session;
+pub use session::{LIVE_EVERY, ReactModel};
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Behind the intent-model interface: trained on a session's rows, the live window gives
-    /// the same probabilities from a copy and from the saved file.
-    #[test]
-    fn the_intent_model_trains_on_rows_and_its_copy_and_file_decide_alike() {
-        use crate::intent::model::IntentModel;
-        let s = series(1200);
-        let rows = crate::intent::input::Rows {
-            x: s.emg.iter().map(|e| e.iter().map(|v| f64::from(*v)).collect()).collect(),
-            y: s.labels.iter().map(|l| *l as usize).collect(),
-        };
-        let mut m = ReactModel::new(1, 3);
-        m.fit(&rows).unwrap();
-        assert!(m.describe().starts_with("ReactEMG") && m.describe().contains("1,200 samples"), "{}", m.describe());
-        let mut copy = m.boxed_clone();
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("m.json");
-        crate::intent::model::save(&m, Default::default(), &path).unwrap();
-        let (mut back, _) = crate::intent::model::load(&path).unwrap();
-        for x in rows.x.iter().take(40) {
-            let p = m.observe(x);
-            assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-6 && p.iter().all(|v| v.is_finite()), "{p:?}");
-            assert_eq!(copy.observe(x), p);
-            let q = back.observe(x);
-            assert!(q.iter().zip(&p).all(|(a, b)| (a - b).abs() < 1e-6), "{q:?} vs {p:?}");
-        }
-        // A file of another shape is refused, naming it.
-        let mut state = m.state();
-        state["config"]["width"] = serde_json::json!(64);
-        let weights = crate::intent::store::weights_path(&path, "m.safetensors");
-        let err = ReactModel::from_weights(1, 3, &state, &weights).err().unwrap();
-        assert!(format!("{err:#}").contains("m.safetensors"), "{err:#}");
-    }
-
-    fn tiny() -> ReactConfig {
+    pub(super) fn tiny() -> ReactConfig {
         ReactConfig { window_s: 0.4, patch: 2, width: 16, layers: 1, heads: 2, lora_rank: 2 }
     }
 
     /// Channel 0 high = open, channel 1 high = close, at 50 Hz.
-    fn series(n: usize) -> Series {
+    pub(super) fn series(n: usize) -> Series {
         let rows = (0..n).map(|i| {
             let label = [0u8, 1, 0, 2][(i / 25) % 4];
             let mut e = [50.0f32; CHANNELS];
@@ -798,7 +602,7 @@ mod tests {
             m.train(std::slice::from_ref(&s), adapt, &cfg(2), &mut |_| true).unwrap();
             for (name, now) in m.vs.variables() {
                 let moved = now.not_equal_tensor(&before[&name]).any().int64_value(&[]) == 1;
-                assert_eq!(moved, adapt.trains(&name), "{adapt:?}: {name}");
+                assert_eq!(moved, trains(adapt, &name), "{adapt:?}: {name}");
             }
         }
     }
