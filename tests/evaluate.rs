@@ -346,6 +346,7 @@ fn reactemg_pretrains_once_adapts_and_scores_per_timestep() {
         },
         adapt,
         adaptation: TrainConfig { epochs: 2, lr: 1e-3, batch: 16, stride_s: 0.5, seed: 2 },
+        raw: false,
     };
     let run = |opts: &ReactOptions| {
         let (cat, _) = orthotact::session::catalogue::catalogue_and_left_out(&store.data).unwrap();
@@ -358,6 +359,12 @@ fn reactemg_pretrains_once_adapts_and_scores_per_timestep() {
     let e = run(&tiny(Adapt::Scratch)).unwrap();
     assert_eq!(e.folds.len(), 1);
     assert!(e.events.transitions > 0 && (0.0..=1.0).contains(&e.events.raw_accuracy));
+    // `--raw`: the raw samples themselves, twice as many as the envelope's; never pretrained.
+    let raw = run(&ReactOptions { raw: true, ..tiny(Adapt::Scratch) }).unwrap();
+    let samples = |e: &evaluate::Evaluation| e.folds[0].files[0].samples;
+    assert_eq!(samples(&raw), 2 * samples(&e), "raw {} vs envelope {}", samples(&raw), samples(&e));
+    let err = run(&ReactOptions { raw: true, ..tiny(Adapt::Lora) }).unwrap_err();
+    assert!(format!("{err:#}").contains("--adapt scratch only"), "{err:#}");
 
     let p8 = store.file("p8_static_resting.csv", newer_layout_file(NEWER_HEADERS[0], 2400, start + 60_000_000_000, 0));
     store.import("p8", &[p8]);

@@ -41,6 +41,11 @@ pub struct EvaluateArgs {
     /// (zero-shot) or scratch (no pretraining: the training part alone)
     #[arg(long, value_enum, default_value = "full")]
     pub adapt: crate::intent::reactemg::Adapt,
+    /// reactemg reads raw recordings' samples themselves, rectified at their own ~200 Hz,
+    /// instead of the live driver's 100 Hz envelope (with --adapt scratch: the pretraining
+    /// corpus is envelopes)
+    #[arg(long, conflicts_with = "compensate_shift")]
+    pub raw: bool,
     /// Judge transitions with a 1 s buffer and no relax allowed (default: the stroke setting,
     /// a 4 s buffer with relax allowed, since relax leaves the orthosis where it is)
     #[arg(long)]
@@ -66,6 +71,9 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
         bail!("--compensate-shift: not with metaemg yet (it adapts on each test part's first round itself)");
     }
     let reactemg = args.model_config.is_none() && args.model == "reactemg";
+    if args.raw && !reactemg {
+        bail!("--raw: only reactemg reads raw samples (the window-feature models read raw files raw already)");
+    }
     let config: ModelConfig = match &args.model_config {
         Some(file) => crate::config::parse_file(file)?,
         None if metaemg || reactemg => ModelConfig::default(),
@@ -147,7 +155,8 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
         compensate_shift: args.compensate_shift,
     };
     let e = if reactemg {
-        let opts = evaluate::ReactOptions::new(data_dir.join(".models/reactemg"), args.adapt);
+        let mut opts = evaluate::ReactOptions::new(crate::learn::pretrain::models_dir(data_dir), args.adapt);
+        opts.raw = args.raw;
         evaluate::evaluate_reactemg(&cat, &name, &folds, &opts, &scoring, &mut progress)?
     } else if metaemg {
         let mut opts = crate::experiment::metaemg::Options::small(crate::experiment::metaemg::Scenario::Session);

@@ -265,7 +265,10 @@ pub fn evaluate_reactemg(
     progress: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<Evaluation> {
     let mut timings = Vec::new();
-    let mut e = run_folds(cat, scenario, folds, opts.describe(), false, scoring, progress, |cache, fold| {
+    if opts.raw && opts.adapt.pretrains() {
+        bail!("reactemg reads raw samples with --adapt scratch only: the pretraining corpus is 100 Hz envelopes");
+    }
+    let mut e = run_folds(cat, scenario, folds, opts.describe(), opts.raw, scoring, progress, |cache, fold| {
         react::score_fold(cache, cat, fold, opts, scoring, &mut timings)
     })?;
     e.notes.extend(timings);

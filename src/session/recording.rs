@@ -354,6 +354,20 @@ impl Recording {
         }
     }
 
+    /// A raw recording's samples themselves, rectified onto the envelope's 0–1000 scale at
+    /// their own rate (no pairing, unlike [`envelope`](Self::envelope)); an envelope as it is.
+    pub fn rectified(&self) -> Recording {
+        if self.signal == crate::signal::SignalKind::Envelope {
+            return self.clone();
+        }
+        let samples = self
+            .samples
+            .iter()
+            .map(|s| RecordedSample { emg: crate::signal::envelope_pair(&s.emg, &s.emg), ..s.clone() })
+            .collect();
+        Recording { signal: crate::signal::SignalKind::Envelope, ..self.with_samples(samples) }
+    }
+
     /// One line for the operator about the skipped rows: how many, and the first few.
     pub fn bad_rows_summary(&self) -> Option<String> {
         summarize_bad_rows(self.bad_row_count, &self.bad_rows)

@@ -25,6 +25,9 @@ pub struct ReactOptions {
     pub pretraining: Pretraining,
     pub adapt: Adapt,
     pub adaptation: TrainConfig,
+    /// Raw recordings' samples themselves (rectified, at their own ~200 Hz) instead of the
+    /// driver's 100 Hz envelope; with `Adapt::Scratch` only (the corpus is envelopes).
+    pub raw: bool,
 }
 
 impl ReactOptions {
@@ -35,6 +38,7 @@ impl ReactOptions {
             pretraining: Pretraining::new(models),
             adapt,
             adaptation: TrainConfig { epochs: 30, lr: 1e-3, batch: 32, stride_s: 0.1, seed: 2 },
+            raw: false,
         }
     }
 
@@ -43,12 +47,15 @@ impl ReactOptions {
         serde_json::json!({
             "kind": "reactemg", "config": p.config, "adapt": self.adapt.name(),
             "pretrain": self.adapt.pretrains().then_some(p.train), "adaptation": self.adaptation,
+            "input": if self.raw { "raw rectified" } else { "envelope" },
         })
     }
 }
 
+/// A part as the model reads it: the cache keeps raw recordings raw only for `--raw`, and
+/// those are rectified at their own rate here.
 fn series(cache: &mut Cache, i: usize, part: Part) -> Result<Series> {
-    let rec = cache.part(i, part)?;
+    let rec = cache.part(i, part)?.rectified();
     Ok(Series::new(rec.samples.iter().map(|s| (s.emg, s.gt)), rec.rate_hz))
 }
 
@@ -117,7 +124,7 @@ pub(crate) fn score_fold(
             out.skipped.push(why);
             continue;
         }
-        let rec = test_recording(cache, cat, i, part, reference.as_ref(), &mut out.notes)?;
+        let rec = test_recording(cache, cat, i, part, reference.as_ref(), &mut out.notes)?.rectified();
         let s = Series::new(rec.samples.iter().map(|x| (x.emg, x.gt)), rec.rate_hz);
         let every = decision_step(s.rate_hz, DECISION_HZ);
         let probs = model.predict_series(&s, every)?;
