@@ -457,7 +457,10 @@ motor = true
     let events = events_of(&report.session);
     let trained = events.iter().find(|e| e["event"] == "model-trained").expect("trained");
     let said = trained["model"].as_str().unwrap();
-    assert!(said.contains("pretrained on 1 recording(s) of other subjects") && said.contains("adapted (lora)"), "{said}");
+    assert!(
+        said.contains("pretrained on 1 recording(s) of other subjects") && said.contains("adapted (lora)"),
+        "{said}"
+    );
     let kept = std::fs::read_dir(data.path().join(".models/reactemg")).unwrap().count();
     assert_eq!(kept, 2, "the pretrained model's header and weights");
     let (model, _) = orthotact::intent::model::load(&report.session.join(trained["file"].as_str().unwrap())).unwrap();

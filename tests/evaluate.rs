@@ -347,6 +347,7 @@ fn reactemg_pretrains_once_adapts_and_scores_per_timestep() {
         adapt,
         adaptation: TrainConfig { epochs: 2, lr: 1e-3, batch: 16, stride_s: 0.5, seed: 2 },
         raw: false,
+        sim_corpus: None,
     };
     let run = |opts: &ReactOptions| {
         let (cat, _) = orthotact::session::catalogue::catalogue_and_left_out(&store.data).unwrap();
@@ -365,7 +366,6 @@ fn reactemg_pretrains_once_adapts_and_scores_per_timestep() {
     assert_eq!(samples(&raw), 2 * samples(&e), "raw {} vs envelope {}", samples(&raw), samples(&e));
     let err = run(&ReactOptions { raw: true, ..tiny(Adapt::Lora) }).unwrap_err();
     assert!(format!("{err:#}").contains("--adapt scratch only"), "{err:#}");
-
     let p8 = store.file("p8_static_resting.csv", newer_layout_file(NEWER_HEADERS[0], 2400, start + 60_000_000_000, 0));
     store.import("p8", &[p8]);
     let e = run(&tiny(Adapt::Full)).unwrap();
@@ -379,6 +379,22 @@ fn reactemg_pretrains_once_adapts_and_scores_per_timestep() {
         assert_eq!(e.folds.len(), 2, "{adapt:?}");
         assert_eq!(e.folds[0].window.samples, e.folds[0].files[0].samples);
     }
+    // `--pretrain-sim`: another corpus than the store's (here a file standing in for the
+    // simulated cohort's sessions) is pretrained on, alone in the store or not.
+    let (cat, _) = orthotact::session::catalogue::catalogue_and_left_out(&store.data).unwrap();
+    let stand_in = orthotact::learn::corpus::RecordingRef {
+        subject: "S1".into(),
+        day: 1,
+        condition: cat[0].condition,
+        path: cat[0].path.clone(),
+    };
+    let e = run(&ReactOptions { sim_corpus: Some(vec![stand_in]), ..tiny(Adapt::Lora) }).unwrap();
+    assert!(
+        e.notes.iter().any(|n| n.contains("pretrained on 1 recording(s) of the simulated cohort")),
+        "{:?}",
+        e.notes
+    );
+
     // The kept store is not a subject of the store.
     let (cat, _) = orthotact::session::catalogue::catalogue_and_left_out(&store.data).unwrap();
     assert!(cat.iter().all(|r| !r.subject.starts_with('.')));
@@ -424,4 +440,45 @@ fn a_turned_band_is_estimated_and_undone() {
     assert!(after > 0.95 && after > before + 0.2, "window accuracy {before:.2} turned, {after:.2} undone");
     let err = store.refused(&["--scenario", "self", "--model", "metaemg", "--compensate-shift"]);
     assert!(err.contains("not with metaemg yet"), "{err}");
+}
+
+/// `--augment chatemg`: the generators are trained on the other subject once and kept; their
+/// windows join the training rows, weighed as the experiment weighs them; a subject alone in the
+/// store is not scored, a feature model is refused.
+#[test]
+fn chatemg_augmentation_trains_its_generators_once_and_adds_synthetic_rows() {
+    use orthotact::experiment::evaluate::{self, Augmentation, Scenario, Scoring, Selector};
+    use orthotact::learn::chatemg::ChatEmgConfig;
+    use orthotact::model_spec::ModelConfig;
+    let store = Store::new();
+    let start = 1_680_013_252_470_000_000;
+    let p9 = store.file("p9_static_resting.csv", newer_layout_file(NEWER_HEADERS[0], 2400, start, 0));
+    store.import("p9", &[p9]);
+    let mut aug = Augmentation::new(store.data.join(".models/chatemg-evaluate"));
+    aug.chatemg.generator = ChatEmgConfig { context: 64, width: 16, heads: 2, blocks: 1, ..ChatEmgConfig::small() };
+    aug.chatemg.training.iterations = 4;
+    aug.chatemg.training.eval_every = 2;
+    aug.chatemg.synthetic = 2;
+    aug.chatemg.prompt = 32;
+    let run = |config: &ModelConfig| {
+        let (cat, _) = orthotact::session::catalogue::catalogue_and_left_out(&store.data).unwrap();
+        let folds = evaluate::scenario_folds(&cat, &Selector::default(), Scenario::Within).unwrap();
+        evaluate::evaluate(&cat, "self", &folds, config, Some(&aug), &Scoring::default(), &mut |_, _, _| {})
+    };
+    let lda = ModelConfig::default();
+    let err = format!("{:#}", run(&lda).unwrap_err());
+    assert!(err.contains("no recording of another subject than p9 to train ChatEMG on"), "{err}");
+
+    let p8 = store.file("p8_static_resting.csv", newer_layout_file(NEWER_HEADERS[0], 2400, start + 60_000_000_000, 0));
+    store.import("p8", &[p8]);
+    let e = run(&lda).unwrap();
+    assert_eq!(e.folds.len(), 2);
+    // 3 intents × 2 windows, each standing for 16 steps.
+    let synthetic = e.notes.iter().filter(|n| n.contains("96 synthetic rows beside")).count();
+    assert_eq!(synthetic, 2, "{:?}", e.notes);
+    assert_eq!(e.model["augment"]["kind"], "chatemg");
+    let kept = std::fs::read_dir(store.data.join(".models/chatemg-evaluate")).unwrap().count();
+    assert_eq!(kept, 2, "one corpus per left-out subject");
+    let err = run(&evaluate::named_model("hudgins-lda").unwrap()).unwrap_err();
+    assert!(format!("{err:#}").contains("--augment chatemg: for models on single time steps"), "{err:#}");
 }

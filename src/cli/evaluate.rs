@@ -46,6 +46,15 @@ pub struct EvaluateArgs {
     /// corpus is envelopes)
     #[arg(long, conflicts_with = "compensate_shift")]
     pub raw: bool,
+    /// reactemg pretrains on the simulated cohort (S1–S5, two visits each, made once under
+    /// `<store>/experiments/corpus/`) instead of the store's recordings of other subjects
+    #[arg(long)]
+    pub pretrain_sim: bool,
+    /// Add synthetic training data: `chatemg` trains ChatEMG's generators (small configuration)
+    /// on the store's recordings of other subjects, once, and adds windows continuing the
+    /// training part's stretches (lda, shrinkage-lda, forest, transformer)
+    #[arg(long, value_enum)]
+    pub augment: Option<AugmentWith>,
     /// Judge transitions with a 1 s buffer and no relax allowed (default: the stroke setting,
     /// a 4 s buffer with relax allowed, since relax leaves the orthosis where it is)
     #[arg(long)]
@@ -64,6 +73,11 @@ pub struct EvaluateArgs {
     pub json: bool,
 }
 
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum AugmentWith {
+    Chatemg,
+}
+
 pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
     // MetaEMG is not a per-row classifier: it adapts per test recording (its own fold scorer).
     let metaemg = args.model_config.is_none() && args.model == "metaemg";
@@ -71,6 +85,12 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
         bail!("--compensate-shift: not with metaemg yet (it adapts on each test part's first round itself)");
     }
     let reactemg = args.model_config.is_none() && args.model == "reactemg";
+    if args.augment.is_some() && (metaemg || reactemg) {
+        bail!("--augment chatemg: for lda, shrinkage-lda, forest and transformer (the window and step models)");
+    }
+    if args.pretrain_sim && !reactemg {
+        bail!("--pretrain-sim: only reactemg pretrains");
+    }
     if args.raw && !reactemg {
         bail!("--raw: only reactemg reads raw samples (the window-feature models read raw files raw already)");
     }
@@ -157,13 +177,31 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
     let e = if reactemg {
         let mut opts = evaluate::ReactOptions::new(crate::learn::pretrain::models_dir(data_dir), args.adapt);
         opts.raw = args.raw;
+        if args.pretrain_sim {
+            if !args.adapt.pretrains() {
+                bail!("--pretrain-sim: --adapt scratch pretrains on nothing");
+            }
+            let lib = crate::config::Library::load(None)?;
+            let subjects: Vec<String> = crate::experiment::SIM_COHORT.iter().map(|s| s.to_string()).collect();
+            let dir = crate::experiment::corpus_dir(&data_dir.join("experiments"), 1);
+            eprintln!("the simulated cohort's sessions (made once) in {}", dir.display());
+            let sim = crate::experiment::metaemg::sim_corpus(
+                &lib,
+                crate::experiment::metaemg::SIM_VISITS,
+                &subjects,
+                1,
+                &dir,
+            )?;
+            opts.sim_corpus = Some(sim);
+        }
         evaluate::evaluate_reactemg(&cat, &name, &folds, &opts, &scoring, &mut progress)?
     } else if metaemg {
         let mut opts = crate::experiment::metaemg::Options::small(crate::experiment::metaemg::Scenario::Session);
         opts.device = crate::learn::default_device();
         evaluate::evaluate_metaemg(&cat, &name, &folds, &opts, 1, &scoring, &mut progress)?
     } else {
-        evaluate::evaluate(&cat, &name, &folds, &config, &scoring, &mut progress)?
+        let augment = args.augment.map(|_| evaluate::Augmentation::new(data_dir.join(".models/chatemg-evaluate")));
+        evaluate::evaluate(&cat, &name, &folds, &config, augment.as_ref(), &scoring, &mut progress)?
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&e)?);

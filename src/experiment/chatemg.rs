@@ -217,18 +217,32 @@ fn synthetic_windows(generators: &[ChatEmg], recording: &RecordingRef, opts: &Op
     let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
     let support = first_round_end(&labels);
     let emg: Vec<_> = rec.samples[..support].iter().map(|s| s.emg).collect();
+    synthetic_from(generators, &emg, &labels[..support], opts, seed)
+        .map_err(|e| anyhow::anyhow!("{}: {e:#} in the first round", recording.path.display()))
+}
+
+/// Synthetic windows of every intent, `opts.synthetic` each, continuing random `opts.prompt`-frame
+/// stretches of that intent in `emg` (envelope rows, labelled `labels`); clip-scaled as the
+/// classifiers read windows.
+pub fn synthetic_from(
+    generators: &[ChatEmg],
+    emg: &[[f32; crate::vocab::CHANNELS]],
+    labels: &[u8],
+    opts: &Options,
+    seed: i64,
+) -> Result<WindowSet> {
     let (mut flat, mut y) = (Vec::new(), Vec::new());
     for (intent, model) in Intent::ALL.into_iter().zip(generators) {
         let prompts: Vec<Vec<Frame>> = tokens::random_prompts(
-            &emg,
-            &labels[..support],
+            emg,
+            labels,
             intent.label(),
             opts.prompt,
             opts.synthetic,
             (seed + intent.label() as i64) as u64,
         );
         if prompts.is_empty() {
-            bail!("{}: no `{intent}` stretch of {} frames in the first round", recording.path.display(), opts.prompt);
+            bail!("no `{intent}` stretch of {} frames", opts.prompt);
         }
         let seqs = onboard::synthesize(model, &prompts, opts.synthetic, seed + intent.label() as i64, |_| true)?;
         for s in &seqs {

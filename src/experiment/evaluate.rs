@@ -251,8 +251,10 @@ pub(crate) fn missing_classes(cat: &[Stored], fold: &Fold, labels: &[usize]) -> 
     Some(format!("{}: its training part ({}) holds no {} sample", fold.name, parts.join(", "), missing.join(" or ")))
 }
 
+mod augment;
 mod meta;
 mod react;
+pub use augment::Augmentation;
 pub use react::ReactOptions;
 
 /// ReactEMG in the folds (`--model reactemg`): see the `react` module.
@@ -341,10 +343,15 @@ pub fn evaluate(
     scenario: &str,
     folds: &[Fold],
     config: &ModelConfig,
+    augment: Option<&Augmentation>,
     scoring: &Scoring,
     progress: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<Evaluation> {
     let spec = config.input();
+    if let Some(a) = augment {
+        a.check(spec)?;
+    }
+    let mut notes = Vec::new();
     let keep_raw = matches!(spec, crate::model_spec::InputSpec::Features { .. });
     let rows_of = |cache: &mut Cache, i: usize, part: Part| -> Result<(Rows, f64)> {
         let rec = cache.part(i, part)?;
@@ -373,8 +380,24 @@ pub fn evaluate(
         if let Some(why) = missing_classes(cat, fold, &train.y) {
             return Ok(FoldScores::unscored(why));
         }
+        let real_rows = train.len();
+        if let Some(a) = augment {
+            match a.generators(cat, fold, &mut notes)? {
+                Ok(generators) => {
+                    let synthetic = a.rows(&generators, cache, fold, spec, 1)?;
+                    notes.push(format!(
+                        "{}: {} synthetic rows beside {} recorded",
+                        fold.name,
+                        crate::intent::model::group(synthetic.len() as u64),
+                        crate::intent::model::group(real_rows as u64)
+                    ));
+                    train.extend(synthetic);
+                }
+                Err(why) => return Ok(FoldScores::unscored(why)),
+            }
+        }
         let model = config.fit(&train).with_context(|| format!("training on {}", fold.name))?;
-        let mut out = FoldScores { train_rows: train.len(), ..Default::default() };
+        let mut out = FoldScores { train_rows: real_rows, ..Default::default() };
         let reference = reference_patterns(cache, fold, scoring)?;
         for &(i, part) in &fold.test {
             if let Some(why) = cache.lacks_rows(i, part)? {
@@ -394,7 +417,13 @@ pub fn evaluate(
         }
         Ok(out)
     };
-    run_folds(cat, scenario, folds, serde_json::to_value(config)?, keep_raw, scoring, progress, score)
+    let mut described = serde_json::to_value(config)?;
+    if let Some(a) = augment {
+        described["augment"] = a.describe();
+    }
+    let mut e = run_folds(cat, scenario, folds, described, keep_raw, scoring, progress, score)?;
+    e.notes.extend(notes);
+    Ok(e)
 }
 
 /// Every fold through `score`, gathered into one evaluation (`model` is what the table and

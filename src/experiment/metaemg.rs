@@ -1,5 +1,5 @@
 //! MetaEMG (METHODS.md) on the simulated cohort (S1–S5, two visits: the thesis's 8 recordings on
-//! day 1 and 6 on day 2) or on the store's sessions. As in the thesis, *session adaptation* is one
+//! day 1 and 8 on day 2) or on the store's sessions. As in the thesis, *session adaptation* is one
 //! experiment: meta-train on every subject's first visit, test on every second-visit recording;
 //! *subject adaptation* leaves one subject out, trains on all the others' recordings and tests on
 //! all of the subject's. Every test recording is a task: adapt on its first round, score the
@@ -111,7 +111,7 @@ pub struct Outcome {
 }
 
 /// The protocols of the simulated subjects' two visits: the thesis's 8 recordings on day 1 (four
-/// conditions × two) and 6 on day 2 (`second-visit`: three conditions × two).
+/// conditions × two) and 8 on day 2 (`second-visit`: the four again).
 pub const SIM_VISITS: [&str; 2] = ["four-conditions", "second-visit"];
 
 /// The simulated corpus: a session per subject and visit, visit `d` under `protocols[d - 1]`,

@@ -50,6 +50,10 @@ pub struct Stat {
 pub struct LoggedTrial {
     /// The trial's folder name.
     pub name: String,
+    /// Where it came from, as the stored episode keeps it: its run folder's name when the run
+    /// holds it alone (the public code's layout), `run/trial` when it holds several, else the
+    /// trial folder's name.
+    pub source: String,
     pub steps: Vec<RecordedStep>,
     pub last: Grid,
     pub stat: Stat,
@@ -167,23 +171,163 @@ pub fn read_trial(dir: &Path, objects: usize) -> Result<LoggedTrial> {
     let last = grids.last().expect("parse_obs refuses an empty log").0.clone();
     let steps = grids.into_iter().map(|(g, finger)| RecordedStep { grid: g.to_text(), finger }).collect();
     let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned());
-    Ok(LoggedTrial { name, steps, last, stat })
+    Ok(LoggedTrial { source: name.clone(), name, steps, last, stat })
 }
 
-/// Trial folders in the logger's order: by the number in their name, then by name.
+/// How deep below the import's folder trial folders are looked for.
+const MAX_DEPTH: usize = 8;
+/// Folders visited at most while looking (a folder of a whole experiment holds hundreds).
+const MAX_FOLDERS: usize = 100_000;
+/// `results.json` is a handful of fields.
+const MAX_RESULTS_BYTES: u64 = 64 * 1024;
+
+/// Trial folders (those holding `stat.json`) at any depth below `src`, symbolic links not
+/// followed, in the order they were recorded: by their run folder's date and time (the public
+/// code's `<object>_<method>_<YYYY-MM-DD>_<HH-MM-SS>/`; undated folders first, by path), then by
+/// the number ending the trial's name, then by name.
 pub fn trial_dirs(src: &Path) -> Result<Vec<PathBuf>> {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(src)
-        .with_context(|| format!("reading {}", src.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_dir() && p.join("stat.json").exists())
-        .collect();
+    fn collect(dir: &Path, depth: usize, visited: &mut usize, out: &mut Vec<PathBuf>) -> Result<()> {
+        *visited += 1;
+        if *visited > MAX_FOLDERS {
+            bail!("more than {MAX_FOLDERS} folders below the import's folder: name a smaller one");
+        }
+        if dir.join("stat.json").is_file() {
+            out.push(dir.to_path_buf()); // a trial folder holds no further trials
+            return Ok(());
+        }
+        if depth == MAX_DEPTH {
+            return Ok(());
+        }
+        for entry in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+            let entry = entry.with_context(|| format!("reading {}", dir.display()))?;
+            // The entry's own type: a link to a folder is not followed.
+            if entry.file_type().is_ok_and(|t| t.is_dir()) {
+                collect(&entry.path(), depth + 1, visited, out)?;
+            }
+        }
+        Ok(())
+    }
+    let mut dirs = Vec::new();
+    collect(src, 0, &mut 0, &mut dirs)?;
     let number = |p: &Path| -> Option<u64> {
         let name = p.file_name()?.to_string_lossy().into_owned();
+        let name = name.trim_end_matches("_True").trim_end_matches("_False");
         let digits: String = name.chars().rev().take_while(|c| c.is_ascii_digit()).collect();
         digits.chars().rev().collect::<String>().parse().ok()
     };
-    dirs.sort_by(|a, b| (number(a), a).cmp(&(number(b), b)));
+    let run = |p: &Path| p.parent().map(|r| (run_stamp(r), r.to_path_buf()));
+    dirs.sort_by(|a, b| (run(a), number(a), a).cmp(&(run(b), number(b), b)));
     Ok(dirs)
+}
+
+/// The date and time ending a run folder's name (`…_2022-02-22_17-15-14` →
+/// `2022-02-22_17-15-14`), which sorts as time does.
+pub fn run_stamp(run: &Path) -> Option<String> {
+    let name = run.file_name()?.to_string_lossy().into_owned();
+    let mut parts = name.rsplitn(3, '_');
+    let (time, date) = (parts.next()?, parts.next()?);
+    let shaped = |s: &str, lens: [usize; 3]| {
+        let f: Vec<&str> = s.split('-').collect();
+        f.len() == 3 && f.iter().zip(lens).all(|(x, n)| x.len() == n && x.bytes().all(|b| b.is_ascii_digit()))
+    };
+    (shaped(date, [4, 2, 2]) && shaped(time, [2, 2, 2])).then(|| format!("{date}_{time}"))
+}
+
+/// What a run folder's `results.json` says of its trials (means over them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunResults {
+    pub actions: f64,
+    pub explored: f64,
+    pub success_rate: f64,
+}
+
+/// A `results.json`'s fields, range-checked (`origin` names it in errors).
+pub fn parse_results(text: &str, origin: &str) -> Result<RunResults> {
+    let value: serde_json::Value = serde_json::from_str(text).with_context(|| format!("{origin}: not JSON"))?;
+    let Some(map) = value.as_object() else { bail!("{origin}: not a JSON object") };
+    let number = |key: &str, most: f64| -> Result<f64> {
+        let v = match map.get(key) {
+            Some(serde_json::Value::Number(n)) => n.as_f64().unwrap_or(f64::NAN),
+            Some(serde_json::Value::String(s)) => {
+                s.trim().parse().with_context(|| format!("{origin}: {key}: `{s}` is not a number"))?
+            }
+            Some(other) => bail!("{origin}: {key}: {other} is not a number"),
+            None => bail!("{origin}: no {key}"),
+        };
+        if !(v.is_finite() && (0.0..=most).contains(&v)) {
+            bail!("{origin}: {key}: {v} is outside 0–{most}");
+        }
+        Ok(v)
+    };
+    Ok(RunResults {
+        actions: number("actions", MAX_ACTIONS as f64)?,
+        explored: number("explored_pixels", (GRID * GRID) as f64)?,
+        success_rate: number("success_rate", 1.0)?,
+    })
+}
+
+/// Where a trial's records disagree with each other: its folder's `_True`/`_False` against
+/// `0_success`, and the public code's `polygon_<k>_…` run folder against `0_gt`.
+fn name_disagreements(dir: &Path, t: &LoggedTrial) -> Vec<String> {
+    let mut out = Vec::new();
+    let said = if t.name.ends_with("_True") {
+        Some(true)
+    } else if t.name.ends_with("_False") {
+        Some(false)
+    } else {
+        None
+    };
+    if let Some(said) = said
+        && said != t.stat.success
+    {
+        out.push(format!(
+            "{}: the folder's name says success {said}, stat.json's 0_success {}",
+            t.name, t.stat.success
+        ));
+    }
+    let run = dir.parent().and_then(|r| r.file_name()).map(|n| n.to_string_lossy().into_owned());
+    if let Some(k) = run.as_deref().and_then(|r| r.strip_prefix("polygon_")).and_then(|r| r.split('_').next())
+        && let Ok(k) = k.parse::<usize>()
+        && k != t.stat.truth
+    {
+        out.push(format!("{}: the run folder names polygon {k}, stat.json's 0_gt {}", t.name, t.stat.truth));
+    }
+    out
+}
+
+/// Each run folder's `results.json` against the means of its trials' `stat.json`.
+fn results_disagreements(runs: &[(PathBuf, RunResults, Vec<Stat>)]) -> Vec<String> {
+    let mut out = Vec::new();
+    for (run, said, stats) in runs {
+        let n = stats.len().max(1) as f64;
+        let mean = |f: &dyn Fn(&Stat) -> f64| stats.iter().map(f).sum::<f64>() / n;
+        let name = run.file_name().map_or_else(|| run.display().to_string(), |n| n.to_string_lossy().into());
+        for (field, recorded, from_trials) in [
+            ("success_rate", said.success_rate, mean(&|s| f64::from(u8::from(s.success)))),
+            ("actions", said.actions, mean(&|s| s.actions as f64)),
+            ("explored_pixels", said.explored, mean(&|s| s.explored as f64)),
+        ] {
+            if (recorded - from_trials).abs() > 1e-6 {
+                out.push(format!(
+                    "{name}/results.json: {field} {recorded} but its {} trial(s) say {from_trials}",
+                    stats.len()
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// A trial's `source` (see [`LoggedTrial::source`]) among the import's trial folders `all`.
+fn source_of(dir: &Path, all: &[PathBuf]) -> String {
+    let name = |p: &Path| p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let Some(run) = dir.parent().filter(|r| run_stamp(r).is_some() || r.join("results.json").is_file()) else {
+        return name(dir);
+    };
+    match all.iter().filter(|d| d.parent() == Some(run)).count() {
+        1 => name(run),
+        _ => format!("{}/{}", name(run), name(dir)),
+    }
 }
 
 /// What an import is asked to do.
@@ -221,16 +365,44 @@ pub fn import(req: &ImportRequest, data_dir: &Path, progress: &Progress) -> Resu
         bail!("{}: no trial folders (each holds obs.npy and stat.json)", req.source.display());
     }
     let (mut trials, mut skipped) = (Vec::new(), Vec::new());
+    let mut runs: Vec<(PathBuf, RunResults, Vec<Stat>)> = Vec::new();
+    let mut inconsistent = Vec::new();
     for (k, dir) in dirs.iter().enumerate() {
         if progress.cancelled() {
             bail!("import cancelled: nothing written");
         }
         progress.report(k as f64 / dirs.len() as f64, format!("reading {}", dir.display()));
-        match read_trial(dir, shapes.len()) {
-            Ok(t) => trials.push(t),
+        let run = dir.parent().filter(|r| r.join("results.json").is_file());
+        let results = match run {
+            Some(r) if !runs.iter().any(|(d, ..)| d == r) => {
+                let path = r.join("results.json");
+                let read = crate::files::read_regular(&path, MAX_RESULTS_BYTES)
+                    .context("more than a run's results hold")
+                    .and_then(|b| String::from_utf8(b).with_context(|| format!("{}: not UTF-8", path.display())))
+                    .and_then(|t| parse_results(&t, &path.display().to_string()));
+                match read {
+                    Ok(said) => {
+                        runs.push((r.to_path_buf(), said, Vec::new()));
+                        Ok(())
+                    }
+                    Err(e) => Err(e),
+                }
+            }
+            _ => Ok(()),
+        };
+        match results.and_then(|()| read_trial(dir, shapes.len())) {
+            Ok(mut t) => {
+                inconsistent.extend(name_disagreements(dir, &t));
+                if let Some(entry) = runs.iter_mut().find(|(d, ..)| Some(d.as_path()) == dir.parent()) {
+                    entry.2.push(t.stat);
+                }
+                t.source = source_of(dir, &dirs);
+                trials.push(t);
+            }
             Err(e) => skipped.push(format!("{e:#}")),
         }
     }
+    inconsistent.extend(results_disagreements(&runs));
     if !skipped.is_empty() && !req.skip_bad {
         bail!(
             "{} of {} trials cannot be read (nothing written; --skip-bad imports the rest):\n  {}",
@@ -270,7 +442,6 @@ pub fn import(req: &ImportRequest, data_dir: &Path, progress: &Progress) -> Resu
         status: RunStatus::Running,
     };
     let mut writer = RunWriter::create(data_dir, meta)?;
-    let mut inconsistent = Vec::new();
     for (index, t) in trials.iter().enumerate() {
         if t.stat.success != (t.stat.truth == t.stat.prediction) {
             inconsistent.push(format!(
@@ -301,7 +472,7 @@ fn record(index: usize, t: &LoggedTrial) -> EpisodeRecord {
         explored: t.stat.explored,
         contacts: t.last.contacts().len(),
         grid: t.last.to_text(),
-        source: Some(t.name.clone()),
+        source: Some(t.source.clone()),
         steps: t.steps.clone(),
         ..Default::default()
     }
@@ -526,5 +697,99 @@ mod tests {
         assert_eq!((meta.status, meta.discriminator_label().as_str()), (RunStatus::Completed, "recorded"));
         assert_eq!(episodes[2].source.as_deref(), Some("trial_10"));
         assert!(episodes.iter().all(|e| e.confident && e.steps.len() == e.actions));
+    }
+
+    /// A copy of the shared real-robot logs (three run folders of the public code's layout) in
+    /// `into`, under a day folder so that they sit two levels down.
+    fn copy_real_logs(into: &Path) -> Option<PathBuf> {
+        let src = crate::files::shared_data("tandem-real-logs")?;
+        let root = into.join("logs");
+        for run in std::fs::read_dir(&src).unwrap() {
+            let run = run.unwrap().path();
+            let to = root.join("day-1").join(run.file_name().unwrap());
+            for entry in walk(&run) {
+                let rel = entry.strip_prefix(&run).unwrap();
+                std::fs::create_dir_all(to.join(rel).parent().unwrap()).unwrap();
+                std::fs::copy(&entry, to.join(rel)).unwrap();
+            }
+        }
+        Some(root)
+    }
+
+    fn walk(dir: &Path) -> Vec<PathBuf> {
+        let mut out = Vec::new();
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() { out.extend(walk(&p)) } else { out.push(p) }
+        }
+        out
+    }
+
+    /// Issue 36 item 12: the public code's real experiment, a folder of run folders
+    /// `<object>_<method>_<date>_<time>/` each holding `results.json` and one `exp_<nnn>_<ok>/`.
+    #[test]
+    fn the_public_codes_run_folders_import_in_time_order_and_every_disagreement_is_named() {
+        let tmp = tempfile::tempdir().unwrap();
+        let Some(logs) = copy_real_logs(tmp.path()) else { return };
+        let dirs = trial_dirs(&logs).unwrap();
+        let runs: Vec<String> =
+            dirs.iter().map(|d| d.parent().unwrap().file_name().unwrap().to_string_lossy().into()).collect();
+        assert_eq!(
+            runs,
+            [
+                "polygon_5_ppo_learned_2022-02-22_16-03-28",
+                "polygon_8_ppo_learned_2022-02-22_17-15-14",
+                "polygon_0_ppo_learned_2022-02-22_19-25-18"
+            ],
+            "ordered by the run's date and time"
+        );
+        let import_into = |data: &Path| {
+            let req = ImportRequest { source: logs.clone(), method: "tandem".into(), objects: None, skip_bad: false };
+            import(&req, data, &Progress::unwatched())
+        };
+        let data = tempfile::tempdir().unwrap();
+        let imported = import_into(data.path()).unwrap();
+        assert_eq!((imported.episodes, imported.skipped.len()), (3, 0));
+        assert!(imported.inconsistent.is_empty(), "the real logs agree with themselves: {:?}", imported.inconsistent);
+        let (_, episodes, _) = runs::load(&imported.dir).unwrap();
+        let sources: Vec<&str> = episodes.iter().map(|e| e.source.as_deref().unwrap()).collect();
+        assert_eq!(sources, runs.iter().map(String::as_str).collect::<Vec<_>>(), "the run folder's name as source");
+        let outcome: Vec<(bool, usize)> = episodes.iter().map(|e| (e.correct, e.object)).collect();
+        assert_eq!(outcome, [(false, 5), (true, 8), (false, 0)]);
+
+        // Hostile copies: each disagreement is named, the recorded success kept.
+        let run8 = logs.join("day-1/polygon_8_ppo_learned_2022-02-22_17-15-14");
+        std::fs::rename(run8.join("exp_000_True"), run8.join("exp_000_False")).unwrap();
+        let results = std::fs::read_to_string(run8.join("results.json")).unwrap();
+        std::fs::write(run8.join("results.json"), results.replace("\"actions\": 87.0", "\"actions\": 88.0")).unwrap();
+        let run0 = logs.join("day-1/polygon_0_ppo_learned_2022-02-22_19-25-18");
+        std::fs::rename(&run0, logs.join("day-1/polygon_3_ppo_learned_2022-02-22_19-25-18")).unwrap();
+        let data = tempfile::tempdir().unwrap();
+        let said = import_into(data.path()).unwrap().inconsistent;
+        let has = |what: &str| said.iter().any(|s| s.contains(what));
+        assert!(has("exp_000_False: the folder's name says success false, stat.json's 0_success true"), "{said:?}");
+        assert!(has("17-15-14/results.json: actions 88 but its 1 trial(s) say 87"), "{said:?}");
+        assert!(has("the run folder names polygon 3, stat.json's 0_gt 0"), "{said:?}");
+        assert_eq!(said.len(), 3, "{said:?}");
+
+        // A results.json with a number out of range refuses the import, naming file and field.
+        std::fs::write(run8.join("results.json"), r#"{"actions": "NaN", "explored_pixels": 74, "success_rate": 1}"#)
+            .unwrap();
+        let data = tempfile::tempdir().unwrap();
+        let err = format!("{:#}", import_into(data.path()).unwrap_err());
+        assert!(err.contains("results.json: actions: NaN is outside") && err.contains("nothing written"), "{err}");
+        assert_eq!(std::fs::read_dir(data.path()).map(|d| d.count()).unwrap_or(0), 0, "nothing written");
+        for (bad, says) in [
+            ("[]", "not a JSON object"),
+            (r#"{"actions": 1, "explored_pixels": 2}"#, "no success_rate"),
+            (r#"{"actions": 1, "explored_pixels": 2, "success_rate": 1.5}"#, "success_rate: 1.5 is outside 0–1"),
+            (r#"{"actions": true, "explored_pixels": 2, "success_rate": 1}"#, "actions: true is not a number"),
+        ] {
+            let e = format!("{:#}", parse_results(bad, "r.json").unwrap_err());
+            assert!(e.contains("r.json") && e.contains(says), "{e} lacks {says}");
+        }
+        assert_eq!(run_stamp(Path::new("a_b_2022-02-22_17-15-14")).as_deref(), Some("2022-02-22_17-15-14"));
+        assert_eq!(run_stamp(Path::new("trial_10")), None);
+        assert_eq!(run_stamp(Path::new("x_2022-2-22_17-15-14")), None);
     }
 }

@@ -28,6 +28,9 @@ pub struct ReactOptions {
     /// Raw recordings' samples themselves (rectified, at their own ~200 Hz) instead of the
     /// driver's 100 Hz envelope; with `Adapt::Scratch` only (the corpus is envelopes).
     pub raw: bool,
+    /// `--pretrain-sim`: pretrain on the simulated cohort's sessions instead of the store's
+    /// other subjects.
+    pub sim_corpus: Option<Vec<crate::learn::corpus::RecordingRef>>,
 }
 
 impl ReactOptions {
@@ -39,6 +42,7 @@ impl ReactOptions {
             adapt,
             adaptation: TrainConfig { epochs: 30, lr: 1e-3, batch: 32, stride_s: 0.1, seed: 2 },
             raw: false,
+            sim_corpus: None,
         }
     }
 
@@ -48,6 +52,7 @@ impl ReactOptions {
             "kind": "reactemg", "config": p.config, "adapt": self.adapt.name(),
             "pretrain": self.adapt.pretrains().then_some(p.train), "adaptation": self.adaptation,
             "input": if self.raw { "raw rectified" } else { "envelope" },
+            "corpus": if self.sim_corpus.is_some() { "simulated cohort" } else { "the store's other subjects" },
         })
     }
 }
@@ -68,7 +73,8 @@ fn pretrained(
     timings: &mut Vec<String>,
 ) -> Result<ReactEmg> {
     let names = corpus.iter().map(|&i| format!("{}/{}", cat[i].session, cat[i].file)).collect();
-    let (model, line) = opts.pretraining.pretrained(names, &mut |k| series(cache, corpus[k], Part::All), &mut |_| true)?;
+    let (model, line) =
+        opts.pretraining.pretrained(names, &mut |k| series(cache, corpus[k], Part::All), &mut |_| true)?;
     timings.push(line);
     Ok(model)
 }
@@ -95,7 +101,16 @@ pub(crate) fn score_fold(
         }
     }
     let test_subjects: BTreeSet<&str> = fold.test.iter().map(|&(i, _)| cat[i].subject.as_str()).collect();
-    let mut model = if opts.adapt.pretrains() {
+    let mut model = if let (true, Some(sim)) = (opts.adapt.pretrains(), &opts.sim_corpus) {
+        let names = sim.iter().map(|r| r.path.display().to_string()).collect();
+        let load = &mut |k: usize| {
+            let rec = crate::session::Recording::read(&sim[k].path)?;
+            Ok(Series::new(rec.samples.iter().map(|s| (s.emg, s.gt)), rec.rate_hz))
+        };
+        let (model, line) = opts.pretraining.pretrained(names, load, &mut |_| true)?;
+        timings.push(line.replace("of other subjects", "of the simulated cohort"));
+        model
+    } else if opts.adapt.pretrains() {
         let corpus: Vec<usize> = (0..cat.len()).filter(|&i| !test_subjects.contains(cat[i].subject.as_str())).collect();
         if corpus.is_empty() {
             let subjects: Vec<&str> = test_subjects.into_iter().collect();

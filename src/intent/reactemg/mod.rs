@@ -260,33 +260,52 @@ impl ReactEmg {
     /// `[B, N]` (1.0 where the EMG patch is hidden) → intent logits `[B, T, 3]` and the EMG
     /// patches' reconstruction `[B, N, P·C]`.
     fn forward(&self, emg: &Tensor, intents: &Tensor, hidden: &Tensor) -> (Tensor, Tensor) {
+        let (b, t, _) = emg.size3().expect("[B, T, C]");
+        let mut h = self.embed(emg, intents, hidden);
+        for block in &self.blocks {
+            h = self.block(block, &h, false);
+        }
+        let h = self.ln.forward(&h);
+        (self.intent_head.forward(&h).view([b, t, CLASSES as i64]), self.emg_head.forward(&h))
+    }
+
+    /// The tokens `[B, N, W]`: each EMG patch (the mask where hidden), its intent, its position.
+    fn embed(&self, emg: &Tensor, intents: &Tensor, hidden: &Tensor) -> Tensor {
         let (b, t, c) = emg.size3().expect("[B, T, C]");
         let (p, w) = (self.config.patch, self.config.width);
         let n = t / p;
         let patches = emg.view([b, n, p * c]);
         let keep = (hidden.ones_like() - hidden).unsqueeze(-1);
-        let mut h = self.input.forward(&(&patches * &keep))
+        self.input.forward(&(&patches * &keep))
             + hidden.unsqueeze(-1) * &self.emg_mask
             + self.intent.index_select(0, &intents.view([-1])).view([b, n, w])
-            + &self.position;
+            + &self.position
+    }
+
+    /// One block over the tokens `h` `[B, N, W]`; with `newest_only`, the newest token's output
+    /// alone `[B, 1, W]` (a live decision reads nothing else from the last block).
+    fn block(&self, block: &Block, h: &Tensor, newest_only: bool) -> Tensor {
+        let (b, n, w) = h.size3().expect("[B, N, W]");
         let heads = self.config.heads;
         let dh = w / heads;
+        let (from, len) = if newest_only { (n - 1, 1) } else { (0, n) };
+        let qkv = block.qkv.forward(&block.ln1.forward(h));
+        let split = |i: i64, from: i64, len: i64| {
+            qkv.narrow(2, i * w, w).narrow(1, from, len).view([b, len, heads, dh]).transpose(1, 2)
+        };
+        let scores = split(0, from, len).matmul(&split(1, 0, n).transpose(-2, -1)) / (dh as f64).sqrt();
         // Causal: a token attends to itself and the tokens before it. A live decision reads the
         // newest token, which has nothing after it; trained causally, every timestep of every
         // window is supervised as that decision meets it (with full attention the model learnt
-        // to lean on what comes next, which a decision never has).
-        let future = Tensor::ones([n, n], (Kind::Bool, emg.device())).triu(1);
-        for block in &self.blocks {
-            let qkv = block.qkv.forward(&block.ln1.forward(&h));
-            let split = |i: i64| qkv.narrow(2, i * w, w).view([b, n, heads, dh]).transpose(1, 2);
-            let scores = split(0).matmul(&split(1).transpose(-2, -1)) / (dh as f64).sqrt();
-            let att = scores.masked_fill(&future, f64::NEG_INFINITY).softmax(-1, Kind::Float);
-            let y = att.matmul(&split(2)).transpose(1, 2).contiguous().view([b, n, w]);
-            h = &h + block.proj.forward(&y);
-            h = &h + block.ff2.forward(&block.ff1.forward(&block.ln2.forward(&h)).gelu("none"));
-        }
-        let h = self.ln.forward(&h);
-        (self.intent_head.forward(&h).view([b, t, CLASSES as i64]), self.emg_head.forward(&h))
+        // to lean on what comes next, which a decision never has). The newest sees every token.
+        let scores = if newest_only {
+            scores
+        } else {
+            scores.masked_fill(&Tensor::ones([n, n], (Kind::Bool, h.device())).triu(1), f64::NEG_INFINITY)
+        };
+        let y = scores.softmax(-1, Kind::Float).matmul(&split(2, 0, n)).transpose(1, 2).contiguous().view([b, len, w]);
+        let h = h.narrow(1, from, len) + block.proj.forward(&y);
+        &h + block.ff2.forward(&block.ff1.forward(&block.ln2.forward(&h)).gelu("none"))
     }
 
     /// Intent probabilities of every sample of each window `[B, T, C]` (every intent masked).
@@ -425,9 +444,24 @@ impl ReactEmg {
             x.extend_from_slice(row);
         }
         x.truncate(t * CHANNELS);
-        let emg = Tensor::from_slice(&x).view([1, t as i64, CHANNELS as i64]).to_device(self.vs.device());
-        let p = self.probabilities(&emg).select(1, t as i64 - 1).to_device(Device::Cpu).to_kind(Kind::Double);
-        let v = Vec::<f64>::try_from(p.reshape([-1]))?;
+        let device = self.vs.device();
+        let emg = Tensor::from_slice(&x).view([1, t as i64, CHANNELS as i64]).to_device(device);
+        let n = t as i64 / self.config.patch;
+        let intents = Tensor::full([1, n], MASKED, (Kind::Int64, device));
+        let hidden = Tensor::zeros([1, n], (Kind::Float, device));
+        // Every block but the last over every token; the last only for the newest, whose last
+        // sample is the decision's (the same numbers as the whole forward, a fraction of its cost).
+        let p = tch::no_grad(|| {
+            let mut h = self.embed(&emg, &intents, &hidden);
+            let last = self.blocks.len().saturating_sub(1);
+            for (k, block) in self.blocks.iter().enumerate() {
+                h = self.block(block, &h, k == last);
+            }
+            let h = self.ln.forward(&h.narrow(1, h.size()[1] - 1, 1));
+            let newest = self.intent_head.forward(&h).view([self.config.patch, CLASSES as i64]);
+            newest.select(0, self.config.patch - 1).softmax(-1, Kind::Float)
+        });
+        let v = Vec::<f64>::try_from(p.to_device(Device::Cpu).to_kind(Kind::Double))?;
         Ok(std::array::from_fn(|k| v[k]))
     }
 
@@ -637,16 +671,20 @@ mod tests {
 
     #[test]
     fn a_live_decision_is_the_offline_prediction_of_its_sample() {
-        let m = ReactEmg::new(tiny(), 50.0, 1, Device::Cpu).unwrap();
-        let s = series(100);
-        let offline = m.predict_series(&s, 10).unwrap();
-        for end in [9usize, 39, 99] {
-            let live = m.decide(&s.emg[..=end]).unwrap();
-            for (a, b) in live.iter().zip(&offline[end]) {
-                assert!((a - b).abs() < 1e-5, "sample {end}: {live:?} against {:?}", offline[end]);
+        // The decision's forward runs its last block for the newest token only: one and two
+        // blocks give the whole forward's numbers.
+        for layers in [1, 2] {
+            let m = ReactEmg::new(ReactConfig { layers, ..tiny() }, 50.0, 1, Device::Cpu).unwrap();
+            let s = series(100);
+            let offline = m.predict_series(&s, 10).unwrap();
+            for end in [9usize, 39, 99] {
+                let live = m.decide(&s.emg[..=end]).unwrap();
+                for (a, b) in live.iter().zip(&offline[end]) {
+                    assert!((a - b).abs() < 1e-5, "{layers} layers, sample {end}: {live:?} against {:?}", offline[end]);
+                }
             }
+            assert!(m.decide(&[]).is_err());
         }
-        assert!(m.decide(&[]).is_err());
     }
 
     #[test]

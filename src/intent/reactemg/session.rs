@@ -378,7 +378,6 @@ mod tests {
         assert!(format!("{err:#}").contains("m.safetensors"), "{err:#}");
     }
 
-
     /// Under the wall clock the forwards run on the worker: the thread feeding samples gets the
     /// newest probabilities that came back and never waits; a window is skipped while a forward
     /// runs; once back, the probabilities are those the inline model gives for the same window.
