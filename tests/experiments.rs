@@ -25,8 +25,17 @@ fn one_subject_of_the_semiemg_experiment_scores_every_method() {
         assert!(row.dssm_updates > 0, "{row:?}");
         assert_ne!(row.accuracy[3], row.accuracy[2], "the updates change DSSM's decisions: {row:?}");
     }
+    // The thesis's scoring over each of the three held-out complete data sets, the tests over them;
+    // the whole-session figure is the test sets' pooled time points.
+    assert_eq!(outcome.test_sets, 6, "3 test sets × 2 sessions");
+    for row in &outcome.rows {
+        assert_eq!(row.test_sets.len(), 3, "{row:?}");
+        let (lo, hi) = row.test_sets.iter().fold((1.0f64, 0.0f64), |(a, b), t| (a.min(t[0]), b.max(t[0])));
+        assert!((lo - 1e-9..=hi + 1e-9).contains(&row.accuracy[0]), "pooled between its sets: {row:?}");
+        assert_ne!(row.accuracy, row.live, "every time point unfiltered is not the 5 Hz filtered decisions");
+    }
     let table = semiemg::render(&outcome);
-    assert!(table.contains("DSSM-partial") && table.contains("79.3") && table.contains("p = "), "{table}");
+    assert!(table.contains("DSSM-partial") && table.contains("live‡") && table.contains("over test sets"), "{table}");
     // The reference column is there, and marked as not the paper's.
     assert!(table.contains("SM-full*") && table.contains("* not in the paper"), "{table}");
     // The sessions were scratch: nothing is left in the store.

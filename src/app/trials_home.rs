@@ -9,6 +9,7 @@ use crate::tactile::geotact;
 use crate::tactile::monitor::Monitor;
 use crate::tactile::runs::{self, RunMeta, RunStatus};
 use crate::tactile::setup::{self, Finished, RunRequest, Start};
+use crate::tactile::task::Task;
 use crate::tactile::trials::{DiscriminatorKind, METHODS, Method, Row};
 use orthotact_screens::KeyHint;
 use orthotact_screens::trials_home::{JobLine, ResultRow, SettingRow, StoredRun, TrialsFocus, TrialsHomeView};
@@ -107,9 +108,9 @@ pub struct TrialsHome {
     discriminator: usize,
     policy: usize,
     /// Stored discriminator files with the task each judges.
-    models: Vec<(PathBuf, &'static str)>,
+    models: Vec<(PathBuf, Task)>,
     /// Stored checkpoints with their task, and for GEOTACT the method (variant) each trains.
-    checkpoints: Vec<(PathBuf, &'static str, Option<&'static str>)>,
+    checkpoints: Vec<(PathBuf, Task, Option<&'static str>)>,
     runs: Vec<(PathBuf, RunMeta, usize)>,
     selected_run: usize,
     results: Vec<Row>,
@@ -159,13 +160,13 @@ impl TrialsHome {
             .into_iter()
             .filter_map(|p| setup::model_task(&p).map(|task| (p, task)))
             .collect();
-        self.checkpoints = setup::TASKS
-            .iter()
+        self.checkpoints = Task::ALL
+            .into_iter()
             .flat_map(|task| {
                 let dir = crate::tactile::cotrain::default_dir(&self.data_dir, task, "");
                 files_in(&dir, |p| p.join("checkpoint.json").exists()).into_iter().map(move |p| {
-                    let variant = (*task == "geotact").then(|| geotact_variant(&p)).flatten();
-                    (p, *task, variant)
+                    let variant = (task == Task::Geotact).then(|| geotact_variant(&p)).flatten();
+                    (p, task, variant)
                 })
             })
             .collect();
@@ -190,8 +191,8 @@ impl TrialsHome {
         }
     }
 
-    fn task(&self) -> &'static str {
-        setup::TASKS[self.task]
+    fn task(&self) -> Task {
+        Task::ALL[self.task]
     }
 
     /// The stored co-training checkpoints of the chosen task.
@@ -211,7 +212,7 @@ impl TrialsHome {
     }
 
     fn methods(&self) -> Vec<Method> {
-        setup::methods_of(self.task())
+        self.task().methods()
     }
 
     fn chosen_method(&self) -> Method {
@@ -221,12 +222,12 @@ impl TrialsHome {
 
     fn chosen_noise(&self) -> f64 {
         // The index is kept across tasks with fewer levels (GEOTACT has one), so a return finds it.
-        let noises = setup::noises_of(self.task());
+        let noises = self.task().noises();
         noises[self.noise.min(noises.len() - 1)]
     }
 
     fn geotact(&self) -> bool {
-        self.task() == "geotact"
+        self.task() == Task::Geotact
     }
 
     /// Whether the chosen method reads a setting.
@@ -251,7 +252,7 @@ impl TrialsHome {
             _ => None,
         };
         RunRequest {
-            task: setup::TASKS[self.task].into(),
+            task: self.task(),
             method: m.name.into(),
             noise: self.chosen_noise(),
             episodes: EPISODES[self.episodes],
@@ -340,7 +341,7 @@ impl TrialsHome {
             Setting::Task => {
                 // Each task has its own methods: the same one where both have it, else the first.
                 let name = self.chosen_method().name;
-                self.task = cycle(self.task, setup::TASKS.len());
+                self.task = cycle(self.task, Task::ALL.len());
                 // The other task's models do not judge this one's episodes, nor its policies drive them.
                 self.discriminator = 0;
                 self.policy = 0;
@@ -351,7 +352,7 @@ impl TrialsHome {
                 // GEOTACT's policies are per method.
                 self.policy = self.policy.min(self.task_checkpoints().len().saturating_sub(1));
             }
-            Setting::Noise => self.noise = cycle(self.noise, setup::noises_of(self.task()).len()),
+            Setting::Noise => self.noise = cycle(self.noise, self.task().noises().len()),
             Setting::Bed => self.bed = cycle(self.bed, geotact::BEDS.len()),
             Setting::Episodes => {
                 self.episodes = (self.episodes as i64 + step).clamp(0, EPISODES.len() as i64 - 1) as usize
@@ -381,7 +382,7 @@ impl TrialsHome {
         // background (the paper bed takes minutes), and kept for later runs.
         if watch
             && let Start::New(r) = &start
-            && r.task == "geotact"
+            && r.task == Task::Geotact
         {
             let (request, data) = (r.clone(), self.data_dir.clone());
             let bed = r.bed.clone().unwrap_or_else(|| geotact::DEFAULT_BED.into());
@@ -565,7 +566,7 @@ impl TrialsHome {
         };
         let noise = crate::tactile::trials::noise_text;
         let values = [
-            setup::TASKS[self.task].to_owned(),
+            self.task().name().to_owned(),
             m.name.to_owned(),
             if self.geotact() { "—".into() } else { noise(self.chosen_noise()) },
             if self.geotact() { geotact::BEDS[self.bed].into() } else { "—".into() },
@@ -590,7 +591,7 @@ impl TrialsHome {
                 .map(|(_, meta, n)| StoredRun {
                     id: meta.id.clone(),
                     status: meta.status.name().into(),
-                    method: task_method(&meta.task, &meta.method),
+                    method: task_method(meta.task, &meta.method),
                     discriminator: meta.discriminator_label(),
                     noise: meta.noise_label(),
                     episodes: format!("{n}/{}", meta.episodes),
@@ -601,7 +602,7 @@ impl TrialsHome {
                 .results
                 .iter()
                 .map(|r| ResultRow {
-                    method: task_method(&r.task, &r.method),
+                    method: task_method(r.task, &r.method),
                     discriminator: r.discriminator.clone(),
                     noise: r.noise_label(),
                     episodes: r.episodes.to_string(),
@@ -640,7 +641,7 @@ impl TrialsHome {
         }
         let m = self.chosen_method();
         match SETTINGS[self.setting] {
-            Setting::Task if self.task() == "tandem3d" => "tandem3d: identify one of ten YCB objects by touch, a \
+            Setting::Task if self.task() == Task::Tandem3d => "tandem3d: identify one of ten YCB objects by touch, a \
                  6-DOF finger moving 1 cm or turning 15° at a time (TANDEM3D); judged by PointNet++ on the contacts."
                 .into(),
             Setting::Task if self.geotact() => "geotact: retrieve one of seven YCB objects buried in a bin of \
@@ -650,12 +651,16 @@ impl TrialsHome {
             Setting::Task => "tandem: identify one of the paper's ten polygons by touch, a finger moving on a \
                               60 × 60 grid (TANDEM, 2D)."
                 .into(),
-            Setting::Method if self.task() == "tandem3d" => crate::tactile::tandem3d::explorers::about(m.name).into(),
+            Setting::Method if self.task() == Task::Tandem3d => {
+                crate::tactile::tandem3d::explorers::about(m.name).into()
+            }
             Setting::Method if self.geotact() => geotact::trials::about(m.name).into(),
             Setting::Method => m.about().into(),
-            Setting::Noise if self.task() == "tandem3d" => "How often a contact reading flips; 0.1 % comes with 2 mm \
+            Setting::Noise if self.task() == Task::Tandem3d => {
+                "How often a contact reading flips; 0.1 % comes with 2 mm \
                  of localisation noise, 0.025 % with 0.5 mm, the thesis's two settings."
-                .into(),
+                    .into()
+            }
             Setting::Noise if self.geotact() => {
                 "GEOTACT's trials read the fingers as they are; its noise (±1 cm, ±0.2 N) is the training's.".into()
             }
@@ -703,7 +708,7 @@ impl TrialsHome {
                     "No {} policy yet: `orthotact trials train-geotact --variant {}` makes one.",
                     m.name, m.name
                 ),
-                None if self.task() == "tandem3d" => {
+                None if self.task() == Task::Tandem3d => {
                     "No co-training checkpoint yet: `orthotact trials train-tandem --task tandem3d` makes one.".into()
                 }
                 None => "No co-training checkpoint yet: `orthotact trials train-tandem` makes one.".into(),
@@ -746,8 +751,8 @@ fn files_in(dir: &Path, keep: impl Fn(&Path) -> bool) -> Vec<PathBuf> {
 }
 
 /// A stored run's or row's method, with its task when it is not TANDEM's.
-fn task_method(task: &str, method: &str) -> String {
-    if task == "tandem" { method.to_owned() } else { format!("{method} ({task})") }
+fn task_method(task: Task, method: &str) -> String {
+    if task == Task::Tandem { method.to_owned() } else { format!("{method} ({task})") }
 }
 
 #[cfg(test)]
@@ -762,7 +767,7 @@ mod tests {
         t.setting = 0;
         t.update(Action::NextValue);
         let r = t.request();
-        assert_eq!((r.task.as_str(), r.method.as_str()), ("tandem3d", "edge-follower"));
+        assert_eq!((r.task, r.method.as_str()), (Task::Tandem3d, "edge-follower"));
         t.setting = 1;
         t.update(Action::NextValue);
         assert_eq!(t.request().method, "edge-icp", "the 3D methods cycle, in the thesis's order");
@@ -783,7 +788,7 @@ mod tests {
         let view = t.view(Vec::new());
         let value = |label: &str| view.settings.iter().find(|s| s.label == label).unwrap().value.clone();
         assert_eq!(value("discriminator"), "pointnet-small (first use)");
-        for m in setup::methods_of("tandem3d") {
+        for m in Task::Tandem3d.methods() {
             assert!(
                 crate::tactile::tandem3d::explorers::about(m.name).starts_with(m.name),
                 "{} says what it does",
@@ -793,7 +798,7 @@ mod tests {
         // Back to tandem: not-go-back is kept where both tasks have it.
         t.setting = 0;
         t.update(Action::PreviousValue);
-        assert_eq!((t.request().task.as_str(), t.request().method.as_str()), ("tandem", "not-go-back"));
+        assert_eq!((t.request().task, t.request().method.as_str()), (Task::Tandem, "not-go-back"));
     }
 
     #[test]
@@ -804,7 +809,7 @@ mod tests {
         // own method only: one of each learnt variant.
         use geotact::policy::{Checkpoint, Stage, TrainConfig};
         let stored = |name: &str, stages: Vec<Stage>| {
-            let dir = crate::tactile::cotrain::default_dir(dir.path(), "geotact", name);
+            let dir = crate::tactile::cotrain::default_dir(dir.path(), Task::Geotact, name);
             std::fs::create_dir_all(&dir).unwrap();
             let config = TrainConfig { stages, ..TrainConfig::curriculum("cpu", 10, 10) };
             let head = Checkpoint::fresh(config, Vec::new(), None);
@@ -820,8 +825,8 @@ mod tests {
         t.update(Action::PreviousValue);
         let r = t.request();
         assert_eq!(
-            (r.task.as_str(), r.method.as_str(), r.noise, r.bed.as_deref()),
-            ("geotact", "a2g", 0.0, Some("cpu")),
+            (r.task, r.method.as_str(), r.noise, r.bed.as_deref()),
+            (Task::Geotact, "a2g", 0.0, Some("cpu")),
             "the first method, noise-free readings, the default bed"
         );
         let setting =
@@ -866,14 +871,14 @@ mod tests {
         let listed = runs::list(dir.path()).unwrap().runs;
         assert_eq!(listed.len(), 2);
         assert!(
-            listed.iter().all(|(_, m, _)| m.task == "geotact" && m.bed.as_deref() == Some("tabletop")),
+            listed.iter().all(|(_, m, _)| m.task == Task::Geotact && m.bed.as_deref() == Some("tabletop")),
             "{listed:?}"
         );
         // Back to TANDEM: its noise level is where it was, and no bed.
         t.setting = 0;
         t.update(Action::NextValue);
         let r = t.request();
-        assert_eq!((r.task.as_str(), r.noise, r.bed), ("tandem", 0.005, None));
+        assert_eq!((r.task, r.noise, r.bed), (Task::Tandem, 0.005, None));
     }
 
     #[test]
@@ -899,7 +904,7 @@ mod tests {
         assert_eq!(offered(&mut t), [Some("cnn-long.json".into()), None, Some("cnn-long.json".into())]);
         t.setting = 0;
         t.update(Action::NextValue);
-        assert_eq!(t.request().task, "tandem3d");
+        assert_eq!(t.request().task, Task::Tandem3d);
         assert_eq!(t.request().discriminator, None, "a task change goes back to its default");
         assert_eq!(offered(&mut t), [Some("pointnet-long.json".into()), None, Some("pointnet-long.json".into())]);
     }

@@ -5,6 +5,7 @@ use crate::tactile::cotrain;
 use crate::tactile::runs::{self, RunMeta, RunStatus};
 use crate::tactile::setup::{self, RunRequest, Start};
 use crate::tactile::tandem2d::Shape;
+use crate::tactile::task::Task;
 use crate::tactile::trials;
 use anyhow::{Context, Result, bail};
 use clap::Subcommand;
@@ -95,8 +96,8 @@ pub enum TrialsCmd {
 #[derive(clap::Args, Debug)]
 pub struct TrainDiscriminatorArgs {
     /// tandem (CNN on grids) or tandem3d (PointNet++ on contact clouds)
-    #[arg(long, default_value = "tandem")]
-    task: String,
+    #[arg(long, value_enum, default_value = "tandem")]
+    task: Task,
     /// small (CPU) or paper
     #[arg(long, default_value = "small")]
     config: String,
@@ -128,8 +129,8 @@ pub struct TrainDiscriminatorArgs {
 #[derive(clap::Args, Debug)]
 pub struct TrainTandemArgs {
     /// tandem (2D polygons, CNNs) or tandem3d (YCB objects, PointNet++ explorer and discriminator)
-    #[arg(long, default_value = "tandem")]
-    task: String,
+    #[arg(long, value_enum, default_value = "tandem")]
+    task: Task,
     /// small (CPU) or paper
     #[arg(long, default_value = "small")]
     config: String,
@@ -180,22 +181,22 @@ impl TrainTandemArgs {
 /// SIGTERM, SIGHUP) ends it at the next rollout, after a checkpoint, and a second one at once.
 fn train_tandem_cmd(a: TrainTandemArgs, data_dir: &Path) -> Result<ExitCode> {
     use crate::tactile::cotrain::CurvePoint;
+    use crate::tactile::tandem;
     use crate::tactile::tandem3d::{Object3, cotrain::CoTrainConfig3, cotrain::Tandem3};
-    use crate::tactile::{setup::default_noise, tandem};
     type Trained = (u64, f64, Vec<CurvePoint>);
     type Work = Box<dyn FnOnce(&crate::jobs::Progress) -> Result<Trained> + Send>;
     let kind = cotrain::Variant::by_name(&a.variant)?;
     let name = format!("{}-{}-seed{}", a.variant, a.config, a.seed);
-    let dir = a.out.clone().unwrap_or_else(|| cotrain::default_dir(data_dir, &a.task, &name));
+    let dir = a.out.clone().unwrap_or_else(|| cotrain::default_dir(data_dir, a.task, &name));
     let device = crate::learn::default_device();
     let (job_dir, init) = (dir.clone(), a.discriminator.clone());
     let noise = match a.noise {
         Some(n) if !(0.0..=1.0).contains(&n) => bail!("--noise {n}: a probability, 0 to 1"),
         Some(n) => n,
-        None => default_noise(&a.task),
+        None => a.task.default_noise(),
     };
-    let (shape, work): (String, Work) = match a.task.as_str() {
-        "tandem" => {
+    let (shape, work): (String, Work) = match a.task {
+        Task::Tandem => {
             let shapes = Shape::load_set(a.objects.as_deref())?;
             let cfg = a.apply(tandem::CoTrainConfig::by_name(&a.config, shapes.len() as i64)?, kind, noise);
             let shape = cfg.describe();
@@ -208,7 +209,7 @@ fn train_tandem_cmd(a: TrainTandemArgs, data_dir: &Path) -> Result<ExitCode> {
                 }),
             )
         }
-        "tandem3d" => {
+        Task::Tandem3d => {
             if a.objects.is_some() {
                 bail!("--task tandem3d trains on the ten built-in YCB objects: no --objects");
             }
@@ -224,7 +225,7 @@ fn train_tandem_cmd(a: TrainTandemArgs, data_dir: &Path) -> Result<ExitCode> {
                 }),
             )
         }
-        other => bail!("--task {other}: tandem or tandem3d"),
+        Task::Geotact => bail!("--task geotact: GEOTACT's policy trains with `trials train-geotact`"),
     };
     if dir.join("checkpoint.json").exists() {
         eprintln!("resuming the checkpoint in {}", dir.display());
@@ -246,8 +247,8 @@ fn train_tandem_cmd(a: TrainTandemArgs, data_dir: &Path) -> Result<ExitCode> {
 pub struct RunArgs {
     /// tandem (2D polygons), tandem3d (YCB objects, 6-DOF finger) or geotact (retrieval from a
     /// granular bed)
-    #[arg(long, default_value = "tandem")]
-    task: String,
+    #[arg(long, value_enum, default_value = "tandem")]
+    task: Task,
     /// tandem and tandem3d: random-walk, not-go-back, info-gain, edge-follower, edge-icp, tandem,
     /// ppo-icp or all-in-one (tandem only: edge-follower-seek); geotact: a2g, a2g-push, geotact,
     /// tabletop-only or granular-only
@@ -296,7 +297,7 @@ impl RunArgs {
             Some(dir) => Start::Resume(dir),
             None => Start::New(RunRequest {
                 bed: self.bed,
-                noise: self.noise.unwrap_or_else(|| setup::default_noise(&self.task)),
+                noise: self.noise.unwrap_or_else(|| self.task.default_noise()),
                 task: self.task,
                 method: self.method.unwrap_or_default(),
                 episodes: self.episodes,
@@ -328,10 +329,12 @@ fn ensure_discriminator(start: &Start, data_dir: &Path) -> Result<()> {
 pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result<ExitCode> {
     match cmd {
         TrialsCmd::Objects { objects, generate, seed, out } => objects_cmd(objects.as_deref(), generate, seed, out),
-        TrialsCmd::TrainDiscriminator(args) => match args.task.as_str() {
-            "tandem" => train_cnn_cmd(args, data_dir),
-            "tandem3d" => train_pointnet_cmd(args, data_dir),
-            other => bail!("--task {other}: tandem (the CNN) or tandem3d (PointNet++)"),
+        TrialsCmd::TrainDiscriminator(args) => match args.task {
+            Task::Tandem => train_cnn_cmd(args, data_dir),
+            Task::Tandem3d => train_pointnet_cmd(args, data_dir),
+            Task::Geotact => {
+                bail!("--task geotact: nothing discriminates in retrieval (tandem: the CNN, tandem3d: PointNet++)")
+            }
         },
         TrialsCmd::TrainTandem(args) => train_tandem_cmd(args, data_dir),
         TrialsCmd::CalibrateGeotact { bed, grain_mm, dt_ms, seed, json } => {
@@ -553,7 +556,7 @@ fn train_geotact_cmd(a: TrainGeotactArgs, data_dir: &Path) -> Result<ExitCode> {
     }
     config.check()?;
     let dir = a.out.clone().unwrap_or_else(|| {
-        cotrain::default_dir(data_dir, "geotact", &format!("{}-{}-seed{}", a.variant, a.bed, a.seed))
+        cotrain::default_dir(data_dir, Task::Geotact, &format!("{}-{}-seed{}", a.variant, a.bed, a.seed))
     });
     let (init, cache) = (a.init.clone(), setup::beds_dir(data_dir));
     let stages: Vec<String> = config.stages.iter().map(|s| format!("{} {} steps", s.bed, s.steps)).collect();
@@ -585,7 +588,7 @@ fn train_geotact_cmd(a: TrainGeotactArgs, data_dir: &Path) -> Result<ExitCode> {
 
 /// `train-discriminator --task tandem`: the CNN on explorers' partial grids.
 fn train_cnn_cmd(a: TrainDiscriminatorArgs, data_dir: &Path) -> Result<ExitCode> {
-    let noise = a.noise.unwrap_or_else(|| setup::default_noise("tandem"));
+    let noise = a.noise.unwrap_or_else(|| Task::Tandem.default_noise());
     let explorers = if a.explorers.is_empty() {
         ["edge-follower", "not-go-back", "random-walk"].map(String::from).to_vec()
     } else {
@@ -625,7 +628,7 @@ fn train_pointnet_cmd(a: TrainDiscriminatorArgs, data_dir: &Path) -> Result<Exit
     let collection = crate::tactile::tandem3d::pointnet::Collection3 {
         explorers,
         episodes: a.episodes,
-        noise: crate::tactile::tandem3d::Noise3::of_flip(a.noise.unwrap_or_else(|| setup::default_noise("tandem3d")))
+        noise: crate::tactile::tandem3d::Noise3::of_flip(a.noise.unwrap_or_else(|| Task::Tandem3d.default_noise()))
             .into(),
         seed: a.seed,
         per_episode: a.per_episode,

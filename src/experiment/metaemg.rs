@@ -66,7 +66,7 @@ impl Options {
     pub fn small(scenario: Scenario) -> Self {
         Options {
             scenario,
-            model: MlpConfig { channels: 8, window: 200, hidden: [64, 32], classes: 3 },
+            model: MlpConfig::paper(),
             maml: MamlConfig::small(),
             spec: WindowSpec { window: 200, stride: 10 },
             converged_epochs: 50,

@@ -4,14 +4,17 @@
 //! EMG-only LDA on the complete data set; the three partial methods train on what the abbreviated
 //! protocol collects (arm off table, motor on, one recording): SE-partial an EMG-only LDA,
 //! SM-partial the multimodal ensemble frozen, DSSM-partial the same ensemble adapting on the
-//! unlabelled test stream. Metric: the thesis's motor-command accuracy (the orthosis pose the 5 Hz
-//! decisions leave, after the median filter), and the decisions' intent accuracy beside it.
+//! unlabelled test stream. Metric: the thesis's motor-command accuracy (the orthosis pose the
+//! predictions leave against the pose the cues ask for), scored as the thesis scores it, at every
+//! time point of the model's own predictions, no median filter; beside it the live pipeline's
+//! (the 5 Hz decisions after the median filter) and those decisions' intent accuracy. The
+//! thesis's Wilcoxon tests run over test sets (each held-out complete data set of each session).
 //! A fifth column, SM-full, is not the paper's: for reference, the frozen ensemble trained on
 //! every labelled recording, the unseen conditions included.
 
 use crate::config::Library;
 use crate::intent::input::Rows;
-use crate::intent::live::filtered_predictions;
+use crate::intent::live::raw_and_filtered_predictions;
 use crate::intent::metrics::{DECISION_HZ, decision_accuracy, decision_samples, motor_command_accuracy};
 use crate::intent::model::IntentModel;
 use crate::jobs::Progress;
@@ -33,8 +36,13 @@ pub const PAPER: [f64; 4] = [73.0, 71.5, 73.2, 79.3];
 pub struct Row {
     pub subject: String,
     pub seed: u64,
-    /// Motor-command accuracy per method, in [`METHODS`] order.
+    /// Motor-command accuracy per method, in [`METHODS`] order, as the thesis scores it: every
+    /// time point of the unfiltered predictions, over every test set.
     pub accuracy: [f64; 4],
+    /// The same per held-out complete data set (test set), in recording order.
+    pub test_sets: Vec<[f64; 4]>,
+    /// Motor-command accuracy as the live pipeline scores it (5 Hz decisions, median filter).
+    pub live: [f64; 4],
     /// The decisions' intent accuracy per method.
     pub decision_accuracy: [f64; 4],
     /// Ensemble updates DSSM made on the test stream.
@@ -51,8 +59,13 @@ pub struct Outcome {
     pub sm_full_mean: f64,
     /// Mean intent accuracy of the decisions per method.
     pub decision_mean: [f64; 4],
-    /// One-sided rank-sum p-values, DSSM-partial greater than each other method.
+    /// Mean live motor-command accuracy per method.
+    pub live_mean: [f64; 4],
+    /// One-sided rank-sum p-values, DSSM-partial greater than each other method, over the test
+    /// sets (the thesis's thesis scoring).
     pub p_dssm_greater: [(String, Option<f64>); 3],
+    /// The test sets the p-values are over.
+    pub test_sets: usize,
 }
 
 /// The recordings of `files`, read once: every method and input reads them from here.
@@ -75,21 +88,60 @@ fn merged(parts: &[(Rows, f64)]) -> Rows {
     all
 }
 
-/// Motor-command accuracy and the decisions' intent accuracy over the test recordings, in
-/// session order, as the live pipeline runs: the model sees every sample, its probabilities pass
-/// the median filter (fresh for each recording), and a decision goes out at 5 Hz. An adapting
-/// model carries what it learned from one recording to the next.
-fn score(model: &mut dyn IntentModel, test: &[(Rows, f64)]) -> (f64, f64) {
-    let (mut motor, mut intent, mut decisions) = (0.0, 0.0, 0.0);
+/// One method's scores over the test recordings.
+#[derive(Debug, Clone, Copy, Default)]
+struct Scores {
+    /// The thesis's: every time point of the unfiltered predictions.
+    thesis: f64,
+    /// The live pipeline's: the 5 Hz decisions after the median filter, and their intent.
+    live: f64,
+    intent: f64,
+}
+
+/// One method over the test recordings, in session order, as the live pipeline feeds it: the
+/// model sees every sample once (an adapting model carries what it learned from one recording to
+/// the next); its unfiltered predictions are scored at every time point, its filtered ones at the
+/// 5 Hz decisions. `sets[k]` lists the recordings of test set `k`; the result is per set.
+fn score(model: &mut dyn IntentModel, test: &[(Rows, f64)], sets: &[Vec<usize>]) -> Vec<Scores> {
+    let mut per_recording = Vec::with_capacity(test.len());
     for (rows, rate) in test {
-        let pred = filtered_predictions(model, rows);
+        let (raw, filtered) = raw_and_filtered_predictions(model, rows);
         let truth = rows.labels_u8();
-        let n = decision_samples(pred.len(), *rate, DECISION_HZ).len() as f64;
-        motor += motor_command_accuracy(&pred, &truth, *rate, DECISION_HZ) * n;
-        intent += decision_accuracy(&pred, &truth, *rate, DECISION_HZ) * n;
-        decisions += n;
+        let n = decision_samples(filtered.len(), *rate, DECISION_HZ).len() as f64;
+        per_recording.push((
+            motor_command_accuracy(&raw, &truth, *rate, *rate) * raw.len() as f64,
+            raw.len() as f64,
+            motor_command_accuracy(&filtered, &truth, *rate, DECISION_HZ) * n,
+            decision_accuracy(&filtered, &truth, *rate, DECISION_HZ) * n,
+            n,
+        ));
     }
-    if decisions > 0.0 { (motor / decisions, intent / decisions) } else { (0.0, 0.0) }
+    let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
+    sets.iter()
+        .map(|set| {
+            let sum = |f: fn(&(f64, f64, f64, f64, f64)) -> f64| set.iter().map(|&i| f(&per_recording[i])).sum::<f64>();
+            Scores {
+                thesis: ratio(sum(|r| r.0), sum(|r| r.1)),
+                live: ratio(sum(|r| r.2), sum(|r| r.4)),
+                intent: ratio(sum(|r| r.3), sum(|r| r.4)),
+            }
+        })
+        .collect()
+}
+
+/// The held-out recordings (in session order) grouped into test sets: a complete data set holds
+/// one recording of each condition, so a set ends where a condition comes again.
+fn test_sets(meta: &crate::session::SessionMeta, test: &[String]) -> Vec<Vec<usize>> {
+    let condition = |f: &String| meta.recordings.iter().find(|r| &r.file == f).map(|r| r.condition);
+    let mut sets: Vec<Vec<usize>> = Vec::new();
+    for (i, f) in test.iter().enumerate() {
+        let c = condition(f);
+        match sets.last_mut() {
+            Some(set) if !set.iter().any(|&j| condition(&test[j]) == c) => set.push(i),
+            _ => sets.push(vec![i]),
+        }
+    }
+    sets
 }
 
 /// The abbreviated protocol's condition: what the partial methods train on.
@@ -146,19 +198,32 @@ pub fn score_session(subject: &str, seed: u64, dir: &Path) -> Result<Row> {
     let mut sm = ensemble(false).fit(&mm_train)?;
     let mut dssm = ensemble(true).fit(&mm_train)?;
     let mut sm_full = ensemble(false).fit(&merged(&rows(&full, InputSpec::Multimodal)?))?;
-    let scores = [
-        score(se_full.as_mut(), &emg_test),
-        score(se_partial.as_mut(), &emg_test),
-        score(sm.as_mut(), &mm_test),
-        score(dssm.as_mut(), &mm_test),
-    ];
-    let sm_full = score(sm_full.as_mut(), &mm_test).0;
+    let sets = test_sets(&info.meta, &parts.test);
+    let all = [(0..test.len()).collect::<Vec<_>>()];
+    // Per test set and over all of them from one pass: an adapting model runs once, in order.
+    let mut methods: Vec<(Vec<Scores>, Scores)> = Vec::new();
+    for (model, rows) in [
+        (se_full.as_mut(), &emg_test),
+        (se_partial.as_mut(), &emg_test),
+        (sm.as_mut(), &mm_test),
+        (dssm.as_mut(), &mm_test),
+    ] {
+        let mut both: Vec<Vec<usize>> = sets.clone();
+        both.push(all[0].clone());
+        let mut scored = score(model, rows, &both);
+        let whole = scored.pop().unwrap_or_default();
+        methods.push((scored, whole));
+    }
+    let sm_full = score(sm_full.as_mut(), &mm_test, &all)[0].thesis;
     let dssm_updates = dssm.describe().split('(').nth(1).and_then(|s| s.split(' ').next()?.parse().ok()).unwrap_or(0);
+    let of = |f: fn(&Scores) -> f64| std::array::from_fn(|m| f(&methods[m].1));
     Ok(Row {
         subject: subject.into(),
         seed,
-        accuracy: scores.map(|s| s.0),
-        decision_accuracy: scores.map(|s| s.1),
+        accuracy: of(|s| s.thesis),
+        test_sets: (0..sets.len()).map(|k| std::array::from_fn(|m| methods[m].0[k].thesis)).collect(),
+        live: of(|s| s.live),
+        decision_accuracy: of(|s| s.intent),
         dssm_updates,
         sm_full,
     })
@@ -240,15 +305,31 @@ fn outcome(out: Vec<Row>) -> Outcome {
     let column = |m: usize| out.iter().map(|r| r.accuracy[m]).collect::<Vec<f64>>();
     let mean_ = [0, 1, 2, 3].map(|m| mean(&column(m)));
     let sd_ = [0, 1, 2, 3].map(|m| sd(&column(m)));
-    let p = |m: usize| (METHODS[m].to_owned(), rank_sum_greater(&column(3), &column(m)).map(|r| r.p));
+    // Over test sets, as the thesis tests: every held-out complete data set of every session.
+    let sets = |m: usize| out.iter().flat_map(|r| r.test_sets.iter().map(move |t| t[m])).collect::<Vec<f64>>();
+    let p = |m: usize| (METHODS[m].to_owned(), rank_sum_greater(&sets(3), &sets(m)).map(|r| r.p));
     let sm_full_mean = mean(&out.iter().map(|r| r.sm_full).collect::<Vec<f64>>());
-    let decision_mean = [0, 1, 2, 3].map(|m| mean(&out.iter().map(|r| r.decision_accuracy[m]).collect::<Vec<f64>>()));
-    Outcome { p_dssm_greater: [p(0), p(1), p(2)], rows: out, mean: mean_, sd: sd_, sm_full_mean, decision_mean }
+    let over =
+        |f: fn(&Row, usize) -> f64| [0, 1, 2, 3].map(|m| mean(&out.iter().map(|r| f(r, m)).collect::<Vec<f64>>()));
+    Outcome {
+        p_dssm_greater: [p(0), p(1), p(2)],
+        test_sets: sets(0).len(),
+        decision_mean: over(|r, m| r.decision_accuracy[m]),
+        live_mean: over(|r, m| r.live[m]),
+        rows: out,
+        mean: mean_,
+        sd: sd_,
+        sm_full_mean,
+    }
 }
 
 pub fn render(o: &Outcome) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "SemiEMG — motor-command accuracy (%), the orthosis pose the 5 Hz decisions leave\n");
+    let _ = writeln!(
+        s,
+        "SemiEMG — motor-command accuracy (%), the orthosis pose the predictions leave, at every time point\n\
+         (the thesis's scoring: the model's own predictions, no median filter)\n"
+    );
     let _ = writeln!(
         s,
         "{:<8} {:>5} {:>9} {:>11} {:>11} {:>13} {:>8} {:>9}",
@@ -280,27 +361,25 @@ pub fn render(o: &Outcome) -> String {
         "",
         o.sm_full_mean * 100.0
     );
+    // One line of four figures (percent) under the methods' columns.
+    let mut line = |label: &str, v: [f64; 4]| {
+        let _ = writeln!(s, "{label:<14} {:>9.1} {:>11.1} {:>11.1} {:>13.1}", v[0], v[1], v[2], v[3]);
+    };
+    line("paper (5 pts)", PAPER);
+    line("live‡", o.live_mean.map(|v| v * 100.0));
+    line("intent acc.†", o.decision_mean.map(|v| v * 100.0));
     let _ = writeln!(
         s,
-        "{:<14} {:>9.1} {:>11.1} {:>11.1} {:>13.1}",
-        "paper (5 pts)", PAPER[0], PAPER[1], PAPER[2], PAPER[3]
-    );
-    let _ = writeln!(
-        s,
-        "{:<14} {:>9.1} {:>11.1} {:>11.1} {:>13.1}",
-        "intent acc.†",
-        o.decision_mean[0] * 100.0,
-        o.decision_mean[1] * 100.0,
-        o.decision_mean[2] * 100.0,
-        o.decision_mean[3] * 100.0
-    );
-    let _ = writeln!(
-        s,
-        "\n† the decisions' intent against the cue (relax scored as relax), where motor-command accuracy\n  \
+        "\n‡ as the live pipeline scores it: the 5 Hz decisions after the median filter of 20.\n\
+         † those decisions' intent against the cue (relax scored as relax), where motor-command accuracy\n  \
          scores the pose they leave the orthosis in (relax keeps it).\n\n* not in the paper: the frozen ensemble trained on every labelled recording of the complete\n  \
          protocol, the unseen conditions included (a reference)."
     );
-    let _ = writeln!(s, "\nOne-sided Wilcoxon rank-sum, DSSM-partial > method (n = {} each):", o.rows.len());
+    let _ = writeln!(
+        s,
+        "\nOne-sided Wilcoxon rank-sum over test sets, DSSM-partial > method (n = {} each, thesis scoring):",
+        o.test_sets
+    );
     for (name, p) in &o.p_dssm_greater {
         let _ = writeln!(s, "  vs {name:<11} p = {}", p.map(|p| format!("{p:.4}")).unwrap_or_else(|| "—".into()));
     }

@@ -164,8 +164,25 @@ pub fn filtered_predictions(model: &mut dyn IntentModel, rows: &Rows) -> Vec<u8>
     filtered_probabilities(model, rows).iter().map(|p| argmax(p) as u8).collect()
 }
 
+/// From one pass (an adapting model sees each row once): the model's own prediction of every
+/// row, unfiltered (the thesis's per-time-point scoring), and the median-filtered one the live
+/// pipeline decides from.
+pub fn raw_and_filtered_predictions(model: &mut dyn IntentModel, rows: &Rows) -> (Vec<u8>, Vec<u8>) {
+    through_filter(model, rows, |raw, filtered| (argmax(&raw) as u8, argmax(&filtered) as u8)).into_iter().unzip()
+}
+
 /// The median-filtered probabilities of every row, as the live pipeline's decisions read them.
 pub fn filtered_probabilities(model: &mut dyn IntentModel, rows: &Rows) -> Vec<Vec<f64>> {
+    through_filter(model, rows, |_, filtered| filtered)
+}
+
+/// Every row through the model and the median filter, as the live pipeline runs them: `each`
+/// gets the model's probabilities and the filtered ones.
+fn through_filter<T>(
+    model: &mut dyn IntentModel,
+    rows: &Rows,
+    mut each: impl FnMut(Vec<f64>, Vec<f64>) -> T,
+) -> Vec<T> {
     // One filter per class the model gives a probability for (a data set may have more than 3).
     let mut median: Vec<MedianFilter> = Vec::new();
     rows.x
@@ -175,7 +192,8 @@ pub fn filtered_probabilities(model: &mut dyn IntentModel, rows: &Rows) -> Vec<V
             if median.len() < raw.len() {
                 median.resize_with(raw.len(), || MedianFilter::new(MEDIAN_WINDOW));
             }
-            raw.iter().zip(median.iter_mut()).map(|(p, m)| m.push(*p)).collect()
+            let filtered = raw.iter().zip(median.iter_mut()).map(|(p, m)| m.push(*p)).collect();
+            each(raw, filtered)
         })
         .collect()
 }

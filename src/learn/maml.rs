@@ -196,6 +196,8 @@ pub fn meta_loss(params: &[Tensor], tasks: &[&Task], cfg: &MamlConfig) -> Tensor
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MamlConfig {
     pub epochs: usize,
+    /// Tasks per outer Adam step; 0 (the thesis's) accumulates the query-loss gradients of every
+    /// training task and steps once per epoch.
     pub tasks_per_step: usize,
     /// Adam steps of the inner loop, at `inner_lr`.
     pub inner_steps: usize,
@@ -217,11 +219,12 @@ pub struct MamlConfig {
 
 impl MamlConfig {
     /// The thesis: Adam in both loops, inner lr 1e-4, outer lr 5e-4 ×0.9 every 10 epochs, 50
-    /// epochs; 3 adaptation epochs at test time.
+    /// epochs, one outer step per epoch over every training task's query loss; 3 adaptation
+    /// epochs at test time.
     pub fn paper() -> Self {
         MamlConfig {
             epochs: 50,
-            tasks_per_step: 4,
+            tasks_per_step: 0,
             inner_steps: 3,
             inner_lr: 1e-4,
             outer_lr: 5e-4,
@@ -235,17 +238,11 @@ impl MamlConfig {
         }
     }
 
-    /// A CPU configuration for the narrower network: two tasks per outer step, 40 epochs, and
-    /// larger rates (the small network's weights are fewer and larger).
+    /// The CPU configuration: the thesis's loops and rates (issue 36: a CPU is no reason to
+    /// change them); what differs is in [`crate::experiment::metaemg::Options::small`], the
+    /// windows' stride.
     pub fn small() -> Self {
-        MamlConfig {
-            epochs: 40,
-            tasks_per_step: 2,
-            inner_lr: 1e-3,
-            outer_lr: 1e-3,
-            pretrain_lr: 2e-3,
-            ..MamlConfig::paper()
-        }
+        MamlConfig::paper()
     }
 }
 
@@ -270,12 +267,26 @@ pub fn meta_train(
         rng_order.sort_by_key(|i| (i.wrapping_mul(2654435761).wrapping_add(shift)) % 1_000_003);
         let mut total = 0.0;
         let mut batches = 0;
-        for chunk in rng_order.chunks(cfg.tasks_per_step.max(1)) {
-            let batch: Vec<&Task> = chunk.iter().map(|i| &tasks[*i]).collect();
-            let l = meta_loss(&model.params, &batch, cfg);
-            opt.backward_step(&l);
-            total += l.double_value(&[]);
-            batches += 1;
+        if cfg.tasks_per_step == 0 {
+            // The thesis's outer loop: every task's query loss, its gradient accumulated one task
+            // at a time (one graph in memory), then one step.
+            opt.zero_grad();
+            let n = rng_order.len().max(1) as f64;
+            for i in &rng_order {
+                let l = meta_loss(&model.params, &[&tasks[*i]], cfg);
+                (&l / n).backward();
+                total += l.double_value(&[]);
+            }
+            opt.step();
+            batches = rng_order.len();
+        } else {
+            for chunk in rng_order.chunks(cfg.tasks_per_step) {
+                let batch: Vec<&Task> = chunk.iter().map(|i| &tasks[*i]).collect();
+                let l = meta_loss(&model.params, &batch, cfg);
+                opt.backward_step(&l);
+                total += l.double_value(&[]);
+                batches += 1;
+            }
         }
         curve.push(total / batches.max(1) as f64);
         progress.report(
@@ -391,9 +402,17 @@ mod tests {
             ..MamlConfig::small()
         };
         let before = meta_loss(&m.params, &refs, &cfg).double_value(&[]);
+        let mut whole = FunctionalMlp::new(m.config, 5, Device::Cpu);
         meta_train(&mut m, &tasks, &cfg, &Progress::unwatched()).unwrap();
         let after = meta_loss(&m.params, &refs, &cfg).double_value(&[]);
         assert!(after < before, "meta-loss {before} → {after}");
+        // The thesis's outer loop (every task's gradient accumulated, one step per epoch) takes the
+        // same step as one batch of all six tasks.
+        meta_train(&mut whole, &tasks, &MamlConfig { tasks_per_step: 0, ..cfg }, &Progress::unwatched()).unwrap();
+        for (a, b) in m.params.iter().zip(&whole.params) {
+            let diff = (a - b).abs().max().double_value(&[]);
+            assert!(diff < 1e-6, "accumulated and batched steps differ by {diff}");
+        }
     }
 
     fn to_float(s: WindowSet) -> WindowSet {

@@ -681,11 +681,12 @@ pub fn distributions(inputs: &[PolicyInput]) -> Result<Vec<Vec<f32>>> {
 }
 
 /// Where a task's training (co-training, or GEOTACT's policy) keeps its checkpoints by default.
-pub fn default_dir(data_dir: &Path, task: &str, name: &str) -> PathBuf {
+pub fn default_dir(data_dir: &Path, task: super::task::Task, name: &str) -> PathBuf {
+    use super::task::Task;
     let folder = match task {
-        "tandem3d" => "tandem3d-training",
-        "geotact" => "geotact-training",
-        _ => "tandem",
+        Task::Tandem3d => "tandem3d-training",
+        Task::Geotact => "geotact-training",
+        Task::Tandem => "tandem",
     };
     super::runs::runs_dir(data_dir).join(folder).join(name)
 }

@@ -16,4 +16,5 @@ pub mod setup;
 pub mod tandem;
 pub mod tandem2d;
 pub mod tandem3d;
+pub mod task;
 pub mod trials;

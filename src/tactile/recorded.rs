@@ -419,7 +419,7 @@ pub fn import(req: &ImportRequest, data_dir: &Path, progress: &Progress) -> Resu
     let meta = RunMeta {
         format: runs::FORMAT,
         id: String::new(),
-        task: "tandem".into(),
+        task: super::task::Task::Tandem,
         method: method.name.into(),
         explorer: "robot".into(),
         policy: None,

@@ -47,7 +47,7 @@ pub struct RunMeta {
     pub format: u32,
     /// `<date>_<n>`
     pub id: String,
-    pub task: String,
+    pub task: super::task::Task,
     pub method: String,
     pub explorer: String,
     /// The co-training checkpoint of a learnt explorer.
@@ -110,7 +110,7 @@ impl RunMeta {
 /// Rows per (method, discriminator, noise), episodes of several runs pooled; an episode present
 /// twice (the same seed and index) counts once. Also says which runs had unreadable lines.
 pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
-    type Key = (String, String, u64, String, bool);
+    type Key = (String, String, u64, super::task::Task, bool);
     let mut groups: Vec<(Key, Vec<EpisodeRecord>)> = Vec::new();
     let (mut seen, mut warnings) = (std::collections::HashSet::new(), Vec::new());
     for dir in dirs {
@@ -122,7 +122,7 @@ pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
             meta.method.clone(),
             meta.discriminator_label(),
             (meta.noise * 1e6).round() as u64,
-            meta.task.clone(),
+            meta.task,
             meta.source.is_some(),
         );
         let pos = match groups.iter().position(|(k, _)| *k == key) {
@@ -141,20 +141,13 @@ pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
     let order = |m: &str| super::trials::PAPER.iter().position(|(p, _)| *p == m).unwrap_or(usize::MAX);
     // TANDEM's rows first, then TANDEM3D's, each in the paper's order.
     groups.sort_by(|a, b| {
-        (&a.0.3, a.0.4, order(&a.0.0), &a.0.0, a.0.2, &a.0.1).cmp(&(
-            &b.0.3,
-            b.0.4,
-            order(&b.0.0),
-            &b.0.0,
-            b.0.2,
-            &b.0.1,
-        ))
+        (a.0.3, a.0.4, order(&a.0.0), &a.0.0, a.0.2, &a.0.1).cmp(&(b.0.3, b.0.4, order(&b.0.0), &b.0.0, b.0.2, &b.0.1))
     });
     let rows = groups
         .iter()
         .map(|((m, d, n, t, real), eps)| match real {
-            true => Row::real(t, m, d, eps),
-            false => Row::new(t, m, d, *n as f64 / 1e6, eps),
+            true => Row::real(*t, m, d, eps),
+            false => Row::new(*t, m, d, *n as f64 / 1e6, eps),
         })
         .collect();
     Ok((rows, warnings))
@@ -326,7 +319,7 @@ mod tests {
         RunMeta {
             format: FORMAT,
             id: String::new(),
-            task: "tandem".into(),
+            task: crate::tactile::task::Task::Tandem,
             method: "edge-icp".into(),
             explorer: "edge-follower".into(),
             policy: None,

@@ -17,6 +17,7 @@ use super::tandem3d::icp::{self as icp3, Icp3};
 use super::tandem3d::pointnet::{self, Collection3, PointNet, PointNetConfig, PointNetFile};
 use super::tandem3d::trials::{Batch3, ExplorerFactory3, Judge3};
 use super::tandem3d::{Noise3, Object3};
+use super::task::Task;
 use super::trials::{self, Batch, DiscriminatorKind, EpisodeRecord, ExplorerFactory, Method, Row};
 use crate::jobs::Progress;
 use anyhow::{Context, Result, bail};
@@ -28,46 +29,11 @@ use std::path::{Path, PathBuf};
 /// spin between the network's small parallel regions (docs/benchmarks.md).
 pub const INFERENCE_THREADS: i32 = 1;
 
-/// The tasks a run can be of.
-pub const TASKS: [&str; 3] = ["tandem", "tandem3d", "geotact"];
-
-/// The methods a task runs, in the paper's order.
-pub fn methods_of(task: &str) -> Vec<Method> {
-    match task {
-        "tandem3d" => trials::METHODS_3D.to_vec(),
-        "geotact" => geotact::trials::METHODS.iter().filter_map(|m| geotact::trials::method(m).ok()).collect(),
-        _ => trials::METHODS.to_vec(),
-    }
-}
-
-/// The noise levels a task's paper measured at, and none.
-pub fn noises_of(task: &str) -> &'static [f64] {
-    match task {
-        "tandem3d" => &[0.001, 0.00025, 0.0],
-        // GEOTACT's trials read the fingers as they are: its noise is the training's.
-        "geotact" => &[0.0],
-        _ => &[0.001, 0.005, 0.0],
-    }
-}
-
-/// A task's default noise: the higher of its paper's two levels.
-pub fn default_noise(task: &str) -> f64 {
-    match task {
-        "tandem3d" => 0.001,
-        // GEOTACT evaluates on noise-free readings; its noise is the training's.
-        "geotact" => 0.0,
-        _ => 0.005,
-    }
-}
-
 /// Whether a run can be watched live, checked before anything is trained or written.
 pub fn check_watch(start: &Start) -> Result<()> {
-    let task = match start {
-        Start::New(r) => r.task.clone(),
-        Start::Resume(dir) => runs::load(dir)?.0.task,
-    };
-    if !TASKS.contains(&task.as_str()) {
-        bail!("no monitor for task `{task}` (one of {})", TASKS.join(", "));
+    // Every task has a monitor; a stored run must still be readable.
+    if let Start::Resume(dir) = start {
+        runs::load(dir)?;
     }
     Ok(())
 }
@@ -75,7 +41,7 @@ pub fn check_watch(start: &Start) -> Result<()> {
 /// A new run as the experimenter asks for it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunRequest {
-    pub task: String,
+    pub task: Task,
     pub method: String,
     /// Probability that a contact reading flips.
     pub noise: f64,
@@ -95,7 +61,7 @@ pub struct RunRequest {
 impl Default for RunRequest {
     fn default() -> Self {
         RunRequest {
-            task: "tandem".into(),
+            task: Task::Tandem,
             method: "edge-follower".into(),
             noise: 0.005,
             episodes: 1000,
@@ -171,10 +137,10 @@ impl Default for FirstUseBudget {
 /// [`train_first_use`] before [`open`]ing the run.
 pub fn needs_first_use(start: &Start, data_dir: &Path) -> Result<Option<FirstUse>> {
     let Start::New(r) = start else { return Ok(None) };
-    if r.task == "geotact" {
+    if r.task == Task::Geotact {
         return Ok(None);
     }
-    if r.task == "tandem3d" {
+    if r.task == Task::Tandem3d {
         let file = default_pointnet(data_dir);
         let pointnet = check(r)?.discriminator == DiscriminatorKind::PointNet;
         let uses_default = pointnet && r.discriminator.is_none() && r.policy.is_none();
@@ -257,14 +223,8 @@ fn train_first_pointnet(file: &Path, collection: Collection3, progress: &Progres
 /// Checks a request against what is stored, without opening anything: the names and ranges,
 /// the policy's variant, the discriminator's objects. The console checks before it starts a job.
 pub fn check(r: &RunRequest) -> Result<Method> {
-    if r.task == "geotact" {
+    if r.task == Task::Geotact {
         return check_geotact(r);
-    }
-    if !TASKS.contains(&r.task.as_str()) {
-        bail!(
-            "--task {}: `tandem` (2D identification), `tandem3d` (3D identification) and `geotact` (retrieval) run here",
-            r.task
-        );
     }
     if r.bed.is_some() {
         bail!("--bed: GEOTACT's granular bed; --task {} has none", r.task);
@@ -275,7 +235,7 @@ pub fn check(r: &RunRequest) -> Result<Method> {
     if r.episodes == 0 {
         bail!("--episodes 0: a run needs at least one episode");
     }
-    let three = r.task == "tandem3d";
+    let three = r.task == Task::Tandem3d;
     let method = if three {
         let Some(method) = trials::METHODS_3D.iter().find(|m| m.name == r.method) else {
             let names: Vec<&str> = trials::METHODS_3D.iter().map(|m| m.name).collect();
@@ -390,9 +350,9 @@ pub fn open(start: Start, data_dir: &Path, parallel: usize) -> Result<OpenRun> {
         Start::New(r) => (RunWriter::create(data_dir, describe(&r, data_dir)?)?, Vec::new()),
     };
     let meta = &writer.meta;
-    let work = if meta.task == "geotact" {
+    let work = if meta.task == Task::Geotact {
         Work::Geotact { course: geotact_course(meta, &writer.dir, data_dir, parallel)? }
-    } else if meta.task == "tandem3d" {
+    } else if meta.task == Task::Tandem3d {
         let objects = run_objects3(meta, &writer.dir)?;
         let (discriminator, explorer) = tools3(meta, &objects, &writer.dir, None, false)?;
         let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel };
@@ -515,7 +475,7 @@ fn geotact_course(meta: &RunMeta, dir: &Path, data_dir: &Path, parallel: usize) 
 /// The run's description, before it has a folder.
 fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
     let method = check(r)?;
-    if r.task == "geotact" {
+    if r.task == Task::Geotact {
         let bed = r.bed.clone().unwrap_or_else(|| geotact::DEFAULT_BED.into());
         let info = DiscriminatorInfo {
             kind: DiscriminatorKind::Lift,
@@ -528,7 +488,7 @@ fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
         meta.world = Some(geotact::WORLD_VERSION);
         return Ok(meta);
     }
-    if r.task == "tandem3d" {
+    if r.task == Task::Tandem3d {
         let objects = Object3::paper_set();
         let info = match method.discriminator {
             DiscriminatorKind::Icp => DiscriminatorInfo {
@@ -595,7 +555,7 @@ fn new_meta(
     RunMeta {
         format: runs::FORMAT,
         id: String::new(),
-        task: r.task.clone(),
+        task: r.task,
         method: method.name.into(),
         explorer: method.explorer.into(),
         policy: r.policy.as_ref().map(|p| p.display().to_string()),
@@ -605,7 +565,7 @@ fn new_meta(
         noise: r.noise,
         episodes: r.episodes,
         seed: r.seed,
-        world: (r.task == "tandem3d").then_some(super::tandem3d::WORLD_VERSION),
+        world: (r.task == Task::Tandem3d).then_some(super::tandem3d::WORLD_VERSION),
         bed: None,
         source: None,
         software: crate::session::Software::current(),
@@ -709,7 +669,7 @@ impl OpenRun {
         let finished = |r: EpisodeRecord| -> Result<bool> {
             writer.append(&r)?;
             all.push(r);
-            let row = Row::new(&meta.task, &meta.method, "", meta.noise, &all);
+            let row = Row::new(meta.task, &meta.method, "", meta.noise, &all);
             let rate = (all.len() - before) as f64 / started.elapsed().as_secs_f64().max(1e-9);
             // The share of this job's episodes: a resumed run's estimate of the time left counts
             // only what it ran itself.
@@ -741,14 +701,14 @@ impl OpenRun {
         }
         let status = if all.len() >= meta.episodes { RunStatus::Completed } else { RunStatus::Stopped };
         let dir = writer.finish(status)?;
-        let row = Row::new(&meta.task, &meta.method, &meta.discriminator_label(), meta.noise, &all);
+        let row = Row::new(meta.task, &meta.method, &meta.discriminator_label(), meta.noise, &all);
         Ok(Finished { dir, status, row })
     }
 }
 
 /// The task a discriminator file judges (`tandem` for a CNN, `tandem3d` for PointNet++), read
 /// from its header; `None` for a file that is neither.
-pub fn model_task(file: &Path) -> Option<&'static str> {
+pub fn model_task(file: &Path) -> Option<Task> {
     #[derive(serde::Deserialize)]
     struct Header {
         format: String,
@@ -759,8 +719,8 @@ pub fn model_task(file: &Path) -> Option<&'static str> {
     }
     let text = std::fs::read_to_string(file).ok()?;
     match serde_json::from_str::<Header>(&text).ok()?.format.as_str() {
-        cnn::FORMAT => Some("tandem"),
-        pointnet::FORMAT => Some("tandem3d"),
+        cnn::FORMAT => Some(Task::Tandem),
+        pointnet::FORMAT => Some(Task::Tandem3d),
         _ => None,
     }
 }
@@ -773,7 +733,7 @@ pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) ->
     if episodes.is_empty() {
         bail!("{}: no stored episode to replay", dir.display());
     }
-    if meta.task == "geotact" {
+    if meta.task == Task::Geotact {
         if discriminator.is_some() {
             bail!("--discriminator: nothing judges a GEOTACT run");
         }
@@ -782,7 +742,7 @@ pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) ->
         let course = geotact_course(&meta, dir, data_dir, 1)?;
         return Monitor::replaying(&meta.method, Box::new(geotact::course::BinCourse::new(course)), episodes);
     }
-    if meta.task == "tandem3d" {
+    if meta.task == Task::Tandem3d {
         let objects = run_objects3(&meta, dir)?;
         let (judge, explorer) = tools3(&meta, &objects, dir, discriminator, true)?;
         let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel: 1 };
@@ -835,7 +795,7 @@ pub fn judge_run(
     progress: &Progress,
 ) -> Result<(RunMeta, String, super::recorded::Rejudged)> {
     let (meta, episodes, _) = runs::load(dir)?;
-    if meta.task != "tandem" {
+    if meta.task != Task::Tandem {
         bail!("{}: a {} run; trials judge reads TANDEM's grids", dir.display(), meta.task);
     }
     let shapes = run_shapes(&meta, dir)?;
@@ -974,7 +934,7 @@ mod tests {
     fn a_geotact_run_stores_its_bed_resumes_watches_and_replays_in_the_bin_view() {
         let dir = tempfile::tempdir().unwrap();
         let start = Start::New(RunRequest {
-            task: "geotact".into(),
+            task: Task::Geotact,
             bed: Some("tabletop".into()),
             noise: 0.0,
             ..request("a2g-push", 3)
@@ -1004,7 +964,7 @@ mod tests {
     #[test]
     fn a_tandem3d_run_trains_its_pointnet_once_then_runs_resumes_and_tables_as_3d() {
         let dir = tempfile::tempdir().unwrap();
-        let start = Start::New(RunRequest { task: "tandem3d".into(), noise: 0.001, ..request("not-go-back", 3) });
+        let start = Start::New(RunRequest { task: Task::Tandem3d, noise: 0.001, ..request("not-go-back", 3) });
         let first = needs_first_use(&start, dir.path()).unwrap().expect("nothing trained yet");
         assert_eq!((first.network(), first.file()), ("PointNet++", default_pointnet(dir.path()).as_path()));
         assert!(open(start.clone(), dir.path(), 2).is_err(), "no run without its discriminator");
@@ -1024,14 +984,14 @@ mod tests {
         drop(watched);
         let done =
             open(Start::Resume(stopped.dir.clone()), dir.path(), 2).unwrap().run(&Progress::unwatched()).unwrap();
-        assert_eq!((done.status, done.row.episodes, done.row.task.as_str()), (RunStatus::Completed, 3, "tandem3d"));
+        assert_eq!((done.status, done.row.episodes, done.row.task), (RunStatus::Completed, 3, Task::Tandem3d));
         assert_eq!(done.row.discriminator, "pointnet-small");
         // The table names the task and shows the 3D paper's not-go-back at 0.1 % / 2 mm.
         let (rows, _) = runs::table(&[done.dir]).unwrap();
         let table = trials::table(&rows);
         assert!(table.contains("not-go-back (tandem3d)") && table.contains("| — | 0.52 |"), "{table}");
         let (meta, episodes, _) = runs::load(&stopped.dir).unwrap();
-        assert_eq!((meta.task.as_str(), episodes.len()), ("tandem3d", 3));
+        assert_eq!((meta.task, episodes.len()), (Task::Tandem3d, 3));
         assert!(episodes.iter().all(|e| e.grid.is_empty() && e.moves.chars().count() == e.actions));
     }
 
@@ -1061,12 +1021,11 @@ mod tests {
     fn a_request_is_refused_with_the_reason_before_anything_is_written() {
         let dir = tempfile::tempdir().unwrap();
         let refused = |r: RunRequest| format!("{:#}", open(Start::New(r), dir.path(), 1).err().expect("refused"));
-        assert!(refused(RunRequest { task: "geotac".into(), ..request("edge-icp", 1) }).contains("`geotact`"));
-        let geotact = |method: &str| RunRequest { task: "geotact".into(), ..request(method, 1) };
+        let geotact = |method: &str| RunRequest { task: Task::Geotact, ..request(method, 1) };
         assert!(refused(geotact("edge-icp")).contains("a2g-push"), "GEOTACT's methods are named");
         assert!(refused(RunRequest { noise: 0.01, ..geotact("a2g") }).contains("--noise"));
         assert!(refused(geotact("granular-only")).contains("--variant granular-only"));
-        let in_3d = |method: &str| RunRequest { task: "tandem3d".into(), ..request(method, 1) };
+        let in_3d = |method: &str| RunRequest { task: Task::Tandem3d, ..request(method, 1) };
         assert!(refused(in_3d("edge-follower-seek")).contains("unknown method"));
         assert!(refused(in_3d("tandem")).contains("train-tandem --task tandem3d"));
         assert!(refused(RunRequest { policy: Some(dir.path().into()), ..in_3d("not-go-back") }).contains("learnt"));

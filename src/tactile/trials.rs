@@ -6,6 +6,7 @@
 use super::discriminator::{Discriminator, Judgement};
 use super::explorers::{self, Decision, Explorer};
 use super::tandem2d::{Episode, Shape};
+use super::task::Task;
 use anyhow::{Result, bail};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -127,12 +128,12 @@ pub const PAPER_3D: [(&str, [f64; 2]); 7] = [
 
 /// The paper's (actions, success) for a method of `task` at a noise level it reported (GEOTACT's
 /// in the bed its rows are labelled with); actions the paper does not give are NaN.
-pub fn paper_of(task: &str, method: &str, label: &str, noise: f64) -> Option<(f64, f64)> {
-    if task == "geotact" {
+pub fn paper_of(task: Task, method: &str, label: &str, noise: f64) -> Option<(f64, f64)> {
+    if task == Task::Geotact {
         let bed = label.strip_prefix("bed ").unwrap_or(label);
         return super::geotact::trials::paper(method, bed).map(|s| (f64::NAN, s));
     }
-    if task != "tandem3d" {
+    if task != Task::Tandem3d {
         return paper(method, noise);
     }
     let col = if (noise - 0.00025).abs() < 1e-9 {
@@ -463,8 +464,7 @@ pub fn run<C: Batched>(
 /// One row of the table: a method at a noise level, over its episodes.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Row {
-    /// `tandem` or `tandem3d`.
-    pub task: String,
+    pub task: Task,
     pub method: String,
     /// `icp`, or the CNN's model file name.
     pub discriminator: String,
@@ -481,10 +481,10 @@ pub struct Row {
 }
 
 impl Row {
-    pub fn new(task: &str, method: &str, discriminator: &str, noise: f64, episodes: &[EpisodeRecord]) -> Row {
+    pub fn new(task: Task, method: &str, discriminator: &str, noise: f64, episodes: &[EpisodeRecord]) -> Row {
         Row {
             real: false,
-            task: task.to_string(),
+            task,
             method: method.to_string(),
             discriminator: discriminator.to_string(),
             noise,
@@ -503,9 +503,9 @@ impl Row {
     }
 
     /// The row of a real robot's episodes, beside the paper's real-robot result.
-    pub fn real(task: &str, method: &str, discriminator: &str, episodes: &[EpisodeRecord]) -> Row {
+    pub fn real(task: Task, method: &str, discriminator: &str, episodes: &[EpisodeRecord]) -> Row {
         let paper =
-            (task == "tandem").then(|| PAPER_REAL.iter().find(|(m, _)| *m == method).map(|(_, r)| *r)).flatten();
+            (task == Task::Tandem).then(|| PAPER_REAL.iter().find(|(m, _)| *m == method).map(|(_, r)| *r)).flatten();
         Row { real: true, paper, ..Row::new(task, method, discriminator, 0.0, episodes) }
     }
 }
@@ -522,7 +522,7 @@ pub fn noise_text(p: f64) -> String {
 /// The paper-style tables, as Markdown: identification's (TANDEM, TANDEM3D), then retrieval's
 /// (GEOTACT) with its own columns.
 pub fn table(rows: &[Row]) -> String {
-    let (retrieval, identification): (Vec<Row>, Vec<Row>) = rows.iter().cloned().partition(|r| r.task == "geotact");
+    let (retrieval, identification): (Vec<Row>, Vec<Row>) = rows.iter().cloned().partition(|r| r.task == Task::Geotact);
     match (identification.is_empty(), retrieval.is_empty()) {
         (false, true) => identification_table(&identification),
         (true, false) => retrieval_table(&retrieval),
@@ -576,7 +576,7 @@ fn identification_table(rows: &[Row]) -> String {
             Some((a, s)) => (format!("{a:.0}"), format!("{s:.2}")),
             None => ("—".into(), "—".into()),
         };
-        let method = if r.task == "tandem" { r.method.clone() } else { format!("{} ({})", r.method, r.task) };
+        let method = if r.task == Task::Tandem { r.method.clone() } else { format!("{} ({})", r.method, r.task) };
         out.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {pa} | {ps} |\n",
             method,
@@ -631,7 +631,7 @@ mod tests {
         let one = collect(1);
         assert_eq!(one, collect(5), "batching changes nothing");
         assert_eq!(one.len(), 12);
-        let row = Row::new("tandem", "edge-icp", "icp", 0.0, &one);
+        let row = Row::new(Task::Tandem, "edge-icp", "icp", 0.0, &one);
         assert!(row.success >= 0.9, "{row:?}");
         assert!(row.actions.0 < 400.0, "{row:?}");
         for r in &one {
@@ -692,7 +692,7 @@ mod tests {
             grid: String::new(),
             ..Default::default()
         };
-        let row = Row::new("tandem", "edge-follower", "cnn-small", 0.001, &[rec(50, true), rec(70, false)]);
+        let row = Row::new(Task::Tandem, "edge-follower", "cnn-small", 0.001, &[rec(50, true), rec(70, false)]);
         assert_eq!(row.success, 0.5);
         assert_eq!(row.actions.0, 60.0);
         assert!((row.actions.1 - 200f64.sqrt()).abs() < 1e-9, "sample sd");
@@ -702,7 +702,7 @@ mod tests {
             "{md}"
         );
         // A run stopped before its first episode: dashes, not `-0 ± -0` or NaN.
-        for task in ["tandem", "geotact"] {
+        for task in [Task::Tandem, Task::Geotact] {
             let md = table(&[Row::new(task, "edge-follower", "cnn-small", 0.001, &[])]);
             assert!(!md.contains("-0") && !md.contains("NaN"), "{md}");
             assert!(md.contains("| 0 | — | — | — |"), "{md}");

@@ -202,7 +202,7 @@ mod tests {
             let e = replay(&course("a2g", 1), r).unwrap();
             assert_eq!(e.lifted == Some(true), r.correct, "episode {} replays", r.index);
         }
-        let row = Row::new("geotact", "a2g", "bed tabletop", 0.0, &one);
+        let row = Row::new(crate::tactile::task::Task::Geotact, "a2g", "bed tabletop", 0.0, &one);
         assert_eq!(row.paper.map(|p| p.1), Some(0.65));
         let md = trials::table(&[row]);
         assert!(md.contains("| a2g | tabletop | 6 |") && md.contains("| 0.65 |"), "{md}");
