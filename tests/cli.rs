@@ -585,6 +585,11 @@ action = "redo"
 at = 400.0
 action = "note"
 note = "subject reports fatigue"
+
+[[step]]
+at = 410.0
+action = "marker"
+note = "reaches for the cup"
 "#;
 
 #[test]
@@ -620,6 +625,14 @@ fn a_script_redoes_a_recording_and_saves_a_note() {
     let summary = std::fs::read_to_string(report.session.join("reports/summary.md")).unwrap();
     let notes = summary.split("## Notes").nth(1).unwrap_or_else(|| panic!("no notes section:\n{summary}"));
     assert!(notes.lines().any(|l| l.starts_with("- 00:") && l.ends_with("subject reports fatigue")), "{summary}");
+    // The marker key's event: its moment and label in the log and beside the notes.
+    let marker = events.iter().find(|e| ev_str(e, "event") == "marker").expect("a marker event");
+    assert_eq!(ev_str(marker, "label"), "reaches for the cup");
+    assert!(ev_t(marker) >= 410.0 && ev_t(marker) < 411.0, "{marker}");
+    assert!(
+        notes.lines().any(|l| l.starts_with("- 00:06:5") && l.ends_with("marker: reaches for the cup")),
+        "{summary}"
+    );
 }
 
 #[test]

@@ -216,6 +216,20 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     assert!(shown.contains("S1") && shown.contains("four-conditions"), "{shown}");
     assert!(shown.contains("arm-on-table/motor-off"), "{shown}");
 
+    // Redo asks first (one key), and `n` goes on with the recording.
+    console.press("r");
+    console.wait_for("the redo question", |s| s.contains("REDO THIS RECORDING?") && s.contains("y redo"));
+    console.press("n");
+    console.wait_for("the recording going on", |s| !s.contains("REDO THIS RECORDING?") && s.contains("up next:"));
+    // Pause says what it does before it does it; resumed, the subject gets ready for 3 s.
+    console.press("p");
+    console.wait_for("the pause question", |s| s.contains("PAUSE?") && s.contains("set aside"));
+    console.press("y");
+    console.wait_for("the paused session", |s| s.contains("┌ Paused") && s.contains("resume"));
+    console.press("p");
+    console.wait_for("the get-ready countdown", |s| s.contains("GET READY"));
+    console.wait_for("the recording again, from its first cue", |s| !s.contains("GET READY") && s.contains("up next:"));
+
     console.press("a");
     console.wait_for("the abort confirmation", |s| s.contains("ABORT THE SESSION?"));
     console.press("y");

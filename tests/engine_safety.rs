@@ -126,7 +126,11 @@ fn emergency_stop_cuts_the_motor_at_once_and_nothing_moves_it_afterwards() {
     assert!(alarm.starts_with("emergency stop at ") && alarm.contains(", released at "), "{alarm}");
     e.handle(EngineAction::Protocol(OperatorAction::Resume)).unwrap();
     let t1 = clock.now_ns();
-    run_until(&mut e, &clock, t1 + secs(7.0)); // open cue at +5 s, motor at +6 s
+    // 3 s to get ready, then the open cue at +5 s of the recording and the motor at +6 s.
+    run_until(&mut e, &clock, t1 + secs(2.5));
+    assert!(matches!(e.snapshot().runner.phase, Phase::GetReady { .. }), "getting ready first");
+    assert_eq!(e.snapshot().last_motor.map(|m| m.0), Some(MotorCommand::Stop), "nothing moves meanwhile");
+    run_until(&mut e, &clock, t1 + secs(3.0 + 7.0));
     let snap = e.snapshot();
     assert!(snap.orthosis.motor_enabled);
     assert!(matches!(snap.runner.phase, Phase::Recording { .. }));

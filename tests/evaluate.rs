@@ -94,12 +94,13 @@ fn lda_on_the_2022_recordings_gives_scikit_learns_predictions() {
         assert!(fold["live"]["samples"].as_u64().unwrap() * 19 < w["test_rows"].as_u64().unwrap(), "5 Hz of 100 Hz");
     }
 
-    // MetaEMG adapts on each test part's first round: the `_short` files hold no second one and
-    // are listed as not scored; the rest are.
-    let e = store.evaluate(&["--scenario", "self", "--model", "metaemg"]);
-    assert_eq!(e["folds"].as_array().unwrap().len(), 12);
+    // MetaEMG adapts on each test part's first round: the `_short` file holds no second one and
+    // is listed as not scored; the rest are (one member's files: the thesis's network
+    // meta-trains once per fold, which is the cost of this test).
+    let e = store.evaluate(&["--subject", "jx", "--scenario", "self", "--model", "metaemg"]);
+    assert_eq!(e["folds"].as_array().unwrap().len(), 4);
     let skipped: Vec<&str> = e["skipped"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
-    assert_eq!(skipped.len(), 2, "{skipped:?}");
+    assert_eq!(skipped.len(), 1, "{skipped:?}");
     assert!(skipped.iter().all(|s| s.contains("_02_short.csv: holds no more than one round")), "{skipped:?}");
 }
 

@@ -39,6 +39,10 @@ action = "redo"
 at = 3.0
 action = "note"
 note = "NoteTextZebra"
+[[step]]
+at = 4.0
+action = "marker"
+note = "MarkerTextQuokka"
 "#;
 
 const SUBJECT: &str = "Qz7Subject";
@@ -376,7 +380,10 @@ fn every_format_exports_the_completed_recordings_in_session_order() {
         .filter(|e| e["event"] == "motor" && (retaken..=end).contains(&e["t"].as_f64().unwrap()))
         .count();
     assert!(motors >= 1, "the motor-on recording commands the orthosis");
-    assert_eq!(markers.1, cues.len() + motors);
+    // The operator's marker (the script's at 4 s, inside the retaken recording), with its label.
+    let marked: Vec<&str> = x.markers.iter().map(|m| m.1.as_str()).filter(|m| m.starts_with("marker")).collect();
+    assert_eq!(marked, ["marker:MarkerTextQuokka"]);
+    assert_eq!(markers.1, cues.len() + motors + marked.len());
     assert!(x.markers.windows(2).all(|w| w[1].0 >= w[0].0), "markers in time order");
 
     // jsonl: the metadata, then a line per sample.
@@ -565,6 +572,7 @@ fn anonymized_exports_keep_no_identifying_bytes() {
         SUBJECT.to_owned(),
         OPERATOR.to_owned(),
         "NoteTextZebra".to_owned(),
+        "MarkerTextQuokka".to_owned(),
         started.clone(),
         date.to_owned(),
         date.replace('-', ""),
@@ -576,8 +584,8 @@ fn anonymized_exports_keep_no_identifying_bytes() {
     let plain = [files_in(&sb.path("plain-jsonl")), files_in(&sb.path("plain-myhand"))];
     let plain = std::fs::read_to_string(sb.path("plain-jsonl").join(&plain[0][0])).unwrap()
         + &std::fs::read_to_string(sb.path("plain-myhand").join(&plain[1][0])).unwrap();
-    for needle in &needles[..6] {
-        if needle != "NoteTextZebra" {
+    for needle in &needles[..7] {
+        if !["NoteTextZebra", "MarkerTextQuokka"].contains(&needle.as_str()) {
             assert!(plain.contains(needle.as_str()), "a plain export carries {needle:?}");
         }
     }

@@ -100,6 +100,7 @@ impl Action {
         ("record-again", Action::Engine(EngineAction::Protocol(OperatorAction::Back))),
         ("emergency-stop", Action::Engine(EngineAction::EmergencyStop)),
         ("release-emergency-stop", Action::Engine(EngineAction::ReleaseEmergencyStop)),
+        ("marker", Action::Engine(EngineAction::Marker { label: None })),
         ("step", Action::Step),
         ("faster", Action::Faster),
         ("slower", Action::Slower),
@@ -161,7 +162,8 @@ pub enum Screen {
     Session {
         engine: EngineThread,
         note: Option<String>,
-        confirm_abort: bool,
+        /// A question on screen before an action that loses or skips data.
+        ask: Option<views::Ask>,
     },
     /// A stored session opened from the recent sessions.
     Stored(Box<browse::Browse>),
@@ -214,7 +216,7 @@ impl App {
             Screen::Stored(_) => Mode::Stored,
             Screen::Trials(t) if t.monitor.is_some() => Mode::Trials,
             Screen::Trials(_) => Mode::TrialsHome,
-            Screen::Session { confirm_abort: true, .. } => Mode::Confirm,
+            Screen::Session { ask: Some(_), .. } => Mode::Confirm,
             Screen::Session { engine, .. } if engine.is_done() => Mode::Finished,
             Screen::Session { .. } => Mode::Collect,
         }
@@ -347,24 +349,31 @@ impl App {
                     _ => {}
                 }
             }
-            (Screen::Session { engine, note, confirm_abort }, action) => match action {
+            (Screen::Session { engine, note, ask }, action) => match action {
                 Action::OpenNote => *note = Some(String::new()),
-                Action::AskAbort => *confirm_abort = true,
-                Action::Confirm if *confirm_abort => {
-                    *confirm_abort = false;
-                    engine.send(EngineAction::Protocol(OperatorAction::Abort));
+                Action::AskAbort => *ask = Some(views::Ask::Abort),
+                Action::Confirm if ask.is_some() => {
+                    if let Some(a) = ask.take() {
+                        engine.send(EngineAction::Protocol(a.action()));
+                    }
                 }
-                Action::Dismiss => *confirm_abort = false,
+                Action::Dismiss => *ask = None,
                 Action::TogglePause => {
-                    let paused = matches!(
-                        engine.snapshot().map(|s| s.runner.phase),
-                        Some(crate::protocol::Phase::Paused { .. })
-                    );
-                    engine.send(EngineAction::Protocol(if paused {
-                        OperatorAction::Resume
-                    } else {
-                        OperatorAction::Pause
-                    }));
+                    let phase = engine.snapshot().map(|s| s.runner.phase);
+                    match phase {
+                        Some(crate::protocol::Phase::Paused { .. }) => {
+                            engine.send(EngineAction::Protocol(OperatorAction::Resume))
+                        }
+                        // Pausing a recording sets its attempt aside: said, and asked, first.
+                        Some(crate::protocol::Phase::Recording { .. }) => *ask = Some(views::Ask::Pause),
+                        _ => engine.send(EngineAction::Protocol(OperatorAction::Pause)),
+                    }
+                }
+                // Redoing or skipping a recording loses what it holds: asked first (one key).
+                Action::Engine(EngineAction::Protocol(op @ (OperatorAction::Redo | OperatorAction::Skip)))
+                    if views::Ask::before(&op, engine.snapshot().map(|s| s.runner.phase).as_ref()).is_some() =>
+                {
+                    *ask = views::Ask::before(&op, engine.snapshot().map(|s| s.runner.phase).as_ref());
                 }
                 Action::Engine(a) => engine.send(a),
                 Action::Back if engine.is_done() => {
@@ -519,7 +528,7 @@ impl App {
                 EngineThread::spawn(cfg)
             });
         match started {
-            Ok(engine) => self.screen = Screen::Session { engine, note: None, confirm_abort: false },
+            Ok(engine) => self.screen = Screen::Session { engine, note: None, ask: None },
             Err(e) => self.home.message = Some(format!("cannot start the session: {e:#}")),
         }
     }
@@ -541,10 +550,10 @@ impl App {
                 }
                 None => orthotact_screens::trials_home::draw(frame, area, &t.view(views::trials_help(self, t))),
             },
-            Screen::Session { engine, note, confirm_abort } => {
-                let view = views::collect(self, engine, note.as_deref(), *confirm_abort);
+            Screen::Session { engine, note, ask } => {
+                let view = views::collect(self, engine, note.as_deref(), *ask);
                 // Dialogs (note, abort) and the end of the session keep the collection screen.
-                let plain = note.is_none() && !*confirm_abort && !engine.is_done();
+                let plain = note.is_none() && ask.is_none() && !engine.is_done();
                 match engine.snapshot() {
                     Some(snap) if plain && snap.live.is_some() => {
                         orthotact_screens::practice::draw(frame, area, &views::practice(&snap, view))

@@ -189,7 +189,66 @@ fn intent_kind(i: Intent) -> IntentKind {
     }
 }
 
-pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abort: bool) -> CollectView {
+/// A question the session screen asks before an action that sets data aside or ends the
+/// session; `y` does it, `n` goes on. The cue stays on screen: the recording goes on meanwhile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ask {
+    Abort,
+    /// Pausing a recording sets its attempt aside.
+    Pause,
+    Redo,
+    Skip,
+}
+
+impl Ask {
+    /// The question for `op` in `phase`, when it loses or skips a recording (redo at a training
+    /// review retrains, a skip during a break ends the break: nothing to ask).
+    pub fn before(op: &OperatorAction, phase: Option<&Phase>) -> Option<Ask> {
+        match (op, phase?) {
+            (OperatorAction::Redo, Phase::Recording { .. }) => Some(Ask::Redo),
+            (OperatorAction::Skip, Phase::Recording { .. } | Phase::Prompt { .. } | Phase::GetReady { .. }) => {
+                Some(Ask::Skip)
+            }
+            (OperatorAction::Skip, Phase::Paused { was, .. }) if matches!(**was, Phase::Recording { .. }) => {
+                Some(Ask::Skip)
+            }
+            _ => None,
+        }
+    }
+
+    /// What `y` sends.
+    pub fn action(self) -> OperatorAction {
+        match self {
+            Ask::Abort => OperatorAction::Abort,
+            Ask::Pause => OperatorAction::Pause,
+            Ask::Redo => OperatorAction::Redo,
+            Ask::Skip => OperatorAction::Skip,
+        }
+    }
+
+    fn question(self) -> &'static str {
+        match self {
+            Ask::Abort => "ABORT THE SESSION? y abort · n go on (the recording goes on; everything so far is saved)",
+            Ask::Pause => {
+                "PAUSE? this attempt is set aside (kept on disk) and the recording starts again from its first \
+                 cue, 3 s after resume · y pause · n go on"
+            }
+            Ask::Redo => "REDO THIS RECORDING? this attempt is set aside (kept on disk) · y redo · n go on",
+            Ask::Skip => "SKIP THIS RECORDING? it is left out of the session · y skip · n go on",
+        }
+    }
+
+    fn verb(self) -> &'static str {
+        match self {
+            Ask::Abort => "abort session",
+            Ask::Pause => "pause",
+            Ask::Redo => "redo",
+            Ask::Skip => "skip",
+        }
+    }
+}
+
+pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, ask: Option<Ask>) -> CollectView {
     let Some(snap) = engine.snapshot() else {
         return CollectView { message: Some("starting devices…".into()), ..Default::default() };
     };
@@ -211,10 +270,9 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
         view.cue = None;
     }
     view.note_input = note.map(str::to_owned);
-    if confirm_abort {
+    if let Some(ask) = ask {
         // The cue stays on screen: the recording goes on while the OT decides.
-        view.message =
-            Some("ABORT THE SESSION? y abort · n go on (the recording goes on; everything so far is saved)".into());
+        view.message = Some(ask.question().into());
     }
     let op = |o| Action::Engine(EngineAction::Protocol(o));
     let estop = hint(app, mode, Action::Engine(EngineAction::EmergencyStop), "E-STOP");
@@ -242,9 +300,13 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, confirm_abo
                 AvailableAction::Abort => hint(app, mode, Action::AskAbort, "abort"),
             });
         }
-    } else if mode == Mode::Confirm {
-        help =
-            vec![estop, hint(app, mode, Action::Confirm, "abort session"), hint(app, mode, Action::Dismiss, "go on")];
+        // The marker key, wherever the subject is doing something worth marking (last: the
+        // narrowest screens cut the bar from its end).
+        if matches!(snap.runner.phase, Phase::Recording { .. } | Phase::Live { .. }) {
+            help.push(hint(app, mode, Action::Engine(EngineAction::Marker { label: None }), "marker"));
+        }
+    } else if let (Mode::Confirm, Some(ask)) = (mode, ask) {
+        help = vec![estop, hint(app, mode, Action::Confirm, ask.verb()), hint(app, mode, Action::Dismiss, "go on")];
     } else if mode == Mode::Finished {
         help = vec![hint(app, mode, Action::Back, "back to home"), estop];
     }
@@ -277,6 +339,10 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
         Phase::Prompt { question } => CollectPhase::Prompt(question.clone()),
         Phase::Break { .. } => CollectPhase::Break(r.break_message.clone().unwrap_or_else(|| r.stage_title.clone())),
         Phase::Rest { .. } => CollectPhase::Break("rest before the next recording".into()),
+        Phase::GetReady { until } => {
+            let left = (until.saturating_sub(snap.now) as f64 / crate::clock::NANOS_PER_SEC as f64).ceil().max(1.0);
+            CollectPhase::Break(format!("GET READY · the recording starts again from its first cue in {left:.0} s"))
+        }
         Phase::Finished { aborted } => CollectPhase::Finished { aborted: *aborted, summary: "saving…".into() },
         Phase::Job { .. } => {
             CollectPhase::Break(snap.job.as_ref().map(|j| format!("{}: {}", j.0, j.2)).unwrap_or_default())

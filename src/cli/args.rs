@@ -51,7 +51,7 @@ pub enum Cmd {
     /// Turn the lab's recordings into a session of the store
     Import(import::ImportArgs),
     /// Train a classifier on stored recordings and test it on others, by their own labels
-    Evaluate(evaluate::EvaluateArgs),
+    Evaluate(Box<evaluate::EvaluateArgs>),
     /// Rerun a thesis comparison on the simulated cohort and print it beside the paper's table
     #[command(subcommand)]
     Experiment(experiment::ExperimentCmd),

@@ -83,7 +83,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Subjects(cmd) => subjects::run(cmd, &load()?, config_dir.as_deref()),
         Cmd::Sessions(cmd) => sessions::run(cmd, &data_dir),
         Cmd::Import(args) => import::run(args, &data_dir),
-        Cmd::Evaluate(args) => evaluate::run(args, &data_dir),
+        Cmd::Evaluate(args) => evaluate::run(*args, &data_dir),
         Cmd::Experiment(cmd) => experiment::run(cmd, &load()?, &data_dir),
         Cmd::Corpus(cmd) => corpus::run(cmd, &data_dir),
         Cmd::Chatemg(cmd) => chatemg::run(cmd, &data_dir),

@@ -52,6 +52,10 @@ pub enum EngineAction {
     EmergencyStop,
     /// Re-enables the motor after an emergency stop (the protocol stays paused until resumed).
     ReleaseEmergencyStop,
+    /// Marks this moment in the session's log (and the exports' markers), with an optional label.
+    Marker {
+        label: Option<String>,
+    },
     /// Fault drill with simulated devices: the armband's radio link drops (refused with real ones).
     SimulateArmbandLinkLost,
     /// Fault drill with simulated devices: the orthosis is unplugged for 2 s, then replugged.

@@ -32,7 +32,11 @@ impl Engine {
                 self.last_motor = Some((MotorCommand::Stop, now));
                 if matches!(
                     self.runner.phase(),
-                    Phase::Recording { .. } | Phase::Rest { .. } | Phase::Break { .. } | Phase::Live { .. }
+                    Phase::Recording { .. }
+                        | Phase::GetReady { .. }
+                        | Phase::Rest { .. }
+                        | Phase::Break { .. }
+                        | Phase::Live { .. }
                 ) {
                     let cmds = self.runner.step(Event::Operator(OperatorAction::Pause), now);
                     self.apply(cmds, now)?;
@@ -47,6 +51,13 @@ impl Engine {
                 Ok(false) => {}
                 Err(e) => self.message = Some(format!("cannot enable the motor: {e}")),
             },
+            EngineAction::Marker { label } => {
+                self.message = Some(match &label {
+                    Some(l) => format!("marked {}: {l}", hms(now)),
+                    None => format!("marked {}", hms(now)),
+                });
+                self.log(now, SessionEvent::Marker { label })?;
+            }
             EngineAction::SimulateArmbandLinkLost | EngineAction::SimulateOrthosisUnplug => {
                 let (fault, done) = match action {
                     EngineAction::SimulateArmbandLinkLost => {

@@ -10,6 +10,9 @@
 //! at = 400.0                   # session seconds
 //! action = "note"
 //! note = "subject reports fatigue"
+//! [[step]]
+//! at = 420.0
+//! action = "marker"            # marks the moment; `note` labels it (optional)
 //! ```
 
 use crate::clock::{Nanos, as_secs};
@@ -62,6 +65,8 @@ pub enum ScriptAction {
     Redo,
     Skip,
     Note,
+    /// Marks the moment; `note` labels it.
+    Marker,
     Abort,
     EmergencyStop,
     ReleaseEmergencyStop,
@@ -116,6 +121,7 @@ impl ScriptStep {
             ScriptAction::Redo => op(O::Redo),
             ScriptAction::Skip => op(O::Skip),
             ScriptAction::Note => op(O::Note(self.note.clone().unwrap_or_default())),
+            ScriptAction::Marker => vec![EngineAction::Marker { label: self.note.clone() }],
             ScriptAction::Abort => op(O::Abort),
             ScriptAction::EmergencyStop => vec![EngineAction::EmergencyStop],
             ScriptAction::ReleaseEmergencyStop => vec![EngineAction::ReleaseEmergencyStop],

@@ -75,8 +75,8 @@ impl Pretraining {
         }
         let started = Instant::now();
         let mut data = Vec::with_capacity(names.len());
-        for i in 0..names.len() {
-            data.push(load(i).with_context(|| format!("reading {} to pretrain on", names[i]))?);
+        for (i, name) in names.iter().enumerate() {
+            data.push(load(i).with_context(|| format!("reading {name} to pretrain on"))?);
         }
         let rate = data.first().map_or(100.0, |s| s.rate_hz);
         let mut model = ReactEmg::new(self.config, rate, self.train.seed, self.device)?;

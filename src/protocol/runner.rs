@@ -185,6 +185,9 @@ pub enum Command {
     },
 }
 
+/// From resuming to the first cue of the recording a pause interrupted.
+pub const GET_READY: Nanos = 3 * crate::clock::NANOS_PER_SEC;
+
 /// Where the runner is.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Phase {
@@ -211,6 +214,11 @@ pub enum Phase {
         cue_started: Nanos,
     },
     Rest {
+        until: Nanos,
+    },
+    /// After a pause (or a released emergency stop) the interrupted recording starts again at
+    /// `until`, from its first cue: the subject has [`GET_READY`] to settle first.
+    GetReady {
         until: Nanos,
     },
     Break {
@@ -577,6 +585,12 @@ impl Runner {
                     }
                     self.begin_recording_or_prompt(until, out);
                 }
+                Phase::GetReady { until } => {
+                    if now < until {
+                        return;
+                    }
+                    self.start_recording(until, out);
+                }
                 Phase::Break { until } => {
                     if now < until {
                         return;
@@ -670,7 +684,8 @@ impl Runner {
             (A::Resume | A::Continue, Phase::Paused { was, since }) => {
                 out.push(Command::Resumed);
                 match *was {
-                    Phase::Recording { .. } => self.start_recording(now, out),
+                    // The recording starts again from its first cue, after the subject settles.
+                    Phase::Recording { .. } => self.phase = Phase::GetReady { until: now.saturating_add(GET_READY) },
                     Phase::Break { until } => self.phase = Phase::Break { until: until.saturating_add(now - since) },
                     Phase::Rest { until } => self.phase = Phase::Rest { until: until.saturating_add(now - since) },
                     Phase::Live { until, cue, cue_started } => {
@@ -683,6 +698,17 @@ impl Runner {
                     }
                     other => self.phase = other,
                 }
+            }
+            // Paused while getting ready: no attempt is open; resuming gets ready again.
+            (A::Pause, Phase::GetReady { .. }) => {
+                self.phase = Phase::Paused { was: Box::new(Phase::Recording { cue: 0, cue_started: now }), since: now };
+                out.push(Command::Paused);
+            }
+            (A::Skip, Phase::GetReady { .. }) => {
+                self.recordings_done += 1;
+                let id = self.plan[self.current].id;
+                out.push(Command::EndRecording { id, attempt: 0, outcome: RecordingOutcome::Skipped });
+                self.next_recording(now, out);
             }
             (A::Redo, Phase::Recording { .. }) => {
                 self.end_recording(RecordingOutcome::Discarded, out);
@@ -730,6 +756,7 @@ impl Runner {
             Phase::NotStarted => vec![Continue, Abort, Note],
             Phase::Prompt { .. } => vec![Continue, Skip, Abort, Note],
             Phase::Recording { .. } => vec![Pause, Redo, Skip, Abort, Note],
+            Phase::GetReady { .. } => vec![Pause, Skip, Abort, Note],
             Phase::Rest { .. } | Phase::Break { .. } | Phase::Live { .. } => vec![Continue, Pause, Abort, Note],
             Phase::Job { kind: JobKind::Generate } => vec![Skip, Abort, Note],
             Phase::Job { .. } => vec![Abort, Note],

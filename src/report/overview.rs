@@ -101,6 +101,8 @@ fn milestone(event: &SessionEvent) -> Option<String> {
         E::Paused {} => "paused".into(),
         E::Resumed {} => "resumed".into(),
         E::Note { text } => format!("note: {text}"),
+        E::Marker { label: Some(l) } => format!("marker: {l}"),
+        E::Marker { label: None } => "marker".into(),
         E::SessionFinished { aborted: true } => "session aborted".into(),
         E::SessionFinished { aborted: false } => "session finished".into(),
         E::SamplesDropped { reason, samples } => format!("{samples} samples dropped: {reason}"),
@@ -143,6 +145,9 @@ impl Overview {
             }
             match &e.event {
                 SessionEvent::Note { text } => notes.push((e.t, text.clone())),
+                SessionEvent::Marker { label } => {
+                    notes.push((e.t, label.as_ref().map_or_else(|| "marker".to_owned(), |l| format!("marker: {l}"))))
+                }
                 SessionEvent::Fault { what, motor } => {
                     let text = match motor {
                         Some(m) => format!("{what} (motor {m})"),

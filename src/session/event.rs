@@ -244,6 +244,12 @@ pub enum SessionEvent {
     Note {
         text: String,
     },
+    /// The operator marked this moment (the marker key, LabRecorder's markers), with a label
+    /// when a script gave one.
+    Marker {
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        label: Option<String>,
+    },
     SessionFinished {
         aborted: bool,
     },
@@ -310,6 +316,7 @@ impl SessionEvent {
             | StageStarted { .. }
             | RecordingStarted { .. }
             | RecordingImported { .. }
+            | Marker { .. }
             | Cue { .. }
             | Motor { .. }
             | OrthosisToRest { .. }
@@ -374,6 +381,8 @@ impl SessionEvent {
                 extra_columns,
                 sha256: None,
             },
+            // A label is the operator's words, like a note: the moment stays.
+            SessionEvent::Marker { .. } => SessionEvent::Marker { label: None },
             other => other,
         }
     }

@@ -267,9 +267,8 @@ impl crate::intent::model::IntentModel for ReactModel {
         self.recent.push_back(ReactModel::row(x));
         self.since += 1;
         let due = self.last.is_empty() || self.since >= LIVE_EVERY;
-        if self.worker.is_some() {
-            let recent = due.then(|| self.window());
-            let w = self.worker.as_mut().expect("checked");
+        let recent = (due && self.worker.is_some()).then(|| self.window());
+        if let Some(w) = self.worker.as_mut() {
             if let Some(p) = w.poll() {
                 self.last = p.to_vec();
             }

@@ -187,13 +187,41 @@ fn pause_discards_the_attempt_and_resume_takes_the_recording_again() {
     );
     assert_eq!(r.active_recording(), None, "no samples belong to a recording while paused");
     assert!(run(&mut r, 12 * S, 600 * S).is_empty(), "a pause holds indefinitely");
-    let resumed = op(&mut r, OperatorAction::Resume, 600 * S);
-    assert!(matches!(resumed[0], Command::Resumed));
-    assert!(matches!(resumed[1], Command::StartRecording { attempt: 2, .. }));
-    assert!(matches!(resumed[2], Command::Cue { index: 0, intent: Intent::Relax, .. }));
-    let rest = run(&mut r, 600 * S, 666 * S);
-    assert!(rest.iter().any(|(t, c)| *t == 665 * S
+    // Resumed, the subject gets 3 s to settle before the recording starts again from its first
+    // cue; nothing is recorded meanwhile.
+    assert_eq!(op(&mut r, OperatorAction::Resume, 600 * S), vec![Command::Resumed]);
+    assert!(matches!(r.phase, Phase::GetReady { until } if until == 603 * S), "{:?}", r.phase);
+    assert_eq!(r.active_recording(), None);
+    assert!(run(&mut r, 600 * S, 602 * S).is_empty());
+    let started = run(&mut r, 602 * S, 604 * S);
+    assert!(matches!(started[0], (t, Command::StartRecording { attempt: 2, .. }) if t == 603 * S), "{started:?}");
+    assert!(matches!(started[1], (t, Command::Cue { index: 0, intent: Intent::Relax, .. }) if t == 603 * S));
+    let rest = run(&mut r, 604 * S, 670 * S);
+    assert!(rest.iter().any(|(t, c)| *t == 668 * S
         && matches!(c, Command::EndRecording { outcome: RecordingOutcome::Completed, attempt: 2, .. })));
+}
+
+/// While getting ready nothing is open: a pause pauses again (and the next resume gets ready
+/// again), a skip skips the recording with no attempt.
+#[test]
+fn getting_ready_can_be_paused_again_or_skipped() {
+    let mut r = one_recording(Condition::ARM_ON_TABLE_MOTOR_OFF);
+    r.start(0);
+    op(&mut r, OperatorAction::Pause, 5 * S);
+    op(&mut r, OperatorAction::Resume, 10 * S);
+    assert_eq!(
+        r.available_actions(),
+        vec![AvailableAction::Pause, AvailableAction::Skip, AvailableAction::Abort, AvailableAction::Note]
+    );
+    assert_eq!(op(&mut r, OperatorAction::Pause, 11 * S), vec![Command::Paused]);
+    op(&mut r, OperatorAction::Resume, 20 * S);
+    assert!(matches!(r.phase, Phase::GetReady { until } if until == 23 * S));
+    let skipped = op(&mut r, OperatorAction::Skip, 21 * S);
+    assert!(
+        matches!(skipped[0], Command::EndRecording { attempt: 0, outcome: RecordingOutcome::Skipped, .. }),
+        "{skipped:?}"
+    );
+    assert!(r.is_finished(), "its only recording skipped, the session ends");
 }
 
 #[test]

@@ -103,6 +103,8 @@ pub fn markers(src: &Source) -> Vec<Marker> {
             let text = match &e.event {
                 SessionEvent::Cue { intent: Some(intent), label, .. } => format!("cue:{}:{label}", intent.name()),
                 SessionEvent::Motor { command } => format!("motor:{}", command.name()),
+                SessionEvent::Marker { label: Some(l) } => format!("marker:{l}"),
+                SessionEvent::Marker { label: None } => "marker".to_owned(),
                 // Faults inside a recording mark where its signal is not what the cues say.
                 SessionEvent::EmergencyStop { .. } => "emergency-stop".to_owned(),
                 SessionEvent::Alarm { hazard } => format!("alarm:{}", hazard.name()),
