@@ -229,6 +229,9 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     console.press("p");
     console.wait_for("the get-ready countdown", |s| s.contains("GET READY"));
     console.wait_for("the recording again, from its first cue", |s| !s.contains("GET READY") && s.contains("up next:"));
+    // The marker key marks the moment, and says so.
+    console.press("m");
+    console.wait_for("the marker's acknowledgement", |s| s.contains("marked 00:"));
 
     console.press("a");
     console.wait_for("the abort confirmation", |s| s.contains("ABORT THE SESSION?"));
@@ -269,6 +272,9 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(session.join("session.json")).unwrap()).unwrap();
     assert_eq!(meta["status"], "aborted", "{meta}");
+    let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
+    assert!(events.contains("\"event\":\"marker\""), "the marker is in the log");
+    assert!(events.contains("\"outcome\":\"discarded\""), "the paused attempt is kept, set aside");
 }
 
 #[test]
