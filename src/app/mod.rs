@@ -314,6 +314,11 @@ impl App {
                 }
                 self.quit = true;
             }
+            // Nothing is connected on the home screen: the stop key is answered, not ignored.
+            (Screen::Home, Action::Engine(EngineAction::EmergencyStop)) => {
+                self.home.message =
+                    Some("emergency stop: no orthosis is connected on this screen, nothing moves".into());
+            }
             (Screen::Home, action) => self.update_home(action),
             (Screen::Trials(t), action) => {
                 if t.update(action) {
@@ -906,6 +911,14 @@ mod tests {
     fn the_emergency_stop_and_quit_work_while_a_note_is_typed() {
         let data = tempfile::tempdir().unwrap();
         let mut app = app(data.path());
+        // On the home screen nothing is connected: the stop key is answered, not ignored.
+        for k in [KeyCode::Char(' '), KeyCode::F(1)] {
+            for action in app.on_key(key(k)) {
+                app.update(action);
+            }
+            assert!(app.home.message.as_deref().is_some_and(|m| m.contains("no orthosis is connected")));
+            app.home.message = None;
+        }
         app.update(Action::StartSession);
         assert!(matches!(app.screen, Screen::Check(_)), "home leads to the device check");
         app.update(Action::Back);

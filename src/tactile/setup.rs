@@ -653,13 +653,17 @@ impl OpenRun {
         let OpenRun { mut writer, done, work, threads } = self;
         let _threads = crate::learn::TorchThreads::set(threads);
         let meta = writer.meta.clone();
+        let noise = if meta.noise > 0.0 {
+            format!("at {} noise", trials::noise_text(meta.noise))
+        } else {
+            "noise-free".to_owned()
+        };
         progress.note(format!(
-            "run {} in {}: {} ({}) at {} noise, {} episodes to go of {} (seed {})",
+            "run {} in {}: {} ({}) {noise}, {} episodes to go of {} (seed {})",
             meta.id,
             writer.dir.display(),
             meta.method,
             meta.task,
-            trials::noise_text(meta.noise),
             todo.len(),
             meta.episodes,
             meta.seed
