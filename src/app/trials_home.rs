@@ -177,9 +177,14 @@ impl TrialsHome {
             Ok(l) => (l.runs, l.unreadable),
             Err(e) => return Some(format!("cannot list the runs: {e:#}")),
         };
-        // Newest first: the run just made is on top.
+        // Newest first: the run just made is on top. The selection stays on the run it was on
+        // (a run finishing in the background must not move it).
+        let selected = self.runs.get(self.selected_run).map(|(d, _, _)| d.clone());
         self.runs = list.into_iter().rev().collect();
-        self.selected_run = self.selected_run.min(self.runs.len().saturating_sub(1));
+        self.selected_run = selected
+            .and_then(|d| self.runs.iter().position(|(r, _, _)| *r == d))
+            .unwrap_or(self.selected_run)
+            .min(self.runs.len().saturating_sub(1));
         let dirs: Vec<PathBuf> = self.runs.iter().map(|(d, _, _)| d.clone()).collect();
         match runs::table(&dirs) {
             Ok((rows, warnings)) => {
@@ -458,11 +463,8 @@ impl TrialsHome {
         self.refresh();
         match (result, work) {
             (Ok(None), Some(Work::Prepare { then, watch, .. })) => self.launch(then, watch),
-            (Ok(Some(f)), _) => {
-                self.message = Some(finished_message(&f));
-                // The run just made is the newest, on top.
-                self.selected_run = 0;
-            }
+            // The message names the run; the selection stays where the experimenter left it.
+            (Ok(Some(f)), _) => self.message = Some(finished_message(&f)),
             (Ok(None), _) => {}
             (Err(e), _) => self.message = Some(format!("the run failed: {e:#}")),
         }
@@ -907,5 +909,29 @@ mod tests {
         assert_eq!(t.request().task, Task::Tandem3d);
         assert_eq!(t.request().discriminator, None, "a task change goes back to its default");
         assert_eq!(offered(&mut t), [Some("pointnet-long.json".into()), None, Some("pointnet-long.json".into())]);
+    }
+
+    /// A run stored meanwhile (a background run finishing) goes on top without moving the
+    /// selection off the run the experimenter had chosen.
+    #[test]
+    fn the_chosen_run_stays_chosen_when_another_is_stored() {
+        let dir = tempfile::tempdir().unwrap();
+        let req = crate::tactile::recorded::ImportRequest {
+            source: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/real-trials"),
+            method: "tandem".into(),
+            objects: None,
+            skip_bad: false,
+        };
+        let store =
+            || crate::tactile::recorded::import(&req, dir.path(), &crate::jobs::Progress::unwatched()).unwrap().dir;
+        let first = store();
+        store();
+        let mut t = TrialsHome::open(dir.path());
+        t.selected_run = t.runs.iter().position(|(d, _, _)| *d == first).unwrap();
+        assert_eq!(t.selected_run, 1, "newest first");
+        store();
+        t.refresh();
+        assert_eq!(t.runs.len(), 3);
+        assert_eq!(t.runs[t.selected_run].0, first, "still the run chosen before");
     }
 }

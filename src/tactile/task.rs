@@ -43,11 +43,12 @@ impl Task {
         }
     }
 
-    /// The noise levels the task's paper measured at, and none.
+    /// The noise levels the task's paper measured at, and none; the second is the default (the
+    /// console's noise setting starts there, as the command line's `--noise` does).
     pub fn noises(self) -> &'static [f64] {
         match self {
             Task::Tandem => &[0.001, 0.005, 0.0],
-            Task::Tandem3d => &[0.001, 0.00025, 0.0],
+            Task::Tandem3d => &[0.00025, 0.001, 0.0],
             // GEOTACT's trials read the fingers as they are: its noise is the training's.
             Task::Geotact => &[0.0],
         }
@@ -96,6 +97,11 @@ mod tests {
             assert_eq!(serde_json::to_string(&t).unwrap(), format!("\"{}\"", t.name()));
             assert_eq!(serde_json::from_str::<Task>(&format!("\"{t}\"")).unwrap(), t);
             assert_eq!(<Task as clap::ValueEnum>::from_str(t.name(), false).unwrap(), t);
+        }
+        // The console starts at the second level: the command line's default, for every task.
+        for t in Task::ALL {
+            let levels = t.noises();
+            assert_eq!(levels[1.min(levels.len() - 1)], t.default_noise(), "{t}");
         }
         let err = "tandem4d".parse::<Task>().unwrap_err().to_string();
         assert!(err.contains("tandem4d") && err.contains("tandem, tandem3d, geotact"), "{err}");
