@@ -111,7 +111,15 @@ impl Engine {
                 test_accuracy: trained.review.test_accuracy,
             },
         )?;
-        self.message = Some(format!("classifier trained: {}", trained.review.model));
+        // A retraining says so, with its time: the review's figures may well not change.
+        let again = self.trained_iterations.contains(&iteration);
+        self.trained_iterations.push(iteration);
+        self.message = Some(format!(
+            "classifier {} at {}: {}",
+            if again { "retrained" } else { "trained" },
+            hms(t),
+            trained.review.model
+        ));
         self.model = Some(trained.model);
         self.review = Some(trained.review);
         Ok(true)

@@ -147,6 +147,8 @@ pub struct Engine {
     live: Option<Live>,
     job: Option<RunningJob>,
     review: Option<TrainingReview>,
+    /// The iterations a classifier was trained for so far (a second one is a retraining).
+    trained_iterations: Vec<u32>,
     review_error: Option<String>,
     accuracies: Vec<(u32, f64)>,
     /// The live stage a pause interrupted: kind, feedback, motor, cue.
@@ -223,6 +225,7 @@ impl Engine {
             live: None,
             job: None,
             review: None,
+            trained_iterations: Vec::new(),
             review_error: None,
             accuracies: Vec::new(),
             paused_live: None,

@@ -48,10 +48,14 @@ seconds = 5
 "#;
 
 pub(super) fn engine(data: &std::path::Path) -> (Engine, Arc<VirtualClock>, Gate) {
+    engine_with(data, PROTOCOL)
+}
+
+fn engine_with(data: &std::path::Path, protocol: &str) -> (Engine, Arc<VirtualClock>, Gate) {
     let lib = Library::load(None).unwrap();
     let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
     let mut cfg = EngineConfig::from_library(&lib, "abbreviated", "S1", "sim", data, clock.clone()).unwrap();
-    cfg.protocol = Protocol::parse("estop.toml", PROTOCOL).unwrap();
+    cfg.protocol = Protocol::parse("estop.toml", protocol).unwrap();
     let mut e = Engine::start(cfg).unwrap();
     let gate = Gate::default();
     e.job_gate = Some(gate.clone());
@@ -180,4 +184,29 @@ fn samples_that_are_not_numbers_are_dropped_counted_and_reported_once() {
     let rec = crate::session::Recording::read(&dir.join("recordings/arm-on-table_motor-off_1.csv")).unwrap();
     assert_eq!(rec.bad_row_count, 0, "nothing but numbers was written");
     assert!(rec.samples.iter().all(|s| s.emg.iter().all(|v| v.is_finite())));
+}
+
+/// At a training review, `r` retrains: the message says it was a retraining and when, since the
+/// review's figures may well be the same.
+#[test]
+fn a_retraining_at_the_review_says_so() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut e, clock, gate) = engine_with(data.path(), &PROTOCOL.replace("review = false", "review = true"));
+    gate.allow(2);
+    let review = |e: &mut Engine| {
+        for _ in 0..100_000 {
+            if matches!(e.phase(), Phase::Review { .. }) {
+                return e.snapshot().message.unwrap_or_default();
+            }
+            e.wait_for_job();
+            clock.advance(TICK);
+            e.tick().unwrap();
+        }
+        panic!("no review: {:?}", e.phase());
+    };
+    let first = review(&mut e);
+    assert!(first.starts_with("classifier trained at 00:"), "{first}");
+    e.handle(EngineAction::Protocol(OperatorAction::Redo)).unwrap();
+    let again = review(&mut e);
+    assert!(again.starts_with("classifier retrained at 00:"), "{again}");
 }
