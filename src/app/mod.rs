@@ -375,10 +375,11 @@ impl App {
                     }
                 }
                 // Redoing or skipping a recording loses what it holds: asked first (one key).
-                Action::Engine(EngineAction::Protocol(op @ (OperatorAction::Redo | OperatorAction::Skip)))
-                    if views::Ask::before(&op, engine.snapshot().map(|s| s.runner.phase).as_ref()).is_some() =>
-                {
-                    *ask = views::Ask::before(&op, engine.snapshot().map(|s| s.runner.phase).as_ref());
+                Action::Engine(EngineAction::Protocol(op @ (OperatorAction::Redo | OperatorAction::Skip))) => {
+                    match views::Ask::before(&op, engine.snapshot().map(|s| s.runner.phase).as_ref()) {
+                        Some(question) => *ask = Some(question),
+                        None => engine.send(EngineAction::Protocol(op)),
+                    }
                 }
                 Action::Engine(a) => engine.send(a),
                 Action::Back if engine.is_done() => {

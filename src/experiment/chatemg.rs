@@ -213,7 +213,8 @@ pub fn generators(corpus: &[RecordingRef], opts: &Options, dir: &Path, progress:
 
 /// Synthetic windows of every intent continuing the support set's (first round's) stretches.
 fn synthetic_windows(generators: &[ChatEmg], recording: &RecordingRef, opts: &Options, seed: i64) -> Result<WindowSet> {
-    let rec = Recording::read(&recording.path)?;
+    // Prompts are envelope levels, as the generators' tokens: a raw recording as the driver's envelope.
+    let rec = Recording::read(&recording.path)?.envelope();
     let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
     let support = first_round_end(&labels);
     let emg: Vec<_> = rec.samples[..support].iter().map(|s| s.emg).collect();

@@ -17,7 +17,9 @@ pub fn sequence_len(config: &ChatEmgConfig) -> usize {
 }
 
 fn read(r: &RecordingRef) -> Result<(Vec<[f32; CHANNELS]>, Vec<u8>)> {
-    let rec = Recording::read(&r.path)?;
+    // Tokens are envelope levels: a raw recording (a 2025 session's) is read as the driver's
+    // envelope, as the corpus's windows are.
+    let rec = Recording::read(&r.path)?.envelope();
     Ok((rec.samples.iter().map(|s| s.emg).collect(), rec.samples.iter().map(|s| s.gt).collect()))
 }
 

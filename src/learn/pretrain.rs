@@ -105,10 +105,11 @@ impl Pretraining {
 /// A stored recording as ReactEMG reads it: raw recordings through the live driver's envelope.
 pub fn series_of(r: &Stored) -> Result<Series> {
     let mut rec = Recording::read(&r.path)?;
+    // Raw when the entry says so (the session's armband mode) or the values do.
     if r.signal == SignalKind::Raw {
         rec.signal = SignalKind::Raw;
     }
-    let rec = if rec.signal == SignalKind::Raw { rec.envelope() } else { rec };
+    let rec = rec.envelope();
     Ok(Series::new(rec.samples.iter().map(|s| (s.emg, s.gt)), rec.rate_hz))
 }
 

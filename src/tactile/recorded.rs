@@ -646,6 +646,23 @@ mod tests {
                 assert!(format!("{e:#}").contains("fuzz.json"), "{e:#}");
             }
         }
+        // results.json: a good one mutated byte by byte, or garbage; what parses is in range.
+        let good = br#"{"actions": 87.0, "explored_pixels": 74.0, "success_rate": 1.0}"#.to_vec();
+        for _ in 0..400 {
+            let mut bytes = good.clone();
+            for _ in 0..rng.random_range(1..6) {
+                let k = rng.random_range(0..bytes.len());
+                bytes[k] = rng.random_range(b' '..=b'~');
+            }
+            match parse_results(&String::from_utf8_lossy(&bytes), "fuzz-results.json") {
+                Ok(r) => assert!(
+                    [r.actions, r.explored, r.success_rate].iter().all(|v| v.is_finite() && *v >= 0.0)
+                        && r.success_rate <= 1.0,
+                    "{r:?}"
+                ),
+                Err(e) => assert!(format!("{e:#}").contains("fuzz-results.json"), "{e:#}"),
+            }
+        }
     }
 
     /// Sure of object 3 from the grid holding `sure_from` contacts on; before, unsure of object 0.
