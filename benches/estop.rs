@@ -8,6 +8,7 @@ use orthotact::clock::{NANOS_PER_SEC, SharedClock, VirtualClock};
 use orthotact::config::Library;
 use orthotact::engine::{Engine, EngineAction, EngineConfig};
 use orthotact::intent::input::Rows;
+use orthotact::intent::model::BuildModel as _;
 use orthotact::model_spec::ModelConfig;
 use orthotact::protocol::OperatorAction;
 use std::sync::Arc;

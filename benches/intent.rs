@@ -29,6 +29,7 @@ use orthotact::device::armband::sim::SimSubject;
 use orthotact::intent::input::{InputBuilder, Rows};
 use orthotact::intent::lda::Lda;
 use orthotact::intent::live::LivePipeline;
+use orthotact::intent::model::BuildModel as _;
 use orthotact::intent::model::{CLASSES, argmax};
 use orthotact::model_spec::{InputSpec, ModelConfig, Shrinkage};
 use orthotact::signal::features::{Feature, Params, extract, extracted_len};

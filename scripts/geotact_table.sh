@@ -21,7 +21,7 @@ if ((quick)); then tabletop_steps=20000 bed_steps=1024 episodes=20 bed_episodes=
 out="${OUT:-$root/target/geotact-table/$(date +%F)}"
 data="$out/data"
 mkdir -p "$out"
-(cd "$root" && cargo build --release --bin orthotact)
+(cd "$root" && cargo build --release --bins)
 o() { "$root/target/release/orthotact" --data-dir "$data" "$@"; }
 
 o trials calibrate-geotact --bed tabletop,cpu,paper | tee "$out/calibration.md"

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The crate's module graph between top-level modules of src/, and its cycles (docs/architecture.md).
+"""The module graph between top-level modules of src/ and crates/core/src/, and its cycles (docs/architecture.md).
 
     python3 scripts/module_graph.py            # exit 1, naming each cycle's references, if there is one
     python3 scripts/module_graph.py --edges    # every edge A -> B with the items A uses of B
@@ -9,16 +9,25 @@ in a file of A; `use crate::b;` followed by `b::item` counts as well. Comments a
 skipped, and so is test code (tests.rs files, #[cfg(test)] blocks) unless --tests. A regex
 reading, not a compiler's: it does not see paths written only through method calls. `make test`
 runs it, so a new cycle between layers fails the build with the lines that make it.
+
+orthotact re-exports orthotact-core's modules at its root, so both crates' top-level modules
+share one namespace here (`orthotact_core::session` is `session`); Cargo already keeps the core
+from naming anything above it. `orthotact_screens` paths are edges to `screens`, which only
+`app` may import: everything else hands the terminal domain data.
 """
 import argparse, bisect, collections, os, re, sys
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-ap.add_argument("--src", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src"))
+HERE=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+ap.add_argument("--src", action="append", help="a crate's src folder (default: src and crates/core/src)")
 ap.add_argument("--edges", action="store_true", help="print every edge")
 ap.add_argument("--lines", action="store_true", help="print the references of each cycle")
 ap.add_argument("--tests", action="store_true", help="count test code too")
 args = ap.parse_args()
-ROOT = os.path.normpath(args.src)
+ROOTS = [os.path.normpath(r) for r in (args.src or [os.path.join(HERE, "src"), os.path.join(HERE, "crates/core/src")])]
+ROOT = ROOTS[0]
+def root_of(path):
+    return next(r for r in ROOTS if os.path.abspath(path).startswith(os.path.abspath(r)+os.sep))
 def strip(src):
     out=list(src); i=0; n=len(src)
     def blank(a,b):
@@ -61,12 +70,14 @@ def match_brace(s,i):
             if d==0: return j
     return len(s)
 def file_mod(path):
-    rel=os.path.relpath(path,ROOT)[:-3].split('/')
+    rel=os.path.relpath(path,root_of(path))[:-3].split('/')
     if rel[-1]=='mod': rel=rel[:-1]
     if rel==['lib'] or rel==['main']: rel=[]
     return rel
 files=[]
-for dp,dn,fn in os.walk(ROOT):
+for r in ROOTS:
+  for dp,dn,fn in os.walk(r):
+    if os.path.relpath(dp,r).split(os.sep)[0]=='bin': continue  # binaries: a main each
     for f in fn:
         if f.endswith('.rs'): files.append(os.path.join(dp,f))
 files.sort()
@@ -74,7 +85,7 @@ if not files:
     sys.exit(f'no .rs files under {ROOT}')
 # test files: named tests.rs (declared via #[cfg(test)] mod tests;) or inside a tests dir
 def is_test_file(p):
-    return os.path.basename(p)=='tests.rs' or '/tests/' in '/'+os.path.relpath(p,ROOT)
+    return os.path.basename(p)=='tests.rs' or '/tests/' in '/'+os.path.relpath(p,root_of(p))
 refs=[]  # (file,line,srcmod,abs_path list,kind,test)
 modset=set()
 for p in files:
@@ -135,7 +146,8 @@ for p,(s,fm,mods,tests) in parsed.items():
         for path,pos in parse_tree(m.group(1), m.start(1)):
             if not path: continue
             cur=modpath_at(fm,mods,m.start())
-            if path[0]=='crate': ab=path[1:]
+            if path[0] in ('crate','orthotact_core','orthotact'): ab=path[1:]
+            elif path[0]=='orthotact_screens': ab=['screens']+path[1:]
             elif path[0]=='super':
                 k=0; c=list(cur)
                 while k<len(path) and path[k]=='super': c=c[:-1]; k+=1
@@ -143,26 +155,27 @@ for p,(s,fm,mods,tests) in parsed.items():
             elif path[0]=='self': ab=cur+path[1:]
             else: continue
             if path[-1]=='self': ab=ab[:-1]
-            refs.append(dict(file=os.path.relpath(p,os.path.dirname(ROOT)),line=line(pos),src=fm[0] if fm else '',cur=cur,path=ab,kind='use',test=istest(m.start()),raw='::'.join(path)))
+            refs.append(dict(file=os.path.relpath(p,HERE),line=line(pos),src=fm[0] if fm else '',cur=cur,path=ab,kind='use',test=istest(m.start()),raw='::'.join(path)))
         used.append((m.start(),m.end()))
     inuse=lambda off: any(a<=off<b for a,b in used)
-    for m in re.finditer(r'(?<![\w$])((?:crate|super)(?:\s*::\s*(?:super|\w+))+)',s):
+    for m in re.finditer(r'(?<![\w$])((?:crate|super|orthotact_core|orthotact_screens)(?:\s*::\s*(?:super|\w+))+)',s):
         if inuse(m.start()): continue
         pre=s[max(0,m.start()-6):m.start()]
         path=[x.strip() for x in m.group(1).split('::')]
         cur=modpath_at(fm,mods,m.start())
-        if path[0]=='crate': ab=path[1:]
+        if path[0] in ('crate','orthotact_core'): ab=path[1:]
+        elif path[0]=='orthotact_screens': ab=['screens']+path[1:]
         else:
             k=0;c=list(cur)
             while k<len(path) and path[k]=='super': c=c[:-1];k+=1
             ab=c+path[k:]
-        refs.append(dict(file=os.path.relpath(p,os.path.dirname(ROOT)),line=line(m.start()),src=fm[0] if fm else '',cur=cur,path=ab,kind='inline',test=istest(m.start()),raw=m.group(1),vis=('in ' in pre)))
+        refs.append(dict(file=os.path.relpath(p,HERE),line=line(m.start()),src=fm[0] if fm else '',cur=cur,path=ab,kind='inline',test=istest(m.start()),raw=m.group(1),vis=('in ' in pre)))
 # via-module expansion
 extra=[]
 byfile=collections.defaultdict(list)
 for x in refs: byfile[x['file']].append(x)
 for p,(s,fm,mods_,tests) in parsed.items():
-    rel=os.path.relpath(p,os.path.dirname(ROOT))
+    rel=os.path.relpath(p,HERE)
     linestarts=[0]+[m.end() for m in re.finditer('\n',s)]
     import bisect
     usespans=[(m.start(),m.end()) for m in re.finditer(r'\buse\s+([^;]*);',s)]
@@ -216,6 +229,14 @@ if args.lines or cycles:
       print(f"== {a} -> {b} [{len(v)}]")
       for x in sorted(v,key=lambda x:(x['file'],x['line'])): print('   ',x['file']+':'+str(x['line']),x['kind'],'::'.join(x['p']))
 
+# Only the console knows the terminal's view types (docs/architecture.md).
+SCREENS_ALLOWED={'app'}
+screens_users=sorted((a,v) for (a,b),v in E.items() if b=='screens' and a not in SCREENS_ALLOWED)
+for a,v in screens_users:
+    print(f"{a} imports the screens crate (only {', '.join(sorted(SCREENS_ALLOWED))} may):", file=sys.stderr)
+    for x in sorted(v,key=lambda x:(x['file'],x['line'])): print('   ',x['file']+':'+str(x['line']),'::'.join(x['p']), file=sys.stderr)
+if screens_users and not cycles:
+    sys.exit(1)
 if cycles:
     print("module cycles:", "; ".join(" <-> ".join(c) for c in cycles), file=sys.stderr)
     sys.exit(1)

@@ -22,7 +22,7 @@ out="${OUT:-$root/target/results/$(date +%Y-%m-%d)}"
 data="$(mktemp -d "${TMPDIR:-/tmp}/orthotact-results.XXXXXX")"
 trap 'rm -rf "$data"' EXIT
 mkdir -p "$out"
-(cd "$root" && cargo build --release --quiet --bin orthotact)
+(cd "$root" && cargo build --release --quiet --bins)
 bin="${CARGO_TARGET_DIR:-$root/target}/release/orthotact"
 if ((quick)); then
     cohort="sim:S1,S4"

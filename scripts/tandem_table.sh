@@ -20,7 +20,7 @@ source "$here/env.sh"
 episodes="${EPISODES:-1000}"
 data="${DATA:-$root/target/tandem-table}"
 methods="${METHODS:-random-walk not-go-back edge-follower edge-follower-seek edge-icp}"
-(cd "$root" && cargo build --release --quiet --bin orthotact)
+(cd "$root" && cargo build --release --quiet --bins)
 bin="${CARGO_TARGET_DIR:-$root/target}/release/orthotact"
 # The explorer whose grids a method's CNN is trained on. Edge-ICP uses ICP, not a CNN: it is given
 # the edge-follower's, which it ignores. Our edge-follower-seek (not a thesis method) shares the

@@ -5,24 +5,17 @@
 
 pub mod app;
 pub mod cli;
-pub mod clock;
-pub mod config;
-pub mod device;
 pub mod engine;
 pub mod experiment;
-pub mod files;
 pub mod headless;
 pub mod intent;
-pub mod jobs;
 pub mod learn;
-pub mod model_spec;
-pub mod protocol;
 pub mod report;
-pub mod session;
-pub mod signal;
-pub mod signals;
-pub mod stats;
-pub mod subjects;
 pub mod tactile;
-pub mod text;
-pub mod vocab;
+
+// The lower layers live in orthotact-core (Cargo keeps them from importing anything above);
+// re-exported so that every module names them as `crate::session`, `crate::config`, ….
+pub use orthotact_core::{
+    clock, config, device, files, jobs, model_spec, protocol, session, signal, signals, stats, subjects, text,
+    toml_path, vocab, worker,
+};

@@ -877,3 +877,49 @@ fn a_file_size_limit_ends_headless_with_the_file_named_and_the_session_recoverab
     sb.cmd().args(["sessions", "recover"]).arg(&sessions[0]).assert().success();
     sb.cmd().args(["sessions", "show"]).arg(&sessions[0]).assert().success();
 }
+
+// ---------------------------------------------------------------------------------------------
+// The two binaries
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn the_light_binary_runs_the_core_commands_without_libtorch_and_hands_the_rest_on() {
+    let light = PathBuf::from(env!("CARGO_BIN_EXE_orthotact"));
+    let full = PathBuf::from(env!("CARGO_BIN_EXE_orthotact-full"));
+    let needed = |bin: &Path| {
+        let out = std::process::Command::new("ldd").arg(bin).output().expect("ldd runs");
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    assert!(!needed(&light).contains("libtorch"), "{}", needed(&light));
+    assert!(needed(&full).contains("libtorch"), "{}", needed(&full));
+
+    // Alone in a folder, the light binary still lists protocols and shows its version; a
+    // command that needs the full binary says it is missing, and nothing runs.
+    let s = Sandbox::new();
+    let alone = s.root.path().join("bin");
+    std::fs::create_dir_all(&alone).unwrap();
+    std::fs::copy(&light, alone.join("orthotact")).unwrap();
+    let run = |args: &[&str]| {
+        let mut c = Command::new(alone.join("orthotact"));
+        c.env("HOME", &s.home).env_remove("ORTHOTACT_DATA").env_remove("ORTHOTACT_CONFIG");
+        c.arg("--data-dir").arg(&s.data).arg("--config-dir").arg(&s.config).args(args);
+        c
+    };
+    run(&["protocols", "list"]).assert().success().stdout(predicate::str::contains("four-conditions"));
+    run(&["sessions", "list"]).assert().success();
+    Command::new(alone.join("orthotact"))
+        .arg("--version")
+        .assert()
+        .success()
+        .stdout(predicate::str::starts_with("orthotact "));
+    run(&["evaluate", "--help"]).assert().code(1).stderr(
+        predicate::str::contains("orthotact-full is missing").and(predicate::str::contains("cargo build --bins")),
+    );
+    run(&["sessions", "report", "S1/none"]).assert().code(1).stderr(predicate::str::contains("orthotact-full"));
+
+    // Beside it, the full binary answers under the name the user typed.
+    s.cmd().arg("evalute").assert().failure().stderr(
+        predicate::str::contains("similar subcommand exists: 'evaluate'")
+            .and(predicate::str::contains("Usage: orthotact ")),
+    );
+}

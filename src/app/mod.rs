@@ -551,8 +551,9 @@ impl App {
             }
             Screen::Trials(t) => match t.monitor.as_ref() {
                 Some(m) => {
-                    let help = trials::help(&self.keymap, m, "back to trials");
-                    orthotact_screens::trials::draw(frame, area, &m.view(help))
+                    let snapshot = m.snapshot();
+                    let help = trials::help(&self.keymap, &snapshot, "back to trials");
+                    orthotact_screens::trials::draw(frame, area, &trials::trials_view(&snapshot, help))
                 }
                 None => orthotact_screens::trials_home::draw(frame, area, &t.view(views::trials_help(self, t))),
             },

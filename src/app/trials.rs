@@ -3,10 +3,13 @@
 
 use super::{Action, Keymap, Mode};
 use crate::engine::EngineAction;
-use crate::tactile::monitor::{Monitor, MonitorAction};
+use crate::tactile::monitor::{Ended, Monitor, MonitorAction, MonitorSnapshot, TICK};
+use crate::tactile::scene::Scene;
+use crate::worker::Worker;
 use anyhow::Result;
 use crossterm::event::{self, Event, KeyEvent};
 use orthotact_screens::KeyHint;
+use orthotact_screens::trials::{self as view, TrialsView};
 use std::time::Duration;
 
 /// What a key does in the monitor; `None` for keys it ignores, `Some(None)` to quit.
@@ -34,7 +37,7 @@ pub fn monitor_action_of(action: Action) -> Option<Option<MonitorAction>> {
 }
 
 /// The monitor's help bar; `quit` names what its quit key does where it runs.
-pub fn help(keymap: &Keymap, m: &Monitor, quit: &str) -> Vec<KeyHint> {
+pub fn help(keymap: &Keymap, m: &MonitorSnapshot, quit: &str) -> Vec<KeyHint> {
     let hint = |action: Action, label: &str| keymap.hint(Mode::Trials, &action, label);
     let pause = if m.paused { "run" } else { "pause" };
     [
@@ -56,11 +59,97 @@ pub fn help(keymap: &Keymap, m: &Monitor, quit: &str) -> Vec<KeyHint> {
     .collect()
 }
 
+/// The monitor's snapshot as the screen draws it.
+pub fn trials_view(s: &MonitorSnapshot, help: Vec<KeyHint>) -> TrialsView {
+    let scene = match &s.scene {
+        Scene::Grid(g) => {
+            let mut grid: Vec<view::GridCell> = g
+                .cells
+                .iter()
+                .map(|c| match c {
+                    crate::tactile::tandem2d::Cell::Unexplored => view::GridCell::Unexplored,
+                    crate::tactile::tandem2d::Cell::Free => view::GridCell::Free,
+                    crate::tactile::tandem2d::Cell::Contact => view::GridCell::Contact,
+                })
+                .collect();
+            if let Some((i, j)) = g.finger
+                && let Some(cell) = grid.get_mut(j * g.side + i)
+            {
+                *cell = view::GridCell::Finger;
+            }
+            view::Scene::Grid { grid, side: g.side, explored: g.explored }
+        }
+        Scene::Cloud(c) => view::Scene::Cloud(view::CloudView {
+            contacts: c.contacts.clone(),
+            tip: c.tip,
+            top: c.top,
+            half: c.half,
+            height: c.height,
+            explored: c.explored,
+        }),
+        Scene::Bin(b) => view::Scene::Bin(view::BinView {
+            density: b.density.clone(),
+            side: b.side,
+            half: b.half,
+            fingers: b.fingers,
+            object: b.object,
+            forces: b.forces.clone(),
+            threshold: b.threshold,
+            action: b.action.clone(),
+            lifted: b.lifted,
+        }),
+    };
+    TrialsView {
+        method: s.method.clone(),
+        noise: s.noise.clone(),
+        title: s.title.clone(),
+        scene,
+        actions: s.actions,
+        max_actions: s.max_actions,
+        probabilities: s.probabilities.clone(),
+        truth: s.truth,
+        threshold: s.threshold,
+        finished: s
+            .finished
+            .iter()
+            .map(|r| view::FinishedEpisode {
+                index: r.index,
+                object: r.object.clone(),
+                prediction: r.prediction.clone(),
+                correct: r.correct,
+                confident: r.confident,
+                actions: r.actions,
+                explored: r.explored,
+            })
+            .collect(),
+        selected: s.selected,
+        success: s.success,
+        mean_actions: s.mean_actions,
+        paused: s.paused,
+        speed: s.speed,
+        stopped: s.stopped,
+        message: s.message.clone(),
+        help,
+    }
+}
+
+/// Opens the monitor on its worker thread (`open` runs there: its models stay there), ticking
+/// at the monitor's rate.
+pub fn start_worker(open: impl FnOnce() -> Result<Monitor> + Send + 'static) -> Result<Worker<Monitor>> {
+    Worker::spawn("monitor", open, Some(TICK))
+}
+
 /// Runs the monitor until the operator quits (every episode done or not), a stopping signal
-/// arrives or the terminal hangs up; the terminal is restored either way.
-pub fn watch(mut monitor: Monitor, keymap: &Keymap, interrupt: &crate::signals::Interrupt) -> Result<Monitor> {
+/// arrives or the terminal hangs up; the terminal is restored either way. The monitor steps
+/// on its worker; this loop only draws and reads keys.
+pub fn watch(
+    open: impl FnOnce() -> Result<Monitor> + Send + 'static,
+    keymap: &Keymap,
+    interrupt: &crate::signals::Interrupt,
+) -> Result<Ended> {
+    let worker = start_worker(open)?;
     let terminal_gone = crate::signals::HangUp::stdin();
-    super::in_terminal(|terminal| {
+    let drawn = super::in_terminal(|terminal| {
         // crossterm may hold keys it has already read: then the next turn does not wait.
         let mut keys_pending = false;
         loop {
@@ -72,8 +161,11 @@ pub fn watch(mut monitor: Monitor, keymap: &Keymap, interrupt: &crate::signals::
                 interrupt.raise(sig);
                 return Ok(());
             }
-            monitor.tick()?;
-            let view = monitor.view(help(keymap, &monitor, "quit"));
+            if let Some(e) = worker.error() {
+                anyhow::bail!(e);
+            }
+            let snapshot = worker.snapshot();
+            let view = trials_view(&snapshot, help(keymap, &snapshot, "quit"));
             if let Err(e) = terminal.draw(|f| orthotact_screens::trials::draw(f, f.area(), &view)) {
                 if terminal_gone.hung_up() {
                     terminal_gone.silence();
@@ -82,7 +174,7 @@ pub fn watch(mut monitor: Monitor, keymap: &Keymap, interrupt: &crate::signals::
                 }
                 return Err(e.into());
             }
-            let patience = if keys_pending { Duration::ZERO } else { Duration::from_millis(50) };
+            let patience = if keys_pending { Duration::ZERO } else { TICK };
             let Some(wait) = terminal_gone.wait_for_input(patience) else {
                 terminal_gone.silence();
                 interrupt.raise(crate::signals::SIGHUP);
@@ -91,14 +183,17 @@ pub fn watch(mut monitor: Monitor, keymap: &Keymap, interrupt: &crate::signals::
             keys_pending = event::poll(wait)?;
             if keys_pending && let Event::Key(key) = event::read()? {
                 match monitor_action(keymap, key) {
-                    Some(Some(a)) => monitor.apply(a)?,
+                    Some(Some(a)) => worker.send(a),
                     Some(None) => return Ok(()),
                     None => {}
                 }
             }
         }
-    })?;
-    Ok(monitor)
+    });
+    // The run is stored as it is whatever ended the loop.
+    let ended = worker.finish()??;
+    drawn?;
+    Ok(ended)
 }
 
 #[cfg(test)]

@@ -6,11 +6,12 @@
 use super::Action;
 use crate::jobs::Job;
 use crate::tactile::geotact;
-use crate::tactile::monitor::Monitor;
+use crate::tactile::monitor::{Ended, Monitor};
 use crate::tactile::runs::{self, RunMeta, RunStatus};
 use crate::tactile::setup::{self, Finished, RunRequest, Start};
 use crate::tactile::task::Task;
 use crate::tactile::trials::{DiscriminatorKind, METHODS, Method, Row};
+use crate::worker::Worker;
 use orthotact_screens::KeyHint;
 use orthotact_screens::trials_home::{JobLine, ResultRow, SettingRow, StoredRun, TrialsFocus, TrialsHomeView};
 use std::path::{Path, PathBuf};
@@ -116,7 +117,7 @@ pub struct TrialsHome {
     results: Vec<Row>,
     work: Option<Work>,
     /// The run being watched live, when one is.
-    pub monitor: Option<Monitor>,
+    pub monitor: Option<Worker<Monitor>>,
     message: Option<String>,
     /// Episodes a background run has side by side.
     pub parallel: usize,
@@ -383,8 +384,8 @@ impl TrialsHome {
             self.message = Some(format!("{e:#}"));
             return;
         }
-        // The monitor opens on this thread: a bed not settled yet is settled first, in the
-        // background (the paper bed takes minutes), and kept for later runs.
+        // The monitor opens on this thread (then steps on its worker): a bed not settled yet is
+        // settled first, in the background (the paper bed takes minutes), and kept for later runs.
         if watch
             && let Start::New(r) = &start
             && r.task == Task::Geotact
@@ -418,19 +419,15 @@ impl TrialsHome {
         }
     }
 
-    /// Starts the run: in the monitor (on this thread, one episode at a time) or as a job.
+    /// Starts the run: in the monitor (on its worker thread, one episode at a time) or as a job.
     fn launch(&mut self, start: Start, watch: bool) {
         if watch {
-            match setup::open(start, &self.data_dir, 1) {
-                Ok(run) => {
-                    let id = run.writer.meta.id.clone();
-                    match run.into_monitor() {
-                        Ok(monitor) => {
-                            self.message = Some(format!("watching run {id}"));
-                            self.monitor = Some(monitor);
-                        }
-                        Err(e) => self.message = Some(format!("{e:#}")),
-                    }
+            let data = self.data_dir.clone();
+            match super::trials::start_worker(move || setup::open(start, &data, 1)?.into_monitor()) {
+                Ok(worker) => {
+                    let id = worker.snapshot().run.clone().unwrap_or_default();
+                    self.message = Some(format!("watching run {id}"));
+                    self.monitor = Some(worker);
                 }
                 Err(e) => self.message = Some(format!("cannot start the run: {e:#}")),
             }
@@ -442,12 +439,10 @@ impl TrialsHome {
         self.work = Some(Work::Run(job));
     }
 
-    /// Between frames: the job's notes and end, and the monitor's steps.
+    /// Between frames: the job's notes and end, and the monitor's failure if it failed.
     pub fn tick(&mut self) {
-        if let Some(m) = &mut self.monitor
-            && let Err(e) = m.tick()
-        {
-            self.monitor_failed(e);
+        if let Some(e) = self.monitor.as_ref().and_then(Worker::error) {
+            self.monitor_failed(anyhow::anyhow!(e));
         }
         let (ended, notes) = match &mut self.work {
             Some(Work::Prepare { job, .. }) => (job.poll().map(|r| r.map(|_| None)), job.take_notes()),
@@ -479,13 +474,9 @@ impl TrialsHome {
 
     /// An action while the monitor shows: its keys, and quit, which returns to the home.
     pub fn update_monitor(&mut self, action: Action) {
-        let Some(m) = &mut self.monitor else { return };
+        let Some(m) = &self.monitor else { return };
         match super::trials::monitor_action_of(action) {
-            Some(Some(a)) => {
-                if let Err(e) = m.apply(a) {
-                    self.monitor_failed(e);
-                }
-            }
+            Some(Some(a)) => m.send(a),
             Some(None) => self.close_monitor(),
             None => {}
         }
@@ -493,10 +484,9 @@ impl TrialsHome {
 
     /// Ends the watched run (completed, or stopped and resumable) and returns to the home.
     pub fn close_monitor(&mut self) {
-        let Some(m) = self.monitor.take() else { return };
-        let episodes = m.finished.len();
-        match m.finish() {
-            Ok(Some((dir, status))) => {
+        let Some(worker) = self.monitor.take() else { return };
+        match worker.finish().and_then(|ended| ended) {
+            Ok(Ended { episodes, stored: Some((dir, status)) }) => {
                 self.message = Some(format!(
                     "{} stored in {}{}",
                     crate::text::count(episodes, "episode", "episodes"),
@@ -508,7 +498,7 @@ impl TrialsHome {
                     }
                 ))
             }
-            Ok(None) => {}
+            Ok(Ended { stored: None, .. }) => {}
             Err(e) => self.message = Some(format!("storing the run failed: {e:#}")),
         }
         self.refresh();
@@ -538,10 +528,6 @@ impl TrialsHome {
             w.wait();
             self.tick();
         }
-    }
-
-    pub fn monitor_view(&self, help: Vec<KeyHint>) -> Option<orthotact_screens::trials::TrialsView> {
-        self.monitor.as_ref().map(|m| m.view(help))
     }
 
     pub fn view(&self, help: Vec<KeyHint>) -> TrialsHomeView {

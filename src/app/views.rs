@@ -3,7 +3,7 @@
 use super::{Action, App, EngineThread, Mode};
 use crate::clock::hms;
 use crate::engine::{EngineAction, EngineSnapshot};
-use crate::protocol::{AvailableAction, OperatorAction, Phase};
+use crate::protocol::{AvailableAction, OperatorAction, Phase, StageKind};
 use crate::vocab::Intent;
 use orthotact_screens::{
     CollectPhase, CollectProgress, CollectView, CueDisplay, Detail, HomeView, IntentKind, KeyHint, ListItem,
@@ -358,7 +358,7 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
             "stage {}/{} · {} · {}{}",
             (r.stage_index + 1).min(r.stage_count),
             r.stage_count,
-            r.stage_kind,
+            r.stage_kind.map_or("done", crate::protocol::StageKind::name),
             r.stage_title,
             if r.iteration > 0 { format!(" · iteration {}/{}", r.iteration, r.iterations) } else { String::new() }
         ),
@@ -416,8 +416,8 @@ pub fn practice(snap: &EngineSnapshot, base: CollectView) -> orthotact_screens::
     let live = snap.live.as_ref().expect("practice is drawn while the classifier runs");
     let r = &snap.runner;
     let title = match live.kind {
-        "practice" => "practice with feedback".to_owned(),
-        "functional-task" => "functional task".to_owned(),
+        StageKind::Practice => "practice with feedback".to_owned(),
+        StageKind::FunctionalTask => "functional task".to_owned(),
         _ => {
             format!("recording under classifier control · {}", r.recording.map(|id| id.file_stem()).unwrap_or_default())
         }

@@ -1,10 +1,8 @@
 //! The command line's shape: global options and the list of commands (each command's own
 //! arguments live beside its handler).
 
-use super::{chatemg, console, corpus, evaluate, experiment, headless, import, profiles, protocols};
-use super::{recordings, sessions, subjects, trials};
+use super::{chatemg, console, corpus, evaluate, experiment, headless, import, trials};
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -13,16 +11,8 @@ use std::path::PathBuf;
     about = "Operator console for EMG-driven orthosis sessions and tactile robot trials"
 )]
 pub struct Cli {
-    /// Session store root [default: $ORTHOTACT_DATA or ~/.local/share/orthotact/sessions]
-    #[arg(long, global = true, value_name = "DIR")]
-    pub data_dir: Option<PathBuf>,
-    /// Folder whose protocols/ and profiles/ override the built-in ones by name
-    /// [default: $ORTHOTACT_CONFIG or ~/.config/orthotact]
-    #[arg(long, global = true, value_name = "DIR")]
-    pub config_dir: Option<PathBuf>,
-    /// Log file [default: <data-dir>/orthotact.log]; logs never go to the screen
-    #[arg(long, global = true, value_name = "FILE")]
-    pub log_file: Option<PathBuf>,
+    #[command(flatten)]
+    pub globals: orthotact_core::commands::Globals,
     #[command(subcommand)]
     pub command: Option<Cmd>,
 }
@@ -33,21 +23,10 @@ pub enum Cmd {
     Console(console::ConsoleArgs),
     /// Run a protocol without a terminal, on the virtual clock, and print a report
     Headless(headless::HeadlessArgs),
-    /// List, show and validate protocols
-    #[command(subcommand)]
-    Protocols(protocols::ProtocolsCmd),
-    /// List and show subject, device and robot profiles
-    #[command(subcommand)]
-    Profiles(profiles::ProfilesCmd),
-    /// Enrol subjects (pseudonyms and clinical scores) and change their enrolment
-    #[command(subcommand)]
-    Subjects(subjects::SubjectsCmd),
-    /// List, show and recover sessions
-    #[command(subcommand)]
-    Sessions(sessions::SessionsCmd),
-    /// Inspect recording files (orthotact's or the lab's CSVs)
-    #[command(subcommand)]
-    Recordings(recordings::RecordingsCmd),
+    /// The commands of the core's own concepts: protocols, profiles, subjects, sessions,
+    /// recordings (they run in the light binary too)
+    #[command(flatten)]
+    Core(orthotact_core::commands::CoreCmd),
     /// Turn the lab's recordings into a session of the store
     Import(import::ImportArgs),
     /// Train a classifier on stored recordings and test it on others, by their own labels

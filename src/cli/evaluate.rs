@@ -78,6 +78,53 @@ pub enum AugmentWith {
     Chatemg,
 }
 
+/// The folds the arguments choose: `--train`/`--test`, or a scenario's, each narrowed to
+/// `--subject`.
+fn folds_of(args: &EvaluateArgs, cat: &[crate::session::catalogue::Stored]) -> Result<(String, Vec<evaluate::Fold>)> {
+    // `--subject` narrows a selection that names no subject of its own; without it, one
+    // selection covers the whole store.
+    let per_subject = |sel: &Selector| -> Vec<Selector> {
+        if args.subject.is_empty() {
+            return vec![sel.clone()];
+        }
+        args.subject
+            .iter()
+            .map(|s| Selector {
+                subject: sel.subject.clone().or(Some(evaluate::Choice::one(s.clone()))),
+                ..sel.clone()
+            })
+            .collect()
+    };
+    Ok(match (&args.scenario, &args.train, &args.test) {
+        (_, Some(train), Some(test)) => {
+            let mut folds = Vec::new();
+            for (tr, te) in per_subject(train).iter().zip(&per_subject(test)) {
+                folds.push(evaluate::custom_fold(cat, tr, te)?);
+            }
+            ("custom".to_owned(), folds)
+        }
+        (scenario, _, _) => {
+            let scenario = scenario.unwrap_or(Scenario::Within);
+            let mut folds = Vec::new();
+            if scenario == Scenario::Subject {
+                // Leave-one-out trains on every other subject of the store; `--subject` picks
+                // which subjects are left out.
+                let all = evaluate::scenario_folds(cat, &Selector::default(), scenario)?;
+                let left_out = |f: &evaluate::Fold| f.test.first().map(|(i, _)| cat[*i].subject.as_str());
+                folds.extend(
+                    all.into_iter()
+                        .filter(|f| args.subject.is_empty() || args.subject.iter().any(|s| left_out(f) == Some(s))),
+                );
+            } else {
+                for sel in per_subject(&Selector::default()) {
+                    folds.extend(evaluate::scenario_folds(cat, &sel, scenario)?);
+                }
+            }
+            (scenario.name().to_owned(), folds)
+        }
+    })
+}
+
 pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
     // MetaEMG is not a per-row classifier: it adapts per test recording (its own fold scorer).
     let metaemg = args.model_config.is_none() && args.model == "metaemg";
@@ -114,48 +161,7 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
             bail!("no completed recording of `{s}` in {} (subjects: {})", data_dir.display(), known.join(", "));
         }
     }
-    // `--subject` narrows a selection that names no subject of its own; without it, one
-    // selection covers the whole store.
-    let per_subject = |sel: &Selector| -> Vec<Selector> {
-        if args.subject.is_empty() {
-            return vec![sel.clone()];
-        }
-        args.subject
-            .iter()
-            .map(|s| Selector {
-                subject: sel.subject.clone().or(Some(evaluate::Choice::one(s.clone()))),
-                ..sel.clone()
-            })
-            .collect()
-    };
-    let (name, folds) = match (&args.scenario, &args.train, &args.test) {
-        (_, Some(train), Some(test)) => {
-            let mut folds = Vec::new();
-            for (tr, te) in per_subject(train).iter().zip(&per_subject(test)) {
-                folds.push(evaluate::custom_fold(&cat, tr, te)?);
-            }
-            ("custom".to_owned(), folds)
-        }
-        (scenario, _, _) => {
-            let scenario = scenario.unwrap_or(Scenario::Within);
-            let mut folds = Vec::new();
-            if scenario == Scenario::Subject {
-                // Leave-one-out trains on every other subject of the store; `--subject` picks
-                // which subjects are left out.
-                let all = evaluate::scenario_folds(&cat, &Selector::default(), scenario)?;
-                let left_out = |f: &evaluate::Fold| f.test.first().map(|(i, _)| cat[*i].subject.as_str());
-                folds.extend(
-                    all.into_iter()
-                        .filter(|f| args.subject.is_empty() || args.subject.iter().any(|s| left_out(f) == Some(s))),
-                );
-            } else {
-                for sel in per_subject(&Selector::default()) {
-                    folds.extend(evaluate::scenario_folds(&cat, &sel, scenario)?);
-                }
-            }
-            (scenario.name().to_owned(), folds)
-        }
-    };
+    let (name, folds) = folds_of(&args, &cat)?;
     let bar = std::io::stderr().is_terminal();
     let mut progress = |done: usize, total: usize, what: &str| {
         if done < total {

@@ -7,157 +7,81 @@ mod console;
 mod corpus;
 mod evaluate;
 mod experiment;
-mod export;
 mod headless;
 mod import;
-mod profiles;
-mod protocols;
-mod recordings;
-mod sessions;
-mod subjects;
 mod trials;
 
 pub use args::{Cli, Cmd};
 pub use headless::EXIT_ABORTED;
+pub use orthotact_core::commands::FULL_BINARY;
 
-use crate::config::{Library, Origin, default_user_dir};
-use crate::session::default_data_dir;
+pub(super) use orthotact_core::commands::follow_job;
+use orthotact_core::commands::sessions::{SessionsCmd, resolve_session};
+use orthotact_core::commands::{CoreCmd, Globals, finish, start};
+
+use crate::session::SessionStore;
 use anyhow::{Context, Result};
 use clap::Parser;
 use std::io::IsTerminal;
 use std::path::Path;
 use std::process::ExitCode;
 
+/// `orthotact-full`: every command, libtorch linked. The `orthotact` binary runs the core's
+/// own commands itself (`orthotact_core::commands::main_light`) and starts this one for the
+/// rest.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    match run(cli) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+    let command = cli.command.unwrap_or_else(default_command);
+    start(matches!(command, Cmd::Console(_)));
+    finish(run(command, &cli.globals))
 }
 
-#[allow(unsafe_code)]
-fn run(cli: Cli) -> Result<ExitCode> {
-    let data_dir = cli.data_dir.clone().unwrap_or_else(default_data_dir);
-    let config_dir = cli.config_dir.clone().or_else(default_user_dir);
-    let load = || {
-        let lib = Library::load(config_dir.as_deref())?;
-        // Named once per command; the command goes on without the file.
-        for w in lib.warnings() {
-            eprintln!("{w}");
-        }
-        anyhow::Ok(lib)
-    };
-    let command = cli.command.unwrap_or_else(default_command);
-    // A file-size limit (`ulimit -f`) must fail the write with EFBIG, which names the file and
-    // ends the session as a full disk does, rather than kill the process mid-recording.
-    // SAFETY: ignoring a signal at start-up, before any thread exists.
-    unsafe {
-        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
-    }
-    if !matches!(command, Cmd::Console(_)) {
-        // Listing commands end quietly when their reader does (`… | head`) instead of panicking
-        // on a broken pipe. The console keeps Rust's default: nothing there writes to a pipe.
-        // SAFETY: restoring a signal's default disposition at start-up, before any thread exists.
-        unsafe {
-            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-        }
-    }
+fn run(command: Cmd, g: &Globals) -> Result<ExitCode> {
+    let data_dir = g.data_dir();
     match command {
         Cmd::Console(args) => {
             if let Some(code) = no_terminal("the console") {
                 return Ok(code);
             }
-            init_logging(cli.log_file.as_deref(), &data_dir)?;
-            console::run(args, load()?, data_dir, config_dir)
+            init_logging(g.log_file.as_deref(), &data_dir)?;
+            console::run(args, g.load()?, data_dir, g.config_dir())
         }
         Cmd::Headless(args) => {
-            init_logging(cli.log_file.as_deref(), &data_dir)?;
-            headless::run(args, &load()?, data_dir)
+            init_logging(g.log_file.as_deref(), &data_dir)?;
+            headless::run(args, &g.load()?, data_dir)
         }
-        Cmd::Protocols(cmd) => protocols::run(cmd, &load()?),
-        Cmd::Profiles(cmd) => profiles::run(cmd, &load()?),
-        Cmd::Subjects(cmd) => subjects::run(cmd, &load()?, config_dir.as_deref()),
-        Cmd::Sessions(cmd) => sessions::run(cmd, &data_dir),
+        Cmd::Core(CoreCmd::Sessions(SessionsCmd::Report { path, tsne_samples })) => {
+            session_report(&data_dir, &path, tsne_samples.unwrap_or(crate::report::TSNE_PER_INTENT))
+        }
+        Cmd::Core(cmd) => cmd.run(g),
         Cmd::Import(args) => import::run(args, &data_dir),
         Cmd::Evaluate(args) => evaluate::run(*args, &data_dir),
-        Cmd::Experiment(cmd) => experiment::run(cmd, &load()?, &data_dir),
+        Cmd::Experiment(cmd) => experiment::run(cmd, &g.load()?, &data_dir),
         Cmd::Corpus(cmd) => corpus::run(cmd, &data_dir),
         Cmd::Chatemg(cmd) => chatemg::run(cmd, &data_dir),
-        Cmd::Trials(cmd) => trials::run(cmd, &data_dir, config_dir.as_deref()),
-        Cmd::Recordings(cmd) => recordings::run(cmd),
+        Cmd::Trials(cmd) => trials::run(cmd, &data_dir, g.config_dir().as_deref()),
     }
 }
 
-/// Waits for a background job, printing each new progress line on stderr; cancels it once
-/// `stop` is set (Ctrl-C).
-pub(super) fn follow_job<T: Send + 'static>(
-    job: &mut crate::jobs::Job<T>,
-    stop: Option<&crate::signals::Interrupt>,
-) -> Result<T> {
-    let (mut last, mut shown) = (String::new(), Shown::default());
-    loop {
-        if stop.is_some_and(|s| s.received().is_some()) {
-            job.cancel();
-        }
-        let result = job.poll();
-        let notes = job.take_notes();
-        for note in &notes {
-            shown.note(note);
-        }
-        if let Some(result) = result {
-            if !last.is_empty() {
-                shown.line(&last, true);
-            }
-            return result;
-        }
-        let (fraction, what) = job.progress();
-        let line = format!("{:>3.0} %  {what}", fraction * 100.0);
-        if !what.is_empty() && (line != last || !notes.is_empty()) {
-            let left = job.left().map(|d| format!("  (about {} left)", crate::jobs::human(d))).unwrap_or_default();
-            shown.line(&format!("{line}{left}"), false);
-            last = line;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(200));
+/// `orthotact sessions report`: summary.md and the figures again.
+fn session_report(data_dir: &Path, path: &Path, tsne_samples: usize) -> Result<ExitCode> {
+    let dir = resolve_session(data_dir, path);
+    let meta = SessionStore::load(&dir)?.meta;
+    for line in meta.recordings.iter().filter_map(|r| r.left_out()) {
+        eprintln!("{line}");
     }
-}
-
-/// A progress line for stderr: rewritten in place on a terminal; into a pipe or a log, only a
-/// few lines (the 1st, 10th, every 100th, and the last).
-#[derive(Default)]
-pub(super) struct Shown {
-    last_decile: Option<usize>,
-    count: usize,
-}
-
-impl Shown {
-    /// A line that stays: on a terminal it goes above the progress line, which is drawn again
-    /// with the next progress.
-    pub(super) fn note(&mut self, text: &str) {
-        if std::io::stderr().is_terminal() {
-            eprint!("\r\x1b[2K");
-        }
-        eprintln!("{text}");
+    let opts = crate::report::ReportOptions { tsne_per_intent: tsne_samples, seed: meta.start.seed };
+    let progress = crate::jobs::Progress::to(|fraction, what| {
+        eprint!("\r{what}: {:>3.0} %   ", fraction * 100.0);
+    });
+    let files = crate::report::write_session_report_watched(&dir, &opts, &progress)?;
+    if tsne_samples > 0 {
+        eprintln!();
     }
-
-    pub(super) fn line(&mut self, text: &str, last: bool) {
-        self.count += 1;
-        if std::io::stderr().is_terminal() {
-            eprint!("\r\x1b[2K{text}");
-            if last {
-                eprintln!();
-            }
-            return;
-        }
-        let decile = if self.count < 100 { self.count.ilog10() as usize } else { 2 + self.count / 100 };
-        if last || self.last_decile != Some(decile) {
-            eprintln!("{text}");
-            self.last_decile = Some(decile);
-        }
+    for f in files {
+        println!("wrote {}", f.display());
     }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `orthotact` alone opens the console, with exactly the defaults `orthotact console` has.
@@ -193,13 +117,6 @@ fn init_logging(file: Option<&Path>, data_dir: &Path) -> Result<()> {
         .with_writer(std::sync::Mutex::new(f))
         .try_init();
     Ok(())
-}
-
-pub(super) fn origin(o: &Origin) -> String {
-    match o {
-        Origin::Builtin(_) => "built-in".into(),
-        Origin::User(p) => p.display().to_string(),
-    }
 }
 
 #[cfg(test)]

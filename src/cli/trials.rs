@@ -341,74 +341,8 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             calibrate_geotact_cmd(&bed, &grain_mm, &dt_ms, seed, json, data_dir)
         }
         TrialsCmd::TrainGeotact(args) => train_geotact_cmd(args, data_dir),
-        TrialsCmd::Run(args) => {
-            if let Some(dir) = &args.replay {
-                bail!("--replay is for `trials watch --replay {}`", dir.display());
-            }
-            let (parallel, threads) = (args.parallel, args.threads);
-            let start = args.start();
-            // Checked here, so a mistake is said before any job starts.
-            if let Start::New(r) = &start {
-                setup::check(r)?;
-            }
-            ensure_discriminator(&start, data_dir)?;
-            let interrupt = crate::signals::Interrupt::install()?;
-            let data = data_dir.to_path_buf();
-            // Ctrl-C ends the run after the episodes under way; it resumes with --resume.
-            let mut job = crate::jobs::Job::start("trials", move |p: &crate::jobs::Progress| {
-                let run = setup::OpenRun { threads, ..setup::open(start, &data, parallel)? };
-                run.run(p)
-            });
-            let done = super::follow_job(&mut job, Some(&interrupt))?;
-            print!("{}", trials::table(std::slice::from_ref(&done.row)));
-            match done.status {
-                RunStatus::Completed => println!("stored in {}", done.dir.display()),
-                _ => println!(
-                    "{} episodes stored in {}; resume with --resume {}",
-                    done.row.episodes,
-                    done.dir.display(),
-                    done.dir.display()
-                ),
-            }
-            Ok(interrupt.received().map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
-        }
-        TrialsCmd::Watch(args) => {
-            if let Some(code) = super::no_terminal("trials watch") {
-                return Ok(code);
-            }
-            let keymap = crate::app::Keymap::for_config_dir(config_dir)?;
-            if let Some(dir) = &args.replay {
-                let _threads = crate::learn::TorchThreads::set(args.threads);
-                let monitor = setup::open_replay(dir, data_dir, args.discriminator.as_deref())?;
-                let interrupt = crate::signals::Interrupt::install()?;
-                crate::app::trials::watch(monitor, &keymap, &interrupt)?;
-                return Ok(interrupt
-                    .received()
-                    .map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))));
-            }
-            let threads = args.threads;
-            let start = args.start();
-            if let Start::New(r) = &start {
-                setup::check(r)?;
-            }
-            setup::check_watch(&start)?;
-            ensure_discriminator(&start, data_dir)?;
-            let monitor = setup::OpenRun { threads, ..setup::open(start, data_dir, 1)? }.into_monitor()?;
-            let interrupt = crate::signals::Interrupt::install()?;
-            let monitor = crate::app::trials::watch(monitor, &keymap, &interrupt)?;
-            let finished = monitor.finished.len();
-            if let Some((dir, status)) = monitor.finish()? {
-                println!(
-                    "{finished} episodes stored in {}{}",
-                    dir.display(),
-                    match status {
-                        RunStatus::Completed => String::new(),
-                        _ => format!("; resume with --resume {}", dir.display()),
-                    }
-                );
-            }
-            Ok(interrupt.received().map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
-        }
+        TrialsCmd::Run(args) => run_cmd(args, data_dir),
+        TrialsCmd::Watch(args) => watch_cmd(args, data_dir, config_dir),
         TrialsCmd::Table { runs: dirs, json } => {
             let dirs: Vec<PathBuf> =
                 if dirs.is_empty() { listed(data_dir)?.into_iter().map(|(d, _, _)| d).collect() } else { dirs };
@@ -450,6 +384,80 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `trials run`: a run in the background, its table row at the end; Ctrl-C stops it resumable.
+fn run_cmd(args: RunArgs, data_dir: &Path) -> Result<ExitCode> {
+    if let Some(dir) = &args.replay {
+        bail!("--replay is for `trials watch --replay {}`", dir.display());
+    }
+    let (parallel, threads) = (args.parallel, args.threads);
+    let start = args.start();
+    // Checked here, so a mistake is said before any job starts.
+    if let Start::New(r) = &start {
+        setup::check(r)?;
+    }
+    ensure_discriminator(&start, data_dir)?;
+    let interrupt = crate::signals::Interrupt::install()?;
+    let data = data_dir.to_path_buf();
+    // Ctrl-C ends the run after the episodes under way; it resumes with --resume.
+    let mut job = crate::jobs::Job::start("trials", move |p: &crate::jobs::Progress| {
+        let run = setup::OpenRun { threads, ..setup::open(start, &data, parallel)? };
+        run.run(p)
+    });
+    let done = super::follow_job(&mut job, Some(&interrupt))?;
+    print!("{}", trials::table(std::slice::from_ref(&done.row)));
+    match done.status {
+        RunStatus::Completed => println!("stored in {}", done.dir.display()),
+        _ => println!(
+            "{} episodes stored in {}; resume with --resume {}",
+            done.row.episodes,
+            done.dir.display(),
+            done.dir.display()
+        ),
+    }
+    Ok(interrupt.received().map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
+}
+
+/// `trials watch`: a run (or a stored run's replay) in the monitor.
+fn watch_cmd(args: RunArgs, data_dir: &Path, config_dir: Option<&Path>) -> Result<ExitCode> {
+    if let Some(code) = super::no_terminal("trials watch") {
+        return Ok(code);
+    }
+    let keymap = crate::app::Keymap::for_config_dir(config_dir)?;
+    if let Some(dir) = &args.replay {
+        let _threads = crate::learn::TorchThreads::set(args.threads);
+        let (dir, data, discriminator) = (dir.clone(), data_dir.to_path_buf(), args.discriminator.clone());
+        let interrupt = crate::signals::Interrupt::install()?;
+        let open = move || setup::open_replay(&dir, &data, discriminator.as_deref());
+        crate::app::trials::watch(open, &keymap, &interrupt)?;
+        return Ok(interrupt
+            .received()
+            .map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))));
+    }
+    let threads = args.threads;
+    let start = args.start();
+    if let Start::New(r) = &start {
+        setup::check(r)?;
+    }
+    setup::check_watch(&start)?;
+    ensure_discriminator(&start, data_dir)?;
+    let data = data_dir.to_path_buf();
+    let open = move || setup::OpenRun { threads, ..setup::open(start, &data, 1)? }.into_monitor();
+    let interrupt = crate::signals::Interrupt::install()?;
+    let ended = crate::app::trials::watch(open, &keymap, &interrupt)?;
+    let finished = ended.episodes;
+    if let Some((dir, status)) = ended.stored {
+        println!(
+            "{finished} episodes stored in {}{}",
+            dir.display(),
+            match status {
+                RunStatus::Completed => String::new(),
+                _ => format!("; resume with --resume {}", dir.display()),
+            }
+        );
+    }
+    Ok(interrupt.received().map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
 }
 
 /// `calibrate-geotact`: the force filter's threshold and the bed's behaviour, one row per bed.

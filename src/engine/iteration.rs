@@ -5,6 +5,7 @@
 use crate::intent::input::Rows;
 use crate::intent::live::filtered_predictions;
 use crate::intent::metrics::{Confusion, Metrics, fisher_ratio, weight_variance};
+use crate::intent::model::BuildModel as _;
 use crate::intent::model::{CLASSES, IntentModel, Provenance};
 use crate::jobs::Progress;
 use crate::model_spec::ModelConfig;

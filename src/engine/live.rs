@@ -7,6 +7,7 @@ use crate::clock::{Nanos, hms};
 use crate::device::armband::EmgSample;
 use crate::intent::live::{LatencySummary, LivePipeline};
 use crate::protocol::Bars;
+use crate::protocol::StageKind;
 use crate::session::{DecisionMotor, SessionEvent};
 use crate::vocab::{Intent, Verdict};
 use anyhow::Result;
@@ -15,7 +16,7 @@ use std::collections::VecDeque;
 /// The classifier's live output, for the practice screen.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LiveView {
-    pub kind: &'static str,
+    pub kind: StageKind,
     /// Filtered probabilities of relax, open, close.
     pub probs: [f64; 3],
     /// Recent decisions, oldest first.
@@ -30,7 +31,7 @@ pub struct LiveView {
 
 /// The live classifier while it runs.
 pub(super) struct Live {
-    pub(super) kind: &'static str,
+    pub(super) kind: StageKind,
     pub(super) pipeline: LivePipeline,
     pub(super) feedback: bool,
     pub(super) motor: bool,
@@ -80,7 +81,7 @@ impl ShownBars {
 
 impl Engine {
     /// Hands the classifier to the live pipeline (it comes back in [`stop_live`](Self::stop_live)).
-    pub(super) fn start_live(&mut self, kind: &'static str, feedback: bool, motor: bool, t: Nanos) -> Result<()> {
+    pub(super) fn start_live(&mut self, kind: StageKind, feedback: bool, motor: bool, t: Nanos) -> Result<()> {
         self.stop_live(t)?;
         let Some(model) = self.model.take() else {
             self.alarm(t, format!("{} no classifier is trained: the orthosis stays still", hms(t)));

@@ -152,7 +152,7 @@ pub struct Engine {
     review_error: Option<String>,
     accuracies: Vec<(u32, f64)>,
     /// The live stage a pause interrupted: kind, feedback, motor, cue.
-    paused_live: Option<(&'static str, bool, bool, Option<Intent>)>,
+    paused_live: Option<(crate::protocol::StageKind, bool, bool, Option<Intent>)>,
     /// Samples dropped for NaN or infinite values, and whether the last poll brought some (a
     /// run of them is reported once).
     bad_samples: u64,
@@ -367,7 +367,7 @@ impl Engine {
         for cmd in cmds {
             match cmd {
                 Command::StageStarted { index, kind, title } => {
-                    self.log(t, SessionEvent::StageStarted { stage: index + 1, kind: kind.into(), title })?
+                    self.log(t, SessionEvent::StageStarted { stage: index + 1, kind: kind.name().into(), title })?
                 }
                 Command::StageFinished { index } => self.log(t, SessionEvent::StageFinished { stage: index + 1 })?,
                 Command::Prompt { question } => {
@@ -395,7 +395,7 @@ impl Engine {
                 Command::LiveStarted { kind, seconds, feedback, motor, instructions } => {
                     self.log(
                         t,
-                        SessionEvent::LiveStarted { kind: kind.into(), seconds, feedback, motor, instructions },
+                        SessionEvent::LiveStarted { kind: kind.name().into(), seconds, feedback, motor, instructions },
                     )?;
                     self.start_live(kind, feedback, motor, t)?;
                 }

@@ -40,7 +40,7 @@ impl Engine {
             },
         )?;
         if control == Control::Classifier {
-            self.start_live("collect", feedback, id.condition.motor_on(), t)?;
+            self.start_live(crate::protocol::StageKind::Collect, feedback, id.condition.motor_on(), t)?;
         }
         Ok(())
     }

@@ -12,6 +12,7 @@ use crate::intent::events::{self, EventScores, FileEvents, TransitionRules};
 use crate::intent::input::Rows;
 use crate::intent::live::filtered_probabilities;
 use crate::intent::metrics::{Confusion, DECISION_HZ, decision_samples};
+use crate::intent::model::BuildModel as _;
 use crate::intent::model::{CLASSES, IntentModel, argmax};
 use crate::model_spec::ModelConfig;
 use crate::session::Recording;

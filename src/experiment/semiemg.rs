@@ -16,6 +16,7 @@ use crate::config::Library;
 use crate::intent::input::Rows;
 use crate::intent::live::raw_and_filtered_predictions;
 use crate::intent::metrics::{DECISION_HZ, decision_accuracy, decision_samples, motor_command_accuracy};
+use crate::intent::model::BuildModel as _;
 use crate::intent::model::IntentModel;
 use crate::jobs::Progress;
 use crate::model_spec::{InputSpec, ModelConfig, SemiEmgConfig};

@@ -201,6 +201,7 @@ fn through_filter<T>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::intent::model::BuildModel as _;
     use crate::model_spec::ModelConfig;
 
     /// A model trained so channel 0 high = open, channel 1 high = close.

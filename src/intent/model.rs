@@ -76,10 +76,17 @@ pub fn argmax(p: &[f64]) -> usize {
     (0..p.len()).max_by(|a, b| p[*a].total_cmp(&p[*b])).unwrap_or(0)
 }
 
-/// The models a configuration builds (the configuration itself is [`crate::model_spec`]'s).
-impl ModelConfig {
+/// The models a configuration builds (the configuration itself is plain data in
+/// orthotact-core's `model_spec`, which knows no model; this trait gives it its models).
+pub trait BuildModel {
     /// An untrained model.
-    pub fn build(&self) -> Box<dyn IntentModel> {
+    fn build(&self) -> Box<dyn IntentModel>;
+    /// Builds and trains.
+    fn fit(&self, rows: &Rows) -> Result<Box<dyn IntentModel>>;
+}
+
+impl BuildModel for ModelConfig {
+    fn build(&self) -> Box<dyn IntentModel> {
         match self {
             ModelConfig::Lda { shrinkage, input } => Box::new(LdaModel::new(*shrinkage, *input)),
             ModelConfig::Semiemg(c) => Box::new(SemiEmg::new(c.clone())),
@@ -93,8 +100,7 @@ impl ModelConfig {
         }
     }
 
-    /// Builds and trains.
-    pub fn fit(&self, rows: &Rows) -> Result<Box<dyn IntentModel>> {
+    fn fit(&self, rows: &Rows) -> Result<Box<dyn IntentModel>> {
         let mut m = self.build();
         m.fit(rows)?;
         Ok(m)

@@ -140,6 +140,33 @@ pub fn write_session_report_watched(
     let trainings: Vec<(u32, TrainingReview)> = numbered(&reports, "training-iteration-")?;
     let mut files = Vec::new();
     let mut md = String::new();
+    header_section(&mut md, &info)?;
+    // The operator's notes (fatigue, electrode moved, …), as typed during the session, then every
+    // fault, alarm, stop and set-aside attempt, with its time and why: one read of the log.
+    let overview = super::overview::Overview::read(dir)?;
+    timed_section(&mut md, "Notes", &overview.notes)?;
+    timed_section(&mut md, "Faults and alarms", &overview.faults)?;
+    training_section(&mut md, &trainings)?;
+    if !evaluations.is_empty() {
+        evaluation_section(&mut md, &meta.start.subject, &evaluations)?;
+        evaluation_figures(&mut md, &reports, &meta.start.subject, &evaluations, &mut files)?;
+    } else {
+        writeln!(md, "## Figures\n")?;
+    }
+    progress.stop_if_cancelled().context("the report was stopped; `r` writes it again")?;
+    if opts.tsne_per_intent > 0 {
+        tsne_section(&mut md, dir, meta, opts, progress, &mut files)?;
+    }
+    emg_section(&mut md, dir, meta, &mut files)?;
+    let path = reports.join("summary.md");
+    write(&path, &md)?;
+    files.push(path);
+    Ok(files)
+}
+
+/// The session's facts, and what the report leaves out.
+fn header_section(md: &mut String, info: &crate::session::SessionInfo) -> Result<()> {
+    let meta = &info.meta;
     writeln!(md, "# Session {}\n", meta.id)?;
     writeln!(md, "| | |\n|---|---|")?;
     writeln!(md, "| subject | {} |", meta.start.subject)?;
@@ -159,17 +186,15 @@ pub fn write_session_report_watched(
         }
         writeln!(md)?;
     }
-    // The operator's notes (fatigue, electrode moved, …), as typed during the session, then every
-    // fault, alarm, stop and set-aside attempt, with its time and why: one read of the log.
-    let overview = super::overview::Overview::read(dir)?;
-    timed_section(&mut md, "Notes", &overview.notes)?;
-    timed_section(&mut md, "Faults and alarms", &overview.faults)?;
+    Ok(())
+}
 
+fn training_section(md: &mut String, trainings: &[(u32, TrainingReview)]) -> Result<()> {
     if !trainings.is_empty() {
         writeln!(md, "## Training\n")?;
         writeln!(md, "| iteration | model | train samples | train accuracy | test accuracy |")?;
         writeln!(md, "|---|---|---|---|---|")?;
-        for (n, t) in &trainings {
+        for (n, t) in trainings {
             writeln!(
                 md,
                 "| {n} | {} | {} | {} | {} |",
@@ -181,147 +206,179 @@ pub fn write_session_report_watched(
         }
         writeln!(md)?;
     }
-    if !evaluations.is_empty() {
-        writeln!(md, "## Evaluation on the held-out recordings\n")?;
-        writeln!(md, "Predictions pass the live median filter of 20; motor commands are the 5 Hz decisions.\n")?;
+    Ok(())
+}
+
+/// The held-out evaluation's table, and the thesis's figure for the subject beside it.
+fn evaluation_section(md: &mut String, subject: &str, evaluations: &[(u32, IterationMetrics)]) -> Result<()> {
+    writeln!(md, "## Evaluation on the held-out recordings\n")?;
+    writeln!(md, "Predictions pass the live median filter of 20; motor commands are the 5 Hz decisions.\n")?;
+    writeln!(
+        md,
+        "| iteration | per-timestep | motor-command | transition (±0.5 s) | transitions met (4 s buffer) | CA | AER | INS | relax / open / close | open-weight variance | Fisher ratio |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|")?;
+    for (n, e) in evaluations {
+        let m = &e.metrics;
+        let per_class: Vec<String> = m
+            .confusion
+            .per_class_accuracy()
+            .iter()
+            .map(|v| v.map(|v| format!("{:.2}", v)).unwrap_or("—".into()))
+            .collect();
+        // The event metrics of `evaluate`: changes of intent met, of those in the recordings.
+        let met = match &m.events {
+            Some(ev) if ev.transitions > 0 => {
+                format!("{} ({}/{})", pct(ev.transition_accuracy), ev.correct_transitions, ev.transitions)
+            }
+            _ => "—".into(),
+        };
         writeln!(
             md,
-            "| iteration | per-timestep | motor-command | transition (±0.5 s) | transitions met (4 s buffer) | CA | AER | INS | relax / open / close | open-weight variance | Fisher ratio |"
+            "| {n} | {} | {} | {} | {met} | {} | {} | {:.3} | {} | {} | {:.3} |",
+            pct(Some(m.accuracy)),
+            pct(Some(m.motor_command_accuracy)),
+            pct(m.transition_accuracy),
+            pct(Some(m.ca)),
+            pct(m.aer),
+            m.ins,
+            per_class.join(" / "),
+            e.separability.open_weight_variance.map(|v| format!("{v:.4}")).unwrap_or("—".into()),
+            e.separability.fisher_ratio,
         )?;
-        writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|")?;
-        for (n, e) in &evaluations {
-            let m = &e.metrics;
-            let per_class: Vec<String> = m
-                .confusion
-                .per_class_accuracy()
+    }
+    writeln!(md)?;
+    if let Some((p1, p2)) = paper_reciprocal(subject) {
+        writeln!(
+            md,
+            "Thesis, stroke subject {}: iteration 1 → 2 accuracy {:.2} → {:.2}. This session: {}.\n",
+            subject,
+            p1,
+            p2,
+            evaluations
                 .iter()
-                .map(|v| v.map(|v| format!("{:.2}", v)).unwrap_or("—".into()))
-                .collect();
-            // The event metrics of `evaluate`: changes of intent met, of those in the recordings.
-            let met = match &m.events {
-                Some(ev) if ev.transitions > 0 => {
-                    format!("{} ({}/{})", pct(ev.transition_accuracy), ev.correct_transitions, ev.transitions)
-                }
-                _ => "—".into(),
-            };
-            writeln!(
-                md,
-                "| {n} | {} | {} | {} | {met} | {} | {} | {:.3} | {} | {} | {:.3} |",
-                pct(Some(m.accuracy)),
-                pct(Some(m.motor_command_accuracy)),
-                pct(m.transition_accuracy),
-                pct(Some(m.ca)),
-                pct(m.aer),
-                m.ins,
-                per_class.join(" / "),
-                e.separability.open_weight_variance.map(|v| format!("{v:.4}")).unwrap_or("—".into()),
-                e.separability.fisher_ratio,
-            )?;
-        }
-        writeln!(md)?;
-        if let Some((p1, p2)) = paper_reciprocal(&meta.start.subject) {
-            writeln!(
-                md,
-                "Thesis, stroke subject {}: iteration 1 → 2 accuracy {:.2} → {:.2}. This session: {}.\n",
-                meta.start.subject,
-                p1,
-                p2,
-                evaluations
-                    .iter()
-                    .map(|(n, e)| format!("iteration {n} {:.2}", e.metrics.accuracy))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )?;
-        }
-        // Accuracy per iteration.
-        let series = vec![
-            Series::new("per-timestep", evaluations.iter().map(|(n, e)| (*n as f64, e.metrics.accuracy)).collect()),
-            Series::new(
-                "motor-command",
-                evaluations.iter().map(|(n, e)| (*n as f64, e.metrics.motor_command_accuracy)).collect(),
-            ),
-        ];
-        figure(
-            reports.join("accuracy.svg"),
-            &svg::line_chart(
-                &Figure::new(format!("{}: test accuracy per iteration", meta.start.subject)),
-                "iteration",
-                "accuracy",
-                &series,
-                Some((0.0, 1.0)),
-            ),
-            &mut files,
+                .map(|(n, e)| format!("iteration {n} {:.2}", e.metrics.accuracy))
+                .collect::<Vec<_>>()
+                .join(", ")
         )?;
-        // LDA weights per electrode and intent.
-        let names: Vec<String> = Intent::ALL.iter().map(|i| i.name().to_owned()).collect();
-        let heat: Vec<String> = evaluations
-            .iter()
-            .filter_map(|(n, e)| {
-                let w = e.separability.weights.as_ref()?;
-                let cols = InputSpec::Emg.names();
-                let values: Vec<Vec<f64>> = w.iter().map(|r| r.iter().take(cols.len()).copied().collect()).collect();
-                Some(svg::heat_map(&Figure::new(format!("iteration {n}")).with_size(480, 260), &names, &cols, &values))
-            })
-            .collect();
-        let lda = !heat.is_empty();
-        if lda {
-            let svg = svg::panels("LDA weights per electrode and intent", &heat, heat.len().min(3));
-            figure(reports.join("lda-weights.svg"), &svg, &mut files)?;
-        }
-        let confusions: Vec<String> = evaluations
-            .iter()
-            .map(|(n, e)| {
-                svg::confusion_matrix(
-                    &Figure::new(format!("iteration {n}")).with_size(360, 300),
-                    &names,
-                    &e.metrics.confusion.counts,
-                )
-            })
-            .collect();
-        let svg = svg::panels("Confusion on the held-out recordings", &confusions, confusions.len().min(3));
-        figure(reports.join("confusion.svg"), &svg, &mut files)?;
-        writeln!(md, "## Figures\n")?;
-        writeln!(md, "- [accuracy per iteration](accuracy.svg) ([PNG](accuracy.png))")?;
-        // Only an LDA has per-electrode weights to show.
-        if lda {
-            writeln!(md, "- [LDA weights per electrode and intent](lda-weights.svg) ([PNG](lda-weights.png))")?;
-        }
-        writeln!(md, "- [confusion matrices](confusion.svg) ([PNG](confusion.png))")?;
-    } else {
-        writeln!(md, "## Figures\n")?;
     }
+    Ok(())
+}
 
-    progress.stop_if_cancelled().context("the report was stopped; `r` writes it again")?;
-    // t-SNE of the training data of the first and the last iteration.
-    if opts.tsne_per_intent > 0 {
-        let mut its: Vec<u32> = meta.recordings.iter().filter(|r| r.training).map(|r| r.iteration).collect();
-        its.sort_unstable();
-        its.dedup();
-        let picks: Vec<u32> = match (its.first(), its.last()) {
-            (Some(a), Some(b)) if a != b => vec![*a, *b],
-            (Some(a), _) => vec![*a],
-            _ => vec![],
+/// Accuracy per iteration, the LDA's weights and the confusion matrices, as figures.
+fn evaluation_figures(
+    md: &mut String,
+    reports: &Path,
+    subject: &str,
+    evaluations: &[(u32, IterationMetrics)],
+    files: &mut Vec<PathBuf>,
+) -> Result<()> {
+    // Accuracy per iteration.
+    let series = vec![
+        Series::new("per-timestep", evaluations.iter().map(|(n, e)| (*n as f64, e.metrics.accuracy)).collect()),
+        Series::new(
+            "motor-command",
+            evaluations.iter().map(|(n, e)| (*n as f64, e.metrics.motor_command_accuracy)).collect(),
+        ),
+    ];
+    figure(
+        reports.join("accuracy.svg"),
+        &svg::line_chart(
+            &Figure::new(format!("{subject}: test accuracy per iteration")),
+            "iteration",
+            "accuracy",
+            &series,
+            Some((0.0, 1.0)),
+        ),
+        files,
+    )?;
+    // LDA weights per electrode and intent.
+    let names: Vec<String> = Intent::ALL.iter().map(|i| i.name().to_owned()).collect();
+    let heat: Vec<String> = evaluations
+        .iter()
+        .filter_map(|(n, e)| {
+            let w = e.separability.weights.as_ref()?;
+            let cols = InputSpec::Emg.names();
+            let values: Vec<Vec<f64>> = w.iter().map(|r| r.iter().take(cols.len()).copied().collect()).collect();
+            Some(svg::heat_map(&Figure::new(format!("iteration {n}")).with_size(480, 260), &names, &cols, &values))
+        })
+        .collect();
+    let lda = !heat.is_empty();
+    if lda {
+        let svg = svg::panels("LDA weights per electrode and intent", &heat, heat.len().min(3));
+        figure(reports.join("lda-weights.svg"), &svg, files)?;
+    }
+    let confusions: Vec<String> = evaluations
+        .iter()
+        .map(|(n, e)| {
+            svg::confusion_matrix(
+                &Figure::new(format!("iteration {n}")).with_size(360, 300),
+                &names,
+                &e.metrics.confusion.counts,
+            )
+        })
+        .collect();
+    let svg = svg::panels("Confusion on the held-out recordings", &confusions, confusions.len().min(3));
+    figure(reports.join("confusion.svg"), &svg, files)?;
+    writeln!(md, "## Figures\n")?;
+    writeln!(md, "- [accuracy per iteration](accuracy.svg) ([PNG](accuracy.png))")?;
+    // Only an LDA has per-electrode weights to show.
+    if lda {
+        writeln!(md, "- [LDA weights per electrode and intent](lda-weights.svg) ([PNG](lda-weights.png))")?;
+    }
+    writeln!(md, "- [confusion matrices](confusion.svg) ([PNG](confusion.png))")?;
+    Ok(())
+}
+
+/// t-SNE of the training data of the first and the last iteration.
+fn tsne_section(
+    md: &mut String,
+    dir: &Path,
+    meta: &crate::session::SessionMeta,
+    opts: &ReportOptions,
+    progress: &crate::jobs::Progress,
+    files: &mut Vec<PathBuf>,
+) -> Result<()> {
+    let mut its: Vec<u32> = meta.recordings.iter().filter(|r| r.training).map(|r| r.iteration).collect();
+    its.sort_unstable();
+    its.dedup();
+    let picks: Vec<u32> = match (its.first(), its.last()) {
+        (Some(a), Some(b)) if a != b => vec![*a, *b],
+        (Some(a), _) => vec![*a],
+        _ => vec![],
+    };
+    let mut panels = Vec::new();
+    for (panel, it) in picks.iter().enumerate() {
+        let rows = training_rows(dir, meta, *it)?;
+        // The slow part: a stop is heard between its iterations.
+        let mut told = |done: usize, total: usize| {
+            let fraction = (panel as f64 + done as f64 / total.max(1) as f64) / picks.len() as f64;
+            progress.report(fraction, format!("t-SNE, panel {} of {}", panel + 1, picks.len()));
+            !progress.cancelled()
         };
-        let mut panels = Vec::new();
-        for (panel, it) in picks.iter().enumerate() {
-            let rows = training_rows(dir, meta, *it)?;
-            // The slow part: a stop is heard between its iterations.
-            let mut told = |done: usize, total: usize| {
-                let fraction = (panel as f64 + done as f64 / total.max(1) as f64) / picks.len() as f64;
-                progress.report(fraction, format!("t-SNE, panel {} of {}", panel + 1, picks.len()));
-                !progress.cancelled()
-            };
-            if let Some(fig) = tsne_figure(&rows, *it, opts, &mut told)? {
-                panels.push(fig);
-            }
-        }
-        if !panels.is_empty() {
-            let title = if panels.len() == 2 { "t-SNE of the EMG, before and after" } else { "t-SNE of the EMG" };
-            figure(reports.join("tsne.svg"), &svg::panels(title, &panels, 2), &mut files)?;
-            writeln!(md, "- [t-SNE before/after](tsne.svg) ([PNG](tsne.png))")?;
+        if let Some(fig) = tsne_figure(&rows, *it, opts, &mut told)? {
+            panels.push(fig);
         }
     }
-    // EMG with cue shading: the last completed recording.
+    if !panels.is_empty() {
+        let title = if panels.len() == 2 { "t-SNE of the EMG, before and after" } else { "t-SNE of the EMG" };
+        figure(
+            crate::session::SessionLayout::of(dir).reports().join("tsne.svg"),
+            &svg::panels(title, &panels, 2),
+            files,
+        )?;
+        writeln!(md, "- [t-SNE before/after](tsne.svg) ([PNG](tsne.png))")?;
+    }
+    Ok(())
+}
+
+/// EMG with cue shading: the last completed recording.
+fn emg_section(
+    md: &mut String,
+    dir: &Path,
+    meta: &crate::session::SessionMeta,
+    files: &mut Vec<PathBuf>,
+) -> Result<()> {
     if let Some(entry) = meta.recordings.iter().rev().find(|r| r.holds_data() && !r.synthetic) {
         let rec = Recording::read(&dir.join(&entry.file))?;
         let channels: Vec<Vec<f32>> =
@@ -329,7 +386,7 @@ pub fn write_session_report_watched(
         let labels: Vec<u8> = rec.samples.iter().map(|s| s.gt).collect();
         let names: Vec<String> = InputSpec::Emg.names();
         figure(
-            reports.join("emg.svg"),
+            crate::session::SessionLayout::of(dir).reports().join("emg.svg"),
             &svg::signal_traces(
                 &Figure::new(format!("EMG of {}", entry.file)).with_size(900, 520),
                 rec.rate_hz,
@@ -337,14 +394,11 @@ pub fn write_session_report_watched(
                 &labels,
                 &names,
             ),
-            &mut files,
+            files,
         )?;
         writeln!(md, "- [EMG with cue shading ({})](emg.svg) ([PNG](emg.png))", entry.file)?;
     }
-    let path = reports.join("summary.md");
-    write(&path, &md)?;
-    files.push(path);
-    Ok(files)
+    Ok(())
 }
 
 fn training_rows(dir: &Path, meta: &crate::session::SessionMeta, iteration: u32) -> Result<Rows> {

@@ -295,8 +295,51 @@ pub fn co_train<T: CoTask>(
 ) -> Result<CheckpointOf<T>> {
     config.check().context("co-training configuration")?;
     crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let (policy, judge, state) = open_run(task, config, dir, init_discriminator, device)?;
+    let mut run = Training::start(task, policy, judge, state, device)?;
+    let config = run.state.config.clone();
+    let started = std::time::Instant::now();
+    let seconds0 = run.state.seconds;
+    let mut opt = ppo::optimizer(&run.policy, config.ppo.lr)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ run.state.steps);
+    let mut last_checkpoint = run.state.steps;
+    while run.state.steps < config.total_steps {
+        let rollout = run.collect()?;
+        // The learning rate anneals linearly to zero over the whole budget.
+        let lr = config.ppo.lr * (1.0 - run.state.steps as f64 / config.total_steps as f64).max(0.0);
+        let terms = ppo::update(&run.policy, &mut opt, &rollout, &config.ppo, lr, &mut rng)?;
+        run.state.steps += (config.steps * config.envs) as u64;
+        run.retrain_if_due(&mut rng, progress)?;
+        run.state.seconds = seconds0 + started.elapsed().as_secs_f64();
+        let line = run.record(&terms);
+        progress.report(run.state.steps as f64 / config.total_steps.max(1) as f64, line);
+        let go_on = !progress.cancelled();
+        let steps = run.state.steps;
+        if steps - last_checkpoint >= config.checkpoint_every || !go_on || steps >= config.total_steps {
+            let learnt = match &run.judge {
+                Judge::Learnt(l) => Some(l),
+                _ => None,
+            };
+            save_checkpoint(task, dir, &run.policy, learnt, &run.state)?;
+            last_checkpoint = steps;
+        }
+        if !go_on {
+            break;
+        }
+    }
+    Ok(run.state)
+}
+
+/// The run's networks and state: the checkpoint's in `dir` when there is one, new ones otherwise.
+/// A resumed run keeps its own configuration but the step budget.
+fn open_run<T: CoTask>(
+    task: &T,
+    config: &ConfigOf<T>,
+    dir: &Path,
+    init_discriminator: Option<&Path>,
+    device: Device,
+) -> Result<(T::Policy, Judge<T>, CheckpointOf<T>)> {
     let names = task.objects();
-    let count = names.len();
     // Only a folder without a checkpoint starts afresh: a damaged one is an error, never overwritten.
     let resumed = if dir.join("checkpoint.json").exists() { Some(load_checkpoint(task, dir, device)?) } else { None };
     let (policy, learnt, mut state) = match resumed {
@@ -329,8 +372,7 @@ pub fn co_train<T: CoTask>(
             (policy, learnt, state)
         }
     };
-    // A resumed run keeps its own configuration (the networks' shapes are in it), except the
-    // budget, which may be extended; what would make it another experiment is refused.
+    // The budget may be extended; what would make it another experiment is refused.
     let saved = &state.config;
     if (saved.variant, saved.seed, saved.noise.to_bits(), &saved.policy)
         != (config.variant, config.seed, config.noise.to_bits(), &config.policy)
@@ -347,208 +389,254 @@ pub fn co_train<T: CoTask>(
         );
     }
     state.config.total_steps = config.total_steps;
-    let config = state.config.clone();
-    let mut judge: Judge<T> = match (config.variant, learnt) {
+    let judge: Judge<T> = match (state.config.variant, learnt) {
         (Variant::Tandem, Some(l)) => Judge::Learnt(l),
         (Variant::Tandem, None) => bail!("{}: a TANDEM checkpoint without its discriminator", dir.display()),
         (Variant::PpoIcp, _) => Judge::Fixed(task.icp()),
         (Variant::AllInOne, _) => Judge::None,
     };
-    let learns = matches!(judge, Judge::Learnt(_));
-    let started = std::time::Instant::now();
-    let seconds0 = state.seconds;
-    let mut opt = ppo::optimizer(&policy, config.ppo.lr)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ state.steps);
-    let mut buffer: VecDeque<(T::Sample, i64, u64)> = VecDeque::with_capacity(config.buffer.min(1 << 20));
-    // Prefill episodes are numbered first, so held-out validation stays the newest explorer episodes.
-    let prefill = if learns { config.prefill as u64 } else { 0 };
-    if prefill > 0 {
-        for item in task.prefill(config.prefill, config.noise, config.seed)? {
-            if buffer.len() < config.buffer {
-                buffer.push_back(item);
+    Ok((policy, judge, state))
+}
+
+/// One co-training run between its rollouts: the policy, the judge, the environments under way,
+/// the discriminator's sample buffer and the episodes ended since the last curve point.
+struct Training<'a, T: CoTask> {
+    task: &'a T,
+    config: ConfigOf<T>,
+    device: Device,
+    policy: T::Policy,
+    judge: Judge<T>,
+    state: CheckpointOf<T>,
+    buffer: VecDeque<(T::Sample, i64, u64)>,
+    envs: Vec<Env<T::Env>>,
+    /// (correct, actions) of each episode ended since the last curve point.
+    ended: Vec<(bool, usize)>,
+    /// Prefill episodes are numbered first, so held-out validation stays the newest explorer
+    /// episodes.
+    prefill: u64,
+    last_accuracy: Option<f64>,
+}
+
+impl<'a, T: CoTask> Training<'a, T> {
+    fn start(
+        task: &'a T,
+        policy: T::Policy,
+        judge: Judge<T>,
+        state: CheckpointOf<T>,
+        device: Device,
+    ) -> Result<Training<'a, T>> {
+        let config = state.config.clone();
+        let learns = matches!(judge, Judge::Learnt(_));
+        let mut buffer = VecDeque::with_capacity(config.buffer.min(1 << 20));
+        let prefill = if learns { config.prefill as u64 } else { 0 };
+        if prefill > 0 {
+            for item in task.prefill(config.prefill, config.noise, config.seed)? {
+                if buffer.len() < config.buffer {
+                    buffer.push_back(item);
+                }
             }
         }
+        let last_accuracy = state.curve.last().and_then(|p| p.discriminator_accuracy);
+        let mut run = Training {
+            task,
+            config,
+            device,
+            policy,
+            judge,
+            state,
+            buffer,
+            envs: Vec::new(),
+            ended: Vec::new(),
+            prefill,
+            last_accuracy,
+        };
+        for _ in 0..run.config.envs {
+            let env = run.new_env()?;
+            run.envs.push(env);
+        }
+        Ok(run)
     }
-    let new_env = |index: u64| -> Result<Env<T::Env>> {
-        let seed = episode_seed(config.seed ^ 0x7472_6169_6e69_6e67, index as usize);
-        let object = episode_object(seed, count);
-        Ok(Env { episode: task.env(object, seed, config.noise)?, index, confident: false })
-    };
-    let mut envs: Vec<Env<T::Env>> = Vec::new();
-    for _ in 0..config.envs {
-        envs.push(new_env(state.episodes_started)?);
-        state.episodes_started += 1;
+
+    fn learns(&self) -> bool {
+        matches!(self.judge, Judge::Learnt(_))
     }
-    let moves = T::PolicyConfig::MOVES;
-    let observe = |envs: &[Env<T::Env>]| {
-        task.observe(&config.policy, &envs.iter().map(|e| &e.episode).collect::<Vec<_>>(), device)
-    };
-    let mut ended: Vec<(bool, usize)> = Vec::new();
-    let mut last_accuracy = state.curve.last().and_then(|p| p.discriminator_accuracy);
-    let mut last_checkpoint = state.steps;
-    while state.steps < config.total_steps {
-        let (t_len, n) = (config.steps, config.envs);
+
+    /// The next episode, numbered in the order started.
+    fn new_env(&mut self) -> Result<Env<T::Env>> {
+        let index = self.state.episodes_started;
+        let seed = episode_seed(self.config.seed ^ 0x7472_6169_6e69_6e67, index as usize);
+        let object = episode_object(seed, self.state.objects.len());
+        let episode = self.task.env(object, seed, self.config.noise)?;
+        self.state.episodes_started += 1;
+        Ok(Env { episode, index, confident: false })
+    }
+
+    fn observe(&self) -> Tensor {
+        let envs: Vec<&T::Env> = self.envs.iter().map(|e| &e.episode).collect();
+        self.task.observe(&self.config.policy, &envs, self.device)
+    }
+
+    /// One rollout: `steps` moves of every environment, with its advantages and returns.
+    fn collect(&mut self) -> Result<Rollout> {
+        let (t_len, n) = (self.config.steps, self.config.envs);
         let mut obs_all: Vec<Tensor> = Vec::with_capacity(t_len);
         let (mut actions, mut logps) = (Vec::with_capacity(t_len * n), Vec::with_capacity(t_len * n));
         let (mut rewards, mut values, mut dones) = (Vec::new(), Vec::new(), Vec::new());
         for _ in 0..t_len {
-            let obs = observe(&envs);
-            let (a, lp, v) = policy.act(&obs, false);
+            let obs = self.observe();
+            let (a, lp, v) = self.policy.act(&obs, false);
             obs_all.push(obs);
-            let mut r = vec![0.0f32; n];
-            let mut d = vec![false; n];
-            // All-in-one's actions past the moves name an object: the episode ends there.
-            let chosen: Vec<Option<usize>> = a.iter().map(|x| (*x < moves).then_some(*x as usize)).collect();
-            for (k, m) in chosen.iter().enumerate() {
-                if m.is_none() {
-                    let e = &mut envs[k];
-                    T::count_action(&mut e.episode);
-                    let correct = (a[k] - moves) as usize == T::object(&e.episode);
-                    r[k] = correct as u8 as f32;
-                    d[k] = true;
-                    ended.push((correct, T::actions(&e.episode)));
-                }
-            }
-            let mut pending = Vec::new();
-            let added = step_all::<T>(&mut envs, &chosen, config.threads)?;
-            for (k, e) in envs.iter().enumerate() {
-                if added[k] {
-                    if learns {
-                        if buffer.len() >= config.buffer {
-                            buffer.pop_front();
-                        }
-                        buffer.push_back((T::sample(&e.episode), T::object(&e.episode) as i64, prefill + e.index));
-                    }
-                    pending.push(k);
-                }
-            }
-            let evidence: Vec<&T::Judged> = pending.iter().map(|k| T::judged(&envs[*k].episode)).collect();
-            let judged = match &mut judge {
-                Judge::Learnt(l) => l.judge(&evidence)?,
-                Judge::Fixed(f) => f.judge(&evidence)?,
-                Judge::None => Vec::new(),
-            };
-            for (k, j) in pending.iter().zip(&judged) {
-                if j.confident && !envs[*k].confident {
-                    let e = &mut envs[*k];
-                    e.confident = true;
-                    r[*k] = 1.0;
-                    d[*k] = true;
-                    ended.push((j.best == T::object(&e.episode), T::actions(&e.episode)));
-                }
-            }
-            for (k, e) in envs.iter_mut().enumerate() {
-                if !d[k] && T::actions(&e.episode) >= config.max_actions {
-                    d[k] = true;
-                    ended.push((false, T::actions(&e.episode)));
-                }
-                if d[k] {
-                    *e = new_env(state.episodes_started)?;
-                    state.episodes_started += 1;
-                }
-            }
+            let (r, d) = self.step(&a)?;
             actions.extend(a);
             logps.extend(lp);
             rewards.push(r);
             values.push(v);
             dones.push(d);
         }
-        let (_, _, last_values) = policy.act(&observe(&envs), false);
-        let (adv, ret) = ppo::gae(&rewards, &values, &dones, &last_values, config.ppo.gamma, config.ppo.lambda);
-        let rollout = Rollout {
+        let (_, _, last_values) = self.policy.act(&self.observe(), false);
+        let ppo = &self.config.ppo;
+        let (adv, ret) = ppo::gae(&rewards, &values, &dones, &last_values, ppo.gamma, ppo.lambda);
+        Ok(Rollout {
             obs: Tensor::cat(&obs_all, 0),
             actions,
             logp: logps,
             advantages: adv.concat(),
             returns: ret.concat(),
-        };
-        // The learning rate anneals linearly to zero over the whole budget.
-        let lr = config.ppo.lr * (1.0 - state.steps as f64 / config.total_steps as f64).max(0.0);
-        let terms = ppo::update(&policy, &mut opt, &rollout, &config.ppo, lr, &mut rng)?;
-        state.steps += (t_len * n) as u64;
+        })
+    }
 
+    /// Every environment's move `a`: the rewards and ends it brings; an ended episode is
+    /// replaced by the next.
+    fn step(&mut self, a: &[i64]) -> Result<(Vec<f32>, Vec<bool>)> {
+        let n = self.envs.len();
+        let moves = T::PolicyConfig::MOVES;
+        let mut r = vec![0.0f32; n];
+        let mut d = vec![false; n];
+        // All-in-one's actions past the moves name an object: the episode ends there.
+        let chosen: Vec<Option<usize>> = a.iter().map(|x| (*x < moves).then_some(*x as usize)).collect();
+        for (k, m) in chosen.iter().enumerate() {
+            if m.is_none() {
+                let e = &mut self.envs[k];
+                T::count_action(&mut e.episode);
+                let correct = (a[k] - moves) as usize == T::object(&e.episode);
+                r[k] = correct as u8 as f32;
+                d[k] = true;
+                self.ended.push((correct, T::actions(&e.episode)));
+            }
+        }
+        let mut pending = Vec::new();
+        let added = step_all::<T>(&mut self.envs, &chosen, self.config.threads)?;
+        let learns = self.learns();
+        for (k, e) in self.envs.iter().enumerate() {
+            if added[k] {
+                if learns {
+                    if self.buffer.len() >= self.config.buffer {
+                        self.buffer.pop_front();
+                    }
+                    let sample = (T::sample(&e.episode), T::object(&e.episode) as i64, self.prefill + e.index);
+                    self.buffer.push_back(sample);
+                }
+                pending.push(k);
+            }
+        }
+        let evidence: Vec<&T::Judged> = pending.iter().map(|k| T::judged(&self.envs[*k].episode)).collect();
+        let judged = match &mut self.judge {
+            Judge::Learnt(l) => l.judge(&evidence)?,
+            Judge::Fixed(f) => f.judge(&evidence)?,
+            Judge::None => Vec::new(),
+        };
+        for (k, j) in pending.iter().zip(&judged) {
+            if j.confident && !self.envs[*k].confident {
+                let e = &mut self.envs[*k];
+                e.confident = true;
+                r[*k] = 1.0;
+                d[*k] = true;
+                self.ended.push((j.best == T::object(&e.episode), T::actions(&e.episode)));
+            }
+        }
+        for (k, done) in d.iter_mut().enumerate() {
+            let actions = T::actions(&self.envs[k].episode);
+            if !*done && actions >= self.config.max_actions {
+                *done = true;
+                self.ended.push((false, actions));
+            }
+            if *done {
+                self.envs[k] = self.new_env()?;
+            }
+        }
+        Ok((r, d))
+    }
+
+    /// Retrains the learnt discriminator on a sample of the buffer when it is due.
+    fn retrain_if_due(&mut self, rng: &mut ChaCha8Rng, progress: &crate::jobs::Progress) -> Result<()> {
+        let (config, state) = (&self.config, &mut self.state);
         // Validation holds out whole episodes: the buffer needs samples of two at least.
+        let buffer = &self.buffer;
         let (oldest, newest) = (buffer.front().map_or(0, |b| b.2), buffer.back().map_or(0, |b| b.2));
         let enough = buffer.len() >= 32 && newest > oldest;
-        if let Judge::Learnt(disc) = &mut judge
-            && state.steps - state.last_retrain >= config.discriminator_every
-            && enough
-        {
-            let take = config.discriminator_samples.min(buffer.len());
-            let mut set = Vec::with_capacity(take);
-            for _ in 0..take {
-                let (s, label, episode) = &buffer[rng.random_range(0..buffer.len())];
-                set.push((s.clone(), *label, *episode as usize));
-            }
-            // Episode ids as they come: hold out the newest tenth.
-            let first = set.iter().map(|s| s.2).min().unwrap_or(0);
-            set.iter_mut().for_each(|s| s.2 -= first);
-            let training = TrainConfig {
-                epochs: config.discriminator_epochs,
-                seed: rng.random_range(0..i64::MAX),
-                ..Default::default()
-            };
-            let done = state.steps as f64 / config.total_steps.max(1) as f64;
-            let rep = task.retrain(disc, set, &training, |f, what| {
-                progress
-                    .report(done, format!("retraining the discriminator on {take} samples: {:.0} % {what}", f * 100.0));
-                !progress.cancelled()
-            });
-            let cancelled = progress.cancelled();
-            match rep {
-                Ok(rep) => last_accuracy = Some(rep.epochs[rep.best_epoch].validation_accuracy),
-                Err(_) if cancelled => {}
-                Err(e) => return Err(e),
-            }
-            state.last_retrain = state.steps;
+        let Judge::Learnt(disc) = &mut self.judge else { return Ok(()) };
+        if state.steps - state.last_retrain < config.discriminator_every || !enough {
+            return Ok(());
         }
-
-        let point = (!ended.is_empty()).then(|| {
-            let success = ended.iter().filter(|(ok, _)| *ok).count() as f64 / ended.len() as f64;
-            let length = ended.iter().map(|(_, l)| *l as f64).sum::<f64>() / ended.len() as f64;
-            CurvePoint {
-                steps: state.steps,
-                episodes: ended.len() as u64,
-                success,
-                length,
-                discriminator_accuracy: last_accuracy,
-                policy_loss: terms.policy,
-                entropy: terms.entropy,
-            }
-        });
-        if let Some(p) = &point {
-            state.curve.push(p.clone());
-            ended.clear();
+        let take = config.discriminator_samples.min(buffer.len());
+        let mut set = Vec::with_capacity(take);
+        for _ in 0..take {
+            let (s, label, episode) = &buffer[rng.random_range(0..buffer.len())];
+            set.push((s.clone(), *label, *episode as usize));
         }
-        state.seconds = seconds0 + started.elapsed().as_secs_f64();
-        let line = match &point {
-            Some(p) => format!(
-                "{} / {} steps · success {:.2} · length {:.0} · discriminator {} · entropy {:.2}",
-                state.steps,
-                config.total_steps,
-                p.success,
-                p.length,
-                p.discriminator_accuracy
-                    .map_or(if learns { "untrained".into() } else { "none".into() }, |a| format!("{:.1} %", a * 100.0)),
-                p.entropy
-            ),
-            None => format!("{} / {} steps · no episode ended yet", state.steps, config.total_steps),
+        // Episode ids as they come: hold out the newest tenth.
+        let first = set.iter().map(|s| s.2).min().unwrap_or(0);
+        set.iter_mut().for_each(|s| s.2 -= first);
+        let training = TrainConfig {
+            epochs: config.discriminator_epochs,
+            seed: rng.random_range(0..i64::MAX),
+            ..Default::default()
         };
-        progress.report(state.steps as f64 / config.total_steps.max(1) as f64, line);
-        let go_on = !progress.cancelled();
-        if state.steps - last_checkpoint >= config.checkpoint_every || !go_on || state.steps >= config.total_steps {
-            let learnt = match &judge {
-                Judge::Learnt(l) => Some(l),
-                _ => None,
-            };
-            save_checkpoint(task, dir, &policy, learnt, &state)?;
-            last_checkpoint = state.steps;
+        let done = state.steps as f64 / config.total_steps.max(1) as f64;
+        let rep = self.task.retrain(disc, set, &training, |f, what| {
+            progress.report(done, format!("retraining the discriminator on {take} samples: {:.0} % {what}", f * 100.0));
+            !progress.cancelled()
+        });
+        let cancelled = progress.cancelled();
+        match rep {
+            Ok(rep) => self.last_accuracy = Some(rep.epochs[rep.best_epoch].validation_accuracy),
+            Err(_) if cancelled => {}
+            Err(e) => return Err(e),
         }
-        if !go_on {
-            break;
-        }
+        state.last_retrain = state.steps;
+        Ok(())
     }
-    Ok(state)
+
+    /// The curve's point for the episodes ended since the last one (none if none ended), and
+    /// the progress line.
+    fn record(&mut self, terms: &ppo::LossTerms) -> String {
+        let (steps, total) = (self.state.steps, self.config.total_steps);
+        if self.ended.is_empty() {
+            return format!("{steps} / {total} steps · no episode ended yet");
+        }
+        let ended = std::mem::take(&mut self.ended);
+        let success = ended.iter().filter(|(ok, _)| *ok).count() as f64 / ended.len() as f64;
+        let length = ended.iter().map(|(_, l)| *l as f64).sum::<f64>() / ended.len() as f64;
+        let p = CurvePoint {
+            steps,
+            episodes: ended.len() as u64,
+            success,
+            length,
+            discriminator_accuracy: self.last_accuracy,
+            policy_loss: terms.policy,
+            entropy: terms.entropy,
+        };
+        let untrained = if self.learns() { "untrained" } else { "none" };
+        let line = format!(
+            "{steps} / {total} steps · success {:.2} · length {:.0} · discriminator {} · entropy {:.2}",
+            p.success,
+            p.length,
+            p.discriminator_accuracy.map_or(untrained.into(), |a| format!("{:.1} %", a * 100.0)),
+            p.entropy
+        );
+        self.state.curve.push(p);
+        line
+    }
 }
 
 /// `<dir>/curve.csv`: the learning curve, one row per rollout (the discriminator's accuracy

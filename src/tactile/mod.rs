@@ -12,6 +12,7 @@ pub mod ppo;
 pub mod recorded;
 pub mod robot;
 pub mod runs;
+pub mod scene;
 pub mod setup;
 pub mod tandem;
 pub mod tandem2d;

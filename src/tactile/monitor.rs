@@ -3,14 +3,18 @@
 //! its seed and stored moves, a real one (imported from a robot's logs) from its stored grids.
 //! What is run is a [`Course`]: TANDEM's grid episodes here, TANDEM3D's contact clouds in
 //! `tandem3d::course`; the monitor owns the controls, the finished episodes and the run's file.
-//! Knows nothing of the terminal; the console draws [`Monitor::view`].
+//! Knows nothing of the terminal: it gives a [`MonitorSnapshot`], which the console maps to
+//! its view; it steps on a worker thread there (`jobs::Worker`), never on the UI's.
 
 use super::discriminator::{CONFIDENCE, Discriminator, Judgement};
 use super::runs::{RunStatus, RunWriter};
-use super::tandem2d::{Action, Cell, Episode, Grid, MAX_ACTIONS};
+use super::scene::{GridScene, Scene};
+use super::tandem2d::{Action, Episode, Grid, MAX_ACTIONS};
 use super::trials::{Batch, EpisodeRecord, Trial};
 use anyhow::Result;
-use orthotact_screens::trials::{FinishedEpisode, GridCell, Scene, TrialsView};
+
+/// How often the monitor ticks (on its worker in the console).
+pub const TICK: std::time::Duration = std::time::Duration::from_millis(50);
 
 /// Steps per tick the speed control goes through.
 pub const SPEEDS: [usize; 7] = [1, 2, 5, 10, 25, 100, 500];
@@ -37,6 +41,47 @@ pub struct Shown<'a> {
     pub actions: usize,
     pub truth: usize,
     pub judgement: Option<&'a Judgement>,
+}
+
+/// The monitor as the screen shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonitorSnapshot {
+    /// The stored run's id, when the episodes are stored.
+    pub run: Option<String>,
+    pub method: String,
+    /// As the tables write it: `0.5 %`, `0.025 %`, `real robot`.
+    pub noise: String,
+    /// `episode 12 of 100`, or `replay of episode 7`.
+    pub title: String,
+    pub scene: Scene,
+    pub actions: usize,
+    pub max_actions: usize,
+    /// Object names with their probabilities, in class order.
+    pub probabilities: Vec<(String, f32)>,
+    pub truth: Option<usize>,
+    pub threshold: f32,
+    pub finished: Vec<FinishedRow>,
+    /// Highlighted row of the finished table (for replay).
+    pub selected: Option<usize>,
+    pub success: Option<f64>,
+    pub mean_actions: Option<f64>,
+    pub paused: bool,
+    /// Steps per tick.
+    pub speed: usize,
+    pub stopped: bool,
+    pub message: Option<String>,
+}
+
+/// A finished episode as the monitor's table lists it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FinishedRow {
+    pub index: usize,
+    pub object: String,
+    pub prediction: String,
+    pub correct: bool,
+    pub confident: bool,
+    pub actions: usize,
+    pub explored: usize,
 }
 
 /// A task's episodes as the monitor runs them: one live episode at a time, or the replay of a
@@ -149,11 +194,16 @@ impl Monitor {
 
     /// One tick: `speed` steps unless paused or stopped.
     pub fn tick(&mut self) -> Result<()> {
+        self.tick_until(&|| false)
+    }
+
+    /// One tick, ended early once `waiting()` (an action, the stop perhaps, is waiting).
+    fn tick_until(&mut self, waiting: &dyn Fn() -> bool) -> Result<()> {
         if self.paused || self.stopped {
             return Ok(());
         }
         for _ in 0..SPEEDS[self.speed] {
-            if !self.step()? {
+            if waiting() || !self.step()? {
                 break;
             }
         }
@@ -232,7 +282,8 @@ impl Monitor {
         Ok(())
     }
 
-    pub fn view(&self, help: Vec<orthotact_screens::KeyHint>) -> TrialsView {
+    /// What the screen shows now.
+    pub fn snapshot(&self) -> MonitorSnapshot {
         let names = self.course.names();
         let title = match self.replay {
             Some(k) => {
@@ -254,7 +305,8 @@ impl Monitor {
             None => self.course.idle(),
         };
         let n = self.finished.len();
-        TrialsView {
+        MonitorSnapshot {
+            run: self.writer.as_ref().map(|w| w.meta.id.clone()),
             method: self.method.clone(),
             noise: self.course.noise(),
             title,
@@ -267,7 +319,7 @@ impl Monitor {
             finished: self
                 .finished
                 .iter()
-                .map(|r| FinishedEpisode {
+                .map(|r| FinishedRow {
                     index: r.index,
                     object: names.get(r.object).cloned().unwrap_or_default(),
                     prediction: names.get(r.prediction).cloned().unwrap_or_default(),
@@ -284,28 +336,46 @@ impl Monitor {
             speed: SPEEDS[self.speed],
             stopped: self.stopped,
             message: self.message.clone(),
-            help,
         }
     }
 }
 
-/// TANDEM's grid as the screen draws it, with the finger's cell.
+/// On a worker thread (`worker::Worker`): the console's keys are actions, its screen the snapshot.
+impl crate::worker::Stepped for Monitor {
+    type Action = MonitorAction;
+    type Snapshot = MonitorSnapshot;
+    type Outcome = Result<Ended>;
+
+    fn apply(&mut self, action: MonitorAction) -> Result<()> {
+        Monitor::apply(self, action)
+    }
+
+    fn tick(&mut self, waiting: &dyn Fn() -> bool) -> Result<()> {
+        self.tick_until(waiting)
+    }
+
+    fn snapshot(&self) -> MonitorSnapshot {
+        Monitor::snapshot(self)
+    }
+
+    fn end(self) -> Result<Ended> {
+        let episodes = self.finished.len();
+        Ok(Ended { episodes, stored: self.finish()? })
+    }
+}
+
+/// What a watched run left: its episodes, and the stored run's folder and status.
+#[derive(Debug)]
+pub struct Ended {
+    pub episodes: usize,
+    pub stored: Option<(std::path::PathBuf, RunStatus)>,
+}
+
+/// TANDEM's grid as the screen shows it, with the finger's cell.
 fn grid_scene(grid: &Grid, finger: Option<(usize, usize)>) -> Scene {
     let side = super::tandem2d::GRID;
-    let mut cells = vec![GridCell::Unexplored; side * side];
-    for j in 0..side {
-        for i in 0..side {
-            cells[j * side + i] = match grid.get(i, j) {
-                Cell::Unexplored => GridCell::Unexplored,
-                Cell::Free => GridCell::Free,
-                Cell::Contact => GridCell::Contact,
-            };
-        }
-    }
-    if let Some((i, j)) = finger {
-        cells[j * side + i] = GridCell::Finger;
-    }
-    Scene::Grid { grid: cells, side, explored: grid.explored() }
+    let cells = (0..side * side).map(|k| grid.get(k % side, k / side)).collect();
+    Scene::Grid(GridScene { cells, side, finger, explored: grid.explored() })
 }
 
 /// TANDEM's episodes: one trial of a batch at a time, judged by its discriminator.
@@ -467,9 +537,35 @@ impl Course for GridCourse {
 #[cfg(test)]
 mod tests {
     use super::super::icp::{Icp, IcpConfig};
-    use super::super::tandem2d::Shape;
+    use super::super::tandem2d::{Cell, Shape};
     use super::super::trials::{self, heuristic_factory};
     use super::*;
+
+    #[test]
+    fn on_its_worker_the_monitor_steps_off_the_callers_thread_and_the_stop_holds_it() {
+        use crate::worker::Worker;
+        let open = || {
+            let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
+            let icp = Box::new(Icp::new(&shapes, IcpConfig::default()));
+            let explorer = heuristic_factory("edge-follower");
+            let b = Batch { shapes, explorer, noise: 0.0, seed: 4, parallel: 1 };
+            Ok(Monitor::new("edge-icp", b, icp, vec![0, 1], None))
+        };
+        let w = Worker::spawn("monitor", open, None).unwrap();
+        assert_eq!(w.settle().actions, 0, "nothing moves before a tick");
+        w.tick();
+        let moved = w.settle().actions;
+        assert!(moved > 0);
+        w.send(MonitorAction::EmergencyStop);
+        for _ in 0..5 {
+            w.tick();
+        }
+        let s = w.settle();
+        assert!(s.stopped && s.actions == moved, "the stop holds the robot: {s:?}");
+        assert!(s.message.as_deref().is_some_and(|m| m.contains("robot stopped")));
+        let ended = w.finish().unwrap().unwrap();
+        assert_eq!((ended.episodes, ended.stored.is_none()), (0, true), "nothing stored without a writer");
+    }
 
     #[test]
     fn the_monitor_runs_pauses_steps_stops_and_replays_the_same_episodes_as_a_batch() {
@@ -485,21 +581,21 @@ mod tests {
         let mut m = Monitor::new("edge-icp", b, icp, vec![0, 1, 2], None);
         m.apply(MonitorAction::TogglePause).unwrap();
         m.tick().unwrap();
-        assert_eq!(m.view(vec![]).actions, 0, "paused: nothing moves");
+        assert_eq!(m.snapshot().actions, 0, "paused: nothing moves");
         m.apply(MonitorAction::Step).unwrap();
         // The first step places the object, the approach reaches it (its moves not counted), and
         // the explorer takes its first action.
-        let placed = m.view(vec![]).actions;
+        let placed = m.snapshot().actions;
         assert_eq!(placed, 1);
         m.apply(MonitorAction::Step).unwrap();
-        assert_eq!(m.view(vec![]).actions, placed + 1, "each later step is one action");
+        assert_eq!(m.snapshot().actions, placed + 1, "each later step is one action");
         // The stop holds the robot whatever else is pressed, until released.
         m.apply(MonitorAction::TogglePause).unwrap();
         m.apply(MonitorAction::EmergencyStop).unwrap();
         m.apply(MonitorAction::Step).unwrap();
         m.apply(MonitorAction::TogglePause).unwrap();
         m.tick().unwrap();
-        let v = m.view(vec![]);
+        let v = m.snapshot();
         assert!(v.stopped && v.actions == placed + 1, "{v:?}");
         m.apply(MonitorAction::ReleaseStop).unwrap();
         assert!(m.paused, "releasing the stop leaves the run paused");
@@ -533,17 +629,18 @@ mod tests {
         m.apply(MonitorAction::Down).unwrap();
         m.apply(MonitorAction::Down).unwrap();
         m.apply(MonitorAction::Replay).unwrap();
-        assert!(m.view(vec![]).title.starts_with("replay of episode 0"));
+        assert!(m.snapshot().title.starts_with("replay of episode 0"));
         for _ in 0..m.finished[0].actions + 1 {
             m.apply(MonitorAction::Step).unwrap();
         }
-        let Scene::Grid { grid, .. } = m.view(vec![]).scene else { panic!("a grid") };
-        let text: String = grid
+        let Scene::Grid(shown) = m.snapshot().scene else { panic!("a grid") };
+        let text: String = shown
+            .cells
             .iter()
             .map(|c| match c {
-                GridCell::Unexplored => '?',
-                GridCell::Free | GridCell::Finger => '.',
-                GridCell::Contact => '#',
+                Cell::Unexplored => '?',
+                Cell::Free => '.',
+                Cell::Contact => '#',
             })
             .collect();
         assert_eq!(text, m.finished[0].grid);
@@ -571,22 +668,22 @@ mod tests {
         let undecided = Box::new(super::super::discriminator::Undecided { objects: 2 });
         let course = Box::new(GridCourse::new(batch, undecided));
         let mut m = Monitor::replaying("tandem", course, vec![record]).unwrap();
-        assert!(m.view(vec![]).title.starts_with("recorded replay of episode 0"));
+        assert!(m.snapshot().title.starts_with("recorded replay of episode 0"));
         m.apply(MonitorAction::TogglePause).unwrap();
         for (k, shown) in grids.iter().enumerate() {
             m.apply(MonitorAction::Step).unwrap();
-            let v = m.view(vec![]);
-            let Scene::Grid { grid, side, explored } = v.scene else { panic!("a grid") };
-            assert_eq!(grid[k.min(4) * side + 3], GridCell::Finger, "step {k}");
-            assert_eq!(explored, shown.explored());
+            let v = m.snapshot();
+            let Scene::Grid(g) = v.scene else { panic!("a grid") };
+            assert_eq!(g.finger, Some((3, k.min(4))), "step {k}");
+            assert_eq!(g.explored, shown.explored());
             assert_eq!(v.truth, Some(1));
         }
-        let v = m.view(vec![]);
-        let Scene::Grid { grid, side, .. } = v.scene else { panic!("a grid") };
-        assert_eq!(grid[4 * side + 4], GridCell::Contact);
+        let v = m.snapshot();
+        let Scene::Grid(g) = v.scene else { panic!("a grid") };
+        assert_eq!(g.cells[4 * g.side + 4], Cell::Contact);
         assert_eq!(v.actions, 2);
         m.apply(MonitorAction::Step).unwrap();
-        assert!(m.view(vec![]).message.unwrap().contains("done"));
+        assert!(m.snapshot().message.unwrap().contains("done"));
         m.apply(MonitorAction::Back).unwrap();
         assert!(m.done(), "nothing is left to run");
     }

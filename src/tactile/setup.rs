@@ -949,7 +949,7 @@ mod tests {
         let meta = runs::load(&stopped.dir).unwrap().0;
         assert_eq!((meta.bed.as_deref(), meta.world), (Some("tabletop"), Some(geotact::WORLD_VERSION)));
         let watched = open(Start::Resume(stopped.dir.clone()), dir.path(), 1).unwrap().into_monitor().unwrap();
-        assert!(matches!(watched.view(vec![]).scene, orthotact_screens::trials::Scene::Bin(_)));
+        assert!(matches!(watched.snapshot().scene, crate::tactile::scene::Scene::Bin(_)));
         drop(watched);
         let done =
             open(Start::Resume(stopped.dir.clone()), dir.path(), 2).unwrap().run(&Progress::unwatched()).unwrap();
@@ -958,10 +958,8 @@ mod tests {
             (RunStatus::Completed, 3, "bed tabletop")
         );
         let replay = open_replay(&done.dir, dir.path(), None).unwrap();
-        let v = replay.view(vec![]);
-        assert!(
-            v.title.starts_with("replay of episode") && matches!(v.scene, orthotact_screens::trials::Scene::Bin(_))
-        );
+        let v = replay.snapshot();
+        assert!(v.title.starts_with("replay of episode") && matches!(v.scene, crate::tactile::scene::Scene::Bin(_)));
         assert!(open_replay(&done.dir, dir.path(), Some(Path::new("cnn.json"))).is_err(), "nothing judges");
     }
 
@@ -984,7 +982,7 @@ mod tests {
         let resumed = open(Start::Resume(stopped.dir.clone()), dir.path(), 2).unwrap();
         // Watched: the monitor shows the cloud; closing it leaves the run resumable.
         let watched = resumed.into_monitor().unwrap();
-        assert!(matches!(watched.view(vec![]).scene, orthotact_screens::trials::Scene::Cloud(_)));
+        assert!(matches!(watched.snapshot().scene, crate::tactile::scene::Scene::Cloud(_)));
         drop(watched);
         let done =
             open(Start::Resume(stopped.dir.clone()), dir.path(), 2).unwrap().run(&Progress::unwatched()).unwrap();

@@ -6,9 +6,9 @@
 use super::episode::{Action, Episode, MAX_STEPS};
 use super::trials::{Course as Run, TrialG, replay};
 use crate::tactile::monitor::{Course, Shown};
+use crate::tactile::scene::{BinScene, Scene};
 use crate::tactile::trials::EpisodeRecord;
 use anyhow::{Result, bail};
-use orthotact_screens::trials::{BinView, Scene};
 
 /// Density cells across the bin (2.5 cm each).
 const SIDE: usize = 16;
@@ -72,7 +72,7 @@ pub fn bin_scene(e: &Episode) -> Scene {
         let all: Vec<f32> = e.readings.iter().map(|r| r.touches[k].magnitude()).collect();
         all[all.len().saturating_sub(FORCE_STEPS)..].to_vec()
     });
-    Scene::Bin(BinView {
+    Scene::Bin(BinScene {
         density,
         side: SIDE,
         half,
@@ -138,7 +138,7 @@ impl Course for BinCourse {
     }
 
     fn idle(&self) -> Scene {
-        Scene::Bin(BinView {
+        Scene::Bin(BinScene {
             density: vec![0.0; SIDE * SIDE],
             side: SIDE,
             half: self.run.bed.bin_half,
@@ -187,7 +187,7 @@ mod tests {
         m.apply(MonitorAction::TogglePause).unwrap();
         m.apply(MonitorAction::Step).unwrap();
         m.apply(MonitorAction::Step).unwrap();
-        let v = m.view(vec![]);
+        let v = m.snapshot();
         let Scene::Bin(bin) = &v.scene else { panic!("a bin") };
         assert_eq!(bin.object, None, "hidden while the episode runs");
         assert_eq!((v.actions, bin.action.as_str(), v.max_actions), (2, "forward", MAX_STEPS));
@@ -211,7 +211,7 @@ mod tests {
         for _ in 0..m.finished[0].actions + 1 {
             m.apply(MonitorAction::Step).unwrap();
         }
-        let v = m.view(vec![]);
+        let v = m.snapshot();
         let Scene::Bin(bin) = &v.scene else { panic!("a bin") };
         assert_eq!(v.actions, m.finished[0].actions);
         assert_eq!(bin.lifted, Some(m.finished[0].correct), "the replay ends as the episode did");

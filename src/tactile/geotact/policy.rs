@@ -287,29 +287,7 @@ pub fn train(
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let names: Vec<String> = objects.iter().map(|o| o.name.clone()).collect();
     let device = Device::Cpu;
-    let mut net = GeoNet::new(config.net, config.seed as i64, device);
-    let json = dir.join("checkpoint.json");
-    let mut state = if json.exists() {
-        let (loaded, state) = load(dir, objects)?;
-        if state.config != *config {
-            bail!("{}: trained with another configuration; give another --out or the same settings", dir.display());
-        }
-        net = loaded;
-        progress.note(format!("resuming at {} steps", state.steps));
-        state
-    } else {
-        let mut from_init = None;
-        if let Some(init) = init {
-            let (loaded, from) = load(init, objects)?;
-            if from.config.net != config.net {
-                bail!("--init {}: a {:?} network, not {:?}", init.display(), from.config.net, config.net);
-            }
-            net = loaded;
-            from_init =
-                Some(Init { dir: init.display().to_string(), variant: from.variant().into(), steps: from.steps });
-        }
-        Checkpoint::fresh(config.clone(), names, from_init)
-    };
+    let (net, mut state) = open_training(objects, config, dir, init, progress, names, device)?;
     let total: u64 = config.stages.iter().map(|s| s.steps).sum();
     let mut opt = ppo::optimizer(&net, config.ppo.lr)?;
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ state.steps);
@@ -341,44 +319,7 @@ pub fn train(
             envs = Some((stage, e));
         }
         let (_, env) = envs.as_mut().expect("made above");
-        let (mut obs, mut acts, mut logps, mut rewards, mut values, mut dones) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let (mut ended, mut lifted, mut lengths) = (0u64, 0u64, 0.0f64);
-        for _ in 0..config.rollout {
-            let o = observations(&env.episodes.iter().collect::<Vec<_>>());
-            let (a, lp, v) = net.act(&o, false);
-            let mut r = Vec::with_capacity(config.envs);
-            let mut d = Vec::with_capacity(config.envs);
-            for (k, action) in a.iter().enumerate() {
-                let reward = env.episodes[k].step(Action::from_index(*action as usize));
-                let done = env.episodes[k].finished();
-                if done {
-                    ended += 1;
-                    lifted += (env.episodes[k].lifted == Some(true)) as u64;
-                    lengths += env.episodes[k].steps as f64;
-                    env.start(k);
-                }
-                // Rewards of order one for the value function.
-                r.push(reward / 100.0);
-                d.push(done);
-            }
-            obs.push(o);
-            acts.extend(a);
-            logps.extend(lp);
-            values.push(v);
-            rewards.push(r);
-            dones.push(d);
-        }
-        let last = observations(&env.episodes.iter().collect::<Vec<_>>());
-        let (_, _, last_v) = net.act(&last, true);
-        let (adv, ret) = ppo::gae(&rewards, &values, &dones, &last_v, config.ppo.gamma, config.ppo.lambda);
-        let rollout = Rollout {
-            obs: Tensor::cat(&obs, 0),
-            actions: acts,
-            logp: logps,
-            advantages: adv.concat(),
-            returns: ret.concat(),
-        };
+        let (rollout, Ended { ended, lifted, lengths }) = collect(&net, env, config);
         let terms = ppo::update(&net, &mut opt, &rollout, &config.ppo, config.ppo.lr, &mut rng)?;
         state.steps = (state.steps + (config.rollout * config.envs) as u64).min(stage_end);
         state.episodes += ended;
@@ -405,6 +346,93 @@ pub fn train(
         );
     }
     Ok(state)
+}
+
+/// The network and state of a training: the checkpoint's in `dir` when there is one (its
+/// configuration must be this one), else new ones, from `init`'s weights when given.
+fn open_training(
+    objects: &[Object3],
+    config: &TrainConfig,
+    dir: &Path,
+    init: Option<&Path>,
+    progress: &Progress,
+    names: Vec<String>,
+    device: Device,
+) -> Result<(GeoNet, Checkpoint)> {
+    let mut net = GeoNet::new(config.net, config.seed as i64, device);
+    let json = dir.join("checkpoint.json");
+    let state = if json.exists() {
+        let (loaded, state) = load(dir, objects)?;
+        if state.config != *config {
+            bail!("{}: trained with another configuration; give another --out or the same settings", dir.display());
+        }
+        net = loaded;
+        progress.note(format!("resuming at {} steps", state.steps));
+        state
+    } else {
+        let mut from_init = None;
+        if let Some(init) = init {
+            let (loaded, from) = load(init, objects)?;
+            if from.config.net != config.net {
+                bail!("--init {}: a {:?} network, not {:?}", init.display(), from.config.net, config.net);
+            }
+            net = loaded;
+            from_init =
+                Some(Init { dir: init.display().to_string(), variant: from.variant().into(), steps: from.steps });
+        }
+        Checkpoint::fresh(config.clone(), names, from_init)
+    };
+    Ok((net, state))
+}
+
+/// Episodes ended in a rollout: how many, how many lifted the object, their summed lengths.
+struct Ended {
+    ended: u64,
+    lifted: u64,
+    lengths: f64,
+}
+
+/// One rollout of every environment, with its advantages and returns.
+fn collect(net: &GeoNet, env: &mut Envs, config: &TrainConfig) -> (Rollout, Ended) {
+    let (mut obs, mut acts, mut logps, mut rewards, mut values, mut dones) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut ended, mut lifted, mut lengths) = (0u64, 0u64, 0.0f64);
+    for _ in 0..config.rollout {
+        let o = observations(&env.episodes.iter().collect::<Vec<_>>());
+        let (a, lp, v) = net.act(&o, false);
+        let mut r = Vec::with_capacity(config.envs);
+        let mut d = Vec::with_capacity(config.envs);
+        for (k, action) in a.iter().enumerate() {
+            let reward = env.episodes[k].step(Action::from_index(*action as usize));
+            let done = env.episodes[k].finished();
+            if done {
+                ended += 1;
+                lifted += (env.episodes[k].lifted == Some(true)) as u64;
+                lengths += env.episodes[k].steps as f64;
+                env.start(k);
+            }
+            // Rewards of order one for the value function.
+            r.push(reward / 100.0);
+            d.push(done);
+        }
+        obs.push(o);
+        acts.extend(a);
+        logps.extend(lp);
+        values.push(v);
+        rewards.push(r);
+        dones.push(d);
+    }
+    let last = observations(&env.episodes.iter().collect::<Vec<_>>());
+    let (_, _, last_v) = net.act(&last, true);
+    let (adv, ret) = ppo::gae(&rewards, &values, &dones, &last_v, config.ppo.gamma, config.ppo.lambda);
+    let rollout = Rollout {
+        obs: Tensor::cat(&obs, 0),
+        actions: acts,
+        logp: logps,
+        advantages: adv.concat(),
+        returns: ret.concat(),
+    };
+    (rollout, Ended { ended, lifted, lengths })
 }
 
 fn save(net: &GeoNet, dir: &Path, state: &mut Checkpoint) -> Result<()> {

@@ -8,9 +8,9 @@ use super::world::{Action3, FINGER_LENGTH_M, REACH_HALF_M, Reading3};
 use super::{MAX_ACTIONS, Object3};
 use crate::tactile::discriminator::Judgement;
 use crate::tactile::monitor::{Course, Shown};
+use crate::tactile::scene::{CloudScene, Scene};
 use crate::tactile::trials::EpisodeRecord;
 use anyhow::{Result, bail};
-use orthotact_screens::trials::{CloudView, Scene};
 use parry3d::math::Vec3;
 
 /// The height the views show above the table (the tallest object is 25 cm).
@@ -44,7 +44,7 @@ fn cloud_scene(e: &Episode3) -> Scene {
     let table = e.world().scene.table_z;
     let lift = |p: Vec3| [p.x, p.y, p.z - table];
     let finger = e.finger();
-    Scene::Cloud(CloudView {
+    Scene::Cloud(CloudScene {
         contacts: e.contacts().iter().map(|c| lift(c.point)).collect(),
         tip: lift(finger.translation),
         top: lift(finger.transform_point(Vec3::new(0.0, 0.0, FINGER_LENGTH_M))),
@@ -113,7 +113,7 @@ impl Course for CloudCourse {
 
     fn idle(&self) -> Scene {
         let nothing = [0.0, 0.0, -1.0];
-        Scene::Cloud(CloudView {
+        Scene::Cloud(CloudScene {
             contacts: Vec::new(),
             tip: nothing,
             top: nothing,
@@ -157,7 +157,7 @@ mod tests {
         let mut m = Monitor::of("not-go-back", Box::new(course()), vec![0], None);
         m.apply(MonitorAction::TogglePause).unwrap();
         m.apply(MonitorAction::Step).unwrap();
-        let v = m.view(vec![]);
+        let v = m.snapshot();
         let Scene::Cloud(cloud) = &v.scene else { panic!("a cloud") };
         // Placed and approached: the approach's touch is in the cloud, the finger beside it.
         assert_eq!(cloud.contacts.len(), 1, "{cloud:?}");
@@ -182,12 +182,12 @@ mod tests {
         assert_eq!(m.finished[0].contacts, batch[0].contacts);
         // Its replay ends with the stored episode's cloud.
         m.apply(MonitorAction::Replay).unwrap();
-        assert!(m.view(vec![]).title.starts_with("replay of episode 0"));
+        assert!(m.snapshot().title.starts_with("replay of episode 0"));
         m.apply(MonitorAction::TogglePause).unwrap();
         for _ in 0..m.finished[0].actions + 1 {
             m.apply(MonitorAction::Step).unwrap();
         }
-        let v = m.view(vec![]);
+        let v = m.snapshot();
         let Scene::Cloud(cloud) = &v.scene else { panic!("a cloud") };
         assert_eq!((cloud.contacts.len(), v.actions), (m.finished[0].contacts, m.finished[0].actions));
         assert!(v.message.unwrap().contains("done"));

@@ -22,7 +22,7 @@ pub struct ExportArgs {
 }
 
 /// `sessions export`: one line per file written.
-pub(super) fn run(args: ExportArgs, data_dir: &Path) -> Result<ExitCode> {
+pub fn run(args: ExportArgs, data_dir: &Path) -> Result<ExitCode> {
     use crate::session::export::{ExportOptions, export_session_watched};
     let dir = super::sessions::resolve_session(data_dir, &args.path);
     let opts = ExportOptions { format: args.format, out: args.out, anonymize: args.anonymize, force: args.force };

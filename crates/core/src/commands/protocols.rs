@@ -20,7 +20,7 @@ pub enum ProtocolsCmd {
     },
 }
 
-pub(super) fn run(cmd: ProtocolsCmd, lib: &Library) -> Result<ExitCode> {
+pub fn run(cmd: ProtocolsCmd, lib: &Library) -> Result<ExitCode> {
     match cmd {
         ProtocolsCmd::List => {
             println!("{:<18} {:>7} {:>6}  {:<10} description", "name", "minutes", "recs", "origin");
@@ -64,11 +64,11 @@ pub(super) fn run(cmd: ProtocolsCmd, lib: &Library) -> Result<ExitCode> {
                         i + 1,
                         s.title(),
                         it.iterations,
-                        it.first.iter().map(|s| s.kind()).collect::<Vec<_>>().join(" → "),
+                        it.first.iter().map(|s| s.kind().name()).collect::<Vec<_>>().join(" → "),
                         if it.then.is_empty() {
                             "the same".into()
                         } else {
-                            it.then.iter().map(|s| s.kind()).collect::<Vec<_>>().join(" → ")
+                            it.then.iter().map(|s| s.kind().name()).collect::<Vec<_>>().join(" → ")
                         }
                     ),
                     other => println!("#  {}. {} `{}`", i + 1, other.kind(), other.title()),

@@ -16,7 +16,7 @@ pub enum RecordingsCmd {
     },
 }
 
-pub(super) fn run(cmd: RecordingsCmd) -> Result<ExitCode> {
+pub fn run(cmd: RecordingsCmd) -> Result<ExitCode> {
     let RecordingsCmd::Stats { files, json } = cmd;
     stats(&files, json)
 }

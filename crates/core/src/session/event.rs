@@ -470,7 +470,7 @@ mod tests {
     /// holds lines of real sessions, an import, and the rarer kinds as the engine writes them).
     #[test]
     fn every_stored_kind_reads_and_writes_back_the_same_fields() {
-        let text = include_str!("../../tests/fixtures/events-2026-12.jsonl");
+        let text = include_str!("../../../../tests/fixtures/events-2026-12.jsonl");
         let log = EventLog::parse(text.as_bytes());
         assert!(log.unreadable.is_empty(), "unreadable lines {:?}", log.unreadable);
         assert_eq!(log.events.len(), text.lines().count());

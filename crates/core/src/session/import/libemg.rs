@@ -161,16 +161,11 @@ pub fn parse_rows(path: &Path, bytes: &[u8], limits: ReadLimits) -> Result<Vec<[
     Ok(rows)
 }
 
-/// Imports LibEMG folders (or files) as one session of `opts.subject`.
-pub fn import_libemg(store: &SessionStore, paths: &[PathBuf], opts: &ImportOptions) -> Result<ImportReport> {
-    if !crate::vocab::is_valid_pseudonym(&opts.subject) {
-        bail!(
-            "subject `{}` is not a pseudonym (letters, digits, - or _, at most 32 characters; not a folder name \
-             the store keeps: {})",
-            crate::text::escape_control(&opts.subject),
-            crate::vocab::RESERVED_NAMES.join(", ")
-        );
-    }
+/// A details file and what it says.
+type DetailsFile = (PathBuf, Details);
+
+/// The LibEMG files named (a folder stands for its files) and the details file beside them.
+fn gather(paths: &[PathBuf]) -> Result<(Vec<PathBuf>, Option<DetailsFile>)> {
     let mut files: Vec<PathBuf> = Vec::new();
     let mut details: Option<(PathBuf, Details)> = None;
     for p in paths {
@@ -196,6 +191,20 @@ pub fn import_libemg(store: &SessionStore, paths: &[PathBuf], opts: &ImportOptio
             files.push(p.clone());
         }
     }
+    Ok((files, details))
+}
+
+/// Imports LibEMG folders (or files) as one session of `opts.subject`.
+pub fn import_libemg(store: &SessionStore, paths: &[PathBuf], opts: &ImportOptions) -> Result<ImportReport> {
+    if !crate::vocab::is_valid_pseudonym(&opts.subject) {
+        bail!(
+            "subject `{}` is not a pseudonym (letters, digits, - or _, at most 32 characters; not a folder name \
+             the store keeps: {})",
+            crate::text::escape_control(&opts.subject),
+            crate::vocab::RESERVED_NAMES.join(", ")
+        );
+    }
+    let (files, details) = gather(paths)?;
     let details_of = details.as_ref().map(|(_, d)| d);
     let rate = match (opts.declared_rate_hz, details_of.and_then(|d| d.sampling_rate)) {
         (Some(r), _) | (None, Some(r)) => r,

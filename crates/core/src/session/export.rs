@@ -204,7 +204,7 @@ fn store_root(session_dir: &Path) -> Result<PathBuf> {
 }
 
 /// A completed recording, its samples on the session clock.
-pub(crate) struct SourceRecording {
+pub struct SourceRecording {
     pub entry: RecordingEntry,
     /// `recordings/<stem>.csv` without folder and extension.
     pub stem: String,
@@ -245,7 +245,7 @@ impl SourceRecording {
 }
 
 /// Everything a format writer may use. With `anonymize`, identifying fields are already gone.
-pub(crate) struct Source {
+pub struct Source {
     /// `<subject>/<date>_<n>`, or `anon-…/s-…` when anonymized.
     pub id: String,
     pub subject: String,
@@ -413,7 +413,7 @@ impl Source {
 }
 
 /// The output folder: created 0700, refused when it holds files unless forced.
-pub(crate) struct OutDir {
+pub struct OutDir {
     dir: PathBuf,
     /// Files there before this export.
     before: Vec<PathBuf>,
@@ -560,7 +560,7 @@ fn walk_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-pub(crate) use crate::text::xml_escape;
+pub use crate::text::xml_escape;
 
 #[cfg(test)]
 mod tests {

@@ -8,5 +8,5 @@ pub use runner::{
 };
 pub use schema::{
     Bars, BreakStage, CollectStage, Condition, Control, EvaluateStage, FlatStage, IterateStage, LiveStage,
-    PromptPolicy, Protocol, Stage, StageAt, TrainData, TrainStage, VERSION, limits,
+    PromptPolicy, Protocol, Stage, StageAt, StageKind, TrainData, TrainStage, VERSION, limits,
 };

@@ -65,7 +65,7 @@ impl From<EnrolArgs> for Enrolment {
     }
 }
 
-pub(super) fn run(cmd: SubjectsCmd, lib: &Library, config_dir: Option<&Path>) -> Result<ExitCode> {
+pub fn run(cmd: SubjectsCmd, lib: &Library, config_dir: Option<&Path>) -> Result<ExitCode> {
     let dir = || -> Result<&Path> {
         match config_dir {
             Some(d) => Ok(d),

@@ -480,7 +480,7 @@ fn training_waits_for_review_then_retrain_back_or_continue() {
     r.step(Event::JobDone { ok: true }, t);
     // Back records the iteration again, as new recordings.
     let back = op(&mut r, OperatorAction::Back, t);
-    assert!(back.iter().any(|c| matches!(c, Command::StageStarted { index: 0, kind: "collect", .. })));
+    assert!(back.iter().any(|c| matches!(c, Command::StageStarted { index: 0, kind: StageKind::Collect, .. })));
     assert_eq!(r.view(t).recordings_total, 6);
     let (t, _) = until_waiting(&mut r, t);
     r.step(Event::JobDone { ok: true }, t);
@@ -489,7 +489,8 @@ fn training_waits_for_review_then_retrain_back_or_continue() {
     assert!(matches!(cmds.last(), Some(Command::Evaluate { iteration: 1 })));
     let cmds = r.step(Event::JobDone { ok: true }, t);
     assert!(
-        cmds.iter().any(|c| matches!(c, Command::LiveStarted { kind: "practice", feedback: true, motor: true, .. }))
+        cmds.iter()
+            .any(|c| matches!(c, Command::LiveStarted { kind: StageKind::Practice, feedback: true, motor: true, .. }))
     );
     assert!(matches!(r.phase(), Phase::Live { .. }));
 }

@@ -15,7 +15,7 @@ pub enum ProfilesCmd {
     },
 }
 
-pub(super) fn run(cmd: ProfilesCmd, lib: &Library) -> Result<ExitCode> {
+pub fn run(cmd: ProfilesCmd, lib: &Library) -> Result<ExitCode> {
     match cmd {
         ProfilesCmd::List => {
             println!("{:<9} {:<14} {:<10} description", "kind", "name", "origin");

@@ -73,7 +73,7 @@ pub fn read_regular_text(path: &Path, max_bytes: u64) -> anyhow::Result<String> 
 pub fn shared_data(rel: &str) -> Option<std::path::PathBuf> {
     let root = std::env::var_os("ORTHOTACT_SHARED_DATA")
         .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
     let path = root.join(rel);
     if path.exists() {
         return Some(path);

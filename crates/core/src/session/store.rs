@@ -264,7 +264,7 @@ fn is_locked(dir: &Path) -> bool {
 }
 
 /// True while a live process holds the lock file `name` of `dir`.
-pub(crate) fn is_locked_by(dir: &Path, name: &str) -> bool {
+pub fn is_locked_by(dir: &Path, name: &str) -> bool {
     let Ok(f) = OpenOptions::new().read(true).open(dir.join(name)) else {
         return false;
     };
@@ -275,7 +275,7 @@ pub(crate) fn is_locked_by(dir: &Path, name: &str) -> bool {
 
 /// Creates `<parent>/<date>_<n>` (0700) with the next free `n`; returns it and its name. Folders
 /// are never reused: another process taking a number between the scan and now moves us on.
-pub(crate) fn create_numbered_dir(parent: &Path, date: &str) -> Result<(PathBuf, String)> {
+pub fn create_numbered_dir(parent: &Path, date: &str) -> Result<(PathBuf, String)> {
     let mut n = next_index(parent, date)?;
     loop {
         let name = format!("{date}_{n}");

@@ -19,27 +19,7 @@ pub struct RecoveryReport {
 }
 
 pub fn recover(dir: &Path) -> Result<RecoveryReport> {
-    // The lock first: a live writer's session is never touched, whatever its session.json says
-    // (a damaged one may still read as completed).
-    if super::store::is_locked_by(dir, "session.lock") {
-        bail!("{} is still being recorded by a live process (it holds session.lock): not recovered", dir.display());
-    }
-    let info = SessionStore::load(dir)?;
-    if !info.crashed {
-        match (info.meta.status, &info.damaged) {
-            (SessionStatus::Running, _) => bail!("{} is still being recorded by a live process", dir.display()),
-            (_, Some(_)) => {}
-            (s, None) => bail!("{} needs no recovery: it is {}", dir.display(), s.name()),
-        }
-    }
-    if info.damaged.is_some() {
-        // The unreadable original is kept beside the rewritten one: nothing in it is lost.
-        let layout = super::SessionLayout::of(dir);
-        let (original, kept) = (layout.meta(), layout.damaged_meta());
-        if !kept.exists() {
-            std::fs::copy(&original, &kept).with_context(|| format!("keeping a copy as {}", kept.display()))?;
-        }
-    }
+    let info = recoverable(dir)?;
     let was_crashed = info.crashed;
     let mut meta = info.meta;
     let mut report = RecoveryReport { recordings: Vec::new(), samples_kept: 0, bytes_dropped: 0 };
@@ -51,52 +31,11 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         .filter(|p| p.to_string_lossy().ends_with(".csv.partial"))
         .collect();
     partials.sort();
-    // Unix time of the last sample kept: when the session really ended.
-    let mut last_unix: Option<i128> = None;
     // The log as it stood at the crash (a half-written last line is simply unreadable).
     let log = EventLog::read(dir)?;
-    let first_loop = first_loop_s(&log);
+    let mut found = Found { dir, log: &log, first_loop: first_loop_s(&log), report: &mut report, last_unix: None };
     for partial in partials {
-        let bytes = std::fs::read(&partial).with_context(|| format!("reading {}", partial.display()))?;
-        let Rows { kept, per_label, last_t, last_unix: unix } = complete_rows(&bytes);
-        last_unix = last_unix.max(unix);
-        let dropped = bytes.len() - kept;
-        if dropped > 0 {
-            let f = std::fs::OpenOptions::new()
-                .write(true)
-                .open(&partial)
-                .with_context(|| format!("opening {}", partial.display()))?;
-            f.set_len(kept as u64).with_context(|| format!("truncating {}", partial.display()))?;
-            f.sync_all()?;
-        }
-        let name = partial.file_name().unwrap_or_default().to_string_lossy().trim_end_matches(".partial").to_owned();
-        let target = rename_no_clobber(&partial, &recordings.join(&name))
-            .with_context(|| format!("renaming {}", partial.display()))?;
-        let stem = name.trim_end_matches(".csv");
-        let (iteration, condition, k) = RecordingId::parse_stem(stem);
-        let samples: u64 = per_label.iter().sum();
-        let started = last_start(&log, stem);
-        let started_s = started.as_ref().map(|s| s.t).unwrap_or(0.0);
-        let entry = RecordingEntry {
-            file: target.strip_prefix(dir).unwrap_or(&target).display().to_string(),
-            condition: condition.unwrap_or(Condition::ARM_ON_TABLE_MOTOR_OFF),
-            k,
-            iteration,
-            synthetic: false,
-            looped: first_loop.is_some_and(|t| t < started_s + last_t),
-            attempt: started.as_ref().map(|s| s.attempt).unwrap_or(0),
-            training: started.as_ref().is_some_and(|s| s.training),
-            // A recording killed before its first flush holds a header only: listed, never data.
-            outcome: if samples == 0 { EntryOutcome::Empty } else { EntryOutcome::Recovered },
-            samples,
-            samples_per_label: per_label,
-            started_s,
-            ended_s: started_s + last_t,
-            info: Default::default(),
-        };
-        report.samples_kept += samples;
-        report.bytes_dropped += dropped as u64;
-        report.recordings.push(entry);
+        found.partial(&partial, &recordings)?;
     }
     // A crash between a recording's rename and the manifest update leaves a complete file that
     // session.json does not list: it is adopted too, never left unaccounted for.
@@ -104,78 +43,17 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         .recordings
         .iter()
         .map(|r| r.file.clone())
-        .chain(report.recordings.iter().map(|r| r.file.clone()))
+        .chain(found.report.recordings.iter().map(|r| r.file.clone()))
         .collect();
     for (folder, outcome) in
         [(recordings.clone(), EntryOutcome::Recovered), (recordings.join("discarded"), EntryOutcome::Discarded)]
     {
-        let Ok(entries) = std::fs::read_dir(&folder) else { continue };
-        let mut files: Vec<_> =
-            entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|e| e == "csv")).collect();
-        files.sort();
-        for path in files {
-            let rel = path.strip_prefix(dir).unwrap_or(&path).display().to_string();
-            if listed.contains(&rel) {
-                continue;
-            }
-            let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-            let Rows { per_label, last_t, last_unix: unix, .. } = complete_rows(&bytes);
-            last_unix = last_unix.max(unix);
-            let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
-            let stem = name.split("_attempt").next().unwrap_or(&name).to_owned();
-            let (iteration, condition, k) = RecordingId::parse_stem(&stem);
-            let samples: u64 = per_label.iter().sum();
-            // The log says how the recording began and ended (a session.json lost or cut after
-            // the session finished, or a recovery that renamed the file and then failed).
-            let ended = ended_event(&log, &rel);
-            let started = match &ended {
-                Some(e) => start_of_attempt(&log, &stem, e.attempt).or_else(|| last_start(&log, &stem)),
-                None => last_start(&log, &stem),
-            };
-            let started_s = started.as_ref().map(|s| s.t).unwrap_or(0.0);
-            let outcome = match &ended {
-                Some(e) => e.outcome,
-                None if samples == 0 => EntryOutcome::Empty,
-                None => outcome,
-            };
-            report.samples_kept += samples;
-            report.recordings.push(RecordingEntry {
-                file: rel,
-                condition: condition.unwrap_or(Condition::ARM_ON_TABLE_MOTOR_OFF),
-                k,
-                iteration,
-                synthetic: stem.starts_with("synthetic_"),
-                // With no start in the log its times are unknown: any loop makes it suspect.
-                looped: match &started {
-                    Some(s) => first_loop.is_some_and(|t| t < s.t + last_t),
-                    None => first_loop.is_some(),
-                },
-                attempt: started.as_ref().map(|s| s.attempt).or(ended.as_ref().map(|e| e.attempt)).unwrap_or(0),
-                training: started.as_ref().is_some_and(|s| s.training),
-                outcome,
-                samples,
-                samples_per_label: per_label,
-                started_s,
-                ended_s: ended.as_ref().and_then(|e| e.t).unwrap_or(started_s + last_t),
-                info: Default::default(),
-            });
-        }
+        found.unlisted(&folder, outcome, &listed)?;
     }
     sync_dir(&recordings)?;
-    // A half-written last event line is dropped the same way.
-    let events = super::SessionLayout::of(dir).events();
-    if let Ok(bytes) = std::fs::read(&events) {
-        let keep = bytes.iter().rposition(|b| *b == b'\n').map(|i| i + 1).unwrap_or(0);
-        if keep < bytes.len() {
-            std::fs::OpenOptions::new()
-                .write(true)
-                .open(&events)
-                .and_then(|f| f.set_len(keep as u64))
-                .with_context(|| format!("truncating {}", events.display()))?;
-            report.bytes_dropped += (bytes.len() - keep) as u64;
-        }
-        last_unix = last_unix.max(log.events.iter().rev().find_map(|e| e.unix_ns).map(i128::from));
-    }
+    found.trim_events()?;
+    // Unix time of the last sample or event kept: when the session really ended.
+    let last_unix = found.last_unix;
     let now = rfc3339(crate::clock::unix_now());
     meta.recordings.extend(report.recordings.iter().cloned());
     // A session whose log says it finished keeps that status: only its session.json was lost.
@@ -207,6 +85,164 @@ pub fn recover(dir: &Path) -> Result<RecoveryReport> {
         SessionEvent::Recovered { samples_kept: report.samples_kept, bytes_dropped: report.bytes_dropped },
     )?;
     Ok(report)
+}
+
+/// The session, when it needs and allows recovery; a damaged session.json is kept beside.
+fn recoverable(dir: &Path) -> Result<super::SessionInfo> {
+    // The lock first: a live writer's session is never touched, whatever its session.json says
+    // (a damaged one may still read as completed).
+    if super::store::is_locked_by(dir, "session.lock") {
+        bail!("{} is still being recorded by a live process (it holds session.lock): not recovered", dir.display());
+    }
+    let info = SessionStore::load(dir)?;
+    if !info.crashed {
+        match (info.meta.status, &info.damaged) {
+            (SessionStatus::Running, _) => bail!("{} is still being recorded by a live process", dir.display()),
+            (_, Some(_)) => {}
+            (s, None) => bail!("{} needs no recovery: it is {}", dir.display(), s.name()),
+        }
+    }
+    if info.damaged.is_some() {
+        // The unreadable original is kept beside the rewritten one: nothing in it is lost.
+        let layout = super::SessionLayout::of(dir);
+        let (original, kept) = (layout.meta(), layout.damaged_meta());
+        if !kept.exists() {
+            std::fs::copy(&original, &kept).with_context(|| format!("keeping a copy as {}", kept.display()))?;
+        }
+    }
+    Ok(info)
+}
+
+/// What recovery has found so far: the recordings it lists, and the last sample's time.
+struct Found<'a> {
+    dir: &'a Path,
+    log: &'a EventLog,
+    first_loop: Option<f64>,
+    report: &'a mut RecoveryReport,
+    last_unix: Option<i128>,
+}
+
+impl Found<'_> {
+    /// A recording cut by the crash: its complete rows kept, the half-written one dropped.
+    fn partial(&mut self, partial: &Path, recordings: &Path) -> Result<()> {
+        let (dir, log, first_loop) = (self.dir, self.log, self.first_loop);
+        let bytes = std::fs::read(partial).with_context(|| format!("reading {}", partial.display()))?;
+        let Rows { kept, per_label, last_t, last_unix: unix } = complete_rows(&bytes);
+        self.last_unix = self.last_unix.max(unix);
+        let dropped = bytes.len() - kept;
+        if dropped > 0 {
+            let f = std::fs::OpenOptions::new()
+                .write(true)
+                .open(partial)
+                .with_context(|| format!("opening {}", partial.display()))?;
+            f.set_len(kept as u64).with_context(|| format!("truncating {}", partial.display()))?;
+            f.sync_all()?;
+        }
+        let name = partial.file_name().unwrap_or_default().to_string_lossy().trim_end_matches(".partial").to_owned();
+        let target = rename_no_clobber(partial, &recordings.join(&name))
+            .with_context(|| format!("renaming {}", partial.display()))?;
+        let stem = name.trim_end_matches(".csv");
+        let (iteration, condition, k) = RecordingId::parse_stem(stem);
+        let samples: u64 = per_label.iter().sum();
+        let started = last_start(log, stem);
+        let started_s = started.as_ref().map(|s| s.t).unwrap_or(0.0);
+        let entry = RecordingEntry {
+            file: target.strip_prefix(dir).unwrap_or(&target).display().to_string(),
+            condition: condition.unwrap_or(Condition::ARM_ON_TABLE_MOTOR_OFF),
+            k,
+            iteration,
+            synthetic: false,
+            looped: first_loop.is_some_and(|t| t < started_s + last_t),
+            attempt: started.as_ref().map(|s| s.attempt).unwrap_or(0),
+            training: started.as_ref().is_some_and(|s| s.training),
+            // A recording killed before its first flush holds a header only: listed, never data.
+            outcome: if samples == 0 { EntryOutcome::Empty } else { EntryOutcome::Recovered },
+            samples,
+            samples_per_label: per_label,
+            started_s,
+            ended_s: started_s + last_t,
+            info: Default::default(),
+        };
+        self.report.samples_kept += samples;
+        self.report.bytes_dropped += dropped as u64;
+        self.report.recordings.push(entry);
+        Ok(())
+    }
+
+    /// Complete files of `folder` that session.json does not list.
+    fn unlisted(&mut self, folder: &Path, outcome: EntryOutcome, listed: &[String]) -> Result<()> {
+        let (dir, log, first_loop) = (self.dir, self.log, self.first_loop);
+        let Ok(entries) = std::fs::read_dir(folder) else { return Ok(()) };
+        let mut files: Vec<_> =
+            entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|e| e == "csv")).collect();
+        files.sort();
+        for path in files {
+            let rel = path.strip_prefix(dir).unwrap_or(&path).display().to_string();
+            if listed.contains(&rel) {
+                continue;
+            }
+            let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+            let Rows { per_label, last_t, last_unix: unix, .. } = complete_rows(&bytes);
+            self.last_unix = self.last_unix.max(unix);
+            let name = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+            let stem = name.split("_attempt").next().unwrap_or(&name).to_owned();
+            let (iteration, condition, k) = RecordingId::parse_stem(&stem);
+            let samples: u64 = per_label.iter().sum();
+            // The log says how the recording began and ended (a session.json lost or cut after
+            // the session finished, or a recovery that renamed the file and then failed).
+            let ended = ended_event(log, &rel);
+            let started = match &ended {
+                Some(e) => start_of_attempt(log, &stem, e.attempt).or_else(|| last_start(log, &stem)),
+                None => last_start(log, &stem),
+            };
+            let started_s = started.as_ref().map(|s| s.t).unwrap_or(0.0);
+            let outcome = match &ended {
+                Some(e) => e.outcome,
+                None if samples == 0 => EntryOutcome::Empty,
+                None => outcome,
+            };
+            self.report.samples_kept += samples;
+            self.report.recordings.push(RecordingEntry {
+                file: rel,
+                condition: condition.unwrap_or(Condition::ARM_ON_TABLE_MOTOR_OFF),
+                k,
+                iteration,
+                synthetic: stem.starts_with("synthetic_"),
+                // With no start in the log its times are unknown: any loop makes it suspect.
+                looped: match &started {
+                    Some(s) => first_loop.is_some_and(|t| t < s.t + last_t),
+                    None => first_loop.is_some(),
+                },
+                attempt: started.as_ref().map(|s| s.attempt).or(ended.as_ref().map(|e| e.attempt)).unwrap_or(0),
+                training: started.as_ref().is_some_and(|s| s.training),
+                outcome,
+                samples,
+                samples_per_label: per_label,
+                started_s,
+                ended_s: ended.as_ref().and_then(|e| e.t).unwrap_or(started_s + last_t),
+                info: Default::default(),
+            });
+        }
+        Ok(())
+    }
+
+    /// A half-written last event line is dropped the same way.
+    fn trim_events(&mut self) -> Result<()> {
+        let events = super::SessionLayout::of(self.dir).events();
+        if let Ok(bytes) = std::fs::read(&events) {
+            let keep = bytes.iter().rposition(|b| *b == b'\n').map(|i| i + 1).unwrap_or(0);
+            if keep < bytes.len() {
+                std::fs::OpenOptions::new()
+                    .write(true)
+                    .open(&events)
+                    .and_then(|f| f.set_len(keep as u64))
+                    .with_context(|| format!("truncating {}", events.display()))?;
+                self.report.bytes_dropped += (bytes.len() - keep) as u64;
+            }
+            self.last_unix = self.last_unix.max(self.log.events.iter().rev().find_map(|e| e.unix_ns).map(i128::from));
+        }
+        Ok(())
+    }
 }
 
 /// What the `recording-started` event of the last attempt of a recording said.

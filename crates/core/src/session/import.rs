@@ -366,52 +366,7 @@ fn write_session(
                 sha256: Some(src.sha256.clone()),
             },
         )?;
-        let mut extra_row = Vec::with_capacity(rec.extra_columns.len());
-        let mut cues = 0;
-        for (i, s) in rec.samples.iter().enumerate() {
-            if i % 4096 == 0 {
-                stop_if_signalled(opts)?;
-            }
-            let t = start + secs(s.t);
-            // A data set's further class has no intent: its task is the lab's "None".
-            let intent = Intent::from_label(s.gt);
-            if i == 0 || rec.samples[i - 1].gt != s.gt {
-                cues += 1;
-                let until = rec.samples[i..]
-                    .iter()
-                    .find(|x| x.gt != s.gt)
-                    .map(|x| x.t)
-                    .unwrap_or(rec.samples.last().unwrap().t);
-                w.log(
-                    t,
-                    unix(t),
-                    SessionEvent::Cue {
-                        recording: stem.clone(),
-                        index: cues,
-                        intent,
-                        label: s.gt,
-                        round: None,
-                        seconds: ((until - s.t) * 1000.0).round() / 1000.0,
-                    },
-                )?;
-            }
-            w.write_sample_with(
-                &SampleRow {
-                    label: s.gt,
-                    task: intent.map_or("None", Intent::name),
-                    t,
-                    unix_nanos: s.unix_ns.map(|u| i128::from(u) - offset_ns(src.offset)).unwrap_or(unix(t)),
-                    motor_position: s.motor_position.unwrap_or(0.0),
-                    emg: s.emg,
-                    ipsilateral: s.ipsilateral,
-                    stamp_ns: s.stamp_ns,
-                },
-                {
-                    rec.extra.row_into(i, &mut extra_row);
-                    &extra_row
-                },
-            )?;
-        }
+        write_samples(&mut w, &src, &stem, start, unix0, opts)?;
         let end = start + secs(rec.samples.last().map(|s| s.t).unwrap_or(0.0)) + period;
         let entry = w.end_recording(RecordingOutcome::Completed, end)?.context("the recording was not open")?;
         w.log(
@@ -438,6 +393,64 @@ fn write_session(
     w.log(cursor, unix(cursor), SessionEvent::SessionFinished { aborted: false })?;
     w.close(SessionStatus::Completed, cursor, rfc3339(unix(cursor)))?;
     Ok(report)
+}
+
+/// A source's samples into the open recording, from `start`, with a cue event where the label
+/// changes.
+fn write_samples(
+    w: &mut super::SessionWriter,
+    src: &Source,
+    stem: &str,
+    start: Nanos,
+    unix0: i128,
+    opts: &ImportOptions,
+) -> Result<()> {
+    let unix = |t: Nanos| unix0 + t as i128;
+    let rec = &src.recording;
+    let mut extra_row = Vec::with_capacity(rec.extra_columns.len());
+    let mut cues = 0;
+    for (i, s) in rec.samples.iter().enumerate() {
+        if i % 4096 == 0 {
+            stop_if_signalled(opts)?;
+        }
+        let t = start + secs(s.t);
+        // A data set's further class has no intent: its task is the lab's "None".
+        let intent = Intent::from_label(s.gt);
+        if i == 0 || rec.samples[i - 1].gt != s.gt {
+            cues += 1;
+            let until =
+                rec.samples[i..].iter().find(|x| x.gt != s.gt).map(|x| x.t).unwrap_or(rec.samples.last().unwrap().t);
+            w.log(
+                t,
+                unix(t),
+                SessionEvent::Cue {
+                    recording: stem.to_owned(),
+                    index: cues,
+                    intent,
+                    label: s.gt,
+                    round: None,
+                    seconds: ((until - s.t) * 1000.0).round() / 1000.0,
+                },
+            )?;
+        }
+        w.write_sample_with(
+            &SampleRow {
+                label: s.gt,
+                task: intent.map_or("None", Intent::name),
+                t,
+                unix_nanos: s.unix_ns.map(|u| i128::from(u) - offset_ns(src.offset)).unwrap_or(unix(t)),
+                motor_position: s.motor_position.unwrap_or(0.0),
+                emg: s.emg,
+                ipsilateral: s.ipsilateral,
+                stamp_ns: s.stamp_ns,
+            },
+            {
+                rec.extra.row_into(i, &mut extra_row);
+                &extra_row
+            },
+        )?;
+    }
+    Ok(())
 }
 
 fn stop_if_signalled(opts: &ImportOptions) -> Result<()> {
@@ -537,7 +550,7 @@ fn median(mut v: Vec<f64>) -> f64 {
     v.get(v.len().saturating_sub(1) / 2).copied().unwrap_or(100.0)
 }
 
-pub(crate) fn utc_date(unix_ns: i128) -> String {
+pub fn utc_date(unix_ns: i128) -> String {
     let t = time::OffsetDateTime::from_unix_timestamp_nanos(unix_ns).unwrap_or(time::OffsetDateTime::UNIX_EPOCH);
     format!("{:04}-{:02}-{:02}", t.year(), t.month() as u8, t.day())
 }

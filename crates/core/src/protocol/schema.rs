@@ -73,16 +73,16 @@ impl Stage {
         stage_seconds(self)
     }
 
-    pub fn kind(&self) -> &'static str {
+    pub fn kind(&self) -> StageKind {
         match self {
-            Stage::Collect(_) => "collect",
-            Stage::Break(_) => "break",
-            Stage::Train(_) => "train",
-            Stage::Evaluate(_) => "evaluate",
-            Stage::Practice(_) => "practice",
-            Stage::FunctionalTask(_) => "functional-task",
-            Stage::Generate(_) => "generate",
-            Stage::Iterate(_) => "iterate",
+            Stage::Collect(_) => StageKind::Collect,
+            Stage::Break(_) => StageKind::Break,
+            Stage::Train(_) => StageKind::Train,
+            Stage::Evaluate(_) => StageKind::Evaluate,
+            Stage::Practice(_) => StageKind::Practice,
+            Stage::FunctionalTask(_) => StageKind::FunctionalTask,
+            Stage::Generate(_) => StageKind::Generate,
+            Stage::Iterate(_) => StageKind::Iterate,
         }
     }
 
@@ -98,6 +98,42 @@ impl Stage {
             Stage::Iterate(i) => (&i.name, "iterations"),
         };
         name.clone().unwrap_or_else(|| default.into())
+    }
+}
+
+/// Which kind a stage is, by its TOML `type` (the runner's commands, the live classifier and the
+/// screens name it so, and the compiler checks every match).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum StageKind {
+    Collect,
+    Break,
+    Train,
+    Evaluate,
+    Practice,
+    FunctionalTask,
+    Generate,
+    Iterate,
+}
+
+impl StageKind {
+    /// As the protocol files and the session log write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            StageKind::Collect => "collect",
+            StageKind::Break => "break",
+            StageKind::Train => "train",
+            StageKind::Evaluate => "evaluate",
+            StageKind::Practice => "practice",
+            StageKind::FunctionalTask => "functional-task",
+            StageKind::Generate => "generate",
+            StageKind::Iterate => "iterate",
+        }
+    }
+}
+
+impl std::fmt::Display for StageKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

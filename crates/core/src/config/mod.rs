@@ -150,7 +150,7 @@ impl Definition for Protocol {
     fn check(&self, doc: &Doc) -> Result<(), ConfigError> {
         self.validate().map_err(|(at, field, message)| match at {
             Some(at) => {
-                let kind = stage_at(self, at).map(Stage::kind).unwrap_or("?");
+                let kind = stage_at(self, at).map(|s| s.kind().name()).unwrap_or("?");
                 let mut path = stage_path(at).to_vec();
                 // A train stage's numbers are those of its model table.
                 match (stage_at(self, at), field) {
@@ -472,7 +472,8 @@ mod tests {
     #[test]
     fn subject_profile_numbers_are_in_range_at_their_line() {
         let base =
-            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("profiles/subjects/S1.toml")).unwrap();
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../profiles/subjects/S1.toml"))
+                .unwrap();
         for (field, bad) in [("rest_level", "inf"), ("peak_level", "1e9"), ("noise", "-1.0"), ("ramp_s", "0.0")] {
             let text = format!("{base}\n[sim]\n{field} = {bad}\n");
             let text =
@@ -500,7 +501,7 @@ mod tests {
 
     #[test]
     fn the_documented_contact_drift_configuration_loads() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/contact-drift");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/contact-drift");
         let lib = Library::load(Some(&dir)).unwrap();
         let d = lib.device("sim-multimodal").unwrap();
         assert!(matches!(d.origin, Origin::User(_)));

@@ -24,7 +24,7 @@ pub use recording::{
 };
 pub use recover::{RecoveryReport, recover};
 pub use store::{SessionInfo, SessionStore, default_data_dir, rfc3339};
-pub(crate) use store::{create_numbered_dir, is_locked_by};
+pub use store::{create_numbered_dir, is_locked_by};
 pub use writer::{CSV_COLUMNS, CSV_HEADER, SampleRow, SessionWriter, SyncPolicy, lab_timestamp, parse_lab_timestamp};
 
 #[cfg(test)]
