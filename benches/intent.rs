@@ -122,6 +122,12 @@ fn features(emg: &[[f32; CHANNELS]], set: &[Feature]) -> Vec<Vec<f64>> {
     windowed(emg, WINDOW, INCREMENT).map(|w| extract(set, w)).collect()
 }
 
+/// [`window_features`] (streamable sets at a stride of 3 or more: cumulative sums), as rows.
+fn features_by_sums(emg: &[[f32; CHANNELS]], set: &[Feature]) -> Vec<Vec<f64>> {
+    let flat = window_features(emg, set, WINDOW, INCREMENT, &Params::default());
+    flat.chunks(extracted_len(set)).map(<[f64]>::to_vec).collect()
+}
+
 /// The label of each window: the label at its last sample.
 fn window_labels(rec: &Recording) -> Vec<usize> {
     orthotact::signal::window::windows(rec.emg.len(), WINDOW, INCREMENT).map(|r| rec.labels[r.end - 1]).collect()
@@ -329,7 +335,8 @@ fn side_by_side(test_mode: bool, out_dir: Option<PathBuf>) -> Prepared {
         timings.insert(key.into(), json!({ "best_s": best.as_secs_f64(), "runs": runs, "what": what }));
     };
 
-    let standard = best_of(test_mode, || features(&rec.emg, &STANDARD));
+    // The library's path for many windows: cumulative sums read at each window's ends.
+    let standard = best_of(test_mode, || features_by_sums(&rec.emg, &STANDARD));
     report(
         "features_htd_rms",
         format!("{} windows × {} values", labels.len(), extracted_len(&STANDARD)),

@@ -480,6 +480,6 @@ fn chatemg_augmentation_trains_its_generators_once_and_adds_synthetic_rows() {
     assert_eq!(e.model["augment"]["kind"], "chatemg");
     let kept = std::fs::read_dir(store.data.join(".models/chatemg-evaluate")).unwrap().count();
     assert_eq!(kept, 2, "one corpus per left-out subject");
-    let err = run(&evaluate::named_model("hudgins-lda").unwrap()).unwrap_err();
+    let err = run(&orthotact::model_spec::ModelPreset::HudginsLda.config().unwrap()).unwrap_err();
     assert!(format!("{err:#}").contains("--augment chatemg: for models on single time steps"), "{err:#}");
 }

@@ -9,6 +9,7 @@ pub mod collect;
 pub mod device_check;
 pub mod help_bar;
 pub mod home;
+pub mod keys;
 mod layout;
 pub mod practice;
 pub mod session_detail;
@@ -23,11 +24,19 @@ pub mod trials_home;
 pub struct KeyHint {
     pub key: String,
     pub label: String,
+    /// Shown whatever the width (the emergency stop, the way out, the keys overlay): a bar too
+    /// long for its line drops other hints first.
+    pub keep: bool,
 }
 
 impl KeyHint {
     pub fn new(key: impl Into<String>, label: impl Into<String>) -> Self {
-        Self { key: key.into(), label: label.into() }
+        Self { key: key.into(), label: label.into(), keep: false }
+    }
+
+    /// The same hint, kept on a narrow bar.
+    pub fn kept(self) -> Self {
+        Self { keep: true, ..self }
     }
 }
 

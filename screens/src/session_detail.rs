@@ -75,16 +75,18 @@ fn draw_recordings(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
     }
     // Below WIDE columns the samples per label give way, so why an attempt was set aside shows.
     let wide = area.width >= WIDE;
-    let mut names = vec!["file", "condition", "s"];
+    let mut names = vec!["file", "condition", "length"];
     if wide {
-        names.push("relax / open / close");
+        names.push("samples relax/open/close");
     }
     names.push("outcome");
     let header = Row::new(names).style(theme::DIM);
+    let file_width = view.recordings.iter().map(|r| r.file.chars().count()).max().unwrap_or(4);
+    let file_column = rows(file_width).min(area.width / 3);
     let body = view.recordings.iter().map(|r| {
         let style = if r.outcome == "completed" || r.outcome == "recovered" { Style::new() } else { theme::DIM };
         let mut cells = vec![
-            Cell::from(r.file.as_str()),
+            Cell::from(middle_cut(&r.file, file_column as usize)),
             Cell::from(r.condition.as_str()),
             Cell::from(Line::from(r.seconds.as_str()).right_aligned()),
         ];
@@ -94,20 +96,33 @@ fn draw_recordings(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
         cells.push(Cell::from(r.outcome.as_str()));
         Row::new(cells).style(style)
     });
-    let file_width = view.recordings.iter().map(|r| r.file.chars().count()).max().unwrap_or(4);
-    let mut widths =
-        vec![Constraint::Length(rows(file_width).min(area.width / 3)), Constraint::Length(22), Constraint::Length(4)];
+    let mut widths = vec![Constraint::Length(file_column), Constraint::Length(22), Constraint::Length(6)];
     if wide {
-        widths.push(Constraint::Length(20));
+        widths.push(Constraint::Length(24));
     }
     widths.push(Constraint::Fill(1));
+    // Two spaces between columns: the length's seconds and the samples never run together.
     let table = Table::new(body, widths)
+        .column_spacing(2)
         .header(header)
         .block(block)
         .highlight_symbol("> ")
         .row_highlight_style(theme::selected(true));
     let mut state = TableState::default().with_selected(Some(view.selected.min(view.recordings.len() - 1)));
     frame.render_stateful_widget(table, area, &mut state);
+}
+
+/// `text` in `width` columns: its start and its end, which tell attempts apart
+/// (`discarded/arm-on-…_2_attempt1.csv`), with an ellipsis between.
+fn middle_cut(text: &str, width: usize) -> String {
+    let n = text.chars().count();
+    if n <= width || width < 5 {
+        return text.to_owned();
+    }
+    let tail = (width - 1) / 2;
+    let head = width - 1 - tail;
+    let chars: Vec<char> = text.chars().collect();
+    chars[..head].iter().chain(['…'].iter()).chain(chars[n - tail..].iter()).collect()
 }
 
 fn draw_events(frame: &mut Frame, area: Rect, events: &crate::EventsView) {

@@ -267,19 +267,19 @@ fn stored_view() -> SessionDetailView {
         facts: vec![
             "subject S1 · operator ot · visit 1".into(),
             "protocol four-conditions · devices sim".into(),
-            "started 2026-12-13T10:41:00Z · ended 2026-12-13T11:20:00Z".into(),
+            "started 2026-12-13 10:41:00 UTC · ended 2026-12-13 11:20:00 UTC".into(),
             "7 recordings saved in recordings/; 1 discarded or aborted attempt kept in recordings/discarded/".into(),
         ],
         recordings: vec![
-            row("arm-on-table_motor-off_1.csv", "arm-on-table/motor-off", "completed", "65", "6500 / 3250 / 3250"),
+            row("arm-on-table_motor-off_1.csv", "arm-on-table/motor-off", "completed", "65 s", "6500 / 3250 / 3250"),
             row(
                 "discarded/arm-on-table_motor-off_2_attempt1.csv",
                 "arm-on-table/motor-off",
                 "redone by the operator",
-                "20",
+                "20 s",
                 "2000 / 500 / 0",
             ),
-            row("arm-on-table_motor-off_2.csv", "arm-on-table/motor-off", "completed", "65", "6500 / 3250 / 3250"),
+            row("arm-on-table_motor-off_2.csv", "arm-on-table/motor-off", "completed", "65 s", "6500 / 3250 / 3250"),
         ],
         selected: 1,
         metrics: vec![

@@ -101,13 +101,11 @@ impl Browse {
         }
         match action {
             Action::ShowEvents => self.events = if self.events.is_some() { None } else { Some(0) },
-            Action::Up if self.events.is_some() => self.events = self.events.map(|at| at.saturating_sub(1)),
-            Action::Down if self.events.is_some() => {
-                let last = self.overview.timeline.len().saturating_sub(1);
-                self.events = self.events.map(|at| (at + 1).min(last));
+            a if self.events.is_some() && a.moves_in_list() => {
+                let len = self.overview.timeline.len();
+                self.events = self.events.and_then(|at| super::moved(at, len, &a));
             }
-            Action::Up => self.selected = self.selected.saturating_sub(1),
-            Action::Down => self.selected = (self.selected + 1).min(n.saturating_sub(1)),
+            a if a.moves_in_list() => self.selected = super::moved(self.selected, n, &a).unwrap_or(self.selected),
             Action::Export | Action::Report if self.work.is_some() => {
                 self.message = Some("wait for the work under way to end".into())
             }
@@ -292,7 +290,11 @@ impl Browse {
         let mut facts = vec![
             format!("subject {} · operator {} · visit {}", m.start.subject, m.start.operator, m.start.day),
             format!("protocol {} · devices {}", m.start.protocol_name, m.start.devices_name),
-            format!("started {} · ended {}", m.start.started_at, m.ended_at.as_deref().unwrap_or("—")),
+            format!(
+                "started {} · ended {}",
+                crate::clock::readable_stamp(&m.start.started_at),
+                m.ended_at.as_deref().map_or("—".into(), crate::clock::readable_stamp)
+            ),
             m.saved_summary(),
         ];
         if o.unreadable_events > 0 {
@@ -316,7 +318,7 @@ impl Browse {
                             o.set_aside.get(&r.file).cloned().unwrap_or_else(|| "set aside".into())
                         }
                     },
-                    seconds: format!("{:.0}", (r.ended_s - r.started_s).max(0.0)),
+                    seconds: format!("{:.0} s", (r.ended_s - r.started_s).max(0.0)),
                     samples: (0..3).map(|k| r.samples_of(k).to_string()).collect::<Vec<_>>().join(" / "),
                 })
                 .collect(),

@@ -34,7 +34,7 @@ impl Mode {
         Mode::TrialsHome,
     ];
 
-    fn section(self) -> &'static str {
+    pub fn section(self) -> &'static str {
         match self {
             Mode::Home => "home",
             Mode::Recovery => "recovery",
@@ -116,7 +116,11 @@ impl Keymap {
                 let at = toml_path!(section.as_str(), key.as_str());
                 if parse_key(&key).is_none() {
                     let mut e = doc.error(&at, format!("`{key}` is not a key name"));
-                    e.hint = Some("a letter, enter, space, tab, backtab, esc, arrows, f1…f12, ctrl-<letter>".into());
+                    e.hint = Some(
+                        "a letter, enter, space, tab, backtab, esc, arrows, pageup, pagedown, home, end, f1…f12, \
+                         ctrl-<letter>"
+                            .into(),
+                    );
                     return Err(e.into());
                 }
                 let Some(action) = Action::from_name(&name) else {
@@ -145,6 +149,32 @@ impl Keymap {
         None
     }
 
+    /// Every key of `mode`'s screen (its own, then the global ones it does not shadow), the keys
+    /// of one action together, for the `?` overlay.
+    pub fn bindings(&self, mode: Mode) -> Vec<orthotact_screens::KeyHint> {
+        let mut by_action: Vec<(Action, Vec<String>)> = Vec::new();
+        let mut seen: Vec<&str> = Vec::new();
+        for section in [mode.section(), "global"] {
+            for (key, action) in self.sections.get(section).into_iter().flatten() {
+                if seen.contains(&key.as_str()) {
+                    continue;
+                }
+                seen.push(key);
+                match by_action.iter_mut().find(|(a, _)| a == action) {
+                    Some((_, keys)) => keys.push(key_label(key)),
+                    None => by_action.push((action.clone(), vec![key_label(key)])),
+                }
+            }
+        }
+        by_action
+            .into_iter()
+            .map(|(action, keys)| {
+                let what = action.name().map_or_else(|| format!("{action:?}"), |n| n.replace('-', " "));
+                orthotact_screens::KeyHint::new(keys.join(" "), what)
+            })
+            .collect()
+    }
+
     /// The key bound to `action` in `mode` (or globally), for the help bar.
     pub fn key_for(&self, mode: Mode, action: &Action) -> Option<String> {
         [mode.section(), "global"]
@@ -167,7 +197,22 @@ impl Keymap {
 }
 
 /// Named keys in the order a help bar prefers them.
-const NAMED: [&str; 10] = ["enter", "esc", "space", "tab", "backtab", "up", "down", "left", "right", "backspace"];
+const NAMED: [&str; 14] = [
+    "enter",
+    "esc",
+    "space",
+    "tab",
+    "backtab",
+    "up",
+    "down",
+    "pageup",
+    "pagedown",
+    "home",
+    "end",
+    "left",
+    "right",
+    "backspace",
+];
 
 /// A key name as printed on the keyboard: `↑`, `Enter`, `SPACE`, `Ctrl-C`, `F1`.
 pub fn key_label(name: &str) -> String {
@@ -181,6 +226,8 @@ pub fn key_label(name: &str) -> String {
     match name {
         "up" => "↑".into(),
         "down" => "↓".into(),
+        "pageup" => "PgUp".into(),
+        "pagedown" => "PgDn".into(),
         "left" => "←".into(),
         "right" => "→".into(),
         "space" => "SPACE".into(),
@@ -220,6 +267,10 @@ pub fn parse_key(name: &str) -> Option<(KeyCode, KeyModifiers)> {
         "esc" => KeyCode::Esc,
         "up" => KeyCode::Up,
         "down" => KeyCode::Down,
+        "pageup" => KeyCode::PageUp,
+        "pagedown" => KeyCode::PageDown,
+        "home" => KeyCode::Home,
+        "end" => KeyCode::End,
         "left" => KeyCode::Left,
         "right" => KeyCode::Right,
         "backspace" => KeyCode::Backspace,

@@ -29,8 +29,15 @@ use std::time::Duration;
 #[derive(Debug, Clone, PartialEq)]
 pub enum Action {
     Quit,
+    /// `?`: every key of the current screen, over it.
+    ShowKeys,
     Up,
     Down,
+    /// A list: a page up or down, its first or last row.
+    PageUp,
+    PageDown,
+    First,
+    Last,
     NextPanel,
     PreviousPanel,
     StartSession,
@@ -73,13 +80,46 @@ pub enum Action {
     Engine(EngineAction),
 }
 
+/// Rows a page key moves in a list.
+pub const PAGE: usize = 10;
+
+/// Where a list's selection `at` (of `len` rows) goes on `action`, if it moves it: a row, a
+/// page, or to either end.
+pub fn moved(at: usize, len: usize, action: &Action) -> Option<usize> {
+    let last = len.saturating_sub(1);
+    Some(match action {
+        Action::Up => at.saturating_sub(1),
+        Action::Down => (at + 1).min(last),
+        Action::PageUp => at.saturating_sub(PAGE),
+        Action::PageDown => (at + PAGE).min(last),
+        Action::First => 0,
+        Action::Last => last,
+        _ => return None,
+    })
+}
+
 impl Action {
+    /// Its name in a keymap.
+    pub fn name(&self) -> Option<&'static str> {
+        Action::BINDABLE.iter().find(|(_, a)| a == self).map(|(n, _)| *n)
+    }
+
+    /// Whether it moves a list's selection ([`moved`]).
+    pub fn moves_in_list(&self) -> bool {
+        moved(0, 0, self).is_some()
+    }
+
     /// Every action a key can be bound to, by its name in a keymap: the one list that
     /// [`from_name`](Self::from_name) and the keymap's suggestions read.
     pub const BINDABLE: &'static [(&'static str, Action)] = &[
         ("quit", Action::Quit),
+        ("keys", Action::ShowKeys),
         ("up", Action::Up),
         ("down", Action::Down),
+        ("page-up", Action::PageUp),
+        ("page-down", Action::PageDown),
+        ("first", Action::First),
+        ("last", Action::Last),
         ("next-panel", Action::NextPanel),
         ("previous-panel", Action::PreviousPanel),
         ("start-session", Action::StartSession),
@@ -177,6 +217,8 @@ pub struct App {
     pub home: Home,
     pub screen: Screen,
     pub quit: bool,
+    /// The `?` overlay is open.
+    pub keys_shown: bool,
 }
 
 impl App {
@@ -192,7 +234,7 @@ impl App {
         home.protocol =
             pick(lib.protocols.iter().map(|e| e.name.as_str()).collect(), &opts.protocol, "four-conditions");
         home.device = pick(lib.devices.iter().map(|e| e.name.as_str()).collect(), &opts.devices, "sim");
-        let mut app = App { opts, keymap, home, screen: Screen::Home, quit: false };
+        let mut app = App { opts, keymap, home, screen: Screen::Home, quit: false, keys_shown: false };
         app.refresh_sessions();
         app.home.show_recovery = !app.home.crashed.is_empty();
         Ok(app)
@@ -296,6 +338,14 @@ impl App {
     }
 
     pub fn update(&mut self, action: Action) {
+        // Any key closes the keys overlay; the stop acts as well (it acts on every screen).
+        if std::mem::take(&mut self.keys_shown) && action != Action::Engine(EngineAction::EmergencyStop) {
+            return;
+        }
+        if action == Action::ShowKeys {
+            self.keys_shown = true;
+            return;
+        }
         match (&mut self.screen, action) {
             // The monitor's quit returns to the trials home, with the run stored.
             (Screen::Trials(t), action) if t.monitor.is_some() => t.update_monitor(action),
@@ -404,9 +454,11 @@ impl App {
             F::Devices => (&mut h.device, lens[2]),
             F::Sessions => (&mut h.session, lens[3]),
         };
+        if let Some(at) = moved(*sel, len, &action) {
+            *sel = at;
+            return;
+        }
         match action {
-            Action::Up => *sel = sel.saturating_sub(1),
-            Action::Down => *sel = (*sel + 1).min(len.saturating_sub(1)),
             Action::NextPanel | Action::PreviousPanel => {
                 let order = [F::Subject, F::Protocol, F::Devices, F::Sessions];
                 let i = order.iter().position(|f| *f == h.focus).unwrap_or(0);
@@ -578,6 +630,14 @@ impl App {
                 }
             }
         }
+        if self.keys_shown {
+            let mode = self.mode();
+            let view = orthotact_screens::keys::KeysView {
+                screen: mode.section().replace('-', " "),
+                keys: self.keymap.bindings(mode),
+            };
+            orthotact_screens::keys::draw(frame, area, &view);
+        }
     }
 }
 
@@ -672,6 +732,54 @@ mod tests {
 
     fn key(code: KeyCode) -> KeyEvent {
         KeyEvent::new(code, KeyModifiers::NONE)
+    }
+
+    #[test]
+    fn question_mark_lists_every_key_of_the_screen_and_any_key_closes_it_the_stop_still_acting() {
+        let data = tempfile::tempdir().unwrap();
+        let mut app = app(data.path());
+        let press = |app: &mut App, code: KeyCode| {
+            for action in app.on_key(key(code)) {
+                app.update(action);
+            }
+        };
+        // At 80×24 the home's help bar keeps the stop, the keys overlay and the way out.
+        let mut narrow = ratatui::Terminal::new(ratatui::backend::TestBackend::new(80, 24)).unwrap();
+        narrow.draw(|f| app.draw(f)).unwrap();
+        let bar: String = (0..80).map(|x| narrow.backend().buffer()[(x, 23)].symbol().to_owned()).collect();
+        assert!(bar.contains("? keys") && bar.contains("q quit") && bar.contains("start session"), "{bar}");
+        press(&mut app, KeyCode::Char('?'));
+        let shown = screen(&app);
+        assert!(shown.contains("Keys: home"), "{shown}");
+        for words in ["start session", "enrol subject", "emergency stop", "page down", "quit"] {
+            assert!(shown.contains(words), "{words}: {shown}");
+        }
+        // A key closes it and does nothing else: q does not quit here.
+        press(&mut app, KeyCode::Char('q'));
+        assert!(!app.quit && !screen(&app).contains("Keys: home"));
+        // The stop acts through the overlay (on the home screen it says nothing is connected).
+        press(&mut app, KeyCode::Char('?'));
+        press(&mut app, KeyCode::Char(' '));
+        assert!(!app.keys_shown);
+        assert!(screen(&app).contains("no orthosis is connected"), "{}", screen(&app));
+    }
+
+    #[test]
+    fn lists_move_by_a_row_a_page_or_to_either_end_by_the_keymaps_keys() {
+        assert_eq!(moved(3, 25, &Action::Down), Some(4));
+        assert_eq!(moved(3, 25, &Action::PageDown), Some(13));
+        assert_eq!(moved(20, 25, &Action::PageDown), Some(24), "a page stops at the last row");
+        assert_eq!(moved(3, 25, &Action::PageUp), Some(0));
+        assert_eq!((moved(3, 25, &Action::First), moved(3, 25, &Action::Last)), (Some(0), Some(24)));
+        assert_eq!(moved(0, 0, &Action::Last), Some(0), "an empty list stays at its top");
+        assert_eq!(moved(3, 25, &Action::Quit), None);
+        let km = Keymap::load(None).unwrap();
+        for mode in [Mode::Home, Mode::Stored, Mode::TrialsHome] {
+            assert_eq!(km.action(mode, key(KeyCode::PageDown)), Some(Action::PageDown), "{mode:?}");
+            assert_eq!(km.action(mode, key(KeyCode::PageUp)), Some(Action::PageUp), "{mode:?}");
+            assert_eq!(km.action(mode, key(KeyCode::Home)), Some(Action::First), "{mode:?}");
+            assert_eq!(km.action(mode, key(KeyCode::End)), Some(Action::Last), "{mode:?}");
+        }
     }
 
     /// The whole console on ratatui's test terminal: what `App::draw` puts on screen.

@@ -277,13 +277,12 @@ impl TrialsHome {
     /// Handles an action of the home (not of the monitor); true when the operator leaves.
     pub fn update(&mut self, action: Action) -> bool {
         match action {
-            Action::Up | Action::Down => {
-                let down = action == Action::Down;
+            a if a.moves_in_list() => {
                 let (at, len) = match self.focus {
                     TrialsFocus::Settings => (&mut self.setting, SETTINGS.len()),
                     TrialsFocus::Runs => (&mut self.selected_run, self.runs.len()),
                 };
-                *at = if down { (*at + 1).min(len.saturating_sub(1)) } else { at.saturating_sub(1) };
+                *at = super::moved(*at, len, &a).unwrap_or(*at);
             }
             Action::NextPanel | Action::PreviousPanel => {
                 self.focus = match self.focus {

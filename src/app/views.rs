@@ -10,8 +10,12 @@ use orthotact_screens::{
     OrthosisView, SessionItem,
 };
 
+/// The key of `action` on this screen; the stop, the ways out and the keys overlay are kept on
+/// a narrow help bar.
 fn hint(app: &App, mode: Mode, action: Action, label: &str) -> Option<KeyHint> {
-    app.keymap.hint(mode, &action, label)
+    let keep =
+        matches!(action, Action::Quit | Action::Back | Action::ShowKeys | Action::Engine(EngineAction::EmergencyStop));
+    app.keymap.hint(mode, &action, label).map(|h| if keep { h.kept() } else { h })
 }
 
 pub fn home(app: &App) -> HomeView {
@@ -43,6 +47,7 @@ pub fn home(app: &App) -> HomeView {
             hint(app, mode, Action::EnrolSubject, "enrol subject"),
             hint(app, mode, Action::OpenTrials, "trials"),
             hint(app, mode, Action::Refresh, "refresh"),
+            hint(app, mode, Action::ShowKeys, "keys"),
             hint(app, mode, Action::Quit, "quit"),
         ],
     };

@@ -2,7 +2,7 @@
 //! [`crate::experiment::evaluate`]).
 
 use crate::experiment::evaluate::{self, Scenario, Selector};
-use crate::model_spec::ModelConfig;
+use crate::model_spec::{ModelConfig, ModelPreset};
 use anyhow::{Result, bail};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -30,8 +30,8 @@ pub struct EvaluateArgs {
     /// transformer, metaemg (meta-trained on the training parts, adapted on each test part's
     /// first round, scored on the rest), with the thesis's settings; or reactemg (a per-timestep
     /// transformer over 3 s windows, pretrained on the store's other subjects, see --adapt)
-    #[arg(long, default_value = "lda", conflicts_with = "model_config")]
-    pub model: String,
+    #[arg(long, value_enum, default_value = "lda", conflicts_with = "model_config")]
+    pub model: ModelPreset,
     /// A TOML model table (`kind = "lda"`, `shrinkage = "auto"`, `[input]` …), as a protocol's
     /// train stage takes
     #[arg(long, value_name = "FILE")]
@@ -127,11 +127,11 @@ fn folds_of(args: &EvaluateArgs, cat: &[crate::session::catalogue::Stored]) -> R
 
 pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
     // MetaEMG is not a per-row classifier: it adapts per test recording (its own fold scorer).
-    let metaemg = args.model_config.is_none() && args.model == "metaemg";
+    let metaemg = args.model_config.is_none() && args.model == ModelPreset::Metaemg;
     if metaemg && args.compensate_shift {
         bail!("--compensate-shift: not with metaemg yet (it adapts on each test part's first round itself)");
     }
-    let reactemg = args.model_config.is_none() && args.model == "reactemg";
+    let reactemg = args.model_config.is_none() && args.model == ModelPreset::Reactemg;
     if args.augment.is_some() && (metaemg || reactemg) {
         bail!("--augment chatemg: for lda, shrinkage-lda, forest and transformer (the window and step models)");
     }
@@ -144,7 +144,7 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
     let config: ModelConfig = match &args.model_config {
         Some(file) => crate::config::parse_file(file)?,
         None if metaemg || reactemg => ModelConfig::default(),
-        None => evaluate::named_model(&args.model)?,
+        None => args.model.config().unwrap_or_default(),
     };
     let (cat, looped) = crate::session::catalogue::catalogue_and_left_out(data_dir)?;
     if !looped.is_empty() {

@@ -301,12 +301,10 @@ mod tests {
 
     /// A recording whose channels read 100 + 300 × label: any LDA separates it.
     fn write_recording(dir: &Path, file: &str) {
-        let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
-        for i in 0..400 {
-            let gt = [0, 1, 0, 2][(i / 25) % 4];
-            let v = 100 + 300 * gt + i % 5;
-            text += &format!("{gt},{},{v},{v},{v},{v},{v},{v},{v},{v}\n", i as f64 * 0.01);
-        }
+        let text = crate::session::minimal_csv((0..400).map(|i| {
+            let gt = [0u8, 1, 0, 2][(i / 25) % 4];
+            (gt, i as f64 * 0.01, [100 + 300 * gt as usize + i % 5; 8])
+        }));
         std::fs::create_dir_all(dir.join("recordings")).unwrap();
         std::fs::write(dir.join(file), text).unwrap();
     }

@@ -168,6 +168,15 @@ impl Engine {
                 open_weight_variance: metrics.separability.open_weight_variance,
             },
         )?;
+        // The evaluation passes in a moment: the next stage's screen says it ran, and what it found.
+        let stage = self.runner.view(t).stage_index + 1;
+        self.message = Some(format!(
+            "{} stage {stage} evaluated iteration {}: motor-command {:.0} %, per-timestep {:.0} % on the held-out recordings",
+            hms(t),
+            metrics.iteration,
+            metrics.metrics.motor_command_accuracy * 100.0,
+            metrics.metrics.accuracy * 100.0
+        ));
         if let Some(e) = report_error {
             self.alarm(t, format!("{} the report could not be written: {e}", hms(t)));
         }

@@ -114,6 +114,11 @@ fn the_emergency_stop_reaches_the_orthosis_while_training_and_a_report_run() {
     e.wait_for_job();
     assert!(e.session_dir().join("reports/summary.md").exists(), "the evaluation job wrote the report");
     assert!(e.session_dir().join("reports/iteration-0.json").exists());
+    // The evaluation passes in a moment: the screen after it says what it found.
+    clock.advance(TICK);
+    e.tick().unwrap();
+    let said = e.snapshot().message.unwrap_or_default();
+    assert!(said.contains("evaluated iteration 0: motor-command") && said.contains("held-out"), "{said}");
     let dir = e.session_dir().to_path_buf();
     e.finish().unwrap();
     // Every line the engine wrote reads back as a known event.
@@ -159,10 +164,7 @@ fn samples_that_are_not_numbers_are_dropped_counted_and_reported_once() {
     let inner = std::mem::replace(
         &mut e.rig.armband,
         Box::new(crate::device::armband::replay::ReplayArmband::new(
-            crate::session::Recording::parse(
-                "gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n0,0,1,1,1,1,1,1,1,1\n",
-            )
-            .unwrap(),
+            crate::session::Recording::parse(&crate::session::minimal_csv([(0, 0.0, [1; 8])])).unwrap(),
             "unused",
             false,
         )),

@@ -572,28 +572,6 @@ fn needs(config: &ModelConfig, r: &Stored, e: crate::intent::input::InputError) 
     )
 }
 
-/// The models `--model` names, with the settings the thesis uses.
-pub fn named_model(name: &str) -> Result<ModelConfig> {
-    let json = match name {
-        "lda" => serde_json::json!({"kind": "lda"}),
-        "shrinkage-lda" => serde_json::json!({"kind": "lda", "shrinkage": "auto"}),
-        // LibEMG's classic pipeline: Hudgins's features of 2 s windows at 100 Hz (1 s raw).
-        "hudgins-lda" => serde_json::json!({
-            "kind": "lda", "input": {"features": {"samples": 200, "set": ["MAV", "ZC", "SSC", "WL"]}}
-        }),
-        "semiemg" => serde_json::json!({"kind": "semiemg"}),
-        "forest" => serde_json::json!({"kind": "forest"}),
-        "transformer" => serde_json::json!({"kind": "transformer"}),
-        other => {
-            bail!(
-                "--model `{other}`: lda, shrinkage-lda, hudgins-lda, semiemg, forest, transformer, \
-                 metaemg or reactemg (or --model-config FILE)"
-            )
-        }
-    };
-    Ok(serde_json::from_value(json)?)
-}
-
 /// The table `evaluate` prints.
 pub fn table(e: &Evaluation) -> String {
     use std::fmt::Write as _;

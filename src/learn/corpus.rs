@@ -230,12 +230,9 @@ mod tests {
     #[test]
     fn a_recording_becomes_support_and_query_windows() {
         let dir = tempfile::tempdir().unwrap();
-        let mut csv = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
         // Cues of 10 samples: relax open relax close relax open.
-        for i in 0..60 {
-            let label = [0, 1, 0, 2, 0, 1][i / 10];
-            csv.push_str(&format!("{label},{},{}\n", i as f64 * 0.01, vec![(i * 10).to_string(); 8].join(",")));
-        }
+        let csv =
+            crate::session::minimal_csv((0..60).map(|i| ([0u8, 1, 0, 2, 0, 1][i / 10], i as f64 * 0.01, [i * 10; 8])));
         let path = dir.path().join("r.csv");
         std::fs::write(&path, csv).unwrap();
         let r = RecordingRef { subject: "S1".into(), day: 1, condition: Condition::ARM_ON_TABLE_MOTOR_OFF, path };

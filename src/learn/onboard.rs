@@ -136,17 +136,9 @@ pub fn synthesize(
 /// Synthetic sequences as a recording file (`gt,time_elapsed,emg0..emg7`, 100 Hz, every row
 /// labelled `intent`), written atomically and 0600. Returns the rows written.
 pub fn write_csv(path: &Path, intent: Intent, sequences: &[Vec<Frame>]) -> Result<u64> {
-    use std::fmt::Write as _;
-    let mut csv = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
-    let mut rows = 0u64;
-    for f in sequences.iter().flatten() {
-        let _ = write!(csv, "{},{:.2}", intent.label(), rows as f64 / 100.0);
-        for v in f {
-            let _ = write!(csv, ",{v}");
-        }
-        csv.push('\n');
-        rows += 1;
-    }
+    let frames = sequences.iter().flatten();
+    let rows = frames.clone().count() as u64;
+    let csv = crate::session::minimal_csv(frames.enumerate().map(|(k, f)| (intent.label(), k as f64 / 100.0, *f)));
     crate::session::fsutil::write_atomic(path, csv.as_bytes())
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
     Ok(rows)

@@ -112,6 +112,62 @@ impl Adapt {
     }
 }
 
+/// The models `evaluate --model` names, with the settings the thesis uses. Built as typed
+/// values: a new classifier's preset is a variant here, and [`ModelPreset::of`] makes the
+/// compiler ask for it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModelPreset {
+    Lda,
+    /// LDA with Ledoit–Wolf shrinkage (scikit-learn's `shrinkage="auto"`).
+    ShrinkageLda,
+    /// LibEMG's classic pipeline: Hudgins's features of 2 s windows at 100 Hz (1 s raw).
+    HudginsLda,
+    Semiemg,
+    Forest,
+    Transformer,
+    /// Model-agnostic meta-learning: adapted per test recording by its own scorer, not a
+    /// configuration of this enum's models.
+    Metaemg,
+    Reactemg,
+}
+
+impl ModelPreset {
+    /// The preset's configuration; none for MetaEMG.
+    pub fn config(self) -> Option<ModelConfig> {
+        let window = default_window();
+        Some(match self {
+            ModelPreset::Lda => ModelConfig::Lda { shrinkage: Shrinkage::None, input: InputSpec::Emg },
+            ModelPreset::ShrinkageLda => ModelConfig::Lda { shrinkage: Shrinkage::Auto, input: InputSpec::Emg },
+            ModelPreset::HudginsLda => ModelConfig::Lda {
+                shrinkage: Shrinkage::None,
+                input: InputSpec::Features { samples: 200, set: FeatureSet::HUDGINS },
+            },
+            ModelPreset::Semiemg => ModelConfig::Semiemg(SemiEmgConfig::default()),
+            ModelPreset::Forest => ModelConfig::Forest { trees: default_trees(), seed: 0, input: window },
+            ModelPreset::Transformer => {
+                ModelConfig::Transformer { width: default_width(), epochs: default_epochs(), seed: 0, input: window }
+            }
+            ModelPreset::Metaemg => return None,
+            ModelPreset::Reactemg => {
+                ModelConfig::Reactemg { epochs: default_react_epochs(), seed: 0, adapt: default_react_adapt() }
+            }
+        })
+    }
+
+    /// The preset a configuration's kind belongs to (its settings may differ).
+    pub fn of(config: &ModelConfig) -> ModelPreset {
+        match config {
+            ModelConfig::Lda { input: InputSpec::Features { .. }, .. } => ModelPreset::HudginsLda,
+            ModelConfig::Lda { shrinkage: Shrinkage::None, .. } => ModelPreset::Lda,
+            ModelConfig::Lda { .. } => ModelPreset::ShrinkageLda,
+            ModelConfig::Semiemg(_) => ModelPreset::Semiemg,
+            ModelConfig::Forest { .. } => ModelPreset::Forest,
+            ModelConfig::Transformer { .. } => ModelPreset::Transformer,
+            ModelConfig::Reactemg { .. } => ModelPreset::Reactemg,
+        }
+    }
+}
+
 impl Default for ModelConfig {
     fn default() -> Self {
         ModelConfig::Lda { shrinkage: Shrinkage::None, input: InputSpec::Emg }
@@ -358,5 +414,42 @@ impl Default for SemiEmgConfig {
             seed: 0,
             features_per_learner: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::ValueEnum;
+
+    #[test]
+    fn every_preset_is_the_model_files_defaults_of_its_kind() {
+        // The same models as a model file names them, serde's defaults filling the rest.
+        let file = |json: serde_json::Value| -> ModelConfig { serde_json::from_value(json).unwrap() };
+        let expected = [
+            (ModelPreset::Lda, serde_json::json!({"kind": "lda"})),
+            (ModelPreset::ShrinkageLda, serde_json::json!({"kind": "lda", "shrinkage": "auto"})),
+            (
+                ModelPreset::HudginsLda,
+                serde_json::json!({"kind": "lda", "input": {"features": {"samples": 200, "set": ["MAV", "ZC", "SSC", "WL"]}}}),
+            ),
+            (ModelPreset::Semiemg, serde_json::json!({"kind": "semiemg"})),
+            (ModelPreset::Forest, serde_json::json!({"kind": "forest"})),
+            (ModelPreset::Transformer, serde_json::json!({"kind": "transformer"})),
+            (ModelPreset::Reactemg, serde_json::json!({"kind": "reactemg"})),
+        ];
+        for (preset, json) in expected {
+            let config = preset.config().expect("a configuration");
+            assert_eq!(config, file(json), "{preset:?}");
+            assert_eq!(ModelPreset::of(&config), preset);
+        }
+        assert_eq!(ModelPreset::Metaemg.config(), None);
+        // Every preset has its name on the command line.
+        let names: Vec<String> = ModelPreset::value_variants()
+            .iter()
+            .map(|p| p.to_possible_value().unwrap().get_name().to_owned())
+            .collect();
+        assert_eq!(names.len(), 8);
+        assert!(names.contains(&"shrinkage-lda".to_owned()) && names.contains(&"hudgins-lda".to_owned()));
     }
 }

@@ -145,8 +145,31 @@ pub fn hms(t: Nanos) -> String {
     format!("{:02}:{:02}:{:02}", s / 3600, (s / 60) % 60, s % 60)
 }
 
+/// An RFC 3339 stamp as people read it: `2026-12-24 10:31:05 +01:00`, `… UTC` for `Z`, without
+/// the fraction of a second; anything that is not such a stamp as it is.
+pub fn readable_stamp(rfc3339: &str) -> String {
+    let Some((date, time)) = rfc3339.split_once('T') else { return rfc3339.to_owned() };
+    let clock: String = time.chars().take_while(|c| c.is_ascii_digit() || *c == ':').collect();
+    let rest = &time[clock.len()..];
+    let rest = rest.strip_prefix('.').map_or(rest, |r| r.trim_start_matches(|c: char| c.is_ascii_digit()));
+    let zone = match rest {
+        "Z" | "z" => " UTC".to_owned(),
+        "" => String::new(),
+        other => format!(" {other}"),
+    };
+    format!("{date} {clock}{zone}")
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn stamps_read_to_the_second_with_their_zone() {
+        assert_eq!(readable_stamp("2026-12-24T10:31:05.123456789+01:00"), "2026-12-24 10:31:05 +01:00");
+        assert_eq!(readable_stamp("2026-12-24T10:31:05Z"), "2026-12-24 10:31:05 UTC");
+        assert_eq!(readable_stamp("2026-12-24T10:31:05.5Z"), "2026-12-24 10:31:05 UTC");
+        assert_eq!(readable_stamp("not a stamp"), "not a stamp");
+    }
+
     use super::*;
 
     #[test]

@@ -20,7 +20,8 @@ pub use meta::{
     EntryOutcome, NewSession, RecordingEntry, RecoveryInfo, SessionClock, SessionMeta, SessionStatus, Software,
 };
 pub use recording::{
-    ExtraValues, MAX_CLASSES, RecordedSample, Recording, RecordingStats, label_runs, summarize_bad_rows,
+    ExtraValues, MAX_CLASSES, MINIMAL_HEADER, RecordedSample, Recording, RecordingStats, label_runs, minimal_csv,
+    summarize_bad_rows,
 };
 pub use recover::{RecoveryReport, recover};
 pub use store::{SessionInfo, SessionStore, default_data_dir, rfc3339};

@@ -374,6 +374,25 @@ impl Recording {
     }
 }
 
+/// The header of the smallest recording [`Recording::read`] takes: the label, the time and the
+/// eight channels (generated data, test fixtures; the session writer's is `writer::CSV_HEADER`).
+pub const MINIMAL_HEADER: &str = "gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7";
+
+/// Rows of (label, seconds, channels) as a minimal recording's text ([`MINIMAL_HEADER`]); the
+/// one writer of this layout, so what it writes is what the reader reads.
+pub fn minimal_csv<E: std::fmt::Display>(rows: impl IntoIterator<Item = (u8, f64, [E; CHANNELS])>) -> String {
+    use std::fmt::Write as _;
+    let mut csv = format!("{MINIMAL_HEADER}\n");
+    for (label, t, emg) in rows {
+        let _ = write!(csv, "{label},{t}");
+        for v in &emg {
+            let _ = write!(csv, ",{v}");
+        }
+        csv.push('\n');
+    }
+    csv
+}
+
 /// Samples per second: a least-squares fit of the device stamps against the row's line when
 /// every row has a stamp, otherwise rows over the `time_elapsed` span. `lines` are the rows' line
 /// numbers, so skipped bad rows still count as samples. The Myo delivers its samples in packets

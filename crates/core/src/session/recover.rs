@@ -322,16 +322,16 @@ fn complete_rows(bytes: &[u8]) -> Rows {
     }
     let columns = header.len().max(CSV_COLUMNS);
     let mut kept = header_end;
-    for line in bytes[header_end..].split_inclusive(|b| *b == b'\n') {
-        if !line.ends_with(b"\n") {
-            break; // half a row: the crash happened while it was being written
-        }
-        let text = String::from_utf8_lossy(line);
-        let fields: Vec<&str> = text.trim_end().split(',').collect();
-        if fields.len() != columns {
+    // Rows through the same reader: a row counts once its line is whole (the crash may have
+    // cut the last one anywhere) and it has every column.
+    let mut row = csv::ByteRecord::new();
+    while let Ok(true) = reader.read_byte_record(&mut row) {
+        let end = reader.position().byte() as usize;
+        if end > bytes.len() || bytes[end - 1] != b'\n' || row.len() != columns {
             break;
         }
-        let Ok(label) = fields[0].parse::<usize>() else {
+        let field = |k: usize| std::str::from_utf8(&row[k]).unwrap_or("");
+        let Ok(label) = field(0).parse::<usize>() else {
             break;
         };
         if label >= crate::session::recording::MAX_CLASSES {
@@ -341,9 +341,9 @@ fn complete_rows(bytes: &[u8]) -> Rows {
             per_label.resize(label + 1, 0);
         }
         per_label[label] += 1;
-        last_t = fields[1].parse::<f64>().ok().filter(|t| t.is_finite()).unwrap_or(last_t);
-        last_unix = super::writer::parse_lab_timestamp(fields[2]).or(last_unix);
-        kept += line.len();
+        last_t = field(1).parse::<f64>().ok().filter(|t| t.is_finite()).unwrap_or(last_t);
+        last_unix = super::writer::parse_lab_timestamp(field(2)).or(last_unix);
+        kept = end;
     }
     Rows { kept, per_label, last_t, last_unix }
 }

@@ -102,6 +102,26 @@ struct Sums {
     willison: u32,
 }
 
+impl Sums {
+    /// The sums of the terms after `earlier`'s (`self` − `earlier`): sample terms from
+    /// `sample`, step terms from `pair`, slope changes from `triple` (each kind of term starts
+    /// a window at another sample: a window's first step ends at its second sample).
+    fn since(&self, sample: &Sums, pair: &Sums, triple: &Sums) -> Sums {
+        Sums {
+            abs: self.abs - sample.abs,
+            square: self.square - sample.square,
+            value: self.value - sample.value,
+            step_abs: self.step_abs - pair.step_abs,
+            step_square: self.step_square - pair.step_square,
+            // Counts wrap: a snapshot shifted to a later origin is below it, and differences
+            // of counts below 2³² come out right modulo 2³².
+            crossings: self.crossings.wrapping_sub(pair.crossings),
+            slope_changes: self.slope_changes.wrapping_sub(triple.slope_changes),
+            willison: self.willison.wrapping_sub(pair.willison),
+        }
+    }
+}
+
 /// A sliding window of `length` samples of [`CHANNELS`] channels and the running sums of its
 /// [`STREAMABLE`] features.
 #[derive(Debug, Clone)]
@@ -215,33 +235,7 @@ impl SlidingFeatures {
     /// The feature vector of the current window (of what it holds before it fills), in
     /// [`extract`](super::features::extract)'s order: feature-major, then channel.
     pub fn values_into(&self, out: &mut Vec<f64>) {
-        let n = self.window.len() as f64;
-        // A window of one sample has no step: its step features are 0, not 0/0.
-        let steps = (n - 1.0).max(1.0);
-        for &feature in &self.features {
-            for s in &self.sums {
-                // Sums of non-negative terms that subtraction can leave a hair below 0 once the
-                // window goes flat between recomputations (a square root of that is NaN).
-                let (abs, square) = (s.abs.max(0.0), s.square.max(0.0));
-                let (step_abs, step_square) = (s.step_abs.max(0.0), s.step_square.max(0.0));
-                out.push(match feature {
-                    Feature::Mav => abs / n,
-                    Feature::Iav => abs,
-                    Feature::Rms => (square / n).sqrt(),
-                    // LibEMG's population variance; never below 0 by rounding.
-                    Feature::Var => (square / n - (s.value / n).powi(2)).max(0.0),
-                    Feature::Wl => step_abs,
-                    Feature::Mfl => step_abs.log10(),
-                    Feature::Mavfd => step_abs / steps,
-                    Feature::Dasdv => (step_square / steps).sqrt(),
-                    Feature::Mzp => (step_square / n).sqrt(),
-                    Feature::Zc => f64::from(s.crossings),
-                    Feature::Ssc => f64::from(s.slope_changes),
-                    Feature::Wamp => f64::from(s.willison),
-                    other => unreachable!("{} was refused by new()", other.name()),
-                });
-            }
-        }
+        values_of(&self.features, &self.sums, self.window.len(), out);
     }
 
     pub fn values(&self) -> Vec<f64> {
@@ -251,16 +245,48 @@ impl SlidingFeatures {
     }
 }
 
+/// The features of a window of `n` samples whose sums are `sums`, in
+/// [`extract`](super::features::extract)'s order: feature-major, then channel.
+fn values_of(features: &[Feature], sums: &[Sums; CHANNELS], n: usize, out: &mut Vec<f64>) {
+    let n = n as f64;
+    // A window of one sample has no step: its step features are 0, not 0/0.
+    let steps = (n - 1.0).max(1.0);
+    for &feature in features {
+        for s in sums {
+            // Sums of non-negative terms that subtraction can leave a hair below 0 once the
+            // window goes flat between recomputations (a square root of that is NaN).
+            let (abs, square) = (s.abs.max(0.0), s.square.max(0.0));
+            let (step_abs, step_square) = (s.step_abs.max(0.0), s.step_square.max(0.0));
+            out.push(match feature {
+                Feature::Mav => abs / n,
+                Feature::Iav => abs,
+                Feature::Rms => (square / n).sqrt(),
+                // LibEMG's population variance; never below 0 by rounding.
+                Feature::Var => (square / n - (s.value / n).powi(2)).max(0.0),
+                Feature::Wl => step_abs,
+                Feature::Mfl => step_abs.log10(),
+                Feature::Mavfd => step_abs / steps,
+                Feature::Dasdv => (step_square / steps).sqrt(),
+                Feature::Mzp => (step_square / n).sqrt(),
+                Feature::Zc => f64::from(s.crossings),
+                Feature::Ssc => f64::from(s.slope_changes),
+                Feature::Wamp => f64::from(s.willison),
+                other => unreachable!("{} has no running form", other.name()),
+            });
+        }
+    }
+}
+
 fn sample_terms(s: &mut Sums, x: f64, sign: f64) {
     s.abs += sign * x.abs();
     s.square += sign * x * x;
     s.value += sign * x;
 }
 
+/// Counts `yes` with `sign`, without a branch: a zero crossing or a slope change of noisy EMG
+/// is a coin toss, which a branch predictor loses half the time.
 fn add(count: &mut u32, yes: bool, sign: i32) {
-    if yes {
-        *count = count.wrapping_add_signed(sign);
-    }
+    *count = count.wrapping_add_signed(sign * i32::from(yes));
 }
 
 /// The terms of the step from `a` to `b`.
@@ -291,8 +317,10 @@ pub fn window_features(
     let count = super::window::windows(x.len(), length, increment).len();
     let width = extracted_len(features);
     let mut out = Vec::with_capacity(count * width);
-    // Sliding pays when windows overlap; with a large increment the per-window path is as fast.
+    // Strides of 3 or more: cumulative sums, read at each window's ends; strides of 1 and 2
+    // slide; features without a running form go window by window.
     match SlidingFeatures::new(features, length, *params) {
+        Ok(_) if increment >= 3 => cumulative(x, features, length, increment, params, &mut out),
         Ok(mut sliding) if increment < length => {
             for (i, sample) in x.iter().enumerate() {
                 sliding.push(sample);
@@ -308,6 +336,87 @@ pub fn window_features(
         }
     }
     out
+}
+
+/// [`window_features`] for strides of 3 or more: one pass keeps each channel's sums of every
+/// term from the recording's start, each term counted at its last sample (a step at the sample
+/// it reaches, a slope change at the sample after it); a window `[a, b)` is then the sums at `b`
+/// less those at `a` (samples), `a + 1` (steps) and `a + 2` (slope changes). O(1) per sample
+/// and per window, whatever the stride. The sums are kept from the oldest open window's start
+/// (every stored sum is shifted there once it is known), so their rounding is that of a window's
+/// worth of terms, as the sliding sums', not of the whole recording's.
+fn cumulative(
+    x: &[[f32; CHANNELS]],
+    features: &[Feature],
+    length: usize,
+    increment: usize,
+    params: &Params,
+    out: &mut Vec<f64>,
+) {
+    let count = super::window::windows(x.len(), length, increment).len();
+    // The sums at the start of the window under way (three kinds, at a, a + 1, a + 2) and the
+    // running ones; windows are `increment >= 3` apart, so one start is pending at a time, and
+    // up to `length / increment + 1` windows are open.
+    let mut running = [Sums::default(); CHANNELS];
+    let mut starts: VecDeque<([Sums; CHANNELS], [Sums; CHANNELS], [Sums; CHANNELS])> = VecDeque::new();
+    let (mut next_start, mut done) = (0usize, 0usize);
+    // The window whose start the sums are kept from.
+    let mut based = usize::MAX;
+    let mut previous: [[f64; CHANNELS]; 2] = [[0.0; CHANNELS]; 2];
+    for (i, sample) in x.iter().enumerate() {
+        // Sums over the terms of indices < i: the window ending here, and the start snapshots.
+        if done < count && i == done * increment + length {
+            let (a, a1, a2) = &starts[0];
+            let window: [Sums; CHANNELS] = std::array::from_fn(|c| running[c].since(&a[c], &a1[c], &a2[c]));
+            values_of(features, &window, length, out);
+            starts.pop_front();
+            done += 1;
+        }
+        if next_start < count {
+            let a = next_start * increment;
+            if i == a {
+                starts.push_back((running, running, running));
+            } else if i == a + 1 {
+                starts.back_mut().expect("pushed at a").1 = running;
+            } else if i == a + 2 {
+                starts.back_mut().expect("pushed at a").2 = running;
+                next_start += 1;
+            }
+        }
+        let v = sample.map(f64::from);
+        for (c, s) in running.iter_mut().enumerate() {
+            sample_terms(s, v[c], 1.0);
+            if i >= 1 {
+                pair_terms(s, previous[1][c], v[c], 1, params);
+            }
+            if i >= 2 {
+                triple_terms(s, previous[0][c], previous[1][c], v[c], 1, params);
+            }
+        }
+        previous = [previous[1], v];
+        // The oldest open window's start is complete: everything is kept from there on.
+        if done < next_start && based != done {
+            let (b0, b1, b2) = starts[0];
+            let shift = |s: &mut [Sums; CHANNELS]| {
+                for c in 0..CHANNELS {
+                    s[c] = s[c].since(&b0[c], &b1[c], &b2[c]);
+                }
+            };
+            shift(&mut running);
+            for (x0, x1, x2) in starts.iter_mut() {
+                shift(x0);
+                shift(x1);
+                shift(x2);
+            }
+            based = done;
+        }
+    }
+    if done < count {
+        // The last window ends with the recording.
+        let (a, a1, a2) = &starts[0];
+        let window: [Sums; CHANNELS] = std::array::from_fn(|c| running[c].since(&a[c], &a1[c], &a2[c]));
+        values_of(features, &window, length, out);
+    }
 }
 
 #[cfg(test)]
@@ -398,6 +507,37 @@ mod tests {
                 .collect();
             assert_eq!(got.len(), want.len(), "{length}/{increment}");
             assert!(got.iter().zip(&want).all(|(g, w)| close(*g, *w)), "{length}/{increment}");
+        }
+    }
+
+    #[test]
+    fn strided_windows_match_window_by_window_on_a_long_float_stream_that_goes_flat() {
+        // Float samples (rounding in every sum), long enough for the sums to grow far past a
+        // window's, then a flat stretch: a flat window's features are 0 there, as by definition.
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut x: Vec<[f32; CHANNELS]> = (0..30_000)
+            .map(|_| std::array::from_fn(|c| rng.random_range(-1.0f32..1.0) * 900.0 / (c + 1) as f32))
+            .collect();
+        x.extend(std::iter::repeat_n([0.0f32; CHANNELS], 600));
+        let features: Vec<Feature> = STREAMABLE.iter().copied().filter(|f| *f != Feature::Mfl).collect();
+        for (length, increment) in [(200, 25), (200, 3), (50, 7), (10, 10), (30, 45)] {
+            let got = window_features(&x, &features, length, increment, &Params::default());
+            let want: Vec<f64> = super::super::window::windowed(&x, length, increment)
+                .flat_map(|w| extract_with(&features, w, &Params::default()))
+                .collect();
+            assert_eq!(got.len(), want.len(), "{length}/{increment}");
+            for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+                let name = features[(k % (features.len() * CHANNELS)) / CHANNELS].name();
+                assert!(close(*g, *w), "{length}/{increment} value {k} ({name}): {g} vs {w}");
+            }
+            // SSC counts a flat triple ((b − a)(b − c) = 0 ≥ its threshold), as LibEMG does.
+            let width = features.len() * CHANNELS;
+            let flat = &got[got.len() - width..];
+            let ssc = features.iter().position(|f| *f == Feature::Ssc).unwrap();
+            for (k, v) in flat.iter().enumerate() {
+                let want = if k / CHANNELS == ssc { (length - 2) as f64 } else { 0.0 };
+                assert_eq!(*v, want, "{length}/{increment}: the flat window's {}", features[k / CHANNELS].name());
+            }
         }
     }
 

@@ -100,11 +100,8 @@ mod tests {
     use super::*;
 
     fn recording(n: usize) -> Recording {
-        let mut text = String::from("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n");
-        for i in 0..n {
-            text += &format!("{},{},{i},0,0,0,0,0,0,0\n", (i / 25) % 3, 5.0 + i as f64 * 0.01);
-        }
-        Recording::parse(&text).unwrap()
+        let rows = (0..n).map(|i| (((i / 25) % 3) as u8, 5.0 + i as f64 * 0.01, [i, 0, 0, 0, 0, 0, 0, 0]));
+        Recording::parse(&crate::session::minimal_csv(rows)).unwrap()
     }
 
     #[test]
