@@ -119,6 +119,8 @@ impl Console {
         let home = tmp.path().join("home");
         std::fs::create_dir_all(&config).unwrap();
         std::fs::create_dir_all(&home).unwrap();
+        // The operator a console remembers (the question itself is the app's tests').
+        std::fs::write(config.join("operator"), "ot\n").unwrap();
         let pty = native_pty_system();
         let pair =
             pty.openpty(PtySize { rows: ROWS, cols: COLS, pixel_width: 0, pixel_height: 0 }).expect("open a pty");
@@ -419,6 +421,7 @@ fn a_terminal_that_hangs_up_mid_session_ends_it_as_sighup_and_the_console_exits(
     }
     // SAFETY: `slave` is ours; each dup is a fresh descriptor handed to one of the child's streams.
     let stream = || unsafe { OwnedFd::from_raw_fd(libc::dup(slave)) };
+    std::fs::write(config.join("operator"), "ot\n").unwrap();
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_orthotact"));
     cmd.arg("--data-dir").arg(&data).arg("--config-dir").arg(&config).current_dir(tmp.path());
     cmd.env("TERM", "xterm-256color").env("HOME", &home);

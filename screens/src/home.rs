@@ -71,6 +71,8 @@ fn draw_title(frame: &mut Frame, area: Rect, view: &HomeView) {
         Span::raw(" · operator console · "),
         Span::styled("data: ", theme::DIM),
         Span::raw(view.data_dir.as_str()),
+        Span::styled(" · operator: ", theme::DIM),
+        Span::raw(view.operator.as_str()),
     ]);
     frame.render_widget(Paragraph::new(line), area);
 }

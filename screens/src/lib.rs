@@ -70,6 +70,8 @@ pub struct HomeView {
     pub detail: Option<Detail>,
     /// A form over the screen (enrolling a subject), when one is open.
     pub form: Option<FormView>,
+    /// Who runs the sessions.
+    pub operator: String,
     pub help: Vec<KeyHint>,
 }
 

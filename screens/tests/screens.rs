@@ -54,6 +54,7 @@ fn home_view() -> HomeView {
         selected_session: 0,
         focus: HomeFocus::Protocol,
         data_dir: "/home/lab/orthotact-data".into(),
+        operator: "ot".into(),
         recovery_prompt: None,
         message: Some("protocol four-conditions loaded".into()),
         detail: Some(Detail {

@@ -5,6 +5,7 @@
 mod browse;
 mod enrol;
 mod keymap;
+mod operator;
 mod runner;
 pub mod trials;
 mod trials_home;
@@ -62,6 +63,8 @@ pub enum Action {
     Replay,
     /// Home: open the form that enrols a new subject.
     EnrolSubject,
+    /// Home: say who runs the sessions.
+    ChangeOperator,
     /// A stored session: export it (a format chooser), write its report again, show the path.
     Export,
     Report,
@@ -146,6 +149,7 @@ impl Action {
         ("slower", Action::Slower),
         ("replay", Action::Replay),
         ("enrol-subject", Action::EnrolSubject),
+        ("change-operator", Action::ChangeOperator),
         ("export", Action::Export),
         ("report", Action::Report),
         ("show-path", Action::ShowPath),
@@ -177,6 +181,8 @@ pub struct ConsoleOptions {
     pub seed: u64,
     pub day: u32,
     pub speed: Speed,
+    /// Who runs the sessions (`--operator`); else the one remembered, else asked.
+    pub operator: Option<String>,
 }
 
 /// The home screen's selection state.
@@ -193,6 +199,10 @@ pub struct Home {
     pub message: Option<String>,
     /// The enrolment form, while it is open.
     pub form: Option<enrol::EnrolForm>,
+    /// Who runs the sessions, once known.
+    pub operator: Option<String>,
+    /// The operator question, while it is open.
+    pub operator_form: Option<operator::OperatorForm>,
 }
 
 pub enum Screen {
@@ -234,6 +244,7 @@ impl App {
         home.protocol =
             pick(lib.protocols.iter().map(|e| e.name.as_str()).collect(), &opts.protocol, "four-conditions");
         home.device = pick(lib.devices.iter().map(|e| e.name.as_str()).collect(), &opts.devices, "sim");
+        home.operator = opts.operator.clone().or_else(|| operator::remembered(opts.config_dir.as_deref()));
         let mut app = App { opts, keymap, home, screen: Screen::Home, quit: false, keys_shown: false };
         app.refresh_sessions();
         app.home.show_recovery = !app.home.crashed.is_empty();
@@ -274,13 +285,21 @@ impl App {
         let is_text =
             matches!(key.code, KeyCode::Char(_)) && !key.modifiers.contains(crossterm::event::KeyModifiers::CONTROL);
         let typing = matches!(&self.screen, Screen::Session { note: Some(_), .. })
-            || matches!(&self.screen, Screen::Home if self.home.form.is_some());
+            || matches!(&self.screen, Screen::Home if self.home.form.is_some() || self.home.operator_form.is_some());
         if typing
             && !is_text
             && let Some(action @ (Action::Quit | Action::Engine(EngineAction::EmergencyStop))) =
                 self.keymap.action(Mode::Collect, key)
         {
             return vec![action];
+        }
+        if let (Screen::Home, Some(form)) = (&self.screen, &mut self.home.operator_form) {
+            match form.key(key) {
+                operator::Outcome::Typing => {}
+                operator::Outcome::Cancel => self.home.operator_form = None,
+                operator::Outcome::Submit(name) => self.operator_named(name),
+            }
+            return vec![];
         }
         if let (Screen::Home, Some(form)) = (&self.screen, &mut self.home.form) {
             match form.key(key) {
@@ -492,7 +511,12 @@ impl App {
                     Err(e) => h.message = Some(format!("cannot open {}: {e:#}", s.meta.id)),
                 }
             }
+            // Who runs it is asked once, before the first session, and remembered.
+            Action::StartSession if h.operator.is_none() => {
+                h.operator_form = Some(operator::OperatorForm::new(None, true))
+            }
             Action::StartSession => self.open_check(),
+            Action::ChangeOperator => h.operator_form = Some(operator::OperatorForm::new(h.operator.as_deref(), false)),
             Action::EnrolSubject => h.form = Some(enrol::EnrolForm::default()),
             Action::OpenTrials => {
                 self.screen = Screen::Trials(Box::new(trials_home::TrialsHome::open(&self.opts.data_dir)))
@@ -569,6 +593,20 @@ impl App {
         }
     }
 
+    /// The operator answered: remembered in the config folder (said if it cannot be), and the
+    /// session that asked starts.
+    fn operator_named(&mut self, name: String) {
+        let Some(form) = self.home.operator_form.take() else { return };
+        self.home.message = Some(match self.opts.config_dir.as_deref().map(|d| operator::remember(d, &name)) {
+            Some(Ok(())) | None => format!("operator {name}"),
+            Some(Err(e)) => format!("operator {name} (not remembered: {e:#})"),
+        });
+        self.home.operator = Some(name);
+        if form.then_start {
+            self.open_check();
+        }
+    }
+
     fn start_session(&mut self, band: Option<crate::signal::shift::BandCheck>) {
         let lib = &self.opts.library;
         let (Some(subject), Some(protocol), Some(devices)) = (
@@ -580,9 +618,10 @@ impl App {
             return;
         };
         let (protocol, subject, devices) = (&protocol.name, &subject.name, &devices.name);
+        let operator = self.home.operator.clone().unwrap_or_else(|| "operator".into());
         let started = EngineConfig::from_library(lib, protocol, subject, devices, &self.opts.data_dir, self.clock())
             .and_then(|mut cfg| {
-                (cfg.seed, cfg.day, cfg.band) = (self.opts.seed, self.opts.day, band);
+                (cfg.seed, cfg.day, cfg.band, cfg.operator) = (self.opts.seed, self.opts.day, band, operator);
                 EngineThread::spawn(cfg)
             });
         match started {
@@ -726,12 +765,60 @@ mod tests {
             seed: 1,
             day: 1,
             speed: Speed::Wall(20.0),
+            operator: Some("ot".into()),
         })
         .unwrap()
     }
 
     fn key(code: KeyCode) -> KeyEvent {
         KeyEvent::new(code, KeyModifiers::NONE)
+    }
+
+    #[test]
+    fn the_operator_is_asked_before_the_first_session_and_remembered_for_the_next_console() {
+        let (data, config) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let opts =
+            || ConsoleOptions { config_dir: Some(config.path().into()), operator: None, ..app(data.path()).opts };
+        let mut app = App::new(opts()).unwrap();
+        let press = |app: &mut App, code: KeyCode| {
+            for action in app.on_key(key(code)) {
+                app.update(action);
+            }
+        };
+        assert!(screen(&app).contains("operator: not yet asked"), "{}", screen(&app));
+        press(&mut app, KeyCode::Enter);
+        assert!(screen(&app).contains("Who runs this session?"), "{}", screen(&app));
+        // Letters are text here (q does not quit); what is no pseudonym is refused, the
+        // question stays with what was typed.
+        for c in "qö".chars() {
+            press(&mut app, KeyCode::Char(c));
+        }
+        press(&mut app, KeyCode::Enter);
+        assert!(!app.quit && screen(&app).contains("never a name"), "{}", screen(&app));
+        press(&mut app, KeyCode::Backspace);
+        press(&mut app, KeyCode::Backspace);
+        // Spaces are not taken: `a b` is `ab`.
+        for c in "a b".chars() {
+            press(&mut app, KeyCode::Char(c));
+        }
+        press(&mut app, KeyCode::Enter);
+        assert_eq!(app.home.operator.as_deref(), Some("ab"));
+        // Answered: remembered (0600) and the session's device check opens.
+        let file = config.path().join("operator");
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "ab\n");
+        use std::os::unix::fs::PermissionsExt;
+        assert_eq!(std::fs::metadata(&file).unwrap().permissions().mode() & 0o777, 0o600);
+        assert!(matches!(app.screen, Screen::Check(_)) || screen(&app).contains("Device check"), "{}", screen(&app));
+        // The next console knows who it is; `o` changes it.
+        let mut again = App::new(opts()).unwrap();
+        assert_eq!(again.home.operator.as_deref(), Some("ab"));
+        assert!(screen(&again).contains("operator: ab"));
+        press(&mut again, KeyCode::Char('o'));
+        press(&mut again, KeyCode::Backspace);
+        press(&mut again, KeyCode::Char('c'));
+        press(&mut again, KeyCode::Enter);
+        assert!(matches!(again.screen, Screen::Home), "changing the operator starts nothing");
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "ac\n");
     }
 
     #[test]

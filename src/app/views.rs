@@ -27,7 +27,7 @@ pub fn home(app: &App) -> HomeView {
             vec![hint(app, mode, Action::Recover, "recover now"), hint(app, mode, Action::Dismiss, "later")]
         }
         // The form takes keys as text: its keys are fixed, not the keymap's.
-        _ if h.form.is_some() => {
+        _ if h.form.is_some() || h.operator_form.is_some() => {
             vec![
                 Some(KeyHint::new("Enter", "enrol")),
                 Some(KeyHint::new("Tab", "next field")),
@@ -42,10 +42,12 @@ pub fn home(app: &App) -> HomeView {
                 if h.focus == orthotact_screens::HomeFocus::Sessions { "open session" } else { "start session" },
             ),
             hint(app, mode, Action::NextPanel, "next panel"),
-            hint(app, mode, Action::Up, "up"),
-            hint(app, mode, Action::Down, "down"),
+            // The arrows go first when the bar is narrow: what they do is plain.
             hint(app, mode, Action::EnrolSubject, "enrol subject"),
             hint(app, mode, Action::OpenTrials, "trials"),
+            hint(app, mode, Action::ChangeOperator, "operator"),
+            hint(app, mode, Action::Up, "up"),
+            hint(app, mode, Action::Down, "down"),
             hint(app, mode, Action::Refresh, "refresh"),
             hint(app, mode, Action::ShowKeys, "keys"),
             hint(app, mode, Action::Quit, "quit"),
@@ -90,7 +92,8 @@ pub fn home(app: &App) -> HomeView {
         }),
         message: h.message.clone(),
         detail: detail(app),
-        form: h.form.as_ref().map(|f| f.view()),
+        form: h.operator_form.as_ref().map(|f| f.view()).or_else(|| h.form.as_ref().map(|f| f.view())),
+        operator: h.operator.clone().unwrap_or_else(|| "not yet asked".into()),
         help: help.into_iter().flatten().collect(),
     }
 }

@@ -22,6 +22,10 @@ pub struct ConsoleArgs {
     /// The subject's session index (1 = first visit); places the simulated armband
     #[arg(long, default_value_t = 1)]
     pub day: u32,
+    /// Who runs the sessions (initials or a staff pseudonym) [default: the one remembered in
+    /// the config folder, else asked before the first session]
+    #[arg(long, value_parser = operator_name)]
+    pub operator: Option<String>,
     /// Clock speed of the session: realtime, or a factor such as 10x for rehearsals
     #[arg(long, default_value = "realtime")]
     pub speed: String,
@@ -47,6 +51,15 @@ pub(super) fn run(
         seed: args.seed,
         day: args.day,
         speed,
+        operator: args.operator,
     })?;
     Ok(stopped.map_or(ExitCode::SUCCESS, |sig| ExitCode::from(crate::signals::exit_code(sig))))
+}
+
+fn operator_name(s: &str) -> Result<String, String> {
+    if crate::vocab::is_valid_pseudonym(s) {
+        Ok(s.to_owned())
+    } else {
+        Err("initials or a staff pseudonym: letters, digits, - or _, at most 32; never a name".into())
+    }
 }
