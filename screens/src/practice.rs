@@ -8,6 +8,7 @@ use ratatui::style::{Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Paragraph};
 
+use crate::big_text::{self, BigText};
 use crate::layout::{Budget, rows, stack};
 use crate::{IntentKind, PracticeView, help_bar, theme};
 
@@ -69,8 +70,17 @@ fn bar(frame: &mut Frame, area: Rect, label: &str, value: f64, style: Style, lit
 fn draw_bars(frame: &mut Frame, area: Rect, view: &PracticeView) {
     let title = format!(" {} ", view.title);
     let block = Block::bordered().title(Line::styled(title, theme::TITLE));
-    let inner = block.inner(area);
+    let mut inner = block.inner(area);
     frame.render_widget(block, area);
+    // The cue the OT gives, large above the bars (in block letters where there is room), so it
+    // reads from across the room as the bars do.
+    if let Some(cue) = &view.cue {
+        let tall = inner.height >= big_text::HEIGHT + 14 && big_text::width(&cue.label) <= inner.width;
+        let rows = if tall { big_text::HEIGHT + 1 } else { 1 };
+        let [cue_area, rest] = Layout::vertical([Constraint::Length(rows), Constraint::Fill(1)]).areas(inner);
+        frame.render_widget(BigText::new(&cue.label).style(theme::intent(cue.intent)), cue_area);
+        inner = rest;
+    }
     if !view.feedback {
         frame.render_widget(
             Paragraph::new(vec![
