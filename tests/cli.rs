@@ -917,6 +917,13 @@ fn the_light_binary_runs_the_core_commands_without_libtorch_and_hands_the_rest_o
     );
     run(&["sessions", "report", "S1/none"]).assert().code(1).stderr(predicate::str::contains("orthotact-full"));
 
+    // One version, whichever binary answers.
+    let version = |bin: &Path| {
+        let out = std::process::Command::new(bin).arg("--version").output().unwrap();
+        String::from_utf8(out.stdout).unwrap()
+    };
+    assert_eq!(version(&light), version(&full));
+
     // Beside it, the full binary answers under the name the user typed.
     s.cmd().arg("evalute").assert().failure().stderr(
         predicate::str::contains("similar subcommand exists: 'evaluate'")
