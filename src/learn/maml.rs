@@ -402,7 +402,8 @@ mod tests {
             ..MamlConfig::small()
         };
         let before = meta_loss(&m.params, &refs, &cfg).double_value(&[]);
-        let mut whole = FunctionalMlp::new(m.config, 5, Device::Cpu);
+        // The same starting weights, copied: no second draw from libtorch's shared generator.
+        let mut whole = m.duplicate();
         meta_train(&mut m, &tasks, &cfg, &Progress::unwatched()).unwrap();
         let after = meta_loss(&m.params, &refs, &cfg).double_value(&[]);
         assert!(after < before, "meta-loss {before} → {after}");

@@ -64,7 +64,9 @@ const POOLED: i64 = (GRID as i64 - 4) / 2;
 
 impl Cnn {
     pub fn new(config: CnnConfig, seed: i64, device: Device) -> Cnn {
-        tch::manual_seed(seed);
+        // libtorch's one generator, held for the draws of this network's weights: another
+        // thread's seeded work (a test, a job) must not interleave with them.
+        let _seeded = crate::intent::seeded_torch(seed);
         let vs = nn::VarStore::new(device);
         let root = vs.root();
         let conv1 = nn::conv2d(&root / "conv1", 2, config.conv1, 3, Default::default());

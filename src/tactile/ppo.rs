@@ -60,7 +60,9 @@ pub struct ActorCritic {
 
 impl ActorCritic {
     pub fn new(config: PolicyConfig, seed: i64, device: Device) -> Self {
-        tch::manual_seed(seed);
+        // libtorch's one generator, held for the draws of this network's weights: another
+        // thread's seeded work (a test, a job) must not interleave with them.
+        let _seeded = crate::intent::seeded_torch(seed);
         let vs = nn::VarStore::new(device);
         let root = vs.root();
         let pooled = (config.side - 4) / 2;

@@ -59,7 +59,9 @@ fn mlp(p: nn::Path, config: NetConfig, out: i64, last_std: f64) -> nn::Sequentia
 
 impl GeoNet {
     pub fn new(config: NetConfig, seed: i64, device: Device) -> GeoNet {
-        tch::manual_seed(seed);
+        // libtorch's one generator, held for the draws of this network's weights: another
+        // thread's seeded work (a test, a job) must not interleave with them.
+        let _seeded = crate::intent::seeded_torch(seed);
         let vs = nn::VarStore::new(device);
         let actor = mlp(&vs.root() / "actor", config, ACTIONS as i64, 0.01);
         let critic = mlp(&vs.root() / "critic", config, 1, 1.0);

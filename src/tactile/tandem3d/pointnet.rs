@@ -156,7 +156,9 @@ pub struct PointNet {
 
 impl PointNet {
     pub fn new(config: PointNetConfig, seed: i64, device: Device) -> PointNet {
-        tch::manual_seed(seed);
+        // libtorch's one generator, held for the draws of this network's weights: another
+        // thread's seeded work (a test, a job) must not interleave with them.
+        let _seeded = crate::intent::seeded_torch(seed);
         let vs = nn::VarStore::new(device);
         let root = vs.root();
         let sa1 = mlp(&root / "sa1", 3 + config.features(), &config.sa1.mlp);
