@@ -347,3 +347,54 @@ fn complete_rows(bytes: &[u8]) -> Rows {
     }
     Rows { kept, per_label, last_t, last_unix }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Rows as the session writer writes them (`CSV_HEADER`'s 15 columns).
+    fn file(rows: usize) -> String {
+        let mut text = format!("{}\n", super::super::writer::CSV_HEADER);
+        for i in 0..rows {
+            let gt = [0, 1, 0, 2][i % 4];
+            text += &format!(
+                "{gt},{:.2},20261224103105{:03},relax,0.0,1,2,3,4,5,6,7,8,{i},{}\n",
+                i as f64 * 0.01,
+                i,
+                i * 10
+            );
+        }
+        text
+    }
+
+    proptest! {
+        /// A crash cuts the file at any byte: exactly the rows whose line is whole are kept, and
+        /// the kept bytes end at a row's end.
+        #[test]
+        fn a_file_cut_anywhere_keeps_exactly_its_whole_rows(rows in 1usize..40, cut in 0usize..2000) {
+            let text = file(rows);
+            let cut = cut.min(text.len());
+            let bytes = &text.as_bytes()[..cut];
+            let got = complete_rows(bytes);
+            let header_end = text.find('\n').unwrap() + 1;
+            let whole = if cut < header_end { 0 } else { bytes[header_end..].iter().filter(|b| **b == b'\n').count() };
+            prop_assert_eq!(got.per_label.iter().sum::<u64>(), whole as u64);
+            let want_kept = if cut < header_end { 0 } else { bytes.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1) };
+            prop_assert_eq!(got.kept, want_kept);
+            if whole > 0 {
+                prop_assert!((got.last_t - (whole - 1) as f64 * 0.01).abs() < 1e-9);
+            }
+        }
+
+        /// Any bytes at all: no panic, and what is kept never runs past the bytes.
+        #[test]
+        fn any_bytes_recover_without_panicking(bytes in proptest::collection::vec(any::<u8>(), 0..600), rows in 0usize..5) {
+            let mut b = file(rows).into_bytes();
+            b.extend(bytes);
+            let got = complete_rows(&b);
+            prop_assert!(got.kept <= b.len());
+            prop_assert!(got.last_t.is_finite());
+        }
+    }
+}

@@ -542,6 +542,23 @@ mod tests {
     }
 
     #[test]
+    fn strided_windows_match_on_the_labs_recordings() {
+        // The 2025 stroke session (raw signed samples) and a 2022 envelope file, as stored.
+        for rel in ["myhand/2025/2025_09_04_p15/p15_motor_hanging.csv", "myhand/2022/2022_09_19/dm_12.csv"] {
+            let Some(path) = crate::files::shared_data(rel) else { continue };
+            let rec = crate::session::Recording::read(&path).unwrap();
+            let x: Vec<[f32; CHANNELS]> = rec.samples.iter().map(|s| s.emg).collect();
+            let features = [Feature::Mav, Feature::Zc, Feature::Ssc, Feature::Wl, Feature::Rms];
+            let got = window_features(&x, &features, 200, 25, &Params::default());
+            let want: Vec<f64> = super::super::window::windowed(&x, 200, 25)
+                .flat_map(|w| extract_with(&features, w, &Params::default()))
+                .collect();
+            assert!(!got.is_empty() && got.len() == want.len(), "{rel}");
+            assert!(got.iter().zip(&want).all(|(g, w)| close(*g, *w)), "{rel}");
+        }
+    }
+
+    #[test]
     fn features_without_a_running_form_fall_back_to_each_window() {
         let x = raw(400, 4);
         assert_eq!(
