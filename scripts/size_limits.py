@@ -6,9 +6,11 @@
 
 Test code (tests.rs files, files under tests/, `#[cfg(test)] mod … { }` blocks) does not count. A
 function's length is from its `fn` line to its closing brace, found by counting braces in the text
-with comments and strings blanked (scripts/module_graph.py's reading). `make test` runs it.
+with comments and strings blanked (scripts/rust_text.py, as module_graph.py reads). `make test` runs it.
 """
-import argparse, os, re, sys, importlib.util
+import argparse, os, re, sys
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rust_text import match_brace, strip
 
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 FILE_LIMIT, FN_LIMIT = 900, 120
@@ -16,52 +18,11 @@ ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--top", type=int, default=0, help="print the N longest files and functions")
 args = ap.parse_args()
 
-def strip(src):
-    """Comments, strings and char literals blanked, newlines kept."""
-    out = list(src); i = 0; n = len(src)
-    def blank(a, b):
-        for k in range(a, min(b, n)):
-            if out[k] != '\n': out[k] = ' '
-    while i < n:
-        if src.startswith('//', i):
-            j = src.find('\n', i); j = n if j < 0 else j; blank(i, j); i = j; continue
-        if src.startswith('/*', i):
-            d = 0; j = i
-            while j < n:
-                if src.startswith('/*', j): d += 1; j += 2
-                elif src.startswith('*/', j):
-                    d -= 1; j += 2
-                    if d == 0: break
-                else: j += 1
-            blank(i, j); i = j; continue
-        m = re.match(r'b?r(#*)"', src[i:i+10])
-        if m and (i == 0 or not (src[i-1].isalnum() or src[i-1] == '_')):
-            end = '"' + m.group(1); j = src.find(end, i + m.end()); j = n if j < 0 else j + len(end)
-            blank(i, j); i = j; continue
-        if src[i] == '"':
-            j = i + 1
-            while j < n and src[j] != '"': j += 2 if src[j] == '\\' else 1
-            blank(i, j + 1); i = j + 1; continue
-        if src[i] == "'":
-            m = re.match(r"'(\\u\{[0-9a-fA-F]+\}|\\x[0-9a-fA-F]{2}|\\.|[^\\'\n])'", src[i:i+14])
-            if m: blank(i, i + m.end()); i += m.end(); continue
-        i += 1
-    return ''.join(out)
-
-def close(s, i):
-    d = 0
-    for j in range(i, len(s)):
-        if s[j] == '{': d += 1
-        elif s[j] == '}':
-            d -= 1
-            if d == 0: return j
-    return len(s) - 1
-
 def measure(path):
     s = strip(open(path, encoding='utf-8').read())
     tests = []
     for m in re.finditer(r'#\[cfg\(test\)\]\s*(?:#\[[^\]]*\]\s*)*(?:pub(?:\([^)]*\))?\s+)?mod\s+\w+\s*\{', s):
-        b = s.index('{', m.end() - 1); tests.append((m.start(), close(s, b)))
+        b = s.index('{', m.end() - 1); tests.append((m.start(), match_brace(s, b)))
     in_test = lambda off: any(a <= off <= b for a, b in tests)
     test_lines = sum(s.count('\n', a, b) + 1 for a, b in tests)
     lines = s.count('\n') + (0 if s.endswith('\n') else 1) - test_lines
@@ -69,7 +30,7 @@ def measure(path):
     for m in re.finditer(r'\bfn\s+(\w+)[^;{]*\{', s):
         if in_test(m.start()): continue
         b = m.end() - 1
-        fns.append((s.count('\n', m.start(), close(s, b)) + 1, m.group(1), s.count('\n', 0, m.start()) + 1))
+        fns.append((s.count('\n', m.start(), match_brace(s, b)) + 1, m.group(1), s.count('\n', 0, m.start()) + 1))
     return lines, fns
 
 files, fns = [], []
