@@ -204,7 +204,13 @@ impl Recording {
     /// Reads rows from `input` (the csv crate, columns by name; a UTF-8 BOM is skipped).
     pub fn from_reader(input: impl Read, limits: ReadLimits) -> Result<Recording> {
         let capped = Capped { inner: input, limits, total: 0, line: 0, lines: 0 };
-        let mut reader = csv::ReaderBuilder::new().flexible(true).trim(csv::Trim::All).from_reader(capped);
+        // Rows end at `\n` only, as the line numbers the errors name count them: a stray `\r`
+        // must not end a row mid-line (a CRLF file's `\r` is trimmed with the last field).
+        let mut reader = csv::ReaderBuilder::new()
+            .flexible(true)
+            .trim(csv::Trim::All)
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_reader(capped);
         let header: Vec<String> = reader
             .headers()
             .map_err(|e| anyhow::anyhow!("line 1: {}", csv_error(&e)))?
@@ -623,6 +629,17 @@ mod tests {
     }
 
     const HEADER: &str = "gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6,emg7\n";
+
+    #[test]
+    fn crlf_rows_read_as_lf_rows_and_a_stray_cr_ends_no_row() {
+        let lf = format!("{HEADER}0,0.00,1,2,3,4,5,6,7,8\n1,0.01,1,2,3,4,5,6,7,9\n");
+        let a = Recording::parse(&lf).unwrap();
+        let b = Recording::parse(&lf.replace('\n', "\r\n")).unwrap();
+        assert_eq!(a.samples, b.samples);
+        // A `\r` inside a line is part of its field, not the start of a row on the same line.
+        let err = Recording::parse("gt,time_elapsed,emg0,emg1,emg2,emg3,emg4,emg5,emg6\remg7\n0,0,1,1,1,1,1,1,1,1\n");
+        assert!(err.unwrap_err().to_string().starts_with("line 1: no `emg6` column"));
+    }
 
     fn rows(times: &[&str], emg: &str) -> String {
         let mut text = String::from(HEADER);
