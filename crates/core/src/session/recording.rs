@@ -204,13 +204,7 @@ impl Recording {
     /// Reads rows from `input` (the csv crate, columns by name; a UTF-8 BOM is skipped).
     pub fn from_reader(input: impl Read, limits: ReadLimits) -> Result<Recording> {
         let capped = Capped { inner: input, limits, total: 0, line: 0, lines: 0 };
-        // Rows end at `\n` only, as the line numbers the errors name count them: a stray `\r`
-        // must not end a row mid-line (a CRLF file's `\r` is trimmed with the last field).
-        let mut reader = csv::ReaderBuilder::new()
-            .flexible(true)
-            .trim(csv::Trim::All)
-            .terminator(csv::Terminator::Any(b'\n'))
-            .from_reader(capped);
+        let mut reader = csv_reader(capped);
         let header: Vec<String> = reader
             .headers()
             .map_err(|e| anyhow::anyhow!("line 1: {}", csv_error(&e)))?
@@ -378,6 +372,17 @@ impl Recording {
     pub fn bad_rows_summary(&self) -> Option<String> {
         summarize_bad_rows(self.bad_row_count, &self.bad_rows)
     }
+}
+
+/// The reader of a recording's text. Rows end at `\n` only, as the line numbers the errors
+/// name count them: a stray `\r` must not end a row mid-line (a CRLF file's `\r` is trimmed with
+/// the last field).
+fn csv_reader<R: Read>(input: R) -> csv::Reader<R> {
+    csv::ReaderBuilder::new()
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_reader(input)
 }
 
 /// The header of the smallest recording [`Recording::read`] takes: the label, the time and the
