@@ -9,9 +9,9 @@
 //! with PyBullet beside it.
 
 use criterion::{Criterion, criterion_group};
-use orthotact::tactile::cnn::{Cnn, CnnConfig};
 use orthotact::tactile::discriminator::Discriminator;
-use orthotact::tactile::tandem2d::{Action, Episode, Shape};
+use orthotact::tactile::tandem::cnn::{Cnn, CnnConfig};
+use orthotact::tactile::tandem::world::{Action, Episode, Shape};
 use orthotact::tactile::tandem3d::{Action3, Episode3, Noise3, Object3};
 use rand::{RngExt, SeedableRng};
 use std::time::Instant;

@@ -179,23 +179,23 @@ fn a_bridge_stream() -> impl Strategy<Value = Vec<u8>> {
 proptest! {
     #[test]
     fn the_robot_client_and_the_bridge_simulator_take_any_bytes(bytes in a_bridge_stream()) {
-        use orthotact::tactile::tandem2d::Robot;
-        if let Ok(mut robot) = orthotact::tactile::robot::LineRobot::connect(Scripted(std::io::Cursor::new(bytes.clone())), 0, 1, 0.0) {
+        use orthotact::tactile::tandem::world::Robot;
+        if let Ok(mut robot) = orthotact::tactile::tandem::robot::LineRobot::connect(Scripted(std::io::Cursor::new(bytes.clone())), 0, 1, 0.0) {
             for _ in 0..4 {
-                if robot.step(orthotact::tactile::tandem2d::Action::Up).is_err() {
+                if robot.step(orthotact::tactile::tandem::world::Action::Up).is_err() {
                     break;
                 }
             }
             let _ = robot.close();
         }
-        let shapes = orthotact::tactile::tandem2d::Shape::paper_set();
-        let _ = orthotact::tactile::robot::serve(Scripted(std::io::Cursor::new(bytes)), &shapes);
+        let shapes = orthotact::tactile::tandem::world::Shape::paper_set();
+        let _ = orthotact::tactile::tandem::robot::serve(Scripted(std::io::Cursor::new(bytes)), &shapes);
     }
 
     #[test]
     fn a_bridge_that_never_sends_a_newline_is_refused_in_bounded_memory(n in 2000usize..100_000) {
         let endless = vec![b'x'; n];
-        let err = orthotact::tactile::robot::LineRobot::connect(Scripted(std::io::Cursor::new(endless)), 0, 1, 0.0).err();
+        let err = orthotact::tactile::tandem::robot::LineRobot::connect(Scripted(std::io::Cursor::new(endless)), 0, 1, 0.0).err();
         let text = format!("{:#}", err.unwrap());
         prop_assert!(text.contains("longer than 1024 bytes"), "{}", text);
     }
@@ -386,7 +386,7 @@ proptest! {
         "(v (-?[0-9]{1,2}(\\.[0-9]{1,3})?|nan|inf|1e9) (-?[0-9]\\.[0-9]|nan) 0\n|f [0-9] [0-9] [0-9]\n|# x\n){0,12}",
         "\\PC{0,200}",
     ]) {
-        if let Ok(shape) = orthotact::tactile::tandem2d::Shape::parse_obj("x", &text, "x.obj") {
+        if let Ok(shape) = orthotact::tactile::tandem::world::Shape::parse_obj("x", &text, "x.obj") {
             prop_assert!(shape.triangles.iter().flatten().flatten().all(|c| c.is_finite()));
         }
     }
@@ -671,7 +671,8 @@ proptest! {
         text in prop_oneof![a_json_document(), "\\PC{0,200}"],
         weights in proptest::collection::vec(any::<u8>(), 0..200),
     ) {
-        use orthotact::tactile::{cnn, geotact, runs, tandem3d};
+        use orthotact::tactile::tandem::cnn;
+        use orthotact::tactile::{geotact, runs, tandem3d};
         let dir = tempfile::tempdir().unwrap();
         let json = dir.path().join("model-7.json");
         std::fs::write(&json, &text).unwrap();

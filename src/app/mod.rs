@@ -981,11 +981,11 @@ mod tests {
         let Screen::Trials(t) = &mut app.screen else { panic!("not the trials home") };
         t.parallel = 4;
         t.first_use = crate::tactile::setup::FirstUseBudget {
-            cnn: crate::tactile::cnn::Collection {
+            cnn: crate::tactile::tandem::cnn::Collection {
                 episodes: 6,
                 per_episode: 4,
                 max_actions: 60,
-                ..crate::tactile::cnn::Collection::first_use()
+                ..crate::tactile::tandem::cnn::Collection::first_use()
             },
             ..Default::default()
         };

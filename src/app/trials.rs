@@ -67,9 +67,9 @@ pub fn trials_view(s: &MonitorSnapshot, help: Vec<KeyHint>) -> TrialsView {
                 .cells
                 .iter()
                 .map(|c| match c {
-                    crate::tactile::tandem2d::Cell::Unexplored => view::GridCell::Unexplored,
-                    crate::tactile::tandem2d::Cell::Free => view::GridCell::Free,
-                    crate::tactile::tandem2d::Cell::Contact => view::GridCell::Contact,
+                    crate::tactile::tandem::world::Cell::Unexplored => view::GridCell::Unexplored,
+                    crate::tactile::tandem::world::Cell::Free => view::GridCell::Free,
+                    crate::tactile::tandem::world::Cell::Contact => view::GridCell::Contact,
                 })
                 .collect();
             if let Some((i, j)) = g.finger

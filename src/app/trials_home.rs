@@ -9,8 +9,9 @@ use crate::tactile::geotact;
 use crate::tactile::monitor::{Ended, Monitor};
 use crate::tactile::runs::{self, RunMeta, RunStatus};
 use crate::tactile::setup::{self, Finished, RunRequest, Start};
+use crate::tactile::tandem::trials::METHODS;
 use crate::tactile::task::Task;
-use crate::tactile::trials::{DiscriminatorKind, METHODS, Method, Row};
+use crate::tactile::trials::{DiscriminatorKind, Method, Row};
 use crate::worker::Worker;
 use orthotact_screens::KeyHint;
 use orthotact_screens::trials_home::{JobLine, ResultRow, SettingRow, StoredRun, TrialsFocus, TrialsHomeView};
@@ -394,7 +395,7 @@ impl TrialsHome {
             self.message = Some(format!("preparing the {bed} bed (settled once, then kept), then the run opens"));
             let job = Job::start(SETTLING, move |p| {
                 p.report(0.0, format!("the {bed} bed: grains poured and settling, the force filter calibrated"));
-                let threshold = setup::prepare_bed(&request, &data)?;
+                let threshold = crate::tactile::geotact::setup::prepare_bed(&request, &data)?;
                 p.stop_if_cancelled()?;
                 Ok(threshold)
             });
@@ -628,30 +629,9 @@ impl TrialsHome {
         }
         let m = self.chosen_method();
         match SETTINGS[self.setting] {
-            Setting::Task if self.task() == Task::Tandem3d => "tandem3d: identify one of ten YCB objects by touch, a \
-                 6-DOF finger moving 1 cm or turning 15° at a time (TANDEM3D); judged by PointNet++ on the contacts."
-                .into(),
-            Setting::Task if self.geotact() => "geotact: retrieve one of seven YCB objects buried in a bin of \
-                 glass grains, a parallel gripper with two tactile fingers moving 1 cm or turning 15° at a time, \
-                 then grasping (GEOTACT); success is the object lifted."
-                .into(),
-            Setting::Task => "tandem: identify one of the paper's ten polygons by touch, a finger moving on a \
-                              60 × 60 grid (TANDEM, 2D)."
-                .into(),
-            Setting::Method if self.task() == Task::Tandem3d => {
-                crate::tactile::tandem3d::explorers::about(m.name).into()
-            }
-            Setting::Method if self.geotact() => geotact::trials::about(m.name).into(),
-            Setting::Method => m.about().into(),
-            Setting::Noise if self.task() == Task::Tandem3d => {
-                "How often a contact reading flips; 0.1 % comes with 2 mm \
-                 of localisation noise, 0.025 % with 0.5 mm, the thesis's two settings."
-                    .into()
-            }
-            Setting::Noise if self.geotact() => {
-                "GEOTACT's trials read the fingers as they are; its noise (±1 cm, ±0.2 N) is the training's.".into()
-            }
-            Setting::Noise => "How often a contact reading flips. The paper measured at 0.1 % and 0.5 %.".into(),
+            Setting::Task => self.task().trial().about().into(),
+            Setting::Method => self.task().trial().about_method(m.name).into(),
+            Setting::Noise => self.task().trial().about_noise().into(),
             Setting::Bed if !self.geotact() => "Only GEOTACT's retrieval has a granular bed.".into(),
             Setting::Bed => match geotact::BEDS[self.bed] {
                 "paper" => "paper: the thesis's bed, 4000 grains of 14 mm (slower than real time here); settled \
@@ -776,11 +756,7 @@ mod tests {
         let value = |label: &str| view.settings.iter().find(|s| s.label == label).unwrap().value.clone();
         assert_eq!(value("discriminator"), "pointnet-small (first use)");
         for m in Task::Tandem3d.methods() {
-            assert!(
-                crate::tactile::tandem3d::explorers::about(m.name).starts_with(m.name),
-                "{} says what it does",
-                m.name
-            );
+            assert!(Task::Tandem3d.trial().about_method(m.name).starts_with(m.name), "{} says what it does", m.name);
         }
         // Back to tandem: not-go-back is kept where both tasks have it.
         t.setting = 0;
@@ -901,14 +877,15 @@ mod tests {
     #[test]
     fn the_chosen_run_stays_chosen_when_another_is_stored() {
         let dir = tempfile::tempdir().unwrap();
-        let req = crate::tactile::recorded::ImportRequest {
+        let req = crate::tactile::tandem::recorded::ImportRequest {
             source: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/real-trials"),
             method: "tandem".into(),
             objects: None,
             skip_bad: false,
         };
-        let store =
-            || crate::tactile::recorded::import(&req, dir.path(), &crate::jobs::Progress::unwatched()).unwrap().dir;
+        let store = || {
+            crate::tactile::tandem::recorded::import(&req, dir.path(), &crate::jobs::Progress::unwatched()).unwrap().dir
+        };
         let first = store();
         store();
         let mut t = TrialsHome::open(dir.path());

@@ -1,10 +1,11 @@
 //! `orthotact trials …`: tactile identification trials from the command line.
 
-use crate::tactile::cnn::{self, CnnConfig, Collection, TrainConfig};
 use crate::tactile::cotrain;
+use crate::tactile::fit::TrainConfig;
 use crate::tactile::runs::{self, RunMeta, RunStatus};
 use crate::tactile::setup::{self, RunRequest, Start};
-use crate::tactile::tandem2d::Shape;
+use crate::tactile::tandem::cnn::{self, CnnConfig, Collection};
+use crate::tactile::tandem::world::Shape;
 use crate::tactile::task::Task;
 use crate::tactile::trials;
 use anyhow::{Context, Result, bail};
@@ -181,7 +182,7 @@ impl TrainTandemArgs {
 /// SIGTERM, SIGHUP) ends it at the next rollout, after a checkpoint, and a second one at once.
 fn train_tandem_cmd(a: TrainTandemArgs, data_dir: &Path) -> Result<ExitCode> {
     use crate::tactile::cotrain::CurvePoint;
-    use crate::tactile::tandem;
+    use crate::tactile::tandem::cotrain as tandem;
     use crate::tactile::tandem3d::{Object3, cotrain::CoTrainConfig3, cotrain::Tandem3};
     type Trained = (u64, f64, Vec<CurvePoint>);
     type Work = Box<dyn FnOnce(&crate::jobs::Progress) -> Result<Trained> + Send>;
@@ -358,9 +359,10 @@ pub fn run(cmd: TrialsCmd, data_dir: &Path, config_dir: Option<&Path>) -> Result
             }
             Ok(ExitCode::SUCCESS)
         }
-        TrialsCmd::Import { dir, method, objects, skip_bad } => {
-            import_cmd(crate::tactile::recorded::ImportRequest { source: dir, method, objects, skip_bad }, data_dir)
-        }
+        TrialsCmd::Import { dir, method, objects, skip_bad } => import_cmd(
+            crate::tactile::tandem::recorded::ImportRequest { source: dir, method, objects, skip_bad },
+            data_dir,
+        ),
         TrialsCmd::Judge { run, discriminator, json } => judge_cmd(&run, data_dir, discriminator.as_deref(), json),
         TrialsCmd::List => {
             let list = listed(data_dir)?;
@@ -472,7 +474,7 @@ fn calibrate_geotact_cmd(
     use crate::tactile::geotact::{BedConfig, bed::scaled_count, calibrate};
     let objects = crate::tactile::tandem3d::Object3::geotact_set();
     let can = objects.iter().find(|o| o.name == "TomatoSoupCan").unwrap_or(&objects[0]);
-    let cache = setup::beds_dir(data_dir);
+    let cache = crate::tactile::geotact::setup::beds_dir(data_dir);
     let configs: Vec<BedConfig> = if grain_mm.is_empty() {
         if !dt_ms.is_empty() {
             bail!("--dt-ms goes with --grain-mm");
@@ -566,7 +568,7 @@ fn train_geotact_cmd(a: TrainGeotactArgs, data_dir: &Path) -> Result<ExitCode> {
     let dir = a.out.clone().unwrap_or_else(|| {
         cotrain::default_dir(data_dir, Task::Geotact, &format!("{}-{}-seed{}", a.variant, a.bed, a.seed))
     });
-    let (init, cache) = (a.init.clone(), setup::beds_dir(data_dir));
+    let (init, cache) = (a.init.clone(), crate::tactile::geotact::setup::beds_dir(data_dir));
     let stages: Vec<String> = config.stages.iter().map(|s| format!("{} {} steps", s.bed, s.steps)).collect();
     eprintln!("training GEOTACT's policy ({}): {} → {}", a.variant, stages.join(", then "), dir.display());
     let interrupt = crate::signals::Interrupt::install()?;
@@ -647,7 +649,7 @@ fn train_pointnet_cmd(a: TrainDiscriminatorArgs, data_dir: &Path) -> Result<Exit
     let interrupt = crate::signals::Interrupt::install()?;
     let (config, epochs, seed) = (a.config.clone(), a.epochs, a.seed as i64);
     let mut job = crate::jobs::Job::start("training PointNet++", move |p: &crate::jobs::Progress| {
-        setup::train_pointnet(&config, collection, epochs, seed, &out, p)
+        crate::tactile::tandem3d::setup::train_pointnet(&config, collection, epochs, seed, &out, p)
     });
     let (path, file) = super::follow_job(&mut job, Some(&interrupt))?;
     print_trained(&path, &a.config, "clouds", a.episodes, &file.report, started);
@@ -660,7 +662,7 @@ fn print_trained(
     what: &str,
     inputs: &str,
     episodes: usize,
-    report: &cnn::TrainReport,
+    report: &crate::tactile::fit::TrainReport,
     started: std::time::Instant,
 ) {
     let best = &report.epochs[report.best_epoch];
@@ -675,12 +677,12 @@ fn print_trained(
     );
 }
 
-fn import_cmd(req: crate::tactile::recorded::ImportRequest, data_dir: &Path) -> Result<ExitCode> {
+fn import_cmd(req: crate::tactile::tandem::recorded::ImportRequest, data_dir: &Path) -> Result<ExitCode> {
     let interrupt = crate::signals::Interrupt::install()?;
     let data = data_dir.to_path_buf();
     let source = req.source.clone();
     let mut job = crate::jobs::Job::start("importing trial logs", move |p: &crate::jobs::Progress| {
-        crate::tactile::recorded::import(&req, &data, p)
+        crate::tactile::tandem::recorded::import(&req, &data, p)
     });
     let imported = super::follow_job(&mut job, Some(&interrupt))?;
     for why in &imported.skipped {
@@ -699,7 +701,7 @@ fn judge_cmd(dir: &Path, data_dir: &Path, discriminator: Option<&Path>, json: bo
     let interrupt = crate::signals::Interrupt::install()?;
     let (run, data, file) = (dir.to_path_buf(), data_dir.to_path_buf(), discriminator.map(Path::to_path_buf));
     let mut job = crate::jobs::Job::start("judging the stored grids", move |p: &crate::jobs::Progress| {
-        setup::judge_run(&run, &data, file.as_deref(), p)
+        crate::tactile::tandem::setup::judge_run(&run, &data, file.as_deref(), p)
     });
     let (meta, name, j) = super::follow_job(&mut job, Some(&interrupt))?;
     if json {

@@ -7,10 +7,10 @@
 //! for both tasks: a [`CoTask`] brings the world, the networks and their files. Runs as a job with
 //! progress, writes checkpoints, and resumes from the last.
 
-use super::cnn::{TrainConfig, TrainReport};
 use super::discriminator::Discriminator;
 use super::ppo::{self, PolicyNet, PpoConfig, Rollout};
 use super::trials::{episode_object, episode_seed};
+use crate::tactile::fit::{TrainConfig, TrainReport};
 use anyhow::{Context, Result, bail};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -782,8 +782,8 @@ pub fn default_dir(data_dir: &Path, task: super::task::Task, name: &str) -> Path
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tactile::tandem::Tandem;
-    use crate::tactile::tandem2d::{Episode, Shape};
+    use crate::tactile::tandem::cotrain::Tandem;
+    use crate::tactile::tandem::world::{Episode, Shape};
 
     #[test]
     fn the_learning_curve_is_a_csv_with_an_empty_accuracy_before_the_first_retraining() {
@@ -850,12 +850,12 @@ mod tests {
     fn a_checkpoint_whose_numbers_no_loop_can_run_is_refused_naming_the_file_and_field() {
         let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
         let task = Tandem { shapes: &shapes };
-        let config = crate::tactile::tandem::CoTrainConfig {
+        let config = crate::tactile::tandem::cotrain::CoTrainConfig {
             envs: 2,
             steps: 8,
             total_steps: 16,
             prefill: 0,
-            ..crate::tactile::tandem::CoTrainConfig::small(2)
+            ..crate::tactile::tandem::cotrain::CoTrainConfig::small(2)
         };
         let dir = tempfile::tempdir().unwrap();
         co_train(&task, &config, dir.path(), None, Device::Cpu, &crate::jobs::Progress::unwatched()).unwrap();
@@ -869,7 +869,7 @@ mod tests {
         }
         // The configuration asked for is checked too, before anything is written.
         let other = tempfile::tempdir().unwrap();
-        let zero = crate::tactile::tandem::CoTrainConfig { steps: 0, ..config };
+        let zero = crate::tactile::tandem::cotrain::CoTrainConfig { steps: 0, ..config };
         let err = co_train(&task, &zero, other.path(), None, Device::Cpu, &crate::jobs::Progress::unwatched());
         assert!(format!("{:#}", err.err().unwrap()).contains("steps 0"));
         assert!(!other.path().join("checkpoint.json").exists());

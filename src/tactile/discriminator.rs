@@ -1,7 +1,7 @@
 //! Discriminators: from what the finger has learnt (a partial grid) to probabilities over the
 //! objects, and whether they are sure enough to end the episode (METHODS.md: 0.98).
 
-use super::tandem2d::Grid;
+use crate::tactile::tandem::world::Grid;
 use anyhow::Result;
 
 /// The probability at which a discriminator's answer ends an episode.

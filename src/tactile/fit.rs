@@ -3,13 +3,106 @@
 //! the lowest validation loss kept, early stopping, progress with cancel. Each network gives
 //! only its minibatch loss and its evaluation.
 
-use super::cnn::{EpochReport, TrainConfig, TrainReport};
 use anyhow::{Result, bail};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 use tch::Tensor;
 use tch::nn::{self, OptimizerConfig};
+
+/// How a discriminator trains: epochs at most, minibatch, Adam's rate, the share of episodes
+/// held out, the patience of early stopping and the seed of the order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    pub epochs: usize,
+    pub batch: usize,
+    pub lr: f64,
+    /// Fraction of the collection episodes held out.
+    pub validation: f64,
+    /// Epochs without a better validation loss before stopping.
+    pub patience: usize,
+    pub seed: i64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig { epochs: 8, batch: 64, lr: 1e-3, validation: 0.1, patience: 2, seed: 1 }
+    }
+}
+
+/// One epoch's losses and held-out accuracy.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochReport {
+    pub train_loss: f64,
+    pub validation_loss: f64,
+    pub validation_accuracy: f64,
+}
+
+/// What a training did: every epoch, the one kept and the examples on each side.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainReport {
+    pub epochs: Vec<EpochReport>,
+    /// The epoch whose weights were kept (lowest validation loss), from 0.
+    pub best_epoch: usize,
+    pub train_grids: usize,
+    pub validation_grids: usize,
+}
+
+/// A trained discriminator on disk, TANDEM's CNN or TANDEM3D's PointNet++ (`C` its network's
+/// configuration, `K` the collection it trained on): `<name>.json` with `<name>.safetensors`
+/// beside it, both 0600.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ModelFile<C, K> {
+    pub format: String,
+    pub version: u32,
+    pub config: C,
+    /// The objects' names, in class order.
+    pub objects: Vec<String>,
+    pub collection: K,
+    pub training: TrainConfig,
+    pub report: TrainReport,
+    pub software: String,
+    pub weights: String,
+}
+
+impl<C: Serialize, K: Serialize> ModelFile<C, K> {
+    /// Writes the weights of `vs` as `<dir>/<name>.safetensors` and this header, under `format`
+    /// and naming them, as `<dir>/<name>.json`; returns the header's path.
+    pub fn save(
+        &mut self,
+        format: &str,
+        vs: &nn::VarStore,
+        dir: &std::path::Path,
+        name: &str,
+    ) -> Result<std::path::PathBuf> {
+        use anyhow::Context;
+        crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        self.format = format.into();
+        self.weights = crate::intent::store::save_weights(vs, dir, name)?;
+        crate::intent::store::save_header(self, dir, name)
+    }
+}
+
+/// The mean cross-entropy and accuracy over the examples `idx`, `batch` at a time: `logits`
+/// gives a chunk's (without gradients), `labels` every example's class. The CNN and PointNet++
+/// are evaluated by this one loop.
+pub fn evaluate(
+    idx: &[usize],
+    batch: usize,
+    labels: &[i64],
+    device: tch::Device,
+    logits: impl Fn(&[usize]) -> Tensor,
+) -> Result<(f64, f64)> {
+    let (mut loss, mut correct) = (0.0, 0usize);
+    for chunk in idx.chunks(batch.max(1)) {
+        let truth = Tensor::from_slice(&chunk.iter().map(|i| labels[*i]).collect::<Vec<_>>()).to_device(device);
+        let logits = tch::no_grad(|| logits(chunk));
+        loss += logits.cross_entropy_for_logits(&truth).double_value(&[]) * chunk.len() as f64;
+        correct += logits.argmax(-1, false).eq_tensor(&truth).sum(tch::Kind::Int64).int64_value(&[]) as usize;
+    }
+    Ok((loss / idx.len() as f64, correct as f64 / idx.len() as f64))
+}
 
 /// Copies every variable of `src` into the same-named one of `dst` (both of one network's shape).
 fn copy_weights(dst: &nn::VarStore, src: &nn::VarStore) -> Result<()> {

@@ -1,16 +1,15 @@
 //! The trials monitor's engine: one episode at a time at a chosen speed, pause and single steps,
 //! an emergency stop that halts the robot, and replay of a finished episode: a simulated one from
 //! its seed and stored moves, a real one (imported from a robot's logs) from its stored grids.
-//! What is run is a [`Course`]: TANDEM's grid episodes here, TANDEM3D's contact clouds in
-//! `tandem3d::course`; the monitor owns the controls, the finished episodes and the run's file.
+//! What is run is a [`Course`]: TANDEM's grid episodes in `tandem::course`, TANDEM3D's contact
+//! clouds in `tandem3d::course`, GEOTACT's bin in `geotact::course`; the monitor owns the controls, the finished episodes and the run's file.
 //! Knows nothing of the terminal: it gives a [`MonitorSnapshot`], which the console maps to
 //! its view; it steps on a worker thread there (`jobs::Worker`), never on the UI's.
 
-use super::discriminator::{CONFIDENCE, Discriminator, Judgement};
+use super::discriminator::{CONFIDENCE, Judgement};
 use super::runs::{RunStatus, RunWriter};
-use super::scene::{GridScene, Scene};
-use super::tandem2d::{Action, Episode, Grid, MAX_ACTIONS};
-use super::trials::{Batch, EpisodeRecord, Trial};
+use super::scene::Scene;
+use super::trials::EpisodeRecord;
 use anyhow::Result;
 
 /// How often the monitor ticks (on its worker in the console).
@@ -130,17 +129,6 @@ pub struct Monitor {
 }
 
 impl Monitor {
-    /// Runs TANDEM's episodes `indices` of `batch`; each finished one goes to `writer` when given.
-    pub fn new(
-        method: &str,
-        batch: Batch,
-        discriminator: Box<dyn Discriminator>,
-        indices: Vec<usize>,
-        writer: Option<RunWriter>,
-    ) -> Monitor {
-        Monitor::of(method, Box::new(GridCourse::new(batch, discriminator)), indices, writer)
-    }
-
     /// Runs episodes `indices` of `course`; each finished one goes to `writer` when given.
     pub fn of(method: &str, course: Box<dyn Course>, indices: Vec<usize>, writer: Option<RunWriter>) -> Monitor {
         Monitor {
@@ -371,175 +359,21 @@ pub struct Ended {
     pub stored: Option<(std::path::PathBuf, RunStatus)>,
 }
 
-/// TANDEM's grid as the screen shows it, with the finger's cell.
-fn grid_scene(grid: &Grid, finger: Option<(usize, usize)>) -> Scene {
-    let side = super::tandem2d::GRID;
-    let cells = (0..side * side).map(|k| grid.get(k % side, k / side)).collect();
-    Scene::Grid(GridScene { cells, side, finger, explored: grid.explored() })
-}
-
-/// TANDEM's episodes: one trial of a batch at a time, judged by its discriminator.
-pub struct GridCourse {
-    batch: Batch,
-    /// The noise as shown, when not the batch's (an imported real run's).
-    noise: Option<String>,
-    discriminator: Box<dyn Discriminator>,
-    live: Option<Trial>,
-    replay: Option<GridReplay>,
-}
-
-struct GridReplay {
-    source: Replayed,
-    at: usize,
-    truth: usize,
-    /// A recorded episode holds a grid before its first action (one more than its actions).
-    first_before: bool,
-    judgement: Option<Judgement>,
-}
-
-/// What a replay steps through.
-enum Replayed {
-    /// The simulated episode again, from its seed, by its stored moves.
-    Simulated(Episode),
-    /// A recorded episode's stored grids; the one shown and the finger's cell.
-    Recorded { grid: Grid, finger: Option<(usize, usize)> },
-}
-
-impl GridCourse {
-    pub fn new(batch: Batch, discriminator: Box<dyn Discriminator>) -> GridCourse {
-        GridCourse { batch, discriminator, noise: None, live: None, replay: None }
-    }
-
-    /// The course with its noise shown as `noise` (`real robot` for an imported run).
-    pub fn labelled(self, noise: String) -> GridCourse {
-        GridCourse { noise: Some(noise), ..self }
-    }
-}
-
-impl Course for GridCourse {
-    fn names(&self) -> Vec<String> {
-        self.batch.shapes.iter().map(|s| s.name.clone()).collect()
-    }
-
-    fn noise(&self) -> String {
-        self.noise.clone().unwrap_or_else(|| super::trials::noise_text(self.batch.noise))
-    }
-
-    fn max_actions(&self) -> usize {
-        MAX_ACTIONS
-    }
-
-    fn begin(&mut self, index: usize) -> Result<()> {
-        self.live = Some(Trial::new(&self.batch, index)?);
-        Ok(())
-    }
-
-    fn live(&self) -> bool {
-        self.live.is_some()
-    }
-
-    fn advance(&mut self) -> Result<Option<EpisodeRecord>> {
-        super::trials::step_live(&self.batch, &mut self.live, self.discriminator.as_mut())
-    }
-
-    fn replay(&mut self, r: &EpisodeRecord) -> Result<()> {
-        let source = if r.steps.is_empty() {
-            Replayed::Simulated(Episode::new(&self.batch.shapes, r.object, r.seed, self.batch.noise)?)
-        } else {
-            Replayed::Recorded { grid: Grid::default(), finger: None }
-        };
-        let first_before = r.steps.len() > r.actions;
-        self.replay = Some(GridReplay { source, at: 0, truth: r.object, first_before, judgement: None });
-        Ok(())
-    }
-
-    fn replay_step(&mut self, record: &EpisodeRecord) -> Result<bool> {
-        let Some(r) = &mut self.replay else { return Ok(false) };
-        let changed = match &mut r.source {
-            Replayed::Simulated(episode) => {
-                let Some(ch) = record.moves.chars().nth(r.at).filter(|c| *c != super::trials::DECLARED) else {
-                    return Ok(false);
-                };
-                let Some(a) = Action::from_symbol(ch) else {
-                    anyhow::bail!("episode {}: `{ch}` is not a move", record.index);
-                };
-                episode.step(a)?.revealed
-            }
-            Replayed::Recorded { grid, finger } => {
-                let Some(step) = record.steps.get(r.at) else { return Ok(false) };
-                let next = Grid::from_text(&step.grid)
-                    .map_err(|e| anyhow::anyhow!("episode {}, grid {}: {e}", record.index, r.at))?;
-                *finger = match step.finger.map(|[i, j]| (i as usize, j as usize)) {
-                    Some((i, j)) if i >= super::tandem2d::GRID || j >= super::tandem2d::GRID => {
-                        anyhow::bail!(
-                            "episode {}, grid {}: the finger's cell [{i}, {j}] is off the grid",
-                            record.index,
-                            r.at
-                        )
-                    }
-                    cell => cell,
-                };
-                std::mem::replace(grid, next) != *grid
-            }
-        };
-        if changed || r.judgement.is_none() {
-            let grid = match &r.source {
-                Replayed::Simulated(e) => e.grid(),
-                Replayed::Recorded { grid, .. } => grid,
-            };
-            r.judgement = self.discriminator.judge(&[grid])?.pop();
-        }
-        r.at += 1;
-        Ok(true)
-    }
-
-    fn leave_replay(&mut self) -> bool {
-        self.replay.take().is_some()
-    }
-
-    fn replaying(&self) -> bool {
-        self.replay.is_some()
-    }
-
-    fn idle(&self) -> Scene {
-        grid_scene(&Grid::default(), None)
-    }
-
-    fn shown(&self) -> Option<Shown<'_>> {
-        if let Some(r) = &self.replay {
-            return Some(match &r.source {
-                Replayed::Simulated(e) => Shown {
-                    scene: grid_scene(e.grid(), Some(e.finger())),
-                    actions: e.actions,
-                    truth: r.truth,
-                    judgement: r.judgement.as_ref(),
-                },
-                // A recorded grid per action, and one before the first if the log holds it.
-                Replayed::Recorded { grid, finger } => Shown {
-                    scene: grid_scene(grid, *finger),
-                    actions: if r.first_before { r.at.saturating_sub(1) } else { r.at },
-                    truth: r.truth,
-                    judgement: r.judgement.as_ref(),
-                },
-            });
-        }
-        let t = self.live.as_ref()?;
-        let e = &t.episode;
-        Some(Shown {
-            scene: grid_scene(e.grid(), Some(e.finger())),
-            actions: e.actions,
-            truth: e.object,
-            judgement: t.judgement.as_ref(),
-        })
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    use super::super::icp::{Icp, IcpConfig};
-    use super::super::tandem2d::{Cell, Shape};
-    use super::super::trials::{self, heuristic_factory};
     use super::*;
+    use crate::tactile::discriminator::Discriminator;
+    use crate::tactile::tandem::course::GridCourse;
+    use crate::tactile::tandem::icp::{Icp, IcpConfig};
+    use crate::tactile::tandem::trials::{Batch, heuristic_factory};
+    use crate::tactile::tandem::world::Grid;
+    use crate::tactile::tandem::world::{Cell, Shape};
+    use crate::tactile::trials;
+
+    /// TANDEM's episodes `indices` of `batch` in the monitor.
+    fn grid_monitor(method: &str, batch: Batch, judge: Box<dyn Discriminator>, indices: Vec<usize>) -> Monitor {
+        Monitor::of(method, Box::new(GridCourse::new(batch, judge)), indices, None)
+    }
 
     #[test]
     fn on_its_worker_the_monitor_steps_off_the_callers_thread_and_the_stop_holds_it() {
@@ -549,7 +383,7 @@ mod tests {
             let icp = Box::new(Icp::new(&shapes, IcpConfig::default()));
             let explorer = heuristic_factory("edge-follower");
             let b = Batch { shapes, explorer, noise: 0.0, seed: 4, parallel: 1 };
-            Ok(Monitor::new("edge-icp", b, icp, vec![0, 1], None))
+            Ok(grid_monitor("edge-icp", b, icp, vec![0, 1]))
         };
         let w = Worker::spawn("monitor", open, None).unwrap();
         assert_eq!(w.settle().actions, 0, "nothing moves before a tick");
@@ -578,7 +412,7 @@ mod tests {
             seed: 4,
             parallel: 1,
         };
-        let mut m = Monitor::new("edge-icp", b, icp, vec![0, 1, 2], None);
+        let mut m = grid_monitor("edge-icp", b, icp, vec![0, 1, 2]);
         m.apply(MonitorAction::TogglePause).unwrap();
         m.tick().unwrap();
         assert_eq!(m.snapshot().actions, 0, "paused: nothing moves");
@@ -609,7 +443,7 @@ mod tests {
         // The same episodes as the batch runner gives.
         let mut icp = Icp::new(&shapes, IcpConfig::default());
         let mut batch_records = Vec::new();
-        let b = trials::Batch {
+        let b = Batch {
             shapes: shapes.clone(),
             explorer: heuristic_factory("edge-follower"),
             noise: 0.0,
@@ -650,7 +484,7 @@ mod tests {
 
     #[test]
     fn a_recorded_episode_replays_its_stored_grids_and_finger() {
-        use super::super::trials::RecordedStep;
+        use crate::tactile::trials::RecordedStep;
         let shapes = vec![Shape::rectangle("bar", 0.14, 0.03), Shape::rectangle("square", 0.06, 0.06)];
         let mut grids = vec![Grid::default()];
         let mut g = Grid::default();
@@ -665,7 +499,7 @@ mod tests {
             .collect();
         let record = EpisodeRecord { object: 1, actions: 2, steps, grid: grids[2].to_text(), ..Default::default() };
         let batch = Batch { shapes, explorer: heuristic_factory("random-walk"), noise: 0.0, seed: 0, parallel: 1 };
-        let undecided = Box::new(super::super::discriminator::Undecided { objects: 2 });
+        let undecided = Box::new(crate::tactile::discriminator::Undecided { objects: 2 });
         let course = Box::new(GridCourse::new(batch, undecided));
         let mut m = Monitor::replaying("tandem", course, vec![record]).unwrap();
         assert!(m.snapshot().title.starts_with("recorded replay of episode 0"));

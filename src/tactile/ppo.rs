@@ -40,11 +40,25 @@ impl super::cotrain::Heads for PolicyConfig {
 impl PolicyConfig {
     /// The discriminator's trunk on the explorer's three planes (free, contact, finger).
     pub fn paper(actions: i64) -> Self {
-        PolicyConfig { channels: 3, side: super::tandem2d::GRID as i64, conv1: 32, conv2: 64, hidden: 128, actions }
+        PolicyConfig {
+            channels: 3,
+            side: crate::tactile::tandem::world::GRID as i64,
+            conv1: 32,
+            conv2: 64,
+            hidden: 128,
+            actions,
+        }
     }
 
     pub fn small(actions: i64) -> Self {
-        PolicyConfig { channels: 3, side: super::tandem2d::GRID as i64, conv1: 8, conv2: 16, hidden: 64, actions }
+        PolicyConfig {
+            channels: 3,
+            side: crate::tactile::tandem::world::GRID as i64,
+            conv1: 8,
+            conv2: 16,
+            hidden: 64,
+            actions,
+        }
     }
 }
 

@@ -138,7 +138,7 @@ pub fn table(dirs: &[PathBuf]) -> Result<(Vec<Row>, Vec<String>)> {
             }
         }
     }
-    let order = |m: &str| super::trials::PAPER.iter().position(|(p, _)| *p == m).unwrap_or(usize::MAX);
+    let order = |m: &str| super::tandem::trials::PAPER.iter().position(|(p, _)| *p == m).unwrap_or(usize::MAX);
     // TANDEM's rows first, then TANDEM3D's, each in the paper's order.
     groups.sort_by(|a, b| {
         (a.0.3, a.0.4, order(&a.0.0), &a.0.0, a.0.2, &a.0.1).cmp(&(b.0.3, b.0.4, order(&b.0.0), &b.0.0, b.0.2, &b.0.1))

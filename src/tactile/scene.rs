@@ -1,7 +1,7 @@
 //! What the monitor shows of an episode, as domain data: the app maps it to the screens'
 //! view types (tactile knows nothing of the terminal).
 
-use super::tandem2d::Cell;
+use crate::tactile::tandem::world::Cell;
 
 /// What the finger has learnt, as the task keeps it.
 #[derive(Debug, Clone, PartialEq)]

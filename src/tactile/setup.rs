@@ -1,26 +1,18 @@
 //! A trial run from what the experimenter chose (method, noise, episodes, seed, discriminator,
 //! policy, objects) or from a stopped run's folder: checked, opened into its writer, the episodes
-//! it has, the batch and the discriminator, and run to its end as a background job. The command
-//! line and the console start runs only here, so they cannot drift apart.
+//! it has and its task's work, and run to its end as a background job. The command line and the
+//! console start runs only here, so they cannot drift apart; what differs between the tasks each
+//! task's own `setup` says ([`TrialTask`]).
 
-use super::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, TrainConfig};
-use super::cotrain::CoTask;
-use super::discriminator::{Discriminator, Undecided};
-use super::geotact;
-use super::icp::{Icp, IcpConfig};
-use super::monitor::{Course, GridCourse, Monitor};
+use super::monitor::{Course, Monitor};
 use super::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
-use super::tandem2d::Shape;
-use super::tandem3d::cotrain::{PpoExplorer3, Tandem3};
-use super::tandem3d::course::CloudCourse;
-use super::tandem3d::icp::{self as icp3, Icp3};
-use super::tandem3d::pointnet::{self, Collection3, PointNet, PointNetConfig, PointNetFile};
-use super::tandem3d::trials::{Batch3, ExplorerFactory3, Judge3};
-use super::tandem3d::{Noise3, Object3};
+use super::tandem::cnn::Collection;
+use super::tandem::icp::IcpConfig;
+use super::tandem3d::pointnet::Collection3;
 use super::task::Task;
-use super::trials::{self, Batch, DiscriminatorKind, EpisodeRecord, ExplorerFactory, Method, Row};
+use super::trials::{EpisodeRecord, Method, Row};
 use crate::jobs::Progress;
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
 
 /// libtorch threads while a run judges its grids, by default. On the 2-core machine two threads
@@ -137,20 +129,7 @@ impl Default for FirstUseBudget {
 /// [`train_first_use`] before [`open`]ing the run.
 pub fn needs_first_use(start: &Start, data_dir: &Path) -> Result<Option<FirstUse>> {
     let Start::New(r) = start else { return Ok(None) };
-    if r.task == Task::Geotact {
-        return Ok(None);
-    }
-    if r.task == Task::Tandem3d {
-        let file = default_pointnet(data_dir);
-        let pointnet = check(r)?.discriminator == DiscriminatorKind::PointNet;
-        let uses_default = pointnet && r.discriminator.is_none() && r.policy.is_none();
-        return Ok((uses_default && !file.exists()).then_some(FirstUse::PointNet(file)));
-    }
-    let method = Method::by_name(&r.method)?;
-    let file = default_discriminator(data_dir);
-    let uses_default =
-        method.discriminator == DiscriminatorKind::Cnn && r.discriminator.is_none() && r.policy.is_none();
-    Ok((uses_default && !file.exists()).then_some(FirstUse::Cnn(file)))
+    r.task.trial().first_use(r, data_dir)
 }
 
 /// Trains the default discriminator once, with progress, on `budget`; later runs reuse it.
@@ -161,72 +140,21 @@ pub fn train_first_use(
     budget: FirstUseBudget,
     progress: &Progress,
 ) -> Result<f64> {
-    let (file, collection) = match first {
-        FirstUse::Cnn(file) => (file, budget.cnn),
-        FirstUse::PointNet(file) => return train_first_pointnet(file, budget.pointnet, progress),
-    };
-    let shapes = Shape::load_set(objects)?;
-    progress.note(format!(
-        "no discriminator yet: training the default CNN once ({} episodes of {}), saved as {}; \
-         `orthotact trials train-discriminator` trains a better one",
-        collection.episodes,
-        collection.explorers.join(", "),
-        file.display()
-    ));
-    let request = cnn::DiscriminatorRequest {
-        config: CnnConfig::by_name("small", shapes.len() as i64)?,
-        shapes,
-        collection,
-        training: TrainConfig { epochs: 6, ..Default::default() },
-        out: file.to_path_buf(),
-        device: crate::learn::default_device(),
-    };
-    let report = cnn::train_discriminator(request, progress)?.file.report;
-    let accuracy = report.epochs[report.best_epoch].validation_accuracy;
-    progress.note(format!("trained: held-out accuracy {:.1} % over all partial grids", accuracy * 100.0));
-    Ok(accuracy)
-}
-
-/// `trials train-discriminator --task tandem3d`: PointNet++ (`config`) on the clouds of
-/// `collection`, `epochs` at most (the best held-out epoch kept), written to `out`.
-pub fn train_pointnet(
-    config: &str,
-    collection: Collection3,
-    epochs: usize,
-    seed: i64,
-    out: &Path,
-    progress: &Progress,
-) -> Result<(PathBuf, PointNetFile)> {
-    let objects = Object3::paper_set();
-    let config = PointNetConfig::by_name(config, objects.len() as i64)?;
-    let training = TrainConfig { epochs, seed, batch: 32, patience: 3, ..Default::default() };
-    let (_, header, path) = pointnet::train_discriminator(&objects, config, collection, training, out, progress)?;
-    Ok((path, header))
-}
-
-fn train_first_pointnet(file: &Path, collection: Collection3, progress: &Progress) -> Result<f64> {
-    let objects = Object3::paper_set();
-    progress.note(format!(
-        "no TANDEM3D discriminator yet: training the default PointNet++ once ({} episodes of {}), saved as {}",
-        collection.episodes,
-        collection.explorers.join(", "),
-        file.display()
-    ));
-    let training = TrainConfig { epochs: 8, batch: 32, patience: 3, ..Default::default() };
-    let config = PointNetConfig::small(objects.len() as i64);
-    let (_, header, _) = pointnet::train_discriminator(&objects, config, collection, training, file, progress)?;
-    let accuracy = header.report.epochs[header.report.best_epoch].validation_accuracy;
-    progress.note(format!("trained: held-out accuracy {:.1} % over all partial clouds", accuracy * 100.0));
-    Ok(accuracy)
+    match first {
+        FirstUse::Cnn(file) => super::tandem::setup::train_first_cnn(file, objects, budget.cnn, progress),
+        FirstUse::PointNet(file) => super::tandem3d::setup::train_first_pointnet(file, budget.pointnet, progress),
+    }
 }
 
 /// Checks a request against what is stored, without opening anything: the names and ranges,
 /// the policy's variant, the discriminator's objects. The console checks before it starts a job.
 pub fn check(r: &RunRequest) -> Result<Method> {
-    if r.task == Task::Geotact {
-        return check_geotact(r);
-    }
-    if r.bed.is_some() {
+    r.task.trial().check(r)
+}
+
+/// What every task checks of a request: a noise probability, an episode, no bed outside GEOTACT.
+pub fn check_common(r: &RunRequest) -> Result<()> {
+    if r.bed.is_some() && r.task != Task::Geotact {
         bail!("--bed: GEOTACT's granular bed; --task {} has none", r.task);
     }
     if !(0.0..=1.0).contains(&r.noise) {
@@ -235,36 +163,25 @@ pub fn check(r: &RunRequest) -> Result<Method> {
     if r.episodes == 0 {
         bail!("--episodes 0: a run needs at least one episode");
     }
-    let three = r.task == Task::Tandem3d;
-    let method = if three {
-        let Some(method) = trials::METHODS_3D.iter().find(|m| m.name == r.method) else {
-            let names: Vec<&str> = trials::METHODS_3D.iter().map(|m| m.name).collect();
-            bail!("--task tandem3d: unknown method `{}` (one of {})", r.method, names.join(", "));
-        };
-        if r.objects.is_some() {
-            bail!("--task tandem3d runs on the ten built-in YCB objects: no --objects");
-        }
-        *method
-    } else {
-        Method::by_name(&r.method)?
-    };
+    Ok(())
+}
+
+/// A learnt explorer's checkpoint (of co-training `format`) checked against the method (its
+/// variant) and the objects it is to explore; a heuristic method is refused a checkpoint.
+pub fn check_policy(
+    r: &RunRequest,
+    method: &Method,
+    format: &str,
+    objects: impl FnOnce() -> Result<Vec<String>>,
+) -> Result<()> {
     match (method.explorer, &r.policy) {
         ("ppo", Some(p)) => {
             let want = super::cotrain::Variant::by_name(method.name)?;
-            let format = if three {
-                <super::tandem3d::cotrain::Tandem3 as CoTask>::FORMAT
-            } else {
-                <super::tandem::Tandem as CoTask>::FORMAT
-            };
             let (variant, trained_on) = super::cotrain::checkpoint_variant(p, format)?;
             if variant != want {
                 bail!("--policy {}: a {:?} checkpoint, not {}", p.display(), variant, method.name);
             }
-            let names: Vec<String> = if three {
-                Object3::paper_set().into_iter().map(|o| o.name).collect()
-            } else {
-                Shape::load_set(r.objects.as_deref())?.into_iter().map(|s| s.name).collect()
-            };
+            let names = objects()?;
             if trained_on != names {
                 bail!("--policy {}: trained on objects {trained_on:?}, not these {names:?}", p.display());
             }
@@ -272,65 +189,35 @@ pub fn check(r: &RunRequest) -> Result<Method> {
         ("ppo", None) => bail!(
             "{}: give the co-training checkpoint (--policy DIR; `orthotact trials train-tandem{}` makes one)",
             method.name,
-            if three { " --task tandem3d" } else { "" }
+            if r.task == Task::Tandem { String::new() } else { format!(" --task {}", r.task) }
         ),
         (_, Some(_)) => bail!("--policy: {} does not use a learnt explorer", method.name),
         _ => {}
     }
-    Ok(method)
-}
-
-/// [`check`] for GEOTACT: its methods, bed and checkpoint.
-fn check_geotact(r: &RunRequest) -> Result<Method> {
-    let method = geotact::trials::method(&r.method)?;
-    if r.noise != 0.0 {
-        bail!("--noise: GEOTACT's trials read the fingers as they are (its noise is the training's)");
-    }
-    if r.episodes == 0 {
-        bail!("--episodes 0: a run needs at least one episode");
-    }
-    if r.objects.is_some() || r.discriminator.is_some() {
-        bail!(
-            "--task geotact runs on its seven built-in YCB objects, and nothing judges: no --objects, no --discriminator"
-        );
-    }
-    geotact::BedConfig::by_name(r.bed.as_deref().unwrap_or(geotact::DEFAULT_BED))?;
-    match (method.explorer, &r.policy) {
-        ("ppo", Some(p)) => {
-            let head: geotact::policy::Checkpoint = crate::intent::store::load_header(
-                &p.join("checkpoint.json"),
-                geotact::policy::FORMAT,
-                |c: &geotact::policy::Checkpoint| &c.format,
-            )?;
-            if head.variant() != method.name {
-                bail!("--policy {}: a {} checkpoint, not {}", p.display(), head.variant(), method.name);
-            }
-        }
-        ("ppo", None) => bail!(
-            "{}: give the policy's checkpoint (--policy DIR; `orthotact trials train-geotact --variant {}` makes one)",
-            method.name,
-            method.name
-        ),
-        (_, Some(_)) => bail!("--policy: {} does not use a learnt policy", method.name),
-        _ => {}
-    }
-    Ok(method)
+    Ok(())
 }
 
 /// A run opened for writing: new, or resumed with the episodes it has.
 pub struct OpenRun {
     pub writer: RunWriter,
     pub done: Vec<EpisodeRecord>,
-    pub work: Work,
+    pub work: Box<dyn Work>,
     /// libtorch threads while it runs ([`INFERENCE_THREADS`] unless set).
     pub threads: i32,
 }
 
-/// A run's episodes to play: its task's batch and discriminator.
-pub enum Work {
-    Tandem { batch: Batch, discriminator: Box<dyn Discriminator> },
-    Tandem3d { batch: Batch3, discriminator: Box<Judge3> },
-    Geotact { course: geotact::trials::Course },
+/// A run's episodes to play, as its task opened them: its batch and what judges it.
+pub trait Work {
+    /// The episodes one at a time, in the trials monitor.
+    fn into_course(self: Box<Self>) -> Box<dyn Course>;
+    /// Every episode of `todo`, side by side as the task opened them; `finished` stores each as
+    /// it ends and says whether to go on.
+    fn run(
+        self: Box<Self>,
+        todo: &[usize],
+        progress: &Progress,
+        finished: &mut dyn FnMut(EpisodeRecord) -> Result<bool>,
+    ) -> Result<()>;
 }
 
 /// How a run ended.
@@ -347,205 +234,18 @@ pub struct Finished {
 pub fn open(start: Start, data_dir: &Path, parallel: usize) -> Result<OpenRun> {
     let (writer, done) = match start {
         Start::Resume(dir) => RunWriter::resume(&dir)?,
-        Start::New(r) => (RunWriter::create(data_dir, describe(&r, data_dir)?)?, Vec::new()),
+        Start::New(r) => {
+            let method = check(&r)?;
+            (RunWriter::create(data_dir, r.task.trial().describe(&r, method, data_dir)?)?, Vec::new())
+        }
     };
-    let meta = &writer.meta;
-    let work = if meta.task == Task::Geotact {
-        Work::Geotact { course: geotact_course(meta, &writer.dir, data_dir, parallel)? }
-    } else if meta.task == Task::Tandem3d {
-        let objects = run_objects3(meta, &writer.dir)?;
-        let (discriminator, explorer) = tools3(meta, &objects, &writer.dir, None, false)?;
-        let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel };
-        Work::Tandem3d { batch, discriminator }
-    } else {
-        let shapes = run_shapes(meta, &writer.dir)?;
-        let (discriminator, explorer) = tools(meta, &shapes)?;
-        Work::Tandem { batch: Batch { shapes, explorer, noise: meta.noise, seed: meta.seed, parallel }, discriminator }
-    };
+    let work = writer.meta.task.trial().open(&writer.meta, &writer.dir, data_dir, parallel)?;
     Ok(OpenRun { writer, done, work, threads: INFERENCE_THREADS })
 }
 
-/// A stored TANDEM3D run's judge (its own, or `discriminator`'s PointNet++ for a replay) and
-/// the factory of its explorers (its checkpoint's policy, or its heuristic). A `replay` plays
-/// the stored moves: it needs no explorer, so a moved checkpoint does not stop it.
-fn tools3(
-    meta: &RunMeta,
-    objects: &[Object3],
-    dir: &Path,
-    discriminator: Option<&Path>,
-    replay: bool,
-) -> Result<(Box<Judge3>, ExplorerFactory3)> {
-    let Some(method) = trials::METHODS_3D.iter().find(|m| m.name == meta.method) else {
-        bail!("{}: `{}` is not a TANDEM3D method this version runs", dir.display(), meta.method);
-    };
-    let judge: Box<Judge3> = match (discriminator, meta.discriminator.kind) {
-        (Some(file), _) => Box::new(load_pointnet(file, objects)?.0),
-        (None, DiscriminatorKind::PointNet) => {
-            let file = meta
-                .discriminator
-                .file
-                .as_deref()
-                .with_context(|| format!("{}: run.json names no PointNet++ file", dir.display()))?;
-            Box::new(load_pointnet(Path::new(file), objects)?.0)
-        }
-        (None, DiscriminatorKind::Icp) => Box::new(Icp3::new(objects, icp3::config())),
-        (None, DiscriminatorKind::None) => Box::new(Undecided { objects: objects.len() }),
-        (None, other) => bail!("{}: a TANDEM3D run judged by {other:?}", dir.display()),
-    };
-    let factory: ExplorerFactory3 = match (&meta.policy, method.explorer) {
-        _ if replay => super::tandem3d::trials::heuristic_factory("random-walk"),
-        (Some(policy), _) => {
-            let task = Tandem3 { objects };
-            let device = crate::learn::default_device();
-            let net = std::rc::Rc::new(super::cotrain::load_checkpoint(&task, Path::new(policy), device)?.0);
-            Box::new(move |seed| Ok(Box::new(PpoExplorer3::new(net.clone(), seed)) as _))
-        }
-        (None, "ppo") => bail!("{}: run.json names no policy for {}", dir.display(), meta.method),
-        (None, explorer) => super::tandem3d::trials::heuristic_factory(explorer),
-    };
-    Ok((judge, factory))
-}
-
-/// The built-in YCB objects, checked against those a run started with, in the world it ran in.
-fn run_objects3(meta: &RunMeta, dir: &Path) -> Result<Vec<Object3>> {
-    if meta.world != Some(super::tandem3d::WORLD_VERSION) {
-        bail!(
-            "{}: made in TANDEM3D world {} and this version's is {}: its episodes would not be the same \
-             (the table still reads it; start a new run to resume or replay)",
-            dir.display(),
-            meta.world.unwrap_or(1),
-            super::tandem3d::WORLD_VERSION
-        );
-    }
-    let objects = Object3::paper_set();
-    let names: Vec<String> = objects.iter().map(|o| o.name.clone()).collect();
-    if names != meta.object_names {
-        bail!("{}: the run was on objects {:?}, but this version's are {:?}", dir.display(), meta.object_names, names);
-    }
-    Ok(objects)
-}
-
-/// Where settled GEOTACT beds are cached.
-pub fn beds_dir(data_dir: &Path) -> PathBuf {
-    runs::runs_dir(data_dir).join("geotact-beds")
-}
-
-/// The settled bed of `seed` and the force filter's threshold calibrated in it, both from the
-/// cache when they are there (settling the paper bed takes minutes).
-pub fn geotact_bed(bed: &geotact::BedConfig, seed: u64, data_dir: &Path) -> Result<(Vec<[f32; 3]>, f32)> {
-    let cache = beds_dir(data_dir);
-    let grains = geotact::bed::settled(bed, seed, Some(&cache))?;
-    let threshold = geotact::calibrate::cached_threshold(bed, seed, &grains, Some(&cache))?;
-    Ok((grains, threshold))
-}
-
-/// Settles a new GEOTACT run's bed into the cache before the run opens, so the console can do
-/// it as a job and then open the watched run at once. Returns the threshold in newtons.
-pub fn prepare_bed(r: &RunRequest, data_dir: &Path) -> Result<f64> {
-    let bed = geotact::BedConfig::by_name(r.bed.as_deref().unwrap_or(geotact::DEFAULT_BED))?;
-    Ok(geotact_bed(&bed, r.seed, data_dir)?.1 as f64)
-}
-
-/// A stored GEOTACT run's episodes: its bed settled (or from the cache), the filter calibrated
-/// in it, and its drivers.
-fn geotact_course(meta: &RunMeta, dir: &Path, data_dir: &Path, parallel: usize) -> Result<geotact::trials::Course> {
-    let objects = Object3::geotact_set();
-    let names: Vec<String> = objects.iter().map(|o| o.name.clone()).collect();
-    if names != meta.object_names {
-        bail!("{}: the run was on objects {:?}, but this version's are {:?}", dir.display(), meta.object_names, names);
-    }
-    if meta.world != Some(geotact::WORLD_VERSION) {
-        bail!(
-            "{}: made in GEOTACT world {:?}, this version's is {}: its episodes would not be the same",
-            dir.display(),
-            meta.world,
-            geotact::WORLD_VERSION
-        );
-    }
-    let bed = geotact::BedConfig::by_name(meta.bed.as_deref().unwrap_or(geotact::DEFAULT_BED))?;
-    let (grains, threshold) = geotact_bed(&bed, meta.seed, data_dir)?;
-    let net = match &meta.policy {
-        Some(p) => Some(std::rc::Rc::new(geotact::policy::load(Path::new(p), &objects)?.0)),
-        None => None,
-    };
-    let driver = geotact::trials::driver_factory(&meta.method, net)?;
-    Ok(geotact::trials::Course { objects, bed, grains, threshold, driver, seed: meta.seed, parallel })
-}
-
-/// The run's description, before it has a folder.
-fn describe(r: &RunRequest, data_dir: &Path) -> Result<RunMeta> {
-    let method = check(r)?;
-    if r.task == Task::Geotact {
-        let bed = r.bed.clone().unwrap_or_else(|| geotact::DEFAULT_BED.into());
-        let info = DiscriminatorInfo {
-            kind: DiscriminatorKind::Lift,
-            file: None,
-            description: format!("none: an episode succeeds when its grasp lifts the object ({bed} bed)"),
-        };
-        let names = Object3::geotact_set().into_iter().map(|o| o.name).collect();
-        let mut meta = new_meta(r, method, info, "built-in".into(), names);
-        meta.bed = Some(bed);
-        meta.world = Some(geotact::WORLD_VERSION);
-        return Ok(meta);
-    }
-    if r.task == Task::Tandem3d {
-        let objects = Object3::paper_set();
-        let info = match method.discriminator {
-            DiscriminatorKind::Icp => DiscriminatorInfo {
-                kind: DiscriminatorKind::Icp,
-                file: None,
-                description: icp_description(&icp3::config(), Some(icp3::MODEL_POINTS)),
-            },
-            DiscriminatorKind::None => DiscriminatorInfo {
-                kind: DiscriminatorKind::None,
-                file: None,
-                description: "none: the agent names the object".into(),
-            },
-            _ => {
-                let own = r.policy.as_ref().map(|p| p.join("discriminator.json"));
-                let file = r.discriminator.clone().or(own).unwrap_or_else(|| default_pointnet(data_dir));
-                let (_, header) = load_pointnet(&file, &objects)?;
-                DiscriminatorInfo {
-                    kind: DiscriminatorKind::PointNet,
-                    file: Some(file.display().to_string()),
-                    description: pointnet_description(&header),
-                }
-            }
-        };
-        let names = objects.iter().map(|o| o.name.clone()).collect();
-        return Ok(new_meta(r, method, info, "built-in".into(), names));
-    }
-    let shapes = Shape::load_set(r.objects.as_deref())?;
-    let discriminator = r.discriminator.clone().or_else(|| r.policy.as_ref().map(|p| p.join("discriminator.json")));
-    let info = match method.discriminator {
-        DiscriminatorKind::Icp => DiscriminatorInfo {
-            kind: DiscriminatorKind::Icp,
-            file: None,
-            description: icp_description(&IcpConfig::default(), None),
-        },
-        DiscriminatorKind::None => DiscriminatorInfo {
-            kind: DiscriminatorKind::None,
-            file: None,
-            description: "none: the agent names the object".into(),
-        },
-        DiscriminatorKind::Cnn => {
-            let file = discriminator.unwrap_or_else(|| default_discriminator(data_dir));
-            let (_, header) = load_cnn(&file, &shapes)?;
-            DiscriminatorInfo {
-                kind: DiscriminatorKind::Cnn,
-                file: Some(file.display().to_string()),
-                description: cnn_description(&header),
-            }
-        }
-        DiscriminatorKind::PointNet => bail!("{}: PointNet++ judges TANDEM3D runs only", method.name),
-        DiscriminatorKind::Recorded => bail!("{}: a method of the robot's logs, not one to run", method.name),
-        DiscriminatorKind::Lift => bail!("{}: a GEOTACT method (--task geotact)", method.name),
-    };
-    let objects = r.objects.as_ref().map_or("built-in".into(), |p| p.display().to_string());
-    Ok(new_meta(r, method, info, objects, shapes.iter().map(|s| s.name.clone()).collect()))
-}
-
-fn new_meta(
+/// A new run's description, before it has a folder: what each task adds (its discriminator, its
+/// objects, its world) goes in beside what every run stores.
+pub fn new_meta(
     r: &RunRequest,
     method: Method,
     discriminator: DiscriminatorInfo,
@@ -565,7 +265,7 @@ fn new_meta(
         noise: r.noise,
         episodes: r.episodes,
         seed: r.seed,
-        world: (r.task == Task::Tandem3d).then_some(super::tandem3d::WORLD_VERSION),
+        world: None,
         bed: None,
         source: None,
         software: crate::session::Software::current(),
@@ -575,48 +275,12 @@ fn new_meta(
     }
 }
 
-/// The run's objects, as they were when it started.
-fn run_shapes(meta: &RunMeta, dir: &Path) -> Result<Vec<Shape>> {
-    let shapes = Shape::load_set((meta.objects != "built-in").then(|| Path::new(&meta.objects)))?;
-    let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
+/// The built-in objects of a task, checked against those a stored run started with.
+pub fn same_objects(meta: &RunMeta, dir: &Path, names: Vec<String>) -> Result<()> {
     if names != meta.object_names {
-        bail!(
-            "{}: the run was on objects {:?}, but {} now holds {:?}",
-            dir.display(),
-            meta.object_names,
-            meta.objects,
-            names
-        );
+        bail!("{}: the run was on objects {:?}, but this version's are {:?}", dir.display(), meta.object_names, names);
     }
-    Ok(shapes)
-}
-
-/// The discriminator a run names, and the factory of its explorers (the run's learnt policy, or
-/// its heuristic).
-fn tools(meta: &RunMeta, shapes: &[Shape]) -> Result<(Box<dyn Discriminator>, ExplorerFactory)> {
-    let disc: Box<dyn Discriminator> = match meta.discriminator.kind {
-        DiscriminatorKind::Icp => Box::new(Icp::new(shapes, IcpConfig::default())),
-        DiscriminatorKind::None => Box::new(Undecided { objects: shapes.len() }),
-        DiscriminatorKind::Cnn => {
-            let file = meta.discriminator.file.as_deref().context("run.json names no CNN file")?;
-            Box::new(load_cnn(Path::new(file), shapes)?.0)
-        }
-        DiscriminatorKind::PointNet => bail!("run.json: PointNet++ judges TANDEM3D runs only"),
-        DiscriminatorKind::Recorded => {
-            bail!("run.json: a run imported from a robot's logs; `trials watch --replay` shows it")
-        }
-        DiscriminatorKind::Lift => bail!("run.json: a GEOTACT run"),
-    };
-    let factory: ExplorerFactory = match &meta.policy {
-        Some(dir) => {
-            let task = super::tandem::Tandem { shapes };
-            let device = crate::learn::default_device();
-            let policy = std::rc::Rc::new(super::cotrain::load_checkpoint(&task, Path::new(dir), device)?.0);
-            Box::new(move |seed| Ok(Box::new(super::tandem::PpoExplorer::new(policy.clone(), seed)) as _))
-        }
-        None => trials::heuristic_factory(Method::by_name(&meta.method)?.explorer),
-    };
-    Ok((disc, factory))
+    Ok(())
 }
 
 impl OpenRun {
@@ -631,18 +295,8 @@ impl OpenRun {
         let todo = self.todo();
         let OpenRun { writer, work, threads, .. } = self;
         let method = writer.meta.method.clone();
-        let course: Box<dyn Course> = match work {
-            Work::Tandem { batch, discriminator } => {
-                Box::new(GridCourse::new(Batch { parallel: 1, ..batch }, discriminator))
-            }
-            Work::Tandem3d { batch, discriminator } => {
-                Box::new(CloudCourse::new(Batch3 { parallel: 1, ..batch }, discriminator))
-            }
-            Work::Geotact { course } => {
-                Box::new(geotact::course::BinCourse::new(geotact::trials::Course { parallel: 1, ..course }))
-            }
-        };
-        Ok(Monitor::of(&method, course, todo, Some(writer)).with_threads(crate::learn::TorchThreads::set(threads)))
+        Ok(Monitor::of(&method, work.into_course(), todo, Some(writer))
+            .with_threads(crate::learn::TorchThreads::set(threads)))
     }
 
     /// Runs every episode left, storing each as it ends, with progress over the episodes left; a
@@ -654,7 +308,7 @@ impl OpenRun {
         let _threads = crate::learn::TorchThreads::set(threads);
         let meta = writer.meta.clone();
         let noise = if meta.noise > 0.0 {
-            format!("at {} noise", trials::noise_text(meta.noise))
+            format!("at {} noise", super::trials::noise_text(meta.noise))
         } else {
             "noise-free".to_owned()
         };
@@ -670,7 +324,7 @@ impl OpenRun {
         ));
         let (before, started) = (done.len(), std::time::Instant::now());
         let mut all = done;
-        let finished = |r: EpisodeRecord| -> Result<bool> {
+        let mut finished = |r: EpisodeRecord| -> Result<bool> {
             writer.append(&r)?;
             all.push(r);
             let row = Row::new(meta.task, &meta.method, "", meta.noise, &all);
@@ -690,19 +344,7 @@ impl OpenRun {
             );
             Ok(!progress.cancelled())
         };
-        match work {
-            Work::Tandem { batch, mut discriminator } => trials::run(&batch, discriminator.as_mut(), &todo, finished)?,
-            Work::Tandem3d { batch, mut discriminator } => trials::run(&batch, &mut *discriminator, &todo, finished)?,
-            Work::Geotact { course } => {
-                progress.note(format!(
-                    "{} bed: {} grains, force filter {:.2} N",
-                    course.bed.name,
-                    course.grains.len(),
-                    course.threshold
-                ));
-                trials::run(&course, &mut (), &todo, finished)?
-            }
-        }
+        work.run(&todo, progress, &mut finished)?;
         let status = if all.len() >= meta.episodes { RunStatus::Completed } else { RunStatus::Stopped };
         let dir = writer.finish(status)?;
         let row = Row::new(meta.task, &meta.method, &meta.discriminator_label(), meta.noise, &all);
@@ -722,166 +364,23 @@ pub fn model_task(file: &Path) -> Option<Task> {
         return None;
     }
     let text = std::fs::read_to_string(file).ok()?;
-    match serde_json::from_str::<Header>(&text).ok()?.format.as_str() {
-        cnn::FORMAT => Some(Task::Tandem),
-        pointnet::FORMAT => Some(Task::Tandem3d),
-        _ => None,
-    }
+    let format = serde_json::from_str::<Header>(&text).ok()?.format;
+    Task::ALL.into_iter().find(|t| t.trial().discriminator_format() == Some(format.as_str()))
 }
 
 /// A stored run in the monitor, to replay its episodes (an imported real run's from its stored
-/// grids). `discriminator` judges the grids as they replay [default: the run's own CNN, else the
-/// default CNN when there is one, else nothing judges].
+/// grids). `discriminator` judges the grids as they replay [default: the run's own, else the
+/// default one when there is one, else nothing judges].
 pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) -> Result<Monitor> {
     let (meta, episodes, _) = runs::load(dir)?;
     if episodes.is_empty() {
         bail!("{}: no stored episode to replay", dir.display());
     }
-    if meta.task == Task::Geotact {
-        if discriminator.is_some() {
-            bail!("--discriminator: nothing judges a GEOTACT run");
-        }
-        // Replays play the stored moves: the run's policy is not needed.
-        let meta = RunMeta { policy: None, method: "a2g".into(), ..meta };
-        let course = geotact_course(&meta, dir, data_dir, 1)?;
-        return Monitor::replaying(&meta.method, Box::new(geotact::course::BinCourse::new(course)), episodes);
-    }
-    if meta.task == Task::Tandem3d {
-        let objects = run_objects3(&meta, dir)?;
-        let (judge, explorer) = tools3(&meta, &objects, dir, discriminator, true)?;
-        let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel: 1 };
-        return Monitor::replaying(&meta.method, Box::new(CloudCourse::new(batch, judge)), episodes);
-    }
-    let shapes = run_shapes(&meta, dir)?;
-    let named = meta.discriminator.file.as_deref().map(PathBuf::from);
-    let own = named.clone().filter(|f| f.exists());
-    let fallback = Some(default_discriminator(data_dir)).filter(|f| f.exists());
-    let chosen = discriminator.map(Path::to_path_buf).or(own.clone()).or(fallback);
-    // Said on the monitor: which network's bars these are when it is not the run's own.
-    let mut note = None;
-    let disc: Box<dyn Discriminator> = match chosen {
-        Some(file) if meta.discriminator.kind != DiscriminatorKind::Icp || discriminator.is_some() => {
-            if discriminator.is_none() && own.is_none() {
-                note = Some(match &named {
-                    Some(n) => format!("{} is missing: the bars are {}'s", n.display(), file.display()),
-                    None => format!("the bars are {}'s", file.display()),
-                });
-            }
-            Box::new(load_cnn(&file, &shapes)?.0)
-        }
-        _ if meta.discriminator.kind == DiscriminatorKind::Icp => Box::new(Icp::new(&shapes, IcpConfig::default())),
-        _ => {
-            note = Some("no CNN to judge the grids: the bars stay empty (--discriminator FILE)".into());
-            Box::new(Undecided { objects: shapes.len() })
-        }
-    };
-    let batch = Batch {
-        shapes,
-        explorer: trials::heuristic_factory("random-walk"),
-        noise: meta.noise,
-        seed: meta.seed,
-        parallel: 1,
-    };
-    let course = GridCourse::new(batch, disc).labelled(meta.noise_label());
-    let mut monitor = Monitor::replaying(&meta.method, Box::new(course), episodes)?;
-    if let Some(note) = note {
-        monitor.say(note);
-    }
-    Ok(monitor)
-}
-
-/// `trials judge`: every stored grid of the run in `dir` judged again by a CNN [default: the
-/// default one], beside the outcome the run recorded; with the CNN's name.
-pub fn judge_run(
-    dir: &Path,
-    data_dir: &Path,
-    discriminator: Option<&Path>,
-    progress: &Progress,
-) -> Result<(RunMeta, String, super::recorded::Rejudged)> {
-    let (meta, episodes, _) = runs::load(dir)?;
-    if meta.task != Task::Tandem {
-        bail!("{}: a {} run; trials judge reads TANDEM's grids", dir.display(), meta.task);
-    }
-    let shapes = run_shapes(&meta, dir)?;
-    let file = discriminator.map_or_else(|| default_discriminator(data_dir), Path::to_path_buf);
-    let (mut cnn, _) = load_cnn(&file, &shapes)?;
-    let name = file.file_stem().map_or_else(|| file.display().to_string(), |s| s.to_string_lossy().into_owned());
-    let judged = super::recorded::rejudge(dir, &episodes, &mut cnn, progress)?;
-    Ok((meta, name, judged))
-}
-
-/// A CNN discriminator file, checked against the objects it is to judge.
-pub fn load_cnn(file: &Path, shapes: &[Shape]) -> Result<(Cnn, CnnFile)> {
-    if !file.exists() {
-        bail!(
-            "no discriminator at {}: train one with `orthotact trials train-discriminator`, or pass --discriminator FILE",
-            file.display()
-        );
-    }
-    let (model, header) = cnn::load(file, crate::learn::default_device())?;
-    let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
-    if header.objects != names {
-        bail!(
-            "{} was trained on objects {:?}, not these ({:?}): train it on this set",
-            file.display(),
-            header.objects,
-            names
-        );
-    }
-    Ok((model, header))
-}
-
-/// A PointNet++ discriminator file, checked against the objects it is to judge.
-pub fn load_pointnet(file: &Path, objects: &[Object3]) -> Result<(PointNet, PointNetFile)> {
-    if !file.exists() {
-        bail!(
-            "no TANDEM3D discriminator at {}: a first run trains the default one, or pass --discriminator FILE",
-            file.display()
-        );
-    }
-    pointnet::load(file, objects)
-}
-
-fn pointnet_description(f: &PointNetFile) -> String {
-    let arch =
-        format!("pointnet++ ({} points, feature {})", f.config.points, f.config.global.last().copied().unwrap_or(0));
-    let noise =
-        format!("{:.3} % / {:.1} mm noise", f.collection.noise.flip * 100.0, f.collection.noise.blur_m * 1000.0);
-    match f.report.epochs.get(f.report.best_epoch) {
-        Some(best) => format!(
-            "{arch}, {} clouds from {} episodes of {} at {noise}, held-out accuracy {:.1} %",
-            f.report.train_grids + f.report.validation_grids,
-            f.collection.episodes,
-            f.collection.explorers.join("/"),
-            best.validation_accuracy * 100.0
-        ),
-        // A co-training checkpoint's discriminator: trained beside the explorer.
-        None => format!("{arch}, co-trained over {} episodes at {noise}", f.collection.episodes),
-    }
-}
-
-fn cnn_description(f: &CnnFile) -> String {
-    let arch = format!("cnn conv {}-{} fc {}", f.config.conv1, f.config.conv2, f.config.hidden);
-    match f.report.epochs.get(f.report.best_epoch) {
-        Some(best) => format!(
-            "{arch}, {} grids from {} episodes of {} at {:.1} % noise, held-out accuracy {:.1} %",
-            f.report.train_grids + f.report.validation_grids,
-            f.collection.episodes,
-            f.collection.explorers.join("/"),
-            f.collection.noise * 100.0,
-            best.validation_accuracy * 100.0
-        ),
-        // A co-training checkpoint's discriminator: trained beside the explorer.
-        None => format!(
-            "{arch}, co-trained over {} episodes at {:.1} % noise",
-            f.collection.episodes,
-            f.collection.noise * 100.0
-        ),
-    }
+    meta.task.trial().replay(meta.clone(), episodes, dir, data_dir, discriminator)
 }
 
 /// What ICP a run judges by; TANDEM3D's fits `surface` points per object.
-fn icp_description(c: &IcpConfig, surface: Option<usize>) -> String {
+pub fn icp_description(c: &IcpConfig, surface: Option<usize>) -> String {
     let points = surface.map_or(String::new(), |n| format!("{n} surface points per object, "));
     format!(
         "icp: {points}{} orientations, {} iterations, match at rms ≤ {:.1} mm on ≥ {:.0} % of ≥ {} points",
@@ -896,6 +395,8 @@ fn icp_description(c: &IcpConfig, surface: Option<usize>) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tactile::tandem::world::Shape;
+    use crate::tactile::{geotact, trials};
 
     fn request(method: &str, episodes: usize) -> RunRequest {
         RunRequest { method: method.into(), episodes, noise: 0.0, ..RunRequest::default() }

@@ -1,9 +1,55 @@
 //! Which tactile task a run is of: the one typed name the runs, the batch runner, the monitor,
 //! the console and the command line share (stored runs keep it as `"tandem"`, `"tandem3d"` or
-//! `"geotact"`).
+//! `"geotact"`), and [`TrialTask`], what each task does for them. A new task is its folder (its
+//! `setup` implements [`TrialTask`]) plus a variant here.
 
-use super::trials::{self, Method};
+use super::monitor::Monitor;
+use super::runs::RunMeta;
+use super::setup::{FirstUse, RunRequest, Work};
+use super::trials::{EpisodeRecord, Method};
+use anyhow::Result;
 use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// What one task does for the trials machinery, one impl per task folder (`tandem::setup`,
+/// `tandem3d::setup`, `geotact::setup`): the setup, the tables, the console and the command line
+/// reach a task's methods, models and episodes only through it.
+pub trait TrialTask: Sync {
+    /// What the task is, in a sentence or two, for the console's settings.
+    fn about(&self) -> &'static str;
+    /// What one of its methods does, in a sentence.
+    fn about_method(&self, method: &str) -> &'static str;
+    /// What its noise setting means.
+    fn about_noise(&self) -> &'static str;
+    /// The methods the task runs, in the paper's order.
+    fn methods(&self) -> Vec<Method>;
+    /// The noise levels the task's paper measured at, and none; the second is the default.
+    fn noises(&self) -> &'static [f64];
+    /// The default noise: the higher of the paper's two levels.
+    fn default_noise(&self) -> f64;
+    /// The paper's (actions, success) for `method` in the condition a row is labelled with (its
+    /// noise, or GEOTACT's bed); actions the paper does not give are NaN.
+    fn paper(&self, method: &str, label: &str, noise: f64) -> Option<(f64, f64)>;
+    /// The header format of the discriminator files the task's runs are judged by, if any.
+    fn discriminator_format(&self) -> Option<&'static str>;
+    /// Checks a request against what is stored, without opening anything; its method.
+    fn check(&self, r: &RunRequest) -> Result<Method>;
+    /// The default discriminator `r` needs when nobody has trained it yet.
+    fn first_use(&self, r: &RunRequest, data_dir: &Path) -> Result<Option<FirstUse>>;
+    /// A checked request's run description, before the run has a folder.
+    fn describe(&self, r: &RunRequest, method: Method, data_dir: &Path) -> Result<RunMeta>;
+    /// The stored run's episodes to play (in `dir`), `parallel` side by side.
+    fn open(&self, meta: &RunMeta, dir: &Path, data_dir: &Path, parallel: usize) -> Result<Box<dyn Work>>;
+    /// The stored run in the monitor, replaying `episodes` (judged by `discriminator` when given).
+    fn replay(
+        &self,
+        meta: RunMeta,
+        episodes: Vec<EpisodeRecord>,
+        dir: &Path,
+        data_dir: &Path,
+        discriminator: Option<&Path>,
+    ) -> Result<Monitor>;
+}
 
 /// Ordered as the tables show them: TANDEM, TANDEM3D, GEOTACT.
 #[derive(
@@ -32,35 +78,29 @@ impl Task {
         }
     }
 
+    /// What the task does for the trials machinery.
+    pub fn trial(self) -> &'static dyn TrialTask {
+        match self {
+            Task::Tandem => &super::tandem::setup::TANDEM,
+            Task::Tandem3d => &super::tandem3d::setup::TANDEM3D,
+            Task::Geotact => &super::geotact::setup::GEOTACT,
+        }
+    }
+
     /// The methods the task runs, in the paper's order.
     pub fn methods(self) -> Vec<Method> {
-        match self {
-            Task::Tandem => trials::METHODS.to_vec(),
-            Task::Tandem3d => trials::METHODS_3D.to_vec(),
-            Task::Geotact => {
-                super::geotact::trials::METHODS.iter().filter_map(|m| super::geotact::trials::method(m).ok()).collect()
-            }
-        }
+        self.trial().methods()
     }
 
     /// The noise levels the task's paper measured at, and none; the second is the default (the
     /// console's noise setting starts there, as the command line's `--noise` does).
     pub fn noises(self) -> &'static [f64] {
-        match self {
-            Task::Tandem => &[0.001, 0.005, 0.0],
-            Task::Tandem3d => &[0.00025, 0.001, 0.0],
-            // GEOTACT's trials read the fingers as they are: its noise is the training's.
-            Task::Geotact => &[0.0],
-        }
+        self.trial().noises()
     }
 
     /// The default noise: the higher of the paper's two levels (GEOTACT evaluates noise-free).
     pub fn default_noise(self) -> f64 {
-        match self {
-            Task::Tandem => 0.005,
-            Task::Tandem3d => 0.001,
-            Task::Geotact => 0.0,
-        }
+        self.trial().default_noise()
     }
 
     /// Identification (TANDEM, TANDEM3D) or retrieval (GEOTACT).

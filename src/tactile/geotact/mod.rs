@@ -11,6 +11,7 @@ pub mod course;
 pub mod episode;
 pub mod heuristics;
 pub mod policy;
+pub mod setup;
 pub mod trials;
 pub mod world;
 

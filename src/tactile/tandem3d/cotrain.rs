@@ -11,11 +11,11 @@ use super::objects::Object3;
 use super::pointnet::{self, CloudSet, Collection3, PointNet, PointNetConfig, PointNetFile};
 use super::policy::{self, ExplorerConfig, ExplorerNet};
 use super::world::{Action3, Contact, Noise3, Reading3};
-use crate::tactile::cnn::{TrainConfig, TrainReport};
 use crate::tactile::cotrain::{self, CheckpointOf, CoTask, Variant};
 use crate::tactile::discriminator::Discriminator;
-use crate::tactile::explorers::Decision;
+use crate::tactile::fit::{TrainConfig, TrainReport};
 use crate::tactile::ppo::{PolicyNet, PpoConfig};
+use crate::tactile::trials::Decision;
 use anyhow::Result;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -170,7 +170,7 @@ impl CoTask for Tandem3<'_> {
 
     fn save_learnt(&self, learnt: &PointNet, dir: &Path, state: &CheckpointOf<Self>) -> Result<()> {
         let mut file = PointNetFile {
-            format: pointnet::FORMAT.into(),
+            format: String::new(),
             version: 1,
             config: learnt.config.clone(),
             objects: state.objects.clone(),
@@ -187,8 +187,7 @@ impl CoTask for Tandem3<'_> {
             software: state.software.clone(),
             weights: String::new(),
         };
-        file.weights = crate::intent::store::save_weights(&learnt.vs, dir, "discriminator")?;
-        crate::intent::store::save_header(&file, dir, "discriminator")?;
+        file.save(pointnet::FORMAT, &learnt.vs, dir, "discriminator")?;
         Ok(())
     }
 

@@ -5,7 +5,7 @@
 use super::episode::{Episode3, voxel_of};
 use super::world::{Action3, Contact, FINGER_RADIUS_M};
 use crate::tactile::discriminator::Discriminator;
-use crate::tactile::explorers::Decision;
+use crate::tactile::trials::Decision;
 use anyhow::{Result, bail};
 use parry3d::math::Vec3;
 use rand::{RngExt, SeedableRng};
@@ -264,7 +264,7 @@ impl Explorer3 for EdgeFollower3 {
     }
 }
 
-/// Greedy information gain, as TANDEM's (`tactile::explorers::InfoGain`): of the moves into a
+/// Greedy information gain, as TANDEM's (`tactile::tandem::explorers::InfoGain`): of the moves into a
 /// voxel the tip has not been in, the one whose reading is expected to lower the
 /// discriminator's entropy the most, the two readings weighted ½ each: nothing felt (the cloud
 /// unchanged) or a touch where the finger would arrive (its tip's surface ahead, the normal

@@ -3,7 +3,7 @@
 //! from evenly spread initial yaws. The objects stand upright, so a fit is a yaw and a
 //! translation (four unknowns), solved point-to-plane. An object matches when its fit leaves a
 //! small residual on nearly every contact; the answer is confident when exactly one matches, as
-//! TANDEM's ICP (`tactile::icp`).
+//! TANDEM's ICP (`tactile::tandem::icp`).
 //!
 //! Ours, where the thesis is silent: its threshold is not given, so a match is an RMS
 //! point-to-plane residual under 3.5 mm (the real sensor blurs by 2 mm) with 90 % of the
@@ -16,7 +16,7 @@
 use super::objects::Object3;
 use super::world::Contact;
 use crate::tactile::discriminator::{Discriminator, Judgement};
-use crate::tactile::icp::IcpConfig;
+use crate::tactile::tandem::icp::IcpConfig;
 use anyhow::Result;
 use parry3d::math::Vec3;
 use rand::{RngExt, SeedableRng};

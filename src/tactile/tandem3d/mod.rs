@@ -14,6 +14,7 @@ pub mod icp;
 pub mod objects;
 pub mod pointnet;
 pub mod policy;
+pub mod setup;
 pub mod trials;
 pub mod world;
 

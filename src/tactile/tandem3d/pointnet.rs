@@ -14,7 +14,7 @@ use super::episode::Episode3;
 use super::explorers;
 use super::objects::Object3;
 use super::world::{Contact, Noise3, Reading3};
-use crate::tactile::cnn::{TrainConfig, TrainReport};
+use crate::tactile::fit::{TrainConfig, TrainReport};
 use anyhow::{Context, Result, bail};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -464,32 +464,14 @@ pub fn train(
 }
 
 fn evaluate(net: &PointNet, set: &CloudSet, idx: &[usize], batch: usize) -> Result<(f64, f64)> {
-    let (mut loss, mut correct) = (0.0, 0usize);
-    for chunk in idx.chunks(batch) {
+    crate::tactile::fit::evaluate(idx, batch, &set.labels, net.vs.device(), |chunk| {
         let clouds: Vec<&[Contact]> = chunk.iter().map(|i| set.clouds[*i].as_slice()).collect();
-        let labels =
-            Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>()).to_device(net.vs.device());
-        let logits = tch::no_grad(|| net.logits(&clouds, false));
-        loss += logits.cross_entropy_for_logits(&labels).double_value(&[]) * chunk.len() as f64;
-        correct += logits.argmax(-1, false).eq_tensor(&labels).sum(Kind::Int64).int64_value(&[]) as usize;
-    }
-    Ok((loss / idx.len() as f64, correct as f64 / idx.len() as f64))
+        net.logits(&clouds, false)
+    })
 }
 
-/// A trained discriminator on disk: `<name>.safetensors` and `<name>.json`, both 0600.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct PointNetFile {
-    pub format: String,
-    pub version: u32,
-    pub config: PointNetConfig,
-    /// The objects' names, in class order.
-    pub objects: Vec<String>,
-    pub collection: Collection3,
-    pub training: TrainConfig,
-    pub report: TrainReport,
-    pub software: String,
-    pub weights: String,
-}
+/// A trained PointNet++ on disk.
+pub type PointNetFile = crate::tactile::fit::ModelFile<PointNetConfig, Collection3>;
 
 pub const FORMAT: &str = "orthotact-tandem3d-pointnet";
 
@@ -534,9 +516,7 @@ pub fn train_discriminator(
         software: crate::session::Software::current().version,
         weights: String::new(),
     };
-    crate::session::fsutil::create_private_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    file.weights = crate::intent::store::save_weights(&net.vs, &dir, &stem)?;
-    let path = crate::intent::store::save_header(&file, &dir, &stem)?;
+    let path = file.save(FORMAT, &net.vs, &dir, &stem)?;
     Ok((net, file, path))
 }
 

@@ -9,9 +9,51 @@ use super::explorers::{self, Explorer3};
 use super::objects::Object3;
 use super::world::{Action3, Contact, Noise3, Reading3};
 use crate::tactile::discriminator::{Discriminator, Judgement};
-use crate::tactile::explorers::Decision;
-use crate::tactile::trials::{Batched, DECLARED, EpisodeRecord, batched_policies, episode_object, episode_seed};
+use crate::tactile::trials::{
+    Batched, DECLARED, Decision, DiscriminatorKind, EpisodeRecord, Method, batched_policies, episode_object,
+    episode_seed,
+};
 use anyhow::Result;
+
+/// TANDEM3D's methods, as the thesis's table lists them (random-walk first, as in TANDEM's):
+/// PointNet++ judges the heuristics' clouds and the co-trained explorer's; the edge-follower's
+/// contacts go to ICP for edge-ICP; the PPO methods come from a `train-tandem --task tandem3d`
+/// checkpoint.
+pub const METHODS: [Method; 8] = [
+    Method { name: "random-walk", explorer: "random-walk", discriminator: DiscriminatorKind::PointNet },
+    Method { name: "not-go-back", explorer: "not-go-back", discriminator: DiscriminatorKind::PointNet },
+    Method { name: "info-gain", explorer: "info-gain", discriminator: DiscriminatorKind::PointNet },
+    Method { name: "edge-follower", explorer: "edge-follower", discriminator: DiscriminatorKind::PointNet },
+    Method { name: "edge-icp", explorer: "edge-follower", discriminator: DiscriminatorKind::Icp },
+    Method { name: "ppo-icp", explorer: "ppo", discriminator: DiscriminatorKind::Icp },
+    Method { name: "all-in-one", explorer: "ppo", discriminator: DiscriminatorKind::None },
+    Method { name: "tandem", explorer: "ppo", discriminator: DiscriminatorKind::PointNet },
+];
+
+/// TANDEM3D's paper results: success at 0.025 % / 0.5 mm and at 0.1 % / 2 mm noise (the thesis
+/// gives actions only for TANDEM3D, about 45).
+pub const PAPER: [(&str, [f64; 2]); 7] = [
+    ("not-go-back", [0.68, 0.52]),
+    ("info-gain", [0.29, 0.23]),
+    ("edge-follower", [0.89, 0.83]),
+    ("edge-icp", [0.26, 0.26]),
+    ("ppo-icp", [0.13, 0.14]),
+    ("all-in-one", [0.13, 0.12]),
+    ("tandem", [0.98, 0.93]),
+];
+
+/// The paper's (actions, success) for a TANDEM3D method at a noise level it reported.
+pub fn paper(method: &str, noise: f64) -> Option<(f64, f64)> {
+    let col = if (noise - 0.00025).abs() < 1e-9 {
+        0
+    } else if (noise - 0.001).abs() < 1e-9 {
+        1
+    } else {
+        return None;
+    };
+    let success = PAPER.iter().find(|(m, _)| *m == method)?.1[col];
+    Some((if method == "tandem" { 45.0 } else { f64::NAN }, success))
+}
 
 /// What judges a TANDEM3D trial: PointNet++, ICP, or nothing (all-in-one names the object).
 pub type Judge3 = dyn Discriminator<[Contact]>;

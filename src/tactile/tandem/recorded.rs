@@ -14,11 +14,11 @@
 //! y (our `j`, up), as `grid[x, y]` reads in numpy; the finger's cell is the centre of its marked
 //! pixels; a trial that ended before the action limit ended sure (the robot stops then).
 
-use super::discriminator::{Discriminator, Judgement};
-use super::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
-use super::tandem2d::{Cell, GRID, Grid, MAX_ACTIONS, Shape};
-use super::trials::{DiscriminatorKind, EpisodeRecord, Method, RecordedStep};
+use super::world::{Cell, GRID, Grid, MAX_ACTIONS, Shape};
 use crate::jobs::Progress;
+use crate::tactile::discriminator::{Discriminator, Judgement};
+use crate::tactile::runs::{self, DiscriminatorInfo, RunMeta, RunStatus, RunWriter};
+use crate::tactile::trials::{DiscriminatorKind, EpisodeRecord, RecordedStep};
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 
@@ -358,7 +358,7 @@ pub struct Imported {
 /// Imports the trials of `req.source` as a completed run of `data_dir`, with progress over them.
 /// A bad trial refuses the whole import (nothing is written) unless `skip_bad`.
 pub fn import(req: &ImportRequest, data_dir: &Path, progress: &Progress) -> Result<Imported> {
-    let method = Method::by_name(&req.method)?;
+    let method = super::trials::method(&req.method)?;
     let shapes = Shape::load_set(req.objects.as_deref())?;
     let dirs = trial_dirs(&req.source)?;
     if dirs.is_empty() {
@@ -419,7 +419,7 @@ pub fn import(req: &ImportRequest, data_dir: &Path, progress: &Progress) -> Resu
     let meta = RunMeta {
         format: runs::FORMAT,
         id: String::new(),
-        task: super::task::Task::Tandem,
+        task: crate::tactile::task::Task::Tandem,
         method: method.name.into(),
         explorer: "robot".into(),
         policy: None,

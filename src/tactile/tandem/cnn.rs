@@ -2,9 +2,10 @@
 //! fc 128 → dropout .5 → fc N, softmax, on the grid's free and contact planes. `small` is the same
 //! network narrower, for tests and for CPU tables; the configuration is saved with the weights.
 
-use super::discriminator::{Discriminator, Judgement};
 use super::explorers;
-use super::tandem2d::{Episode, GRID, Grid, Shape};
+use super::world::{Episode, GRID, Grid, Shape};
+use crate::tactile::discriminator::{Discriminator, Judgement};
+use crate::tactile::fit::{TrainConfig, TrainReport};
 use anyhow::{Context, Result, bail};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -195,40 +196,6 @@ impl GridSet {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrainConfig {
-    pub epochs: usize,
-    pub batch: usize,
-    pub lr: f64,
-    /// Fraction of the collection episodes held out.
-    pub validation: f64,
-    /// Epochs without a better validation loss before stopping.
-    pub patience: usize,
-    pub seed: i64,
-}
-
-impl Default for TrainConfig {
-    fn default() -> Self {
-        TrainConfig { epochs: 8, batch: 64, lr: 1e-3, validation: 0.1, patience: 2, seed: 1 }
-    }
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EpochReport {
-    pub train_loss: f64,
-    pub validation_loss: f64,
-    pub validation_accuracy: f64,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrainReport {
-    pub epochs: Vec<EpochReport>,
-    /// The epoch whose weights were kept (lowest validation loss), from 0.
-    pub best_epoch: usize,
-    pub train_grids: usize,
-    pub validation_grids: usize,
-}
-
 /// Adam on cross-entropy, each grid turned by a random quarter turn (the object's rotation is
 /// uniform, so this is four times the data for free); keeps the weights of the epoch with the
 /// lowest validation loss.
@@ -250,45 +217,23 @@ pub fn train(
         cnn.logits(&cnn.batch_turned(&grids, &turns), true).cross_entropy_for_logits(&labels)
     };
     let evaluate = |idx: &[usize]| evaluate(cnn, set, idx, cfg.batch);
-    super::fit::fit(&cnn.vs, &best.vs, &set.episodes, cfg, loss, evaluate, progress)
+    crate::tactile::fit::fit(&cnn.vs, &best.vs, &set.episodes, cfg, loss, evaluate, progress)
 }
 
 fn evaluate(cnn: &Cnn, set: &GridSet, idx: &[usize], batch: usize) -> Result<(f64, f64)> {
-    let (mut loss, mut correct) = (0.0, 0usize);
-    for chunk in idx.chunks(batch) {
+    crate::tactile::fit::evaluate(idx, batch, &set.labels, cnn.vs.device(), |chunk| {
         let grids: Vec<&Grid> = chunk.iter().map(|i| &set.grids[*i]).collect();
-        let labels =
-            Tensor::from_slice(&chunk.iter().map(|i| set.labels[*i]).collect::<Vec<_>>()).to_device(cnn.vs.device());
-        let logits = tch::no_grad(|| cnn.logits(&cnn.batch(&grids), false));
-        loss += logits.cross_entropy_for_logits(&labels).double_value(&[]) * chunk.len() as f64;
-        correct += logits.argmax(-1, false).eq_tensor(&labels).sum(Kind::Int64).int64_value(&[]) as usize;
-    }
-    Ok((loss / idx.len() as f64, correct as f64 / idx.len() as f64))
+        cnn.logits(&cnn.batch(&grids), false)
+    })
 }
 
-/// A trained discriminator on disk: `<name>.safetensors` and `<name>.json`, both 0600.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct CnnFile {
-    pub format: String,
-    pub version: u32,
-    pub config: CnnConfig,
-    /// The objects' names, in class order.
-    pub objects: Vec<String>,
-    pub collection: Collection,
-    pub training: TrainConfig,
-    pub report: TrainReport,
-    pub software: String,
-    pub weights: String,
-}
+/// A trained CNN on disk.
+pub type CnnFile = crate::tactile::fit::ModelFile<CnnConfig, Collection>;
 
 pub const FORMAT: &str = "orthotact-tandem-cnn";
 
 pub fn save(cnn: &Cnn, file: &CnnFile, dir: &Path, name: &str) -> Result<PathBuf> {
-    crate::session::fsutil::create_private_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut file = file.clone();
-    file.format = FORMAT.into();
-    file.weights = crate::intent::store::save_weights(&cnn.vs, dir, name)?;
-    crate::intent::store::save_header(&file, dir, name)
+    file.clone().save(FORMAT, &cnn.vs, dir, name)
 }
 
 /// What `trials train-discriminator` asks for.

@@ -2,12 +2,13 @@
 //! planes through a CNN, the CNN discriminator judges the partial grids; the loop itself is
 //! `cotrain`'s, shared with TANDEM3D.
 
-use super::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, GridSet, TrainConfig, TrainReport};
-use super::cotrain::{self, CheckpointOf, Classes, CoTask, Variant};
-use super::discriminator::Discriminator;
+use super::cnn::{self, Cnn, CnnConfig, CnnFile, Collection, GridSet};
 use super::explorers::Explorer;
-use super::ppo::{ActorCritic, PolicyConfig, PpoConfig};
-use super::tandem2d::{Action, Episode, GRID, Grid, Shape};
+use super::world::{Action, Episode, GRID, Grid, Shape};
+use crate::tactile::cotrain::{self, CheckpointOf, Classes, CoTask, Variant};
+use crate::tactile::discriminator::Discriminator;
+use crate::tactile::fit::{TrainConfig, TrainReport};
+use crate::tactile::ppo::{ActorCritic, PolicyConfig, PpoConfig};
 use anyhow::Result;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -24,7 +25,7 @@ impl Classes for CnnConfig {
     }
 
     fn check(&self) -> Result<()> {
-        use super::cotrain::in_range;
+        use crate::tactile::cotrain::in_range;
         for (what, w) in [("conv1", self.conv1), ("conv2", self.conv2), ("hidden", self.hidden)] {
             in_range(what, w, 1..=4096)?;
         }
@@ -49,7 +50,7 @@ impl CoTrainConfig {
             discriminator_samples: 200_000,
             discriminator_epochs: 2,
             checkpoint_every: 100_000,
-            max_actions: super::tandem2d::MAX_ACTIONS,
+            max_actions: super::world::MAX_ACTIONS,
             seed: 1,
             threads: 2,
             prefill: 0,
@@ -241,8 +242,8 @@ impl Explorer for PpoExplorer {
     fn decide(
         &mut self,
         e: &Episode,
-        _: &mut dyn super::discriminator::Discriminator,
-    ) -> Result<super::explorers::Decision> {
+        _: &mut dyn crate::tactile::discriminator::Discriminator,
+    ) -> Result<crate::tactile::trials::Decision> {
         let probs = self.probabilities(e)?;
         self.decide_given(e, probs)
     }
@@ -252,8 +253,8 @@ impl Explorer for PpoExplorer {
         Some(cotrain::PolicyInput { policy: self.policy.clone(), obs })
     }
 
-    fn decide_given(&mut self, _: &Episode, probs: Vec<f32>) -> Result<super::explorers::Decision> {
-        use super::explorers::Decision;
+    fn decide_given(&mut self, _: &Episode, probs: Vec<f32>) -> Result<crate::tactile::trials::Decision> {
+        use crate::tactile::trials::Decision;
         let k = cotrain::sample(&mut self.rng, &probs);
         Ok(if k < 4 { Decision::Move(Action::ALL[k]) } else { Decision::Declare(k - 4) })
     }
@@ -381,7 +382,7 @@ mod tests {
             // It learnt from its reward alone (ICP's for PPO-ICP): every update has a finite loss,
             // and the saved policy acts otherwise than the one it started from.
             assert!(!state.curve.is_empty() && state.curve.iter().all(|p| p.policy_loss.is_finite()), "{variant:?}");
-            let start = super::super::ppo::ActorCritic::new(policy.config, cfg.seed as i64, Device::Cpu);
+            let start = crate::tactile::ppo::ActorCritic::new(policy.config, cfg.seed as i64, Device::Cpu);
             let obs = Tensor::zeros([1, 3, GRID as i64, GRID as i64], (tch::Kind::Float, Device::Cpu));
             let moved = tch::no_grad(|| (policy.forward(&obs).0 - start.forward(&obs).0).abs().max().double_value(&[]));
             assert!(moved > 1e-4, "{variant:?}: the policy's logits moved {moved:e} from its start");

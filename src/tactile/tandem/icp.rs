@@ -4,8 +4,8 @@
 //! matches when its fit leaves a small residual on nearly every point; the answer is confident
 //! when exactly one object matches.
 
-use super::discriminator::{Discriminator, Judgement};
-use super::tandem2d::{FINGER_RADIUS_M, Grid, Placed, Shape, cell_centre};
+use super::world::{FINGER_RADIUS_M, Grid, Placed, Shape, cell_centre};
+use crate::tactile::discriminator::{Discriminator, Judgement};
 use anyhow::Result;
 use std::collections::HashMap;
 

@@ -1,20 +1,13 @@
 //! Heuristic explorers of the TANDEM baselines. Each picks the next action from what the grid
 //! shows; randomness comes from the explorer's own seeded generator.
 
-use super::discriminator::Discriminator;
-use super::tandem2d::{Action, Cell, Episode, GRID};
+use super::world::{Action, Cell, Episode, GRID};
+use crate::tactile::discriminator::Discriminator;
+use crate::tactile::trials::Decision;
 use anyhow::{Result, bail};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::{HashSet, VecDeque};
-
-/// What an explorer does next: move, or (the all-in-one agent) name the object and end.
-/// TANDEM3D's explorers decide among its actions (`Decision<Action3>`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Decision<A = Action> {
-    Move(A),
-    Declare(usize),
-}
 
 pub trait Explorer {
     fn name(&self) -> &'static str;
@@ -33,7 +26,7 @@ pub trait Explorer {
 
     /// A learnt explorer's policy and observation, for a batch of trials to evaluate in one
     /// forward; the heuristics have none.
-    fn policy_input(&self, _: &Episode) -> Option<super::cotrain::PolicyInput> {
+    fn policy_input(&self, _: &Episode) -> Option<crate::tactile::cotrain::PolicyInput> {
         None
     }
 
@@ -321,8 +314,8 @@ impl Explorer for InfoGain {
 
 #[cfg(test)]
 mod tests {
-    use super::super::tandem2d::{Shape, StepOutcome};
     use super::*;
+    use crate::tactile::tandem::world::{Shape, StepOutcome};
 
     /// A 6 cm square.
     fn square() -> Shape {
@@ -401,7 +394,7 @@ mod tests {
 
     /// Contacts within 8 cm of the workspace centre.
     fn near_centre(e: &Episode) -> usize {
-        let centre = |(i, j): &(usize, usize)| super::super::tandem2d::cell_centre(*i, *j);
+        let centre = |(i, j): &(usize, usize)| crate::tactile::tandem::world::cell_centre(*i, *j);
         e.grid().contacts().iter().filter(|c| centre(c)[0].hypot(centre(c)[1]) < 0.08).count()
     }
 
@@ -416,7 +409,7 @@ mod tests {
         for seed in 0..12 {
             let mut e = Episode::new(std::slice::from_ref(&shape), 0, seed, 0.0).unwrap();
             let (i, j) = e.finger();
-            let centre = super::super::tandem2d::cell_centre(i, j);
+            let centre = crate::tactile::tandem::world::cell_centre(i, j);
             if centre[0].hypot(centre[1]) > 0.09 {
                 blob_first += 1;
             }
@@ -454,13 +447,13 @@ mod tests {
 
         fn judge(
             &mut self,
-            grids: &[&super::super::tandem2d::Grid],
-        ) -> Result<Vec<super::super::discriminator::Judgement>> {
+            grids: &[&crate::tactile::tandem::world::Grid],
+        ) -> Result<Vec<crate::tactile::discriminator::Judgement>> {
             Ok(grids
                 .iter()
                 .map(|g| {
                     let p = (0.5 + 0.05 * g.contacts().len() as f32).min(0.99);
-                    super::super::discriminator::Judgement::from_probabilities(vec![p, 1.0 - p])
+                    crate::tactile::discriminator::Judgement::from_probabilities(vec![p, 1.0 - p])
                 })
                 .collect())
         }

@@ -21,16 +21,16 @@ pub const JITTER_M: f64 = 0.005;
 pub const MAX_ACTIONS: usize = 2000;
 
 const PAPER_SET: [&str; 10] = [
-    include_str!("../../assets/tandem-polygons/0.obj"),
-    include_str!("../../assets/tandem-polygons/1.obj"),
-    include_str!("../../assets/tandem-polygons/2.obj"),
-    include_str!("../../assets/tandem-polygons/3.obj"),
-    include_str!("../../assets/tandem-polygons/4.obj"),
-    include_str!("../../assets/tandem-polygons/5.obj"),
-    include_str!("../../assets/tandem-polygons/6.obj"),
-    include_str!("../../assets/tandem-polygons/7.obj"),
-    include_str!("../../assets/tandem-polygons/8.obj"),
-    include_str!("../../assets/tandem-polygons/9.obj"),
+    include_str!("../../../assets/tandem-polygons/0.obj"),
+    include_str!("../../../assets/tandem-polygons/1.obj"),
+    include_str!("../../../assets/tandem-polygons/2.obj"),
+    include_str!("../../../assets/tandem-polygons/3.obj"),
+    include_str!("../../../assets/tandem-polygons/4.obj"),
+    include_str!("../../../assets/tandem-polygons/5.obj"),
+    include_str!("../../../assets/tandem-polygons/6.obj"),
+    include_str!("../../../assets/tandem-polygons/7.obj"),
+    include_str!("../../../assets/tandem-polygons/8.obj"),
+    include_str!("../../../assets/tandem-polygons/9.obj"),
 ];
 
 /// A polygon in its own frame (metres), as triangles.

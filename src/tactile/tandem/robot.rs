@@ -4,7 +4,7 @@
 //! serial port, and [`serve`] is that bridge's simulator, so the real-robot path is tested the
 //! same way as the orthosis's.
 
-use super::tandem2d::{Action, Episode, FINGER_RADIUS_M, GRID, JITTER_M, Placed, Reading, Robot, Shape, cell_centre};
+use super::world::{Action, Episode, FINGER_RADIUS_M, GRID, JITTER_M, Placed, Reading, Robot, Shape, cell_centre};
 use anyhow::{Context, Result, bail};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -243,8 +243,8 @@ pub fn serve<S: Read + Write>(stream: S, shapes: &[Shape]) -> Result<usize> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::tandem2d::Episode;
     use super::*;
+    use crate::tactile::tandem::world::Episode;
     use std::net::{TcpListener, TcpStream};
 
     /// A 6 cm square.
@@ -282,9 +282,9 @@ mod tests {
         assert_eq!(remote.bridge, "orthotact-sim");
         let mut over_tcp = Episode::with_robot(Box::new(remote), 0, 1).unwrap();
         let mut local = Episode::new(&shapes, 0, 9, 0.01).unwrap();
-        let mut x = super::super::explorers::EdgeFollower::new(2);
-        let mut y = super::super::explorers::EdgeFollower::new(2);
-        use super::super::explorers::Explorer;
+        let mut x = crate::tactile::tandem::explorers::EdgeFollower::new(2);
+        let mut y = crate::tactile::tandem::explorers::EdgeFollower::new(2);
+        use crate::tactile::tandem::explorers::Explorer;
         for _ in 0..150 {
             let (a, b) = (x.act(&over_tcp), y.act(&local));
             assert_eq!(a, b);
