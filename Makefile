@@ -12,14 +12,19 @@ bootstrap:
 run: bootstrap
 	@$(ENV) cargo build --quiet --bins && cargo run --quiet --bin orthotact -- $(ARGS)
 
+# Clippy lints the workspace's crates while they compile for the tests: clippy-driver is
+# cargo's workspace wrapper, as under `cargo clippy` itself, with its lints denied. A separate
+# `cargo clippy` would type-check every dependency a second time (113 s of a cold make test).
+LINTED := RUSTC_WORKSPACE_WRAPPER="$$(rustup which clippy-driver 2>/dev/null || command -v clippy-driver)" \
+	CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings"
+
 # --all-targets also runs each benchmark once (criterion's test mode) so they cannot rot.
 test: bootstrap
 	@$(ENV) cargo fmt --all --check
 	@python3 scripts/module_graph.py
 	@python3 scripts/size_limits.py
-	@$(ENV) cargo test --workspace --all-targets
-	@$(ENV) cargo test --workspace --doc
-	@$(ENV) cargo clippy --workspace --all-targets --quiet -- -D warnings
+	@$(ENV) $(LINTED) cargo test --workspace --all-targets
+	@$(ENV) $(LINTED) cargo test --workspace --doc
 
 build: bootstrap
 	@$(ENV) cargo build --release --bins

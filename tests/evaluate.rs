@@ -95,9 +95,10 @@ fn lda_on_the_2022_recordings_gives_scikit_learns_predictions() {
     }
 
     // MetaEMG adapts on each test part's first round: the `_short` file holds no second one and
-    // is listed as not scored; the rest are (one member's files: the thesis's network
-    // meta-trains once per fold, which is the cost of this test).
-    let e = store.evaluate(&["--subject", "jx", "--scenario", "self", "--model", "metaemg"]);
+    // is listed as not scored; the rest are (one member's files, meta-trained for 5 epochs: the
+    // folds and what is scored are the point here, not the accuracy).
+    let e = store.evaluate(&["--subject", "jx", "--scenario", "self", "--model", "metaemg", "--meta-epochs", "5"]);
+    assert_eq!(e["model"]["meta_epochs"], 5, "{}", e["model"]);
     assert_eq!(e["folds"].as_array().unwrap().len(), 4);
     let skipped: Vec<&str> = e["skipped"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
     assert_eq!(skipped.len(), 1, "{skipped:?}");
@@ -139,7 +140,7 @@ fn raw_recordings_are_evaluated_as_the_drivers_envelope_and_scenarios_split_by_c
 
     // MetaEMG meta-trains on the other condition and adapts on each test recording's first round:
     // only the windows ending after it are scored (one every 10 samples of the 100 Hz envelope).
-    let e = store.evaluate(&["--subject", "p9", "--scenario", "condition", "--model", "metaemg"]);
+    let e = store.evaluate(&["--subject", "p9", "--scenario", "condition", "--model", "metaemg", "--meta-epochs", "5"]);
     assert_eq!(e["model"]["kind"], "metaemg");
     assert_eq!(e["folds"].as_array().unwrap().len(), 2);
     let scored = e["folds"][0]["window"]["samples"].as_u64().unwrap();
@@ -156,6 +157,8 @@ fn raw_recordings_are_evaluated_as_the_drivers_envelope_and_scenarios_split_by_c
     let bad = store.file("mfl.toml", "kind = \"lda\"\n[input.features]\nsamples = 100\nset = [\"MFL\"]\n".into());
     let err = store.refused(&["--subject", "p9", "--model-config", bad.to_str().unwrap()]);
     assert!(err.contains("mfl.toml") && err.contains("MFL is −∞ on a flat window"), "{err}");
+    let err = store.refused(&["--subject", "p9", "--meta-epochs", "5"]);
+    assert!(err.contains("--meta-epochs: only --model metaemg"), "{err}");
 }
 
 #[test]

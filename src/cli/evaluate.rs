@@ -68,6 +68,10 @@ pub struct EvaluateArgs {
     /// before the model reads it; the estimate is printed per part
     #[arg(long)]
     pub compensate_shift: bool,
+    /// metaemg: meta-training epochs per fold [default: the thesis's 50]; fewer for a quick look
+    /// (the adaptation at test time stays the thesis's)
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    pub meta_epochs: Option<u16>,
     /// Print JSON instead of the table
     #[arg(long)]
     pub json: bool,
@@ -130,6 +134,9 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
     let metaemg = args.model_config.is_none() && args.model == ModelPreset::Metaemg;
     if metaemg && args.compensate_shift {
         bail!("--compensate-shift: not with metaemg yet (it adapts on each test part's first round itself)");
+    }
+    if args.meta_epochs.is_some() && !metaemg {
+        bail!("--meta-epochs: only --model metaemg meta-trains");
     }
     let reactemg = args.model_config.is_none() && args.model == ModelPreset::Reactemg;
     if args.augment.is_some() && (metaemg || reactemg) {
@@ -204,6 +211,9 @@ pub fn run(args: EvaluateArgs, data_dir: &Path) -> Result<ExitCode> {
     } else if metaemg {
         let mut opts = crate::experiment::metaemg::Options::small(crate::experiment::metaemg::Scenario::Session);
         opts.device = crate::learn::default_device();
+        if let Some(epochs) = args.meta_epochs {
+            opts.maml.epochs = epochs.into();
+        }
         evaluate::evaluate_metaemg(&cat, &name, &folds, &opts, 1, &scoring, &mut progress)?
     } else {
         let augment = args.augment.map(|_| evaluate::Augmentation::new(data_dir.join(".models/chatemg-evaluate")));
