@@ -7,6 +7,8 @@ mod enrol;
 mod keymap;
 mod operator;
 mod runner;
+#[cfg(test)]
+mod snapshots;
 pub mod trials;
 mod trials_home;
 mod views;
@@ -754,8 +756,9 @@ mod tests {
     use super::*;
     use crossterm::event::KeyModifiers;
 
-    fn app(data: &std::path::Path) -> App {
-        App::new(ConsoleOptions {
+    /// A console's options on the store `data`: the built-in library, operator `ot`.
+    pub(super) fn options(data: &std::path::Path) -> ConsoleOptions {
+        ConsoleOptions {
             library: Library::load(None).unwrap(),
             data_dir: data.to_path_buf(),
             config_dir: None,
@@ -766,8 +769,11 @@ mod tests {
             day: 1,
             speed: Speed::Wall(20.0),
             operator: Some("ot".into()),
-        })
-        .unwrap()
+        }
+    }
+
+    fn app(data: &std::path::Path) -> App {
+        App::new(options(data)).unwrap()
     }
 
     fn key(code: KeyCode) -> KeyEvent {

@@ -41,6 +41,14 @@ impl EngineThread {
         Ok(EngineThread { tx: Some(tx), shared, handle: Some(handle) })
     }
 
+    /// An engine's view frozen as `snapshot` (and its `outcome` once it ended), with no thread
+    /// behind it: the whole-app snapshot tests draw the session screens from it.
+    #[cfg(test)]
+    pub fn frozen(snapshot: EngineSnapshot, outcome: Option<Result<SessionMeta, String>>) -> EngineThread {
+        let shared = Arc::new(Mutex::new(Shared { snapshot: Some(snapshot), outcome }));
+        EngineThread { tx: None, shared, handle: None }
+    }
+
     pub fn send(&self, action: EngineAction) {
         if let Some(tx) = &self.tx {
             let _ = tx.send(action);

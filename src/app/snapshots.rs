@@ -1,0 +1,197 @@
+//! The whole console as `App::draw` puts it on screen, at the two sizes it is laid out for (80×24,
+//! the smallest it fits; 160×48, a large terminal): every screen, reached by the keys an operator
+//! presses where a key reaches it, and the session screens from a real engine stepped on the
+//! virtual clock (a frozen copy of its view stands in for the engine's thread, so the picture is
+//! the same every run). A change to any screen shows here as a reviewed snapshot diff.
+
+use super::*;
+use crate::clock::{NANOS_PER_SEC, VirtualClock};
+use crate::engine::Engine;
+use crate::protocol::Phase;
+use crossterm::event::KeyModifiers;
+use std::path::Path;
+
+/// The two sizes every screen is drawn at.
+const SIZES: [(u16, u16); 2] = [(80, 24), (160, 48)];
+
+/// A console on its own store at a fixed path, so the paths it shows are the same every run.
+struct Console {
+    app: App,
+    data: PathBuf,
+}
+
+impl Console {
+    fn new(name: &str) -> Console {
+        Console::with_store(name, |_| {})
+    }
+
+    /// A console opened on a store that `prepare` filled first.
+    fn with_store(name: &str, prepare: impl FnOnce(&Path)) -> Console {
+        let data = Path::new("/tmp").join(format!("orthotact-snapshot-{name}"));
+        let _ = std::fs::remove_dir_all(&data);
+        std::fs::create_dir_all(&data).unwrap();
+        prepare(&data);
+        let options = ConsoleOptions { config_dir: Some(data.join("config")), ..super::tests::options(&data) };
+        let app = App::new(options).unwrap();
+        Console { app, data }
+    }
+
+    fn press(&mut self, code: KeyCode) {
+        for action in self.app.on_key(KeyEvent::new(code, KeyModifiers::NONE)) {
+            self.app.update(action);
+        }
+    }
+
+    fn typed(&mut self, text: &str) {
+        for c in text.chars() {
+            self.press(KeyCode::Char(c));
+        }
+    }
+
+    /// The screen at both sizes, each as a snapshot named `<name>_<w>x<h>`. A trial run's folder
+    /// and start are the wall clock's (the session screens' are the virtual clock's): their
+    /// digits are masked, column for column, as are the classifier's measured latencies.
+    fn assert_screens(&self, name: &str) {
+        let mut settings = insta::Settings::clone_current();
+        settings.add_filter(r"20\d\d-\d\d-\d\d", "YYYY-MM-DD");
+        settings.add_filter(r"\b\d\d:\d\d:\d\d\b", "hh:mm:ss");
+        // The classifier's decision latency is measured on the wall clock.
+        settings.add_filter(r"p50 [\d.]+ [µm]?s · p99 [\d.]+ [µm]?s *", "p50 ‥ · p99 ‥ ");
+        settings.bind(|| {
+            for (w, h) in SIZES {
+                insta::assert_snapshot!(format!("{name}_{w}x{h}"), drawn(&self.app, w, h));
+            }
+        });
+    }
+}
+
+impl Drop for Console {
+    fn drop(&mut self) {
+        self.app.terminate("test end");
+        let _ = std::fs::remove_dir_all(&self.data);
+    }
+}
+
+/// What `App::draw` puts on a `w`×`h` terminal, a line per row, trailing blanks cut.
+fn drawn(app: &App, w: u16, h: u16) -> String {
+    let mut terminal = ratatui::Terminal::new(ratatui::backend::TestBackend::new(w, h)).unwrap();
+    terminal.draw(|f| app.draw(f)).unwrap();
+    let buffer = terminal.backend().buffer();
+    let cells: Vec<&str> = buffer.content.iter().map(|c| c.symbol()).collect();
+    cells.chunks(w as usize).map(|row| row.concat().trim_end().to_owned()).collect::<Vec<_>>().join("\n")
+}
+
+#[test]
+fn the_home_screen_its_keys_and_its_forms() {
+    let mut c = Console::new("home");
+    c.assert_screens("home");
+    c.press(KeyCode::Char('?'));
+    c.assert_screens("home_keys");
+    c.press(KeyCode::Esc);
+    c.press(KeyCode::Char('a'));
+    c.typed("qa7");
+    c.assert_screens("home_enrol");
+    c.press(KeyCode::Esc);
+    c.press(KeyCode::Char('o'));
+    c.assert_screens("home_operator");
+}
+
+#[test]
+fn the_trials_home_its_settings_and_a_stored_run() {
+    let mut c = Console::new("trials");
+    c.press(KeyCode::Char('t'));
+    c.assert_screens("trials_home");
+    // A stored run of two episodes, made as the console makes one (ICP needs no trained network).
+    let mut c = Console::with_store("trials-run", |data| {
+        let request = crate::tactile::setup::RunRequest {
+            method: "edge-icp".into(),
+            episodes: 2,
+            noise: 0.0,
+            ..Default::default()
+        };
+        let run = crate::tactile::setup::open(crate::tactile::setup::Start::New(request), data, 2).unwrap();
+        run.run(&crate::jobs::Progress::unwatched()).unwrap();
+    });
+    c.press(KeyCode::Char('t'));
+    c.assert_screens("trials_home_with_a_run");
+}
+
+/// Steps a session of `protocol` on the virtual clock, as the headless driver does (prompts
+/// answered, jobs waited for so they take no session time), until `stop` says so.
+fn session_until(data: &Path, protocol: &str, stop: impl Fn(&Engine) -> bool) -> Engine {
+    let lib = Library::load(None).unwrap();
+    let clock = Arc::new(VirtualClock::starting_at(1_797_000_000_000_000_000));
+    let cfg = EngineConfig::from_library(&lib, protocol, "S1", "sim", data, clock.clone()).unwrap();
+    let mut engine = Engine::start(cfg).unwrap();
+    for _ in 0..200_000 {
+        if stop(&engine) {
+            return engine;
+        }
+        if matches!(engine.phase(), Phase::Prompt { .. } | Phase::NotStarted | Phase::Review { ok: true }) {
+            engine.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap();
+        }
+        engine.wait_for_job();
+        clock.advance(NANOS_PER_SEC / 100);
+        engine.tick().unwrap();
+    }
+    panic!("the session never reached the phase asked for: {:?}", engine.phase());
+}
+
+#[test]
+fn the_session_screens_collect_ask_note_training_practice_and_finished() {
+    let mut c = Console::new("session");
+    let show = |c: &mut Console, engine: &Engine, note: Option<&str>, ask: Option<views::Ask>| {
+        c.app.screen = Screen::Session {
+            engine: runner::EngineThread::frozen(engine.snapshot(), None),
+            note: note.map(str::to_owned),
+            ask,
+        };
+    };
+    let two_seconds_in = |e: &Engine| match e.phase() {
+        Phase::Recording { cue_started, .. } => e.clock().now() >= *cue_started + 2 * NANOS_PER_SEC,
+        _ => false,
+    };
+    let engine = session_until(&c.data, "quick-practice", two_seconds_in);
+    show(&mut c, &engine, None, None);
+    c.assert_screens("session_collect");
+    show(&mut c, &engine, None, Some(views::Ask::Abort));
+    c.assert_screens("session_ask_abort");
+    show(&mut c, &engine, Some("subject yawns"), None);
+    c.assert_screens("session_note");
+    engine.finish().unwrap();
+
+    let c = &mut Console::new("session-live");
+    let training = |e: &Engine| e.job_pending();
+    let engine = session_until(&c.data, "quick-practice", training);
+    show(c, &engine, None, None);
+    c.assert_screens("session_training");
+    engine.finish().unwrap();
+
+    let c = &mut Console::new("session-practice");
+    let practising = |e: &Engine| match e.phase() {
+        Phase::Live { cue_started, .. } => e.clock().now() >= *cue_started + 2 * NANOS_PER_SEC,
+        _ => false,
+    };
+    let engine = session_until(&c.data, "quick-practice", practising);
+    show(c, &engine, None, None);
+    c.assert_screens("session_practice");
+    let last = engine.snapshot();
+    let meta = engine.finish().unwrap();
+    c.app.screen =
+        Screen::Session { engine: runner::EngineThread::frozen(last, Some(Ok(meta))), note: None, ask: None };
+    c.assert_screens("session_finished");
+}
+
+#[test]
+fn a_stored_session_listed_and_opened() {
+    let mut c = Console::with_store("stored", |data| {
+        let engine = session_until(data, "abbreviated", Engine::is_finished);
+        engine.finish().unwrap();
+    });
+    for _ in 0..3 {
+        c.press(KeyCode::Tab);
+    }
+    c.assert_screens("home_with_a_session");
+    c.press(KeyCode::Enter);
+    c.assert_screens("stored_session");
+}
