@@ -492,7 +492,7 @@ mod tests {
         // The table names the task and shows the 3D paper's not-go-back at 0.1 % / 2 mm.
         let (rows, _) = runs::table(&[done.dir]).unwrap();
         let table = trials::table(&rows);
-        assert!(table.contains("not-go-back (tandem3d)") && table.contains("| — | 0.52 |"), "{table}");
+        assert!(table.contains("not-go-back (tandem3d)") && table.contains("| 294 | 0.52 |"), "{table}");
         let (meta, episodes, _) = runs::load(&stopped.dir).unwrap();
         assert_eq!((meta.task, episodes.len()), (Task::Tandem3d, 3));
         assert!(episodes.iter().all(|e| e.grid.is_empty() && e.moves.chars().count() == e.actions));

@@ -59,8 +59,8 @@ pub fn about(name: &str) -> &'static str {
              to leave PointNet++ least unsure."
         }
         "edge-follower" => {
-            "edge-follower: ours (the thesis does not describe its 3D one): round the object in 1 cm \
-             layers, along the surface's tangent; judged by PointNet++."
+            "edge-follower: ours (the thesis describes its 3D one; METHODS.md does not): round the \
+             object in 1 cm layers, along the surface's tangent; judged by PointNet++."
         }
         _ => "",
     }
@@ -127,8 +127,8 @@ impl Explorer3 for NotGoBack3 {
     }
 }
 
-/// Contour following in layers. Ours: the thesis names its 3D edge-follower but does not describe
-/// it. The finger stays upright and goes round the object at the tip's height, counter-clockwise
+/// Contour following in layers. Ours: the thesis describes its 3D edge-follower, but METHODS.md
+/// (the summary this project works from) does not, so this is our reading, not the thesis's. The finger stays upright and goes round the object at the tip's height, counter-clockwise
 /// seen from above: after a contact, the horizontal move most along the surface's tangent there;
 /// after a move that felt nothing, the move most into the surface (against the last normal),
 /// then, should that find nothing either, the moves most towards the last contact. When the

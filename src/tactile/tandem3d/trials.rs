@@ -30,16 +30,18 @@ pub const METHODS: [Method; 8] = [
     Method { name: "tandem", explorer: "ppo", discriminator: DiscriminatorKind::PointNet },
 ];
 
-/// TANDEM3D's paper results: success at 0.025 % / 0.5 mm and at 0.1 % / 2 mm noise (the thesis
-/// gives actions only for TANDEM3D, about 45).
-pub const PAPER: [(&str, [f64; 2]); 7] = [
-    ("not-go-back", [0.68, 0.52]),
-    ("info-gain", [0.29, 0.23]),
-    ("edge-follower", [0.89, 0.83]),
-    ("edge-icp", [0.26, 0.26]),
-    ("ppo-icp", [0.13, 0.14]),
-    ("all-in-one", [0.13, 0.12]),
-    ("tandem", [0.98, 0.93]),
+/// TANDEM3D's paper results: (actions, success) at 0.025 % / 0.5 mm and at 0.1 % / 2 mm noise.
+/// The thesis's table gives actions too; METHODS.md, the summary this project works from, leaves
+/// them out, and only those quoted in issue 36 are here (not-go-back, edge-follower, and TANDEM3D's
+/// "about 45"): the others are NaN, a blank paper column, not a claim that the thesis has none.
+pub const PAPER: [(&str, [(f64, f64); 2]); 7] = [
+    ("not-go-back", [(361.0, 0.68), (294.0, 0.52)]),
+    ("info-gain", [(f64::NAN, 0.29), (f64::NAN, 0.23)]),
+    ("edge-follower", [(58.0, 0.89), (59.0, 0.83)]),
+    ("edge-icp", [(f64::NAN, 0.26), (f64::NAN, 0.26)]),
+    ("ppo-icp", [(f64::NAN, 0.13), (f64::NAN, 0.14)]),
+    ("all-in-one", [(f64::NAN, 0.13), (f64::NAN, 0.12)]),
+    ("tandem", [(45.0, 0.98), (45.0, 0.93)]),
 ];
 
 /// The paper's (actions, success) for a TANDEM3D method at a noise level it reported.
@@ -51,8 +53,7 @@ pub fn paper(method: &str, noise: f64) -> Option<(f64, f64)> {
     } else {
         return None;
     };
-    let success = PAPER.iter().find(|(m, _)| *m == method)?.1[col];
-    Some((if method == "tandem" { 45.0 } else { f64::NAN }, success))
+    PAPER.iter().find(|(m, _)| *m == method).map(|(_, r)| r[col])
 }
 
 /// What judges a TANDEM3D trial: PointNet++, ICP, or nothing (all-in-one names the object).
