@@ -54,7 +54,7 @@ impl Console {
     fn assert_screens(&self, name: &str) {
         let mut settings = insta::Settings::clone_current();
         settings.add_filter(r"20\d\d-\d\d-\d\d", "YYYY-MM-DD");
-        settings.add_filter(r"\b\d\d:\d\d:\d\d\b", "hh:mm:ss");
+        settings.add_filter(r"\d\d:\d\d:\d\d", "hh:mm:ss");
         // The classifier's decision latency is measured on the wall clock.
         settings.add_filter(r"p50 [\d.]+ [µm]?s · p99 [\d.]+ [µm]?s *", "p50 ‥ · p99 ‥ ");
         settings.bind(|| {
@@ -97,7 +97,7 @@ fn the_home_screen_its_keys_and_its_forms() {
 }
 
 #[test]
-fn the_trials_home_its_settings_and_a_stored_run() {
+fn the_trials_home_its_settings_and_a_stored_run_replayed() {
     let mut c = Console::new("trials");
     c.press(KeyCode::Char('t'));
     c.assert_screens("trials_home");
@@ -114,6 +114,18 @@ fn the_trials_home_its_settings_and_a_stored_run() {
     });
     c.press(KeyCode::Char('t'));
     c.assert_screens("trials_home_with_a_run");
+    // A completed run is replayed, not resumed: its episodes open in the monitor, one picked with
+    // ↑/↓; leaving it returns to the run, still chosen.
+    c.press(KeyCode::Tab);
+    c.assert_screens("trials_stored_runs");
+    c.press(KeyCode::Enter);
+    let Screen::Trials(t) = &c.app.screen else { panic!("left the trials") };
+    let title = t.monitor.as_ref().expect("the replay's monitor").settle().title.clone();
+    assert!(title.starts_with("replay of episode"), "{title}");
+    c.press(KeyCode::Char('q'));
+    let Screen::Trials(t) = &c.app.screen else { panic!("left the trials") };
+    assert!(t.monitor.is_none() && !t.chosen_run_resumes());
+    assert!(drawn(&c.app, 160, 48).contains("Enter replay"), "{}", drawn(&c.app, 160, 48));
 }
 
 /// Steps a session of `protocol` on the virtual clock, as the headless driver does (prompts

@@ -114,6 +114,8 @@ pub struct TrialsHome {
     /// Stored checkpoints with their task, and for GEOTACT the method (variant) each trains.
     checkpoints: Vec<(PathBuf, Task, Option<&'static str>)>,
     runs: Vec<(PathBuf, RunMeta, usize)>,
+    /// The stored run the monitor replays, if it replays one.
+    replaying: Option<PathBuf>,
     selected_run: usize,
     results: Vec<Row>,
     work: Option<Work>,
@@ -144,6 +146,7 @@ impl TrialsHome {
             models: Vec::new(),
             checkpoints: Vec::new(),
             runs: Vec::new(),
+            replaying: None,
             selected_run: 0,
             results: Vec::new(),
             work: None,
@@ -302,13 +305,11 @@ impl TrialsHome {
                         Some((dir, meta, _)) if meta.status == RunStatus::Stopped => {
                             self.start(Start::Resume(dir.clone()), watch)
                         }
-                        Some((_, meta, n)) => {
-                            self.message = Some(format!(
-                                "run {} is {} ({n} of {} episodes): nothing to resume",
-                                meta.id,
-                                meta.status.name(),
-                                meta.episodes
-                            ))
+                        // A completed run (or one imported from a robot's logs) is replayed.
+                        Some((dir, _, n)) if *n > 0 => self.replay(dir.clone()),
+                        Some((_, meta, _)) => {
+                            self.message =
+                                Some(format!("run {} is {} with no stored episode", meta.id, meta.status.name()))
                         }
                         None => {}
                     },
@@ -420,6 +421,28 @@ impl TrialsHome {
     }
 
     /// Starts the run: in the monitor (on its worker thread, one episode at a time) or as a job.
+    /// A stored run's episodes in the monitor: the experimenter picks one and replays it.
+    fn replay(&mut self, dir: PathBuf) {
+        if self.busy() || self.monitor.is_some() {
+            self.message = Some("a run is going: c stops it (its episodes are kept), then replay".into());
+            return;
+        }
+        let (run, data) = (dir.clone(), self.data_dir.clone());
+        match super::trials::start_worker(move || setup::open_replay(&run, &data, None)) {
+            Ok(worker) => {
+                self.message = Some(format!("replaying {}: ↑/↓ picks an episode", dir.display()));
+                self.replaying = Some(dir);
+                self.monitor = Some(worker);
+            }
+            Err(e) => self.message = Some(format!("cannot replay the run: {e:#}")),
+        }
+    }
+
+    /// Whether the stored run chosen is stopped (Enter resumes it) rather than replayed.
+    pub fn chosen_run_resumes(&self) -> bool {
+        self.runs.get(self.selected_run).is_some_and(|(_, meta, _)| meta.status == RunStatus::Stopped)
+    }
+
     fn launch(&mut self, start: Start, watch: bool) {
         if watch {
             let data = self.data_dir.clone();
@@ -502,7 +525,9 @@ impl TrialsHome {
             Err(e) => self.message = Some(format!("storing the run failed: {e:#}")),
         }
         self.refresh();
-        self.selected_run = 0;
+        // A replayed run keeps its place; a new run is stored first in the list.
+        let replayed = self.replaying.take();
+        self.selected_run = replayed.and_then(|d| self.runs.iter().position(|(dir, _, _)| *dir == d)).unwrap_or(0);
     }
 
     /// The console is closing: a run in the background stops after its episodes under way
@@ -620,7 +645,7 @@ impl TrialsHome {
                     meta.status.name(),
                     meta.seed,
                     meta.episodes,
-                    meta.started_at,
+                    crate::clock::readable_stamp(&meta.started_at),
                     meta.discriminator.description,
                     dir.display()
                 ),

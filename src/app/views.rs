@@ -123,10 +123,27 @@ pub fn trials_help(app: &App, t: &super::trials_home::TrialsHome) -> Vec<KeyHint
     use orthotact_screens::trials_home::TrialsFocus;
     let mode = Mode::TrialsHome;
     let on_settings = t.focus == TrialsFocus::Settings;
+    // A stopped run resumes; any other stored run is replayed, episode by episode.
+    let resumes = !on_settings && t.chosen_run_resumes();
     let keys = [
         if t.busy() { hint(app, mode, Action::Cancel, "stop the run") } else { None },
-        hint(app, mode, Action::RunTrials, if on_settings { "run" } else { "resume" }),
-        hint(app, mode, Action::WatchTrials, if on_settings { "watch live" } else { "resume live" }),
+        hint(
+            app,
+            mode,
+            Action::RunTrials,
+            if on_settings {
+                "run"
+            } else if resumes {
+                "resume"
+            } else {
+                "replay"
+            },
+        ),
+        if on_settings || resumes {
+            hint(app, mode, Action::WatchTrials, if on_settings { "watch live" } else { "resume live" })
+        } else {
+            None
+        },
         if on_settings { hint(app, mode, Action::NextValue, "change") } else { None },
         hint(app, mode, Action::Down, "down"),
         hint(app, mode, Action::NextPanel, if on_settings { "stored runs" } else { "settings" }),
