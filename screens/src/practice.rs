@@ -134,31 +134,31 @@ fn draw_info(frame: &mut Frame, area: Rect, view: &PracticeView) {
     match &view.cue {
         Some(cue) => {
             lines.push(Line::from(vec![
-                Span::styled(" cue   ", theme::DIM),
+                Span::styled("cue   ", theme::DIM),
                 Span::styled(cue.label.clone(), theme::intent(cue.intent)),
             ]));
             lines.push(Line::from(vec![
-                Span::styled("       ", theme::DIM),
+                Span::styled("      ", theme::DIM),
                 Span::raw(format!("{:.0} s left", view.cue_remaining_s.ceil())),
             ]));
         }
-        None => lines.push(Line::from(vec![Span::styled(" cue   ", theme::DIM), Span::raw("free")])),
+        None => lines.push(Line::from(vec![Span::styled("cue   ", theme::DIM), Span::raw("free")])),
     }
     if let Some(left) = view.stage_remaining_s {
         let (m, s) = ((left.ceil() as u64) / 60, (left.ceil() as u64) % 60);
-        lines.push(Line::from(vec![Span::styled(" stage ", theme::DIM), Span::raw(format!("{m}:{s:02} left"))]));
+        lines.push(Line::from(vec![Span::styled("stage ", theme::DIM), Span::raw(format!("{m}:{s:02} left"))]));
     }
     if view.paused {
-        lines.push(Line::styled(" PAUSED", theme::paused()));
+        lines.push(Line::styled("PAUSED", theme::paused()));
     }
     lines.push(Line::raw(""));
     let o = &view.orthosis;
     lines.push(Line::from(vec![
-        Span::styled(" hand  ", theme::DIM),
+        Span::styled("hand  ", theme::DIM),
         Span::raw(format!("{} {:.0} %", o.tendon, o.position * 100.0)),
     ]));
     lines.push(Line::from(vec![
-        Span::styled(" motor ", theme::DIM),
+        Span::styled("motor ", theme::DIM),
         if o.emergency_stop {
             Span::styled("E-STOP", theme::EMERGENCY)
         } else if !view.motor {
@@ -170,17 +170,18 @@ fn draw_info(frame: &mut Frame, area: Rect, view: &PracticeView) {
         },
     ]));
     if let Some(c) = &o.last_command {
-        lines.push(Line::from(vec![Span::styled(" last  ", theme::DIM), Span::raw(c.clone())]));
+        lines.push(Line::from(vec![Span::styled("last  ", theme::DIM), Span::raw(c.clone())]));
     }
     lines.push(Line::raw(""));
-    lines.push(Line::styled(" classifier", theme::DIM));
-    lines.push(Line::raw(format!(" {}", view.model)));
-    lines.push(Line::from(vec![Span::styled(" latency ", theme::DIM), Span::raw(view.latency.clone())]));
+    lines.push(Line::styled("classifier", theme::DIM));
+    lines.push(Line::raw(view.model.clone()));
+    lines.push(Line::from(vec![Span::styled("latency ", theme::DIM), Span::raw(view.latency.clone())]));
     if let Some(text) = &view.instructions {
         lines.push(Line::raw(""));
-        lines.push(Line::styled(format!(" {text}"), theme::DIM));
+        lines.push(Line::styled(text.clone(), theme::DIM));
     }
-    let block = Block::bordered().title(" session ");
+    // A column of space inside the border: wrapped lines start there too.
+    let block = Block::bordered().title(" session ").padding(ratatui::widgets::Padding::new(1, 0, 0, 0));
     frame.render_widget(Paragraph::new(lines).wrap(ratatui::widgets::Wrap { trim: false }).block(block), area);
 }
 

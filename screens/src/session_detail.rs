@@ -43,11 +43,14 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
     draw_traces(frame, traces, &view.traces);
     let mut noted: Vec<Line> = view.notes.iter().map(|n| Line::raw(n.as_str())).collect();
     noted.extend(view.faults.iter().map(|f| Line::styled(f.as_str(), theme::ALARM)));
-    let block = Block::bordered().title(Span::styled(" Notes and faults ", theme::TITLE));
+    let block = Block::bordered()
+        .title(Span::styled(" Notes and faults ", theme::TITLE))
+        .padding(ratatui::widgets::Padding::new(1, 0, 0, 0));
     if noted.is_empty() {
         noted.push(Line::styled("(none)", theme::DIM));
     }
-    frame.render_widget(Paragraph::new(noted).block(block), notes);
+    // A long note wraps rather than being cut at the border.
+    frame.render_widget(Paragraph::new(noted).block(block).wrap(Wrap { trim: false }), notes);
     if let Some(text) = &view.message {
         frame.render_widget(Paragraph::new(format!(" {text}")), message);
     }
@@ -62,7 +65,10 @@ fn lines_panel(frame: &mut Frame, area: Rect, title: &str, lines: &[String], emp
     if shown.is_empty() {
         shown.push(Line::styled(empty.to_owned(), theme::DIM));
     }
-    let block = Block::bordered().title(Span::styled(title.to_owned(), theme::TITLE));
+    // A column of space inside the border, for wrapped lines too.
+    let block = Block::bordered()
+        .title(Span::styled(title.to_owned(), theme::TITLE))
+        .padding(ratatui::widgets::Padding::new(1, 0, 0, 0));
     // Not trimmed: a table's rows keep their leading spaces.
     frame.render_widget(Paragraph::new(shown).block(block).wrap(Wrap { trim: false }), area);
 }
