@@ -323,16 +323,20 @@ impl OpenRun {
             meta.seed
         ));
         let (before, started) = (done.len(), std::time::Instant::now());
+        // The run's share, stored episodes included (6 of 10 resumed is 60 %); the job judges
+        // the time left from the episodes it runs itself.
+        let whole = meta.episodes.max(1) as f64;
+        if before > 0 {
+            progress.resumed_at(before as f64 / whole);
+        }
         let mut all = done;
         let mut finished = |r: EpisodeRecord| -> Result<bool> {
             writer.append(&r)?;
             all.push(r);
             let row = Row::new(meta.task, &meta.method, "", meta.noise, &all);
             let rate = (all.len() - before) as f64 / started.elapsed().as_secs_f64().max(1e-9);
-            // The share of this job's episodes: a resumed run's estimate of the time left counts
-            // only what it ran itself.
             progress.report(
-                (all.len() - before) as f64 / todo.len().max(1) as f64,
+                all.len() as f64 / whole,
                 format!(
                     "{}/{} episodes · success {:.2} · actions {:.0} ± {:.0} · {rate:.1} episodes/s",
                     all.len(),
@@ -508,7 +512,11 @@ mod tests {
         assert_eq!((stopped.status, stopped.row.episodes), (RunStatus::Stopped, 2));
         let resumed = open(Start::Resume(stopped.dir.clone()), dir.path(), 3).unwrap();
         assert_eq!(resumed.todo(), vec![2, 3]);
-        let done = resumed.run(&Progress::unwatched()).unwrap();
+        // The progress is the run's: 2 of 4 stored, then 3 and 4 of 4.
+        let shown = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let log = shown.clone();
+        let done = resumed.run(&Progress::to(move |f, _| log.lock().unwrap().push(f))).unwrap();
+        assert_eq!(*shown.lock().unwrap(), [0.5, 0.75, 1.0]);
         assert_eq!((done.status, done.row.episodes), (RunStatus::Completed, 4));
         // The same episodes as one uninterrupted run.
         let whole = open(start, dir.path(), 4).unwrap().run(&Progress::unwatched()).unwrap();

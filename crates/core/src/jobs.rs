@@ -16,6 +16,8 @@ enum Message<T> {
     },
     /// A line worth keeping (a result, a warning), unlike progress, which the next replaces.
     Note(String),
+    /// The share of the whole that was done before this job began (a resumed run's).
+    Resumed(f64),
     Done(anyhow::Result<T>),
 }
 
@@ -25,18 +27,20 @@ type Sink<A> = Arc<dyn Fn(A) + Send + Sync>;
 pub struct Progress {
     report: Arc<dyn Fn(f64, String) + Send + Sync>,
     notes: Option<Sink<String>>,
+    /// Where a job hears of the work done before it began.
+    resumed: Option<Sink<f64>>,
     cancel: Arc<AtomicBool>,
 }
 
 impl Progress {
     /// Progress nobody watches (a function called outside a job).
     pub fn unwatched() -> Progress {
-        Progress { report: Arc::new(|_, _| {}), notes: None, cancel: Arc::new(AtomicBool::new(false)) }
+        Progress { report: Arc::new(|_, _| {}), notes: None, resumed: None, cancel: Arc::new(AtomicBool::new(false)) }
     }
 
     /// Progress told to `report(fraction, what)` (a command line's progress line).
     pub fn to(report: impl Fn(f64, String) + Send + Sync + 'static) -> Progress {
-        Progress { report: Arc::new(report), notes: None, cancel: Arc::new(AtomicBool::new(false)) }
+        Progress { report: Arc::new(report), notes: None, resumed: None, cancel: Arc::new(AtomicBool::new(false)) }
     }
 
     /// Progress told to `report`, which returns false to cancel the work (a test stopping a
@@ -49,7 +53,7 @@ impl Progress {
                 flag.store(true, Ordering::Relaxed);
             }
         };
-        Progress { report: Arc::new(report), notes: None, cancel }
+        Progress { report: Arc::new(report), notes: None, resumed: None, cancel }
     }
 
     /// The same progress, whose [`note`](Self::note)s go to `notes`.
@@ -60,10 +64,11 @@ impl Progress {
     /// The progress of one part of the work, which spans `share` of the whole from `done` on:
     /// the part reports its own 0..=1 and is cancelled with the whole.
     pub fn part(&self, done: f64, share: f64) -> Progress {
-        let parent = self.report.clone();
+        let (parent, resumed) = (self.report.clone(), self.resumed.clone());
         Progress {
             report: Arc::new(move |f: f64, what| parent(done + share * f.clamp(0.0, 1.0), what)),
             notes: self.notes.clone(),
+            resumed: resumed.map(|r| Arc::new(move |f: f64| r(done + share * f.clamp(0.0, 1.0))) as Sink<f64>),
             cancel: self.cancel.clone(),
         }
     }
@@ -80,6 +85,16 @@ impl Progress {
     /// `fraction` in 0..=1 of the whole job.
     pub fn report(&self, fraction: f64, what: impl Into<String>) {
         (self.report)(fraction.clamp(0.0, 1.0), what.into());
+    }
+
+    /// Says that `fraction` of the whole was done before this work began (a resumed run's
+    /// episodes): the fraction reported goes on from there, and the time left is judged from
+    /// the pace of what this job does itself.
+    pub fn resumed_at(&self, fraction: f64) {
+        if let Some(resumed) = &self.resumed {
+            resumed(fraction.clamp(0.0, 1.0));
+        }
+        (self.report)(fraction.clamp(0.0, 1.0), "resuming".into());
     }
 
     /// A line to keep (a per-recording result, a skipped file), where progress lines are
@@ -103,6 +118,8 @@ pub struct Job<T> {
     rx: Receiver<Message<T>>,
     cancel: Arc<AtomicBool>,
     fraction: f64,
+    /// The fraction done before the job began ([`Progress::resumed_at`]).
+    base: f64,
     what: String,
     finished: bool,
     started: Instant,
@@ -119,13 +136,16 @@ impl<T: Send + 'static> Job<T> {
     {
         let (tx, rx) = channel::<Message<T>>();
         let cancel = Arc::new(AtomicBool::new(false));
-        let (reporter, noter) = (tx.clone(), tx.clone());
+        let (reporter, noter, resumer) = (tx.clone(), tx.clone(), tx.clone());
         let progress = Progress {
             report: Arc::new(move |fraction, what| {
                 let _ = reporter.send(Message::Progress { fraction, what });
             }),
             notes: Some(Arc::new(move |line| {
                 let _ = noter.send(Message::Note(line));
+            })),
+            resumed: Some(Arc::new(move |fraction| {
+                let _ = resumer.send(Message::Resumed(fraction));
             })),
             cancel: cancel.clone(),
         };
@@ -135,6 +155,7 @@ impl<T: Send + 'static> Job<T> {
             rx,
             cancel: cancel.clone(),
             fraction: 0.0,
+            base: 0.0,
             what: what.into(),
             finished: false,
             started: Instant::now(),
@@ -165,6 +186,7 @@ impl<T: Send + 'static> Job<T> {
                     self.what = what;
                 }
                 Ok(Message::Note(line)) => self.notes.push(line),
+                Ok(Message::Resumed(fraction)) => self.resumed(fraction),
                 Ok(Message::Done(result)) => {
                     self.ready = Some(result);
                     return;
@@ -194,6 +216,7 @@ impl<T: Send + 'static> Job<T> {
                     self.what = what;
                 }
                 Ok(Message::Note(line)) => self.notes.push(line),
+                Ok(Message::Resumed(fraction)) => self.resumed(fraction),
                 Ok(Message::Done(result)) => {
                     self.finished = true;
                     self.fraction = 1.0;
@@ -221,10 +244,28 @@ impl<T: Send + 'static> Job<T> {
         self.cancel.store(true, Ordering::Relaxed);
     }
 
-    /// The time the job still needs, judged from its pace so far.
+    /// The time the job still needs, judged from its own pace so far (not counting what was
+    /// done before it resumed).
     pub fn left(&self) -> Option<Duration> {
-        estimate_left(self.started.elapsed(), self.fraction)
+        estimate_left(self.started.elapsed(), own_share(self.fraction, self.base))
     }
+
+    /// The fraction done before the job began; 0 unless it resumed work.
+    pub fn resumed_from(&self) -> f64 {
+        self.base
+    }
+
+    fn resumed(&mut self, fraction: f64) {
+        (self.base, self.fraction) = (fraction, fraction);
+        // Its pace counts from here.
+        self.started = Instant::now();
+    }
+}
+
+/// How much of its own work a job has done at `fraction` of the whole when `base` was done
+/// before it began.
+fn own_share(fraction: f64, base: f64) -> f64 {
+    if base >= 1.0 { 1.0 } else { ((fraction - base) / (1.0 - base)).clamp(0.0, 1.0) }
 }
 
 /// The time left when `fraction` of the work took `elapsed`, at the same pace; none until the
@@ -304,6 +345,26 @@ mod tests {
         whole.part(0.0, 0.5).report(0.3, "stop");
         assert!(second.cancelled(), "a part shares the whole's cancellation");
         assert!(second.stop_if_cancelled().unwrap_err().to_string().contains("kept"));
+    }
+
+    #[test]
+    fn a_resumed_job_shows_the_whole_and_judges_the_time_left_from_its_own_work() {
+        let mut job = Job::start("resumed", |p| {
+            p.resumed_at(0.6);
+            p.report(0.7, "7/10");
+            Ok(())
+        });
+        job.wait();
+        assert_eq!((job.progress().0, job.resumed_from()), (0.7, 0.6), "7 of 10 shows 70 %");
+        // A quarter of its own four episodes in a minute: three minutes left, not 26 s.
+        assert!((own_share(0.7, 0.6) - 0.25).abs() < 1e-12);
+        assert_eq!(estimate_left(Duration::from_secs(60), own_share(0.7, 0.6)), Some(Duration::from_secs(180)));
+        assert_eq!((own_share(0.3, 0.0), own_share(1.0, 1.0)), (0.3, 1.0));
+        // A part resumes within its share of the whole.
+        let seen = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let log = seen.clone();
+        Progress::to(move |f, _| log.lock().unwrap().push(f)).part(0.5, 0.5).resumed_at(0.5);
+        assert_eq!(*seen.lock().unwrap(), [0.75]);
     }
 
     #[test]
