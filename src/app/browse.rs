@@ -392,6 +392,44 @@ fn confusion_lines(iteration: u32, counts: &[Vec<u64>]) -> Vec<String> {
     lines
 }
 
+impl super::screen::Screen for Browse {
+    fn mode(&self) -> super::Mode {
+        super::Mode::Stored
+    }
+
+    fn update(&mut self, action: Action, ctx: &super::screen::Ctx) -> super::screen::Transition {
+        use super::screen::Transition;
+        if action == Action::Quit {
+            return Transition::Quit;
+        }
+        // Back home, whose list of sessions may have changed (a recovery, a report).
+        if Browse::update(self, action, ctx.data_dir) {
+            return Transition::Back { message: None, refresh: true };
+        }
+        Transition::Stay
+    }
+
+    fn tick(&mut self) {
+        Browse::tick(self)
+    }
+
+    fn draw(&self, frame: &mut ratatui::Frame, area: ratatui::layout::Rect, app: &super::App) {
+        orthotact_screens::session_detail::draw(frame, area, &self.view(super::views::stored_help(app, self)));
+    }
+
+    fn shut_down(&mut self, _: super::screen::ShutDown) {
+        Browse::shut_down(self)
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

@@ -3,10 +3,13 @@
 //! screen never waits on it.
 
 mod browse;
+mod check;
 mod enrol;
 mod keymap;
 mod operator;
 mod runner;
+mod screen;
+mod session;
 #[cfg(test)]
 mod snapshots;
 pub mod trials;
@@ -207,27 +210,12 @@ pub struct Home {
     pub operator_form: Option<operator::OperatorForm>,
 }
 
-pub enum Screen {
-    Home,
-    /// The devices running before a session; the session starts only when they all are alive.
-    Check(Box<crate::device::check::DeviceCheck>),
-    Session {
-        engine: EngineThread,
-        note: Option<String>,
-        /// A question on screen before an action that loses or skips data.
-        ask: Option<views::Ask>,
-    },
-    /// A stored session opened from the recent sessions.
-    Stored(Box<browse::Browse>),
-    /// Tactile trials: settings, stored runs, a background run, the live monitor.
-    Trials(Box<trials_home::TrialsHome>),
-}
-
 pub struct App {
     pub opts: ConsoleOptions,
     pub keymap: Keymap,
     pub home: Home,
-    pub screen: Screen,
+    /// The screens open over the home, the one on top last (none: the home).
+    pub screens: Vec<Box<dyn screen::Screen>>,
     pub quit: bool,
     /// The `?` overlay is open.
     pub keys_shown: bool,
@@ -247,7 +235,7 @@ impl App {
             pick(lib.protocols.iter().map(|e| e.name.as_str()).collect(), &opts.protocol, "four-conditions");
         home.device = pick(lib.devices.iter().map(|e| e.name.as_str()).collect(), &opts.devices, "sim");
         home.operator = opts.operator.clone().or_else(|| operator::remembered(opts.config_dir.as_deref()));
-        let mut app = App { opts, keymap, home, screen: Screen::Home, quit: false, keys_shown: false };
+        let mut app = App { opts, keymap, home, screens: Vec::new(), quit: false, keys_shown: false };
         app.refresh_sessions();
         app.home.show_recovery = !app.home.crashed.is_empty();
         Ok(app)
@@ -264,16 +252,10 @@ impl App {
     }
 
     pub fn mode(&self) -> Mode {
-        match &self.screen {
-            Screen::Home if self.home.show_recovery => Mode::Recovery,
-            Screen::Home => Mode::Home,
-            Screen::Check(_) => Mode::Check,
-            Screen::Stored(_) => Mode::Stored,
-            Screen::Trials(t) if t.monitor.is_some() => Mode::Trials,
-            Screen::Trials(_) => Mode::TrialsHome,
-            Screen::Session { ask: Some(_), .. } => Mode::Confirm,
-            Screen::Session { engine, .. } if engine.is_done() => Mode::Finished,
-            Screen::Session { .. } => Mode::Collect,
+        match self.screens.last() {
+            Some(screen) => screen.mode(),
+            None if self.home.show_recovery => Mode::Recovery,
+            None => Mode::Home,
         }
     }
 
@@ -286,8 +268,10 @@ impl App {
         // so the emergency stop and quit stay one key away.
         let is_text =
             matches!(key.code, KeyCode::Char(_)) && !key.modifiers.contains(crossterm::event::KeyModifiers::CONTROL);
-        let typing = matches!(&self.screen, Screen::Session { note: Some(_), .. })
-            || matches!(&self.screen, Screen::Home if self.home.form.is_some() || self.home.operator_form.is_some());
+        let typing = match self.screens.last() {
+            Some(screen) => screen.typing(),
+            None => self.home.form.is_some() || self.home.operator_form.is_some(),
+        };
         if typing
             && !is_text
             && let Some(action @ (Action::Quit | Action::Engine(EngineAction::EmergencyStop))) =
@@ -295,7 +279,7 @@ impl App {
         {
             return vec![action];
         }
-        if let (Screen::Home, Some(form)) = (&self.screen, &mut self.home.operator_form) {
+        if let (true, Some(form)) = (self.screens.is_empty(), &mut self.home.operator_form) {
             match form.key(key) {
                 operator::Outcome::Typing => {}
                 operator::Outcome::Cancel => self.home.operator_form = None,
@@ -303,7 +287,7 @@ impl App {
             }
             return vec![];
         }
-        if let (Screen::Home, Some(form)) = (&self.screen, &mut self.home.form) {
+        if let (true, Some(form)) = (self.screens.is_empty(), &mut self.home.form) {
             match form.key(key) {
                 enrol::Outcome::Typing => {}
                 enrol::Outcome::Cancel => self.home.form = None,
@@ -311,25 +295,8 @@ impl App {
             }
             return vec![];
         }
-        if let Screen::Session { note: Some(text), engine, .. } = &mut self.screen {
-            match key.code {
-                KeyCode::Enter => {
-                    let t = std::mem::take(text);
-                    engine.send(EngineAction::Protocol(OperatorAction::Note(t)));
-                    self.close_note();
-                }
-                KeyCode::Esc => self.close_note(),
-                KeyCode::Backspace => {
-                    text.pop();
-                }
-                // Space on an empty note is still the emergency stop (F1 always is).
-                KeyCode::Char(' ') if text.is_empty() => {
-                    return vec![Action::Engine(EngineAction::EmergencyStop)];
-                }
-                KeyCode::Char(c) => text.push(c),
-                _ => {}
-            }
-            return vec![];
+        if typing && let Some(screen) = self.screens.last_mut() {
+            return screen.text_key(key);
         }
         self.keymap.action(self.mode(), key).into_iter().collect()
     }
@@ -337,25 +304,10 @@ impl App {
     /// The process is asked to stop: a running session ends as an abort does (the motor held,
     /// everything saved), the device check lets go of its devices.
     pub fn terminate(&mut self, signal: &str) {
-        match std::mem::replace(&mut self.screen, Screen::Home) {
-            Screen::Session { mut engine, .. } => {
-                engine.send(EngineAction::Terminate { signal: signal.into() });
-                engine.wait();
-            }
-            Screen::Check(check) => {
-                check.finish();
-            }
-            Screen::Trials(mut t) => t.shut_down(),
-            Screen::Stored(mut b) => b.shut_down(),
-            Screen::Home => {}
+        while let Some(mut screen) = self.screens.pop() {
+            screen.shut_down(screen::ShutDown::Signal(signal));
         }
         self.quit = true;
-    }
-
-    fn close_note(&mut self) {
-        if let Screen::Session { note, .. } = &mut self.screen {
-            *note = None;
-        }
     }
 
     pub fn update(&mut self, action: Action) {
@@ -367,100 +319,47 @@ impl App {
             self.keys_shown = true;
             return;
         }
-        match (&mut self.screen, action) {
-            // The monitor's quit returns to the trials home, with the run stored.
-            (Screen::Trials(t), action) if t.monitor.is_some() => t.update_monitor(action),
-            (_, Action::Quit) => {
-                if let Screen::Session { engine, .. } = &mut self.screen
-                    && !engine.is_done()
-                {
-                    // Quitting mid-session aborts it with everything saved.
-                    engine.send(EngineAction::Protocol(OperatorAction::Abort));
-                    engine.wait();
+        let ctx = screen::Ctx { data_dir: &self.opts.data_dir, keymap: &self.keymap };
+        let Some(top) = self.screens.last_mut() else {
+            match action {
+                Action::Quit => self.quit = true,
+                // Nothing is connected on the home screen: the stop key is answered, not ignored.
+                Action::Engine(EngineAction::EmergencyStop) => {
+                    self.home.message =
+                        Some("emergency stop: no orthosis is connected on this screen, nothing moves".into());
                 }
-                match &mut self.screen {
-                    Screen::Trials(t) => t.shut_down(),
-                    Screen::Stored(b) => b.shut_down(),
-                    _ => {}
+                action => self.update_home(action),
+            }
+            return;
+        };
+        let transition = top.update(action, &ctx);
+        self.follow(transition);
+    }
+
+    /// Does what a screen's update asked for.
+    fn follow(&mut self, transition: screen::Transition) {
+        use screen::Transition as T;
+        match transition {
+            T::Stay => {}
+            T::Back { message, refresh } => {
+                self.screens.pop();
+                if message.is_some() {
+                    self.home.message = message;
+                }
+                if refresh {
+                    self.refresh_sessions();
+                }
+            }
+            T::StartSession(band) => {
+                self.screens.pop();
+                self.start_session(band.map(|b| *b));
+            }
+            T::Quit => {
+                while let Some(mut screen) = self.screens.pop() {
+                    screen.shut_down(screen::ShutDown::Quit);
                 }
                 self.quit = true;
             }
-            // Nothing is connected on the home screen: the stop key is answered, not ignored.
-            (Screen::Home, Action::Engine(EngineAction::EmergencyStop)) => {
-                self.home.message =
-                    Some("emergency stop: no orthosis is connected on this screen, nothing moves".into());
-            }
-            (Screen::Home, action) => self.update_home(action),
-            (Screen::Trials(t), action) => {
-                if t.update(action) {
-                    self.screen = Screen::Home;
-                }
-            }
-            (Screen::Stored(b), action) => {
-                if b.update(action, &self.opts.data_dir) {
-                    self.screen = Screen::Home;
-                    self.refresh_sessions();
-                }
-            }
-            (Screen::Check(check), action) => {
-                use crate::vocab::MotorCommand;
-                match action {
-                    Action::TestOpen => check.test(MotorCommand::Open),
-                    Action::TestClose => check.test(MotorCommand::Close),
-                    Action::CalibrateBand => check.calibrate(),
-                    Action::Engine(EngineAction::EmergencyStop) => check.test(MotorCommand::Stop),
-                    Action::Engine(EngineAction::ReleaseEmergencyStop) => check.release(),
-                    Action::StartSession if check.snapshot().problems.is_empty() => {
-                        let band = match std::mem::replace(&mut self.screen, Screen::Home) {
-                            Screen::Check(check) => check.finish(),
-                            _ => None,
-                        };
-                        self.start_session(band);
-                    }
-                    Action::Back => {
-                        if let Screen::Check(check) = std::mem::replace(&mut self.screen, Screen::Home) {
-                            check.finish();
-                        }
-                    }
-                    _ => {}
-                }
-            }
-            (Screen::Session { engine, note, ask }, action) => match action {
-                Action::OpenNote => *note = Some(String::new()),
-                Action::AskAbort => *ask = Some(views::Ask::Abort),
-                Action::Confirm if ask.is_some() => {
-                    if let Some(a) = ask.take() {
-                        engine.send(EngineAction::Protocol(a.action()));
-                    }
-                }
-                Action::Dismiss => *ask = None,
-                Action::TogglePause => {
-                    let phase = engine.snapshot().map(|s| s.runner.phase);
-                    match phase {
-                        Some(crate::protocol::Phase::Paused { .. }) => {
-                            engine.send(EngineAction::Protocol(OperatorAction::Resume))
-                        }
-                        // Pausing a recording sets its attempt aside: said, and asked, first.
-                        Some(crate::protocol::Phase::Recording { .. }) => *ask = Some(views::Ask::Pause),
-                        _ => engine.send(EngineAction::Protocol(OperatorAction::Pause)),
-                    }
-                }
-                // Redoing or skipping a recording loses what it holds: asked first (one key).
-                Action::Engine(EngineAction::Protocol(op @ (OperatorAction::Redo | OperatorAction::Skip))) => {
-                    match views::Ask::before(&op, engine.snapshot().map(|s| s.runner.phase).as_ref()) {
-                        Some(question) => *ask = Some(question),
-                        None => engine.send(EngineAction::Protocol(op)),
-                    }
-                }
-                Action::Engine(a) => engine.send(a),
-                Action::Back if engine.is_done() => {
-                    let msg = engine.outcome_message();
-                    self.screen = Screen::Home;
-                    self.home.message = Some(msg);
-                    self.refresh_sessions();
-                }
-                _ => {}
-            },
         }
     }
 
@@ -509,7 +408,7 @@ impl App {
             Action::StartSession if h.focus == F::Sessions => {
                 let Some(s) = h.sessions.get(h.session) else { return };
                 match browse::Browse::open(&s.dir) {
-                    Ok(b) => self.screen = Screen::Stored(Box::new(b)),
+                    Ok(b) => self.screens.push(Box::new(b)),
                     Err(e) => h.message = Some(format!("cannot open {}: {e:#}", s.meta.id)),
                 }
             }
@@ -520,9 +419,7 @@ impl App {
             Action::StartSession => self.open_check(),
             Action::ChangeOperator => h.operator_form = Some(operator::OperatorForm::new(h.operator.as_deref(), false)),
             Action::EnrolSubject => h.form = Some(enrol::EnrolForm::default()),
-            Action::OpenTrials => {
-                self.screen = Screen::Trials(Box::new(trials_home::TrialsHome::open(&self.opts.data_dir)))
-            }
+            Action::OpenTrials => self.screens.push(Box::new(trials_home::TrialsHome::open(&self.opts.data_dir))),
             _ => {}
         }
     }
@@ -580,18 +477,15 @@ impl App {
             .and_then(|rig| crate::device::check::DeviceCheck::start(rig, self.clock()))
             .map(|check| check.with_reference(reference));
         match opened {
-            Ok(check) => self.screen = Screen::Check(Box::new(check)),
+            Ok(check) => self.screens.push(Box::new(check::CheckScreen::new(check))),
             Err(e) => self.home.message = Some(format!("cannot start the devices: {e:#}")),
         }
     }
 
-    /// Background work between frames: the device check polls its devices.
+    /// Background work between frames: the device check polls its devices, jobs report.
     pub fn tick(&mut self) {
-        match &mut self.screen {
-            Screen::Check(check) => check.tick(),
-            Screen::Stored(b) => b.tick(),
-            Screen::Trials(t) => t.tick(),
-            _ => {}
+        if let Some(screen) = self.screens.last_mut() {
+            screen.tick();
         }
     }
 
@@ -627,49 +521,16 @@ impl App {
                 EngineThread::spawn(cfg)
             });
         match started {
-            Ok(engine) => self.screen = Screen::Session { engine, note: None, ask: None },
+            Ok(engine) => self.screens.push(Box::new(session::SessionScreen::new(engine))),
             Err(e) => self.home.message = Some(format!("cannot start the session: {e:#}")),
         }
     }
 
     pub fn draw(&self, frame: &mut Frame) {
         let area = frame.area();
-        match &self.screen {
-            Screen::Home => orthotact_screens::home::draw(frame, area, &views::home(self)),
-            Screen::Stored(b) => {
-                orthotact_screens::session_detail::draw(frame, area, &b.view(views::stored_help(self, b)))
-            }
-            Screen::Check(check) => {
-                orthotact_screens::device_check::draw(frame, area, &views::device_check(self, check))
-            }
-            Screen::Trials(t) => match t.monitor.as_ref() {
-                Some(m) => {
-                    let snapshot = m.snapshot();
-                    let help = trials::help(&self.keymap, &snapshot, "back to trials");
-                    orthotact_screens::trials::draw(frame, area, &trials::trials_view(&snapshot, help))
-                }
-                None => orthotact_screens::trials_home::draw(frame, area, &t.view(views::trials_help(self, t))),
-            },
-            Screen::Session { engine, note, ask } => {
-                let view = views::collect(self, engine, note.as_deref(), *ask);
-                // Dialogs (note, abort) and the end of the session keep the collection screen.
-                let plain = note.is_none() && ask.is_none() && !engine.is_done();
-                match engine.snapshot() {
-                    Some(snap) if plain && snap.live.is_some() => {
-                        orthotact_screens::practice::draw(frame, area, &views::practice(&snap, view))
-                    }
-                    Some(snap)
-                        if plain
-                            && matches!(
-                                snap.runner.phase,
-                                crate::protocol::Phase::Job { .. } | crate::protocol::Phase::Review { .. }
-                            ) =>
-                    {
-                        orthotact_screens::training::draw(frame, area, &views::training(&snap, view))
-                    }
-                    _ => orthotact_screens::collect::draw(frame, area, &view),
-                }
-            }
+        match self.screens.last() {
+            Some(screen) => screen.draw(frame, area, self),
+            None => orthotact_screens::home::draw(frame, area, &views::home(self)),
         }
         if self.keys_shown {
             let mode = self.mode();
@@ -679,6 +540,18 @@ impl App {
             };
             orthotact_screens::keys::draw(frame, area, &view);
         }
+    }
+}
+
+#[cfg(test)]
+impl App {
+    /// The screen on top, when it is a `T`.
+    fn top<T: 'static>(&self) -> Option<&T> {
+        self.screens.last()?.as_any().downcast_ref()
+    }
+
+    fn top_mut<T: 'static>(&mut self) -> Option<&mut T> {
+        self.screens.last_mut()?.as_any_mut().downcast_mut()
     }
 }
 
@@ -814,7 +687,7 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&file).unwrap(), "ab\n");
         use std::os::unix::fs::PermissionsExt;
         assert_eq!(std::fs::metadata(&file).unwrap().permissions().mode() & 0o777, 0o600);
-        assert!(matches!(app.screen, Screen::Check(_)) || screen(&app).contains("Device check"), "{}", screen(&app));
+        assert!(app.top::<check::CheckScreen>().is_some() || screen(&app).contains("Device check"), "{}", screen(&app));
         // The next console knows who it is; `o` changes it.
         let mut again = App::new(opts()).unwrap();
         assert_eq!(again.home.operator.as_deref(), Some("ab"));
@@ -823,7 +696,7 @@ mod tests {
         press(&mut again, KeyCode::Backspace);
         press(&mut again, KeyCode::Char('c'));
         press(&mut again, KeyCode::Enter);
-        assert!(matches!(again.screen, Screen::Home), "changing the operator starts nothing");
+        assert!(again.screens.is_empty(), "changing the operator starts nothing");
         assert_eq!(std::fs::read_to_string(&file).unwrap(), "ac\n");
     }
 
@@ -903,7 +776,7 @@ mod tests {
         assert!(screen(&app).contains("Enter open session"), "{}", screen(&app));
         press(&mut app, KeyCode::Enter);
         let shown = screen(&app);
-        assert!(matches!(app.screen, Screen::Stored(_)), "{shown}");
+        assert!(app.top::<browse::Browse>().is_some(), "{shown}");
         assert!(shown.contains(&report.session_id) && shown.contains("Recordings"), "{shown}");
         assert!(shown.contains("arm-off-table/motor-on") && shown.contains("completed"), "{shown}");
         assert!(shown.contains("emg0"), "the selected recording's channels: {shown}");
@@ -912,7 +785,7 @@ mod tests {
         assert!(screen(&app).contains("Export as"), "{}", screen(&app));
         press(&mut app, KeyCode::Down);
         press(&mut app, KeyCode::Enter);
-        let Screen::Stored(b) = &mut app.screen else { panic!("left the session screen") };
+        let Some(b) = app.top_mut::<browse::Browse>() else { panic!("left the session screen") };
         b.wait_work();
         let stem = report.session_id.replace('/', "_");
         let out = data.path().join("exports").join(format!("{stem}-libemg"));
@@ -929,7 +802,7 @@ mod tests {
         press(&mut app, KeyCode::Up);
         press(&mut app, KeyCode::Up);
         press(&mut app, KeyCode::Enter);
-        let Screen::Stored(b) = &mut app.screen else { panic!("left the session screen") };
+        let Some(b) = app.top_mut::<browse::Browse>() else { panic!("left the session screen") };
         b.wait_work();
         let key = crate::session::export::PseudonymKey::for_store(data.path()).unwrap();
         let anon = data.path().join("exports").join(format!(
@@ -956,18 +829,18 @@ mod tests {
         press(&mut app, KeyCode::Char('l'));
         assert!(screen(&app).contains("Recordings"), "{}", screen(&app));
         // The report is written again in the background; the screen is not left while it runs.
-        if let Screen::Stored(b) = &mut app.screen {
+        if let Some(b) = app.top_mut::<browse::Browse>() {
             b.tsne_per_intent = 0; // the figure that takes minutes in a debug build
         }
         press(&mut app, KeyCode::Char('r'));
         press(&mut app, KeyCode::Esc);
         assert!(screen(&app).contains("still being written"), "{}", screen(&app));
-        let Screen::Stored(b) = &mut app.screen else { panic!("left the session screen") };
+        let Some(b) = app.top_mut::<browse::Browse>() else { panic!("left the session screen") };
         b.wait_work();
         assert!(screen(&app).contains("report written"), "{}", screen(&app));
         assert!(report.session.join("reports/summary.md").exists());
         press(&mut app, KeyCode::Esc);
-        assert!(matches!(app.screen, Screen::Home));
+        assert!(app.screens.is_empty());
     }
 
     #[test]
@@ -984,7 +857,7 @@ mod tests {
         let shown = screen(&app);
         assert!(shown.contains("New run") && shown.contains("none yet"), "{shown}");
         assert!(shown.contains("edge-follower") && shown.contains("contour"), "the method and what it is: {shown}");
-        let Screen::Trials(t) = &mut app.screen else { panic!("not the trials home") };
+        let Some(t) = app.top_mut::<trials_home::TrialsHome>() else { panic!("not the trials home") };
         t.parallel = 4;
         t.first_use = crate::tactile::setup::FirstUseBudget {
             cnn: crate::tactile::tandem::cnn::Collection {
@@ -1008,7 +881,7 @@ mod tests {
         assert!(screen(&app).contains("stop the run"), "{}", screen(&app));
         press(&mut app, KeyCode::Esc);
         assert!(screen(&app).contains("a run is going"), "the home is not left while it runs: {}", screen(&app));
-        let Screen::Trials(t) = &mut app.screen else { panic!("left the trials home") };
+        let Some(t) = app.top_mut::<trials_home::TrialsHome>() else { panic!("left the trials home") };
         t.wait();
         let shown = screen(&app);
         assert!(shown.contains("run complete: 10 episodes") && shown.contains("completed"), "{shown}");
@@ -1016,7 +889,7 @@ mod tests {
         // The stop key on the trials home stops a background run: stored as stopped, resumable.
         press(&mut app, KeyCode::Enter);
         press(&mut app, KeyCode::Char('c'));
-        let Screen::Trials(t) = &mut app.screen else { panic!("left the trials home") };
+        let Some(t) = app.top_mut::<trials_home::TrialsHome>() else { panic!("left the trials home") };
         t.wait();
         assert!(screen(&app).contains("run stopped"), "{}", screen(&app));
         let newest = runs::list(data.path()).unwrap().runs.pop().unwrap();
@@ -1028,7 +901,7 @@ mod tests {
         press(&mut app, KeyCode::Left);
         press(&mut app, KeyCode::Left);
         press(&mut app, KeyCode::Char('w'));
-        let Screen::Trials(t) = &mut app.screen else { panic!("left the trials home") };
+        let Some(t) = app.top_mut::<trials_home::TrialsHome>() else { panic!("left the trials home") };
         t.wait();
         assert_eq!(app.mode(), Mode::Trials, "{}", screen(&app));
         assert!(screen(&app).contains("episode"), "{}", screen(&app));
@@ -1042,13 +915,13 @@ mod tests {
         // Resumed from the stored runs (newest first) in the background, to its end.
         press(&mut app, KeyCode::Tab);
         press(&mut app, KeyCode::Enter);
-        let Screen::Trials(t) = &mut app.screen else { panic!("left the trials home") };
+        let Some(t) = app.top_mut::<trials_home::TrialsHome>() else { panic!("left the trials home") };
         t.wait();
         assert!(screen(&app).contains("run complete"), "{}", screen(&app));
         let (meta, episodes, _) = runs::load(&stopped.0).unwrap();
         assert_eq!((meta.status, meta.episodes, episodes.len()), (RunStatus::Completed, 10, 10));
         press(&mut app, KeyCode::Esc);
-        assert!(matches!(app.screen, Screen::Home));
+        assert!(app.screens.is_empty());
     }
 
     #[test]
@@ -1123,7 +996,7 @@ mod tests {
             app.home.message = None;
         }
         app.update(Action::StartSession);
-        assert!(matches!(app.screen, Screen::Check(_)), "home leads to the device check");
+        assert!(app.top::<check::CheckScreen>().is_some(), "home leads to the device check");
         app.update(Action::Back);
         app.start_session(None);
         app.update(Action::OpenNote);
@@ -1131,7 +1004,7 @@ mod tests {
         assert!(app.on_key(key(KeyCode::Char(' '))).is_empty(), "a space inside a note is text");
         assert_eq!(app.on_key(key(KeyCode::F(1))), vec![Action::Engine(EngineAction::EmergencyStop)]);
         assert_eq!(app.on_key(KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)), vec![Action::Quit]);
-        assert!(matches!(&app.screen, Screen::Session { note: Some(t), .. } if t == "s "), "the note is kept");
+        assert!(app.top::<session::SessionScreen>().and_then(|s| s.note.as_deref()) == Some("s "), "the note is kept");
         // Quitting mid-session aborts it, saves everything and returns (the engine thread ends).
         app.update(Action::Quit);
         assert!(app.quit);

@@ -119,11 +119,11 @@ fn the_trials_home_its_settings_and_a_stored_run_replayed() {
     c.press(KeyCode::Tab);
     c.assert_screens("trials_stored_runs");
     c.press(KeyCode::Enter);
-    let Screen::Trials(t) = &c.app.screen else { panic!("left the trials") };
+    let Some(t) = c.app.top::<trials_home::TrialsHome>() else { panic!("left the trials") };
     let title = t.monitor.as_ref().expect("the replay's monitor").settle().title.clone();
     assert!(title.starts_with("replay of episode"), "{title}");
     c.press(KeyCode::Char('q'));
-    let Screen::Trials(t) = &c.app.screen else { panic!("left the trials") };
+    let Some(t) = c.app.top::<trials_home::TrialsHome>() else { panic!("left the trials") };
     assert!(t.monitor.is_none() && !t.chosen_run_resumes());
     assert!(drawn(&c.app, 160, 48).contains("Enter replay"), "{}", drawn(&c.app, 160, 48));
 }
@@ -153,11 +153,11 @@ fn session_until(data: &Path, protocol: &str, stop: impl Fn(&Engine) -> bool) ->
 fn the_session_screens_collect_ask_note_training_practice_and_finished() {
     let mut c = Console::new("session");
     let show = |c: &mut Console, engine: &Engine, note: Option<&str>, ask: Option<views::Ask>| {
-        c.app.screen = Screen::Session {
+        c.app.screens = vec![Box::new(session::SessionScreen {
             engine: runner::EngineThread::frozen(engine.snapshot(), None),
             note: note.map(str::to_owned),
             ask,
-        };
+        })];
     };
     let two_seconds_in = |e: &Engine| match e.phase() {
         Phase::Recording { cue_started, .. } => e.clock().now() >= *cue_started + 2 * NANOS_PER_SEC,
@@ -189,8 +189,8 @@ fn the_session_screens_collect_ask_note_training_practice_and_finished() {
     c.assert_screens("session_practice");
     let last = engine.snapshot();
     let meta = engine.finish().unwrap();
-    c.app.screen =
-        Screen::Session { engine: runner::EngineThread::frozen(last, Some(Ok(meta))), note: None, ask: None };
+    let finished = runner::EngineThread::frozen(last, Some(Ok(meta)));
+    c.app.screens = vec![Box::new(session::SessionScreen::new(finished))];
     c.assert_screens("session_finished");
 }
 

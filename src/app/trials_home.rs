@@ -709,6 +709,52 @@ impl TrialsHome {
     }
 }
 
+impl super::screen::Screen for TrialsHome {
+    fn mode(&self) -> super::Mode {
+        if self.monitor.is_some() { super::Mode::Trials } else { super::Mode::TrialsHome }
+    }
+
+    fn update(&mut self, action: Action, _: &super::screen::Ctx) -> super::screen::Transition {
+        use super::screen::Transition;
+        if self.monitor.is_some() {
+            // The monitor's quit returns to the trials home, with the run stored.
+            self.update_monitor(action);
+            return Transition::Stay;
+        }
+        if action == Action::Quit {
+            return Transition::Quit;
+        }
+        if TrialsHome::update(self, action) { Transition::back() } else { Transition::Stay }
+    }
+
+    fn tick(&mut self) {
+        TrialsHome::tick(self)
+    }
+
+    fn draw(&self, frame: &mut ratatui::Frame, area: ratatui::layout::Rect, app: &super::App) {
+        match self.monitor.as_ref() {
+            Some(m) => {
+                let snapshot = m.snapshot();
+                let help = super::trials::help(&app.keymap, &snapshot, "back to trials");
+                orthotact_screens::trials::draw(frame, area, &super::trials::trials_view(&snapshot, help))
+            }
+            None => orthotact_screens::trials_home::draw(frame, area, &self.view(super::views::trials_help(app, self))),
+        }
+    }
+
+    fn shut_down(&mut self, _: super::screen::ShutDown) {
+        TrialsHome::shut_down(self)
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
+}
+
 fn finished_message(f: &Finished) -> String {
     let r = &f.row;
     let what = match f.status {
