@@ -557,48 +557,78 @@ impl App {
 
 /// Runs the console until the operator quits, or a stopping signal (SIGTERM, SIGINT, SIGHUP)
 /// arrives or the terminal hangs up (as SIGHUP): then a running session ends as an abort ends
-/// it, and the signal is returned. The
-/// terminal is restored on exit, on a signal, on error and on panic.
+/// it, and the signal is returned. The terminal is restored on exit, on a signal, on error and
+/// on panic.
 pub fn run(opts: ConsoleOptions) -> Result<Option<i32>> {
     let interrupt = crate::signals::Interrupt::install()?;
-    let terminal_gone = crate::signals::HangUp::stdin();
     let mut app = App::new(opts)?;
+    let ended = terminal_loop(
+        &interrupt,
+        &mut app,
+        |app, terminal| {
+            if app.quit {
+                return Ok(false);
+            }
+            app.tick();
+            terminal.draw(|f| app.draw(f))?;
+            Ok(true)
+        },
+        |app, key| {
+            for action in app.on_key(key) {
+                app.update(action);
+            }
+            !app.quit
+        },
+    );
+    if let Some(sig) = ended? {
+        app.terminate(crate::signals::name(sig));
+        return Ok(Some(sig));
+    }
+    Ok(None)
+}
+
+/// The one terminal loop of the console and of `trials watch`: `draw` the frame (false: the
+/// loop ends), wait for a key at most 50 ms, hand it to `key` (false: the loop ends). A stopping
+/// signal, or a terminal that hangs up (as SIGHUP), ends it with the signal, for the caller to
+/// end its work as the signal says.
+pub(crate) fn terminal_loop<S>(
+    interrupt: &crate::signals::Interrupt,
+    state: &mut S,
+    mut draw: impl FnMut(&mut S, &mut ratatui::DefaultTerminal) -> Result<bool>,
+    mut key: impl FnMut(&mut S, KeyEvent) -> bool,
+) -> Result<Option<i32>> {
+    let terminal_gone = crate::signals::HangUp::stdin();
+    let hang_up = || {
+        terminal_gone.silence();
+        Ok(Some(crate::signals::SIGHUP))
+    };
     in_terminal(|terminal| {
         // crossterm may hold keys it has already read: then the next turn does not wait.
         let mut keys_pending = false;
-        while !app.quit {
-            let hang_up = |app: &mut App| {
-                terminal_gone.silence();
-                app.terminate(crate::signals::name(crate::signals::SIGHUP));
-                Ok(Some(crate::signals::SIGHUP))
-            };
-            if let Some(sig) = terminal_gone.or_signal(&interrupt) {
+        loop {
+            if let Some(sig) = terminal_gone.or_signal(interrupt) {
                 if terminal_gone.hung_up() {
                     terminal_gone.silence();
                 }
-                app.terminate(crate::signals::name(sig));
                 return Ok(Some(sig));
             }
-            app.tick();
-            if let Err(e) = terminal.draw(|f| app.draw(f)) {
+            match draw(state, terminal) {
+                Ok(true) => {}
+                Ok(false) => return Ok(None),
                 // A terminal that hung up while this frame was drawn: end as a hang-up ends.
-                if terminal_gone.hung_up() {
-                    return hang_up(&mut app);
-                }
-                return Err(e.into());
+                Err(_) if terminal_gone.hung_up() => return hang_up(),
+                Err(e) => return Err(e),
             }
             let patience = if keys_pending { Duration::ZERO } else { Duration::from_millis(50) };
-            let Some(wait) = terminal_gone.wait_for_input(patience) else {
-                return hang_up(&mut app);
-            };
+            let Some(wait) = terminal_gone.wait_for_input(patience) else { return hang_up() };
             keys_pending = event::poll(wait)?;
-            if keys_pending && let Event::Key(key) = event::read()? {
-                for action in app.on_key(key) {
-                    app.update(action);
-                }
+            if keys_pending
+                && let Event::Key(k) = event::read()?
+                && !key(state, k)
+            {
+                return Ok(None);
             }
         }
-        Ok(None)
     })
 }
 

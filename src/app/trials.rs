@@ -7,10 +7,9 @@ use crate::tactile::monitor::{Ended, Monitor, MonitorAction, MonitorSnapshot, TI
 use crate::tactile::scene::Scene;
 use crate::worker::Worker;
 use anyhow::Result;
-use crossterm::event::{self, Event, KeyEvent};
+use crossterm::event::KeyEvent;
 use orthotact_screens::KeyHint;
 use orthotact_screens::trials::{self as view, TrialsView};
-use std::time::Duration;
 
 /// What a key does in the monitor; `None` for keys it ignores, `Some(None)` to quit.
 pub fn monitor_action(keymap: &Keymap, key: KeyEvent) -> Option<Option<MonitorAction>> {
@@ -140,56 +139,40 @@ pub fn start_worker(open: impl FnOnce() -> Result<Monitor> + Send + 'static) -> 
 }
 
 /// Runs the monitor until the operator quits (every episode done or not), a stopping signal
-/// arrives or the terminal hangs up; the terminal is restored either way. The monitor steps
-/// on its worker; this loop only draws and reads keys.
+/// arrives or the terminal hangs up (raised again for the caller); the terminal is restored
+/// either way. The monitor steps on its worker; the console's terminal loop only draws and
+/// reads keys.
 pub fn watch(
     open: impl FnOnce() -> Result<Monitor> + Send + 'static,
     keymap: &Keymap,
     interrupt: &crate::signals::Interrupt,
 ) -> Result<Ended> {
-    let worker = start_worker(open)?;
-    let terminal_gone = crate::signals::HangUp::stdin();
-    let drawn = super::in_terminal(|terminal| {
-        // crossterm may hold keys it has already read: then the next turn does not wait.
-        let mut keys_pending = false;
-        loop {
-            if let Some(sig) = terminal_gone.or_signal(interrupt) {
-                // The caller stores the run as stopped and exits as the signal says.
-                if terminal_gone.hung_up() {
-                    terminal_gone.silence();
-                }
-                interrupt.raise(sig);
-                return Ok(());
-            }
+    let mut worker = start_worker(open)?;
+    let drawn = super::terminal_loop(
+        interrupt,
+        &mut worker,
+        |worker, terminal| {
             if let Some(e) = worker.error() {
                 anyhow::bail!(e);
             }
             let snapshot = worker.snapshot();
             let view = trials_view(&snapshot, help(keymap, &snapshot, "quit"));
-            if let Err(e) = terminal.draw(|f| orthotact_screens::trials::draw(f, f.area(), &view)) {
-                if terminal_gone.hung_up() {
-                    terminal_gone.silence();
-                    interrupt.raise(crate::signals::SIGHUP);
-                    return Ok(());
-                }
-                return Err(e.into());
+            terminal.draw(|f| orthotact_screens::trials::draw(f, f.area(), &view))?;
+            Ok(true)
+        },
+        |worker, key| match monitor_action(keymap, key) {
+            Some(Some(a)) => {
+                worker.send(a);
+                true
             }
-            let patience = if keys_pending { Duration::ZERO } else { TICK };
-            let Some(wait) = terminal_gone.wait_for_input(patience) else {
-                terminal_gone.silence();
-                interrupt.raise(crate::signals::SIGHUP);
-                return Ok(());
-            };
-            keys_pending = event::poll(wait)?;
-            if keys_pending && let Event::Key(key) = event::read()? {
-                match monitor_action(keymap, key) {
-                    Some(Some(a)) => worker.send(a),
-                    Some(None) => return Ok(()),
-                    None => {}
-                }
-            }
-        }
-    });
+            Some(None) => false,
+            None => true,
+        },
+    );
+    // The caller stores the run as stopped and exits as the signal says.
+    if let Ok(Some(sig)) = drawn {
+        interrupt.raise(sig);
+    }
     // The run is stored as it is whatever ended the loop.
     let ended = worker.finish()??;
     drawn?;
