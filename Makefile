@@ -15,11 +15,13 @@ run: bootstrap
 # Clippy lints the workspace's crates while they compile for the tests: clippy-driver is
 # cargo's workspace wrapper, as under `cargo clippy` itself, with its lints denied. A separate
 # `cargo clippy` would type-check every dependency a second time (113 s of a cold make test).
-LINTED := RUSTC_WORKSPACE_WRAPPER="$$(rustup which clippy-driver 2>/dev/null || command -v clippy-driver)" \
-	CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings"
+# Found when the recipe runs, after bootstrap has added the component if it was missing.
+CLIPPY_DRIVER = $(shell rustup which clippy-driver 2>/dev/null || command -v clippy-driver)
+LINTED = RUSTC_WORKSPACE_WRAPPER="$(CLIPPY_DRIVER)" CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings"
 
 # --all-targets also runs each benchmark once (criterion's test mode) so they cannot rot.
 test: bootstrap
+	@test -n "$(CLIPPY_DRIVER)" || { echo "make test: clippy-driver not found (rustup component add clippy)" >&2; exit 1; }
 	@$(ENV) cargo fmt --all --check
 	@python3 scripts/module_graph.py
 	@python3 scripts/size_limits.py

@@ -2,6 +2,7 @@
 # Installs what orthotact needs to build and test; idempotent and quick when all is present.
 #  - libtorch 2.13.0, from the torch==2.13.0 Python wheel, into a venv in the cache folder
 #  - socat (serial tests on pseudo-terminals), through apt when missing
+#  - the toolchain's clippy and rustfmt components, through rustup when missing
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 # shellcheck source=env.sh
@@ -10,6 +11,16 @@ source "$here/env.sh"
 say() { printf 'bootstrap: %s\n' "$*" >&2; }
 
 command -v cargo >/dev/null || { say "cargo not found: install the Rust toolchain (rustup) first"; exit 1; }
+# make test lints with clippy-driver (the test build's wrapper) and checks the format with rustfmt.
+if command -v rustup >/dev/null; then
+    for pair in clippy:clippy-driver rustfmt:rustfmt; do
+        component=${pair%%:*} tool=${pair##*:}
+        if ! rustup which "$tool" >/dev/null 2>&1; then
+            say "adding the Rust component $component"
+            rustup component add "$component" >/dev/null
+        fi
+    done
+fi
 
 marker="$TORCH_VENV/.orthotact-ready"
 if [[ ! -f "$marker" ]]; then
