@@ -354,7 +354,14 @@ fn draw_finished(frame: &mut Frame, area: Rect, view: &TrialsView) {
         _ => " finished: none yet ".into(),
     };
     let block = Block::bordered().title(Line::styled(summary, theme::TITLE));
-    let header = Row::new(["ep", "object", "guess", "", "actions", "explored"]).style(theme::DIM);
+    // A retrieval (GEOTACT) names no object and explores no grid: it lifts the object or not.
+    let retrieval = matches!(view.scene, Scene::Bin(_));
+    let header = if retrieval {
+        Row::new(["ep", "object", "", "", "steps", ""])
+    } else {
+        Row::new(["ep", "object", "guess", "", "actions", "explored"])
+    }
+    .style(theme::DIM);
     // The newest at the top; as many as fit.
     let rows: Vec<Row> = view
         .finished
@@ -364,17 +371,21 @@ fn draw_finished(frame: &mut Frame, area: Rect, view: &TrialsView) {
         .take(area.height.saturating_sub(3) as usize)
         .map(|(k, e)| {
             let verdict = match (e.correct, e.confident) {
+                (true, _) if retrieval => Span::styled("✓ lifted", theme::intent(crate::IntentKind::Open)),
+                (false, _) if retrieval => Span::styled("✗ not lifted", theme::ALARM),
                 (true, true) => Span::styled("✓", theme::intent(crate::IntentKind::Open)),
                 (true, false) => Span::styled("✓ at limit", theme::DIM),
                 (false, _) => Span::styled("✗", theme::ALARM),
             };
+            let (guess, explored) =
+                if retrieval { (String::new(), String::new()) } else { (e.prediction.clone(), e.explored.to_string()) };
             let row = Row::new(vec![
                 Cell::from(e.index.to_string()),
                 Cell::from(e.object.clone()),
-                Cell::from(e.prediction.clone()),
+                Cell::from(guess),
                 Cell::from(Line::from(verdict)),
                 Cell::from(e.actions.to_string()),
-                Cell::from(e.explored.to_string()),
+                Cell::from(explored),
             ]);
             if view.selected == Some(k) { row.style(theme::selected(true)) } else { row }
         })
@@ -383,8 +394,8 @@ fn draw_finished(frame: &mut Frame, area: Rect, view: &TrialsView) {
     let widths = [
         Constraint::Length(5),
         Constraint::Length(name_w + 1),
-        Constraint::Length(name_w),
-        Constraint::Length(11),
+        Constraint::Length(if retrieval { 0 } else { name_w }),
+        Constraint::Length(if retrieval { 13 } else { 11 }),
         Constraint::Length(8),
         Constraint::Length(9),
     ];
