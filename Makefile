@@ -15,6 +15,8 @@ run: bootstrap
 # Clippy lints the workspace's crates while they compile for the tests: clippy-driver is
 # cargo's workspace wrapper, as under `cargo clippy` itself, with its lints denied. A separate
 # `cargo clippy` would type-check every dependency a second time (113 s of a cold make test).
+# `make run` builds without it (a newer toolchain's new lint must not stop the console), so the
+# first `make run` after a `make test`, and back, compiles our crates again (56 s here).
 # Found when the recipe runs, after bootstrap has added the component if it was missing.
 CLIPPY_DRIVER = $(shell rustup which clippy-driver 2>/dev/null || command -v clippy-driver)
 LINTED = RUSTC_WORKSPACE_WRAPPER="$(CLIPPY_DRIVER)" CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings"

@@ -638,5 +638,24 @@ pub fn table(e: &Evaluation) -> String {
 }
 
 fn model_name(c: &serde_json::Value) -> String {
-    c["kind"].as_str().map(str::to_owned).unwrap_or_default()
+    let kind = c["kind"].as_str().unwrap_or_default();
+    let thesis = crate::learn::maml::MamlConfig::paper().epochs as u64;
+    match c["meta_epochs"].as_u64() {
+        // A shorter meta-training (`--meta-epochs`) is said above every figure it made.
+        Some(n) if n != thesis => format!("{kind} (meta-trained {n} epochs, the thesis {thesis})"),
+        _ => kind.to_owned(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_names_the_model_and_a_meta_training_shorter_than_the_thesiss() {
+        assert_eq!(model_name(&serde_json::json!({"kind": "lda"})), "lda");
+        assert_eq!(model_name(&serde_json::json!({"kind": "metaemg", "meta_epochs": 50})), "metaemg");
+        let short = model_name(&serde_json::json!({"kind": "metaemg", "meta_epochs": 5}));
+        assert_eq!(short, "metaemg (meta-trained 5 epochs, the thesis 50)");
+    }
 }

@@ -23,10 +23,9 @@ pub trait TrialTask: Sync {
     fn about_noise(&self) -> &'static str;
     /// The methods the task runs, in the paper's order.
     fn methods(&self) -> Vec<Method>;
-    /// The noise levels the task's paper measured at, and none; the second is the default.
+    /// The noise levels the task's paper measured at, and none; the second (or the only one) is
+    /// the default.
     fn noises(&self) -> &'static [f64];
-    /// The default noise: the higher of the paper's two levels.
-    fn default_noise(&self) -> f64;
     /// The paper's (actions, success) for `method` in the condition a row is labelled with (its
     /// noise, or GEOTACT's bed); actions the paper does not give are NaN.
     fn paper(&self, method: &str, label: &str, noise: f64) -> Option<(f64, f64)>;
@@ -81,9 +80,9 @@ impl Task {
     /// What the task does for the trials machinery.
     pub fn trial(self) -> &'static dyn TrialTask {
         match self {
-            Task::Tandem => &super::tandem::setup::TANDEM,
-            Task::Tandem3d => &super::tandem3d::setup::TANDEM3D,
-            Task::Geotact => &super::geotact::setup::GEOTACT,
+            Task::Tandem => &super::tandem::setup::Tandem2d,
+            Task::Tandem3d => &super::tandem3d::setup::Tandem3d,
+            Task::Geotact => &super::geotact::setup::Geotact,
         }
     }
 
@@ -100,7 +99,8 @@ impl Task {
 
     /// The default noise: the higher of the paper's two levels (GEOTACT evaluates noise-free).
     pub fn default_noise(self) -> f64 {
-        self.trial().default_noise()
+        let levels = self.noises();
+        levels[1.min(levels.len() - 1)]
     }
 
     /// Identification (TANDEM, TANDEM3D) or retrieval (GEOTACT).

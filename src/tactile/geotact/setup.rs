@@ -17,8 +17,6 @@ use std::path::{Path, PathBuf};
 /// GEOTACT, for the trials machinery.
 pub struct Geotact;
 
-pub static GEOTACT: Geotact = Geotact;
-
 impl TrialTask for Geotact {
     fn about(&self) -> &'static str {
         "geotact: retrieve one of seven YCB objects buried in a bin of glass grains, a parallel gripper with \
@@ -41,10 +39,6 @@ impl TrialTask for Geotact {
     // GEOTACT's trials read the fingers as they are: its noise is the training's.
     fn noises(&self) -> &'static [f64] {
         &[0.0]
-    }
-
-    fn default_noise(&self) -> f64 {
-        0.0
     }
 
     fn paper(&self, method: &str, label: &str, _noise: f64) -> Option<(f64, f64)> {

@@ -25,8 +25,6 @@ use std::path::{Path, PathBuf};
 /// TANDEM, for the trials machinery.
 pub struct Tandem2d;
 
-pub static TANDEM: Tandem2d = Tandem2d;
-
 impl TrialTask for Tandem2d {
     fn about(&self) -> &'static str {
         "tandem: identify one of the paper's ten polygons by touch, a finger moving on a 60 × 60 grid \
@@ -47,10 +45,6 @@ impl TrialTask for Tandem2d {
 
     fn noises(&self) -> &'static [f64] {
         &[0.001, 0.005, 0.0]
-    }
-
-    fn default_noise(&self) -> f64 {
-        0.005
     }
 
     fn paper(&self, method: &str, _label: &str, noise: f64) -> Option<(f64, f64)> {

@@ -25,8 +25,6 @@ use std::path::{Path, PathBuf};
 /// TANDEM3D, for the trials machinery.
 pub struct Tandem3d;
 
-pub static TANDEM3D: Tandem3d = Tandem3d;
-
 impl TrialTask for Tandem3d {
     fn about(&self) -> &'static str {
         "tandem3d: identify one of ten YCB objects by touch, a 6-DOF finger moving 1 cm or turning 15° at a \
@@ -48,10 +46,6 @@ impl TrialTask for Tandem3d {
 
     fn noises(&self) -> &'static [f64] {
         &[0.00025, 0.001, 0.0]
-    }
-
-    fn default_noise(&self) -> f64 {
-        0.001
     }
 
     fn paper(&self, method: &str, _label: &str, noise: f64) -> Option<(f64, f64)> {
