@@ -861,13 +861,13 @@ mod tests {
         assert_eq!(
             (r.task, r.method.as_str(), r.noise, r.bed.as_deref()),
             (Task::Geotact, "a2g", 0.0, Some("cpu")),
-            "the first method, noise-free readings, the default bed"
+            "the first method, the one noise setting, the default bed"
         );
         let setting =
             |t: &TrialsHome, label: &str| t.view(Vec::new()).settings.into_iter().find(|s| s.label == label).unwrap();
         assert!(setting(&t, "noise").unused && !setting(&t, "bed").unused);
         assert_eq!(setting(&t, "discriminator").value, "none: the lift");
-        assert!(t.about().contains("YCB"), "{}", t.about());
+        assert!(t.about().contains("pentagram"), "{}", t.about());
         t.setting = 1;
         let mut methods = vec![t.request().method];
         for _ in 0..4 {

@@ -109,7 +109,7 @@ pub struct TrainDiscriminatorArgs {
     per_episode: usize,
     #[arg(long, default_value_t = 800)]
     max_actions: usize,
-    /// Flip probability [default: 0.005 for tandem, 0.001 (with 2 mm) for tandem3d]
+    /// Contact-noise probability [default: 0.005 flips for tandem; 0.001 false contacts (with 2 mm) for tandem3d]
     #[arg(long)]
     noise: Option<f64>,
     /// [default: edge-follower,not-go-back,random-walk; tandem3d: not-go-back,random-walk]
@@ -255,8 +255,9 @@ pub struct RunArgs {
     /// tabletop-only or granular-only
     #[arg(long, required_unless_present_any = ["resume", "replay"])]
     method: Option<String>,
-    /// Probability that a contact reading flips [default: 0.005 for tandem, 0.001 for tandem3d]
-    /// (tandem3d: 0.001 comes with 2 mm of localisation noise, 0.00025 with 0.5 mm, as in the thesis)
+    /// Contact noise [default: 0.005 for tandem, 0.001 for tandem3d]: tandem flips a reading with
+    /// this probability; tandem3d reads a false contact (0.001 comes with 2 mm of localisation
+    /// noise, 0.00025 with 0.5 mm, as in the thesis)
     #[arg(long)]
     noise: Option<f64>,
     /// geotact: the bed, cpu (20 mm grains, faster than real time), paper (the thesis's 4000 ×
@@ -472,7 +473,7 @@ fn calibrate_geotact_cmd(
     data_dir: &Path,
 ) -> Result<ExitCode> {
     use crate::tactile::geotact::{BedConfig, bed::scaled_count, calibrate};
-    let objects = crate::tactile::tandem3d::Object3::geotact_set();
+    let objects = crate::tactile::geotact::objects::set();
     let can = objects.iter().find(|o| o.name == "TomatoSoupCan").unwrap_or(&objects[0]);
     let cache = crate::tactile::geotact::setup::beds_dir(data_dir);
     let configs: Vec<BedConfig> = if grain_mm.is_empty() {
@@ -574,7 +575,7 @@ fn train_geotact_cmd(a: TrainGeotactArgs, data_dir: &Path) -> Result<ExitCode> {
     let interrupt = crate::signals::Interrupt::install()?;
     let job_dir = dir.clone();
     let mut job = crate::jobs::Job::start("training GEOTACT's policy", move |p: &crate::jobs::Progress| {
-        let objects = crate::tactile::tandem3d::Object3::geotact_set();
+        let objects = crate::tactile::geotact::objects::set();
         policy::train(
             &objects,
             &config,
@@ -638,7 +639,7 @@ fn train_pointnet_cmd(a: TrainDiscriminatorArgs, data_dir: &Path) -> Result<Exit
     let collection = crate::tactile::tandem3d::pointnet::Collection3 {
         explorers,
         episodes: a.episodes,
-        noise: crate::tactile::tandem3d::Noise3::of_flip(a.noise.unwrap_or_else(|| Task::Tandem3d.default_noise()))
+        noise: crate::tactile::tandem3d::Noise3::of_rate(a.noise.unwrap_or_else(|| Task::Tandem3d.default_noise()))
             .into(),
         seed: a.seed,
         per_episode: a.per_episode,

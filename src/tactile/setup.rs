@@ -386,12 +386,17 @@ pub fn open_replay(dir: &Path, data_dir: &Path, discriminator: Option<&Path>) ->
 /// What ICP a run judges by; TANDEM3D's fits `surface` points per object.
 pub fn icp_description(c: &IcpConfig, surface: Option<usize>) -> String {
     let points = surface.map_or(String::new(), |n| format!("{n} surface points per object, "));
+    let lowered = if c.match_step > 0.0 {
+        format!(" lowered by {:.2} mm while several match", c.match_step * 1000.0)
+    } else {
+        String::new()
+    };
+    let inliers = if c.min_inliers > 0.0 { format!(" on ≥ {:.0} % of", c.min_inliers * 100.0) } else { " on".into() };
     format!(
-        "icp: {points}{} orientations, {} iterations, match at rms ≤ {:.1} mm on ≥ {:.0} % of ≥ {} points",
+        "icp: {points}{} orientations, {} iterations, match at rms ≤ {:.1} mm{lowered}{inliers} ≥ {} points",
         c.orientations,
         c.iterations,
         c.match_rms * 1000.0,
-        c.min_inliers * 100.0,
         c.min_points
     )
 }

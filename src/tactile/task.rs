@@ -97,7 +97,7 @@ impl Task {
         self.trial().noises()
     }
 
-    /// The default noise: the higher of the paper's two levels (GEOTACT evaluates noise-free).
+    /// The default noise: the higher of the paper's two levels (GEOTACT has one: its training's).
     pub fn default_noise(self) -> f64 {
         let levels = self.noises();
         levels[1.min(levels.len() - 1)]

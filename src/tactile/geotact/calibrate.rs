@@ -40,9 +40,10 @@ pub struct Calibration {
 /// table pushes back with a few hundredths of a newton.
 pub const MIN_THRESHOLD_N: f32 = 0.02;
 
-/// The filter's threshold from a drag's largest force: rounded up to 0.5 N in a bed.
+/// The filter's threshold from a drag's largest force: the next whole newton above it, as the
+/// thesis's rule (a drag of 2.3 N gives 3 N, one of 3.0 N gives 4 N).
 pub fn threshold_of(drag_max_n: f32) -> f32 {
-    if drag_max_n <= 0.0 { MIN_THRESHOLD_N } else { (drag_max_n * 2.0).ceil() / 2.0 }
+    if drag_max_n <= 0.0 { MIN_THRESHOLD_N } else { drag_max_n.floor() + 1.0 }
 }
 
 /// The drag through the empty bed `grains`: across the closing axis, then along it. Returns
@@ -62,28 +63,34 @@ pub fn drag(config: &BedConfig, grains: &[[f32; 3]]) -> (Vec<f32>, f64) {
     (forces, (w.time - sim0) as f64 / t.elapsed().as_secs_f64().max(1e-9))
 }
 
-/// The force filter's threshold in the bed `grains` (the drag's largest force, rounded up).
-pub fn drag_threshold(config: &BedConfig, grains: &[[f32; 3]]) -> f32 {
-    threshold_of(drag(config, grains).0.into_iter().fold(0.0, f32::max))
+/// The largest force a drag through the bed `grains` reads.
+pub fn drag_max(config: &BedConfig, grains: &[[f32; 3]]) -> f32 {
+    drag(config, grains).0.into_iter().fold(0.0, f32::max)
 }
 
-/// [`drag_threshold`] of the settled bed of `seed` (`grains`), kept beside the bed's cache file so
-/// a run opened, resumed or replayed does not drag again. A cached value that is not a force
-/// (not a number, negative, over 1000 N) is measured again and replaced.
+/// The force filter's threshold in the bed `grains` ([`threshold_of`] its drag's largest force).
+pub fn drag_threshold(config: &BedConfig, grains: &[[f32; 3]]) -> f32 {
+    threshold_of(drag_max(config, grains))
+}
+
+/// [`drag_threshold`] of the settled bed of `seed` (`grains`). The drag's largest force is kept
+/// beside the bed's cache file (`.drag`, the measurement rather than the threshold, so a change of
+/// the rule needs no new drag), so a run opened, resumed or replayed does not drag again. A cached
+/// value that is not a force (not a number, negative, over 1000 N) is measured again and replaced.
 pub fn cached_threshold(config: &BedConfig, seed: u64, grains: &[[f32; 3]], cache: Option<&Path>) -> Result<f32> {
     let Some(dir) = cache.filter(|_| !grains.is_empty()) else { return Ok(drag_threshold(config, grains)) };
-    let path = bed::cache_path(dir, config, seed).with_extension("threshold");
+    let path = bed::cache_path(dir, config, seed).with_extension("drag");
     if let Ok(text) = std::fs::read_to_string(&path) {
         match text.trim().parse::<f32>() {
-            Ok(t) if t.is_finite() && (0.0..=1000.0).contains(&t) => return Ok(t),
-            _ => tracing::warn!("{}: `{}` is not a threshold in newtons; dragging again", path.display(), text.trim()),
+            Ok(f) if f.is_finite() && (0.0..=1000.0).contains(&f) => return Ok(threshold_of(f)),
+            _ => tracing::warn!("{}: `{}` is not a force in newtons; dragging again", path.display(), text.trim()),
         }
     }
-    let t = drag_threshold(config, grains);
+    let f = drag_max(config, grains);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    crate::session::fsutil::write_atomic(&path, format!("{t}\n").as_bytes())
+    crate::session::fsutil::write_atomic(&path, format!("{f}\n").as_bytes())
         .with_context(|| format!("writing {}", path.display()))?;
-    Ok(t)
+    Ok(threshold_of(f))
 }
 
 /// Drags, then pushes, in the settled bed of `seed`.
@@ -166,13 +173,16 @@ mod tests {
         let grains = bed::settled(&config, 2, Some(dir.path())).unwrap();
         let measured = drag_threshold(&config, &grains);
         assert_eq!(cached_threshold(&config, 2, &grains, Some(dir.path())).unwrap(), measured);
-        let path = bed::cache_path(dir.path(), &config, 2).with_extension("threshold");
+        let path = bed::cache_path(dir.path(), &config, 2).with_extension("drag");
         std::fs::write(&path, "3.5\n").unwrap();
-        assert_eq!(cached_threshold(&config, 2, &grains, Some(dir.path())).unwrap(), 3.5, "read back, not dragged");
+        assert_eq!(cached_threshold(&config, 2, &grains, Some(dir.path())).unwrap(), 4.0, "read back, not dragged");
         for bad in ["NaN", "inf", "-1", "5e9", "newtons"] {
             std::fs::write(&path, bad).unwrap();
             assert_eq!(cached_threshold(&config, 2, &grains, Some(dir.path())).unwrap(), measured, "{bad}");
         }
+        // The next whole newton above the drag's largest force.
+        assert_eq!([2.3, 3.0, 0.4].map(threshold_of), [3.0, 4.0, 1.0]);
+        assert_eq!(threshold_of(0.0), MIN_THRESHOLD_N);
         // The tabletop has no bed to keep it beside.
         assert_eq!(cached_threshold(&BedConfig::tabletop(), 2, &[], Some(dir.path())).unwrap(), MIN_THRESHOLD_N);
     }

@@ -91,7 +91,7 @@ impl Course for BinCourse {
     }
 
     fn noise(&self) -> String {
-        format!("none · {} bed", self.run.bed.name)
+        format!("±1 cm, ±0.2 N · {} bed", self.run.bed.name)
     }
 
     fn max_actions(&self) -> usize {
@@ -167,11 +167,10 @@ mod tests {
     use crate::tactile::geotact::trials::driver_factory;
     use crate::tactile::geotact::{BedConfig, calibrate};
     use crate::tactile::monitor::{Monitor, MonitorAction};
-    use crate::tactile::tandem3d::Object3;
 
     fn run() -> Run {
         Run {
-            objects: Object3::geotact_set(),
+            objects: crate::tactile::geotact::objects::set(),
             bed: BedConfig::tabletop(),
             grains: Vec::new(),
             threshold: calibrate::MIN_THRESHOLD_N,

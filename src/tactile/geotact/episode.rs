@@ -246,7 +246,11 @@ impl Episode {
                 let to = self.world.gripper.moved(dx, dy, dtheta);
                 let to = if self.world.inside(&to) { to } else { self.world.gripper };
                 let touches = self.world.drive(to, world::MOVE_S);
-                Reading { touches, pushing: touches.map(|t| t.magnitude() > self.threshold) }
+                // The force filter judges the force as it is; what a pushing finger reads then
+                // carries the sensor's noise, for the policy and the heuristics alike.
+                let pushing = touches.map(|t| t.magnitude() > self.threshold);
+                let touches = [0, 1].map(|k| if pushing[k] { self.noisy(touches[k]) } else { touches[k] });
+                Reading { touches, pushing }
             }
         };
         if reading.any() && self.first_contact.is_none() {
@@ -263,6 +267,25 @@ impl Episode {
         reward
     }
 
+    /// A pushing finger's reading with the sensor's noise: uniform, per element of the location
+    /// and the force in the gripper's frame (the observation's), as the thesis's training noise.
+    fn noisy(&mut self, t: Touch) -> Touch {
+        let (ln, fnz) = (self.noise.location_m, self.noise.force_n);
+        if ln <= 0.0 && fnz <= 0.0 {
+            return t;
+        }
+        let g = self.world.gripper;
+        let mut jitter = |s: f32| if s > 0.0 { self.rng.random_range(-s..s) } else { 0.0 };
+        let (lx, ly, lz) = (jitter(ln), jitter(ln), jitter(ln));
+        let (fx, fy, fz) = (jitter(fnz), jitter(fnz), jitter(fnz));
+        let dl = g.to_world([lx, ly]);
+        let df = g.to_world([fx, fy]);
+        Touch {
+            location: [t.location[0] + dl[0], t.location[1] + dl[1], t.location[2] + lz],
+            force: [t.force[0] + df[0], t.force[1] + df[1], t.force[2] + fz],
+        }
+    }
+
     fn push_history(&mut self, r: &Reading, action: Action) {
         let g = self.world.gripper;
         let mut f = [0.0f32; STEP_FEATURES];
@@ -273,16 +296,14 @@ impl Episode {
             let t = &r.touches[k];
             let loc = g.to_local([t.location[0] - g.x, t.location[1] - g.y]);
             let force = g.to_local([t.force[0], t.force[1]]);
-            let (ln, fnz) = (self.noise.location_m, self.noise.force_n);
-            let mut jitter = |s: f32| if s > 0.0 { self.rng.random_range(-s..s) } else { 0.0 };
             // Locations in decimetres and forces in tens of newtons: inputs of order one.
             let vals = [
-                (loc[0] + jitter(ln)) * 10.0,
-                (loc[1] + jitter(ln)) * 10.0,
-                (t.location[2] + jitter(ln)) * 10.0,
-                (force[0] + jitter(fnz)) / 10.0,
-                (force[1] + jitter(fnz)) / 10.0,
-                (t.force[2] + jitter(fnz)) / 10.0,
+                loc[0] * 10.0,
+                loc[1] * 10.0,
+                t.location[2] * 10.0,
+                force[0] / 10.0,
+                force[1] / 10.0,
+                t.force[2] / 10.0,
             ];
             f[6 * k..6 * k + 6].copy_from_slice(&vals);
         }
@@ -304,8 +325,9 @@ impl Episode {
     }
 
     /// The latest reading with a pushing contact, and how many steps in a row (up to now) had one.
-    pub fn pushing_streak(&self) -> usize {
-        self.readings.iter().rev().take_while(|r| r.any()).count()
+    /// How many of the latest readings in a row finger `finger` pushed in.
+    pub fn pushing_streak(&self, finger: usize) -> usize {
+        self.readings.iter().rev().take_while(|r| r.pushing[finger]).count()
     }
 
     pub fn last_reading(&self) -> Option<&Reading> {
@@ -332,7 +354,7 @@ mod tests {
 
     #[test]
     fn an_episodes_start_puts_the_object_ahead_of_a_finger_inside_the_bin() {
-        let objects = Object3::geotact_set();
+        let objects = crate::tactile::geotact::objects::set();
         let bin = super::super::bed::BIN_HALF - world::FINGER_RADIUS;
         let mut seen = std::collections::HashSet::new();
         for seed in 0..300 {
@@ -359,7 +381,7 @@ mod tests {
 
     #[test]
     fn an_episode_is_reproducible_from_its_seed_and_observes_only_pushing_contacts() {
-        let objects = Object3::geotact_set();
+        let objects = crate::tactile::geotact::objects::set();
         let play = |seed: u64| {
             let mut e = tabletop_episode(seed, &objects);
             assert!(e.observation().iter().all(|v| *v == 0.0), "nothing seen before the first step");
@@ -393,7 +415,7 @@ mod tests {
 
     #[test]
     fn a_move_out_of_the_bin_leaves_the_gripper_where_it_is() {
-        let objects = Object3::geotact_set();
+        let objects = crate::tactile::geotact::objects::set();
         let mut e = tabletop_episode(1, &objects);
         let g = Gripper::open(0.0, 0.0, 0.0);
         e.world.place_gripper(Gripper { x: e.world.config.bin_half - world::OPEN_SPAN / 2.0 - 0.015, ..g });

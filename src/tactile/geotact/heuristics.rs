@@ -1,6 +1,7 @@
 //! The thesis's heuristic baselines: A2G aligns the gripper's closing axis with the first pushing
-//! contact's force and grasps; A2G-push first keeps pushing until five steps in a row push, so
-//! the object has settled against the finger, then aligns with the latest push.
+//! contact's force and grasps; A2G-push first keeps pushing until one finger has pushed five
+//! steps in a row, as the thesis's, so the object has settled against it, then aligns with that
+//! finger's latest push.
 
 use super::episode::{Action, Episode, GRASP};
 use super::world::{self, Gripper, OPEN_SPAN, STEP_M, STEP_RAD};
@@ -78,17 +79,23 @@ impl Heuristic for AlignToGrasp {
                 return Action::Grasp;
             }
             let waited = e.first_contact.is_some_and(|s| e.steps - s >= PATIENCE);
-            if e.pushing_streak() < self.pushes && !waited {
+            // The finger that has pushed `pushes` steps in a row, if one has.
+            let settled = (0..2).find(|k| e.pushing_streak(*k) >= self.pushes);
+            if settled.is_none() && !waited {
                 // No contact yet, or A2G-push still pushing: straight on.
                 return Action::FORWARD;
             }
             // The latest pushing reading (A2G-push out of patience may have lost the object).
             let Some(r) = e.readings.iter().rev().find(|r| r.any()) else { return Action::Grasp };
-            let k = if r.pushing[0] && (!r.pushing[1] || r.touches[0].magnitude() >= r.touches[1].magnitude()) {
+            let stronger = if r.pushing[0] && (!r.pushing[1] || r.touches[0].magnitude() >= r.touches[1].magnitude())
+            {
                 0
             } else {
                 1
             };
+            // A2G-push aligns with the finger that settled; A2G (and a push out of patience) with
+            // the stronger of the latest pushes.
+            let k = settled.filter(|_| self.pushes > 1).unwrap_or(stronger);
             self.target = Self::target(&e.world.gripper, k, r.touches[k].force);
             if self.target.is_none() {
                 return Action::Grasp;
@@ -116,5 +123,46 @@ impl Heuristic for AlignToGrasp {
             }
         }
         best.1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tactile::geotact::BedConfig;
+    use crate::tactile::geotact::episode::{Noise, Reading, spec};
+    use crate::tactile::geotact::world::Touch;
+
+    #[test]
+    fn a2g_push_waits_for_five_pushes_in_a_row_on_one_finger_and_a2g_for_one() {
+        let objects = super::super::objects::set();
+        let mut e = Episode::new(&BedConfig::tabletop(), &[], &objects, spec(1, &objects), 1, 0.02, Noise::NONE);
+        let push = |finger: usize| {
+            let mut r = Reading { touches: [Touch::default(); 2], pushing: [false; 2] };
+            r.pushing[finger] = true;
+            r.touches[finger].force = [0.0, if finger == 0 { -1.0 } else { 1.0 }, 0.0];
+            r
+        };
+        e.first_contact = Some(0);
+        // Six pushes in a row, the fingers taking turns: no finger has five.
+        for k in 0..6 {
+            e.readings.push(push(k % 2));
+        }
+        e.steps = e.readings.len();
+        assert_eq!((e.pushing_streak(0), e.pushing_streak(1)), (0, 1));
+        let mut h = AlignToGrasp::a2g_push();
+        assert_eq!(h.decide(&e), Action::FORWARD, "still pushing");
+        assert!(h.target.is_none());
+        let mut a2g = AlignToGrasp::a2g();
+        a2g.decide(&e);
+        assert_eq!(a2g.target.map(|t| t.finger), Some(1), "A2G aligns with the first push");
+        // Five in a row on finger 0: A2G-push aligns.
+        for _ in 0..5 {
+            e.readings.push(push(0));
+        }
+        e.steps = e.readings.len();
+        assert_eq!(e.pushing_streak(0), 5);
+        h.decide(&e);
+        assert_eq!(h.target.map(|t| t.finger), Some(0), "aligned with the finger that pushed five times");
     }
 }

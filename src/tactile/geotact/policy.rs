@@ -527,8 +527,8 @@ mod tests {
 
     /// Four objects the open gripper lifts when centred on them (`world`'s grasp test).
     fn graspable() -> Vec<Object3> {
-        let names = ["MustardBottle", "TomatoSoupCan", "ChipsCan", "TennisBall"];
-        Object3::geotact_set().into_iter().filter(|o| names.contains(&o.name.as_str())).collect()
+        let names = ["Cube", "Ball", "TomatoSoupCan", "PottedMeatCan"];
+        crate::tactile::geotact::objects::set().into_iter().filter(|o| names.contains(&o.name.as_str())).collect()
     }
 
     /// The lift rate of `driver`s over centred tabletop episodes of seeds 1000….
@@ -586,7 +586,7 @@ mod tests {
         assert!(bad.check().is_err());
         let nan = TrainConfig { ppo: PpoConfig { lr: f64::NAN, ..PpoConfig::default() }, ..config(1) };
         assert!(nan.check().unwrap_err().to_string().contains("lr"));
-        let objects = Object3::geotact_set();
+        let objects = crate::tactile::geotact::objects::set();
         let dir = tempfile::tempdir().unwrap();
         train(&objects, &config(256), dir.path(), None, None, &Progress::unwatched(), &spec).unwrap();
         let fewer = &objects[..6];

@@ -8,7 +8,6 @@ use crate::jobs::Progress;
 use crate::tactile::monitor::{self, Monitor};
 use crate::tactile::runs::{self, DiscriminatorInfo, RunMeta};
 use crate::tactile::setup::{FirstUse, RunRequest, Work, new_meta, same_objects};
-use crate::tactile::tandem3d::Object3;
 use crate::tactile::task::TrialTask;
 use crate::tactile::trials::{self, DiscriminatorKind, EpisodeRecord, Method};
 use anyhow::{Result, bail};
@@ -19,7 +18,7 @@ pub struct Geotact;
 
 impl TrialTask for Geotact {
     fn about(&self) -> &'static str {
-        "geotact: retrieve one of seven YCB objects buried in a bin of glass grains, a parallel gripper with \
+        "geotact: retrieve one of the thesis's seven objects (cube, long cuboid, ball, pentagram, L-shape and two YCB cans) buried in a bin of glass grains, a parallel gripper with \
          two tactile fingers moving 1 cm or turning 15° at a time, then grasping (GEOTACT); success is the \
          object lifted."
     }
@@ -29,14 +28,14 @@ impl TrialTask for Geotact {
     }
 
     fn about_noise(&self) -> &'static str {
-        "GEOTACT's trials read the fingers as they are; its noise (±1 cm, ±0.2 N) is the training's."
+        "GEOTACT's trials read the fingers with the training's noise (±1 cm, ±0.2 N), as the thesis evaluates both its tables."
     }
 
     fn methods(&self) -> Vec<Method> {
         super::trials::METHODS.iter().filter_map(|m| super::trials::method(m).ok()).collect()
     }
 
-    // GEOTACT's trials read the fingers as they are: its noise is the training's.
+    // GEOTACT's trials always read the fingers with the training's noise: no setting.
     fn noises(&self) -> &'static [f64] {
         &[0.0]
     }
@@ -53,14 +52,14 @@ impl TrialTask for Geotact {
     fn check(&self, r: &RunRequest) -> Result<Method> {
         let method = super::trials::method(&r.method)?;
         if r.noise != 0.0 {
-            bail!("--noise: GEOTACT's trials read the fingers as they are (its noise is the training's)");
+            bail!("--noise: GEOTACT's trials always read the fingers with the training's noise (±1 cm, ±0.2 N)");
         }
         if r.episodes == 0 {
             bail!("--episodes 0: a run needs at least one episode");
         }
         if r.objects.is_some() || r.discriminator.is_some() {
             bail!(
-                "--task geotact runs on its seven built-in YCB objects, and nothing judges: no --objects, no --discriminator"
+                "--task geotact runs on its seven built-in objects, and nothing judges: no --objects, no --discriminator"
             );
         }
         super::BedConfig::by_name(r.bed.as_deref().unwrap_or(super::DEFAULT_BED))?;
@@ -97,7 +96,7 @@ impl TrialTask for Geotact {
             file: None,
             description: format!("none: an episode succeeds when its grasp lifts the object ({bed} bed)"),
         };
-        let names = Object3::geotact_set().into_iter().map(|o| o.name).collect();
+        let names = crate::tactile::geotact::objects::set().into_iter().map(|o| o.name).collect();
         let mut meta = new_meta(r, method, info, "built-in".into(), names);
         meta.bed = Some(bed);
         meta.world = Some(super::WORLD_VERSION);
@@ -171,7 +170,7 @@ pub fn prepare_bed(r: &RunRequest, data_dir: &Path) -> Result<f64> {
 /// A stored GEOTACT run's episodes: its bed settled (or from the cache), the filter calibrated
 /// in it, and its drivers.
 fn geotact_course(meta: &RunMeta, dir: &Path, data_dir: &Path, parallel: usize) -> Result<Course> {
-    let objects = Object3::geotact_set();
+    let objects = crate::tactile::geotact::objects::set();
     same_objects(meta, dir, objects.iter().map(|o| o.name.clone()).collect())?;
     if meta.world != Some(super::WORLD_VERSION) {
         bail!(

@@ -87,7 +87,7 @@ impl Course {
     pub fn begin_trial(&self, index: usize) -> Result<TrialG> {
         let seed = episode_seed(self.seed, index);
         let spec = episode::spec(seed, &self.objects);
-        let episode = Episode::new(&self.bed, &self.grains, &self.objects, spec, seed, self.threshold, Noise::NONE);
+        let episode = Episode::new(&self.bed, &self.grains, &self.objects, spec, seed, self.threshold, Noise::TRAINING);
         let driver = (self.driver)(seed ^ 0x6472_6976_6572)?;
         Ok(TrialG { index, seed, episode, driver, moves: String::new() })
     }
@@ -122,7 +122,7 @@ impl TrialG {
 pub fn replay(course: &Course, record: &EpisodeRecord) -> Result<Episode> {
     let spec = episode::spec(record.seed, &course.objects);
     let mut e =
-        Episode::new(&course.bed, &course.grains, &course.objects, spec, record.seed, course.threshold, Noise::NONE);
+        Episode::new(&course.bed, &course.grains, &course.objects, spec, record.seed, course.threshold, Noise::TRAINING);
     for (i, c) in record.moves.chars().enumerate() {
         let Some(a) = Action::from_symbol(c) else {
             bail!("episode {}: move {i} is `{c}`, not an action", record.index)
@@ -169,7 +169,7 @@ mod tests {
 
     fn course(method: &str, parallel: usize) -> Course {
         Course {
-            objects: Object3::geotact_set(),
+            objects: crate::tactile::geotact::objects::set(),
             bed: BedConfig::tabletop(),
             grains: Vec::new(),
             threshold: super::super::calibrate::MIN_THRESHOLD_N,

@@ -73,6 +73,12 @@ impl Gripper {
         let [ux, uy] = self.axis();
         [v[0] * ux + v[1] * uy, -v[0] * uy + v[1] * ux]
     }
+
+    /// The inverse of [`Gripper::to_local`].
+    pub fn to_world(&self, v: [f32; 2]) -> [f32; 2] {
+        let [ux, uy] = self.axis();
+        [v[0] * ux - v[1] * uy, v[0] * uy + v[1] * ux]
+    }
 }
 
 /// An angle in (−π, π].
@@ -475,7 +481,7 @@ pub(super) mod tests {
     }
 
     pub fn object(name: &str) -> Object3 {
-        Object3::geotact_set().into_iter().find(|o| o.name == name).expect("a GEOTACT object")
+        crate::tactile::geotact::objects::set().into_iter().find(|o| o.name == name).expect("a GEOTACT object")
     }
 
     #[test]
@@ -509,9 +515,14 @@ pub(super) mod tests {
 
     #[test]
     fn a_grasp_aligned_with_the_object_lifts_it_on_the_table_and_an_empty_one_does_not() {
-        for name in ["MustardBottle", "TomatoSoupCan", "ChipsCan", "TennisBall"] {
+        // The long cuboid turned to be closed on across. The meat can's mesh bulges on its flat
+        // sides, and closed square on them it slips out (a box of its size and mass does not);
+        // across a corner it lifts (docs/results.md, GEOTACT's objects).
+        let across = std::f32::consts::FRAC_PI_2;
+        let aligned = [("Cube", 0.0), ("LongCuboid", across), ("Ball", 0.0), ("TomatoSoupCan", 0.0)];
+        for (name, yaw) in aligned.into_iter().chain([("PottedMeatCan", 0.8)]) {
             let mut w = World::bin(&BedConfig::tabletop());
-            w.place_object(&object(name), 0.0, 0.0, 0.0);
+            w.place_object(&object(name), 0.0, 0.0, yaw);
             let (p, _) = w.object_pose().unwrap();
             w.place_gripper(Gripper::open(p[0], p[1], 0.0));
             w.settle(0.1);

@@ -23,6 +23,9 @@ pub struct IcpConfig {
     pub iterations: usize,
     /// RMS residual (metres) under which an object matches.
     pub match_rms: f64,
+    /// Above zero: while more than one object matches, the threshold is lowered from `match_rms`
+    /// in steps of this many metres (TANDEM3D's rule); zero: the threshold is fixed.
+    pub match_step: f64,
     /// Fraction of points that must lie within [`REJECT_M`] for a match.
     pub min_inliers: f64,
     /// No answer is confident on fewer contact points.
@@ -31,7 +34,7 @@ pub struct IcpConfig {
 
 impl Default for IcpConfig {
     fn default() -> Self {
-        IcpConfig { orientations: 36, iterations: 20, match_rms: 0.0025, min_inliers: 0.9, min_points: 12 }
+        IcpConfig { orientations: 36, iterations: 20, match_rms: 0.0025, match_step: 0.0, min_inliers: 0.9, min_points: 12 }
     }
 }
 
@@ -51,11 +54,25 @@ impl IcpConfig {
         let total: f64 = weights.iter().sum();
         let probabilities: Vec<f32> =
             if total > 0.0 { weights.iter().map(|w| (w / total) as f32).collect() } else { vec![1.0 / n as f32; n] };
-        let matching: Vec<usize> =
-            (0..n).filter(|k| fits[*k].1 >= self.min_inliers && fits[*k].0 <= self.match_rms).collect();
+        let matching = self.matching(fits);
         let best = (0..n).max_by(|a, b| probabilities[*a].total_cmp(&probabilities[*b])).unwrap_or(0);
         let confident = contacts >= self.min_points && matching.len() == 1;
         Judgement { probabilities, best: if confident { matching[0] } else { best }, confident }
+    }
+
+    /// The objects whose fit (RMS residual, inlier share) matches: within the threshold on
+    /// enough inliers, the threshold lowered step by step while more than one does.
+    fn matching(&self, fits: &[(f64, f64)]) -> Vec<usize> {
+        let within = |tau: f64| -> Vec<usize> {
+            (0..fits.len()).filter(|k| fits[*k].1 >= self.min_inliers && fits[*k].0 <= tau).collect()
+        };
+        let mut tau = self.match_rms;
+        let mut matching = within(tau);
+        while self.match_step > 0.0 && matching.len() > 1 && tau > self.match_step {
+            tau -= self.match_step;
+            matching = within(tau);
+        }
+        matching
     }
 }
 
@@ -277,6 +294,22 @@ impl Discriminator for Icp {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_lowering_threshold_tells_apart_fits_a_step_apart_and_no_closer() {
+        let lowering = crate::tactile::tandem3d::icp::config();
+        let fixed = IcpConfig { match_step: 0.0, ..lowering };
+        let three = [(0.0040, 1.0), (0.0042, 1.0), (0.0100, 1.0)];
+        let j = lowering.judgement(&three, 20);
+        assert!(j.confident && j.best == 0, "{j:?}");
+        // The same fits under a fixed 5 mm: two match, none is sure.
+        assert!(!fixed.judgement(&three, 20).confident);
+        // Within one 0.05 mm step of each other: both drop out together.
+        assert!(!lowering.judgement(&[(0.00402, 1.0), (0.00403, 1.0), (0.01, 1.0)], 20).confident);
+        // Nothing under 5 mm matches, and too few contacts are never sure.
+        assert!(!lowering.judgement(&[(0.006, 1.0), (0.009, 1.0)], 20).confident);
+        assert!(!lowering.judgement(&three, 11).confident);
+    }
 
     #[test]
     fn the_locus_is_the_shape_grown_by_the_radius() {

@@ -38,7 +38,7 @@ impl CoTrainConfig3 {
             envs: 16,
             steps: 128,
             total_steps: 10_000_000,
-            noise: Noise3::REAL.flip,
+            noise: Noise3::REAL.false_contact,
             buffer: 1_000_000,
             discriminator_every: 200_000,
             discriminator_samples: 200_000,
@@ -115,7 +115,7 @@ impl CoTask for Tandem3<'_> {
     }
 
     fn env(&self, object: usize, seed: u64, noise: f64) -> Result<Episode3> {
-        Episode3::new(self.objects, object, seed, Noise3::of_flip(noise))
+        Episode3::new(self.objects, object, seed, Noise3::of_rate(noise))
     }
 
     fn observe(&self, policy: &ExplorerConfig, envs: &[&Episode3], device: Device) -> Tensor {
@@ -147,7 +147,7 @@ impl CoTask for Tandem3<'_> {
     }
 
     fn prefill(&self, episodes: usize, noise: f64, seed: u64) -> Result<Vec<(Vec<Contact>, i64, u64)>> {
-        let spec = Collection3 { episodes, noise: Noise3::of_flip(noise).into(), seed, ..Collection3::first_use() };
+        let spec = Collection3 { episodes, noise: Noise3::of_rate(noise).into(), seed, ..Collection3::first_use() };
         let set = CloudSet::collect(self.objects, &spec, |_| true)?;
         Ok(set.clouds.into_iter().zip(set.labels).zip(set.episodes).map(|((c, l), e)| (c, l, e as u64)).collect())
     }
@@ -177,7 +177,7 @@ impl CoTask for Tandem3<'_> {
             collection: Collection3 {
                 explorers: vec!["tandem".into()],
                 episodes: state.episodes_started as usize,
-                noise: Noise3::of_flip(state.config.noise).into(),
+                noise: Noise3::of_rate(state.config.noise).into(),
                 seed: state.config.seed,
                 per_episode: 0,
                 max_actions: state.config.max_actions,

@@ -60,7 +60,7 @@ impl Course for CloudCourse {
     }
 
     fn noise(&self) -> String {
-        crate::tactile::trials::noise_text(self.batch.noise.flip)
+        crate::tactile::trials::noise_text(self.batch.noise.false_contact)
     }
 
     fn max_actions(&self) -> usize {

@@ -1,17 +1,19 @@
 //! TANDEM3D's ICP discriminator (edge-ICP and PPO-ICP, METHODS.md): the contact cloud fitted to
 //! each object's surface, sampled as 1000 points with their normals, by iterative closest point
-//! from evenly spread initial yaws. The objects stand upright, so a fit is a yaw and a
-//! translation (four unknowns), solved point-to-plane. An object matches when its fit leaves a
-//! small residual on nearly every contact; the answer is confident when exactly one matches, as
-//! TANDEM's ICP (`tactile::tandem::icp`).
+//! from 36 evenly spread initial yaws, as the thesis. The objects stand upright, so a fit is a yaw
+//! and a translation (four unknowns), solved point-to-plane. The thesis's rule decides: an object
+//! matches when its fit's residual is under a threshold that starts at 5e-3 (5 mm) and is lowered
+//! in steps of 5e-5 while more than one object matches; the answer is confident when exactly one
+//! is left.
 //!
-//! Ours, where the thesis is silent: its threshold is not given, so a match is an RMS
-//! point-to-plane residual under 3.5 mm (the real sensor blurs by 2 mm) with 90 % of the
-//! contacts within 1.5 cm of the surface; 12 initial yaws, 15 iterations, each started from the
-//! contacts' centroid put on the model's (x, y) and the nominal table height. A fit uses 64
-//! contacts at most, spread over the cloud; an episode's cloud, judged after every contact, is
-//! tracked: each object's fit goes on from its last, and every 8 contacts the full search runs
-//! again (with the last fit among its starts), so a judgement costs the same at any length.
+//! Ours, where the thesis is silent: the residual is the RMS point-to-plane distance over every
+//! contact, one without a surface sample within 1.5 cm (a false contact, or a fit far off) counting
+//! as 1.5 cm, so one number says both how close and how much of the cloud fits; 15 iterations from
+//! each yaw, started from the contacts' centroid put on the model's (x, y) and the nominal table
+//! height; no confident answer on fewer than 12 contacts. A fit uses 64 contacts at most, spread
+//! over the cloud; an episode's cloud, judged after every contact, is tracked: each object's fit
+//! goes on from its last, and every 8 contacts the full search runs again (with the last fit among
+//! its starts), so a judgement costs the same at any length.
 
 use super::objects::Object3;
 use super::world::Contact;
@@ -30,10 +32,18 @@ const REJECT_M: f64 = 0.015;
 /// The nearest-sample field's cell.
 const FIELD_CELL_M: f64 = 0.004;
 
-/// TANDEM3D's ICP settings (ours, see above): 12 initial yaws, 15 iterations, a match at an RMS
-/// point-to-plane residual under 3.5 mm on 90 % of at least 12 contacts.
+/// TANDEM3D's ICP settings: the thesis's 36 initial yaws and its threshold, 5 mm lowered by
+/// 0.05 mm while several objects match; ours: 15 iterations, at least 12 contacts, and the inlier
+/// share left to the residual (see above).
 pub fn config() -> IcpConfig {
-    IcpConfig { orientations: 12, iterations: 15, match_rms: 0.0035, min_inliers: 0.9, min_points: 12 }
+    IcpConfig {
+        orientations: 36,
+        iterations: 15,
+        match_rms: 5e-3,
+        match_step: 5e-5,
+        min_inliers: 0.0,
+        min_points: 12,
+    }
 }
 
 /// Contacts a fit uses at most, spread over the cloud: the cost of a judgement stays bounded
@@ -283,10 +293,8 @@ impl Icp3 {
         });
         for (yaw, offset) in previous.map(|f| (f.yaw, f.offset)).into_iter().chain(starts) {
             let fit = self.refine(model, points, yaw, offset, best.inliers);
-            // More inliers first, then a smaller residual.
-            let better =
-                fit.inliers > best.inliers + 1e-9 || ((fit.inliers - best.inliers).abs() <= 1e-9 && fit.rms < best.rms);
-            if better {
+            // The residual counts the contacts that do not fit, so it alone ranks the fits.
+            if fit.rms < best.rms {
                 best = fit;
             }
         }
@@ -321,8 +329,13 @@ impl Icp3 {
                     }
                 }
             }
-            score =
-                if inliers == 0 { (f64::INFINITY, 0.0) } else { ((sq / inliers as f64).sqrt(), inliers as f64 / n) };
+            // A contact without a sample within reach counts at the reach.
+            let outliers = points.len() - inliers;
+            score = if inliers == 0 {
+                (f64::INFINITY, 0.0)
+            } else {
+                (((sq + outliers as f64 * REJECT_M * REJECT_M) / n).sqrt(), inliers as f64 / n)
+            };
             // A little damping keeps directions the contacts do not fix where they are.
             for (a, row) in ata.iter_mut().enumerate() {
                 row[a] += 1e-6;
@@ -445,14 +458,35 @@ mod tests {
             assert!(fits[object].rms < 1e-3 && fits[object].inliers > 0.99, "{object}: {:?}", fits[object]);
             let j = icp.judge_points(&placed);
             assert_eq!(j.best, object, "{}: {j:?}", objects[object].name);
-            // The strawberry's whole surface also fits on the larger objects' curves: ICP is not sure
-            // of a small object, however well its own fit is (one reason edge-ICP does badly).
-            assert_eq!(j.confident, objects[object].name != "Strawberry", "{}: {j:?}", objects[object].name);
+            // The thesis's lowering threshold is sure as soon as one fit is a step ahead of the rest.
+            assert!(j.confident, "{}: {j:?}", objects[object].name);
         }
-        // A handful of contacts on one flat face fits every object with a face that large.
+        // A handful of contacts on one flat face fits every object with a face that large, within
+        // a millimetre of each other: a fixed threshold is sure of none, the thesis's lowering one
+        // of the best by a hair (one reason edge-ICP is so often sure and wrong).
         let patch: Vec<[f64; 3]> =
             (0..16).map(|k| [0.01 * (k % 4) as f64, 0.0, 0.05 + 0.01 * (k / 4) as f64]).collect();
-        assert!(!icp.judge_points(&patch).confident);
+        let fits = icp.fits(&patch);
+        assert!(fits.iter().filter(|f| f.rms < 0.0025).count() >= 3, "{fits:?}");
+        let fixed = Icp3::new(&objects, IcpConfig { match_step: 0.0, ..config() });
+        assert!(!fixed.judge_points(&patch).confident);
+        assert!(icp.judge_points(&patch).confident);
+    }
+
+    #[test]
+    fn a_contact_that_fits_nowhere_counts_at_the_reach() {
+        let objects = Object3::paper_set();
+        let icp = Icp3::new(&objects, config());
+        let k = objects.iter().position(|o| o.name == "CrackerBox").unwrap();
+        let mut cloud: Vec<[f64; 3]> = icp.models[k].points.iter().step_by(25).copied().collect();
+        let clean = icp.fits(&cloud)[k];
+        // One false contact 20 cm away from the box.
+        cloud.push([0.2, 0.2, 0.05]);
+        let noisy = icp.fits(&cloud)[k];
+        let n = cloud.len() as f64;
+        let expected = ((clean.rms.powi(2) * (n - 1.0) + REJECT_M * REJECT_M) / n).sqrt();
+        assert!((noisy.rms - expected).abs() < 2e-4, "{noisy:?} against {expected}");
+        assert!((noisy.inliers - (n - 1.0) / n).abs() < 1e-9);
     }
 
     #[test]

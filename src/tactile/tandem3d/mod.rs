@@ -21,8 +21,9 @@ pub mod world;
 pub use episode::{Episode3, MAX_ACTIONS};
 
 /// The world's version, stored with every run: an episode is its seed and moves only in the world
-/// that made it. 2: the thesis's placement, corner start, workspace and return rule, closed-form
+/// that made it. 3: the thesis's contact noise, false contacts only, anywhere on the finger
+/// (2026-12-25); 2: the thesis's placement, corner start, workspace and return rule, closed-form
 /// gaps (2026-12-21); 1 (stored as none): the first world.
-pub const WORLD_VERSION: u32 = 2;
+pub const WORLD_VERSION: u32 = 3;
 pub use objects::Object3;
 pub use world::{Action3, Contact, Noise3, Reading3, Scene, World3};

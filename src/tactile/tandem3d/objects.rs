@@ -17,6 +17,7 @@ const MAX_PARTS: usize = 256;
 /// Vertices past this are refused (the largest shipped has 658).
 const MAX_VERTICES: usize = 100_000;
 
+/// Embeds YCB objects of `assets/ycb-objects/` by folder name.
 macro_rules! ycb {
     ($($name:literal),* $(,)?) => {
         [$(($name,
@@ -24,6 +25,7 @@ macro_rules! ycb {
             include_str!(concat!("../../../assets/ycb-objects/", $name, "/model.urdf")))),*]
     };
 }
+pub(crate) use ycb;
 
 /// The ten objects of `--task tandem3d`: the mustard bottle and the power drill the thesis names,
 /// and eight more covering convex (cans, box, pear, strawberry) and concave (banana, hammer,
@@ -78,31 +80,15 @@ impl Default for CollisionOrigin {
     }
 }
 
-/// GEOTACT's seven: objects a 143 mm gripper can close on, from 6 to 24 cm tall (cans, bottle,
-/// box, ball, pear, banana).
-const GEOTACT_SET: [(&str, &str, &str); 7] = ycb![
-    "YcbMustardBottle",
-    "YcbTomatoSoupCan",
-    "YcbChipsCan",
-    "YcbPottedMeatCan",
-    "YcbPear",
-    "YcbBanana",
-    "YcbTennisBall",
-];
-
 impl Object3 {
     /// The ten built-in objects.
     pub fn paper_set() -> Vec<Object3> {
         built_in(&PAPER_SET)
     }
-
-    /// GEOTACT's seven built-in objects.
-    pub fn geotact_set() -> Vec<Object3> {
-        built_in(&GEOTACT_SET)
-    }
 }
 
-fn built_in(set: &[(&str, &str, &str)]) -> Vec<Object3> {
+/// Built-in YCB objects: `(folder, obj text, urdf text)` as [`ycb!`] embeds them.
+pub(crate) fn built_in(set: &[(&str, &str, &str)]) -> Vec<Object3> {
     set.iter()
         .map(|(name, obj, urdf)| {
             let origin = format!("assets/ycb-objects/{name}");
@@ -189,6 +175,12 @@ impl Object3 {
         }
         let parts: Vec<(usize, Vec<Vec3>)> =
             groups.into_iter().map(|(line, used)| (line, used.into_iter().map(|k| vertices[k]).collect())).collect();
+        Object3::from_parts(name, &parts, origin)
+    }
+
+    /// An object of convex parts, each the hull of its points (with the line that gave them, for
+    /// errors naming `origin:line`), set upright on the table with its footprint centred.
+    pub fn from_parts(name: &str, parts: &[(usize, Vec<Vec3>)], origin: &str) -> Result<Object3> {
         let (lo, hi) = parts
             .iter()
             .flat_map(|(_, p)| p)
@@ -196,7 +188,7 @@ impl Object3 {
         // Upright on the table, its footprint centred.
         let shift = Vec3::new(-(lo.x + hi.x) / 2.0, -(lo.y + hi.y) / 2.0, -lo.z);
         let mut hulls = Vec::with_capacity(parts.len());
-        for (line, points) in &parts {
+        for (line, points) in parts {
             let points: Vec<Vec3> = points.iter().map(|p| *p + shift).collect();
             let flat = || format!("{origin}:{line}: the part's {} vertices span no volume", points.len());
             let hull = ConvexPolyhedron::from_convex_hull(&points).with_context(flat)?;

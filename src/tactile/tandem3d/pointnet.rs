@@ -362,13 +362,13 @@ pub struct Noise3Spec {
 
 impl From<Noise3Spec> for Noise3 {
     fn from(n: Noise3Spec) -> Noise3 {
-        Noise3 { flip: n.flip, blur_m: n.blur_m }
+        Noise3 { false_contact: n.flip, blur_m: n.blur_m }
     }
 }
 
 impl From<Noise3> for Noise3Spec {
     fn from(n: Noise3) -> Noise3Spec {
-        Noise3Spec { flip: n.flip, blur_m: n.blur_m }
+        Noise3Spec { flip: n.false_contact, blur_m: n.blur_m }
     }
 }
 

@@ -36,8 +36,8 @@ impl TrialTask for Tandem3d {
     }
 
     fn about_noise(&self) -> &'static str {
-        "How often a contact reading flips; 0.1 % comes with 2 mm of localisation noise, 0.025 % with 0.5 mm, \
-         the thesis's two settings."
+        "How often a reading without a touch is a false contact; 0.1 % comes with 2 mm of localisation noise, \
+         0.025 % with 0.5 mm, the thesis's two settings."
     }
 
     fn methods(&self) -> Vec<Method> {
@@ -111,7 +111,7 @@ impl TrialTask for Tandem3d {
     fn open(&self, meta: &RunMeta, dir: &Path, _: &Path, parallel: usize) -> Result<Box<dyn Work>> {
         let objects = run_objects3(meta, dir)?;
         let (judge, explorer) = tools3(meta, &objects, dir, None, false)?;
-        let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel };
+        let batch = Batch3 { objects, explorer, noise: Noise3::of_rate(meta.noise), seed: meta.seed, parallel };
         Ok(Box::new(Judged3 { batch, judge }))
     }
 
@@ -125,7 +125,7 @@ impl TrialTask for Tandem3d {
     ) -> Result<Monitor> {
         let objects = run_objects3(&meta, dir)?;
         let (judge, explorer) = tools3(&meta, &objects, dir, discriminator, true)?;
-        let batch = Batch3 { objects, explorer, noise: Noise3::of_flip(meta.noise), seed: meta.seed, parallel: 1 };
+        let batch = Batch3 { objects, explorer, noise: Noise3::of_rate(meta.noise), seed: meta.seed, parallel: 1 };
         Monitor::replaying(&meta.method, Box::new(CloudCourse::new(batch, judge)), episodes)
     }
 }

@@ -4,8 +4,10 @@
 //! (about its tip). A move is swept against the object (conservative advancement on exact
 //! distances, `gap.rs`, for moves and turns alike) and stops at the first touch, which reads the
 //! contact's position and the surface's normal. As the thesis's code places it, the object always
-//! covers the area's centre at the height the approach runs at. Sensor noise flips a reading with probability p and blurs a contact's
-//! position, from a stream of its own per episode, so every method meets the same noise.
+//! covers the area's centre at the height the approach runs at. The thesis's sensor noise: a
+//! reading without a touch is a false contact with probability p, placed anywhere on the finger's
+//! surface (a touch is never missed), and every contact's position is blurred, from a stream of
+//! its own per episode, so every method meets the same noise.
 //!
 //! As the thesis's code bounds it, the finger's tip stays within the area (30 × 30 cm) and up to
 //! 30 cm above the table. Ours, where the thesis is silent: the finger is a capsule of 1 cm radius
@@ -151,35 +153,35 @@ impl Scene {
     }
 }
 
-/// The sensor's noise: flips and localisation blur.
+/// The sensor's noise: false contacts and localisation blur.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Noise3 {
-    /// Probability that a reading is flipped (a false contact or a missed one).
-    pub flip: f64,
+    /// Probability that a reading without a touch reads a contact.
+    pub false_contact: f64,
     /// Standard deviation of a contact's position error, per axis (metres).
     pub blur_m: f32,
 }
 
 impl Noise3 {
     /// The real sensor's (METHODS.md): 0.1 % and 2 mm.
-    pub const REAL: Noise3 = Noise3 { flip: 0.001, blur_m: 0.002 };
+    pub const REAL: Noise3 = Noise3 { false_contact: 0.001, blur_m: 0.002 };
     /// The low setting: 0.025 % and 0.5 mm.
-    pub const LOW: Noise3 = Noise3 { flip: 0.00025, blur_m: 0.0005 };
-    pub const NONE: Noise3 = Noise3 { flip: 0.0, blur_m: 0.0 };
+    pub const LOW: Noise3 = Noise3 { false_contact: 0.00025, blur_m: 0.0005 };
+    pub const NONE: Noise3 = Noise3 { false_contact: 0.0, blur_m: 0.0 };
 
-    /// The noise a run at false-contact probability `flip` meets: the thesis pairs 0.1 % with
+    /// The noise a run at false-contact probability `rate` meets: the thesis pairs 0.1 % with
     /// 2 mm of localisation noise and 0.025 % with 0.5 mm; nearer the higher, the real sensor's.
-    pub fn of_flip(flip: f64) -> Noise3 {
-        match flip {
+    pub fn of_rate(rate: f64) -> Noise3 {
+        match rate {
             f if f <= 0.0 => Noise3::NONE,
-            f if f >= 0.0006 => Noise3 { flip: f, blur_m: Noise3::REAL.blur_m },
-            f => Noise3 { flip: f, blur_m: Noise3::LOW.blur_m },
+            f if f >= 0.0006 => Noise3 { false_contact: f, blur_m: Noise3::REAL.blur_m },
+            f => Noise3 { false_contact: f, blur_m: Noise3::LOW.blur_m },
         }
     }
 
     pub fn check(&self) -> Result<()> {
-        if !(0.0..=1.0).contains(&self.flip) {
-            bail!("noise {}: a flip probability is within 0–1", self.flip);
+        if !(0.0..=1.0).contains(&self.false_contact) {
+            bail!("noise {}: a false-contact probability is within 0–1", self.false_contact);
         }
         if !(self.blur_m.is_finite() && (0.0..=0.05).contains(&self.blur_m)) {
             bail!("localisation noise {} m: within 0–5 cm", self.blur_m);
@@ -257,11 +259,11 @@ impl World3 {
         let at = |t: f32| Pose::from_parts(start.translation + delta * t, start.rotation);
         if self.out_of_reach(delta.length()) {
             self.finger = target;
-            return self.sense(None, delta);
+            return self.sense(None);
         }
         // Not parry's linear cast: it misses some touches of a tilted capsule on a compound
         // (a test below found one); advancement on exact distances never does.
-        self.sweep(at, delta.length(), delta)
+        self.sweep(at, delta.length())
     }
 
     /// Whether no point of the finger, moving at most `sweep`, can come within a touch of the
@@ -282,20 +284,18 @@ impl World3 {
         let at = |t: f32| Pose::from_parts(start.translation, Rot3::from_scaled_axis(rotation * t) * start.rotation);
         // No point of the finger is farther than its length and radius from the tip it turns about.
         let sweep = rotation.length() * (FINGER_LENGTH_M + FINGER_RADIUS_M);
-        // The body's side leads a turn: a false contact is placed at the tip's lowest point.
-        let heading = start.rotation * Vec3::NEG_Z;
         if self.out_of_reach(sweep) {
             self.finger = target;
-            return self.sense(None, heading);
+            return self.sense(None);
         }
-        self.sweep(at, sweep, heading)
+        self.sweep(at, sweep)
     }
 
     /// Conservative advancement along the motion `at` (t from 0 to 1), in which no point of the
     /// finger travels farther than `sweep`: each step goes as far as the distance to the object
     /// allows, so the finger never passes into or through it. A touch is a distance under
     /// [`TOUCH_M`]; the finger then rests [`TOUCH_M`] further back along the motion.
-    fn sweep(&mut self, at: impl Fn(f32) -> Pose, sweep: f32, heading: Vec3) -> Reading3 {
+    fn sweep(&mut self, at: impl Fn(f32) -> Pose, sweep: f32) -> Reading3 {
         let mut t = 0.0f32;
         // Resting against the surface and moving off it: the first small step is free.
         let probe = TOUCH_M / sweep;
@@ -313,21 +313,18 @@ impl World3 {
             if d <= TOUCH_M {
                 let contact = self.contact_at(&pose);
                 self.finger = at((t - TOUCH_M / sweep).max(0.0));
-                return match contact {
-                    Some(c) => self.sense(Some(c), heading),
-                    None => self.sense(None, heading),
-                };
+                return self.sense(contact);
             }
             let step = (d - TOUCH_M * 0.5) / sweep;
             if t + step >= 1.0 {
                 self.finger = at(1.0);
-                return self.sense(None, heading);
+                return self.sense(None);
             }
             t += step;
         }
         // A long graze along a surface: the finger stops where it got to, beside it.
         self.finger = at(t);
-        self.sense(None, heading)
+        self.sense(None)
     }
 
     /// The gap between the finger and the object (negative inside, down to minus the radius), or
@@ -350,18 +347,15 @@ impl World3 {
         Some(Contact { point: self.scene.pose * n.on_surface, normal: self.scene.pose.rotation * n.normal })
     }
 
-    /// The sensor's reading of what happened (`moved` is the move's direction, for a false
-    /// contact's place: the tip's leading point).
-    fn sense(&mut self, truth: Option<Contact>, moved: Vec3) -> Reading3 {
-        let flip = self.noise.flip > 0.0 && self.noise_rng.random_bool(self.noise.flip);
-        let reading = match (truth, flip) {
-            (Some(c), false) => Some(c),
-            (Some(_), true) => None,
-            (None, false) => None,
-            (None, true) => {
-                let dir = moved.normalize_or_zero();
-                Some(Contact { point: self.finger.translation + dir * FINGER_RADIUS_M, normal: -dir })
+    /// The sensor's reading of what happened: a touch as it is, or, where nothing was touched, a
+    /// false contact now and then somewhere on the finger's surface.
+    fn sense(&mut self, truth: Option<Contact>) -> Reading3 {
+        let reading = match truth {
+            Some(c) => Some(c),
+            None if self.noise.false_contact > 0.0 && self.noise_rng.random_bool(self.noise.false_contact) => {
+                Some(self.false_contact())
             }
+            None => None,
         };
         match reading {
             None => Reading3::Free,
@@ -375,6 +369,27 @@ impl World3 {
                 Reading3::Contact(c)
             }
         }
+    }
+
+    /// A contact at a point drawn uniformly over the finger's sensing surface, the capsule's side
+    /// and its tip's half sphere (the other end is the mount), its normal into the finger as a
+    /// touch's would be (ours: the thesis says only "anywhere on the finger's surface").
+    fn false_contact(&mut self) -> Contact {
+        let (r, l) = (FINGER_RADIUS_M, FINGER_LENGTH_M);
+        let side = l / (l + r);
+        let rng = &mut self.noise_rng;
+        let outward = if rng.random_bool(side as f64) {
+            let theta = rng.random_range(0.0..std::f32::consts::TAU);
+            let (s, c) = theta.sin_cos();
+            (Vec3::new(r * c, r * s, rng.random_range(0.0..l)), Vec3::new(c, s, 0.0))
+        } else {
+            let [a, b] = crate::stats::normal_pair(rng);
+            let d = Vec3::new(a as f32, b as f32, -(crate::stats::standard_normal(rng) as f32).abs());
+            let n = if d.length() > 1e-6 { d.normalize() } else { Vec3::NEG_Z };
+            (n * r, n)
+        };
+        let (at, n) = outward;
+        Contact { point: self.finger.transform_point(at), normal: -(self.finger.rotation * n) }
     }
 
     /// The exact distance from the finger to the object (tests and the monitor).
@@ -469,23 +484,44 @@ mod tests {
     }
 
     #[test]
-    fn noise_flips_readings_and_blurs_contacts_from_its_own_stream() {
-        let mut flipped = 0;
-        let noise = Noise3 { flip: 0.2, blur_m: 0.002 };
+    fn false_contacts_lie_on_the_finger_from_their_own_stream_and_a_touch_is_never_missed() {
+        let noise = Noise3 { false_contact: 0.2, blur_m: 0.0 };
         let mut w = can_world(0.3, noise);
+        let (mut on_side, mut on_tip) = (0, 0);
         for k in 0..400 {
-            let a = if k % 2 == 0 {
-                Action3::Move { axis: 1, positive: true }
-            } else {
-                Action3::Move { axis: 1, positive: false }
-            };
+            let a = Action3::Move { axis: 1, positive: k % 2 == 0 };
             // Far from the can (it sits out of reach): every contact is a false one.
             if let Reading3::Contact(c) = w.step(a) {
-                flipped += 1;
-                assert!((c.point - w.finger.translation).length() < 0.02);
+                // On the capsule's surface, its normal into the finger.
+                let local = w.finger.inverse().transform_point(c.point);
+                let axis = Vec3::new(0.0, 0.0, local.z.clamp(0.0, FINGER_LENGTH_M));
+                assert!(((local - axis).length() - FINGER_RADIUS_M).abs() < 1e-5, "{local:?}");
+                let inward = w.finger.rotation.inverse() * c.normal;
+                assert!(inward.dot((local - axis).normalize()) < -0.999, "{inward:?} at {local:?}");
+                assert!(local.z < FINGER_LENGTH_M, "never on the mount");
+                if local.z > 0.0 { on_side += 1 } else { on_tip += 1 }
             }
         }
-        assert!((50..110).contains(&flipped), "{flipped} flips of 400 at p = 0.2");
+        assert!((50..110).contains(&(on_side + on_tip)), "{on_side} + {on_tip} false contacts of 400 at p = 0.2");
+        // Spread by area: the side is eight times the tip's half sphere.
+        assert!(on_tip > 0 && on_side > 4 * on_tip, "{on_side} on the side, {on_tip} on the tip");
+        // At a false-contact rate of 1 every free reading is a contact, and every touch still reads
+        // as the noise-free world's: the noise adds contacts, it takes none away.
+        let (mut noisy, mut clean) = (can_world(0.0, Noise3 { false_contact: 1.0, blur_m: 0.0 }), can_world(0.0, Noise3::NONE));
+        let mut touches = 0;
+        for _ in 0..30 {
+            let a = Action3::Move { axis: 0, positive: true };
+            match (noisy.step(a), clean.step(a)) {
+                (n, Reading3::Contact(c)) => {
+                    touches += 1;
+                    assert_eq!(n, Reading3::Contact(c));
+                }
+                (Reading3::Contact(_), Reading3::Free) => {}
+                (n, c) => assert_eq!(n, c),
+            }
+            assert_eq!(noisy.finger, clean.finger);
+        }
+        assert!(touches > 0, "the finger reached the can");
         // The same seed, the same noise.
         let mut a = can_world(0.3, noise);
         let mut b = can_world(0.3, noise);
@@ -500,7 +536,7 @@ mod tests {
                 &Object3::paper_set(),
                 Scene::place(&Object3::paper_set(), 0, 1),
                 Pose::IDENTITY,
-                Noise3 { flip: 2.0, blur_m: 0.0 },
+                Noise3 { false_contact: 2.0, blur_m: 0.0 },
                 1
             )
             .is_err()
