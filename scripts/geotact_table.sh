@@ -22,7 +22,8 @@ out="${OUT:-$root/target/geotact-table/$(date +%F)}"
 data="$out/data"
 mkdir -p "$out"
 (cd "$root" && cargo build --release --bins)
-o() { "$root/target/release/orthotact" --data-dir "$data" "$@"; }
+bin="${CARGO_TARGET_DIR:-$root/target}/release/orthotact"
+o() { "$bin" --data-dir "$data" "$@"; }
 
 o trials calibrate-geotact --bed tabletop,cpu,paper | tee "$out/calibration.md"
 o trials calibrate-geotact --grain-mm 30,20,17,14 --dt-ms 16.7,8.3 | tee "$out/trade.md"
@@ -39,9 +40,9 @@ for bed in tabletop cpu; do
   o trials run --task geotact --method tabletop-only --policy "$out/tabletop-only" --bed "$bed" --episodes "$episodes" --seed 10
 done
 # The curriculum's second stage, and the same bed budget from scratch, one on each core.
-taskset -c 0 "$root/target/release/orthotact" --data-dir "$data" trials train-geotact --variant granular-only \
+taskset -c 0 "$bin" --data-dir "$data" trials train-geotact --variant granular-only \
   --bed cpu --granular-steps "$bed_steps" --envs 16 --init "$out/tabletop-only" --out "$out/geotact" &
-taskset -c 1 "$root/target/release/orthotact" --data-dir "$data" trials train-geotact --variant granular-only \
+taskset -c 1 "$bin" --data-dir "$data" trials train-geotact --variant granular-only \
   --bed cpu --granular-steps "$bed_steps" --envs 16 --out "$out/granular-only" &
 wait
 o trials run --task geotact --method geotact --policy "$out/geotact" --bed cpu --episodes "$bed_episodes" --seed 10

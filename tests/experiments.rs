@@ -137,6 +137,8 @@ fn the_chatemg_comparison_scores_every_classifier_and_method() {
     opts.synthetic = 4;
     opts.prompt = 40;
     opts.trees = 5;
+    // Full windows (the default) cost the forest minutes here; the test checks the machinery.
+    opts.classifier_pool = 8;
     opts.epochs = 3;
     opts.pretrain_epochs = 2;
     opts.finetune_epochs = 2;

@@ -59,8 +59,11 @@ pub struct Options {
     pub spec: WindowSpec,
     /// Window stride in the pretraining corpus.
     pub corpus_stride: usize,
-    /// Classifier input: windows averaged over this many samples in time (1 = the paper's).
+    /// The transformer's input: windows averaged over this many samples in time (1 = the paper's).
     pub pool: i64,
+    /// LDA's and the forest's input, likewise (1, the paper's full windows, in every configuration:
+    /// they are cheap enough).
+    pub classifier_pool: i64,
     /// Synthetic windows per intent added to the support set (the paper: 1000).
     pub synthetic: usize,
     /// Prompt frames (the paper: 150 of 256).
@@ -76,7 +79,7 @@ pub struct Options {
 
 impl Options {
     /// The CPU configuration: the small ChatEMG, 32 synthetic windows per intent, windows pooled
-    /// by 8 in time for the classifiers.
+    /// by 8 in time for the transformer (LDA and the forest read them whole).
     pub fn small(scenario: Scenario) -> Self {
         Options {
             scenario,
@@ -93,6 +96,7 @@ impl Options {
             spec: WindowSpec { window: tokens::SEQUENCE, stride: 16 },
             corpus_stride: 32,
             pool: 8,
+            classifier_pool: 1,
             synthetic: 32,
             prompt: 150,
             trees: 50,
@@ -297,9 +301,16 @@ pub fn run_subject(
     let corpus_spec = WindowSpec { stride: opts.corpus_stride, ..opts.spec };
     let parts = corpus_refs
         .iter()
-        .map(|r| corpus::all_windows(r, corpus_spec, Preprocess::Tokens).map(|w| w.pooled(opts.pool).to(opts.device)))
+        .map(|r| corpus::all_windows(r, corpus_spec, Preprocess::Tokens))
         .collect::<Result<Vec<_>>>()?;
-    let pooled_corpus = WindowSet::cat(&parts.iter().collect::<Vec<_>>());
+    // The transformer's windows (pooled by `pool`) and the classifiers' (by `classifier_pool`).
+    let pooled = |sets: &[&WindowSet], pool: i64| {
+        let pooled: Vec<WindowSet> = sets.iter().map(|w| w.pooled(pool).to(opts.device)).collect();
+        WindowSet::cat(&pooled.iter().collect::<Vec<_>>())
+    };
+    let parts: Vec<&WindowSet> = parts.iter().collect();
+    let pooled_corpus = pooled(&parts, opts.pool);
+    let classifier_corpus = pooled(&parts, opts.classifier_pool);
     let window = (opts.spec.window as i64) / opts.pool;
     let transformer = |seed: i64, epochs: usize| {
         let mut t = TransformerClassifier::new(window, 8, opts.transformer_width, seed, opts.device);
@@ -309,7 +320,7 @@ pub fn run_subject(
     let mut pretrained = transformer(seed, opts.pretrain_epochs);
     pretrained.fit_windows(&pooled_corpus.x, &pooled_corpus.y)?;
     // LDA and the forest read the same windows as rows.
-    let input = InputSpec::Window { samples: opts.spec.window as u16, pool: opts.pool as u16 };
+    let input = InputSpec::Window { samples: opts.spec.window as u16, pool: opts.classifier_pool as u16 };
     let mut tasks = Vec::new();
     for (i, r) in test.iter().enumerate() {
         let name = r.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
@@ -319,7 +330,7 @@ pub fn run_subject(
         // A recording too short to be a task (a one-round file, say) is left out, said: the
         // others are still scored.
         let prepared = corpus::task_with(r.clone(), opts.spec, Preprocess::Tokens)
-            .and_then(|t| Ok((t, synthetic_windows(&generators, r, opts, seed + 1000 * i as i64)?.pooled(opts.pool))));
+            .and_then(|t| Ok((t, synthetic_windows(&generators, r, opts, seed + 1000 * i as i64)?)));
         let (t, synthetic) = match prepared {
             Ok(p) => p,
             Err(e) => {
@@ -327,13 +338,12 @@ pub fn run_subject(
                 continue;
             }
         };
-        let support = t.support.pooled(opts.pool).to(opts.device);
-        let query = t.query.pooled(opts.pool).to(opts.device);
-        let with_corpus = WindowSet::cat(&[&pooled_corpus, &support]);
-        let with_synthetic = WindowSet::cat(&[&support, &synthetic]);
-        let sets = [&support, &with_corpus, &with_synthetic];
+        let (full_support, full_query) = (pooled(&[&t.support], opts.classifier_pool), pooled(&[&t.query], opts.classifier_pool));
+        let full_with_corpus = WindowSet::cat(&[&classifier_corpus, &full_support]);
+        let full_with_synthetic = WindowSet::cat(&[&full_support, &pooled(&[&synthetic], opts.classifier_pool)]);
+        let sets = [&full_support, &full_with_corpus, &full_with_synthetic];
         let mut accuracy = [[0.0; 3]; 3];
-        let query_rows = query.rows()?;
+        let query_rows = full_query.rows()?;
         for (m, set) in sets.iter().enumerate() {
             let rows = set.rows()?;
             let mut lda = LdaModel::new(Shrinkage::Auto, input);
@@ -343,6 +353,8 @@ pub fn run_subject(
             forest.fit(&rows)?;
             accuracy[1][m] = forest.accuracy(&query_rows)?;
         }
+        let (support, query) = (pooled(&[&t.support], opts.pool), pooled(&[&t.query], opts.pool));
+        let with_synthetic = WindowSet::cat(&[&support, &pooled(&[&synthetic], opts.pool)]);
         // The transformer's Fine-tune is a true fine-tune: the pretrained copy, trained on the
         // support set only.
         let mut own = transformer(seed, opts.epochs);
