@@ -338,7 +338,8 @@ pub fn run_subject(
                 continue;
             }
         };
-        let (full_support, full_query) = (pooled(&[&t.support], opts.classifier_pool), pooled(&[&t.query], opts.classifier_pool));
+        let (full_support, full_query) =
+            (pooled(&[&t.support], opts.classifier_pool), pooled(&[&t.query], opts.classifier_pool));
         let full_with_corpus = WindowSet::cat(&[&classifier_corpus, &full_support]);
         let full_with_synthetic = WindowSet::cat(&[&full_support, &pooled(&[&synthetic], opts.classifier_pool)]);
         let sets = [&full_support, &full_with_corpus, &full_with_synthetic];

@@ -16,8 +16,9 @@ enum Message<T> {
     },
     /// A line worth keeping (a result, a warning), unlike progress, which the next replaces.
     Note(String),
-    /// The share of the whole that was done before this job began (a resumed run's).
-    Resumed(f64),
+    /// The share of the whole that was done before this job began (a resumed run's, `true`), or
+    /// where a phase of another pace begins (`false`).
+    Resumed(f64, bool),
     Done(anyhow::Result<T>),
 }
 
@@ -27,8 +28,8 @@ type Sink<A> = Arc<dyn Fn(A) + Send + Sync>;
 pub struct Progress {
     report: Arc<dyn Fn(f64, String) + Send + Sync>,
     notes: Option<Sink<String>>,
-    /// Where a job hears of the work done before it began.
-    resumed: Option<Sink<f64>>,
+    /// Where a job hears of the work done before it began (`true`), or of a new phase (`false`).
+    resumed: Option<Sink<(f64, bool)>>,
     cancel: Arc<AtomicBool>,
 }
 
@@ -68,7 +69,9 @@ impl Progress {
         Progress {
             report: Arc::new(move |f: f64, what| parent(done + share * f.clamp(0.0, 1.0), what)),
             notes: self.notes.clone(),
-            resumed: resumed.map(|r| Arc::new(move |f: f64| r(done + share * f.clamp(0.0, 1.0))) as Sink<f64>),
+            resumed: resumed.map(|r| {
+                Arc::new(move |(f, before): (f64, bool)| r((done + share * f.clamp(0.0, 1.0), before))) as Sink<_>
+            }),
             cancel: self.cancel.clone(),
         }
     }
@@ -92,9 +95,17 @@ impl Progress {
     /// the pace of what this job does itself.
     pub fn resumed_at(&self, fraction: f64) {
         if let Some(resumed) = &self.resumed {
-            resumed(fraction.clamp(0.0, 1.0));
+            resumed((fraction.clamp(0.0, 1.0), true));
         }
         (self.report)(fraction.clamp(0.0, 1.0), "resuming".into());
+    }
+
+    /// Says that a phase of the work that goes at another pace begins at `fraction` of the whole
+    /// (a CNN's training after its grids): the time left is judged from this phase's pace on.
+    pub fn phase_at(&self, fraction: f64) {
+        if let Some(resumed) = &self.resumed {
+            resumed((fraction.clamp(0.0, 1.0), false));
+        }
     }
 
     /// A line to keep (a per-recording result, a skipped file), where progress lines are
@@ -120,6 +131,9 @@ pub struct Job<T> {
     fraction: f64,
     /// The fraction done before the job began ([`Progress::resumed_at`]).
     base: f64,
+    /// Where the pace the time left is judged from began: the start, a resume or a phase
+    /// ([`Progress::phase_at`]).
+    pace_base: f64,
     what: String,
     finished: bool,
     started: Instant,
@@ -144,8 +158,8 @@ impl<T: Send + 'static> Job<T> {
             notes: Some(Arc::new(move |line| {
                 let _ = noter.send(Message::Note(line));
             })),
-            resumed: Some(Arc::new(move |fraction| {
-                let _ = resumer.send(Message::Resumed(fraction));
+            resumed: Some(Arc::new(move |(fraction, before)| {
+                let _ = resumer.send(Message::Resumed(fraction, before));
             })),
             cancel: cancel.clone(),
         };
@@ -156,6 +170,7 @@ impl<T: Send + 'static> Job<T> {
             cancel: cancel.clone(),
             fraction: 0.0,
             base: 0.0,
+            pace_base: 0.0,
             what: what.into(),
             finished: false,
             started: Instant::now(),
@@ -186,7 +201,7 @@ impl<T: Send + 'static> Job<T> {
                     self.what = what;
                 }
                 Ok(Message::Note(line)) => self.notes.push(line),
-                Ok(Message::Resumed(fraction)) => self.resumed(fraction),
+                Ok(Message::Resumed(fraction, before)) => self.resumed(fraction, before),
                 Ok(Message::Done(result)) => {
                     self.ready = Some(result);
                     return;
@@ -216,7 +231,7 @@ impl<T: Send + 'static> Job<T> {
                     self.what = what;
                 }
                 Ok(Message::Note(line)) => self.notes.push(line),
-                Ok(Message::Resumed(fraction)) => self.resumed(fraction),
+                Ok(Message::Resumed(fraction, before)) => self.resumed(fraction, before),
                 Ok(Message::Done(result)) => {
                     self.finished = true;
                     self.fraction = 1.0;
@@ -247,7 +262,7 @@ impl<T: Send + 'static> Job<T> {
     /// The time the job still needs, judged from its own pace so far (not counting what was
     /// done before it resumed).
     pub fn left(&self) -> Option<Duration> {
-        estimate_left(self.started.elapsed(), own_share(self.fraction, self.base))
+        estimate_left(self.started.elapsed(), own_share(self.fraction, self.pace_base))
     }
 
     /// The fraction done before the job began; 0 unless it resumed work.
@@ -255,8 +270,11 @@ impl<T: Send + 'static> Job<T> {
         self.base
     }
 
-    fn resumed(&mut self, fraction: f64) {
-        (self.base, self.fraction) = (fraction, fraction);
+    fn resumed(&mut self, fraction: f64, before: bool) {
+        if before {
+            self.base = fraction;
+        }
+        (self.pace_base, self.fraction) = (fraction, fraction);
         // Its pace counts from here.
         self.started = Instant::now();
     }
@@ -345,6 +363,20 @@ mod tests {
         whole.part(0.0, 0.5).report(0.3, "stop");
         assert!(second.cancelled(), "a part shares the whole's cancellation");
         assert!(second.stop_if_cancelled().unwrap_err().to_string().contains("kept"));
+    }
+
+    #[test]
+    fn a_new_phase_judges_the_time_left_from_its_own_pace_and_is_not_a_resume() {
+        let mut job = Job::start("two paces", |p| {
+            p.report(0.3, "grids collected");
+            p.part(0.0, 1.0).phase_at(0.3);
+            p.report(0.44, "epoch 1/5");
+            Ok(())
+        });
+        job.wait();
+        assert_eq!((job.progress().0, job.resumed_from()), (0.44, 0.0), "the whole shown; nothing done before");
+        // A fifth of the training (0.14 of its 0.7) done: judged from the training's own pace.
+        assert!((own_share(job.fraction, job.pace_base) - 0.2).abs() < 1e-9, "{}", job.pace_base);
     }
 
     #[test]

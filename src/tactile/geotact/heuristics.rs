@@ -87,8 +87,7 @@ impl Heuristic for AlignToGrasp {
             }
             // The latest pushing reading (A2G-push out of patience may have lost the object).
             let Some(r) = e.readings.iter().rev().find(|r| r.any()) else { return Action::Grasp };
-            let stronger = if r.pushing[0] && (!r.pushing[1] || r.touches[0].magnitude() >= r.touches[1].magnitude())
-            {
+            let stronger = if r.pushing[0] && (!r.pushing[1] || r.touches[0].magnitude() >= r.touches[1].magnitude()) {
                 0
             } else {
                 1

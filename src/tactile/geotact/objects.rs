@@ -83,7 +83,10 @@ fn pentagram(outer: f32, height: f32) -> Vec<Vec<Vec3>> {
 /// An L over a `footprint` (x × y) with arms `arm` wide: one arm along x, the other along y.
 fn l_shape(footprint: [f32; 2], arm: f32, height: f32) -> Vec<Vec<Vec3>> {
     let [w, d] = footprint;
-    vec![prism(&[[0.0, 0.0], [w, 0.0], [w, arm], [0.0, arm]], height), prism(&[[0.0, arm], [arm, arm], [arm, d], [0.0, d]], height)]
+    vec![
+        prism(&[[0.0, 0.0], [w, 0.0], [w, arm], [0.0, arm]], height),
+        prism(&[[0.0, arm], [arm, arm], [arm, d], [0.0, d]], height),
+    ]
 }
 
 #[cfg(test)]

@@ -121,8 +121,15 @@ impl TrialG {
 /// Replays stored moves in a fresh episode of the same seed.
 pub fn replay(course: &Course, record: &EpisodeRecord) -> Result<Episode> {
     let spec = episode::spec(record.seed, &course.objects);
-    let mut e =
-        Episode::new(&course.bed, &course.grains, &course.objects, spec, record.seed, course.threshold, Noise::TRAINING);
+    let mut e = Episode::new(
+        &course.bed,
+        &course.grains,
+        &course.objects,
+        spec,
+        record.seed,
+        course.threshold,
+        Noise::TRAINING,
+    );
     for (i, c) in record.moves.chars().enumerate() {
         let Some(a) = Action::from_symbol(c) else {
             bail!("episode {}: move {i} is `{c}`, not an action", record.index)

@@ -2,12 +2,12 @@
 //! fc 128 → dropout .5 → fc N, softmax, on the grid's free and contact planes. `small` is the same
 //! network narrower, for tests and for CPU tables; the configuration is saved with the weights.
 
-use super::explorers;
-use super::world::{Episode, GRID, Grid, Shape};
+pub use super::grids::{Collection, GridSet};
+use super::world::{GRID, Grid, Shape};
 use crate::tactile::discriminator::{Discriminator, Judgement};
 use crate::tactile::fit::{TrainConfig, TrainReport};
 use anyhow::{Context, Result, bail};
-use rand::{RngExt, SeedableRng};
+use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -119,83 +119,6 @@ impl Discriminator for Cnn {
     }
 }
 
-/// Partial grids with the object they came from: the discriminator's training data.
-#[derive(Default)]
-pub struct GridSet {
-    pub grids: Vec<Grid>,
-    pub labels: Vec<i64>,
-    /// The collection episode of each grid, so validation holds out whole episodes.
-    pub episodes: Vec<usize>,
-}
-
-/// How training grids are gathered: episodes of heuristic explorers, a grid kept whenever a step
-/// reveals a pixel (as TANDEM's buffer does), thinned to `per_episode` spread over the episode.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Collection {
-    pub explorers: Vec<String>,
-    pub episodes: usize,
-    pub noise: f64,
-    pub seed: u64,
-    pub per_episode: usize,
-    pub max_actions: usize,
-}
-
-impl Collection {
-    /// What a run trains for itself when no discriminator exists yet: minutes in a release
-    /// build, the three heuristic explorers at the paper's training noise.
-    pub fn first_use() -> Self {
-        Collection { episodes: 1000, per_episode: 20, max_actions: 2000, ..Collection::small() }
-    }
-
-    pub fn small() -> Self {
-        Collection {
-            explorers: vec!["edge-follower".into(), "not-go-back".into(), "random-walk".into()],
-            episodes: 300,
-            noise: 0.005,
-            seed: 1,
-            per_episode: 40,
-            max_actions: 800,
-        }
-    }
-}
-
-impl GridSet {
-    /// `progress(episodes done)` returns false to stop early (the set then holds those episodes).
-    pub fn collect(shapes: &[Shape], spec: &Collection, mut progress: impl FnMut(usize) -> bool) -> Result<GridSet> {
-        if spec.explorers.is_empty() {
-            bail!("collecting training grids needs at least one explorer");
-        }
-        let mut set = GridSet::default();
-        for k in 0..spec.episodes {
-            // Seeds far from the trials' (which start at the run seed) so training never sees a test episode.
-            let seed = spec.seed.wrapping_mul(1_000_003).wrapping_add(0x7472_6169_6e00_0000 + k as u64);
-            let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            let object = rng.random_range(0..shapes.len());
-            let name = &spec.explorers[k % spec.explorers.len()];
-            let mut explorer = explorers::heuristic(name, seed)?;
-            let mut episode = Episode::new(shapes, object, seed, spec.noise)?;
-            let mut seen = vec![episode.grid().clone()];
-            while episode.actions < spec.max_actions {
-                let a = explorer.act(&episode);
-                if episode.step(a)?.revealed {
-                    seen.push(episode.grid().clone());
-                }
-            }
-            let keep = spec.per_episode.min(seen.len());
-            for q in 0..keep {
-                let idx = if keep == 1 { seen.len() - 1 } else { q * (seen.len() - 1) / (keep - 1) };
-                set.grids.push(seen[idx].clone());
-                set.labels.push(object as i64);
-                set.episodes.push(k);
-            }
-            if !progress(k + 1) {
-                break;
-            }
-        }
-        Ok(set)
-    }
-}
-
 /// Adam on cross-entropy, each grid turned by a random quarter turn (the object's rotation is
 /// uniform, so this is four times the data for free); keeps the weights of the epoch with the
 /// lowest validation loss.
@@ -255,27 +178,45 @@ pub struct TrainedDiscriminator {
     pub path: PathBuf,
 }
 
-/// Collects the training grids (the first 30 % of the progress), trains the CNN on them and saves
-/// it with the collection, the training settings and the learning curve. Stops early when the
-/// progress is cancelled, saving nothing.
+/// Collects the training grids (the first 30 % of the progress; kept in `<out stem>.grids.jsonl`
+/// as they come, so a stopped training goes on from them), trains the CNN on them and saves it
+/// with the collection, the training settings and the learning curve; the grids' file goes once
+/// the network is saved. Stops early when the progress is cancelled, saving no network.
 pub fn train_discriminator(req: DiscriminatorRequest, p: &crate::jobs::Progress) -> Result<TrainedDiscriminator> {
     let DiscriminatorRequest { shapes, config, collection, training, out, device } = req;
     let dir = out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
     let stem = out.file_stem().context("the discriminator's file needs a name")?.to_string_lossy().into_owned();
     let episodes = collection.episodes;
-    let set = GridSet::collect(&shapes, &collection, |k| {
+    // The grids are kept as they are collected: a stopped training loses none of them.
+    let cache = dir.join(format!("{stem}.grids.jsonl"));
+    let (set, kept) = GridSet::collect_cached(&shapes, &collection, &cache, |k| {
         p.report(0.3 * k as f64 / episodes.max(1) as f64, format!("collecting grids: episode {k}/{episodes}"));
         !p.cancelled()
     })?;
-    if p.cancelled() {
-        bail!("stopped while collecting grids: nothing saved");
+    if kept > 0 {
+        p.note(format!("{kept} of {episodes} episodes' grids read back from {}", cache.display()));
     }
+    let done = set.episodes.last().map_or(0, |k| k + 1);
+    if p.cancelled() {
+        bail!(
+            "stopped while collecting grids: the {done} of {episodes} episodes collected are kept in {}, and the next \
+             try goes on from there",
+            cache.display()
+        );
+    }
+    // Grids come in seconds and the network trains for minutes: the time left is judged from
+    // the training's own pace.
+    p.phase_at(0.3);
     let mut cnn = Cnn::new(config, training.seed, device);
     let report = match train(&mut cnn, &set, &training, |f, what| {
         p.report(0.3 + 0.7 * f, what);
         !p.cancelled()
     }) {
-        Err(_) if p.cancelled() => bail!("stopped during training: nothing saved"),
+        Err(_) if p.cancelled() => bail!(
+            "stopped during training: no network saved; the {} grids are kept in {}, and the next try trains on them at once",
+            set.grids.len(),
+            cache.display()
+        ),
         result => result?,
     };
     let file = CnnFile {
@@ -290,6 +231,10 @@ pub fn train_discriminator(req: DiscriminatorRequest, p: &crate::jobs::Progress)
         weights: String::new(),
     };
     let path = save(&cnn, &file, &dir, &stem)?;
+    // The network holds what the grids were for.
+    if let Err(e) = std::fs::remove_file(&cache) {
+        tracing::warn!("{}: not removed: {e}", cache.display());
+    }
     Ok(TrainedDiscriminator { cnn, file, path })
 }
 
@@ -368,6 +313,35 @@ mod tests {
         let grids: Vec<&Grid> = set.grids.iter().take(16).collect();
         assert_eq!(trained.cnn.probabilities(&grids).unwrap(), again.probabilities(&grids).unwrap());
         assert_eq!(crate::session::fsutil::mode(&trained.path).unwrap() & 0o777, 0o600);
+    }
+
+    #[test]
+    fn a_training_stopped_keeps_its_grids_and_the_next_try_trains_on_them_at_once() {
+        let shapes = shapes();
+        let collection =
+            Collection { explorers: vec!["edge-follower".into()], episodes: 8, max_actions: 80, ..Collection::small() };
+        let dir = tempfile::tempdir().unwrap();
+        let request = || DiscriminatorRequest {
+            shapes: shapes.clone(),
+            config: CnnConfig::small(2),
+            collection: collection.clone(),
+            training: TrainConfig { epochs: 1, batch: 32, validation: 0.25, seed: 1, ..Default::default() },
+            out: dir.path().join("cnn.json"),
+            device: Device::Cpu,
+        };
+        // Stopped at the training's first report.
+        let stop = crate::jobs::Progress::until(|_, what| !what.contains("epoch"));
+        let err = train_discriminator(request(), &stop).err().unwrap().to_string();
+        let cache = dir.path().join("cnn.grids.jsonl");
+        assert!(err.contains("no network saved") && err.contains(&cache.display().to_string()), "{err}");
+        assert!(cache.exists() && !dir.path().join("cnn.json").exists());
+        // The next try reads every episode back, collects none, and trains.
+        let notes = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let into = notes.clone();
+        let progress = crate::jobs::Progress::unwatched().with_notes(move |l| into.lock().unwrap().push(l));
+        let trained = train_discriminator(request(), &progress).unwrap();
+        assert!(notes.lock().unwrap().iter().any(|l| l.starts_with("8 of 8 episodes' grids read back")), "{notes:?}");
+        assert!(trained.path.exists() && !cache.exists(), "the grids' file goes once the network is saved");
     }
 
     #[test]

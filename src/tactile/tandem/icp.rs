@@ -34,7 +34,14 @@ pub struct IcpConfig {
 
 impl Default for IcpConfig {
     fn default() -> Self {
-        IcpConfig { orientations: 36, iterations: 20, match_rms: 0.0025, match_step: 0.0, min_inliers: 0.9, min_points: 12 }
+        IcpConfig {
+            orientations: 36,
+            iterations: 20,
+            match_rms: 0.0025,
+            match_step: 0.0,
+            min_inliers: 0.9,
+            min_points: 12,
+        }
     }
 }
 

@@ -182,6 +182,10 @@ impl Work for Judged {
 
 /// Trains TANDEM's default CNN once, on `collection` of `objects` (the paper's polygons unless
 /// given), with progress; returns its held-out accuracy.
+/// The quick first-use CNN's epochs, and the better one's ([`Collection::better`]).
+const FIRST_USE_EPOCHS: usize = 3;
+const BETTER_EPOCHS: usize = 6;
+
 pub fn train_first_cnn(
     file: &Path,
     objects: Option<&Path>,
@@ -189,18 +193,24 @@ pub fn train_first_cnn(
     progress: &Progress,
 ) -> Result<f64> {
     let shapes = Shape::load_set(objects)?;
+    let better = Collection::better();
     progress.note(format!(
-        "no discriminator yet: training the default CNN once ({} episodes of {}), saved as {}; \
-         `orthotact trials train-discriminator` trains a better one",
+        "no discriminator yet: training a quick CNN once ({} episodes of {}, {FIRST_USE_EPOCHS} epochs, about a \
+         minute), saved as {}; a better one takes about 13 min: `orthotact trials train-discriminator --episodes {} \
+         --per-episode {} --max-actions {} --epochs {BETTER_EPOCHS} --out {}`",
         collection.episodes,
         collection.explorers.join(", "),
+        file.display(),
+        better.episodes,
+        better.per_episode,
+        better.max_actions,
         file.display()
     ));
     let request = cnn::DiscriminatorRequest {
         config: CnnConfig::by_name("small", shapes.len() as i64)?,
         shapes,
         collection,
-        training: TrainConfig { epochs: 6, ..Default::default() },
+        training: TrainConfig { epochs: FIRST_USE_EPOCHS, ..Default::default() },
         out: file.to_path_buf(),
         device: crate::learn::default_device(),
     };

@@ -36,14 +36,7 @@ const FIELD_CELL_M: f64 = 0.004;
 /// 0.05 mm while several objects match; ours: 15 iterations, at least 12 contacts, and the inlier
 /// share left to the residual (see above).
 pub fn config() -> IcpConfig {
-    IcpConfig {
-        orientations: 36,
-        iterations: 15,
-        match_rms: 5e-3,
-        match_step: 5e-5,
-        min_inliers: 0.0,
-        min_points: 12,
-    }
+    IcpConfig { orientations: 36, iterations: 15, match_rms: 5e-3, match_step: 5e-5, min_inliers: 0.0, min_points: 12 }
 }
 
 /// Contacts a fit uses at most, spread over the cloud: the cost of a judgement stays bounded

@@ -507,7 +507,8 @@ mod tests {
         assert!(on_tip > 0 && on_side > 4 * on_tip, "{on_side} on the side, {on_tip} on the tip");
         // At a false-contact rate of 1 every free reading is a contact, and every touch still reads
         // as the noise-free world's: the noise adds contacts, it takes none away.
-        let (mut noisy, mut clean) = (can_world(0.0, Noise3 { false_contact: 1.0, blur_m: 0.0 }), can_world(0.0, Noise3::NONE));
+        let (mut noisy, mut clean) =
+            (can_world(0.0, Noise3 { false_contact: 1.0, blur_m: 0.0 }), can_world(0.0, Noise3::NONE));
         let mut touches = 0;
         for _ in 0..30 {
             let a = Action3::Move { axis: 0, positive: true };
