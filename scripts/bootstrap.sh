@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what orthotact needs to build and test; idempotent and quick when all is present.
 #  - libtorch 2.13.0, from the torch==2.13.0 Python wheel, into a venv in the cache folder
-#  - socat (serial tests on pseudo-terminals), through apt when missing
+#  - socat (serial tests on pseudo-terminals), munge and slurm-wlm (the sweep's test on a real
+#    one-node Slurm), through apt when missing
 #  - the toolchain's clippy and rustfmt components, through rustup when missing
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -36,8 +37,12 @@ if [[ ! -f "$marker" ]]; then
     say "torch $TORCH_VERSION ready"
 fi
 
+# Each tool and the Debian package that has it: socat for the serial tests, munge and slurm-wlm
+# for the sweep's test on a real one-node Slurm (scripts/slurm_local.sh).
 missing=()
-for tool in socat; do command -v "$tool" >/dev/null || missing+=("$tool"); done
+for pair in socat:socat munged:munge slurmctld:slurm-wlm; do
+    command -v "${pair%%:*}" >/dev/null || missing+=("${pair#*:}")
+done
 if ((${#missing[@]})); then
     if [[ $(id -u) -eq 0 ]]; then
         say "installing ${missing[*]} with apt-get"

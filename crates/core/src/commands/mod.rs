@@ -8,6 +8,7 @@ pub mod protocols;
 pub mod recordings;
 pub mod sessions;
 pub mod subjects;
+pub mod sweep;
 
 use crate::config::{Library, Origin, default_user_dir};
 use crate::session::default_data_dir;
@@ -73,6 +74,9 @@ pub enum CoreCmd {
     /// Inspect recording files (orthotact's or the lab's CSVs)
     #[command(subcommand)]
     Recordings(recordings::RecordingsCmd),
+    /// Run one command over a grid of its flags, on this machine or as a Slurm job array, and
+    /// follow and gather it (`sweep status|collect DIR`)
+    Sweep(sweep::SweepArgs),
 }
 
 impl CoreCmd {
@@ -88,6 +92,7 @@ impl CoreCmd {
             CoreCmd::Subjects(cmd) => subjects::run(cmd, &globals.load()?, globals.config_dir().as_deref()),
             CoreCmd::Sessions(cmd) => sessions::run(cmd, &globals.data_dir()),
             CoreCmd::Recordings(cmd) => recordings::run(cmd),
+            CoreCmd::Sweep(args) => sweep::run(args, &globals.data_dir()),
         }
     }
 }
