@@ -312,3 +312,21 @@ fn geotact_calibrates_its_filter_runs_a2g_on_the_tabletop_and_tables_it_beside_t
         .failure()
         .stderr(predicate::str::contains("--bed"));
 }
+
+#[test]
+fn the_device_is_chosen_once_for_the_command_and_a_missing_gpu_is_refused_before_anything_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let run = ["trials", "run", "--task", "tandem", "--method", "edge-icp", "--episodes", "1"];
+    let err = orthotact(&data).arg("--device").arg("gpu").args(run).assert().failure().get_output().stderr.clone();
+    assert!(String::from_utf8_lossy(&err).contains("--device gpu: auto, cpu, cuda or cuda:N"));
+    // As the binary does, with libtorch's CUDA backend loaded (none in CI).
+    if !(orthotact::learn::load_cuda_backend() && tch::Cuda::is_available()) {
+        let err =
+            orthotact(&data).args(["--device", "cuda:0"]).args(run).assert().failure().get_output().stderr.clone();
+        assert!(String::from_utf8_lossy(&err).contains("libtorch sees 0 GPU(s)"), "{}", String::from_utf8_lossy(&err));
+        assert!(!data.join("trials").exists(), "refused before the run began");
+    }
+    let out = stdout(orthotact(&data).args(["--device", "cpu"]).args(run));
+    assert!(out.contains("stored in"), "{out}");
+}

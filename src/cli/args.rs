@@ -13,6 +13,9 @@ use clap::{Parser, Subcommand};
 pub struct Cli {
     #[command(flatten)]
     pub globals: orthotact_core::commands::Globals,
+    /// Where models train and run: auto (a GPU when libtorch sees one), cpu, cuda or cuda:N
+    #[arg(long, global = true, value_name = "DEVICE", default_value = "auto")]
+    pub device: String,
     #[command(subcommand)]
     pub command: Option<Cmd>,
 }

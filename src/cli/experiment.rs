@@ -7,7 +7,8 @@ use clap::Subcommand;
 use std::path::Path;
 use std::process::ExitCode;
 
-/// What the neural experiments share: the cohort and its corpus seed, the model sizes, the device.
+/// What the neural experiments share: the cohort and its corpus seed, the model sizes (the
+/// device is the global `--device`).
 #[derive(clap::Args, Debug)]
 pub struct NeuralRun {
     /// sim (S1–S5 simulated), sim:S1,S4, store (the store's real recordings) or store:p4,p7
@@ -18,9 +19,6 @@ pub struct NeuralRun {
     config: String,
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// auto (a GPU when present), cpu or cuda
-    #[arg(long, default_value = "auto")]
-    device: String,
     #[arg(long)]
     json: bool,
 }
@@ -89,17 +87,6 @@ pub enum ExperimentCmd {
         #[arg(long)]
         json: bool,
     },
-}
-
-/// `--device auto|cpu|cuda` of the training commands.
-fn device_named(name: &str) -> Result<tch::Device> {
-    Ok(match name {
-        "auto" => crate::learn::default_device(),
-        "cpu" => tch::Device::Cpu,
-        "cuda" if crate::learn::default_device().is_cuda() => tch::Device::Cuda(0),
-        "cuda" => anyhow::bail!("--device cuda: no GPU is visible to libtorch here"),
-        other => anyhow::bail!("--device {other}: use auto, cpu or cuda"),
-    })
 }
 
 /// The cohort and its corpus for the neural experiments: the simulated four-condition corpus,
@@ -191,7 +178,7 @@ pub(super) fn run(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<
                 anyhow::bail!("--pretraining-subjects is an ablation of subject adaptation: add --scenario subject");
             }
             opts.pretraining_subjects = pretraining_subjects;
-            opts.device = device_named(&run.device)?;
+            opts.device = crate::learn::default_device();
             let outcome = in_background("metaemg", move |p| {
                 let (cohort, refs) = neural_corpus(&lib, &data_dir, &run.cohort, run.seed, opts.device, p)?;
                 metaemg::run(&refs, cohort.subjects(), &opts, run.seed as i64, p)
@@ -204,7 +191,7 @@ pub(super) fn run(cmd: ExperimentCmd, lib: &Library, data_dir: &Path) -> Result<
             let mut opts = if paper { chatemg::Options::paper(scenario) } else { chatemg::Options::small(scenario) };
             opts.synthetic = synthetic.unwrap_or(opts.synthetic);
             opts.training.iterations = iterations.unwrap_or(opts.training.iterations);
-            opts.device = device_named(&run.device)?;
+            opts.device = crate::learn::default_device();
             let json = run.json;
             let outcome = in_background("chatemg", move |p| {
                 let (cohort, refs) = neural_corpus(&lib, &data_dir, &run.cohort, run.seed, opts.device, p)?;

@@ -33,7 +33,13 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let command = cli.command.unwrap_or_else(default_command);
     start(matches!(command, Cmd::Console(_)));
-    finish(run(command, &cli.globals))
+    // `auto` decides when a model first needs a device, so commands without one load no CUDA.
+    let device = match crate::learn::DeviceChoice::parse(&cli.device) {
+        Ok(crate::learn::DeviceChoice::Auto) => Ok(()),
+        Ok(choice) => crate::learn::choose_device(choice).map(drop),
+        Err(e) => Err(e),
+    };
+    finish(device.and_then(|()| run(command, &cli.globals)))
 }
 
 fn run(command: Cmd, g: &Globals) -> Result<ExitCode> {

@@ -1,4 +1,5 @@
-//! Neural models on tch (libtorch). CPU by default, the GPU when one is present.
+//! Neural models on tch (libtorch). The GPU when one is present, the CPU otherwise, or the
+//! device the command line's `--device` chose (`choose_device`).
 
 pub mod chatemg;
 pub mod corpus;
@@ -45,8 +46,69 @@ impl Drop for TorchThreads {
     }
 }
 
-/// The device models train on: CUDA when available, CPU otherwise.
+/// Where models train and run (`--device`): `auto`, the first GPU libtorch sees or the CPU;
+/// `cpu`; `cuda` or `cuda:N`, that GPU or an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeviceChoice {
+    Auto,
+    Cpu,
+    Cuda(usize),
+}
+
+impl DeviceChoice {
+    pub fn parse(text: &str) -> anyhow::Result<DeviceChoice> {
+        Ok(match text {
+            "auto" => DeviceChoice::Auto,
+            "cpu" => DeviceChoice::Cpu,
+            "cuda" => DeviceChoice::Cuda(0),
+            other => match other.strip_prefix("cuda:").map(str::parse::<usize>) {
+                Some(Ok(n)) if n < 64 => DeviceChoice::Cuda(n),
+                _ => anyhow::bail!("--device {other}: auto, cpu, cuda or cuda:N (N the GPU's index)"),
+            },
+        })
+    }
+
+    /// The libtorch device, when this machine has it.
+    pub fn device(self) -> anyhow::Result<tch::Device> {
+        match self {
+            DeviceChoice::Auto => {
+                load_cuda_backend();
+                Ok(tch::Device::cuda_if_available())
+            }
+            DeviceChoice::Cpu => Ok(tch::Device::Cpu),
+            DeviceChoice::Cuda(n) => {
+                let backend = load_cuda_backend();
+                let gpus = if backend { tch::Cuda::device_count().max(0) as usize } else { 0 };
+                if n >= gpus {
+                    let why = if backend { "no driver, or fewer GPUs" } else { "this libtorch has no CUDA backend" };
+                    anyhow::bail!("--device cuda:{n}: libtorch sees {gpus} GPU(s) here ({why}); --device cpu or auto");
+                }
+                Ok(tch::Device::Cuda(n))
+            }
+        }
+    }
+}
+
+static CHOSEN: OnceLock<tch::Device> = OnceLock::new();
+
+/// Sets the device every model of this process trains and runs on (the command line's
+/// `--device`, before any model exists); an error when the machine lacks it.
+pub fn choose_device(choice: DeviceChoice) -> anyhow::Result<tch::Device> {
+    let device = choice.device()?;
+    if let Some(earlier) = CHOSEN.get()
+        && *earlier != device
+    {
+        anyhow::bail!("the device was already chosen ({earlier:?})");
+    }
+    Ok(*CHOSEN.get_or_init(|| device))
+}
+
+/// The device models train on: the one chosen with `--device`, or CUDA when available and the
+/// CPU otherwise.
 pub fn default_device() -> tch::Device {
+    if let Some(d) = CHOSEN.get() {
+        return *d;
+    }
     load_cuda_backend();
     tch::Device::cuda_if_available()
 }
@@ -84,5 +146,22 @@ mod tests {
         // Without a GPU (as in CI) the choice falls back to the CPU.
         let device = super::default_device();
         assert_eq!(device.is_cuda(), tch::Cuda::is_available());
+    }
+
+    #[test]
+    fn a_device_is_named_auto_cpu_cuda_or_cuda_n_and_a_missing_gpu_is_refused() {
+        use super::DeviceChoice as D;
+        assert_eq!(
+            ["auto", "cpu", "cuda", "cuda:1"].map(|t| D::parse(t).unwrap()),
+            [D::Auto, D::Cpu, D::Cuda(0), D::Cuda(1)]
+        );
+        for bad in ["gpu", "cuda:", "cuda:x", "cuda:-1", "cuda:99", "CPU"] {
+            assert!(D::parse(bad).unwrap_err().to_string().contains(bad), "{bad}");
+        }
+        assert_eq!(D::Cpu.device().unwrap(), tch::Device::Cpu);
+        let gpus = if tch::Cuda::is_available() { tch::Cuda::device_count() as usize } else { 0 };
+        let err = D::Cuda(gpus).device().unwrap_err().to_string();
+        assert!(err.contains(&format!("libtorch sees {gpus} GPU(s)")), "{err}");
+        assert_eq!(D::Auto.device().unwrap().is_cuda(), gpus > 0);
     }
 }
