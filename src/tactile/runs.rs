@@ -84,7 +84,7 @@ pub fn runs_dir(data_dir: &Path) -> PathBuf {
 impl RunMeta {
     /// The noise as tables and listings write it: a real run's is the real sensor's.
     pub fn noise_label(&self) -> String {
-        if self.source.is_some() { "real robot".into() } else { super::trials::noise_text(self.noise) }
+        if self.source.is_some() { "real robot".into() } else { self.task.noise_text(self.noise) }
     }
 
     /// `icp`, `none`, or the CNN or PointNet++ model's file name (with its folder, for a checkpoint's).

@@ -307,8 +307,9 @@ impl OpenRun {
         let OpenRun { mut writer, done, work, threads } = self;
         let _threads = crate::learn::TorchThreads::set(threads);
         let meta = writer.meta.clone();
-        let noise = if meta.noise > 0.0 {
-            format!("at {} noise", super::trials::noise_text(meta.noise))
+        // GEOTACT's one setting is its training's noise.
+        let noise = if meta.noise > 0.0 || !meta.task.identifies() {
+            format!("at {} noise", meta.task.noise_text(meta.noise))
         } else {
             "noise-free".to_owned()
         };

@@ -26,6 +26,10 @@ pub trait TrialTask: Sync {
     /// The noise levels the task's paper measured at, and none; the second (or the only one) is
     /// the default.
     fn noises(&self) -> &'static [f64];
+    /// A noise level as tables, listings and the run's first line write it.
+    fn noise_text(&self, noise: f64) -> String {
+        super::trials::noise_text(noise)
+    }
     /// The paper's (actions, success) for `method` in the condition a row is labelled with (its
     /// noise, or GEOTACT's bed); actions the paper does not give are NaN.
     fn paper(&self, method: &str, label: &str, noise: f64) -> Option<(f64, f64)>;
@@ -101,6 +105,11 @@ impl Task {
     pub fn default_noise(self) -> f64 {
         let levels = self.noises();
         levels[1.min(levels.len() - 1)]
+    }
+
+    /// A noise level as tables, listings and the run's first line write it.
+    pub fn noise_text(self, noise: f64) -> String {
+        self.trial().noise_text(noise)
     }
 
     /// Identification (TANDEM, TANDEM3D) or retrieval (GEOTACT).

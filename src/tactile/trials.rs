@@ -242,7 +242,7 @@ impl Row {
 
     /// The noise as the table writes it: a real run's is the real sensor's.
     pub fn noise_label(&self) -> String {
-        if self.real { "real robot".into() } else { noise_text(self.noise) }
+        if self.real { "real robot".into() } else { self.task.noise_text(self.noise) }
     }
 
     /// The row of a real robot's episodes, beside the paper's real-robot result.

@@ -40,6 +40,10 @@ impl TrialTask for Geotact {
         &[0.0]
     }
 
+    fn noise_text(&self, _: f64) -> String {
+        "±1 cm, ±0.2 N".into()
+    }
+
     fn paper(&self, method: &str, label: &str, _noise: f64) -> Option<(f64, f64)> {
         let bed = label.strip_prefix("bed ").unwrap_or(label);
         super::trials::paper(method, bed).map(|s| (f64::NAN, s))

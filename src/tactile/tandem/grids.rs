@@ -91,6 +91,10 @@ impl GridSet {
         let mut set = read_cache(cache, &header, shapes.len()).unwrap_or_default();
         let kept = set.episodes.last().map_or(0, |k| k + 1);
         // The cache rewritten with what was read back, then appended to episode by episode.
+        if let Some(dir) = cache.parent().filter(|d| !d.as_os_str().is_empty()) {
+            crate::session::fsutil::create_private_dir_all(dir)
+                .with_context(|| format!("creating {}", dir.display()))?;
+        }
         let mut text = serde_json::to_string(&header)? + "\n";
         for k in 0..kept {
             text += &episode_line(&set, k)?;
