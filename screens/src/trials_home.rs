@@ -49,6 +49,8 @@ pub struct ResultRow {
     /// Mean and standard deviation of the actions.
     pub actions: (String, String),
     pub success: String,
+    /// The success rate's 95 % interval (`0.09–0.91`), shown where there is room.
+    pub interval: String,
     /// The paper's actions and success, or `—`.
     pub paper: (String, String),
 }
@@ -196,10 +198,16 @@ fn draw_results(frame: &mut Frame, area: Rect, view: &TrialsHomeView) {
     }
     // Narrow: the means alone, and the paper's success.
     let wide = area.width >= WIDE;
+    let ci = area.width >= WIDE + 20;
     let (header, widths): (Vec<&str>, Vec<Constraint>) = if wide {
-        let header = vec!["method", "discriminator", "noise", "n", "actions", "success", "paper"];
-        let widths = [18, 0, 6, 5, 11, 7, 11].map(|w| if w == 0 { Constraint::Fill(1) } else { Constraint::Length(w) });
-        (header, widths.to_vec())
+        let mut header = vec!["method", "discriminator", "noise", "n", "actions", "success", "paper"];
+        let mut widths = vec![18, 0, 6, 5, 11, 7, 11];
+        // The success's interval where the discriminator keeps its room.
+        if ci {
+            header.insert(6, "95 % CI");
+            widths.insert(6, 9);
+        }
+        (header, widths.into_iter().map(|w| if w == 0 { Constraint::Fill(1) } else { Constraint::Length(w) }).collect())
     } else {
         let header = vec!["method", "noise", "acts", "success", "paper"];
         (
@@ -223,8 +231,11 @@ fn draw_results(frame: &mut Frame, area: Rect, view: &TrialsHomeView) {
                 right(r.episodes.clone()),
                 right(format!("{} ± {}", r.actions.0, r.actions.1)),
                 right(r.success.clone()),
-                Cell::from(Span::styled(format!("{} · {}", r.paper.0, r.paper.1), theme::DIM)),
             ]);
+            if ci {
+                cells.push(Cell::from(Span::styled(r.interval.as_str(), theme::DIM)));
+            }
+            cells.push(Cell::from(Span::styled(format!("{} · {}", r.paper.0, r.paper.1), theme::DIM)));
         } else {
             cells.extend([
                 Cell::from(r.noise.as_str()),

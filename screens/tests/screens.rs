@@ -767,6 +767,7 @@ fn trials_home_view() -> orthotact_screens::trials_home::TrialsHomeView {
             episodes: "200".into(),
             actions: ("342".into(), "410".into()),
             success: "0.86".into(),
+            interval: "0.81–0.90".into(),
             paper: ("401".into(), "0.81".into()),
         }],
         focus: TrialsFocus::Settings,

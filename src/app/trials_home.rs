@@ -621,6 +621,8 @@ impl TrialsHome {
                     episodes: r.episodes.to_string(),
                     actions: (format!("{:.0}", r.actions.0), format!("{:.0}", r.actions.1)),
                     success: format!("{:.2}", r.success),
+                    // Beside the paper's figure, how far a run of few episodes can be from it.
+                    interval: crate::tactile::trials::interval(r.success, r.episodes),
                     paper: r.paper.map_or(("—".into(), "—".into()), |(a, s)| {
                         // The 3D paper gives success without actions for most methods.
                         (if a.is_nan() { "—".into() } else { format!("{a:.0}") }, format!("{s:.2}"))

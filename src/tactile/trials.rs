@@ -288,22 +288,33 @@ fn rate(v: f64, episodes: usize) -> String {
     if episodes == 0 || !v.is_finite() { "—".into() } else { format!("{:.2}", v + 0.0) }
 }
 
+/// A success rate's 95 % Wilson interval (`0.09–0.91`): how far a run of few episodes is from
+/// the paper's figure beside it; `—` without episodes.
+pub fn interval(success: f64, episodes: usize) -> String {
+    if episodes == 0 || !success.is_finite() {
+        return "—".into();
+    }
+    let (lo, hi) = crate::stats::wilson95((success * episodes as f64).round() as usize, episodes);
+    format!("{lo:.2}–{hi:.2}")
+}
+
 /// GEOTACT's rows: steps per episode, the step of the first pushing contact, the lift rate.
 fn retrieval_table(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| method | bed | episodes | steps | first pushing contact at step | success (lifted) | paper success |\n\
-         |---|---|---|---|---|---|---|\n",
+        "| method | bed | episodes | steps | first pushing contact at step | success (lifted) | 95 % CI | paper success |\n\
+         |---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let paper = r.paper.map_or("—".into(), |(_, s)| format!("{s:.2}"));
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {paper} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {paper} |\n",
             r.method,
             r.discriminator.strip_prefix("bed ").unwrap_or(&r.discriminator),
             r.episodes,
             pm(r.actions, r.episodes),
             pm(r.explored, r.episodes),
-            rate(r.success, r.episodes)
+            rate(r.success, r.episodes),
+            interval(r.success, r.episodes)
         ));
     }
     out
@@ -311,8 +322,8 @@ fn retrieval_table(rows: &[Row]) -> String {
 
 fn identification_table(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| method | discriminator | noise | episodes | actions | explored pixels | success | sure before the limit | paper actions | paper success |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
+        "| method | discriminator | noise | episodes | actions | explored pixels | success | 95 % CI | sure before the limit | paper actions | paper success |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let (pa, ps) = match r.paper {
@@ -322,7 +333,7 @@ fn identification_table(rows: &[Row]) -> String {
         };
         let method = if r.task == Task::Tandem { r.method.clone() } else { format!("{} ({})", r.method, r.task) };
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {pa} | {ps} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {pa} | {ps} |\n",
             method,
             r.discriminator,
             r.noise_label(),
@@ -330,6 +341,7 @@ fn identification_table(rows: &[Row]) -> String {
             pm(r.actions, r.episodes),
             pm(r.explored, r.episodes),
             rate(r.success, r.episodes),
+            interval(r.success, r.episodes),
             rate(r.confident, r.episodes)
         ));
     }
@@ -367,7 +379,10 @@ mod tests {
         assert!((row.actions.1 - 200f64.sqrt()).abs() < 1e-9, "sample sd");
         let md = table(&[row]);
         assert!(
-            md.contains("| edge-follower | cnn-small | 0.1 % | 2 | 60 ± 14 | 60 ± 14 | 0.50 | 1.00 | 60 | 0.91 |"),
+            // Two episodes: the interval says how little 0.50 tells beside the paper's 0.91.
+            md.contains(
+                "| edge-follower | cnn-small | 0.1 % | 2 | 60 ± 14 | 60 ± 14 | 0.50 | 0.09–0.91 | 1.00 | 60 | 0.91 |"
+            ),
             "{md}"
         );
         // A run stopped before its first episode: dashes, not `-0 ± -0` or NaN.

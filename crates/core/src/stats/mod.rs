@@ -36,8 +36,34 @@ pub fn mean_sd(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
     (mean(&v), sd(&v))
 }
 
+/// The Wilson score interval of a proportion at 95 % (`successes` of `trials`): the range a
+/// table sets beside a rate measured on few trials, never outside 0–1; (0, 1) without trials.
+pub fn wilson95(successes: usize, trials: usize) -> (f64, f64) {
+    if trials == 0 {
+        return (0.0, 1.0);
+    }
+    let (n, z) = (trials as f64, 1.959_963_984_540_054);
+    let p = successes.min(trials) as f64 / n;
+    let denominator = 1.0 + z * z / n;
+    let centre = (p + z * z / (2.0 * n)) / denominator;
+    let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denominator;
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_wilson_interval_matches_its_published_values_and_stays_within_0_to_1() {
+        // Newcombe (1998), table I: 81 of 263 gives 0.2553–0.3662; 0 of 10, 0–0.2775.
+        let (lo, hi) = super::wilson95(81, 263);
+        assert!((lo - 0.2553).abs() < 5e-4 && (hi - 0.3662).abs() < 5e-4, "{lo} {hi}");
+        let (lo, hi) = super::wilson95(0, 10);
+        assert!(lo == 0.0 && (hi - 0.2775).abs() < 5e-4, "{hi}");
+        let (lo, hi) = super::wilson95(2, 2);
+        assert!(hi == 1.0 && (lo - 0.3424).abs() < 5e-4, "{lo}");
+        assert_eq!(super::wilson95(0, 0), (0.0, 1.0));
+    }
+
     use super::*;
 
     #[test]
