@@ -43,7 +43,8 @@ pub fn help(keymap: &Keymap, m: &MonitorSnapshot, quit: &str) -> Vec<KeyHint> {
         if m.stopped {
             hint(Action::Engine(EngineAction::ReleaseEmergencyStop), "release stop")
         } else {
-            hint(Action::Engine(EngineAction::EmergencyStop), "STOP")
+            // It stops the robot (the run waits); quitting is what ends the run.
+            hint(Action::Engine(EngineAction::EmergencyStop), "STOP robot")
         },
         hint(Action::TogglePause, pause),
         hint(Action::Step, "step"),
@@ -156,7 +157,7 @@ pub fn watch(
                 anyhow::bail!(e);
             }
             let snapshot = worker.snapshot();
-            let view = trials_view(&snapshot, help(keymap, &snapshot, "quit"));
+            let view = trials_view(&snapshot, help(keymap, &snapshot, "quit, run kept"));
             terminal.draw(|f| orthotact_screens::trials::draw(f, f.area(), &view))?;
             Ok(true)
         },
