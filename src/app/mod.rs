@@ -298,7 +298,12 @@ impl App {
         if typing && let Some(screen) = self.screens.last_mut() {
             return screen.text_key(key);
         }
-        self.keymap.action(self.mode(), key).into_iter().collect()
+        let mode = self.mode();
+        match (self.keymap.action(mode, key), self.screens.last_mut()) {
+            (Some(action), _) => vec![action],
+            (None, Some(screen)) => screen.unmapped_key(key),
+            (None, None) => Vec::new(),
+        }
     }
 
     /// The process is asked to stop: a running session ends as an abort does (the motor held,

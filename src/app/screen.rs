@@ -53,6 +53,11 @@ pub trait Screen {
     fn text_key(&mut self, _key: KeyEvent) -> Vec<Action> {
         Vec::new()
     }
+    /// A key the keymap gives no action here (a digit typed into a number field); the actions
+    /// it means.
+    fn unmapped_key(&mut self, _key: KeyEvent) -> Vec<Action> {
+        Vec::new()
+    }
     /// One action of the operator's.
     fn update(&mut self, action: Action, ctx: &Ctx) -> Transition;
     /// Background work between frames.

@@ -22,7 +22,9 @@ use std::path::{Path, PathBuf};
 const SETTLING: &str = "settling the bed";
 
 /// Episodes per run offered; the paper ran 1000.
+/// The episodes setting's steps; any count up to [`MAX_EPISODES`] can be typed.
 pub const EPISODES: [usize; 6] = [1, 10, 100, 200, 500, 1000];
+pub const MAX_EPISODES: usize = 100_000;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Setting {
@@ -104,7 +106,10 @@ pub struct TrialsHome {
     noise: usize,
     /// GEOTACT's bed: `geotact::BEDS[bed]`.
     bed: usize,
+    /// The run's episodes, stepped through [`EPISODES`] or typed.
     episodes: usize,
+    /// Digits typed into the episodes setting since it was last stepped or left.
+    typed: Option<String>,
     seed: u64,
     /// 0: the task's default discriminator; k: `task_models()[k - 1]`.
     discriminator: usize,
@@ -139,7 +144,8 @@ impl TrialsHome {
             method: pick(RunRequest::default().method.as_str()),
             noise: 1,
             bed: 0,
-            episodes: 2,
+            episodes: 100,
+            typed: None,
             seed: RunRequest::default().seed,
             discriminator: 0,
             policy: 0,
@@ -265,7 +271,7 @@ impl TrialsHome {
             task: self.task(),
             method: m.name.into(),
             noise: self.chosen_noise(),
-            episodes: EPISODES[self.episodes],
+            episodes: self.episodes,
             seed: self.seed,
             discriminator,
             policy,
@@ -280,6 +286,8 @@ impl TrialsHome {
 
     /// Handles an action of the home (not of the monitor); true when the operator leaves.
     pub fn update(&mut self, action: Action) -> bool {
+        // Typing a count ends with any key that means something here.
+        self.typed = None;
         match action {
             a if a.moves_in_list() => {
                 let (at, len) = match self.focus {
@@ -362,7 +370,12 @@ impl TrialsHome {
             Setting::Noise => self.noise = cycle(self.noise, self.task().noises().len()),
             Setting::Bed => self.bed = cycle(self.bed, geotact::BEDS.len()),
             Setting::Episodes => {
-                self.episodes = (self.episodes as i64 + step).clamp(0, EPISODES.len() as i64 - 1) as usize
+                // The next step up or down from whatever was typed.
+                let n = self.episodes;
+                let next =
+                    if step > 0 { EPISODES.iter().find(|e| **e > n) } else { EPISODES.iter().rev().find(|e| **e < n) };
+                self.episodes = next.copied().unwrap_or(n);
+                self.typed = None;
             }
             Setting::Seed => self.seed = self.seed.saturating_add_signed(step),
             Setting::Discriminator => self.discriminator = cycle(self.discriminator, self.task_models().len() + 1),
@@ -530,6 +543,30 @@ impl TrialsHome {
         self.selected_run = replayed.and_then(|d| self.runs.iter().position(|(dir, _, _)| *dir == d)).unwrap_or(0);
     }
 
+    fn setting_is(&self, setting: Setting) -> bool {
+        self.focus == TrialsFocus::Settings && self.monitor.is_none() && SETTINGS.get(self.setting) == Some(&setting)
+    }
+
+    /// A key the keymap leaves alone: on the episodes setting, digits type its count and
+    /// Backspace takes the last one back.
+    pub fn type_key(&mut self, key: crossterm::event::KeyEvent) {
+        use crossterm::event::KeyCode;
+        if !self.setting_is(Setting::Episodes) {
+            return;
+        }
+        let typed = self.typed.get_or_insert_with(String::new);
+        match key.code {
+            KeyCode::Char(d @ '0'..='9') if !(typed.is_empty() && d == '0') && typed.len() < 6 => typed.push(d),
+            KeyCode::Backspace => {
+                typed.pop();
+            }
+            _ => return,
+        }
+        if let Ok(n) = typed.parse::<usize>() {
+            self.episodes = n.clamp(1, MAX_EPISODES);
+        }
+    }
+
     /// The console is closing: a run in the background stops after its episodes under way
     /// (everything stored), a watched one is stored as it is.
     pub fn shut_down(&mut self) {
@@ -583,7 +620,10 @@ impl TrialsHome {
             m.name.to_owned(),
             if self.geotact() { "—".into() } else { noise(self.chosen_noise()) },
             if self.geotact() { geotact::BEDS[self.bed].into() } else { "—".into() },
-            EPISODES[self.episodes].to_string(),
+            match &self.typed {
+                Some(t) if self.setting_is(Setting::Episodes) => format!("{t}▏"),
+                _ => self.episodes.to_string(),
+            },
             self.seed.to_string(),
             discriminator,
             policy,
@@ -671,7 +711,11 @@ impl TrialsHome {
                       settled once per seed, then kept."
                     .into(),
             },
-            Setting::Episodes => "Episodes of the run; the paper's table has 1000 per method and noise.".into(),
+            Setting::Episodes => {
+                "Episodes of the run: ← → step through 1, 10, 100, 200, 500 and 1000, or type a number; the paper's \
+                 table has 1000 per method and noise."
+                    .into()
+            }
             Setting::Seed => "Episode i is fixed by the seed and i: the same objects, poses and noise for every \
                               method of one seed."
                 .into(),
@@ -731,6 +775,11 @@ impl super::screen::Screen for TrialsHome {
 
     fn tick(&mut self) {
         TrialsHome::tick(self)
+    }
+
+    fn unmapped_key(&mut self, key: crossterm::event::KeyEvent) -> Vec<Action> {
+        self.type_key(key);
+        Vec::new()
     }
 
     fn draw(&self, frame: &mut ratatui::Frame, area: ratatui::layout::Rect, app: &super::App) {
@@ -893,7 +942,17 @@ mod tests {
         t.update(Action::NextValue);
         assert!(t.about().starts_with("tabletop"), "{}", t.about());
         t.setting = SETTINGS.iter().position(|s| *s == Setting::Episodes).unwrap();
+        // Typed: a leading zero is nothing, Backspace takes a digit back, a step goes on from it.
+        let typed = |t: &mut TrialsHome, code| t.type_key(crossterm::event::KeyEvent::from(code));
+        for c in ['0', '2', '5', '0'] {
+            typed(&mut t, crossterm::event::KeyCode::Char(c));
+        }
+        assert_eq!(t.request().episodes, 250);
+        assert!(setting(&t, "episodes").value.starts_with("250"), "{:?}", setting(&t, "episodes"));
+        typed(&mut t, crossterm::event::KeyCode::Backspace);
+        assert_eq!(t.request().episodes, 25);
         t.update(Action::PreviousValue);
+        assert_eq!((t.request().episodes, setting(&t, "episodes").value.as_str()), (10, "10"));
         t.update(Action::PreviousValue);
         assert_eq!(t.request().episodes, 1);
         // In the background, to its end; then watched, the bed prepared first.
