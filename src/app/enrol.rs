@@ -21,6 +21,8 @@ pub struct EnrolForm {
     values: [String; FIELDS.len()],
     focused: usize,
     pub error: Option<String>,
+    /// Editing an enrolled subject: its pseudonym stays as it is.
+    pub editing: bool,
 }
 
 /// What a key did to the form.
@@ -32,6 +34,22 @@ pub enum Outcome {
 }
 
 impl EnrolForm {
+    /// The form of an enrolled subject, filled with what its profile says; every field but the
+    /// pseudonym can change (an empty one leaves its value as it is).
+    pub fn editing(subject: &crate::config::profile::SubjectProfile) -> EnrolForm {
+        let c = &subject.clinical;
+        let side = |s: Side| if s == Side::Left { "left" } else { "right" };
+        let values = [
+            subject.id.clone(),
+            c.affected_side.map_or(String::new(), |s| side(s).into()),
+            c.fm_ue.map_or(String::new(), |f| f.to_string()),
+            c.mas.map_or(String::new(), |m| if m == 1.5 { "1+".into() } else { m.to_string() }),
+            c.active_finger_extension.map_or(String::new(), |f| if f { "yes".into() } else { "no".into() }),
+            subject.description.clone(),
+        ];
+        EnrolForm { values, focused: 1, error: None, editing: true }
+    }
+
     pub fn key(&mut self, key: KeyEvent) -> Outcome {
         let n = FIELDS.len();
         match key.code {
@@ -42,6 +60,8 @@ impl EnrolForm {
             },
             KeyCode::Tab | KeyCode::Down => self.focused = (self.focused + 1) % n,
             KeyCode::BackTab | KeyCode::Up => self.focused = (self.focused + n - 1) % n,
+            // An enrolled subject keeps its pseudonym: its sessions are filed under it.
+            _ if self.editing && self.focused == 0 => {}
             KeyCode::Backspace => {
                 self.values[self.focused].pop();
             }
@@ -100,7 +120,7 @@ impl EnrolForm {
 
     pub fn view(&self) -> FormView {
         FormView {
-            title: "Enrol a subject".into(),
+            title: if self.editing { format!("Edit subject {}", self.values[0]) } else { "Enrol a subject".into() },
             fields: FIELDS
                 .iter()
                 .zip(&self.values)
@@ -155,5 +175,28 @@ mod tests {
         assert_eq!((e.fm_ue, e.affected_side, e.mas), (Some(7), Some(Side::Left), None));
         assert_eq!(e.description.as_deref(), Some("second cohort"));
         assert_eq!(press(&mut f, KeyCode::Esc), Outcome::Cancel);
+    }
+
+    #[test]
+    fn an_enrolled_subject_edits_from_its_profile_and_keeps_its_pseudonym() {
+        let lib = crate::config::Library::load(None).unwrap();
+        let s4 = &lib.subjects.iter().find(|s| s.name == "S4").unwrap().value;
+        let mut f = EnrolForm::editing(s4);
+        assert_eq!(f.view().title, "Edit subject S4");
+        assert_eq!(f.view().focused, 1, "the pseudonym is not for editing");
+        assert_eq!(f.view().fields[2].value, s4.clinical.fm_ue.map_or(String::new(), |v| v.to_string()));
+        press(&mut f, KeyCode::BackTab);
+        typed(&mut f, "X");
+        press(&mut f, KeyCode::Backspace);
+        assert_eq!(f.view().fields[0].value, "S4", "typing there changes nothing");
+        press(&mut f, KeyCode::Tab);
+        press(&mut f, KeyCode::Tab);
+        for _ in 0..3 {
+            press(&mut f, KeyCode::Backspace);
+        }
+        typed(&mut f, "40");
+        let Outcome::Submit(e) = press(&mut f, KeyCode::Enter) else { panic!("{:?}", f.error) };
+        assert_eq!((e.id.as_str(), e.fm_ue), ("S4", Some(40)));
+        assert_eq!(e.description.as_deref(), Some(s4.description.as_str()).filter(|d| !d.is_empty()));
     }
 }

@@ -68,6 +68,7 @@ pub enum Action {
     Replay,
     /// Home: open the form that enrols a new subject.
     EnrolSubject,
+    EditSubject,
     /// Home: say who runs the sessions.
     ChangeOperator,
     /// A stored session: export it (a format chooser), write its report again, show the path.
@@ -154,6 +155,7 @@ impl Action {
         ("slower", Action::Slower),
         ("replay", Action::Replay),
         ("enrol-subject", Action::EnrolSubject),
+        ("edit-subject", Action::EditSubject),
         ("change-operator", Action::ChangeOperator),
         ("export", Action::Export),
         ("report", Action::Report),
@@ -424,6 +426,10 @@ impl App {
             Action::StartSession => self.open_check(),
             Action::ChangeOperator => h.operator_form = Some(operator::OperatorForm::new(h.operator.as_deref(), false)),
             Action::EnrolSubject => h.form = Some(enrol::EnrolForm::default()),
+            Action::EditSubject => match self.opts.library.subjects.get(h.subject) {
+                Some(s) => h.form = Some(enrol::EnrolForm::editing(&s.value)),
+                None => h.message = Some("no subject to edit: a enrols one".into()),
+            },
             Action::OpenTrials => self.screens.push(Box::new(trials_home::TrialsHome::open(&self.opts.data_dir))),
             _ => {}
         }
@@ -439,15 +445,17 @@ impl App {
             }
             return;
         };
-        let written = crate::subjects::enrol(&dir, &self.opts.library, &e)
-            .and_then(|path| Ok((path, Library::load(Some(&dir))?)));
+        let editing = self.home.form.as_ref().is_some_and(|f| f.editing);
+        let write = if editing { crate::subjects::edit } else { crate::subjects::enrol };
+        let written = write(&dir, &self.opts.library, &e).and_then(|path| Ok((path, Library::load(Some(&dir))?)));
         match written {
             Ok((path, lib)) => {
                 self.opts.library = lib;
                 self.home.subject = self.opts.library.subjects.iter().position(|s| s.name == e.id).unwrap_or(0);
                 self.home.focus = orthotact_screens::HomeFocus::Subject;
                 self.home.form = None;
-                self.home.message = Some(format!("enrolled {} in {}", e.id, path.display()));
+                let done = if editing { "changed" } else { "enrolled" };
+                self.home.message = Some(format!("{done} {} in {}", e.id, path.display()));
             }
             Err(err) => {
                 if let Some(f) = &mut self.home.form {
@@ -1000,6 +1008,18 @@ mod tests {
         typed(&mut app, "qa8");
         press(&mut app, KeyCode::Esc);
         assert!(app.home.form.is_none() && !crate::subjects::profile_path(config.path(), "qa8").exists());
+        // e edits the selected subject: its score changed in its file, its pseudonym kept.
+        press(&mut app, KeyCode::Char('e'));
+        assert!(screen(&app).contains("Edit subject qa7"), "{}", screen(&app));
+        press(&mut app, KeyCode::Tab);
+        press(&mut app, KeyCode::Backspace);
+        press(&mut app, KeyCode::Backspace);
+        typed(&mut app, "41");
+        press(&mut app, KeyCode::Enter);
+        let s = &app.opts.library.subjects[app.home.subject];
+        assert_eq!((s.name.as_str(), s.value.clinical.fm_ue), ("qa7", Some(41)));
+        assert!(s.value.clinical.affected_side.is_some(), "what was not typed stays");
+        assert!(screen(&app).contains("changed qa7"), "{}", screen(&app));
     }
 
     #[test]

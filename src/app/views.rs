@@ -44,6 +44,7 @@ pub fn home(app: &App) -> HomeView {
             hint(app, mode, Action::NextPanel, "next panel"),
             // The arrows go first when the bar is narrow: what they do is plain.
             hint(app, mode, Action::EnrolSubject, "enrol subject"),
+            hint(app, mode, Action::EditSubject, "edit subject"),
             hint(app, mode, Action::OpenTrials, "trials"),
             hint(app, mode, Action::ChangeOperator, "operator"),
             hint(app, mode, Action::Up, "up"),
