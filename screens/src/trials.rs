@@ -144,10 +144,10 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &TrialsView) {
         header,
     );
 
-    // The grid takes side + 2 columns and side / 2 + 2 rows, the cloud's views about half the
-    // width; the rest goes to the panels.
+    // The grid takes side / scale + 2 columns and side / 2 / scale + 2 rows (scaled down to the
+    // room there is), the cloud's views about half the width; the rest goes to the panels.
     let scene_w = match &view.scene {
-        Scene::Grid { side, .. } => *side as u16 + 2,
+        Scene::Grid { side, .. } => (side.div_ceil(grid_scale(*side, body)) as u16 + 2).min(body.width),
         Scene::Cloud(_) => body.width / 2,
         // Two columns a cell: terminal cells are about twice as tall as wide.
         Scene::Bin(bin) => 2 * bin.side as u16 + 2,
@@ -176,20 +176,48 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &TrialsView) {
     help_bar::draw(frame, help, &view.help);
 }
 
+/// Grid cells per screen cell along each side, so the whole grid fits `body` in height (two
+/// rows a screen row) and in two thirds of its width: 1 where there is room.
+fn grid_scale(side: usize, body: Rect) -> usize {
+    let rows = (body.height as usize).saturating_sub(2).max(1) * 2;
+    let cols = (body.width as usize * 2 / 3).saturating_sub(2).max(1);
+    side.div_ceil(rows).max(side.div_ceil(cols)).max(1)
+}
+
 fn draw_grid(frame: &mut Frame, area: Rect, grid: &[GridCell], side: usize) {
-    let block = Block::bordered().title(Line::styled(" grid ", theme::TITLE));
+    let (w, h) = ((area.width as usize).saturating_sub(2).max(1), (area.height as usize).saturating_sub(2).max(1));
+    let scale = side.div_ceil(w).max(side.div_ceil(2 * h)).max(1);
+    let title = if scale > 1 { format!(" grid · 1:{scale} ") } else { " grid ".into() };
+    let block = Block::bordered().title(Line::styled(title, theme::TITLE));
     let inner = block.inner(area);
     frame.render_widget(block, area);
+    // A block of scale × scale cells shows what matters most in it: the finger, a contact,
+    // free space, then unexplored.
+    let rank = |c: GridCell| match c {
+        GridCell::Unexplored => 0,
+        GridCell::Free => 1,
+        GridCell::Contact => 2,
+        GridCell::Finger => 3,
+    };
     let at = |i: usize, j: usize| grid.get(j * side + i).copied().unwrap_or(GridCell::Unexplored);
-    let rows = (side.div_ceil(2)).min(inner.height as usize);
+    let block_at = |bi: usize, bj: usize| {
+        (0..scale * scale)
+            .map(|k| (bi * scale + k % scale, bj * scale + k / scale))
+            .filter(|(i, j)| *i < side && *j < side)
+            .map(|(i, j)| at(i, j))
+            .max_by_key(|c| rank(*c))
+            .unwrap_or(GridCell::Unexplored)
+    };
+    let n = side.div_ceil(scale);
+    let rows = n.div_ceil(2).min(inner.height as usize);
     let lines: Vec<Line> = (0..rows)
         .map(|r| {
-            // Terminal row r shows grid rows top-down: upper half j = side-1-2r, lower j-1.
-            let upper = side - 1 - 2 * r;
-            let spans: Vec<Span> = (0..side.min(inner.width as usize))
+            // Terminal row r shows block rows top-down: upper half bj = n-1-2r, lower bj-1.
+            let upper = n - 1 - 2 * r;
+            let spans: Vec<Span> = (0..n.min(inner.width as usize))
                 .map(|i| {
-                    let top = at(i, upper);
-                    let bottom = if upper > 0 { at(i, upper - 1) } else { GridCell::Unexplored };
+                    let top = block_at(i, upper);
+                    let bottom = if upper > 0 { block_at(i, upper - 1) } else { GridCell::Unexplored };
                     Span::styled("▀", Style::new().fg(colour(top)).bg(colour(bottom)))
                 })
                 .collect();

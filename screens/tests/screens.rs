@@ -806,3 +806,65 @@ fn trials_home_on_the_stored_runs_120x40() {
     let terminal = render(120, 40, |f| orthotact_screens::trials_home::draw(f, f.area(), &view));
     insta::assert_snapshot!(terminal.backend());
 }
+
+/// TANDEM's monitor: a 60 × 60 grid with a contact ring and the finger, whole at 80 × 24 (scaled
+/// down, contacts kept) and at 160 × 48 (one cell a column).
+fn trials_grid_view() -> orthotact_screens::trials::TrialsView {
+    use orthotact_screens::trials::{GridCell, Scene, TrialsView};
+    let side = 60;
+    let grid = (0..side * side)
+        .map(|k| {
+            let (i, j) = ((k % side) as f64 - 30.0, (k / side) as f64 - 30.0);
+            let r = (i * i + j * j).sqrt();
+            if k == 5 * side + 5 {
+                GridCell::Finger
+            } else if (r - 12.0).abs() < 0.5 {
+                GridCell::Contact
+            } else if r > 12.0 && r < 20.0 {
+                GridCell::Free
+            } else {
+                GridCell::Unexplored
+            }
+        })
+        .collect();
+    TrialsView {
+        method: "edge-follower".into(),
+        noise: "0.5 %".into(),
+        title: "episode 3 of 10".into(),
+        scene: Scene::Grid { grid, side, explored: 900 },
+        actions: 120,
+        max_actions: 2000,
+        probabilities: vec![("0".into(), 0.6), ("1".into(), 0.4)],
+        truth: Some(0),
+        threshold: 0.98,
+        finished: Vec::new(),
+        selected: None,
+        success: None,
+        mean_actions: None,
+        paused: false,
+        speed: 1,
+        stopped: false,
+        message: None,
+        help: vec![KeyHint::new("space", "STOP robot"), KeyHint::new("q", "quit, run kept")],
+    }
+}
+
+#[test]
+fn the_tandem_grid_scales_to_the_room_and_keeps_its_contacts() {
+    for (w, h, scaled) in [(80u16, 24u16, true), (160, 48, false)] {
+        let t = render(w, h, |frame| orthotact_screens::trials::draw(frame, frame.area(), &trials_grid_view()));
+        let text = format!("{:?}", t.backend());
+        assert_eq!(text.contains("grid · 1:"), scaled, "{text}");
+        // The grid's box closes on screen: the whole grid is drawn, not cut.
+        let buffer = t.backend().buffer();
+        let bottom = (0..h).rev().find(|y| buffer[(0, *y)].symbol() == "└").expect("the grid's box closes");
+        assert!(bottom < h - 1, "above the help bar");
+        let yellow = buffer
+            .content()
+            .iter()
+            .filter(|c| c.fg == ratatui::style::Color::Yellow || c.bg == ratatui::style::Color::Yellow)
+            .count();
+        assert!(yellow > 10, "the contact ring survives the scaling: {yellow} cells");
+        insta::assert_snapshot!(format!("trials_grid_{w}x{h}"), t.backend());
+    }
+}
