@@ -2,6 +2,7 @@
 
 pub mod cotrain;
 pub mod discriminator;
+pub mod explorer;
 pub mod fit;
 pub mod geotact;
 pub mod monitor;

@@ -228,7 +228,7 @@ impl PpoExplorer {
     }
 }
 
-impl Explorer for PpoExplorer {
+impl Explorer<Episode> for PpoExplorer {
     fn name(&self) -> &'static str {
         "ppo"
     }

@@ -69,7 +69,7 @@ impl Course for GridCourse {
     }
 
     fn begin(&mut self, index: usize) -> Result<()> {
-        self.live = Some(Trial::new(&self.batch, index)?);
+        self.live = Some(super::trials::begin(&self.batch, index)?);
         Ok(())
     }
 

@@ -3,43 +3,17 @@
 
 use super::world::{Action, Cell, Episode, GRID};
 use crate::tactile::discriminator::Discriminator;
+pub use crate::tactile::explorer::Explorer;
 use crate::tactile::trials::Decision;
 use anyhow::{Result, bail};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::{HashSet, VecDeque};
 
-pub trait Explorer {
-    fn name(&self) -> &'static str;
-    fn act(&mut self, episode: &Episode) -> Action;
-
-    /// The action when the episode's discriminator may be consulted (info-gain does); the
-    /// others ignore it.
-    fn act_with(&mut self, episode: &Episode, _discriminator: &mut dyn Discriminator) -> Result<Action> {
-        Ok(self.act(episode))
-    }
-
-    /// The next decision; only an agent that identifies objects itself ever declares.
-    fn decide(&mut self, episode: &Episode, discriminator: &mut dyn Discriminator) -> Result<Decision> {
-        self.act_with(episode, discriminator).map(Decision::Move)
-    }
-
-    /// A learnt explorer's policy and observation, for a batch of trials to evaluate in one
-    /// forward; the heuristics have none.
-    fn policy_input(&self, _: &Episode) -> Option<crate::tactile::cotrain::PolicyInput> {
-        None
-    }
-
-    /// The decision from the action distribution the batch computed for [`Explorer::policy_input`].
-    fn decide_given(&mut self, episode: &Episode, _distribution: Vec<f32>) -> Result<Decision> {
-        Ok(Decision::Move(self.act(episode)))
-    }
-}
-
 /// The explorers that need nothing but the grid, by name.
 pub const HEURISTICS: [&str; 5] = ["random-walk", "not-go-back", "edge-follower", "edge-follower-seek", "info-gain"];
 
-pub fn heuristic(name: &str, seed: u64) -> Result<Box<dyn Explorer>> {
+pub fn heuristic(name: &str, seed: u64) -> Result<Box<dyn Explorer<Episode>>> {
     Ok(match name {
         "random-walk" => Box::new(RandomWalk::new(seed)),
         "not-go-back" => Box::new(NotGoBack::new(seed)),
@@ -61,7 +35,7 @@ impl RandomWalk {
     }
 }
 
-impl Explorer for RandomWalk {
+impl Explorer<Episode> for RandomWalk {
     fn name(&self) -> &'static str {
         "random-walk"
     }
@@ -89,7 +63,7 @@ impl NotGoBack {
     }
 }
 
-impl Explorer for NotGoBack {
+impl Explorer<Episode> for NotGoBack {
     fn name(&self) -> &'static str {
         "not-go-back"
     }
@@ -181,7 +155,7 @@ impl EdgeFollower {
     }
 }
 
-impl Explorer for EdgeFollower {
+impl Explorer<Episode> for EdgeFollower {
     fn name(&self) -> &'static str {
         if self.seek_after_lap { "edge-follower-seek" } else { "edge-follower" }
     }
@@ -268,7 +242,7 @@ pub fn toward_unexplored(e: &Episode) -> Option<Action> {
     None
 }
 
-impl Explorer for InfoGain {
+impl Explorer<Episode> for InfoGain {
     fn name(&self) -> &'static str {
         "info-gain"
     }
@@ -278,7 +252,14 @@ impl Explorer for InfoGain {
         toward_unexplored(e).unwrap_or_else(|| Action::ALL[self.rng.random_range(0..4)])
     }
 
-    fn act_with(&mut self, e: &Episode, discriminator: &mut dyn Discriminator) -> Result<Action> {
+    fn decide(&mut self, e: &Episode, discriminator: &mut dyn Discriminator) -> Result<Decision> {
+        self.act_with(e, discriminator).map(Decision::Move)
+    }
+}
+
+impl InfoGain {
+    /// The move whose reading is expected to leave the discriminator least unsure.
+    pub fn act_with(&mut self, e: &Episode, discriminator: &mut dyn Discriminator) -> Result<Action> {
         let f = e.finger();
         let fresh: Vec<(Action, (usize, usize))> = Action::ALL
             .into_iter()
@@ -343,7 +324,7 @@ mod tests {
     #[test]
     fn not_go_back_explores_more_than_a_random_walk() {
         let shapes = vec![square()];
-        let explored = |mut x: Box<dyn Explorer>| {
+        let explored = |mut x: Box<dyn Explorer<Episode>>| {
             let mut total = 0;
             for seed in 0..5 {
                 let mut e = Episode::new(&shapes, 0, seed, 0.0).unwrap();
@@ -385,7 +366,7 @@ mod tests {
         }
     }
 
-    fn walk(x: &mut dyn Explorer, e: &mut Episode, steps: usize) {
+    fn walk(x: &mut dyn Explorer<Episode>, e: &mut Episode, steps: usize) {
         for _ in 0..steps {
             let a = x.act(e);
             e.step(a).unwrap();

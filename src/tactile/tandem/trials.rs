@@ -2,13 +2,11 @@
 //! them, and an episode in progress with its explorer as the batch runner (`trials::run`) steps
 //! it, its grid judged in one batch with the others' by a [`Discriminator`].
 
-use super::explorers::{self, Explorer};
+use super::explorers;
 use super::world::{Episode, Shape};
-use crate::tactile::discriminator::{Discriminator, Judgement};
-use crate::tactile::trials::{
-    Batched, DECLARED, Decision, DiscriminatorKind, EpisodeRecord, Method, batched_policies, episode_object,
-    episode_seed,
-};
+use crate::tactile::discriminator::Discriminator;
+use crate::tactile::explorer::{Explorer, Identification, judge_pending};
+use crate::tactile::trials::{Batched, DiscriminatorKind, EpisodeRecord, Method, episode_object, episode_seed};
 use anyhow::{Result, bail};
 
 pub const METHODS: [Method; 9] = [
@@ -83,18 +81,10 @@ pub fn paper(method: &str, noise: f64) -> Option<(f64, f64)> {
 }
 
 /// An episode in progress with its explorer.
-pub struct Trial {
-    pub index: usize,
-    pub seed: u64,
-    pub episode: Episode,
-    explorer: Box<dyn Explorer>,
-    pub judgement: Option<Judgement>,
-    pub moves: String,
-    pending: bool,
-}
+pub type Trial = crate::tactile::explorer::Trial<Episode>;
 
 /// Makes an episode's explorer from its seed.
-pub type ExplorerFactory = Box<dyn Fn(u64) -> Result<Box<dyn Explorer>>>;
+pub type ExplorerFactory = Box<dyn Fn(u64) -> Result<Box<dyn Explorer<Episode>>>>;
 
 /// The heuristic explorers' factory.
 pub fn heuristic_factory(name: &'static str) -> ExplorerFactory {
@@ -113,77 +103,55 @@ pub struct Batch {
     pub parallel: usize,
 }
 
-impl Trial {
-    pub fn new(batch: &Batch, index: usize) -> Result<Trial> {
-        let seed = episode_seed(batch.seed, index);
-        let episode = Episode::new(&batch.shapes, episode_object(seed, batch.shapes.len()), seed, batch.noise)?;
-        let explorer = (batch.explorer)(seed ^ 0x6578_706c_6f72_6572)?;
-        Ok(Trial { index, seed, episode, explorer, judgement: None, moves: String::new(), pending: true })
-    }
-
-    pub fn done(&self) -> bool {
-        self.judgement.as_ref().is_some_and(|j| j.confident) || self.episode.finished()
-    }
-
-    /// Whether the grid changed since the last judgement.
-    pub fn pending(&self) -> bool {
-        self.pending
-    }
-
-    /// One explorer action. A declaration (all-in-one) counts as an action and ends the episode
-    /// with that answer; it is stored as `!` after the moves.
-    pub fn advance(&mut self, discriminator: &mut dyn Discriminator) -> Result<()> {
-        self.advance_given(discriminator, None)
-    }
-
-    /// [`Trial::advance`] with the policy's distribution when a batch computed it.
-    fn advance_given(&mut self, discriminator: &mut dyn Discriminator, given: Option<Vec<f32>>) -> Result<()> {
-        let decision = match given {
-            Some(p) => self.explorer.decide_given(&self.episode, p)?,
-            None => self.explorer.decide(&self.episode, discriminator)?,
-        };
-        match decision {
-            Decision::Move(a) => {
-                self.moves.push(a.symbol());
-                if self.episode.step(a)?.revealed {
-                    self.pending = true;
-                }
-            }
-            Decision::Declare(k) => {
-                self.episode.actions += 1;
-                self.moves.push(DECLARED);
-                self.judgement = Some(Judgement::declared(k, self.episode.objects()));
-                self.pending = false;
-            }
-        }
-        Ok(())
-    }
-
-    pub fn record(&self) -> EpisodeRecord {
-        EpisodeRecord {
-            actions: self.episode.actions,
-            explored: self.episode.explored(),
-            contacts: self.episode.grid().contacts().len(),
-            moves: self.moves.clone(),
-            grid: self.episode.grid().to_text(),
-            ..EpisodeRecord::judged(self.index, self.seed, self.episode.object, self.judgement.as_ref())
-        }
-    }
+/// Episode `index` of the batch with its explorer.
+pub fn begin(batch: &Batch, index: usize) -> Result<Trial> {
+    let seed = episode_seed(batch.seed, index);
+    let episode = Episode::new(&batch.shapes, episode_object(seed, batch.shapes.len()), seed, batch.noise)?;
+    let explorer = (batch.explorer)(seed ^ 0x6578_706c_6f72_6572)?;
+    Ok(Trial::start(index, seed, episode, explorer))
 }
 
-/// Judges, in one batch, every trial whose grid changed.
-pub fn judge_pending(trials: &mut [Trial], discriminator: &mut dyn Discriminator) -> Result<()> {
-    let idx: Vec<usize> = (0..trials.len()).filter(|k| trials[*k].pending).collect();
-    if idx.is_empty() {
-        return Ok(());
+impl Identification for Episode {
+    type Action = super::world::Action;
+    type Seen = super::world::Grid;
+
+    fn symbol(action: Self::Action) -> char {
+        action.symbol()
     }
-    let grids: Vec<&crate::tactile::tandem::world::Grid> = idx.iter().map(|k| trials[*k].episode.grid()).collect();
-    let judged = discriminator.judge(&grids)?;
-    for (k, j) in idx.into_iter().zip(judged) {
-        trials[k].judgement = Some(j);
-        trials[k].pending = false;
+
+    fn take(&mut self, action: Self::Action) -> Result<bool> {
+        Ok(self.step(action)?.revealed)
     }
-    Ok(())
+
+    fn finished(&self) -> bool {
+        Episode::finished(self)
+    }
+
+    fn object(&self) -> usize {
+        self.object
+    }
+
+    fn objects(&self) -> usize {
+        Episode::objects(self)
+    }
+
+    fn declared(&mut self) {
+        self.actions += 1;
+    }
+
+    fn seen(&self) -> &Self::Seen {
+        self.grid()
+    }
+
+    fn record(&self, judged: EpisodeRecord) -> EpisodeRecord {
+        EpisodeRecord {
+            actions: self.actions,
+            explored: self.explored(),
+            contacts: self.grid().contacts().len(),
+            grid: self.grid().to_text(),
+            ..judged
+        }
+    }
 }
 
 impl Batched for Batch {
@@ -195,7 +163,7 @@ impl Batched for Batch {
     }
 
     fn begin(&self, index: usize) -> Result<Trial> {
-        Trial::new(self, index)
+        begin(self, index)
     }
 
     fn judge(&self, trials: &mut [Trial], judge: &mut (dyn Discriminator + 'static)) -> Result<()> {
@@ -215,11 +183,7 @@ impl Batched for Batch {
     }
 
     fn advance_all(&self, trials: &mut [Trial], judge: &mut (dyn Discriminator + 'static)) -> Result<()> {
-        let given = batched_policies(trials, |t| t.explorer.policy_input(&t.episode))?;
-        for (t, g) in trials.iter_mut().zip(given) {
-            t.advance_given(judge, g)?;
-        }
-        Ok(())
+        crate::tactile::explorer::advance_all(trials, judge)
     }
 }
 

@@ -5,7 +5,7 @@
 
 use super::MAX_ACTIONS;
 use super::episode::Episode3;
-use super::explorers::Explorer3;
+use super::explorers::Explorer;
 use super::icp::{self, Icp3};
 use super::objects::Object3;
 use super::pointnet::{self, CloudSet, Collection3, PointNet, PointNetConfig, PointNetFile};
@@ -220,7 +220,7 @@ impl PpoExplorer3 {
     }
 }
 
-impl Explorer3 for PpoExplorer3 {
+impl Explorer<Episode3> for PpoExplorer3 {
     fn name(&self) -> &'static str {
         "ppo"
     }

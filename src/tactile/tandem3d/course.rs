@@ -68,7 +68,7 @@ impl Course for CloudCourse {
     }
 
     fn begin(&mut self, index: usize) -> Result<()> {
-        self.live = Some(Trial3::new(&self.batch, index)?);
+        self.live = Some(super::trials::begin(&self.batch, index)?);
         Ok(())
     }
 

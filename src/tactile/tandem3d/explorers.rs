@@ -5,39 +5,12 @@
 use super::episode::{Episode3, voxel_of};
 use super::world::{Action3, Contact, FINGER_RADIUS_M};
 use crate::tactile::discriminator::Discriminator;
+pub use crate::tactile::explorer::Explorer;
 use crate::tactile::trials::Decision;
 use anyhow::{Result, bail};
 use parry3d::math::Vec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-pub trait Explorer3 {
-    fn name(&self) -> &'static str;
-    fn act(&mut self, episode: &Episode3) -> Action3;
-
-    /// The next decision, when the episode's discriminator may be consulted (info-gain does);
-    /// only an agent that identifies objects itself (all-in-one) ever declares.
-    fn decide(&mut self, episode: &Episode3, _: &mut dyn Discriminator<[Contact]>) -> Result<Decision<Action3>> {
-        Ok(Decision::Move(self.act(episode)))
-    }
-
-    /// Whether the thesis's rule for its heuristics applies: back to the centre after a long
-    /// time without a contact. A learnt explorer acts as it learnt to.
-    fn returns(&self) -> bool {
-        true
-    }
-
-    /// A learnt explorer's policy and observation, for a batch of trials to evaluate in one
-    /// forward; the heuristics have none.
-    fn policy_input(&self, _: &Episode3) -> Option<crate::tactile::cotrain::PolicyInput> {
-        None
-    }
-
-    /// The decision from the distribution the batch computed for [`Explorer3::policy_input`].
-    fn decide_given(&mut self, episode: &Episode3, _distribution: Vec<f32>) -> Result<Decision<Action3>> {
-        Ok(Decision::Move(self.act(episode)))
-    }
-}
 
 /// The explorers that need nothing but the episode (and the discriminator), by name.
 pub const HEURISTICS: [&str; 4] = ["random-walk", "not-go-back", "info-gain", "edge-follower"];
@@ -66,7 +39,7 @@ pub fn about(name: &str) -> &'static str {
     }
 }
 
-pub fn heuristic(name: &str, seed: u64) -> Result<Box<dyn Explorer3>> {
+pub fn heuristic(name: &str, seed: u64) -> Result<Box<dyn Explorer<Episode3>>> {
     Ok(match name {
         "random-walk" => Box::new(RandomWalk3::new(seed)),
         "not-go-back" => Box::new(NotGoBack3::new(seed)),
@@ -87,7 +60,7 @@ impl RandomWalk3 {
     }
 }
 
-impl Explorer3 for RandomWalk3 {
+impl Explorer<Episode3> for RandomWalk3 {
     fn name(&self) -> &'static str {
         "random-walk"
     }
@@ -109,7 +82,7 @@ impl NotGoBack3 {
     }
 }
 
-impl Explorer3 for NotGoBack3 {
+impl Explorer<Episode3> for NotGoBack3 {
     fn name(&self) -> &'static str {
         "not-go-back"
     }
@@ -252,7 +225,7 @@ impl EdgeFollower3 {
     }
 }
 
-impl Explorer3 for EdgeFollower3 {
+impl Explorer<Episode3> for EdgeFollower3 {
     fn name(&self) -> &'static str {
         "edge-follower"
     }
@@ -288,7 +261,7 @@ impl InfoGain3 {
     }
 }
 
-impl Explorer3 for InfoGain3 {
+impl Explorer<Episode3> for InfoGain3 {
     fn name(&self) -> &'static str {
         "info-gain"
     }

@@ -5,14 +5,12 @@
 //! are, in the same records, so `trials table` reads both tasks.
 
 use super::episode::Episode3;
-use super::explorers::{self, Explorer3};
+use super::explorers;
 use super::objects::Object3;
 use super::world::{Action3, Contact, Noise3, Reading3};
-use crate::tactile::discriminator::{Discriminator, Judgement};
-use crate::tactile::trials::{
-    Batched, DECLARED, Decision, DiscriminatorKind, EpisodeRecord, Method, batched_policies, episode_object,
-    episode_seed,
-};
+use crate::tactile::discriminator::Discriminator;
+use crate::tactile::explorer::{Explorer, Identification, judge_pending};
+use crate::tactile::trials::{Batched, DiscriminatorKind, EpisodeRecord, Method, episode_object, episode_seed};
 use anyhow::Result;
 
 /// TANDEM3D's methods, as the thesis's table lists them (random-walk first, as in TANDEM's):
@@ -60,7 +58,7 @@ pub fn paper(method: &str, noise: f64) -> Option<(f64, f64)> {
 pub type Judge3 = dyn Discriminator<[Contact]>;
 
 /// Makes an episode's explorer from its seed.
-pub type ExplorerFactory3 = Box<dyn Fn(u64) -> Result<Box<dyn Explorer3>>>;
+pub type ExplorerFactory3 = Box<dyn Fn(u64) -> Result<Box<dyn Explorer<Episode3>>>>;
 
 /// The factory of a heuristic explorer.
 pub fn heuristic_factory(name: &'static str) -> ExplorerFactory3 {
@@ -90,71 +88,58 @@ pub struct Batch3 {
 }
 
 /// An episode in progress with its explorer.
-pub struct Trial3 {
-    pub index: usize,
-    pub seed: u64,
-    pub episode: Episode3,
-    explorer: Box<dyn Explorer3>,
-    pub judgement: Option<Judgement>,
-    pub moves: String,
-    pending: bool,
+pub type Trial3 = crate::tactile::explorer::Trial<Episode3>;
+
+/// Episode `index` of the run with its explorer.
+pub fn begin(batch: &Batch3, index: usize) -> Result<Trial3> {
+    let seed = episode_seed(batch.seed, index);
+    let object = episode_object(seed, batch.objects.len());
+    let episode = Episode3::new(&batch.objects, object, seed, batch.noise)?;
+    let explorer = (batch.explorer)(seed ^ 0x6578_706c_6f72_6572)?;
+    Ok(Trial3::start(index, seed, episode, explorer))
 }
 
-impl Trial3 {
-    pub fn new(batch: &Batch3, index: usize) -> Result<Trial3> {
-        let seed = episode_seed(batch.seed, index);
-        let object = episode_object(seed, batch.objects.len());
-        let episode = Episode3::new(&batch.objects, object, seed, batch.noise)?;
-        let explorer = (batch.explorer)(seed ^ 0x6578_706c_6f72_6572)?;
-        Ok(Trial3 { index, seed, episode, explorer, judgement: None, moves: String::new(), pending: true })
+impl Identification for Episode3 {
+    type Action = Action3;
+    type Seen = [Contact];
+
+    fn symbol(action: Action3) -> char {
+        action.symbol()
     }
 
-    pub fn done(&self) -> bool {
-        self.judgement.as_ref().is_some_and(|j| j.confident) || self.episode.finished()
+    fn take(&mut self, action: Action3) -> Result<bool> {
+        Ok(matches!(self.step(action), Reading3::Contact(_)))
     }
 
-    /// The explorer's next decision, or the way back to the centre after a long time without a
-    /// contact (the thesis's rule for its heuristics; the explorer is not asked meanwhile). A
-    /// declaration (all-in-one) counts as an action and ends the episode with that answer; it is
-    /// stored as `!` after the moves.
-    pub fn advance(&mut self, judge: &mut Judge3) -> Result<()> {
-        self.advance_given(judge, None)
+    fn finished(&self) -> bool {
+        Episode3::finished(self)
     }
 
-    /// [`Trial3::advance`] with the policy's distribution when a batch computed it.
-    fn advance_given(&mut self, judge: &mut Judge3, given: Option<Vec<f32>>) -> Result<()> {
-        let back = self.episode.return_move().filter(|_| self.explorer.returns());
-        let decision = match (back, given) {
-            (Some(a), _) => Decision::Move(a),
-            (None, Some(p)) => self.explorer.decide_given(&self.episode, p)?,
-            (None, None) => self.explorer.decide(&self.episode, judge)?,
-        };
-        match decision {
-            Decision::Move(a) => {
-                self.moves.push(a.symbol());
-                if let Reading3::Contact(_) = self.episode.step(a) {
-                    self.pending = true;
-                }
-            }
-            Decision::Declare(k) => {
-                self.episode.actions += 1;
-                self.moves.push(DECLARED);
-                self.judgement = Some(Judgement::declared(k, self.episode.objects()));
-                self.pending = false;
-            }
-        }
-        Ok(())
+    fn object(&self) -> usize {
+        self.object
     }
 
-    pub fn record(&self) -> EpisodeRecord {
+    fn objects(&self) -> usize {
+        Episode3::objects(self)
+    }
+
+    fn declared(&mut self) {
+        self.actions += 1;
+    }
+
+    /// The thesis's rule for its heuristics: back to the centre after a long time without a
+    /// contact (the explorer is not asked meanwhile).
+    fn forced(&self) -> Option<Action3> {
+        self.return_move()
+    }
+
+    fn seen(&self) -> &[Contact] {
+        self.contacts()
+    }
+
+    fn record(&self, judged: EpisodeRecord) -> EpisodeRecord {
         // A 3D episode has no grid: its contacts follow from the seed and the moves.
-        EpisodeRecord {
-            actions: self.episode.actions,
-            explored: self.episode.explored(),
-            contacts: self.episode.contacts().len(),
-            moves: self.moves.clone(),
-            ..EpisodeRecord::judged(self.index, self.seed, self.episode.object, self.judgement.as_ref())
-        }
+        EpisodeRecord { actions: self.actions, explored: self.explored(), contacts: self.contacts().len(), ..judged }
     }
 }
 
@@ -167,21 +152,11 @@ impl Batched for Batch3 {
     }
 
     fn begin(&self, index: usize) -> Result<Trial3> {
-        Trial3::new(self, index)
+        begin(self, index)
     }
 
     fn judge(&self, trials: &mut [Trial3], judge: &mut Judge3) -> Result<()> {
-        let pending: Vec<usize> = (0..trials.len()).filter(|k| trials[*k].pending).collect();
-        if pending.is_empty() {
-            return Ok(());
-        }
-        let clouds: Vec<&[Contact]> = pending.iter().map(|k| trials[*k].episode.contacts()).collect();
-        let judged = judge.judge(&clouds)?;
-        for (k, j) in pending.into_iter().zip(judged) {
-            trials[k].judgement = Some(j);
-            trials[k].pending = false;
-        }
-        Ok(())
+        judge_pending(trials, judge)
     }
 
     fn done(trial: &Trial3) -> bool {
@@ -197,11 +172,7 @@ impl Batched for Batch3 {
     }
 
     fn advance_all(&self, trials: &mut [Trial3], judge: &mut Judge3) -> Result<()> {
-        let given = batched_policies(trials, |t| t.explorer.policy_input(&t.episode))?;
-        for (t, g) in trials.iter_mut().zip(given) {
-            t.advance_given(judge, g)?;
-        }
-        Ok(())
+        crate::tactile::explorer::advance_all(trials, judge)
     }
 }
 
