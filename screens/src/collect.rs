@@ -236,6 +236,13 @@ fn draw_progress(frame: &mut Frame, area: Rect, progress: &CollectProgress, note
     if let Some(b) = &progress.next_break {
         lines.push(Line::from(vec![label("next break"), Span::raw(b.clone())]));
     }
+    // The file on lines of its own, broken where the panel ends rather than cut.
+    if let Some(file) = &progress.file {
+        lines.push(Line::from(label("recordings/")));
+        let width = usize::from(area.width.saturating_sub(2)).max(8);
+        let chars: Vec<char> = file.chars().collect();
+        lines.extend(chars.chunks(width).map(|c| Line::styled(c.iter().collect::<String>(), theme::DIM)));
+    }
     // The newest notes in the rows left, so the operator sees what was written down.
     let room = usize::from(area.height.saturating_sub(2)).saturating_sub(lines.len());
     lines.extend(notes.iter().take(room).map(|n| Line::styled(n.clone(), theme::DIM)));

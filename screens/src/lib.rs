@@ -243,6 +243,9 @@ pub struct CollectProgress {
     pub next_break: Option<String>,
     /// A long session is near its planned end: `left` is shown as a warning.
     pub ending_soon: bool,
+    /// The file the recording under way (or about to start) goes to, in the session folder's
+    /// `recordings/`: `resting_motor-off_1.csv`.
+    pub file: Option<String>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]

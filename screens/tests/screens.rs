@@ -119,6 +119,7 @@ fn recording_view() -> CollectView {
             left: Some("about 48 min".into()),
             next_break: Some("in 6 min".into()),
             ending_soon: false,
+            file: Some("arm-off-table_motor-on_1.csv".into()),
         },
         emg: emg(),
         orthosis: OrthosisView {

@@ -409,6 +409,8 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
             // A session planned past half an hour gets a warning in its last five minutes.
             ending_soon: r.planned_left_s <= ENDING_SOON_S
                 && crate::clock::as_secs(snap.now) + r.planned_left_s > LONG_SESSION_S,
+            // Where the recording goes, shown before it starts as while it runs.
+            file: r.recording.map(|id| format!("{}.csv", id.file_stem())),
         },
         notes: snap.notes.iter().rev().map(|(t, text)| format!("{} {text}", hms(*t))).collect(),
         emg: snap.emg.iter().map(|ch| ch.iter().map(|v| v.max(0.0) as u64).collect()).collect(),
