@@ -304,7 +304,7 @@ pub fn co_train<T: CoTask>(
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ run.state.steps);
     let mut last_checkpoint = run.state.steps;
     while run.state.steps < config.total_steps {
-        let rollout = run.collect()?;
+        let rollout = run.collect(&mut rng)?;
         // The learning rate anneals linearly to zero over the whole budget.
         let lr = config.ppo.lr * (1.0 - run.state.steps as f64 / config.total_steps as f64).max(0.0);
         let terms = ppo::update(&run.policy, &mut opt, &rollout, &config.ppo, lr, &mut rng)?;
@@ -477,14 +477,14 @@ impl<'a, T: CoTask> Training<'a, T> {
     }
 
     /// One rollout: `steps` moves of every environment, with its advantages and returns.
-    fn collect(&mut self) -> Result<Rollout> {
+    fn collect(&mut self, rng: &mut ChaCha8Rng) -> Result<Rollout> {
         let (t_len, n) = (self.config.steps, self.config.envs);
         let mut obs_all: Vec<Tensor> = Vec::with_capacity(t_len);
         let (mut actions, mut logps) = (Vec::with_capacity(t_len * n), Vec::with_capacity(t_len * n));
         let (mut rewards, mut values, mut dones) = (Vec::new(), Vec::new(), Vec::new());
         for _ in 0..t_len {
             let obs = self.observe();
-            let (a, lp, v) = self.policy.act(&obs, false);
+            let (a, lp, v) = self.policy.act(&obs, Some(rng));
             obs_all.push(obs);
             let (r, d) = self.step(&a)?;
             actions.extend(a);
@@ -493,7 +493,8 @@ impl<'a, T: CoTask> Training<'a, T> {
             values.push(v);
             dones.push(d);
         }
-        let (_, _, last_values) = self.policy.act(&self.observe(), false);
+        // Only the values count here: no action is drawn.
+        let (_, _, last_values) = self.policy.act(&self.observe(), None);
         let ppo = &self.config.ppo;
         let (adv, ret) = ppo::gae(&rewards, &values, &dones, &last_values, ppo.gamma, ppo.lambda);
         Ok(Rollout {

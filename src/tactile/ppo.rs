@@ -116,14 +116,23 @@ pub trait PolicyNet {
     fn var_store(&self) -> &nn::VarStore;
     fn var_store_mut(&mut self) -> &mut nn::VarStore;
 
-    /// Samples one action per observation; returns actions, their log-probabilities and values.
-    fn act(&self, obs: &Tensor, greedy: bool) -> (Vec<i64>, Vec<f32>, Vec<f32>) {
+    /// One action per observation, sampled with `sampler` (the training's own stream, so a
+    /// seeded training does not depend on what else draws from libtorch's one global
+    /// generator) or the most likely without one; returns actions, their log-probabilities and
+    /// values.
+    fn act(&self, obs: &Tensor, sampler: Option<&mut rand_chacha::ChaCha8Rng>) -> (Vec<i64>, Vec<f32>, Vec<f32>) {
         tch::no_grad(|| {
             let (logits, values) = self.forward(obs);
-            let actions = if greedy {
-                logits.argmax(-1, false)
-            } else {
-                logits.softmax(-1, Kind::Float).multinomial(1, true).squeeze_dim(-1)
+            let actions = match sampler {
+                None => logits.argmax(-1, false),
+                Some(rng) => {
+                    let (n, k) = (logits.size()[0], logits.size()[1] as usize);
+                    let p = logits.softmax(-1, Kind::Float).to_device(Device::Cpu);
+                    let p = Vec::<f32>::try_from(p.reshape([-1])).unwrap_or_default();
+                    let drawn: Vec<i64> =
+                        p.chunks(k.max(1)).map(|row| super::cotrain::sample(rng, row) as i64).collect();
+                    Tensor::from_slice(&drawn[..(n as usize).min(drawn.len())]).to_device(logits.device())
+                }
             };
             let logp = logits.log_softmax(-1, Kind::Float).gather(1, &actions.unsqueeze(-1), false).squeeze_dim(-1);
             let to_vec_f =
@@ -349,7 +358,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let score = |model: &ActorCritic, rng: &mut rand_chacha::ChaCha8Rng| {
             let sides: Vec<bool> = (0..200).map(|_| rng.random_bool(0.5)).collect();
-            let (a, _, _) = model.act(&toy_obs(&sides), true);
+            let (a, _, _) = model.act(&toy_obs(&sides), None);
             a.iter().zip(&sides).filter(|(a, r)| (**a == 1) == **r).count() as f64 / 200.0
         };
         let before = score(&model, &mut rng);
@@ -357,7 +366,7 @@ mod tests {
             // One-step episodes: the return is the reward.
             let sides: Vec<bool> = (0..64).map(|_| rng.random_bool(0.5)).collect();
             let obs = toy_obs(&sides);
-            let (actions, logp, values) = model.act(&obs, false);
+            let (actions, logp, values) = model.act(&obs, Some(&mut rng));
             let rewards: Vec<f32> = actions.iter().zip(&sides).map(|(a, r)| ((*a == 1) == *r) as u8 as f32).collect();
             let (adv, ret) = gae(&[rewards], &[values], &[vec![true; 64]], &[0.0; 64], cfg.gamma, cfg.lambda);
             let rollout = Rollout { obs, actions, logp, advantages: adv[0].clone(), returns: ret[0].clone() };

@@ -321,7 +321,7 @@ pub fn train(
             envs = Some((stage, e));
         }
         let (_, env) = envs.as_mut().expect("made above");
-        let (rollout, Ended { ended, lifted, lengths }) = collect(&net, env, config);
+        let (rollout, Ended { ended, lifted, lengths }) = collect(&net, env, config, &mut rng);
         let terms = ppo::update(&net, &mut opt, &rollout, &config.ppo, config.ppo.lr, &mut rng)?;
         state.steps = (state.steps + (config.rollout * config.envs) as u64).min(stage_end);
         state.episodes += ended;
@@ -395,13 +395,13 @@ struct Ended {
 }
 
 /// One rollout of every environment, with its advantages and returns.
-fn collect(net: &GeoNet, env: &mut Envs, config: &TrainConfig) -> (Rollout, Ended) {
+fn collect(net: &GeoNet, env: &mut Envs, config: &TrainConfig, rng: &mut ChaCha8Rng) -> (Rollout, Ended) {
     let (mut obs, mut acts, mut logps, mut rewards, mut values, mut dones) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut ended, mut lifted, mut lengths) = (0u64, 0u64, 0.0f64);
     for _ in 0..config.rollout {
         let o = observations(&env.episodes.iter().collect::<Vec<_>>());
-        let (a, lp, v) = net.act(&o, false);
+        let (a, lp, v) = net.act(&o, Some(rng));
         let mut r = Vec::with_capacity(config.envs);
         let mut d = Vec::with_capacity(config.envs);
         for (k, action) in a.iter().enumerate() {
@@ -425,7 +425,7 @@ fn collect(net: &GeoNet, env: &mut Envs, config: &TrainConfig) -> (Rollout, Ende
         dones.push(d);
     }
     let last = observations(&env.episodes.iter().collect::<Vec<_>>());
-    let (_, _, last_v) = net.act(&last, true);
+    let (_, _, last_v) = net.act(&last, None);
     let (adv, ret) = ppo::gae(&rewards, &values, &dones, &last_v, config.ppo.gamma, config.ppo.lambda);
     let rollout = Rollout {
         obs: Tensor::cat(&obs, 0),

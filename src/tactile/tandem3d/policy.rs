@@ -153,7 +153,7 @@ mod tests {
         let p = logits.softmax(-1, tch::Kind::Float);
         let entropy = -(&p * p.log()).sum_dim_intlist(-1, false, tch::Kind::Float).min().double_value(&[]);
         assert!(entropy > 0.99 * (12f64).ln(), "entropy {entropy}");
-        let (a, lp, v) = net.act(&obs, false);
+        let (a, lp, v) = net.act(&obs, Some(&mut rand::SeedableRng::seed_from_u64(1)));
         assert!(a.iter().all(|x| (0..12).contains(x)) && lp.iter().all(|p| p.is_finite() && *p <= 0.0));
         assert_eq!(v.len(), 2);
     }
