@@ -163,7 +163,10 @@ fn real_robot_logs_import_as_a_run_tabulate_beside_the_papers_robot_and_are_judg
     assert!(!data.join("trials").exists() || std::fs::read_dir(data.join("trials")).unwrap().count() == 0);
     let out = stdout(orthotact(&data).args(["trials", "import", "--skip-bad"]).arg(&logs));
     assert!(out.contains("| tandem | recorded | real robot | 3 | 13 ± 1 |"), "{out}");
-    assert!(out.contains("| 0.67 | 1.00 | 67 | 0.90 |"), "two of three right, beside the paper's 27 of 30: {out}");
+    assert!(
+        out.contains("| 0.67 | 0.21–0.94 | 1.00 | 67 | 0.90 |"),
+        "two of three right (and how little three tell), beside the paper's 27 of 30: {out}"
+    );
     let run = Path::new(out.lines().last().unwrap().rsplit(" into ").next().unwrap()).to_path_buf();
     let episodes = std::fs::read_to_string(run.join("episodes.jsonl")).unwrap();
     assert!(episodes.contains(r#""source":"trial_10""#) && episodes.lines().count() == 3);
