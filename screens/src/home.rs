@@ -189,7 +189,12 @@ fn draw_list(frame: &mut Frame, area: Rect, pick: Pick) {
 
 fn draw_sessions(frame: &mut Frame, area: Rect, view: &HomeView, focused: bool) {
     let sessions = &view.recent_sessions;
-    let block = panel("Recent sessions", focused);
+    let title = match &view.session_filter {
+        Some((text, true)) => format!("Recent sessions · filter: {text}▏"),
+        Some((text, false)) => format!("Recent sessions · filter: {text} (/ changes, esc clears)"),
+        None => "Recent sessions".into(),
+    };
+    let block = panel(&title, focused);
     if sessions.is_empty() {
         frame.render_widget(placeholder().block(block), area);
         return;

@@ -55,6 +55,9 @@ pub struct HomeView {
     pub protocols: Vec<ListItem>,
     pub devices: Vec<ListItem>,
     pub recent_sessions: Vec<SessionItem>,
+    /// The text the sessions are filtered by (`/` on the home screen), with whether it is being
+    /// typed.
+    pub session_filter: Option<(String, bool)>,
     /// Selected row in each of the lists above, in the same order.
     pub selected_subject: usize,
     pub selected_protocol: usize,

@@ -64,6 +64,7 @@ fn home_view() -> HomeView {
                 .into(),
         }),
         form: None,
+        session_filter: None,
         help: vec![
             KeyHint::new("tab", "panel"),
             KeyHint::new("↑↓", "select"),

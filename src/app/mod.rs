@@ -69,6 +69,8 @@ pub enum Action {
     /// Home: open the form that enrols a new subject.
     EnrolSubject,
     EditSubject,
+    /// Home: filter the recent sessions by what is typed.
+    Filter,
     /// Home: say who runs the sessions.
     ChangeOperator,
     /// A stored session: export it (a format chooser), write its report again, show the path.
@@ -156,6 +158,7 @@ impl Action {
         ("replay", Action::Replay),
         ("enrol-subject", Action::EnrolSubject),
         ("edit-subject", Action::EditSubject),
+        ("filter", Action::Filter),
         ("change-operator", Action::ChangeOperator),
         ("export", Action::Export),
         ("report", Action::Report),
@@ -210,6 +213,41 @@ pub struct Home {
     pub operator: Option<String>,
     /// The operator question, while it is open.
     pub operator_form: Option<operator::OperatorForm>,
+    /// What the recent sessions are filtered by (their id, subject, protocol or date), and
+    /// whether it is being typed.
+    pub filter: Option<(String, bool)>,
+}
+
+impl Home {
+    /// The recent sessions the filter lets through, newest first.
+    pub fn shown_sessions(&self) -> Vec<&SessionInfo> {
+        let Some((text, _)) = self.filter.as_ref().filter(|(t, _)| !t.is_empty()) else {
+            return self.sessions.iter().collect();
+        };
+        let text = text.to_lowercase();
+        let hit = |s: &&SessionInfo| {
+            let m = &s.meta;
+            [m.id.as_str(), m.start.subject.as_str(), m.start.protocol_name.as_str(), m.start.started_at.as_str()]
+                .iter()
+                .any(|field| field.to_lowercase().contains(&text))
+        };
+        self.sessions.iter().filter(hit).collect()
+    }
+
+    /// A key while the filter is typed: text, Backspace, Enter (keep it), Esc (clear it).
+    fn filter_key(&mut self, key: KeyEvent) {
+        let Some((text, typing)) = &mut self.filter else { return };
+        match key.code {
+            KeyCode::Enter => *typing = false,
+            KeyCode::Esc => self.filter = None,
+            KeyCode::Backspace => {
+                text.pop();
+            }
+            KeyCode::Char(c) if text.chars().count() < 40 => text.push(c),
+            _ => {}
+        }
+        self.session = 0;
+    }
 }
 
 pub struct App {
@@ -272,7 +310,11 @@ impl App {
             matches!(key.code, KeyCode::Char(_)) && !key.modifiers.contains(crossterm::event::KeyModifiers::CONTROL);
         let typing = match self.screens.last() {
             Some(screen) => screen.typing(),
-            None => self.home.form.is_some() || self.home.operator_form.is_some(),
+            None => {
+                self.home.form.is_some()
+                    || self.home.operator_form.is_some()
+                    || self.home.filter.as_ref().is_some_and(|(_, typing)| *typing)
+            }
         };
         if typing
             && !is_text
@@ -280,6 +322,10 @@ impl App {
                 self.keymap.action(Mode::Collect, key)
         {
             return vec![action];
+        }
+        if self.screens.is_empty() && self.home.filter.as_ref().is_some_and(|(_, typing)| *typing) {
+            self.home.filter_key(key);
+            return vec![];
         }
         if let (true, Some(form)) = (self.screens.is_empty(), &mut self.home.operator_form) {
             match form.key(key) {
@@ -374,7 +420,7 @@ impl App {
         use orthotact_screens::HomeFocus as F;
         let lib = &self.opts.library;
         let h = &mut self.home;
-        let lens = [lib.subjects.len(), lib.protocols.len(), lib.devices.len(), h.sessions.len()];
+        let lens = [lib.subjects.len(), lib.protocols.len(), lib.devices.len(), h.shown_sessions().len()];
         let (sel, len) = match h.focus {
             F::Subject => (&mut h.subject, lens[0]),
             F::Protocol => (&mut h.protocol, lens[1]),
@@ -413,7 +459,7 @@ impl App {
                 self.refresh_sessions();
             }
             Action::StartSession if h.focus == F::Sessions => {
-                let Some(s) = h.sessions.get(h.session) else { return };
+                let Some(s) = h.shown_sessions().get(h.session).copied() else { return };
                 match browse::Browse::open(&s.dir) {
                     Ok(b) => self.screens.push(Box::new(b)),
                     Err(e) => h.message = Some(format!("cannot open {}: {e:#}", s.meta.id)),
@@ -426,6 +472,12 @@ impl App {
             Action::StartSession => self.open_check(),
             Action::ChangeOperator => h.operator_form = Some(operator::OperatorForm::new(h.operator.as_deref(), false)),
             Action::EnrolSubject => h.form = Some(enrol::EnrolForm::default()),
+            // `/` types a filter for the recent sessions; on it again, the filter is typed on.
+            Action::Filter => {
+                h.focus = F::Sessions;
+                h.filter = Some((h.filter.take().map(|(t, _)| t).unwrap_or_default(), true));
+            }
+            Action::Back if h.filter.is_some() => h.filter = None,
             Action::EditSubject => match self.opts.library.subjects.get(h.subject) {
                 Some(s) => h.form = Some(enrol::EnrolForm::editing(&s.value)),
                 None => h.message = Some("no subject to edit: a enrols one".into()),
@@ -799,6 +851,48 @@ mod tests {
         let width = buffer.area.width as usize;
         let cells: Vec<&str> = buffer.content.iter().map(|c| c.symbol()).collect();
         cells.chunks(width).map(|row| row.concat().trim_end().to_owned()).collect::<Vec<_>>().join("\n")
+    }
+
+    #[test]
+    fn slash_filters_the_recent_sessions_by_what_is_typed_and_esc_clears_it() {
+        let data = tempfile::tempdir().unwrap();
+        let lib = Library::load(None).unwrap();
+        let mut ids = Vec::new();
+        for subject in ["S1", "S2"] {
+            let opts = crate::experiment::options("abbreviated", subject, "sim", 1, data.path());
+            ids.push(crate::headless::run(&lib, opts).unwrap().session_id);
+        }
+        let mut app = app(data.path());
+        let press = |app: &mut App, code: KeyCode| {
+            for action in app.on_key(key(code)) {
+                app.update(action);
+            }
+        };
+        let listed = |app: &App| views::home(app).recent_sessions.into_iter().map(|s| s.id).collect::<Vec<_>>();
+        assert_eq!(listed(&app).len(), 2);
+        press(&mut app, KeyCode::Char('/'));
+        // Letters are the filter's while it is typed: `q` does not quit.
+        for c in "s2".chars() {
+            press(&mut app, KeyCode::Char(c));
+        }
+        assert!(!app.quit);
+        assert_eq!(listed(&app), [ids[1].clone()], "by subject, whatever the case");
+        assert!(screen(&app).contains("filter: s2"), "{}", screen(&app));
+        // Enter keeps it and gives the keys back; Enter then opens the session shown.
+        press(&mut app, KeyCode::Enter);
+        press(&mut app, KeyCode::Enter);
+        assert!(app.top::<browse::Browse>().is_some(), "{}", screen(&app));
+        assert!(screen(&app).contains(&ids[1]), "{}", screen(&app));
+        press(&mut app, KeyCode::Esc);
+        press(&mut app, KeyCode::Char('/'));
+        press(&mut app, KeyCode::Backspace);
+        press(&mut app, KeyCode::Backspace);
+        for c in "nobody".chars() {
+            press(&mut app, KeyCode::Char(c));
+        }
+        assert!(listed(&app).is_empty());
+        press(&mut app, KeyCode::Esc);
+        assert_eq!(listed(&app).len(), 2, "esc clears the filter");
     }
 
     #[test]

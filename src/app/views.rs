@@ -66,8 +66,8 @@ pub fn home(app: &App) -> HomeView {
         protocols: lib.protocols.iter().map(|p| ListItem { name: p.name.clone(), description: p.value.description.clone() }).collect(),
         devices: lib.devices.iter().map(|d| ListItem { name: d.name.clone(), description: d.value.description.clone() }).collect(),
         recent_sessions: h
-            .sessions
-            .iter()
+            .shown_sessions()
+            .into_iter()
             .take(50)
             .map(|s| SessionItem {
                 id: s.meta.id.clone(),
@@ -77,6 +77,7 @@ pub fn home(app: &App) -> HomeView {
                 recordings: s.meta.recordings.iter().filter(|r| r.holds_data()).count(),
             })
             .collect(),
+        session_filter: h.filter.clone(),
         selected_subject: h.subject,
         selected_protocol: h.protocol,
         selected_device: h.device,
@@ -191,7 +192,7 @@ fn detail(app: &App) -> Option<Detail> {
             }
         }
         F::Sessions => {
-            let s = h.sessions.get(h.session)?;
+            let s = *h.shown_sessions().get(h.session)?;
             let state = if s.crashed { "interrupted" } else { s.meta.status.name() };
             Detail {
                 title: s.meta.id.clone(),
