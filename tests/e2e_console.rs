@@ -235,8 +235,22 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     console.press("m");
     console.wait_for("the marker's acknowledgement", |s| s.contains("marked 00:"));
 
+    // The emergency stop: the banner names it, the help bar offers its release and not a
+    // resume; released, the subject gets ready again.
+    console.press(" ");
+    let stopped = console.wait_for("the emergency stop", |s| s.contains("EMERGENCY STOP") && s.contains("release"));
+    assert!(!stopped.contains("p resume"), "a resume is refused while stopped: the bar must not offer it\n{stopped}");
+    // Released, the session stays paused until the operator resumes it: nothing starts by itself.
+    console.press("e");
+    console.wait_for("the paused session after the release", |s| s.contains("┌ Paused") && s.contains("resume"));
+    console.press("p");
+    console.wait_for("the get-ready countdown after the release", |s| s.contains("GET READY"));
+    console.wait_for("the recording again", |s| !s.contains("GET READY") && s.contains("up next:"));
+
+    // The abort question: one instruction, the session held while it is asked.
     console.press("a");
-    console.wait_for("the abort confirmation", |s| s.contains("ABORT THE SESSION?"));
+    let asked = console.wait_for("the abort confirmation", |s| s.contains("ABORT THE SESSION?"));
+    assert!(asked.contains("y abort") && asked.contains("n go on"), "{asked}");
     console.press("y");
     console.wait_for("the finished summary", |s| {
         s.contains("ABORTED") || s.contains("saved in recordings/") || s.contains("no recording saved")
@@ -277,6 +291,11 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
     assert!(events.contains("\"event\":\"marker\""), "the marker is in the log");
     assert!(events.contains("\"outcome\":\"discarded\""), "the paused attempt is kept, set aside");
+    // The record keeps the stop and its release (the browser and summary.md list them with their
+    // times; this session aborted before any result, so it has no report).
+    assert!(
+        events.contains("\"event\":\"emergency-stop\"") && events.contains("\"event\":\"emergency-stop-released\"")
+    );
 }
 
 #[test]
