@@ -34,15 +34,16 @@ pub struct Collection {
 
 impl Collection {
     /// What a run trains for itself when no discriminator exists yet, so its episodes start
-    /// within two minutes on two cores (issue 34): the three heuristic explorers at the paper's
-    /// training noise, 300 episodes of 12 grids. [`Collection::better`] is the budget to train by
-    /// command once.
+    /// well within two minutes on two cores (issue 34): the three heuristic explorers at the
+    /// paper's training noise, 500 episodes of 20 grids (with 4 epochs: 34 s in a release build,
+    /// held-out 35 %). [`Collection::better`] is the budget to train by command once.
     pub fn first_use() -> Self {
-        Collection { episodes: 300, per_episode: 12, max_actions: 2000, ..Collection::small() }
+        Collection { episodes: 500, per_episode: 20, max_actions: 2000, ..Collection::small() }
     }
 
     /// The better default a lab trains once by command (`trials train-discriminator` with these
-    /// numbers, about 13 minutes on two cores): the first-use budget until 2026-12-25.
+    /// numbers and 6 epochs: 115 s in a release build on two cores, held-out 47 %): the first-use
+    /// budget until 2026-12-25.
     pub fn better() -> Self {
         Collection { episodes: 1000, per_episode: 20, max_actions: 2000, ..Collection::small() }
     }

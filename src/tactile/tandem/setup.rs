@@ -183,7 +183,7 @@ impl Work for Judged {
 /// Trains TANDEM's default CNN once, on `collection` of `objects` (the paper's polygons unless
 /// given), with progress; returns its held-out accuracy.
 /// The quick first-use CNN's epochs, and the better one's ([`Collection::better`]).
-const FIRST_USE_EPOCHS: usize = 3;
+const FIRST_USE_EPOCHS: usize = 4;
 const BETTER_EPOCHS: usize = 6;
 
 pub fn train_first_cnn(
@@ -195,9 +195,9 @@ pub fn train_first_cnn(
     let shapes = Shape::load_set(objects)?;
     let better = Collection::better();
     progress.note(format!(
-        "no discriminator yet: training a quick CNN once ({} episodes of {}, {FIRST_USE_EPOCHS} epochs, about a \
-         minute), saved as {}; a better one takes about 13 min: `orthotact trials train-discriminator --episodes {} \
-         --per-episode {} --max-actions {} --epochs {BETTER_EPOCHS} --out {}`",
+        "no discriminator yet: training a quick CNN once ({} episodes of {}, {FIRST_USE_EPOCHS} epochs, about 35 s \
+         in a release build), saved as {}; a better one takes about 2 min: `orthotact trials train-discriminator \
+         --episodes {} --per-episode {} --max-actions {} --epochs {BETTER_EPOCHS} --out {}`",
         collection.episodes,
         collection.explorers.join(", "),
         file.display(),
