@@ -1,6 +1,6 @@
 //! Reciprocal learning end to end in headless mode: two iterations, models, metrics and figures
-//! on disk, and the frozen-bars control: the same session, in which the simulated subject sees
-//! nothing of the classifier and so learns nothing.
+//! on disk, and the frozen-bars control over the simulated cohort: the same sessions, in which
+//! the simulated subject sees nothing of the classifier and so learns less.
 
 use orthotact::config::Library;
 use orthotact::headless::{HeadlessOptions, Report, run};
@@ -67,21 +67,41 @@ fn a_reciprocal_session_writes_models_metrics_and_figures() {
 }
 
 #[test]
-fn frozen_bars_leave_iteration_1_alone_and_teach_nothing_after_it() {
-    // The same subject and seed with the bars frozen: iteration 1 has no feedback, so it is the
-    // same session to the sample; from the first practice on, only what the bars show differs,
-    // and with it what the subject learns.
-    let mut lib = Library::load(None).unwrap();
-    let mut frozen = lib.protocol("reciprocal").unwrap().clone();
-    frozen.name = "reciprocal-frozen".into();
-    frozen.value.bars = orthotact::protocol::Bars::Frozen;
-    lib.protocols.push(frozen);
+fn live_bars_teach_more_than_frozen_bars_over_the_cohort() {
+    // What the code must earn, in the direction docs/results.md reports (live minus frozen at
+    // iteration 2 is +1.2 to +3.8 points for every subject): the experiment's own control, the
+    // same subject and seed with the bars frozen, for the five simulated subjects. Iteration 1
+    // has no feedback, so it is the same session to the sample; after it, only what the bars
+    // show differs, and five of five above is a sign test's p = 1/32.
+    let lib = Library::load(None).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let live = accuracies(&session_with(&lib, "reciprocal", "S4", dir.path(), 0));
-    let sham = session_with(&lib, "reciprocal-frozen", "S4", dir.path(), 0);
-    let meta = std::fs::read_to_string(sham.session.join("session.json")).unwrap();
-    assert!(meta.contains(r#""bars": "frozen""#), "the session records its sham bars");
-    let sham = accuracies(&sham);
-    assert_eq!(live.0, sham.0, "iteration 1 is the same session");
-    assert_ne!(live.1, sham.1, "iteration 2 differs only by what the bars taught");
+    let subjects: Vec<String> = (1..=5).map(|k| format!("S{k}")).collect();
+    let progress = orthotact::jobs::Progress::unwatched();
+    let rows = orthotact::experiment::reciprocal::run(&lib, &subjects, 1, dir.path(), &progress).unwrap();
+    let mut pairs = Vec::new();
+    for row in &rows {
+        let frozen = row.frozen_bars.as_deref().unwrap();
+        assert_eq!(row.accuracy[0], frozen[0], "{}: iteration 1 is the same session", row.subject);
+        pairs.push((row.accuracy[1], frozen[1]));
+    }
+    let p = orthotact::stats::sign_test_greater(pairs.iter().copied()).unwrap();
+    assert!(p < 0.05, "live above frozen bars at iteration 2: p = {p:.3} over {pairs:?}");
+    let frozen_meta = walk_for(dir.path(), "session.json")
+        .into_iter()
+        .filter(|m| std::fs::read_to_string(m).unwrap().contains(r#""bars": "frozen""#))
+        .count();
+    assert_eq!(frozen_meta, 5, "each control session records its sham bars");
+}
+
+fn walk_for(dir: &std::path::Path, name: &str) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(walk_for(&p, name));
+        } else if p.file_name().is_some_and(|f| f == name) {
+            out.push(p);
+        }
+    }
+    out
 }

@@ -31,19 +31,24 @@ fn a_run_is_stored_episode_by_episode_and_tabulated_beside_the_paper() {
         "--noise",
         "0.001",
         "--episodes",
-        "4",
+        "8",
         "--seed",
         "3",
     ]));
-    assert!(out.contains("| edge-icp | icp | 0.1 % | 4 |"), "{out}");
+    assert!(out.contains("| edge-icp | icp | 0.1 % | 8 |"), "{out}");
     let run = Path::new(out.lines().last().unwrap().strip_prefix("stored in ").unwrap()).to_path_buf();
     let episodes = std::fs::read_to_string(run.join("episodes.jsonl")).unwrap();
-    assert_eq!(episodes.lines().count(), 4);
+    assert_eq!(episodes.lines().count(), 8);
+    // What the run must earn, not print: edge-ICP names the object far more often than a guess
+    // among the ten would (docs/results.md: 0.97 at this noise); 4 of 8 right is p = 0.005.
+    let right = episodes.lines().filter(|l| l.contains(r#""correct":true"#)).count();
+    let p = orthotact::stats::binomial_at_least(right, 8, 0.1);
+    assert!(p < 0.01, "{right} of 8 identified, p = {p:.3} against guessing one of ten");
     for f in ["episodes.jsonl", "run.json"] {
         assert_eq!(std::fs::metadata(run.join(f)).unwrap().permissions().mode() & 0o777, 0o600, "{f}");
     }
     let list = stdout(orthotact(&data).args(["trials", "list"]));
-    assert!(list.contains("completed") && list.contains("edge-icp") && list.contains("4/4"), "{list}");
+    assert!(list.contains("completed") && list.contains("edge-icp") && list.contains("8/8"), "{list}");
     let table = stdout(orthotact(&data).args(["trials", "table"]));
     assert!(table.contains("| 136 | 0.94 |"), "the paper's row beside ours: {table}");
     // A complete run does not resume; an unknown method names the known ones.

@@ -685,17 +685,7 @@ fn training_screen_shows_progress_then_the_review() {
     let text = format!("{:?}", t.backend());
     assert!(text.contains("30 %") && text.contains("fitting 26,000 samples"));
     view.job = None;
-    view.review = Some(orthotact_screens::ReviewView {
-        iteration: 1,
-        model: "LDA on 8 features, 26,000 samples".into(),
-        train_samples: 26000,
-        test_samples: 26000,
-        train_accuracy: 0.825,
-        test_accuracy: Some(0.832),
-        labels: vec!["relax".into(), "open".into(), "close".into()],
-        confusion: vec![vec![12172, 867, 961], vec![1484, 4516, 0], vec![1056, 0, 4944]],
-        per_class: vec![Some(0.87), Some(0.75), Some(0.82)],
-    });
+    view.review = Some(review_of(vec![vec![12172, 867, 961], vec![1484, 4516, 0], vec![1056, 0, 4944]]));
     view.help =
         vec![KeyHint::new("enter", "continue"), KeyHint::new("r", "retrain"), KeyHint::new("b", "record again")];
     let t = render(90, 24, |frame| orthotact_screens::training::draw(frame, frame.area(), &view));
@@ -703,6 +693,33 @@ fn training_screen_shows_progress_then_the_review() {
     for (w, h) in LARGE_AND_SMALL {
         let t = render(w, h, |frame| orthotact_screens::training::draw(frame, frame.area(), &view));
         insta::assert_snapshot!(format!("training_review_{w}x{h}"), t.backend());
+    }
+}
+
+/// A training review whose figures are its confusion matrix's (rows are the cued intent), as the
+/// app's review is built from one (`intent::metrics::Confusion`), so the fixture cannot show
+/// per-class figures its own matrix contradicts.
+fn review_of(confusion: Vec<Vec<u64>>) -> orthotact_screens::ReviewView {
+    let total: u64 = confusion.iter().flatten().sum();
+    let right: u64 = (0..confusion.len()).map(|k| confusion[k][k]).sum();
+    let per_class = confusion
+        .iter()
+        .enumerate()
+        .map(|(k, row)| {
+            let shown: u64 = row.iter().sum();
+            (shown > 0).then(|| row[k] as f64 / shown as f64)
+        })
+        .collect();
+    orthotact_screens::ReviewView {
+        iteration: 1,
+        model: "LDA on 8 features, 26,000 samples".into(),
+        train_samples: total,
+        test_samples: total,
+        train_accuracy: 0.825,
+        test_accuracy: Some(right as f64 / total as f64),
+        labels: vec!["relax".into(), "open".into(), "close".into()],
+        confusion,
+        per_class,
     }
 }
 

@@ -650,6 +650,140 @@ fn model_name(c: &serde_json::Value) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::protocol::Condition;
+
+    fn stored(session: &str, file: &str) -> Stored {
+        Stored {
+            subject: "p01".into(),
+            session: session.into(),
+            day: 1,
+            started_at: "2026-12-24T10:00:00Z".into(),
+            condition: Condition::ARM_ON_TABLE_MOTOR_OFF,
+            file: format!("recordings/{file}.csv"),
+            source: None,
+            path: PathBuf::from("/nonexistent"),
+            signal: SignalKind::Envelope,
+            rate_hz: 10.0,
+            classes: Vec::new(),
+        }
+    }
+
+    /// Probabilities that put all weight on `labels`' classes, row by row.
+    fn sure(labels: &[u8]) -> Vec<Vec<f64>> {
+        labels.iter().map(|&l| (0..CLASSES).map(|k| f64::from(k == l as usize)).collect()).collect()
+    }
+
+    #[test]
+    fn folds_are_scored_per_window_and_at_the_live_decisions_and_averaged_by_fold() {
+        let cat = vec![stored("p01/a", "one"), stored("p01/a", "two"), stored("p01/b", "three")];
+        let folds = vec![
+            Fold { name: "fold 1".into(), train: vec![(0, Part::All)], test: vec![(1, Part::Rest)], unscored: None },
+            Fold { name: "fold 2".into(), unscored: Some("fold 2: one session only".into()), ..Fold::default() },
+            Fold { name: "fold 3".into(), train: vec![(1, Part::All)], test: vec![(2, Part::All)], unscored: None },
+        ];
+        // Fold 1: 10 rows at 10 Hz, all right per window; its live decisions (every 2nd row at
+        // 5 Hz, from row 1) read probabilities that are wrong on rows 5 and 7.
+        // Fold 3: 4 rows, half right per window, its two decisions right.
+        let truth1: Vec<u8> = vec![0, 0, 1, 1, 1, 0, 0, 2, 2, 2];
+        let mut shown1 = truth1.clone();
+        (shown1[5], shown1[7]) = (1, 0);
+        let truth3: Vec<u8> = vec![0, 2, 2, 0];
+        let mut calls = Vec::new();
+        let mut scored = Vec::new();
+        let e = run_folds(
+            &cat,
+            "custom",
+            &folds,
+            serde_json::json!({"kind": "lda"}),
+            false,
+            &Scoring::default(),
+            &mut |n, total, what| calls.push((n, total, what.to_owned())),
+            |_, fold| {
+                scored.push(fold.name.clone());
+                let (truth, window, probs) = if fold.name == "fold 1" {
+                    (truth1.clone(), truth1.clone(), sure(&shown1))
+                } else {
+                    (truth3.clone(), vec![0, 0, 2, 2], sure(&truth3))
+                };
+                let name = part_name(&cat, fold.test[0].0, fold.test[0].1);
+                Ok(FoldScores {
+                    train_rows: 7,
+                    window: (window, truth.clone()),
+                    parts: vec![TestPart { name, rate_hz: 10.0, truth, probs }],
+                    ..FoldScores::default()
+                })
+            },
+        )
+        .unwrap();
+        assert_eq!(scored, ["fold 1", "fold 3"], "the unscored fold is not trained");
+        assert_eq!(e.skipped, ["fold 2: one session only"]);
+        assert_eq!(calls.iter().map(|c| c.0).collect::<Vec<_>>(), [0, 1, 2, 3]);
+        assert_eq!(calls.last().unwrap(), &(3, 3, "done".to_owned()));
+        let [f1, f3] = &e.folds[..] else { panic!("{:?}", e.folds) };
+        assert_eq!((f1.window.accuracy, f3.window.accuracy), (1.0, 0.5));
+        // Fold 1 decides at rows 1, 3, 5, 7, 9: two of five wrong.
+        assert_eq!(f1.live.samples, 5);
+        assert!((f1.live.accuracy - 0.6).abs() < 1e-12, "{:?}", f1.live);
+        assert_eq!((f3.live.samples, f3.live.accuracy), (2, 1.0));
+        // The headline is the mean over folds; the pooled scores are over every row.
+        assert!((e.window_accuracy - 0.75).abs() < 1e-12);
+        assert!((e.live_accuracy - 0.8).abs() < 1e-12);
+        assert_eq!(e.window.samples, 14);
+        assert!((e.window.accuracy - 12.0 / 14.0).abs() < 1e-12);
+        assert_eq!(e.live.samples, 7);
+        // Parts are named by session and file, the first round's rest said so.
+        assert_eq!(f1.test, ["p01/a/two (after the first round)"]);
+        assert_eq!(f1.files[0].name, f1.test[0]);
+        assert_eq!(e.classes, ["relax", "open", "close"]);
+    }
+
+    #[test]
+    fn no_scored_fold_is_an_error_that_gives_every_reason() {
+        let cat = vec![stored("p01/a", "one")];
+        let folds = vec![
+            Fold { name: "fold 1".into(), unscored: Some("fold 1: one session only".into()), ..Fold::default() },
+            Fold { name: "fold 2".into(), train: vec![(0, Part::All)], test: vec![(0, Part::All)], unscored: None },
+        ];
+        let err = run_folds(
+            &cat,
+            "session",
+            &folds,
+            serde_json::json!({}),
+            false,
+            &Scoring::default(),
+            &mut |_, _, _| {},
+            |_, _| Ok(FoldScores::unscored("fold 2: no close sample".into())),
+        )
+        .unwrap_err()
+        .to_string();
+        assert_eq!(err, "no fold could be scored: fold 1: one session only; fold 2: no close sample");
+    }
+
+    #[test]
+    fn a_training_part_without_a_class_names_it_and_the_parts() {
+        let mut cat = vec![stored("p01/a", "open_1"), stored("p01/a", "close_1")];
+        let fold =
+            Fold { name: "fold 1".into(), train: vec![(0, Part::All), (1, Part::FirstRound)], ..Fold::default() };
+        assert_eq!(missing_classes(&cat, &fold, &[0, 1, 2, 2]), None);
+        let why = missing_classes(&cat, &fold, &[0, 0, 1]).unwrap();
+        assert!(why.starts_with("fold 1: its training part (p01/a/open_1, p01/a/close_1 (first round))"), "{why}");
+        assert!(why.ends_with("holds no `close` sample"), "{why}");
+        // A data set's own class names are used; a further class in the data makes every class
+        // below it needed.
+        cat[0].classes = vec!["rest".into(), "grip".into(), "pinch".into(), "point".into()];
+        let why = missing_classes(&cat, &fold, &[0, 1, 3]).unwrap();
+        assert!(why.ends_with("holds no `pinch` sample"), "{why}");
+    }
+
+    #[test]
+    fn scores_cover_the_intents_and_any_further_class_the_data_holds() {
+        let s = Scores::new(&[0, 1, 1, 2], &[0, 1, 2, 2]);
+        assert_eq!((s.samples, s.accuracy), (4, 0.75));
+        assert_eq!(s.per_class, vec![Some(1.0), Some(1.0), Some(0.5)]);
+        let s = Scores::new(&[4, 0], &[4, 1]);
+        assert_eq!(s.confusion.classes, 5, "label 4 is a fifth class");
+        assert_eq!(s.per_class, vec![None, Some(0.0), None, None, Some(1.0)]);
+    }
 
     #[test]
     fn the_table_names_the_model_and_a_meta_training_shorter_than_the_thesiss() {

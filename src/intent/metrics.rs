@@ -285,6 +285,28 @@ mod tests {
         (a - b).abs() < 1e-12
     }
 
+    /// The independent Python reference (`scripts/make_motor_command_fixture.py`, written from
+    /// the definitions) agrees on every case: cued streams at the lab's rates with late, noisy and
+    /// random predictions, every sample a decision, a rate below the decisions', and the empty
+    /// stream.
+    #[test]
+    fn decision_and_motor_command_accuracy_match_the_python_reference() {
+        let fixture: serde_json::Value =
+            serde_json::from_str(include_str!("../../tests/fixtures/motor_command.json")).unwrap();
+        let cases = fixture["cases"].as_array().unwrap();
+        assert!(cases.len() >= 15);
+        let digits = |v: &serde_json::Value| -> Vec<u8> { v.as_str().unwrap().bytes().map(|b| b - b'0').collect() };
+        for case in cases {
+            let (pred, truth) = (digits(&case["pred"]), digits(&case["truth"]));
+            let (rate, hz) = (case["rate"].as_f64().unwrap(), case["decision_hz"].as_f64().unwrap());
+            let name = case["name"].as_str().unwrap();
+            let want = case["decision_accuracy"].as_f64().unwrap();
+            assert!(close(decision_accuracy(&pred, &truth, rate, hz), want), "{name}: decision accuracy");
+            let want = case["motor_command_accuracy"].as_f64().unwrap();
+            assert!(close(motor_command_accuracy(&pred, &truth, rate, hz), want), "{name}: motor-command accuracy");
+        }
+    }
+
     #[test]
     fn accuracy_counts_matching_timesteps() {
         assert!(close(accuracy(&[0, 1, 2, 2], &[0, 1, 1, 2]), 0.75));
