@@ -4,7 +4,7 @@
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::Style;
-use ratatui::text::{Line, Span};
+use ratatui::text::{Line, Span, Text};
 use ratatui::widgets::{
     Block, BorderType, Borders, Cell, Clear, List, ListState, Padding, Paragraph, Row, Table, TableState,
 };
@@ -39,8 +39,16 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &HomeView) {
 
 /// The form over the panels: one line per field, the focused one marked and showing its cursor.
 fn draw_form(frame: &mut Frame, area: Rect, form: &FormView) {
-    let width = POPUP_WIDTH.min(area.width);
     let label_width = form.fields.iter().map(|f| f.label.chars().count()).max().unwrap_or(0);
+    // Wide enough for the longest hint where the terminal has room (border, padding, marker,
+    // the label's column, the value's cursor); never narrower than the popup's usual width.
+    let widest = form
+        .fields
+        .iter()
+        .map(|f| 2 + label_width + 2 + f.value.chars().count() + 1 + 2 + f.hint.chars().count() + 4)
+        .max()
+        .unwrap_or(0);
+    let width = rows(widest).clamp(POPUP_WIDTH, area.width.saturating_sub(4).max(POPUP_WIDTH)).min(area.width);
     let mut lines: Vec<Line> = Vec::new();
     for (i, f) in form.fields.iter().enumerate() {
         let focused = i == form.focused;
@@ -99,19 +107,19 @@ fn draw_panels(frame: &mut Frame, area: Rect, view: &HomeView) {
     let picks = [
         Pick {
             title: "Subjects",
-            items: view.subjects.iter().map(|s| Line::raw(s.as_str())).collect(),
+            items: view.subjects.iter().map(|s| Text::raw(s.as_str())).collect(),
             selected: view.selected_subject,
             focused: focused(HomeFocus::Subject),
         },
         Pick {
             title: "Protocols",
-            items: described(&view.protocols),
+            items: described(&view.protocols, protocols),
             selected: view.selected_protocol,
             focused: focused(HomeFocus::Protocol),
         },
         Pick {
             title: "Device profiles",
-            items: described(&view.devices),
+            items: described(&view.devices, devices),
             selected: view.selected_device,
             focused: focused(HomeFocus::Devices),
         },
@@ -141,21 +149,43 @@ fn draw_detail(frame: &mut Frame, area: Rect, title: &str, mut text: Vec<String>
 /// One of the pick lists.
 struct Pick<'a> {
     title: &'static str,
-    items: Vec<Line<'a>>,
+    items: Vec<Text<'a>>,
     selected: usize,
     focused: bool,
 }
 
 /// `name  description`, the description dimmed so the names line up as the thing to read.
-fn described(items: &[ListItem]) -> Vec<Line<'_>> {
+/// Where every item's whole text fits the panel (a tall terminal), each wraps onto the lines it
+/// needs; otherwise each keeps one line, cut at the border.
+fn described(items: &[ListItem], area: Rect) -> Vec<Text<'_>> {
+    // Two columns of border, two of the selection marker, one for the second space after the
+    // name (wrapping joins words with one).
+    let width = area.width.saturating_sub(5);
+    let room = usize::from(area.height.saturating_sub(2));
+    let wrapped: Vec<Vec<String>> =
+        items.iter().map(|item| wrap(&format!("{}  {}", item.name, item.description), width)).collect();
+    let fits = wrapped.iter().map(Vec::len).sum::<usize>() <= room;
     items
         .iter()
-        .map(|item| {
-            Line::from(vec![
-                Span::raw(item.name.as_str()),
-                Span::raw("  "),
-                Span::styled(item.description.as_str(), theme::DIM),
-            ])
+        .zip(wrapped)
+        .map(|(item, lines)| {
+            let name = Span::raw(item.name.as_str());
+            match lines.split_first() {
+                Some((first, rest)) if fits && first.starts_with(&item.name) => {
+                    let mut text = Text::from(Line::from(vec![
+                        name,
+                        Span::raw(" "),
+                        Span::styled(first[item.name.len()..].to_owned(), theme::DIM),
+                    ]));
+                    text.extend(rest.iter().map(|l| Line::styled(l.clone(), theme::DIM)));
+                    text
+                }
+                _ => Text::from(Line::from(vec![
+                    name,
+                    Span::raw("  "),
+                    Span::styled(item.description.as_str(), theme::DIM),
+                ])),
+            }
         })
         .collect()
 }

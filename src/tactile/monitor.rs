@@ -108,6 +108,11 @@ pub trait Course {
     fn shown(&self) -> Option<Shown<'_>>;
     /// What the scene shows while no episode is.
     fn idle(&self) -> Scene;
+    /// What the next episode's start is doing, said while it does it (GEOTACT's buries the
+    /// object in the bed, seconds of physics).
+    fn preparing(&self) -> &'static str {
+        "starting"
+    }
 }
 
 pub struct Monitor {
@@ -280,6 +285,10 @@ impl Monitor {
                 format!("{what} of episode {}", record.index)
             }
             None if self.course.live() => format!("episode {} of {}", self.next, self.indices.len()),
+            // The next tick begins the next episode: say so while it does, not an empty scene.
+            None if self.next < self.indices.len() && !self.paused && !self.stopped => {
+                format!("episode {} of {}: {}", self.next + 1, self.indices.len(), self.course.preparing())
+            }
             None => format!("{} of {} episodes done", self.finished.len(), self.indices.len()),
         };
         let shown = self.course.shown();

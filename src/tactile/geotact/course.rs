@@ -55,11 +55,10 @@ pub fn describe(a: Option<Action>) -> String {
     }
 }
 
-/// The episode from the top.
-pub fn bin_scene(e: &Episode) -> Scene {
-    let half = e.world.config.bin_half;
+/// The grains seen from the top: each cell's count, scaled so the fullest is 1.
+fn density(grains: impl Iterator<Item = [f32; 3]>, half: f32) -> Vec<f32> {
     let mut density = vec![0.0f32; SIDE * SIDE];
-    for p in e.world.grain_positions() {
+    for p in grains {
         let f = |v: f32| (((v + half) / (2.0 * half)) * SIDE as f32).floor().clamp(0.0, SIDE as f32 - 1.0) as usize;
         density[f(p[1]) * SIDE + f(p[0])] += 1.0;
     }
@@ -67,6 +66,13 @@ pub fn bin_scene(e: &Episode) -> Scene {
     if top > 0.0 {
         density.iter_mut().for_each(|d| *d /= top);
     }
+    density
+}
+
+/// The episode from the top.
+pub fn bin_scene(e: &Episode) -> Scene {
+    let half = e.world.config.bin_half;
+    let density = density(e.world.grain_positions().into_iter(), half);
     let g = e.world.gripper;
     let forces = [0, 1].map(|k| {
         let all: Vec<f32> = e.readings.iter().map(|r| r.touches[k].magnitude()).collect();
@@ -138,8 +144,9 @@ impl Course for BinCourse {
     }
 
     fn idle(&self) -> Scene {
+        // The settled bed, before an object is buried in it (an empty bin read as a hang).
         Scene::Bin(BinScene {
-            density: vec![0.0; SIDE * SIDE],
+            density: density(self.run.grains.iter().copied(), self.run.bed.bin_half),
             side: SIDE,
             half: self.run.bed.bin_half,
             fingers: [[f32::NAN; 2]; 2],
@@ -149,6 +156,10 @@ impl Course for BinCourse {
             action: describe(None),
             lifted: None,
         })
+    }
+
+    fn preparing(&self) -> &'static str {
+        "burying the object in the bed and letting the grains settle"
     }
 
     fn shown(&self) -> Option<Shown<'_>> {
@@ -216,6 +227,20 @@ mod tests {
         assert_eq!(bin.lifted, Some(m.finished[0].correct), "the replay ends as the episode did");
         assert!(bin.object.is_some(), "shown once the episode is over");
         assert_eq!(bin.action, "grasp and lift");
+    }
+
+    #[test]
+    fn before_its_first_episode_the_monitor_shows_the_settled_bed_and_says_what_it_is_doing() {
+        // Burying the object takes seconds of physics on the bed; until then the scene is the
+        // bed without it, and the title says the episode is being set up (issue 34: a blank bin).
+        let grains = vec![[0.0, 0.0, 0.01], [0.001, 0.001, 0.01], [-0.15, 0.15, 0.01]];
+        let m = Monitor::of("a2g", Box::new(BinCourse::new(Run { grains, ..run() })), vec![0, 1], None);
+        let v = m.snapshot();
+        assert_eq!(v.title, "episode 1 of 2: burying the object in the bed and letting the grains settle");
+        let Scene::Bin(bin) = &v.scene else { panic!("a bin") };
+        assert_eq!(bin.density.iter().filter(|d| **d > 0.0).count(), 2, "two cells hold grains");
+        assert_eq!(bin.density.iter().copied().fold(0.0, f32::max), 1.0, "the fullest cell is 1");
+        assert!(bin.fingers[0][0].is_nan() && bin.object.is_none(), "no gripper or object yet");
     }
 
     #[test]
