@@ -363,4 +363,22 @@ pub struct ReviewView {
     /// `[truth][prediction]`
     pub confusion: Vec<Vec<u64>>,
     pub per_class: Vec<Option<f64>>,
+    /// The recordings it trained and was tested on, one chosen to look at (and record again).
+    pub recordings: Vec<ReviewedRecordingView>,
+    pub selected: usize,
+}
+
+/// One recording at a training review.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReviewedRecordingView {
+    /// Its file's stem.
+    pub name: String,
+    pub training: bool,
+    pub seconds: f64,
+    /// The classifier's accuracy on it.
+    pub accuracy: f64,
+    /// Its mean rectified signal over equal spans, and each span's label (an index into the
+    /// review's `labels`).
+    pub envelope: Vec<f32>,
+    pub labels: Vec<u8>,
 }

@@ -720,6 +720,24 @@ fn review_of(confusion: Vec<Vec<u64>>) -> orthotact_screens::ReviewView {
         labels: vec!["relax".into(), "open".into(), "close".into()],
         confusion,
         per_class,
+        recordings: ["arm-on-table_motor-off_1", "arm-on-table_motor-off_2"]
+            .into_iter()
+            .enumerate()
+            .map(|(k, name)| {
+                // Thirteen 5-s cues, relax between open and close, the intents louder.
+                let labels: Vec<u8> = (0..64).map(|b| [0u8, 1, 0, 2][(b * 13 / 64) % 4]).collect();
+                let envelope = labels.iter().map(|&l| if l == 0 { 8.0 } else { 40.0 + 10.0 * f32::from(l) }).collect();
+                orthotact_screens::ReviewedRecordingView {
+                    name: name.into(),
+                    training: k == 0,
+                    seconds: 65.0,
+                    accuracy: [0.912, 0.804][k],
+                    envelope,
+                    labels,
+                }
+            })
+            .collect(),
+        selected: 1,
     }
 }
 

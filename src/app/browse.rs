@@ -310,6 +310,10 @@ impl Browse {
                     file: r.file.trim_start_matches("recordings/").to_owned(),
                     condition: r.condition.name().to_owned(),
                     outcome: match r.outcome {
+                        _ if r.replaced_by.is_some() => format!(
+                            "replaced by {}",
+                            r.replaced_by.as_deref().unwrap_or_default().trim_start_matches("recordings/")
+                        ),
                         EntryOutcome::Completed => "completed".into(),
                         EntryOutcome::Recovered => "recovered".into(),
                         EntryOutcome::Empty => "empty (killed before its first flush)".into(),

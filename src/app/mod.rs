@@ -88,6 +88,8 @@ pub enum Action {
     Cancel,
     PreviousValue,
     NextValue,
+    /// A training review: record the chosen recording again (↑/↓ choose it).
+    RecordOneAgain,
     Engine(EngineAction),
 }
 
@@ -149,6 +151,7 @@ impl Action {
         ("redo", Action::Engine(EngineAction::Protocol(OperatorAction::Redo))),
         ("skip", Action::Engine(EngineAction::Protocol(OperatorAction::Skip))),
         ("record-again", Action::Engine(EngineAction::Protocol(OperatorAction::Back))),
+        ("record-one-again", Action::RecordOneAgain),
         ("emergency-stop", Action::Engine(EngineAction::EmergencyStop)),
         ("release-emergency-stop", Action::Engine(EngineAction::ReleaseEmergencyStop)),
         ("marker", Action::Engine(EngineAction::Marker { label: None })),

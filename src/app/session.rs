@@ -18,11 +18,13 @@ pub struct SessionScreen {
     pub note: Option<String>,
     /// A question on screen before an action that loses or skips data.
     pub ask: Option<Ask>,
+    /// The recording chosen at a training review (to look at, or record again).
+    pub chosen: usize,
 }
 
 impl SessionScreen {
     pub fn new(engine: EngineThread) -> SessionScreen {
-        SessionScreen { engine, note: None, ask: None }
+        SessionScreen { engine, note: None, ask: None, chosen: 0 }
     }
 }
 
@@ -63,8 +65,22 @@ impl Screen for SessionScreen {
     }
 
     fn update(&mut self, action: Action, _: &Ctx) -> Transition {
-        let SessionScreen { engine, note, ask } = self;
+        let SessionScreen { engine, note, ask, chosen } = self;
+        let reviewed = engine.snapshot().and_then(|s| s.review).map(|r| r.recordings).unwrap_or_default();
+        if let Some(at) = super::moved(*chosen, reviewed.len(), &action) {
+            *chosen = at;
+            return Transition::Stay;
+        }
         match action {
+            Action::RecordOneAgain => {
+                if let Some(r) = reviewed.get(*chosen) {
+                    engine.send(EngineAction::Protocol(OperatorAction::RecordOneAgain {
+                        condition: r.condition,
+                        k: r.k,
+                    }));
+                    *chosen = 0;
+                }
+            }
             Action::Quit => return Transition::Quit,
             Action::OpenNote => *note = Some(String::new()),
             Action::AskAbort => *ask = Some(Ask::Abort),
@@ -97,7 +113,7 @@ impl Screen for SessionScreen {
     }
 
     fn draw(&self, frame: &mut Frame, area: Rect, app: &App) {
-        let SessionScreen { engine, note, ask } = self;
+        let SessionScreen { engine, note, ask, chosen } = self;
         let view = views::collect(app, engine, note.as_deref(), *ask);
         // Dialogs (note, abort) and the end of the session keep the collection screen.
         let plain = note.is_none() && ask.is_none() && !engine.is_done();
@@ -106,7 +122,7 @@ impl Screen for SessionScreen {
                 orthotact_screens::practice::draw(frame, area, &views::practice(&snap, view))
             }
             Some(snap) if plain && matches!(snap.runner.phase, Phase::Job { .. } | Phase::Review { .. }) => {
-                orthotact_screens::training::draw(frame, area, &views::training(&snap, view))
+                orthotact_screens::training::draw(frame, area, &views::training(&snap, view, *chosen))
             }
             _ => orthotact_screens::collect::draw(frame, area, &view),
         }

@@ -157,6 +157,7 @@ fn the_session_screens_collect_ask_note_training_practice_and_finished() {
             engine: runner::EngineThread::frozen(engine.snapshot(), None),
             note: note.map(str::to_owned),
             ask,
+            chosen: 1,
         })];
     };
     let two_seconds_in = |e: &Engine| match e.phase() {

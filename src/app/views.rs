@@ -322,6 +322,7 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, ask: Option
                 }
                 AvailableAction::Redo => hint(app, mode, op(OperatorAction::Redo), "redo"),
                 AvailableAction::Back => hint(app, mode, op(OperatorAction::Back), "record again"),
+                AvailableAction::RecordOneAgain => hint(app, mode, Action::RecordOneAgain, "record one again"),
                 AvailableAction::Skip => hint(app, mode, op(OperatorAction::Skip), "skip"),
                 AvailableAction::Note => hint(app, mode, Action::OpenNote, "note"),
                 AvailableAction::Abort => hint(app, mode, Action::AskAbort, "abort"),
@@ -480,7 +481,8 @@ pub fn practice(snap: &EngineSnapshot, base: CollectView) -> orthotact_screens::
 }
 
 /// The training screen: the job's progress, then the review.
-pub fn training(snap: &EngineSnapshot, base: CollectView) -> orthotact_screens::TrainingView {
+/// The training screen; `chosen` is the review's recording the operator has picked.
+pub fn training(snap: &EngineSnapshot, base: CollectView, chosen: usize) -> orthotact_screens::TrainingView {
     orthotact_screens::TrainingView {
         subject: base.subject,
         protocol: base.protocol,
@@ -498,6 +500,19 @@ pub fn training(snap: &EngineSnapshot, base: CollectView) -> orthotact_screens::
             labels: Intent::ALL.iter().map(|i| i.name().to_owned()).collect(),
             confusion: r.confusion.counts.clone(),
             per_class: r.per_class.clone(),
+            recordings: r
+                .recordings
+                .iter()
+                .map(|x| orthotact_screens::ReviewedRecordingView {
+                    name: x.file.rsplit('/').next().unwrap_or(&x.file).trim_end_matches(".csv").to_owned(),
+                    training: x.training,
+                    seconds: x.seconds,
+                    accuracy: x.accuracy,
+                    envelope: x.envelope.clone(),
+                    labels: x.labels.clone(),
+                })
+                .collect(),
+            selected: chosen.min(r.recordings.len().saturating_sub(1)),
         }),
         error: snap.review_error.clone(),
         accuracies: snap.accuracies.clone(),

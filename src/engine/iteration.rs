@@ -10,7 +10,7 @@ use crate::intent::model::{CLASSES, IntentModel, Provenance};
 use crate::jobs::Progress;
 use crate::model_spec::ModelConfig;
 use crate::protocol::TrainData;
-use crate::report::records::{IterationMetrics, Separability, TrainingReview};
+use crate::report::records::{IterationMetrics, REVIEW_BINS, ReviewedRecording, Separability, TrainingReview};
 use crate::session::{EntryOutcome, Recording, RecordingEntry, SessionLayout};
 use crate::vocab::Intent;
 use anyhow::{Context, Result, bail};
@@ -115,6 +115,11 @@ pub fn train(req: TrainRequest, progress: &Progress) -> Result<Trained> {
         test_accuracy,
         per_class: confusion.per_class_accuracy(),
         confusion,
+        recordings: train_set
+            .iter()
+            .chain(&test_set)
+            .map(|e| reviewed(&req.dir, e, model.as_ref(), &req.config))
+            .collect::<Result<_>>()?,
     };
     let provenance = Provenance {
         recordings: train_set.iter().map(|e| e.file.clone()).collect(),
@@ -127,6 +132,41 @@ pub fn train(req: TrainRequest, progress: &Progress) -> Result<Trained> {
     };
     progress.report(1.0, "trained");
     Ok(Trained { model, review, provenance })
+}
+
+/// One recording as the review shows it: the classifier's accuracy on it, its signal and labels
+/// in [`REVIEW_BINS`] spans.
+fn reviewed(
+    dir: &Path,
+    e: &RecordingEntry,
+    model: &dyn IntentModel,
+    config: &ModelConfig,
+) -> Result<ReviewedRecording> {
+    let path = dir.join(&e.file);
+    let rec = Recording::read(&path)?;
+    let rows = Rows::from_recording(&rec, config.input()).with_context(|| path.display().to_string())?;
+    let pred = filtered_predictions(model.boxed_clone().as_mut(), &rows);
+    let n = rec.samples.len();
+    let (mut envelope, mut labels) = (Vec::with_capacity(REVIEW_BINS), Vec::with_capacity(REVIEW_BINS));
+    for b in 0..REVIEW_BINS.min(n) {
+        let span = &rec.samples[b * n / REVIEW_BINS.min(n)..(b + 1) * n / REVIEW_BINS.min(n)];
+        let level = span.iter().map(|s| s.emg.iter().map(|v| v.abs()).sum::<f32>() / s.emg.len() as f32).sum::<f32>();
+        envelope.push(level / span.len().max(1) as f32);
+        let mut counts = [0usize; 256];
+        span.iter().for_each(|s| counts[usize::from(s.gt)] += 1);
+        labels.push((0..=255u8).max_by_key(|&l| (counts[usize::from(l)], std::cmp::Reverse(l))).unwrap_or(0));
+    }
+    Ok(ReviewedRecording {
+        file: e.file.clone(),
+        condition: e.condition,
+        k: e.k,
+        training: e.training,
+        seconds: (e.ended_s - e.started_s).max(0.0),
+        samples_per_label: e.samples_per_label.clone(),
+        accuracy: crate::intent::metrics::accuracy(&pred, &rows.labels_u8()),
+        envelope,
+        labels,
+    })
 }
 
 pub fn evaluate(
@@ -265,6 +305,7 @@ pub fn generate(req: GenerateRequest, progress: &Progress) -> Result<Vec<Recordi
             started_s: 0.0,
             ended_s: rows as f64 / 100.0,
             info: Default::default(),
+            replaced_by: None,
         });
     }
     Ok(out)
@@ -325,6 +366,7 @@ mod tests {
             started_s: 0.0,
             ended_s: 4.0,
             info: Default::default(),
+            replaced_by: None,
         }
     }
 

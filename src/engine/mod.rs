@@ -17,7 +17,7 @@ use crate::device::Rig;
 use crate::device::armband::EmgSample;
 use crate::device::orthosis::{OrthosisStatus, TendonState};
 use crate::intent::model::IntentModel;
-use crate::protocol::{Command, Event, OperatorAction, Phase, Protocol, Runner};
+use crate::protocol::{Command, Event, OperatorAction, Phase, Protocol, RecordingId, Runner};
 use crate::report::records::TrainingReview;
 use crate::session::{
     NewSession, SessionClock, SessionEvent, SessionMeta, SessionStatus, SessionStore, SessionWriter, SyncPolicy,
@@ -147,6 +147,8 @@ pub struct Engine {
     live: Option<Live>,
     job: Option<RunningJob>,
     review: Option<TrainingReview>,
+    /// The recording being taken again at a review: its next completed take replaces it.
+    replacing: Option<RecordingId>,
     /// The iterations a classifier was trained for so far (a second one is a retraining).
     trained_iterations: Vec<u32>,
     review_error: Option<String>,
@@ -225,6 +227,7 @@ impl Engine {
             live: None,
             job: None,
             review: None,
+            replacing: None,
             trained_iterations: Vec::new(),
             review_error: None,
             accuracies: Vec::new(),
@@ -459,6 +462,10 @@ impl Engine {
                             live.cue = cue;
                         }
                     }
+                }
+                Command::Replacing { id } => {
+                    self.replacing = Some(id);
+                    self.message = Some(format!("{} again: the new take replaces it in training", id.file_stem()));
                 }
                 Command::Note(text) => {
                     self.message = Some("note saved".into());

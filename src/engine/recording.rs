@@ -61,7 +61,18 @@ impl Engine {
         let entry = self.writer().end_recording(outcome, t)?;
         let (file, samples) = entry.map(|e| (e.file, e.samples)).unwrap_or_default();
         self.message = Some(format!("{} {}", id.file_stem(), serde_json::to_value(outcome)?.as_str().unwrap_or("")));
-        self.log(t, SessionEvent::RecordingEnded { recording: id.file_stem(), attempt, outcome, file, samples })?;
+        self.log(
+            t,
+            SessionEvent::RecordingEnded { recording: id.file_stem(), attempt, outcome, file: file.clone(), samples },
+        )?;
+        // A take asked for at the review replaces the earlier one once it is complete (a
+        // discarded or aborted take leaves the earlier one in use).
+        if outcome == RecordingOutcome::Completed && self.replacing == Some(id) {
+            self.replacing = None;
+            let replaced = self.writer().mark_replaced(id, &file)?;
+            self.message = Some(format!("{} recorded again: {file} replaces {}", id.file_stem(), replaced.join(", ")));
+            self.log(t, SessionEvent::RecordingReplaced { recording: id.file_stem(), replaced, by: file })?;
+        }
         // The tendon is left where it is between recordings; a moving one is held.
         self.hold_tendon(t);
         Ok(())

@@ -212,3 +212,52 @@ fn a_retraining_at_the_review_says_so() {
     let again = review(&mut e);
     assert!(again.starts_with("classifier retrained at 00:"), "{again}");
 }
+
+/// At a training review, one recording is taken again: the new take replaces the old one in
+/// training (its file stays in the session, marked replaced, and the log says so), and the
+/// review lists each recording with its signal and labels.
+#[test]
+fn a_recording_taken_again_at_the_review_replaces_the_old_one() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut e, clock, gate) = engine_with(data.path(), &PROTOCOL.replace("review = false", "review = true"));
+    gate.allow(2);
+    let review = |e: &mut Engine| {
+        for _ in 0..100_000 {
+            if matches!(e.phase(), Phase::Review { .. }) {
+                return e.snapshot().review.unwrap();
+            }
+            if matches!(e.phase(), Phase::Prompt { .. }) {
+                e.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap();
+            }
+            e.wait_for_job();
+            clock.advance(TICK);
+            e.tick().unwrap();
+        }
+        panic!("no review: {:?}", e.phase());
+    };
+    let first = review(&mut e);
+    let files: Vec<&str> = first.recordings.iter().map(|r| r.file.as_str()).collect();
+    assert_eq!(files, ["recordings/arm-on-table_motor-off_1.csv", "recordings/arm-on-table_motor-off_2.csv"]);
+    let held_out = &first.recordings[1];
+    assert!(!held_out.training && (0.0..=1.0).contains(&held_out.accuracy));
+    assert_eq!((held_out.envelope.len(), held_out.labels.len()), (64, 64));
+    assert!(held_out.labels.contains(&1) && held_out.labels.contains(&2), "its cues: {:?}", held_out.labels);
+    assert!(held_out.envelope.iter().all(|v| v.is_finite() && *v >= 0.0));
+    let again = OperatorAction::RecordOneAgain { condition: held_out.condition, k: held_out.k };
+    e.handle(EngineAction::Protocol(again)).unwrap();
+    let second = review(&mut e);
+    let meta = e.writer().meta().clone();
+    let replaced: Vec<_> = meta.recordings.iter().filter(|r| r.replaced_by.is_some()).collect();
+    assert_eq!(replaced.len(), 1, "{:?}", meta.recordings);
+    assert_eq!(replaced[0].file, "recordings/arm-on-table_motor-off_2.csv");
+    let by = replaced[0].replaced_by.clone().unwrap();
+    assert!(e.session_dir().join(&replaced[0].file).exists(), "the replaced take is kept");
+    // The review now lists the new take in the old one's place, the training file unchanged.
+    let files: Vec<&str> = second.recordings.iter().map(|r| r.file.as_str()).collect();
+    assert_eq!(files, ["recordings/arm-on-table_motor-off_1.csv", by.as_str()]);
+    e.writer().sync().unwrap();
+    let log = std::fs::read_to_string(e.session_dir().join("events.jsonl")).unwrap();
+    let said = log.lines().find(|l| l.contains(r#""event":"recording-replaced""#)).unwrap_or_else(|| panic!("{log}"));
+    assert!(said.contains(r#""replaced":["recordings/arm-on-table_motor-off_2.csv"]"#), "{said}");
+    assert!(meta.saved_summary().contains("1 recording replaced by a new take"), "{}", meta.saved_summary());
+}

@@ -65,6 +65,9 @@ fn milestone(event: &SessionEvent) -> Option<String> {
         E::RecordingEnded { recording, outcome, samples, .. } => {
             format!("{recording} {}: {samples} samples", format!("{outcome:?}").to_lowercase())
         }
+        E::RecordingReplaced { recording, replaced, by } => {
+            format!("{recording} recorded again: {by} replaces {}", replaced.join(", "))
+        }
         E::TrainingStarted { iteration } => format!("training iteration {iteration}"),
         E::TrainingFailed { error } => format!("training failed: {error}"),
         E::ModelTrained { iteration, model, train_accuracy, test_accuracy, .. } => format!(

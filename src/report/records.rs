@@ -18,7 +18,32 @@ pub struct TrainingReview {
     /// On the held-out recordings (the training ones when there are none).
     pub confusion: Confusion,
     pub per_class: Vec<Option<f64>>,
+    /// Each recording the classifier trained or was tested on, for the operator to look at
+    /// one by one (and record one again).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub recordings: Vec<ReviewedRecording>,
 }
+
+/// One recording at a training review: how it went for the classifier, and what it holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReviewedRecording {
+    /// Path in the session folder.
+    pub file: String,
+    pub condition: crate::protocol::Condition,
+    pub k: u32,
+    pub training: bool,
+    pub seconds: f64,
+    pub samples_per_label: Vec<u64>,
+    /// The classifier's per-timestep accuracy on it, after the live median filter.
+    pub accuracy: f64,
+    /// The mean rectified EMG over the channels in [`REVIEW_BINS`] equal spans of the
+    /// recording, and each span's most frequent label: its signal and its cues at a glance.
+    pub envelope: Vec<f32>,
+    pub labels: Vec<u8>,
+}
+
+/// Spans a reviewed recording's signal is summarised in.
+pub const REVIEW_BINS: usize = 64;
 
 /// Separability of the intents in an iteration's training data (thesis: the open-intent weight
 /// variance rose for every subject).

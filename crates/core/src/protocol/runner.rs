@@ -20,6 +20,8 @@ pub enum AvailableAction {
     Redo,
     /// At a training review: record the iteration again.
     Back,
+    /// At a training review: record one of the iteration's recordings again, in its place.
+    RecordOneAgain,
     Skip,
     Abort,
     Note,
@@ -42,6 +44,12 @@ pub enum OperatorAction {
     Abort,
     /// At a training review: collect the iteration's recordings again.
     Back,
+    /// At a training review: record the iteration's recording `k` of `condition` again; the
+    /// new take replaces it in training (the old file stays in the session, marked replaced).
+    RecordOneAgain {
+        condition: Condition,
+        k: u32,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -182,6 +190,10 @@ pub enum Command {
     Paused,
     Resumed,
     Note(String),
+    /// The next completed recording of `id` replaces the earlier one (set aside, kept).
+    Replacing {
+        id: RecordingId,
+    },
     Finished {
         aborted: bool,
     },
@@ -299,6 +311,8 @@ pub struct Runner {
     cues: Vec<Intent>,
     /// Recordings added by going back to collect again.
     extra_recordings: usize,
+    /// The one recording the next collect stage plans, when the operator records it again.
+    only: Option<RecordingId>,
 }
 
 impl Runner {
@@ -316,6 +330,7 @@ impl Runner {
             recording_started: 0,
             cues: Vec::new(),
             extra_recordings: 0,
+            only: None,
         }
     }
 
@@ -422,6 +437,15 @@ impl Runner {
             Stage::Collect(c) => {
                 self.cues = c.cues();
                 self.plan = plan_recordings(index, iteration, &c);
+                if let Some(id) = self.only.take() {
+                    self.plan.retain(|p| p.id == id);
+                    // A recording taken again is always asked for: the arm and motor need setting up.
+                    for p in &mut self.plan {
+                        p.prompt.get_or_insert_with(|| {
+                            format!("Recording {} again: set up the arm and motor, then start", id.file_stem())
+                        });
+                    }
+                }
                 self.current = 0;
                 self.begin_recording_or_prompt(now, out);
             }
@@ -487,6 +511,25 @@ impl Runner {
             out.push(Command::StageFinished { index: self.stage });
             self.enter_stage(i, now, out);
         }
+    }
+
+    /// Back to this iteration's latest collect stage that planned recording `k` of
+    /// `condition`, for that recording alone; the stages after it (training) run again.
+    /// Nothing happens for a recording this iteration did not plan.
+    fn record_one_again(&mut self, condition: Condition, k: u32, now: Nanos, out: &mut Vec<Command>) {
+        let iteration = self.iteration();
+        let planned = (0..self.stage).rev().find_map(|i| match &self.flat[i] {
+            FlatStage { stage: Stage::Collect(c), iteration: it, .. } if *it == iteration => {
+                plan_recordings(i, iteration, c).into_iter().find(|p| (p.id.condition, p.id.k) == (condition, k))
+            }
+            _ => None,
+        });
+        let Some(PlannedRecording { id, .. }) = planned else { return };
+        self.extra_recordings += 1;
+        self.only = Some(id);
+        out.push(Command::Replacing { id });
+        out.push(Command::StageFinished { index: self.stage });
+        self.enter_stage(id.stage, now, out);
     }
 
     fn finish_stage(&mut self, now: Nanos, out: &mut Vec<Command>) {
@@ -666,6 +709,7 @@ impl Runner {
                 }
             }
             (A::Back, Phase::Review { .. }) => self.go_back(now, out),
+            (A::RecordOneAgain { condition, k }, Phase::Review { .. }) => self.record_one_again(condition, k, now, out),
             // Generation can be given up: the session goes on with the real recordings only.
             (A::Skip, Phase::Job { kind: JobKind::Generate }) => {
                 out.push(Command::CancelJob);
@@ -763,8 +807,8 @@ impl Runner {
             Phase::Rest { .. } | Phase::Break { .. } | Phase::Live { .. } => vec![Continue, Pause, Abort, Note],
             Phase::Job { kind: JobKind::Generate } => vec![Skip, Abort, Note],
             Phase::Job { .. } => vec![Abort, Note],
-            Phase::Review { ok: true } => vec![Continue, Redo, Back, Abort, Note],
-            Phase::Review { ok: false } => vec![Redo, Back, Abort, Note],
+            Phase::Review { ok: true } => vec![Continue, Redo, Back, RecordOneAgain, Abort, Note],
+            Phase::Review { ok: false } => vec![Redo, Back, RecordOneAgain, Abort, Note],
             Phase::Paused { was, .. } => {
                 let mut v = vec![Resume, Abort, Note];
                 if matches!(**was, Phase::Recording { .. }) {

@@ -146,6 +146,13 @@ pub enum SessionEvent {
         file: String,
         samples: u64,
     },
+    /// A recording taken again at a training review: `replaced` (files kept in the session)
+    /// give way to `by` in training and scoring.
+    RecordingReplaced {
+        recording: String,
+        replaced: Vec<String>,
+        by: String,
+    },
     TrainingStarted {
         iteration: u32,
     },
@@ -321,6 +328,7 @@ impl SessionEvent {
             | Motor { .. }
             | OrthosisToRest { .. }
             | RecordingEnded { .. }
+            | RecordingReplaced { .. }
             | StageFinished { .. }
             | SessionFinished { .. } => true,
             ArmbandStreaming { .. }

@@ -624,6 +624,7 @@ mod tests {
                 started_s: 0.0,
                 ended_s: 1.0,
                 info: Default::default(),
+                replaced_by: None,
             },
             stem: "x_1".into(),
             samples: [0, 0, 1, 1, 0, 2].into_iter().map(s).collect(),

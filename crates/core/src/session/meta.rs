@@ -115,7 +115,8 @@ impl SessionMeta {
         let saved = count(RecordingEntry::holds_data, false);
         let aside = count(|r| matches!(r.outcome, EntryOutcome::Discarded | EntryOutcome::Aborted), false);
         let generated = count(RecordingEntry::holds_data, true);
-        let empty = count(|r| r.left_out().is_some(), false);
+        let replaced = count(|r| r.replaced_by.is_some(), false);
+        let empty = count(|r| r.replaced_by.is_none() && r.left_out().is_some(), false);
         let plural = crate::text::count;
         let mut text = match saved {
             0 => "no recording saved".to_owned(),
@@ -128,6 +129,12 @@ impl SessionMeta {
             text += &format!(
                 "; {} kept in recordings/discarded/",
                 plural(aside, "discarded or aborted attempt", "discarded or aborted attempts")
+            );
+        }
+        if replaced > 0 {
+            text += &format!(
+                "; {} kept in recordings/",
+                plural(replaced, "recording replaced by a new take", "recordings replaced by new takes")
             );
         }
         if empty > 0 {
@@ -271,11 +278,14 @@ impl RecordingEntry {
     /// A recording whose rows are data: its outcome keeps data and it holds at least one row
     /// (a recovery before `Empty` existed listed header-only files as recovered).
     pub fn holds_data(&self) -> bool {
-        self.outcome.holds_data() && self.samples > 0
+        self.outcome.holds_data() && self.samples > 0 && self.replaced_by.is_none()
     }
 
     /// Why a recording that would be data is left out of exports and reports, if it is.
     pub fn left_out(&self) -> Option<String> {
+        if let Some(by) = &self.replaced_by {
+            return Some(format!("{}: recorded again as {by} at the training review, kept but skipped", self.file));
+        }
         let empty = self.outcome == EntryOutcome::Empty || (self.outcome.holds_data() && self.samples == 0);
         (empty && !self.synthetic)
             .then(|| format!("{}: empty (no sample reached the disk before the process died), skipped", self.file))
@@ -334,6 +344,10 @@ pub struct RecordingEntry {
     /// armband mode says it).
     #[serde(default, flatten)]
     pub info: RecordingInfo,
+    /// The recording that took this one's place when the operator recorded it again at a
+    /// training review: this file stays in the session, but nothing trains or scores on it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replaced_by: Option<String>,
 }
 
 /// Facts about a recording that its session's devices do not give: an imported file's source,

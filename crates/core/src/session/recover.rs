@@ -162,6 +162,7 @@ impl Found<'_> {
             started_s,
             ended_s: started_s + last_t,
             info: Default::default(),
+            replaced_by: None,
         };
         self.report.samples_kept += samples;
         self.report.bytes_dropped += dropped as u64;
@@ -221,6 +222,7 @@ impl Found<'_> {
                 started_s,
                 ended_s: ended.as_ref().and_then(|e| e.t).unwrap_or(started_s + last_t),
                 info: Default::default(),
+                replaced_by: None,
             });
         }
         Ok(())

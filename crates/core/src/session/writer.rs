@@ -272,6 +272,24 @@ impl SessionWriter {
         rec.write_row(row, extra).with_context(|| format!("writing {}", rec.partial.display()))
     }
 
+    /// Marks every earlier recording of `id` that holds data as replaced by `by` (a file of
+    /// this session) and saves `session.json` at once; the files stay where they are. Returns
+    /// the files replaced.
+    pub fn mark_replaced(&mut self, id: RecordingId, by: &str) -> Result<Vec<String>> {
+        let mut replaced = Vec::new();
+        for e in &mut self.meta.recordings {
+            let same = (e.condition, e.k, e.iteration) == (id.condition, id.k, id.iteration);
+            if same && e.file != by && e.holds_data() && !e.synthetic {
+                e.replaced_by = Some(by.to_owned());
+                replaced.push(e.file.clone());
+            }
+        }
+        if !replaced.is_empty() {
+            self.save_meta()?;
+        }
+        Ok(replaced)
+    }
+
     /// Closes the open recording: completed ones become `<stem>.csv`, other attempts are kept
     /// under `recordings/discarded/`.
     pub fn end_recording(&mut self, outcome: RecordingOutcome, t: Nanos) -> Result<Option<RecordingEntry>> {
@@ -312,6 +330,7 @@ impl SessionWriter {
             started_s: as_secs(rec.started),
             ended_s: as_secs(t.max(rec.last_t)),
             info: rec.info,
+            replaced_by: None,
         };
         self.meta.recordings.push(entry.clone());
         self.save_meta()?;

@@ -473,7 +473,7 @@ fn training_waits_for_review_then_retrain_back_or_continue() {
     let (t, _) = until_waiting(&mut r, 0);
     assert!(r.step(Event::JobDone { ok: true }, t).is_empty());
     assert_eq!(r.phase(), &Phase::Review { ok: true });
-    assert_eq!(r.available_actions(), vec![A::Continue, A::Redo, A::Back, A::Abort, A::Note]);
+    assert_eq!(r.available_actions(), vec![A::Continue, A::Redo, A::Back, A::RecordOneAgain, A::Abort, A::Note]);
     // Redo retrains.
     let again = op(&mut r, OperatorAction::Redo, t);
     assert!(matches!(again.as_slice(), [Command::Train { iteration: 1, .. }]));
@@ -493,6 +493,42 @@ fn training_waits_for_review_then_retrain_back_or_continue() {
             .any(|c| matches!(c, Command::LiveStarted { kind: StageKind::Practice, feedback: true, motor: true, .. }))
     );
     assert!(matches!(r.phase(), Phase::Live { .. }));
+}
+
+#[test]
+fn one_recording_is_recorded_again_alone_then_training_runs_again() {
+    let mut r = Runner::new(reciprocal());
+    r.start(0);
+    let (t, _) = until_waiting(&mut r, 0);
+    r.step(Event::JobDone { ok: true }, t);
+    assert!(r.available_actions().contains(&A::RecordOneAgain));
+    let second = RecordingId { stage: 0, condition: Condition::ARM_ON_TABLE_MOTOR_ON, k: 2, iteration: 1 };
+    // Recordings this iteration did not plan are refused without a word: another condition, k 3.
+    for (condition, k) in [(Condition::ARM_OFF_TABLE_MOTOR_ON, 2), (Condition::ARM_ON_TABLE_MOTOR_ON, 3)] {
+        assert!(op(&mut r, OperatorAction::RecordOneAgain { condition, k }, t).is_empty(), "{condition} {k}");
+        assert_eq!(r.phase(), &Phase::Review { ok: true });
+    }
+    let again = OperatorAction::RecordOneAgain { condition: second.condition, k: 2 };
+    let cmds = op(&mut r, again, t);
+    assert_eq!(cmds[0], Command::Replacing { id: second }, "the engine hears first which one is replaced");
+    assert!(cmds.iter().any(|c| matches!(c, Command::StageStarted { index: 0, kind: StageKind::Collect, .. })));
+    // Asked for even under `prompt = never`: the arm and motor need setting up again.
+    assert!(matches!(r.phase(), Phase::Prompt { question } if question.contains("again")), "{:?}", r.phase());
+    assert_eq!(r.view(t).recordings_total, 5, "four planned and the one again");
+    let cmds = op(&mut r, OperatorAction::Continue, t);
+    assert!(cmds.iter().any(|c| matches!(c, Command::StartRecording { id, training: false, .. } if *id == second)));
+    // Only that one: when it ends, training runs again and waits for the review.
+    let (t, cmds) = until_waiting(&mut r, t);
+    let started = cmds.iter().filter(|c| matches!(c, Command::StartRecording { .. })).count();
+    assert_eq!(started, 0, "no other recording: {cmds:?}");
+    assert!(
+        cmds.iter().any(
+            |c| matches!(c, Command::EndRecording { id, outcome: RecordingOutcome::Completed, .. } if *id == second)
+        )
+    );
+    assert!(matches!(cmds.last(), Some(Command::Train { iteration: 1, .. })), "{cmds:?}");
+    r.step(Event::JobDone { ok: true }, t);
+    assert_eq!(r.phase(), &Phase::Review { ok: true });
 }
 
 #[test]
