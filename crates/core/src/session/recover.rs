@@ -222,7 +222,7 @@ impl Found<'_> {
                 started_s,
                 ended_s: ended.as_ref().and_then(|e| e.t).unwrap_or(started_s + last_t),
                 info: Default::default(),
-                replaced_by: None,
+                replaced_by: replaced_in(log, &path, dir),
             });
         }
         Ok(())
@@ -272,6 +272,16 @@ fn ended_event(log: &EventLog, file: &str) -> Option<Ended> {
         SessionEvent::RecordingEnded { file: f, attempt, outcome, .. } if f == file => {
             Some(Ended { t: e.t, attempt: *attempt, outcome: (*outcome).into() })
         }
+        _ => None,
+    })
+}
+
+/// The take that replaced `path` at a training review, as the log says (`recording-replaced`):
+/// a session.json rebuilt from the log keeps the old take out of training, as it was.
+fn replaced_in(log: &EventLog, path: &Path, dir: &Path) -> Option<String> {
+    let rel = path.strip_prefix(dir).unwrap_or(path).display().to_string();
+    log.events.iter().rev().find_map(|e| match &e.event {
+        SessionEvent::RecordingReplaced { replaced, by, .. } if replaced.contains(&rel) => Some(by.clone()),
         _ => None,
     })
 }

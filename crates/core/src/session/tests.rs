@@ -279,6 +279,48 @@ fn a_session_json_that_is_not_json_still_lists_from_its_folder_and_recovers_its_
     assert_eq!(info.meta.recordings[0].outcome, EntryOutcome::Recovered);
 }
 
+/// A recording taken again at a review, then session.json lost: recovery rebuilds both takes
+/// from the folder and the log, and the old one stays replaced (out of training).
+#[test]
+fn a_replaced_take_stays_replaced_when_session_json_is_rebuilt() {
+    let lib = Library::load(None).unwrap();
+    let root = tempfile::tempdir().unwrap();
+    let store = SessionStore::open(root.path()).unwrap();
+    let mut w = store.create(meta(&lib), "2026-12-13", SyncPolicy::default()).unwrap();
+    let mut files = Vec::new();
+    for take in 0..2u64 {
+        w.begin_recording(ID, 1, true, take, false).unwrap();
+        for i in 0..10u64 {
+            w.write_sample(&row((i % 3) as u8, take + i * 10_000_000)).unwrap();
+        }
+        let entry = w.end_recording(RecordingOutcome::Completed, take + 100_000_000).unwrap().unwrap();
+        let ended = SessionEvent::RecordingEnded {
+            recording: ID.file_stem(),
+            attempt: 1,
+            outcome: RecordingOutcome::Completed,
+            file: entry.file.clone(),
+            samples: 10,
+        };
+        w.log(take, 0, ended).unwrap();
+        files.push(entry.file);
+    }
+    let replaced = w.mark_replaced(ID, &files[1]).unwrap();
+    assert_eq!(replaced, [files[0].clone()]);
+    let said = SessionEvent::RecordingReplaced { recording: ID.file_stem(), replaced, by: files[1].clone() };
+    w.log(2, 0, said).unwrap();
+    assert_eq!(w.meta().recordings.iter().filter(|r| r.holds_data()).count(), 1, "the new take only");
+    w.sync().unwrap();
+    let dir = w.dir().to_path_buf();
+    drop(w);
+    std::fs::write(dir.join("session.json"), b"{\"format\": 1, \"id\": \"S1/2026-12-13_1\", \"subj").unwrap();
+    recover(&dir).unwrap();
+    let info = SessionStore::load(&dir).unwrap();
+    let old = info.meta.recordings.iter().find(|r| r.file == files[0]).unwrap();
+    assert_eq!(old.replaced_by.as_deref(), Some(files[1].as_str()));
+    assert!(!old.holds_data() && old.left_out().unwrap().contains("recorded again"));
+    assert!(info.meta.recordings.iter().any(|r| r.file == files[1] && r.holds_data()));
+}
+
 #[test]
 fn recovery_dates_the_end_by_the_last_sample_and_adopts_discarded_attempts_as_discarded() {
     let lib = Library::load(None).unwrap();
