@@ -3,7 +3,7 @@
 //! collection's episodes across an interruption.
 
 use super::explorers;
-use super::world::{Episode, Grid, Shape};
+use super::world::{Episode, GRID, Grid, Shape};
 use anyhow::{Context, Result, bail};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -88,7 +88,12 @@ impl GridSet {
     ) -> Result<(GridSet, usize)> {
         check(spec)?;
         let names: Vec<String> = shapes.iter().map(|s| s.name.clone()).collect();
-        let header = CacheHeader { format: CACHE_FORMAT.into(), version: 1, collection: spec.clone(), objects: names };
+        let header = CacheHeader {
+            format: CACHE_FORMAT.into(),
+            version: CACHE_VERSION,
+            collection: spec.clone(),
+            objects: names,
+        };
         let mut set = read_cache(cache, &header, shapes.len()).unwrap_or_default();
         let kept = set.episodes.last().map_or(0, |k| k + 1);
         // The cache rewritten with what was read back, then appended to episode by episode.
@@ -165,6 +170,8 @@ fn episode(shapes: &[Shape], spec: &Collection, k: usize) -> Result<(i64, Vec<Gr
 }
 
 const CACHE_FORMAT: &str = "orthotact-tandem-grids";
+/// 2: each episode's line carries a checksum of what it holds.
+const CACHE_VERSION: u32 = 2;
 
 /// The cache's first line: what it is a collection of.
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
@@ -181,19 +188,42 @@ struct CacheEpisode {
     episode: usize,
     object: i64,
     grids: Vec<String>,
+    /// FNV-1a of the line's episode, object and grids: a byte changed on disk (a `.` read as a
+    /// `#`, another object) would otherwise train the network on what was never seen.
+    check: u64,
+}
+
+impl CacheEpisode {
+    fn new(episode: usize, object: i64, grids: Vec<String>) -> CacheEpisode {
+        let mut e = CacheEpisode { episode, object, grids, check: 0 };
+        e.check = e.checksum();
+        e
+    }
+
+    fn checksum(&self) -> u64 {
+        let text = format!("{}:{}:{}", self.episode, self.object, self.grids.join(","));
+        text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+    }
 }
 
 fn episode_line(set: &GridSet, k: usize) -> Result<String> {
     let at: Vec<usize> = (0..set.episodes.len()).filter(|i| set.episodes[*i] == k).collect();
     let object = at.first().map_or(0, |i| set.labels[*i]);
     let grids = at.iter().map(|i| set.grids[*i].to_text()).collect();
-    Ok(serde_json::to_string(&CacheEpisode { episode: k, object, grids })? + "\n")
+    Ok(serde_json::to_string(&CacheEpisode::new(k, object, grids))? + "\n")
 }
 
 /// The episodes a cache holds for `header`'s collection, in order from the first; none when it
 /// is missing or of another collection.
 fn read_cache(path: &Path, header: &CacheHeader, objects: usize) -> Option<GridSet> {
-    let text = std::fs::read_to_string(path).ok()?;
+    use std::io::Read as _;
+    // No more than the collection can write (a damaged or foreign file is not read whole); a
+    // line that is not UTF-8 ends the episodes kept, as any damaged line does.
+    let c = &header.collection;
+    let most = 4096 + c.episodes.saturating_mul(c.per_episode.saturating_mul(GRID * GRID + 3).saturating_add(128));
+    let mut bytes = Vec::new();
+    std::fs::File::open(path).ok()?.take(most as u64).read_to_end(&mut bytes).ok()?;
+    let text = String::from_utf8_lossy(&bytes);
     let mut lines = text.lines();
     let found: CacheHeader = serde_json::from_str(lines.next()?).ok()?;
     if found != *header {
@@ -208,6 +238,7 @@ fn read_cache(path: &Path, header: &CacheHeader, objects: usize) -> Option<GridS
         };
         let grids: Result<Vec<Grid>> = e.grids.iter().map(|g| Grid::from_text(g)).collect();
         let fits = e.episode == k
+            && e.check == e.checksum()
             && (0..objects as i64).contains(&e.object)
             && e.grids.len() <= header.collection.per_episode
             && k < header.collection.episodes;
@@ -303,5 +334,43 @@ mod tests {
         shapes[1].name = "cube".into();
         let (_, read) = GridSet::collect_cached(&shapes, &other, &cache, |_| true).unwrap();
         assert_eq!(read, 0);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 64, ..Default::default() })]
+        /// Whatever is cut from or written over a cache, reading it neither panics nor keeps
+        /// anything but the episodes before the damage, as they were collected.
+        #[test]
+        fn any_damage_to_a_cache_keeps_only_a_prefix_of_its_episodes(
+            cut in 0.0f64..=1.0,
+            at in 0.0f64..1.0,
+            byte in proptest::prelude::any::<u8>(),
+        ) {
+            let dir = tempfile::tempdir().unwrap();
+            let cache = dir.path().join("cnn.grids.jsonl");
+            let (whole, _) = GridSet::collect_cached(&shapes(), &spec(), &cache, |_| true).unwrap();
+            let mut bytes = std::fs::read(&cache).unwrap();
+            bytes.truncate((bytes.len() as f64 * cut) as usize);
+            if !bytes.is_empty() {
+                let i = ((bytes.len() as f64 * at) as usize).min(bytes.len() - 1);
+                bytes[i] = byte;
+            }
+            std::fs::write(&cache, &bytes).unwrap();
+            let c = spec();
+            let header = CacheHeader {
+                format: CACHE_FORMAT.into(),
+                version: CACHE_VERSION,
+                collection: c.clone(),
+                objects: shapes().iter().map(|s| s.name.clone()).collect(),
+            };
+            if let Some(set) = read_cache(&cache, &header, 2) {
+                let n = set.grids.len();
+                proptest::prop_assert!(n <= whole.grids.len());
+                proptest::prop_assert_eq!(&set.labels[..], &whole.labels[..n]);
+                proptest::prop_assert_eq!(&set.episodes[..], &whole.episodes[..n]);
+                let text = |s: &GridSet| s.grids.iter().map(Grid::to_text).collect::<Vec<_>>();
+                proptest::prop_assert_eq!(text(&set), text(&whole)[..n].to_vec());
+            }
+        }
     }
 }

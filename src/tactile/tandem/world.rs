@@ -425,7 +425,7 @@ impl Grid {
             .map(|ch| Cell::from_symbol(ch).with_context(|| format!("`{ch}` is not a grid cell (?, . or #)")))
             .collect::<Result<_>>()?;
         if cells.len() != GRID * GRID {
-            bail!("a grid has {} cells, not {}", GRID * GRID, cells.len());
+            bail!("a grid has {} cells, not {}", cells.len(), GRID * GRID);
         }
         let explored = cells.iter().filter(|c| **c != Cell::Unexplored).count();
         Ok(Grid { cells, explored })
