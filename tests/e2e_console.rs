@@ -258,6 +258,19 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
 
     console.press("q");
     console.wait_for("the home screen after the session", |s| s.contains("Subjects") && s.contains("aborted"));
+    // The stored session lists every fault with its time: the stop and its release (issue 34
+    // item 3), in the browser opened from the recent sessions (three panels to the right).
+    for _ in 0..3 {
+        console.press("\t");
+    }
+    console.wait_for("the recent sessions chosen", |s| s.contains("open session"));
+    console.press("\r");
+    let browsed = console.wait_for("the stored session's faults", |s| {
+        s.contains("Notes and faults") && s.contains("EMERGENCY STOP") && s.contains("emergency stop released")
+    });
+    assert!(browsed.contains("aborted"), "{browsed}");
+    console.press("\x1b");
+    console.wait_for("the home screen again", |s| s.contains("Subjects") && s.contains("aborted"));
     console.press("q");
 
     let (_tmp, data) = console.wait_exit();

@@ -20,12 +20,21 @@ const WIDE: u16 = 110;
 
 pub fn draw(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
     let area = area.intersection(frame.area());
+    // Room for the confusion matrix under the iterations, when there is one.
+    // (One more row for an iteration's line that wraps.)
+    let top_rows = (view.metrics.len() as u16).saturating_add(3).clamp(TOP_HEIGHT, TOP_HEIGHT + 4);
+    // The recordings take the rows they need (a header and borders), at most two thirds of the
+    // middle; the channels, notes and faults below get the rest. The events fill two thirds.
+    let middle = area.height.saturating_sub(top_rows + 3);
+    let table_rows = match &view.events {
+        Some(_) => middle * 2 / 3,
+        // Not `clamp`: on a short terminal its floor would pass its ceiling.
+        None => (rows(view.recordings.len()).saturating_add(3)).min(middle * 2 / 3).max(middle.min(5)),
+    };
     let [title, top, table, bottom, message, help] = Layout::vertical([
         Constraint::Length(1),
-        // Room for the confusion matrix under the iterations, when there is one.
-        // (One more row for an iteration's line that wraps.)
-        Constraint::Length((view.metrics.len() as u16).saturating_add(3).clamp(TOP_HEIGHT, TOP_HEIGHT + 4)),
-        Constraint::Fill(2),
+        Constraint::Length(top_rows),
+        Constraint::Length(table_rows),
         Constraint::Fill(1),
         Constraint::Length(1),
         Constraint::Length(1),
@@ -41,8 +50,16 @@ pub fn draw(frame: &mut Frame, area: Rect, view: &SessionDetailView) {
     }
     let [traces, notes] = Layout::horizontal([Constraint::Fill(1), Constraint::Fill(1)]).areas(bottom);
     draw_traces(frame, traces, &view.traces);
-    let mut noted: Vec<Line> = view.notes.iter().map(|n| Line::raw(n.as_str())).collect();
-    noted.extend(view.faults.iter().map(|f| Line::styled(f.as_str(), theme::ALARM)));
+    // One timeline: notes and faults merged by the session time each line starts with
+    // (`HH:MM:SS`, so the text orders as the times do); a stable sort keeps a note before a
+    // fault of the same second.
+    let mut timeline: Vec<(&str, bool)> =
+        view.notes.iter().map(|n| (n.as_str(), false)).chain(view.faults.iter().map(|f| (f.as_str(), true))).collect();
+    timeline.sort_by_key(|(text, _)| text.split(' ').next().unwrap_or_default().to_owned());
+    let mut noted: Vec<Line> = timeline
+        .into_iter()
+        .map(|(text, fault)| if fault { Line::styled(text, theme::ALARM) } else { Line::raw(text) })
+        .collect();
     let block = Block::bordered()
         .title(Span::styled(" Notes and faults ", theme::TITLE))
         .padding(ratatui::widgets::Padding::new(1, 0, 0, 0));
