@@ -361,6 +361,16 @@ fn a_therapist_gets_from_home_to_a_classifier_driving_the_orthosis_with_live_bar
             && s.contains("held-out samples")
             && s.contains("retrain")
             && s.contains("record again")
+            && s.contains(" recordings ")
+    });
+    // The held-out recording, chosen, is recorded again alone (issue 34 item 13): asked for,
+    // taken, trained on again, and the review says the new take replaced the old.
+    console.press("\x1b[B");
+    console.press("x");
+    console.wait_for("the prompt for the one again", |s| s.contains("again: set up the arm and motor"));
+    console.press("\r");
+    console.wait_for("the review after the new take", |s| {
+        s.contains("per class") && s.contains("retrain") && s.contains(" recordings ") && !s.contains("up next:")
     });
     console.press("\r");
     let practice = console.wait_for("the practice screen with decisions", |s| {
@@ -391,6 +401,7 @@ fn a_therapist_gets_from_home_to_a_classifier_driving_the_orthosis_with_live_bar
     assert!(session.join("models/iteration-0.json").is_file(), "the model is saved");
     let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
     assert!(events.contains(r#""event":"decision""#) && events.contains(r#""event":"emergency-stop""#));
+    assert!(events.contains(r#""event":"recording-replaced""#), "the new take replaced the held-out one");
 }
 
 #[test]

@@ -312,6 +312,10 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, ask: Option
         let refused = |a: &&AvailableAction| {
             snap.emergency_stop && matches!(a, AvailableAction::Resume | AvailableAction::Continue)
         };
+        // One recording again needs one to choose: not offered after a failed training.
+        let nothing_to_choose = snap.review.as_ref().is_none_or(|r| r.recordings.is_empty());
+        let refused =
+            |a: &&AvailableAction| refused(a) || (nothing_to_choose && matches!(a, AvailableAction::RecordOneAgain));
         for a in snap.actions.iter().filter(|a| !refused(a)) {
             help.push(match a {
                 AvailableAction::Continue => hint(app, mode, op(OperatorAction::Continue), "continue"),
