@@ -188,6 +188,23 @@ fn samples_that_are_not_numbers_are_dropped_counted_and_reported_once() {
     assert!(rec.samples.iter().all(|s| s.emg.iter().all(|v| v.is_finite())));
 }
 
+/// Steps the session on the virtual clock (answering prompts) until it waits at a training
+/// review; what the screen would show then.
+fn until_review(e: &mut Engine, clock: &VirtualClock) -> EngineSnapshot {
+    for _ in 0..100_000 {
+        if matches!(e.phase(), Phase::Review { .. }) {
+            return e.snapshot();
+        }
+        if matches!(e.phase(), Phase::Prompt { .. }) {
+            e.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap();
+        }
+        e.wait_for_job();
+        clock.advance(TICK);
+        e.tick().unwrap();
+    }
+    panic!("no review: {:?}", e.phase());
+}
+
 /// At a training review, `r` retrains: the message says it was a retraining and when, since the
 /// review's figures may well be the same.
 #[test]
@@ -195,17 +212,7 @@ fn a_retraining_at_the_review_says_so() {
     let data = tempfile::tempdir().unwrap();
     let (mut e, clock, gate) = engine_with(data.path(), &PROTOCOL.replace("review = false", "review = true"));
     gate.allow(2);
-    let review = |e: &mut Engine| {
-        for _ in 0..100_000 {
-            if matches!(e.phase(), Phase::Review { .. }) {
-                return e.snapshot().message.unwrap_or_default();
-            }
-            e.wait_for_job();
-            clock.advance(TICK);
-            e.tick().unwrap();
-        }
-        panic!("no review: {:?}", e.phase());
-    };
+    let review = |e: &mut Engine| until_review(e, &clock).message.unwrap_or_default();
     let first = review(&mut e);
     assert!(first.starts_with("classifier trained at 00:"), "{first}");
     e.handle(EngineAction::Protocol(OperatorAction::Redo)).unwrap();
@@ -221,20 +228,7 @@ fn a_recording_taken_again_at_the_review_replaces_the_old_one() {
     let data = tempfile::tempdir().unwrap();
     let (mut e, clock, gate) = engine_with(data.path(), &PROTOCOL.replace("review = false", "review = true"));
     gate.allow(2);
-    let review = |e: &mut Engine| {
-        for _ in 0..100_000 {
-            if matches!(e.phase(), Phase::Review { .. }) {
-                return e.snapshot().review.unwrap();
-            }
-            if matches!(e.phase(), Phase::Prompt { .. }) {
-                e.handle(EngineAction::Protocol(OperatorAction::Continue)).unwrap();
-            }
-            e.wait_for_job();
-            clock.advance(TICK);
-            e.tick().unwrap();
-        }
-        panic!("no review: {:?}", e.phase());
-    };
+    let review = |e: &mut Engine| until_review(e, &clock).review.unwrap();
     let first = review(&mut e);
     let files: Vec<&str> = first.recordings.iter().map(|r| r.file.as_str()).collect();
     assert_eq!(files, ["recordings/arm-on-table_motor-off_1.csv", "recordings/arm-on-table_motor-off_2.csv"]);
