@@ -370,6 +370,10 @@ impl Engine {
         for cmd in cmds {
             match cmd {
                 Command::StageStarted { index, kind, title } => {
+                    // A take asked for at the review and skipped replaces nothing later on.
+                    if kind != crate::protocol::StageKind::Collect {
+                        self.replacing = None;
+                    }
                     self.log(t, SessionEvent::StageStarted { stage: index + 1, kind: kind.name().into(), title })?
                 }
                 Command::StageFinished { index } => self.log(t, SessionEvent::StageFinished { stage: index + 1 })?,
