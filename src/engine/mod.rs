@@ -418,21 +418,15 @@ impl Engine {
                     self.log(t, SessionEvent::LiveEnded {})?;
                 }
                 Command::Cue { id, index, intent, round, seconds } => {
-                    self.rig.subject(|s| s.on_cue(intent, t));
-                    if self.rig.haptic_cues {
-                        let _ = self.rig.armband.haptic_cue();
-                    }
-                    self.log(
-                        t,
-                        SessionEvent::Cue {
-                            recording: id.file_stem(),
-                            index: index as u32 + 1,
-                            intent: Some(intent),
-                            label: intent.label(),
-                            round: Some(round),
-                            seconds,
-                        },
-                    )?;
+                    let cue = SessionEvent::Cue {
+                        recording: id.file_stem(),
+                        index: index as u32 + 1,
+                        intent: Some(intent),
+                        label: intent.label(),
+                        round: Some(round),
+                        seconds,
+                    };
+                    self.cue(intent, cue, t)?
                 }
                 Command::Motor(cmd) => match self.rig.orthosis.command(cmd, t) {
                     Err(e) => self.fault(t, format!("orthosis: {e}"))?,
@@ -486,6 +480,16 @@ impl Engine {
             }
         }
         Ok(())
+    }
+
+    /// A recording's cue: the simulated subject follows it, the band buzzes where it can, the
+    /// log keeps it.
+    fn cue(&mut self, intent: Intent, cue: SessionEvent, t: Nanos) -> Result<()> {
+        self.rig.subject(|s| s.on_cue(intent, t));
+        if self.rig.haptic_cues {
+            let _ = self.rig.armband.haptic_cue();
+        }
+        self.log(t, cue)
     }
 
     /// Ends the session, saving everything. Safe to call before the protocol finished (the
