@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Reruns GEOTACT's rows of docs/results.md ("Rows (2026-12-21 …)") from a clean store on this
-# machine, each as the table has it: the force filter's calibration and the bed trade table; A2G
+# Reruns GEOTACT's rows of docs/results.md from a clean store on this machine, in the thesis's
+# world (its objects, the training noise; "The heuristics by the thesis's rules"): the force filter's calibration and the bed trade table; A2G
 # and A2G-push on the table and in the CPU bed (100 episodes) and in the paper's bed (50); the
 # tabletop-only policy (10^6 tabletop steps; 100 episodes on the table and in the CPU bed);
 # GEOTACT's curriculum (that policy fine-tuned 8,704 steps in the CPU bed) and granular-only (the

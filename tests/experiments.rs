@@ -15,8 +15,8 @@ fn one_subject_of_the_semiemg_experiment_scores_every_method() {
     let progress = orthotact::jobs::Progress::unwatched();
     let outcome = semiemg::run(&lib, &["S4".to_owned(), "S2".to_owned()], &[1], data.path(), &progress).unwrap();
     assert_eq!(outcome.rows.len(), 2);
-    // What the code must earn, in the direction docs/results.md reports (SE-partial 82.0 against
-    // SM-partial 73.1 over 45 test sets): the EMG-only LDA above the frozen multimodal ensemble
+    // What the code must earn, in the direction docs/results.md reports (SE-partial 85.4 against
+    // SM-partial 76.0 over 45 test sets): the EMG-only LDA above the frozen multimodal ensemble
     // on the held-out test sets, every one of the six (sign test, p = 1/64).
     let pairs: Vec<(f64, f64)> = outcome.rows.iter().flat_map(|r| r.test_sets.iter().map(|t| (t[1], t[2]))).collect();
     let p = orthotact::stats::sign_test_greater(pairs.iter().copied()).unwrap();
