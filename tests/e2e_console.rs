@@ -229,8 +229,9 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     console.press("y");
     console.wait_for("the paused session", |s| s.contains("┌ Paused") && s.contains("resume"));
     console.press("p");
-    console.wait_for("the get-ready countdown", |s| s.contains("GET READY"));
-    console.wait_for("the recording again, from its first cue", |s| !s.contains("GET READY") && s.contains("up next:"));
+    console.wait_for("the get-ready countdown", |s| s.contains("┌ Get ready"));
+    console
+        .wait_for("the recording again, from its first cue", |s| !s.contains("┌ Get ready") && s.contains("up next:"));
     // The marker key marks the moment, and says so.
     console.press("m");
     console.wait_for("the marker's acknowledgement", |s| s.contains("marked 00:"));
@@ -244,10 +245,10 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     console.press("e");
     console.wait_for("the paused session after the release", |s| s.contains("┌ Paused") && s.contains("resume"));
     console.press("p");
-    console.wait_for("the get-ready countdown after the release", |s| s.contains("GET READY"));
-    console.wait_for("the recording again", |s| !s.contains("GET READY") && s.contains("up next:"));
+    console.wait_for("the get-ready countdown after the release", |s| s.contains("┌ Get ready"));
+    console.wait_for("the recording again", |s| !s.contains("┌ Get ready") && s.contains("up next:"));
 
-    // The abort question: one instruction, the session held while it is asked.
+    // The abort question: one instruction, the recording going on while it is asked.
     console.press("a");
     let asked = console.wait_for("the abort confirmation", |s| s.contains("ABORT THE SESSION?"));
     assert!(asked.contains("y abort") && asked.contains("n go on"), "{asked}");
@@ -341,6 +342,45 @@ fn an_experimenter_runs_trials_from_the_console_and_sees_them_stored() {
         serde_json::from_str(&std::fs::read_to_string(runs[0].join("run.json")).unwrap()).unwrap();
     assert_eq!((meta["method"].as_str(), meta["status"].as_str()), (Some("edge-icp"), Some("completed")), "{meta}");
     assert_eq!(std::fs::read_to_string(runs[0].join("episodes.jsonl")).unwrap().lines().count(), 1);
+}
+
+/// The `k` of the first-use progress's `collecting grids: episode k/M`, if it is on screen.
+fn grids_episode(screen: &str) -> Option<usize> {
+    let rest = &screen[screen.find("collecting grids: episode ")? + "collecting grids: episode ".len()..];
+    rest.split('/').next()?.trim().parse().ok()
+}
+
+/// Lines of TANDEM's first-use grid cache (its header, then an episode a line).
+fn cache_lines(data: &Path) -> usize {
+    std::fs::read_to_string(data.join("trials/models/cnn-small.grids.jsonl")).map_or(0, |t| t.lines().count())
+}
+
+#[test]
+fn a_first_tandem_run_says_its_quick_network_and_a_cancel_keeps_the_grids_collected() {
+    let mut console = Console::start(&[]);
+    console.wait_for("the home screen", |s| s.contains("Subjects") && s.contains("t trials"));
+    console.press("t");
+    console.wait_for("the trials home", |s| s.contains("New run") && s.contains("none yet"));
+    // The default method (the edge-follower) is judged by the CNN, which a fresh store lacks.
+    console.press("\r");
+    let first = console.wait_for("the first use's collection", |s| grids_episode(s).is_some_and(|k| k >= 2));
+    assert!(first.contains("no discriminator yet") && first.contains("CNN"), "said before it starts: {first}");
+    console.press("c");
+    console.wait_for("the collection stopped", |s| s.contains("stopped while collecting grids"));
+    let kept = cache_lines(&console.data);
+    assert!(kept >= 3, "the header and the episodes collected are kept: {kept} lines");
+    // Started again, the collection goes on from the kept episodes instead of from the start.
+    console.press("\r");
+    let again = console.wait_for("the collection going on", |s| grids_episode(s).is_some());
+    let k = grids_episode(&again).unwrap();
+    assert!(k + 1 >= kept, "went on from episode {k} with {kept} cache lines: {again}");
+    console.press("c");
+    console.wait_for("stopped again", |s| s.contains("stopped while collecting grids") && grids_episode(s).is_none());
+    assert!(cache_lines(&console.data) >= kept, "nothing collected is lost");
+    console.press("\x1b");
+    console.wait_for("the home screen again", |s| s.contains("Subjects"));
+    console.press("q");
+    console.wait_exit();
 }
 
 #[test]

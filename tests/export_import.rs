@@ -349,7 +349,8 @@ fn every_format_exports_the_completed_recordings_in_session_order() {
     assert_eq!(details["regex_filters"][1]["values"], serde_json::json!(["0", "1", "2", "3", "4", "5"]));
 
     // xdf: header, two streams, samples, footers; markers are the cues and motor commands
-    // inside the completed recordings (not those of the discarded attempt).
+    // inside the completed recordings (not those of the discarded attempt), the operator's marks
+    // and the attempt set aside.
     let out = sb.export(&session, "xdf", "xdf", &[]);
     let files = files_in(&sb.path("xdf"));
     assert_eq!(files.len(), 1);
@@ -383,7 +384,10 @@ fn every_format_exports_the_completed_recordings_in_session_order() {
     // The operator's marker (the script's at 4 s, inside the retaken recording), with its label.
     let marked: Vec<&str> = x.markers.iter().map(|m| m.1.as_str()).filter(|m| m.starts_with("marker")).collect();
     assert_eq!(marked, ["marker:MarkerTextQuokka"]);
-    assert_eq!(markers.1, cues.len() + motors + marked.len());
+    // The attempt the redo set aside is marked where it ended, though its signal is not exported.
+    let set_aside: Vec<&str> = x.markers.iter().map(|m| m.1.as_str()).filter(|m| m.starts_with("discarded:")).collect();
+    assert_eq!(set_aside, ["discarded:arm-on-table_motor-on_1#1"], "{:?}", x.markers);
+    assert_eq!(markers.1, cues.len() + motors + marked.len() + set_aside.len());
     assert!(x.markers.windows(2).all(|w| w[1].0 >= w[0].0), "markers in time order");
 
     // jsonl: the metadata, then a line per sample.

@@ -130,6 +130,15 @@ fn cue_content(view: &CollectView, width: u16) -> CueContent {
             timer: true,
             info: std::iter::once(Line::raw(what.clone())).chain(up_next()).collect(),
         },
+        // Not a break: the subject settles for the recording about to start again.
+        CollectPhase::GetReady(what) => CueContent {
+            title: " Get ready ",
+            border: theme::paused(),
+            banner: Some(("GET READY".into(), theme::paused())),
+            // Its seconds are in its text: the cue's countdown has not started.
+            timer: false,
+            info: wrap(what, width).into_iter().map(Line::from).chain(up_next()).collect(),
+        },
         CollectPhase::Finished { aborted, summary } => {
             let (label, style) =
                 if *aborted { ("ABORTED", theme::ALARM) } else { ("DONE", theme::banner(theme::OPEN)) };

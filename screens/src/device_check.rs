@@ -108,16 +108,21 @@ fn draw_orthosis(frame: &mut Frame, area: Rect, view: &DeviceCheckView) {
     let inner = block.inner(area);
     frame.render_widget(block, area);
     let o = &view.orthosis;
-    let mut lines = vec![
-        Line::from(format!(" {}", view.orthosis_name)),
-        Line::from(format!(" tendon    {}", o.tendon)),
-        Line::from(format!(
-            " position  {} {:>3.0}%",
-            bar(o.position).chars().take(12).collect::<String>(),
-            o.position * 100.0
-        )),
-        Line::from(format!(" motor     {}", if o.motor_enabled { "enabled" } else { "disabled" })),
-    ];
+    let mut lines = vec![Line::from(format!(" {}", view.orthosis_name))];
+    if o.tendon.is_empty() {
+        // Before the device's first status nothing is known of its motor: not "disabled".
+        lines.push(Line::from(Span::styled(" waiting for its first status", theme::DIM)));
+    } else {
+        lines.extend([
+            Line::from(format!(" tendon    {}", o.tendon)),
+            Line::from(format!(
+                " position  {} {:>3.0}%",
+                bar(o.position).chars().take(12).collect::<String>(),
+                o.position * 100.0
+            )),
+            Line::from(format!(" motor     {}", if o.motor_enabled { "enabled" } else { "disabled" })),
+        ]);
+    }
     if let Some(t) = &view.last_test {
         lines.push(Line::from(format!(" last test {t}")));
     }

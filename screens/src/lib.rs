@@ -218,6 +218,8 @@ pub enum CollectPhase {
     Prompt(String),
     /// A break stage, with what it is for.
     Break(String),
+    /// The seconds before a recording starts again (after a resume), with what comes.
+    GetReady(String),
     Finished {
         aborted: bool,
         summary: String,

@@ -5,7 +5,7 @@
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::Style;
-use ratatui::text::{Line, Span};
+use ratatui::text::{Line, Span, Text};
 use ratatui::widgets::{Block, Cell, Gauge, Paragraph, Row, Table, TableState, Wrap};
 
 use crate::layout::{Budget, stack};
@@ -196,7 +196,7 @@ fn draw_results(frame: &mut Frame, area: Rect, view: &TrialsHomeView) {
         frame.render_widget(Paragraph::new(Span::styled(" (no episodes yet)", theme::DIM)).block(block), area);
         return;
     }
-    // Narrow: the means alone, and the paper's success.
+    // Narrow: the means alone, the success with its interval under it, and the paper's success.
     let wide = area.width >= WIDE;
     let ci = area.width >= WIDE + 20;
     let (header, widths): (Vec<&str>, Vec<Constraint>) = if wide {
@@ -215,8 +215,8 @@ fn draw_results(frame: &mut Frame, area: Rect, view: &TrialsHomeView) {
             vec![
                 Constraint::Fill(1),
                 Constraint::Length(5),
-                Constraint::Length(6),
-                Constraint::Length(7),
+                Constraint::Length(5),
+                Constraint::Length(9),
                 Constraint::Length(5),
             ],
         )
@@ -237,14 +237,20 @@ fn draw_results(frame: &mut Frame, area: Rect, view: &TrialsHomeView) {
             }
             cells.push(Cell::from(Span::styled(format!("{} · {}", r.paper.0, r.paper.1), theme::DIM)));
         } else {
+            // A small run's success is read with its uncertainty, even where there is no room
+            // for a column of it.
+            let success = vec![
+                Line::from(r.success.clone()).right_aligned(),
+                Line::from(Span::styled(r.interval.clone(), theme::DIM)).right_aligned(),
+            ];
             cells.extend([
                 Cell::from(r.noise.as_str()),
                 right(r.actions.0.clone()),
-                right(r.success.clone()),
+                Cell::from(Text::from(success)),
                 Cell::from(Span::styled(r.paper.1.as_str(), theme::DIM)),
             ]);
         }
-        Row::new(cells)
+        Row::new(cells).height(if wide { 1 } else { 2 })
     });
     frame.render_widget(Table::new(rows, widths).header(Row::new(header).style(theme::DIM)).block(block), area);
 }

@@ -375,6 +375,11 @@ impl Browse {
         self.chooser.is_some()
     }
 
+    /// The chooser is on its anonymize checkbox, where Enter toggles instead of exporting.
+    pub fn on_anonymize_row(&self) -> bool {
+        self.chooser == Some(ANONYMIZE_ROW)
+    }
+
     /// Interrupted, or with a session.json that recovery rewrites.
     pub fn recoverable(&self) -> bool {
         self.overview.info.crashed || self.overview.info.damaged.is_some()

@@ -183,6 +183,17 @@ impl Keymap {
             .find_map(|entries| entries.iter().find(|(_, a)| a == action).map(|(k, _)| k.clone()))
     }
 
+    /// The key a yes/no question names for `action`: a letter where one is bound (`y`, `n`),
+    /// else the help bar's key.
+    pub fn answer_key(&self, mode: Mode, action: &Action) -> Option<String> {
+        let letter = self
+            .sections
+            .get(mode.section())
+            .and_then(|entries| entries.iter().find(|(k, a)| a == action && k.chars().count() == 1))
+            .map(|(k, _)| k.clone());
+        letter.or_else(|| self.hint(mode, action, "").map(|h| h.key))
+    }
+
     /// The help bar's hint for `action`: the key an operator would look for first (named keys
     /// such as arrows and Enter before letters, function keys last), as it is printed on the key.
     pub fn hint(&self, mode: Mode, action: &Action, label: &str) -> Option<orthotact_screens::KeyHint> {

@@ -847,6 +847,24 @@ mod tests {
     }
 
     /// The whole console on ratatui's test terminal: what `App::draw` puts on screen.
+    #[test]
+    fn the_device_check_offers_no_test_move_while_stopped_and_says_the_release() {
+        let data = tempfile::tempdir().unwrap();
+        let mut app = app(data.path());
+        app.update(Action::StartSession);
+        assert!(app.top::<check::CheckScreen>().is_some());
+        assert!(screen(&app).contains("test open"), "{}", screen(&app));
+        app.update(Action::Engine(EngineAction::EmergencyStop));
+        app.update(Action::TestOpen);
+        let stopped = screen(&app);
+        assert!(stopped.contains("enable motor") && !stopped.contains("test open"), "{stopped}");
+        app.update(Action::Engine(EngineAction::ReleaseEmergencyStop));
+        let released = screen(&app);
+        assert!(released.contains("test open") && !released.contains("enable motor"), "{released}");
+        assert!(released.contains("released") && !released.contains("refused"), "no stale refusal: {released}");
+        app.update(Action::Back);
+    }
+
     fn screen(app: &App) -> String {
         let mut terminal = ratatui::Terminal::new(ratatui::backend::TestBackend::new(110, 34)).unwrap();
         terminal.draw(|f| app.draw(f)).unwrap();
@@ -937,8 +955,13 @@ mod tests {
         for _ in 0..5 {
             press(&mut app, KeyCode::Down);
         }
+        // On the checkbox Enter toggles it, and the help bar says so (export on the formats).
+        assert!(screen(&app).contains("Enter toggle anonymized"), "{}", screen(&app));
         press(&mut app, KeyCode::Enter);
         assert!(screen(&app).contains("[x] anonymized"), "{}", screen(&app));
+        press(&mut app, KeyCode::Up);
+        assert!(screen(&app).contains("Enter export"), "{}", screen(&app));
+        press(&mut app, KeyCode::Down);
         press(&mut app, KeyCode::Up);
         press(&mut app, KeyCode::Up);
         press(&mut app, KeyCode::Enter);

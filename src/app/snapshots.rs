@@ -152,14 +152,7 @@ fn session_until(data: &Path, protocol: &str, stop: impl Fn(&Engine) -> bool) ->
 #[test]
 fn the_session_screens_collect_ask_note_training_practice_and_finished() {
     let mut c = Console::new("session");
-    let show = |c: &mut Console, engine: &Engine, note: Option<&str>, ask: Option<views::Ask>| {
-        c.app.screens = vec![Box::new(session::SessionScreen {
-            engine: runner::EngineThread::frozen(engine.snapshot(), None),
-            note: note.map(str::to_owned),
-            ask,
-            chosen: 1,
-        })];
-    };
+    let show = show_session;
     let two_seconds_in = |e: &Engine| match e.phase() {
         Phase::Recording { cue_started, .. } => e.clock().now() >= *cue_started + 2 * NANOS_PER_SEC,
         _ => false,
@@ -195,6 +188,54 @@ fn the_session_screens_collect_ask_note_training_practice_and_finished() {
     c.assert_screens("session_finished");
 }
 
+/// The session screen over a frozen copy of `engine`'s view.
+fn show_session(c: &mut Console, engine: &Engine, note: Option<&str>, ask: Option<views::Ask>) {
+    c.app.screens = vec![Box::new(session::SessionScreen {
+        engine: runner::EngineThread::frozen(engine.snapshot(), None),
+        note: note.map(str::to_owned),
+        ask,
+        chosen: 1,
+    })];
+}
+
+#[test]
+fn the_emergency_stop_its_release_the_get_ready_and_the_training_review() {
+    let c = &mut Console::new("session-stop");
+    let two_seconds_in = |e: &Engine| match e.phase() {
+        Phase::Recording { cue_started, .. } => e.clock().now() >= *cue_started + 2 * NANOS_PER_SEC,
+        _ => false,
+    };
+    let mut engine = session_until(&c.data, "quick-practice", two_seconds_in);
+    engine.handle(EngineAction::EmergencyStop).unwrap();
+    engine.tick().unwrap();
+    show_session(c, &engine, None, None);
+    c.assert_screens("session_stopped");
+    engine.handle(EngineAction::ReleaseEmergencyStop).unwrap();
+    engine.tick().unwrap();
+    show_session(c, &engine, None, None);
+    c.assert_screens("session_paused");
+    engine.handle(EngineAction::Protocol(OperatorAction::Resume)).unwrap();
+    engine.tick().unwrap();
+    show_session(c, &engine, None, None);
+    c.assert_screens("session_get_ready");
+    engine.finish().unwrap();
+
+    let c = &mut Console::new("session-review");
+    let engine = session_until(&c.data, "quick-practice", |e| matches!(e.phase(), Phase::Review { .. }));
+    show_session(c, &engine, None, None);
+    c.assert_screens("session_review");
+    engine.finish().unwrap();
+}
+
+#[test]
+fn the_device_check_ready_and_stopped() {
+    let mut c = Console::new("check");
+    c.app.update(Action::StartSession);
+    c.assert_screens("device_check");
+    c.app.update(Action::Engine(EngineAction::EmergencyStop));
+    c.assert_screens("device_check_stopped");
+}
+
 #[test]
 fn a_stored_session_listed_and_opened() {
     let mut c = Console::with_store("stored", |data| {
@@ -207,4 +248,9 @@ fn a_stored_session_listed_and_opened() {
     c.assert_screens("home_with_a_session");
     c.press(KeyCode::Enter);
     c.assert_screens("stored_session");
+    c.press(KeyCode::Char('e'));
+    c.assert_screens("stored_session_export");
+    c.press(KeyCode::Esc);
+    c.press(KeyCode::Char('l'));
+    c.assert_screens("stored_session_events");
 }

@@ -104,7 +104,9 @@ pub fn home(app: &App) -> HomeView {
 pub fn stored_help(app: &App, b: &super::browse::Browse) -> Vec<KeyHint> {
     let mode = Mode::Stored;
     let keys = if b.choosing() {
-        vec![hint(app, mode, Action::Confirm, "export"), hint(app, mode, Action::Back, "cancel")]
+        // Enter does what the chosen row is: a format exports, the checkbox toggles.
+        let enter = if b.on_anonymize_row() { "toggle anonymized" } else { "export" };
+        vec![hint(app, mode, Action::Confirm, enter), hint(app, mode, Action::Back, "cancel")]
     } else {
         // While a job runs, only what works then.
         let idle = !b.busy();
@@ -253,15 +255,17 @@ impl Ask {
         }
     }
 
-    fn question(self) -> &'static str {
+    /// The question, and what answering yes does (after the keys, so a narrow line keeps them).
+    fn question(self) -> (&'static str, &'static str) {
         match self {
-            Ask::Abort => "ABORT THE SESSION? y abort · n go on (the recording goes on; everything so far is saved)",
-            Ask::Pause => {
-                "PAUSE? this attempt is set aside (kept on disk) and the recording starts again from its first \
-                 cue, 3 s after resume · y pause · n go on"
-            }
-            Ask::Redo => "REDO THIS RECORDING? this attempt is set aside (kept on disk) · y redo · n go on",
-            Ask::Skip => "SKIP THIS RECORDING? it is left out of the session · y skip · n go on",
+            Ask::Abort => ("ABORT THE SESSION?", "the recording goes on while you decide; everything so far is saved"),
+            Ask::Pause => (
+                "PAUSE?",
+                "this attempt is set aside (kept on disk) and the recording starts again from its first cue, 3 s \
+                 after resume",
+            ),
+            Ask::Redo => ("REDO THIS RECORDING?", "this attempt is set aside (kept on disk)"),
+            Ask::Skip => ("SKIP THIS RECORDING?", "it is left out of the session"),
         }
     }
 
@@ -298,8 +302,17 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, ask: Option
     }
     view.note_input = note.map(str::to_owned);
     if let Some(ask) = ask {
-        // The cue stays on screen: the recording goes on while the OT decides.
-        view.message = Some(ask.question().into());
+        // The cue stays on screen: the recording goes on while the OT decides. One instruction,
+        // in the question, with the keys the keymap binds (the help bar keeps only the
+        // emergency stop), so the two cannot disagree.
+        let key = |a: Action| app.keymap.answer_key(Mode::Confirm, &a).unwrap_or_else(|| "?".into());
+        let (question, what) = ask.question();
+        view.message = Some(format!(
+            "{question} {} {} · {} go on · {what}",
+            key(Action::Confirm),
+            ask.verb(),
+            key(Action::Dismiss)
+        ));
     }
     let op = |o| Action::Engine(EngineAction::Protocol(o));
     let estop = hint(app, mode, Action::Engine(EngineAction::EmergencyStop), "E-STOP");
@@ -337,8 +350,8 @@ pub fn collect(app: &App, engine: &EngineThread, note: Option<&str>, ask: Option
         if matches!(snap.runner.phase, Phase::Recording { .. } | Phase::Live { .. }) {
             help.push(hint(app, mode, Action::Engine(EngineAction::Marker { label: None }), "marker"));
         }
-    } else if let (Mode::Confirm, Some(ask)) = (mode, ask) {
-        help = vec![estop, hint(app, mode, Action::Confirm, ask.verb()), hint(app, mode, Action::Dismiss, "go on")];
+    } else if let (Mode::Confirm, Some(_)) = (mode, ask) {
+        help = vec![estop];
     } else if mode == Mode::Finished {
         help = vec![hint(app, mode, Action::Back, "back to home"), estop];
     }
@@ -373,7 +386,7 @@ pub fn collect_view(snap: &EngineSnapshot) -> CollectView {
         Phase::Rest { .. } => CollectPhase::Break("rest before the next recording".into()),
         Phase::GetReady { until } => {
             let left = (until.saturating_sub(snap.now) as f64 / crate::clock::NANOS_PER_SEC as f64).ceil().max(1.0);
-            CollectPhase::Break(format!("GET READY · the recording starts again from its first cue in {left:.0} s"))
+            CollectPhase::GetReady(format!("the recording starts again from its first cue in {left:.0} s"))
         }
         Phase::Finished { aborted } => CollectPhase::Finished { aborted: *aborted, summary: "saving…".into() },
         Phase::Job { .. } => {
@@ -541,11 +554,15 @@ pub fn device_check(app: &App, check: &crate::device::check::DeviceCheck) -> ort
     if s.problems.is_empty() {
         help.push(hint(app, mode, Action::StartSession, "start session"));
     }
-    help.extend([hint(app, mode, Action::TestOpen, "test open"), hint(app, mode, Action::TestClose, "test close")]);
+    // While the stop holds the motor, a test move would only be refused: offer the release.
+    let stopped = s.motor_held;
+    if !stopped {
+        help.extend([hint(app, mode, Action::TestOpen, "test open"), hint(app, mode, Action::TestClose, "test close")]);
+    }
     if s.calibration.is_none() {
         help.push(hint(app, mode, Action::CalibrateBand, "band check"));
     }
-    if s.orthosis.is_some_and(|o| !o.motor_enabled) {
+    if stopped {
         help.push(hint(app, mode, Action::Engine(EngineAction::ReleaseEmergencyStop), "enable motor"));
     }
     help.push(hint(app, mode, Action::Back, "back"));
@@ -568,7 +585,7 @@ pub fn device_check(app: &App, check: &crate::device::check::DeviceCheck) -> ort
                 tendon: o.tendon.name().into(),
                 position: o.motor_position as f64,
                 motor_enabled: o.motor_enabled,
-                emergency_stop: !o.motor_enabled,
+                emergency_stop: s.motor_held,
                 last_command: None,
             })
             .unwrap_or_default(),

@@ -433,6 +433,7 @@ mod tests {
         assert_eq!(file.network(), "CNN");
         train_first_use(&file, Some(&objects), tiny, &progress).unwrap();
         assert!(notes.lock().unwrap().iter().any(|n| n.contains("held-out accuracy")), "{notes:?}");
+        assert!(notes.lock().unwrap().iter().any(|n| n.contains("a better one takes")), "{notes:?}");
         assert_eq!(needs_first_use(&start, dir.path()).unwrap(), None, "trained once");
         let done = open(start, dir.path(), 2).unwrap().run(&Progress::unwatched()).unwrap();
         assert_eq!(
@@ -485,7 +486,15 @@ mod tests {
             pointnet: Collection3 { episodes: 12, per_episode: 3, max_actions: 60, ..Collection3::first_use() },
             ..FirstUseBudget::default()
         };
-        train_first_use(&first, None, tiny, &Progress::unwatched()).unwrap();
+        let notes = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let sink = notes.clone();
+        let progress = Progress::unwatched().with_notes(move |n| sink.lock().unwrap().push(n));
+        train_first_use(&first, None, tiny, &progress).unwrap();
+        // Said: the quick network's budget, and the command that trains the better one.
+        assert!(
+            notes.lock().unwrap().iter().any(|n| n.contains("a better one takes") && n.contains("--task tandem3d")),
+            "{notes:?}"
+        );
         assert_eq!(needs_first_use(&start, dir.path()).unwrap(), None, "trained once");
         // Stopped after its first episode, then resumed to the end.
         let stopped = open(start, dir.path(), 2).unwrap().run(&Progress::until(|f, _| f < 0.3)).unwrap();

@@ -229,10 +229,15 @@ pub fn train_pointnet(
 
 pub fn train_first_pointnet(file: &Path, collection: Collection3, progress: &Progress) -> Result<f64> {
     let objects = Object3::paper_set();
+    // The better budget's figures are docs/results.md's `pointnet-long` (241 s, held-out 63.8 %
+    // against the first use's 40.4 %).
     progress.note(format!(
-        "no TANDEM3D discriminator yet: training the default PointNet++ once ({} episodes of {}), saved as {}",
+        "no TANDEM3D discriminator yet: training a quick PointNet++ once ({} episodes of {}, about 25 s in a \
+         release build), saved as {}; a better one takes about 4 min: `orthotact trials train-discriminator \
+         --task tandem3d --episodes 2000 --per-episode 20 --max-actions 2000 --epochs 20 --out {}`",
         collection.episodes,
         collection.explorers.join(", "),
+        file.display(),
         file.display()
     ));
     let training = TrainConfig { epochs: 8, batch: 32, patience: 3, ..Default::default() };

@@ -55,6 +55,9 @@ pub struct CheckSnapshot {
     pub orthosis: Option<OrthosisStatus>,
     pub orthosis_name: String,
     pub last_test: Option<String>,
+    /// The motor is held: the stop latched in the safety layer (at once, before the device's
+    /// next status says so), or the device reports it disabled.
+    pub motor_held: bool,
     /// What stops a session from starting now; empty when it may start.
     pub problems: Vec<String>,
     /// The calibration round's cue now and the seconds left in it, while one runs.
@@ -175,8 +178,11 @@ impl DeviceCheck {
     /// Re-enables the motor after an emergency stop during the check.
     pub fn release(&mut self) {
         let now = self.clock.now();
-        if let Err(e) = self.rig.orthosis.release(now) {
-            self.last_test = Some(format!("failed: {e}"));
+        // Said once it did something: a refusal from before the release no longer holds.
+        match self.rig.orthosis.release(now) {
+            Ok(true) => self.last_test = Some("released: the motor is enabled again".into()),
+            Ok(false) => {}
+            Err(e) => self.last_test = Some(format!("failed: {e}")),
         }
     }
 
@@ -202,11 +208,13 @@ impl DeviceCheck {
         for h in self.rig.orthosis.hazards() {
             problems.push(h.describe().to_owned());
         }
+        let orthosis = self.rig.orthosis.status();
         CheckSnapshot {
+            motor_held: self.rig.orthosis.emergency_stopped() || orthosis.is_some_and(|o| !o.motor_enabled),
             health: self.rig.armband.health(),
             measured_rate: self.recent.len() as f64 / window,
             levels,
-            orthosis: self.rig.orthosis.status(),
+            orthosis,
             orthosis_name: self.orthosis_name.clone(),
             last_test: self.last_test.clone(),
             problems,
@@ -337,5 +345,25 @@ mod tests {
         let s = c.snapshot();
         assert_eq!(s.last_test.as_deref(), Some("open: sent"));
         assert_eq!(s.orthosis.unwrap().motor_position, 1.0);
+    }
+
+    #[test]
+    fn a_release_in_the_check_replaces_the_refusal_said_while_stopped() {
+        let (mut c, clock) = check("sim");
+        for _ in 0..10 {
+            clock.advance(NANOS_PER_SEC / 100);
+            c.tick();
+        }
+        c.test(MotorCommand::Stop);
+        c.test(MotorCommand::Open);
+        let stopped = c.snapshot();
+        assert!(stopped.last_test.as_deref().is_some_and(|t| t.starts_with("refused")), "{:?}", stopped.last_test);
+        assert!(stopped.motor_held);
+        c.release();
+        let released = c.snapshot();
+        assert_eq!(released.last_test.as_deref(), Some("released: the motor is enabled again"));
+        assert!(!released.motor_held);
+        c.test(MotorCommand::Open);
+        assert_eq!(c.snapshot().last_test.as_deref(), Some("open: sent"));
     }
 }

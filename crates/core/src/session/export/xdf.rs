@@ -1,11 +1,14 @@
 //! XDF 1.0 (the Lab Streaming Layer's file format): `XDF:`, then chunks of
 //! `[length bytes: 1|4|8][length][tag u16][content]`, little-endian throughout. The file holds a
 //! FileHeader, two streams — `EMG` (8 × float32 at the nominal rate, channels `emg0..emg7`) and
-//! `Markers` (strings, irregular: each cue with its label, and each motor command) — their
-//! Samples chunks with a timestamp per sample, and a StreamFooter for each.
+//! `Markers` (strings, irregular: each cue with its label, each motor command, the operator's
+//! marks, every fault and every attempt set aside) — their Samples chunks with a timestamp per
+//! sample, and a StreamFooter for each.
 //!
 //! Timestamps are session seconds, one clock for both streams, so no ClockOffset chunks are
-//! needed. Markers are those of the exported attempts, so each one has EMG around it.
+//! needed. Cues and motor commands are those of the exported attempts, so each one has EMG
+//! around it; marks, faults and set-aside attempts are the whole session's, between recordings
+//! too, as LabRecorder keeps a marker stream whatever else is recording.
 
 use super::{ExportedFile, OutDir, Source, xml_escape};
 use crate::session::SessionEvent;
@@ -94,26 +97,44 @@ pub(super) fn write(src: &Source, out: &OutDir) -> Result<Vec<ExportedFile>> {
 }
 
 /// The cues (`cue:<intent>:<label>`) and motor commands (`motor:<command>`) of the exported
-/// recordings' attempts, in time order.
+/// recordings' attempts; the operator's marks (`marker[:<label>]`), the faults
+/// (`emergency-stop`, `emergency-stop-released`, `alarm:<hazard>`, `fault:<what>`, `terminated:<signal>`)
+/// and the attempts set aside (`<outcome>:<recording>#<attempt>`) of the whole session; in time
+/// order.
 pub fn markers(src: &Source) -> Vec<Marker> {
-    let mut out: Vec<Marker> = src
-        .events_in_recordings()
-        .into_iter()
-        .filter_map(|e| {
-            let text = match &e.event {
-                SessionEvent::Cue { intent: Some(intent), label, .. } => format!("cue:{}:{label}", intent.name()),
-                SessionEvent::Motor { command } => format!("motor:{}", command.name()),
-                SessionEvent::Marker { label: Some(l) } => format!("marker:{l}"),
-                SessionEvent::Marker { label: None } => "marker".to_owned(),
-                // Faults inside a recording mark where its signal is not what the cues say.
-                SessionEvent::EmergencyStop { .. } => "emergency-stop".to_owned(),
-                SessionEvent::Alarm { hazard } => format!("alarm:{}", hazard.name()),
-                SessionEvent::Fault { .. } => "fault".to_owned(),
-                _ => return None,
-            };
-            Some(Marker { t: e.t?, text })
-        })
-        .collect();
+    use crate::protocol::RecordingOutcome;
+    let signal = src.events_in_recordings().into_iter().filter_map(|e| {
+        let text = match &e.event {
+            SessionEvent::Cue { intent: Some(intent), label, .. } => format!("cue:{}:{label}", intent.name()),
+            SessionEvent::Motor { command } => format!("motor:{}", command.name()),
+            _ => return None,
+        };
+        Some(Marker { t: e.t?, text })
+    });
+    let session = src.events.iter().filter_map(|e| {
+        let text = match &e.event {
+            SessionEvent::Marker { label: Some(l) } => format!("marker:{l}"),
+            SessionEvent::Marker { label: None } => "marker".to_owned(),
+            SessionEvent::EmergencyStop { .. } => "emergency-stop".to_owned(),
+            SessionEvent::EmergencyStopReleased {} => "emergency-stop-released".to_owned(),
+            SessionEvent::Alarm { hazard } => format!("alarm:{}", hazard.name()),
+            SessionEvent::Fault { what, .. } => format!("fault:{what}"),
+            SessionEvent::Terminated { signal } => format!("terminated:{signal}"),
+            SessionEvent::RecordingEnded { recording, attempt, outcome, .. } => {
+                let outcome = match outcome {
+                    RecordingOutcome::Completed => return None,
+                    RecordingOutcome::Discarded => "discarded",
+                    RecordingOutcome::Skipped => "skipped",
+                    RecordingOutcome::Aborted => "aborted",
+                };
+                format!("{outcome}:{recording}#{attempt}")
+            }
+            _ => return None,
+        };
+        Some(Marker { t: e.t?, text })
+    });
+    let mut out: Vec<Marker> = signal.chain(session).collect();
+    // Stable: at one instant, the signal's markers stay before the session's.
     out.sort_by(|a, b| a.t.total_cmp(&b.t));
     out
 }
@@ -192,6 +213,64 @@ fn footer(span: Option<(f64, f64)>, count: usize) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn faults_marks_and_set_aside_attempts_are_marked_between_recordings_too() {
+        use crate::protocol::RecordingOutcome;
+        use crate::session::LoggedEvent;
+        use crate::vocab::Hazard;
+        let at = |t: f64, event: SessionEvent| LoggedEvent { t: Some(t), unix_ns: None, event };
+        let ended = |outcome| SessionEvent::RecordingEnded {
+            recording: "arm-on-table_motor-off_1".into(),
+            attempt: 1,
+            outcome,
+            file: String::new(),
+            samples: 10,
+        };
+        // No recording was kept: every one of these falls outside the exported signal.
+        let src = Source {
+            id: "S1/2026-12-25_1".into(),
+            subject: "S1".into(),
+            unix_start_ns: None,
+            started_at: None,
+            protocol_name: "p".into(),
+            recordings: Vec::new(),
+            events: vec![
+                at(
+                    1.0,
+                    SessionEvent::Cue {
+                        recording: "arm-on-table_motor-off_1".into(),
+                        index: 1,
+                        intent: Some(crate::vocab::Intent::Open),
+                        label: 1,
+                        round: None,
+                        seconds: 1.0,
+                    },
+                ),
+                at(2.0, SessionEvent::EmergencyStop { ok: true }),
+                at(2.0, ended(RecordingOutcome::Discarded)),
+                at(3.0, SessionEvent::Alarm { hazard: Hazard::DecisionsStale }),
+                at(4.0, SessionEvent::EmergencyStopReleased {}),
+                at(5.0, SessionEvent::Marker { label: None }),
+                at(6.0, SessionEvent::Fault { what: "armband silent".into(), motor: Some("held".into()) }),
+                at(7.0, ended(RecordingOutcome::Completed)),
+                at(8.0, SessionEvent::Terminated { signal: "SIGTERM".into() }),
+            ],
+            meta: serde_json::Value::Null,
+            classes: Vec::new(),
+        };
+        let texts: Vec<(f64, String)> = markers(&src).into_iter().map(|m| (m.t, m.text)).collect();
+        let want = [
+            (2.0, "emergency-stop"),
+            (2.0, "discarded:arm-on-table_motor-off_1#1"),
+            (3.0, "alarm:decisions-stale"),
+            (4.0, "emergency-stop-released"),
+            (5.0, "marker"),
+            (6.0, "fault:armband silent"),
+            (8.0, "terminated:SIGTERM"),
+        ];
+        assert_eq!(texts, want.map(|(t, s)| (t, s.to_owned())), "no cue of an unexported attempt");
+    }
 
     #[test]
     fn variable_length_integers_use_the_smallest_width() {
