@@ -252,6 +252,8 @@ fn console_starts_a_session_shows_a_cue_aborts_and_quits() {
     console.press("a");
     let asked = console.wait_for("the abort confirmation", |s| s.contains("ABORT THE SESSION?"));
     assert!(asked.contains("y abort") && asked.contains("n go on"), "{asked}");
+    assert_eq!(asked.matches("go on").count(), 1, "one instruction, not a second in the help bar: {asked}");
+    assert!(asked.contains("┌ Cue"), "the cue stays on screen while the recording goes on: {asked}");
     console.press("y");
     console.wait_for("the finished summary", |s| {
         s.contains("ABORTED") || s.contains("saved in recordings/") || s.contains("no recording saved")

@@ -228,6 +228,8 @@ pub fn follow_job<T: Send + 'static>(
 pub struct Shown {
     last_decile: Option<usize>,
     count: usize,
+    /// The line a pipe was last given: the same line again says nothing new.
+    printed: String,
 }
 
 impl Shown {
@@ -249,11 +251,21 @@ impl Shown {
             }
             return;
         }
-        let decile = if self.count < 100 { self.count.ilog10() as usize } else { 2 + self.count / 100 };
-        if last || self.last_decile != Some(decile) {
+        if self.for_pipe(text, last) {
             eprintln!("{text}");
-            self.last_decile = Some(decile);
         }
+    }
+
+    /// Whether a pipe or a log gets `text`: the 1st, 10th and every 100th line, and the last,
+    /// but never the line it was given just before.
+    fn for_pipe(&mut self, text: &str, last: bool) -> bool {
+        let decile = if self.count < 100 { self.count.ilog10() as usize } else { 2 + self.count / 100 };
+        if text == self.printed || !(last || self.last_decile != Some(decile)) {
+            return false;
+        }
+        self.last_decile = Some(decile);
+        self.printed = text.to_owned();
+        true
     }
 }
 
@@ -262,5 +274,34 @@ pub fn origin(o: &Origin) -> String {
     match o {
         Origin::Builtin(_) => "built-in".into(),
         Origin::User(p) => p.display().to_string(),
+    }
+}
+
+#[cfg(test)]
+mod shown_tests {
+    use super::Shown;
+
+    #[test]
+    fn a_pipe_gets_a_few_progress_lines_and_never_the_same_one_twice() {
+        let mut shown = Shown::default();
+        let mut given = Vec::new();
+        for k in 1..=250 {
+            // The line changes every 20 calls, as when notes arrive between progress steps.
+            let text = format!("{:>3} %  step", k / 20);
+            shown.count += 1;
+            if shown.for_pipe(&text, k == 250) {
+                given.push((k, text));
+            }
+        }
+        let at: Vec<usize> = given.iter().map(|(k, _)| *k).collect();
+        // The 10th repeats the 1st, so the next new line (the 20th) stands in for it.
+        assert_eq!(at, [1, 20, 100, 200, 250], "{given:?}");
+        // The same line again, as the last, is not repeated.
+        let mut shown = Shown { count: 1, ..Shown::default() };
+        assert!(shown.for_pipe("  0 %  starting", false));
+        shown.count = 10;
+        assert!(!shown.for_pipe("  0 %  starting", false), "0 % starting once, not again");
+        shown.count = 11;
+        assert!(!shown.for_pipe("  0 %  starting", true));
     }
 }
