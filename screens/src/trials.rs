@@ -384,12 +384,25 @@ fn draw_finished(frame: &mut Frame, area: Rect, view: &TrialsView) {
     let block = Block::bordered().title(Line::styled(summary, theme::TITLE));
     // A retrieval (GEOTACT) names no object and explores no grid: it lifts the object or not.
     let retrieval = matches!(view.scene, Scene::Bin(_));
-    let header = if retrieval {
-        Row::new(["ep", "object", "", "", "steps", ""])
+    let name_w = view
+        .finished
+        .iter()
+        .flat_map(|e| [e.object.chars().count(), if retrieval { 0 } else { e.prediction.chars().count() }])
+        .max()
+        .unwrap_or(0)
+        .clamp(6, 14) as u16;
+    // The columns a task has, widest last: those that do not fit the panel go, from the right,
+    // rather than every column being cut.
+    let mut columns: Vec<(&str, u16)> = if retrieval {
+        vec![("ep", 3), ("object", name_w), ("", 12), ("steps", 5)]
     } else {
-        Row::new(["ep", "object", "guess", "", "actions", "explored"])
+        vec![("ep", 3), ("object", name_w), ("guess", name_w), ("", 10), ("actions", 7), ("explored", 8)]
+    };
+    let room = area.width.saturating_sub(2);
+    while columns.len() > 4 && columns.iter().map(|(_, w)| w + 1).sum::<u16>() > room {
+        columns.pop();
     }
-    .style(theme::DIM);
+    let header = Row::new(columns.iter().map(|(name, _)| *name)).style(theme::DIM);
     // The newest at the top; as many as fit.
     let rows: Vec<Row> = view
         .finished
@@ -405,28 +418,23 @@ fn draw_finished(frame: &mut Frame, area: Rect, view: &TrialsView) {
                 (true, false) => Span::styled("✓ at limit", theme::DIM),
                 (false, _) => Span::styled("✗", theme::ALARM),
             };
-            let (guess, explored) =
-                if retrieval { (String::new(), String::new()) } else { (e.prediction.clone(), e.explored.to_string()) };
-            let row = Row::new(vec![
-                Cell::from(e.index.to_string()),
-                Cell::from(e.object.clone()),
-                Cell::from(guess),
-                Cell::from(Line::from(verdict)),
-                Cell::from(e.actions.to_string()),
-                Cell::from(explored),
-            ]);
+            let mut cells = vec![Cell::from(e.index.to_string()), Cell::from(e.object.clone())];
+            if retrieval {
+                cells.extend([Cell::from(Line::from(verdict)), Cell::from(e.actions.to_string())]);
+            } else {
+                cells.extend([
+                    Cell::from(e.prediction.clone()),
+                    Cell::from(Line::from(verdict)),
+                    Cell::from(e.actions.to_string()),
+                    Cell::from(e.explored.to_string()),
+                ]);
+            }
+            cells.truncate(columns.len());
+            let row = Row::new(cells);
             if view.selected == Some(k) { row.style(theme::selected(true)) } else { row }
         })
         .collect();
-    let name_w = view.finished.iter().map(|e| e.object.chars().count()).max().unwrap_or(0).clamp(6, 14) as u16;
-    let widths = [
-        Constraint::Length(5),
-        Constraint::Length(name_w + 1),
-        Constraint::Length(if retrieval { 0 } else { name_w }),
-        Constraint::Length(if retrieval { 13 } else { 11 }),
-        Constraint::Length(8),
-        Constraint::Length(9),
-    ];
+    let widths: Vec<Constraint> = columns.iter().map(|(_, w)| Constraint::Length(*w)).collect();
     frame.render_widget(Table::new(rows, widths).header(header).block(block), area);
 }
 

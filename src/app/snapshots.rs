@@ -122,10 +122,51 @@ fn the_trials_home_its_settings_and_a_stored_run_replayed() {
     let Some(t) = c.app.top::<trials_home::TrialsHome>() else { panic!("left the trials") };
     let title = t.monitor.as_ref().expect("the replay's monitor").settle().title.clone();
     assert!(title.starts_with("replay of episode"), "{title}");
+    c.assert_screens("trials_replay");
     c.press(KeyCode::Char('q'));
     let Some(t) = c.app.top::<trials_home::TrialsHome>() else { panic!("left the trials") };
     assert!(t.monitor.is_none() && !t.chosen_run_resumes());
     assert!(drawn(&c.app, 160, 48).contains("Enter replay"), "{}", drawn(&c.app, 160, 48));
+}
+
+#[test]
+fn the_monitor_replays_a_tandem3d_and_a_geotact_episode() {
+    use crate::tactile::{setup, task::Task};
+    for (name, request) in [
+        (
+            "trials_replay_tandem3d",
+            setup::RunRequest {
+                task: Task::Tandem3d,
+                method: "edge-icp".into(),
+                episodes: 1,
+                noise: 0.001,
+                ..Default::default()
+            },
+        ),
+        (
+            "trials_replay_geotact",
+            setup::RunRequest {
+                task: Task::Geotact,
+                method: "a2g".into(),
+                bed: Some("tabletop".into()),
+                episodes: 1,
+                noise: 0.0,
+                ..Default::default()
+            },
+        ),
+    ] {
+        let mut c = Console::with_store(name, |data| {
+            let run = setup::open(setup::Start::New(request), data, 1).unwrap();
+            run.run(&crate::jobs::Progress::unwatched()).unwrap();
+        });
+        c.press(KeyCode::Char('t'));
+        c.press(KeyCode::Tab);
+        c.press(KeyCode::Enter);
+        let Some(t) = c.app.top::<trials_home::TrialsHome>() else { panic!("left the trials") };
+        let title = t.monitor.as_ref().expect("the replay's monitor").settle().title.clone();
+        assert!(title.starts_with("replay of episode"), "{title}");
+        c.assert_screens(name);
+    }
 }
 
 /// Steps a session of `protocol` on the virtual clock, as the headless driver does (prompts
