@@ -119,7 +119,8 @@ fn the_trials_home_its_settings_and_a_stored_run_replayed() {
     c.press(KeyCode::Tab);
     c.assert_screens("trials_stored_runs");
     c.press(KeyCode::Enter);
-    let Some(t) = c.app.top::<trials_home::TrialsHome>() else { panic!("left the trials") };
+    let Some(t) = c.app.top_mut::<trials_home::TrialsHome>() else { panic!("left the trials") };
+    t.hold_replay();
     let title = t.monitor.as_ref().expect("the replay's monitor").settle().title.clone();
     assert!(title.starts_with("replay of episode"), "{title}");
     c.assert_screens("trials_replay");
@@ -162,7 +163,8 @@ fn the_monitor_replays_a_tandem3d_and_a_geotact_episode() {
         c.press(KeyCode::Char('t'));
         c.press(KeyCode::Tab);
         c.press(KeyCode::Enter);
-        let Some(t) = c.app.top::<trials_home::TrialsHome>() else { panic!("left the trials") };
+        let Some(t) = c.app.top_mut::<trials_home::TrialsHome>() else { panic!("left the trials") };
+        t.hold_replay();
         let title = t.monitor.as_ref().expect("the replay's monitor").settle().title.clone();
         assert!(title.starts_with("replay of episode"), "{title}");
         c.assert_screens(name);

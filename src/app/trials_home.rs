@@ -451,6 +451,14 @@ impl TrialsHome {
         }
     }
 
+    /// The replay under way, opened again on a worker that steps only when asked: a snapshot of
+    /// the screen is then the same every run.
+    #[cfg(test)]
+    pub fn hold_replay(&mut self) {
+        let (Some(run), data) = (self.replaying.clone(), self.data_dir.clone()) else { return };
+        self.monitor = Some(Worker::spawn("monitor", move || setup::open_replay(&run, &data, None), None).unwrap());
+    }
+
     /// Whether the stored run chosen is stopped (Enter resumes it) rather than replayed.
     pub fn chosen_run_resumes(&self) -> bool {
         self.runs.get(self.selected_run).is_some_and(|(_, meta, _)| meta.status == RunStatus::Stopped)
