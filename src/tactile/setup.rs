@@ -408,6 +408,13 @@ mod tests {
     use crate::tactile::tandem::world::Shape;
     use crate::tactile::{geotact, trials};
 
+    /// A progress that keeps the notes it is given, to read back.
+    fn noting() -> (std::sync::Arc<std::sync::Mutex<Vec<String>>>, Progress) {
+        let notes = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let sink = notes.clone();
+        (notes, Progress::unwatched().with_notes(move |n| sink.lock().unwrap().push(n)))
+    }
+
     fn request(method: &str, episodes: usize) -> RunRequest {
         RunRequest { method: method.into(), episodes, noise: 0.0, ..RunRequest::default() }
     }
@@ -427,9 +434,7 @@ mod tests {
             cnn: Collection { episodes: 6, per_episode: 4, max_actions: 60, ..Collection::first_use() },
             ..FirstUseBudget::default()
         };
-        let notes = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-        let sink = notes.clone();
-        let progress = Progress::unwatched().with_notes(move |n| sink.lock().unwrap().push(n));
+        let (notes, progress) = noting();
         assert_eq!(file.network(), "CNN");
         train_first_use(&file, Some(&objects), tiny, &progress).unwrap();
         assert!(notes.lock().unwrap().iter().any(|n| n.contains("held-out accuracy")), "{notes:?}");
@@ -486,9 +491,7 @@ mod tests {
             pointnet: Collection3 { episodes: 12, per_episode: 3, max_actions: 60, ..Collection3::first_use() },
             ..FirstUseBudget::default()
         };
-        let notes = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-        let sink = notes.clone();
-        let progress = Progress::unwatched().with_notes(move |n| sink.lock().unwrap().push(n));
+        let (notes, progress) = noting();
         train_first_use(&first, None, tiny, &progress).unwrap();
         // Said: the quick network's budget, and the command that trains the better one.
         assert!(

@@ -350,10 +350,7 @@ mod tests {
     #[test]
     fn a_release_in_the_check_replaces_the_refusal_said_while_stopped() {
         let (mut c, clock) = check("sim");
-        for _ in 0..10 {
-            clock.advance(NANOS_PER_SEC / 100);
-            c.tick();
-        }
+        run(&mut c, &clock, 0.1);
         c.test(MotorCommand::Stop);
         c.test(MotorCommand::Open);
         let stopped = c.snapshot();
